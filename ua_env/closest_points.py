@@ -1,0 +1,219 @@
+"""Closest points between a link segment and an obstacle, compiled for the hot loop.
+
+pymunk owns the scene (:mod:`ua_env.scene`) and is the reference for every distance here,
+but a pymunk query costs a Python call (about 2.5 us), and one rollout of the paper scenario
+makes tens of thousands of them. This module is the compiled twin of the same computation
+for the three shapes a scenario may hold (circle, capsule segment, convex polygon), static or
+translating; ``tests/test_closest_points.py`` checks it against pymunk on many random
+configurations.
+
+Every query returns ``(d, px, py, qx, qy, nx, ny)``: the signed distance d (negative when the
+shapes overlap), the closest point P on the obstacle, the closest point Q on the link, and the
+unit normal n pointing from the obstacle towards the link (from P to Q when they are apart).
+Links are segments of radius 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from ua_env.model import MOTION_LINEAR, MOTION_PERIODIC, SHAPE_CIRCLE, SHAPE_SEGMENT
+
+__all__ = ["link_obstacle_closest", "obstacle_motion_at", "segment_segment_params"]
+
+_TINY = 1e-300
+
+
+@njit(cache=True)
+def _clamp01(u):
+    if u < 0.0:
+        return 0.0
+    if u > 1.0:
+        return 1.0
+    return u
+
+
+@njit(cache=True)
+def obstacle_motion_at(model, o, t):
+    """Offset (ox, oy) [m] and velocity (vx, vy) [m/s] of obstacle ``o`` at time ``t``."""
+    kind = model.obstacle_motion[o]
+    prm = model.obstacle_motion_params[o]
+    if kind == MOTION_LINEAR:
+        return prm[0] * t, prm[1] * t, prm[0], prm[1]
+    if kind == MOTION_PERIODIC:
+        w = 2.0 * math.pi * prm[2]
+        arg = w * t + prm[3]
+        s = math.sin(arg)
+        c = w * math.cos(arg)
+        return prm[0] * s, prm[1] * s, prm[0] * c, prm[1] * c
+    return 0.0, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy):
+    """Parameters (s, u) in [0, 1] of the closest points A + s(B-A) and C + u(D-C).
+
+    Ericson, Real-Time Collision Detection, section 5.1.9.
+    """
+    d1x = bx - ax
+    d1y = by - ay
+    d2x = dx - cx
+    d2y = dy - cy
+    rx = ax - cx
+    ry = ay - cy
+    a = d1x * d1x + d1y * d1y
+    e = d2x * d2x + d2y * d2y
+    f = d2x * rx + d2y * ry
+    if a <= _TINY and e <= _TINY:
+        return 0.0, 0.0
+    if a <= _TINY:
+        return 0.0, _clamp01(f / e)
+    c = d1x * rx + d1y * ry
+    if e <= _TINY:
+        return _clamp01(-c / a), 0.0
+    b = d1x * d2x + d1y * d2y
+    denom = a * e - b * b
+    s = _clamp01((b * f - c * e) / denom) if denom > 0.0 else 0.0
+    u = (b * s + f) / e
+    if u < 0.0:
+        return _clamp01(-c / a), 0.0
+    if u > 1.0:
+        return _clamp01((b - c) / a), 1.0
+    return s, u
+
+
+@njit(cache=True)
+def _separation(px, py, qx, qy, radius, ax, ay, bx, by):
+    """Result tuple for a core point P0 (thickened by ``radius``) and a link point Q."""
+    vx = qx - px
+    vy = qy - py
+    dist = math.sqrt(vx * vx + vy * vy)
+    if dist > 0.0:
+        nx = vx / dist
+        ny = vy / dist
+    else:  # Q lies on the core: use the link's left normal, any unit vector would do
+        lx = bx - ax
+        ly = by - ay
+        ll = math.sqrt(lx * lx + ly * ly)
+        nx = -ly / ll
+        ny = lx / ll
+    return dist - radius, px + radius * nx, py + radius * ny, qx, qy, nx, ny
+
+
+@njit(cache=True)
+def _point_in_convex(verts, count, x, y):
+    for i in range(count):
+        j = i + 1 if i + 1 < count else 0
+        ex = verts[j, 0] - verts[i, 0]
+        ey = verts[j, 1] - verts[i, 1]
+        if ex * (y - verts[i, 1]) - ey * (x - verts[i, 0]) < 0.0:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _polygon_closest(verts, count, ox, oy, ax, ay, bx, by):
+    best = math.inf
+    bpx = bpy = bqx = bqy = 0.0
+    for i in range(count):
+        j = i + 1 if i + 1 < count else 0
+        cx = verts[i, 0] + ox
+        cy = verts[i, 1] + oy
+        dx = verts[j, 0] + ox
+        dy = verts[j, 1] + oy
+        s, u = segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy)
+        qx = ax + s * (bx - ax)
+        qy = ay + s * (by - ay)
+        px = cx + u * (dx - cx)
+        py = cy + u * (dy - cy)
+        dist2 = (qx - px) ** 2 + (qy - py) ** 2
+        if dist2 < best:
+            best = dist2
+            bpx, bpy, bqx, bqy = px, py, qx, qy
+    inside = _point_in_convex(verts, count, ax - ox, ay - oy) or _point_in_convex(
+        verts, count, bx - ox, by - oy
+    )
+    if best > 0.0 and not inside:
+        return _separation(bpx, bpy, bqx, bqy, 0.0, ax, ay, bx, by)
+    return _polygon_penetration(verts, count, ox, oy, ax, ay, bx, by)
+
+
+@njit(cache=True)
+def _polygon_penetration(verts, count, ox, oy, ax, ay, bx, by):
+    """Overlapping link and polygon: the separating-axis minimum overlap as -d."""
+    best = math.inf
+    bnx = bny = 0.0
+    for k in range(count + 1):
+        if k < count:  # outward normal of polygon edge k
+            j = k + 1 if k + 1 < count else 0
+            ex = verts[j, 0] - verts[k, 0]
+            ey = verts[j, 1] - verts[k, 1]
+            nx, ny = ey, -ex
+        else:  # the link's normal
+            nx, ny = -(by - ay), bx - ax
+        norm = math.sqrt(nx * nx + ny * ny)
+        nx /= norm
+        ny /= norm
+        pmin = math.inf
+        pmax = -math.inf
+        for i in range(count):
+            proj = (verts[i, 0] + ox) * nx + (verts[i, 1] + oy) * ny
+            pmin = min(pmin, proj)
+            pmax = max(pmax, proj)
+        sa = ax * nx + ay * ny
+        sb = bx * nx + by * ny
+        smin = min(sa, sb)
+        smax = max(sa, sb)
+        # Push the link along +n (overlap pmax - smin) or along -n (overlap smax - pmin).
+        if pmax - smin < best:
+            best = pmax - smin
+            bnx, bny = nx, ny
+        if smax - pmin < best:
+            best = smax - pmin
+            bnx, bny = -nx, -ny
+    # Deepest link point along -n, and where it would leave the polygon.
+    if ax * bnx + ay * bny <= bx * bnx + by * bny:
+        qx, qy = ax, ay
+    else:
+        qx, qy = bx, by
+    return -best, qx + best * bnx, qy + best * bny, qx, qy, bnx, bny
+
+
+@njit(cache=True)
+def link_obstacle_closest(model, o, t, ax, ay, bx, by):
+    """Closest points between the link segment A-B and obstacle ``o`` at time ``t``.
+
+    Returns ``(d, px, py, qx, qy, nx, ny)`` as described in the module docstring.
+    """
+    ox, oy, _, _ = obstacle_motion_at(model, o, t)
+    shape = model.obstacle_shape[o]
+    g = model.obstacle_geometry[o]
+    if shape == SHAPE_CIRCLE:
+        cx = g[0] + ox
+        cy = g[1] + oy
+        lx = bx - ax
+        ly = by - ay
+        s = _clamp01(((cx - ax) * lx + (cy - ay) * ly) / (lx * lx + ly * ly))
+        return _separation(cx, cy, ax + s * lx, ay + s * ly, g[2], ax, ay, bx, by)
+    if shape == SHAPE_SEGMENT:
+        cx = g[0] + ox
+        cy = g[1] + oy
+        dx = g[2] + ox
+        dy = g[3] + oy
+        s, u = segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy)
+        return _separation(
+            cx + u * (dx - cx),
+            cy + u * (dy - cy),
+            ax + s * (bx - ax),
+            ay + s * (by - ay),
+            g[4],
+            ax,
+            ay,
+            bx,
+            by,
+        )
+    return _polygon_closest(
+        model.obstacle_vertices[o], model.obstacle_vertex_count[o], ox, oy, ax, ay, bx, by
+    )

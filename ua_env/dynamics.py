@@ -1,0 +1,204 @@
+"""Rigid-body dynamics of the planar n-link chain (DESIGN.md section 1).
+
+With absolute link angles ``theta = T q`` (``T`` the lower-triangular matrix of ones) and the
+constant coupling matrix
+
+    A_jk = sum over i >= max(j, k) of m_i L_ij L_ik,   L_ij = l_j (j < i), r_i (j = i), 0 (j > i)
+
+the equations of motion in relative coordinates are
+
+    D_jk = A_jk cos(theta_j - theta_k) + I_j delta_jk,   S_jk = A_jk sin(theta_j - theta_k)
+    M(q) = T^T D T,   h(q, qdot) = T^T (S (T qdot)^2),   M qddot + h = tau + Q_v.
+
+Everything here is compiled with numba and written against preallocated output arrays, so the
+scalar env, :func:`ua_env.simulate` and the batch engine all run exactly this code. The
+functions take ``cos_t, sin_t``: cosines and sines of the *absolute* angles, computed once per
+state by :func:`absolute_trig` (the differences follow from products, which saves the
+trigonometric calls that dominate the cost of a step).
+
+:class:`ArmDynamics` wraps the kernels for interactive use and for tests.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ua_env.scenario import Arm
+
+__all__ = [
+    "ArmDynamics",
+    "absolute_rates",
+    "absolute_trig",
+    "bias_forces_into",
+    "coupling_matrix",
+    "joint_positions_into",
+    "mass_matrix_into",
+]
+
+
+def coupling_matrix(masses, lengths, coms) -> np.ndarray:
+    """The constant matrix A of DESIGN.md section 1 [kg m^2]."""
+    masses = np.asarray(masses, dtype=np.float64)
+    lengths = np.asarray(lengths, dtype=np.float64)
+    coms = np.asarray(coms, dtype=np.float64)
+    n = masses.size
+    lever = np.zeros((n, n))  # lever[i, j] = L_ij
+    for i in range(n):
+        lever[i, :i] = lengths[:i]
+        lever[i, i] = coms[i]
+    return np.einsum("i,ij,ik->jk", masses, lever, lever)
+
+
+@njit(cache=True)
+def absolute_trig(q, cos_t, sin_t):
+    """Fill cos_t, sin_t with the cosines and sines of the absolute angles theta = T q."""
+    theta = 0.0
+    for i in range(q.shape[0]):
+        theta += q[i]
+        cos_t[i] = math.cos(theta)
+        sin_t[i] = math.sin(theta)
+
+
+@njit(cache=True)
+def absolute_rates(qdot, omega):
+    """omega = T qdot, the absolute angular rates of the links [rad/s]."""
+    acc = 0.0
+    for i in range(qdot.shape[0]):
+        acc += qdot[i]
+        omega[i] = acc
+
+
+@njit(cache=True)
+def mass_matrix_into(coupling, inertias, cos_t, sin_t, out):
+    """out = M(q) = T^T D T, computed with suffix sums in O(n^2)."""
+    n = cos_t.shape[0]
+    # out[j, b] first holds sum over k >= b of D_jk (row suffix sums of D) ...
+    for j in range(n):
+        acc = 0.0
+        for k in range(n - 1, -1, -1):
+            d = coupling[j, k] * (cos_t[j] * cos_t[k] + sin_t[j] * sin_t[k])
+            if j == k:
+                d += inertias[j]
+            acc += d
+            out[j, k] = acc
+    # ... then column suffix sums over j >= a give T^T D T.
+    for b in range(n):
+        acc = 0.0
+        for a in range(n - 1, -1, -1):
+            acc += out[a, b]
+            out[a, b] = acc
+
+
+@njit(cache=True)
+def bias_forces_into(coupling, cos_t, sin_t, qdot, omega_sq, out):
+    """out = h(q, qdot) = T^T (S omega^2): Coriolis and centrifugal terms [N m].
+
+    ``omega_sq`` is scratch of length n (it ends holding the squared absolute rates).
+    """
+    n = cos_t.shape[0]
+    acc = 0.0
+    for i in range(n):
+        acc += qdot[i]
+        omega_sq[i] = acc * acc
+    # g_j = sum_k A_jk sin(theta_j - theta_k) omega_k^2, then h_a = sum over j >= a of g_j.
+    total = 0.0
+    for j in range(n - 1, -1, -1):
+        g = 0.0
+        for k in range(n):
+            g += coupling[j, k] * (sin_t[j] * cos_t[k] - cos_t[j] * sin_t[k]) * omega_sq[k]
+        total += g
+        out[j] = total
+
+
+@njit(cache=True)
+def joint_positions_into(lengths, cos_t, sin_t, out):
+    """out[i] = position of joint i (out[0] is the base, out[n] the tip) [m]; shape (n+1, 2)."""
+    x = 0.0
+    y = 0.0
+    out[0, 0] = 0.0
+    out[0, 1] = 0.0
+    for i in range(cos_t.shape[0]):
+        x += lengths[i] * cos_t[i]
+        y += lengths[i] * sin_t[i]
+        out[i + 1, 0] = x
+        out[i + 1, 1] = y
+
+
+class ArmDynamics:
+    """The dynamics of one :class:`~ua_env.scenario.Arm`, evaluated at single states.
+
+    A convenience for users and tests; the hot loops call the kernels directly.
+
+    >>> from ua_env import load_scenario
+    >>> dyn = ArmDynamics(load_scenario("paper").arm)
+    >>> dyn.mass_matrix([0.0, 0.0, 0.0]).shape
+    (3, 3)
+    """
+
+    def __init__(self, arm: Arm):
+        self.arm = arm
+        self.n = arm.n_joints
+        self.lengths = np.asarray(arm.lengths, dtype=np.float64)
+        self.inertias = np.asarray(arm.inertias, dtype=np.float64)
+        self.coupling = coupling_matrix(arm.masses, arm.lengths, arm.com)
+
+    def _trig(self, q):
+        q = np.asarray(q, dtype=np.float64)
+        if q.shape != (self.n,):
+            raise ValueError(f"q must have shape ({self.n},), got {q.shape}")
+        c = np.empty(self.n)
+        s = np.empty(self.n)
+        absolute_trig(q, c, s)
+        return c, s
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q) [kg m^2], symmetric positive definite."""
+        c, s = self._trig(q)
+        out = np.empty((self.n, self.n))
+        mass_matrix_into(self.coupling, self.inertias, c, s, out)
+        return out
+
+    def bias_forces(self, q, qdot) -> np.ndarray:
+        """h(q, qdot) [N m]."""
+        c, s = self._trig(q)
+        qdot = np.asarray(qdot, dtype=np.float64)
+        if qdot.shape != (self.n,):
+            raise ValueError(f"qdot must have shape ({self.n},), got {qdot.shape}")
+        out = np.empty(self.n)
+        bias_forces_into(self.coupling, c, s, qdot, np.empty(self.n), out)
+        return out
+
+    def kinetic_energy(self, q, qdot) -> float:
+        """qdot^T M(q) qdot / 2 [J]."""
+        qdot = np.asarray(qdot, dtype=np.float64)
+        return 0.5 * float(qdot @ self.mass_matrix(q) @ qdot)
+
+    def joint_positions(self, q) -> np.ndarray:
+        """Positions of the joints and the tip, shape (n+1, 2) [m]."""
+        c, s = self._trig(q)
+        out = np.empty((self.n + 1, 2))
+        joint_positions_into(self.lengths, c, s, out)
+        return out
+
+    def point(self, q, link: int, distance: float) -> np.ndarray:
+        """Position of the point ``distance`` [m] along ``link`` from its proximal joint."""
+        c, s = self._trig(q)
+        joints = self.joint_positions(q)
+        return joints[link] + distance * np.array([c[link], s[link]])
+
+    def point_jacobian(self, q, link: int, distance: float) -> np.ndarray:
+        """J = d(point)/dq in relative coordinates, shape (2, n).
+
+        Column k is z x (point - joint_k) for k <= link and zero beyond: a revolute joint
+        moves every point distal to it on a circle about itself.
+        """
+        p = self.point(q, link, distance)
+        joints = self.joint_positions(q)
+        jac = np.zeros((2, self.n))
+        for k in range(link + 1):
+            jac[0, k] = -(p[1] - joints[k, 1])
+            jac[1, k] = p[0] - joints[k, 0]
+        return jac

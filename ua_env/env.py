@@ -1,0 +1,349 @@
+"""The Gymnasium environment: pick the active partly stable controller, interval by interval."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ua_env.integrator import NO_OBSTACLE, admissible_into, advance, clearance_at, observe_into
+from ua_env.model import make_workspace
+from ua_env.outcome import Outcome, failure_penalty, penalised_score
+from ua_env.scenario import Scenario
+from ua_env.simulate import model_for
+
+__all__ = ["UnderactuatedAvoidEnv", "observation_size"]
+
+
+def observation_size(n_joints: int) -> int:
+    """Length of the observation vector for an arm of ``n_joints`` joints: 9 n + 1."""
+    return 9 * n_joints + 1
+
+
+class UnderactuatedAvoidEnv(gym.Env):
+    """Collision-free rest-to-rest motion of an underactuated planar arm by switching PSCs.
+
+    ## Description
+
+    A planar arm of n revolute joints, some of them passive (no motor), must move from its
+    start state to a goal state without touching the obstacles. It cannot be commanded
+    directly: at the start of every switching interval the agent picks one of the C(n, m)
+    *partly stable controllers* (PSC) of Liu, Yu, Liu and Zhang, each of which drives m of
+    the n coordinates to the goal with a PD law (eq. 19) while the others move as the passive
+    dynamics dictate. A virtual spring-damper around every obstacle (VSDM, eq. 15-18) pushes
+    the arm away from it. The default scenario is the paper's: a 3-link arm with its last
+    joint passive, one circular obstacle, 20 intervals of 0.5 s (see
+    ``ua_env/scenarios/paper.toml`` and ``docs/``).
+
+    ## Action Space
+
+    ``Discrete(C(n, m))``: the index of the PSC to hold for the next interval, PSCs numbered
+    in lexicographic order of the coordinates they control. For the paper's arm: 0 controls
+    (q1, q2), 1 controls (q1, q3), 2 controls (q2, q3) -- the paper's control laws 1-3.
+    A PSC whose passive block is near-singular at the current state is *inadmissible*:
+    ``info["action_mask"]`` and :meth:`action_masks` mark it False. Choosing it anyway ends
+    the episode with outcome "singular".
+
+    ## Observation Space
+
+    ``Box(shape=(9 n + 1,), dtype=float32)``, every entry clipped to the box:
+
+    | index               | observation                                               | unit  |
+    |---------------------|-----------------------------------------------------------|-------|
+    | 0 .. n-1            | sin q_i (relative joint angles)                           | -     |
+    | n .. 2n-1           | cos q_i                                                   | -     |
+    | 2n .. 3n-1          | q_i - q_d,i(t), error to the desired angles               | rad   |
+    | 3n .. 4n-1          | qdot_i                                                    | rad/s |
+    | 4n                  | time left in the horizon                                  | s     |
+    | 4n+1+5i .. 4n+5+5i  | link i's nearest obstacle: P - Q (x, y), signed distance  | m     |
+    |                     | d, and that obstacle's velocity (x, y)                    | m/s   |
+
+    P is the closest obstacle point and Q the closest link point. Beyond
+    ``limits.sensing_range`` the offset is shortened to that range and d reads as the range.
+
+    ## Rewards
+
+    ``reward = -reward_scale * (sum of e_k^T W e_k over the interval's steps)``, eq. (21)
+    with e_k = x_k - x_d(t_k). An episode that fails additionally receives
+    ``-reward_scale * (2 N - k + 1) * C`` on its last step (k steps run, C the per-step cost
+    bound; see :mod:`ua_env.outcome`). So the undiscounted return is always
+    ``-reward_scale * score``, and with the default ``reward_scale = 1`` it is exactly ``-E``
+    for a completed episode. Every failure returns less than every completed episode, and an
+    earlier failure never returns more than a later one.
+
+    ## Starting State
+
+    The scenario's start state (the paper: all zero). The env is deterministic; ``seed``
+    only seeds ``np_random`` for wrappers and subclasses.
+
+    ## Episode End
+
+    * Termination, outcome "completed": all K intervals ran.
+    * Termination, outcome "collision": a link touched an obstacle (signed distance <= 0).
+    * Termination, outcome "singular": the active PSC became inadmissible.
+    * Termination, outcome "diverged": non-finite state or speed/angle error past the limits.
+    * Truncation: by the ``TimeLimit`` of ``gym.make`` (K steps for the registered ids).
+
+    ## Info
+
+    ``energy`` (this interval's cost), ``total_energy``, ``min_clearance`` (this interval, m),
+    ``episode_min_clearance``, ``torque`` (actuated torques at the start of every step of
+    the interval, shape (steps, m), N m), ``outcome`` ("running" until the end),
+    ``action_mask``, ``time`` (s), ``steps`` (RK4 steps run so far), and at the end
+    ``score``.
+
+    ## Arguments
+
+    ``scenario``: a built-in name, a TOML path or a :class:`~ua_env.scenario.Scenario`
+    (default ``"paper"``). ``virtual_force``: False turns the VSDM off (the paper's CTM
+    comparison). ``reward_scale``: multiplies every reward (default 1.0). ``render_mode``:
+    ``"rgb_array"`` or ``"human"`` (pygame, imported on first render).
+
+    ``gym.make("UnderactuatedAvoid-v0", scenario=...)`` keeps the id's ``TimeLimit`` of 20;
+    for a scenario with a different K pass ``max_episode_steps=scenario.n_intervals`` too.
+
+    ## Version History
+
+    * v0: first release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        scenario: Scenario | str | Path = "paper",
+        *,
+        virtual_force: bool = True,
+        reward_scale: float = 1.0,
+        render_mode: str | None = None,
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        if not (isinstance(reward_scale, int | float) and math.isfinite(reward_scale)):
+            raise ValueError(f"reward_scale must be a finite number, got {reward_scale!r}")
+        if reward_scale <= 0:
+            raise ValueError(f"reward_scale must be positive, got {reward_scale!r}")
+        self.scenario, self.model = model_for(scenario)
+        self.virtual_force = bool(virtual_force)
+        self.reward_scale = float(reward_scale)
+        self.render_mode = render_mode
+
+        model = self.model
+        self.n_controllers = int(model.psc_controlled.shape[0])
+        self.action_space = spaces.Discrete(self.n_controllers)
+        self._obs_low, self._obs_high = self._observation_bounds()
+        self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
+
+        self._ws = make_workspace(model)
+        self._state = np.zeros(2 * model.n)
+        self._obs64 = np.zeros(observation_size(model.n))
+        self._states = np.zeros((model.n_steps + 1, 2 * model.n))
+        self._clearances = np.zeros(model.n_steps + 1)
+        self._torques = np.zeros((model.n_steps, model.m))
+        self._mask = np.zeros(self.n_controllers, dtype=np.bool_)
+        self._steps = 0
+        self._energy = 0.0
+        self._min_clearance = math.inf
+        self._outcome: Outcome | None = None
+        self._needs_reset = True
+        self._renderer = None
+        self._warned_time_limit = False
+
+    # ------------------------------------------------------------------------------
+    def _observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        model, scenario = self.model, self.scenario
+        n = model.n
+        goal_speed = np.abs(np.asarray(scenario.goal[n:]))
+        if scenario.controller.nominal == "quintic":
+            delta = np.abs(np.asarray(scenario.goal[:n]) - np.asarray(scenario.start[:n]))
+            goal_speed = np.maximum(goal_speed, 1.875 * delta / model.nominal_duration)
+        obstacle_speed = 1.0
+        for obstacle in scenario.obstacles:
+            mo = obstacle.motion
+            if mo.kind == "linear":
+                obstacle_speed = max(obstacle_speed, *map(abs, mo.velocity))
+            elif mo.kind == "periodic":
+                w = 2 * math.pi * mo.frequency
+                obstacle_speed = max(obstacle_speed, *(abs(a) * w for a in mo.amplitude))
+        reach = model.sensing_range
+        high = np.concatenate(
+            [
+                np.ones(2 * n),
+                np.full(n, model.max_angle_error),
+                model.max_speed + goal_speed,
+                [scenario.horizon],
+                np.tile([reach, reach, reach, obstacle_speed, obstacle_speed], n),
+            ]
+        )
+        low = -high
+        low[4 * n] = 0.0
+        return low.astype(np.float32), high.astype(np.float32)
+
+    def _observation(self) -> np.ndarray:
+        t = self._steps * self.model.time_step
+        observe_into(self.model, self._ws, t, self._state, self._obs64)
+        return np.clip(self._obs64.astype(np.float32), self._obs_low, self._obs_high)
+
+    def _update_mask(self) -> np.ndarray:
+        t = self._steps * self.model.time_step
+        admissible_into(self.model, self._ws, t, self._state, self._mask)
+        return self._mask.copy()
+
+    def _check_action(self, action: Any) -> int:
+        value = action
+        if isinstance(value, np.ndarray):
+            if value.size != 1:
+                raise ValueError(f"action must be a single PSC index, got an array of shape {value.shape}")
+            value = value.reshape(()).item() if value.dtype.kind in "iu" else value
+        if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+            raise TypeError(
+                f"action must be an integer PSC index in 0 .. {self.n_controllers - 1}, "
+                f"got {action!r} of type {type(action).__name__}"
+            )
+        if not 0 <= int(value) < self.n_controllers:
+            raise ValueError(
+                f"action {int(value)} is outside Discrete({self.n_controllers}): "
+                f"valid PSC indices are 0 .. {self.n_controllers - 1}"
+            )
+        return int(value)
+
+    def _info(self, interval_energy: float, interval_clearance: float, steps_run: int) -> dict:
+        first = self._steps - steps_run
+        return {
+            "energy": interval_energy,
+            "total_energy": self._energy,
+            "min_clearance": interval_clearance,
+            "episode_min_clearance": self._min_clearance,
+            "torque": self._torques[first : self._steps].copy(),
+            "outcome": "running" if self._outcome is None else self._outcome.label,
+            "action_mask": self._update_mask(),
+            "time": self._steps * self.model.time_step,
+            "steps": self._steps,
+        }
+
+    # ------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Return the arm to the scenario's start state. ``options`` is not used."""
+        super().reset(seed=seed)
+        self._warn_if_time_limit_mismatch()
+        model = self.model
+        self._state[:] = model.start
+        self._steps = 0
+        self._energy = 0.0
+        clear = clearance_at(model, self._ws, 0.0, self._state)
+        self._min_clearance = math.inf if clear >= NO_OBSTACLE else float(clear)
+        self._states[0] = self._state
+        self._clearances[0] = clear
+        self._outcome = None
+        self._needs_reset = False
+        return self._observation(), self._info(0.0, self._min_clearance, 0)
+
+    def step(self, action):
+        """Hold PSC ``action`` for one switching interval (``steps_per_interval`` RK4 steps)."""
+        if self._needs_reset:
+            if self._outcome is None:
+                raise RuntimeError("call reset() before step()")
+            raise RuntimeError(
+                f"the episode has ended (outcome {self._outcome.label!r}); call reset() first"
+            )
+        psc = self._check_action(action)
+        model = self.model
+        status, energy, steps_run, clear = advance(
+            model,
+            self._ws,
+            self._state,
+            self._steps,
+            psc,
+            model.steps_per_interval,
+            self.virtual_force,
+            self._states,
+            self._clearances,
+            self._torques,
+        )
+        self._steps += steps_run
+        self._energy += energy
+        interval_clearance = math.inf if clear >= NO_OBSTACLE else float(clear)
+        self._min_clearance = min(self._min_clearance, interval_clearance)
+        reward = -energy
+        terminated = False
+        if status != 0:
+            self._outcome = Outcome(status)
+            reward -= failure_penalty(self._steps, model.n_steps, model.step_cost_bound)
+            terminated = True
+        elif self._steps >= model.n_steps:
+            self._outcome = Outcome.COMPLETED
+            terminated = True
+        self._needs_reset = terminated
+        info = self._info(energy, interval_clearance, steps_run)
+        if terminated:
+            info["score"] = float(
+                penalised_score(self._energy, status, self._steps, model.n_steps, model.step_cost_bound)
+            )
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), reward * self.reward_scale, terminated, False, info
+
+    def action_masks(self) -> np.ndarray:
+        """Admissible PSCs at the current state (True = allowed), as sb3-contrib expects."""
+        return self._mask.copy()
+
+    # ------------------------------------------------------------------------------
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the current state (q, qdot)."""
+        return self._state.copy()
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """States of the current episode so far, shape (steps + 1, 2n)."""
+        return self._states[: self._steps + 1].copy()
+
+    @property
+    def outcome(self) -> Outcome | None:
+        """How the episode ended, or None while it runs."""
+        return self._outcome
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
+            )
+            return None
+        if self._renderer is None:
+            from ua_env.render import ArmRenderer
+
+            self._renderer = ArmRenderer(self.scenario, mode=self.render_mode)
+        return self._renderer.render(
+            self.trajectory, self._steps * self.model.time_step, fps=self.metadata["render_fps"]
+        )
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # pygame surfaces do not pickle; a new one is made on demand
+        return state
+
+    def _warn_if_time_limit_mismatch(self) -> None:
+        spec = self.spec
+        if self._warned_time_limit or spec is None or spec.max_episode_steps is None:
+            return
+        if spec.max_episode_steps != self.model.n_intervals:
+            warnings.warn(
+                f"{spec.id} has max_episode_steps={spec.max_episode_steps} but scenario "
+                f"{self.scenario.name!r} has {self.model.n_intervals} switching intervals; pass "
+                f"max_episode_steps={self.model.n_intervals} to gym.make",
+                stacklevel=3,
+            )
+        self._warned_time_limit = True

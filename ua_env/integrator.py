@@ -1,0 +1,270 @@
+"""The one physics core: closed-loop state derivative, RK4, and the step loop.
+
+Every rollout in ua-env, whether driven by the env one switching interval at a time, by
+:func:`ua_env.simulate` for a whole sequence, or by the batch engine for thousands of
+sequences at once, runs :func:`advance`. It integrates the closed loop (PSC law, passive
+dynamics, virtual force) with classic RK4, evaluating the PSC law and the virtual force at
+every stage, and after each step
+
+1. checks for divergence (a non-finite state, or a speed or angle error beyond the
+   scenario's limits): the step is rejected and the rollout ends "diverged";
+2. adds the step's cost e_k^T W e_k, e_k = x_k - x_d(t_k), to the energy of eq. (21);
+3. measures the clearance of the new configuration; d_m <= 0 ends the rollout "collision"
+   (the colliding step's cost is counted).
+
+An inadmissible PSC at any stage ends the rollout "singular" before the step is taken. The
+state array is only ever overwritten by an accepted step, so it never holds NaN.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from ua_env.closest_points import link_obstacle_closest, obstacle_motion_at
+from ua_env.controllers import actuated_torques_into, desired_motion_into, psc_accelerations
+from ua_env.dynamics import absolute_trig, bias_forces_into, joint_positions_into, mass_matrix_into
+from ua_env.outcome import Outcome
+from ua_env.vsdm import add_virtual_force, joint_kinematics_into, min_clearance
+
+__all__ = [
+    "admissible_into",
+    "advance",
+    "clearance_at",
+    "observe_into",
+    "psc_amplification",
+    "rk4_step",
+    "rollout",
+    "state_derivative",
+]
+
+RUNNING = Outcome.COMPLETED.value  # status 0: nothing went wrong (yet)
+COLLISION = Outcome.COLLISION.value
+SINGULAR = Outcome.SINGULAR.value
+DIVERGED = Outcome.DIVERGED.value
+
+#: Sentinel clearance of a scene without obstacles [m].
+NO_OBSTACLE = 1e300
+
+
+@njit(cache=True)
+def _evaluate(model, ws, t, x, virtual_force):
+    """Everything at (t, x) that does not depend on the PSC: M, h, q_d(t), Q_v."""
+    n = model.n
+    q = x[:n]
+    qd = x[n:]
+    absolute_trig(q, ws.cos_t, ws.sin_t)
+    mass_matrix_into(model.coupling, model.inertias, ws.cos_t, ws.sin_t, ws.mass)
+    bias_forces_into(model.coupling, ws.cos_t, ws.sin_t, qd, ws.omega, ws.bias)
+    desired_motion_into(model, t, ws.q_des, ws.qd_des, ws.qdd_des)
+    ws.force[:] = 0.0
+    if virtual_force and model.obstacle_shape.shape[0] > 0:
+        joint_kinematics_into(model, ws, qd)
+        add_virtual_force(model, ws, t)
+
+
+@njit(cache=True)
+def state_derivative(model, ws, t, x, psc, virtual_force, out):
+    """out = xdot at (t, x) under PSC ``psc``. Returns False if the PSC is inadmissible."""
+    n = model.n
+    _evaluate(model, ws, t, x, virtual_force)
+    kappa = psc_accelerations(model, ws, psc, x[:n], x[n:])
+    if not kappa <= model.singularity_limit:  # also catches NaN
+        return False
+    for i in range(n):
+        out[i] = x[n + i]
+        out[n + i] = ws.qdd[i]
+    return True
+
+
+@njit(cache=True)
+def psc_amplification(model, ws, t, x, psc):
+    """kappa = ||M_PF^-1 M_PP||_inf of PSC ``psc`` at (t, x); see :mod:`ua_env.controllers`."""
+    _evaluate(model, ws, t, x, False)
+    return psc_accelerations(model, ws, psc, x[: model.n], x[model.n :])
+
+
+@njit(cache=True)
+def admissible_into(model, ws, t, x, out):
+    """out[c] = True where PSC c is admissible at (t, x)."""
+    for c in range(model.psc_controlled.shape[0]):
+        out[c] = psc_amplification(model, ws, t, x, c) <= model.singularity_limit
+
+
+@njit(cache=True)
+def rk4_step(model, ws, t, x, psc, virtual_force, torque_out):
+    """One classic RK4 step of length h from (t, x) into ``ws.next_state``.
+
+    ``torque_out`` (length m, or empty) receives the actuated torques at the step's start.
+    Returns False if the PSC was inadmissible at any stage.
+    """
+    n2 = x.shape[0]
+    h = model.time_step
+    stage = ws.stage
+    if not state_derivative(model, ws, t, x, psc, virtual_force, ws.k1):
+        return False
+    if torque_out.shape[0] > 0:
+        actuated_torques_into(model, ws, torque_out)
+    for i in range(n2):
+        stage[i] = x[i] + 0.5 * h * ws.k1[i]
+    if not state_derivative(model, ws, t + 0.5 * h, stage, psc, virtual_force, ws.k2):
+        return False
+    for i in range(n2):
+        stage[i] = x[i] + 0.5 * h * ws.k2[i]
+    if not state_derivative(model, ws, t + 0.5 * h, stage, psc, virtual_force, ws.k3):
+        return False
+    for i in range(n2):
+        stage[i] = x[i] + h * ws.k3[i]
+    if not state_derivative(model, ws, t + h, stage, psc, virtual_force, ws.k4):
+        return False
+    for i in range(n2):
+        ws.next_state[i] = x[i] + (h / 6.0) * (ws.k1[i] + 2.0 * ws.k2[i] + 2.0 * ws.k3[i] + ws.k4[i])
+    return True
+
+
+@njit(cache=True)
+def clearance_at(model, ws, t, x):
+    """Minimum link-obstacle signed distance of the configuration in ``x`` at time ``t``."""
+    if model.obstacle_shape.shape[0] == 0:
+        return NO_OBSTACLE
+    absolute_trig(x[: model.n], ws.cos_t, ws.sin_t)
+    joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints)
+    return min_clearance(model, ws, t)
+
+
+@njit(cache=True)
+def advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques):
+    """Run up to ``n_steps`` steps of PSC ``psc`` from global step index ``step``.
+
+    ``x`` (2n) is updated in place with every accepted step. ``states`` (N+1, 2n),
+    ``clearances`` (N+1,) and ``torques`` (N, m) record step k's results in row k + 1 (k for
+    torques) when they have rows; pass arrays with zero rows to record nothing.
+
+    Returns ``(status, energy, steps_done, min_clear)``: status 0 if all steps ran, else the
+    :class:`~ua_env.outcome.Outcome` value that ended the run; the energy and the minimum
+    clearance of the steps that were accepted.
+    """
+    n = model.n
+    h = model.time_step
+    record = states.shape[0] > 0
+    energy = 0.0
+    min_clear = NO_OBSTACLE
+    done = 0
+    status = RUNNING
+    for j in range(n_steps):
+        k = step + j
+        torque_row = torques[k] if record else torques[:0, 0]
+        if not rk4_step(model, ws, k * h, x, psc, virtual_force, torque_row):
+            status = SINGULAR
+            break
+        t_next = (k + 1) * h
+        desired_motion_into(model, t_next, ws.q_des, ws.qd_des, ws.qdd_des)
+        xn = ws.next_state
+        cost = 0.0
+        runaway = False
+        for i in range(n):
+            eq = xn[i] - ws.q_des[i]
+            ev = xn[n + i] - ws.qd_des[i]
+            if not (abs(eq) <= model.max_angle_error and abs(ev) <= model.max_speed):
+                runaway = True
+            cost += model.weights[i] * eq * eq + model.weights[n + i] * ev * ev
+        if runaway:
+            status = DIVERGED
+            break
+        x[:] = xn
+        energy += cost
+        done += 1
+        clear = clearance_at(model, ws, t_next, x)
+        min_clear = min(min_clear, clear)
+        if record:
+            states[k + 1] = x
+            clearances[k + 1] = clear
+        if clear <= 0.0:
+            status = COLLISION
+            break
+    return status, energy, done, min_clear
+
+
+@njit(cache=True)
+def rollout(model, ws, sequence, virtual_force, x, states, clearances, torques):
+    """Play a whole PSC ``sequence`` (one index per switching interval) from the start.
+
+    ``x`` ends as the last accepted state. Recording arrays as in :func:`advance` (row 0 gets
+    the start). Returns ``(status, energy, steps_done, min_clear)`` for the whole rollout.
+    """
+    x[:] = model.start
+    min_clear = clearance_at(model, ws, 0.0, x)
+    if states.shape[0] > 0:
+        states[0] = x
+        clearances[0] = min_clear
+    energy = 0.0
+    steps = 0
+    status = RUNNING
+    for interval in range(model.n_intervals):
+        status, e, done, clear = advance(
+            model,
+            ws,
+            x,
+            steps,
+            sequence[interval],
+            model.steps_per_interval,
+            virtual_force,
+            states,
+            clearances,
+            torques,
+        )
+        energy += e
+        steps += done
+        min_clear = min(min_clear, clear)
+        if status != RUNNING:
+            break
+    return status, energy, steps, min_clear
+
+
+@njit(cache=True)
+def observe_into(model, ws, t, x, out):
+    """The env's observation at (t, x), float64, layout as in the env's docstring.
+
+    [sin q (n), cos q (n), q - q_d(t) (n), qdot (n), time left (1),
+     per link: (P - Q)_x, (P - Q)_y, d, v_obstacle_x, v_obstacle_y  (5 n)]
+    with the nearest obstacle of each link, saturated at the sensing range.
+    """
+    n = model.n
+    desired_motion_into(model, t, ws.q_des, ws.qd_des, ws.qdd_des)
+    for i in range(n):
+        out[i] = math.sin(x[i])
+        out[n + i] = math.cos(x[i])
+        out[2 * n + i] = x[i] - ws.q_des[i]
+        out[3 * n + i] = x[n + i]
+    out[4 * n] = model.n_steps * model.time_step - t
+    absolute_trig(x[:n], ws.cos_t, ws.sin_t)
+    joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints)
+    reach = model.sensing_range
+    base = 4 * n + 1
+    for i in range(n):
+        best = math.inf
+        fx = fy = vx = vy = 0.0
+        for o in range(model.obstacle_shape.shape[0]):
+            d, px, py, qx, qy, _, _ = link_obstacle_closest(
+                model, o, t, ws.joints[i, 0], ws.joints[i, 1], ws.joints[i + 1, 0], ws.joints[i + 1, 1]
+            )
+            if d < best:
+                best = d
+                fx = px - qx
+                fy = py - qy
+                _, _, vx, vy = obstacle_motion_at(model, o, t)
+        if best > reach:
+            # Saturate: keep the direction, shrink the offset to the sensing range.
+            length = math.sqrt(fx * fx + fy * fy)
+            if length > 0.0 and math.isfinite(best):
+                fx *= reach / length
+                fy *= reach / length
+            else:
+                fx = fy = 0.0
+            best = reach
+        out[base + 5 * i] = fx
+        out[base + 5 * i + 1] = fy
+        out[base + 5 * i + 2] = best
+        out[base + 5 * i + 3] = vx
+        out[base + 5 * i + 4] = vy

@@ -1,0 +1,195 @@
+"""Play one whole switching sequence: :func:`simulate` and its :class:`SimulationResult`.
+
+``simulate`` runs exactly the code the env runs (:func:`ua_env.integrator.advance`, one
+switching interval after another), so stepping the env with the same actions gives the same
+numbers to the last bit.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ua_env.integrator import NO_OBSTACLE, rollout
+from ua_env.model import Model, compile_model, make_workspace
+from ua_env.outcome import Outcome, penalised_score
+from ua_env.scenario import Scenario, load_scenario
+
+__all__ = ["SimulationResult", "simulate", "validate_sequence"]
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_model(scenario: Scenario) -> Model:
+    return compile_model(scenario)
+
+
+def model_for(scenario: Scenario | str | Path) -> tuple[Scenario, Model]:
+    """The scenario (loaded if a name or path) and its compiled model, cached per scenario."""
+    scenario = load_scenario(scenario)
+    return scenario, _cached_model(scenario)
+
+
+def validate_sequence(sequence, n_intervals: int, n_controllers: int) -> np.ndarray:
+    """Check a PSC sequence and return it as an int64 array of length ``n_intervals``.
+
+    Raises ``TypeError`` for non-integer entries and ``ValueError`` for a wrong length or an
+    index outside ``0 .. n_controllers - 1``, naming the offending entry.
+    """
+    array = np.asarray(sequence)
+    if array.dtype == np.bool_ or not (
+        np.issubdtype(array.dtype, np.integer)
+        or (np.issubdtype(array.dtype, np.floating) and np.all(np.mod(array, 1) == 0))
+    ):
+        raise TypeError(
+            f"a PSC sequence must hold integer controller indices, got dtype {array.dtype}"
+        )
+    if array.ndim != 1 or array.shape[0] != n_intervals:
+        raise ValueError(
+            f"a PSC sequence needs one index per switching interval: shape ({n_intervals},), "
+            f"got {array.shape}"
+        )
+    array = array.astype(np.int64)
+    bad = np.flatnonzero((array < 0) | (array >= n_controllers))
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(
+            f"sequence[{i}] = {array[i]} is not a PSC index: valid are 0 .. {n_controllers - 1}"
+        )
+    return array
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """What one rollout did. Arrays cover the steps that ran (``steps`` of them).
+
+    Attributes:
+        scenario: the :class:`~ua_env.scenario.Scenario` that was played.
+        sequence: the PSC index of each switching interval, shape (K,).
+        virtual_force: whether the VSDM force was on (off = the paper's CTM comparison).
+        outcome: how the rollout ended, an :class:`~ua_env.outcome.Outcome`.
+        energy: eq. (21) summed over the steps that ran.
+        score: the penalised score (:mod:`ua_env.outcome`); equals ``energy`` if completed.
+        steps: number of RK4 steps that ran (N if completed).
+        min_clearance: smallest link-obstacle signed distance seen [m] (inf: no obstacles).
+        times: shape (steps + 1,) [s].
+        states: shape (steps + 1, 2n), row 0 is the start.
+        clearances: shape (steps + 1,) [m].
+        torques: actuated torques at the start of each step, shape (steps, m) [N m].
+        controllers: the PSC active during each step, shape (steps,).
+    """
+
+    scenario: Scenario
+    sequence: np.ndarray
+    virtual_force: bool
+    outcome: Outcome
+    energy: float
+    score: float
+    steps: int
+    min_clearance: float
+    times: np.ndarray
+    states: np.ndarray
+    clearances: np.ndarray
+    torques: np.ndarray
+    controllers: np.ndarray
+
+    @property
+    def final_state(self) -> np.ndarray:
+        """The last accepted state (never NaN), shape (2n,)."""
+        return self.states[-1]
+
+    @property
+    def final_angles(self) -> np.ndarray:
+        return self.states[-1, : self.scenario.n_joints]
+
+    @property
+    def max_angle_error(self) -> float:
+        """max_i |q_i - q_d,i| at the end [rad] (the paper reports 0.042 rad)."""
+        n = self.scenario.n_joints
+        return float(np.max(np.abs(self.final_angles - np.asarray(self.scenario.goal[:n]))))
+
+    @property
+    def completed(self) -> bool:
+        return self.outcome is Outcome.COMPLETED
+
+    def summary(self) -> str:
+        """A few human-readable lines."""
+        angles = ", ".join(f"{a:.4f}" for a in self.final_angles)
+        return "\n".join(
+            [
+                f"scenario        {self.scenario.name} "
+                f"({'VSDM' if self.virtual_force else 'no virtual force (CTM)'})",
+                f"sequence        {' '.join(str(int(c)) for c in self.sequence)}",
+                f"outcome         {self.outcome.label} after {self.steps * self.scenario.time_step:g} s"
+                f" ({self.steps} steps)",
+                f"energy E        {self.energy:.6g}",
+                f"score           {self.score:.6g}",
+                f"final angles    ({angles}) rad, max |q - q_d| = {self.max_angle_error:.4f} rad",
+                f"min clearance   {self.min_clearance:.4f} m",
+            ]
+        )
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (no trajectories)."""
+        clearance = self.min_clearance
+        return {
+            "scenario": self.scenario.name,
+            "sequence": [int(c) for c in self.sequence],
+            "virtual_force": self.virtual_force,
+            "outcome": self.outcome.label,
+            "energy": self.energy,
+            "score": self.score,
+            "steps": self.steps,
+            "final_state": [float(v) for v in self.final_state],
+            "max_angle_error": self.max_angle_error,
+            "min_clearance": clearance if math.isfinite(clearance) else None,
+        }
+
+
+def simulate(
+    scenario: Scenario | str | Path, sequence, *, virtual_force: bool = True
+) -> SimulationResult:
+    """Play the PSC ``sequence`` (one index per switching interval) on ``scenario``.
+
+    Args:
+        scenario: a :class:`~ua_env.scenario.Scenario`, a built-in name or a TOML path.
+        sequence: K integer PSC indices (K = ``scenario.n_intervals``).
+        virtual_force: ``False`` switches the VSDM force off (the paper's CTM comparison);
+            collisions still end the rollout.
+
+    >>> result = simulate("paper", [2] * 20)
+    >>> result.outcome.label, result.steps
+    ('completed', 1000)
+    """
+    scenario, model = model_for(scenario)
+    seq = validate_sequence(sequence, model.n_intervals, model.psc_controlled.shape[0])
+    ws = make_workspace(model)
+    n_steps, n2 = model.n_steps, 2 * model.n
+    states = np.zeros((n_steps + 1, n2))
+    clearances = np.zeros(n_steps + 1)
+    torques = np.zeros((n_steps, model.m))
+    x = np.zeros(n2)
+    status, energy, steps, min_clear = rollout(
+        model, ws, seq, bool(virtual_force), x, states, clearances, torques
+    )
+    outcome = Outcome(status)
+    score = penalised_score(energy, status, steps, model.n_steps, model.step_cost_bound)
+    controllers = np.repeat(seq, model.steps_per_interval)[:steps]
+    return SimulationResult(
+        scenario=scenario,
+        sequence=seq,
+        virtual_force=bool(virtual_force),
+        outcome=outcome,
+        energy=float(energy),
+        score=float(score),
+        steps=int(steps),
+        min_clearance=math.inf if min_clear >= NO_OBSTACLE else float(min_clear),
+        times=np.arange(steps + 1) * model.time_step,
+        states=states[: steps + 1],
+        clearances=clearances[: steps + 1],
+        torques=torques[:steps],
+        controllers=controllers,
+    )
