@@ -17,8 +17,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from ua_env.jit import inline_kernel, kernel
 from ua_env.model import MOTION_LINEAR, MOTION_PERIODIC, SHAPE_CIRCLE, SHAPE_SEGMENT
 
 __all__ = ["link_obstacle_closest", "obstacle_motion_at", "segment_segment_params"]
@@ -26,7 +25,7 @@ __all__ = ["link_obstacle_closest", "obstacle_motion_at", "segment_segment_param
 _TINY = 1e-300
 
 
-@njit(cache=True)
+@inline_kernel
 def _clamp01(u):
     if u < 0.0:
         return 0.0
@@ -35,23 +34,23 @@ def _clamp01(u):
     return u
 
 
-@njit(cache=True)
+@inline_kernel
 def obstacle_motion_at(model, o, t):
     """Offset (ox, oy) [m] and velocity (vx, vy) [m/s] of obstacle ``o`` at time ``t``."""
     kind = model.obstacle_motion[o]
-    prm = model.obstacle_motion_params[o]
+    prm = model.obstacle_motion_params  # indexed in 2-D: a row view would cost a refcount
     if kind == MOTION_LINEAR:
-        return prm[0] * t, prm[1] * t, prm[0], prm[1]
+        return prm[o, 0] * t, prm[o, 1] * t, prm[o, 0], prm[o, 1]
     if kind == MOTION_PERIODIC:
-        w = 2.0 * math.pi * prm[2]
-        arg = w * t + prm[3]
+        w = 2.0 * math.pi * prm[o, 2]
+        arg = w * t + prm[o, 3]
         s = math.sin(arg)
         c = w * math.cos(arg)
-        return prm[0] * s, prm[1] * s, prm[0] * c, prm[1] * c
+        return prm[o, 0] * s, prm[o, 1] * s, prm[o, 0] * c, prm[o, 1] * c
     return 0.0, 0.0, 0.0, 0.0
 
 
-@njit(cache=True)
+@inline_kernel
 def segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy):
     """Parameters (s, u) in [0, 1] of the closest points A + s(B-A) and C + u(D-C).
 
@@ -84,7 +83,7 @@ def segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy):
     return s, u
 
 
-@njit(cache=True)
+@inline_kernel
 def _separation(px, py, qx, qy, radius, ax, ay, bx, by):
     """Result tuple for a core point P0 (thickened by ``radius``) and a link point Q."""
     vx = qx - px
@@ -102,27 +101,27 @@ def _separation(px, py, qx, qy, radius, ax, ay, bx, by):
     return dist - radius, px + radius * nx, py + radius * ny, qx, qy, nx, ny
 
 
-@njit(cache=True)
-def _point_in_convex(verts, count, x, y):
+@kernel
+def _point_in_convex(verts, o, count, x, y):
     for i in range(count):
         j = i + 1 if i + 1 < count else 0
-        ex = verts[j, 0] - verts[i, 0]
-        ey = verts[j, 1] - verts[i, 1]
-        if ex * (y - verts[i, 1]) - ey * (x - verts[i, 0]) < 0.0:
+        ex = verts[o, j, 0] - verts[o, i, 0]
+        ey = verts[o, j, 1] - verts[o, i, 1]
+        if ex * (y - verts[o, i, 1]) - ey * (x - verts[o, i, 0]) < 0.0:
             return False
     return True
 
 
-@njit(cache=True)
-def _polygon_closest(verts, count, ox, oy, ax, ay, bx, by):
+@kernel
+def _polygon_closest(verts, o, count, ox, oy, ax, ay, bx, by):
     best = math.inf
     bpx = bpy = bqx = bqy = 0.0
     for i in range(count):
         j = i + 1 if i + 1 < count else 0
-        cx = verts[i, 0] + ox
-        cy = verts[i, 1] + oy
-        dx = verts[j, 0] + ox
-        dy = verts[j, 1] + oy
+        cx = verts[o, i, 0] + ox
+        cy = verts[o, i, 1] + oy
+        dx = verts[o, j, 0] + ox
+        dy = verts[o, j, 1] + oy
         s, u = segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy)
         qx = ax + s * (bx - ax)
         qy = ay + s * (by - ay)
@@ -132,24 +131,24 @@ def _polygon_closest(verts, count, ox, oy, ax, ay, bx, by):
         if dist2 < best:
             best = dist2
             bpx, bpy, bqx, bqy = px, py, qx, qy
-    inside = _point_in_convex(verts, count, ax - ox, ay - oy) or _point_in_convex(
-        verts, count, bx - ox, by - oy
+    inside = _point_in_convex(verts, o, count, ax - ox, ay - oy) or _point_in_convex(
+        verts, o, count, bx - ox, by - oy
     )
     if best > 0.0 and not inside:
         return _separation(bpx, bpy, bqx, bqy, 0.0, ax, ay, bx, by)
-    return _polygon_penetration(verts, count, ox, oy, ax, ay, bx, by)
+    return _polygon_penetration(verts, o, count, ox, oy, ax, ay, bx, by)
 
 
-@njit(cache=True)
-def _polygon_penetration(verts, count, ox, oy, ax, ay, bx, by):
+@kernel
+def _polygon_penetration(verts, o, count, ox, oy, ax, ay, bx, by):
     """Overlapping link and polygon: the separating-axis minimum overlap as -d."""
     best = math.inf
     bnx = bny = 0.0
     for k in range(count + 1):
         if k < count:  # outward normal of polygon edge k
             j = k + 1 if k + 1 < count else 0
-            ex = verts[j, 0] - verts[k, 0]
-            ey = verts[j, 1] - verts[k, 1]
+            ex = verts[o, j, 0] - verts[o, k, 0]
+            ey = verts[o, j, 1] - verts[o, k, 1]
             nx, ny = ey, -ex
         else:  # the link's normal
             nx, ny = -(by - ay), bx - ax
@@ -159,7 +158,7 @@ def _polygon_penetration(verts, count, ox, oy, ax, ay, bx, by):
         pmin = math.inf
         pmax = -math.inf
         for i in range(count):
-            proj = (verts[i, 0] + ox) * nx + (verts[i, 1] + oy) * ny
+            proj = (verts[o, i, 0] + ox) * nx + (verts[o, i, 1] + oy) * ny
             pmin = min(pmin, proj)
             pmax = max(pmax, proj)
         sa = ax * nx + ay * ny
@@ -181,7 +180,7 @@ def _polygon_penetration(verts, count, ox, oy, ax, ay, bx, by):
     return -best, qx + best * bnx, qy + best * bny, qx, qy, bnx, bny
 
 
-@njit(cache=True)
+@inline_kernel
 def link_obstacle_closest(model, o, t, ax, ay, bx, by):
     """Closest points between the link segment A-B and obstacle ``o`` at time ``t``.
 
@@ -189,31 +188,31 @@ def link_obstacle_closest(model, o, t, ax, ay, bx, by):
     """
     ox, oy, _, _ = obstacle_motion_at(model, o, t)
     shape = model.obstacle_shape[o]
-    g = model.obstacle_geometry[o]
+    g = model.obstacle_geometry  # indexed in 2-D, see obstacle_motion_at
     if shape == SHAPE_CIRCLE:
-        cx = g[0] + ox
-        cy = g[1] + oy
+        cx = g[o, 0] + ox
+        cy = g[o, 1] + oy
         lx = bx - ax
         ly = by - ay
         s = _clamp01(((cx - ax) * lx + (cy - ay) * ly) / (lx * lx + ly * ly))
-        return _separation(cx, cy, ax + s * lx, ay + s * ly, g[2], ax, ay, bx, by)
+        return _separation(cx, cy, ax + s * lx, ay + s * ly, g[o, 2], ax, ay, bx, by)
     if shape == SHAPE_SEGMENT:
-        cx = g[0] + ox
-        cy = g[1] + oy
-        dx = g[2] + ox
-        dy = g[3] + oy
+        cx = g[o, 0] + ox
+        cy = g[o, 1] + oy
+        dx = g[o, 2] + ox
+        dy = g[o, 3] + oy
         s, u = segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy)
         return _separation(
             cx + u * (dx - cx),
             cy + u * (dy - cy),
             ax + s * (bx - ax),
             ay + s * (by - ay),
-            g[4],
+            g[o, 4],
             ax,
             ay,
             bx,
             by,
         )
     return _polygon_closest(
-        model.obstacle_vertices[o], model.obstacle_vertex_count[o], ox, oy, ax, ay, bx, by
+        model.obstacle_vertices, o, model.obstacle_vertex_count[o], ox, oy, ax, ay, bx, by
     )

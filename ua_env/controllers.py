@@ -30,8 +30,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from ua_env.jit import inline_kernel
 from ua_env.model import NOMINAL_QUINTIC, Model, Workspace, make_workspace
 
 __all__ = [
@@ -47,7 +47,7 @@ __all__ = [
 SINGULAR_BLOCK = math.inf
 
 
-@njit(cache=True)
+@inline_kernel
 def desired_motion_into(model, t, q_des, qd_des, qdd_des):
     """The desired q_d(t), qdot_d(t), qddot_d(t) of eq. (19).
 
@@ -78,7 +78,7 @@ def desired_motion_into(model, t, q_des, qd_des, qdd_des):
             qdd_des[i] = 0.0
 
 
-@njit(cache=True)
+@inline_kernel
 def _solve_passive_block(block, p):
     """Gauss-Jordan elimination with partial pivoting on [M_PF | M_PP | rhs] (p rows).
 
@@ -112,7 +112,7 @@ def _solve_passive_block(block, p):
     return True
 
 
-@njit(cache=True)
+@inline_kernel
 def psc_accelerations(model, ws, psc, q, qd):
     """Fill ``ws.qdd`` with the accelerations under PSC ``psc``; return its amplification.
 
@@ -127,7 +127,9 @@ def psc_accelerations(model, ws, psc, q, qd):
     for idx in range(model.m):
         i = controlled[idx]
         ws.qdd[i] = (
-            ws.qdd_des[i] + model.kv[i] * (ws.qd_des[i] - qd[i]) + model.kp[i] * (ws.q_des[i] - q[i])
+            ws.qdd_des[i]
+            + model.kv[i] * (ws.qd_des[i] - qd[i])
+            + model.kp[i] * (ws.q_des[i] - q[i])
         )
     block = ws.block
     for a in range(p):
@@ -153,7 +155,7 @@ def psc_accelerations(model, ws, psc, q, qd):
     return kappa
 
 
-@njit(cache=True)
+@inline_kernel
 def actuated_torques_into(model, ws, out):
     """tau_A = (M qddot + h - Q_v)_A from the last evaluation's workspace [N m]."""
     for idx in range(model.m):

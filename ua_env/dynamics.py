@@ -24,8 +24,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from ua_env.jit import inline_kernel
 from ua_env.scenario import Arm
 
 __all__ = [
@@ -52,7 +52,7 @@ def coupling_matrix(masses, lengths, coms) -> np.ndarray:
     return np.einsum("i,ij,ik->jk", masses, lever, lever)
 
 
-@njit(cache=True)
+@inline_kernel
 def absolute_trig(q, cos_t, sin_t):
     """Fill cos_t, sin_t with the cosines and sines of the absolute angles theta = T q."""
     theta = 0.0
@@ -62,7 +62,7 @@ def absolute_trig(q, cos_t, sin_t):
         sin_t[i] = math.sin(theta)
 
 
-@njit(cache=True)
+@inline_kernel
 def absolute_rates(qdot, omega):
     """omega = T qdot, the absolute angular rates of the links [rad/s]."""
     acc = 0.0
@@ -71,7 +71,7 @@ def absolute_rates(qdot, omega):
         omega[i] = acc
 
 
-@njit(cache=True)
+@inline_kernel
 def mass_matrix_into(coupling, inertias, cos_t, sin_t, out):
     """out = M(q) = T^T D T, computed with suffix sums in O(n^2)."""
     n = cos_t.shape[0]
@@ -92,7 +92,7 @@ def mass_matrix_into(coupling, inertias, cos_t, sin_t, out):
             out[a, b] = acc
 
 
-@njit(cache=True)
+@inline_kernel
 def bias_forces_into(coupling, cos_t, sin_t, qdot, omega_sq, out):
     """out = h(q, qdot) = T^T (S omega^2): Coriolis and centrifugal terms [N m].
 
@@ -113,7 +113,7 @@ def bias_forces_into(coupling, cos_t, sin_t, qdot, omega_sq, out):
         out[j] = total
 
 
-@njit(cache=True)
+@inline_kernel
 def joint_positions_into(lengths, cos_t, sin_t, out):
     """out[i] = position of joint i (out[0] is the base, out[n] the tip) [m]; shape (n+1, 2)."""
     x = 0.0

@@ -201,7 +201,9 @@ class UnderactuatedAvoidEnv(gym.Env):
         value = action
         if isinstance(value, np.ndarray):
             if value.size != 1:
-                raise ValueError(f"action must be a single PSC index, got an array of shape {value.shape}")
+                raise ValueError(
+                    f"action must be a single PSC index, got an array of shape {value.shape}"
+                )
             value = value.reshape(()).item() if value.dtype.kind in "iu" else value
         if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
             raise TypeError(
@@ -285,7 +287,9 @@ class UnderactuatedAvoidEnv(gym.Env):
         info = self._info(energy, interval_clearance, steps_run)
         if terminated:
             info["score"] = float(
-                penalised_score(self._energy, status, self._steps, model.n_steps, model.step_cost_bound)
+                penalised_score(
+                    self._energy, status, self._steps, model.n_steps, model.step_cost_bound
+                )
             )
         if self.render_mode == "human":
             self.render()

@@ -20,11 +20,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from ua_env.closest_points import link_obstacle_closest, obstacle_motion_at
 from ua_env.controllers import actuated_torques_into, desired_motion_into, psc_accelerations
 from ua_env.dynamics import absolute_trig, bias_forces_into, joint_positions_into, mass_matrix_into
+from ua_env.jit import inline_kernel, kernel
 from ua_env.outcome import Outcome
 from ua_env.vsdm import add_virtual_force, joint_kinematics_into, min_clearance
 
@@ -48,7 +47,14 @@ DIVERGED = Outcome.DIVERGED.value
 NO_OBSTACLE = 1e300
 
 
-@njit(cache=True)
+@inline_kernel
+def _copy(dst, src):
+    """dst[:] = src for 1-D arrays, without the temporary numba may allocate for a slice."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@inline_kernel
 def _evaluate(model, ws, t, x, virtual_force):
     """Everything at (t, x) that does not depend on the PSC: M, h, q_d(t), Q_v."""
     n = model.n
@@ -64,7 +70,7 @@ def _evaluate(model, ws, t, x, virtual_force):
         add_virtual_force(model, ws, t)
 
 
-@njit(cache=True)
+@inline_kernel
 def state_derivative(model, ws, t, x, psc, virtual_force, out):
     """out = xdot at (t, x) under PSC ``psc``. Returns False if the PSC is inadmissible."""
     n = model.n
@@ -78,21 +84,21 @@ def state_derivative(model, ws, t, x, psc, virtual_force, out):
     return True
 
 
-@njit(cache=True)
+@kernel
 def psc_amplification(model, ws, t, x, psc):
     """kappa = ||M_PF^-1 M_PP||_inf of PSC ``psc`` at (t, x); see :mod:`ua_env.controllers`."""
     _evaluate(model, ws, t, x, False)
     return psc_accelerations(model, ws, psc, x[: model.n], x[model.n :])
 
 
-@njit(cache=True)
+@kernel
 def admissible_into(model, ws, t, x, out):
     """out[c] = True where PSC c is admissible at (t, x)."""
     for c in range(model.psc_controlled.shape[0]):
         out[c] = psc_amplification(model, ws, t, x, c) <= model.singularity_limit
 
 
-@njit(cache=True)
+@kernel
 def rk4_step(model, ws, t, x, psc, virtual_force, torque_out):
     """One classic RK4 step of length h from (t, x) into ``ws.next_state``.
 
@@ -102,28 +108,27 @@ def rk4_step(model, ws, t, x, psc, virtual_force, torque_out):
     n2 = x.shape[0]
     h = model.time_step
     stage = ws.stage
-    if not state_derivative(model, ws, t, x, psc, virtual_force, ws.k1):
-        return False
-    if torque_out.shape[0] > 0:
-        actuated_torques_into(model, ws, torque_out)
+    slopes = ws.slopes
+    _copy(stage, x)
+    # One call site for the derivative keeps the compiled code small (it is inlined).
+    for s in range(4):
+        t_stage = t if s == 0 else (t + h if s == 3 else t + 0.5 * h)
+        if not state_derivative(model, ws, t_stage, stage, psc, virtual_force, slopes[s]):
+            return False
+        if s == 0 and torque_out.shape[0] > 0:
+            actuated_torques_into(model, ws, torque_out)
+        if s < 3:
+            frac = h if s == 2 else 0.5 * h
+            for i in range(n2):
+                stage[i] = x[i] + frac * slopes[s, i]
     for i in range(n2):
-        stage[i] = x[i] + 0.5 * h * ws.k1[i]
-    if not state_derivative(model, ws, t + 0.5 * h, stage, psc, virtual_force, ws.k2):
-        return False
-    for i in range(n2):
-        stage[i] = x[i] + 0.5 * h * ws.k2[i]
-    if not state_derivative(model, ws, t + 0.5 * h, stage, psc, virtual_force, ws.k3):
-        return False
-    for i in range(n2):
-        stage[i] = x[i] + h * ws.k3[i]
-    if not state_derivative(model, ws, t + h, stage, psc, virtual_force, ws.k4):
-        return False
-    for i in range(n2):
-        ws.next_state[i] = x[i] + (h / 6.0) * (ws.k1[i] + 2.0 * ws.k2[i] + 2.0 * ws.k3[i] + ws.k4[i])
+        ws.next_state[i] = x[i] + (h / 6.0) * (
+            slopes[0, i] + 2.0 * slopes[1, i] + 2.0 * slopes[2, i] + slopes[3, i]
+        )
     return True
 
 
-@njit(cache=True)
+@inline_kernel
 def clearance_at(model, ws, t, x):
     """Minimum link-obstacle signed distance of the configuration in ``x`` at time ``t``."""
     if model.obstacle_shape.shape[0] == 0:
@@ -133,7 +138,7 @@ def clearance_at(model, ws, t, x):
     return min_clearance(model, ws, t)
 
 
-@njit(cache=True)
+@kernel
 def advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques):
     """Run up to ``n_steps`` steps of PSC ``psc`` from global step index ``step``.
 
@@ -172,13 +177,13 @@ def advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances,
         if runaway:
             status = DIVERGED
             break
-        x[:] = xn
+        _copy(x, xn)
         energy += cost
         done += 1
         clear = clearance_at(model, ws, t_next, x)
         min_clear = min(min_clear, clear)
         if record:
-            states[k + 1] = x
+            _copy(states[k + 1], x)
             clearances[k + 1] = clear
         if clear <= 0.0:
             status = COLLISION
@@ -186,17 +191,17 @@ def advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances,
     return status, energy, done, min_clear
 
 
-@njit(cache=True)
+@kernel
 def rollout(model, ws, sequence, virtual_force, x, states, clearances, torques):
     """Play a whole PSC ``sequence`` (one index per switching interval) from the start.
 
     ``x`` ends as the last accepted state. Recording arrays as in :func:`advance` (row 0 gets
     the start). Returns ``(status, energy, steps_done, min_clear)`` for the whole rollout.
     """
-    x[:] = model.start
+    _copy(x, model.start)
     min_clear = clearance_at(model, ws, 0.0, x)
     if states.shape[0] > 0:
-        states[0] = x
+        _copy(states[0], x)
         clearances[0] = min_clear
     energy = 0.0
     steps = 0
@@ -222,7 +227,7 @@ def rollout(model, ws, sequence, virtual_force, x, states, clearances, torques):
     return status, energy, steps, min_clear
 
 
-@njit(cache=True)
+@kernel
 def observe_into(model, ws, t, x, out):
     """The env's observation at (t, x), float64, layout as in the env's docstring.
 
@@ -247,7 +252,13 @@ def observe_into(model, ws, t, x, out):
         fx = fy = vx = vy = 0.0
         for o in range(model.obstacle_shape.shape[0]):
             d, px, py, qx, qy, _, _ = link_obstacle_closest(
-                model, o, t, ws.joints[i, 0], ws.joints[i, 1], ws.joints[i + 1, 0], ws.joints[i + 1, 1]
+                model,
+                o,
+                t,
+                ws.joints[i, 0],
+                ws.joints[i, 1],
+                ws.joints[i + 1, 0],
+                ws.joints[i + 1, 1],
             )
             if d < best:
                 best = d

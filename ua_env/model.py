@@ -99,10 +99,7 @@ class Workspace(NamedTuple):
     joints: np.ndarray  # (n+1, 2) joint positions
     joint_vel: np.ndarray  # (n+1, 2) joint velocities
     block: np.ndarray  # (p, 2p+1) augmented passive-block system [M_PF | M_PP | rhs]
-    k1: np.ndarray  # (2n,) RK4 stages
-    k2: np.ndarray
-    k3: np.ndarray
-    k4: np.ndarray
+    slopes: np.ndarray  # (4, 2n) the RK4 slopes k1..k4
     stage: np.ndarray  # (2n,) RK4 stage state
     next_state: np.ndarray  # (2n,)
     features: np.ndarray  # (n, 5) nearest-obstacle features per link
@@ -227,10 +224,7 @@ def make_workspace(model: Model) -> Workspace:
         joints=np.zeros((n + 1, 2)),
         joint_vel=np.zeros((n + 1, 2)),
         block=np.zeros((p, 2 * p + 1)),
-        k1=np.zeros(2 * n),
-        k2=np.zeros(2 * n),
-        k3=np.zeros(2 * n),
-        k4=np.zeros(2 * n),
+        slopes=np.zeros((4, 2 * n)),
         stage=np.zeros(2 * n),
         next_state=np.zeros(2 * n),
         features=np.zeros((n, 5)),

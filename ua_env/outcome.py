@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-from numba import njit
+from ua_env.jit import kernel
 
 __all__ = ["Outcome", "penalised_score", "failure_penalty"]
 
@@ -52,13 +52,13 @@ class Outcome(IntEnum):
         return cls(int(value))
 
 
-@njit(cache=True)
+@kernel
 def failure_penalty(steps_run, n_steps, step_cost_bound):
     """What a failure after ``steps_run`` of ``n_steps`` steps adds to its energy."""
     return (2 * n_steps - steps_run + 1) * step_cost_bound
 
 
-@njit(cache=True)
+@kernel
 def penalised_score(energy, outcome, steps_run, n_steps, step_cost_bound):
     """The score of a rollout: its energy, plus :func:`failure_penalty` if it failed."""
     if outcome == 0:

@@ -25,15 +25,14 @@ spring is unstretched at d_m = d_r and F is continuous there.
 
 from __future__ import annotations
 
-from numba import njit
-
 from ua_env.closest_points import link_obstacle_closest, obstacle_motion_at
+from ua_env.jit import inline_kernel
 from ua_env.model import FORCE_MODEL_PAPER
 
 __all__ = ["add_virtual_force", "joint_kinematics_into", "min_clearance"]
 
 
-@njit(cache=True)
+@inline_kernel
 def joint_kinematics_into(model, ws, qd):
     """Joint positions ``ws.joints`` and velocities ``ws.joint_vel`` from ``ws.cos_t, sin_t``
     and the absolute rates (left in ``ws.omega``)."""
@@ -56,7 +55,7 @@ def joint_kinematics_into(model, ws, qd):
         ws.joint_vel[i + 1, 1] = vy
 
 
-@njit(cache=True)
+@inline_kernel
 def add_virtual_force(model, ws, t):
     """Add every link's VSDM generalized force to ``ws.force``.
 
@@ -88,7 +87,7 @@ def add_virtual_force(model, ws, t):
                     ws.force[k] += (qx - ws.joints[k, 0]) * fy - (qy - ws.joints[k, 1]) * fx
 
 
-@njit(cache=True)
+@inline_kernel
 def min_clearance(model, ws, t):
     """Smallest signed distance between any link and any obstacle [m] (1e300 if none).
 
@@ -98,7 +97,13 @@ def min_clearance(model, ws, t):
     for o in range(model.obstacle_shape.shape[0]):
         for i in range(model.n):
             d = link_obstacle_closest(
-                model, o, t, ws.joints[i, 0], ws.joints[i, 1], ws.joints[i + 1, 0], ws.joints[i + 1, 1]
+                model,
+                o,
+                t,
+                ws.joints[i, 0],
+                ws.joints[i, 1],
+                ws.joints[i + 1, 0],
+                ws.joints[i + 1, 1],
             )[0]
             if d < best:
                 best = d
