@@ -10,9 +10,13 @@ Public API:
 
 * :func:`load_scenario`, :func:`save_scenario`, :class:`Scenario` and its parts;
 * :func:`simulate` (one PSC sequence) and :class:`SimulationResult`;
-* :class:`UnderactuatedAvoidEnv`, :class:`Outcome`.
+* :func:`simulate_batch` (many sequences, compiled, all cores) and :class:`BatchResult`;
+* :class:`UnderactuatedAvoidEnv`, :class:`UnderactuatedAvoidVectorEnv`, :class:`Outcome`;
+* ``ua_env.sb3_vec_env.UnderactuatedAvoidVecEnv``, the Stable-Baselines3 VecEnv (needs the
+  ``rl`` extra, so it is not imported here).
 """
 
+from ua_env.batch import BatchResult, simulate_batch
 from ua_env.env import UnderactuatedAvoidEnv
 from ua_env.outcome import Outcome
 from ua_env.registration import register_envs
@@ -32,11 +36,13 @@ from ua_env.scenario import (
     save_scenario,
 )
 from ua_env.simulate import SimulationResult, simulate
+from ua_env.vector_env import UnderactuatedAvoidVectorEnv
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Arm",
+    "BatchResult",
     "Circle",
     "Controller",
     "Limits",
@@ -48,12 +54,14 @@ __all__ = [
     "Segment",
     "SimulationResult",
     "UnderactuatedAvoidEnv",
+    "UnderactuatedAvoidVectorEnv",
     "VirtualSpringDamper",
     "builtin_scenarios",
     "load_scenario",
     "register_envs",
     "save_scenario",
     "simulate",
+    "simulate_batch",
 ]
 
 register_envs()

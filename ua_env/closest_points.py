@@ -84,6 +84,22 @@ def segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy):
 
 
 @inline_kernel
+def _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
+    """True if segments A-B and C-D cross: each has its ends strictly on both sides of the
+    other's line. Their closest points then coincide only up to rounding, a distance of
+    ~1e-16 that would pass for a (tiny) clearance; the callers report the overlap instead."""
+    ex = bx - ax
+    ey = by - ay
+    fx = dx - cx
+    fy = dy - cy
+    side_c = ex * (cy - ay) - ey * (cx - ax)
+    side_d = ex * (dy - ay) - ey * (dx - ax)
+    side_a = fx * (ay - cy) - fy * (ax - cx)
+    side_b = fx * (by - cy) - fy * (bx - cx)
+    return side_c * side_d < 0.0 and side_a * side_b < 0.0
+
+
+@inline_kernel
 def _separation(px, py, qx, qy, radius, ax, ay, bx, by):
     """Result tuple for a core point P0 (thickened by ``radius``) and a link point Q."""
     vx = qx - px
@@ -116,12 +132,14 @@ def _point_in_convex(verts, o, count, x, y):
 def _polygon_closest(verts, o, count, ox, oy, ax, ay, bx, by):
     best = math.inf
     bpx = bpy = bqx = bqy = 0.0
+    crossed = False
     for i in range(count):
         j = i + 1 if i + 1 < count else 0
         cx = verts[o, i, 0] + ox
         cy = verts[o, i, 1] + oy
         dx = verts[o, j, 0] + ox
         dy = verts[o, j, 1] + oy
+        crossed = crossed or _segments_cross(ax, ay, bx, by, cx, cy, dx, dy)
         s, u = segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy)
         qx = ax + s * (bx - ax)
         qy = ay + s * (by - ay)
@@ -134,7 +152,7 @@ def _polygon_closest(verts, o, count, ox, oy, ax, ay, bx, by):
     inside = _point_in_convex(verts, o, count, ax - ox, ay - oy) or _point_in_convex(
         verts, o, count, bx - ox, by - oy
     )
-    if best > 0.0 and not inside:
+    if best > 0.0 and not inside and not crossed:
         return _separation(bpx, bpy, bqx, bqy, 0.0, ax, ay, bx, by)
     return _polygon_penetration(verts, o, count, ox, oy, ax, ay, bx, by)
 
@@ -202,17 +220,14 @@ def link_obstacle_closest(model, o, t, ax, ay, bx, by):
         dx = g[o, 2] + ox
         dy = g[o, 3] + oy
         s, u = segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy)
-        return _separation(
-            cx + u * (dx - cx),
-            cy + u * (dy - cy),
-            ax + s * (bx - ax),
-            ay + s * (by - ay),
-            g[o, 4],
-            ax,
-            ay,
-            bx,
-            by,
-        )
+        qx = ax + s * (bx - ax)
+        qy = ay + s * (by - ay)
+        px = cx + u * (dx - cx)
+        py = cy + u * (dy - cy)
+        if _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
+            px = qx  # the link passes through the core: distance 0 exactly, d = -radius
+            py = qy
+        return _separation(px, py, qx, qy, g[o, 4], ax, ay, bx, by)
     return _polygon_closest(
         model.obstacle_vertices, o, model.obstacle_vertex_count[o], ox, oy, ax, ay, bx, by
     )

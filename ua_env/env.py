@@ -13,16 +13,12 @@ from gymnasium import spaces
 
 from ua_env.integrator import NO_OBSTACLE, admissible_into, advance, clearance_at, observe_into
 from ua_env.model import make_workspace
+from ua_env.observation import observation_bounds, observation_size
 from ua_env.outcome import Outcome, failure_penalty, penalised_score
 from ua_env.scenario import Scenario
 from ua_env.simulate import model_for
 
-__all__ = ["UnderactuatedAvoidEnv", "observation_size"]
-
-
-def observation_size(n_joints: int) -> int:
-    """Length of the observation vector for an arm of ``n_joints`` joints: 9 n + 1."""
-    return 9 * n_joints + 1
+__all__ = ["UnderactuatedAvoidEnv"]
 
 
 class UnderactuatedAvoidEnv(gym.Env):
@@ -139,7 +135,7 @@ class UnderactuatedAvoidEnv(gym.Env):
         model = self.model
         self.n_controllers = int(model.psc_controlled.shape[0])
         self.action_space = spaces.Discrete(self.n_controllers)
-        self._obs_low, self._obs_high = self._observation_bounds()
+        self._obs_low, self._obs_high = observation_bounds(self.scenario, model)
         self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
 
         self._ws = make_workspace(model)
@@ -158,35 +154,6 @@ class UnderactuatedAvoidEnv(gym.Env):
         self._warned_time_limit = False
 
     # ------------------------------------------------------------------------------
-    def _observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        model, scenario = self.model, self.scenario
-        n = model.n
-        goal_speed = np.abs(np.asarray(scenario.goal[n:]))
-        if scenario.controller.nominal == "quintic":
-            delta = np.abs(np.asarray(scenario.goal[:n]) - np.asarray(scenario.start[:n]))
-            goal_speed = np.maximum(goal_speed, 1.875 * delta / model.nominal_duration)
-        obstacle_speed = 1.0
-        for obstacle in scenario.obstacles:
-            mo = obstacle.motion
-            if mo.kind == "linear":
-                obstacle_speed = max(obstacle_speed, *map(abs, mo.velocity))
-            elif mo.kind == "periodic":
-                w = 2 * math.pi * mo.frequency
-                obstacle_speed = max(obstacle_speed, *(abs(a) * w for a in mo.amplitude))
-        reach = model.sensing_range
-        high = np.concatenate(
-            [
-                np.ones(2 * n),
-                np.full(n, model.max_angle_error),
-                model.max_speed + goal_speed,
-                [scenario.horizon],
-                np.tile([reach, reach, reach, obstacle_speed, obstacle_speed], n),
-            ]
-        )
-        low = -high
-        low[4 * n] = 0.0
-        return low.astype(np.float32), high.astype(np.float32)
-
     def _observation(self) -> np.ndarray:
         t = self._steps * self.model.time_step
         observe_into(self.model, self._ws, t, self._state, self._obs64)

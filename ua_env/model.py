@@ -13,6 +13,7 @@ from itertools import combinations
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from ua_env.dynamics import coupling_matrix
 from ua_env.scenario import Circle, Polygon, Scenario, Segment
@@ -205,8 +206,12 @@ def compile_model(scenario: Scenario) -> Model:
     )
 
 
+@njit(cache=True)
 def make_workspace(model: Model) -> Workspace:
-    """Allocate the scratch arrays for one rollout of ``model``."""
+    """Allocate the scratch arrays for one rollout of ``model``.
+
+    Compiled, so that the batch engine's threads can each allocate their own.
+    """
     n, m = model.n, model.m
     p = n - m
     return Workspace(

@@ -24,6 +24,7 @@ def register_envs() -> None:
         gym.register(
             id=env_id,
             entry_point="ua_env.env:UnderactuatedAvoidEnv",
+            vector_entry_point="ua_env.vector_env:UnderactuatedAvoidVectorEnv",
             kwargs=dict(kwargs),
             max_episode_steps=max_steps,
         )

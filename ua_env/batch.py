@@ -1,0 +1,178 @@
+"""Many rollouts at once: :func:`simulate_batch`, compiled, on all cores, without the GIL.
+
+The batch engine is a parallel loop around the same :func:`ua_env.integrator.rollout` that
+:func:`ua_env.simulate` and the env run, so row b of a batch equals
+``simulate(scenario, sequences[b])`` to the last bit, whatever the number of threads (each
+row is computed by one thread from its own workspace; rows never interact).
+
+Threads: numba's, ``numba.set_num_threads(k)`` or the ``NUMBA_NUM_THREADS`` environment
+variable choose how many (default: all cores).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from ua_env.integrator import NO_OBSTACLE, rollout
+from ua_env.model import make_workspace
+from ua_env.outcome import Outcome, penalised_score
+from ua_env.scenario import Scenario
+from ua_env.simulate import model_for
+
+__all__ = ["BatchResult", "simulate_batch", "validate_sequences"]
+
+
+def validate_sequences(sequences, n_intervals: int, n_controllers: int) -> np.ndarray:
+    """Check a (B, K) array of PSC indices and return it as C-contiguous int64.
+
+    Raises ``TypeError`` for a non-integer dtype, ``ValueError`` for a wrong shape, an empty
+    batch or an index out of range (naming the first offending row and column).
+    """
+    array = np.asarray(sequences)
+    if array.dtype == np.bool_ or not np.issubdtype(array.dtype, np.integer):
+        raise TypeError(
+            f"sequences must be an integer array of PSC indices, got dtype {array.dtype}"
+        )
+    if array.ndim != 2 or array.shape[1] != n_intervals:
+        raise ValueError(
+            f"sequences must have shape (B, {n_intervals}): one row of K = {n_intervals} PSC "
+            f"indices per rollout; got shape {array.shape}"
+        )
+    if array.shape[0] == 0:
+        raise ValueError("sequences is empty: give at least one row")
+    bad = np.argwhere((array < 0) | (array >= n_controllers))
+    if bad.size:
+        row, col = (int(v) for v in bad[0])
+        raise ValueError(
+            f"sequences[{row}, {col}] = {array[row, col]} is not a PSC index: "
+            f"valid are 0 .. {n_controllers - 1}"
+        )
+    return np.ascontiguousarray(array, dtype=np.int64)
+
+
+@njit(parallel=True, nogil=True, cache=True)
+def _rollout_rows(model, sequences, virtual_force, record, chunks, out_status, out_energy,
+                  out_steps, out_clear, out_final, out_traj):  # fmt: skip
+    rows = sequences.shape[0]
+    n2 = 2 * model.n
+    for c in prange(chunks):
+        ws = make_workspace(model)
+        x = np.zeros(n2)
+        length = model.n_steps + 1 if record else 0
+        states = np.zeros((length, n2))
+        clearances = np.zeros(length)
+        torques = np.zeros((max(length - 1, 0), model.m))
+        for b in range(c, rows, chunks):
+            status, energy, steps, clear = rollout(
+                model, ws, sequences[b], virtual_force, x, states, clearances, torques
+            )
+            out_status[b] = status
+            out_energy[b] = energy
+            out_steps[b] = steps
+            out_clear[b] = clear
+            for i in range(n2):
+                out_final[b, i] = x[i]
+            if record:
+                for k in range(model.n_steps + 1):
+                    row = k if k <= steps else steps  # hold the last state after a failure
+                    for i in range(n2):
+                        out_traj[b, k, i] = states[row, i]
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-row results of :func:`simulate_batch` (B rows).
+
+    Attributes:
+        outcome: (B,) int8, :class:`~ua_env.outcome.Outcome` values.
+        energy: (B,) eq. (21) over the steps each rollout ran.
+        score: (B,) the penalised score of :mod:`ua_env.outcome`.
+        steps: (B,) RK4 steps run.
+        min_clearance: (B,) [m]; inf without obstacles.
+        final_state: (B, 2n) the last accepted state of each rollout.
+        trajectories: (B, N+1, 2n) float32 if asked for, else None; after a failure the
+            last accepted state is repeated to the end.
+    """
+
+    outcome: np.ndarray
+    energy: np.ndarray
+    score: np.ndarray
+    steps: np.ndarray
+    min_clearance: np.ndarray
+    final_state: np.ndarray
+    trajectories: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(self.outcome.shape[0])
+
+    @property
+    def completed(self) -> np.ndarray:
+        """(B,) bool, the rollouts that ran the whole horizon."""
+        return self.outcome == Outcome.COMPLETED
+
+    def outcome_counts(self) -> dict[str, int]:
+        """How many rows ended in each outcome, by label."""
+        return {o.label: int(np.sum(self.outcome == o)) for o in Outcome}
+
+    def best(self) -> int:
+        """Index of the row with the lowest score."""
+        return int(np.argmin(self.score))
+
+
+def simulate_batch(
+    scenario: Scenario | str | Path,
+    sequences,
+    *,
+    virtual_force: bool = True,
+    trajectories: bool = False,
+) -> BatchResult:
+    """Play every row of ``sequences`` (shape (B, K), PSC indices) on ``scenario``.
+
+    Runs in compiled code over all numba threads and releases the GIL. Row b equals
+    ``ua_env.simulate(scenario, sequences[b], virtual_force=...)``.
+
+    >>> import numpy as np
+    >>> result = simulate_batch("paper", np.full((4, 20), 2))
+    >>> result.outcome_counts()["completed"]
+    4
+    """
+    scenario, model = model_for(scenario)
+    seqs = validate_sequences(sequences, model.n_intervals, model.psc_controlled.shape[0])
+    rows, n2 = seqs.shape[0], 2 * model.n
+    status = np.zeros(rows, dtype=np.int64)
+    energy = np.zeros(rows)
+    steps = np.zeros(rows, dtype=np.int64)
+    clear = np.zeros(rows)
+    final = np.zeros((rows, n2))
+    traj = np.zeros((rows, model.n_steps + 1, n2) if trajectories else (0, 1, n2), np.float32)
+    # Strided chunks: rows end early at different times, striding balances the threads.
+    chunks = min(rows, 4 * numba.get_num_threads())
+    _rollout_rows(
+        model, seqs, bool(virtual_force), bool(trajectories), chunks, status, energy, steps,
+        clear, final, traj,
+    )  # fmt: skip
+    score = _scores(energy, status, steps, model.n_steps, model.step_cost_bound)
+    clear[clear >= NO_OBSTACLE] = math.inf
+    return BatchResult(
+        outcome=status.astype(np.int8),
+        energy=energy,
+        score=score,
+        steps=steps,
+        min_clearance=clear,
+        final_state=final,
+        trajectories=traj if trajectories else None,
+    )
+
+
+@njit(cache=True)
+def _scores(energy, status, steps, n_steps, step_cost_bound):
+    out = np.empty(energy.shape[0])
+    for b in range(energy.shape[0]):
+        out[b] = penalised_score(energy[b], status[b], steps[b], n_steps, step_cost_bound)
+    return out

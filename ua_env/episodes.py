@@ -1,0 +1,223 @@
+"""Many episodes stepped together: the bookkeeping under both vector envs.
+
+:class:`EpisodeBatch` holds E episodes of one scenario as arrays and advances all of them
+by one switching interval in a single compiled, parallel call to the same
+:func:`ua_env.integrator.advance` that the scalar env runs. It knows nothing of autoreset
+conventions; :class:`ua_env.vector_env.UnderactuatedAvoidVectorEnv` (Gymnasium) and
+:class:`ua_env.sb3_vec_env.UnderactuatedAvoidVecEnv` (Stable-Baselines3) put theirs on top.
+
+Rewards follow the scalar env exactly: ``-(interval energy)``, and on a failure also
+``-failure_penalty(...)`` (:mod:`ua_env.outcome`), times ``reward_scale``.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from ua_env.integrator import NO_OBSTACLE, admissible_into, advance, clearance_at, observe_into
+from ua_env.model import Model, make_workspace
+from ua_env.observation import observation_bounds, observation_size
+from ua_env.outcome import failure_penalty, penalised_score
+from ua_env.scenario import Scenario
+
+__all__ = ["EpisodeBatch", "RUNNING"]
+
+#: ``EpisodeBatch.outcome`` of an episode that has not ended.
+RUNNING = -1
+
+
+@njit(parallel=True, nogil=True, cache=True)
+def _advance_rows(model, states, steps, actions, active, virtual_force, chunks,
+                  out_status, out_energy, out_done, out_clear):  # fmt: skip
+    rows = states.shape[0]
+    for c in prange(chunks):
+        ws = make_workspace(model)
+        no_states = np.zeros((0, 2 * model.n))
+        no_clear = np.zeros(0)
+        no_torque = np.zeros((0, model.m))
+        for e in range(c, rows, chunks):
+            if not active[e]:
+                continue
+            status, energy, done, clear = advance(
+                model, ws, states[e], steps[e], actions[e], model.steps_per_interval,
+                virtual_force, no_states, no_clear, no_torque,
+            )  # fmt: skip
+            out_status[e] = status
+            out_energy[e] = energy
+            out_done[e] = done
+            out_clear[e] = clear
+
+
+@njit(cache=True)
+def _observe_rows(model, states, steps, out):
+    ws = make_workspace(model)
+    for e in range(states.shape[0]):
+        observe_into(model, ws, steps[e] * model.time_step, states[e], out[e])
+
+
+@njit(cache=True)
+def _mask_rows(model, states, steps, out):
+    ws = make_workspace(model)
+    for e in range(states.shape[0]):
+        admissible_into(model, ws, steps[e] * model.time_step, states[e], out[e])
+
+
+class EpisodeBatch:
+    """E episodes of one scenario, advanced one switching interval per :meth:`step`.
+
+    Args:
+        scenario, model: the scenario and its compiled model.
+        num_envs: E.
+        virtual_force: VSDM on (default) or off.
+        max_episode_steps: truncate episodes after this many intervals (None: only the
+            scenario's own end after K intervals).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        model: Model,
+        num_envs: int,
+        *,
+        virtual_force: bool = True,
+        max_episode_steps: int | None = None,
+    ):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, int)
+            or max_episode_steps < 1
+        ):
+            raise ValueError(
+                f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}"
+            )
+        self.scenario = scenario
+        self.model = model
+        self.num_envs = num_envs
+        self.virtual_force = bool(virtual_force)
+        self.max_episode_steps = max_episode_steps
+        self.n_controllers = int(model.psc_controlled.shape[0])
+        self.obs_low, self.obs_high = observation_bounds(scenario, model)
+        n2 = 2 * model.n
+        self.states = np.tile(model.start, (num_envs, 1))
+        self.steps = np.zeros(num_envs, dtype=np.int64)
+        self.intervals = np.zeros(num_envs, dtype=np.int64)
+        self.energy = np.zeros(num_envs)
+        self.min_clearance = np.full(num_envs, np.inf)
+        self.outcome = np.full(num_envs, RUNNING, dtype=np.int64)
+        self._obs64 = np.zeros((num_envs, observation_size(model.n)))
+        self._masks = np.zeros((num_envs, self.n_controllers), dtype=np.bool_)
+        self._status = np.zeros(num_envs, dtype=np.int64)
+        self._interval_energy = np.zeros(num_envs)
+        self._done = np.zeros(num_envs, dtype=np.int64)
+        self._clear = np.zeros(num_envs)
+        self._chunks = min(num_envs, numba.get_num_threads())
+        start_clearance = clearance_at(model, make_workspace(model), 0.0, model.start.copy())
+        self._start_clearance = np.inf if start_clearance >= NO_OBSTACLE else start_clearance
+        assert self.states.shape == (num_envs, n2)
+
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        """Put the episodes in ``rows`` (a bool mask; all if None) back at the start."""
+        rows = np.ones(self.num_envs, dtype=bool) if rows is None else rows
+        self.states[rows] = self.model.start
+        self.steps[rows] = 0
+        self.intervals[rows] = 0
+        self.energy[rows] = 0.0
+        self.outcome[rows] = RUNNING
+        self.min_clearance[rows] = self._start_clearance
+
+    def check_actions(self, actions) -> np.ndarray:
+        """Validate a batch of actions: shape (E,), integer, each in 0 .. P-1."""
+        array = np.asarray(actions)
+        if array.dtype == np.bool_ or not np.issubdtype(array.dtype, np.integer):
+            raise TypeError(
+                f"actions must be integer PSC indices, got dtype {array.dtype} ({actions!r})"
+            )
+        if array.shape != (self.num_envs,):
+            raise ValueError(
+                f"actions must have shape ({self.num_envs},), one per env, got {array.shape}"
+            )
+        bad = np.flatnonzero((array < 0) | (array >= self.n_controllers))
+        if bad.size:
+            e = int(bad[0])
+            raise ValueError(
+                f"actions[{e}] = {array[e]} is outside Discrete({self.n_controllers}): "
+                f"valid PSC indices are 0 .. {self.n_controllers - 1}"
+            )
+        return np.ascontiguousarray(array, dtype=np.int64)
+
+    def step(self, actions: np.ndarray, active: np.ndarray) -> dict[str, np.ndarray]:
+        """Advance the ``active`` episodes (bool mask) by one interval with ``actions``.
+
+        Returns per-env arrays: ``reward`` (unscaled), ``terminated``, ``truncated``,
+        ``energy`` (this interval) and ``min_clearance`` (this interval). Inactive rows get
+        zeros and False.
+        """
+        model = self.model
+        self._status[:] = 0
+        self._interval_energy[:] = 0.0
+        self._done[:] = 0
+        self._clear[:] = NO_OBSTACLE
+        _advance_rows(
+            model, self.states, self.steps, actions, active, self.virtual_force, self._chunks,
+            self._status, self._interval_energy, self._done, self._clear,
+        )  # fmt: skip
+        self.steps += self._done
+        self.intervals += active
+        self.energy += self._interval_energy
+        clear = np.where(self._clear >= NO_OBSTACLE, np.inf, self._clear)
+        np.minimum(self.min_clearance, clear, out=self.min_clearance, where=active)
+        failed = active & (self._status != 0)
+        completed = active & ~failed & (self.steps >= model.n_steps)
+        reward = -self._interval_energy
+        if failed.any():
+            penalty = np.array(
+                [
+                    failure_penalty(s, model.n_steps, model.step_cost_bound)
+                    for s in self.steps[failed]
+                ]
+            )
+            reward[failed] -= penalty
+        self.outcome[failed] = self._status[failed]
+        self.outcome[completed] = 0
+        terminated = failed | completed
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        if self.max_episode_steps is not None:
+            truncated = active & ~terminated & (self.intervals >= self.max_episode_steps)
+        return {
+            "reward": np.where(active, reward, 0.0),
+            "terminated": terminated,
+            "truncated": truncated,
+            "energy": self._interval_energy.copy(),
+            "min_clearance": np.where(active, clear, np.inf),
+        }
+
+    def observations(self) -> np.ndarray:
+        """(E, 9n+1) float32 observations of the current states, clipped to the box."""
+        _observe_rows(self.model, self.states, self.steps, self._obs64)
+        return np.clip(self._obs64.astype(np.float32), self.obs_low, self.obs_high)
+
+    def action_masks(self) -> np.ndarray:
+        """(E, P) bool: the PSCs admissible at each env's current state."""
+        _mask_rows(self.model, self.states, self.steps, self._masks)
+        return self._masks.copy()
+
+    def score(self, e: int) -> float:
+        """Penalised score of env ``e``'s episode so far (a running one counts as completed)."""
+        model = self.model
+        status = max(int(self.outcome[e]), 0)
+        return float(
+            penalised_score(
+                self.energy[e], status, self.steps[e], model.n_steps, model.step_cost_bound
+            )
+        )
+
+    def outcome_labels(self) -> np.ndarray:
+        """(E,) labels: "running", or the Outcome label of an ended episode."""
+        from ua_env.outcome import Outcome
+
+        labels = np.array(["running"] + [o.label for o in Outcome], dtype=object)
+        return labels[self.outcome + 1]

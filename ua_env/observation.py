@@ -1,0 +1,58 @@
+"""The observation vector shared by the scalar and the vector envs: its size and bounds.
+
+The values themselves are computed in compiled code by
+:func:`ua_env.integrator.observe_into`; the layout is documented in
+:class:`ua_env.env.UnderactuatedAvoidEnv`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ua_env.model import Model
+from ua_env.scenario import Scenario
+
+__all__ = ["observation_bounds", "observation_size"]
+
+
+def observation_size(n_joints: int) -> int:
+    """Length of the observation vector for an arm of ``n_joints`` joints: 9 n + 1."""
+    return 9 * n_joints + 1
+
+
+def observation_bounds(scenario: Scenario, model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) float32 bounds of the observation box of ``scenario``.
+
+    Angle errors and speeds are bounded by the divergence limits (a state past them ends
+    the episode), distances by the sensing range, obstacle velocities by the fastest
+    obstacle's motion (at least 1 m/s, so the box never collapses).
+    """
+    n = model.n
+    desired_speed = np.abs(np.asarray(scenario.goal[n:]))
+    if scenario.controller.nominal == "quintic":
+        delta = np.abs(np.asarray(scenario.goal[:n]) - np.asarray(scenario.start[:n]))
+        # The quintic's peak rate is 15/8 of the mean rate.
+        desired_speed = np.maximum(desired_speed, 1.875 * delta / model.nominal_duration)
+    obstacle_speed = 1.0
+    for obstacle in scenario.obstacles:
+        motion = obstacle.motion
+        if motion.kind == "linear":
+            obstacle_speed = max(obstacle_speed, *map(abs, motion.velocity))
+        elif motion.kind == "periodic":
+            w = 2 * math.pi * motion.frequency
+            obstacle_speed = max(obstacle_speed, *(abs(a) * w for a in motion.amplitude))
+    reach = model.sensing_range
+    high = np.concatenate(
+        [
+            np.ones(2 * n),
+            np.full(n, model.max_angle_error),
+            model.max_speed + desired_speed,
+            [scenario.horizon],
+            np.tile([reach, reach, reach, obstacle_speed, obstacle_speed], n),
+        ]
+    )
+    low = -high
+    low[4 * n] = 0.0
+    return low.astype(np.float32), high.astype(np.float32)

@@ -1,0 +1,142 @@
+"""The native Gymnasium vector env: E episodes in one compiled, parallel step.
+
+``gym.make_vec("UnderactuatedAvoid-v0", num_envs=64)`` returns an
+:class:`UnderactuatedAvoidVectorEnv` (it is the ``vector_entry_point`` of every registered
+id). Each sub-env behaves exactly like :class:`ua_env.env.UnderactuatedAvoidEnv` with the
+same arguments; the test suite checks them step for step.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ua_env.episodes import EpisodeBatch
+from ua_env.scenario import Scenario
+from ua_env.simulate import model_for
+
+__all__ = ["UnderactuatedAvoidVectorEnv"]
+
+
+class UnderactuatedAvoidVectorEnv(VectorEnv):
+    """``num_envs`` copies of :class:`~ua_env.env.UnderactuatedAvoidEnv`, stepped together.
+
+    Autoreset follows Gymnasium's ``NEXT_STEP`` mode: the step after an episode ends resets
+    that sub-env (its action is ignored) and returns the first observation of the new
+    episode with reward 0 and both flags False.
+
+    ``infos`` holds arrays over the sub-envs, each with its ``_key`` mask: ``energy``,
+    ``total_energy``, ``min_clearance``, ``episode_min_clearance``, ``outcome`` (labels),
+    ``action_mask`` (E, P), ``time``, ``steps``, and ``score`` for the sub-envs whose episode
+    ended in this step. :meth:`action_masks` returns the (E, P) mask for MaskablePPO-style
+    callers.
+
+    Args:
+        num_envs: number of sub-envs.
+        scenario, virtual_force, reward_scale: as for the scalar env.
+        max_episode_steps: truncation after this many intervals (``gym.make_vec`` passes the
+            id's value, K for the registered ids).
+        render_mode: only None is supported; render a scalar env instead.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 8,
+        scenario: Scenario | str | Path = "paper",
+        *,
+        virtual_force: bool = True,
+        reward_scale: float = 1.0,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+    ):
+        if render_mode is not None:
+            raise ValueError(
+                "the vector env does not render; make a scalar env with render_mode instead"
+            )
+        if not (isinstance(reward_scale, int | float) and np.isfinite(reward_scale)):
+            raise ValueError(f"reward_scale must be a finite number, got {reward_scale!r}")
+        if reward_scale <= 0:
+            raise ValueError(f"reward_scale must be positive, got {reward_scale!r}")
+        self.scenario, model = model_for(scenario)
+        self.episodes = EpisodeBatch(
+            self.scenario,
+            model,
+            num_envs,
+            virtual_force=virtual_force,
+            max_episode_steps=max_episode_steps,
+        )
+        self.num_envs = num_envs
+        self.reward_scale = float(reward_scale)
+        self.render_mode = None
+        self.single_action_space = spaces.Discrete(self.episodes.n_controllers)
+        self.single_observation_space = spaces.Box(
+            self.episodes.obs_low, self.episodes.obs_high, dtype=np.float32
+        )
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._reset_called = False
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        """Reset every sub-env. ``seed`` seeds ``np_random``; the episodes are deterministic."""
+        if isinstance(seed, list):
+            seed = seed[0] if seed else None
+        super().reset(seed=seed)
+        self.episodes.reset()
+        self._autoreset[:] = False
+        self._reset_called = True
+        ended = np.zeros(self.num_envs, dtype=bool)
+        zero = np.zeros(self.num_envs)
+        return self.episodes.observations(), self._infos(zero, self.episodes.min_clearance, ended)
+
+    def step(self, actions):
+        """Advance every sub-env by one switching interval (NEXT_STEP autoreset)."""
+        if not self._reset_called:
+            raise RuntimeError("call reset() before step()")
+        actions = self.episodes.check_actions(actions)
+        restart = self._autoreset.copy()
+        if restart.any():
+            self.episodes.reset(restart)
+        result = self.episodes.step(actions, ~restart)
+        terminated, truncated = result["terminated"], result["truncated"]
+        self._autoreset = terminated | truncated
+        clearance = np.where(restart, self.episodes.min_clearance, result["min_clearance"])
+        infos = self._infos(result["energy"], clearance, self._autoreset)
+        return (
+            self.episodes.observations(),
+            result["reward"] * self.reward_scale,
+            terminated,
+            truncated,
+            infos,
+        )
+
+    def action_masks(self) -> np.ndarray:
+        """(E, P) bool, the PSCs admissible at each sub-env's current state."""
+        return self.episodes.action_masks()
+
+    def _infos(self, energy, clearance, ended) -> dict:
+        ep = self.episodes
+        all_envs = np.ones(self.num_envs, dtype=bool)
+        infos = {
+            "energy": energy,
+            "total_energy": ep.energy.copy(),
+            "min_clearance": np.asarray(clearance, dtype=np.float64).copy(),
+            "episode_min_clearance": ep.min_clearance.copy(),
+            "outcome": ep.outcome_labels(),
+            "action_mask": ep.action_masks(),
+            "time": ep.steps * ep.model.time_step,
+            "steps": ep.steps.copy(),
+        }
+        infos.update({f"_{key}": all_envs for key in list(infos)})
+        if ended.any():
+            infos["score"] = np.array(
+                [ep.score(e) if ended[e] else 0.0 for e in range(self.num_envs)]
+            )
+            infos["_score"] = ended.copy()
+        return infos
