@@ -284,7 +284,9 @@ class Segment:
             raise ScenarioError(f"segment.a and segment.b coincide at {a}")
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "b", b)
-        object.__setattr__(self, "radius", _positive("segment.radius", self.radius, allow_zero=True))
+        object.__setattr__(
+            self, "radius", _positive("segment.radius", self.radius, allow_zero=True)
+        )
         _check_motion(self)
 
 
@@ -409,7 +411,9 @@ class VirtualSpringDamper:
         object.__setattr__(
             self, "stiffness", _positive("vsdm.stiffness", self.stiffness, allow_zero=True)
         )
-        object.__setattr__(self, "damping", _positive("vsdm.damping", self.damping, allow_zero=True))
+        object.__setattr__(
+            self, "damping", _positive("vsdm.damping", self.damping, allow_zero=True)
+        )
         if self.model not in ("jacobian", "paper"):
             raise ScenarioError(f"vsdm.model must be 'jacobian' or 'paper', got {self.model!r}")
 
@@ -528,6 +532,10 @@ class Scenario:
             for i in range(n, 2 * n):
                 if abs(state[i]) > self.limits.max_speed:
                     raise ScenarioError(f"{q_name}[{i}] exceeds limits.max_speed")
+        # Imported here: ua_env.scene imports this module (and pymunk) itself.
+        from ua_env.scene import check_scenario_geometry
+
+        check_scenario_geometry(self)
 
     # Derived quantities -------------------------------------------------------------
     @property
