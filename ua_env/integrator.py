@@ -229,10 +229,11 @@ def rollout(model, ws, sequence, virtual_force, x, states, clearances, torques):
 
 @kernel
 def observe_into(model, ws, t, x, out):
-    """The env's observation at (t, x), float64, layout as in the env's docstring.
+    """The env's observation at (t, x), float64, layout as in the env's docstring::
 
-    [sin q (n), cos q (n), q - q_d(t) (n), qdot (n), time left (1),
-     per link: (P - Q)_x, (P - Q)_y, d, v_obstacle_x, v_obstacle_y  (5 n)]
+        [sin q (n), cos q (n), q - q_d(t) (n), qdot (n), time left (1),
+         per link: (P - Q)_x, (P - Q)_y, d, v_obstacle_x, v_obstacle_y  (5 n)]
+
     with the nearest obstacle of each link, saturated at the sensing range.
     """
     n = model.n

@@ -423,8 +423,10 @@ class Limits:
     """When a rollout counts as *diverged* (a runaway state), and the observation range.
 
     Attributes:
-        max_speed: any |qdot_i| above this [rad/s] ends the rollout as "diverged".
-        max_angle_error: any |q_i - q_d,i| above this [rad] ends the rollout as "diverged".
+        max_speed: a speed error ``|qdot_i - qdot_d,i(t)|`` above this [rad/s] ends the
+            rollout as "diverged" (for the paper's set point, simply ``|qdot_i|``).
+        max_angle_error: an angle error ``|q_i - q_d,i(t)|`` above this [rad] ends the
+            rollout as "diverged".
         sensing_range: obstacle features in the observation are clipped to this [m].
 
     Together with the cost weights they bound the cost of one step of any rollout that is

@@ -19,8 +19,10 @@ Two ways of turning the force into generalized forces Q_v:
   active link the force is carried to the nearest passive joint (``Model.nearest_passive``)
   and its moment about that joint is applied there. No other joint feels it.
 
-Outside the zone e = 0 and the model adds nothing; there is no force outside it, so the
-spring is unstretched at d_m = d_r and F is continuous there.
+Outside the zone e = 0 and the model adds nothing. The spring term vanishes at the zone's
+boundary, so it is continuous there; the damping term is not (it starts at k_p de/dt as
+the link enters). F is not clipped at zero: a link leaving the zone fast is pulled back a
+little by the damper, as a real damper would.
 """
 
 from __future__ import annotations

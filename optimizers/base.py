@@ -1,0 +1,240 @@
+"""The one interface every solver implements, and the bookkeeping it gets for free.
+
+A solver searches for the PSC switching sequence with the lowest penalised score
+(:mod:`ua_env.outcome`) on one scenario. Subclasses write only :meth:`Solver._search`; the
+public :meth:`Solver.solve` does everything else once, for all of them:
+
+* resolves the scenario (name, path or object);
+* seeds a :class:`numpy.random.Generator` and a :class:`random.Random` from ``seed``;
+* gives the search a :class:`Problem` whose :meth:`Problem.evaluate` runs
+  :func:`ua_env.simulate_batch`, counts evaluations against the budget, keeps the best
+  sequence so far and a history of it, and calls the user's ``callback``;
+* times the run and replays the best sequence with :func:`ua_env.simulate` into a
+  :class:`SolveResult`.
+
+An *evaluation* is one rollout of one sequence. Budgets are in evaluations, so solvers are
+compared at equal cost whatever they do with them.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+import random
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ua_env.batch import simulate_batch, validate_sequences
+from ua_env.scenario import Scenario, load_scenario
+from ua_env.simulate import SimulationResult, simulate
+
+__all__ = ["BudgetExhausted", "Problem", "SolveResult", "Solver"]
+
+
+class BudgetExhausted(Exception):
+    """Raised by :meth:`Problem.evaluate` when a search asks for more than its budget."""
+
+
+@dataclass
+class Progress:
+    """What a ``callback`` receives after every batch of evaluations."""
+
+    evaluations: int
+    budget: int
+    best_score: float
+    best_sequence: np.ndarray
+
+
+@dataclass
+class Problem:
+    """One scenario under search: evaluation with budget accounting and best-so-far.
+
+    Attributes:
+        scenario: the scenario being solved.
+        budget: the most evaluations allowed.
+        virtual_force: VSDM on (the paper's method) or off (its CTM comparison).
+        rng: a NumPy generator seeded from the run's seed; use it, or ``py_random``, for
+            every random choice so that a run repeats exactly.
+        py_random: a :class:`random.Random` seeded from the same seed.
+    """
+
+    scenario: Scenario
+    budget: int
+    virtual_force: bool
+    rng: np.random.Generator
+    py_random: random.Random
+    callback: Callable[[Progress], Any] | None = None
+    evaluations: int = 0
+    best_score: float = math.inf
+    best_sequence: np.ndarray | None = None
+    history: list[tuple[int, float]] = field(default_factory=list)
+    _memo: dict[bytes, float] = field(default_factory=dict, repr=False)
+
+    @property
+    def n_intervals(self) -> int:
+        """K, the length of a sequence."""
+        return self.scenario.n_intervals
+
+    @property
+    def n_controllers(self) -> int:
+        """P, the number of PSCs (valid genes are 0 .. P-1)."""
+        return math.comb(self.scenario.n_joints, len(self.scenario.arm.active))
+
+    @property
+    def remaining(self) -> int:
+        return self.budget - self.evaluations
+
+    def evaluate(self, sequences) -> np.ndarray:
+        """Penalised scores of the rows of ``sequences`` (B, K).
+
+        Rollouts are deterministic, so a sequence seen before is answered from memory and
+        costs nothing; each distinct new sequence is one evaluation, all of them run in one
+        :func:`ua_env.simulate_batch` call. Raises :class:`BudgetExhausted` (evaluating
+        nothing) if the new sequences exceed what is left of the budget.
+        """
+        seqs = validate_sequences(sequences, self.n_intervals, self.n_controllers)
+        keys = [row.tobytes() for row in seqs]
+        new: dict[bytes, int] = {}
+        for row, key in enumerate(keys):
+            if key not in self._memo and key not in new:
+                new[key] = row
+        if len(new) > self.remaining:
+            raise BudgetExhausted(
+                f"{len(new)} evaluations asked for, {self.remaining} left of {self.budget}"
+            )
+        if new:
+            rows = list(new.values())
+            result = simulate_batch(self.scenario, seqs[rows], virtual_force=self.virtual_force)
+            self.evaluations += len(rows)
+            for key, score in zip(new, result.score, strict=True):
+                self._memo[key] = float(score)
+            best = result.best()
+            if result.score[best] < self.best_score:
+                self.best_score = float(result.score[best])
+                self.best_sequence = seqs[rows[best]].copy()
+            self.history.append((self.evaluations, self.best_score))
+            if self.callback is not None:
+                self.callback(
+                    Progress(self.evaluations, self.budget, self.best_score, self.best_sequence)
+                )
+        return np.array([self._memo[key] for key in keys])
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """What a solver found.
+
+    Attributes:
+        solver: the registry name of the solver.
+        sequence: the best PSC sequence found, shape (K,).
+        rollout: its replay with :func:`ua_env.simulate` (outcome, energy, trajectory...).
+        evaluations: rollouts spent.
+        wall_time: seconds for the whole solve.
+        seed: the seed of the run.
+        history: (evaluations, best score so far) after every evaluated batch.
+        extra: solver-specific details (e.g. the GA's logbook).
+    """
+
+    solver: str
+    sequence: np.ndarray
+    rollout: SimulationResult
+    evaluations: int
+    wall_time: float
+    seed: int
+    history: list[tuple[int, float]]
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def score(self) -> float:
+        return self.rollout.score
+
+    @property
+    def energy(self) -> float:
+        return self.rollout.energy
+
+    @property
+    def outcome(self):
+        return self.rollout.outcome
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (the ``best`` block of ``result.json``)."""
+        return {
+            "solver": self.solver,
+            "seed": self.seed,
+            "evaluations": self.evaluations,
+            "wall_time_s": self.wall_time,
+            "best": self.rollout.to_dict(),
+            "history": [[int(e), float(s)] for e, s in self.history],
+        }
+
+
+class Solver(abc.ABC):
+    """Base class of every solver. Subclasses set ``name`` and implement :meth:`_search`.
+
+    Hyperparameters are constructor arguments (explicit, typed, with defaults); the
+    evolving state of a run lives in the :class:`Problem` and in :meth:`_search`'s locals.
+    """
+
+    #: the registry name, e.g. "ga"
+    name: ClassVar[str] = ""
+
+    def default_budget(self, scenario: Scenario) -> int:
+        """Evaluations used when ``solve`` gets ``budget=None``."""
+        return 30_000
+
+    def solve(
+        self,
+        scenario: Scenario | str | Path,
+        *,
+        budget: int | None = None,
+        seed: int = 0,
+        virtual_force: bool = True,
+        callback: Callable[[Progress], Any] | None = None,
+    ) -> SolveResult:
+        """Search ``scenario`` with at most ``budget`` evaluations; see the module docstring."""
+        scenario = load_scenario(scenario)
+        if budget is None:
+            budget = self.default_budget(scenario)
+        if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
+            raise ValueError(f"budget must be a positive number of evaluations, got {budget!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        problem = Problem(
+            scenario=scenario,
+            budget=budget,
+            virtual_force=bool(virtual_force),
+            rng=np.random.default_rng(seed),
+            py_random=random.Random(seed),
+            callback=callback,
+        )
+        start = time.perf_counter()
+        try:
+            extra = self._search(problem) or {}
+        except BudgetExhausted:
+            extra = {}
+        if problem.best_sequence is None:
+            raise RuntimeError(f"solver {self.name!r} finished without evaluating any sequence")
+        rollout = simulate(scenario, problem.best_sequence, virtual_force=virtual_force)
+        return SolveResult(
+            solver=self.name,
+            sequence=problem.best_sequence,
+            rollout=rollout,
+            evaluations=problem.evaluations,
+            wall_time=time.perf_counter() - start,
+            seed=seed,
+            history=problem.history,
+            extra=extra,
+        )
+
+    @abc.abstractmethod
+    def _search(self, problem: Problem) -> dict[str, Any] | None:
+        """Search using ``problem.evaluate``; return solver-specific extras (or None).
+
+        Stop when ``problem.remaining`` is too small for another batch; an evaluate call
+        past the budget raises :class:`BudgetExhausted`, which ``solve`` treats as the end.
+        """

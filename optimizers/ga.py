@@ -1,0 +1,338 @@
+"""The paper's genetic algorithm, built from DEAP's parts: the reference solver ``ga``.
+
+A chromosome is a PSC sequence, one gene (a PSC index) per switching interval. Every
+generation:
+
+1. *select* ``population - elites`` parents by tournament;
+2. *vary* them as DEAP's ``varAnd`` does: two-point crossover of neighbours with
+   probability ``crossover_rate``, then uniform integer mutation (each gene redrawn with
+   probability ``gene_mutation_rate``) with probability ``mutation_rate``;
+3. *evaluate* every offspring whose genes changed, all in one :func:`ua_env.simulate_batch`
+   call; fitness is the penalised score of :mod:`ua_env.outcome` (lower is better). A
+   sequence evaluated before is answered from the run's memory
+   (:meth:`optimizers.base.Problem.evaluate`) and costs no evaluation;
+4. carry the ``elites`` best of the old population over unchanged (elitism).
+
+DEAP supplies the ``creator`` classes, ``Toolbox``, ``HallOfFame``, ``Statistics`` and
+``Logbook``. DEAP's own operators draw from the global :mod:`random` generator, so the
+operators here are DEAP's, rewritten to take the run's own ``random.Random`` (they make the
+same draws in the same order; ``tests/test_ga.py`` checks them against DEAP's). Nothing here
+touches global state, and a run is a pure function of its seed.
+
+Checkpoints: every ``checkpoint_every`` generations the whole state (population, hall of
+fame, logbook, generator state, evaluation count) is pickled to ``checkpoint_path``,
+written to a temporary file and renamed over the old one, so a kill at any moment leaves a
+complete checkpoint. ``resume=True`` continues from it and ends exactly where an
+uninterrupted run would.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import random
+import tempfile
+from operator import attrgetter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from deap import base, creator, tools
+
+from optimizers.base import Problem, Solver
+from optimizers.registry import register_solver
+
+__all__ = [
+    "GeneticAlgorithm",
+    "mutate_uniform_int",
+    "select_tournament",
+    "two_point_crossover",
+]
+
+CHECKPOINT_VERSION = 1
+LOGBOOK_HEADER = ["gen", "evaluations", "best", "median", "mean", "worst"]
+
+
+# -- DEAP's operators, with the generator passed in -------------------------------------
+
+
+def two_point_crossover(rng: random.Random, ind1: list, ind2: list) -> tuple[list, list]:
+    """Swap the genes between two cut points (DEAP's ``cxTwoPoint``), in place."""
+    size = min(len(ind1), len(ind2))
+    cut1 = rng.randint(1, size)
+    cut2 = rng.randint(1, size - 1)
+    if cut2 >= cut1:
+        cut2 += 1
+    else:
+        cut1, cut2 = cut2, cut1
+    ind1[cut1:cut2], ind2[cut1:cut2] = ind2[cut1:cut2], ind1[cut1:cut2]
+    return ind1, ind2
+
+
+def mutate_uniform_int(
+    rng: random.Random, individual: list, low: int, up: int, indpb: float
+) -> tuple[list]:
+    """Redraw each gene uniformly in [low, up] with probability ``indpb``
+    (DEAP's ``mutUniformInt``), in place."""
+    for i in range(len(individual)):
+        if rng.random() < indpb:
+            individual[i] = rng.randint(low, up)
+    return (individual,)
+
+
+def select_tournament(rng: random.Random, individuals: list, k: int, tournsize: int) -> list:
+    """k winners of tournaments among ``tournsize`` random aspirants (DEAP's
+    ``selTournament``)."""
+    chosen = []
+    for _ in range(k):
+        aspirants = [rng.choice(individuals) for _ in range(tournsize)]
+        chosen.append(max(aspirants, key=attrgetter("fitness")))
+    return chosen
+
+
+def _creator_classes() -> tuple[type, type]:
+    """DEAP's creator classes, made once per process (creator.create is global)."""
+    if not hasattr(creator, "UaFitnessMin"):
+        creator.create("UaFitnessMin", base.Fitness, weights=(-1.0,))
+    if not hasattr(creator, "UaIndividual"):
+        creator.create("UaIndividual", list, fitness=creator.UaFitnessMin)
+    return creator.UaFitnessMin, creator.UaIndividual
+
+
+# -- the solver -------------------------------------------------------------------------
+
+
+@register_solver
+class GeneticAlgorithm(Solver):
+    """The paper's GA (population 100, 300 generations) with DEAP.
+
+    Args:
+        population: individuals per generation (the paper: 100).
+        generations: generations to run (the paper: 300). With ``solve(budget=...)`` the
+            run also stops when the budget cannot pay for another generation.
+        crossover_rate: probability that a pair of neighbours is crossed over.
+        mutation_rate: probability that an individual is mutated.
+        gene_mutation_rate: per-gene redraw probability of a mutation; None means 2 / K.
+        tournament_size: aspirants per tournament.
+        elites: best individuals copied unchanged into the next generation.
+        checkpoint_path: where to write checkpoints (None: no checkpoints).
+        checkpoint_every: generations between checkpoints.
+        resume: continue from ``checkpoint_path`` if it exists.
+        on_generation: called as ``on_generation(record)`` after each generation with the
+            logbook row (a dict: gen, evaluations, best, median, ...), e.g. for a progress bar.
+    """
+
+    name = "ga"
+
+    def __init__(
+        self,
+        population: int = 100,
+        generations: int = 300,
+        *,
+        crossover_rate: float = 0.7,
+        mutation_rate: float = 0.5,
+        gene_mutation_rate: float | None = None,
+        tournament_size: int = 3,
+        elites: int = 2,
+        checkpoint_path: str | Path | None = None,
+        checkpoint_every: int = 10,
+        resume: bool = False,
+        on_generation=None,
+    ):
+        for label, value, low in (
+            ("population", population, 2),
+            ("generations", generations, 1),
+            ("tournament_size", tournament_size, 1),
+            ("checkpoint_every", checkpoint_every, 1),
+        ):
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ValueError(f"{label} must be an integer >= {low}, got {value!r}")
+        if isinstance(elites, bool) or not isinstance(elites, int) or not 0 <= elites < population:
+            raise ValueError(f"elites must be an integer in [0, population), got {elites!r}")
+        for label, value in (("crossover_rate", crossover_rate), ("mutation_rate", mutation_rate)):
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{label} must be a probability in [0, 1], got {value!r}")
+        if gene_mutation_rate is not None and not 0.0 < gene_mutation_rate <= 1.0:
+            raise ValueError(f"gene_mutation_rate must be in (0, 1], got {gene_mutation_rate!r}")
+        self.population = population
+        self.generations = generations
+        self.crossover_rate = float(crossover_rate)
+        self.mutation_rate = float(mutation_rate)
+        self.gene_mutation_rate = gene_mutation_rate
+        self.tournament_size = tournament_size
+        self.elites = elites
+        self.checkpoint_path = Path(checkpoint_path) if checkpoint_path is not None else None
+        self.checkpoint_every = checkpoint_every
+        self.resume = resume
+        self.on_generation = on_generation
+
+    def default_budget(self, scenario) -> int:
+        return self.population * (self.generations + 1)
+
+    def settings(self) -> dict[str, Any]:
+        """The hyperparameters, as written to result.json."""
+        return {
+            "population": self.population,
+            "generations": self.generations,
+            "crossover_rate": self.crossover_rate,
+            "mutation_rate": self.mutation_rate,
+            "gene_mutation_rate": self.gene_mutation_rate,
+            "tournament_size": self.tournament_size,
+            "elites": self.elites,
+        }
+
+    # ---------------------------------------------------------------------------------
+    def _toolbox(self, problem: Problem, rng: random.Random) -> base.Toolbox:
+        _, individual_cls = _creator_classes()
+        top = problem.n_controllers - 1
+        indpb = self.gene_mutation_rate or min(1.0, 2.0 / problem.n_intervals)
+        toolbox = base.Toolbox()
+        toolbox.register("gene", rng.randint, 0, top)
+        toolbox.register(
+            "individual", tools.initRepeat, individual_cls, toolbox.gene, problem.n_intervals
+        )
+        toolbox.register("population", tools.initRepeat, list, toolbox.individual)
+        toolbox.register("mate", two_point_crossover, rng)
+        toolbox.register("mutate", mutate_uniform_int, rng, low=0, up=top, indpb=indpb)
+        toolbox.register("select", select_tournament, rng, tournsize=self.tournament_size)
+        return toolbox
+
+    @staticmethod
+    def _statistics() -> tools.Statistics:
+        stats = tools.Statistics(key=lambda ind: ind.fitness.values[0])
+        stats.register("best", np.min)
+        stats.register("median", np.median)
+        stats.register("mean", np.mean)
+        stats.register("worst", np.max)
+        return stats
+
+    def _evaluate(self, problem: Problem, individuals: list) -> int:
+        """Score the individuals without a valid fitness, in one batch. Returns how many."""
+        todo = [ind for ind in individuals if not ind.fitness.valid]
+        if todo:
+            scores = problem.evaluate(np.array(todo, dtype=np.int64))
+            for ind, score in zip(todo, scores, strict=True):
+                ind.fitness.values = (float(score),)
+        return len(todo)
+
+    def _vary(self, toolbox: base.Toolbox, rng: random.Random, parents: list) -> list:
+        """DEAP's varAnd, with the run's generator."""
+        offspring = [toolbox.clone(ind) for ind in parents]
+        for i in range(1, len(offspring), 2):
+            if rng.random() < self.crossover_rate:
+                offspring[i - 1], offspring[i] = toolbox.mate(offspring[i - 1], offspring[i])
+                del offspring[i - 1].fitness.values, offspring[i].fitness.values
+        for i in range(len(offspring)):
+            if rng.random() < self.mutation_rate:
+                (offspring[i],) = toolbox.mutate(offspring[i])
+                del offspring[i].fitness.values
+        return offspring
+
+    def _search(self, problem: Problem) -> dict[str, Any]:
+        rng = problem.py_random
+        toolbox = self._toolbox(problem, rng)
+        stats = self._statistics()
+        state = self._load_checkpoint(problem, rng) if self.resume else None
+        if state is None:
+            population = toolbox.population(n=self.population)
+            hall = tools.HallOfFame(1)
+            logbook = tools.Logbook()
+            logbook.header = LOGBOOK_HEADER
+            self._evaluate(problem, population)
+            hall.update(population)
+            self._record(logbook, stats, population, 0, problem.evaluations)
+            first_generation = 1
+        else:
+            population, hall, logbook, first_generation = state
+        children = self.population - self.elites
+        for gen in range(first_generation, self.generations + 1):
+            if problem.remaining < children:  # cannot pay for a whole generation
+                break
+            elite = [toolbox.clone(ind) for ind in tools.selBest(population, self.elites)]
+            offspring = self._vary(toolbox, rng, toolbox.select(population, children))
+            self._evaluate(problem, offspring)
+            population = elite + offspring
+            hall.update(population)
+            self._record(logbook, stats, population, gen, problem.evaluations)
+            if self.checkpoint_path is not None and gen % self.checkpoint_every == 0:
+                self._save_checkpoint(problem, population, hall, logbook, gen, rng)
+        return {"logbook": [dict(row) for row in logbook], "settings": self.settings()}
+
+    def _record(self, logbook, stats, population, gen, evaluations) -> None:
+        record = stats.compile(population)
+        logbook.record(gen=gen, evaluations=evaluations, **record)
+        if self.on_generation is not None:
+            self.on_generation(dict(logbook[-1]))
+
+    # -- checkpoints -------------------------------------------------------------------
+    def _save_checkpoint(self, problem, population, hall, logbook, gen, rng) -> None:
+        payload = {
+            "version": CHECKPOINT_VERSION,
+            "settings": self.settings(),
+            "scenario": problem.scenario.to_dict(),
+            "virtual_force": problem.virtual_force,
+            "generation": gen,
+            "population": [(list(ind), ind.fitness.values) for ind in population],
+            "hall_of_fame": [(list(ind), ind.fitness.values) for ind in hall],
+            "logbook": list(logbook),
+            "rng_state": rng.getstate(),
+            "evaluations": problem.evaluations,
+            "best_score": problem.best_score,
+            "best_sequence": problem.best_sequence,
+            "history": list(problem.history),
+            "memo": dict(problem._memo),
+        }
+        path = self.checkpoint_path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # Write beside the target and rename: a kill mid-write leaves the old checkpoint.
+        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                pickle.dump(payload, handle, protocol=pickle.HIGHEST_PROTOCOL)
+                handle.flush()
+                os.fsync(handle.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    def _load_checkpoint(self, problem: Problem, rng: random.Random):
+        path = self.checkpoint_path
+        if path is None or not path.exists():
+            return None
+        with open(path, "rb") as handle:
+            payload = pickle.load(handle)
+        if payload.get("version") != CHECKPOINT_VERSION:
+            raise ValueError(f"checkpoint {path} has an unknown format version")
+        if payload["settings"] != self.settings():
+            raise ValueError(
+                f"checkpoint {path} was written with other GA settings {payload['settings']}; "
+                f"this run has {self.settings()}"
+            )
+        if payload["scenario"] != problem.scenario.to_dict():
+            raise ValueError(f"checkpoint {path} belongs to another scenario")
+        if payload["virtual_force"] != problem.virtual_force:
+            raise ValueError(f"checkpoint {path} was written with virtual_force = "
+                             f"{payload['virtual_force']}")  # fmt: skip
+        _, individual_cls = _creator_classes()
+
+        def rebuild(genes, values):
+            ind = individual_cls(genes)
+            ind.fitness.values = values
+            return ind
+
+        population = [rebuild(g, v) for g, v in payload["population"]]
+        hall = tools.HallOfFame(1)
+        hall.update([rebuild(g, v) for g, v in payload["hall_of_fame"]])
+        logbook = tools.Logbook()
+        logbook.header = LOGBOOK_HEADER
+        for row in payload["logbook"]:
+            logbook.record(**row)
+        problem.evaluations = payload["evaluations"]
+        problem.best_score = payload["best_score"]
+        problem.best_sequence = payload["best_sequence"]
+        problem.history = list(payload["history"])
+        problem._memo = dict(payload["memo"])
+        rng.setstate(payload["rng_state"])
+        return population, hall, logbook, payload["generation"] + 1

@@ -1,0 +1,147 @@
+"""What a training command leaves in its output folder, written the same way by every one.
+
+* ``result.json``: the best sequence and its rollout summary, the solver settings, the
+  evaluations and wall time, the package versions, the command line and the scenario itself
+  (so that ``ua-replay`` and anyone else can rebuild the exact problem from the file alone);
+* ``trajectory.csv``: the best rollout step by step;
+* ``<name>.csv``: any table of rows (e.g. the GA's logbook);
+* PNG figures: joint angles against time, the motion diagram, the convergence curve.
+
+JSON has no infinity: a missing clearance (no obstacles) is written as ``null``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import platform
+import sys
+import tempfile
+from collections.abc import Iterable, Mapping
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from ua_env.simulate import SimulationResult
+
+__all__ = [
+    "PAPER_FINAL_ANGLES",
+    "package_versions",
+    "write_csv",
+    "write_figures",
+    "write_json",
+    "write_trajectory_csv",
+]
+
+#: Final joint angles the paper reports on its scenario [rad] (section 5.2).
+PAPER_FINAL_ANGLES = {
+    "paper, VSDM": (1.042, 1.022, 1.025),
+    "paper, CTM": (1.191, 1.123, 1.052),
+}
+
+_PACKAGES = ("ua-env", "numpy", "numba", "gymnasium", "pymunk", "deap", "stable-baselines3",
+             "sb3-contrib", "torch", "matplotlib")  # fmt: skip
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages that shape a result."""
+    versions = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return versions
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "tolist"):  # numpy arrays and scalars
+        return _jsonable(value.tolist())
+    return value
+
+
+def write_json(path: str | Path, data: Mapping[str, Any]) -> Path:
+    """Write ``data`` as indented JSON, atomically (temporary file, then rename)."""
+    path = Path(path)
+    text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as handle:
+        handle.write(text)
+    os.replace(tmp, path)
+    return path
+
+
+def write_csv(path: str | Path, rows: Iterable[Mapping[str, Any]]) -> Path:
+    """Write dict rows as CSV with a header taken from the first row."""
+    rows = list(rows)
+    path = Path(path)
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        if rows:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+    return path
+
+
+def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
+    """The rollout step by step: t, q_i, qdot_i, clearance, active PSC, torques."""
+    n = result.scenario.n_joints
+    m = result.torques.shape[1]
+    header = (
+        ["t"]
+        + [f"q{i}" for i in range(n)]
+        + [f"qdot{i}" for i in range(n)]
+        + ["clearance", "psc"]
+        + [f"torque{a}" for a in result.scenario.arm.active]
+    )
+    path = Path(path)
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        for k in range(result.states.shape[0]):
+            # Torques and the PSC belong to the step that starts at row k; the last row has none.
+            step = k < result.steps
+            writer.writerow(
+                [f"{result.times[k]:.4f}"]
+                + [repr(float(v)) for v in result.states[k]]
+                + [repr(float(result.clearances[k]))]
+                + [int(result.controllers[k]) if step else ""]
+                + ([repr(float(v)) for v in result.torques[k]] if step else [""] * m)
+            )
+    return path
+
+
+def write_figures(
+    result: SimulationResult,
+    out: str | Path,
+    *,
+    history: Iterable | None = None,
+    label: str = "",
+    reference: Mapping[str, tuple[float, ...]] | None = None,
+) -> list[Path]:
+    """Joint angles, motion diagram and (with ``history``) convergence PNGs in ``out``."""
+    from ua_env import plotting
+
+    out = Path(out)
+    title = f"{result.scenario.name}{': ' + label if label else ''}"
+    paths = [
+        plotting.plot_joint_angles(result, out / "joint_angles.png", title=title,
+                                   reference=reference),
+        plotting.plot_motion_diagram(result, out / "motion.png", title=title),
+    ]  # fmt: skip
+    if history is not None:
+        paths.append(plotting.plot_convergence(history, out / "convergence.png", title=title))
+    return paths
+
+
+def command_line() -> str:
+    """The command that is running, for the record."""
+    return " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])

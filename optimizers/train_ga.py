@@ -1,0 +1,162 @@
+"""``ua-train-ga`` / ``train_ga.py``: the paper's experiment in one command.
+
+    ua-train-ga                                  # the paper scenario, the paper's GA
+    ua-train-ga --no-virtual-force               # the paper's CTM comparison
+    ua-train-ga --scenario paper-k50 --seed 3 --out runs/k50
+    ua-train-ga --out runs/paper --resume        # continue a killed run
+
+Writes to ``--out`` (default ``runs/ga-<scenario>[-ctm]-seed<seed>``): ``result.json``,
+``logbook.csv``, ``trajectory.csv``, ``joint_angles.png``, ``motion.png``,
+``convergence.png`` and ``checkpoint.pkl``. Exit code 2 for bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from optimizers.ga import GeneticAlgorithm
+from optimizers.results import (
+    PAPER_FINAL_ANGLES,
+    command_line,
+    package_versions,
+    write_csv,
+    write_figures,
+    write_json,
+    write_trajectory_csv,
+)
+from ua_env.scenario import ScenarioError, load_scenario
+
+__all__ = ["main", "parse_args"]
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ua-train-ga",
+        description="Find the best PSC switching sequence with the paper's genetic algorithm.",
+    )
+    parser.add_argument("--scenario", default="paper", help="built-in name or TOML path")
+    parser.add_argument("--pop", type=_positive_int, default=100, help="population (paper: 100)")
+    parser.add_argument("--gens", type=_positive_int, default=300, help="generations (paper: 300)")
+    parser.add_argument("--seed", type=_seed, default=0)
+    parser.add_argument(
+        "--no-virtual-force",
+        action="store_true",
+        help="switch the virtual spring-damper off: the paper's CTM comparison",
+    )
+    parser.add_argument("--out", type=Path, default=None, help="output folder")
+    parser.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    parser.add_argument("--checkpoint-every", type=_positive_int, default=10, metavar="GENS")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    return parser
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """Parse and check the arguments; any problem exits with code 2 and a message."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.pop < 2:
+        parser.error(f"--pop must be at least 2, got {args.pop}")
+    try:
+        args.scenario_obj = load_scenario(args.scenario)
+    except (ScenarioError, FileNotFoundError) as exc:
+        parser.error(f"--scenario: {exc}")
+    if args.out is None:
+        tag = "-ctm" if args.no_virtual_force else ""
+        args.out = Path("runs") / f"ga-{args.scenario_obj.name}{tag}-seed{args.seed}"
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {str(args.out)!r} exists and is not a directory")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    scenario = args.scenario_obj
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    checkpoint = out / "checkpoint.pkl"
+    if checkpoint.exists() and not args.resume:
+        checkpoint.unlink()  # a fresh run must not pick up an old one's state
+
+    progress = None
+    if not args.quiet:
+        from tqdm.auto import tqdm
+
+        # disable=None: a bar on a terminal, nothing in a log file.
+        progress = tqdm(total=args.gens, desc="GA", unit="gen", mininterval=0.5, disable=None)
+
+    def on_generation(row: dict) -> None:
+        if progress is not None:
+            progress.n = row["gen"]
+            progress.set_postfix(best=f"{row['best']:.4g}", evals=row["evaluations"])
+
+    solver = GeneticAlgorithm(
+        population=args.pop,
+        generations=args.gens,
+        checkpoint_path=checkpoint,
+        checkpoint_every=args.checkpoint_every,
+        resume=args.resume,
+        on_generation=on_generation,
+    )
+    start = time.perf_counter()
+    result = solver.solve(scenario, seed=args.seed, virtual_force=not args.no_virtual_force)
+    if progress is not None:
+        progress.close()
+    rollout = result.rollout
+    logbook = result.extra["logbook"]
+    write_csv(out / "logbook.csv", logbook)
+    write_trajectory_csv(rollout, out / "trajectory.csv")
+    figures = []
+    if not args.no_figures:
+        reference = PAPER_FINAL_ANGLES if scenario.name == "paper" else None
+        label = "GA, " + ("CTM (no virtual force)" if args.no_virtual_force else "VSDM")
+        figures = write_figures(rollout, out, history=logbook, label=label, reference=reference)
+    wall = time.perf_counter() - start
+    write_json(
+        out / "result.json",
+        {
+            **result.to_dict(),
+            "scenario_name": scenario.name,
+            "virtual_force": not args.no_virtual_force,
+            "settings": solver.settings(),
+            "wall_time_s": wall,
+            "solve_time_s": result.wall_time,
+            "command": command_line(),
+            "versions": package_versions(),
+            "scenario": scenario.to_dict(),
+        },
+    )
+    if not args.quiet:
+        print(rollout.summary())
+        print(f"evaluations     {result.evaluations} distinct rollouts in {wall:.1f} s")
+        print(f"wrote           {out}/result.json, logbook.csv, trajectory.csv")
+        if figures:
+            print(f"figures         {', '.join(str(p) for p in figures)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
