@@ -28,6 +28,7 @@ uninterrupted run would.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import pickle
 import random
@@ -43,6 +44,7 @@ from optimizers.base import Problem, Solver
 from optimizers.registry import register_solver
 
 __all__ = [
+    "CheckpointMismatch",
     "GeneticAlgorithm",
     "mutate_uniform_int",
     "select_tournament",
@@ -51,6 +53,11 @@ __all__ = [
 
 CHECKPOINT_VERSION = 1
 LOGBOOK_HEADER = ["gen", "evaluations", "best", "median", "mean", "worst"]
+
+
+class CheckpointMismatch(ValueError):
+    """``resume=True`` found a checkpoint of another run (settings, scenario, virtual force,
+    seed or format differ); the message names what differs."""
 
 
 # -- DEAP's operators, with the generator passed in -------------------------------------
@@ -97,6 +104,15 @@ def _creator_classes() -> tuple[type, type]:
     if not hasattr(creator, "UaIndividual"):
         creator.create("UaIndividual", list, fitness=creator.UaFitnessMin)
     return creator.UaFitnessMin, creator.UaIndividual
+
+
+def _seed_fingerprint(rng: random.Random) -> str:
+    """A digest of a generator's state, taken before its first draw: equal for equal seeds.
+
+    Checkpoints carry it so that resuming with another seed is refused: the restored
+    generator state would silently continue the old seed's run under the new seed's name.
+    """
+    return hashlib.sha256(repr(rng.getstate()).encode()).hexdigest()
 
 
 # -- the solver -------------------------------------------------------------------------
@@ -230,10 +246,17 @@ class GeneticAlgorithm(Solver):
 
     def _search(self, problem: Problem) -> dict[str, Any]:
         rng = problem.py_random
+        origin = _seed_fingerprint(rng)  # before any draw: identifies the run's seed
         toolbox = self._toolbox(problem, rng)
         stats = self._statistics()
-        state = self._load_checkpoint(problem, rng) if self.resume else None
+        state = self._load_checkpoint(problem, rng, origin) if self.resume else None
         if state is None:
+            if problem.remaining < self.population:
+                raise ValueError(
+                    f"a budget of {problem.budget} evaluations cannot pay for the initial "
+                    f"population of {self.population}: give a budget of at least "
+                    f"{self.population} or a smaller population"
+                )
             population = toolbox.population(n=self.population)
             hall = tools.HallOfFame(1)
             logbook = tools.Logbook()
@@ -255,7 +278,7 @@ class GeneticAlgorithm(Solver):
             hall.update(population)
             self._record(logbook, stats, population, gen, problem.evaluations)
             if self.checkpoint_path is not None and gen % self.checkpoint_every == 0:
-                self._save_checkpoint(problem, population, hall, logbook, gen, rng)
+                self._save_checkpoint(problem, population, hall, logbook, gen, rng, origin)
         return {"logbook": [dict(row) for row in logbook], "settings": self.settings()}
 
     def _record(self, logbook, stats, population, gen, evaluations) -> None:
@@ -265,10 +288,11 @@ class GeneticAlgorithm(Solver):
             self.on_generation(dict(logbook[-1]))
 
     # -- checkpoints -------------------------------------------------------------------
-    def _save_checkpoint(self, problem, population, hall, logbook, gen, rng) -> None:
+    def _save_checkpoint(self, problem, population, hall, logbook, gen, rng, origin) -> None:
         payload = {
             "version": CHECKPOINT_VERSION,
             "settings": self.settings(),
+            "seed_fingerprint": origin,
             "scenario": problem.scenario.to_dict(),
             "virtual_force": problem.virtual_force,
             "generation": gen,
@@ -297,24 +321,26 @@ class GeneticAlgorithm(Solver):
                 os.unlink(tmp)
             raise
 
-    def _load_checkpoint(self, problem: Problem, rng: random.Random):
+    def _load_checkpoint(self, problem: Problem, rng: random.Random, origin: str):
         path = self.checkpoint_path
         if path is None or not path.exists():
             return None
         with open(path, "rb") as handle:
             payload = pickle.load(handle)
         if payload.get("version") != CHECKPOINT_VERSION:
-            raise ValueError(f"checkpoint {path} has an unknown format version")
+            raise CheckpointMismatch(f"checkpoint {path} has an unknown format version")
         if payload["settings"] != self.settings():
-            raise ValueError(
+            raise CheckpointMismatch(
                 f"checkpoint {path} was written with other GA settings {payload['settings']}; "
                 f"this run has {self.settings()}"
             )
         if payload["scenario"] != problem.scenario.to_dict():
-            raise ValueError(f"checkpoint {path} belongs to another scenario")
+            raise CheckpointMismatch(f"checkpoint {path} belongs to another scenario")
         if payload["virtual_force"] != problem.virtual_force:
-            raise ValueError(f"checkpoint {path} was written with virtual_force = "
+            raise CheckpointMismatch(f"checkpoint {path} was written with virtual_force = "
                              f"{payload['virtual_force']}")  # fmt: skip
+        if payload.get("seed_fingerprint") != origin:
+            raise CheckpointMismatch(f"checkpoint {path} was written by a run with another seed")
         _, individual_cls = _creator_classes()
 
         def rebuild(genes, values):

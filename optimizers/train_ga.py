@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from optimizers.ga import GeneticAlgorithm
+from optimizers.ga import CheckpointMismatch, GeneticAlgorithm
 from optimizers.results import (
     PAPER_FINAL_ANGLES,
     command_line,
@@ -122,7 +122,12 @@ def main(argv: list[str] | None = None) -> int:
         on_generation=on_generation,
     )
     start = time.perf_counter()
-    result = solver.solve(scenario, seed=args.seed, virtual_force=not args.no_virtual_force)
+    try:
+        result = solver.solve(scenario, seed=args.seed, virtual_force=not args.no_virtual_force)
+    except CheckpointMismatch as exc:  # --resume with other arguments than the run had
+        if progress is not None:
+            progress.close()
+        build_parser().error(f"--resume: {exc}")
     if progress is not None:
         progress.close()
     rollout = result.rollout

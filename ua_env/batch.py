@@ -17,9 +17,10 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from ua_env.integrator import NO_OBSTACLE, rollout
+from ua_env.jit import allocating_kernel, parallel_kernel
 from ua_env.model import make_workspace
 from ua_env.outcome import Outcome, penalised_score
 from ua_env.scenario import Scenario
@@ -56,7 +57,7 @@ def validate_sequences(sequences, n_intervals: int, n_controllers: int) -> np.nd
     return np.ascontiguousarray(array, dtype=np.int64)
 
 
-@njit(parallel=True, nogil=True, cache=True)
+@parallel_kernel
 def _rollout_rows(model, sequences, virtual_force, record, chunks, out_status, out_energy,
                   out_steps, out_clear, out_final, out_traj):  # fmt: skip
     rows = sequences.shape[0]
@@ -170,7 +171,7 @@ def simulate_batch(
     )
 
 
-@njit(cache=True)
+@allocating_kernel
 def _scores(energy, status, steps, n_steps, step_cost_bound):
     out = np.empty(energy.shape[0])
     for b in range(energy.shape[0]):

@@ -66,11 +66,11 @@ class UnderactuatedAvoidEnv(gym.Env):
 
     ``reward = -reward_scale * (sum of e_k^T W e_k over the interval's steps)``, eq. (21)
     with e_k = x_k - x_d(t_k). An episode that fails additionally receives
-    ``-reward_scale * (2 N - k + 1) * C`` on its last step (k steps run, C the per-step cost
-    bound; see :mod:`ua_env.outcome`). So the undiscounted return is always
-    ``-reward_scale * score``, and with the default ``reward_scale = 1`` it is exactly ``-E``
-    for a completed episode. Every failure returns less than every completed episode, and an
-    earlier failure never returns more than a later one.
+    ``-reward_scale * failure_penalty(E, k, N, C)`` on its last step (E its energy so far,
+    k steps run, C the per-step cost bound; see :mod:`ua_env.outcome`). So the undiscounted
+    return is always ``-reward_scale * score``, and with the default ``reward_scale = 1`` it
+    is exactly ``-E`` for a completed episode. Every failure returns less than every
+    completed episode, and an earlier failure never returns more than a later one.
 
     ## Starting State
 
@@ -102,6 +102,7 @@ class UnderactuatedAvoidEnv(gym.Env):
 
     ``gym.make("UnderactuatedAvoid-v0", scenario=...)`` keeps the id's ``TimeLimit`` of 20;
     for a scenario with a different K pass ``max_episode_steps=scenario.n_intervals`` too.
+    Otherwise the first reset() after an episode that limit cut short warns.
 
     ## Version History
 
@@ -245,7 +246,9 @@ class UnderactuatedAvoidEnv(gym.Env):
         terminated = False
         if status != 0:
             self._outcome = Outcome(status)
-            reward -= failure_penalty(self._steps, model.n_steps, model.step_cost_bound)
+            reward -= failure_penalty(
+                self._energy, self._steps, model.n_steps, model.step_cost_bound
+            )
             terminated = True
         elif self._steps >= model.n_steps:
             self._outcome = Outcome.COMPLETED
@@ -307,14 +310,29 @@ class UnderactuatedAvoidEnv(gym.Env):
         return state
 
     def _warn_if_time_limit_mismatch(self) -> None:
+        """Warn once if the episode being reset was cut off by the id's TimeLimit short of K.
+
+        ``gym.make`` (gymnasium >= 1.0) gives the env a spec without ``max_episode_steps``:
+        the ``TimeLimit`` lives in a wrapper the env cannot see, and a user's
+        ``max_episode_steps=`` reaches only that wrapper. So the mismatch is detected when it
+        bites: reset() on an episode still running after exactly the registered limit of
+        intervals, fewer than the scenario's K.
+        """
         spec = self.spec
-        if self._warned_time_limit or spec is None or spec.max_episode_steps is None:
+        if self._warned_time_limit or spec is None or self._needs_reset or self._steps == 0:
             return
-        if spec.max_episode_steps != self.model.n_intervals:
+        limit = spec.max_episode_steps
+        if limit is None:
+            registered = gym.registry.get(spec.id)
+            limit = None if registered is None else registered.max_episode_steps
+        intervals = self.model.n_intervals
+        cut_at = None if limit is None else limit * self.model.steps_per_interval
+        if limit is not None and limit < intervals and self._steps == cut_at:
             warnings.warn(
-                f"{spec.id} has max_episode_steps={spec.max_episode_steps} but scenario "
-                f"{self.scenario.name!r} has {self.model.n_intervals} switching intervals; pass "
-                f"max_episode_steps={self.model.n_intervals} to gym.make",
+                f"{spec.id} truncated the episode after max_episode_steps={limit} switching "
+                f"intervals, but scenario {self.scenario.name!r} has {intervals}; pass "
+                f"max_episode_steps={intervals} to gym.make",
+                UserWarning,
                 stacklevel=3,
             )
-        self._warned_time_limit = True
+            self._warned_time_limit = True

@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from ua_env.integrator import NO_OBSTACLE, admissible_into, advance, clearance_at, observe_into
+from ua_env.jit import allocating_kernel, parallel_kernel
 from ua_env.model import Model, make_workspace
 from ua_env.observation import observation_bounds, observation_size
 from ua_env.outcome import failure_penalty, penalised_score
@@ -28,7 +29,7 @@ __all__ = ["EpisodeBatch", "RUNNING"]
 RUNNING = -1
 
 
-@njit(parallel=True, nogil=True, cache=True)
+@parallel_kernel
 def _advance_rows(model, states, steps, actions, active, virtual_force, chunks,
                   out_status, out_energy, out_done, out_clear):  # fmt: skip
     rows = states.shape[0]
@@ -50,14 +51,14 @@ def _advance_rows(model, states, steps, actions, active, virtual_force, chunks,
             out_clear[e] = clear
 
 
-@njit(cache=True)
+@allocating_kernel
 def _observe_rows(model, states, steps, out):
     ws = make_workspace(model)
     for e in range(states.shape[0]):
         observe_into(model, ws, steps[e] * model.time_step, states[e], out[e])
 
 
-@njit(cache=True)
+@allocating_kernel
 def _mask_rows(model, states, steps, out):
     ws = make_workspace(model)
     for e in range(states.shape[0]):
@@ -176,8 +177,8 @@ class EpisodeBatch:
         if failed.any():
             penalty = np.array(
                 [
-                    failure_penalty(s, model.n_steps, model.step_cost_bound)
-                    for s in self.steps[failed]
+                    failure_penalty(energy, steps, model.n_steps, model.step_cost_bound)
+                    for energy, steps in zip(self.energy[failed], self.steps[failed], strict=True)
                 ]
             )
             reward[failed] -= penalty

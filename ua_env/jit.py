@@ -1,22 +1,55 @@
-"""The two numba decorators every compiled function in ua-env uses.
+"""The numba decorators every compiled function in ua-env uses, and where their cache lives.
 
 ``kernel`` compiles a function on its own; ``inline_kernel`` also asks numba to inline it
-into compiled callers, so the per-stage helpers of the RK4 loop cost no call.
+into compiled callers, so the per-stage helpers of the RK4 loop cost no call;
+``allocating_kernel`` and ``parallel_kernel`` serve the few functions around them that
+allocate arrays or loop over rollouts in parallel.
 
-Both switch off numba's reference counting (``_nrt=False``). The kernels allocate nothing
-(every array comes in from a :class:`~ua_env.model.Workspace`), and with counting on, each
-read of an array field of the :class:`~ua_env.model.Model` tuple paid an atomic increment and
-decrement: measured here, a circle distance query took 82 ns with it and 7 ns without.
-Both cache their machine code on disk (``cache=True``), so only the first process compiles.
+The first two switch off numba's reference counting (``_nrt=False``). The kernels allocate
+nothing (every array comes in from a :class:`~ua_env.model.Workspace`), and with counting
+on, each read of an array field of the :class:`~ua_env.model.Model` tuple paid an atomic
+increment and decrement: measured here, a circle distance query took 82 ns with it and
+7 ns without.
+
+All of them cache their machine code on disk (``cache=True``), so only the first process
+compiles. numba keys a function's cache on its own source file only, not on the files of
+the functions it calls and inlines: after an edit to ``outcome.py`` the batch kernel in
+``batch.py`` would go on running the old penalty. So the cache lives in a folder named by a
+fingerprint of every source file of the package (``~/.cache/ua-env/numba-<hash>``, or under
+``$XDG_CACHE_HOME``); any edit starts a fresh cache. A ``NUMBA_CACHE_DIR`` set by the user
+wins.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
 from functools import partial
+from pathlib import Path
 
+import numba
 from numba import njit
 
-__all__ = ["inline_kernel", "kernel"]
+__all__ = ["allocating_kernel", "inline_kernel", "kernel", "parallel_kernel"]
+
+
+def _source_fingerprint() -> str:
+    digest = hashlib.sha1()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+if not os.environ.get("NUMBA_CACHE_DIR"):
+    _base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    # numba reads this when each cached function is created, i.e. at decoration, which
+    # happens after this module is imported.
+    numba.config.CACHE_DIR = str(_base / "ua-env" / f"numba-{_source_fingerprint()}")
 
 kernel = partial(njit, cache=True, _nrt=False)
 inline_kernel = partial(njit, cache=True, inline="always", _nrt=False)
+#: For the few compiled functions that allocate (workspaces, result arrays): counting on.
+allocating_kernel = partial(njit, cache=True)
+#: The batch loops: a ``prange`` over rollouts on all numba threads, without the GIL.
+parallel_kernel = partial(njit, cache=True, parallel=True, nogil=True)

@@ -13,9 +13,9 @@ from itertools import combinations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from ua_env.dynamics import coupling_matrix
+from ua_env.jit import allocating_kernel
 from ua_env.scenario import Circle, Polygon, Scenario, Segment
 
 __all__ = [
@@ -206,7 +206,7 @@ def compile_model(scenario: Scenario) -> Model:
     )
 
 
-@njit(cache=True)
+@allocating_kernel
 def make_workspace(model: Model) -> Workspace:
     """Allocate the scratch arrays for one rollout of ``model``.
 

@@ -5,18 +5,30 @@ the steps it ran. Its **score**, the number every solver minimises and the env's
 negates, is
 
 * ``energy`` for a completed rollout, and
-* ``energy + (2 N - k + 1) * C`` for a failed one that ran k of its N steps,
+* ``(2 N - k + 1) * C + energy / max(k, 1)`` for a failed one that ran k of its N steps,
 
 where ``C = sum_i W_i max_angle_error^2 + sum_i W_{n+i} max_speed^2`` bounds e^T W e at any
-state that has not diverged (``Model.step_cost_bound``). So:
+state that has not diverged (``Model.step_cost_bound``). Every step a failed rollout did
+not run is charged at C (DESIGN.md's "every interval left at a bound"), and its energy
+enters as its mean cost per step run, which also lies in [0, C]. So:
 
-* every failure scores above ``N * C``, the most a completed rollout can cost: any
-  completed collision-free rollout ranks above any failure;
-* a failure after k1 steps scores at least as much as one after k2 > k1 steps, because the
-  steps k1+1..k2 of the later one cost at most C each: failing early never pays. (With a
-  flat penalty a learner learns to crash at once; see DESIGN.md section 5.)
+* every failure scores at least ``(N + 1) C``, more than the ``N C`` a completed rollout
+  can cost at most: any completed collision-free rollout ranks above any failure;
+* of any two failed rollouts, the one that failed earlier scores at least as much: k1 < k2
+  steps leave at least one more C to pay, and the mean-cost terms differ by at most C.
+  Failures rank by how long they ran, then by their mean cost: failing early never pays.
+  (With a flat penalty a learner learns to crash at once; see DESIGN.md section 5.)
+* every score stays below ``(2 N + 2) C`` (about 3.9e9 on the paper scenario).
 
-The same function, :func:`penalised_score`, serves the env, ``simulate``, the batch engine,
+Why the mean and not the energy itself: ``energy + (N - k) * C`` orders two failures only
+when they share their first steps (a test found random sequences failing at steps 312 and
+313 of the paper scenario scored the wrong way round), and charging each missing step at
+``N C`` instead, which does order them, makes early failures score about 1e12, swamping
+every difference between completed rollouts in a learner's value estimates.
+
+``score = energy + failure_penalty(energy, k, N, C)``: the env pays
+:func:`failure_penalty` as an extra negative reward on the step that fails, so its return
+is exactly ``-score``. The same two functions serve the env, ``simulate``, the batch engine,
 the solvers and the leaderboard.
 """
 
@@ -53,9 +65,10 @@ class Outcome(IntEnum):
 
 
 @kernel
-def failure_penalty(steps_run, n_steps, step_cost_bound):
-    """What a failure after ``steps_run`` of ``n_steps`` steps adds to its energy."""
-    return (2 * n_steps - steps_run + 1) * step_cost_bound
+def failure_penalty(energy, steps_run, n_steps, step_cost_bound):
+    """What a failure after ``steps_run`` of ``n_steps`` steps with ``energy`` adds to it."""
+    mean_cost = energy / max(steps_run, 1)
+    return (2 * n_steps - steps_run + 1) * step_cost_bound + mean_cost - energy
 
 
 @kernel
@@ -63,4 +76,4 @@ def penalised_score(energy, outcome, steps_run, n_steps, step_cost_bound):
     """The score of a rollout: its energy, plus :func:`failure_penalty` if it failed."""
     if outcome == 0:
         return energy
-    return energy + failure_penalty(steps_run, n_steps, step_cost_bound)
+    return energy + failure_penalty(energy, steps_run, n_steps, step_cost_bound)

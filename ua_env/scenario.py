@@ -27,7 +27,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal, Union
+from typing import Any, Literal
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -83,6 +83,16 @@ def _floats(name: str, values: Any, length: int | None = None) -> tuple[float, .
     if length is not None and len(out) != length:
         raise ScenarioError(f"{name} must have {length} entries, got {len(out)}")
     return tuple(out)
+
+
+def _sequence(name: str, values: Any) -> tuple:
+    """``values`` as a tuple; a scalar or a string is an error naming the field."""
+    if isinstance(values, str | bytes):
+        raise ScenarioError(f"{name} must be a list, got {values!r}")
+    try:
+        return tuple(values)
+    except TypeError:
+        raise ScenarioError(f"{name} must be a list, got {values!r}") from None
 
 
 def _point(name: str, value: Any) -> tuple[float, float]:
@@ -153,8 +163,9 @@ class Arm:
             inertias = _floats("arm.inertias", self.inertias, n)
             for i in range(n):
                 _positive(f"arm.inertias[{i}]", inertias[i], allow_zero=True)
-        passive = tuple(sorted({self._joint_index(p, n) for p in self.passive}))
-        if len(passive) != len(tuple(self.passive)):
+        listed = _sequence("arm.passive", self.passive)
+        passive = tuple(sorted({self._joint_index(p, n) for p in listed}))
+        if len(passive) != len(listed):
             raise ScenarioError(f"arm.passive lists a joint twice: {list(self.passive)}")
         if not passive:
             raise ScenarioError("arm.passive is empty: an underactuated arm needs a passive joint")
@@ -301,7 +312,8 @@ class Polygon:
     motion: Motion = STATIC
 
     def __post_init__(self) -> None:
-        vertices = [_point(f"polygon.vertices[{i}]", v) for i, v in enumerate(self.vertices)]
+        listed = _sequence("polygon.vertices", self.vertices)
+        vertices = [_point(f"polygon.vertices[{i}]", v) for i, v in enumerate(listed)]
         if len(vertices) < 3:
             raise ScenarioError(f"polygon needs at least 3 vertices, got {len(vertices)}")
         area2 = sum(
@@ -320,13 +332,14 @@ class Polygon:
             cx, cy = vertices[(i + 2) % k]
             if (bx - ax) * (cy - by) - (by - ay) * (cx - bx) <= 0.0:
                 raise ScenarioError(
-                    f"polygon is not strictly convex at vertex {(i + 1) % k} {vertices[(i + 1) % k]}"
+                    f"polygon is not strictly convex at vertex {(i + 1) % k}: "
+                    f"{vertices[(i + 1) % k]}"
                 )
         object.__setattr__(self, "vertices", tuple(vertices))
         _check_motion(self)
 
 
-Obstacle = Union[Circle, Segment, Polygon]
+Obstacle = Circle | Segment | Polygon
 _SHAPES: dict[str, type] = {"circle": Circle, "segment": Segment, "polygon": Polygon}
 _SHAPE_NAMES = {cls: name for name, cls in _SHAPES.items()}
 
@@ -609,8 +622,8 @@ class Scenario:
             masses=arm_data["masses"],
             lengths=arm_data["lengths"],
             com=arm_data["com"],
-            passive=tuple(arm_data["passive"]),
-            inertias=tuple(inertias) if inertias else None,
+            passive=arm_data["passive"],
+            inertias=inertias if inertias else None,
         )
         controller = _build(Controller, "[controller]", _table(data, "controller"))
         vsdm = _build(VirtualSpringDamper, "[vsdm]", _table(data, "vsdm", {}))
@@ -689,7 +702,7 @@ def _obstacle_from_dict(index: int, data: Any) -> Obstacle:
     if "motion" in fields:
         fields["motion"] = _build(Motion, f"{section}.motion", _table(fields, "motion"))
     if "vertices" in fields:
-        fields["vertices"] = tuple(tuple(v) for v in fields["vertices"])
+        fields["vertices"] = _sequence(f"{section}.vertices", fields["vertices"])
     try:
         return cls(**fields)
     except TypeError as exc:

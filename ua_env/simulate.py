@@ -123,8 +123,8 @@ class SimulationResult:
                 f"scenario        {self.scenario.name} "
                 f"({'VSDM' if self.virtual_force else 'no virtual force (CTM)'})",
                 f"sequence        {' '.join(str(int(c)) for c in self.sequence)}",
-                f"outcome         {self.outcome.label} after {self.steps * self.scenario.time_step:g} s"
-                f" ({self.steps} steps)",
+                f"outcome         {self.outcome.label} after "
+                f"{self.steps * self.scenario.time_step:g} s ({self.steps} steps)",
                 f"energy E        {self.energy:.6g}",
                 f"score           {self.score:.6g}",
                 f"final angles    ({angles}) rad, max |q - q_d| = {self.max_angle_error:.4f} rad",

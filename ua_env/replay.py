@@ -1,0 +1,285 @@
+"""``ua-replay``: turn a trainer's ``result.json`` back into an animation of the rollout.
+
+The GA trainer writes its best PSC sequence together with the scenario it was found on.
+``ua-replay`` re-simulates that sequence with :func:`ua_env.simulate` (the same compiled
+code the trainer ran, so the rollout is the same to the last bit), draws it with
+:func:`ua_env.render.render_frames` and writes a looping GIF::
+
+    ua-replay runs/paper/result.json                      # -> runs/paper/replay.gif
+    ua-replay result.json --out best.gif --fps 25 --every 4 --size 500
+
+Options:
+
+``--out PATH``
+    where to write the GIF; default ``replay.gif`` next to the JSON file.
+``--fps FPS``
+    frames per second of the animation (default 20). GIF viewers honour at most 50.
+``--every K``
+    draw every K-th RK4 step (default 5: with h = 0.01 s and 20 fps the animation runs at
+    real time); the final state is always drawn.
+``--size PX``
+    width and height of the square frames in pixels (default 400).
+
+What ``result.json`` must hold (other keys are ignored)::
+
+    {
+      "scenario": {...},            # the full scenario, as Scenario.to_dict() writes it
+      "virtual_force": true,        # VSDM on (true) or the CTM comparison (false)
+      "best": {"sequence": [2, 2, 1, ...], ...}   # one PSC index per switching interval
+    }
+
+If ``best`` also records ``"score"`` or ``"energy"``, the replay checks that the
+re-simulation reproduces them and warns on stderr if it does not (a changed scenario file or
+a changed engine).
+
+Exit status: 0 on success; 2 for bad input (missing file, not JSON, a missing or malformed
+key, an invalid scenario or sequence), with a one-line message on stderr naming the problem;
+1 if the animation cannot be made (pygame or imageio missing, the output not writable).
+
+For use from Python, :func:`replay` does the same and returns the path written;
+:func:`load_result` reads and checks a result file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ua_env.scenario import Scenario, ScenarioError
+
+__all__ = ["ReplayError", "load_result", "main", "replay"]
+
+PROG = "ua-replay"
+DEFAULT_NAME = "replay.gif"
+
+
+class ReplayError(ValueError):
+    """A result file cannot be replayed; the message names the file and the problem."""
+
+
+def load_result(result_path: str | Path) -> tuple[Scenario, np.ndarray, bool, dict[str, Any]]:
+    """Read and check a trainer's ``result.json``.
+
+    Returns:
+        ``(scenario, sequence, virtual_force, best)``: the rebuilt
+        :class:`~ua_env.scenario.Scenario`, the checked PSC sequence (int64, one index per
+        switching interval), the VSDM switch and the raw ``"best"`` object.
+
+    Raises:
+        ReplayError: the file is missing or unreadable, is not JSON, lacks a key, or holds
+            an invalid scenario or sequence. The message says which.
+    """
+    from ua_env.simulate import validate_sequence
+
+    path = Path(result_path)
+    if not path.is_file():
+        what = "is a directory, not a result file" if path.is_dir() else "does not exist"
+        raise ReplayError(f"result file '{path}' {what}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ReplayError(f"cannot read result file '{path}': {exc}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ReplayError(
+            f"'{path}' is not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
+        ) from None
+    if not isinstance(data, dict):
+        raise ReplayError(f"'{path}' must hold a JSON object, got a {type(data).__name__}")
+    missing = [key for key in ("scenario", "virtual_force", "best") if key not in data]
+    if missing:
+        raise ReplayError(f"'{path}' lacks the key(s) {', '.join(repr(k) for k in missing)}")
+    if not isinstance(data["scenario"], dict):
+        raise ReplayError(f"'{path}': 'scenario' must be an object (the scenario's tables)")
+    try:
+        scenario = Scenario.from_dict(data["scenario"], source=f"'{path}' scenario")
+    except ScenarioError as exc:
+        raise ReplayError(f"'{path}': invalid scenario: {exc}") from None
+    virtual_force = data["virtual_force"]
+    if not isinstance(virtual_force, bool):
+        raise ReplayError(f"'{path}': 'virtual_force' must be true or false, got {virtual_force!r}")
+    best = data["best"]
+    if not isinstance(best, dict):
+        raise ReplayError(f"'{path}': 'best' must be an object with a 'sequence'")
+    if "sequence" not in best:
+        raise ReplayError(f"'{path}' lacks the key 'best.sequence'")
+    raw = best["sequence"]
+    if not isinstance(raw, list) or not all(
+        isinstance(c, int) and not isinstance(c, bool) for c in raw
+    ):
+        raise ReplayError(
+            f"'{path}': 'best.sequence' must be a list of integer PSC indices, got {raw!r}"
+        )
+    try:
+        sequence = validate_sequence(
+            raw, scenario.n_intervals, math.comb(scenario.n_joints, len(scenario.arm.active))
+        )
+    except (TypeError, ValueError) as exc:
+        raise ReplayError(
+            f"'{path}': invalid 'best.sequence' for {scenario.name!r}: {exc}"
+        ) from None
+    return scenario, sequence, virtual_force, best
+
+
+def _check_reproduced(result: Any, best: dict[str, Any]) -> list[str]:
+    """Warnings for recorded numbers the re-simulation does not reproduce."""
+    warnings = []
+    for key in ("score", "energy"):
+        recorded = best.get(key)
+        if isinstance(recorded, bool) or not isinstance(recorded, int | float):
+            continue
+        value = getattr(result, key)
+        if not math.isclose(value, float(recorded), rel_tol=1e-9, abs_tol=1e-12):
+            warnings.append(
+                f"re-simulated {key} {value:.10g} differs from the recorded {float(recorded):.10g}"
+            )
+    return warnings
+
+
+def replay(
+    result_path: str | Path,
+    out_path: str | Path | None = None,
+    *,
+    fps: float = 20.0,
+    every: int = 5,
+    size: int = 400,
+) -> Path:
+    """Re-simulate the best sequence of ``result_path`` and write it as a GIF.
+
+    Args:
+        result_path: a ``result.json`` written by the GA trainer (see the module docstring).
+        out_path: the GIF to write; default ``replay.gif`` next to ``result_path``. Missing
+            parent folders are created.
+        fps: frames per second of the animation.
+        every: draw every ``every``-th RK4 step; the final state is always drawn.
+        size: width and height of the (square) frames [px].
+
+    Returns:
+        The path written.
+
+    Raises:
+        ReplayError: the result file cannot be replayed (see :func:`load_result`).
+        ValueError: ``fps``, ``every`` or ``size`` is not positive.
+        gymnasium.error.DependencyNotInstalled: pygame or imageio is missing.
+    """
+    path, _result, _frames, _warnings = _replay(result_path, out_path, fps, every, size)
+    return path
+
+
+def _replay(
+    result_path: str | Path, out_path: str | Path | None, fps: float, every: int, size: int
+) -> tuple[Path, Any, int, list[str]]:
+    from ua_env.render import render_frames, save_animation
+    from ua_env.simulate import simulate
+
+    if not fps > 0:
+        raise ValueError(f"fps must be positive, got {fps!r}")
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise ValueError(f"every must be a positive integer, got {every!r}")
+    if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+        raise ValueError(f"size must be a positive number of pixels, got {size!r}")
+    scenario, sequence, virtual_force, best = load_result(result_path)
+    result = simulate(scenario, sequence, virtual_force=virtual_force)
+    frames = render_frames(scenario, result.states, every=every, size=(size, size))
+    out = Path(result_path).with_name(DEFAULT_NAME) if out_path is None else Path(out_path)
+    if out.parent != Path():
+        out.parent.mkdir(parents=True, exist_ok=True)
+    save_animation(frames, out, fps=fps)
+    return out, result, len(frames), _check_reproduced(result, best)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Re-simulate the best PSC sequence of a GA result.json and write it "
+        "as an animated GIF.",
+    )
+    parser.add_argument("result", metavar="RESULT_JSON", help="result.json written by the GA")
+    parser.add_argument(
+        "--out",
+        metavar="PATH",
+        default=None,
+        help=f"GIF to write (default: {DEFAULT_NAME} next to RESULT_JSON)",
+    )
+    parser.add_argument(
+        "--fps", type=_positive_float, default=20.0, help="frames per second (default: 20)"
+    )
+    parser.add_argument(
+        "--every",
+        type=_positive_int,
+        default=5,
+        metavar="K",
+        help="draw every K-th RK4 step (default: 5)",
+    )
+    parser.add_argument(
+        "--size",
+        type=_positive_int,
+        default=400,
+        metavar="PX",
+        help="frame width and height in pixels (default: 400)",
+    )
+    return parser
+
+
+def _fail(message: str, code: int) -> SystemExit:
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    return SystemExit(code)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The ``ua-replay`` command. Returns 0; exits with status 2 (bad input) or 1."""
+    from gymnasium.error import DependencyNotInstalled
+
+    args = build_parser().parse_args(argv)
+    try:
+        out, result, n_frames, warnings = _replay(
+            args.result, args.out, args.fps, args.every, args.size
+        )
+    except ReplayError as exc:
+        raise _fail(str(exc), 2) from None
+    except DependencyNotInstalled as exc:
+        raise _fail(str(exc), 1) from None
+    except OSError as exc:
+        raise _fail(f"cannot write the animation: {exc}", 1) from None
+    for warning in warnings:
+        print(f"{PROG}: warning: {warning}", file=sys.stderr)
+    seconds = n_frames / args.fps
+    print(
+        f"wrote {out} ({n_frames} frames, {args.size}x{args.size} px, {seconds:.1f} s at "
+        f"{args.fps:g} fps): {result.scenario.name}, "
+        f"{'VSDM' if result.virtual_force else 'CTM'}, {result.outcome.label}, "
+        f"E = {result.energy:.6g}"
+    )
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
