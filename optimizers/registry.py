@@ -24,7 +24,7 @@ __all__ = ["ENTRY_POINT_GROUP", "available_solvers", "get_solver", "register_sol
 ENTRY_POINT_GROUP = "ua_env.solvers"
 
 # Modules holding the built-in solvers; importing one registers its solver.
-_BUILTIN_MODULES = ("optimizers.ga", "optimizers.baselines")
+_BUILTIN_MODULES = ("optimizers.ga", "optimizers.baselines", "optimizers.receding")
 _SOLVERS: dict[str, type[Solver]] = {}
 _loaded = False
 

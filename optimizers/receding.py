@@ -1,0 +1,125 @@
+"""Receding-horizon search, then local search: the solver ``receding``.
+
+Interval by interval, the search fixes the sequence from the start:
+
+1. with the first j genes fixed, every continuation of the next ``horizon`` intervals
+   (P^horizon of them) is completed to a whole sequence by a *tail* and evaluated, all
+   in one :func:`ua_env.simulate_batch` call (rollouts always run the whole horizon, so a
+   continuation is judged by where it leads, not only by its next few intervals);
+2. the first gene of the best of them is fixed, and the window moves on by one interval.
+   With ``beam_width`` B > 1 the B best distinct prefixes are kept instead of one.
+
+The tail of a candidate holds its last PSC to the end; if an earlier window found a better
+whole sequence, its genes serve as the tail instead, so the search never loses what it has.
+Then *polish*: local search over single-gene changes (all K (P - 1) neighbours of the best
+sequence in one batch, move to the best, repeat) until no change improves or the budget is
+spent. Scores are the penalised scores of :mod:`ua_env.outcome`;
+every distinct sequence costs one evaluation (repeats are free, see
+:meth:`optimizers.base.Problem.evaluate`).
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+
+from optimizers.base import Problem, Solver
+from optimizers.registry import register_solver
+
+__all__ = ["RecedingHorizon"]
+
+
+@register_solver
+class RecedingHorizon(Solver):
+    """Receding-horizon enumeration with a whole-rollout lookahead, then local search.
+
+    Args:
+        horizon: intervals enumerated at each step (P^horizon candidates per window).
+        beam_width: prefixes kept from one interval to the next (1: greedy).
+        polish: run the local search after the receding pass.
+        block: longest run of consecutive intervals the local search sets at once.
+    """
+
+    name = "receding"
+
+    def __init__(
+        self, horizon: int = 3, *, beam_width: int = 1, polish: bool = True, block: int = 1
+    ):
+        for label, value in (("horizon", horizon), ("beam_width", beam_width), ("block", block)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{label} must be a positive integer, got {value!r}")
+        self.horizon = horizon
+        self.beam_width = beam_width
+        self.block = block
+        self.polish = bool(polish)
+
+    def default_budget(self, scenario) -> int:
+        return 5_000
+
+    def _search(self, problem: Problem) -> dict[str, Any]:
+        k, p = problem.n_intervals, problem.n_controllers
+        beam = [np.zeros(0, dtype=np.int64)]  # the fixed prefixes under consideration
+        for j in range(k):
+            width = min(self.horizon, k - j)
+            windows = np.array(list(itertools.product(range(p), repeat=width)), dtype=np.int64)
+            blocks = []
+            for prefix in beam:
+                block = np.empty((len(windows), k), dtype=np.int64)
+                block[:, :j] = prefix
+                block[:, j : j + width] = windows
+                # Tail: hold the window's last PSC; the best sequence so far is offered too.
+                block[:, j + width :] = windows[:, -1:]
+                blocks.append(block)
+                if problem.best_sequence is not None and j + width < k:
+                    with_best = block.copy()
+                    with_best[:, j + width :] = problem.best_sequence[j + width :]
+                    blocks.append(with_best)
+            candidates = np.concatenate(blocks)
+            if len(np.unique(candidates, axis=0)) > problem.remaining:
+                break
+            scores = problem.evaluate(candidates)
+            # The next beam: the best distinct prefixes one gene longer.
+            beam, seen = [], set()
+            for row in np.argsort(scores, kind="stable"):
+                prefix = candidates[row, : j + 1]
+                key = prefix.tobytes()
+                if key not in seen:
+                    seen.add(key)
+                    beam.append(prefix.copy())
+                    if len(beam) == self.beam_width:
+                        break
+        improvements = self._polish(problem) if self.polish else 0
+        return {
+            "horizon": self.horizon,
+            "beam_width": self.beam_width,
+            "polish_improvements": improvements,
+        }
+
+    def _polish(self, problem: Problem) -> int:
+        """Best-improvement local search from the best sequence so far.
+
+        The neighbours of a sequence: every block of 1 .. ``block`` consecutive intervals
+        set to one PSC. Blocks longer than one let a PSC be held longer or shorter, which
+        single-gene changes cannot do without passing through worse sequences.
+        """
+        improvements = 0
+        while True:
+            current = problem.best_sequence
+            neighbours = {}
+            for length in range(1, self.block + 1):
+                for start in range(problem.n_intervals - length + 1):
+                    for gene in range(problem.n_controllers):
+                        neighbour = current.copy()
+                        neighbour[start : start + length] = gene
+                        neighbours[neighbour.tobytes()] = neighbour
+            neighbours.pop(current.tobytes(), None)
+            batch = np.array(list(neighbours.values()))
+            if len(batch) == 0 or len(batch) > problem.remaining:
+                return improvements
+            before = problem.best_score
+            problem.evaluate(batch)
+            if problem.best_score >= before:
+                return improvements
+            improvements += 1
