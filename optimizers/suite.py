@@ -1,0 +1,161 @@
+"""The benchmark suite: a fixed, versioned list of scenarios that the leaderboard runs.
+
+The suite is a TOML file holding every scenario *inline*, so it never changes behind a
+leaderboard's back when a built-in scenario is edited; a new suite gets a new version.
+``optimizers/suites/ua-bench-v1.toml`` holds the paper scenario, its K = 50 and
+passive-joint variants, the 4-link arm, the three-obstacle and moving-obstacle scenarios,
+and 10 random layouts (:func:`ua_env.layouts.random_layout` of the paper scenario, drawn
+once from seeds ``[2026, i]`` and stored). A layout that no probe sequence completes is
+skipped at drawing time (its seed is left out; ``layout_seed`` records the seeds kept).
+
+    python -m optimizers.suite --write      # regenerate the file (only for a new version)
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from ua_env.batch import simulate_batch
+from ua_env.layouts import random_layout
+from ua_env.scenario import Scenario, ScenarioError, load_scenario, tomllib
+
+__all__ = ["DEFAULT_SUITE", "Suite", "SuiteEntry", "build_suite", "load_suite", "write_suite"]
+
+DEFAULT_SUITE = "ua-bench-v1"
+SUITE_VERSION = 1
+SUITE_SEED = 2026
+BUILTINS = ("paper", "paper-k50", "paper-passive-first", "paper-passive-middle", "four-link",
+            "three-obstacles", "moving-obstacle")  # fmt: skip
+RANDOM_LAYOUTS = 10
+
+
+@dataclass(frozen=True)
+class SuiteEntry:
+    """One scenario of the suite, under its id (``paper``, ``random-03``...)."""
+
+    id: str
+    scenario: Scenario
+    seed: int | None = None  # the layout seed, for the random layouts
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named, versioned tuple of :class:`SuiteEntry`."""
+
+    name: str
+    version: int
+    entries: tuple[SuiteEntry, ...]
+
+    def ids(self) -> list[str]:
+        return [e.id for e in self.entries]
+
+    def __getitem__(self, scenario_id: str) -> SuiteEntry:
+        for entry in self.entries:
+            if entry.id == scenario_id:
+                return entry
+        raise KeyError(f"suite {self.name!r} has no scenario {scenario_id!r}; it has {self.ids()}")
+
+    def select(self, ids: list[str]) -> Suite:
+        """The sub-suite of ``ids`` (in the suite's order); unknown ids are an error."""
+        for i in ids:
+            self[i]
+        return Suite(self.name, self.version, tuple(e for e in self.entries if e.id in ids))
+
+
+def build_suite() -> Suite:
+    """Draw the suite afresh (what ``--write`` stores)."""
+    entries = [SuiteEntry(name, load_scenario(name)) for name in BUILTINS]
+    paper = load_scenario("paper")
+    seed = 0
+    while len(entries) < len(BUILTINS) + RANDOM_LAYOUTS:
+        name = f"random-{len(entries) - len(BUILTINS):02d}"
+        layout = random_layout(paper, np.random.default_rng([SUITE_SEED, seed]), name=name)
+        if _solvable(layout):
+            entries.append(SuiteEntry(name, layout, seed=seed))
+        seed += 1
+    return Suite(DEFAULT_SUITE, SUITE_VERSION, tuple(entries))
+
+
+def _solvable(scenario: Scenario, probes: int = 2000) -> bool:
+    """Whether some probe sequence completes: a layout nobody can finish benchmarks nothing.
+
+    The probes are the constant sequences and ``probes`` random ones (fixed seed).
+    """
+    k, p = scenario.n_intervals, math.comb(scenario.n_joints, len(scenario.arm.active))
+    constant = np.repeat(np.arange(p)[:, None], k, axis=1)
+    random = np.random.default_rng(SUITE_SEED).integers(0, p, size=(probes, k))
+    return bool(simulate_batch(scenario, np.concatenate([constant, random])).completed.any())
+
+
+def write_suite(suite: Suite, path: str | Path) -> Path:
+    data = {
+        "name": suite.name,
+        "version": suite.version,
+        "scenarios": [
+            {"id": e.id, **({"layout_seed": e.seed} if e.seed is not None else {}),
+             "scenario": e.scenario.to_dict()}
+            for e in suite.entries
+        ],
+    }  # fmt: skip
+    path = Path(path)
+    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    return path
+
+
+def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
+    """Load a packaged suite by name or a suite TOML file by path."""
+    text_name = str(name_or_path)
+    folder = resources.files("optimizers") / "suites"
+    packaged = folder / f"{text_name}.toml"
+    if packaged.is_file():
+        text, source = packaged.read_text(encoding="utf-8"), f"suite {text_name!r}"
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise FileNotFoundError(f"no suite named {text_name!r} and no such file")
+        text, source = path.read_text(encoding="utf-8"), str(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source} is not valid TOML: {exc}") from None
+    unknown = sorted(set(data) - {"name", "version", "scenarios"})
+    if unknown:
+        raise ScenarioError(f"unknown key(s) {unknown} in {source}")
+    entries = []
+    for i, item in enumerate(data.get("scenarios", [])):
+        extra = sorted(set(item) - {"id", "layout_seed", "scenario"})
+        if extra:
+            raise ScenarioError(f"unknown key(s) {extra} in {source} scenarios[{i}]")
+        scenario = Scenario.from_dict(item["scenario"], source=f"{source} scenarios[{i}]")
+        entries.append(SuiteEntry(item["id"], scenario, item.get("layout_seed")))
+    ids = [e.id for e in entries]
+    if len(set(ids)) != len(ids):
+        raise ScenarioError(f"{source} repeats a scenario id")
+    return Suite(data["name"], int(data["version"]), tuple(entries))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="Regenerate the packaged benchmark suite.")
+    parser.add_argument("--write", action="store_true", help="write the suite file")
+    args = parser.parse_args(argv)
+    suite = build_suite()
+    if args.write:
+        target = Path(__file__).parent / "suites" / f"{suite.name}.toml"
+        target.parent.mkdir(exist_ok=True)
+        print(f"wrote {write_suite(suite, target)}")
+    for entry in suite.entries:
+        print(f"{entry.id:22s} {len(entry.scenario.obstacles)} obstacle(s), "
+              f"K = {entry.scenario.n_intervals}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""Random obstacle layouts: new scenarios drawn from a base scenario and a generator.
+
+:func:`random_layout` keeps everything of the base scenario (arm, gains, start, goal, time
+grid, cost) and replaces its obstacles by 1 to 3 static circles. A draw is rejected and
+redrawn while any circle would put the start or the goal configuration within the
+dangerous zone (clearance <= d_r), or would come within d_r of the base. The draw depends
+only on the generator, so a seed names a layout for good. The benchmark suite stores such
+layouts, and the randomized env draws one at every reset.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ua_env.scenario import Circle, Scenario
+
+__all__ = ["LayoutSettings", "random_layout"]
+
+
+@dataclasses.dataclass(frozen=True)
+class LayoutSettings:
+    """What a random layout may hold.
+
+    Attributes:
+        min_obstacles, max_obstacles: how many circles (inclusive range).
+        min_radius, max_radius: circle radii [m].
+        min_distance: closest a circle centre may be to the base, as a fraction of the
+            arm's reach; max_distance: farthest (beyond the reach it could never matter).
+        min_angle, max_angle: the polar angle range of circle centres [rad]; the default,
+            the upper half plane, is where the paper's arm sweeps on its way to the goal.
+        max_tries: draws before giving up with an error.
+    """
+
+    min_obstacles: int = 1
+    max_obstacles: int = 3
+    min_radius: float = 0.04
+    max_radius: float = 0.08
+    min_distance: float = 0.25
+    max_distance: float = 0.95
+    min_angle: float = 0.0
+    max_angle: float = math.pi
+    max_tries: int = 1000
+
+
+def _clearances(scenario: Scenario, circles: list[Circle]) -> float:
+    """Smallest clearance of the start and goal configurations to ``circles`` [m]."""
+    from ua_env.dynamics import ArmDynamics
+
+    dynamics = ArmDynamics(scenario.arm)
+    n = scenario.n_joints
+    best = math.inf
+    for state in (scenario.start, scenario.goal):
+        joints = dynamics.joint_positions(np.asarray(state[:n]))
+        for circle in circles:
+            centre = np.asarray(circle.center)
+            for a, b in zip(joints[:-1], joints[1:], strict=True):
+                ab = b - a
+                s = np.clip(np.dot(centre - a, ab) / np.dot(ab, ab), 0.0, 1.0)
+                best = min(best, float(np.linalg.norm(a + s * ab - centre)) - circle.radius)
+    return best
+
+
+def random_layout(
+    base: Scenario,
+    rng: np.random.Generator,
+    *,
+    name: str | None = None,
+    settings: LayoutSettings = LayoutSettings(),  # noqa: B008  (frozen, so safe to share)
+) -> Scenario:
+    """``base`` with 1-3 random circular obstacles drawn from ``rng`` (see module docstring)."""
+    reach = base.arm.reach
+    d_r = base.vsdm.danger_distance
+    for _ in range(settings.max_tries):
+        count = int(rng.integers(settings.min_obstacles, settings.max_obstacles + 1))
+        circles = []
+        for _ in range(count):
+            radius = float(rng.uniform(settings.min_radius, settings.max_radius))
+            distance = float(rng.uniform(settings.min_distance, settings.max_distance)) * reach
+            angle = float(rng.uniform(settings.min_angle, settings.max_angle))
+            centre = (round(distance * math.cos(angle), 4), round(distance * math.sin(angle), 4))
+            circles.append(Circle(center=centre, radius=round(radius, 4)))
+        near_base = any(math.hypot(*c.center) <= c.radius + d_r for c in circles)
+        if near_base or _clearances(base, circles) <= d_r:
+            continue
+        return dataclasses.replace(
+            base,
+            name=name or f"{base.name}-random",
+            obstacles=tuple(circles),
+            description=f"{base.description} Obstacles: {count} random circles.",
+        )
+    raise RuntimeError(
+        f"no valid layout in {settings.max_tries} draws: the settings leave no room for "
+        "obstacles clear of the start and goal"
+    )
