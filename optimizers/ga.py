@@ -133,7 +133,9 @@ class GeneticAlgorithm(Solver):
         elites: best individuals copied unchanged into the next generation.
         checkpoint_path: where to write checkpoints (None: no checkpoints).
         checkpoint_every: generations between checkpoints.
-        resume: continue from ``checkpoint_path`` if it exists.
+        resume: continue from ``checkpoint_path`` if it exists. A checkpoint of another run
+            (other settings, scenario, virtual force or seed) raises
+            :class:`CheckpointMismatch` naming what differs.
         on_generation: called as ``on_generation(record)`` after each generation with the
             logbook row (a dict: gen, evaluations, best, median, ...), e.g. for a progress bar.
     """

@@ -90,6 +90,12 @@ class RecedingHorizon(Solver):
                     beam.append(prefix.copy())
                     if len(beam) == self.beam_width:
                         break
+        if problem.best_sequence is None:  # not even the first window fitted the budget
+            raise ValueError(
+                f"a budget of {problem.budget} evaluations cannot pay for the first window of "
+                f"{p ** min(self.horizon, k)} candidates (P^horizon): give a larger budget or "
+                "a smaller horizon"
+            )
         improvements = self._polish(problem) if self.polish else 0
         return {
             "horizon": self.horizon,

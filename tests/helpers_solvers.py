@@ -45,7 +45,7 @@ def train_ga_command(*args: str) -> list[str]:
     return [sys.executable, "-m", "optimizers.train_ga", *args]
 
 
-def run_train_ga(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
+def run_train_ga(*args: str, timeout: float = 900) -> subprocess.CompletedProcess:
     return subprocess.run(
         train_ga_command(*args),
         cwd=REPO_ROOT,

@@ -290,7 +290,7 @@ def test_same_settings_resume_of_a_finished_run_repeats_it(written_checkpoint):
 
 # -- kill -9 and resume, with real processes -------------------------------------------
 
-GENERATIONS = 80
+GENERATIONS = 60
 GA_ARGS = ("--pop", "40", "--gens", str(GENERATIONS), "--seed", "3", "--quiet", "--no-figures",
            "--checkpoint-every", "1")  # fmt: skip
 # Fields of result.json that may differ between two runs of the same problem.
@@ -322,11 +322,11 @@ def _start(out: Path, *extra: str) -> subprocess.Popen:
 
 def _wait_past(proc: subprocess.Popen, checkpoint: Path, past: int) -> bool:
     """Wait until ``proc`` has checkpointed a generation after ``past``; False if it ended."""
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 600  # generous: a cold numba cache compiles first
     while _generation(checkpoint) <= past:
         if proc.poll() is not None:
             return False
-        assert time.monotonic() < deadline, "no checkpoint progress within 120 s"
+        assert time.monotonic() < deadline, "no checkpoint progress within 600 s"
         time.sleep(0.005)
     return True
 

@@ -117,11 +117,19 @@ def test_seeded_runs_repeat_exactly(solved):
 
 @pytest.mark.parametrize("name", available_solvers())
 def test_budget_is_respected_on_a_tiny_budget(name):
+    """A budget of 7 on the K = 6 case: the baselines make do with it; any other solver
+    either does too or refuses with a ValueError naming the budget, never anything else."""
     if name == "ga":  # population 20: a budget of 7 cannot pay for generation 0
         with pytest.raises(ValueError, match="budget of 7 .* initial population of 20"):
             small_solver(name).solve(paper_k6(), budget=7, seed=0)
         return
-    result = small_solver(name).solve(paper_k6(), budget=7, seed=0)
+    try:
+        result = small_solver(name).solve(paper_k6(), budget=7, seed=0)
+    except ValueError as exc:
+        if name in ("random", "constant"):
+            raise
+        assert "budget" in str(exc)
+        return
     assert 1 <= result.evaluations <= 7
     assert result.history[-1][0] == result.evaluations
 
