@@ -51,5 +51,10 @@ class RandomSearch(Solver):
         while problem.remaining > 0:
             size = min(self.batch_size, problem.remaining)
             batch = problem.rng.integers(0, problem.n_controllers, size=(size, problem.n_intervals))
+            before = problem.evaluations
             problem.evaluate(batch)
+            if problem.evaluations == before:
+                # Repeats are free, so on a tiny problem (P^K sequences below the budget) a
+                # batch of nothing new means the space is (almost surely) exhausted.
+                break
         return {}

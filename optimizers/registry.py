@@ -7,7 +7,8 @@ imported. Other packages add theirs through the entry-point group ``ua_env.solve
     [project.entry-points."ua_env.solvers"]
     my-solver = "my_package.solver:MySolver"
 
-:func:`available_solvers` and :func:`get_solver` load that group on first use.
+:func:`available_solvers` and :func:`get_solver` load that group on first use; a built-in
+solver's module is imported only when that solver is asked for.
 """
 
 from __future__ import annotations
@@ -23,8 +24,14 @@ __all__ = ["ENTRY_POINT_GROUP", "available_solvers", "get_solver", "register_sol
 
 ENTRY_POINT_GROUP = "ua_env.solvers"
 
-# Modules holding the built-in solvers; importing one registers its solver.
-_BUILTIN_MODULES = ("optimizers.ga", "optimizers.baselines", "optimizers.receding")
+# Where each built-in solver lives; importing the module registers it. Imported only when
+# the solver is asked for, so that the baselines work without the GA's DEAP installed.
+_BUILTINS = {
+    "ga": "optimizers.ga",
+    "random": "optimizers.baselines",
+    "constant": "optimizers.baselines",
+    "receding": "optimizers.receding",
+}
 _SOLVERS: dict[str, type[Solver]] = {}
 _loaded = False
 
@@ -43,13 +50,12 @@ def register_solver(cls: type[Solver]) -> type[Solver]:
     return cls
 
 
-def _load_all() -> None:
+def _load_entry_points() -> None:
+    """Register the third-party solvers of the entry-point group, once per process."""
     global _loaded
     if _loaded:
         return
     _loaded = True
-    for module in _BUILTIN_MODULES:
-        import_module(module)
     for entry in entry_points(group=ENTRY_POINT_GROUP):
         cls = entry.load()
         if getattr(cls, "name", "") != entry.name:
@@ -61,14 +67,16 @@ def _load_all() -> None:
 
 
 def available_solvers() -> list[str]:
-    """Names of every registered solver, sorted."""
-    _load_all()
-    return sorted(_SOLVERS)
+    """Names of every registered solver (built-in and third-party), sorted."""
+    _load_entry_points()
+    return sorted(set(_BUILTINS) | set(_SOLVERS))
 
 
 def get_solver(name: str, **settings: Any) -> Solver:
     """An instance of the solver called ``name``, built with ``settings``."""
-    _load_all()
+    _load_entry_points()
+    if name not in _SOLVERS and name in _BUILTINS:
+        import_module(_BUILTINS[name])
     try:
         cls = _SOLVERS[name]
     except KeyError:

@@ -98,7 +98,13 @@ def _figures(runs: dict[str, list[dict]], folder: Path, base: Path) -> dict[str,
     return {k: Path(v).relative_to(base).as_posix() for k, v in paths.items()}
 
 
-def render_page(runs: dict[str, list[dict]], figures: dict[str, str], seconds: float) -> str:
+def render_page(
+    runs: dict[str, list[dict]],
+    figures: dict[str, str],
+    seconds: float,
+    population: int = 100,
+    generations: int = 300,
+) -> str:
     """The Markdown of docs/reproduction.md."""
     paper_vsdm = np.array(PAPER_FINAL_ANGLES["paper, VSDM"])
     paper_ctm = np.array(PAPER_FINAL_ANGLES["paper, CTM"])
@@ -124,7 +130,8 @@ def render_page(runs: dict[str, list[dict]], figures: dict[str, str], seconds: f
         "",
         "The experiment of section 5.2: the planar 3R arm with its last joint passive, one",
         "circular obstacle, 20 switching intervals of 0.5 s, and the paper's GA (population",
-        "100, 300 generations) minimising eq. (21). **VSDM** is the paper's method (virtual",
+        f"{population}, {generations} generations; the paper's: 100 and 300) minimising eq. "
+        "(21). **VSDM** is the paper's method (virtual",
         "spring-damper on); **CTM** its comparison, the switching computed-torque method of",
         "its ref. 15, run here as DESIGN.md section 4 specifies: the same PSC switching with",
         "the virtual force off, collisions only penalised. The fitness is the penalised",
@@ -207,7 +214,10 @@ def main(argv: list[str] | None = None) -> int:
     out: Path = args.out
     out.parent.mkdir(parents=True, exist_ok=True)
     figures = _figures(runs, out.parent / "_static" / "reproduction", out.parent)
-    out.write_text(render_page(runs, figures, time.perf_counter() - start), encoding="utf-8")
+    out.write_text(
+        render_page(runs, figures, time.perf_counter() - start, args.pop, args.gens),
+        encoding="utf-8",
+    )
     print(f"wrote {out} and its figures")
     return 0
 

@@ -27,29 +27,10 @@ from optimizers.results import (
     write_json,
     write_trajectory_csv,
 )
+from ua_env.cli_args import non_negative_int, positive_int
 from ua_env.scenario import ScenarioError, load_scenario
 
 __all__ = ["main", "parse_args"]
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -58,9 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Find the best PSC switching sequence with the paper's genetic algorithm.",
     )
     parser.add_argument("--scenario", default="paper", help="built-in name or TOML path")
-    parser.add_argument("--pop", type=_positive_int, default=100, help="population (paper: 100)")
-    parser.add_argument("--gens", type=_positive_int, default=300, help="generations (paper: 300)")
-    parser.add_argument("--seed", type=_seed, default=0)
+    parser.add_argument("--pop", type=positive_int, default=100, help="population (paper: 100)")
+    parser.add_argument("--gens", type=positive_int, default=300, help="generations (paper: 300)")
+    parser.add_argument("--seed", type=non_negative_int, default=0)
     parser.add_argument(
         "--no-virtual-force",
         action="store_true",
@@ -68,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--out", type=Path, default=None, help="output folder")
     parser.add_argument("--resume", action="store_true", help="continue from the checkpoint")
-    parser.add_argument("--checkpoint-every", type=_positive_int, default=10, metavar="GENS")
+    parser.add_argument("--checkpoint-every", type=positive_int, default=10, metavar="GENS")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     return parser

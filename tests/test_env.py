@@ -169,8 +169,13 @@ def check_against_simulate(env, name, sequence, virtual_force=True):
     assert info["score"] == pytest.approx(result.score, rel=1e-12)
     assert sum(record["rewards"]) == pytest.approx(-result.score, rel=1e-12)
     assert sum(i["energy"] for i in record["infos"][1:]) == pytest.approx(result.energy, rel=1e-12)
-    torques = np.concatenate([i["torque"] for i in record["infos"][1:]])
-    np.testing.assert_allclose(torques, result.torques, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(env.unwrapped.torques, result.torques, rtol=0, atol=1e-12)
+    # info["torque"] is the torque at the start of each interval's last step run.
+    per = load_scenario(name).steps_per_interval
+    for j, info_j in enumerate(record["infos"][1:]):
+        last = min((j + 1) * per, result.steps) - 1
+        expected = result.torques[last] if last >= j * per else np.zeros(result.torques.shape[1])
+        np.testing.assert_allclose(info_j["torque"], expected, rtol=0, atol=1e-12)
     assert info["episode_min_clearance"] == pytest.approx(result.min_clearance, rel=1e-12)
     # one env step per interval that ran: a failure ends the interval it happens in. The
     # colliding step is counted in ``steps``; a singular or diverged one is not.
@@ -283,7 +288,9 @@ def test_observation_in_space_info_keys_and_masks(name):
             assert (info["outcome"] == "running") == (not last)
             assert info["action_mask"].dtype == np.bool_ and info["action_mask"].shape == (n_psc,)
             np.testing.assert_array_equal(mask, info["action_mask"])
-            assert info["torque"].shape[1] == len(scenario.arm.active)
+            assert info["torque"].shape == (len(scenario.arm.active),)
+            assert info["peak_torque"].shape == (len(scenario.arm.active),)
+            assert np.all(info["peak_torque"] >= np.abs(info["torque"]))
             assert info["time"] == pytest.approx(info["steps"] * scenario.time_step)
             for key in ("energy", "total_energy", "time"):
                 assert math.isfinite(info[key])
@@ -304,7 +311,8 @@ def test_reset_info_and_observation_layout():
     assert obs[4 * n] == pytest.approx(10.0)  # time left
     assert info["steps"] == 0 and info["time"] == 0.0 and info["energy"] == 0.0
     assert info["outcome"] == "running"
-    assert info["torque"].shape == (0, 2)
+    np.testing.assert_array_equal(info["torque"], [0.0, 0.0])
+    np.testing.assert_array_equal(info["peak_torque"], [0.0, 0.0])
     np.testing.assert_array_equal(info["action_mask"], [True, True, True])
 
 

@@ -36,6 +36,8 @@ def validate_sequences(sequences, n_intervals: int, n_controllers: int) -> np.nd
     batch or an index out of range (naming the first offending row and column).
     """
     array = np.asarray(sequences)
+    if array.size == 0:  # before the dtype check: np.asarray([]) is float64
+        raise ValueError(f"sequences is empty (shape {array.shape}): give at least one row")
     if array.dtype == np.bool_ or not np.issubdtype(array.dtype, np.integer):
         raise TypeError(
             f"sequences must be an integer array of PSC indices, got dtype {array.dtype}"
@@ -45,8 +47,6 @@ def validate_sequences(sequences, n_intervals: int, n_controllers: int) -> np.nd
             f"sequences must have shape (B, {n_intervals}): one row of K = {n_intervals} PSC "
             f"indices per rollout; got shape {array.shape}"
         )
-    if array.shape[0] == 0:
-        raise ValueError("sequences is empty: give at least one row")
     bad = np.argwhere((array < 0) | (array >= n_controllers))
     if bad.size:
         row, col = (int(v) for v in bad[0])

@@ -14,7 +14,7 @@ from gymnasium import spaces
 from ua_env.integrator import NO_OBSTACLE, admissible_into, advance, clearance_at, observe_into
 from ua_env.model import make_workspace
 from ua_env.observation import observation_bounds, observation_size
-from ua_env.outcome import Outcome, failure_penalty, penalised_score
+from ua_env.outcome import Outcome, check_reward_scale, failure_penalty, penalised_score
 from ua_env.scenario import Scenario
 from ua_env.simulate import model_for
 
@@ -88,8 +88,10 @@ class UnderactuatedAvoidEnv(gym.Env):
     ## Info
 
     ``energy`` (this interval's cost), ``total_energy``, ``min_clearance`` (this interval, m),
-    ``episode_min_clearance``, ``torque`` (actuated torques at the start of every step of
-    the interval, shape (steps, m), N m), ``outcome`` ("running" until the end),
+    ``episode_min_clearance``, ``torque`` (the actuated torques at the start of the
+    interval's last step, shape (m,), N m; zeros if no step ran), ``peak_torque`` (the
+    largest absolute actuated torques over the interval, shape (m,), N m; every step's
+    torques are in :attr:`torques`), ``outcome`` ("running" until the end),
     ``action_mask``, ``time`` (s), ``steps`` (RK4 steps run so far), and at the end
     ``score``.
 
@@ -124,13 +126,9 @@ class UnderactuatedAvoidEnv(gym.Env):
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
                 f"got {render_mode!r}"
             )
-        if not (isinstance(reward_scale, int | float) and math.isfinite(reward_scale)):
-            raise ValueError(f"reward_scale must be a finite number, got {reward_scale!r}")
-        if reward_scale <= 0:
-            raise ValueError(f"reward_scale must be positive, got {reward_scale!r}")
         self.scenario, self.model = model_for(scenario)
         self.virtual_force = bool(virtual_force)
-        self.reward_scale = float(reward_scale)
+        self.reward_scale = check_reward_scale(reward_scale)
         self.render_mode = render_mode
 
         model = self.model
@@ -186,13 +184,17 @@ class UnderactuatedAvoidEnv(gym.Env):
         return int(value)
 
     def _info(self, interval_energy: float, interval_clearance: float, steps_run: int) -> dict:
-        first = self._steps - steps_run
+        interval = self._torques[self._steps - steps_run : self._steps]
+        # Fixed shapes, so that Gymnasium's SyncVectorEnv can batch the infos.
+        last = interval[-1].copy() if steps_run else np.zeros(self.model.m)
+        peak = np.abs(interval).max(axis=0) if steps_run else np.zeros(self.model.m)
         return {
             "energy": interval_energy,
             "total_energy": self._energy,
             "min_clearance": interval_clearance,
             "episode_min_clearance": self._min_clearance,
-            "torque": self._torques[first : self._steps].copy(),
+            "torque": last,
+            "peak_torque": peak,
             "outcome": "running" if self._outcome is None else self._outcome.label,
             "action_mask": self._update_mask(),
             "time": self._steps * self.model.time_step,
@@ -279,6 +281,11 @@ class UnderactuatedAvoidEnv(gym.Env):
     def trajectory(self) -> np.ndarray:
         """States of the current episode so far, shape (steps + 1, 2n)."""
         return self._states[: self._steps + 1].copy()
+
+    @property
+    def torques(self) -> np.ndarray:
+        """Actuated torques at the start of every step run so far, shape (steps, m) [N m]."""
+        return self._torques[: self._steps].copy()
 
     @property
     def outcome(self) -> Outcome | None:

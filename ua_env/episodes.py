@@ -69,8 +69,9 @@ class EpisodeBatch:
     """E episodes of one scenario, advanced one switching interval per :meth:`step`.
 
     Args:
-        scenario, model: the scenario and its compiled model.
-        num_envs: E.
+        scenario: the scenario.
+        model: its compiled model (:func:`ua_env.simulate.model_for`).
+        num_envs: the number of episodes, E.
         virtual_force: VSDM on (default) or off.
         max_episode_steps: truncate episodes after this many intervals (None: only the
             scenario's own end after K intervals).
@@ -187,7 +188,8 @@ class EpisodeBatch:
         terminated = failed | completed
         truncated = np.zeros(self.num_envs, dtype=bool)
         if self.max_episode_steps is not None:
-            truncated = active & ~terminated & (self.intervals >= self.max_episode_steps)
+            # as gym.make's TimeLimit: the limit fires on its step even if the episode ended
+            truncated = active & (self.intervals >= self.max_episode_steps)
         return {
             "reward": np.where(active, reward, 0.0),
             "terminated": terminated,

@@ -34,11 +34,12 @@ the solvers and the leaderboard.
 
 from __future__ import annotations
 
+import math
 from enum import IntEnum
 
 from ua_env.jit import kernel
 
-__all__ = ["Outcome", "penalised_score", "failure_penalty"]
+__all__ = ["Outcome", "check_reward_scale", "failure_penalty", "penalised_score"]
 
 
 class Outcome(IntEnum):
@@ -77,3 +78,13 @@ def penalised_score(energy, outcome, steps_run, n_steps, step_cost_bound):
     if outcome == 0:
         return energy
     return energy + failure_penalty(energy, steps_run, n_steps, step_cost_bound)
+
+
+def check_reward_scale(value) -> float:
+    """The envs' ``reward_scale`` (rewards are ``-reward_scale`` times score increments),
+    checked: a finite positive number."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"reward_scale must be a finite number, got {value!r}")
+    if value <= 0:
+        raise ValueError(f"reward_scale must be positive, got {value!r}")
+    return float(value)

@@ -52,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+from ua_env.cli_args import positive_float, positive_int
 from ua_env.scenario import Scenario, ScenarioError
 
 __all__ = ["ReplayError", "load_result", "main", "replay"]
@@ -196,26 +197,6 @@ def _replay(
     return out, result, len(frames), _check_reproduced(result, best)
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=PROG,
@@ -230,18 +211,18 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"GIF to write (default: {DEFAULT_NAME} next to RESULT_JSON)",
     )
     parser.add_argument(
-        "--fps", type=_positive_float, default=20.0, help="frames per second (default: 20)"
+        "--fps", type=positive_float, default=20.0, help="frames per second (default: 20)"
     )
     parser.add_argument(
         "--every",
-        type=_positive_int,
+        type=positive_int,
         default=5,
         metavar="K",
         help="draw every K-th RK4 step (default: 5)",
     )
     parser.add_argument(
         "--size",
-        type=_positive_int,
+        type=positive_int,
         default=400,
         metavar="PX",
         help="frame width and height in pixels (default: 400)",

@@ -23,6 +23,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from ua_env.episodes import EpisodeBatch
+from ua_env.outcome import check_reward_scale
 from ua_env.scenario import Scenario
 from ua_env.simulate import model_for
 
@@ -48,10 +49,7 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         reward_scale: float = 1.0,
         max_episode_steps: int | None = None,
     ):
-        if not (isinstance(reward_scale, int | float) and np.isfinite(reward_scale)):
-            raise ValueError(f"reward_scale must be a finite number, got {reward_scale!r}")
-        if reward_scale <= 0:
-            raise ValueError(f"reward_scale must be positive, got {reward_scale!r}")
+        reward_scale = check_reward_scale(reward_scale)
         self.scenario, model = model_for(scenario)
         self.episodes = EpisodeBatch(
             self.scenario,

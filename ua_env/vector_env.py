@@ -16,6 +16,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ua_env.episodes import EpisodeBatch
+from ua_env.outcome import check_reward_scale
 from ua_env.scenario import Scenario
 from ua_env.simulate import model_for
 
@@ -59,10 +60,7 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
             raise ValueError(
                 "the vector env does not render; make a scalar env with render_mode instead"
             )
-        if not (isinstance(reward_scale, int | float) and np.isfinite(reward_scale)):
-            raise ValueError(f"reward_scale must be a finite number, got {reward_scale!r}")
-        if reward_scale <= 0:
-            raise ValueError(f"reward_scale must be positive, got {reward_scale!r}")
+        reward_scale = check_reward_scale(reward_scale)
         self.scenario, model = model_for(scenario)
         self.episodes = EpisodeBatch(
             self.scenario,
