@@ -63,7 +63,7 @@ def _table(runs: list[dict]) -> list[str]:
         angles = ", ".join(f"{a:.4f}" for a in r["angles"])
         lines.append(
             f"| {r['seed']} | ({angles}) | {r['max_error']:.4f} | {r['energy']:.6g} | "
-            f"{r['clearance']:.4f} | {r['outcome']} | {r['evaluations']} | {r['wall']:.1f} |"
+            f"{r['clearance']:.3g} | {r['outcome']} | {r['evaluations']} | {r['wall']:.1f} |"
         )
     mean_angles = np.mean([r["angles"] for r in runs], axis=0)
     std_angles = np.std([r["angles"] for r in runs], axis=0, ddof=1 if len(runs) > 1 else 0)
@@ -117,6 +117,8 @@ def render_page(
     ctm_clear = min(r["clearance"] for r in ctm)
     versions = ", ".join(f"{k} {v}" for k, v in package_versions().items())
     rank = "agrees" if vsdm_err < ctm_err else "does not agree"
+    paper_budget = (population, generations) == (100, 300)
+    budget_note = "" if paper_budget else "; the paper's: 100 and 300"
     nearer = "closer to" if vsdm_err < ctm_err else "farther from"
     vs_paper = "closer to" if vsdm_err < 0.042 else "farther from"
     lines = [
@@ -130,8 +132,8 @@ def render_page(
         "",
         "The experiment of section 5.2: the planar 3R arm with its last joint passive, one",
         "circular obstacle, 20 switching intervals of 0.5 s, and the paper's GA (population",
-        f"{population}, {generations} generations; the paper's: 100 and 300) minimising eq. "
-        "(21). **VSDM** is the paper's method (virtual",
+        f"{population}, {generations} generations{budget_note}) minimising eq. (21).",
+        "**VSDM** is the paper's method (virtual",
         "spring-damper on); **CTM** its comparison, the switching computed-torque method of",
         "its ref. 15, run here as DESIGN.md section 4 specifies: the same PSC switching with",
         "the virtual force off, collisions only penalised. The fitness is the penalised",
@@ -171,9 +173,9 @@ def render_page(
         "sequences need not be the paper's. Both final errors come from the same cause: eq. "
         "(21) weighs the whole trajectory, not the end state, so the optimum trades a small "
         "final error for a faster approach.",
-        f"* **The clearance is thin.** The best VSDM rollouts pass within {vsdm_clear:.4f} m "
+        f"* **The clearance is thin.** The best VSDM rollouts pass within {vsdm_clear:.2g} m "
         "of the obstacle (CTM: "
-        f"{ctm_clear:.4f} m). With the paper's constants the virtual force is weak (k_i = "
+        f"{ctm_clear:.2g} m). With the paper's constants the virtual force is weak (k_i = "
         "0.3 N/m, at most 0.03 N of spring force at the obstacle's surface), so it nudges "
         "rather than holds the arm off; the cost rewards hugging the obstacle, and the GA "
         "does. A collision ends a rollout (DESIGN.md section 5), so every completed run is "
