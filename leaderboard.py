@@ -1,0 +1,9 @@
+#!/usr/bin/env python
+"""Run the benchmark leaderboard: ``python leaderboard.py --help`` (same as ``ua-leaderboard``)."""
+
+import sys
+
+from optimizers.leaderboard import main
+
+if __name__ == "__main__":
+    sys.exit(main())
