@@ -11,11 +11,12 @@ Interval by interval, the search fixes the sequence from the start:
 
 The tail of a candidate holds its last PSC to the end; if an earlier window found a better
 whole sequence, its genes serve as the tail instead, so the search never loses what it has.
-Then *polish*: local search over single-gene changes (all K (P - 1) neighbours of the best
-sequence in one batch, move to the best, repeat) until no change improves or the budget is
-spent. Scores are the penalised scores of :mod:`ua_env.outcome`;
-every distinct sequence costs one evaluation (repeats are free, see
-:meth:`optimizers.base.Problem.evaluate`).
+Then *polish*: local search over single-gene changes (all K (P - 1) neighbours in one
+batch, move to the best, repeat) until no change improves; then, with what is left of the
+budget, *iterated* local search: redraw a few random genes of the best sequence and descend
+again from there (the run's seeded generator picks them). Scores are the penalised scores
+of :mod:`ua_env.outcome`; every distinct sequence costs one evaluation (repeats are free,
+see :meth:`optimizers.base.Problem.evaluate`).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from optimizers.base import Problem, Solver
+from optimizers.base import BudgetExhausted, Problem, Solver
 from optimizers.registry import register_solver
 
 __all__ = ["RecedingHorizon"]
@@ -40,20 +41,38 @@ class RecedingHorizon(Solver):
         beam_width: prefixes kept from one interval to the next (1: greedy).
         polish: run the local search after the receding pass.
         block: longest run of consecutive intervals the local search sets at once.
+        restarts: iterated-local-search rounds after the first descent (budget allowing).
+        kick: genes redrawn at random to start each round.
     """
 
     name = "receding"
 
     def __init__(
-        self, horizon: int = 3, *, beam_width: int = 1, polish: bool = True, block: int = 1
+        self,
+        horizon: int = 2,
+        *,
+        beam_width: int = 3,
+        polish: bool = True,
+        block: int = 1,
+        restarts: int = 50,
+        kick: int = 3,
     ):
-        for label, value in (("horizon", horizon), ("beam_width", beam_width), ("block", block)):
+        for label, value in (
+            ("horizon", horizon),
+            ("beam_width", beam_width),
+            ("block", block),
+            ("kick", kick),
+        ):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{label} must be a positive integer, got {value!r}")
         self.horizon = horizon
         self.beam_width = beam_width
         self.block = block
         self.polish = bool(polish)
+        if isinstance(restarts, bool) or not isinstance(restarts, int) or restarts < 0:
+            raise ValueError(f"restarts must be a non-negative integer, got {restarts!r}")
+        self.restarts = restarts
+        self.kick = kick
 
     def default_budget(self, scenario) -> int:
         return 5_000
@@ -103,29 +122,55 @@ class RecedingHorizon(Solver):
             "polish_improvements": improvements,
         }
 
-    def _polish(self, problem: Problem) -> int:
-        """Best-improvement local search from the best sequence so far.
+    def _neighbours(self, problem: Problem, current: np.ndarray) -> np.ndarray:
+        """Every block of 1 .. ``block`` consecutive intervals of ``current`` set to one PSC.
 
-        The neighbours of a sequence: every block of 1 .. ``block`` consecutive intervals
-        set to one PSC. Blocks longer than one let a PSC be held longer or shorter, which
-        single-gene changes cannot do without passing through worse sequences.
+        Blocks longer than one let a PSC be held longer or shorter, which single-gene
+        changes cannot do without passing through worse sequences.
         """
-        improvements = 0
+        neighbours = {}
+        for length in range(1, self.block + 1):
+            for start in range(problem.n_intervals - length + 1):
+                for gene in range(problem.n_controllers):
+                    neighbour = current.copy()
+                    neighbour[start : start + length] = gene
+                    neighbours[neighbour.tobytes()] = neighbour
+        neighbours.pop(current.tobytes(), None)
+        return np.array(list(neighbours.values()))
+
+    def _descend(self, problem: Problem, start: np.ndarray, score: float) -> int:
+        """Best-improvement local search from ``start`` (whose score is ``score``).
+
+        Returns the number of improving moves; stops at a local optimum or when the budget
+        cannot pay for the next neighbourhood.
+        """
+        moves = 0
+        current = start
         while True:
-            current = problem.best_sequence
-            neighbours = {}
-            for length in range(1, self.block + 1):
-                for start in range(problem.n_intervals - length + 1):
-                    for gene in range(problem.n_controllers):
-                        neighbour = current.copy()
-                        neighbour[start : start + length] = gene
-                        neighbours[neighbour.tobytes()] = neighbour
-            neighbours.pop(current.tobytes(), None)
-            batch = np.array(list(neighbours.values()))
+            batch = self._neighbours(problem, current)
             if len(batch) == 0 or len(batch) > problem.remaining:
-                return improvements
-            before = problem.best_score
-            problem.evaluate(batch)
-            if problem.best_score >= before:
-                return improvements
-            improvements += 1
+                return moves
+            scores = problem.evaluate(batch)
+            best = int(np.argmin(scores))
+            if scores[best] >= score:
+                return moves
+            current, score = batch[best], float(scores[best])
+            moves += 1
+
+    def _polish(self, problem: Problem) -> int:
+        """Local search from the best sequence, then iterated local search with the rest
+        of the budget: kick the best sequence (``kick`` random genes redrawn) and descend
+        from there, ``restarts`` times at most."""
+        moves = self._descend(problem, problem.best_sequence, problem.best_score)
+        for _ in range(self.restarts):
+            if problem.remaining < self.kick:
+                break
+            start = problem.best_sequence.copy()
+            genes = problem.rng.choice(problem.n_intervals, size=self.kick, replace=False)
+            start[genes] = problem.rng.integers(0, problem.n_controllers, size=self.kick)
+            try:
+                (score,) = problem.evaluate(start[None, :])
+            except BudgetExhausted:
+                break
+            moves += self._descend(problem, start, float(score))
+        return moves
