@@ -12,6 +12,8 @@ Rewards follow the scalar env exactly: ``-(interval energy)``, and on a failure 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numba
 import numpy as np
 from numba import prange
@@ -22,6 +24,7 @@ from ua_env.model import Model, make_workspace
 from ua_env.observation import observation_bounds, observation_size
 from ua_env.outcome import failure_penalty, penalised_score
 from ua_env.scenario import Scenario
+from ua_env.simulate import model_for
 
 __all__ = ["EpisodeBatch", "RUNNING"]
 
@@ -120,6 +123,25 @@ class EpisodeBatch:
         start_clearance = clearance_at(model, make_workspace(model), 0.0, model.start.copy())
         self._start_clearance = np.inf if start_clearance >= NO_OBSTACLE else start_clearance
         assert self.states.shape == (num_envs, n2)
+
+    @classmethod
+    def for_scenario(
+        cls,
+        scenario: Scenario | str | Path,
+        num_envs: int,
+        *,
+        virtual_force: bool = True,
+        max_episode_steps: int | None = None,
+    ) -> EpisodeBatch:
+        """The batch for a scenario given by name, path or object (compiled and cached)."""
+        scenario, model = model_for(scenario)
+        return cls(
+            scenario,
+            model,
+            num_envs,
+            virtual_force=virtual_force,
+            max_episode_steps=max_episode_steps,
+        )
 
     def reset(self, rows: np.ndarray | None = None) -> None:
         """Put the episodes in ``rows`` (a bool mask; all if None) back at the start."""

@@ -25,7 +25,6 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from ua_env.episodes import EpisodeBatch
 from ua_env.outcome import check_reward_scale
 from ua_env.scenario import Scenario
-from ua_env.simulate import model_for
 
 __all__ = ["UnderactuatedAvoidVecEnv"]
 
@@ -50,14 +49,10 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         max_episode_steps: int | None = None,
     ):
         reward_scale = check_reward_scale(reward_scale)
-        self.scenario, model = model_for(scenario)
-        self.episodes = EpisodeBatch(
-            self.scenario,
-            model,
-            num_envs,
-            virtual_force=virtual_force,
-            max_episode_steps=max_episode_steps,
+        self.episodes = EpisodeBatch.for_scenario(
+            scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps
         )
+        self.scenario = self.episodes.scenario
         self.reward_scale = float(reward_scale)
         observation_space = spaces.Box(
             self.episodes.obs_low, self.episodes.obs_high, dtype=np.float32

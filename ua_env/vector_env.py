@@ -18,7 +18,6 @@ from gymnasium.vector.utils import batch_space
 from ua_env.episodes import EpisodeBatch
 from ua_env.outcome import check_reward_scale
 from ua_env.scenario import Scenario
-from ua_env.simulate import model_for
 
 __all__ = ["UnderactuatedAvoidVectorEnv"]
 
@@ -61,14 +60,10 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
                 "the vector env does not render; make a scalar env with render_mode instead"
             )
         reward_scale = check_reward_scale(reward_scale)
-        self.scenario, model = model_for(scenario)
-        self.episodes = EpisodeBatch(
-            self.scenario,
-            model,
-            num_envs,
-            virtual_force=virtual_force,
-            max_episode_steps=max_episode_steps,
+        self.episodes = EpisodeBatch.for_scenario(
+            scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps
         )
+        self.scenario = self.episodes.scenario
         self.num_envs = num_envs
         self.reward_scale = float(reward_scale)
         self.render_mode = None
