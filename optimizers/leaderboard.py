@@ -88,7 +88,6 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -97,6 +96,7 @@ import numpy as np
 from optimizers.registry import available_solvers, get_solver
 from optimizers.results import package_versions, write_csv, write_json
 from optimizers.suite import DEFAULT_SUITE, Suite, load_suite
+from ua_env.cli_args import positive_int
 from ua_env.scenario import Scenario, ScenarioError
 from ua_env.simulate import SimulationResult, simulate, validate_sequence
 
@@ -696,15 +696,6 @@ def rank(aggregates: Sequence[Mapping[str, Any]], suite: Suite) -> list[dict[str
 # -- writing ------------------------------------------------------------------------------
 
 
-def _versions() -> dict[str, str]:
-    versions = package_versions()
-    try:
-        versions["ray"] = metadata.version("ray")
-    except metadata.PackageNotFoundError:
-        pass
-    return versions
-
-
 def _seed_text(seeds: Iterable[int]) -> str:
     """``0-4`` for a run of consecutive seeds, else a comma list."""
     seeds = sorted(set(seeds))
@@ -736,7 +727,7 @@ def _metadata(rows: Sequence[Mapping[str, Any]], suite: Suite) -> dict[str, Any]
         "backends": sorted({r.get("backend") or "?" for r in runs}),
         "submissions": sorted({r["solver"] for r in rows if r["kind"] == "submission"}),
         "virtual_force": True,
-        "versions": _versions(),
+        "versions": package_versions(),
     }
 
 
@@ -926,16 +917,6 @@ def format_ranking(ranking: Sequence[Mapping[str, Any]], n_scenarios: int) -> st
 # -- command line -------------------------------------------------------------------------
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
 def _names(text: str) -> list[str]:
     names = [n.strip() for n in text.split(",")]
     if not all(names):
@@ -998,7 +979,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--budget",
-        type=_positive_int,
+        type=positive_int,
         default=None,
         metavar="EVALS",
         help=f"evaluations per job (default {DEFAULT_BUDGET})",
@@ -1012,7 +993,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--backend", choices=("local", "ray"), default=None)
     parser.add_argument("--address", default=None, help="Ray cluster address (ray backend)")
     parser.add_argument(
-        "--workers", type=_positive_int, default=None, help="parallel jobs (default: the CPU count)"
+        "--workers", type=positive_int, default=None, help="parallel jobs (default: the CPU count)"
     )
     parser.add_argument(
         "--submission",

@@ -42,7 +42,7 @@ PAPER_FINAL_ANGLES = {
 }
 
 _PACKAGES = ("ua-env", "numpy", "numba", "gymnasium", "pymunk", "deap", "stable-baselines3",
-             "sb3-contrib", "torch", "matplotlib")  # fmt: skip
+             "sb3-contrib", "torch", "matplotlib", "ray")  # fmt: skip
 
 
 def package_versions() -> dict[str, str]:
