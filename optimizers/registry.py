@@ -31,6 +31,7 @@ _BUILTINS = {
     "random": "optimizers.baselines",
     "constant": "optimizers.baselines",
     "receding": "optimizers.receding",
+    "ppo": "optimizers.ppo",
 }
 _SOLVERS: dict[str, type[Solver]] = {}
 _loaded = False

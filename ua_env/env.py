@@ -12,6 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ua_env.integrator import NO_OBSTACLE, admissible_into, advance, clearance_at, observe_into
+from ua_env.layouts import LayoutSettings, random_layout, seeded_layout
 from ua_env.model import make_workspace
 from ua_env.observation import observation_bounds, observation_size
 from ua_env.outcome import Outcome, check_reward_scale, failure_penalty, penalised_score
@@ -61,6 +62,9 @@ class UnderactuatedAvoidEnv(gym.Env):
 
     P is the closest obstacle point and Q the closest link point. Beyond
     ``limits.sensing_range`` the offset is shortened to that range and d reads as the range.
+    The box is fixed when the env is made, from the scenario passed in; with
+    ``random_layouts=True`` it is the base scenario's box, and every layout fits in it (its
+    static circles move at 0 m/s, inside the at least 1 m/s the box allows).
 
     ## Rewards
 
@@ -74,8 +78,20 @@ class UnderactuatedAvoidEnv(gym.Env):
 
     ## Starting State
 
-    The scenario's start state (the paper: all zero). The env is deterministic; ``seed``
-    only seeds ``np_random`` for wrappers and subclasses.
+    The scenario's start state (the paper: all zero). With the default
+    ``random_layouts=False`` the env is deterministic; ``seed`` only seeds ``np_random``
+    for wrappers and subclasses.
+
+    With ``random_layouts=True`` (``UnderactuatedAvoidRandom-v0``) every ``reset`` draws a
+    new obstacle layout, 1 to 3 static circles (:func:`ua_env.layouts.random_layout`, which
+    keeps the start and goal configurations out of the dangerous zone), from the env's own
+    ``np_random``: ``reset(seed=s)`` repeats the same sequence of layouts, and the arm,
+    gains, start, goal, time grid and cost stay the base scenario's.
+    ``reset(options={"layout_seed": s})`` draws layout ``s`` instead, the same for good
+    (:func:`ua_env.layouts.seeded_layout`), without touching ``np_random``; the reset's
+    info then holds ``layout_seed``. The seeds in :data:`ua_env.layouts.HELDOUT_LAYOUT_SEEDS`
+    are reserved for evaluation. ``env.unwrapped.scenario`` is the current layout
+    (the base scenario before the first reset), ``env.unwrapped.base_scenario`` the base.
 
     ## Episode End
 
@@ -93,7 +109,8 @@ class UnderactuatedAvoidEnv(gym.Env):
     largest absolute actuated torques over the interval, shape (m,), N m; every step's
     torques are in :attr:`torques`), ``outcome`` ("running" until the end),
     ``action_mask``, ``time`` (s), ``steps`` (RK4 steps run so far), and at the end
-    ``score``.
+    ``score``. The reset's info has the same keys (zeros for this interval), plus
+    ``layout_seed`` when ``options`` named one.
 
     ## Arguments
 
@@ -101,6 +118,17 @@ class UnderactuatedAvoidEnv(gym.Env):
     (default ``"paper"``). ``virtual_force``: False turns the VSDM off (the paper's CTM
     comparison). ``reward_scale``: multiplies every reward (default 1.0). ``render_mode``:
     ``"rgb_array"`` or ``"human"`` (pygame, imported on first render).
+    ``random_layouts``: draw a new obstacle layout of ``scenario`` at every reset (see
+    Starting State; default False). ``layout_settings``: a
+    :class:`~ua_env.layouts.LayoutSettings` for those draws (default: its defaults, 1 to 3
+    circles); only with ``random_layouts=True``.
+
+    ``gym.make("UnderactuatedAvoidRandom-v0")`` is ``scenario="paper"`` with
+    ``random_layouts=True`` and a ``TimeLimit`` of 20. It registers no
+    ``vector_entry_point``: the native vector env steps one scenario for all its sub-envs,
+    so ``gym.make_vec`` falls back to Gymnasium's ``SyncVectorEnv`` of scalar envs (pass
+    ``vectorization_mode="async"`` for subprocesses); for Stable-Baselines3 wrap scalar envs
+    in ``DummyVecEnv`` or ``SubprocVecEnv``.
 
     ``gym.make("UnderactuatedAvoid-v0", scenario=...)`` keeps the id's ``TimeLimit`` of 20;
     for a scenario with a different K pass ``max_episode_steps=scenario.n_intervals`` too.
@@ -108,7 +136,8 @@ class UnderactuatedAvoidEnv(gym.Env):
 
     ## Version History
 
-    * v0: first release.
+    * v0: first release. ``UnderactuatedAvoidRandom-v0`` (randomized layouts, options
+      ``layout_seed``) added later without changing anything of ``UnderactuatedAvoid-v0``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -120,13 +149,30 @@ class UnderactuatedAvoidEnv(gym.Env):
         virtual_force: bool = True,
         reward_scale: float = 1.0,
         render_mode: str | None = None,
+        random_layouts: bool = False,
+        layout_settings: LayoutSettings | None = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
                 f"got {render_mode!r}"
             )
+        if not isinstance(random_layouts, bool | np.bool_):
+            raise TypeError(f"random_layouts must be True or False, got {random_layouts!r}")
+        if layout_settings is not None:
+            if not random_layouts:
+                raise ValueError("layout_settings needs random_layouts=True")
+            if not isinstance(layout_settings, LayoutSettings):
+                raise TypeError(
+                    "layout_settings must be a ua_env.layouts.LayoutSettings, "
+                    f"got {type(layout_settings).__name__}"
+                )
         self.scenario, self.model = model_for(scenario)
+        self.base_scenario = self.scenario
+        self.random_layouts = bool(random_layouts)
+        self.layout_settings = layout_settings or LayoutSettings()
+        #: the ``layout_seed`` of the current layout, None if drawn from ``np_random``
+        self.layout_seed: int | None = None
         self.virtual_force = bool(virtual_force)
         self.reward_scale = check_reward_scale(reward_scale)
         self.render_mode = render_mode
@@ -134,6 +180,8 @@ class UnderactuatedAvoidEnv(gym.Env):
         model = self.model
         self.n_controllers = int(model.psc_controlled.shape[0])
         self.action_space = spaces.Discrete(self.n_controllers)
+        # Fixed here for good: the layouts drawn later share the base's arm, goal, limits
+        # and horizon, and their static circles fit the obstacle-speed bound (>= 1 m/s).
         self._obs_low, self._obs_high = observation_bounds(self.scenario, model)
         self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
 
@@ -203,9 +251,16 @@ class UnderactuatedAvoidEnv(gym.Env):
 
     # ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Return the arm to the scenario's start state. ``options`` is not used."""
+        """Return the arm to the scenario's start state.
+
+        With ``random_layouts`` a new layout is drawn first: from ``np_random``, or layout
+        ``options["layout_seed"]``. That is the only option; any other key is an error.
+        """
         super().reset(seed=seed)
         self._warn_if_time_limit_mismatch()
+        layout_seed = self._layout_seed_option(options)
+        if self.random_layouts:
+            self._draw_layout(layout_seed)
         model = self.model
         self._state[:] = model.start
         self._steps = 0
@@ -216,7 +271,45 @@ class UnderactuatedAvoidEnv(gym.Env):
         self._clearances[0] = clear
         self._outcome = None
         self._needs_reset = False
-        return self._observation(), self._info(0.0, self._min_clearance, 0)
+        info = self._info(0.0, self._min_clearance, 0)
+        if layout_seed is not None:
+            info["layout_seed"] = layout_seed
+        return self._observation(), info
+
+    def _layout_seed_option(self, options: dict | None) -> int | None:
+        """Check ``reset``'s options and return the layout seed they name, if any."""
+        if not options:
+            return None
+        unknown = sorted(set(options) - {"layout_seed"})
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; the only option is 'layout_seed'")
+        seed = options["layout_seed"]
+        if seed is None:
+            return None
+        if not self.random_layouts:
+            raise ValueError(
+                "reset option 'layout_seed' needs random_layouts=True "
+                "(e.g. gym.make('UnderactuatedAvoidRandom-v0'))"
+            )
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ValueError(f"layout_seed must be a non-negative integer, got {seed!r}")
+        return int(seed)
+
+    def _draw_layout(self, layout_seed: int | None) -> None:
+        """Replace the obstacles by a random layout of the base scenario (cached model)."""
+        base, settings = self.base_scenario, self.layout_settings
+        if layout_seed is None:
+            layout = random_layout(base, self.np_random, name=f"{base.name}-random",
+                                   settings=settings)  # fmt: skip
+        else:
+            layout = seeded_layout(base, layout_seed, settings=settings)
+        # model_for caches compiled models per scenario; the kernels' types do not depend
+        # on the number of obstacles, so a new layout compiles nothing.
+        self.scenario, self.model = model_for(layout)
+        self.layout_seed = layout_seed
+        if self._renderer is not None:  # it drew the previous layout's obstacles
+            self._renderer.close()
+            self._renderer = None
 
     def step(self, action):
         """Hold PSC ``action`` for one switching interval (``steps_per_interval`` RK4 steps)."""

@@ -5,7 +5,14 @@ grid, cost) and replaces its obstacles by 1 to 3 static circles. A draw is rejec
 redrawn while any circle would put the start or the goal configuration within the
 dangerous zone (clearance <= d_r), or would come within d_r of the base. The draw depends
 only on the generator, so a seed names a layout for good. The benchmark suite stores such
-layouts, and the randomized env draws one at every reset.
+layouts, and the randomized env (``UnderactuatedAvoidRandom-v0``) draws one at every reset.
+
+:func:`seeded_layout` names a layout by an integer: it draws from
+``np.random.default_rng([LAYOUT_SEED_KEY, seed])``. :data:`HELDOUT_LAYOUT_SEEDS` are the
+100 layouts held out for evaluating a policy trained on the randomized env. Training never
+draws from their streams: its resets draw from the env's own ``np_random`` (seeded by
+``reset(seed=...)``, a different seed sequence), and only ``reset(options={"layout_seed": s})``
+draws layout ``s``.
 """
 
 from __future__ import annotations
@@ -17,7 +24,24 @@ import numpy as np
 
 from ua_env.scenario import Circle, Scenario
 
-__all__ = ["LayoutSettings", "random_layout"]
+__all__ = [
+    "HELDOUT_LAYOUT_SEEDS",
+    "LAYOUT_SEED_KEY",
+    "LayoutSettings",
+    "layout_rng",
+    "random_layout",
+    "seeded_layout",
+]
+
+#: The first word of every seeded layout's seed sequence (:func:`layout_rng`); keeps the
+#: named layouts apart from the suite's ``[2026, i]`` streams and from any single-integer seed.
+LAYOUT_SEED_KEY = 7_919
+
+#: 100 layout seeds held out for evaluation: no training run may draw these layouts. A
+#: policy trained on ``UnderactuatedAvoidRandom-v0`` is scored on
+#: ``reset(options={"layout_seed": s})`` for every ``s`` here. Fixed for good: changing the
+#: tuple changes every reported held-out number.
+HELDOUT_LAYOUT_SEEDS: tuple[int, ...] = tuple(range(10_000, 10_100))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,4 +118,29 @@ def random_layout(
     raise RuntimeError(
         f"no valid layout in {settings.max_tries} draws: the settings leave no room for "
         "obstacles clear of the start and goal"
+    )
+
+
+def layout_rng(seed: int) -> np.random.Generator:
+    """The generator that draws layout ``seed``: ``default_rng([LAYOUT_SEED_KEY, seed])``."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"a layout seed must be a non-negative integer, got {seed!r}")
+    return np.random.default_rng([LAYOUT_SEED_KEY, int(seed)])
+
+
+def seeded_layout(
+    base: Scenario,
+    seed: int,
+    *,
+    settings: LayoutSettings = LayoutSettings(),  # noqa: B008  (frozen, so safe to share)
+) -> Scenario:
+    """Layout number ``seed`` of ``base``, named ``<base>-layout<seed>``; the same for good.
+
+    >>> from ua_env.scenario import load_scenario
+    >>> layout = seeded_layout(load_scenario("paper"), HELDOUT_LAYOUT_SEEDS[0])
+    >>> layout.name, 1 <= len(layout.obstacles) <= 3
+    ('paper-layout10000', True)
+    """
+    return random_layout(
+        base, layout_rng(seed), name=f"{base.name}-layout{int(seed)}", settings=settings
     )

@@ -2,6 +2,13 @@
 
 Each id is a scenario plus settings (DESIGN.md section 6), not a subclass. Registration is
 idempotent: importing twice, or calling :func:`register_envs` again, changes nothing.
+
+* ``UnderactuatedAvoid-v0``: the paper scenario (any other through ``scenario=``).
+* ``UnderactuatedAvoidRandom-v0``: the paper's arm and task with a new random obstacle
+  layout at every reset (``random_layouts=True``, see
+  :class:`~ua_env.env.UnderactuatedAvoidEnv`). It has no ``vector_entry_point``, since the
+  native vector env runs one scenario for all its sub-envs: ``gym.make_vec`` then builds
+  Gymnasium's ``SyncVectorEnv`` of scalar envs.
 """
 
 from __future__ import annotations
@@ -13,7 +20,10 @@ __all__ = ["ENV_IDS", "register_envs"]
 #: id -> (keyword arguments of UnderactuatedAvoidEnv, max_episode_steps = K of the scenario)
 ENV_IDS: dict[str, tuple[dict, int]] = {
     "UnderactuatedAvoid-v0": ({"scenario": "paper"}, 20),
+    "UnderactuatedAvoidRandom-v0": ({"scenario": "paper", "random_layouts": True}, 20),
 }
+
+_VECTOR_ENTRY_POINT = "ua_env.vector_env:UnderactuatedAvoidVectorEnv"
 
 
 def register_envs() -> None:
@@ -21,10 +31,13 @@ def register_envs() -> None:
     for env_id, (kwargs, max_steps) in ENV_IDS.items():
         if env_id in gym.registry:
             continue
+        # One scenario for all sub-envs is what the native vector env can step; an id whose
+        # every reset changes the scenario gets Gymnasium's SyncVectorEnv instead.
+        vector = None if kwargs.get("random_layouts") else _VECTOR_ENTRY_POINT
         gym.register(
             id=env_id,
             entry_point="ua_env.env:UnderactuatedAvoidEnv",
-            vector_entry_point="ua_env.vector_env:UnderactuatedAvoidVectorEnv",
+            vector_entry_point=vector,
             kwargs=dict(kwargs),
             max_episode_steps=max_steps,
         )

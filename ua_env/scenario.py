@@ -595,9 +595,9 @@ class Scenario:
             "goal": list(self.goal),
             "weights": list(self.weights),
             "arm": arm,
-            "controller": dataclasses.asdict(self.controller),
-            "vsdm": dataclasses.asdict(self.vsdm),
-            "limits": dataclasses.asdict(self.limits),
+            "controller": _lists(dataclasses.asdict(self.controller)),
+            "vsdm": _lists(dataclasses.asdict(self.vsdm)),
+            "limits": _lists(dataclasses.asdict(self.limits)),
             "obstacles": [_obstacle_to_dict(o) for o in self.obstacles],
         }
 
@@ -646,6 +646,11 @@ class Scenario:
             weights=data["weights"],
             **kwargs,
         )
+
+
+def _lists(table: dict[str, Any]) -> dict[str, Any]:
+    """The table with tuples as lists, as TOML and JSON give them back."""
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in table.items()}
 
 
 def _whole_ratio(name: str, numerator: float, denominator: float) -> int:

@@ -1,0 +1,314 @@
+"""``ua-train-ppo`` / ``train_ppo.py``: a PPO (MaskablePPO) policy for a scenario, or for
+random obstacle layouts.
+
+    ua-train-ppo                                         # MaskablePPO, the paper scenario
+    ua-train-ppo --timesteps 50000 --seed 1 --out runs/ppo-short
+    ua-train-ppo --env-id UnderactuatedAvoidRandom-v0    # random layouts, held-out score
+    ua-train-ppo --algo ppo                              # plain PPO, no action masks
+    ua-train-ppo --out runs/ppo --resume                 # continue a killed run
+
+Writes to ``--out`` (default ``runs/ppo-<scenario>-seed<S>``, ``runs/ppo-random-<scenario>-
+seed<S>`` for the random id): ``model.zip`` + ``vecnormalize.pkl`` (the final policy),
+``best_model.zip`` + ``best_vecnormalize.pkl`` (the best periodic evaluation's),
+``eval_curve.csv``, ``eval_curve.png``, ``result.json`` (the GA's schema: the deterministic
+policy's sequence and its rollout), ``trajectory.csv``, ``joint_angles.png``,
+``motion.png``, ``checkpoints/`` and ``config.json``; for the random id also
+``heldout.csv`` and, in ``result.json``, the success rate and mean E over the 100
+held-out layouts. Exit code 2 for bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+from ua_env.cli_args import non_negative_int, positive_int
+from ua_env.registration import ENV_IDS
+from ua_env.scenario import ScenarioError, load_scenario
+
+__all__ = ["build_parser", "main", "parse_args", "plot_eval_curve"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ua-train-ppo",
+        description="Train a PPO policy (sb3-contrib MaskablePPO by default) that picks the "
+        "PSC of every switching interval, and score its deterministic sequence.",
+    )
+    parser.add_argument(
+        "--env-id",
+        default="UnderactuatedAvoid-v0",
+        help=f"one of {', '.join(ENV_IDS)} (default UnderactuatedAvoid-v0)",
+    )
+    parser.add_argument(
+        "--scenario",
+        default=None,
+        help="built-in name or TOML path (default: the id's, 'paper'); for the random id "
+        "the base scenario whose obstacles are redrawn",
+    )
+    parser.add_argument(
+        "--timesteps",
+        type=positive_int,
+        default=None,
+        help="env steps (switching intervals) to train (default: the hyperparameter file's)",
+    )
+    parser.add_argument("--seed", type=non_negative_int, default=0)
+    parser.add_argument("--out", type=Path, default=None, help="output folder")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from the latest checkpoint in --out (same arguments required)",
+    )
+    parser.add_argument(
+        "--algo",
+        choices=("maskable", "ppo"),
+        default="maskable",
+        help="maskable: sb3-contrib MaskablePPO (default); ppo: SB3 PPO without masks",
+    )
+    parser.add_argument(
+        "--hyperparams",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a TOML file of tables keyed by env id (default optimizers/hyperparams/ppo.toml)",
+    )
+    parser.add_argument(
+        "--no-virtual-force",
+        action="store_true",
+        help="switch the virtual spring-damper off: the paper's CTM comparison",
+    )
+    parser.add_argument(
+        "--heldout",
+        type=non_negative_int,
+        default=None,
+        metavar="N",
+        help="random id: evaluate on the first N of the 100 held-out layouts (default all)",
+    )
+    parser.add_argument(
+        "--threads",
+        type=positive_int,
+        default=1,
+        help="torch and numba threads (default 1: faster for this small network, see "
+        "optimizers.ppo.limited_threads)",
+    )
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    return parser
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """Parse and check the arguments; any problem exits with code 2 and a message."""
+    from optimizers.ppo import is_random_id, load_hyperparams
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.env_id not in ENV_IDS:
+        parser.error(f"--env-id: unknown id {args.env_id!r}; choose from {', '.join(ENV_IDS)}")
+    args.random = is_random_id(args.env_id)
+    try:
+        args.scenario_obj = load_scenario(args.scenario or ENV_IDS[args.env_id][0]["scenario"])
+    except (ScenarioError, FileNotFoundError) as exc:
+        parser.error(f"--scenario: {exc}")
+    try:
+        args.settings = load_hyperparams(args.env_id, args.hyperparams)
+    except (ValueError, FileNotFoundError) as exc:
+        parser.error(f"--hyperparams: {exc}")
+    if args.heldout is not None and not args.random:
+        parser.error("--heldout applies to the random-layout id only")
+    if args.out is None:
+        kind = "ppo-random" if args.random else "ppo"
+        tag = "-ctm" if args.no_virtual_force else ""
+        args.out = Path("runs") / f"{kind}-{args.scenario_obj.name}{tag}-seed{args.seed}"
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {str(args.out)!r} exists and is not a directory")
+    return args
+
+
+def plot_eval_curve(rows: list[dict], path: Path, *, title: str = "") -> Path:
+    """Score of the deterministic policy (and success rate, if it varies) against steps."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(7, 4), dpi=120)
+    FigureCanvasAgg(figure)
+    axes = figure.add_subplot(1, 1, 1)
+    steps = [r["timesteps"] for r in rows]
+    axes.plot(steps, [r["mean_score"] for r in rows], marker="o", ms=3, label="evaluation")
+    axes.plot(steps, [r["best_score"] for r in rows], ls="--", label="best so far")
+    axes.set_yscale("log")
+    axes.set_xlabel("training env steps (switching intervals)")
+    axes.set_ylabel("mean penalised score (E if completed)")
+    axes.grid(True, which="both", alpha=0.3)
+    rates = [r["success_rate"] for r in rows if not math.isnan(r["success_rate"])]
+    if rates:
+        twin = axes.twinx()
+        twin.plot(
+            steps,
+            [r["success_rate"] for r in rows],
+            color="tab:green",
+            alpha=0.6,
+            label="success rate",
+        )
+        twin.set_ylabel("success rate")
+        twin.set_ylim(-0.05, 1.05)
+    axes.legend(loc="upper right")
+    axes.set_title(title or "PPO evaluations")
+    figure.tight_layout()
+    figure.savefig(path)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    from optimizers.ppo import limited_threads
+
+    with limited_threads(args.threads):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from optimizers.ppo import (
+        Policy,
+        RunMismatch,
+        evaluate_layouts,
+        load_policy,
+        rollout_policy,
+        train,
+    )
+    from optimizers.results import (
+        PAPER_FINAL_ANGLES,
+        command_line,
+        package_versions,
+        write_csv,
+        write_figures,
+        write_json,
+        write_trajectory_csv,
+    )
+    from ua_env.layouts import HELDOUT_LAYOUT_SEEDS
+
+    scenario = args.scenario_obj
+    out: Path = args.out
+    virtual_force = not args.no_virtual_force
+    start = time.perf_counter()
+    try:
+        run = train(
+            args.env_id,
+            scenario=scenario,
+            settings=args.settings,
+            algo=args.algo,
+            seed=args.seed,
+            total_timesteps=args.timesteps,
+            out=out,
+            resume=args.resume,
+            virtual_force=virtual_force,
+            progress_bar=not args.quiet,
+            threads=None,  # main() has set them
+        )
+    except RunMismatch as exc:
+        build_parser().error(f"--resume: {exc}")
+    train_time = time.perf_counter() - start
+
+    # The policy reported: the best periodic evaluation's (it includes the final policy).
+    best_path = out / "best_model.zip"
+    if best_path.is_file():
+        policy, chosen = load_policy(best_path), "best_model"
+    else:  # no periodic evaluations (eval_freq = 0)
+        policy, chosen = Policy.from_model(run.model, args.algo), "model"
+    rollout = rollout_policy(policy, scenario, virtual_force=virtual_force)
+    final = load_policy(out / "model.zip")
+    final_rollout = rollout_policy(final, scenario, virtual_force=virtual_force)
+    evaluations = run.episodes + run.eval_episodes + 1
+    extra: dict = {}
+    if args.random:
+        count = len(HELDOUT_LAYOUT_SEEDS) if args.heldout is None else args.heldout
+        heldout = evaluate_layouts(
+            policy, HELDOUT_LAYOUT_SEEDS[:count], base=scenario, virtual_force=virtual_force
+        )
+        write_csv(out / "heldout.csv", heldout["rows"])
+        extra["heldout"] = {
+            "seeds": f"ua_env.layouts.HELDOUT_LAYOUT_SEEDS[:{heldout['layouts']}]",
+            "layouts": heldout["layouts"],
+            "success_rate": heldout["success_rate"],
+            "mean_energy_completed": heldout["mean_energy_completed"],
+            "mean_score": heldout["mean_score"],
+            "per_layout": "heldout.csv",
+        }
+    curve = run.eval_curve
+    history = []
+    best_so_far = math.inf
+    for row in curve:
+        best_so_far = min(best_so_far, row["mean_score"])
+        history.append([row["episodes"], best_so_far])
+    write_trajectory_csv(rollout, out / "trajectory.csv")
+    figures = []
+    if not args.no_figures:
+        reference = PAPER_FINAL_ANGLES if scenario.name == "paper" else None
+        label = f"{'MaskablePPO' if args.algo == 'maskable' else 'PPO'}, " + (
+            "VSDM" if virtual_force else "CTM (no virtual force)"
+        )
+        figures = write_figures(rollout, out, label=label, reference=reference)
+        if curve:
+            title = f"{args.env_id} ({scenario.name}): {label}"
+            figures.append(plot_eval_curve(curve, out / "eval_curve.png", title=title))
+    wall = time.perf_counter() - start
+    settings = {
+        "algo": args.algo,
+        "env_id": args.env_id,
+        **args.settings.to_dict(),
+        "total_timesteps": args.timesteps or args.settings.total_timesteps,
+    }
+    write_json(
+        out / "result.json",
+        {
+            "solver": "ppo",
+            "seed": args.seed,
+            "evaluations": evaluations,
+            "wall_time_s": wall,
+            "best": rollout.to_dict(),
+            "history": history,
+            "scenario_name": scenario.name,
+            "virtual_force": virtual_force,
+            "settings": settings,
+            "solve_time_s": train_time,
+            "command": command_line(),
+            "versions": package_versions(),
+            "scenario": scenario.to_dict(),
+            "ppo": {
+                "env_id": args.env_id,
+                "algo": args.algo,
+                "policy": chosen,
+                "timesteps": run.timesteps,
+                "training_episodes": run.episodes,
+                "eval_episodes": run.eval_episodes,
+                "resumed_from": run.resumed_from,
+                "train_time_s": run.train_time_s,
+                # over every segment of a resumed run
+                "train_wall_time_total_s": final.meta.get("wall_time_s"),
+                "final_model": final_rollout.to_dict(),
+            },
+            **extra,
+        },
+    )
+    if not args.quiet:
+        print(rollout.summary())
+        print(
+            f"policy          {chosen}.zip after {run.timesteps} env steps "
+            f"({run.episodes} training episodes) in {wall:.1f} s"
+        )
+        if args.random:
+            h = extra["heldout"]
+            print(
+                f"held-out        {h['layouts']} layouts: success {100 * h['success_rate']:.0f}%, "
+                f"mean E (completed) {h['mean_energy_completed']:.6g}"
+            )
+        print(f"wrote           {out}/result.json, model.zip, best_model.zip, eval_curve.csv")
+        if figures:
+            print(f"figures         {', '.join(str(p) for p in figures)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

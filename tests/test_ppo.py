@@ -1,0 +1,418 @@
+"""PPO with real Stable-Baselines3: ``ua-train-ppo`` end to end, saved models, masks,
+SIGKILL and resume, and the ``ppo`` solver. Tiny budgets throughout."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from optimizers import available_solvers, get_solver
+from optimizers.ppo import (
+    Policy,
+    PPOSettings,
+    latest_checkpoint,
+    load_hyperparams,
+    load_policy,
+    read_eval_curve,
+    rollout_policy,
+    train,
+)
+from optimizers.train_ppo import main, parse_args
+from ua_env import UnderactuatedAvoidEnv, load_scenario, simulate
+from ua_env.layouts import HELDOUT_LAYOUT_SEEDS
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+PAPER = load_scenario("paper")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+# Small rollouts, frequent evaluations and checkpoints: a few thousand steps exercise it all.
+TINY = {
+    "n_envs": 4,
+    "n_steps": 64,
+    "batch_size": 128,
+    "n_epochs": 2,
+    "eval_freq": 1024,
+    "checkpoint_freq": 1024,
+}
+GA_KEYS = {
+    "solver",
+    "seed",
+    "evaluations",
+    "wall_time_s",
+    "best",
+    "history",
+    "scenario_name",
+    "virtual_force",
+    "settings",
+    "solve_time_s",
+    "command",
+    "versions",
+    "scenario",
+}
+
+
+def write_hyperparams(path: Path, **changes) -> Path:
+    lines = []
+    for env_id, extra in (
+        ("UnderactuatedAvoid-v0", {}),
+        ("UnderactuatedAvoidRandom-v0", {"n_eval_episodes": 3}),
+    ):
+        lines.append(f'["{env_id}"]')
+        for key, value in {**TINY, **extra, **changes}.items():
+            lines.append(f"{key} = {json.dumps(value)}")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def ppo_command(*args: str) -> list[str]:
+    return [sys.executable, "train_ppo.py", *args]
+
+
+@pytest.fixture(scope="module")
+def cli_run(tmp_path_factory):
+    """``ua-train-ppo`` on the paper scenario, 2048 steps, every output."""
+    folder = tmp_path_factory.mktemp("cli")
+    hyper = write_hyperparams(folder / "hp.toml")
+    out = folder / "run"
+    code = main(
+        [
+            "--timesteps",
+            "2048",
+            "--seed",
+            "3",
+            "--out",
+            str(out),
+            "--hyperparams",
+            str(hyper),
+            "--quiet",
+        ]
+    )
+    return code, out
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A model trained in this process (on random layouts, so masks vary), and its folder."""
+    out = tmp_path_factory.mktemp("api") / "run"
+    settings = load_hyperparams("UnderactuatedAvoidRandom-v0", **TINY, n_eval_episodes=2)
+    run = train(
+        "UnderactuatedAvoidRandom-v0", settings=settings, total_timesteps=2048, out=out, seed=1
+    )
+    return run, out
+
+
+# ---------------------------------------------------------------------------------------
+# The command line
+# ---------------------------------------------------------------------------------------
+def test_cli_writes_every_output(cli_run):
+    code, out = cli_run
+    assert code == 0
+    names = {p.name for p in out.iterdir()}
+    expected = {
+        "model.zip",
+        "vecnormalize.pkl",
+        "model.json",
+        "best_model.zip",
+        "best_vecnormalize.pkl",
+        "best_model.json",
+        "eval_curve.csv",
+        "eval_curve.png",
+        "result.json",
+        "trajectory.csv",
+        "joint_angles.png",
+        "motion.png",
+        "config.json",
+        "checkpoints",
+    }
+    assert expected <= names
+    for png in ("eval_curve.png", "joint_angles.png", "motion.png"):
+        assert (out / png).read_bytes()[:8] == PNG_MAGIC
+    assert latest_checkpoint(out) is not None
+
+
+def test_cli_result_json(cli_run):
+    _, out = cli_run
+    text = (out / "result.json").read_text(encoding="utf-8")
+    assert "NaN" not in text and "Infinity" not in text
+    data = json.loads(text)
+    assert GA_KEYS <= set(data)
+    assert data["solver"] == "ppo" and data["seed"] == 3
+    best = data["best"]
+    assert len(best["sequence"]) == PAPER.n_intervals
+    replay = simulate(PAPER, best["sequence"])
+    assert best["outcome"] == replay.outcome.label
+    assert best["energy"] == pytest.approx(replay.energy, rel=1e-12)
+    assert best["score"] == pytest.approx(replay.score, rel=1e-12)
+    assert len(best["final_state"]) == 6
+    ppo = data["ppo"]
+    assert ppo["algo"] == "maskable" and ppo["policy"] == "best_model"
+    assert ppo["timesteps"] >= 2048
+    # evaluations: every training episode, every evaluation episode, the final rollout
+    assert data["evaluations"] == ppo["training_episodes"] + ppo["eval_episodes"] + 1
+    assert ppo["eval_episodes"] == len(read_eval_curve(out / "eval_curve.csv"))
+    assert data["scenario"] == PAPER.to_dict()
+    assert data["settings"]["n_steps"] == 64 and data["settings"]["reward_scale"] == 1e-7
+    assert {"stable-baselines3", "sb3-contrib", "torch"} <= set(data["versions"])
+    # the reported sequence is the best model's deterministic rollout
+    again = rollout_policy(load_policy(out / "best_model.zip"), PAPER)
+    assert again.sequence.tolist() == best["sequence"]
+
+
+def test_cli_eval_curve(cli_run):
+    _, out = cli_run
+    rows = read_eval_curve(out / "eval_curve.csv")
+    steps = [r["timesteps"] for r in rows]
+    assert steps == sorted(set(steps)) and steps[-1] == 2048
+    for row in rows:
+        assert row["mean_score"] == pytest.approx(-row["mean_reward"] / 1e-7, rel=1e-9)
+    best = json.loads((out / "best_model.json").read_text())
+    assert -best["mean_reward"] / 1e-7 == pytest.approx(min(r["mean_score"] for r in rows))
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--env-id", "CartPole-v1"], "--env-id"),
+        (["--scenario", "no-such-scenario"], "--scenario"),
+        (["--hyperparams", "/no/such/file.toml"], "--hyperparams"),
+        (["--timesteps", "0"], "--timesteps"),
+        (["--seed", "-1"], "--seed"),
+        (["--algo", "dqn"], "--algo"),
+        (["--heldout", "5"], "--heldout"),
+    ],
+)
+def test_bad_arguments_exit_2(argv, message, capsys):
+    with pytest.raises(SystemExit) as info:
+        parse_args(argv)
+    assert info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_unknown_hyperparameter_key_exits_2(tmp_path, capsys):
+    hyper = write_hyperparams(tmp_path / "hp.toml", n_stepz=3)
+    with pytest.raises(SystemExit) as info:
+        parse_args(["--hyperparams", str(hyper)])
+    assert info.value.code == 2
+    assert "n_stepz" in capsys.readouterr().err
+
+
+def test_resume_with_other_arguments_exits_2(cli_run, capsys):
+    _, out = cli_run
+    hyper = write_hyperparams(out.parent / "hp.toml")
+    with pytest.raises(SystemExit) as info:
+        main(
+            [
+                "--timesteps",
+                "2048",
+                "--seed",
+                "4",
+                "--out",
+                str(out),
+                "--hyperparams",
+                str(hyper),
+                "--quiet",
+                "--resume",
+            ]
+        )
+    assert info.value.code == 2
+    assert "seed" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------
+# Hyperparameters
+# ---------------------------------------------------------------------------------------
+def test_packaged_hyperparameters():
+    for env_id in ("UnderactuatedAvoid-v0", "UnderactuatedAvoidRandom-v0"):
+        settings = load_hyperparams(env_id)
+        assert settings.total_timesteps == 300_000
+        assert settings.gamma in (1.0, 0.99)
+        assert settings.normalize and not settings.normalize_reward
+    with pytest.raises(ValueError, match="unknown key"):
+        PPOSettings.from_mapping({"learning_rat": 1e-3})
+    with pytest.raises(ValueError, match="n_envs"):
+        PPOSettings(n_envs=0)
+    with pytest.raises(ValueError, match="no table"):
+        load_hyperparams("UnderactuatedAvoid-v9")
+
+
+# ---------------------------------------------------------------------------------------
+# Saved models and masks
+# ---------------------------------------------------------------------------------------
+def observations_and_masks(count: int = 200):
+    """Observations and masks from random admissible play on held-out layouts."""
+    env = UnderactuatedAvoidEnv("paper", random_layouts=True)
+    rng = np.random.default_rng(0)
+    obs_list, masks = [], []
+    for seed in HELDOUT_LAYOUT_SEEDS:
+        obs, _ = env.reset(options={"layout_seed": seed})
+        done = False
+        while not done:
+            mask = env.action_masks()
+            obs_list.append(obs)
+            masks.append(mask)
+            action = int(rng.choice(np.flatnonzero(mask))) if mask.any() else 0
+            obs, _, done, _, _ = env.step(action)
+        if len(obs_list) >= count:
+            break
+    return np.array(obs_list), np.array(masks)
+
+
+def test_saved_model_reloads_with_its_vecnormalize(trained):
+    run, out = trained
+    live = Policy.from_model(run.model, "maskable")
+    loaded = load_policy(out / "model.zip")
+    assert loaded.algo == "maskable" and loaded.meta["num_timesteps"] == run.timesteps
+    assert loaded.obs_normalizer is not None
+    np.testing.assert_array_equal(
+        loaded.obs_normalizer.obs_rms.mean, run.model.get_vec_normalize_env().obs_rms.mean
+    )
+    observations, masks = observations_and_masks()
+    for obs, mask in zip(observations, masks, strict=True):
+        assert loaded.act(obs, mask) == live.act(obs, mask)
+    # without its statistics the model would see other inputs (so they are really used)
+    raw = Policy(loaded.model, "maskable")
+    normed = loaded.obs_normalizer.normalize_obs(observations)
+    assert not np.allclose(normed, observations)
+    assert raw.act(normed[0], masks[0]) == loaded.act(observations[0], masks[0])
+
+
+def test_policy_never_picks_a_masked_psc(trained):
+    run, _ = trained
+    model = run.model
+    observations, masks = observations_and_masks(400)
+    assert (~masks).sum() > 0, "no inadmissible PSC met: the check would be empty"
+    normed = run.model.get_vec_normalize_env().normalize_obs(observations)
+    for deterministic in (True, False):
+        actions, _ = model.predict(normed, deterministic=deterministic, action_masks=masks)
+        assert masks[np.arange(len(actions)), actions].all()
+    # and the masked actions have zero probability
+    with torch.no_grad():
+        tensor = model.policy.obs_to_tensor(normed)[0]
+        probs = model.policy.get_distribution(tensor, action_masks=masks).distribution.probs
+    assert np.all(probs.numpy()[~masks] == 0)
+    # over whole deterministic rollouts on layouts, with the env's own masks
+    policy = Policy.from_model(model, "maskable")
+    env = UnderactuatedAvoidEnv("paper", random_layouts=True)
+    for seed in HELDOUT_LAYOUT_SEEDS[:10]:
+        obs, _ = env.reset(options={"layout_seed": seed})
+        done = False
+        while not done:
+            mask = env.action_masks()
+            action = policy.act(obs, mask)
+            assert mask[action]
+            obs, _, done, _, info = env.step(action)
+        assert info["outcome"] != "singular"
+
+
+# ---------------------------------------------------------------------------------------
+# Kill -9 and resume
+# ---------------------------------------------------------------------------------------
+def test_killed_training_resumes_from_its_checkpoint(tmp_path):
+    hyper = write_hyperparams(tmp_path / "hp.toml", eval_freq=2048)
+    out = tmp_path / "run"
+    target = 8192
+    args = [
+        "--timesteps",
+        str(target),
+        "--out",
+        str(out),
+        "--hyperparams",
+        str(hyper),
+        "--quiet",
+        "--no-figures",
+    ]
+    proc = subprocess.Popen(
+        ppo_command(*args), cwd=REPO_ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    deadline = time.monotonic() + 120
+    try:
+        while latest_checkpoint(out) is None:
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no checkpoint within 120 s"
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    assert not (out / "result.json").exists()
+    checkpoint = latest_checkpoint(out)
+    saved = json.loads(checkpoint.with_suffix(".json").read_text())
+    step = saved["num_timesteps"]
+    assert 0 < step < target
+    before = read_eval_curve(out / "eval_curve.csv") if (out / "eval_curve.csv").exists() else []
+
+    done = subprocess.run(
+        ppo_command(*args, "--resume"),
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    data = json.loads((out / "result.json").read_text())
+    assert data["ppo"]["resumed_from"] == step  # continued from the checkpoint, not from 0
+    assert data["ppo"]["timesteps"] >= target
+    assert load_policy(out / "model.zip").meta["num_timesteps"] == data["ppo"]["timesteps"]
+    # the episodes counted before the kill were carried over
+    assert data["ppo"]["training_episodes"] > saved["episodes"] > 0
+    rows = read_eval_curve(out / "eval_curve.csv")
+    steps = [r["timesteps"] for r in rows]
+    assert steps == sorted(set(steps)) and steps[-1] == data["ppo"]["timesteps"]
+    kept = [r for r in before if r["timesteps"] <= step]
+    assert [r["timesteps"] for r in rows[: len(kept)]] == [r["timesteps"] for r in kept]
+    # a resume of the finished run trains nothing more
+    again = subprocess.run(
+        ppo_command(*args, "--resume"),
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert again.returncode == 0, again.stderr
+    assert json.loads((out / "result.json").read_text())["ppo"]["timesteps"] == steps[-1]
+
+
+# ---------------------------------------------------------------------------------------
+# The solver
+# ---------------------------------------------------------------------------------------
+def test_ppo_solver_tiny_budget():
+    assert "ppo" in available_solvers()
+    solver = get_solver(
+        "ppo", hyperparams={"n_envs": 2, "n_steps": 32, "batch_size": 64, "n_epochs": 2}
+    )
+    result = solver.solve("paper", budget=80, seed=0)
+    assert result.solver == "ppo"
+    assert result.evaluations <= 80
+    assert result.evaluations == result.extra["training_episodes"] + 1
+    assert result.extra["timesteps"] > 64  # at least one update
+    assert len(result.sequence) == 20
+    replay = simulate(PAPER, result.sequence)
+    assert result.score == replay.score and result.rollout.outcome == replay.outcome
+    assert result.history[-1] == (result.evaluations, result.score)
+
+
+def test_ppo_solver_plays_a_saved_model(trained):
+    _, out = trained
+    result = get_solver("ppo", model_path=out / "best_model.zip").solve("paper", budget=5)
+    assert result.evaluations == 1
+    assert result.extra["model_path"].endswith("best_model.zip")
+    expected = rollout_policy(load_policy(out / "best_model.zip"), PAPER)
+    assert result.sequence.tolist() == expected.sequence.tolist()
+
+
+def test_ppo_solver_rejects_a_budget_of_one():
+    with pytest.raises(ValueError, match="at least 2"):
+        get_solver("ppo").solve("paper", budget=1)

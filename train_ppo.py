@@ -1,0 +1,9 @@
+#!/usr/bin/env python
+"""Train a PPO policy: ``python train_ppo.py --help`` (same as ``ua-train-ppo``)."""
+
+import sys
+
+from optimizers.train_ppo import main
+
+if __name__ == "__main__":
+    sys.exit(main())
