@@ -78,7 +78,6 @@ import re
 import shutil
 import time
 from collections.abc import Callable, Mapping, Sequence
-from importlib import resources
 from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
@@ -90,11 +89,12 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 import ua_env  # noqa: F401  (registers the env ids)
 from optimizers.base import Problem, Solver
+from optimizers.packaged_toml import read_packaged_toml
 from optimizers.registry import register_solver
 from ua_env.env import UnderactuatedAvoidEnv
 from ua_env.layouts import HELDOUT_LAYOUT_SEEDS
 from ua_env.registration import ENV_IDS
-from ua_env.scenario import Scenario, load_scenario, tomllib
+from ua_env.scenario import Scenario, load_scenario
 from ua_env.simulate import SimulationResult, simulate
 
 __all__ = [
@@ -275,18 +275,11 @@ def load_hyperparams(
     env_id: str = DEFAULT_ENV_ID, path: str | Path | None = None, **overrides
 ) -> PPOSettings:
     """The ``[env_id]`` table of ``path`` (default: the packaged ``ppo.toml``), plus overrides."""
-    if path is None:
-        resource = resources.files("optimizers") / "hyperparams" / "ppo.toml"
-        text, source = resource.read_text(encoding="utf-8"), "optimizers/hyperparams/ppo.toml"
-    else:
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"hyperparameter file {str(path)!r} does not exist")
-        text, source = path.read_text(encoding="utf-8"), str(path)
-    try:
-        tables = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{source} is not valid TOML: {exc}") from None
+    if path is not None and not Path(path).is_file():
+        raise FileNotFoundError(f"hyperparameter file {str(path)!r} does not exist")
+    tables, source = read_packaged_toml(
+        "hyperparams", "ppo" if path is None else path, what="hyperparameter file"
+    )
     if env_id not in tables:
         raise ValueError(f"{source} has no table [{env_id!r}]; it has {sorted(tables)}")
     return PPOSettings.from_mapping({**tables[env_id], **overrides}, source=f"{source} [{env_id}]")

@@ -8,7 +8,16 @@ and 10 random layouts (:func:`ua_env.layouts.random_layout` of the paper scenari
 once from seeds ``[2026, i]`` and stored). A layout that no probe sequence completes is
 skipped at drawing time (its seed is left out; ``layout_seed`` records the seeds kept).
 
-    python -m optimizers.suite --write      # regenerate the file (only for a new version)
+``optimizers/suites/ua-heldout-v1.toml`` holds the 100 layouts held out for evaluating a
+policy trained on ``UnderactuatedAvoidRandom-v0``: layout ``s`` of the paper scenario
+(:func:`ua_env.layouts.seeded_layout`) for every ``s`` in
+:data:`ua_env.layouts.HELDOUT_LAYOUT_SEEDS`, under the id ``layout-<s>``, exactly the
+layouts that ``reset(options={"layout_seed": s})`` plays. None is skipped: the list of
+seeds is fixed for good. ``ua-leaderboard --suite ua-heldout-v1`` runs the solvers there
+(the ``ppo`` solver with ``model_path`` plays a trained policy on each, see
+:class:`optimizers.ppo.PPOSolver`).
+
+    python -m optimizers.suite --write      # regenerate the files (only for a new version)
 """
 
 from __future__ import annotations
@@ -17,19 +26,29 @@ import argparse
 import math
 import sys
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import tomli_w
 
+from optimizers.packaged_toml import read_packaged_toml
 from ua_env.batch import simulate_batch
-from ua_env.layouts import random_layout
-from ua_env.scenario import Scenario, ScenarioError, load_scenario, tomllib
+from ua_env.layouts import HELDOUT_LAYOUT_SEEDS, random_layout, seeded_layout
+from ua_env.scenario import Scenario, ScenarioError, load_scenario
 
-__all__ = ["DEFAULT_SUITE", "Suite", "SuiteEntry", "build_suite", "load_suite", "write_suite"]
+__all__ = [
+    "DEFAULT_SUITE",
+    "HELDOUT_SUITE",
+    "Suite",
+    "SuiteEntry",
+    "build_heldout_suite",
+    "build_suite",
+    "load_suite",
+    "write_suite",
+]
 
 DEFAULT_SUITE = "ua-bench-v1"
+HELDOUT_SUITE = "ua-heldout-v1"
 SUITE_VERSION = 1
 SUITE_SEED = 2026
 BUILTINS = ("paper", "paper-k50", "paper-passive-first", "paper-passive-middle", "four-link",
@@ -84,6 +103,16 @@ def build_suite() -> Suite:
     return Suite(DEFAULT_SUITE, SUITE_VERSION, tuple(entries))
 
 
+def build_heldout_suite() -> Suite:
+    """The held-out layouts of the randomized env, as a suite (what ``--write`` stores)."""
+    paper = load_scenario("paper")
+    entries = []
+    for seed in HELDOUT_LAYOUT_SEEDS:
+        layout = seeded_layout(paper, seed)
+        entries.append(SuiteEntry(f"layout-{seed}", layout, seed=seed))
+    return Suite(HELDOUT_SUITE, SUITE_VERSION, tuple(entries))
+
+
 def _solvable(scenario: Scenario, probes: int = 2000) -> bool:
     """Whether some probe sequence completes: a layout nobody can finish benchmarks nothing.
 
@@ -112,20 +141,7 @@ def write_suite(suite: Suite, path: str | Path) -> Path:
 
 def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
     """Load a packaged suite by name or a suite TOML file by path."""
-    text_name = str(name_or_path)
-    folder = resources.files("optimizers") / "suites"
-    packaged = folder / f"{text_name}.toml"
-    if packaged.is_file():
-        text, source = packaged.read_text(encoding="utf-8"), f"suite {text_name!r}"
-    else:
-        path = Path(name_or_path)
-        if not path.is_file():
-            raise FileNotFoundError(f"no suite named {text_name!r} and no such file")
-        text, source = path.read_text(encoding="utf-8"), str(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source} is not valid TOML: {exc}") from None
+    data, source = read_packaged_toml("suites", name_or_path, what="suite", error=ScenarioError)
     unknown = sorted(set(data) - {"name", "version", "scenarios"})
     if unknown:
         raise ScenarioError(f"unknown key(s) {unknown} in {source}")
@@ -143,17 +159,18 @@ def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description="Regenerate the packaged benchmark suite.")
-    parser.add_argument("--write", action="store_true", help="write the suite file")
+    parser = argparse.ArgumentParser(description="Regenerate the packaged benchmark suites.")
+    parser.add_argument("--write", action="store_true", help="write the suite files")
     args = parser.parse_args(argv)
-    suite = build_suite()
-    if args.write:
-        target = Path(__file__).parent / "suites" / f"{suite.name}.toml"
-        target.parent.mkdir(exist_ok=True)
-        print(f"wrote {write_suite(suite, target)}")
-    for entry in suite.entries:
-        print(f"{entry.id:22s} {len(entry.scenario.obstacles)} obstacle(s), "
-              f"K = {entry.scenario.n_intervals}")  # fmt: skip
+    for suite in (build_suite(), build_heldout_suite()):
+        if args.write:
+            target = Path(__file__).parent / "suites" / f"{suite.name}.toml"
+            target.parent.mkdir(exist_ok=True)
+            print(f"wrote {write_suite(suite, target)}")
+        print(f"{suite.name} (version {suite.version}):")
+        for entry in suite.entries:
+            print(f"  {entry.id:22s} {len(entry.scenario.obstacles)} obstacle(s), "
+                  f"K = {entry.scenario.n_intervals}")  # fmt: skip
     return 0
 
 

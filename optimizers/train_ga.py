@@ -27,8 +27,8 @@ from optimizers.results import (
     write_json,
     write_trajectory_csv,
 )
-from ua_env.cli_args import non_negative_int, positive_int
-from ua_env.scenario import ScenarioError, load_scenario
+from optimizers.run_options import add_run_options, check_run_options
+from ua_env.cli_args import positive_int
 
 __all__ = ["main", "parse_args"]
 
@@ -41,17 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scenario", default="paper", help="built-in name or TOML path")
     parser.add_argument("--pop", type=positive_int, default=100, help="population (paper: 100)")
     parser.add_argument("--gens", type=positive_int, default=300, help="generations (paper: 300)")
-    parser.add_argument("--seed", type=non_negative_int, default=0)
-    parser.add_argument(
-        "--no-virtual-force",
-        action="store_true",
-        help="switch the virtual spring-damper off: the paper's CTM comparison",
-    )
-    parser.add_argument("--out", type=Path, default=None, help="output folder")
-    parser.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     parser.add_argument("--checkpoint-every", type=positive_int, default=10, metavar="GENS")
-    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    add_run_options(parser, resume_help="continue from the checkpoint")
     return parser
 
 
@@ -61,15 +52,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.pop < 2:
         parser.error(f"--pop must be at least 2, got {args.pop}")
-    try:
-        args.scenario_obj = load_scenario(args.scenario)
-    except (ScenarioError, FileNotFoundError) as exc:
-        parser.error(f"--scenario: {exc}")
-    if args.out is None:
-        tag = "-ctm" if args.no_virtual_force else ""
-        args.out = Path("runs") / f"ga-{args.scenario_obj.name}{tag}-seed{args.seed}"
-    if args.out.exists() and not args.out.is_dir():
-        parser.error(f"--out {str(args.out)!r} exists and is not a directory")
+    check_run_options(parser, args, kind="ga", scenario=args.scenario)
     return args
 
 

@@ -25,9 +25,9 @@ import sys
 import time
 from pathlib import Path
 
+from optimizers.run_options import add_run_options, check_run_options
 from ua_env.cli_args import non_negative_int, positive_int
 from ua_env.registration import ENV_IDS
-from ua_env.scenario import ScenarioError, load_scenario
 
 __all__ = ["build_parser", "main", "parse_args", "plot_eval_curve"]
 
@@ -55,12 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="env steps (switching intervals) to train (default: the hyperparameter file's)",
     )
-    parser.add_argument("--seed", type=non_negative_int, default=0)
-    parser.add_argument("--out", type=Path, default=None, help="output folder")
-    parser.add_argument(
-        "--resume",
-        action="store_true",
-        help="continue from the latest checkpoint in --out (same arguments required)",
+    add_run_options(
+        parser, resume_help="continue from the latest checkpoint in --out (same arguments required)"
     )
     parser.add_argument(
         "--algo",
@@ -76,11 +72,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="a TOML file of tables keyed by env id (default optimizers/hyperparams/ppo.toml)",
     )
     parser.add_argument(
-        "--no-virtual-force",
-        action="store_true",
-        help="switch the virtual spring-damper off: the paper's CTM comparison",
-    )
-    parser.add_argument(
         "--heldout",
         type=non_negative_int,
         default=None,
@@ -94,8 +85,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="torch and numba threads (default 1: faster for this small network, see "
         "optimizers.ppo.limited_threads)",
     )
-    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     return parser
 
 
@@ -108,22 +97,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.env_id not in ENV_IDS:
         parser.error(f"--env-id: unknown id {args.env_id!r}; choose from {', '.join(ENV_IDS)}")
     args.random = is_random_id(args.env_id)
-    try:
-        args.scenario_obj = load_scenario(args.scenario or ENV_IDS[args.env_id][0]["scenario"])
-    except (ScenarioError, FileNotFoundError) as exc:
-        parser.error(f"--scenario: {exc}")
+    kind = "ppo-random" if args.random else "ppo"
+    scenario = args.scenario or ENV_IDS[args.env_id][0]["scenario"]
+    check_run_options(parser, args, kind=kind, scenario=scenario)
     try:
         args.settings = load_hyperparams(args.env_id, args.hyperparams)
     except (ValueError, FileNotFoundError) as exc:
         parser.error(f"--hyperparams: {exc}")
     if args.heldout is not None and not args.random:
         parser.error("--heldout applies to the random-layout id only")
-    if args.out is None:
-        kind = "ppo-random" if args.random else "ppo"
-        tag = "-ctm" if args.no_virtual_force else ""
-        args.out = Path("runs") / f"{kind}-{args.scenario_obj.name}{tag}-seed{args.seed}"
-    if args.out.exists() and not args.out.is_dir():
-        parser.error(f"--out {str(args.out)!r} exists and is not a directory")
     return args
 
 

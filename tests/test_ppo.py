@@ -352,14 +352,17 @@ def test_killed_training_resumes_from_its_checkpoint(tmp_path):
     assert 0 < step < target
     before = read_eval_curve(out / "eval_curve.csv") if (out / "eval_curve.csv").exists() else []
 
-    done = subprocess.run(
-        ppo_command(*args, "--resume"),
-        cwd=REPO_ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    def resume() -> subprocess.CompletedProcess:
+        return subprocess.run(
+            ppo_command(*args, "--resume"),
+            cwd=REPO_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=False,
+        )
+
+    done = resume()
     assert done.returncode == 0, done.stderr
     data = json.loads((out / "result.json").read_text())
     assert data["ppo"]["resumed_from"] == step  # continued from the checkpoint, not from 0
@@ -373,14 +376,7 @@ def test_killed_training_resumes_from_its_checkpoint(tmp_path):
     kept = [r for r in before if r["timesteps"] <= step]
     assert [r["timesteps"] for r in rows[: len(kept)]] == [r["timesteps"] for r in kept]
     # a resume of the finished run trains nothing more
-    again = subprocess.run(
-        ppo_command(*args, "--resume"),
-        cwd=REPO_ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    again = resume()
     assert again.returncode == 0, again.stderr
     assert json.loads((out / "result.json").read_text())["ppo"]["timesteps"] == steps[-1]
 

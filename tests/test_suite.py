@@ -1,0 +1,53 @@
+"""The packaged benchmark suites: stored for good, and the held-out one is the random env's."""
+
+from __future__ import annotations
+
+from importlib import resources
+
+import gymnasium as gym
+import pytest
+
+import ua_env  # noqa: F401  (registers the env ids)
+from optimizers.suite import (
+    DEFAULT_SUITE,
+    HELDOUT_SUITE,
+    build_heldout_suite,
+    build_suite,
+    load_suite,
+)
+from ua_env.layouts import HELDOUT_LAYOUT_SEEDS
+from ua_env.scenario import ScenarioError
+
+
+@pytest.mark.parametrize(
+    ("name", "build"), [(DEFAULT_SUITE, build_suite), (HELDOUT_SUITE, build_heldout_suite)]
+)
+def test_packaged_suite_is_what_its_builder_draws(name, build):
+    """The files are the draws, so a code change that would move a layout shows up here."""
+    assert load_suite(name) == build()
+
+
+def test_heldout_suite_holds_every_heldout_layout_the_random_env_plays():
+    suite = load_suite(HELDOUT_SUITE)
+    assert [e.seed for e in suite.entries] == list(HELDOUT_LAYOUT_SEEDS)
+    assert suite.ids() == [f"layout-{s}" for s in HELDOUT_LAYOUT_SEEDS]
+    env = gym.make("UnderactuatedAvoidRandom-v0")
+    for entry in suite.entries:
+        _, info = env.reset(options={"layout_seed": entry.seed})
+        assert info["layout_seed"] == entry.seed
+        assert env.unwrapped.scenario == entry.scenario
+        assert 1 <= len(entry.scenario.obstacles) <= 3
+
+
+def test_suite_file_with_an_unknown_key_is_refused(tmp_path):
+    packaged = resources.files("optimizers") / "suites" / f"{DEFAULT_SUITE}.toml"
+    text = packaged.read_text(encoding="utf-8")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("colour = 'red'\n" + text, encoding="utf-8")
+    with pytest.raises(ScenarioError, match="colour"):
+        load_suite(bad)
+
+
+def test_unknown_suite_name_is_a_clear_error():
+    with pytest.raises(FileNotFoundError, match="no-such-suite"):
+        load_suite("no-such-suite")
