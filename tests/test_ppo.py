@@ -19,6 +19,7 @@ from optimizers import available_solvers, get_solver
 from optimizers.ppo import (
     Policy,
     PPOSettings,
+    evaluate_layouts,
     latest_checkpoint,
     load_hyperparams,
     load_policy,
@@ -230,11 +231,15 @@ def test_resume_with_other_arguments_exits_2(cli_run, capsys):
 # Hyperparameters
 # ---------------------------------------------------------------------------------------
 def test_packaged_hyperparameters():
-    for env_id in ("UnderactuatedAvoid-v0", "UnderactuatedAvoidRandom-v0"):
+    # what docs/rl.md promises: 300k steps on the paper scenario, 1.2M on random layouts
+    # with 100 validation layouts picking the best model
+    steps = {"UnderactuatedAvoid-v0": 300_000, "UnderactuatedAvoidRandom-v0": 1_200_000}
+    for env_id, total in steps.items():
         settings = load_hyperparams(env_id)
-        assert settings.total_timesteps == 300_000
-        assert settings.gamma in (1.0, 0.99)
+        assert settings.total_timesteps == total
+        assert settings.gamma == 1.0 and settings.reward_transform == "log"
         assert settings.normalize and not settings.normalize_reward
+    assert load_hyperparams("UnderactuatedAvoidRandom-v0").n_eval_episodes == 100
     with pytest.raises(ValueError, match="unknown key"):
         PPOSettings.from_mapping({"learning_rat": 1e-3})
     with pytest.raises(ValueError, match="n_envs"):
@@ -412,3 +417,34 @@ def test_ppo_solver_plays_a_saved_model(trained):
 def test_ppo_solver_rejects_a_budget_of_one():
     with pytest.raises(ValueError, match="at least 2"):
         get_solver("ppo").solve("paper", budget=1)
+
+
+def test_leaderboard_plays_a_saved_policy_on_the_heldout_suite(trained, tmp_path):
+    """The held-out suite in the leaderboard scores a policy as ``evaluate_layouts`` does."""
+    from optimizers.leaderboard import main as leaderboard
+
+    _, out = trained
+    model = out / "best_model.zip"
+    seeds = HELDOUT_LAYOUT_SEEDS[:3]
+    code = leaderboard(
+        [
+            "--suite", "ua-heldout-v1",
+            "--scenarios", ",".join(f"layout-{s}" for s in seeds),
+            "--solvers", "ppo",
+            "--seeds", "0,",
+            "--budget", "2",
+            "--solver-settings", json.dumps({"ppo": {"model_path": str(model)}}),
+            "--workers", "1",
+            "--out", str(tmp_path),
+            "--quiet",
+        ]
+    )  # fmt: skip
+    assert code == 0
+    rows = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
+    expected = evaluate_layouts(load_policy(model), seeds)["rows"]
+    assert sorted(r["scenario"] for r in rows) == [f"layout-{s}" for s in seeds]
+    for row in rows:
+        mine = next(e for e in expected if f"layout-{e['layout_seed']}" == row["scenario"])
+        assert row["outcome"] == mine["outcome"]
+        assert row["score"] == pytest.approx(mine["score"], rel=1e-12)
+        assert " ".join(str(c) for c in row["sequence"]) == mine["sequence"]
