@@ -76,6 +76,7 @@ import os
 import pickle
 import re
 import shutil
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from importlib.util import find_spec
@@ -496,6 +497,13 @@ def _build_model(algo: str, venv, settings: PPOSettings, seed: int, tensorboard_
         device="cpu",
         verbose=verbose,
     )
+
+
+def _stdout_logger(verbose: int):
+    """SB3's logger printing to stdout (with ``verbose``) or nowhere, with no folder."""
+    from stable_baselines3.common.logger import HumanOutputFormat, Logger
+
+    return Logger(folder=None, output_formats=[HumanOutputFormat(sys.stdout)] if verbose else [])
 
 
 @contextlib.contextmanager
@@ -964,6 +972,10 @@ def _train(
     else:
         venv = _normalized(venv, settings)
         model = _build_model(algo, venv, settings, seed, tensorboard_log, verbose)
+    if tensorboard_log is None:
+        # Without a log folder SB3 would make an empty /tmp/SB3-<date> directory at every
+        # learn(); a logger of our own writes only what verbose asks for, and nowhere else.
+        model.set_logger(_stdout_logger(verbose))
     prior_wall = float(state.get("wall_time_s", 0.0))
 
     counter = EpisodeCounter(int(state["episodes"]), limit=episode_budget)

@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -389,8 +390,10 @@ def test_killed_training_resumes_from_its_checkpoint(tmp_path):
 # ---------------------------------------------------------------------------------------
 # The solver
 # ---------------------------------------------------------------------------------------
-def test_ppo_solver_tiny_budget():
+def test_ppo_solver_tiny_budget(tmp_path, monkeypatch):
     assert "ppo" in available_solvers()
+    # SB3 left an empty tempdir/SB3-<date> folder behind every learn() without a log folder
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     solver = get_solver(
         "ppo", hyperparams={"n_envs": 2, "n_steps": 32, "batch_size": 64, "n_epochs": 2}
     )
@@ -403,6 +406,7 @@ def test_ppo_solver_tiny_budget():
     replay = simulate(PAPER, result.sequence)
     assert result.score == replay.score and result.rollout.outcome == replay.outcome
     assert result.history[-1] == (result.evaluations, result.score)
+    assert not list(tmp_path.glob("SB3-*"))
 
 
 def test_ppo_solver_plays_a_saved_model(trained):
