@@ -11,12 +11,18 @@ Interval by interval, the search fixes the sequence from the start:
 
 The tail of a candidate holds its last PSC to the end; if an earlier window found a better
 whole sequence, its genes serve as the tail instead, so the search never loses what it has.
-Then *polish*: local search over single-gene changes (all K (P - 1) neighbours in one
-batch, move to the best, repeat) until no change improves; then, with what is left of the
-budget, *iterated* local search: redraw a few random genes of the best sequence and descend
-again from there (the run's seeded generator picks them). Scores are the penalised scores
-of :mod:`ua_env.outcome`; every distinct sequence costs one evaluation (repeats are free,
-see :meth:`optimizers.base.Problem.evaluate`).
+Then *polish*: a local search from the best sequence, then, with what is left of the
+budget, an *iterated* local search: redraw a short run of genes of the best sequence (the
+run's seeded generator picks where and what) and descend again from there. The
+neighbourhood of a sequence is every single-gene change, every block of up to ``block``
+consecutive genes set to one PSC, and every *shift* of up to ``shift`` consecutive genes by
+one interval (earlier or later), which moves the switches between them in time together.
+The descent is first-improvement: the neighbourhood in a random order, ``batch_size``
+neighbours per batch, moving to the best of the first batch that improves on the current
+sequence; so a descent after a kick costs tens of evaluations rather than the whole
+neighbourhood per move, and the budget pays for many restarts. Scores are the penalised
+scores of :mod:`ua_env.outcome`; every distinct sequence costs one evaluation (repeats are
+free, see :meth:`optimizers.base.Problem.evaluate`).
 """
 
 from __future__ import annotations
@@ -38,50 +44,83 @@ class RecedingHorizon(Solver):
 
     Args:
         horizon: intervals enumerated at each step (P^horizon candidates per window).
+            None: the longest horizon whose receding pass fits in ``pass_budget``.
+        pass_budget: the most evaluations the receding pass may cost, estimated as
+            2 beam_width K P^horizon (two tails per candidate), when ``horizon`` is None.
         beam_width: prefixes kept from one interval to the next (1: greedy).
         polish: run the local search after the receding pass.
-        block: longest run of consecutive intervals the local search sets at once.
-        restarts: iterated-local-search rounds after the first descent (budget allowing).
-        kick: genes redrawn at random to start each round.
+        block: longest run of consecutive intervals the local search sets to one PSC.
+        shift: longest run of consecutive intervals the local search shifts by one
+            interval (0: no shift moves).
+        batch_size: neighbours evaluated per batch of the first-improvement descent;
+            None evaluates the whole neighbourhood at once (best improvement).
+        restarts: iterated-local-search rounds after the first descent, at most (the
+            budget usually ends them first).
+        kick: length of the run of consecutive genes redrawn to start each round.
     """
 
     name = "receding"
 
     def __init__(
         self,
-        horizon: int = 2,
+        horizon: int | None = None,
         *,
+        pass_budget: int = 1_250,
         beam_width: int = 3,
         polish: bool = True,
         block: int = 1,
-        restarts: int = 50,
+        shift: int = 3,
+        batch_size: int | None = 16,
+        restarts: int = 10_000,
         kick: int = 3,
     ):
-        for label, value in (
-            ("horizon", horizon),
-            ("beam_width", beam_width),
-            ("block", block),
-            ("kick", kick),
-        ):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{label} must be a positive integer, got {value!r}")
+        checks = [
+            ("pass_budget", pass_budget, 1),
+            ("beam_width", beam_width, 1),
+            ("block", block, 1),
+        ]
+        if horizon is not None:
+            checks.append(("horizon", horizon, 1))
+        checks += [("shift", shift, 0), ("restarts", restarts, 0), ("kick", kick, 1)]
+        if batch_size is not None:
+            checks.append(("batch_size", batch_size, 1))
+        for label, value, low in checks:
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                kind = "positive" if low else "non-negative"
+                raise ValueError(f"{label} must be a {kind} integer, got {value!r}")
         self.horizon = horizon
+        self.pass_budget = pass_budget
         self.beam_width = beam_width
         self.block = block
         self.polish = bool(polish)
-        if isinstance(restarts, bool) or not isinstance(restarts, int) or restarts < 0:
-            raise ValueError(f"restarts must be a non-negative integer, got {restarts!r}")
+        self.shift = shift
+        self.batch_size = batch_size
         self.restarts = restarts
         self.kick = kick
 
     def default_budget(self, scenario) -> int:
         return 5_000
 
+    def horizon_for(self, n_intervals: int, n_controllers: int) -> int:
+        """The horizon of the receding pass: ``horizon``, or if None the longest one (at
+        least 1) whose pass, 2 beam_width K P^horizon evaluations at most, fits in
+        ``pass_budget``. With the defaults: 2 on the paper scenario (K = 20, P = 3: 1 080),
+        1 on ``paper-k50`` (K = 50: 900, where horizon 2 would cost 2 700)."""
+        if self.horizon is not None:
+            return self.horizon
+        horizon = 1
+        while horizon < n_intervals and (
+            2 * self.beam_width * n_intervals * n_controllers ** (horizon + 1) <= self.pass_budget
+        ):
+            horizon += 1
+        return horizon
+
     def _search(self, problem: Problem) -> dict[str, Any]:
         k, p = problem.n_intervals, problem.n_controllers
+        horizon = self.horizon_for(k, p)
         beam = [np.zeros(0, dtype=np.int64)]  # the fixed prefixes under consideration
         for j in range(k):
-            width = min(self.horizon, k - j)
+            width = min(horizon, k - j)
             windows = np.array(list(itertools.product(range(p), repeat=width)), dtype=np.int64)
             blocks = []
             for prefix in beam:
@@ -112,62 +151,86 @@ class RecedingHorizon(Solver):
         if problem.best_sequence is None:  # not even the first window fitted the budget
             raise ValueError(
                 f"a budget of {problem.budget} evaluations cannot pay for the first window of "
-                f"{p ** min(self.horizon, k)} candidates (P^horizon): give a larger budget or "
+                f"{p ** min(horizon, k)} candidates (P^horizon): give a larger budget or "
                 "a smaller horizon"
             )
         improvements = self._polish(problem) if self.polish else 0
         return {
-            "horizon": self.horizon,
+            "horizon": horizon,
             "beam_width": self.beam_width,
             "polish_improvements": improvements,
         }
 
     def _neighbours(self, problem: Problem, current: np.ndarray) -> np.ndarray:
-        """Every block of 1 .. ``block`` consecutive intervals of ``current`` set to one PSC.
+        """The local search's moves from ``current``, without ``current`` itself.
 
-        Blocks longer than one let a PSC be held longer or shorter, which single-gene
-        changes cannot do without passing through worse sequences.
+        Every block of 1 .. ``block`` consecutive intervals set to one PSC (length 1: the
+        single-gene changes), and every run of 1 .. ``shift`` consecutive genes moved one
+        interval earlier or later (the gene it moves over is dropped, the gene at its
+        other end is held one interval longer). Blocks let a PSC be held longer or
+        shorter, shifts move several switches in time at once: neither can be done by
+        single-gene changes without passing through worse sequences.
         """
+        k = problem.n_intervals
         neighbours = {}
         for length in range(1, self.block + 1):
-            for start in range(problem.n_intervals - length + 1):
+            for start in range(k - length + 1):
                 for gene in range(problem.n_controllers):
                     neighbour = current.copy()
                     neighbour[start : start + length] = gene
                     neighbours[neighbour.tobytes()] = neighbour
+        for length in range(1, self.shift + 1):
+            for start in range(k - length):
+                earlier = current.copy()  # genes start+1 .. start+length one interval earlier
+                earlier[start : start + length] = current[start + 1 : start + length + 1]
+                later = current.copy()  # genes start .. start+length-1 one interval later
+                later[start + 1 : start + length + 1] = current[start : start + length]
+                neighbours[earlier.tobytes()] = earlier
+                neighbours[later.tobytes()] = later
         neighbours.pop(current.tobytes(), None)
         return np.array(list(neighbours.values()))
 
     def _descend(self, problem: Problem, start: np.ndarray, score: float) -> int:
-        """Best-improvement local search from ``start`` (whose score is ``score``).
+        """First-improvement local search from ``start`` (whose score is ``score``).
 
-        Returns the number of improving moves; stops at a local optimum or when the budget
-        cannot pay for the next neighbourhood.
+        The neighbourhood is shuffled and scored ``batch_size`` at a time; the first batch
+        holding a better sequence moves the search to the best of that batch. Returns the
+        number of improving moves; stops at a local optimum (a whole neighbourhood without
+        improvement) or when the budget is spent.
         """
         moves = 0
         current = start
         while True:
             batch = self._neighbours(problem, current)
-            if len(batch) == 0 or len(batch) > problem.remaining:
+            problem.rng.shuffle(batch)
+            size = len(batch) if self.batch_size is None else self.batch_size
+            for first in range(0, len(batch), size):
+                if problem.remaining == 0:
+                    return moves
+                part = batch[first : first + min(size, problem.remaining)]
+                scores = problem.evaluate(part)
+                best = int(np.argmin(scores))
+                if scores[best] < score:
+                    current, score = part[best], float(scores[best])
+                    moves += 1
+                    break
+            else:
                 return moves
-            scores = problem.evaluate(batch)
-            best = int(np.argmin(scores))
-            if scores[best] >= score:
-                return moves
-            current, score = batch[best], float(scores[best])
-            moves += 1
 
     def _polish(self, problem: Problem) -> int:
         """Local search from the best sequence, then iterated local search with the rest
-        of the budget: kick the best sequence (``kick`` random genes redrawn) and descend
-        from there, ``restarts`` times at most."""
+        of the budget: kick the best sequence (a run of ``kick`` consecutive genes redrawn)
+        and descend from there, ``restarts`` times at most."""
         moves = self._descend(problem, problem.best_sequence, problem.best_score)
+        length = min(self.kick, problem.n_intervals)
         for _ in range(self.restarts):
-            if problem.remaining < self.kick:
+            if problem.remaining == 0:
                 break
             start = problem.best_sequence.copy()
-            genes = problem.rng.choice(problem.n_intervals, size=self.kick, replace=False)
-            start[genes] = problem.rng.integers(0, problem.n_controllers, size=self.kick)
+            first = int(problem.rng.integers(0, problem.n_intervals - length + 1))
+            start[first : first + length] = problem.rng.integers(
+                0, problem.n_controllers, size=length
+            )
             try:
                 (score,) = problem.evaluate(start[None, :])
             except BudgetExhausted:
