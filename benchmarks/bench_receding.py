@@ -1,9 +1,10 @@
 """The receding-horizon solver against the paper's GA, on ``paper`` and ``paper-k50``.
 
 For every scenario and seed: the final E (all runs complete, so E is the score), the
-evaluations spent (distinct rollouts, see ``optimizers.base.Problem.evaluate``) and, for
-``receding``, the evaluations it needed to reach the best E of the GA runs on that
-scenario (the first entry of its history at or below it; "-" if it never did).
+evaluations spent (distinct rollouts, see ``optimizers.base.Problem.evaluate``), after how
+many of them the run had found its final best, and, for ``receding``, the evaluations it
+needed to reach the best E of the GA runs on that scenario (the first entry of its history
+at or below it; "-" if it never did).
 
     python benchmarks/bench_receding.py [--seeds 5] [--receding-budget 5000]
         [--ga-budget N] [--scenarios paper,paper-k50]
@@ -36,7 +37,9 @@ def run(name: str, scenario: str, seeds: int, budget: int | None) -> list:
         results.append(get_solver(name).solve(scenario, seed=seed, budget=budget))
         print(
             f"  {name:9s} seed {seed}  E = {results[-1].score:.6g}  "
-            f"evaluations {results[-1].evaluations:6d}  ({time.perf_counter() - start:.0f} s)",
+            f"evaluations {results[-1].evaluations:6d}, its best after "
+            f"{first_reaching(results[-1].history, results[-1].score)}  "
+            f"({time.perf_counter() - start:.0f} s)",
             flush=True,
         )
     return results
