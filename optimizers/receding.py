@@ -166,10 +166,11 @@ class RecedingHorizon(Solver):
 
         Every block of 1 .. ``block`` consecutive intervals set to one PSC (length 1: the
         single-gene changes), and every run of 1 .. ``shift`` consecutive genes moved one
-        interval earlier or later (the gene it moves over is dropped, the gene at its
-        other end is held one interval longer). Blocks let a PSC be held longer or
-        shorter, shifts move several switches in time at once: neither can be done by
-        single-gene changes without passing through worse sequences.
+        interval earlier (the gene just before the run is deleted, the run's last gene
+        repeated after it) or later (the run's first gene repeated before it, the gene just
+        after it deleted). Blocks let a PSC be held longer or shorter, shifts move several
+        switches in time at once: neither can be done by single-gene changes without
+        passing through worse sequences.
         """
         k = problem.n_intervals
         neighbours = {}

@@ -49,7 +49,7 @@ def test_neighbourhood_holds_changes_blocks_and_shifts():
     assert (2, 1, 2, 0, 1, 2) in moves  # a single gene
     assert (0, 0, 0, 0, 1, 2) in moves  # a block of two
     assert (0, 2, 2, 0, 1, 2) in moves  # gene 2 one interval earlier
-    assert (0, 0, 1, 0, 1, 2) in moves  # genes 1-2 one interval later
+    assert (0, 0, 1, 0, 1, 2) in moves  # genes 0-1 one interval later
     assert (0, 2, 0, 0, 1, 2) in moves  # genes 2-3 one interval earlier
     assert tuple(current) not in moves
     singles = {tuple(r) for r in RecedingHorizon(shift=0)._neighbours(problem, current)}
