@@ -113,18 +113,19 @@ def _solve_passive_block(block, p):
 
 
 @inline_kernel
-def psc_accelerations(model, ws, psc, q, qd):
+def psc_accelerations(model, ws, psc, q, qd, n, m):
     """Fill ``ws.qdd`` with the accelerations under PSC ``psc``; return its amplification.
 
     Needs ``ws.mass``, ``ws.bias``, ``ws.force`` and the desired motion already in ``ws``.
     The return value kappa is ``inf`` for an exactly singular block; the caller compares it
-    with ``model.singularity_limit``. ``ws.qdd`` is filled only for finite kappa.
+    with ``model.singularity_limit``. ``ws.qdd`` is filled only for finite kappa. ``n`` and
+    ``m`` are ``model.n`` and ``model.m``, passed so that a caller may make them constants
+    (see :mod:`ua_env.dynamics`).
     """
-    n = model.n
-    p = n - model.m
+    p = n - m
     controlled = model.psc_controlled[psc]
     free = model.psc_free[psc]
-    for idx in range(model.m):
+    for idx in range(m):
         i = controlled[idx]
         ws.qdd[i] = (
             ws.qdd_des[i]
@@ -135,7 +136,7 @@ def psc_accelerations(model, ws, psc, q, qd):
     for a in range(p):
         row = model.passive[a]
         rhs = ws.force[row] - ws.bias[row]
-        for idx in range(model.m):
+        for idx in range(m):
             j = controlled[idx]
             rhs -= ws.mass[row, j] * ws.qdd[j]
         for b in range(p):

@@ -16,6 +16,11 @@ functions take ``cos_t, sin_t``: cosines and sines of the *absolute* angles, com
 state by :func:`absolute_trig` (the differences follow from products, which saves the
 trigonometric calls that dominate the cost of a step).
 
+The kernels take the number of links ``n`` as an argument rather than reading it from an
+array's shape: a compiled caller that passes a constant gets every loop over the links
+unrolled into straight-line code (see :func:`ua_env.integrator.advance`), from this same
+source.
+
 :class:`ArmDynamics` wraps the kernels for interactive use and for tests.
 """
 
@@ -53,10 +58,13 @@ def coupling_matrix(masses, lengths, coms) -> np.ndarray:
 
 
 @inline_kernel
-def absolute_trig(q, cos_t, sin_t):
-    """Fill cos_t, sin_t with the cosines and sines of the absolute angles theta = T q."""
+def absolute_trig(q, cos_t, sin_t, n):
+    """Fill cos_t, sin_t with the cosines and sines of the absolute angles theta = T q.
+
+    Reads q[:n] only, so q may be the whole state (q, qdot).
+    """
     theta = 0.0
-    for i in range(q.shape[0]):
+    for i in range(n):
         theta += q[i]
         cos_t[i] = math.cos(theta)
         sin_t[i] = math.sin(theta)
@@ -72,9 +80,8 @@ def absolute_rates(qdot, omega):
 
 
 @inline_kernel
-def mass_matrix_into(coupling, inertias, cos_t, sin_t, out):
+def mass_matrix_into(coupling, inertias, cos_t, sin_t, out, n):
     """out = M(q) = T^T D T, computed with suffix sums in O(n^2)."""
-    n = cos_t.shape[0]
     # out[j, b] first holds sum over k >= b of D_jk (row suffix sums of D) ...
     for j in range(n):
         acc = 0.0
@@ -93,12 +100,11 @@ def mass_matrix_into(coupling, inertias, cos_t, sin_t, out):
 
 
 @inline_kernel
-def bias_forces_into(coupling, cos_t, sin_t, qdot, omega_sq, out):
+def bias_forces_into(coupling, cos_t, sin_t, qdot, omega_sq, out, n):
     """out = h(q, qdot) = T^T (S omega^2): Coriolis and centrifugal terms [N m].
 
     ``omega_sq`` is scratch of length n (it ends holding the squared absolute rates).
     """
-    n = cos_t.shape[0]
     acc = 0.0
     for i in range(n):
         acc += qdot[i]
@@ -114,13 +120,13 @@ def bias_forces_into(coupling, cos_t, sin_t, qdot, omega_sq, out):
 
 
 @inline_kernel
-def joint_positions_into(lengths, cos_t, sin_t, out):
+def joint_positions_into(lengths, cos_t, sin_t, out, n):
     """out[i] = position of joint i (out[0] is the base, out[n] the tip) [m]; shape (n+1, 2)."""
     x = 0.0
     y = 0.0
     out[0, 0] = 0.0
     out[0, 1] = 0.0
-    for i in range(cos_t.shape[0]):
+    for i in range(n):
         x += lengths[i] * cos_t[i]
         y += lengths[i] * sin_t[i]
         out[i + 1, 0] = x
@@ -151,14 +157,14 @@ class ArmDynamics:
             raise ValueError(f"q must have shape ({self.n},), got {q.shape}")
         c = np.empty(self.n)
         s = np.empty(self.n)
-        absolute_trig(q, c, s)
+        absolute_trig(q, c, s, self.n)
         return c, s
 
     def mass_matrix(self, q) -> np.ndarray:
         """M(q) [kg m^2], symmetric positive definite."""
         c, s = self._trig(q)
         out = np.empty((self.n, self.n))
-        mass_matrix_into(self.coupling, self.inertias, c, s, out)
+        mass_matrix_into(self.coupling, self.inertias, c, s, out, self.n)
         return out
 
     def bias_forces(self, q, qdot) -> np.ndarray:
@@ -168,7 +174,7 @@ class ArmDynamics:
         if qdot.shape != (self.n,):
             raise ValueError(f"qdot must have shape ({self.n},), got {qdot.shape}")
         out = np.empty(self.n)
-        bias_forces_into(self.coupling, c, s, qdot, np.empty(self.n), out)
+        bias_forces_into(self.coupling, c, s, qdot, np.empty(self.n), out, self.n)
         return out
 
     def kinetic_energy(self, q, qdot) -> float:
@@ -180,7 +186,7 @@ class ArmDynamics:
         """Positions of the joints and the tip, shape (n+1, 2) [m]."""
         c, s = self._trig(q)
         out = np.empty((self.n + 1, 2))
-        joint_positions_into(self.lengths, c, s, out)
+        joint_positions_into(self.lengths, c, s, out, self.n)
         return out
 
     def point(self, q, link: int, distance: float) -> np.ndarray:

@@ -48,34 +48,45 @@ NO_OBSTACLE = 1e300
 
 
 @inline_kernel
-def _copy(dst, src):
-    """dst[:] = src for 1-D arrays, without the temporary numba may allocate for a slice."""
-    for i in range(src.shape[0]):
+def _copy(dst, src, size):
+    """dst[:size] = src[:size] for 1-D arrays, without the temporary numba may allocate."""
+    for i in range(size):
         dst[i] = src[i]
 
 
 @inline_kernel
-def _evaluate(model, ws, t, x, virtual_force):
-    """Everything at (t, x) that does not depend on the PSC: M, h, q_d(t), Q_v."""
-    n = model.n
-    q = x[:n]
+def _evaluate(model, ws, t, x, virtual_force, clearance, n):
+    """Everything at (t, x) that does not depend on the PSC: M, h, q_d(t), Q_v.
+
+    Returns the clearance of the configuration if the virtual force is on (its distance
+    queries give it for nothing) or ``clearance`` asks for it, else NO_OBSTACLE; always
+    NO_OBSTACLE without obstacles.
+    """
     qd = x[n:]
-    absolute_trig(q, ws.cos_t, ws.sin_t)
-    mass_matrix_into(model.coupling, model.inertias, ws.cos_t, ws.sin_t, ws.mass)
-    bias_forces_into(model.coupling, ws.cos_t, ws.sin_t, qd, ws.omega, ws.bias)
+    absolute_trig(x, ws.cos_t, ws.sin_t, n)
+    mass_matrix_into(model.coupling, model.inertias, ws.cos_t, ws.sin_t, ws.mass, n)
+    bias_forces_into(model.coupling, ws.cos_t, ws.sin_t, qd, ws.omega, ws.bias, n)
     desired_motion_into(model, t, ws.q_des, ws.qd_des, ws.qdd_des)
-    ws.force[:] = 0.0
-    if virtual_force and model.obstacle_shape.shape[0] > 0:
-        joint_kinematics_into(model, ws, qd)
-        add_virtual_force(model, ws, t)
+    for i in range(n):
+        ws.force[i] = 0.0
+    if model.obstacle_shape.shape[0] == 0:
+        return NO_OBSTACLE
+    if virtual_force:
+        joint_kinematics_into(model, ws, qd, n)
+        return add_virtual_force(model, ws, t, n)
+    if clearance:
+        joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints, n)
+        return min_clearance(model, ws, t, n)
+    return NO_OBSTACLE
 
 
 @inline_kernel
-def state_derivative(model, ws, t, x, psc, virtual_force, out):
-    """out = xdot at (t, x) under PSC ``psc``. Returns False if the PSC is inadmissible."""
-    n = model.n
-    _evaluate(model, ws, t, x, virtual_force)
-    kappa = psc_accelerations(model, ws, psc, x[:n], x[n:])
+def _state_derivative(model, ws, t, x, psc, virtual_force, out, evaluated, n, m):
+    """:func:`state_derivative`; ``evaluated``: ``ws`` already holds :func:`_evaluate` at
+    (t, x)."""
+    if not evaluated:
+        _evaluate(model, ws, t, x, virtual_force, False, n)
+    kappa = psc_accelerations(model, ws, psc, x, x[n:], n, m)
     if not kappa <= model.singularity_limit:  # also catches NaN
         return False
     for i in range(n):
@@ -84,11 +95,17 @@ def state_derivative(model, ws, t, x, psc, virtual_force, out):
     return True
 
 
+@inline_kernel
+def state_derivative(model, ws, t, x, psc, virtual_force, out):
+    """out = xdot at (t, x) under PSC ``psc``. Returns False if the PSC is inadmissible."""
+    return _state_derivative(model, ws, t, x, psc, virtual_force, out, False, model.n, model.m)
+
+
 @kernel
 def psc_amplification(model, ws, t, x, psc):
     """kappa = ||M_PF^-1 M_PP||_inf of PSC ``psc`` at (t, x); see :mod:`ua_env.controllers`."""
-    _evaluate(model, ws, t, x, False)
-    return psc_accelerations(model, ws, psc, x[: model.n], x[model.n :])
+    _evaluate(model, ws, t, x, False, False, model.n)
+    return psc_accelerations(model, ws, psc, x, x[model.n :], model.n, model.m)
 
 
 @kernel
@@ -98,6 +115,34 @@ def admissible_into(model, ws, t, x, out):
         out[c] = psc_amplification(model, ws, t, x, c) <= model.singularity_limit
 
 
+@inline_kernel
+def _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, evaluated, n, m):
+    """:func:`rk4_step`; ``evaluated``: ``ws`` already holds :func:`_evaluate` at (t, x),
+    the first stage."""
+    h = model.time_step
+    stage = ws.stage
+    slopes = ws.slopes
+    _copy(stage, x, 2 * n)
+    # One call site for the derivative keeps the compiled code small (it is inlined).
+    for s in range(4):
+        t_stage = t if s == 0 else (t + h if s == 3 else t + 0.5 * h)
+        if not _state_derivative(
+            model, ws, t_stage, stage, psc, virtual_force, slopes[s], evaluated and s == 0, n, m
+        ):
+            return False
+        if s == 0 and torque_out.shape[0] > 0:
+            actuated_torques_into(model, ws, torque_out)
+        if s < 3:
+            frac = h if s == 2 else 0.5 * h
+            for i in range(2 * n):
+                stage[i] = x[i] + frac * slopes[s, i]
+    for i in range(2 * n):
+        ws.next_state[i] = x[i] + (h / 6.0) * (
+            slopes[0, i] + 2.0 * slopes[1, i] + 2.0 * slopes[2, i] + slopes[3, i]
+        )
+    return True
+
+
 @kernel
 def rk4_step(model, ws, t, x, psc, virtual_force, torque_out):
     """One classic RK4 step of length h from (t, x) into ``ws.next_state``.
@@ -105,27 +150,7 @@ def rk4_step(model, ws, t, x, psc, virtual_force, torque_out):
     ``torque_out`` (length m, or empty) receives the actuated torques at the step's start.
     Returns False if the PSC was inadmissible at any stage.
     """
-    n2 = x.shape[0]
-    h = model.time_step
-    stage = ws.stage
-    slopes = ws.slopes
-    _copy(stage, x)
-    # One call site for the derivative keeps the compiled code small (it is inlined).
-    for s in range(4):
-        t_stage = t if s == 0 else (t + h if s == 3 else t + 0.5 * h)
-        if not state_derivative(model, ws, t_stage, stage, psc, virtual_force, slopes[s]):
-            return False
-        if s == 0 and torque_out.shape[0] > 0:
-            actuated_torques_into(model, ws, torque_out)
-        if s < 3:
-            frac = h if s == 2 else 0.5 * h
-            for i in range(n2):
-                stage[i] = x[i] + frac * slopes[s, i]
-    for i in range(n2):
-        ws.next_state[i] = x[i] + (h / 6.0) * (
-            slopes[0, i] + 2.0 * slopes[1, i] + 2.0 * slopes[2, i] + slopes[3, i]
-        )
-    return True
+    return _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, False, model.n, model.m)
 
 
 @inline_kernel
@@ -133,34 +158,25 @@ def clearance_at(model, ws, t, x):
     """Minimum link-obstacle signed distance of the configuration in ``x`` at time ``t``."""
     if model.obstacle_shape.shape[0] == 0:
         return NO_OBSTACLE
-    absolute_trig(x[: model.n], ws.cos_t, ws.sin_t)
-    joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints)
-    return min_clearance(model, ws, t)
+    absolute_trig(x, ws.cos_t, ws.sin_t, model.n)
+    joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints, model.n)
+    return min_clearance(model, ws, t, model.n)
 
 
-@kernel
-def advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques):
-    """Run up to ``n_steps`` steps of PSC ``psc`` from global step index ``step``.
-
-    ``x`` (2n) is updated in place with every accepted step. ``states`` (N+1, 2n),
-    ``clearances`` (N+1,) and ``torques`` (N, m) record step k's results in row k + 1 (k for
-    torques) when they have rows; pass arrays with zero rows to record nothing.
-
-    Returns ``(status, energy, steps_done, min_clear)``: status 0 if all steps ran, else the
-    :class:`~ua_env.outcome.Outcome` value that ended the run; the energy and the minimum
-    clearance of the steps that were accepted.
-    """
-    n = model.n
+@inline_kernel
+def _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques, n, m):
+    """:func:`advance` for an arm of ``n`` joints, ``m`` of them actuated."""
     h = model.time_step
     record = states.shape[0] > 0
     energy = 0.0
     min_clear = NO_OBSTACLE
     done = 0
     status = RUNNING
+    evaluated = False
     for j in range(n_steps):
         k = step + j
         torque_row = torques[k] if record else torques[:0, 0]
-        if not rk4_step(model, ws, k * h, x, psc, virtual_force, torque_row):
+        if not _rk4_step(model, ws, k * h, x, psc, virtual_force, torque_row, evaluated, n, m):
             status = SINGULAR
             break
         t_next = (k + 1) * h
@@ -177,18 +193,48 @@ def advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances,
         if runaway:
             status = DIVERGED
             break
-        _copy(x, xn)
+        _copy(x, xn, 2 * n)
         energy += cost
         done += 1
-        clear = clearance_at(model, ws, t_next, x)
+        # Evaluate the new state in full: the clearance check needs its distance queries,
+        # and the rest (M, h, Q_v) is the first RK4 stage of the next step, which reuses it.
+        clear = _evaluate(model, ws, t_next, x, virtual_force, True, n)
+        evaluated = True
         min_clear = min(min_clear, clear)
         if record:
-            _copy(states[k + 1], x)
+            _copy(states[k + 1], x, 2 * n)
             clearances[k + 1] = clear
         if clear <= 0.0:
             status = COLLISION
             break
     return status, energy, done, min_clear
+
+
+@kernel
+def advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques):
+    """Run up to ``n_steps`` steps of PSC ``psc`` from global step index ``step``.
+
+    ``x`` (2n) is updated in place with every accepted step. ``states`` (N+1, 2n),
+    ``clearances`` (N+1,) and ``torques`` (N, m) record step k's results in row k + 1 (k for
+    torques) when they have rows; pass arrays with zero rows to record nothing.
+
+    Returns ``(status, energy, steps_done, min_clear)``: status 0 if all steps ran, else the
+    :class:`~ua_env.outcome.Outcome` value that ended the run; the energy and the minimum
+    clearance of the steps that were accepted.
+
+    The paper's arm (3 joints, 2 actuated) runs a copy of the machine code compiled with n
+    and m as constants, in which the compiler unrolls every loop over the joints; it is
+    compiled from the same source as the general case, and gives the same numbers to the
+    last bit (``tests/test_integrator_paths.py``).
+    """
+    if model.n == 3 and model.m == 2:
+        return _advance(
+            model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques, 3, 2
+        )
+    return _advance(
+        model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques,
+        model.n, model.m,
+    )  # fmt: skip
 
 
 @kernel
@@ -198,10 +244,10 @@ def rollout(model, ws, sequence, virtual_force, x, states, clearances, torques):
     ``x`` ends as the last accepted state. Recording arrays as in :func:`advance` (row 0 gets
     the start). Returns ``(status, energy, steps_done, min_clear)`` for the whole rollout.
     """
-    _copy(x, model.start)
+    _copy(x, model.start, x.shape[0])
     min_clear = clearance_at(model, ws, 0.0, x)
     if states.shape[0] > 0:
-        _copy(states[0], x)
+        _copy(states[0], x, x.shape[0])
         clearances[0] = min_clear
     energy = 0.0
     steps = 0
@@ -244,8 +290,8 @@ def observe_into(model, ws, t, x, out):
         out[2 * n + i] = x[i] - ws.q_des[i]
         out[3 * n + i] = x[n + i]
     out[4 * n] = model.n_steps * model.time_step - t
-    absolute_trig(x[:n], ws.cos_t, ws.sin_t)
-    joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints)
+    absolute_trig(x, ws.cos_t, ws.sin_t, n)
+    joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints, n)
     reach = model.sensing_range
     base = 4 * n + 1
     for i in range(n):

@@ -35,14 +35,15 @@ __all__ = ["add_virtual_force", "joint_kinematics_into", "min_clearance"]
 
 
 @inline_kernel
-def joint_kinematics_into(model, ws, qd):
+def joint_kinematics_into(model, ws, qd, n):
     """Joint positions ``ws.joints`` and velocities ``ws.joint_vel`` from ``ws.cos_t, sin_t``
-    and the absolute rates (left in ``ws.omega``)."""
+    and the absolute rates (left in ``ws.omega``). ``n`` is ``model.n`` (see
+    :mod:`ua_env.dynamics` for why it is passed)."""
     x = y = vx = vy = 0.0
     omega = 0.0
     ws.joints[0, 0] = ws.joints[0, 1] = 0.0
     ws.joint_vel[0, 0] = ws.joint_vel[0, 1] = 0.0
-    for i in range(model.n):
+    for i in range(n):
         omega += qd[i]
         ws.omega[i] = omega
         lc = model.lengths[i] * ws.cos_t[i]
@@ -58,20 +59,25 @@ def joint_kinematics_into(model, ws, qd):
 
 
 @inline_kernel
-def add_virtual_force(model, ws, t):
-    """Add every link's VSDM generalized force to ``ws.force``.
+def add_virtual_force(model, ws, t, n):
+    """Add every link's VSDM generalized force to ``ws.force``; return the clearance.
 
     Needs ``ws.joints``, ``ws.joint_vel`` and ``ws.omega`` (:func:`joint_kinematics_into`).
+    The clearance, the smallest link-obstacle distance (1e300 without obstacles), comes from
+    the same distance queries, so the integrator's collision check gets it for nothing.
     """
     d_r = model.danger_distance
+    best = 1e300
     for o in range(model.obstacle_shape.shape[0]):
         _, _, ovx, ovy = obstacle_motion_at(model, o, t)
-        for i in range(model.n):
+        for i in range(n):
             ax = ws.joints[i, 0]
             ay = ws.joints[i, 1]
             d, px, py, qx, qy, nx, ny = link_obstacle_closest(
                 model, o, t, ax, ay, ws.joints[i + 1, 0], ws.joints[i + 1, 1]
             )
+            if d < best:
+                best = d
             if d >= d_r:
                 continue
             # Velocity of the link point Q: v_joint_i + omega_i z x (Q - joint_i).
@@ -87,17 +93,18 @@ def add_virtual_force(model, ws, t):
             else:
                 for k in range(i + 1):
                     ws.force[k] += (qx - ws.joints[k, 0]) * fy - (qy - ws.joints[k, 1]) * fx
+    return best
 
 
 @inline_kernel
-def min_clearance(model, ws, t):
+def min_clearance(model, ws, t, n):
     """Smallest signed distance between any link and any obstacle [m] (1e300 if none).
 
     Needs ``ws.joints`` for the configuration in question.
     """
     best = 1e300
     for o in range(model.obstacle_shape.shape[0]):
-        for i in range(model.n):
+        for i in range(n):
             d = link_obstacle_closest(
                 model,
                 o,
