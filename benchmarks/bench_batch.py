@@ -75,6 +75,8 @@ def main() -> None:
     import numba
 
     print(f"numba threads: {numba.get_num_threads()}")
+    # The machine may be shared: say how busy it was, the numbers depend on it.
+    print("load average (1, 5, 15 min): {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     if not args.skip_compile:
         with tempfile.TemporaryDirectory() as cache:
             env = dict(os.environ, NUMBA_CACHE_DIR=cache)
@@ -110,6 +112,7 @@ def main() -> None:
         venv.step(a)
     rate = actions.size / (time.perf_counter() - start)
     print(f"(b) vector env, 64 envs, random actions: {rate:,.0f} env steps/s (target >= 50,000)")
+    print(f"    load average at the end: {os.getloadavg()[0]:.2f}")
 
     peak = run_python(PEAK_MEMORY, str(args.rollouts))
     print(f"(c) peak RSS of a fresh process running (a): {peak:.0f} MiB (target <= 1024 MiB)")

@@ -12,6 +12,7 @@ Rewards follow the scalar env exactly: ``-(interval energy)``, and on a failure 
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numba
@@ -22,7 +23,7 @@ from ua_env.integrator import NO_OBSTACLE, admissible_into, advance, clearance_a
 from ua_env.jit import allocating_kernel, parallel_kernel
 from ua_env.model import Model, make_workspace
 from ua_env.observation import observation_bounds, observation_size
-from ua_env.outcome import failure_penalty, penalised_score
+from ua_env.outcome import Outcome, failure_penalty, penalised_score
 from ua_env.scenario import Scenario
 from ua_env.simulate import model_for
 
@@ -31,10 +32,21 @@ __all__ = ["EpisodeBatch", "RUNNING"]
 #: ``EpisodeBatch.outcome`` of an episode that has not ended.
 RUNNING = -1
 
+#: Label of each ``EpisodeBatch.outcome`` value, indexed by value + 1.
+_LABELS = np.array(["running"] + [o.label for o in Outcome], dtype=object)
+
 
 @parallel_kernel
-def _advance_rows(model, states, steps, actions, active, virtual_force, chunks,
-                  out_status, out_energy, out_done, out_clear):  # fmt: skip
+def _step_rows(model, states, steps, intervals, energy, min_clear, outcome, actions, active,
+               virtual_force, max_episode_steps, chunks, out_reward, out_terminated,
+               out_truncated, out_energy, out_clear, out_score, out_obs, out_masks):  # fmt: skip
+    """One interval of every active row and all of its bookkeeping, in one parallel call.
+
+    Updates the episode arrays (``steps`` .. ``outcome``) of the active rows and fills the
+    per-row outputs of :meth:`EpisodeBatch.step`, the score of every row so far, and the
+    observation and the action mask of every row's new state (reset rows included).
+    ``max_episode_steps`` 0 means no time limit.
+    """
     rows = states.shape[0]
     for c in prange(chunks):
         ws = make_workspace(model)
@@ -42,16 +54,45 @@ def _advance_rows(model, states, steps, actions, active, virtual_force, chunks,
         no_clear = np.zeros(0)
         no_torque = np.zeros((0, model.m))
         for e in range(c, rows, chunks):
-            if not active[e]:
-                continue
-            status, energy, done, clear = advance(
-                model, ws, states[e], steps[e], actions[e], model.steps_per_interval,
-                virtual_force, no_states, no_clear, no_torque,
-            )  # fmt: skip
-            out_status[e] = status
-            out_energy[e] = energy
-            out_done[e] = done
+            reward = 0.0
+            terminated = truncated = False
+            interval_energy = 0.0
+            clear = math.inf
+            if active[e]:
+                status, interval_energy, done, clear = advance(
+                    model, ws, states[e], steps[e], actions[e], model.steps_per_interval,
+                    virtual_force, no_states, no_clear, no_torque,
+                )  # fmt: skip
+                if clear >= NO_OBSTACLE:
+                    clear = math.inf
+                steps[e] += done
+                intervals[e] += 1
+                energy[e] += interval_energy
+                if clear < min_clear[e]:
+                    min_clear[e] = clear
+                reward = -interval_energy
+                if status != 0:
+                    reward -= failure_penalty(
+                        energy[e], steps[e], model.n_steps, model.step_cost_bound
+                    )
+                    outcome[e] = status
+                    terminated = True
+                elif steps[e] >= model.n_steps:
+                    outcome[e] = 0
+                    terminated = True
+                # as gym.make's TimeLimit: the limit fires on its step even if the episode ended
+                truncated = max_episode_steps > 0 and intervals[e] >= max_episode_steps
+            out_reward[e] = reward
+            out_terminated[e] = terminated
+            out_truncated[e] = truncated
+            out_energy[e] = interval_energy
             out_clear[e] = clear
+            out_score[e] = penalised_score(
+                energy[e], max(outcome[e], 0), steps[e], model.n_steps, model.step_cost_bound
+            )
+            t = steps[e] * model.time_step
+            observe_into(model, ws, t, states[e], out_obs[e])
+            admissible_into(model, ws, t, states[e], out_masks[e])
 
 
 @allocating_kernel
@@ -66,6 +107,14 @@ def _mask_rows(model, states, steps, out):
     ws = make_workspace(model)
     for e in range(states.shape[0]):
         admissible_into(model, ws, steps[e] * model.time_step, states[e], out[e])
+
+
+@allocating_kernel
+def _score_rows(model, energy, outcome, steps, out):
+    for e in range(energy.shape[0]):
+        out[e] = penalised_score(
+            energy[e], max(outcome[e], 0), steps[e], model.n_steps, model.step_cost_bound
+        )
 
 
 class EpisodeBatch:
@@ -115,10 +164,10 @@ class EpisodeBatch:
         self.outcome = np.full(num_envs, RUNNING, dtype=np.int64)
         self._obs64 = np.zeros((num_envs, observation_size(model.n)))
         self._masks = np.zeros((num_envs, self.n_controllers), dtype=np.bool_)
-        self._status = np.zeros(num_envs, dtype=np.int64)
-        self._interval_energy = np.zeros(num_envs)
-        self._done = np.zeros(num_envs, dtype=np.int64)
-        self._clear = np.zeros(num_envs)
+        self._scores = np.zeros(num_envs)
+        # True while _obs64, _masks and _scores hold the current states' values (step()
+        # computes them in its parallel call; reset() makes them stale).
+        self._fresh = False
         self._chunks = min(num_envs, numba.get_num_threads())
         start_clearance = clearance_at(model, make_workspace(model), 0.0, model.start.copy())
         self._start_clearance = np.inf if start_clearance >= NO_OBSTACLE else start_clearance
@@ -152,6 +201,7 @@ class EpisodeBatch:
         self.energy[rows] = 0.0
         self.outcome[rows] = RUNNING
         self.min_clearance[rows] = self._start_clearance
+        self._fresh = False
 
     def check_actions(self, actions) -> np.ndarray:
         """Validate a batch of actions: shape (E,), integer, each in 0 .. P-1."""
@@ -178,71 +228,55 @@ class EpisodeBatch:
 
         Returns per-env arrays: ``reward`` (unscaled), ``terminated``, ``truncated``,
         ``energy`` (this interval) and ``min_clearance`` (this interval). Inactive rows get
-        zeros and False.
+        zeros and False (and clearance inf).
         """
-        model = self.model
-        self._status[:] = 0
-        self._interval_energy[:] = 0.0
-        self._done[:] = 0
-        self._clear[:] = NO_OBSTACLE
-        _advance_rows(
-            model, self.states, self.steps, actions, active, self.virtual_force, self._chunks,
-            self._status, self._interval_energy, self._done, self._clear,
-        )  # fmt: skip
-        self.steps += self._done
-        self.intervals += active
-        self.energy += self._interval_energy
-        clear = np.where(self._clear >= NO_OBSTACLE, np.inf, self._clear)
-        np.minimum(self.min_clearance, clear, out=self.min_clearance, where=active)
-        failed = active & (self._status != 0)
-        completed = active & ~failed & (self.steps >= model.n_steps)
-        reward = -self._interval_energy
-        if failed.any():
-            penalty = np.array(
-                [
-                    failure_penalty(energy, steps, model.n_steps, model.step_cost_bound)
-                    for energy, steps in zip(self.energy[failed], self.steps[failed], strict=True)
-                ]
-            )
-            reward[failed] -= penalty
-        self.outcome[failed] = self._status[failed]
-        self.outcome[completed] = 0
-        terminated = failed | completed
-        truncated = np.zeros(self.num_envs, dtype=bool)
-        if self.max_episode_steps is not None:
-            # as gym.make's TimeLimit: the limit fires on its step even if the episode ended
-            truncated = active & (self.intervals >= self.max_episode_steps)
-        return {
-            "reward": np.where(active, reward, 0.0),
-            "terminated": terminated,
-            "truncated": truncated,
-            "energy": self._interval_energy.copy(),
-            "min_clearance": np.where(active, clear, np.inf),
+        rows = self.num_envs
+        result = {
+            "reward": np.zeros(rows),
+            "terminated": np.zeros(rows, dtype=bool),
+            "truncated": np.zeros(rows, dtype=bool),
+            "energy": np.zeros(rows),
+            "min_clearance": np.zeros(rows),
         }
+        _step_rows(
+            self.model, self.states, self.steps, self.intervals, self.energy,
+            self.min_clearance, self.outcome, actions, active, self.virtual_force,
+            self.max_episode_steps or 0, self._chunks, result["reward"], result["terminated"],
+            result["truncated"], result["energy"], result["min_clearance"], self._scores,
+            self._obs64, self._masks,
+        )  # fmt: skip
+        self._fresh = True
+        return result
+
+    def _refresh(self) -> None:
+        """Recompute the observations, masks and scores after a reset."""
+        if not self._fresh:
+            _observe_rows(self.model, self.states, self.steps, self._obs64)
+            _mask_rows(self.model, self.states, self.steps, self._masks)
+            _score_rows(self.model, self.energy, self.outcome, self.steps, self._scores)
+            self._fresh = True
 
     def observations(self) -> np.ndarray:
         """(E, 9n+1) float32 observations of the current states, clipped to the box."""
-        _observe_rows(self.model, self.states, self.steps, self._obs64)
+        self._refresh()
         return np.clip(self._obs64.astype(np.float32), self.obs_low, self.obs_high)
 
     def action_masks(self) -> np.ndarray:
         """(E, P) bool: the PSCs admissible at each env's current state."""
-        _mask_rows(self.model, self.states, self.steps, self._masks)
+        self._refresh()
         return self._masks.copy()
+
+    def scores(self) -> np.ndarray:
+        """(E,) penalised score of each env's episode so far (a running one counts as
+        completed)."""
+        self._refresh()
+        return self._scores.copy()
 
     def score(self, e: int) -> float:
         """Penalised score of env ``e``'s episode so far (a running one counts as completed)."""
-        model = self.model
-        status = max(int(self.outcome[e]), 0)
-        return float(
-            penalised_score(
-                self.energy[e], status, self.steps[e], model.n_steps, model.step_cost_bound
-            )
-        )
+        self._refresh()
+        return float(self._scores[e])
 
     def outcome_labels(self) -> np.ndarray:
         """(E,) labels: "running", or the Outcome label of an ended episode."""
-        from ua_env.outcome import Outcome
-
-        labels = np.array(["running"] + [o.label for o in Outcome], dtype=object)
-        return labels[self.outcome + 1]
+        return _LABELS[self.outcome + 1]

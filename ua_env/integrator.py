@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ua_env.closest_points import link_obstacle_closest, obstacle_motion_at
 from ua_env.controllers import actuated_torques_into, desired_motion_into, psc_accelerations
 from ua_env.dynamics import absolute_trig, bias_forces_into, joint_positions_into, mass_matrix_into
@@ -95,7 +97,7 @@ def _state_derivative(model, ws, t, x, psc, virtual_force, out, evaluated, n, m)
     return True
 
 
-@inline_kernel
+@kernel
 def state_derivative(model, ws, t, x, psc, virtual_force, out):
     """out = xdot at (t, x) under PSC ``psc``. Returns False if the PSC is inadmissible."""
     return _state_derivative(model, ws, t, x, psc, virtual_force, out, False, model.n, model.m)
@@ -115,10 +117,10 @@ def admissible_into(model, ws, t, x, out):
         out[c] = psc_amplification(model, ws, t, x, c) <= model.singularity_limit
 
 
-@inline_kernel
+@kernel
 def _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, evaluated, n, m):
     """:func:`rk4_step`; ``evaluated``: ``ws`` already holds :func:`_evaluate` at (t, x),
-    the first stage."""
+    the first stage. ``n`` and ``m`` as for :func:`_advance`."""
     h = model.time_step
     stage = ws.stage
     slopes = ws.slopes
@@ -163,9 +165,14 @@ def clearance_at(model, ws, t, x):
     return min_clearance(model, ws, t, model.n)
 
 
-@inline_kernel
+@kernel
 def _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques, n, m):
-    """:func:`advance` for an arm of ``n`` joints, ``m`` of them actuated."""
+    """:func:`advance` for an arm of ``n`` joints, ``m`` of them actuated.
+
+    A compiled caller that passes constants for ``n`` and ``m`` gets a version of its own
+    (numba compiles one per literal argument), in which they stay constants down to the
+    inlined dynamics, so the compiler unrolls the loops over the joints.
+    """
     h = model.time_step
     record = states.shape[0] > 0
     energy = 0.0
@@ -222,9 +229,9 @@ def advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances,
     :class:`~ua_env.outcome.Outcome` value that ended the run; the energy and the minimum
     clearance of the steps that were accepted.
 
-    The paper's arm (3 joints, 2 actuated) runs a copy of the machine code compiled with n
-    and m as constants, in which the compiler unrolls every loop over the joints; it is
-    compiled from the same source as the general case, and gives the same numbers to the
+    The paper's arm (3 joints, 2 actuated) runs machine code compiled with n and m as
+    constants, in which every loop over the joints is unrolled: about twice as fast. It is
+    compiled from the same source as the general case and gives the same numbers to the
     last bit (``tests/test_integrator_paths.py``).
     """
     if model.n == 3 and model.m == 2:
@@ -250,7 +257,9 @@ def rollout(model, ws, sequence, virtual_force, x, states, clearances, torques):
         _copy(states[0], x, x.shape[0])
         clearances[0] = min_clear
     energy = 0.0
-    steps = 0
+    # An int64 from the start: numba would otherwise type the first advance() call with the
+    # literal 0 and compile a second copy of advance for it.
+    steps = np.int64(0)
     status = RUNNING
     for interval in range(model.n_intervals):
         status, e, done, clear = advance(

@@ -128,8 +128,6 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
         }
         infos.update({f"_{key}": all_envs for key in list(infos)})
         if ended.any():
-            infos["score"] = np.array(
-                [ep.score(e) if ended[e] else 0.0 for e in range(self.num_envs)]
-            )
+            infos["score"] = np.where(ended, ep.scores(), 0.0)
             infos["_score"] = ended.copy()
         return infos

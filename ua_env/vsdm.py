@@ -28,7 +28,7 @@ little by the damper, as a real damper would.
 from __future__ import annotations
 
 from ua_env.closest_points import link_obstacle_closest, obstacle_motion_at
-from ua_env.jit import inline_kernel
+from ua_env.jit import inline_kernel, kernel
 from ua_env.model import FORCE_MODEL_PAPER
 
 __all__ = ["add_virtual_force", "joint_kinematics_into", "min_clearance"]
@@ -96,11 +96,13 @@ def add_virtual_force(model, ws, t, n):
     return best
 
 
-@inline_kernel
+@kernel
 def min_clearance(model, ws, t, n):
     """Smallest signed distance between any link and any obstacle [m] (1e300 if none).
 
-    Needs ``ws.joints`` for the configuration in question.
+    Needs ``ws.joints`` for the configuration in question. Called once per step at most
+    (where the virtual force is off), so it is a call, not inlined: that keeps the inlined
+    code of an RK4 stage, and its compile time, smaller.
     """
     best = 1e300
     for o in range(model.obstacle_shape.shape[0]):

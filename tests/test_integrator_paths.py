@@ -1,0 +1,50 @@
+"""The paper arm's unrolled machine code against the general code it is compiled from.
+
+:func:`ua_env.integrator.advance` runs its body with n = 3, m = 2 as compile-time constants
+for the paper's arm. Called from Python with n and m as plain integers, the same body
+``_advance`` compiles to the general loops; the two must agree to the last bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ua_env.integrator import _advance, advance
+from ua_env.model import make_workspace
+from ua_env.outcome import Outcome
+from ua_env.simulate import model_for
+
+
+def _run(kernel, model, x0, step, psc, virtual_force, *shape):
+    """One ``advance``-style call from x0, recording everything; returns all it produced."""
+    x = x0.copy()
+    n_steps = model.n_steps
+    states = np.zeros((n_steps + 1, 2 * model.n))
+    clearances = np.zeros(n_steps + 1)
+    torques = np.zeros((n_steps, model.m))
+    ws = make_workspace(model)
+    args = (model, ws, x, step, psc, model.steps_per_interval, virtual_force, states)
+    status, energy, done, clear = kernel(*args, clearances, torques, *shape)
+    return (status, energy, done, clear), x, states, clearances, torques
+
+
+@pytest.mark.parametrize("virtual_force", [True, False])
+def test_unrolled_advance_equals_general_code(virtual_force):
+    _, model = model_for("paper")
+    assert (model.n, model.m) == (3, 2)  # the arm shape advance() unrolls
+    rng = np.random.default_rng(7)
+    outcomes = set()
+    for _ in range(150):
+        # Random states around the start-goal path, some near the obstacle or a singularity.
+        x0 = np.concatenate([rng.uniform(-0.5, 1.5, 3), rng.normal(0.0, 1.5, 3)])
+        psc = int(rng.integers(0, model.psc_controlled.shape[0]))
+        step = int(rng.integers(0, model.n_steps - model.steps_per_interval))
+        fast = _run(advance, model, x0, step, psc, virtual_force)
+        general = _run(_advance, model, x0, step, psc, virtual_force, model.n, model.m)
+        assert fast[0] == general[0]
+        for a, b in zip(fast[1:], general[1:], strict=True):
+            np.testing.assert_array_equal(a, b)
+        outcomes.add(Outcome(fast[0][0]))
+    # The comparison covered intervals that end in different ways, not just one.
+    assert len(outcomes) >= 3, outcomes
