@@ -113,8 +113,11 @@ def psc_amplification(model, ws, t, x, psc):
 @kernel
 def admissible_into(model, ws, t, x, out):
     """out[c] = True where PSC c is admissible at (t, x)."""
+    # M, h and q_d do not depend on the PSC: one evaluation serves every PSC's test.
+    _evaluate(model, ws, t, x, False, False, model.n)
     for c in range(model.psc_controlled.shape[0]):
-        out[c] = psc_amplification(model, ws, t, x, c) <= model.singularity_limit
+        kappa = psc_accelerations(model, ws, c, x, x[model.n :], model.n, model.m)
+        out[c] = kappa <= model.singularity_limit
 
 
 @kernel
