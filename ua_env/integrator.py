@@ -120,10 +120,11 @@ def admissible_into(model, ws, t, x, out):
         out[c] = kappa <= model.singularity_limit
 
 
-@kernel
+@inline_kernel
 def _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, evaluated, n, m):
     """:func:`rk4_step`; ``evaluated``: ``ws`` already holds :func:`_evaluate` at (t, x),
-    the first stage. ``n`` and ``m`` as for :func:`_advance`."""
+    the first stage. ``n`` and ``m`` as for :func:`_advance`, which inlines it: a call
+    would pass the model and the workspace, some 300 machine words, at every step."""
     h = model.time_step
     stage = ws.stage
     slopes = ws.slopes
