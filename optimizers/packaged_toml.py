@@ -1,8 +1,9 @@
 """Read a TOML file that ships with the package, or one the user names by path.
 
-The benchmark suites (``optimizers/suites``) and the PPO hyperparameters
-(``optimizers/hyperparams``) are both found this way: a bare name picks the packaged file,
-anything else is a path. The error of a missing or malformed file names the file.
+The benchmark suites (``optimizers/suites``) are found by name or by path: a name of a
+packaged file picks it, anything else is a path. The PPO hyperparameters
+(``optimizers/hyperparams``) are the packaged file or a path, never a name. Both parse
+through :func:`read_toml`, whose error for text that is not TOML names the source.
 """
 
 from __future__ import annotations
@@ -12,7 +13,22 @@ from pathlib import Path
 
 from ua_env.scenario import tomllib
 
-__all__ = ["read_packaged_toml"]
+__all__ = ["read_packaged_toml", "read_toml"]
+
+
+def _parse(text: str, source: str, error: type[Exception]) -> tuple[dict, str]:
+    try:
+        return tomllib.loads(text), source
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{source} is not valid TOML: {exc}") from None
+
+
+def read_toml(path: str | Path, *, error: type[Exception] = ValueError) -> tuple[dict, str]:
+    """The table of the file ``path`` and ``str(path)`` as its source label.
+
+    Text that is not TOML raises ``error`` (``ValueError`` by default) naming the file.
+    """
+    return _parse(Path(path).read_text(encoding="utf-8"), str(path), error)
 
 
 def read_packaged_toml(
@@ -27,13 +43,7 @@ def read_packaged_toml(
     text_name = str(name_or_path)
     packaged = resources.files("optimizers") / folder / f"{text_name}.toml"
     if packaged.is_file():
-        text, source = packaged.read_text(encoding="utf-8"), f"{what} {text_name!r}"
-    else:
-        path = Path(name_or_path)
-        if not path.is_file():
-            raise FileNotFoundError(f"no {what} named {text_name!r} and no such file")
-        text, source = path.read_text(encoding="utf-8"), str(path)
-    try:
-        return tomllib.loads(text), source
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{source} is not valid TOML: {exc}") from None
+        return _parse(packaged.read_text(encoding="utf-8"), f"{what} {text_name!r}", error)
+    if not Path(name_or_path).is_file():
+        raise FileNotFoundError(f"no {what} named {text_name!r} and no such file")
+    return read_toml(name_or_path, error=error)

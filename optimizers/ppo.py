@@ -90,7 +90,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 import ua_env  # noqa: F401  (registers the env ids)
 from optimizers.base import Problem, Solver
-from optimizers.packaged_toml import read_packaged_toml
+from optimizers.packaged_toml import read_packaged_toml, read_toml
 from optimizers.registry import register_solver
 from ua_env.env import UnderactuatedAvoidEnv
 from ua_env.layouts import HELDOUT_LAYOUT_SEEDS
@@ -276,11 +276,12 @@ def load_hyperparams(
     env_id: str = DEFAULT_ENV_ID, path: str | Path | None = None, **overrides
 ) -> PPOSettings:
     """The ``[env_id]`` table of ``path`` (default: the packaged ``ppo.toml``), plus overrides."""
-    if path is not None and not Path(path).is_file():
+    if path is None:
+        tables, source = read_packaged_toml("hyperparams", "ppo", what="hyperparameter file")
+    elif Path(path).is_file():  # a path only: never taken for the name of a packaged file
+        tables, source = read_toml(path)
+    else:
         raise FileNotFoundError(f"hyperparameter file {str(path)!r} does not exist")
-    tables, source = read_packaged_toml(
-        "hyperparams", "ppo" if path is None else path, what="hyperparameter file"
-    )
     if env_id not in tables:
         raise ValueError(f"{source} has no table [{env_id!r}]; it has {sorted(tables)}")
     return PPOSettings.from_mapping({**tables[env_id], **overrides}, source=f"{source} [{env_id}]")

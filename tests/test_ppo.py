@@ -249,6 +249,15 @@ def test_packaged_hyperparameters():
         load_hyperparams("UnderactuatedAvoid-v9")
 
 
+def test_hyperparameter_path_is_never_taken_for_the_packaged_name(tmp_path, monkeypatch):
+    """``--hyperparams ppo`` names the file ./ppo, not the packaged ppo.toml."""
+    monkeypatch.chdir(tmp_path)
+    write_hyperparams(tmp_path / "ppo", n_envs=3)
+    assert load_hyperparams("UnderactuatedAvoid-v0", "ppo").n_envs == 3
+    with pytest.raises(FileNotFoundError, match="'missing.toml' does not exist"):
+        load_hyperparams("UnderactuatedAvoid-v0", "missing.toml")
+
+
 # ---------------------------------------------------------------------------------------
 # Saved models and masks
 # ---------------------------------------------------------------------------------------
