@@ -198,6 +198,24 @@ def _draw_psc_strip(ax: Axes, result: SimulationResult) -> None:
     )
 
 
+def _side_legend(ax: Axes, *, title: str | None = None, **options: Any) -> None:
+    """The legend of ``ax`` outside it, top right, unframed: the figures' one legend style.
+
+    A ``title`` is set left-aligned at the legend's own size; ``options`` go to
+    ``Axes.legend``.
+    """
+    if title is not None:
+        options.update(title=title, title_fontsize=8.5, alignment="left")
+    ax.legend(
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize=8.5,
+        frameon=False,
+        borderaxespad=0.0,
+        **options,
+    )
+
+
 def _mark_switches(ax: Axes, result: SimulationResult, *, label: bool = False) -> None:
     """Thin grey lines where the PSC changed; a dotted red one where a failed rollout ended."""
     for t in _switch_times(result):
@@ -306,16 +324,7 @@ def plot_joint_angles(
     _mark_switches(angles, result, label=True)
     angles.set_ylabel("joint angle [rad]")
     angles.grid(True, color="#ececec", lw=0.6)
-    angles.legend(
-        loc="upper left",
-        bbox_to_anchor=(1.01, 1.0),
-        fontsize=8.5,
-        frameon=False,
-        borderaxespad=0.0,
-        title="final angles [rad]",
-        title_fontsize=8.5,
-        alignment="left",
-    )
+    _side_legend(angles, title="final angles [rad]")
 
     active = scenario.arm.active
     for column, i in enumerate(active):
@@ -331,16 +340,7 @@ def plot_joint_angles(
     torques.set_ylabel("torque [N m]")
     torques.set_xlabel("time t [s]")
     torques.grid(True, color="#ececec", lw=0.6)
-    torques.legend(
-        loc="upper left",
-        bbox_to_anchor=(1.01, 1.0),
-        fontsize=8.5,
-        frameon=False,
-        borderaxespad=0.0,
-        title="actuated joints",
-        title_fontsize=8.5,
-        alignment="left",
-    )
+    _side_legend(torques, title="actuated joints")
     right = horizon * (1.0 + (0.03 + 0.014 * len(references) if references else 0.01))
     torques.set_xlim(0.0, right)
 
@@ -865,14 +865,7 @@ def plot_comparison(
             )
         ax.set_ylabel(f"{_joint_name(first, i)}\n[rad]")
         ax.grid(True, color="#ececec", lw=0.6)
-    axes[0].legend(
-        loc="upper left",
-        bbox_to_anchor=(1.01, 1.0),
-        fontsize=8.5,
-        frameon=False,
-        borderaxespad=0.0,
-        labelspacing=0.9,
-    )
+    _side_legend(axes[0], labelspacing=0.9)
     horizon = max(r.scenario.horizon for _, r in items)
     axes[-1].set_xlim(0.0, horizon)
     axes[-1].set_xlabel("time t [s]")
