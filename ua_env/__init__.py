@@ -11,12 +11,14 @@ Public API:
 * :func:`load_scenario`, :func:`save_scenario`, :class:`Scenario` and its parts;
 * :func:`simulate` (one PSC sequence) and :class:`SimulationResult`;
 * :func:`simulate_batch` (many sequences, compiled, all cores) and :class:`BatchResult`;
+* :func:`advance_states` (many states one interval on, for tree searches) and
+  :class:`IntervalResult`;
 * :class:`UnderactuatedAvoidEnv`, :class:`UnderactuatedAvoidVectorEnv`, :class:`Outcome`;
 * ``ua_env.sb3_vec_env.UnderactuatedAvoidVecEnv``, the Stable-Baselines3 VecEnv (needs the
   ``rl`` extra, so it is not imported here).
 """
 
-from ua_env.batch import BatchResult, simulate_batch
+from ua_env.batch import BatchResult, IntervalResult, advance_states, simulate_batch
 from ua_env.env import UnderactuatedAvoidEnv
 from ua_env.outcome import Outcome
 from ua_env.registration import register_envs
@@ -45,6 +47,7 @@ __all__ = [
     "BatchResult",
     "Circle",
     "Controller",
+    "IntervalResult",
     "Limits",
     "Motion",
     "Outcome",
@@ -56,6 +59,7 @@ __all__ = [
     "UnderactuatedAvoidEnv",
     "UnderactuatedAvoidVectorEnv",
     "VirtualSpringDamper",
+    "advance_states",
     "builtin_scenarios",
     "load_scenario",
     "register_envs",

@@ -1,4 +1,8 @@
-"""Many rollouts at once: :func:`simulate_batch`, compiled, on all cores, without the GIL.
+"""Many rollouts at once, compiled, on all cores, without the GIL.
+
+:func:`simulate_batch` plays whole switching sequences; :func:`advance_states` takes many
+states one switching interval further, the building block of tree searches (beam search,
+branch and bound), which grow their sequences interval by interval.
 
 The batch engine is a parallel loop around the same :func:`ua_env.integrator.rollout` that
 :func:`ua_env.simulate` and the env run, so row b of a batch equals
@@ -19,14 +23,20 @@ import numba
 import numpy as np
 from numba import prange
 
-from ua_env.integrator import NO_OBSTACLE, rollout
+from ua_env.integrator import NO_OBSTACLE, advance, rollout
 from ua_env.jit import allocating_kernel, parallel_kernel
 from ua_env.model import make_workspace
 from ua_env.outcome import Outcome, penalised_score
 from ua_env.scenario import Scenario
 from ua_env.simulate import model_for
 
-__all__ = ["BatchResult", "simulate_batch", "validate_sequences"]
+__all__ = [
+    "BatchResult",
+    "IntervalResult",
+    "advance_states",
+    "simulate_batch",
+    "validate_sequences",
+]
 
 
 def validate_sequences(sequences, n_intervals: int, n_controllers: int) -> np.ndarray:
@@ -177,3 +187,131 @@ def _scores(energy, status, steps, n_steps, step_cost_bound):
     for b in range(energy.shape[0]):
         out[b] = penalised_score(energy[b], status[b], steps[b], n_steps, step_cost_bound)
     return out
+
+
+@parallel_kernel
+def _advance_rows(model, states, step, pscs, virtual_force, chunks, out_state, out_status,
+                  out_energy, out_clear):  # fmt: skip
+    rows = states.shape[0]
+    n2 = 2 * model.n
+    for c in prange(chunks):
+        ws = make_workspace(model)
+        x = np.zeros(n2)
+        no_states = np.zeros((0, n2))
+        no_clear = np.zeros(0)
+        no_torque = np.zeros((0, model.m))
+        for b in range(c, rows, chunks):
+            for i in range(n2):
+                x[i] = states[b, i]
+            status, energy, _, clear = advance(
+                model, ws, x, step, pscs[b], model.steps_per_interval, virtual_force,
+                no_states, no_clear, no_torque,
+            )  # fmt: skip
+            for i in range(n2):
+                out_state[b, i] = x[i]
+            out_status[b] = status
+            out_energy[b] = energy
+            out_clear[b] = clear
+
+
+@dataclass(frozen=True)
+class IntervalResult:
+    """Per-row results of :func:`advance_states` (B rows).
+
+    Attributes:
+        state: (B, 2n) the state at the end of the interval, or the last accepted state of
+            a row that failed in it.
+        outcome: (B,) int8, :class:`~ua_env.outcome.Outcome` values: COMPLETED (0) if the
+            row ran the whole interval, else what ended it.
+        energy: (B,) eq. (21) over the interval's accepted steps.
+        min_clearance: (B,) [m] over the interval's accepted steps; inf without obstacles.
+    """
+
+    state: np.ndarray
+    outcome: np.ndarray
+    energy: np.ndarray
+    min_clearance: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.outcome.shape[0])
+
+    @property
+    def completed(self) -> np.ndarray:
+        """(B,) bool, the rows that ran the whole interval."""
+        return self.outcome == Outcome.COMPLETED
+
+
+def advance_states(
+    scenario: Scenario | str | Path,
+    states,
+    interval: int,
+    pscs,
+    *,
+    virtual_force: bool = True,
+) -> IntervalResult:
+    """Run switching interval ``interval`` from each row of ``states`` under ``pscs``.
+
+    ``states`` is (B, 2n), ``[q, qdot]`` at the start of the interval (time
+    ``interval * switch_interval``, which moving obstacles and the quintic nominal depend
+    on); ``pscs`` is one PSC index per row, or one for every row. The same compiled code
+    as :func:`simulate_batch` runs, so playing a sequence interval by interval from the
+    scenario's start, summing the energies, gives ``simulate_batch``'s energy and final
+    state to the last bit (as long as no interval fails: a failed row ends its rollout).
+    The energy is a sum of non-negative step costs, so a prefix's energy is a lower bound
+    on the energy of every sequence that starts with it: what branch and bound needs
+    (``benchmarks/k50_bound.py``).
+
+    >>> import numpy as np, ua_env
+    >>> scenario = ua_env.load_scenario("paper")
+    >>> step = advance_states(scenario, [scenario.start], 0, [2, 1, 0])
+    >>> step.state.shape, step.completed.all()
+    ((3, 6), True)
+
+    One state and several PSCs broadcast, as above: the state is repeated for each PSC.
+    Raises ``ValueError`` for a wrong shape, a non-finite state, an interval outside
+    ``0 .. K-1`` or a PSC index out of range.
+    """
+    scenario, model = model_for(scenario)
+    n2, k, p = 2 * model.n, model.n_intervals, model.psc_controlled.shape[0]
+    x = np.asarray(states, dtype=np.float64)
+    if x.ndim != 2 or x.shape[1] != n2 or x.shape[0] == 0:
+        raise ValueError(
+            f"states must have shape (B, {n2}): one [q, qdot] row per state, B >= 1; "
+            f"got shape {x.shape}"
+        )
+    if not np.all(np.isfinite(x)):
+        row = int(np.argwhere(~np.isfinite(x))[0, 0])
+        raise ValueError(f"states[{row}] is not finite: {x[row].tolist()}")
+    if isinstance(interval, bool) or not isinstance(interval, int | np.integer):
+        raise TypeError(f"interval must be an integer, got {interval!r}")
+    if not 0 <= interval < k:
+        raise ValueError(f"interval {interval} is outside 0 .. {k - 1} (K = {k})")
+    psc = np.asarray(pscs)
+    if psc.ndim == 0:
+        psc = psc.reshape(1)
+    if psc.ndim != 1:
+        raise ValueError(f"pscs must be one PSC index per row, got shape {psc.shape}")
+    if x.shape[0] == 1 and psc.shape[0] > 1:
+        x = np.repeat(x, psc.shape[0], axis=0)
+    elif psc.shape[0] == 1:
+        psc = np.repeat(psc, x.shape[0])
+    if psc.shape[0] != x.shape[0]:
+        raise ValueError(
+            f"{psc.shape[0]} PSC indices for {x.shape[0]} states: give one per state, or one"
+        )
+    psc = validate_sequences(psc[:, None], 1, p)[:, 0].copy()
+    rows = x.shape[0]
+    x = np.ascontiguousarray(x)
+    out_state = np.empty((rows, n2))
+    status = np.zeros(rows, dtype=np.int64)
+    energy = np.zeros(rows)
+    clear = np.zeros(rows)
+    chunks = min(rows, 4 * numba.get_num_threads())
+    _advance_rows(
+        model, x, interval * model.steps_per_interval, psc, bool(virtual_force), chunks,
+        out_state, status, energy, clear,
+    )  # fmt: skip
+    clear[clear >= NO_OBSTACLE] = math.inf
+    return IntervalResult(
+        state=out_state, outcome=status.astype(np.int8), energy=energy, min_clearance=clear
+    )
