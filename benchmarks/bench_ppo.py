@@ -80,8 +80,10 @@ def bench_heldout(run: Path, budget: int, out: Path) -> None:
     print(f"    MaskablePPO completed {len(done)}/{len(layouts)} "
           f"({100 * len(done) / len(layouts):.0f} %, target >= 95 %); "
           f"receding (budget {budget}) completed {solved}/{len(layouts)}")  # fmt: skip
-    print(f"    mean E over the {len(both)} both completed: MaskablePPO {e_ppo:.6g}, "
-          f"receding {e_receding:.6g}, ratio {e_ppo / e_receding:.4f} (target <= 1.25)")
+    print(
+        f"    mean E over the {len(both)} both completed: MaskablePPO {e_ppo:.6g}, "
+        f"receding {e_receding:.6g}, ratio {e_ppo / e_receding:.4f} (target <= 1.25)"
+    )
     failures: dict[str, int] = {}
     for s in layouts:
         if ppo[s]["outcome"] != "completed":

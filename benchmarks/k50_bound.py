@@ -10,10 +10,11 @@ threshold (the best first) or a proof that there is none.
     python benchmarks/k50_bound.py --scenario paper --threshold 6680335
 
 The default threshold is issue 5's target on ``paper-k50``, 3 % below the GA's best E
-(0.97 x 4,767,480.95 = 4,624,456.5). Its cost on this 2-core machine: about 490 million
-interval rollouts, ~45 minutes and ~4 GB of memory (the surviving prefixes peak at some
-tens of millions around 6-7 s, when every prefix is near the goal and each interval costs
-little, before the late corrections of the passive joint push all of them over).
+(0.97 x 4,767,480.95 = 4,624,456.5). Measured on this 2-core machine: 267,908,916
+interval rollouts in 34 minutes, peak RSS 5.0 GiB; nothing is left after 34 intervals, a
+proof that no sequence reaches the target. The prefixes within the threshold peak at 26.3
+million after 31 intervals (6.2 s), when every prefix is near the goal and each interval
+costs little; the late corrections of the drifting joint then push all of them over.
 """
 
 from __future__ import annotations
@@ -28,10 +29,10 @@ K50_TARGET = 0.97 * 4_767_480.95
 
 
 def print_level(level: BoundLevel) -> None:
+    least = f"{level.min_energy:14,.1f}" if level.survivors else f"{'-':>14s}"
     print(
         f"  prefix {level.length:2d} intervals: {level.children:11,d} children, "
-        f"{level.survivors:11,d} within, least E {level.min_energy:14,.1f}, "
-        f"{level.seconds:7.0f} s",
+        f"{level.survivors:11,d} within, least E {least}, {level.seconds:7.0f} s",
         flush=True,
     )
 

@@ -9,6 +9,7 @@ from helpers_solvers import paper_k6, paper_k6_enumerated
 
 from optimizers import get_solver
 from optimizers.base import Problem
+from optimizers.branch_and_bound import sequences_within
 from optimizers.receding import RecedingHorizon
 
 #: The best E of the paper's GA (population 100, 300 generations) over seeds 0-5.
@@ -61,6 +62,17 @@ def test_finds_the_optimum_of_the_enumerated_scenario():
     result = get_solver("receding").solve(paper_k6(), budget=300, seed=0)
     assert result.evaluations <= 300
     assert result.score == pytest.approx(scores.min())
+
+
+def test_reaches_the_certified_optimum_of_the_paper_scenario():
+    """Exact branch and bound just above the GA's best E on paper: one sequence is within,
+    so it is the optimum, and receding finds exactly it (in 525 evaluations)."""
+    certified = sequences_within("paper", GA_BEST["paper"] + 1.0)
+    assert certified.sequences.shape == (1, 20)
+    assert certified.energies[0] == pytest.approx(GA_BEST["paper"], abs=5e-3)
+    result = get_solver("receding").solve("paper", budget=600, seed=0)
+    assert np.array_equal(result.sequence, certified.sequences[0])
+    assert result.score == certified.energies[0]
 
 
 def test_spends_the_whole_budget_and_repeats_exactly():

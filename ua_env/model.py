@@ -93,7 +93,6 @@ class Workspace(NamedTuple):
     bias: np.ndarray  # (n,)
     force: np.ndarray  # (n,) virtual generalized force Q_v
     qdd: np.ndarray  # (n,)
-    torque: np.ndarray  # (m,)
     q_des: np.ndarray  # (n,)
     qd_des: np.ndarray  # (n,)
     qdd_des: np.ndarray  # (n,)
@@ -103,7 +102,6 @@ class Workspace(NamedTuple):
     slopes: np.ndarray  # (4, 2n) the RK4 slopes k1..k4
     stage: np.ndarray  # (2n,) RK4 stage state
     next_state: np.ndarray  # (2n,)
-    features: np.ndarray  # (n, 5) nearest-obstacle features per link
 
 
 def psc_subsets(n: int, m: int) -> list[tuple[int, ...]]:
@@ -222,7 +220,6 @@ def make_workspace(model: Model) -> Workspace:
         bias=np.zeros(n),
         force=np.zeros(n),
         qdd=np.zeros(n),
-        torque=np.zeros(m),
         q_des=np.zeros(n),
         qd_des=np.zeros(n),
         qdd_des=np.zeros(n),
@@ -232,5 +229,4 @@ def make_workspace(model: Model) -> Workspace:
         slopes=np.zeros((4, 2 * n)),
         stage=np.zeros(2 * n),
         next_state=np.zeros(2 * n),
-        features=np.zeros((n, 5)),
     )
