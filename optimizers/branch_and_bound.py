@@ -65,14 +65,17 @@ class BoundResult:
         sequences: (S, K) every completed sequence with E <= T, by increasing E.
         energies: (S,) their energies.
         levels: one :class:`BoundLevel` per interval searched.
-        expansions: intervals simulated in all (one per child).
     """
 
     threshold: float
     sequences: np.ndarray
     energies: np.ndarray
     levels: list[BoundLevel] = field(default_factory=list)
-    expansions: int = 0
+
+    @property
+    def expansions(self) -> int:
+        """Intervals simulated in all: one per child, over every level."""
+        return sum(level.children for level in self.levels)
 
     @property
     def none_within(self) -> bool:
@@ -104,7 +107,7 @@ def sequences_within(
         threshold: T, finite; a lower T prunes more and costs less.
         virtual_force: as in :func:`ua_env.simulate`.
         chunk_size: survivors advanced per :func:`ua_env.advance_states` call (bounds the
-            temporary memory: about 200 bytes per survivor in a chunk).
+            temporary memory: about 600 bytes per survivor in a chunk, for 3 PSCs).
         progress: called with each finished :class:`BoundLevel`.
 
     Example: every sequence of the paper scenario at most 1 % above the GA's best E::
@@ -126,7 +129,6 @@ def sequences_within(
     parents: list[np.ndarray] = []  # per level: index of each survivor's parent
     genes: list[np.ndarray] = []  # per level: each survivor's last gene
     levels: list[BoundLevel] = []
-    expansions = 0
     started = time.perf_counter()
     for interval in range(k):
         kept_states, kept_energy, kept_parent, kept_gene = [], [], [], []
@@ -141,12 +143,11 @@ def sequences_within(
                 virtual_force=virtual_force,
             )
             energy = np.repeat(energies[first : first + rows], p) + step.energy
-            keep = step.completed & (energy <= threshold)
+            keep = np.flatnonzero(step.completed & (energy <= threshold))
             kept_states.append(step.state[keep])
             kept_energy.append(energy[keep])
-            kept_parent.append(first + np.flatnonzero(keep) // p)
-            kept_gene.append((np.flatnonzero(keep) % p).astype(np.uint8))
-            expansions += rows * p
+            kept_parent.append(first + keep // p)
+            kept_gene.append((keep % p).astype(np.uint8))
         children = len(states) * p
         states = np.concatenate(kept_states)
         energies = np.concatenate(kept_energy)
@@ -167,7 +168,7 @@ def sequences_within(
     order = np.argsort(energies, kind="stable")
     sequences = np.zeros((len(order), k), dtype=np.int64)
     if len(order):
-        node = order.copy()
+        node = order
         for depth in range(k - 1, -1, -1):  # walk the parent pointers back to the root
             sequences[:, depth] = genes[depth][node]
             node = parents[depth][node]
@@ -176,5 +177,4 @@ def sequences_within(
         sequences=sequences,
         energies=energies[order],
         levels=levels,
-        expansions=expansions,
     )

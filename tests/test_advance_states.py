@@ -133,7 +133,10 @@ def test_branch_and_bound_finds_exactly_the_enumerated_sequences(quantile):
     assert np.all(np.diff(result.energies) >= 0)
     assert result.energies[0] == scores[completed].min()
     assert [level.length for level in result.levels] == list(range(1, 7))
-    assert result.expansions == sum(level.children for level in result.levels)
+    # every survivor has 3 children at the next level, and each child costs one interval
+    survivors = [1] + [level.survivors for level in result.levels[:-1]]
+    assert [level.children for level in result.levels] == [3 * n for n in survivors]
+    assert result.expansions == 3 * sum(survivors)
     assert not result.none_within and result.lower_bound == result.levels[-1].min_energy
 
 
