@@ -1,7 +1,7 @@
 """The one interface every solver implements, and the bookkeeping it gets for free.
 
 A solver searches for the PSC switching sequence with the lowest penalised score
-(:mod:`ua_env.outcome`) on one scenario. Subclasses write only :meth:`Solver._search`; the
+(:mod:`ua_env.physics.outcome`) on one scenario. Subclasses write only :meth:`Solver._search`; the
 public :meth:`Solver.solve` does everything else once, for all of them:
 
 * resolves the scenario (name, path or object);
@@ -29,9 +29,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ua_env.batch import simulate_batch, validate_sequences
-from ua_env.scenario import Scenario, load_scenario
-from ua_env.simulate import SimulationResult, simulate
+from ua_env.rollouts.batch import simulate_batch, validate_sequences
+from ua_env.rollouts.simulate import SimulationResult, simulate
+from ua_env.scenarios.scenario import Scenario, load_scenario
 
 __all__ = ["BudgetExhausted", "Problem", "SolveResult", "Solver"]
 

@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from ua_env import advance_states
-from ua_env.scenario import Scenario
-from ua_env.simulate import model_for
+from ua_env.rollouts.simulate import model_for
+from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["BoundLevel", "BoundResult", "sequences_within"]
 

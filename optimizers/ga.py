@@ -8,7 +8,7 @@ generation:
    probability ``crossover_rate``, then uniform integer mutation (each gene redrawn with
    probability ``gene_mutation_rate``) with probability ``mutation_rate``;
 3. *evaluate* every offspring whose genes changed, all in one :func:`ua_env.simulate_batch`
-   call; fitness is the penalised score of :mod:`ua_env.outcome` (lower is better). A
+   call; fitness is the penalised score of :mod:`ua_env.physics.outcome` (lower is better). A
    sequence evaluated before is answered from the run's memory
    (:meth:`optimizers.base.Problem.evaluate`) and costs no evaluation;
 4. carry the ``elites`` best of the old population over unchanged (elitism).

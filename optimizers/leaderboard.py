@@ -93,12 +93,12 @@ from typing import Any
 
 import numpy as np
 
+from optimizers.cli_args import positive_int
 from optimizers.registry import available_solvers, get_solver
 from optimizers.results import package_versions, write_csv, write_json
 from optimizers.suite import DEFAULT_SUITE, Suite, load_suite
-from ua_env.cli_args import positive_int
-from ua_env.scenario import Scenario, ScenarioError
-from ua_env.simulate import SimulationResult, simulate, validate_sequence
+from ua_env.rollouts.simulate import SimulationResult, simulate, validate_sequence
+from ua_env.scenarios.scenario import Scenario, ScenarioError
 
 __all__ = [
     "Job",
@@ -264,7 +264,7 @@ def warm_up(scenario: Scenario) -> None:
     The first rollout of a process pays for loading numba's cache (about 1 s) or for
     compiling (about a minute). Paid inside a job, it would land in that job's wall time.
     """
-    from ua_env.batch import simulate_batch
+    from ua_env.rollouts.batch import simulate_batch
 
     zeros = np.zeros((1, scenario.n_intervals), dtype=np.int64)
     simulate_batch(scenario, zeros)
@@ -444,7 +444,7 @@ def load_submission(path: str | Path, suite: Suite) -> tuple[str, dict[str, np.n
 
     Raises :class:`SubmissionError` naming the problem: no such file, not JSON, not an
     object with exactly ``name`` and ``sequences``, a bad name, unknown scenario ids (all
-    of them named), or a sequence that :func:`ua_env.simulate.validate_sequence` refuses.
+    of them named), or a sequence that :func:`ua_env.rollouts.simulate.validate_sequence` refuses.
     """
     path = Path(path)
     try:
@@ -587,7 +587,7 @@ def aggregate(rows: Iterable[Mapping[str, Any]], suite: Suite) -> list[dict[str,
 
     Energy, final error and clearance count completed runs only: a failed rollout stopped
     early, so its energy and final state say nothing about a finished motion. Its score
-    carries the failure (:mod:`ua_env.outcome`).
+    carries the failure (:mod:`ua_env.physics.outcome`).
     """
     rows = _suite_rows(rows, suite)
     labels = _entry_labels(rows)
@@ -752,7 +752,7 @@ def render_markdown(
     if meta["submissions"]:
         lines.append(f"- submissions: {', '.join(meta['submissions'])}")
     lines += [
-        "- score: the penalised score of `ua_env.outcome` (lower is better): the energy E "
+        "- score: the penalised score of `ua_env.physics.outcome` (lower is better): the energy E "
         "of a completed rollout; any failure scores above every completed rollout, an "
         "earlier failure above a later one",
         "",

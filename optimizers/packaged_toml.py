@@ -11,7 +11,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from ua_env.scenario import tomllib
+from ua_env.scenarios.scenario import tomllib
 
 __all__ = ["read_packaged_toml", "read_toml"]
 

@@ -11,7 +11,7 @@ SB3 ``PPO`` (``algo="ppo"``) sees no masks and must learn to avoid them (choosin
 the episode "singular").
 
 **Environments.** A fixed-scenario id (``UnderactuatedAvoid-v0``, with any ``scenario``)
-trains on :class:`ua_env.sb3_vec_env.UnderactuatedAvoidVecEnv`, all envs in one compiled
+trains on :class:`ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv`, all envs in one compiled
 call. ``UnderactuatedAvoidRandom-v0`` changes the scenario at every reset, which that engine
 cannot do, so it trains on SB3's ``DummyVecEnv`` (or ``SubprocVecEnv``, hyperparameter
 ``vec_env``) of scalar envs; MaskablePPO reaches their ``action_masks()`` through
@@ -23,7 +23,7 @@ the RL Zoo keeps them; :class:`PPOSettings` documents every key, and an unknown 
 error that names it.
 
 **Rewards: a fixed scale, a log transform, no reward normalisation.** The env's return is
-``-reward_scale * score`` (:mod:`ua_env.outcome`). Scores span three orders of magnitude:
+``-reward_scale * score`` (:mod:`ua_env.physics.outcome`). Scores span three orders of magnitude:
 about 6.7e6-1e7 for a completed rollout of the paper scenario and 2e9-4e9 for a failure.
 ``reward_scale = 1e-7`` makes those about -0.7 to -1 and -200 to -400, what the episode
 statistics and the evaluations report (``mean_score = -mean_reward / reward_scale``). The
@@ -92,11 +92,11 @@ import ua_env  # noqa: F401  (registers the env ids)
 from optimizers.base import Problem, Solver
 from optimizers.packaged_toml import read_packaged_toml, read_toml
 from optimizers.registry import register_solver
-from ua_env.env import UnderactuatedAvoidEnv
-from ua_env.layouts import HELDOUT_LAYOUT_SEEDS
-from ua_env.registration import ENV_IDS
-from ua_env.scenario import Scenario, load_scenario
-from ua_env.simulate import SimulationResult, simulate
+from ua_env.envs.env import UnderactuatedAvoidEnv
+from ua_env.envs.registration import ENV_IDS
+from ua_env.rollouts.simulate import SimulationResult, simulate
+from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
+from ua_env.scenarios.scenario import Scenario, load_scenario
 
 __all__ = [
     "ALGOS",
@@ -357,7 +357,7 @@ def make_training_env(
         if settings.vec_env == "subproc" and n_envs > 1:
             return VecMonitor(SubprocVecEnv([factory] * n_envs))
         return VecMonitor(DummyVecEnv([factory] * n_envs))
-    from ua_env.sb3_vec_env import UnderactuatedAvoidVecEnv
+    from ua_env.envs.sb3_vec_env import UnderactuatedAvoidVecEnv
 
     venv = UnderactuatedAvoidVecEnv(
         n_envs,

@@ -21,7 +21,7 @@ The descent is first-improvement: the neighbourhood in a random order, ``batch_s
 neighbours per batch, moving to the best of the first batch that improves on the current
 sequence; so a descent after a kick costs tens of evaluations rather than the whole
 neighbourhood per move, and the budget pays for many restarts. Scores are the penalised
-scores of :mod:`ua_env.outcome`; every distinct sequence costs one evaluation (repeats are
+scores of :mod:`ua_env.physics.outcome`; every distinct sequence costs one evaluation (repeats are
 free, see :meth:`optimizers.base.Problem.evaluate`).
 """
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from optimizers.ga import GeneticAlgorithm
 from optimizers.results import PAPER_FINAL_ANGLES, package_versions
-from ua_env.scenario import load_scenario
+from ua_env.scenarios.scenario import load_scenario
 
 __all__ = ["main"]
 

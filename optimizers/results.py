@@ -24,7 +24,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from ua_env.simulate import SimulationResult
+from ua_env.rollouts.simulate import SimulationResult
 
 __all__ = [
     "PAPER_FINAL_ANGLES",

@@ -11,8 +11,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ua_env.cli_args import non_negative_int
-from ua_env.scenario import ScenarioError, load_scenario
+from optimizers.cli_args import non_negative_int
+from ua_env.scenarios.scenario import ScenarioError, load_scenario
 
 __all__ = ["add_run_options", "check_run_options"]
 

@@ -4,14 +4,14 @@ The suite is a TOML file holding every scenario *inline*, so it never changes be
 leaderboard's back when a built-in scenario is edited; a new suite gets a new version.
 ``optimizers/suites/ua-bench-v1.toml`` holds the paper scenario, its K = 50 and
 passive-joint variants, the 4-link arm, the three-obstacle and moving-obstacle scenarios,
-and 10 random layouts (:func:`ua_env.layouts.random_layout` of the paper scenario, drawn
+and 10 random layouts (:func:`ua_env.scenarios.layouts.random_layout` of the paper scenario, drawn
 once from seeds ``[2026, i]`` and stored). A layout that no probe sequence completes is
 skipped at drawing time (its seed is left out; ``layout_seed`` records the seeds kept).
 
 ``optimizers/suites/ua-heldout-v1.toml`` holds the 100 layouts held out for evaluating a
 policy trained on ``UnderactuatedAvoidRandom-v0``: layout ``s`` of the paper scenario
-(:func:`ua_env.layouts.seeded_layout`) for every ``s`` in
-:data:`ua_env.layouts.HELDOUT_LAYOUT_SEEDS`, under the id ``layout-<s>``, exactly the
+(:func:`ua_env.scenarios.layouts.seeded_layout`) for every ``s`` in
+:data:`ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS`, under the id ``layout-<s>``, exactly the
 layouts that ``reset(options={"layout_seed": s})`` plays. None is skipped: the list of
 seeds is fixed for good. ``ua-leaderboard --suite ua-heldout-v1`` runs the solvers there
 (the ``ppo`` solver with ``model_path`` plays a trained policy on each, see
@@ -32,9 +32,9 @@ import numpy as np
 import tomli_w
 
 from optimizers.packaged_toml import read_packaged_toml
-from ua_env.batch import simulate_batch
-from ua_env.layouts import HELDOUT_LAYOUT_SEEDS, random_layout, seeded_layout
-from ua_env.scenario import Scenario, ScenarioError, load_scenario
+from ua_env.rollouts.batch import simulate_batch
+from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, random_layout, seeded_layout
+from ua_env.scenarios.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = [
     "DEFAULT_SUITE",

@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+from optimizers.cli_args import positive_int
 from optimizers.ga import CheckpointMismatch, GeneticAlgorithm
 from optimizers.results import (
     PAPER_FINAL_ANGLES,
@@ -28,7 +29,6 @@ from optimizers.results import (
     write_trajectory_csv,
 )
 from optimizers.run_options import add_run_options, check_run_options
-from ua_env.cli_args import positive_int
 
 __all__ = ["main", "parse_args"]
 

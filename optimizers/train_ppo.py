@@ -25,9 +25,9 @@ import sys
 import time
 from pathlib import Path
 
+from optimizers.cli_args import non_negative_int, positive_int
 from optimizers.run_options import add_run_options, check_run_options
-from ua_env.cli_args import non_negative_int, positive_int
-from ua_env.registration import ENV_IDS
+from ua_env.envs.registration import ENV_IDS
 
 __all__ = ["build_parser", "main", "parse_args", "plot_eval_curve"]
 
@@ -169,7 +169,7 @@ def _run(args: argparse.Namespace) -> int:
         write_json,
         write_trajectory_csv,
     )
-    from ua_env.layouts import HELDOUT_LAYOUT_SEEDS
+    from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
 
     scenario = args.scenario_obj
     out: Path = args.out
@@ -211,7 +211,7 @@ def _run(args: argparse.Namespace) -> int:
         )
         write_csv(out / "heldout.csv", heldout["rows"])
         extra["heldout"] = {
-            "seeds": f"ua_env.layouts.HELDOUT_LAYOUT_SEEDS[:{heldout['layouts']}]",
+            "seeds": f"ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS[:{heldout['layouts']}]",
             "layouts": heldout["layouts"],
             "success_rate": heldout["success_rate"],
             "mean_energy_completed": heldout["mean_energy_completed"],

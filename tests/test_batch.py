@@ -21,8 +21,8 @@ from ua_env import (
     simulate,
     simulate_batch,
 )
-from ua_env.batch import validate_sequences
-from ua_env.simulate import model_for
+from ua_env.rollouts.batch import validate_sequences
+from ua_env.rollouts.simulate import model_for
 
 REPO = Path(__file__).resolve().parents[1]
 BUILTINS = builtin_scenarios()
@@ -322,7 +322,7 @@ def test_batch_result_is_frozen():
 
 
 # ---------------------------------------------------------------------------------------
-# DESIGN.md section 5: the score ordering, as documented in ua_env/outcome.py
+# DESIGN.md section 5: the score ordering, as documented in ua_env/physics/outcome.py
 # ---------------------------------------------------------------------------------------
 
 

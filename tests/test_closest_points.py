@@ -1,4 +1,4 @@
-"""The compiled twin (ua_env.closest_points) against pymunk (ua_env.scene).
+"""The compiled twin (ua_env.physics.closest_points) against pymunk (ua_env.scenarios.scene).
 
 pymunk is the reference for every link-obstacle distance; the twin serves the hot loop.
 They must agree on many random configurations of every shape type, static and moving:
@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 from numba import njit
 
-from ua_env.closest_points import link_obstacle_closest
-from ua_env.integrator import clearance_at, rollout
-from ua_env.model import compile_model, make_workspace
-from ua_env.scenario import (
+from ua_env.physics.closest_points import link_obstacle_closest
+from ua_env.physics.integrator import clearance_at, rollout
+from ua_env.physics.model import compile_model, make_workspace
+from ua_env.scenarios.scenario import (
     Circle,
     Motion,
     Polygon,
@@ -28,7 +28,7 @@ from ua_env.scenario import (
     Segment,
     load_scenario,
 )
-from ua_env.scene import Scene, check_scenario_geometry
+from ua_env.scenarios.scene import Scene, check_scenario_geometry
 
 PAPER = load_scenario("paper")
 FOLDED = (math.pi, 0.0, 0.0, 0.0, 0.0, 0.0)  # the arm along -x: clear of everything at x > 0

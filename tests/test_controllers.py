@@ -1,6 +1,6 @@
 """Partly stable controllers (DESIGN.md section 2) and the closed-loop accelerations.
 
-The checks rebuild everything from the equations, not from ``ua_env.controllers``:
+The checks rebuild everything from the equations, not from ``ua_env.physics.controllers``:
 
 * each controlled coordinate follows eq. (19) exactly;
 * tau = M qddot + h - Q_v vanishes at the passive joints and equals the reported actuated
@@ -20,16 +20,23 @@ import numpy as np
 import pytest
 
 from ua_env import Outcome, simulate
-from ua_env.controllers import (
+from ua_env.physics.controllers import (
     action_mask,
     actuated_torques_into,
     amplification,
     desired_motion_into,
 )
-from ua_env.dynamics import ArmDynamics
-from ua_env.integrator import clearance_at, state_derivative
-from ua_env.model import compile_model, make_workspace, psc_subsets
-from ua_env.scenario import Arm, Circle, Controller, Scenario, VirtualSpringDamper, load_scenario
+from ua_env.physics.dynamics import ArmDynamics
+from ua_env.physics.integrator import clearance_at, state_derivative
+from ua_env.physics.model import compile_model, make_workspace, psc_subsets
+from ua_env.scenarios.scenario import (
+    Arm,
+    Circle,
+    Controller,
+    Scenario,
+    VirtualSpringDamper,
+    load_scenario,
+)
 
 PAPER = load_scenario("paper")
 

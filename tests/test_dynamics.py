@@ -1,6 +1,6 @@
 """The rigid-body dynamics of the planar n-link chain (DESIGN.md section 1).
 
-Independent truths used here, none of them derived from ``ua_env.dynamics``:
+Independent truths used here, none of them derived from ``ua_env.physics.dynamics``:
 
 * the paper's closed forms for n = 3, eq. (22)-(23), written out below with DESIGN.md's two
   typo fixes;
@@ -18,8 +18,8 @@ import math
 import numpy as np
 import pytest
 
-from ua_env.dynamics import ArmDynamics
-from ua_env.scenario import Arm, load_scenario
+from ua_env.physics.dynamics import ArmDynamics
+from ua_env.scenarios.scenario import Arm, load_scenario
 
 PAPER_ARM = load_scenario("paper").arm
 

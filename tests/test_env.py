@@ -20,7 +20,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 
 import ua_env
 from ua_env import Outcome, UnderactuatedAvoidEnv, builtin_scenarios, load_scenario, simulate
-from ua_env.registration import ENV_IDS
+from ua_env.envs.registration import ENV_IDS
 
 REPO = Path(__file__).resolve().parents[1]
 ENV_ID = "UnderactuatedAvoid-v0"

@@ -1,6 +1,6 @@
 """The paper arm's unrolled machine code against the general code it is compiled from.
 
-:func:`ua_env.integrator.advance` runs its body with n = 3, m = 2 as compile-time constants
+:func:`ua_env.physics.integrator.advance` runs its body with n = 3, m = 2 as compile-time constants
 for the paper's arm. Called from Python with n and m as plain integers, the same body
 ``_advance`` compiles to the general loops; the two must agree to the last bit.
 """
@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ua_env.integrator import _advance, advance
-from ua_env.model import make_workspace
-from ua_env.outcome import Outcome
-from ua_env.simulate import model_for
+from ua_env.physics.integrator import _advance, advance
+from ua_env.physics.model import make_workspace
+from ua_env.physics.outcome import Outcome
+from ua_env.rollouts.simulate import model_for
 
 
 def _run(kernel, model, x0, step, psc, virtual_force, *shape):

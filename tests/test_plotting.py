@@ -1,4 +1,4 @@
-"""Figures (ua_env.plotting) and the ua-replay command (ua_env.replay).
+"""Figures (ua_env.viz.plotting) and the ua-replay command (ua_env.viz.replay).
 
 The figures are checked for what can be checked without looking at them: a PNG is written,
 it reads back at the size the figure and the dpi imply, and it is not blank. The replay is

@@ -30,7 +30,7 @@ from optimizers.ppo import (
 )
 from optimizers.train_ppo import main, parse_args
 from ua_env import UnderactuatedAvoidEnv, load_scenario, simulate
-from ua_env.layouts import HELDOUT_LAYOUT_SEEDS
+from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PAPER = load_scenario("paper")

@@ -12,8 +12,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ua_env  # noqa: F401  (registers the ids)
 from ua_env import UnderactuatedAvoidEnv, load_scenario, simulate
-from ua_env.dynamics import ArmDynamics
-from ua_env.layouts import HELDOUT_LAYOUT_SEEDS, LayoutSettings, layout_rng, seeded_layout
+from ua_env.physics.dynamics import ArmDynamics
+from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, LayoutSettings, layout_rng, seeded_layout
 
 RANDOM_ID = "UnderactuatedAvoidRandom-v0"
 PAPER = load_scenario("paper")
@@ -62,7 +62,7 @@ def config_clearance(scenario, state) -> float:
 # ---------------------------------------------------------------------------------------
 def test_registered_as_scenario_plus_settings():
     spec = gym.spec(RANDOM_ID)
-    assert spec.entry_point == "ua_env.env:UnderactuatedAvoidEnv"
+    assert spec.entry_point == "ua_env.envs.env:UnderactuatedAvoidEnv"
     assert spec.kwargs == {"scenario": "paper", "random_layouts": True}
     assert spec.max_episode_steps == 20
     # the native vector env runs one scenario for all sub-envs: none for this id

@@ -1,8 +1,8 @@
-"""Rendering: frames from the env and from ua_env.render, found pixel by pixel.
+"""Rendering: frames from the env and from ua_env.viz.render, found pixel by pixel.
 
 The checks look up colours at the projected positions of things (``ArmRenderer.to_pixel``)
 rather than comparing against stored images, so restyling the palette in
-``ua_env.render.COLORS`` does not break them.
+``ua_env.viz.render.COLORS`` does not break them.
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ import pytest
 
 import ua_env  # noqa: F401  (registers the ids)
 from ua_env import load_scenario, simulate
-from ua_env.dynamics import ArmDynamics
+from ua_env.physics.dynamics import ArmDynamics
 
 pytest.importorskip("pygame")
 
-from ua_env.render import COLORS, ArmRenderer, render_frames, save_animation  # noqa: E402
+from ua_env.viz.render import COLORS, ArmRenderer, render_frames, save_animation  # noqa: E402
 
 ENV_ID = "UnderactuatedAvoid-v0"
 
@@ -194,7 +194,7 @@ def test_missing_pygame_is_explained(monkeypatch):
 
 
 def test_importing_the_module_does_not_import_pygame():
-    code = "import sys, ua_env.render; assert 'pygame' not in sys.modules"
+    code = "import sys, ua_env.viz.render; assert 'pygame' not in sys.modules"
     root = Path(ua_env.__file__).resolve().parents[1]  # so the package imports uninstalled
     subprocess.run([sys.executable, "-c", code], check=True, cwd=root)
 

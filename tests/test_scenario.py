@@ -333,11 +333,12 @@ def test_polygon_clockwise_is_reversed():
 
 
 # ---------------------------------------------------------------------------------------
-# Geometry: base, start and goal must be clear of the obstacles (ua_env.scene)
+# Geometry: base, start and goal must be clear of the obstacles (ua_env.scenarios.scene)
 # ---------------------------------------------------------------------------------------
 
 needs_scene = pytest.mark.skipif(
-    importlib.util.find_spec("ua_env.scene") is None, reason="ua_env.scene not available"
+    importlib.util.find_spec("ua_env.scenarios.scene") is None,
+    reason="ua_env.scenarios.scene not available",
 )
 
 

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from ua_env import Circle, Outcome, SimulationResult, builtin_scenarios, load_scenario, simulate
-from ua_env.dynamics import ArmDynamics
-from ua_env.model import psc_subsets
-from ua_env.simulate import validate_sequence
+from ua_env.physics.dynamics import ArmDynamics
+from ua_env.physics.model import psc_subsets
+from ua_env.rollouts.simulate import validate_sequence
 
 PAPER = load_scenario("paper")
 COMPLETES = [2] * 20  # completes in the paper scenario, passing through the dangerous zone
@@ -31,7 +31,7 @@ def step_cost_bound(scenario):
 
 
 def documented_score(scenario, energy, outcome, steps):
-    """The score of ua_env.outcome's docstring, from the scenario's numbers."""
+    """The score of ua_env.physics.outcome's docstring, from the scenario's numbers."""
     if outcome is Outcome.COMPLETED:
         return energy
     n_steps = scenario.n_steps

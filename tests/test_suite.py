@@ -15,8 +15,8 @@ from optimizers.suite import (
     build_suite,
     load_suite,
 )
-from ua_env.layouts import HELDOUT_LAYOUT_SEEDS
-from ua_env.scenario import ScenarioError
+from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
+from ua_env.scenarios.scenario import ScenarioError
 
 
 @pytest.mark.parametrize(

@@ -131,8 +131,8 @@ def test_default_output_folder():
 
 
 def test_figures_and_summary(tmp_path, capsys):
-    if importlib.util.find_spec("ua_env.plotting") is None:
-        pytest.skip("ua_env.plotting is not written yet: no figures to check")
+    if importlib.util.find_spec("ua_env.viz.plotting") is None:
+        pytest.skip("ua_env.viz.plotting is not written yet: no figures to check")
     out = tmp_path / "fig"
     assert main(["--pop", "10", "--gens", "2", "--out", str(out)]) == 0
     printed = capsys.readouterr().out

@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 
 import ua_env
 from ua_env import UnderactuatedAvoidVectorEnv, load_scenario
-from ua_env.sb3_vec_env import UnderactuatedAvoidVecEnv
+from ua_env.envs.sb3_vec_env import UnderactuatedAvoidVecEnv
 
 ENV_ID = "UnderactuatedAvoid-v0"
 BUILTINS = ua_env.builtin_scenarios()

@@ -1,6 +1,6 @@
 """ua-env: obstacle avoidance of underactuated planar manipulators by switching PSCs.
 
-Importing the package registers the Gymnasium ids (see :mod:`ua_env.registration`):
+Importing the package registers the Gymnasium ids (see :mod:`ua_env.envs.registration`):
 
 >>> import gymnasium as gym
 >>> import ua_env
@@ -14,15 +14,17 @@ Public API:
 * :func:`advance_states` (many states one interval on, for tree searches) and
   :class:`IntervalResult`;
 * :class:`UnderactuatedAvoidEnv`, :class:`UnderactuatedAvoidVectorEnv`, :class:`Outcome`;
-* ``ua_env.sb3_vec_env.UnderactuatedAvoidVecEnv``, the Stable-Baselines3 VecEnv (needs the
+* ``ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv``, the Stable-Baselines3 VecEnv (needs the
   ``rl`` extra, so it is not imported here).
 """
 
-from ua_env.batch import BatchResult, IntervalResult, advance_states, simulate_batch
-from ua_env.env import UnderactuatedAvoidEnv
-from ua_env.outcome import Outcome
-from ua_env.registration import register_envs
-from ua_env.scenario import (
+from ua_env.envs.env import UnderactuatedAvoidEnv
+from ua_env.envs.registration import register_envs
+from ua_env.envs.vector_env import UnderactuatedAvoidVectorEnv
+from ua_env.physics.outcome import Outcome
+from ua_env.rollouts.batch import BatchResult, IntervalResult, advance_states, simulate_batch
+from ua_env.rollouts.simulate import SimulationResult, simulate
+from ua_env.scenarios.scenario import (
     Arm,
     Circle,
     Controller,
@@ -37,8 +39,6 @@ from ua_env.scenario import (
     load_scenario,
     save_scenario,
 )
-from ua_env.simulate import SimulationResult, simulate
-from ua_env.vector_env import UnderactuatedAvoidVectorEnv
 
 __version__ = "0.1.0"
 

@@ -443,7 +443,7 @@ class Limits:
         sensing_range: obstacle features in the observation are clipped to this [m].
 
     Together with the cost weights they bound the cost of one step of any rollout that is
-    still running, which is what the failure penalty charges (see ``ua_env.outcome``).
+    still running, which is what the failure penalty charges (see ``ua_env.physics.outcome``).
     """
 
     max_speed: float = 50.0
@@ -547,8 +547,8 @@ class Scenario:
             for i in range(n, 2 * n):
                 if abs(state[i]) > self.limits.max_speed:
                     raise ScenarioError(f"{q_name}[{i}] exceeds limits.max_speed")
-        # Imported here: ua_env.scene imports this module (and pymunk) itself.
-        from ua_env.scene import check_scenario_geometry
+        # Imported here: ua_env.scenarios.scene imports this module (and pymunk) itself.
+        from ua_env.scenarios.scene import check_scenario_geometry
 
         check_scenario_geometry(self)
 

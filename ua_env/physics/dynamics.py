@@ -18,7 +18,7 @@ trigonometric calls that dominate the cost of a step).
 
 The kernels take the number of links ``n`` as an argument rather than reading it from an
 array's shape: a compiled caller that passes a constant gets every loop over the links
-unrolled into straight-line code (see :func:`ua_env.integrator.advance`), from this same
+unrolled into straight-line code (see :func:`ua_env.physics.integrator.advance`), from this same
 source.
 
 :class:`ArmDynamics` wraps the kernels for interactive use and for tests.
@@ -30,8 +30,8 @@ import math
 
 import numpy as np
 
-from ua_env.jit import inline_kernel
-from ua_env.scenario import Arm
+from ua_env.physics.jit import inline_kernel
+from ua_env.scenarios.scenario import Arm
 
 __all__ = [
     "ArmDynamics",
@@ -134,7 +134,7 @@ def joint_positions_into(lengths, cos_t, sin_t, out, n):
 
 
 class ArmDynamics:
-    """The dynamics of one :class:`~ua_env.scenario.Arm`, evaluated at single states.
+    """The dynamics of one :class:`~ua_env.scenarios.scenario.Arm`, evaluated at single states.
 
     A convenience for users and tests; the hot loops call the kernels directly.
 

@@ -6,7 +6,7 @@ surface that it returns as an RGB array (``mode="rgb_array"``) or into a window
 scenario and a state trajectory::
 
     from ua_env import load_scenario, simulate
-    from ua_env.render import render_frames, save_animation
+    from ua_env.viz.render import render_frames, save_animation
 
     scenario = load_scenario("paper")
     result = simulate(scenario, [2] * scenario.n_intervals)
@@ -43,8 +43,8 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
-from ua_env.dynamics import ArmDynamics
-from ua_env.scenario import Circle, Obstacle, Polygon, Scenario, Segment
+from ua_env.physics.dynamics import ArmDynamics
+from ua_env.scenarios.scenario import Circle, Obstacle, Polygon, Scenario, Segment
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     import pygame
@@ -109,7 +109,7 @@ class ArmRenderer:
     """Draws frames of one scenario: the arm, its obstacles, dangerous zones, goal and path.
 
     Args:
-        scenario: the :class:`~ua_env.scenario.Scenario` whose arm and obstacles to draw.
+        scenario: the :class:`~ua_env.scenarios.scenario.Scenario` whose arm and obstacles to draw.
         mode: ``"rgb_array"`` (the default) draws off-screen and :meth:`render` returns the
             frame as an array; ``"human"`` opens a window on the first :meth:`render` and
             shows every frame there, returning None.

@@ -2,12 +2,12 @@
 
 :class:`EpisodeBatch` holds E episodes of one scenario as arrays and advances all of them
 by one switching interval in a single compiled, parallel call to the same
-:func:`ua_env.integrator.advance` that the scalar env runs. It knows nothing of autoreset
-conventions; :class:`ua_env.vector_env.UnderactuatedAvoidVectorEnv` (Gymnasium) and
-:class:`ua_env.sb3_vec_env.UnderactuatedAvoidVecEnv` (Stable-Baselines3) put theirs on top.
+:func:`ua_env.physics.integrator.advance` that the scalar env runs. It knows nothing of autoreset
+conventions; :class:`ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv` (Gymnasium) and
+:class:`ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv` (Stable-Baselines3) put theirs on top.
 
 Rewards follow the scalar env exactly: ``-(interval energy)``, and on a failure also
-``-failure_penalty(...)`` (:mod:`ua_env.outcome`), times ``reward_scale``.
+``-failure_penalty(...)`` (:mod:`ua_env.physics.outcome`), times ``reward_scale``.
 """
 
 from __future__ import annotations
@@ -19,13 +19,19 @@ import numba
 import numpy as np
 from numba import prange
 
-from ua_env.integrator import NO_OBSTACLE, admissible_into, advance, clearance_at, observe_into
-from ua_env.jit import allocating_kernel, parallel_kernel
-from ua_env.model import Model, make_workspace
-from ua_env.observation import observation_bounds, observation_size
-from ua_env.outcome import Outcome, failure_penalty, penalised_score
-from ua_env.scenario import Scenario
-from ua_env.simulate import model_for
+from ua_env.envs.observation import observation_bounds, observation_size
+from ua_env.physics.integrator import (
+    NO_OBSTACLE,
+    admissible_into,
+    advance,
+    clearance_at,
+    observe_into,
+)
+from ua_env.physics.jit import allocating_kernel, parallel_kernel
+from ua_env.physics.model import Model, make_workspace
+from ua_env.physics.outcome import Outcome, failure_penalty, penalised_score
+from ua_env.rollouts.simulate import model_for
+from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["EpisodeBatch", "RUNNING"]
 
@@ -122,7 +128,7 @@ class EpisodeBatch:
 
     Args:
         scenario: the scenario.
-        model: its compiled model (:func:`ua_env.simulate.model_for`).
+        model: its compiled model (:func:`ua_env.rollouts.simulate.model_for`).
         num_envs: the number of episodes, E.
         virtual_force: VSDM on (default) or off.
         max_episode_steps: truncate episodes after this many intervals (None: only the

@@ -27,9 +27,9 @@ little by the damper, as a real damper would.
 
 from __future__ import annotations
 
-from ua_env.closest_points import link_obstacle_closest, obstacle_motion_at
-from ua_env.jit import inline_kernel, kernel
-from ua_env.model import FORCE_MODEL_PAPER
+from ua_env.physics.closest_points import link_obstacle_closest, obstacle_motion_at
+from ua_env.physics.jit import inline_kernel, kernel
+from ua_env.physics.model import FORCE_MODEL_PAPER
 
 __all__ = ["add_virtual_force", "joint_kinematics_into", "min_clearance"]
 
@@ -38,7 +38,7 @@ __all__ = ["add_virtual_force", "joint_kinematics_into", "min_clearance"]
 def joint_kinematics_into(model, ws, qd, n):
     """Joint positions ``ws.joints`` and velocities ``ws.joint_vel`` from ``ws.cos_t, sin_t``
     and the absolute rates (left in ``ws.omega``). ``n`` is ``model.n`` (see
-    :mod:`ua_env.dynamics` for why it is passed)."""
+    :mod:`ua_env.physics.dynamics` for why it is passed)."""
     x = y = vx = vy = 0.0
     omega = 0.0
     ws.joints[0, 0] = ws.joints[0, 1] = 0.0

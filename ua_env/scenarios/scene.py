@@ -2,9 +2,10 @@
 
 This is the only module of ua-env that imports pymunk (DESIGN.md section 6: "pymunk owns
 the scene"). A :class:`Scene` holds one pymunk body and shape per obstacle of a
-:class:`~ua_env.scenario.Scenario`: a static body for a static obstacle, a kinematic body for
-a moving one, whose position and velocity :meth:`Scene.set_time` sets from the obstacle's
-:class:`~ua_env.scenario.Motion`. Its queries are the reference for every distance in the
+:class:`~ua_env.scenarios.scenario.Scenario`: a static body for a static obstacle, a
+kinematic body for a moving one, whose position and velocity :meth:`Scene.set_time` sets
+from the obstacle's :class:`~ua_env.scenarios.scenario.Motion`. Its queries are the
+reference for every distance in the
 package:
 
 * :meth:`Scene.link_closest`: the closest points between a link segment and one obstacle,
@@ -14,14 +15,14 @@ package:
   every obstacle, for a joint configuration q at a time t.
 
 The rollout loop cannot afford a Python call per query, so it uses the compiled twin
-:mod:`ua_env.closest_points`; ``tests/test_closest_points.py`` checks the twin against this
+:mod:`ua_env.physics.closest_points`; ``tests/test_closest_points.py`` checks the twin against this
 module on many random configurations.
 
 :func:`check_scenario_geometry` uses the scene to reject a scenario whose base lies inside
 an obstacle, or whose start or goal configuration touches one; ``Scenario`` runs it when it
 is constructed.
 
-Conventions, as in :mod:`ua_env.closest_points`: links are segments of radius 0; ``d`` is
+Conventions, as in :mod:`ua_env.physics.closest_points`: links are segments of radius 0; ``d`` is
 negative when link and obstacle overlap; ``n`` is the unit normal pointing from the obstacle
 towards the link, and ``q = p + d n`` (also when they overlap).
 
@@ -40,8 +41,8 @@ from typing import NamedTuple
 import numpy as np
 import pymunk
 
-from ua_env.dynamics import ArmDynamics
-from ua_env.scenario import Circle, Obstacle, Polygon, Scenario, ScenarioError, Segment
+from ua_env.physics.dynamics import ArmDynamics
+from ua_env.scenarios.scenario import Circle, Obstacle, Polygon, Scenario, ScenarioError, Segment
 
 __all__ = ["PROBE_RADIUS", "ClosestPoints", "Scene", "check_scenario_geometry"]
 
@@ -203,7 +204,7 @@ class Scene:
 
     def min_clearance(self, q: Sequence[float], t: float) -> float:
         """The smallest of :meth:`clearances` [m]; ``math.inf`` without obstacles (the
-        compiled :func:`ua_env.integrator.clearance_at` returns 1e300 there)."""
+        compiled :func:`ua_env.physics.integrator.clearance_at` returns 1e300 there)."""
         if not self.shapes:
             return math.inf
         return float(self.clearances(q, t).min())
@@ -242,7 +243,7 @@ def _probe_radius(bb: pymunk.BB, ax: float, ay: float, bx: float, by: float) -> 
 def check_scenario_geometry(scenario: Scenario) -> None:
     """Reject a scenario whose geometry makes the problem meaningless.
 
-    Raises :class:`~ua_env.scenario.ScenarioError` naming the obstacle, the link and the
+    Raises :class:`~ua_env.scenarios.scenario.ScenarioError` naming the obstacle, the link and the
     depth when
 
     * the base (the origin) lies inside or on an obstacle, at t = 0 or at any

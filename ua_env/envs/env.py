@@ -11,13 +11,19 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ua_env.integrator import NO_OBSTACLE, admissible_into, advance, clearance_at, observe_into
-from ua_env.layouts import LayoutSettings, random_layout, seeded_layout
-from ua_env.model import make_workspace
-from ua_env.observation import observation_bounds, observation_size
-from ua_env.outcome import Outcome, check_reward_scale, failure_penalty, penalised_score
-from ua_env.scenario import Scenario
-from ua_env.simulate import model_for
+from ua_env.envs.observation import observation_bounds, observation_size
+from ua_env.physics.integrator import (
+    NO_OBSTACLE,
+    admissible_into,
+    advance,
+    clearance_at,
+    observe_into,
+)
+from ua_env.physics.model import make_workspace
+from ua_env.physics.outcome import Outcome, check_reward_scale, failure_penalty, penalised_score
+from ua_env.rollouts.simulate import model_for
+from ua_env.scenarios.layouts import LayoutSettings, random_layout, seeded_layout
+from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidEnv"]
 
@@ -71,7 +77,7 @@ class UnderactuatedAvoidEnv(gym.Env):
     ``reward = -reward_scale * (sum of e_k^T W e_k over the interval's steps)``, eq. (21)
     with e_k = x_k - x_d(t_k). An episode that fails additionally receives
     ``-reward_scale * failure_penalty(E, k, N, C)`` on its last step (E its energy so far,
-    k steps run, C the per-step cost bound; see :mod:`ua_env.outcome`). So the undiscounted
+    k steps run, C the per-step cost bound; see :mod:`ua_env.physics.outcome`). So the undiscounted
     return is always ``-reward_scale * score``, and with the default ``reward_scale = 1`` it
     is exactly ``-E`` for a completed episode. Every failure returns less than every
     completed episode, and an earlier failure never returns more than a later one.
@@ -83,14 +89,16 @@ class UnderactuatedAvoidEnv(gym.Env):
     for wrappers and subclasses.
 
     With ``random_layouts=True`` (``UnderactuatedAvoidRandom-v0``) every ``reset`` draws a
-    new obstacle layout, 1 to 3 static circles (:func:`ua_env.layouts.random_layout`, which
-    keeps the start and goal configurations out of the dangerous zone), from the env's own
+    new obstacle layout, 1 to 3 static circles
+    (:func:`ua_env.scenarios.layouts.random_layout`, which keeps the start and goal
+    configurations out of the dangerous zone), from the env's own
     ``np_random``: ``reset(seed=s)`` repeats the same sequence of layouts, and the arm,
     gains, start, goal, time grid and cost stay the base scenario's.
     ``reset(options={"layout_seed": s})`` draws layout ``s`` instead, the same for good
-    (:func:`ua_env.layouts.seeded_layout`), without touching ``np_random``; the reset's
-    info then holds ``layout_seed``. The seeds in :data:`ua_env.layouts.HELDOUT_LAYOUT_SEEDS`
-    are reserved for evaluation. ``env.unwrapped.scenario`` is the current layout
+    (:func:`ua_env.scenarios.layouts.seeded_layout`), without touching ``np_random``; the reset's
+    info then holds ``layout_seed``. The seeds in
+    :data:`ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS` are reserved for evaluation.
+    ``env.unwrapped.scenario`` is the current layout
     (the base scenario before the first reset), ``env.unwrapped.base_scenario`` the base.
 
     ## Episode End
@@ -114,13 +122,13 @@ class UnderactuatedAvoidEnv(gym.Env):
 
     ## Arguments
 
-    ``scenario``: a built-in name, a TOML path or a :class:`~ua_env.scenario.Scenario`
+    ``scenario``: a built-in name, a TOML path or a :class:`~ua_env.scenarios.scenario.Scenario`
     (default ``"paper"``). ``virtual_force``: False turns the VSDM off (the paper's CTM
     comparison). ``reward_scale``: multiplies every reward (default 1.0). ``render_mode``:
     ``"rgb_array"`` or ``"human"`` (pygame, imported on first render).
     ``random_layouts``: draw a new obstacle layout of ``scenario`` at every reset (see
     Starting State; default False). ``layout_settings``: a
-    :class:`~ua_env.layouts.LayoutSettings` for those draws (default: its defaults, 1 to 3
+    :class:`~ua_env.scenarios.layouts.LayoutSettings` for those draws (default: its defaults, 1 to 3
     circles); only with ``random_layouts=True``.
 
     ``gym.make("UnderactuatedAvoidRandom-v0")`` is ``scenario="paper"`` with
@@ -164,7 +172,7 @@ class UnderactuatedAvoidEnv(gym.Env):
                 raise ValueError("layout_settings needs random_layouts=True")
             if not isinstance(layout_settings, LayoutSettings):
                 raise TypeError(
-                    "layout_settings must be a ua_env.layouts.LayoutSettings, "
+                    "layout_settings must be a ua_env.scenarios.layouts.LayoutSettings, "
                     f"got {type(layout_settings).__name__}"
                 )
         self.scenario, self.model = model_for(scenario)
@@ -392,7 +400,7 @@ class UnderactuatedAvoidEnv(gym.Env):
             )
             return None
         if self._renderer is None:
-            from ua_env.render import ArmRenderer
+            from ua_env.viz.render import ArmRenderer
 
             self._renderer = ArmRenderer(self.scenario, mode=self.render_mode)
         return self._renderer.render(

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from ua_env.scenario import Circle, Scenario
+from ua_env.scenarios.scenario import Circle, Scenario
 
 __all__ = [
     "HELDOUT_LAYOUT_SEEDS",
@@ -71,7 +71,7 @@ class LayoutSettings:
 
 def _clearances(scenario: Scenario, circles: list[Circle]) -> float:
     """Smallest clearance of the start and goal configurations to ``circles`` [m]."""
-    from ua_env.dynamics import ArmDynamics
+    from ua_env.physics.dynamics import ArmDynamics
 
     dynamics = ArmDynamics(scenario.arm)
     n = scenario.n_joints
@@ -136,7 +136,7 @@ def seeded_layout(
 ) -> Scenario:
     """Layout number ``seed`` of ``base``, named ``<base>-layout<seed>``; the same for good.
 
-    >>> from ua_env.scenario import load_scenario
+    >>> from ua_env.scenarios.scenario import load_scenario
     >>> layout = seeded_layout(load_scenario("paper"), HELDOUT_LAYOUT_SEEDS[0])
     >>> layout.name, 1 <= len(layout.obstacles) <= 3
     ('paper-layout10000', True)

@@ -3,7 +3,7 @@
 The GA trainer writes its best PSC sequence together with the scenario it was found on.
 ``ua-replay`` re-simulates that sequence with :func:`ua_env.simulate` (the same compiled
 code the trainer ran, so the rollout is the same to the last bit), draws it with
-:func:`ua_env.render.render_frames` and writes a looping GIF::
+:func:`ua_env.viz.render.render_frames` and writes a looping GIF::
 
     ua-replay runs/paper/result.json                      # -> runs/paper/replay.gif
     ua-replay result.json --out best.gif --fps 25 --every 4 --size 500
@@ -52,8 +52,8 @@ from typing import Any
 
 import numpy as np
 
-from ua_env.cli_args import positive_float, positive_int
-from ua_env.scenario import Scenario, ScenarioError
+from optimizers.cli_args import positive_float, positive_int
+from ua_env.scenarios.scenario import Scenario, ScenarioError
 
 __all__ = ["ReplayError", "load_result", "main", "replay"]
 
@@ -70,14 +70,14 @@ def load_result(result_path: str | Path) -> tuple[Scenario, np.ndarray, bool, di
 
     Returns:
         ``(scenario, sequence, virtual_force, best)``: the rebuilt
-        :class:`~ua_env.scenario.Scenario`, the checked PSC sequence (int64, one index per
+        :class:`~ua_env.scenarios.scenario.Scenario`, the checked PSC sequence (int64, one index per
         switching interval), the VSDM switch and the raw ``"best"`` object.
 
     Raises:
         ReplayError: the file is missing or unreadable, is not JSON, lacks a key, or holds
             an invalid scenario or sequence. The message says which.
     """
-    from ua_env.simulate import validate_sequence
+    from ua_env.rollouts.simulate import validate_sequence
 
     path = Path(result_path)
     if not path.is_file():
@@ -178,8 +178,8 @@ def replay(
 def _replay(
     result_path: str | Path, out_path: str | Path | None, fps: float, every: int, size: int
 ) -> tuple[Path, Any, int, list[str]]:
-    from ua_env.render import render_frames, save_animation
-    from ua_env.simulate import simulate
+    from ua_env.rollouts.simulate import simulate
+    from ua_env.viz.render import render_frames, save_animation
 
     if not fps > 0:
         raise ValueError(f"fps must be positive, got {fps!r}")

@@ -1,8 +1,8 @@
 """The observation vector shared by the scalar and the vector envs: its size and bounds.
 
 The values themselves are computed in compiled code by
-:func:`ua_env.integrator.observe_into`; the layout is documented in
-:class:`ua_env.env.UnderactuatedAvoidEnv`.
+:func:`ua_env.physics.integrator.observe_into`; the layout is documented in
+:class:`ua_env.envs.env.UnderactuatedAvoidEnv`.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from ua_env.model import Model
-from ua_env.scenario import Scenario
+from ua_env.physics.model import Model
+from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["observation_bounds", "observation_size"]
 

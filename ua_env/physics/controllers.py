@@ -2,7 +2,7 @@
 
 For an arm with n joints and m actuators there is one PSC for every choice S of m
 coordinates out of n, numbered in lexicographic order of S (see
-:func:`ua_env.model.psc_subsets`). Under PSC S each controlled coordinate follows
+:func:`ua_env.physics.model.psc_subsets`). Under PSC S each controlled coordinate follows
 
     qddot_i = qddot_id + kv_i (qdot_id - qdot_i) + kp_i (q_id - q_i),        i in S,
 
@@ -31,8 +31,8 @@ import math
 
 import numpy as np
 
-from ua_env.jit import inline_kernel
-from ua_env.model import NOMINAL_QUINTIC, Model, Workspace, make_workspace
+from ua_env.physics.jit import inline_kernel
+from ua_env.physics.model import NOMINAL_QUINTIC, Model, Workspace, make_workspace
 
 __all__ = [
     "SINGULAR_BLOCK",
@@ -120,7 +120,7 @@ def psc_accelerations(model, ws, psc, q, qd, n, m):
     The return value kappa is ``inf`` for an exactly singular block; the caller compares it
     with ``model.singularity_limit``. ``ws.qdd`` is filled only for finite kappa. ``n`` and
     ``m`` are ``model.n`` and ``model.m``, passed so that a caller may make them constants
-    (see :mod:`ua_env.dynamics`).
+    (see :mod:`ua_env.physics.dynamics`).
     """
     p = n - m
     controlled = model.psc_controlled[psc]
@@ -169,7 +169,7 @@ def actuated_torques_into(model, ws, out):
 
 def amplification(model: Model, state, psc: int, ws: Workspace | None = None) -> float:
     """kappa of PSC ``psc`` at ``state`` (no virtual force): see the module docstring."""
-    from ua_env.integrator import psc_amplification
+    from ua_env.physics.integrator import psc_amplification
 
     ws = make_workspace(model) if ws is None else ws
     return float(psc_amplification(model, ws, 0.0, np.asarray(state, dtype=np.float64), psc))
@@ -177,7 +177,7 @@ def amplification(model: Model, state, psc: int, ws: Workspace | None = None) ->
 
 def action_mask(model: Model, state, t: float = 0.0, ws: Workspace | None = None) -> np.ndarray:
     """Boolean mask of the PSCs admissible at ``state`` and time ``t`` (True = allowed)."""
-    from ua_env.integrator import admissible_into
+    from ua_env.physics.integrator import admissible_into
 
     ws = make_workspace(model) if ws is None else ws
     out = np.zeros(model.psc_controlled.shape[0], dtype=np.bool_)

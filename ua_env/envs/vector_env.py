@@ -2,7 +2,7 @@
 
 ``gym.make_vec("UnderactuatedAvoid-v0", num_envs=64)`` returns an
 :class:`UnderactuatedAvoidVectorEnv` (it is the ``vector_entry_point`` of every registered
-id). Each sub-env behaves exactly like :class:`ua_env.env.UnderactuatedAvoidEnv` with the
+id). Each sub-env behaves exactly like :class:`ua_env.envs.env.UnderactuatedAvoidEnv` with the
 same arguments; the test suite checks them step for step.
 """
 
@@ -15,15 +15,15 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ua_env.episodes import EpisodeBatch
-from ua_env.outcome import check_reward_scale
-from ua_env.scenario import Scenario
+from ua_env.envs.episodes import EpisodeBatch
+from ua_env.physics.outcome import check_reward_scale
+from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidVectorEnv"]
 
 
 class UnderactuatedAvoidVectorEnv(VectorEnv):
-    """``num_envs`` copies of :class:`~ua_env.env.UnderactuatedAvoidEnv`, stepped together.
+    """``num_envs`` copies of :class:`~ua_env.envs.env.UnderactuatedAvoidEnv`, stepped together.
 
     Autoreset follows Gymnasium's ``NEXT_STEP`` mode: the step after an episode ends resets
     that sub-env (its action is ignored) and returns the first observation of the new

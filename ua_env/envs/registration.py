@@ -6,7 +6,7 @@ idempotent: importing twice, or calling :func:`register_envs` again, changes not
 * ``UnderactuatedAvoid-v0``: the paper scenario (any other through ``scenario=``).
 * ``UnderactuatedAvoidRandom-v0``: the paper's arm and task with a new random obstacle
   layout at every reset (``random_layouts=True``, see
-  :class:`~ua_env.env.UnderactuatedAvoidEnv`). It has no ``vector_entry_point``, since the
+  :class:`~ua_env.envs.env.UnderactuatedAvoidEnv`). It has no ``vector_entry_point``, since the
   native vector env runs one scenario for all its sub-envs: ``gym.make_vec`` then builds
   Gymnasium's ``SyncVectorEnv`` of scalar envs.
 """
@@ -23,7 +23,7 @@ ENV_IDS: dict[str, tuple[dict, int]] = {
     "UnderactuatedAvoidRandom-v0": ({"scenario": "paper", "random_layouts": True}, 20),
 }
 
-_VECTOR_ENTRY_POINT = "ua_env.vector_env:UnderactuatedAvoidVectorEnv"
+_VECTOR_ENTRY_POINT = "ua_env.envs.vector_env:UnderactuatedAvoidVectorEnv"
 
 
 def register_envs() -> None:
@@ -36,7 +36,7 @@ def register_envs() -> None:
         vector = None if kwargs.get("random_layouts") else _VECTOR_ENTRY_POINT
         gym.register(
             id=env_id,
-            entry_point="ua_env.env:UnderactuatedAvoidEnv",
+            entry_point="ua_env.envs.env:UnderactuatedAvoidEnv",
             vector_entry_point=vector,
             kwargs=dict(kwargs),
             max_episode_steps=max_steps,

@@ -1,6 +1,6 @@
 """Closest points between a link segment and an obstacle, compiled for the hot loop.
 
-pymunk owns the scene (:mod:`ua_env.scene`) and is the reference for every distance here,
+pymunk owns the scene (:mod:`ua_env.scenarios.scene`) and is the reference for every distance here,
 but a pymunk query costs a Python call (about 2.5 us), and one rollout of the paper scenario
 makes tens of thousands of them. This module is the compiled twin of the same computation
 for the three shapes a scenario may hold (circle, capsule segment, convex polygon), static or
@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 
-from ua_env.jit import inline_kernel, kernel
-from ua_env.model import MOTION_LINEAR, MOTION_PERIODIC, SHAPE_CIRCLE, SHAPE_SEGMENT
+from ua_env.physics.jit import inline_kernel, kernel
+from ua_env.physics.model import MOTION_LINEAR, MOTION_PERIODIC, SHAPE_CIRCLE, SHAPE_SEGMENT
 
 __all__ = ["link_obstacle_closest", "obstacle_motion_at", "segment_segment_params"]
 

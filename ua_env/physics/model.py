@@ -1,6 +1,6 @@
 """A scenario compiled to flat arrays: what the numba kernels read.
 
-:func:`compile_model` turns a :class:`~ua_env.scenario.Scenario` into a :class:`Model`, a
+:func:`compile_model` turns a :class:`~ua_env.scenarios.scenario.Scenario` into a :class:`Model`, a
 named tuple of numbers and numpy arrays that numba passes by reference into compiled code.
 :func:`make_workspace` allocates the scratch arrays one rollout needs, so that the inner
 loop allocates nothing. Every consumer (the env, :func:`ua_env.simulate`, the batch engine)
@@ -14,9 +14,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ua_env.dynamics import coupling_matrix
-from ua_env.jit import allocating_kernel
-from ua_env.scenario import Circle, Polygon, Scenario, Segment
+from ua_env.physics.dynamics import coupling_matrix
+from ua_env.physics.jit import allocating_kernel
+from ua_env.scenarios.scenario import Circle, Polygon, Scenario, Segment
 
 __all__ = [
     "FORCE_MODEL_JACOBIAN",

@@ -16,7 +16,7 @@ Four functions, each of which draws one figure, saves it and returns the path wr
 Typical use::
 
     from ua_env import simulate
-    from ua_env.plotting import plot_joint_angles, plot_motion_diagram
+    from ua_env.viz.plotting import plot_joint_angles, plot_motion_diagram
 
     result = simulate("paper", sequence)
     plot_joint_angles(result, "angles.png", reference={"paper, Fig. 5": (1.042, 1.022, 1.025)})
@@ -30,7 +30,7 @@ when a function is first called; importing this module costs nothing.
 
 Conventions follow the rest of ua-env: joints are numbered from 0 at the base (the paper's
 passive joint 3 is ``q_2`` here), PSCs are numbered as in the sequences (0-based, in the
-lexicographic order of :func:`ua_env.model.psc_subsets`), angles are in radians, lengths in
+lexicographic order of :func:`ua_env.physics.model.psc_subsets`), angles are in radians, lengths in
 metres, times in seconds.
 """
 
@@ -43,16 +43,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ua_env.dynamics import ArmDynamics
-from ua_env.model import psc_subsets
-from ua_env.outcome import Outcome
-from ua_env.scenario import Circle, Obstacle, Scenario, Segment
+from ua_env.physics.dynamics import ArmDynamics
+from ua_env.physics.model import psc_subsets
+from ua_env.physics.outcome import Outcome
+from ua_env.scenarios.scenario import Circle, Obstacle, Scenario, Segment
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from ua_env.simulate import SimulationResult
+    from ua_env.rollouts.simulate import SimulationResult
 
 __all__ = ["plot_comparison", "plot_convergence", "plot_joint_angles", "plot_motion_diagram"]
 
@@ -85,7 +85,7 @@ def _new_figure(figsize: tuple[float, float]) -> Figure:
         from matplotlib.figure import Figure
     except ImportError as exc:
         raise ImportError(
-            'matplotlib is needed for ua_env.plotting; install it with pip install "ua-env[ga]"'
+            'matplotlib is needed for ua_env.viz.plotting; install it with pip install "ua-env[ga]"'
         ) from exc
     figure = Figure(figsize=figsize, layout="constrained")
     FigureCanvasAgg(figure)
@@ -255,7 +255,7 @@ def plot_joint_angles(
     how it ended.
 
     Args:
-        result: a :class:`~ua_env.simulate.SimulationResult` from :func:`ua_env.simulate`.
+        result: a :class:`~ua_env.rollouts.simulate.SimulationResult` from :func:`ua_env.simulate`.
         path: where to write the PNG; missing parent folders are created.
         title: the figure title; by default the scenario, the method (VSDM or CTM), the
             outcome and the largest final angle error.
@@ -526,7 +526,7 @@ def _closest_approach(result: SimulationResult) -> tuple[int, Any] | None:
     scenario = result.scenario
     if not scenario.obstacles or not np.isfinite(result.min_clearance):
         return None
-    from ua_env.scene import Scene
+    from ua_env.scenarios.scene import Scene
 
     row = int(np.argmin(result.clearances))
     t = row * scenario.time_step
@@ -571,7 +571,7 @@ def plot_motion_diagram(
     The axes have equal scales, so angles and distances look as they are.
 
     Args:
-        result: a :class:`~ua_env.simulate.SimulationResult` from :func:`ua_env.simulate`.
+        result: a :class:`~ua_env.rollouts.simulate.SimulationResult` from :func:`ua_env.simulate`.
         path: where to write the PNG; missing parent folders are created.
         every: draw the arm every this many RK4 steps; by default about 20 snapshots over
             the rollout. The final state is always drawn.
@@ -808,7 +808,7 @@ def plot_comparison(
     or two optimisers' best sequences.
 
     Args:
-        results: label -> :class:`~ua_env.simulate.SimulationResult`, in legend order,
+        results: label -> :class:`~ua_env.rollouts.simulate.SimulationResult`, in legend order,
             e.g. ``{"VSDM": simulate(s, seq), "CTM": simulate(s, seq, virtual_force=False)}``.
             All must be arms with the same number of joints.
         path: where to write the PNG; missing parent folders are created.

@@ -22,12 +22,17 @@ import math
 
 import numpy as np
 
-from ua_env.closest_points import link_obstacle_closest, obstacle_motion_at
-from ua_env.controllers import actuated_torques_into, desired_motion_into, psc_accelerations
-from ua_env.dynamics import absolute_trig, bias_forces_into, joint_positions_into, mass_matrix_into
-from ua_env.jit import inline_kernel, kernel
-from ua_env.outcome import Outcome
-from ua_env.vsdm import add_virtual_force, joint_kinematics_into, min_clearance
+from ua_env.physics.closest_points import link_obstacle_closest, obstacle_motion_at
+from ua_env.physics.controllers import actuated_torques_into, desired_motion_into, psc_accelerations
+from ua_env.physics.dynamics import (
+    absolute_trig,
+    bias_forces_into,
+    joint_positions_into,
+    mass_matrix_into,
+)
+from ua_env.physics.jit import inline_kernel, kernel
+from ua_env.physics.outcome import Outcome
+from ua_env.physics.vsdm import add_virtual_force, joint_kinematics_into, min_clearance
 
 __all__ = [
     "admissible_into",
@@ -105,7 +110,7 @@ def state_derivative(model, ws, t, x, psc, virtual_force, out):
 
 @kernel
 def psc_amplification(model, ws, t, x, psc):
-    """kappa = ||M_PF^-1 M_PP||_inf of PSC ``psc`` at (t, x); see :mod:`ua_env.controllers`."""
+    """kappa = ||M_PF^-1 M_PP||_inf of PSC ``psc`` at (t, x); see ``physics.controllers``."""
     _evaluate(model, ws, t, x, False, False, model.n)
     return psc_accelerations(model, ws, psc, x, x[model.n :], model.n, model.m)
 
@@ -230,7 +235,7 @@ def advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances,
     torques) when they have rows; pass arrays with zero rows to record nothing.
 
     Returns ``(status, energy, steps_done, min_clear)``: status 0 if all steps ran, else the
-    :class:`~ua_env.outcome.Outcome` value that ended the run; the energy and the minimum
+    :class:`~ua_env.physics.outcome.Outcome` value that ended the run; the energy and the minimum
     clearance of the steps that were accepted.
 
     The paper's arm (3 joints, 2 actuated) runs machine code compiled with n and m as

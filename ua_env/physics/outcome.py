@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 from enum import IntEnum
 
-from ua_env.jit import kernel
+from ua_env.physics.jit import kernel
 
 __all__ = ["Outcome", "check_reward_scale", "failure_penalty", "penalised_score"]
 

@@ -4,7 +4,7 @@
 states one switching interval further, the building block of tree searches (beam search,
 branch and bound), which grow their sequences interval by interval.
 
-The batch engine is a parallel loop around the same :func:`ua_env.integrator.rollout` that
+The batch engine is a parallel loop around the same :func:`ua_env.physics.integrator.rollout` that
 :func:`ua_env.simulate` and the env run, so row b of a batch equals
 ``simulate(scenario, sequences[b])`` to the last bit, whatever the number of threads (each
 row is computed by one thread from its own workspace; rows never interact).
@@ -23,12 +23,12 @@ import numba
 import numpy as np
 from numba import prange
 
-from ua_env.integrator import NO_OBSTACLE, advance, rollout
-from ua_env.jit import allocating_kernel, parallel_kernel
-from ua_env.model import make_workspace
-from ua_env.outcome import Outcome, penalised_score
-from ua_env.scenario import Scenario
-from ua_env.simulate import model_for
+from ua_env.physics.integrator import NO_OBSTACLE, advance, rollout
+from ua_env.physics.jit import allocating_kernel, parallel_kernel
+from ua_env.physics.model import make_workspace
+from ua_env.physics.outcome import Outcome, penalised_score
+from ua_env.rollouts.simulate import model_for
+from ua_env.scenarios.scenario import Scenario
 
 __all__ = [
     "BatchResult",
@@ -101,9 +101,9 @@ class BatchResult:
     """Per-row results of :func:`simulate_batch` (B rows).
 
     Attributes:
-        outcome: (B,) int8, :class:`~ua_env.outcome.Outcome` values.
+        outcome: (B,) int8, :class:`~ua_env.physics.outcome.Outcome` values.
         energy: (B,) eq. (21) over the steps each rollout ran.
-        score: (B,) the penalised score of :mod:`ua_env.outcome`.
+        score: (B,) the penalised score of :mod:`ua_env.physics.outcome`.
         steps: (B,) RK4 steps run.
         min_clearance: (B,) [m]; inf without obstacles.
         final_state: (B, 2n) the last accepted state of each rollout.
@@ -221,7 +221,7 @@ class IntervalResult:
     Attributes:
         state: (B, 2n) the state at the end of the interval, or the last accepted state of
             a row that failed in it.
-        outcome: (B,) int8, :class:`~ua_env.outcome.Outcome` values: COMPLETED (0) if the
+        outcome: (B,) int8, :class:`~ua_env.physics.outcome.Outcome` values: COMPLETED (0) if the
             row ran the whole interval, else what ended it.
         energy: (B,) eq. (21) over the interval's accepted steps.
         min_clearance: (B,) [m] over the interval's accepted steps; inf without obstacles.

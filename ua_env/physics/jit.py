@@ -6,8 +6,8 @@ into compiled callers, so the per-stage helpers of the RK4 loop cost no call;
 allocate arrays or loop over rollouts in parallel.
 
 The first two switch off numba's reference counting (``_nrt=False``). The kernels allocate
-nothing (every array comes in from a :class:`~ua_env.model.Workspace`), and with counting
-on, each read of an array field of the :class:`~ua_env.model.Model` tuple paid an atomic
+nothing (every array comes in from a :class:`~ua_env.physics.model.Workspace`), and with counting
+on, each read of an array field of the :class:`~ua_env.physics.model.Model` tuple paid an atomic
 increment and decrement: measured here, a circle distance query took 82 ns with it and
 7 ns without.
 
@@ -35,8 +35,9 @@ __all__ = ["allocating_kernel", "inline_kernel", "kernel", "parallel_kernel"]
 
 def _source_fingerprint() -> str:
     digest = hashlib.sha1()
-    for path in sorted(Path(__file__).parent.glob("*.py")):
-        digest.update(path.name.encode())
+    package = Path(__file__).parents[1]
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 

@@ -1,6 +1,6 @@
 """Play one whole switching sequence: :func:`simulate` and its :class:`SimulationResult`.
 
-``simulate`` runs exactly the code the env runs (:func:`ua_env.integrator.advance`, one
+``simulate`` runs exactly the code the env runs (:func:`ua_env.physics.integrator.advance`, one
 switching interval after another), so stepping the env with the same actions gives the same
 numbers to the last bit.
 """
@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ua_env.integrator import NO_OBSTACLE, rollout
-from ua_env.model import Model, compile_model, make_workspace
-from ua_env.outcome import Outcome, penalised_score
-from ua_env.scenario import Scenario, load_scenario
+from ua_env.physics.integrator import NO_OBSTACLE, rollout
+from ua_env.physics.model import Model, compile_model, make_workspace
+from ua_env.physics.outcome import Outcome, penalised_score
+from ua_env.scenarios.scenario import Scenario, load_scenario
 
 __all__ = ["SimulationResult", "simulate", "validate_sequence"]
 
@@ -67,12 +67,12 @@ class SimulationResult:
     """What one rollout did. Arrays cover the steps that ran (``steps`` of them).
 
     Attributes:
-        scenario: the :class:`~ua_env.scenario.Scenario` that was played.
+        scenario: the :class:`~ua_env.scenarios.scenario.Scenario` that was played.
         sequence: the PSC index of each switching interval, shape (K,).
         virtual_force: whether the VSDM force was on (off = the paper's CTM comparison).
-        outcome: how the rollout ended, an :class:`~ua_env.outcome.Outcome`.
+        outcome: how the rollout ended, an :class:`~ua_env.physics.outcome.Outcome`.
         energy: eq. (21) summed over the steps that ran.
-        score: the penalised score (:mod:`ua_env.outcome`); equals ``energy`` if completed.
+        score: the penalised score (:mod:`ua_env.physics.outcome`); equals ``energy`` if completed.
         steps: number of RK4 steps that ran (N if completed).
         min_clearance: smallest link-obstacle signed distance seen [m] (inf: no obstacles).
         times: shape (steps + 1,) [s].
@@ -155,7 +155,7 @@ def simulate(
     """Play the PSC ``sequence`` (one index per switching interval) on ``scenario``.
 
     Args:
-        scenario: a :class:`~ua_env.scenario.Scenario`, a built-in name or a TOML path.
+        scenario: a :class:`~ua_env.scenarios.scenario.Scenario`, a built-in name or a TOML path.
         sequence: K integer PSC indices (K = ``scenario.n_intervals``).
         virtual_force: ``False`` switches the VSDM force off (the paper's CTM comparison);
             collisions still end the rollout.

@@ -1,0 +1,156 @@
+"""A Stable-Baselines3 ``VecEnv`` over the batch engine (SB3 does not take Gymnasium vector envs).
+
+>>> from ua_env.envs.sb3_vec_env import UnderactuatedAvoidVecEnv
+>>> venv = UnderactuatedAvoidVecEnv(num_envs=8)          # doctest: +SKIP
+>>> model = MaskablePPO("MlpPolicy", venv)               # doctest: +SKIP
+
+It follows SB3's conventions: an episode that ends is reset at once, the returned
+observation is the new episode's first, and ``infos[i]["terminal_observation"]`` holds the
+last one; ``infos[i]["TimeLimit.truncated"]`` is True when the episode was cut by
+``max_episode_steps`` rather than ending. ``env_method("action_masks")`` answers for
+sb3-contrib's MaskablePPO. Stepping is one compiled, parallel call for all envs.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from ua_env.envs.episodes import EpisodeBatch
+from ua_env.physics.outcome import check_reward_scale
+from ua_env.scenarios.scenario import Scenario
+
+__all__ = ["UnderactuatedAvoidVecEnv"]
+
+
+class UnderactuatedAvoidVecEnv(VecEnv):
+    """``num_envs`` episodes of one scenario as an SB3 ``VecEnv``.
+
+    Args:
+        num_envs: number of envs.
+        scenario, virtual_force, reward_scale: as for
+            :class:`ua_env.envs.env.UnderactuatedAvoidEnv`.
+        max_episode_steps: truncate after this many intervals (default: the scenario's K,
+            where the episode ends anyway).
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 8,
+        scenario: Scenario | str | Path = "paper",
+        *,
+        virtual_force: bool = True,
+        reward_scale: float = 1.0,
+        max_episode_steps: int | None = None,
+    ):
+        reward_scale = check_reward_scale(reward_scale)
+        self.episodes = EpisodeBatch.for_scenario(
+            scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps
+        )
+        self.scenario = self.episodes.scenario
+        self.reward_scale = float(reward_scale)
+        observation_space = spaces.Box(
+            self.episodes.obs_low, self.episodes.obs_high, dtype=np.float32
+        )
+        action_space = spaces.Discrete(self.episodes.n_controllers)
+        super().__init__(num_envs, observation_space, action_space)
+        self.render_mode = None
+        self._actions: np.ndarray | None = None
+        self._all = np.ones(num_envs, dtype=bool)
+
+    # -- the VecEnv protocol ---------------------------------------------------------
+    def reset(self) -> np.ndarray:
+        self.episodes.reset()
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return self.episodes.observations()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = self.episodes.check_actions(np.asarray(actions).reshape(-1))
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        ep = self.episodes
+        result = ep.step(self._actions, self._all)
+        self._actions = None
+        terminated, truncated = result["terminated"], result["truncated"]
+        dones = terminated | truncated
+        observations = ep.observations()
+        masks = ep.action_masks()
+        labels = ep.outcome_labels()
+        infos: list[dict[str, Any]] = []
+        for e in range(self.num_envs):
+            info: dict[str, Any] = {
+                "energy": float(result["energy"][e]),
+                "min_clearance": float(result["min_clearance"][e]),
+                "outcome": labels[e],
+                "action_mask": masks[e],
+            }
+            if dones[e]:
+                info["terminal_observation"] = observations[e]
+                info["TimeLimit.truncated"] = bool(truncated[e] and not terminated[e])
+                info["score"] = ep.score(e)
+                info["episode_min_clearance"] = float(ep.min_clearance[e])
+            infos.append(info)
+        if dones.any():
+            ep.reset(dones)
+            observations = ep.observations()
+        return observations, (result["reward"] * self.reward_scale).astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        pass
+
+    def action_masks(self) -> np.ndarray:
+        """(E, P) bool, the admissible PSCs of every env."""
+        return self.episodes.action_masks()
+
+    def _action_mask_of(self, e: int) -> np.ndarray:
+        return self.episodes.action_masks()[e]
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
+        rows = self._indices(indices)
+        if method_name == "action_masks":
+            masks = self.episodes.action_masks()
+            return [masks[i] for i in rows]
+        raise AttributeError(
+            f"UnderactuatedAvoidVecEnv has no per-env method {method_name!r}; "
+            "only 'action_masks' is supported"
+        )
+
+    def get_attr(self, attr_name: str, indices=None) -> list:
+        rows = self._indices(indices)
+        if attr_name == "action_masks":  # what sb3-contrib's is_masking_supported looks for
+            return [functools.partial(self._action_mask_of, i) for i in rows]
+        if attr_name in ("render_mode",):
+            return [None for _ in rows]
+        if attr_name in ("scenario", "reward_scale", "observation_space", "action_space"):
+            return [getattr(self, attr_name) for _ in rows]
+        if attr_name == "virtual_force":
+            return [self.episodes.virtual_force for _ in rows]
+        raise AttributeError(f"UnderactuatedAvoidVecEnv envs have no attribute {attr_name!r}")
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        raise AttributeError(
+            f"cannot set {attr_name!r}: the envs of UnderactuatedAvoidVecEnv share one engine"
+        )
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]
+
+    def _indices(self, indices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)

@@ -1,0 +1,48 @@
+"""Checks for values a user hands us: one place for "an integer, not a bool, in range".
+
+``True`` is an ``int`` in Python, so ``isinstance(x, int)`` lets ``horizon=True`` through as 1;
+numpy integers are not ``int``. :func:`check_int` accepts Python and numpy integers, rejects
+bools, floats (even whole ones) and everything else, and names the argument in its error.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+__all__ = ["check_int", "is_int"]
+
+
+def is_int(value: object) -> bool:
+    """True for a Python or numpy integer that is not a bool."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+
+
+def check_int(
+    name: str,
+    value: object,
+    *,
+    minimum: int | None = None,
+    maximum: int | None = None,
+    error: type[Exception] = ValueError,
+) -> int:
+    """Return ``value`` as an ``int`` if it is an integer in [minimum, maximum], else raise.
+
+    The message reads ``"<name> must be an integer >= 1, got 2.5"``; ``error`` picks the
+    exception class (a ``ScenarioError`` for scenario files, say).
+    """
+    if minimum is not None and maximum is not None:
+        wanted = f"an integer in [{minimum}, {maximum}]"
+    elif minimum is not None:
+        wanted = f"an integer >= {minimum}"
+    elif maximum is not None:
+        wanted = f"an integer <= {maximum}"
+    else:
+        wanted = "an integer"
+    if not is_int(value):
+        raise error(f"{name} must be {wanted}, got {value!r}")
+    number = int(value)
+    if (minimum is not None and number < minimum) or (maximum is not None and number > maximum):
+        raise error(f"{name} must be {wanted}, got {number}")
+    return number
