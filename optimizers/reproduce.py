@@ -79,7 +79,7 @@ def _table(runs: list[dict]) -> list[str]:
 
 def _figures(runs: dict[str, list[dict]], folder: Path, base: Path) -> dict[str, str]:
     """Figures of each method's best run in ``folder``; paths returned relative to ``base``."""
-    from ua_env import plotting
+    from ua_env.viz import plotting
 
     folder.mkdir(parents=True, exist_ok=True)
     best = {label: min(rs, key=lambda r: r["result"].score)["result"].rollout

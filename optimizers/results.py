@@ -128,7 +128,7 @@ def write_figures(
     reference: Mapping[str, tuple[float, ...]] | None = None,
 ) -> list[Path]:
     """Joint angles, motion diagram and (with ``history``) convergence PNGs in ``out``."""
-    from ua_env import plotting
+    from ua_env.viz import plotting
 
     out = Path(out)
     title = f"{result.scenario.name}{': ' + label if label else ''}"

@@ -20,8 +20,8 @@ from ua_env import load_scenario, simulate
 pytest.importorskip("matplotlib")
 iio = pytest.importorskip("imageio.v3")
 
-from ua_env import plotting  # noqa: E402
-from ua_env import replay as replay_module  # noqa: E402
+from ua_env.viz import plotting  # noqa: E402
+from ua_env.viz import replay as replay_module  # noqa: E402
 
 PAPER_FINAL = {"paper, Fig. 5": (1.042, 1.022, 1.025)}
 # A sequence that the CTM (no virtual force) drives into the paper's obstacle at t = 1.82 s.
