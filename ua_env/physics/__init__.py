@@ -5,3 +5,6 @@
 says how a rollout ends and how it is scored; ``jit`` holds the numba decorators. See
 docs/architecture.md.
 """
+
+# First, before any kernel can load numba's thread pool: the waiting policy of its threads.
+from ua_env.physics import threads as _threads  # noqa: E402, F401
