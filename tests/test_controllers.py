@@ -20,14 +20,9 @@ import numpy as np
 import pytest
 
 from ua_env import Outcome, simulate
-from ua_env.physics.controllers import (
-    action_mask,
-    actuated_torques_into,
-    amplification,
-    desired_motion_into,
-)
+from ua_env.physics.controllers import actuated_torques_into, desired_motion_into
 from ua_env.physics.dynamics import ArmDynamics
-from ua_env.physics.integrator import clearance_at, state_derivative
+from ua_env.physics.integrator import action_mask, amplification, clearance_at, state_derivative
 from ua_env.physics.model import compile_model, make_workspace, psc_subsets
 from ua_env.scenarios.scenario import (
     Arm,

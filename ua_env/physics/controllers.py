@@ -29,16 +29,12 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ua_env.physics.jit import inline_kernel
-from ua_env.physics.model import NOMINAL_QUINTIC, Model, Workspace, make_workspace
+from ua_env.physics.model import NOMINAL_QUINTIC
 
 __all__ = [
     "SINGULAR_BLOCK",
-    "action_mask",
     "actuated_torques_into",
-    "amplification",
     "desired_motion_into",
     "psc_accelerations",
 ]
@@ -165,21 +161,3 @@ def actuated_torques_into(model, ws, out):
         for j in range(model.n):
             tau += ws.mass[a, j] * ws.qdd[j]
         out[idx] = tau
-
-
-def amplification(model: Model, state, psc: int, ws: Workspace | None = None) -> float:
-    """kappa of PSC ``psc`` at ``state`` (no virtual force): see the module docstring."""
-    from ua_env.physics.integrator import psc_amplification
-
-    ws = make_workspace(model) if ws is None else ws
-    return float(psc_amplification(model, ws, 0.0, np.asarray(state, dtype=np.float64), psc))
-
-
-def action_mask(model: Model, state, t: float = 0.0, ws: Workspace | None = None) -> np.ndarray:
-    """Boolean mask of the PSCs admissible at ``state`` and time ``t`` (True = allowed)."""
-    from ua_env.physics.integrator import admissible_into
-
-    ws = make_workspace(model) if ws is None else ws
-    out = np.zeros(model.psc_controlled.shape[0], dtype=np.bool_)
-    admissible_into(model, ws, t, np.asarray(state, dtype=np.float64), out)
-    return out

@@ -31,7 +31,6 @@ import math
 import numpy as np
 
 from ua_env.physics.jit import inline_kernel
-from ua_env.scenarios.scenario import Arm
 
 __all__ = [
     "ArmDynamics",
@@ -136,7 +135,9 @@ def joint_positions_into(lengths, cos_t, sin_t, out, n):
 class ArmDynamics:
     """The dynamics of one :class:`~ua_env.scenarios.scenario.Arm`, evaluated at single states.
 
-    A convenience for users and tests; the hot loops call the kernels directly.
+    A convenience for users and tests; the hot loops call the kernels directly. ``arm`` is
+    anything with the attributes of an ``Arm`` (``n_joints``, ``masses``, ``lengths``,
+    ``com``, ``inertias``): the physics core does not import the scenario package.
 
     >>> from ua_env import load_scenario
     >>> dyn = ArmDynamics(load_scenario("paper").arm)
@@ -144,7 +145,7 @@ class ArmDynamics:
     (3, 3)
     """
 
-    def __init__(self, arm: Arm):
+    def __init__(self, arm):
         self.arm = arm
         self.n = arm.n_joints
         self.lengths = np.asarray(arm.lengths, dtype=np.float64)

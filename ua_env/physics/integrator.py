@@ -31,12 +31,15 @@ from ua_env.physics.dynamics import (
     mass_matrix_into,
 )
 from ua_env.physics.jit import inline_kernel, kernel
+from ua_env.physics.model import Model, Workspace, make_workspace
 from ua_env.physics.outcome import Outcome
 from ua_env.physics.vsdm import add_virtual_force, joint_kinematics_into, min_clearance
 
 __all__ = [
+    "action_mask",
     "admissible_into",
     "advance",
+    "amplification",
     "clearance_at",
     "observe_into",
     "psc_amplification",
@@ -344,3 +347,20 @@ def observe_into(model, ws, t, x, out):
         out[base + 5 * i + 2] = best
         out[base + 5 * i + 3] = vx
         out[base + 5 * i + 4] = vy
+
+
+# Python wrappers for users and tests -------------------------------------------------
+
+
+def amplification(model: Model, state, psc: int, ws: Workspace | None = None) -> float:
+    """kappa of PSC ``psc`` at ``state`` (no virtual force); see ``physics.controllers``."""
+    ws = make_workspace(model) if ws is None else ws
+    return float(psc_amplification(model, ws, 0.0, np.asarray(state, dtype=np.float64), psc))
+
+
+def action_mask(model: Model, state, t: float = 0.0, ws: Workspace | None = None) -> np.ndarray:
+    """Boolean mask of the PSCs admissible at ``state`` and time ``t`` (True = allowed)."""
+    ws = make_workspace(model) if ws is None else ws
+    out = np.zeros(model.psc_controlled.shape[0], dtype=np.bool_)
+    admissible_into(model, ws, t, np.asarray(state, dtype=np.float64), out)
+    return out

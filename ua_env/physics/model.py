@@ -10,13 +10,16 @@ goes through these two functions.
 from __future__ import annotations
 
 from itertools import combinations
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from ua_env.physics.dynamics import coupling_matrix
 from ua_env.physics.jit import allocating_kernel
-from ua_env.scenarios.scenario import Circle, Polygon, Scenario, Segment
+from ua_env.scenarios.parts import Circle, Polygon, Segment
+
+if TYPE_CHECKING:  # the physics core reads a Scenario's fields; it never builds one.
+    from ua_env.scenarios.definition import Scenario
 
 __all__ = [
     "FORCE_MODEL_JACOBIAN",

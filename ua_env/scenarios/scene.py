@@ -36,13 +36,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pymunk
 
 from ua_env.physics.dynamics import ArmDynamics
-from ua_env.scenarios.scenario import Circle, Obstacle, Polygon, Scenario, ScenarioError, Segment
+from ua_env.scenarios.parts import Circle, Obstacle, Polygon, ScenarioError, Segment
+
+if TYPE_CHECKING:  # Scenario runs check_scenario_geometry: only the type is needed here.
+    from ua_env.scenarios.definition import Scenario
 
 __all__ = ["PROBE_RADIUS", "ClosestPoints", "Scene", "check_scenario_geometry"]
 

@@ -1,0 +1,144 @@
+"""The shape of the package, read from its source with ``ast`` (nothing is imported).
+
+* No import loops: the graph of ua_env modules, every ``import`` counted (also those inside
+  functions), has no cycle. An import under ``if TYPE_CHECKING:`` never runs and only names
+  a type, so it is no edge.
+* The physics core stays a core: no module of ``ua_env/physics`` imports gymnasium, pymunk or
+  matplotlib (or pygame), directly or through other ua_env modules.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "ua_env"
+HEAVY = ("gymnasium", "pymunk", "matplotlib", "pygame")
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _is_type_checking(node: ast.If) -> bool:
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def _imports(path: Path, module: str) -> set[str]:
+    """Every module ``path`` imports at run time (absolute names, from-imports resolved)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    is_package = path.name == "__init__.py"
+    found: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.If) and _is_type_checking(node):
+            for child in node.orelse:
+                visit(child)
+            return
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = module.split(".")
+                base = base[: len(base) - node.level + (1 if is_package else 0)]
+                source = ".".join(base + ([node.module] if node.module else []))
+            else:
+                source = node.module or ""
+            found.add(source)
+            # ``from ua_env.physics import model`` imports the module ua_env.physics.model.
+            found.update(f"{source}.{alias.name}" for alias in node.names)
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    return found
+
+
+def _graph() -> dict[str, set[str]]:
+    paths = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    graph = {}
+    for name, path in paths.items():
+        graph[name] = {m for m in _imports(path, name) if m in paths and m != name}
+    return graph
+
+
+def _external(name: str) -> set[str]:
+    path = next(p for p in PACKAGE.rglob("*.py") if _module_name(p) == name)
+    return {m.split(".")[0] for m in _imports(path, name)}
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of ``graph`` as a list of modules, or None (depth-first search)."""
+    state: dict[str, int] = {}  # 1 = on the current path, 2 = done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                return path[path.index(nxt) :] + [nxt]
+            if nxt not in state and (found := visit(nxt)):
+                return found
+        path.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (found := visit(node)):
+            return found
+    return None
+
+
+def _reachable(graph: dict[str, set[str]], start: str) -> set[str]:
+    seen, todo = {start}, [start]
+    while todo:
+        for nxt in graph[todo.pop()]:
+            if nxt not in seen:
+                seen.add(nxt)
+                todo.append(nxt)
+    return seen
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) is None
+
+
+def test_the_import_reader_sees_function_level_imports(tmp_path):
+    source = tmp_path / "mod.py"
+    source.write_text(
+        "from typing import TYPE_CHECKING\n"
+        "import numpy\n"
+        "if TYPE_CHECKING:\n"
+        "    from ua_env.scenarios.definition import Scenario\n"
+        "def f():\n"
+        "    from ua_env.physics import integrator\n"
+        "    from .model import compile_model\n"
+    )
+    found = _imports(source, "ua_env.physics.mod")
+    assert {"numpy", "ua_env.physics.integrator", "ua_env.physics.model"} <= found
+    assert "ua_env.scenarios.definition" not in found
+    assert "ua_env.envs.env" in _graph()["ua_env"]
+
+
+def test_no_import_loops():
+    cycle = _cycle(_graph())
+    assert cycle is None, "import loop: " + " -> ".join(cycle or [])
+
+
+@pytest.mark.parametrize(
+    "module", sorted(m for m in _graph() if m.startswith("ua_env.physics."))
+)
+def test_physics_imports_no_gym_pymunk_or_plotting(module):
+    graph = _graph()
+    # The package __init__ files run on import but are no part of the physics layering.
+    reached = {m for m in _reachable(graph, module) if m.count(".") >= 2}
+    heavy = {lib for m in reached for lib in _external(m) if lib in HEAVY}
+    assert not heavy, f"{module} reaches {sorted(heavy)} through {sorted(reached)}"
