@@ -5,6 +5,7 @@
   a type, so it is no edge.
 * The physics core stays a core: no module of ``ua_env/physics`` imports gymnasium, pymunk or
   matplotlib (or pygame), directly or through other ua_env modules.
+* No module is much over 500 lines, unless its docstring says why it reads better whole.
 """
 
 from __future__ import annotations
@@ -133,12 +134,27 @@ def test_no_import_loops():
     assert cycle is None, "import loop: " + " -> ".join(cycle or [])
 
 
-@pytest.mark.parametrize(
-    "module", sorted(m for m in _graph() if m.startswith("ua_env.physics."))
-)
+@pytest.mark.parametrize("module", sorted(m for m in _graph() if m.startswith("ua_env.physics.")))
 def test_physics_imports_no_gym_pymunk_or_plotting(module):
     graph = _graph()
     # The package __init__ files run on import but are no part of the physics layering.
     reached = {m for m in _reachable(graph, module) if m.count(".") >= 2}
     heavy = {lib for m in reached for lib in _external(m) if lib in HEAVY}
     assert not heavy, f"{module} reaches {sorted(heavy)} through {sorted(reached)}"
+
+
+#: Modules allowed past the size limit: each says why in its docstring.
+WHOLE = {"viz/arm_renderer.py"}
+MAX_LINES = 520  # "about 500"
+
+
+def test_modules_stay_under_the_size_limit():
+    sizes = {
+        p.relative_to(PACKAGE).as_posix(): len(p.read_text(encoding="utf-8").splitlines())
+        for p in PACKAGE.rglob("*.py")
+    }
+    too_big = {name: n for name, n in sizes.items() if n > MAX_LINES and name not in WHOLE}
+    assert not too_big, f"modules over {MAX_LINES} lines: {too_big}"
+    for name in WHOLE:
+        docstring = ast.get_docstring(ast.parse((PACKAGE / name).read_text(encoding="utf-8")))
+        assert "500 lines on purpose" in " ".join(docstring.split()), name

@@ -1,0 +1,92 @@
+"""What every figure of :mod:`ua_env.viz.plotting` shares: a matplotlib figure without pyplot,
+the atomic PNG writer, the colours and the labels of joints, methods and outcomes.
+
+The figures are drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas,
+never through :mod:`matplotlib.pyplot`: nothing opens a window, nothing needs a display,
+nothing is left in pyplot's list of open figures, and the caller's matplotlib backend is
+left alone. matplotlib is imported when a figure is first made.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ua_env.io.atomic import atomic_write
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from matplotlib.figure import Figure
+
+    from ua_env.rollouts.simulate import SimulationResult
+    from ua_env.scenarios.definition import Scenario
+
+#: Resolution of the PNG files [dots per inch].
+DPI = 120
+
+# One colour per joint (matplotlib's tab10 without its red, which the obstacles own).
+_JOINT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+# One colour per PSC in the switching strip: light enough to print numbers on.
+_PSC_COLOURS = ("#a6cee3", "#fdbf6f", "#b2df8a", "#cab2d6", "#fb9a99", "#ffff99", "#d9d9d9")
+_OBSTACLE = "#c83e34"
+_OBSTACLE_EDGE = "#962822"
+_DANGER = "#e2963c"
+_GOAL = "#2ca02c"
+_START = "#6f6f6f"
+_TIP = "#ff7f0e"
+_CLOSEST = "#d62728"
+_TEXT = "#404040"
+
+
+# --------------------------------------------------------------------------------------
+# matplotlib, without pyplot
+# --------------------------------------------------------------------------------------
+
+
+def _new_figure(figsize: tuple[float, float]) -> Figure:
+    """A figure on its own Agg canvas, or an ImportError that says how to get matplotlib."""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError as exc:
+        raise ImportError(
+            'matplotlib is needed for ua_env.viz.plotting; install it with pip install "ua-env[ga]"'
+        ) from exc
+    figure = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _save(figure: Figure, path: str | Path, dpi: float) -> Path:
+    path = Path(path)
+    if path.parent != Path():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    return atomic_write(
+        path, lambda handle: figure.savefig(handle, dpi=dpi, format="png", facecolor="white")
+    )
+
+
+def _joint_colour(i: int) -> str:
+    return _JOINT_COLOURS[i % len(_JOINT_COLOURS)]
+
+
+def _joint_name(scenario: Scenario, i: int) -> str:
+    name = f"$q_{{{i}}}$"
+    if i in scenario.arm.passive:
+        name += " (passive)"
+    return name
+
+
+def _method(result: SimulationResult) -> str:
+    return "VSDM" if result.virtual_force else "CTM (no virtual force)"
+
+
+def _outcome_text(result: SimulationResult) -> str:
+    """``completed`` or ``collision at t = 3.42 s``."""
+    if result.completed:
+        return result.outcome.label
+    return f"{result.outcome.label} at t = {result.times[-1]:.2f} s"
+
+
+def _angles_text(values: Sequence[float]) -> str:
+    return "(" + ", ".join(f"{v:.3f}" for v in values) + ")"
