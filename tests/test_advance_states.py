@@ -108,6 +108,8 @@ def test_inputs_are_not_modified():
         (np.zeros((2, 6)), 0, [0, 1, 2], ValueError, "3 PSC indices for 2 states"),
         (np.zeros((2, 6)), 0, [[0], [1]], ValueError, "one PSC index per row"),
         (np.zeros((1, 6)), 0, 1.5, TypeError, "integer array"),
+        (np.zeros((1, 6)), 0, [2.0], TypeError, "dtype float64"),
+        (np.zeros((3, 6)), 0, [0, 1, 5], ValueError, r"pscs\[2\] = 5"),
     ],
 )
 def test_bad_input_is_named(states, interval, pscs, error, message):

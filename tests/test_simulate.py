@@ -160,7 +160,9 @@ def test_accepts_name_path_and_scenario(tmp_path):
 def test_validate_sequence():
     out = validate_sequence([0, 1, 2], 3, 3)
     assert out.dtype == np.int64 and out.tolist() == [0, 1, 2]
-    assert validate_sequence(np.array([2.0, 0.0]), 2, 3).tolist() == [2, 0]
+    # One contract for every PSC index (ua_env.io.pscs): whole-number floats are refused.
+    with pytest.raises(TypeError, match="dtype float64"):
+        validate_sequence(np.array([2.0, 0.0]), 2, 3)
     assert validate_sequence(np.array([1, 2], dtype=np.uint8), 2, 3).tolist() == [1, 2]
     with pytest.raises(ValueError, match=r"shape \(3,\)"):
         validate_sequence([0, 1], 3, 3)
@@ -189,9 +191,13 @@ def test_simulate_validates_its_sequence():
         simulate("paper", [2.5] * 20)
     with pytest.raises(TypeError):
         simulate("paper", [True] * 20)
-    # integral floats are accepted and mean the same
+    # whole-number floats are refused too (one contract, ua_env.io.pscs), naming the dtype
+    with pytest.raises(TypeError, match="dtype float64"):
+        simulate("paper", [2.0] * 20)
+    # numpy integers of any width are accepted and mean the same
     np.testing.assert_array_equal(
-        simulate("paper", [2.0] * 20).states, simulate("paper", COMPLETES).states
+        simulate("paper", np.array(COMPLETES, dtype=np.uint8)).states,
+        simulate("paper", COMPLETES).states,
     )
 
 

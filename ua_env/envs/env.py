@@ -5,13 +5,13 @@ from __future__ import annotations
 import math
 import warnings
 from pathlib import Path
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from ua_env.envs.observation import observation_bounds, observation_size
+from ua_env.io.pscs import check_psc
 from ua_env.physics.integrator import (
     NO_OBSTACLE,
     admissible_into,
@@ -219,26 +219,6 @@ class UnderactuatedAvoidEnv(gym.Env):
         admissible_into(self.model, self._ws, t, self._state, self._mask)
         return self._mask.copy()
 
-    def _check_action(self, action: Any) -> int:
-        value = action
-        if isinstance(value, np.ndarray):
-            if value.size != 1:
-                raise ValueError(
-                    f"action must be a single PSC index, got an array of shape {value.shape}"
-                )
-            value = value.reshape(()).item() if value.dtype.kind in "iu" else value
-        if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
-            raise TypeError(
-                f"action must be an integer PSC index in 0 .. {self.n_controllers - 1}, "
-                f"got {action!r} of type {type(action).__name__}"
-            )
-        if not 0 <= int(value) < self.n_controllers:
-            raise ValueError(
-                f"action {int(value)} is outside Discrete({self.n_controllers}): "
-                f"valid PSC indices are 0 .. {self.n_controllers - 1}"
-            )
-        return int(value)
-
     def _info(self, interval_energy: float, interval_clearance: float, steps_run: int) -> dict:
         interval = self._torques[self._steps - steps_run : self._steps]
         # Fixed shapes, so that Gymnasium's SyncVectorEnv can batch the infos.
@@ -327,7 +307,7 @@ class UnderactuatedAvoidEnv(gym.Env):
             raise RuntimeError(
                 f"the episode has ended (outcome {self._outcome.label!r}); call reset() first"
             )
-        psc = self._check_action(action)
+        psc = check_psc(action, self.n_controllers)
         model = self.model
         status, energy, steps_run, clear = advance(
             model,

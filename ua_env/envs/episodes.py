@@ -20,6 +20,7 @@ import numpy as np
 from numba import prange
 
 from ua_env.envs.observation import observation_bounds, observation_size
+from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import (
     NO_OBSTACLE,
     admissible_into,
@@ -210,24 +211,12 @@ class EpisodeBatch:
         self._fresh = False
 
     def check_actions(self, actions) -> np.ndarray:
-        """Validate a batch of actions: shape (E,), integer, each in 0 .. P-1."""
-        array = np.asarray(actions)
-        if array.dtype == np.bool_ or not np.issubdtype(array.dtype, np.integer):
-            raise TypeError(
-                f"actions must be integer PSC indices, got dtype {array.dtype} ({actions!r})"
-            )
-        if array.shape != (self.num_envs,):
-            raise ValueError(
-                f"actions must have shape ({self.num_envs},), one per env, got {array.shape}"
-            )
-        bad = np.flatnonzero((array < 0) | (array >= self.n_controllers))
-        if bad.size:
-            e = int(bad[0])
-            raise ValueError(
-                f"actions[{e}] = {array[e]} is outside Discrete({self.n_controllers}): "
-                f"valid PSC indices are 0 .. {self.n_controllers - 1}"
-            )
-        return np.ascontiguousarray(array, dtype=np.int64)
+        """Validate a batch of actions: shape (E,), integer, each in 0 .. P-1 (the contract
+        of :mod:`ua_env.io.pscs`)."""
+        return check_pscs(
+            actions, self.n_controllers, name="actions", shape=(self.num_envs,),
+            meaning=", one per env",
+        )  # fmt: skip
 
     def step(self, actions: np.ndarray, active: np.ndarray) -> dict[str, np.ndarray]:
         """Advance the ``active`` episodes (bool mask) by one interval with ``actions``.

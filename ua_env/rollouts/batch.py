@@ -23,6 +23,7 @@ import numba
 import numpy as np
 from numba import prange
 
+from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import NO_OBSTACLE, advance, rollout
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import make_workspace
@@ -40,31 +41,15 @@ __all__ = [
 
 
 def validate_sequences(sequences, n_intervals: int, n_controllers: int) -> np.ndarray:
-    """Check a (B, K) array of PSC indices and return it as C-contiguous int64.
-
-    Raises ``TypeError`` for a non-integer dtype, ``ValueError`` for a wrong shape, an empty
-    batch or an index out of range (naming the first offending row and column).
-    """
-    array = np.asarray(sequences)
-    if array.size == 0:  # before the dtype check: np.asarray([]) is float64
-        raise ValueError(f"sequences is empty (shape {array.shape}): give at least one row")
-    if array.dtype == np.bool_ or not np.issubdtype(array.dtype, np.integer):
-        raise TypeError(
-            f"sequences must be an integer array of PSC indices, got dtype {array.dtype}"
-        )
-    if array.ndim != 2 or array.shape[1] != n_intervals:
-        raise ValueError(
-            f"sequences must have shape (B, {n_intervals}): one row of K = {n_intervals} PSC "
-            f"indices per rollout; got shape {array.shape}"
-        )
-    bad = np.argwhere((array < 0) | (array >= n_controllers))
-    if bad.size:
-        row, col = (int(v) for v in bad[0])
-        raise ValueError(
-            f"sequences[{row}, {col}] = {array[row, col]} is not a PSC index: "
-            f"valid are 0 .. {n_controllers - 1}"
-        )
-    return np.ascontiguousarray(array, dtype=np.int64)
+    """Check a (B, K) array of PSC indices and return it as C-contiguous int64; see
+    :mod:`ua_env.io.pscs` for the contract (integers only, the first bad row and column named)."""
+    return check_pscs(
+        sequences,
+        n_controllers,
+        name="sequences",
+        shape=("B", n_intervals),
+        meaning=f": one row of K = {n_intervals} PSC indices per rollout",
+    )
 
 
 @parallel_kernel
@@ -291,6 +276,7 @@ def advance_states(
         psc = psc.reshape(1)
     if psc.ndim != 1:
         raise ValueError(f"pscs must be one PSC index per row, got shape {psc.shape}")
+    psc = check_pscs(psc, p, name="pscs", shape=("B",))
     if x.shape[0] == 1 and psc.shape[0] > 1:
         x = np.repeat(x, psc.shape[0], axis=0)
     elif psc.shape[0] == 1:
@@ -299,7 +285,7 @@ def advance_states(
         raise ValueError(
             f"{psc.shape[0]} PSC indices for {x.shape[0]} states: give one per state, or one"
         )
-    psc = validate_sequences(psc[:, None], 1, p)[:, 0].copy()
+    psc = np.ascontiguousarray(psc)
     rows = x.shape[0]
     x = np.ascontiguousarray(x)
     out_state = np.empty((rows, n2))

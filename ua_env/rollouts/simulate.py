@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import NO_OBSTACLE, rollout
 from ua_env.physics.model import Model, compile_model, make_workspace
 from ua_env.physics.outcome import Outcome, penalised_score
@@ -34,32 +35,15 @@ def model_for(scenario: Scenario | str | Path) -> tuple[Scenario, Model]:
 
 
 def validate_sequence(sequence, n_intervals: int, n_controllers: int) -> np.ndarray:
-    """Check a PSC sequence and return it as an int64 array of length ``n_intervals``.
-
-    Raises ``TypeError`` for non-integer entries and ``ValueError`` for a wrong length or an
-    index outside ``0 .. n_controllers - 1``, naming the offending entry.
-    """
-    array = np.asarray(sequence)
-    if array.dtype == np.bool_ or not (
-        np.issubdtype(array.dtype, np.integer)
-        or (np.issubdtype(array.dtype, np.floating) and np.all(np.mod(array, 1) == 0))
-    ):
-        raise TypeError(
-            f"a PSC sequence must hold integer controller indices, got dtype {array.dtype}"
-        )
-    if array.ndim != 1 or array.shape[0] != n_intervals:
-        raise ValueError(
-            f"a PSC sequence needs one index per switching interval: shape ({n_intervals},), "
-            f"got {array.shape}"
-        )
-    array = array.astype(np.int64)
-    bad = np.flatnonzero((array < 0) | (array >= n_controllers))
-    if bad.size:
-        i = int(bad[0])
-        raise ValueError(
-            f"sequence[{i}] = {array[i]} is not a PSC index: valid are 0 .. {n_controllers - 1}"
-        )
-    return array
+    """Check one PSC sequence (K integer indices) and return it as int64; see
+    :mod:`ua_env.io.pscs` for the contract (integers only, the first bad position named)."""
+    return check_pscs(
+        sequence,
+        n_controllers,
+        name="sequence",
+        shape=(n_intervals,),
+        meaning=": one PSC index per switching interval",
+    )
 
 
 @dataclass(frozen=True)
