@@ -10,17 +10,17 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ua_env.envs.episode_rules import RUNNING, play_interval
 from ua_env.envs.observation import observation_bounds, observation_size
 from ua_env.io.pscs import check_psc
 from ua_env.physics.integrator import (
     NO_OBSTACLE,
     admissible_into,
-    advance,
     clearance_at,
     observe_into,
 )
 from ua_env.physics.model import make_workspace
-from ua_env.physics.outcome import Outcome, check_reward_scale, failure_penalty, penalised_score
+from ua_env.physics.outcome import Outcome, check_reward_scale
 from ua_env.rollouts.simulate import model_for
 from ua_env.scenarios.layouts import LayoutSettings, random_layout, seeded_layout
 from ua_env.scenarios.scenario import Scenario
@@ -308,42 +308,18 @@ class UnderactuatedAvoidEnv(gym.Env):
                 f"the episode has ended (outcome {self._outcome.label!r}); call reset() first"
             )
         psc = check_psc(action, self.n_controllers)
-        model = self.model
-        status, energy, steps_run, clear = advance(
-            model,
-            self._ws,
-            self._state,
-            self._steps,
-            psc,
-            model.steps_per_interval,
-            self.virtual_force,
-            self._states,
-            self._clearances,
-            self._torques,
-        )
-        self._steps += steps_run
-        self._energy += energy
-        interval_clearance = math.inf if clear >= NO_OBSTACLE else float(clear)
-        self._min_clearance = min(self._min_clearance, interval_clearance)
-        reward = -energy
-        terminated = False
-        if status != 0:
-            self._outcome = Outcome(status)
-            reward -= failure_penalty(
-                self._energy, self._steps, model.n_steps, model.step_cost_bound
-            )
-            terminated = True
-        elif self._steps >= model.n_steps:
-            self._outcome = Outcome.COMPLETED
-            terminated = True
+        (self._steps, self._energy, self._min_clearance, steps_run, energy, interval_clearance,
+         reward, outcome, score) = play_interval(
+            self.model, self._ws, self._state, self._steps, self._energy, self._min_clearance,
+            psc, self.virtual_force, self._states, self._clearances, self._torques,
+        )  # fmt: skip
+        terminated = outcome != RUNNING
+        if terminated:
+            self._outcome = Outcome(outcome)
         self._needs_reset = terminated
         info = self._info(energy, interval_clearance, steps_run)
         if terminated:
-            info["score"] = float(
-                penalised_score(
-                    self._energy, status, self._steps, model.n_steps, model.step_cost_bound
-                )
-            )
+            info["score"] = float(score)
         if self.render_mode == "human":
             self.render()
         return self._observation(), reward * self.reward_scale, terminated, False, info

@@ -19,25 +19,22 @@ import numba
 import numpy as np
 from numba import prange
 
+from ua_env.envs.episode_rules import RUNNING, _play_interval
 from ua_env.envs.observation import observation_bounds, observation_size
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import (
     NO_OBSTACLE,
     admissible_into,
-    advance,
     clearance_at,
     observe_into,
 )
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, make_workspace
-from ua_env.physics.outcome import Outcome, failure_penalty, penalised_score
+from ua_env.physics.outcome import Outcome, penalised_score
 from ua_env.rollouts.simulate import model_for
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["EpisodeBatch", "RUNNING"]
-
-#: ``EpisodeBatch.outcome`` of an episode that has not ended.
-RUNNING = -1
 
 #: Label of each ``EpisodeBatch.outcome`` value, indexed by value + 1.
 _LABELS = np.array(["running"] + [o.label for o in Outcome], dtype=object)
@@ -66,26 +63,14 @@ def _step_rows(model, states, steps, intervals, energy, min_clear, outcome, acti
             interval_energy = 0.0
             clear = math.inf
             if active[e]:
-                status, interval_energy, done, clear = advance(
-                    model, ws, states[e], steps[e], actions[e], model.steps_per_interval,
+                (steps[e], energy[e], min_clear[e], _steps_run, interval_energy, clear, reward,
+                 ended, _score) = _play_interval(
+                    model, ws, states[e], steps[e], energy[e], min_clear[e], actions[e],
                     virtual_force, no_states, no_clear, no_torque,
                 )  # fmt: skip
-                if clear >= NO_OBSTACLE:
-                    clear = math.inf
-                steps[e] += done
                 intervals[e] += 1
-                energy[e] += interval_energy
-                if clear < min_clear[e]:
-                    min_clear[e] = clear
-                reward = -interval_energy
-                if status != 0:
-                    reward -= failure_penalty(
-                        energy[e], steps[e], model.n_steps, model.step_cost_bound
-                    )
-                    outcome[e] = status
-                    terminated = True
-                elif steps[e] >= model.n_steps:
-                    outcome[e] = 0
+                if ended != RUNNING:
+                    outcome[e] = ended
                     terminated = True
                 # as gym.make's TimeLimit: the limit fires on its step even if the episode ended
                 truncated = max_episode_steps > 0 and intervals[e] >= max_episode_steps

@@ -1,0 +1,71 @@
+"""The rules of an episode, written once for the scalar env and the vector engine.
+
+One call of :func:`play_interval` is one env step: it holds a PSC for one switching interval
+(:func:`ua_env.physics.integrator.advance`) and applies the episode's rules to what happened
+(docs/env.md, docs/outcomes.md):
+
+* the **reward** is minus the interval's energy (the step costs of eq. (21));
+* if the interval **failed** (collision, singular PSC, divergence), the reward also loses
+  :func:`~ua_env.physics.outcome.failure_penalty`, so that the episode's return is minus its
+  penalised score, and the episode ends with that outcome;
+* otherwise the episode ends **completed** when it has run the whole horizon;
+* the **score** so far is :func:`~ua_env.physics.outcome.penalised_score` of the totals.
+
+:class:`~ua_env.envs.env.UnderactuatedAvoidEnv` calls :func:`play_interval` from Python;
+:class:`~ua_env.envs.episodes.EpisodeBatch` inlines :func:`_play_interval` into its parallel
+loop. The same compiled code runs in both, so they agree to the last bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ua_env.physics.integrator import NO_OBSTACLE, advance
+from ua_env.physics.jit import inline_kernel, kernel
+from ua_env.physics.outcome import failure_penalty, penalised_score
+
+__all__ = ["RUNNING", "play_interval"]
+
+#: The outcome of an episode that has not ended (the ended ones are Outcome values).
+RUNNING = -1
+
+
+@inline_kernel
+def _play_interval(model, ws, x, steps, energy, min_clear, psc, virtual_force, states,
+                   clearances, torques):  # fmt: skip
+    """:func:`play_interval`, inlined into compiled callers."""
+    status, interval_energy, steps_run, clear = advance(
+        model, ws, x, steps, psc, model.steps_per_interval, virtual_force, states, clearances,
+        torques,
+    )  # fmt: skip
+    if clear >= NO_OBSTACLE:
+        clear = math.inf
+    steps += steps_run
+    energy += interval_energy
+    if clear < min_clear:
+        min_clear = clear
+    reward = -interval_energy
+    outcome = RUNNING
+    if status != 0:
+        reward -= failure_penalty(energy, steps, model.n_steps, model.step_cost_bound)
+        outcome = status
+    elif steps >= model.n_steps:
+        outcome = 0
+    score = penalised_score(energy, max(outcome, 0), steps, model.n_steps, model.step_cost_bound)
+    return steps, energy, min_clear, steps_run, interval_energy, clear, reward, outcome, score
+
+
+@kernel
+def play_interval(model, ws, x, steps, energy, min_clear, psc, virtual_force, states,
+                  clearances, torques):  # fmt: skip
+    """One env step of an episode at ``steps`` RK4 steps with totals ``energy``, ``min_clear``.
+
+    Advances the state ``x`` in place by one interval under PSC ``psc`` (recording into
+    ``states``, ``clearances``, ``torques`` as :func:`~ua_env.physics.integrator.advance`
+    does) and returns ``(steps, energy, min_clear, steps_run, interval_energy,
+    interval_clearance, reward, outcome, score)``: the new totals, the interval's own figures
+    (clearances in metres, inf without obstacles), the unscaled reward, the outcome
+    (:data:`RUNNING` while the episode goes on, else an Outcome value) and the score so far.
+    """
+    return _play_interval(model, ws, x, steps, energy, min_clear, psc, virtual_force, states,
+                          clearances, torques)  # fmt: skip
