@@ -14,10 +14,10 @@ from ua_env.envs.episode_rules import RUNNING, play_interval
 from ua_env.envs.observation import observation_bounds, observation_size
 from ua_env.io.pscs import check_psc
 from ua_env.physics.integrator import (
-    NO_OBSTACLE,
     admissible_into,
     clearance_at,
     observe_into,
+    reported_clearance,
 )
 from ua_env.physics.model import make_workspace
 from ua_env.physics.outcome import Outcome, check_reward_scale
@@ -254,7 +254,7 @@ class UnderactuatedAvoidEnv(gym.Env):
         self._steps = 0
         self._energy = 0.0
         clear = clearance_at(model, self._ws, 0.0, self._state)
-        self._min_clearance = math.inf if clear >= NO_OBSTACLE else float(clear)
+        self._min_clearance = float(reported_clearance(clear))
         self._states[0] = self._state
         self._clearances[0] = clear
         self._outcome = None

@@ -18,9 +18,7 @@ loop. The same compiled code runs in both, so they agree to the last bit.
 
 from __future__ import annotations
 
-import math
-
-from ua_env.physics.integrator import NO_OBSTACLE, advance
+from ua_env.physics.integrator import advance, reported_clearance
 from ua_env.physics.jit import inline_kernel, kernel
 from ua_env.physics.outcome import failure_penalty, penalised_score
 
@@ -38,8 +36,7 @@ def _play_interval(model, ws, x, steps, energy, min_clear, psc, virtual_force, s
         model, ws, x, steps, psc, model.steps_per_interval, virtual_force, states, clearances,
         torques,
     )  # fmt: skip
-    if clear >= NO_OBSTACLE:
-        clear = math.inf
+    clear = reported_clearance(clear)
     steps += steps_run
     energy += interval_energy
     if clear < min_clear:

@@ -23,10 +23,10 @@ from ua_env.envs.episode_rules import RUNNING, _play_interval
 from ua_env.envs.observation import observation_bounds, observation_size
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import (
-    NO_OBSTACLE,
     admissible_into,
     clearance_at,
     observe_into,
+    reported_clearance,
 )
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, make_workspace
@@ -162,7 +162,7 @@ class EpisodeBatch:
         self._fresh = False
         self._chunks = min(num_envs, numba.get_num_threads())
         start_clearance = clearance_at(model, make_workspace(model), 0.0, model.start.copy())
-        self._start_clearance = np.inf if start_clearance >= NO_OBSTACLE else start_clearance
+        self._start_clearance = reported_clearance(start_clearance)
         assert self.states.shape == (num_envs, n2)
 
     @classmethod

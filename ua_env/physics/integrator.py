@@ -43,6 +43,7 @@ __all__ = [
     "clearance_at",
     "observe_into",
     "psc_amplification",
+    "reported_clearance",
     "rk4_step",
     "rollout",
     "state_derivative",
@@ -53,7 +54,8 @@ COLLISION = Outcome.COLLISION.value
 SINGULAR = Outcome.SINGULAR.value
 DIVERGED = Outcome.DIVERGED.value
 
-#: Sentinel clearance of a scene without obstacles [m].
+#: Sentinel clearance of a scene without obstacles [m], inside the compiled core only:
+#: :func:`reported_clearance` turns it into inf wherever a clearance leaves the core.
 NO_OBSTACLE = 1e300
 
 
@@ -165,6 +167,16 @@ def rk4_step(model, ws, t, x, psc, virtual_force, torque_out):
     Returns False if the PSC was inadmissible at any stage.
     """
     return _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, False, model.n, model.m)
+
+
+@inline_kernel
+def reported_clearance(clearance):
+    """A clearance as the core's users see it: inf for :data:`NO_OBSTACLE` (no obstacles).
+
+    The one place the sentinel is converted: every result, info dict and episode array
+    that reports a minimum clearance goes through this, from compiled code or from Python.
+    """
+    return math.inf if clearance >= NO_OBSTACLE else clearance
 
 
 @inline_kernel

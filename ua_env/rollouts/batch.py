@@ -15,7 +15,6 @@ variable choose how many (default: all cores).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +23,7 @@ import numpy as np
 from numba import prange
 
 from ua_env.io.pscs import check_pscs
-from ua_env.physics.integrator import NO_OBSTACLE, advance, rollout
+from ua_env.physics.integrator import advance, reported_clearance, rollout
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import make_workspace
 from ua_env.physics.outcome import Outcome, penalised_score
@@ -71,7 +70,7 @@ def _rollout_rows(model, sequences, virtual_force, record, chunks, out_status, o
             out_status[b] = status
             out_energy[b] = energy
             out_steps[b] = steps
-            out_clear[b] = clear
+            out_clear[b] = reported_clearance(clear)
             for i in range(n2):
                 out_final[b, i] = x[i]
             if record:
@@ -154,7 +153,6 @@ def simulate_batch(
         clear, final, traj,
     )  # fmt: skip
     score = _scores(energy, status, steps, model.n_steps, model.step_cost_bound)
-    clear[clear >= NO_OBSTACLE] = math.inf
     return BatchResult(
         outcome=status.astype(np.int8),
         energy=energy,
@@ -196,7 +194,7 @@ def _advance_rows(model, states, step, pscs, virtual_force, chunks, out_state, o
                 out_state[b, i] = x[i]
             out_status[b] = status
             out_energy[b] = energy
-            out_clear[b] = clear
+            out_clear[b] = reported_clearance(clear)
 
 
 @dataclass(frozen=True)
@@ -297,7 +295,6 @@ def advance_states(
         model, x, interval * model.steps_per_interval, psc, bool(virtual_force), chunks,
         out_state, status, energy, clear,
     )  # fmt: skip
-    clear[clear >= NO_OBSTACLE] = math.inf
     return IntervalResult(
         state=out_state, outcome=status.astype(np.int8), energy=energy, min_clearance=clear
     )

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ua_env.io.pscs import check_pscs
-from ua_env.physics.integrator import NO_OBSTACLE, rollout
+from ua_env.physics.integrator import reported_clearance, rollout
 from ua_env.physics.model import Model, compile_model, make_workspace
 from ua_env.physics.outcome import Outcome, penalised_score
 from ua_env.scenarios.scenario import Scenario, load_scenario
@@ -170,7 +170,7 @@ def simulate(
         energy=float(energy),
         score=float(score),
         steps=int(steps),
-        min_clearance=math.inf if min_clear >= NO_OBSTACLE else float(min_clear),
+        min_clearance=float(reported_clearance(min_clear)),
         times=np.arange(steps + 1) * model.time_step,
         states=states[: steps + 1],
         clearances=clearances[: steps + 1],
