@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ua_env import advance_states
-from ua_env.rollouts.simulate import model_for
+from ua_env.physics.model import model_for
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["BoundLevel", "BoundResult", "sequences_within"]

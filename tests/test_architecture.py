@@ -4,7 +4,9 @@
   functions), has no cycle. An import under ``if TYPE_CHECKING:`` never runs and only names
   a type, so it is no edge.
 * The physics core stays a core: no module of ``ua_env/physics`` imports gymnasium, pymunk or
-  matplotlib (or pygame), directly or through other ua_env modules.
+  matplotlib (or pygame), and importing one loads none of them through other ua_env modules
+  (module-level imports followed transitively; ``model_for`` loads scenario files, and with
+  them pymunk, only when it is called with a name).
 * No module is much over 500 lines, unless its docstring says why it reads better whole.
 """
 
@@ -31,13 +33,16 @@ def _is_type_checking(node: ast.If) -> bool:
     )
 
 
-def _imports(path: Path, module: str) -> set[str]:
-    """Every module ``path`` imports at run time (absolute names, from-imports resolved)."""
+def _imports(path: Path, module: str, *, top_level_only: bool = False) -> set[str]:
+    """Every module ``path`` imports at run time (absolute names, from-imports resolved);
+    with ``top_level_only``, only those its import runs (none inside functions)."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     is_package = path.name == "__init__.py"
     found: set[str] = set()
 
     def visit(node: ast.AST) -> None:
+        if top_level_only and isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            return
         if isinstance(node, ast.If) and _is_type_checking(node):
             for child in node.orelse:
                 visit(child)
@@ -61,17 +66,18 @@ def _imports(path: Path, module: str) -> set[str]:
     return found
 
 
-def _graph() -> dict[str, set[str]]:
+def _graph(*, top_level_only: bool = False) -> dict[str, set[str]]:
     paths = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
     graph = {}
     for name, path in paths.items():
-        graph[name] = {m for m in _imports(path, name) if m in paths and m != name}
+        found = _imports(path, name, top_level_only=top_level_only)
+        graph[name] = {m for m in found if m in paths and m != name}
     return graph
 
 
-def _external(name: str) -> set[str]:
+def _external(name: str, *, top_level_only: bool = False) -> set[str]:
     path = next(p for p in PACKAGE.rglob("*.py") if _module_name(p) == name)
-    return {m.split(".")[0] for m in _imports(path, name)}
+    return {m.split(".")[0] for m in _imports(path, name, top_level_only=top_level_only)}
 
 
 def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
@@ -126,6 +132,11 @@ def test_the_import_reader_sees_function_level_imports(tmp_path):
     found = _imports(source, "ua_env.physics.mod")
     assert {"numpy", "ua_env.physics.integrator", "ua_env.physics.model"} <= found
     assert "ua_env.scenarios.definition" not in found
+    assert _imports(source, "ua_env.physics.mod", top_level_only=True) == {
+        "typing",
+        "typing.TYPE_CHECKING",
+        "numpy",
+    }
     assert "ua_env.envs.env" in _graph()["ua_env"]
 
 
@@ -136,11 +147,13 @@ def test_no_import_loops():
 
 @pytest.mark.parametrize("module", sorted(m for m in _graph() if m.startswith("ua_env.physics.")))
 def test_physics_imports_no_gym_pymunk_or_plotting(module):
-    graph = _graph()
+    direct = {lib for lib in _external(module) if lib in HEAVY}
+    assert not direct, f"{module} imports {sorted(direct)}"
+    graph = _graph(top_level_only=True)
     # The package __init__ files run on import but are no part of the physics layering.
     reached = {m for m in _reachable(graph, module) if m.count(".") >= 2}
-    heavy = {lib for m in reached for lib in _external(m) if lib in HEAVY}
-    assert not heavy, f"{module} reaches {sorted(heavy)} through {sorted(reached)}"
+    heavy = {lib for m in reached for lib in _external(m, top_level_only=True) if lib in HEAVY}
+    assert not heavy, f"importing {module} loads {sorted(heavy)} through {sorted(reached)}"
 
 
 #: Modules allowed past the size limit: each says why in its docstring.

@@ -21,8 +21,8 @@ from ua_env import (
     simulate,
     simulate_batch,
 )
+from ua_env.physics.model import model_for
 from ua_env.rollouts.batch import validate_sequences
-from ua_env.rollouts.simulate import model_for
 
 REPO = Path(__file__).resolve().parents[1]
 BUILTINS = builtin_scenarios()

@@ -11,9 +11,8 @@ import numpy as np
 import pytest
 
 from ua_env.physics.integrator import _advance, advance
-from ua_env.physics.model import make_workspace
+from ua_env.physics.model import make_workspace, model_for
 from ua_env.physics.outcome import Outcome
-from ua_env.rollouts.simulate import model_for
 
 
 def _run(kernel, model, x0, step, psc, virtual_force, *shape):

@@ -19,9 +19,8 @@ from ua_env.physics.integrator import (
     observe_into,
     reported_clearance,
 )
-from ua_env.physics.model import make_workspace
+from ua_env.physics.model import make_workspace, model_for
 from ua_env.physics.outcome import Outcome, check_reward_scale
-from ua_env.rollouts.simulate import model_for
 from ua_env.scenarios.layouts import LayoutSettings, random_layout, seeded_layout
 from ua_env.scenarios.scenario import Scenario
 

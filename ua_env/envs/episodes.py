@@ -29,9 +29,8 @@ from ua_env.physics.integrator import (
     reported_clearance,
 )
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
-from ua_env.physics.model import Model, make_workspace
+from ua_env.physics.model import Model, make_workspace, model_for
 from ua_env.physics.outcome import Outcome, penalised_score
-from ua_env.rollouts.simulate import model_for
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["EpisodeBatch", "RUNNING"]
@@ -114,7 +113,7 @@ class EpisodeBatch:
 
     Args:
         scenario: the scenario.
-        model: its compiled model (:func:`ua_env.rollouts.simulate.model_for`).
+        model: its compiled model (:func:`ua_env.physics.model.model_for`).
         num_envs: the number of episodes, E.
         virtual_force: VSDM on (default) or off.
         max_episode_steps: truncate episodes after this many intervals (None: only the

@@ -9,7 +9,9 @@ goes through these two functions.
 
 from __future__ import annotations
 
+import functools
 from itertools import combinations
+from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -33,6 +35,7 @@ __all__ = [
     "Workspace",
     "compile_model",
     "make_workspace",
+    "model_for",
     "psc_subsets",
 ]
 
@@ -205,6 +208,26 @@ def compile_model(scenario: Scenario) -> Model:
         n_intervals=scenario.n_intervals,
         step_cost_bound=step_cost_bound,
     )
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_model(scenario: Scenario) -> Model:
+    return compile_model(scenario)
+
+
+def model_for(scenario: Scenario | str | Path) -> tuple[Scenario, Model]:
+    """The scenario (loaded if a name or a path) and its compiled model, cached per scenario.
+
+    Scenarios are frozen and hashable, so every env, batch and solver of one scenario shares
+    one :class:`Model`; the kernels' types do not depend on the number of obstacles, so a
+    new layout compiles no code either.
+    """
+    # Imported here: loading files is the scenario package's job (and brings pymunk), which
+    # importing the physics core should not.
+    from ua_env.scenarios.toml_io import load_scenario
+
+    scenario = load_scenario(scenario)
+    return scenario, _cached_model(scenario)
 
 
 @allocating_kernel

@@ -25,9 +25,8 @@ from numba import prange
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import advance, reported_clearance, rollout
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
-from ua_env.physics.model import make_workspace
+from ua_env.physics.model import make_workspace, model_for
 from ua_env.physics.outcome import Outcome, penalised_score
-from ua_env.rollouts.simulate import model_for
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = [

@@ -7,7 +7,6 @@ numbers to the last bit.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,22 +15,11 @@ import numpy as np
 
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import reported_clearance, rollout
-from ua_env.physics.model import Model, compile_model, make_workspace
+from ua_env.physics.model import make_workspace, model_for
 from ua_env.physics.outcome import Outcome, penalised_score
-from ua_env.scenarios.scenario import Scenario, load_scenario
+from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["SimulationResult", "simulate", "validate_sequence"]
-
-
-@functools.lru_cache(maxsize=64)
-def _cached_model(scenario: Scenario) -> Model:
-    return compile_model(scenario)
-
-
-def model_for(scenario: Scenario | str | Path) -> tuple[Scenario, Model]:
-    """The scenario (loaded if a name or path) and its compiled model, cached per scenario."""
-    scenario = load_scenario(scenario)
-    return scenario, _cached_model(scenario)
 
 
 def validate_sequence(sequence, n_intervals: int, n_controllers: int) -> np.ndarray:
