@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import NamedTuple
 
 import numba
 import numpy as np
+from gymnasium import spaces
 from numba import prange
 
 from ua_env.envs.episode_rules import RUNNING, _play_interval
@@ -30,10 +32,10 @@ from ua_env.physics.integrator import (
 )
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, make_workspace, model_for
-from ua_env.physics.outcome import Outcome, penalised_score
+from ua_env.physics.outcome import Outcome, check_reward_scale, penalised_score
 from ua_env.scenarios.scenario import Scenario
 
-__all__ = ["EpisodeBatch", "RUNNING"]
+__all__ = ["RUNNING", "EpisodeBatch", "VectorEnvSetup", "vector_env_setup"]
 
 #: Label of each ``EpisodeBatch.outcome`` value, indexed by value + 1.
 _LABELS = np.array(["running"] + [o.label for o in Outcome], dtype=object)
@@ -259,3 +261,32 @@ class EpisodeBatch:
     def outcome_labels(self) -> np.ndarray:
         """(E,) labels: "running", or the Outcome label of an ended episode."""
         return _LABELS[self.outcome + 1]
+
+
+class VectorEnvSetup(NamedTuple):
+    """What both vector envs are built from (see :func:`vector_env_setup`)."""
+
+    episodes: EpisodeBatch
+    reward_scale: float
+    single_observation_space: spaces.Box
+    single_action_space: spaces.Discrete
+
+
+def vector_env_setup(
+    num_envs: int,
+    scenario: Scenario | str | Path,
+    *,
+    virtual_force: bool,
+    reward_scale: float,
+    max_episode_steps: int | None,
+) -> VectorEnvSetup:
+    """The episode batch, the checked reward scale and one sub-env's spaces: the constructor
+    setup that the Gymnasium vector env and the SB3 VecEnv share."""
+    reward_scale = check_reward_scale(reward_scale)
+    episodes = EpisodeBatch.for_scenario(
+        scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps
+    )
+    observation_space = spaces.Box(episodes.obs_low, episodes.obs_high, dtype=np.float32)
+    return VectorEnvSetup(
+        episodes, reward_scale, observation_space, spaces.Discrete(episodes.n_controllers)
+    )

@@ -19,11 +19,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from ua_env.envs.episodes import EpisodeBatch
-from ua_env.physics.outcome import check_reward_scale
+from ua_env.envs.episodes import vector_env_setup
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidVecEnv"]
@@ -49,17 +47,17 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         reward_scale: float = 1.0,
         max_episode_steps: int | None = None,
     ):
-        reward_scale = check_reward_scale(reward_scale)
-        self.episodes = EpisodeBatch.for_scenario(
-            scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps
+        setup = vector_env_setup(
+            num_envs,
+            scenario,
+            virtual_force=virtual_force,
+            reward_scale=reward_scale,
+            max_episode_steps=max_episode_steps,
         )
+        self.episodes = setup.episodes
         self.scenario = self.episodes.scenario
-        self.reward_scale = float(reward_scale)
-        observation_space = spaces.Box(
-            self.episodes.obs_low, self.episodes.obs_high, dtype=np.float32
-        )
-        action_space = spaces.Discrete(self.episodes.n_controllers)
-        super().__init__(num_envs, observation_space, action_space)
+        self.reward_scale = setup.reward_scale
+        super().__init__(num_envs, setup.single_observation_space, setup.single_action_space)
         self.render_mode = None
         self._actions: np.ndarray | None = None
         self._all = np.ones(num_envs, dtype=bool)
@@ -116,7 +114,7 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         return self.episodes.action_masks()[e]
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
-        rows = self._indices(indices)
+        rows = self._get_indices(indices)
         if method_name == "action_masks":
             masks = self.episodes.action_masks()
             return [masks[i] for i in rows]
@@ -126,7 +124,7 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         )
 
     def get_attr(self, attr_name: str, indices=None) -> list:
-        rows = self._indices(indices)
+        rows = self._get_indices(indices)
         if attr_name == "action_masks":  # what sb3-contrib's is_masking_supported looks for
             return [functools.partial(self._action_mask_of, i) for i in rows]
         if attr_name in ("render_mode",):
@@ -143,14 +141,7 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         )
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        return [False for _ in self._indices(indices)]
+        return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]
-
-    def _indices(self, indices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        if isinstance(indices, int):
-            return [indices]
-        return list(indices)

@@ -11,12 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ua_env.envs.episodes import EpisodeBatch
-from ua_env.physics.outcome import check_reward_scale
+from ua_env.envs.episodes import vector_env_setup
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidVectorEnv"]
@@ -59,18 +57,20 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
             raise ValueError(
                 "the vector env does not render; make a scalar env with render_mode instead"
             )
-        reward_scale = check_reward_scale(reward_scale)
-        self.episodes = EpisodeBatch.for_scenario(
-            scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps
+        setup = vector_env_setup(
+            num_envs,
+            scenario,
+            virtual_force=virtual_force,
+            reward_scale=reward_scale,
+            max_episode_steps=max_episode_steps,
         )
+        self.episodes = setup.episodes
         self.scenario = self.episodes.scenario
         self.num_envs = num_envs
-        self.reward_scale = float(reward_scale)
+        self.reward_scale = setup.reward_scale
         self.render_mode = None
-        self.single_action_space = spaces.Discrete(self.episodes.n_controllers)
-        self.single_observation_space = spaces.Box(
-            self.episodes.obs_low, self.episodes.obs_high, dtype=np.float32
-        )
+        self.single_action_space = setup.single_action_space
+        self.single_observation_space = setup.single_observation_space
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self._autoreset = np.zeros(num_envs, dtype=bool)
