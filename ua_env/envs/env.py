@@ -12,6 +12,7 @@ from gymnasium import spaces
 
 from ua_env.envs.episode_rules import RUNNING, play_interval
 from ua_env.envs.observation import observation_bounds, observation_size
+from ua_env.io.checks import check_int
 from ua_env.io.pscs import check_psc
 from ua_env.physics.integrator import (
     admissible_into,
@@ -278,9 +279,7 @@ class UnderactuatedAvoidEnv(gym.Env):
                 "reset option 'layout_seed' needs random_layouts=True "
                 "(e.g. gym.make('UnderactuatedAvoidRandom-v0'))"
             )
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ValueError(f"layout_seed must be a non-negative integer, got {seed!r}")
-        return int(seed)
+        return check_int("layout_seed", seed, minimum=0)
 
     def _draw_layout(self, layout_seed: int | None) -> None:
         """Replace the obstacles by a random layout of the base scenario (cached model)."""

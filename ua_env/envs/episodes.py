@@ -23,6 +23,7 @@ from numba import prange
 
 from ua_env.envs.episode_rules import RUNNING, _play_interval
 from ua_env.envs.observation import observation_bounds, observation_size
+from ua_env.io.checks import check_int
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import (
     admissible_into,
@@ -131,16 +132,9 @@ class EpisodeBatch:
         virtual_force: bool = True,
         max_episode_steps: int | None = None,
     ):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool)
-            or not isinstance(max_episode_steps, int)
-            or max_episode_steps < 1
-        ):
-            raise ValueError(
-                f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}"
-            )
+        num_envs = check_int("num_envs", num_envs, minimum=1)
+        if max_episode_steps is not None:
+            max_episode_steps = check_int("max_episode_steps", max_episode_steps, minimum=1)
         self.scenario = scenario
         self.model = model
         self.num_envs = num_envs

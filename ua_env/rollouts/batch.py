@@ -22,6 +22,7 @@ import numba
 import numpy as np
 from numba import prange
 
+from ua_env.io.checks import check_int
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import advance, reported_clearance, rollout
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
@@ -264,8 +265,7 @@ def advance_states(
     if not np.all(np.isfinite(x)):
         row = int(np.argwhere(~np.isfinite(x))[0, 0])
         raise ValueError(f"states[{row}] is not finite: {x[row].tolist()}")
-    if isinstance(interval, bool) or not isinstance(interval, int | np.integer):
-        raise TypeError(f"interval must be an integer, got {interval!r}")
+    interval = check_int("interval", interval, error=TypeError)
     if not 0 <= interval < k:
         raise ValueError(f"interval {interval} is outside 0 .. {k - 1} (K = {k})")
     psc = np.asarray(pscs)

@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from ua_env.io.checks import check_int
 from ua_env.scenarios.scenario import Circle, Scenario
 
 __all__ = [
@@ -123,9 +124,8 @@ def random_layout(
 
 def layout_rng(seed: int) -> np.random.Generator:
     """The generator that draws layout ``seed``: ``default_rng([LAYOUT_SEED_KEY, seed])``."""
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"a layout seed must be a non-negative integer, got {seed!r}")
-    return np.random.default_rng([LAYOUT_SEED_KEY, int(seed)])
+    seed = check_int("a layout seed", seed, minimum=0)
+    return np.random.default_rng([LAYOUT_SEED_KEY, seed])
 
 
 def seeded_layout(

@@ -13,6 +13,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from ua_env.io.checks import check_int
+
 __all__ = [
     "Arm",
     "Circle",
@@ -152,11 +154,10 @@ class Arm:
 
     @staticmethod
     def _joint_index(value: Any, n: int) -> int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"arm.passive must hold joint indices (ints), got {value!r}")
+        value = check_int("arm.passive (joint indices)", value, error=ScenarioError)
         if not 0 <= value < n:
             raise ScenarioError(f"arm.passive index {value} is not a joint of a {n}-link arm")
-        return int(value)
+        return value
 
     @property
     def n_joints(self) -> int:
