@@ -135,7 +135,7 @@ def render_page(
         f"{population}, {generations} generations{budget_note}) minimising eq. (21).",
         "**VSDM** is the paper's method (virtual",
         "spring-damper on); **CTM** its comparison, the switching computed-torque method of",
-        "its ref. 15, run here as DESIGN.md section 4 specifies: the same PSC switching with",
+        "its ref. 15, run here as the same PSC switching with",
         "the virtual force off, collisions only penalised. The fitness is the penalised",
         "score (see {doc}`outcomes`).",
         "",
@@ -178,7 +178,7 @@ def render_page(
         f"{ctm_clear:.2g} m). With the paper's constants the virtual force is weak (k_i = "
         "0.3 N/m, at most 0.03 N of spring force at the obstacle's surface), so it nudges "
         "rather than holds the arm off; the cost rewards hugging the obstacle, and the GA "
-        "does. A collision ends a rollout (DESIGN.md section 5), so every completed run is "
+        "does. A collision ends a rollout ({doc}`outcomes`), so every completed run is "
         "collision-free; it is not far from one.",
         "* **CTM's spread is wider.** Without the force fewer sequences complete, the fitness "
         "landscape is rougher, and the GA ends in different local optima for different seeds.",

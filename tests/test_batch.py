@@ -322,7 +322,7 @@ def test_batch_result_is_frozen():
 
 
 # ---------------------------------------------------------------------------------------
-# DESIGN.md section 5: the score ordering, as documented in ua_env/physics/outcome.py
+# docs/outcomes.md: the score ordering, as documented in ua_env/physics/outcome.py
 # ---------------------------------------------------------------------------------------
 
 

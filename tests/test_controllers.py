@@ -1,4 +1,5 @@
-"""Partly stable controllers (DESIGN.md section 2) and the closed-loop accelerations.
+"""Partly stable controllers (docs/physics.md, "Partly stable controllers") and the
+closed-loop accelerations.
 
 The checks rebuild everything from the equations, not from ``ua_env.physics.controllers``:
 

@@ -1,9 +1,9 @@
-"""The rigid-body dynamics of the planar n-link chain (DESIGN.md section 1).
+"""The rigid-body dynamics of the planar n-link chain (docs/physics.md, "The arm").
 
 Independent truths used here, none of them derived from ``ua_env.physics.dynamics``:
 
-* the paper's closed forms for n = 3, eq. (22)-(23), written out below with DESIGN.md's two
-  typo fixes;
+* the paper's closed forms for n = 3, eq. (22)-(23), written out below with the two
+  typo fixes of docs/physics.md;
 * the textbook 2-link formulas;
 * M(q) = sum_i m_i Jv_i^T Jv_i + I_i Jw_i^T Jw_i from the centre-of-mass Jacobians, and
   h from the Christoffel symbols of M (finite differences), for any n;
@@ -40,7 +40,7 @@ def random_arm(rng: np.random.Generator, n: int) -> Arm:
 
 
 def paper_closed_form(arm: Arm, q, qd):
-    """M and h of the paper's eq. (22)-(23) for n = 3, with DESIGN.md's corrections."""
+    """M and h of the paper's eq. (22)-(23) for n = 3, with the corrections of docs/physics.md."""
     m1, m2, m3 = arm.masses
     l1, l2, _ = arm.lengths
     r1, r2, r3 = arm.com
@@ -60,8 +60,8 @@ def paper_closed_form(arm: Arm, q, qd):
     # eq. (23)
     m11 = a1 + a2 + a3 + 2 * b1 * c2 + 2 * b2 * c2 + 2 * b3 * c3 + 2 * b4 * c23
     m12 = a2 + a3 + (b1 + b2) * c2 + 2 * b3 * c3 + b4 * c23
-    # The paper prints m22 twice; the first, "a2 + a3 + b3 cos q3", is wrong (DESIGN.md
-    # section 1). The second one is right:
+    # The paper prints m22 twice; the first, "a2 + a3 + b3 cos q3", is wrong (docs/physics.md,
+    # "The paper's 3-link arm"). The second one is right:
     m22 = a2 + a3 + 2 * b3 * c3
     m13 = a3 + b3 * c3 + b4 * c23
     m23 = a3 + b3 * c3
@@ -70,7 +70,7 @@ def paper_closed_form(arm: Arm, q, qd):
     h1 = (
         -b4 * (qd2 + qd3) * (2 * qd1 + qd2 + qd3) * s23
         - (2 * qd1 + qd2) * qd2 * (b1 + b2) * s2
-        # The paper's last factor here is "a3"; it must be qdot3 (DESIGN.md section 1):
+        # The paper's last factor here is "a3"; it must be qdot3 (docs/physics.md):
         - b3 * (2 * qd1 + 2 * qd2 + qd3) * qd3 * s3
     )
     h2 = (
@@ -122,13 +122,13 @@ def test_mass_and_bias_match_paper_closed_form(which):
 
 
 def test_paper_arm_uses_uniform_rod_inertia():
-    # DESIGN.md section 1: the paper gives no inertia, the default is m l^2 / 12.
+    # docs/physics.md, "Link inertia": the paper gives no inertia, the default is m l^2 / 12.
     for m, length, inertia in zip(
         PAPER_ARM.masses, PAPER_ARM.lengths, PAPER_ARM.inertias, strict=True
     ):
         assert inertia == pytest.approx(m * length**2 / 12, rel=1e-12)
         assert inertia == pytest.approx(2.25e-3, rel=1e-12)
-    # a3 / b3 = 2/3 for the paper's arm: the singularity at cos q3 = -2/3 of DESIGN.md 2.
+    # a3 / b3 = 2/3 for the paper's arm: the singularity at cos q3 = -2/3 of docs/physics.md.
     dyn = ArmDynamics(PAPER_ARM)
     q3 = math.acos(-2.0 / 3.0)
     assert dyn.mass_matrix([0.3, -0.7, q3])[2, 1] == pytest.approx(0.0, abs=1e-15)

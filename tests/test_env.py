@@ -459,7 +459,7 @@ def test_time_limit_match_does_not_warn(kwargs, length):
 
 
 # ---------------------------------------------------------------------------------------
-# DESIGN.md section 5: the ordering of outcomes
+# docs/outcomes.md: the ordering of outcomes
 # ---------------------------------------------------------------------------------------
 
 

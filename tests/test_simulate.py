@@ -1,7 +1,7 @@
 """``simulate``: result fields, sequence validation, the virtual force, and a reference run.
 
-The reference is a plain-numpy re-implementation of the closed loop of DESIGN.md sections
-2-4 (PSC law, passive rows, VSDM on circles, classic RK4, cost of eq. 21, outcome checks),
+The reference is a plain-numpy re-implementation of the closed loop of docs/physics.md
+(PSC law, passive rows, VSDM on circles, classic RK4, cost of eq. 21, outcome checks),
 played against ``simulate`` step for step.
 """
 

@@ -1,7 +1,8 @@
 """The Gymnasium ids that ``import ua_env`` registers.
 
-Each id is a scenario plus settings (DESIGN.md section 6), not a subclass. Registration is
-idempotent: importing twice, or calling :func:`register_envs` again, changes nothing.
+Each id is a scenario plus settings (docs/architecture.md, "Scenarios are data"), not a
+subclass. Registration is idempotent: importing twice, or calling :func:`register_envs`
+again, changes nothing.
 
 * ``UnderactuatedAvoid-v0``: the paper scenario (any other through ``scenario=``).
 * ``UnderactuatedAvoidRandom-v0``: the paper's arm and task with a new random obstacle

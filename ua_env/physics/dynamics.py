@@ -1,4 +1,4 @@
-"""Rigid-body dynamics of the planar n-link chain (DESIGN.md section 1).
+"""Rigid-body dynamics of the planar n-link chain (docs/physics.md, "The arm").
 
 With absolute link angles ``theta = T q`` (``T`` the lower-triangular matrix of ones) and the
 constant coupling matrix
@@ -44,7 +44,7 @@ __all__ = [
 
 
 def coupling_matrix(masses, lengths, coms) -> np.ndarray:
-    """The constant matrix A of DESIGN.md section 1 [kg m^2]."""
+    """The constant matrix A of docs/physics.md ("Equations of motion, any n") [kg m^2]."""
     masses = np.asarray(masses, dtype=np.float64)
     lengths = np.asarray(lengths, dtype=np.float64)
     coms = np.asarray(coms, dtype=np.float64)

@@ -1,4 +1,4 @@
-"""How a rollout ends, and the penalised score that ranks every rollout (DESIGN.md section 5).
+"""How a rollout ends, and the penalised score that ranks every rollout (docs/outcomes.md).
 
 A rollout ends in exactly one :class:`Outcome`. Its cost ``energy`` is eq. (21) summed over
 the steps it ran. Its **score**, the number every solver minimises and the env's return
@@ -9,7 +9,7 @@ negates, is
 
 where ``C = sum_i W_i max_angle_error^2 + sum_i W_{n+i} max_speed^2`` bounds e^T W e at any
 state that has not diverged (``Model.step_cost_bound``). Every step a failed rollout did
-not run is charged at C (DESIGN.md's "every interval left at a bound"), and its energy
+not run is charged at C (docs/outcomes.md, "The score"), and its energy
 enters as its mean cost per step run, which also lies in [0, C]. So:
 
 * every failure scores at least ``(N + 1) C``, more than the ``N C`` a completed rollout
@@ -17,7 +17,8 @@ enters as its mean cost per step run, which also lies in [0, C]. So:
 * of any two failed rollouts, the one that failed earlier scores at least as much: k1 < k2
   steps leave at least one more C to pay, and the mean-cost terms differ by at most C.
   Failures rank by how long they ran, then by their mean cost: failing early never pays.
-  (With a flat penalty a learner learns to crash at once; see DESIGN.md section 5.)
+  (With a flat penalty a learner learns to crash at once; see docs/outcomes.md, "Why not
+  a flat penalty".)
 * every score stays below ``(2 N + 2) C`` (about 3.9e9 on the paper scenario).
 
 Why the mean and not the energy itself: ``energy + (N - k) * C`` orders two failures only

@@ -1,4 +1,4 @@
-"""The virtual spring-damper model (VSDM), eq. (15)-(18) with DESIGN.md section 3.
+"""The virtual spring-damper model (VSDM), eq. (15)-(18) as docs/physics.md defines it.
 
 For every link segment and obstacle, with P the closest obstacle point, Q the closest link
 point, d_m their signed distance and n the unit normal from the obstacle towards the link:
@@ -6,7 +6,7 @@ inside the dangerous zone (d_m < d_r)
 
     e = d_r - d_m,   de/dt = -(v_Q - v_P) . n,   F = k_i e + k_p de/dt,
 
-and the force F n acts at Q, pushing the link away from the obstacle (DESIGN.md fixes the
+and the force F n acts at Q, pushing the link away from the obstacle (docs/physics.md fixes the
 sign that the paper's eq. (17) and (24)-(26) disagree on). ``v_P`` is the obstacle's own
 velocity, so a moving obstacle that approaches the arm compresses the spring faster.
 

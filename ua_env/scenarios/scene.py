@@ -1,6 +1,6 @@
 """The scene: a scenario's obstacles as pymunk shapes, and distance queries on them.
 
-This is the only module of ua-env that imports pymunk (DESIGN.md section 6: "pymunk owns
+This is the only module of ua-env that imports pymunk (docs/architecture.md, "pymunk owns
 the scene"). A :class:`Scene` holds one pymunk body and shape per obstacle of a
 :class:`~ua_env.scenarios.scenario.Scenario`: a static body for a static obstacle, a
 kinematic body for a moving one, whose position and velocity :meth:`Scene.set_time` sets
