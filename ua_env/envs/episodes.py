@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -36,7 +35,7 @@ from ua_env.physics.model import Model, make_workspace, model_for
 from ua_env.physics.outcome import Outcome, check_reward_scale, penalised_score
 from ua_env.scenarios.scenario import Scenario
 
-__all__ = ["RUNNING", "EpisodeBatch", "VectorEnvSetup", "vector_env_setup"]
+__all__ = ["RUNNING", "EpisodeBatch", "attach_episodes"]
 
 #: Label of each ``EpisodeBatch.outcome`` value, indexed by value + 1.
 _LABELS = np.array(["running"] + [o.label for o in Outcome], dtype=object)
@@ -257,30 +256,16 @@ class EpisodeBatch:
         return _LABELS[self.outcome + 1]
 
 
-class VectorEnvSetup(NamedTuple):
-    """What both vector envs are built from (see :func:`vector_env_setup`)."""
-
-    episodes: EpisodeBatch
-    reward_scale: float
-    single_observation_space: spaces.Box
-    single_action_space: spaces.Discrete
-
-
-def vector_env_setup(
-    num_envs: int,
-    scenario: Scenario | str | Path,
-    *,
-    virtual_force: bool,
-    reward_scale: float,
-    max_episode_steps: int | None,
-) -> VectorEnvSetup:
-    """The episode batch, the checked reward scale and one sub-env's spaces: the constructor
-    setup that the Gymnasium vector env and the SB3 VecEnv share."""
-    reward_scale = check_reward_scale(reward_scale)
-    episodes = EpisodeBatch.for_scenario(
+def attach_episodes(
+    env, num_envs: int, scenario, virtual_force, reward_scale, max_episode_steps
+) -> tuple[spaces.Box, spaces.Discrete]:
+    """The constructor setup both vector envs share: give ``env`` its ``episodes`` (an
+    :class:`EpisodeBatch` of ``num_envs``), ``scenario`` and checked ``reward_scale``, and
+    return one sub-env's observation and action spaces."""
+    env.reward_scale = check_reward_scale(reward_scale)
+    env.episodes = EpisodeBatch.for_scenario(
         scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps
     )
-    observation_space = spaces.Box(episodes.obs_low, episodes.obs_high, dtype=np.float32)
-    return VectorEnvSetup(
-        episodes, reward_scale, observation_space, spaces.Discrete(episodes.n_controllers)
-    )
+    env.scenario = env.episodes.scenario
+    low, high = env.episodes.obs_low, env.episodes.obs_high
+    return spaces.Box(low, high, dtype=np.float32), spaces.Discrete(env.episodes.n_controllers)

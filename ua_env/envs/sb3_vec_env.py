@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from ua_env.envs.episodes import vector_env_setup
+from ua_env.envs.episodes import attach_episodes
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidVecEnv"]
@@ -47,17 +47,10 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         reward_scale: float = 1.0,
         max_episode_steps: int | None = None,
     ):
-        setup = vector_env_setup(
-            num_envs,
-            scenario,
-            virtual_force=virtual_force,
-            reward_scale=reward_scale,
-            max_episode_steps=max_episode_steps,
+        spaces = attach_episodes(
+            self, num_envs, scenario, virtual_force, reward_scale, max_episode_steps
         )
-        self.episodes = setup.episodes
-        self.scenario = self.episodes.scenario
-        self.reward_scale = setup.reward_scale
-        super().__init__(num_envs, setup.single_observation_space, setup.single_action_space)
+        super().__init__(num_envs, *spaces)
         self.render_mode = None
         self._actions: np.ndarray | None = None
         self._all = np.ones(num_envs, dtype=bool)

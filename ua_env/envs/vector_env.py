@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ua_env.envs.episodes import vector_env_setup
+from ua_env.envs.episodes import attach_episodes
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidVectorEnv"]
@@ -57,20 +57,11 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
             raise ValueError(
                 "the vector env does not render; make a scalar env with render_mode instead"
             )
-        setup = vector_env_setup(
-            num_envs,
-            scenario,
-            virtual_force=virtual_force,
-            reward_scale=reward_scale,
-            max_episode_steps=max_episode_steps,
+        self.single_observation_space, self.single_action_space = attach_episodes(
+            self, num_envs, scenario, virtual_force, reward_scale, max_episode_steps
         )
-        self.episodes = setup.episodes
-        self.scenario = self.episodes.scenario
         self.num_envs = num_envs
-        self.reward_scale = setup.reward_scale
         self.render_mode = None
-        self.single_action_space = setup.single_action_space
-        self.single_observation_space = setup.single_observation_space
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self._autoreset = np.zeros(num_envs, dtype=bool)
