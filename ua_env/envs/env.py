@@ -5,23 +5,23 @@ from __future__ import annotations
 import math
 import warnings
 from pathlib import Path
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ua_env.envs.episode_rules import RUNNING, play_interval
 from ua_env.envs.observation import observation_bounds, observation_size
+from ua_env.io.checks import check_int
+from ua_env.io.pscs import check_psc
 from ua_env.physics.integrator import (
-    NO_OBSTACLE,
     admissible_into,
-    advance,
     clearance_at,
     observe_into,
+    reported_clearance,
 )
-from ua_env.physics.model import make_workspace
-from ua_env.physics.outcome import Outcome, check_reward_scale, failure_penalty, penalised_score
-from ua_env.rollouts.simulate import model_for
+from ua_env.physics.model import make_workspace, model_for
+from ua_env.physics.outcome import Outcome, check_reward_scale
 from ua_env.scenarios.layouts import LayoutSettings, random_layout, seeded_layout
 from ua_env.scenarios.scenario import Scenario
 
@@ -219,26 +219,6 @@ class UnderactuatedAvoidEnv(gym.Env):
         admissible_into(self.model, self._ws, t, self._state, self._mask)
         return self._mask.copy()
 
-    def _check_action(self, action: Any) -> int:
-        value = action
-        if isinstance(value, np.ndarray):
-            if value.size != 1:
-                raise ValueError(
-                    f"action must be a single PSC index, got an array of shape {value.shape}"
-                )
-            value = value.reshape(()).item() if value.dtype.kind in "iu" else value
-        if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
-            raise TypeError(
-                f"action must be an integer PSC index in 0 .. {self.n_controllers - 1}, "
-                f"got {action!r} of type {type(action).__name__}"
-            )
-        if not 0 <= int(value) < self.n_controllers:
-            raise ValueError(
-                f"action {int(value)} is outside Discrete({self.n_controllers}): "
-                f"valid PSC indices are 0 .. {self.n_controllers - 1}"
-            )
-        return int(value)
-
     def _info(self, interval_energy: float, interval_clearance: float, steps_run: int) -> dict:
         interval = self._torques[self._steps - steps_run : self._steps]
         # Fixed shapes, so that Gymnasium's SyncVectorEnv can batch the infos.
@@ -274,7 +254,7 @@ class UnderactuatedAvoidEnv(gym.Env):
         self._steps = 0
         self._energy = 0.0
         clear = clearance_at(model, self._ws, 0.0, self._state)
-        self._min_clearance = math.inf if clear >= NO_OBSTACLE else float(clear)
+        self._min_clearance = float(reported_clearance(clear))
         self._states[0] = self._state
         self._clearances[0] = clear
         self._outcome = None
@@ -299,9 +279,7 @@ class UnderactuatedAvoidEnv(gym.Env):
                 "reset option 'layout_seed' needs random_layouts=True "
                 "(e.g. gym.make('UnderactuatedAvoidRandom-v0'))"
             )
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ValueError(f"layout_seed must be a non-negative integer, got {seed!r}")
-        return int(seed)
+        return check_int("layout_seed", seed, minimum=0)
 
     def _draw_layout(self, layout_seed: int | None) -> None:
         """Replace the obstacles by a random layout of the base scenario (cached model)."""
@@ -327,43 +305,19 @@ class UnderactuatedAvoidEnv(gym.Env):
             raise RuntimeError(
                 f"the episode has ended (outcome {self._outcome.label!r}); call reset() first"
             )
-        psc = self._check_action(action)
-        model = self.model
-        status, energy, steps_run, clear = advance(
-            model,
-            self._ws,
-            self._state,
-            self._steps,
-            psc,
-            model.steps_per_interval,
-            self.virtual_force,
-            self._states,
-            self._clearances,
-            self._torques,
-        )
-        self._steps += steps_run
-        self._energy += energy
-        interval_clearance = math.inf if clear >= NO_OBSTACLE else float(clear)
-        self._min_clearance = min(self._min_clearance, interval_clearance)
-        reward = -energy
-        terminated = False
-        if status != 0:
-            self._outcome = Outcome(status)
-            reward -= failure_penalty(
-                self._energy, self._steps, model.n_steps, model.step_cost_bound
-            )
-            terminated = True
-        elif self._steps >= model.n_steps:
-            self._outcome = Outcome.COMPLETED
-            terminated = True
+        psc = check_psc(action, self.n_controllers)
+        (self._steps, self._energy, self._min_clearance, steps_run, energy, interval_clearance,
+         reward, outcome, score) = play_interval(
+            self.model, self._ws, self._state, self._steps, self._energy, self._min_clearance,
+            psc, self.virtual_force, self._states, self._clearances, self._torques,
+        )  # fmt: skip
+        terminated = outcome != RUNNING
+        if terminated:
+            self._outcome = Outcome(outcome)
         self._needs_reset = terminated
         info = self._info(energy, interval_clearance, steps_run)
         if terminated:
-            info["score"] = float(
-                penalised_score(
-                    self._energy, status, self._steps, model.n_steps, model.step_cost_bound
-                )
-            )
+            info["score"] = float(score)
         if self.render_mode == "human":
             self.render()
         return self._observation(), reward * self.reward_scale, terminated, False, info

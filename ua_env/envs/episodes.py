@@ -17,26 +17,25 @@ from pathlib import Path
 
 import numba
 import numpy as np
+from gymnasium import spaces
 from numba import prange
 
+from ua_env.envs.episode_rules import RUNNING, _play_interval
 from ua_env.envs.observation import observation_bounds, observation_size
+from ua_env.io.checks import check_int
+from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import (
-    NO_OBSTACLE,
     admissible_into,
-    advance,
     clearance_at,
     observe_into,
+    reported_clearance,
 )
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
-from ua_env.physics.model import Model, make_workspace
-from ua_env.physics.outcome import Outcome, failure_penalty, penalised_score
-from ua_env.rollouts.simulate import model_for
+from ua_env.physics.model import Model, make_workspace, model_for
+from ua_env.physics.outcome import Outcome, check_reward_scale, penalised_score
 from ua_env.scenarios.scenario import Scenario
 
-__all__ = ["EpisodeBatch", "RUNNING"]
-
-#: ``EpisodeBatch.outcome`` of an episode that has not ended.
-RUNNING = -1
+__all__ = ["RUNNING", "EpisodeBatch", "attach_episodes"]
 
 #: Label of each ``EpisodeBatch.outcome`` value, indexed by value + 1.
 _LABELS = np.array(["running"] + [o.label for o in Outcome], dtype=object)
@@ -65,26 +64,14 @@ def _step_rows(model, states, steps, intervals, energy, min_clear, outcome, acti
             interval_energy = 0.0
             clear = math.inf
             if active[e]:
-                status, interval_energy, done, clear = advance(
-                    model, ws, states[e], steps[e], actions[e], model.steps_per_interval,
+                (steps[e], energy[e], min_clear[e], _steps_run, interval_energy, clear, reward,
+                 ended, _score) = _play_interval(
+                    model, ws, states[e], steps[e], energy[e], min_clear[e], actions[e],
                     virtual_force, no_states, no_clear, no_torque,
                 )  # fmt: skip
-                if clear >= NO_OBSTACLE:
-                    clear = math.inf
-                steps[e] += done
                 intervals[e] += 1
-                energy[e] += interval_energy
-                if clear < min_clear[e]:
-                    min_clear[e] = clear
-                reward = -interval_energy
-                if status != 0:
-                    reward -= failure_penalty(
-                        energy[e], steps[e], model.n_steps, model.step_cost_bound
-                    )
-                    outcome[e] = status
-                    terminated = True
-                elif steps[e] >= model.n_steps:
-                    outcome[e] = 0
+                if ended != RUNNING:
+                    outcome[e] = ended
                     terminated = True
                 # as gym.make's TimeLimit: the limit fires on its step even if the episode ended
                 truncated = max_episode_steps > 0 and intervals[e] >= max_episode_steps
@@ -128,7 +115,7 @@ class EpisodeBatch:
 
     Args:
         scenario: the scenario.
-        model: its compiled model (:func:`ua_env.rollouts.simulate.model_for`).
+        model: its compiled model (:func:`ua_env.physics.model.model_for`).
         num_envs: the number of episodes, E.
         virtual_force: VSDM on (default) or off.
         max_episode_steps: truncate episodes after this many intervals (None: only the
@@ -144,16 +131,9 @@ class EpisodeBatch:
         virtual_force: bool = True,
         max_episode_steps: int | None = None,
     ):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool)
-            or not isinstance(max_episode_steps, int)
-            or max_episode_steps < 1
-        ):
-            raise ValueError(
-                f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}"
-            )
+        num_envs = check_int("num_envs", num_envs, minimum=1)
+        if max_episode_steps is not None:
+            max_episode_steps = check_int("max_episode_steps", max_episode_steps, minimum=1)
         self.scenario = scenario
         self.model = model
         self.num_envs = num_envs
@@ -176,7 +156,7 @@ class EpisodeBatch:
         self._fresh = False
         self._chunks = min(num_envs, numba.get_num_threads())
         start_clearance = clearance_at(model, make_workspace(model), 0.0, model.start.copy())
-        self._start_clearance = np.inf if start_clearance >= NO_OBSTACLE else start_clearance
+        self._start_clearance = reported_clearance(start_clearance)
         assert self.states.shape == (num_envs, n2)
 
     @classmethod
@@ -210,24 +190,12 @@ class EpisodeBatch:
         self._fresh = False
 
     def check_actions(self, actions) -> np.ndarray:
-        """Validate a batch of actions: shape (E,), integer, each in 0 .. P-1."""
-        array = np.asarray(actions)
-        if array.dtype == np.bool_ or not np.issubdtype(array.dtype, np.integer):
-            raise TypeError(
-                f"actions must be integer PSC indices, got dtype {array.dtype} ({actions!r})"
-            )
-        if array.shape != (self.num_envs,):
-            raise ValueError(
-                f"actions must have shape ({self.num_envs},), one per env, got {array.shape}"
-            )
-        bad = np.flatnonzero((array < 0) | (array >= self.n_controllers))
-        if bad.size:
-            e = int(bad[0])
-            raise ValueError(
-                f"actions[{e}] = {array[e]} is outside Discrete({self.n_controllers}): "
-                f"valid PSC indices are 0 .. {self.n_controllers - 1}"
-            )
-        return np.ascontiguousarray(array, dtype=np.int64)
+        """Validate a batch of actions: shape (E,), integer, each in 0 .. P-1 (the contract
+        of :mod:`ua_env.io.pscs`)."""
+        return check_pscs(
+            actions, self.n_controllers, name="actions", shape=(self.num_envs,),
+            meaning=", one per env",
+        )  # fmt: skip
 
     def step(self, actions: np.ndarray, active: np.ndarray) -> dict[str, np.ndarray]:
         """Advance the ``active`` episodes (bool mask) by one interval with ``actions``.
@@ -286,3 +254,18 @@ class EpisodeBatch:
     def outcome_labels(self) -> np.ndarray:
         """(E,) labels: "running", or the Outcome label of an ended episode."""
         return _LABELS[self.outcome + 1]
+
+
+def attach_episodes(
+    env, num_envs: int, scenario, virtual_force, reward_scale, max_episode_steps
+) -> tuple[spaces.Box, spaces.Discrete]:
+    """The constructor setup both vector envs share: give ``env`` its ``episodes`` (an
+    :class:`EpisodeBatch` of ``num_envs``), ``scenario`` and checked ``reward_scale``, and
+    return one sub-env's observation and action spaces."""
+    env.reward_scale = check_reward_scale(reward_scale)
+    env.episodes = EpisodeBatch.for_scenario(
+        scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps
+    )
+    env.scenario = env.episodes.scenario
+    low, high = env.episodes.obs_low, env.episodes.obs_high
+    return spaces.Box(low, high, dtype=np.float32), spaces.Discrete(env.episodes.n_controllers)

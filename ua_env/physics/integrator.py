@@ -31,15 +31,19 @@ from ua_env.physics.dynamics import (
     mass_matrix_into,
 )
 from ua_env.physics.jit import inline_kernel, kernel
+from ua_env.physics.model import Model, Workspace, make_workspace
 from ua_env.physics.outcome import Outcome
 from ua_env.physics.vsdm import add_virtual_force, joint_kinematics_into, min_clearance
 
 __all__ = [
+    "action_mask",
     "admissible_into",
     "advance",
+    "amplification",
     "clearance_at",
     "observe_into",
     "psc_amplification",
+    "reported_clearance",
     "rk4_step",
     "rollout",
     "state_derivative",
@@ -50,7 +54,8 @@ COLLISION = Outcome.COLLISION.value
 SINGULAR = Outcome.SINGULAR.value
 DIVERGED = Outcome.DIVERGED.value
 
-#: Sentinel clearance of a scene without obstacles [m].
+#: Sentinel clearance of a scene without obstacles [m], inside the compiled core only:
+#: :func:`reported_clearance` turns it into inf wherever a clearance leaves the core.
 NO_OBSTACLE = 1e300
 
 
@@ -162,6 +167,16 @@ def rk4_step(model, ws, t, x, psc, virtual_force, torque_out):
     Returns False if the PSC was inadmissible at any stage.
     """
     return _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, False, model.n, model.m)
+
+
+@inline_kernel
+def reported_clearance(clearance):
+    """A clearance as the core's users see it: inf for :data:`NO_OBSTACLE` (no obstacles).
+
+    The one place the sentinel is converted: every result, info dict and episode array
+    that reports a minimum clearance goes through this, from compiled code or from Python.
+    """
+    return math.inf if clearance >= NO_OBSTACLE else clearance
 
 
 @inline_kernel
@@ -344,3 +359,20 @@ def observe_into(model, ws, t, x, out):
         out[base + 5 * i + 2] = best
         out[base + 5 * i + 3] = vx
         out[base + 5 * i + 4] = vy
+
+
+# Python wrappers for users and tests -------------------------------------------------
+
+
+def amplification(model: Model, state, psc: int, ws: Workspace | None = None) -> float:
+    """kappa of PSC ``psc`` at ``state`` (no virtual force); see ``physics.controllers``."""
+    ws = make_workspace(model) if ws is None else ws
+    return float(psc_amplification(model, ws, 0.0, np.asarray(state, dtype=np.float64), psc))
+
+
+def action_mask(model: Model, state, t: float = 0.0, ws: Workspace | None = None) -> np.ndarray:
+    """Boolean mask of the PSCs admissible at ``state`` and time ``t`` (True = allowed)."""
+    ws = make_workspace(model) if ws is None else ws
+    out = np.zeros(model.psc_controlled.shape[0], dtype=np.bool_)
+    admissible_into(model, ws, t, np.asarray(state, dtype=np.float64), out)
+    return out

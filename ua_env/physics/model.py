@@ -9,14 +9,19 @@ goes through these two functions.
 
 from __future__ import annotations
 
+import functools
 from itertools import combinations
-from typing import NamedTuple
+from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from ua_env.physics.dynamics import coupling_matrix
 from ua_env.physics.jit import allocating_kernel
-from ua_env.scenarios.scenario import Circle, Polygon, Scenario, Segment
+from ua_env.scenarios.parts import Circle, Polygon, Segment
+
+if TYPE_CHECKING:  # the physics core reads a Scenario's fields; it never builds one.
+    from ua_env.scenarios.definition import Scenario
 
 __all__ = [
     "FORCE_MODEL_JACOBIAN",
@@ -30,6 +35,7 @@ __all__ = [
     "Workspace",
     "compile_model",
     "make_workspace",
+    "model_for",
     "psc_subsets",
 ]
 
@@ -202,6 +208,26 @@ def compile_model(scenario: Scenario) -> Model:
         n_intervals=scenario.n_intervals,
         step_cost_bound=step_cost_bound,
     )
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_model(scenario: Scenario) -> Model:
+    return compile_model(scenario)
+
+
+def model_for(scenario: Scenario | str | Path) -> tuple[Scenario, Model]:
+    """The scenario (loaded if a name or a path) and its compiled model, cached per scenario.
+
+    Scenarios are frozen and hashable, so every env, batch and solver of one scenario shares
+    one :class:`Model`; the kernels' types do not depend on the number of obstacles, so a
+    new layout compiles no code either.
+    """
+    # Imported here: loading files is the scenario package's job (and brings pymunk), which
+    # importing the physics core should not.
+    from ua_env.scenarios.toml_io import load_scenario
+
+    scenario = load_scenario(scenario)
+    return scenario, _cached_model(scenario)
 
 
 @allocating_kernel

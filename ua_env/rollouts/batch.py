@@ -15,7 +15,6 @@ variable choose how many (default: all cores).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,11 +22,12 @@ import numba
 import numpy as np
 from numba import prange
 
-from ua_env.physics.integrator import NO_OBSTACLE, advance, rollout
+from ua_env.io.checks import check_int
+from ua_env.io.pscs import check_pscs
+from ua_env.physics.integrator import advance, reported_clearance, rollout
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
-from ua_env.physics.model import make_workspace
+from ua_env.physics.model import make_workspace, model_for
 from ua_env.physics.outcome import Outcome, penalised_score
-from ua_env.rollouts.simulate import model_for
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = [
@@ -40,31 +40,15 @@ __all__ = [
 
 
 def validate_sequences(sequences, n_intervals: int, n_controllers: int) -> np.ndarray:
-    """Check a (B, K) array of PSC indices and return it as C-contiguous int64.
-
-    Raises ``TypeError`` for a non-integer dtype, ``ValueError`` for a wrong shape, an empty
-    batch or an index out of range (naming the first offending row and column).
-    """
-    array = np.asarray(sequences)
-    if array.size == 0:  # before the dtype check: np.asarray([]) is float64
-        raise ValueError(f"sequences is empty (shape {array.shape}): give at least one row")
-    if array.dtype == np.bool_ or not np.issubdtype(array.dtype, np.integer):
-        raise TypeError(
-            f"sequences must be an integer array of PSC indices, got dtype {array.dtype}"
-        )
-    if array.ndim != 2 or array.shape[1] != n_intervals:
-        raise ValueError(
-            f"sequences must have shape (B, {n_intervals}): one row of K = {n_intervals} PSC "
-            f"indices per rollout; got shape {array.shape}"
-        )
-    bad = np.argwhere((array < 0) | (array >= n_controllers))
-    if bad.size:
-        row, col = (int(v) for v in bad[0])
-        raise ValueError(
-            f"sequences[{row}, {col}] = {array[row, col]} is not a PSC index: "
-            f"valid are 0 .. {n_controllers - 1}"
-        )
-    return np.ascontiguousarray(array, dtype=np.int64)
+    """Check a (B, K) array of PSC indices and return it as C-contiguous int64; see
+    :mod:`ua_env.io.pscs` for the contract (integers only, the first bad row and column named)."""
+    return check_pscs(
+        sequences,
+        n_controllers,
+        name="sequences",
+        shape=("B", n_intervals),
+        meaning=f": one row of K = {n_intervals} PSC indices per rollout",
+    )
 
 
 @parallel_kernel
@@ -86,7 +70,7 @@ def _rollout_rows(model, sequences, virtual_force, record, chunks, out_status, o
             out_status[b] = status
             out_energy[b] = energy
             out_steps[b] = steps
-            out_clear[b] = clear
+            out_clear[b] = reported_clearance(clear)
             for i in range(n2):
                 out_final[b, i] = x[i]
             if record:
@@ -169,7 +153,6 @@ def simulate_batch(
         clear, final, traj,
     )  # fmt: skip
     score = _scores(energy, status, steps, model.n_steps, model.step_cost_bound)
-    clear[clear >= NO_OBSTACLE] = math.inf
     return BatchResult(
         outcome=status.astype(np.int8),
         energy=energy,
@@ -211,7 +194,7 @@ def _advance_rows(model, states, step, pscs, virtual_force, chunks, out_state, o
                 out_state[b, i] = x[i]
             out_status[b] = status
             out_energy[b] = energy
-            out_clear[b] = clear
+            out_clear[b] = reported_clearance(clear)
 
 
 @dataclass(frozen=True)
@@ -282,8 +265,7 @@ def advance_states(
     if not np.all(np.isfinite(x)):
         row = int(np.argwhere(~np.isfinite(x))[0, 0])
         raise ValueError(f"states[{row}] is not finite: {x[row].tolist()}")
-    if isinstance(interval, bool) or not isinstance(interval, int | np.integer):
-        raise TypeError(f"interval must be an integer, got {interval!r}")
+    interval = check_int("interval", interval, error=TypeError)
     if not 0 <= interval < k:
         raise ValueError(f"interval {interval} is outside 0 .. {k - 1} (K = {k})")
     psc = np.asarray(pscs)
@@ -291,6 +273,7 @@ def advance_states(
         psc = psc.reshape(1)
     if psc.ndim != 1:
         raise ValueError(f"pscs must be one PSC index per row, got shape {psc.shape}")
+    psc = check_pscs(psc, p, name="pscs", shape=("B",))
     if x.shape[0] == 1 and psc.shape[0] > 1:
         x = np.repeat(x, psc.shape[0], axis=0)
     elif psc.shape[0] == 1:
@@ -299,7 +282,7 @@ def advance_states(
         raise ValueError(
             f"{psc.shape[0]} PSC indices for {x.shape[0]} states: give one per state, or one"
         )
-    psc = validate_sequences(psc[:, None], 1, p)[:, 0].copy()
+    psc = np.ascontiguousarray(psc)
     rows = x.shape[0]
     x = np.ascontiguousarray(x)
     out_state = np.empty((rows, n2))
@@ -311,7 +294,6 @@ def advance_states(
         model, x, interval * model.steps_per_interval, psc, bool(virtual_force), chunks,
         out_state, status, energy, clear,
     )  # fmt: skip
-    clear[clear >= NO_OBSTACLE] = math.inf
     return IntervalResult(
         state=out_state, outcome=status.astype(np.int8), energy=energy, min_clearance=clear
     )

@@ -1,6 +1,6 @@
 """The scene: a scenario's obstacles as pymunk shapes, and distance queries on them.
 
-This is the only module of ua-env that imports pymunk (DESIGN.md section 6: "pymunk owns
+This is the only module of ua-env that imports pymunk (docs/architecture.md, "pymunk owns
 the scene"). A :class:`Scene` holds one pymunk body and shape per obstacle of a
 :class:`~ua_env.scenarios.scenario.Scenario`: a static body for a static obstacle, a
 kinematic body for a moving one, whose position and velocity :meth:`Scene.set_time` sets
@@ -36,13 +36,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pymunk
 
 from ua_env.physics.dynamics import ArmDynamics
-from ua_env.scenarios.scenario import Circle, Obstacle, Polygon, Scenario, ScenarioError, Segment
+from ua_env.scenarios.parts import Circle, Obstacle, Polygon, ScenarioError, Segment
+
+if TYPE_CHECKING:  # Scenario runs check_scenario_geometry: only the type is needed here.
+    from ua_env.scenarios.definition import Scenario
 
 __all__ = ["PROBE_RADIUS", "ClosestPoints", "Scene", "check_scenario_geometry"]
 
