@@ -1,0 +1,81 @@
+"""Building the SB3 model of a run (MaskablePPO or PPO), its logger, and the thread limit."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+
+from optimizers.ppo.settings import ALGOS, PPOSettings
+
+
+def algo_class(algo: str):
+    if algo == "maskable":
+        from sb3_contrib import MaskablePPO
+
+        return MaskablePPO
+    if algo == "ppo":
+        from stable_baselines3 import PPO
+
+        return PPO
+    raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
+
+
+def build_model(algo: str, venv, settings: PPOSettings, seed: int, tensorboard_log, verbose):
+    import torch
+    from stable_baselines3.common.utils import LinearSchedule
+
+    activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[settings.activation]
+    learning_rate = settings.learning_rate
+    if settings.learning_rate_schedule == "linear":
+        learning_rate = LinearSchedule(settings.learning_rate, 0.0, 1.0)
+    return algo_class(algo)(
+        "MlpPolicy",
+        venv,
+        learning_rate=learning_rate,
+        n_steps=settings.n_steps,
+        batch_size=settings.batch_size,
+        n_epochs=settings.n_epochs,
+        gamma=settings.gamma,
+        gae_lambda=settings.gae_lambda,
+        clip_range=settings.clip_range,
+        ent_coef=settings.ent_coef,
+        vf_coef=settings.vf_coef,
+        max_grad_norm=settings.max_grad_norm,
+        policy_kwargs={"net_arch": list(settings.net_arch), "activation_fn": activation},
+        tensorboard_log=tensorboard_log,
+        seed=seed,
+        device="cpu",
+        verbose=verbose,
+    )
+
+
+def stdout_logger(verbose: int):
+    """SB3's logger printing to stdout (with ``verbose``) or nowhere, with no folder."""
+    from stable_baselines3.common.logger import HumanOutputFormat, Logger
+
+    return Logger(folder=None, output_formats=[HumanOutputFormat(sys.stdout)] if verbose else [])
+
+
+@contextlib.contextmanager
+def limited_threads(threads: int | None):
+    """Run torch and numba on at most ``threads`` threads inside the block (None: as they are).
+
+    A 64x64 MLP and one interval of a few envs are too small to gain from threads, and on
+    shared cores the threads' spin-waiting costs a lot: measured here on 2 busy cores,
+    10 240 steps of MaskablePPO ran at 1 400 steps/s with 1 thread each, 690 with numba on
+    2 and 255 with both on 2.
+    """
+    if threads is None:
+        yield
+        return
+    import numba
+    import torch
+
+    before = torch.get_num_threads(), numba.get_num_threads()
+    torch.set_num_threads(threads)
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before[0])
+        numba.set_num_threads(before[1])
