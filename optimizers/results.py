@@ -13,21 +13,24 @@ JSON has no infinity: a missing clearance (no obstacles) is written as ``null``.
 from __future__ import annotations
 
 import csv
+import dataclasses
+import io
 import json
 import math
-import os
 import platform
 import sys
-import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from ua_env.io.atomic import atomic_write_text
 from ua_env.rollouts.simulate import SimulationResult
 
 __all__ = [
     "PAPER_FINAL_ANGLES",
+    "RunOutput",
+    "command_line",
     "package_versions",
     "write_csv",
     "write_figures",
@@ -69,26 +72,20 @@ def _jsonable(value: Any) -> Any:
 
 
 def write_json(path: str | Path, data: Mapping[str, Any]) -> Path:
-    """Write ``data`` as indented JSON, atomically (temporary file, then rename)."""
-    path = Path(path)
+    """Write ``data`` as indented JSON, atomically (:mod:`ua_env.io.atomic`)."""
     text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        handle.write(text)
-    os.replace(tmp, path)
-    return path
+    return atomic_write_text(path, text)
 
 
 def write_csv(path: str | Path, rows: Iterable[Mapping[str, Any]]) -> Path:
-    """Write dict rows as CSV with a header taken from the first row."""
+    """Write dict rows as CSV with a header taken from the first row, atomically."""
     rows = list(rows)
-    path = Path(path)
-    with open(path, "w", newline="", encoding="utf-8") as handle:
-        if rows:
-            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
-    return path
+    handle = io.StringIO(newline="")
+    if rows:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return atomic_write_text(path, handle.getvalue())
 
 
 def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
@@ -102,21 +99,20 @@ def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
         + ["clearance", "psc"]
         + [f"torque{a}" for a in result.scenario.arm.active]
     )
-    path = Path(path)
-    with open(path, "w", newline="", encoding="utf-8") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(header)
-        for k in range(result.states.shape[0]):
-            # Torques and the PSC belong to the step that starts at row k; the last row has none.
-            step = k < result.steps
-            writer.writerow(
-                [f"{result.times[k]:.4f}"]
-                + [repr(float(v)) for v in result.states[k]]
-                + [repr(float(result.clearances[k]))]
-                + [int(result.controllers[k]) if step else ""]
-                + ([repr(float(v)) for v in result.torques[k]] if step else [""] * m)
-            )
-    return path
+    handle = io.StringIO(newline="")
+    writer = csv.writer(handle)
+    writer.writerow(header)
+    for k in range(result.states.shape[0]):
+        # Torques and the PSC belong to the step that starts at row k; the last row has none.
+        step = k < result.steps
+        writer.writerow(
+            [f"{result.times[k]:.4f}"]
+            + [repr(float(v)) for v in result.states[k]]
+            + [repr(float(result.clearances[k]))]
+            + [int(result.controllers[k]) if step else ""]
+            + ([repr(float(v)) for v in result.torques[k]] if step else [""] * m)
+        )
+    return atomic_write_text(path, handle.getvalue())
 
 
 def write_figures(
@@ -145,3 +141,68 @@ def write_figures(
 def command_line() -> str:
     """The command that is running, for the record."""
     return " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])
+
+
+@dataclasses.dataclass
+class RunOutput:
+    """The closing of a training command (``ua-train-ga``, ``ua-train-ppo``), written once:
+    the best rollout's ``trajectory.csv`` and figures, ``result.json`` with the record of
+    where it came from, and the summary printed unless ``quiet``.
+
+    Attributes:
+        out: the output folder.
+        rollout: the best sequence's rollout.
+        solver_label: how the figures name the solver (``"GA"``, ``"MaskablePPO"``).
+        virtual_force: whether the rollout ran the VSDM (the figures say VSDM or CTM).
+        figures: draw the figures (``--no-figures`` turns them off).
+        quiet: print nothing.
+    """
+
+    out: Path
+    rollout: SimulationResult
+    solver_label: str
+    virtual_force: bool
+    figures: bool = True
+    quiet: bool = False
+
+    @property
+    def label(self) -> str:
+        """``"<solver>, VSDM"`` or ``"<solver>, CTM (no virtual force)"``."""
+        method = "VSDM" if self.virtual_force else "CTM (no virtual force)"
+        return f"{self.solver_label}, {method}"
+
+    def write_rollout(self, history: Iterable | None = None) -> list[Path]:
+        """``trajectory.csv``, and unless figures are off the joint angles, the motion diagram
+        and (with ``history``) the convergence curve; the figures' paths."""
+        write_trajectory_csv(self.rollout, self.out / "trajectory.csv")
+        if not self.figures:
+            return []
+        scenario = self.rollout.scenario
+        reference = PAPER_FINAL_ANGLES if scenario.name == "paper" else None
+        return write_figures(
+            self.rollout, self.out, history=history, label=self.label, reference=reference
+        )
+
+    def write_result(self, record: Mapping[str, Any], after: Mapping[str, Any] = ()) -> Path:
+        """``result.json``: ``record``, then the command, the package versions and the
+        scenario (so that the file alone rebuilds the problem), then ``after``."""
+        return write_json(
+            self.out / "result.json",
+            {
+                **record,
+                "command": command_line(),
+                "versions": package_versions(),
+                "scenario": self.rollout.scenario.to_dict(),
+                **dict(after),
+            },
+        )
+
+    def report(self, lines: Sequence[str], figures: Sequence[Path]) -> None:
+        """Print the rollout's summary, ``lines``, and the figures written (unless quiet)."""
+        if self.quiet:
+            return
+        print(self.rollout.summary())
+        for line in lines:
+            print(line)
+        if figures:
+            print(f"figures         {', '.join(str(p) for p in figures)}")

@@ -19,15 +19,7 @@ from pathlib import Path
 
 from optimizers.cli_args import positive_int
 from optimizers.ga import CheckpointMismatch, GeneticAlgorithm
-from optimizers.results import (
-    PAPER_FINAL_ANGLES,
-    command_line,
-    package_versions,
-    write_csv,
-    write_figures,
-    write_json,
-    write_trajectory_csv,
-)
+from optimizers.results import RunOutput, write_csv
 from optimizers.run_options import add_run_options, check_run_options
 
 __all__ = ["main", "parse_args"]
@@ -94,18 +86,19 @@ def main(argv: list[str] | None = None) -> int:
         build_parser().error(f"--resume: {exc}")
     if progress is not None:
         progress.close()
-    rollout = result.rollout
+    output = RunOutput(
+        out,
+        result.rollout,
+        "GA",
+        virtual_force=not args.no_virtual_force,
+        figures=not args.no_figures,
+        quiet=args.quiet,
+    )
     logbook = result.extra["logbook"]
     write_csv(out / "logbook.csv", logbook)
-    write_trajectory_csv(rollout, out / "trajectory.csv")
-    figures = []
-    if not args.no_figures:
-        reference = PAPER_FINAL_ANGLES if scenario.name == "paper" else None
-        label = "GA, " + ("CTM (no virtual force)" if args.no_virtual_force else "VSDM")
-        figures = write_figures(rollout, out, history=logbook, label=label, reference=reference)
+    figures = output.write_rollout(history=logbook)
     wall = time.perf_counter() - start
-    write_json(
-        out / "result.json",
+    output.write_result(
         {
             **result.to_dict(),
             "scenario_name": scenario.name,
@@ -113,17 +106,15 @@ def main(argv: list[str] | None = None) -> int:
             "settings": solver.settings(),
             "wall_time_s": wall,
             "solve_time_s": result.wall_time,
-            "command": command_line(),
-            "versions": package_versions(),
-            "scenario": scenario.to_dict(),
-        },
+        }
     )
-    if not args.quiet:
-        print(rollout.summary())
-        print(f"evaluations     {result.evaluations} distinct rollouts in {wall:.1f} s")
-        print(f"wrote           {out}/result.json, logbook.csv, trajectory.csv")
-        if figures:
-            print(f"figures         {', '.join(str(p) for p in figures)}")
+    output.report(
+        [
+            f"evaluations     {result.evaluations} distinct rollouts in {wall:.1f} s",
+            f"wrote           {out}/result.json, logbook.csv, trajectory.csv",
+        ],
+        figures,
+    )
     return 0
 
 

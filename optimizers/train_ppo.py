@@ -152,38 +152,65 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from optimizers.ppo import (
-        Policy,
-        RunMismatch,
-        evaluate_layouts,
-        load_policy,
-        rollout_policy,
-        train,
-    )
-    from optimizers.results import (
-        PAPER_FINAL_ANGLES,
-        command_line,
-        package_versions,
-        write_csv,
-        write_figures,
-        write_json,
-        write_trajectory_csv,
-    )
-    from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
+    from optimizers.ppo import load_policy, rollout_policy
+    from optimizers.results import RunOutput
 
     scenario = args.scenario_obj
     out: Path = args.out
     virtual_force = not args.no_virtual_force
     start = time.perf_counter()
+    run = _train(args, virtual_force)
+    train_time = time.perf_counter() - start
+    policy, chosen = _reported_policy(args, run)
+    rollout = rollout_policy(policy, scenario, virtual_force=virtual_force)
+    final = load_policy(out / "model.zip")
+    final_rollout = rollout_policy(final, scenario, virtual_force=virtual_force)
+    extra = _heldout(args, policy, virtual_force) if args.random else {}
+    output = RunOutput(
+        out,
+        rollout,
+        "MaskablePPO" if args.algo == "maskable" else "PPO",
+        virtual_force=virtual_force,
+        figures=not args.no_figures,
+        quiet=args.quiet,
+    )
+    figures = output.write_rollout()
+    if output.figures and run.eval_curve:
+        title = f"{args.env_id} ({scenario.name}): {output.label}"
+        figures.append(plot_eval_curve(run.eval_curve, out / "eval_curve.png", title=title))
+    wall = time.perf_counter() - start
+    output.write_result(
+        {
+            "solver": "ppo",
+            "seed": args.seed,
+            "evaluations": run.episodes + run.eval_episodes + 1,
+            "wall_time_s": wall,
+            "best": rollout.to_dict(),
+            "history": _best_so_far(run.eval_curve),
+            "scenario_name": scenario.name,
+            "virtual_force": virtual_force,
+            "settings": _settings(args),
+            "solve_time_s": train_time,
+        },
+        after={"ppo": _ppo_record(args, run, chosen, final, final_rollout), **extra},
+    )
+    output.report(_report_lines(args, run, chosen, wall, extra), figures)
+    return 0
+
+
+def _train(args: argparse.Namespace, virtual_force: bool):
+    """The training run the arguments ask for (a mismatched ``--resume`` exits with 2)."""
+    from optimizers.ppo import RunMismatch, train
+
     try:
-        run = train(
+        return train(
             args.env_id,
-            scenario=scenario,
+            scenario=args.scenario_obj,
             settings=args.settings,
             algo=args.algo,
             seed=args.seed,
             total_timesteps=args.timesteps,
-            out=out,
+            out=args.out,
             resume=args.resume,
             virtual_force=virtual_force,
             progress_bar=not args.quiet,
@@ -191,26 +218,32 @@ def _run(args: argparse.Namespace) -> int:
         )
     except RunMismatch as exc:
         build_parser().error(f"--resume: {exc}")
-    train_time = time.perf_counter() - start
 
-    # The policy reported: the best periodic evaluation's (it includes the final policy).
-    best_path = out / "best_model.zip"
+
+def _reported_policy(args: argparse.Namespace, run):
+    """The policy reported and its name: the best periodic evaluation's (the evaluations
+    include the final policy), or the final model's if there were none (``eval_freq = 0``)."""
+    from optimizers.ppo import Policy, load_policy
+
+    best_path = args.out / "best_model.zip"
     if best_path.is_file():
-        policy, chosen = load_policy(best_path), "best_model"
-    else:  # no periodic evaluations (eval_freq = 0)
-        policy, chosen = Policy.from_model(run.model, args.algo), "model"
-    rollout = rollout_policy(policy, scenario, virtual_force=virtual_force)
-    final = load_policy(out / "model.zip")
-    final_rollout = rollout_policy(final, scenario, virtual_force=virtual_force)
-    evaluations = run.episodes + run.eval_episodes + 1
-    extra: dict = {}
-    if args.random:
-        count = len(HELDOUT_LAYOUT_SEEDS) if args.heldout is None else args.heldout
-        heldout = evaluate_layouts(
-            policy, HELDOUT_LAYOUT_SEEDS[:count], base=scenario, virtual_force=virtual_force
-        )
-        write_csv(out / "heldout.csv", heldout["rows"])
-        extra["heldout"] = {
+        return load_policy(best_path), "best_model"
+    return Policy.from_model(run.model, args.algo), "model"
+
+
+def _heldout(args: argparse.Namespace, policy, virtual_force: bool) -> dict:
+    """Random id: the policy on the held-out layouts; ``heldout.csv`` and its summary."""
+    from optimizers.ppo import evaluate_layouts
+    from optimizers.results import write_csv
+    from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
+
+    count = len(HELDOUT_LAYOUT_SEEDS) if args.heldout is None else args.heldout
+    heldout = evaluate_layouts(
+        policy, HELDOUT_LAYOUT_SEEDS[:count], base=args.scenario_obj, virtual_force=virtual_force
+    )
+    write_csv(args.out / "heldout.csv", heldout["rows"])
+    return {
+        "heldout": {
             "seeds": f"ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS[:{heldout['layouts']}]",
             "layouts": heldout["layouts"],
             "success_rate": heldout["success_rate"],
@@ -218,78 +251,60 @@ def _run(args: argparse.Namespace) -> int:
             "mean_score": heldout["mean_score"],
             "per_layout": "heldout.csv",
         }
-    curve = run.eval_curve
+    }
+
+
+def _best_so_far(curve: list[dict]) -> list[list]:
+    """The ``history`` of ``result.json``: [training episodes, best mean score so far]."""
     history = []
     best_so_far = math.inf
     for row in curve:
         best_so_far = min(best_so_far, row["mean_score"])
         history.append([row["episodes"], best_so_far])
-    write_trajectory_csv(rollout, out / "trajectory.csv")
-    figures = []
-    if not args.no_figures:
-        reference = PAPER_FINAL_ANGLES if scenario.name == "paper" else None
-        label = f"{'MaskablePPO' if args.algo == 'maskable' else 'PPO'}, " + (
-            "VSDM" if virtual_force else "CTM (no virtual force)"
-        )
-        figures = write_figures(rollout, out, label=label, reference=reference)
-        if curve:
-            title = f"{args.env_id} ({scenario.name}): {label}"
-            figures.append(plot_eval_curve(curve, out / "eval_curve.png", title=title))
-    wall = time.perf_counter() - start
-    settings = {
+    return history
+
+
+def _settings(args: argparse.Namespace) -> dict:
+    return {
         "algo": args.algo,
         "env_id": args.env_id,
         **args.settings.to_dict(),
         "total_timesteps": args.timesteps or args.settings.total_timesteps,
     }
-    write_json(
-        out / "result.json",
-        {
-            "solver": "ppo",
-            "seed": args.seed,
-            "evaluations": evaluations,
-            "wall_time_s": wall,
-            "best": rollout.to_dict(),
-            "history": history,
-            "scenario_name": scenario.name,
-            "virtual_force": virtual_force,
-            "settings": settings,
-            "solve_time_s": train_time,
-            "command": command_line(),
-            "versions": package_versions(),
-            "scenario": scenario.to_dict(),
-            "ppo": {
-                "env_id": args.env_id,
-                "algo": args.algo,
-                "policy": chosen,
-                "timesteps": run.timesteps,
-                "training_episodes": run.episodes,
-                "eval_episodes": run.eval_episodes,
-                "resumed_from": run.resumed_from,
-                "train_time_s": run.train_time_s,
-                # over every segment of a resumed run
-                "train_wall_time_total_s": final.meta.get("wall_time_s"),
-                "final_model": final_rollout.to_dict(),
-            },
-            **extra,
-        },
-    )
-    if not args.quiet:
-        print(rollout.summary())
-        print(
-            f"policy          {chosen}.zip after {run.timesteps} env steps "
-            f"({run.episodes} training episodes) in {wall:.1f} s"
+
+
+def _ppo_record(args: argparse.Namespace, run, chosen: str, final, final_rollout) -> dict:
+    """The ``ppo`` table of ``result.json``: the training run and the final model."""
+    return {
+        "env_id": args.env_id,
+        "algo": args.algo,
+        "policy": chosen,
+        "timesteps": run.timesteps,
+        "training_episodes": run.episodes,
+        "eval_episodes": run.eval_episodes,
+        "resumed_from": run.resumed_from,
+        "train_time_s": run.train_time_s,
+        # over every segment of a resumed run
+        "train_wall_time_total_s": final.meta.get("wall_time_s"),
+        "final_model": final_rollout.to_dict(),
+    }
+
+
+def _report_lines(args: argparse.Namespace, run, chosen: str, wall: float, extra: dict) -> list:
+    lines = [
+        f"policy          {chosen}.zip after {run.timesteps} env steps "
+        f"({run.episodes} training episodes) in {wall:.1f} s"
+    ]
+    if args.random:
+        h = extra["heldout"]
+        lines.append(
+            f"held-out        {h['layouts']} layouts: success {100 * h['success_rate']:.0f}%, "
+            f"mean E (completed) {h['mean_energy_completed']:.6g}"
         )
-        if args.random:
-            h = extra["heldout"]
-            print(
-                f"held-out        {h['layouts']} layouts: success {100 * h['success_rate']:.0f}%, "
-                f"mean E (completed) {h['mean_energy_completed']:.6g}"
-            )
-        print(f"wrote           {out}/result.json, model.zip, best_model.zip, eval_curve.csv")
-        if figures:
-            print(f"figures         {', '.join(str(p) for p in figures)}")
-    return 0
+    lines.append(
+        f"wrote           {args.out}/result.json, model.zip, best_model.zip, eval_curve.csv"
+    )
+    return lines
 
 
 if __name__ == "__main__":
