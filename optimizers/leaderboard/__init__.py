@@ -1,0 +1,143 @@
+"""``ua-leaderboard`` / ``leaderboard.py``: every solver on every scenario of the benchmark suite.
+
+Run mode: each *job* is one solver on one scenario of the suite with one seed, and every job
+gets the same budget of evaluations (distinct rollouts, :mod:`optimizers.base`), so the
+solvers are compared at equal cost::
+
+    ua-leaderboard                                   # all solvers but ppo, ua-bench-v1, seeds 0..4
+    ua-leaderboard --solvers ga,random --seeds 10 --budget 20000 --out runs/lb
+    ua-leaderboard --scenarios paper,random-00 --seeds 0,1 --budget 300 \\
+        --solver-settings '{"ga": {"population": 20, "generations": 5}}'
+    ua-leaderboard --backend ray                     # a local Ray cluster of --workers CPUs
+    ua-leaderboard --backend ray --address auto      # an existing cluster (``ray start``)
+
+Submission mode scores the sequences of a planner that ran elsewhere, without any search::
+
+    ua-leaderboard --submission my-planner.json [--suite ...] [--out DIR]
+
+where the file is ``{"name": "my-planner", "sequences": {"paper": [2, 2, ...], ...}}``: one
+PSC sequence per scenario id of the suite (any subset of the suite). Each sequence is
+played with :func:`ua_env.simulate`; its row shows seed and evaluations as ``-``. A bad
+file (not JSON, an unknown scenario id, a sequence of the wrong length, a gene that is not
+an integer PSC index) is refused with a one-line message naming the problem, exit code 2.
+
+Options (run mode):
+
+===================== ===========================================================
+``--suite``           packaged suite name or suite TOML path (``ua-bench-v1``)
+``--scenarios``       comma-separated scenario ids of the suite (default: all)
+``--solvers``         comma-separated solver names (default: every registered
+                      solver but ``ppo``, including third-party ones registered
+                      through the ``ua_env.solvers`` entry-point group)
+``--seeds``           ``0,1,2`` (a list; ``5,`` for the single seed 5) or ``N``
+                      meaning 0 .. N-1 (default 5)
+``--budget``          evaluations per job (default 5000)
+``--solver-settings`` JSON object of constructor arguments per solver, e.g.
+                      ``'{"ga": {"population": 50}}'``
+``--backend``         ``local`` (a process pool) or ``ray``
+``--address``         Ray cluster address (``auto``: ``RAY_ADDRESS`` or the cluster
+                      of ``ray start``); without it a local cluster is started
+``--workers``         parallel jobs (default: the CPU count); with ``--address``
+                      the cluster's own CPUs decide
+``--out``             output folder (default ``leaderboard/``)
+``--quiet``           no progress lines on stderr
+===================== ===========================================================
+
+Parallelism: jobs run in separate worker processes (``spawn`` processes for the local
+backend, Ray workers for ``ray``), each with one numba thread; the workers are the
+parallelism. A rollout does not depend on the thread count, so neither does any result:
+both backends and any worker count give the same rows.
+
+Files in ``--out``:
+
+* ``results.jsonl``: one JSON object per finished job (or scored submission sequence),
+  appended by the driver as each job finishes, flushed and fsync'ed. It is the record: the
+  tables below are rebuilt from it after every run. A job already in it (same solver,
+  scenario, seed, budget, suite name and version, scenario contents and solver settings)
+  is not run again, so an interrupted run resumes where it stopped; a job key found twice
+  in the file counts once (the first line wins); an unreadable line (a crash mid-write)
+  is skipped with a warning.
+* ``leaderboard.md``: the overall ranking, then one table per scenario, then the package
+  versions. See :func:`aggregate` and :func:`rank` for what the columns mean.
+* ``leaderboard.csv``: one row per solver x scenario aggregate.
+* ``leaderboard.json``: the aggregates, the ranking and the run's metadata.
+* ``leaderboard.png``: each solver's mean score on each scenario divided by the best mean
+  score there (log scale; 1 is the best solver).
+
+The tables show every row of ``results.jsonl`` that belongs to the suite (name, version and
+scenario contents), so runs of other solvers into the same folder add up. If one solver
+appears with several budgets or settings, each configuration is its own entry, labelled
+e.g. ``ga[budget=300]`` or ``ga[population=20,generations=5]``.
+
+Exit codes: 0 success; 1 some jobs failed (the others are written, rerun to retry); 2 bad
+arguments or a bad submission; 130 interrupted (finished jobs are kept).
+
+Modules: :mod:`~optimizers.leaderboard.jobs` (a job, running it, its key),
+:mod:`~optimizers.leaderboard.store` (``results.jsonl``), :mod:`~optimizers.leaderboard.backends`
+(process pool, Ray), :mod:`~optimizers.leaderboard.submission`,
+:mod:`~optimizers.leaderboard.stats` (aggregates and ranking),
+:mod:`~optimizers.leaderboard.report` (the tables and the plot) and
+:mod:`~optimizers.leaderboard.cli` (the command line); every name is importable from
+``optimizers.leaderboard`` itself.
+"""
+
+from __future__ import annotations
+
+# Every name the module had before it became a package stays importable from here
+# (``X as X``: re-exported, though not in __all__).
+from optimizers.leaderboard.backends import RAY_MISSING as RAY_MISSING
+from optimizers.leaderboard.backends import BackendError as BackendError
+from optimizers.leaderboard.backends import run_local as run_local
+from optimizers.leaderboard.backends import run_ray as run_ray
+from optimizers.leaderboard.cli import DEFAULT_BUDGET as DEFAULT_BUDGET
+from optimizers.leaderboard.cli import DEFAULT_OUT as DEFAULT_OUT
+from optimizers.leaderboard.cli import DEFAULT_SEEDS as DEFAULT_SEEDS
+from optimizers.leaderboard.cli import EXCLUDED_BY_DEFAULT as EXCLUDED_BY_DEFAULT
+from optimizers.leaderboard.cli import (
+    build_parser,
+    main,
+    parse_args,
+)
+from optimizers.leaderboard.cli import parse_seeds as parse_seeds
+from optimizers.leaderboard.jobs import (
+    Job,
+    run_job,
+    warm_up,
+)
+from optimizers.leaderboard.jobs import JobKey as JobKey
+from optimizers.leaderboard.jobs import canonical_json as canonical_json
+from optimizers.leaderboard.jobs import scenario_digest as scenario_digest
+from optimizers.leaderboard.report import format_ranking as format_ranking
+from optimizers.leaderboard.report import render_markdown as render_markdown
+from optimizers.leaderboard.report import write_outputs
+from optimizers.leaderboard.report import write_plot as write_plot
+from optimizers.leaderboard.stats import (
+    aggregate,
+    rank,
+    t_quantile_975,
+)
+from optimizers.leaderboard.store import RESULTS_FILE as RESULTS_FILE
+from optimizers.leaderboard.store import ResultsLog
+from optimizers.leaderboard.store import row_key as row_key
+from optimizers.leaderboard.submission import SUBMISSION_NAME as SUBMISSION_NAME
+from optimizers.leaderboard.submission import SubmissionError as SubmissionError
+from optimizers.leaderboard.submission import (
+    load_submission,
+    score_submission,
+)
+
+__all__ = [
+    "Job",
+    "ResultsLog",
+    "aggregate",
+    "build_parser",
+    "load_submission",
+    "main",
+    "parse_args",
+    "rank",
+    "run_job",
+    "score_submission",
+    "t_quantile_975",
+    "warm_up",
+    "write_outputs",
+]

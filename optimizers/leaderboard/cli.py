@@ -1,0 +1,357 @@
+"""The command line of ``ua-leaderboard``: arguments, run mode, submission mode."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from optimizers.cli_args import positive_int
+from optimizers.leaderboard.backends import RAY_MISSING, BackendError, run_local, run_ray
+from optimizers.leaderboard.jobs import Job, JobKey, warm_up
+from optimizers.leaderboard.report import format_ranking, write_outputs
+from optimizers.leaderboard.store import RESULTS_FILE, ResultsLog, row_key
+from optimizers.leaderboard.submission import (
+    SubmissionError,
+    load_submission,
+    score_submission,
+)
+from optimizers.registry import available_solvers, get_solver
+from optimizers.suite import DEFAULT_SUITE, Suite, load_suite
+from ua_env.scenarios.scenario import ScenarioError
+
+DEFAULT_BUDGET = 5_000
+DEFAULT_SEEDS = 5
+DEFAULT_OUT = Path("leaderboard")
+#: Registered solvers left out unless named: ppo trains a network, far beyond a budget of
+#: rollouts on a CPU, and has its own command.
+EXCLUDED_BY_DEFAULT = ("ppo",)
+
+
+def _names(text: str) -> list[str]:
+    names = [n.strip() for n in text.split(",")]
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"expected comma-separated names, got {text!r}")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"a name is repeated in {text!r}")
+    return names
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0,1,2"`` (or ``"5,"``, one seed) -> those seeds; ``"N"`` -> 0 .. N-1."""
+    text = text.strip()
+    try:
+        if "," in text:
+            seeds = [int(s) for s in text.split(",") if s.strip()]
+        else:
+            count = int(text)
+            if count < 1:
+                raise argparse.ArgumentTypeError(f"a seed count must be >= 1, got {count}")
+            seeds = list(range(count))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected seeds like 0,1,2 or a count N, got {text!r}"
+        ) from None
+    if not seeds or any(s < 0 for s in seeds):
+        raise argparse.ArgumentTypeError(f"seeds must be non-negative integers, got {text!r}")
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"a seed is repeated in {text!r}")
+    return seeds
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ua-leaderboard",
+        description="Run every solver on the benchmark suite at an equal evaluation budget "
+        "(or score a submission) and write the leaderboard.",
+        epilog="See the module docstring of optimizers.leaderboard for the output files.",
+    )
+    parser.add_argument("--suite", default=DEFAULT_SUITE, help="suite name or TOML path")
+    parser.add_argument(
+        "--scenarios",
+        type=_names,
+        default=None,
+        metavar="ID,ID,...",
+        help="scenario ids of the suite (default: all)",
+    )
+    parser.add_argument(
+        "--solvers",
+        type=_names,
+        default=None,
+        metavar="NAME,NAME,...",
+        help="solvers to run (default: all registered but ppo)",
+    )
+    parser.add_argument(
+        "--seeds",
+        type=parse_seeds,
+        default=None,
+        metavar="0,1,2|N",
+        help=f"seed list or count N meaning 0..N-1 (default {DEFAULT_SEEDS})",
+    )
+    parser.add_argument(
+        "--budget",
+        type=positive_int,
+        default=None,
+        metavar="EVALS",
+        help=f"evaluations per job (default {DEFAULT_BUDGET})",
+    )
+    parser.add_argument(
+        "--solver-settings",
+        default=None,
+        metavar="JSON",
+        help='constructor arguments per solver, e.g. \'{"ga": {"population": 50}}\'',
+    )
+    parser.add_argument("--backend", choices=("local", "ray"), default=None)
+    parser.add_argument("--address", default=None, help="Ray cluster address (ray backend)")
+    parser.add_argument(
+        "--workers", type=positive_int, default=None, help="parallel jobs (default: the CPU count)"
+    )
+    parser.add_argument(
+        "--submission",
+        type=Path,
+        default=None,
+        metavar="FILE.json",
+        help="score this submission instead of running solvers",
+    )
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    return parser
+
+
+_RUN_OPTIONS = (
+    "scenarios",
+    "solvers",
+    "seeds",
+    "budget",
+    "solver_settings",
+    "backend",
+    "address",
+    "workers",
+)
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """Parse and check the arguments; any problem exits with code 2 and a message.
+
+    Adds ``suite_obj`` (the selected :class:`~optimizers.suite.Suite`) and, in run mode,
+    ``settings`` (solver name -> constructor arguments) to the namespace.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        suite = load_suite(args.suite)
+    except (ScenarioError, FileNotFoundError, KeyError) as exc:
+        parser.error(f"--suite: {exc}")
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {str(args.out)!r} exists and is not a directory")
+    if args.submission is not None:
+        given = [f"--{o.replace('_', '-')}" for o in _RUN_OPTIONS if getattr(args, o) is not None]
+        if given:
+            parser.error(f"--submission takes only --suite and --out, not {', '.join(given)}")
+        args.suite_obj = suite
+        return args
+
+    if args.scenarios is not None:
+        unknown = [s for s in args.scenarios if s not in suite.ids()]
+        if unknown:
+            parser.error(
+                f"--scenarios: unknown scenario id(s) {unknown} in suite {suite.name!r}; "
+                f"it has {', '.join(suite.ids())}"
+            )
+        suite = suite.select(args.scenarios)
+    args.suite_obj = suite
+    registered = available_solvers()
+    if args.solvers is None:
+        args.solvers = [s for s in registered if s not in EXCLUDED_BY_DEFAULT]
+    unknown = [s for s in args.solvers if s not in registered]
+    if unknown:
+        parser.error(f"--solvers: unknown solver(s) {unknown}; available: {', '.join(registered)}")
+    args.seeds = args.seeds if args.seeds is not None else list(range(DEFAULT_SEEDS))
+    args.budget = args.budget if args.budget is not None else DEFAULT_BUDGET
+    args.backend = args.backend or "local"
+    args.workers = args.workers or os.cpu_count() or 1
+    if args.address is not None and args.backend != "ray":
+        parser.error("--address needs --backend ray")
+    if args.backend == "ray":
+        import importlib.util
+
+        if importlib.util.find_spec("ray") is None:
+            parser.error(f"--backend ray: {RAY_MISSING}")
+
+    settings: dict[str, Any] = {}
+    if args.solver_settings is not None:
+        try:
+            settings = json.loads(args.solver_settings)
+        except json.JSONDecodeError as exc:
+            parser.error(f"--solver-settings is not valid JSON: {exc}")
+        if not isinstance(settings, dict) or not all(
+            isinstance(v, dict) for v in settings.values()
+        ):
+            parser.error(
+                "--solver-settings must be a JSON object of objects, e.g. "
+                '\'{"ga": {"population": 50}}\''
+            )
+        unknown = [s for s in settings if s not in registered]
+        if unknown:
+            parser.error(f"--solver-settings: unknown solver(s) {unknown}")
+    args.settings = {name: settings.get(name, {}) for name in args.solvers}
+    for name in args.solvers:
+        try:  # build each solver once here: bad settings fail now, not in every job
+            get_solver(name, **args.settings[name])
+        except (TypeError, ValueError) as exc:
+            parser.error(f"--solver-settings: {name}: {exc}")
+    return args
+
+
+def _progress(quiet: bool) -> Callable[[str], None]:
+    def say(message: str) -> None:
+        if not quiet:
+            print(message, file=sys.stderr, flush=True)
+
+    return say
+
+
+def _read_log(log: ResultsLog) -> dict[JobKey, dict[str, Any]]:
+    rows = log.read()
+    if log.skipped:
+        print(f"warning: {log.path}: skipped unreadable line(s) {log.skipped}", file=sys.stderr)
+    return rows
+
+
+def _finish(rows: Mapping[JobKey, Mapping[str, Any]], suite: Suite, out: Path, quiet: bool) -> None:
+    """Rewrite the tables from every row and print the ranking."""
+    data = write_outputs(rows.values(), suite, out)
+    ranked = len({a["scenario"] for a in data["aggregates"]})
+    print(f"leaderboard of {suite.name} v{suite.version}: {ranked} scenario(s)")
+    print(format_ranking(data["ranking"], ranked))
+    if not quiet:
+        print(
+            f"wrote {out}/leaderboard.md, leaderboard.csv, leaderboard.json, "
+            f"leaderboard.png, {RESULTS_FILE}"
+        )
+
+
+def _submit(args: argparse.Namespace) -> int:
+    suite: Suite = args.suite_obj
+    try:
+        name, sequences = load_submission(args.submission, suite)
+    except SubmissionError as exc:
+        build_parser().error(f"--submission: {exc}")
+    log = ResultsLog(args.out / RESULTS_FILE)
+    say = _progress(args.quiet)
+    rows = _read_log(log)
+    if any(r["kind"] == "run" and r["solver"] == name for r in rows.values()):
+        build_parser().error(f"--submission: {name!r} names solver rows in {log.path}")
+    for row in score_submission(name, sequences, suite):
+        key = row_key(row)
+        old = rows.get(key)
+        if old is not None:
+            if old["sequence"] != row["sequence"]:
+                build_parser().error(
+                    f"--submission: {name!r} already has another sequence for "
+                    f"{row['scenario']!r} in {log.path}; submit under another name"
+                )
+            continue  # the same sequence again: already on the board
+        log.append(row)
+        rows[key] = row
+        say(f"{name} on {row['scenario']}: {row['outcome']}, score {row['score']:.6g}")
+    _finish(rows, suite, args.out, args.quiet)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.submission is not None:
+        return _submit(args)
+    suite: Suite = args.suite_obj
+    full_suite = load_suite(args.suite)  # the tables cover the whole suite's rows in --out
+    say = _progress(args.quiet)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    log = ResultsLog(out / RESULTS_FILE)
+    rows = _read_log(log)
+    jobs = [
+        Job(
+            solver=name,
+            scenario_id=entry.id,
+            scenario=entry.scenario,
+            seed=seed,
+            budget=args.budget,
+            settings=args.settings[name],
+            suite=suite.name,
+            suite_version=suite.version,
+        )
+        for name in args.solvers
+        for entry in suite.entries
+        for seed in args.seeds
+    ]
+    todo = [job for job in jobs if job.key not in rows]
+    where = args.address or f"{args.workers} worker(s)"
+    say(
+        f"{len(jobs)} job(s), {len(jobs) - len(todo)} already in {log.path}, "
+        f"{len(todo)} to run on {args.backend} ({where})"
+    )
+    failures: list[tuple[Job, BaseException]] = []
+    finished = 0
+    start = time.perf_counter()
+
+    def on_row(job: Job, row: dict[str, Any]) -> None:
+        nonlocal finished
+        finished += 1
+        row["backend"] = args.backend
+        key = row_key(row)
+        if key in rows:  # cannot happen for a pure run_job; never write a key twice
+            return
+        log.append(row)
+        rows[key] = row
+        say(
+            f"[{finished}/{len(todo)}] {job.label()}: {row['outcome']}, score "
+            f"{row['score']:.6g}, {row['evaluations']} evaluations, {row['wall_time']:.1f} s"
+        )
+
+    def on_error(job: Job, exc: BaseException) -> None:
+        nonlocal finished
+        finished += 1
+        failures.append((job, exc))
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[-1]
+        say(f"[{finished}/{len(todo)}] {job.label()}: FAILED: {first}")
+
+    if todo and not args.address:
+        # Compile here, once, if the cache is stale; otherwise every worker would compile
+        # the same code at the same time. The workers then load it from the cache.
+        warm_up(todo[0].scenario)
+    try:
+        if args.backend == "ray":
+            run_ray(todo, args.workers, on_row, on_error, address=args.address)
+        else:
+            run_local(todo, args.workers, on_row, on_error)
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: {len(rows)} row(s) kept in {log.path}; rerun to resume", file=sys.stderr
+        )
+        _finish(rows, full_suite, out, args.quiet)
+        return 130
+    except BackendError as exc:
+        print(f"ua-leaderboard: error: {exc}", file=sys.stderr)
+        return 1
+    if todo:
+        say(f"ran {len(todo) - len(failures)} job(s) in {time.perf_counter() - start:.1f} s")
+    _finish(rows, full_suite, out, args.quiet)
+    if failures:
+        print(
+            f"ua-leaderboard: {len(failures)} job(s) failed (rerun to retry them):", file=sys.stderr
+        )
+        for job, exc in failures:
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[-1]
+            print(f"  {job.label()}: {type(exc).__name__}: {first}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
