@@ -22,13 +22,14 @@ import abc
 import math
 import random
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
+from ua_env.io.checks import check_int
 from ua_env.rollouts.batch import simulate_batch, validate_sequences
 from ua_env.rollouts.simulate import SimulationResult, simulate
 from ua_env.scenarios.scenario import Scenario, load_scenario
@@ -103,10 +104,7 @@ class Problem:
         for row, key in enumerate(keys):
             if key not in self._memo and key not in new:
                 new[key] = row
-        if len(new) > self.remaining:
-            raise BudgetExhausted(
-                f"{len(new)} evaluations asked for, {self.remaining} left of {self.budget}"
-            )
+        self._check_budget(len(new))
         if new:
             rows = list(new.values())
             result = simulate_batch(self.scenario, seqs[rows], virtual_force=self.virtual_force)
@@ -123,6 +121,57 @@ class Problem:
                     Progress(self.evaluations, self.budget, self.best_score, self.best_sequence)
                 )
         return np.array([self._memo[key] for key in keys])
+
+    def charge(self, n: int) -> None:
+        """Count ``n`` evaluations made outside :meth:`evaluate` (a solver that runs
+        rollouts of its own, such as PPO's training episodes).
+
+        They count against the budget as :meth:`evaluate`'s do: :class:`BudgetExhausted`
+        (charging nothing) if ``n`` is more than what is left. A positive ``n`` appends
+        ``(evaluations, best score so far)`` to the history, as an evaluated batch does; the
+        best is unchanged (the rollouts' sequences are not known here) and no ``callback``
+        is called (there is no new best to report). ``n`` is a non-negative integer.
+        """
+        n = check_int("n", n, minimum=0)
+        self._check_budget(n)
+        if n:
+            self.evaluations += n
+            self.history.append((self.evaluations, self.best_score))
+
+    def _check_budget(self, n: int) -> None:
+        if n > self.remaining:
+            raise BudgetExhausted(
+                f"{n} evaluations asked for, {self.remaining} left of {self.budget}"
+            )
+
+    def snapshot(self) -> dict[str, Any]:
+        """The search's state as plain data (numbers and lists, JSON-ready but for an
+        infinite ``best_score`` before any evaluation): what :meth:`restore` takes back,
+        e.g. from a checkpoint. The scenario, budget and random generators are not in it."""
+        return {
+            "evaluations": self.evaluations,
+            "best_score": self.best_score,
+            "best_sequence": None if self.best_sequence is None else self.best_sequence.tolist(),
+            "history": [[int(e), float(score)] for e, score in self.history],
+            "memo": {
+                "sequences": [np.frombuffer(key, dtype=np.int64).tolist() for key in self._memo],
+                "scores": list(self._memo.values()),
+            },
+        }
+
+    def restore(self, snapshot: Mapping[str, Any]) -> None:
+        """Put back the state of :meth:`snapshot`: evaluations, best, history and the
+        memory of evaluated sequences."""
+        best = snapshot["best_sequence"]
+        memo = snapshot["memo"]
+        self.evaluations = int(snapshot["evaluations"])
+        self.best_score = float(snapshot["best_score"])
+        self.best_sequence = None if best is None else np.asarray(best, dtype=np.int64)
+        self.history = [(int(e), float(score)) for e, score in snapshot["history"]]
+        self._memo = {
+            np.asarray(seq, dtype=np.int64).tobytes(): float(score)
+            for seq, score in zip(memo["sequences"], memo["scores"], strict=True)
+        }
 
 
 @dataclass(frozen=True)
@@ -200,10 +249,8 @@ class Solver(abc.ABC):
         scenario = load_scenario(scenario)
         if budget is None:
             budget = self.default_budget(scenario)
-        if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
-            raise ValueError(f"budget must be a positive number of evaluations, got {budget!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        budget = check_int("budget", budget, minimum=1)
+        seed = check_int("seed", seed, minimum=0)
         problem = Problem(
             scenario=scenario,
             budget=budget,

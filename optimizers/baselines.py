@@ -12,6 +12,7 @@ import numpy as np
 
 from optimizers.base import Problem, Solver
 from optimizers.registry import register_solver
+from ua_env.io.checks import check_int
 
 __all__ = ["ConstantSolver", "RandomSearch"]
 
@@ -43,9 +44,7 @@ class RandomSearch(Solver):
     name = "random"
 
     def __init__(self, batch_size: int = 1_000):
-        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
-            raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
-        self.batch_size = batch_size
+        self.batch_size = check_int("batch_size", batch_size, minimum=1)
 
     def _search(self, problem: Problem) -> dict[str, Any]:
         while problem.remaining > 0:

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ua_env import advance_states
+from ua_env.io.checks import check_int
 from ua_env.rollouts.simulate import model_for
 from ua_env.scenarios.scenario import Scenario
 
@@ -119,8 +120,7 @@ def sequences_within(
         raise TypeError(f"threshold must be a number, got {threshold!r}")
     if not math.isfinite(threshold):
         raise ValueError(f"threshold must be finite, got {threshold!r}")
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    chunk_size = check_int("chunk_size", chunk_size, minimum=1)
     scenario, model = model_for(scenario)
     k, p = model.n_intervals, model.psc_controlled.shape[0]
     genes_of_children = np.arange(p, dtype=np.int64)

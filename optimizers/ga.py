@@ -29,10 +29,8 @@ uninterrupted run would.
 from __future__ import annotations
 
 import hashlib
-import os
 import pickle
 import random
-import tempfile
 from operator import attrgetter
 from pathlib import Path
 from typing import Any
@@ -42,6 +40,8 @@ from deap import base, creator, tools
 
 from optimizers.base import Problem, Solver
 from optimizers.registry import register_solver
+from ua_env.io.atomic import atomic_write
+from ua_env.io.checks import check_int
 
 __all__ = [
     "CheckpointMismatch",
@@ -51,7 +51,8 @@ __all__ = [
     "two_point_crossover",
 ]
 
-CHECKPOINT_VERSION = 1
+#: 2: the Problem's state is ``Problem.snapshot()`` under ``"problem"``.
+CHECKPOINT_VERSION = 2
 LOGBOOK_HEADER = ["gen", "evaluations", "best", "median", "mean", "worst"]
 
 
@@ -163,10 +164,8 @@ class GeneticAlgorithm(Solver):
             ("tournament_size", tournament_size, 1),
             ("checkpoint_every", checkpoint_every, 1),
         ):
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ValueError(f"{label} must be an integer >= {low}, got {value!r}")
-        if isinstance(elites, bool) or not isinstance(elites, int) or not 0 <= elites < population:
-            raise ValueError(f"elites must be an integer in [0, population), got {elites!r}")
+            check_int(label, value, minimum=low)
+        check_int("elites", elites, minimum=0, maximum=population - 1)
         for label, value in (("crossover_rate", crossover_rate), ("mutation_rate", mutation_rate)):
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"{label} must be a probability in [0, 1], got {value!r}")
@@ -302,26 +301,14 @@ class GeneticAlgorithm(Solver):
             "hall_of_fame": [(list(ind), ind.fitness.values) for ind in hall],
             "logbook": list(logbook),
             "rng_state": rng.getstate(),
-            "evaluations": problem.evaluations,
-            "best_score": problem.best_score,
-            "best_sequence": problem.best_sequence,
-            "history": list(problem.history),
-            "memo": dict(problem._memo),
+            "problem": problem.snapshot(),
         }
         path = self.checkpoint_path
         path.parent.mkdir(parents=True, exist_ok=True)
-        # Write beside the target and rename: a kill mid-write leaves the old checkpoint.
-        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                pickle.dump(payload, handle, protocol=pickle.HIGHEST_PROTOCOL)
-                handle.flush()
-                os.fsync(handle.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        # Atomic: a kill mid-write leaves the old checkpoint.
+        atomic_write(
+            path, lambda handle: pickle.dump(payload, handle, protocol=pickle.HIGHEST_PROTOCOL)
+        )
 
     def _load_checkpoint(self, problem: Problem, rng: random.Random, origin: str):
         path = self.checkpoint_path
@@ -357,10 +344,6 @@ class GeneticAlgorithm(Solver):
         logbook.header = LOGBOOK_HEADER
         for row in payload["logbook"]:
             logbook.record(**row)
-        problem.evaluations = payload["evaluations"]
-        problem.best_score = payload["best_score"]
-        problem.best_sequence = payload["best_sequence"]
-        problem.history = list(payload["history"])
-        problem._memo = dict(payload["memo"])
+        problem.restore(payload["problem"])
         rng.setstate(payload["rng_state"])
         return population, hall, logbook, payload["generation"] + 1

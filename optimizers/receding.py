@@ -34,6 +34,7 @@ import numpy as np
 
 from optimizers.base import BudgetExhausted, Problem, Solver
 from optimizers.registry import register_solver
+from ua_env.io.checks import check_int
 
 __all__ = ["RecedingHorizon"]
 
@@ -85,9 +86,7 @@ class RecedingHorizon(Solver):
         if batch_size is not None:
             checks.append(("batch_size", batch_size, 1))
         for label, value, low in checks:
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                kind = "positive" if low else "non-negative"
-                raise ValueError(f"{label} must be a {kind} integer, got {value!r}")
+            check_int(label, value, minimum=low)
         self.horizon = horizon
         self.pass_budget = pass_budget
         self.beam_width = beam_width

@@ -3,6 +3,7 @@ the registry (built-ins and an entry-point plug-in), and the constant baseline."
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import random
@@ -264,6 +265,55 @@ def test_evaluate_past_the_budget_raises_and_evaluates_nothing():
     problem.evaluate(fresh[:2])
     with pytest.raises(BudgetExhausted):
         problem.evaluate(fresh[2:])
+
+
+def test_charge_counts_outside_evaluations_against_the_budget():
+    reports = []
+    problem = make_problem(5, callback=reports.append)
+    problem.charge(0)  # nothing charged, nothing recorded
+    assert problem.evaluations == 0 and problem.history == []
+    problem.charge(2)
+    assert problem.evaluations == 2 and problem.remaining == 3
+    assert problem.history == [(2, math.inf)] and problem.best_sequence is None
+    scores = problem.evaluate(np.full((1, 20), 2))
+    problem.charge(np.int64(1))
+    assert problem.history == [(2, math.inf), (3, scores[0]), (4, scores[0])]
+    assert len(reports) == 1  # evaluate reports; charge has no new best to report
+    # Past the budget: the same error evaluate raises, and nothing is counted.
+    with pytest.raises(BudgetExhausted, match="2 evaluations asked for, 1 left of 5"):
+        problem.charge(2)
+    assert problem.evaluations == 4 and len(problem.history) == 3
+    problem.charge(1)
+    assert problem.remaining == 0
+
+
+@pytest.mark.parametrize("n", [-1, 1.0, True, "2", None])
+def test_charge_rejects_what_is_not_a_count(n):
+    problem = make_problem(5)
+    with pytest.raises(ValueError, match="n must be an integer >= 0"):
+        problem.charge(n)
+    assert problem.evaluations == 0 and problem.history == []
+
+
+def test_snapshot_is_plain_data_and_restore_puts_the_search_back():
+    problem = make_problem(10)
+    empty = make_problem(10).snapshot()
+    assert empty["best_sequence"] is None and empty["memo"] == {"sequences": [], "scores": []}
+    batch = np.array([np.full(20, 2), np.full(20, 1), np.tile([2, 1], 10)])
+    problem.evaluate(batch)
+    problem.charge(2)
+    snapshot = problem.snapshot()
+    assert json.loads(json.dumps(snapshot)) == snapshot  # plain data, through JSON unchanged
+
+    copy = make_problem(10)
+    copy.restore(json.loads(json.dumps(snapshot)))
+    assert copy.evaluations == 5 and copy.remaining == 5
+    assert copy.history == problem.history and copy.best_score == problem.best_score
+    np.testing.assert_array_equal(copy.best_sequence, problem.best_sequence)
+    # The memory came back: the known sequences cost nothing and score as before.
+    np.testing.assert_array_equal(copy.evaluate(batch), simulate_batch(PAPER, batch).score)
+    assert copy.evaluations == 5
+    assert copy.snapshot() == snapshot
 
 
 def test_best_is_kept_across_batches():

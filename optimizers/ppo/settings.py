@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from optimizers.packaged_toml import read_packaged_toml, read_toml
+from ua_env.io.checks import check_int, is_int
 
 DEFAULT_ENV_ID = "UnderactuatedAvoid-v0"
 RANDOM_ENV_ID = "UnderactuatedAvoidRandom-v0"
@@ -88,13 +89,9 @@ class PPOSettings:
             "n_eval_episodes",
         )
         for name in positive:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+            object.__setattr__(self, name, check_int(name, getattr(self, name), minimum=1))
         for name in ("eval_freq", "checkpoint_freq"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+            object.__setattr__(self, name, check_int(name, getattr(self, name), minimum=0))
         floats = (
             "log_offset",
             "learning_rate",
@@ -117,9 +114,7 @@ class PPOSettings:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
         if self.gamma > 1 or self.gae_lambda > 1:
             raise ValueError("gamma and gae_lambda must lie in (0, 1]")
-        if not self.net_arch or any(
-            isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in self.net_arch
-        ):
+        if not self.net_arch or any(not is_int(w) or w < 1 for w in self.net_arch):
             raise ValueError(
                 f"net_arch must be a list of positive layer widths, got {self.net_arch}"
             )

@@ -92,7 +92,7 @@ class PPOSolver(Solver):
                 episode_budget=problem.budget - 1,
                 verbose=self.verbose,
             )
-            problem.evaluations += run.episodes  # each training episode was one rollout
+            problem.charge(run.episodes)  # each training episode was one rollout
             policy = Policy.from_model(run.model, self.algo)
             extra.update(timesteps=run.timesteps, training_episodes=run.episodes, seed=seed)
             run.model.get_env().close()
