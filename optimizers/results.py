@@ -8,6 +8,10 @@
 * PNG figures: joint angles against time, the motion diagram, the convergence curve.
 
 JSON has no infinity: a missing clearance (no obstacles) is written as ``null``.
+
+This module owns the ``result.json`` format both ways: the trainers write it through
+:class:`RunOutput`, and :func:`load_result` reads it back (for ``ua-replay``,
+:mod:`optimizers.replay`).
 """
 
 from __future__ import annotations
@@ -24,11 +28,17 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ua_env.io.atomic import atomic_write_text
+from ua_env.io.checks import is_int
 from ua_env.rollouts.simulate import SimulationResult
+from ua_env.scenarios.scenario import Scenario, ScenarioError
 
 __all__ = [
     "PAPER_FINAL_ANGLES",
+    "ResultFileError",
+    "load_result",
     "RunOutput",
     "command_line",
     "package_versions",
@@ -124,6 +134,7 @@ def write_figures(
     reference: Mapping[str, tuple[float, ...]] | None = None,
 ) -> list[Path]:
     """Joint angles, motion diagram and (with ``history``) convergence PNGs in ``out``."""
+    from optimizers.figures import plot_convergence
     from ua_env.viz import plotting
 
     out = Path(out)
@@ -134,8 +145,78 @@ def write_figures(
         plotting.plot_motion_diagram(result, out / "motion.png", title=title),
     ]  # fmt: skip
     if history is not None:
-        paths.append(plotting.plot_convergence(history, out / "convergence.png", title=title))
+        paths.append(plot_convergence(history, out / "convergence.png", title=title))
     return paths
+
+
+class ResultFileError(ValueError):
+    """A ``result.json`` cannot be read back; the message names the file and the problem.
+    (``optimizers.replay.ResultFileError`` is this class.)"""
+
+
+def load_result(result_path: str | Path) -> tuple[Scenario, np.ndarray, bool, dict[str, Any]]:
+    """Read and check a trainer's ``result.json``.
+
+    Returns:
+        ``(scenario, sequence, virtual_force, best)``: the rebuilt
+        :class:`~ua_env.scenarios.scenario.Scenario`, the checked PSC sequence (int64, one index per
+        switching interval), the VSDM switch and the raw ``"best"`` object.
+
+    Raises:
+        ResultFileError: the file is missing or unreadable, is not JSON, lacks a key, or holds
+            an invalid scenario or sequence. The message says which.
+    """
+    from ua_env.rollouts.simulate import validate_sequence
+
+    path = Path(result_path)
+    if not path.is_file():
+        what = "is a directory, not a result file" if path.is_dir() else "does not exist"
+        raise ResultFileError(f"result file '{path}' {what}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ResultFileError(f"cannot read result file '{path}': {exc}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ResultFileError(
+            f"'{path}' is not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
+        ) from None
+    if not isinstance(data, dict):
+        raise ResultFileError(f"'{path}' must hold a JSON object, got a {type(data).__name__}")
+    missing = [key for key in ("scenario", "virtual_force", "best") if key not in data]
+    if missing:
+        raise ResultFileError(f"'{path}' lacks the key(s) {', '.join(repr(k) for k in missing)}")
+    if not isinstance(data["scenario"], dict):
+        raise ResultFileError(f"'{path}': 'scenario' must be an object (the scenario's tables)")
+    try:
+        scenario = Scenario.from_dict(data["scenario"], source=f"'{path}' scenario")
+    except ScenarioError as exc:
+        raise ResultFileError(f"'{path}': invalid scenario: {exc}") from None
+    virtual_force = data["virtual_force"]
+    if not isinstance(virtual_force, bool):
+        raise ResultFileError(
+            f"'{path}': 'virtual_force' must be true or false, got {virtual_force!r}"
+        )
+    best = data["best"]
+    if not isinstance(best, dict):
+        raise ResultFileError(f"'{path}': 'best' must be an object with a 'sequence'")
+    if "sequence" not in best:
+        raise ResultFileError(f"'{path}' lacks the key 'best.sequence'")
+    raw = best["sequence"]
+    if not isinstance(raw, list) or not all(is_int(c) for c in raw):
+        raise ResultFileError(
+            f"'{path}': 'best.sequence' must be a list of integer PSC indices, got {raw!r}"
+        )
+    try:
+        sequence = validate_sequence(
+            raw, scenario.n_intervals, math.comb(scenario.n_joints, len(scenario.arm.active))
+        )
+    except (TypeError, ValueError) as exc:
+        raise ResultFileError(
+            f"'{path}': invalid 'best.sequence' for {scenario.name!r}: {exc}"
+        ) from None
+    return scenario, sequence, virtual_force, best
 
 
 def command_line() -> str:

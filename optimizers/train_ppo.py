@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 from optimizers.cli_args import non_negative_int, positive_int
+from optimizers.figures import plot_eval_curve
 from optimizers.run_options import add_run_options, check_run_options
 from ua_env.envs.registration import ENV_IDS
 
@@ -107,40 +108,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.heldout is not None and not args.random:
         parser.error("--heldout applies to the random-layout id only")
     return args
-
-
-def plot_eval_curve(rows: list[dict], path: Path, *, title: str = "") -> Path:
-    """Score of the deterministic policy (and success rate, if it varies) against steps."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(7, 4), dpi=120)
-    FigureCanvasAgg(figure)
-    axes = figure.add_subplot(1, 1, 1)
-    steps = [r["timesteps"] for r in rows]
-    axes.plot(steps, [r["mean_score"] for r in rows], marker="o", ms=3, label="evaluation")
-    axes.plot(steps, [r["best_score"] for r in rows], ls="--", label="best so far")
-    axes.set_yscale("log")
-    axes.set_xlabel("training env steps (switching intervals)")
-    axes.set_ylabel("mean penalised score (E if completed)")
-    axes.grid(True, which="both", alpha=0.3)
-    rates = [r["success_rate"] for r in rows if not math.isnan(r["success_rate"])]
-    if rates:
-        twin = axes.twinx()
-        twin.plot(
-            steps,
-            [r["success_rate"] for r in rows],
-            color="tab:green",
-            alpha=0.6,
-            label="success rate",
-        )
-        twin.set_ylabel("success rate")
-        twin.set_ylim(-0.05, 1.05)
-    axes.legend(loc="upper right")
-    axes.set_title(title or "PPO evaluations")
-    figure.tight_layout()
-    figure.savefig(path)
-    return path
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""Figures (ua_env.viz.plotting) and the ua-replay command (ua_env.viz.replay).
+"""Figures (ua_env.viz.plotting, optimizers.figures) and ua-replay (optimizers.replay).
 
 The figures are checked for what can be checked without looking at them: a PNG is written,
 it reads back at the size the figure and the dpi imply, and it is not blank. The replay is
@@ -20,8 +20,9 @@ from ua_env import load_scenario, simulate
 pytest.importorskip("matplotlib")
 iio = pytest.importorskip("imageio.v3")
 
+from optimizers import figures  # noqa: E402
+from optimizers import replay as replay_module  # noqa: E402
 from ua_env.viz import plotting  # noqa: E402
-from ua_env.viz import replay as replay_module  # noqa: E402
 
 PAPER_FINAL = {"paper, Fig. 5": (1.042, 1.022, 1.025)}
 # A sequence that the CTM (no virtual force) drives into the paper's obstacle at t = 1.82 s.
@@ -119,12 +120,12 @@ def test_convergence_accepts_rows_and_pairs(tmp_path):
         for g, (e, b) in enumerate(zip(evaluations, best, strict=True))
     ]
     pairs = list(zip(evaluations.tolist(), best.tolist(), strict=True))
-    expected = (round(4.6 * plotting.DPI), round(7.5 * plotting.DPI))
+    expected = (round(4.6 * figures.DPI), round(7.5 * figures.DPI))
     for name, history in (("rows", rows), ("pairs", pairs), ("array", np.array(pairs))):
-        path = plotting.plot_convergence(history, tmp_path / f"{name}.png")
+        path = figures.plot_convergence(history, tmp_path / f"{name}.png")
         assert read_png(path).shape[:2] == expected
     # A non-positive score cannot go on a log axis: the plot falls back to a linear one.
-    plotting.plot_convergence([(1, 0.0), (2, -1.0)], tmp_path / "linear.png", log=True)
+    figures.plot_convergence([(1, 0.0), (2, -1.0)], tmp_path / "linear.png", log=True)
 
 
 @pytest.mark.parametrize(
@@ -138,7 +139,7 @@ def test_convergence_accepts_rows_and_pairs(tmp_path):
 )
 def test_convergence_rejects_bad_history(history, message, tmp_path):
     with pytest.raises(ValueError, match=message):
-        plotting.plot_convergence(history, tmp_path / "c.png")
+        figures.plot_convergence(history, tmp_path / "c.png")
 
 
 # --------------------------------------------------------------------------------------

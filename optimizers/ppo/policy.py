@@ -18,6 +18,7 @@ from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
 from ua_env.scenarios.scenario import Scenario
 
 
+@dataclasses.dataclass
 class Policy:
     """A trained model and the observation statistics it was trained with.
 

@@ -1,2 +1,3 @@
-"""Pictures of rollouts: pygame frames and animations (``render``), matplotlib figures
-(``plotting``) and the ``ua-replay`` command (``replay``). All optional dependencies."""
+"""Pictures of rollouts: pygame frames and animations (``render``) and matplotlib figures
+(``plotting``). All optional dependencies. (The ``ua-replay`` command is
+:mod:`optimizers.replay`; solver convergence figures are :mod:`optimizers.figures`.)"""

@@ -37,97 +37,30 @@ key, an invalid scenario or sequence), with a one-line message on stderr naming 
 1 if the animation cannot be made (pygame or imageio missing, the output not writable).
 
 For use from Python, :func:`replay` does the same and returns the path written;
-:func:`load_result` reads and checks a result file.
+:func:`optimizers.results.load_result` (also importable from here) reads and checks a result
+file: :mod:`optimizers.results` owns the format, writing and reading.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from optimizers.cli_args import positive_float, positive_int
-from ua_env.scenarios.scenario import Scenario, ScenarioError
+from optimizers.results import ResultFileError, load_result
+from ua_env.io.checks import check_int
 
 __all__ = ["ReplayError", "load_result", "main", "replay"]
 
+#: A result file cannot be replayed (it cannot be read as a ``result.json``).
+ReplayError = ResultFileError
+
 PROG = "ua-replay"
 DEFAULT_NAME = "replay.gif"
-
-
-class ReplayError(ValueError):
-    """A result file cannot be replayed; the message names the file and the problem."""
-
-
-def load_result(result_path: str | Path) -> tuple[Scenario, np.ndarray, bool, dict[str, Any]]:
-    """Read and check a trainer's ``result.json``.
-
-    Returns:
-        ``(scenario, sequence, virtual_force, best)``: the rebuilt
-        :class:`~ua_env.scenarios.scenario.Scenario`, the checked PSC sequence (int64, one index per
-        switching interval), the VSDM switch and the raw ``"best"`` object.
-
-    Raises:
-        ReplayError: the file is missing or unreadable, is not JSON, lacks a key, or holds
-            an invalid scenario or sequence. The message says which.
-    """
-    from ua_env.rollouts.simulate import validate_sequence
-
-    path = Path(result_path)
-    if not path.is_file():
-        what = "is a directory, not a result file" if path.is_dir() else "does not exist"
-        raise ReplayError(f"result file '{path}' {what}")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ReplayError(f"cannot read result file '{path}': {exc}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ReplayError(
-            f"'{path}' is not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
-        ) from None
-    if not isinstance(data, dict):
-        raise ReplayError(f"'{path}' must hold a JSON object, got a {type(data).__name__}")
-    missing = [key for key in ("scenario", "virtual_force", "best") if key not in data]
-    if missing:
-        raise ReplayError(f"'{path}' lacks the key(s) {', '.join(repr(k) for k in missing)}")
-    if not isinstance(data["scenario"], dict):
-        raise ReplayError(f"'{path}': 'scenario' must be an object (the scenario's tables)")
-    try:
-        scenario = Scenario.from_dict(data["scenario"], source=f"'{path}' scenario")
-    except ScenarioError as exc:
-        raise ReplayError(f"'{path}': invalid scenario: {exc}") from None
-    virtual_force = data["virtual_force"]
-    if not isinstance(virtual_force, bool):
-        raise ReplayError(f"'{path}': 'virtual_force' must be true or false, got {virtual_force!r}")
-    best = data["best"]
-    if not isinstance(best, dict):
-        raise ReplayError(f"'{path}': 'best' must be an object with a 'sequence'")
-    if "sequence" not in best:
-        raise ReplayError(f"'{path}' lacks the key 'best.sequence'")
-    raw = best["sequence"]
-    if not isinstance(raw, list) or not all(
-        isinstance(c, int) and not isinstance(c, bool) for c in raw
-    ):
-        raise ReplayError(
-            f"'{path}': 'best.sequence' must be a list of integer PSC indices, got {raw!r}"
-        )
-    try:
-        sequence = validate_sequence(
-            raw, scenario.n_intervals, math.comb(scenario.n_joints, len(scenario.arm.active))
-        )
-    except (TypeError, ValueError) as exc:
-        raise ReplayError(
-            f"'{path}': invalid 'best.sequence' for {scenario.name!r}: {exc}"
-        ) from None
-    return scenario, sequence, virtual_force, best
 
 
 def _check_reproduced(result: Any, best: dict[str, Any]) -> list[str]:
@@ -183,10 +116,8 @@ def _replay(
 
     if not fps > 0:
         raise ValueError(f"fps must be positive, got {fps!r}")
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise ValueError(f"every must be a positive integer, got {every!r}")
-    if isinstance(size, bool) or not isinstance(size, int) or size < 1:
-        raise ValueError(f"size must be a positive number of pixels, got {size!r}")
+    check_int("every", every, minimum=1)
+    check_int("size", size, minimum=1)
     scenario, sequence, virtual_force, best = load_result(result_path)
     result = simulate(scenario, sequence, virtual_force=virtual_force)
     frames = render_frames(scenario, result.states, every=every, size=(size, size))
