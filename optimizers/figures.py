@@ -135,26 +135,17 @@ def plot_convergence(
         zorder=3,
     )
     ax.plot(evaluations[-1], best[-1], "o", color="#1f3a93", ms=5, zorder=4)
-    if "mean" in columns:
-        ax.plot(
-            evaluations,
-            columns["mean"],
-            color="#d35400",
-            lw=1.2,
-            ls="--",
-            label="population mean",
-            zorder=2,
-        )
-    if "median" in columns:
-        ax.plot(
-            evaluations,
-            columns["median"],
-            color="#27ae60",
-            lw=1.2,
-            ls=":",
-            label="population median",
-            zorder=2,
-        )
+    for key, colour, style in (("mean", "#d35400", "--"), ("median", "#27ae60", ":")):
+        if key in columns:
+            ax.plot(
+                evaluations,
+                columns[key],
+                color=colour,
+                lw=1.2,
+                ls=style,
+                label=f"population {key}",
+                zorder=2,
+            )
     values = np.concatenate([columns[k] for k in ("best", "mean", "median") if k in columns])
     if log and np.all(values[np.isfinite(values)] > 0.0):
         ax.set_yscale("log")

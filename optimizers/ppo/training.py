@@ -1,6 +1,6 @@
 """Training a PPO policy: :func:`train` and what it leaves (:class:`TrainResult`).
 
-A run is resolved once into a :class:`RunSpec` (the arguments checked, the scenario loaded,
+A run's arguments are resolved once into a :class:`RunSpec` (checked, the scenario loaded,
 the settings and the step total filled in); :class:`RunBook` keeps what the run counts as it
 goes (episodes, evaluations, wall time) and the states it saves; the steps of a run are the
 small functions below, in the order :func:`_train` calls them.
@@ -75,63 +75,37 @@ class TrainResult:
 
 @dataclasses.dataclass(frozen=True)
 class RunSpec:
-    """The arguments of one :func:`train` call, checked and resolved."""
+    """The arguments of one :func:`train` call (see there), as given, or resolved by
+    :meth:`resolved`: checked, the scenario loaded, the settings and ``total`` filled in."""
 
     env_id: str
-    scenario: Scenario
-    settings: PPOSettings
+    scenario: Scenario | str | Path | None
+    settings: PPOSettings | None
     algo: str
     seed: int
-    total: int
-    out: Path | None
+    total: int | None
+    out: Path | str | None
     resume: bool
     virtual_force: bool
     episode_budget: int | None
     progress_bar: bool
     verbose: int
 
-    @classmethod
-    def resolve(
-        cls,
-        env_id,
-        *,
-        scenario,
-        settings,
-        algo,
-        seed,
-        total_timesteps,
-        out,
-        resume,
-        virtual_force,
-        episode_budget,
-        progress_bar,
-        verbose,
-    ) -> RunSpec:
+    def resolved(self) -> RunSpec:
         """Check the arguments (a one-line error naming the bad one) and fill in defaults."""
-        if algo not in ALGOS:
-            raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
-        kwargs = registered(env_id)
-        scenario = load_scenario(scenario if scenario is not None else kwargs["scenario"])
-        settings = settings or load_hyperparams(env_id)
-        total = settings.total_timesteps if total_timesteps is None else int(total_timesteps)
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}")
+        kwargs = registered(self.env_id)
+        scenario = load_scenario(self.scenario if self.scenario is not None else kwargs["scenario"])
+        settings = self.settings or load_hyperparams(self.env_id)
+        total = settings.total_timesteps if self.total is None else int(self.total)
         if total < 1:
             raise ValueError(f"total_timesteps must be positive, got {total!r}")
-        if episode_budget is not None and episode_budget < 1:
-            raise ValueError(f"episode_budget must be positive, got {episode_budget!r}")
-        return cls(
-            env_id=env_id,
-            scenario=scenario,
-            settings=settings,
-            algo=algo,
-            seed=seed,
-            total=total,
-            out=None if out is None else Path(out),
-            resume=resume,
-            virtual_force=virtual_force,
-            episode_budget=episode_budget,
-            progress_bar=progress_bar,
-            verbose=verbose,
-        )
+        budget = self.episode_budget
+        if budget is not None and budget < 1:
+            raise ValueError(f"episode_budget must be positive, got {budget!r}")
+        out = None if self.out is None else Path(self.out)
+        return dataclasses.replace(self, scenario=scenario, settings=settings, total=total, out=out)
 
     @property
     def n_envs(self) -> int:
@@ -198,21 +172,11 @@ def train(
         verbose: SB3's verbosity.
     """
     with limited_threads(threads):
-        spec = RunSpec.resolve(
-            env_id,
-            scenario=scenario,
-            settings=settings,
-            algo=algo,
-            seed=seed,
-            total_timesteps=total_timesteps,
-            out=out,
-            resume=resume,
-            virtual_force=virtual_force,
-            episode_budget=episode_budget,
-            progress_bar=progress_bar,
-            verbose=verbose,
-        )
-        return _train(spec)
+        spec = RunSpec(
+            env_id, scenario, settings, algo, seed, total_timesteps, out, resume,
+            virtual_force, episode_budget, progress_bar, verbose,
+        )  # fmt: skip
+        return _train(spec.resolved())
 
 
 def _train(spec: RunSpec) -> TrainResult:
