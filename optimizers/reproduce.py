@@ -21,6 +21,7 @@ import numpy as np
 
 from optimizers.ga import GeneticAlgorithm
 from optimizers.results import PAPER_FINAL_ANGLES, package_versions
+from ua_env.io.atomic import atomic_write_text
 from ua_env.scenarios.scenario import load_scenario
 
 __all__ = ["main"]
@@ -216,9 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     out: Path = args.out
     out.parent.mkdir(parents=True, exist_ok=True)
     figures = _figures(runs, out.parent / "_static" / "reproduction", out.parent)
-    out.write_text(
-        render_page(runs, figures, time.perf_counter() - start, args.pop, args.gens),
-        encoding="utf-8",
+    atomic_write_text(
+        out, render_page(runs, figures, time.perf_counter() - start, args.pop, args.gens)
     )
     print(f"wrote {out} and its figures")
     return 0

@@ -32,6 +32,7 @@ import numpy as np
 import tomli_w
 
 from optimizers.packaged_toml import read_packaged_toml
+from ua_env.io.atomic import atomic_write_text
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, random_layout, seeded_layout
 from ua_env.scenarios.scenario import Scenario, ScenarioError, load_scenario
@@ -134,9 +135,7 @@ def write_suite(suite: Suite, path: str | Path) -> Path:
             for e in suite.entries
         ],
     }  # fmt: skip
-    path = Path(path)
-    path.write_text(tomli_w.dumps(data), encoding="utf-8")
-    return path
+    return atomic_write_text(path, tomli_w.dumps(data))
 
 
 def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
