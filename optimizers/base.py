@@ -115,11 +115,7 @@ class Problem:
             if result.score[best] < self.best_score:
                 self.best_score = float(result.score[best])
                 self.best_sequence = seqs[rows[best]].copy()
-            self.history.append((self.evaluations, self.best_score))
-            if self.callback is not None:
-                self.callback(
-                    Progress(self.evaluations, self.budget, self.best_score, self.best_sequence)
-                )
+            self._record()
         return np.array([self._memo[key] for key in keys])
 
     def charge(self, n: int) -> None:
@@ -127,16 +123,29 @@ class Problem:
         rollouts of its own, such as PPO's training episodes).
 
         They count against the budget as :meth:`evaluate`'s do: :class:`BudgetExhausted`
-        (charging nothing) if ``n`` is more than what is left. A positive ``n`` appends
-        ``(evaluations, best score so far)`` to the history, as an evaluated batch does; the
-        best is unchanged (the rollouts' sequences are not known here) and no ``callback``
-        is called (there is no new best to report). ``n`` is a non-negative integer.
+        (charging nothing) if ``n`` is more than what is left. The best is unchanged (the
+        rollouts' sequences are not known here). A positive ``n`` then records
+        ``(evaluations, best score so far)`` in the history and reports it to the
+        ``callback``, as an evaluated batch does -- once there is a best so far: before the
+        first :meth:`evaluate` there is no best score to record (the history holds finite
+        scores only), so the evaluations are counted and nothing is recorded.
+        ``n`` is a non-negative integer.
         """
         n = check_int("n", n, minimum=0)
         self._check_budget(n)
-        if n:
-            self.evaluations += n
-            self.history.append((self.evaluations, self.best_score))
+        if n == 0:
+            return
+        self.evaluations += n
+        if self.best_sequence is not None:
+            self._record()
+
+    def _record(self) -> None:
+        """``(evaluations, best)`` into the history, and a :class:`Progress` to the callback."""
+        self.history.append((self.evaluations, self.best_score))
+        if self.callback is not None:
+            self.callback(
+                Progress(self.evaluations, self.budget, self.best_score, self.best_sequence)
+            )
 
     def _check_budget(self, n: int) -> None:
         if n > self.remaining:
@@ -153,10 +162,10 @@ class Problem:
             "best_score": self.best_score,
             "best_sequence": None if self.best_sequence is None else self.best_sequence.tolist(),
             "history": [[int(e), float(score)] for e, score in self.history],
-            "memo": {
-                "sequences": [np.frombuffer(key, dtype=np.int64).tolist() for key in self._memo],
-                "scores": list(self._memo.values()),
-            },
+            "memo": [
+                [np.frombuffer(key, dtype=np.int64).tolist(), score]
+                for key, score in self._memo.items()
+            ],
         }
 
     def restore(self, snapshot: Mapping[str, Any]) -> None:
@@ -169,8 +178,7 @@ class Problem:
         self.best_sequence = None if best is None else np.asarray(best, dtype=np.int64)
         self.history = [(int(e), float(score)) for e, score in snapshot["history"]]
         self._memo = {
-            np.asarray(seq, dtype=np.int64).tobytes(): float(score)
-            for seq, score in zip(memo["sequences"], memo["scores"], strict=True)
+            np.asarray(seq, dtype=np.int64).tobytes(): float(score) for seq, score in memo
         }
 
 

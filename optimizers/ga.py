@@ -51,7 +51,7 @@ __all__ = [
     "two_point_crossover",
 ]
 
-#: 2: the Problem's state is ``Problem.snapshot()`` under ``"problem"``.
+#: 2: the Problem's state is ``Problem.snapshot()``'s plain data (1: its internals).
 CHECKPOINT_VERSION = 2
 LOGBOOK_HEADER = ["gen", "evaluations", "best", "median", "mean", "worst"]
 
@@ -301,7 +301,7 @@ class GeneticAlgorithm(Solver):
             "hall_of_fame": [(list(ind), ind.fitness.values) for ind in hall],
             "logbook": list(logbook),
             "rng_state": rng.getstate(),
-            "problem": problem.snapshot(),
+            **problem.snapshot(),  # evaluations, best_score, best_sequence, history, memo
         }
         path = self.checkpoint_path
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -344,6 +344,6 @@ class GeneticAlgorithm(Solver):
         logbook.header = LOGBOOK_HEADER
         for row in payload["logbook"]:
             logbook.record(**row)
-        problem.restore(payload["problem"])
+        problem.restore(payload)
         rng.setstate(payload["rng_state"])
         return population, hall, logbook, payload["generation"] + 1

@@ -272,17 +272,18 @@ def test_charge_counts_outside_evaluations_against_the_budget():
     problem = make_problem(5, callback=reports.append)
     problem.charge(0)  # nothing charged, nothing recorded
     assert problem.evaluations == 0 and problem.history == []
-    problem.charge(2)
+    problem.charge(2)  # counted; no best yet, so nothing to record
     assert problem.evaluations == 2 and problem.remaining == 3
-    assert problem.history == [(2, math.inf)] and problem.best_sequence is None
+    assert problem.history == [] and problem.best_sequence is None and reports == []
     scores = problem.evaluate(np.full((1, 20), 2))
     problem.charge(np.int64(1))
-    assert problem.history == [(2, math.inf), (3, scores[0]), (4, scores[0])]
-    assert len(reports) == 1  # evaluate reports; charge has no new best to report
+    assert problem.history == [(3, scores[0]), (4, scores[0])]
+    # The callback saw every record, as for evaluated batches.
+    assert [(r.evaluations, r.best_score) for r in reports] == problem.history
     # Past the budget: the same error evaluate raises, and nothing is counted.
     with pytest.raises(BudgetExhausted, match="2 evaluations asked for, 1 left of 5"):
         problem.charge(2)
-    assert problem.evaluations == 4 and len(problem.history) == 3
+    assert problem.evaluations == 4 and len(problem.history) == 2
     problem.charge(1)
     assert problem.remaining == 0
 
@@ -298,7 +299,7 @@ def test_charge_rejects_what_is_not_a_count(n):
 def test_snapshot_is_plain_data_and_restore_puts_the_search_back():
     problem = make_problem(10)
     empty = make_problem(10).snapshot()
-    assert empty["best_sequence"] is None and empty["memo"] == {"sequences": [], "scores": []}
+    assert empty["best_sequence"] is None and empty["memo"] == []
     batch = np.array([np.full(20, 2), np.full(20, 1), np.tile([2, 1], 10)])
     problem.evaluate(batch)
     problem.charge(2)
