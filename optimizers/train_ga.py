@@ -58,6 +58,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    # --- kernel warm-up (ua_env/warmup.py) -------------------------------------------------
+    # Compile every kernel family before the clock starts, saying so when it has to: the
+    # first run after an install or an edit compiles for minutes, later ones load the cache.
+    from ua_env.warmup import compile_kernels
+
+    compile_kernels(progress=None if args.quiet else print, only_compiling=True)
+    # ----------------------------------------------------------------------------------------
     scenario = args.scenario_obj
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,57 @@
+# Two commands on a fresh machine:
+#
+#   make run     # set up .venv on first use, compile the kernels, run the paper's GA
+#   make test    # set up .venv on first use, run the test suite
+#
+# Set-up (setup.sh) runs again whenever pyproject.toml or setup.sh is newer than the last
+# finished set-up (the stamp file .venv/.ua-env-setup, written by setup.sh at its end).
+# PYTHON, TORCH_SPEC and TORCH_INDEX_URL are passed on to setup.sh (see README.md).
+# Extra arguments: make run ARGS="--seed 3", make test ARGS="-m 'not slow'".
+
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.ua-env-setup
+ARGS   ?=
+# Headless by default for the tests, docs and benchmarks (pygame, matplotlib).
+HEADLESS := SDL_VIDEODRIVER=$${SDL_VIDEODRIVER:-dummy} MPLBACKEND=$${MPLBACKEND:-Agg}
+
+.PHONY: help setup run kernels test lint docs bench clean
+.DEFAULT_GOAL := help
+
+help:
+	@echo "make run      set up .venv if needed, compile the kernels, run the paper's GA (ua-train-ga)"
+	@echo "make test     set up .venv if needed, run the tests (pytest -n 2)"
+	@echo "make kernels  compile every numba kernel family now (python -m ua_env.warmup)"
+	@echo "make docs     build the Sphinx site into docs/_build/html"
+	@echo "make lint     ruff check ."
+	@echo "make bench    the env and batch benchmarks"
+	@echo "make clean    remove built docs and tool caches (keeps .venv and runs/)"
+
+$(STAMP): pyproject.toml setup.sh
+	bash setup.sh
+
+setup: $(STAMP)
+
+run: $(STAMP)
+	$(VENV)/bin/ua-train-ga $(ARGS)
+
+kernels: $(STAMP)
+	$(PY) -m ua_env.warmup
+
+test: $(STAMP)
+	$(HEADLESS) $(PY) -m pytest -n 2 $(ARGS)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+docs: $(STAMP)
+	$(HEADLESS) $(PY) -m sphinx -W --keep-going -q -b html docs docs/_build/html
+	@echo "docs built: docs/_build/html/index.html"
+
+bench: $(STAMP)
+	$(HEADLESS) $(PY) benchmarks/bench_env.py
+	$(HEADLESS) $(PY) benchmarks/bench_batch.py
+
+clean:
+	rm -rf docs/_build .pytest_cache .ruff_cache build dist *.egg-info
+	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +

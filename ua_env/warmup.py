@@ -1,0 +1,203 @@
+"""Compile every kernel family once, up front, with a line of progress per family.
+
+numba compiles a kernel the first time it is called, and caches the machine code on disk
+(see :mod:`ua_env.physics.jit`), so only the first process after an install or an edit of the
+package pays for it: about two minutes on a quiet 2-core machine, spread over the first
+``simulate``, ``simulate_batch``, ``env.step`` and ``make_vec`` calls. This module pays it
+in one place instead, so that a command can say what it is doing and time only its own work::
+
+    python -m ua_env.warmup          # one line per family; fast when the cache is warm
+
+or from Python, :func:`compile_kernels`. ``setup.sh`` runs it at its end and ``ua-train-ga``
+calls it before its search starts.
+
+Each family is warmed by calling the public function that uses it on a tiny input, so it
+compiles exactly the signatures the real callers need. Whether a family had to compile,
+was loaded from the disk cache or was already in memory is read from numba's own counters
+of every compiled function in the package, not guessed from the time it took.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numba
+import numpy as np
+from numba.core.dispatcher import Dispatcher
+
+__all__ = ["FAMILIES", "FamilyReport", "compile_kernels", "disk_cache_is_empty", "main"]
+
+#: Printed before the first family when the disk cache holds nothing yet.
+COLD_CACHE_NOTICE = "compiling kernels (first run only, about 2 minutes)..."
+
+
+def _simulate_paper() -> None:
+    from ua_env.rollouts.simulate import simulate
+
+    simulate("paper", [2] * 20)
+
+
+def _simulate_general_n() -> None:
+    from ua_env.rollouts.simulate import model_for, simulate
+
+    _, model = model_for("four-link")
+    simulate("four-link", [0] * model.n_intervals)
+
+
+def _simulate_batch() -> None:
+    from ua_env.rollouts.batch import simulate_batch
+
+    simulate_batch("paper", np.array([[2] * 20, [0] * 20]))
+
+
+def _advance_states() -> None:
+    from ua_env.rollouts.batch import advance_states
+    from ua_env.rollouts.simulate import model_for
+
+    _, model = model_for("paper")
+    advance_states("paper", np.tile(model.start, (2, 1)), 0, [0, 2])
+
+
+def _env_step() -> None:
+    import gymnasium as gym
+
+    import ua_env  # noqa: F401  (registers the ids)
+
+    env = gym.make("UnderactuatedAvoid-v0")
+    _, info = env.reset(seed=0)
+    env.step(int(np.flatnonzero(info["action_mask"])[0]))
+    env.close()
+
+
+def _vector_env_step() -> None:
+    import gymnasium as gym
+
+    import ua_env  # noqa: F401  (registers the ids)
+
+    envs = gym.make_vec("UnderactuatedAvoid-v0", num_envs=2)
+    _, info = envs.reset(seed=0)
+    envs.step(np.argmax(info["action_mask"], axis=1))
+    envs.close()
+
+
+#: (name, what it covers, the call that compiles it), in the order they are warmed.
+FAMILIES: tuple[tuple[str, str, Callable[[], None]], ...] = (
+    ("simulate", "one sequence, the paper's arm (n = 3, loops unrolled)", _simulate_paper),
+    ("simulate general-n", "one sequence, four-link (n run-time)", _simulate_general_n),
+    ("simulate_batch", "many sequences in parallel", _simulate_batch),
+    ("advance_states", "many states one interval on", _advance_states),
+    ("env step", "UnderactuatedAvoidEnv.reset / step", _env_step),
+    ("vector env step", "gym.make_vec: the vector engine", _vector_env_step),
+)
+
+
+@dataclass(frozen=True)
+class FamilyReport:
+    """What warming one family took: ``status`` is ``"compiled"`` (numba compiled at least
+    one function), ``"loaded"`` (everything came from the disk cache) or ``"in memory"``
+    (this process had every function already)."""
+
+    name: str
+    description: str
+    status: str
+    seconds: float
+    compiled: int
+    loaded: int
+
+    def line(self) -> str:
+        if self.status == "compiled":
+            what = f"compiled in {self.seconds:.1f} s"
+        elif self.status == "loaded":
+            what = f"loaded from the disk cache in {self.seconds:.1f} s"
+        else:
+            what = "already compiled in this process"
+        return f"  {self.name:<20}{what:<42}({self.description})"
+
+
+def _dispatchers() -> list[Dispatcher]:
+    """Every numba-compiled function of the package that is imported so far."""
+    found: dict[int, Dispatcher] = {}
+    for name, module in list(sys.modules.items()):
+        if module is None or not (name == "ua_env" or name.startswith("ua_env.")):
+            continue
+        for value in vars(module).values():
+            if isinstance(value, Dispatcher):
+                found[id(value)] = value
+    return list(found.values())
+
+
+def _counts() -> tuple[int, int]:
+    """(compilations, disk-cache loads) so far, summed over the package's compiled functions."""
+    compiled = loaded = 0
+    for dispatcher in _dispatchers():
+        stats = dispatcher.stats
+        compiled += sum(stats.cache_misses.values())
+        loaded += sum(stats.cache_hits.values())
+    return compiled, loaded
+
+
+def _cache_dir() -> Path:
+    import ua_env.physics.jit  # noqa: F401  (it chooses the cache folder on import)
+
+    return Path(numba.config.CACHE_DIR)
+
+
+def disk_cache_is_empty() -> bool:
+    """True if numba's cache folder for these sources holds no compiled function yet."""
+    folder = _cache_dir()
+    return not folder.is_dir() or next(folder.rglob("*.nbi"), None) is None
+
+
+def compile_kernels(
+    progress: Callable[[str], object] | None = print, *, only_compiling: bool = False
+) -> list[FamilyReport]:
+    """Compile (or load from the disk cache) every kernel family; report one line each.
+
+    Args:
+        progress: called with each line of progress (``None``: silent). The first line is
+            :data:`COLD_CACHE_NOTICE` when the disk cache is empty.
+        only_compiling: report only the families that had to compile (and the notice),
+            so that a command whose cache is warm prints nothing.
+
+    Returns one :class:`FamilyReport` per entry of :data:`FAMILIES`, in order.
+    """
+    say = progress if progress is not None else (lambda line: None)
+    if disk_cache_is_empty():
+        say(COLD_CACHE_NOTICE)
+    reports = []
+    for name, description, warm in FAMILIES:
+        compiled_before, loaded_before = _counts()
+        start = time.perf_counter()
+        warm()
+        seconds = time.perf_counter() - start
+        compiled_after, loaded_after = _counts()
+        compiled = compiled_after - compiled_before
+        loaded = loaded_after - loaded_before
+        status = "compiled" if compiled else "loaded" if loaded else "in memory"
+        report = FamilyReport(name, description, status, seconds, compiled, loaded)
+        reports.append(report)
+        if status == "compiled" or not only_compiling:
+            say(report.line())
+    return reports
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m ua_env.warmup",
+        description="Compile every numba kernel family of ua-env now (cached on disk for "
+        "every later process), printing one line per family.",
+    )
+    parser.parse_args(argv)
+    start = time.perf_counter()
+    compile_kernels(print)
+    print(f"kernels ready in {time.perf_counter() - start:.1f} s (cache: {_cache_dir()})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
