@@ -30,7 +30,14 @@ import numba
 import numpy as np
 from numba.core.dispatcher import Dispatcher
 
-__all__ = ["FAMILIES", "FamilyReport", "compile_kernels", "disk_cache_is_empty", "main"]
+__all__ = [
+    "COLD_CACHE_NOTICE",
+    "FAMILIES",
+    "FamilyReport",
+    "compile_kernels",
+    "disk_cache_is_empty",
+    "main",
+]
 
 #: Printed before the first family when the disk cache holds nothing yet.
 COLD_CACHE_NOTICE = "compiling kernels (first run only, about 2 minutes)..."
@@ -87,8 +94,8 @@ def _vector_env_step() -> None:
 
 #: (name, what it covers, the call that compiles it), in the order they are warmed.
 FAMILIES: tuple[tuple[str, str, Callable[[], None]], ...] = (
-    ("simulate", "one sequence, the paper's arm (n = 3, loops unrolled)", _simulate_paper),
-    ("simulate general-n", "one sequence, four-link (n run-time)", _simulate_general_n),
+    ("simulate", "one sequence on the paper's arm (n = 3: loops unrolled)", _simulate_paper),
+    ("simulate general-n", "one sequence on four-link (n at run time)", _simulate_general_n),
     ("simulate_batch", "many sequences in parallel", _simulate_batch),
     ("advance_states", "many states one interval on", _advance_states),
     ("env step", "UnderactuatedAvoidEnv.reset / step", _env_step),
@@ -116,7 +123,7 @@ class FamilyReport:
             what = f"loaded from the disk cache in {self.seconds:.1f} s"
         else:
             what = "already compiled in this process"
-        return f"  {self.name:<20}{what:<42}({self.description})"
+        return f"  {self.name:<20}{what}"
 
 
 def _dispatchers() -> list[Dispatcher]:
@@ -195,7 +202,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.parse_args(argv)
     start = time.perf_counter()
     compile_kernels(print)
-    print(f"kernels ready in {time.perf_counter() - start:.1f} s (cache: {_cache_dir()})")
+    folder = _cache_dir()
+    if folder.is_relative_to(Path.home()):
+        folder = Path("~") / folder.relative_to(Path.home())
+    print(f"kernels ready in {time.perf_counter() - start:.1f} s (cache: {folder})")
     return 0
 
 

@@ -1,0 +1,74 @@
+"""The Makefile's two commands: set-up on first use (and after pyproject.toml changes) only.
+
+``make -n`` prints the commands a target would run without running them, on a copy of the
+three files the rules read, so nothing is installed.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="needs GNU make")
+
+
+@pytest.fixture
+def tree(tmp_path: Path) -> Path:
+    for name in ("Makefile", "pyproject.toml", "setup.sh"):
+        shutil.copy2(ROOT / name, tmp_path / name)
+    return tmp_path
+
+
+def dry_run(tree: Path, target: str) -> str:
+    done = subprocess.run(
+        ["make", "-n", target], cwd=tree, capture_output=True, text=True, check=True
+    )
+    return done.stdout
+
+
+def finish_setup(tree: Path, age: float) -> None:
+    """What a finished setup.sh leaves: its stamp, ``age`` seconds newer than the inputs."""
+    stamp = tree / ".venv" / ".ua-env-setup"
+    stamp.parent.mkdir(exist_ok=True)
+    stamp.touch()
+    inputs = max((tree / n).stat().st_mtime for n in ("pyproject.toml", "setup.sh"))
+    os.utime(stamp, (inputs + age, inputs + age))
+
+
+@pytest.mark.parametrize("target", ["run", "test"])
+def test_a_fresh_clone_sets_up_first(tree, target):
+    commands = dry_run(tree, target)
+    assert commands.splitlines()[0] == "bash setup.sh"
+    expected = ".venv/bin/ua-train-ga" if target == "run" else ".venv/bin/python -m pytest -n 2"
+    assert expected in commands
+
+
+def test_a_finished_setup_is_not_repeated(tree):
+    finish_setup(tree, age=10)
+    commands = dry_run(tree, "run")
+    assert "setup.sh" not in commands
+    assert commands.strip() == ".venv/bin/ua-train-ga"
+
+
+def test_an_edited_pyproject_sets_up_again(tree):
+    finish_setup(tree, age=-10)  # pyproject.toml changed after the last set-up
+    assert dry_run(tree, "test").splitlines()[0] == "bash setup.sh"
+
+
+def test_an_interrupted_setup_is_redone(tree):
+    (tree / ".venv").mkdir()  # setup.sh made the venv but never reached its last line
+    assert dry_run(tree, "run").splitlines()[0] == "bash setup.sh"
+
+
+def test_extra_arguments_reach_the_command(tree):
+    finish_setup(tree, age=10)
+    done = subprocess.run(
+        ["make", "-n", "run", "ARGS=--seed 3"], cwd=tree, capture_output=True, text=True,
+        check=True,
+    )
+    assert done.stdout.strip() == ".venv/bin/ua-train-ga --seed 3"

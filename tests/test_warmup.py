@@ -1,0 +1,95 @@
+"""ua_env.warmup: every kernel family compiled up front, one line each, nothing left over.
+
+Whether numba compiled or loaded anything is read here straight from numba's dispatcher
+counters, independently of the module's own bookkeeping.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from numba.core.dispatcher import Dispatcher
+
+import ua_env
+from ua_env.warmup import COLD_CACHE_NOTICE, FAMILIES, compile_kernels
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def numba_work_done() -> int:
+    """Compilations plus disk-cache loads so far, over every compiled function of ua_env."""
+    total = 0
+    for name, module in list(sys.modules.items()):
+        if module is None or not name.startswith("ua_env"):
+            continue
+        for value in vars(module).values():
+            if isinstance(value, Dispatcher):
+                total += sum(value.stats.cache_misses.values())
+                total += sum(value.stats.cache_hits.values())
+    return total
+
+
+def test_every_family_is_reported_once_and_a_second_call_does_no_work():
+    lines: list[str] = []
+    first = compile_kernels(progress=lines.append)
+    assert [r.name for r in first] == [name for name, _, _ in FAMILIES]
+    family_lines = [line for line in lines if line != COLD_CACHE_NOTICE]
+    assert len(family_lines) == len(FAMILIES)
+    for report, line in zip(first, family_lines, strict=True):
+        assert report.name in line
+        assert report.status in ("compiled", "loaded", "in memory")
+
+    before = numba_work_done()
+    again: list[str] = []
+    second = compile_kernels(progress=again.append)
+    assert numba_work_done() == before  # numba neither compiled nor loaded anything
+    assert [r.status for r in second] == ["in memory"] * len(FAMILIES)
+    assert all(r.compiled == 0 and r.loaded == 0 for r in second)
+    assert all("already compiled in this process" in line for line in again)
+
+    quiet: list[str] = []
+    compile_kernels(progress=quiet.append, only_compiling=True)
+    assert quiet == []  # what ua-train-ga prints once its kernels are there: nothing
+
+
+def test_after_the_warm_up_no_entry_point_compiles_anything():
+    compile_kernels(progress=None)
+    before = numba_work_done()
+    # Other inputs than the warm-up's own: other scenarios, sizes, options.
+    env = gym.make("UnderactuatedAvoid-v0", scenario="three-obstacles")
+    _, info = env.reset(seed=3)
+    env.step(int(np.flatnonzero(info["action_mask"])[-1]))
+    envs = gym.make_vec("UnderactuatedAvoid-v0", num_envs=3, scenario="four-link")
+    _, info = envs.reset(seed=1)
+    envs.step(np.argmax(info["action_mask"], axis=1))
+    moving = ua_env.load_scenario("moving-obstacle")
+    ua_env.simulate(moving, [1] * moving.n_intervals, virtual_force=False)
+    four = ua_env.load_scenario("four-link")
+    batch = ua_env.simulate_batch(four, np.zeros((5, four.n_intervals), int), trajectories=True)
+    ua_env.advance_states("paper", np.zeros((4, 6)), 3, 1)
+    assert batch.energy.shape == (5,)
+    assert numba_work_done() == before
+
+
+@pytest.mark.slow
+def test_the_disk_cache_makes_a_second_process_load_instead_of_compile(tmp_path):
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "PYTHONPATH": str(ROOT)}
+    command = [sys.executable, "-m", "ua_env.warmup"]
+    cold = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
+    cold_lines = cold.stdout.splitlines()
+    assert cold_lines[0] == COLD_CACHE_NOTICE
+    assert "compiled in" in cold_lines[1]  # the first family compiles the shared kernels
+    for name, _, _ in FAMILIES:
+        assert any(line.split()[:len(name.split())] == name.split() for line in cold_lines)
+
+    warm = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
+    assert COLD_CACHE_NOTICE not in warm.stdout
+    assert "compiled in" not in warm.stdout
+    assert "loaded from the disk cache" in warm.stdout
+    assert warm.stdout.startswith("  " + FAMILIES[0][0])
