@@ -12,9 +12,8 @@
 # (a "+cu" version or nvidia-* dependencies), it installs from PyTorch's CPU wheel index
 # instead. Overrides:
 #   TORCH_SPEC=torch==2.13.0                        the requirement (default)
-#   TORCH_INDEX_URL=https://download.pytorch.org/whl/cpu
-#                   install torch from this index, no dry run (e.g. a mirror, or a
-#                   CUDA index such as .../whl/cu128 to get a GPU build on purpose)
+#   TORCH_INDEX_URL=URL                             install torch from this index, no dry
+#                   run (e.g. a mirror, or one of PyTorch's CUDA indexes for a GPU build)
 #   TORCH_INDEX_URL=configured                      trust pip's configuration as it is
 set -euo pipefail
 cd "$(dirname "$0")"

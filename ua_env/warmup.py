@@ -173,7 +173,12 @@ def compile_kernels(
 
     Returns one :class:`FamilyReport` per entry of :data:`FAMILIES`, in order.
     """
-    say = progress if progress is not None else (lambda line: None)
+
+    def say(line: str) -> None:
+        if progress is not None:
+            progress(line)
+            sys.stdout.flush()  # a line per family as it happens, in a log file too
+
     if disk_cache_is_empty():
         say(COLD_CACHE_NOTICE)
     reports = []
