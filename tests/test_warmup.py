@@ -7,6 +7,7 @@ counters, independently of the module's own bookkeeping.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -20,6 +21,7 @@ import ua_env
 from ua_env.warmup import COLD_CACHE_NOTICE, FAMILIES, compile_kernels
 
 ROOT = Path(__file__).resolve().parents[1]
+COMPILED = re.compile(r"compiled in [0-9.]+ s")
 
 
 def numba_work_done() -> int:
@@ -51,7 +53,7 @@ def test_every_family_is_reported_once_and_a_second_call_does_no_work():
     assert numba_work_done() == before  # numba neither compiled nor loaded anything
     assert [r.status for r in second] == ["in memory"] * len(FAMILIES)
     assert all(r.compiled == 0 and r.loaded == 0 for r in second)
-    assert all("already compiled in this process" in line for line in again)
+    assert all("already in memory" in line for line in again)
 
     quiet: list[str] = []
     compile_kernels(progress=quiet.append, only_compiling=True)
@@ -84,12 +86,12 @@ def test_the_disk_cache_makes_a_second_process_load_instead_of_compile(tmp_path)
     cold = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
     cold_lines = cold.stdout.splitlines()
     assert cold_lines[0] == COLD_CACHE_NOTICE
-    assert "compiled in" in cold_lines[1]  # the first family compiles the shared kernels
+    assert COMPILED.search(cold_lines[1])  # the first family compiles the shared kernels
     for name, _, _ in FAMILIES:
         assert any(line.split()[:len(name.split())] == name.split() for line in cold_lines)
 
     warm = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
     assert COLD_CACHE_NOTICE not in warm.stdout
-    assert "compiled in" not in warm.stdout
+    assert not COMPILED.search(warm.stdout)
     assert "loaded from the disk cache" in warm.stdout
     assert warm.stdout.startswith("  " + FAMILIES[0][0])

@@ -122,7 +122,7 @@ class FamilyReport:
         elif self.status == "loaded":
             what = f"loaded from the disk cache in {self.seconds:.1f} s"
         else:
-            what = "already compiled in this process"
+            what = "already in memory (this process)"
         return f"  {self.name:<20}{what}"
 
 
