@@ -18,7 +18,7 @@ import pytest
 from numba.core.dispatcher import Dispatcher
 
 import ua_env
-from ua_env.warmup import COLD_CACHE_NOTICE, FAMILIES, compile_kernels
+from ua_env.warmup import COLD_CACHE_NOTICE, FAMILIES, compile_kernels, disk_cache_is_cold
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPILED = re.compile(r"compiled in [0-9.]+ s")
@@ -58,6 +58,16 @@ def test_every_family_is_reported_once_and_a_second_call_does_no_work():
     quiet: list[str] = []
     compile_kernels(progress=quiet.append, only_compiling=True)
     assert quiet == []  # what ua-train-ga prints once its kernels are there: nothing
+    assert not disk_cache_is_cold()  # and the next process will load them
+
+
+def test_a_fresh_cache_folder_is_cold(tmp_path):
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "PYTHONPATH": str(ROOT)}
+    probe = "from ua_env.warmup import disk_cache_is_cold; print(disk_cache_is_cold())"
+    done = subprocess.run(
+        [sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True
+    )
+    assert done.stdout.strip() == "True"
 
 
 def test_after_the_warm_up_no_entry_point_compiles_anything():

@@ -35,11 +35,11 @@ __all__ = [
     "FAMILIES",
     "FamilyReport",
     "compile_kernels",
-    "disk_cache_is_empty",
+    "disk_cache_is_cold",
     "main",
 ]
 
-#: Printed before the first family when the disk cache holds nothing yet.
+#: Printed before the first family when the disk cache is cold (:func:`disk_cache_is_cold`).
 COLD_CACHE_NOTICE = "compiling kernels (first run only, about 2 minutes)..."
 
 
@@ -154,10 +154,16 @@ def _cache_dir() -> Path:
     return Path(numba.config.CACHE_DIR)
 
 
-def disk_cache_is_empty() -> bool:
-    """True if numba's cache folder for these sources holds no compiled function yet."""
-    folder = _cache_dir()
-    return not folder.is_dir() or next(folder.rglob("*.nbi"), None) is None
+def disk_cache_is_cold() -> bool:
+    """True if numba's disk cache holds no machine code yet for
+    :func:`~ua_env.physics.integrator.advance`, the kernel every family is built on (compiling
+    it is most of a first run's wait). Loading a scenario compiles a few small kernels of its
+    own, so an empty cache folder would be the wrong test."""
+    from ua_env.physics.integrator import advance
+
+    function = advance.py_func
+    index = f"{function.__module__.rpartition('.')[2]}.{function.__qualname__}-*.nbi"
+    return next(Path(advance.stats.cache_path).glob(index), None) is None
 
 
 def compile_kernels(
@@ -167,7 +173,7 @@ def compile_kernels(
 
     Args:
         progress: called with each line of progress (``None``: silent). The first line is
-            :data:`COLD_CACHE_NOTICE` when the disk cache is empty.
+            :data:`COLD_CACHE_NOTICE` when the disk cache is cold.
         only_compiling: report only the families that had to compile (and the notice),
             so that a command whose cache is warm prints nothing.
 
@@ -179,7 +185,7 @@ def compile_kernels(
             progress(line)
             sys.stdout.flush()  # a line per family as it happens, in a log file too
 
-    if disk_cache_is_empty():
+    if disk_cache_is_cold():
         say(COLD_CACHE_NOTICE)
     reports = []
     for name, description, warm in FAMILIES:
