@@ -24,11 +24,20 @@ def tree(tmp_path: Path) -> Path:
     return tmp_path
 
 
-def dry_run(tree: Path, target: str) -> str:
+def make_dry_run(tree: Path, *arguments: str) -> str:
+    """The commands ``make -n ARGUMENTS`` prints, as a top-level make would (under
+    ``make test`` the parent's MAKELEVEL, MAKEFLAGS and ARGS would otherwise leak in)."""
+    leaks = ("MAKELEVEL", "MAKEFLAGS", "MFLAGS", "ARGS")
+    env = {k: v for k, v in os.environ.items() if k not in leaks}
     done = subprocess.run(
-        ["make", "-n", target], cwd=tree, capture_output=True, text=True, check=True
-    )
+        ["make", "--no-print-directory", "-n", *arguments],
+        cwd=tree, env=env, capture_output=True, text=True, check=True,
+    )  # fmt: skip
     return done.stdout
+
+
+def dry_run(tree: Path, target: str) -> str:
+    return make_dry_run(tree, target)
 
 
 def finish_setup(tree: Path, age: float) -> None:
@@ -67,8 +76,4 @@ def test_an_interrupted_setup_is_redone(tree):
 
 def test_extra_arguments_reach_the_command(tree):
     finish_setup(tree, age=10)
-    done = subprocess.run(
-        ["make", "-n", "run", "ARGS=--seed 3"], cwd=tree, capture_output=True, text=True,
-        check=True,
-    )
-    assert done.stdout.strip() == ".venv/bin/ua-train-ga --seed 3"
+    assert make_dry_run(tree, "run", "ARGS=--seed 3").strip() == ".venv/bin/ua-train-ga --seed 3"
