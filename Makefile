@@ -12,8 +12,10 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.ua-env-setup
 ARGS   ?=
-# Headless by default for the tests, docs and benchmarks (pygame, matplotlib).
-HEADLESS := SDL_VIDEODRIVER=$${SDL_VIDEODRIVER:-dummy} MPLBACKEND=$${MPLBACKEND:-Agg}
+# Headless unless the environment says otherwise: pygame and matplotlib draw off-screen
+# (the tests render, the GA writes its figures to files).
+export SDL_VIDEODRIVER ?= dummy
+export MPLBACKEND ?= Agg
 
 .PHONY: help setup run kernels test lint docs bench clean
 .DEFAULT_GOAL := help
@@ -39,18 +41,18 @@ kernels: $(STAMP)
 	$(PY) -m ua_env.warmup
 
 test: $(STAMP)
-	$(HEADLESS) $(PY) -m pytest -n 2 $(ARGS)
+	$(PY) -m pytest -n 2 $(ARGS)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 docs: $(STAMP)
-	$(HEADLESS) $(PY) -m sphinx -W --keep-going -q -b html docs docs/_build/html
+	$(PY) -m sphinx -W --keep-going -q -b html docs docs/_build/html
 	@echo "docs built: docs/_build/html/index.html"
 
 bench: $(STAMP)
-	$(HEADLESS) $(PY) benchmarks/bench_env.py
-	$(HEADLESS) $(PY) benchmarks/bench_batch.py
+	$(PY) benchmarks/bench_env.py
+	$(PY) benchmarks/bench_batch.py
 
 clean:
 	rm -rf docs/_build .pytest_cache .ruff_cache build dist *.egg-info
