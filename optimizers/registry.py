@@ -32,6 +32,9 @@ _BUILTINS = {
     "constant": "optimizers.baselines",
     "receding": "optimizers.receding",
     "ppo": "optimizers.ppo",
+    "ompl-rrt": "optimizers.ompl_planners",
+    "ompl-kpiece": "optimizers.ompl_planners",
+    "ompl-est": "optimizers.ompl_planners",
 }
 _SOLVERS: dict[str, type[Solver]] = {}
 _loaded = False
