@@ -26,6 +26,8 @@ SMALL = {"ga": dict(population=20, generations=5), "random": dict(batch_size=64)
 
 
 def small_solver(name: str) -> Solver:
+    if name.startswith("ompl-"):
+        pytest.importorskip("ompl.control", reason="the OMPL planners need the `planning` extra")
     return get_solver(name, **SMALL.get(name, {}))
 
 

@@ -1,0 +1,192 @@
+"""OMPL's control planners as solvers (optimizers.ompl_planners): the formulation, the budget
+accounting (K interval propagations = one evaluation), seeding, and Problem.charge.
+
+The shared solver tests of test_solvers.py (a valid result, its replay, the history, a
+seeded repeat, a tiny budget, bad budgets and seeds) run every registered solver, so they
+run ompl-rrt, ompl-kpiece and ompl-est too; this file checks that they are registered and
+what is particular to them.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from helpers_solvers import REPO_ROOT, paper_k6
+
+pytest.importorskip(
+    "ompl.control", reason="the OMPL planners need the `planning` extra (pip install ompl)"
+)
+
+import optimizers.ompl_planners as ompl_planners  # noqa: E402
+from optimizers import Problem, available_solvers, get_solver  # noqa: E402
+from optimizers.base import BudgetExhausted, Progress  # noqa: E402
+from optimizers.ompl_planners import (  # noqa: E402
+    PLANNERS,
+    IntervalPlanner,
+    PlannedPath,
+    StateCodec,
+)
+from ua_env import Outcome, advance_states, load_scenario, simulate  # noqa: E402
+
+PAPER = load_scenario("paper")
+NAMES = sorted(PLANNERS)
+
+
+def make_problem(scenario, budget: int, **kwargs) -> Problem:
+    return Problem(
+        scenario=scenario,
+        budget=budget,
+        virtual_force=True,
+        rng=np.random.default_rng(0),
+        py_random=random.Random(0),
+        **kwargs,
+    )
+
+
+def test_the_ompl_solvers_are_registered_builtins():
+    assert set(NAMES) == {"ompl-rrt", "ompl-kpiece", "ompl-est"}
+    assert set(NAMES) <= set(available_solvers())
+    for name in NAMES:
+        assert get_solver(name).name == name
+
+
+@pytest.mark.parametrize("planner", sorted(set(PLANNERS.values())))
+def test_a_planned_path_replays_with_simulate_to_the_same_energy(planner):
+    """The planner's energy, summed over its own interval propagations through the tree,
+    is what a whole rollout of the sequence from the start gives, to the last bit."""
+    planning = IntervalPlanner(PAPER, planner, seed=3)
+    path = planning.plan(50_000)
+    assert path.exact and len(path.pscs) == PAPER.n_intervals
+    assert 0 < path.propagations <= 50_000
+    replay = simulate(PAPER, path.sequence(PAPER.n_intervals))
+    assert replay.outcome is Outcome.COMPLETED
+    assert replay.energy == path.energy
+
+
+def test_a_run_cut_short_returns_the_prefix_that_got_furthest():
+    path = IntervalPlanner(PAPER, "RRT", seed=3).plan(15)
+    assert not path.exact
+    assert path.propagations <= 15
+    assert 1 <= len(path.pscs) < PAPER.n_intervals
+    # The prefix's energy is that of playing it interval by interval from the start.
+    state, energy = np.array([PAPER.start]), 0.0
+    for interval, psc in enumerate(path.pscs):
+        step = advance_states(PAPER, state, interval, [psc])
+        assert step.completed.all()
+        state, energy = step.state, energy + float(step.energy[0])
+    assert energy == path.energy
+
+
+def test_a_prefix_is_completed_by_holding_its_last_psc():
+    assert PlannedPath((2, 1), 0.0, False, 2).sequence(5).tolist() == [2, 1, 1, 1, 1]
+    assert PlannedPath((), 0.0, False, 0).sequence(3).tolist() == [0, 0, 0]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_budget_accounting_k_propagations_are_one_evaluation(name, monkeypatch):
+    """Count the interval propagations independently (every call of advance_states the
+    planner makes): the evaluations are the distinct sequences scored plus the propagations
+    in units of K, rounded up, within the budget and using all of it but one at most."""
+    calls = []
+
+    def counted(*args, **kwargs):
+        calls.append(len(np.atleast_1d(args[3])))
+        return advance_states(*args, **kwargs)
+
+    monkeypatch.setattr(ompl_planners, "advance_states", counted)
+    scenario, budget = paper_k6(), 60
+    reports: list[Progress] = []
+    problem = make_problem(scenario, budget, callback=reports.append)
+    extra = get_solver(name)._search(problem)
+    k = scenario.n_intervals
+    propagations = sum(calls)
+    assert all(n == 1 for n in calls)  # one state at a time
+    assert extra["propagations"] == propagations
+    assert extra["propagation_evaluations"] == math.ceil(propagations / k)
+    scored = len(problem._memo)
+    assert problem.evaluations == scored + math.ceil(propagations / k) <= budget
+    assert problem.evaluations >= budget - 1
+    assert scored <= extra["runs"]  # one sequence scored per planning run (repeats free)
+    # The history saw every charge and evaluation; the callback the same.
+    assert problem.history[-1][0] == problem.evaluations
+    assert [(r.evaluations, r.best_score) for r in reports] == problem.history
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_different_seeds_plan_differently(name):
+    """Seeding reaches OMPL: test_solvers checks that a seed repeats, this that it matters."""
+    runs = [get_solver(name).solve(paper_k6(), budget=30, seed=seed) for seed in (1, 2, 1)]
+    assert runs[0].history == runs[2].history and runs[0].extra == runs[2].extra
+    assert runs[0].history != runs[1].history or runs[0].extra != runs[1].extra
+
+
+def test_a_budget_without_room_to_plan_is_refused():
+    with pytest.raises(ValueError, match="budget of 1"):
+        get_solver("ompl-rrt").solve("paper", budget=1)
+    assert get_solver("ompl-rrt").solve(paper_k6(), budget=2).evaluations <= 2
+
+
+def test_bad_settings_are_refused():
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ValueError, match="angle_cells"):
+            get_solver("ompl-kpiece", angle_cells=bad)
+
+
+def test_the_state_codec_scales_by_powers_of_two_and_decodes_exactly():
+    codec = StateCodec.for_scenario(PAPER)
+    mantissas, _ = np.frexp(codec.scale)
+    np.testing.assert_array_equal(mantissas, 0.5)
+    assert np.all(codec.low >= -1) and np.all(codec.high <= 1)
+    assert np.all(codec.high - codec.low > 0.25)  # each range fills a good part of [-1, 1]
+    states = np.random.default_rng(0).normal(scale=3.0, size=(50, 6))
+    for interval, state in enumerate(states):
+        values = codec.encode(state, interval % 21)
+        np.testing.assert_array_equal(codec.decode_state(values), state)
+        assert codec.decode_interval(values[-1]) == interval % 21
+    assert codec.decode_interval(-1.0) == -1
+
+
+# -- Problem.charge ---------------------------------------------------------------------
+
+
+def test_charge_counts_evaluations_made_outside_evaluate():
+    reports: list[Progress] = []
+    problem = make_problem(PAPER, 10, callback=reports.append)
+    problem.charge(0)
+    assert problem.evaluations == 0 and problem.history == [] and reports == []
+    problem.evaluate(np.full((1, 20), 2))
+    best = problem.best_score
+    problem.charge(4)
+    assert problem.evaluations == 5 and problem.remaining == 5
+    assert problem.history == [(1, best), (5, best)]
+    assert [(r.evaluations, r.best_score) for r in reports] == problem.history
+    with pytest.raises(BudgetExhausted):
+        problem.charge(6)
+    assert problem.evaluations == 5 and len(problem.history) == 2  # nothing counted
+    problem.charge(5)
+    assert problem.remaining == 0
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="non-negative"):
+            problem.charge(bad)
+
+
+def test_without_ompl_the_error_names_the_planning_extra():
+    code = (
+        "import sys; sys.modules['ompl'] = None\n"
+        "from optimizers import available_solvers, get_solver\n"
+        "assert 'ompl-rrt' in available_solvers()\n"
+        "try:\n"
+        "    get_solver('ompl-rrt')\n"
+        "except ImportError as exc:\n"
+        "    print(exc)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO_ROOT, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    assert "`planning` extra" in done.stdout and "pip install" in done.stdout
