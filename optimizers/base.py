@@ -127,16 +127,18 @@ class Problem:
     def charge(self, n: int) -> None:
         """Count ``n`` evaluations made outside :meth:`evaluate` (e.g. a planner's interval
         propagations, K of them to the evaluation), appending to ``history`` and calling the
-        ``callback`` as :meth:`evaluate` does. Raises :class:`BudgetExhausted` (counting
-        nothing) if ``n`` exceeds what is left of the budget; ``n = 0`` does nothing."""
+        ``callback`` as :meth:`evaluate` does (not before the first scored sequence: there
+        is no best score to report yet; the next entry then counts these evaluations).
+        Raises :class:`BudgetExhausted` (counting nothing) if ``n`` exceeds what is left of
+        the budget; ``n = 0`` does nothing."""
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
             raise ValueError(f"n must be a non-negative number of evaluations, got {n!r}")
         if n > self.remaining:
             raise BudgetExhausted(
                 f"{n} evaluations charged, {self.remaining} left of {self.budget}"
             )
-        if n:
-            self.evaluations += int(n)
+        self.evaluations += int(n)
+        if n and self.best_sequence is not None:
             self.history.append((self.evaluations, self.best_score))
             if self.callback is not None:
                 self.callback(

@@ -22,7 +22,7 @@ is held to the end to make a whole sequence (the tail the ``receding`` solver us
 
 **Budget**: K interval propagations count as one evaluation (a whole rollout's worth of
 compiled work), charged with :meth:`~optimizers.base.Problem.charge` after every planning
-run; every sequence a run returns is then scored by
+run; the sequence the run returns is then scored by
 :meth:`~optimizers.base.Problem.evaluate` (one more evaluation, unless seen before), so the
 result, its history and the leaderboard all use the same scores. A run may propagate only
 what the budget has left after reserving that one evaluation.
@@ -64,10 +64,6 @@ __all__ = [
     "StateCodec",
     "import_ompl",
 ]
-
-#: Registry name -> the ``ompl.control`` class it runs.
-PLANNERS = {"ompl-rrt": "RRT", "ompl-kpiece": "KPIECE1", "ompl-est": "EST"}
-
 
 def import_ompl():
     """``(ompl.base, ompl.control, ompl.util)``, or an ImportError naming the extra."""
@@ -307,6 +303,7 @@ class IntervalPlanner:
         ledger = self._ledger
         before = ledger.propagations
         ledger.cap = before + max_propagations
+        ledger.energies.clear()  # a fresh tree: the last run's intervals are gone
         self._setup.clear()
         with _ompl_log_level(self._ou, self._ou.LOG_WARN):  # no progress report per run
             self._setup.solve(
@@ -382,10 +379,12 @@ class OMPLPlanner(Solver):
                 path = planner.plan(allowed)
                 runs += 1
                 exact += path.exact
-                problem.evaluate(path.sequence(k)[None])
+                # The run's propagations first, then its sequence: so the history says
+                # what the sequence cost when it was found.
                 owed = planner.propagations // k - charged
                 problem.charge(owed)
                 charged += owed
+                problem.evaluate(path.sequence(k)[None])
                 if path.propagations == 0:  # the planner cannot move: planning again won't
                     break
             if planner.propagations % k:  # a started evaluation counts as a whole one
@@ -425,3 +424,7 @@ class OMPLEST(OMPLPlanner):
 
     name = "ompl-est"
     planner = "EST"
+
+
+#: Registry name -> the ``ompl.control`` class it runs.
+PLANNERS = {cls.name: cls.planner for cls in (OMPLRRT, OMPLKPIECE, OMPLEST)}

@@ -55,15 +55,16 @@ def test_the_ompl_solvers_are_registered_builtins():
         assert get_solver(name).name == name
 
 
+@pytest.mark.parametrize("virtual_force", [True, False])
 @pytest.mark.parametrize("planner", sorted(set(PLANNERS.values())))
-def test_a_planned_path_replays_with_simulate_to_the_same_energy(planner):
+def test_a_planned_path_replays_with_simulate_to_the_same_energy(planner, virtual_force):
     """The planner's energy, summed over its own interval propagations through the tree,
     is what a whole rollout of the sequence from the start gives, to the last bit."""
-    planning = IntervalPlanner(PAPER, planner, seed=3)
+    planning = IntervalPlanner(PAPER, planner, seed=3, virtual_force=virtual_force)
     path = planning.plan(50_000)
     assert path.exact and len(path.pscs) == PAPER.n_intervals
     assert 0 < path.propagations <= 50_000
-    replay = simulate(PAPER, path.sequence(PAPER.n_intervals))
+    replay = simulate(PAPER, path.sequence(PAPER.n_intervals), virtual_force=virtual_force)
     assert replay.outcome is Outcome.COMPLETED
     assert replay.energy == path.energy
 
@@ -156,18 +157,20 @@ def test_the_state_codec_scales_by_powers_of_two_and_decodes_exactly():
 
 def test_charge_counts_evaluations_made_outside_evaluate():
     reports: list[Progress] = []
-    problem = make_problem(PAPER, 10, callback=reports.append)
+    problem = make_problem(PAPER, 12, callback=reports.append)
     problem.charge(0)
-    assert problem.evaluations == 0 and problem.history == [] and reports == []
+    problem.charge(2)  # counted; nothing to report before a sequence is scored
+    assert problem.evaluations == 2 and problem.history == [] and reports == []
     problem.evaluate(np.full((1, 20), 2))
     best = problem.best_score
+    problem.charge(0)
     problem.charge(4)
-    assert problem.evaluations == 5 and problem.remaining == 5
-    assert problem.history == [(1, best), (5, best)]
+    assert problem.evaluations == 7 and problem.remaining == 5
+    assert problem.history == [(3, best), (7, best)]
     assert [(r.evaluations, r.best_score) for r in reports] == problem.history
     with pytest.raises(BudgetExhausted):
         problem.charge(6)
-    assert problem.evaluations == 5 and len(problem.history) == 2  # nothing counted
+    assert problem.evaluations == 7 and len(problem.history) == 2  # nothing counted
     problem.charge(5)
     assert problem.remaining == 0
     for bad in (-1, 1.5, True):
