@@ -38,8 +38,8 @@ SUITE = load_suite()
 SCENARIOS = ("paper", "random-00")
 SOLVERS = ("constant", "ga", "random", "receding")
 SETTINGS = '{"ga": {"population": 20, "generations": 5}, "receding": {"horizon": 2}}'
-TINY = ("--scenarios", ",".join(SCENARIOS), "--seeds", "0,1", "--budget", "200",
-        "--solver-settings", SETTINGS, "--workers", "2")  # fmt: skip
+TINY = ("--scenarios", ",".join(SCENARIOS), "--solvers", ",".join(SOLVERS), "--seeds", "0,1",
+        "--budget", "200", "--solver-settings", SETTINGS, "--workers", "2")  # fmt: skip
 N_JOBS = len(SOLVERS) * len(SCENARIOS) * 2
 OUTPUTS = ("results.jsonl", "leaderboard.md", "leaderboard.csv", "leaderboard.json",
            "leaderboard.png")  # fmt: skip
