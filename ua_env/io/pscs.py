@@ -61,20 +61,20 @@ def check_pscs(
         raise ValueError(f"{name} is empty (shape {array.shape}): it must have shape {wanted}")
     if array.dtype.kind not in "iu":
         raise TypeError(
-            f"{name} must be an integer array of PSC indices (no bools, no floats), "
-            f"got dtype {array.dtype}"
+            f"{name} must hold integer controller indices, an integer array (no bools, no "
+            f"floats), got dtype {array.dtype}"
         )
     fits = array.ndim == len(shape) and all(
         isinstance(want, str) or have == want for have, want in zip(array.shape, shape, strict=True)
     )
     if not fits:
-        raise ValueError(f"{name} must have shape {wanted}{meaning}; got shape {array.shape}")
+        raise ValueError(f"{name} must have shape {wanted}, got {array.shape}{meaning}")
     bad = np.argwhere((array < 0) | (array >= n_controllers))
     if bad.size:
         index = tuple(int(i) for i in bad[0])
         raise ValueError(
             f"{name}[{_position(index)}] = {array[index]} is not a PSC index: "
-            f"valid are 0 .. {n_controllers - 1}"
+            f"valid are 0 .. {n_controllers - 1} (Discrete({n_controllers}))"
         )
     return np.ascontiguousarray(array, dtype=np.int64)
 
