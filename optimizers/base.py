@@ -8,7 +8,8 @@ public :meth:`Solver.solve` does everything else once, for all of them:
 * seeds a :class:`numpy.random.Generator` and a :class:`random.Random` from ``seed``;
 * gives the search a :class:`Problem` whose :meth:`Problem.evaluate` runs
   :func:`ua_env.simulate_batch`, counts evaluations against the budget, keeps the best
-  sequence so far and a history of it, and calls the user's ``callback``;
+  sequence so far and a history of it (with the wall time of each entry), and calls the
+  user's ``callback``;
 * times the run and replays the best sequence with :func:`ua_env.simulate` into a
   :class:`SolveResult`.
 
@@ -61,6 +62,13 @@ class Problem:
         rng: a NumPy generator seeded from the run's seed; use it, or ``py_random``, for
             every random choice so that a run repeats exactly.
         py_random: a :class:`random.Random` seeded from the same seed.
+        history: (evaluations, best score so far) after every batch that evaluated
+            something new.
+        history_seconds: beside each entry of ``history``, the seconds since ``started``.
+            A separate list, not a third element: ``history`` is a pure function of the
+            seed (runs compare equal), the times are not.
+        started: the :func:`time.perf_counter` reading the times count from (the start
+            of the solve).
     """
 
     scenario: Scenario
@@ -73,6 +81,8 @@ class Problem:
     best_score: float = math.inf
     best_sequence: np.ndarray | None = None
     history: list[tuple[int, float]] = field(default_factory=list)
+    history_seconds: list[float] = field(default_factory=list)
+    started: float = field(default_factory=time.perf_counter)
     _memo: dict[bytes, float] = field(default_factory=dict, repr=False)
 
     @property
@@ -118,6 +128,7 @@ class Problem:
                 self.best_score = float(result.score[best])
                 self.best_sequence = seqs[rows[best]].copy()
             self.history.append((self.evaluations, self.best_score))
+            self.history_seconds.append(time.perf_counter() - self.started)
             if self.callback is not None:
                 self.callback(
                     Progress(self.evaluations, self.budget, self.best_score, self.best_sequence)
@@ -137,6 +148,7 @@ class SolveResult:
         wall_time: seconds for the whole solve.
         seed: the seed of the run.
         history: (evaluations, best score so far) after every evaluated batch.
+        history_seconds: the seconds since the solve started at each entry of ``history``.
         extra: solver-specific details (e.g. the GA's logbook).
     """
 
@@ -148,6 +160,18 @@ class SolveResult:
     seed: int
     history: list[tuple[int, float]]
     extra: dict[str, Any] = field(default_factory=dict)
+    history_seconds: list[float] = field(default_factory=list)
+
+    def timed_history(self) -> list[list[float]]:
+        """``[[evaluations, best score, seconds], ...]``: the history with its wall times
+        (what a leaderboard row stores).
+
+        Seconds are None where none were recorded: the entries a run resumed from a
+        checkpoint inherited, which come first (their clock was another process's).
+        """
+        seconds = list(self.history_seconds)
+        seconds = [None] * (len(self.history) - len(seconds)) + seconds
+        return [[int(e), float(s), t] for (e, s), t in zip(self.history, seconds, strict=True)]
 
     @property
     def score(self) -> float:
@@ -212,7 +236,7 @@ class Solver(abc.ABC):
             py_random=random.Random(seed),
             callback=callback,
         )
-        start = time.perf_counter()
+        start = problem.started = time.perf_counter()
         try:
             extra = self._search(problem) or {}
         except BudgetExhausted:
@@ -229,6 +253,7 @@ class Solver(abc.ABC):
             seed=seed,
             history=problem.history,
             extra=extra,
+            history_seconds=problem.history_seconds,
         )
 
     @abc.abstractmethod

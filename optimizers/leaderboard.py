@@ -233,8 +233,10 @@ def run_job(job: Job) -> dict[str, Any]:
 
     Both backends call exactly this, in a worker process. The row holds the job key's
     fields, the rollout of the best sequence found (score, energy, outcome, steps,
-    max_angle_error, min_clearance, sequence), the evaluations spent and the solve's wall
-    time in seconds.
+    max_angle_error, min_clearance, sequence), the evaluations spent, the solve's wall
+    time in seconds and its ``history``: ``[[evaluations, best score, seconds], ...]``,
+    an entry each time a batch evaluated something new (the anytime curves of
+    :mod:`optimizers.anytime` are drawn from it; rows written before it existed have none).
     """
     solver = get_solver(job.solver, **dict(job.settings))
     result = solver.solve(job.scenario, budget=job.budget, seed=job.seed)
@@ -252,6 +254,7 @@ def run_job(job: Job) -> dict[str, Any]:
         **_rollout_fields(result.rollout),
         "evaluations": int(result.evaluations),
         "wall_time": float(result.wall_time),
+        "history": result.timed_history(),
     }
 
 

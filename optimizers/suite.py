@@ -63,6 +63,9 @@ class SuiteEntry:
     id: str
     scenario: Scenario
     seed: int | None = None  # the layout seed, for the random layouts
+    #: the lowest E known on this scenario (the numerator of the leaderboard's normalised
+    #: score, :mod:`optimizers.rliable_stats`); None: the best E of the board's own rows
+    best_known_energy: float | None = None
 
 
 @dataclass(frozen=True)
@@ -130,6 +133,8 @@ def write_suite(suite: Suite, path: str | Path) -> Path:
         "version": suite.version,
         "scenarios": [
             {"id": e.id, **({"layout_seed": e.seed} if e.seed is not None else {}),
+             **({"best_known_energy": e.best_known_energy}
+                if e.best_known_energy is not None else {}),
              "scenario": e.scenario.to_dict()}
             for e in suite.entries
         ],
@@ -147,11 +152,20 @@ def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
         raise ScenarioError(f"unknown key(s) {unknown} in {source}")
     entries = []
     for i, item in enumerate(data.get("scenarios", [])):
-        extra = sorted(set(item) - {"id", "layout_seed", "scenario"})
+        extra = sorted(set(item) - {"id", "layout_seed", "best_known_energy", "scenario"})
         if extra:
             raise ScenarioError(f"unknown key(s) {extra} in {source} scenarios[{i}]")
         scenario = Scenario.from_dict(item["scenario"], source=f"{source} scenarios[{i}]")
-        entries.append(SuiteEntry(item["id"], scenario, item.get("layout_seed")))
+        best = item.get("best_known_energy")
+        if best is not None and (
+            isinstance(best, bool) or not isinstance(best, int | float) or not best > 0
+        ):
+            raise ScenarioError(
+                f"{source} scenarios[{i}].best_known_energy must be a positive number, "
+                f"got {best!r}"
+            )
+        entries.append(SuiteEntry(item["id"], scenario, item.get("layout_seed"),
+                                  None if best is None else float(best)))  # fmt: skip
     ids = [e.id for e in entries]
     if len(set(ids)) != len(ids):
         raise ScenarioError(f"{source} repeats a scenario id")

@@ -69,8 +69,14 @@ def read_lines(out: Path) -> list[dict]:
 
 
 def stable(rows: list[dict]) -> dict:
-    """Rows by job key, without the volatile fields."""
-    return {row_key(r): {k: v for k, v in r.items() if k not in VOLATILE} for r in rows}
+    """Rows by job key, without the volatile fields (and the history without its seconds)."""
+    kept = {}
+    for r in rows:
+        row = {k: v for k, v in r.items() if k not in VOLATILE}
+        if "history" in row:
+            row["history"] = [entry[:2] for entry in row["history"]]
+        kept[row_key(r)] = row
+    return kept
 
 
 def without_timing(markdown: str) -> list[str]:
