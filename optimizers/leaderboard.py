@@ -93,9 +93,12 @@ from typing import Any
 
 import numpy as np
 
+from optimizers.board_report import write_board_report
 from optimizers.cli_args import positive_int
+from optimizers.ompl_db import export_ompl_db
 from optimizers.registry import available_solvers, get_solver
 from optimizers.results import package_versions, write_csv, write_json
+from optimizers.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
 from optimizers.suite import DEFAULT_SUITE, Suite, load_suite
 from ua_env.rollouts.simulate import SimulationResult, simulate, validate_sequence
 from ua_env.scenarios.scenario import Scenario, ScenarioError
@@ -886,19 +889,36 @@ def write_plot(
     return path
 
 
-def write_outputs(rows: Iterable[Mapping[str, Any]], suite: Suite, out: Path) -> dict[str, Any]:
-    """Rewrite leaderboard.md/.csv/.json/.png in ``out`` from ``rows``; return the JSON."""
+def write_outputs(
+    rows: Iterable[Mapping[str, Any]],
+    suite: Suite,
+    out: Path,
+    *,
+    stats_reps: int = DEFAULT_STATS_REPS,
+    ompl_db: Path | None = None,
+) -> dict[str, Any]:
+    """Rewrite leaderboard.md/.csv/.json/.png/.html and the report's figures in ``out``
+    from ``rows`` (and the OMPL database at ``ompl_db``, if given); return the JSON."""
     mine = _suite_rows(rows, suite)
     aggregates = aggregate(mine, suite)
     ranking = rank(aggregates, suite)
     meta = _metadata(mine, suite)
     out.mkdir(parents=True, exist_ok=True)
     text = render_markdown(aggregates, ranking, meta)
+    # -- report: suite statistics, anytime curves, leaderboard.html, OMPL database --------
+    labels = _entry_labels(mine)
+    report, section = write_board_report(mine, labels, suite, out, aggregates=aggregates,
+                                         ranking=ranking, meta=meta, reps=stats_reps)  # fmt: skip
+    text = text.replace("\n## Versions\n", f"\n{section}\n## Versions\n" if section else
+                        "\n## Versions\n")  # fmt: skip
+    if ompl_db is not None:
+        export_ompl_db(ompl_db, mine, labels, suite)
+    # -- end of report ----------------------------------------------------------------------
     tmp = out / "leaderboard.md.tmp"
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, out / "leaderboard.md")
     write_csv(out / "leaderboard.csv", _csv_rows(aggregates))
-    data = {**meta, "ranking": ranking, "aggregates": aggregates}
+    data = {**meta, "ranking": ranking, "aggregates": aggregates, **report}
     write_json(out / "leaderboard.json", data)
     write_plot(aggregates, suite.ids(), out / "leaderboard.png")
     return data
@@ -1006,6 +1026,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="score this submission instead of running solvers",
     )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder")
+    parser.add_argument(
+        "--export-ompl-db",
+        type=Path,
+        default=None,
+        metavar="FILE.db",
+        help="also write the runs as an OMPL benchmark database (SQLite)",
+    )
+    parser.add_argument(
+        "--stats-reps",
+        type=positive_int,
+        default=DEFAULT_STATS_REPS,
+        metavar="N",
+        help=f"bootstrap replications of the suite statistics (default {DEFAULT_STATS_REPS})",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     return parser
 
@@ -1036,6 +1070,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error(f"--suite: {exc}")
     if args.out.exists() and not args.out.is_dir():
         parser.error(f"--out {str(args.out)!r} exists and is not a directory")
+    db = args.export_ompl_db
+    if db is not None and (db.is_dir() or not db.parent.is_dir()):
+        parser.error(f"--export-ompl-db {str(db)!r}: not a file path in an existing folder")
     if args.submission is not None:
         given = [f"--{o.replace('_', '-')}" for o in _RUN_OPTIONS if getattr(args, o) is not None]
         if given:
@@ -1110,17 +1147,24 @@ def _read_log(log: ResultsLog) -> dict[JobKey, dict[str, Any]]:
     return rows
 
 
-def _finish(rows: Mapping[JobKey, Mapping[str, Any]], suite: Suite, out: Path, quiet: bool) -> None:
+def _finish(
+    rows: Mapping[JobKey, Mapping[str, Any]], suite: Suite, args: argparse.Namespace
+) -> None:
     """Rewrite the tables from every row and print the ranking."""
-    data = write_outputs(rows.values(), suite, out)
+    out, quiet = args.out, args.quiet
+    data = write_outputs(
+        rows.values(), suite, out, stats_reps=args.stats_reps, ompl_db=args.export_ompl_db
+    )
     ranked = len({a["scenario"] for a in data["aggregates"]})
     print(f"leaderboard of {suite.name} v{suite.version}: {ranked} scenario(s)")
     print(format_ranking(data["ranking"], ranked))
     if not quiet:
         print(
             f"wrote {out}/leaderboard.md, leaderboard.csv, leaderboard.json, "
-            f"leaderboard.png, {RESULTS_FILE}"
+            f"leaderboard.png, leaderboard.html, the report's figures, {RESULTS_FILE}"
         )
+        if args.export_ompl_db is not None:
+            print(f"wrote {args.export_ompl_db} (OMPL benchmark database)")
 
 
 def _submit(args: argparse.Namespace) -> int:
@@ -1147,7 +1191,7 @@ def _submit(args: argparse.Namespace) -> int:
         log.append(row)
         rows[key] = row
         say(f"{name} on {row['scenario']}: {row['outcome']}, score {row['score']:.6g}")
-    _finish(rows, suite, args.out, args.quiet)
+    _finish(rows, suite, args)
     return 0
 
 
@@ -1221,14 +1265,14 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"interrupted: {len(rows)} row(s) kept in {log.path}; rerun to resume", file=sys.stderr
         )
-        _finish(rows, full_suite, out, args.quiet)
+        _finish(rows, full_suite, args)
         return 130
     except BackendError as exc:
         print(f"ua-leaderboard: error: {exc}", file=sys.stderr)
         return 1
     if todo:
         say(f"ran {len(todo) - len(failures)} job(s) in {time.perf_counter() - start:.1f} s")
-    _finish(rows, full_suite, out, args.quiet)
+    _finish(rows, full_suite, args)
     if failures:
         print(
             f"ua-leaderboard: {len(failures)} job(s) failed (rerun to retry them):", file=sys.stderr

@@ -164,12 +164,12 @@ def score_matrices(
 @contextlib.contextmanager
 def _global_numpy_seed(seed: int) -> Iterator[None]:
     """Seed NumPy's global random state (which rliable samples from), then restore it."""
-    state = np.random.get_state()
-    np.random.seed(seed)
+    state = np.random.get_state()  # noqa: NPY002 - rliable samples from the global state
+    np.random.seed(seed)  # noqa: NPY002
     try:
         yield
     finally:
-        np.random.set_state(state)
+        np.random.set_state(state)  # noqa: NPY002
 
 
 def _aggregates(scores: np.ndarray) -> np.ndarray:

@@ -1,0 +1,157 @@
+"""Anytime curves: how good a solver's best sequence is after a given effort.
+
+Every leaderboard row of a run stores the solve's history (:func:`optimizers.leaderboard.run_job`):
+``[[evaluations, best score, seconds], ...]``, an entry each time a batch evaluated
+something new, ``seconds`` counted from the start of the solve. This module turns those
+histories into curves of the **best score so far** (the penalised score of
+:mod:`ua_env.physics.outcome`: the energy E once a completed rollout has been found, far
+higher before) against
+
+* **evaluations** (rollouts spent: the budget's unit, independent of the machine), and
+* **wall time** [s] (what a user waits; it depends on the machine and its load).
+
+For each leaderboard entry and scenario the seeds' step functions (a run's best holds
+from one entry to the next, and after its last entry until the end of the axis) are
+sampled on a common grid, geometric from the first point where *every* seed has an entry
+to the largest effort of any run, and summarised by the **median** over the seeds and
+the **interquartile range** (25th to 75th percentile, NumPy's linear interpolation; with
+two seeds that is the middle half of the segment between them). Rows without a history
+(written before histories were stored, or submissions) give no curve; entries whose time
+is missing (the part of a run resumed from a checkpoint) are left out of the time curve.
+
+:func:`anytime_curves` returns the data (it goes into ``leaderboard.json``);
+:func:`write_figures` draws ``anytime-evaluations.png`` and ``anytime-time.png``, one panel
+per scenario, a line and band per entry, on a logarithmic score axis.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from optimizers.rliable_stats import save_png
+
+__all__ = ["AXES", "FIGURES", "anytime_curves", "step_values", "write_figures"]
+
+#: The two effort axes: the name used in the JSON and the index of its column in a history.
+AXES = {"evaluations": 0, "seconds": 2}
+FIGURES = {"evaluations": "anytime-evaluations.png", "seconds": "anytime-time.png"}
+LABELS = {"evaluations": "evaluations (rollouts)", "seconds": "wall time [s]"}
+GRID_POINTS = 60
+
+
+def step_values(points: Sequence[float], values: Sequence[float], grid: np.ndarray) -> np.ndarray:
+    """A step function sampled on ``grid``: at x, the value of the last point <= x (NaN
+    before the first point). ``points`` must be non-decreasing."""
+    index = np.searchsorted(np.asarray(points, dtype=float), grid, side="right") - 1
+    out = np.asarray(values, dtype=float)[np.clip(index, 0, None)]
+    out[index < 0] = np.nan
+    return out
+
+
+def _grid(starts: Sequence[float], ends: Sequence[float]) -> np.ndarray:
+    """Geometric from the latest first point to the largest last one (linear if either
+    is not positive)."""
+    lo, hi = max(starts), max(ends)
+    if hi <= lo:
+        return np.array([lo])
+    if lo > 0:
+        return np.geomspace(lo, hi, GRID_POINTS)
+    return np.linspace(lo, hi, GRID_POINTS)
+
+
+def _curve(histories: Sequence[Sequence[Sequence[Any]]], column: int) -> dict[str, Any] | None:
+    """Median and interquartile range over the seeds' histories along one effort axis."""
+    runs = []
+    for history in histories:
+        entries = [e for e in history if e[column] is not None and math.isfinite(e[column])]
+        if entries:
+            runs.append(([float(e[column]) for e in entries], [float(e[1]) for e in entries]))
+    if not runs:
+        return None
+    grid = _grid([x[0] for x, _ in runs], [x[-1] for x, _ in runs])
+    samples = np.vstack([step_values(x, y, grid) for x, y in runs])
+    low, median, high = np.percentile(samples, [25, 50, 75], axis=0)
+    return {
+        "x": grid.tolist(),
+        "median": median.tolist(),
+        "low": low.tolist(),
+        "high": high.tolist(),
+        "runs": len(runs),
+    }
+
+
+def anytime_curves(
+    rows: Sequence[Mapping[str, Any]], labels: Sequence[str], scenario_ids: Sequence[str]
+) -> dict[str, Any]:
+    """The curves of every entry on every scenario, JSON-ready.
+
+    ``labels[i]`` is the leaderboard entry of ``rows[i]``. Returns ``{"interval":
+    "interquartile range (25th-75th percentile) over seeds", "evaluations": {scenario:
+    {entry: curve}}, "seconds": {...}}`` where a curve is ``{"x", "median", "low",
+    "high", "runs"}`` (lists of equal length; ``runs``: the seeds with a history).
+    Scenarios and entries without any history are absent.
+    """
+    groups: dict[tuple[str, str], list[Any]] = {}
+    for label, row in zip(labels, rows, strict=True):
+        if row.get("history"):
+            groups.setdefault((row["scenario"], label), []).append(row["history"])
+    data: dict[str, Any] = {"interval": "interquartile range (25th-75th percentile) over seeds"}
+    for axis, column in AXES.items():
+        by_scenario: dict[str, dict[str, Any]] = {}
+        for scenario_id in scenario_ids:
+            for label in sorted({lab for s, lab in groups if s == scenario_id}):
+                curve = _curve(groups[(scenario_id, label)], column)
+                if curve is not None:
+                    by_scenario.setdefault(scenario_id, {})[label] = curve
+        data[axis] = by_scenario
+    return data
+
+
+def write_figures(curves: Mapping[str, Any], out: Path) -> dict[str, Path]:
+    """``anytime-evaluations.png`` and ``anytime-time.png`` in ``out`` (only those with
+    data): one panel per scenario, the median as a line, the interquartile range shaded."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    entries = sorted({e for axis in AXES for s in curves[axis].values() for e in s})
+    cycle = ["#0173b2", "#de8f05", "#029e73", "#d55e00", "#cc78bc", "#ca9161", "#fbafe4",
+             "#949494", "#ece133", "#56b4e9"]  # fmt: skip  (seaborn's colorblind palette)
+    colours = {e: cycle[i % len(cycle)] for i, e in enumerate(entries)}
+    paths = {}
+    for axis in AXES:
+        scenarios = list(curves[axis])
+        if not scenarios:
+            continue
+        ncols = min(3, len(scenarios))
+        nrows = math.ceil(len(scenarios) / ncols)
+        figure = Figure(figsize=(4.2 * ncols, 3.0 * nrows + 0.6), layout="constrained")
+        FigureCanvasAgg(figure)
+        for i, scenario_id in enumerate(scenarios):
+            ax = figure.add_subplot(nrows, ncols, i + 1)
+            for entry, curve in curves[axis][scenario_id].items():
+                x = np.asarray(curve["x"])
+                ax.plot(x, curve["median"], color=colours[entry], lw=1.6, label=entry,
+                        drawstyle="steps-post")  # fmt: skip
+                ax.fill_between(x, curve["low"], curve["high"], color=colours[entry],
+                                alpha=0.2, step="post", linewidth=0)  # fmt: skip
+            ax.set_title(scenario_id, fontsize="medium")
+            ax.set_xscale("log")
+            if all(min(c["low"]) > 0 for c in curves[axis][scenario_id].values()):
+                ax.set_yscale("log")
+            ax.grid(True, which="major", alpha=0.3)
+            ax.tick_params(labelsize="small")
+        handles = [Line2D([], [], color=colours[e], lw=1.6, label=e) for e in entries]
+        figure.legend(handles=handles, loc="outside lower center", ncols=min(len(entries), 6),
+                      fontsize="small")  # fmt: skip
+        figure.supxlabel(LABELS[axis], fontsize="medium")
+        figure.supylabel("best score so far (E once completed)", fontsize="medium")
+        figure.suptitle(f"Anytime curves: median and interquartile range over seeds, "
+                        f"against {LABELS[axis]}")  # fmt: skip
+        paths[axis] = save_png(figure, out / FIGURES[axis])
+    return paths
