@@ -13,7 +13,7 @@ higher before) against
 For each leaderboard entry and scenario the seeds' step functions (a run's best holds
 from one entry to the next, and after its last entry until the end of the axis) are
 sampled on a common grid, geometric from the first point where *every* seed has an entry
-to the largest effort of any run, and summarised by the **median** over the seeds and
+to the largest effort of any run on that scenario (of any entry), and summarised by the **median** over the seeds and
 the **interquartile range** (25th to 75th percentile, NumPy's linear interpolation; with
 two seeds that is the middle half of the segment between them). Rows without a history
 (written before histories were stored, or submissions) give no curve; entries whose time
@@ -64,16 +64,19 @@ def _grid(starts: Sequence[float], ends: Sequence[float]) -> np.ndarray:
     return np.linspace(lo, hi, GRID_POINTS)
 
 
-def _curve(histories: Sequence[Sequence[Sequence[Any]]], column: int) -> dict[str, Any] | None:
-    """Median and interquartile range over the seeds' histories along one effort axis."""
+def _runs(histories: Sequence[Sequence[Sequence[Any]]], column: int) -> list[tuple[list, list]]:
+    """Each history as (efforts, best scores), without entries lacking that effort."""
     runs = []
     for history in histories:
         entries = [e for e in history if e[column] is not None and math.isfinite(e[column])]
         if entries:
             runs.append(([float(e[column]) for e in entries], [float(e[1]) for e in entries]))
-    if not runs:
-        return None
-    grid = _grid([x[0] for x, _ in runs], [x[-1] for x, _ in runs])
+    return runs
+
+
+def _curve(runs: Sequence[tuple[list, list]], end: float) -> dict[str, Any]:
+    """Median and interquartile range over the runs' step functions, up to ``end``."""
+    grid = _grid([x[0] for x, _ in runs], [end])
     samples = np.vstack([step_values(x, y, grid) for x, y in runs])
     low, median, high = np.percentile(samples, [25, 50, 75], axis=0)
     return {
@@ -104,10 +107,18 @@ def anytime_curves(
     for axis, column in AXES.items():
         by_scenario: dict[str, dict[str, Any]] = {}
         for scenario_id in scenario_ids:
-            for label in sorted({lab for s, lab in groups if s == scenario_id}):
-                curve = _curve(groups[(scenario_id, label)], column)
-                if curve is not None:
-                    by_scenario.setdefault(scenario_id, {})[label] = curve
+            runs = {
+                label: _runs(histories, column)
+                for (s, label), histories in sorted(groups.items())
+                if s == scenario_id
+            }
+            runs = {label: r for label, r in runs.items() if r}
+            if not runs:
+                continue
+            # Every curve of a panel runs to the panel's largest effort: a run that stopped
+            # early (a solver that spent less than its budget) keeps its best to the end.
+            end = max(x[-1] for r in runs.values() for x, _ in r)
+            by_scenario[scenario_id] = {label: _curve(r, end) for label, r in runs.items()}
         data[axis] = by_scenario
     return data
 
@@ -118,6 +129,7 @@ def write_figures(curves: Mapping[str, Any], out: Path) -> dict[str, Path]:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
+    from matplotlib.ticker import NullFormatter
 
     entries = sorted({e for axis in AXES for s in curves[axis].values() for e in s})
     cycle = ["#0173b2", "#de8f05", "#029e73", "#d55e00", "#cc78bc", "#ca9161", "#fbafe4",
@@ -137,7 +149,7 @@ def write_figures(curves: Mapping[str, Any], out: Path) -> dict[str, Path]:
             for entry, curve in curves[axis][scenario_id].items():
                 x = np.asarray(curve["x"])
                 ax.plot(x, curve["median"], color=colours[entry], lw=1.6, label=entry,
-                        drawstyle="steps-post")  # fmt: skip
+                        drawstyle="steps-post", marker="o", markevery=[0], ms=4)  # fmt: skip
                 ax.fill_between(x, curve["low"], curve["high"], color=colours[entry],
                                 alpha=0.2, step="post", linewidth=0)  # fmt: skip
             ax.set_title(scenario_id, fontsize="medium")
@@ -145,10 +157,11 @@ def write_figures(curves: Mapping[str, Any], out: Path) -> dict[str, Path]:
             if all(min(c["low"]) > 0 for c in curves[axis][scenario_id].values()):
                 ax.set_yscale("log")
             ax.grid(True, which="major", alpha=0.3)
+            for axis_ in (ax.xaxis, ax.yaxis):  # log axes label their minor ticks, unreadably
+                axis_.set_minor_formatter(NullFormatter())
             ax.tick_params(labelsize="small")
         handles = [Line2D([], [], color=colours[e], lw=1.6, label=e) for e in entries]
-        figure.legend(handles=handles, loc="outside lower center", ncols=min(len(entries), 6),
-                      fontsize="small")  # fmt: skip
+        figure.legend(handles=handles, loc="outside right upper", fontsize="small")
         figure.supxlabel(LABELS[axis], fontsize="medium")
         figure.supylabel("best score so far (E once completed)", fontsize="medium")
         figure.suptitle(f"Anytime curves: median and interquartile range over seeds, "

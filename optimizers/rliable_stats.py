@@ -14,11 +14,13 @@ of the board scores 1). A run that beats a stored best known scores above 1. An 
 with no run on a scenario (or for a seed the others ran) scores 0 there, as a failure
 would: leaving a hard scenario out never helps, as in the overall ranking.
 
-**Aggregates.** Over every run of every scenario of one entry (a matrix of seeds x
-scenarios): the interquartile mean (IQM: the mean of the middle 50 % of the scores), the
-median, the mean and the optimality gap (the mean of ``max(1 - score, 0)``: how far below
-the best known, lower is better), each with a 95 % stratified bootstrap interval
-(``rliable.library.get_interval_estimates``: the seeds are resampled within each scenario).
+**Aggregates.** Of one entry's matrix of scores (seeds x scenarios), as ``rliable.metrics``
+defines them: the interquartile mean (IQM: the mean of the middle 50 % of all its scores,
+``scipy.stats.trim_mean(..., 0.25)``), the median and the mean of the per-scenario mean
+scores, and the optimality gap (``1 - mean(min(score, 1))``: how far below the best known,
+lower is better), each with a 95 % stratified bootstrap interval
+(``rliable.library.get_interval_estimates``, percentile method: the seeds are resampled
+within each scenario).
 
 **Performance profiles.** For each threshold tau, the fraction of an entry's runs with a
 normalised score above tau (``rliable.library.create_performance_profile``), with its 95 %
@@ -296,10 +298,11 @@ def render_markdown(stats: Mapping[str, Any], best_known: Mapping[str, float | N
         "## Suite statistics (rliable)",
         "",
         "Normalised score per run: best known E / E for a completed rollout, 0 for a "
-        "failure (or a missing run); 1 is the best known. Each cell: the estimate over "
-        "all runs of all scenarios and its 95 % stratified bootstrap interval "
-        f"({stats['reps']} replications, seed {stats['seed']}). Optimality gap: mean of "
-        "max(1 − score, 0), lower is better.",
+        "failure (or a missing run); 1 is the best known. Each cell: the estimate and its "
+        "95 % stratified bootstrap interval "
+        f"({stats['reps']} replications, seed {stats['seed']}). IQM: mean of the middle "
+        "50 % of all runs' scores; median and mean: of the per-scenario mean scores; "
+        "optimality gap: 1 − mean(min(score, 1)), lower is better.",
         "",
         "| solver | runs × scenarios | " + " | ".join(stats["metrics"]) + " |",
         "|---|---:|" + "---:|" * len(stats["metrics"]),
@@ -369,10 +372,12 @@ def write_figures(stats: Mapping[str, Any], out: Path) -> dict[str, Path]:
             e = stats["entries"][key][name]
             ax.barh(y, e["high"] - e["low"], left=e["low"], height=0.6, color=colours[key],
                     alpha=0.75)  # fmt: skip
-            ax.vlines(e["value"], y - 0.3, y + 0.3, color="k", alpha=0.6)
+            # a marker, not only a bar: an interval of zero width (all runs equal) shows too
+            ax.plot(e["value"], y, marker="|", ms=16, mew=2, color="k", alpha=0.7)
         ax.set_yticks(range(len(order)), order if i == 0 else [""] * len(order))
         ax.invert_yaxis()
         ax.set_title(name)
+        ax.margins(x=0.1)
         ax.grid(True, axis="x", alpha=0.25)
     figure.supxlabel("normalised score (best known E / E; optimality gap: lower is better)")
     paths["intervals"] = save_png(figure, out / FIGURES["intervals"])
