@@ -1,0 +1,252 @@
+"""The leaderboard's report end to end: a real run (two scenarios of ua-bench-v1, random
+and constant, three seeds, a tiny budget), then its histories, anytime curves, rliable
+statistics, OMPL database and ``leaderboard.html`` in a real headless Chromium."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers_solvers import REPO_ROOT
+
+from optimizers.leaderboard import RESULTS_FILE, main
+from optimizers.ompl_db import OMPL_SCHEMA
+
+pytest.importorskip("rliable", reason='the report needs rliable: pip install "ua-env[stats]"')
+pytest.importorskip("matplotlib", reason='the report figures need matplotlib: "ua-env[ga]"')
+
+SCENARIOS = ("paper", "random-00")
+SOLVERS = ("constant", "random")
+SEEDS = (0, 1, 2)
+BUDGET = 40
+OPTIONS = ("--scenarios", ",".join(SCENARIOS), "--solvers", ",".join(SOLVERS),
+           "--seeds", ",".join(map(str, SEEDS)), "--budget", str(BUDGET),
+           "--solver-settings", '{"random": {"batch_size": 8}}', "--stats-reps", "200",
+           "--workers", "2")  # fmt: skip
+FIGURES = ("leaderboard-rliable.png", "leaderboard-profiles.png", "leaderboard-improvement.png",
+           "anytime-evaluations.png", "anytime-time.png")  # fmt: skip
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                 "--no-first-run", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def board(tmp_path_factory):
+    out = tmp_path_factory.mktemp("board") / "lb"
+    db = out.parent / "bench.db"
+    done = subprocess.run(
+        [sys.executable, "-m", "optimizers.leaderboard", *OPTIONS, "--out", str(out),
+         "--export-ompl-db", str(db)],
+        cwd=REPO_ROOT, capture_output=True, text=True, timeout=900, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    rows = [json.loads(line) for line in (out / RESULTS_FILE).read_text().splitlines()]
+    data = json.loads((out / "leaderboard.json").read_text())
+    return out, db, rows, data
+
+
+def test_rows_store_the_history_with_wall_times(board):
+    _, _, rows, _ = board
+    assert len(rows) == len(SCENARIOS) * len(SOLVERS) * len(SEEDS)
+    for row in rows:
+        history = row["history"]
+        evaluations = [e for e, _, _ in history]
+        best = [b for _, b, _ in history]
+        seconds = [t for _, _, t in history]
+        assert history[-1][:2] == [row["evaluations"], row["score"]]
+        assert evaluations == sorted(set(evaluations)) and best == sorted(best, reverse=True)
+        assert seconds == sorted(seconds) and 0 <= seconds[0] and seconds[-1] <= row["wall_time"]
+    random_rows = [r for r in rows if r["solver"] == "random"]
+    assert all(len(r["history"]) == BUDGET // 8 for r in random_rows)  # a batch of 8 each
+
+
+def test_every_figure_and_the_report_are_written(board):
+    out, _, _, data = board
+    for name in FIGURES:
+        assert (out / name).read_bytes()[:8] == PNG_MAGIC, name
+    assert (out / "leaderboard.html").stat().st_size > 0
+    markdown = (out / "leaderboard.md").read_text()
+    assert "## Suite statistics (rliable)" in markdown
+    assert markdown.index("## Suite statistics") < markdown.index("## Versions")
+    assert set(data["rliable"]["entries"]) == set(SOLVERS)
+    assert set(data["best_known_energy"]) == set(SCENARIOS)
+
+
+def test_best_known_and_scores_follow_the_rows(board):
+    _, _, rows, data = board
+    for scenario_id in SCENARIOS:
+        energies = [r["energy"] for r in rows
+                    if r["scenario"] == scenario_id and r["outcome"] == "completed"]  # fmt: skip
+        assert data["best_known_energy"][scenario_id] == min(energies)
+    # constant plays the same sequences whatever the seed: its runs agree, so its
+    # bootstrap interval has no width
+    iqm = data["rliable"]["entries"]["constant"]["IQM"]
+    assert iqm["low"] == pytest.approx(iqm["value"]) == pytest.approx(iqm["high"])
+
+
+def test_anytime_curves_end_at_the_median_of_the_final_scores(board):
+    _, _, rows, data = board
+    curves = data["anytime"]
+    for scenario_id in SCENARIOS:
+        for solver in SOLVERS:
+            finals = [r["score"] for r in rows
+                      if r["scenario"] == scenario_id and r["solver"] == solver]  # fmt: skip
+            for axis in ("evaluations", "seconds"):
+                curve = curves[axis][scenario_id][solver]
+                assert curve["runs"] == len(SEEDS)
+                assert curve["median"][-1] == pytest.approx(np.median(finals))
+                assert curve["low"][-1] == pytest.approx(np.percentile(finals, 25))
+                assert all(lo <= m <= hi for lo, m, hi in
+                           zip(curve["low"], curve["median"], curve["high"], strict=True))  # fmt: skip
+                assert np.all(np.diff(curve["median"]) <= 0)  # a best so far never worsens
+        end = max(r["evaluations"] for r in rows if r["scenario"] == scenario_id)
+        assert curves["evaluations"][scenario_id]["random"]["x"][-1] == pytest.approx(end)
+
+
+def test_rows_without_history_still_load(board, tmp_path):
+    out, _, rows, _ = board
+    old = tmp_path / "old"
+    old.mkdir()
+    stripped = [{k: v for k, v in r.items() if k != "history"} for r in rows]
+    (old / RESULTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in stripped))
+    assert main([*OPTIONS, "--out", str(old), "--quiet"]) == 0  # no job to run
+    data = json.loads((old / "leaderboard.json").read_text())
+    assert data["anytime"]["evaluations"] == {} and data["anytime"]["seconds"] == {}
+    assert set(data["rliable"]["entries"]) == set(SOLVERS)
+    assert not (old / "anytime-evaluations.png").exists()
+
+
+# -- the OMPL benchmark database ----------------------------------------------------------
+
+
+def columns(connection, table):
+    return [(c[1], c[2]) for c in connection.execute(f"PRAGMA table_info({table})")]
+
+
+def test_ompl_database_holds_every_run_and_its_progress(board):
+    _, db, rows, _ = board
+    with sqlite3.connect(db) as c:
+        experiments = c.execute("SELECT id, name, runcount, budget FROM experiments").fetchall()
+        assert [(name, n, b) for _, name, n, b in experiments] == [
+            (f"ua-bench-v1 v1: {s}", len(SEEDS), BUDGET) for s in SCENARIOS
+        ]
+        planners = dict(c.execute("SELECT name, id FROM plannerConfigs").fetchall())
+        assert set(planners) == set(SOLVERS)
+        names = {i: name.split(": ")[1] for i, name, _, _ in experiments}
+        stored = c.execute(
+            "SELECT experimentid, plannerid, seed, time, solved, best_cost, evaluations, id "
+            "FROM runs"
+        ).fetchall()
+        assert len(stored) == len(rows)
+        by_id = {v: k for k, v in planners.items()}
+        for experiment, planner, seed, time, solved, cost, evaluations, run in stored:
+            row = next(r for r in rows if r["scenario"] == names[experiment]
+                       and r["solver"] == by_id[planner] and r["seed"] == seed)  # fmt: skip
+            assert (time, cost, evaluations) == (row["wall_time"], row["score"],
+                                                 row["evaluations"])  # fmt: skip
+            assert solved == (row["outcome"] == "completed")
+            progress = c.execute("SELECT iterations, best_cost, time FROM progress WHERE "
+                                 "runid = ? ORDER BY time", (run,)).fetchall()  # fmt: skip
+            assert [list(p) for p in progress] == row["history"]
+        status = dict(c.execute("SELECT value, description FROM enums WHERE name='status'"))
+        assert status[6] == "Exact solution"
+
+
+def test_ompl_database_has_ompls_schema_and_ompls_views_read_it(board, tmp_path):
+    ompl_tools = pytest.importorskip("ompl.tools", reason="OMPL (the planning extra) is needed")
+    _, db, _, _ = board
+    reference = tmp_path / "ompl.db"
+    ompl_tools.readBenchmarkLog(str(reference), [], False)  # OMPL's own CREATE statements
+    with sqlite3.connect(reference) as ref, sqlite3.connect(db) as ours:
+        for table in ("experiments", "plannerConfigs", "enums", "runs", "progress"):
+            theirs = columns(ref, table)
+            assert columns(ours, table)[: len(theirs)] == theirs, table
+    copy = tmp_path / "copy.db"
+    shutil.copy(db, copy)
+    ompl_tools.computeViews(str(copy), False)
+    with sqlite3.connect(copy) as c:
+        best = c.execute("SELECT plannerid, avg_solved FROM bestPlannerConfigs").fetchall()
+    assert len(best) == len(SOLVERS)
+    assert OMPL_SCHEMA.count("CREATE TABLE") == 5
+
+
+# -- leaderboard.html in a browser --------------------------------------------------------
+
+
+def launch_chromium(playwright):
+    """Debian's Chromium (or $UA_CHROMIUM), or a skip that says why there is none."""
+    executable = os.environ.get("UA_CHROMIUM") or shutil.which("chromium")
+    if executable is None:
+        pytest.skip("no Chromium to test leaderboard.html: apt-get install -y chromium")
+    try:
+        return playwright.chromium.launch(executable_path=executable, args=CHROMIUM_ARGS)
+    except Exception as exc:  # the browser exists but cannot start here
+        pytest.skip(f"Chromium at {executable} does not start: {str(exc).splitlines()[0]}")
+
+
+def test_report_in_a_browser_shows_tables_figures_and_sorts(board, tmp_path):
+    sync_api = pytest.importorskip("playwright.sync_api", reason="pip install playwright")
+    out, _, rows, _ = board
+    with sync_api.sync_playwright() as playwright:
+        browser = launch_chromium(playwright)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            fetched = []
+            page.on("request", lambda request: fetched.append(request.url))
+            page.goto((out / "leaderboard.html").as_uri())
+            page.wait_for_load_state("load")
+            # nothing but the file itself and its data: URIs is ever requested
+            assert [u for u in fetched if not u.startswith(("file:", "data:"))] == []
+
+            tables = page.eval_on_selector_all("table.sortable", "ts => ts.map(t => t.id)")
+            assert tables == ["ranking", "rliable", *(f"scenario-{s}" for s in SCENARIOS)]
+            ranking = page.eval_on_selector_all(
+                "#ranking tbody tr td:nth-child(2)", "cells => cells.map(c => c.textContent)"
+            )
+            assert sorted(ranking) == sorted(SOLVERS)
+
+            widths = page.eval_on_selector_all("img", "imgs => imgs.map(i => i.naturalWidth)")
+            assert len(widths) == len(FIGURES) + len(SCENARIOS)  # + a motion per scenario
+            assert all(w > 0 for w in widths), widths
+            sources = page.eval_on_selector_all("img", "imgs => imgs.map(i => i.src)")
+            assert all(s.startswith("data:image/png;base64,") for s in sources)
+
+            # sort the paper table by E (column 4): ascending, then descending
+            header = page.locator("#scenario-paper th").nth(3)
+            assert header.text_content() == "E"
+            energies = sorted(
+                {r["solver"]: np.mean([x["energy"] for x in rows if x["solver"] == r["solver"]
+                                       and x["scenario"] == "paper"]) for r in rows}.items(),
+                key=lambda item: item[1],
+            )  # fmt: skip
+            expected = [solver for solver, _ in energies]
+
+            def solvers_in_order():
+                return page.eval_on_selector_all(
+                    "#scenario-paper tbody tr td:nth-child(2)",
+                    "cells => cells.map(c => c.textContent)",
+                )
+
+            header.click()
+            assert header.get_attribute("aria-sort") == "ascending"
+            assert solvers_in_order() == expected
+            header.click()
+            assert header.get_attribute("aria-sort") == "descending"
+            assert solvers_in_order() == expected[::-1]
+            # and by name: a text column sorts alphabetically
+            page.locator("#scenario-paper th").nth(1).click()
+            assert solvers_in_order() == sorted(SOLVERS)
+
+            shot = tmp_path / "leaderboard.png"
+            page.screenshot(path=str(shot), full_page=True)
+            assert shot.read_bytes()[:8] == PNG_MAGIC
+        finally:
+            browser.close()
