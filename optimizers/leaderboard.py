@@ -40,6 +40,9 @@ Options (run mode):
 ``--workers``         parallel jobs (default: the CPU count); with ``--address``
                       the cluster's own CPUs decide
 ``--out``             output folder (default ``leaderboard/``)
+``--export-ompl-db``  also write the suite's runs to this SQLite file in the schema of
+                      OMPL's benchmark database (:mod:`optimizers.ompl_db`)
+``--stats-reps``      bootstrap replications of the suite statistics (default 2000)
 ``--quiet``           no progress lines on stderr
 ===================== ===========================================================
 
@@ -63,6 +66,12 @@ Files in ``--out``:
 * ``leaderboard.json``: the aggregates, the ranking and the run's metadata.
 * ``leaderboard.png``: each solver's mean score on each scenario divided by the best mean
   score there (log scale; 1 is the best solver).
+* the report (:mod:`optimizers.board_report`): the suite statistics of
+  :mod:`optimizers.rliable_stats` (a section of ``leaderboard.md``, key ``rliable`` of
+  ``leaderboard.json``, ``leaderboard-rliable.png``, ``leaderboard-profiles.png``,
+  ``leaderboard-improvement.png``), the anytime curves of :mod:`optimizers.anytime` (key
+  ``anytime``, ``anytime-evaluations.png``, ``anytime-time.png``) and ``leaderboard.html``,
+  all of it on one self-contained page (:mod:`optimizers.web_report`).
 
 The tables show every row of ``results.jsonl`` that belongs to the suite (name, version and
 scenario contents), so runs of other solvers into the same folder add up. If one solver
