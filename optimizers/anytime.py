@@ -13,9 +13,10 @@ higher before) against
 For each leaderboard entry and scenario the seeds' step functions (a run's best holds
 from one entry to the next, and after its last entry until the end of the axis) are
 sampled on a common grid, geometric from the first point where *every* seed has an entry
-to the largest effort of any run on that scenario (of any entry), and summarised by the **median** over the seeds and
-the **interquartile range** (25th to 75th percentile, NumPy's linear interpolation; with
-two seeds that is the middle half of the segment between them). Rows without a history
+to the largest effort of any run on that scenario (of any entry), and summarised by the
+**median** over the seeds and the **interquartile range** (25th to 75th percentile,
+NumPy's linear interpolation; with two seeds that is the middle half of the segment
+between them). Rows without a history
 (written before histories were stored, or submissions) give no curve; entries whose time
 is missing (the part of a run resumed from a checkpoint) are left out of the time curve.
 

@@ -10,7 +10,6 @@ import shutil
 import sqlite3
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -104,8 +103,8 @@ def test_anytime_curves_end_at_the_median_of_the_final_scores(board):
                 assert curve["runs"] == len(SEEDS)
                 assert curve["median"][-1] == pytest.approx(np.median(finals))
                 assert curve["low"][-1] == pytest.approx(np.percentile(finals, 25))
-                assert all(lo <= m <= hi for lo, m, hi in
-                           zip(curve["low"], curve["median"], curve["high"], strict=True))  # fmt: skip
+                bands = zip(curve["low"], curve["median"], curve["high"], strict=True)
+                assert all(lo <= m <= hi for lo, m, hi in bands)
                 assert np.all(np.diff(curve["median"]) <= 0)  # a best so far never worsens
         end = max(r["evaluations"] for r in rows if r["scenario"] == scenario_id)
         assert curves["evaluations"][scenario_id]["random"]["x"][-1] == pytest.approx(end)

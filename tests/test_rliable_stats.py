@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("rliable", reason='the suite statistics need rliable: pip install "ua-env[stats]"')
+pytest.importorskip("rliable", reason='the statistics need rliable: pip install "ua-env[stats]"')
 
 from rliable import library, metrics  # noqa: E402
 
