@@ -1,8 +1,9 @@
 """Anytime curves: how good a solver's best sequence is after a given effort.
 
 Every leaderboard row of a run stores the solve's history (:func:`optimizers.leaderboard.run_job`):
-``[[evaluations, best score, seconds], ...]``, an entry each time a batch evaluated
-something new, ``seconds`` counted from the start of the solve. This module turns those
+``[[evaluations, best score, seconds], ...]``, the entries of the solve's history where
+the best improved and its last entry (:func:`improvements`), ``seconds`` counted from the
+start of the solve. This module turns those
 histories into curves of the **best score so far** (the penalised score of
 :mod:`ua_env.physics.outcome`: the energy E once a completed rollout has been found, far
 higher before) against
@@ -36,13 +37,27 @@ import numpy as np
 
 from optimizers.rliable_stats import save_png
 
-__all__ = ["AXES", "FIGURES", "anytime_curves", "step_values", "write_figures"]
+__all__ = ["AXES", "FIGURES", "anytime_curves", "improvements", "step_values", "write_figures"]
 
 #: The two effort axes: the name used in the JSON and the index of its column in a history.
 AXES = {"evaluations": 0, "seconds": 2}
 FIGURES = {"evaluations": "anytime-evaluations.png", "seconds": "anytime-time.png"}
 LABELS = {"evaluations": "evaluations (rollouts)", "seconds": "wall time [s]"}
 GRID_POINTS = 60
+
+
+def improvements(history: Sequence[Sequence[Any]]) -> list[list[Any]]:
+    """The entries of ``history`` where the best score improved, and the last entry.
+
+    What a leaderboard row stores: the best is constant between two improvements, so the
+    curves along either axis are the same from these entries as from all of them, and a
+    row of a solver that evaluates thousands of batches stays small.
+    """
+    kept: list[list[Any]] = []
+    for i, entry in enumerate(history):
+        if not kept or entry[1] < kept[-1][1] or i == len(history) - 1:
+            kept.append(list(entry))
+    return kept
 
 
 def step_values(points: Sequence[float], values: Sequence[float], grid: np.ndarray) -> np.ndarray:

@@ -102,6 +102,7 @@ from typing import Any
 
 import numpy as np
 
+from optimizers.anytime import improvements
 from optimizers.board_report import write_board_report
 from optimizers.cli_args import positive_int
 from optimizers.ompl_db import export_ompl_db
@@ -247,7 +248,7 @@ def run_job(job: Job) -> dict[str, Any]:
     fields, the rollout of the best sequence found (score, energy, outcome, steps,
     max_angle_error, min_clearance, sequence), the evaluations spent, the solve's wall
     time in seconds and its ``history``: ``[[evaluations, best score, seconds], ...]``,
-    an entry each time a batch evaluated something new (the anytime curves of
+    the entries where the best improved and the last one (the anytime curves of
     :mod:`optimizers.anytime` are drawn from it; rows written before it existed have none).
     """
     solver = get_solver(job.solver, **dict(job.settings))
@@ -266,7 +267,7 @@ def run_job(job: Job) -> dict[str, Any]:
         **_rollout_fields(result.rollout),
         "evaluations": int(result.evaluations),
         "wall_time": float(result.wall_time),
-        "history": result.timed_history(),
+        "history": improvements(result.timed_history()),
     }
 
 

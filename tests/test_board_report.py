@@ -61,10 +61,13 @@ def test_rows_store_the_history_with_wall_times(board):
         best = [b for _, b, _ in history]
         seconds = [t for _, _, t in history]
         assert history[-1][:2] == [row["evaluations"], row["score"]]
-        assert evaluations == sorted(set(evaluations)) and best == sorted(best, reverse=True)
+        assert evaluations == sorted(set(evaluations))
+        assert all(b < a for a, b in zip(best[:-1], best[1:-1], strict=False))  # improvements
+        assert best[-1] <= best[-2] if len(best) > 1 else True
         assert seconds == sorted(seconds) and 0 <= seconds[0] and seconds[-1] <= row["wall_time"]
     random_rows = [r for r in rows if r["solver"] == "random"]
-    assert all(len(r["history"]) == BUDGET // 8 for r in random_rows)  # a batch of 8 each
+    assert {r["history"][0][0] for r in random_rows} == {8}  # the first batch of 8
+    assert {r["history"][-1][0] for r in random_rows} == {BUDGET}
 
 
 def test_every_figure_and_the_report_are_written(board):

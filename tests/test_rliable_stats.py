@@ -131,3 +131,4 @@ def test_markdown_names_every_entry_and_pair():
     assert "## Suite statistics (rliable)" in text
     assert "| a | 2 × 2 |" in text and "| b | 2 × 2 |" in text
     assert "| P(row > column) |" in text and "- s: 1.5" in text and "- t: —" in text
+
