@@ -39,7 +39,8 @@ SCENARIOS = ("paper", "random-00")
 SOLVERS = ("constant", "ga", "random", "receding")
 SETTINGS = '{"ga": {"population": 20, "generations": 5}, "receding": {"horizon": 2}}'
 TINY = ("--scenarios", ",".join(SCENARIOS), "--seeds", "0,1", "--budget", "200",
-        "--solver-settings", SETTINGS, "--workers", "2")  # fmt: skip
+        "--solver-settings", SETTINGS, "--workers", "2",
+        "--stats-reps", "100")  # fmt: skip  (a small bootstrap: the report is tested elsewhere)
 N_JOBS = len(SOLVERS) * len(SCENARIOS) * 2
 OUTPUTS = ("results.jsonl", "leaderboard.md", "leaderboard.csv", "leaderboard.json",
            "leaderboard.png")  # fmt: skip
@@ -436,6 +437,9 @@ BAD_ARGUMENTS = {
     "unknown backend": (["--backend", "dask"], r"invalid choice"),
     "unknown suite": (["--suite", "no-such-suite"], r"--suite"),
     "submission with run options": (["--submission", "x.json", "--seeds", "3"], r"only --suite"),
+    "OMPL database in no folder": (["--export-ompl-db", "/no/such/dir/b.db"], r"--export-ompl-db"),
+    "OMPL database is a folder": (["--export-ompl-db", "."], r"--export-ompl-db"),
+    "no bootstrap": (["--stats-reps", "0"], r"--stats-reps: .*positive integer"),
 }
 
 
