@@ -252,3 +252,22 @@ def test_report_in_a_browser_shows_tables_figures_and_sorts(board, tmp_path):
             assert shot.read_bytes()[:8] == PNG_MAGIC
         finally:
             browser.close()
+
+
+def test_a_stored_best_known_energy_is_the_numerator(board, tmp_path):
+    import dataclasses
+
+    from optimizers.leaderboard import write_outputs
+    from optimizers.suite import Suite, load_suite
+
+    _, _, rows, data = board
+    suite = load_suite().select(list(SCENARIOS))
+    stored_value = data["best_known_energy"]["paper"] / 2  # a best far below the board's
+    paper = dataclasses.replace(suite["paper"], best_known_energy=stored_value)
+    suite = Suite(suite.name, suite.version, (paper, suite["random-00"]))
+    again = write_outputs(rows, suite, tmp_path, stats_reps=50)
+    assert again["best_known_energy"] == {**data["best_known_energy"], "paper": stored_value}
+    # every score on paper halves: no run reaches the stored best any more
+    assert again["rliable"]["entries"]["constant"]["mean"]["value"] < (
+        data["rliable"]["entries"]["constant"]["mean"]["value"]
+    )

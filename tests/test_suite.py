@@ -51,3 +51,24 @@ def test_suite_file_with_an_unknown_key_is_refused(tmp_path):
 def test_unknown_suite_name_is_a_clear_error():
     with pytest.raises(FileNotFoundError, match="no-such-suite"):
         load_suite("no-such-suite")
+
+
+def test_best_known_energy_round_trips_and_a_bad_one_is_refused(tmp_path):
+    import dataclasses
+
+    from optimizers.suite import Suite, write_suite
+
+    suite = load_suite(DEFAULT_SUITE).select(["paper", "random-00"])
+    paper = dataclasses.replace(suite["paper"], best_known_energy=6680334.13)
+    stored = Suite(suite.name, suite.version, (paper, suite["random-00"]))
+    path = write_suite(stored, tmp_path / "s.toml")
+    again = load_suite(path)
+    assert again == stored
+    assert again["paper"].best_known_energy == 6680334.13
+    assert again["random-00"].best_known_energy is None
+    for bad in ("-1.0", "0", "'low'", "true"):
+        text = path.read_text().replace("best_known_energy = 6680334.13",
+                                        f"best_known_energy = {bad}")  # fmt: skip
+        (tmp_path / "bad.toml").write_text(text)
+        with pytest.raises(ScenarioError, match="best_known_energy must be a positive number"):
+            load_suite(tmp_path / "bad.toml")
