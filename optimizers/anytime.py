@@ -177,7 +177,7 @@ def write_figures(curves: Mapping[str, Any], out: Path) -> dict[str, Path]:
                 axis_.set_minor_formatter(NullFormatter())
             ax.tick_params(labelsize="small")
         handles = [Line2D([], [], color=colours[e], lw=1.6, label=e) for e in entries]
-        figure.legend(handles=handles, loc="outside right upper", fontsize="small")
+        figure.legend(handles=handles, loc="outside right center", fontsize="small")
         figure.supxlabel(LABELS[axis], fontsize="medium")
         figure.supylabel("best score so far (E once completed)", fontsize="medium")
         figure.suptitle(f"Anytime curves: median and interquartile range over seeds, "
