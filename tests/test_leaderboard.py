@@ -39,7 +39,8 @@ SCENARIOS = ("paper", "random-00")
 SOLVERS = ("constant", "ga", "random", "receding")
 SETTINGS = '{"ga": {"population": 20, "generations": 5}, "receding": {"horizon": 2}}'
 TINY = ("--scenarios", ",".join(SCENARIOS), "--solvers", ",".join(SOLVERS), "--seeds", "0,1",
-        "--budget", "200", "--solver-settings", SETTINGS, "--workers", "2")  # fmt: skip
+        "--budget", "200", "--solver-settings", SETTINGS, "--workers", "2",
+        "--stats-reps", "100")  # fmt: skip  (a small bootstrap: the report is tested elsewhere)
 N_JOBS = len(SOLVERS) * len(SCENARIOS) * 2
 OUTPUTS = ("results.jsonl", "leaderboard.md", "leaderboard.csv", "leaderboard.json",
            "leaderboard.png")  # fmt: skip
@@ -69,8 +70,14 @@ def read_lines(out: Path) -> list[dict]:
 
 
 def stable(rows: list[dict]) -> dict:
-    """Rows by job key, without the volatile fields."""
-    return {row_key(r): {k: v for k, v in r.items() if k not in VOLATILE} for r in rows}
+    """Rows by job key, without the volatile fields (and the history without its seconds)."""
+    kept = {}
+    for r in rows:
+        row = {k: v for k, v in r.items() if k not in VOLATILE}
+        if "history" in row:
+            row["history"] = [entry[:2] for entry in row["history"]]
+        kept[row_key(r)] = row
+    return kept
 
 
 def without_timing(markdown: str) -> list[str]:
@@ -430,6 +437,9 @@ BAD_ARGUMENTS = {
     "unknown backend": (["--backend", "dask"], r"invalid choice"),
     "unknown suite": (["--suite", "no-such-suite"], r"--suite"),
     "submission with run options": (["--submission", "x.json", "--seeds", "3"], r"only --suite"),
+    "OMPL database in no folder": (["--export-ompl-db", "/no/such/dir/b.db"], r"--export-ompl-db"),
+    "OMPL database is a folder": (["--export-ompl-db", "."], r"--export-ompl-db"),
+    "no bootstrap": (["--stats-reps", "0"], r"--stats-reps: .*positive integer"),
 }
 
 

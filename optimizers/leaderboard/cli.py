@@ -22,6 +22,7 @@ from optimizers.leaderboard.submission import (
     score_submission,
 )
 from optimizers.registry import available_solvers, get_solver
+from optimizers.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
 from optimizers.suite import DEFAULT_SUITE, Suite, load_suite
 from ua_env.scenarios.scenario import ScenarioError
 
@@ -119,6 +120,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="score this submission instead of running solvers",
     )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder")
+    parser.add_argument(
+        "--export-ompl-db",
+        type=Path,
+        default=None,
+        metavar="FILE.db",
+        help="also write the runs as an OMPL benchmark database (SQLite)",
+    )
+    parser.add_argument(
+        "--stats-reps",
+        type=positive_int,
+        default=DEFAULT_STATS_REPS,
+        metavar="N",
+        help=f"bootstrap replications of the suite statistics (default {DEFAULT_STATS_REPS})",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     return parser
 
@@ -149,6 +164,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error(f"--suite: {exc}")
     if args.out.exists() and not args.out.is_dir():
         parser.error(f"--out {str(args.out)!r} exists and is not a directory")
+    db = args.export_ompl_db
+    if db is not None and (db.is_dir() or not db.parent.is_dir()):
+        parser.error(f"--export-ompl-db {str(db)!r}: not a file path in an existing folder")
     if args.submission is not None:
         given = [f"--{o.replace('_', '-')}" for o in _RUN_OPTIONS if getattr(args, o) is not None]
         if given:
@@ -223,17 +241,24 @@ def _read_log(log: ResultsLog) -> dict[JobKey, dict[str, Any]]:
     return rows
 
 
-def _finish(rows: Mapping[JobKey, Mapping[str, Any]], suite: Suite, out: Path, quiet: bool) -> None:
+def _finish(
+    rows: Mapping[JobKey, Mapping[str, Any]], suite: Suite, args: argparse.Namespace
+) -> None:
     """Rewrite the tables from every row and print the ranking."""
-    data = write_outputs(rows.values(), suite, out)
+    out, quiet = args.out, args.quiet
+    data = write_outputs(
+        rows.values(), suite, out, stats_reps=args.stats_reps, ompl_db=args.export_ompl_db
+    )
     ranked = len({a["scenario"] for a in data["aggregates"]})
     print(f"leaderboard of {suite.name} v{suite.version}: {ranked} scenario(s)")
     print(format_ranking(data["ranking"], ranked))
     if not quiet:
         print(
             f"wrote {out}/leaderboard.md, leaderboard.csv, leaderboard.json, "
-            f"leaderboard.png, {RESULTS_FILE}"
+            f"leaderboard.png, leaderboard.html, the report's figures, {RESULTS_FILE}"
         )
+        if args.export_ompl_db is not None:
+            print(f"wrote {args.export_ompl_db} (OMPL benchmark database)")
 
 
 def _submit(args: argparse.Namespace) -> int:
@@ -260,7 +285,7 @@ def _submit(args: argparse.Namespace) -> int:
         log.append(row)
         rows[key] = row
         say(f"{name} on {row['scenario']}: {row['outcome']}, score {row['score']:.6g}")
-    _finish(rows, suite, args.out, args.quiet)
+    _finish(rows, suite, args)
     return 0
 
 
@@ -334,14 +359,14 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"interrupted: {len(rows)} row(s) kept in {log.path}; rerun to resume", file=sys.stderr
         )
-        _finish(rows, full_suite, out, args.quiet)
+        _finish(rows, full_suite, args)
         return 130
     except BackendError as exc:
         print(f"ua-leaderboard: error: {exc}", file=sys.stderr)
         return 1
     if todo:
         say(f"ran {len(todo) - len(failures)} job(s) in {time.perf_counter() - start:.1f} s")
-    _finish(rows, full_suite, out, args.quiet)
+    _finish(rows, full_suite, args)
     if failures:
         print(
             f"ua-leaderboard: {len(failures)} job(s) failed (rerun to retry them):", file=sys.stderr

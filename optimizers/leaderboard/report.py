@@ -7,9 +7,12 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from optimizers.board_report import write_board_report
 from optimizers.leaderboard.jobs import canonical_json
-from optimizers.leaderboard.stats import aggregate, rank, suite_rows
+from optimizers.leaderboard.stats import _entry_labels, aggregate, rank, suite_rows
+from optimizers.ompl_db import export_ompl_db
 from optimizers.results import package_versions, write_csv, write_json
+from optimizers.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
 from optimizers.suite import Suite
 from ua_env.io.atomic import atomic_write, atomic_write_text
 
@@ -201,17 +204,33 @@ def write_plot(
     return path
 
 
-def write_outputs(rows: Iterable[Mapping[str, Any]], suite: Suite, out: Path) -> dict[str, Any]:
-    """Rewrite leaderboard.md/.csv/.json/.png in ``out`` from ``rows``; return the JSON."""
+def write_outputs(
+    rows: Iterable[Mapping[str, Any]],
+    suite: Suite,
+    out: Path,
+    *,
+    stats_reps: int = DEFAULT_STATS_REPS,
+    ompl_db: Path | None = None,
+) -> dict[str, Any]:
+    """Rewrite leaderboard.md/.csv/.json/.png/.html and the report's figures in ``out``
+    from ``rows`` (and the OMPL database at ``ompl_db``, if given); return the JSON."""
     mine = suite_rows(rows, suite)
     aggregates = aggregate(mine, suite)
     ranking = rank(aggregates, suite)
     meta = _metadata(mine, suite)
     out.mkdir(parents=True, exist_ok=True)
     text = render_markdown(aggregates, ranking, meta)
+    # The suite statistics, anytime curves, leaderboard.html and the OMPL database.
+    labels = _entry_labels(mine)
+    report, section = write_board_report(mine, labels, suite, out, aggregates=aggregates,
+                                         ranking=ranking, meta=meta, reps=stats_reps)  # fmt: skip
+    if section:
+        text = text.replace("\n## Versions\n", f"\n{section}\n## Versions\n")
+    if ompl_db is not None:
+        export_ompl_db(ompl_db, mine, labels, suite)
     atomic_write_text(out / "leaderboard.md", text)
     write_csv(out / "leaderboard.csv", _csv_rows(aggregates))
-    data = {**meta, "ranking": ranking, "aggregates": aggregates}
+    data = {**meta, "ranking": ranking, "aggregates": aggregates, **report}
     write_json(out / "leaderboard.json", data)
     write_plot(aggregates, suite.ids(), out / "leaderboard.png")
     return data
