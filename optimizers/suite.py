@@ -17,16 +17,26 @@ seeds is fixed for good. ``ua-leaderboard --suite ua-heldout-v1`` runs the solve
 (the ``ppo`` solver with ``model_path`` plays a trained policy on each, see
 :class:`optimizers.ppo.PPOSolver`).
 
-    python -m optimizers.suite --write      # regenerate the files (only for a new version)
+``optimizers/suites/ua-bench-v2.toml`` is the suite that discriminates
+(:mod:`optimizers.suite_v2`): hand-placed obstacles that matter, and per scenario the
+best-known E with what found it, a proven lower bound where branch and bound gives one
+cheaply, the obstacle-free optimum and the random-search gap (:class:`BestKnown`,
+:class:`LowerBound`, :class:`ObstacleFree`, :class:`RandomSearchCheck`). These records are
+optional in a suite file, so ``ua-bench-v1`` loads as it always did.
+
+    python -m optimizers.suite --write               # regenerate v1 and the held-out suite
+    python -m optimizers.suite --write ua-bench-v2   # rerun v2's searches and checks (slow)
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import tomli_w
@@ -39,6 +49,10 @@ from ua_env.scenarios.scenario import Scenario, ScenarioError, load_scenario
 __all__ = [
     "DEFAULT_SUITE",
     "HELDOUT_SUITE",
+    "BestKnown",
+    "LowerBound",
+    "ObstacleFree",
+    "RandomSearchCheck",
     "Suite",
     "SuiteEntry",
     "build_heldout_suite",
@@ -56,13 +70,119 @@ BUILTINS = ("paper", "paper-k50", "paper-passive-first", "paper-passive-middle",
 RANDOM_LAYOUTS = 10
 
 
+# --- Reference values stored with a scenario (ua-bench-v2 onwards; all optional) ---------
+
+
+@dataclass(frozen=True)
+class BestKnown:
+    """The lowest E known on a scenario, the sequence that reaches it, and what found it.
+
+    ``solver`` ran with ``budget`` evaluations for each of ``seeds`` on ``date``
+    (``YYYY-MM-DD``); ``energy`` is :func:`ua_env.simulate`'s E of ``sequence``.
+    """
+
+    energy: float
+    sequence: tuple[int, ...]
+    solver: str
+    budget: int
+    seeds: tuple[int, ...]
+    date: str
+
+
+@dataclass(frozen=True)
+class LowerBound:
+    """A proven lower bound on E of every sequence, from exact branch and bound.
+
+    :func:`optimizers.branch_and_bound.sequences_within` under ``threshold`` either found no
+    sequence (then ``energy`` = ``threshold``) or every sequence within it (then ``energy``
+    is the least of them, and ``optimal`` says the best-known E is that optimum).
+    """
+
+    energy: float
+    threshold: float
+    optimal: bool
+    date: str
+
+
+@dataclass(frozen=True)
+class ObstacleFree:
+    """The best sequence found on the scenario with its obstacles removed (``energy`` is its
+    E there), and what it does when played on the scenario itself: its ``outcome`` label
+    and ``min_clearance`` [m]. The obstacles matter when it collides or comes within d_r."""
+
+    energy: float
+    sequence: tuple[int, ...]
+    solver: str
+    budget: int
+    seeds: tuple[int, ...]
+    outcome: str
+    min_clearance: float
+
+
+@dataclass(frozen=True)
+class RandomSearchCheck:
+    """The ``random`` solver at the suite's ``budget``: its final score for each of ``seeds``."""
+
+    budget: int
+    seeds: tuple[int, ...]
+    scores: tuple[float, ...]
+
+    def gap(self, best_known_energy: float) -> float:
+        """How far above the best-known E the best seed of random search ended (0.05: 5 %)."""
+        return min(self.scores) / best_known_energy - 1.0
+
+
+#: The optional record tables of a suite entry: TOML key -> record class.
+RECORDS = {
+    "best_known": BestKnown,
+    "lower_bound": LowerBound,
+    "obstacle_free": ObstacleFree,
+    "random_search": RandomSearchCheck,
+}
+
+
+def _record_to_dict(record) -> dict[str, Any]:
+    return {
+        key: list(value) if isinstance(value, tuple) else value
+        for key, value in dataclasses.asdict(record).items()
+    }
+
+
+def _record_from_dict(cls, data: Any, source: str):
+    """``cls`` from its TOML table: exactly its fields, lists as tuples."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source} must be a table")
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown, missing = sorted(set(data) - set(names)), [n for n in names if n not in data]
+    if unknown or missing:
+        raise ScenarioError(f"{source}: unknown key(s) {unknown}, missing key(s) {missing}")
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+
+# --- The suite -------------------------------------------------------------------------
+
+
 @dataclass(frozen=True)
 class SuiteEntry:
-    """One scenario of the suite, under its id (``paper``, ``random-03``...)."""
+    """One scenario of the suite, under its id (``paper``, ``random-03``...).
+
+    ``purpose`` says what the scenario tests; the records (None where the file has none,
+    as in ``ua-bench-v1``) are described at :class:`BestKnown` and beside it.
+    """
 
     id: str
     scenario: Scenario
     seed: int | None = None  # the layout seed, for the random layouts
+    purpose: str = ""
+    best_known: BestKnown | None = None
+    lower_bound: LowerBound | None = None
+    obstacle_free: ObstacleFree | None = None
+    random_search: RandomSearchCheck | None = None
+
+    @property
+    def best_known_energy(self) -> float | None:
+        """The best-known E (what scores are normalised by), or None if the file has none."""
+        return None if self.best_known is None else self.best_known.energy
 
 
 @dataclass(frozen=True)
@@ -124,16 +244,26 @@ def _solvable(scenario: Scenario, probes: int = 2000) -> bool:
     return bool(simulate_batch(scenario, np.concatenate([constant, random])).completed.any())
 
 
+def _entry_to_dict(entry: SuiteEntry) -> dict[str, Any]:
+    data: dict[str, Any] = {"id": entry.id}
+    if entry.seed is not None:
+        data["layout_seed"] = entry.seed
+    if entry.purpose:
+        data["purpose"] = entry.purpose
+    data["scenario"] = entry.scenario.to_dict()
+    for key in RECORDS:
+        record = getattr(entry, key)
+        if record is not None:
+            data[key] = _record_to_dict(record)
+    return data
+
+
 def write_suite(suite: Suite, path: str | Path) -> Path:
     data = {
         "name": suite.name,
         "version": suite.version,
-        "scenarios": [
-            {"id": e.id, **({"layout_seed": e.seed} if e.seed is not None else {}),
-             "scenario": e.scenario.to_dict()}
-            for e in suite.entries
-        ],
-    }  # fmt: skip
+        "scenarios": [_entry_to_dict(e) for e in suite.entries],
+    }
     path = Path(path)
     path.write_text(tomli_w.dumps(data), encoding="utf-8")
     return path
@@ -147,11 +277,21 @@ def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
         raise ScenarioError(f"unknown key(s) {unknown} in {source}")
     entries = []
     for i, item in enumerate(data.get("scenarios", [])):
-        extra = sorted(set(item) - {"id", "layout_seed", "scenario"})
+        extra = sorted(set(item) - {"id", "layout_seed", "purpose", "scenario", *RECORDS})
         if extra:
             raise ScenarioError(f"unknown key(s) {extra} in {source} scenarios[{i}]")
-        scenario = Scenario.from_dict(item["scenario"], source=f"{source} scenarios[{i}]")
-        entries.append(SuiteEntry(item["id"], scenario, item.get("layout_seed")))
+        where = f"{source} scenarios[{i}]"
+        scenario = Scenario.from_dict(item["scenario"], source=where)
+        records = {
+            key: _record_from_dict(cls, item[key], f"{where}.{key}")
+            for key, cls in RECORDS.items()
+            if key in item
+        }
+        entries.append(
+            SuiteEntry(
+                item["id"], scenario, item.get("layout_seed"), item.get("purpose", ""), **records
+            )
+        )
     ids = [e.id for e in entries]
     if len(set(ids)) != len(ids):
         raise ScenarioError(f"{source} repeats a scenario id")
@@ -160,8 +300,19 @@ def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Regenerate the packaged benchmark suites.")
-    parser.add_argument("--write", action="store_true", help="write the suite files")
+    parser.add_argument(
+        "--write",
+        nargs="?",
+        const="v1",
+        choices=["v1", "ua-bench-v2"],
+        help="write the suite files: v1 (the default: ua-bench-v1 and ua-heldout-v1), or "
+        "ua-bench-v2 (reruns its searches and checks: slow, see optimizers.suite_v2)",
+    )
     args = parser.parse_args(argv)
+    if args.write == "ua-bench-v2":
+        from optimizers.suite_v2 import main as write_v2  # imports this module
+
+        return write_v2([])
     for suite in (build_suite(), build_heldout_suite()):
         if args.write:
             target = Path(__file__).parent / "suites" / f"{suite.name}.toml"

@@ -1,0 +1,141 @@
+"""``ua-bench-v2``: every scenario earns its place, replayed from what the file stores.
+
+The file stores, per scenario, the best-known sequence, the obstacle-free optimum and the
+random-search scores (``python -m optimizers.suite --write ua-bench-v2`` finds them). These
+tests replay them with the engine and check the suite's rules against the replays, not
+against the stored verdicts alone.
+"""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+
+import pytest
+
+from optimizers.leaderboard import parse_args
+from optimizers.registry import get_solver
+from optimizers.suite import DEFAULT_SUITE, load_suite
+from optimizers.suite_v2 import (
+    MIN_RANDOM_GAP,
+    SUITE_BUDGET,
+    SUITE_V2,
+    failed_checks,
+    obstacle_free,
+    scenarios_v2,
+)
+from ua_env.rollouts.simulate import simulate
+from ua_env.scenarios.scenario import Circle, Polygon, ScenarioError, Segment
+
+SUITE = load_suite(SUITE_V2)
+IDS = SUITE.ids()
+
+
+def test_the_file_holds_what_the_builder_constructs():
+    """The stored scenarios are the hand-placed ones, so an edit that moves one shows."""
+    built = scenarios_v2()
+    assert SUITE.name == built.name and SUITE.version == built.version
+    assert [(e.id, e.purpose, e.scenario) for e in SUITE.entries] == [
+        (e.id, e.purpose, e.scenario) for e in built.entries
+    ]
+    assert 10 <= len(IDS) <= 14
+
+
+def test_every_scenario_has_its_records_and_v1_loads_without_them():
+    for entry in SUITE.entries:
+        assert entry.best_known is not None and entry.best_known_energy == entry.best_known.energy
+        assert entry.best_known.solver and entry.best_known.date
+        assert entry.obstacle_free is not None and entry.random_search is not None
+        assert failed_checks(entry) == []
+    v1 = load_suite(DEFAULT_SUITE)
+    assert all(e.best_known is None and e.best_known_energy is None for e in v1.entries)
+
+
+def test_it_covers_what_users_plan_for():
+    scenarios = [e.scenario for e in SUITE.entries]
+    three_link = {s.arm.passive for s in scenarios if s.n_joints == 3}
+    assert {(0,), (1,), (2,)} <= three_link  # one passive joint first, middle, last
+    assert any(s.n_joints in (4, 5) and len(s.arm.passive) == 2 for s in scenarios)
+    shapes = {type(o) for s in scenarios for o in s.obstacles}
+    assert {Circle, Polygon, Segment} <= shapes
+    assert {20, 50} <= {s.n_intervals for s in scenarios}
+    # A moving obstacle that crosses the path: alone in its scenario, so the obstacles-
+    # matter check below says that the obstacle-free optimum meets it.
+    moving = [s for s in scenarios if s.has_moving_obstacles]
+    assert moving and any(len(s.obstacles) == 1 for s in moving)
+
+    # A narrow passage: two circles whose surfaces are less than 2.5 d_r apart, so a link
+    # between them is within 1.25 d_r of both.
+    def narrow(s):
+        circles = [o for o in s.obstacles if isinstance(o, Circle)]
+        return any(
+            math.dist(a.center, b.center) - a.radius - b.radius < 2.5 * s.vsdm.danger_distance
+            for i, a in enumerate(circles)
+            for b in circles[i + 1 :]
+        )
+
+    assert sum(narrow(s) for s in scenarios) >= 2
+
+
+@pytest.mark.parametrize("scenario_id", IDS)
+def test_best_known_sequence_replays_to_its_energy(scenario_id):
+    entry = SUITE[scenario_id]
+    best = entry.best_known
+    result = simulate(entry.scenario, best.sequence)
+    assert result.completed
+    assert result.energy == pytest.approx(best.energy, rel=1e-9)
+    bound = entry.lower_bound
+    if bound is not None:
+        assert bound.energy <= best.energy * (1 + 1e-9)
+        if bound.optimal:
+            assert bound.energy == pytest.approx(best.energy, rel=1e-9)
+
+
+@pytest.mark.parametrize("scenario_id", IDS)
+def test_obstacles_matter(scenario_id):
+    """The obstacle-free optimum, played on the scenario, collides or enters the
+    dangerous zone d_r of an obstacle."""
+    entry = SUITE[scenario_id]
+    free = entry.obstacle_free
+    alone = simulate(obstacle_free(entry.scenario), free.sequence)
+    assert alone.completed and alone.energy == pytest.approx(free.energy, rel=1e-9)
+    played = simulate(entry.scenario, free.sequence)
+    assert played.outcome.label == free.outcome
+    assert played.min_clearance == pytest.approx(free.min_clearance, abs=1e-12)
+    d_r = entry.scenario.vsdm.danger_distance
+    assert played.outcome.label == "collision" or played.min_clearance < d_r
+
+
+def _random_gap_holds(scenario_id, seeds):
+    entry = SUITE[scenario_id]
+    stored = dict(zip(entry.random_search.seeds, entry.random_search.scores, strict=True))
+    assert entry.random_search.budget == SUITE_BUDGET
+    for seed in seeds:
+        score = get_solver("random").solve(entry.scenario, budget=SUITE_BUDGET, seed=seed).score
+        assert score == pytest.approx(stored[seed], rel=1e-12)
+        assert score >= (1 + MIN_RANDOM_GAP) * entry.best_known_energy
+
+
+def test_random_search_ends_well_above_the_best_known_on_one_scenario():
+    """The fast variant: one scenario, one seed (the slow test runs them all)."""
+    _random_gap_holds("last-passage", [0])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario_id", IDS)
+def test_random_search_ends_well_above_the_best_known(scenario_id):
+    _random_gap_holds(scenario_id, range(5))
+
+
+def test_a_record_with_an_unknown_key_is_refused(tmp_path):
+    text = (resources.files("optimizers") / "suites" / f"{SUITE_V2}.toml").read_text("utf-8")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("[scenarios.best_known]\n", "[scenarios.best_known]\nfoo = 1\n", 1))
+    with pytest.raises(ScenarioError, match="foo"):
+        load_suite(bad)
+
+
+def test_the_leaderboard_selects_it_by_name():
+    args = parse_args(["--suite", SUITE_V2, "--scenarios", "k50-circle", "--solvers", "random"])
+    assert args.suite_obj.name == SUITE_V2 and args.suite_obj.ids() == ["k50-circle"]
+    assert args.suite_obj["k50-circle"].best_known_energy == SUITE["k50-circle"].best_known_energy
