@@ -60,6 +60,8 @@ __all__ = [
     "build_suite_v2",
     "certify",
     "failed_checks",
+    "lower_bound",
+    "markdown_table",
     "obstacle_free",
     "scenarios_v2",
     "v2_scenarios",
@@ -115,7 +117,8 @@ def v2_scenarios() -> list[tuple[str, str, Scenario]]:
     four = _arm_variant("four-link")
     k50 = _arm_variant("paper-k50")
     passage = (Circle((0.5, 0.55), 0.05), Circle((0.30, 0.80), 0.05))
-    crossing = Circle((0.0, 0.70), 0.05, motion=Motion(kind="linear", velocity=(0.15, 0.0)))
+    # The physical plant (once it lands): append here, for each row below, the same
+    # obstacles on the plant's arm under the id "<id>-plant", then rerun --write.
     table = [
         ("first-circle", "passive joint first (at the base)", first,
          [Circle((0.62, 0.30), 0.05)]),
@@ -125,10 +128,11 @@ def v2_scenarios() -> list[tuple[str, str, Scenario]]:
          [Circle((0.30, 0.62), 0.06)]),
         ("middle-segment", "passive joint in the middle; a segment (capsule)", middle,
          [Segment((0.20, 0.70), (0.35, 0.62), 0.02)]),
-        ("last-passage", "passive joint last; a narrow passage between two circles", last,
-         passage),
+        ("last-passage", "passive joint last; a narrow passage between two circles, and a "
+         "third circle beside the goal", last,
+         [Circle((0.62, 0.42), 0.05), Circle((0.42, 0.70), 0.05), Circle((-0.35, 0.70), 0.05)]),
         ("last-crossing", "passive joint last; a circle moving across the path", last,
-         [crossing]),
+         [Circle((0.0, 0.70), 0.06, motion=Motion(kind="linear", velocity=(0.15, 0.0)))]),
         ("four-passage", "two passive joints on a 4-link arm; a passage between two circles",
          four, [Circle((0.60, -0.17), 0.05), Circle((0.60, 0.17), 0.05)]),
         ("four-segment", "two passive joints on a 4-link arm; a segment (capsule)", four,
