@@ -139,8 +139,6 @@ def v2_scenarios() -> list[tuple[str, str, Scenario]]:
          [Segment((0.35, -0.16), (0.55, -0.20), 0.02)]),
         ("k50-circle", "K = 50; the paper's obstacle", k50, [Circle((0.5, 0.55), 0.06)]),
         ("k50-passage", "K = 50; a narrow passage between two circles", k50, passage),
-        ("k50-polygon", "K = 50; a polygon", k50,
-         [Polygon(((0.36, 0.66), (0.46, 0.62), (0.52, 0.72), (0.42, 0.78)))]),
         ("k50-crossing", "K = 50; a circle moving across the path", k50,
          [Circle((0.0, 0.72), 0.05, motion=Motion(kind="linear", velocity=(0.15, 0.0)))]),
     ]  # fmt: skip

@@ -8,11 +8,14 @@ against the stored verdicts alone.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from importlib import resources
+from pathlib import Path
 
 import pytest
 
+from optimizers.branch_and_bound import sequences_within
 from optimizers.leaderboard import parse_args
 from optimizers.registry import get_solver
 from optimizers.suite import DEFAULT_SUITE, load_suite
@@ -21,11 +24,13 @@ from optimizers.suite_v2 import (
     SUITE_BUDGET,
     SUITE_V2,
     failed_checks,
+    markdown_table,
     obstacle_free,
     scenarios_v2,
 )
 from ua_env.rollouts.simulate import simulate
 from ua_env.scenarios.scenario import Circle, Polygon, ScenarioError, Segment
+from ua_env.scenarios.scene import Scene
 
 SUITE = load_suite(SUITE_V2)
 IDS = SUITE.ids()
@@ -75,6 +80,16 @@ def test_it_covers_what_users_plan_for():
         )
 
     assert sum(narrow(s) for s in scenarios) >= 2
+
+
+def test_start_and_goal_are_clear_of_every_obstacle_by_more_than_d_r():
+    """The obstacles are in the way, not on the start or the goal."""
+    for entry in SUITE.entries:
+        s, n = entry.scenario, entry.scenario.n_joints
+        scene = Scene(s)
+        d_r = s.vsdm.danger_distance
+        assert scene.min_clearance(s.start[:n], 0.0) > d_r
+        assert scene.min_clearance(s.goal[:n], s.horizon) > d_r
 
 
 @pytest.mark.parametrize("scenario_id", IDS)
@@ -127,6 +142,34 @@ def test_random_search_ends_well_above_the_best_known(scenario_id):
     _random_gap_holds(scenario_id, range(5))
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "scenario_id", [i for i in IDS if SUITE[i].lower_bound and SUITE[i].lower_bound.optimal]
+)
+def test_a_certified_optimum_is_the_least_e_branch_and_bound_finds(scenario_id):
+    entry = SUITE[scenario_id]
+    result = sequences_within(entry.scenario, entry.lower_bound.threshold)
+    assert not result.none_within
+    assert result.energies[0] == pytest.approx(entry.best_known_energy, rel=1e-9)
+
+
+def test_failed_checks_names_a_scenario_that_does_not_earn_its_place():
+    entry = SUITE["last-passage"]
+    d_r = entry.scenario.vsdm.danger_distance
+    harmless = dataclasses.replace(
+        entry,
+        obstacle_free=dataclasses.replace(
+            entry.obstacle_free, outcome="completed", min_clearance=d_r
+        ),
+    )
+    assert any("do not matter" in p for p in failed_checks(harmless))
+    close = 1.04 * entry.best_known_energy
+    easy = dataclasses.replace(
+        entry, random_search=dataclasses.replace(entry.random_search, scores=(close,) * 5)
+    )
+    assert any("random search" in p for p in failed_checks(easy))
+
+
 def test_a_record_with_an_unknown_key_is_refused(tmp_path):
     text = (resources.files("optimizers") / "suites" / f"{SUITE_V2}.toml").read_text("utf-8")
     bad = tmp_path / "bad.toml"
@@ -139,3 +182,9 @@ def test_the_leaderboard_selects_it_by_name():
     args = parse_args(["--suite", SUITE_V2, "--scenarios", "k50-circle", "--solvers", "random"])
     assert args.suite_obj.name == SUITE_V2 and args.suite_obj.ids() == ["k50-circle"]
     assert args.suite_obj["k50-circle"].best_known_energy == SUITE["k50-circle"].best_known_energy
+
+
+def test_the_docs_table_is_the_stored_file():
+    """docs/suites.md shows what ``python -m optimizers.suite_v2 --table`` prints."""
+    docs = Path(__file__).resolve().parents[1] / "docs" / "suites.md"
+    assert markdown_table(SUITE) in docs.read_text(encoding="utf-8")
