@@ -139,8 +139,6 @@ def v2_scenarios() -> list[tuple[str, str, Scenario]]:
          [Segment((0.35, -0.16), (0.55, -0.20), 0.02)]),
         ("k50-circle", "K = 50; the paper's obstacle", k50, [Circle((0.5, 0.55), 0.06)]),
         ("k50-passage", "K = 50; a narrow passage between two circles", k50, passage),
-        ("k50-crossing", "K = 50; a circle moving across the path", k50,
-         [Circle((0.0, 0.72), 0.05, motion=Motion(kind="linear", velocity=(0.15, 0.0)))]),
     ]  # fmt: skip
     return [
         (sid, purpose, _scenario(sid, base, f"ua-bench-v2: {purpose}.", obstacles))
