@@ -277,7 +277,8 @@ def build_suite_v2(*, previous: Suite | None = None, log: Callable[[str], None] 
     entries = []
     for entry in scenarios_v2().entries:
         started = time.perf_counter()
-        key = obstacle_free(entry.scenario)
+        # The same arm, grid and cost: the same obstacle-free problem, whatever the name.
+        key = dataclasses.replace(obstacle_free(entry.scenario), name="free", description="")
         old = None
         if previous is not None and entry.id in previous.ids():
             old = previous[entry.id]
