@@ -38,7 +38,8 @@ in :mod:`~ua_env.viz.motion_diagram`; this module is their documented import pat
 
 from __future__ import annotations
 
+from ua_env.viz.figure_common import DPI
 from ua_env.viz.joint_angles import plot_comparison, plot_joint_angles
 from ua_env.viz.motion_diagram import plot_motion_diagram
 
-__all__ = ["plot_comparison", "plot_joint_angles", "plot_motion_diagram"]
+__all__ = ["DPI", "plot_comparison", "plot_joint_angles", "plot_motion_diagram"]
