@@ -14,6 +14,12 @@ every stage, and after each step
 
 An inadmissible PSC at any stage ends the rollout "singular" before the step is taken. The
 state array is only ever overwritten by an accepted step, so it never holds NaN.
+
+That is the paper plant (``Model.plant``), whose code path is the one above. On the
+physical plant (:mod:`ua_env.physics.plant`, docs/robustness.md) each step first draws its
+noise; at every stage the controller evaluates the measured state with the nominal model
+and the true arm moves under the motor torques it commands; the clearance is the true
+arm's, and nothing is reused from one step's end to the next step's start.
 """
 
 from __future__ import annotations
@@ -31,7 +37,10 @@ from ua_env.physics.dynamics import (
     mass_matrix_into,
 )
 from ua_env.physics.jit import inline_kernel, kernel
+from ua_env.physics.model import PLANT_PHYSICAL
 from ua_env.physics.outcome import Outcome
+from ua_env.physics.plant import draw_step_noise, motor_torques_into, plant_accelerations_into
+from ua_env.physics.rk4 import rk4_combine_into, rk4_stage_into, rk4_stage_time
 from ua_env.physics.vsdm import add_virtual_force, joint_kinematics_into, min_clearance
 
 __all__ = [
@@ -88,9 +97,32 @@ def _evaluate(model, ws, t, x, virtual_force, clearance, n):
 
 
 @inline_kernel
+def _physical_derivative(model, ws, t, x, psc, virtual_force, out, n, m):
+    """The physical plant's xdot at the true state (t, x) (``ua_env.physics.plant``).
+
+    The controller sees x + ``ws.noise`` and uses the nominal model; the true arm moves
+    under the motor torques it commands.
+    """
+    for i in range(2 * n):
+        ws.measured[i] = x[i] + ws.noise[i]
+    _evaluate(model, ws, t, ws.measured, virtual_force, False, n)
+    kappa = psc_accelerations(model, ws, psc, ws.measured, ws.measured[n:], n, m)
+    if not kappa <= model.singularity_limit:  # also catches NaN
+        return False
+    motor_torques_into(model, ws, n, m)
+    plant_accelerations_into(model, ws, x, n, m)
+    for i in range(n):
+        out[i] = x[n + i]
+        out[n + i] = ws.plant_rhs[i]
+    return True
+
+
+@inline_kernel
 def _state_derivative(model, ws, t, x, psc, virtual_force, out, evaluated, n, m):
     """:func:`state_derivative`; ``evaluated``: ``ws`` already holds :func:`_evaluate` at
-    (t, x)."""
+    (t, x) (the paper plant only)."""
+    if model.plant == PLANT_PHYSICAL:
+        return _physical_derivative(model, ws, t, x, psc, virtual_force, out, n, m)
     if not evaluated:
         _evaluate(model, ws, t, x, virtual_force, False, n)
     kappa = psc_accelerations(model, ws, psc, x, x[n:], n, m)
@@ -104,7 +136,11 @@ def _state_derivative(model, ws, t, x, psc, virtual_force, out, evaluated, n, m)
 
 @kernel
 def state_derivative(model, ws, t, x, psc, virtual_force, out):
-    """out = xdot at (t, x) under PSC ``psc``. Returns False if the PSC is inadmissible."""
+    """out = xdot at (t, x) under PSC ``psc``. Returns False if the PSC is inadmissible.
+
+    On the physical plant the controller sees x + ``ws.noise`` (zeros unless a step drew
+    noise into it).
+    """
     return _state_derivative(model, ws, t, x, psc, virtual_force, out, False, model.n, model.m)
 
 
@@ -136,21 +172,19 @@ def _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, evaluated, n, m):
     _copy(stage, x, 2 * n)
     # One call site for the derivative keeps the compiled code small (it is inlined).
     for s in range(4):
-        t_stage = t if s == 0 else (t + h if s == 3 else t + 0.5 * h)
+        t_stage = rk4_stage_time(t, h, s)
         if not _state_derivative(
             model, ws, t_stage, stage, psc, virtual_force, slopes[s], evaluated and s == 0, n, m
         ):
             return False
         if s == 0 and torque_out.shape[0] > 0:
-            actuated_torques_into(model, ws, torque_out)
+            if model.plant == PLANT_PHYSICAL:
+                _copy(torque_out, ws.motor, m)
+            else:
+                actuated_torques_into(model, ws, torque_out)
         if s < 3:
-            frac = h if s == 2 else 0.5 * h
-            for i in range(2 * n):
-                stage[i] = x[i] + frac * slopes[s, i]
-    for i in range(2 * n):
-        ws.next_state[i] = x[i] + (h / 6.0) * (
-            slopes[0, i] + 2.0 * slopes[1, i] + 2.0 * slopes[2, i] + slopes[3, i]
-        )
+            rk4_stage_into(x, slopes, s, h, stage, 2 * n)
+    rk4_combine_into(x, slopes, h, ws.next_state, 2 * n)
     return True
 
 
@@ -158,19 +192,24 @@ def _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, evaluated, n, m):
 def rk4_step(model, ws, t, x, psc, virtual_force, torque_out):
     """One classic RK4 step of length h from (t, x) into ``ws.next_state``.
 
-    ``torque_out`` (length m, or empty) receives the actuated torques at the step's start.
-    Returns False if the PSC was inadmissible at any stage.
+    ``torque_out`` (length m, or empty) receives the actuated torques at the step's start:
+    tau_A = (M q'' + h - Q_v)_A on the paper plant, the delivered motor torques on the
+    physical one. Returns False if the PSC was inadmissible at any stage.
     """
     return _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, False, model.n, model.m)
 
 
 @inline_kernel
 def clearance_at(model, ws, t, x):
-    """Minimum link-obstacle signed distance of the configuration in ``x`` at time ``t``."""
+    """Minimum link-obstacle signed distance of the configuration in ``x`` at time ``t``.
+
+    On the physical plant: of the true arm (its own link lengths), as outcomes are judged.
+    """
     if model.obstacle_shape.shape[0] == 0:
         return NO_OBSTACLE
+    lengths = model.plant_lengths if model.plant == PLANT_PHYSICAL else model.lengths
     absolute_trig(x, ws.cos_t, ws.sin_t, model.n)
-    joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints, model.n)
+    joint_positions_into(lengths, ws.cos_t, ws.sin_t, ws.joints, model.n)
     return min_clearance(model, ws, t, model.n)
 
 
@@ -183,6 +222,7 @@ def _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances
     inlined dynamics, so the compiler unrolls the loops over the joints.
     """
     h = model.time_step
+    physical = model.plant == PLANT_PHYSICAL
     record = states.shape[0] > 0
     energy = 0.0
     min_clear = NO_OBSTACLE
@@ -192,6 +232,8 @@ def _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances
     for j in range(n_steps):
         k = step + j
         torque_row = torques[k] if record else torques[:0, 0]
+        if physical:
+            draw_step_noise(model, ws, k, n, m)
         if not _rk4_step(model, ws, k * h, x, psc, virtual_force, torque_row, evaluated, n, m):
             status = SINGULAR
             break
@@ -212,10 +254,16 @@ def _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances
         _copy(x, xn, 2 * n)
         energy += cost
         done += 1
-        # Evaluate the new state in full: the clearance check needs its distance queries,
-        # and the rest (M, h, Q_v) is the first RK4 stage of the next step, which reuses it.
-        clear = _evaluate(model, ws, t_next, x, virtual_force, True, n)
-        evaluated = True
+        if physical:
+            # The true arm's clearance; the controller evaluates the next (measured) state
+            # afresh, so there is nothing to reuse.
+            clear = clearance_at(model, ws, t_next, x)
+        else:
+            # Evaluate the new state in full: the clearance check needs its distance
+            # queries, and the rest (M, h, Q_v) is the first RK4 stage of the next step,
+            # which reuses it.
+            clear = _evaluate(model, ws, t_next, x, virtual_force, True, n)
+            evaluated = True
         min_clear = min(min_clear, clear)
         if record:
             _copy(states[k + 1], x, 2 * n)

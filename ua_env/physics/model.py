@@ -9,6 +9,8 @@ goes through these two functions.
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass, fields
 from itertools import combinations
 from typing import NamedTuple
 
@@ -21,9 +23,12 @@ from ua_env.scenarios.scenario import Circle, Polygon, Scenario, Segment
 __all__ = [
     "FORCE_MODEL_JACOBIAN",
     "FORCE_MODEL_PAPER",
+    "Disturbances",
     "Model",
     "NOMINAL_QUINTIC",
     "NOMINAL_SETPOINT",
+    "PLANT_PAPER",
+    "PLANT_PHYSICAL",
     "SHAPE_CIRCLE",
     "SHAPE_POLYGON",
     "SHAPE_SEGMENT",
@@ -38,6 +43,7 @@ SHAPE_CIRCLE, SHAPE_SEGMENT, SHAPE_POLYGON = 0, 1, 2
 MOTION_STATIC, MOTION_LINEAR, MOTION_PERIODIC = 0, 1, 2
 NOMINAL_SETPOINT, NOMINAL_QUINTIC = 0, 1
 FORCE_MODEL_JACOBIAN, FORCE_MODEL_PAPER = 0, 1
+PLANT_PAPER, PLANT_PHYSICAL = 0, 1
 
 _MOTION_CODES = {"static": MOTION_STATIC, "linear": MOTION_LINEAR, "periodic": MOTION_PERIODIC}
 
@@ -81,6 +87,19 @@ class Model(NamedTuple):
     steps_per_interval: int
     n_intervals: int  # K
     step_cost_bound: float  # bound on e^T W e for any state that has not diverged
+    # The plant (docs/robustness.md). Everything above is the controller's (nominal) model;
+    # the "plant_" arrays are the true arm's, equal to the nominal ones unless
+    # compile_model was given a separate true plant. The paper plant reads none of these.
+    plant: int  # PLANT_PAPER or PLANT_PHYSICAL
+    plant_lengths: np.ndarray  # (n,) [m]
+    plant_inertias: np.ndarray  # (n,) [kg m^2]
+    plant_coupling: np.ndarray  # (n, n) [kg m^2]
+    friction: np.ndarray  # (n,) viscous friction per joint [N m s/rad]
+    torque_limit: np.ndarray  # (m,) motor saturation [N m], inf = none
+    q_noise: float  # std of the measurement noise on q [rad]
+    qd_noise: float  # std of the measurement noise on qdot [rad/s]
+    torque_noise: float  # std of the torque noise per motor [N m]
+    noise_seed: int  # the counter-based noise stream's seed
 
 
 class Workspace(NamedTuple):
@@ -102,6 +121,12 @@ class Workspace(NamedTuple):
     slopes: np.ndarray  # (4, 2n) the RK4 slopes k1..k4
     stage: np.ndarray  # (2n,) RK4 stage state
     next_state: np.ndarray  # (2n,)
+    # The physical plant's scratch (docs/robustness.md).
+    noise: np.ndarray  # (2n + m,) this step's measurement noise (q, qdot), then torque noise
+    measured: np.ndarray  # (2n,) the state the controller sees at the current stage
+    motor: np.ndarray  # (m,) the torques the motors deliver at the current stage
+    plant_mass: np.ndarray  # (n, n) the true M(q), factorised in place
+    plant_rhs: np.ndarray  # (n,) right-hand side, then the true accelerations
 
 
 def psc_subsets(n: int, m: int) -> list[tuple[int, ...]]:
@@ -121,8 +146,127 @@ def _nearest_passive(n: int, passive: tuple[int, ...]) -> np.ndarray:
     )
 
 
-def compile_model(scenario: Scenario) -> Model:
-    """Flatten ``scenario`` into the arrays the compiled kernels read."""
+@dataclass(frozen=True)
+class Disturbances:
+    """What acts on the physical plant beyond its rigid-body dynamics (docs/robustness.md).
+
+    Attributes:
+        friction: viscous friction coefficient c_i of every joint [N m s/rad], each >= 0;
+            empty (the default) means none. The plant's joint i feels -c_i qdot_i.
+        q_noise: standard deviation of the Gaussian noise on the measured angles [rad].
+        qd_noise: standard deviation of the noise on the measured rates [rad/s].
+        torque_noise: standard deviation of the Gaussian error added to every motor's
+            torque [N m].
+        seed: the noise stream's seed, an integer in [0, 2**63). The draws are a hash of
+            (seed, step, channel), so they do not depend on threads or batch order.
+
+    Noise is drawn once per RK4 step and held over its four stages (the controller samples
+    its sensors once per step). All zero (the default) means no noise at all: the seed is
+    then never read and the results equal those without disturbances bit for bit.
+    """
+
+    friction: tuple[float, ...] = ()
+    q_noise: float = 0.0
+    qd_noise: float = 0.0
+    torque_noise: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        friction = tuple(float(c) for c in self.friction)
+        for i, c in enumerate(friction):
+            if not (math.isfinite(c) and c >= 0.0):
+                raise ValueError(f"disturbances.friction[{i}] must be >= 0 and finite, got {c}")
+        object.__setattr__(self, "friction", friction)
+        for name in ("q_noise", "qd_noise", "torque_noise"):
+            value = float(getattr(self, name))
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"disturbances.{name} must be >= 0 and finite, got {value}")
+            object.__setattr__(self, name, value)
+        seed = self.seed
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+            raise TypeError(f"disturbances.seed must be an integer, got {seed!r}")
+        if not 0 <= int(seed) < 2**63:
+            raise ValueError(f"disturbances.seed must lie in [0, 2**63), got {seed}")
+        object.__setattr__(self, "seed", int(seed))
+
+    @property
+    def is_zero(self) -> bool:
+        """True if nothing is added: no friction and no noise."""
+        return not any(self.friction) and not (self.q_noise or self.qd_noise or self.torque_noise)
+
+
+#: The arm's physical parameters, the only part of a true plant that may differ from the
+#: controller's nominal scenario.
+_PHYSICAL_ARM_FIELDS = ("masses", "lengths", "com", "inertias")
+
+
+def _check_true_plant(scenario: Scenario, plant: Scenario) -> None:
+    """A true plant must be the nominal scenario with other arm parameters, nothing else."""
+    for f in fields(Scenario):
+        if f.name in ("name", "description", "arm"):
+            continue
+        if getattr(plant, f.name) != getattr(scenario, f.name):
+            raise ValueError(
+                f"the true plant differs from the nominal scenario in {f.name!r}: only the arm's "
+                f"{', '.join(_PHYSICAL_ARM_FIELDS)} may differ"
+            )
+    if plant.arm.passive != scenario.arm.passive:
+        raise ValueError(
+            f"the true plant's passive joints {list(plant.arm.passive)} differ from the "
+            f"nominal {list(scenario.arm.passive)}"
+        )
+
+
+def compile_model(
+    scenario: Scenario,
+    *,
+    plant: Scenario | None = None,
+    disturbances: Disturbances | None = None,
+) -> Model:
+    """Flatten ``scenario`` into the arrays the compiled kernels read.
+
+    ``scenario`` is what the controller knows: its PSC law, VSDM and admissibility test use
+    these (nominal) parameters. On the physical plant (``scenario.plant == "physical"``) the
+    arm that moves may differ: ``plant`` is the true arm's scenario (the nominal one with
+    other masses, lengths, centres of mass or inertias; anything else differing is a
+    ``ValueError``), ``disturbances`` adds friction and noise. Both default to none: the
+    true arm is the nominal one. The paper plant has no separate true arm, so it takes
+    neither (``ValueError``). See docs/robustness.md.
+    """
+    disturbances = Disturbances() if disturbances is None else disturbances
+    if plant is None:
+        plant = scenario
+    else:
+        _check_true_plant(scenario, plant)
+    if scenario.plant == "paper" and (plant.arm != scenario.arm or not disturbances.is_zero):
+        raise ValueError(
+            "the paper plant has no separate true arm, friction or noise: give them to a "
+            "scenario with plant = 'physical'"
+        )
+    n_joints = scenario.arm.n_joints
+    friction = disturbances.friction or (0.0,) * n_joints
+    if len(friction) != n_joints:
+        raise ValueError(
+            f"disturbances.friction has {len(friction)} entries for a {n_joints}-joint arm"
+        )
+    torque_limit = scenario.limits.torque or (math.inf,) * len(scenario.arm.active)
+    true_arm = plant.arm
+    return _compile(scenario)._replace(
+        plant=PLANT_PHYSICAL if scenario.plant == "physical" else PLANT_PAPER,
+        plant_lengths=np.asarray(true_arm.lengths, dtype=np.float64),
+        plant_inertias=np.asarray(true_arm.inertias, dtype=np.float64),
+        plant_coupling=coupling_matrix(true_arm.masses, true_arm.lengths, true_arm.com),
+        friction=np.asarray(friction, dtype=np.float64),
+        torque_limit=np.asarray(torque_limit, dtype=np.float64),
+        q_noise=disturbances.q_noise,
+        qd_noise=disturbances.qd_noise,
+        torque_noise=disturbances.torque_noise,
+        noise_seed=disturbances.seed,
+    )
+
+
+def _compile(scenario: Scenario) -> Model:
+    """The controller's part of the model; the plant fields are placeholders."""
     arm = scenario.arm
     n = arm.n_joints
     passive = arm.passive
@@ -201,6 +345,16 @@ def compile_model(scenario: Scenario) -> Model:
         steps_per_interval=scenario.steps_per_interval,
         n_intervals=scenario.n_intervals,
         step_cost_bound=step_cost_bound,
+        plant=PLANT_PAPER,
+        plant_lengths=np.zeros(0),
+        plant_inertias=np.zeros(0),
+        plant_coupling=np.zeros((0, 0)),
+        friction=np.zeros(0),
+        torque_limit=np.zeros(0),
+        q_noise=0.0,
+        qd_noise=0.0,
+        torque_noise=0.0,
+        noise_seed=0,
     )
 
 
@@ -229,4 +383,9 @@ def make_workspace(model: Model) -> Workspace:
         slopes=np.zeros((4, 2 * n)),
         stage=np.zeros(2 * n),
         next_state=np.zeros(2 * n),
+        noise=np.zeros(2 * n + m),
+        measured=np.zeros(2 * n),
+        motor=np.zeros(m),
+        plant_mass=np.zeros((n, n)),
+        plant_rhs=np.zeros(n),
     )

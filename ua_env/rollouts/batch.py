@@ -9,13 +9,22 @@ The batch engine is a parallel loop around the same :func:`ua_env.physics.integr
 ``simulate(scenario, sequences[b])`` to the last bit, whatever the number of threads (each
 row is computed by one thread from its own workspace; rows never interact).
 
+Per-row models: both functions also take a list of scenarios (or compiled models), or a
+:class:`~ua_env.physics.model_batch.ModelBatch` stacked from them, and then run row b on
+model b: one compiled call for many scenarios that share their structure (joints, passive
+joints, time grid), for instance one plan on many sampled true plants
+(``compile_model(nominal, plant=true_scenario)``, docs/batch.md). Row b again equals the
+rollout of its model alone to the last bit.
+
 Threads: numba's, ``numba.set_num_threads(k)`` or the ``NUMBA_NUM_THREADS`` environment
 variable choose how many (default: all cores).
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,7 +34,8 @@ from numba import prange
 
 from ua_env.physics.integrator import NO_OBSTACLE, advance, rollout
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
-from ua_env.physics.model import make_workspace
+from ua_env.physics.model import Model, make_workspace
+from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model, stack_models
 from ua_env.physics.outcome import Outcome, penalised_score
 from ua_env.rollouts.simulate import model_for
 from ua_env.scenarios.scenario import Scenario
@@ -33,7 +43,9 @@ from ua_env.scenarios.scenario import Scenario
 __all__ = [
     "BatchResult",
     "IntervalResult",
+    "Models",
     "advance_states",
+    "resolve_models",
     "simulate_batch",
     "validate_sequences",
 ]
@@ -67,22 +79,86 @@ def validate_sequences(sequences, n_intervals: int, n_controllers: int) -> np.nd
     return np.ascontiguousarray(array, dtype=np.int64)
 
 
+#: What the batch functions take as their models: one scenario (a name, a path, a
+#: Scenario) or one compiled Model for every row, or one per row: a list of those, or a
+#: ModelBatch.
+Models = Scenario | str | Path | Model | ModelBatch | Sequence[Scenario | str | Path | Model]
+
+
+@functools.lru_cache(maxsize=64)
+def _single_batch(scenario: Scenario) -> ModelBatch:
+    return stack_models([model_for(scenario)[1]])
+
+
+def resolve_models(models: Models) -> tuple[ModelBatch, bool]:
+    """``(batch, per_row)``: the models as a batch, and whether row b runs on model b
+    (a list or a ModelBatch) rather than every row on the one model (a scenario or a
+    Model). Raises :class:`~ua_env.physics.model_batch.StructureError` for a list whose
+    models differ in structure."""
+    if isinstance(models, ModelBatch):
+        return models, True
+    if isinstance(models, Model):
+        return stack_models([models]), False
+    if isinstance(models, list | tuple):
+        if not models:
+            raise ValueError("the list of scenarios is empty: give at least one")
+        compiled = [m if isinstance(m, Model) else model_for(m)[1] for m in models]
+        return stack_models(compiled), True
+    scenario, _ = model_for(models)
+    return _single_batch(scenario), False
+
+
+def _broadcast_rows(name: str, array: np.ndarray, rows: int) -> np.ndarray:
+    """One row per model: ``array`` as it is with ``rows`` rows, repeated if it has one."""
+    if array.ndim >= 1 and array.shape[0] == 1 and rows > 1:
+        return np.repeat(array, rows, axis=0)
+    if array.ndim >= 1 and array.shape[0] != rows:
+        raise ValueError(
+            f"{array.shape[0]} rows of {name} for {rows} models: give one per model, or one"
+        )
+    return array
+
+
+# The parallel loops below never hold a Model in a variable of their own (numba's parfor
+# lowering cannot name the type there): these helpers take the batch and a row instead.
+
+
+@allocating_kernel
+def _batch_workspace(batch):
+    return make_workspace(row_model(batch, 0))
+
+
+@allocating_kernel
+def _rollout_row(batch, row, ws, sequence, virtual_force, x, states, clearances, torques):
+    return rollout(row_model(batch, row), ws, sequence, virtual_force, x, states, clearances,
+                   torques)  # fmt: skip
+
+
+@allocating_kernel
+def _advance_row(batch, row, ws, x, step, psc, virtual_force, states, clearances, torques):
+    model = row_model(batch, row)
+    return advance(model, ws, x, step, psc, model.steps_per_interval, virtual_force, states,
+                   clearances, torques)  # fmt: skip
+
+
 @parallel_kernel
-def _rollout_rows(model, sequences, virtual_force, record, chunks, out_status, out_energy,
-                  out_steps, out_clear, out_final, out_traj):  # fmt: skip
+def _rollout_rows(batch, per_row, sequences, virtual_force, record, chunks, out_status,
+                  out_energy, out_steps, out_clear, out_final, out_traj):  # fmt: skip
     rows = sequences.shape[0]
-    n2 = 2 * model.n
+    n2 = 2 * batch.n[0]
+    n_steps = batch.n_steps[0]
     for c in prange(chunks):
-        ws = make_workspace(model)
+        ws = _batch_workspace(batch)
         x = np.zeros(n2)
-        length = model.n_steps + 1 if record else 0
+        length = n_steps + 1 if record else 0
         states = np.zeros((length, n2))
         clearances = np.zeros(length)
-        torques = np.zeros((max(length - 1, 0), model.m))
+        torques = np.zeros((max(length - 1, 0), batch.m[0]))
         for b in range(c, rows, chunks):
-            status, energy, steps, clear = rollout(
-                model, ws, sequences[b], virtual_force, x, states, clearances, torques
-            )
+            status, energy, steps, clear = _rollout_row(
+                batch, b if per_row else 0, ws, sequences[b], virtual_force, x, states,
+                clearances, torques,
+            )  # fmt: skip
             out_status[b] = status
             out_energy[b] = energy
             out_steps[b] = steps
@@ -90,7 +166,7 @@ def _rollout_rows(model, sequences, virtual_force, record, chunks, out_status, o
             for i in range(n2):
                 out_final[b, i] = x[i]
             if record:
-                for k in range(model.n_steps + 1):
+                for k in range(n_steps + 1):
                     row = k if k <= steps else steps  # hold the last state after a failure
                     for i in range(n2):
                         out_traj[b, k, i] = states[row, i]
@@ -137,7 +213,7 @@ class BatchResult:
 
 
 def simulate_batch(
-    scenario: Scenario | str | Path,
+    scenario: Models,
     sequences,
     *,
     virtual_force: bool = True,
@@ -148,27 +224,35 @@ def simulate_batch(
     Runs in compiled code over all numba threads and releases the GIL. Row b equals
     ``ua_env.simulate(scenario, sequences[b], virtual_force=...)``.
 
+    ``scenario`` may also be a list of scenarios or compiled models, or a
+    :class:`~ua_env.physics.model_batch.ModelBatch`: row b then runs on model b, and
+    ``sequences`` has one row per model (or a single row, played on every model).
+
     >>> import numpy as np
     >>> result = simulate_batch("paper", np.full((4, 20), 2))
     >>> result.outcome_counts()["completed"]
     4
     """
-    scenario, model = model_for(scenario)
-    seqs = validate_sequences(sequences, model.n_intervals, model.psc_controlled.shape[0])
-    rows, n2 = seqs.shape[0], 2 * model.n
+    batch, per_row = resolve_models(scenario)
+    n_intervals, n_steps = int(batch.n_intervals[0]), int(batch.n_steps[0])
+    seqs = validate_sequences(sequences, n_intervals, batch.psc_controlled.shape[1])
+    if per_row:
+        seqs = np.ascontiguousarray(_broadcast_rows("sequences", seqs, batch_rows(batch)))
+    rows, n2 = seqs.shape[0], 2 * int(batch.n[0])
     status = np.zeros(rows, dtype=np.int64)
     energy = np.zeros(rows)
     steps = np.zeros(rows, dtype=np.int64)
     clear = np.zeros(rows)
     final = np.zeros((rows, n2))
-    traj = np.zeros((rows, model.n_steps + 1, n2) if trajectories else (0, 1, n2), np.float32)
+    traj = np.zeros((rows, n_steps + 1, n2) if trajectories else (0, 1, n2), np.float32)
     # Strided chunks: rows end early at different times, striding balances the threads.
     chunks = min(rows, 4 * numba.get_num_threads())
     _rollout_rows(
-        model, seqs, bool(virtual_force), bool(trajectories), chunks, status, energy, steps,
-        clear, final, traj,
+        batch, per_row, seqs, bool(virtual_force), bool(trajectories), chunks, status, energy,
+        steps, clear, final, traj,
     )  # fmt: skip
-    score = _scores(energy, status, steps, model.n_steps, model.step_cost_bound)
+    bound = batch.step_cost_bound if per_row else np.repeat(batch.step_cost_bound, rows)
+    score = _scores(energy, status, steps, n_steps, bound)
     clear[clear >= NO_OBSTACLE] = math.inf
     return BatchResult(
         outcome=status.astype(np.int8),
@@ -185,27 +269,27 @@ def simulate_batch(
 def _scores(energy, status, steps, n_steps, step_cost_bound):
     out = np.empty(energy.shape[0])
     for b in range(energy.shape[0]):
-        out[b] = penalised_score(energy[b], status[b], steps[b], n_steps, step_cost_bound)
+        out[b] = penalised_score(energy[b], status[b], steps[b], n_steps, step_cost_bound[b])
     return out
 
 
 @parallel_kernel
-def _advance_rows(model, states, step, pscs, virtual_force, chunks, out_state, out_status,
-                  out_energy, out_clear):  # fmt: skip
+def _advance_rows(batch, per_row, states, step, pscs, virtual_force, chunks, out_state,
+                  out_status, out_energy, out_clear):  # fmt: skip
     rows = states.shape[0]
-    n2 = 2 * model.n
+    n2 = 2 * batch.n[0]
     for c in prange(chunks):
-        ws = make_workspace(model)
+        ws = _batch_workspace(batch)
         x = np.zeros(n2)
         no_states = np.zeros((0, n2))
         no_clear = np.zeros(0)
-        no_torque = np.zeros((0, model.m))
+        no_torque = np.zeros((0, batch.m[0]))
         for b in range(c, rows, chunks):
             for i in range(n2):
                 x[i] = states[b, i]
-            status, energy, _, clear = advance(
-                model, ws, x, step, pscs[b], model.steps_per_interval, virtual_force,
-                no_states, no_clear, no_torque,
+            status, energy, _, clear = _advance_row(
+                batch, b if per_row else 0, ws, x, step, pscs[b], virtual_force, no_states,
+                no_clear, no_torque,
             )  # fmt: skip
             for i in range(n2):
                 out_state[b, i] = x[i]
@@ -242,7 +326,7 @@ class IntervalResult:
 
 
 def advance_states(
-    scenario: Scenario | str | Path,
+    scenario: Models,
     states,
     interval: int,
     pscs,
@@ -268,11 +352,14 @@ def advance_states(
     ((3, 6), True)
 
     One state and several PSCs broadcast, as above: the state is repeated for each PSC.
+    With per-row models (a list of scenarios or models, or a ModelBatch, as for
+    :func:`simulate_batch`) row b runs on model b; ``states`` and ``pscs`` then have one
+    row per model, or one for all.
     Raises ``ValueError`` for a wrong shape, a non-finite state, an interval outside
     ``0 .. K-1`` or a PSC index out of range.
     """
-    scenario, model = model_for(scenario)
-    n2, k, p = 2 * model.n, model.n_intervals, model.psc_controlled.shape[0]
+    batch, per_row = resolve_models(scenario)
+    n2, k, p = 2 * int(batch.n[0]), int(batch.n_intervals[0]), batch.psc_controlled.shape[1]
     x = np.asarray(states, dtype=np.float64)
     if x.ndim != 2 or x.shape[1] != n2 or x.shape[0] == 0:
         raise ValueError(
@@ -300,6 +387,9 @@ def advance_states(
             f"{psc.shape[0]} PSC indices for {x.shape[0]} states: give one per state, or one"
         )
     psc = validate_sequences(psc[:, None], 1, p)[:, 0].copy()
+    if per_row:
+        x = _broadcast_rows("states", x, batch_rows(batch))
+        psc = _broadcast_rows("pscs", psc, batch_rows(batch))
     rows = x.shape[0]
     x = np.ascontiguousarray(x)
     out_state = np.empty((rows, n2))
@@ -308,8 +398,8 @@ def advance_states(
     clear = np.zeros(rows)
     chunks = min(rows, 4 * numba.get_num_threads())
     _advance_rows(
-        model, x, interval * model.steps_per_interval, psc, bool(virtual_force), chunks,
-        out_state, status, energy, clear,
+        batch, per_row, x, interval * int(batch.steps_per_interval[0]), psc,
+        bool(virtual_force), chunks, out_state, status, energy, clear,
     )  # fmt: skip
     clear[clear >= NO_OBSTACLE] = math.inf
     return IntervalResult(

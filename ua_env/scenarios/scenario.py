@@ -441,6 +441,9 @@ class Limits:
         max_angle_error: an angle error ``|q_i - q_d,i(t)|`` above this [rad] ends the
             rollout as "diverged".
         sensing_range: obstacle features in the observation are clipped to this [m].
+        torque: the physical plant's motor torque limits [N m], one per actuated joint,
+            each > 0: a motor's torque saturates at +-limit. Empty (the default) means
+            none. Only the physical plant has motors (``Scenario.plant``).
 
     Together with the cost weights they bound the cost of one step of any rollout that is
     still running, which is what the failure penalty charges (see ``ua_env.physics.outcome``).
@@ -449,8 +452,13 @@ class Limits:
     max_speed: float = 50.0
     max_angle_error: float = 2.0 * math.pi
     sensing_range: float = 1.0
+    torque: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
+        torque = _floats("limits.torque", self.torque)
+        for i, limit in enumerate(torque):
+            _positive(f"limits.torque[{i}]", limit)
+        object.__setattr__(self, "torque", torque)
         object.__setattr__(self, "max_speed", _positive("limits.max_speed", self.max_speed))
         object.__setattr__(
             self, "max_angle_error", _positive("limits.max_angle_error", self.max_angle_error)
@@ -482,8 +490,13 @@ class Scenario:
         time_step: the RK4 step h [s]; ``horizon / time_step`` must be an integer N.
         switch_interval: how long each PSC choice is held [s]; it must divide the horizon
             into an integer number K of intervals of an integer number of steps.
-        limits: divergence bounds and sensing range, :class:`Limits`.
+        limits: divergence bounds, sensing range and motor limits, :class:`Limits`.
         description: free text.
+        plant: how the arm executes the controller (docs/robustness.md): ``"paper"`` (the
+            default, the paper's eq. (16): the virtual force acts on every joint, the
+            passive ones included) or ``"physical"`` (motors deliver the controller's
+            actuated torques, saturated at ``limits.torque``; nothing acts on a passive
+            joint).
     """
 
     name: str
@@ -499,10 +512,12 @@ class Scenario:
     switch_interval: float = 0.5
     limits: Limits = field(default_factory=Limits)
     description: str = ""
+    plant: Literal["paper", "physical"] = "paper"
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ScenarioError(f"name must be a non-empty string, got {self.name!r}")
+        self._check_plant()
         if not isinstance(self.arm, Arm):
             raise ScenarioError(f"arm must be an Arm, got {type(self.arm).__name__}")
         n = self.arm.n_joints
@@ -552,6 +567,24 @@ class Scenario:
 
         check_scenario_geometry(self)
 
+    def _check_plant(self) -> None:
+        """The plant and its motor limits (docs/robustness.md)."""
+        if self.plant not in ("paper", "physical"):
+            raise ScenarioError(f"plant must be 'paper' or 'physical', got {self.plant!r}")
+        if not isinstance(self.limits, Limits) or not isinstance(self.arm, Arm):
+            return  # reported by the checks below
+        torque = self.limits.torque
+        if torque and self.plant != "physical":
+            raise ScenarioError(
+                "limits.torque needs plant = 'physical': the paper plant has no motors"
+            )
+        actuated = len(self.arm.active)
+        if torque and len(torque) != actuated:
+            raise ScenarioError(
+                f"limits.torque must have one limit per actuated joint ({actuated}), "
+                f"got {len(torque)}"
+            )
+
     # Derived quantities -------------------------------------------------------------
     @property
     def n_joints(self) -> int:
@@ -597,7 +630,8 @@ class Scenario:
             "arm": arm,
             "controller": _lists(dataclasses.asdict(self.controller)),
             "vsdm": _lists(dataclasses.asdict(self.vsdm)),
-            "limits": _lists(dataclasses.asdict(self.limits)),
+            "limits": {k: v for k, v in _lists(dataclasses.asdict(self.limits)).items() if v != []},
+            "plant": self.plant,
             "obstacles": [_obstacle_to_dict(o) for o in self.obstacles],
         }
 
@@ -606,7 +640,7 @@ class Scenario:
         """Build a scenario from the TOML table layout; unknown keys are errors."""
         top = [
             "name", "description", "horizon", "time_step", "switch_interval", "start",
-            "goal", "weights", "arm", "controller", "vsdm", "limits", "obstacles",
+            "goal", "weights", "arm", "controller", "vsdm", "limits", "obstacles", "plant",
         ]  # fmt: skip
         _check_keys(source, data, top)
         for key in ("name", "arm", "controller", "start", "goal", "weights"):
@@ -644,6 +678,7 @@ class Scenario:
             start=data["start"],
             goal=data["goal"],
             weights=data["weights"],
+            plant=data.get("plant", "paper"),
             **kwargs,
         )
 

@@ -1,0 +1,184 @@
+"""Many models in one compiled batch: one row per model, each rollout on its own row's model.
+
+A :class:`ModelBatch` stacks B :class:`~ua_env.physics.model.Model` s field by field along
+a new leading axis, so that one parallel compiled call (``ua_env.rollouts.batch``) can run
+rows that differ in their parameters: arm masses, lengths, centres of mass and inertias,
+gains, start and goal, weights and limits, the virtual spring-damper, the obstacles (shape,
+position, size, motion) and the true plant (its arm, friction, motor limits, noise and
+noise seed). The rows must share their *structure*, the things that give the batch's arrays
+their shapes and the PSC indices their meaning: the number of joints, the passive joints
+(hence the PSCs) and the time grid (step, horizon, switching interval).
+
+Rows may hold different numbers of obstacles: the obstacle arrays are padded to a common
+*capacity* and ``obstacle_count`` says how many slots of each row are used. Inside the
+compiled loop :func:`row_model` rebuilds row b's model from views of the stacked arrays,
+its obstacle arrays cut to the row's own count. It is the very ``Model`` type that
+:func:`~ua_env.physics.model.compile_model` makes, so the same compiled rollout code runs
+and row b equals a rollout of model b alone to the last bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from ua_env.physics.jit import allocating_kernel
+from ua_env.physics.model import Model
+
+__all__ = ["ModelBatch", "StructureError", "batch_rows", "row_model", "stack_models"]
+
+#: Fields every row of a batch must share, with what they mean (for the error message).
+_STRUCTURE = {
+    "n": "number of joints",
+    "m": "number of actuated joints",
+    "passive": "passive joints",
+    "active": "actuated joints",
+    "nearest_passive": "passive joints",
+    "psc_controlled": "PSCs",
+    "psc_free": "PSCs",
+    "time_step": "time step",
+    "n_steps": "number of steps (horizon / time step)",
+    "steps_per_interval": "steps per switching interval",
+    "n_intervals": "number of switching intervals",
+}
+
+#: The obstacle fields, padded to the batch's capacity along their first axis.
+_OBSTACLE_FIELDS = (
+    "obstacle_shape",
+    "obstacle_geometry",
+    "obstacle_vertices",
+    "obstacle_vertex_count",
+    "obstacle_motion",
+    "obstacle_motion_params",
+)
+
+
+class StructureError(ValueError):
+    """The models of a batch differ in their structure; the message names what differs."""
+
+
+#: Every field of Model, stacked along a new first axis (scalars become (B,) arrays), and
+#: ``obstacle_count`` (B,): how many of the padded obstacle slots each row uses.
+ModelBatch = NamedTuple(  # noqa: UP014 - built from Model's fields so the two never drift
+    "ModelBatch",
+    [(name, np.ndarray) for name in Model._fields] + [("obstacle_count", np.ndarray)],
+)
+ModelBatch.__doc__ = """B models stacked field by field (see the module docstring): every
+field of :class:`~ua_env.physics.model.Model` with a new first axis of length B, scalars as
+(B,) arrays, the obstacle fields padded to the capacity, and ``obstacle_count`` (B,)."""
+
+
+def batch_rows(batch: ModelBatch) -> int:
+    """The number of rows B of ``batch``."""
+    return int(batch.obstacle_count.shape[0])
+
+
+def _as_array(value, dtype_of) -> np.ndarray:
+    return np.asarray(value, dtype=np.asarray(dtype_of).dtype)
+
+
+def stack_models(models: Sequence[Model], *, capacity: int | None = None) -> ModelBatch:
+    """Stack ``models`` (one row each) into a :class:`ModelBatch`.
+
+    ``capacity``: obstacle slots per row (default: the largest count among the models; a
+    larger one leaves room for layouts with more obstacles written into the arrays later).
+    Raises :class:`StructureError` naming the first field and rows that differ in
+    structure, ``ValueError`` for an empty list or a capacity below a model's count.
+    """
+    models = list(models)
+    if not models:
+        raise ValueError("stack_models needs at least one model")
+    for i, model in enumerate(models):
+        if not isinstance(model, Model):
+            raise TypeError(f"models[{i}] is a {type(model).__name__}, not a compiled Model")
+    first = models[0]
+    for name, meaning in _STRUCTURE.items():
+        reference = np.asarray(getattr(first, name))
+        for b, model in enumerate(models[1:], start=1):
+            value = np.asarray(getattr(model, name))
+            if value.shape != reference.shape or not np.array_equal(value, reference):
+                raise StructureError(
+                    f"models 0 and {b} differ in their {meaning} ({name}: {reference.tolist()} "
+                    f"vs {value.tolist()}); a batch's rows must share joints, passive joints "
+                    "and time grid"
+                )
+    counts = np.array([m.obstacle_shape.shape[0] for m in models], dtype=np.int64)
+    slots = int(counts.max()) if capacity is None else int(capacity)
+    if slots < counts.max():
+        raise ValueError(f"capacity {slots} is below a model's {counts.max()} obstacles")
+    vertices = max(m.obstacle_vertices.shape[1] for m in models)
+    fields = {}
+    for name in Model._fields:
+        values = [getattr(m, name) for m in models]
+        if name in _OBSTACLE_FIELDS:
+            sample = np.asarray(values[0])
+            shape = list(sample.shape)
+            shape[0] = slots
+            if name == "obstacle_vertices":
+                shape[1] = vertices
+            out = np.zeros((len(models), *shape), dtype=sample.dtype)
+            for b, value in enumerate(values):
+                out[(b, slice(0, value.shape[0]), *(slice(0, s) for s in value.shape[1:]))] = value
+            fields[name] = out
+        else:
+            fields[name] = np.ascontiguousarray(np.stack([_as_array(v, values[0]) for v in values]))
+    return ModelBatch(**fields, obstacle_count=counts)
+
+
+@allocating_kernel
+def row_model(batch, b):
+    """Row ``b`` of ``batch`` as a :class:`~ua_env.physics.model.Model` of views.
+
+    Compiled with reference counting on: the views keep the batch's arrays alive.
+    """
+    o = batch.obstacle_count[b]
+    return Model(
+        n=batch.n[b],
+        m=batch.m[b],
+        lengths=batch.lengths[b],
+        inertias=batch.inertias[b],
+        coupling=batch.coupling[b],
+        passive=batch.passive[b],
+        active=batch.active[b],
+        nearest_passive=batch.nearest_passive[b],
+        psc_controlled=batch.psc_controlled[b],
+        psc_free=batch.psc_free[b],
+        kv=batch.kv[b],
+        kp=batch.kp[b],
+        singularity_limit=batch.singularity_limit[b],
+        nominal=batch.nominal[b],
+        nominal_duration=batch.nominal_duration[b],
+        start=batch.start[b],
+        goal=batch.goal[b],
+        weights=batch.weights[b],
+        max_speed=batch.max_speed[b],
+        max_angle_error=batch.max_angle_error[b],
+        sensing_range=batch.sensing_range[b],
+        danger_distance=batch.danger_distance[b],
+        stiffness=batch.stiffness[b],
+        damping=batch.damping[b],
+        force_model=batch.force_model[b],
+        obstacle_shape=batch.obstacle_shape[b, :o],
+        obstacle_geometry=batch.obstacle_geometry[b, :o],
+        obstacle_vertices=batch.obstacle_vertices[b, :o],
+        obstacle_vertex_count=batch.obstacle_vertex_count[b, :o],
+        obstacle_motion=batch.obstacle_motion[b, :o],
+        obstacle_motion_params=batch.obstacle_motion_params[b, :o],
+        time_step=batch.time_step[b],
+        n_steps=batch.n_steps[b],
+        steps_per_interval=batch.steps_per_interval[b],
+        n_intervals=batch.n_intervals[b],
+        step_cost_bound=batch.step_cost_bound[b],
+        plant=batch.plant[b],
+        plant_lengths=batch.plant_lengths[b],
+        plant_inertias=batch.plant_inertias[b],
+        plant_coupling=batch.plant_coupling[b],
+        friction=batch.friction[b],
+        torque_limit=batch.torque_limit[b],
+        q_noise=batch.q_noise[b],
+        qd_noise=batch.qd_noise[b],
+        torque_noise=batch.torque_noise[b],
+        noise_seed=batch.noise_seed[b],
+    )
