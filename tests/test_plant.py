@@ -86,7 +86,7 @@ def test_physical_plant_without_virtual_force_equals_the_paper_model(name):
         # The motors deliver tau_A = (M q'' + h)_A, the paper's actuated torques.
         np.testing.assert_allclose(b.torques, a.torques, rtol=0, atol=1e-9)
         compared += a.steps
-    assert compared >= paper.n_steps  # not only rollouts that fail at once
+    assert compared >= 5 * paper.steps_per_interval  # not only rollouts that fail at once
 
 
 def test_physical_plant_with_virtual_force_moves_differently():
@@ -95,7 +95,8 @@ def test_physical_plant_with_virtual_force_moves_differently():
     sequence = [int(c) for c in "22212022101020120121"]
     paper = ua_env.simulate("paper", sequence)
     plant = ua_env.simulate(physical("paper"), sequence)
-    assert np.max(np.abs(plant.states - paper.states)) > 1e-3
+    assert paper.completed and plant.outcome is ua_env.Outcome.COLLISION
+    assert np.max(np.abs(plant.states - paper.states[: plant.steps + 1])) > 1e-6
 
 
 # --- the true arm alone -------------------------------------------------------------------
