@@ -8,7 +8,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 from ua_env.scenarios.parts import (
     _SHAPE_NAMES,
@@ -50,8 +50,13 @@ class Scenario:
         time_step: the RK4 step h [s]; ``horizon / time_step`` must be an integer N.
         switch_interval: how long each PSC choice is held [s]; it must divide the horizon
             into an integer number K of intervals of an integer number of steps.
-        limits: divergence bounds and sensing range, :class:`Limits`.
+        limits: divergence bounds, sensing range and motor limits, :class:`Limits`.
         description: free text.
+        plant: how the arm executes the controller (docs/robustness.md): ``"paper"`` (the
+            default, the paper's eq. (16): the virtual force acts on every joint, the
+            passive ones included) or ``"physical"`` (motors deliver the controller's
+            actuated torques, saturated at ``limits.torque``; nothing acts on a passive
+            joint).
     """
 
     name: str
@@ -67,10 +72,12 @@ class Scenario:
     switch_interval: float = 0.5
     limits: Limits = field(default_factory=Limits)
     description: str = ""
+    plant: Literal["paper", "physical"] = "paper"
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ScenarioError(f"name must be a non-empty string, got {self.name!r}")
+        self._check_plant()
         if not isinstance(self.arm, Arm):
             raise ScenarioError(f"arm must be an Arm, got {type(self.arm).__name__}")
         n = self.arm.n_joints
@@ -117,6 +124,24 @@ class Scenario:
                     raise ScenarioError(f"{q_name}[{i}] exceeds limits.max_speed")
         check_scenario_geometry(self)
 
+    def _check_plant(self) -> None:
+        """The plant and its motor limits (docs/robustness.md)."""
+        if self.plant not in ("paper", "physical"):
+            raise ScenarioError(f"plant must be 'paper' or 'physical', got {self.plant!r}")
+        if not isinstance(self.limits, Limits) or not isinstance(self.arm, Arm):
+            return  # reported by the checks below
+        torque = self.limits.torque
+        if torque and self.plant != "physical":
+            raise ScenarioError(
+                "limits.torque needs plant = 'physical': the paper plant has no motors"
+            )
+        actuated = len(self.arm.active)
+        if torque and len(torque) != actuated:
+            raise ScenarioError(
+                f"limits.torque must have one limit per actuated joint ({actuated}), "
+                f"got {len(torque)}"
+            )
+
     # Derived quantities -------------------------------------------------------------
     @property
     def n_joints(self) -> int:
@@ -162,7 +187,10 @@ class Scenario:
             "arm": arm,
             "controller": _lists(dataclasses.asdict(self.controller)),
             "vsdm": _lists(dataclasses.asdict(self.vsdm)),
-            "limits": _lists(dataclasses.asdict(self.limits)),
+            # Written only where they differ from the defaults, so that the files (and the
+            # digests of the leaderboard's results) of paper-plant scenarios stay as they were.
+            "limits": {k: v for k, v in _lists(dataclasses.asdict(self.limits)).items() if v != []},
+            **({"plant": self.plant} if self.plant != "paper" else {}),
             "obstacles": [_obstacle_to_dict(o) for o in self.obstacles],
         }
 
@@ -171,7 +199,7 @@ class Scenario:
         """Build a scenario from the TOML table layout; unknown keys are errors."""
         top = [
             "name", "description", "horizon", "time_step", "switch_interval", "start",
-            "goal", "weights", "arm", "controller", "vsdm", "limits", "obstacles",
+            "goal", "weights", "arm", "controller", "vsdm", "limits", "obstacles", "plant",
         ]  # fmt: skip
         _check_keys(source, data, top)
         for key in ("name", "arm", "controller", "start", "goal", "weights"):
@@ -209,6 +237,7 @@ class Scenario:
             start=data["start"],
             goal=data["goal"],
             weights=data["weights"],
+            plant=data.get("plant", "paper"),
             **kwargs,
         )
 

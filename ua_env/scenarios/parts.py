@@ -415,6 +415,9 @@ class Limits:
         max_angle_error: an angle error ``|q_i - q_d,i(t)|`` above this [rad] ends the
             rollout as "diverged".
         sensing_range: obstacle features in the observation are clipped to this [m].
+        torque: the physical plant's motor torque limits [N m], one per actuated joint,
+            each > 0: a motor's torque saturates at +-limit. Empty (the default) means
+            none. Only the physical plant has motors (``Scenario.plant``).
 
     Together with the cost weights they bound the cost of one step of any rollout that is
     still running, which is what the failure penalty charges (see ``ua_env.physics.outcome``).
@@ -423,8 +426,13 @@ class Limits:
     max_speed: float = 50.0
     max_angle_error: float = 2.0 * math.pi
     sensing_range: float = 1.0
+    torque: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
+        torque = _floats("limits.torque", self.torque)
+        for i, limit in enumerate(torque):
+            _positive(f"limits.torque[{i}]", limit)
+        object.__setattr__(self, "torque", torque)
         object.__setattr__(self, "max_speed", _positive("limits.max_speed", self.max_speed))
         object.__setattr__(
             self, "max_angle_error", _positive("limits.max_angle_error", self.max_angle_error)
