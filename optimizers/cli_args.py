@@ -9,7 +9,32 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ["non_negative_int", "positive_float", "positive_int"]
+__all__ = [
+    "DefaultsHelpFormatter",
+    "OneLineErrorParser",
+    "non_negative_int",
+    "positive_float",
+    "positive_int",
+]
+
+
+class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """``--help`` with each option's default, ``(default: 100)``, except where there is
+    nothing to show: flags (default ``False``) and options whose default the help text
+    itself describes (default ``None``)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
+
+
+class OneLineErrorParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line, ``prog: error: message``, exit 2,
+    without the usage block argparse prints first (``--help`` still shows the usage)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def _integer(text: str, what: str) -> int:

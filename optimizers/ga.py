@@ -119,13 +119,21 @@ def _seed_fingerprint(rng: random.Random) -> str:
 # -- the solver -------------------------------------------------------------------------
 
 
+#: The largest population and number of generations the GA accepts: far beyond any useful
+#: run (the paper's is 100 x 300), small enough that a typo (``--pop 100000000000``) is
+#: refused at once instead of filling the memory or running for days.
+MAX_POPULATION = 100_000
+MAX_GENERATIONS = 1_000_000
+
+
 @register_solver
 class GeneticAlgorithm(Solver):
     """The paper's GA (population 100, 300 generations) with DEAP.
 
     Args:
-        population: individuals per generation (the paper: 100).
-        generations: generations to run (the paper: 300). With ``solve(budget=...)`` the
+        population: individuals per generation (the paper: 100); more than ``elites``, at
+            most :data:`MAX_POPULATION`.
+        generations: generations to run (the paper: 300), at most :data:`MAX_GENERATIONS`. With ``solve(budget=...)`` the
             run also stops when the budget cannot pay for another generation.
         crossover_rate: probability that a pair of neighbours is crossed over.
         mutation_rate: probability that an individual is mutated.
@@ -158,14 +166,19 @@ class GeneticAlgorithm(Solver):
         resume: bool = False,
         on_generation=None,
     ):
-        for label, value, low in (
-            ("population", population, 2),
-            ("generations", generations, 1),
-            ("tournament_size", tournament_size, 1),
-            ("checkpoint_every", checkpoint_every, 1),
+        for label, value, low, high in (
+            ("population", population, 2, MAX_POPULATION),
+            ("generations", generations, 1, MAX_GENERATIONS),
+            ("tournament_size", tournament_size, 1, None),
+            ("checkpoint_every", checkpoint_every, 1, None),
         ):
-            check_int(label, value, minimum=low)
-        check_int("elites", elites, minimum=0, maximum=population - 1)
+            check_int(label, value, minimum=low, maximum=high)
+        check_int("elites", elites, minimum=0)
+        if elites >= population:
+            raise ValueError(
+                f"population {population} leaves no room beside the {elites} elites: "
+                f"it must be at least {elites + 1}"
+            )
         for label, value in (("crossover_rate", crossover_rate), ("mutation_rate", mutation_rate)):
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"{label} must be a probability in [0, 1], got {value!r}")

@@ -11,24 +11,24 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from ua_env.scenarios.scenario import tomllib
+from ua_env.io.text_input import parse_toml, read_text_file
 
 __all__ = ["read_packaged_toml", "read_toml"]
 
 
 def _parse(text: str, source: str, error: type[Exception]) -> tuple[dict, str]:
-    try:
-        return tomllib.loads(text), source
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{source} is not valid TOML: {exc}") from None
+    return parse_toml(text, source, error=error), source
 
 
 def read_toml(path: str | Path, *, error: type[Exception] = ValueError) -> tuple[dict, str]:
     """The table of the file ``path`` and ``str(path)`` as its source label.
 
-    Text that is not TOML raises ``error`` (``ValueError`` by default) naming the file.
+    A file that cannot be read as UTF-8 text (a directory, a symlink loop, a non-UTF-8
+    byte) or text that is not TOML (or nests deeper than
+    :data:`ua_env.io.text_input.MAX_NESTING`) raises ``error`` (``ValueError`` by default)
+    naming the file; a missing file raises ``FileNotFoundError``.
     """
-    return _parse(Path(path).read_text(encoding="utf-8"), str(path), error)
+    return _parse(read_text_file(path, error=error), str(path), error)
 
 
 def read_packaged_toml(
@@ -44,6 +44,7 @@ def read_packaged_toml(
     packaged = resources.files("optimizers") / folder / f"{text_name}.toml"
     if packaged.is_file():
         return _parse(packaged.read_text(encoding="utf-8"), f"{what} {text_name!r}", error)
-    if not Path(name_or_path).is_file():
+    path = Path(name_or_path)
+    if not (path.exists() or path.is_symlink()):
         raise FileNotFoundError(f"no {what} named {text_name!r} and no such file")
     return read_toml(name_or_path, error=error)

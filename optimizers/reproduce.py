@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from optimizers.cli_args import DefaultsHelpFormatter, positive_int
 from optimizers.ga import GeneticAlgorithm
 from optimizers.results import PAPER_FINAL_ANGLES, package_versions
 from ua_env.io.atomic import atomic_write_text
@@ -196,14 +197,31 @@ def render_page(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="ua-reproduce", description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=5, help="seeds per method (default 5)")
-    parser.add_argument("--pop", type=int, default=100)
-    parser.add_argument("--gens", type=int, default=300)
-    parser.add_argument("--out", type=Path, default=Path("docs/reproduction.md"))
+    parser = argparse.ArgumentParser(
+        prog="ua-reproduce",
+        description="Regenerate docs/reproduction.md: the paper's GA experiment redone on the "
+        "paper scenario with the virtual spring-damper (VSDM) and without it (CTM), one run "
+        "per seed and method, with figures.",
+        formatter_class=DefaultsHelpFormatter,
+    )
+    parser.add_argument("--seeds", type=positive_int, default=5, help="seeds 0..S-1 per method")
+    parser.add_argument(
+        "--pop", type=positive_int, default=100, help="GA population (the paper: 100)"
+    )
+    parser.add_argument(
+        "--gens", type=positive_int, default=300, help="GA generations (the paper: 300)"
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("docs/reproduction.md"),
+        help="the Markdown page to write; its figures go to _static/reproduction/ beside it",
+    )
     args = parser.parse_args(argv)
-    if args.seeds < 1 or args.pop < 2 or args.gens < 1:
-        parser.error("--seeds and --gens must be >= 1 and --pop >= 2")
+    try:  # the GA's own limits (elites, MAX_POPULATION, ...), before any run starts
+        GeneticAlgorithm(population=args.pop, generations=args.gens)
+    except ValueError as exc:
+        parser.error(f"--pop/--gens: {exc}")
     load_scenario("paper")
     start = time.perf_counter()
     runs: dict[str, list[dict]] = {}

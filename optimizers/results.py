@@ -32,6 +32,7 @@ import numpy as np
 
 from ua_env.io.atomic import atomic_write_text
 from ua_env.io.checks import is_int
+from ua_env.io.text_input import parse_json, read_text_file
 from ua_env.rollouts.simulate import SimulationResult
 from ua_env.scenarios.scenario import Scenario, ScenarioError
 
@@ -169,19 +170,11 @@ def load_result(result_path: str | Path) -> tuple[Scenario, np.ndarray, bool, di
     from ua_env.rollouts.simulate import validate_sequence
 
     path = Path(result_path)
-    if not path.is_file():
-        what = "is a directory, not a result file" if path.is_dir() else "does not exist"
-        raise ResultFileError(f"result file '{path}' {what}")
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ResultFileError(f"cannot read result file '{path}': {exc}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ResultFileError(
-            f"'{path}' is not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
-        ) from None
+        text = read_text_file(path, what="result file", error=ResultFileError)
+    except FileNotFoundError as exc:
+        raise ResultFileError(str(exc)) from None
+    data = parse_json(text, f"'{path}'", error=ResultFileError)
     if not isinstance(data, dict):
         raise ResultFileError(f"'{path}' must hold a JSON object, got a {type(data).__name__}")
     missing = [key for key in ("scenario", "virtual_force", "best") if key not in data]

@@ -19,13 +19,23 @@ __all__ = ["add_run_options", "check_run_options"]
 
 def add_run_options(parser: argparse.ArgumentParser, *, resume_help: str) -> None:
     """Add the shared options to ``parser`` (``resume_help`` says what a resume continues)."""
-    parser.add_argument("--seed", type=non_negative_int, default=0)
+    parser.add_argument(
+        "--seed",
+        type=non_negative_int,
+        default=0,
+        help="random seed: the same seed and arguments repeat a run exactly",
+    )
     parser.add_argument(
         "--no-virtual-force",
         action="store_true",
         help="switch the virtual spring-damper off: the paper's CTM comparison",
     )
-    parser.add_argument("--out", type=Path, default=None, help="output folder")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: runs/<kind>-<scenario>[-ctm]-seed<seed>)",
+    )
     parser.add_argument("--resume", action="store_true", help=resume_help)
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")

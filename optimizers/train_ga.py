@@ -17,8 +17,8 @@ import sys
 import time
 from pathlib import Path
 
-from optimizers.cli_args import positive_int
-from optimizers.ga import CheckpointMismatch, GeneticAlgorithm
+from optimizers.cli_args import DefaultsHelpFormatter, positive_int
+from optimizers.ga import MAX_GENERATIONS, MAX_POPULATION, CheckpointMismatch, GeneticAlgorithm
 from optimizers.results import RunOutput, write_csv
 from optimizers.run_options import add_run_options, check_run_options
 
@@ -29,11 +29,28 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ua-train-ga",
         description="Find the best PSC switching sequence with the paper's genetic algorithm.",
+        formatter_class=DefaultsHelpFormatter,
     )
     parser.add_argument("--scenario", default="paper", help="built-in name or TOML path")
-    parser.add_argument("--pop", type=positive_int, default=100, help="population (paper: 100)")
-    parser.add_argument("--gens", type=positive_int, default=300, help="generations (paper: 300)")
-    parser.add_argument("--checkpoint-every", type=positive_int, default=10, metavar="GENS")
+    parser.add_argument(
+        "--pop",
+        type=positive_int,
+        default=100,
+        help=f"population (paper: 100; more than the 2 elites, at most {MAX_POPULATION:,})",
+    )
+    parser.add_argument(
+        "--gens",
+        type=positive_int,
+        default=300,
+        help=f"generations (paper: 300; at most {MAX_GENERATIONS:,})",
+    )
+    parser.add_argument(
+        "--checkpoint-every",
+        type=positive_int,
+        default=10,
+        metavar="GENS",
+        help="write OUT/checkpoint.pkl every GENS generations (what --resume continues from)",
+    )
     add_run_options(parser, resume_help="continue from the checkpoint")
     return parser
 
@@ -42,8 +59,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Parse and check the arguments; any problem exits with code 2 and a message."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.pop < 2:
-        parser.error(f"--pop must be at least 2, got {args.pop}")
+    try:  # the GA's own limits (room for the elites, MAX_POPULATION, ...), before any work
+        GeneticAlgorithm(population=args.pop, generations=args.gens)
+    except ValueError as exc:
+        parser.error(f"--pop/--gens: {exc}")
     check_run_options(parser, args, kind="ga", scenario=args.scenario)
     return args
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -11,7 +10,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from optimizers.cli_args import positive_int
+from optimizers.cli_args import OneLineErrorParser, positive_int
 from optimizers.leaderboard.backends import RAY_MISSING, BackendError, run_local, run_ray
 from optimizers.leaderboard.jobs import Job, JobKey, warm_up
 from optimizers.leaderboard.report import format_ranking, write_outputs
@@ -23,6 +22,7 @@ from optimizers.leaderboard.submission import (
 )
 from optimizers.registry import available_solvers, get_solver
 from optimizers.suite import DEFAULT_SUITE, Suite, load_suite
+from ua_env.io.text_input import parse_json
 from ua_env.scenarios.scenario import ScenarioError
 
 DEFAULT_BUDGET = 5_000
@@ -65,7 +65,7 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineErrorParser(
         prog="ua-leaderboard",
         description="Run every solver on the benchmark suite at an equal evaluation budget "
         "(or score a submission) and write the leaderboard.",
@@ -186,9 +186,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     settings: dict[str, Any] = {}
     if args.solver_settings is not None:
         try:
-            settings = json.loads(args.solver_settings)
-        except json.JSONDecodeError as exc:
-            parser.error(f"--solver-settings is not valid JSON: {exc}")
+            settings = parse_json(args.solver_settings, "--solver-settings")
+        except ValueError as exc:
+            parser.error(str(exc))
         if not isinstance(settings, dict) or not all(
             isinstance(v, dict) for v in settings.values()
         ):

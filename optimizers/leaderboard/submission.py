@@ -14,6 +14,7 @@ import numpy as np
 from optimizers.leaderboard.jobs import rollout_fields, scenario_digest
 from optimizers.registry import available_solvers
 from optimizers.suite import Suite
+from ua_env.io.text_input import parse_json, read_text_file
 from ua_env.rollouts.simulate import simulate, validate_sequence
 
 #: What a submission name may hold: it becomes a table cell and a plot label.
@@ -28,16 +29,16 @@ def load_submission(path: str | Path, suite: Suite) -> tuple[str, dict[str, np.n
     """Read and check a submission file: its name and its sequences by scenario id.
 
     Raises :class:`SubmissionError` naming the problem: no such file, not JSON, not an
-    object with exactly ``name`` and ``sequences``, a bad name, unknown scenario ids (all
+    object with exactly ``name`` and ``sequences`` (strict JSON:
+    :func:`ua_env.io.text_input.parse_json`, so a key given twice is an error), a bad name, unknown scenario ids (all
     of them named), or a sequence that :func:`ua_env.rollouts.simulate.validate_sequence` refuses.
     """
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        text = read_text_file(path, what="submission", error=SubmissionError)
     except FileNotFoundError:
         raise SubmissionError(f"{path}: no such file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise SubmissionError(f"{path} is not valid JSON: {exc}") from None
+    data = parse_json(text, str(path), error=SubmissionError)
     if not isinstance(data, dict):
         raise SubmissionError(f"{path}: expected a JSON object with 'name' and 'sequences'")
     unknown = sorted(set(data) - {"name", "sequences"})

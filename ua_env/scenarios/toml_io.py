@@ -15,6 +15,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 import tomli_w
 
 from ua_env.io.atomic import atomic_write_text
+from ua_env.io.text_input import parse_toml, read_text_file
 from ua_env.scenarios.definition import Scenario
 from ua_env.scenarios.parts import ScenarioError
 
@@ -44,19 +45,15 @@ def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
     if text_name in builtin_scenarios():
         resource = resources.files("ua_env") / "scenarios" / f"{text_name}.toml"
         text, source = resource.read_text(encoding="utf-8"), f"built-in scenario {text_name!r}"
-    elif path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise FileNotFoundError(f"scenario file {str(path)!r} does not exist")
-        text, source = path.read_text(encoding="utf-8"), str(path)
+    elif path.suffix == ".toml" or path.exists() or path.is_symlink():
+        text = read_text_file(path, what="scenario file", error=ScenarioError)
+        source = str(path)
     else:
         raise ScenarioError(
             f"unknown scenario {text_name!r}: not a built-in ({', '.join(builtin_scenarios())}) "
             "and not a .toml file"
         )
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source} is not valid TOML: {exc}") from None
+    data = parse_toml(text, source, error=ScenarioError)
     return Scenario.from_dict(data, source=source)
 
 
