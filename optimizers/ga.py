@@ -133,8 +133,9 @@ class GeneticAlgorithm(Solver):
     Args:
         population: individuals per generation (the paper: 100); more than ``elites``, at
             most :data:`MAX_POPULATION`.
-        generations: generations to run (the paper: 300), at most :data:`MAX_GENERATIONS`. With ``solve(budget=...)`` the
-            run also stops when the budget cannot pay for another generation.
+        generations: generations to run (the paper: 300), at most :data:`MAX_GENERATIONS`.
+            With ``solve(budget=...)`` the run also stops when the budget cannot pay for
+            another generation.
         crossover_rate: probability that a pair of neighbours is crossed over.
         mutation_rate: probability that an individual is mutated.
         gene_mutation_rate: per-gene redraw probability of a mutation; None means 2 / K.
