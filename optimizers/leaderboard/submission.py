@@ -31,7 +31,8 @@ def load_submission(path: str | Path, suite: Suite) -> tuple[str, dict[str, np.n
     Raises :class:`SubmissionError` naming the problem: no such file, not JSON, not an
     object with exactly ``name`` and ``sequences`` (strict JSON:
     :func:`ua_env.io.text_input.parse_json`, so a key given twice is an error), a bad name,
-    unknown scenario ids (all of them named), or a sequence that :func:`ua_env.rollouts.simulate.validate_sequence` refuses.
+    unknown scenario ids (all of them named), or a sequence that
+    :func:`ua_env.rollouts.simulate.validate_sequence` refuses.
     """
     path = Path(path)
     try:
