@@ -241,7 +241,7 @@ class GeneticAlgorithm(Solver):
         """Score the individuals without a valid fitness, in one batch. Returns how many."""
         todo = [ind for ind in individuals if not ind.fitness.valid]
         if todo:
-            scores = problem.evaluate(np.array(todo, dtype=np.int64))
+            scores = problem.evaluate(np.asarray(todo))  # checked there: a float gene is an error
             for ind, score in zip(todo, scores, strict=True):
                 ind.fitness.values = (float(score),)
         return len(todo)

@@ -10,6 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ua_env.scenarios.bounds import check_obstacle_count, check_scenario_bounds
 from ua_env.scenarios.parts import (
     _SHAPE_NAMES,
     _SHAPES,
@@ -71,6 +72,8 @@ class Scenario:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ScenarioError(f"name must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.description, str):
+            raise ScenarioError(f"description must be a string, got {self.description!r}")
         if not isinstance(self.arm, Arm):
             raise ScenarioError(f"arm must be an Arm, got {type(self.arm).__name__}")
         n = self.arm.n_joints
@@ -115,6 +118,9 @@ class Scenario:
             for i in range(n, 2 * n):
                 if abs(state[i]) > self.limits.max_speed:
                     raise ScenarioError(f"{q_name}[{i}] exceeds limits.max_speed")
+        # --- the documented limits (steps, PSCs, obstacles, magnitudes): ua_env/scenarios/bounds.py
+        check_scenario_bounds(self)  # before the geometry check, which is work per obstacle
+        # ------------------------------------------------------------------------------------
         check_scenario_geometry(self)
 
     # Derived quantities -------------------------------------------------------------
@@ -196,6 +202,7 @@ class Scenario:
         raw_obstacles = data.get("obstacles", [])
         if not isinstance(raw_obstacles, list):
             raise ScenarioError("obstacles must be an array of tables ([[obstacles]])")
+        check_obstacle_count(len(raw_obstacles), f"{source} obstacles")  # before building them
         obstacles = tuple(_obstacle_from_dict(i, o) for i, o in enumerate(raw_obstacles))
         kwargs = {k: data[k] for k in ("horizon", "time_step", "switch_interval") if k in data}
         return cls(

@@ -9,6 +9,7 @@ raises :class:`ScenarioError` naming the offending field.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -20,6 +21,7 @@ __all__ = [
     "Circle",
     "Controller",
     "Limits",
+    "MAX_MAGNITUDE",
     "Motion",
     "Obstacle",
     "Polygon",
@@ -33,9 +35,29 @@ class ScenarioError(ValueError):
     """A scenario (or scenario file) is malformed or unphysical. The message names the field."""
 
 
+#: The largest size any number of a scenario may have, and that its derived quantities (the
+#: arm's inertia, the failure-score bound) may reach: see ``docs/scenario_format.md``,
+#: "Limits". Far beyond any physical arm; small enough that the products the dynamics and
+#: the cost form of two or three such numbers stay finite in double precision.
+MAX_MAGNITUDE = 1e100
+
+
 # --------------------------------------------------------------------------------------
 # Small validation helpers. They raise ScenarioError naming the offending field.
 # --------------------------------------------------------------------------------------
+
+
+def _number(name: str, value: Any) -> float:
+    """``value`` as a float if it is a real number (Python or numpy; not a bool, not a string)
+    that is finite and at most :data:`MAX_MAGNITUDE` in size; else an error naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ScenarioError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ScenarioError(f"{name} must be finite, got {value!r}")
+    if abs(v) > MAX_MAGNITUDE:
+        raise ScenarioError(f"{name} = {v:g} is beyond the limit of {MAX_MAGNITUDE:g} in size")
+    return v
 
 
 def _floats(name: str, values: Any, length: int | None = None) -> tuple[float, ...]:
@@ -45,16 +67,10 @@ def _floats(name: str, values: Any, length: int | None = None) -> tuple[float, .
         except TypeError:
             raise ScenarioError(f"{name} must be a list of numbers, got {values!r}") from None
     out = []
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            try:
-                v = float(v)  # numpy scalars
-            except (TypeError, ValueError):
-                raise ScenarioError(f"{name} must hold numbers, got {v!r}") from None
-        v = float(v)
-        if not math.isfinite(v):
-            raise ScenarioError(f"{name} must be finite, got {v!r}")
-        out.append(v)
+    for i, v in enumerate(values):
+        if isinstance(v, bool) or not isinstance(v, numbers.Real):
+            raise ScenarioError(f"{name} must hold numbers, got {v!r}")
+        out.append(_number(f"{name}[{i}]", v))
     if length is not None and len(out) != length:
         raise ScenarioError(f"{name} must have {length} entries, got {len(out)}")
     return tuple(out)
@@ -76,11 +92,8 @@ def _point(name: str, value: Any) -> tuple[float, float]:
 
 
 def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ScenarioError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+    v = _number(name, value)
+    if v < 0 or (v == 0 and not allow_zero):
         bound = "non-negative" if allow_zero else "positive"
         raise ScenarioError(f"{name} must be {bound} and finite, got {value!r}")
     return v
