@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import math
 import warnings
 from pathlib import Path
@@ -266,6 +268,13 @@ class UnderactuatedAvoidEnv(gym.Env):
 
     def _layout_seed_option(self, options: dict | None) -> int | None:
         """Check ``reset``'s options and return the layout seed they name, if any."""
+        if options is None:
+            return None
+        if not isinstance(options, Mapping):
+            raise TypeError(
+                f"reset options must be a dict (such as {{'layout_seed': 3}}) or None, "
+                f"got {options!r} of type {type(options).__name__}"
+            )
         if not options:
             return None
         unknown = sorted(set(options) - {"layout_seed"})

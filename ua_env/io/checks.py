@@ -1,4 +1,5 @@
-"""Checks for values a user hands us: one place for "an integer, not a bool, in range".
+"""Checks for values a user hands us: one place for "an integer, not a bool, in range" and
+for "a bool, not anything truthy".
 
 ``True`` is an ``int`` in Python, so ``isinstance(x, int)`` lets ``horizon=True`` through as 1;
 numpy integers are not ``int``. :func:`check_int` accepts Python and numpy integers, rejects
@@ -11,12 +12,23 @@ import numbers
 
 import numpy as np
 
-__all__ = ["check_int", "is_int"]
+__all__ = ["check_bool", "check_int", "is_int"]
 
 
 def is_int(value: object) -> bool:
     """True for a Python or numpy integer that is not a bool."""
     return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+
+
+def check_bool(name: str, value: object, *, error: type[Exception] = TypeError) -> bool:
+    """Return ``value`` as a ``bool`` if it is one (Python or numpy), else raise ``error``.
+
+    For switches such as ``virtual_force``: ``bool("no")`` is ``True``, so a string, a
+    number or ``None`` must be refused rather than converted.
+    """
+    if not isinstance(value, bool | np.bool_):
+        raise error(f"{name} must be True or False, got {value!r} of type {type(value).__name__}")
+    return bool(value)
 
 
 def check_int(

@@ -22,7 +22,8 @@ import numba
 import numpy as np
 from numba import prange
 
-from ua_env.io.checks import check_int
+from ua_env.io.checks import check_bool, check_int
+from ua_env.io.memory import check_allocation
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import advance, reported_clearance, rollout
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
@@ -132,14 +133,28 @@ def simulate_batch(
     Runs in compiled code over all numba threads and releases the GIL. Row b equals
     ``ua_env.simulate(scenario, sequences[b], virtual_force=...)``.
 
+    ``virtual_force`` and ``trajectories`` must be bools (``TypeError`` otherwise). A
+    request whose arrays would take more than half the available memory (say
+    ``trajectories=True`` on 10^6 rows: 4 bytes x rows x (N + 1) x 2n) raises
+    :class:`ua_env.io.memory.ResourceLimitError` (a ``ValueError``) naming the size, before
+    anything is allocated.
+
     >>> import numpy as np
     >>> result = simulate_batch("paper", np.full((4, 20), 2))
     >>> result.outcome_counts()["completed"]
     4
     """
+    check_bool("virtual_force", virtual_force)
+    check_bool("trajectories", trajectories)
     scenario, model = model_for(scenario)
     seqs = validate_sequences(sequences, model.n_intervals, model.psc_controlled.shape[0])
     rows, n2 = seqs.shape[0], 2 * model.n
+    # The result arrays (8 bytes a number), and the float32 trajectories if asked for.
+    recorded = 4 * rows * (model.n_steps + 1) * n2 if trajectories else 0
+    check_allocation(
+        f"simulate_batch of {rows:,} rows" + (" with trajectories" if trajectories else ""),
+        8 * rows * (n2 + 5) + recorded,
+    )
     status = np.zeros(rows, dtype=np.int64)
     energy = np.zeros(rows)
     steps = np.zeros(rows, dtype=np.int64)
@@ -252,8 +267,10 @@ def advance_states(
 
     One state and several PSCs broadcast, as above: the state is repeated for each PSC.
     Raises ``ValueError`` for a wrong shape, a non-finite state, an interval outside
-    ``0 .. K-1`` or a PSC index out of range.
+    ``0 .. K-1`` or a PSC index out of range; ``TypeError`` for a ``virtual_force`` that
+    is not a bool.
     """
+    check_bool("virtual_force", virtual_force)
     scenario, model = model_for(scenario)
     n2, k, p = 2 * model.n, model.n_intervals, model.psc_controlled.shape[0]
     x = np.asarray(states, dtype=np.float64)

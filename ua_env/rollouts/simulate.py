@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ua_env.io.checks import check_bool
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import reported_clearance, rollout
 from ua_env.physics.model import make_workspace, model_for
@@ -130,12 +131,13 @@ def simulate(
         scenario: a :class:`~ua_env.scenarios.scenario.Scenario`, a built-in name or a TOML path.
         sequence: K integer PSC indices (K = ``scenario.n_intervals``).
         virtual_force: ``False`` switches the VSDM force off (the paper's CTM comparison);
-            collisions still end the rollout.
+            collisions still end the rollout. A bool: anything else is a ``TypeError``.
 
     >>> result = simulate("paper", [2] * 20)
     >>> result.outcome.label, result.steps
     ('completed', 1000)
     """
+    check_bool("virtual_force", virtual_force)
     scenario, model = model_for(scenario)
     seq = validate_sequence(sequence, model.n_intervals, model.psc_controlled.shape[0])
     ws = make_workspace(model)
