@@ -18,7 +18,10 @@ Options:
     draw every K-th RK4 step (default 5: with h = 0.01 s and 20 fps the animation runs at
     real time); the final state is always drawn.
 ``--size PX``
-    width and height of the square frames in pixels (default 400).
+    width and height of the square frames in pixels (default 400, at most 4096).
+
+At most 10,000 frames are drawn (raise ``--every`` for a longer rollout), and the frames
+must fit in half the memory available: both are checked before any work starts.
 
 What ``result.json`` must hold (other keys are ignored)::
 
@@ -53,6 +56,7 @@ from typing import Any
 from optimizers.cli_args import positive_float, positive_int
 from optimizers.results import ResultFileError, load_result
 from ua_env.io.checks import check_int
+from ua_env.io.memory import ResourceLimitError, check_allocation
 
 __all__ = ["ReplayError", "load_result", "main", "replay"]
 
@@ -61,6 +65,10 @@ ReplayError = ResultFileError
 
 PROG = "ua-replay"
 DEFAULT_NAME = "replay.gif"
+#: The largest frame side [px], and the most frames, of an animation: a GIF viewer shows
+#: neither more, and every frame is held in memory (3 bytes a pixel) before it is written.
+MAX_SIZE = 4096
+MAX_FRAMES = 10_000
 
 
 def _check_reproduced(result: Any, best: dict[str, Any]) -> list[str]:
@@ -101,7 +109,10 @@ def replay(
 
     Raises:
         ReplayError: the result file cannot be replayed (see :func:`load_result`).
-        ValueError: ``fps``, ``every`` or ``size`` is not positive.
+        ValueError: ``fps``, ``every`` or ``size`` is not positive, or ``size`` is above
+            :data:`MAX_SIZE`.
+        ResourceLimitError: more than :data:`MAX_FRAMES` frames, or frames that would take
+            more than half the available memory (a ``ValueError`` too).
         gymnasium.error.DependencyNotInstalled: pygame or imageio is missing.
     """
     path, _result, _frames, _warnings = _replay(result_path, out_path, fps, every, size)
@@ -117,8 +128,9 @@ def _replay(
     if not fps > 0:
         raise ValueError(f"fps must be positive, got {fps!r}")
     check_int("every", every, minimum=1)
-    check_int("size", size, minimum=1)
+    check_int("size", size, minimum=1, maximum=MAX_SIZE)
     scenario, sequence, virtual_force, best = load_result(result_path)
+    _check_frames(scenario.n_steps, every, size)
     result = simulate(scenario, sequence, virtual_force=virtual_force)
     frames = render_frames(scenario, result.states, every=every, size=(size, size))
     out = Path(result_path).with_name(DEFAULT_NAME) if out_path is None else Path(out_path)
@@ -126,6 +138,17 @@ def _replay(
         out.parent.mkdir(parents=True, exist_ok=True)
     save_animation(frames, out, fps=fps)
     return out, result, len(frames), _check_reproduced(result, best)
+
+
+def _check_frames(n_steps: int, every: int, size: int) -> None:
+    """Refuse an animation beyond :data:`MAX_FRAMES` or the memory, before any work."""
+    frames = -(-n_steps // every) + 1  # every K-th state, and the last one
+    if frames > MAX_FRAMES:
+        raise ResourceLimitError(
+            f"the rollout has {n_steps:,} steps: --every {every} draws {frames:,} frames, at "
+            f"most {MAX_FRAMES:,} are allowed; raise --every to {-(-n_steps // (MAX_FRAMES - 1))}"
+        )
+    check_allocation(f"{frames:,} frames of {size}x{size} px", 3.0 * frames * size * size)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -156,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=positive_int,
         default=400,
         metavar="PX",
-        help="frame width and height in pixels (default: 400)",
+        help=f"frame width and height in pixels (default: 400, at most {MAX_SIZE})",
     )
     return parser
 
@@ -170,12 +193,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     """The ``ua-replay`` command. Returns 0; exits with status 2 (bad input) or 1."""
     from gymnasium.error import DependencyNotInstalled
 
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.size > MAX_SIZE:
+        parser.error(f"--size must be at most {MAX_SIZE} px, got {args.size}")
     try:
         out, result, n_frames, warnings = _replay(
             args.result, args.out, args.fps, args.every, args.size
         )
-    except ReplayError as exc:
+    except (ReplayError, ResourceLimitError) as exc:
         raise _fail(str(exc), 2) from None
     except DependencyNotInstalled as exc:
         raise _fail(str(exc), 1) from None

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import math
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 
 import gymnasium as gym
