@@ -194,7 +194,9 @@ def write_plot(
     ax.set_yscale("log")
     ax.set_xticks(range(len(scenarios)), scenarios, rotation=45, ha="right")
     ax.set_ylabel("mean score / best mean score")
-    ax.set_title("Leaderboard: score relative to the best solver per scenario (lower is better)")
+    # A figure title (not an axes title, centred over the axes and cut off at the figure's
+    # edge when the legend takes the right side): the constrained layout makes room for it.
+    fig.suptitle("Leaderboard: score relative to the best solver per scenario\n(lower is better)")
     ax.grid(True, axis="y", which="major", alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
     atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
