@@ -159,8 +159,11 @@ def plot_convergence(
 
 
 def plot_eval_curve(rows: list[dict], path: Path, *, title: str = "") -> Path:
-    """Score of the deterministic policy (and success rate, if it varies) against steps."""
-    figure = _new_figure((7, 4), dpi=DPI, layout=None)
+    """Score of the deterministic policy (and success rate, if it varies) against steps.
+
+    One legend for both axes, below the plot, where it covers no line.
+    """
+    figure = _new_figure((7, 4.4), dpi=DPI, layout="constrained")
     axes = figure.add_subplot(1, 1, 1)
     steps = [r["timesteps"] for r in rows]
     axes.plot(steps, [r["mean_score"] for r in rows], marker="o", ms=3, label="evaluation")
@@ -169,6 +172,7 @@ def plot_eval_curve(rows: list[dict], path: Path, *, title: str = "") -> Path:
     axes.set_xlabel("training env steps (switching intervals)")
     axes.set_ylabel("mean penalised score (E if completed)")
     axes.grid(True, which="both", alpha=0.3)
+    handles, labels = axes.get_legend_handles_labels()
     rates = [r["success_rate"] for r in rows if not math.isnan(r["success_rate"])]
     if rates:
         twin = axes.twinx()
@@ -177,11 +181,12 @@ def plot_eval_curve(rows: list[dict], path: Path, *, title: str = "") -> Path:
             [r["success_rate"] for r in rows],
             color="tab:green",
             alpha=0.6,
-            label="success rate",
+            label="success rate (right axis)",
         )
         twin.set_ylabel("success rate")
         twin.set_ylim(-0.05, 1.05)
-    axes.legend(loc="upper right")
+        more_handles, more_labels = twin.get_legend_handles_labels()
+        handles, labels = handles + more_handles, labels + more_labels
+    figure.legend(handles, labels, loc="outside lower center", ncols=len(handles), frameon=False)
     axes.set_title(title or "PPO evaluations")
-    figure.tight_layout()
     return save_png(figure, path)

@@ -147,20 +147,31 @@ class SaveBest(BaseCallback):
 
 
 class TqdmProgress(BaseCallback):
-    """A tqdm bar of env steps, for when SB3's own (which needs rich) is unavailable. Shown
-    on a terminal only (``disable=None``)."""
+    """A tqdm bar of env steps on stderr (stdout keeps the summary lines), shown on a
+    terminal only (``disable=None``).
+
+    PPO collects whole rollouts of ``n_steps`` x ``n_envs`` steps, so a run stops at the
+    first multiple of that at or past its target: the bar's total is that number, which
+    the bar reaches, not the target it would run past ("20,480/20,000").
+    """
 
     def _on_training_start(self) -> None:
+        import sys
+
         from tqdm.auto import tqdm
 
-        total = self.locals["total_timesteps"]
+        start = int(self.model.num_timesteps)
+        total = int(self.locals["total_timesteps"])
+        chunk = int(getattr(self.model, "n_steps", 1)) * int(getattr(self.model, "n_envs", 1))
+        rollouts = -(-(total - start) // chunk) if chunk > 0 else 0
         self.bar = tqdm(
-            total=total,
-            initial=self.model.num_timesteps,
+            total=start + rollouts * chunk if chunk > 0 else total,
+            initial=start,
             unit="step",
             desc="PPO",
             mininterval=0.5,
             disable=None,
+            file=sys.stderr,
         )
 
     def _on_step(self) -> bool:

@@ -167,7 +167,7 @@ def train(
             arguments raises :class:`RunMismatch`; no checkpoint: a fresh start.
         virtual_force: the VSDM on (default) or off.
         episode_budget: stop before more than this many episodes would have started.
-        progress_bar: SB3's bar if tqdm and rich are installed, else a tqdm bar.
+        progress_bar: a tqdm bar of env steps on stderr (if tqdm is installed).
         threads: torch and numba threads while training (see :func:`limited_threads`).
         verbose: SB3's verbosity.
     """
@@ -375,11 +375,12 @@ def _restore_evaluations(eval_callback, state: dict, out: Path) -> None:
 
 
 def _progress_bar(spec: RunSpec, callbacks: list) -> bool:
-    """Whether SB3 draws its bar (it needs rich and tqdm); else a tqdm bar of our own."""
-    sb3_bar = spec.progress_bar and find_spec("rich") is not None and find_spec("tqdm") is not None
-    if spec.progress_bar and not sb3_bar and find_spec("tqdm") is not None:
+    """Add our tqdm bar (on stderr, its total the steps the run will reach) if asked for;
+    returns False: SB3's own bar (rich, on stdout, its total the target, which PPO's whole
+    rollouts overshoot) is never used."""
+    if spec.progress_bar and find_spec("tqdm") is not None:
         callbacks.append(TqdmProgress())
-    return sb3_bar
+    return False
 
 
 def _learn(model, spec: RunSpec, callbacks: list, *, fresh: bool, sb3_bar: bool) -> None:

@@ -101,6 +101,26 @@ def _draw_psc_strip(ax: Axes, result: SimulationResult) -> None:
     )
 
 
+#: How opaque the dashed goal lines of :func:`plot_joint_angles` are, in the plot and legend.
+GOAL_ALPHA = 0.8
+
+
+def _goal_handle(n: int) -> tuple:
+    """Legend handle of the goals q_d,i: n short dashed lines in the joints' colours."""
+    from matplotlib.lines import Line2D
+
+    return tuple(
+        Line2D([], [], color=_joint_colour(i), lw=1.0, ls="--", alpha=GOAL_ALPHA)
+        for i in range(n)
+    )
+
+
+def _tuple_handler() -> Any:
+    from matplotlib.legend_handler import HandlerTuple
+
+    return HandlerTuple(ndivide=None, pad=0.3)
+
+
 def _side_legend(ax: Axes, *, title: str | None = None, **options: Any) -> None:
     """The legend of ``ax`` outside it, top right, unframed: the figures' one legend style.
 
@@ -196,8 +216,7 @@ def plot_joint_angles(
             lw=1.8,
             label=f"{_joint_name(scenario, i)}: final {final[i]:.3f}",
         )
-        angles.axhline(goal[i], color=colour, lw=1.0, ls="--", alpha=0.8)
-    angles.plot([], [], color="#808080", lw=1.0, ls="--", label="goal $q_{d,i}$")
+        angles.axhline(goal[i], color=colour, lw=1.0, ls="--", alpha=GOAL_ALPHA)
     markers = ("D", "s", "^", "v", "P", "X")
     for k, (label, values) in enumerate(references.items()):
         marker = markers[k % len(markers)]
@@ -227,7 +246,18 @@ def plot_joint_angles(
     _mark_switches(angles, result, label=True)
     angles.set_ylabel("joint angle [rad]")
     angles.grid(True, color="#ececec", lw=0.6)
-    _side_legend(angles, title="final angles [rad]")
+    handles, labels = angles.get_legend_handles_labels()
+    # The goal's legend entry as the plot draws the goals: a dashed line in each joint's
+    # colour, side by side (one grey line would stand for lines that are not grey).
+    handles.insert(n, _goal_handle(n))
+    labels.insert(n, "goal $q_{d,i}$")
+    _side_legend(
+        angles,
+        title="final angles [rad]",
+        handles=handles,
+        labels=labels,
+        handler_map={tuple: _tuple_handler()},
+    )
 
     active = scenario.arm.active
     for column, i in enumerate(active):
