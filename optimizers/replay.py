@@ -3,7 +3,8 @@
 The GA trainer writes its best PSC sequence together with the scenario it was found on.
 ``ua-replay`` re-simulates that sequence with :func:`ua_env.simulate` (the same compiled
 code the trainer ran, so the rollout is the same to the last bit), draws it with
-:func:`ua_env.viz.render.render_frames` and writes a looping GIF::
+:func:`ua_env.viz.render.render_frames` (each frame shows the time, the active PSC and the
+energy E spent so far) and writes a looping GIF::
 
     ua-replay runs/paper/result.json                      # -> runs/paper/replay.gif
     ua-replay result.json --out best.gif --fps 25 --every 4 --size 500
@@ -123,7 +124,7 @@ def _replay(
     result_path: str | Path, out_path: str | Path | None, fps: float, every: int, size: int
 ) -> tuple[Path, Any, int, list[str]]:
     from ua_env.rollouts.simulate import simulate
-    from ua_env.viz.render import render_frames, save_animation
+    from ua_env.viz.render import render_frames, save_animation, status_lines
 
     if not fps > 0:
         raise ValueError(f"fps must be positive, got {fps!r}")
@@ -132,7 +133,9 @@ def _replay(
     scenario, sequence, virtual_force, best = load_result(result_path)
     _check_frames(scenario.n_steps, every, size)
     result = simulate(scenario, sequence, virtual_force=virtual_force)
-    frames = render_frames(scenario, result.states, every=every, size=(size, size))
+    frames = render_frames(
+        scenario, result.states, every=every, size=(size, size), status=status_lines(result)
+    )
     out = Path(result_path).with_name(DEFAULT_NAME) if out_path is None else Path(out_path)
     if out.parent != Path():
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -88,6 +88,33 @@ class SimulationResult:
     def completed(self) -> bool:
         return self.outcome is Outcome.COMPLETED
 
+    def running_energy(self) -> np.ndarray:
+        """The energy E of eq. (21) spent up to each recorded state, shape (steps + 1,):
+        0 at the start, :attr:`energy` (to rounding) at the end. For animations.
+
+        The step cost is the engine's (``ua_env/physics/integrator.py``, ``advance``):
+        e^T W e with e = x_k - x_d(t_k), the desired motion from the same compiled
+        ``desired_motion_into``, summed in the same order.
+        """
+        from ua_env.physics.controllers import desired_motion_into
+
+        _, model = model_for(self.scenario)
+        n, h, w = model.n, model.time_step, model.weights
+        q_des, qd_des, qdd_des = np.zeros(n), np.zeros(n), np.zeros(n)
+        energy = np.zeros(self.steps + 1)
+        total = 0.0
+        for k in range(1, self.steps + 1):
+            desired_motion_into(model, k * h, q_des, qd_des, qdd_des)
+            x = self.states[k]
+            cost = 0.0
+            for i in range(n):
+                eq = float(x[i] - q_des[i])
+                ev = float(x[n + i] - qd_des[i])
+                cost += float(w[i]) * eq * eq + float(w[n + i]) * ev * ev
+            total += cost
+            energy[k] = total
+        return energy
+
     def summary(self) -> str:
         """A few human-readable lines."""
         angles = ", ".join(f"{a:.4f}" for a in self.final_angles)

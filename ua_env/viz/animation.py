@@ -16,9 +16,10 @@ from ua_env.io.checks import check_int
 from ua_env.viz.arm_renderer import ArmRenderer
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
+    from ua_env.rollouts.simulate import SimulationResult
     from ua_env.scenarios.definition import Scenario
 
-__all__ = ["render_frames", "save_animation"]
+__all__ = ["render_frames", "save_animation", "status_lines"]
 
 
 def render_frames(
@@ -28,6 +29,7 @@ def render_frames(
     every: int = 5,
     size: tuple[int, int] = (400, 400),
     time_step: float | None = None,
+    status: Sequence[str] | None = None,
 ) -> list[np.ndarray]:
     """Animation frames of a whole trajectory, one every ``every`` RK4 steps.
 
@@ -38,6 +40,8 @@ def render_frames(
             animation ends on the final state.
         size: frame size (width, height) in pixels.
         time_step: seconds between rows; defaults to ``scenario.time_step``.
+        status: one line of text per row of ``states`` (say the active PSC and the
+            running E, as :func:`status_lines` makes them), drawn under the time.
 
     Returns:
         A list of uint8 arrays of shape (height, width, 3); each frame shows the tip's path
@@ -48,6 +52,10 @@ def render_frames(
     if states.ndim != 2 or states.shape[0] == 0:
         raise ValueError(f"states must have shape (N + 1, 2n), got {states.shape}")
     dt = scenario.time_step if time_step is None else float(time_step)
+    if status is not None and len(status) != states.shape[0]:
+        raise ValueError(
+            f"status must have one line per row of states ({states.shape[0]}), got {len(status)}"
+        )
     rows = list(range(0, states.shape[0], every))
     if rows[-1] != states.shape[0] - 1:
         rows.append(states.shape[0] - 1)
@@ -55,12 +63,23 @@ def render_frames(
     try:
         frames = []
         for k in rows:
-            frame = renderer.render(states[: k + 1], k * dt)
+            frame = renderer.render(states[: k + 1], k * dt, status=status[k] if status else "")
             assert frame is not None
             frames.append(frame)
         return frames
     finally:
         renderer.close()
+
+
+def status_lines(result: SimulationResult) -> list[str]:
+    """One line per recorded state of a rollout: the PSC that drives the arm from it and the
+    energy E spent up to it (:meth:`~ua_env.rollouts.simulate.SimulationResult.running_energy`),
+    ``"PSC 2   E = 1.234e+05"``; the last line gives the outcome instead of a PSC."""
+    energy = result.running_energy()
+    controllers = np.asarray(result.controllers)
+    lines = [f"PSC {int(controllers[k])}   E = {energy[k]:.4g}" for k in range(result.steps)]
+    lines.append(f"{result.outcome.label}   E = {energy[result.steps]:.4g}")
+    return lines
 
 
 def save_animation(frames: Sequence[np.ndarray], path: str | Path, fps: float = 20) -> Path:

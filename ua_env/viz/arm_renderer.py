@@ -161,7 +161,9 @@ class ArmRenderer:
     # ------------------------------------------------------------------------------
     # Public API
     # ------------------------------------------------------------------------------
-    def render(self, trajectory: np.ndarray, time: float, fps: float = 20) -> np.ndarray | None:
+    def render(
+        self, trajectory: np.ndarray, time: float, fps: float = 20, status: str = ""
+    ) -> np.ndarray | None:
         """Draw the last state of ``trajectory`` at ``time`` and return or show the frame.
 
         Args:
@@ -170,6 +172,7 @@ class ArmRenderer:
                 not used. The last row is the arm drawn, the tip's path runs over all rows.
             time: the time of the last row [s]; the obstacles are drawn where they are then.
             fps: in ``"human"`` mode, the frame rate to keep (the call sleeps as needed).
+            status: a line drawn under the time, top left (``"PSC 2   E = 1234"``).
 
         Returns:
             ``"rgb_array"``: the frame, shape (height, width, 3), dtype uint8.
@@ -188,7 +191,7 @@ class ArmRenderer:
         if not finite.all():
             # A diverged rollout: draw what is finite rather than fail mid-episode.
             angles = angles[finite] if finite.any() else np.zeros((1, self._n))
-        self._draw_frame(angles, float(time))
+        self._draw_frame(angles, float(time), str(status))
         if self.mode == "human":
             self._show(fps)
             return None
@@ -205,7 +208,7 @@ class ArmRenderer:
     # ------------------------------------------------------------------------------
     # Drawing
     # ------------------------------------------------------------------------------
-    def _draw_frame(self, angles: np.ndarray, time: float) -> None:
+    def _draw_frame(self, angles: np.ndarray, time: float, status: str = "") -> None:
         canvas = self._canvas
         canvas.blit(self._background, (0, 0))
         if self.scenario.obstacles:
@@ -214,7 +217,7 @@ class ArmRenderer:
             self._draw_obstacle(obstacle, time)
         self._draw_trail(angles)
         self._draw_arm(self._dynamics.joint_positions(angles[-1]))
-        self._draw_labels(time)
+        self._draw_labels(time, status)
 
     def _draw_background(self) -> pygame.Surface:
         """The static part of every frame: background, grid, axes, reach circle, goal."""
@@ -402,13 +405,16 @@ class ArmRenderer:
         else:
             self._disc(surface, x, y, radius, COLORS["active_joint"], aa=True)
 
-    def _draw_labels(self, time: float) -> None:
+    def _draw_labels(self, time: float, status: str = "") -> None:
         if self._font is None:
             return
         canvas = self._canvas
         margin = max(6, round(0.015 * min(self.size)))
         text = self._font.render(f"t = {time:.2f} s", True, COLORS["text"])
         canvas.blit(text, (margin, margin))
+        if status:
+            line = self._small_font.render(status, True, COLORS["text"])
+            canvas.blit(line, (margin, margin + text.get_height() + 2))
         name = self._small_font.render(self.scenario.name, True, COLORS["text_faint"])
         canvas.blit(name, (self.size[0] - margin - name.get_width(), margin))
         self._draw_legend(margin)

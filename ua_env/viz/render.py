@@ -37,7 +37,7 @@ import path.
 
 from __future__ import annotations
 
-from ua_env.viz.animation import render_frames, save_animation
+from ua_env.viz.animation import render_frames, save_animation, status_lines
 from ua_env.viz.arm_renderer import COLORS, ArmRenderer
 
-__all__ = ["COLORS", "ArmRenderer", "render_frames", "save_animation"]
+__all__ = ["COLORS", "ArmRenderer", "render_frames", "save_animation", "status_lines"]
