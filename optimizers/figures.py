@@ -163,6 +163,11 @@ def plot_eval_curve(rows: list[dict], path: Path, *, title: str = "") -> Path:
 
     One legend for both axes, below the plot, where it covers no line.
     """
+    return save_png(eval_curve_figure(rows, title=title), path)
+
+
+def eval_curve_figure(rows: list[dict], *, title: str = "") -> Figure:
+    """The figure :func:`plot_eval_curve` writes, not yet saved."""
     figure = _new_figure((7, 4.4), dpi=DPI, layout="constrained")
     axes = figure.add_subplot(1, 1, 1)
     steps = [r["timesteps"] for r in rows]
@@ -189,4 +194,4 @@ def plot_eval_curve(rows: list[dict], path: Path, *, title: str = "") -> Path:
         handles, labels = handles + more_handles, labels + more_labels
     figure.legend(handles, labels, loc="outside lower center", ncols=len(handles), frameon=False)
     axes.set_title(title or "PPO evaluations")
-    return save_png(figure, path)
+    return figure

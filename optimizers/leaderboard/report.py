@@ -5,13 +5,16 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from optimizers.leaderboard.jobs import canonical_json
 from optimizers.leaderboard.stats import aggregate, rank, suite_rows
 from optimizers.results import package_versions, write_csv, write_json
 from optimizers.suite import Suite
 from ua_env.io.atomic import atomic_write, atomic_write_text
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from matplotlib.figure import Figure
 
 
 def _seed_text(seeds: Iterable[int]) -> str:
@@ -168,6 +171,17 @@ def write_plot(
 
     Returns None (and writes nothing) without matplotlib, which is an optional dependency.
     """
+    fig = leaderboard_figure(aggregates, scenario_ids)
+    if fig is None:
+        return None
+    atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
+    return path
+
+
+def leaderboard_figure(
+    aggregates: Sequence[Mapping[str, Any]], scenario_ids: Sequence[str]
+) -> Figure | None:
+    """The figure :func:`write_plot` writes (None without matplotlib)."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -199,8 +213,7 @@ def write_plot(
     fig.suptitle("Leaderboard: score relative to the best solver per scenario\n(lower is better)")
     ax.grid(True, axis="y", which="major", alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
-    atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
-    return path
+    return fig
 
 
 def write_outputs(rows: Iterable[Mapping[str, Any]], suite: Suite, out: Path) -> dict[str, Any]:

@@ -28,6 +28,7 @@ from ua_env.viz.figure_common import (
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
     from ua_env.rollouts.simulate import SimulationResult
 
@@ -194,6 +195,16 @@ def plot_joint_angles(
         ImportError: matplotlib is not installed.
         ValueError: a ``reference`` entry does not have one angle per joint.
     """
+    return _save(joint_angles_figure(result, title=title, reference=reference), path, dpi)
+
+
+def joint_angles_figure(
+    result: SimulationResult,
+    *,
+    title: str | None = None,
+    reference: Mapping[str, Sequence[float]] | None = None,
+) -> Figure:
+    """The figure :func:`plot_joint_angles` writes, not yet saved (same arguments)."""
     scenario = result.scenario
     n = scenario.n_joints
     references = _check_reference(reference, n)
@@ -284,7 +295,7 @@ def plot_joint_angles(
             f"{result.max_angle_error:.3f} rad"
         )
     figure.suptitle(title, fontsize=11)
-    return _save(figure, path, dpi)
+    return figure
 
 
 def _check_reference(
