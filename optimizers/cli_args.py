@@ -12,6 +12,7 @@ import math
 __all__ = [
     "DefaultsHelpFormatter",
     "OneLineErrorParser",
+    "check_ga_size",
     "non_negative_int",
     "positive_float",
     "positive_int",
@@ -69,3 +70,20 @@ def positive_float(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
     return value
+
+
+def check_ga_size(parser: argparse.ArgumentParser, population: int, generations: int) -> None:
+    """``--pop`` and ``--gens`` of a GA command against the GA's limits, before any work:
+    room for the elites beside the children, and at most ``MAX_POPULATION`` /
+    ``MAX_GENERATIONS`` (``optimizers.ga``). A problem exits through ``parser.error``."""
+    from optimizers.ga import DEFAULT_ELITES, MAX_GENERATIONS, MAX_POPULATION
+
+    if population <= DEFAULT_ELITES:
+        parser.error(
+            f"--pop must be at least {DEFAULT_ELITES + 1} (the GA carries {DEFAULT_ELITES} "
+            f"elites over and needs room for children), got {population}"
+        )
+    if population > MAX_POPULATION:
+        parser.error(f"--pop must be at most {MAX_POPULATION:,}, got {population:,}")
+    if generations > MAX_GENERATIONS:
+        parser.error(f"--gens must be at most {MAX_GENERATIONS:,}, got {generations:,}")

@@ -124,6 +124,8 @@ def _seed_fingerprint(rng: random.Random) -> str:
 #: refused at once instead of filling the memory or running for days.
 MAX_POPULATION = 100_000
 MAX_GENERATIONS = 1_000_000
+#: Best individuals copied unchanged into the next generation, unless told otherwise.
+DEFAULT_ELITES = 2
 
 
 @register_solver
@@ -161,7 +163,7 @@ class GeneticAlgorithm(Solver):
         mutation_rate: float = 0.5,
         gene_mutation_rate: float | None = None,
         tournament_size: int = 3,
-        elites: int = 2,
+        elites: int = DEFAULT_ELITES,
         checkpoint_path: str | Path | None = None,
         checkpoint_every: int = 10,
         resume: bool = False,

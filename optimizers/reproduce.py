@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from optimizers.cli_args import DefaultsHelpFormatter, positive_int
+from optimizers.cli_args import DefaultsHelpFormatter, check_ga_size, positive_int
 from optimizers.ga import GeneticAlgorithm
 from optimizers.results import PAPER_FINAL_ANGLES, package_versions
 from ua_env.io.atomic import atomic_write_text
@@ -218,10 +218,7 @@ def main(argv: list[str] | None = None) -> int:
         help="the Markdown page to write; its figures go to _static/reproduction/ beside it",
     )
     args = parser.parse_args(argv)
-    try:  # the GA's own limits (elites, MAX_POPULATION, ...), before any run starts
-        GeneticAlgorithm(population=args.pop, generations=args.gens)
-    except ValueError as exc:
-        parser.error(f"--pop/--gens: {exc}")
+    check_ga_size(parser, args.pop, args.gens)
     load_scenario("paper")
     start = time.perf_counter()
     runs: dict[str, list[dict]] = {}

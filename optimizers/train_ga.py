@@ -17,8 +17,14 @@ import sys
 import time
 from pathlib import Path
 
-from optimizers.cli_args import DefaultsHelpFormatter, positive_int
-from optimizers.ga import MAX_GENERATIONS, MAX_POPULATION, CheckpointMismatch, GeneticAlgorithm
+from optimizers.cli_args import DefaultsHelpFormatter, check_ga_size, positive_int
+from optimizers.ga import (
+    DEFAULT_ELITES,
+    MAX_GENERATIONS,
+    MAX_POPULATION,
+    CheckpointMismatch,
+    GeneticAlgorithm,
+)
 from optimizers.results import RunOutput, write_csv
 from optimizers.run_options import add_run_options, check_run_options
 
@@ -36,7 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--pop",
         type=positive_int,
         default=100,
-        help=f"population (paper: 100; more than the 2 elites, at most {MAX_POPULATION:,})",
+        help=f"population (paper: 100; more than the {DEFAULT_ELITES} elites, at most "
+        f"{MAX_POPULATION:,})",
     )
     parser.add_argument(
         "--gens",
@@ -59,10 +66,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Parse and check the arguments; any problem exits with code 2 and a message."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:  # the GA's own limits (room for the elites, MAX_POPULATION, ...), before any work
-        GeneticAlgorithm(population=args.pop, generations=args.gens)
-    except ValueError as exc:
-        parser.error(f"--pop/--gens: {exc}")
+    check_ga_size(parser, args.pop, args.gens)
     check_run_options(parser, args, kind="ga", scenario=args.scenario)
     return args
 

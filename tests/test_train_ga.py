@@ -159,7 +159,11 @@ def test_figures_and_summary(tmp_path, capsys):
         (["--scenario", "missing.toml"], ["--scenario", "missing.toml", "does not exist"]),
         (["--pop", "0"], ["--pop", "positive integer", "0"]),
         (["--pop", "-3"], ["--pop", "positive integer", "-3"]),
-        (["--pop", "1"], ["--pop", "at least 2"]),
+        (["--pop", "1"], ["--pop", "at least 3"]),
+        (["--pop", "2"], ["--pop", "at least 3", "elites", "got 2"]),
+        (["--pop", "100000000000"], ["--pop", "at most 100,000"]),
+        (["--pop", "1e11"], ["--pop", "'1e11'"]),
+        (["--gens", "10000000"], ["--gens", "at most 1,000,000"]),
         (["--pop", "ten"], ["--pop", "'ten'"]),
         (["--gens", "2.5"], ["--gens", "'2.5'"]),
         (["--gens", "0"], ["--gens", "positive integer"]),
@@ -228,7 +232,7 @@ def test_fresh_run_ignores_an_old_checkpoint(tmp_path):
 def test_bad_arguments_exit_2_from_a_real_process(tmp_path):
     done = run_train_ga("--pop", "1", "--out", str(tmp_path / "x"))
     assert done.returncode == 2
-    assert "--pop must be at least 2, got 1" in done.stderr
+    assert "--pop must be at least 3" in done.stderr and "got 1" in done.stderr
     assert not (tmp_path / "x").exists()
 
 
