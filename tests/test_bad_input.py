@@ -519,3 +519,21 @@ def test_scenario_round_trip_still_exact(tmp_path):
     for name in builtin_scenarios():
         scenario = load_scenario(name)
         assert load_scenario(save_scenario(scenario, tmp_path / f"{name}.toml")) == scenario
+
+
+def test_ppo_progress_bar_is_on_stderr_and_ends_at_its_total(capsys):
+    pytest.importorskip("sb3_contrib")
+    pytest.importorskip("tqdm")
+    from sb3_contrib import MaskablePPO
+
+    from optimizers.ppo.callbacks import TqdmProgress
+    from ua_env.envs.sb3_vec_env import UnderactuatedAvoidVecEnv
+
+    venv = UnderactuatedAvoidVecEnv(num_envs=2, reward_scale=1e-9)
+    model = MaskablePPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0)
+    bar = TqdmProgress(disable=False)
+    model.learn(total_timesteps=50, callback=bar)  # whole rollouts of 32 steps: 64 run
+    captured = capsys.readouterr()
+    assert "PPO" not in captured.out
+    assert model.num_timesteps == 64 and bar.bar.total == 64
+    assert "64/64" in captured.err and "/50" not in captured.err

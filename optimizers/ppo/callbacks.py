@@ -153,7 +153,13 @@ class TqdmProgress(BaseCallback):
     PPO collects whole rollouts of ``n_steps`` x ``n_envs`` steps, so a run stops at the
     first multiple of that at or past its target: the bar's total is that number, which
     the bar reaches, not the target it would run past ("20,480/20,000").
+
+    ``disable``: tqdm's, None (the default) shows the bar on a terminal only.
     """
+
+    def __init__(self, disable: bool | None = None):
+        super().__init__()
+        self.disable = disable
 
     def _on_training_start(self) -> None:
         import sys
@@ -170,7 +176,7 @@ class TqdmProgress(BaseCallback):
             unit="step",
             desc="PPO",
             mininterval=0.5,
-            disable=None,
+            disable=self.disable,
             file=sys.stderr,
         )
 
