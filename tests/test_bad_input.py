@@ -475,6 +475,8 @@ def test_eval_curve_legend_names_the_success_rate_and_covers_no_line():
 def test_joint_angle_legend_draws_the_goal_as_the_plot_does():
     pytest.importorskip("matplotlib")
     from matplotlib.colors import to_rgba
+    from matplotlib.lines import Line2D
+    from matplotlib.offsetbox import DrawingArea, HPacker, TextArea
 
     from ua_env import simulate
     from ua_env.viz.joint_angles import joint_angles_figure
@@ -482,13 +484,28 @@ def test_joint_angle_legend_draws_the_goal_as_the_plot_does():
     figure = joint_angles_figure(simulate(PAPER, [2] * 20))
     angles = figure.axes[1]
     goal_lines = [line for line in angles.get_lines() if line.get_linestyle() == "--"]
-    legend = angles.get_legend()
-    index = [t.get_text() for t in legend.get_texts()].index("goal $q_{d,i}$")
-    handle = legend.legend_handles[index]
-    drawn = sorted((to_rgba(line.get_color(), line.get_alpha()), line.get_linestyle())
-                   for line in goal_lines)  # fmt: skip
-    shown = sorted((to_rgba(h.get_color(), h.get_alpha()), h.get_linestyle()) for h in handle)
-    assert len(drawn) == PAPER.n_joints and shown == drawn
+    # The legend's own drawing of the entry: the lines in the box beside its label.
+    (entry,) = [
+        box
+        for box in _boxes(angles.get_legend())
+        if isinstance(box, HPacker)
+        and any(isinstance(c, TextArea) and c.get_text() == "goal $q_{d,i}$"
+                for c in box.get_children())
+    ]  # fmt: skip
+    (area,) = [c for c in entry.get_children() if isinstance(c, DrawingArea)]
+    shown_lines = [a for a in area.get_children() if isinstance(a, Line2D)]
+
+    def styles(lines):
+        return sorted((to_rgba(ln.get_color(), ln.get_alpha()), ln.get_linestyle()) for ln in lines)
+
+    assert len(goal_lines) == PAPER.n_joints
+    assert styles(shown_lines) == styles(goal_lines)
+
+
+def _boxes(artist):
+    yield artist
+    for child in artist.get_children():
+        yield from _boxes(child)
 
 
 def test_replay_frames_show_the_active_psc_and_the_running_energy():
