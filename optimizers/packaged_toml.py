@@ -20,7 +20,9 @@ def _parse(text: str, source: str, error: type[Exception]) -> tuple[dict, str]:
     return parse_toml(text, source, error=error), source
 
 
-def read_toml(path: str | Path, *, error: type[Exception] = ValueError) -> tuple[dict, str]:
+def read_toml(
+    path: str | Path, *, error: type[Exception] = ValueError, what: str = "file"
+) -> tuple[dict, str]:
     """The table of the file ``path`` and ``str(path)`` as its source label.
 
     A file that cannot be read as UTF-8 text (a directory, a symlink loop, a non-UTF-8
@@ -28,7 +30,7 @@ def read_toml(path: str | Path, *, error: type[Exception] = ValueError) -> tuple
     :data:`ua_env.io.text_input.MAX_NESTING`) raises ``error`` (``ValueError`` by default)
     naming the file; a missing file raises ``FileNotFoundError``.
     """
-    return _parse(read_text_file(path, error=error), str(path), error)
+    return _parse(read_text_file(path, what=what, error=error), str(path), error)
 
 
 def read_packaged_toml(
@@ -47,4 +49,4 @@ def read_packaged_toml(
     path = Path(name_or_path)
     if not (path.exists() or path.is_symlink()):
         raise FileNotFoundError(f"no {what} named {text_name!r} and no such file")
-    return read_toml(name_or_path, error=error)
+    return read_toml(name_or_path, error=error, what=f"{what} file")
