@@ -9,7 +9,33 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ["non_negative_int", "positive_float", "positive_int"]
+__all__ = [
+    "DefaultsHelpFormatter",
+    "OneLineErrorParser",
+    "check_ga_size",
+    "non_negative_int",
+    "positive_float",
+    "positive_int",
+]
+
+
+class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """``--help`` with each option's default, ``(default: 100)``, except where there is
+    nothing to show: flags (default ``False``) and options whose default the help text
+    itself describes (default ``None``)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
+
+
+class OneLineErrorParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line, ``prog: error: message``, exit 2,
+    without the usage block argparse prints first (``--help`` still shows the usage)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def _integer(text: str, what: str) -> int:
@@ -44,3 +70,20 @@ def positive_float(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
     return value
+
+
+def check_ga_size(parser: argparse.ArgumentParser, population: int, generations: int) -> None:
+    """``--pop`` and ``--gens`` of a GA command against the GA's limits, before any work:
+    room for the elites beside the children, and at most ``MAX_POPULATION`` /
+    ``MAX_GENERATIONS`` (``optimizers.ga``). A problem exits through ``parser.error``."""
+    from optimizers.ga import DEFAULT_ELITES, MAX_GENERATIONS, MAX_POPULATION
+
+    if population <= DEFAULT_ELITES:
+        parser.error(
+            f"--pop must be at least {DEFAULT_ELITES + 1} (the GA carries {DEFAULT_ELITES} "
+            f"elites over and needs room for children), got {population}"
+        )
+    if population > MAX_POPULATION:
+        parser.error(f"--pop must be at most {MAX_POPULATION:,}, got {population:,}")
+    if generations > MAX_GENERATIONS:
+        parser.error(f"--gens must be at most {MAX_GENERATIONS:,}, got {generations:,}")

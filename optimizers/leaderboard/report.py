@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from optimizers.board_report import write_board_report
 from optimizers.leaderboard.jobs import canonical_json
@@ -15,6 +15,9 @@ from optimizers.results import package_versions, write_csv, write_json
 from optimizers.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
 from optimizers.suite import Suite
 from ua_env.io.atomic import atomic_write, atomic_write_text
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from matplotlib.figure import Figure
 
 
 def _seed_text(seeds: Iterable[int]) -> str:
@@ -171,6 +174,17 @@ def write_plot(
 
     Returns None (and writes nothing) without matplotlib, which is an optional dependency.
     """
+    fig = leaderboard_figure(aggregates, scenario_ids)
+    if fig is None:
+        return None
+    atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
+    return path
+
+
+def leaderboard_figure(
+    aggregates: Sequence[Mapping[str, Any]], scenario_ids: Sequence[str]
+) -> Figure | None:
+    """The figure :func:`write_plot` writes (None without matplotlib)."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -197,11 +211,12 @@ def write_plot(
     ax.set_yscale("log")
     ax.set_xticks(range(len(scenarios)), scenarios, rotation=45, ha="right")
     ax.set_ylabel("mean score / best mean score")
-    ax.set_title("Leaderboard: score relative to the best solver per scenario (lower is better)")
+    # A figure title (not an axes title, centred over the axes and cut off at the figure's
+    # edge when the legend takes the right side): the constrained layout makes room for it.
+    fig.suptitle("Leaderboard: score relative to the best solver per scenario\n(lower is better)")
     ax.grid(True, axis="y", which="major", alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
-    atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
-    return path
+    return fig
 
 
 def write_outputs(

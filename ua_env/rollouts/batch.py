@@ -31,7 +31,8 @@ import numba
 import numpy as np
 from numba import prange
 
-from ua_env.io.checks import check_int
+from ua_env.io.checks import check_bool, check_int
+from ua_env.io.memory import check_allocation
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import advance, reported_clearance, rollout
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
@@ -212,17 +213,31 @@ def simulate_batch(
     :class:`~ua_env.physics.model_batch.ModelBatch`: row b then runs on model b, and
     ``sequences`` has one row per model (or a single row, played on every model).
 
+    ``virtual_force`` and ``trajectories`` must be bools (``TypeError`` otherwise). A
+    request whose arrays would take more than half the available memory (say
+    ``trajectories=True`` on 10^6 rows: 4 bytes x rows x (N + 1) x 2n) raises
+    :class:`ua_env.io.memory.ResourceLimitError` (a ``ValueError``) naming the size, before
+    anything is allocated.
+
     >>> import numpy as np
     >>> result = simulate_batch("paper", np.full((4, 20), 2))
     >>> result.outcome_counts()["completed"]
     4
     """
+    check_bool("virtual_force", virtual_force)
+    check_bool("trajectories", trajectories)
     batch, per_row = resolve_models(scenario)
     n_intervals, n_steps = int(batch.n_intervals[0]), int(batch.n_steps[0])
     seqs = validate_sequences(sequences, n_intervals, batch.psc_controlled.shape[1])
     if per_row:
         seqs = np.ascontiguousarray(_broadcast_rows("sequences", seqs, batch_rows(batch)))
     rows, n2 = seqs.shape[0], 2 * int(batch.n[0])
+    # The result arrays (8 bytes a number), and the float32 trajectories if asked for.
+    recorded = 4 * rows * (n_steps + 1) * n2 if trajectories else 0
+    check_allocation(
+        f"simulate_batch of {rows:,} rows" + (" with trajectories" if trajectories else ""),
+        8 * rows * (n2 + 5) + recorded,
+    )
     status = np.zeros(rows, dtype=np.int64)
     energy = np.zeros(rows)
     steps = np.zeros(rows, dtype=np.int64)
@@ -339,8 +354,10 @@ def advance_states(
     :func:`simulate_batch`) row b runs on model b; ``states`` and ``pscs`` then have one
     row per model, or one for all.
     Raises ``ValueError`` for a wrong shape, a non-finite state, an interval outside
-    ``0 .. K-1`` or a PSC index out of range.
+    ``0 .. K-1`` or a PSC index out of range; ``TypeError`` for a ``virtual_force`` that
+    is not a bool.
     """
+    check_bool("virtual_force", virtual_force)
     batch, per_row = resolve_models(scenario)
     n2, k, p = 2 * int(batch.n[0]), int(batch.n_intervals[0]), batch.psc_controlled.shape[1]
     x = np.asarray(states, dtype=np.float64)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ua_env.io.checks import check_bool
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import reported_clearance, rollout
 from ua_env.physics.model import make_workspace, model_for
@@ -87,6 +88,33 @@ class SimulationResult:
     def completed(self) -> bool:
         return self.outcome is Outcome.COMPLETED
 
+    def running_energy(self) -> np.ndarray:
+        """The energy E of eq. (21) spent up to each recorded state, shape (steps + 1,):
+        0 at the start, :attr:`energy` (to rounding) at the end. For animations.
+
+        The step cost is the engine's (``ua_env/physics/integrator.py``, ``advance``):
+        e^T W e with e = x_k - x_d(t_k), the desired motion from the same compiled
+        ``desired_motion_into``, summed in the same order.
+        """
+        from ua_env.physics.controllers import desired_motion_into
+
+        _, model = model_for(self.scenario)
+        n, h, w = model.n, model.time_step, model.weights
+        q_des, qd_des, qdd_des = np.zeros(n), np.zeros(n), np.zeros(n)
+        energy = np.zeros(self.steps + 1)
+        total = 0.0
+        for k in range(1, self.steps + 1):
+            desired_motion_into(model, k * h, q_des, qd_des, qdd_des)
+            x = self.states[k]
+            cost = 0.0
+            for i in range(n):
+                eq = float(x[i] - q_des[i])
+                ev = float(x[n + i] - qd_des[i])
+                cost += float(w[i]) * eq * eq + float(w[n + i]) * ev * ev
+            total += cost
+            energy[k] = total
+        return energy
+
     def summary(self) -> str:
         """A few human-readable lines."""
         angles = ", ".join(f"{a:.4f}" for a in self.final_angles)
@@ -130,12 +158,13 @@ def simulate(
         scenario: a :class:`~ua_env.scenarios.scenario.Scenario`, a built-in name or a TOML path.
         sequence: K integer PSC indices (K = ``scenario.n_intervals``).
         virtual_force: ``False`` switches the VSDM force off (the paper's CTM comparison);
-            collisions still end the rollout.
+            collisions still end the rollout. A bool: anything else is a ``TypeError``.
 
     >>> result = simulate("paper", [2] * 20)
     >>> result.outcome.label, result.steps
     ('completed', 1000)
     """
+    check_bool("virtual_force", virtual_force)
     scenario, model = model_for(scenario)
     seq = validate_sequence(sequence, model.n_intervals, model.psc_controlled.shape[0])
     ws = make_workspace(model)
