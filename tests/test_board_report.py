@@ -258,12 +258,13 @@ def test_a_stored_best_known_energy_is_the_numerator(board, tmp_path):
     import dataclasses
 
     from optimizers.leaderboard import write_outputs
-    from optimizers.suite import Suite, load_suite
+    from optimizers.suite import BestKnown, Suite, load_suite
 
     _, _, rows, data = board
     suite = load_suite().select(list(SCENARIOS))
     stored_value = data["best_known_energy"]["paper"] / 2  # a best far below the board's
-    paper = dataclasses.replace(suite["paper"], best_known_energy=stored_value)
+    record = BestKnown(stored_value, (2,) * 20, "receding", 5000, (0,), "2026-12-16")
+    paper = dataclasses.replace(suite["paper"], best_known=record)
     suite = Suite(suite.name, suite.version, (paper, suite["random-00"]))
     again = write_outputs(rows, suite, tmp_path, stats_reps=50)
     assert again["best_known_energy"] == {**data["best_known_energy"], "paper": stored_value}
