@@ -19,17 +19,19 @@ operators here are DEAP's, rewritten to take the run's own ``random.Random`` (th
 same draws in the same order; ``tests/test_ga.py`` checks them against DEAP's). Nothing here
 touches global state, and a run is a pure function of its seed.
 
-Checkpoints: every ``checkpoint_every`` generations the whole state (population, hall of
-fame, logbook, generator state, evaluation count) is pickled to ``checkpoint_path``,
-written to a temporary file and renamed over the old one, so a kill at any moment leaves a
-complete checkpoint. ``resume=True`` continues from it and ends exactly where an
-uninterrupted run would.
+Checkpoints: every ``checkpoint_every`` generations, and after the last one, the whole
+state (population, hall of fame, logbook, generator state, evaluation count) is written to
+``checkpoint_path`` as JSON (:mod:`optimizers.ga_checkpoint`: data only, never a pickle,
+every field checked on read), to a temporary file renamed over the old one, so a kill at
+any moment leaves a complete checkpoint. ``resume=True`` continues from it and ends exactly
+where an uninterrupted run would; a resume with more ``generations`` extends a finished
+run.
 """
 
 from __future__ import annotations
 
 import hashlib
-import pickle
+import json
 import random
 from operator import attrgetter
 from pathlib import Path
@@ -39,11 +41,17 @@ import numpy as np
 from deap import base, creator, tools
 
 from optimizers.base import Problem, Solver
+from optimizers.ga_checkpoint import (
+    LOGBOOK_HEADER,
+    CheckpointError,
+    read_checkpoint,
+    write_checkpoint,
+)
 from optimizers.registry import register_solver
-from ua_env.io.atomic import atomic_write
 from ua_env.io.checks import check_int
 
 __all__ = [
+    "CheckpointError",
     "CheckpointMismatch",
     "GeneticAlgorithm",
     "mutate_uniform_int",
@@ -51,14 +59,10 @@ __all__ = [
     "two_point_crossover",
 ]
 
-#: 2: the Problem's state is ``Problem.snapshot()``'s plain data (1: its internals).
-CHECKPOINT_VERSION = 2
-LOGBOOK_HEADER = ["gen", "evaluations", "best", "median", "mean", "worst"]
-
 
 class CheckpointMismatch(ValueError):
-    """``resume=True`` found a checkpoint of another run (settings, scenario, virtual force,
-    seed or format differ); the message names what differs."""
+    """``resume=True`` found a checkpoint of another run (settings, scenario, virtual force
+    or seed differ, or it is past ``generations``); the message names what differs."""
 
 
 # -- DEAP's operators, with the generator passed in -------------------------------------
@@ -135,8 +139,9 @@ class GeneticAlgorithm(Solver):
         checkpoint_path: where to write checkpoints (None: no checkpoints).
         checkpoint_every: generations between checkpoints.
         resume: continue from ``checkpoint_path`` if it exists. A checkpoint of another run
-            (other settings, scenario, virtual force or seed) raises
-            :class:`CheckpointMismatch` naming what differs.
+            (other settings, scenario, virtual force or seed; ``generations`` may grow, to
+            extend a finished run) raises :class:`CheckpointMismatch` naming what differs;
+            a corrupt one :class:`~optimizers.ga_checkpoint.CheckpointError`.
         on_generation: called as ``on_generation(record)`` after each generation with the
             logbook row (a dict: gen, evaluations, best, median, ...), e.g. for a progress bar.
     """
@@ -261,7 +266,7 @@ class GeneticAlgorithm(Solver):
             population = toolbox.population(n=self.population)
             hall = tools.HallOfFame(1)
             logbook = tools.Logbook()
-            logbook.header = LOGBOOK_HEADER
+            logbook.header = list(LOGBOOK_HEADER)
             self._evaluate(problem, population)
             hall.update(population)
             self._record(logbook, stats, population, 0, problem.evaluations)
@@ -278,7 +283,8 @@ class GeneticAlgorithm(Solver):
             population = elite + offspring
             hall.update(population)
             self._record(logbook, stats, population, gen, problem.evaluations)
-            if self.checkpoint_path is not None and gen % self.checkpoint_every == 0:
+            due = gen % self.checkpoint_every == 0 or gen == self.generations
+            if self.checkpoint_path is not None and due:
                 self._save_checkpoint(problem, population, hall, logbook, gen, rng, origin)
         return {"logbook": [dict(row) for row in logbook], "settings": self.settings()}
 
@@ -289,61 +295,71 @@ class GeneticAlgorithm(Solver):
             self.on_generation(dict(logbook[-1]))
 
     # -- checkpoints -------------------------------------------------------------------
+    def _resume_settings(self) -> dict[str, Any]:
+        """The settings a resume must match: all but ``generations``, which may grow."""
+        return {k: v for k, v in self.settings().items() if k != "generations"}
+
     def _save_checkpoint(self, problem, population, hall, logbook, gen, rng, origin) -> None:
+        version, words, gauss = rng.getstate()
         payload = {
-            "version": CHECKPOINT_VERSION,
             "settings": self.settings(),
             "seed_fingerprint": origin,
             "scenario": problem.scenario.to_dict(),
             "virtual_force": problem.virtual_force,
             "generation": gen,
-            "population": [(list(ind), ind.fitness.values) for ind in population],
-            "hall_of_fame": [(list(ind), ind.fitness.values) for ind in hall],
-            "logbook": list(logbook),
-            "rng_state": rng.getstate(),
+            "population": [[list(ind), list(ind.fitness.values)] for ind in population],
+            "hall_of_fame": [[list(ind), list(ind.fitness.values)] for ind in hall],
+            "logbook": [dict(row) for row in logbook],
+            "rng_state": [version, list(words), gauss],
             **problem.snapshot(),  # evaluations, best_score, best_sequence, history, memo
         }
-        path = self.checkpoint_path
-        path.parent.mkdir(parents=True, exist_ok=True)
-        # Atomic: a kill mid-write leaves the old checkpoint.
-        atomic_write(
-            path, lambda handle: pickle.dump(payload, handle, protocol=pickle.HIGHEST_PROTOCOL)
-        )
+        self.checkpoint_path.parent.mkdir(parents=True, exist_ok=True)
+        write_checkpoint(self.checkpoint_path, payload)
 
     def _load_checkpoint(self, problem: Problem, rng: random.Random, origin: str):
         path = self.checkpoint_path
-        if path is None or not path.exists():
+        if path is None or not (path.exists() or path.is_symlink()):
             return None
-        with open(path, "rb") as handle:
-            payload = pickle.load(handle)
-        if payload.get("version") != CHECKPOINT_VERSION:
-            raise CheckpointMismatch(f"checkpoint {path} has an unknown format version")
-        if payload["settings"] != self.settings():
+        payload = read_checkpoint(
+            path,
+            n_intervals=problem.n_intervals,
+            n_controllers=problem.n_controllers,
+            population=self.population,
+            generations=self.generations,
+        )
+        old = {k: v for k, v in payload["settings"].items() if k != "generations"}
+        if old != self._resume_settings():
             raise CheckpointMismatch(
                 f"checkpoint {path} was written with other GA settings {payload['settings']}; "
                 f"this run has {self.settings()}"
             )
-        if payload["scenario"] != problem.scenario.to_dict():
+        if payload["scenario"] != json_round_trip(problem.scenario.to_dict()):
             raise CheckpointMismatch(f"checkpoint {path} belongs to another scenario")
         if payload["virtual_force"] != problem.virtual_force:
             raise CheckpointMismatch(f"checkpoint {path} was written with virtual_force = "
                              f"{payload['virtual_force']}")  # fmt: skip
-        if payload.get("seed_fingerprint") != origin:
+        if payload["seed_fingerprint"] != origin:
             raise CheckpointMismatch(f"checkpoint {path} was written by a run with another seed")
         _, individual_cls = _creator_classes()
 
         def rebuild(genes, values):
             ind = individual_cls(genes)
-            ind.fitness.values = values
+            ind.fitness.values = tuple(values) if isinstance(values, list) else (values,)
             return ind
 
         population = [rebuild(g, v) for g, v in payload["population"]]
         hall = tools.HallOfFame(1)
         hall.update([rebuild(g, v) for g, v in payload["hall_of_fame"]])
         logbook = tools.Logbook()
-        logbook.header = LOGBOOK_HEADER
+        logbook.header = list(LOGBOOK_HEADER)
         for row in payload["logbook"]:
             logbook.record(**row)
         problem.restore(payload)
-        rng.setstate(payload["rng_state"])
+        version, words, gauss = payload["rng_state"]
+        rng.setstate((version, tuple(words), gauss))
         return population, hall, logbook, payload["generation"] + 1
+
+
+def json_round_trip(data: Any) -> Any:
+    """``data`` as it reads back from JSON (tuples become lists), to compare with a file."""
+    return json.loads(json.dumps(data))

@@ -9,12 +9,21 @@ this module is that one definition.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
+from collections.abc import Iterable
 from pathlib import Path
 
 from optimizers.cli_args import non_negative_int
+from ua_env.io.outdir import (
+    OutputError,
+    lock_output_dir,
+    prepare_output_dir,
+    remove_stale_temps,
+)
 from ua_env.scenarios.scenario import ScenarioError, load_scenario
 
-__all__ = ["add_run_options", "check_run_options"]
+__all__ = ["add_run_options", "check_run_options", "claim_out", "write_errors_exit_2"]
 
 
 def add_run_options(parser: argparse.ArgumentParser, *, resume_help: str) -> None:
@@ -48,3 +57,27 @@ def check_run_options(
         args.out = Path("runs") / f"{kind}-{args.scenario_obj.name}{tag}-seed{args.seed}"
     if args.out.exists() and not args.out.is_dir():
         parser.error(f"--out {str(args.out)!r} exists and is not a directory")
+
+
+def claim_out(parser: argparse.ArgumentParser, args: argparse.Namespace, outputs: Iterable[str]):
+    """Make ``args.out``, check that it can be written, lock it for this run
+    (:mod:`ua_env.io.outdir`) and remove the temporary files that killed writes of
+    ``outputs`` left in it; any problem exits through ``parser.error`` (exit code 2)."""
+    try:
+        prepare_output_dir(args.out)
+        lock_output_dir(args.out)
+    except OutputError as exc:
+        parser.error(str(exc))
+    remove_stale_temps(args.out, outputs)
+
+
+@contextlib.contextmanager
+def write_errors_exit_2(prog: str):
+    """Turn an ``OSError`` inside the block (a full disk, a folder made read-only while the
+    command ran) into one line on stderr and exit code 2, instead of a traceback."""
+    try:
+        yield
+    except OSError as exc:
+        where = f": {exc.filename}" if exc.filename else ""
+        sys.stderr.write(f"{prog}: error: cannot write{where}: {exc.strerror or exc}\n")
+        raise SystemExit(2) from None

@@ -7,7 +7,9 @@
 
 Writes to ``--out`` (default ``runs/ga-<scenario>[-ctm]-seed<seed>``): ``result.json``,
 ``logbook.csv``, ``trajectory.csv``, ``joint_angles.png``, ``motion.png``,
-``convergence.png`` and ``checkpoint.pkl``. Exit code 2 for bad arguments.
+``convergence.png`` and ``checkpoint.json``. Exit code 2 for bad arguments, an ``--out``
+that cannot be written or is in use by another run, ``--resume`` without a checkpoint, and
+a checkpoint that is corrupt, of another run, or an old pickle one (never loaded).
 """
 
 from __future__ import annotations
@@ -18,9 +20,19 @@ import time
 from pathlib import Path
 
 from optimizers.cli_args import positive_int
-from optimizers.ga import CheckpointMismatch, GeneticAlgorithm
+from optimizers.ga import CheckpointError, CheckpointMismatch, GeneticAlgorithm
 from optimizers.results import RunOutput, write_csv
-from optimizers.run_options import add_run_options, check_run_options
+from optimizers.run_options import (
+    add_run_options,
+    check_run_options,
+    claim_out,
+    write_errors_exit_2,
+)
+
+CHECKPOINT = "checkpoint.json"
+#: What ua-train-ga writes into --out (the names of the temporary files a kill can leave).
+OUTPUTS = (CHECKPOINT, "result.json", "logbook.csv", "trajectory.csv", "joint_angles.png",
+           "motion.png", "convergence.png")  # fmt: skip
 
 __all__ = ["main", "parse_args"]
 
@@ -34,7 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--pop", type=positive_int, default=100, help="population (paper: 100)")
     parser.add_argument("--gens", type=positive_int, default=300, help="generations (paper: 300)")
     parser.add_argument("--checkpoint-every", type=positive_int, default=10, metavar="GENS")
-    add_run_options(parser, resume_help="continue from the checkpoint")
+    add_run_options(
+        parser,
+        resume_help=f"continue from --out's {CHECKPOINT} (an error if there is none); a "
+        "larger --gens extends a finished run",
+    )
     return parser
 
 
@@ -45,11 +61,26 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.pop < 2:
         parser.error(f"--pop must be at least 2, got {args.pop}")
     check_run_options(parser, args, kind="ga", scenario=args.scenario)
+    claim_out(parser, args, OUTPUTS)
+    checkpoint = args.out / CHECKPOINT
+    if args.resume and not checkpoint.exists():
+        old = args.out / "checkpoint.pkl"
+        if old.exists():
+            parser.error(
+                f"--resume: {old} is a pickle checkpoint of an older ua-env; it is not loaded "
+                "(a pickle can run code): start the run afresh without --resume"
+            )
+        parser.error(f"--resume: there is no checkpoint {checkpoint} to continue from")
     return args
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    with write_errors_exit_2("ua-train-ga"):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     # --- kernel warm-up (ua_env/warmup.py) -------------------------------------------------
     # Compile every kernel family before the clock starts, saying so when it has to: the
     # first run after an install or an edit compiles for minutes, later ones load the cache.
@@ -59,8 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     # ----------------------------------------------------------------------------------------
     scenario = args.scenario_obj
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    checkpoint = out / "checkpoint.pkl"
+    checkpoint = out / CHECKPOINT
     if checkpoint.exists() and not args.resume:
         checkpoint.unlink()  # a fresh run must not pick up an old one's state
 
@@ -87,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     try:
         result = solver.solve(scenario, seed=args.seed, virtual_force=not args.no_virtual_force)
-    except CheckpointMismatch as exc:  # --resume with other arguments than the run had
+    except (CheckpointMismatch, CheckpointError) as exc:  # another run's, or corrupt
         if progress is not None:
             progress.close()
         build_parser().error(f"--resume: {exc}")

@@ -9,7 +9,6 @@ import csv
 import dataclasses
 import itertools
 import json
-import pickle
 import subprocess
 import sys
 from functools import lru_cache
@@ -71,9 +70,5 @@ def read_logbook(folder: Path) -> list[dict[str, str]]:
 
 
 def read_checkpoint(path: Path) -> dict:
-    """Unpickle a whole checkpoint (raises on a truncated or corrupt file)."""
-    with open(path, "rb") as handle:
-        payload = pickle.load(handle)
-        rest = handle.read()
-    assert rest == b"", f"{path} has {len(rest)} trailing bytes after the pickle"
-    return payload
+    """A whole JSON checkpoint (raises on a truncated or corrupt file)."""
+    return json.loads(Path(path).read_text(encoding="utf-8"))

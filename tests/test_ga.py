@@ -3,8 +3,8 @@ exact optimum of a small case, determinism, and checkpoints that survive SIGKILL
 
 from __future__ import annotations
 
+import json
 import os
-import pickle
 import random
 import signal
 import subprocess
@@ -212,7 +212,7 @@ class _Stop(Exception):
 def test_resume_in_process_continues_exactly(tmp_path):
     """Interrupt after generation 8 (last checkpoint: 6); the resumed run redoes only
     generations 7.. and ends where an uninterrupted run ends."""
-    checkpoint = tmp_path / "checkpoint.pkl"
+    checkpoint = tmp_path / "checkpoint.json"
     settings = dict(population=20, generations=12, checkpoint_path=checkpoint, checkpoint_every=3)
 
     def stop_at_8(row):
@@ -233,14 +233,14 @@ def test_resume_in_process_continues_exactly(tmp_path):
 
 def test_resume_without_checkpoint_is_a_fresh_run(tmp_path):
     ga = GeneticAlgorithm(
-        population=10, generations=3, checkpoint_path=tmp_path / "c.pkl", resume=True
+        population=10, generations=3, checkpoint_path=tmp_path / "c.json", resume=True
     )
     _same_run(ga.solve("paper", seed=0), GeneticAlgorithm(10, 3).solve("paper", seed=0))
 
 
 @pytest.fixture()
 def written_checkpoint(tmp_path):
-    path = tmp_path / "checkpoint.pkl"
+    path = tmp_path / "checkpoint.json"
     GeneticAlgorithm(population=10, generations=3, checkpoint_path=path, checkpoint_every=1).solve(
         paper_k6(), seed=3
     )
@@ -252,7 +252,7 @@ def written_checkpoint(tmp_path):
     ("change", "solve_kwargs", "message"),
     [
         (dict(population=12), {}, "settings"),
-        (dict(generations=4), {}, "settings"),
+        (dict(generations=2), {}, "generation"),
         (dict(mutation_rate=0.3), {}, "settings"),
         (dict(tournament_size=2), {}, "settings"),
         ({}, dict(scenario="paper"), "scenario"),
@@ -274,7 +274,7 @@ def test_resume_refuses_a_checkpoint_of_another_run(
 def test_resume_refuses_an_unknown_checkpoint_version(written_checkpoint):
     payload = read_checkpoint(written_checkpoint)
     payload["version"] = 999
-    written_checkpoint.write_bytes(pickle.dumps(payload))
+    written_checkpoint.write_text(json.dumps(payload))
     ga = GeneticAlgorithm(population=10, generations=3, checkpoint_path=written_checkpoint,
                           resume=True)  # fmt: skip
     with pytest.raises(ValueError, match="version"):
@@ -388,7 +388,7 @@ def _assert_same_as_reference(out: Path, reference: Path) -> None:
 
 def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path, reference_run):
     out = tmp_path / "killed"
-    checkpoint = out / "checkpoint.pkl"
+    checkpoint = out / "checkpoint.json"
     proc = _start(out)
     try:
         killed = _wait_past(proc, checkpoint, 10) and _kill(proc)
@@ -407,7 +407,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path, reference_run
     marked.mkdir()
     payload = read_checkpoint(checkpoint)
     payload["logbook"][0]["worst"] = 12345.0
-    (marked / "checkpoint.pkl").write_bytes(pickle.dumps(payload))
+    (marked / "checkpoint.json").write_text(json.dumps(payload))
     assert train_ga_main([*GA_ARGS, "--out", str(marked), "--resume"]) == 0
     assert float(read_logbook(marked)[0]["worst"]) == 12345.0
 
@@ -422,11 +422,11 @@ def test_checkpoint_survives_sigkill_during_writes(tmp_path, reference_run):
     at the moment a checkpoint write begins, or at a random moment. The checkpoint is
     always whole, and the run still ends exactly like an uninterrupted one."""
     out = tmp_path / "run"
-    checkpoint = out / "checkpoint.pkl"
+    checkpoint = out / "checkpoint.json"
     delays = random.Random(20240607)
     last, kills, in_write = -1, 0, 0
     for attempt in range(5):
-        proc = _start(out, "--resume")
+        proc = _start(out, *(["--resume"] if attempt else []))
         try:
             # First let this process write a checkpoint of its own (it is past start-up
             # and loading), then strike.
@@ -453,9 +453,11 @@ def test_checkpoint_survives_sigkill_during_writes(tmp_path, reference_run):
     # The kill hit a write in progress (it left that write's temporary file behind) at
     # least once, so the file above survived a torn write, not only kills between writes.
     assert in_write >= 1
-    # Leftover temporary files of interrupted writes are allowed; nothing else is.
-    expected = {"checkpoint.pkl", "logbook.csv", "result.json", "trajectory.csv"}
+    # Leftover temporary files of interrupted writes are allowed until the next start;
+    # nothing else is.
+    expected = {".lock", "checkpoint.json", "logbook.csv", "result.json", "trajectory.csv"}
     assert {p.name for p in out.iterdir() if not p.name.endswith(".tmp")} <= expected
     done = run_train_ga(*GA_ARGS, "--out", str(out), "--resume")
     assert done.returncode == 0, done.stderr
+    assert not list(out.glob("*.tmp")), "the resumed run removes the killed writes' leftovers"
     _assert_same_as_reference(out, reference_run)
