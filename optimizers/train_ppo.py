@@ -8,13 +8,17 @@ random obstacle layouts.
     ua-train-ppo --out runs/ppo --resume                 # continue a killed run
 
 Writes to ``--out`` (default ``runs/ppo-<scenario>-seed<S>``, ``runs/ppo-random-<scenario>-
-seed<S>`` for the random id): ``model.zip`` + ``vecnormalize.pkl`` (the final policy),
-``best_model.zip`` + ``best_vecnormalize.pkl`` (the best periodic evaluation's),
+seed<S>`` for the random id): ``model.pt`` + ``model.json`` + ``vecnormalize.json`` (the
+final policy: weights, sidecar, normaliser statistics; no pickle, ``docs/rl.md``),
+``best_model.pt`` + ``best_model.json`` + ``best_vecnormalize.json`` (the best periodic
+evaluation's),
 ``eval_curve.csv``, ``eval_curve.png``, ``result.json`` (the GA's schema: the deterministic
 policy's sequence and its rollout), ``trajectory.csv``, ``joint_angles.png``,
 ``motion.png``, ``checkpoints/`` and ``config.json``; for the random id also
 ``heldout.csv`` and, in ``result.json``, the success rate and mean E over the 100
-held-out layouts. Exit code 2 for bad arguments.
+held-out layouts. Exit code 2 for bad arguments, an ``--out`` that cannot be written or
+is in use by another run, ``--resume`` without a checkpoint, and corrupt or pickle-based
+saved files (never loaded).
 """
 
 from __future__ import annotations
@@ -27,7 +31,12 @@ from pathlib import Path
 
 from optimizers.cli_args import non_negative_int, positive_int
 from optimizers.figures import plot_eval_curve
-from optimizers.run_options import add_run_options, check_run_options
+from optimizers.run_options import (
+    add_run_options,
+    check_run_options,
+    claim_out,
+    write_errors_exit_2,
+)
 from ua_env.envs.registration import ENV_IDS
 
 __all__ = ["build_parser", "main", "parse_args", "plot_eval_curve"]
@@ -57,7 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="env steps (switching intervals) to train (default: the hyperparameter file's)",
     )
     add_run_options(
-        parser, resume_help="continue from the latest checkpoint in --out (same arguments required)"
+        parser,
+        resume_help="continue from the latest checkpoint in --out (same arguments required; "
+        "an error if there is none)",
     )
     parser.add_argument(
         "--algo",
@@ -107,15 +118,42 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error(f"--hyperparams: {exc}")
     if args.heldout is not None and not args.random:
         parser.error("--heldout applies to the random-layout id only")
+    claim_out(parser, args, OUTPUTS)
+    if args.resume:
+        _check_resumable(parser, args.out)
     return args
+
+
+#: The files of --out written atomically (the temporary files a kill can leave).
+OUTPUTS = ("model.pt", "model.json", "vecnormalize.json", "best_model.pt", "best_model.json",
+           "best_vecnormalize.json", "eval_curve.csv", "eval_curve.png", "config.json",
+           "result.json", "trajectory.csv", "joint_angles.png", "motion.png",
+           "heldout.csv")  # fmt: skip
+
+
+def _check_resumable(parser: argparse.ArgumentParser, out: Path) -> None:
+    """``--resume`` needs a checkpoint of this ua-env's format in ``out``."""
+    from optimizers.ppo import latest_checkpoint
+
+    if latest_checkpoint(out) is not None:
+        return
+    if list((out / "checkpoints").glob("*.zip")) or (out / "model.zip").exists():
+        parser.error(
+            f"--resume: {out} holds only Stable-Baselines3 zip checkpoints of an older "
+            "ua-env; they are not loaded (a pickle can run code): start afresh without --resume"
+        )
+    parser.error(f"--resume: there is no checkpoint in {out}/checkpoints to continue from")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    from optimizers.ppo import limited_threads
+    from optimizers.ppo import PolicyFileError, limited_threads
 
-    with limited_threads(args.threads):
-        return _run(args)
+    with limited_threads(args.threads), write_errors_exit_2("ua-train-ppo"):
+        try:
+            return _run(args)
+        except PolicyFileError as exc:  # a corrupt checkpoint or sidecar in --out
+            build_parser().error(f"--resume: {exc}")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -130,7 +168,7 @@ def _run(args: argparse.Namespace) -> int:
     train_time = time.perf_counter() - start
     policy, chosen = _reported_policy(args, run)
     rollout = rollout_policy(policy, scenario, virtual_force=virtual_force)
-    final = load_policy(out / "model.zip")
+    final = load_policy(out / "model.pt")
     final_rollout = rollout_policy(final, scenario, virtual_force=virtual_force)
     extra = _heldout(args, policy, virtual_force) if args.random else {}
     output = RunOutput(
@@ -192,7 +230,7 @@ def _reported_policy(args: argparse.Namespace, run):
     include the final policy), or the final model's if there were none (``eval_freq = 0``)."""
     from optimizers.ppo import Policy, load_policy
 
-    best_path = args.out / "best_model.zip"
+    best_path = args.out / "best_model.pt"
     if best_path.is_file():
         return load_policy(best_path), "best_model"
     return Policy.from_model(run.model, args.algo), "model"
@@ -259,7 +297,7 @@ def _ppo_record(args: argparse.Namespace, run, chosen: str, final, final_rollout
 
 def _report_lines(args: argparse.Namespace, run, chosen: str, wall: float, extra: dict) -> list:
     lines = [
-        f"policy          {chosen}.zip after {run.timesteps} env steps "
+        f"policy          {chosen}.pt after {run.timesteps} env steps "
         f"({run.episodes} training episodes) in {wall:.1f} s"
     ]
     if args.random:
@@ -268,9 +306,7 @@ def _report_lines(args: argparse.Namespace, run, chosen: str, wall: float, extra
             f"held-out        {h['layouts']} layouts: success {100 * h['success_rate']:.0f}%, "
             f"mean E (completed) {h['mean_energy_completed']:.6g}"
         )
-    lines.append(
-        f"wrote           {args.out}/result.json, model.zip, best_model.zip, eval_curve.csv"
-    )
+    lines.append(f"wrote           {args.out}/result.json, model.pt, best_model.pt, eval_curve.csv")
     return lines
 
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -13,8 +15,9 @@ from typing import Any
 
 from optimizers.cli_args import positive_int
 from optimizers.leaderboard.backends import RAY_MISSING, BackendError, run_local, run_ray
-from optimizers.leaderboard.jobs import Job, JobKey, warm_up
+from optimizers.leaderboard.jobs import Job, JobKey, scenario_digest, warm_up
 from optimizers.leaderboard.report import format_ranking, write_outputs
+from optimizers.leaderboard.row_checks import forged_rows
 from optimizers.leaderboard.store import RESULTS_FILE, ResultsLog, row_key
 from optimizers.leaderboard.submission import (
     SubmissionError,
@@ -22,8 +25,19 @@ from optimizers.leaderboard.submission import (
     score_submission,
 )
 from optimizers.registry import available_solvers, get_solver
+from optimizers.run_options import write_errors_exit_2
 from optimizers.suite import DEFAULT_SUITE, Suite, load_suite
+from ua_env.io.outdir import (
+    OutputError,
+    check_writable_file,
+    lock_output_dir,
+    prepare_output_dir,
+    remove_stale_temps,
+)
 from ua_env.scenarios.scenario import ScenarioError
+
+#: The files of --out (the names of the temporary files a killed write can leave).
+TABLES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json", "leaderboard.png")
 
 DEFAULT_BUDGET = 5_000
 DEFAULT_SEEDS = 5
@@ -106,6 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="JSON",
         help='constructor arguments per solver, e.g. \'{"ga": {"population": 50}}\'',
     )
+    parser.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="let the ppo solver's model_path be a Stable-Baselines3 .zip, which loads through "
+        "pickle and can run code: only for a file you made yourself",
+    )
     parser.add_argument("--backend", choices=("local", "ray"), default=None)
     parser.add_argument("--address", default=None, help="Ray cluster address (ray backend)")
     parser.add_argument(
@@ -154,6 +174,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if given:
             parser.error(f"--submission takes only --suite and --out, not {', '.join(given)}")
         args.suite_obj = suite
+        _claim_out(parser, args.out)
         return args
 
     if args.scenarios is not None:
@@ -199,13 +220,31 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         unknown = [s for s in settings if s not in registered]
         if unknown:
             parser.error(f"--solver-settings: unknown solver(s) {unknown}")
-    args.settings = {name: settings.get(name, {}) for name in args.solvers}
+        if any("trust_pickle" in v for v in settings.values()):
+            parser.error("--solver-settings: trust_pickle is given by the flag --trust-pickle")
+    args.settings = {name: dict(settings.get(name, {})) for name in args.solvers}
+    if args.trust_pickle and "ppo" in args.settings:
+        args.settings["ppo"]["trust_pickle"] = True
     for name in args.solvers:
         try:  # build each solver once here: bad settings fail now, not in every job
             get_solver(name, **args.settings[name])
         except (TypeError, ValueError) as exc:
             parser.error(f"--solver-settings: {name}: {exc}")
+    _claim_out(parser, args.out)
     return args
+
+
+def _claim_out(parser: argparse.ArgumentParser, out: Path) -> None:
+    """``out`` and its files writable, locked for this run (a second run on it stops here,
+    naming the first one's pid), and rid of the temporary files of killed writes."""
+    try:
+        prepare_output_dir(out)
+        for name in (RESULTS_FILE, *TABLES):
+            check_writable_file(out / name, label=name)
+        lock_output_dir(out)
+    except OutputError as exc:
+        parser.error(str(exc))
+    remove_stale_temps(out, TABLES)
 
 
 def _progress(quiet: bool) -> Callable[[str], None]:
@@ -216,10 +255,20 @@ def _progress(quiet: bool) -> Callable[[str], None]:
     return say
 
 
-def _read_log(log: ResultsLog) -> dict[JobKey, dict[str, Any]]:
+def _read_log(log: ResultsLog, suite: Suite) -> dict[JobKey, dict[str, Any]]:
+    """The checked rows of ``log``: unreadable, malformed and forged rows (whose sequence
+    does not replay to their numbers on ``suite``'s scenario) are reported once on stderr
+    and left out, so that no table ever ranks them."""
     rows = log.read()
-    if log.skipped:
-        print(f"warning: {log.path}: skipped unreadable line(s) {log.skipped}", file=sys.stderr)
+    bad = [f"line {number} ({why})" for number, why in log.skipped]
+    scenarios = {e.id: (scenario_digest(e.scenario), e.scenario) for e in suite.entries}
+    line_of = {id(row): number for number, row in enumerate(rows.values())}
+    for row, why in forged_rows(list(rows.values()), scenarios):
+        rows.pop(row_key(row), None)
+        bad.append(f"row {line_of[id(row)] + 1} of {row['solver']} on {row['scenario']} ({why})")
+    if bad:
+        shown = "; ".join(bad[:5]) + (f"; and {len(bad) - 5} more" if len(bad) > 5 else "")
+        print(f"warning: {log.path}: skipped {len(bad)} bad row(s): {shown}", file=sys.stderr)
     return rows
 
 
@@ -244,7 +293,7 @@ def _submit(args: argparse.Namespace) -> int:
         build_parser().error(f"--submission: {exc}")
     log = ResultsLog(args.out / RESULTS_FILE)
     say = _progress(args.quiet)
-    rows = _read_log(log)
+    rows = _read_log(log, suite)
     if any(r["kind"] == "run" and r["solver"] == name for r in rows.values()):
         build_parser().error(f"--submission: {name!r} names solver rows in {log.path}")
     for row in score_submission(name, sequences, suite):
@@ -264,17 +313,27 @@ def _submit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt  # SIGTERM ends a run as Ctrl-C does: workers stopped, rows kept
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    if args.submission is not None:
-        return _submit(args)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _interrupt)
+    with write_errors_exit_2("ua-leaderboard"):
+        if args.submission is not None:
+            return _submit(args)
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     suite: Suite = args.suite_obj
     full_suite = load_suite(args.suite)  # the tables cover the whole suite's rows in --out
     say = _progress(args.quiet)
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
     log = ResultsLog(out / RESULTS_FILE)
-    rows = _read_log(log)
+    rows = _read_log(log, full_suite)
     jobs = [
         Job(
             solver=name,
@@ -338,7 +397,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BackendError as exc:
         print(f"ua-leaderboard: error: {exc}", file=sys.stderr)
-        return 1
+        return 2
     if todo:
         say(f"ran {len(todo) - len(failures)} job(s) in {time.perf_counter() - start:.1f} s")
     _finish(rows, full_suite, out, args.quiet)

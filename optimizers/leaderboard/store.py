@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from optimizers.leaderboard.jobs import KEY_FIELDS, JobKey, canonical_json
+from optimizers.leaderboard.row_checks import row_problem
 
 RESULTS_FILE = "results.jsonl"
 
@@ -24,12 +25,15 @@ class ResultsLog:
     """``results.jsonl``: rows appended one per line, each flushed and fsync'ed at once.
 
     A crash can cut the last line short; :meth:`read` skips such a line and :meth:`append`
-    first ends it with a newline, so the fragment never swallows the next row.
+    first ends it with a newline, so the fragment never swallows the next row. Every row
+    read is checked (:func:`~optimizers.leaderboard.row_checks.row_problem`): a line that
+    is not UTF-8, not JSON or not a row of the right shape is skipped and listed in
+    :attr:`skipped` with the reason.
     """
 
     def __init__(self, path: Path):
         self.path = Path(path)
-        self.skipped: list[int] = []  # line numbers that were not a usable row
+        self.skipped: list[tuple[int, str]] = []  # (line number, why it is not a usable row)
 
     def read(self) -> dict[JobKey, dict[str, Any]]:
         """The rows by job key, first occurrence first (later duplicates are dropped)."""
@@ -37,17 +41,23 @@ class ResultsLog:
         self.skipped = []
         if not self.path.exists():
             return rows
-        with open(self.path, encoding="utf-8") as handle:
-            for number, line in enumerate(handle, start=1):
-                if not line.strip():
+        with open(self.path, "rb") as handle:
+            for number, raw in enumerate(handle, start=1):
+                if not raw.strip():
                     continue
                 try:
-                    row = json.loads(line)
-                    key = row_key(row)
-                except (json.JSONDecodeError, KeyError, TypeError):
-                    self.skipped.append(number)
+                    row = json.loads(raw.decode("utf-8"))
+                except UnicodeDecodeError:
+                    self.skipped.append((number, "not UTF-8"))
                     continue
-                rows.setdefault(key, row)
+                except (ValueError, RecursionError):
+                    self.skipped.append((number, "not JSON"))
+                    continue
+                problem = row_problem(row)
+                if problem is not None:
+                    self.skipped.append((number, problem))
+                    continue
+                rows.setdefault(row_key(row), row)
         return rows
 
     def append(self, row: Mapping[str, Any]) -> None:

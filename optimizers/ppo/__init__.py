@@ -2,7 +2,7 @@
 
 >>> from optimizers.ppo import train, load_policy, rollout_policy            # doctest: +SKIP
 >>> run = train("UnderactuatedAvoid-v0", out="runs/ppo-paper")               # doctest: +SKIP
->>> policy = load_policy("runs/ppo-paper/best_model.zip")                   # doctest: +SKIP
+>>> policy = load_policy("runs/ppo-paper/best_model.pt")                   # doctest: +SKIP
 >>> rollout_policy(policy, "paper").summary()                               # doctest: +SKIP
 
 The algorithm is sb3-contrib's ``MaskablePPO`` (``algo="maskable"``, the default): the env's
@@ -42,8 +42,8 @@ deviation of the discounted return that the early, failure-dominated episodes in
 the rest of training, so the scale the critic learns against would drift. The observations
 are normalised (``normalize = true``): angle errors (rad), speeds (rad/s), the time left
 (s) and distances (m) have very different ranges. The statistics are saved next to each
-model (``vecnormalize.pkl`` beside ``model.zip``, ``best_vecnormalize.pkl`` beside
-``best_model.zip``), and :func:`load_policy` applies them. ``gamma = 1``: the horizon is
+model (``vecnormalize.json`` beside ``model.pt``, ``best_vecnormalize.json`` beside
+``best_model.pt``), and :func:`load_policy` applies them. ``gamma = 1``: the horizon is
 finite (K intervals) and the time left is in the observation, so the undiscounted return,
 the quantity to optimise, is what the critic learns.
 
@@ -57,11 +57,13 @@ is the deterministic policy's sequence, scored by ``Problem.evaluate``. Repeated
 are not free here, unlike in :class:`optimizers.base.Problem`: the agent pays for each
 episode it runs.
 
-**Files** a training run with ``out`` writes: ``model.zip`` + ``vecnormalize.pkl`` (the final
-policy), ``best_model.zip`` + ``best_vecnormalize.pkl`` (the best evaluation's),
-``*.json`` sidecars describing each model, ``eval_curve.csv``, ``config.json`` (what a resume
-must match) and ``checkpoints/`` (see :class:`RolloutCheckpoint`); ``tb/`` too if TensorBoard
-is installed.
+**Files** a training run with ``out`` writes: ``model.pt`` + ``vecnormalize.json`` (the final
+policy's weights and normaliser statistics), ``best_model.pt`` + ``best_vecnormalize.json``
+(the best evaluation's), ``*.json`` sidecars describing each model, ``eval_curve.csv``,
+``config.json`` (what a resume must match) and ``checkpoints/`` (see
+:class:`RolloutCheckpoint`); ``tb/`` too if TensorBoard is installed. None of them is a
+pickle (:mod:`~optimizers.ppo.weights`); SB3's own zip is read only with
+``load_policy(..., trust_pickle=True)``.
 
 **Modules**: :mod:`~optimizers.ppo.settings` (hyperparameters), :mod:`~optimizers.ppo.envs`
 (VecEnvs and the reward transform), :mod:`~optimizers.ppo.models` (the SB3 model, threads),
@@ -87,6 +89,7 @@ from optimizers.ppo.settings import (
 )
 from optimizers.ppo.solver import PPOSolver
 from optimizers.ppo.training import TrainResult, train
+from optimizers.ppo.weights import ObsNormalizer, PolicyFileError
 
 __all__ = [
     "ALGOS",
@@ -106,6 +109,8 @@ __all__ = [
     "limited_threads",
     "load_hyperparams",
     "load_policy",
+    "ObsNormalizer",
+    "PolicyFileError",
     "make_eval_env",
     "make_training_env",
     "read_eval_curve",

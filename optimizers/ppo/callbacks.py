@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
-from optimizers.ppo.files import save_atomically, save_policy, write_eval_curve, write_json
+from optimizers.ppo.files import save_policy, write_eval_curve
 from optimizers.ppo.settings import CHECKPOINT_PREFIX
 
 
@@ -48,7 +48,7 @@ class RolloutCheckpoint(CheckpointCallback):
     (weights, Adam state, ``num_timesteps``), the VecNormalize statistics and the run's
     bookkeeping (episodes run, the evaluation history), all taken at the start of a
     rollout, right after an update, so that they agree. Saved every ``save_freq`` env steps
-    as ``ppo_<N>_steps.zip``, ``ppo_vecnormalize_<N>_steps.pkl`` and ``ppo_<N>_steps.json``,
+    as ``ppo_<N>_steps.pt``, ``ppo_vecnormalize_<N>_steps.json`` and ``ppo_<N>_steps.json``,
     each written atomically and the JSON last: a checkpoint counts once its JSON exists, so
     a kill mid-save leaves the previous one in charge.
     """
@@ -75,8 +75,8 @@ class RolloutCheckpoint(CheckpointCallback):
     def save(self) -> Path:
         """Write a checkpoint of the model as it is now."""
         self.num_timesteps = self.model.num_timesteps
-        path = Path(self._checkpoint_path(extension="zip"))
-        name = Path(self._checkpoint_path("vecnormalize_", extension="pkl")).name
+        path = Path(self._checkpoint_path(extension="pt"))
+        name = Path(self._checkpoint_path("vecnormalize_", extension="json")).name
         save_policy(self.model, path, self._state(), name)
         return path
 
@@ -124,7 +124,8 @@ class EvalRecorder(BaseCallback):
 
 
 class SaveBest(BaseCallback):
-    """``callback_on_new_best``: the VecNormalize and the sidecar of ``best_model.zip``."""
+    """``callback_on_new_best``: ``best_model.pt`` with its statistics and sidecar (the
+    EvalCallback itself saves nothing: its save would be SB3's pickle-based zip)."""
 
     def __init__(self, out: Path, meta: Callable[[], dict]):
         super().__init__()
@@ -132,17 +133,8 @@ class SaveBest(BaseCallback):
         self.meta = meta
 
     def _on_step(self) -> bool:
-        vec_normalize = self.model.get_vec_normalize_env()
-        meta = {
-            **self.meta(),
-            "mean_reward": float(self.parent.best_mean_reward),
-            "vecnormalize": None,
-            "num_timesteps": int(self.model.num_timesteps),
-        }
-        if vec_normalize is not None:
-            save_atomically(self.out / "best_vecnormalize.pkl", vec_normalize)
-            meta["vecnormalize"] = "best_vecnormalize.pkl"
-        write_json(self.out / "best_model.json", meta)
+        meta = {**self.meta(), "mean_reward": float(self.parent.best_mean_reward)}
+        save_policy(self.model, self.out / "best_model.pt", meta, "best_vecnormalize.json")
         return True
 
 

@@ -1,13 +1,12 @@
-"""The files of a training run: saved models with their sidecars, ``eval_curve.csv``,
-``config.json``, and finding the latest checkpoint. Every file is written atomically
-(:mod:`ua_env.io.atomic`)."""
+"""The files of a training run: saved models with their sidecars (the formats of
+:mod:`optimizers.ppo.weights`: no pickle), ``eval_curve.csv``, ``config.json``, and finding
+the latest checkpoint. Every file is written atomically (:mod:`ua_env.io.atomic`)."""
 
 from __future__ import annotations
 
 import csv
 import io
 import json
-import pickle
 import re
 import shutil
 from collections.abc import Mapping
@@ -15,33 +14,26 @@ from pathlib import Path
 from typing import IO, Any
 
 from optimizers.ppo.settings import CHECKPOINT_PREFIX, RunMismatch
+from optimizers.ppo.weights import network_of, read_json_object, save_weights, write_normalizer
 from optimizers.results import write_json
 from ua_env.io.atomic import atomic_write
 
 
-def save_atomically(path: Path, obj) -> None:
-    """``obj.save(handle)`` into ``path`` atomically: SB3 models write their zip to a handle;
-    a VecNormalize, whose ``save`` wants a path, is pickled exactly as its ``save`` does."""
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    if isinstance(obj, VecNormalize):
-        atomic_write(path, lambda handle: pickle.dump(obj, handle))
-    else:
-        atomic_write(path, obj.save)
-
-
 def save_policy(model, path: Path, meta: Mapping[str, Any], vecnormalize_name: str) -> None:
-    """``model`` to ``path`` (zip), its VecNormalize as ``vecnormalize_name`` beside it,
-    and ``<stem>.json`` describing both (written last: its presence marks a whole save)."""
+    """``model``'s tensors to ``path`` (``.pt``), its VecNormalize statistics as
+    ``vecnormalize_name`` (JSON) beside it, and ``<stem>.json`` describing both (written
+    last: its presence marks a whole save)."""
     path = Path(path)
-    save_atomically(path, model)
+    save_weights(model, path)
     vec_normalize = model.get_vec_normalize_env()
     meta = dict(meta)
     meta["vecnormalize"] = None
     if vec_normalize is not None:
-        save_atomically(path.with_name(vecnormalize_name), vec_normalize)
+        write_normalizer(vec_normalize, path.with_name(vecnormalize_name))
         meta["vecnormalize"] = vecnormalize_name
+    meta["network"] = network_of(model)
     meta["num_timesteps"] = int(model.num_timesteps)
+    meta["n_updates"] = int(model._n_updates)
     write_json(path.with_suffix(".json"), meta)
 
 
@@ -89,15 +81,15 @@ _CHECKPOINT = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.json$")
 
 
 def latest_checkpoint(out: str | Path) -> Path | None:
-    """The newest whole checkpoint (``checkpoints/ppo_<N>_steps.zip``) in ``out``, or None."""
+    """The newest whole checkpoint (``checkpoints/ppo_<N>_steps.pt``) in ``out``, or None."""
     folder = Path(out) / "checkpoints"
     if not folder.is_dir():
         return None
     found = []
     for path in folder.iterdir():
         match = _CHECKPOINT.match(path.name)
-        if match and path.with_suffix(".zip").is_file():
-            found.append((int(match.group(1)), path.with_suffix(".zip")))
+        if match and path.with_suffix(".pt").is_file():
+            found.append((int(match.group(1)), path.with_suffix(".pt")))
     return max(found)[1] if found else None
 
 
@@ -105,7 +97,7 @@ def check_config(out: Path, config: dict) -> None:
     path = out / "config.json"
     if not path.is_file():
         return
-    old = json.loads(path.read_text(encoding="utf-8"))
+    old = read_json_object(path, "run configuration")
     fresh = json.loads(json.dumps(config))  # the same JSON round trip as the stored one
     differ = sorted(k for k in fresh if old.get(k) != fresh[k])
     if differ:
@@ -119,11 +111,16 @@ def clear_run(out: Path) -> None:
     """Remove what an earlier run left in ``out`` (only this module's own files)."""
     shutil.rmtree(out / "checkpoints", ignore_errors=True)
     for name in (
-        "model.zip",
+        "model.pt",
         "model.json",
+        "vecnormalize.json",
+        "best_model.pt",
+        "best_model.json",
+        "best_vecnormalize.json",
+        # an older ua-env's pickle-based files, never read again
+        "model.zip",
         "vecnormalize.pkl",
         "best_model.zip",
-        "best_model.json",
         "best_vecnormalize.pkl",
         "eval_curve.csv",
         "evaluations.npz",

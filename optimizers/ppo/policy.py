@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import pickle
 from collections.abc import Sequence
 from pathlib import Path
@@ -12,6 +11,14 @@ from typing import Any
 import numpy as np
 
 from optimizers.ppo.models import algo_class
+from optimizers.ppo.weights import (
+    ObsNormalizer,
+    PolicyFileError,
+    build_policy,
+    load_weights,
+    read_json_object,
+    read_normalizer,
+)
 from ua_env.envs.env import UnderactuatedAvoidEnv
 from ua_env.rollouts.simulate import SimulationResult, simulate
 from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
@@ -23,10 +30,11 @@ class Policy:
     """A trained model and the observation statistics it was trained with.
 
     Attributes:
-        model: the SB3 model.
+        model: the SB3 model, or its bare policy (a saved model is loaded as one); either
+            acts through ``predict``.
         algo: ``"maskable"`` (acts with masks) or ``"ppo"``.
-        obs_normalizer: the VecNormalize whose ``normalize_obs`` the observations need, or
-            None.
+        obs_normalizer: what ``normalize_obs`` the observations need (an
+            :class:`~optimizers.ppo.weights.ObsNormalizer`, or a VecNormalize), or None.
         meta: the model's sidecar JSON (env id, timesteps, episodes...), if any.
     """
 
@@ -40,8 +48,7 @@ class Policy:
         """From a model in memory (its VecNormalize, if any, frozen by a copy)."""
         normalizer = model.get_vec_normalize_env()
         if normalizer is not None:
-            normalizer = pickle.loads(pickle.dumps(normalizer))  # drops the venv
-            normalizer.training = False
+            normalizer = ObsNormalizer.from_vecnormalize(normalizer)  # a frozen copy
         return cls(model, algo, normalizer)
 
     def act(self, observation: np.ndarray, mask: np.ndarray | None) -> int:
@@ -57,30 +64,85 @@ class Policy:
 
 
 def load_policy(
-    model_path: str | Path, *, algo: str | None = None, vecnormalize_path: str | Path | None = None
+    model_path: str | Path,
+    *,
+    algo: str | None = None,
+    vecnormalize_path: str | Path | None = None,
+    trust_pickle: bool = False,
 ) -> Policy:
-    """A saved model (``model.zip``, ``best_model.zip``, a checkpoint) ready to act.
+    """A saved model (``model.pt``, ``best_model.pt``, a checkpoint) ready to act.
 
-    The sidecar ``<stem>.json`` names the algorithm and the VecNormalize file saved with
-    the model; ``algo`` and ``vecnormalize_path`` override it.
+    The sidecar ``<stem>.json`` names the algorithm, the network and the statistics file
+    saved with the model; ``algo`` and ``vecnormalize_path`` override it. Nothing is
+    unpickled (:mod:`optimizers.ppo.weights`): a Stable-Baselines3 ``.zip`` or a pickled
+    VecNormalize ``.pkl`` is refused unless ``trust_pickle=True``, since loading one runs
+    whatever code it holds; pass that only for a file you made yourself. Raises
+    ``FileNotFoundError`` for a missing model and
+    :class:`~optimizers.ppo.weights.PolicyFileError` for a corrupt or unsafe one.
     """
     path = Path(model_path)
-    if not path.is_file() and path.with_suffix(".zip").is_file():
-        path = path.with_suffix(".zip")
+    if not path.exists():
+        for suffix in (".pt", ".zip"):
+            if path.with_suffix(suffix).is_file():
+                path = path.with_suffix(suffix)
+                break
     if not path.is_file():
         raise FileNotFoundError(f"no model at {str(model_path)!r}")
     sidecar = path.with_suffix(".json")
-    meta = json.loads(sidecar.read_text(encoding="utf-8")) if sidecar.is_file() else {}
+    meta = read_json_object(sidecar, "model sidecar") if sidecar.is_file() else {}
     algo = algo or meta.get("algo", "maskable")
-    model = algo_class(algo).load(str(path), device="cpu")
     if vecnormalize_path is None and meta.get("vecnormalize"):
-        vecnormalize_path = path.with_name(meta["vecnormalize"])
+        name = meta["vecnormalize"]
+        if not isinstance(name, str) or Path(name).name != name or name in ("", ".", ".."):
+            raise PolicyFileError(f"model sidecar {sidecar}: 'vecnormalize' must be a file name")
+        vecnormalize_path = path.with_name(name)
+    unsafe = [p for p in (path, vecnormalize_path) if p is not None and _is_pickled(Path(p))]
+    if unsafe and not trust_pickle:
+        raise PolicyFileError(
+            f"{unsafe[0]} is loaded through pickle, which can run code: it is refused; "
+            "pass trust_pickle=True (ua-leaderboard: --trust-pickle) only for a file you "
+            "made yourself"
+        )
+    if path.suffix == ".zip":
+        return _load_pickled(path, algo, vecnormalize_path, meta)
+    if not sidecar.is_file():
+        raise PolicyFileError(f"model {path} has no sidecar {sidecar.name} (its network)")
+    policy = build_policy(algo, meta.get("network"), sidecar)
+    load_weights(policy, path, optimizer=False)
     normalizer = None
     if vecnormalize_path is not None:
-        with open(vecnormalize_path, "rb") as handle:
-            normalizer = pickle.load(handle)
-        normalizer.training = False
+        vecnormalize_path = Path(vecnormalize_path)
+        if _is_pickled(vecnormalize_path):
+            normalizer = _unpickle_normalizer(vecnormalize_path)
+        else:
+            stats = read_normalizer(vecnormalize_path, meta["network"]["obs_dim"])
+            normalizer = ObsNormalizer.from_stats(stats)
+    return Policy(policy, algo, normalizer, meta)
+
+
+def _is_pickled(path: Path) -> bool:
+    """A file only pickle reads: SB3's model zip, or a pickled VecNormalize."""
+    return path.suffix in (".zip", ".pkl")
+
+
+def _load_pickled(path: Path, algo: str, vecnormalize_path, meta: dict) -> Policy:
+    """A Stable-Baselines3 zip (and pickled VecNormalize): only with ``trust_pickle``."""
+    model = algo_class(algo).load(str(path), device="cpu")
+    normalizer = None
+    if vecnormalize_path is not None:
+        vecnormalize_path = Path(vecnormalize_path)
+        if _is_pickled(vecnormalize_path):
+            normalizer = _unpickle_normalizer(vecnormalize_path)
+        else:
+            normalizer = ObsNormalizer.from_stats(read_normalizer(vecnormalize_path))
     return Policy(model, algo, normalizer, meta)
+
+
+def _unpickle_normalizer(path: Path):
+    with open(path, "rb") as handle:
+        normalizer = pickle.load(handle)  # trust_pickle=True was given: the caller's choice
+    normalizer.training = False
+    return normalizer
 
 
 def _play(policy: Policy, env: UnderactuatedAvoidEnv, obs) -> np.ndarray:

@@ -29,7 +29,11 @@ class PPOSolver(Solver):
         algo: ``"maskable"`` or ``"ppo"``.
         hyperparams: overrides of the ``UnderactuatedAvoid-v0`` table of ``ppo.toml``.
         hyperparams_file: another hyperparameter file.
-        model_path: a saved model to play instead of training one.
+        model_path: a saved model (``model.pt`` with its sidecar) to play instead of training
+            one; it is loaded here once, so a missing or corrupt one fails at once.
+        trust_pickle: let ``model_path`` be a Stable-Baselines3 ``.zip`` (or its statistics
+            a pickled ``.pkl``), which loads through pickle and so can run code: only for a
+            file you made yourself (``ua-leaderboard --trust-pickle``).
         verbose: SB3's verbosity.
     """
 
@@ -42,6 +46,7 @@ class PPOSolver(Solver):
         hyperparams: Mapping[str, Any] | None = None,
         hyperparams_file: str | Path | None = None,
         model_path: str | Path | None = None,
+        trust_pickle: bool = False,
         verbose: int = 0,
     ):
         if algo not in ALGOS:
@@ -51,7 +56,13 @@ class PPOSolver(Solver):
             DEFAULT_ENV_ID, hyperparams_file, **dict(hyperparams or {})
         )
         self.model_path = None if model_path is None else Path(model_path)
+        self.trust_pickle = bool(trust_pickle)
         self.verbose = verbose
+        if self.model_path is not None:
+            try:  # a missing, corrupt or pickle-based file fails here, before any job
+                load_policy(self.model_path, trust_pickle=self.trust_pickle)
+            except FileNotFoundError as exc:
+                raise ValueError(f"model_path: {exc}") from None
 
     def default_budget(self, scenario) -> int:
         """``total_timesteps / K`` episodes: the env steps of a full training run."""
@@ -67,7 +78,7 @@ class PPOSolver(Solver):
     def _search(self, problem: Problem) -> dict[str, Any]:
         extra: dict[str, Any] = {"algo": self.algo}
         if self.model_path is not None:
-            policy = load_policy(self.model_path)
+            policy = load_policy(self.model_path, trust_pickle=self.trust_pickle)
             extra.update(
                 model_path=str(self.model_path),
                 trained_timesteps=policy.meta.get("num_timesteps"),

@@ -9,11 +9,12 @@ small functions below, in the order :func:`_train` calls them.
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from optimizers.ppo.callbacks import (
     EpisodeCounter,
@@ -37,13 +38,20 @@ from optimizers.ppo.files import (
     write_eval_curve,
     write_json,
 )
-from optimizers.ppo.models import algo_class, build_model, limited_threads, stdout_logger
+from optimizers.ppo.models import build_model, limited_threads, stdout_logger
 from optimizers.ppo.settings import (
     ALGOS,
     DEFAULT_ENV_ID,
     PPOSettings,
     RunMismatch,  # noqa: F401  (raised by check_config)
     load_hyperparams,
+)
+from optimizers.ppo.weights import (
+    PolicyFileError,
+    load_weights,
+    read_json_object,
+    read_normalizer,
+    restore_vecnormalize,
 )
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
@@ -236,7 +244,6 @@ def _prepare_out(spec: RunSpec) -> Path | None:
 def _model_and_state(spec: RunSpec, checkpoint: Path | None) -> tuple[Any, dict, int | None]:
     """The model on its training VecEnv, the run's saved bookkeeping, and the step count
     resumed from: loaded from ``checkpoint``, or a fresh model and state."""
-    from stable_baselines3.common.vec_env import VecNormalize
 
     venv = make_training_env(
         spec.env_id,
@@ -254,20 +261,8 @@ def _model_and_state(spec: RunSpec, checkpoint: Path | None) -> tuple[Any, dict,
     }
     resumed_from = None
     if checkpoint is not None:
-        state.update(json.loads(checkpoint.with_suffix(".json").read_text(encoding="utf-8")))
-        vn_name = state.get("vecnormalize")
-        if vn_name:
-            venv = VecNormalize.load(str(checkpoint.with_name(vn_name)), venv)
-        model = algo_class(spec.algo).load(
-            str(checkpoint),
-            env=venv,
-            device="cpu",
-            tensorboard_log=spec.tensorboard_log,
-            verbose=spec.verbose,
-        )
-        resumed_from = int(model.num_timesteps)
-        # New episodes after the resume; deterministic, and apart from the first run's.
-        venv.seed(spec.seed + resumed_from)
+        state.update(read_json_object(checkpoint.with_suffix(".json"), "checkpoint sidecar"))
+        model, resumed_from = _resumed_model(spec, checkpoint, state, venv)
     else:
         venv = normalized(venv, spec.settings)
         model = build_model(
@@ -278,6 +273,33 @@ def _model_and_state(spec: RunSpec, checkpoint: Path | None) -> tuple[Any, dict,
         # learn(); a logger of our own writes only what verbose asks for, and nowhere else.
         model.set_logger(stdout_logger(spec.verbose))
     return model, state, resumed_from
+
+
+def _resumed_model(spec: RunSpec, checkpoint: Path, state: dict, venv):
+    """The model of ``checkpoint`` on ``venv`` and its step count: a fresh model of the
+    run's settings given the checkpoint's tensors (weights and Adam state), step and update
+    counts, and its VecNormalize statistics; nothing is unpickled."""
+    steps, updates = state.get("num_timesteps"), state.get("n_updates", 0)
+    for name, value in (("num_timesteps", steps), ("n_updates", updates)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise PolicyFileError(f"checkpoint sidecar {checkpoint.with_suffix('.json')}: "
+                                  f"{name} must be a non-negative integer")  # fmt: skip
+    vn_name = state.get("vecnormalize")
+    if vn_name:
+        if not isinstance(vn_name, str) or Path(vn_name).name != vn_name:
+            raise PolicyFileError(f"checkpoint sidecar of {checkpoint}: bad 'vecnormalize'")
+        obs_dim = int(np.prod(venv.observation_space.shape))
+        stats = read_normalizer(checkpoint.with_name(vn_name), obs_dim)
+        venv = restore_vecnormalize(venv, stats)
+    model = build_model(
+        spec.algo, venv, spec.settings, spec.seed + steps, spec.tensorboard_log, spec.verbose
+    )
+    load_weights(model, checkpoint)
+    model.num_timesteps = steps
+    model._n_updates = updates
+    # New episodes after the resume; deterministic, and apart from the first run's.
+    venv.seed(spec.seed + steps)
+    return model, steps
 
 
 class RunBook:
@@ -351,7 +373,7 @@ def _eval_callback(spec: RunSpec, book: RunBook):
         n_eval_episodes=spec.settings.n_eval_episodes,
         eval_freq=max(spec.settings.eval_freq // spec.n_envs, 1),
         log_path=str(spec.out),
-        best_model_save_path=str(spec.out),
+        best_model_save_path=None,  # SaveBest writes best_model.pt (SB3 would pickle a zip)
         deterministic=True,
         warn=False,
         verbose=spec.verbose,
@@ -367,11 +389,13 @@ def _restore_evaluations(eval_callback, state: dict, out: Path) -> None:
     eval_callback.evaluations_length = list(saved.get("ep_lengths", []))
     eval_callback.evaluations_successes = list(saved.get("successes", []))
     best_meta = out / "best_model.json"
-    if best_meta.is_file() and (out / "best_model.zip").is_file():
-        # best_model.zip is the best any evaluation saw, even in a segment lost to
+    if best_meta.is_file() and (out / "best_model.pt").is_file():
+        # best_model.pt is the best any evaluation saw, even in a segment lost to
         # a kill after the checkpoint
-        best = json.loads(best_meta.read_text(encoding="utf-8"))["mean_reward"]
-        eval_callback.best_mean_reward = best
+        best = read_json_object(best_meta, "model sidecar").get("mean_reward")
+        if isinstance(best, bool) or not isinstance(best, (int, float)) or best != best:
+            raise PolicyFileError(f"model sidecar {best_meta}: mean_reward must be a number")
+        eval_callback.best_mean_reward = float(best)
 
 
 def _progress_bar(spec: RunSpec, callbacks: list) -> bool:
@@ -409,7 +433,7 @@ def _save_final(spec: RunSpec, model, book: RunBook, checkpointer, episodes: int
     """The final policy, the evaluation curve and (unless a budget stopped the run) a last
     checkpoint, so that a ``--resume`` of a finished run trains nothing."""
     save_policy(
-        model, spec.out / "model.zip", {**book.meta(), "episodes": episodes}, "vecnormalize.pkl"
+        model, spec.out / "model.pt", {**book.meta(), "episodes": episodes}, "vecnormalize.json"
     )
     write_eval_curve(spec.out / "eval_curve.csv", book.eval_rows)
     if checkpointer is not None and not book.counter.stopped_by_budget:

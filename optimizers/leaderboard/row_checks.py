@@ -1,0 +1,122 @@
+"""The rows of ``results.jsonl`` checked on read: a bad row is reported and skipped, never
+ranked.
+
+``results.jsonl`` is a file anyone can edit or hand over, so every row read back goes
+through two checks before it can reach a table:
+
+1. :func:`row_problem`, its shape: every field present with its type and range (a finite
+   score and energy, a known outcome, a sequence of PSC indices, ...);
+2. :func:`forged_rows`, its truth: each row's sequence is replayed (one
+   :func:`ua_env.simulate_batch` per scenario of the suite) and must give the row's
+   outcome, score and energy; a row whose numbers its sequence does not produce is forged.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+from ua_env.physics.outcome import Outcome
+from ua_env.rollouts.batch import simulate_batch
+
+__all__ = ["forged_rows", "row_problem"]
+
+_OUTCOMES = {o.label for o in Outcome}
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _finite(value) -> bool:
+    return _is_number(value) and math.isfinite(value)
+
+
+# field -> (the test, what it must be)
+_FIELDS: dict[str, tuple[Any, str]] = {
+    "kind": (lambda v: v in ("run", "submission"), "'run' or 'submission'"),
+    "solver": (lambda v: isinstance(v, str) and v != "", "a non-empty string"),
+    "scenario": (lambda v: isinstance(v, str) and v != "", "a non-empty string"),
+    "scenario_digest": (lambda v: isinstance(v, str), "a string"),
+    "seed": (lambda v: v is None or (_is_int(v) and v >= 0), "a non-negative integer or null"),
+    "budget": (lambda v: v is None or (_is_int(v) and v >= 1), "a positive integer or null"),
+    "suite": (lambda v: isinstance(v, str), "a string"),
+    "suite_version": (_is_int, "an integer"),
+    "settings": (lambda v: isinstance(v, dict), "an object"),
+    "virtual_force": (lambda v: isinstance(v, bool), "true or false"),
+    "score": (_finite, "a finite number"),
+    "energy": (_finite, "a finite number"),
+    "outcome": (lambda v: v in _OUTCOMES, f"one of {', '.join(sorted(_OUTCOMES))}"),
+    "steps": (lambda v: _is_int(v) and v >= 0, "a non-negative integer"),
+    "max_angle_error": (_is_number, "a number"),
+    "min_clearance": (lambda v: v is None or _is_number(v), "a number or null"),
+    "sequence": (
+        lambda v: isinstance(v, list) and len(v) > 0 and all(_is_int(c) and c >= 0 for c in v),
+        "a list of PSC indices",
+    ),
+    "evaluations": (lambda v: v is None or (_is_int(v) and v >= 0), "an integer or null"),
+    "wall_time": (lambda v: v is None or (_finite(v) and v >= 0), "a time in s or null"),
+}
+
+
+def row_problem(row: Any) -> str | None:
+    """What is wrong with the shape of ``row`` (one line), or None for a usable row."""
+    if not isinstance(row, dict):
+        return f"a row is a JSON object, not {type(row).__name__}"
+    for name, (test, expected) in _FIELDS.items():
+        if name not in row:
+            return f"no {name!r}"
+        if not test(row[name]):
+            return f"{name!r} must be {expected}, got {str(row[name])[:40]!r}"
+    return None
+
+
+def forged_rows(
+    rows: Iterable[Mapping[str, Any]], scenarios: Mapping[str, Any]
+) -> list[tuple[Mapping[str, Any], str]]:
+    """The rows whose sequence does not replay to their outcome, score and energy, each
+    with the reason. ``scenarios`` maps a scenario id to ``(digest, Scenario)``; rows of
+    another scenario or digest are not replayed (no table ranks them)."""
+    by_scenario: dict[str, list[Mapping[str, Any]]] = {}
+    for row in rows:
+        known = scenarios.get(row["scenario"])
+        if known is not None and known[0] == row["scenario_digest"]:
+            by_scenario.setdefault(row["scenario"], []).append(row)
+    forged = []
+    for scenario_id, group in by_scenario.items():
+        scenario = scenarios[scenario_id][1]
+        k = scenario.n_intervals
+        playable = [r for r in group if len(r["sequence"]) == k]
+        forged += [(r, f"its sequence is not {k} PSCs long") for r in group if r not in playable]
+        if not playable:
+            continue
+        top = math.comb(scenario.n_joints, len(scenario.arm.active))
+        legal = [r for r in playable if max(r["sequence"]) < top]
+        forged += [(r, f"its sequence has a PSC >= {top}") for r in playable if r not in legal]
+        if not legal:
+            continue
+        sequences = np.array([r["sequence"] for r in legal], dtype=np.int64)
+        replay = simulate_batch(scenario, sequences, virtual_force=True)
+        for i, row in enumerate(legal):
+            outcome = Outcome(int(replay.outcome[i])).label
+            score, energy = float(replay.score[i]), float(replay.energy[i])
+            if not row["virtual_force"]:
+                forged.append((row, "virtual_force is false (every board row plays with it)"))
+            elif outcome != row["outcome"]:
+                forged.append((row, f"its sequence ends {outcome}, not {row['outcome']}"))
+            elif not (_close(score, row["score"]) and _close(energy, row["energy"])):
+                forged.append((row, f"its sequence scores {score:.9g}, not {row['score']:.9g}"))
+    return forged
+
+
+def _close(a: float, b: float) -> bool:
+    # The replay runs the same compiled engine: equal to the last bits; the tolerance
+    # only absorbs a decimal round trip of the stored number.
+    return math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-12)
