@@ -324,7 +324,6 @@ class GeneticAlgorithm(Solver):
             path,
             n_intervals=problem.n_intervals,
             n_controllers=problem.n_controllers,
-            population=self.population,
             generations=self.generations,
         )
         old = {k: v for k, v in payload["settings"].items() if k != "generations"}

@@ -67,15 +67,15 @@ def write_checkpoint(path: str | Path, payload: Mapping[str, Any]) -> Path:
 
 
 def read_checkpoint(
-    path: str | Path, *, n_intervals: int, n_controllers: int, population: int,
-    generations: int,
-) -> dict[str, Any]:  # fmt: skip
+    path: str | Path, *, n_intervals: int, n_controllers: int, generations: int
+) -> dict[str, Any]:
     """The checked content of the checkpoint at ``path``.
 
     ``n_intervals`` and ``n_controllers`` are the run's K and P (genes must lie in
-    ``[0, P)``, sequences have K of them), ``population`` its size and ``generations`` the
-    most it runs (the checkpoint's generation must lie in ``[0, generations]``). Raises
-    :class:`CheckpointError` for anything else.
+    ``[0, P)``, sequences have K of them) and ``generations`` the most it runs (the
+    checkpoint's generation must lie in ``[0, generations]``); the population must have
+    the size its own settings give (the caller compares the settings with the run's).
+    Raises :class:`CheckpointError` for anything else.
     """
     path = Path(path)
     try:
@@ -89,16 +89,22 @@ def read_checkpoint(
         )
     try:
         document = json.loads(raw.decode("utf-8"), parse_constant=_refuse_constant)
+    except _NotFinite as exc:
+        raise CheckpointError(f"checkpoint {path} holds {exc}: no field may") from None
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:
         reason = "empty" if not raw.strip() else f"not JSON ({type(exc).__name__})"
         raise CheckpointError(f"checkpoint {path} is {reason}: not a whole checkpoint") from None
     checker = _Checker(path, n_intervals, n_controllers)
-    checker.check(document, population, generations)
+    checker.check(document, generations)
     return document
 
 
+class _NotFinite(ValueError):
+    pass
+
+
 def _refuse_constant(name: str):
-    raise ValueError(f"{name} is not a number")
+    raise _NotFinite(name)  # NaN, Infinity or -Infinity
 
 
 class _Checker:
@@ -156,7 +162,7 @@ class _Checker:
                 fitness = fitness[0]
             self.finite(fitness, f"a fitness in {what!r}")
 
-    def check(self, doc, population: int, generations: int) -> None:
+    def check(self, doc, generations: int) -> None:
         if not isinstance(doc, dict):
             self.fail(f"a checkpoint is a JSON object, got {type(doc).__name__}")
         if doc.get("format") != CHECKPOINT_FORMAT:
@@ -164,7 +170,8 @@ class _Checker:
         if doc.get("version") != CHECKPOINT_VERSION:
             self.fail(f"format version {doc.get('version')!r:.20}, this ua-env reads "
                       f"version {CHECKPOINT_VERSION}")  # fmt: skip
-        self.field(doc, "settings", dict)
+        settings = self.field(doc, "settings", dict)
+        population = self.integer(settings.get("population"), "the settings' population", 2)
         self.field(doc, "scenario", dict)
         self.field(doc, "virtual_force", bool)
         self.field(doc, "seed_fingerprint", str)

@@ -34,7 +34,9 @@ a changed engine).
 
 Exit status: 0 on success; 2 for bad input (missing file, not JSON, a missing or malformed
 key, an invalid scenario or sequence), with a one-line message on stderr naming the problem;
-1 if the animation cannot be made (pygame or imageio missing, the output not writable).
+also 2 if the output cannot be written (checked before anything is simulated: a directory,
+a folder that cannot be written, or the input file itself) or its write fails; 1 if the
+animation cannot be made (pygame or imageio missing).
 
 For use from Python, :func:`replay` does the same and returns the path written;
 :func:`optimizers.results.load_result` (also importable from here) reads and checks a result
@@ -45,6 +47,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -53,6 +56,7 @@ from typing import Any
 from optimizers.cli_args import positive_float, positive_int
 from optimizers.results import ResultFileError, load_result
 from ua_env.io.checks import check_int
+from ua_env.io.outdir import OutputError, check_writable_file
 
 __all__ = ["ReplayError", "load_result", "main", "replay"]
 
@@ -118,14 +122,20 @@ def _replay(
         raise ValueError(f"fps must be positive, got {fps!r}")
     check_int("every", every, minimum=1)
     check_int("size", size, minimum=1)
+    out = Path(result_path).with_name(DEFAULT_NAME) if out_path is None else Path(out_path)
     scenario, sequence, virtual_force, best = load_result(result_path)
+    _check_out(Path(result_path), out)  # before the simulation and the drawing
     result = simulate(scenario, sequence, virtual_force=virtual_force)
     frames = render_frames(scenario, result.states, every=every, size=(size, size))
-    out = Path(result_path).with_name(DEFAULT_NAME) if out_path is None else Path(out_path)
-    if out.parent != Path():
-        out.parent.mkdir(parents=True, exist_ok=True)
     save_animation(frames, out, fps=fps)
     return out, result, len(frames), _check_reproduced(result, best)
+
+
+def _check_out(source: Path, out: Path) -> None:
+    """The GIF can be written, and is not the input (raises :class:`OutputError`)."""
+    if out.exists() and source.exists() and os.path.samefile(out, source):
+        raise OutputError(f"--out {str(out)!r} is the input file; choose another name")
+    check_writable_file(out, label="--out")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -179,8 +189,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise _fail(str(exc), 2) from None
     except DependencyNotInstalled as exc:
         raise _fail(str(exc), 1) from None
+    except OutputError as exc:
+        raise _fail(str(exc), 2) from None
     except OSError as exc:
-        raise _fail(f"cannot write the animation: {exc}", 1) from None
+        raise _fail(f"cannot write the animation: {exc.strerror or exc}", 2) from None
     for warning in warnings:
         print(f"{PROG}: warning: {warning}", file=sys.stderr)
     seconds = n_frames / args.fps

@@ -21,7 +21,9 @@ import numpy as np
 
 from optimizers.ga import GeneticAlgorithm
 from optimizers.results import PAPER_FINAL_ANGLES, package_versions
+from optimizers.run_options import write_errors_exit_2
 from ua_env.io.atomic import atomic_write_text
+from ua_env.io.outdir import OutputError, check_writable_file, prepare_output_dir
 from ua_env.scenarios.scenario import load_scenario
 
 __all__ = ["main"]
@@ -204,7 +206,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.pop < 2 or args.gens < 1:
         parser.error("--seeds and --gens must be >= 1 and --pop >= 2")
+    try:  # before any GA runs: an unwritable page or figure folder is found now
+        check_writable_file(args.out, label="--out")
+        prepare_output_dir(args.out.parent / "_static" / "reproduction", label="--out's figures")
+    except OutputError as exc:
+        parser.error(str(exc))
     load_scenario("paper")
+    with write_errors_exit_2("ua-reproduce"):
+        return _reproduce(args)
+
+
+def _reproduce(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     runs: dict[str, list[dict]] = {}
     for label, virtual_force in METHODS.items():

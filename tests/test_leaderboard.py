@@ -211,7 +211,7 @@ def test_duplicate_keys_and_a_torn_line_never_duplicate_rows(local_run, tmp_path
     (out / RESULTS_FILE).write_text(text, encoding="utf-8")
     done = run_leaderboard(*TINY, "--out", str(out))
     assert done.returncode == 0, done.stderr
-    assert "skipped unreadable line" in done.stderr and "1 to run" in done.stderr
+    assert "skipped 1 bad row(s): line" in done.stderr and "1 to run" in done.stderr
     # the rerun row starts on a line of its own, after the fragment
     file_lines = (out / RESULTS_FILE).read_text(encoding="utf-8").splitlines()
     assert file_lines[-2] == torn.rstrip("\n")
