@@ -1,6 +1,6 @@
 """PPO against the planners: the paper scenario, and the 100 held-out random layouts.
 
-(a) Paper scenario: the E of MaskablePPO's reported policy (``best_model.zip`` of a
+(a) Paper scenario: the E of MaskablePPO's reported policy (``best_model.pt`` of a
     ``ua-train-ppo`` run) against the GA's best E (the paper's settings, seeds 0..4, run
     here), and the run's training wall time. Target: <= 1.05 x within 300,000 steps,
     <= 20 minutes.
@@ -51,7 +51,7 @@ def bench_paper(run: Path) -> None:
 
 
 def bench_heldout(run: Path, budget: int, out: Path) -> None:
-    model = run / "best_model.zip"
+    model = run / "best_model.pt"
     settings = {"ppo": {"model_path": str(model.resolve())}}
     code = leaderboard(
         ["--suite", HELDOUT_SUITE, "--solvers", "receding,ppo", "--seeds", "0,",

@@ -44,6 +44,7 @@ from optimizers.base import Problem, Solver
 from optimizers.ga_checkpoint import (
     LOGBOOK_HEADER,
     CheckpointError,
+    check_checkpoint,
     read_checkpoint,
     write_checkpoint,
 )
@@ -320,12 +321,7 @@ class GeneticAlgorithm(Solver):
         path = self.checkpoint_path
         if path is None or not (path.exists() or path.is_symlink()):
             return None
-        payload = read_checkpoint(
-            path,
-            n_intervals=problem.n_intervals,
-            n_controllers=problem.n_controllers,
-            generations=self.generations,
-        )
+        payload = read_checkpoint(path)
         old = {k: v for k, v in payload["settings"].items() if k != "generations"}
         if old != self._resume_settings():
             raise CheckpointMismatch(
@@ -339,6 +335,13 @@ class GeneticAlgorithm(Solver):
                              f"{payload['virtual_force']}")  # fmt: skip
         if payload["seed_fingerprint"] != origin:
             raise CheckpointMismatch(f"checkpoint {path} was written by a run with another seed")
+        check_checkpoint(
+            payload,
+            path,
+            n_intervals=problem.n_intervals,
+            n_controllers=problem.n_controllers,
+            generations=self.generations,
+        )
         _, individual_cls = _creator_classes()
 
         def rebuild(genes, values):

@@ -42,6 +42,7 @@ __all__ = [
     "CHECKPOINT_FORMAT",
     "CHECKPOINT_VERSION",
     "CheckpointError",
+    "check_checkpoint",
     "read_checkpoint",
     "write_checkpoint",
 ]
@@ -66,17 +67,11 @@ def write_checkpoint(path: str | Path, payload: Mapping[str, Any]) -> Path:
     return atomic_write_text(path, json.dumps(document, allow_nan=False) + "\n")
 
 
-def read_checkpoint(
-    path: str | Path, *, n_intervals: int, n_controllers: int, generations: int
-) -> dict[str, Any]:
-    """The checked content of the checkpoint at ``path``.
-
-    ``n_intervals`` and ``n_controllers`` are the run's K and P (genes must lie in
-    ``[0, P)``, sequences have K of them) and ``generations`` the most it runs (the
-    checkpoint's generation must lie in ``[0, generations]``); the population must have
-    the size its own settings give (the caller compares the settings with the run's).
-    Raises :class:`CheckpointError` for anything else.
-    """
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    """The checkpoint at ``path``, parsed, with its format, version and the fields that
+    identify its run checked (``settings``, ``scenario``, ``virtual_force``,
+    ``seed_fingerprint``): what the caller compares with the run's before
+    :func:`check_checkpoint` checks the rest. Raises :class:`CheckpointError`."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -94,9 +89,22 @@ def read_checkpoint(
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:
         reason = "empty" if not raw.strip() else f"not JSON ({type(exc).__name__})"
         raise CheckpointError(f"checkpoint {path} is {reason}: not a whole checkpoint") from None
-    checker = _Checker(path, n_intervals, n_controllers)
-    checker.check(document, generations)
+    _Checker(path, 0, 0).header(document)
     return document
+
+
+def check_checkpoint(
+    document: Mapping[str, Any], path: str | Path, *, n_intervals: int, n_controllers: int,
+    generations: int,
+) -> None:  # fmt: skip
+    """Check the content of a checkpoint that :func:`read_checkpoint` returned.
+
+    ``n_intervals`` and ``n_controllers`` are the run's K and P (genes must lie in
+    ``[0, P)``, sequences have K of them) and ``generations`` the most it runs (the
+    checkpoint's generation must lie in ``[0, generations]``); the population must have
+    the size its settings give. Raises :class:`CheckpointError` naming the field.
+    """
+    _Checker(Path(path), n_intervals, n_controllers).content(document, generations)
 
 
 class _NotFinite(ValueError):
@@ -162,19 +170,22 @@ class _Checker:
                 fitness = fitness[0]
             self.finite(fitness, f"a fitness in {what!r}")
 
-    def check(self, doc, generations: int) -> None:
+    def header(self, doc) -> None:
         if not isinstance(doc, dict):
             self.fail(f"a checkpoint is a JSON object, got {type(doc).__name__}")
         if doc.get("format") != CHECKPOINT_FORMAT:
             self.fail("not a GA checkpoint (no 'format': 'ua-env GA checkpoint')")
         if doc.get("version") != CHECKPOINT_VERSION:
-            self.fail(f"format version {doc.get('version')!r:.20}, this ua-env reads "
+            self.fail(f"format version {str(doc.get('version'))[:20]}, this ua-env reads "
                       f"version {CHECKPOINT_VERSION}")  # fmt: skip
         settings = self.field(doc, "settings", dict)
-        population = self.integer(settings.get("population"), "the settings' population", 2)
+        self.integer(settings.get("population"), "the settings' population", 2)
         self.field(doc, "scenario", dict)
         self.field(doc, "virtual_force", bool)
         self.field(doc, "seed_fingerprint", str)
+
+    def content(self, doc, generations: int) -> None:
+        population = doc["settings"]["population"]
         gen = self.integer(self.field(doc, "generation", int), "'generation'", 0, generations)
         self.scored(self.field(doc, "population", list), "population", population)
         self.scored(self.field(doc, "hall_of_fame", list), "hall_of_fame", None)

@@ -119,11 +119,11 @@ def test_cli_writes_every_output(cli_run):
     assert code == 0
     names = {p.name for p in out.iterdir()}
     expected = {
-        "model.zip",
-        "vecnormalize.pkl",
+        "model.pt",
+        "vecnormalize.json",
         "model.json",
-        "best_model.zip",
-        "best_vecnormalize.pkl",
+        "best_model.pt",
+        "best_vecnormalize.json",
         "best_model.json",
         "eval_curve.csv",
         "eval_curve.png",
@@ -135,6 +135,7 @@ def test_cli_writes_every_output(cli_run):
         "checkpoints",
     }
     assert expected <= names
+    assert not [n for n in names if n.endswith((".zip", ".pkl"))]  # nothing pickled
     for png in ("eval_curve.png", "joint_angles.png", "motion.png"):
         assert (out / png).read_bytes()[:8] == PNG_MAGIC
     assert latest_checkpoint(out) is not None
@@ -164,7 +165,7 @@ def test_cli_result_json(cli_run):
     assert data["settings"]["n_steps"] == 64 and data["settings"]["reward_scale"] == 1e-7
     assert {"stable-baselines3", "sb3-contrib", "torch"} <= set(data["versions"])
     # the reported sequence is the best model's deterministic rollout
-    again = rollout_policy(load_policy(out / "best_model.zip"), PAPER)
+    again = rollout_policy(load_policy(out / "best_model.pt"), PAPER)
     assert again.sequence.tolist() == best["sequence"]
 
 
@@ -283,13 +284,17 @@ def observations_and_masks(count: int = 200):
 def test_saved_model_reloads_with_its_vecnormalize(trained):
     run, out = trained
     live = Policy.from_model(run.model, "maskable")
-    loaded = load_policy(out / "model.zip")
+    loaded = load_policy(out / "model.pt")
     assert loaded.algo == "maskable" and loaded.meta["num_timesteps"] == run.timesteps
     assert loaded.obs_normalizer is not None
-    np.testing.assert_array_equal(
-        loaded.obs_normalizer.obs_rms.mean, run.model.get_vec_normalize_env().obs_rms.mean
-    )
+    vec_normalize = run.model.get_vec_normalize_env()
+    np.testing.assert_array_equal(loaded.obs_normalizer.mean, vec_normalize.obs_rms.mean)
     observations, masks = observations_and_masks()
+    # the saved statistics normalise as SB3's own VecNormalize does, to the last bit
+    np.testing.assert_array_equal(
+        loaded.obs_normalizer.normalize_obs(observations),
+        vec_normalize.normalize_obs(observations),
+    )
     for obs, mask in zip(observations, masks, strict=True):
         assert loaded.act(obs, mask) == live.act(obs, mask)
     # without its statistics the model would see other inputs (so they are really used)
@@ -297,6 +302,21 @@ def test_saved_model_reloads_with_its_vecnormalize(trained):
     normed = loaded.obs_normalizer.normalize_obs(observations)
     assert not np.allclose(normed, observations)
     assert raw.act(normed[0], masks[0]) == loaded.act(observations[0], masks[0])
+
+
+def test_an_sb3_zip_loads_only_when_trusted(trained, tmp_path):
+    from optimizers.ppo import PolicyFileError
+
+    run, _ = trained
+    path = tmp_path / "sb3.zip"
+    run.model.save(path)  # SB3's own pickle-based format
+    with pytest.raises(PolicyFileError, match="trust_pickle"):
+        load_policy(path)
+    trusted = load_policy(path, trust_pickle=True)
+    live = Policy(run.model, "maskable")  # no statistics on either side
+    observations, masks = observations_and_masks()
+    for obs, mask in zip(observations[:20], masks[:20], strict=True):
+        assert trusted.act(obs, mask) == live.act(obs, mask)
 
 
 def test_policy_never_picks_a_masked_psc(trained):
@@ -382,7 +402,7 @@ def test_killed_training_resumes_from_its_checkpoint(tmp_path):
     data = json.loads((out / "result.json").read_text())
     assert data["ppo"]["resumed_from"] == step  # continued from the checkpoint, not from 0
     assert data["ppo"]["timesteps"] >= target
-    assert load_policy(out / "model.zip").meta["num_timesteps"] == data["ppo"]["timesteps"]
+    assert load_policy(out / "model.pt").meta["num_timesteps"] == data["ppo"]["timesteps"]
     # the episodes counted before the kill were carried over
     assert data["ppo"]["training_episodes"] > saved["episodes"] > 0
     rows = read_eval_curve(out / "eval_curve.csv")
@@ -420,10 +440,10 @@ def test_ppo_solver_tiny_budget(tmp_path, monkeypatch):
 
 def test_ppo_solver_plays_a_saved_model(trained):
     _, out = trained
-    result = get_solver("ppo", model_path=out / "best_model.zip").solve("paper", budget=5)
+    result = get_solver("ppo", model_path=out / "best_model.pt").solve("paper", budget=5)
     assert result.evaluations == 1
-    assert result.extra["model_path"].endswith("best_model.zip")
-    expected = rollout_policy(load_policy(out / "best_model.zip"), PAPER)
+    assert result.extra["model_path"].endswith("best_model.pt")
+    expected = rollout_policy(load_policy(out / "best_model.pt"), PAPER)
     assert result.sequence.tolist() == expected.sequence.tolist()
 
 
@@ -437,7 +457,7 @@ def test_leaderboard_plays_a_saved_policy_on_the_heldout_suite(trained, tmp_path
     from optimizers.leaderboard import main as leaderboard
 
     _, out = trained
-    model = out / "best_model.zip"
+    model = out / "best_model.pt"
     seeds = HELDOUT_LAYOUT_SEEDS[:3]
     code = leaderboard(
         [
