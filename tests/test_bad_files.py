@@ -3,21 +3,19 @@ outputs give one line and exit 2, runs that share a folder are kept apart.
 
 The crafted pickles hold an object whose ``__reduce__`` opens (creates) a marker file: a
 loader that unpickles them would create it. Each test checks the marker never appears;
-one test first proves the crafted files work (trusting SB3's loader does create it).
+test_bad_ppo_files first proves the crafted files work (trusting SB3's loader runs them).
 """
 
 from __future__ import annotations
 
-import base64
 import fcntl
 import json
 import math
 import os
-import pickle
-import zipfile
 from pathlib import Path
 
 import pytest
+from helpers_bad_files import LB_TINY, evil_pickle, exits_2, one_line_error
 from helpers_solvers import read_result
 
 from optimizers.leaderboard import main as leaderboard_main
@@ -26,47 +24,6 @@ from optimizers.reproduce import main as reproduce_main
 from optimizers.train_ga import main as train_ga_main
 
 GA_TINY = ("--pop", "6", "--gens", "2", "--checkpoint-every", "1", "--quiet", "--no-figures")
-
-
-class _Evil:
-    """Unpickling this creates the file ``marker`` (``open(marker, "w")``)."""
-
-    def __init__(self, marker: Path):
-        self.marker = str(marker)
-
-    def __reduce__(self):
-        return (open, (self.marker, "w"))
-
-
-def evil_pickle(marker: Path) -> bytes:
-    return pickle.dumps(_Evil(marker), protocol=2)
-
-
-def evil_sb3_zip(path: Path, marker: Path) -> Path:
-    """An SB3 model zip whose ``data`` holds a cloudpickled field (as SB3 writes them)."""
-    data = {"policy_class": {":type:": "<class 'x'>", ":serialized:": base64.b64encode(
-        evil_pickle(marker)).decode()}}  # fmt: skip
-    with zipfile.ZipFile(path, "w") as archive:
-        archive.writestr("data", json.dumps(data))
-        archive.writestr("_stable_baselines3_version", "2.9.2")
-    return path
-
-
-def one_line_error(capsys, code: int | None, *words: str) -> str:
-    """The captured stderr: one line (the usage line of argparse aside), naming ``words``."""
-    err = capsys.readouterr().err
-    lines = [line for line in err.strip().splitlines() if not line.startswith(("usage:", " "))]
-    assert len(lines) == 1, err
-    assert "Traceback" not in err
-    for word in words:
-        assert word in lines[0], err
-    return lines[0]
-
-
-def exits_2(function, argv) -> None:
-    with pytest.raises(SystemExit) as info:
-        function(argv)
-    assert info.value.code == 2
 
 
 # ---------------------------------------------------------------------------------------
@@ -235,10 +192,6 @@ def test_a_second_ga_run_on_one_folder_exits_2(tmp_path, capsys):
     assert not (out / "result.json").exists()
 
 
-LB_TINY = ["--scenarios", "paper", "--solvers", "constant", "--seeds", "1", "--budget", "3",
-           "--workers", "1", "--quiet"]  # fmt: skip
-
-
 def test_a_second_leaderboard_on_one_folder_exits_2(tmp_path, capsys):
     out = tmp_path / "lb"
     handle = _hold_lock(out, 777)
@@ -347,120 +300,6 @@ def test_bad_results_rows_are_reported_once_and_never_ranked(board, tmp_path, ca
 
 
 # ---------------------------------------------------------------------------------------
-# PPO: weights only, pickles refused
-# ---------------------------------------------------------------------------------------
-def test_the_crafted_sb3_zip_does_run_code_when_trusted(tmp_path):
-    """The control: SB3's own loader runs the crafted zip (so the refusals below matter)."""
-    pytest.importorskip("sb3_contrib")
-    from optimizers.ppo import load_policy
-
-    marker = tmp_path / "marker"
-    model = evil_sb3_zip(tmp_path / "evil.zip", marker)
-    try:
-        load_policy(model, trust_pickle=True)
-    except Exception:  # whatever SB3 makes of the rest of the file, the code has run
-        pass
-    assert marker.exists()
-
-
-def test_load_policy_refuses_an_sb3_zip(tmp_path):
-    pytest.importorskip("sb3_contrib")
-    from optimizers.ppo import PolicyFileError, load_policy
-
-    marker = tmp_path / "marker"
-    model = evil_sb3_zip(tmp_path / "evil.zip", marker)
-    with pytest.raises(PolicyFileError, match="pickle"):
-        load_policy(model)
-    assert not marker.exists()
-
-
-def _sidecar(path: Path, **changes) -> None:
-    meta = {"algo": "maskable", "vecnormalize": None, "num_timesteps": 8, "n_updates": 1,
-            "network": {"obs_dim": 17, "n_actions": 3, "net_arch": [8, 8],
-                        "activation": "tanh"}}  # fmt: skip
-    path.with_suffix(".json").write_text(json.dumps({**meta, **changes}))
-
-
-@pytest.mark.parametrize("where", ["weights", "vecnormalize"])
-def test_load_policy_never_unpickles(tmp_path, where):
-    pytest.importorskip("sb3_contrib")
-    from optimizers.ppo import PolicyFileError, load_policy
-
-    marker = tmp_path / "marker"
-    model = tmp_path / "model.pt"
-    if where == "weights":
-        model.write_bytes(evil_pickle(marker))
-        _sidecar(model)
-    else:
-        import torch
-
-        torch.save({"policy": {}}, model)
-        (tmp_path / "vecnormalize.pkl").write_bytes(evil_pickle(marker))
-        _sidecar(model, vecnormalize="vecnormalize.pkl")
-    with pytest.raises(PolicyFileError):
-        load_policy(model)
-    assert not marker.exists()
-
-
-def test_leaderboard_ppo_model_path_never_unpickles(tmp_path, capsys):
-    pytest.importorskip("sb3_contrib")
-    marker = tmp_path / "marker"
-    model = evil_sb3_zip(tmp_path / "evil.zip", marker)
-    settings = json.dumps({"ppo": {"model_path": str(model)}})
-    argv = [*LB_TINY, "--solvers", "ppo", "--solver-settings", settings, "--out",
-            str(tmp_path / "lb")]  # fmt: skip
-    exits_2(leaderboard_main, argv)
-    one_line_error(capsys, 2, "pickle", "--trust-pickle")
-    assert not marker.exists()
-
-
-CORRUPT_POLICIES = [
-    ("sidecar not JSON", lambda d: d.joinpath("model.json").write_text("{"), "not JSON"),
-    ("sidecar no network", lambda d: _sidecar(d / "model.pt", network=None), "network"),
-    (
-        "bad layer size",
-        lambda d: _sidecar(
-            d / "model.pt",
-            network={"obs_dim": 17, "n_actions": 3, "net_arch": [-4], "activation": "tanh"},
-        ),
-        "layer",
-    ),
-    ("weights of another shape", None, "do not fit"),
-    ("statistics of another shape", None, "obs_rms"),
-]
-
-
-@pytest.mark.parametrize(("name", "make", "words"), CORRUPT_POLICIES,
-                         ids=[c[0] for c in CORRUPT_POLICIES])  # fmt: skip
-def test_corrupt_saved_policy_is_one_error(tmp_path, name, make, words):
-    pytest.importorskip("sb3_contrib")
-    import torch
-
-    from optimizers.ppo import PolicyFileError, load_policy
-
-    model = tmp_path / "model.pt"
-    torch.save({"policy": {"nonsense": torch.zeros(2)}}, model)
-    _sidecar(model)
-    if name == "statistics of another shape":
-        from optimizers.ppo.weights import build_policy
-
-        policy = build_policy("maskable", json.loads(model.with_suffix(".json").read_text())[
-            "network"], model)  # fmt: skip
-        torch.save({"policy": policy.state_dict()}, model)
-        stats = {"format": "ua-env VecNormalize statistics", "version": 1, "norm_obs": True,
-                 "norm_reward": False, "clip_obs": 10.0, "clip_reward": 10.0, "gamma": 1.0,
-                 "epsilon": 1e-8, "obs_rms": {"mean": [0.0] * 5, "var": [1.0] * 5, "count": 1},
-                 "ret_rms": {"mean": [0.0], "var": [1.0], "count": 1}}  # fmt: skip
-        (tmp_path / "vn.json").write_text(json.dumps(stats))
-        _sidecar(model, vecnormalize="vn.json")
-    elif make is not None:
-        make(tmp_path)
-    with pytest.raises(PolicyFileError, match=words) as info:
-        load_policy(model)
-    assert "\n" not in str(info.value)
-
-
-# ---------------------------------------------------------------------------------------
 # Ray: a dead address fails in seconds
 # ---------------------------------------------------------------------------------------
 def test_ray_dead_address_fails_fast(tmp_path, capsys):
@@ -474,58 +313,3 @@ def test_ray_dead_address_fails_fast(tmp_path, capsys):
     assert time.monotonic() - start < 60
     err = capsys.readouterr().err
     assert "no Ray cluster answers at 127.0.0.1:1" in err and "Traceback" not in err
-
-
-# ---------------------------------------------------------------------------------------
-# ua-train-ppo --resume: crafted and corrupt checkpoints
-# ---------------------------------------------------------------------------------------
-def _ppo_checkpoint(out: Path, marker: Path, case: str) -> None:
-    folder = out / "checkpoints"
-    folder.mkdir(parents=True)
-    weights = folder / "ppo_8_steps.pt"
-    weights.write_bytes(evil_pickle(marker))
-    meta = {"algo": "maskable", "vecnormalize": None, "num_timesteps": 8, "n_updates": 1,
-            "episodes": 0}  # fmt: skip
-    if case == "vecnormalize pickle":
-        (folder / "ppo_vecnormalize_8_steps.pkl").write_bytes(evil_pickle(marker))
-        meta["vecnormalize"] = "ppo_vecnormalize_8_steps.pkl"
-    if case == "sidecar missing num_timesteps":
-        del meta["num_timesteps"]
-    weights.with_suffix(".json").write_text(json.dumps(meta))
-    if case == "config not JSON":
-        (out / "config.json").write_text("{not json")
-
-
-PPO_CASES = [
-    ("weights pickle", "weights"),
-    ("vecnormalize pickle", "not JSON"),
-    ("sidecar missing num_timesteps", "num_timesteps"),
-    ("config not JSON", "not JSON"),
-]
-
-
-@pytest.mark.parametrize(("case", "words"), PPO_CASES, ids=[c[0] for c in PPO_CASES])
-def test_train_ppo_resume_never_unpickles(tmp_path, capsys, case, words):
-    pytest.importorskip("sb3_contrib")
-    from optimizers.train_ppo import main as train_ppo_main
-
-    out = tmp_path / "run"
-    marker = tmp_path / "marker"
-    _ppo_checkpoint(out, marker, case)
-    exits_2(train_ppo_main, ["--out", str(out), "--resume", "--quiet", "--timesteps", "64"])
-    one_line_error(capsys, 2, "--resume", words)
-    assert not marker.exists()
-
-
-def test_train_ppo_resume_of_an_old_zip_run_exits_2(tmp_path, capsys):
-    pytest.importorskip("sb3_contrib")
-    from optimizers.train_ppo import main as train_ppo_main
-
-    out = tmp_path / "run"
-    marker = tmp_path / "marker"
-    (out / "checkpoints").mkdir(parents=True)
-    evil_sb3_zip(out / "checkpoints" / "ppo_8_steps.zip", marker)
-    (out / "checkpoints" / "ppo_8_steps.json").write_text("{}")
-    exits_2(train_ppo_main, ["--out", str(out), "--resume", "--quiet"])
-    one_line_error(capsys, 2, "--resume", "not loaded")
-    assert not marker.exists()
