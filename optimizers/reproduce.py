@@ -212,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
     except OutputError as exc:
         parser.error(str(exc))
     load_scenario("paper")
-    with write_errors_exit_2("ua-reproduce"):
+    with write_errors_exit_2("ua-reproduce", args.out):
         return _reproduce(args)
 
 

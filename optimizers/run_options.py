@@ -72,12 +72,14 @@ def claim_out(parser: argparse.ArgumentParser, args: argparse.Namespace, outputs
 
 
 @contextlib.contextmanager
-def write_errors_exit_2(prog: str):
+def write_errors_exit_2(prog: str, out: Path | None = None):
     """Turn an ``OSError`` inside the block (a full disk, a folder made read-only while the
-    command ran) into one line on stderr and exit code 2, instead of a traceback."""
+    command ran) into one line on stderr naming the file (or the output ``out``) and exit
+    code 2, instead of a traceback."""
     try:
         yield
     except OSError as exc:
-        where = f": {exc.filename}" if exc.filename else ""
+        target = exc.filename or out
+        where = f" {target}" if target else ""
         sys.stderr.write(f"{prog}: error: cannot write{where}: {exc.strerror or exc}\n")
         raise SystemExit(2) from None

@@ -76,7 +76,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    with write_errors_exit_2("ua-train-ga"):
+    with write_errors_exit_2("ua-train-ga", args.out):
         return _run(args)
 
 

@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     from optimizers.ppo import PolicyFileError, limited_threads
 
-    with limited_threads(args.threads), write_errors_exit_2("ua-train-ppo"):
+    with limited_threads(args.threads), write_errors_exit_2("ua-train-ppo", args.out):
         try:
             return _run(args)
         except PolicyFileError as exc:  # a corrupt checkpoint or sidecar in --out

@@ -12,11 +12,15 @@ import fcntl
 import json
 import math
 import os
+import resource
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 from helpers_bad_files import LB_TINY, evil_pickle, exits_2, one_line_error
-from helpers_solvers import read_result
+from helpers_solvers import REPO_ROOT, read_result
 
 from optimizers.leaderboard import main as leaderboard_main
 from optimizers.replay import main as replay_main
@@ -219,6 +223,37 @@ def test_reproduce_out_a_directory_exits_2_before_any_run(tmp_path, capsys):
     exits_2(reproduce_main, ["--seeds", "1", "--pop", "4", "--gens", "1", "--out", str(tmp_path)])
     line = one_line_error(capsys, 2, "--out", "directory")
     assert "seed" not in line  # no GA ran first
+
+
+def _file_size_limit(limit: int):
+    def limit_writes() -> None:  # in the child: writes past `limit` bytes fail (EFBIG)
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return limit_writes
+
+
+@pytest.mark.parametrize("command", ["train_ga", "leaderboard", "replay"])
+def test_a_full_disk_at_write_time_is_one_line_exit_2(ga_run, tmp_path, command):
+    """Every write fails once a file passes a few hundred bytes, as on a full disk."""
+    argv = {
+        "train_ga": ["optimizers.train_ga", *GA_TINY, "--out", str(tmp_path / "ga")],
+        "leaderboard": ["optimizers.leaderboard", *LB_TINY, "--out", str(tmp_path / "lb")],
+        "replay": ["optimizers.replay", str(ga_run / "result.json"), "--out",
+                   str(tmp_path / "r.gif")],
+    }[command]  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-m", *argv],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+        preexec_fn=_file_size_limit(300),
+    )
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "File too large" in lines[0], done.stderr
 
 
 @pytest.fixture(scope="module")

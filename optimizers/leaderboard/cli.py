@@ -321,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _interrupt)
-    with write_errors_exit_2("ua-leaderboard"):
+    with write_errors_exit_2("ua-leaderboard", args.out):
         if args.submission is not None:
             return _submit(args)
         return _run(args)
