@@ -38,6 +38,7 @@ from optimizers.run_options import (
     write_errors_exit_2,
 )
 from ua_env.envs.registration import ENV_IDS
+from ua_env.io.outdir import remove_stale_temps
 
 __all__ = ["build_parser", "main", "parse_args", "plot_eval_curve"]
 
@@ -119,6 +120,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.heldout is not None and not args.random:
         parser.error("--heldout applies to the random-layout id only")
     claim_out(parser, args, OUTPUTS)
+    remove_stale_temps(args.out / "checkpoints", ["ppo_*"])  # killed checkpoint writes
     if args.resume:
         _check_resumable(parser, args.out)
     return args

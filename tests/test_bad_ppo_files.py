@@ -182,3 +182,32 @@ def test_train_ppo_resume_of_an_old_zip_run_exits_2(tmp_path, capsys):
     exits_2(train_ppo_main, ["--out", str(out), "--resume", "--quiet"])
     one_line_error(capsys, 2, "--resume", "not loaded")
     assert not marker.exists()
+
+
+def test_train_ppo_checks_and_locks_its_out_first(tmp_path, capsys):
+    import fcntl
+
+    from optimizers.train_ppo import main as train_ppo_main
+
+    (tmp_path / "afile").write_text("x")
+    exits_2(train_ppo_main, ["--out", str(tmp_path / "afile" / "sub"), "--quiet"])
+    one_line_error(capsys, 2, "--out", "cannot be written")
+    out = tmp_path / "shared"
+    out.mkdir()
+    with open(out / ".lock", "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        handle.write("31337\n")
+        handle.flush()
+        exits_2(train_ppo_main, ["--out", str(out), "--quiet"])
+    one_line_error(capsys, 2, "in use by another run", "31337")
+    assert not (out / "config.json").exists()  # nothing trained or written
+
+
+def test_train_ppo_removes_killed_checkpoint_writes(tmp_path):
+    from optimizers.train_ppo import parse_args
+
+    stale = tmp_path / "run" / "checkpoints" / ".ppo_64_steps.pt.x1y2.tmp"
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"half a checkpoint")
+    parse_args(["--out", str(tmp_path / "run"), "--quiet"])
+    assert not stale.exists()
