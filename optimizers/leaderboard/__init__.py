@@ -34,6 +34,8 @@ Options (run mode):
 ``--budget``          evaluations per job (default 5000)
 ``--solver-settings`` JSON object of constructor arguments per solver, e.g.
                       ``'{"ga": {"population": 50}}'``
+``--trust-pickle``    let the ``ppo`` solver's ``model_path`` be a Stable-Baselines3
+                      ``.zip`` (it loads through pickle and can run code)
 ``--backend``         ``local`` (a process pool) or ``ray``
 ``--address``         Ray cluster address (``auto``: ``RAY_ADDRESS`` or the cluster
                       of ``ray start``); without it a local cluster is started
@@ -55,8 +57,14 @@ Files in ``--out``:
   tables below are rebuilt from it after every run. A job already in it (same solver,
   scenario, seed, budget, suite name and version, scenario contents and solver settings)
   is not run again, so an interrupted run resumes where it stopped; a job key found twice
-  in the file counts once (the first line wins); an unreadable line (a crash mid-write)
-  is skipped with a warning.
+  in the file counts once (the first line wins). Every row read back is checked
+  (:mod:`~optimizers.leaderboard.row_checks`): a line that is not UTF-8 or not JSON (a
+  crash mid-write), a row with a missing or mistyped field (a non-finite score, an unknown
+  outcome...) and a forged row, whose sequence does not replay to its outcome, score and
+  energy, are reported in one warning on stderr and skipped: never ranked.
+* ``.lock``: held (``fcntl.flock``) for the whole run, so that a second run on the same
+  ``--out`` stops at once (exit 2, naming the first one's pid) instead of running every
+  job twice. ``--out`` and its files are checked writable before any job runs.
 * ``leaderboard.md``: the overall ranking, then one table per scenario, then the package
   versions. See :func:`aggregate` and :func:`rank` for what the columns mean.
 * ``leaderboard.csv``: one row per solver x scenario aggregate.
@@ -70,7 +78,11 @@ appears with several budgets or settings, each configuration is its own entry, l
 e.g. ``ga[budget=300]`` or ``ga[population=20,generations=5]``.
 
 Exit codes: 0 success; 1 some jobs failed (the others are written, rerun to retry); 2 bad
-arguments or a bad submission; 130 interrupted (finished jobs are kept).
+arguments, a bad submission, an ``--out`` that cannot be written or is in use, a write that
+fails (a full disk), or a Ray address where no cluster answers (checked with a 10 s
+timeout); 130 interrupted by Ctrl-C or SIGTERM (finished jobs are kept, the running
+workers are killed). Pool workers never outlive the command: they die with it, however
+it ends (:func:`~optimizers.leaderboard.backends.run_local`).
 
 Modules: :mod:`~optimizers.leaderboard.jobs` (a job, running it, its key),
 :mod:`~optimizers.leaderboard.store` (``results.jsonl``), :mod:`~optimizers.leaderboard.backends`
