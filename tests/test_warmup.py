@@ -98,7 +98,7 @@ def test_the_disk_cache_makes_a_second_process_load_instead_of_compile(tmp_path)
     assert cold_lines[0] == COLD_CACHE_NOTICE
     assert COMPILED.search(cold_lines[1])  # the first family compiles the shared kernels
     for name, _, _ in FAMILIES:
-        assert any(line.split()[: len(name.split())] == name.split() for line in cold_lines)
+        assert any(line.split()[:len(name.split())] == name.split() for line in cold_lines)
 
     warm = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
     assert COLD_CACHE_NOTICE not in warm.stdout

@@ -244,7 +244,6 @@ def _prepare_out(spec: RunSpec) -> Path | None:
 def _model_and_state(spec: RunSpec, checkpoint: Path | None) -> tuple[Any, dict, int | None]:
     """The model on its training VecEnv, the run's saved bookkeeping, and the step count
     resumed from: loaded from ``checkpoint``, or a fresh model and state."""
-
     venv = make_training_env(
         spec.env_id,
         spec.scenario,
