@@ -61,6 +61,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.pop < 2:
         parser.error(f"--pop must be at least 2, got {args.pop}")
     check_run_options(parser, args, kind="ga", scenario=args.scenario)
+    return args
+
+
+def claim_folder(args: argparse.Namespace) -> None:
+    """Before any work: ``--out`` made, writable and locked, the stale temporary files of
+    killed writes removed, and a ``--resume`` checkpoint present; else exit 2."""
+    parser = build_parser()
     claim_out(parser, args, OUTPUTS)
     checkpoint = args.out / CHECKPOINT
     if args.resume and not checkpoint.exists():
@@ -71,11 +78,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                 "(a pickle can run code): start the run afresh without --resume"
             )
         parser.error(f"--resume: there is no checkpoint {checkpoint} to continue from")
-    return args
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    claim_folder(args)
     with write_errors_exit_2("ua-train-ga", args.out):
         return _run(args)
 

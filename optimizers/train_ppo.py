@@ -119,11 +119,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error(f"--hyperparams: {exc}")
     if args.heldout is not None and not args.random:
         parser.error("--heldout applies to the random-layout id only")
+    return args
+
+
+def claim_folder(args: argparse.Namespace) -> None:
+    """Before any work: ``--out`` made, writable and locked, the stale temporary files of
+    killed writes removed, and a ``--resume`` checkpoint present; else exit 2."""
+    parser = build_parser()
     claim_out(parser, args, OUTPUTS)
     remove_stale_temps(args.out / "checkpoints", ["ppo_*"])  # killed checkpoint writes
     if args.resume:
         _check_resumable(parser, args.out)
-    return args
 
 
 #: The files of --out written atomically (the temporary files a kill can leave).
@@ -149,6 +155,7 @@ def _check_resumable(parser: argparse.ArgumentParser, out: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    claim_folder(args)
     from optimizers.ppo import PolicyFileError, limited_threads
 
     with limited_threads(args.threads), write_errors_exit_2("ua-train-ppo", args.out):

@@ -204,10 +204,12 @@ def test_train_ppo_checks_and_locks_its_out_first(tmp_path, capsys):
 
 
 def test_train_ppo_removes_killed_checkpoint_writes(tmp_path):
-    from optimizers.train_ppo import parse_args
+    from optimizers.train_ppo import claim_folder, parse_args
 
     stale = tmp_path / "run" / "checkpoints" / ".ppo_64_steps.pt.x1y2.tmp"
     stale.parent.mkdir(parents=True)
     stale.write_bytes(b"half a checkpoint")
-    parse_args(["--out", str(tmp_path / "run"), "--quiet"])
+    args = parse_args(["--out", str(tmp_path / "run"), "--quiet"])
+    assert stale.exists()  # parsing the arguments touches no file
+    claim_folder(args)
     assert not stale.exists()

@@ -174,7 +174,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if given:
             parser.error(f"--submission takes only --suite and --out, not {', '.join(given)}")
         args.suite_obj = suite
-        _claim_out(parser, args.out)
         return args
 
     if args.scenarios is not None:
@@ -230,13 +229,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             get_solver(name, **args.settings[name])
         except (TypeError, ValueError) as exc:
             parser.error(f"--solver-settings: {name}: {exc}")
-    _claim_out(parser, args.out)
     return args
 
 
-def _claim_out(parser: argparse.ArgumentParser, out: Path) -> None:
-    """``out`` and its files writable, locked for this run (a second run on it stops here,
-    naming the first one's pid), and rid of the temporary files of killed writes."""
+def claim_out(out: Path) -> None:
+    """Before any work: ``out`` and its files writable, locked for this run (a second run
+    on it stops here, naming the first one's pid), and rid of the temporary files of killed
+    writes; else exit 2."""
+    parser = build_parser()
     try:
         prepare_output_dir(out)
         for name in (RESULTS_FILE, *TABLES):
@@ -319,6 +319,7 @@ def _interrupt(signum, frame) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    claim_out(args.out)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _interrupt)
     with write_errors_exit_2("ua-leaderboard", args.out):
