@@ -58,9 +58,10 @@ class PPOSolver(Solver):
         self.model_path = None if model_path is None else Path(model_path)
         self.trust_pickle = bool(trust_pickle)
         self.verbose = verbose
+        self._policy: Policy | None = None
         if self.model_path is not None:
             try:  # a missing, corrupt or pickle-based file fails here, before any job
-                load_policy(self.model_path, trust_pickle=self.trust_pickle)
+                self._policy = load_policy(self.model_path, trust_pickle=self.trust_pickle)
             except FileNotFoundError as exc:
                 raise ValueError(f"model_path: {exc}") from None
 
@@ -77,8 +78,8 @@ class PPOSolver(Solver):
 
     def _search(self, problem: Problem) -> dict[str, Any]:
         extra: dict[str, Any] = {"algo": self.algo}
-        if self.model_path is not None:
-            policy = load_policy(self.model_path, trust_pickle=self.trust_pickle)
+        if self._policy is not None:
+            policy = self._policy
             extra.update(
                 model_path=str(self.model_path),
                 trained_timesteps=policy.meta.get("num_timesteps"),
