@@ -22,7 +22,9 @@ import numpy as np
 from optimizers.cli_args import DefaultsHelpFormatter, check_ga_size, positive_int
 from optimizers.ga import GeneticAlgorithm
 from optimizers.results import PAPER_FINAL_ANGLES, package_versions
+from optimizers.run_options import write_errors_exit_2
 from ua_env.io.atomic import atomic_write_text
+from ua_env.io.outdir import OutputError, check_writable_file, prepare_output_dir
 from ua_env.scenarios.scenario import load_scenario
 
 __all__ = ["main"]
@@ -218,8 +220,20 @@ def main(argv: list[str] | None = None) -> int:
         help="the Markdown page to write; its figures go to _static/reproduction/ beside it",
     )
     args = parser.parse_args(argv)
+    if args.seeds < 1:
+        parser.error("--seeds must be >= 1")
     check_ga_size(parser, args.pop, args.gens)
+    try:  # before any GA runs: an unwritable page or figure folder is found now
+        check_writable_file(args.out, label="--out")
+        prepare_output_dir(args.out.parent / "_static" / "reproduction", label="--out's figures")
+    except OutputError as exc:
+        parser.error(str(exc))
     load_scenario("paper")
+    with write_errors_exit_2("ua-reproduce", args.out):
+        return _reproduce(args)
+
+
+def _reproduce(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     runs: dict[str, list[dict]] = {}
     for label, virtual_force in METHODS.items():

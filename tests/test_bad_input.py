@@ -411,7 +411,7 @@ def _help(main, capsys) -> str:
 def test_train_ga_help_shows_defaults_and_describes_every_option(capsys):
     text = _help(train_ga.main, capsys)
     for words in ("(default: 100)", "(default: 300)", "(default: 10)", "(default: paper)",
-                  "random seed", "(default: 0)", "checkpoint.pkl every GENS generations",
+                  "random seed", "(default: 0)", "checkpoint.json every GENS generations",
                   "output folder (default: runs/"):  # fmt: skip
         assert words in text, words
 
