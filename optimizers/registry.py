@@ -31,6 +31,7 @@ _BUILTINS = {
     "random": "optimizers.baselines",
     "constant": "optimizers.baselines",
     "receding": "optimizers.receding",
+    "mpc": "optimizers.mpc",
     "ppo": "optimizers.ppo",
     "ompl-rrt": "optimizers.ompl_planners",
     "ompl-kpiece": "optimizers.ompl_planners",

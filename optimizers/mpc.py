@@ -1,0 +1,399 @@
+"""Closed-loop receding-horizon control: the policy :class:`MPCPolicy` and the solver ``mpc``.
+
+An open-loop plan is a whole switching sequence fixed before the motion starts; on an arm
+whose parameters differ from the model, or whose sensors are noisy, it drifts, and a plan
+that grazes an obstacle on the model hits it on the arm ([Physical execution and
+robustness](robustness.md)). Model predictive control closes the loop: at the start of
+every switching interval j it
+
+1. takes the **measured** state (the true one plus sensor noise),
+2. *replans* the rest of the sequence, genes j .. K-1, on the **nominal** model: every
+   candidate rest is rolled from the measured state to the horizon with
+   :func:`ua_env.advance_states` (all candidates of a round in one call per interval),
+3. applies the first gene of the best rest, and keeps the rest as the next interval's
+   warm start (shifted by one interval).
+
+The replanner is a small local search, the one of the solver ``receding``
+(:mod:`optimizers.receding`): the neighbourhood of the current rest is every single-gene
+change, every block of up to ``block`` genes set to one PSC and every shift of up to
+``shift`` genes by one interval; it is sampled ``batch_size`` candidates at a time, moving
+to the best candidate of a batch that improves (first improvement), and a local optimum is
+left by a *kick* (a short run of genes redrawn), until ``replan_budget`` candidates are
+spent. The shifted previous plan is always the first candidate, and the single-gene
+changes of the gene about to be applied are always in the first batch (it is the decision
+feedback acts on now).
+
+A candidate's **cost** is its penalised score from interval j on (eq. (21) over the
+intervals left; a failure is charged as in :mod:`ua_env.physics.outcome`, with the steps
+already run counted), and with a clearance ``margin`` > 0 the energy of a completed
+candidate is multiplied by ``1 + (margin - c) / margin`` when its predicted clearance c
+falls short of the margin: a plan that touches the obstacle costs twice its energy, one
+that keeps the margin its energy. On the nominal model without noise the prediction is the
+motion itself (``advance_states`` plays a sequence bit for bit as ``simulate_batch`` does),
+and the shifted plan is always a candidate, so with ``margin = 0`` replanning never makes
+the closed-loop energy worse than the first plan's (``tests/test_mpc.py``).
+
+The **first plan** (at :meth:`MPCPolicy.reset`) is the same search from the scenario's start
+with the larger ``first_budget``, warm-started from ``initial`` if given, else from the best
+constant sequence; it is computed once per scenario and reused by later resets.
+
+As a **solver** (``get_solver("mpc")``), MPC runs its closed loop on the nominal scenario
+(no model error, no noise) and returns the sequence it applied; every candidate rollout
+counts as one evaluation. As a **policy**, ``policy.reset(scenario)`` then
+``policy(observation, interval) -> PSC index`` at each interval, where the observation is
+the measured state ``[q, qdot]`` (2n numbers) or the env's observation vector (9n + 1,
+from which q and qdot are read); ``benchmarks/bench_mpc.py`` plays it on sampled true
+plants.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from optimizers.base import Problem, Solver
+from optimizers.receding import RecedingHorizon
+from optimizers.registry import register_solver
+from ua_env.io.checks import check_int
+from ua_env.physics.model import model_for
+from ua_env.physics.outcome import penalised_score
+from ua_env.rollouts.batch import advance_states
+from ua_env.scenarios.scenario import Scenario, load_scenario
+
+__all__ = ["MPC", "MPCPolicy", "predict_rests"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Prediction:
+    """Per candidate rest (B rows), as the nominal model predicts it from one state."""
+
+    energy: np.ndarray  # eq. (21) over the intervals predicted
+    outcome: np.ndarray  # 0 completed, else the Outcome that ended it
+    steps: np.ndarray  # RK4 steps run from the scenario's start (the intervals before included)
+    min_clearance: np.ndarray  # [m] over the intervals predicted
+
+
+def predict_rests(scenario: Scenario, state, interval: int, rests, *, virtual_force=True):
+    """Roll every row of ``rests`` (B, K - interval) from ``state`` at ``interval`` to the
+    horizon on ``scenario``'s model: one :func:`ua_env.advance_states` call per interval
+    for all rows still running. Returns a :class:`Prediction`."""
+    rests = np.asarray(rests, dtype=np.int64)
+    rows = rests.shape[0]
+    spi = scenario.n_steps // scenario.n_intervals
+    x = np.repeat(np.asarray(state, dtype=np.float64)[None, :], rows, axis=0)
+    energy = np.zeros(rows)
+    outcome = np.zeros(rows, dtype=np.int8)
+    steps = np.full(rows, interval * spi, dtype=np.int64)
+    clearance = np.full(rows, math.inf)
+    alive = np.arange(rows)
+    for column, j in enumerate(range(interval, scenario.n_intervals)):
+        step = advance_states(scenario, x[alive], j, rests[alive, column],
+                              virtual_force=virtual_force)  # fmt: skip
+        energy[alive] += step.energy
+        clearance[alive] = np.minimum(clearance[alive], step.min_clearance)
+        outcome[alive] = step.outcome
+        x[alive] = step.state
+        done = step.completed
+        steps[alive[done]] += spi
+        # A failed row ran part of the interval; its exact step count is not returned, so it
+        # is charged as failing at the interval's start (failures rank by when they fail).
+        alive = alive[done]
+        if len(alive) == 0:
+            break
+    return Prediction(energy, outcome, steps, clearance)
+
+
+class MPCPolicy:
+    """The receding-horizon controller as a policy: ``reset(scenario)``, then
+    ``policy(observation, interval) -> PSC index`` once per switching interval.
+
+    Args:
+        replan_budget: candidate rests rolled out per replanning (each interval).
+        first_budget: candidates for the first plan, at :meth:`reset`.
+        batch_size: candidates per round of the local search.
+        margin: clearance margin [m] (0: none); see the module docstring for the cost.
+        block, shift, kick: the local search's moves, as in ``receding``.
+        seed: seeds the search's generator at every :meth:`reset` (runs repeat exactly).
+        virtual_force: the VSDM on (the paper's method) or off.
+
+    After an episode, ``first_plan`` is the plan made at reset, ``plan`` the sequence
+    as applied and planned so far, ``replan_seconds`` the wall time of each replanning and
+    ``evaluations`` the candidates rolled out since reset (the first plan's included).
+    """
+
+    def __init__(
+        self,
+        *,
+        replan_budget: int = 48,
+        first_budget: int = 2_000,
+        batch_size: int = 16,
+        margin: float = 0.0,
+        block: int = 2,
+        shift: int = 2,
+        kick: int = 3,
+        seed: int = 0,
+        virtual_force: bool = True,
+    ):
+        for label, value, low in [
+            ("replan_budget", replan_budget, 1),
+            ("first_budget", first_budget, 1),
+            ("batch_size", batch_size, 1),
+            ("kick", kick, 1),
+            ("seed", seed, 0),
+        ]:
+            check_int(label, value, minimum=low)
+        if (
+            isinstance(margin, bool)
+            or not isinstance(margin, int | float)
+            or not (math.isfinite(margin) and margin >= 0)
+        ):
+            raise ValueError(f"margin must be a finite number >= 0 [m], got {margin!r}")
+        self.replan_budget = replan_budget
+        self.first_budget = first_budget
+        self.batch_size = batch_size
+        self.margin = float(margin)
+        self.seed = seed
+        self.virtual_force = bool(virtual_force)
+        self._moves = RecedingHorizon(block=block, shift=shift, kick=kick)
+        self.kick = kick
+        self._first_cache: tuple[Any, np.ndarray, int] | None = None
+        self.scenario: Scenario | None = None
+
+    # -- the policy interface -----------------------------------------------------------
+
+    def reset(self, scenario, initial=None) -> None:
+        """Start an episode on ``scenario`` (the controller's nominal model: a name, path or
+        Scenario): reseed, and make the first plan (or reuse it, same scenario and
+        ``initial``). ``initial``: a sequence (K,) to warm-start the first plan from."""
+        scenario = load_scenario(scenario)
+        self.scenario = scenario
+        self._n_steps = scenario.n_steps
+        self._cost_bound = model_for(scenario)[1].step_cost_bound
+        self.rng = np.random.default_rng(self.seed)
+        self.replan_seconds: list[float] = []
+        key = (scenario, None if initial is None else tuple(int(g) for g in initial))
+        if self._first_cache is not None and self._first_cache[0] == key:
+            plan, evaluations = self._first_cache[1], self._first_cache[2]
+        else:
+            self.rng = np.random.default_rng([self.seed, 0])
+            self.evaluations = 0
+            start = np.asarray(scenario.start, dtype=np.float64)
+            p = self.n_controllers
+            if initial is None:
+                constants = np.repeat(np.arange(p)[:, None], scenario.n_intervals, axis=1)
+                warm = constants[int(np.argmin(self._costs(start, 0, constants)))]
+            else:
+                warm = np.asarray(initial, dtype=np.int64)
+                if warm.shape != (scenario.n_intervals,):
+                    raise ValueError(
+                        f"initial must be one sequence of K = {scenario.n_intervals} PSC "
+                        f"indices, got shape {warm.shape}"
+                    )
+            # The constants count towards the first plan's budget.
+            plan = self._search(start, 0, warm, max(1, self.first_budget - self.evaluations))
+            evaluations = self.evaluations
+            self._first_cache = (key, plan.copy(), evaluations)
+        # The episode's replans draw from their own stream, the same at every reset.
+        self.rng = np.random.default_rng([self.seed, 1])
+        self.first_plan = plan.copy()
+        self.plan = plan.copy()
+        self.evaluations = evaluations
+
+    def __call__(self, observation, interval: int) -> int:
+        """The PSC to apply over switching interval ``interval``, replanned from the
+        measured ``observation`` (``[q, qdot]`` or the env's observation vector)."""
+        if self.scenario is None:
+            raise RuntimeError("call reset(scenario) before the first interval")
+        k = self.scenario.n_intervals
+        interval = check_int("interval", interval, error=TypeError)
+        if not 0 <= interval < k:
+            raise ValueError(f"interval {interval} is outside 0 .. {k - 1} (K = {k})")
+        state = self.measured_state(observation)
+        began = time.perf_counter()
+        self.plan[interval:] = self._search(
+            state, interval, self.plan[interval:], self.replan_budget
+        )
+        self.replan_seconds.append(time.perf_counter() - began)
+        return int(self.plan[interval])
+
+    @property
+    def n_controllers(self) -> int:
+        return math.comb(self.scenario.n_joints, len(self.scenario.arm.active))
+
+    def measured_state(self, observation) -> np.ndarray:
+        """``[q, qdot]`` from a state (2n) or an env observation (9n + 1: sin q, cos q,
+        angle errors, qdot, ...)."""
+        obs = np.asarray(observation, dtype=np.float64).ravel()
+        n = self.scenario.n_joints
+        if obs.shape == (2 * n,):
+            state = obs
+        elif obs.shape == (9 * n + 1,):
+            state = np.concatenate([np.arctan2(obs[:n], obs[n : 2 * n]), obs[3 * n : 4 * n]])
+        else:
+            raise ValueError(
+                f"observation must be a state [q, qdot] of {2 * n} numbers or an env "
+                f"observation of {9 * n + 1}, got shape {obs.shape}"
+            )
+        if not np.all(np.isfinite(state)):
+            raise ValueError(f"the measured state is not finite: {state.tolist()}")
+        return state
+
+    # -- the replanner ------------------------------------------------------------------
+
+    def _costs(self, state, interval: int, rests) -> np.ndarray:
+        """The cost of each candidate rest (see the module docstring); counts them."""
+        rests = np.asarray(rests, dtype=np.int64)
+        self.evaluations += len(rests)
+        pred = predict_rests(self.scenario, state, interval, rests,
+                             virtual_force=self.virtual_force)  # fmt: skip
+        cost = np.array([
+            penalised_score(e, o, s, self._n_steps, self._cost_bound)
+            for e, o, s in zip(pred.energy, pred.outcome, pred.steps, strict=True)
+        ])  # fmt: skip
+        if self.margin > 0:
+            short = pred.outcome == 0
+            short &= pred.min_clearance < self.margin
+            shortfall = (self.margin - pred.min_clearance[short]) / self.margin
+            cost[short] *= 1.0 + shortfall
+        return cost
+
+    def _search(self, state, interval: int, warm, budget: int) -> np.ndarray:
+        """The best rest found from ``warm`` with at most ``budget`` candidates."""
+        p, length = self.n_controllers, len(warm)
+        current = np.asarray(warm, dtype=np.int64).copy()
+        seen: dict[bytes, float] = {}
+        # The first batch: the warm start and the other PSCs for the gene applied now.
+        first = [current.copy()]
+        for gene in range(p):
+            if gene != current[0]:
+                changed = current.copy()
+                changed[0] = gene
+                first.append(changed)
+        batch = np.array(first[: max(1, budget)])
+        best, best_cost = current, math.inf
+        current_cost = math.inf
+        space = SimpleNamespace(n_intervals=length, n_controllers=p)
+        spent, kicked = 0, False
+        while len(batch):
+            costs = self._costs(state, interval, batch)
+            spent += len(batch)
+            for row, cost in zip(batch, costs, strict=True):
+                seen[row.tobytes()] = float(cost)
+            i = int(np.argmin(costs))
+            if costs[i] < best_cost:
+                best, best_cost = batch[i].copy(), float(costs[i])
+            if kicked or costs[i] < current_cost:  # first improvement (or the kicked start)
+                current, current_cost, kicked = batch[i].copy(), float(costs[i]), False
+            if spent >= budget:
+                break
+            batch = self._next_batch(space, current, seen, budget - spent)
+            if not len(batch):  # a local optimum whose neighbourhood is all seen: kick
+                batch, kicked = self._kicked(best, seen, budget - spent), True
+        return best
+
+    def _next_batch(self, space, current, seen, room: int) -> np.ndarray:
+        """Up to ``batch_size`` (and ``room``) unseen neighbours of ``current``, shuffled."""
+        if space.n_intervals == 0:
+            return np.zeros((0, 0), dtype=np.int64)
+        neighbours = self._moves._neighbours(space, current)
+        if len(neighbours) == 0:
+            return neighbours
+        fresh = np.array([row.tobytes() not in seen for row in neighbours])
+        neighbours = neighbours[fresh]
+        self.rng.shuffle(neighbours)
+        return neighbours[: min(self.batch_size, room)]
+
+    def _kicked(self, best, seen, room: int) -> np.ndarray:
+        """A copy of ``best`` with a run of ``kick`` genes redrawn (a few tries for an
+        unseen one); empty if none is found."""
+        length = min(self.kick, len(best))
+        for _ in range(8):
+            start = best.copy()
+            first = int(self.rng.integers(0, len(best) - length + 1))
+            start[first : first + length] = self.rng.integers(0, self.n_controllers, length)
+            if start.tobytes() not in seen and room > 0:
+                return start[None, :]
+        return np.zeros((0, len(best)), dtype=np.int64)
+
+
+@register_solver
+class MPC(Solver):
+    """Closed-loop receding-horizon control on the nominal scenario, as a solver.
+
+    The first plan is made with what the budget leaves after the closed loop (at most
+    ``first_budget``); the closed loop replans at each of the K intervals with
+    ``replan_budget`` candidates (fewer if the budget is small: every candidate rollout is
+    one evaluation). The result is the better of the first plan and the closed-loop
+    sequence, both evaluated; on the nominal model with ``margin = 0`` the closed loop is
+    never worse. Arguments as for :class:`MPCPolicy`.
+    """
+
+    name = "mpc"
+
+    def __init__(
+        self,
+        *,
+        replan_budget: int = 48,
+        first_budget: int = 2_000,
+        batch_size: int = 16,
+        margin: float = 0.0,
+        block: int = 2,
+        shift: int = 2,
+        kick: int = 3,
+    ):
+        self.settings = dict(
+            replan_budget=replan_budget, first_budget=first_budget, batch_size=batch_size,
+            margin=margin, block=block, shift=shift, kick=kick,
+        )  # fmt: skip
+        MPCPolicy(**self.settings)  # checks them
+
+    def default_budget(self, scenario) -> int:
+        k = load_scenario(scenario).n_intervals
+        return self.settings["first_budget"] + k * self.settings["replan_budget"] + 2
+
+    def _search(self, problem: Problem) -> dict[str, Any]:
+        k, p, budget = problem.n_intervals, problem.n_controllers, problem.budget
+        replan = self.settings["replan_budget"]
+        # Two evaluations are kept for the first plan and the closed-loop sequence.
+        first = min(self.settings["first_budget"], budget - 2 - k * replan)
+        if first <= p:  # the first plan needs P constants and one more candidate
+            replan = (budget - 3 - p) // k
+            first = budget - 2 - k * replan
+        if replan < p:
+            raise ValueError(
+                f"a budget of {budget} evaluations cannot pay for mpc's closed loop: it needs "
+                f"at least {3 + p + k * p} (P candidates per replanning, K = {k})"
+            )
+        policy = MPCPolicy(
+            **{**self.settings, "replan_budget": replan, "first_budget": first},
+            seed=int(problem.rng.integers(2**62)),
+            virtual_force=problem.virtual_force,
+        )
+        policy.reset(problem.scenario)
+        problem.charge(policy.evaluations)
+        (first_score,) = problem.evaluate(policy.first_plan[None, :])
+        state = np.asarray(problem.scenario.start, dtype=np.float64)
+        for j in range(k):
+            spent = policy.evaluations
+            psc = policy(state, j)
+            problem.charge(policy.evaluations - spent)
+            step = advance_states(problem.scenario, state[None, :], j, psc,
+                                  virtual_force=problem.virtual_force)  # fmt: skip
+            if not step.completed[0]:  # the closed loop failed: the rest stays as planned
+                break
+            state = step.state[0]
+        (closed_score,) = problem.evaluate(policy.plan[None, :])
+        return {
+            "first_plan": policy.first_plan.tolist(),
+            "first_plan_score": float(first_score),
+            "closed_loop_sequence": policy.plan.tolist(),
+            "closed_loop_score": float(closed_score),
+            "replan_budget": replan,
+            "first_budget": first,
+            "median_replan_seconds": float(np.median(policy.replan_seconds)),
+        }
