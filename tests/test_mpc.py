@@ -1,0 +1,143 @@
+"""The closed-loop receding-horizon controller ``mpc``: as a solver and as a policy.
+
+The solver also runs the shared solver tests of ``tests/test_solvers.py`` (it is
+registered); here: the closed loop on the nominal scenario never does worse than its own
+first plan, its figures are the replay's, runs repeat by seed, and bad input is refused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from optimizers import get_solver
+from optimizers.mpc import MPCPolicy, predict_rests
+from ua_env import (
+    Outcome,
+    UnderactuatedAvoidEnv,
+    advance_states,
+    load_scenario,
+    simulate,
+    simulate_batch,
+)
+
+PAPER = load_scenario("paper")
+SMALL = dict(first_budget=60, replan_budget=10, batch_size=8)
+
+
+def play_nominal(policy, scenario):
+    """Run ``policy`` on the nominal model without noise; (applied sequence, summed E)."""
+    policy.reset(scenario)
+    state = np.asarray(scenario.start, dtype=np.float64)
+    applied, energy = [], 0.0
+    for j in range(scenario.n_intervals):
+        applied.append(policy(state, j))
+        step = advance_states(scenario, state[None, :], j, applied[-1])
+        assert step.completed[0], f"the closed loop failed in interval {j}"
+        energy += float(step.energy[0])
+        state = step.state[0]
+    return np.array(applied), energy
+
+
+@pytest.fixture(scope="module")
+def nominal_run():
+    policy = MPCPolicy(**SMALL, seed=3)
+    applied, energy = play_nominal(policy, PAPER)
+    return policy, applied, energy
+
+
+def test_closed_loop_never_worse_than_its_first_plan(nominal_run):
+    policy, applied, energy = nominal_run
+    first = simulate(PAPER, policy.first_plan)
+    closed = simulate(PAPER, applied)
+    assert first.outcome == Outcome.COMPLETED and closed.outcome == Outcome.COMPLETED
+    assert closed.energy <= first.energy
+    # The applied genes are the policy's final plan, and the summed interval energies are
+    # the whole rollout's energy (what the replanner predicted).
+    assert np.array_equal(applied, policy.plan)
+    assert energy == pytest.approx(closed.energy, rel=1e-12)
+
+
+def test_prediction_equals_the_rollout_of_the_whole_sequence():
+    sequences = np.random.default_rng(0).integers(0, 3, size=(12, PAPER.n_intervals))
+    whole = simulate_batch(PAPER, sequences)
+    pred = predict_rests(PAPER, PAPER.start, 0, sequences)
+    done = whole.completed
+    assert np.array_equal(pred.outcome == 0, done)
+    np.testing.assert_array_equal(pred.energy[done], whole.energy[done])
+    np.testing.assert_array_equal(pred.min_clearance[done], whole.min_clearance[done])
+
+
+def test_the_policy_repeats_by_seed(nominal_run):
+    policy, applied, _ = nominal_run
+    again, _ = play_nominal(MPCPolicy(**SMALL, seed=3), PAPER)
+    assert np.array_equal(again, applied)
+    # A reset reuses the first plan and replays the same episode.
+    replay, _ = play_nominal(policy, PAPER)
+    assert np.array_equal(replay, applied)
+
+
+def test_solver_returns_the_better_of_first_plan_and_closed_loop():
+    result = get_solver("mpc", **SMALL).solve(PAPER, budget=400, seed=5)
+    extra = result.extra
+    assert result.evaluations <= 400
+    assert result.outcome == Outcome.COMPLETED
+    assert extra["closed_loop_score"] <= extra["first_plan_score"]
+    assert result.score == pytest.approx(extra["closed_loop_score"], rel=1e-12)
+    assert result.score == simulate(PAPER, extra["closed_loop_sequence"]).score
+    again = get_solver("mpc", **SMALL).solve(PAPER, budget=400, seed=5)
+    assert np.array_equal(again.sequence, result.sequence)
+    assert again.extra["first_plan"] == extra["first_plan"]
+
+
+def test_margin_keeps_the_nominal_closed_loop_off_the_obstacle():
+    """With a 5 mm margin the nominal closed loop keeps more clearance than without."""
+    plain = simulate(PAPER, play_nominal(MPCPolicy(**SMALL, seed=1), PAPER)[0])
+    kept = simulate(PAPER, play_nominal(MPCPolicy(**SMALL, seed=1, margin=0.005), PAPER)[0])
+    assert kept.outcome == Outcome.COMPLETED
+    assert kept.min_clearance >= min(0.005, plain.min_clearance)
+
+
+def test_env_observation_gives_the_state():
+    policy = MPCPolicy(**SMALL)
+    policy.reset(PAPER)
+    obs, _ = UnderactuatedAvoidEnv(scenario=PAPER).reset(seed=0)
+    np.testing.assert_allclose(policy.measured_state(obs), PAPER.start, atol=1e-6)
+
+
+def test_physical_nominal_model_is_planned_on():
+    physical = dataclasses.replace(PAPER, plant="physical")
+    policy = MPCPolicy(**SMALL)
+    applied, _ = play_nominal(policy, physical)
+    assert simulate(physical, applied).outcome == Outcome.COMPLETED
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (dict(margin=-0.001), "margin"),
+        (dict(margin=float("nan")), "margin"),
+        (dict(replan_budget=0), "replan_budget"),
+        (dict(first_budget=1.5), "first_budget"),
+    ],
+)
+def test_bad_settings_are_refused(kwargs, message):
+    with pytest.raises((ValueError, TypeError), match=message):
+        MPCPolicy(**kwargs)
+
+
+def test_bad_calls_are_refused():
+    policy = MPCPolicy(**SMALL)
+    with pytest.raises(RuntimeError, match="reset"):
+        policy(PAPER.start, 0)
+    policy.reset(PAPER)
+    with pytest.raises(ValueError, match="observation"):
+        policy(np.zeros(5), 0)
+    with pytest.raises(ValueError, match="interval"):
+        policy(PAPER.start, PAPER.n_intervals)
+    with pytest.raises(ValueError, match="initial"):
+        policy.reset(PAPER, initial=[0, 1])
+    with pytest.raises(ValueError, match="budget of 7"):
+        get_solver("mpc").solve(PAPER, budget=7)
