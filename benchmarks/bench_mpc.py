@@ -1,7 +1,8 @@
 """MPC against open-loop plans on sampled true plants (docs/robustness.md, "Closed loop: mpc").
 
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--plants 100] [--range 0.05]
-        [--q-noise 1e-3] [--qd-noise 1e-2] [--margin 0.005] [--open-loop SEQ ...]
+        [--q-noise 1e-3] [--qd-noise 1e-2] [--margin 0.005] [--initial SEQ]
+        [--open-loop SEQ ...]
 
 The nominal scenario is ``paper`` on the physical plant. Each of ``--plants`` true arms has
 every mass, length, centre of mass and inertia drawn uniformly within +-``--range`` of the
@@ -12,7 +13,8 @@ nominal (relative; a centre of mass is kept on its link), from the held-out seed
 * each open-loop plan: the certified optimum of the paper plant, MPC's own first plan
   (made with the margin, then held open loop) and any ``--open-loop`` sequence, all plants
   in one :func:`ua_env.simulate_batch` call;
-* MPC closed loop: per plant, interval by interval, the policy gets the true state plus
+* MPC closed loop (its first plan warm-started from ``--initial``, by default from the
+  best constant sequence): per plant, interval by interval, the policy gets the true state plus
   Gaussian noise of the same standard deviations, replans on the nominal model, and the
   true plant runs the interval (:func:`ua_env.advance_states` on that plant's model).
 
@@ -87,7 +89,7 @@ def summary(completed, energy, clearance) -> dict:
     }
 
 
-def closed_loop(policy, nominal, models, q_noise, qd_noise, seed):
+def closed_loop(policy, nominal, models, q_noise, qd_noise, seed, initial):
     """Play ``policy`` on every true plant; returns (completed, energy, clearance, times)."""
     n = nominal.n_joints
     sigma = np.concatenate([np.full(n, q_noise), np.full(n, qd_noise)])
@@ -95,7 +97,7 @@ def closed_loop(policy, nominal, models, q_noise, qd_noise, seed):
     for b, model in enumerate(models):
         rng = np.random.default_rng([seed, 1, b])
         plant = stack_models([model])
-        policy.reset(nominal)
+        policy.reset(nominal, initial=initial)
         state = np.asarray(nominal.start, dtype=np.float64)
         total, lowest, ok = 0.0, math.inf, True
         for j in range(nominal.n_intervals):
@@ -124,6 +126,9 @@ def main(argv=None) -> None:
     parser.add_argument("--margin", type=float, default=0.005)
     parser.add_argument("--replan-budget", type=int, default=48)
     parser.add_argument("--first-budget", type=int, default=2_000)
+    parser.add_argument(
+        "--initial", default="", help="warm start of MPC's first plan (default: the best constant)"
+    )
     parser.add_argument("--open-loop", action="append", default=[], metavar="SEQ")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--json", help="write the figures to this file")
@@ -150,7 +155,8 @@ def main(argv=None) -> None:
         replan_budget=args.replan_budget, first_budget=args.first_budget, margin=args.margin
     )
     began = time.perf_counter()
-    policy.reset(nominal)
+    initial = [int(c) for c in args.initial] or None
+    policy.reset(nominal, initial=initial)
     first_seconds = time.perf_counter() - began
     first = "".join(map(str, policy.first_plan))
     plans = {"paper-plant optimum": OPTIMUM, "mpc first plan, open loop": first}
@@ -163,7 +169,7 @@ def main(argv=None) -> None:
         figures[label] = summary(result.completed, result.energy, result.min_clearance)
         figures[label]["sequence"] = seq
     completed, energy, clearance, times = closed_loop(
-        policy, nominal, models, args.q_noise, args.qd_noise, args.seed
+        policy, nominal, models, args.q_noise, args.qd_noise, args.seed, initial
     )
     figures["mpc closed loop"] = summary(completed, energy, clearance)
     figures["mpc closed loop"].update(
