@@ -388,6 +388,7 @@ class MPC(Solver):
                 break
             state = step.state[0]
         (closed_score,) = problem.evaluate(policy.plan[None, :])
+        # No wall times here: the extras are a pure function of the seed.
         return {
             "first_plan": policy.first_plan.tolist(),
             "first_plan_score": float(first_score),
@@ -395,5 +396,4 @@ class MPC(Solver):
             "closed_loop_score": float(closed_score),
             "replan_budget": replan,
             "first_budget": first,
-            "median_replan_seconds": float(np.median(policy.replan_seconds)),
         }
