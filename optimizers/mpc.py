@@ -2,9 +2,8 @@
 
 An open-loop plan is a whole switching sequence fixed before the motion starts; on an arm
 whose parameters differ from the model, or whose sensors are noisy, it drifts, and a plan
-that grazes an obstacle on the model hits it on the arm ([Physical execution and
-robustness](robustness.md)). Model predictive control closes the loop: at the start of
-every switching interval j it
+that grazes an obstacle on the model hits it on the arm (docs/robustness.md). Model
+predictive control closes the loop: at the start of every switching interval j it
 
 1. takes the **measured** state (the true one plus sensor noise),
 2. *replans* the rest of the sequence, genes j .. K-1, on the **nominal** model: every
@@ -65,7 +64,7 @@ from ua_env.physics.outcome import penalised_score
 from ua_env.rollouts.batch import advance_states
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
-__all__ = ["MPC", "MPCPolicy", "predict_rests"]
+__all__ = ["MPC", "MPCPolicy", "Prediction", "predict_rests"]
 
 
 @dataclasses.dataclass(frozen=True)
