@@ -124,6 +124,7 @@ def main(argv=None) -> None:
     parser.add_argument("--q-noise", type=float, default=1e-3)
     parser.add_argument("--qd-noise", type=float, default=1e-2)
     parser.add_argument("--margin", type=float, default=0.005)
+    parser.add_argument("--hysteresis", type=float, default=0.0)
     parser.add_argument("--replan-budget", type=int, default=48)
     parser.add_argument("--first-budget", type=int, default=2_000)
     parser.add_argument(
@@ -152,7 +153,10 @@ def main(argv=None) -> None:
         )
     ]
     policy = MPCPolicy(
-        replan_budget=args.replan_budget, first_budget=args.first_budget, margin=args.margin
+        replan_budget=args.replan_budget,
+        first_budget=args.first_budget,
+        margin=args.margin,
+        hysteresis=args.hysteresis,
     )
     began = time.perf_counter()
     initial = [int(c) for c in args.initial] or None
@@ -181,7 +185,8 @@ def main(argv=None) -> None:
     print(
         f"{args.plants} plants (+-{args.spread:.0%}, seed {args.seed}), physical plant, "
         f"noise {args.q_noise} rad / {args.qd_noise} rad/s, margin {args.margin * 1e3:g} mm, "
-        f"replan budget {args.replan_budget}, {numba.get_num_threads()} numba thread(s)"
+        f"hysteresis {args.hysteresis}, replan budget {args.replan_budget}, "
+        f"{numba.get_num_threads()} numba thread(s)"
     )
     print("| plan | success [95% CI] | mean E, successes | mean E, all | CVaR-90 E | "
           "median clearance [mm] |")  # fmt: skip
@@ -190,8 +195,8 @@ def main(argv=None) -> None:
         lo, hi = f["success_ci"]
         print(
             f"| {label} | {f['success']:.0%} [{lo:.0%}, {hi:.0%}] | "
-            f"{f['E_mean_success']:.4g} +- {f['E_mean_success_ci95']:.2g} | "
-            f"{f['E_mean_all']:.4g} | {f['E_cvar90_all']:.4g} | "
+            f"{f['E_mean_success']:.6g} +- {f['E_mean_success_ci95']:.2g} | "
+            f"{f['E_mean_all']:.6g} | {f['E_cvar90_all']:.5g} | "
             f"{f['clearance_median_mm']:.2f} |"
         )
     mpc = figures["mpc closed loop"]

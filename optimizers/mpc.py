@@ -18,7 +18,8 @@ change, every block of up to ``block`` genes set to one PSC and every shift of u
 ``shift`` genes by one interval; it is sampled ``batch_size`` candidates at a time, moving
 to the best candidate of a batch that improves (first improvement), and a local optimum is
 left by a *kick* (a short run of genes redrawn), until ``replan_budget`` candidates are
-spent. The shifted previous plan is always the first candidate, and the single-gene
+spent. The shifted previous plan is always the first candidate (and, with ``hysteresis``,
+is kept unless a new rest beats it by that fraction), and the single-gene
 changes of the gene about to be applied are always in the first batch (it is the decision
 feedback acts on now).
 
@@ -116,6 +117,9 @@ class MPCPolicy:
         first_budget: candidates for the first plan, at :meth:`reset`.
         batch_size: candidates per round of the local search.
         margin: clearance margin [m] (0: none); see the module docstring for the cost.
+        hysteresis: a replanned rest replaces the shifted plan only if its predicted cost
+            is lower by more than this fraction (0: any improvement), so that measurement
+            noise and model error do not make the plan chatter.
         block, shift, kick: the local search's moves, as in ``receding``.
         seed: seeds the search's generator at every :meth:`reset` (runs repeat exactly).
         virtual_force: the VSDM on (the paper's method) or off.
@@ -132,6 +136,7 @@ class MPCPolicy:
         first_budget: int = 2_000,
         batch_size: int = 16,
         margin: float = 0.0,
+        hysteresis: float = 0.0,
         block: int = 2,
         shift: int = 2,
         kick: int = 3,
@@ -152,6 +157,13 @@ class MPCPolicy:
             or not (math.isfinite(margin) and margin >= 0)
         ):
             raise ValueError(f"margin must be a finite number >= 0 [m], got {margin!r}")
+        if (
+            isinstance(hysteresis, bool)
+            or not isinstance(hysteresis, int | float)
+            or not (0 <= hysteresis < 1)
+        ):
+            raise ValueError(f"hysteresis must be a number in [0, 1), got {hysteresis!r}")
+        self.hysteresis = float(hysteresis)
         self.replan_budget = replan_budget
         self.first_budget = first_budget
         self.batch_size = batch_size
@@ -194,7 +206,7 @@ class MPCPolicy:
                         f"indices, got shape {warm.shape}"
                     )
             # The constants count towards the first plan's budget.
-            plan = self._search(start, 0, warm, max(1, self.first_budget - self.evaluations))
+            plan = self._search(start, 0, warm, max(1, self.first_budget - self.evaluations))[0]
             evaluations = self.evaluations
             self._first_cache = (key, plan.copy(), evaluations)
         # The episode's replans draw from their own stream, the same at every reset.
@@ -214,9 +226,12 @@ class MPCPolicy:
             raise ValueError(f"interval {interval} is outside 0 .. {k - 1} (K = {k})")
         state = self.measured_state(observation)
         began = time.perf_counter()
-        self.plan[interval:] = self._search(
+        rest, cost, kept_cost = self._search(
             state, interval, self.plan[interval:], self.replan_budget
         )
+        # Hysteresis: a new rest must beat the shifted plan by more than the noise does.
+        if cost < kept_cost * (1.0 - self.hysteresis):
+            self.plan[interval:] = rest
         self.replan_seconds.append(time.perf_counter() - began)
         return int(self.plan[interval])
 
@@ -261,8 +276,9 @@ class MPCPolicy:
             cost[short] *= 1.0 + shortfall
         return cost
 
-    def _search(self, state, interval: int, warm, budget: int) -> np.ndarray:
-        """The best rest found from ``warm`` with at most ``budget`` candidates."""
+    def _search(self, state, interval: int, warm, budget: int):
+        """``(rest, its cost, the cost of warm)``: the best rest found from ``warm`` with at
+        most ``budget`` candidates."""
         p, length = self.n_controllers, len(warm)
         current = np.asarray(warm, dtype=np.int64).copy()
         seen: dict[bytes, float] = {}
@@ -280,6 +296,8 @@ class MPCPolicy:
         spent, kicked = 0, False
         while len(batch):
             costs = self._costs(state, interval, batch)
+            if spent == 0:
+                warm_cost = float(costs[0])
             spent += len(batch)
             for row, cost in zip(batch, costs, strict=True):
                 seen[row.tobytes()] = float(cost)
@@ -293,7 +311,7 @@ class MPCPolicy:
             batch = self._next_batch(space, current, seen, budget - spent)
             if not len(batch):  # a local optimum whose neighbourhood is all seen: kick
                 batch, kicked = self._kicked(best, seen, budget - spent), True
-        return best
+        return best, best_cost, warm_cost
 
     def _next_batch(self, space, current, seen, room: int) -> np.ndarray:
         """Up to ``batch_size`` (and ``room``) unseen neighbours of ``current``, shuffled."""
@@ -341,13 +359,14 @@ class MPC(Solver):
         first_budget: int = 2_000,
         batch_size: int = 16,
         margin: float = 0.0,
+        hysteresis: float = 0.0,
         block: int = 2,
         shift: int = 2,
         kick: int = 3,
     ):
         self.settings = dict(
             replan_budget=replan_budget, first_budget=first_budget, batch_size=batch_size,
-            margin=margin, block=block, shift=shift, kick=kick,
+            margin=margin, hysteresis=hysteresis, block=block, shift=shift, kick=kick,
         )  # fmt: skip
         MPCPolicy(**self.settings)  # checks them
 

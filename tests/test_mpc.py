@@ -119,6 +119,7 @@ def test_physical_nominal_model_is_planned_on():
     [
         (dict(margin=-0.001), "margin"),
         (dict(margin=float("nan")), "margin"),
+        (dict(hysteresis=1.0), "hysteresis"),
         (dict(replan_budget=0), "replan_budget"),
         (dict(first_budget=1.5), "first_budget"),
     ],
