@@ -1,7 +1,7 @@
 """MPC against open-loop plans on sampled true plants (docs/robustness.md, "Closed loop: mpc").
 
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--plants 100] [--range 0.05]
-        [--q-noise 1e-3] [--qd-noise 1e-2] [--margin 0.005] [--initial SEQ]
+        [--q-noise 1e-3] [--qd-noise 1e-2] [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
 
 The nominal scenario is ``paper`` on the physical plant. Each of ``--plants`` true arms has
@@ -123,8 +123,8 @@ def main(argv=None) -> None:
     parser.add_argument("--range", type=float, default=0.05, dest="spread")
     parser.add_argument("--q-noise", type=float, default=1e-3)
     parser.add_argument("--qd-noise", type=float, default=1e-2)
-    parser.add_argument("--margin", type=float, default=0.005)
-    parser.add_argument("--hysteresis", type=float, default=0.0)
+    parser.add_argument("--margin", type=float, default=0.015)
+    parser.add_argument("--hysteresis", type=float, default=0.02)
     parser.add_argument("--replan-budget", type=int, default=48)
     parser.add_argument("--first-budget", type=int, default=2_000)
     parser.add_argument(
