@@ -4,7 +4,7 @@ Run mode: each *job* is one solver on one scenario of the suite with one seed, a
 gets the same budget of evaluations (distinct rollouts, :mod:`optimizers.base`), so the
 solvers are compared at equal cost::
 
-    ua-leaderboard                                   # all solvers but ppo, ua-bench-v1, seeds 0..4
+    ua-leaderboard                                   # all solvers but ppo, mpc; ua-bench-v1, seeds 0..4
     ua-leaderboard --solvers ga,random --seeds 10 --budget 20000 --out runs/lb
     ua-leaderboard --scenarios paper,random-00 --seeds 0,1 --budget 300 \\
         --solver-settings '{"ga": {"population": 20, "generations": 5}}'

@@ -44,8 +44,9 @@ DEFAULT_BUDGET = 5_000
 DEFAULT_SEEDS = 5
 DEFAULT_OUT = Path("leaderboard")
 #: Registered solvers left out unless named: ppo trains a network, far beyond a budget of
-#: rollouts on a CPU, and has its own command.
-EXCLUDED_BY_DEFAULT = ("ppo",)
+#: rollouts on a CPU, and has its own command; mpc is a closed-loop controller whose test
+#: is a plant that differs from its model (docs/robustness.md), not the nominal scenario.
+EXCLUDED_BY_DEFAULT = ("ppo", "mpc")
 
 
 def _names(text: str) -> list[str]:
@@ -99,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=_names,
         default=None,
         metavar="NAME,NAME,...",
-        help="solvers to run (default: all registered but ppo)",
+        help="solvers to run (default: all registered but ppo and mpc)",
     )
     parser.add_argument(
         "--seeds",
