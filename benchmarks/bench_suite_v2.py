@@ -1,6 +1,6 @@
 """What the default leaderboard of ``ua-bench-v2`` costs: one job per solver and scenario.
 
-Runs each solver of the default leaderboard (every registered solver but ``ppo``) once,
+Runs each solver of the default leaderboard (every registered solver but ``ppo`` and ``mpc``) once,
 seed 0, at the leaderboard's budget of 5 000 evaluations, on every scenario of the suite
 (or those given), and prints the wall time of each job and the estimate of the whole
 default run: 5 seeds of every job, spread over ``--workers`` parallel workers.

@@ -4,7 +4,7 @@ Run mode: each *job* is one solver on one scenario of the suite with one seed, a
 gets the same budget of evaluations (distinct rollouts, :mod:`optimizers.base`), so the
 solvers are compared at equal cost::
 
-    ua-leaderboard                                   # all solvers but ppo, mpc; ua-bench-v1, seeds 0..4
+    ua-leaderboard                                   # all but ppo, mpc; ua-bench-v1, seeds 0..4
     ua-leaderboard --solvers ga,random --seeds 10 --budget 20000 --out runs/lb
     ua-leaderboard --scenarios paper,random-00 --seeds 0,1 --budget 300 \\
         --solver-settings '{"ga": {"population": 20, "generations": 5}}'
@@ -27,7 +27,7 @@ Options (run mode):
 ``--suite``           packaged suite name or suite TOML path (``ua-bench-v1``)
 ``--scenarios``       comma-separated scenario ids of the suite (default: all)
 ``--solvers``         comma-separated solver names (default: every registered
-                      solver but ``ppo``, including third-party ones registered
+                      solver but ``ppo`` and ``mpc``, including third-party ones registered
                       through the ``ua_env.solvers`` entry-point group)
 ``--seeds``           ``0,1,2`` (a list; ``5,`` for the single seed 5) or ``N``
                       meaning 0 .. N-1 (default 5)
