@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numba
 import numpy as np
 from gymnasium import spaces
 from numba import prange
@@ -33,6 +32,7 @@ from ua_env.physics.integrator import (
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, make_workspace, model_for
 from ua_env.physics.outcome import Outcome, check_reward_scale, penalised_score
+from ua_env.physics.threads import parallel_rows
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["RUNNING", "EpisodeBatch", "attach_episodes"]
@@ -154,7 +154,6 @@ class EpisodeBatch:
         # True while _obs64, _masks and _scores hold the current states' values (step()
         # computes them in its parallel call; reset() makes them stale).
         self._fresh = False
-        self._chunks = min(num_envs, numba.get_num_threads())
         start_clearance = clearance_at(model, make_workspace(model), 0.0, model.start.copy())
         self._start_clearance = reported_clearance(start_clearance)
         assert self.states.shape == (num_envs, n2)
@@ -212,13 +211,14 @@ class EpisodeBatch:
             "energy": np.zeros(rows),
             "min_clearance": np.zeros(rows),
         }
-        _step_rows(
-            self.model, self.states, self.steps, self.intervals, self.energy,
-            self.min_clearance, self.outcome, actions, active, self.virtual_force,
-            self.max_episode_steps or 0, self._chunks, result["reward"], result["terminated"],
-            result["truncated"], result["energy"], result["min_clearance"], self._scores,
-            self._obs64, self._masks,
-        )  # fmt: skip
+        with parallel_rows(rows) as chunks:
+            _step_rows(
+                self.model, self.states, self.steps, self.intervals, self.energy,
+                self.min_clearance, self.outcome, actions, active, self.virtual_force,
+                self.max_episode_steps or 0, chunks, result["reward"], result["terminated"],
+                result["truncated"], result["energy"], result["min_clearance"], self._scores,
+                self._obs64, self._masks,
+            )  # fmt: skip
         self._fresh = True
         return result
 

@@ -17,7 +17,8 @@ joints, time grid), for instance one plan on many sampled true plants
 rollout of its model alone to the last bit.
 
 Threads: numba's, ``numba.set_num_threads(k)`` or the ``NUMBA_NUM_THREADS`` environment
-variable choose how many (default: all cores).
+variable choose how many (default: all cores); :func:`ua_env.physics.threads.parallel_rows`
+decides how the rows are shared among them (docs/performance.md, "Threads under load").
 """
 
 from __future__ import annotations
@@ -27,7 +28,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import numba
 import numpy as np
 from numba import prange
 
@@ -38,6 +38,7 @@ from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, make_workspace, model_for
 from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model, stack_models
 from ua_env.physics.outcome import Outcome, penalised_score
+from ua_env.physics.threads import parallel_rows
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = [
@@ -229,12 +230,12 @@ def simulate_batch(
     clear = np.zeros(rows)
     final = np.zeros((rows, n2))
     traj = np.zeros((rows, n_steps + 1, n2) if trajectories else (0, 1, n2), np.float32)
-    # Strided chunks: rows end early at different times, striding balances the threads.
-    chunks = min(rows, 4 * numba.get_num_threads())
-    _rollout_rows(
-        batch, per_row, seqs, bool(virtual_force), bool(trajectories), chunks, status, energy,
-        steps, clear, final, traj,
-    )  # fmt: skip
+    # The thread policy of docs/performance.md (serial for a few rows, dynamic chunks).
+    with parallel_rows(rows) as chunks:
+        _rollout_rows(
+            batch, per_row, seqs, bool(virtual_force), bool(trajectories), chunks, status,
+            energy, steps, clear, final, traj,
+        )  # fmt: skip
     bound = batch.step_cost_bound if per_row else np.repeat(batch.step_cost_bound, rows)
     score = _scores(energy, status, steps, n_steps, bound)
     return BatchResult(
@@ -379,11 +380,11 @@ def advance_states(
     status = np.zeros(rows, dtype=np.int64)
     energy = np.zeros(rows)
     clear = np.zeros(rows)
-    chunks = min(rows, 4 * numba.get_num_threads())
-    _advance_rows(
-        batch, per_row, x, interval * int(batch.steps_per_interval[0]), psc,
-        bool(virtual_force), chunks, out_state, status, energy, clear,
-    )  # fmt: skip
+    with parallel_rows(rows) as chunks:
+        _advance_rows(
+            batch, per_row, x, interval * int(batch.steps_per_interval[0]), psc,
+            bool(virtual_force), chunks, out_state, status, energy, clear,
+        )  # fmt: skip
     return IntervalResult(
         state=out_state, outcome=status.astype(np.int8), energy=energy, min_clearance=clear
     )
