@@ -7,12 +7,20 @@
 (b) The vector env with 64 sub-envs and random actions: env steps (switching intervals)/s.
 (c) Peak resident memory of a fresh process that runs (a) without trajectories.
 
-    python benchmarks/bench_batch.py [--rollouts 30000] [--skip-compile]
+    python benchmarks/bench_batch.py [--rollouts 30000] [--skip-compile] [--background-load]
+
+``--background-load`` then measures (a) and (b) again, quiet and loaded in turn, in the
+same run: for each loaded measurement it starts its own busy process (one Python loop
+spinning on one core, which ends by itself after at most ``--load-seconds`` and is killed
+when the measurement is done, also on an error), and it prints the quiet and loaded figures
+side by side with their ratio and the load average (docs/performance.md, "Threads under
+load").
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import resource
 import subprocess
@@ -65,11 +73,99 @@ def loop_over_env_step(sequences: np.ndarray) -> float:
     return time.perf_counter() - start
 
 
+# One core kept busy for at most argv[1] seconds: the stand-in for another program.
+BUSY_CORE = textwrap.dedent(
+    """
+    import os, sys, time
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})
+    end = time.monotonic() + float(sys.argv[1])
+    while time.monotonic() < end:
+        pass
+    """
+)
+
+
+@contextlib.contextmanager
+def busy_core(seconds: float):
+    """Run the body while a process of our own spins on one core (for at most ``seconds``)."""
+    spinner = subprocess.Popen([sys.executable, "-c", BUSY_CORE, str(seconds)])
+    try:
+        time.sleep(0.5)  # let it start spinning before we measure
+        if spinner.poll() is not None:
+            raise RuntimeError(f"the background load exited early (code {spinner.returncode})")
+        yield
+    finally:
+        spinner.kill()
+        spinner.wait()
+
+
+def time_simulate_batch(sequences: np.ndarray) -> float:
+    """Seconds of wall time for one ``simulate_batch`` call over ``sequences``."""
+    start = time.perf_counter()
+    ua_env.simulate_batch("paper", sequences)
+    return time.perf_counter() - start
+
+
+def vector_env_rate(venv, actions: np.ndarray) -> float:
+    """Env steps/s of ``venv`` playing the rows of ``actions`` (after 20 warm-up steps)."""
+    for a in actions[:20]:
+        venv.step(a)
+    start = time.perf_counter()
+    for a in actions:
+        venv.step(a)
+    return actions.size / (time.perf_counter() - start)
+
+
+def compare_under_load(sequences, venv, actions, rounds: int, load_seconds: float) -> None:
+    """(a) and (b) quiet and with one busy core, alternating, printed side by side."""
+    figures = {"quiet": ([], []), "loaded": ([], [])}
+    loads = {"quiet": [], "loaded": []}
+    for _ in range(rounds):
+        quiet_took = 0.0
+        for setting in ("quiet", "loaded"):
+            # bounded: three times the quiet phase (a slowed-down loaded phase) plus a margin
+            bound = min(load_seconds, 3 * quiet_took + 10)
+            load = busy_core(bound) if setting == "loaded" else contextlib.nullcontext()
+            began = time.perf_counter()
+            with load:
+                figures[setting][0].append(time_simulate_batch(sequences))
+                figures[setting][1].append(vector_env_rate(venv, actions))
+                loads[setting].append(os.getloadavg()[0])
+            quiet_took = time.perf_counter() - began
+    print(f"background load: one busy core, {rounds} alternating rounds (median; range)")
+    print(f"    {'':34} {'quiet':>20} {'loaded':>20} {'loaded/quiet':>13}")
+    rows = (("(a) simulate_batch wall [s]", 0, "{:.2f}"), ("(b) vector env steps/s", 1, "{:,.0f}"))
+    for label, i, fmt in rows:
+        cells = []
+        for setting in ("quiet", "loaded"):
+            values = figures[setting][i]
+            cells.append(f"{fmt.format(np.median(values))} ({fmt.format(min(values))}-"
+                         f"{fmt.format(max(values))})")  # fmt: skip
+        ratio = np.median(figures["loaded"][i]) / np.median(figures["quiet"][i])
+        print(f"    {label:34} {cells[0]:>20} {cells[1]:>20} {ratio:>12.2f}x")
+    print("    1-min load average during: quiet {:.2f}, loaded {:.2f}".format(
+        np.mean(loads["quiet"]), np.mean(loads["loaded"])))  # fmt: skip
+    print("    targets: (a) loaded <= 1.5x quiet; (b) loaded >= 0.6x quiet")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rollouts", type=int, default=30_000)
     parser.add_argument("--subset", type=int, default=1_000, help="rollouts for the env loop")
     parser.add_argument("--skip-compile", action="store_true", help="skip the cold-cache run")
+    parser.add_argument(
+        "--background-load",
+        action="store_true",
+        help="also measure (a) and (b) quiet and with one busy core, alternating",
+    )
+    parser.add_argument("--rounds", type=int, default=3, help="quiet/loaded rounds")
+    parser.add_argument(
+        "--load-seconds",
+        type=float,
+        default=120.0,
+        help="cap on a background load's life [s] (it is killed when its phase ends)",
+    )
     args = parser.parse_args()
 
     import numba
@@ -105,14 +201,11 @@ def main() -> None:
     venv = gym.make_vec("UnderactuatedAvoid-v0", num_envs=64)
     venv.reset(seed=0)
     actions = rng.integers(0, 3, size=(400, 64))
-    for a in actions[:20]:
-        venv.step(a)
-    start = time.perf_counter()
-    for a in actions:
-        venv.step(a)
-    rate = actions.size / (time.perf_counter() - start)
+    rate = vector_env_rate(venv, actions)
     print(f"(b) vector env, 64 envs, random actions: {rate:,.0f} env steps/s (target >= 50,000)")
     print(f"    load average at the end: {os.getloadavg()[0]:.2f}")
+    if args.background_load:
+        compare_under_load(sequences, venv, actions, args.rounds, args.load_seconds)
 
     peak = run_python(PEAK_MEMORY, str(args.rollouts))
     print(f"(c) peak RSS of a fresh process running (a): {peak:.0f} MiB (target <= 1024 MiB)")
