@@ -83,8 +83,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--threads",
         type=positive_int,
         default=1,
-        help="torch and numba threads (default 1: faster for this small network, see "
-        "optimizers.ppo.limited_threads)",
+        help="torch threads (default 1: this small network gains nothing from more, and "
+        "torch's threads would fight numba's; see optimizers.ppo.limited_threads)",
+    )
+    parser.add_argument(
+        "--numba-threads",
+        type=positive_int,
+        default=None,
+        help="numba threads for the compiled vector env (default: as many as --threads)",
     )
     return parser
 
@@ -114,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     from optimizers.ppo import limited_threads
 
-    with limited_threads(args.threads):
+    with limited_threads(args.threads, args.numba_threads):
         return _run(args)
 
 

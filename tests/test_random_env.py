@@ -65,9 +65,9 @@ def test_registered_as_scenario_plus_settings():
     assert spec.entry_point == "ua_env.envs.env:UnderactuatedAvoidEnv"
     assert spec.kwargs == {"scenario": "paper", "random_layouts": True}
     assert spec.max_episode_steps == 20
-    # the native vector env runs one scenario for all sub-envs: none for this id
-    assert spec.vector_entry_point is None
-    assert gym.spec("UnderactuatedAvoid-v0").vector_entry_point is not None
+    # the native vector env runs a layout per sub-env: both ids have it
+    assert spec.vector_entry_point == gym.spec("UnderactuatedAvoid-v0").vector_entry_point
+    assert spec.vector_entry_point == "ua_env.envs.vector_env:UnderactuatedAvoidVectorEnv"
 
 
 def test_gymnasium_check_env():
@@ -79,8 +79,10 @@ def test_sb3_check_env():
     sb3_check_env(gym.make(RANDOM_ID).unwrapped, warn=True)
 
 
-def test_make_vec_falls_back_to_sync_vector_env():
-    venv = gym.make_vec(RANDOM_ID, num_envs=2)
+def test_make_vec_sync_mode_draws_new_layouts_at_autoreset():
+    # gym.make_vec's default is the native vector env (tests/test_vector_random.py); the
+    # sync mode, Gymnasium's SyncVectorEnv of scalar envs, works as well
+    venv = gym.make_vec(RANDOM_ID, num_envs=2, vectorization_mode="sync")
     assert isinstance(venv, gym.vector.SyncVectorEnv)
     obs, info = venv.reset(seed=3)
     assert obs.shape == (2, 28)

@@ -12,11 +12,11 @@ the episode "singular").
 
 **Environments.** A fixed-scenario id (``UnderactuatedAvoid-v0``, with any ``scenario``)
 trains on :class:`ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv`, all envs in one compiled
-call. ``UnderactuatedAvoidRandom-v0`` changes the scenario at every reset, which that engine
-cannot do, so it trains on SB3's ``DummyVecEnv`` (or ``SubprocVecEnv``, hyperparameter
-``vec_env``) of scalar envs; MaskablePPO reaches their ``action_masks()`` through
-``env_method``, no ``ActionMasker`` wrapper needed. Both are wrapped in ``VecMonitor`` (episode
-statistics in the logs) and ``VecNormalize``.
+call. ``UnderactuatedAvoidRandom-v0`` trains on the same engine with ``random_layouts=True``
+(each env row on its own layout, drawn at each autoreset from the row's stream), or on
+SB3's ``DummyVecEnv``/``SubprocVecEnv`` of scalar envs (hyperparameter ``vec_env``), whose
+``action_masks()`` MaskablePPO reaches through ``env_method``, no ``ActionMasker`` needed.
+Both are wrapped in ``VecMonitor`` (episode statistics in the logs) and ``VecNormalize``.
 
 **Hyperparameters** live in ``optimizers/hyperparams/ppo.toml``, one table per env id, as
 the RL Zoo keeps them; :class:`PPOSettings` documents every key, and an unknown key is an

@@ -1,8 +1,9 @@
 """The VecEnvs PPO trains and evaluates on, and the reward transform it learns from.
 
-A fixed-scenario id trains on the compiled
-:class:`ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv`; the random-layout id on SB3's
-``DummyVecEnv``/``SubprocVecEnv`` of scalar envs (see :mod:`optimizers.ppo`)."""
+Both ids train on the compiled :class:`ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv`
+(the random-layout id with ``random_layouts=True``, a layout per env row), or the random id
+on SB3's ``DummyVecEnv``/``SubprocVecEnv`` of scalar envs with ``vec_env`` (see
+:mod:`optimizers.ppo`)."""
 
 from __future__ import annotations
 
@@ -79,7 +80,8 @@ def make_training_env(
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     n_envs = n_envs or settings.n_envs
-    if is_random_id(env_id):
+    random = is_random_id(env_id)
+    if random and settings.vec_env != "native":
         factory = functools.partial(
             _make_scalar_env, env_id, scenario, virtual_force, settings.reward_scale
         )
@@ -94,6 +96,7 @@ def make_training_env(
         virtual_force=virtual_force,
         reward_scale=settings.reward_scale,
         max_episode_steps=scenario.n_intervals,
+        random_layouts=random,
     )
     return VecMonitor(venv)
 

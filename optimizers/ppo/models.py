@@ -57,23 +57,31 @@ def stdout_logger(verbose: int):
 
 
 @contextlib.contextmanager
-def limited_threads(threads: int | None):
-    """Run torch and numba on at most ``threads`` threads inside the block (None: as they are).
+def limited_threads(threads: int | None, numba_threads: int | None = None):
+    """Run torch on ``threads`` threads and numba on ``numba_threads`` (default: as many as
+    torch) inside the block; None for both: leave them as they are.
 
-    A 64x64 MLP and one interval of a few envs are too small to gain from threads, and on
-    shared cores the threads' spin-waiting costs a lot: measured here on 2 busy cores,
-    10 240 steps of MaskablePPO ran at 1 400 steps/s with 1 thread each, 690 with numba on
-    2 and 255 with both on 2.
+    PyTorch and numba keep separate thread pools, each sized to every core by default; in
+    one training process they take turns (the env step, then the network), and two pools
+    of spinning threads on the same cores fight each other. A 64x64 MLP is too small to
+    gain from threads, so torch gets one (``torch.set_num_threads(1)``, the default of
+    ``ua-train-ppo``); numba may then use the cores for the compiled vector env
+    (``--numba-threads``), with the passive waiting of :mod:`ua_env.physics.threads`.
+    Measured before that policy, on 2 busy cores, 10 240 steps of MaskablePPO ran at
+    1 400 steps/s with 1 thread each, 690 with numba on 2 and 255 with both on 2
+    (docs/performance.md).
     """
-    if threads is None:
+    if threads is None and numba_threads is None:
         yield
         return
     import numba
     import torch
 
     before = torch.get_num_threads(), numba.get_num_threads()
-    torch.set_num_threads(threads)
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    if threads is not None:
+        torch.set_num_threads(threads)
+    numba_threads = threads if numba_threads is None else numba_threads
+    numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
     try:
         yield
     finally:

@@ -50,7 +50,9 @@ class PPOSettings:
         n_eval_episodes: episodes per evaluation: 1 for a fixed scenario (deterministic),
             the number of validation layouts for the random id.
         checkpoint_freq: env steps between checkpoints (0: none).
-        vec_env: ``"dummy"`` or ``"subproc"``, the VecEnv of scalar envs (random id only).
+        vec_env: the random id's VecEnv: ``"native"`` (default, the compiled
+            :class:`~ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv`, one layout per row),
+            or SB3's ``"dummy"`` or ``"subproc"`` of scalar envs (the same episodes, slower).
     """
 
     n_envs: int = 8
@@ -76,7 +78,7 @@ class PPOSettings:
     eval_freq: int = 5_000
     n_eval_episodes: int = 1
     checkpoint_freq: int = 50_000
-    vec_env: str = "dummy"
+    vec_env: str = "native"
 
     def __post_init__(self):
         object.__setattr__(self, "net_arch", tuple(self.net_arch))
@@ -121,7 +123,7 @@ class PPOSettings:
         for name, allowed in (
             ("learning_rate_schedule", ("constant", "linear")),
             ("activation", _ACTIVATIONS),
-            ("vec_env", ("dummy", "subproc")),
+            ("vec_env", ("native", "dummy", "subproc")),
             ("reward_transform", ("linear", "log")),
         ):
             if getattr(self, name) not in allowed:

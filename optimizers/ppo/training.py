@@ -148,6 +148,7 @@ def train(
     episode_budget: int | None = None,
     progress_bar: bool = False,
     threads: int | None = 1,
+    numba_threads: int | None = None,
     verbose: int = 0,
 ) -> TrainResult:
     """Train a PPO policy on ``env_id``.
@@ -168,10 +169,12 @@ def train(
         virtual_force: the VSDM on (default) or off.
         episode_budget: stop before more than this many episodes would have started.
         progress_bar: SB3's bar if tqdm and rich are installed, else a tqdm bar.
-        threads: torch and numba threads while training (see :func:`limited_threads`).
+        threads: torch threads while training (default 1, so that torch's pool does not
+            fight numba's; see :func:`~optimizers.ppo.models.limited_threads`).
+        numba_threads: numba threads for the compiled vector env (default: ``threads``).
         verbose: SB3's verbosity.
     """
-    with limited_threads(threads):
+    with limited_threads(threads, numba_threads):
         spec = RunSpec(
             env_id, scenario, settings, algo, seed, total_timesteps, out, resume,
             virtual_force, episode_budget, progress_bar, verbose,

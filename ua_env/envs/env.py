@@ -22,7 +22,12 @@ from ua_env.physics.integrator import (
 )
 from ua_env.physics.model import make_workspace, model_for
 from ua_env.physics.outcome import Outcome, check_reward_scale
-from ua_env.scenarios.layouts import LayoutSettings, random_layout, seeded_layout
+from ua_env.scenarios.layouts import (
+    LayoutSettings,
+    check_layout_arguments,
+    random_layout,
+    seeded_layout,
+)
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidEnv"]
@@ -132,11 +137,11 @@ class UnderactuatedAvoidEnv(gym.Env):
     circles); only with ``random_layouts=True``.
 
     ``gym.make("UnderactuatedAvoidRandom-v0")`` is ``scenario="paper"`` with
-    ``random_layouts=True`` and a ``TimeLimit`` of 20. It registers no
-    ``vector_entry_point``: the native vector env steps one scenario for all its sub-envs,
-    so ``gym.make_vec`` falls back to Gymnasium's ``SyncVectorEnv`` of scalar envs (pass
-    ``vectorization_mode="async"`` for subprocesses); for Stable-Baselines3 wrap scalar envs
-    in ``DummyVecEnv`` or ``SubprocVecEnv``.
+    ``random_layouts=True`` and a ``TimeLimit`` of 20. ``gym.make_vec`` on it returns the
+    native vector env, each sub-env on its own layout, drawn from its own stream at every
+    autoreset (:class:`~ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv`); for
+    Stable-Baselines3 use :class:`~ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv` with
+    ``random_layouts=True``.
 
     ``gym.make("UnderactuatedAvoid-v0", scenario=...)`` keeps the id's ``TimeLimit`` of 20;
     for a scenario with a different K pass ``max_episode_steps=scenario.n_intervals`` too.
@@ -165,16 +170,7 @@ class UnderactuatedAvoidEnv(gym.Env):
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
                 f"got {render_mode!r}"
             )
-        if not isinstance(random_layouts, bool | np.bool_):
-            raise TypeError(f"random_layouts must be True or False, got {random_layouts!r}")
-        if layout_settings is not None:
-            if not random_layouts:
-                raise ValueError("layout_settings needs random_layouts=True")
-            if not isinstance(layout_settings, LayoutSettings):
-                raise TypeError(
-                    "layout_settings must be a ua_env.scenarios.layouts.LayoutSettings, "
-                    f"got {type(layout_settings).__name__}"
-                )
+        check_layout_arguments(random_layouts, layout_settings)
         self.scenario, self.model = model_for(scenario)
         self.base_scenario = self.scenario
         self.random_layouts = bool(random_layouts)

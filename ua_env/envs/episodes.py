@@ -1,7 +1,9 @@
 """Many episodes stepped together: the bookkeeping under both vector envs.
 
-:class:`EpisodeBatch` holds E episodes of one scenario as arrays and advances all of them
-by one switching interval in a single compiled, parallel call to the same
+:class:`EpisodeBatch` holds E episodes as arrays, each on its own row of a per-row model
+batch (:mod:`ua_env.physics.model_batch`; one scenario for all, or a random layout per
+row), and advances all of them by one switching interval in a single compiled, parallel
+call to the same
 :func:`ua_env.physics.integrator.advance` that the scalar env runs. It knows nothing of autoreset
 conventions; :class:`ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv` (Gymnasium) and
 :class:`ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv` (Stable-Baselines3) put theirs on top.
@@ -17,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 from numba import prange
 
 from ua_env.envs.episode_rules import RUNNING, _play_interval
@@ -31,8 +34,11 @@ from ua_env.physics.integrator import (
 )
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, make_workspace, model_for
+from ua_env.physics.model_batch import row_model, set_row, stack_models
 from ua_env.physics.outcome import Outcome, check_reward_scale, penalised_score
 from ua_env.physics.threads import parallel_rows
+from ua_env.rollouts.batch import _batch_workspace
+from ua_env.scenarios.layouts import LayoutSettings, check_layout_arguments, random_layout
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["RUNNING", "EpisodeBatch", "attach_episodes"]
@@ -41,11 +47,36 @@ __all__ = ["RUNNING", "EpisodeBatch", "attach_episodes"]
 _LABELS = np.array(["running"] + [o.label for o in Outcome], dtype=object)
 
 
+# The parallel loop never holds a Model in a variable of its own (numba's parfor lowering
+# cannot name the type there): these helpers take the batch and a row, as in
+# ua_env.rollouts.batch.
+
+
+@allocating_kernel
+def _play_row(batch, e, ws, x, steps, energy, min_clear, psc, virtual_force, states,
+              clearances, torques):  # fmt: skip
+    return _play_interval(row_model(batch, e), ws, x, steps, energy, min_clear, psc,
+                          virtual_force, states, clearances, torques)  # fmt: skip
+
+
+@allocating_kernel
+def _finish_row(batch, e, ws, x, steps, energy, outcome, out_obs, out_mask):
+    """Observation and action mask of row ``e``'s state into the outputs; returns its score."""
+    model = row_model(batch, e)
+    t = steps * model.time_step
+    observe_into(model, ws, t, x, out_obs)
+    admissible_into(model, ws, t, x, out_mask)
+    return penalised_score(
+        energy, max(outcome, 0), steps, model.n_steps, model.step_cost_bound
+    )  # fmt: skip
+
+
 @parallel_kernel
-def _step_rows(model, states, steps, intervals, energy, min_clear, outcome, actions, active,
+def _step_rows(batch, states, steps, intervals, energy, min_clear, outcome, actions, active,
                virtual_force, max_episode_steps, chunks, out_reward, out_terminated,
                out_truncated, out_energy, out_clear, out_score, out_obs, out_masks):  # fmt: skip
-    """One interval of every active row and all of its bookkeeping, in one parallel call.
+    """One interval of every active row, each on its own model row, and all of its
+    bookkeeping, in one parallel call.
 
     Updates the episode arrays (``steps`` .. ``outcome``) of the active rows and fills the
     per-row outputs of :meth:`EpisodeBatch.step`, the score of every row so far, and the
@@ -54,10 +85,10 @@ def _step_rows(model, states, steps, intervals, energy, min_clear, outcome, acti
     """
     rows = states.shape[0]
     for c in prange(chunks):
-        ws = make_workspace(model)
-        no_states = np.zeros((0, 2 * model.n))
+        ws = _batch_workspace(batch)
+        no_states = np.zeros((0, 2 * batch.n[0]))
         no_clear = np.zeros(0)
-        no_torque = np.zeros((0, model.m))
+        no_torque = np.zeros((0, batch.m[0]))
         for e in range(c, rows, chunks):
             reward = 0.0
             terminated = truncated = False
@@ -65,8 +96,8 @@ def _step_rows(model, states, steps, intervals, energy, min_clear, outcome, acti
             clear = math.inf
             if active[e]:
                 (steps[e], energy[e], min_clear[e], _steps_run, interval_energy, clear, reward,
-                 ended, _score) = _play_interval(
-                    model, ws, states[e], steps[e], energy[e], min_clear[e], actions[e],
+                 ended, _score) = _play_row(
+                    batch, e, ws, states[e], steps[e], energy[e], min_clear[e], actions[e],
                     virtual_force, no_states, no_clear, no_torque,
                 )  # fmt: skip
                 intervals[e] += 1
@@ -80,46 +111,46 @@ def _step_rows(model, states, steps, intervals, energy, min_clear, outcome, acti
             out_truncated[e] = truncated
             out_energy[e] = interval_energy
             out_clear[e] = clear
-            out_score[e] = penalised_score(
-                energy[e], max(outcome[e], 0), steps[e], model.n_steps, model.step_cost_bound
-            )
-            t = steps[e] * model.time_step
-            observe_into(model, ws, t, states[e], out_obs[e])
-            admissible_into(model, ws, t, states[e], out_masks[e])
+            out_score[e] = _finish_row(
+                batch, e, ws, states[e], steps[e], energy[e], outcome[e], out_obs[e],
+                out_masks[e],
+            )  # fmt: skip
 
 
 @allocating_kernel
-def _observe_rows(model, states, steps, out):
-    ws = make_workspace(model)
+def _refresh_rows(batch, states, steps, energy, outcome, out_obs, out_masks, out_scores):
+    ws = _batch_workspace(batch)
     for e in range(states.shape[0]):
-        observe_into(model, ws, steps[e] * model.time_step, states[e], out[e])
-
-
-@allocating_kernel
-def _mask_rows(model, states, steps, out):
-    ws = make_workspace(model)
-    for e in range(states.shape[0]):
-        admissible_into(model, ws, steps[e] * model.time_step, states[e], out[e])
-
-
-@allocating_kernel
-def _score_rows(model, energy, outcome, steps, out):
-    for e in range(energy.shape[0]):
-        out[e] = penalised_score(
-            energy[e], max(outcome[e], 0), steps[e], model.n_steps, model.step_cost_bound
+        out_scores[e] = _finish_row(
+            batch, e, ws, states[e], steps[e], energy[e], outcome[e], out_obs[e], out_masks[e]
         )
 
 
+@allocating_kernel
+def _start_clearance(batch, e):
+    model = row_model(batch, e)
+    return reported_clearance(clearance_at(model, make_workspace(model), 0.0, model.start.copy()))
+
+
 class EpisodeBatch:
-    """E episodes of one scenario, advanced one switching interval per :meth:`step`.
+    """E episodes, each on its own model row, advanced one switching interval per :meth:`step`.
+
+    The rows start as E copies of one scenario. With ``random_layouts`` every :meth:`reset`
+    of a row first draws a new obstacle layout of that scenario for it, from the row's own
+    generator (:meth:`seed`), exactly as :class:`ua_env.envs.env.UnderactuatedAvoidEnv`
+    with ``random_layouts=True`` draws from its ``np_random``: row e seeded with s draws the
+    layouts of a scalar env reset with ``seed=s``. The rows share their structure (arm, time
+    grid) and the observation box of the base scenario; the obstacles sit in
+    ``layout_settings.max_obstacles`` slots per row (docs/batch.md, per-row models).
 
     Args:
-        scenario: the scenario.
+        scenario: the (base) scenario.
         model: its compiled model (:func:`ua_env.physics.model.model_for`).
         num_envs: the number of episodes, E.
         virtual_force: VSDM on (default) or off.
         max_episode_steps: truncate episodes after this many intervals (None: only the
             scenario's own end after K intervals).
+        random_layouts, layout_settings: as for the scalar env.
     """
 
     def __init__(
@@ -130,6 +161,8 @@ class EpisodeBatch:
         *,
         virtual_force: bool = True,
         max_episode_steps: int | None = None,
+        random_layouts: bool = False,
+        layout_settings: LayoutSettings | None = None,
     ):
         num_envs = check_int("num_envs", num_envs, minimum=1)
         if max_episode_steps is not None:
@@ -139,10 +172,20 @@ class EpisodeBatch:
         self.num_envs = num_envs
         self.virtual_force = bool(virtual_force)
         self.max_episode_steps = max_episode_steps
+        self.random_layouts = bool(random_layouts)
+        self.layout_settings = layout_settings or LayoutSettings()
         self.n_controllers = int(model.psc_controlled.shape[0])
         self.obs_low, self.obs_high = observation_bounds(scenario, model)
+        capacity = int(model.obstacle_shape.shape[0])
+        if self.random_layouts:
+            capacity = max(capacity, self.layout_settings.max_obstacles)
+        #: one model row per episode (:mod:`ua_env.physics.model_batch`)
+        self.models = stack_models([model] * num_envs, capacity=capacity)
+        #: each row's current scenario (its layout, with ``random_layouts``)
+        self.scenarios = [scenario] * num_envs
+        self._rngs: list[np.random.Generator | None] = [None] * num_envs
         n2 = 2 * model.n
-        self.states = np.tile(model.start, (num_envs, 1))
+        self.states = self.models.start.copy()
         self.steps = np.zeros(num_envs, dtype=np.int64)
         self.intervals = np.zeros(num_envs, dtype=np.int64)
         self.energy = np.zeros(num_envs)
@@ -154,8 +197,7 @@ class EpisodeBatch:
         # True while _obs64, _masks and _scores hold the current states' values (step()
         # computes them in its parallel call; reset() makes them stale).
         self._fresh = False
-        start_clearance = clearance_at(model, make_workspace(model), 0.0, model.start.copy())
-        self._start_clearance = reported_clearance(start_clearance)
+        self._start_clearance = np.full(num_envs, _start_clearance(self.models, 0))
         assert self.states.shape == (num_envs, n2)
 
     @classmethod
@@ -166,6 +208,8 @@ class EpisodeBatch:
         *,
         virtual_force: bool = True,
         max_episode_steps: int | None = None,
+        random_layouts: bool = False,
+        layout_settings: LayoutSettings | None = None,
     ) -> EpisodeBatch:
         """The batch for a scenario given by name, path or object (compiled and cached)."""
         scenario, model = model_for(scenario)
@@ -175,17 +219,46 @@ class EpisodeBatch:
             num_envs,
             virtual_force=virtual_force,
             max_episode_steps=max_episode_steps,
+            random_layouts=random_layouts,
+            layout_settings=layout_settings,
         )
 
+    def seed(self, seeds) -> None:
+        """Seed the layout generator of every row: ``seeds[e]`` as ``reset(seed=...)`` seeds
+        a scalar env's ``np_random`` (None: fresh entropy for that row)."""
+        for e, s in enumerate(seeds):
+            self._rngs[e], _ = seeding.np_random(s)
+
+    def set_scenario(self, e: int, scenario: Scenario | str | Path) -> None:
+        """Run row ``e`` on ``scenario`` from its next reset on (same structure as the base:
+        :class:`~ua_env.physics.model_batch.StructureError` otherwise)."""
+        scenario, model = model_for(scenario)
+        set_row(self.models, e, model)
+        self.scenarios[e] = scenario
+        self._start_clearance[e] = _start_clearance(self.models, e)
+
+    def _draw_layout(self, e: int) -> None:
+        if self._rngs[e] is None:
+            self._rngs[e], _ = seeding.np_random(None)
+        base = self.scenario
+        # the scalar env's draw (UnderactuatedAvoidEnv._draw_layout), from row e's stream
+        layout = random_layout(base, self._rngs[e], name=f"{base.name}-random",
+                               settings=self.layout_settings)  # fmt: skip
+        self.set_scenario(e, layout)
+
     def reset(self, rows: np.ndarray | None = None) -> None:
-        """Put the episodes in ``rows`` (a bool mask; all if None) back at the start."""
+        """Put the episodes in ``rows`` (a bool mask; all if None) back at the start, each on
+        a new layout with ``random_layouts``."""
         rows = np.ones(self.num_envs, dtype=bool) if rows is None else rows
-        self.states[rows] = self.model.start
+        if self.random_layouts:
+            for e in np.flatnonzero(rows):
+                self._draw_layout(int(e))
+        self.states[rows] = self.models.start[rows]
         self.steps[rows] = 0
         self.intervals[rows] = 0
         self.energy[rows] = 0.0
         self.outcome[rows] = RUNNING
-        self.min_clearance[rows] = self._start_clearance
+        self.min_clearance[rows] = self._start_clearance[rows]
         self._fresh = False
 
     def check_actions(self, actions) -> np.ndarray:
@@ -213,7 +286,7 @@ class EpisodeBatch:
         }
         with parallel_rows(rows) as chunks:
             _step_rows(
-                self.model, self.states, self.steps, self.intervals, self.energy,
+                self.models, self.states, self.steps, self.intervals, self.energy,
                 self.min_clearance, self.outcome, actions, active, self.virtual_force,
                 self.max_episode_steps or 0, chunks, result["reward"], result["terminated"],
                 result["truncated"], result["energy"], result["min_clearance"], self._scores,
@@ -225,9 +298,8 @@ class EpisodeBatch:
     def _refresh(self) -> None:
         """Recompute the observations, masks and scores after a reset."""
         if not self._fresh:
-            _observe_rows(self.model, self.states, self.steps, self._obs64)
-            _mask_rows(self.model, self.states, self.steps, self._masks)
-            _score_rows(self.model, self.energy, self.outcome, self.steps, self._scores)
+            _refresh_rows(self.models, self.states, self.steps, self.energy, self.outcome,
+                          self._obs64, self._masks, self._scores)  # fmt: skip
             self._fresh = True
 
     def observations(self) -> np.ndarray:
@@ -257,15 +329,19 @@ class EpisodeBatch:
 
 
 def attach_episodes(
-    env, num_envs: int, scenario, virtual_force, reward_scale, max_episode_steps
-) -> tuple[spaces.Box, spaces.Discrete]:
+    env, num_envs: int, scenario, virtual_force, reward_scale, max_episode_steps,
+    random_layouts=False, layout_settings=None,
+) -> tuple[spaces.Box, spaces.Discrete]:  # fmt: skip
     """The constructor setup both vector envs share: give ``env`` its ``episodes`` (an
-    :class:`EpisodeBatch` of ``num_envs``), ``scenario`` and checked ``reward_scale``, and
-    return one sub-env's observation and action spaces."""
+    :class:`EpisodeBatch` of ``num_envs``), ``scenario`` (the base) and checked
+    ``reward_scale``, and return one sub-env's observation and action spaces. The
+    arguments are checked as the scalar env checks them."""
     env.reward_scale = check_reward_scale(reward_scale)
+    check_layout_arguments(random_layouts, layout_settings)
     env.episodes = EpisodeBatch.for_scenario(
-        scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps
-    )
+        scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps,
+        random_layouts=random_layouts, layout_settings=layout_settings,
+    )  # fmt: skip
     env.scenario = env.episodes.scenario
     low, high = env.episodes.obs_low, env.episodes.obs_high
     return spaces.Box(low, high, dtype=np.float32), spaces.Discrete(env.episodes.n_controllers)

@@ -7,9 +7,11 @@ again, changes nothing.
 * ``UnderactuatedAvoid-v0``: the paper scenario (any other through ``scenario=``).
 * ``UnderactuatedAvoidRandom-v0``: the paper's arm and task with a new random obstacle
   layout at every reset (``random_layouts=True``, see
-  :class:`~ua_env.envs.env.UnderactuatedAvoidEnv`). It has no ``vector_entry_point``, since the
-  native vector env runs one scenario for all its sub-envs: ``gym.make_vec`` then builds
-  Gymnasium's ``SyncVectorEnv`` of scalar envs.
+  :class:`~ua_env.envs.env.UnderactuatedAvoidEnv`).
+
+Both have the native vector env as their ``vector_entry_point``: ``gym.make_vec`` returns
+an :class:`~ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv`, whose sub-envs each run on
+their own model row (random layouts included).
 """
 
 from __future__ import annotations
@@ -32,13 +34,10 @@ def register_envs() -> None:
     for env_id, (kwargs, max_steps) in ENV_IDS.items():
         if env_id in gym.registry:
             continue
-        # One scenario for all sub-envs is what the native vector env can step; an id whose
-        # every reset changes the scenario gets Gymnasium's SyncVectorEnv instead.
-        vector = None if kwargs.get("random_layouts") else _VECTOR_ENTRY_POINT
         gym.register(
             id=env_id,
             entry_point="ua_env.envs.env:UnderactuatedAvoidEnv",
-            vector_entry_point=vector,
+            vector_entry_point=_VECTOR_ENTRY_POINT,
             kwargs=dict(kwargs),
             max_episode_steps=max_steps,
         )

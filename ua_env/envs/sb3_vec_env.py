@@ -9,6 +9,12 @@ observation is the new episode's first, and ``infos[i]["terminal_observation"]``
 last one; ``infos[i]["TimeLimit.truncated"]`` is True when the episode was cut by
 ``max_episode_steps`` rather than ending. ``env_method("action_masks")`` answers for
 sb3-contrib's MaskablePPO. Stepping is one compiled, parallel call for all envs.
+
+With ``random_layouts=True`` every env draws a new obstacle layout at each of its resets,
+from its own stream: ``venv.seed(s)`` seeds env i with s + i, the layouts and episodes of
+``DummyVecEnv`` over scalar ``UnderactuatedAvoidRandom-v0`` envs seeded the same way.
+Gymnasium's name for SB3's convention is ``AutoresetMode.SAME_STEP``, which ``metadata``
+declares.
 """
 
 from __future__ import annotations
@@ -19,9 +25,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from ua_env.envs.episodes import attach_episodes
+from ua_env.scenarios.layouts import LayoutSettings
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidVecEnv"]
@@ -32,11 +40,13 @@ class UnderactuatedAvoidVecEnv(VecEnv):
 
     Args:
         num_envs: number of envs.
-        scenario, virtual_force, reward_scale: as for
+        scenario, virtual_force, reward_scale, random_layouts, layout_settings: as for
             :class:`ua_env.envs.env.UnderactuatedAvoidEnv`.
         max_episode_steps: truncate after this many intervals (default: the scenario's K,
             where the episode ends anyway).
     """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
     def __init__(
         self,
@@ -46,10 +56,13 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         virtual_force: bool = True,
         reward_scale: float = 1.0,
         max_episode_steps: int | None = None,
+        random_layouts: bool = False,
+        layout_settings: LayoutSettings | None = None,
     ):
         spaces = attach_episodes(
-            self, num_envs, scenario, virtual_force, reward_scale, max_episode_steps
-        )
+            self, num_envs, scenario, virtual_force, reward_scale, max_episode_steps,
+            random_layouts, layout_settings,
+        )  # fmt: skip
         super().__init__(num_envs, *spaces)
         self.render_mode = None
         self._actions: np.ndarray | None = None
@@ -57,6 +70,8 @@ class UnderactuatedAvoidVecEnv(VecEnv):
 
     # -- the VecEnv protocol ---------------------------------------------------------
     def reset(self) -> np.ndarray:
+        if any(s is not None for s in self._seeds):
+            self.episodes.seed(self._seeds)
         self.episodes.reset()
         self.reset_infos = [{} for _ in range(self.num_envs)]
         self._reset_seeds()
@@ -122,7 +137,9 @@ class UnderactuatedAvoidVecEnv(VecEnv):
             return [functools.partial(self._action_mask_of, i) for i in rows]
         if attr_name in ("render_mode",):
             return [None for _ in rows]
-        if attr_name in ("scenario", "reward_scale", "observation_space", "action_space"):
+        if attr_name == "scenario":
+            return [self.episodes.scenarios[i] for i in rows]
+        if attr_name in ("reward_scale", "observation_space", "action_space"):
             return [getattr(self, attr_name) for _ in rows]
         if attr_name == "virtual_force":
             return [self.episodes.virtual_force for _ in rows]

@@ -3,7 +3,10 @@
 ``gym.make_vec("UnderactuatedAvoid-v0", num_envs=64)`` returns an
 :class:`UnderactuatedAvoidVectorEnv` (it is the ``vector_entry_point`` of every registered
 id). Each sub-env behaves exactly like :class:`ua_env.envs.env.UnderactuatedAvoidEnv` with the
-same arguments; the test suite checks them step for step.
+same arguments, random layouts included (``UnderactuatedAvoidRandom-v0``: sub-env i draws
+its layouts from its own stream, seeded ``seed + i`` by ``reset(seed=seed)`` as
+Gymnasium's ``SyncVectorEnv`` seeds its scalar envs); the test suite checks them step for
+step.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ua_env.envs.episodes import attach_episodes
+from ua_env.scenarios.layouts import LayoutSettings
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidVectorEnv"]
@@ -35,7 +39,8 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
 
     Args:
         num_envs: number of sub-envs.
-        scenario, virtual_force, reward_scale: as for the scalar env.
+        scenario, virtual_force, reward_scale, random_layouts, layout_settings: as for the
+            scalar env (``scenario`` the base of the random layouts).
         max_episode_steps: truncation after this many intervals (``gym.make_vec`` passes the
             id's value, K for the registered ids).
         render_mode: only None is supported; render a scalar env instead.
@@ -52,14 +57,17 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
         reward_scale: float = 1.0,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        random_layouts: bool = False,
+        layout_settings: LayoutSettings | None = None,
     ):
         if render_mode is not None:
             raise ValueError(
                 "the vector env does not render; make a scalar env with render_mode instead"
             )
         self.single_observation_space, self.single_action_space = attach_episodes(
-            self, num_envs, scenario, virtual_force, reward_scale, max_episode_steps
-        )
+            self, num_envs, scenario, virtual_force, reward_scale, max_episode_steps,
+            random_layouts, layout_settings,
+        )  # fmt: skip
         self.num_envs = num_envs
         self.render_mode = None
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -68,16 +76,38 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
         self._reset_called = False
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        """Reset every sub-env. ``seed`` seeds ``np_random``; the episodes are deterministic."""
-        if isinstance(seed, list):
-            seed = seed[0] if seed else None
-        super().reset(seed=seed)
+        """Reset every sub-env.
+
+        ``seed`` (an int s, or one seed per sub-env) seeds ``np_random`` and, with random
+        layouts, sub-env i's layout stream with s + i (or the i-th seed), as
+        ``SyncVectorEnv`` seeds scalar envs; None keeps the streams going. The episodes
+        themselves are deterministic.
+        """
+        seeds = self._sub_env_seeds(seed)
+        super().reset(seed=seeds[0])
+        if seed is not None:
+            self.episodes.seed(seeds)
         self.episodes.reset()
         self._autoreset[:] = False
         self._reset_called = True
         ended = np.zeros(self.num_envs, dtype=bool)
         zero = np.zeros(self.num_envs)
         return self.episodes.observations(), self._infos(zero, self.episodes.min_clearance, ended)
+
+    def _sub_env_seeds(self, seed) -> list[int | None]:
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, int | np.integer):
+            return [int(seed) + i for i in range(self.num_envs)]
+        seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"{len(seeds)} seeds for {self.num_envs} sub-envs: give one each")
+        return seeds
+
+    @property
+    def scenarios(self) -> list[Scenario]:
+        """Each sub-env's current scenario (its current layout, with random layouts)."""
+        return list(self.episodes.scenarios)
 
     def step(self, actions):
         """Advance every sub-env by one switching interval (NEXT_STEP autoreset)."""

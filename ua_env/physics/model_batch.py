@@ -27,7 +27,14 @@ import numpy as np
 from ua_env.physics.jit import allocating_kernel
 from ua_env.physics.model import Model
 
-__all__ = ["ModelBatch", "StructureError", "batch_rows", "row_model", "stack_models"]
+__all__ = [
+    "ModelBatch",
+    "StructureError",
+    "batch_rows",
+    "row_model",
+    "set_row",
+    "stack_models",
+]
 
 #: Fields every row of a batch must share, with what they mean (for the error message).
 _STRUCTURE = {
@@ -79,6 +86,20 @@ def _as_array(value, dtype_of) -> np.ndarray:
     return np.asarray(value, dtype=np.asarray(dtype_of).dtype)
 
 
+def _check_structure(reference, model, which: str) -> None:
+    """Raise :class:`StructureError` if ``model`` differs in structure from ``reference``
+    (``reference`` a Model, or a batch's row 0 of values); ``which`` names the two."""
+    for name, meaning in _STRUCTURE.items():
+        expected = np.asarray(getattr(reference, name))
+        value = np.asarray(getattr(model, name))
+        if value.shape != expected.shape or not np.array_equal(value, expected):
+            raise StructureError(
+                f"{which} differ in their {meaning} ({name}: {expected.tolist()} vs "
+                f"{value.tolist()}); a batch's rows must share joints, passive joints and "
+                "time grid"
+            )
+
+
 def stack_models(models: Sequence[Model], *, capacity: int | None = None) -> ModelBatch:
     """Stack ``models`` (one row each) into a :class:`ModelBatch`.
 
@@ -94,16 +115,8 @@ def stack_models(models: Sequence[Model], *, capacity: int | None = None) -> Mod
         if not isinstance(model, Model):
             raise TypeError(f"models[{i}] is a {type(model).__name__}, not a compiled Model")
     first = models[0]
-    for name, meaning in _STRUCTURE.items():
-        reference = np.asarray(getattr(first, name))
-        for b, model in enumerate(models[1:], start=1):
-            value = np.asarray(getattr(model, name))
-            if value.shape != reference.shape or not np.array_equal(value, reference):
-                raise StructureError(
-                    f"models 0 and {b} differ in their {meaning} ({name}: {reference.tolist()} "
-                    f"vs {value.tolist()}); a batch's rows must share joints, passive joints "
-                    "and time grid"
-                )
+    for b, model in enumerate(models[1:], start=1):
+        _check_structure(first, model, f"models 0 and {b}")
     counts = np.array([m.obstacle_shape.shape[0] for m in models], dtype=np.int64)
     slots = int(counts.max()) if capacity is None else int(capacity)
     if slots < counts.max():
@@ -125,6 +138,36 @@ def stack_models(models: Sequence[Model], *, capacity: int | None = None) -> Mod
         else:
             fields[name] = np.ascontiguousarray(np.stack([_as_array(v, values[0]) for v in values]))
     return ModelBatch(**fields, obstacle_count=counts)
+
+
+def set_row(batch: ModelBatch, b: int, model: Model) -> None:
+    """Overwrite row ``b`` of ``batch`` in place with ``model`` (e.g. a new obstacle layout
+    at an autoreset), its obstacles in the first slots and the other slots emptied.
+
+    Raises :class:`StructureError` if ``model`` differs from the batch in structure,
+    ``ValueError`` if it has more obstacles than the capacity or polygons with more
+    vertices than the batch has room for.
+    """
+    row0 = ModelBatch(*(np.asarray(field)[0] for field in batch))
+    _check_structure(row0, model, f"row {b} and the new model")
+    count = int(model.obstacle_shape.shape[0])
+    capacity = int(batch.obstacle_shape.shape[1])
+    if count > capacity:
+        raise ValueError(f"{count} obstacles do not fit the batch's capacity of {capacity}")
+    if model.obstacle_vertices.shape[1] > batch.obstacle_vertices.shape[2]:
+        raise ValueError(
+            f"polygons of {model.obstacle_vertices.shape[1]} vertices do not fit the batch's "
+            f"{batch.obstacle_vertices.shape[2]}"
+        )
+    for name in Model._fields:
+        target = getattr(batch, name)
+        value = np.asarray(getattr(model, name))
+        if name in _OBSTACLE_FIELDS:
+            target[b] = 0
+            target[(b, slice(0, count), *(slice(0, s) for s in value.shape[1:]))] = value
+        else:
+            target[b] = value
+    batch.obstacle_count[b] = count
 
 
 @allocating_kernel

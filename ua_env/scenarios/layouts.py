@@ -29,6 +29,7 @@ __all__ = [
     "HELDOUT_LAYOUT_SEEDS",
     "LAYOUT_SEED_KEY",
     "LayoutSettings",
+    "check_layout_arguments",
     "layout_rng",
     "random_layout",
     "seeded_layout",
@@ -120,6 +121,20 @@ def random_layout(
         f"no valid layout in {settings.max_tries} draws: the settings leave no room for "
         "obstacles clear of the start and goal"
     )
+
+
+def check_layout_arguments(random_layouts, layout_settings) -> None:
+    """Check the ``random_layouts`` and ``layout_settings`` arguments of the envs."""
+    if not isinstance(random_layouts, bool | np.bool_):
+        raise TypeError(f"random_layouts must be True or False, got {random_layouts!r}")
+    if layout_settings is not None:
+        if not random_layouts:
+            raise ValueError("layout_settings needs random_layouts=True")
+        if not isinstance(layout_settings, LayoutSettings):
+            raise TypeError(
+                "layout_settings must be a ua_env.scenarios.layouts.LayoutSettings, "
+                f"got {type(layout_settings).__name__}"
+            )
 
 
 def layout_rng(seed: int) -> np.random.Generator:
