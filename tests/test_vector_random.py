@@ -123,5 +123,5 @@ def test_set_scenario_per_row_and_structure_errors():
     assert int(episodes.models.obstacle_count[1]) == len(layout.obstacles)
     with pytest.raises(StructureError, match="number of joints"):
         episodes.set_scenario(2, "four-link")
-    with pytest.raises(StructureError, match="number of steps"):
+    with pytest.raises(StructureError, match="steps per switching interval"):
         episodes.set_scenario(2, "paper-k50")
