@@ -134,7 +134,7 @@ def compare_under_load(sequences, venv, actions, rounds: int, load_seconds: floa
                 loads[setting].append(os.getloadavg()[0])
             quiet_took = time.perf_counter() - began
     print(f"background load: one busy core, {rounds} alternating rounds (median; range)")
-    print(f"    {'':34} {'quiet':>20} {'loaded':>20} {'loaded/quiet':>13}")
+    print(f"    {'':34} {'quiet':>24} {'loaded':>24} {'loaded/quiet':>13}")
     rows = (("(a) simulate_batch wall [s]", 0, "{:.2f}"), ("(b) vector env steps/s", 1, "{:,.0f}"))
     for label, i, fmt in rows:
         cells = []
@@ -143,7 +143,7 @@ def compare_under_load(sequences, venv, actions, rounds: int, load_seconds: floa
             cells.append(f"{fmt.format(np.median(values))} ({fmt.format(min(values))}-"
                          f"{fmt.format(max(values))})")  # fmt: skip
         ratio = np.median(figures["loaded"][i]) / np.median(figures["quiet"][i])
-        print(f"    {label:34} {cells[0]:>20} {cells[1]:>20} {ratio:>12.2f}x")
+        print(f"    {label:34} {cells[0]:>24} {cells[1]:>24} {ratio:>12.2f}x")
     print("    1-min load average during: quiet {:.2f}, loaded {:.2f}".format(
         np.mean(loads["quiet"]), np.mean(loads["loaded"])))  # fmt: skip
     print("    targets: (a) loaded <= 1.5x quiet; (b) loaded >= 0.6x quiet")
