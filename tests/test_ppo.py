@@ -461,3 +461,26 @@ def test_leaderboard_plays_a_saved_policy_on_the_heldout_suite(trained, tmp_path
         assert row["outcome"] == mine["outcome"]
         assert row["score"] == pytest.approx(mine["score"], rel=1e-12)
         assert " ".join(str(c) for c in row["sequence"]) == mine["sequence"]
+
+
+def test_interval95_is_the_student_t_interval_clipped_to_its_bounds():
+    from scipy import stats
+
+    from optimizers.ppo.selection import interval95
+
+    values = [0.9, 0.96, 1.0]
+    mean, low, high = interval95(values)
+    expected = stats.t.interval(0.95, 2, loc=np.mean(values), scale=stats.sem(values))
+    assert mean == pytest.approx(np.mean(values))
+    assert (low, high) == pytest.approx(expected)
+    assert interval95(values, (0.0, 1.0))[2] == 1.0
+    assert np.isnan(interval95([0.5])[1])
+
+
+def test_selection_rejects_bad_seed_lists():
+    from optimizers.ppo.selection import main
+
+    for bad in ("0,x", "1,1", "-1"):
+        with pytest.raises(SystemExit) as exc:
+            main(["--seeds", bad])
+        assert exc.value.code == 2

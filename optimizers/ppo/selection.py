@@ -38,11 +38,17 @@ from ua_env.io.atomic import atomic_write_text
 __all__ = ["interval95", "main", "select_over_seeds"]
 
 RANDOM_ID = "UnderactuatedAvoidRandom-v0"
+_ANY = (-math.inf, math.inf)
+#: the figures with a natural range, to which their intervals are clipped
+_BOUNDS = {"heldout_success_rate": (0.0, 1.0)}
 
 
-def interval95(values: Sequence[float]) -> tuple[float, float, float]:
+def interval95(
+    values: Sequence[float], bounds: tuple[float, float] = (-math.inf, math.inf)
+) -> tuple[float, float, float]:
     """``(mean, low, high)``: the mean of ``values`` and its two-sided 95 % Student-t
-    interval (nan bounds for fewer than two values)."""
+    interval, clipped to ``bounds`` (a rate's 0 .. 1); nan bounds for fewer than two
+    values."""
     from scipy import stats
 
     x = np.asarray(values, dtype=float)
@@ -50,7 +56,7 @@ def interval95(values: Sequence[float]) -> tuple[float, float, float]:
     if x.size < 2:
         return mean, math.nan, math.nan
     half = float(stats.t.ppf(0.975, x.size - 1) * np.std(x, ddof=1) / math.sqrt(x.size))
-    return mean, mean - half, mean + half
+    return mean, max(mean - half, bounds[0]), min(mean + half, bounds[1])
 
 
 def _score_seed(run_dir: Path, run, algo: str, validation: Sequence[int], heldout: Sequence[int]):
@@ -107,7 +113,8 @@ def select_over_seeds(
         "picked_seed": picked["seed"],
         "picked_by": "lowest mean penalised score on the validation layouts",
         "over_seeds": {
-            key: dict(zip(("mean", "low95", "high95"), interval95([r[key] for r in rows]),
+            key: dict(zip(("mean", "low95", "high95"),
+                          interval95([r[key] for r in rows], _BOUNDS.get(key, _ANY)),
                           strict=True))
             for key in ("heldout_success_rate", "heldout_mean_energy_completed",
                         "heldout_mean_score", "train_time_s")
