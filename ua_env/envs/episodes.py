@@ -3,9 +3,9 @@
 :class:`EpisodeBatch` holds E episodes as arrays, each on its own row of a per-row model
 batch (:mod:`ua_env.physics.model_batch`; one scenario for all, or a random layout per
 row), and advances all of them by one switching interval in a single compiled, parallel
-call to the same
-:func:`ua_env.physics.integrator.advance` that the scalar env runs. It knows nothing of autoreset
-conventions; :class:`ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv` (Gymnasium) and
+call to the same :func:`ua_env.physics.integrator.advance` that the scalar env runs. It
+knows nothing of autoreset conventions:
+:class:`ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv` (Gymnasium) and
 :class:`ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv` (Stable-Baselines3) put theirs on top.
 
 Rewards follow the scalar env exactly: ``-(interval energy)``, and on a failure also
