@@ -95,8 +95,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--threads",
         type=positive_int,
         default=1,
-        help="torch and numba threads (default 1: faster for this small network, see "
-        "optimizers.ppo.limited_threads)",
+        help="torch threads (default 1: this small network gains nothing from more, and "
+        "torch's threads would fight numba's; see optimizers.ppo.limited_threads)",
+    )
+    parser.add_argument(
+        "--numba-threads",
+        type=positive_int,
+        default=None,
+        help="numba threads for the compiled vector env (default: as many as --threads)",
     )
     return parser
 
@@ -158,7 +164,9 @@ def main(argv: list[str] | None = None) -> int:
     claim_folder(args)
     from optimizers.ppo import PolicyFileError, limited_threads
 
-    with limited_threads(args.threads), write_errors_exit_2("ua-train-ppo", args.out):
+    with limited_threads(args.threads, args.numba_threads), write_errors_exit_2(
+        "ua-train-ppo", args.out
+    ):
         try:
             return _run(args)
         except PolicyFileError as exc:  # a corrupt checkpoint or sidecar in --out
