@@ -174,7 +174,7 @@ def test_charge_counts_evaluations_made_outside_evaluate():
     problem.charge(5)
     assert problem.remaining == 0
     for bad in (-1, 1.5, True):
-        with pytest.raises(ValueError, match="non-negative"):
+        with pytest.raises(ValueError, match="n must be an integer >= 0"):
             problem.charge(bad)
 
 
