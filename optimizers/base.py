@@ -14,7 +14,9 @@ public :meth:`Solver.solve` does everything else once, for all of them:
   :class:`SolveResult`.
 
 An *evaluation* is one rollout of one sequence. Budgets are in evaluations, so solvers are
-compared at equal cost whatever they do with them.
+compared at equal cost whatever they do with them. With the robust objective
+(``solve(..., robust={...})``, :mod:`optimizers.robust`) a sequence is scored on M sampled
+plants, and scoring it is still one evaluation.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from optimizers.robust import BoundObjective, RobustObjective
 from ua_env.io.checks import check_int
 from ua_env.rollouts.batch import simulate_batch, validate_sequences
 from ua_env.rollouts.simulate import SimulationResult, simulate
@@ -78,6 +81,9 @@ class Problem:
     rng: np.random.Generator
     py_random: random.Random
     callback: Callable[[Progress], Any] | None = None
+    #: scores sequences instead of their nominal rollout (the robust objective,
+    #: :mod:`optimizers.robust`); None: the nominal score.
+    objective: BoundObjective | None = None
     evaluations: int = 0
     best_score: float = math.inf
     best_sequence: np.ndarray | None = None
@@ -117,13 +123,19 @@ class Problem:
         self._check_budget(len(new))
         if new:
             rows = list(new.values())
-            result = simulate_batch(self.scenario, seqs[rows], virtual_force=self.virtual_force)
+            if self.objective is None:
+                result = simulate_batch(
+                    self.scenario, seqs[rows], virtual_force=self.virtual_force
+                )
+                scores = result.score
+            else:
+                scores = self.objective.scores(seqs[rows])
             self.evaluations += len(rows)
-            for key, score in zip(new, result.score, strict=True):
+            for key, score in zip(new, scores, strict=True):
                 self._memo[key] = float(score)
-            best = result.best()
-            if result.score[best] < self.best_score:
-                self.best_score = float(result.score[best])
+            best = int(np.argmin(scores))
+            if scores[best] < self.best_score:
+                self.best_score = float(scores[best])
                 self.best_sequence = seqs[rows[best]].copy()
             self._record()
         return np.array([self._memo[key] for key in keys])
@@ -279,8 +291,15 @@ class Solver(abc.ABC):
         seed: int = 0,
         virtual_force: bool = True,
         callback: Callable[[Progress], Any] | None = None,
+        robust: RobustObjective | Mapping[str, Any] | None = None,
     ) -> SolveResult:
-        """Search ``scenario`` with at most ``budget`` evaluations; see the module docstring."""
+        """Search ``scenario`` with at most ``budget`` evaluations; see the module docstring.
+
+        ``robust``: score sequences by the robust objective of :mod:`optimizers.robust`
+        (M training plants drawn from ``seed``). The result's ``rollout`` is still the
+        nominal replay; ``extra["robust"]`` holds the options, the best robust score and
+        the rollouts run.
+        """
         scenario = load_scenario(scenario)
         if budget is None:
             budget = self.default_budget(scenario)
@@ -294,6 +313,9 @@ class Solver(abc.ABC):
             py_random=random.Random(seed),
             callback=callback,
         )
+        options = None if robust is None else RobustObjective.parse(robust)
+        if options is not None:
+            problem.objective = options.bind(scenario, seed, virtual_force=virtual_force)
         start = problem.started = time.perf_counter()
         try:
             extra = self._search(problem) or {}
@@ -302,6 +324,15 @@ class Solver(abc.ABC):
         if problem.best_sequence is None:
             raise RuntimeError(f"solver {self.name!r} finished without evaluating any sequence")
         rollout = simulate(scenario, problem.best_sequence, virtual_force=virtual_force)
+        if options is not None:
+            extra = {
+                **extra,
+                "robust": {
+                    **options.to_dict(),
+                    "best_score": problem.best_score,
+                    "rollouts": problem.evaluations * options.models,
+                },
+            }
         return SolveResult(
             solver=self.name,
             sequence=problem.best_sequence,

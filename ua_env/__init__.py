@@ -13,6 +13,8 @@ Public API:
 * :func:`simulate_batch` (many sequences, compiled, all cores) and :class:`BatchResult`;
 * :func:`advance_states` (many states one interval on, for tree searches) and
   :class:`IntervalResult`;
+* :func:`sample_models` (sampled true plants, docs/robustness.md), :func:`evaluate_robustness`
+  (a plan or a policy on many of them) and :class:`RobustnessReport`, :class:`Uncertainty`;
 * :class:`UnderactuatedAvoidEnv`, :class:`UnderactuatedAvoidVectorEnv`, :class:`Outcome`;
 * ``ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv``, the Stable-Baselines3 VecEnv (needs the
   ``rl`` extra, so it is not imported here).
@@ -23,6 +25,8 @@ from ua_env.envs.registration import register_envs
 from ua_env.envs.vector_env import UnderactuatedAvoidVectorEnv
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import BatchResult, IntervalResult, advance_states, simulate_batch
+from ua_env.rollouts.robustness import RobustnessReport, evaluate_robustness
+from ua_env.rollouts.sampling import sample_models
 from ua_env.rollouts.simulate import SimulationResult, simulate
 from ua_env.scenarios.scenario import (
     Arm,
@@ -34,6 +38,7 @@ from ua_env.scenarios.scenario import (
     Scenario,
     ScenarioError,
     Segment,
+    Uncertainty,
     VirtualSpringDamper,
     builtin_scenarios,
     load_scenario,
@@ -52,17 +57,21 @@ __all__ = [
     "Motion",
     "Outcome",
     "Polygon",
+    "RobustnessReport",
     "Scenario",
     "ScenarioError",
     "Segment",
     "SimulationResult",
     "UnderactuatedAvoidEnv",
+    "Uncertainty",
     "UnderactuatedAvoidVectorEnv",
     "VirtualSpringDamper",
     "advance_states",
     "builtin_scenarios",
+    "evaluate_robustness",
     "load_scenario",
     "register_envs",
+    "sample_models",
     "save_scenario",
     "simulate",
     "simulate_batch",

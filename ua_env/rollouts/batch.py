@@ -258,7 +258,7 @@ def _scores(energy, status, steps, n_steps, step_cost_bound):
 
 @parallel_kernel
 def _advance_rows(batch, per_row, states, step, pscs, virtual_force, chunks, out_state,
-                  out_status, out_energy, out_clear):  # fmt: skip
+                  out_status, out_energy, out_clear, out_steps):  # fmt: skip
     rows = states.shape[0]
     n2 = 2 * batch.n[0]
     for c in prange(chunks):
@@ -270,7 +270,7 @@ def _advance_rows(batch, per_row, states, step, pscs, virtual_force, chunks, out
         for b in range(c, rows, chunks):
             for i in range(n2):
                 x[i] = states[b, i]
-            status, energy, _, clear = _advance_row(
+            status, energy, done, clear = _advance_row(
                 batch, b if per_row else 0, ws, x, step, pscs[b], virtual_force, no_states,
                 no_clear, no_torque,
             )  # fmt: skip
@@ -279,6 +279,7 @@ def _advance_rows(batch, per_row, states, step, pscs, virtual_force, chunks, out
             out_status[b] = status
             out_energy[b] = energy
             out_clear[b] = reported_clearance(clear)
+            out_steps[b] = done
 
 
 @dataclass(frozen=True)
@@ -292,12 +293,15 @@ class IntervalResult:
             row ran the whole interval, else what ended it.
         energy: (B,) eq. (21) over the interval's accepted steps.
         min_clearance: (B,) [m] over the interval's accepted steps; inf without obstacles.
+        steps: (B,) int64, the RK4 steps accepted (the interval's length if completed):
+            what a failure's penalised score needs (:mod:`ua_env.physics.outcome`).
     """
 
     state: np.ndarray
     outcome: np.ndarray
     energy: np.ndarray
     min_clearance: np.ndarray
+    steps: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.outcome.shape[0])
@@ -379,11 +383,13 @@ def advance_states(
     status = np.zeros(rows, dtype=np.int64)
     energy = np.zeros(rows)
     clear = np.zeros(rows)
+    done = np.zeros(rows, dtype=np.int64)
     chunks = min(rows, 4 * numba.get_num_threads())
     _advance_rows(
         batch, per_row, x, interval * int(batch.steps_per_interval[0]), psc,
-        bool(virtual_force), chunks, out_state, status, energy, clear,
+        bool(virtual_force), chunks, out_state, status, energy, clear, done,
     )  # fmt: skip
     return IntervalResult(
-        state=out_state, outcome=status.astype(np.int8), energy=energy, min_clearance=clear
+        state=out_state, outcome=status.astype(np.int8), energy=energy, min_clearance=clear,
+        steps=done,
     )

@@ -29,6 +29,7 @@ from ua_env.scenarios.parts import (
     _sequence,
 )
 from ua_env.scenarios.scene import check_scenario_geometry
+from ua_env.scenarios.uncertainty import Uncertainty
 
 __all__ = ["Scenario"]
 
@@ -57,6 +58,12 @@ class Scenario:
             passive ones included) or ``"physical"`` (motors deliver the controller's
             actuated torques, saturated at ``limits.torque``; nothing acts on a passive
             joint).
+        uncertainty: how far the true plant may differ from this nominal scenario, an
+            :class:`~ua_env.scenarios.uncertainty.Uncertainty` (the ``[uncertainty]``
+            table; docs/robustness.md). The default, all zero, is the nominal plant; a
+            non-zero one needs ``plant = "physical"``. It is data for
+            :func:`ua_env.sample_models` and :func:`ua_env.evaluate_robustness`: a plain
+            rollout always runs the nominal plant.
     """
 
     name: str
@@ -73,6 +80,7 @@ class Scenario:
     limits: Limits = field(default_factory=Limits)
     description: str = ""
     plant: Literal["paper", "physical"] = "paper"
+    uncertainty: Uncertainty = field(default_factory=Uncertainty)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -130,6 +138,15 @@ class Scenario:
             raise ScenarioError(f"plant must be 'paper' or 'physical', got {self.plant!r}")
         if not isinstance(self.limits, Limits) or not isinstance(self.arm, Arm):
             return  # reported by the checks below
+        if not isinstance(self.uncertainty, Uncertainty):
+            raise ScenarioError(
+                f"uncertainty must be an Uncertainty, got {type(self.uncertainty).__name__}"
+            )
+        if not self.uncertainty.is_zero and self.plant != "physical":
+            raise ScenarioError(
+                "uncertainty needs plant = 'physical': the paper plant has no separate true arm "
+                "or sensors"
+            )
         torque = self.limits.torque
         if torque and self.plant != "physical":
             raise ScenarioError(
@@ -191,6 +208,7 @@ class Scenario:
             # digests of the leaderboard's results) of paper-plant scenarios stay as they were.
             "limits": {k: v for k, v in _lists(dataclasses.asdict(self.limits)).items() if v != []},
             **({"plant": self.plant} if self.plant != "paper" else {}),
+            **({"uncertainty": u} if (u := self.uncertainty.to_dict()) else {}),
             "obstacles": [_obstacle_to_dict(o) for o in self.obstacles],
         }
 
@@ -200,6 +218,7 @@ class Scenario:
         top = [
             "name", "description", "horizon", "time_step", "switch_interval", "start",
             "goal", "weights", "arm", "controller", "vsdm", "limits", "obstacles", "plant",
+            "uncertainty",
         ]  # fmt: skip
         _check_keys(source, data, top)
         for key in ("name", "arm", "controller", "start", "goal", "weights"):
@@ -238,6 +257,7 @@ class Scenario:
             goal=data["goal"],
             weights=data["weights"],
             plant=data.get("plant", "paper"),
+            uncertainty=Uncertainty.from_dict(data.get("uncertainty", {})),
             **kwargs,
         )
 

@@ -39,6 +39,7 @@ from ua_env.scenarios.parts import (
     VirtualSpringDamper,
 )
 from ua_env.scenarios.toml_io import builtin_scenarios, load_scenario, save_scenario, tomllib
+from ua_env.scenarios.uncertainty import Uncertainty
 
 __all__ = [
     "Arm",
@@ -51,6 +52,7 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "Segment",
+    "Uncertainty",
     "VirtualSpringDamper",
     "builtin_scenarios",
     "load_scenario",

@@ -1,0 +1,103 @@
+"""Plans on 100 held-out true plants of the paper scenario (docs/robustness.md).
+
+    PYTHONPATH=$PWD python benchmarks/bench_robust.py [--solver ga] [--models 16]
+        [--statistic mean] [--margin 0.01] [--budget 3000] [--seed 0] [--plan SEQ ...]
+
+The physical plant, every mass, length, centre of mass and inertia off by up to +-5 %
+(uniform), measurement noise 1 mrad and 10 mrad/s; the scenario's held-out draws. It
+evaluates the paper's certified optimum, any ``--plan`` given, and the plan a robust
+``ga`` or ``receding`` run finds on its training draws (seeded, never the held-out ones),
+and prints one markdown row per plan: success with its 95 % Wilson interval, mean E of
+the completed rollouts (and its ratio to the paper optimum's 6.68033e6), CVaR-90 of the
+penalised score, the 5 % quantile of the clearance and the settings of the run.
+``--json PATH`` also writes the reports.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+
+import ua_env
+from optimizers.registry import get_solver
+
+OPTIMUM = "22212022101020120121"  # certified optimum of "paper" (docs/solvers.md)
+PAPER_OPTIMUM_ENERGY = 6.68033e6
+UNCERTAINTY = ua_env.Uncertainty(
+    masses=0.05, lengths=0.05, com=0.05, inertias=0.05, q_noise=1e-3, qd_noise=1e-2
+)
+HELDOUT_PLANTS = 100
+
+
+def benchmark_scenario() -> ua_env.Scenario:
+    """The paper scenario on the physical plant with the benchmark's uncertainty."""
+    paper = ua_env.load_scenario("paper")
+    return dataclasses.replace(paper, plant="physical", uncertainty=UNCERTAINTY)
+
+
+def row(label: str, report: ua_env.RobustnessReport, how: str) -> str:
+    low, high = report.success_interval
+    energy = report.energy_mean
+    ratio = "n/a" if energy is None else f"{energy / PAPER_OPTIMUM_ENERGY:.3f}"
+    energy_text = "n/a" if energy is None else f"{energy:.4g}"
+    clearance = report.to_dict()["min_clearance_quantiles"]["q05"]
+    return (
+        f"| {label} | {report.successes}/{report.n_models} ({low:.0%} .. {high:.0%}) | "
+        f"{energy_text} | {ratio} | {report.score_cvar:.3g} | {1e3 * clearance:+.1f} | {how} |"
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--solver", default="ga", choices=["ga", "receding", "none"])
+    parser.add_argument("--models", type=int, default=16, help="M training plants")
+    parser.add_argument("--statistic", default="mean", choices=["mean", "cvar"])
+    parser.add_argument("--alpha", type=float, default=0.9)
+    parser.add_argument("--margin", type=float, default=0.01, help="clearance margin [m]")
+    parser.add_argument("--budget", type=int, default=3000, help="evaluations (sequences)")
+    parser.add_argument("--population", type=int, default=50, help="ga population")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--plan", nargs="*", default=[], help="more plans to evaluate")
+    parser.add_argument("--json", default=None, help="write the reports here")
+    args = parser.parse_args(argv)
+
+    scenario = benchmark_scenario()
+    heldout = ua_env.sample_models(scenario, HELDOUT_PLANTS, heldout=True)
+    plans = [("nominal optimum " + OPTIMUM, OPTIMUM, "paper-plant optimum")]
+    plans += [(f"plan {p}", p, "given") for p in args.plan]
+    if args.solver != "none":
+        robust = {"models": args.models, "statistic": args.statistic, "alpha": args.alpha,
+                  "clearance_margin": args.margin}  # fmt: skip
+        settings = {"population": args.population} if args.solver == "ga" else {}
+        if args.solver == "ga":
+            settings["generations"] = max(1, args.budget // args.population)
+        solver = get_solver(args.solver, **settings)
+        start = time.perf_counter()
+        result = solver.solve(scenario, budget=args.budget, seed=args.seed, robust=robust)
+        seconds = time.perf_counter() - start
+        sequence = "".join(str(int(c)) for c in result.sequence)
+        how = (
+            f"{args.solver}, M = {args.models}, {args.statistic}, margin "
+            f"{1e3 * args.margin:g} mm, {result.evaluations} evaluations "
+            f"({result.extra['robust']['rollouts']} rollouts), seed {args.seed}, {seconds:.0f} s"
+        )
+        plans.append((f"robust {args.solver} {sequence}", sequence, how))
+    print("| plan | success (95 % CI) | E mean | / 6.68033e6 | CVaR-90 score | "
+          "clearance 5 % [mm] | how |")  # fmt: skip
+    print("| --- | ---: | ---: | ---: | ---: | ---: | --- |")
+    reports = {}
+    for label, plan, how in plans:
+        report = ua_env.evaluate_robustness(
+            scenario, [int(c) for c in plan], models=heldout, heldout=True
+        )
+        reports[label] = {**report.to_dict(), "how": how, "plan": plan}
+        print(row(label, report, how), flush=True)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(reports, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,341 @@
+"""How a plan fares on many sampled true plants: :func:`evaluate_robustness` and its
+:class:`RobustnessReport` (docs/robustness.md, "Robust evaluation").
+
+A *plan* is either an open-loop switching sequence (K PSC indices), played on every sampled
+plant in one :func:`ua_env.simulate_batch` call, or a closed-loop *policy*, a callable
+
+    policy(observations, measured, interval) -> pscs
+
+called once per switching interval for the whole batch of plants still running, with the
+observations the env would make from the measured (noisy) state, ``(B, 9 n + 1)`` float32
+(the env's layout, computed with the nominal model: the controller's knowledge), the
+measured states themselves ``(B, 2 n)`` float64 ``[q, qdot]``, and the interval index; it
+returns one PSC index per row (integers). The plants then advance one interval each in one
+:func:`ua_env.advance_states` call. The measured state the policy sees is exactly the one
+the controller sees at that step (the same counter-based noise draw).
+
+The statistics, over the n draws:
+
+* success: the rollouts that completed (no collision, singularity or divergence), with a
+  95 % Wilson score interval;
+* ``energy_mean``: the mean E (eq. 21) of the completed rollouts (None if none completed);
+* ``score_mean`` and ``score_cvar``: the mean, and the CVaR at level ``alpha`` (0.9), of
+  the penalised score (:mod:`ua_env.physics.outcome`), so failures count, at their
+  failure penalty: CVaR_alpha is the mean of the worst ceil((1 - alpha) n) scores;
+* quantiles of the final angle error max_i |q_i - q_goal,i| and of the min clearance.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ua_env.envs.observation import observation_bounds
+from ua_env.io.checks import check_int
+from ua_env.physics.integrator import clearance_at, observe_into, reported_clearance
+from ua_env.physics.model import compile_model, make_workspace
+from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model
+from ua_env.physics.outcome import Outcome, penalised_score
+from ua_env.physics.plant import standard_normal
+from ua_env.rollouts.batch import advance_states, simulate_batch
+from ua_env.rollouts.sampling import sample_models
+from ua_env.rollouts.simulate import validate_sequence
+from ua_env.scenarios.scenario import Scenario, load_scenario
+
+__all__ = [
+    "QUANTILES",
+    "Policy",
+    "RobustnessReport",
+    "cvar",
+    "evaluate_robustness",
+    "wilson_interval",
+]
+
+#: The quantile levels the report gives of the final error and the clearance.
+QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
+
+#: A closed-loop policy: (observations (B, 9n+1) float32, measured (B, 2n), interval) -> (B,)
+Policy = Callable[[np.ndarray, np.ndarray, int], Any]
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion (95 % for the default z)."""
+    if n <= 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denominator = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denominator
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def cvar(values, alpha: float = 0.9) -> float:
+    """CVaR_alpha of a cost: the mean of the worst (largest) ceil((1 - alpha) n) values."""
+    if not 0.0 <= alpha < 1.0:
+        raise ValueError(f"alpha must lie in [0, 1), got {alpha!r}")
+    v = np.sort(np.asarray(values, dtype=np.float64))[::-1]
+    if v.size == 0:
+        raise ValueError("cvar of no values")
+    tail = max(1, math.ceil((1.0 - alpha) * v.size - 1e-9))
+    return float(v[:tail].mean())
+
+
+def _quantiles(values: np.ndarray) -> dict[str, float | None]:
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return {f"q{int(round(100 * q)):02d}": None for q in QUANTILES}
+    return {f"q{int(round(100 * q)):02d}": float(np.quantile(finite, q)) for q in QUANTILES}
+
+
+@dataclass(frozen=True)
+class RobustnessReport:
+    """Per-draw results of :func:`evaluate_robustness` and their statistics.
+
+    Attributes:
+        scenario: the nominal scenario's name.
+        mode: ``"open-loop"`` or ``"closed-loop"``.
+        heldout: whether the draws were the scenario's held-out set.
+        seed: the draws' seed (None for the held-out set).
+        alpha: the CVaR level.
+        outcome, energy, score, steps, min_clearance, final_error: (n,) per-draw arrays
+            (outcome as :class:`~ua_env.physics.outcome.Outcome` values, final_error =
+            max_i |q_i - q_goal,i| at the last accepted true state [rad]).
+    """
+
+    scenario: str
+    mode: str
+    heldout: bool
+    seed: int | None
+    alpha: float
+    outcome: np.ndarray
+    energy: np.ndarray
+    score: np.ndarray
+    steps: np.ndarray
+    min_clearance: np.ndarray
+    final_error: np.ndarray
+
+    @property
+    def n_models(self) -> int:
+        return int(self.outcome.shape[0])
+
+    @property
+    def successes(self) -> int:
+        return int(np.sum(self.outcome == Outcome.COMPLETED))
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / self.n_models
+
+    @property
+    def success_interval(self) -> tuple[float, float]:
+        """The 95 % Wilson interval of the success rate."""
+        return wilson_interval(self.successes, self.n_models)
+
+    @property
+    def energy_mean(self) -> float | None:
+        """Mean E of the completed rollouts (None if none completed)."""
+        done = self.outcome == Outcome.COMPLETED
+        return float(self.energy[done].mean()) if done.any() else None
+
+    @property
+    def score_mean(self) -> float:
+        return float(self.score.mean())
+
+    @property
+    def score_cvar(self) -> float:
+        """CVaR at ``alpha`` of the penalised score (failures at their penalty)."""
+        return cvar(self.score, self.alpha)
+
+    def outcome_counts(self) -> dict[str, int]:
+        return {o.label: int(np.sum(self.outcome == o)) for o in Outcome}
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready statistics (no per-draw arrays)."""
+        low, high = self.success_interval
+        return {
+            "scenario": self.scenario,
+            "mode": self.mode,
+            "heldout": self.heldout,
+            "seed": self.seed,
+            "n_models": self.n_models,
+            "successes": self.successes,
+            "success_rate": self.success_rate,
+            "success_interval_95": [low, high],
+            "energy_mean_completed": self.energy_mean,
+            "score_mean": self.score_mean,
+            "score_cvar": self.score_cvar,
+            "cvar_alpha": self.alpha,
+            "outcomes": self.outcome_counts(),
+            "final_error_quantiles": _quantiles(self.final_error),
+            "min_clearance_quantiles": _quantiles(self.min_clearance),
+        }
+
+    def summary(self) -> str:
+        """A few human-readable lines."""
+        d = self.to_dict()
+        low, high = d["success_interval_95"]
+        energy = "n/a" if self.energy_mean is None else f"{self.energy_mean:.6g}"
+        clear = d["min_clearance_quantiles"]
+        err = d["final_error_quantiles"]
+        fmt = lambda v, scale=1.0: "n/a" if v is None else f"{v * scale:.2f}"  # noqa: E731
+        source = "held-out draws" if self.heldout else f"seed {self.seed}"
+        counts = ", ".join(f"{k} {v}" for k, v in d["outcomes"].items())
+        return "\n".join(
+            [
+                f"scenario        {self.scenario} ({self.mode}, {self.n_models} plants, {source})",
+                f"success         {self.successes}/{self.n_models} = {self.success_rate:.1%} "
+                f"(95 % CI {low:.1%} .. {high:.1%})",
+                f"outcomes        {counts}",
+                f"E mean          {energy} (completed rollouts)",
+                f"score           mean {self.score_mean:.6g}, "
+                f"CVaR-{round(100 * self.alpha)} {self.score_cvar:.6g}",
+                f"clearance [mm]  min {fmt(clear['q00'], 1e3)}, 5 % {fmt(clear['q05'], 1e3)}, "
+                f"median {fmt(clear['q50'], 1e3)}",
+                f"final error     median {fmt(err['q50'])} rad, 95 % {fmt(err['q95'])} rad",
+            ]
+        )
+
+
+def _measured_states(batch: ModelBatch, rows: np.ndarray, states: np.ndarray, step: int):
+    """The states the controllers of ``rows`` measure at global step ``step``: the true
+    ones plus the step's noise draw (the engine's ``draw_step_noise``, channels 0..2n-1)."""
+    measured = states.copy()
+    n = states.shape[1] // 2
+    for r, b in enumerate(rows):
+        q_std, qd_std, seed = batch.q_noise[b], batch.qd_noise[b], int(batch.noise_seed[b])
+        for i in range(n):
+            if q_std > 0.0:
+                measured[r, i] += q_std * standard_normal(seed, step, i)
+            if qd_std > 0.0:
+                measured[r, n + i] += qd_std * standard_normal(seed, step, n + i)
+    return measured
+
+
+def _sub_batch(batch: ModelBatch, rows: np.ndarray) -> ModelBatch:
+    return ModelBatch(*(np.ascontiguousarray(field[rows]) for field in batch))
+
+
+def _closed_loop(scenario: Scenario, batch: ModelBatch, policy: Policy):
+    """Run ``policy`` on every row of ``batch``: per-row outcome, energy, steps, clearance,
+    final state, as :func:`simulate_batch` would give for the sequences it chose."""
+    nominal = compile_model(scenario)
+    ws = make_workspace(nominal)
+    rows_total = batch_rows(batch)
+    low, high = observation_bounds(scenario, nominal)
+    states = np.repeat(np.asarray(nominal.start)[None, :], rows_total, axis=0)
+    energy = np.zeros(rows_total)
+    steps = np.zeros(rows_total, dtype=np.int64)
+    status = np.zeros(rows_total, dtype=np.int64)
+    clearance = np.array(
+        [clearance_at(row_model(batch, b), ws, 0.0, states[b]) for b in range(rows_total)]
+    )
+    running = np.arange(rows_total)
+    obs = np.zeros(observation_length := 9 * nominal.n + 1)
+    for interval in range(nominal.n_intervals):
+        if running.size == 0:
+            break
+        step = interval * nominal.steps_per_interval
+        measured = _measured_states(batch, running, states[running], step)
+        observations = np.zeros((running.size, observation_length), dtype=np.float32)
+        for r in range(running.size):
+            observe_into(nominal, ws, step * nominal.time_step, measured[r], obs)
+            observations[r] = np.clip(obs.astype(np.float32), low, high)  # as the env does
+        pscs = np.asarray(policy(observations, measured, interval))
+        if pscs.shape != (running.size,) or not np.issubdtype(pscs.dtype, np.integer):
+            raise TypeError(
+                f"the policy must return {running.size} integer PSC indices, got "
+                f"{pscs.dtype} of shape {pscs.shape}"
+            )
+        result = advance_states(_sub_batch(batch, running), states[running], interval, pscs)
+        states[running] = result.state
+        energy[running] += result.energy
+        steps[running] += result.steps
+        clearance[running] = np.minimum(clearance[running], result.min_clearance)
+        status[running] = result.outcome
+        running = running[result.completed]
+    bound = batch.step_cost_bound
+    score = np.array(
+        [
+            penalised_score(energy[b], status[b], steps[b], nominal.n_steps, bound[b])
+            for b in range(rows_total)
+        ]
+    )
+    clearance = np.array([reported_clearance(c) for c in clearance])
+    return status.astype(np.int8), energy, score, steps, clearance, states
+
+
+def evaluate_robustness(
+    scenario: Scenario | str | Path,
+    plan,
+    *,
+    n_models: int = 100,
+    seed: int | None = 0,
+    heldout: bool = False,
+    uncertainty=None,
+    models: ModelBatch | None = None,
+    alpha: float = 0.9,
+) -> RobustnessReport:
+    """Evaluate ``plan`` on ``n_models`` sampled true plants of ``scenario``.
+
+    Args:
+        scenario: the nominal scenario (name, path or Scenario); its ``[uncertainty]``
+            table gives the draws unless ``uncertainty`` overrides it.
+        plan: K PSC indices (open loop), or a policy (see the module docstring).
+        n_models: how many plants.
+        seed: the draws' seed (:func:`ua_env.sample_models`); ignored with ``heldout``.
+        heldout: evaluate on the scenario's fixed held-out draws (final reports only).
+        uncertainty: an Uncertainty or an ``[uncertainty]`` table replacing the scenario's.
+        models: already sampled plants (a ModelBatch from :func:`ua_env.sample_models`)
+            instead of drawing them; then n_models, seed, heldout and uncertainty are not
+            used.
+        alpha: the CVaR level of ``score_cvar``.
+
+    >>> report = evaluate_robustness("paper", [2] * 20, n_models=3)
+    >>> report.successes, report.success_rate
+    (3, 1.0)
+    """
+    scenario = load_scenario(scenario)
+    if not 0.0 <= alpha < 1.0:
+        raise ValueError(f"alpha must lie in [0, 1), got {alpha!r}")
+    if models is None:
+        n_models = check_int("n_models", n_models, minimum=1)
+        models = sample_models(
+            scenario, n_models, None if heldout else seed, heldout=heldout, uncertainty=uncertainty
+        )
+        used_seed = None if heldout else seed
+    else:
+        if not isinstance(models, ModelBatch):
+            raise TypeError(f"models must be a ModelBatch, got {type(models).__name__}")
+        used_seed = None  # not known: the caller drew them
+    n = scenario.n_joints
+    if callable(plan):
+        mode = "closed-loop"
+        outcome, energy, score, steps, clearance, final = _closed_loop(scenario, models, plan)
+    else:
+        mode = "open-loop"
+        sequence = validate_sequence(
+            plan, scenario.n_intervals, models.psc_controlled.shape[1]
+        )
+        result = simulate_batch(models, sequence[None, :])
+        outcome, energy, score, steps = result.outcome, result.energy, result.score, result.steps
+        clearance, final = result.min_clearance, result.final_state
+    goal = np.asarray(scenario.goal[:n])
+    final_error = np.max(np.abs(final[:, :n] - goal), axis=1)
+    return RobustnessReport(
+        scenario=scenario.name,
+        mode=mode,
+        heldout=bool(heldout),
+        seed=used_seed,
+        alpha=float(alpha),
+        outcome=np.asarray(outcome, dtype=np.int8),
+        energy=np.asarray(energy, dtype=np.float64),
+        score=np.asarray(score, dtype=np.float64),
+        steps=np.asarray(steps, dtype=np.int64),
+        min_clearance=np.asarray(clearance, dtype=np.float64),
+        final_error=final_error,
+    )

@@ -1,0 +1,137 @@
+"""The ``[uncertainty]`` table of a scenario: how far the true arm and its sensors may differ
+from the nominal model (docs/robustness.md, "Uncertainty as data").
+
+An :class:`Uncertainty` is plain data; :func:`ua_env.sample_models` turns it into sampled
+true plants. The distributions:
+
+* ``masses``, ``lengths``, ``com``, ``inertias``: relative half-widths r in [0, 1). Each
+  link's quantity is the nominal one times a factor drawn uniformly from [1 - r, 1 + r],
+  one independent draw per link and per quantity (a centre of mass is then clipped onto its
+  true link, [0, l_i]);
+* ``friction``: ``[low, high]`` [N m s/rad], each joint's viscous friction coefficient
+  drawn uniformly from it (empty: none);
+* ``q_noise``, ``qd_noise`` [rad, rad/s]: standard deviations of the Gaussian measurement
+  noise on every angle and rate, drawn per RK4 step;
+* ``torque_noise`` [N m]: standard deviation of the Gaussian error on every motor's torque.
+
+Obstacle position error and an actuation delay are not offered yet (the key names the
+reason if given). Every check raises :class:`~ua_env.scenarios.parts.ScenarioError` naming
+the field.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+from ua_env.scenarios.parts import ScenarioError, _check_keys
+
+__all__ = ["RELATIVE_FIELDS", "NOISE_FIELDS", "Uncertainty"]
+
+#: The relative ranges of the arm's parameters, in the order they are drawn.
+RELATIVE_FIELDS = ("masses", "lengths", "com", "inertias")
+#: The standard deviations of the noise.
+NOISE_FIELDS = ("q_noise", "qd_noise", "torque_noise")
+
+#: Keys that users may expect but the engine does not implement yet, with the reason.
+_NOT_OFFERED = {
+    "obstacle_position": "obstacle position error is not offered yet: the engine checks "
+    "collisions against the obstacles the controller knows (docs/robustness.md)",
+    "delay": "an actuation delay is not offered yet (docs/robustness.md)",
+}
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(f"uncertainty.{name} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ScenarioError(f"uncertainty.{name} must be finite, got {value!r}")
+    if v < 0.0:
+        raise ScenarioError(f"uncertainty.{name} must be >= 0, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """How the true plant may differ from the nominal scenario (see the module docstring).
+
+    All zero (the default) is the nominal plant: no model error and no noise.
+    """
+
+    masses: float = 0.0
+    lengths: float = 0.0
+    com: float = 0.0
+    inertias: float = 0.0
+    friction: tuple[float, ...] = ()
+    q_noise: float = 0.0
+    qd_noise: float = 0.0
+    torque_noise: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in RELATIVE_FIELDS:
+            r = _number(name, getattr(self, name))
+            if r >= 1.0:
+                raise ScenarioError(
+                    f"uncertainty.{name} = {r} is a relative range and must be below 1 (100 %): "
+                    "a factor 1 - r <= 0 is not a physical arm"
+                )
+            object.__setattr__(self, name, r)
+        for name in NOISE_FIELDS:
+            object.__setattr__(self, name, _number(name, getattr(self, name)))
+        friction = self.friction
+        if isinstance(friction, str | bytes) or not isinstance(friction, list | tuple):
+            raise ScenarioError(
+                f"uncertainty.friction must be a range [low, high] (or empty), got {friction!r}"
+            )
+        if friction:
+            if len(friction) != 2:
+                raise ScenarioError(
+                    f"uncertainty.friction must be a range [low, high], got {list(friction)}"
+                )
+            low = _number("friction[0]", friction[0])
+            high = _number("friction[1]", friction[1])
+            if low > high:
+                raise ScenarioError(f"uncertainty.friction = [{low}, {high}] has low > high")
+            friction = (low, high)
+        object.__setattr__(self, "friction", tuple(friction))
+
+    @property
+    def is_zero(self) -> bool:
+        """True for the nominal plant: no parameter range, no friction, no noise."""
+        return self == Uncertainty() or self == Uncertainty(friction=(0.0, 0.0))
+
+    def scaled(self, factor: float) -> Uncertainty:
+        """Every range and standard deviation times ``factor`` (for sweeps over a level)."""
+        factor = _number("scale factor", factor)
+        return Uncertainty(
+            **{name: getattr(self, name) * factor for name in RELATIVE_FIELDS + NOISE_FIELDS},
+            friction=tuple(c * factor for c in self.friction),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The non-zero entries, as the ``[uncertainty]`` table holds them."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "friction":
+                if value:
+                    out["friction"] = list(value)
+            elif value:
+                out[f.name] = value
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Any, *, section: str = "[uncertainty]") -> Uncertainty:
+        """Read the ``[uncertainty]`` table; unknown keys and wrong types are errors."""
+        if isinstance(data, Uncertainty):
+            return data
+        if not isinstance(data, Mapping):
+            raise ScenarioError(f"{section} must be a table, got {data!r}")
+        for key, reason in _NOT_OFFERED.items():
+            if key in data:
+                raise ScenarioError(f"{section}: {key}: {reason}")
+        _check_keys(section, data, [f.name for f in fields(cls)])
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
