@@ -53,9 +53,12 @@ def test_a_replaying_policy_gives_the_open_loop_numbers(physical):
     assert open_loop.mode == "open-loop" and closed.mode == "closed-loop"
     for name in ("outcome", "energy", "score", "steps", "min_clearance", "final_error"):
         np.testing.assert_array_equal(getattr(closed, name), getattr(open_loop, name), name)
-    assert 0 < open_loop.successes < 24  # the draws really differ: some collide
+    assert len(np.unique(open_loop.energy)) == 24  # the draws really differ
+    assert open_loop.successes < 24  # and some collide
     assert seen[0] == ((24, 28), np.float32, (24, 6), 0)
-    assert seen[-1][0][0] < 24  # rows that failed are no longer asked
+    # Rows that failed are no longer asked; once all have, the policy is not called again.
+    rows = [shape[0] for shape, *_ in seen]
+    assert rows == sorted(rows, reverse=True) and len(seen) < 20
 
 
 def test_the_policy_sees_the_measured_state(physical):
@@ -139,8 +142,8 @@ def test_robust_objective_statistics_and_margin(physical):
     per_plant = objective.rollout_scores(sequences)
     expected = ua_env.simulate_batch(objective.models, sequences[1:]).score
     np.testing.assert_array_equal(per_plant[1], expected)
-    np.testing.assert_array_equal(
-        objective.scores(sequences), np.sort(per_plant, axis=1)[:, -3:].mean(axis=1)
+    np.testing.assert_allclose(  # the worst ceil(0.5 * 6) = 3, summed in another order
+        objective.scores(sequences), np.sort(per_plant, axis=1)[:, -3:].mean(axis=1), rtol=1e-14
     )
     # A margin beyond every clearance charges completed rollouts, in proportion.
     margin = dataclasses.replace(options, clearance_margin=10.0).bind(physical, 4)
