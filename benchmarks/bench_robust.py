@@ -44,7 +44,7 @@ def row(label: str, report: ua_env.RobustnessReport, how: str) -> str:
     energy_text = "n/a" if energy is None else f"{energy:.4g}"
     clearance = report.to_dict()["min_clearance_quantiles"]["q05"]
     return (
-        f"| {label} | {report.successes}/{report.n_models} ({low:.0%} .. {high:.0%}) | "
+        f"| {label} | {report.successes}/{report.n_models} ({low:.1%} .. {high:.1%}) | "
         f"{energy_text} | {ratio} | {report.score_cvar:.3g} | {1e3 * clearance:+.1f} | {how} |"
     )
 

@@ -6,23 +6,16 @@ each sequence by a statistic of its penalised score over M true plants drawn onc
 from the run's seed (:func:`ua_env.sample_models`, training draws: never the held-out set),
 instead of by its one nominal rollout:
 
-``models`` (M, default 16)
-: how many plants.
-
-``statistic`` (``"mean"`` or ``"cvar"``, default ``"mean"``), ``alpha`` (0.9)
-: the mean of the M scores, or their CVaR at ``alpha`` (the mean of the worst
-  ceil((1 - alpha) M)).
-
-``clearance_margin`` [m] (default 0)
-: a completed rollout whose min clearance d is below the margin pays
-  ``N C (margin - d) / margin`` on top of its energy (C the step-cost bound of
-  :mod:`ua_env.physics.outcome`): a graze costs up to what a failure does.
-
-``plant`` (``"physical"``, default, or ``None`` to keep the scenario's)
-: the plant the sampled arms run.
-
-``uncertainty`` (a table or :class:`~ua_env.Uncertainty`; default the scenario's)
-: the ranges to draw from.
+* ``models`` (M, default 16): how many plants;
+* ``statistic`` (``"mean"``, the default, or ``"cvar"``) and ``alpha`` (0.9): the mean of
+  the M scores, or their CVaR at ``alpha`` (the mean of the worst ceil((1 - alpha) M));
+* ``clearance_margin`` [m] (default 0): a completed rollout whose min clearance d is below
+  the margin pays ``N C (margin - d) / margin`` on top of its energy (C the step-cost
+  bound of :mod:`ua_env.physics.outcome`): a graze costs up to what a failure does;
+* ``plant`` (``"physical"``, the default, or ``None`` to keep the scenario's): the plant
+  the sampled arms run;
+* ``uncertainty`` (a table or :class:`~ua_env.Uncertainty`; default the scenario's): the
+  ranges to draw from.
 
 Budget: one sequence scored is **one evaluation**, as on the nominal objective (it runs M
 rollouts; ``SolveResult.extra["robust"]["rollouts"]`` says how many). So solvers keep their
