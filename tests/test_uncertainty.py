@@ -44,7 +44,7 @@ def _table(physical, **table):
         ({"friction": 0.1}, "uncertainty.friction must be a range"),
         ({"friction": [-0.1, 0.1]}, "uncertainty.friction[0] must be >= 0"),
         ({"mass": 0.05}, "unknown key(s) ['mass'] in [uncertainty]"),
-        ({"obstacle_position": 0.01}, "obstacle_position: obstacle position error is not offered"),
+        ({"obstacle_position": -0.01}, "uncertainty.obstacle_position must be >= 0"),
         ({"delay": 0.01}, "delay: an actuation delay is not offered"),
     ],
 )
@@ -172,3 +172,47 @@ def test_zero_uncertainty_draws_the_nominal_plant(physical):
 def test_paper_plant_refuses_model_error():
     with pytest.raises(ValueError, match="runs the paper plant"):
         sample_models("paper", 4, 0, uncertainty={"masses": 0.05})
+
+
+def test_a_true_obstacle_offset_is_the_moved_obstacle_for_the_collision_check(physical):
+    """With the VSDM off the controller ignores obstacles, so an offset d of the true
+    obstacle must give the rollout of the scenario whose obstacle is moved by d; with the
+    VSDM on the controller still avoids the obstacle it knows, not the moved one."""
+    from ua_env.physics.model import Disturbances
+
+    (circle,) = physical.obstacles
+    d = (0.004, -0.003)
+    moved = dataclasses.replace(
+        physical,
+        obstacles=(dataclasses.replace(circle, center=(circle.center[0] + d[0],
+                                                       circle.center[1] + d[1])),),
+    )  # fmt: skip
+    offset = compile_model(physical, disturbances=Disturbances(obstacle_offsets=(d,)))
+    sequences = np.random.default_rng(1).integers(0, 3, size=(40, 20))
+    sequences[0] = [int(c) for c in "22212022101020120121"]
+    truth = ua_env.simulate_batch(compile_model(moved), sequences, virtual_force=False)
+    shifted = ua_env.simulate_batch(offset, sequences, virtual_force=False)
+    np.testing.assert_array_equal(shifted.outcome, truth.outcome)
+    np.testing.assert_array_equal(shifted.steps, truth.steps)
+    np.testing.assert_allclose(shifted.min_clearance, truth.min_clearance, rtol=0, atol=1e-12)
+    known = ua_env.simulate_batch(compile_model(physical), sequences)
+    with_vsdm = ua_env.simulate_batch(offset, sequences)
+    assert not np.array_equal(with_vsdm.min_clearance, known.min_clearance)
+    # Zero offsets change nothing, to the bit.
+    zero = compile_model(physical, disturbances=Disturbances(obstacle_offsets=((0.0, 0.0),)))
+    np.testing.assert_array_equal(ua_env.simulate_batch(zero, sequences).score, known.score)
+    with pytest.raises(ValueError, match="obstacle_offsets has 2 entries for 1 obstacles"):
+        compile_model(physical, disturbances=Disturbances(obstacle_offsets=(d, d)))
+
+
+def test_obstacle_offsets_are_drawn_gaussian_per_obstacle_and_axis(physical):
+    draws = draw_plants(physical, 2000, 0, uncertainty={"obstacle_position": 0.01})
+    offsets = np.array([dr.disturbances.obstacle_offsets[0] for dr in draws])
+    assert offsets.shape == (2000, 2)
+    np.testing.assert_allclose(offsets.std(axis=0), 0.01, rtol=0.06)
+    assert abs(np.corrcoef(offsets.T)[0, 1]) < 0.08
+    # Adding the offsets left the other draws of the stream as they were.
+    plain = draw_plants(physical, 5, 0, uncertainty=FIVE_PERCENT)
+    both = draw_plants(physical, 5, 0, uncertainty={**FIVE_PERCENT, "obstacle_position": 0.01})
+    for a, b in zip(plain, both, strict=True):
+        assert a.plant == b.plant and a.disturbances.seed == b.disturbances.seed

@@ -41,7 +41,12 @@ from ua_env.physics.model import PLANT_PHYSICAL, Model, Workspace, make_workspac
 from ua_env.physics.outcome import Outcome
 from ua_env.physics.plant import draw_step_noise, motor_torques_into, plant_accelerations_into
 from ua_env.physics.rk4 import rk4_combine_into, rk4_stage_into, rk4_stage_time
-from ua_env.physics.vsdm import add_virtual_force, joint_kinematics_into, min_clearance
+from ua_env.physics.vsdm import (
+    add_virtual_force,
+    joint_kinematics_into,
+    min_clearance,
+    true_min_clearance,
+)
 
 __all__ = [
     "action_mask",
@@ -217,13 +222,16 @@ def reported_clearance(clearance):
 def clearance_at(model, ws, t, x):
     """Minimum link-obstacle signed distance of the configuration in ``x`` at time ``t``.
 
-    On the physical plant: of the true arm (its own link lengths), as outcomes are judged.
+    On the physical plant: of the true arm (its own link lengths) and the true obstacles
+    (``Model.plant_obstacle_offset``), as outcomes are judged.
     """
     if model.obstacle_shape.shape[0] == 0:
         return NO_OBSTACLE
-    lengths = model.plant_lengths if model.plant == PLANT_PHYSICAL else model.lengths
     absolute_trig(x, ws.cos_t, ws.sin_t, model.n)
-    joint_positions_into(lengths, ws.cos_t, ws.sin_t, ws.joints, model.n)
+    if model.plant == PLANT_PHYSICAL:
+        joint_positions_into(model.plant_lengths, ws.cos_t, ws.sin_t, ws.joints, model.n)
+        return true_min_clearance(model, ws, t, model.n)
+    joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints, model.n)
     return min_clearance(model, ws, t, model.n)
 
 

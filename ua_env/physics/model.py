@@ -106,6 +106,9 @@ class Model(NamedTuple):
     qd_noise: float  # std of the measurement noise on qdot [rad/s]
     torque_noise: float  # std of the torque noise per motor [N m]
     noise_seed: int  # the counter-based noise stream's seed
+    # (O, 2) [m]: where each true obstacle lies relative to the one the controller knows;
+    # the true arm's clearance and collisions are judged against the shifted obstacles.
+    plant_obstacle_offset: np.ndarray
 
 
 class Workspace(NamedTuple):
@@ -165,6 +168,10 @@ class Disturbances:
             torque [N m].
         seed: the noise stream's seed, an integer in [0, 2**63). The draws are a hash of
             (seed, step, channel), so they do not depend on threads or batch order.
+        obstacle_offsets: one (dx, dy) [m] per obstacle of the scenario, or empty (none):
+            the true obstacle lies there relative to the one the controller knows. The
+            VSDM and the observation use the known obstacles, the collision check and
+            the clearance the true ones.
 
     Noise is drawn once per RK4 step and held over its four stages (the controller samples
     its sensors once per step). All zero (the default) means no noise at all: the seed is
@@ -176,8 +183,14 @@ class Disturbances:
     qd_noise: float = 0.0
     torque_noise: float = 0.0
     seed: int = 0
+    obstacle_offsets: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
+        offsets = tuple((float(dx), float(dy)) for dx, dy in self.obstacle_offsets)
+        for i, (dx, dy) in enumerate(offsets):
+            if not (math.isfinite(dx) and math.isfinite(dy)):
+                raise ValueError(f"disturbances.obstacle_offsets[{i}] must be finite")
+        object.__setattr__(self, "obstacle_offsets", offsets)
         friction = tuple(float(c) for c in self.friction)
         for i, c in enumerate(friction):
             if not (math.isfinite(c) and c >= 0.0):
@@ -197,8 +210,11 @@ class Disturbances:
 
     @property
     def is_zero(self) -> bool:
-        """True if nothing is added: no friction and no noise."""
-        return not any(self.friction) and not (self.q_noise or self.qd_noise or self.torque_noise)
+        """True if nothing is added: no friction, no noise, no obstacle offset."""
+        offset = any(dx or dy for dx, dy in self.obstacle_offsets)
+        return not any(self.friction) and not (
+            self.q_noise or self.qd_noise or self.torque_noise or offset
+        )
 
 
 #: The arm's physical parameters, the only part of a true plant that may differ from the
@@ -256,6 +272,12 @@ def compile_model(
             f"disturbances.friction has {len(friction)} entries for a {n_joints}-joint arm"
         )
     torque_limit = scenario.limits.torque or (math.inf,) * len(scenario.arm.active)
+    obstacles = len(scenario.obstacles)
+    offsets = disturbances.obstacle_offsets or ((0.0, 0.0),) * obstacles
+    if len(offsets) != obstacles:
+        raise ValueError(
+            f"disturbances.obstacle_offsets has {len(offsets)} entries for {obstacles} obstacles"
+        )
     true_arm = plant.arm
     return _compile(scenario)._replace(
         plant=PLANT_PHYSICAL if scenario.plant == "physical" else PLANT_PAPER,
@@ -268,6 +290,7 @@ def compile_model(
         qd_noise=disturbances.qd_noise,
         torque_noise=disturbances.torque_noise,
         noise_seed=disturbances.seed,
+        plant_obstacle_offset=np.asarray(offsets, dtype=np.float64).reshape(obstacles, 2),
     )
 
 
@@ -361,6 +384,7 @@ def _compile(scenario: Scenario) -> Model:
         qd_noise=0.0,
         torque_noise=0.0,
         noise_seed=0,
+        plant_obstacle_offset=np.zeros((count, 2)),
     )
 
 

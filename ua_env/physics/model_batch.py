@@ -4,10 +4,11 @@ A :class:`ModelBatch` stacks B :class:`~ua_env.physics.model.Model` s field by f
 a new leading axis, so that one parallel compiled call (``ua_env.rollouts.batch``) can run
 rows that differ in their parameters: arm masses, lengths, centres of mass and inertias,
 gains, start and goal, weights and limits, the virtual spring-damper, the obstacles (shape,
-position, size, motion) and the true plant (its arm, friction, motor limits, noise and
-noise seed). The rows must share their *structure*, the things that give the batch's arrays
-their shapes and the PSC indices their meaning: the number of joints, the passive joints
-(hence the PSCs) and the time grid (step, horizon, switching interval).
+position, size, motion) and the true plant (its arm, friction, motor limits, noise, noise
+seed and true obstacle offsets). The rows must share their *structure*, the things that
+give the batch's arrays their shapes and the PSC indices their meaning: the number of
+joints, the passive joints (hence the PSCs) and the time grid (step, horizon, switching
+interval).
 
 Rows may hold different numbers of obstacles: the obstacle arrays are padded to a common
 *capacity* and ``obstacle_count`` says how many slots of each row are used. Inside the
@@ -52,6 +53,7 @@ _OBSTACLE_FIELDS = (
     "obstacle_vertex_count",
     "obstacle_motion",
     "obstacle_motion_params",
+    "plant_obstacle_offset",
 )
 
 
@@ -181,4 +183,5 @@ def row_model(batch, b):
         qd_noise=batch.qd_noise[b],
         torque_noise=batch.torque_noise[b],
         noise_seed=batch.noise_seed[b],
+        plant_obstacle_offset=batch.plant_obstacle_offset[b, :o],
     )

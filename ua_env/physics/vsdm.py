@@ -119,3 +119,31 @@ def min_clearance(model, ws, t, n):
             if d < best:
                 best = d
     return best
+
+
+@kernel
+def true_min_clearance(model, ws, t, n):
+    """:func:`min_clearance` against the *true* obstacles of the physical plant, each
+    shifted by ``model.plant_obstacle_offset[o]`` from the one the controller knows.
+
+    The distance of a link to an obstacle moved by d is that of the link moved by -d to
+    the obstacle: the links are shifted, the obstacle queries stay the controller's.
+    """
+    best = 1e300
+    offset = model.plant_obstacle_offset
+    for o in range(model.obstacle_shape.shape[0]):
+        dx = offset[o, 0]
+        dy = offset[o, 1]
+        for i in range(n):
+            d = link_obstacle_closest(
+                model,
+                o,
+                t,
+                ws.joints[i, 0] - dx,
+                ws.joints[i, 1] - dy,
+                ws.joints[i + 1, 0] - dx,
+                ws.joints[i + 1, 1] - dy,
+            )[0]
+            if d < best:
+                best = d
+    return best

@@ -10,7 +10,8 @@ Reproducibility. Draw i of a seed is generated from its own
 ``numpy.random.SeedSequence(entropy=seed, spawn_key=(TRAINING, i))``: it depends on the
 seed and on i only, not on n, the machine or the thread count. Each draw takes the same
 numbers in the same order whatever the ranges are (4 n uniforms in [-1, 1) for the four
-relative factors, n uniforms for the friction, one 63-bit noise seed), so the draws at two
+relative factors, n uniforms for the friction, one 63-bit noise seed, 2 O standard normals
+for the obstacle offsets), so the draws at two
 uncertainty levels are the same plants scaled: common random numbers.
 
 Held-out draws. Every benchmark scenario has a fixed set of :data:`HELDOUT_SIZE` draws,
@@ -97,6 +98,8 @@ def _draw(scenario: Scenario, u: Uncertainty, sequence: np.random.SeedSequence) 
     unit = rng.uniform(-1.0, 1.0, size=(4, n))  # masses, lengths, com, inertias
     friction_unit = rng.uniform(0.0, 1.0, size=n)
     noise_seed = int(rng.integers(0, 2**63))
+    # Drawn last, so that adding it left every earlier number of a draw as it was.
+    offset_unit = rng.standard_normal(size=(len(scenario.obstacles), 2))
     factor = {name: 1.0 + getattr(u, name) * unit[i] for i, name in enumerate(
         ("masses", "lengths", "com", "inertias"))}  # fmt: skip
     lengths = tuple(float(v) for v in np.asarray(arm.lengths) * factor["lengths"])
@@ -120,6 +123,11 @@ def _draw(scenario: Scenario, u: Uncertainty, sequence: np.random.SeedSequence) 
         qd_noise=u.qd_noise,
         torque_noise=u.torque_noise,
         seed=noise_seed,
+        obstacle_offsets=tuple(
+            (float(dx), float(dy)) for dx, dy in u.obstacle_position * offset_unit
+        )
+        if u.obstacle_position
+        else (),
     )
     return PlantDraw(dataclasses.replace(scenario, arm=true_arm), disturbances)
 

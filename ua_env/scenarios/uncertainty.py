@@ -12,11 +12,14 @@ true plants. The distributions:
   drawn uniformly from it (empty: none);
 * ``q_noise``, ``qd_noise`` [rad, rad/s]: standard deviations of the Gaussian measurement
   noise on every angle and rate, drawn per RK4 step;
-* ``torque_noise`` [N m]: standard deviation of the Gaussian error on every motor's torque.
+* ``torque_noise`` [N m]: standard deviation of the Gaussian error on every motor's torque;
+* ``obstacle_position`` [m]: standard deviation of each true obstacle's offset from the one
+  the controller knows, Gaussian, independent per obstacle and axis, fixed over the
+  rollout. The VSDM and the observations use the known obstacles; collisions and the
+  clearance are judged against the true ones.
 
-Obstacle position error and an actuation delay are not offered yet (the key names the
-reason if given). Every check raises :class:`~ua_env.scenarios.parts.ScenarioError` naming
-the field.
+An actuation delay is not offered yet (the key names the reason if given). Every check
+raises :class:`~ua_env.scenarios.parts.ScenarioError` naming the field.
 """
 
 from __future__ import annotations
@@ -33,12 +36,10 @@ __all__ = ["RELATIVE_FIELDS", "NOISE_FIELDS", "Uncertainty"]
 #: The relative ranges of the arm's parameters, in the order they are drawn.
 RELATIVE_FIELDS = ("masses", "lengths", "com", "inertias")
 #: The standard deviations of the noise.
-NOISE_FIELDS = ("q_noise", "qd_noise", "torque_noise")
+NOISE_FIELDS = ("q_noise", "qd_noise", "torque_noise", "obstacle_position")
 
 #: Keys that users may expect but the engine does not implement yet, with the reason.
 _NOT_OFFERED = {
-    "obstacle_position": "obstacle position error is not offered yet: the engine checks "
-    "collisions against the obstacles the controller knows (docs/robustness.md)",
     "delay": "an actuation delay is not offered yet (docs/robustness.md)",
 }
 
@@ -69,6 +70,7 @@ class Uncertainty:
     q_noise: float = 0.0
     qd_noise: float = 0.0
     torque_noise: float = 0.0
+    obstacle_position: float = 0.0
 
     def __post_init__(self) -> None:
         for name in RELATIVE_FIELDS:
