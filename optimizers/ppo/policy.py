@@ -109,15 +109,19 @@ def load_policy(
         raise PolicyFileError(f"model {path} has no sidecar {sidecar.name} (its network)")
     policy = build_policy(algo, meta.get("network"), sidecar)
     load_weights(policy, path, optimizer=False)
-    normalizer = None
-    if vecnormalize_path is not None:
-        vecnormalize_path = Path(vecnormalize_path)
-        if _is_pickled(vecnormalize_path):
-            normalizer = _unpickle_normalizer(vecnormalize_path)
-        else:
-            stats = read_normalizer(vecnormalize_path, meta["network"]["obs_dim"])
-            normalizer = ObsNormalizer.from_stats(stats)
+    normalizer = _load_normalizer(vecnormalize_path, meta["network"]["obs_dim"])
     return Policy(policy, algo, normalizer, meta)
+
+
+def _load_normalizer(path, obs_dim: int | None = None) -> ObsNormalizer | None:
+    """The observation normaliser saved at ``path`` (None: no normalisation); a pickled
+    one only reaches here when the caller trusts pickles."""
+    if path is None:
+        return None
+    path = Path(path)
+    if _is_pickled(path):
+        return _unpickle_normalizer(path)
+    return ObsNormalizer.from_stats(read_normalizer(path, obs_dim))
 
 
 def _is_pickled(path: Path) -> bool:
@@ -128,14 +132,7 @@ def _is_pickled(path: Path) -> bool:
 def _load_pickled(path: Path, algo: str, vecnormalize_path, meta: dict) -> Policy:
     """A Stable-Baselines3 zip (and pickled VecNormalize): only with ``trust_pickle``."""
     model = algo_class(algo).load(str(path), device="cpu")
-    normalizer = None
-    if vecnormalize_path is not None:
-        vecnormalize_path = Path(vecnormalize_path)
-        if _is_pickled(vecnormalize_path):
-            normalizer = _unpickle_normalizer(vecnormalize_path)
-        else:
-            normalizer = ObsNormalizer.from_stats(read_normalizer(vecnormalize_path))
-    return Policy(model, algo, normalizer, meta)
+    return Policy(model, algo, _load_normalizer(vecnormalize_path), meta)
 
 
 def _unpickle_normalizer(path: Path):
