@@ -2,6 +2,7 @@
 
     PYTHONPATH=$PWD python benchmarks/bench_robust.py [--solver ga] [--models 16]
         [--statistic mean] [--margin 0.01] [--budget 3000] [--seed 0] [--plan SEQ ...]
+        [--ppo-model runs/ppo-robust-paper-seed0/best_model.pt]
 
 The physical plant, every mass, length, centre of mass and inertia off by up to +-5 %
 (uniform), measurement noise 1 mrad and 10 mrad/s; the scenario's held-out draws. It
@@ -10,31 +11,26 @@ evaluates the paper's certified optimum, any ``--plan`` given, and the plan a ro
 and prints one markdown row per plan: success with its 95 % Wilson interval, mean E of
 the completed rollouts (and its ratio to the paper optimum's 6.68033e6), CVaR-90 of the
 penalised score, the 5 % quantile of the clearance and the settings of the run.
+``--ppo-model PATH`` also evaluates a saved PPO policy (``ua-train-ppo --env-id
+UnderactuatedAvoidRobust-v0``) in closed loop on the same held-out plants. The setting
+is :mod:`ua_env.scenarios.robust_benchmark`'s, the one that env id trains in.
 ``--json PATH`` also writes the reports.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 
 import ua_env
 from optimizers.registry import get_solver
+from ua_env.scenarios.robust_benchmark import BENCHMARK_UNCERTAINTY, benchmark_scenario
 
 OPTIMUM = "22212022101020120121"  # certified optimum of "paper" (docs/solvers.md)
 PAPER_OPTIMUM_ENERGY = 6.68033e6
-UNCERTAINTY = ua_env.Uncertainty(
-    masses=0.05, lengths=0.05, com=0.05, inertias=0.05, q_noise=1e-3, qd_noise=1e-2
-)
+UNCERTAINTY = BENCHMARK_UNCERTAINTY
 HELDOUT_PLANTS = 100
-
-
-def benchmark_scenario() -> ua_env.Scenario:
-    """The paper scenario on the physical plant with the benchmark's uncertainty."""
-    paper = ua_env.load_scenario("paper")
-    return dataclasses.replace(paper, plant="physical", uncertainty=UNCERTAINTY)
 
 
 def row(label: str, report: ua_env.RobustnessReport, how: str) -> str:
@@ -60,6 +56,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--population", type=int, default=50, help="ga population")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--plan", nargs="*", default=[], help="more plans to evaluate")
+    parser.add_argument("--ppo-model", default=None, metavar="PATH",
+                        help="also evaluate this saved PPO policy (closed loop)")
     parser.add_argument("--json", default=None, help="write the reports here")
     args = parser.parse_args(argv)
 
@@ -93,6 +91,19 @@ def main(argv: list[str] | None = None) -> None:
             scenario, [int(c) for c in plan], models=heldout, heldout=True
         )
         reports[label] = {**report.to_dict(), "how": how, "plan": plan}
+        print(row(label, report, how), flush=True)
+    if args.ppo_model:
+        from optimizers.ppo import load_policy
+
+        policy = load_policy(args.ppo_model)
+        report = ua_env.evaluate_robustness(
+            scenario, policy.closed_loop(scenario), models=heldout, heldout=True
+        )
+        meta = policy.meta
+        how = (f"{meta.get('env_id', '?')}, seed {meta.get('seed', '?')}, "
+               f"{meta.get('timesteps', '?')} steps, closed loop")  # fmt: skip
+        label = f"PPO {args.ppo_model}"
+        reports[label] = {**report.to_dict(), "how": how, "plan": args.ppo_model}
         print(row(label, report, how), flush=True)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:

@@ -1,9 +1,10 @@
-"""``ua-train-ppo`` / ``train_ppo.py``: a PPO (MaskablePPO) policy for a scenario, or for
-random obstacle layouts.
+"""``ua-train-ppo`` / ``train_ppo.py``: a PPO (MaskablePPO) policy for a scenario, for
+random obstacle layouts, or for random true plants (domain randomisation).
 
     ua-train-ppo                                         # MaskablePPO, the paper scenario
     ua-train-ppo --timesteps 50000 --seed 1 --out runs/ppo-short
     ua-train-ppo --env-id UnderactuatedAvoidRandom-v0    # random layouts, held-out score
+    ua-train-ppo --env-id UnderactuatedAvoidRobust-v0    # random true plants, held-out score
     ua-train-ppo --algo ppo                              # plain PPO, no action masks
     ua-train-ppo --out runs/ppo --resume                 # continue a killed run
 
@@ -16,9 +17,11 @@ evaluation's),
 policy's sequence and its rollout), ``trajectory.csv``, ``joint_angles.png``,
 ``motion.png``, ``checkpoints/`` and ``config.json``; for the random id also
 ``heldout.csv`` and, in ``result.json``, the success rate and mean E over the 100
-held-out layouts. Exit code 2 for bad arguments, an ``--out`` that cannot be written or
-is in use by another run, ``--resume`` without a checkpoint, and corrupt or pickle-based
-saved files (never loaded).
+held-out layouts; for the robust id ``heldout_plants.json``, the
+:func:`ua_env.evaluate_robustness` report of the policy on the scenario's held-out plants
+(100 unless ``--heldout N``; docs/robustness.md). Exit code 2 for bad arguments, an
+``--out`` that cannot be written or is in use by another run, ``--resume`` without a
+checkpoint, and corrupt or pickle-based saved files (never loaded).
 """
 
 from __future__ import annotations
@@ -110,21 +113,27 @@ def build_parser() -> argparse.ArgumentParser:
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Parse and check the arguments; any problem exits with code 2 and a message."""
     from optimizers.ppo import is_random_id, load_hyperparams
+    from optimizers.ppo.envs import id_scenario, is_robust_id
 
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.env_id not in ENV_IDS:
         parser.error(f"--env-id: unknown id {args.env_id!r}; choose from {', '.join(ENV_IDS)}")
-    args.random = is_random_id(args.env_id)
-    kind = "ppo-random" if args.random else "ppo"
+    args.random, args.robust = is_random_id(args.env_id), is_robust_id(args.env_id)
+    kind = "ppo-random" if args.random else "ppo-robust" if args.robust else "ppo"
     scenario = args.scenario or ENV_IDS[args.env_id][0]["scenario"]
     check_run_options(parser, args, kind=kind, scenario=scenario)
+    if args.robust:  # the id's plant and uncertainty table
+        try:
+            args.scenario_obj = id_scenario(args.env_id, args.scenario_obj)
+        except ValueError as exc:
+            parser.error(f"--scenario: {exc}")
     try:
         args.settings = load_hyperparams(args.env_id, args.hyperparams)
     except (ValueError, FileNotFoundError) as exc:
         parser.error(f"--hyperparams: {exc}")
-    if args.heldout is not None and not args.random:
-        parser.error("--heldout applies to the random-layout id only")
+    if args.heldout is not None and not (args.random or args.robust):
+        parser.error("--heldout applies to the random-layout and robust ids only")
     return args
 
 
@@ -142,7 +151,7 @@ def claim_folder(args: argparse.Namespace) -> None:
 OUTPUTS = ("model.pt", "model.json", "vecnormalize.json", "best_model.pt", "best_model.json",
            "best_vecnormalize.json", "eval_curve.csv", "eval_curve.png", "config.json",
            "result.json", "trajectory.csv", "joint_angles.png", "motion.png",
-           "heldout.csv")  # fmt: skip
+           "heldout.csv", "heldout_plants.json")  # fmt: skip
 
 
 def _check_resumable(parser: argparse.ArgumentParser, out: Path) -> None:
@@ -187,7 +196,11 @@ def _run(args: argparse.Namespace) -> int:
     rollout = rollout_policy(policy, scenario, virtual_force=virtual_force)
     final = load_policy(out / "model.pt")
     final_rollout = rollout_policy(final, scenario, virtual_force=virtual_force)
-    extra = _heldout(args, policy, virtual_force) if args.random else {}
+    extra = {}
+    if args.random:
+        extra = _heldout(args, policy, virtual_force)
+    elif args.robust and args.heldout != 0:
+        extra = _heldout_plants(args, policy)
     output = RunOutput(
         out,
         rollout,
@@ -276,6 +289,23 @@ def _heldout(args: argparse.Namespace, policy, virtual_force: bool) -> dict:
     }
 
 
+def _heldout_plants(args: argparse.Namespace, policy) -> dict:
+    """Robust id: the policy on the scenario's held-out plants (virtual force on, as the
+    benchmark); ``heldout_plants.json`` and its summary."""
+    import json
+
+    from ua_env.io.atomic import atomic_write_text
+    from ua_env.rollouts.robustness import evaluate_robustness
+
+    count = 100 if args.heldout is None else args.heldout
+    scenario = args.scenario_obj
+    report = evaluate_robustness(scenario, policy.closed_loop(scenario), n_models=count,
+                                 heldout=True)  # fmt: skip
+    summary = report.to_dict()
+    atomic_write_text(args.out / "heldout_plants.json", json.dumps(summary, indent=2) + "\n")
+    return {"heldout_plants": {**summary, "report": "heldout_plants.json"}}
+
+
 def _best_so_far(curve: list[dict]) -> list[list]:
     """The ``history`` of ``result.json``: [training episodes, best mean score so far]."""
     history = []
@@ -322,6 +352,16 @@ def _report_lines(args: argparse.Namespace, run, chosen: str, wall: float, extra
         lines.append(
             f"held-out        {h['layouts']} layouts: success {100 * h['success_rate']:.0f}%, "
             f"mean E (completed) {h['mean_energy_completed']:.6g}"
+        )
+    if "heldout_plants" in extra:
+        h = extra["heldout_plants"]
+        low, high = h["success_interval_95"]
+        energy = h["energy_mean_completed"]
+        lines.append(
+            f"held-out        {h['n_models']} plants: success {h['successes']}/{h['n_models']} "
+            f"(95% CI {100 * low:.0f}..{100 * high:.0f}%), mean E (completed) "
+            f"{'n/a' if energy is None else format(energy, '.6g')}, "
+            f"CVaR-90 score {h['score_cvar']:.4g}"
         )
     lines.append(f"wrote           {args.out}/result.json, model.pt, best_model.pt, eval_curve.csv")
     return lines

@@ -1,8 +1,9 @@
 """The VecEnvs PPO trains and evaluates on, and the reward transform it learns from.
 
-Both ids train on the compiled :class:`ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv`
-(the random-layout id with ``random_layouts=True``, a layout per env row), or the random id
-on SB3's ``DummyVecEnv``/``SubprocVecEnv`` of scalar envs with ``vec_env`` (see
+Every id trains on the compiled :class:`ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv`
+(the random-layout id with ``random_layouts=True``, a layout per env row; the robust id
+with ``random_plants=True``, a true plant per env row), or the random ids on SB3's
+``DummyVecEnv``/``SubprocVecEnv`` of scalar envs with ``vec_env`` (see
 :mod:`optimizers.ppo`)."""
 
 from __future__ import annotations
@@ -15,8 +16,13 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 import ua_env  # noqa: F401  (registers the env ids)
-from optimizers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE, PPOSettings
+from optimizers.ppo.settings import (
+    VALIDATION_LAYOUT_SEED_BASE,
+    VALIDATION_PLANT_SEED_BASE,
+    PPOSettings,
+)
 from ua_env.envs.registration import ENV_IDS
+from ua_env.scenarios.robust_benchmark import with_plant
 from ua_env.scenarios.scenario import Scenario
 
 
@@ -31,19 +37,34 @@ def is_random_id(env_id: str) -> bool:
     return bool(registered(env_id).get("random_layouts", False))
 
 
+def is_robust_id(env_id: str) -> bool:
+    """Whether ``env_id`` draws a new true plant at every reset."""
+    return bool(registered(env_id).get("random_plants", False))
+
+
+def id_scenario(env_id: str, scenario: Scenario | str | None = None) -> Scenario:
+    """The scenario ``env_id`` runs: ``scenario`` (default the id's own) with the plant and
+    the ``[uncertainty]`` table the id sets, if it sets them."""
+    kwargs = registered(env_id)
+    base = kwargs["scenario"] if scenario is None else scenario
+    return with_plant(base, kwargs.get("plant"), kwargs.get("uncertainty"))
+
+
 class _EvalEpisodes(gym.Wrapper):
     """For evaluation envs: ``info["is_success"]`` at the end (the episode completed), and
-    with ``layout_seeds`` each reset plays the next of them, round and round."""
+    with ``seeds`` each reset plays the next of them as reset option ``option``
+    (``"layout_seed"`` or ``"plant_seed"``), round and round."""
 
-    def __init__(self, env, layout_seeds: Sequence[int] | None = None):
+    def __init__(self, env, seeds: Sequence[int] | None = None, option: str = "layout_seed"):
         super().__init__(env)
-        self.layout_seeds = None if layout_seeds is None else tuple(layout_seeds)
+        self.seeds = None if seeds is None else tuple(seeds)
+        self.option = option
         self._next = 0
 
     def reset(self, *, seed=None, options=None):
-        if self.layout_seeds:
-            options = {**(options or {}), "layout_seed": self.layout_seeds[self._next]}
-            self._next = (self._next + 1) % len(self.layout_seeds)
+        if self.seeds:
+            options = {**(options or {}), self.option: self.seeds[self._next]}
+            self._next = (self._next + 1) % len(self.seeds)
         return self.env.reset(seed=seed, options=options)
 
     def step(self, action):
@@ -54,8 +75,9 @@ class _EvalEpisodes(gym.Wrapper):
 
 
 def _make_scalar_env(
-    env_id, scenario, virtual_force, reward_scale, layout_seeds=None, evaluation=False
-):
+    env_id, scenario, virtual_force, reward_scale, seeds=None, evaluation=False,
+    option="layout_seed",
+):  # fmt: skip
     """One scalar env (module level, so that SubprocVecEnv can pickle the factory)."""
     env = gym.make(
         env_id,
@@ -65,7 +87,7 @@ def _make_scalar_env(
         max_episode_steps=scenario.n_intervals,
         disable_env_checker=True,
     )
-    return _EvalEpisodes(env, layout_seeds) if evaluation else env
+    return _EvalEpisodes(env, seeds, option) if evaluation else env
 
 
 def make_training_env(
@@ -80,8 +102,8 @@ def make_training_env(
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     n_envs = n_envs or settings.n_envs
-    random = is_random_id(env_id)
-    if random and settings.vec_env != "native":
+    random, robust = is_random_id(env_id), is_robust_id(env_id)
+    if (random or robust) and settings.vec_env != "native":
         factory = functools.partial(
             _make_scalar_env, env_id, scenario, virtual_force, settings.reward_scale
         )
@@ -97,6 +119,7 @@ def make_training_env(
         reward_scale=settings.reward_scale,
         max_episode_steps=scenario.n_intervals,
         random_layouts=random,
+        random_plants=robust,
     )
     return VecMonitor(venv)
 
@@ -105,17 +128,22 @@ def make_eval_env(
     env_id: str, scenario: Scenario, settings: PPOSettings, *, virtual_force: bool = True
 ):
     """One scalar env for the periodic evaluation, wrapped as the training env is (so that
-    SB3 can copy the VecNormalize statistics over): the fixed scenario, or for the random id
-    the validation layouts ``VALIDATION_LAYOUT_SEED_BASE + i`` in turn."""
+    SB3 can copy the VecNormalize statistics over): the fixed scenario, for the random id
+    the validation layouts ``VALIDATION_LAYOUT_SEED_BASE + i`` in turn, for the robust id
+    the validation plants of seeds ``VALIDATION_PLANT_SEED_BASE + i``."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
-    seeds = None
+    seeds, option = None, "layout_seed"
     if is_random_id(env_id):
         base = VALIDATION_LAYOUT_SEED_BASE
         seeds = list(range(base, base + settings.n_eval_episodes))
+    elif is_robust_id(env_id):
+        base, option = VALIDATION_PLANT_SEED_BASE, "plant_seed"
+        seeds = list(range(base, base + settings.n_eval_episodes))
     factory = functools.partial(
-        _make_scalar_env, env_id, scenario, virtual_force, settings.reward_scale, seeds, True
-    )
+        _make_scalar_env, env_id, scenario, virtual_force, settings.reward_scale, seeds, True,
+        option,
+    )  # fmt: skip
     venv = transformed(VecMonitor(DummyVecEnv([factory])), settings, evaluation=True)
     if settings.normalize or settings.normalize_reward:
         venv = VecNormalize(

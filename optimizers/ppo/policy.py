@@ -1,4 +1,5 @@
-"""Saved policies: loading one, playing it on a scenario, scoring it on held-out layouts."""
+"""Saved policies: loading one, playing it on a scenario, scoring it on held-out layouts,
+and handing it to :func:`ua_env.evaluate_robustness` as a closed-loop plan."""
 
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ from optimizers.ppo.weights import (
     read_normalizer,
 )
 from ua_env.envs.env import UnderactuatedAvoidEnv
+from ua_env.physics.integrator import admissible_into
+from ua_env.physics.model import make_workspace, model_for
 from ua_env.rollouts.simulate import SimulationResult, simulate
 from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
 from ua_env.scenarios.scenario import Scenario
@@ -61,6 +64,36 @@ class Policy:
         else:
             action, _ = self.model.predict(obs, deterministic=True)
         return int(np.asarray(action).reshape(()))
+
+    def act_batch(self, observations: np.ndarray, masks: np.ndarray | None) -> np.ndarray:
+        """The deterministic actions at a batch of observations ``(B, 9n+1)`` (``masks``
+        ``(B, P)`` for MaskablePPO), as ``(B,)`` int64."""
+        obs = np.asarray(observations, dtype=np.float32)
+        if self.obs_normalizer is not None:
+            obs = self.obs_normalizer.normalize_obs(obs)
+        if self.algo == "maskable":
+            actions, _ = self.model.predict(obs, deterministic=True, action_masks=masks)
+        else:
+            actions, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(actions, dtype=np.int64).reshape(obs.shape[0])
+
+    def closed_loop(self, scenario: Scenario | str | Path):
+        """This policy as a closed-loop plan of :func:`ua_env.evaluate_robustness` on
+        ``scenario`` (the nominal one): each plant's action at its observation, masked by
+        the controller's admissibility test at the measured state with the nominal model,
+        as ``UnderactuatedAvoidRobust-v0`` masks it."""
+        _, nominal = model_for(scenario)
+        ws = make_workspace(nominal)
+        n_pscs = int(nominal.psc_controlled.shape[0])
+
+        def plan(observations: np.ndarray, measured: np.ndarray, interval: int) -> np.ndarray:
+            t = interval * nominal.steps_per_interval * nominal.time_step
+            masks = np.zeros((measured.shape[0], n_pscs), dtype=np.bool_)
+            for row, state in zip(masks, measured, strict=True):
+                admissible_into(nominal, ws, t, np.ascontiguousarray(state), row)
+            return self.act_batch(observations, masks)
+
+        return plan
 
 
 def load_policy(

@@ -14,11 +14,17 @@ from ua_env.io.checks import check_int, is_int
 
 DEFAULT_ENV_ID = "UnderactuatedAvoid-v0"
 RANDOM_ENV_ID = "UnderactuatedAvoidRandom-v0"
+ROBUST_ENV_ID = "UnderactuatedAvoidRobust-v0"
 #: ``maskable``: sb3-contrib MaskablePPO (masks in training and evaluation); ``ppo``: SB3 PPO.
 ALGOS = ("maskable", "ppo")
 #: The periodic evaluation of a random-layout run plays layouts ``BASE .. BASE + n - 1``:
 #: a validation set, apart from the held-out seeds (10 000 .. 10 099) that stay unseen.
 VALIDATION_LAYOUT_SEED_BASE = 20_000
+#: The periodic evaluation of a random-plant run plays the plants of seeds ``BASE .. BASE +
+#: n - 1``: training-namespace draws that no training reset makes (resets draw their plant
+#: seeds >= :data:`ua_env.envs.plant_draws.TRAINING_PLANT_SEED_MIN`), apart from the
+#: held-out draws, which no seed reaches.
+VALIDATION_PLANT_SEED_BASE = 20_000
 CHECKPOINT_PREFIX = "ppo"
 _ACTIVATIONS = ("tanh", "relu")
 

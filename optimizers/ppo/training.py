@@ -24,6 +24,7 @@ from optimizers.ppo.callbacks import (
     TqdmProgress,
 )
 from optimizers.ppo.envs import (
+    id_scenario,
     make_eval_env,
     make_training_env,
     normalized,
@@ -53,7 +54,7 @@ from optimizers.ppo.weights import (
     read_normalizer,
     restore_vecnormalize,
 )
-from ua_env.scenarios.scenario import Scenario, load_scenario
+from ua_env.scenarios.scenario import Scenario
 
 
 @dataclasses.dataclass
@@ -103,8 +104,8 @@ class RunSpec:
         """Check the arguments (a one-line error naming the bad one) and fill in defaults."""
         if self.algo not in ALGOS:
             raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}")
-        kwargs = registered(self.env_id)
-        scenario = load_scenario(self.scenario if self.scenario is not None else kwargs["scenario"])
+        registered(self.env_id)  # an unknown id is an error naming the known ones
+        scenario = id_scenario(self.env_id, self.scenario)
         settings = self.settings or load_hyperparams(self.env_id)
         total = settings.total_timesteps if self.total is None else int(self.total)
         if total < 1:

@@ -13,6 +13,13 @@ from gymnasium import spaces
 
 from ua_env.envs.episode_rules import RUNNING, play_interval
 from ua_env.envs.observation import observation_bounds, observation_size
+from ua_env.envs.plant_draws import (
+    check_plant_arguments,
+    check_plant_seed,
+    draw_plant_seed,
+    measured,
+    plant_model,
+)
 from ua_env.io.checks import check_int
 from ua_env.io.pscs import check_psc
 from ua_env.physics.integrator import (
@@ -23,12 +30,14 @@ from ua_env.physics.integrator import (
 )
 from ua_env.physics.model import make_workspace, model_for
 from ua_env.physics.outcome import Outcome, check_reward_scale
+from ua_env.rollouts.sampling import PlantDraw
 from ua_env.scenarios.layouts import (
     LayoutSettings,
     check_layout_arguments,
     random_layout,
     seeded_layout,
 )
+from ua_env.scenarios.robust_benchmark import with_plant
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidEnv"]
@@ -107,6 +116,21 @@ class UnderactuatedAvoidEnv(gym.Env):
     ``env.unwrapped.scenario`` is the current layout
     (the base scenario before the first reset), ``env.unwrapped.base_scenario`` the base.
 
+    With ``random_plants=True`` (``UnderactuatedAvoidRobust-v0``) every ``reset`` draws the
+    episode's *true plant* from the scenario's ``[uncertainty]`` table (masses, lengths,
+    centres of mass, inertias, friction, noise; :mod:`ua_env.envs.plant_draws`) while the
+    controller keeps the nominal model, as :func:`ua_env.evaluate_robustness` plays a
+    policy; the observation and the action mask are computed from the *measured* state
+    (the true one plus the step's measurement noise) with the nominal model. The plant is
+    draw 0 of a plant seed from ``np_random`` (``reset(seed=s)`` repeats the plants),
+    always >= :data:`~ua_env.envs.plant_draws.TRAINING_PLANT_SEED_MIN`, in the training
+    namespace of :func:`ua_env.sample_models`: the held-out draws are never played.
+    ``reset(options={"plant_seed": s})`` plays the plant of seed ``s`` instead (seeds
+    below that minimum are never drawn by a reset: use them for validation). The reset's
+    info holds ``plant_seed``; ``env.unwrapped.plant`` is the current
+    :class:`~ua_env.rollouts.sampling.PlantDraw` (its true arm and disturbances) and
+    ``env.unwrapped.model`` the compiled model of both.
+
     ## Episode End
 
     * Termination, outcome "completed": all K intervals ran.
@@ -136,6 +160,11 @@ class UnderactuatedAvoidEnv(gym.Env):
     Starting State; default False). ``layout_settings``: a
     :class:`~ua_env.scenarios.layouts.LayoutSettings` for those draws (default: its defaults, 1 to 3
     circles); only with ``random_layouts=True``.
+    ``random_plants``: draw a true plant per reset (see Starting State; default False); it
+    needs the physical plant and a non-zero ``[uncertainty]`` table. ``plant`` and
+    ``uncertainty`` (an :class:`~ua_env.scenarios.uncertainty.Uncertainty` or a table)
+    replace the scenario's plant and table where given; ``uncertainty`` only with
+    ``random_plants=True`` (without it every episode runs the nominal plant).
 
     ``gym.make("UnderactuatedAvoidRandom-v0")`` is ``scenario="paper"`` with
     ``random_layouts=True`` and a ``TimeLimit`` of 20. ``gym.make_vec`` on it returns the
@@ -143,6 +172,12 @@ class UnderactuatedAvoidEnv(gym.Env):
     autoreset (:class:`~ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv`); for
     Stable-Baselines3 use :class:`~ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv` with
     ``random_layouts=True``.
+
+    ``gym.make("UnderactuatedAvoidRobust-v0")`` is the robustness benchmark's setting
+    (:mod:`ua_env.scenarios.robust_benchmark`: the paper scenario, ``plant="physical"``,
+    +-5 % masses, lengths, centres of mass and inertias, measurement noise 1 mrad and
+    10 mrad/s) with ``random_plants=True``; ``gym.make_vec`` on it gives the native vector
+    env, each sub-env drawing its plants from its own stream.
 
     ``gym.make("UnderactuatedAvoid-v0", scenario=...)`` keeps the id's ``TimeLimit`` of 20;
     for a scenario with a different K pass ``max_episode_steps=scenario.n_intervals`` too.
@@ -152,6 +187,7 @@ class UnderactuatedAvoidEnv(gym.Env):
 
     * v0: first release. ``UnderactuatedAvoidRandom-v0`` (randomized layouts, options
       ``layout_seed``) added later without changing anything of ``UnderactuatedAvoid-v0``.
+      ``UnderactuatedAvoidRobust-v0`` (random true plants, option ``plant_seed``) likewise.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -165,6 +201,9 @@ class UnderactuatedAvoidEnv(gym.Env):
         render_mode: str | None = None,
         random_layouts: bool = False,
         layout_settings: LayoutSettings | None = None,
+        random_plants: bool = False,
+        plant: str | None = None,
+        uncertainty=None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -172,9 +211,18 @@ class UnderactuatedAvoidEnv(gym.Env):
                 f"got {render_mode!r}"
             )
         check_layout_arguments(random_layouts, layout_settings)
+        if uncertainty is not None and not random_plants:
+            raise ValueError("uncertainty needs random_plants=True (the env runs one plant)")
+        if plant is not None or uncertainty is not None:
+            scenario = with_plant(scenario, plant, uncertainty)
         self.scenario, self.model = model_for(scenario)
         self.base_scenario = self.scenario
         self.random_layouts = bool(random_layouts)
+        self.random_plants = check_plant_arguments(self.scenario, random_plants, random_layouts)
+        #: the current true plant with ``random_plants`` (None before the first reset)
+        self.plant: PlantDraw | None = None
+        #: the seed of the current true plant, None without ``random_plants``
+        self.plant_seed: int | None = None
         self.layout_settings = layout_settings or LayoutSettings()
         #: the ``layout_seed`` of the current layout, None if drawn from ``np_random``
         self.layout_seed: int | None = None
@@ -206,14 +254,21 @@ class UnderactuatedAvoidEnv(gym.Env):
         self._warned_time_limit = False
 
     # ------------------------------------------------------------------------------
+    def _sensed_state(self) -> np.ndarray:
+        """The state the controller sees: the true one, or with random plants the measured
+        one (plus this step's measurement noise)."""
+        if self.random_plants:
+            return measured(self.model, self._state, self._steps)
+        return self._state
+
     def _observation(self) -> np.ndarray:
         t = self._steps * self.model.time_step
-        observe_into(self.model, self._ws, t, self._state, self._obs64)
+        observe_into(self.model, self._ws, t, self._sensed_state(), self._obs64)
         return np.clip(self._obs64.astype(np.float32), self._obs_low, self._obs_high)
 
     def _update_mask(self) -> np.ndarray:
         t = self._steps * self.model.time_step
-        admissible_into(self.model, self._ws, t, self._state, self._mask)
+        admissible_into(self.model, self._ws, t, self._sensed_state(), self._mask)
         return self._mask.copy()
 
     def _info(self, interval_energy: float, interval_clearance: float, steps_run: int) -> dict:
@@ -239,13 +294,17 @@ class UnderactuatedAvoidEnv(gym.Env):
         """Return the arm to the scenario's start state.
 
         With ``random_layouts`` a new layout is drawn first: from ``np_random``, or layout
-        ``options["layout_seed"]``. That is the only option; any other key is an error.
+        ``options["layout_seed"]``; with ``random_plants`` a new true plant: from
+        ``np_random``, or that of ``options["plant_seed"]``. Those are the only options;
+        any other key is an error.
         """
         super().reset(seed=seed)
         self._warn_if_time_limit_mismatch()
-        layout_seed = self._layout_seed_option(options)
+        layout_seed, plant_seed = self._reset_options(options)
         if self.random_layouts:
             self._draw_layout(layout_seed)
+        if self.random_plants:
+            self._draw_plant(plant_seed)
         model = self.model
         self._state[:] = model.start
         self._steps = 0
@@ -259,31 +318,49 @@ class UnderactuatedAvoidEnv(gym.Env):
         info = self._info(0.0, self._min_clearance, 0)
         if layout_seed is not None:
             info["layout_seed"] = layout_seed
+        if self.random_plants:
+            info["plant_seed"] = self.plant_seed
         return self._observation(), info
 
-    def _layout_seed_option(self, options: dict | None) -> int | None:
-        """Check ``reset``'s options and return the layout seed they name, if any."""
+    def _reset_options(self, options: dict | None) -> tuple[int | None, int | None]:
+        """Check ``reset``'s options; the layout seed and the plant seed they name, if any."""
         if options is None:
-            return None
+            return None, None
         if not isinstance(options, Mapping):
             raise TypeError(
                 f"reset options must be a dict (such as {{'layout_seed': 3}}) or None, "
                 f"got {options!r} of type {type(options).__name__}"
             )
-        if not options:
-            return None
-        unknown = sorted(set(options) - {"layout_seed"})
+        unknown = sorted(set(options) - {"layout_seed", "plant_seed"})
         if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; the only option is 'layout_seed'")
-        seed = options["layout_seed"]
-        if seed is None:
-            return None
-        if not self.random_layouts:
             raise ValueError(
-                "reset option 'layout_seed' needs random_layouts=True "
-                "(e.g. gym.make('UnderactuatedAvoidRandom-v0'))"
+                f"unknown reset option(s) {unknown}; the options are 'layout_seed' and "
+                "'plant_seed'"
             )
-        return check_int("layout_seed", seed, minimum=0)
+        layout_seed, plant_seed = options.get("layout_seed"), options.get("plant_seed")
+        if layout_seed is not None:
+            if not self.random_layouts:
+                raise ValueError(
+                    "reset option 'layout_seed' needs random_layouts=True "
+                    "(e.g. gym.make('UnderactuatedAvoidRandom-v0'))"
+                )
+            layout_seed = check_int("layout_seed", layout_seed, minimum=0)
+        if plant_seed is not None:
+            if not self.random_plants:
+                raise ValueError(
+                    "reset option 'plant_seed' needs random_plants=True "
+                    "(e.g. gym.make('UnderactuatedAvoidRobust-v0'))"
+                )
+            plant_seed = check_plant_seed(plant_seed)
+        return layout_seed, plant_seed
+
+    def _draw_plant(self, plant_seed: int | None) -> None:
+        """Run the next episode on a new true plant: that of ``plant_seed``, or of the next
+        training plant seed of ``np_random``."""
+        if plant_seed is None:
+            plant_seed = draw_plant_seed(self.np_random)
+        self.plant, self.model = plant_model(self.base_scenario, plant_seed)
+        self.plant_seed = plant_seed
 
     def _draw_layout(self, layout_seed: int | None) -> None:
         """Replace the obstacles by a random layout of the base scenario (cached model)."""

@@ -1,10 +1,10 @@
 """Many episodes stepped together: the bookkeeping under both vector envs.
 
 :class:`EpisodeBatch` holds E episodes as arrays, each on its own row of a per-row model
-batch (:mod:`ua_env.physics.model_batch`; one scenario for all, or a random layout per
-row), and advances all of them by one switching interval in a single compiled, parallel
-call to the same :func:`ua_env.physics.integrator.advance` that the scalar env runs. It
-knows nothing of autoreset conventions:
+batch (:mod:`ua_env.physics.model_batch`; one scenario for all, a random layout per
+row, or a random true plant per row), and advances all of them by one switching interval
+in a single compiled, parallel call to the same :func:`ua_env.physics.integrator.advance`
+that the scalar env runs. It knows nothing of autoreset conventions:
 :class:`ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv` (Gymnasium) and
 :class:`ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv` (Stable-Baselines3) put theirs on top.
 
@@ -24,6 +24,7 @@ from numba import prange
 
 from ua_env.envs.episode_rules import RUNNING, _play_interval
 from ua_env.envs.observation import observation_bounds, observation_size
+from ua_env.envs.plant_draws import check_plant_arguments, draw_plant_seed, plant_model
 from ua_env.io.checks import check_int
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import (
@@ -36,9 +37,11 @@ from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, make_workspace, model_for
 from ua_env.physics.model_batch import row_model, set_row, stack_models
 from ua_env.physics.outcome import Outcome, check_reward_scale, penalised_score
+from ua_env.physics.plant import measured_state
 from ua_env.physics.threads import parallel_rows
 from ua_env.rollouts.batch import _batch_workspace
 from ua_env.scenarios.layouts import LayoutSettings, check_layout_arguments, random_layout
+from ua_env.scenarios.robust_benchmark import with_plant
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["RUNNING", "EpisodeBatch", "attach_episodes"]
@@ -143,6 +146,10 @@ class EpisodeBatch:
     grid) and the observation box of the base scenario; the obstacles sit in
     ``layout_settings.max_obstacles`` slots per row (docs/batch.md, per-row models).
 
+    With ``random_plants`` every reset of a row draws a new true plant for it instead
+    (:mod:`ua_env.envs.plant_draws`), from the row's generator as the scalar env draws from
+    its ``np_random``, and the observations and masks are those of the measured states.
+
     Args:
         scenario: the (base) scenario.
         model: its compiled model (:func:`ua_env.physics.model.model_for`).
@@ -150,7 +157,8 @@ class EpisodeBatch:
         virtual_force: VSDM on (default) or off.
         max_episode_steps: truncate episodes after this many intervals (None: only the
             scenario's own end after K intervals).
-        random_layouts, layout_settings: as for the scalar env.
+        random_layouts, layout_settings, random_plants: as for the scalar env (the
+            arguments already checked).
     """
 
     def __init__(
@@ -163,6 +171,7 @@ class EpisodeBatch:
         max_episode_steps: int | None = None,
         random_layouts: bool = False,
         layout_settings: LayoutSettings | None = None,
+        random_plants: bool = False,
     ):
         num_envs = check_int("num_envs", num_envs, minimum=1)
         if max_episode_steps is not None:
@@ -174,6 +183,9 @@ class EpisodeBatch:
         self.max_episode_steps = max_episode_steps
         self.random_layouts = bool(random_layouts)
         self.layout_settings = layout_settings or LayoutSettings()
+        self.random_plants = bool(random_plants)
+        #: each row's current plant seed with ``random_plants`` (else None)
+        self.plant_seeds: list[int | None] = [None] * num_envs
         self.n_controllers = int(model.psc_controlled.shape[0])
         self.obs_low, self.obs_high = observation_bounds(scenario, model)
         capacity = int(model.obstacle_shape.shape[0])
@@ -210,6 +222,7 @@ class EpisodeBatch:
         max_episode_steps: int | None = None,
         random_layouts: bool = False,
         layout_settings: LayoutSettings | None = None,
+        random_plants: bool = False,
     ) -> EpisodeBatch:
         """The batch for a scenario given by name, path or object (compiled and cached)."""
         scenario, model = model_for(scenario)
@@ -221,11 +234,12 @@ class EpisodeBatch:
             max_episode_steps=max_episode_steps,
             random_layouts=random_layouts,
             layout_settings=layout_settings,
+            random_plants=random_plants,
         )
 
     def seed(self, seeds) -> None:
-        """Seed the layout generator of every row: ``seeds[e]`` as ``reset(seed=...)`` seeds
-        a scalar env's ``np_random`` (None: fresh entropy for that row)."""
+        """Seed the layout (or plant) generator of every row: ``seeds[e]`` as
+        ``reset(seed=...)`` seeds a scalar env's ``np_random`` (None: fresh entropy)."""
         for e, s in enumerate(seeds):
             self._rngs[e], _ = seeding.np_random(s)
 
@@ -237,14 +251,25 @@ class EpisodeBatch:
         self.scenarios[e] = scenario
         self._start_clearance[e] = _start_clearance(self.models, e)
 
-    def _draw_layout(self, e: int) -> None:
+    def _rng(self, e: int) -> np.random.Generator:
         if self._rngs[e] is None:
             self._rngs[e], _ = seeding.np_random(None)
+        return self._rngs[e]
+
+    def _draw_layout(self, e: int) -> None:
         base = self.scenario
         # the scalar env's draw (UnderactuatedAvoidEnv._draw_layout), from row e's stream
-        layout = random_layout(base, self._rngs[e], name=f"{base.name}-random",
+        layout = random_layout(base, self._rng(e), name=f"{base.name}-random",
                                settings=self.layout_settings)  # fmt: skip
         self.set_scenario(e, layout)
+
+    def _draw_plant(self, e: int) -> None:
+        # the scalar env's draw (UnderactuatedAvoidEnv._draw_plant), from row e's stream
+        seed = draw_plant_seed(self._rng(e))
+        _, model = plant_model(self.scenario, seed)
+        set_row(self.models, e, model)
+        self.plant_seeds[e] = seed
+        self._start_clearance[e] = _start_clearance(self.models, e)
 
     def reset(self, rows: np.ndarray | None = None) -> None:
         """Put the episodes in ``rows`` (a bool mask; all if None) back at the start, each on
@@ -253,6 +278,9 @@ class EpisodeBatch:
         if self.random_layouts:
             for e in np.flatnonzero(rows):
                 self._draw_layout(int(e))
+        if self.random_plants:
+            for e in np.flatnonzero(rows):
+                self._draw_plant(int(e))
         self.states[rows] = self.models.start[rows]
         self.steps[rows] = 0
         self.intervals[rows] = 0
@@ -292,14 +320,29 @@ class EpisodeBatch:
                 result["truncated"], result["energy"], result["min_clearance"], self._scores,
                 self._obs64, self._masks,
             )  # fmt: skip
-        self._fresh = True
+        # With random plants the step computed them from the true states; the controller
+        # sees the measured ones.
+        self._fresh = not self.random_plants
         return result
 
+    def sensed_states(self) -> np.ndarray:
+        """(E, 2n) the states the controllers see: the true ones, or with random plants the
+        measured ones (plus each row's measurement noise of its current step)."""
+        if not self.random_plants:
+            return self.states
+        m = self.models
+        return np.array([
+            measured_state(self.states[e], self.steps[e], m.q_noise[e], m.qd_noise[e],
+                           m.noise_seed[e])
+            for e in range(self.num_envs)
+        ])  # fmt: skip
+
     def _refresh(self) -> None:
-        """Recompute the observations, masks and scores after a reset."""
+        """Recompute the observations, masks and scores after a reset (and with random
+        plants after every step)."""
         if not self._fresh:
-            _refresh_rows(self.models, self.states, self.steps, self.energy, self.outcome,
-                          self._obs64, self._masks, self._scores)  # fmt: skip
+            _refresh_rows(self.models, self.sensed_states(), self.steps, self.energy,
+                          self.outcome, self._obs64, self._masks, self._scores)  # fmt: skip
             self._fresh = True
 
     def observations(self) -> np.ndarray:
@@ -330,7 +373,8 @@ class EpisodeBatch:
 
 def attach_episodes(
     env, num_envs: int, scenario, virtual_force, reward_scale, max_episode_steps,
-    random_layouts=False, layout_settings=None,
+    random_layouts=False, layout_settings=None, random_plants=False, plant=None,
+    uncertainty=None,
 ) -> tuple[spaces.Box, spaces.Discrete]:  # fmt: skip
     """The constructor setup both vector envs share: give ``env`` its ``episodes`` (an
     :class:`EpisodeBatch` of ``num_envs``), ``scenario`` (the base) and checked
@@ -338,9 +382,16 @@ def attach_episodes(
     arguments are checked as the scalar env checks them."""
     env.reward_scale = check_reward_scale(reward_scale)
     check_layout_arguments(random_layouts, layout_settings)
+    if uncertainty is not None and not random_plants:
+        raise ValueError("uncertainty needs random_plants=True (the env runs one plant)")
+    if plant is not None or uncertainty is not None:
+        scenario = with_plant(scenario, plant, uncertainty)
+    scenario, _ = model_for(scenario)
+    random_plants = check_plant_arguments(scenario, random_plants, random_layouts)
     env.episodes = EpisodeBatch.for_scenario(
         scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps,
         random_layouts=random_layouts, layout_settings=layout_settings,
+        random_plants=random_plants,
     )  # fmt: skip
     env.scenario = env.episodes.scenario
     low, high = env.episodes.obs_low, env.episodes.obs_high

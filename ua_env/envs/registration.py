@@ -8,15 +8,25 @@ again, changes nothing.
 * ``UnderactuatedAvoidRandom-v0``: the paper's arm and task with a new random obstacle
   layout at every reset (``random_layouts=True``, see
   :class:`~ua_env.envs.env.UnderactuatedAvoidEnv`).
+* ``UnderactuatedAvoidRobust-v0``: domain randomisation, a new true plant at every reset
+  (``random_plants=True``) in the robustness benchmark's setting
+  (:mod:`ua_env.scenarios.robust_benchmark`: the paper scenario on the physical plant,
+  +-5 % model error, measurement noise).
 
-Both have the native vector env as their ``vector_entry_point``: ``gym.make_vec`` returns
+All have the native vector env as their ``vector_entry_point``: ``gym.make_vec`` returns
 an :class:`~ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv`, whose sub-envs each run on
-their own model row (random layouts included).
+their own model row (random layouts and random plants included).
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
+
+from ua_env.scenarios.robust_benchmark import (
+    BENCHMARK_PLANT,
+    BENCHMARK_SCENARIO,
+    BENCHMARK_UNCERTAINTY,
+)
 
 __all__ = ["ENV_IDS", "register_envs"]
 
@@ -24,6 +34,15 @@ __all__ = ["ENV_IDS", "register_envs"]
 ENV_IDS: dict[str, tuple[dict, int]] = {
     "UnderactuatedAvoid-v0": ({"scenario": "paper"}, 20),
     "UnderactuatedAvoidRandom-v0": ({"scenario": "paper", "random_layouts": True}, 20),
+    "UnderactuatedAvoidRobust-v0": (
+        {
+            "scenario": BENCHMARK_SCENARIO,
+            "random_plants": True,
+            "plant": BENCHMARK_PLANT,
+            "uncertainty": BENCHMARK_UNCERTAINTY.to_dict(),
+        },
+        20,
+    ),
 }
 
 _VECTOR_ENTRY_POINT = "ua_env.envs.vector_env:UnderactuatedAvoidVectorEnv"

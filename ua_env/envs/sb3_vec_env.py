@@ -13,8 +13,9 @@ sb3-contrib's MaskablePPO. Stepping is one compiled, parallel call for all envs.
 With ``random_layouts=True`` every env draws a new obstacle layout at each of its resets,
 from its own stream: ``venv.seed(s)`` seeds env i with s + i, the layouts and episodes of
 ``DummyVecEnv`` over scalar ``UnderactuatedAvoidRandom-v0`` envs seeded the same way.
-Gymnasium's name for SB3's convention is ``AutoresetMode.SAME_STEP``, which ``metadata``
-declares.
+With ``random_plants=True`` (``UnderactuatedAvoidRobust-v0``) each env draws a new true
+plant at each of its resets the same way. Gymnasium's name for SB3's convention is
+``AutoresetMode.SAME_STEP``, which ``metadata`` declares.
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ class UnderactuatedAvoidVecEnv(VecEnv):
 
     Args:
         num_envs: number of envs.
-        scenario, virtual_force, reward_scale, random_layouts, layout_settings: as for
+        scenario, virtual_force, reward_scale, random_layouts, layout_settings,
+            random_plants, plant, uncertainty: as for
             :class:`ua_env.envs.env.UnderactuatedAvoidEnv`.
         max_episode_steps: truncate after this many intervals (default: the scenario's K,
             where the episode ends anyway).
@@ -58,10 +60,13 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         max_episode_steps: int | None = None,
         random_layouts: bool = False,
         layout_settings: LayoutSettings | None = None,
+        random_plants: bool = False,
+        plant: str | None = None,
+        uncertainty=None,
     ):
         spaces = attach_episodes(
             self, num_envs, scenario, virtual_force, reward_scale, max_episode_steps,
-            random_layouts, layout_settings,
+            random_layouts, layout_settings, random_plants, plant, uncertainty,
         )  # fmt: skip
         super().__init__(num_envs, *spaces)
         self.render_mode = None

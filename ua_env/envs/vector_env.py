@@ -3,10 +3,10 @@
 ``gym.make_vec("UnderactuatedAvoid-v0", num_envs=64)`` returns an
 :class:`UnderactuatedAvoidVectorEnv` (it is the ``vector_entry_point`` of every registered
 id). Each sub-env behaves exactly like :class:`ua_env.envs.env.UnderactuatedAvoidEnv` with the
-same arguments, random layouts included (``UnderactuatedAvoidRandom-v0``: sub-env i draws
-its layouts from its own stream, seeded ``seed + i`` by ``reset(seed=seed)`` as
-Gymnasium's ``SyncVectorEnv`` seeds its scalar envs); the test suite checks them step for
-step.
+same arguments, random layouts and random plants included (``UnderactuatedAvoidRandom-v0``,
+``UnderactuatedAvoidRobust-v0``: sub-env i draws its layouts or its true plants from its
+own stream, seeded ``seed + i`` by ``reset(seed=seed)`` as Gymnasium's ``SyncVectorEnv``
+seeds its scalar envs); the test suite checks them step for step.
 """
 
 from __future__ import annotations
@@ -39,8 +39,9 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
 
     Args:
         num_envs: number of sub-envs.
-        scenario, virtual_force, reward_scale, random_layouts, layout_settings: as for the
-            scalar env (``scenario`` the base of the random layouts).
+        scenario, virtual_force, reward_scale, random_layouts, layout_settings,
+            random_plants, plant, uncertainty: as for the scalar env (``scenario`` the base
+            of the random layouts or plants).
         max_episode_steps: truncation after this many intervals (``gym.make_vec`` passes the
             id's value, K for the registered ids).
         render_mode: only None is supported; render a scalar env instead.
@@ -59,6 +60,9 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
         render_mode: str | None = None,
         random_layouts: bool = False,
         layout_settings: LayoutSettings | None = None,
+        random_plants: bool = False,
+        plant: str | None = None,
+        uncertainty=None,
     ):
         if render_mode is not None:
             raise ValueError(
@@ -66,7 +70,7 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
             )
         self.single_observation_space, self.single_action_space = attach_episodes(
             self, num_envs, scenario, virtual_force, reward_scale, max_episode_steps,
-            random_layouts, layout_settings,
+            random_layouts, layout_settings, random_plants, plant, uncertainty,
         )  # fmt: skip
         self.num_envs = num_envs
         self.render_mode = None
@@ -79,7 +83,7 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
         """Reset every sub-env.
 
         ``seed`` (an int s, or one seed per sub-env) seeds ``np_random`` and, with random
-        layouts, sub-env i's layout stream with s + i (or the i-th seed), as
+        layouts or plants, sub-env i's stream with s + i (or the i-th seed), as
         ``SyncVectorEnv`` seeds scalar envs; None keeps the streams going. The episodes
         themselves are deterministic.
         """

@@ -40,6 +40,7 @@ from ua_env.physics.rk4 import rk4_combine_into, rk4_stage_into
 __all__ = [
     "draw_step_noise",
     "integrate_plant",
+    "measured_state",
     "motor_torques_into",
     "plant_acceleration",
     "plant_accelerations_into",
@@ -82,6 +83,22 @@ def standard_normal(seed, step, channel):
 @inline_kernel
 def _scaled_draw(std, seed, step, channel):
     return std * standard_normal(seed, step, channel) if std > 0.0 else 0.0
+
+
+def measured_state(state, step: int, q_noise: float, qd_noise: float, noise_seed: int):
+    """What the controller measures of the true ``state`` ``[q, qdot]`` at global step
+    ``step``: ``state`` plus the step's noise, the draws :func:`draw_step_noise` makes for
+    the engine (channels 0 .. 2n - 1), so the same numbers the controller saw. A copy,
+    float64; a zero standard deviation adds nothing (no draw)."""
+    measured = np.array(state, dtype=np.float64)
+    n = measured.shape[0] // 2
+    seed, step = int(noise_seed), int(step)
+    for i in range(n):
+        if q_noise > 0.0:
+            measured[i] += q_noise * standard_normal(seed, step, i)
+        if qd_noise > 0.0:
+            measured[n + i] += qd_noise * standard_normal(seed, step, n + i)
+    return measured
 
 
 @inline_kernel

@@ -41,7 +41,7 @@ from ua_env.physics.integrator import clearance_at, observe_into, reported_clear
 from ua_env.physics.model import compile_model, make_workspace
 from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model
 from ua_env.physics.outcome import Outcome, penalised_score
-from ua_env.physics.plant import standard_normal
+from ua_env.physics.plant import measured_state
 from ua_env.rollouts.batch import advance_states, simulate_batch
 from ua_env.rollouts.sampling import sample_models
 from ua_env.rollouts.simulate import validate_sequence
@@ -206,17 +206,14 @@ class RobustnessReport:
 
 def _measured_states(batch: ModelBatch, rows: np.ndarray, states: np.ndarray, step: int):
     """The states the controllers of ``rows`` measure at global step ``step``: the true
-    ones plus the step's noise draw (the engine's ``draw_step_noise``, channels 0..2n-1)."""
-    measured = states.copy()
-    n = states.shape[1] // 2
-    for r, b in enumerate(rows):
-        q_std, qd_std, seed = batch.q_noise[b], batch.qd_noise[b], int(batch.noise_seed[b])
-        for i in range(n):
-            if q_std > 0.0:
-                measured[r, i] += q_std * standard_normal(seed, step, i)
-            if qd_std > 0.0:
-                measured[r, n + i] += qd_std * standard_normal(seed, step, n + i)
-    return measured
+    ones plus the step's noise draw (:func:`~ua_env.physics.plant.measured_state`)."""
+    return np.array(
+        [
+            measured_state(states[r], step, batch.q_noise[b], batch.qd_noise[b],
+                           batch.noise_seed[b])
+            for r, b in enumerate(rows)
+        ]  # fmt: skip
+    ).reshape(states.shape)
 
 
 def _sub_batch(batch: ModelBatch, rows: np.ndarray) -> ModelBatch:
