@@ -227,3 +227,80 @@ def test_bad_options_get_clear_errors():
     assert custom.unwrapped.base_scenario == dataclasses.replace(
         physical, uncertainty=ua_env.Uncertainty(masses=0.2)
     )
+
+
+# ---------------------------------------------------------------------------------------
+# PPO on the robust id: validation plants, the held-out report, the closed-loop adapter
+# ---------------------------------------------------------------------------------------
+TINY = {"n_envs": 4, "n_steps": 64, "batch_size": 128, "n_epochs": 2, "eval_freq": 1024,
+        "checkpoint_freq": 1024, "n_eval_episodes": 3}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def robust_run(tmp_path_factory):
+    """``ua-train-ppo --env-id UnderactuatedAvoidRobust-v0``, 2048 steps, 3 held-out plants."""
+    import json
+
+    from optimizers.train_ppo import main
+
+    folder = tmp_path_factory.mktemp("robust")
+    lines = [f'["{ROBUST_ID}"]'] + [f"{k} = {json.dumps(v)}" for k, v in TINY.items()]
+    hyper = folder / "hp.toml"
+    hyper.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    out = folder / "run"
+    argv = ["--env-id", ROBUST_ID, "--timesteps", "2048", "--seed", "2", "--out", str(out),
+            "--hyperparams", str(hyper), "--heldout", "3", "--quiet", "--no-figures"]  # fmt: skip
+    return main(argv), out
+
+
+def test_ua_train_ppo_trains_on_the_robust_id_and_reports_heldout_plants(robust_run):
+    import json
+
+    code, out = robust_run
+    assert code == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["scenario"]["plant"] == "physical"
+    assert config["scenario"]["uncertainty"] == BENCHMARK_UNCERTAINTY.to_dict()
+    assert (out / "best_model.pt").is_file()
+    heldout = json.loads((out / "heldout_plants.json").read_text())
+    assert heldout["heldout"] is True and heldout["n_models"] == 3
+    result = json.loads((out / "result.json").read_text())
+    assert result["heldout_plants"]["successes"] == heldout["successes"]
+
+
+def test_the_evaluation_env_plays_the_validation_plants_in_turn():
+    from optimizers.ppo import load_hyperparams, make_eval_env
+    from optimizers.ppo.envs import id_scenario
+    from optimizers.ppo.settings import VALIDATION_PLANT_SEED_BASE
+
+    settings = load_hyperparams(ROBUST_ID, n_eval_episodes=2)
+    venv = make_eval_env(ROBUST_ID, id_scenario(ROBUST_ID), settings)
+    seeds = []
+    for _ in range(3):
+        venv.reset()
+        seeds.append(venv.get_attr("plant_seed")[0])
+    base = VALIDATION_PLANT_SEED_BASE
+    assert seeds == [base, base + 1, base]
+
+
+def test_closed_loop_policy_equals_the_policy_played_in_the_env(robust_run):
+    """A trained policy scored by evaluate_robustness (closed loop, masks from the measured
+    state) makes the same choices as in the env on the same plant."""
+    from optimizers.ppo import load_policy
+
+    _, out = robust_run
+    policy = load_policy(out / "best_model.pt")
+    scenario = benchmark_scenario()
+    for plant_seed in (20_000, 20_007):
+        env = UnderactuatedAvoidEnv(scenario, random_plants=True)
+        obs, info = env.reset(options={"plant_seed": plant_seed})
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(policy.act(obs, env.action_masks()))
+            done = terminated or truncated
+        report = ua_env.evaluate_robustness(
+            scenario, policy.closed_loop(scenario),
+            models=ua_env.sample_models(scenario, 1, seed=plant_seed),
+        )  # fmt: skip
+        assert int(report.outcome[0]) == int(env.outcome)
+        assert report.energy[0] == pytest.approx(info["total_energy"], rel=1e-12)
