@@ -2,7 +2,7 @@
 
     PYTHONPATH=$PWD python benchmarks/bench_robust.py [--solver ga] [--models 16]
         [--statistic mean] [--margin 0.01] [--budget 3000] [--seed 0] [--plan SEQ ...]
-        [--ppo-model runs/ppo-robust-paper-seed0/best_model.pt]
+        [--ppo-model runs/ppo-robust-paper-seed0/best_model.pt] [--plants 100]
 
 The physical plant, every mass, length, centre of mass and inertia off by up to +-5 %
 (uniform), measurement noise 1 mrad and 10 mrad/s; the scenario's held-out draws. It
@@ -56,13 +56,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--population", type=int, default=50, help="ga population")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--plan", nargs="*", default=[], help="more plans to evaluate")
+    parser.add_argument("--plants", type=int, default=HELDOUT_PLANTS,
+                        help="held-out plants to evaluate on (at most 1000)")
     parser.add_argument("--ppo-model", default=None, metavar="PATH",
                         help="also evaluate this saved PPO policy (closed loop)")
     parser.add_argument("--json", default=None, help="write the reports here")
     args = parser.parse_args(argv)
 
     scenario = benchmark_scenario()
-    heldout = ua_env.sample_models(scenario, HELDOUT_PLANTS, heldout=True)
+    heldout = ua_env.sample_models(scenario, args.plants, heldout=True)
     plans = [("nominal optimum " + OPTIMUM, OPTIMUM, "paper-plant optimum")]
     plans += [(f"plan {p}", p, "given") for p in args.plan]
     if args.solver != "none":
@@ -101,7 +103,7 @@ def main(argv: list[str] | None = None) -> None:
         )
         meta = policy.meta
         how = (f"{meta.get('env_id', '?')}, seed {meta.get('seed', '?')}, "
-               f"{meta.get('timesteps', '?')} steps, closed loop")  # fmt: skip
+               f"{meta.get('num_timesteps', '?')} steps, closed loop")  # fmt: skip
         label = f"PPO {args.ppo_model}"
         reports[label] = {**report.to_dict(), "how": how, "plan": args.ppo_model}
         print(row(label, report, how), flush=True)

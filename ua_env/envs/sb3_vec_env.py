@@ -41,9 +41,9 @@ class UnderactuatedAvoidVecEnv(VecEnv):
 
     Args:
         num_envs: number of envs.
-        scenario, virtual_force, reward_scale, random_layouts, layout_settings,
-            random_plants, plant, uncertainty: as for
+        scenario, virtual_force, reward_scale, random_layouts, layout_settings: as for
             :class:`ua_env.envs.env.UnderactuatedAvoidEnv`.
+        random_plants, plant, uncertainty: as there too.
         max_episode_steps: truncate after this many intervals (default: the scenario's K,
             where the episode ends anyway).
     """

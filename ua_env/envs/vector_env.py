@@ -39,9 +39,9 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
 
     Args:
         num_envs: number of sub-envs.
-        scenario, virtual_force, reward_scale, random_layouts, layout_settings,
-            random_plants, plant, uncertainty: as for the scalar env (``scenario`` the base
-            of the random layouts or plants).
+        scenario, virtual_force, reward_scale, random_layouts, layout_settings: as for the
+            scalar env (``scenario`` the base of the random layouts or plants).
+        random_plants, plant, uncertainty: as for the scalar env.
         max_episode_steps: truncation after this many intervals (``gym.make_vec`` passes the
             id's value, K for the registered ids).
         render_mode: only None is supported; render a scalar env instead.
