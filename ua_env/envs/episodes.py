@@ -273,7 +273,7 @@ class EpisodeBatch:
 
     def reset(self, rows: np.ndarray | None = None) -> None:
         """Put the episodes in ``rows`` (a bool mask; all if None) back at the start, each on
-        a new layout with ``random_layouts``."""
+        a new layout with ``random_layouts``, on a new true plant with ``random_plants``."""
         rows = np.ones(self.num_envs, dtype=bool) if rows is None else rows
         if self.random_layouts:
             for e in np.flatnonzero(rows):
