@@ -504,3 +504,20 @@ def test_selection_rejects_bad_seed_lists():
         with pytest.raises(SystemExit) as exc:
             main(["--seeds", bad])
         assert exc.value.code == 2
+
+
+@pytest.mark.slow
+def test_selection_in_processes_matches_one_process_and_picks_on_validation(tmp_path):
+    from optimizers.ppo.selection import select_over_seeds
+
+    kwargs = {"total_timesteps": 1024, "heldout": 2, "numba_threads": 1}
+    serial = select_over_seeds([0, 1], tmp_path / "serial", **kwargs)
+    spawned = select_over_seeds([0, 1], tmp_path / "spawned", processes=2, **kwargs)
+    timing = {"train_time_s"}
+    for a, b in zip(serial["per_seed"], spawned["per_seed"], strict=True):
+        assert {k: v for k, v in a.items() if k not in timing} == {
+            k: v for k, v in b.items() if k not in timing
+        }
+    picked = min(spawned["per_seed"], key=lambda r: r["validation_mean_score"])
+    assert spawned["picked_seed"] == picked["seed"]
+    assert (tmp_path / "spawned" / "seeds.csv").read_text().count("\n") == 3

@@ -4,6 +4,7 @@ selection").
 
     python -m optimizers.ppo.selection --seeds 0,1,2            # 3 x the table's 1.2M steps
     python -m optimizers.ppo.selection --seeds 0,1 --timesteps 20000 --heldout 10
+    python -m optimizers.ppo.selection --seeds 0,1,2 --jobs 2   # two seeds at a time
 
 For each seed, :func:`~optimizers.ppo.training.train` trains on
 ``UnderactuatedAvoidRandom-v0`` (the compiled vector env, one layout per env row) and keeps
@@ -22,8 +23,10 @@ row per seed) and ``<out>/summary.json``.
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import json
 import math
+import multiprocessing
 import sys
 import time
 from collections.abc import Sequence
@@ -79,6 +82,17 @@ def _score_seed(run_dir: Path, run, algo: str, validation: Sequence[int], heldou
     }
 
 
+def _train_and_score(seed, out, settings, algo, total_timesteps, numba_threads, validation,
+                     held) -> dict:
+    """One seed's run and its figures: a row of ``seeds.csv``."""
+    from optimizers.ppo import train
+
+    run_dir = out / f"seed{seed}"
+    run = train(RANDOM_ID, settings=settings, algo=algo, seed=seed, out=run_dir,
+                total_timesteps=total_timesteps, numba_threads=numba_threads)  # fmt: skip
+    return {"seed": seed, **_score_seed(run_dir, run, algo, validation, held)}
+
+
 def select_over_seeds(
     seeds: Sequence[int],
     out: Path,
@@ -87,22 +101,26 @@ def select_over_seeds(
     heldout: int | None = None,
     algo: str = "maskable",
     numba_threads: int | None = None,
+    processes: int = 1,
 ) -> dict:
     """Train every seed, pick one on validation, summarise held-out over seeds; returns the
-    summary written to ``summary.json``."""
-    from optimizers.ppo import train
+    summary written to ``summary.json``. ``processes`` > 1 trains that many seeds at once,
+    each in a process of its own (the results do not depend on it)."""
     from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
 
     settings = load_hyperparams(RANDOM_ID)
     validation = range(VALIDATION_LAYOUT_SEED_BASE,
                        VALIDATION_LAYOUT_SEED_BASE + settings.n_eval_episodes)  # fmt: skip
     held = HELDOUT_LAYOUT_SEEDS[: len(HELDOUT_LAYOUT_SEEDS) if heldout is None else heldout]
-    rows = []
-    for seed in seeds:
-        run_dir = out / f"seed{seed}"
-        run = train(RANDOM_ID, settings=settings, algo=algo, seed=seed, out=run_dir,
-                    total_timesteps=total_timesteps, numba_threads=numba_threads)  # fmt: skip
-        rows.append({"seed": seed, **_score_seed(run_dir, run, algo, validation, held)})
+    jobs = (out, settings, algo, total_timesteps, numba_threads, tuple(validation), held)
+    if processes <= 1:
+        rows = [_train_and_score(seed, *jobs) for seed in seeds]
+    else:
+        # Seeds are independent runs: one process each (spawned, so numba and torch start
+        # fresh), at most ``processes`` at a time; rows come back in the order of ``seeds``.
+        context = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(processes, mp_context=context) as pool:
+            rows = list(pool.map(_train_and_score, seeds, *([j] * len(seeds) for j in jobs)))
     picked = min(rows, key=lambda r: r["validation_mean_score"])
     summary = {
         "env_id": RANDOM_ID,
@@ -153,12 +171,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="score on the first N held-out layouts (default all 100)")
     parser.add_argument("--algo", choices=("maskable", "ppo"), default="maskable")
     parser.add_argument("--numba-threads", type=positive_int, default=None)
+    parser.add_argument("--jobs", type=positive_int, default=1,
+                        help="seeds trained at once, one process each (default 1)")
     parser.add_argument("--out", type=Path, default=Path("runs/ppo-random-seeds"))
     args = parser.parse_args(argv)  # fmt: skip
     start = time.perf_counter()
     s = select_over_seeds(args.seeds, args.out, total_timesteps=args.timesteps,
                           heldout=args.heldout, algo=args.algo,
-                          numba_threads=args.numba_threads)  # fmt: skip
+                          numba_threads=args.numba_threads, processes=args.jobs)  # fmt: skip
     o = s["over_seeds"]
 
     def fmt(key, scale=1.0, spec=".3g"):

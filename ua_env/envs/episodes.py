@@ -284,7 +284,7 @@ class EpisodeBatch:
             "energy": np.zeros(rows),
             "min_clearance": np.zeros(rows),
         }
-        with parallel_rows(rows) as chunks:
+        with parallel_rows(rows, "vector-step") as chunks:
             _step_rows(
                 self.models, self.states, self.steps, self.intervals, self.energy,
                 self.min_clearance, self.outcome, actions, active, self.virtual_force,

@@ -2,7 +2,7 @@
 
 The batch engine and the vector engine run a ``prange`` over rollouts on numba's threads.
 One vector-env step is about a millisecond of work, so the way threads wait and share work
-decides the speed as much as the work does. Three rules (measured in docs/performance.md,
+decides the speed as much as the work does. Four rules (measured in docs/performance.md,
 ``python benchmarks/bench_batch.py --background-load``):
 
 Passive waiting
@@ -25,19 +25,43 @@ Serial below a threshold
     waking a second thread costs more than it saves (a model-predictive controller asks
     for a handful of rows at a time).
 
-Chunking decides only which thread plays which row: every row has its own workspace, so
-results are the same to the bit whatever the threads do.
+Serial or parallel, whichever is faster here and now
+    Between those, a call of about a millisecond (a vector-env step) may run faster on one
+    thread than on all of them: on a machine whose other cores are busy, the region waits
+    for a thread that has no core, and waking threads costs as much as the work. No fixed
+    threshold is right on every machine and at every load, so each call site measures:
+    :class:`ThreadChoice` times the calls of a site (per row, one record per power-of-two
+    row count), uses the faster of serial and parallel, and tries the other again now and
+    then (after 8 calls, then 16, 32, ... up to 256 while it keeps losing), so it follows
+    the load as it comes and goes. Calls longer than :data:`ALWAYS_PARALLEL_SECONDS` always
+    run in parallel: there the threads' overhead is small, and a serial trial would cost
+    a whole call. ``UA_ENV_THREADS=parallel`` or ``serial`` in the environment (or
+    :func:`set_thread_mode`) fixes the choice instead.
+
+Chunking and the thread count decide only which thread plays which row: every row has its
+own workspace, so results are the same to the bit whatever the threads do.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
+import time
 from collections.abc import Iterator
 
 import numba
 
-__all__ = ["SERIAL_BELOW_ROWS", "chunk_count", "parallel_rows"]
+__all__ = [
+    "ALWAYS_PARALLEL_SECONDS",
+    "SERIAL_BELOW_ROWS",
+    "THREAD_MODES",
+    "ThreadChoice",
+    "chunk_count",
+    "parallel_rows",
+    "set_thread_mode",
+    "thread_mode",
+]
 
 # Must run before numba's thread pool (and with it libgomp) is loaded: ua_env.physics.jit
 # imports this module, and nothing in ua-env launches a parallel kernel before that.
@@ -47,6 +71,110 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 SERIAL_BELOW_ROWS = 8
 #: Chunks per thread: enough for a thread that lost its core to hand work to the others.
 CHUNKS_PER_THREAD = 8
+#: A call site whose parallel calls take longer than this [s] is not tried serially.
+ALWAYS_PARALLEL_SECONDS = 0.05
+#: ``"adaptive"`` (the default), ``"parallel"`` (all threads from SERIAL_BELOW_ROWS rows
+#: on) or ``"serial"`` (always one thread).
+THREAD_MODES = ("adaptive", "parallel", "serial")
+
+# Trials of the losing mode: after FIRST_TRIAL calls, the gap doubling up to LAST_TRIAL.
+FIRST_TRIAL = 8
+LAST_TRIAL = 256
+# Weight of the newest call in a mode's running mean of seconds per row.
+NEWEST_WEIGHT = 0.25
+
+
+def _mode_from_environment() -> str:
+    mode = os.environ.get("UA_ENV_THREADS", "adaptive").strip().lower() or "adaptive"
+    if mode not in THREAD_MODES:
+        raise ValueError(
+            f"UA_ENV_THREADS must be one of {', '.join(THREAD_MODES)}, got {mode!r}"
+        )
+    return mode
+
+
+_mode = _mode_from_environment()
+
+
+def thread_mode() -> str:
+    """The mode in force: ``"adaptive"``, ``"parallel"`` or ``"serial"`` (see above)."""
+    return _mode
+
+
+def set_thread_mode(mode: str) -> str:
+    """Set the mode for every call site from now on; returns the previous one.
+
+    Forgets what the adaptive mode had measured, so a benchmark can compare the modes in one
+    process: ``previous = set_thread_mode("parallel"); ...; set_thread_mode(previous)``.
+    """
+    global _mode
+    if mode not in THREAD_MODES:
+        raise ValueError(f"thread mode must be one of {', '.join(THREAD_MODES)}, got {mode!r}")
+    previous, _mode = _mode, mode
+    _choices.clear()
+    return previous
+
+
+@dataclasses.dataclass
+class ThreadChoice:
+    """What one call site (at one size of call) has measured: serial against parallel.
+
+    ``seconds_per_row[threads]`` is the running mean of wall time per row of the calls run
+    on ``threads`` threads (None until one ran). :meth:`threads_for_next_call` picks the
+    faster, except that every ``gap`` calls it tries the other; :meth:`record` takes the
+    time of a call.
+    """
+
+    parallel_threads: int
+    seconds_per_row: dict[int, float | None] = dataclasses.field(default_factory=dict)
+    calls_to_trial: int = 0
+    gap: int = FIRST_TRIAL
+    warmed_up: bool = False
+
+    def __post_init__(self) -> None:
+        self.seconds_per_row = {1: None, self.parallel_threads: None}
+
+    def _faster(self) -> int:
+        serial, parallel = self.seconds_per_row[1], self.seconds_per_row[self.parallel_threads]
+        if parallel is None:
+            return self.parallel_threads
+        if serial is None or parallel <= serial:
+            return self.parallel_threads
+        return 1
+
+    def threads_for_next_call(self) -> int:
+        """Threads for the next call: the faster mode, or the slower one when a trial is due."""
+        if self.seconds_per_row[self.parallel_threads] is None:
+            return self.parallel_threads
+        if self.seconds_per_row[1] is None:
+            return 1
+        faster = self._faster()
+        if self.calls_to_trial > 0:
+            self.calls_to_trial -= 1
+            return faster
+        self.calls_to_trial = self.gap
+        return 1 if faster != 1 else self.parallel_threads
+
+    def record(self, threads: int, rows: int, seconds: float) -> None:
+        """Take the wall time of a call of ``rows`` rows that ran on ``threads`` threads."""
+        if not self.warmed_up:
+            # The first call may have loaded or compiled the kernel: not a measurement.
+            self.warmed_up = True
+            return
+        before = self._faster()
+        per_row = seconds / rows
+        mean = self.seconds_per_row[threads]
+        self.seconds_per_row[threads] = (
+            per_row if mean is None else (1 - NEWEST_WEIGHT) * mean + NEWEST_WEIGHT * per_row
+        )
+        # A trial that changed nothing waits twice as long next time; a change starts over.
+        if self._faster() != before:
+            self.gap = FIRST_TRIAL
+        elif threads != before:
+            self.gap = min(2 * self.gap, LAST_TRIAL)
+
+
+_choices: dict[tuple[str, int, int], ThreadChoice] = {}
 
 
 def chunk_count(rows: int) -> int:
@@ -54,20 +182,45 @@ def chunk_count(rows: int) -> int:
     return max(1, min(rows, CHUNKS_PER_THREAD * numba.get_num_threads()))
 
 
+def _choice(site: str, rows: int, threads: int) -> ThreadChoice:
+    key = (site, rows.bit_length(), threads)
+    choice = _choices.get(key)
+    if choice is None:
+        choice = _choices[key] = ThreadChoice(threads)
+    return choice
+
+
 @contextlib.contextmanager
-def parallel_rows(rows: int) -> Iterator[int]:
+def parallel_rows(rows: int, site: str = "kernel") -> Iterator[int]:
     """Run the parallel kernel called inside under the policy above; yields the chunk count.
 
-    >>> with parallel_rows(len(states)) as chunks:            # doctest: +SKIP
+    ``site`` names the call site (``"vector-step"``, ``"simulate"``, ...): the adaptive
+    mode keeps its measurements per site and per power-of-two row count.
+
+    >>> with parallel_rows(len(states), "advance") as chunks:            # doctest: +SKIP
     ...     _advance_rows(model, states, ..., chunks, ...)
     """
     threads = numba.get_num_threads()
-    serial = rows < SERIAL_BELOW_ROWS and threads > 1
-    if serial:
-        numba.set_num_threads(1)
+    choice = None
+    if threads == 1 or _mode == "serial" or rows < SERIAL_BELOW_ROWS:
+        use = 1
+    elif _mode == "parallel":
+        use = threads
+    else:
+        choice = _choice(site, rows, threads)
+        parallel_time = choice.seconds_per_row[threads]
+        if parallel_time is not None and parallel_time * rows > ALWAYS_PARALLEL_SECONDS:
+            choice, use = None, threads
+        else:
+            use = choice.threads_for_next_call()
+    if use != threads:
+        numba.set_num_threads(use)
+    began = time.perf_counter()
     try:
         with numba.parallel_chunksize(1):
             yield chunk_count(rows)
     finally:
-        if serial:
+        if use != threads:
             numba.set_num_threads(threads)
+    if choice is not None:
+        choice.record(use, rows, time.perf_counter() - began)

@@ -246,7 +246,7 @@ def simulate_batch(
     final = np.zeros((rows, n2))
     traj = np.zeros((rows, n_steps + 1, n2) if trajectories else (0, 1, n2), np.float32)
     # The thread policy of docs/performance.md (serial for a few rows, dynamic chunks).
-    with parallel_rows(rows) as chunks:
+    with parallel_rows(rows, "simulate") as chunks:
         _rollout_rows(
             batch, per_row, seqs, bool(virtual_force), bool(trajectories), chunks, status,
             energy, steps, clear, final, traj,
@@ -402,7 +402,7 @@ def advance_states(
     energy = np.zeros(rows)
     clear = np.zeros(rows)
     done = np.zeros(rows, dtype=np.int64)
-    with parallel_rows(rows) as chunks:
+    with parallel_rows(rows, "advance") as chunks:
         _advance_rows(
             batch, per_row, x, interval * int(batch.steps_per_interval[0]), psc,
             bool(virtual_force), chunks, out_state, status, energy, clear, done,
