@@ -14,7 +14,10 @@ same run: for each loaded measurement it starts its own busy process (one Python
 spinning on one core, which ends by itself after at most ``--load-seconds`` and is killed
 when the measurement is done, also on an error), and it prints the quiet and loaded figures
 side by side with their ratio and the load average (docs/performance.md, "Threads under
-load").
+load"). (b) is measured in each thread mode of :mod:`ua_env.physics.threads` (adaptive,
+the default; all threads; one thread), and, in a subprocess, with the setting ua-env had
+before that policy (libgomp's spinning waits, all threads): the baseline of the quiet
+figure.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ import gymnasium as gym
 import numpy as np
 
 import ua_env
+from ua_env.physics.threads import set_thread_mode
 
 FIRST_CALL = textwrap.dedent(
     """
@@ -117,36 +121,85 @@ def vector_env_rate(venv, actions: np.ndarray) -> float:
     return actions.size / (time.perf_counter() - start)
 
 
+# (b) in a process of its own, for a setting that must be made before numba loads.
+VECTOR_RATE = textwrap.dedent(
+    """
+    import sys, numpy as np, gymnasium as gym, ua_env
+    sys.path.insert(0, sys.argv[2])
+    from bench_batch import vector_env_rate
+    venv = gym.make_vec("UnderactuatedAvoid-v0", num_envs=64)
+    venv.reset(seed=0)
+    actions = np.random.default_rng(0).integers(0, 3, size=(int(sys.argv[1]), 64))
+    vector_env_rate(venv, actions)  # load the kernels, let the thread choice settle
+    print(vector_env_rate(venv, actions))
+    """
+)
+#: libgomp's own default, which ua-env used before docs/performance.md's thread policy:
+#: idle threads spin ~300,000 times (a few ms) before they sleep; all threads on every call.
+SPINNING_BASELINE = {"GOMP_SPINCOUNT": "300000", "UA_ENV_THREADS": "parallel"}
+#: The rows of (b) under load: (label, thread mode in this process, or None for the
+#: spinning baseline in a subprocess).
+VECTOR_SETTINGS = (
+    ("(b) vector env steps/s, adaptive (default)", "adaptive"),
+    ("    all threads every call", "parallel"),
+    ("    one thread", "serial"),
+    ("    spinning waits, all threads (old)", None),
+)
+
+
+def vector_rates(venv, actions: np.ndarray) -> list[float]:
+    """(b) in every setting of VECTOR_SETTINGS, in that order."""
+    rates = []
+    for _, mode in VECTOR_SETTINGS:
+        if mode is None:
+            env = dict(os.environ, **SPINNING_BASELINE)
+            here = os.path.dirname(os.path.abspath(__file__))
+            rates.append(run_python(VECTOR_RATE, str(len(actions)), here, env=env))
+            continue
+        previous = set_thread_mode(mode)
+        try:
+            vector_env_rate(venv, actions[:100])  # let the adaptive choice settle
+            rates.append(vector_env_rate(venv, actions))
+        finally:
+            set_thread_mode(previous)
+    return rates
+
+
 def compare_under_load(sequences, venv, actions, rounds: int, load_seconds: float) -> None:
     """(a) and (b) quiet and with one busy core, alternating, printed side by side."""
-    figures = {"quiet": ([], []), "loaded": ([], [])}
+    rows = [("(a) simulate_batch wall [s]", "{:.2f}")]
+    rows += [(label, "{:,.0f}") for label, _ in VECTOR_SETTINGS]
+    figures = {"quiet": [[] for _ in rows], "loaded": [[] for _ in rows]}
     loads = {"quiet": [], "loaded": []}
     for _ in range(rounds):
         quiet_took = 0.0
         for setting in ("quiet", "loaded"):
             # bounded: three times the quiet phase (a slowed-down loaded phase) plus a margin
-            bound = min(load_seconds, 3 * quiet_took + 10)
+            bound = min(load_seconds, 3 * quiet_took + 30)
             load = busy_core(bound) if setting == "loaded" else contextlib.nullcontext()
             began = time.perf_counter()
             with load:
-                figures[setting][0].append(time_simulate_batch(sequences))
-                figures[setting][1].append(vector_env_rate(venv, actions))
+                values = [time_simulate_batch(sequences), *vector_rates(venv, actions)]
                 loads[setting].append(os.getloadavg()[0])
+            for column, value in zip(figures[setting], values, strict=True):
+                column.append(value)
             quiet_took = time.perf_counter() - began
     print(f"background load: one busy core, {rounds} alternating rounds (median; range)")
-    print(f"    {'':34} {'quiet':>24} {'loaded':>24} {'loaded/quiet':>13}")
-    rows = (("(a) simulate_batch wall [s]", 0, "{:.2f}"), ("(b) vector env steps/s", 1, "{:,.0f}"))
-    for label, i, fmt in rows:
+    print(f"    {'':42} {'quiet':>24} {'loaded':>24} {'loaded/quiet':>13}")
+    for i, (label, fmt) in enumerate(rows):
         cells = []
         for setting in ("quiet", "loaded"):
             values = figures[setting][i]
             cells.append(f"{fmt.format(np.median(values))} ({fmt.format(min(values))}-"
                          f"{fmt.format(max(values))})")  # fmt: skip
         ratio = np.median(figures["loaded"][i]) / np.median(figures["quiet"][i])
-        print(f"    {label:34} {cells[0]:>24} {cells[1]:>24} {ratio:>12.2f}x")
+        print(f"    {label:42} {cells[0]:>24} {cells[1]:>24} {ratio:>12.2f}x")
+    adaptive, old = (np.median(figures["quiet"][i]) for i in (1, 4))
+    print(f"    quiet, adaptive against the old spinning setting: {adaptive / old:.2f}x")
     print("    1-min load average during: quiet {:.2f}, loaded {:.2f}".format(
         np.mean(loads["quiet"]), np.mean(loads["loaded"])))  # fmt: skip
-    print("    targets: (a) loaded <= 1.5x quiet; (b) loaded >= 0.6x quiet")
+    print("    targets: (a) loaded <= 1.5x quiet; (b) adaptive loaded >= 0.6x quiet, and quiet"
+          " >= 0.9x the old setting's")  # fmt: skip
 
 
 def main() -> None:
@@ -200,7 +253,7 @@ def main() -> None:
 
     venv = gym.make_vec("UnderactuatedAvoid-v0", num_envs=64)
     venv.reset(seed=0)
-    actions = rng.integers(0, 3, size=(400, 64))
+    actions = rng.integers(0, 3, size=(1000, 64))
     rate = vector_env_rate(venv, actions)
     print(f"(b) vector env, 64 envs, random actions: {rate:,.0f} env steps/s (target >= 50,000)")
     print(f"    load average at the end: {os.getloadavg()[0]:.2f}")
