@@ -243,6 +243,30 @@ def _probe_radius(bb: pymunk.BB, ax: float, ay: float, bx: float, by: float) -> 
     return max(PROBE_RADIUS, 2.0 * bound)
 
 
+def segment_circle_distance(a, b, center, radius: float) -> float:
+    """Signed distance [m] from the segment ``a``-``b`` to a circle (negative inside).
+
+    Closed form, in plain float arithmetic: the closest point of the segment to the centre,
+    less the radius. Exact like pymunk's query (``tests/test_layouts.py`` compares them), and
+    a hundred times cheaper, which matters where a circle is checked at every env reset
+    (:func:`check_scenario_geometry` for static circles, the random layouts' draw).
+    """
+    ax, ay = a
+    abx, aby = b[0] - ax, b[1] - ay
+    cx, cy = center[0] - ax, center[1] - ay
+    s = min(max((cx * abx + cy * aby) / (abx * abx + aby * aby), 0.0), 1.0)
+    return math.hypot(ax + s * abx - center[0], ay + s * aby - center[1]) - radius
+
+
+def _static_circle_clearances(scenario: Scenario, q) -> np.ndarray:
+    """:meth:`Scene.clearances` for a scenario whose obstacles are all static circles."""
+    joints = ArmDynamics(scenario.arm).joint_positions(q).tolist()
+    return np.array([
+        [segment_circle_distance(a, b, c.center, c.radius) for c in scenario.obstacles]
+        for a, b in zip(joints[:-1], joints[1:], strict=True)
+    ])  # fmt: skip
+
+
 def check_scenario_geometry(scenario: Scenario) -> None:
     """Reject a scenario whose geometry makes the problem meaningless.
 
@@ -259,15 +283,21 @@ def check_scenario_geometry(scenario: Scenario) -> None:
     """
     if not scenario.obstacles:
         return
-    scene = Scene(scenario)
+    # Static circles have a closed form; everything else asks pymunk.
+    circles = all(isinstance(o, Circle) for o in scenario.obstacles)
+    scene = None if circles and not scenario.has_moving_obstacles else Scene(scenario)
     k = scenario.n_intervals
     times = (
         [scenario.horizon * i / k for i in range(k + 1)] if scenario.has_moving_obstacles else [0.0]
     )
     for t in times:
-        scene.set_time(t)
+        if scene is not None:
+            scene.set_time(t)
         for index, obstacle in enumerate(scenario.obstacles):
-            d = scene.point_distance((0.0, 0.0), index)
+            if scene is None:
+                d = math.hypot(*obstacle.center) - obstacle.radius
+            else:
+                d = scene.point_distance((0.0, 0.0), index)
             if d <= 0.0:
                 where = f"inside obstacles[{index}]" if d < 0.0 else f"on obstacles[{index}]"
                 raise ScenarioError(
@@ -279,7 +309,8 @@ def check_scenario_geometry(scenario: Scenario) -> None:
         ("start", scenario.start, 0.0),
         ("goal", scenario.goal, scenario.horizon),
     ):
-        clear = scene.clearances(state[:n], t)
+        q = state[:n]
+        clear = _static_circle_clearances(scenario, q) if scene is None else scene.clearances(q, t)
         link, index = np.unravel_index(np.argmin(clear), clear.shape)
         d = float(clear[link, index])
         if d <= 0.0:
