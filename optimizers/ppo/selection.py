@@ -5,6 +5,7 @@ selection").
     python -m optimizers.ppo.selection --seeds 0,1,2            # 3 x the table's 1.2M steps
     python -m optimizers.ppo.selection --seeds 0,1 --timesteps 20000 --heldout 10
     python -m optimizers.ppo.selection --seeds 0,1,2 --jobs 2   # two seeds at a time
+    python -m optimizers.ppo.selection --seeds 0,1,2 --resume   # go on after a stop
 
 For each seed, :func:`~optimizers.ppo.training.train` trains on
 ``UnderactuatedAvoidRandom-v0`` (the compiled vector env, one layout per env row) and keeps
@@ -83,13 +84,16 @@ def _score_seed(run_dir: Path, run, algo: str, validation: Sequence[int], heldou
 
 
 def _train_and_score(seed, out, settings, algo, total_timesteps, numba_threads, validation,
-                     held) -> dict:
-    """One seed's run and its figures: a row of ``seeds.csv``."""
+                     held, resume) -> dict:
+    """One seed's run and its figures: a row of ``seeds.csv``. With ``resume``, a run that
+    left checkpoints goes on from its latest one."""
     from optimizers.ppo import train
 
     run_dir = out / f"seed{seed}"
+    resume = resume and any((run_dir / "checkpoints").glob("*.json"))
     run = train(RANDOM_ID, settings=settings, algo=algo, seed=seed, out=run_dir,
-                total_timesteps=total_timesteps, numba_threads=numba_threads)  # fmt: skip
+                total_timesteps=total_timesteps, numba_threads=numba_threads,
+                resume=resume)  # fmt: skip
     return {"seed": seed, **_score_seed(run_dir, run, algo, validation, held)}
 
 
@@ -102,17 +106,19 @@ def select_over_seeds(
     algo: str = "maskable",
     numba_threads: int | None = None,
     processes: int = 1,
+    resume: bool = False,
 ) -> dict:
     """Train every seed, pick one on validation, summarise held-out over seeds; returns the
     summary written to ``summary.json``. ``processes`` > 1 trains that many seeds at once,
-    each in a process of its own (the results do not depend on it)."""
+    each in a process of its own (the results do not depend on it). ``resume`` continues
+    each seed's run from its latest checkpoint, if it left one (a run that was stopped)."""
     from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
 
     settings = load_hyperparams(RANDOM_ID)
     validation = range(VALIDATION_LAYOUT_SEED_BASE,
                        VALIDATION_LAYOUT_SEED_BASE + settings.n_eval_episodes)  # fmt: skip
     held = HELDOUT_LAYOUT_SEEDS[: len(HELDOUT_LAYOUT_SEEDS) if heldout is None else heldout]
-    jobs = (out, settings, algo, total_timesteps, numba_threads, tuple(validation), held)
+    jobs = (out, settings, algo, total_timesteps, numba_threads, tuple(validation), held, resume)
     if processes <= 1:
         rows = [_train_and_score(seed, *jobs) for seed in seeds]
     else:
@@ -173,12 +179,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--numba-threads", type=positive_int, default=None)
     parser.add_argument("--jobs", type=positive_int, default=1,
                         help="seeds trained at once, one process each (default 1)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue each seed's run from its latest checkpoint in --out")
     parser.add_argument("--out", type=Path, default=Path("runs/ppo-random-seeds"))
     args = parser.parse_args(argv)  # fmt: skip
     start = time.perf_counter()
     s = select_over_seeds(args.seeds, args.out, total_timesteps=args.timesteps,
                           heldout=args.heldout, algo=args.algo,
-                          numba_threads=args.numba_threads, processes=args.jobs)  # fmt: skip
+                          numba_threads=args.numba_threads, processes=args.jobs,
+                          resume=args.resume)  # fmt: skip
     o = s["over_seeds"]
 
     def fmt(key, scale=1.0, spec=".3g"):
