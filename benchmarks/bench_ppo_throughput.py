@@ -1,0 +1,81 @@
+"""PPO training throughput: the random-layout id against the paper scenario, same process.
+
+    PYTHONPATH=$PWD python benchmarks/bench_ppo_throughput.py [--steps 16384] [--rounds 2]
+        [--set n_envs=32 --set n_steps=32]
+
+Trains MaskablePPO with each id's table of ``optimizers/hyperparams/ppo.toml`` (the native
+vector env for both) for ``--steps`` env steps, without periodic evaluations or
+checkpoints (``out=None``), after one short warm-up run per id that loads the numba
+kernels and torch. The ids alternate for ``--rounds`` rounds, so a change of load hits
+both. Prints env steps/s per id (median and range), the ratio paper / random (the issue's
+target: within 1.5x), the time 1.2 M steps would take at the random id's rate (target
+<= 6 min on this machine, quiet), and the load average (docs/rl.md, "Training
+throughput"). ``--set KEY=VALUE`` overrides a hyperparameter of both tables (say, the
+rollout's shape), to see what a recipe change would buy in speed; what it does to
+learning is another question, answered by ``python -m optimizers.ppo.selection``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+
+from optimizers.ppo import train
+from optimizers.ppo.settings import PPOSettings, load_hyperparams
+
+IDS = ("UnderactuatedAvoid-v0", "UnderactuatedAvoidRandom-v0")
+
+
+def steps_per_second(env_id: str, steps: int, numba_threads: int, overrides: dict) -> float:
+    settings = load_hyperparams(env_id, **overrides)
+    run = train(env_id, settings=settings, seed=0, total_timesteps=steps,
+                numba_threads=numba_threads)  # fmt: skip
+    return run.timesteps / run.train_time_s
+
+
+def override(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` with VALUE parsed as the PPOSettings field's type."""
+    key, _, value = text.partition("=")
+    if key not in PPOSettings.__dataclass_fields__ or not value:
+        raise argparse.ArgumentTypeError(f"give KEY=VALUE with a PPOSettings field, got {text!r}")
+    kind = type(getattr(PPOSettings(), key))
+    if kind is bool:
+        return key, value.lower() in ("1", "true")
+    try:
+        return key, kind(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{key} wants a {kind.__name__}, got {value!r}") from None
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=16_384)
+    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--numba-threads", type=int, default=1)
+    parser.add_argument("--set", type=override, action="append", default=[], metavar="KEY=VALUE")
+    args = parser.parse_args()
+    overrides = dict(args.set)
+    if overrides:
+        print(f"overrides for both ids: {overrides}")
+    print("load average (1, 5, 15 min): {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    for env_id in IDS:
+        steps_per_second(env_id, 1024, args.numba_threads, overrides)  # warm-up: kernels, torch
+    rates = {env_id: [] for env_id in IDS}
+    for _ in range(args.rounds):
+        for env_id in IDS:
+            rates[env_id].append(
+                steps_per_second(env_id, args.steps, args.numba_threads, overrides)
+            )
+    for env_id, values in rates.items():
+        spread = f"{min(values):,.0f}-{max(values):,.0f}"
+        print(f"{env_id:30} {statistics.median(values):8,.0f} steps/s ({spread}), "
+              f"{args.steps} steps x {args.rounds}")  # fmt: skip
+    paper, random = (statistics.median(rates[i]) for i in IDS)
+    print(f"paper / random: {paper / random:.2f}x (target <= 1.5x)")
+    print(f"1.2M steps at the random id's rate: {1.2e6 / random / 60:.1f} min (target <= 6)")
+    print(f"load average at the end: {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
