@@ -1,209 +1,162 @@
-"""MPC against open-loop plans on sampled true plants (docs/robustness.md, "Closed loop: mpc").
+"""MPC against the robust open-loop plans on the held-out plants of bench_robust.py
+(docs/robustness.md, "Closed loop: mpc").
 
-    PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--plants 100] [--range 0.05]
-        [--q-noise 1e-3] [--qd-noise 1e-2] [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
-        [--open-loop SEQ ...]
+    PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 8]
+        [--margin 0.005] [--hysteresis 0.02] [--initial SEQ] [--open-loop SEQ ...]
+        [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
 
-The nominal scenario is ``paper`` on the physical plant. Each of ``--plants`` true arms has
-every mass, length, centre of mass and inertia drawn uniformly within +-``--range`` of the
-nominal (relative; a centre of mass is kept on its link), from the held-out seed
-``--seed``; its controller's sensors carry Gaussian noise (``--q-noise`` rad,
-``--qd-noise`` rad/s, drawn per RK4 step by the engine). Evaluated on the same draws:
+The draws are those of ``benchmarks/bench_robust.py``: its benchmark scenario (``paper``
+on the physical plant, every mass, length, centre of mass and inertia within +-5 %, sensor
+noise 1 mrad and 10 mrad/s) and its held-out plants (the first ``--draws`` of
+``sample_models(scenario, 100, heldout=True)``). Every plan is evaluated with
+:func:`ua_env.evaluate_robustness` on those draws: the open-loop ones (the paper plant's
+certified optimum, the robust plans of bench_robust.py's table, MPC's first plan held open
+loop, any ``--open-loop``) and MPC closed loop, as the policy
+:class:`optimizers.mpc_batch.MPCBatchPolicy`, whose controllers see what the engine's
+controller sees (the true state plus that step's noise draw) and replan on the nominal
+model, or with ``--plants M`` on M training plants (``MPCSettings.plants``).
 
-* each open-loop plan: the certified optimum of the paper plant, MPC's own first plan
-  (made with the margin, then held open loop) and any ``--open-loop`` sequence, all plants
-  in one :func:`ua_env.simulate_batch` call;
-* MPC closed loop (its first plan warm-started from ``--initial``, by default from the
-  best constant sequence): per plant, interval by interval, the policy gets the true state plus
-  Gaussian noise of the same standard deviations, replans on the nominal model, and the
-  true plant runs the interval (:func:`ua_env.advance_states` on that plant's model).
-
-Printed: success rate with its 95 % Wilson interval, the mean E of the successful runs and
-of all runs with a 95 % normal interval, the CVaR-90 of E over all runs, the median
-clearance, and for MPC the median and 90th percentile of the replanning time per
-interval (wall time: it depends on the machine and its load; numba runs on ``--threads``).
+Printed: one markdown row per plan, success with its 95 % Wilson interval, the mean E of
+the completed rollouts with a 95 % normal interval, CVaR-90 of the penalised score and the
+5 % quantile of the clearance; then MPC's E minus the best open-loop plan's (the robust
+plan with the lowest mean E among those with success >= 97 %), paired draw by draw over the
+draws both completed, with a 95 % normal interval; and the median and 90th percentile of
+MPC's replanning time per interval (wall time: it depends on the machine and its load;
+numba runs on ``--threads``).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import time
 
 import numba
 import numpy as np
+from bench_robust import HELDOUT_PLANTS, OPTIMUM, benchmark_scenario
 
 import ua_env
-from optimizers.mpc import MPCPolicy
-from ua_env.physics.model import Disturbances, compile_model
-from ua_env.physics.model_batch import stack_models
+from optimizers.mpc import MPCPolicy, MPCSettings
+from optimizers.mpc_batch import MPCBatchPolicy
+from ua_env.physics.model_batch import take_rows
 
-OPTIMUM = "22212022101020120121"  # certified optimum of "paper" (docs/solvers.md), E = 6.68033e6
-HELD_OUT_SEED = 14_2026_12_16  # the draws of this benchmark; never used by a search
-
-
-def sample_arms(arm, n: int, rng: np.random.Generator, spread: float) -> list:
-    """``n`` true arms: every mass, length, centre of mass and inertia times U(1 +- spread)."""
-
-    def scaled(values):
-        values = np.asarray(values, dtype=np.float64)
-        return values * rng.uniform(1 - spread, 1 + spread, size=values.shape)
-
-    arms = []
-    for _ in range(n):
-        lengths = scaled(arm.lengths)
-        com = np.minimum(scaled(arm.com), lengths)
-        inertias = None if arm.inertias is None else tuple(scaled(arm.inertias).tolist())
-        arms.append(
-            dataclasses.replace(
-                arm,
-                masses=tuple(scaled(arm.masses).tolist()),
-                lengths=tuple(lengths.tolist()),
-                com=tuple(com.tolist()),
-                inertias=inertias,
-            )
-        )
-    return arms
+#: The robust open-loop plans of docs/robustness.md ("Benchmark: plans on 100 held-out
+#: plants"), found by bench_robust.py on training plants: receding, then ga.
+ROBUST_PLANS = ("22221202211112112112", "21222120221211211210")
+Z95 = 1.959963984540054
 
 
-def summary(completed, energy, clearance) -> dict:
-    """Success rate (Wilson 95 %), E statistics, clearance median."""
-    completed = np.asarray(completed, dtype=bool)
-    energy = np.asarray(energy, dtype=np.float64)
-    n, k = len(completed), int(completed.sum())
-    z = 1.959964
-    centre = (k + z * z / 2) / (n + z * z)
-    half = z * math.sqrt(k * (n - k) / n + z * z / 4) / (n + z * z)
-    ok = energy[completed]
-    tail = np.sort(energy)[-max(1, int(math.ceil(0.1 * n))) :]
-    return {
-        "success": k / n,
-        "success_ci": [centre - half, centre + half],
-        "E_mean_success": float(ok.mean()) if k else math.nan,
-        "E_mean_success_ci95": float(z * ok.std(ddof=1) / math.sqrt(k)) if k > 1 else math.nan,
-        "E_mean_all": float(energy.mean()),
-        "E_cvar90_all": float(tail.mean()),
-        "clearance_median_mm": float(np.median(clearance) * 1e3),
-    }
+def mean_interval(values) -> tuple[float, float]:
+    """Mean and the half-width of its 95 % normal interval (nan for fewer than 2 values)."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.size < 2:
+        return (float(values.mean()) if values.size else math.nan, math.nan)
+    return float(values.mean()), float(Z95 * values.std(ddof=1) / math.sqrt(values.size))
 
 
-def closed_loop(policy, nominal, models, q_noise, qd_noise, seed, initial):
-    """Play ``policy`` on every true plant; returns (completed, energy, clearance, times)."""
-    n = nominal.n_joints
-    sigma = np.concatenate([np.full(n, q_noise), np.full(n, qd_noise)])
-    completed, energy, clearance, times = [], [], [], []
-    for b, model in enumerate(models):
-        rng = np.random.default_rng([seed, 1, b])
-        plant = stack_models([model])
-        policy.reset(nominal, initial=initial)
-        state = np.asarray(nominal.start, dtype=np.float64)
-        total, lowest, ok = 0.0, math.inf, True
-        for j in range(nominal.n_intervals):
-            psc = policy(state + sigma * rng.standard_normal(2 * n), j)
-            step = ua_env.advance_states(plant, state[None, :], j, [psc])
-            total += float(step.energy[0])
-            lowest = min(lowest, float(step.min_clearance[0]))
-            state = step.state[0]
-            if not step.completed[0]:
-                ok = False
-                break
-        completed.append(ok)
-        energy.append(total)
-        clearance.append(lowest)
-        times.extend(policy.replan_seconds)
-    return completed, energy, clearance, times
+def row(label: str, report: ua_env.RobustnessReport) -> str:
+    low, high = report.success_interval
+    done = report.outcome == ua_env.Outcome.COMPLETED
+    energy, half = mean_interval(report.energy[done])
+    clearance = report.to_dict()["min_clearance_quantiles"]["q05"]
+    return (
+        f"| {label} | {report.successes}/{report.n_models} ({low:.1%} .. {high:.1%}) | "
+        f"{energy:.5g} +- {half:.2g} | {report.score_cvar:.4g} | {1e3 * clearance:+.1f} |"
+    )
 
 
-def main(argv=None) -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--plants", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=HELD_OUT_SEED)
-    parser.add_argument("--range", type=float, default=0.05, dest="spread")
-    parser.add_argument("--q-noise", type=float, default=1e-3)
-    parser.add_argument("--qd-noise", type=float, default=1e-2)
-    parser.add_argument("--margin", type=float, default=0.015)
+    parser.add_argument("--draws", type=int, default=HELDOUT_PLANTS, help="held-out draws")
+    parser.add_argument("--plants", type=int, default=8, help="M training plants (0: nominal)")
+    parser.add_argument("--plants-seed", type=int, default=0)
+    parser.add_argument("--margin", type=float, default=0.005, help="clearance margin [m]")
     parser.add_argument("--hysteresis", type=float, default=0.02)
     parser.add_argument("--replan-budget", type=int, default=48)
     parser.add_argument("--first-budget", type=int, default=2_000)
     parser.add_argument(
-        "--initial", default="", help="warm start of MPC's first plan (default: the best constant)"
+        "--initial", default=ROBUST_PLANS[0], help="first plan's warm start ('': best constant)"
     )
     parser.add_argument("--open-loop", action="append", default=[], metavar="SEQ")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--json", help="write the figures to this file")
     args = parser.parse_args(argv)
-    if args.plants < 2 or not 0 <= args.spread < 1:
-        parser.error("--plants must be >= 2 and --range in [0, 1)")
+    if not 2 <= args.draws <= HELDOUT_PLANTS:
+        parser.error(f"--draws must be in 2 .. {HELDOUT_PLANTS}")
+    try:
+        settings = MPCSettings(
+            replan_budget=args.replan_budget, first_budget=args.first_budget,
+            margin=args.margin, hysteresis=args.hysteresis, plants=args.plants,
+            plants_seed=args.plants_seed,
+        )  # fmt: skip
+    except (TypeError, ValueError) as error:
+        parser.error(str(error))
     numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
 
-    nominal = dataclasses.replace(ua_env.load_scenario("paper"), plant="physical")
-    rng = np.random.default_rng(args.seed)
-    models = [
-        compile_model(
-            nominal,
-            plant=dataclasses.replace(nominal, arm=arm),
-            disturbances=Disturbances(q_noise=args.q_noise, qd_noise=args.qd_noise, seed=s),
-        )
-        for arm, s in zip(
-            sample_arms(nominal.arm, args.plants, rng, args.spread),
-            rng.integers(0, 2**62, size=args.plants).tolist(),
-            strict=True,
-        )
-    ]
-    policy = MPCPolicy(
-        replan_budget=args.replan_budget,
-        first_budget=args.first_budget,
-        margin=args.margin,
-        hysteresis=args.hysteresis,
-    )
-    began = time.perf_counter()
+    scenario = benchmark_scenario()
+    heldout = ua_env.sample_models(scenario, HELDOUT_PLANTS, heldout=True)
+    if args.draws < HELDOUT_PLANTS:  # row i is the same plant for every n: the first ones
+        heldout = take_rows(heldout, np.arange(args.draws))
     initial = [int(c) for c in args.initial] or None
-    policy.reset(nominal, initial=initial)
+    policy = MPCPolicy(settings)
+    began = time.perf_counter()
+    policy.reset(scenario, initial=initial)
     first_seconds = time.perf_counter() - began
     first = "".join(map(str, policy.first_plan))
-    plans = {"paper-plant optimum": OPTIMUM, "mpc first plan, open loop": first}
+
+    def evaluate(plan):
+        return ua_env.evaluate_robustness(scenario, plan, models=heldout, heldout=True)
+
+    plans = {f"paper-plant optimum {OPTIMUM}": OPTIMUM}
+    plans.update({f"robust plan {s}": s for s in ROBUST_PLANS})
     plans.update({f"--open-loop {s}": s for s in args.open_loop})
-
-    figures = {}
-    batch = stack_models(models)
-    for label, seq in plans.items():
-        result = ua_env.simulate_batch(batch, np.array([[int(c) for c in seq]]))
-        figures[label] = summary(result.completed, result.energy, result.min_clearance)
-        figures[label]["sequence"] = seq
-    completed, energy, clearance, times = closed_loop(
-        policy, nominal, models, args.q_noise, args.qd_noise, args.seed, initial
-    )
-    figures["mpc closed loop"] = summary(completed, energy, clearance)
-    figures["mpc closed loop"].update(
-        replan_ms_median=float(np.median(times) * 1e3),
-        replan_ms_p90=float(np.percentile(times, 90) * 1e3),
-        first_plan_seconds=first_seconds,
+    plans[f"mpc first plan {first}, open loop"] = first
+    reports = {label: evaluate([int(c) for c in s]) for label, s in plans.items()}
+    batch_policy = MPCBatchPolicy(scenario, policy, initial=initial)
+    began = time.perf_counter()
+    closed = evaluate(batch_policy)
+    closed_seconds = time.perf_counter() - began
+    times = np.asarray(batch_policy.replan_seconds)
+    mpc_label = (
+        f"mpc closed loop, M = {args.plants}, margin {1e3 * args.margin:g} mm, "
+        f"hysteresis {args.hysteresis:g}"
     )
 
+    # The best open-loop plan: of the robust ones (success >= 97 %), the lowest mean E.
+    robust = {k: r for k, r in reports.items() if r.success_rate >= 0.97 and "paper" not in k}
+    best = min(robust, key=lambda k: robust[k].energy_mean) if robust else None
     print(
-        f"{args.plants} plants (+-{args.spread:.0%}, seed {args.seed}), physical plant, "
-        f"noise {args.q_noise} rad / {args.qd_noise} rad/s, margin {args.margin * 1e3:g} mm, "
-        f"hysteresis {args.hysteresis}, replan budget {args.replan_budget}, "
-        f"{numba.get_num_threads()} numba thread(s)"
+        f"{args.draws} held-out draws of bench_robust.py's scenario; {numba.get_num_threads()} "
+        f"numba thread(s); replan budget {args.replan_budget}, first budget "
+        f"{args.first_budget}, warm start {args.initial or 'best constant'}"
     )
-    print("| plan | success [95% CI] | mean E, successes | mean E, all | CVaR-90 E | "
-          "median clearance [mm] |")  # fmt: skip
-    print("| --- | --- | ---: | ---: | ---: | ---: |")
-    for label, f in figures.items():
-        lo, hi = f["success_ci"]
+    print("| plan | success (95 % CI) | E mean (completed) | CVaR-90 score | "
+          "clearance 5 % [mm] |")  # fmt: skip
+    print("| --- | ---: | ---: | ---: | ---: |")
+    for label, report in {**reports, mpc_label: closed}.items():
+        print(row(label, report))
+    figures = {label: report.to_dict() for label, report in reports.items()}
+    figures[mpc_label] = {
+        **closed.to_dict(),
+        "replan_ms_median": float(np.median(times) * 1e3),
+        "replan_ms_p90": float(np.percentile(times, 90) * 1e3),
+        "first_plan_seconds": first_seconds,
+        "closed_loop_seconds": closed_seconds,
+        "settings": vars(args),
+    }
+    if best is not None:
+        both = (closed.outcome == 0) & (reports[best].outcome == 0)
+        diff, half = mean_interval(closed.energy[both] - reports[best].energy[both])
+        figures[mpc_label]["paired_E_difference_vs_best"] = [best, diff, half]
         print(
-            f"| {label} | {f['success']:.0%} [{lo:.0%}, {hi:.0%}] | "
-            f"{f['E_mean_success']:.6g} +- {f['E_mean_success_ci95']:.2g} | "
-            f"{f['E_mean_all']:.6g} | {f['E_cvar90_all']:.5g} | "
-            f"{f['clearance_median_mm']:.2f} |"
+            f"mpc E minus the best open-loop plan's ({best}), paired over the "
+            f"{int(both.sum())} draws both completed: {diff:+.4g} +- {half:.2g} "
+            f"({diff / reports[best].energy_mean:+.3%})"
         )
-    mpc = figures["mpc closed loop"]
     print(
-        f"mpc replanning per interval: median {mpc['replan_ms_median']:.1f} ms, "
-        f"90th percentile {mpc['replan_ms_p90']:.1f} ms; first plan {first_seconds:.1f} s; "
-        f"first plan {first}"
+        f"mpc replanning per interval: median {np.median(times) * 1e3:.1f} ms, 90th "
+        f"percentile {np.percentile(times, 90) * 1e3:.1f} ms; first plan {first_seconds:.1f} s"
     )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:

@@ -6,14 +6,15 @@ that grazes an obstacle on the model hits it on the arm (docs/robustness.md). Mo
 predictive control closes the loop: at the start of every switching interval j it
 
 1. takes the **measured** state (the true one plus sensor noise),
-2. *replans* the rest of the sequence, genes j .. K-1, on the **nominal** model: every
-   candidate rest is rolled from the measured state to the horizon with
-   :func:`ua_env.advance_states` (all candidates of a round in one call per interval),
+2. *replans* the rest of the sequence, genes j .. K-1, on the **nominal** model, or on M
+   sampled **training plants** (``plants``): every candidate rest is rolled from the
+   measured state to the horizon with :func:`ua_env.advance_states` (all candidates of a
+   round, on all the plants, in one call per interval),
 3. applies the first gene of the best rest, and keeps the rest as the next interval's
    warm start (shifted by one interval).
 
 The replanner is a small local search, the one of the solver ``receding``
-(:mod:`optimizers.receding`): the neighbourhood of the current rest is every single-gene
+(:func:`optimizers.receding.neighbours`): the neighbourhood of the current rest is every single-gene
 change, every block of up to ``block`` genes set to one PSC and every shift of up to
 ``shift`` genes by one interval; it is sampled ``batch_size`` candidates at a time, moving
 to the best candidate of a batch that improves (first improvement), and a local optimum is
@@ -28,7 +29,11 @@ intervals left; a failure is charged as in :mod:`ua_env.physics.outcome`, with t
 already run counted), and with a clearance ``margin`` > 0 the energy of a completed
 candidate is multiplied by ``1 + (margin - c) / margin`` when its predicted clearance c
 falls short of the margin: a plan that touches the obstacle costs twice its energy, one
-that keeps the margin its energy. On the nominal model without noise the prediction is the
+that keeps the margin its energy. With ``plants`` = M > 0 the cost is the mean of those
+costs over the M training plants (drawn once per scenario from its ``[uncertainty]``
+table, sensor noise left out; see :class:`MPCSettings`): the replanner then prefers rests
+that are cheap and safe on the arms the true one may be, the robust objective of
+:mod:`optimizers.robust` evaluated from the measured state. On the nominal model without noise the prediction is the
 motion itself (``advance_states`` plays a sequence bit for bit as ``simulate_batch`` does),
 and the shifted plan is always a candidate, so with ``margin = 0`` replanning never makes
 the closed-loop energy worse than the first plan's (``tests/test_mpc.py``).
@@ -38,16 +43,18 @@ with the larger ``first_budget``, warm-started from ``initial`` if given, else f
 constant sequence; it is computed once per scenario and reused by later resets.
 
 As a **solver** (``get_solver("mpc")``), MPC runs its closed loop on the nominal scenario
-(no model error, no noise) and returns the sequence it applied; every candidate rollout
-counts as one evaluation. As a **policy**, ``policy.reset(scenario)`` then
+(no model error, no noise) and returns the sequence it applied; every candidate scored
+counts as one evaluation (on M plants too, as with ``robust``). As a **policy**, ``policy.reset(scenario)`` then
 ``policy(observation, interval) -> PSC index`` at each interval, where the observation is
 the measured state ``[q, qdot]`` (2n numbers) or the env's observation vector (9n + 1,
-from which q and qdot are read); ``benchmarks/bench_mpc.py`` plays it on sampled true
-plants.
+from which q and qdot are read). :class:`optimizers.mpc_batch.MPCBatchPolicy` plays one
+controller per draw under :func:`ua_env.evaluate_robustness` (``benchmarks/bench_mpc.py``).
+Both take the settings of :class:`MPCSettings`.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import time
@@ -57,15 +64,17 @@ from typing import Any
 import numpy as np
 
 from optimizers.base import Problem, Solver
-from optimizers.receding import RecedingHorizon
+from optimizers.receding import neighbours
 from optimizers.registry import register_solver
 from ua_env.io.checks import check_int
 from ua_env.physics.model import model_for
+from ua_env.physics.model_batch import ModelBatch, batch_rows, take_rows
 from ua_env.physics.outcome import penalised_score
 from ua_env.rollouts.batch import advance_states
+from ua_env.rollouts.sampling import sample_models
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
-__all__ = ["MPC", "MPCPolicy", "Prediction", "predict_rests"]
+__all__ = ["MPC", "MPCPolicy", "MPCSettings", "Prediction", "predict_rests"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,79 +87,79 @@ class Prediction:
     min_clearance: np.ndarray  # [m] over the intervals predicted
 
 
-def predict_rests(scenario: Scenario, state, interval: int, rests, *, virtual_force=True):
+def predict_rests(
+    scenario: Scenario, state, interval: int, rests, *, models=None, virtual_force=True
+):
     """Roll every row of ``rests`` (B, K - interval) from ``state`` at ``interval`` to the
-    horizon on ``scenario``'s model: one :func:`ua_env.advance_states` call per interval
-    for all rows still running. Returns a :class:`Prediction`."""
+    horizon: one :func:`ua_env.advance_states` call per interval for all rows still
+    running. On ``scenario``'s model, or with ``models`` (a ModelBatch of B rows) row b on
+    model b. Returns a :class:`Prediction`."""
     rests = np.asarray(rests, dtype=np.int64)
     rows = rests.shape[0]
-    spi = scenario.n_steps // scenario.n_intervals
     x = np.repeat(np.asarray(state, dtype=np.float64)[None, :], rows, axis=0)
     energy = np.zeros(rows)
     outcome = np.zeros(rows, dtype=np.int8)
-    steps = np.full(rows, interval * spi, dtype=np.int64)
+    steps = np.full(rows, interval * (scenario.n_steps // scenario.n_intervals), dtype=np.int64)
     clearance = np.full(rows, math.inf)
     alive = np.arange(rows)
     for column, j in enumerate(range(interval, scenario.n_intervals)):
-        step = advance_states(scenario, x[alive], j, rests[alive, column],
+        if models is None:
+            plants = scenario
+        else:  # the running rows' models (all of them until a row fails)
+            plants = models if len(alive) == rows else take_rows(models, alive)
+        step = advance_states(plants, x[alive], j, rests[alive, column],
                               virtual_force=virtual_force)  # fmt: skip
         energy[alive] += step.energy
         clearance[alive] = np.minimum(clearance[alive], step.min_clearance)
         outcome[alive] = step.outcome
         x[alive] = step.state
-        done = step.completed
-        steps[alive[done]] += spi
-        # A failed row ran part of the interval; its exact step count is not returned, so it
-        # is charged as failing at the interval's start (failures rank by when they fail).
-        alive = alive[done]
+        steps[alive] += step.steps
+        alive = alive[step.completed]
         if len(alive) == 0:
             break
     return Prediction(energy, outcome, steps, clearance)
 
 
-class MPCPolicy:
-    """The receding-horizon controller as a policy: ``reset(scenario)``, then
-    ``policy(observation, interval) -> PSC index`` once per switching interval.
+@dataclasses.dataclass(frozen=True)
+class MPCSettings:
+    """The controller's settings, shared by :class:`MPCPolicy` and the solver ``mpc``.
 
     Args:
-        replan_budget: candidate rests rolled out per replanning (each interval).
-        first_budget: candidates for the first plan, at :meth:`reset`.
+        replan_budget: candidate rests scored per replanning (each interval).
+        first_budget: candidates for the first plan, at :meth:`MPCPolicy.reset`.
         batch_size: candidates per round of the local search.
         margin: clearance margin [m] (0: none); see the module docstring for the cost.
         hysteresis: a replanned rest replaces the shifted plan only if its predicted cost
             is lower by more than this fraction (0: any improvement), so that measurement
             noise and model error do not make the plan chatter.
-        block, shift, kick: the local search's moves, as in ``receding``.
-        seed: seeds the search's generator at every :meth:`reset` (runs repeat exactly).
-        virtual_force: the VSDM on (the paper's method) or off.
-
-    After an episode, ``first_plan`` is the plan made at reset, ``plan`` the sequence
-    as applied and planned so far, ``replan_seconds`` the wall time of each replanning and
-    ``evaluations`` the candidates rolled out since reset (the first plan's included).
+        block, shift, kick: the local search's moves, as in ``receding``
+            (:func:`optimizers.receding.neighbours`).
+        plants: M training plants the replanner predicts on (0: the nominal model alone);
+            drawn once per scenario with :func:`ua_env.sample_models` from
+            ``plants_seed`` (training draws, never the held-out ones) and the scenario's
+            ``[uncertainty]`` table without its sensor noise; a candidate's cost is then
+            the mean of its costs on the M plants (the robust objective of
+            :mod:`optimizers.robust`, from the measured state).
+        plants_seed: the seed of those draws.
     """
 
-    def __init__(
-        self,
-        *,
-        replan_budget: int = 48,
-        first_budget: int = 2_000,
-        batch_size: int = 16,
-        margin: float = 0.0,
-        hysteresis: float = 0.0,
-        block: int = 2,
-        shift: int = 2,
-        kick: int = 3,
-        seed: int = 0,
-        virtual_force: bool = True,
-    ):
-        for label, value, low in [
-            ("replan_budget", replan_budget, 1),
-            ("first_budget", first_budget, 1),
-            ("batch_size", batch_size, 1),
-            ("kick", kick, 1),
-            ("seed", seed, 0),
-        ]:
-            check_int(label, value, minimum=low)
+    replan_budget: int = 48
+    first_budget: int = 2_000
+    batch_size: int = 16
+    margin: float = 0.0
+    hysteresis: float = 0.0
+    block: int = 2
+    shift: int = 2
+    kick: int = 3
+    plants: int = 0
+    plants_seed: int = 0
+
+    def __post_init__(self) -> None:
+        for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
+                           ("block", 1), ("shift", 0), ("kick", 1), ("plants", 0),
+                           ("plants_seed", 0)]:  # fmt: skip
+            check_int(label, getattr(self, label), minimum=low)
+        margin, hysteresis = self.margin, self.hysteresis
         if (
             isinstance(margin, bool)
             or not isinstance(margin, int | float)
@@ -163,16 +172,43 @@ class MPCPolicy:
             or not (0 <= hysteresis < 1)
         ):
             raise ValueError(f"hysteresis must be a number in [0, 1), got {hysteresis!r}")
-        self.hysteresis = float(hysteresis)
-        self.replan_budget = replan_budget
-        self.first_budget = first_budget
-        self.batch_size = batch_size
-        self.margin = float(margin)
+
+    @classmethod
+    def merged(cls, settings: MPCSettings | None = None, **fields) -> MPCSettings:
+        """``settings`` (default: the defaults) with ``fields`` replaced; checked."""
+        return dataclasses.replace(settings or cls(), **fields)
+
+
+class MPCPolicy:
+    """The receding-horizon controller as a policy: ``reset(scenario)``, then
+    ``policy(observation, interval) -> PSC index`` once per switching interval.
+
+    Keyword arguments: the fields of :class:`MPCSettings` (or ``settings=`` one), and
+
+    Args:
+        seed: seeds the search's generator at every :meth:`reset` (runs repeat exactly).
+        virtual_force: the VSDM on (the paper's method) or off.
+
+    After an episode, ``first_plan`` is the plan made at reset, ``plan`` the sequence
+    as applied and planned so far, ``replan_seconds`` the wall time of each replanning and
+    ``evaluations`` the candidates scored since reset (the first plan's included).
+    """
+
+    def __init__(
+        self,
+        settings: MPCSettings | None = None,
+        *,
+        seed: int = 0,
+        virtual_force: bool = True,
+        **fields,
+    ):
+        settings = MPCSettings.merged(settings, **fields)
+        check_int("seed", seed, minimum=0)
+        self.settings = settings
         self.seed = seed
         self.virtual_force = bool(virtual_force)
-        self._moves = RecedingHorizon(block=block, shift=shift, kick=kick)
-        self.kick = kick
         self._first_cache: tuple[Any, np.ndarray, int] | None = None
+        self._plants_cache: tuple[Any, ModelBatch | None] | None = None
         self.scenario: Scenario | None = None
 
     # -- the policy interface -----------------------------------------------------------
@@ -185,6 +221,7 @@ class MPCPolicy:
         self.scenario = scenario
         self._n_steps = scenario.n_steps
         self._cost_bound = model_for(scenario)[1].step_cost_bound
+        self.plants = self._training_plants(scenario)
         self.rng = np.random.default_rng(self.seed)
         self.replan_seconds: list[float] = []
         key = (scenario, None if initial is None else tuple(int(g) for g in initial))
@@ -197,7 +234,7 @@ class MPCPolicy:
             p = self.n_controllers
             if initial is None:
                 constants = np.repeat(np.arange(p)[:, None], scenario.n_intervals, axis=1)
-                warm = constants[int(np.argmin(self._costs(start, 0, constants)))]
+                warm = constants[int(np.argmin(self.predicted_costs(start, 0, constants)))]
             else:
                 warm = np.asarray(initial, dtype=np.int64)
                 if warm.shape != (scenario.n_intervals,):
@@ -206,7 +243,8 @@ class MPCPolicy:
                         f"indices, got shape {warm.shape}"
                     )
             # The constants count towards the first plan's budget.
-            plan = self._search(start, 0, warm, max(1, self.first_budget - self.evaluations))[0]
+            budget = max(1, self.settings.first_budget - self.evaluations)
+            plan = self._search(start, 0, warm, budget)[0]
             evaluations = self.evaluations
             self._first_cache = (key, plan.copy(), evaluations)
         # The episode's replans draw from their own stream, the same at every reset.
@@ -227,13 +265,25 @@ class MPCPolicy:
         state = self.measured_state(observation)
         began = time.perf_counter()
         rest, cost, kept_cost = self._search(
-            state, interval, self.plan[interval:], self.replan_budget
+            state, interval, self.plan[interval:], self.settings.replan_budget
         )
         # Hysteresis: a new rest must beat the shifted plan by more than the noise does.
-        if cost < kept_cost * (1.0 - self.hysteresis):
+        if cost < kept_cost * (1.0 - self.settings.hysteresis):
             self.plan[interval:] = rest
         self.replan_seconds.append(time.perf_counter() - began)
         return int(self.plan[interval])
+
+    def fork(self) -> MPCPolicy:
+        """An independent controller at the start of the episode :meth:`reset` began: the
+        same settings, first plan and training plants (shared, read only), its own plan,
+        generator and timings; playing it is playing this policy after a fresh reset."""
+        if self.scenario is None:
+            raise RuntimeError("call reset(scenario) before fork()")
+        twin = copy.copy(self)
+        twin.plan = self.first_plan.copy()
+        twin.rng = np.random.default_rng([self.seed, 1])
+        twin.replan_seconds = []
+        return twin
 
     @property
     def n_controllers(self) -> int:
@@ -259,22 +309,45 @@ class MPCPolicy:
 
     # -- the replanner ------------------------------------------------------------------
 
-    def _costs(self, state, interval: int, rests) -> np.ndarray:
-        """The cost of each candidate rest (see the module docstring); counts them."""
+    def _training_plants(self, scenario: Scenario) -> ModelBatch | None:
+        """The M training plants of ``scenario`` (None for M = 0), drawn once per scenario."""
+        if self._plants_cache is not None and self._plants_cache[0] == scenario:
+            return self._plants_cache[1]
+        plants = None
+        if self.settings.plants:
+            # Sensor noise is left out: the prediction rolls each plant from the one
+            # measured state, and a few noise draws would only add scatter to the costs.
+            quiet = dataclasses.replace(scenario.uncertainty, q_noise=0.0, qd_noise=0.0)
+            plants = sample_models(scenario, self.settings.plants, self.settings.plants_seed,
+                                   uncertainty=quiet)  # fmt: skip
+        self._plants_cache = (scenario, plants)
+        return plants
+
+    def predicted_costs(self, state, interval: int, rests) -> np.ndarray:
+        """The cost of each candidate rest (B, K - interval) from the measured ``state``
+        at ``interval`` (see the module docstring): on the nominal model, or the mean over
+        the training plants. Counts them as evaluations."""
+        if self.scenario is None:
+            raise RuntimeError("call reset(scenario) before predicted_costs()")
         rests = np.asarray(rests, dtype=np.int64)
         self.evaluations += len(rests)
-        pred = predict_rests(self.scenario, state, interval, rests,
+        m = 1 if self.plants is None else batch_rows(self.plants)
+        rows = np.repeat(rests, m, axis=0)  # each rest once per plant, plants fastest
+        models = None
+        if self.plants is not None:
+            models = take_rows(self.plants, np.tile(np.arange(m), len(rests)))
+        pred = predict_rests(self.scenario, state, interval, rows, models=models,
                              virtual_force=self.virtual_force)  # fmt: skip
         cost = np.array([
             penalised_score(e, o, s, self._n_steps, self._cost_bound)
             for e, o, s in zip(pred.energy, pred.outcome, pred.steps, strict=True)
         ])  # fmt: skip
-        if self.margin > 0:
+        margin = self.settings.margin
+        if margin > 0:
             short = pred.outcome == 0
-            short &= pred.min_clearance < self.margin
-            shortfall = (self.margin - pred.min_clearance[short]) / self.margin
-            cost[short] *= 1.0 + shortfall
-        return cost
+            short &= pred.min_clearance < margin
+            cost[short] *= 1.0 + (margin - pred.min_clearance[short]) / margin
+        return cost.reshape(len(rests), m).mean(axis=1)
 
     def _search(self, state, interval: int, warm, budget: int):
         """``(rest, its cost, the cost of warm)``: the best rest found from ``warm`` with at
@@ -295,7 +368,7 @@ class MPCPolicy:
         space = SimpleNamespace(n_intervals=length, n_controllers=p)
         spent, kicked = 0, False
         while len(batch):
-            costs = self._costs(state, interval, batch)
+            costs = self.predicted_costs(state, interval, batch)
             if spent == 0:
                 warm_cost = float(costs[0])
             spent += len(batch)
@@ -317,18 +390,18 @@ class MPCPolicy:
         """Up to ``batch_size`` (and ``room``) unseen neighbours of ``current``, shuffled."""
         if space.n_intervals == 0:
             return np.zeros((0, 0), dtype=np.int64)
-        neighbours = self._moves._neighbours(space, current)
-        if len(neighbours) == 0:
-            return neighbours
-        fresh = np.array([row.tobytes() not in seen for row in neighbours])
-        neighbours = neighbours[fresh]
-        self.rng.shuffle(neighbours)
-        return neighbours[: min(self.batch_size, room)]
+        moves = neighbours(current, space.n_controllers, block=self.settings.block,
+                           shift=self.settings.shift)  # fmt: skip
+        if len(moves) == 0:
+            return moves
+        moves = moves[np.array([row.tobytes() not in seen for row in moves])]
+        self.rng.shuffle(moves)
+        return moves[: min(self.settings.batch_size, room)]
 
     def _kicked(self, best, seen, room: int) -> np.ndarray:
         """A copy of ``best`` with a run of ``kick`` genes redrawn (a few tries for an
         unseen one); empty if none is found."""
-        length = min(self.kick, len(best))
+        length = min(self.settings.kick, len(best))
         for _ in range(8):
             start = best.copy()
             first = int(self.rng.integers(0, len(best) - length + 1))
@@ -352,33 +425,18 @@ class MPC(Solver):
 
     name = "mpc"
 
-    def __init__(
-        self,
-        *,
-        replan_budget: int = 48,
-        first_budget: int = 2_000,
-        batch_size: int = 16,
-        margin: float = 0.0,
-        hysteresis: float = 0.0,
-        block: int = 2,
-        shift: int = 2,
-        kick: int = 3,
-    ):
-        self.settings = dict(
-            replan_budget=replan_budget, first_budget=first_budget, batch_size=batch_size,
-            margin=margin, hysteresis=hysteresis, block=block, shift=shift, kick=kick,
-        )  # fmt: skip
-        MPCPolicy(**self.settings)  # checks them
+    def __init__(self, settings: MPCSettings | None = None, **fields):
+        self.settings = MPCSettings.merged(settings, **fields)
 
     def default_budget(self, scenario) -> int:
         k = load_scenario(scenario).n_intervals
-        return self.settings["first_budget"] + k * self.settings["replan_budget"] + 2
+        return self.settings.first_budget + k * self.settings.replan_budget + 2
 
     def _search(self, problem: Problem) -> dict[str, Any]:
         k, p, budget = problem.n_intervals, problem.n_controllers, problem.budget
-        replan = self.settings["replan_budget"]
+        replan = self.settings.replan_budget
         # Two evaluations are kept for the first plan and the closed-loop sequence.
-        first = min(self.settings["first_budget"], budget - 2 - k * replan)
+        first = min(self.settings.first_budget, budget - 2 - k * replan)
         if first <= p:  # the first plan needs P constants and one more candidate
             replan = (budget - 3 - p) // k
             first = budget - 2 - k * replan
@@ -388,7 +446,9 @@ class MPC(Solver):
                 f"at least {3 + p + k * p} (P candidates per replanning, K = {k})"
             )
         policy = MPCPolicy(
-            **{**self.settings, "replan_budget": replan, "first_budget": first},
+            self.settings,
+            replan_budget=replan,
+            first_budget=first,
             seed=int(problem.rng.integers(2**62)),
             virtual_force=problem.virtual_force,
         )

@@ -36,7 +36,47 @@ from optimizers.base import BudgetExhausted, Problem, Solver
 from optimizers.registry import register_solver
 from ua_env.io.checks import check_int
 
-__all__ = ["RecedingHorizon"]
+__all__ = ["RecedingHorizon", "neighbours"]
+
+
+def neighbours(sequence, n_controllers: int, *, block: int = 1, shift: int = 3) -> np.ndarray:
+    """The local search's moves from ``sequence`` (K PSC indices): a (N, K) array of the
+    distinct neighbours, ``sequence`` itself left out (empty, shape (0, K), if K = 0).
+
+    Every block of 1 .. ``block`` consecutive intervals set to one of the
+    ``n_controllers`` PSCs (length 1: the single-gene changes), and every run of
+    1 .. ``shift`` consecutive genes moved one interval earlier (the gene just before the
+    run is deleted, the run's last gene repeated after it) or later (the run's first gene
+    repeated before it, the gene just after it deleted). Blocks let a PSC be held longer
+    or shorter, shifts move several switches in time at once: neither can be done by
+    single-gene changes without passing through worse sequences. Used by ``receding``'s
+    polish and by ``mpc``'s replanner (:mod:`optimizers.mpc`); the order is fixed (blocks
+    by length, start and PSC, then shifts), callers shuffle.
+
+    >>> neighbours([0, 1], 2, block=1, shift=0).tolist()
+    [[1, 1], [0, 0]]
+    """
+    current = np.asarray(sequence, dtype=np.int64)
+    k = current.shape[0]
+    found = {}
+    for length in range(1, block + 1):
+        for start in range(k - length + 1):
+            for gene in range(n_controllers):
+                neighbour = current.copy()
+                neighbour[start : start + length] = gene
+                found[neighbour.tobytes()] = neighbour
+    for length in range(1, shift + 1):
+        for start in range(k - length):
+            earlier = current.copy()  # genes start+1 .. start+length one interval earlier
+            earlier[start : start + length] = current[start + 1 : start + length + 1]
+            later = current.copy()  # genes start .. start+length-1 one interval later
+            later[start + 1 : start + length + 1] = current[start : start + length]
+            found[earlier.tobytes()] = earlier
+            found[later.tobytes()] = later
+    found.pop(current.tobytes(), None)
+    if not found:
+        return np.zeros((0, k), dtype=np.int64)
+    return np.array(list(found.values()))
 
 
 @register_solver
@@ -160,36 +200,6 @@ class RecedingHorizon(Solver):
             "polish_improvements": improvements,
         }
 
-    def _neighbours(self, problem: Problem, current: np.ndarray) -> np.ndarray:
-        """The local search's moves from ``current``, without ``current`` itself.
-
-        Every block of 1 .. ``block`` consecutive intervals set to one PSC (length 1: the
-        single-gene changes), and every run of 1 .. ``shift`` consecutive genes moved one
-        interval earlier (the gene just before the run is deleted, the run's last gene
-        repeated after it) or later (the run's first gene repeated before it, the gene just
-        after it deleted). Blocks let a PSC be held longer or shorter, shifts move several
-        switches in time at once: neither can be done by single-gene changes without
-        passing through worse sequences.
-        """
-        k = problem.n_intervals
-        neighbours = {}
-        for length in range(1, self.block + 1):
-            for start in range(k - length + 1):
-                for gene in range(problem.n_controllers):
-                    neighbour = current.copy()
-                    neighbour[start : start + length] = gene
-                    neighbours[neighbour.tobytes()] = neighbour
-        for length in range(1, self.shift + 1):
-            for start in range(k - length):
-                earlier = current.copy()  # genes start+1 .. start+length one interval earlier
-                earlier[start : start + length] = current[start + 1 : start + length + 1]
-                later = current.copy()  # genes start .. start+length-1 one interval later
-                later[start + 1 : start + length + 1] = current[start : start + length]
-                neighbours[earlier.tobytes()] = earlier
-                neighbours[later.tobytes()] = later
-        neighbours.pop(current.tobytes(), None)
-        return np.array(list(neighbours.values()))
-
     def _descend(self, problem: Problem, start: np.ndarray, score: float) -> int:
         """First-improvement local search from ``start`` (whose score is ``score``).
 
@@ -201,7 +211,7 @@ class RecedingHorizon(Solver):
         moves = 0
         current = start
         while True:
-            batch = self._neighbours(problem, current)
+            batch = neighbours(current, problem.n_controllers, block=self.block, shift=self.shift)
             problem.rng.shuffle(batch)
             size = len(batch) if self.batch_size is None else self.batch_size
             for first in range(0, len(batch), size):

@@ -13,18 +13,30 @@ import numpy as np
 import pytest
 
 from optimizers import get_solver
-from optimizers.mpc import MPCPolicy, predict_rests
+from optimizers.mpc import MPC, MPCPolicy, MPCSettings, predict_rests
+from optimizers.mpc_batch import MPCBatchPolicy
 from ua_env import (
     Outcome,
+    Uncertainty,
     UnderactuatedAvoidEnv,
     advance_states,
+    evaluate_robustness,
     load_scenario,
+    sample_models,
     simulate,
     simulate_batch,
 )
+from ua_env.physics.model_batch import take_rows
 
 PAPER = load_scenario("paper")
+OPTIMUM_SEQUENCE = [int(c) for c in "22212022101020120121"]  # the paper's certified optimum
 SMALL = dict(first_budget=60, replan_budget=10, batch_size=8)
+#: The physical plant with +-5 % model error and no sensor noise (so a hand-played closed
+#: loop sees the same states as evaluate_robustness's).
+UNCERTAIN = dataclasses.replace(
+    PAPER, plant="physical",
+    uncertainty=Uncertainty(masses=0.05, lengths=0.05, com=0.05, inertias=0.05),
+)  # fmt: skip
 
 
 def play_nominal(policy, scenario):
@@ -122,6 +134,8 @@ def test_physical_nominal_model_is_planned_on():
         (dict(hysteresis=1.0), "hysteresis"),
         (dict(replan_budget=0), "replan_budget"),
         (dict(first_budget=1.5), "first_budget"),
+        (dict(plants=-1), "plants"),
+        (dict(shift=-1), "shift"),
     ],
 )
 def test_bad_settings_are_refused(kwargs, message):
@@ -142,3 +156,63 @@ def test_bad_calls_are_refused():
         policy.reset(PAPER, initial=[0, 1])
     with pytest.raises(ValueError, match="budget of 7"):
         get_solver("mpc").solve(PAPER, budget=7)
+
+
+def test_policy_and_solver_share_one_settings_object():
+    assert MPCPolicy().settings == MPC().settings == MPCSettings()
+    tuned = MPCSettings(margin=0.01, plants=3)
+    assert MPCPolicy(tuned, hysteresis=0.1).settings == dataclasses.replace(tuned, hysteresis=0.1)
+    with pytest.raises(TypeError, match="unknown_field"):
+        MPCPolicy(unknown_field=1)
+
+
+def test_predicted_costs_are_the_mean_over_the_training_plants():
+    """With M training plants a rest's cost is the mean of its penalised scores on them,
+    as whole rollouts of simulate_batch give them (failures included)."""
+    policy = MPCPolicy(**SMALL, plants=3, plants_seed=7)
+    policy.reset(UNCERTAIN)
+    plants = sample_models(UNCERTAIN, 3, 7)  # no sensor noise to leave out
+    sequences = np.array([policy.first_plan, [2] * 20, [0] * 20, OPTIMUM_SEQUENCE])
+    whole = simulate_batch(take_rows(plants, np.tile(np.arange(3), 4)),
+                           np.repeat(sequences, 3, axis=0))  # fmt: skip
+    assert not whole.completed.all() and whole.completed.any()  # both kinds are checked
+    expected = whole.score.reshape(4, 3).mean(axis=1)
+    costs = policy.predicted_costs(UNCERTAIN.start, 0, sequences)
+    np.testing.assert_allclose(costs, expected, rtol=1e-12)
+
+
+def test_identical_training_plants_replan_as_the_nominal_model():
+    """Two training plants of a scenario without uncertainty are the nominal plant twice:
+    the robust replanner then makes the nominal one's decisions."""
+    nominal, _ = play_nominal(MPCPolicy(**SMALL, seed=2), PAPER)
+    robust, _ = play_nominal(MPCPolicy(**SMALL, seed=2, plants=2), PAPER)
+    assert np.array_equal(robust, nominal)
+
+
+def test_batch_policy_is_one_controller_per_draw():
+    """evaluate_robustness with MPCBatchPolicy equals playing MPCPolicy by hand on each
+    draw's plant, from a fresh reset each time."""
+    models = sample_models(UNCERTAIN, 3, 11)
+    policy = MPCPolicy(**SMALL, seed=4, margin=0.005)
+    batch = MPCBatchPolicy(UNCERTAIN, policy)
+    report = evaluate_robustness(UNCERTAIN, batch, models=models)
+    for b in range(3):
+        plant = take_rows(models, [b])
+        policy.reset(UNCERTAIN)
+        state = np.asarray(UNCERTAIN.start, dtype=np.float64)
+        energy, outcome = 0.0, Outcome.COMPLETED
+        for j in range(UNCERTAIN.n_intervals):
+            step = advance_states(plant, state[None, :], j, [policy(state, j)])
+            energy += float(step.energy[0])
+            state = step.state[0]
+            if not step.completed[0]:
+                outcome = int(step.outcome[0])
+                break
+        assert report.outcome[b] == outcome
+        assert report.energy[b] == energy
+        assert np.array_equal(batch.controllers[b].plan, policy.plan)
+    assert len(batch.replan_seconds) == sum(len(c.replan_seconds) for c in
+                                            batch.controllers.values())  # fmt: skip
+    # A second evaluation starts over at interval 0: the same figures.
+    again = evaluate_robustness(UNCERTAIN, batch, models=models)
+    np.testing.assert_array_equal(again.energy, report.energy)

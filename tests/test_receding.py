@@ -8,9 +8,8 @@ import pytest
 from helpers_solvers import paper_k6, paper_k6_enumerated
 
 from optimizers import get_solver
-from optimizers.base import Problem
 from optimizers.branch_and_bound import sequences_within
-from optimizers.receding import RecedingHorizon
+from optimizers.receding import RecedingHorizon, neighbours
 
 #: The best E of the paper's GA (population 100, 300 generations) over seeds 0-5.
 GA_BEST = {"paper": 6680334.13, "paper-k50": 4767480.95}
@@ -44,16 +43,15 @@ def test_bad_settings_are_refused(settings):
 
 
 def test_neighbourhood_holds_changes_blocks_and_shifts():
-    problem = Problem(paper_k6(), 10, True, np.random.default_rng(0), None)
-    current = np.array([0, 1, 2, 0, 1, 2])
-    moves = {tuple(row) for row in RecedingHorizon(block=2, shift=2)._neighbours(problem, current)}
+    current = np.array([0, 1, 2, 0, 1, 2])  # paper_k6: K = 6, P = 3
+    moves = {tuple(row) for row in neighbours(current, 3, block=2, shift=2)}
     assert (2, 1, 2, 0, 1, 2) in moves  # a single gene
     assert (0, 0, 0, 0, 1, 2) in moves  # a block of two
     assert (0, 2, 2, 0, 1, 2) in moves  # gene 2 one interval earlier
     assert (0, 0, 1, 0, 1, 2) in moves  # genes 0-1 one interval later
     assert (0, 2, 0, 0, 1, 2) in moves  # genes 2-3 one interval earlier
     assert tuple(current) not in moves
-    singles = {tuple(r) for r in RecedingHorizon(shift=0)._neighbours(problem, current)}
+    singles = {tuple(r) for r in neighbours(current, 3, block=1, shift=0)}
     assert len(singles) == 6 * 2
 
 

@@ -35,6 +35,7 @@ __all__ = [
     "row_model",
     "set_row",
     "stack_models",
+    "take_rows",
 ]
 
 #: Fields every row of a batch must share, with what they mean (for the error message).
@@ -170,6 +171,13 @@ def set_row(batch: ModelBatch, b: int, model: Model) -> None:
         else:
             target[b] = value
     batch.obstacle_count[b] = count
+
+
+def take_rows(batch: ModelBatch, rows) -> ModelBatch:
+    """A new ModelBatch of the given ``rows`` of ``batch`` (indices, repeats allowed, in
+    that order; contiguous copies)."""
+    rows = np.asarray(rows, dtype=np.int64)
+    return ModelBatch(*(np.ascontiguousarray(field[rows]) for field in batch))
 
 
 @allocating_kernel

@@ -12,7 +12,10 @@ observations the env would make from the measured (noisy) state, ``(B, 9 n + 1)`
 measured states themselves ``(B, 2 n)`` float64 ``[q, qdot]``, and the interval index; it
 returns one PSC index per row (integers). The plants then advance one interval each in one
 :func:`ua_env.advance_states` call. The measured state the policy sees is exactly the one
-the controller sees at that step (the same counter-based noise draw).
+the controller sees at that step (the same counter-based noise draw). A policy that keeps
+state per plant (a controller per draw, e.g. :class:`optimizers.mpc.MPCBatchPolicy`) sets
+the attribute ``wants_rows = True``; it is then also given ``rows=``, the (B,) indices of
+the draws passed (a draw whose rollout failed is not passed again).
 
 The statistics, over the n draws:
 
@@ -39,7 +42,7 @@ from ua_env.envs.observation import observation_bounds
 from ua_env.io.checks import check_int
 from ua_env.physics.integrator import clearance_at, observe_into, reported_clearance
 from ua_env.physics.model import compile_model, make_workspace
-from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model
+from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model, take_rows
 from ua_env.physics.outcome import Outcome, penalised_score
 from ua_env.physics.plant import standard_normal
 from ua_env.rollouts.batch import advance_states, simulate_batch
@@ -219,10 +222,6 @@ def _measured_states(batch: ModelBatch, rows: np.ndarray, states: np.ndarray, st
     return measured
 
 
-def _sub_batch(batch: ModelBatch, rows: np.ndarray) -> ModelBatch:
-    return ModelBatch(*(np.ascontiguousarray(field[rows]) for field in batch))
-
-
 def _closed_loop(scenario: Scenario, batch: ModelBatch, policy: Policy):
     """Run ``policy`` on every row of ``batch``: per-row outcome, energy, steps, clearance,
     final state, as :func:`simulate_batch` would give for the sequences it chose."""
@@ -248,13 +247,16 @@ def _closed_loop(scenario: Scenario, batch: ModelBatch, policy: Policy):
         for r in range(running.size):
             observe_into(nominal, ws, step * nominal.time_step, measured[r], obs)
             observations[r] = np.clip(obs.astype(np.float32), low, high)  # as the env does
-        pscs = np.asarray(policy(observations, measured, interval))
+        if getattr(policy, "wants_rows", False):
+            pscs = np.asarray(policy(observations, measured, interval, rows=running.copy()))
+        else:
+            pscs = np.asarray(policy(observations, measured, interval))
         if pscs.shape != (running.size,) or not np.issubdtype(pscs.dtype, np.integer):
             raise TypeError(
                 f"the policy must return {running.size} integer PSC indices, got "
                 f"{pscs.dtype} of shape {pscs.shape}"
             )
-        result = advance_states(_sub_batch(batch, running), states[running], interval, pscs)
+        result = advance_states(take_rows(batch, running), states[running], interval, pscs)
         states[running] = result.state
         energy[running] += result.energy
         steps[running] += result.steps
