@@ -2,7 +2,8 @@
 (docs/robustness.md, "Closed loop: mpc").
 
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 8]
-        [--margin 0.005] [--hysteresis 0.02] [--initial SEQ] [--open-loop SEQ ...]
+        [--estimation 0] [--margin 0.005] [--hysteresis 0.02] [--initial SEQ]
+        [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
 
 The draws are those of ``benchmarks/bench_robust.py``: its benchmark scenario (``paper``
@@ -71,6 +72,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--draws", type=int, default=HELDOUT_PLANTS, help="held-out draws")
     parser.add_argument("--plants", type=int, default=8, help="M training plants (0: nominal)")
     parser.add_argument("--plants-seed", type=int, default=0)
+    parser.add_argument("--estimation", type=float, default=0.0, help="MPCSettings.estimation")
     parser.add_argument("--margin", type=float, default=0.005, help="clearance margin [m]")
     parser.add_argument("--hysteresis", type=float, default=0.02)
     parser.add_argument("--replan-budget", type=int, default=48)
@@ -88,7 +90,7 @@ def main(argv: list[str] | None = None) -> None:
         settings = MPCSettings(
             replan_budget=args.replan_budget, first_budget=args.first_budget,
             margin=args.margin, hysteresis=args.hysteresis, plants=args.plants,
-            plants_seed=args.plants_seed,
+            plants_seed=args.plants_seed, estimation=args.estimation,
         )  # fmt: skip
     except (TypeError, ValueError) as error:
         parser.error(str(error))
@@ -119,8 +121,8 @@ def main(argv: list[str] | None = None) -> None:
     closed_seconds = time.perf_counter() - began
     times = np.asarray(batch_policy.replan_seconds)
     mpc_label = (
-        f"mpc closed loop, M = {args.plants}, margin {1e3 * args.margin:g} mm, "
-        f"hysteresis {args.hysteresis:g}"
+        f"mpc closed loop, M = {args.plants}, estimation {args.estimation:g}, margin "
+        f"{1e3 * args.margin:g} mm, hysteresis {args.hysteresis:g}"
     )
 
     # The best open-loop plan: of the robust ones (success >= 97 %), the lowest mean E.

@@ -33,10 +33,11 @@ that keeps the margin its energy. With ``plants`` = M > 0 the cost is the mean o
 costs over the M training plants (drawn once per scenario from its ``[uncertainty]``
 table, sensor noise left out; see :class:`MPCSettings`): the replanner then prefers rests
 that are cheap and safe on the arms the true one may be, the robust objective of
-:mod:`optimizers.robust` evaluated from the measured state. On the nominal model without noise the prediction is the
-motion itself (``advance_states`` plays a sequence bit for bit as ``simulate_batch`` does),
-and the shifted plan is always a candidate, so with ``margin = 0`` replanning never makes
-the closed-loop energy worse than the first plan's (``tests/test_mpc.py``).
+:mod:`optimizers.robust` evaluated from the measured state. On the nominal model without
+noise the prediction is the motion itself (``advance_states`` plays a sequence bit for bit
+as ``simulate_batch`` does), and the shifted plan is always a candidate, so with
+``margin = 0`` replanning never makes the closed-loop energy worse than the first plan's
+(``tests/test_mpc.py``).
 
 The **first plan** (at :meth:`MPCPolicy.reset`) is the same search from the scenario's start
 with the larger ``first_budget``, warm-started from ``initial`` if given, else from the best
@@ -44,12 +45,13 @@ constant sequence; it is computed once per scenario and reused by later resets.
 
 As a **solver** (``get_solver("mpc")``), MPC runs its closed loop on the nominal scenario
 (no model error, no noise) and returns the sequence it applied; every candidate scored
-counts as one evaluation (on M plants too, as with ``robust``). As a **policy**, ``policy.reset(scenario)`` then
-``policy(observation, interval) -> PSC index`` at each interval, where the observation is
-the measured state ``[q, qdot]`` (2n numbers) or the env's observation vector (9n + 1,
-from which q and qdot are read). :class:`optimizers.mpc_batch.MPCBatchPolicy` plays one
-controller per draw under :func:`ua_env.evaluate_robustness` (``benchmarks/bench_mpc.py``).
-Both take the settings of :class:`MPCSettings`.
+counts as one evaluation (on M plants too, as with ``robust``). As a **policy**,
+``policy.reset(scenario)`` then ``policy(observation, interval) -> PSC index`` at each
+interval, where the observation is the measured state ``[q, qdot]`` (2n numbers) or the
+env's observation vector (9n + 1, from which q and qdot are read).
+:class:`optimizers.mpc_batch.MPCBatchPolicy` plays one controller per draw under
+:func:`ua_env.evaluate_robustness` (``benchmarks/bench_mpc.py``). Both take the settings
+of :class:`MPCSettings`.
 """
 
 from __future__ import annotations
@@ -141,6 +143,14 @@ class MPCSettings:
             the mean of its costs on the M plants (the robust objective of
             :mod:`optimizers.robust`, from the measured state).
         plants_seed: the seed of those draws.
+        estimation: with training plants, weigh them by how well each predicted the
+            measured motion so far (0: equal weights, the default). After each interval
+            the state each plant predicts from the previous measured state under the PSC
+            applied is compared with the new measured state; a plant's log-weight gains
+            ``-estimation * sum(r**2) / 2``, r the residuals in units of the scenario's
+            sensor noise (at least 1e-4 rad and 1e-3 rad/s); the cost is then the
+            weighted mean. 1 is the Gaussian likelihood of the measurement noise alone;
+            smaller values temper it (no training plant is the true arm).
     """
 
     replan_budget: int = 48
@@ -153,6 +163,7 @@ class MPCSettings:
     kick: int = 3
     plants: int = 0
     plants_seed: int = 0
+    estimation: float = 0.0
 
     def __post_init__(self) -> None:
         for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
@@ -172,6 +183,13 @@ class MPCSettings:
             or not (0 <= hysteresis < 1)
         ):
             raise ValueError(f"hysteresis must be a number in [0, 1), got {hysteresis!r}")
+        estimation = self.estimation
+        if (
+            isinstance(estimation, bool)
+            or not isinstance(estimation, int | float)
+            or not (math.isfinite(estimation) and estimation >= 0)
+        ):
+            raise ValueError(f"estimation must be a finite number >= 0, got {estimation!r}")
 
     @classmethod
     def merged(cls, settings: MPCSettings | None = None, **fields) -> MPCSettings:
@@ -222,6 +240,7 @@ class MPCPolicy:
         self._n_steps = scenario.n_steps
         self._cost_bound = model_for(scenario)[1].step_cost_bound
         self.plants = self._training_plants(scenario)
+        self._start_estimation()  # the first plan is made on equal weights
         self.rng = np.random.default_rng(self.seed)
         self.replan_seconds: list[float] = []
         key = (scenario, None if initial is None else tuple(int(g) for g in initial))
@@ -263,6 +282,7 @@ class MPCPolicy:
         if not 0 <= interval < k:
             raise ValueError(f"interval {interval} is outside 0 .. {k - 1} (K = {k})")
         state = self.measured_state(observation)
+        self._update_weights(state, interval)
         began = time.perf_counter()
         rest, cost, kept_cost = self._search(
             state, interval, self.plan[interval:], self.settings.replan_budget
@@ -271,6 +291,7 @@ class MPCPolicy:
         if cost < kept_cost * (1.0 - self.settings.hysteresis):
             self.plan[interval:] = rest
         self.replan_seconds.append(time.perf_counter() - began)
+        self._last = (state, interval, int(self.plan[interval]))
         return int(self.plan[interval])
 
     def fork(self) -> MPCPolicy:
@@ -283,6 +304,7 @@ class MPCPolicy:
         twin.plan = self.first_plan.copy()
         twin.rng = np.random.default_rng([self.seed, 1])
         twin.replan_seconds = []
+        twin._start_estimation()
         return twin
 
     @property
@@ -347,7 +369,37 @@ class MPCPolicy:
             short = pred.outcome == 0
             short &= pred.min_clearance < margin
             cost[short] *= 1.0 + (margin - pred.min_clearance[short]) / margin
-        return cost.reshape(len(rests), m).mean(axis=1)
+        if self.plants is None:
+            return cost
+        return cost.reshape(len(rests), m) @ self.plant_weights
+
+    def _start_estimation(self) -> None:
+        """Equal weights on the training plants, no motion seen yet."""
+        m = 1 if self.plants is None else batch_rows(self.plants)
+        self._log_weights = np.zeros(m)
+        self.plant_weights = np.full(m, 1.0 / m)
+        self._last: tuple[np.ndarray, int, int] | None = None
+
+    def _update_weights(self, state: np.ndarray, interval: int) -> None:
+        """Weigh the training plants by the motion measured since the last interval."""
+        last, rate = self._last, self.settings.estimation
+        if self.plants is None or rate == 0 or last is None or last[1] != interval - 1:
+            return
+        m, n = batch_rows(self.plants), self.scenario.n_joints
+        u = self.scenario.uncertainty
+        sigma = np.concatenate(
+            [np.full(n, max(u.q_noise, 1e-4)), np.full(n, max(u.qd_noise, 1e-3))]
+        )
+        step = advance_states(self.plants, np.repeat(last[0][None, :], m, axis=0), last[1],
+                              last[2], virtual_force=self.virtual_force)  # fmt: skip
+        residual = (state[None, :] - step.state) / sigma
+        # A plant on which the last interval failed cannot be the arm that completed it.
+        log_likelihood = np.where(step.completed, -0.5 * np.sum(residual**2, axis=1), -np.inf)
+        self._log_weights += rate * log_likelihood
+        if not np.isfinite(self._log_weights).any():
+            self._log_weights[:] = 0.0  # no plant explains the motion: back to the prior
+        w = np.exp(self._log_weights - np.max(self._log_weights))
+        self.plant_weights = w / w.sum()
 
     def _search(self, state, interval: int, warm, budget: int):
         """``(rest, its cost, the cost of warm)``: the best rest found from ``warm`` with at

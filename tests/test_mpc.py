@@ -136,6 +136,7 @@ def test_physical_nominal_model_is_planned_on():
         (dict(first_budget=1.5), "first_budget"),
         (dict(plants=-1), "plants"),
         (dict(shift=-1), "shift"),
+        (dict(estimation=-1.0), "estimation"),
     ],
 )
 def test_bad_settings_are_refused(kwargs, message):
@@ -216,3 +217,26 @@ def test_batch_policy_is_one_controller_per_draw():
     # A second evaluation starts over at interval 0: the same figures.
     again = evaluate_robustness(UNCERTAIN, batch, models=models)
     np.testing.assert_array_equal(again.energy, report.energy)
+
+
+def test_estimation_finds_the_training_plant_that_is_the_arm():
+    """Played on training plant 1 itself (no noise), plant 1 predicts every measured
+    state exactly: its weight is the largest and soon nearly all; without estimation the
+    weights stay equal."""
+    plants = sample_models(UNCERTAIN, 3, 5)
+    arm = take_rows(plants, [1])
+    for estimation, expected in [(1.0, None), (0.0, np.full(3, 1 / 3))]:
+        policy = MPCPolicy(**SMALL, plants=3, plants_seed=5, estimation=estimation)
+        policy.reset(UNCERTAIN)
+        state = np.asarray(UNCERTAIN.start, dtype=np.float64)
+        for j in range(6):
+            step = advance_states(arm, state[None, :], j, [policy(state, j)])
+            assert step.completed[0]
+            state = step.state[0]
+        if expected is None:
+            assert int(np.argmax(policy.plant_weights)) == 1
+            assert policy.plant_weights[1] > 0.99
+        else:
+            np.testing.assert_array_equal(policy.plant_weights, expected)
+        # A fork starts with equal weights again.
+        np.testing.assert_array_equal(policy.fork().plant_weights, np.full(3, 1 / 3))
