@@ -1,8 +1,8 @@
 """MPC against the robust open-loop plans on the held-out plants of bench_robust.py
 (docs/robustness.md, "Closed loop: mpc").
 
-    PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 8]
-        [--estimation 0] [--margin 0.005] [--hysteresis 0.02] [--initial SEQ]
+    PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 0]
+        [--estimation 0] [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
 
@@ -70,10 +70,10 @@ def row(label: str, report: ua_env.RobustnessReport) -> str:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--draws", type=int, default=HELDOUT_PLANTS, help="held-out draws")
-    parser.add_argument("--plants", type=int, default=8, help="M training plants (0: nominal)")
+    parser.add_argument("--plants", type=int, default=0, help="M training plants (0: nominal)")
     parser.add_argument("--plants-seed", type=int, default=0)
     parser.add_argument("--estimation", type=float, default=0.0, help="MPCSettings.estimation")
-    parser.add_argument("--margin", type=float, default=0.005, help="clearance margin [m]")
+    parser.add_argument("--margin", type=float, default=0.015, help="clearance margin [m]")
     parser.add_argument("--hysteresis", type=float, default=0.02)
     parser.add_argument("--replan-budget", type=int, default=48)
     parser.add_argument("--first-budget", type=int, default=2_000)
