@@ -348,7 +348,8 @@ class MPCPolicy:
     def predicted_costs(self, state, interval: int, rests) -> np.ndarray:
         """The cost of each candidate rest (B, K - interval) from the measured ``state``
         at ``interval`` (see the module docstring): on the nominal model, or the mean over
-        the training plants. Counts them as evaluations."""
+        the training plants (weighted by ``plant_weights``, equal unless ``estimation``).
+        Counts them as evaluations."""
         if self.scenario is None:
             raise RuntimeError("call reset(scenario) before predicted_costs()")
         rests = np.asarray(rests, dtype=np.int64)
