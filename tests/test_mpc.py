@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from optimizers import get_solver
-from optimizers.mpc import MPC, MPCPolicy, MPCSettings, predict_rests
+from optimizers.mpc import MPC, MPCPolicy, MPCSettings
 from optimizers.mpc_batch import MPCBatchPolicy
+from optimizers.mpc_prediction import predict_rests
 from ua_env import (
     Outcome,
     Uncertainty,
