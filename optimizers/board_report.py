@@ -46,11 +46,14 @@ def write_board_report(
     meta: Mapping[str, Any],
     reps: int = rliable_stats.DEFAULT_REPS,
     seed: int = rliable_stats.DEFAULT_SEED,
+    robust: Mapping[str, Any] | None = None,
 ) -> tuple[dict[str, Any], str]:
     """Write the figures and ``leaderboard.html`` in ``out``; return (JSON part, Markdown).
 
     ``rows`` are the suite's rows (``labels[i]`` the leaderboard entry of ``rows[i]``) and
-    ``suite`` the :class:`~optimizers.suite.Suite` they belong to.
+    ``suite`` the :class:`~optimizers.suite.Suite` they belong to. ``robust``: the
+    robustness track's summary and figure file name in ``out``
+    (:mod:`optimizers.leaderboard.robust_report`), shown on the page.
     """
     stored = {e.id: e.best_known_energy for e in suite.entries}
     best_known = rliable_stats.best_known_energies(rows, suite.ids(), stored)
@@ -96,5 +99,14 @@ def write_board_report(
         motions = web_report.motion_pictures(rows, {e.id: e.scenario for e in suite.entries})
     web_report.write_report(out / web_report.REPORT_FILE, meta=meta, ranking=ranking,
                             aggregates=aggregates, stats=stats, figures=figures,
-                            motions=motions)  # fmt: skip
+                            motions=motions, robust=_robust_part(robust, out))  # fmt: skip
     return {"best_known_energy": best_known, "rliable": stats, "anytime": curves}, section
+
+
+def _robust_part(robust: Mapping[str, Any] | None, out: Path) -> dict[str, Any] | None:
+    """The web report's robustness section: the summary and the figure's PNG bytes."""
+    if robust is None:
+        return None
+    figure = robust.get("figure")
+    png = (out / figure).read_bytes() if figure else None
+    return {"summary": robust["summary"], "png": png, "figure": figure}

@@ -12,8 +12,10 @@ instead of by its one nominal rollout:
 * ``clearance_margin`` [m] (default 0): a completed rollout whose min clearance d is below
   the margin pays ``N C (margin - d) / margin`` on top of its energy (C the step-cost
   bound of :mod:`ua_env.physics.outcome`): a graze costs up to what a failure does;
-* ``plant`` (``"physical"``, the default, or ``None`` to keep the scenario's): the plant
-  the sampled arms run;
+* ``plant`` (``"physical"``, the default, ``"paper"``, or ``None`` to keep the scenario's):
+  the plant the sampled arms run; on the paper plant a draw is the scenario with the
+  draw's arm on the paper's model (:func:`ua_env.rollouts.sampling.sample_paper_models`:
+  parameter error only, no friction or noise);
 * ``uncertainty`` (a table or :class:`~ua_env.Uncertainty`; default the scenario's): the
   ranges to draw from.
 
@@ -37,7 +39,7 @@ from ua_env.physics.model_batch import ModelBatch, batch_rows
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.rollouts.robustness import cvar
-from ua_env.rollouts.sampling import sample_models
+from ua_env.rollouts.sampling import sample_models, sample_paper_models
 from ua_env.scenarios.scenario import Scenario
 from ua_env.scenarios.uncertainty import Uncertainty
 
@@ -95,7 +97,8 @@ class RobustObjective:
         """The objective of one run: its M training plants drawn from ``seed``."""
         if self.plant is not None and scenario.plant != self.plant:
             scenario = dataclasses.replace(scenario, plant=self.plant)
-        models = sample_models(scenario, self.models, seed, uncertainty=self.uncertainty)
+        draw = sample_paper_models if scenario.plant == "paper" else sample_models
+        models = draw(scenario, self.models, seed, uncertainty=self.uncertainty)
         return BoundObjective(self, models, bool(virtual_force))
 
 

@@ -46,6 +46,7 @@ from ua_env.io.atomic import atomic_write_text
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, random_layout, seeded_layout
 from ua_env.scenarios.scenario import Scenario, ScenarioError, load_scenario
+from ua_env.scenarios.uncertainty import Uncertainty
 
 __all__ = [
     "DEFAULT_SUITE",
@@ -54,6 +55,7 @@ __all__ = [
     "LowerBound",
     "ObstacleFree",
     "RandomSearchCheck",
+    "RobustSpec",
     "Suite",
     "SuiteEntry",
     "build_heldout_suite",
@@ -133,12 +135,32 @@ class RandomSearchCheck:
         return min(self.scores) / best_known_energy - 1.0
 
 
+@dataclass(frozen=True)
+class RobustSpec:
+    """An entry of a robustness suite (``ua-robust-v1``, :mod:`optimizers.suite_robust`):
+    plans are judged on true plants drawn with ``uncertainty`` (an ``[uncertainty]`` table,
+    :class:`ua_env.Uncertainty`) around the entry's nominal scenario; ``level`` is the
+    relative parameter range of that table, the x axis of the track's figure."""
+
+    level: float
+    uncertainty: dict
+
+    def __post_init__(self) -> None:
+        level = self.level
+        if isinstance(level, bool) or not isinstance(level, int | float) or not 0 <= level < 1:
+            raise ScenarioError(f"level must be a number in [0, 1), got {level!r}")
+        if not isinstance(self.uncertainty, dict):
+            raise ScenarioError(f"uncertainty must be a table, got {self.uncertainty!r}")
+        Uncertainty.from_dict(self.uncertainty)  # a bad table is an error naming the field
+
+
 #: The optional record tables of a suite entry: TOML key -> record class.
 RECORDS = {
     "best_known": BestKnown,
     "lower_bound": LowerBound,
     "obstacle_free": ObstacleFree,
     "random_search": RandomSearchCheck,
+    "robustness": RobustSpec,
 }
 
 
@@ -163,7 +185,10 @@ def _record_from_dict(cls, data: Any, source: str):
         or not math.isfinite(energy) or not energy > 0
     ):  # fmt: skip
         raise ScenarioError(f"{source}.energy must be a positive number, got {energy!r}")
-    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+    try:
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+    except ScenarioError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
 
 
 # --- The suite -------------------------------------------------------------------------
@@ -185,6 +210,7 @@ class SuiteEntry:
     lower_bound: LowerBound | None = None
     obstacle_free: ObstacleFree | None = None
     random_search: RandomSearchCheck | None = None
+    robustness: RobustSpec | None = None
 
     @property
     def best_known_energy(self) -> float | None:

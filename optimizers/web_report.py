@@ -9,9 +9,13 @@ this order:
 2. the overall ranking;
 3. the suite statistics of :mod:`optimizers.rliable_stats` (table and figures);
 4. the anytime curves of :mod:`optimizers.anytime` (figures);
-5. per scenario: its table of aggregates (the columns of ``leaderboard.md``) and a motion
-   diagram of the best sequence found there (:func:`ua_env.viz.plotting.plot_motion_diagram`
-   of its replay with :func:`ua_env.simulate`).
+5. on a robustness suite (``ua-robust-v1``): the robustness track, the success rate per
+   solver, plant and uncertainty level with its figure
+   (:mod:`optimizers.leaderboard.robust_report`);
+6. per scenario: its table of aggregates (the columns of ``leaderboard.md``, the robust
+   success, E and CVaR-90 on a robustness suite) and a motion diagram of the best sequence
+   found there (:func:`ua_env.viz.plotting.plot_motion_diagram` of its replay with
+   :func:`ua_env.simulate`).
 
 Every table is sortable: a click on a column header sorts the rows by that column
 (numbers as numbers, a dash last), a second click reverses the order; the header carries
@@ -135,7 +139,36 @@ def _stats_table(stats: Mapping[str, Any]) -> str:
     return _table("rliable", ["solver", *stats["metrics"]], rows)
 
 
+def _robust_cells(a: Mapping[str, Any]) -> list[str]:
+    if "robust_trials" not in a:
+        return [_number_cell(None, "")] * 3
+    rate = a["robust_success_rate"] * 100
+    success = _number_cell(rate, ".0f").replace(
+        "</td>", f" ({100 * a['robust_success_low']:.0f} .. {100 * a['robust_success_high']:.0f})"
+        "</td>"
+    )
+    return [success, _number_cell(a["robust_energy_mean"], ".6g"),
+            _number_cell(a["robust_cvar"], ".4g")]  # fmt: skip
+
+
+def _robust_table(summary: Sequence[Mapping[str, Any]]) -> str:
+    rows = []
+    for s in summary:
+        success = _number_cell(100 * s["success_rate"], ".1f").replace(
+            "</td>", f" ({100 * s['success_low']:.1f} .. {100 * s['success_high']:.1f})</td>"
+        )
+        rows.append([f"<td>{_esc(s['solver'])}</td>", f"<td>{_esc(s['plant'])}</td>",
+                     _number_cell(100 * s["level"], "g"), _number_cell(s["scenarios"], "d"),
+                     _number_cell(s["trials"], "d"), success,
+                     _number_cell(s["energy_mean"], ".6g"),
+                     _number_cell(s["cvar_mean"], ".4g")])  # fmt: skip
+    header = ["solver", "plant", "level [%]", "scenarios", "rollouts",
+              "success [%] (95% CI)", "E", "CVaR-90"]  # fmt: skip
+    return _table("robust", header, rows)
+
+
 def _scenario_table(scenario_id: str, aggregates: Sequence[Mapping[str, Any]]) -> str:
+    robust = any("robust_trials" in a for a in aggregates)
     rows = []
     for a in aggregates:
         score = _number_cell(a["score_mean"], ".6g")
@@ -150,12 +183,15 @@ def _scenario_table(scenario_id: str, aggregates: Sequence[Mapping[str, Any]]) -
                 _number_cell(a["success_rate"] * 100, ".0f"),
                 _number_cell(a["final_error_mean"], ".4f"),
                 _number_cell(a["min_clearance"], ".4f"),
+                *(_robust_cells(a) if robust else []),
                 _number_cell(a["evaluations_mean"], ".0f"),
                 _number_cell(a["wall_time_mean"], ".2f"),
             ]
         )
     header = ["#", "solver", "score (mean ± 95% CI)", "E", "success [%]",
-              "final error [rad]", "min clearance [m]", "evaluations", "wall time [s]"]  # fmt: skip
+              "final error [rad]", "min clearance [m]",
+              *(["robust success [%] (95% CI)", "robust E", "CVaR-90"] if robust else []),
+              "evaluations", "wall time [s]"]  # fmt: skip
     return _table(f"scenario-{scenario_id}", header, rows)
 
 
@@ -167,12 +203,14 @@ def render_html(
     stats: Mapping[str, Any] | None,
     figures: Mapping[str, tuple[bytes, str]],
     motions: Mapping[str, tuple[bytes, str]],
+    robust: Mapping[str, Any] | None = None,
 ) -> str:
     """The page as a string.
 
     ``figures`` maps a name (``intervals``, ``profiles``, ``improvement``, ``evaluations``,
     ``seconds``) to (PNG bytes, caption); absent names are left out. ``motions`` maps a
-    scenario id to (PNG bytes, caption) of its best sequence's motion diagram.
+    scenario id to (PNG bytes, caption) of its best sequence's motion diagram. ``robust``:
+    the robustness track, ``{"summary": [...], "png": bytes or None, "figure": name}``.
     """
     suite = meta["suite"]
     title = f"Leaderboard: {suite['name']} (version {suite['version']})"
@@ -207,6 +245,19 @@ def render_html(
     if curves:
         parts.append("<h2 id='anytime-section'>Anytime curves</h2>")
         parts += [_image(figures[k][0], f"anytime {k}", figures[k][1]) for k in curves]
+    if robust is not None:
+        parts += [
+            "<h2 id='robust-section'>Robustness track</h2>",
+            "<p>Each plan played on held-out true plants of its entry, pooled over the "
+            "scenarios of each plant and uncertainty level: success with its 95 % Wilson "
+            "interval, mean E of the completed rollouts, mean CVaR-90 of the penalised "
+            "score.</p>",
+            _robust_table(robust["summary"]),
+        ]
+        if robust.get("png"):
+            parts.append(_image(robust["png"], "success against uncertainty",
+                                f"{robust['figure']}: success rate against the uncertainty "
+                                "level, one line per solver and plant."))  # fmt: skip
     parts.append("<h2 id='scenarios-section'>Scenarios</h2>")
     for scenario_id in scenarios:
         here = [a for a in aggregates if a["scenario"] == scenario_id]

@@ -44,6 +44,8 @@ Options (run mode):
 ``--out``             output folder (default ``leaderboard/``)
 ``--export-ompl-db``  also write the suite's runs to this SQLite file in the schema of
                       OMPL's benchmark database (:mod:`optimizers.ompl_db`)
+``--heldout-models``  held-out true plants each plan is judged on, on a robustness
+                      suite such as ``ua-robust-v1`` (default 100, at most 1000)
 ``--stats-reps``      bootstrap replications of the suite statistics (default 2000)
 ``--quiet``           no progress lines on stderr
 ===================== ===========================================================
@@ -80,6 +82,15 @@ Files in ``--out``:
   ``leaderboard-improvement.png``), the anytime curves of :mod:`optimizers.anytime` (key
   ``anytime``, ``anytime-evaluations.png``, ``anytime-time.png``) and ``leaderboard.html``,
   all of it on one self-contained page (:mod:`optimizers.web_report`).
+
+The robustness track (``--suite ua-robust-v1``, :mod:`optimizers.suite_robust`): each job's
+plan is also played on ``--heldout-models`` held-out true plants of its entry
+(:func:`ua_env.evaluate_robustness`) and its row gains ``robust`` (successes, the Wilson
+interval, E mean, CVaR-90 of the penalised score); the tables gain the columns "robust
+success (95 % CI)", "robust E" and "CVaR-90", and ``leaderboard-robust.png`` plots the
+success rate against the uncertainty level, one line per solver and plant. A solver's
+``--solver-settings`` may hold ``"robust": {...}``, the options of its robust objective
+(:mod:`optimizers.robust`), which then trains on the entry's plant and uncertainty.
 
 The tables show every row of ``results.jsonl`` that belongs to the suite (name, version and
 scenario contents), so runs of other solvers into the same folder add up. If one solver

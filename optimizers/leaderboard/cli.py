@@ -25,8 +25,10 @@ from optimizers.leaderboard.submission import (
 )
 from optimizers.registry import available_solvers, get_solver
 from optimizers.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
+from optimizers.robust import RobustObjective
 from optimizers.run_options import write_errors_exit_2
 from optimizers.suite import DEFAULT_SUITE, Suite, load_suite
+from optimizers.suite_robust import DEFAULT_HELDOUT_MODELS, is_robust
 from ua_env.io.outdir import (
     OutputError,
     check_writable_file,
@@ -35,10 +37,12 @@ from ua_env.io.outdir import (
     remove_stale_temps,
 )
 from ua_env.io.text_input import parse_json
+from ua_env.rollouts.sampling import HELDOUT_SIZE
 from ua_env.scenarios.scenario import ScenarioError
 
 #: The files of --out (the names of the temporary files a killed write can leave).
-TABLES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json", "leaderboard.png")
+TABLES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json", "leaderboard.png",
+          "leaderboard-robust.png")  # fmt: skip
 
 DEFAULT_BUDGET = 5_000
 DEFAULT_SEEDS = 5
@@ -149,6 +153,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="also write the runs as an OMPL benchmark database (SQLite)",
     )
     parser.add_argument(
+        "--heldout-models",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help=f"held-out plants per plan on a robustness suite (default {DEFAULT_HELDOUT_MODELS}, "
+        f"at most {HELDOUT_SIZE})",
+    )
+    parser.add_argument(
         "--stats-reps",
         type=positive_int,
         default=DEFAULT_STATS_REPS,
@@ -168,6 +180,7 @@ _RUN_OPTIONS = (
     "backend",
     "address",
     "workers",
+    "heldout_models",
 )
 
 
@@ -204,6 +217,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             )
         suite = suite.select(args.scenarios)
     args.suite_obj = suite
+    if is_robust(suite):
+        args.heldout_models = args.heldout_models or DEFAULT_HELDOUT_MODELS
+        if args.heldout_models > HELDOUT_SIZE:
+            parser.error(
+                f"--heldout-models: at most {HELDOUT_SIZE} (the held-out set), "
+                f"got {args.heldout_models}"
+            )
+    elif args.heldout_models is not None:
+        parser.error(f"--heldout-models needs a robustness suite; {suite.name!r} is not one")
     registered = available_solvers()
     if args.solvers is None:
         args.solvers = [s for s in registered if s not in EXCLUDED_BY_DEFAULT]
@@ -244,9 +266,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.trust_pickle and "ppo" in args.settings:
         args.settings["ppo"]["trust_pickle"] = True
     for name in args.solvers:
+        constructor = dict(args.settings[name])
+        robust = constructor.pop("robust", None)
         try:  # build each solver once here: bad settings fail now, not in every job
-            get_solver(name, **args.settings[name])
-        except (TypeError, ValueError) as exc:
+            get_solver(name, **constructor)
+            if robust is not None:
+                RobustObjective.parse(robust)
+        except (TypeError, ValueError, ScenarioError) as exc:
             parser.error(f"--solver-settings: {name}: {exc}")
     return args
 
@@ -371,6 +397,8 @@ def _run(args: argparse.Namespace) -> int:
             settings=args.settings[name],
             suite=suite.name,
             suite_version=suite.version,
+            robustness=entry.robustness,
+            heldout_models=args.heldout_models if entry.robustness is not None else None,
         )
         for name in args.solvers
         for entry in suite.entries

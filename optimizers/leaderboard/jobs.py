@@ -14,13 +14,15 @@ import numpy as np
 
 from optimizers.anytime import improvements
 from optimizers.registry import get_solver
-from optimizers.suite import DEFAULT_SUITE
+from optimizers.suite import DEFAULT_SUITE, RobustSpec
+from optimizers.suite_robust import evaluate_plan, robust_objective_defaults
 from ua_env.rollouts.simulate import SimulationResult, simulate
 from ua_env.scenarios.scenario import Scenario
 
 #: (kind, solver, scenario id, scenario digest, seed, budget, suite, suite version,
-#: settings as canonical JSON): what makes two rows the same job.
-JobKey = tuple[str, str, str, str, Any, Any, str, int, str]
+#: settings as canonical JSON, held-out plants of a robustness suite or None): what makes
+#: two rows the same job.
+JobKey = tuple[str, str, str, str, Any, Any, str, int, str, Any]
 KEY_FIELDS = (
     "kind",
     "solver",
@@ -32,6 +34,8 @@ KEY_FIELDS = (
     "suite_version",
     "settings",
 )
+#: The key's last field, absent from the rows of suites without a robustness track.
+HELDOUT_FIELD = "heldout_models"
 
 
 def canonical_json(value: Any) -> str:
@@ -58,7 +62,11 @@ class Job:
     """One solver on one scenario of the suite with one seed and budget.
 
     ``scenario`` travels with the job (it pickles), so a worker, possibly on another
-    machine of a Ray cluster, needs no suite file.
+    machine of a Ray cluster, needs no suite file. On a robustness suite ``robustness`` is
+    the entry's record and ``heldout_models`` how many held-out plants the plan is judged
+    on (:mod:`optimizers.suite_robust`); ``settings`` may then hold, besides the solver's
+    constructor arguments, ``robust``: the options of its robust objective
+    (:mod:`optimizers.robust`; by default it trains on the entry's plant and uncertainty).
     """
 
     solver: str
@@ -69,6 +77,8 @@ class Job:
     settings: Mapping[str, Any] = field(default_factory=dict)
     suite: str = DEFAULT_SUITE
     suite_version: int = 1
+    robustness: RobustSpec | None = None
+    heldout_models: int | None = None
 
     @property
     def key(self) -> JobKey:
@@ -82,6 +92,7 @@ class Job:
             self.suite,
             self.suite_version,
             canonical_json(dict(self.settings)),
+            self.heldout_models,
         )
 
     def label(self) -> str:
@@ -109,10 +120,17 @@ def run_job(job: Job) -> dict[str, Any]:
     time in seconds and its ``history``: ``[[evaluations, best score, seconds], ...]``,
     the entries where the best improved and the last one (the anytime curves of
     :mod:`optimizers.anytime` are drawn from it; rows written before it existed have none).
+    On a robustness suite the row also holds ``heldout_models`` and ``robust``, the plan's
+    figures on the held-out plants (:func:`optimizers.suite_robust.evaluate_plan`).
     """
-    solver = get_solver(job.solver, **dict(job.settings))
-    result = solver.solve(job.scenario, budget=job.budget, seed=job.seed)
-    return {
+    settings = dict(job.settings)
+    robust = settings.pop("robust", None)
+    if robust is not None and job.robustness is not None:
+        robust = {**robust_objective_defaults(job.scenario, job.robustness), **robust}
+    solver = get_solver(job.solver, **settings)
+    extra = {} if robust is None else {"robust": robust}
+    result = solver.solve(job.scenario, budget=job.budget, seed=job.seed, **extra)
+    row = {
         "kind": "run",
         "suite": job.suite,
         "suite_version": job.suite_version,
@@ -128,6 +146,12 @@ def run_job(job: Job) -> dict[str, Any]:
         "wall_time": float(result.wall_time),
         "history": improvements(result.timed_history()),
     }
+    if job.robustness is not None:
+        row[HELDOUT_FIELD] = job.heldout_models
+        row["robust"] = evaluate_plan(
+            job.scenario, job.robustness, result.sequence, job.heldout_models
+        )
+    return row
 
 
 _warmed_up = False

@@ -9,7 +9,16 @@ from typing import TYPE_CHECKING, Any
 
 from optimizers.board_report import write_board_report
 from optimizers.leaderboard.jobs import canonical_json
-from optimizers.leaderboard.stats import _entry_labels, aggregate, rank, suite_rows
+from optimizers.leaderboard.robust_report import FIGURE as ROBUST_FIGURE
+from optimizers.leaderboard.robust_report import is_robust_board, robust_markdown, robust_summary
+from optimizers.leaderboard.robust_report import write_figure as write_robust_figure
+from optimizers.leaderboard.stats import (
+    ROBUST_KEYS,
+    _entry_labels,
+    aggregate,
+    rank,
+    suite_rows,
+)
 from optimizers.ompl_db import export_ompl_db
 from optimizers.results import package_versions, write_csv, write_json
 from optimizers.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
@@ -105,17 +114,27 @@ def render_markdown(
         "distance) count completed runs only (— if none completed). Success: completed "
         "runs / runs.",
     ]
+    robust = is_robust_board(aggregates)
     header = (
         "| # | solver | seeds | score (mean ± 95% CI) | E | success | final error [rad] "
-        "| min clearance [m] | evaluations | wall time [s] |"
+        "| min clearance [m] |"
+        + (ROBUST_HEADER if robust else "")
+        + " evaluations | wall time [s] |"
     )
+    if robust:
+        lines.append(
+            "Robust success: completed rollouts of the seeds' plans on the held-out true "
+            "plants, with the 95 % Wilson interval; robust E: their mean E; CVaR-90: the "
+            "mean over the seeds of each plan's CVaR-90 of the penalised score."
+        )
     for scenario_id in ranked:
         lines += [
             "",
             f"### {scenario_id}",
             "",
             header,
-            "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|",
+            "|---:|---|---|---:|---:|---:|---:|---:|" + ("---:|" * 3 if robust else "")
+            + "---:|---:|",
         ]
         for a in (a for a in aggregates if a["scenario"] == scenario_id):
             seeds = a["seeds"] if isinstance(a["seeds"], str) else _seed_text(a["seeds"])
@@ -127,14 +146,28 @@ def render_markdown(
                 f"| {_num(a['rank'], 'g')} | {_cell(a['solver'])} | {seeds} | {score} | "
                 f"{_num(a['energy_mean'])} | {a['success_rate']:.0%} | "
                 f"{_num(a['final_error_mean'], '.4f')} | {_num(a['min_clearance'], '.4f')} | "
-                f"{evaluations} | {_num(a['wall_time_mean'], '.2f')} |"
+                + (_robust_cells(a) if robust else "")
+                + f"{evaluations} | {_num(a['wall_time_mean'], '.2f')} |"
             )
     versions = meta["versions"]
     lines += ["", "## Versions", "", ", ".join(f"{k} {v}" for k, v in versions.items()), ""]
     return "\n".join(lines)
 
 
+ROBUST_HEADER = " robust success (95% CI) | robust E | CVaR-90 |"
+
+
+def _robust_cells(a: Mapping[str, Any]) -> str:
+    """The robustness track's three cells of an aggregate (dashes if it has none)."""
+    if "robust_trials" not in a:
+        return "— | — | — | "
+    success = (f"{a['robust_successes']}/{a['robust_trials']} ({a['robust_success_low']:.0%} "
+               f".. {a['robust_success_high']:.0%})")  # fmt: skip
+    return f"{success} | {_num(a['robust_energy_mean'])} | {_num(a['robust_cvar'], '.4g')} | "
+
+
 def _csv_rows(aggregates: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    robust = is_robust_board(aggregates)
     rows = []
     for a in aggregates:
         rows.append(
@@ -162,6 +195,7 @@ def _csv_rows(aggregates: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                         "wall_time_mean",
                     )
                 },
+                **{k: "" if a.get(k) is None else a[k] for k in ROBUST_KEYS if robust},
             }
         )
     return rows
@@ -237,8 +271,15 @@ def write_outputs(
     text = render_markdown(aggregates, ranking, meta)
     # The suite statistics, anytime curves, leaderboard.html and the OMPL database.
     labels = _entry_labels(mine)
+    robust = None
+    if is_robust_board(aggregates):
+        summary = robust_summary(aggregates)
+        figure = write_robust_figure(summary, out / ROBUST_FIGURE)
+        robust = {"summary": summary, "figure": None if figure is None else figure.name}
+        text = text.replace("\n## Scenarios\n", f"\n{robust_markdown(summary)}\n## Scenarios\n")
     report, section = write_board_report(mine, labels, suite, out, aggregates=aggregates,
-                                         ranking=ranking, meta=meta, reps=stats_reps)  # fmt: skip
+                                         ranking=ranking, meta=meta, reps=stats_reps,
+                                         robust=robust)  # fmt: skip
     if section:
         text = text.replace("\n## Versions\n", f"\n{section}\n## Versions\n")
     if ompl_db is not None:
@@ -246,6 +287,8 @@ def write_outputs(
     atomic_write_text(out / "leaderboard.md", text)
     write_csv(out / "leaderboard.csv", _csv_rows(aggregates))
     data = {**meta, "ranking": ranking, "aggregates": aggregates, **report}
+    if robust is not None:
+        data["robust"] = robust
     write_json(out / "leaderboard.json", data)
     write_plot(aggregates, suite.ids(), out / "leaderboard.png")
     return data

@@ -66,15 +66,51 @@ _FIELDS: dict[str, tuple[Any, str]] = {
 }
 
 
+def _share(v) -> bool:
+    return _finite(v) and 0.0 <= v <= 1.0
+
+
+# The fields of a robustness suite's ``robust`` (optional: rows of other suites have none).
+_ROBUST_FIELDS: dict[str, tuple[Any, str]] = {
+    "level": (_share, "a number in [0, 1]"),
+    "plant": (lambda v: v in ("paper", "physical"), "'paper' or 'physical'"),
+    "n_models": (lambda v: _is_int(v) and v >= 1, "a positive integer"),
+    "successes": (lambda v: _is_int(v) and v >= 0, "a non-negative integer"),
+    "success_rate": (_share, "a number in [0, 1]"),
+    "success_low": (_share, "a number in [0, 1]"),
+    "success_high": (_share, "a number in [0, 1]"),
+    "energy_mean": (lambda v: v is None or _finite(v), "a finite number or null"),
+    "score_mean": (_finite, "a finite number"),
+    "score_cvar": (_finite, "a finite number"),
+}
+
+
+def _fields_problem(row: Mapping[str, Any], fields, prefix: str = "") -> str | None:
+    for name, (test, expected) in fields.items():
+        if name not in row:
+            return f"no {prefix + name!r}"
+        if not test(row[name]):
+            return f"{prefix + name!r} must be {expected}, got {str(row[name])[:40]!r}"
+    return None
+
+
 def row_problem(row: Any) -> str | None:
     """What is wrong with the shape of ``row`` (one line), or None for a usable row."""
     if not isinstance(row, dict):
         return f"a row is a JSON object, not {type(row).__name__}"
-    for name, (test, expected) in _FIELDS.items():
-        if name not in row:
-            return f"no {name!r}"
-        if not test(row[name]):
-            return f"{name!r} must be {expected}, got {str(row[name])[:40]!r}"
+    problem = _fields_problem(row, _FIELDS)
+    if problem is not None or "robust" not in row:
+        return problem
+    robust = row["robust"]
+    if not isinstance(robust, dict):
+        return "'robust' must be an object"
+    problem = _fields_problem(robust, _ROBUST_FIELDS, "robust.")
+    if problem is not None:
+        return problem
+    if robust["successes"] > robust["n_models"] or row.get("heldout_models") != robust["n_models"]:
+        return "'robust' counts do not match its heldout_models"
+    if not robust["success_low"] <= robust["success_rate"] <= robust["success_high"]:
+        return "'robust.success_rate' lies outside its interval"
     return None
 
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from optimizers.leaderboard.jobs import canonical_json, scenario_digest
 from optimizers.suite import Suite
+from ua_env.rollouts.robustness import wilson_interval
 
 #: Two-sided 95 % quantiles of Student's t, t_{0.975, df}, for df = 1 .. 30.
 _T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
@@ -80,6 +81,9 @@ def aggregate(rows: Iterable[Mapping[str, Any]], suite: Suite) -> list[dict[str,
     submission), ``wall_time_total`` [s], and ``rank`` (by mean score on the scenario,
     lower is better, tied means share the mean of their places).
 
+    On a robustness suite (rows with ``robust``, :mod:`optimizers.suite_robust`) the
+    aggregate also has :func:`robust_fields`.
+
     Energy, final error and clearance count completed runs only: a failed rollout stopped
     early, so its energy and final state say nothing about a finished motion. Its score
     carries the failure (:mod:`ua_env.physics.outcome`).
@@ -120,6 +124,7 @@ def aggregate(rows: Iterable[Mapping[str, Any]], suite: Suite) -> list[dict[str,
                 "evaluations_mean": "-" if submission else _mean([r["evaluations"] for r in group]),
                 "wall_time_mean": _mean(walls),
                 "wall_time_total": float(sum(walls)),
+                **robust_fields(group),
             }
         )
     for scenario_id in suite.ids():
@@ -128,6 +133,45 @@ def aggregate(rows: Iterable[Mapping[str, Any]], suite: Suite) -> list[dict[str,
             a["rank"] = r
     aggregates.sort(key=lambda a: (order[a["scenario"]], a["rank"], a["solver"]))
     return aggregates
+
+
+#: The keys :func:`robust_fields` adds to an aggregate.
+ROBUST_KEYS = ("robust_level", "robust_plant", "robust_trials", "robust_successes",
+               "robust_success_rate", "robust_success_low", "robust_success_high",
+               "robust_energy_mean", "robust_cvar")  # fmt: skip
+
+
+def robust_fields(group: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The robustness track's figures of one entry on one scenario, over its seeds' plans
+    (empty unless every row has ``robust``).
+
+    Pooled over the seeds: ``robust_trials`` (plans x held-out plants), ``robust_successes``,
+    ``robust_success_rate`` and its 95 % Wilson interval ``robust_success_low`` /
+    ``_high`` (the seeds' plans meet the same held-out plants, so with several seeds the
+    interval is narrower than independent trials would justify; one seed is exact);
+    ``robust_energy_mean``, the mean E of all completed rollouts (None if none);
+    ``robust_cvar``, the mean over the seeds of each plan's CVaR-90 of the penalised score;
+    ``robust_level`` and ``robust_plant``, the entry's.
+    """
+    if not group or not all("robust" in r for r in group):
+        return {}
+    figures = [r["robust"] for r in group]
+    trials = sum(f["n_models"] for f in figures)
+    successes = sum(f["successes"] for f in figures)
+    low, high = wilson_interval(successes, trials)
+    done = [(f["energy_mean"], f["successes"]) for f in figures if f["successes"] > 0]
+    energy = sum(e * k for e, k in done) / successes if successes else None
+    return {
+        "robust_level": figures[0]["level"],
+        "robust_plant": figures[0]["plant"],
+        "robust_trials": trials,
+        "robust_successes": successes,
+        "robust_success_rate": successes / trials,
+        "robust_success_low": low,
+        "robust_success_high": high,
+        "robust_energy_mean": energy,
+        "robust_cvar": float(np.mean([f["score_cvar"] for f in figures])),
+    }
 
 
 def _average_ranks(values: Sequence[float]) -> list[float]:

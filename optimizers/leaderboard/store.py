@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from optimizers.leaderboard.jobs import KEY_FIELDS, JobKey, canonical_json
+from optimizers.leaderboard.jobs import HELDOUT_FIELD, KEY_FIELDS, JobKey, canonical_json
 from optimizers.leaderboard.row_checks import row_problem
 
 RESULTS_FILE = "results.jsonl"
@@ -18,6 +18,7 @@ def row_key(row: Mapping[str, Any]) -> JobKey:
     """The job key of a row of ``results.jsonl`` (KeyError if a field is missing)."""
     values = [row[name] for name in KEY_FIELDS]
     values[-1] = canonical_json(values[-1])
+    values.append(row.get(HELDOUT_FIELD))  # None on suites without a robustness track
     return tuple(values)  # type: ignore[return-value]
 
 
