@@ -14,7 +14,7 @@ instead of by its one nominal rollout:
   bound of :mod:`ua_env.physics.outcome`): a graze costs up to what a failure does;
 * ``plant`` (``"physical"``, the default, ``"paper"``, or ``None`` to keep the scenario's):
   the plant the sampled arms run; on the paper plant a draw is the scenario with the
-  draw's arm on the paper's model (:func:`ua_env.rollouts.sampling.sample_paper_models`:
+  draw's arm on the paper's model (:func:`optimizers.paper_draws.sample_paper_models`:
   parameter error only, no friction or noise);
 * ``uncertainty`` (a table or :class:`~ua_env.Uncertainty`; default the scenario's): the
   ranges to draw from.
@@ -35,11 +35,12 @@ from typing import Any
 
 import numpy as np
 
+from optimizers.paper_draws import sample_paper_models
 from ua_env.physics.model_batch import ModelBatch, batch_rows
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.rollouts.robustness import cvar
-from ua_env.rollouts.sampling import sample_models, sample_paper_models
+from ua_env.rollouts.sampling import sample_models
 from ua_env.scenarios.scenario import Scenario
 from ua_env.scenarios.uncertainty import Uncertainty
 

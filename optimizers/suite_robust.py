@@ -9,7 +9,7 @@ uncertainty levels, 24 entries under the id ``<scenario>-<plant>-<level>pct``:
 * ``paper`` plant, level 1 and 5: every mass, length, centre of mass and inertia off by
   up to that many per cent (uniform). The paper's model has no sensors apart from the
   arm, so no noise: each draw is the scenario with the draw's arm on the paper's model
-  (:func:`ua_env.rollouts.sampling.sample_paper_models`);
+  (:func:`optimizers.paper_draws.sample_paper_models`);
 * ``physical`` plant, level 1: the same parameter error; level 5: the same at 5 %, plus
   the benchmark's measurement noise, 1 mrad on each angle and 10 mrad/s on each rate
   (Gaussian, per RK4 step), the setting of ``benchmarks/bench_robust.py``.
@@ -35,10 +35,11 @@ from typing import Any
 
 import numpy as np
 
+from optimizers.paper_draws import sample_paper_models
 from optimizers.suite import DEFAULT_SUITE, RobustSpec, Suite, SuiteEntry, load_suite, write_suite
 from ua_env.physics.model_batch import ModelBatch
 from ua_env.rollouts.robustness import evaluate_robustness
-from ua_env.rollouts.sampling import sample_models, sample_paper_models
+from ua_env.rollouts.sampling import sample_models
 
 __all__ = [
     "BASES",

@@ -15,6 +15,7 @@ from helpers_solvers import REPO_ROOT
 
 import ua_env
 from optimizers.leaderboard import parse_args
+from optimizers.paper_draws import sample_paper_models
 from optimizers.suite import RobustSpec, load_suite
 from optimizers.suite_robust import (
     BASES,
@@ -25,7 +26,7 @@ from optimizers.suite_robust import (
     heldout_models,
     is_robust,
 )
-from ua_env.rollouts.sampling import draw_plants, sample_paper_models
+from ua_env.rollouts.sampling import draw_plants
 from ua_env.scenarios.scenario import ScenarioError
 from ua_env.scenarios.uncertainty import Uncertainty
 

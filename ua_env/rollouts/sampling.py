@@ -48,7 +48,6 @@ __all__ = [
     "draw_seed_sequence",
     "resolve_uncertainty",
     "sample_models",
-    "sample_paper_models",
 ]
 
 #: The first spawn-key word of draws made from a user's seed (training, search, tests).
@@ -201,34 +200,4 @@ def sample_models(
     nominal = load_scenario(scenario)
     return stack_models(
         [compile_model(nominal, plant=d.plant, disturbances=d.disturbances) for d in draws]
-    )
-
-
-def sample_paper_models(
-    scenario: Scenario | str | Path,
-    n: int,
-    seed: int | None = None,
-    *,
-    heldout: bool = False,
-    uncertainty=None,
-) -> ModelBatch:
-    """The draws of :func:`sample_models` played on the **paper** plant, one row each.
-
-    The paper's model has no controller apart from the arm (eq. (16): the PSC law and
-    the passive rows with the virtual force *are* the motion), so "the paper's model with
-    its parameters off" can only mean the scenario with the draw's arm, simulated on
-    that model: row i is ``scenario`` with draw i's masses, lengths, centres of mass and
-    inertias, ``plant = "paper"``. Friction and noise have no place there and are
-    dropped; so are obstacle offsets. The draws are those of the physical twin of
-    ``scenario`` with the same name, seed and index (the same held-out set too), so the
-    two plants are compared on the same arms (docs/robustness.md). Arguments as for
-    :func:`sample_models`.
-    """
-    nominal = load_scenario(scenario)
-    twin = dataclasses.replace(nominal, plant="physical", uncertainty=Uncertainty())
-    if uncertainty is None:
-        uncertainty = nominal.uncertainty
-    draws = draw_plants(twin, n, seed, heldout=heldout, uncertainty=uncertainty)
-    return stack_models(
-        [compile_model(dataclasses.replace(d.plant, plant="paper")) for d in draws]
     )
