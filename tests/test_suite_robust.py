@@ -143,7 +143,7 @@ def robust_run(tmp_path_factory):
     settings = json.dumps({"random": {"robust": {"models": 2}}})
     done = run_leaderboard(
         "--suite", SUITE_ROBUST, "--scenarios", "paper-paper-5pct,paper-physical-5pct",
-        "--solvers", "constant,random", "--seeds", "0", "--budget", "12",
+        "--solvers", "constant,random", "--seeds", "0,", "--budget", "12",
         "--solver-settings", settings, "--heldout-models", "6", "--workers", "2",
         "--stats-reps", "20", "--out", str(out),
     )  # fmt: skip
@@ -199,7 +199,7 @@ def test_robust_objective_trains_on_the_entry(robust_run):
         json.dumps({"robust": {"models": 2}})}
     again = run_leaderboard("--suite", SUITE_ROBUST, "--scenarios",
                             "paper-paper-5pct,paper-physical-5pct", "--solvers", "constant",
-                            "--seeds", "0", "--budget", "12", "--heldout-models", "6",
+                            "--seeds", "0,", "--budget", "12", "--heldout-models", "6",
                             "--stats-reps", "20", "--out", str(robust_run))  # fmt: skip
     assert again.returncode == 0, again.stderr
     assert "skipped" not in again.stderr and "0 to run" in again.stderr
