@@ -208,3 +208,24 @@ def test_robust_objective_trains_on_the_entry(robust_run):
 def test_repo_has_the_suite_file():
     assert (REPO_ROOT / "optimizers" / "suites" / f"{SUITE_ROBUST}.toml").is_file()
     assert isinstance(SUITE.entries[0].robustness, RobustSpec)
+
+
+def test_pooling_over_seeds_and_scenarios_counts_every_rollout():
+    from optimizers.leaderboard.robust_report import robust_summary
+    from optimizers.leaderboard.stats import robust_fields
+    from ua_env.rollouts.robustness import wilson_interval
+
+    def row(successes, energy, cvar):
+        return {"robust": {"level": 0.05, "plant": "physical", "n_models": 10,
+                           "successes": successes, "energy_mean": energy, "score_cvar": cvar}}
+
+    pooled = robust_fields([row(10, 7.0e6, 8.0e6), row(4, 8.0e6, 2.0e9)])
+    assert (pooled["robust_trials"], pooled["robust_successes"]) == (20, 14)
+    assert (pooled["robust_success_low"], pooled["robust_success_high"]) == wilson_interval(14, 20)
+    assert pooled["robust_energy_mean"] == pytest.approx((10 * 7.0e6 + 4 * 8.0e6) / 14)
+    assert pooled["robust_cvar"] == pytest.approx((8.0e6 + 2.0e9) / 2)
+    assert robust_fields([row(0, None, 1e9)])["robust_energy_mean"] is None
+    assert robust_fields([{"score": 1.0}]) == {}
+    summary = robust_summary([{**pooled, "solver": "ga"}, {**pooled, "solver": "ga"}])
+    assert len(summary) == 1 and summary[0]["trials"] == 40 and summary[0]["successes"] == 28
+    assert summary[0]["success_low"] == wilson_interval(28, 40)[0]
