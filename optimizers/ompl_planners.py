@@ -32,6 +32,14 @@ before any of the run's OMPL objects exist; OMPL then repeats exactly (it logs a
 seeding after the first RNG "will not lead to deterministic sampling", which is silenced:
 every RNG a run uses is made after the call, and the tests check that runs repeat).
 
+**Wall-time cap** (``time_limit``, seconds, default none): the OMPL planners propagate one
+interval at a time through Python callbacks, one to two orders of magnitude slower per
+evaluation than the solvers that play whole sequences in compiled batches. A cap stops the
+solve once that much wall time has passed since it started (the running planning run is
+terminated, its path scored), even with budget left; the result's ``extra`` then says
+``capped``. A capped run depends on the machine's speed, so it repeats only where the cap
+does not bite. The leaderboard sets a cap on these solvers by default (docs/leaderboard.md).
+
 SST and PDST, OMPL's other control planners, have Python classes but no constructor in the
 ``ompl`` 2.0.1 wheel, so they are not offered; see :data:`PLANNERS`.
 """
@@ -39,6 +47,7 @@ SST and PDST, OMPL's other control planners, have Python classes but no construc
 from __future__ import annotations
 
 import math
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
@@ -297,18 +306,21 @@ class IntervalPlanner:
         """Interval propagations spent so far, over every :meth:`plan`."""
         return self._ledger.propagations
 
-    def plan(self, max_propagations: int) -> PlannedPath:
+    def plan(self, max_propagations: int, deadline: float = math.inf) -> PlannedPath:
         """Plan once, with at most ``max_propagations`` interval propagations, from a fresh
-        tree; the run stops at its first whole sequence."""
+        tree; the run stops at its first whole sequence, or once ``time.perf_counter()``
+        passes ``deadline``."""
         ledger = self._ledger
         before = ledger.propagations
         ledger.cap = before + max_propagations
         ledger.energies.clear()  # a fresh tree: the last run's intervals are gone
         self._setup.clear()
+
+        def done() -> bool:
+            return ledger.propagations >= ledger.cap or time.perf_counter() >= deadline
+
         with _ompl_log_level(self._ou, self._ou.LOG_WARN):  # no progress report per run
-            self._setup.solve(
-                self._ob.PlannerTerminationCondition(lambda: ledger.propagations >= ledger.cap)
-            )
+            self._setup.solve(self._ob.PlannerTerminationCondition(done))
         pscs, energy = [], 0.0
         if self._setup.haveSolutionPath():
             path = self._setup.getSolutionPath()
@@ -331,6 +343,8 @@ class OMPLPlanner(Solver):
     Args:
         angle_cells: cells across each joint angle's range in the grid of KPIECE1 and EST
             (see :class:`IntervalPlanner`).
+        time_limit: the wall-time cap of one solve in seconds (positive), or None for none
+            (see the module docstring).
 
     Needs the ``planning`` extra (``ompl``); constructing a solver without it raises an
     ImportError that says so.
@@ -339,11 +353,18 @@ class OMPLPlanner(Solver):
     #: the ``ompl.control`` class, set by each subclass
     planner: ClassVar[str] = ""
 
-    def __init__(self, angle_cells: int = 16):
+    def __init__(self, angle_cells: int = 16, time_limit: float | None = None):
         if isinstance(angle_cells, bool) or not isinstance(angle_cells, int) or angle_cells < 1:
             raise ValueError(f"angle_cells must be a positive integer, got {angle_cells!r}")
+        if time_limit is not None and (
+            isinstance(time_limit, bool)
+            or not isinstance(time_limit, int | float)
+            or not 0 < time_limit < math.inf
+        ):
+            raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
         import_ompl()
         self.angle_cells = angle_cells
+        self.time_limit = None if time_limit is None else float(time_limit)
 
     def default_budget(self, scenario) -> int:
         return 5_000
@@ -355,6 +376,8 @@ class OMPLPlanner(Solver):
                 f"a budget of {problem.budget} leaves nothing to plan with: {self.name} needs "
                 "2 evaluations at least (K propagations, and the sequence's evaluation)"
             )
+        started = time.perf_counter()
+        deadline = math.inf if self.time_limit is None else started + self.time_limit
         threads = numba.get_num_threads()
         # OMPL asks for one state at a time; a one-row parallel kernel that wakes every
         # thread per call is many times slower than one thread on a loaded machine.
@@ -368,6 +391,7 @@ class OMPLPlanner(Solver):
                 angle_cells=self.angle_cells,
             )
             runs = exact = charged = 0
+            capped = False
             while True:
                 # Evaluations spent on scoring sequences, and what the next run may
                 # propagate: the rest of the budget but one evaluation, to score its path.
@@ -376,7 +400,10 @@ class OMPLPlanner(Solver):
                 allowed = (problem.budget - scored - 1) * k - planner.propagations
                 if allowed <= 0:
                     break
-                path = planner.plan(allowed)
+                if runs and time.perf_counter() >= deadline:  # the first run always starts
+                    capped = True  # (so a tiny cap still ends with a scored sequence)
+                    break
+                path = planner.plan(allowed, deadline)
                 runs += 1
                 exact += path.exact
                 # The run's propagations first, then its sequence: so the history says
@@ -385,7 +412,8 @@ class OMPLPlanner(Solver):
                 problem.charge(owed)
                 charged += owed
                 problem.evaluate(path.sequence(k)[None])
-                if path.propagations == 0:  # the planner cannot move: planning again won't
+                if path.propagations == 0:  # the planner cannot move (or the cap stopped it)
+                    capped = time.perf_counter() >= deadline
                     break
             if planner.propagations % k:  # a started evaluation counts as a whole one
                 problem.charge(1)
@@ -399,6 +427,8 @@ class OMPLPlanner(Solver):
             "exact_runs": exact,
             "propagations": planner.propagations,
             "propagation_evaluations": charged,
+            "time_limit": self.time_limit,
+            "capped": capped,  # stopped by the wall-time cap with budget left
         }
 
 

@@ -47,6 +47,12 @@ DEFAULT_OUT = Path("leaderboard")
 #: rollouts on a CPU, and has its own command; mpc is a closed-loop controller whose test
 #: is a plant that differs from its model (docs/robustness.md), not the nominal scenario.
 EXCLUDED_BY_DEFAULT = ("ppo", "mpc")
+#: The wall-time cap [s] of one job of an OMPL planner unless --solver-settings gives its
+#: ``time_limit`` (a number, or null for none): they meet the others at an equal budget,
+#: but propagate one interval at a time through Python, so that an uncapped job takes
+#: minutes (docs/leaderboard.md). Rows carry it in their settings and say if it bit.
+OMPL_TIME_LIMIT = 8.0
+OMPL_SOLVERS = ("ompl-rrt", "ompl-kpiece", "ompl-est")
 
 
 def _names(text: str) -> list[str]:
@@ -241,6 +247,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if any("trust_pickle" in v for v in settings.values()):
             parser.error("--solver-settings: trust_pickle is given by the flag --trust-pickle")
     args.settings = {name: dict(settings.get(name, {})) for name in args.solvers}
+    for name in args.solvers:
+        if name in OMPL_SOLVERS:
+            args.settings[name].setdefault("time_limit", OMPL_TIME_LIMIT)
     if args.trust_pickle and "ppo" in args.settings:
         args.settings["ppo"]["trust_pickle"] = True
     for name in args.solvers:

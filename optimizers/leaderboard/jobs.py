@@ -101,14 +101,17 @@ def rollout_fields(rollout: SimulationResult) -> dict[str, Any]:
 
 
 def run_job(job: Job) -> dict[str, Any]:
-    """Run one job and return its row: a pure function of the job.
+    """Run one job and return its row: a pure function of the job (but for a job that a
+    wall-time cap stops: how far it gets depends on the machine).
 
     Both backends call exactly this, in a worker process. The row holds the job key's
     fields, the rollout of the best sequence found (score, energy, outcome, steps,
     max_angle_error, min_clearance, sequence), the evaluations spent, the solve's wall
-    time in seconds and its ``history``: ``[[evaluations, best score, seconds], ...]``,
-    the entries where the best improved and the last one (the anytime curves of
-    :mod:`optimizers.anytime` are drawn from it; rows written before it existed have none).
+    time in seconds, ``capped`` (whether a wall-time cap, the ``time_limit`` setting of
+    the OMPL solvers, stopped the solve before its budget was spent) and its ``history``:
+    ``[[evaluations, best score, seconds], ...]``, the entries where the best improved and
+    the last one (the anytime curves of :mod:`optimizers.anytime` are drawn from it; rows
+    written before it existed have none).
     """
     solver = get_solver(job.solver, **dict(job.settings))
     result = solver.solve(job.scenario, budget=job.budget, seed=job.seed)
@@ -126,6 +129,7 @@ def run_job(job: Job) -> dict[str, Any]:
         **rollout_fields(result.rollout),
         "evaluations": int(result.evaluations),
         "wall_time": float(result.wall_time),
+        "capped": bool(result.extra.get("capped", False)),
         "history": improvements(result.timed_history()),
     }
 

@@ -179,6 +179,11 @@ class Scene:
           contact points come out paired crosswise (and with a wrong depth), so the probe
           is built afresh for every query instead of being moved.
         * Shapes hold only a weak reference to their body: the probe's body is kept here.
+        * Against a polygon, a link end exactly in line with one of its sides (say a link
+          end at x = 0.30 under a box whose left side is x = 0.30) can make the contact come
+          out along that side, with depth R: a distance of 0 for a link far from it. So a
+          polygon contact of d <= 0 is checked against plain geometry
+          (:func:`_disjoint_polygon_closest`), which wins where the two are apart.
         """
         ax, ay = float(link_a[0]), float(link_a[1])
         bx, by = float(link_b[0]), float(link_b[1])
@@ -192,6 +197,10 @@ class Scene:
         d = (deepest.point_b - deepest.point_a).dot(n) + radius
         p = deepest.point_a  # on the obstacle's surface
         q = deepest.point_b + n * radius  # point_b is on the probe's surface, R short of Q
+        if d <= 0.0 and isinstance(shape, pymunk.Poly):
+            apart = _disjoint_polygon_closest(shape, (ax, ay), (bx, by))
+            if apart is not None:
+                return apart
         return ClosestPoints(float(d), (p.x, p.y), (q.x, q.y), (n.x, n.y))
 
     def clearances(self, q: Sequence[float], t: float) -> np.ndarray:
@@ -234,6 +243,56 @@ def _make_shape(body: pymunk.Body, obstacle: Obstacle) -> tuple[Vec2, pymunk.Sha
         local = [(x - mx, y - my) for x, y in obstacle.vertices]
         return (mx, my), pymunk.Poly(body, local, radius=0.0)
     raise TypeError(f"not an obstacle: {obstacle!r}")
+
+
+def _point_segment(point: Vec2, a: Vec2, b: Vec2) -> Vec2:
+    """The point of segment ``a``-``b`` closest to ``point``."""
+    (px, py), (ax, ay), (bx, by) = point, a, b
+    dx, dy = bx - ax, by - ay
+    length2 = dx * dx + dy * dy
+    t = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((px - ax) * dx + (py - ay) * dy) / length2))
+    return (ax + t * dx, ay + t * dy)
+
+
+def _cross(o: Vec2, a: Vec2, b: Vec2) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _segments_cross(a: Vec2, b: Vec2, c: Vec2, d: Vec2) -> bool:
+    """Whether the segments ``a``-``b`` and ``c``-``d`` properly cross (touching segments
+    are caught by their zero distance instead)."""
+    return (
+        _cross(c, d, a) * _cross(c, d, b) < 0.0 and _cross(a, b, c) * _cross(a, b, d) < 0.0
+    )
+
+
+def _disjoint_polygon_closest(shape: pymunk.Poly, a: Vec2, b: Vec2) -> ClosestPoints | None:
+    """The closest points of the link ``a``-``b`` and a polygon they do not touch, by plain
+    geometry (the least distance between the link and a side), or None if they touch or
+    overlap (then pymunk's contact, with its depth, stands)."""
+    body = shape.body
+    corners = [tuple(body.local_to_world(v)) for v in shape.get_vertices()]
+    sides = list(zip(corners, corners[1:] + corners[:1], strict=True))
+    if shape.point_query(a).distance <= 0.0 or shape.point_query(b).distance <= 0.0:
+        return None
+    if any(_segments_cross(a, b, c, d) for c, d in sides):
+        return None
+    best = None
+    for c, d in sides:
+        for on_obstacle, on_link in (
+            (_point_segment(a, c, d), a),
+            (_point_segment(b, c, d), b),
+            (c, _point_segment(c, a, b)),
+            (d, _point_segment(d, a, b)),
+        ):
+            gap = math.hypot(on_link[0] - on_obstacle[0], on_link[1] - on_obstacle[1])
+            if best is None or gap < best[0]:
+                best = (gap, on_obstacle, on_link)
+    gap, p, q = best
+    if gap == 0.0:
+        return None  # they touch
+    n = ((q[0] - p[0]) / gap, (q[1] - p[1]) / gap)
+    return ClosestPoints(float(gap), p, q, n)
 
 
 def _probe_radius(bb: pymunk.BB, ax: float, ay: float, bx: float, by: float) -> float:
