@@ -1,9 +1,11 @@
 """What the default leaderboard of ``ua-bench-v2`` costs: one job per solver and scenario.
 
-Runs each solver of the default leaderboard (every registered solver but ``ppo`` and ``mpc``) once,
-seed 0, at the leaderboard's budget of 5 000 evaluations, on every scenario of the suite
-(or those given), and prints the wall time of each job and the estimate of the whole
-default run: 5 seeds of every job, spread over ``--workers`` parallel workers.
+Runs each solver of the default leaderboard (every registered solver but ``ppo`` and
+``mpc``, the OMPL planners with the leaderboard's wall-time cap) once, seed 0, at the
+leaderboard's budget, with one numba thread as the leaderboard's workers have, on every
+scenario of the suite (or those given), and prints the wall time of each job and the
+estimate of the whole default run: ``--seeds`` seeds of every job, spread over
+``--workers`` parallel workers.
 
     python benchmarks/bench_suite_v2.py
     python benchmarks/bench_suite_v2.py --scenarios first-circle,k50-circle --workers 2
@@ -17,36 +19,40 @@ from __future__ import annotations
 import argparse
 import time
 
-from optimizers.registry import available_solvers, get_solver
-from optimizers.suite import load_suite
-from optimizers.suite_v2 import SUITE_BUDGET, SUITE_V2
+import numba
 
-SEEDS = 5
+from optimizers.leaderboard.cli import DEFAULT_BUDGET, DEFAULT_SEEDS, parse_args
+from optimizers.registry import get_solver
+from optimizers.suite_v2 import SUITE_V2
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenarios", default=None, help="comma-separated ids (default: all)")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--seeds", type=int, default=DEFAULT_SEEDS)
     args = parser.parse_args()
-    suite = load_suite(SUITE_V2)
-    if args.scenarios:
-        suite = suite.select(args.scenarios.split(","))
-    solvers = [s for s in available_solvers() if s != "ppo"]
+    board = parse_args(["--suite", SUITE_V2] + (["--scenarios", args.scenarios]
+                                                if args.scenarios else []))  # fmt: skip
+    numba.set_num_threads(1)
+    solvers = board.solvers
     total = 0.0
-    print(f"{'scenario':16s}" + "".join(f"{s:>11s}" for s in solvers) + "   (s per job)")
-    for entry in suite.entries:
+    print(f"{'scenario':22s}" + "".join(f"{s:>12s}" for s in solvers) + "   (s per job)")
+    for entry in board.suite_obj.entries:
         row = []
         for name in solvers:
             started = time.perf_counter()
-            get_solver(name).solve(entry.scenario, budget=SUITE_BUDGET, seed=0)
+            get_solver(name, **board.settings[name]).solve(
+                entry.scenario, budget=DEFAULT_BUDGET, seed=0
+            )
             row.append(time.perf_counter() - started)
         total += sum(row)
-        print(f"{entry.id:16s}" + "".join(f"{t:11.1f}" for t in row), flush=True)
-    estimate = total * SEEDS / args.workers
+        print(f"{entry.id:22s}" + "".join(f"{t:12.1f}" for t in row), flush=True)
+    estimate = total * args.seeds / args.workers
     print(
-        f"default leaderboard of these {len(suite.entries)} scenarios, {len(solvers)} solvers, "
-        f"{SEEDS} seeds on {args.workers} workers: about {estimate / 60:.1f} min"
+        f"default leaderboard of these {len(board.suite_obj.entries)} scenarios, "
+        f"{len(solvers)} solvers, {args.seeds} seeds on {args.workers} workers: "
+        f"about {estimate / 60:.1f} min"
     )
 
 

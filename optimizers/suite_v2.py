@@ -269,9 +269,19 @@ def failed_checks(entry: SuiteEntry) -> list[str]:
     return problems
 
 
-def build_suite_v2(*, previous: Suite | None = None, log: Callable[[str], None] = print) -> Suite:
+def build_suite_v2(
+    *,
+    previous: Suite | None = None,
+    only_new: bool = False,
+    log: Callable[[str], None] = print,
+) -> Suite:
     """Certify every scenario of :func:`v2_scenarios` (minutes: the searches of the module
-    docstring); a scenario that fails a check is an error naming the check."""
+    docstring); a scenario that fails a check is an error naming the check.
+
+    ``only_new``: keep the stored records of every scenario of ``previous`` whose contents
+    did not change (its checks still run, on the stored records), and search only for the
+    others: what adding a scenario costs. The obstacle-free optimum of a kept scenario's arm
+    is reused for a new scenario on the same arm."""
     date = datetime.date.today().isoformat()
     frees: dict[Scenario, ObstacleFree] = {}
     entries = []
@@ -282,7 +292,10 @@ def build_suite_v2(*, previous: Suite | None = None, log: Callable[[str], None] 
         old = None
         if previous is not None and entry.id in previous.ids():
             old = previous[entry.id]
-        checked = certify(entry, date=date, free=frees.get(key), previous=old)
+        if only_new and old is not None and old.scenario == entry.scenario:
+            checked = dataclasses.replace(old, purpose=entry.purpose)
+        else:
+            checked = certify(entry, date=date, free=frees.get(key), previous=old)
         frees[key] = checked.obstacle_free
         problems = failed_checks(checked)
         log(_summary(checked) + f"  ({time.perf_counter() - started:.0f} s)")
@@ -333,19 +346,20 @@ def _num(value: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     """``python -m optimizers.suite_v2 --table`` prints the docs' table of the stored file;
     without ``--table`` it reruns the searches and writes the file (as
-    ``python -m optimizers.suite --write ua-bench-v2``)."""
+    ``python -m optimizers.suite --write ua-bench-v2``); with ``--new`` it searches only
+    for the scenarios that the file does not hold as they are (``only_new``)."""
     target = Path(__file__).parent / "suites" / f"{SUITE_V2}.toml"
     if argv is None:
         argv = sys.argv[1:]
     if argv == ["--table"]:
         print(markdown_table(load_suite(target)), end="")
         return 0
-    if argv:
-        print("usage: python -m optimizers.suite_v2 [--table]", file=sys.stderr)
+    if argv not in ([], ["--new"]):
+        print("usage: python -m optimizers.suite_v2 [--table | --new]", file=sys.stderr)
         return 2
     previous = load_suite(target) if target.is_file() else None
     try:
-        suite = build_suite_v2(previous=previous)
+        suite = build_suite_v2(previous=previous, only_new=argv == ["--new"])
     except CheckFailed as exc:
         print(f"not written: {exc}", file=sys.stderr)
         return 1

@@ -136,6 +136,30 @@ def test_bad_settings_are_refused():
     for bad in (0, -1, 2.5, True):
         with pytest.raises(ValueError, match="angle_cells"):
             get_solver("ompl-kpiece", angle_cells=bad)
+    for bad in (0, -1.0, math.inf, math.nan, True, "5"):
+        with pytest.raises(ValueError, match="time_limit"):
+            get_solver("ompl-rrt", time_limit=bad)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_tiny_wall_time_cap_ends_with_a_valid_capped_result(name):
+    """A cap far below what the budget takes stops the solve early, with a scored
+    sequence that replays, the cap and ``capped`` in the result."""
+    cap = 0.05
+    result = get_solver(name, time_limit=cap).solve(PAPER, budget=5_000, seed=0)
+    assert result.extra["capped"] is True and result.extra["time_limit"] == cap
+    assert 1 <= result.evaluations < 5_000  # a full budget takes far more than 0.05 s
+    replay = simulate(PAPER, result.sequence)
+    assert replay.score == result.score and replay.outcome == result.outcome
+    # The cap is checked between planning runs and inside them (OMPL's termination
+    # condition): the solve overruns it by one interval step and the setup, not by runs.
+    assert result.wall_time < cap + 5.0
+
+
+def test_an_uncapped_run_says_so():
+    result = get_solver("ompl-rrt").solve(paper_k6(), budget=30, seed=0)
+    assert result.extra["capped"] is False and result.extra["time_limit"] is None
+    assert result.evaluations <= 30
 
 
 def test_the_state_codec_scales_by_powers_of_two_and_decodes_exactly():

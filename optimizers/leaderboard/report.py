@@ -50,9 +50,27 @@ def _metadata(rows: Sequence[Mapping[str, Any]], suite: Suite) -> dict[str, Any]
         "seeds": sorted({r["seed"] for r in runs}),
         "backends": sorted({r.get("backend") or "?" for r in runs}),
         "submissions": sorted({r["solver"] for r in rows if r["kind"] == "submission"}),
+        "wall_time_caps": _wall_time_caps(runs),
         "virtual_force": True,
         "versions": package_versions(),
     }
+
+
+def _wall_time_caps(runs: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per solver run with a wall-time cap (the ``time_limit`` setting of the OMPL solvers):
+    the caps, its jobs and how many of them the cap stopped before their budget was spent
+    (``capped``; rows written before the field existed count as not stopped)."""
+    caps: dict[str, dict[str, Any]] = {}
+    for r in runs:
+        limit = r["settings"].get("time_limit")
+        if limit is None:
+            continue
+        entry = caps.setdefault(r["solver"], {"solver": r["solver"], "time_limits": set(),
+                                              "jobs": 0, "capped": 0})  # fmt: skip
+        entry["time_limits"].add(limit)
+        entry["jobs"] += 1
+        entry["capped"] += bool(r.get("capped", False))
+    return [{**e, "time_limits": sorted(e["time_limits"])} for _, e in sorted(caps.items())]
 
 
 def render_markdown(
@@ -75,6 +93,12 @@ def render_markdown(
     ]
     if meta["submissions"]:
         lines.append(f"- submissions: {', '.join(meta['submissions'])}")
+    for cap in meta.get("wall_time_caps", ()):
+        limits = " s, ".join(f"{t:g}" for t in cap["time_limits"])
+        lines.append(
+            f"- wall-time cap of {cap['solver']}: {limits} s per job; {cap['capped']} of its "
+            f"{cap['jobs']} jobs stopped by it before their budget was spent"
+        )
     lines += [
         "- score: the penalised score of `ua_env.physics.outcome` (lower is better): the energy E "
         "of a completed rollout; any failure scores above every completed rollout, an "
