@@ -99,6 +99,11 @@ def _arm_variant(base: str, *, passive: tuple[int, ...] | None = None) -> Scenar
     return scenario
 
 
+def _square(center: tuple[float, float], half: float) -> Polygon:
+    (x, y), h = center, half
+    return Polygon(((x - h, y - h), (x + h, y - h), (x + h, y + h), (x - h, y + h)))
+
+
 def _scenario(name: str, base: Scenario, description: str, obstacles) -> Scenario:
     return dataclasses.replace(base, name=name, description=description, obstacles=tuple(obstacles))
 
@@ -139,6 +144,23 @@ def v2_scenarios() -> list[tuple[str, str, Scenario]]:
          [Segment((0.35, -0.16), (0.55, -0.20), 0.02)]),
         ("k50-circle", "K = 50; the paper's obstacle", k50, [Circle((0.5, 0.55), 0.06)]),
         ("k50-passage", "K = 50; a narrow passage between two circles", k50, passage),
+        ("k50-polygon", "K = 50; a narrow passage between a circle and a polygon", k50,
+         [passage[0], _square((0.30, 0.80), 0.045)]),
+        ("k50-box", "K = 50; a polygon on the path", k50,
+         [Polygon(((0.30, 0.60), (0.42, 0.60), (0.42, 0.72), (0.30, 0.72)))]),
+        ("k50-crossing", "K = 50; a circle moving across the path beside the paper's obstacle",
+         k50, [passage[0], Circle((0.0, 0.70), 0.06,
+                                  motion=Motion(kind="linear", velocity=(0.15, 0.0)))]),
+    ]  # fmt: skip
+    # The physical plant (docs/robustness.md): no virtual force on a passive joint, motors
+    # deliver the actuated torques. Variants where that matters most: where the paper
+    # model's force on the passive joint helps (E below the obstacle-free optimum's), and a
+    # passage the passive link must thread.
+    physical = {"middle-circle", "four-segment", "last-passage", "k50-passage"}
+    table += [
+        (f"{sid}-physical", f"{purpose}; on the physical plant",
+         dataclasses.replace(base, plant="physical"), obstacles)
+        for sid, purpose, base, obstacles in list(table) if sid in physical
     ]  # fmt: skip
     return [
         (sid, purpose, _scenario(sid, base, f"ua-bench-v2: {purpose}.", obstacles))

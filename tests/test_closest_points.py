@@ -271,6 +271,12 @@ HAND_CASES = [
         Polygon(((0.5, 0.1), (0.7, 0.4), (0.3, 0.4))),
         0.0, (0, 0), (1, 0), 0.1, (0.5, 0.1), (0.5, 0.0),
     ),
+    # Box [0.30, 0.42] x [0.60, 0.72], its left side in line with the link's end (0.3, 0):
+    # pymunk's contact runs along that side with a depth of its whole probe (d = 0).
+    (
+        Polygon(((0.30, 0.60), (0.42, 0.60), (0.42, 0.72), (0.30, 0.72))),
+        0.0, (0, 0), (0.3, 0), 0.6, (0.3, 0.6), (0.3, 0.0),
+    ),
 ]  # fmt: skip
 
 
@@ -318,6 +324,13 @@ def test_crossing_a_bare_segment_is_a_collision():
 
 def test_paper_scenario_is_valid():
     check_scenario_geometry(PAPER)
+
+
+def test_a_box_in_line_with_a_link_end_of_the_start_is_valid():
+    """The start's first link ends at x = 0.3, under the box's left side: far from it."""
+    box = Polygon(((0.30, 0.60), (0.42, 0.60), (0.42, 0.72), (0.30, 0.72)))
+    scenario = dataclasses.replace(PAPER, obstacles=(box,))
+    assert Scene(scenario).min_clearance(scenario.start[:3], 0.0) == pytest.approx(0.6)
 
 
 def test_base_inside_obstacle():
