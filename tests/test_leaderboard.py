@@ -475,7 +475,7 @@ def test_defaults():
     assert "ppo" not in args.solvers and {"ga", "random", "constant", "receding"} <= set(
         args.solvers
     )
-    assert args.seeds == [0, 1, 2, 3, 4] and args.budget == 5000 and args.backend == "local"
+    assert args.seeds == [0, 1, 2] and args.budget == 5000 and args.backend == "local"
     assert args.workers == os.cpu_count() and str(args.out) == "leaderboard"
     assert args.suite_obj.ids() == SUITE.ids()
     assert parse_args(["--seeds", "3"]).seeds == [0, 1, 2]

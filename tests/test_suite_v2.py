@@ -43,7 +43,7 @@ def test_the_file_holds_what_the_builder_constructs():
     assert [(e.id, e.purpose, e.scenario) for e in SUITE.entries] == [
         (e.id, e.purpose, e.scenario) for e in built.entries
     ]
-    assert 10 <= len(IDS) <= 14
+    assert 10 <= len(IDS) <= 17
 
 
 def test_every_scenario_has_its_records_and_v1_loads_without_them():
@@ -64,6 +64,16 @@ def test_it_covers_what_users_plan_for():
     shapes = {type(o) for s in scenarios for o in s.obstacles}
     assert {Circle, Polygon, Segment} <= shapes
     assert {20, 50} <= {s.n_intervals for s in scenarios}
+    k50 = [s for s in scenarios if s.n_intervals == 50]
+    assert any(isinstance(o, Polygon | Segment) for s in k50 for o in s.obstacles)
+    assert any(s.has_moving_obstacles for s in k50)
+    # Physical-plant variants: each the same obstacles and arm as a paper-model scenario.
+    physical = [e for e in SUITE.entries if e.scenario.plant == "physical"]
+    assert physical
+    for entry in physical:
+        twin = SUITE[entry.id.removesuffix("-physical")].scenario
+        assert dataclasses.replace(entry.scenario, plant="paper", name=twin.name,
+                                   description=twin.description) == twin  # fmt: skip
     # A moving obstacle that crosses the path: alone in its scenario, so the obstacles-
     # matter check below says that the obstacle-free optimum meets it.
     moving = [s for s in scenarios if s.has_moving_obstacles]

@@ -4,7 +4,7 @@ Run mode: each *job* is one solver on one scenario of the suite with one seed, a
 gets the same budget of evaluations (distinct rollouts, :mod:`optimizers.base`), so the
 solvers are compared at equal cost::
 
-    ua-leaderboard                                   # all but ppo, mpc; ua-bench-v1, seeds 0..4
+    ua-leaderboard                                   # all but ppo, mpc; ua-bench-v1, seeds 0..2
     ua-leaderboard --solvers ga,random --seeds 10 --budget 20000 --out runs/lb
     ua-leaderboard --scenarios paper,random-00 --seeds 0,1 --budget 300 \\
         --solver-settings '{"ga": {"population": 20, "generations": 5}}'
@@ -30,10 +30,12 @@ Options (run mode):
                       solver but ``ppo`` and ``mpc``, including third-party ones registered
                       through the ``ua_env.solvers`` entry-point group)
 ``--seeds``           ``0,1,2`` (a list; ``5,`` for the single seed 5) or ``N``
-                      meaning 0 .. N-1 (default 5)
+                      meaning 0 .. N-1 (default 3)
 ``--budget``          evaluations per job (default 5000)
 ``--solver-settings`` JSON object of constructor arguments per solver, e.g.
-                      ``'{"ga": {"population": 50}}'``
+                      ``'{"ga": {"population": 50}}'``; the OMPL solvers get a
+                      ``time_limit`` of ``OMPL_TIME_LIMIT`` (5 s per job) unless it
+                      gives one (``null``: no cap)
 ``--trust-pickle``    let the ``ppo`` solver's ``model_path`` be a Stable-Baselines3
                       ``.zip`` (it loads through pickle and can run code)
 ``--backend``         ``local`` (a process pool) or ``ray``

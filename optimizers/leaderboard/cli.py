@@ -41,7 +41,9 @@ from ua_env.scenarios.scenario import ScenarioError
 TABLES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json", "leaderboard.png")
 
 DEFAULT_BUDGET = 5_000
-DEFAULT_SEEDS = 5
+#: Seeds 0-2: with the OMPL planners on the board (3 of its 7 default solvers), 5 seeds of
+#: ua-bench-v2 take well over 15 minutes on 2 cores (docs/leaderboard.md).
+DEFAULT_SEEDS = 3
 DEFAULT_OUT = Path("leaderboard")
 #: Registered solvers left out unless named: ppo trains a network, far beyond a budget of
 #: rollouts on a CPU, and has its own command; mpc is a closed-loop controller whose test
@@ -51,7 +53,7 @@ EXCLUDED_BY_DEFAULT = ("ppo", "mpc")
 #: ``time_limit`` (a number, or null for none): they meet the others at an equal budget,
 #: but propagate one interval at a time through Python, so that an uncapped job takes
 #: minutes (docs/leaderboard.md). Rows carry it in their settings and say if it bit.
-OMPL_TIME_LIMIT = 8.0
+OMPL_TIME_LIMIT = 5.0
 OMPL_SOLVERS = ("ompl-rrt", "ompl-kpiece", "ompl-est")
 
 
