@@ -108,8 +108,17 @@ def _scenario(name: str, base: Scenario, description: str, obstacles) -> Scenari
     return dataclasses.replace(base, name=name, description=description, obstacles=tuple(obstacles))
 
 
-def v2_scenarios() -> list[tuple[str, str, Scenario]]:
-    """The scenarios of ``ua-bench-v2`` as ``(id, purpose, scenario)``, in the suite's order.
+#: Scenarios written but not yet certified (their searches had not finished when they
+#: were added); ``python -m optimizers.suite_v2 --new --pending`` certifies them, and each
+#: that passes moves from here into the suite.
+PENDING = frozenset({"k50-polygon", "k50-box", "k50-crossing", "middle-circle-physical",
+                     "last-passage-physical", "four-segment-physical",
+                     "k50-passage-physical"})  # fmt: skip
+
+
+def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
+    """The scenarios of ``ua-bench-v2`` as ``(id, purpose, scenario)``, in the suite's order
+    (with ``pending``, the not yet certified ones of :data:`PENDING` too).
 
     Every obstacle is placed by hand on or beside the path of the obstacle-free optimum
     of its arm (positions in m), clear of the start and goal configurations by more than
@@ -165,12 +174,14 @@ def v2_scenarios() -> list[tuple[str, str, Scenario]]:
     return [
         (sid, purpose, _scenario(sid, base, f"ua-bench-v2: {purpose}.", obstacles))
         for sid, purpose, base, obstacles in table
+        if pending or sid not in PENDING
     ]
 
 
-def scenarios_v2() -> Suite:
-    """The suite's scenarios without their records: what the file's scenarios must equal."""
-    entries = [SuiteEntry(i, s, purpose=p) for i, p, s in v2_scenarios()]
+def scenarios_v2(*, pending: bool = False) -> Suite:
+    """The suite's scenarios without their records: what the file's scenarios must equal
+    (with ``pending``, and the candidates of :data:`PENDING`)."""
+    entries = [SuiteEntry(i, s, purpose=p) for i, p, s in v2_scenarios(pending=pending)]
     return Suite(SUITE_V2, SUITE_V2_VERSION, tuple(entries))
 
 
@@ -295,6 +306,7 @@ def build_suite_v2(
     *,
     previous: Suite | None = None,
     only_new: bool = False,
+    pending: bool = False,
     log: Callable[[str], None] = print,
 ) -> Suite:
     """Certify every scenario of :func:`v2_scenarios` (minutes: the searches of the module
@@ -303,11 +315,12 @@ def build_suite_v2(
     ``only_new``: keep the stored records of every scenario of ``previous`` whose contents
     did not change (its checks still run, on the stored records), and search only for the
     others: what adding a scenario costs. The obstacle-free optimum of a kept scenario's arm
-    is reused for a new scenario on the same arm."""
+    is reused for a new scenario on the same arm. ``pending``: certify the candidates of
+    :data:`PENDING` too."""
     date = datetime.date.today().isoformat()
     frees: dict[Scenario, ObstacleFree] = {}
     entries = []
-    for entry in scenarios_v2().entries:
+    for entry in scenarios_v2(pending=pending).entries:
         started = time.perf_counter()
         # The same arm, grid and cost: the same obstacle-free problem, whatever the name.
         key = dataclasses.replace(obstacle_free(entry.scenario), name="free", description="")
@@ -369,19 +382,23 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m optimizers.suite_v2 --table`` prints the docs' table of the stored file;
     without ``--table`` it reruns the searches and writes the file (as
     ``python -m optimizers.suite --write ua-bench-v2``); with ``--new`` it searches only
-    for the scenarios that the file does not hold as they are (``only_new``)."""
+    for the scenarios that the file does not hold as they are (``only_new``), and with
+    ``--new --pending`` for the candidates of :data:`PENDING` as well."""
     target = Path(__file__).parent / "suites" / f"{SUITE_V2}.toml"
     if argv is None:
         argv = sys.argv[1:]
     if argv == ["--table"]:
         print(markdown_table(load_suite(target)), end="")
         return 0
-    if argv not in ([], ["--new"]):
-        print("usage: python -m optimizers.suite_v2 [--table | --new]", file=sys.stderr)
+    if argv not in ([], ["--new"], ["--new", "--pending"]):
+        print("usage: python -m optimizers.suite_v2 [--table | --new [--pending]]",
+              file=sys.stderr)  # fmt: skip
         return 2
     previous = load_suite(target) if target.is_file() else None
     try:
-        suite = build_suite_v2(previous=previous, only_new=argv == ["--new"])
+        suite = build_suite_v2(
+            previous=previous, only_new="--new" in argv, pending="--pending" in argv
+        )
     except CheckFailed as exc:
         print(f"not written: {exc}", file=sys.stderr)
         return 1
