@@ -111,7 +111,7 @@ def _scenario(name: str, base: Scenario, description: str, obstacles) -> Scenari
 #: Scenarios written but not yet certified (their searches had not finished when they
 #: were added); ``python -m optimizers.suite_v2 --new --pending`` certifies them, and each
 #: that passes moves from here into the suite.
-PENDING = frozenset({"k50-polygon", "k50-box", "k50-crossing", "middle-circle-physical",
+PENDING = frozenset({"k50-box", "k50-crossing", "middle-circle-physical",
                      "last-passage-physical", "four-segment-physical",
                      "k50-passage-physical"})  # fmt: skip
 

@@ -146,6 +146,7 @@ def test_a_tiny_wall_time_cap_ends_with_a_valid_capped_result(name):
     """A cap far below what the budget takes stops the solve early, with a scored
     sequence that replays, the cap and ``capped`` in the result."""
     cap = 0.05
+    get_solver(name).solve(paper_k6(), budget=2, seed=0)  # compiled code loaded: not timed
     result = get_solver(name, time_limit=cap).solve(PAPER, budget=5_000, seed=0)
     assert result.extra["capped"] is True and result.extra["time_limit"] == cap
     assert 1 <= result.evaluations < 5_000  # a full budget takes far more than 0.05 s
