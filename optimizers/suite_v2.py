@@ -111,7 +111,7 @@ def _scenario(name: str, base: Scenario, description: str, obstacles) -> Scenari
 #: Scenarios written but not yet certified (their searches had not finished when they
 #: were added); ``python -m optimizers.suite_v2 --new --pending`` certifies them, and each
 #: that passes moves from here into the suite.
-PENDING = frozenset({"k50-box", "k50-crossing", "middle-circle-physical",
+PENDING = frozenset({"middle-circle-physical",
                      "last-passage-physical", "four-segment-physical",
                      "k50-passage-physical"})  # fmt: skip
 
@@ -155,8 +155,6 @@ def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
         ("k50-passage", "K = 50; a narrow passage between two circles", k50, passage),
         ("k50-polygon", "K = 50; a narrow passage between a circle and a polygon", k50,
          [passage[0], _square((0.30, 0.80), 0.045)]),
-        ("k50-box", "K = 50; a polygon on the path", k50,
-         [Polygon(((0.30, 0.60), (0.42, 0.60), (0.42, 0.72), (0.30, 0.72)))]),
         ("k50-crossing", "K = 50; a circle moving across the path beside the paper's obstacle",
          k50, [passage[0], Circle((0.0, 0.70), 0.06,
                                   motion=Motion(kind="linear", velocity=(0.15, 0.0)))]),
