@@ -65,6 +65,9 @@ def test_it_covers_what_users_plan_for():
     shapes = {type(o) for s in scenarios for o in s.obstacles}
     assert {Circle, Polygon, Segment} <= shapes
     assert {20, 50} <= {s.n_intervals for s in scenarios}
+    k50 = [s for s in scenarios if s.n_intervals == 50]
+    assert any(isinstance(o, Polygon | Segment) for s in k50 for o in s.obstacles)
+    assert any(s.has_moving_obstacles for s in k50)
     # A moving obstacle that crosses the path: alone in its scenario, so the obstacles-
     # matter check below says that the obstacle-free optimum meets it.
     moving = [s for s in scenarios if s.has_moving_obstacles]
@@ -86,11 +89,7 @@ def test_it_covers_what_users_plan_for():
 @pytest.mark.xfail(
     bool(PENDING), strict=True, reason="the candidates of suite_v2.PENDING are not certified yet"
 )
-def test_it_covers_k50_polygons_crossings_and_the_physical_plant():
-    scenarios = [e.scenario for e in SUITE.entries]
-    k50 = [s for s in scenarios if s.n_intervals == 50]
-    assert any(isinstance(o, Polygon | Segment) for s in k50 for o in s.obstacles)
-    assert any(s.has_moving_obstacles for s in k50)
+def test_it_covers_the_physical_plant():
     # Physical-plant variants: each the same obstacles and arm as a paper-model scenario.
     physical = [e for e in SUITE.entries if e.scenario.plant == "physical"]
     assert physical
