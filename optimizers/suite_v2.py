@@ -17,8 +17,9 @@ checks before it is written (:func:`certify`):
 The scenarios cover what users plan for: one passive joint in each position (first,
 middle, last), two passive joints on a 4-link arm, narrow passages between two obstacles,
 polygons and segments, a moving obstacle that crosses the path, and K = 20 and K = 50.
-All are on the paper's model (the plant of :doc:`physics`); see :func:`v2_scenarios` for
-where variants on a physical plant would be added.
+The stored ones are on the paper's model (the plant of :doc:`physics`); variants on the
+physical plant are written (``<id>-physical``) but wait in :data:`PENDING` for their
+certification.
 
     python -m optimizers.suite --write ua-bench-v2    # rerun the searches and checks
 
@@ -122,8 +123,8 @@ def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
 
     Every obstacle is placed by hand on or beside the path of the obstacle-free optimum
     of its arm (positions in m), clear of the start and goal configurations by more than
-    d_r. A physical-plant variant of each (once the physical plant lands) is added here: the
-    same obstacles on that plant's arm, under the id ``<id>-plant``.
+    d_r. The physical-plant variants, ``<id>-physical``, have the same arm and obstacles
+    with ``plant = "physical"``.
     """
     last = _arm_variant("paper")
     first = _arm_variant("paper", passive=(0,))
@@ -131,8 +132,6 @@ def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
     four = _arm_variant("four-link")
     k50 = _arm_variant("paper-k50")
     passage = (Circle((0.5, 0.55), 0.05), Circle((0.30, 0.80), 0.05))
-    # The physical plant (once it lands): append here, for each row below, the same
-    # obstacles on the plant's arm under the id "<id>-plant", then rerun --write.
     table = [
         ("first-circle", "passive joint first (at the base)", first,
          [Circle((0.62, 0.30), 0.05)]),
