@@ -17,8 +17,9 @@ checks before it is written (:func:`certify`):
 The scenarios cover what users plan for: one passive joint in each position (first,
 middle, last), two passive joints on a 4-link arm, narrow passages between two obstacles,
 polygons and segments, a moving obstacle that crosses the path, and K = 20 and K = 50.
-All are on the paper's model (the plant of :doc:`physics`); see :func:`v2_scenarios` for
-where variants on a physical plant would be added.
+The stored ones are on the paper's model (the plant of :doc:`physics`); variants on the
+physical plant are written (``<id>-physical``) but wait in :data:`PENDING` for their
+certification.
 
     python -m optimizers.suite --write ua-bench-v2    # rerun the searches and checks
 
@@ -99,17 +100,31 @@ def _arm_variant(base: str, *, passive: tuple[int, ...] | None = None) -> Scenar
     return scenario
 
 
+def _square(center: tuple[float, float], half: float) -> Polygon:
+    (x, y), h = center, half
+    return Polygon(((x - h, y - h), (x + h, y - h), (x + h, y + h), (x - h, y + h)))
+
+
 def _scenario(name: str, base: Scenario, description: str, obstacles) -> Scenario:
     return dataclasses.replace(base, name=name, description=description, obstacles=tuple(obstacles))
 
 
-def v2_scenarios() -> list[tuple[str, str, Scenario]]:
-    """The scenarios of ``ua-bench-v2`` as ``(id, purpose, scenario)``, in the suite's order.
+#: Scenarios written but not yet certified (their searches had not finished when they
+#: were added); ``python -m optimizers.suite_v2 --new --pending`` certifies them, and each
+#: that passes moves from here into the suite.
+PENDING = frozenset({"middle-circle-physical",
+                     "last-passage-physical", "four-segment-physical",
+                     "k50-passage-physical"})  # fmt: skip
+
+
+def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
+    """The scenarios of ``ua-bench-v2`` as ``(id, purpose, scenario)``, in the suite's order
+    (with ``pending``, the not yet certified ones of :data:`PENDING` too).
 
     Every obstacle is placed by hand on or beside the path of the obstacle-free optimum
     of its arm (positions in m), clear of the start and goal configurations by more than
-    d_r. A physical-plant variant of each (once the physical plant lands) is added here: the
-    same obstacles on that plant's arm, under the id ``<id>-plant``.
+    d_r. The physical-plant variants, ``<id>-physical``, have the same arm and obstacles
+    with ``plant = "physical"``.
     """
     last = _arm_variant("paper")
     first = _arm_variant("paper", passive=(0,))
@@ -117,8 +132,6 @@ def v2_scenarios() -> list[tuple[str, str, Scenario]]:
     four = _arm_variant("four-link")
     k50 = _arm_variant("paper-k50")
     passage = (Circle((0.5, 0.55), 0.05), Circle((0.30, 0.80), 0.05))
-    # The physical plant (once it lands): append here, for each row below, the same
-    # obstacles on the plant's arm under the id "<id>-plant", then rerun --write.
     table = [
         ("first-circle", "passive joint first (at the base)", first,
          [Circle((0.62, 0.30), 0.05)]),
@@ -139,16 +152,33 @@ def v2_scenarios() -> list[tuple[str, str, Scenario]]:
          [Segment((0.35, -0.16), (0.55, -0.20), 0.02)]),
         ("k50-circle", "K = 50; the paper's obstacle", k50, [Circle((0.5, 0.55), 0.06)]),
         ("k50-passage", "K = 50; a narrow passage between two circles", k50, passage),
+        ("k50-polygon", "K = 50; a narrow passage between a circle and a polygon", k50,
+         [passage[0], _square((0.30, 0.80), 0.045)]),
+        ("k50-crossing", "K = 50; a circle moving across the path beside the paper's obstacle",
+         k50, [passage[0], Circle((0.0, 0.70), 0.06,
+                                  motion=Motion(kind="linear", velocity=(0.15, 0.0)))]),
+    ]  # fmt: skip
+    # The physical plant (docs/robustness.md): no virtual force on a passive joint, motors
+    # deliver the actuated torques. Variants where that matters most: where the paper
+    # model's force on the passive joint helps (E below the obstacle-free optimum's), and a
+    # passage the passive link must thread.
+    physical = {"middle-circle", "four-segment", "last-passage", "k50-passage"}
+    table += [
+        (f"{sid}-physical", f"{purpose}; on the physical plant",
+         dataclasses.replace(base, plant="physical"), obstacles)
+        for sid, purpose, base, obstacles in list(table) if sid in physical
     ]  # fmt: skip
     return [
         (sid, purpose, _scenario(sid, base, f"ua-bench-v2: {purpose}.", obstacles))
         for sid, purpose, base, obstacles in table
+        if pending or sid not in PENDING
     ]
 
 
-def scenarios_v2() -> Suite:
-    """The suite's scenarios without their records: what the file's scenarios must equal."""
-    entries = [SuiteEntry(i, s, purpose=p) for i, p, s in v2_scenarios()]
+def scenarios_v2(*, pending: bool = False) -> Suite:
+    """The suite's scenarios without their records: what the file's scenarios must equal
+    (with ``pending``, and the candidates of :data:`PENDING`)."""
+    entries = [SuiteEntry(i, s, purpose=p) for i, p, s in v2_scenarios(pending=pending)]
     return Suite(SUITE_V2, SUITE_V2_VERSION, tuple(entries))
 
 
@@ -269,20 +299,35 @@ def failed_checks(entry: SuiteEntry) -> list[str]:
     return problems
 
 
-def build_suite_v2(*, previous: Suite | None = None, log: Callable[[str], None] = print) -> Suite:
+def build_suite_v2(
+    *,
+    previous: Suite | None = None,
+    only_new: bool = False,
+    pending: bool = False,
+    log: Callable[[str], None] = print,
+) -> Suite:
     """Certify every scenario of :func:`v2_scenarios` (minutes: the searches of the module
-    docstring); a scenario that fails a check is an error naming the check."""
+    docstring); a scenario that fails a check is an error naming the check.
+
+    ``only_new``: keep the stored records of every scenario of ``previous`` whose contents
+    did not change (its checks still run, on the stored records), and search only for the
+    others: what adding a scenario costs. The obstacle-free optimum of a kept scenario's arm
+    is reused for a new scenario on the same arm. ``pending``: certify the candidates of
+    :data:`PENDING` too."""
     date = datetime.date.today().isoformat()
     frees: dict[Scenario, ObstacleFree] = {}
     entries = []
-    for entry in scenarios_v2().entries:
+    for entry in scenarios_v2(pending=pending).entries:
         started = time.perf_counter()
         # The same arm, grid and cost: the same obstacle-free problem, whatever the name.
         key = dataclasses.replace(obstacle_free(entry.scenario), name="free", description="")
         old = None
         if previous is not None and entry.id in previous.ids():
             old = previous[entry.id]
-        checked = certify(entry, date=date, free=frees.get(key), previous=old)
+        if only_new and old is not None and old.scenario == entry.scenario:
+            checked = dataclasses.replace(old, purpose=entry.purpose)
+        else:
+            checked = certify(entry, date=date, free=frees.get(key), previous=old)
         frees[key] = checked.obstacle_free
         problems = failed_checks(checked)
         log(_summary(checked) + f"  ({time.perf_counter() - started:.0f} s)")
@@ -333,19 +378,24 @@ def _num(value: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     """``python -m optimizers.suite_v2 --table`` prints the docs' table of the stored file;
     without ``--table`` it reruns the searches and writes the file (as
-    ``python -m optimizers.suite --write ua-bench-v2``)."""
+    ``python -m optimizers.suite --write ua-bench-v2``); with ``--new`` it searches only
+    for the scenarios that the file does not hold as they are (``only_new``), and with
+    ``--new --pending`` for the candidates of :data:`PENDING` as well."""
     target = Path(__file__).parent / "suites" / f"{SUITE_V2}.toml"
     if argv is None:
         argv = sys.argv[1:]
     if argv == ["--table"]:
         print(markdown_table(load_suite(target)), end="")
         return 0
-    if argv:
-        print("usage: python -m optimizers.suite_v2 [--table]", file=sys.stderr)
+    if argv not in ([], ["--new"], ["--new", "--pending"]):
+        print("usage: python -m optimizers.suite_v2 [--table | --new [--pending]]",
+              file=sys.stderr)  # fmt: skip
         return 2
     previous = load_suite(target) if target.is_file() else None
     try:
-        suite = build_suite_v2(previous=previous)
+        suite = build_suite_v2(
+            previous=previous, only_new="--new" in argv, pending="--pending" in argv
+        )
     except CheckFailed as exc:
         print(f"not written: {exc}", file=sys.stderr)
         return 1
