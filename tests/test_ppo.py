@@ -520,4 +520,8 @@ def test_selection_in_processes_matches_one_process_and_picks_on_validation(tmp_
         }
     picked = min(spawned["per_seed"], key=lambda r: r["validation_mean_score"])
     assert spawned["picked_seed"] == picked["seed"]
+    # the reported policy is the best evaluation's, and scoring the runs again repeats it
+    assert {r["policy"] for r in spawned["per_seed"]} == {"best_model"}
+    again = select_over_seeds([0, 1], tmp_path / "spawned", rescore=True, heldout=2)
+    assert again["per_seed"] == spawned["per_seed"]
     assert (tmp_path / "spawned" / "seeds.csv").read_text().count("\n") == 3

@@ -6,6 +6,7 @@ selection").
     python -m optimizers.ppo.selection --seeds 0,1 --timesteps 20000 --heldout 10
     python -m optimizers.ppo.selection --seeds 0,1,2 --jobs 2   # two seeds at a time
     python -m optimizers.ppo.selection --seeds 0,1,2 --resume   # go on after a stop
+    python -m optimizers.ppo.selection --seeds 0,1,2 --rescore  # score finished runs again
 
 For each seed, :func:`~optimizers.ppo.training.train` trains on
 ``UnderactuatedAvoidRandom-v0`` (the compiled vector env, one layout per env row) and keeps
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import csv
 import json
 import math
 import multiprocessing
@@ -63,18 +65,28 @@ def interval95(
     return mean, max(mean - half, bounds[0]), min(mean + half, bounds[1])
 
 
-def _score_seed(run_dir: Path, run, algo: str, validation: Sequence[int], heldout: Sequence[int]):
-    """Validation and held-out figures of one seed's reported policy (best_model.zip)."""
+def _score_seed(run_dir: Path, model, algo: str, validation: Sequence[int],
+                heldout: Sequence[int]) -> dict:
+    """Validation and held-out figures of one seed's reported policy: ``best_model.pt``,
+    the policy of its best periodic evaluation (``model``, the final one, only if the run
+    made no evaluation), and the run's length from its ``eval_curve.csv``."""
     from optimizers.ppo import Policy, evaluate_layouts, load_policy
 
-    best = run_dir / "best_model.zip"
-    policy = load_policy(best) if best.is_file() else Policy.from_model(run.model, algo)
+    best = run_dir / "best_model.pt"
+    if best.is_file():
+        policy = load_policy(best)
+    elif model is not None:
+        policy = Policy.from_model(model, algo)
+    else:
+        raise FileNotFoundError(f"{best} is missing: the run made no evaluation")
     val = evaluate_layouts(policy, validation)
     held = evaluate_layouts(policy, heldout)
+    with open(run_dir / "eval_curve.csv", encoding="utf-8") as curve:
+        last = list(csv.DictReader(curve))[-1]
     return {
         "policy": "best_model" if best.is_file() else "model",
-        "timesteps": run.timesteps,
-        "train_time_s": run.train_time_s,
+        "timesteps": int(last["timesteps"]),
+        "train_time_s": float(last["wall_time_s"]),
         "validation_mean_score": val["mean_score"],
         "validation_success_rate": val["success_rate"],
         "heldout_success_rate": held["success_rate"],
@@ -84,17 +96,20 @@ def _score_seed(run_dir: Path, run, algo: str, validation: Sequence[int], heldou
 
 
 def _train_and_score(seed, out, settings, algo, total_timesteps, numba_threads, validation,
-                     held, resume) -> dict:
+                     held, resume, rescore=False) -> dict:
     """One seed's run and its figures: a row of ``seeds.csv``. With ``resume``, a run that
-    left checkpoints goes on from its latest one."""
+    left checkpoints goes on from its latest one; with ``rescore``, the finished run in
+    ``out`` is scored again without training."""
     from optimizers.ppo import train
 
     run_dir = out / f"seed{seed}"
-    resume = resume and any((run_dir / "checkpoints").glob("*.json"))
-    run = train(RANDOM_ID, settings=settings, algo=algo, seed=seed, out=run_dir,
-                total_timesteps=total_timesteps, numba_threads=numba_threads,
-                resume=resume)  # fmt: skip
-    return {"seed": seed, **_score_seed(run_dir, run, algo, validation, held)}
+    model = None
+    if not rescore:
+        resume = resume and any((run_dir / "checkpoints").glob("*.json"))
+        model = train(RANDOM_ID, settings=settings, algo=algo, seed=seed, out=run_dir,
+                      total_timesteps=total_timesteps, numba_threads=numba_threads,
+                      resume=resume).model  # fmt: skip
+    return {"seed": seed, **_score_seed(run_dir, model, algo, validation, held)}
 
 
 def select_over_seeds(
@@ -107,18 +122,21 @@ def select_over_seeds(
     numba_threads: int | None = None,
     processes: int = 1,
     resume: bool = False,
+    rescore: bool = False,
 ) -> dict:
     """Train every seed, pick one on validation, summarise held-out over seeds; returns the
     summary written to ``summary.json``. ``processes`` > 1 trains that many seeds at once,
     each in a process of its own (the results do not depend on it). ``resume`` continues
-    each seed's run from its latest checkpoint, if it left one (a run that was stopped)."""
+    each seed's run from its latest checkpoint, if it left one (a run that was stopped);
+    ``rescore`` trains nothing and scores the runs already in ``out``."""
     from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
 
     settings = load_hyperparams(RANDOM_ID)
     validation = range(VALIDATION_LAYOUT_SEED_BASE,
                        VALIDATION_LAYOUT_SEED_BASE + settings.n_eval_episodes)  # fmt: skip
     held = HELDOUT_LAYOUT_SEEDS[: len(HELDOUT_LAYOUT_SEEDS) if heldout is None else heldout]
-    jobs = (out, settings, algo, total_timesteps, numba_threads, tuple(validation), held, resume)
+    jobs = (out, settings, algo, total_timesteps, numba_threads, tuple(validation), held, resume,
+            rescore)
     if processes <= 1:
         rows = [_train_and_score(seed, *jobs) for seed in seeds]
     else:
@@ -181,13 +199,15 @@ def main(argv: list[str] | None = None) -> int:
                         help="seeds trained at once, one process each (default 1)")
     parser.add_argument("--resume", action="store_true",
                         help="continue each seed's run from its latest checkpoint in --out")
+    parser.add_argument("--rescore", action="store_true",
+                        help="train nothing: score the finished runs in --out again")
     parser.add_argument("--out", type=Path, default=Path("runs/ppo-random-seeds"))
     args = parser.parse_args(argv)  # fmt: skip
     start = time.perf_counter()
     s = select_over_seeds(args.seeds, args.out, total_timesteps=args.timesteps,
                           heldout=args.heldout, algo=args.algo,
                           numba_threads=args.numba_threads, processes=args.jobs,
-                          resume=args.resume)  # fmt: skip
+                          resume=args.resume, rescore=args.rescore)  # fmt: skip
     o = s["over_seeds"]
 
     def fmt(key, scale=1.0, spec=".3g"):
