@@ -17,9 +17,9 @@ checks before it is written (:func:`certify`):
 The scenarios cover what users plan for: one passive joint in each position (first,
 middle, last), two passive joints on a 4-link arm, narrow passages between two obstacles,
 polygons and segments, a moving obstacle that crosses the path, and K = 20 and K = 50.
-The stored ones are on the paper's model (the plant of :doc:`physics`); variants on the
-physical plant are written (``<id>-physical``) but wait in :data:`PENDING` for their
-certification.
+Most are on the paper's model (the plant of :doc:`physics`); three variants are on the
+physical plant (``<id>-physical``). A new candidate waits in :data:`PENDING` until
+``python -m optimizers.suite_v2 --new --pending`` certifies it.
 
     python -m optimizers.suite --write ua-bench-v2    # rerun the searches and checks
 
@@ -112,9 +112,7 @@ def _scenario(name: str, base: Scenario, description: str, obstacles) -> Scenari
 #: Scenarios written but not yet certified (their searches had not finished when they
 #: were added); ``python -m optimizers.suite_v2 --new --pending`` certifies them, and each
 #: that passes moves from here into the suite.
-PENDING = frozenset({"middle-circle-physical",
-                     "last-passage-physical", "four-segment-physical",
-                     "k50-passage-physical"})  # fmt: skip
+PENDING: frozenset[str] = frozenset()
 
 
 def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
@@ -161,8 +159,9 @@ def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
     # The physical plant (docs/robustness.md): no virtual force on a passive joint, motors
     # deliver the actuated torques. Variants where that matters most: where the paper
     # model's force on the passive joint helps (E below the obstacle-free optimum's), and a
-    # passage the passive link must thread.
-    physical = {"middle-circle", "four-segment", "last-passage", "k50-passage"}
+    # passage the passive link must thread. (last-passage-physical was tried and left out:
+    # random search ends only 1.2 % above its best known, docs/suites.md.)
+    physical = {"middle-circle", "four-segment", "k50-passage"}
     table += [
         (f"{sid}-physical", f"{purpose}; on the physical plant",
          dataclasses.replace(base, plant="physical"), obstacles)
