@@ -84,16 +84,15 @@ LAST_TRIAL = 256
 NEWEST_WEIGHT = 0.25
 
 
-def _mode_from_environment() -> str:
-    mode = os.environ.get("UA_ENV_THREADS", "adaptive").strip().lower() or "adaptive"
+def _checked_mode(mode: str, what: str) -> str:
     if mode not in THREAD_MODES:
-        raise ValueError(
-            f"UA_ENV_THREADS must be one of {', '.join(THREAD_MODES)}, got {mode!r}"
-        )
+        raise ValueError(f"{what} must be one of {', '.join(THREAD_MODES)}, got {mode!r}")
     return mode
 
 
-_mode = _mode_from_environment()
+_mode = _checked_mode(
+    os.environ.get("UA_ENV_THREADS", "adaptive").strip().lower() or "adaptive", "UA_ENV_THREADS"
+)
 
 
 def thread_mode() -> str:
@@ -108,9 +107,7 @@ def set_thread_mode(mode: str) -> str:
     process: ``previous = set_thread_mode("parallel"); ...; set_thread_mode(previous)``.
     """
     global _mode
-    if mode not in THREAD_MODES:
-        raise ValueError(f"thread mode must be one of {', '.join(THREAD_MODES)}, got {mode!r}")
-    previous, _mode = _mode, mode
+    previous, _mode = _mode, _checked_mode(mode, "thread mode")
     _choices.clear()
     return previous
 
@@ -136,9 +133,7 @@ class ThreadChoice:
 
     def _faster(self) -> int:
         serial, parallel = self.seconds_per_row[1], self.seconds_per_row[self.parallel_threads]
-        if parallel is None:
-            return self.parallel_threads
-        if serial is None or parallel <= serial:
+        if parallel is None or serial is None or parallel <= serial:
             return self.parallel_threads
         return 1
 

@@ -18,14 +18,13 @@ draws layout ``s``.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 
 import numpy as np
 
 from ua_env.io.checks import check_int
 from ua_env.scenarios.scenario import Circle, Scenario
-from ua_env.scenarios.scene import segment_circle_distance
+from ua_env.scenarios.scene import link_segments, segment_circle_distance
 
 __all__ = [
     "HELDOUT_LAYOUT_SEEDS",
@@ -73,24 +72,12 @@ class LayoutSettings:
     max_tries: int = 1000
 
 
-@functools.lru_cache(maxsize=64)
-def _link_segments(arm, states: tuple[tuple[float, ...], ...]) -> tuple:
-    """The links of ``arm`` at each joint configuration of ``states``, as (a, b) point pairs:
-    the same for every draw from one base, so computed once."""
-    from ua_env.physics.dynamics import ArmDynamics
-
-    dynamics = ArmDynamics(arm)
-    segments = []
-    for q in states:
-        joints = dynamics.joint_positions(np.asarray(q)).tolist()
-        segments += zip(joints[:-1], joints[1:], strict=True)
-    return tuple(segments)
-
-
 def _clearances(scenario: Scenario, circles: list[Circle]) -> float:
     """Smallest clearance of the start and goal configurations to ``circles`` [m]."""
     n = scenario.n_joints
-    links = _link_segments(scenario.arm, (scenario.start[:n], scenario.goal[:n]))
+    links = link_segments(scenario.arm, scenario.start[:n]) + link_segments(
+        scenario.arm, scenario.goal[:n]
+    )
     return min(
         segment_circle_distance(a, b, circle.center, circle.radius)
         for circle in circles

@@ -34,6 +34,7 @@ towards the link, and ``q = p + d n`` (also when they overlap).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, NamedTuple
@@ -317,12 +318,22 @@ def segment_circle_distance(a, b, center, radius: float) -> float:
     return math.hypot(ax + s * abx - center[0], ay + s * aby - center[1]) - radius
 
 
+@functools.lru_cache(maxsize=64)
+def link_segments(arm, q: tuple[float, ...]) -> tuple[tuple[list[float], list[float]], ...]:
+    """The links of ``arm`` at joint angles ``q`` as (a, b) point pairs, base first.
+
+    Cached: the start and goal configurations of one arm are asked for again at every
+    random-layout draw and every scenario check.
+    """
+    joints = ArmDynamics(arm).joint_positions(np.asarray(q)).tolist()
+    return tuple(zip(joints[:-1], joints[1:], strict=True))
+
+
 def _static_circle_clearances(scenario: Scenario, q) -> np.ndarray:
     """:meth:`Scene.clearances` for a scenario whose obstacles are all static circles."""
-    joints = ArmDynamics(scenario.arm).joint_positions(q).tolist()
     return np.array([
         [segment_circle_distance(a, b, c.center, c.radius) for c in scenario.obstacles]
-        for a, b in zip(joints[:-1], joints[1:], strict=True)
+        for a, b in link_segments(scenario.arm, tuple(q))
     ])  # fmt: skip
 
 
