@@ -137,22 +137,36 @@ VECTOR_RATE = textwrap.dedent(
 #: libgomp's own default, which ua-env used before docs/performance.md's thread policy:
 #: idle threads spin ~300,000 times (a few ms) before they sleep; all threads on every call.
 SPINNING_BASELINE = {"GOMP_SPINCOUNT": "300000", "UA_ENV_THREADS": "parallel"}
-#: The rows of (b) under load: (label, thread mode in this process, or None for the
-#: spinning baseline in a subprocess).
+#: The rows of (b): (label, thread mode in this process, or the environment of a
+#: subprocess for a setting that must be made before numba loads).
 VECTOR_SETTINGS = (
     ("(b) vector env steps/s, adaptive (default)", "adaptive"),
     ("    all threads every call", "parallel"),
     ("    one thread", "serial"),
-    ("    spinning waits, all threads (old)", None),
+    ("    spinning waits, all threads (old)", SPINNING_BASELINE),
 )
+#: The row of VECTOR_SETTINGS that the quiet figure is compared with.
+OLD_SETTING = 3
 
 
-def vector_rates(venv, actions: np.ndarray) -> list[float]:
-    """(b) in every setting of VECTOR_SETTINGS, in that order."""
+def spinning_settings(spin_counts: list[int]) -> tuple:
+    """Extra rows of (b): the adaptive mode with libgomp spinning ``n`` times before it
+    sleeps (``GOMP_SPINCOUNT``, which overrides ``OMP_WAIT_POLICY``), one per ``n``."""
+    return tuple(
+        (
+            f"    adaptive, spin count {n:,}",
+            {"GOMP_SPINCOUNT": str(n), "UA_ENV_THREADS": "adaptive"},
+        )
+        for n in spin_counts
+    )
+
+
+def vector_rates(venv, actions: np.ndarray, settings) -> list[float]:
+    """(b) in every setting of ``settings``, in that order."""
     rates = []
-    for _, mode in VECTOR_SETTINGS:
-        if mode is None:
-            env = dict(os.environ, **SPINNING_BASELINE)
+    for _, mode in settings:
+        if isinstance(mode, dict):
+            env = dict(os.environ, **mode)
             here = os.path.dirname(os.path.abspath(__file__))
             rates.append(run_python(VECTOR_RATE, str(len(actions)), here, env=env))
             continue
@@ -165,10 +179,12 @@ def vector_rates(venv, actions: np.ndarray) -> list[float]:
     return rates
 
 
-def compare_under_load(sequences, venv, actions, rounds: int, load_seconds: float) -> None:
+def compare_under_load(
+    sequences, venv, actions, rounds: int, load_seconds: float, settings=VECTOR_SETTINGS
+) -> None:
     """(a) and (b) quiet and with one busy core, alternating, printed side by side."""
     rows = [("(a) simulate_batch wall [s]", "{:.2f}")]
-    rows += [(label, "{:,.0f}") for label, _ in VECTOR_SETTINGS]
+    rows += [(label, "{:,.0f}") for label, _ in settings]
     figures = {"quiet": [[] for _ in rows], "loaded": [[] for _ in rows]}
     loads = {"quiet": [], "loaded": []}
     for _ in range(rounds):
@@ -179,7 +195,7 @@ def compare_under_load(sequences, venv, actions, rounds: int, load_seconds: floa
             load = busy_core(bound) if setting == "loaded" else contextlib.nullcontext()
             began = time.perf_counter()
             with load:
-                values = [time_simulate_batch(sequences), *vector_rates(venv, actions)]
+                values = [time_simulate_batch(sequences), *vector_rates(venv, actions, settings)]
                 loads[setting].append(os.getloadavg()[0])
             for column, value in zip(figures[setting], values, strict=True):
                 column.append(value)
@@ -194,7 +210,7 @@ def compare_under_load(sequences, venv, actions, rounds: int, load_seconds: floa
                          f"{fmt.format(max(values))})")  # fmt: skip
         ratio = np.median(figures["loaded"][i]) / np.median(figures["quiet"][i])
         print(f"    {label:42} {cells[0]:>24} {cells[1]:>24} {ratio:>12.2f}x")
-    adaptive, old = (np.median(figures["quiet"][i]) for i in (1, 4))
+    adaptive, old = (np.median(figures["quiet"][i]) for i in (1, 1 + OLD_SETTING))
     print(f"    quiet, adaptive against the old spinning setting: {adaptive / old:.2f}x")
     print("    1-min load average during: quiet {:.2f}, loaded {:.2f}".format(
         np.mean(loads["quiet"]), np.mean(loads["loaded"])))  # fmt: skip
@@ -213,6 +229,11 @@ def main() -> None:
         help="also measure (a) and (b) quiet and with one busy core, alternating",
     )
     parser.add_argument("--rounds", type=int, default=3, help="quiet/loaded rounds")
+    parser.add_argument(
+        "--spin-counts",
+        default="",
+        help="comma-separated GOMP_SPINCOUNT values: (b) also in the adaptive mode with each",
+    )
     parser.add_argument(
         "--load-seconds",
         type=float,
@@ -258,7 +279,9 @@ def main() -> None:
     print(f"(b) vector env, 64 envs, random actions: {rate:,.0f} env steps/s (target >= 50,000)")
     print(f"    load average at the end: {os.getloadavg()[0]:.2f}")
     if args.background_load:
-        compare_under_load(sequences, venv, actions, args.rounds, args.load_seconds)
+        spins = [int(n) for n in args.spin_counts.split(",") if n.strip()]
+        settings = VECTOR_SETTINGS + spinning_settings(spins)
+        compare_under_load(sequences, venv, actions, args.rounds, args.load_seconds, settings)
 
     peak = run_python(PEAK_MEMORY, str(args.rollouts))
     print(f"(c) peak RSS of a fresh process running (a): {peak:.0f} MiB (target <= 1024 MiB)")

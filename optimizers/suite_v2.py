@@ -17,9 +17,10 @@ checks before it is written (:func:`certify`):
 The scenarios cover what users plan for: one passive joint in each position (first,
 middle, last), two passive joints on a 4-link arm, narrow passages between two obstacles,
 polygons and segments, a moving obstacle that crosses the path, and K = 20 and K = 50.
-Most are on the paper's model (the plant of :doc:`physics`); three variants are on the
-physical plant (``<id>-physical``). A new candidate waits in :data:`PENDING` until
-``python -m optimizers.suite_v2 --new --pending`` certifies it.
+Most are on the paper's model (the plant of :doc:`physics`); six variants, one per
+category above but the passive joint last, are on the physical plant (``<id>-physical``).
+A new candidate waits in :data:`PENDING` until ``python -m optimizers.suite_v2 --new
+--pending`` certifies it.
 
     python -m optimizers.suite --write ua-bench-v2    # rerun the searches and checks
 
@@ -157,11 +158,12 @@ def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
                                   motion=Motion(kind="linear", velocity=(0.15, 0.0)))]),
     ]  # fmt: skip
     # The physical plant (docs/robustness.md): no virtual force on a passive joint, motors
-    # deliver the actuated torques. Variants where that matters most: where the paper
-    # model's force on the passive joint helps (E below the obstacle-free optimum's), and a
-    # passage the passive link must thread. (last-passage-physical was tried and left out:
-    # random search ends only 1.2 % above its best known, docs/suites.md.)
-    physical = {"middle-circle", "four-segment", "k50-passage"}
+    # deliver the actuated torques. One variant per category the suite covers: the passive
+    # joint first and in the middle, two passive joints, a polygon, a narrow passage, a
+    # moving obstacle, K = 50. (last-passage-physical and last-crossing-physical were tried
+    # and left out: random search ends only 1.2 % above their best known, docs/suites.md.)
+    physical = {"first-circle", "first-polygon", "middle-circle", "four-segment",
+                "k50-passage", "k50-crossing"}  # fmt: skip
     table += [
         (f"{sid}-physical", f"{purpose}; on the physical plant",
          dataclasses.replace(base, plant="physical"), obstacles)

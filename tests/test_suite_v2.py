@@ -44,7 +44,7 @@ def test_the_file_holds_what_the_builder_constructs():
     assert [(e.id, e.purpose, e.scenario) for e in SUITE.entries] == [
         (e.id, e.purpose, e.scenario) for e in built.entries
     ]
-    assert 10 <= len(IDS) <= 17
+    assert 10 <= len(IDS) <= 20  # the default leaderboard must stay within 15 min
 
 
 def test_every_scenario_has_its_records_and_v1_loads_without_them():
@@ -97,6 +97,14 @@ def test_it_covers_the_physical_plant():
         twin = SUITE[entry.id.removesuffix("-physical")].scenario
         assert dataclasses.replace(entry.scenario, plant="paper", name=twin.name,
                                    description=twin.description) == twin  # fmt: skip
+    # One physical variant per category of what users plan for (the passive joint last
+    # has none: on its candidates random search comes within 5 %, docs/suites.md).
+    scenarios = [e.scenario for e in physical]
+    assert {(0,), (1,)} <= {s.arm.passive for s in scenarios if s.n_joints == 3}
+    assert any(len(s.arm.passive) == 2 for s in scenarios)
+    assert {Circle, Polygon, Segment} <= {type(o) for s in scenarios for o in s.obstacles}
+    assert any(s.has_moving_obstacles for s in scenarios)
+    assert {20, 50} <= {s.n_intervals for s in scenarios}
 
 
 def test_the_pending_candidates_are_valid_scenarios_outside_the_file():
