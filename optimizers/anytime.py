@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from optimizers.rliable_stats import save_png
+from optimizers.rliable_stats import save_report_png
 
 __all__ = ["AXES", "FIGURES", "anytime_curves", "improvements", "step_values", "write_figures"]
 
@@ -182,5 +182,5 @@ def write_figures(curves: Mapping[str, Any], out: Path) -> dict[str, Path]:
         figure.supylabel("best score so far (E once completed)", fontsize="medium")
         figure.suptitle(f"Anytime curves: median and interquartile range over seeds, "
                         f"against {LABELS[axis]}")  # fmt: skip
-        paths[axis] = save_png(figure, out / FIGURES[axis])
+        paths[axis] = save_report_png(figure, out / FIGURES[axis])
     return paths

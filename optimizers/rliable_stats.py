@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from ua_env.io.atomic import atomic_write
+from optimizers.figures import save_png
 
 __all__ = [
     "METRICS",
@@ -344,10 +344,10 @@ def _figure(figsize: tuple[float, float]):
     return figure
 
 
-def save_png(figure, path: Path, dpi: int = 110) -> Path:
-    """Write ``figure`` as a PNG through :func:`ua_env.io.atomic.atomic_write`."""
-    return atomic_write(path, lambda handle: figure.savefig(handle, format="png", dpi=dpi,
-                                                            facecolor="white"))  # fmt: skip
+def save_report_png(figure, path: Path, **savefig) -> Path:
+    """:func:`optimizers.figures.save_png` at the resolution and background of the
+    leaderboard's figures (``savefig`` adds to them)."""
+    return save_png(figure, path, **{"dpi": 110, "facecolor": "white", **savefig})
 
 
 def _colours(keys: Sequence[str]) -> dict[str, Any]:
@@ -380,7 +380,7 @@ def write_figures(stats: Mapping[str, Any], out: Path) -> dict[str, Path]:
         ax.margins(x=0.1)
         ax.grid(True, axis="x", alpha=0.25)
     figure.supxlabel("normalised score (best known E / E; optimality gap: lower is better)")
-    paths["intervals"] = save_png(figure, out / FIGURES["intervals"])
+    paths["intervals"] = save_report_png(figure, out / FIGURES["intervals"])
 
     figure = _figure((7.0, 4.5))
     ax = figure.add_subplot()
@@ -393,7 +393,7 @@ def write_figures(stats: Mapping[str, Any], out: Path) -> dict[str, Path]:
         labelsize="medium", ticklabelsize="medium", legend=True, legendsize="small",
     )  # fmt: skip
     ax.set_title("Performance profiles (95 % bootstrap bands)")
-    paths["profiles"] = save_png(figure, out / FIGURES["profiles"])
+    paths["profiles"] = save_report_png(figure, out / FIGURES["profiles"])
 
     forward = [r for r in stats["improvement"] if order.index(r["x"]) < order.index(r["y"])]
     figure = _figure((7.0, 0.45 * max(len(forward), 1) + 1.5))
@@ -407,6 +407,8 @@ def write_figures(stats: Mapping[str, Any], out: Path) -> dict[str, Path]:
         )  # fmt: skip
         ax.axvline(0.5, color="0.5", lw=0.8, ls="--")
     ax.set_title("Probability of improvement P(X > Y), 95 % intervals")
-    paths["improvement"] = save_png(figure, out / FIGURES["improvement"])
+    # rliable writes its "Algorithm X / Y" labels outside the axes: a tight box keeps them.
+    improvement = out / FIGURES["improvement"]
+    paths["improvement"] = save_report_png(figure, improvement, bbox_inches="tight")
     return paths
 
