@@ -15,9 +15,10 @@ spinning on one core, which ends by itself after at most ``--load-seconds`` and 
 when the measurement is done, also on an error), and it prints the quiet and loaded figures
 side by side with their ratio and the load average (docs/performance.md, "Threads under
 load"). (b) is measured in each thread mode of :mod:`ua_env.physics.threads` (adaptive,
-the default; all threads; one thread), and, in a subprocess, with the setting ua-env had
-before that policy (libgomp's spinning waits, all threads): the baseline of the quiet
-figure.
+the default; all threads; one thread), and, in subprocesses, with the setting ua-env had
+before that policy (libgomp's spinning waits, all threads: the baseline of the quiet
+figure) and with passive waits (``OMP_WAIT_POLICY=PASSIVE``) under the adaptive choice;
+``--spin-counts 30000,...`` adds the adaptive choice at other ``GOMP_SPINCOUNT`` values.
 """
 
 from __future__ import annotations
@@ -144,6 +145,7 @@ VECTOR_SETTINGS = (
     ("    all threads every call", "parallel"),
     ("    one thread", "serial"),
     ("    spinning waits, all threads (old)", SPINNING_BASELINE),
+    ("    passive waits, adaptive", {"OMP_WAIT_POLICY": "PASSIVE", "UA_ENV_THREADS": "adaptive"}),
 )
 #: The row of VECTOR_SETTINGS that the quiet figure is compared with.
 OLD_SETTING = 3

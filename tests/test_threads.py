@@ -43,6 +43,19 @@ def test_picks_the_faster_mode_and_tries_the_other_less_and_less_often():
     assert gaps[-1] == LAST_TRIAL + 1
 
 
+def test_one_call_held_up_does_not_switch_the_mode():
+    """The operating system may hold up any one call (an interrupt, a page fault): the
+    median of the recent calls ignores it, so the faster mode stays."""
+    choice = ThreadChoice(2)
+    play(choice, 40, lambda t: 1e-5 if t == 2 else 2e-5)  # quiet: parallel wins
+    while choice.threads_for_next_call() != 2:
+        pass
+    choice.record(2, 64, 64 * 1e-3)  # one parallel call 100x slower than the others
+    assert choice.seconds_per_row(2) == pytest.approx(1e-5)
+    picked = play(choice, 8, lambda t: 1e-5 if t == 2 else 2e-5)
+    assert picked.count(2) >= 7
+
+
 def test_follows_the_load_when_it_changes():
     choice = ThreadChoice(2)
     play(choice, 300, lambda t: 1e-5 if t == 2 else 2e-5)  # quiet: parallel wins
@@ -105,3 +118,4 @@ def test_every_mode_gives_the_same_vector_env_trajectories_and_batch_results():
     for mode, (trace, score) in results.items():
         np.testing.assert_array_equal(trace, base[0], err_msg=mode)
         np.testing.assert_array_equal(score, base[1], err_msg=mode)
+

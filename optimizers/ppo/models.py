@@ -66,7 +66,8 @@ def limited_threads(threads: int | None, numba_threads: int | None = None):
     of spinning threads on the same cores fight each other. A 64x64 MLP is too small to
     gain from threads, so torch gets one (``torch.set_num_threads(1)``, the default of
     ``ua-train-ppo``); numba may then use the cores for the compiled vector env
-    (``--numba-threads``), with the passive waiting of :mod:`ua_env.physics.threads`.
+    (``--numba-threads``), under the thread policy of :mod:`ua_env.physics.threads`
+    (one thread for a step that another program would hold up).
     Measured before that policy, on 2 busy cores, 10 240 steps of MaskablePPO ran at
     1 400 steps/s with 1 thread each, 690 with numba on 2 and 255 with both on 2
     (docs/performance.md).

@@ -5,14 +5,17 @@ One vector-env step is about a millisecond of work, so the way threads wait and 
 decides the speed as much as the work does. Four rules (measured in docs/performance.md,
 ``python benchmarks/bench_batch.py --background-load``):
 
-Passive waiting
-    numba's OpenMP layer (GNU libgomp) lets idle threads spin for a long time before they
-    sleep. When another process holds a core, the spinning thread and the working thread
-    fight for it, and the whole parallel region waits for the loser: a 64-env vector step
-    fell from ~80,000 to ~9,000 steps/s with one busy core beside it. So, unless the user
-    has chosen otherwise, ``OMP_WAIT_POLICY`` is set to ``PASSIVE`` here, before numba loads
-    its thread pool (libgomp reads it once, when it is loaded). ``OMP_WAIT_POLICY=ACTIVE``
-    in the environment restores spinning.
+Spinning waits, with the adaptive choice below
+    numba's OpenMP layer (GNU libgomp) lets an idle thread spin for a few milliseconds
+    (``GOMP_SPINCOUNT``, 300,000 by default) before it sleeps. On a quiet machine that is
+    what makes two threads pay on a one-millisecond step: a spinning thread starts the next
+    step at once, a sleeping one must be woken (with ``OMP_WAIT_POLICY=PASSIVE`` a 64-env
+    vector step ran at 0.65x the spinning speed, no faster than on one thread). When another process holds a core,
+    spinning is what makes a parallel region wait for a thread that lost its core (the
+    step fell to 0.2x); the adaptive choice then runs the call site on one thread, which no
+    other process can hold up that way. So ua-env keeps libgomp's default;
+    ``OMP_WAIT_POLICY=PASSIVE`` (or ``GOMP_SPINCOUNT``) in the environment, before ua-env
+    is imported, changes it.
 
 Work shared dynamically
     The rows of a call are cut into :func:`chunk_count` strided chunks, handed out one at a
@@ -31,12 +34,14 @@ Serial or parallel, whichever is faster here and now
     for a thread that has no core, and waking threads costs as much as the work. No fixed
     threshold is right on every machine and at every load, so each call site measures:
     :class:`ThreadChoice` times the calls of a site (per row, one record per power-of-two
-    row count), uses the faster of serial and parallel, and tries the other again now and
-    then (after 8 calls, then 16, 32, ... up to 256 while it keeps losing), so it follows
-    the load as it comes and goes. Calls longer than :data:`ALWAYS_PARALLEL_SECONDS` always
-    run in parallel: there the threads' overhead is small, and a serial trial would cost
-    a whole call. ``UA_ENV_THREADS=parallel`` or ``serial`` in the environment (or
-    :func:`set_thread_mode`) fixes the choice instead.
+    row count), uses the faster of serial and parallel by the median of each mode's last
+    :data:`RECENT_CALLS` calls (so that one call held up by the operating system does not
+    switch the mode), and tries the other again now and then (after 8 calls, then 16, 32,
+    ... up to 256 while it keeps losing), so it follows the load as it comes and goes.
+    Calls longer than :data:`ALWAYS_PARALLEL_SECONDS` always run in parallel: there the
+    threads' overhead is small, and a serial trial would cost a whole call.
+    ``UA_ENV_THREADS=parallel`` or ``serial`` in the environment (or :func:`set_thread_mode`)
+    fixes the choice instead.
 
 Chunking and the thread count decide only which thread plays which row: every row has its
 own workspace, so results are the same to the bit whatever the threads do.
@@ -47,13 +52,16 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import statistics
 import time
+from collections import deque
 from collections.abc import Iterator
 
 import numba
 
 __all__ = [
     "ALWAYS_PARALLEL_SECONDS",
+    "RECENT_CALLS",
     "SERIAL_BELOW_ROWS",
     "THREAD_MODES",
     "ThreadChoice",
@@ -62,10 +70,6 @@ __all__ = [
     "set_thread_mode",
     "thread_mode",
 ]
-
-# Must run before numba's thread pool (and with it libgomp) is loaded: ua_env.physics.jit
-# imports this module, and nothing in ua-env launches a parallel kernel before that.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 #: Calls with fewer rows than this run on one thread.
 SERIAL_BELOW_ROWS = 8
@@ -80,8 +84,8 @@ THREAD_MODES = ("adaptive", "parallel", "serial")
 # Trials of the losing mode: after FIRST_TRIAL calls, the gap doubling up to LAST_TRIAL.
 FIRST_TRIAL = 8
 LAST_TRIAL = 256
-# Weight of the newest call in a mode's running mean of seconds per row.
-NEWEST_WEIGHT = 0.25
+#: A mode's speed is the median seconds per row of its last this many calls.
+RECENT_CALLS = 5
 
 
 def _checked_mode(mode: str, what: str) -> str:
@@ -116,32 +120,37 @@ def set_thread_mode(mode: str) -> str:
 class ThreadChoice:
     """What one call site (at one size of call) has measured: serial against parallel.
 
-    ``seconds_per_row[threads]`` is the running mean of wall time per row of the calls run
-    on ``threads`` threads (None until one ran). :meth:`threads_for_next_call` picks the
-    faster, except that every ``gap`` calls it tries the other; :meth:`record` takes the
-    time of a call.
+    ``recent[threads]`` holds the wall time per row of the last :data:`RECENT_CALLS` calls
+    run on ``threads`` threads, and :meth:`seconds_per_row` their median (None until one
+    ran). :meth:`threads_for_next_call` picks the faster, except that every ``gap`` calls
+    it tries the other; :meth:`record` takes the time of a call.
     """
 
     parallel_threads: int
-    seconds_per_row: dict[int, float | None] = dataclasses.field(default_factory=dict)
+    recent: dict[int, deque] = dataclasses.field(default_factory=dict)
     calls_to_trial: int = 0
     gap: int = FIRST_TRIAL
     warmed_up: bool = False
 
     def __post_init__(self) -> None:
-        self.seconds_per_row = {1: None, self.parallel_threads: None}
+        self.recent = {t: deque(maxlen=RECENT_CALLS) for t in (1, self.parallel_threads)}
+
+    def seconds_per_row(self, threads: int) -> float | None:
+        """The median seconds per row of the recent calls on ``threads`` threads."""
+        recent = self.recent[threads]
+        return statistics.median(recent) if recent else None
 
     def _faster(self) -> int:
-        serial, parallel = self.seconds_per_row[1], self.seconds_per_row[self.parallel_threads]
+        serial, parallel = self.seconds_per_row(1), self.seconds_per_row(self.parallel_threads)
         if parallel is None or serial is None or parallel <= serial:
             return self.parallel_threads
         return 1
 
     def threads_for_next_call(self) -> int:
         """Threads for the next call: the faster mode, or the slower one when a trial is due."""
-        if self.seconds_per_row[self.parallel_threads] is None:
+        if self.seconds_per_row(self.parallel_threads) is None:
             return self.parallel_threads
-        if self.seconds_per_row[1] is None:
+        if self.seconds_per_row(1) is None:
             return 1
         faster = self._faster()
         if self.calls_to_trial > 0:
@@ -157,11 +166,7 @@ class ThreadChoice:
             self.warmed_up = True
             return
         before = self._faster()
-        per_row = seconds / rows
-        mean = self.seconds_per_row[threads]
-        self.seconds_per_row[threads] = (
-            per_row if mean is None else (1 - NEWEST_WEIGHT) * mean + NEWEST_WEIGHT * per_row
-        )
+        self.recent[threads].append(seconds / rows)
         # A trial that changed nothing waits twice as long next time; a change starts over.
         if self._faster() != before:
             self.gap = FIRST_TRIAL
@@ -203,7 +208,7 @@ def parallel_rows(rows: int, site: str = "kernel") -> Iterator[int]:
         use = threads
     else:
         choice = _choice(site, rows, threads)
-        parallel_time = choice.seconds_per_row[threads]
+        parallel_time = choice.seconds_per_row(threads)
         if parallel_time is not None and parallel_time * rows > ALWAYS_PARALLEL_SECONDS:
             choice, use = None, threads
         else:
