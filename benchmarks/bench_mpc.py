@@ -2,9 +2,11 @@
 (docs/robustness.md, "Closed loop: mpc").
 
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 0]
-        [--estimation 0] [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
+        [--estimation 0] [--identify 0] [--identify-noise 1]
+        [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
+        [--tune-seed S]
 
 The draws are those of ``benchmarks/bench_robust.py``: its benchmark scenario (``paper``
 on the physical plant, every mass, length, centre of mass and inertia within +-5 %, sensor
@@ -15,7 +17,11 @@ certified optimum, the robust plans of bench_robust.py's table, MPC's first plan
 loop, any ``--open-loop``) and MPC closed loop, as the policy
 :class:`optimizers.mpc_batch.MPCBatchPolicy`, whose controllers see what the engine's
 controller sees (the true state plus that step's noise draw) and replan on the nominal
-model, or with ``--plants M`` on M training plants (``MPCSettings.plants``).
+model, or with ``--plants M`` on M training plants (``MPCSettings.plants``), or with
+``--identify M`` on the arm an M-member filter identifies from the measured motion
+(``MPCSettings.identify``). ``--tune-seed S`` evaluates on ``--draws`` *training* draws
+of seed S instead of the held-out ones: for choosing settings without looking at the
+held-out plants.
 
 Printed: one markdown row per plan, success with its 95 % Wilson interval, the mean E of
 the completed rollouts with a 95 % normal interval, CVaR-90 of the penalised score and the
@@ -23,7 +29,9 @@ the completed rollouts with a 95 % normal interval, CVaR-90 of the penalised sco
 plan with the lowest mean E among those with success >= 97 %), paired draw by draw over the
 draws both completed, with a 95 % normal interval; and the median and 90th percentile of
 MPC's replanning time per interval (wall time: it depends on the machine and its load;
-numba runs on ``--threads``).
+numba runs on ``--threads``), and the kernel work of a replanning, the mean number of
+row-intervals it runs (one candidate over one interval on one model is one; the
+identification filter's M members add M), which does not depend on the load.
 """
 
 from __future__ import annotations
@@ -73,6 +81,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--plants", type=int, default=0, help="M training plants (0: nominal)")
     parser.add_argument("--plants-seed", type=int, default=0)
     parser.add_argument("--estimation", type=float, default=0.0, help="MPCSettings.estimation")
+    parser.add_argument(
+        "--identify",
+        type=int,
+        default=0,
+        help="ensemble members identifying the arm (MPCSettings.identify)",
+    )
+    parser.add_argument("--identify-noise", type=float, default=1.0)
+    parser.add_argument("--tune-seed", type=int, help="training draws of this seed instead")
     parser.add_argument("--margin", type=float, default=0.015, help="clearance margin [m]")
     parser.add_argument("--hysteresis", type=float, default=0.02)
     parser.add_argument("--replan-budget", type=int, default=48)
@@ -91,15 +107,21 @@ def main(argv: list[str] | None = None) -> None:
             replan_budget=args.replan_budget, first_budget=args.first_budget,
             margin=args.margin, hysteresis=args.hysteresis, plants=args.plants,
             plants_seed=args.plants_seed, estimation=args.estimation,
+            identify=args.identify, identify_noise=args.identify_noise,
         )  # fmt: skip
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
 
     scenario = benchmark_scenario()
-    heldout = ua_env.sample_models(scenario, HELDOUT_PLANTS, heldout=True)
-    if args.draws < HELDOUT_PLANTS:  # row i is the same plant for every n: the first ones
-        heldout = take_rows(heldout, np.arange(args.draws))
+    if args.tune_seed is None:
+        heldout = ua_env.sample_models(scenario, HELDOUT_PLANTS, heldout=True)
+        if args.draws < HELDOUT_PLANTS:  # row i is the same plant for every n: the first ones
+            heldout = take_rows(heldout, np.arange(args.draws))
+    elif args.tune_seed in (args.plants_seed,):
+        parser.error("--tune-seed must differ from --plants-seed (the controller's draws)")
+    else:
+        heldout = ua_env.sample_models(scenario, args.draws, args.tune_seed)
     initial = [int(c) for c in args.initial] or None
     policy = MPCPolicy(settings)
     began = time.perf_counter()
@@ -108,7 +130,9 @@ def main(argv: list[str] | None = None) -> None:
     first = "".join(map(str, policy.first_plan))
 
     def evaluate(plan):
-        return ua_env.evaluate_robustness(scenario, plan, models=heldout, heldout=True)
+        return ua_env.evaluate_robustness(
+            scenario, plan, models=heldout, heldout=args.tune_seed is None
+        )
 
     plans = {f"paper-plant optimum {OPTIMUM}": OPTIMUM}
     plans.update({f"robust plan {s}": s for s in ROBUST_PLANS})
@@ -120,16 +144,19 @@ def main(argv: list[str] | None = None) -> None:
     closed = evaluate(batch_policy)
     closed_seconds = time.perf_counter() - began
     times = np.asarray(batch_policy.replan_seconds)
+    work = sum(c.interval_rows for c in batch_policy.controllers.values()) / len(times)
     mpc_label = (
-        f"mpc closed loop, M = {args.plants}, estimation {args.estimation:g}, margin "
+        f"mpc closed loop, M = {args.plants}, estimation {args.estimation:g}, identify "
+        f"{args.identify} (noise {args.identify_noise:g}), margin "
         f"{1e3 * args.margin:g} mm, hysteresis {args.hysteresis:g}"
     )
 
     # The best open-loop plan: of the robust ones (success >= 97 %), the lowest mean E.
     robust = {k: r for k, r in reports.items() if r.success_rate >= 0.97 and "paper" not in k}
     best = min(robust, key=lambda k: robust[k].energy_mean) if robust else None
+    draws = "held-out" if args.tune_seed is None else f"training (seed {args.tune_seed})"
     print(
-        f"{args.draws} held-out draws of bench_robust.py's scenario; {numba.get_num_threads()} "
+        f"{args.draws} {draws} draws of bench_robust.py's scenario; {numba.get_num_threads()} "
         f"numba thread(s); replan budget {args.replan_budget}, first budget "
         f"{args.first_budget}, warm start {args.initial or 'best constant'}"
     )
@@ -143,6 +170,7 @@ def main(argv: list[str] | None = None) -> None:
         **closed.to_dict(),
         "replan_ms_median": float(np.median(times) * 1e3),
         "replan_ms_p90": float(np.percentile(times, 90) * 1e3),
+        "replan_row_intervals_mean": float(work),
         "first_plan_seconds": first_seconds,
         "closed_loop_seconds": closed_seconds,
         "settings": vars(args),
@@ -158,7 +186,8 @@ def main(argv: list[str] | None = None) -> None:
         )
     print(
         f"mpc replanning per interval: median {np.median(times) * 1e3:.1f} ms, 90th "
-        f"percentile {np.percentile(times, 90) * 1e3:.1f} ms; first plan {first_seconds:.1f} s"
+        f"percentile {np.percentile(times, 90) * 1e3:.1f} ms; first plan {first_seconds:.1f} s; "
+        f"kernel work {work:.0f} row-intervals per replanning"
     )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:

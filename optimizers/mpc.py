@@ -66,6 +66,7 @@ from typing import Any
 import numpy as np
 
 from optimizers.base import Problem, Solver
+from optimizers.mpc_estimation import ArmEnsemble
 from optimizers.mpc_prediction import predict_rests
 from optimizers.receding import neighbours
 from optimizers.registry import register_solver
@@ -109,6 +110,16 @@ class MPCSettings:
             sensor noise (at least 1e-4 rad and 1e-3 rad/s); the cost is then the
             weighted mean. 1 is the Gaussian likelihood of the measurement noise alone;
             smaller values temper it (no training plant is the true arm).
+        identify: M members of an ensemble Kalman filter that identifies the true arm's
+            masses, lengths, centres of mass and inertias from the measured motion
+            (:class:`optimizers.mpc_estimation.ArmEnsemble`; 0: off, the default; else at
+            least 2). The members are training draws of ``plants_seed``; each interval
+            rolls them once, over the interval just run, and from the second interval on
+            the replanner predicts on ONE model, the identified arm (the members' mean),
+            instead of the nominal one: a replanning costs what the nominal one does,
+            plus M rows over one interval. Not with ``plants``.
+        identify_noise: the filter's measurement noise in units of the scenario's sensor
+            noise (> 0; 1 by default): larger trusts each measurement less.
     """
 
     replan_budget: int = 48
@@ -122,11 +133,13 @@ class MPCSettings:
     plants: int = 0
     plants_seed: int = 0
     estimation: float = 0.0
+    identify: int = 0
+    identify_noise: float = 1.0
 
     def __post_init__(self) -> None:
         for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
                            ("block", 1), ("shift", 0), ("kick", 1), ("plants", 0),
-                           ("plants_seed", 0)]:  # fmt: skip
+                           ("plants_seed", 0), ("identify", 0)]:  # fmt: skip
             check_int(label, getattr(self, label), minimum=low)
         margin, hysteresis = self.margin, self.hysteresis
         if (
@@ -148,6 +161,20 @@ class MPCSettings:
             or not (math.isfinite(estimation) and estimation >= 0)
         ):
             raise ValueError(f"estimation must be a finite number >= 0, got {estimation!r}")
+        if self.identify == 1:
+            raise ValueError("identify needs at least 2 ensemble members (0: off), got 1")
+        if self.identify and self.plants:
+            raise ValueError(
+                f"identify ({self.identify}) and plants ({self.plants}) exclude each other: "
+                "the replanner predicts on the identified arm or on training plants"
+            )
+        noise = self.identify_noise
+        if (
+            isinstance(noise, bool)
+            or not isinstance(noise, int | float)
+            or not (math.isfinite(noise) and noise > 0)
+        ):
+            raise ValueError(f"identify_noise must be a finite number > 0, got {noise!r}")
 
     @classmethod
     def merged(cls, settings: MPCSettings | None = None, **fields) -> MPCSettings:
@@ -185,6 +212,7 @@ class MPCPolicy:
         self.virtual_force = bool(virtual_force)
         self._first_cache: tuple[Any, np.ndarray, int] | None = None
         self._plants_cache: tuple[Any, ModelBatch | None] | None = None
+        self._ensemble_cache: tuple[Any, ArmEnsemble | None] | None = None
         self.scenario: Scenario | None = None
 
     # -- the policy interface -----------------------------------------------------------
@@ -196,8 +224,10 @@ class MPCPolicy:
         scenario = load_scenario(scenario)
         self.scenario = scenario
         self._n_steps = scenario.n_steps
+        self._steps_per_interval = scenario.steps_per_interval
         self._cost_bound = model_for(scenario)[1].step_cost_bound
         self.plants = self._training_plants(scenario)
+        self.ensemble = self._identification_ensemble(scenario)
         self._start_estimation()  # the first plan is made on equal weights
         self.rng = np.random.default_rng(self.seed)
         self.replan_seconds: list[float] = []
@@ -229,6 +259,7 @@ class MPCPolicy:
         self.first_plan = plan.copy()
         self.plan = plan.copy()
         self.evaluations = evaluations
+        self.interval_rows = 0.0  # counted from the first replanning on
 
     def __call__(self, observation, interval: int) -> int:
         """The PSC to apply over switching interval ``interval``, replanned from the
@@ -240,8 +271,9 @@ class MPCPolicy:
         if not 0 <= interval < k:
             raise ValueError(f"interval {interval} is outside 0 .. {k - 1} (K = {k})")
         state = self.measured_state(observation)
+        began = time.perf_counter()  # the estimation counts as part of the replanning
         self._update_weights(state, interval)
-        began = time.perf_counter()
+        self._identify(state, interval)
         rest, cost, kept_cost = self._search(
             state, interval, self.plan[interval:], self.settings.replan_budget
         )
@@ -262,6 +294,9 @@ class MPCPolicy:
         twin.plan = self.first_plan.copy()
         twin.rng = np.random.default_rng([self.seed, 1])
         twin.replan_seconds = []
+        if self.ensemble is not None:
+            twin.ensemble = self.ensemble.copy()
+            twin.ensemble.reset()
         twin._start_estimation()
         return twin
 
@@ -303,22 +338,42 @@ class MPCPolicy:
         self._plants_cache = (scenario, plants)
         return plants
 
+    def _identification_ensemble(self, scenario: Scenario) -> ArmEnsemble | None:
+        """The identification filter of ``scenario`` (None unless ``identify``), built once
+        per scenario and reset to its prior members."""
+        if self._ensemble_cache is None or self._ensemble_cache[0] != scenario:
+            ensemble = None
+            if self.settings.identify:
+                ensemble = ArmEnsemble(scenario, self.settings.identify,
+                                       self.settings.plants_seed,
+                                       noise_scale=self.settings.identify_noise,
+                                       virtual_force=self.virtual_force)  # fmt: skip
+            self._ensemble_cache = (scenario, ensemble)
+        ensemble = self._ensemble_cache[1]
+        if ensemble is not None:
+            ensemble.reset()
+        return ensemble
+
     def predicted_costs(self, state, interval: int, rests) -> np.ndarray:
         """The cost of each candidate rest (B, K - interval) from the measured ``state``
-        at ``interval`` (see the module docstring): on the nominal model, or the mean over
-        the training plants (weighted by ``plant_weights``, equal unless ``estimation``).
+        at ``interval`` (see the module docstring): on the nominal model, on the identified
+        arm (``identify``, once an interval has been measured), or the mean over the
+        training plants (weighted by ``plant_weights``, equal unless ``estimation``).
         Counts them as evaluations."""
         if self.scenario is None:
             raise RuntimeError("call reset(scenario) before predicted_costs()")
         rests = np.asarray(rests, dtype=np.int64)
         self.evaluations += len(rests)
-        m = 1 if self.plants is None else batch_rows(self.plants)
+        plants = self.plants if self.identified is None else self.identified
+        m = 1 if plants is None else batch_rows(plants)
         rows = np.repeat(rests, m, axis=0)  # each rest once per plant, plants fastest
         models = None
-        if self.plants is not None:
-            models = take_rows(self.plants, np.tile(np.arange(m), len(rests)))
+        if plants is not None:
+            models = take_rows(plants, np.tile(np.arange(m), len(rests)))
         pred = predict_rests(self.scenario, state, interval, rows, models=models,
                              virtual_force=self.virtual_force)  # fmt: skip
+        # The kernel's work: row-intervals run (a failed row stops early).
+        self.interval_rows += np.sum(pred.steps) / self._steps_per_interval - len(rows) * interval
         cost = np.array([
             penalised_score(e, o, s, self._n_steps, self._cost_bound)
             for e, o, s in zip(pred.energy, pred.outcome, pred.steps, strict=True)
@@ -328,6 +383,8 @@ class MPCPolicy:
             short = pred.outcome == 0
             short &= pred.min_clearance < margin
             cost[short] *= 1.0 + (margin - pred.min_clearance[short]) / margin
+        if self.identified is not None:
+            return cost
         if self.plants is None:
             return cost
         return cost.reshape(len(rests), m) @ self.plant_weights
@@ -338,6 +395,18 @@ class MPCPolicy:
         self._log_weights = np.zeros(m)
         self.plant_weights = np.full(m, 1.0 / m)
         self._last: tuple[np.ndarray, int, int] | None = None
+        self.identified: ModelBatch | None = None  # the identified arm, once there is one
+        self.interval_rows = 0.0
+
+    def _identify(self, state: np.ndarray, interval: int) -> None:
+        """Update the identification filter with the interval just measured, and take its
+        identified arm as the replanner's model."""
+        last = self._last
+        if self.ensemble is None or last is None or last[1] != interval - 1:
+            return
+        self.ensemble.update(last[0], last[1], last[2], state)
+        self.interval_rows += self.ensemble.size
+        self.identified = self.ensemble.mean_model()
 
     def _update_weights(self, state: np.ndarray, interval: int) -> None:
         """Weigh the training plants by the motion measured since the last interval."""

@@ -138,6 +138,11 @@ def test_physical_nominal_model_is_planned_on():
         (dict(plants=-1), "plants"),
         (dict(shift=-1), "shift"),
         (dict(estimation=-1.0), "estimation"),
+        (dict(identify=1), "identify"),
+        (dict(identify=-2), "identify"),
+        (dict(identify=8, plants=4), "exclude each other"),
+        (dict(identify=8, identify_noise=0.0), "identify_noise"),
+        (dict(identify=8, identify_noise=float("inf")), "identify_noise"),
     ],
 )
 def test_bad_settings_are_refused(kwargs, message):
@@ -191,11 +196,13 @@ def test_identical_training_plants_replan_as_the_nominal_model():
     assert np.array_equal(robust, nominal)
 
 
-def test_batch_policy_is_one_controller_per_draw():
+@pytest.mark.parametrize("identify", [0, 8])
+def test_batch_policy_is_one_controller_per_draw(identify):
     """evaluate_robustness with MPCBatchPolicy equals playing MPCPolicy by hand on each
-    draw's plant, from a fresh reset each time."""
+    draw's plant, from a fresh reset each time (with identification too: each draw's
+    controller has its own filter)."""
     models = sample_models(UNCERTAIN, 3, 11)
-    policy = MPCPolicy(**SMALL, seed=4, margin=0.005)
+    policy = MPCPolicy(**SMALL, seed=4, margin=0.005, identify=identify)
     batch = MPCBatchPolicy(UNCERTAIN, policy)
     report = evaluate_robustness(UNCERTAIN, batch, models=models)
     for b in range(3):
@@ -241,3 +248,40 @@ def test_estimation_finds_the_training_plant_that_is_the_arm():
             np.testing.assert_array_equal(policy.plant_weights, expected)
         # A fork starts with equal weights again.
         np.testing.assert_array_equal(policy.fork().plant_weights, np.full(3, 1 / 3))
+
+
+def test_identification_without_model_error_replans_as_the_nominal_model():
+    """Without model error every member is the nominal arm, so is the identified one: the
+    identifying replanner makes the nominal one's decisions."""
+    physical = dataclasses.replace(PAPER, plant="physical")
+    nominal, _ = play_nominal(MPCPolicy(**SMALL, seed=2), physical)
+    policy = MPCPolicy(**SMALL, seed=2, identify=4)
+    identified, _ = play_nominal(policy, physical)
+    assert np.array_equal(identified, nominal)
+    assert policy.identified is not None  # it did replan on the identified arm
+
+
+def test_identification_replans_on_the_identified_arm():
+    """Played on a true arm, from the second interval on the replanner's costs are the
+    scores of whole rollouts (simulate_batch) on the filter's mean arm, and its kernel work
+    counts the members' one interval each."""
+    plant = sample_models(UNCERTAIN, 1, 31)
+    policy = MPCPolicy(**SMALL, identify=6, plants_seed=2)
+    policy.reset(UNCERTAIN)
+    assert policy.identified is None  # nothing measured yet: the nominal model
+    state = np.asarray(UNCERTAIN.start, dtype=np.float64)
+    for j in range(3):
+        step = advance_states(plant, state[None, :], j, [policy(state, j)])
+        state = step.state[0]
+    identified = policy.ensemble.mean_model()
+    for name in ("plant_coupling", "plant_inertias", "plant_lengths"):
+        np.testing.assert_array_equal(getattr(policy.identified, name), getattr(identified, name))
+    nominal = sample_models(dataclasses.replace(UNCERTAIN, uncertainty=Uncertainty()), 1, 0)
+    assert not np.array_equal(identified.plant_coupling, nominal.plant_coupling)
+    sequences = np.array([policy.plan, [2] * 20, OPTIMUM_SEQUENCE])
+    whole = simulate_batch(take_rows(identified, [0, 0, 0]), sequences)
+    costs = policy.predicted_costs(UNCERTAIN.start, 0, sequences)
+    np.testing.assert_allclose(costs, whole.score, rtol=1e-12)
+    # Work: 3 replans of the candidates' intervals, the last two with 6 member rows each.
+    candidates = policy.interval_rows - 2 * 6
+    assert 0 < candidates <= 3 * SMALL["replan_budget"] * UNCERTAIN.n_intervals
