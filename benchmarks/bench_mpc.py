@@ -2,7 +2,8 @@
 (docs/robustness.md, "Closed loop: mpc").
 
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 0]
-        [--estimation 0] [--identify 0] [--identify-noise 1]
+        [--estimation 0] [--identify 0] [--identify-noise 1] [--verify 0]
+        [--verify-margin 0]
         [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
@@ -88,6 +89,8 @@ def main(argv: list[str] | None = None) -> None:
         help="ensemble members identifying the arm (MPCSettings.identify)",
     )
     parser.add_argument("--identify-noise", type=float, default=1.0)
+    parser.add_argument("--verify", type=int, default=0, help="MPCSettings.verify")
+    parser.add_argument("--verify-margin", type=float, default=0.0, help="[m]")
     parser.add_argument("--tune-seed", type=int, help="training draws of this seed instead")
     parser.add_argument("--margin", type=float, default=0.015, help="clearance margin [m]")
     parser.add_argument("--hysteresis", type=float, default=0.02)
@@ -108,6 +111,7 @@ def main(argv: list[str] | None = None) -> None:
             margin=args.margin, hysteresis=args.hysteresis, plants=args.plants,
             plants_seed=args.plants_seed, estimation=args.estimation,
             identify=args.identify, identify_noise=args.identify_noise,
+            verify=args.verify, verify_margin=args.verify_margin,
         )  # fmt: skip
     except (TypeError, ValueError) as error:
         parser.error(str(error))
@@ -147,7 +151,8 @@ def main(argv: list[str] | None = None) -> None:
     work = sum(c.interval_rows for c in batch_policy.controllers.values()) / len(times)
     mpc_label = (
         f"mpc closed loop, M = {args.plants}, estimation {args.estimation:g}, identify "
-        f"{args.identify} (noise {args.identify_noise:g}), margin "
+        f"{args.identify} (noise {args.identify_noise:g}, verify {args.verify} at "
+        f"{1e3 * args.verify_margin:g} mm), margin "
         f"{1e3 * args.margin:g} mm, hysteresis {args.hysteresis:g}"
     )
 

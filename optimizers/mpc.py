@@ -120,6 +120,13 @@ class MPCSettings:
             plus M rows over one interval. Not with ``plants``.
         identify_noise: the filter's measurement noise in units of the scenario's sensor
             noise (> 0; 1 by default): larger trusts each measurement less.
+        verify: with ``identify``, a replanned rest replaces the shifted plan only if it
+            also completes, with a clearance of at least ``verify_margin``, on each of the
+            first ``verify`` members of the filter (0: no check; at most ``identify``):
+            the members carry what the motion leaves unknown, chiefly the link lengths,
+            which the identified arm alone does not (:mod:`optimizers.mpc_estimation`).
+            Costs ``verify`` rows over the intervals left, when a change is proposed.
+        verify_margin: that clearance [m] (>= 0).
     """
 
     replan_budget: int = 48
@@ -135,11 +142,13 @@ class MPCSettings:
     estimation: float = 0.0
     identify: int = 0
     identify_noise: float = 1.0
+    verify: int = 0
+    verify_margin: float = 0.0
 
     def __post_init__(self) -> None:
         for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
                            ("block", 1), ("shift", 0), ("kick", 1), ("plants", 0),
-                           ("plants_seed", 0), ("identify", 0)]:  # fmt: skip
+                           ("plants_seed", 0), ("identify", 0), ("verify", 0)]:  # fmt: skip
             check_int(label, getattr(self, label), minimum=low)
         margin, hysteresis = self.margin, self.hysteresis
         if (
@@ -175,6 +184,20 @@ class MPCSettings:
             or not (math.isfinite(noise) and noise > 0)
         ):
             raise ValueError(f"identify_noise must be a finite number > 0, got {noise!r}")
+        if self.verify > self.identify:
+            raise ValueError(
+                f"verify ({self.verify}) checks plans on members of the identification "
+                f"filter: it needs identify >= verify, got identify = {self.identify}"
+            )
+        verify_margin = self.verify_margin
+        if (
+            isinstance(verify_margin, bool)
+            or not isinstance(verify_margin, int | float)
+            or not (math.isfinite(verify_margin) and verify_margin >= 0)
+        ):
+            raise ValueError(
+                f"verify_margin must be a finite number >= 0 [m], got {verify_margin!r}"
+            )
 
     @classmethod
     def merged(cls, settings: MPCSettings | None = None, **fields) -> MPCSettings:
@@ -278,11 +301,25 @@ class MPCPolicy:
             state, interval, self.plan[interval:], self.settings.replan_budget
         )
         # Hysteresis: a new rest must beat the shifted plan by more than the noise does.
-        if cost < kept_cost * (1.0 - self.settings.hysteresis):
+        if cost < kept_cost * (1.0 - self.settings.hysteresis) and self._verified(
+            state, interval, rest
+        ):
             self.plan[interval:] = rest
         self.replan_seconds.append(time.perf_counter() - began)
         self._last = (state, interval, int(self.plan[interval]))
         return int(self.plan[interval])
+
+    def _verified(self, state, interval: int, rest) -> bool:
+        """Whether a new ``rest`` passes the check on the filter's members (``verify``)."""
+        if not self.settings.verify or self.identified is None:
+            return True
+        if np.array_equal(rest, self.plan[interval:]):
+            return True
+        safe, work = self.ensemble.clears_on_members(
+            state, interval, rest, self.settings.verify, self.settings.verify_margin
+        )
+        self.interval_rows += work
+        return safe
 
     def fork(self) -> MPCPolicy:
         """An independent controller at the start of the episode :meth:`reset` began: the

@@ -27,14 +27,21 @@ update of the filter fits it well; the geometry (clearance) depends on the lengt
 through A, which the filter learns jointly. The *identified arm* is the ensemble mean: a
 real arm (its masses, lengths, centres of mass and inertias within the prior's box), whose
 model row :meth:`ArmEnsemble.mean_model` builds as :func:`ua_env.sample_models` builds a
-training plant's, without noise. The ensemble's spread, the standard deviation of its
-members' predicted clearance on a plan, says how well that arm is known.
+training plant's, without noise. The members themselves are what the motion leaves
+possible: :meth:`ArmEnsemble.clears_on_members` checks a plan on them.
+
+What the motion cannot tell. The joint angles and rates are measured, not where the links
+are: a length enters the motion only through the coupling matrix A (docs/physics.md), and
+the last link's length not at all (A holds its centre of mass, not its length), while the
+clearance to an obstacle depends on every length directly. So the filter learns the
+dynamics well (tests/test_mpc_estimation.py) and the geometry hardly: the identified arm
+predicts the joint motion closely and its clearance only as well as the prior knows the
+lengths.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
@@ -189,13 +196,14 @@ class ArmEnsemble:
         p[:, 2 * n : 3 * n] = np.minimum(com, lengths)
         return p
 
-    def clearance_spread(self, state, interval: int, rest, members: int) -> float:
-        """The standard deviation of the predicted clearance of ``rest`` from ``state`` over
-        the first ``members`` members [m] (a failed prediction counts as clearance 0)."""
+    def clears_on_members(self, state, interval: int, rest, members: int, margin: float):
+        """Whether ``rest`` (K - interval genes), rolled from ``state`` on each of the first
+        ``members`` members, completes on every one with a clearance of at least
+        ``margin`` [m]; and the row-intervals that took."""
         rows = np.arange(min(members, self.size))
-        pred = predict_rests(self.scenario, state, interval,
-                             np.repeat(np.asarray(rest)[None, :], len(rows), axis=0),
+        rests = np.repeat(np.asarray(rest, dtype=np.int64)[None, :], len(rows), axis=0)
+        pred = predict_rests(self.scenario, state, interval, rests,
                              models=take_rows(self.members(), rows),
                              virtual_force=self.virtual_force)  # fmt: skip
-        clearance = np.where(pred.outcome == 0, pred.min_clearance, 0.0)
-        return float(np.std(clearance)) if math.isfinite(clearance.sum()) else math.inf
+        work = float(np.sum(pred.steps)) / self.scenario.steps_per_interval - len(rows) * interval
+        return bool(np.all(pred.outcome == 0) and np.all(pred.min_clearance >= margin)), work

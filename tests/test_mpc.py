@@ -143,6 +143,10 @@ def test_physical_nominal_model_is_planned_on():
         (dict(identify=8, plants=4), "exclude each other"),
         (dict(identify=8, identify_noise=0.0), "identify_noise"),
         (dict(identify=8, identify_noise=float("inf")), "identify_noise"),
+        (dict(identify=4, verify=8), "verify"),
+        (dict(verify=2), "verify"),
+        (dict(identify=8, verify=4, verify_margin=-0.01), "verify_margin"),
+        (dict(identify=8, verify=4, verify_margin=float("nan")), "verify_margin"),
     ],
 )
 def test_bad_settings_are_refused(kwargs, message):
@@ -254,11 +258,31 @@ def test_identification_without_model_error_replans_as_the_nominal_model():
     """Without model error every member is the nominal arm, so is the identified one: the
     identifying replanner makes the nominal one's decisions."""
     physical = dataclasses.replace(PAPER, plant="physical")
-    nominal, _ = play_nominal(MPCPolicy(**SMALL, seed=2), physical)
-    policy = MPCPolicy(**SMALL, seed=2, identify=4)
-    identified, _ = play_nominal(policy, physical)
-    assert np.array_equal(identified, nominal)
-    assert policy.identified is not None  # it did replan on the identified arm
+    reference = MPCPolicy(**SMALL, seed=2)
+    nominal, _ = play_nominal(reference, physical)
+    assert not np.array_equal(nominal, reference.first_plan)  # the closed loop replans
+    for verify in [0, 4]:  # the check on the members passes what completes on the arm
+        policy = MPCPolicy(**SMALL, seed=2, identify=4, verify=verify)
+        identified, _ = play_nominal(policy, physical)
+        assert np.array_equal(identified, nominal)
+        assert policy.identified is not None  # it did replan on the identified arm
+
+
+def test_a_check_no_plan_passes_keeps_the_first_plan():
+    """With a verify margin no arm can clear (5 m: the arm reaches 0.9 m), every replanned
+    rest is refused and the closed loop plays its first plan."""
+    plant = sample_models(UNCERTAIN, 1, 32)
+    policy = MPCPolicy(**SMALL, seed=1, identify=4, verify=2, verify_margin=5.0)
+    policy.reset(UNCERTAIN)
+    state = np.asarray(UNCERTAIN.start, dtype=np.float64)
+    applied = []
+    for j in range(UNCERTAIN.n_intervals):
+        applied.append(policy(state, j))
+        step = advance_states(plant, state[None, :], j, [applied[-1]])
+        if not step.completed[0]:
+            break
+        state = step.state[0]
+    assert applied == list(policy.first_plan[: len(applied)])
 
 
 def test_identification_replans_on_the_identified_arm():
