@@ -6,10 +6,11 @@ that grazes an obstacle on the model hits it on the arm (docs/robustness.md). Mo
 predictive control closes the loop: at the start of every switching interval j it
 
 1. takes the **measured** state (the true one plus sensor noise),
-2. *replans* the rest of the sequence, genes j .. K-1, on the **nominal** model, or on M
-   sampled **training plants** (``plants``): every candidate rest is rolled from the
-   measured state to the horizon with :func:`ua_env.advance_states` (all candidates of a
-   round, on all the plants, in one call per interval),
+2. *replans* the rest of the sequence, genes j .. K-1, on the **nominal** model, on M
+   sampled **training plants** (``plants``), or on the **identified arm** (``identify``):
+   every candidate rest is rolled from the measured state to the horizon with
+   :func:`ua_env.advance_states` (all candidates of a round, on all the plants, in one
+   call per interval),
 3. applies the first gene of the best rest, and keeps the rest as the next interval's
    warm start (shifted by one interval).
 
@@ -38,6 +39,12 @@ noise the prediction is the motion itself (``advance_states`` plays a sequence b
 as ``simulate_batch`` does), and the shifted plan is always a candidate, so with
 ``margin = 0`` replanning never makes the closed-loop energy worse than the first plan's
 (``tests/test_mpc.py``).
+
+With ``identify`` = M, an ensemble Kalman filter
+(:class:`optimizers.mpc_estimation.ArmEnsemble`) takes in each measured interval and the
+replanner predicts on its mean arm, one model, from the second interval on; with
+``verify`` a new rest must also clear the obstacle on that many of the filter's members
+(what the motion leaves possible), or the shifted plan is kept.
 
 The **first plan** (at :meth:`MPCPolicy.reset`) is the same search from the scenario's start
 with the larger ``first_budget``, warm-started from ``initial`` if given, else from the best
@@ -150,26 +157,13 @@ class MPCSettings:
                            ("block", 1), ("shift", 0), ("kick", 1), ("plants", 0),
                            ("plants_seed", 0), ("identify", 0), ("verify", 0)]:  # fmt: skip
             check_int(label, getattr(self, label), minimum=low)
-        margin, hysteresis = self.margin, self.hysteresis
-        if (
-            isinstance(margin, bool)
-            or not isinstance(margin, int | float)
-            or not (math.isfinite(margin) and margin >= 0)
-        ):
-            raise ValueError(f"margin must be a finite number >= 0 [m], got {margin!r}")
-        if (
-            isinstance(hysteresis, bool)
-            or not isinstance(hysteresis, int | float)
-            or not (0 <= hysteresis < 1)
-        ):
-            raise ValueError(f"hysteresis must be a number in [0, 1), got {hysteresis!r}")
-        estimation = self.estimation
-        if (
-            isinstance(estimation, bool)
-            or not isinstance(estimation, int | float)
-            or not (math.isfinite(estimation) and estimation >= 0)
-        ):
-            raise ValueError(f"estimation must be a finite number >= 0, got {estimation!r}")
+        _check_number("margin", self.margin, "a finite number >= 0 [m]", lambda v: v >= 0)
+        _check_number("hysteresis", self.hysteresis, "a number in [0, 1)", lambda v: 0 <= v < 1)
+        _check_number("estimation", self.estimation, "a finite number >= 0", lambda v: v >= 0)
+        _check_number("identify_noise", self.identify_noise, "a finite number > 0",
+                      lambda v: v > 0)  # fmt: skip
+        _check_number("verify_margin", self.verify_margin, "a finite number >= 0 [m]",
+                      lambda v: v >= 0)  # fmt: skip
         if self.identify == 1:
             raise ValueError("identify needs at least 2 ensemble members (0: off), got 1")
         if self.identify and self.plants:
@@ -177,32 +171,27 @@ class MPCSettings:
                 f"identify ({self.identify}) and plants ({self.plants}) exclude each other: "
                 "the replanner predicts on the identified arm or on training plants"
             )
-        noise = self.identify_noise
-        if (
-            isinstance(noise, bool)
-            or not isinstance(noise, int | float)
-            or not (math.isfinite(noise) and noise > 0)
-        ):
-            raise ValueError(f"identify_noise must be a finite number > 0, got {noise!r}")
         if self.verify > self.identify:
             raise ValueError(
                 f"verify ({self.verify}) checks plans on members of the identification "
                 f"filter: it needs identify >= verify, got identify = {self.identify}"
-            )
-        verify_margin = self.verify_margin
-        if (
-            isinstance(verify_margin, bool)
-            or not isinstance(verify_margin, int | float)
-            or not (math.isfinite(verify_margin) and verify_margin >= 0)
-        ):
-            raise ValueError(
-                f"verify_margin must be a finite number >= 0 [m], got {verify_margin!r}"
             )
 
     @classmethod
     def merged(cls, settings: MPCSettings | None = None, **fields) -> MPCSettings:
         """``settings`` (default: the defaults) with ``fields`` replaced; checked."""
         return dataclasses.replace(settings or cls(), **fields)
+
+
+def _check_number(label: str, value, what: str, admissible) -> None:
+    """Raise ValueError unless ``value`` is a finite real number (not a bool) for which
+    ``admissible(value)`` holds; the message names ``label`` and ``what`` it must be."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not (math.isfinite(value) and admissible(value))
+    ):
+        raise ValueError(f"{label} must be {what}, got {value!r}")
 
 
 class MPCPolicy:
