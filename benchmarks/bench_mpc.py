@@ -7,7 +7,7 @@
         [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
-        [--tune-seed S]
+        [--tune-seed S [--oracle]]
 
 The draws are those of ``benchmarks/bench_robust.py``: its benchmark scenario (``paper``
 on the physical plant, every mass, length, centre of mass and inertia within +-5 %, sensor
@@ -22,7 +22,9 @@ model, or with ``--plants M`` on M training plants (``MPCSettings.plants``), or 
 ``--identify M`` on the arm an M-member filter identifies from the measured motion
 (``MPCSettings.identify``). ``--tune-seed S`` evaluates on ``--draws`` *training* draws
 of seed S instead of the held-out ones: for choosing settings without looking at the
-held-out plants.
+held-out plants. ``--oracle`` (with ``--tune-seed`` only) is a diagnostic, not a
+controller: every draw's replanner predicts on that draw's true arm (noise left out) from
+the first interval on, which is what perfect identification could buy.
 
 Printed: one markdown row per plan, success with its 95 % Wilson interval, the mean E of
 the completed rollouts with a 95 % normal interval, CVaR-90 of the penalised score and the
@@ -38,6 +40,7 @@ identification filter's M members add M), which does not depend on the load.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
@@ -76,6 +79,26 @@ def row(label: str, report: ua_env.RobustnessReport) -> str:
     )
 
 
+class OracleBatchPolicy(MPCBatchPolicy):
+    """``--oracle``: MPC whose controller of draw b replans on true arm b (read from the
+    plants: a bound on what identification can buy, not a controller)."""
+
+    def __init__(self, scenario, policy, *, initial, plants):
+        super().__init__(scenario, policy, initial=initial)
+        self.plants = plants
+
+    def __call__(self, observations, measured, interval: int, rows=None) -> np.ndarray:
+        if interval == 0:  # the controllers are made at interval 0: give them their arms
+            self.policy.reset(self.scenario, initial=self.initial)
+            rows = np.arange(len(measured)) if rows is None else np.asarray(rows)
+            self.controllers = {int(r): self.policy.fork() for r in rows}
+            for r, controller in self.controllers.items():
+                controller.identified = take_rows(self.plants, [r])
+            return np.array([c(x, 0) for c, x in zip(self.controllers.values(), measured,
+                                                      strict=True)], dtype=np.int64)  # fmt: skip
+        return super().__call__(observations, measured, interval, rows)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--draws", type=int, default=HELDOUT_PLANTS, help="held-out draws")
@@ -92,6 +115,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--verify", type=int, default=0, help="MPCSettings.verify")
     parser.add_argument("--verify-margin", type=float, default=0.0, help="[m]")
     parser.add_argument("--tune-seed", type=int, help="training draws of this seed instead")
+    parser.add_argument("--oracle", action="store_true", help="replan on the true arms")
     parser.add_argument("--margin", type=float, default=0.015, help="clearance margin [m]")
     parser.add_argument("--hysteresis", type=float, default=0.02)
     parser.add_argument("--replan-budget", type=int, default=48)
@@ -103,6 +127,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--json", help="write the figures to this file")
     args = parser.parse_args(argv)
+    if args.oracle and (args.tune_seed is None or args.identify):
+        parser.error("--oracle needs --tune-seed (never the held-out draws) and no --identify")
     if not 2 <= args.draws <= HELDOUT_PLANTS:
         parser.error(f"--draws must be in 2 .. {HELDOUT_PLANTS}")
     try:
@@ -143,7 +169,12 @@ def main(argv: list[str] | None = None) -> None:
     plans.update({f"--open-loop {s}": s for s in args.open_loop})
     plans[f"mpc first plan {first}, open loop"] = first
     reports = {label: evaluate([int(c) for c in s]) for label, s in plans.items()}
-    batch_policy = MPCBatchPolicy(scenario, policy, initial=initial)
+    if args.oracle:
+        quiet = dataclasses.replace(scenario.uncertainty, q_noise=0.0, qd_noise=0.0)
+        arms = ua_env.sample_models(scenario, args.draws, args.tune_seed, uncertainty=quiet)
+        batch_policy = OracleBatchPolicy(scenario, policy, initial=initial, plants=arms)
+    else:
+        batch_policy = MPCBatchPolicy(scenario, policy, initial=initial)
     began = time.perf_counter()
     closed = evaluate(batch_policy)
     closed_seconds = time.perf_counter() - began
@@ -151,7 +182,8 @@ def main(argv: list[str] | None = None) -> None:
     work = sum(c.interval_rows for c in batch_policy.controllers.values()) / len(times)
     mpc_label = (
         f"mpc closed loop, M = {args.plants}, estimation {args.estimation:g}, identify "
-        f"{args.identify} (noise {args.identify_noise:g}, verify {args.verify} at "
+        f"{'the true arms (oracle)' if args.oracle else args.identify} (noise "
+        f"{args.identify_noise:g}, verify {args.verify} at "
         f"{1e3 * args.verify_margin:g} mm), margin "
         f"{1e3 * args.margin:g} mm, hysteresis {args.hysteresis:g}"
     )
