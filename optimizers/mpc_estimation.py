@@ -9,22 +9,22 @@ parameter vector ``p = (masses, lengths, com, inertias)`` (4n numbers) of each, 
 the prior (:func:`ua_env.rollouts.sampling.draw_plants` with a training seed, never the
 held-out draws). After an interval run under a known PSC from a measured state it
 
-1. rolls every member over that interval from the measured start
-   (:func:`ua_env.advance_states`, one call for the M rows): predictions y_i (2n),
+1. rolls every member over that interval from the measured start plus the member's own
+   fixed draw of the sensor noise (so that the predictions spread as a noisy start spreads
+   the motion; :func:`ua_env.advance_states`, one call for the M rows): predictions y_i
+   (2n),
 2. updates the ensemble towards the measured end state y with the Kalman gain of the
    ensemble's own covariances, ``K = C_py (C_yy + R)^-1``, R the sensor noise variance
-   times ``noise_scale**2`` (the measured start is noisy too, and the controller saw noisy
-   states during the interval: the scale accounts for both). The update is the
-   *deterministic* ensemble filter (Sakov and Oke 2008): the mean moves by ``K (y - ybar)``,
-   the deviations by ``-K dy / 2``, so no random numbers are drawn and a run repeats
-   exactly,
+   times ``noise_scale**2`` (the controller also saw noisy states during the interval: a
+   larger scale allows for that). The update is the *deterministic* ensemble filter
+   (Sakov and Oke 2008): the mean moves by ``K (y - ybar)``, the deviations by
+   ``-K dy / 2``, so no random numbers are drawn and a run repeats exactly,
 3. clips every member into the prior's box (the uncertainty ranges; a centre of mass stays
    on its link).
 
 The dynamics are M(q) q'' + h = B tau with M and h linear in the coupling matrix A and the
-inertias (docs/physics.md), so a member's predicted motion is smooth in p and the linear
-update of the filter fits it well; the geometry (clearance) depends on the lengths only
-through A, which the filter learns jointly. The *identified arm* is the ensemble mean: a
+inertias (docs/physics.md), and A is smooth in p, so a member's predicted motion is
+smooth in p and the linear update of the filter fits it well. The *identified arm* is the ensemble mean: a
 real arm (its masses, lengths, centres of mass and inertias within the prior's box), whose
 model row :meth:`ArmEnsemble.mean_model` builds as :func:`ua_env.sample_models` builds a
 training plant's, without noise. The members themselves are what the motion leaves
@@ -89,6 +89,8 @@ class ArmEnsemble:
         seed: the training seed of the members' draws.
         noise_scale: R's standard deviations in units of the scenario's sensor noise (at
             least 1e-4 rad and 1e-3 rad/s).
+        start_noise: the members' fixed start offsets, in the same units (see
+            :meth:`update`).
         virtual_force: the VSDM on or off, as in the closed loop.
 
     ``parameters`` (M, 4n) are the members; :meth:`update` after each interval,
@@ -166,7 +168,7 @@ class ArmEnsemble:
 
     def update(self, start, interval: int, psc: int, measured) -> None:
         """Take in the motion of ``interval``: from the measured ``start`` under ``psc`` to
-        the ``measured`` state at its end."""
+        the ``measured`` state at its end (the filter step of the module docstring)."""
         step = advance_states(self.members(), np.asarray(start)[None, :] + self.start_offsets,
                               interval, psc, virtual_force=self.virtual_force)  # fmt: skip
         done = step.completed
@@ -181,11 +183,10 @@ class ArmEnsemble:
         updated = p.mean(axis=0) + gain @ innovation + (dp - 0.5 * dy @ gain.T)
         # A member that failed the interval cannot be the arm that completed it: its place
         # goes to a copy of an updated member that completed it.
-        survivors = np.arange(len(p))
         order = np.cumsum(~done) - 1  # the k-th failed member takes survivor k (cycling)
         parameters = np.empty_like(self.parameters)
         parameters[done] = updated
-        parameters[~done] = updated[survivors[order[~done] % len(p)]]
+        parameters[~done] = updated[order[~done] % len(p)]
         self.parameters = self._clipped(parameters)
         self._members = None
 
