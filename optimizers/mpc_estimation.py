@@ -24,11 +24,12 @@ held-out draws). After an interval run under a known PSC from a measured state i
 
 The dynamics are M(q) q'' + h = B tau with M and h linear in the coupling matrix A and the
 inertias (docs/physics.md), and A is smooth in p, so a member's predicted motion is
-smooth in p and the linear update of the filter fits it well. The *identified arm* is the ensemble mean: a
-real arm (its masses, lengths, centres of mass and inertias within the prior's box), whose
-model row :meth:`ArmEnsemble.mean_model` builds as :func:`ua_env.sample_models` builds a
-training plant's, without noise. The members themselves are what the motion leaves
-possible: :meth:`ArmEnsemble.clears_on_members` checks a plan on them.
+smooth in p and the linear update of the filter fits it well. The *identified arm* is the
+ensemble mean: a real arm (its masses, lengths, centres of mass and inertias within the
+prior's box), whose model row :meth:`ArmEnsemble.mean_model` builds as
+:func:`ua_env.sample_models` builds a training plant's, without noise. The members
+themselves are what the motion leaves possible: :meth:`ArmEnsemble.clears_on_members`
+checks a plan on them.
 
 What the motion cannot tell. The joint angles and rates are measured, not where the links
 are: a length enters the motion only through the coupling matrix A (docs/physics.md), and
