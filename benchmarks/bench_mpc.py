@@ -7,7 +7,7 @@
         [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
-        [--tune-seed S [--oracle]]
+        [--tune-seed T [--oracle]]
 
 The draws are those of ``benchmarks/bench_robust.py``: its benchmark scenario (``paper``
 on the physical plant, every mass, length, centre of mass and inertia within +-5 %, sensor
@@ -20,11 +20,13 @@ loop, any ``--open-loop``) and MPC closed loop, as the policy
 controller sees (the true state plus that step's noise draw) and replan on the nominal
 model, or with ``--plants M`` on M training plants (``MPCSettings.plants``), or with
 ``--identify M`` on the arm an M-member filter identifies from the measured motion
-(``MPCSettings.identify``). ``--tune-seed S`` evaluates on ``--draws`` *training* draws
-of seed S instead of the held-out ones: for choosing settings without looking at the
-held-out plants. ``--oracle`` (with ``--tune-seed`` only) is a diagnostic, not a
-controller: every draw's replanner predicts on that draw's true arm (noise left out) from
-the first interval on, which is what perfect identification could buy.
+(``MPCSettings.identify``; ``--verify S --verify-margin D``: a new rest must clear by D on
+S of the filter's members, ``MPCSettings.verify``). ``--tune-seed T`` evaluates on
+``--draws`` *training* draws of seed T instead of the held-out ones: for choosing
+settings without looking at the held-out plants. ``--oracle`` (with ``--tune-seed``
+only) is a diagnostic, not a controller: every draw's replanner predicts on that draw's
+true arm (noise left out) from the first interval on, what perfect identification would
+give it.
 
 Printed: one markdown row per plan, success with its 95 % Wilson interval, the mean E of
 the completed rollouts with a 95 % normal interval, CVaR-90 of the penalised score and the
@@ -148,8 +150,9 @@ def main(argv: list[str] | None = None) -> None:
         heldout = ua_env.sample_models(scenario, HELDOUT_PLANTS, heldout=True)
         if args.draws < HELDOUT_PLANTS:  # row i is the same plant for every n: the first ones
             heldout = take_rows(heldout, np.arange(args.draws))
-    elif args.tune_seed in (args.plants_seed,):
-        parser.error("--tune-seed must differ from --plants-seed (the controller's draws)")
+    elif args.tune_seed == args.plants_seed or args.tune_seed < 0:
+        parser.error("--tune-seed must be >= 0 and differ from --plants-seed (the controller's "
+                     "draws)")  # fmt: skip
     else:
         heldout = ua_env.sample_models(scenario, args.draws, args.tune_seed)
     initial = [int(c) for c in args.initial] or None
