@@ -2,9 +2,12 @@
 (docs/robustness.md, "Closed loop: mpc").
 
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 0]
-        [--estimation 0] [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
+        [--estimation 0] [--identify 0] [--identify-noise 1] [--verify 0]
+        [--verify-margin 0]
+        [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
+        [--tune-seed T [--oracle]]
 
 The draws are those of ``benchmarks/bench_robust.py``: its benchmark scenario (``paper``
 on the physical plant, every mass, length, centre of mass and inertia within +-5 %, sensor
@@ -15,7 +18,15 @@ certified optimum, the robust plans of bench_robust.py's table, MPC's first plan
 loop, any ``--open-loop``) and MPC closed loop, as the policy
 :class:`optimizers.mpc_batch.MPCBatchPolicy`, whose controllers see what the engine's
 controller sees (the true state plus that step's noise draw) and replan on the nominal
-model, or with ``--plants M`` on M training plants (``MPCSettings.plants``).
+model, or with ``--plants M`` on M training plants (``MPCSettings.plants``), or with
+``--identify M`` on the arm an M-member filter identifies from the measured motion
+(``MPCSettings.identify``; ``--verify S --verify-margin D``: a new rest must clear by D on
+S of the filter's members, ``MPCSettings.verify``). ``--tune-seed T`` evaluates on
+``--draws`` *training* draws of seed T instead of the held-out ones: for choosing
+settings without looking at the held-out plants. ``--oracle`` (with ``--tune-seed``
+only) is a diagnostic, not a controller: every draw's replanner predicts on that draw's
+true arm (noise left out) from the first interval on, what perfect identification would
+give it.
 
 Printed: one markdown row per plan, success with its 95 % Wilson interval, the mean E of
 the completed rollouts with a 95 % normal interval, CVaR-90 of the penalised score and the
@@ -23,12 +34,15 @@ the completed rollouts with a 95 % normal interval, CVaR-90 of the penalised sco
 plan with the lowest mean E among those with success >= 97 %), paired draw by draw over the
 draws both completed, with a 95 % normal interval; and the median and 90th percentile of
 MPC's replanning time per interval (wall time: it depends on the machine and its load;
-numba runs on ``--threads``).
+numba runs on ``--threads``), and the kernel work of a replanning, the mean number of
+row-intervals it runs (one candidate over one interval on one model is one; the
+identification filter's M members add M), which does not depend on the load.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
@@ -67,12 +81,43 @@ def row(label: str, report: ua_env.RobustnessReport) -> str:
     )
 
 
+class OracleBatchPolicy(MPCBatchPolicy):
+    """``--oracle``: MPC whose controller of draw b replans on true arm b (read from the
+    plants: a bound on what identification can buy, not a controller)."""
+
+    def __init__(self, scenario, policy, *, initial, plants):
+        super().__init__(scenario, policy, initial=initial)
+        self.plants = plants
+
+    def __call__(self, observations, measured, interval: int, rows=None) -> np.ndarray:
+        if interval == 0:  # the controllers are made at interval 0: give them their arms
+            self.policy.reset(self.scenario, initial=self.initial)
+            rows = np.arange(len(measured)) if rows is None else np.asarray(rows)
+            self.controllers = {int(r): self.policy.fork() for r in rows}
+            for r, controller in self.controllers.items():
+                controller.identified = take_rows(self.plants, [r])
+            return np.array([c(x, 0) for c, x in zip(self.controllers.values(), measured,
+                                                      strict=True)], dtype=np.int64)  # fmt: skip
+        return super().__call__(observations, measured, interval, rows)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--draws", type=int, default=HELDOUT_PLANTS, help="held-out draws")
     parser.add_argument("--plants", type=int, default=0, help="M training plants (0: nominal)")
     parser.add_argument("--plants-seed", type=int, default=0)
     parser.add_argument("--estimation", type=float, default=0.0, help="MPCSettings.estimation")
+    parser.add_argument(
+        "--identify",
+        type=int,
+        default=0,
+        help="ensemble members identifying the arm (MPCSettings.identify)",
+    )
+    parser.add_argument("--identify-noise", type=float, default=1.0)
+    parser.add_argument("--verify", type=int, default=0, help="MPCSettings.verify")
+    parser.add_argument("--verify-margin", type=float, default=0.0, help="[m]")
+    parser.add_argument("--tune-seed", type=int, help="training draws of this seed instead")
+    parser.add_argument("--oracle", action="store_true", help="replan on the true arms")
     parser.add_argument("--margin", type=float, default=0.015, help="clearance margin [m]")
     parser.add_argument("--hysteresis", type=float, default=0.02)
     parser.add_argument("--replan-budget", type=int, default=48)
@@ -84,6 +129,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--json", help="write the figures to this file")
     args = parser.parse_args(argv)
+    if args.oracle and (args.tune_seed is None or args.identify):
+        parser.error("--oracle needs --tune-seed (never the held-out draws) and no --identify")
     if not 2 <= args.draws <= HELDOUT_PLANTS:
         parser.error(f"--draws must be in 2 .. {HELDOUT_PLANTS}")
     try:
@@ -91,15 +138,23 @@ def main(argv: list[str] | None = None) -> None:
             replan_budget=args.replan_budget, first_budget=args.first_budget,
             margin=args.margin, hysteresis=args.hysteresis, plants=args.plants,
             plants_seed=args.plants_seed, estimation=args.estimation,
+            identify=args.identify, identify_noise=args.identify_noise,
+            verify=args.verify, verify_margin=args.verify_margin,
         )  # fmt: skip
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
 
     scenario = benchmark_scenario()
-    heldout = ua_env.sample_models(scenario, HELDOUT_PLANTS, heldout=True)
-    if args.draws < HELDOUT_PLANTS:  # row i is the same plant for every n: the first ones
-        heldout = take_rows(heldout, np.arange(args.draws))
+    if args.tune_seed is None:
+        heldout = ua_env.sample_models(scenario, HELDOUT_PLANTS, heldout=True)
+        if args.draws < HELDOUT_PLANTS:  # row i is the same plant for every n: the first ones
+            heldout = take_rows(heldout, np.arange(args.draws))
+    elif args.tune_seed == args.plants_seed or args.tune_seed < 0:
+        parser.error("--tune-seed must be >= 0 and differ from --plants-seed (the controller's "
+                     "draws)")  # fmt: skip
+    else:
+        heldout = ua_env.sample_models(scenario, args.draws, args.tune_seed)
     initial = [int(c) for c in args.initial] or None
     policy = MPCPolicy(settings)
     began = time.perf_counter()
@@ -108,28 +163,40 @@ def main(argv: list[str] | None = None) -> None:
     first = "".join(map(str, policy.first_plan))
 
     def evaluate(plan):
-        return ua_env.evaluate_robustness(scenario, plan, models=heldout, heldout=True)
+        return ua_env.evaluate_robustness(
+            scenario, plan, models=heldout, heldout=args.tune_seed is None
+        )
 
     plans = {f"paper-plant optimum {OPTIMUM}": OPTIMUM}
     plans.update({f"robust plan {s}": s for s in ROBUST_PLANS})
     plans.update({f"--open-loop {s}": s for s in args.open_loop})
     plans[f"mpc first plan {first}, open loop"] = first
     reports = {label: evaluate([int(c) for c in s]) for label, s in plans.items()}
-    batch_policy = MPCBatchPolicy(scenario, policy, initial=initial)
+    if args.oracle:
+        quiet = dataclasses.replace(scenario.uncertainty, q_noise=0.0, qd_noise=0.0)
+        arms = ua_env.sample_models(scenario, args.draws, args.tune_seed, uncertainty=quiet)
+        batch_policy = OracleBatchPolicy(scenario, policy, initial=initial, plants=arms)
+    else:
+        batch_policy = MPCBatchPolicy(scenario, policy, initial=initial)
     began = time.perf_counter()
     closed = evaluate(batch_policy)
     closed_seconds = time.perf_counter() - began
     times = np.asarray(batch_policy.replan_seconds)
+    work = sum(c.interval_rows for c in batch_policy.controllers.values()) / len(times)
     mpc_label = (
-        f"mpc closed loop, M = {args.plants}, estimation {args.estimation:g}, margin "
+        f"mpc closed loop, M = {args.plants}, estimation {args.estimation:g}, identify "
+        f"{'the true arms (oracle)' if args.oracle else args.identify} (noise "
+        f"{args.identify_noise:g}, verify {args.verify} at "
+        f"{1e3 * args.verify_margin:g} mm), margin "
         f"{1e3 * args.margin:g} mm, hysteresis {args.hysteresis:g}"
     )
 
     # The best open-loop plan: of the robust ones (success >= 97 %), the lowest mean E.
     robust = {k: r for k, r in reports.items() if r.success_rate >= 0.97 and "paper" not in k}
     best = min(robust, key=lambda k: robust[k].energy_mean) if robust else None
+    draws = "held-out" if args.tune_seed is None else f"training (seed {args.tune_seed})"
     print(
-        f"{args.draws} held-out draws of bench_robust.py's scenario; {numba.get_num_threads()} "
+        f"{args.draws} {draws} draws of bench_robust.py's scenario; {numba.get_num_threads()} "
         f"numba thread(s); replan budget {args.replan_budget}, first budget "
         f"{args.first_budget}, warm start {args.initial or 'best constant'}"
     )
@@ -143,6 +210,7 @@ def main(argv: list[str] | None = None) -> None:
         **closed.to_dict(),
         "replan_ms_median": float(np.median(times) * 1e3),
         "replan_ms_p90": float(np.percentile(times, 90) * 1e3),
+        "replan_row_intervals_mean": float(work),
         "first_plan_seconds": first_seconds,
         "closed_loop_seconds": closed_seconds,
         "settings": vars(args),
@@ -158,7 +226,8 @@ def main(argv: list[str] | None = None) -> None:
         )
     print(
         f"mpc replanning per interval: median {np.median(times) * 1e3:.1f} ms, 90th "
-        f"percentile {np.percentile(times, 90) * 1e3:.1f} ms; first plan {first_seconds:.1f} s"
+        f"percentile {np.percentile(times, 90) * 1e3:.1f} ms; first plan {first_seconds:.1f} s; "
+        f"kernel work {work:.0f} row-intervals per replanning"
     )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:

@@ -6,10 +6,11 @@ that grazes an obstacle on the model hits it on the arm (docs/robustness.md). Mo
 predictive control closes the loop: at the start of every switching interval j it
 
 1. takes the **measured** state (the true one plus sensor noise),
-2. *replans* the rest of the sequence, genes j .. K-1, on the **nominal** model, or on M
-   sampled **training plants** (``plants``): every candidate rest is rolled from the
-   measured state to the horizon with :func:`ua_env.advance_states` (all candidates of a
-   round, on all the plants, in one call per interval),
+2. *replans* the rest of the sequence, genes j .. K-1, on the **nominal** model, on M
+   sampled **training plants** (``plants``), or on the **identified arm** (``identify``):
+   every candidate rest is rolled from the measured state to the horizon with
+   :func:`ua_env.advance_states` (all candidates of a round, on all the plants, in one
+   call per interval),
 3. applies the first gene of the best rest, and keeps the rest as the next interval's
    warm start (shifted by one interval).
 
@@ -39,6 +40,12 @@ as ``simulate_batch`` does), and the shifted plan is always a candidate, so with
 ``margin = 0`` replanning never makes the closed-loop energy worse than the first plan's
 (``tests/test_mpc.py``).
 
+With ``identify`` = M, an ensemble Kalman filter
+(:class:`optimizers.mpc_estimation.ArmEnsemble`) takes in each measured interval and the
+replanner predicts on its mean arm, one model, from the second interval on; with
+``verify`` a new rest must also clear the obstacle on that many of the filter's members
+(what the motion leaves possible), or the shifted plan is kept.
+
 The **first plan** (at :meth:`MPCPolicy.reset`) is the same search from the scenario's start
 with the larger ``first_budget``, warm-started from ``initial`` if given, else from the best
 constant sequence; it is computed once per scenario and reused by later resets.
@@ -66,7 +73,9 @@ from typing import Any
 import numpy as np
 
 from optimizers.base import Problem, Solver
+from optimizers.mpc_estimation import ArmEnsemble
 from optimizers.mpc_prediction import predict_rests
+from optimizers.mpc_settings import MPCSettings
 from optimizers.receding import neighbours
 from optimizers.registry import register_solver
 from ua_env.io.checks import check_int
@@ -78,81 +87,6 @@ from ua_env.rollouts.sampling import sample_models
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
 __all__ = ["MPC", "MPCPolicy", "MPCSettings"]
-
-
-@dataclasses.dataclass(frozen=True)
-class MPCSettings:
-    """The controller's settings, shared by :class:`MPCPolicy` and the solver ``mpc``.
-
-    Args:
-        replan_budget: candidate rests scored per replanning (each interval).
-        first_budget: candidates for the first plan, at :meth:`MPCPolicy.reset`.
-        batch_size: candidates per round of the local search.
-        margin: clearance margin [m] (0: none); see the module docstring for the cost.
-        hysteresis: a replanned rest replaces the shifted plan only if its predicted cost
-            is lower by more than this fraction (0: any improvement), so that measurement
-            noise and model error do not make the plan chatter.
-        block, shift, kick: the local search's moves, as in ``receding``
-            (:func:`optimizers.receding.neighbours`).
-        plants: M training plants the replanner predicts on (0: the nominal model alone);
-            drawn once per scenario with :func:`ua_env.sample_models` from
-            ``plants_seed`` (training draws, never the held-out ones) and the scenario's
-            ``[uncertainty]`` table without its sensor noise; a candidate's cost is then
-            the mean of its costs on the M plants (the robust objective of
-            :mod:`optimizers.robust`, from the measured state).
-        plants_seed: the seed of those draws.
-        estimation: with training plants, weigh them by how well each predicted the
-            measured motion so far (0: equal weights, the default). After each interval
-            the state each plant predicts from the previous measured state under the PSC
-            applied is compared with the new measured state; a plant's log-weight gains
-            ``-estimation * sum(r**2) / 2``, r the residuals in units of the scenario's
-            sensor noise (at least 1e-4 rad and 1e-3 rad/s); the cost is then the
-            weighted mean. 1 is the Gaussian likelihood of the measurement noise alone;
-            smaller values temper it (no training plant is the true arm).
-    """
-
-    replan_budget: int = 48
-    first_budget: int = 2_000
-    batch_size: int = 16
-    margin: float = 0.0
-    hysteresis: float = 0.0
-    block: int = 2
-    shift: int = 2
-    kick: int = 3
-    plants: int = 0
-    plants_seed: int = 0
-    estimation: float = 0.0
-
-    def __post_init__(self) -> None:
-        for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
-                           ("block", 1), ("shift", 0), ("kick", 1), ("plants", 0),
-                           ("plants_seed", 0)]:  # fmt: skip
-            check_int(label, getattr(self, label), minimum=low)
-        margin, hysteresis = self.margin, self.hysteresis
-        if (
-            isinstance(margin, bool)
-            or not isinstance(margin, int | float)
-            or not (math.isfinite(margin) and margin >= 0)
-        ):
-            raise ValueError(f"margin must be a finite number >= 0 [m], got {margin!r}")
-        if (
-            isinstance(hysteresis, bool)
-            or not isinstance(hysteresis, int | float)
-            or not (0 <= hysteresis < 1)
-        ):
-            raise ValueError(f"hysteresis must be a number in [0, 1), got {hysteresis!r}")
-        estimation = self.estimation
-        if (
-            isinstance(estimation, bool)
-            or not isinstance(estimation, int | float)
-            or not (math.isfinite(estimation) and estimation >= 0)
-        ):
-            raise ValueError(f"estimation must be a finite number >= 0, got {estimation!r}")
-
-    @classmethod
-    def merged(cls, settings: MPCSettings | None = None, **fields) -> MPCSettings:
-        """``settings`` (default: the defaults) with ``fields`` replaced; checked."""
-        return dataclasses.replace(settings or cls(), **fields)
 
 
 class MPCPolicy:
@@ -185,6 +119,7 @@ class MPCPolicy:
         self.virtual_force = bool(virtual_force)
         self._first_cache: tuple[Any, np.ndarray, int] | None = None
         self._plants_cache: tuple[Any, ModelBatch | None] | None = None
+        self._ensemble_cache: tuple[Any, ArmEnsemble | None] | None = None
         self.scenario: Scenario | None = None
 
     # -- the policy interface -----------------------------------------------------------
@@ -196,8 +131,10 @@ class MPCPolicy:
         scenario = load_scenario(scenario)
         self.scenario = scenario
         self._n_steps = scenario.n_steps
+        self._steps_per_interval = scenario.steps_per_interval
         self._cost_bound = model_for(scenario)[1].step_cost_bound
         self.plants = self._training_plants(scenario)
+        self.ensemble = self._identification_ensemble(scenario)
         self._start_estimation()  # the first plan is made on equal weights
         self.rng = np.random.default_rng(self.seed)
         self.replan_seconds: list[float] = []
@@ -229,6 +166,7 @@ class MPCPolicy:
         self.first_plan = plan.copy()
         self.plan = plan.copy()
         self.evaluations = evaluations
+        self.interval_rows = 0.0  # counted from the first replanning on
 
     def __call__(self, observation, interval: int) -> int:
         """The PSC to apply over switching interval ``interval``, replanned from the
@@ -240,17 +178,32 @@ class MPCPolicy:
         if not 0 <= interval < k:
             raise ValueError(f"interval {interval} is outside 0 .. {k - 1} (K = {k})")
         state = self.measured_state(observation)
+        began = time.perf_counter()  # the estimation counts as part of the replanning
         self._update_weights(state, interval)
-        began = time.perf_counter()
+        self._identify(state, interval)
         rest, cost, kept_cost = self._search(
             state, interval, self.plan[interval:], self.settings.replan_budget
         )
         # Hysteresis: a new rest must beat the shifted plan by more than the noise does.
-        if cost < kept_cost * (1.0 - self.settings.hysteresis):
+        if cost < kept_cost * (1.0 - self.settings.hysteresis) and self._verified(
+            state, interval, rest
+        ):
             self.plan[interval:] = rest
         self.replan_seconds.append(time.perf_counter() - began)
         self._last = (state, interval, int(self.plan[interval]))
         return int(self.plan[interval])
+
+    def _verified(self, state, interval: int, rest) -> bool:
+        """Whether a new ``rest`` passes the check on the filter's members (``verify``)."""
+        if not self.settings.verify or self.identified is None:
+            return True
+        if np.array_equal(rest, self.plan[interval:]):
+            return True
+        safe, work = self.ensemble.clears_on_members(
+            state, interval, rest, self.settings.verify, self.settings.verify_margin
+        )
+        self.interval_rows += work
+        return safe
 
     def fork(self) -> MPCPolicy:
         """An independent controller at the start of the episode :meth:`reset` began: the
@@ -262,6 +215,9 @@ class MPCPolicy:
         twin.plan = self.first_plan.copy()
         twin.rng = np.random.default_rng([self.seed, 1])
         twin.replan_seconds = []
+        if self.ensemble is not None:
+            twin.ensemble = self.ensemble.copy()
+            twin.ensemble.reset()
         twin._start_estimation()
         return twin
 
@@ -303,22 +259,42 @@ class MPCPolicy:
         self._plants_cache = (scenario, plants)
         return plants
 
+    def _identification_ensemble(self, scenario: Scenario) -> ArmEnsemble | None:
+        """The identification filter of ``scenario`` (None unless ``identify``), built once
+        per scenario and reset to its prior members."""
+        if self._ensemble_cache is None or self._ensemble_cache[0] != scenario:
+            ensemble = None
+            if self.settings.identify:
+                ensemble = ArmEnsemble(scenario, self.settings.identify,
+                                       self.settings.plants_seed,
+                                       noise_scale=self.settings.identify_noise,
+                                       virtual_force=self.virtual_force)  # fmt: skip
+            self._ensemble_cache = (scenario, ensemble)
+        ensemble = self._ensemble_cache[1]
+        if ensemble is not None:
+            ensemble.reset()
+        return ensemble
+
     def predicted_costs(self, state, interval: int, rests) -> np.ndarray:
         """The cost of each candidate rest (B, K - interval) from the measured ``state``
-        at ``interval`` (see the module docstring): on the nominal model, or the mean over
-        the training plants (weighted by ``plant_weights``, equal unless ``estimation``).
+        at ``interval`` (see the module docstring): on the nominal model, on the identified
+        arm (``identify``, once an interval has been measured), or the mean over the
+        training plants (weighted by ``plant_weights``, equal unless ``estimation``).
         Counts them as evaluations."""
         if self.scenario is None:
             raise RuntimeError("call reset(scenario) before predicted_costs()")
         rests = np.asarray(rests, dtype=np.int64)
         self.evaluations += len(rests)
-        m = 1 if self.plants is None else batch_rows(self.plants)
+        plants = self.plants if self.identified is None else self.identified
+        m = 1 if plants is None else batch_rows(plants)
         rows = np.repeat(rests, m, axis=0)  # each rest once per plant, plants fastest
         models = None
-        if self.plants is not None:
-            models = take_rows(self.plants, np.tile(np.arange(m), len(rests)))
+        if plants is not None:
+            models = take_rows(plants, np.tile(np.arange(m), len(rests)))
         pred = predict_rests(self.scenario, state, interval, rows, models=models,
                              virtual_force=self.virtual_force)  # fmt: skip
+        # The kernel's work: row-intervals run (a failed row stops early).
+        self.interval_rows += np.sum(pred.steps) / self._steps_per_interval - len(rows) * interval
         cost = np.array([
             penalised_score(e, o, s, self._n_steps, self._cost_bound)
             for e, o, s in zip(pred.energy, pred.outcome, pred.steps, strict=True)
@@ -328,6 +304,8 @@ class MPCPolicy:
             short = pred.outcome == 0
             short &= pred.min_clearance < margin
             cost[short] *= 1.0 + (margin - pred.min_clearance[short]) / margin
+        if self.identified is not None:
+            return cost
         if self.plants is None:
             return cost
         return cost.reshape(len(rests), m) @ self.plant_weights
@@ -338,6 +316,18 @@ class MPCPolicy:
         self._log_weights = np.zeros(m)
         self.plant_weights = np.full(m, 1.0 / m)
         self._last: tuple[np.ndarray, int, int] | None = None
+        self.identified: ModelBatch | None = None  # the identified arm, once there is one
+        self.interval_rows = 0.0
+
+    def _identify(self, state: np.ndarray, interval: int) -> None:
+        """Update the identification filter with the interval just measured, and take its
+        identified arm as the replanner's model."""
+        last = self._last
+        if self.ensemble is None or last is None or last[1] != interval - 1:
+            return
+        self.ensemble.update(last[0], last[1], last[2], state)
+        self.interval_rows += self.ensemble.size
+        self.identified = self.ensemble.mean_model()
 
     def _update_weights(self, state: np.ndarray, interval: int) -> None:
         """Weigh the training plants by the motion measured since the last interval."""
