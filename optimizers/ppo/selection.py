@@ -7,6 +7,12 @@ selection").
     python -m optimizers.ppo.selection --seeds 0,1,2 --jobs 2   # two seeds at a time
     python -m optimizers.ppo.selection --seeds 0,1,2 --resume   # go on after a stop
     python -m optimizers.ppo.selection --seeds 0,1,2 --rescore  # score finished runs again
+    python -m optimizers.ppo.selection --seeds 0,1,2 --set n_envs=32 --set n_steps=32
+
+``--set KEY=VALUE`` (repeatable) overrides a field of the table's
+:class:`~optimizers.ppo.settings.PPOSettings` for every seed, so that a recipe change is one
+command; the overrides are checked as the table's values are (an unknown key or a bad value
+is a one-line error, exit 2) and recorded in ``summary.json``.
 
 For each seed, :func:`~optimizers.ppo.training.train` trains on
 ``UnderactuatedAvoidRandom-v0`` (the compiled vector env, one layout per env row) and keeps
@@ -32,13 +38,13 @@ import math
 import multiprocessing
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
-from optimizers.cli_args import positive_int
-from optimizers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE, load_hyperparams
+from optimizers.cli_args import OneLineErrorParser, positive_int
+from optimizers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE, PPOSettings, load_hyperparams
 from ua_env.io.atomic import atomic_write_text
 
 __all__ = ["interval95", "main", "select_over_seeds"]
@@ -123,15 +129,19 @@ def select_over_seeds(
     processes: int = 1,
     resume: bool = False,
     rescore: bool = False,
+    overrides: Mapping[str, object] | None = None,
 ) -> dict:
     """Train every seed, pick one on validation, summarise held-out over seeds; returns the
     summary written to ``summary.json``. ``processes`` > 1 trains that many seeds at once,
     each in a process of its own (the results do not depend on it). ``resume`` continues
     each seed's run from its latest checkpoint, if it left one (a run that was stopped);
-    ``rescore`` trains nothing and scores the runs already in ``out``."""
+    ``rescore`` trains nothing and scores the runs already in ``out``. ``overrides``
+    replace fields of the table's settings (``{"n_envs": 32}``; a bad one raises
+    ``ValueError`` before any training)."""
     from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
 
-    settings = load_hyperparams(RANDOM_ID)
+    overrides = dict(overrides or {})
+    settings = load_hyperparams(RANDOM_ID, **overrides)
     validation = range(VALIDATION_LAYOUT_SEED_BASE,
                        VALIDATION_LAYOUT_SEED_BASE + settings.n_eval_episodes)  # fmt: skip
     held = HELDOUT_LAYOUT_SEEDS[: len(HELDOUT_LAYOUT_SEEDS) if heldout is None else heldout]
@@ -152,6 +162,8 @@ def select_over_seeds(
         "timesteps_per_seed": rows[0]["timesteps"],
         "validation_layouts": f"{validation.start} .. {validation.stop - 1}",
         "heldout_layouts": len(held),
+        "overrides": overrides,
+        "settings": settings.to_dict(),
         "picked_seed": picked["seed"],
         "picked_by": "lowest mean penalised score on the validation layouts",
         "over_seeds": {
@@ -184,8 +196,15 @@ def _seed_list(text: str) -> list[int]:
     return seeds
 
 
+def _override(text: str) -> tuple[str, object]:
+    try:
+        return PPOSettings.parse_override(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = OneLineErrorParser(
         prog="python -m optimizers.ppo.selection", description=__doc__.splitlines()[0]
     )
     parser.add_argument("--seeds", type=_seed_list, default=[0, 1, 2])
@@ -201,13 +220,22 @@ def main(argv: list[str] | None = None) -> int:
                         help="continue each seed's run from its latest checkpoint in --out")
     parser.add_argument("--rescore", action="store_true",
                         help="train nothing: score the finished runs in --out again")
+    parser.add_argument("--set", type=_override, action="append", default=[],
+                        metavar="KEY=VALUE", dest="overrides",
+                        help="override a hyperparameter of the table (repeatable)")
     parser.add_argument("--out", type=Path, default=Path("runs/ppo-random-seeds"))
     args = parser.parse_args(argv)  # fmt: skip
+    overrides = dict(args.overrides)
+    try:  # the values, checked as the table's are, before any training
+        load_hyperparams(RANDOM_ID, **overrides)
+    except ValueError as exc:
+        parser.error(f"--set: {exc}")
     start = time.perf_counter()
     s = select_over_seeds(args.seeds, args.out, total_timesteps=args.timesteps,
                           heldout=args.heldout, algo=args.algo,
                           numba_threads=args.numba_threads, processes=args.jobs,
-                          resume=args.resume, rescore=args.rescore)  # fmt: skip
+                          resume=args.resume, rescore=args.rescore,
+                          overrides=overrides)  # fmt: skip
     o = s["over_seeds"]
 
     def fmt(key, scale=1.0, spec=".3g"):
@@ -216,6 +244,8 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"{len(args.seeds)} seeds x {s['timesteps_per_seed']} steps on {RANDOM_ID}, "
           f"{time.perf_counter() - start:.0f} s in all")
+    if overrides:
+        print(f"overrides of the table: {overrides}")
     print(f"held-out ({s['heldout_layouts']} layouts), mean over seeds:")
     print(f"    success        {fmt('heldout_success_rate', 100, '.1f')} %")
     print(f"    mean E (compl) {fmt('heldout_mean_energy_completed')}")

@@ -11,6 +11,7 @@ from typing import Any
 
 from optimizers.packaged_toml import read_packaged_toml, read_toml
 from ua_env.io.checks import check_int, is_int
+from ua_env.io.text_input import parse_toml
 
 DEFAULT_ENV_ID = "UnderactuatedAvoid-v0"
 RANDOM_ENV_ID = "UnderactuatedAvoidRandom-v0"
@@ -149,6 +150,26 @@ class PPOSettings:
             return cls(**data)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{source}: {exc}") from None
+
+    @classmethod
+    def parse_override(cls, text: str) -> tuple[str, Any]:
+        """``KEY=VALUE`` from a command line (``--set n_envs=32``) as ``(key, value)``: KEY a
+        field of these settings, VALUE a TOML value as the table would write it
+        (``32``, ``1e-3``, ``true``, ``[128, 128]``, ``"linear"``; a bare word is taken as a
+        string). The value itself is checked where the settings are built, as the table's
+        values are; here a ``ValueError`` names a malformed pair or an unknown key."""
+        key, sep, value = (part.strip() for part in text.partition("="))
+        if not sep or not key or not value:
+            raise ValueError(f"give KEY=VALUE, got {text!r}")
+        known = sorted(f.name for f in dataclasses.fields(cls))
+        if key not in known:
+            raise ValueError(f"unknown key {key!r} in {text!r}; known: {known}")
+        if value.isidentifier() and value not in ("true", "false"):
+            return key, value  # vec_env=native: a bare word, a string
+        try:
+            return key, parse_toml(f"v = {value}", f"{key}={value}")["v"]
+        except ValueError as exc:
+            raise ValueError(str(exc).splitlines()[0]) from None
 
     def replace(self, **changes) -> PPOSettings:
         return self.from_mapping({**self.to_dict(), **changes})
