@@ -35,17 +35,11 @@ def steps_per_second(env_id: str, steps: int, numba_threads: int, overrides: dic
 
 
 def override(text: str) -> tuple[str, object]:
-    """``KEY=VALUE`` with VALUE parsed as the PPOSettings field's type."""
-    key, _, value = text.partition("=")
-    if key not in PPOSettings.__dataclass_fields__ or not value:
-        raise argparse.ArgumentTypeError(f"give KEY=VALUE with a PPOSettings field, got {text!r}")
-    kind = type(getattr(PPOSettings(), key))
-    if kind is bool:
-        return key, value.lower() in ("1", "true")
+    """``KEY=VALUE``, read as ``python -m optimizers.ppo.selection --set`` reads it."""
     try:
-        return key, kind(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{key} wants a {kind.__name__}, got {value!r}") from None
+        return PPOSettings.parse_override(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def main() -> None:
