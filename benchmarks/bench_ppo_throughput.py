@@ -50,6 +50,11 @@ def main() -> None:
     parser.add_argument("--set", type=override, action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     overrides = dict(args.set)
+    try:  # the values, checked as the tables' are, before any training
+        for env_id in IDS:
+            load_hyperparams(env_id, **overrides)
+    except ValueError as exc:
+        parser.error(f"--set: {exc}")
     if overrides:
         print(f"overrides for both ids: {overrides}")
     print("load average (1, 5, 15 min): {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
