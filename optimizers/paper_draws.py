@@ -1,10 +1,11 @@
-"""The paper plant's sampled arms: :func:`sample_paper_models` (docs/robustness.md).
+"""Sampled true arms for either plant: :func:`sample_true_arms` (docs/robustness.md).
 
 :func:`ua_env.sample_models` draws true plants for the physical plant, whose controller
 keeps the nominal model. The paper's model has no controller apart from the arm, so its
-"model error" is the scenario itself with another arm; this module gives those rows, from
-the same draws, for the robustness track (:mod:`optimizers.suite_robust`) and the robust
-objective on the paper plant (:mod:`optimizers.robust`).
+"model error" is the scenario itself with another arm; :func:`sample_paper_models` gives
+those rows, from the same draws. :func:`sample_true_arms` picks the one of the two that
+fits the scenario's plant, for the robustness track (:mod:`optimizers.suite_robust`) and
+the robust objective (:mod:`optimizers.robust`).
 """
 
 from __future__ import annotations
@@ -14,11 +15,11 @@ from pathlib import Path
 
 from ua_env.physics.model import compile_model
 from ua_env.physics.model_batch import ModelBatch, stack_models
-from ua_env.rollouts.sampling import draw_plants
+from ua_env.rollouts.sampling import draw_plants, sample_models
 from ua_env.scenarios.scenario import Scenario, load_scenario
 from ua_env.scenarios.uncertainty import Uncertainty
 
-__all__ = ["sample_paper_models"]
+__all__ = ["sample_paper_models", "sample_true_arms"]
 
 
 def sample_paper_models(
@@ -49,3 +50,18 @@ def sample_paper_models(
     return stack_models(
         [compile_model(dataclasses.replace(d.plant, plant="paper")) for d in draws]
     )
+
+
+def sample_true_arms(
+    scenario: Scenario,
+    n: int,
+    seed: int | None = None,
+    *,
+    heldout: bool = False,
+    uncertainty=None,
+) -> ModelBatch:
+    """``n`` true arms of ``scenario``'s own plant, one row each: :func:`sample_paper_models`
+    on the paper plant, :func:`ua_env.sample_models` on the physical one (the same draws
+    for both). Arguments as for :func:`ua_env.sample_models`."""
+    draw = sample_paper_models if scenario.plant == "paper" else sample_models
+    return draw(scenario, n, seed, heldout=heldout, uncertainty=uncertainty)

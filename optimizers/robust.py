@@ -35,12 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from optimizers.paper_draws import sample_paper_models
+from optimizers.paper_draws import sample_true_arms
 from ua_env.physics.model_batch import ModelBatch, batch_rows
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.rollouts.robustness import cvar
-from ua_env.rollouts.sampling import sample_models
 from ua_env.scenarios.scenario import Scenario
 from ua_env.scenarios.uncertainty import Uncertainty
 
@@ -98,8 +97,7 @@ class RobustObjective:
         """The objective of one run: its M training plants drawn from ``seed``."""
         if self.plant is not None and scenario.plant != self.plant:
             scenario = dataclasses.replace(scenario, plant=self.plant)
-        draw = sample_paper_models if scenario.plant == "paper" else sample_models
-        models = draw(scenario, self.models, seed, uncertainty=self.uncertainty)
+        models = sample_true_arms(scenario, self.models, seed, uncertainty=self.uncertainty)
         return BoundObjective(self, models, bool(virtual_force))
 
 

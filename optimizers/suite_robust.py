@@ -35,11 +35,10 @@ from typing import Any
 
 import numpy as np
 
-from optimizers.paper_draws import sample_paper_models
+from optimizers.paper_draws import sample_true_arms
 from optimizers.suite import DEFAULT_SUITE, RobustSpec, Suite, SuiteEntry, load_suite, write_suite
 from ua_env.physics.model_batch import ModelBatch
 from ua_env.rollouts.robustness import evaluate_robustness
-from ua_env.rollouts.sampling import sample_models
 
 __all__ = [
     "BASES",
@@ -106,8 +105,7 @@ def is_robust(suite: Suite) -> bool:
 
 def heldout_models(scenario, spec: RobustSpec, n: int) -> ModelBatch:
     """The first ``n`` held-out true plants of ``scenario`` under ``spec``."""
-    draw = sample_paper_models if scenario.plant == "paper" else sample_models
-    return draw(scenario, n, heldout=True, uncertainty=spec.uncertainty)
+    return sample_true_arms(scenario, n, heldout=True, uncertainty=spec.uncertainty)
 
 
 def robust_objective_defaults(scenario, spec: RobustSpec) -> dict[str, Any]:
