@@ -15,7 +15,7 @@ from helpers_solvers import REPO_ROOT
 
 import ua_env
 from optimizers.leaderboard import parse_args
-from optimizers.paper_draws import sample_paper_models
+from optimizers.paper_draws import sample_paper_models, sample_true_arms
 from optimizers.suite import RobustSpec, load_suite
 from optimizers.suite_robust import (
     BASES,
@@ -99,6 +99,23 @@ def test_paper_plant_draws_are_the_perturbed_scenarios_on_the_paper_model():
     nominal_rows = sample_paper_models(entry.scenario, 2, seed=3)
     same = ua_env.simulate_batch(nominal_rows, [sequence])
     assert same.energy[0] == same.energy[1] == ua_env.simulate(entry.scenario, sequence).energy
+
+
+def test_true_arms_follow_the_scenarios_plant():
+    """sample_true_arms plays the draws on the scenario's own plant: the paper rows are
+    sample_paper_models', the physical ones sample_models' (same seed, same draws)."""
+    sequence = np.array(SUITE["paper-paper-5pct"].scenario.n_intervals * [2])
+    scores = {}
+    for sid, draw in (("paper-paper-5pct", sample_paper_models),
+                      ("paper-physical-5pct", ua_env.sample_models)):  # fmt: skip
+        scenario, spread = SUITE[sid].scenario, SUITE[sid].robustness.uncertainty
+        ours = ua_env.simulate_batch(
+            sample_true_arms(scenario, 3, seed=4, uncertainty=spread), [sequence]
+        )
+        theirs = ua_env.simulate_batch(draw(scenario, 3, seed=4, uncertainty=spread), [sequence])
+        np.testing.assert_array_equal(ours.score, theirs.score)
+        scores[sid] = ours.score
+    assert not np.array_equal(*scores.values())  # the two plants move the arms differently
 
 
 BAD_ROBUST_ARGUMENTS = {
