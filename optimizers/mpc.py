@@ -74,7 +74,7 @@ import numpy as np
 
 from optimizers.base import Problem, Solver
 from optimizers.mpc_estimation import ArmEnsemble
-from optimizers.mpc_prediction import predict_rests
+from optimizers.mpc_prediction import predict_rests, sensor_sigma
 from optimizers.mpc_settings import MPCSettings
 from optimizers.receding import neighbours
 from optimizers.registry import register_solver
@@ -131,7 +131,6 @@ class MPCPolicy:
         scenario = load_scenario(scenario)
         self.scenario = scenario
         self._n_steps = scenario.n_steps
-        self._steps_per_interval = scenario.steps_per_interval
         self._cost_bound = model_for(scenario)[1].step_cost_bound
         self.plants = self._training_plants(scenario)
         self.ensemble = self._identification_ensemble(scenario)
@@ -293,8 +292,7 @@ class MPCPolicy:
             models = take_rows(plants, np.tile(np.arange(m), len(rests)))
         pred = predict_rests(self.scenario, state, interval, rows, models=models,
                              virtual_force=self.virtual_force)  # fmt: skip
-        # The kernel's work: row-intervals run (a failed row stops early).
-        self.interval_rows += np.sum(pred.steps) / self._steps_per_interval - len(rows) * interval
+        self.interval_rows += pred.interval_rows(self.scenario, interval)
         cost = np.array([
             penalised_score(e, o, s, self._n_steps, self._cost_bound)
             for e, o, s in zip(pred.energy, pred.outcome, pred.steps, strict=True)
@@ -304,9 +302,7 @@ class MPCPolicy:
             short = pred.outcome == 0
             short &= pred.min_clearance < margin
             cost[short] *= 1.0 + (margin - pred.min_clearance[short]) / margin
-        if self.identified is not None:
-            return cost
-        if self.plants is None:
+        if self.plants is None:  # the nominal model or the identified arm: one row per rest
             return cost
         return cost.reshape(len(rests), m) @ self.plant_weights
 
@@ -334,11 +330,7 @@ class MPCPolicy:
         last, rate = self._last, self.settings.estimation
         if self.plants is None or rate == 0 or last is None or last[1] != interval - 1:
             return
-        m, n = batch_rows(self.plants), self.scenario.n_joints
-        u = self.scenario.uncertainty
-        sigma = np.concatenate(
-            [np.full(n, max(u.q_noise, 1e-4)), np.full(n, max(u.qd_noise, 1e-3))]
-        )
+        m, sigma = batch_rows(self.plants), sensor_sigma(self.scenario)
         step = advance_states(self.plants, np.repeat(last[0][None, :], m, axis=0), last[1],
                               last[2], virtual_force=self.virtual_force)  # fmt: skip
         residual = (state[None, :] - step.state) / sigma

@@ -46,7 +46,7 @@ import dataclasses
 
 import numpy as np
 
-from optimizers.mpc_prediction import predict_rests
+from optimizers.mpc_prediction import predict_rests, sensor_sigma
 from ua_env.physics.dynamics import coupling_matrix
 from ua_env.physics.model import Disturbances, compile_model
 from ua_env.physics.model_batch import ModelBatch, stack_models, take_rows
@@ -125,9 +125,7 @@ class ArmEnsemble:
         spread = np.concatenate([np.full(scenario.n_joints, getattr(u, g)) for g in GROUPS])
         self.low, self.high = nominal * (1.0 - spread), nominal * (1.0 + spread)
         n = scenario.n_joints
-        sigma = np.concatenate(
-            [np.full(n, max(u.q_noise, 1e-4)), np.full(n, max(u.qd_noise, 1e-3))]
-        )
+        sigma = sensor_sigma(scenario)
         self.noise_variance = (noise_scale * sigma) ** 2
         # Each member starts an interval from the measured state plus its own fixed draw of
         # the sensor noise, so that the ensemble's predictions spread as the noisy start
@@ -207,5 +205,5 @@ class ArmEnsemble:
         pred = predict_rests(self.scenario, state, interval, rests,
                              models=take_rows(self.members(), rows),
                              virtual_force=self.virtual_force)  # fmt: skip
-        work = float(np.sum(pred.steps)) / self.scenario.steps_per_interval - len(rows) * interval
-        return bool(np.all(pred.outcome == 0) and np.all(pred.min_clearance >= margin)), work
+        safe = bool(np.all(pred.outcome == 0) and np.all(pred.min_clearance >= margin))
+        return safe, pred.interval_rows(self.scenario, interval)

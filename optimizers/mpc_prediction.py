@@ -13,7 +13,15 @@ from ua_env.physics.model_batch import take_rows
 from ua_env.rollouts.batch import advance_states
 from ua_env.scenarios.scenario import Scenario
 
-__all__ = ["Prediction", "predict_rests"]
+__all__ = ["Prediction", "predict_rests", "sensor_sigma"]
+
+
+def sensor_sigma(scenario: Scenario) -> np.ndarray:
+    """The standard deviations (2n) by which MPC weighs a measured state ``[q, qdot]``:
+    the scenario's sensor noise, at least 1e-4 rad and 1e-3 rad/s (so that a noise-free
+    scenario still has a finite likelihood)."""
+    n, u = scenario.n_joints, scenario.uncertainty
+    return np.concatenate([np.full(n, max(u.q_noise, 1e-4)), np.full(n, max(u.qd_noise, 1e-3))])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -24,6 +32,11 @@ class Prediction:
     outcome: np.ndarray  # 0 completed, else the Outcome that ended it
     steps: np.ndarray  # RK4 steps run from the scenario's start (the intervals before included)
     min_clearance: np.ndarray  # [m] over the intervals predicted
+
+    def interval_rows(self, scenario: Scenario, interval: int) -> float:
+        """The kernel's work: row-intervals run from ``interval`` on (a failed row stops
+        early)."""
+        return float(np.sum(self.steps)) / scenario.steps_per_interval - len(self.steps) * interval
 
 
 def predict_rests(
