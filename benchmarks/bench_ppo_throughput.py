@@ -21,8 +21,9 @@ import argparse
 import os
 import statistics
 
+from optimizers.cli_args import check_ppo_overrides, ppo_override
 from optimizers.ppo import train
-from optimizers.ppo.settings import PPOSettings, load_hyperparams
+from optimizers.ppo.settings import load_hyperparams
 
 IDS = ("UnderactuatedAvoid-v0", "UnderactuatedAvoidRandom-v0")
 
@@ -34,27 +35,17 @@ def steps_per_second(env_id: str, steps: int, numba_threads: int, overrides: dic
     return run.timesteps / run.train_time_s
 
 
-def override(text: str) -> tuple[str, object]:
-    """``KEY=VALUE``, read as ``python -m optimizers.ppo.selection --set`` reads it."""
-    try:
-        return PPOSettings.parse_override(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=16_384)
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--numba-threads", type=int, default=1)
-    parser.add_argument("--set", type=override, action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument(
+        "--set", type=ppo_override, action="append", default=[], metavar="KEY=VALUE"
+    )
     args = parser.parse_args()
     overrides = dict(args.set)
-    try:  # the values, checked as the tables' are, before any training
-        for env_id in IDS:
-            load_hyperparams(env_id, **overrides)
-    except ValueError as exc:
-        parser.error(f"--set: {exc}")
+    check_ppo_overrides(parser, IDS, overrides)
     if overrides:
         print(f"overrides for both ids: {overrides}")
     print("load average (1, 5, 15 min): {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))

@@ -13,9 +13,11 @@ __all__ = [
     "DefaultsHelpFormatter",
     "OneLineErrorParser",
     "check_ga_size",
+    "check_ppo_overrides",
     "non_negative_int",
     "positive_float",
     "positive_int",
+    "ppo_override",
 ]
 
 
@@ -87,3 +89,26 @@ def check_ga_size(parser: argparse.ArgumentParser, population: int, generations:
         parser.error(f"--pop must be at most {MAX_POPULATION:,}, got {population:,}")
     if generations > MAX_GENERATIONS:
         parser.error(f"--gens must be at most {MAX_GENERATIONS:,}, got {generations:,}")
+
+
+def ppo_override(text: str) -> tuple[str, object]:
+    """``--set KEY=VALUE``: a PPO hyperparameter override as ``(key, value)``
+    (:meth:`optimizers.ppo.settings.PPOSettings.parse_override`)."""
+    from optimizers.ppo.settings import PPOSettings
+
+    try:
+        return PPOSettings.parse_override(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def check_ppo_overrides(parser: argparse.ArgumentParser, env_ids, overrides: dict) -> None:
+    """The ``--set`` values against each env id's table, checked as the table's own values
+    are, before any training. A problem exits through ``parser.error``."""
+    from optimizers.ppo.settings import load_hyperparams
+
+    try:
+        for env_id in env_ids:
+            load_hyperparams(env_id, **overrides)
+    except ValueError as exc:
+        parser.error(f"--set: {exc}")

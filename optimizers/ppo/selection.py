@@ -43,8 +43,13 @@ from pathlib import Path
 
 import numpy as np
 
-from optimizers.cli_args import OneLineErrorParser, positive_int
-from optimizers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE, PPOSettings, load_hyperparams
+from optimizers.cli_args import (
+    OneLineErrorParser,
+    check_ppo_overrides,
+    positive_int,
+    ppo_override,
+)
+from optimizers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE, load_hyperparams
 from ua_env.io.atomic import atomic_write_text
 
 __all__ = ["interval95", "main", "select_over_seeds"]
@@ -196,13 +201,6 @@ def _seed_list(text: str) -> list[int]:
     return seeds
 
 
-def _override(text: str) -> tuple[str, object]:
-    try:
-        return PPOSettings.parse_override(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineErrorParser(
         prog="python -m optimizers.ppo.selection", description=__doc__.splitlines()[0]
@@ -220,16 +218,13 @@ def main(argv: list[str] | None = None) -> int:
                         help="continue each seed's run from its latest checkpoint in --out")
     parser.add_argument("--rescore", action="store_true",
                         help="train nothing: score the finished runs in --out again")
-    parser.add_argument("--set", type=_override, action="append", default=[],
+    parser.add_argument("--set", type=ppo_override, action="append", default=[],
                         metavar="KEY=VALUE", dest="overrides",
                         help="override a hyperparameter of the table (repeatable)")
     parser.add_argument("--out", type=Path, default=Path("runs/ppo-random-seeds"))
     args = parser.parse_args(argv)  # fmt: skip
     overrides = dict(args.overrides)
-    try:  # the values, checked as the table's are, before any training
-        load_hyperparams(RANDOM_ID, **overrides)
-    except ValueError as exc:
-        parser.error(f"--set: {exc}")
+    check_ppo_overrides(parser, [RANDOM_ID], overrides)
     start = time.perf_counter()
     s = select_over_seeds(args.seeds, args.out, total_timesteps=args.timesteps,
                           heldout=args.heldout, algo=args.algo,
