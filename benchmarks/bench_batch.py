@@ -147,8 +147,6 @@ VECTOR_SETTINGS = (
     ("    spinning waits, all threads (old)", SPINNING_BASELINE),
     ("    passive waits, adaptive", {"OMP_WAIT_POLICY": "PASSIVE", "UA_ENV_THREADS": "adaptive"}),
 )
-#: The row of VECTOR_SETTINGS that the quiet figure is compared with.
-OLD_SETTING = 3
 
 
 def spinning_settings(spin_counts: list[int]) -> tuple:
@@ -212,7 +210,8 @@ def compare_under_load(
                          f"{fmt.format(max(values))})")  # fmt: skip
         ratio = np.median(figures["loaded"][i]) / np.median(figures["quiet"][i])
         print(f"    {label:42} {cells[0]:>24} {cells[1]:>24} {ratio:>12.2f}x")
-    adaptive, old = (np.median(figures["quiet"][i]) for i in (1, 1 + OLD_SETTING))
+    old_row = 1 + [mode for _, mode in settings].index(SPINNING_BASELINE)
+    adaptive, old = (np.median(figures["quiet"][i]) for i in (1, old_row))
     print(f"    quiet, adaptive against the old spinning setting: {adaptive / old:.2f}x")
     print("    1-min load average during: quiet {:.2f}, loaded {:.2f}".format(
         np.mean(loads["quiet"]), np.mean(loads["loaded"])))  # fmt: skip
