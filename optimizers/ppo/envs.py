@@ -16,6 +16,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 import ua_env  # noqa: F401  (registers the env ids)
+from optimizers.ppo.layout_replay import LayoutReplay
 from optimizers.ppo.settings import (
     VALIDATION_LAYOUT_SEED_BASE,
     VALIDATION_PLANT_SEED_BASE,
@@ -90,6 +91,16 @@ def _make_scalar_env(
     return _EvalEpisodes(env, seeds, option) if evaluation else env
 
 
+def check_layout_replay(env_id: str, settings: PPOSettings) -> None:
+    """A ``ValueError`` if ``settings`` ask for layout replay where there are no layouts
+    to replay: it needs the random-layout id on the native VecEnv."""
+    if settings.layout_replay and not (is_random_id(env_id) and settings.vec_env == "native"):
+        raise ValueError(
+            "layout_replay needs a random-layout id on the native VecEnv "
+            f'(vec_env = "native"); got {env_id} with vec_env = {settings.vec_env!r}'
+        )
+
+
 def make_training_env(
     env_id: str,
     scenario: Scenario,
@@ -103,6 +114,7 @@ def make_training_env(
 
     n_envs = n_envs or settings.n_envs
     random, robust = is_random_id(env_id), is_robust_id(env_id)
+    check_layout_replay(env_id, settings)
     if (random or robust) and settings.vec_env != "native":
         factory = functools.partial(
             _make_scalar_env, env_id, scenario, virtual_force, settings.reward_scale
@@ -121,6 +133,13 @@ def make_training_env(
         random_layouts=random,
         random_plants=robust,
     )
+    if settings.layout_replay:
+        venv = LayoutReplay(
+            venv,
+            settings.layout_replay,
+            capacity=settings.replay_capacity,
+            retire_after=settings.replay_retire_after,
+        )
     return VecMonitor(venv)
 
 

@@ -60,6 +60,11 @@ class PPOSettings:
         vec_env: the random id's VecEnv: ``"native"`` (default, the compiled
             :class:`~ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv`, one layout per row),
             or SB3's ``"dummy"`` or ``"subproc"`` of scalar envs (the same episodes, slower).
+        layout_replay: the random id on the native VecEnv: the probability that a training
+            reset replays a layout the policy failed on instead of a fresh draw
+            (:mod:`optimizers.ppo.layout_replay`); 0 (default): fresh draws only.
+        replay_capacity: most failed layouts kept for replay.
+        replay_retire_after: a replayed layout leaves after this many completions in a row.
     """
 
     n_envs: int = 8
@@ -86,6 +91,9 @@ class PPOSettings:
     n_eval_episodes: int = 1
     checkpoint_freq: int = 50_000
     vec_env: str = "native"
+    layout_replay: float = 0.0
+    replay_capacity: int = 256
+    replay_retire_after: int = 3
 
     def __post_init__(self):
         object.__setattr__(self, "net_arch", tuple(self.net_arch))
@@ -96,6 +104,8 @@ class PPOSettings:
             "n_epochs",
             "total_timesteps",
             "n_eval_episodes",
+            "replay_capacity",
+            "replay_retire_after",
         )
         for name in positive:
             object.__setattr__(self, name, check_int(name, getattr(self, name), minimum=1))
@@ -111,6 +121,7 @@ class PPOSettings:
             "vf_coef",
             "max_grad_norm",
             "reward_scale",
+            "layout_replay",
         )
         for name in floats:
             value = getattr(self, name)
@@ -121,6 +132,8 @@ class PPOSettings:
         for name in ("learning_rate", "clip_range", "reward_scale", "gamma", "log_offset"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if self.layout_replay > 1:
+            raise ValueError(f"layout_replay must lie in [0, 1], got {self.layout_replay!r}")
         if self.gamma > 1 or self.gae_lambda > 1:
             raise ValueError("gamma and gae_lambda must lie in (0, 1]")
         if not self.net_arch or any(not is_int(w) or w < 1 for w in self.net_arch):

@@ -24,6 +24,7 @@ from optimizers.ppo.callbacks import (
     TqdmProgress,
 )
 from optimizers.ppo.envs import (
+    check_layout_replay,
     id_scenario,
     make_eval_env,
     make_training_env,
@@ -107,6 +108,7 @@ class RunSpec:
         registered(self.env_id)  # an unknown id is an error naming the known ones
         scenario = id_scenario(self.env_id, self.scenario)
         settings = self.settings or load_hyperparams(self.env_id)
+        check_layout_replay(self.env_id, settings)
         total = settings.total_timesteps if self.total is None else int(self.total)
         if total < 1:
             raise ValueError(f"total_timesteps must be positive, got {total!r}")

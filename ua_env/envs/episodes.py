@@ -196,6 +196,8 @@ class EpisodeBatch:
         #: each row's current scenario (its layout, with ``random_layouts``)
         self.scenarios = [scenario] * num_envs
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
+        # Layouts queued for a row's next reset, played instead of a draw (queue_layout).
+        self._queued: dict[int, Scenario] = {}
         n2 = 2 * model.n
         self.states = self.models.start.copy()
         self.steps = np.zeros(num_envs, dtype=np.int64)
@@ -256,7 +258,19 @@ class EpisodeBatch:
             self._rngs[e], _ = seeding.np_random(None)
         return self._rngs[e]
 
+    def queue_layout(self, e: int, scenario: Scenario) -> None:
+        """Play ``scenario`` at row ``e``'s next reset instead of drawing a layout; that
+        reset draws nothing from the row's stream. For a trainer that replays layouts
+        (:mod:`optimizers.ppo.layout_replay`); with ``random_layouts`` only."""
+        if not self.random_layouts:
+            raise ValueError("queue_layout needs random_layouts=True")
+        self._queued[int(e)] = scenario
+
     def _draw_layout(self, e: int) -> None:
+        queued = self._queued.pop(e, None)
+        if queued is not None:
+            self.set_scenario(e, queued)
+            return
         base = self.scenario
         # the scalar env's draw (UnderactuatedAvoidEnv._draw_layout), from row e's stream
         layout = random_layout(base, self._rng(e), name=f"{base.name}-random",
