@@ -110,11 +110,13 @@ def test_bad_replay_settings_are_refused_before_training(env_id, changes, messag
         train(env_id, settings=settings, total_timesteps=64)
 
 
-def test_ppo_trains_with_replay():
+def test_ppo_trains_and_evaluates_with_replay(tmp_path):
     settings = load_hyperparams(
-        RANDOM_ID, n_envs=4, n_steps=64, batch_size=128, n_epochs=1, layout_replay=0.5
-    )
-    run = train(RANDOM_ID, settings=settings, total_timesteps=1024, seed=2)
+        RANDOM_ID, n_envs=4, n_steps=64, batch_size=128, n_epochs=1, layout_replay=0.5,
+        eval_freq=512, n_eval_episodes=2, checkpoint_freq=0,
+    )  # fmt: skip
+    run = train(RANDOM_ID, settings=settings, total_timesteps=1024, seed=2, out=tmp_path)
+    assert len(run.eval_curve) >= 2  # the evaluations ran on the replay's stack
     venv = run.model.get_env()
     while not isinstance(venv, LayoutReplay):
         venv = venv.venv

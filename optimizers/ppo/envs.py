@@ -134,7 +134,7 @@ def make_training_env(
         random_plants=robust,
     )
     if settings.layout_replay:
-        venv = LayoutReplay(
+        return LayoutReplay(
             venv,
             settings.layout_replay,
             capacity=settings.replay_capacity,

@@ -28,7 +28,7 @@ from __future__ import annotations
 from collections import OrderedDict
 
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnvWrapper
+from stable_baselines3.common.vec_env import VecMonitor
 
 from ua_env.scenarios.scenario import Scenario
 
@@ -83,8 +83,12 @@ class FailedLayouts:
         return keys[int(rng.integers(len(keys)))]
 
 
-class LayoutReplay(VecEnvWrapper):
+class LayoutReplay(VecMonitor):
     """Replay failed layouts on a compiled random-layout VecEnv (see the module docstring).
+
+    It is also the training env's ``VecMonitor`` (the episode statistics): the training
+    stack keeps the evaluation env's depth, which SB3 needs to copy the VecNormalize
+    statistics over.
 
     Args:
         venv: an :class:`~ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv` made with
@@ -104,12 +108,12 @@ class LayoutReplay(VecEnvWrapper):
         self, venv, fraction: float, capacity: int = 256, retire_after: int = 3,
         seed: int | None = None,
     ):  # fmt: skip
-        super().__init__(venv)
         episodes = getattr(venv, "episodes", None)
         if episodes is None or not episodes.random_layouts:
             raise ValueError("LayoutReplay needs the compiled VecEnv with random_layouts=True")
         if not 0 < fraction <= 1:
             raise ValueError(f"the replay fraction must lie in (0, 1], got {fraction!r}")
+        super().__init__(venv)
         self.episodes = episodes
         self.fraction = float(fraction)
         #: the failed layouts, by episode number
@@ -129,13 +133,13 @@ class LayoutReplay(VecEnvWrapper):
         return self.venv.seed(seed)
 
     def reset(self) -> np.ndarray:
-        observations = self.venv.reset()
+        observations = super().reset()
         for e in range(self.num_envs):
             self._started(e)
         return observations
 
     def step_wait(self):
-        observations, rewards, dones, infos = self.venv.step_wait()
+        observations, rewards, dones, infos = super().step_wait()
         for e in np.flatnonzero(dones):
             e = int(e)
             # an episode cut by a time limit has not failed (training runs to K anyway)
