@@ -14,7 +14,9 @@ same run: for each loaded measurement it starts its own busy process (one Python
 spinning on one core, which ends by itself after at most ``--load-seconds`` and is killed
 when the measurement is done, also on an error), and it prints the quiet and loaded figures
 side by side with their ratio and the load average (docs/performance.md, "Threads under
-load"). (b) is measured in each thread mode of :mod:`ua_env.physics.threads` (adaptive,
+load"). The busy process counts its loop turns: their rate during loaded (a), against its
+rate alone (measured each round), is the share of its core it kept, and says how much of
+the machine (a) had. (b) is measured in each thread mode of :mod:`ua_env.physics.threads` (adaptive,
 the default; all threads; one thread), and, in subprocesses, with the setting ua-env had
 before that policy (libgomp's spinning waits, all threads: the baseline of the quiet
 figure) and with passive waits (``OMP_WAIT_POLICY=PASSIVE``) under the adaptive choice;
@@ -25,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import os
 import resource
 import subprocess
@@ -34,6 +37,7 @@ import textwrap
 import time
 
 import gymnasium as gym
+import numba
 import numpy as np
 
 import ua_env
@@ -78,31 +82,61 @@ def loop_over_env_step(sequences: np.ndarray) -> float:
     return time.perf_counter() - start
 
 
-# One core kept busy for at most argv[1] seconds: the stand-in for another program.
+# One core kept busy for at most argv[1] seconds: the stand-in for another program. It counts
+# its loop turns and, when told to stop (SIGTERM), prints how many it made per second.
 BUSY_CORE = textwrap.dedent(
     """
-    import os, sys, time
+    import os, signal, sys, time
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})
+    turns, began = 0, time.perf_counter()
+    def report(*_):
+        print(turns / (time.perf_counter() - began), flush=True)
+        sys.exit(0)
+    signal.signal(signal.SIGTERM, report)
     end = time.monotonic() + float(sys.argv[1])
     while time.monotonic() < end:
-        pass
+        turns += 1
     """
 )
 
 
+@dataclasses.dataclass
+class BusyCore:
+    """What :func:`busy_core` measured: the busy process's loop turns per second while it
+    ran (None if it could not say)."""
+
+    rate: float | None = None
+
+
 @contextlib.contextmanager
 def busy_core(seconds: float):
-    """Run the body while a process of our own spins on one core (for at most ``seconds``)."""
-    spinner = subprocess.Popen([sys.executable, "-c", BUSY_CORE, str(seconds)])
+    """Run the body while a process of our own spins on one core (for at most ``seconds``);
+    yields a :class:`BusyCore` whose ``rate`` is set when the body is done."""
+    spinner = subprocess.Popen(
+        [sys.executable, "-c", BUSY_CORE, str(seconds)], stdout=subprocess.PIPE, text=True
+    )
+    measured = BusyCore()
     try:
         time.sleep(0.5)  # let it start spinning before we measure
         if spinner.poll() is not None:
             raise RuntimeError(f"the background load exited early (code {spinner.returncode})")
-        yield
+        yield measured
     finally:
-        spinner.kill()
-        spinner.wait()
+        spinner.terminate()
+        try:
+            out, _ = spinner.communicate(timeout=5)
+            measured.rate = float(out.strip().splitlines()[-1])
+        except (subprocess.TimeoutExpired, ValueError, IndexError):
+            spinner.kill()
+            spinner.wait()
+
+
+def busy_rate_alone(seconds: float = 1.5) -> float | None:
+    """The busy process's loop rate with nothing of ours running beside it."""
+    with busy_core(seconds + 10) as alone:
+        time.sleep(seconds)
+    return alone.rate
 
 
 def time_simulate_batch(sequences: np.ndarray) -> float:
@@ -182,19 +216,29 @@ def vector_rates(venv, actions: np.ndarray, settings) -> list[float]:
 def compare_under_load(
     sequences, venv, actions, rounds: int, load_seconds: float, settings=VECTOR_SETTINGS
 ) -> None:
-    """(a) and (b) quiet and with one busy core, alternating, printed side by side."""
+    """(a) and (b) quiet and with one busy core, alternating, printed side by side; and the
+    share of its core the busy process kept during (a)."""
     rows = [("(a) simulate_batch wall [s]", "{:.2f}")]
     rows += [(label, "{:,.0f}") for label, _ in settings]
     figures = {"quiet": [[] for _ in rows], "loaded": [[] for _ in rows]}
     loads = {"quiet": [], "loaded": []}
+    shares = []
     for _ in range(rounds):
+        alone = busy_rate_alone()
         quiet_took = 0.0
         for setting in ("quiet", "loaded"):
             # bounded: three times the quiet phase (a slowed-down loaded phase) plus a margin
             bound = min(load_seconds, 3 * quiet_took + 30)
-            load = busy_core(bound) if setting == "loaded" else contextlib.nullcontext()
             began = time.perf_counter()
-            with load:
+            if setting == "loaded":
+                with busy_core(bound) as during_a:
+                    values = [time_simulate_batch(sequences)]
+                if alone and during_a.rate:
+                    shares.append(during_a.rate / alone)
+                with busy_core(bound):
+                    values += vector_rates(venv, actions, settings)
+                    loads[setting].append(os.getloadavg()[0])
+            else:
                 values = [time_simulate_batch(sequences), *vector_rates(venv, actions, settings)]
                 loads[setting].append(os.getloadavg()[0])
             for column, value in zip(figures[setting], values, strict=True):
@@ -213,6 +257,15 @@ def compare_under_load(
     old_row = 1 + [mode for _, mode in settings].index(SPINNING_BASELINE)
     adaptive, old = (np.median(figures["quiet"][i]) for i in (1, old_row))
     print(f"    quiet, adaptive against the old spinning setting: {adaptive / old:.2f}x")
+    if shares:
+        threads, cores = numba.get_num_threads(), len(os.sched_getaffinity(0))
+        share = float(np.median(shares))
+        # A fair scheduler gives each of the threads + 1 busy threads cores / (threads + 1).
+        fair = min(threads, cores) / (threads * cores / (threads + 1))
+        print(f"    (a): the busy process kept {share:.2f} of its core (median; "
+              f"{min(shares):.2f}-{max(shares):.2f}), so (a) had {cores - share:.2f} of "
+              f"{cores} cores, {cores / (cores - share):.2f}x its quiet time; a fair share "
+              f"({cores / (threads + 1):.2f} core per thread) gives {fair:.2f}x")  # fmt: skip
     print("    1-min load average during: quiet {:.2f}, loaded {:.2f}".format(
         np.mean(loads["quiet"]), np.mean(loads["loaded"])))  # fmt: skip
     print("    targets: (a) loaded <= 1.5x quiet; (b) adaptive loaded >= 0.6x quiet, and quiet"
@@ -242,8 +295,6 @@ def main() -> None:
         help="cap on a background load's life [s] (it is killed when its phase ends)",
     )
     args = parser.parse_args()
-
-    import numba
 
     print(f"numba threads: {numba.get_num_threads()}")
     # The machine may be shared: say how busy it was, the numbers depend on it.
