@@ -5,10 +5,12 @@
     here), and the run's training wall time. Target: <= 1.05 x within 300,000 steps,
     <= 20 minutes.
 (b) Random layouts: the reported policy of a ``ua-train-ppo --env-id
-    UnderactuatedAvoidRandom-v0`` run on the 100 held-out layouts: success rate (target
-    >= 95 %) and mean E against the ``receding`` solver run on each layout (target
-    <= 1.25 x), both through the leaderboard on the suite ``ua-heldout-v1``, the E means
-    taken over the layouts that both completed.
+    UnderactuatedAvoidRandom-v0`` run on the 100 held-out layouts: success rate and mean E
+    against the ``receding`` solver run on each layout, both through the leaderboard on the
+    suite ``ua-heldout-v1``, the E means taken over the layouts that both completed; and
+    that ratio apart on the layouts whose obstacles do not bend receding's path (its most
+    frequent E) and on the others. Targets, as the mean over three training seeds
+    (docs/rl.md): >= 98 % completed, <= 1.12 x receding's E.
 
     python benchmarks/bench_ppo.py --paper-run runs/ppo-paper-seed0 \\
         --random-run runs/ppo-random-paper-seed0 [--receding-budget 2000] [--out DIR]
@@ -21,6 +23,7 @@ The runs come from ``ua-train-ppo`` and ``ua-train-ppo --env-id UnderactuatedAvo
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import os
 import statistics
@@ -78,12 +81,28 @@ def bench_heldout(run: Path, budget: int, out: Path) -> None:
     solved = sum(receding[s]["outcome"] == "completed" for s in layouts)
     print(f"(b) {len(layouts)} held-out layouts, policy {model}")
     print(f"    MaskablePPO completed {len(done)}/{len(layouts)} "
-          f"({100 * len(done) / len(layouts):.0f} %, target >= 95 %); "
+          f"({100 * len(done) / len(layouts):.0f} %); "
           f"receding (budget {budget}) completed {solved}/{len(layouts)}")  # fmt: skip
     print(
         f"    mean E over the {len(both)} both completed: MaskablePPO {e_ppo:.6g}, "
-        f"receding {e_receding:.6g}, ratio {e_ppo / e_receding:.4f} (target <= 1.25)"
+        f"receding {e_receding:.6g}, ratio {e_ppo / e_receding:.4f}"
     )
+    # Where the obstacles do not bind, receding plays the same path on every layout, so its
+    # most frequent E is that path's: what the policy loses there is its common path, not
+    # avoidance.
+    counts = collections.Counter(round(receding[s]["energy"]) for s in both)
+    free_e = counts.most_common(1)[0][0]
+    free = [s for s in both if round(receding[s]["energy"]) == free_e]
+    binding = [s for s in both if s not in free]
+    for name, group in (("obstacles not binding", free), ("obstacles binding", binding)):
+        if group:
+            ratios = [ppo[s]["energy"] / receding[s]["energy"] for s in group]
+            mean_ratio = statistics.fmean(ppo[s]["energy"] for s in group) / statistics.fmean(
+                receding[s]["energy"] for s in group
+            )
+            print(f"    {name} ({len(group)} layouts; receding's E "
+                  f"{'=' if group is free else '!='} {free_e:.6g}): ratio of means "
+                  f"{mean_ratio:.4f}, median ratio {statistics.median(ratios):.4f}")  # fmt: skip
     failures: dict[str, int] = {}
     for s in layouts:
         if ppo[s]["outcome"] != "completed":
