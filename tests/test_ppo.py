@@ -233,9 +233,9 @@ def test_resume_with_other_arguments_exits_2(cli_run, capsys):
 # Hyperparameters
 # ---------------------------------------------------------------------------------------
 def test_packaged_hyperparameters():
-    # what docs/rl.md promises: 300k steps on the paper scenario, 1.2M on random layouts
+    # what docs/rl.md promises: 300k steps on the paper scenario, 2.4M on random layouts
     # with 100 validation layouts picking the best model
-    steps = {"UnderactuatedAvoid-v0": 300_000, "UnderactuatedAvoidRandom-v0": 1_200_000}
+    steps = {"UnderactuatedAvoid-v0": 300_000, "UnderactuatedAvoidRandom-v0": 2_400_000}
     for env_id, total in steps.items():
         settings = load_hyperparams(env_id)
         assert settings.total_timesteps == total

@@ -2,7 +2,7 @@
 held-out figures over seeds as a mean with a 95 % interval (docs/rl.md, "Seeds and model
 selection").
 
-    python -m optimizers.ppo.selection --seeds 0,1,2            # 3 x the table's 1.2M steps
+    python -m optimizers.ppo.selection --seeds 0,1,2            # 3 x the table's 2.4M steps
     python -m optimizers.ppo.selection --seeds 0,1 --timesteps 20000 --heldout 10
     python -m optimizers.ppo.selection --seeds 0,1,2 --jobs 2   # two seeds at a time
     python -m optimizers.ppo.selection --seeds 0,1,2 --resume   # go on after a stop
