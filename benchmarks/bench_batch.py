@@ -260,12 +260,14 @@ def compare_under_load(
     if shares:
         threads, cores = numba.get_num_threads(), len(os.sched_getaffinity(0))
         share = float(np.median(shares))
-        # A fair scheduler gives each of the threads + 1 busy threads cores / (threads + 1).
-        fair = min(threads, cores) / (threads * cores / (threads + 1))
+        # A fair scheduler gives each of the threads + 1 busy threads cores / (threads + 1)
+        # of a core, or a whole core when there are enough.
+        per_thread = min(1.0, cores / (threads + 1))
+        fair = min(threads, cores) / (threads * per_thread)
         print(f"    (a): the busy process kept {share:.2f} of its core (median; "
               f"{min(shares):.2f}-{max(shares):.2f}), so (a) had {cores - share:.2f} of "
               f"{cores} cores, {cores / (cores - share):.2f}x its quiet time; a fair share "
-              f"({cores / (threads + 1):.2f} core per thread) gives {fair:.2f}x")  # fmt: skip
+              f"({per_thread:.2f} core per thread) gives {fair:.2f}x")  # fmt: skip
     print("    1-min load average during: quiet {:.2f}, loaded {:.2f}".format(
         np.mean(loads["quiet"]), np.mean(loads["loaded"])))  # fmt: skip
     print("    targets: (a) loaded <= 1.5x quiet; (b) adaptive loaded >= 0.6x quiet, and quiet"

@@ -20,7 +20,7 @@ replayed from the row's next-but-one episode on. Only training envs replay: the 
 evaluation and the held-out scores play their fixed layouts. The replay's own generator is
 seeded with the training env (``seed``), so a run repeats; the buffer is not saved in
 checkpoints, so a resumed run starts with an empty one (its fresh draws also differ, as
-:func:`optimizers.ppo.training.train_ppo` reseeds the envs on a resume).
+:func:`optimizers.ppo.training.train` reseeds the envs on a resume).
 """
 
 from __future__ import annotations
