@@ -65,6 +65,10 @@ class PPOSettings:
             (:mod:`optimizers.ppo.layout_replay`); 0 (default): fresh draws only.
         replay_capacity: most failed layouts kept for replay.
         replay_retire_after: a replayed layout leaves after this many completions in a row.
+        demonstrations: the random id: a demonstration set, by the name of a file of
+            ``optimizers/demonstrations`` or a path (:mod:`optimizers.ppo.demonstrations`).
+        demo_coef: the weight of the behaviour-cloning term on ``demonstrations``; 0
+            (default): PPO alone.
     """
 
     n_envs: int = 8
@@ -94,6 +98,8 @@ class PPOSettings:
     layout_replay: float = 0.0
     replay_capacity: int = 256
     replay_retire_after: int = 3
+    demonstrations: str = ""
+    demo_coef: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "net_arch", tuple(self.net_arch))
@@ -122,6 +128,7 @@ class PPOSettings:
             "max_grad_norm",
             "reward_scale",
             "layout_replay",
+            "demo_coef",
         )
         for name in floats:
             value = getattr(self, name)
@@ -148,6 +155,8 @@ class PPOSettings:
         ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        if not isinstance(self.demonstrations, str):
+            raise ValueError(f"demonstrations must be a file name, got {self.demonstrations!r}")
         for name in ("normalize", "normalize_reward"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")

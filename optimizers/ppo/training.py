@@ -23,6 +23,7 @@ from optimizers.ppo.callbacks import (
     SaveBest,
     TqdmProgress,
 )
+from optimizers.ppo.demonstrations import check_demonstrations, demonstration_callback
 from optimizers.ppo.envs import (
     check_layout_replay,
     id_scenario,
@@ -109,6 +110,7 @@ class RunSpec:
         scenario = id_scenario(self.env_id, self.scenario)
         settings = self.settings or load_hyperparams(self.env_id)
         check_layout_replay(self.env_id, settings)
+        check_demonstrations(self.env_id, settings, scenario)
         total = settings.total_timesteps if self.total is None else int(self.total)
         if total < 1:
             raise ValueError(f"total_timesteps must be positive, got {total!r}")
@@ -199,6 +201,10 @@ def _train(spec: RunSpec) -> TrainResult:
     model, state, resumed_from = _model_and_state(spec, checkpoint)
     book = RunBook(spec, state, start_time)
     callbacks: list = [book.counter]
+    demos = demonstration_callback(spec.settings, seed=spec.seed + int(model.num_timesteps),
+                                   virtual_force=spec.virtual_force)  # fmt: skip
+    if demos is not None:
+        callbacks.append(demos)
     if spec.out is not None and spec.settings.eval_freq > 0:
         book.eval_callback = _eval_callback(spec, book)
         if checkpoint is not None:

@@ -1,0 +1,195 @@
+"""Demonstrations from the planner (optimizers.ppo.demonstrations): the packaged set is a
+set of working plans of training layouts, bad sets are refused, the pairs are the env's
+own observations, and the behaviour-cloning term teaches a policy the planner's PSCs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from optimizers.ppo import load_hyperparams, train
+from optimizers.ppo.demonstrations import (
+    DemonstrationLoss,
+    check_demonstrations,
+    demonstration_pairs,
+    read_demonstrations,
+)
+from optimizers.ppo.plan_demonstrations import main
+from optimizers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE
+from ua_env.envs.env import UnderactuatedAvoidEnv
+from ua_env.rollouts.simulate import simulate
+from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, seeded_layout
+from ua_env.scenarios.scenario import load_scenario
+
+RANDOM_ID = "UnderactuatedAvoidRandom-v0"
+PACKAGED = "random-layouts"
+
+
+def _write(path, body: str, base: str = "paper"):
+    path.write_text(f'base = "{base}"\n{body}', encoding="utf-8")
+    return path
+
+
+def _layout(seed: int, sequence) -> str:
+    return f"\n[[layouts]]\nlayout_seed = {seed}\nsequence = {list(sequence)}\n"
+
+
+def test_the_packaged_set_holds_working_plans_of_training_layouts():
+    demos = read_demonstrations(PACKAGED)
+    assert len(demos) > 100
+    reserved = set(HELDOUT_LAYOUT_SEEDS) | set(range(VALIDATION_LAYOUT_SEED_BASE, 30_000))
+    assert not demos.seeds() & reserved
+    base = load_scenario(demos.base)
+    for seed, sequence in demos.layouts[::10]:
+        result = simulate(seeded_layout(base, seed), np.asarray(sequence))
+        assert result.outcome.label == "completed", seed
+        assert result.min_clearance > 0
+
+
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("", "'layouts' must be a non-empty array"),
+        (_layout(40_000, [1] * 19), "must be 20 PSC indices"),
+        (_layout(40_000, [1] * 19 + [3]), r"must be 20 PSC indices in 0\.\.2"),
+        (_layout(-1, [1] * 20), "layout_seed must be an integer >= 0"),
+        (_layout(40_000, [1] * 20) + _layout(40_000, [2] * 20), "layout 40000 is given twice"),
+        ("\n[[layouts]]\nlayout_seed = 4\nsequence = [1]\nobservation = 3\n", "must hold"),
+    ],
+)
+def test_a_bad_set_is_refused_naming_the_entry(tmp_path, body, message):
+    path = _write(tmp_path / "demos.toml", body)
+    with pytest.raises(ValueError, match=message):
+        read_demonstrations(path)
+
+
+def test_not_toml_and_an_unknown_base_are_refused(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("base = [", encoding="utf-8")
+    with pytest.raises(ValueError, match="bad.toml"):
+        read_demonstrations(bad)
+    with pytest.raises((ValueError, FileNotFoundError), match="nowhere"):
+        read_demonstrations(_write(tmp_path / "d.toml", _layout(40_000, [1] * 20), "nowhere"))
+
+
+@pytest.mark.parametrize("seed", [HELDOUT_LAYOUT_SEEDS[3], VALIDATION_LAYOUT_SEED_BASE + 7])
+def test_a_set_that_would_leak_into_the_figures_is_refused(tmp_path, seed):
+    path = _write(tmp_path / "leak.toml", _layout(seed, [1] * 20))
+    settings = load_hyperparams(RANDOM_ID, demonstrations=str(path), demo_coef=1.0)
+    with pytest.raises(ValueError, match=f"held-out or validation layout {seed}"):
+        train(RANDOM_ID, settings=settings, total_timesteps=64)
+
+
+def test_demonstrations_need_the_random_id_and_a_file():
+    paper = load_hyperparams("UnderactuatedAvoid-v0", demonstrations=PACKAGED, demo_coef=1.0)
+    with pytest.raises(ValueError, match="needs the random-layout id"):
+        check_demonstrations("UnderactuatedAvoid-v0", paper, load_scenario("paper"))
+    settings = load_hyperparams(RANDOM_ID, demonstrations="", demo_coef=1.0)
+    with pytest.raises(ValueError, match="needs a demonstrations file"):
+        check_demonstrations(RANDOM_ID, settings, load_scenario("paper"))
+    with pytest.raises(ValueError, match="demo_coef must be a finite number >= 0"):
+        load_hyperparams(RANDOM_ID, demo_coef=-1.0)
+
+
+def test_the_pairs_are_the_envs_observations_along_each_plan():
+    demos = read_demonstrations(PACKAGED)
+    demos.layouts = demos.layouts[:3]
+    observations, actions = demonstration_pairs(demos)
+    assert observations.shape == (60, 28) and actions.tolist() == [
+        c for _, sequence in demos.layouts for c in sequence
+    ]
+    env = UnderactuatedAvoidEnv("paper", random_layouts=True)
+    for i, (seed, sequence) in enumerate(demos.layouts):
+        obs, _ = env.reset(options={"layout_seed": seed})
+        np.testing.assert_array_equal(observations[20 * i], obs)
+        for step, psc in enumerate(sequence[:5]):
+            np.testing.assert_array_equal(observations[20 * i + step], obs)
+            obs, *_ = env.step(psc)
+
+
+def _agreement(model, observations, actions) -> float:
+    obs = model.get_vec_normalize_env().normalize_obs(observations)
+    predicted, _ = model.predict(obs, deterministic=True)
+    return float(np.mean(predicted == actions))
+
+
+def test_the_cloning_term_teaches_the_planners_pscs():
+    demos = read_demonstrations(PACKAGED)
+    observations, actions = demonstration_pairs(demos)
+    settings = load_hyperparams(
+        RANDOM_ID, n_envs=4, n_steps=64, batch_size=256, n_epochs=4, eval_freq=0,
+        checkpoint_freq=0,
+    )  # fmt: skip
+    plain = train(RANDOM_ID, settings=settings, total_timesteps=4096, seed=3)
+    taught = train(
+        RANDOM_ID, settings=settings.replace(demonstrations=PACKAGED, demo_coef=1.0),
+        total_timesteps=4096, seed=3,
+    )  # fmt: skip
+    assert _agreement(taught.model, observations, actions) > max(
+        0.6, _agreement(plain.model, observations, actions) + 0.1
+    )
+
+
+def test_the_loss_falls_on_its_own_pairs():
+    demos = read_demonstrations(PACKAGED)
+    demos.layouts = demos.layouts[:20]
+    observations, actions = demonstration_pairs(demos)
+    # a constant rate: the linear schedule has brought it to 0 by the end of a run
+    settings = load_hyperparams(RANDOM_ID, n_envs=2, n_steps=32, batch_size=64, n_epochs=1,
+                                learning_rate_schedule="constant", eval_freq=0,
+                                checkpoint_freq=0)  # fmt: skip
+    run = train(RANDOM_ID, settings=settings, total_timesteps=64, seed=0)
+    loss = DemonstrationLoss(observations, actions, coef=1.0, steps=50, batch_size=64, seed=0)
+    loss.init_callback(run.model)
+    before = 1.0 - _agreement(run.model, observations, actions)
+    loss.on_rollout_end()
+    assert 1.0 - _agreement(run.model, observations, actions) < before / 2
+
+
+def test_the_command_makes_a_set_that_reads_back(tmp_path, capsys):
+    out = tmp_path / "made.toml"
+    assert main(["--layouts", "40000:2", "--budget", "300", "--out", str(out)]) == 0
+    demos = read_demonstrations(out)
+    assert demos.base == "paper" and demos.seeds() <= {40_000, 40_001}
+    assert "python -m optimizers.ppo.plan_demonstrations --layouts 40000:2" in out.read_text()
+
+
+def test_the_command_plans_only_what_a_policy_fails(tmp_path, capsys):
+    settings = load_hyperparams(RANDOM_ID, n_envs=2, n_steps=32, batch_size=64, n_epochs=1,
+                                eval_freq=0, checkpoint_freq=0)  # fmt: skip
+    train(RANDOM_ID, settings=settings, total_timesteps=64, seed=0, out=tmp_path / "run")
+    model = tmp_path / "run" / "model.pt"
+    out = tmp_path / "failed.toml"
+    argv = ["--failed-by", str(model), "--layouts", "40000:6", "--budget", "200", "--out", str(out)]
+    assert main(argv) == 0
+    from optimizers.ppo.policy import evaluate_layouts, load_policy
+
+    rows = evaluate_layouts(load_policy(model), range(40_000, 40_006))["rows"]
+    failed = {r["layout_seed"] for r in rows if r["outcome"] != "completed"}
+    assert failed and read_demonstrations(out).seeds() <= failed
+    assert f"fails {len(failed)} of 6 layouts" in capsys.readouterr().out
+
+
+def _exit_code(argv) -> int:
+    try:
+        return main(argv)
+    except SystemExit as stop:  # argparse's own refusals
+        return stop.code
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--layouts", "40000"], "give START:COUNT"),
+        (["--layouts", "10000:5"], "layout 10000 is a held-out or validation layout"),
+        (["--layouts", "40000:1", "--budget", "0"], "--budget must be an integer >= 1"),
+        (["--layouts", "40000:1", "--out", "/proc/nowhere/x.toml"], "--out"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys, argv, message):
+    if "--out" not in argv:
+        argv = [*argv, "--out", str(tmp_path / "x.toml")]
+    assert _exit_code(argv) == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert message in last and last.startswith(("error:", "usage:", "python -m"))
+    assert not (tmp_path / "x.toml").exists()
