@@ -120,7 +120,8 @@ def test_the_cloning_term_teaches_the_planners_pscs():
         RANDOM_ID, n_envs=4, n_steps=64, batch_size=256, n_epochs=4, eval_freq=0,
         checkpoint_freq=0,
     )  # fmt: skip
-    plain = train(RANDOM_ID, settings=settings, total_timesteps=4096, seed=3)
+    plain = train(RANDOM_ID, settings=settings.replace(demo_coef=0.0), total_timesteps=4096,
+                  seed=3)  # fmt: skip
     taught = train(
         RANDOM_ID, settings=settings.replace(demonstrations=PACKAGED, demo_coef=1.0),
         total_timesteps=4096, seed=3,

@@ -241,7 +241,9 @@ def test_packaged_hyperparameters():
         assert settings.total_timesteps == total
         assert settings.gamma == 1.0 and settings.reward_transform == "log"
         assert settings.normalize and not settings.normalize_reward
-    assert load_hyperparams("UnderactuatedAvoidRandom-v0").n_eval_episodes == 100
+    random = load_hyperparams("UnderactuatedAvoidRandom-v0")
+    assert random.n_eval_episodes == 100
+    assert random.demonstrations == "random-layouts" and random.demo_coef == 1.0
     with pytest.raises(ValueError, match="unknown key"):
         PPOSettings.from_mapping({"learning_rat": 1e-3})
     with pytest.raises(ValueError, match="n_envs"):

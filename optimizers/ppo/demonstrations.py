@@ -25,6 +25,7 @@ observation are, and is checked against them when loaded.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -139,10 +140,16 @@ def demonstration_pairs(
     demos: Demonstrations, *, virtual_force: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """Every (observation, PSC) pair of the set: each sequence replayed in the env from
-    its layout's reset to the episode's end, as ``(N, 9n+1)`` float32 and ``(N,)`` int64."""
-    env = UnderactuatedAvoidEnv(demos.base, virtual_force=virtual_force, random_layouts=True)
+    its layout's reset to the episode's end, as ``(N, 9n+1)`` float32 and ``(N,)`` int64
+    (read-only: a process replays a set once, and every run that trains on it shares them)."""
+    return _replayed(demos.base, demos.layouts, bool(virtual_force))
+
+
+@functools.lru_cache(maxsize=4)
+def _replayed(base: str, layouts: tuple, virtual_force: bool) -> tuple[np.ndarray, np.ndarray]:
+    env = UnderactuatedAvoidEnv(base, virtual_force=virtual_force, random_layouts=True)
     observations, actions = [], []
-    for seed, sequence in demos.layouts:
+    for seed, sequence in layouts:
         obs, _ = env.reset(options={"layout_seed": seed})
         for psc in sequence:
             observations.append(obs)
@@ -150,7 +157,10 @@ def demonstration_pairs(
             obs, _, terminated, truncated, _ = env.step(psc)
             if terminated or truncated:
                 break
-    return np.asarray(observations, dtype=np.float32), np.asarray(actions, dtype=np.int64)
+    pairs = np.asarray(observations, dtype=np.float32), np.asarray(actions, dtype=np.int64)
+    for array in pairs:
+        array.setflags(write=False)
+    return pairs
 
 
 class DemonstrationLoss(BaseCallback):
