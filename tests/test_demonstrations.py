@@ -135,10 +135,11 @@ def test_the_loss_falls_on_its_own_pairs():
     demos = read_demonstrations(PACKAGED)
     demos.layouts = demos.layouts[:20]
     observations, actions = demonstration_pairs(demos)
-    # a constant rate: the linear schedule has brought it to 0 by the end of a run
+    # no cloning in the run itself, and a constant rate (the linear schedule has brought it
+    # to 0 by the end of a run)
     settings = load_hyperparams(RANDOM_ID, n_envs=2, n_steps=32, batch_size=64, n_epochs=1,
                                 learning_rate_schedule="constant", eval_freq=0,
-                                checkpoint_freq=0)  # fmt: skip
+                                checkpoint_freq=0, demo_coef=0.0)  # fmt: skip
     run = train(RANDOM_ID, settings=settings, total_timesteps=64, seed=0)
     loss = DemonstrationLoss(observations, actions, coef=1.0, steps=50, batch_size=64, seed=0)
     loss.init_callback(run.model)
