@@ -184,7 +184,7 @@ def _exit_code(argv) -> int:
     [
         (["--layouts", "40000"], "give START:COUNT"),
         (["--layouts", "10000:5"], "layout 10000 is a held-out or validation layout"),
-        (["--layouts", "40000:1", "--budget", "0"], "--budget must be an integer >= 1"),
+        (["--layouts", "40000:1", "--budget", "0"], "argument --budget: expected a positive"),
         (["--layouts", "40000:1", "--out", "/proc/nowhere/x.toml"], "--out"),
     ],
 )
@@ -192,6 +192,7 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys, argv, message):
     if "--out" not in argv:
         argv = [*argv, "--out", str(tmp_path / "x.toml")]
     assert _exit_code(argv) == 2
-    last = capsys.readouterr().err.strip().splitlines()[-1]
-    assert message in last and last.startswith(("error:", "usage:", "python -m"))
+    err = capsys.readouterr().err.strip()
+    assert message in err and err.startswith("python -m optimizers.ppo.plan_demonstrations: error:")
+    assert len(err.splitlines()) == 1
     assert not (tmp_path / "x.toml").exists()

@@ -20,9 +20,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from optimizers.cli_args import OneLineErrorParser, positive_int
 from optimizers.ppo.demonstrations import MAX_DEMONSTRATIONS, reserved_layouts
 from optimizers.ppo.settings import RANDOM_ENV_ID, load_hyperparams
-from ua_env.io.checks import check_int
 from ua_env.scenarios.layouts import seeded_layout
 from ua_env.scenarios.scenario import load_scenario
 
@@ -50,7 +50,7 @@ def _plan(job: tuple[str, int, int]) -> tuple[int, list[int], str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = OneLineErrorParser(
         prog="python -m optimizers.ppo.plan_demonstrations",
         description="Make a demonstration set: receding's plans of random layouts.",
     )
@@ -61,16 +61,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--also", type=_seed_range, metavar="START:COUNT",
                         help="layout seeds to plan whatever the policy does")  # fmt: skip
     parser.add_argument("--base", default="paper")
-    parser.add_argument("--budget", type=int, default=2000)
-    parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--budget", type=positive_int, default=2000)
+    parser.add_argument("--jobs", type=positive_int, default=1)
     parser.add_argument("--out", required=True, type=Path)
     args = parser.parse_args(argv)
-    # Fail on bad arguments before the work starts.
+    # Fail on bad arguments before the work starts (the policy's evaluation is work too).
     from ua_env.io.outdir import check_writable_file
 
+    validation = load_hyperparams(RANDOM_ENV_ID).n_eval_episodes
+    reserved = sorted({*args.layouts, *(args.also or ())} & reserved_layouts(validation))
+    if reserved:
+        parser.error(f"layout {reserved[0]} is a held-out or validation layout")
     try:
-        check_int("--budget", args.budget, minimum=1)
-        check_int("--jobs", args.jobs, minimum=1)
         check_writable_file(args.out, label="--out")
         load_scenario(args.base)
         seeds = list(args.layouts)
@@ -81,14 +83,10 @@ def main(argv: list[str] | None = None) -> int:
             rows = evaluate_layouts(policy, seeds, base=args.base)["rows"]
             seeds = [r["layout_seed"] for r in rows if r["outcome"] != "completed"]
             print(f"{args.failed_by} fails {len(seeds)} of {len(args.layouts)} layouts")
-        seeds += [s for s in (args.also or ()) if s not in set(seeds)]
-        validation = load_hyperparams(RANDOM_ENV_ID).n_eval_episodes
-        reserved = sorted(set(seeds) & reserved_layouts(validation))
-        if reserved:
-            raise ValueError(f"layout {reserved[0]} is a held-out or validation layout")
     except (ValueError, FileNotFoundError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        parser.error(str(exc))
+    planned = set(seeds)
+    seeds += [s for s in (args.also or ()) if s not in planned]
     jobs = [(args.base, seed, args.budget) for seed in seeds]
     if args.jobs > 1:
         import multiprocessing
