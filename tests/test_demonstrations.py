@@ -148,6 +148,30 @@ def test_the_loss_falls_on_its_own_pairs():
     assert 1.0 - _agreement(run.model, observations, actions) < before / 2
 
 
+def test_pretraining_starts_ppo_from_the_planners_pscs():
+    observations, actions = demonstration_pairs(read_demonstrations(PACKAGED))
+    settings = load_hyperparams(RANDOM_ID, n_envs=2, n_steps=32, batch_size=256, n_epochs=1,
+                                eval_freq=0, checkpoint_freq=0, demo_coef=1.0)  # fmt: skip
+    plain = train(RANDOM_ID, settings=settings, total_timesteps=64, seed=0)
+    pretrained = train(RANDOM_ID, settings=settings.replace(demo_pretrain_steps=1500),
+                       total_timesteps=64, seed=0)  # fmt: skip
+    # the statistics hold the demonstrations (and the one rollout), not the resets alone
+    assert pretrained.model.get_vec_normalize_env().obs_rms.count > len(actions)
+    assert plain.model.get_vec_normalize_env().obs_rms.count < 200
+    assert _agreement(pretrained.model, observations, actions) > max(
+        0.75, _agreement(plain.model, observations, actions) + 0.15
+    )
+
+
+def test_pretraining_needs_the_cloning_term_and_a_sane_size():
+    with pytest.raises(ValueError, match="demo_pretrain_steps needs demo_coef > 0"):
+        train(RANDOM_ID, settings=load_hyperparams(RANDOM_ID, demo_coef=0.0,
+                                                   demo_pretrain_steps=10),
+              total_timesteps=64)  # fmt: skip
+    with pytest.raises(ValueError, match="demo_pretrain_steps must be an integer"):
+        load_hyperparams(RANDOM_ID, demo_pretrain_steps=10**9)
+
+
 def test_the_command_makes_a_set_that_reads_back(tmp_path, capsys):
     out = tmp_path / "made.toml"
     assert main(["--layouts", "40000:2", "--budget", "300", "--out", str(out)]) == 0

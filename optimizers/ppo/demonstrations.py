@@ -122,6 +122,8 @@ def check_demonstrations(env_id: str, settings: PPOSettings, scenario: Scenario)
     from optimizers.ppo.envs import is_random_id
 
     if not settings.demo_coef:
+        if settings.demo_pretrain_steps:
+            raise ValueError("demo_pretrain_steps needs demo_coef > 0")
         return
     if not is_random_id(env_id):
         raise ValueError(f"demo_coef needs the random-layout id, got {env_id}")
@@ -167,29 +169,50 @@ class DemonstrationLoss(BaseCallback):
     """After every rollout, ``steps`` gradient steps on ``coef`` times the negative
     log-likelihood of the demonstrated PSCs (mini-batches of ``batch_size`` pairs drawn
     with the generator of ``seed``), through the model's optimizer and its gradient clip.
-    The observations are normalised with the training env's current statistics."""
+    The observations are normalised with the training env's current statistics.
+
+    With ``pretrain_steps``, a fresh run (no step taken yet; a resumed one is past it) first
+    adds the demonstrations' observations to the training env's statistics, so that the
+    normalisation the cloned policy sees is the one its rollouts will keep, and takes that
+    many steps of cloning alone: PPO starts from the planner's behaviour instead of a
+    uniform policy."""
 
     def __init__(self, observations: np.ndarray, actions: np.ndarray, *, coef: float,
-                 steps: int, batch_size: int, seed: int):  # fmt: skip
+                 steps: int, batch_size: int, seed: int, pretrain_steps: int = 0):  # fmt: skip
         super().__init__()
         self.observations = observations
         self.actions = actions
         self.coef = float(coef)
         self.steps = steps
+        self.pretrain_steps = pretrain_steps
         self.batch_size = min(batch_size, len(actions))
         self.rng = np.random.default_rng(seed)
 
     def _on_step(self) -> bool:
         return True
 
+    def _on_training_start(self) -> None:
+        if not self.pretrain_steps or self.model.num_timesteps > 0:
+            return
+        normalizer = self.model.get_vec_normalize_env()
+        if normalizer is not None and normalizer.norm_obs:
+            normalizer.obs_rms.update(self.observations.astype(np.float64))
+            # The first rollout starts from the reset's observations, normalised before.
+            self.model._last_obs = normalizer.normalize_obs(normalizer.get_original_obs())
+        self.logger.record("train/demo_pretrain_loss", self._clone(self.pretrain_steps))
+
     def _on_rollout_end(self) -> None:
+        self.logger.record("train/demo_loss", self._clone(self.steps))
+
+    def _clone(self, steps: int) -> float:
+        """``steps`` cloning steps; their mean loss."""
         import torch
 
         policy = self.model.policy
         normalizer = self.model.get_vec_normalize_env()
         losses = []
         policy.set_training_mode(True)
-        for _ in range(self.steps):
+        for _ in range(steps):
             rows = self.rng.integers(len(self.actions), size=self.batch_size)
             obs = self.observations[rows]
             if normalizer is not None:
@@ -203,7 +226,7 @@ class DemonstrationLoss(BaseCallback):
             torch.nn.utils.clip_grad_norm_(policy.parameters(), self.model.max_grad_norm)
             policy.optimizer.step()
             losses.append(loss.item())
-        self.logger.record("train/demo_loss", float(np.mean(losses)))
+        return float(np.mean(losses))
 
 
 def demonstration_callback(settings: PPOSettings, *, seed: int, virtual_force: bool):
@@ -215,4 +238,5 @@ def demonstration_callback(settings: PPOSettings, *, seed: int, virtual_force: b
     )
     return DemonstrationLoss(observations, actions, coef=settings.demo_coef,
                              steps=settings.n_epochs, batch_size=settings.batch_size,
-                             seed=seed)  # fmt: skip
+                             seed=seed,
+                             pretrain_steps=settings.demo_pretrain_steps)  # fmt: skip

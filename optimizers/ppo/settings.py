@@ -27,6 +27,8 @@ VALIDATION_LAYOUT_SEED_BASE = 20_000
 #: held-out draws, which no seed reaches.
 VALIDATION_PLANT_SEED_BASE = 20_000
 CHECKPOINT_PREFIX = "ppo"
+#: Most behaviour-cloning steps before training (``demo_pretrain_steps``): ~100 per second.
+MAX_PRETRAIN_STEPS = 1_000_000
 _ACTIVATIONS = ("tanh", "relu")
 
 
@@ -69,6 +71,9 @@ class PPOSettings:
             ``optimizers/demonstrations`` or a path (:mod:`optimizers.ppo.demonstrations`).
         demo_coef: the weight of the behaviour-cloning term on ``demonstrations``; 0
             (default): PPO alone.
+        demo_pretrain_steps: with ``demo_coef > 0``, gradient steps of behaviour cloning
+            alone (mini-batches of ``batch_size``) before a fresh run's first rollout, the
+            observation statistics first set from the demonstrations; 0 (default): none.
     """
 
     n_envs: int = 8
@@ -100,6 +105,7 @@ class PPOSettings:
     replay_retire_after: int = 3
     demonstrations: str = ""
     demo_coef: float = 0.0
+    demo_pretrain_steps: int = 0
 
     def __post_init__(self):
         object.__setattr__(self, "net_arch", tuple(self.net_arch))
@@ -117,6 +123,9 @@ class PPOSettings:
             object.__setattr__(self, name, check_int(name, getattr(self, name), minimum=1))
         for name in ("eval_freq", "checkpoint_freq"):
             object.__setattr__(self, name, check_int(name, getattr(self, name), minimum=0))
+        object.__setattr__(self, "demo_pretrain_steps", check_int(
+            "demo_pretrain_steps", self.demo_pretrain_steps, minimum=0,
+            maximum=MAX_PRETRAIN_STEPS))  # fmt: skip
         floats = (
             "log_offset",
             "learning_rate",
