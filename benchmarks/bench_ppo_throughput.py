@@ -10,9 +10,11 @@ kernels and torch. The ids alternate for ``--rounds`` rounds, so a change of loa
 both. Prints env steps/s per id (median and range), the ratio paper / random (the issue's
 target: within 1.5x), the time 1.2 M steps would take at the random id's rate (target
 <= 6 min on this machine, quiet), and the load average (docs/rl.md, "Training
-throughput"). ``--set KEY=VALUE`` overrides a hyperparameter of both tables (say, the
-rollout's shape), to see what a recipe change would buy in speed; what it does to
-learning is another question, answered by ``python -m optimizers.ppo.selection``.
+throughput"). The random id's rate is taken without the table's cloning-only pretraining
+(``demo_pretrain_steps``), a fixed cost of a run's start; each round times a run with it
+too, and the 1.2 M estimate adds that cost. ``--set KEY=VALUE`` overrides a hyperparameter
+of both tables (say, the rollout's shape), to see what a recipe change would buy in speed;
+what it does to learning is another question, answered by ``python -m optimizers.ppo.selection``.
 """
 
 from __future__ import annotations
@@ -28,11 +30,12 @@ from optimizers.ppo.settings import load_hyperparams
 IDS = ("UnderactuatedAvoid-v0", "UnderactuatedAvoidRandom-v0")
 
 
-def steps_per_second(env_id: str, steps: int, numba_threads: int, overrides: dict) -> float:
+def timed_run(env_id: str, steps: int, numba_threads: int, overrides: dict) -> tuple[int, float]:
+    """(steps trained, wall seconds) of one run of ``env_id``'s table with ``overrides``."""
     settings = load_hyperparams(env_id, **overrides)
     run = train(env_id, settings=settings, seed=0, total_timesteps=steps,
                 numba_threads=numba_threads)  # fmt: skip
-    return run.timesteps / run.train_time_s
+    return run.timesteps, run.train_time_s
 
 
 def main() -> None:
@@ -49,21 +52,32 @@ def main() -> None:
     if overrides:
         print(f"overrides for both ids: {overrides}")
     print("load average (1, 5, 15 min): {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    pretrain = load_hyperparams(IDS[1], **overrides).demo_pretrain_steps
+    # the rate of the training loop itself: the pretraining is timed apart, below
+    without = {env_id: {**overrides, "demo_pretrain_steps": 0} for env_id in IDS}
     for env_id in IDS:
-        steps_per_second(env_id, 1024, args.numba_threads, overrides)  # warm-up: kernels, torch
+        timed_run(env_id, 1024, args.numba_threads, without[env_id])  # warm-up: kernels, torch
     rates = {env_id: [] for env_id in IDS}
+    pretrain_costs = []
     for _ in range(args.rounds):
         for env_id in IDS:
-            rates[env_id].append(
-                steps_per_second(env_id, args.steps, args.numba_threads, overrides)
-            )
+            steps, seconds = timed_run(env_id, args.steps, args.numba_threads, without[env_id])
+            rates[env_id].append(steps / seconds)
+        if pretrain:
+            steps, seconds = timed_run(IDS[1], args.steps, args.numba_threads, overrides)
+            pretrain_costs.append(max(0.0, seconds - steps / rates[IDS[1]][-1]))
     for env_id, values in rates.items():
         spread = f"{min(values):,.0f}-{max(values):,.0f}"
         print(f"{env_id:30} {statistics.median(values):8,.0f} steps/s ({spread}), "
               f"{args.steps} steps x {args.rounds}")  # fmt: skip
     paper, random = (statistics.median(rates[i]) for i in IDS)
+    fixed = statistics.median(pretrain_costs) if pretrain_costs else 0.0
+    if pretrain:
+        spread = f"{min(pretrain_costs):.1f}-{max(pretrain_costs):.1f}"
+        print(f"the random id's {pretrain} cloning steps before training: {fixed:.1f} s ({spread})")
     print(f"paper / random: {paper / random:.2f}x (target <= 1.5x)")
-    print(f"1.2M steps at the random id's rate: {1.2e6 / random / 60:.1f} min (target <= 6)")
+    print(f"1.2M steps at the random id's rate: {(1.2e6 / random + fixed) / 60:.1f} min "
+          f"(target <= 6)")  # fmt: skip
     print(f"load average at the end: {os.getloadavg()[0]:.2f}")
 
 

@@ -244,6 +244,7 @@ def test_packaged_hyperparameters():
     random = load_hyperparams("UnderactuatedAvoidRandom-v0")
     assert random.n_eval_episodes == 100
     assert random.demonstrations == "random-layouts" and random.demo_coef == 1.0
+    assert random.demo_pretrain_steps == 10_000
     with pytest.raises(ValueError, match="unknown key"):
         PPOSettings.from_mapping({"learning_rat": 1e-3})
     with pytest.raises(ValueError, match="n_envs"):

@@ -7,7 +7,7 @@ START:COUNT`` adds layouts whatever the policy does. Held-out and validation lay
 refused. A plan that does not complete is left out. The packaged set was made by::
 
     python -m optimizers.ppo.plan_demonstrations --failed-by runs/steps24/seed1/best_model.pt \\
-        --layouts 40000:3000 --also 44000:1000 --jobs 2 \\
+        --layouts 40000:3000 --also 44000:2500 --jobs 2 \\
         --out optimizers/demonstrations/random-layouts.toml
 
 with the policy of seed 1 of the 2.4 M-step recipe without demonstrations (docs/rl.md,
