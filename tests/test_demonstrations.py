@@ -118,7 +118,7 @@ def test_the_cloning_term_teaches_the_planners_pscs():
     observations, actions = demonstration_pairs(demos)
     settings = load_hyperparams(
         RANDOM_ID, n_envs=4, n_steps=64, batch_size=256, n_epochs=4, eval_freq=0,
-        checkpoint_freq=0,
+        checkpoint_freq=0, demo_pretrain_steps=0,
     )  # fmt: skip
     plain = train(RANDOM_ID, settings=settings.replace(demo_coef=0.0), total_timesteps=4096,
                   seed=3)  # fmt: skip
@@ -151,7 +151,8 @@ def test_the_loss_falls_on_its_own_pairs():
 def test_pretraining_starts_ppo_from_the_planners_pscs():
     observations, actions = demonstration_pairs(read_demonstrations(PACKAGED))
     settings = load_hyperparams(RANDOM_ID, n_envs=2, n_steps=32, batch_size=256, n_epochs=1,
-                                eval_freq=0, checkpoint_freq=0, demo_coef=1.0)  # fmt: skip
+                                eval_freq=0, checkpoint_freq=0, demo_coef=1.0,
+                                demo_pretrain_steps=0)  # fmt: skip
     plain = train(RANDOM_ID, settings=settings, total_timesteps=64, seed=0)
     pretrained = train(RANDOM_ID, settings=settings.replace(demo_pretrain_steps=1500),
                        total_timesteps=64, seed=0)  # fmt: skip
@@ -163,11 +164,12 @@ def test_pretraining_starts_ppo_from_the_planners_pscs():
     )
 
 
-def test_pretraining_needs_the_cloning_term_and_a_sane_size():
-    with pytest.raises(ValueError, match="demo_pretrain_steps needs demo_coef > 0"):
-        train(RANDOM_ID, settings=load_hyperparams(RANDOM_ID, demo_coef=0.0,
-                                                   demo_pretrain_steps=10),
-              total_timesteps=64)  # fmt: skip
+def test_pretraining_is_off_with_the_cloning_term_and_has_a_sane_size():
+    settings = load_hyperparams(RANDOM_ID, n_envs=2, n_steps=32, batch_size=64, n_epochs=1,
+                                eval_freq=0, checkpoint_freq=0, demo_coef=0.0,
+                                demo_pretrain_steps=1500)  # fmt: skip
+    run = train(RANDOM_ID, settings=settings, total_timesteps=64, seed=0)
+    assert run.model.get_vec_normalize_env().obs_rms.count < 200  # no demonstrations seen
     with pytest.raises(ValueError, match="demo_pretrain_steps must be an integer"):
         load_hyperparams(RANDOM_ID, demo_pretrain_steps=10**9)
 
@@ -181,8 +183,9 @@ def test_the_command_makes_a_set_that_reads_back(tmp_path, capsys):
 
 
 def test_the_command_plans_only_what_a_policy_fails(tmp_path, capsys):
+    # a policy of 64 steps without the cloning, which fails layouts
     settings = load_hyperparams(RANDOM_ID, n_envs=2, n_steps=32, batch_size=64, n_epochs=1,
-                                eval_freq=0, checkpoint_freq=0)  # fmt: skip
+                                eval_freq=0, checkpoint_freq=0, demo_coef=0.0)  # fmt: skip
     train(RANDOM_ID, settings=settings, total_timesteps=64, seed=0, out=tmp_path / "run")
     model = tmp_path / "run" / "model.pt"
     out = tmp_path / "failed.toml"

@@ -122,8 +122,6 @@ def check_demonstrations(env_id: str, settings: PPOSettings, scenario: Scenario)
     from optimizers.ppo.envs import is_random_id
 
     if not settings.demo_coef:
-        if settings.demo_pretrain_steps:
-            raise ValueError("demo_pretrain_steps needs demo_coef > 0")
         return
     if not is_random_id(env_id):
         raise ValueError(f"demo_coef needs the random-layout id, got {env_id}")

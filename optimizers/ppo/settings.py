@@ -71,9 +71,10 @@ class PPOSettings:
             ``optimizers/demonstrations`` or a path (:mod:`optimizers.ppo.demonstrations`).
         demo_coef: the weight of the behaviour-cloning term on ``demonstrations``; 0
             (default): PPO alone.
-        demo_pretrain_steps: with ``demo_coef > 0``, gradient steps of behaviour cloning
-            alone (mini-batches of ``batch_size``) before a fresh run's first rollout, the
-            observation statistics first set from the demonstrations; 0 (default): none.
+        demo_pretrain_steps: gradient steps of behaviour cloning alone (mini-batches of
+            ``batch_size``) before a fresh run's first rollout, the observation statistics
+            first set from the demonstrations; 0 (default): none. ``demo_coef = 0`` turns
+            the demonstrations off, this too.
     """
 
     n_envs: int = 8
