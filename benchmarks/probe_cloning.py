@@ -97,7 +97,7 @@ def probe_clone(widths: list[int], steps: int, demonstrations: Path) -> None:
     observations, actions = demonstration_pairs(read_demonstrations(demonstrations))
     normalizer = ObsNormalizer(observations.mean(0), observations.var(0), 10.0, 1e-8)
     x = torch.as_tensor(normalizer.normalize_obs(observations))
-    y = torch.as_tensor(actions)
+    y = torch.as_tensor(np.array(actions))  # a copy: the pairs are read-only
     network = {"obs_dim": x.shape[1], "n_actions": int(y.max()) + 1, "net_arch": widths,
                "activation": "tanh"}  # fmt: skip
     policy = build_policy("maskable", network, demonstrations)
