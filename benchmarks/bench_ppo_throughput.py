@@ -54,14 +54,14 @@ def main() -> None:
     print("load average (1, 5, 15 min): {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     pretrain = load_hyperparams(IDS[1], **overrides).demo_pretrain_steps
     # the rate of the training loop itself: the pretraining is timed apart, below
-    without = {env_id: {**overrides, "demo_pretrain_steps": 0} for env_id in IDS}
+    without = {**overrides, "demo_pretrain_steps": 0}
     for env_id in IDS:
-        timed_run(env_id, 1024, args.numba_threads, without[env_id])  # warm-up: kernels, torch
+        timed_run(env_id, 1024, args.numba_threads, without)  # warm-up: kernels, torch
     rates = {env_id: [] for env_id in IDS}
     pretrain_costs = []
     for _ in range(args.rounds):
         for env_id in IDS:
-            steps, seconds = timed_run(env_id, args.steps, args.numba_threads, without[env_id])
+            steps, seconds = timed_run(env_id, args.steps, args.numba_threads, without)
             rates[env_id].append(steps / seconds)
         if pretrain:
             steps, seconds = timed_run(IDS[1], args.steps, args.numba_threads, overrides)

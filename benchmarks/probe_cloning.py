@@ -32,8 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from optimizers.cli_args import OneLineErrorParser, positive_int
-from optimizers.packaged_toml import read_toml
-from optimizers.ppo.demonstrations import demonstration_pairs, read_demonstrations
+from optimizers.ppo.demonstrations import Demonstrations, demonstration_pairs, read_demonstrations
 from optimizers.ppo.plan_demonstrations import _plan, _seed_range
 from optimizers.ppo.policy import Policy, evaluate_layouts, load_policy
 from optimizers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE
@@ -75,10 +74,10 @@ def probe_validation(models: list[str], out: Path) -> None:
         print(f"    {model}: completed {completed}/100, E / receding's {ratio:.4f} on {both}")
 
 
-def probe_fit(model: str, layouts: range, demonstrations: Path) -> None:
-    table = read_toml(demonstrations, what="demonstrations")[0]["layouts"]
-    plans = {e["layout_seed"]: {**e, "outcome": "completed"} for e in table
-             if e["layout_seed"] in layouts}  # fmt: skip
+def probe_fit(model: str, layouts: range, demos: Demonstrations) -> None:
+    plans = {seed: {"sequence": sequence, "outcome": "completed", "energy": demos.energies[seed]}
+             for seed, sequence in demos.layouts
+             if seed in layouts and seed in demos.energies}  # fmt: skip
     rows = evaluate_layouts(load_policy(model), sorted(plans))["rows"]
     same = sum(r["sequence"] == " ".join(map(str, plans[r["layout_seed"]]["sequence"]))
                for r in rows)  # fmt: skip
@@ -88,19 +87,19 @@ def probe_fit(model: str, layouts: range, demonstrations: Path) -> None:
           f"E / the plans' {ratio:.4f}")  # fmt: skip
 
 
-def probe_clone(widths: list[int], steps: int, demonstrations: Path) -> None:
+def probe_clone(widths: list[int], steps: int, demos: Demonstrations) -> None:
     import torch
 
     from optimizers.ppo.weights import ObsNormalizer, build_policy
 
     torch.manual_seed(0)
-    observations, actions = demonstration_pairs(read_demonstrations(demonstrations))
+    observations, actions = demonstration_pairs(demos)
     normalizer = ObsNormalizer(observations.mean(0), observations.var(0), 10.0, 1e-8)
     x = torch.as_tensor(normalizer.normalize_obs(observations))
     y = torch.as_tensor(np.array(actions))  # a copy: the pairs are read-only
     network = {"obs_dim": x.shape[1], "n_actions": int(y.max()) + 1, "net_arch": widths,
                "activation": "tanh"}  # fmt: skip
-    policy = build_policy("maskable", network, demonstrations)
+    policy = build_policy("maskable", network, Path(demos.source))
     policy.set_training_mode(True)
     optimizer = torch.optim.Adam(policy.parameters(), lr=1e-3)
     rng = np.random.default_rng(0)
@@ -132,8 +131,12 @@ def main() -> None:
     args = parser.parse_args()
     if not (args.validation or args.fit or args.clone):
         parser.error("give --validation, --fit or --clone")
-    if not args.demonstrations.is_file():
-        parser.error(f"--demonstrations: no file {str(args.demonstrations)!r}")
+    demos = None
+    if args.fit or args.clone:
+        try:
+            demos = read_demonstrations(args.demonstrations)
+        except (ValueError, OSError) as exc:
+            parser.error(f"--demonstrations: {exc}")
     try:  # every argument checked before any probe starts
         widths = [int(w) for w in args.clone.split(",")] if args.clone else []
     except ValueError:
@@ -141,9 +144,9 @@ def main() -> None:
     if args.validation:
         probe_validation(args.validation, args.out)
     if args.fit:
-        probe_fit(args.fit, args.layouts, args.demonstrations)
+        probe_fit(args.fit, args.layouts, demos)
     if widths:
-        probe_clone(widths, args.steps, args.demonstrations)
+        probe_clone(widths, args.steps, demos)
 
 
 if __name__ == "__main__":

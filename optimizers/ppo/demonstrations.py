@@ -59,12 +59,16 @@ MAX_DEMONSTRATIONS = 20_000
 
 class Demonstrations:
     """A demonstration set: ``base`` (a scenario name) and ``layouts``, a tuple of
-    ``(layout_seed, sequence)`` with each sequence a tuple of K PSC indices."""
+    ``(layout_seed, sequence)`` with each sequence a tuple of K PSC indices; ``energies``,
+    the plans' E by layout seed where the file gives it as a number (training does not use
+    it; :mod:`benchmarks.probe_cloning` compares policies against it)."""
 
-    def __init__(self, base: str, layouts: Sequence[tuple[int, tuple[int, ...]]], source: str):
+    def __init__(self, base: str, layouts: Sequence[tuple[int, tuple[int, ...]]], source: str,
+                 energies: dict[int, float] | None = None):  # fmt: skip
         self.base = base
         self.layouts = tuple(layouts)
         self.source = source
+        self.energies = dict(energies or {})
 
     def __len__(self) -> int:
         return len(self.layouts)
@@ -88,7 +92,7 @@ def read_demonstrations(name_or_path: str | Path) -> Demonstrations:
         raise ValueError(f"{source}: 'layouts' must be a non-empty array of tables")
     if len(layouts) > MAX_DEMONSTRATIONS:
         raise ValueError(f"{source}: {len(layouts)} layouts, at most {MAX_DEMONSTRATIONS}")
-    rows, seen = [], set()
+    rows, seen, energies = [], set(), {}
     for i, entry in enumerate(layouts):
         where = f"{source}: layouts[{i}]"
         if not isinstance(entry, dict) or set(entry) - {"layout_seed", "sequence", "energy"}:
@@ -105,7 +109,10 @@ def read_demonstrations(name_or_path: str | Path) -> Demonstrations:
         ):
             raise ValueError(f"{where}.sequence must be {k} PSC indices in 0..{n_pscs - 1}")
         rows.append((seed, tuple(int(c) for c in sequence)))
-    return Demonstrations(base, rows, source)
+        energy = entry.get("energy")
+        if isinstance(energy, int | float) and not isinstance(energy, bool):
+            energies[seed] = float(energy)
+    return Demonstrations(base, rows, source, energies)
 
 
 def reserved_layouts(n_validation: int) -> set[int]:
