@@ -125,3 +125,26 @@ def test_set_scenario_per_row_and_structure_errors():
         episodes.set_scenario(2, "four-link")
     with pytest.raises(StructureError, match="steps per switching interval"):
         episodes.set_scenario(2, "paper-k50")
+
+
+def test_a_drawn_layout_row_equals_its_compiled_model_even_after_another_arm():
+    """A reset writes only a layout's obstacles into a row that holds the base's arm, and
+    first puts the base back into a row that set_scenario gave another arm: every field
+    of every row then equals the layout's own compiled model (padded)."""
+    import dataclasses
+
+    from ua_env.physics.model import model_for
+    from ua_env.physics.model_batch import stack_models
+
+    episodes = EpisodeBatch.for_scenario("paper", 3, random_layouts=True)
+    base = episodes.scenario
+    heavier = dataclasses.replace(base, arm=dataclasses.replace(base.arm, masses=(2.0, 2.0, 2.0)))
+    episodes.set_scenario(1, heavier)
+    episodes.seed([0, 1, 2])
+    for _ in range(3):
+        episodes.reset()
+        capacity = int(episodes.models.obstacle_shape.shape[1])
+        expected = stack_models([model_for(s)[1] for s in episodes.scenarios], capacity=capacity)
+        for name, field in zip(expected._fields, expected, strict=True):
+            np.testing.assert_array_equal(getattr(episodes.models, name), field, err_msg=name)
+    assert all(s.arm == base.arm for s in episodes.scenarios)

@@ -34,8 +34,8 @@ from ua_env.physics.integrator import (
     reported_clearance,
 )
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
-from ua_env.physics.model import Model, make_workspace, model_for
-from ua_env.physics.model_batch import row_model, set_row, stack_models
+from ua_env.physics.model import Model, compile_obstacles, make_workspace, model_for
+from ua_env.physics.model_batch import row_model, set_row, set_row_obstacles, stack_models
 from ua_env.physics.outcome import Outcome, check_reward_scale, penalised_score
 from ua_env.physics.plant import measured_state
 from ua_env.physics.threads import parallel_rows
@@ -195,6 +195,9 @@ class EpisodeBatch:
         self.models = stack_models([model] * num_envs, capacity=capacity)
         #: each row's current scenario (its layout, with ``random_layouts``)
         self.scenarios = [scenario] * num_envs
+        # Rows whose fields other than the obstacles are the base model's: a layout drawn
+        # for one writes its obstacles only (set_scenario may have put another arm there).
+        self._on_base = np.ones(num_envs, dtype=bool)
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
         # Layouts queued for a row's next reset, played instead of a draw (queue_layout).
         self._queued: dict[int, Scenario] = {}
@@ -251,6 +254,7 @@ class EpisodeBatch:
         scenario, model = model_for(scenario)
         set_row(self.models, e, model)
         self.scenarios[e] = scenario
+        self._on_base[e] = False
         self._start_clearance[e] = _start_clearance(self.models, e)
 
     def _rng(self, e: int) -> np.random.Generator:
@@ -275,7 +279,14 @@ class EpisodeBatch:
         # the scalar env's draw (UnderactuatedAvoidEnv._draw_layout), from row e's stream
         layout = random_layout(base, self._rng(e), name=f"{base.name}-random",
                                settings=self.layout_settings)  # fmt: skip
-        self.set_scenario(e, layout)
+        # The row then equals set_scenario(e, layout), without compiling the whole model:
+        # a layout differs from the base in its obstacles only.
+        if not self._on_base[e]:
+            set_row(self.models, e, self.model)
+            self._on_base[e] = True
+        set_row_obstacles(self.models, e, compile_obstacles(layout.obstacles))
+        self.scenarios[e] = layout
+        self._start_clearance[e] = _start_clearance(self.models, e)
 
     def _draw_plant(self, e: int) -> None:
         # the scalar env's draw (UnderactuatedAvoidEnv._draw_plant), from row e's stream

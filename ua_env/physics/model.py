@@ -24,6 +24,7 @@ from ua_env.scenarios.parts import Circle, Polygon, Segment
 
 if TYPE_CHECKING:  # the physics core reads a Scenario's fields; it never builds one.
     from ua_env.scenarios.definition import Scenario
+    from ua_env.scenarios.parts import Obstacle
 
 __all__ = [
     "FORCE_MODEL_JACOBIAN",
@@ -39,6 +40,7 @@ __all__ = [
     "SHAPE_SEGMENT",
     "Workspace",
     "compile_model",
+    "compile_obstacles",
     "make_workspace",
     "model_for",
     "psc_subsets",
@@ -294,16 +296,10 @@ def compile_model(
     )
 
 
-def _compile(scenario: Scenario) -> Model:
-    """The controller's part of the model; the plant fields are placeholders."""
-    arm = scenario.arm
-    n = arm.n_joints
-    passive = arm.passive
-    active = arm.active
-    subsets = psc_subsets(n, len(active))
-    free = [tuple(i for i in range(n) if i not in s) for s in subsets]
-
-    obstacles = scenario.obstacles
+def compile_obstacles(obstacles: tuple[Obstacle, ...]) -> dict[str, np.ndarray]:
+    """The obstacle fields of a :class:`Model` of ``obstacles`` (the true obstacle offsets
+    zero), by name: what :func:`compile_model` writes for them, and all that differs
+    between two layouts of one scenario (:mod:`ua_env.physics.model_batch`)."""
     count = len(obstacles)
     max_vertices = max([len(o.vertices) for o in obstacles if isinstance(o, Polygon)] + [1])
     shape = np.zeros(count, dtype=np.int64)
@@ -329,6 +325,25 @@ def _compile(scenario: Scenario) -> Model:
             motion_params[i, :2] = mo.velocity
         elif mo.kind == "periodic":
             motion_params[i, :4] = (*mo.amplitude, mo.frequency, mo.phase)
+    return {
+        "obstacle_shape": shape,
+        "obstacle_geometry": geometry,
+        "obstacle_vertices": vertices,
+        "obstacle_vertex_count": vertex_count,
+        "obstacle_motion": motion,
+        "obstacle_motion_params": motion_params,
+        "plant_obstacle_offset": np.zeros((count, 2)),
+    }
+
+
+def _compile(scenario: Scenario) -> Model:
+    """The controller's part of the model; the plant fields are placeholders."""
+    arm = scenario.arm
+    n = arm.n_joints
+    passive = arm.passive
+    active = arm.active
+    subsets = psc_subsets(n, len(active))
+    free = [tuple(i for i in range(n) if i not in s) for s in subsets]
 
     weights = np.asarray(scenario.weights, dtype=np.float64)
     limits = scenario.limits
@@ -363,12 +378,7 @@ def _compile(scenario: Scenario) -> Model:
         stiffness=float(vsdm.stiffness),
         damping=float(vsdm.damping),
         force_model=FORCE_MODEL_PAPER if vsdm.model == "paper" else FORCE_MODEL_JACOBIAN,
-        obstacle_shape=shape,
-        obstacle_geometry=geometry,
-        obstacle_vertices=vertices,
-        obstacle_vertex_count=vertex_count,
-        obstacle_motion=motion,
-        obstacle_motion_params=motion_params,
+        **compile_obstacles(scenario.obstacles),
         time_step=float(scenario.time_step),
         n_steps=scenario.n_steps,
         steps_per_interval=scenario.steps_per_interval,
@@ -384,7 +394,6 @@ def _compile(scenario: Scenario) -> Model:
         qd_noise=0.0,
         torque_noise=0.0,
         noise_seed=0,
-        plant_obstacle_offset=np.zeros((count, 2)),
     )
 
 

@@ -34,6 +34,7 @@ __all__ = [
     "batch_rows",
     "row_model",
     "set_row",
+    "set_row_obstacles",
     "stack_models",
     "take_rows",
 ]
@@ -63,6 +64,7 @@ _OBSTACLE_FIELDS = (
     "obstacle_motion_params",
     "plant_obstacle_offset",
 )
+_OTHER_FIELDS = tuple(name for name in Model._fields if name not in _OBSTACLE_FIELDS)
 
 
 class StructureError(ValueError):
@@ -89,15 +91,16 @@ def _as_array(value, dtype_of) -> np.ndarray:
     return np.asarray(value, dtype=np.asarray(dtype_of).dtype)
 
 
-def _check_structure(reference, model, which: str) -> None:
-    """Raise :class:`StructureError` if ``model`` differs in structure from ``reference``
-    (``reference`` a Model, or a batch's row 0 of values); ``which`` names the two."""
+def _check_structure(expected: dict, model, which: str) -> None:
+    """Raise :class:`StructureError` if ``model`` differs in structure from ``expected``
+    (the structure fields of a Model or of a batch's row 0, by name); ``which`` names the
+    two."""
     for name, meaning in _STRUCTURE.items():
-        expected = np.asarray(getattr(reference, name))
+        reference = np.asarray(expected[name])
         value = np.asarray(getattr(model, name))
-        if value.shape != expected.shape or not np.array_equal(value, expected):
+        if value.shape != reference.shape or not np.array_equal(value, reference):
             raise StructureError(
-                f"{which} differ in their {meaning} ({name}: {expected.tolist()} vs "
+                f"{which} differ in their {meaning} ({name}: {reference.tolist()} vs "
                 f"{value.tolist()}); a batch's rows must share joints, passive joints and "
                 "time grid"
             )
@@ -117,7 +120,7 @@ def stack_models(models: Sequence[Model], *, capacity: int | None = None) -> Mod
     for i, model in enumerate(models):
         if not isinstance(model, Model):
             raise TypeError(f"models[{i}] is a {type(model).__name__}, not a compiled Model")
-    first = models[0]
+    first = {name: getattr(models[0], name) for name in _STRUCTURE}
     for b, model in enumerate(models[1:], start=1):
         _check_structure(first, model, f"models 0 and {b}")
     counts = np.array([m.obstacle_shape.shape[0] for m in models], dtype=np.int64)
@@ -149,28 +152,44 @@ def set_row(batch: ModelBatch, b: int, model: Model) -> None:
 
     Raises :class:`StructureError` if ``model`` differs from the batch in structure,
     ``ValueError`` if it has more obstacles than the capacity or polygons with more
-    vertices than the batch has room for.
+    vertices than the batch has room for (and then leaves the row as it was).
     """
-    row0 = ModelBatch(*(np.asarray(field)[0] for field in batch))
+    row0 = {name: getattr(batch, name)[0] for name in _STRUCTURE}
     _check_structure(row0, model, f"row {b} and the new model")
-    count = int(model.obstacle_shape.shape[0])
+    obstacles = {name: getattr(model, name) for name in _OBSTACLE_FIELDS}
+    _check_obstacle_room(batch, obstacles)
+    for name in _OTHER_FIELDS:
+        getattr(batch, name)[b] = getattr(model, name)
+    set_row_obstacles(batch, b, obstacles)
+
+
+def set_row_obstacles(batch: ModelBatch, b: int, obstacles: dict) -> None:
+    """Overwrite only the obstacle fields of row ``b`` with ``obstacles`` (by name, as
+    :func:`~ua_env.physics.model.compile_obstacles` gives them), in the first slots, the
+    other slots emptied: the row then equals a model of the row's scenario with these
+    obstacles. A new layout of a row's scenario needs no more (the randomised vector env
+    draws one at every reset). ``ValueError`` as :func:`set_row`."""
+    _check_obstacle_room(batch, obstacles)
+    count = int(obstacles["obstacle_shape"].shape[0])
+    for name in _OBSTACLE_FIELDS:
+        target = getattr(batch, name)
+        value = np.asarray(obstacles[name])
+        target[b] = 0
+        target[(b, slice(0, count), *(slice(0, s) for s in value.shape[1:]))] = value
+    batch.obstacle_count[b] = count
+
+
+def _check_obstacle_room(batch: ModelBatch, obstacles: dict) -> None:
+    count = int(obstacles["obstacle_shape"].shape[0])
     capacity = int(batch.obstacle_shape.shape[1])
     if count > capacity:
         raise ValueError(f"{count} obstacles do not fit the batch's capacity of {capacity}")
-    if model.obstacle_vertices.shape[1] > batch.obstacle_vertices.shape[2]:
+    vertices = obstacles["obstacle_vertices"].shape[1]
+    if vertices > batch.obstacle_vertices.shape[2]:
         raise ValueError(
-            f"polygons of {model.obstacle_vertices.shape[1]} vertices do not fit the batch's "
+            f"polygons of {vertices} vertices do not fit the batch's "
             f"{batch.obstacle_vertices.shape[2]}"
         )
-    for name in Model._fields:
-        target = getattr(batch, name)
-        value = np.asarray(getattr(model, name))
-        if name in _OBSTACLE_FIELDS:
-            target[b] = 0
-            target[(b, slice(0, count), *(slice(0, s) for s in value.shape[1:]))] = value
-        else:
-            target[b] = value
-    batch.obstacle_count[b] = count
 
 
 def take_rows(batch: ModelBatch, rows) -> ModelBatch:

@@ -131,33 +131,31 @@ class ThreadChoice:
     calls_to_trial: int = 0
     gap: int = FIRST_TRIAL
     warmed_up: bool = False
+    # The medians and the faster mode, updated by record(): every call of the site reads
+    # them, and a call is a millisecond, so they are not recomputed per call.
+    _median: dict[int, float | None] = dataclasses.field(default_factory=dict, init=False)
+    _faster: int = dataclasses.field(default=0, init=False)
 
     def __post_init__(self) -> None:
         self.recent = {t: deque(maxlen=RECENT_CALLS) for t in (1, self.parallel_threads)}
+        self._median = dict.fromkeys(self.recent)
+        self._faster = self.parallel_threads
 
     def seconds_per_row(self, threads: int) -> float | None:
         """The median seconds per row of the recent calls on ``threads`` threads."""
-        recent = self.recent[threads]
-        return statistics.median(recent) if recent else None
-
-    def _faster(self) -> int:
-        serial, parallel = self.seconds_per_row(1), self.seconds_per_row(self.parallel_threads)
-        if parallel is None or serial is None or parallel <= serial:
-            return self.parallel_threads
-        return 1
+        return self._median[threads]
 
     def threads_for_next_call(self) -> int:
         """Threads for the next call: the faster mode, or the slower one when a trial is due."""
-        if self.seconds_per_row(self.parallel_threads) is None:
+        if self._median[self.parallel_threads] is None:
             return self.parallel_threads
-        if self.seconds_per_row(1) is None:
+        if self._median[1] is None:
             return 1
-        faster = self._faster()
         if self.calls_to_trial > 0:
             self.calls_to_trial -= 1
-            return faster
+            return self._faster
         self.calls_to_trial = self.gap
-        return 1 if faster != 1 else self.parallel_threads
+        return 1 if self._faster != 1 else self.parallel_threads
 
     def record(self, threads: int, rows: int, seconds: float) -> None:
         """Take the wall time of a call of ``rows`` rows that ran on ``threads`` threads."""
@@ -165,10 +163,14 @@ class ThreadChoice:
             # The first call may have loaded or compiled the kernel: not a measurement.
             self.warmed_up = True
             return
-        before = self._faster()
+        before = self._faster
         self.recent[threads].append(seconds / rows)
+        self._median[threads] = statistics.median(self.recent[threads])
+        serial, parallel = self._median[1], self._median[self.parallel_threads]
+        serial_wins = serial is not None and parallel is not None and serial < parallel
+        self._faster = 1 if serial_wins else self.parallel_threads
         # A trial that changed nothing waits twice as long next time; a change starts over.
-        if self._faster() != before:
+        if self._faster != before:
             self.gap = FIRST_TRIAL
         elif threads != before:
             self.gap = min(2 * self.gap, LAST_TRIAL)
@@ -177,9 +179,11 @@ class ThreadChoice:
 _choices: dict[tuple[str, int, int], ThreadChoice] = {}
 
 
-def chunk_count(rows: int) -> int:
-    """How many strided chunks the parallel loop over ``rows`` rows uses (at least 1)."""
-    return max(1, min(rows, CHUNKS_PER_THREAD * numba.get_num_threads()))
+def chunk_count(rows: int, threads: int | None = None) -> int:
+    """How many strided chunks the parallel loop over ``rows`` rows uses on ``threads``
+    threads (default: numba's current count); at least 1."""
+    threads = numba.get_num_threads() if threads is None else threads
+    return max(1, min(rows, CHUNKS_PER_THREAD * threads))
 
 
 def _choice(site: str, rows: int, threads: int) -> ThreadChoice:
@@ -215,11 +219,14 @@ def parallel_rows(rows: int, site: str = "kernel") -> Iterator[int]:
             use = choice.threads_for_next_call()
     if use != threads:
         numba.set_num_threads(use)
+    # numba.set_parallel_chunksize rather than its context manager: one call fewer, and
+    # this wraps every millisecond-long vector step.
+    previous_chunksize = numba.set_parallel_chunksize(1)
     began = time.perf_counter()
     try:
-        with numba.parallel_chunksize(1):
-            yield chunk_count(rows)
+        yield chunk_count(rows, use)
     finally:
+        numba.set_parallel_chunksize(previous_chunksize)
         if use != threads:
             numba.set_num_threads(threads)
     if choice is not None:

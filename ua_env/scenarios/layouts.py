@@ -72,15 +72,19 @@ class LayoutSettings:
     max_tries: int = 1000
 
 
-def _clearances(scenario: Scenario, circles: list[Circle]) -> float:
-    """Smallest clearance of the start and goal configurations to ``circles`` [m]."""
+def _end_links(scenario: Scenario) -> list:
+    """The link segments of the start and the goal configuration."""
     n = scenario.n_joints
-    links = link_segments(scenario.arm, scenario.start[:n]) + link_segments(
+    return link_segments(scenario.arm, scenario.start[:n]) + link_segments(
         scenario.arm, scenario.goal[:n]
     )
+
+
+def _clearance(links: list, circles: list[tuple[tuple[float, float], float]]) -> float:
+    """Smallest distance [m] of ``links`` to ``circles``, given as (centre, radius)."""
     return min(
-        segment_circle_distance(a, b, circle.center, circle.radius)
-        for circle in circles
+        segment_circle_distance(a, b, centre, radius)
+        for centre, radius in circles
         for a, b in links
     )
 
@@ -95,22 +99,25 @@ def random_layout(
     """``base`` with 1-3 random circular obstacles drawn from ``rng`` (see module docstring)."""
     reach = base.arm.reach
     d_r = base.vsdm.danger_distance
+    links = _end_links(base)
     for _ in range(settings.max_tries):
         count = int(rng.integers(settings.min_obstacles, settings.max_obstacles + 1))
+        # Plain (centre, radius) pairs until a draw is kept: the randomised env draws a
+        # layout at every reset, and most draws are rejected.
         circles = []
         for _ in range(count):
             radius = float(rng.uniform(settings.min_radius, settings.max_radius))
             distance = float(rng.uniform(settings.min_distance, settings.max_distance)) * reach
             angle = float(rng.uniform(settings.min_angle, settings.max_angle))
             centre = (round(distance * math.cos(angle), 4), round(distance * math.sin(angle), 4))
-            circles.append(Circle(center=centre, radius=round(radius, 4)))
-        near_base = any(math.hypot(*c.center) <= c.radius + d_r for c in circles)
-        if near_base or _clearances(base, circles) <= d_r:
+            circles.append((centre, round(radius, 4)))
+        near_base = any(math.hypot(*centre) <= radius + d_r for centre, radius in circles)
+        if near_base or _clearance(links, circles) <= d_r:
             continue
         return dataclasses.replace(
             base,
             name=name or f"{base.name}-random",
-            obstacles=tuple(circles),
+            obstacles=tuple(Circle(center=centre, radius=radius) for centre, radius in circles),
             description=f"{base.description} Obstacles: {count} random circles.",
         )
     raise RuntimeError(
