@@ -72,6 +72,16 @@ def test_not_toml_and_an_unknown_base_are_refused(tmp_path):
         read_demonstrations(_write(tmp_path / "d.toml", _layout(40_000, [1] * 20), "nowhere"))
 
 
+def test_a_set_is_read_once_while_its_file_is_unchanged(tmp_path):
+    path = _write(tmp_path / "demos.toml", _layout(40_000, [1] * 20))
+    first = read_demonstrations(path)
+    assert read_demonstrations(path) is first
+    _write(path, _layout(40_000, [1] * 20) + _layout(40_001, [2] * 20))
+    changed = read_demonstrations(path)
+    assert changed.seeds() == {40_000, 40_001}
+    assert read_demonstrations(PACKAGED) is read_demonstrations(PACKAGED)
+
+
 @pytest.mark.parametrize("seed", [HELDOUT_LAYOUT_SEEDS[3], VALIDATION_LAYOUT_SEED_BASE + 7])
 def test_a_set_that_would_leak_into_the_figures_is_refused(tmp_path, seed):
     path = _write(tmp_path / "leak.toml", _layout(seed, [1] * 20))
