@@ -17,9 +17,10 @@ side by side with their ratio and the load average (docs/performance.md, "Thread
 load"). The busy process counts its loop turns: their rate during loaded (a), against its
 rate alone (measured each round), is the share of its core it kept, and says how much of
 the machine (a) had. (b) is measured in each thread mode of :mod:`ua_env.physics.threads` (adaptive,
-the default; all threads; one thread), and, in subprocesses, with the setting ua-env had
-before that policy (libgomp's spinning waits, all threads: the baseline of the quiet
-figure) and with passive waits (``OMP_WAIT_POLICY=PASSIVE``) under the adaptive choice;
+the default; all threads; one thread), and, in subprocesses, with the default again, with
+the setting ua-env had before that policy (libgomp's spinning waits, all threads: the
+baseline of the quiet figure, compared with the default measured the same way, round by
+round) and with passive waits (``OMP_WAIT_POLICY=PASSIVE``) under the adaptive choice;
 ``--spin-counts 30000,...`` adds the adaptive choice at other ``GOMP_SPINCOUNT`` values.
 """
 
@@ -172,12 +173,15 @@ VECTOR_RATE = textwrap.dedent(
 #: libgomp's own default, which ua-env used before docs/performance.md's thread policy:
 #: idle threads spin ~300,000 times (a few ms) before they sleep; all threads on every call.
 SPINNING_BASELINE = {"GOMP_SPINCOUNT": "300000", "UA_ENV_THREADS": "parallel"}
+#: The default measured as the old setting is: in a fresh process of its own.
+DEFAULT_OWN_PROCESS = {"UA_ENV_THREADS": "adaptive"}
 #: The rows of (b): (label, thread mode in this process, or the environment of a
 #: subprocess for a setting that must be made before numba loads).
 VECTOR_SETTINGS = (
     ("(b) vector env steps/s, adaptive (default)", "adaptive"),
     ("    all threads every call", "parallel"),
     ("    one thread", "serial"),
+    ("    adaptive, in a process of its own", DEFAULT_OWN_PROCESS),
     ("    spinning waits, all threads (old)", SPINNING_BASELINE),
     ("    passive waits, adaptive", {"OMP_WAIT_POLICY": "PASSIVE", "UA_ENV_THREADS": "adaptive"}),
 )
@@ -254,9 +258,14 @@ def compare_under_load(
                          f"{fmt.format(max(values))})")  # fmt: skip
         ratio = np.median(figures["loaded"][i]) / np.median(figures["quiet"][i])
         print(f"    {label:42} {cells[0]:>24} {cells[1]:>24} {ratio:>12.2f}x")
-    old_row = 1 + [mode for _, mode in settings].index(SPINNING_BASELINE)
-    adaptive, old = (np.median(figures["quiet"][i]) for i in (1, old_row))
-    print(f"    quiet, adaptive against the old spinning setting: {adaptive / old:.2f}x")
+    # Like against like: both in fresh processes, one right after the other in each round,
+    # so that the host's drift between rounds (here up to 1.5x) cancels in the ratio.
+    modes = [mode for _, mode in settings]
+    own, old = (1 + modes.index(mode) for mode in (DEFAULT_OWN_PROCESS, SPINNING_BASELINE))
+    paired = [a / b for a, b in zip(figures["quiet"][own], figures["quiet"][old], strict=True)]
+    print(f"    quiet, adaptive against the old spinning setting, each in its own process: "
+          f"{np.median(paired):.2f}x (median of the rounds; {min(paired):.2f}-"
+          f"{max(paired):.2f})")  # fmt: skip
     if shares:
         threads, cores = numba.get_num_threads(), len(os.sched_getaffinity(0))
         share = float(np.median(shares))
