@@ -13,7 +13,8 @@
 same run: for each loaded measurement it starts its own busy process (one Python loop
 spinning on one core, which ends by itself after at most ``--load-seconds`` and is killed
 when the measurement is done, also on an error), and it prints the quiet and loaded figures
-side by side with their ratio and the load average (docs/performance.md, "Threads under
+side by side with their ratio (the median over rounds of each round's loaded figure against
+its quiet one) and the load average (docs/performance.md, "Threads under
 load"). The busy process counts its loop turns: their rate during loaded (a), against its
 rate alone (measured each round), is the share of its core it kept, and says how much of
 the machine (a) had. (b) is measured in each thread mode of :mod:`ua_env.physics.threads` (adaptive,
@@ -249,15 +250,18 @@ def compare_under_load(
                 column.append(value)
             quiet_took = time.perf_counter() - began
     print(f"background load: one busy core, {rounds} alternating rounds (median; range)")
-    print(f"    {'':42} {'quiet':>24} {'loaded':>24} {'loaded/quiet':>13}")
+    print(f"    {'':42} {'quiet':>24} {'loaded':>24} {'loaded/quiet':>18}")
     for i, (label, fmt) in enumerate(rows):
         cells = []
         for setting in ("quiet", "loaded"):
             values = figures[setting][i]
             cells.append(f"{fmt.format(np.median(values))} ({fmt.format(min(values))}-"
                          f"{fmt.format(max(values))})")  # fmt: skip
-        ratio = np.median(figures["loaded"][i]) / np.median(figures["quiet"][i])
-        print(f"    {label:42} {cells[0]:>24} {cells[1]:>24} {ratio:>12.2f}x")
+        # Each round's loaded figure against its own quiet one, taken just before: the
+        # host's drift between rounds cancels.
+        ratios = [b / a for a, b in zip(figures["quiet"][i], figures["loaded"][i], strict=True)]
+        cells.append(f"{np.median(ratios):.2f}x ({min(ratios):.2f}-{max(ratios):.2f})")
+        print(f"    {label:42} {cells[0]:>24} {cells[1]:>24} {cells[2]:>18}")
     # Like against like: both in fresh processes, one right after the other in each round,
     # so that the host's drift between rounds (here up to 1.5x) cancels in the ratio.
     modes = [mode for _, mode in settings]
