@@ -1,7 +1,7 @@
 """PPO training throughput: the random-layout id against the paper scenario, same process.
 
     PYTHONPATH=$PWD python benchmarks/bench_ppo_throughput.py [--steps 16384] [--rounds 2]
-        [--set n_envs=32 --set n_steps=32]
+        [--set n_envs=32 --set n_steps=32] [--distribution-checks]
 
 Trains MaskablePPO with each id's table of ``optimizers/hyperparams/ppo.toml`` (the native
 vector env for both) for ``--steps`` env steps, without periodic evaluations or
@@ -15,13 +15,18 @@ throughput"). The random id's rate is taken without the table's cloning-only pre
 too, and the 1.2 M estimate adds that cost. ``--set KEY=VALUE`` overrides a hyperparameter
 of both tables (say, the rollout's shape), to see what a recipe change would buy in speed;
 what it does to learning is another question, answered by ``python -m optimizers.ppo.selection``.
+``--distribution-checks`` also times the random id, in each round, with torch's checks of
+the distributions' arguments on, as training ran before
+:func:`optimizers.ppo.models.unchecked_distributions`, and prints the speed-up.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
+from unittest import mock
 
 from optimizers.cli_args import check_ppo_overrides, ppo_override
 from optimizers.ppo import train
@@ -30,11 +35,19 @@ from optimizers.ppo.settings import load_hyperparams
 IDS = ("UnderactuatedAvoid-v0", "UnderactuatedAvoidRandom-v0")
 
 
-def timed_run(env_id: str, steps: int, numba_threads: int, overrides: dict) -> tuple[int, float]:
-    """(steps trained, wall seconds) of one run of ``env_id``'s table with ``overrides``."""
+def timed_run(
+    env_id: str, steps: int, numba_threads: int, overrides: dict, checks: bool = False
+) -> tuple[int, float]:
+    """(steps trained, wall seconds) of one run of ``env_id``'s table with ``overrides``;
+    ``checks``: with torch's distribution checks on, as training ran before."""
     settings = load_hyperparams(env_id, **overrides)
-    run = train(env_id, settings=settings, seed=0, total_timesteps=steps,
-                numba_threads=numba_threads)  # fmt: skip
+    with (
+        mock.patch("optimizers.ppo.training.unchecked_distributions", contextlib.nullcontext)
+        if checks
+        else contextlib.nullcontext()
+    ):
+        run = train(env_id, settings=settings, seed=0, total_timesteps=steps,
+                    numba_threads=numba_threads)  # fmt: skip
     return run.timesteps, run.train_time_s
 
 
@@ -45,6 +58,11 @@ def main() -> None:
     parser.add_argument("--numba-threads", type=int, default=1)
     parser.add_argument(
         "--set", type=ppo_override, action="append", default=[], metavar="KEY=VALUE"
+    )
+    parser.add_argument(
+        "--distribution-checks",
+        action="store_true",
+        help="also time the random id with torch's distribution checks on",
     )
     args = parser.parse_args()
     overrides = dict(args.set)
@@ -58,11 +76,15 @@ def main() -> None:
     for env_id in IDS:
         timed_run(env_id, 1024, args.numba_threads, without)  # warm-up: kernels, torch
     rates = {env_id: [] for env_id in IDS}
+    checked = []
     pretrain_costs = []
     for _ in range(args.rounds):
         for env_id in IDS:
             steps, seconds = timed_run(env_id, args.steps, args.numba_threads, without)
             rates[env_id].append(steps / seconds)
+        if args.distribution_checks:
+            steps, seconds = timed_run(IDS[1], args.steps, args.numba_threads, without, True)
+            checked.append(steps / seconds)
         if pretrain:
             steps, seconds = timed_run(IDS[1], args.steps, args.numba_threads, overrides)
             pretrain_costs.append(max(0.0, seconds - steps / rates[IDS[1]][-1]))
@@ -71,6 +93,11 @@ def main() -> None:
         print(f"{env_id:30} {statistics.median(values):8,.0f} steps/s ({spread}), "
               f"{args.steps} steps x {args.rounds}")  # fmt: skip
     paper, random = (statistics.median(rates[i]) for i in IDS)
+    if checked:
+        gain = [r / c for r, c in zip(rates[IDS[1]], checked, strict=True)]
+        print(f"{'  with distribution checks':30} {statistics.median(checked):8,.0f} steps/s; "
+              f"without / with: {statistics.median(gain):.3f}x ({min(gain):.3f}-"
+              f"{max(gain):.3f})")  # fmt: skip
     fixed = statistics.median(pretrain_costs) if pretrain_costs else 0.0
     if pretrain:
         spread = f"{min(pretrain_costs):.1f}-{max(pretrain_costs):.1f}"

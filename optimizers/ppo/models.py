@@ -1,4 +1,5 @@
-"""Building the SB3 model of a run (MaskablePPO or PPO), its logger, and the thread limit."""
+"""Building the SB3 model of a run (MaskablePPO or PPO), its logger, the thread limit and
+the distribution checks."""
 
 from __future__ import annotations
 
@@ -88,3 +89,25 @@ def limited_threads(threads: int | None, numba_threads: int | None = None):
     finally:
         torch.set_num_threads(before[0])
         numba.set_num_threads(before[1])
+
+
+@contextlib.contextmanager
+def unchecked_distributions():
+    """Inside the block, torch builds distributions without checking their arguments
+    (``torch.distributions.Distribution.set_default_validate_args(False)``; restored after).
+
+    MaskablePPO builds a new action distribution for every vector step of a rollout, every
+    minibatch and every cloning step, and torch checks by default that the logits lie in
+    their support, a test that costs as much as the rest of building the masked
+    distribution, its log-probabilities and its entropy (docs/rl.md, "Training
+    throughput"). The checks change no number, so a run is the same to the bit without
+    them; a NaN in the network's output still stops a rollout (sampling refuses it).
+    """
+    from torch.distributions import Distribution
+
+    before = Distribution._validate_args
+    Distribution.set_default_validate_args(False)
+    try:
+        yield
+    finally:
+        Distribution.set_default_validate_args(before)

@@ -41,7 +41,12 @@ from optimizers.ppo.files import (
     write_eval_curve,
     write_json,
 )
-from optimizers.ppo.models import build_model, limited_threads, stdout_logger
+from optimizers.ppo.models import (
+    build_model,
+    limited_threads,
+    stdout_logger,
+    unchecked_distributions,
+)
 from optimizers.ppo.settings import (
     ALGOS,
     DEFAULT_ENV_ID,
@@ -187,7 +192,7 @@ def train(
         numba_threads: numba threads for the compiled vector env (default: ``threads``).
         verbose: SB3's verbosity.
     """
-    with limited_threads(threads, numba_threads):
+    with limited_threads(threads, numba_threads), unchecked_distributions():
         spec = RunSpec(
             env_id, scenario, settings, algo, seed, total_timesteps, out, resume,
             virtual_force, episode_budget, progress_bar, verbose,
