@@ -484,3 +484,37 @@ def test_leaderboard_plays_a_saved_policy_on_the_heldout_suite(trained, tmp_path
         assert row["outcome"] == mine["outcome"]
         assert row["score"] == pytest.approx(mine["score"], rel=1e-12)
         assert " ".join(str(c) for c in row["sequence"]) == mine["sequence"]
+
+
+def test_training_builds_its_distributions_unchecked_and_restores_the_checks():
+    """unchecked_distributions turns torch's argument checks off inside (and back on after,
+    after an error too); a masked distribution is the same number for number either way,
+    and a training run leaves the checks as it found them."""
+    from sb3_contrib.common.maskable.distributions import MaskableCategorical
+    from torch.distributions import Distribution
+
+    from optimizers.ppo.models import unchecked_distributions
+
+    logits = torch.randn(64, 3, generator=torch.Generator().manual_seed(0))
+    masks = torch.rand(64, 3, generator=torch.Generator().manual_seed(1)) > 0.3
+    masks[:, 0] = True
+
+    def figures():
+        d = MaskableCategorical(logits=logits)
+        d.apply_masking(masks)
+        actions = d.sample()
+        return actions, d.log_prob(actions), d.entropy()
+
+    before = Distribution._validate_args
+    torch.manual_seed(2)
+    checked = figures()
+    with pytest.raises(RuntimeError, match="inside"), unchecked_distributions():
+        assert Distribution._validate_args is False
+        torch.manual_seed(2)
+        unchecked = figures()
+        raise RuntimeError("inside")
+    assert Distribution._validate_args == before
+    for a, b in zip(checked, unchecked, strict=True):
+        assert torch.equal(a, b)
+    train(settings=PPOSettings(**TINY), total_timesteps=256, seed=0)
+    assert Distribution._validate_args == before
