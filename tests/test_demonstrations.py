@@ -72,14 +72,16 @@ def test_not_toml_and_an_unknown_base_are_refused(tmp_path):
         read_demonstrations(_write(tmp_path / "d.toml", _layout(40_000, [1] * 20), "nowhere"))
 
 
-def test_a_set_is_read_once_while_its_file_is_unchanged(tmp_path):
-    path = _write(tmp_path / "demos.toml", _layout(40_000, [1] * 20))
+def test_a_set_is_parsed_once_while_its_file_is_unchanged_and_each_read_is_its_own(tmp_path):
+    path = _write(tmp_path / "demos.toml", _layout(40_000, [1] * 20) + _layout(40_001, [2] * 20))
     first = read_demonstrations(path)
-    assert read_demonstrations(path) is first
-    _write(path, _layout(40_000, [1] * 20) + _layout(40_001, [2] * 20))
-    changed = read_demonstrations(path)
-    assert changed.seeds() == {40_000, 40_001}
-    assert read_demonstrations(PACKAGED) is read_demonstrations(PACKAGED)
+    second = read_demonstrations(path)
+    assert second.layouts is first.layouts  # one parse
+    first.layouts = first.layouts[:1]  # what a caller may do to its own object
+    assert read_demonstrations(path).seeds() == {40_000, 40_001}
+    _write(path, _layout(40_002, [1] * 20))
+    assert read_demonstrations(path).seeds() == {40_002}
+    assert read_demonstrations(PACKAGED).layouts is read_demonstrations(PACKAGED).layouts
 
 
 @pytest.mark.parametrize("seed", [HELDOUT_LAYOUT_SEEDS[3], VALIDATION_LAYOUT_SEED_BASE + 7])

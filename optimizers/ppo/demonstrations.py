@@ -81,13 +81,15 @@ def read_demonstrations(name_or_path: str | Path) -> Demonstrations:
     """The set named ``name_or_path`` (a file of ``optimizers/demonstrations``) or in that
     file; a ``ValueError`` naming the source and the first bad entry otherwise.
 
-    A process reads each file once while it is unchanged (a run checks its set before it
-    trains and reads it again to train; the packaged one takes a second to parse): the
-    same object comes back, to be read, not changed."""
+    A process parses each file once while it is unchanged (a run checks its set before it
+    trains and reads it again to train; the packaged one takes a second to parse); every
+    call still returns an object of its own, so a caller that cuts its ``layouts`` down
+    changes no later read."""
     path = Path(name_or_path)
     stat = path.stat() if path.is_file() else None
     stamp = None if stat is None else (stat.st_ino, stat.st_size, stat.st_mtime_ns)
-    return _read_demonstrations(str(name_or_path), stamp)
+    parsed = _read_demonstrations(str(name_or_path), stamp)
+    return Demonstrations(parsed.base, parsed.layouts, parsed.source, parsed.energies)
 
 
 @functools.lru_cache(maxsize=4)
