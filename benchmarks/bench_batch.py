@@ -5,6 +5,7 @@
     ``env.step`` timed on a subset in the same run. The first-call (compile) time is measured
     separately in fresh processes: once with an empty numba cache, once with it warm.
 (b) The vector env with 64 sub-envs and random actions: env steps (switching intervals)/s.
+    And the thread policy's own cost per call: ``parallel_rows`` around an empty body.
 (c) Peak resident memory of a fresh process that runs (a) without trajectories.
 
     python benchmarks/bench_batch.py [--rollouts 30000] [--skip-compile] [--background-load]
@@ -43,7 +44,7 @@ import numba
 import numpy as np
 
 import ua_env
-from ua_env.physics.threads import set_thread_mode
+from ua_env.physics.threads import parallel_rows, set_thread_mode
 
 FIRST_CALL = textwrap.dedent(
     """
@@ -186,6 +187,23 @@ VECTOR_SETTINGS = (
     ("    spinning waits, all threads (old)", SPINNING_BASELINE),
     ("    passive waits, adaptive", {"OMP_WAIT_POLICY": "PASSIVE", "UA_ENV_THREADS": "adaptive"}),
 )
+
+
+def bookkeeping_per_call(mode: str, calls: int = 5_000) -> float:
+    """Microseconds that ``parallel_rows`` of 64 rows costs around an empty body in
+    ``mode``: what the thread policy adds to every vector step."""
+    previous = set_thread_mode(mode)
+    try:
+        for _ in range(100):
+            with parallel_rows(64, "bookkeeping"):
+                pass
+        start = time.perf_counter()
+        for _ in range(calls):
+            with parallel_rows(64, "bookkeeping"):
+                pass
+        return (time.perf_counter() - start) / calls * 1e6
+    finally:
+        set_thread_mode(previous)
 
 
 def spinning_settings(spin_counts: list[int]) -> tuple:
@@ -344,6 +362,11 @@ def main() -> None:
     actions = rng.integers(0, 3, size=(1000, 64))
     rate = vector_env_rate(venv, actions)
     print(f"(b) vector env, 64 envs, random actions: {rate:,.0f} env steps/s (target >= 50,000)")
+    costs = {mode: bookkeeping_per_call(mode) for mode in ("adaptive", "parallel")}
+    print(
+        f"    the thread policy's bookkeeping per call: {costs['adaptive']:.1f} us adaptive, "
+        f"{costs['parallel']:.1f} us all threads (of a step of {1e6 * 64 / rate:,.0f} us)"
+    )
     print(f"    load average at the end: {os.getloadavg()[0]:.2f}")
     if args.background_load:
         spins = [int(n) for n in args.spin_counts.split(",") if n.strip()]
