@@ -160,7 +160,7 @@ def set_row(batch: ModelBatch, b: int, model: Model) -> None:
     _check_obstacle_room(batch, obstacles)
     for name in _OTHER_FIELDS:
         getattr(batch, name)[b] = getattr(model, name)
-    set_row_obstacles(batch, b, obstacles)
+    _write_obstacles(batch, b, obstacles)
 
 
 def set_row_obstacles(batch: ModelBatch, b: int, obstacles: dict) -> None:
@@ -170,6 +170,11 @@ def set_row_obstacles(batch: ModelBatch, b: int, obstacles: dict) -> None:
     obstacles. A new layout of a row's scenario needs no more (the randomised vector env
     draws one at every reset). ``ValueError`` as :func:`set_row`."""
     _check_obstacle_room(batch, obstacles)
+    _write_obstacles(batch, b, obstacles)
+
+
+def _write_obstacles(batch: ModelBatch, b: int, obstacles: dict) -> None:
+    """The obstacle fields of row ``b``, once :func:`_check_obstacle_room` has passed."""
     count = int(obstacles["obstacle_shape"].shape[0])
     for name in _OBSTACLE_FIELDS:
         target = getattr(batch, name)

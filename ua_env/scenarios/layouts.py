@@ -72,7 +72,7 @@ class LayoutSettings:
     max_tries: int = 1000
 
 
-def _end_links(scenario: Scenario) -> list:
+def _end_links(scenario: Scenario) -> tuple:
     """The link segments of the start and the goal configuration."""
     n = scenario.n_joints
     return link_segments(scenario.arm, scenario.start[:n]) + link_segments(
@@ -80,7 +80,7 @@ def _end_links(scenario: Scenario) -> list:
     )
 
 
-def _clearance(links: list, circles: list[tuple[tuple[float, float], float]]) -> float:
+def _clearance(links: tuple, circles: list[tuple[tuple[float, float], float]]) -> float:
     """Smallest distance [m] of ``links`` to ``circles``, given as (centre, radius)."""
     return min(
         segment_circle_distance(a, b, centre, radius)
