@@ -144,6 +144,32 @@ def test_layout_seed_episode_matches_simulate():
     assert total == pytest.approx(-result.score, rel=1e-12)
 
 
+def test_a_reset_model_equals_its_layouts_compiled_model_and_fills_no_cache():
+    """A reset writes only the drawn layout's obstacles into the base's model: every field
+    (values, dtypes, shapes) equals the layout's own compiled model, for drawn and seeded
+    layouts of one to three obstacles, and model_for's cache, which serves the scenarios
+    users name, does not fill with one-off layouts."""
+    from ua_env.physics.model import _cached_model, compile_model
+
+    env = gym.make(RANDOM_ID).unwrapped
+    env.reset(seed=3)
+    cached = _cached_model.cache_info().currsize
+    counts = set()
+    for options in [None] * 12 + [{"layout_seed": s} for s in (0, 7, 10_000)]:
+        env.reset(options=options)
+        expected = compile_model(env.scenario)
+        counts.add(len(env.scenario.obstacles))
+        for name, field in zip(expected._fields, expected, strict=True):
+            got = getattr(env.model, name)
+            if isinstance(field, np.ndarray):
+                assert got.dtype == field.dtype, name
+                np.testing.assert_array_equal(got, field, err_msg=name, strict=True)
+            else:
+                assert got == field and type(got) is type(field), name
+    assert counts == {1, 2, 3}
+    assert _cached_model.cache_info().currsize == cached
+
+
 def test_heldout_seeds_are_fixed():
     assert HELDOUT_LAYOUT_SEEDS == tuple(range(10_000, 10_100))
     # The first held-out layout, frozen: a change to the drawing code shows up here.

@@ -28,7 +28,7 @@ from ua_env.physics.integrator import (
     observe_into,
     reported_clearance,
 )
-from ua_env.physics.model import make_workspace, model_for
+from ua_env.physics.model import make_workspace, model_for, with_obstacles
 from ua_env.physics.outcome import Outcome, check_reward_scale
 from ua_env.rollouts.sampling import PlantDraw
 from ua_env.scenarios.layouts import (
@@ -216,7 +216,7 @@ class UnderactuatedAvoidEnv(gym.Env):
         if plant is not None or uncertainty is not None:
             scenario = with_plant(scenario, plant, uncertainty)
         self.scenario, self.model = model_for(scenario)
-        self.base_scenario = self.scenario
+        self.base_scenario, self._base_model = self.scenario, self.model
         self.random_layouts = bool(random_layouts)
         self.random_plants = check_plant_arguments(self.scenario, random_plants, random_layouts)
         #: the current true plant with ``random_plants`` (None before the first reset)
@@ -370,9 +370,9 @@ class UnderactuatedAvoidEnv(gym.Env):
                                    settings=settings)  # fmt: skip
         else:
             layout = seeded_layout(base, layout_seed, settings=settings)
-        # model_for caches compiled models per scenario; the kernels' types do not depend
-        # on the number of obstacles, so a new layout compiles nothing.
-        self.scenario, self.model = model_for(layout)
+        # Only the obstacle fields change (and the kernels' types do not depend on the
+        # number of obstacles, so a new layout compiles no code either).
+        self.scenario, self.model = layout, with_obstacles(self._base_model, layout.obstacles)
         self.layout_seed = layout_seed
         if self._renderer is not None:  # it drew the previous layout's obstacles
             self._renderer.close()

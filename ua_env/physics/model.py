@@ -44,6 +44,7 @@ __all__ = [
     "make_workspace",
     "model_for",
     "psc_subsets",
+    "with_obstacles",
 ]
 
 # Integer codes that the compiled code branches on.
@@ -334,6 +335,14 @@ def compile_obstacles(obstacles: tuple[Obstacle, ...]) -> dict[str, np.ndarray]:
         "obstacle_motion_params": motion_params,
         "plant_obstacle_offset": np.zeros((count, 2)),
     }
+
+
+def with_obstacles(model: Model, obstacles: tuple[Obstacle, ...]) -> Model:
+    """``model`` with ``obstacles`` in place of its own: field for field the compiled model
+    of the same scenario with those obstacles (a layout of it), without compiling the rest
+    again. A randomised env draws a layout at every reset (docs/rl.md, "Training
+    throughput")."""
+    return model._replace(**compile_obstacles(obstacles))
 
 
 def _compile(scenario: Scenario) -> Model:

@@ -47,10 +47,19 @@ MAX_MAGNITUDE = 1e100
 # --------------------------------------------------------------------------------------
 
 
+def _is_real(value: Any) -> bool:
+    """Whether ``value`` is a real number, Python's or numpy's, and not a bool."""
+    # Plain floats and ints, nearly every number a scenario holds, skip the ABC check:
+    # isinstance against numbers.Real was half the cost of validating a drawn layout.
+    if type(value) is float or type(value) is int:
+        return True
+    return not isinstance(value, bool) and isinstance(value, numbers.Real)
+
+
 def _number(name: str, value: Any) -> float:
     """``value`` as a float if it is a real number (Python or numpy; not a bool, not a string)
     that is finite and at most :data:`MAX_MAGNITUDE` in size; else an error naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if not _is_real(value):
         raise ScenarioError(f"{name} must be a number, got {value!r}")
     v = float(value)
     if not math.isfinite(v):
@@ -68,7 +77,7 @@ def _floats(name: str, values: Any, length: int | None = None) -> tuple[float, .
             raise ScenarioError(f"{name} must be a list of numbers, got {values!r}") from None
     out = []
     for i, v in enumerate(values):
-        if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        if not _is_real(v):
             raise ScenarioError(f"{name} must hold numbers, got {v!r}")
         out.append(_number(f"{name}[{i}]", v))
     if length is not None and len(out) != length:
