@@ -1,7 +1,7 @@
 """PPO training throughput: the random-layout id against the paper scenario, same process.
 
     PYTHONPATH=$PWD python benchmarks/bench_ppo_throughput.py [--steps 16384] [--rounds 2]
-        [--set n_envs=32 --set n_steps=32] [--distribution-checks]
+        [--set n_envs=32 --set n_steps=32] [--distribution-checks] [--one-tensor-adam]
 
 Trains MaskablePPO with each id's table of ``optimizers/hyperparams/ppo.toml`` (the native
 vector env for both) for ``--steps`` env steps, without periodic evaluations or
@@ -17,7 +17,9 @@ of both tables (say, the rollout's shape), to see what a recipe change would buy
 what it does to learning is another question, answered by ``python -m optimizers.ppo.selection``.
 ``--distribution-checks`` also times the random id, in each round, with torch's checks of
 the distributions' arguments on, as training ran before
-:func:`optimizers.ppo.models.unchecked_distributions`, and prints the speed-up.
+:func:`optimizers.ppo.models.unchecked_distributions`, and prints the speed-up;
+``--one-tensor-adam`` likewise with Adam stepping one tensor at a time, as training ran
+before :data:`optimizers.ppo.models.OPTIMIZER_KWARGS`. Both change no run by a bit.
 """
 
 from __future__ import annotations
@@ -35,17 +37,29 @@ from optimizers.ppo.settings import load_hyperparams
 IDS = ("UnderactuatedAvoid-v0", "UnderactuatedAvoidRandom-v0")
 
 
+#: The speed-ups that change no run by a bit, each undone as training ran before it:
+#: (option, label, the patch that undoes it).
+UNDONE = {
+    "distribution_checks": (
+        "with distribution checks",
+        lambda: mock.patch(
+            "optimizers.ppo.training.unchecked_distributions", contextlib.nullcontext
+        ),
+    ),
+    "one_tensor_adam": (
+        "with one-tensor Adam",
+        lambda: mock.patch.dict("optimizers.ppo.models.OPTIMIZER_KWARGS", {"foreach": False}),
+    ),
+}
+
+
 def timed_run(
-    env_id: str, steps: int, numba_threads: int, overrides: dict, checks: bool = False
+    env_id: str, steps: int, numba_threads: int, overrides: dict, undo: str | None = None
 ) -> tuple[int, float]:
     """(steps trained, wall seconds) of one run of ``env_id``'s table with ``overrides``;
-    ``checks``: with torch's distribution checks on, as training ran before."""
+    ``undo``: with that speed-up of :data:`UNDONE` undone, as training ran before it."""
     settings = load_hyperparams(env_id, **overrides)
-    with (
-        mock.patch("optimizers.ppo.training.unchecked_distributions", contextlib.nullcontext)
-        if checks
-        else contextlib.nullcontext()
-    ):
+    with UNDONE[undo][1]() if undo else contextlib.nullcontext():
         run = train(env_id, settings=settings, seed=0, total_timesteps=steps,
                     numba_threads=numba_threads)  # fmt: skip
     return run.timesteps, run.train_time_s
@@ -64,6 +78,11 @@ def main() -> None:
         action="store_true",
         help="also time the random id with torch's distribution checks on",
     )
+    parser.add_argument(
+        "--one-tensor-adam",
+        action="store_true",
+        help="also time the random id with Adam stepping one tensor at a time",
+    )
     args = parser.parse_args()
     overrides = dict(args.set)
     check_ppo_overrides(parser, IDS, overrides)
@@ -76,15 +95,15 @@ def main() -> None:
     for env_id in IDS:
         timed_run(env_id, 1024, args.numba_threads, without)  # warm-up: kernels, torch
     rates = {env_id: [] for env_id in IDS}
-    checked = []
+    undone = {name: [] for name in UNDONE if getattr(args, name)}
     pretrain_costs = []
     for _ in range(args.rounds):
         for env_id in IDS:
             steps, seconds = timed_run(env_id, args.steps, args.numba_threads, without)
             rates[env_id].append(steps / seconds)
-        if args.distribution_checks:
-            steps, seconds = timed_run(IDS[1], args.steps, args.numba_threads, without, True)
-            checked.append(steps / seconds)
+        for name, values in undone.items():
+            steps, seconds = timed_run(IDS[1], args.steps, args.numba_threads, without, name)
+            values.append(steps / seconds)
         if pretrain:
             steps, seconds = timed_run(IDS[1], args.steps, args.numba_threads, overrides)
             pretrain_costs.append(max(0.0, seconds - steps / rates[IDS[1]][-1]))
@@ -93,9 +112,10 @@ def main() -> None:
         print(f"{env_id:30} {statistics.median(values):8,.0f} steps/s ({spread}), "
               f"{args.steps} steps x {args.rounds}")  # fmt: skip
     paper, random = (statistics.median(rates[i]) for i in IDS)
-    if checked:
-        gain = [r / c for r, c in zip(rates[IDS[1]], checked, strict=True)]
-        print(f"{'  with distribution checks':30} {statistics.median(checked):8,.0f} steps/s; "
+    for name, values in undone.items():
+        # each round's own ratio: the host's drift between rounds cancels
+        gain = [r / c for r, c in zip(rates[IDS[1]], values, strict=True)]
+        print(f"{'  ' + UNDONE[name][0]:30} {statistics.median(values):8,.0f} steps/s; "
               f"without / with: {statistics.median(gain):.3f}x ({min(gain):.3f}-"
               f"{max(gain):.3f})")  # fmt: skip
     fixed = statistics.median(pretrain_costs) if pretrain_costs else 0.0

@@ -518,3 +518,33 @@ def test_training_builds_its_distributions_unchecked_and_restores_the_checks():
         assert torch.equal(a, b)
     train(settings=PPOSettings(**TINY), total_timesteps=256, seed=0)
     assert Distribution._validate_args == before
+
+
+def test_training_steps_adam_over_all_tensors_at_once_to_the_same_bits():
+    """build_model's optimizer is Stable-Baselines3's Adam, with its settings (eps!), in the
+    multi-tensor (foreach) form; on the policy's own tensors that takes the same steps, to
+    the bit, as the one-tensor-at-a-time form that the recorded runs of docs/rl.md trained
+    with."""
+    run = train(settings=PPOSettings(**TINY), total_timesteps=256, seed=0)
+    optimizer = run.model.policy.optimizer
+    plain = type(run.model)("MlpPolicy", run.model.get_env(), device="cpu").policy.optimizer
+    assert type(optimizer) is type(plain) is torch.optim.Adam
+    ours, sb3s = dict(optimizer.defaults), dict(plain.defaults)
+    assert (ours.pop("foreach"), sb3s.pop("foreach")) == (True, None)
+    ours.pop("lr"), sb3s.pop("lr")  # the table's learning rate against SB3's default
+    assert ours == sb3s
+    trained = [p.detach().clone() for p in run.model.policy.parameters()]
+    generator = torch.Generator().manual_seed(0)
+    gradients = [[torch.randn(p.shape, generator=generator) for p in trained] for _ in range(20)]
+    stepped = {}
+    for foreach in (True, False):
+        tensors = [p.clone().requires_grad_() for p in trained]
+        adam = torch.optim.Adam(tensors, **{**optimizer.defaults, "foreach": foreach})
+        for grads in gradients:
+            for p, g in zip(tensors, grads, strict=True):
+                p.grad = g.clone()
+            adam.step()
+        stepped[foreach] = tensors
+    for start, a, b in zip(trained, stepped[True], stepped[False], strict=True):
+        assert not torch.equal(a, start)
+        assert torch.equal(a, b)

@@ -21,6 +21,13 @@ def algo_class(algo: str):
     raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
 
 
+#: Adam over all of the policy's tensors at once instead of one by one: the same operations
+#: in the same order, so the same run to the bit (tests/test_ppo.py), with less Python per
+#: step (docs/rl.md, "Training throughput"). ``eps`` is Stable-Baselines3's own default for
+#: Adam, which it sets only when given no optimizer_kwargs at all.
+OPTIMIZER_KWARGS = {"foreach": True, "eps": 1e-5}
+
+
 def build_model(algo: str, venv, settings: PPOSettings, seed: int, tensorboard_log, verbose):
     import torch
     from stable_baselines3.common.utils import LinearSchedule
@@ -42,7 +49,11 @@ def build_model(algo: str, venv, settings: PPOSettings, seed: int, tensorboard_l
         ent_coef=settings.ent_coef,
         vf_coef=settings.vf_coef,
         max_grad_norm=settings.max_grad_norm,
-        policy_kwargs={"net_arch": list(settings.net_arch), "activation_fn": activation},
+        policy_kwargs={
+            "net_arch": list(settings.net_arch),
+            "activation_fn": activation,
+            "optimizer_kwargs": dict(OPTIMIZER_KWARGS),
+        },
         tensorboard_log=tensorboard_log,
         seed=seed,
         device="cpu",
