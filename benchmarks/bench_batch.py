@@ -18,7 +18,10 @@ side by side with their ratio (the median over rounds of each round's loaded fig
 its quiet one) and the load average (docs/performance.md, "Threads under
 load"). The busy process counts its loop turns: their rate during loaded (a), against its
 rate alone (measured each round), is the share of its core it kept, and says how much of
-the machine (a) had. (b) is measured in each thread mode of :mod:`ua_env.physics.threads` (adaptive,
+the machine (a) had; and during loaded (a) a thread of the benchmark samples (Linux's /proc)
+which core each of our running threads is on, and counts how often two of them share one.
+The busy process is pinned to the last core, or with ``--unpinned-load`` runs wherever the
+scheduler puts it. (b) is measured in each thread mode of :mod:`ua_env.physics.threads` (adaptive,
 the default; all threads; one thread), and, in subprocesses, with the default again, with
 the setting ua-env had before that policy (libgomp's spinning waits, all threads: the
 baseline of the quiet figure, compared with the default measured the same way, round by
@@ -37,6 +40,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+import threading
 import time
 
 import gymnasium as gym
@@ -85,12 +89,13 @@ def loop_over_env_step(sequences: np.ndarray) -> float:
     return time.perf_counter() - start
 
 
-# One core kept busy for at most argv[1] seconds: the stand-in for another program. It counts
+# One core kept busy for at most argv[1] seconds: the stand-in for another program, pinned to
+# the last core (argv[2] "pinned") or wherever the scheduler puts it ("unpinned"). It counts
 # its loop turns and, when told to stop (SIGTERM), prints how many it made per second.
 BUSY_CORE = textwrap.dedent(
     """
     import os, signal, sys, time
-    if hasattr(os, "sched_setaffinity"):
+    if sys.argv[2] == "pinned" and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})
     turns, began = 0, time.perf_counter()
     def report(*_):
@@ -112,12 +117,17 @@ class BusyCore:
     rate: float | None = None
 
 
+#: Whether the busy process is pinned to one core (``--unpinned-load`` clears it).
+PIN_LOAD = {"pinned": True}
+
+
 @contextlib.contextmanager
 def busy_core(seconds: float):
     """Run the body while a process of our own spins on one core (for at most ``seconds``);
     yields a :class:`BusyCore` whose ``rate`` is set when the body is done."""
+    where = "pinned" if PIN_LOAD["pinned"] else "unpinned"
     spinner = subprocess.Popen(
-        [sys.executable, "-c", BUSY_CORE, str(seconds)], stdout=subprocess.PIPE, text=True
+        [sys.executable, "-c", BUSY_CORE, str(seconds), where], stdout=subprocess.PIPE, text=True
     )
     measured = BusyCore()
     try:
@@ -133,6 +143,50 @@ def busy_core(seconds: float):
         except (subprocess.TimeoutExpired, ValueError, IndexError):
             spinner.kill()
             spinner.wait()
+
+
+@dataclasses.dataclass
+class Placement:
+    """What :func:`thread_placement` saw: samples in which two or more of this process's
+    threads were running, and how many of those had two of them on one core."""
+
+    running: int = 0
+    stacked: int = 0
+
+
+@contextlib.contextmanager
+def thread_placement(interval: float = 0.02):
+    """Sample, every ``interval`` seconds while the body runs, which core each running
+    thread of this process is on (Linux's /proc; elsewhere nothing is counted): the
+    scheduler's placement of our threads beside the busy process."""
+    seen, stop = Placement(), threading.Event()
+
+    def sample() -> None:
+        own, tasks = threading.get_native_id(), f"/proc/{os.getpid()}/task"
+        while not stop.wait(interval):
+            cores = []
+            for tid in os.listdir(tasks):
+                try:
+                    with open(f"{tasks}/{tid}/stat") as handle:
+                        fields = handle.read().rsplit(")", 1)[1].split()
+                except OSError:  # the thread ended meanwhile
+                    continue
+                if int(tid) != own and fields[0] == "R":  # fields[36]: the core it last ran on
+                    cores.append(int(fields[36]))
+            if len(cores) >= 2:
+                seen.running += 1
+                seen.stacked += len(set(cores)) < len(cores)
+
+    if not os.path.isdir("/proc/self/task"):
+        yield seen
+        return
+    thread = threading.Thread(target=sample, daemon=True)
+    thread.start()
+    try:
+        yield seen
+    finally:
+        stop.set()
+        thread.join()
 
 
 def busy_rate_alone(seconds: float = 1.5) -> float | None:
@@ -245,7 +299,7 @@ def compare_under_load(
     rows += [(label, "{:,.0f}") for label, _ in settings]
     figures = {"quiet": [[] for _ in rows], "loaded": [[] for _ in rows]}
     loads = {"quiet": [], "loaded": []}
-    shares = []
+    shares, placements = [], []
     for _ in range(rounds):
         alone = busy_rate_alone()
         quiet_took = 0.0
@@ -254,8 +308,9 @@ def compare_under_load(
             bound = min(load_seconds, 3 * quiet_took + 30)
             began = time.perf_counter()
             if setting == "loaded":
-                with busy_core(bound) as during_a:
+                with busy_core(bound) as during_a, thread_placement() as placement:
                     values = [time_simulate_batch(sequences)]
+                placements.append(placement)
                 if alone and during_a.rate:
                     shares.append(during_a.rate / alone)
                 with busy_core(bound):
@@ -267,7 +322,9 @@ def compare_under_load(
             for column, value in zip(figures[setting], values, strict=True):
                 column.append(value)
             quiet_took = time.perf_counter() - began
-    print(f"background load: one busy core, {rounds} alternating rounds (median; range)")
+    where = "pinned to the last core" if PIN_LOAD["pinned"] else "unpinned"
+    print(f"background load: one busy core ({where}), {rounds} alternating rounds "
+          "(median; range)")  # fmt: skip
     print(f"    {'':42} {'quiet':>24} {'loaded':>24} {'loaded/quiet':>18}")
     for i, (label, fmt) in enumerate(rows):
         cells = []
@@ -299,6 +356,12 @@ def compare_under_load(
               f"{min(shares):.2f}-{max(shares):.2f}), so (a) had {cores - share:.2f} of "
               f"{cores} cores, {cores / (cores - share):.2f}x its quiet time; a fair share "
               f"({per_thread:.2f} core per thread) gives {fair:.2f}x")  # fmt: skip
+    running = sum(p.running for p in placements)
+    if running:
+        stacked = sum(p.stacked for p in placements) / running
+        each = [p.stacked / p.running for p in placements if p.running]
+        print(f"    (a): two of our threads on one core in {stacked:.0%} of the {running} "
+              f"samples in which two ran (rounds {min(each):.0%}-{max(each):.0%})")  # fmt: skip
     print("    1-min load average during: quiet {:.2f}, loaded {:.2f}".format(
         np.mean(loads["quiet"]), np.mean(loads["loaded"])))  # fmt: skip
     print("    targets: (a) loaded <= 1.5x quiet; (b) adaptive loaded >= 0.6x quiet, and quiet"
@@ -322,12 +385,18 @@ def main() -> None:
         help="comma-separated GOMP_SPINCOUNT values: (b) also in the adaptive mode with each",
     )
     parser.add_argument(
+        "--unpinned-load",
+        action="store_true",
+        help="let the busy process run on any core (default: pinned to the last one)",
+    )
+    parser.add_argument(
         "--load-seconds",
         type=float,
         default=120.0,
         help="cap on a background load's life [s] (it is killed when its phase ends)",
     )
     args = parser.parse_args()
+    PIN_LOAD["pinned"] = not args.unpinned_load
 
     print(f"numba threads: {numba.get_num_threads()}")
     # The machine may be shared: say how busy it was, the numbers depend on it.
