@@ -50,7 +50,8 @@ MAX_MAGNITUDE = 1e100
 def _is_real(value: Any) -> bool:
     """Whether ``value`` is a real number, Python's or numpy's, and not a bool."""
     # Plain floats and ints, nearly every number a scenario holds, skip the ABC check:
-    # isinstance against numbers.Real was half the cost of validating a drawn layout.
+    # isinstance against numbers.Real was a quarter of the cost of validating a drawn
+    # layout, which a randomised env does at every reset.
     if type(value) is float or type(value) is int:
         return True
     return not isinstance(value, bool) and isinstance(value, numbers.Real)
