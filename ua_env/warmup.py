@@ -2,8 +2,9 @@
 
 numba compiles a kernel the first time it is called, and caches the machine code on disk
 (see :mod:`ua_env.physics.jit`), so only the first process after an install or an edit of the
-package pays for it: about two minutes on a quiet 2-core machine, spread over the first
-``simulate``, ``simulate_batch``, ``env.step`` and ``make_vec`` calls. This module pays it
+package pays for it: two to five minutes on a 2-core machine, by the machine's speed of the
+day (docs/performance.md), spread over the first ``simulate``, ``simulate_batch``,
+``env.step`` and ``make_vec`` calls. This module pays it
 in one place instead, so that a command can say what it is doing and time only its own work::
 
     python -m ua_env.warmup          # one line per family; fast when the cache is warm
@@ -40,7 +41,7 @@ __all__ = [
 ]
 
 #: Printed before the first family when the disk cache is cold (:func:`disk_cache_is_cold`).
-COLD_CACHE_NOTICE = "compiling kernels (first run only, about 2 minutes)..."
+COLD_CACHE_NOTICE = "compiling kernels (first run only, 2 to 5 minutes)..."
 
 
 def _simulate_paper() -> None:
