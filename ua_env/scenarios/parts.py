@@ -62,6 +62,12 @@ def _number(name: str, value: Any) -> float:
     that is finite and at most :data:`MAX_MAGNITUDE` in size; else an error naming ``name``."""
     if not _is_real(value):
         raise ScenarioError(f"{name} must be a number, got {value!r}")
+    return _bounded(name, value)
+
+
+def _bounded(name: str, value: Any) -> float:
+    """A real ``value`` as a float if it is finite and at most :data:`MAX_MAGNITUDE` in
+    size; else an error naming ``name``."""
     v = float(value)
     if not math.isfinite(v):
         raise ScenarioError(f"{name} must be finite, got {value!r}")
@@ -80,7 +86,7 @@ def _floats(name: str, values: Any, length: int | None = None) -> tuple[float, .
     for i, v in enumerate(values):
         if not _is_real(v):
             raise ScenarioError(f"{name} must hold numbers, got {v!r}")
-        out.append(_number(f"{name}[{i}]", v))
+        out.append(_bounded(f"{name}[{i}]", v))
     if length is not None and len(out) != length:
         raise ScenarioError(f"{name} must have {length} entries, got {len(out)}")
     return tuple(out)
