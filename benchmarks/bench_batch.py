@@ -117,15 +117,12 @@ class BusyCore:
     rate: float | None = None
 
 
-#: Whether the busy process is pinned to one core (``--unpinned-load`` clears it).
-PIN_LOAD = {"pinned": True}
-
-
 @contextlib.contextmanager
-def busy_core(seconds: float):
-    """Run the body while a process of our own spins on one core (for at most ``seconds``);
-    yields a :class:`BusyCore` whose ``rate`` is set when the body is done."""
-    where = "pinned" if PIN_LOAD["pinned"] else "unpinned"
+def busy_core(seconds: float, pinned: bool = True):
+    """Run the body while a process of our own spins on one core (for at most ``seconds``;
+    ``pinned`` to the last core, else wherever the scheduler puts it); yields a
+    :class:`BusyCore` whose ``rate`` is set when the body is done."""
+    where = "pinned" if pinned else "unpinned"
     spinner = subprocess.Popen(
         [sys.executable, "-c", BUSY_CORE, str(seconds), where], stdout=subprocess.PIPE, text=True
     )
@@ -189,9 +186,9 @@ def thread_placement(interval: float = 0.02):
         thread.join()
 
 
-def busy_rate_alone(seconds: float = 1.5) -> float | None:
+def busy_rate_alone(pinned: bool, seconds: float = 1.5) -> float | None:
     """The busy process's loop rate with nothing of ours running beside it."""
-    with busy_core(seconds + 10) as alone:
+    with busy_core(seconds + 10, pinned) as alone:
         time.sleep(seconds)
     return alone.rate
 
@@ -291,29 +288,31 @@ def vector_rates(venv, actions: np.ndarray, settings) -> list[float]:
 
 
 def compare_under_load(
-    sequences, venv, actions, rounds: int, load_seconds: float, settings=VECTOR_SETTINGS
-) -> None:
-    """(a) and (b) quiet and with one busy core, alternating, printed side by side; and the
-    share of its core the busy process kept during (a)."""
+    sequences, venv, actions, rounds: int, load_seconds: float, settings=VECTOR_SETTINGS,
+    pinned: bool = True,
+) -> None:  # fmt: skip
+    """(a) and (b) quiet and with one busy core (``pinned`` to the last core, or not),
+    alternating, printed side by side; and the share of its core the busy process kept
+    during (a)."""
     rows = [("(a) simulate_batch wall [s]", "{:.2f}")]
     rows += [(label, "{:,.0f}") for label, _ in settings]
     figures = {"quiet": [[] for _ in rows], "loaded": [[] for _ in rows]}
     loads = {"quiet": [], "loaded": []}
     shares, placements = [], []
     for _ in range(rounds):
-        alone = busy_rate_alone()
+        alone = busy_rate_alone(pinned)
         quiet_took = 0.0
         for setting in ("quiet", "loaded"):
             # bounded: three times the quiet phase (a slowed-down loaded phase) plus a margin
             bound = min(load_seconds, 3 * quiet_took + 30)
             began = time.perf_counter()
             if setting == "loaded":
-                with busy_core(bound) as during_a, thread_placement() as placement:
+                with busy_core(bound, pinned) as during_a, thread_placement() as placement:
                     values = [time_simulate_batch(sequences)]
                 placements.append(placement)
                 if alone and during_a.rate:
                     shares.append(during_a.rate / alone)
-                with busy_core(bound):
+                with busy_core(bound, pinned):
                     values += vector_rates(venv, actions, settings)
                     loads[setting].append(os.getloadavg()[0])
             else:
@@ -322,7 +321,7 @@ def compare_under_load(
             for column, value in zip(figures[setting], values, strict=True):
                 column.append(value)
             quiet_took = time.perf_counter() - began
-    where = "pinned to the last core" if PIN_LOAD["pinned"] else "unpinned"
+    where = "pinned to the last core" if pinned else "unpinned"
     print(f"background load: one busy core ({where}), {rounds} alternating rounds "
           "(median; range)")  # fmt: skip
     print(f"    {'':42} {'quiet':>24} {'loaded':>24} {'loaded/quiet':>18}")
@@ -396,7 +395,6 @@ def main() -> None:
         help="cap on a background load's life [s] (it is killed when its phase ends)",
     )
     args = parser.parse_args()
-    PIN_LOAD["pinned"] = not args.unpinned_load
 
     print(f"numba threads: {numba.get_num_threads()}")
     # The machine may be shared: say how busy it was, the numbers depend on it.
@@ -440,7 +438,8 @@ def main() -> None:
     if args.background_load:
         spins = [int(n) for n in args.spin_counts.split(",") if n.strip()]
         settings = VECTOR_SETTINGS + spinning_settings(spins)
-        compare_under_load(sequences, venv, actions, args.rounds, args.load_seconds, settings)
+        compare_under_load(sequences, venv, actions, args.rounds, args.load_seconds, settings,
+                           pinned=not args.unpinned_load)  # fmt: skip
 
     peak = run_python(PEAK_MEMORY, str(args.rollouts))
     print(f"(c) peak RSS of a fresh process running (a): {peak:.0f} MiB (target <= 1024 MiB)")

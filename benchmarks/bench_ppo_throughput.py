@@ -38,7 +38,7 @@ IDS = ("UnderactuatedAvoid-v0", "UnderactuatedAvoidRandom-v0")
 
 
 #: The speed-ups that change no run by a bit, each undone as training ran before it:
-#: (option, label, the patch that undoes it).
+#: option name -> (label, the patch that undoes it).
 UNDONE = {
     "distribution_checks": (
         "with distribution checks",
