@@ -15,8 +15,12 @@ All of them cache their machine code on disk (``cache=True``), so only the first
 compiles. numba keys a function's cache on its own source file only, not on the files of
 the functions it calls and inlines: after an edit to ``outcome.py`` the batch kernel in
 ``batch.py`` would go on running the old penalty. So the cache lives in a folder named by a
-fingerprint of every source file of the package (``~/.cache/ua-env/numba-<hash>``, or under
-``$XDG_CACHE_HOME``); any edit starts a fresh cache. A ``NUMBA_CACHE_DIR`` set by the user
+fingerprint of the *kernel sources* (``~/.cache/ua-env/numba-<hash>``, or under
+``$XDG_CACHE_HOME``): this file and every module of the package that imports these
+decorators. Compiled code reads module-level values (constants, other kernels) only from
+such modules, which ``tests/test_kernel_cache.py`` checks for every compiled function, so an
+edit that can change machine code starts a fresh cache, and an edit elsewhere (an env, a
+scenario check, a figure) keeps the compiled kernels. A ``NUMBA_CACHE_DIR`` set by the user
 wins.
 """
 
@@ -30,13 +34,29 @@ from pathlib import Path
 import numba
 from numba import njit
 
-__all__ = ["allocating_kernel", "inline_kernel", "kernel", "parallel_kernel"]
+__all__ = ["allocating_kernel", "inline_kernel", "kernel", "kernel_sources", "parallel_kernel"]
+
+
+#: How a module brings in these decorators: the mark of a kernel source.
+_KERNEL_IMPORT = b"from ua_env.physics.jit import"
+
+
+def kernel_sources() -> list[Path]:
+    """The files whose text can change compiled code: this one, and every module of the
+    package that imports these decorators (sorted)."""
+    package = Path(__file__).parents[1]
+    here = Path(__file__).resolve()
+    return sorted(
+        path
+        for path in package.rglob("*.py")
+        if path.resolve() == here or _KERNEL_IMPORT in path.read_bytes()
+    )
 
 
 def _source_fingerprint() -> str:
     digest = hashlib.sha1()
     package = Path(__file__).parents[1]
-    for path in sorted(package.rglob("*.py")):
+    for path in kernel_sources():
         digest.update(path.relative_to(package).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
