@@ -9,6 +9,10 @@ scenarios) goes through :func:`atomic_write` or :func:`atomic_write_text`:
 2. it is flushed and ``fsync``-ed, then renamed over the target (``os.replace``), so a kill
    or a power cut at any moment leaves the old file or the new one, never half of one;
 3. if anything fails on the way, the temporary file is removed and the error propagates.
+
+A target that is a symbolic link is refused (:func:`ua_env.io.owned.refuse_link`), before
+anything is written: the rename would replace the link, not write where it points, and a
+link in an output folder is not one ua-env made.
 """
 
 from __future__ import annotations
@@ -18,6 +22,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO
+
+from ua_env.io.owned import refuse_link
 
 __all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text"]
 
@@ -32,9 +38,10 @@ def _umask() -> int:
 def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
     """Write ``path`` atomically: ``write(handle)`` fills a binary handle to a temporary file.
 
-    Returns the target path. The target's folder must exist.
+    Returns the target path. The target's folder must exist. Raises
+    :class:`~ua_env.io.owned.OutputError` if the target is a symbolic link.
     """
-    path = Path(path)
+    path = refuse_link(path)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     tmp = Path(tmp_name)
     try:
