@@ -354,3 +354,36 @@ def test_the_project_s_own_jobs_are_far_below_the_limit():
 def test_job_sizes_must_be_integers_in_range(sizes):
     with pytest.raises(ValueError, match="must be an integer"):
         check_job_cost("x", **sizes)
+
+
+@pytest.mark.parametrize(
+    ("call", "words"),
+    [
+        (lambda ua: ua.sample_models(_physical(ua), 10**7, seed=0), ["sample_models", "models"]),
+        (lambda ua: ua.evaluate_robustness(_physical(ua), [2] * 20, n_models=10**7),
+         ["evaluate_robustness", "10,000,000 models"]),
+        (lambda ua: ua.envs.vector_env.UnderactuatedAvoidVectorEnv(num_envs=100_000),
+         ["make_vec", "100,000 sub-envs", "65,536"]),
+    ],
+    ids=["sample_models", "evaluate_robustness", "make_vec"],
+)  # fmt: skip
+def test_the_library_refuses_an_absurd_job_before_any_work(call, words):
+    import ua_env
+    import ua_env.envs.vector_env  # noqa: F401 - reached through ua_env.envs below
+
+    with pytest.raises(ResourceLimitError) as info:
+        call(ua_env)
+    one_line(info, *words)
+
+
+def _physical(ua_env):
+    import dataclasses
+
+    return dataclasses.replace(ua_env.load_scenario("paper"), plant="physical")
+
+
+def test_make_vec_still_names_num_envs_in_a_type_error():
+    from ua_env.envs.vector_env import UnderactuatedAvoidVectorEnv
+
+    with pytest.raises(ValueError, match="num_envs must be an integer >= 1, got True"):
+        UnderactuatedAvoidVectorEnv(num_envs=True)

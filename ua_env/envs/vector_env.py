@@ -18,6 +18,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ua_env.envs.episodes import attach_episodes
+from ua_env.io.cost import MAX_SUB_ENVS, check_job_cost
 from ua_env.scenarios.layouts import LayoutSettings
 from ua_env.scenarios.scenario import Scenario
 
@@ -68,6 +69,9 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
             raise ValueError(
                 "the vector env does not render; make a scalar env with render_mode instead"
             )
+        check_job_cost(  # before anything is built for them
+            "make_vec", rows=num_envs, name="num_envs", unit="sub-envs", max_rows=MAX_SUB_ENVS
+        )
         self.single_observation_space, self.single_action_space = attach_episodes(
             self, num_envs, scenario, virtual_force, reward_scale, max_episode_steps,
             random_layouts, layout_settings, random_plants, plant, uncertainty,

@@ -40,6 +40,7 @@ import numpy as np
 
 from ua_env.envs.observation import observation_bounds
 from ua_env.io.checks import check_int
+from ua_env.io.cost import check_job_cost
 from ua_env.physics.integrator import clearance_at, observe_into, reported_clearance
 from ua_env.physics.model import compile_model, make_workspace
 from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model, take_rows
@@ -306,6 +307,7 @@ def evaluate_robustness(
         raise ValueError(f"alpha must lie in [0, 1), got {alpha!r}")
     if models is None:
         n_models = check_int("n_models", n_models, minimum=1)
+        check_job_cost("evaluate_robustness", rows=n_models, unit="models", scenario=scenario)
         models = sample_models(
             scenario, n_models, None if heldout else seed, heldout=heldout, uncertainty=uncertainty
         )

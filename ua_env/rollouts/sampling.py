@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ua_env.io.checks import check_int
+from ua_env.io.cost import check_job_cost
 from ua_env.physics.model import Disturbances, compile_model
 from ua_env.physics.model_batch import ModelBatch, stack_models
 from ua_env.scenarios.parts import Arm
@@ -144,6 +145,7 @@ def _checked_request(n, seed, heldout: bool) -> tuple[int, int | None]:
     if seed is None:
         raise ValueError("seed is required (an integer in [0, 2**63)); or ask for heldout=True")
     n = check_int("n", n, minimum=1)
+    check_job_cost("sample_models", rows=n, unit="models")  # 10**7 plants: refused at once
     seed = check_int("seed", seed, minimum=0, maximum=2**63 - 1)
     return n, seed
 
