@@ -3,7 +3,7 @@
 
 import sys
 
-from optimizers.leaderboard import main
+from optimizers.cli.leaderboard import main
 
 if __name__ == "__main__":
     sys.exit(main())

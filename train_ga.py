@@ -3,7 +3,7 @@
 
 import sys
 
-from optimizers.train_ga import main
+from optimizers.cli.train_ga import main
 
 if __name__ == "__main__":
     sys.exit(main())

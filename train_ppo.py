@@ -3,7 +3,7 @@
 
 import sys
 
-from optimizers.train_ppo import main
+from optimizers.cli.train_ppo import main
 
 if __name__ == "__main__":
     sys.exit(main())

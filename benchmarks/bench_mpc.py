@@ -16,7 +16,7 @@ noise 1 mrad and 10 mrad/s) and its held-out plants (the first ``--draws`` of
 :func:`ua_env.evaluate_robustness` on those draws: the open-loop ones (the paper plant's
 certified optimum, the robust plans of bench_robust.py's table, MPC's first plan held open
 loop, any ``--open-loop``) and MPC closed loop, as the policy
-:class:`optimizers.mpc_batch.MPCBatchPolicy`, whose controllers see what the engine's
+:class:`optimizers.solvers.mpc.batch.MPCBatchPolicy`, whose controllers see what the engine's
 controller sees (the true state plus that step's noise draw) and replan on the nominal
 model, or with ``--plants M`` on M training plants (``MPCSettings.plants``), or with
 ``--identify M`` on the arm an M-member filter identifies from the measured motion
@@ -52,8 +52,8 @@ import numpy as np
 from bench_robust import HELDOUT_PLANTS, OPTIMUM, benchmark_scenario
 
 import ua_env
-from optimizers.mpc import MPCPolicy, MPCSettings
-from optimizers.mpc_batch import MPCBatchPolicy
+from optimizers.solvers.mpc.batch import MPCBatchPolicy
+from optimizers.solvers.mpc.solver import MPCPolicy, MPCSettings
 from ua_env.physics.model_batch import take_rows
 
 #: The robust open-loop plans of docs/robustness.md ("Benchmark: plans on 100 held-out

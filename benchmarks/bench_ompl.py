@@ -3,7 +3,7 @@ budgets.
 
 For every solver and seed: the final score (E when the rollout completes; see
 ``docs/outcomes.md``), its outcome, the evaluations spent (for the OMPL planners K interval
-propagations count as one, see ``optimizers.ompl_planners``), the evaluations after which
+propagations count as one, see ``optimizers.solvers.ompl_planners``), the evaluations after which
 the run had found its final best, the wall time, and for the OMPL planners the planning
 runs and how many of them reached the goal. Then, per solver, the median, best and worst
 score over the seeds and the mean wall time.

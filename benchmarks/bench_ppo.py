@@ -30,8 +30,8 @@ import statistics
 from pathlib import Path
 
 from optimizers import get_solver
-from optimizers.leaderboard import main as leaderboard
-from optimizers.suite import HELDOUT_SUITE
+from optimizers.benchmark.suite import HELDOUT_SUITE
+from optimizers.cli.leaderboard import main as leaderboard
 
 
 def load(run: Path) -> dict:

@@ -3,8 +3,8 @@
     PYTHONPATH=$PWD python benchmarks/bench_ppo_throughput.py [--steps 16384] [--rounds 2]
         [--set n_envs=32 --set n_steps=32] [--distribution-checks] [--one-tensor-adam]
 
-Trains MaskablePPO with each id's table of ``optimizers/hyperparams/ppo.toml`` (the native
-vector env for both) for ``--steps`` env steps, without periodic evaluations or
+Trains MaskablePPO with each id's table of ``optimizers/solvers/ppo/hyperparams/ppo.toml`` (the
+native vector env for both) for ``--steps`` env steps, without periodic evaluations or
 checkpoints (``out=None``), after one short warm-up run per id that loads the numba
 kernels and torch. The ids alternate for ``--rounds`` rounds, so a change of load hits
 both. Prints env steps/s per id (median and range), the ratio paper / random (the issue's
@@ -14,12 +14,13 @@ throughput"). The random id's rate is taken without the table's cloning-only pre
 (``demo_pretrain_steps``), a fixed cost of a run's start; each round times a run with it
 too, and the 1.2 M estimate adds that cost. ``--set KEY=VALUE`` overrides a hyperparameter
 of both tables (say, the rollout's shape), to see what a recipe change would buy in speed;
-what it does to learning is another question, answered by ``python -m optimizers.ppo.selection``.
+what it does to learning is another question, answered by ``python -m
+optimizers.cli.ppo_selection``.
 ``--distribution-checks`` also times the random id, in each round, with torch's checks of
 the distributions' arguments on, as training ran before
-:func:`optimizers.ppo.models.unchecked_distributions`, and prints the speed-up;
+:func:`optimizers.solvers.ppo.models.unchecked_distributions`, and prints the speed-up;
 ``--one-tensor-adam`` likewise with Adam stepping one tensor at a time, as training ran
-before :data:`optimizers.ppo.models.OPTIMIZER_KWARGS`. Both change no run by a bit.
+before :data:`optimizers.solvers.ppo.models.OPTIMIZER_KWARGS`. Both change no run by a bit.
 """
 
 from __future__ import annotations
@@ -30,9 +31,9 @@ import os
 import statistics
 from unittest import mock
 
-from optimizers.cli_args import check_ppo_overrides, ppo_override
-from optimizers.ppo import train
-from optimizers.ppo.settings import load_hyperparams
+from optimizers.cli.args import check_ppo_overrides, ppo_override
+from optimizers.solvers.ppo import train
+from optimizers.solvers.ppo.settings import load_hyperparams
 
 IDS = ("UnderactuatedAvoid-v0", "UnderactuatedAvoidRandom-v0")
 
@@ -43,12 +44,13 @@ UNDONE = {
     "distribution_checks": (
         "with distribution checks",
         lambda: mock.patch(
-            "optimizers.ppo.training.unchecked_distributions", contextlib.nullcontext
+            "optimizers.solvers.ppo.training.unchecked_distributions", contextlib.nullcontext
         ),
     ),
     "one_tensor_adam": (
         "with one-tensor Adam",
-        lambda: mock.patch.dict("optimizers.ppo.models.OPTIMIZER_KWARGS", {"foreach": False}),
+        lambda: mock.patch.dict("optimizers.solvers.ppo.models.OPTIMIZER_KWARGS", {"foreach":
+            False}),
     ),
 }
 

@@ -1,7 +1,7 @@
 """The receding-horizon solver against the paper's GA, on ``paper`` and ``paper-k50``.
 
 For every scenario and seed: the final E (all runs complete, so E is the score), the
-evaluations spent (distinct rollouts, see ``optimizers.base.Problem.evaluate``), after how
+evaluations spent (distinct rollouts, see ``optimizers.solvers.base.Problem.evaluate``), after how
 many of them the run had found its final best, and, for ``receding``, the evaluations it
 needed to reach the best E of the GA runs on that scenario (the first entry of its history
 at or below it; "-" if it never did).

@@ -24,7 +24,7 @@ import json
 import time
 
 import ua_env
-from optimizers.registry import get_solver
+from optimizers.solvers.registry import get_solver
 from ua_env.scenarios.robust_benchmark import BENCHMARK_UNCERTAINTY, benchmark_scenario
 
 OPTIMUM = "22212022101020120121"  # certified optimum of "paper" (docs/solvers.md)
@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> None:
         reports[label] = {**report.to_dict(), "how": how, "plan": plan}
         print(row(label, report, how), flush=True)
     if args.ppo_model:
-        from optimizers.ppo import load_policy
+        from optimizers.solvers.ppo import load_policy
 
         policy = load_policy(args.ppo_model)
         report = ua_env.evaluate_robustness(

@@ -10,7 +10,7 @@ The paper scenario's certified optimum ``22212022101020120121`` (E = 6.68033e6) 
   other row, motors that deliver only the PSC law's torques without that share, is not a
   plant ua-env offers; it is printed as such;
 * the paper's model with every mass, length, centre of mass and inertia off by up to +-1 %
-  and +-5 % (uniform, :func:`optimizers.paper_draws.sample_paper_models`), and the
+  and +-5 % (uniform, :func:`optimizers.solvers.paper_draws.sample_paper_models`), and the
   physical plant at the same levels (:func:`ua_env.sample_models`), then at +-5 % with the
   benchmark's measurement noise (1 mrad, 10 mrad/s): the first ``--draws`` held-out draws
   of the scenario, the same arms at every level (common random numbers).
@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 import ua_env
-from optimizers.paper_draws import sample_paper_models
+from optimizers.solvers.paper_draws import sample_paper_models
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.robustness import wilson_interval
 

@@ -21,9 +21,9 @@ import time
 
 import numba
 
-from optimizers.leaderboard.cli import DEFAULT_BUDGET, DEFAULT_SEEDS, parse_args
-from optimizers.registry import get_solver
-from optimizers.suite_v2 import SUITE_V2
+from optimizers.benchmark.suite_v2 import SUITE_V2
+from optimizers.cli.leaderboard import DEFAULT_BUDGET, DEFAULT_SEEDS, parse_args
+from optimizers.solvers.registry import get_solver
 
 
 def main() -> None:

@@ -1,6 +1,6 @@
 """How low can E go on a scenario? Exact branch and bound under a threshold.
 
-Runs :func:`optimizers.branch_and_bound.sequences_within` and prints, level by level, how
+Runs :func:`optimizers.benchmark.branch_and_bound.sequences_within` and prints, level by level, how
 many prefixes stay at or under the threshold and the least energy among them (a lower
 bound on E of every sequence). It ends with either every sequence at or under the
 threshold (the best first) or a proof that there is none.
@@ -22,7 +22,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from optimizers.branch_and_bound import BoundLevel, sequences_within
+from optimizers.benchmark.branch_and_bound import BoundLevel, sequences_within
 
 #: 0.97 x the GA's best E on paper-k50 over seeds 0-5 (benchmarks/paper_k50_best.json).
 K50_TARGET = 0.97 * 4_767_480.95

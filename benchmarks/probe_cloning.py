@@ -31,14 +31,21 @@ from pathlib import Path
 
 import numpy as np
 
-from optimizers.cli_args import OneLineErrorParser, positive_int
-from optimizers.ppo.demonstrations import Demonstrations, demonstration_pairs, read_demonstrations
-from optimizers.ppo.plan_demonstrations import _plan, _seed_range
-from optimizers.ppo.policy import Policy, evaluate_layouts, load_policy
-from optimizers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE
+from optimizers.cli.args import OneLineErrorParser, positive_int
+from optimizers.cli.plan_demonstrations import _plan, _seed_range
+from optimizers.solvers.ppo.demonstrations import (
+    Demonstrations,
+    demonstration_pairs,
+    read_demonstrations,
+)
+from optimizers.solvers.ppo.policy import Policy, evaluate_layouts, load_policy
+from optimizers.solvers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE
 
 VALIDATION = range(VALIDATION_LAYOUT_SEED_BASE, VALIDATION_LAYOUT_SEED_BASE + 100)
-PACKAGED = Path(__file__).resolve().parents[1] / "optimizers/demonstrations/random-layouts.toml"
+PACKAGED = (
+    Path(__file__).resolve().parents[1]
+    / "optimizers/solvers/ppo/demonstration_sets/random-layouts.toml"
+)
 
 
 def energy_ratio(rows: list[dict], reference: dict[int, dict]) -> tuple[float, int]:
@@ -90,7 +97,7 @@ def probe_fit(model: str, layouts: range, demos: Demonstrations) -> None:
 def probe_clone(widths: list[int], steps: int, demos: Demonstrations) -> None:
     import torch
 
-    from optimizers.ppo.weights import ObsNormalizer, build_policy
+    from optimizers.solvers.ppo.weights import ObsNormalizer, build_policy
 
     torch.manual_seed(0)
     observations, actions = demonstration_pairs(demos)

@@ -7,7 +7,7 @@
 On ``--draws`` *training* draws of ``--seed`` of bench_robust.py's scenario (never the
 held-out ones), the robust ``receding`` plan is played for ``--intervals`` intervals on the
 true arm, each interval's end state measured with the scenario's sensor noise (Gaussian,
-from a generator of the seed) and taken in by an :class:`optimizers.mpc_estimation.
+from a generator of the seed) and taken in by an :class:`optimizers.solvers.mpc.estimation.
 ArmEnsemble` of ``--members`` members. Then the rest of the plan is predicted from the
 last measured state on four arms: the identified one, the true one, and the two mixtures
 (the identified dynamics with the true lengths, the true dynamics with the identified
@@ -26,8 +26,8 @@ from bench_mpc import ROBUST_PLANS
 from bench_robust import benchmark_scenario
 
 import ua_env
-from optimizers.mpc_estimation import ArmEnsemble
-from optimizers.mpc_prediction import predict_rests
+from optimizers.solvers.mpc.estimation import ArmEnsemble
+from optimizers.solvers.mpc.prediction import predict_rests
 from ua_env.physics.model_batch import take_rows
 
 

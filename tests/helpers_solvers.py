@@ -41,7 +41,7 @@ def paper_k6_enumerated() -> tuple[np.ndarray, np.ndarray]:
 
 def train_ga_command(*args: str) -> list[str]:
     """The ``ua-train-ga`` command line, run with this interpreter."""
-    return [sys.executable, "-m", "optimizers.train_ga", *args]
+    return [sys.executable, "-m", "optimizers.cli.train_ga", *args]
 
 
 def run_train_ga(*args: str, timeout: float = 900) -> subprocess.CompletedProcess:

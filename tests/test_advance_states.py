@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from helpers_solvers import paper_k6, paper_k6_enumerated
 
-from optimizers.branch_and_bound import sequences_within
+from optimizers.benchmark.branch_and_bound import sequences_within
 from ua_env import IntervalResult, Outcome, advance_states, load_scenario, simulate_batch
 
 

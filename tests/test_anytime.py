@@ -1,11 +1,11 @@
-"""The anytime curves' building blocks (optimizers.anytime) on hand-made histories; the
+"""The anytime curves' building blocks (optimizers.benchmark.anytime) on hand-made histories; the
 curves of a real run are checked in test_board_report.py."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from optimizers.anytime import improvements, step_values
+from optimizers.benchmark.anytime import improvements, step_values
 
 
 def test_stored_history_keeps_the_improvements_and_the_end():

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from helpers_bad_files import LB_TINY, evil_pickle, evil_sb3_zip, exits_2, one_line_error
 
-from optimizers.leaderboard import main as leaderboard_main
+from optimizers.cli.leaderboard import main as leaderboard_main
 
 pytest.importorskip("sb3_contrib")
 
@@ -21,7 +21,7 @@ pytest.importorskip("sb3_contrib")
 def test_the_crafted_sb3_zip_does_run_code_when_trusted(tmp_path):
     """The control: SB3's own loader runs the crafted zip (so the refusals below matter)."""
     pytest.importorskip("sb3_contrib")
-    from optimizers.ppo import load_policy
+    from optimizers.solvers.ppo import load_policy
 
     marker = tmp_path / "marker"
     model = evil_sb3_zip(tmp_path / "evil.zip", marker)
@@ -34,7 +34,7 @@ def test_the_crafted_sb3_zip_does_run_code_when_trusted(tmp_path):
 
 def test_load_policy_refuses_an_sb3_zip(tmp_path):
     pytest.importorskip("sb3_contrib")
-    from optimizers.ppo import PolicyFileError, load_policy
+    from optimizers.solvers.ppo import PolicyFileError, load_policy
 
     marker = tmp_path / "marker"
     model = evil_sb3_zip(tmp_path / "evil.zip", marker)
@@ -53,7 +53,7 @@ def _sidecar(path: Path, **changes) -> None:
 @pytest.mark.parametrize("where", ["weights", "vecnormalize"])
 def test_load_policy_never_unpickles(tmp_path, where):
     pytest.importorskip("sb3_contrib")
-    from optimizers.ppo import PolicyFileError, load_policy
+    from optimizers.solvers.ppo import PolicyFileError, load_policy
 
     marker = tmp_path / "marker"
     model = tmp_path / "model.pt"
@@ -105,13 +105,13 @@ def test_corrupt_saved_policy_is_one_error(tmp_path, name, make, words):
     pytest.importorskip("sb3_contrib")
     import torch
 
-    from optimizers.ppo import PolicyFileError, load_policy
+    from optimizers.solvers.ppo import PolicyFileError, load_policy
 
     model = tmp_path / "model.pt"
     torch.save({"policy": {"nonsense": torch.zeros(2)}}, model)
     _sidecar(model)
     if name == "statistics of another shape":
-        from optimizers.ppo.weights import build_policy
+        from optimizers.solvers.ppo.weights import build_policy
 
         policy = build_policy("maskable", json.loads(model.with_suffix(".json").read_text())[
             "network"], model)  # fmt: skip
@@ -160,7 +160,7 @@ PPO_CASES = [
 @pytest.mark.parametrize(("case", "words"), PPO_CASES, ids=[c[0] for c in PPO_CASES])
 def test_train_ppo_resume_never_unpickles(tmp_path, capsys, case, words):
     pytest.importorskip("sb3_contrib")
-    from optimizers.train_ppo import main as train_ppo_main
+    from optimizers.cli.train_ppo import main as train_ppo_main
 
     out = tmp_path / "run"
     marker = tmp_path / "marker"
@@ -172,7 +172,7 @@ def test_train_ppo_resume_never_unpickles(tmp_path, capsys, case, words):
 
 def test_train_ppo_resume_of_an_old_zip_run_exits_2(tmp_path, capsys):
     pytest.importorskip("sb3_contrib")
-    from optimizers.train_ppo import main as train_ppo_main
+    from optimizers.cli.train_ppo import main as train_ppo_main
 
     out = tmp_path / "run"
     marker = tmp_path / "marker"
@@ -187,7 +187,7 @@ def test_train_ppo_resume_of_an_old_zip_run_exits_2(tmp_path, capsys):
 def test_train_ppo_checks_and_locks_its_out_first(tmp_path, capsys):
     import fcntl
 
-    from optimizers.train_ppo import main as train_ppo_main
+    from optimizers.cli.train_ppo import main as train_ppo_main
 
     (tmp_path / "afile").write_text("x")
     exits_2(train_ppo_main, ["--out", str(tmp_path / "afile" / "sub"), "--quiet"])
@@ -204,7 +204,7 @@ def test_train_ppo_checks_and_locks_its_out_first(tmp_path, capsys):
 
 
 def test_train_ppo_removes_killed_checkpoint_writes(tmp_path):
-    from optimizers.train_ppo import claim_folder, parse_args
+    from optimizers.cli.train_ppo import claim_folder, parse_args
 
     stale = tmp_path / "run" / "checkpoints" / ".ppo_64_steps.pt.x1y2.tmp"
     stale.parent.mkdir(parents=True)

@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 from helpers_solvers import REPO_ROOT
 
-from optimizers.leaderboard import RESULTS_FILE, main
-from optimizers.ompl_db import OMPL_SCHEMA
+from optimizers.benchmark.leaderboard import RESULTS_FILE
+from optimizers.benchmark.leaderboard.ompl_db import OMPL_SCHEMA
+from optimizers.cli.leaderboard import main
 
 pytest.importorskip("rliable", reason='the report needs rliable: pip install "ua-env[stats]"')
 pytest.importorskip("matplotlib", reason='the report figures need matplotlib: "ua-env[ga]"')
@@ -42,7 +43,7 @@ def board(tmp_path_factory):
     out = tmp_path_factory.mktemp("board") / "lb"
     db = out.parent / "bench.db"
     done = subprocess.run(
-        [sys.executable, "-m", "optimizers.leaderboard", *OPTIONS, "--out", str(out),
+        [sys.executable, "-m", "optimizers.cli.leaderboard", *OPTIONS, "--out", str(out),
          "--export-ompl-db", str(db)],
         cwd=REPO_ROOT, capture_output=True, text=True, timeout=900, check=False,
     )  # fmt: skip
@@ -257,8 +258,8 @@ def test_report_in_a_browser_shows_tables_figures_and_sorts(board, tmp_path):
 def test_a_stored_best_known_energy_is_the_numerator(board, tmp_path):
     import dataclasses
 
-    from optimizers.leaderboard import write_outputs
-    from optimizers.suite import BestKnown, Suite, load_suite
+    from optimizers.benchmark.leaderboard import write_outputs
+    from optimizers.benchmark.suite import BestKnown, Suite, load_suite
 
     _, _, rows, data = board
     suite = load_suite().select(list(SCENARIOS))

@@ -1,4 +1,4 @@
-"""Demonstrations from the planner (optimizers.ppo.demonstrations): the packaged set is a
+"""Demonstrations from the planner (optimizers.solvers.ppo.demonstrations): the packaged set is a
 set of working plans of training layouts, bad sets are refused, the pairs are the env's
 own observations, and the behaviour-cloning term teaches a policy the planner's PSCs."""
 
@@ -7,15 +7,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from optimizers.ppo import load_hyperparams, train
-from optimizers.ppo.demonstrations import (
+from optimizers.cli.plan_demonstrations import main
+from optimizers.solvers.ppo import load_hyperparams, train
+from optimizers.solvers.ppo.demonstrations import (
     DemonstrationLoss,
     check_demonstrations,
     demonstration_pairs,
     read_demonstrations,
 )
-from optimizers.ppo.plan_demonstrations import main
-from optimizers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE
+from optimizers.solvers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE
 from ua_env.envs.env import UnderactuatedAvoidEnv
 from ua_env.rollouts.simulate import simulate
 from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, seeded_layout
@@ -191,7 +191,7 @@ def test_the_command_makes_a_set_that_reads_back(tmp_path, capsys):
     assert main(["--layouts", "40000:2", "--budget", "300", "--out", str(out)]) == 0
     demos = read_demonstrations(out)
     assert demos.base == "paper" and demos.seeds() <= {40_000, 40_001}
-    assert "python -m optimizers.ppo.plan_demonstrations --layouts 40000:2" in out.read_text()
+    assert "python -m optimizers.cli.plan_demonstrations --layouts 40000:2" in out.read_text()
 
 
 def test_the_command_plans_only_what_a_policy_fails(tmp_path, capsys):
@@ -203,7 +203,7 @@ def test_the_command_plans_only_what_a_policy_fails(tmp_path, capsys):
     out = tmp_path / "failed.toml"
     argv = ["--failed-by", str(model), "--layouts", "40000:6", "--budget", "200", "--out", str(out)]
     assert main(argv) == 0
-    from optimizers.ppo.policy import evaluate_layouts, load_policy
+    from optimizers.solvers.ppo.policy import evaluate_layouts, load_policy
 
     rows = evaluate_layouts(load_policy(model), range(40_000, 40_006))["rows"]
     failed = {r["layout_seed"] for r in rows if r["outcome"] != "completed"}
@@ -232,6 +232,6 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys, argv, message):
         argv = [*argv, "--out", str(tmp_path / "x.toml")]
     assert _exit_code(argv) == 2
     err = capsys.readouterr().err.strip()
-    assert message in err and err.startswith("python -m optimizers.ppo.plan_demonstrations: error:")
+    assert message in err and err.startswith("python -m optimizers.cli.plan_demonstrations: error:")
     assert len(err.splitlines()) == 1
     assert not (tmp_path / "x.toml").exists()

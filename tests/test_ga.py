@@ -1,4 +1,4 @@
-"""The genetic algorithm (``optimizers.ga``): DEAP-equal operators, no global state, the
+"""The genetic algorithm (``optimizers.solvers.ga``): DEAP-equal operators, no global state, the
 exact optimum of a small case, determinism, and checkpoints that survive SIGKILL."""
 
 from __future__ import annotations
@@ -24,8 +24,9 @@ from helpers_solvers import (
     train_ga_command,
 )
 
-from optimizers.base import Problem
-from optimizers.ga import (
+from optimizers.cli.train_ga import main as train_ga_main
+from optimizers.solvers.base import Problem
+from optimizers.solvers.ga import (
     LOGBOOK_HEADER,
     GeneticAlgorithm,
     _creator_classes,
@@ -33,7 +34,6 @@ from optimizers.ga import (
     select_tournament,
     two_point_crossover,
 )
-from optimizers.train_ga import main as train_ga_main
 from ua_env import load_scenario
 
 SEEDS = range(300)

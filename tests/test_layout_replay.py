@@ -1,13 +1,13 @@
-"""Replay of failed layouts (optimizers.ppo.layout_replay): the buffer's rule, the wrapper on
-the real compiled VecEnv, and PPO training with it."""
+"""Replay of failed layouts (optimizers.solvers.ppo.layout_replay): the buffer's rule, the wrapper
+on the real compiled VecEnv, and PPO training with it."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from optimizers.ppo import load_hyperparams, train
-from optimizers.ppo.layout_replay import FailedLayouts, LayoutReplay
+from optimizers.solvers.ppo import load_hyperparams, train
+from optimizers.solvers.ppo.layout_replay import FailedLayouts, LayoutReplay
 from ua_env.envs.sb3_vec_env import UnderactuatedAvoidVecEnv
 
 RANDOM_ID = "UnderactuatedAvoidRandom-v0"

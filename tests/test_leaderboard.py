@@ -22,16 +22,9 @@ import numpy as np
 import pytest
 from helpers_solvers import REPO_ROOT
 
-from optimizers.leaderboard import (
-    RESULTS_FILE,
-    aggregate,
-    main,
-    parse_args,
-    rank,
-    row_key,
-    t_quantile_975,
-)
-from optimizers.suite import load_suite
+from optimizers.benchmark.leaderboard import RESULTS_FILE, aggregate, rank, row_key, t_quantile_975
+from optimizers.benchmark.suite import load_suite
+from optimizers.cli.leaderboard import main, parse_args
 from ua_env import simulate
 
 SUITE = load_suite()
@@ -52,7 +45,7 @@ VOLATILE = ("wall_time", "backend")
 def run_leaderboard(*args: str, env: dict | None = None, wrapper: bool = False,
                     timeout: float = 900) -> subprocess.CompletedProcess:  # fmt: skip
     """The command in a subprocess (``python leaderboard.py`` with ``wrapper``)."""
-    entry = [str(REPO_ROOT / "leaderboard.py")] if wrapper else ["-m", "optimizers.leaderboard"]
+    entry = [str(REPO_ROOT / "leaderboard.py")] if wrapper else ["-m", "optimizers.cli.leaderboard"]
     return subprocess.run(
         [sys.executable, *entry, *args],
         cwd=REPO_ROOT,
@@ -257,7 +250,7 @@ CRASH_ONCE = '''
 import os
 import signal
 
-from optimizers.base import Solver
+from optimizers.solvers.base import Solver
 
 
 class CrashOnce(Solver):
@@ -460,7 +453,7 @@ def test_bad_arguments_exit_2_in_a_real_process(tmp_path):
 
 def test_ray_backend_without_ray_says_how_to_install_it(tmp_path):
     code = ("import sys; sys.modules['ray'] = None\n"
-            "from optimizers.leaderboard import main\n"
+            "from optimizers.benchmark.leaderboard import main\n"
             "sys.exit(main(sys.argv[1:]))")  # fmt: skip
     done = subprocess.run(
         [sys.executable, "-c", code, "--backend", "ray", "--out", str(tmp_path / "lb")],
@@ -494,7 +487,7 @@ def test_t_table():
 
 def _row(solver, scenario, seed, score, outcome="completed", kind="run"):
     entry = SUITE[scenario]
-    from optimizers.leaderboard import scenario_digest
+    from optimizers.benchmark.leaderboard import scenario_digest
 
     return {"kind": kind, "suite": SUITE.name, "suite_version": SUITE.version,
             "scenario": scenario, "scenario_digest": scenario_digest(entry.scenario),

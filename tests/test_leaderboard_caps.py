@@ -11,9 +11,9 @@ pytest.importorskip(
     "ompl.control", reason="the OMPL planners need the `planning` extra (pip install ompl)"
 )
 
-from optimizers.leaderboard import RESULTS_FILE, main, parse_args  # noqa: E402
-from optimizers.leaderboard.cli import OMPL_SOLVERS, OMPL_TIME_LIMIT  # noqa: E402
-from optimizers.suite import load_suite  # noqa: E402
+from optimizers.benchmark.leaderboard import RESULTS_FILE  # noqa: E402
+from optimizers.benchmark.suite import load_suite  # noqa: E402
+from optimizers.cli.leaderboard import OMPL_SOLVERS, OMPL_TIME_LIMIT, main, parse_args  # noqa: E402
 from ua_env import simulate  # noqa: E402
 
 SUITE = "ua-bench-v2"

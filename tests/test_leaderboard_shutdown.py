@@ -47,7 +47,7 @@ def _alive(pid: int) -> bool:
 
 def _start_with_workers(out: Path) -> tuple[subprocess.Popen, list[int]]:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "optimizers.leaderboard", *LONG_JOBS, "--out", str(out)],
+        [sys.executable, "-m", "optimizers.cli.leaderboard", *LONG_JOBS, "--out", str(out)],
         cwd=REPO_ROOT,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from optimizers import get_solver
-from optimizers.mpc import MPC, MPCPolicy, MPCSettings
-from optimizers.mpc_batch import MPCBatchPolicy
-from optimizers.mpc_prediction import predict_rests
+from optimizers.solvers.mpc.batch import MPCBatchPolicy
+from optimizers.solvers.mpc.prediction import predict_rests
+from optimizers.solvers.mpc.solver import MPC, MPCPolicy, MPCSettings
 from ua_env import (
     Outcome,
     Uncertainty,

@@ -1,4 +1,4 @@
-"""MPC's identification of the true arm: :class:`optimizers.mpc_estimation.ArmEnsemble`.
+"""MPC's identification of the true arm: :class:`optimizers.solvers.mpc.estimation.ArmEnsemble`.
 
 The identified arm is checked against the truths the filter does not compute itself: the
 compiled model of a sampled arm (``compile_model``), the true arm's own parameters and its
@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from optimizers.mpc_estimation import ArmEnsemble, arm_parameters, models_of
+from optimizers.solvers.mpc.estimation import ArmEnsemble, arm_parameters, models_of
 from ua_env import Uncertainty, advance_states, load_scenario
 from ua_env.physics.model import compile_model
 from ua_env.rollouts.sampling import draw_plants

@@ -1,5 +1,5 @@
-"""OMPL's control planners as solvers (optimizers.ompl_planners): the formulation, the budget
-accounting (K interval propagations = one evaluation), seeding, and Problem.charge.
+"""OMPL's control planners as solvers (optimizers.solvers.ompl_planners): the formulation, the
+budget accounting (K interval propagations = one evaluation), seeding, and Problem.charge.
 
 The shared solver tests of test_solvers.py (a valid result, its replay, the history, a
 seeded repeat, a tiny budget, bad budgets and seeds) run every registered solver, so they
@@ -22,10 +22,10 @@ pytest.importorskip(
     "ompl.control", reason="the OMPL planners need the `planning` extra (pip install ompl)"
 )
 
-import optimizers.ompl_planners as ompl_planners  # noqa: E402
+import optimizers.solvers.ompl_planners as ompl_planners  # noqa: E402
 from optimizers import Problem, available_solvers, get_solver  # noqa: E402
-from optimizers.base import BudgetExhausted, Progress  # noqa: E402
-from optimizers.ompl_planners import (  # noqa: E402
+from optimizers.solvers.base import BudgetExhausted, Progress  # noqa: E402
+from optimizers.solvers.ompl_planners import (  # noqa: E402
     PLANNERS,
     IntervalPlanner,
     PlannedPath,

@@ -1,4 +1,4 @@
-"""Figures (ua_env.viz.plotting, optimizers.figures) and ua-replay (optimizers.replay).
+"""Figures (ua_env.viz.plotting, ua_env.viz.run_figures) and ua-replay (optimizers.cli.replay).
 
 The figures are checked for what can be checked without looking at them: a PNG is written,
 it reads back at the size the figure and the dpi imply, and it is not blank. The replay is
@@ -20,9 +20,9 @@ from ua_env import load_scenario, simulate
 pytest.importorskip("matplotlib")
 iio = pytest.importorskip("imageio.v3")
 
-from optimizers import figures  # noqa: E402
-from optimizers import replay as replay_module  # noqa: E402
+from optimizers.cli import replay as replay_module  # noqa: E402
 from ua_env.viz import plotting  # noqa: E402
+from ua_env.viz import run_figures as figures  # noqa: E402
 
 PAPER_FINAL = {"paper, Fig. 5": (1.042, 1.022, 1.025)}
 # A sequence that the CTM (no virtual force) drives into the paper's obstacle at t = 1.82 s.

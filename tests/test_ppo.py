@@ -17,7 +17,8 @@ import pytest
 import torch
 
 from optimizers import available_solvers, get_solver
-from optimizers.ppo import (
+from optimizers.cli.train_ppo import main, parse_args
+from optimizers.solvers.ppo import (
     Policy,
     PPOSettings,
     evaluate_layouts,
@@ -28,7 +29,6 @@ from optimizers.ppo import (
     rollout_policy,
     train,
 )
-from optimizers.train_ppo import main, parse_args
 from ua_env import UnderactuatedAvoidEnv, load_scenario, simulate
 from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
 
@@ -308,7 +308,7 @@ def test_saved_model_reloads_with_its_vecnormalize(trained):
 
 
 def test_an_sb3_zip_loads_only_when_trusted(trained, tmp_path):
-    from optimizers.ppo import PolicyFileError
+    from optimizers.solvers.ppo import PolicyFileError
 
     run, _ = trained
     path = tmp_path / "sb3.zip"
@@ -457,7 +457,7 @@ def test_ppo_solver_rejects_a_budget_of_one():
 
 def test_leaderboard_plays_a_saved_policy_on_the_heldout_suite(trained, tmp_path):
     """The held-out suite in the leaderboard scores a policy as ``evaluate_layouts`` does."""
-    from optimizers.leaderboard import main as leaderboard
+    from optimizers.cli.leaderboard import main as leaderboard
 
     _, out = trained
     model = out / "best_model.pt"
@@ -493,7 +493,7 @@ def test_training_builds_its_distributions_unchecked_and_restores_the_checks():
     from sb3_contrib.common.maskable.distributions import MaskableCategorical
     from torch.distributions import Distribution
 
-    from optimizers.ppo.models import unchecked_distributions
+    from optimizers.solvers.ppo.models import unchecked_distributions
 
     logits = torch.randn(64, 3, generator=torch.Generator().manual_seed(0))
     masks = torch.rand(64, 3, generator=torch.Generator().manual_seed(1)) > 0.3

@@ -1,4 +1,4 @@
-"""``python -m optimizers.ppo.selection``: several training seeds on random layouts, the
+"""``python -m optimizers.cli.ppo_selection``: several training seeds on random layouts, the
 model picked on validation layouts, the interval over seeds, and ``--set`` overrides of the
 recipe. Real Stable-Baselines3 runs with tiny budgets."""
 
@@ -9,13 +9,13 @@ import json
 import numpy as np
 import pytest
 
-from optimizers.ppo.settings import PPOSettings
+from optimizers.solvers.ppo.settings import PPOSettings
 
 
 def test_interval95_is_the_student_t_interval_clipped_to_its_bounds():
     from scipy import stats
 
-    from optimizers.ppo.selection import interval95
+    from optimizers.cli.ppo_selection import interval95
 
     values = [0.9, 0.96, 1.0]
     mean, low, high = interval95(values)
@@ -27,7 +27,7 @@ def test_interval95_is_the_student_t_interval_clipped_to_its_bounds():
 
 
 def test_selection_rejects_bad_seed_lists():
-    from optimizers.ppo.selection import main
+    from optimizers.cli.ppo_selection import main
 
     for bad in ("0,x", "1,1", "-1"):
         with pytest.raises(SystemExit) as exc:
@@ -37,7 +37,7 @@ def test_selection_rejects_bad_seed_lists():
 
 @pytest.mark.slow
 def test_selection_in_processes_matches_one_process_and_picks_on_validation(tmp_path):
-    from optimizers.ppo.selection import select_over_seeds
+    from optimizers.cli.ppo_selection import select_over_seeds
 
     kwargs = {"total_timesteps": 1024, "heldout": 2, "numba_threads": 1}
     serial = select_over_seeds([0, 1], tmp_path / "serial", **kwargs)
@@ -76,7 +76,7 @@ def test_parse_override_reads_toml_values_and_names_bad_pairs():
      ("ent_coef", "KEY=VALUE")],
 )
 def test_selection_rejects_a_bad_override_with_one_line(override, words, tmp_path, capsys):
-    from optimizers.ppo.selection import main
+    from optimizers.cli.ppo_selection import main
 
     with pytest.raises(SystemExit) as exc:
         main(["--set", override, "--out", str(tmp_path / "run")])
@@ -87,7 +87,7 @@ def test_selection_rejects_a_bad_override_with_one_line(override, words, tmp_pat
 
 
 def test_selection_overrides_reach_the_trained_settings_and_the_summary(tmp_path, capsys):
-    from optimizers.ppo.selection import main
+    from optimizers.cli.ppo_selection import main
 
     out = tmp_path / "run"
     overrides = ["n_envs=3", "n_steps=16", "batch_size=16", "n_epochs=1", "n_eval_episodes=2",

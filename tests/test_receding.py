@@ -8,8 +8,8 @@ import pytest
 from helpers_solvers import paper_k6, paper_k6_enumerated
 
 from optimizers import get_solver
-from optimizers.branch_and_bound import sequences_within
-from optimizers.receding import RecedingHorizon, neighbours
+from optimizers.benchmark.branch_and_bound import sequences_within
+from optimizers.solvers.receding import RecedingHorizon, neighbours
 
 #: The best E of the paper's GA (population 100, 300 generations) over seeds 0-5.
 GA_BEST = {"paper": 6680334.13, "paper-k50": 4767480.95}

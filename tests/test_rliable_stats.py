@@ -1,4 +1,4 @@
-"""The suite statistics (optimizers.rliable_stats) against values worked out by hand and
+"""The suite statistics (optimizers.benchmark.rliable_stats) against values worked out by hand and
 against rliable's own functions."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ pytest.importorskip("rliable", reason='the statistics need rliable: pip install 
 
 from rliable import library, metrics  # noqa: E402
 
-from optimizers import rliable_stats  # noqa: E402
-from optimizers.rliable_stats import (  # noqa: E402
+from optimizers.benchmark import rliable_stats  # noqa: E402
+from optimizers.benchmark.rliable_stats import (  # noqa: E402
     best_known_energies,
     normalised_score,
     probability_of_improvement,

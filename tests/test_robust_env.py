@@ -94,7 +94,7 @@ def test_resets_draw_training_plants_only_never_the_heldout_or_validation_ones()
         assert TRAINING_PLANT_SEED_MIN <= seed < 2**63
         assert draw_seed_sequence(scenario, 0, seed).spawn_key[0] == TRAINING
         assert env.plant.plant.arm not in heldout
-    from optimizers.ppo.settings import VALIDATION_PLANT_SEED_BASE
+    from optimizers.solvers.ppo.settings import VALIDATION_PLANT_SEED_BASE
 
     assert VALIDATION_PLANT_SEED_BASE + 1000 < TRAINING_PLANT_SEED_MIN
     # a named seed plays that draw, and the held-out namespace has no seed at all
@@ -241,7 +241,7 @@ def robust_run(tmp_path_factory):
     """``ua-train-ppo --env-id UnderactuatedAvoidRobust-v0``, 2048 steps, 3 held-out plants."""
     import json
 
-    from optimizers.train_ppo import main
+    from optimizers.cli.train_ppo import main
 
     folder = tmp_path_factory.mktemp("robust")
     lines = [f'["{ROBUST_ID}"]'] + [f"{k} = {json.dumps(v)}" for k, v in TINY.items()]
@@ -269,9 +269,9 @@ def test_ua_train_ppo_trains_on_the_robust_id_and_reports_heldout_plants(robust_
 
 
 def test_the_evaluation_env_plays_the_validation_plants_in_turn():
-    from optimizers.ppo import load_hyperparams, make_eval_env
-    from optimizers.ppo.envs import id_scenario
-    from optimizers.ppo.settings import VALIDATION_PLANT_SEED_BASE
+    from optimizers.solvers.ppo import load_hyperparams, make_eval_env
+    from optimizers.solvers.ppo.envs import id_scenario
+    from optimizers.solvers.ppo.settings import VALIDATION_PLANT_SEED_BASE
 
     settings = load_hyperparams(ROBUST_ID, n_eval_episodes=2)
     venv = make_eval_env(ROBUST_ID, id_scenario(ROBUST_ID), settings)
@@ -286,7 +286,7 @@ def test_the_evaluation_env_plays_the_validation_plants_in_turn():
 def test_closed_loop_policy_equals_the_policy_played_in_the_env(robust_run):
     """A trained policy scored by evaluate_robustness (closed loop, masks from the measured
     state) makes the same choices as in the env on the same plant."""
-    from optimizers.ppo import load_policy
+    from optimizers.solvers.ppo import load_policy
 
     _, out = robust_run
     policy = load_policy(out / "best_model.pt")

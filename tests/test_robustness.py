@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import ua_env
-from optimizers.robust import RobustObjective
+from optimizers.solvers.robust import RobustObjective
 from ua_env.rollouts.robustness import cvar, wilson_interval
 
 OPTIMUM = [int(c) for c in "22212022101020120121"]  # the paper's certified optimum
@@ -158,7 +158,7 @@ def test_robust_objective_statistics_and_margin(physical):
 
 
 def test_robust_solve_keeps_the_nominal_path_and_counts_sequences(physical):
-    from optimizers.registry import get_solver as make_solver
+    from optimizers.solvers.registry import get_solver as make_solver
 
     solver = make_solver("random")
     plain = solver.solve("paper", budget=64, seed=1)

@@ -16,8 +16,8 @@ import pytest
 from helpers_solvers import paper_k6
 
 from optimizers import Problem, Solver, SolveResult, available_solvers, get_solver
-from optimizers.base import BudgetExhausted, Progress
-from optimizers.registry import ENTRY_POINT_GROUP, register_solver
+from optimizers.solvers.base import BudgetExhausted, Progress
+from optimizers.solvers.registry import ENTRY_POINT_GROUP, register_solver
 from ua_env import Outcome, builtin_scenarios, load_scenario, simulate, simulate_batch
 
 PAPER = load_scenario("paper")
@@ -401,7 +401,7 @@ def test_a_solver_that_evaluates_nothing_is_an_error():
 
 TINY_MODULE = '''
 import numpy as np
-from optimizers.base import Solver
+from optimizers.solvers.base import Solver
 
 
 class TinySolver(Solver):

@@ -8,7 +8,7 @@ import gymnasium as gym
 import pytest
 
 import ua_env  # noqa: F401  (registers the env ids)
-from optimizers.suite import (
+from optimizers.benchmark.suite import (
     DEFAULT_SUITE,
     HELDOUT_SUITE,
     build_heldout_suite,
@@ -40,7 +40,7 @@ def test_heldout_suite_holds_every_heldout_layout_the_random_env_plays():
 
 
 def test_suite_file_with_an_unknown_key_is_refused(tmp_path):
-    packaged = resources.files("optimizers") / "suites" / f"{DEFAULT_SUITE}.toml"
+    packaged = resources.files("optimizers") / "benchmark" / "suites" / f"{DEFAULT_SUITE}.toml"
     text = packaged.read_text(encoding="utf-8")
     bad = tmp_path / "bad.toml"
     bad.write_text("colour = 'red'\n" + text, encoding="utf-8")
@@ -56,7 +56,7 @@ def test_unknown_suite_name_is_a_clear_error():
 def test_best_known_energy_round_trips_and_a_bad_one_is_refused(tmp_path):
     import dataclasses
 
-    from optimizers.suite import BestKnown, Suite, write_suite
+    from optimizers.benchmark.suite import BestKnown, Suite, write_suite
 
     suite = load_suite(DEFAULT_SUITE).select(["paper", "random-00"])
     record = BestKnown(6680334.13, (2,) * 20, "receding", 5000, (0,), "2026-12-16")

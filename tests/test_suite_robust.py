@@ -14,10 +14,8 @@ import tomli_w
 from helpers_solvers import REPO_ROOT
 
 import ua_env
-from optimizers.leaderboard import parse_args
-from optimizers.paper_draws import sample_paper_models, sample_true_arms
-from optimizers.suite import RobustSpec, load_suite
-from optimizers.suite_robust import (
+from optimizers.benchmark.suite import RobustSpec, load_suite
+from optimizers.benchmark.suite_robust import (
     BASES,
     LEVELS,
     PLANTS,
@@ -26,6 +24,8 @@ from optimizers.suite_robust import (
     heldout_models,
     is_robust,
 )
+from optimizers.cli.leaderboard import parse_args
+from optimizers.solvers.paper_draws import sample_paper_models, sample_true_arms
 from ua_env.rollouts.sampling import draw_plants
 from ua_env.scenarios.scenario import ScenarioError
 from ua_env.scenarios.uncertainty import Uncertainty
@@ -228,8 +228,8 @@ def test_repo_has_the_suite_file():
 
 
 def test_pooling_over_seeds_and_scenarios_counts_every_rollout():
-    from optimizers.leaderboard.robust_report import robust_summary
-    from optimizers.leaderboard.stats import robust_fields
+    from optimizers.benchmark.leaderboard.robust_report import robust_summary
+    from optimizers.benchmark.leaderboard.stats import robust_fields
     from ua_env.rollouts.robustness import wilson_interval
 
     def row(successes, energy, cvar):

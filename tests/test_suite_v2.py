@@ -1,8 +1,8 @@
 """``ua-bench-v2``: every scenario earns its place, replayed from what the file stores.
 
 The file stores, per scenario, the best-known sequence, the obstacle-free optimum and the
-random-search scores (``python -m optimizers.suite --write ua-bench-v2`` finds them). These
-tests replay them with the engine and check the suite's rules against the replays, not
+random-search scores (``python -m optimizers.benchmark.suite_v2`` finds them).
+These tests replay them with the engine and check the suite's rules against the replays, not
 against the stored verdicts alone.
 """
 
@@ -15,11 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from optimizers.branch_and_bound import sequences_within
-from optimizers.leaderboard import parse_args
-from optimizers.registry import get_solver
-from optimizers.suite import DEFAULT_SUITE, load_suite
-from optimizers.suite_v2 import (
+from optimizers.benchmark.branch_and_bound import sequences_within
+from optimizers.benchmark.suite import DEFAULT_SUITE, load_suite
+from optimizers.benchmark.suite_v2 import (
     MIN_RANDOM_GAP,
     PENDING,
     SUITE_BUDGET,
@@ -29,6 +27,8 @@ from optimizers.suite_v2 import (
     obstacle_free,
     scenarios_v2,
 )
+from optimizers.cli.leaderboard import parse_args
+from optimizers.solvers.registry import get_solver
 from ua_env.rollouts.simulate import simulate
 from ua_env.scenarios.scenario import Circle, Polygon, ScenarioError, Segment
 from ua_env.scenarios.scene import Scene
@@ -208,7 +208,8 @@ def test_failed_checks_names_a_scenario_that_does_not_earn_its_place():
 
 
 def test_a_record_with_an_unknown_key_is_refused(tmp_path):
-    text = (resources.files("optimizers") / "suites" / f"{SUITE_V2}.toml").read_text("utf-8")
+    packaged = resources.files("optimizers") / "benchmark" / "suites" / f"{SUITE_V2}.toml"
+    text = packaged.read_text("utf-8")
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace("[scenarios.best_known]\n", "[scenarios.best_known]\nfoo = 1\n", 1))
     with pytest.raises(ScenarioError, match="foo"):
@@ -222,6 +223,6 @@ def test_the_leaderboard_selects_it_by_name():
 
 
 def test_the_docs_table_is_the_stored_file():
-    """docs/suites.md shows what ``python -m optimizers.suite_v2 --table`` prints."""
+    """docs/suites.md shows what ``python -m optimizers.benchmark.suite_v2 --table`` prints."""
     docs = Path(__file__).resolve().parents[1] / "docs" / "suites.md"
     assert markdown_table(SUITE) in docs.read_text(encoding="utf-8")

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from helpers_solvers import REPO_ROOT, read_logbook, read_result, run_train_ga
 
-from optimizers.ga import LOGBOOK_HEADER
-from optimizers.train_ga import main, parse_args
+from optimizers.cli.train_ga import main, parse_args
+from optimizers.solvers.ga import LOGBOOK_HEADER
 from ua_env import Outcome, Scenario, load_scenario, simulate
 
 PAPER = load_scenario("paper")
@@ -266,7 +266,7 @@ def test_console_script_is_installed():
 
 @pytest.mark.parametrize("sequence", [[2] * 20, [0] * 20], ids=["completed", "failed"])
 def test_trajectory_csv_has_a_row_per_state(tmp_path, sequence):
-    from optimizers.results import write_trajectory_csv
+    from optimizers.cli.results import write_trajectory_csv
 
     rollout = simulate(PAPER, sequence)
     assert rollout.completed == (sequence[0] == 2)

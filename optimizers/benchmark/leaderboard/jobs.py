@@ -1,0 +1,187 @@
+"""What one leaderboard job is (a solver on a scenario with a seed and a budget), how it
+runs in a worker, and the key that names it in ``results.jsonl``."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from optimizers.benchmark.anytime import improvements
+from optimizers.benchmark.suite import DEFAULT_SUITE, RobustSpec
+from optimizers.benchmark.suite_robust import evaluate_plan, robust_objective_defaults
+from optimizers.solvers.registry import get_solver
+from ua_env.rollouts.simulate import SimulationResult, simulate
+from ua_env.scenarios.scenario import Scenario
+
+#: (kind, solver, scenario id, scenario digest, seed, budget, suite, suite version,
+#: settings as canonical JSON, held-out plants of a robustness suite or None): what makes
+#: two rows the same job.
+JobKey = tuple[str, str, str, str, Any, Any, str, int, str, Any]
+KEY_FIELDS = (
+    "kind",
+    "solver",
+    "scenario",
+    "scenario_digest",
+    "seed",
+    "budget",
+    "suite",
+    "suite_version",
+    "settings",
+)
+#: The key's last field, absent from the rows of suites without a robustness track.
+HELDOUT_FIELD = "heldout_models"
+
+
+def canonical_json(value: Any) -> str:
+    """One spelling per value (sorted keys, no spaces): settings compare as strings."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"))
+
+
+def scenario_digest(scenario: Scenario) -> str:
+    """A short hash of a scenario's contents.
+
+    Part of the job key, so that rows of a suite file edited without a new version are
+    never mistaken for rows of the current one.
+    """
+    text = json.dumps(scenario.to_dict(), sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+@dataclass(frozen=True)
+class Job:
+    """One solver on one scenario of the suite with one seed and budget.
+
+    ``scenario`` travels with the job (it pickles), so a worker, possibly on another
+    machine of a Ray cluster, needs no suite file. On a robustness suite ``robustness`` is
+    the entry's record and ``heldout_models`` how many held-out plants the plan is judged
+    on (:mod:`optimizers.benchmark.suite_robust`); ``settings`` may then hold, besides the solver's
+    constructor arguments, ``robust``: the options of its robust objective
+    (:mod:`optimizers.solvers.robust`; by default it trains on the entry's plant and uncertainty).
+    """
+
+    solver: str
+    scenario_id: str
+    scenario: Scenario
+    seed: int
+    budget: int
+    settings: Mapping[str, Any] = field(default_factory=dict)
+    suite: str = DEFAULT_SUITE
+    suite_version: int = 1
+    robustness: RobustSpec | None = None
+    heldout_models: int | None = None
+
+    @property
+    def key(self) -> JobKey:
+        return (
+            "run",
+            self.solver,
+            self.scenario_id,
+            scenario_digest(self.scenario),
+            self.seed,
+            self.budget,
+            self.suite,
+            self.suite_version,
+            canonical_json(dict(self.settings)),
+            self.heldout_models,
+        )
+
+    def label(self) -> str:
+        return f"{self.solver} on {self.scenario_id}, seed {self.seed}"
+
+
+def rollout_fields(rollout: SimulationResult) -> dict[str, Any]:
+    return {
+        "score": float(rollout.score),
+        "energy": float(rollout.energy),
+        "outcome": rollout.outcome.label,
+        "steps": int(rollout.steps),
+        "max_angle_error": float(rollout.max_angle_error),
+        "min_clearance": _finite_or_none(rollout.min_clearance),  # None: no obstacles
+        "sequence": [int(c) for c in rollout.sequence],
+    }
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Run one job and return its row: a pure function of the job (but for a job that a
+    wall-time cap stops: how far it gets depends on the machine).
+
+    Both backends call exactly this, in a worker process. The row holds the job key's
+    fields, the rollout of the best sequence found (score, energy, outcome, steps,
+    max_angle_error, min_clearance, sequence), the evaluations spent, the solve's wall
+    time in seconds, ``capped`` (whether a wall-time cap, the ``time_limit`` setting of
+    the OMPL solvers, stopped the solve before its budget was spent) and its ``history``:
+    ``[[evaluations, best score, seconds], ...]``, the entries where the best improved and
+    the last one (the anytime curves of :mod:`optimizers.benchmark.anytime` are drawn from it; rows
+    written before it existed have none).
+    On a robustness suite the row also holds ``heldout_models`` and ``robust``, the plan's
+    figures on the held-out plants (:func:`optimizers.benchmark.suite_robust.evaluate_plan`).
+    """
+    settings = dict(job.settings)
+    robust = settings.pop("robust", None)
+    if robust is not None and job.robustness is not None:
+        robust = {**robust_objective_defaults(job.scenario, job.robustness), **robust}
+    solver = get_solver(job.solver, **settings)
+    extra = {} if robust is None else {"robust": robust}
+    result = solver.solve(job.scenario, budget=job.budget, seed=job.seed, **extra)
+    row = {
+        "kind": "run",
+        "suite": job.suite,
+        "suite_version": job.suite_version,
+        "scenario": job.scenario_id,
+        "scenario_digest": scenario_digest(job.scenario),
+        "solver": job.solver,
+        "settings": dict(job.settings),
+        "seed": job.seed,
+        "budget": job.budget,
+        "virtual_force": True,
+        **rollout_fields(result.rollout),
+        "evaluations": int(result.evaluations),
+        "wall_time": float(result.wall_time),
+        "capped": bool(result.extra.get("capped", False)),
+        "history": improvements(result.timed_history()),
+    }
+    if job.robustness is not None:
+        row[HELDOUT_FIELD] = job.heldout_models
+        row["robust"] = evaluate_plan(
+            job.scenario, job.robustness, result.sequence, job.heldout_models
+        )
+    return row
+
+
+_warmed_up = False
+
+
+def warm_up(scenario: Scenario) -> None:
+    """Load (or, after an edit to ``ua_env``, compile) the compiled rollout code now.
+
+    The first rollout of a process pays for loading numba's cache (about 1 s) or for
+    compiling (about a minute). Paid inside a job, it would land in that job's wall time.
+    """
+    from ua_env.rollouts.batch import simulate_batch
+
+    zeros = np.zeros((1, scenario.n_intervals), dtype=np.int64)
+    simulate_batch(scenario, zeros)
+    simulate(scenario, zeros[0])
+
+
+def worker_run_job(job: Job) -> dict[str, Any]:
+    """:func:`run_job` in a worker: one numba thread, as the workers are the parallelism,
+    and the compiled code loaded before the job's clock starts."""
+    global _warmed_up
+    import numba
+
+    numba.set_num_threads(1)
+    if not _warmed_up:
+        warm_up(job.scenario)
+        _warmed_up = True
+    return run_job(job)

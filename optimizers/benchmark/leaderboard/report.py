@@ -1,0 +1,335 @@
+"""Writing a leaderboard: ``leaderboard.md``, ``.csv``, ``.json`` and ``.png``, and the ranking
+printed at the end."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from optimizers.benchmark.leaderboard.board_report import write_board_report
+from optimizers.benchmark.leaderboard.jobs import canonical_json
+from optimizers.benchmark.leaderboard.ompl_db import export_ompl_db
+from optimizers.benchmark.leaderboard.robust_report import FIGURE as ROBUST_FIGURE
+from optimizers.benchmark.leaderboard.robust_report import (
+    is_robust_board,
+    robust_markdown,
+    robust_summary,
+)
+from optimizers.benchmark.leaderboard.robust_report import write_figure as write_robust_figure
+from optimizers.benchmark.leaderboard.stats import (
+    ROBUST_KEYS,
+    aggregate,
+    entry_labels,
+    rank,
+    suite_rows,
+)
+from optimizers.benchmark.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
+from optimizers.benchmark.suite import Suite
+from optimizers.common.run_files import package_versions, write_csv, write_json
+from ua_env.io.atomic import atomic_write, atomic_write_text
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from matplotlib.figure import Figure
+
+
+def _seed_text(seeds: Iterable[int]) -> str:
+    """``0-4`` for a run of consecutive seeds, else a comma list."""
+    seeds = sorted(set(seeds))
+    if not seeds:
+        return "-"
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ",".join(str(s) for s in seeds)
+
+
+def _num(value: Any, spec: str = ".6g") -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, str):
+        return value
+    return format(value, spec)
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def _metadata(rows: Sequence[Mapping[str, Any]], suite: Suite) -> dict[str, Any]:
+    runs = [r for r in rows if r["kind"] == "run"]
+    return {
+        "suite": {"name": suite.name, "version": suite.version, "scenarios": suite.ids()},
+        "budgets": sorted({r["budget"] for r in runs}),
+        "seeds": sorted({r["seed"] for r in runs}),
+        "backends": sorted({r.get("backend") or "?" for r in runs}),
+        "submissions": sorted({r["solver"] for r in rows if r["kind"] == "submission"}),
+        "wall_time_caps": _wall_time_caps(runs),
+        "virtual_force": True,
+        "versions": package_versions(),
+    }
+
+
+def _wall_time_caps(runs: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per solver run with a wall-time cap (the ``time_limit`` setting of the OMPL solvers):
+    the caps, its jobs and how many of them the cap stopped before their budget was spent
+    (``capped``; rows written before the field existed count as not stopped)."""
+    caps: dict[str, dict[str, Any]] = {}
+    for r in runs:
+        limit = r["settings"].get("time_limit")
+        if limit is None:
+            continue
+        entry = caps.setdefault(r["solver"], {"solver": r["solver"], "time_limits": set(),
+                                              "jobs": 0, "capped": 0})  # fmt: skip
+        entry["time_limits"].add(limit)
+        entry["jobs"] += 1
+        entry["capped"] += bool(r.get("capped", False))
+    return [{**e, "time_limits": sorted(e["time_limits"])} for _, e in sorted(caps.items())]
+
+
+def render_markdown(
+    aggregates: Sequence[Mapping[str, Any]],
+    ranking: Sequence[Mapping[str, Any]],
+    meta: Mapping[str, Any],
+) -> str:
+    """``leaderboard.md``. Wall-time columns come last in every table: they are the only
+    cells that differ between two runs of the same jobs."""
+    suite = meta["suite"]
+    ranked = [s for s in suite["scenarios"] if any(a["scenario"] == s for a in aggregates)]
+    lines = [
+        f"# Leaderboard: {suite['name']} (version {suite['version']})",
+        "",
+        f"- budget: {', '.join(str(b) for b in meta['budgets']) or '-'} evaluations "
+        "(distinct rollouts) per job",
+        f"- seeds: {_seed_text(meta['seeds'])}",
+        f"- backend: {', '.join(meta['backends']) or '-'}",
+        f"- scenarios with results: {len(ranked)} of {len(suite['scenarios'])}",
+    ]
+    if meta["submissions"]:
+        lines.append(f"- submissions: {', '.join(meta['submissions'])}")
+    for cap in meta.get("wall_time_caps", ()):
+        limits = " s, ".join(f"{t:g}" for t in cap["time_limits"])
+        lines.append(
+            f"- wall-time cap of {cap['solver']}: {limits} s per job; {cap['capped']} of its "
+            f"{cap['jobs']} jobs stopped by it before their budget was spent"
+        )
+    lines += [
+        "- score: the penalised score of `ua_env.physics.outcome` (lower is better): the energy E "
+        "of a completed rollout; any failure scores above every completed rollout, an "
+        "earlier failure above a later one",
+        "",
+        "## Overall ranking",
+        "",
+        "| # | solver | mean rank | scenarios | solved | total wall time [s] |",
+        "|---:|---|---:|---:|---:|---:|",
+    ]
+    for row in ranking:
+        lines.append(
+            f"| {row['place']} | {_cell(row['solver'])} | {row['mean_rank']:.2f} | "
+            f"{row['scenarios']} | {row['solved']} | {_num(row['wall_time_total'], '.1f')} |"
+        )
+    lines += [
+        "",
+        f"Mean rank over the {len(ranked)} scenarios with results: on each, entries are "
+        "ranked by mean score over the seeds (ties share the mean of their places); an "
+        "entry without a result on a scenario takes the last places there. Solved: "
+        "scenarios with a success rate above 0. Total wall time: the sum over the entry's "
+        "jobs (solver time; the run itself took less, the jobs ran in parallel).",
+        "",
+        "## Scenarios",
+        "",
+        "Score: mean ± half-width of the 95 % t interval over the seeds. E, final error "
+        "(max_i abs(q_i − q_d,i) at the end) and min clearance (smallest link–obstacle "
+        "distance) count completed runs only (— if none completed). Success: completed "
+        "runs / runs.",
+    ]
+    robust = is_robust_board(aggregates)
+    header = (
+        "| # | solver | seeds | score (mean ± 95% CI) | E | success | final error [rad] "
+        "| min clearance [m] |"
+        + (ROBUST_HEADER if robust else "")
+        + " evaluations | wall time [s] |"
+    )
+    if robust:
+        lines.append(
+            "Robust success: completed rollouts of the seeds' plans on the held-out true "
+            "plants, with the 95 % Wilson interval; robust E: their mean E; CVaR-90: the "
+            "mean over the seeds of each plan's CVaR-90 of the penalised score."
+        )
+    for scenario_id in ranked:
+        lines += [
+            "",
+            f"### {scenario_id}",
+            "",
+            header,
+            "|---:|---|---|---:|---:|---:|---:|---:|" + ("---:|" * 3 if robust else "")
+            + "---:|---:|",
+        ]
+        for a in (a for a in aggregates if a["scenario"] == scenario_id):
+            seeds = a["seeds"] if isinstance(a["seeds"], str) else _seed_text(a["seeds"])
+            score = _num(a["score_mean"])
+            if a["score_ci95"] is not None:
+                score += f" ± {_num(a['score_ci95'], '.3g')}"
+            evaluations = _num(a["evaluations_mean"], ".0f")
+            lines.append(
+                f"| {_num(a['rank'], 'g')} | {_cell(a['solver'])} | {seeds} | {score} | "
+                f"{_num(a['energy_mean'])} | {a['success_rate']:.0%} | "
+                f"{_num(a['final_error_mean'], '.4f')} | {_num(a['min_clearance'], '.4f')} | "
+                + (_robust_cells(a) if robust else "")
+                + f"{evaluations} | {_num(a['wall_time_mean'], '.2f')} |"
+            )
+    versions = meta["versions"]
+    lines += ["", "## Versions", "", ", ".join(f"{k} {v}" for k, v in versions.items()), ""]
+    return "\n".join(lines)
+
+
+ROBUST_HEADER = " robust success (95% CI) | robust E | CVaR-90 |"
+
+
+def _robust_cells(a: Mapping[str, Any]) -> str:
+    """The robustness track's three cells of an aggregate (dashes if it has none)."""
+    if "robust_trials" not in a:
+        return "— | — | — | "
+    success = (f"{a['robust_successes']}/{a['robust_trials']} ({a['robust_success_low']:.0%} "
+               f".. {a['robust_success_high']:.0%})")  # fmt: skip
+    return f"{success} | {_num(a['robust_energy_mean'])} | {_num(a['robust_cvar'], '.4g')} | "
+
+
+def _csv_rows(aggregates: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    robust = is_robust_board(aggregates)
+    rows = []
+    for a in aggregates:
+        rows.append(
+            {
+                "scenario": a["scenario"],
+                "rank": a["rank"],
+                "solver": a["solver"],
+                "kind": a["kind"],
+                "runs": a["runs"],
+                "seeds": a["seeds"]
+                if isinstance(a["seeds"], str)
+                else " ".join(str(s) for s in a["seeds"]),
+                "budget": "-" if a["budget"] is None else a["budget"],
+                "settings": canonical_json(a["settings"]),
+                **{
+                    k: "" if a[k] is None else a[k]
+                    for k in (
+                        "score_mean",
+                        "score_ci95",
+                        "energy_mean",
+                        "success_rate",
+                        "final_error_mean",
+                        "min_clearance",
+                        "evaluations_mean",
+                        "wall_time_mean",
+                    )
+                },
+                **{k: "" if a.get(k) is None else a[k] for k in ROBUST_KEYS if robust},
+            }
+        )
+    return rows
+
+
+def write_plot(
+    aggregates: Sequence[Mapping[str, Any]], scenario_ids: Sequence[str], path: Path
+) -> Path | None:
+    """``leaderboard.png``: mean score / best mean score per scenario, a dot per entry.
+
+    Returns None (and writes nothing) without matplotlib, which is an optional dependency.
+    """
+    fig = leaderboard_figure(aggregates, scenario_ids)
+    if fig is None:
+        return None
+    atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
+    return path
+
+
+def leaderboard_figure(
+    aggregates: Sequence[Mapping[str, Any]], scenario_ids: Sequence[str]
+) -> Figure | None:
+    """The figure :func:`write_plot` writes (None without matplotlib)."""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        return None
+    scenarios = [s for s in scenario_ids if any(a["scenario"] == s for a in aggregates)]
+    entries = sorted({a["solver"] for a in aggregates})
+    best = {s: min(a["score_mean"] for a in aggregates if a["scenario"] == s) for s in scenarios}
+    fig = Figure(figsize=(max(6.0, 0.55 * len(scenarios) + 3.0), 4.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    width = 0.7 / max(len(entries), 1)
+    markers = "osD^v<>pPX*h"
+    for i, entry in enumerate(entries):
+        xs, ys = [], []
+        for j, s in enumerate(scenarios):
+            a = next((a for a in aggregates if a["scenario"] == s and a["solver"] == entry), None)
+            if a is None or best[s] <= 0:
+                continue
+            xs.append(j + (i - (len(entries) - 1) / 2) * width)
+            ys.append(a["score_mean"] / best[s])
+        ax.plot(xs, ys, linestyle="none", marker=markers[i % len(markers)], label=entry)
+    ax.axhline(1.0, color="0.6", linewidth=0.8, zorder=0)
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(scenarios)), scenarios, rotation=45, ha="right")
+    ax.set_ylabel("mean score / best mean score")
+    # A figure title (not an axes title, centred over the axes and cut off at the figure's
+    # edge when the legend takes the right side): the constrained layout makes room for it.
+    fig.suptitle("Leaderboard: score relative to the best solver per scenario\n(lower is better)")
+    ax.grid(True, axis="y", which="major", alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
+    return fig
+
+
+def write_outputs(
+    rows: Iterable[Mapping[str, Any]],
+    suite: Suite,
+    out: Path,
+    *,
+    stats_reps: int = DEFAULT_STATS_REPS,
+    ompl_db: Path | None = None,
+) -> dict[str, Any]:
+    """Rewrite leaderboard.md/.csv/.json/.png/.html and the report's figures in ``out``
+    from ``rows`` (and the OMPL database at ``ompl_db``, if given); return the JSON."""
+    mine = suite_rows(rows, suite)
+    aggregates = aggregate(mine, suite)
+    ranking = rank(aggregates, suite)
+    meta = _metadata(mine, suite)
+    out.mkdir(parents=True, exist_ok=True)
+    text = render_markdown(aggregates, ranking, meta)
+    # The suite statistics, anytime curves, leaderboard.html and the OMPL database.
+    labels = entry_labels(mine)
+    robust = None
+    if is_robust_board(aggregates):
+        summary = robust_summary(aggregates)
+        figure = write_robust_figure(summary, out / ROBUST_FIGURE)
+        robust = {"summary": summary, "figure": None if figure is None else figure.name}
+        text = text.replace("\n## Scenarios\n", f"\n{robust_markdown(summary)}\n## Scenarios\n")
+    report, section = write_board_report(mine, labels, suite, out, aggregates=aggregates,
+                                         ranking=ranking, meta=meta, reps=stats_reps,
+                                         robust=robust)  # fmt: skip
+    if section:
+        text = text.replace("\n## Versions\n", f"\n{section}\n## Versions\n")
+    if ompl_db is not None:
+        export_ompl_db(ompl_db, mine, labels, suite)
+    atomic_write_text(out / "leaderboard.md", text)
+    write_csv(out / "leaderboard.csv", _csv_rows(aggregates))
+    data = {**meta, "ranking": ranking, "aggregates": aggregates, **report}
+    if robust is not None:
+        data["robust"] = robust
+    write_json(out / "leaderboard.json", data)
+    write_plot(aggregates, suite.ids(), out / "leaderboard.png")
+    return data
+
+
+def format_ranking(ranking: Sequence[Mapping[str, Any]], n_scenarios: int) -> str:
+    """The short ranking printed at the end."""
+    width = max([len(r["solver"]) for r in ranking] + [6])
+    lines = [f"{'#':>3}  {'solver':<{width}}  mean rank  solved  wall time [s]"]
+    for r in ranking:
+        wall = "-" if r["wall_time_total"] is None else f"{r['wall_time_total']:.1f}"
+        lines.append(
+            f"{r['place']:>3}  {r['solver']:<{width}}  {r['mean_rank']:>9.2f}  "
+            f"{r['solved']:>3}/{n_scenarios:<2}  {wall:>13}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,316 @@
+"""``leaderboard.html``: the whole leaderboard as one self-contained web page.
+
+One static file that any browser opens from disk, with nothing to fetch: no server, no
+network, no external style sheet, script or font. Its figures are PNGs embedded as
+``data:image/png;base64`` URIs, its style sheet and its script are inline. It holds, in
+this order:
+
+1. the run's metadata (suite, budgets, seeds, versions);
+2. the overall ranking;
+3. the suite statistics of :mod:`optimizers.benchmark.rliable_stats` (table and figures);
+4. the anytime curves of :mod:`optimizers.benchmark.anytime` (figures);
+5. on a robustness suite (``ua-robust-v1``): the robustness track, the success rate per
+   solver, plant and uncertainty level with its figure
+   (:mod:`optimizers.benchmark.leaderboard.robust_report`);
+6. per scenario: its table of aggregates (the columns of ``leaderboard.md``, the robust
+   success, E and CVaR-90 on a robustness suite) and a motion diagram of the best sequence
+   found there (:func:`ua_env.viz.plotting.plot_motion_diagram` of its replay with
+   :func:`ua_env.simulate`).
+
+Every table is sortable: a click on a column header sorts the rows by that column
+(numbers as numbers, a dash last), a second click reverses the order; the header carries
+``aria-sort`` (``ascending`` / ``descending``). The script is a few lines of plain
+JavaScript; a page without it still shows every table in the leaderboard's order.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ua_env.io.atomic import atomic_write_text
+
+__all__ = ["best_rows", "motion_pictures", "render_html", "write_report"]
+
+REPORT_FILE = "leaderboard.html"
+
+_STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1200px;
+       padding: 0 1em; color: #222; }
+h1 { font-size: 1.6em; } h2 { margin-top: 2em; border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.9em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+th { background: #f0f0f0; cursor: pointer; user-select: none; white-space: nowrap; }
+th[aria-sort="ascending"]::after { content: " \\25B2"; }
+th[aria-sort="descending"]::after { content: " \\25BC"; }
+figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
+figcaption { font-size: 0.85em; color: #555; }
+.meta { font-size: 0.9em; color: #444; }
+.scenario { display: flex; flex-wrap: wrap; gap: 1.5em; align-items: flex-start; }
+.scenario figure { max-width: 520px; }
+"""
+
+# Sort a table by the clicked column: numbers (data-value) as numbers, a dash last.
+_SCRIPT = """
+document.querySelectorAll("table.sortable th").forEach(function (th, _) {
+  th.addEventListener("click", function () {
+    var table = th.closest("table"), body = table.tBodies[0];
+    var column = Array.prototype.indexOf.call(th.parentNode.children, th);
+    var ascending = th.getAttribute("aria-sort") !== "ascending";
+    table.querySelectorAll("th").forEach(function (h) { h.removeAttribute("aria-sort"); });
+    th.setAttribute("aria-sort", ascending ? "ascending" : "descending");
+    function key(row) {
+      var cell = row.children[column], v = cell.getAttribute("data-value");
+      if (v === null) return cell.textContent.trim();
+      return v === "" ? null : parseFloat(v);
+    }
+    var rows = Array.prototype.slice.call(body.rows);
+    rows.sort(function (a, b) {
+      var x = key(a), y = key(b);
+      if (x === null || y === null) return (x === null) - (y === null);
+      var c = (typeof x === "number" && typeof y === "number") ? x - y
+            : String(x).localeCompare(String(y));
+      return ascending ? c : -c;
+    });
+    rows.forEach(function (r) { body.appendChild(r); });
+  });
+});
+"""
+
+
+def _esc(value: Any) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _number_cell(value: Any, spec: str) -> str:
+    if value is None or isinstance(value, str):
+        text = "—" if value is None else value
+        return f'<td class="num" data-value="">{_esc(text)}</td>'
+    return f'<td class="num" data-value="{float(value)!r}">{format(value, spec)}</td>'
+
+
+def _table(table_id: str, header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    head = "".join(f"<th>{_esc(h)}</th>" for h in header)
+    body = "\n".join("<tr>" + "".join(cells) + "</tr>" for cells in rows)
+    return (f'<table class="sortable" id="{_esc(table_id)}"><thead><tr>{head}</tr></thead>'
+            f"<tbody>\n{body}\n</tbody></table>")  # fmt: skip
+
+
+def _image(png: bytes, alt: str, caption: str) -> str:
+    data = base64.b64encode(png).decode("ascii")
+    return (f'<figure><img src="data:image/png;base64,{data}" alt="{_esc(alt)}">'
+            f"<figcaption>{_esc(caption)}</figcaption></figure>")  # fmt: skip
+
+
+def _ranking_table(ranking: Sequence[Mapping[str, Any]]) -> str:
+    rows = [
+        [
+            _number_cell(r["place"], "d"),
+            f"<td>{_esc(r['solver'])}</td>",
+            _number_cell(r["mean_rank"], ".2f"),
+            _number_cell(r["scenarios"], "d"),
+            _number_cell(r["solved"], "d"),
+            _number_cell(r["wall_time_total"], ".1f"),
+        ]
+        for r in ranking
+    ]
+    header = ["#", "solver", "mean rank", "scenarios", "solved", "total wall time [s]"]
+    return _table("ranking", header, rows)
+
+
+def _stats_table(stats: Mapping[str, Any]) -> str:
+    rows = []
+    for key in stats["order"]:
+        e = stats["entries"][key]
+        cells = [f"<td>{_esc(key)}</td>"]
+        for name in stats["metrics"]:
+            m = e[name]
+            cells.append(
+                f'<td class="num" data-value="{m["value"]!r}">{m["value"]:.3f} '
+                f"[{m['low']:.3f}, {m['high']:.3f}]</td>"
+            )
+        rows.append(cells)
+    return _table("rliable", ["solver", *stats["metrics"]], rows)
+
+
+def _robust_cells(a: Mapping[str, Any]) -> list[str]:
+    if "robust_trials" not in a:
+        return [_number_cell(None, "")] * 3
+    rate = a["robust_success_rate"] * 100
+    success = _number_cell(rate, ".0f").replace(
+        "</td>", f" ({100 * a['robust_success_low']:.0f} .. {100 * a['robust_success_high']:.0f})"
+        "</td>"
+    )
+    return [success, _number_cell(a["robust_energy_mean"], ".6g"),
+            _number_cell(a["robust_cvar"], ".4g")]  # fmt: skip
+
+
+def _robust_table(summary: Sequence[Mapping[str, Any]]) -> str:
+    rows = []
+    for s in summary:
+        success = _number_cell(100 * s["success_rate"], ".1f").replace(
+            "</td>", f" ({100 * s['success_low']:.1f} .. {100 * s['success_high']:.1f})</td>"
+        )
+        rows.append([f"<td>{_esc(s['solver'])}</td>", f"<td>{_esc(s['plant'])}</td>",
+                     _number_cell(100 * s["level"], "g"), _number_cell(s["scenarios"], "d"),
+                     _number_cell(s["trials"], "d"), success,
+                     _number_cell(s["energy_mean"], ".6g"),
+                     _number_cell(s["cvar_mean"], ".4g")])  # fmt: skip
+    header = ["solver", "plant", "level [%]", "scenarios", "rollouts",
+              "success [%] (95% CI)", "E", "CVaR-90"]  # fmt: skip
+    return _table("robust", header, rows)
+
+
+def _scenario_table(scenario_id: str, aggregates: Sequence[Mapping[str, Any]]) -> str:
+    robust = any("robust_trials" in a for a in aggregates)
+    rows = []
+    for a in aggregates:
+        score = _number_cell(a["score_mean"], ".6g")
+        if a["score_ci95"] is not None:
+            score = score.replace("</td>", f" ± {a['score_ci95']:.3g}</td>")
+        rows.append(
+            [
+                _number_cell(a["rank"], "g"),
+                f"<td>{_esc(a['solver'])}</td>",
+                score,
+                _number_cell(a["energy_mean"], ".6g"),
+                _number_cell(a["success_rate"] * 100, ".0f"),
+                _number_cell(a["final_error_mean"], ".4f"),
+                _number_cell(a["min_clearance"], ".4f"),
+                *(_robust_cells(a) if robust else []),
+                _number_cell(a["evaluations_mean"], ".0f"),
+                _number_cell(a["wall_time_mean"], ".2f"),
+            ]
+        )
+    header = ["#", "solver", "score (mean ± 95% CI)", "E", "success [%]",
+              "final error [rad]", "min clearance [m]",
+              *(["robust success [%] (95% CI)", "robust E", "CVaR-90"] if robust else []),
+              "evaluations", "wall time [s]"]  # fmt: skip
+    return _table(f"scenario-{scenario_id}", header, rows)
+
+
+def render_html(
+    *,
+    meta: Mapping[str, Any],
+    ranking: Sequence[Mapping[str, Any]],
+    aggregates: Sequence[Mapping[str, Any]],
+    stats: Mapping[str, Any] | None,
+    figures: Mapping[str, tuple[bytes, str]],
+    motions: Mapping[str, tuple[bytes, str]],
+    robust: Mapping[str, Any] | None = None,
+) -> str:
+    """The page as a string.
+
+    ``figures`` maps a name (``intervals``, ``profiles``, ``improvement``, ``evaluations``,
+    ``seconds``) to (PNG bytes, caption); absent names are left out. ``motions`` maps a
+    scenario id to (PNG bytes, caption) of its best sequence's motion diagram. ``robust``:
+    the robustness track, ``{"summary": [...], "png": bytes or None, "figure": name}``.
+    """
+    suite = meta["suite"]
+    title = f"Leaderboard: {suite['name']} (version {suite['version']})"
+    scenarios = [s for s in suite["scenarios"] if any(a["scenario"] == s for a in aggregates)]
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{_esc(title)}</title><style>{_STYLE}</style></head><body>",
+        f"<h1>{_esc(title)}</h1>",
+        '<p class="meta">'
+        f"budget: {_esc(', '.join(str(b) for b in meta['budgets']) or '-')} evaluations per "
+        f"job · seeds: {_esc(', '.join(str(s) for s in meta['seeds']) or '-')} · "
+        f"scenarios with results: {len(scenarios)} of {len(suite['scenarios'])} · "
+        f"{_esc(', '.join(f'{k} {v}' for k, v in meta['versions'].items()))}</p>",
+        "<p>Click a column header to sort a table by it; click again to reverse.</p>",
+        "<h2 id='ranking-section'>Overall ranking</h2>",
+        _ranking_table(ranking),
+        "<p>Mean rank over the scenarios with results (by mean score; an entry without a "
+        "result on a scenario takes the last places there).</p>",
+    ]
+    if stats is not None:
+        parts += [
+            "<h2 id='stats-section'>Suite statistics (rliable)</h2>",
+            "<p>Normalised score per run: best known E / E for a completed rollout, 0 for a "
+            "failure. Estimates over all runs of all scenarios with 95 % stratified "
+            f"bootstrap intervals ({stats['reps']} replications, seed {stats['seed']}).</p>",
+            _stats_table(stats),
+        ]
+        parts += [_image(figures[k][0], k, figures[k][1]) for k in
+                  ("intervals", "profiles", "improvement") if k in figures]  # fmt: skip
+    curves = [k for k in ("evaluations", "seconds") if k in figures]
+    if curves:
+        parts.append("<h2 id='anytime-section'>Anytime curves</h2>")
+        parts += [_image(figures[k][0], f"anytime {k}", figures[k][1]) for k in curves]
+    if robust is not None:
+        parts += [
+            "<h2 id='robust-section'>Robustness track</h2>",
+            "<p>Each plan played on held-out true plants of its entry, pooled over the "
+            "scenarios of each plant and uncertainty level: success with its 95 % Wilson "
+            "interval, mean E of the completed rollouts, mean CVaR-90 of the penalised "
+            "score.</p>",
+            _robust_table(robust["summary"]),
+        ]
+        if robust.get("png"):
+            parts.append(_image(robust["png"], "success against uncertainty",
+                                f"{robust['figure']}: success rate against the uncertainty "
+                                "level, one line per solver and plant."))  # fmt: skip
+    parts.append("<h2 id='scenarios-section'>Scenarios</h2>")
+    for scenario_id in scenarios:
+        here = [a for a in aggregates if a["scenario"] == scenario_id]
+        parts += [
+            f"<h3 id='{_esc('s-' + scenario_id)}'>{_esc(scenario_id)}</h3>",
+            "<div class='scenario'><div>",
+            _scenario_table(scenario_id, here),
+            "</div>",
+        ]
+        if scenario_id in motions:
+            png, caption = motions[scenario_id]
+            parts.append(_image(png, f"motion on {scenario_id}", caption))
+        parts.append("</div>")
+    parts += [f"<script>{_SCRIPT}</script>", "</body></html>", ""]
+    return "\n".join(parts)
+
+
+def best_rows(rows: Sequence[Mapping[str, Any]]) -> dict[str, Mapping[str, Any]]:
+    """The row with the lowest score on each scenario (the first of equals)."""
+    best: dict[str, Mapping[str, Any]] = {}
+    for row in rows:
+        current = best.get(row["scenario"])
+        if current is None or row["score"] < current["score"]:
+            best[row["scenario"]] = row
+    return best
+
+
+def motion_pictures(
+    rows: Sequence[Mapping[str, Any]], scenarios: Mapping[str, Any]
+) -> dict[str, tuple[bytes, str]]:
+    """The motion diagram of the best row's sequence on each scenario, as PNG bytes and a
+    caption. ``scenarios`` maps a scenario id to its :class:`~ua_env.scenarios.scenario.Scenario`;
+    the sequence is replayed with :func:`ua_env.simulate`."""
+    from ua_env.rollouts.simulate import simulate
+    from ua_env.viz.plotting import plot_motion_diagram
+
+    pictures = {}
+    with tempfile.TemporaryDirectory(prefix="ua-report-") as folder:
+        for scenario_id, row in best_rows(rows).items():
+            if scenario_id not in scenarios:
+                continue
+            result = simulate(scenarios[scenario_id], row["sequence"])
+            seed = "" if row["seed"] is None else f", seed {row['seed']}"
+            title = f"{scenario_id}: best of the board ({row['solver']}{seed})"
+            path = plot_motion_diagram(result, Path(folder) / f"{scenario_id}.png", title=title,
+                                       dpi=80)  # fmt: skip
+            caption = (f"{scenario_id}: best sequence ({row['solver']}{seed}), "
+                       f"{result.outcome.label}, score {result.score:.6g}; sequence "
+                       f"{json.dumps(row['sequence'])}")  # fmt: skip
+            pictures[scenario_id] = (path.read_bytes(), caption)
+    return pictures
+
+
+def write_report(path: str | Path, **parts: Any) -> Path:
+    """Write :func:`render_html` of ``parts`` to ``path`` atomically."""
+    return atomic_write_text(path, render_html(**parts))

@@ -1,0 +1,114 @@
+"""Argument types shared by the command-line tools (``ua-train-ga``, ``ua-replay``, ...).
+
+Each turns a string into a checked number or raises ``argparse.ArgumentTypeError``, which
+argparse reports as a one-line usage error with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+__all__ = [
+    "DefaultsHelpFormatter",
+    "OneLineErrorParser",
+    "check_ga_size",
+    "check_ppo_overrides",
+    "non_negative_int",
+    "positive_float",
+    "positive_int",
+    "ppo_override",
+]
+
+
+class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """``--help`` with each option's default, ``(default: 100)``, except where there is
+    nothing to show: flags (default ``False``) and options whose default the help text
+    itself describes (default ``None``)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
+
+
+class OneLineErrorParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line, ``prog: error: message``, exit 2,
+    without the usage block argparse prints first (``--help`` still shows the usage)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _integer(text: str, what: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1."""
+    value = _integer(text, "a positive integer")
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """An integer >= 0 (a seed, say)."""
+    value = _integer(text, "a non-negative integer")
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def check_ga_size(parser: argparse.ArgumentParser, population: int, generations: int) -> None:
+    """``--pop`` and ``--gens`` of a GA command against the GA's limits, before any work:
+    room for the elites beside the children, and at most ``MAX_POPULATION`` /
+    ``MAX_GENERATIONS`` (``optimizers.solvers.ga``). A problem exits through ``parser.error``."""
+    from optimizers.solvers.ga import DEFAULT_ELITES, MAX_GENERATIONS, MAX_POPULATION
+
+    if population <= DEFAULT_ELITES:
+        parser.error(
+            f"--pop must be at least {DEFAULT_ELITES + 1} (the GA carries {DEFAULT_ELITES} "
+            f"elites over and needs room for children), got {population}"
+        )
+    if population > MAX_POPULATION:
+        parser.error(f"--pop must be at most {MAX_POPULATION:,}, got {population:,}")
+    if generations > MAX_GENERATIONS:
+        parser.error(f"--gens must be at most {MAX_GENERATIONS:,}, got {generations:,}")
+
+
+def ppo_override(text: str) -> tuple[str, object]:
+    """``--set KEY=VALUE``: a PPO hyperparameter override as ``(key, value)``
+    (:meth:`optimizers.solvers.ppo.settings.PPOSettings.parse_override`)."""
+    from optimizers.solvers.ppo.settings import PPOSettings
+
+    try:
+        return PPOSettings.parse_override(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def check_ppo_overrides(parser: argparse.ArgumentParser, env_ids, overrides: dict) -> None:
+    """The ``--set`` values against each env id's table, checked as the table's own values
+    are, before any training. A problem exits through ``parser.error``."""
+    from optimizers.solvers.ppo.settings import load_hyperparams
+
+    try:
+        for env_id in env_ids:
+            load_hyperparams(env_id, **overrides)
+    except ValueError as exc:
+        parser.error(f"--set: {exc}")

@@ -1,0 +1,499 @@
+"""The command ``ua-leaderboard`` (``python -m optimizers.cli.leaderboard``, ``leaderboard.py``):
+arguments, run mode, submission mode. Its manual, the run and the files it writes, is
+:mod:`optimizers.benchmark.leaderboard`'s docstring."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from optimizers.benchmark.leaderboard.backends import RAY_MISSING, BackendError, run_local, run_ray
+from optimizers.benchmark.leaderboard.jobs import Job, JobKey, scenario_digest, warm_up
+from optimizers.benchmark.leaderboard.report import format_ranking, write_outputs
+from optimizers.benchmark.leaderboard.row_checks import forged_rows
+from optimizers.benchmark.leaderboard.store import RESULTS_FILE, ResultsLog, row_key
+from optimizers.benchmark.leaderboard.submission import (
+    SubmissionError,
+    load_submission,
+    score_submission,
+)
+from optimizers.benchmark.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
+from optimizers.benchmark.suite import DEFAULT_SUITE, Suite, load_suite
+from optimizers.benchmark.suite_robust import DEFAULT_HELDOUT_MODELS, is_robust
+from optimizers.cli.args import OneLineErrorParser, positive_int
+from optimizers.cli.run_options import write_errors_exit_2
+from optimizers.solvers.registry import available_solvers, get_solver
+from optimizers.solvers.robust import RobustObjective
+from ua_env.io.outdir import (
+    OutputError,
+    check_writable_file,
+    lock_output_dir,
+    prepare_output_dir,
+    remove_stale_temps,
+)
+from ua_env.io.text_input import parse_json
+from ua_env.rollouts.sampling import HELDOUT_SIZE
+from ua_env.scenarios.scenario import ScenarioError
+
+__all__ = [
+    "DEFAULT_BUDGET",
+    "DEFAULT_OUT",
+    "DEFAULT_SEEDS",
+    "EXCLUDED_BY_DEFAULT",
+    "build_parser",
+    "main",
+    "parse_args",
+    "parse_seeds",
+]
+
+#: The files of --out (the names of the temporary files a killed write can leave).
+TABLES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json", "leaderboard.png",
+          "leaderboard-robust.png")  # fmt: skip
+
+DEFAULT_BUDGET = 5_000
+#: Seeds 0-2: with the OMPL planners on the board (3 of its 7 default solvers), 5 seeds of
+#: ua-bench-v2 take well over 15 minutes on 2 cores (docs/leaderboard.md).
+DEFAULT_SEEDS = 3
+DEFAULT_OUT = Path("leaderboard")
+#: Registered solvers left out unless named: ppo trains a network, far beyond a budget of
+#: rollouts on a CPU, and has its own command; mpc is a closed-loop controller whose test
+#: is a plant that differs from its model (docs/robustness.md), not the nominal scenario.
+EXCLUDED_BY_DEFAULT = ("ppo", "mpc")
+#: The wall-time cap [s] of one job of an OMPL planner unless --solver-settings gives its
+#: ``time_limit`` (a number, or null for none): they meet the others at an equal budget,
+#: but propagate one interval at a time through Python, so that an uncapped job takes
+#: minutes (docs/leaderboard.md). Rows carry it in their settings and say if it bit.
+OMPL_TIME_LIMIT = 5.0
+OMPL_SOLVERS = ("ompl-rrt", "ompl-kpiece", "ompl-est")
+
+
+def _names(text: str) -> list[str]:
+    names = [n.strip() for n in text.split(",")]
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"expected comma-separated names, got {text!r}")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"a name is repeated in {text!r}")
+    return names
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0,1,2"`` (or ``"5,"``, one seed) -> those seeds; ``"N"`` -> 0 .. N-1."""
+    text = text.strip()
+    try:
+        if "," in text:
+            seeds = [int(s) for s in text.split(",") if s.strip()]
+        else:
+            count = int(text)
+            if count < 1:
+                raise argparse.ArgumentTypeError(f"a seed count must be >= 1, got {count}")
+            seeds = list(range(count))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected seeds like 0,1,2 or a count N, got {text!r}"
+        ) from None
+    if not seeds or any(s < 0 for s in seeds):
+        raise argparse.ArgumentTypeError(f"seeds must be non-negative integers, got {text!r}")
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"a seed is repeated in {text!r}")
+    return seeds
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineErrorParser(
+        prog="ua-leaderboard",
+        description="Run every solver on the benchmark suite at an equal evaluation budget "
+        "(or score a submission) and write the leaderboard.",
+        epilog="See the module docstring of optimizers.benchmark.leaderboard for the output files.",
+    )
+    parser.add_argument("--suite", default=DEFAULT_SUITE, help="suite name or TOML path")
+    parser.add_argument(
+        "--scenarios",
+        type=_names,
+        default=None,
+        metavar="ID,ID,...",
+        help="scenario ids of the suite (default: all)",
+    )
+    parser.add_argument(
+        "--solvers",
+        type=_names,
+        default=None,
+        metavar="NAME,NAME,...",
+        help="solvers to run (default: all registered but ppo and mpc)",
+    )
+    parser.add_argument(
+        "--seeds",
+        type=parse_seeds,
+        default=None,
+        metavar="0,1,2|N",
+        help=f"seed list or count N meaning 0..N-1 (default {DEFAULT_SEEDS})",
+    )
+    parser.add_argument(
+        "--budget",
+        type=positive_int,
+        default=None,
+        metavar="EVALS",
+        help=f"evaluations per job (default {DEFAULT_BUDGET})",
+    )
+    parser.add_argument(
+        "--solver-settings",
+        default=None,
+        metavar="JSON",
+        help='constructor arguments per solver, e.g. \'{"ga": {"population": 50}}\'',
+    )
+    parser.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="let the ppo solver's model_path be a Stable-Baselines3 .zip, which loads through "
+        "pickle and can run code: only for a file you made yourself",
+    )
+    parser.add_argument("--backend", choices=("local", "ray"), default=None)
+    parser.add_argument("--address", default=None, help="Ray cluster address (ray backend)")
+    parser.add_argument(
+        "--workers", type=positive_int, default=None, help="parallel jobs (default: the CPU count)"
+    )
+    parser.add_argument(
+        "--submission",
+        type=Path,
+        default=None,
+        metavar="FILE.json",
+        help="score this submission instead of running solvers",
+    )
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder")
+    parser.add_argument(
+        "--export-ompl-db",
+        type=Path,
+        default=None,
+        metavar="FILE.db",
+        help="also write the runs as an OMPL benchmark database (SQLite)",
+    )
+    parser.add_argument(
+        "--heldout-models",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help=f"held-out plants per plan on a robustness suite (default {DEFAULT_HELDOUT_MODELS}, "
+        f"at most {HELDOUT_SIZE})",
+    )
+    parser.add_argument(
+        "--stats-reps",
+        type=positive_int,
+        default=DEFAULT_STATS_REPS,
+        metavar="N",
+        help=f"bootstrap replications of the suite statistics (default {DEFAULT_STATS_REPS})",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    return parser
+
+
+_RUN_OPTIONS = (
+    "scenarios",
+    "solvers",
+    "seeds",
+    "budget",
+    "solver_settings",
+    "backend",
+    "address",
+    "workers",
+    "heldout_models",
+)
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """Parse and check the arguments; any problem exits with code 2 and a message.
+
+    Adds ``suite_obj`` (the selected :class:`~optimizers.benchmark.suite.Suite`) and, in run mode,
+    ``settings`` (solver name -> constructor arguments) to the namespace.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        suite = load_suite(args.suite)
+    except (ScenarioError, FileNotFoundError, KeyError) as exc:
+        parser.error(f"--suite: {exc}")
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {str(args.out)!r} exists and is not a directory")
+    db = args.export_ompl_db
+    if db is not None and (db.is_dir() or not db.parent.is_dir()):
+        parser.error(f"--export-ompl-db {str(db)!r}: not a file path in an existing folder")
+    if args.submission is not None:
+        given = [f"--{o.replace('_', '-')}" for o in _RUN_OPTIONS if getattr(args, o) is not None]
+        if given:
+            parser.error(f"--submission takes only --suite and --out, not {', '.join(given)}")
+        args.suite_obj = suite
+        return args
+
+    if args.scenarios is not None:
+        unknown = [s for s in args.scenarios if s not in suite.ids()]
+        if unknown:
+            parser.error(
+                f"--scenarios: unknown scenario id(s) {unknown} in suite {suite.name!r}; "
+                f"it has {', '.join(suite.ids())}"
+            )
+        suite = suite.select(args.scenarios)
+    args.suite_obj = suite
+    if is_robust(suite):
+        args.heldout_models = args.heldout_models or DEFAULT_HELDOUT_MODELS
+        if args.heldout_models > HELDOUT_SIZE:
+            parser.error(
+                f"--heldout-models: at most {HELDOUT_SIZE} (the held-out set), "
+                f"got {args.heldout_models}"
+            )
+    elif args.heldout_models is not None:
+        parser.error(f"--heldout-models needs a robustness suite; {suite.name!r} is not one")
+    registered = available_solvers()
+    if args.solvers is None:
+        args.solvers = [s for s in registered if s not in EXCLUDED_BY_DEFAULT]
+    unknown = [s for s in args.solvers if s not in registered]
+    if unknown:
+        parser.error(f"--solvers: unknown solver(s) {unknown}; available: {', '.join(registered)}")
+    args.seeds = args.seeds if args.seeds is not None else list(range(DEFAULT_SEEDS))
+    args.budget = args.budget if args.budget is not None else DEFAULT_BUDGET
+    args.backend = args.backend or "local"
+    args.workers = args.workers or os.cpu_count() or 1
+    if args.address is not None and args.backend != "ray":
+        parser.error("--address needs --backend ray")
+    if args.backend == "ray":
+        import importlib.util
+
+        if importlib.util.find_spec("ray") is None:
+            parser.error(f"--backend ray: {RAY_MISSING}")
+
+    settings: dict[str, Any] = {}
+    if args.solver_settings is not None:
+        try:
+            settings = parse_json(args.solver_settings, "--solver-settings")
+        except ValueError as exc:
+            parser.error(str(exc))
+        if not isinstance(settings, dict) or not all(
+            isinstance(v, dict) for v in settings.values()
+        ):
+            parser.error(
+                "--solver-settings must be a JSON object of objects, e.g. "
+                '\'{"ga": {"population": 50}}\''
+            )
+        unknown = [s for s in settings if s not in registered]
+        if unknown:
+            parser.error(f"--solver-settings: unknown solver(s) {unknown}")
+        if any("trust_pickle" in v for v in settings.values()):
+            parser.error("--solver-settings: trust_pickle is given by the flag --trust-pickle")
+    args.settings = {name: dict(settings.get(name, {})) for name in args.solvers}
+    for name in args.solvers:
+        if name in OMPL_SOLVERS:
+            args.settings[name].setdefault("time_limit", OMPL_TIME_LIMIT)
+    if args.trust_pickle and "ppo" in args.settings:
+        args.settings["ppo"]["trust_pickle"] = True
+    for name in args.solvers:
+        constructor = dict(args.settings[name])
+        robust = constructor.pop("robust", None)
+        try:  # build each solver once here: bad settings fail now, not in every job
+            get_solver(name, **constructor)
+            if robust is not None:
+                RobustObjective.parse(robust)
+        except (TypeError, ValueError, ScenarioError) as exc:
+            parser.error(f"--solver-settings: {name}: {exc}")
+    return args
+
+
+def claim_out(out: Path) -> None:
+    """Before any work: ``out`` and its files writable, locked for this run (a second run
+    on it stops here, naming the first one's pid), and rid of the temporary files of killed
+    writes; else exit 2."""
+    parser = build_parser()
+    try:
+        prepare_output_dir(out)
+        for name in (RESULTS_FILE, *TABLES):
+            check_writable_file(out / name, label=name)
+        lock_output_dir(out)
+    except OutputError as exc:
+        parser.error(str(exc))
+    remove_stale_temps(out, TABLES)
+
+
+def _progress(quiet: bool) -> Callable[[str], None]:
+    def say(message: str) -> None:
+        if not quiet:
+            print(message, file=sys.stderr, flush=True)
+
+    return say
+
+
+def _read_log(log: ResultsLog, suite: Suite) -> dict[JobKey, dict[str, Any]]:
+    """The checked rows of ``log``: unreadable, malformed and forged rows (whose sequence
+    does not replay to their numbers on ``suite``'s scenario) are reported once on stderr
+    and left out, so that no table ever ranks them."""
+    rows = log.read()
+    bad = [f"line {number} ({why})" for number, why in log.skipped]
+    scenarios = {e.id: (scenario_digest(e.scenario), e.scenario) for e in suite.entries}
+    line_of = {id(row): number for number, row in enumerate(rows.values())}
+    for row, why in forged_rows(list(rows.values()), scenarios):
+        rows.pop(row_key(row), None)
+        bad.append(f"row {line_of[id(row)] + 1} of {row['solver']} on {row['scenario']} ({why})")
+    if bad:
+        shown = "; ".join(bad[:5]) + (f"; and {len(bad) - 5} more" if len(bad) > 5 else "")
+        print(f"warning: {log.path}: skipped {len(bad)} bad row(s): {shown}", file=sys.stderr)
+    return rows
+
+
+def _finish(
+    rows: Mapping[JobKey, Mapping[str, Any]], suite: Suite, args: argparse.Namespace
+) -> None:
+    """Rewrite the tables from every row and print the ranking."""
+    out, quiet = args.out, args.quiet
+    data = write_outputs(
+        rows.values(), suite, out, stats_reps=args.stats_reps, ompl_db=args.export_ompl_db
+    )
+    ranked = len({a["scenario"] for a in data["aggregates"]})
+    print(f"leaderboard of {suite.name} v{suite.version}: {ranked} scenario(s)")
+    print(format_ranking(data["ranking"], ranked))
+    if not quiet:
+        print(
+            f"wrote {out}/leaderboard.md, leaderboard.csv, leaderboard.json, "
+            f"leaderboard.png, leaderboard.html, the report's figures, {RESULTS_FILE}"
+        )
+        if args.export_ompl_db is not None:
+            print(f"wrote {args.export_ompl_db} (OMPL benchmark database)")
+
+
+def _submit(args: argparse.Namespace) -> int:
+    suite: Suite = args.suite_obj
+    try:
+        name, sequences = load_submission(args.submission, suite)
+    except SubmissionError as exc:
+        build_parser().error(f"--submission: {exc}")
+    log = ResultsLog(args.out / RESULTS_FILE)
+    say = _progress(args.quiet)
+    rows = _read_log(log, suite)
+    if any(r["kind"] == "run" and r["solver"] == name for r in rows.values()):
+        build_parser().error(f"--submission: {name!r} names solver rows in {log.path}")
+    for row in score_submission(name, sequences, suite):
+        key = row_key(row)
+        old = rows.get(key)
+        if old is not None:
+            if old["sequence"] != row["sequence"]:
+                build_parser().error(
+                    f"--submission: {name!r} already has another sequence for "
+                    f"{row['scenario']!r} in {log.path}; submit under another name"
+                )
+            continue  # the same sequence again: already on the board
+        log.append(row)
+        rows[key] = row
+        say(f"{name} on {row['scenario']}: {row['outcome']}, score {row['score']:.6g}")
+    _finish(rows, suite, args)
+    return 0
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt  # SIGTERM ends a run as Ctrl-C does: workers stopped, rows kept
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    claim_out(args.out)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _interrupt)
+    with write_errors_exit_2("ua-leaderboard", args.out):
+        if args.submission is not None:
+            return _submit(args)
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    suite: Suite = args.suite_obj
+    full_suite = load_suite(args.suite)  # the tables cover the whole suite's rows in --out
+    say = _progress(args.quiet)
+    out: Path = args.out
+    log = ResultsLog(out / RESULTS_FILE)
+    rows = _read_log(log, full_suite)
+    jobs = [
+        Job(
+            solver=name,
+            scenario_id=entry.id,
+            scenario=entry.scenario,
+            seed=seed,
+            budget=args.budget,
+            settings=args.settings[name],
+            suite=suite.name,
+            suite_version=suite.version,
+            robustness=entry.robustness,
+            heldout_models=args.heldout_models if entry.robustness is not None else None,
+        )
+        for name in args.solvers
+        for entry in suite.entries
+        for seed in args.seeds
+    ]
+    todo = [job for job in jobs if job.key not in rows]
+    where = args.address or f"{args.workers} worker(s)"
+    say(
+        f"{len(jobs)} job(s), {len(jobs) - len(todo)} already in {log.path}, "
+        f"{len(todo)} to run on {args.backend} ({where})"
+    )
+    failures: list[tuple[Job, BaseException]] = []
+    finished = 0
+    start = time.perf_counter()
+
+    def on_row(job: Job, row: dict[str, Any]) -> None:
+        nonlocal finished
+        finished += 1
+        row["backend"] = args.backend
+        key = row_key(row)
+        if key in rows:  # cannot happen for a pure run_job; never write a key twice
+            return
+        log.append(row)
+        rows[key] = row
+        say(
+            f"[{finished}/{len(todo)}] {job.label()}: {row['outcome']}, score "
+            f"{row['score']:.6g}, {row['evaluations']} evaluations, {row['wall_time']:.1f} s"
+        )
+
+    def on_error(job: Job, exc: BaseException) -> None:
+        nonlocal finished
+        finished += 1
+        failures.append((job, exc))
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[-1]
+        say(f"[{finished}/{len(todo)}] {job.label()}: FAILED: {first}")
+
+    if todo and not args.address:
+        # Compile here, once, if the cache is stale; otherwise every worker would compile
+        # the same code at the same time. The workers then load it from the cache.
+        warm_up(todo[0].scenario)
+    try:
+        if args.backend == "ray":
+            run_ray(todo, args.workers, on_row, on_error, address=args.address)
+        else:
+            run_local(todo, args.workers, on_row, on_error)
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: {len(rows)} row(s) kept in {log.path}; rerun to resume", file=sys.stderr
+        )
+        _finish(rows, full_suite, args)
+        return 130
+    except BackendError as exc:
+        print(f"ua-leaderboard: error: {exc}", file=sys.stderr)
+        return 2
+    if todo:
+        say(f"ran {len(todo) - len(failures)} job(s) in {time.perf_counter() - start:.1f} s")
+    _finish(rows, full_suite, args)
+    if failures:
+        print(
+            f"ua-leaderboard: {len(failures)} job(s) failed (rerun to retry them):", file=sys.stderr
+        )
+        for job, exc in failures:
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[-1]
+            print(f"  {job.label()}: {type(exc).__name__}: {first}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,4 @@
+"""What the solvers, the benchmark and the commands share and ua_env does not provide: reading
+the TOML files packaged with :mod:`optimizers` (:mod:`~optimizers.common.packaged_toml`) and
+writing a run's record files (:mod:`~optimizers.common.run_files`). It imports only ua_env.
+"""

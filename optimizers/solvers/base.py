@@ -1,0 +1,354 @@
+"""The one interface every solver implements, and the bookkeeping it gets for free.
+
+A solver searches for the PSC switching sequence with the lowest penalised score
+(:mod:`ua_env.physics.outcome`) on one scenario. Subclasses write only :meth:`Solver._search`; the
+public :meth:`Solver.solve` does everything else once, for all of them:
+
+* resolves the scenario (name, path or object);
+* seeds a :class:`numpy.random.Generator` and a :class:`random.Random` from ``seed``;
+* gives the search a :class:`Problem` whose :meth:`Problem.evaluate` runs
+  :func:`ua_env.simulate_batch`, counts evaluations against the budget, keeps the best
+  sequence so far and a history of it (with the wall time of each entry), and calls the
+  user's ``callback``;
+* times the run and replays the best sequence with :func:`ua_env.simulate` into a
+  :class:`SolveResult`.
+
+An *evaluation* is one rollout of one sequence. Budgets are in evaluations, so solvers are
+compared at equal cost whatever they do with them. With the robust objective
+(``solve(..., robust={...})``, :mod:`optimizers.solvers.robust`) a sequence is scored on M sampled
+plants, and scoring it is still one evaluation.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+import random
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from optimizers.solvers.robust import BoundObjective, RobustObjective
+from ua_env.io.checks import check_int
+from ua_env.rollouts.batch import simulate_batch, validate_sequences
+from ua_env.rollouts.simulate import SimulationResult, simulate
+from ua_env.scenarios.scenario import Scenario, load_scenario
+
+__all__ = ["BudgetExhausted", "Problem", "SolveResult", "Solver"]
+
+
+class BudgetExhausted(Exception):
+    """Raised by :meth:`Problem.evaluate` when a search asks for more than its budget."""
+
+
+@dataclass
+class Progress:
+    """What a ``callback`` receives after every batch of evaluations."""
+
+    evaluations: int
+    budget: int
+    best_score: float
+    best_sequence: np.ndarray
+
+
+@dataclass
+class Problem:
+    """One scenario under search: evaluation with budget accounting and best-so-far.
+
+    Attributes:
+        scenario: the scenario being solved.
+        budget: the most evaluations allowed.
+        virtual_force: VSDM on (the paper's method) or off (its CTM comparison).
+        rng: a NumPy generator seeded from the run's seed; use it, or ``py_random``, for
+            every random choice so that a run repeats exactly.
+        py_random: a :class:`random.Random` seeded from the same seed.
+        history: (evaluations, best score so far) after every batch that evaluated
+            something new.
+        history_seconds: beside each entry of ``history``, the seconds since ``started``.
+            A separate list, not a third element: ``history`` is a pure function of the
+            seed (runs compare equal), the times are not.
+        started: the :func:`time.perf_counter` reading the times count from (the start
+            of the solve).
+    """
+
+    scenario: Scenario
+    budget: int
+    virtual_force: bool
+    rng: np.random.Generator
+    py_random: random.Random
+    callback: Callable[[Progress], Any] | None = None
+    #: scores sequences instead of their nominal rollout (the robust objective,
+    #: :mod:`optimizers.solvers.robust`); None: the nominal score.
+    objective: BoundObjective | None = None
+    evaluations: int = 0
+    best_score: float = math.inf
+    best_sequence: np.ndarray | None = None
+    history: list[tuple[int, float]] = field(default_factory=list)
+    history_seconds: list[float] = field(default_factory=list)
+    started: float = field(default_factory=time.perf_counter)
+    _memo: dict[bytes, float] = field(default_factory=dict, repr=False)
+
+    @property
+    def n_intervals(self) -> int:
+        """K, the length of a sequence."""
+        return self.scenario.n_intervals
+
+    @property
+    def n_controllers(self) -> int:
+        """P, the number of PSCs (valid genes are 0 .. P-1)."""
+        return math.comb(self.scenario.n_joints, len(self.scenario.arm.active))
+
+    @property
+    def remaining(self) -> int:
+        return self.budget - self.evaluations
+
+    def evaluate(self, sequences) -> np.ndarray:
+        """Penalised scores of the rows of ``sequences`` (B, K).
+
+        Rollouts are deterministic, so a sequence seen before is answered from memory and
+        costs nothing; each distinct new sequence is one evaluation, all of them run in one
+        :func:`ua_env.simulate_batch` call. Raises :class:`BudgetExhausted` (evaluating
+        nothing) if the new sequences exceed what is left of the budget.
+        """
+        seqs = validate_sequences(sequences, self.n_intervals, self.n_controllers)
+        keys = [row.tobytes() for row in seqs]
+        new: dict[bytes, int] = {}
+        for row, key in enumerate(keys):
+            if key not in self._memo and key not in new:
+                new[key] = row
+        self._check_budget(len(new))
+        if new:
+            rows = list(new.values())
+            if self.objective is None:
+                result = simulate_batch(
+                    self.scenario, seqs[rows], virtual_force=self.virtual_force
+                )
+                scores = result.score
+            else:
+                scores = self.objective.scores(seqs[rows])
+            self.evaluations += len(rows)
+            for key, score in zip(new, scores, strict=True):
+                self._memo[key] = float(score)
+            best = int(np.argmin(scores))
+            if scores[best] < self.best_score:
+                self.best_score = float(scores[best])
+                self.best_sequence = seqs[rows[best]].copy()
+            self._record()
+        return np.array([self._memo[key] for key in keys])
+
+    def charge(self, n: int) -> None:
+        """Count ``n`` evaluations made outside :meth:`evaluate` (a solver that runs
+        rollouts of its own, such as PPO's training episodes).
+
+        They count against the budget as :meth:`evaluate`'s do: :class:`BudgetExhausted`
+        (charging nothing) if ``n`` is more than what is left. The best is unchanged (the
+        rollouts' sequences are not known here). A positive ``n`` then records
+        ``(evaluations, best score so far)`` in the history and reports it to the
+        ``callback``, as an evaluated batch does -- once there is a best so far: before the
+        first :meth:`evaluate` there is no best score to record (the history holds finite
+        scores only), so the evaluations are counted and nothing is recorded.
+        ``n`` is a non-negative integer.
+        """
+        n = check_int("n", n, minimum=0)
+        self._check_budget(n)
+        if n == 0:
+            return
+        self.evaluations += n
+        if self.best_sequence is not None:
+            self._record()
+
+    def _record(self) -> None:
+        """``(evaluations, best)`` into the history (its wall time into ``history_seconds``),
+        and a :class:`Progress` to the callback."""
+        self.history.append((self.evaluations, self.best_score))
+        self.history_seconds.append(time.perf_counter() - self.started)
+        if self.callback is not None:
+            self.callback(
+                Progress(self.evaluations, self.budget, self.best_score, self.best_sequence)
+            )
+
+    def _check_budget(self, n: int) -> None:
+        if n > self.remaining:
+            raise BudgetExhausted(
+                f"{n} evaluations asked for, {self.remaining} left of {self.budget}"
+            )
+
+    def snapshot(self) -> dict[str, Any]:
+        """The search's state as plain data (numbers and lists, JSON-ready but for an
+        infinite ``best_score`` before any evaluation): what :meth:`restore` takes back,
+        e.g. from a checkpoint. The scenario, budget and random generators are not in it."""
+        return {
+            "evaluations": self.evaluations,
+            "best_score": self.best_score,
+            "best_sequence": None if self.best_sequence is None else self.best_sequence.tolist(),
+            "history": [[int(e), float(score)] for e, score in self.history],
+            "memo": [
+                [np.frombuffer(key, dtype=np.int64).tolist(), score]
+                for key, score in self._memo.items()
+            ],
+        }
+
+    def restore(self, snapshot: Mapping[str, Any]) -> None:
+        """Put back the state of :meth:`snapshot`: evaluations, best, history and the
+        memory of evaluated sequences."""
+        best = snapshot["best_sequence"]
+        memo = snapshot["memo"]
+        self.evaluations = int(snapshot["evaluations"])
+        self.best_score = float(snapshot["best_score"])
+        self.best_sequence = None if best is None else np.asarray(best, dtype=np.int64)
+        self.history = [(int(e), float(score)) for e, score in snapshot["history"]]
+        # The restored entries' wall times were another process's clock: none are kept.
+        self.history_seconds = []
+        self._memo = {
+            np.asarray(seq, dtype=np.int64).tobytes(): float(score) for seq, score in memo
+        }
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """What a solver found.
+
+    Attributes:
+        solver: the registry name of the solver.
+        sequence: the best PSC sequence found, shape (K,).
+        rollout: its replay with :func:`ua_env.simulate` (outcome, energy, trajectory...).
+        evaluations: rollouts spent.
+        wall_time: seconds for the whole solve.
+        seed: the seed of the run.
+        history: (evaluations, best score so far) after every evaluated batch.
+        history_seconds: the seconds since the solve started at each entry of ``history``.
+        extra: solver-specific details (e.g. the GA's logbook).
+    """
+
+    solver: str
+    sequence: np.ndarray
+    rollout: SimulationResult
+    evaluations: int
+    wall_time: float
+    seed: int
+    history: list[tuple[int, float]]
+    extra: dict[str, Any] = field(default_factory=dict)
+    history_seconds: list[float] = field(default_factory=list)
+
+    def timed_history(self) -> list[list[float]]:
+        """``[[evaluations, best score, seconds], ...]``: the history with its wall times
+        (what a leaderboard row stores).
+
+        Seconds are None where none were recorded: the entries a run resumed from a
+        checkpoint inherited, which come first (their clock was another process's).
+        """
+        seconds = list(self.history_seconds)
+        seconds = [None] * (len(self.history) - len(seconds)) + seconds
+        return [[int(e), float(s), t] for (e, s), t in zip(self.history, seconds, strict=True)]
+
+    @property
+    def score(self) -> float:
+        return self.rollout.score
+
+    @property
+    def energy(self) -> float:
+        return self.rollout.energy
+
+    @property
+    def outcome(self):
+        return self.rollout.outcome
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (the ``best`` block of ``result.json``)."""
+        return {
+            "solver": self.solver,
+            "seed": self.seed,
+            "evaluations": self.evaluations,
+            "wall_time_s": self.wall_time,
+            "best": self.rollout.to_dict(),
+            "history": [[int(e), float(s)] for e, s in self.history],
+        }
+
+
+class Solver(abc.ABC):
+    """Base class of every solver. Subclasses set ``name`` and implement :meth:`_search`.
+
+    Hyperparameters are constructor arguments (explicit, typed, with defaults); the
+    evolving state of a run lives in the :class:`Problem` and in :meth:`_search`'s locals.
+    """
+
+    #: the registry name, e.g. "ga"
+    name: ClassVar[str] = ""
+
+    def default_budget(self, scenario: Scenario) -> int:
+        """Evaluations used when ``solve`` gets ``budget=None``."""
+        return 30_000
+
+    def solve(
+        self,
+        scenario: Scenario | str | Path,
+        *,
+        budget: int | None = None,
+        seed: int = 0,
+        virtual_force: bool = True,
+        callback: Callable[[Progress], Any] | None = None,
+        robust: RobustObjective | Mapping[str, Any] | None = None,
+    ) -> SolveResult:
+        """Search ``scenario`` with at most ``budget`` evaluations; see the module docstring.
+
+        ``robust``: score sequences by the robust objective of :mod:`optimizers.solvers.robust`
+        (M training plants drawn from ``seed``). The result's ``rollout`` is still the
+        nominal replay; ``extra["robust"]`` holds the options, the best robust score and
+        the rollouts run.
+        """
+        scenario = load_scenario(scenario)
+        if budget is None:
+            budget = self.default_budget(scenario)
+        budget = check_int("budget", budget, minimum=1)
+        seed = check_int("seed", seed, minimum=0)
+        problem = Problem(
+            scenario=scenario,
+            budget=budget,
+            virtual_force=bool(virtual_force),
+            rng=np.random.default_rng(seed),
+            py_random=random.Random(seed),
+            callback=callback,
+        )
+        options = None if robust is None else RobustObjective.parse(robust)
+        if options is not None:
+            problem.objective = options.bind(scenario, seed, virtual_force=virtual_force)
+        start = problem.started = time.perf_counter()
+        try:
+            extra = self._search(problem) or {}
+        except BudgetExhausted:
+            extra = {}
+        if problem.best_sequence is None:
+            raise RuntimeError(f"solver {self.name!r} finished without evaluating any sequence")
+        rollout = simulate(scenario, problem.best_sequence, virtual_force=virtual_force)
+        if options is not None:
+            extra = {
+                **extra,
+                "robust": {
+                    **options.to_dict(),
+                    "best_score": problem.best_score,
+                    "rollouts": problem.evaluations * options.models,
+                },
+            }
+        return SolveResult(
+            solver=self.name,
+            sequence=problem.best_sequence,
+            rollout=rollout,
+            evaluations=problem.evaluations,
+            wall_time=time.perf_counter() - start,
+            seed=seed,
+            history=problem.history,
+            extra=extra,
+            history_seconds=problem.history_seconds,
+        )
+
+    @abc.abstractmethod
+    def _search(self, problem: Problem) -> dict[str, Any] | None:
+        """Search using ``problem.evaluate``; return solver-specific extras (or None).
+
+        Stop when ``problem.remaining`` is too small for another batch; an evaluate call
+        past the budget raises :class:`BudgetExhausted`, which ``solve`` treats as the end.
+        """

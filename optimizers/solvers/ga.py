@@ -1,0 +1,383 @@
+"""The paper's genetic algorithm, built from DEAP's parts: the reference solver ``ga``.
+
+A chromosome is a PSC sequence, one gene (a PSC index) per switching interval. Every
+generation:
+
+1. *select* ``population - elites`` parents by tournament;
+2. *vary* them as DEAP's ``varAnd`` does: two-point crossover of neighbours with
+   probability ``crossover_rate``, then uniform integer mutation (each gene redrawn with
+   probability ``gene_mutation_rate``) with probability ``mutation_rate``;
+3. *evaluate* every offspring whose genes changed, all in one :func:`ua_env.simulate_batch`
+   call; fitness is the penalised score of :mod:`ua_env.physics.outcome` (lower is better). A
+   sequence evaluated before is answered from the run's memory
+   (:meth:`optimizers.solvers.base.Problem.evaluate`) and costs no evaluation;
+4. carry the ``elites`` best of the old population over unchanged (elitism).
+
+DEAP supplies the ``creator`` classes, ``Toolbox``, ``HallOfFame``, ``Statistics`` and
+``Logbook``. DEAP's own operators draw from the global :mod:`random` generator, so the
+operators here are DEAP's, rewritten to take the run's own ``random.Random`` (they make the
+same draws in the same order; ``tests/test_ga.py`` checks them against DEAP's). Nothing here
+touches global state, and a run is a pure function of its seed.
+
+Checkpoints: every ``checkpoint_every`` generations, and after the last one, the whole
+state (population, hall of fame, logbook, generator state, evaluation count) is written to
+``checkpoint_path`` as JSON (:mod:`optimizers.solvers.ga_checkpoint`: data only, never a pickle,
+every field checked on read), to a temporary file renamed over the old one, so a kill at
+any moment leaves a complete checkpoint. ``resume=True`` continues from it and ends exactly
+where an uninterrupted run would; a resume with more ``generations`` extends a finished
+run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import random
+from operator import attrgetter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from deap import base, creator, tools
+
+from optimizers.solvers.base import Problem, Solver
+from optimizers.solvers.ga_checkpoint import (
+    LOGBOOK_HEADER,
+    CheckpointError,
+    check_checkpoint,
+    read_checkpoint,
+    write_checkpoint,
+)
+from optimizers.solvers.registry import register_solver
+from ua_env.io.checks import check_int
+
+__all__ = [
+    "CheckpointError",
+    "CheckpointMismatch",
+    "GeneticAlgorithm",
+    "mutate_uniform_int",
+    "select_tournament",
+    "two_point_crossover",
+]
+
+
+class CheckpointMismatch(ValueError):
+    """``resume=True`` found a checkpoint of another run (settings, scenario, virtual force
+    or seed differ, or it is past ``generations``); the message names what differs."""
+
+
+# -- DEAP's operators, with the generator passed in -------------------------------------
+
+
+def two_point_crossover(rng: random.Random, ind1: list, ind2: list) -> tuple[list, list]:
+    """Swap the genes between two cut points (DEAP's ``cxTwoPoint``), in place."""
+    size = min(len(ind1), len(ind2))
+    cut1 = rng.randint(1, size)
+    cut2 = rng.randint(1, size - 1)
+    if cut2 >= cut1:
+        cut2 += 1
+    else:
+        cut1, cut2 = cut2, cut1
+    ind1[cut1:cut2], ind2[cut1:cut2] = ind2[cut1:cut2], ind1[cut1:cut2]
+    return ind1, ind2
+
+
+def mutate_uniform_int(
+    rng: random.Random, individual: list, low: int, up: int, indpb: float
+) -> tuple[list]:
+    """Redraw each gene uniformly in [low, up] with probability ``indpb``
+    (DEAP's ``mutUniformInt``), in place."""
+    for i in range(len(individual)):
+        if rng.random() < indpb:
+            individual[i] = rng.randint(low, up)
+    return (individual,)
+
+
+def select_tournament(rng: random.Random, individuals: list, k: int, tournsize: int) -> list:
+    """k winners of tournaments among ``tournsize`` random aspirants (DEAP's
+    ``selTournament``)."""
+    chosen = []
+    for _ in range(k):
+        aspirants = [rng.choice(individuals) for _ in range(tournsize)]
+        chosen.append(max(aspirants, key=attrgetter("fitness")))
+    return chosen
+
+
+def _creator_classes() -> tuple[type, type]:
+    """DEAP's creator classes, made once per process (creator.create is global)."""
+    if not hasattr(creator, "UaFitnessMin"):
+        creator.create("UaFitnessMin", base.Fitness, weights=(-1.0,))
+    if not hasattr(creator, "UaIndividual"):
+        creator.create("UaIndividual", list, fitness=creator.UaFitnessMin)
+    return creator.UaFitnessMin, creator.UaIndividual
+
+
+def _seed_fingerprint(rng: random.Random) -> str:
+    """A digest of a generator's state, taken before its first draw: equal for equal seeds.
+
+    Checkpoints carry it so that resuming with another seed is refused: the restored
+    generator state would silently continue the old seed's run under the new seed's name.
+    """
+    return hashlib.sha256(repr(rng.getstate()).encode()).hexdigest()
+
+
+# -- the solver -------------------------------------------------------------------------
+
+
+#: The largest population and number of generations the GA accepts: far beyond any useful
+#: run (the paper's is 100 x 300), small enough that a typo (``--pop 100000000000``) is
+#: refused at once instead of filling the memory or running for days.
+MAX_POPULATION = 100_000
+MAX_GENERATIONS = 1_000_000
+#: Best individuals copied unchanged into the next generation, unless told otherwise.
+DEFAULT_ELITES = 2
+
+
+@register_solver
+class GeneticAlgorithm(Solver):
+    """The paper's GA (population 100, 300 generations) with DEAP.
+
+    Args:
+        population: individuals per generation (the paper: 100); more than ``elites``, at
+            most :data:`MAX_POPULATION`.
+        generations: generations to run (the paper: 300), at most :data:`MAX_GENERATIONS`.
+            With ``solve(budget=...)`` the run also stops when the budget cannot pay for
+            another generation.
+        crossover_rate: probability that a pair of neighbours is crossed over.
+        mutation_rate: probability that an individual is mutated.
+        gene_mutation_rate: per-gene redraw probability of a mutation; None means 2 / K.
+        tournament_size: aspirants per tournament.
+        elites: best individuals copied unchanged into the next generation.
+        checkpoint_path: where to write checkpoints (None: no checkpoints).
+        checkpoint_every: generations between checkpoints.
+        resume: continue from ``checkpoint_path`` if it exists. A checkpoint of another run
+            (other settings, scenario, virtual force or seed; ``generations`` may grow, to
+            extend a finished run) raises :class:`CheckpointMismatch` naming what differs;
+            a corrupt one :class:`~optimizers.solvers.ga_checkpoint.CheckpointError`.
+        on_generation: called as ``on_generation(record)`` after each generation with the
+            logbook row (a dict: gen, evaluations, best, median, ...), e.g. for a progress bar.
+    """
+
+    name = "ga"
+
+    def __init__(
+        self,
+        population: int = 100,
+        generations: int = 300,
+        *,
+        crossover_rate: float = 0.7,
+        mutation_rate: float = 0.5,
+        gene_mutation_rate: float | None = None,
+        tournament_size: int = 3,
+        elites: int = DEFAULT_ELITES,
+        checkpoint_path: str | Path | None = None,
+        checkpoint_every: int = 10,
+        resume: bool = False,
+        on_generation=None,
+    ):
+        for label, value, low, high in (
+            ("population", population, 2, MAX_POPULATION),
+            ("generations", generations, 1, MAX_GENERATIONS),
+            ("tournament_size", tournament_size, 1, None),
+            ("checkpoint_every", checkpoint_every, 1, None),
+        ):
+            check_int(label, value, minimum=low, maximum=high)
+        check_int("elites", elites, minimum=0)
+        if elites >= population:
+            raise ValueError(
+                f"population {population} leaves no room beside the {elites} elites: "
+                f"it must be at least {elites + 1}"
+            )
+        for label, value in (("crossover_rate", crossover_rate), ("mutation_rate", mutation_rate)):
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{label} must be a probability in [0, 1], got {value!r}")
+        if gene_mutation_rate is not None and not 0.0 < gene_mutation_rate <= 1.0:
+            raise ValueError(f"gene_mutation_rate must be in (0, 1], got {gene_mutation_rate!r}")
+        self.population = population
+        self.generations = generations
+        self.crossover_rate = float(crossover_rate)
+        self.mutation_rate = float(mutation_rate)
+        self.gene_mutation_rate = gene_mutation_rate
+        self.tournament_size = tournament_size
+        self.elites = elites
+        self.checkpoint_path = Path(checkpoint_path) if checkpoint_path is not None else None
+        self.checkpoint_every = checkpoint_every
+        self.resume = resume
+        self.on_generation = on_generation
+
+    def default_budget(self, scenario) -> int:
+        return self.population * (self.generations + 1)
+
+    def settings(self) -> dict[str, Any]:
+        """The hyperparameters, as written to result.json."""
+        return {
+            "population": self.population,
+            "generations": self.generations,
+            "crossover_rate": self.crossover_rate,
+            "mutation_rate": self.mutation_rate,
+            "gene_mutation_rate": self.gene_mutation_rate,
+            "tournament_size": self.tournament_size,
+            "elites": self.elites,
+        }
+
+    # ---------------------------------------------------------------------------------
+    def _toolbox(self, problem: Problem, rng: random.Random) -> base.Toolbox:
+        _, individual_cls = _creator_classes()
+        top = problem.n_controllers - 1
+        indpb = self.gene_mutation_rate or min(1.0, 2.0 / problem.n_intervals)
+        toolbox = base.Toolbox()
+        toolbox.register("gene", rng.randint, 0, top)
+        toolbox.register(
+            "individual", tools.initRepeat, individual_cls, toolbox.gene, problem.n_intervals
+        )
+        toolbox.register("population", tools.initRepeat, list, toolbox.individual)
+        toolbox.register("mate", two_point_crossover, rng)
+        toolbox.register("mutate", mutate_uniform_int, rng, low=0, up=top, indpb=indpb)
+        toolbox.register("select", select_tournament, rng, tournsize=self.tournament_size)
+        return toolbox
+
+    @staticmethod
+    def _statistics() -> tools.Statistics:
+        stats = tools.Statistics(key=lambda ind: ind.fitness.values[0])
+        stats.register("best", np.min)
+        stats.register("median", np.median)
+        stats.register("mean", np.mean)
+        stats.register("worst", np.max)
+        return stats
+
+    def _evaluate(self, problem: Problem, individuals: list) -> int:
+        """Score the individuals without a valid fitness, in one batch. Returns how many."""
+        todo = [ind for ind in individuals if not ind.fitness.valid]
+        if todo:
+            scores = problem.evaluate(np.asarray(todo))  # checked there: a float gene is an error
+            for ind, score in zip(todo, scores, strict=True):
+                ind.fitness.values = (float(score),)
+        return len(todo)
+
+    def _vary(self, toolbox: base.Toolbox, rng: random.Random, parents: list) -> list:
+        """DEAP's varAnd, with the run's generator."""
+        offspring = [toolbox.clone(ind) for ind in parents]
+        for i in range(1, len(offspring), 2):
+            if rng.random() < self.crossover_rate:
+                offspring[i - 1], offspring[i] = toolbox.mate(offspring[i - 1], offspring[i])
+                del offspring[i - 1].fitness.values, offspring[i].fitness.values
+        for i in range(len(offspring)):
+            if rng.random() < self.mutation_rate:
+                (offspring[i],) = toolbox.mutate(offspring[i])
+                del offspring[i].fitness.values
+        return offspring
+
+    def _search(self, problem: Problem) -> dict[str, Any]:
+        rng = problem.py_random
+        origin = _seed_fingerprint(rng)  # before any draw: identifies the run's seed
+        toolbox = self._toolbox(problem, rng)
+        stats = self._statistics()
+        state = self._load_checkpoint(problem, rng, origin) if self.resume else None
+        if state is None:
+            if problem.remaining < self.population:
+                raise ValueError(
+                    f"a budget of {problem.budget} evaluations cannot pay for the initial "
+                    f"population of {self.population}: give a budget of at least "
+                    f"{self.population} or a smaller population"
+                )
+            population = toolbox.population(n=self.population)
+            hall = tools.HallOfFame(1)
+            logbook = tools.Logbook()
+            logbook.header = list(LOGBOOK_HEADER)
+            self._evaluate(problem, population)
+            hall.update(population)
+            self._record(logbook, stats, population, 0, problem.evaluations)
+            first_generation = 1
+        else:
+            population, hall, logbook, first_generation = state
+        children = self.population - self.elites
+        for gen in range(first_generation, self.generations + 1):
+            if problem.remaining < children:  # cannot pay for a whole generation
+                break
+            elite = [toolbox.clone(ind) for ind in tools.selBest(population, self.elites)]
+            offspring = self._vary(toolbox, rng, toolbox.select(population, children))
+            self._evaluate(problem, offspring)
+            population = elite + offspring
+            hall.update(population)
+            self._record(logbook, stats, population, gen, problem.evaluations)
+            due = gen % self.checkpoint_every == 0 or gen == self.generations
+            if self.checkpoint_path is not None and due:
+                self._save_checkpoint(problem, population, hall, logbook, gen, rng, origin)
+        return {"logbook": [dict(row) for row in logbook], "settings": self.settings()}
+
+    def _record(self, logbook, stats, population, gen, evaluations) -> None:
+        record = stats.compile(population)
+        logbook.record(gen=gen, evaluations=evaluations, **record)
+        if self.on_generation is not None:
+            self.on_generation(dict(logbook[-1]))
+
+    # -- checkpoints -------------------------------------------------------------------
+    def _resume_settings(self) -> dict[str, Any]:
+        """The settings a resume must match: all but ``generations``, which may grow."""
+        return {k: v for k, v in self.settings().items() if k != "generations"}
+
+    def _save_checkpoint(self, problem, population, hall, logbook, gen, rng, origin) -> None:
+        version, words, gauss = rng.getstate()
+        payload = {
+            "settings": self.settings(),
+            "seed_fingerprint": origin,
+            "scenario": problem.scenario.to_dict(),
+            "virtual_force": problem.virtual_force,
+            "generation": gen,
+            "population": [[list(ind), list(ind.fitness.values)] for ind in population],
+            "hall_of_fame": [[list(ind), list(ind.fitness.values)] for ind in hall],
+            "logbook": [dict(row) for row in logbook],
+            "rng_state": [version, list(words), gauss],
+            **problem.snapshot(),  # evaluations, best_score, best_sequence, history, memo
+        }
+        self.checkpoint_path.parent.mkdir(parents=True, exist_ok=True)
+        write_checkpoint(self.checkpoint_path, payload)
+
+    def _load_checkpoint(self, problem: Problem, rng: random.Random, origin: str):
+        path = self.checkpoint_path
+        if path is None or not (path.exists() or path.is_symlink()):
+            return None
+        payload = read_checkpoint(path)
+        old = {k: v for k, v in payload["settings"].items() if k != "generations"}
+        if old != self._resume_settings():
+            raise CheckpointMismatch(
+                f"checkpoint {path} was written with other GA settings {payload['settings']}; "
+                f"this run has {self.settings()}"
+            )
+        if payload["scenario"] != json_round_trip(problem.scenario.to_dict()):
+            raise CheckpointMismatch(f"checkpoint {path} belongs to another scenario")
+        if payload["virtual_force"] != problem.virtual_force:
+            raise CheckpointMismatch(f"checkpoint {path} was written with virtual_force = "
+                             f"{payload['virtual_force']}")  # fmt: skip
+        if payload["seed_fingerprint"] != origin:
+            raise CheckpointMismatch(f"checkpoint {path} was written by a run with another seed")
+        check_checkpoint(
+            payload,
+            path,
+            n_intervals=problem.n_intervals,
+            n_controllers=problem.n_controllers,
+            generations=self.generations,
+        )
+        _, individual_cls = _creator_classes()
+
+        def rebuild(genes, values):
+            ind = individual_cls(genes)
+            ind.fitness.values = tuple(values) if isinstance(values, list) else (values,)
+            return ind
+
+        population = [rebuild(g, v) for g, v in payload["population"]]
+        hall = tools.HallOfFame(1)
+        hall.update([rebuild(g, v) for g, v in payload["hall_of_fame"]])
+        logbook = tools.Logbook()
+        logbook.header = list(LOGBOOK_HEADER)
+        for row in payload["logbook"]:
+            logbook.record(**row)
+        problem.restore(payload)
+        version, words, gauss = payload["rng_state"]
+        rng.setstate((version, tuple(words), gauss))
+        return population, hall, logbook, payload["generation"] + 1
+
+
+def json_round_trip(data: Any) -> Any:
+    """``data`` as it reads back from JSON (tuples become lists), to compare with a file."""
+    return json.loads(json.dumps(data))

@@ -1,0 +1,209 @@
+"""Online identification of the true arm for MPC: :class:`ArmEnsemble`, an ensemble Kalman
+filter on the arm's parameters (:mod:`optimizers.solvers.mpc.solver`, docs/robustness.md "Closed
+loop: mpc").
+
+The controller knows the nominal arm; the arm that moves has other masses, lengths, centres
+of mass and inertias (within the scenario's ``[uncertainty]`` ranges). Each interval's
+measured motion tells which: the filter keeps an *ensemble* of M candidate arms, the
+parameter vector ``p = (masses, lengths, com, inertias)`` (4n numbers) of each, drawn from
+the prior (:func:`ua_env.rollouts.sampling.draw_plants` with a training seed, never the
+held-out draws). After an interval run under a known PSC from a measured state it
+
+1. rolls every member over that interval from the measured start plus the member's own
+   fixed draw of the sensor noise (so that the predictions spread as a noisy start spreads
+   the motion; :func:`ua_env.advance_states`, one call for the M rows): predictions y_i
+   (2n),
+2. updates the ensemble towards the measured end state y with the Kalman gain of the
+   ensemble's own covariances, ``K = C_py (C_yy + R)^-1``, R the sensor noise variance
+   times ``noise_scale**2`` (the controller also saw noisy states during the interval: a
+   larger scale allows for that). The update is the *deterministic* ensemble filter
+   (Sakov and Oke 2008): the mean moves by ``K (y - ybar)``, the deviations by
+   ``-K dy / 2``, so no random numbers are drawn and a run repeats exactly,
+3. clips every member into the prior's box (the uncertainty ranges; a centre of mass stays
+   on its link).
+
+The dynamics are M(q) q'' + h = B tau with M and h linear in the coupling matrix A and the
+inertias (docs/physics.md), and A is smooth in p, so a member's predicted motion is
+smooth in p and the linear update of the filter fits it well. The *identified arm* is the
+ensemble mean: a real arm (its masses, lengths, centres of mass and inertias within the
+prior's box), whose model row :meth:`ArmEnsemble.mean_model` builds as
+:func:`ua_env.sample_models` builds a training plant's, without noise. The members
+themselves are what the motion leaves possible: :meth:`ArmEnsemble.clears_on_members`
+checks a plan on them.
+
+What the motion cannot tell. The joint angles and rates are measured, not where the links
+are: a length enters the motion only through the coupling matrix A (docs/physics.md), and
+the last link's length not at all (A holds its centre of mass, not its length), while the
+clearance to an obstacle depends on every length directly. So the filter learns the
+dynamics well (tests/test_mpc_estimation.py) and the geometry hardly: the identified arm
+predicts the joint motion closely and its clearance only as well as the prior knows the
+lengths.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from optimizers.solvers.mpc.prediction import predict_rests, sensor_sigma
+from ua_env.physics.dynamics import coupling_matrix
+from ua_env.physics.model import Disturbances, compile_model
+from ua_env.physics.model_batch import ModelBatch, stack_models, take_rows
+from ua_env.rollouts.batch import advance_states
+from ua_env.rollouts.sampling import draw_plants
+from ua_env.scenarios.scenario import Scenario
+
+__all__ = ["ArmEnsemble", "arm_parameters", "models_of"]
+
+#: The parameter groups of p, in order (n numbers each).
+GROUPS = ("masses", "lengths", "com", "inertias")
+
+
+def arm_parameters(arm) -> np.ndarray:
+    """The parameter vector p = (masses, lengths, com, inertias) of an Arm (4n numbers)."""
+    return np.concatenate([np.asarray(getattr(arm, g), dtype=np.float64) for g in GROUPS])
+
+
+def models_of(template: ModelBatch, parameters) -> ModelBatch:
+    """One model row per parameter vector (rows of ``parameters``, (B, 4n)): ``template``'s
+    single row (the controller's nominal model and the plant's disturbances) with its true
+    arm replaced by that arm, as :func:`ua_env.physics.model.compile_model` builds it."""
+    p = np.asarray(parameters, dtype=np.float64)
+    n = int(template.n[0])
+    masses, lengths, com, inertias = (p[:, i * n : (i + 1) * n] for i in range(4))
+    batch = take_rows(template, np.zeros(len(p), dtype=np.int64))
+    batch.plant_lengths[:] = lengths
+    batch.plant_inertias[:] = inertias
+    for b in range(len(p)):
+        batch.plant_coupling[b] = coupling_matrix(masses[b], lengths[b], com[b])
+    return batch
+
+
+class ArmEnsemble:
+    """An ensemble Kalman filter on the true arm's parameters (see the module docstring).
+
+    Args:
+        scenario: the nominal scenario, on the physical plant, with its ``[uncertainty]``
+            table (the prior: the members are its training draws).
+        size: M, the number of members (>= 2).
+        seed: the training seed of the members' draws.
+        noise_scale: R's standard deviations in units of the scenario's sensor noise (at
+            least 1e-4 rad and 1e-3 rad/s).
+        start_noise: the members' fixed start offsets, in the same units (see
+            :meth:`update`).
+        virtual_force: the VSDM on or off, as in the closed loop.
+
+    ``parameters`` (M, 4n) are the members; :meth:`update` after each interval,
+    :meth:`mean_model` the identified arm, :meth:`members` rows of the members.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        size: int,
+        seed: int,
+        *,
+        noise_scale: float = 1.0,
+        start_noise: float = 1.0,
+        virtual_force: bool = True,
+    ):
+        if size < 2:
+            raise ValueError(f"an ensemble needs at least 2 members, got {size}")
+        u = scenario.uncertainty
+        # The prior: the uncertainty table without its sensor and torque noise (the members
+        # predict noise-free), the friction at the middle of its range.
+        quiet = dataclasses.replace(u, q_noise=0.0, qd_noise=0.0, torque_noise=0.0)
+        draws = draw_plants(scenario, size, seed, uncertainty=quiet)
+        self.initial = np.array([arm_parameters(d.plant.arm) for d in draws])
+        friction = (0.5 * sum(u.friction),) * scenario.n_joints if u.friction else ()
+        self.template = stack_models(
+            [compile_model(scenario, disturbances=Disturbances(friction=friction))]
+        )
+        self.scenario = scenario
+        nominal = arm_parameters(scenario.arm)
+        spread = np.concatenate([np.full(scenario.n_joints, getattr(u, g)) for g in GROUPS])
+        self.low, self.high = nominal * (1.0 - spread), nominal * (1.0 + spread)
+        n = scenario.n_joints
+        sigma = sensor_sigma(scenario)
+        self.noise_variance = (noise_scale * sigma) ** 2
+        # Each member starts an interval from the measured state plus its own fixed draw of
+        # the sensor noise, so that the ensemble's predictions spread as the noisy start
+        # makes the motion spread, and the gain weighs the measurement accordingly.
+        offsets = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2,)))
+        self.start_offsets = offsets.standard_normal((size, 2 * n)) * sigma * start_noise
+        self.virtual_force = virtual_force
+        self.n = n
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the prior members (no motion seen)."""
+        self.parameters = self.initial.copy()
+        self._members: ModelBatch | None = None
+
+    def copy(self) -> ArmEnsemble:
+        """An independent filter in the same state (the prior and template shared)."""
+        twin = object.__new__(ArmEnsemble)
+        twin.__dict__.update(self.__dict__)
+        twin.parameters = self.parameters.copy()
+        return twin
+
+    @property
+    def size(self) -> int:
+        return len(self.parameters)
+
+    def members(self) -> ModelBatch:
+        """The members as model rows (built once per update)."""
+        if self._members is None:
+            self._members = models_of(self.template, self.parameters)
+        return self._members
+
+    def mean_parameters(self) -> np.ndarray:
+        return self.parameters.mean(axis=0)
+
+    def mean_model(self) -> ModelBatch:
+        """The identified arm (the members' mean) as a one-row ModelBatch."""
+        return models_of(self.template, self.mean_parameters()[None, :])
+
+    def update(self, start, interval: int, psc: int, measured) -> None:
+        """Take in the motion of ``interval``: from the measured ``start`` under ``psc`` to
+        the ``measured`` state at its end (the filter step of the module docstring)."""
+        step = advance_states(self.members(), np.asarray(start)[None, :] + self.start_offsets,
+                              interval, psc, virtual_force=self.virtual_force)  # fmt: skip
+        done = step.completed
+        if done.sum() < 2:  # nothing to learn from: the members cannot tell the motion
+            return
+        p, y = self.parameters[done], step.state[done]
+        dp, dy = p - p.mean(axis=0), y - y.mean(axis=0)
+        scale = 1.0 / (len(p) - 1)
+        c_py, c_yy = scale * dp.T @ dy, scale * dy.T @ dy
+        gain = np.linalg.solve(c_yy + np.diag(self.noise_variance), c_py.T).T
+        innovation = np.asarray(measured, dtype=np.float64) - y.mean(axis=0)
+        updated = p.mean(axis=0) + gain @ innovation + (dp - 0.5 * dy @ gain.T)
+        # A member that failed the interval cannot be the arm that completed it: its place
+        # goes to a copy of an updated member that completed it.
+        order = np.cumsum(~done) - 1  # the k-th failed member takes survivor k (cycling)
+        parameters = np.empty_like(self.parameters)
+        parameters[done] = updated
+        parameters[~done] = updated[order[~done] % len(p)]
+        self.parameters = self._clipped(parameters)
+        self._members = None
+
+    def _clipped(self, parameters: np.ndarray) -> np.ndarray:
+        p = np.clip(parameters, self.low, self.high)
+        n = self.n
+        lengths, com = p[:, n : 2 * n], p[:, 2 * n : 3 * n]
+        p[:, 2 * n : 3 * n] = np.minimum(com, lengths)
+        return p
+
+    def clears_on_members(self, state, interval: int, rest, members: int, margin: float):
+        """Whether ``rest`` (K - interval genes), rolled from ``state`` on each of the first
+        ``members`` members, completes on every one with a clearance of at least
+        ``margin`` [m]; and the row-intervals that took."""
+        rows = np.arange(min(members, self.size))
+        rests = np.repeat(np.asarray(rest, dtype=np.int64)[None, :], len(rows), axis=0)
+        pred = predict_rests(self.scenario, state, interval, rests,
+                             models=take_rows(self.members(), rows),
+                             virtual_force=self.virtual_force)  # fmt: skip
+        safe = bool(np.all(pred.outcome == 0) and np.all(pred.min_clearance >= margin))
+        return safe, pred.interval_rows(self.scenario, interval)

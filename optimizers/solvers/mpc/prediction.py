@@ -1,0 +1,72 @@
+"""What MPC's replanner predicts: :func:`predict_rests` rolls candidate rests of a switching
+sequence from one measured state to the horizon (:mod:`optimizers.solvers.mpc.solver`,
+docs/robustness.md "Closed loop: mpc")."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ua_env.physics.model_batch import take_rows
+from ua_env.rollouts.batch import advance_states
+from ua_env.scenarios.scenario import Scenario
+
+__all__ = ["Prediction", "predict_rests", "sensor_sigma"]
+
+
+def sensor_sigma(scenario: Scenario) -> np.ndarray:
+    """The standard deviations (2n) by which MPC weighs a measured state ``[q, qdot]``:
+    the scenario's sensor noise, at least 1e-4 rad and 1e-3 rad/s (so that a noise-free
+    scenario still has a finite likelihood)."""
+    n, u = scenario.n_joints, scenario.uncertainty
+    return np.concatenate([np.full(n, max(u.q_noise, 1e-4)), np.full(n, max(u.qd_noise, 1e-3))])
+
+
+@dataclasses.dataclass(frozen=True)
+class Prediction:
+    """Per candidate rest (B rows), as the nominal model predicts it from one state."""
+
+    energy: np.ndarray  # eq. (21) over the intervals predicted
+    outcome: np.ndarray  # 0 completed, else the Outcome that ended it
+    steps: np.ndarray  # RK4 steps run from the scenario's start (the intervals before included)
+    min_clearance: np.ndarray  # [m] over the intervals predicted
+
+    def interval_rows(self, scenario: Scenario, interval: int) -> float:
+        """The kernel's work: row-intervals run from ``interval`` on (a failed row stops
+        early)."""
+        return float(np.sum(self.steps)) / scenario.steps_per_interval - len(self.steps) * interval
+
+
+def predict_rests(
+    scenario: Scenario, state, interval: int, rests, *, models=None, virtual_force=True
+):
+    """Roll every row of ``rests`` (B, K - interval) from ``state`` at ``interval`` to the
+    horizon: one :func:`ua_env.advance_states` call per interval for all rows still
+    running. On ``scenario``'s model, or with ``models`` (a ModelBatch of B rows) row b on
+    model b. Returns a :class:`Prediction`."""
+    rests = np.asarray(rests, dtype=np.int64)
+    rows = rests.shape[0]
+    x = np.repeat(np.asarray(state, dtype=np.float64)[None, :], rows, axis=0)
+    energy = np.zeros(rows)
+    outcome = np.zeros(rows, dtype=np.int8)
+    steps = np.full(rows, interval * (scenario.n_steps // scenario.n_intervals), dtype=np.int64)
+    clearance = np.full(rows, math.inf)
+    alive = np.arange(rows)
+    for column, j in enumerate(range(interval, scenario.n_intervals)):
+        if models is None:
+            plants = scenario
+        else:  # the running rows' models (all of them until a row fails)
+            plants = models if len(alive) == rows else take_rows(models, alive)
+        step = advance_states(plants, x[alive], j, rests[alive, column],
+                              virtual_force=virtual_force)  # fmt: skip
+        energy[alive] += step.energy
+        clearance[alive] = np.minimum(clearance[alive], step.min_clearance)
+        outcome[alive] = step.outcome
+        x[alive] = step.state
+        steps[alive] += step.steps
+        alive = alive[step.completed]
+        if len(alive) == 0:
+            break
+    return Prediction(energy, outcome, steps, clearance)

@@ -1,0 +1,120 @@
+"""The settings of MPC, shared by the policy :class:`optimizers.solvers.mpc.solver.MPCPolicy`
+and the solver ``mpc``: :class:`MPCSettings` (docs/robustness.md, "Closed loop: mpc")."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from ua_env.io.checks import check_int
+
+__all__ = ["MPCSettings"]
+
+
+@dataclasses.dataclass(frozen=True)
+class MPCSettings:
+    """The controller's settings, shared by :class:`~optimizers.solvers.mpc.solver.MPCPolicy`
+    and the solver ``mpc``.
+
+    Args:
+        replan_budget: candidate rests scored per replanning (each interval).
+        first_budget: candidates for the first plan, at
+            :meth:`~optimizers.solvers.mpc.solver.MPCPolicy.reset`.
+        batch_size: candidates per round of the local search.
+        margin: clearance margin [m] (0: none); see :mod:`optimizers.solvers.mpc.solver` for the
+            cost.
+        hysteresis: a replanned rest replaces the shifted plan only if its predicted cost
+            is lower by more than this fraction (0: any improvement), so that measurement
+            noise and model error do not make the plan chatter.
+        block, shift, kick: the local search's moves, as in ``receding``
+            (:func:`optimizers.solvers.receding.neighbours`).
+        plants: M training plants the replanner predicts on (0: the nominal model alone);
+            drawn once per scenario with :func:`ua_env.sample_models` from
+            ``plants_seed`` (training draws, never the held-out ones) and the scenario's
+            ``[uncertainty]`` table without its sensor noise; a candidate's cost is then
+            the mean of its costs on the M plants (the robust objective of
+            :mod:`optimizers.solvers.robust`, from the measured state).
+        plants_seed: the seed of those draws.
+        estimation: with training plants, weigh them by how well each predicted the
+            measured motion so far (0: equal weights, the default). After each interval
+            the state each plant predicts from the previous measured state under the PSC
+            applied is compared with the new measured state; a plant's log-weight gains
+            ``-estimation * sum(r**2) / 2``, r the residuals in units of the scenario's
+            sensor noise (at least 1e-4 rad and 1e-3 rad/s); the cost is then the
+            weighted mean. 1 is the Gaussian likelihood of the measurement noise alone;
+            smaller values temper it (no training plant is the true arm).
+        identify: M members of an ensemble Kalman filter that identifies the true arm's
+            masses, lengths, centres of mass and inertias from the measured motion
+            (:class:`optimizers.solvers.mpc.estimation.ArmEnsemble`; 0: off, the default; else at
+            least 2). The members are training draws of ``plants_seed``; each interval
+            rolls them once, over the interval just run, and from the second interval on
+            the replanner predicts on ONE model, the identified arm (the members' mean),
+            instead of the nominal one: a replanning costs what the nominal one does,
+            plus M rows over one interval. Not with ``plants``.
+        identify_noise: the filter's measurement noise in units of the scenario's sensor
+            noise (> 0; 1 by default): larger trusts each measurement less.
+        verify: with ``identify``, a replanned rest replaces the shifted plan only if it
+            also completes, with a clearance of at least ``verify_margin``, on each of the
+            first ``verify`` members of the filter (0: no check; at most ``identify``):
+            the members carry what the motion leaves unknown, chiefly the link lengths,
+            which the identified arm alone does not (:mod:`optimizers.solvers.mpc.estimation`).
+            Costs ``verify`` rows over the intervals left, when a change is proposed.
+        verify_margin: that clearance [m] (>= 0).
+    """
+
+    replan_budget: int = 48
+    first_budget: int = 2_000
+    batch_size: int = 16
+    margin: float = 0.0
+    hysteresis: float = 0.0
+    block: int = 2
+    shift: int = 2
+    kick: int = 3
+    plants: int = 0
+    plants_seed: int = 0
+    estimation: float = 0.0
+    identify: int = 0
+    identify_noise: float = 1.0
+    verify: int = 0
+    verify_margin: float = 0.0
+
+    def __post_init__(self) -> None:
+        for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
+                           ("block", 1), ("shift", 0), ("kick", 1), ("plants", 0),
+                           ("plants_seed", 0), ("identify", 0), ("verify", 0)]:  # fmt: skip
+            check_int(label, getattr(self, label), minimum=low)
+        _check_number("margin", self.margin, "a finite number >= 0 [m]", lambda v: v >= 0)
+        _check_number("hysteresis", self.hysteresis, "a number in [0, 1)", lambda v: 0 <= v < 1)
+        _check_number("estimation", self.estimation, "a finite number >= 0", lambda v: v >= 0)
+        _check_number("identify_noise", self.identify_noise, "a finite number > 0",
+                      lambda v: v > 0)  # fmt: skip
+        _check_number("verify_margin", self.verify_margin, "a finite number >= 0 [m]",
+                      lambda v: v >= 0)  # fmt: skip
+        if self.identify == 1:
+            raise ValueError("identify needs at least 2 ensemble members (0: off), got 1")
+        if self.identify and self.plants:
+            raise ValueError(
+                f"identify ({self.identify}) and plants ({self.plants}) exclude each other: "
+                "the replanner predicts on the identified arm or on training plants"
+            )
+        if self.verify > self.identify:
+            raise ValueError(
+                f"verify ({self.verify}) checks plans on members of the identification "
+                f"filter: it needs identify >= verify, got identify = {self.identify}"
+            )
+
+    @classmethod
+    def merged(cls, settings: MPCSettings | None = None, **fields) -> MPCSettings:
+        """``settings`` (default: the defaults) with ``fields`` replaced; checked."""
+        return dataclasses.replace(settings or cls(), **fields)
+
+
+def _check_number(label: str, value, what: str, admissible) -> None:
+    """Raise ValueError unless ``value`` is a finite real number (not a bool) for which
+    ``admissible(value)`` holds; the message names ``label`` and ``what`` it must be."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not (math.isfinite(value) and admissible(value))
+    ):
+        raise ValueError(f"{label} must be {what}, got {value!r}")

@@ -1,0 +1,470 @@
+"""Closed-loop receding-horizon control: the policy :class:`MPCPolicy` and the solver ``mpc``.
+
+An open-loop plan is a whole switching sequence fixed before the motion starts; on an arm
+whose parameters differ from the model, or whose sensors are noisy, it drifts, and a plan
+that grazes an obstacle on the model hits it on the arm (docs/robustness.md). Model
+predictive control closes the loop: at the start of every switching interval j it
+
+1. takes the **measured** state (the true one plus sensor noise),
+2. *replans* the rest of the sequence, genes j .. K-1, on the **nominal** model, on M
+   sampled **training plants** (``plants``), or on the **identified arm** (``identify``):
+   every candidate rest is rolled from the measured state to the horizon with
+   :func:`ua_env.advance_states` (all candidates of a round, on all the plants, in one
+   call per interval),
+3. applies the first gene of the best rest, and keeps the rest as the next interval's
+   warm start (shifted by one interval).
+
+The replanner is a small local search, the one of the solver ``receding``
+(:func:`optimizers.solvers.receding.neighbours`): the neighbourhood of the current rest is every
+single-gene change, every block of up to ``block`` genes set to one PSC and every shift of up to
+``shift`` genes by one interval; it is sampled ``batch_size`` candidates at a time, moving
+to the best candidate of a batch that improves (first improvement), and a local optimum is
+left by a *kick* (a short run of genes redrawn), until ``replan_budget`` candidates are
+spent. The shifted previous plan is always the first candidate (and, with ``hysteresis``,
+is kept unless a new rest beats it by that fraction), and the single-gene
+changes of the gene about to be applied are always in the first batch (it is the decision
+feedback acts on now).
+
+A candidate's **cost** is its penalised score from interval j on (eq. (21) over the
+intervals left; a failure is charged as in :mod:`ua_env.physics.outcome`, with the steps
+already run counted), and with a clearance ``margin`` > 0 the energy of a completed
+candidate is multiplied by ``1 + (margin - c) / margin`` when its predicted clearance c
+falls short of the margin: a plan that touches the obstacle costs twice its energy, one
+that keeps the margin its energy. With ``plants`` = M > 0 the cost is the mean of those
+costs over the M training plants (drawn once per scenario from its ``[uncertainty]``
+table, sensor noise left out; see :class:`MPCSettings`): the replanner then prefers rests
+that are cheap and safe on the arms the true one may be, the robust objective of
+:mod:`optimizers.solvers.robust` evaluated from the measured state. On the nominal model without
+noise the prediction is the motion itself (``advance_states`` plays a sequence bit for bit
+as ``simulate_batch`` does), and the shifted plan is always a candidate, so with
+``margin = 0`` replanning never makes the closed-loop energy worse than the first plan's
+(``tests/test_mpc.py``).
+
+With ``identify`` = M, an ensemble Kalman filter
+(:class:`optimizers.solvers.mpc.estimation.ArmEnsemble`) takes in each measured interval and the
+replanner predicts on its mean arm, one model, from the second interval on; with
+``verify`` a new rest must also clear the obstacle on that many of the filter's members
+(what the motion leaves possible), or the shifted plan is kept.
+
+The **first plan** (at :meth:`MPCPolicy.reset`) is the same search from the scenario's start
+with the larger ``first_budget``, warm-started from ``initial`` if given, else from the best
+constant sequence; it is computed once per scenario and reused by later resets.
+
+As a **solver** (``get_solver("mpc")``), MPC runs its closed loop on the nominal scenario
+(no model error, no noise) and returns the sequence it applied; every candidate scored
+counts as one evaluation (on M plants too, as with ``robust``). As a **policy**,
+``policy.reset(scenario)`` then ``policy(observation, interval) -> PSC index`` at each
+interval, where the observation is the measured state ``[q, qdot]`` (2n numbers) or the
+env's observation vector (9n + 1, from which q and qdot are read).
+:class:`optimizers.solvers.mpc.batch.MPCBatchPolicy` plays one controller per draw under
+:func:`ua_env.evaluate_robustness` (``benchmarks/bench_mpc.py``). Both take the settings
+of :class:`MPCSettings`.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import time
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from optimizers.solvers.base import Problem, Solver
+from optimizers.solvers.mpc.estimation import ArmEnsemble
+from optimizers.solvers.mpc.prediction import predict_rests, sensor_sigma
+from optimizers.solvers.mpc.settings import MPCSettings
+from optimizers.solvers.receding import neighbours
+from optimizers.solvers.registry import register_solver
+from ua_env.io.checks import check_int
+from ua_env.physics.model import model_for
+from ua_env.physics.model_batch import ModelBatch, batch_rows, take_rows
+from ua_env.physics.outcome import penalised_score
+from ua_env.rollouts.batch import advance_states
+from ua_env.rollouts.sampling import sample_models
+from ua_env.scenarios.scenario import Scenario, load_scenario
+
+__all__ = ["MPC", "MPCPolicy", "MPCSettings"]
+
+
+class MPCPolicy:
+    """The receding-horizon controller as a policy: ``reset(scenario)``, then
+    ``policy(observation, interval) -> PSC index`` once per switching interval.
+
+    Keyword arguments: the fields of :class:`MPCSettings` (or ``settings=`` one), and
+
+    Args:
+        seed: seeds the search's generator at every :meth:`reset` (runs repeat exactly).
+        virtual_force: the VSDM on (the paper's method) or off.
+
+    After an episode, ``first_plan`` is the plan made at reset, ``plan`` the sequence
+    as applied and planned so far, ``replan_seconds`` the wall time of each replanning and
+    ``evaluations`` the candidates scored since reset (the first plan's included).
+    """
+
+    def __init__(
+        self,
+        settings: MPCSettings | None = None,
+        *,
+        seed: int = 0,
+        virtual_force: bool = True,
+        **fields,
+    ):
+        settings = MPCSettings.merged(settings, **fields)
+        check_int("seed", seed, minimum=0)
+        self.settings = settings
+        self.seed = seed
+        self.virtual_force = bool(virtual_force)
+        self._first_cache: tuple[Any, np.ndarray, int] | None = None
+        self._plants_cache: tuple[Any, ModelBatch | None] | None = None
+        self._ensemble_cache: tuple[Any, ArmEnsemble | None] | None = None
+        self.scenario: Scenario | None = None
+
+    # -- the policy interface -----------------------------------------------------------
+
+    def reset(self, scenario, initial=None) -> None:
+        """Start an episode on ``scenario`` (the controller's nominal model: a name, path or
+        Scenario): reseed, and make the first plan (or reuse it, same scenario and
+        ``initial``). ``initial``: a sequence (K,) to warm-start the first plan from."""
+        scenario = load_scenario(scenario)
+        self.scenario = scenario
+        self._n_steps = scenario.n_steps
+        self._cost_bound = model_for(scenario)[1].step_cost_bound
+        self.plants = self._training_plants(scenario)
+        self.ensemble = self._identification_ensemble(scenario)
+        self._start_estimation()  # the first plan is made on equal weights
+        self.rng = np.random.default_rng(self.seed)
+        self.replan_seconds: list[float] = []
+        key = (scenario, None if initial is None else tuple(int(g) for g in initial))
+        if self._first_cache is not None and self._first_cache[0] == key:
+            plan, evaluations = self._first_cache[1], self._first_cache[2]
+        else:
+            self.rng = np.random.default_rng([self.seed, 0])
+            self.evaluations = 0
+            start = np.asarray(scenario.start, dtype=np.float64)
+            p = self.n_controllers
+            if initial is None:
+                constants = np.repeat(np.arange(p)[:, None], scenario.n_intervals, axis=1)
+                warm = constants[int(np.argmin(self.predicted_costs(start, 0, constants)))]
+            else:
+                warm = np.asarray(initial, dtype=np.int64)
+                if warm.shape != (scenario.n_intervals,):
+                    raise ValueError(
+                        f"initial must be one sequence of K = {scenario.n_intervals} PSC "
+                        f"indices, got shape {warm.shape}"
+                    )
+            # The constants count towards the first plan's budget.
+            budget = max(1, self.settings.first_budget - self.evaluations)
+            plan = self._search(start, 0, warm, budget)[0]
+            evaluations = self.evaluations
+            self._first_cache = (key, plan.copy(), evaluations)
+        # The episode's replans draw from their own stream, the same at every reset.
+        self.rng = np.random.default_rng([self.seed, 1])
+        self.first_plan = plan.copy()
+        self.plan = plan.copy()
+        self.evaluations = evaluations
+        self.interval_rows = 0.0  # counted from the first replanning on
+
+    def __call__(self, observation, interval: int) -> int:
+        """The PSC to apply over switching interval ``interval``, replanned from the
+        measured ``observation`` (``[q, qdot]`` or the env's observation vector)."""
+        if self.scenario is None:
+            raise RuntimeError("call reset(scenario) before the first interval")
+        k = self.scenario.n_intervals
+        interval = check_int("interval", interval, error=TypeError)
+        if not 0 <= interval < k:
+            raise ValueError(f"interval {interval} is outside 0 .. {k - 1} (K = {k})")
+        state = self.measured_state(observation)
+        began = time.perf_counter()  # the estimation counts as part of the replanning
+        self._update_weights(state, interval)
+        self._identify(state, interval)
+        rest, cost, kept_cost = self._search(
+            state, interval, self.plan[interval:], self.settings.replan_budget
+        )
+        # Hysteresis: a new rest must beat the shifted plan by more than the noise does.
+        if cost < kept_cost * (1.0 - self.settings.hysteresis) and self._verified(
+            state, interval, rest
+        ):
+            self.plan[interval:] = rest
+        self.replan_seconds.append(time.perf_counter() - began)
+        self._last = (state, interval, int(self.plan[interval]))
+        return int(self.plan[interval])
+
+    def _verified(self, state, interval: int, rest) -> bool:
+        """Whether a new ``rest`` passes the check on the filter's members (``verify``)."""
+        if not self.settings.verify or self.identified is None:
+            return True
+        if np.array_equal(rest, self.plan[interval:]):
+            return True
+        safe, work = self.ensemble.clears_on_members(
+            state, interval, rest, self.settings.verify, self.settings.verify_margin
+        )
+        self.interval_rows += work
+        return safe
+
+    def fork(self) -> MPCPolicy:
+        """An independent controller at the start of the episode :meth:`reset` began: the
+        same settings, first plan and training plants (shared, read only), its own plan,
+        generator and timings; playing it is playing this policy after a fresh reset."""
+        if self.scenario is None:
+            raise RuntimeError("call reset(scenario) before fork()")
+        twin = copy.copy(self)
+        twin.plan = self.first_plan.copy()
+        twin.rng = np.random.default_rng([self.seed, 1])
+        twin.replan_seconds = []
+        if self.ensemble is not None:
+            twin.ensemble = self.ensemble.copy()
+            twin.ensemble.reset()
+        twin._start_estimation()
+        return twin
+
+    @property
+    def n_controllers(self) -> int:
+        return math.comb(self.scenario.n_joints, len(self.scenario.arm.active))
+
+    def measured_state(self, observation) -> np.ndarray:
+        """``[q, qdot]`` from a state (2n) or an env observation (9n + 1: sin q, cos q,
+        angle errors, qdot, ...)."""
+        obs = np.asarray(observation, dtype=np.float64).ravel()
+        n = self.scenario.n_joints
+        if obs.shape == (2 * n,):
+            state = obs
+        elif obs.shape == (9 * n + 1,):
+            state = np.concatenate([np.arctan2(obs[:n], obs[n : 2 * n]), obs[3 * n : 4 * n]])
+        else:
+            raise ValueError(
+                f"observation must be a state [q, qdot] of {2 * n} numbers or an env "
+                f"observation of {9 * n + 1}, got shape {obs.shape}"
+            )
+        if not np.all(np.isfinite(state)):
+            raise ValueError(f"the measured state is not finite: {state.tolist()}")
+        return state
+
+    # -- the replanner ------------------------------------------------------------------
+
+    def _training_plants(self, scenario: Scenario) -> ModelBatch | None:
+        """The M training plants of ``scenario`` (None for M = 0), drawn once per scenario."""
+        if self._plants_cache is not None and self._plants_cache[0] == scenario:
+            return self._plants_cache[1]
+        plants = None
+        if self.settings.plants:
+            # Sensor noise is left out: the prediction rolls each plant from the one
+            # measured state, and a few noise draws would only add scatter to the costs.
+            quiet = dataclasses.replace(scenario.uncertainty, q_noise=0.0, qd_noise=0.0)
+            plants = sample_models(scenario, self.settings.plants, self.settings.plants_seed,
+                                   uncertainty=quiet)  # fmt: skip
+        self._plants_cache = (scenario, plants)
+        return plants
+
+    def _identification_ensemble(self, scenario: Scenario) -> ArmEnsemble | None:
+        """The identification filter of ``scenario`` (None unless ``identify``), built once
+        per scenario and reset to its prior members."""
+        if self._ensemble_cache is None or self._ensemble_cache[0] != scenario:
+            ensemble = None
+            if self.settings.identify:
+                ensemble = ArmEnsemble(scenario, self.settings.identify,
+                                       self.settings.plants_seed,
+                                       noise_scale=self.settings.identify_noise,
+                                       virtual_force=self.virtual_force)  # fmt: skip
+            self._ensemble_cache = (scenario, ensemble)
+        ensemble = self._ensemble_cache[1]
+        if ensemble is not None:
+            ensemble.reset()
+        return ensemble
+
+    def predicted_costs(self, state, interval: int, rests) -> np.ndarray:
+        """The cost of each candidate rest (B, K - interval) from the measured ``state``
+        at ``interval`` (see the module docstring): on the nominal model, on the identified
+        arm (``identify``, once an interval has been measured), or the mean over the
+        training plants (weighted by ``plant_weights``, equal unless ``estimation``).
+        Counts them as evaluations."""
+        if self.scenario is None:
+            raise RuntimeError("call reset(scenario) before predicted_costs()")
+        rests = np.asarray(rests, dtype=np.int64)
+        self.evaluations += len(rests)
+        plants = self.plants if self.identified is None else self.identified
+        m = 1 if plants is None else batch_rows(plants)
+        rows = np.repeat(rests, m, axis=0)  # each rest once per plant, plants fastest
+        models = None
+        if plants is not None:
+            models = take_rows(plants, np.tile(np.arange(m), len(rests)))
+        pred = predict_rests(self.scenario, state, interval, rows, models=models,
+                             virtual_force=self.virtual_force)  # fmt: skip
+        self.interval_rows += pred.interval_rows(self.scenario, interval)
+        cost = np.array([
+            penalised_score(e, o, s, self._n_steps, self._cost_bound)
+            for e, o, s in zip(pred.energy, pred.outcome, pred.steps, strict=True)
+        ])  # fmt: skip
+        margin = self.settings.margin
+        if margin > 0:
+            short = pred.outcome == 0
+            short &= pred.min_clearance < margin
+            cost[short] *= 1.0 + (margin - pred.min_clearance[short]) / margin
+        if self.plants is None:  # the nominal model or the identified arm: one row per rest
+            return cost
+        return cost.reshape(len(rests), m) @ self.plant_weights
+
+    def _start_estimation(self) -> None:
+        """Equal weights on the training plants, no motion seen yet."""
+        m = 1 if self.plants is None else batch_rows(self.plants)
+        self._log_weights = np.zeros(m)
+        self.plant_weights = np.full(m, 1.0 / m)
+        self._last: tuple[np.ndarray, int, int] | None = None
+        self.identified: ModelBatch | None = None  # the identified arm, once there is one
+        self.interval_rows = 0.0
+
+    def _identify(self, state: np.ndarray, interval: int) -> None:
+        """Update the identification filter with the interval just measured, and take its
+        identified arm as the replanner's model."""
+        last = self._last
+        if self.ensemble is None or last is None or last[1] != interval - 1:
+            return
+        self.ensemble.update(last[0], last[1], last[2], state)
+        self.interval_rows += self.ensemble.size
+        self.identified = self.ensemble.mean_model()
+
+    def _update_weights(self, state: np.ndarray, interval: int) -> None:
+        """Weigh the training plants by the motion measured since the last interval."""
+        last, rate = self._last, self.settings.estimation
+        if self.plants is None or rate == 0 or last is None or last[1] != interval - 1:
+            return
+        m, sigma = batch_rows(self.plants), sensor_sigma(self.scenario)
+        step = advance_states(self.plants, np.repeat(last[0][None, :], m, axis=0), last[1],
+                              last[2], virtual_force=self.virtual_force)  # fmt: skip
+        residual = (state[None, :] - step.state) / sigma
+        # A plant on which the last interval failed cannot be the arm that completed it.
+        log_likelihood = np.where(step.completed, -0.5 * np.sum(residual**2, axis=1), -np.inf)
+        self._log_weights += rate * log_likelihood
+        if not np.isfinite(self._log_weights).any():
+            self._log_weights[:] = 0.0  # no plant explains the motion: back to the prior
+        w = np.exp(self._log_weights - np.max(self._log_weights))
+        self.plant_weights = w / w.sum()
+
+    def _search(self, state, interval: int, warm, budget: int):
+        """``(rest, its cost, the cost of warm)``: the best rest found from ``warm`` with at
+        most ``budget`` candidates."""
+        p, length = self.n_controllers, len(warm)
+        current = np.asarray(warm, dtype=np.int64).copy()
+        seen: dict[bytes, float] = {}
+        # The first batch: the warm start and the other PSCs for the gene applied now.
+        first = [current.copy()]
+        for gene in range(p):
+            if gene != current[0]:
+                changed = current.copy()
+                changed[0] = gene
+                first.append(changed)
+        batch = np.array(first[: max(1, budget)])
+        best, best_cost = current, math.inf
+        current_cost = math.inf
+        space = SimpleNamespace(n_intervals=length, n_controllers=p)
+        spent, kicked = 0, False
+        while len(batch):
+            costs = self.predicted_costs(state, interval, batch)
+            if spent == 0:
+                warm_cost = float(costs[0])
+            spent += len(batch)
+            for row, cost in zip(batch, costs, strict=True):
+                seen[row.tobytes()] = float(cost)
+            i = int(np.argmin(costs))
+            if costs[i] < best_cost:
+                best, best_cost = batch[i].copy(), float(costs[i])
+            if kicked or costs[i] < current_cost:  # first improvement (or the kicked start)
+                current, current_cost, kicked = batch[i].copy(), float(costs[i]), False
+            if spent >= budget:
+                break
+            batch = self._next_batch(space, current, seen, budget - spent)
+            if not len(batch):  # a local optimum whose neighbourhood is all seen: kick
+                batch, kicked = self._kicked(best, seen, budget - spent), True
+        return best, best_cost, warm_cost
+
+    def _next_batch(self, space, current, seen, room: int) -> np.ndarray:
+        """Up to ``batch_size`` (and ``room``) unseen neighbours of ``current``, shuffled."""
+        if space.n_intervals == 0:
+            return np.zeros((0, 0), dtype=np.int64)
+        moves = neighbours(current, space.n_controllers, block=self.settings.block,
+                           shift=self.settings.shift)  # fmt: skip
+        if len(moves) == 0:
+            return moves
+        moves = moves[np.array([row.tobytes() not in seen for row in moves])]
+        self.rng.shuffle(moves)
+        return moves[: min(self.settings.batch_size, room)]
+
+    def _kicked(self, best, seen, room: int) -> np.ndarray:
+        """A copy of ``best`` with a run of ``kick`` genes redrawn (a few tries for an
+        unseen one); empty if none is found."""
+        length = min(self.settings.kick, len(best))
+        for _ in range(8):
+            start = best.copy()
+            first = int(self.rng.integers(0, len(best) - length + 1))
+            start[first : first + length] = self.rng.integers(0, self.n_controllers, length)
+            if start.tobytes() not in seen and room > 0:
+                return start[None, :]
+        return np.zeros((0, len(best)), dtype=np.int64)
+
+
+@register_solver
+class MPC(Solver):
+    """Closed-loop receding-horizon control on the nominal scenario, as a solver.
+
+    The first plan is made with what the budget leaves after the closed loop (at most
+    ``first_budget``); the closed loop replans at each of the K intervals with
+    ``replan_budget`` candidates (fewer if the budget is small: every candidate rollout is
+    one evaluation). The result is the better of the first plan and the closed-loop
+    sequence, both evaluated; on the nominal model with ``margin = 0`` the closed loop is
+    never worse. Arguments as for :class:`MPCPolicy`.
+    """
+
+    name = "mpc"
+
+    def __init__(self, settings: MPCSettings | None = None, **fields):
+        self.settings = MPCSettings.merged(settings, **fields)
+
+    def default_budget(self, scenario) -> int:
+        k = load_scenario(scenario).n_intervals
+        return self.settings.first_budget + k * self.settings.replan_budget + 2
+
+    def _search(self, problem: Problem) -> dict[str, Any]:
+        k, p, budget = problem.n_intervals, problem.n_controllers, problem.budget
+        replan = self.settings.replan_budget
+        # Two evaluations are kept for the first plan and the closed-loop sequence.
+        first = min(self.settings.first_budget, budget - 2 - k * replan)
+        if first <= p:  # the first plan needs P constants and one more candidate
+            replan = (budget - 3 - p) // k
+            first = budget - 2 - k * replan
+        if replan < p:
+            raise ValueError(
+                f"a budget of {budget} evaluations cannot pay for mpc's closed loop: it needs "
+                f"at least {3 + p + k * p} (P candidates per replanning, K = {k})"
+            )
+        policy = MPCPolicy(
+            self.settings,
+            replan_budget=replan,
+            first_budget=first,
+            seed=int(problem.rng.integers(2**62)),
+            virtual_force=problem.virtual_force,
+        )
+        policy.reset(problem.scenario)
+        problem.charge(policy.evaluations)
+        (first_score,) = problem.evaluate(policy.first_plan[None, :])
+        state = np.asarray(problem.scenario.start, dtype=np.float64)
+        for j in range(k):
+            spent = policy.evaluations
+            psc = policy(state, j)
+            problem.charge(policy.evaluations - spent)
+            step = advance_states(problem.scenario, state[None, :], j, psc,
+                                  virtual_force=problem.virtual_force)  # fmt: skip
+            if not step.completed[0]:  # the closed loop failed: the rest stays as planned
+                break
+            state = step.state[0]
+        (closed_score,) = problem.evaluate(policy.plan[None, :])
+        # No wall times here: the extras are a pure function of the seed.
+        return {
+            "first_plan": policy.first_plan.tolist(),
+            "first_plan_score": float(first_score),
+            "closed_loop_sequence": policy.plan.tolist(),
+            "closed_loop_score": float(closed_score),
+            "replan_budget": replan,
+            "first_budget": first,
+        }

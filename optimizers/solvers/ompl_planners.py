@@ -1,0 +1,460 @@
+"""OMPL's kinodynamic planners as solvers: ``ompl-rrt``, ``ompl-kpiece`` and ``ompl-est``.
+
+The switching problem is posed to OMPL's control planners (``ompl.control``, the ``planning``
+extra) as kinodynamic planning:
+
+* **state**: ``(q, qdot, j)``, the arm's state at the start of switching interval ``j``,
+  a real vector of 2n + 1 coordinates (see :class:`StateCodec` for their scaling);
+* **control**: one PSC held for exactly one switching interval: a real control ``u`` in
+  ``[0, P)``, floored to the PSC index; every motion lasts one control step;
+* **propagation**: :func:`ua_env.advance_states`, the project's compiled interval step (one
+  state at a time, as OMPL asks for them), from time ``j * switch_interval``;
+* **validity**: not failed: an interval that ends in a collision, a singular inertia
+  matrix or a divergence gives an invalid state, which the planner discards;
+* **goal**: all K intervals played (``j = K``), so a solution path is a whole switching
+  sequence.
+
+RRT, KPIECE1 and EST do not optimise a cost: each planning run stops at its first whole
+sequence. So the solver plans again and again, a fresh tree each time, until the budget is
+spent, and :class:`~optimizers.solvers.base.Problem` keeps the best sequence. A run that the budget
+cuts short ends with OMPL's *approximate* solution, the path that got furthest; its last PSC
+is held to the end to make a whole sequence (the tail the ``receding`` solver uses).
+
+**Budget**: K interval propagations count as one evaluation (a whole rollout's worth of
+compiled work), charged with :meth:`~optimizers.solvers.base.Problem.charge` after every planning
+run; the sequence the run returns is then scored by
+:meth:`~optimizers.solvers.base.Problem.evaluate` (one more evaluation, unless seen before), so the
+result, its history and the leaderboard all use the same scores. A run may propagate only
+what the budget has left after reserving that one evaluation.
+
+**Seeding**: ``ompl.util.RNG.setSeed`` with a seed drawn from the run's ``problem.rng``,
+before any of the run's OMPL objects exist; OMPL then repeats exactly (it logs an error that
+seeding after the first RNG "will not lead to deterministic sampling", which is silenced:
+every RNG a run uses is made after the call, and the tests check that runs repeat).
+
+**Wall-time cap** (``time_limit``, seconds, default none): the OMPL planners propagate one
+interval at a time through Python callbacks, one to two orders of magnitude slower per
+evaluation than the solvers that play whole sequences in compiled batches. A cap stops the
+solve once that much wall time has passed since it started (the running planning run is
+terminated, its path scored), even with budget left; the result's ``extra`` then says
+``capped``. A capped run depends on the machine's speed, so it repeats only where the cap
+does not bite. The leaderboard sets a cap on these solvers by default (docs/leaderboard.md).
+
+SST and PDST, OMPL's other control planners, have Python classes but no constructor in the
+``ompl`` 2.0.1 wheel, so they are not offered; see :data:`PLANNERS`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
+from typing import Any, ClassVar
+
+import numba
+import numpy as np
+
+from optimizers.solvers.base import Problem, Solver
+from optimizers.solvers.registry import register_solver
+from ua_env.physics.outcome import Outcome
+from ua_env.rollouts.batch import advance_states
+from ua_env.scenarios.scenario import Scenario
+
+__all__ = [
+    "PLANNERS",
+    "IntervalPlanner",
+    "OMPLEST",
+    "OMPLKPIECE",
+    "OMPLPlanner",
+    "OMPLRRT",
+    "PlannedPath",
+    "StateCodec",
+    "import_ompl",
+]
+
+def import_ompl():
+    """``(ompl.base, ompl.control, ompl.util)``, or an ImportError naming the extra."""
+    try:
+        from ompl import base, control, util
+    except ImportError as exc:
+        raise ImportError(
+            "the OMPL planners need the `planning` extra: pip install 'ua-env[planning]' "
+            f"(import ompl failed: {exc})"
+        ) from exc
+    return base, control, util
+
+
+def ompl_version() -> str:
+    try:
+        return version("ompl")
+    except PackageNotFoundError:  # pragma: no cover - ompl importable but not installed
+        return "unknown"
+
+
+@contextmanager
+def _ompl_log_level(util, level):
+    """OMPL's (global) log level set to ``level`` for the block, then restored."""
+    previous = util.getLogLevel()
+    util.setLogLevel(level)
+    try:
+        yield
+    finally:
+        util.setLogLevel(previous)
+
+
+@dataclass(frozen=True)
+class StateCodec:
+    """The arm's state and interval index <-> the real vector OMPL plans in.
+
+    OMPL measures distances (nearest neighbours, KPIECE's and EST's grids) in plain
+    Euclidean terms, so the coordinates are scaled to comparable ranges: each is multiplied
+    by a power of two, ``2**-e``, with ``e`` the least integer for which the coordinate's
+    range fits in ``[-1, 1]``. A power of two scales exactly in floating point, so a decoded
+    state is the very state the compiled step produced, bit for bit, and a planned path
+    replays with :func:`ua_env.simulate` to the same numbers. The ranges: angles within
+    ``limits.max_angle_error`` of the start and goal angles, rates within
+    ``limits.max_speed`` (beyond either a rollout diverges, for a set-point nominal), the
+    interval index in ``0 .. K``. The ranges are also the box random states are sampled
+    from; a state outside it is still valid.
+
+    Attributes:
+        scale: (2n + 1,) the power of two each coordinate is multiplied by.
+        low, high: (2n + 1,) the box, in OMPL's (scaled) coordinates.
+        n_intervals: K.
+    """
+
+    scale: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    n_intervals: int
+
+    @classmethod
+    def for_scenario(cls, scenario: Scenario) -> StateCodec:
+        n = scenario.arm.n_joints
+        start, goal = np.asarray(scenario.start[:n]), np.asarray(scenario.goal[:n])
+        angle, speed = scenario.limits.max_angle_error, scenario.limits.max_speed
+        low = np.concatenate([np.minimum(start, goal) - angle, np.full(n, -speed), [0.0]])
+        high = np.concatenate(
+            [np.maximum(start, goal) + angle, np.full(n, speed), [scenario.n_intervals]]
+        )
+        reach = np.maximum(np.abs(low), np.abs(high))
+        exponents = np.ceil(np.log2(np.where(reach > 0, reach, 1.0))).astype(int)
+        scale = np.ldexp(1.0, -exponents)
+        return cls(scale, low * scale, high * scale, scenario.n_intervals)
+
+    @property
+    def dimension(self) -> int:
+        return int(self.scale.shape[0])
+
+    def encode(self, state, interval: int) -> tuple[float, ...]:
+        """OMPL's coordinates of ``state`` (2n) at the start of interval ``interval``."""
+        return tuple(float(v) for v in np.append(state, interval) * self.scale)
+
+    def decode_state(self, values) -> np.ndarray:
+        """The arm's state (2n,) from OMPL's coordinates (the index left out)."""
+        return np.asarray(values[:-1], dtype=np.float64) / self.scale[:-1]
+
+    def decode_interval(self, value: float) -> int:
+        """The interval index from its OMPL coordinate (-1 for a failed state)."""
+        return -1 if value < 0 else round(value / self.scale[-1])
+
+
+@dataclass(frozen=True)
+class PlannedPath:
+    """What one planning run returned.
+
+    Attributes:
+        pscs: the PSC of each interval of the planner's path: K of them if ``exact``, else
+            the prefix of OMPL's approximate solution (the path that got furthest).
+        energy: eq. (21) over those intervals, summed from the planner's own propagations.
+        exact: whether the path plays all K intervals.
+        propagations: interval propagations the run spent.
+    """
+
+    pscs: tuple[int, ...]
+    energy: float
+    exact: bool
+    propagations: int
+
+    def sequence(self, n_intervals: int) -> np.ndarray:
+        """The whole sequence: the path, its last PSC held to the end (PSC 0 for a path that
+        left the start nowhere)."""
+        held = self.pscs[-1] if self.pscs else 0
+        return np.array(self.pscs + (held,) * (n_intervals - len(self.pscs)), dtype=np.int64)
+
+
+@dataclass
+class _Ledger:
+    """The propagation count, its cap and the energy of every interval the planner played.
+
+    The OMPL callbacks close over this and nothing of OMPL's: a callback that referred to an
+    OMPL object would make a reference cycle through C++ that Python cannot collect.
+    """
+
+    propagations: int = 0
+    cap: int = 0
+    energies: dict[tuple[float, ...], float] = field(default_factory=dict)
+
+
+class IntervalPlanner:
+    """One OMPL control planner set up on one scenario (the formulation of the module).
+
+    Args:
+        scenario: what to plan on.
+        planner: an ``ompl.control`` class name: ``"RRT"``, ``"KPIECE1"`` or ``"EST"``.
+        virtual_force: VSDM on (the paper's method) or off.
+        seed: for ``ompl.util.RNG.setSeed`` (a positive integer), or None to leave OMPL's
+            generator alone (then runs do not repeat).
+        angle_cells: KPIECE1 and EST grid their projection (the interval index and the
+            joint angles): one cell per interval, ``angle_cells`` cells across each angle's
+            range.
+
+    :meth:`plan` runs the planner once, a fresh tree each time, the generator going on.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        planner: str,
+        *,
+        virtual_force: bool = True,
+        seed: int | None = None,
+        angle_cells: int = 16,
+    ):
+        ob, oc, ou = import_ompl()
+        if not hasattr(oc, planner):
+            raise ValueError(f"ompl.control has no planner {planner!r}")
+        if seed is not None:
+            with _ompl_log_level(ou, ou.LOG_NONE):  # "generation already started": see above
+                ou.RNG.setSeed(int(seed))
+        self.scenario = scenario
+        self.codec = codec = StateCodec.for_scenario(scenario)
+        self._ledger = ledger = _Ledger()
+        self._ob, self._ou = ob, ou
+        n, k = scenario.arm.n_joints, scenario.n_intervals
+        self.n_controllers = n_controllers = math.comb(n, len(scenario.arm.active))
+        index = codec.dimension - 1  # the coordinate of the interval index
+
+        space = ob.RealVectorStateSpace(codec.dimension)
+        bounds = ob.RealVectorBounds(codec.dimension)
+        for d in range(codec.dimension):
+            bounds.setLow(d, float(codec.low[d]))
+            bounds.setHigh(d, float(codec.high[d]))
+        space.setBounds(bounds)
+        cells = [float(codec.scale[-1])] + [
+            float(codec.high[d] - codec.low[d]) / angle_cells for d in range(n)
+        ]
+        self._projection = ob.RealVectorOrthogonalProjectionEvaluator(
+            space, cells, [index, *range(n)]
+        )
+        space.registerDefaultProjection(self._projection)
+        controls = oc.RealVectorControlSpace(space, 1)
+        control_bounds = ob.RealVectorBounds(1)
+        control_bounds.setLow(0.0)
+        control_bounds.setHigh(float(n_controllers))
+        controls.setBounds(control_bounds)
+
+        info = oc.SpaceInformation(space, controls)
+        info.setPropagationStepSize(1.0)
+        info.setMinMaxControlDuration(1, 1)  # one motion = one switching interval
+        force = bool(virtual_force)
+
+        def propagate(start, control, duration, result):
+            interval = codec.decode_interval(start[index])
+            if interval >= k or ledger.propagations >= ledger.cap:
+                result[index] = -1.0  # nothing left to play, or no budget: no motion
+                return
+            x = codec.decode_state([start[d] for d in range(codec.dimension)])
+            psc = min(int(control[0]), n_controllers - 1)
+            step = advance_states(scenario, x[None], interval, psc, virtual_force=force)
+            ledger.propagations += 1
+            if step.outcome[0] != Outcome.COMPLETED:
+                result[index] = -1.0  # failed: invalid
+                return
+            values = codec.encode(step.state[0], interval + 1)
+            for d, value in enumerate(values):
+                result[d] = value
+            ledger.energies[values] = float(step.energy[0])
+
+        info.setStatePropagator(propagate)
+        info.setStateValidityChecker(lambda state: state[index] >= 0.0)
+
+        goal_value, half = float(k * codec.scale[-1]), 0.5 * float(codec.scale[-1])
+
+        class AllIntervalsPlayed(ob.GoalRegion):
+            """Reached when the interval index is K; the distance counts intervals left."""
+
+            def distanceGoal(self, state):
+                return goal_value - state[index]
+
+        self._goal = AllIntervalsPlayed(info)
+        self._goal.setThreshold(half)
+        self._setup = oc.SimpleSetup(info)
+        start = space.allocState()
+        for d, value in enumerate(codec.encode(scenario.start, 0)):
+            start[d] = value
+        self._setup.setStartState(start)
+        self._setup.setGoal(self._goal)
+        self._setup.setPlanner(getattr(oc, planner)(info))
+        with _ompl_log_level(ou, ou.LOG_WARN):
+            self._setup.setup()
+
+    @property
+    def propagations(self) -> int:
+        """Interval propagations spent so far, over every :meth:`plan`."""
+        return self._ledger.propagations
+
+    def plan(self, max_propagations: int, deadline: float = math.inf) -> PlannedPath:
+        """Plan once, with at most ``max_propagations`` interval propagations, from a fresh
+        tree; the run stops at its first whole sequence, or once ``time.perf_counter()``
+        passes ``deadline``."""
+        ledger = self._ledger
+        before = ledger.propagations
+        ledger.cap = before + max_propagations
+        ledger.energies.clear()  # a fresh tree: the last run's intervals are gone
+        self._setup.clear()
+
+        def done() -> bool:
+            return ledger.propagations >= ledger.cap or time.perf_counter() >= deadline
+
+        with _ompl_log_level(self._ou, self._ou.LOG_WARN):  # no progress report per run
+            self._setup.solve(self._ob.PlannerTerminationCondition(done))
+        pscs, energy = [], 0.0
+        if self._setup.haveSolutionPath():
+            path = self._setup.getSolutionPath()
+            dimension = self.codec.dimension
+            for i in range(path.getControlCount()):
+                pscs.append(min(int(path.getControl(i)[0]), self.n_controllers - 1))
+                state = path.getState(i + 1)
+                energy += ledger.energies[tuple(state[d] for d in range(dimension))]
+        return PlannedPath(
+            pscs=tuple(pscs),
+            energy=energy,
+            exact=bool(self._setup.haveExactSolutionPath()),
+            propagations=ledger.propagations - before,
+        )
+
+
+class OMPLPlanner(Solver):
+    """Base of the OMPL solvers: plan again and again within the budget, keep the best.
+
+    Args:
+        angle_cells: cells across each joint angle's range in the grid of KPIECE1 and EST
+            (see :class:`IntervalPlanner`).
+        time_limit: the wall-time cap of one solve in seconds (positive), or None for none
+            (see the module docstring).
+
+    Needs the ``planning`` extra (``ompl``); constructing a solver without it raises an
+    ImportError that says so.
+    """
+
+    #: the ``ompl.control`` class, set by each subclass
+    planner: ClassVar[str] = ""
+
+    def __init__(self, angle_cells: int = 16, time_limit: float | None = None):
+        if isinstance(angle_cells, bool) or not isinstance(angle_cells, int) or angle_cells < 1:
+            raise ValueError(f"angle_cells must be a positive integer, got {angle_cells!r}")
+        if time_limit is not None and (
+            isinstance(time_limit, bool)
+            or not isinstance(time_limit, int | float)
+            or not 0 < time_limit < math.inf
+        ):
+            raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+        import_ompl()
+        self.angle_cells = angle_cells
+        self.time_limit = None if time_limit is None else float(time_limit)
+
+    def default_budget(self, scenario) -> int:
+        return 5_000
+
+    def _search(self, problem: Problem) -> dict[str, Any]:
+        k = problem.n_intervals
+        if problem.budget < 2:
+            raise ValueError(
+                f"a budget of {problem.budget} leaves nothing to plan with: {self.name} needs "
+                "2 evaluations at least (K propagations, and the sequence's evaluation)"
+            )
+        started = time.perf_counter()
+        deadline = math.inf if self.time_limit is None else started + self.time_limit
+        threads = numba.get_num_threads()
+        # OMPL asks for one state at a time; a one-row parallel kernel that wakes every
+        # thread per call is many times slower than one thread on a loaded machine.
+        numba.set_num_threads(1)
+        try:
+            planner = IntervalPlanner(
+                problem.scenario,
+                self.planner,
+                virtual_force=problem.virtual_force,
+                seed=int(problem.rng.integers(1, 2**31)),
+                angle_cells=self.angle_cells,
+            )
+            runs = exact = charged = 0
+            capped = False
+            while True:
+                # Evaluations spent on scoring sequences, and what the next run may
+                # propagate: the rest of the budget but one evaluation, to score its path.
+                # (So neither call below can exceed the budget.)
+                scored = problem.evaluations - charged
+                allowed = (problem.budget - scored - 1) * k - planner.propagations
+                if allowed <= 0:
+                    break
+                if runs and time.perf_counter() >= deadline:  # the first run always starts
+                    capped = True  # (so a tiny cap still ends with a scored sequence)
+                    break
+                path = planner.plan(allowed, deadline)
+                runs += 1
+                exact += path.exact
+                # The run's propagations first, then its sequence: so the history says
+                # what the sequence cost when it was found.
+                owed = planner.propagations // k - charged
+                problem.charge(owed)
+                charged += owed
+                problem.evaluate(path.sequence(k)[None])
+                if path.propagations == 0:  # the planner cannot move (or the cap stopped it)
+                    capped = time.perf_counter() >= deadline
+                    break
+            if planner.propagations % k:  # a started evaluation counts as a whole one
+                problem.charge(1)
+                charged += 1
+        finally:
+            numba.set_num_threads(threads)
+        return {
+            "planner": self.planner,
+            "ompl_version": ompl_version(),
+            "runs": runs,
+            "exact_runs": exact,
+            "propagations": planner.propagations,
+            "propagation_evaluations": charged,
+            "time_limit": self.time_limit,
+            "capped": capped,  # stopped by the wall-time cap with budget left
+        }
+
+
+@register_solver
+class OMPLRRT(OMPLPlanner):
+    """OMPL's kinodynamic RRT (``ompl.control.RRT``), replanned within the budget."""
+
+    name = "ompl-rrt"
+    planner = "RRT"
+
+
+@register_solver
+class OMPLKPIECE(OMPLPlanner):
+    """OMPL's KPIECE1 (``ompl.control.KPIECE1``), replanned within the budget."""
+
+    name = "ompl-kpiece"
+    planner = "KPIECE1"
+
+
+@register_solver
+class OMPLEST(OMPLPlanner):
+    """OMPL's EST (``ompl.control.EST``), replanned within the budget."""
+
+    name = "ompl-est"
+    planner = "EST"
+
+
+#: Registry name -> the ``ompl.control`` class it runs.
+PLANNERS = {cls.name: cls.planner for cls in (OMPLRRT, OMPLKPIECE, OMPLEST)}

@@ -1,0 +1,128 @@
+"""PPO on ua-env with Stable-Baselines3: training, saved policies, and the solver ``ppo``.
+
+>>> from optimizers.solvers.ppo import train, load_policy, rollout_policy            # doctest:
++SKIP
+>>> run = train("UnderactuatedAvoid-v0", out="runs/ppo-paper")               # doctest: +SKIP
+>>> policy = load_policy("runs/ppo-paper/best_model.pt")                   # doctest: +SKIP
+>>> rollout_policy(policy, "paper").summary()                               # doctest: +SKIP
+
+The algorithm is sb3-contrib's ``MaskablePPO`` (``algo="maskable"``, the default): the env's
+``action_masks()`` keeps it off the PSCs that are inadmissible at the current state. Plain
+SB3 ``PPO`` (``algo="ppo"``) sees no masks and must learn to avoid them (choosing one ends
+the episode "singular").
+
+**Environments.** A fixed-scenario id (``UnderactuatedAvoid-v0``, with any ``scenario``)
+trains on :class:`ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv`, all envs in one compiled
+call. ``UnderactuatedAvoidRandom-v0`` trains on the same engine with ``random_layouts=True``
+(each env row on its own layout, drawn at each autoreset from the row's stream), or on
+SB3's ``DummyVecEnv``/``SubprocVecEnv`` of scalar envs (hyperparameter ``vec_env``), whose
+``action_masks()`` MaskablePPO reaches through ``env_method``, no ``ActionMasker`` needed.
+Both are wrapped in ``VecMonitor`` (episode statistics in the logs) and ``VecNormalize``.
+
+**Hyperparameters** live in ``optimizers/solvers/ppo/hyperparams/ppo.toml``, one table per env id,
+as the RL Zoo keeps them; :class:`PPOSettings` documents every key, and an unknown key is an
+error that names it.
+
+**Rewards: a fixed scale, a log transform, no reward normalisation.** The env's return is
+``-reward_scale * score`` (:mod:`ua_env.physics.outcome`). Scores span three orders of magnitude:
+about 6.7e6-1e7 for a completed rollout of the paper scenario and 2e9-4e9 for a failure.
+``reward_scale = 1e-7`` makes those about -0.7 to -1 and -200 to -400, what the episode
+statistics and the evaluations report (``mean_score = -mean_reward / reward_scale``). The
+agent itself learns, by default (``reward_transform = "log"``), from
+:class:`ScoreRewardTransform`: interval rewards that sum to ``-log(1 + score / 1e6)``, a
+strictly decreasing function of the score, so the ranking of every rollout and the best
+deterministic policy are unchanged, but a failure costs about 4 times a good completion
+instead of 300-600 times. Measured on the paper scenario at 300 000 steps (seeds 0, 1 and
+2): the linear rewards left the deterministic policy at E = 7.21e6, 9.06e6 and 8.25e6
+(1.08-1.36 times the GA's 6.68e6), stuck on cautious paths, because a stochastic policy
+exploring next to the obstacle pays for every collision it risks; with the log transform
+(and ``ent_coef = 0.01``, ``learning_rate = 1e-3`` decaying linearly) it reached within
+1.2 % of the GA on all three (see ``hyperparams/ppo.toml``). VecNormalize's reward
+normalisation stays off (``normalize_reward = false``): it divides by a running standard
+deviation of the discounted return that the early, failure-dominated episodes inflate for
+the rest of training, so the scale the critic learns against would drift. The observations
+are normalised (``normalize = true``): angle errors (rad), speeds (rad/s), the time left
+(s) and distances (m) have very different ranges. The statistics are saved next to each
+model (``vecnormalize.json`` beside ``model.pt``, ``best_vecnormalize.json`` beside
+``best_model.pt``), and :func:`load_policy` applies them. ``gamma = 1``: the horizon is
+finite (K intervals) and the time left is in the observation, so the undiscounted return,
+the quantity to optimise, is what the critic learns.
+
+**Evaluation accounting** (what ``evaluations`` means for PPO, so that it compares with the
+other solvers' budgets): every training episode is one rollout of one sequence and counts as
+one evaluation, a failed (shorter) one too; so do the episodes of the periodic evaluations
+that pick the best model, and the final deterministic rollout. In the solver the budget
+bounds that number: training stops before the episodes started would exceed
+``budget - 1`` (the envs' episodes in flight count as whole ones), and the last evaluation
+is the deterministic policy's sequence, scored by ``Problem.evaluate``. Repeated sequences
+are not free here, unlike in :class:`optimizers.solvers.base.Problem`: the agent pays for each
+episode it runs.
+
+**Files** a training run with ``out`` writes: ``model.pt`` + ``vecnormalize.json`` (the final
+policy's weights and normaliser statistics), ``best_model.pt`` + ``best_vecnormalize.json``
+(the best evaluation's), ``*.json`` sidecars describing each model, ``eval_curve.csv``,
+``config.json`` (what a resume must match) and ``checkpoints/`` (see
+:class:`RolloutCheckpoint`); ``tb/`` too if TensorBoard is installed. None of them is a
+pickle (:mod:`~optimizers.solvers.ppo.weights`); SB3's own zip is read only with
+``load_policy(..., trust_pickle=True)``.
+
+**Modules**: :mod:`~optimizers.solvers.ppo.settings` (hyperparameters),
+    :mod:`~optimizers.solvers.ppo.envs`
+(VecEnvs and the reward transform), :mod:`~optimizers.solvers.ppo.models` (the SB3 model, threads),
+:mod:`~optimizers.solvers.ppo.callbacks`, :mod:`~optimizers.solvers.ppo.files` (what a run writes),
+:mod:`~optimizers.solvers.ppo.training` (:func:`train`), :mod:`~optimizers.solvers.ppo.policy`
+(saved
+policies) and :mod:`~optimizers.solvers.ppo.solver` (the solver ``ppo``); every public name is
+importable from ``optimizers.solvers.ppo`` itself.
+"""
+
+from optimizers.solvers.ppo.callbacks import RolloutCheckpoint
+from optimizers.solvers.ppo.envs import (
+    ScoreRewardTransform,
+    is_random_id,
+    make_eval_env,
+    make_training_env,
+)
+from optimizers.solvers.ppo.files import latest_checkpoint, read_eval_curve, save_policy
+from optimizers.solvers.ppo.models import limited_threads
+from optimizers.solvers.ppo.policy import Policy, evaluate_layouts, load_policy, rollout_policy
+from optimizers.solvers.ppo.settings import (
+    ALGOS,
+    DEFAULT_ENV_ID,
+    RANDOM_ENV_ID,
+    VALIDATION_LAYOUT_SEED_BASE,
+    PPOSettings,
+    RunMismatch,
+    load_hyperparams,
+)
+from optimizers.solvers.ppo.solver import PPOSolver
+from optimizers.solvers.ppo.training import TrainResult, train
+from optimizers.solvers.ppo.weights import ObsNormalizer, PolicyFileError
+
+__all__ = [
+    "ALGOS",
+    "DEFAULT_ENV_ID",
+    "Policy",
+    "PPOSettings",
+    "PPOSolver",
+    "RANDOM_ENV_ID",
+    "RolloutCheckpoint",
+    "RunMismatch",
+    "ScoreRewardTransform",
+    "TrainResult",
+    "VALIDATION_LAYOUT_SEED_BASE",
+    "evaluate_layouts",
+    "is_random_id",
+    "latest_checkpoint",
+    "limited_threads",
+    "load_hyperparams",
+    "load_policy",
+    "ObsNormalizer",
+    "PolicyFileError",
+    "make_eval_env",
+    "make_training_env",
+    "read_eval_curve",
+    "rollout_policy",
+    "save_policy",
+    "train",
+]
