@@ -14,8 +14,8 @@ throughput"). The random id's rate is taken without the table's cloning-only pre
 (``demo_pretrain_steps``), a fixed cost of a run's start; each round times a run with it
 too, and the 1.2 M estimate adds that cost. ``--set KEY=VALUE`` overrides a hyperparameter
 of both tables (say, the rollout's shape), to see what a recipe change would buy in speed;
-what it does to learning is another question, answered by ``python -m
-optimizers.cli.ppo_selection``.
+what it does to learning is another question, answered by
+``python -m optimizers.cli.ppo_selection``.
 ``--distribution-checks`` also times the random id, in each round, with torch's checks of
 the distributions' arguments on, as training ran before
 :func:`optimizers.solvers.ppo.models.unchecked_distributions`, and prints the speed-up;
@@ -49,8 +49,9 @@ UNDONE = {
     ),
     "one_tensor_adam": (
         "with one-tensor Adam",
-        lambda: mock.patch.dict("optimizers.solvers.ppo.models.OPTIMIZER_KWARGS", {"foreach":
-            False}),
+        lambda: mock.patch.dict(
+            "optimizers.solvers.ppo.models.OPTIMIZER_KWARGS", {"foreach": False}
+        ),
     ),
 }
 

@@ -13,10 +13,13 @@ pytest.importorskip(
 
 from optimizers.benchmark.leaderboard import RESULTS_FILE  # noqa: E402
 from optimizers.benchmark.suite import load_suite  # noqa: E402
-from optimizers.cli.leaderboard import OMPL_SOLVERS, OMPL_TIME_LIMIT, main, parse_args  # noqa: E402
+from optimizers.cli.leaderboard import OMPL_TIME_LIMIT, main, parse_args  # noqa: E402
 from ua_env import simulate  # noqa: E402
 
 SUITE = "ua-bench-v2"
+
+
+OMPL_SOLVERS = ("ompl-rrt", "ompl-kpiece", "ompl-est")
 
 
 def test_the_ompl_solvers_are_capped_by_default_and_the_others_not():

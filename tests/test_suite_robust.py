@@ -203,7 +203,7 @@ def test_tiny_robust_run_has_the_columns_in_range(robust_run):
     assert {"robust_success_rate", "robust_energy_mean", "robust_cvar"} <= set(header)
     assert (out / "leaderboard-robust.png").read_bytes().startswith(PNG_MAGIC)
     html = (out / "leaderboard.html").read_text()
-    assert "robust-section" in html and "robust success [%]" in html
+    assert "robust-section" in html and "robust success (95% CI)" in html
 
 
 def test_robust_objective_trains_on_the_entry(robust_run):

@@ -24,10 +24,8 @@ cheaply, the obstacle-free optimum and the random-search gap (:class:`BestKnown`
 :class:`LowerBound`, :class:`ObstacleFree`, :class:`RandomSearchCheck`). These records are
 optional in a suite file, so ``ua-bench-v1`` loads as it always did.
 
-    python -m optimizers.benchmark.suite --write               # regenerate v1 and the held-out
-    suite
-    python -m optimizers.benchmark.suite --write ua-bench-v2   # rerun v2's searches and checks
-    (slow)
+    python -m optimizers.benchmark.suite --write    # regenerate v1 and the held-out suite
+    python -m optimizers.benchmark.suite_v2         # rerun v2's searches and checks (slow)
 """
 
 from __future__ import annotations

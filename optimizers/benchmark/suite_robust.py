@@ -22,8 +22,7 @@ one scenario is judged on the **same** held-out arms (:func:`ua_env.sample_model
 the held-out set by name; the draws of two levels are the same arms scaled), and the
 plants and levels compare like with like.
 
-    python -m optimizers.benchmark.suite_robust --write    # regenerate
-    optimizers/benchmark/suites/ua-robust-v1.toml
+    python -m optimizers.benchmark.suite_robust --write    # regenerate its TOML file
     python -m optimizers.benchmark.suite_robust --table    # the docs' table of the stored file
 """
 

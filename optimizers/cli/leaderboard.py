@@ -29,7 +29,7 @@ from optimizers.benchmark.suite import DEFAULT_SUITE, Suite, load_suite
 from optimizers.benchmark.suite_robust import DEFAULT_HELDOUT_MODELS, is_robust
 from optimizers.cli.args import OneLineErrorParser, positive_int
 from optimizers.cli.run_options import write_errors_exit_2
-from optimizers.solvers.registry import available_solvers, get_solver
+from optimizers.solvers.registry import available_solvers, get_solver, takes_setting
 from optimizers.solvers.robust import RobustObjective
 from ua_env.io.outdir import (
     OutputError,
@@ -71,7 +71,6 @@ EXCLUDED_BY_DEFAULT = ("ppo", "mpc")
 #: but propagate one interval at a time through Python, so that an uncapped job takes
 #: minutes (docs/leaderboard.md). Rows carry it in their settings and say if it bit.
 OMPL_TIME_LIMIT = 5.0
-OMPL_SOLVERS = ("ompl-rrt", "ompl-kpiece", "ompl-est")
 
 
 def _names(text: str) -> list[str]:
@@ -285,7 +284,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             parser.error("--solver-settings: trust_pickle is given by the flag --trust-pickle")
     args.settings = {name: dict(settings.get(name, {})) for name in args.solvers}
     for name in args.solvers:
-        if name in OMPL_SOLVERS:
+        if takes_setting(name, "time_limit"):  # the OMPL planners
             args.settings[name].setdefault("time_limit", OMPL_TIME_LIMIT)
     if args.trust_pickle and "ppo" in args.settings:
         args.settings["ppo"]["trust_pickle"] = True

@@ -13,6 +13,7 @@ solver's module is imported only when that solver is asked for.
 
 from __future__ import annotations
 
+import inspect
 from importlib import import_module
 from importlib.metadata import entry_points
 from typing import TYPE_CHECKING, Any
@@ -20,7 +21,14 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from optimizers.solvers.base import Solver
 
-__all__ = ["ENTRY_POINT_GROUP", "available_solvers", "get_solver", "register_solver"]
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "available_solvers",
+    "get_solver",
+    "register_solver",
+    "solver_class",
+    "takes_setting",
+]
 
 ENTRY_POINT_GROUP = "ua_env.solvers"
 
@@ -77,15 +85,29 @@ def available_solvers() -> list[str]:
     return sorted(set(_BUILTINS) | set(_SOLVERS))
 
 
-def get_solver(name: str, **settings: Any) -> Solver:
-    """An instance of the solver called ``name``, built with ``settings``."""
+def solver_class(name: str) -> type[Solver]:
+    """The class of the solver called ``name`` (its module imported on first use)."""
     _load_entry_points()
     if name not in _SOLVERS and name in _BUILTINS:
         import_module(_BUILTINS[name])
     try:
-        cls = _SOLVERS[name]
+        return _SOLVERS[name]
     except KeyError:
         raise KeyError(
             f"unknown solver {name!r}; available: {', '.join(available_solvers())}"
         ) from None
-    return cls(**settings)
+
+
+def get_solver(name: str, **settings: Any) -> Solver:
+    """An instance of the solver called ``name``, built with ``settings``."""
+    return solver_class(name)(**settings)
+
+
+def takes_setting(name: str, setting: str) -> bool:
+    """Whether the solver called ``name`` has the constructor argument ``setting`` (False
+    if its module cannot be imported, e.g. an optional dependency is missing)."""
+    try:
+        cls = solver_class(name)
+    except ImportError:
+        return False
+    return setting in inspect.signature(cls).parameters

@@ -8,6 +8,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from optimizers.benchmark.leaderboard.board_report import write_board_report
+from optimizers.benchmark.leaderboard.columns import (
+    CSV_NUMBERS,
+    RANKING,
+    Column,
+    scenario_columns,
+    seed_text,
+)
 from optimizers.benchmark.leaderboard.jobs import canonical_json
 from optimizers.benchmark.leaderboard.ompl_db import export_ompl_db
 from optimizers.benchmark.leaderboard.robust_report import FIGURE as ROBUST_FIGURE
@@ -33,26 +40,18 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.figure import Figure
 
 
-def _seed_text(seeds: Iterable[int]) -> str:
-    """``0-4`` for a run of consecutive seeds, else a comma list."""
-    seeds = sorted(set(seeds))
-    if not seeds:
-        return "-"
-    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
-        return f"{seeds[0]}-{seeds[-1]}"
-    return ",".join(str(s) for s in seeds)
-
-
-def _num(value: Any, spec: str = ".6g") -> str:
-    if value is None:
-        return "—"
-    if isinstance(value, str):
-        return value
-    return format(value, spec)
-
-
 def _cell(text: str) -> str:
     return text.replace("|", "\\|")
+
+
+def _markdown_table(columns: Sequence[Column], rows: Iterable[Mapping[str, Any]]) -> list[str]:
+    """A Markdown table of ``rows`` in ``columns``: numbers right-aligned."""
+    lines = [
+        "| " + " | ".join(c.title for c in columns) + " |",
+        "|" + "".join("---:|" if c.numeric else "---|" for c in columns),
+    ]
+    lines += ["| " + " | ".join(_cell(c.text(row)) for c in columns) + " |" for row in rows]
+    return lines
 
 
 def _metadata(rows: Sequence[Mapping[str, Any]], suite: Suite) -> dict[str, Any]:
@@ -91,8 +90,8 @@ def render_markdown(
     ranking: Sequence[Mapping[str, Any]],
     meta: Mapping[str, Any],
 ) -> str:
-    """``leaderboard.md``. Wall-time columns come last in every table: they are the only
-    cells that differ between two runs of the same jobs."""
+    """``leaderboard.md``: the board's facts, the overall ranking and one table per scenario
+    (the columns of :mod:`~optimizers.benchmark.leaderboard.columns`)."""
     suite = meta["suite"]
     ranked = [s for s in suite["scenarios"] if any(a["scenario"] == s for a in aggregates)]
     lines = [
@@ -100,7 +99,7 @@ def render_markdown(
         "",
         f"- budget: {', '.join(str(b) for b in meta['budgets']) or '-'} evaluations "
         "(distinct rollouts) per job",
-        f"- seeds: {_seed_text(meta['seeds'])}",
+        f"- seeds: {seed_text(meta['seeds'])}",
         f"- backend: {', '.join(meta['backends']) or '-'}",
         f"- scenarios with results: {len(ranked)} of {len(suite['scenarios'])}",
     ]
@@ -119,15 +118,7 @@ def render_markdown(
         "",
         "## Overall ranking",
         "",
-        "| # | solver | mean rank | scenarios | solved | total wall time [s] |",
-        "|---:|---|---:|---:|---:|---:|",
-    ]
-    for row in ranking:
-        lines.append(
-            f"| {row['place']} | {_cell(row['solver'])} | {row['mean_rank']:.2f} | "
-            f"{row['scenarios']} | {row['solved']} | {_num(row['wall_time_total'], '.1f')} |"
-        )
-    lines += [
+        *_markdown_table(RANKING, ranking),
         "",
         f"Mean rank over the {len(ranked)} scenarios with results: on each, entries are "
         "ranked by mean score over the seeds (ties share the mean of their places); an "
@@ -143,55 +134,19 @@ def render_markdown(
         "runs / runs.",
     ]
     robust = is_robust_board(aggregates)
-    header = (
-        "| # | solver | seeds | score (mean ± 95% CI) | E | success | final error [rad] "
-        "| min clearance [m] |"
-        + (ROBUST_HEADER if robust else "")
-        + " evaluations | wall time [s] |"
-    )
     if robust:
         lines.append(
             "Robust success: completed rollouts of the seeds' plans on the held-out true "
             "plants, with the 95 % Wilson interval; robust E: their mean E; CVaR-90: the "
             "mean over the seeds of each plan's CVaR-90 of the penalised score."
         )
+    columns = scenario_columns(robust)
     for scenario_id in ranked:
-        lines += [
-            "",
-            f"### {scenario_id}",
-            "",
-            header,
-            "|---:|---|---|---:|---:|---:|---:|---:|" + ("---:|" * 3 if robust else "")
-            + "---:|---:|",
-        ]
-        for a in (a for a in aggregates if a["scenario"] == scenario_id):
-            seeds = a["seeds"] if isinstance(a["seeds"], str) else _seed_text(a["seeds"])
-            score = _num(a["score_mean"])
-            if a["score_ci95"] is not None:
-                score += f" ± {_num(a['score_ci95'], '.3g')}"
-            evaluations = _num(a["evaluations_mean"], ".0f")
-            lines.append(
-                f"| {_num(a['rank'], 'g')} | {_cell(a['solver'])} | {seeds} | {score} | "
-                f"{_num(a['energy_mean'])} | {a['success_rate']:.0%} | "
-                f"{_num(a['final_error_mean'], '.4f')} | {_num(a['min_clearance'], '.4f')} | "
-                + (_robust_cells(a) if robust else "")
-                + f"{evaluations} | {_num(a['wall_time_mean'], '.2f')} |"
-            )
+        rows = [a for a in aggregates if a["scenario"] == scenario_id]
+        lines += ["", f"### {scenario_id}", "", *_markdown_table(columns, rows)]
     versions = meta["versions"]
     lines += ["", "## Versions", "", ", ".join(f"{k} {v}" for k, v in versions.items()), ""]
     return "\n".join(lines)
-
-
-ROBUST_HEADER = " robust success (95% CI) | robust E | CVaR-90 |"
-
-
-def _robust_cells(a: Mapping[str, Any]) -> str:
-    """The robustness track's three cells of an aggregate (dashes if it has none)."""
-    if "robust_trials" not in a:
-        return "— | — | — | "
-    success = (f"{a['robust_successes']}/{a['robust_trials']} ({a['robust_success_low']:.0%} "
-               f".. {a['robust_success_high']:.0%})")  # fmt: skip
-    return f"{success} | {_num(a['robust_energy_mean'])} | {_num(a['robust_cvar'], '.4g')} | "
 
 
 def _csv_rows(aggregates: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
@@ -210,19 +165,7 @@ def _csv_rows(aggregates: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 else " ".join(str(s) for s in a["seeds"]),
                 "budget": "-" if a["budget"] is None else a["budget"],
                 "settings": canonical_json(a["settings"]),
-                **{
-                    k: "" if a[k] is None else a[k]
-                    for k in (
-                        "score_mean",
-                        "score_ci95",
-                        "energy_mean",
-                        "success_rate",
-                        "final_error_mean",
-                        "min_clearance",
-                        "evaluations_mean",
-                        "wall_time_mean",
-                    )
-                },
+                **{k: "" if a[k] is None else a[k] for k in CSV_NUMBERS},
                 **{k: "" if a.get(k) is None else a[k] for k in ROBUST_KEYS if robust},
             }
         )

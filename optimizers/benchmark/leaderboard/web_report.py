@@ -33,7 +33,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from optimizers.benchmark.leaderboard.columns import RANKING, Column, scenario_columns
+from optimizers.benchmark.leaderboard.robust_report import is_robust_board
 from ua_env.io.atomic import atomic_write_text
+from ua_env.io.names import safe_file_name
 
 __all__ = ["best_rows", "motion_pictures", "render_html", "write_report"]
 
@@ -88,11 +91,16 @@ def _esc(value: Any) -> str:
     return html.escape(str(value), quote=True)
 
 
+def _value_cell(value: float | None, text: str) -> str:
+    """A number's cell: ``text`` shown, ``value`` sorted by (None: a dash, sorted last)."""
+    data = "" if value is None else repr(float(value))
+    return f'<td class="num" data-value="{data}">{_esc(text)}</td>'
+
+
 def _number_cell(value: Any, spec: str) -> str:
     if value is None or isinstance(value, str):
-        text = "—" if value is None else value
-        return f'<td class="num" data-value="">{_esc(text)}</td>'
-    return f'<td class="num" data-value="{float(value)!r}">{format(value, spec)}</td>'
+        return _value_cell(None, "—" if value is None else value)
+    return _value_cell(value, format(value, spec))
 
 
 def _table(table_id: str, header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -108,20 +116,20 @@ def _image(png: bytes, alt: str, caption: str) -> str:
             f"<figcaption>{_esc(caption)}</figcaption></figure>")  # fmt: skip
 
 
-def _ranking_table(ranking: Sequence[Mapping[str, Any]]) -> str:
-    rows = [
+def _column_table(
+    table_id: str, columns: Sequence[Column], rows: Sequence[Mapping[str, Any]]
+) -> str:
+    """A sortable table of ``rows`` in ``columns`` (those of ``leaderboard.md``)."""
+    cells = [
         [
-            _number_cell(r["place"], "d"),
-            f"<td>{_esc(r['solver'])}</td>",
-            _number_cell(r["mean_rank"], ".2f"),
-            _number_cell(r["scenarios"], "d"),
-            _number_cell(r["solved"], "d"),
-            _number_cell(r["wall_time_total"], ".1f"),
+            _value_cell(c.value(row), c.text(row))
+            if c.numeric
+            else f"<td>{_esc(c.text(row))}</td>"
+            for c in columns
         ]
-        for r in ranking
+        for row in rows
     ]
-    header = ["#", "solver", "mean rank", "scenarios", "solved", "total wall time [s]"]
-    return _table("ranking", header, rows)
+    return _table(table_id, [c.title for c in columns], cells)
 
 
 def _stats_table(stats: Mapping[str, Any]) -> str:
@@ -139,18 +147,6 @@ def _stats_table(stats: Mapping[str, Any]) -> str:
     return _table("rliable", ["solver", *stats["metrics"]], rows)
 
 
-def _robust_cells(a: Mapping[str, Any]) -> list[str]:
-    if "robust_trials" not in a:
-        return [_number_cell(None, "")] * 3
-    rate = a["robust_success_rate"] * 100
-    success = _number_cell(rate, ".0f").replace(
-        "</td>", f" ({100 * a['robust_success_low']:.0f} .. {100 * a['robust_success_high']:.0f})"
-        "</td>"
-    )
-    return [success, _number_cell(a["robust_energy_mean"], ".6g"),
-            _number_cell(a["robust_cvar"], ".4g")]  # fmt: skip
-
-
 def _robust_table(summary: Sequence[Mapping[str, Any]]) -> str:
     rows = []
     for s in summary:
@@ -165,34 +161,6 @@ def _robust_table(summary: Sequence[Mapping[str, Any]]) -> str:
     header = ["solver", "plant", "level [%]", "scenarios", "rollouts",
               "success [%] (95% CI)", "E", "CVaR-90"]  # fmt: skip
     return _table("robust", header, rows)
-
-
-def _scenario_table(scenario_id: str, aggregates: Sequence[Mapping[str, Any]]) -> str:
-    robust = any("robust_trials" in a for a in aggregates)
-    rows = []
-    for a in aggregates:
-        score = _number_cell(a["score_mean"], ".6g")
-        if a["score_ci95"] is not None:
-            score = score.replace("</td>", f" ± {a['score_ci95']:.3g}</td>")
-        rows.append(
-            [
-                _number_cell(a["rank"], "g"),
-                f"<td>{_esc(a['solver'])}</td>",
-                score,
-                _number_cell(a["energy_mean"], ".6g"),
-                _number_cell(a["success_rate"] * 100, ".0f"),
-                _number_cell(a["final_error_mean"], ".4f"),
-                _number_cell(a["min_clearance"], ".4f"),
-                *(_robust_cells(a) if robust else []),
-                _number_cell(a["evaluations_mean"], ".0f"),
-                _number_cell(a["wall_time_mean"], ".2f"),
-            ]
-        )
-    header = ["#", "solver", "score (mean ± 95% CI)", "E", "success [%]",
-              "final error [rad]", "min clearance [m]",
-              *(["robust success [%] (95% CI)", "robust E", "CVaR-90"] if robust else []),
-              "evaluations", "wall time [s]"]  # fmt: skip
-    return _table(f"scenario-{scenario_id}", header, rows)
 
 
 def render_html(
@@ -227,7 +195,7 @@ def render_html(
         f"{_esc(', '.join(f'{k} {v}' for k, v in meta['versions'].items()))}</p>",
         "<p>Click a column header to sort a table by it; click again to reverse.</p>",
         "<h2 id='ranking-section'>Overall ranking</h2>",
-        _ranking_table(ranking),
+        _column_table("ranking", RANKING, ranking),
         "<p>Mean rank over the scenarios with results (by mean score; an entry without a "
         "result on a scenario takes the last places there).</p>",
     ]
@@ -264,7 +232,11 @@ def render_html(
         parts += [
             f"<h3 id='{_esc('s-' + scenario_id)}'>{_esc(scenario_id)}</h3>",
             "<div class='scenario'><div>",
-            _scenario_table(scenario_id, here),
+            _column_table(
+                f"scenario-{scenario_id}",
+                scenario_columns(is_robust_board(aggregates)),
+                here,
+            ),
             "</div>",
         ]
         if scenario_id in motions:
@@ -302,8 +274,8 @@ def motion_pictures(
             result = simulate(scenarios[scenario_id], row["sequence"])
             seed = "" if row["seed"] is None else f", seed {row['seed']}"
             title = f"{scenario_id}: best of the board ({row['solver']}{seed})"
-            path = plot_motion_diagram(result, Path(folder) / f"{scenario_id}.png", title=title,
-                                       dpi=80)  # fmt: skip
+            name = f"{safe_file_name(scenario_id)}.png"  # an id is a label, never a path
+            path = plot_motion_diagram(result, Path(folder) / name, title=title, dpi=80)
             caption = (f"{scenario_id}: best sequence ({row['solver']}{seed}), "
                        f"{result.outcome.label}, score {result.score:.6g}; sequence "
                        f"{json.dumps(row['sequence'])}")  # fmt: skip

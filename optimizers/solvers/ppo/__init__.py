@@ -1,7 +1,6 @@
 """PPO on ua-env with Stable-Baselines3: training, saved policies, and the solver ``ppo``.
 
->>> from optimizers.solvers.ppo import train, load_policy, rollout_policy            # doctest:
-+SKIP
+>>> from optimizers.solvers.ppo import train, load_policy, rollout_policy      # doctest: +SKIP
 >>> run = train("UnderactuatedAvoid-v0", out="runs/ppo-paper")               # doctest: +SKIP
 >>> policy = load_policy("runs/ppo-paper/best_model.pt")                   # doctest: +SKIP
 >>> rollout_policy(policy, "paper").summary()                               # doctest: +SKIP
@@ -24,29 +23,17 @@ as the RL Zoo keeps them; :class:`PPOSettings` documents every key, and an unkno
 error that names it.
 
 **Rewards: a fixed scale, a log transform, no reward normalisation.** The env's return is
-``-reward_scale * score`` (:mod:`ua_env.physics.outcome`). Scores span three orders of magnitude:
-about 6.7e6-1e7 for a completed rollout of the paper scenario and 2e9-4e9 for a failure.
-``reward_scale = 1e-7`` makes those about -0.7 to -1 and -200 to -400, what the episode
-statistics and the evaluations report (``mean_score = -mean_reward / reward_scale``). The
-agent itself learns, by default (``reward_transform = "log"``), from
-:class:`ScoreRewardTransform`: interval rewards that sum to ``-log(1 + score / 1e6)``, a
-strictly decreasing function of the score, so the ranking of every rollout and the best
-deterministic policy are unchanged, but a failure costs about 4 times a good completion
-instead of 300-600 times. Measured on the paper scenario at 300 000 steps (seeds 0, 1 and
-2): the linear rewards left the deterministic policy at E = 7.21e6, 9.06e6 and 8.25e6
-(1.08-1.36 times the GA's 6.68e6), stuck on cautious paths, because a stochastic policy
-exploring next to the obstacle pays for every collision it risks; with the log transform
-(and ``ent_coef = 0.01``, ``learning_rate = 1e-3`` decaying linearly) it reached within
-1.2 % of the GA on all three (see ``hyperparams/ppo.toml``). VecNormalize's reward
-normalisation stays off (``normalize_reward = false``): it divides by a running standard
-deviation of the discounted return that the early, failure-dominated episodes inflate for
-the rest of training, so the scale the critic learns against would drift. The observations
-are normalised (``normalize = true``): angle errors (rad), speeds (rad/s), the time left
-(s) and distances (m) have very different ranges. The statistics are saved next to each
-model (``vecnormalize.json`` beside ``model.pt``, ``best_vecnormalize.json`` beside
-``best_model.pt``), and :func:`load_policy` applies them. ``gamma = 1``: the horizon is
-finite (K intervals) and the time left is in the observation, so the undiscounted return,
-the quantity to optimise, is what the critic learns.
+``-reward_scale * score`` (:mod:`ua_env.physics.outcome`); ``reward_scale = 1e-7`` puts a
+completed paper rollout near -1 and a failure near -300, what the episode statistics and
+evaluations report (``mean_score = -mean_reward / reward_scale``). The agent learns, by
+default (``reward_transform = "log"``), from :class:`ScoreRewardTransform`: interval rewards
+that sum to ``-log(1 + score / 1e6)``, strictly decreasing in the score, so the ranking of
+rollouts and the best deterministic policy are unchanged, while a failure costs a few times a
+good completion instead of hundreds (why, and what it measured: docs/rl.md, "Rewards").
+VecNormalize normalises the observations (their units differ) but not the rewards (a running
+scale that early failures inflate would drift); its statistics are saved beside each model
+and :func:`load_policy` applies them. ``gamma = 1``: the horizon is finite and the time left
+is observed, so the undiscounted return, the quantity to optimise, is what the critic learns.
 
 **Evaluation accounting** (what ``evaluations`` means for PPO, so that it compares with the
 other solvers' budgets): every training episode is one rollout of one sequence and counts as
@@ -67,11 +54,10 @@ pickle (:mod:`~optimizers.solvers.ppo.weights`); SB3's own zip is read only with
 ``load_policy(..., trust_pickle=True)``.
 
 **Modules**: :mod:`~optimizers.solvers.ppo.settings` (hyperparameters),
-    :mod:`~optimizers.solvers.ppo.envs`
+:mod:`~optimizers.solvers.ppo.envs`
 (VecEnvs and the reward transform), :mod:`~optimizers.solvers.ppo.models` (the SB3 model, threads),
 :mod:`~optimizers.solvers.ppo.callbacks`, :mod:`~optimizers.solvers.ppo.files` (what a run writes),
-:mod:`~optimizers.solvers.ppo.training` (:func:`train`), :mod:`~optimizers.solvers.ppo.policy`
-(saved
+:mod:`~optimizers.solvers.ppo.training` (:func:`train`), :mod:`~optimizers.solvers.ppo.policy` (saved
 policies) and :mod:`~optimizers.solvers.ppo.solver` (the solver ``ppo``); every public name is
 importable from ``optimizers.solvers.ppo`` itself.
 """

@@ -1,0 +1,150 @@
+"""The columns of the leaderboard's tables, written once: ``leaderboard.md``
+(:mod:`~optimizers.benchmark.leaderboard.report`) and ``leaderboard.html``
+(:mod:`~optimizers.benchmark.leaderboard.web_report`) render the same :class:`Column` lists,
+so a column added here appears in both, with the same title and text.
+
+A column gives a cell's text for a row (an aggregate of :func:`~optimizers.benchmark.
+leaderboard.stats.aggregate` or a ranking row of :func:`~optimizers.benchmark.leaderboard.
+stats.rank`) and, for the page's sortable tables, the number it sorts by (None: a dash,
+sorted last). Wall-time columns come last: they are the only cells that differ between two
+runs of the same jobs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = [
+    "CSV_NUMBERS",
+    "RANKING",
+    "ROBUST",
+    "Column",
+    "number_text",
+    "scenario_columns",
+    "seed_text",
+]
+
+Row = Mapping[str, Any]
+
+
+def number_text(value: Any, spec: str = ".6g") -> str:
+    """``value`` formatted with ``spec``; a dash for None, a string as it is."""
+    if value is None:
+        return "—"
+    if isinstance(value, str):
+        return value
+    return format(value, spec)
+
+
+def seed_text(seeds: Iterable[int]) -> str:
+    """``0-4`` for a run of consecutive seeds, else a comma list."""
+    seeds = sorted(set(seeds))
+    if not seeds:
+        return "-"
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ",".join(str(s) for s in seeds)
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column: its title, the cell's text for a row, and the number a sortable table
+    sorts it by (``numeric=False``: the text, e.g. a solver's name)."""
+
+    title: str
+    text: Callable[[Row], str]
+    value: Callable[[Row], float | None] | None = None
+
+    @property
+    def numeric(self) -> bool:
+        return self.value is not None
+
+
+def _field(key: str, spec: str = ".6g", scale: float = 1.0) -> Column:
+    """A column showing the number ``row[key]`` (times ``scale``)."""
+
+    def value(row: Row) -> float | None:
+        v = row.get(key)
+        return None if v is None or isinstance(v, str) else float(v) * scale
+
+    def text(row: Row) -> str:
+        v = value(row)
+        return number_text(row.get(key) if v is None else v, spec)
+
+    return Column(key, text, value)
+
+
+def _titled(title: str, column: Column) -> Column:
+    return Column(title, column.text, column.value)
+
+
+def _score_text(row: Row) -> str:
+    text = number_text(row["score_mean"])
+    if row["score_ci95"] is not None:
+        text += f" ± {number_text(row['score_ci95'], '.3g')}"
+    return text
+
+
+def _seeds(row: Row) -> str:
+    return row["seeds"] if isinstance(row["seeds"], str) else seed_text(row["seeds"])
+
+
+def _robust_success_text(row: Row) -> str:
+    if "robust_trials" not in row:
+        return "—"
+    return (f"{row['robust_successes']}/{row['robust_trials']} "
+            f"({row['robust_success_low']:.0%} .. {row['robust_success_high']:.0%})")  # fmt: skip
+
+
+def _robust_success_value(row: Row) -> float | None:
+    return row.get("robust_success_rate") if "robust_trials" in row else None
+
+
+#: The overall ranking (:func:`~optimizers.benchmark.leaderboard.stats.rank`).
+RANKING: tuple[Column, ...] = (
+    _titled("#", _field("place", "d")),
+    Column("solver", lambda row: row["solver"]),
+    _titled("mean rank", _field("mean_rank", ".2f")),
+    _titled("scenarios", _field("scenarios", "d")),
+    _titled("solved", _field("solved", "d")),
+    _titled("total wall time [s]", _field("wall_time_total", ".1f")),
+)
+
+#: The robustness track's columns of a scenario table (a dash where a row has none).
+ROBUST: tuple[Column, ...] = (
+    Column("robust success (95% CI)", _robust_success_text, _robust_success_value),
+    _titled("robust E", _field("robust_energy_mean")),
+    _titled("CVaR-90", _field("robust_cvar", ".4g")),
+)
+
+_SCENARIO_HEAD: tuple[Column, ...] = (
+    _titled("#", _field("rank", "g")),
+    Column("solver", lambda row: row["solver"]),
+    Column("seeds", _seeds),
+    Column("score (mean ± 95% CI)", _score_text, lambda row: row["score_mean"]),
+    _titled("E", _field("energy_mean")),
+    Column(
+        "success",
+        lambda row: f"{row['success_rate']:.0%}",
+        lambda row: row["success_rate"],
+    ),
+    _titled("final error [rad]", _field("final_error_mean", ".4f")),
+    _titled("min clearance [m]", _field("min_clearance", ".4f")),
+)
+_SCENARIO_TAIL: tuple[Column, ...] = (
+    _titled("evaluations", _field("evaluations_mean", ".0f")),
+    _titled("wall time [s]", _field("wall_time_mean", ".2f")),
+)
+
+
+#: The numbers of an aggregate that ``leaderboard.csv`` holds raw (beside its keys and the
+#: robustness track's fields), in the order of the scenario tables.
+CSV_NUMBERS = ("score_mean", "score_ci95", "energy_mean", "success_rate", "final_error_mean",
+               "min_clearance", "evaluations_mean", "wall_time_mean")  # fmt: skip
+
+
+def scenario_columns(robust: bool) -> tuple[Column, ...]:
+    """The columns of one scenario's table, with the robustness track's if ``robust``."""
+    return _SCENARIO_HEAD + (ROBUST if robust else ()) + _SCENARIO_TAIL
