@@ -22,10 +22,10 @@ import pytest
 from helpers_bad_files import LB_TINY, evil_pickle, exits_2, one_line_error
 from helpers_solvers import REPO_ROOT, read_result
 
-from optimizers.leaderboard import main as leaderboard_main
-from optimizers.replay import main as replay_main
-from optimizers.reproduce import main as reproduce_main
-from optimizers.train_ga import main as train_ga_main
+from optimizers.cli.leaderboard import main as leaderboard_main
+from optimizers.cli.replay import main as replay_main
+from optimizers.cli.reproduce import main as reproduce_main
+from optimizers.cli.train_ga import main as train_ga_main
 
 GA_TINY = ("--pop", "6", "--gens", "2", "--checkpoint-every", "1", "--quiet", "--no-figures")
 
@@ -104,7 +104,7 @@ def test_ga_checkpoint_that_is_a_directory_exits_2(tmp_path, capsys):
     out = tmp_path / "run"
     (out / "checkpoint.json").mkdir(parents=True)
     exits_2(train_ga_main, [*GA_TINY, "--out", str(out), "--resume"])
-    one_line_error(capsys, 2, "checkpoint", "cannot read")
+    one_line_error(capsys, 2, "checkpoint", "is a directory")
 
 
 @pytest.mark.parametrize("name", ["checkpoint.json", "checkpoint.pkl"])
@@ -237,9 +237,9 @@ def _file_size_limit(limit: int):
 def test_a_full_disk_at_write_time_is_one_line_exit_2(ga_run, tmp_path, command):
     """Every write fails once a file passes a few hundred bytes, as on a full disk."""
     argv = {
-        "train_ga": ["optimizers.train_ga", *GA_TINY, "--out", str(tmp_path / "ga")],
-        "leaderboard": ["optimizers.leaderboard", *LB_TINY, "--out", str(tmp_path / "lb")],
-        "replay": ["optimizers.replay", str(ga_run / "result.json"), "--out",
+        "train_ga": ["optimizers.cli.train_ga", *GA_TINY, "--out", str(tmp_path / "ga")],
+        "leaderboard": ["optimizers.cli.leaderboard", *LB_TINY, "--out", str(tmp_path / "lb")],
+        "replay": ["optimizers.cli.replay", str(ga_run / "result.json"), "--out",
                    str(tmp_path / "r.gif")],
     }[command]  # fmt: skip
     done = subprocess.run(
@@ -307,10 +307,15 @@ BAD_ROWS = [
         lambda row: {k: v for k, v in row.items() if k != "outcome"} | {"solver": "forger"},
         "'outcome'",
     ),  # fmt: skip
-    ("NaN score", lambda row: {**row, "solver": "forger", "score": math.nan}, "'score'"),
+    ("NaN score", lambda row: {**row, "solver": "forger", "score": math.nan},
+     "NaN is not a JSON number"),
+    ("Infinity clearance", lambda row: {**row, "solver": "forger", "min_clearance": math.inf},
+     "Infinity is not a JSON number"),
+    ("-Infinity energy", lambda row: {**row, "solver": "forger", "energy": -math.inf},
+     "-Infinity is not a JSON number"),
     ("forged score", _forged, "scores"),
     ("forged outcome", lambda row: {**_forged(row), "outcome": _other_outcome(row)}, "ends"),
-    ("deep nesting", lambda row: b"[" * 100_000 + b"]" * 100_000, "not JSON"),
+    ("deep nesting", lambda row: b"[" * 100_000 + b"]" * 100_000, "not JSON: nests"),
 ]
 
 
@@ -348,3 +353,278 @@ def test_ray_dead_address_fails_fast(tmp_path, capsys):
     assert time.monotonic() - start < 60
     err = capsys.readouterr().err
     assert "no Ray cluster answers at 127.0.0.1:1" in err and "Traceback" not in err
+
+
+# ---------------------------------------------------------------------------------------
+# Issue 29: no write outside the output folder, no finished run destroyed, no hang. Every
+# case runs the real command and stops before any work (no kernel is compiled): exit 2,
+# one line, and the files around it as they were.
+# ---------------------------------------------------------------------------------------
+def _tree(root: Path) -> dict[str, bytes | str]:
+    """Every path below ``root`` with its content (a link: its target; a folder: "/")."""
+    tree: dict[str, bytes | str] = {}
+    for path in sorted(root.rglob("*")):
+        key = str(path.relative_to(root))
+        if path.is_symlink():
+            tree[key] = f"-> {os.readlink(path)}"
+        elif path.is_file():
+            tree[key] = path.read_bytes()
+        elif path.is_dir():
+            tree[key] = "/"
+        else:
+            tree[key] = "special"
+    return tree
+
+
+def _named_scenario(tmp_path: Path, name: str) -> Path:
+    import dataclasses
+
+    from ua_env.scenarios.scenario import load_scenario, save_scenario
+
+    path = tmp_path / "named.toml"
+    save_scenario(dataclasses.replace(load_scenario("paper"), name=name), path)
+    return path
+
+
+HOSTILE = ["../../escape", "/tmp/ua-escape-abs", "a/b", "..", "x\nrm -rf ~"]
+
+
+@pytest.mark.parametrize("name", HOSTILE, ids=range(len(HOSTILE)))
+def test_a_scenario_name_never_puts_the_default_folder_outside_runs(name, tmp_path, monkeypatch):
+    from optimizers.cli.train_ga import parse_args
+
+    try:
+        scenario = _named_scenario(tmp_path, name)
+    except ValueError:
+        pytest.skip("the scenario itself refuses this name")
+    monkeypatch.chdir(tmp_path)
+    args = parse_args(["--scenario", str(scenario), "--seed", "3"])
+    assert args.out.parent == Path("runs") and args.out.name.startswith("ga-")
+    assert args.out.name.endswith("-seed3") and (tmp_path / args.out).resolve().parent == (
+        tmp_path / "runs").resolve()  # fmt: skip
+
+
+def test_train_ga_uses_the_safe_default_folder_and_writes_nothing_else(tmp_path, monkeypatch,
+                                                                       capsys):  # fmt: skip
+    """A finished run in the sanitised default folder: the command stops there (exit 2),
+    which shows where it would have written; nothing outside runs/ appears."""
+    from optimizers.cli.train_ga import parse_args
+
+    work = tmp_path / "work"
+    work.mkdir()
+    scenario = _named_scenario(tmp_path, "../../escape")
+    monkeypatch.chdir(work)
+    argv = [*GA_TINY, "--scenario", str(scenario)]
+    folder = work / parse_args(argv).out
+    folder.mkdir(parents=True)
+    (folder / "result.json").write_text('{"finished": true}')
+    before = _tree(tmp_path)
+    exits_2(train_ga_main, argv)
+    one_line_error(capsys, 2, "finished run", "--force")
+    after = _tree(tmp_path)
+    assert {k for k in after if k not in before} <= {f"work/runs/{folder.name}/.lock"}
+    assert all(after[k] == v for k, v in before.items())
+
+
+def test_a_lock_that_is_a_link_stops_train_ga_and_its_target_is_kept(tmp_path, capsys):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / ".lock").symlink_to(victim)
+    exits_2(train_ga_main, [*GA_TINY, "--out", str(out)])
+    one_line_error(capsys, 2, ".lock", "symbolic link")
+    assert victim.read_text() == "precious\n" and sorted(os.listdir(out)) == [".lock"]
+
+
+def test_a_results_file_that_is_a_link_stops_the_leaderboard(tmp_path, capsys):
+    victim = tmp_path / "victim.jsonl"
+    victim.write_text("precious\n")
+    out = tmp_path / "lb"
+    out.mkdir()
+    (out / "results.jsonl").symlink_to(victim)
+    exits_2(leaderboard_main, [*LB_TINY, "--out", str(out)])
+    one_line_error(capsys, 2, "results.jsonl", "symbolic link")
+    assert victim.read_text() == "precious\n"
+
+
+def test_a_default_folder_that_is_a_link_stops_train_ga(tmp_path, monkeypatch, capsys):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "runs" / "ga-paper-seed0").symlink_to(elsewhere, target_is_directory=True)
+    monkeypatch.chdir(tmp_path)
+    exits_2(train_ga_main, list(GA_TINY))
+    one_line_error(capsys, 2, "default output folder", "symbolic link", "--out")
+    assert list(elsewhere.iterdir()) == []
+
+
+def test_a_suite_id_with_a_path_keeps_the_motion_png_in_its_folder(monkeypatch, tmp_path):
+    """The web report's motion diagrams are drawn in a temporary folder: an id of ../ or
+    an absolute path must not reach out of it."""
+    import types
+
+    import ua_env.rollouts.simulate as simulate_module
+    import ua_env.viz.plotting as plotting
+    from optimizers.benchmark.leaderboard.web_report import motion_pictures
+
+    written: list[Path] = []
+
+    def fake_plot(result, path, **kwargs):
+        written.append(Path(path))
+        Path(path).write_bytes(b"PNG")
+        return Path(path)
+
+    outcome = types.SimpleNamespace(label="completed")
+    played = types.SimpleNamespace(outcome=outcome, score=1.0)
+    monkeypatch.setattr(simulate_module, "simulate", lambda scenario, sequence: played)
+    monkeypatch.setattr(plotting, "plot_motion_diagram", fake_plot)
+    ids = ["../../escape", str(tmp_path / "abs"), "a/b"]
+    rows = [{"scenario": i, "solver": "x", "seed": 0, "score": 1.0, "outcome": "completed",
+             "sequence": [2]} for i in ids]  # fmt: skip
+    pictures = motion_pictures(rows, {i: object() for i in ids})
+    assert sorted(pictures) == sorted(ids)
+    assert len({p.parent for p in written}) == 1 and all(len(p.name) < 120 for p in written)
+    assert not (tmp_path / "abs.png").exists() and not list(tmp_path.iterdir())
+
+
+def test_train_ga_into_a_finished_run_exits_2_and_keeps_it(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "result.json").write_text('{"seed": 0}')
+    (out / "checkpoint.json").write_text('{"generation": 300}')
+    before = _tree(out)
+    exits_2(train_ga_main, [*GA_TINY, "--seed", "1", "--out", str(out)])
+    one_line_error(capsys, 2, "holds a finished run", "result.json", "--resume", "--force")
+    after = _tree(out)
+    assert {k: v for k, v in after.items() if k != ".lock"} == before
+
+
+def test_train_ppo_into_a_finished_run_exits_2_and_keeps_it(tmp_path, capsys):
+    pytest.importorskip("sb3_contrib")
+    from optimizers.cli.train_ppo import main as train_ppo_main
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "result.json").write_text('{"seed": 0}')
+    exits_2(train_ppo_main, ["--seed", "1", "--out", str(out), "--quiet", "--no-figures"])
+    one_line_error(capsys, 2, "holds a finished run", "--force")
+    assert (out / "result.json").read_text() == '{"seed": 0}'
+
+
+def test_the_training_commands_offer_force(capsys):
+    with pytest.raises(SystemExit):
+        train_ga_main(["--help"])
+    assert "--force" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("target", ["results.jsonl", "leaderboard.md", "hard-link"])
+def test_export_ompl_db_never_overwrites_the_boards_own_files(tmp_path, capsys, target):
+    out = tmp_path / "lb"
+    out.mkdir()
+    (out / "results.jsonl").write_text('{"solver": "x"}\n')
+    (out / "leaderboard.md").write_text("# the board\n")
+    (tmp_path / "hard-link").hardlink_to(out / "results.jsonl")
+    db = out / target if target != "hard-link" else tmp_path / target
+    before = _tree(tmp_path)
+    exits_2(leaderboard_main, [*LB_TINY, "--out", str(out), "--export-ompl-db", str(db)])
+    one_line_error(capsys, 2, "--export-ompl-db", target)
+    assert _tree(tmp_path) == before
+
+
+def _minimal_result(path: Path, **best) -> Path:
+    from ua_env.scenarios.scenario import load_scenario
+
+    paper = load_scenario("paper")
+    best = {"sequence": [2] * paper.n_intervals, **best}
+    text = json.dumps({"scenario": paper.to_dict(), "virtual_force": True, "best": best})
+    path.write_text(text)
+    return path
+
+
+def test_replay_out_at_a_checkpoint_exits_2_and_keeps_it(tmp_path, capsys):
+    pytest.importorskip("imageio")
+    source = _minimal_result(tmp_path / "result.json")
+    checkpoint = tmp_path / "checkpoint.json"
+    checkpoint.write_text('{"generation": 3}')
+    exits_2(replay_main, [str(source), "--out", str(checkpoint)])
+    one_line_error(capsys, 2, "--out", "checkpoint.json", "not a GIF")
+    assert checkpoint.read_text() == '{"generation": 3}'
+
+
+def test_replay_out_a_link_exits_2(tmp_path, capsys):
+    pytest.importorskip("imageio")
+    source = _minimal_result(tmp_path / "result.json")
+    (tmp_path / "replay.gif").symlink_to(tmp_path / "elsewhere.gif")
+    exits_2(replay_main, [str(source)])
+    one_line_error(capsys, 2, "replay.gif", "symbolic link")
+    assert not (tmp_path / "elsewhere.gif").exists()
+
+
+@pytest.mark.parametrize("constant", ["NaN", "Infinity", "-Infinity"])
+def test_replay_refuses_non_finite_json_naming_the_file(tmp_path, capsys, constant):
+    source = _minimal_result(tmp_path / "result.json")
+    source.write_text(source.read_text().replace('"sequence"', f'"energy": {constant}, "sequence"'))
+    exits_2(replay_main, [str(source)])
+    one_line_error(capsys, 2, "result.json", f"{constant} is not a JSON number")
+
+
+def _exits_2_within(function, argv, seconds: float = 30.0) -> None:
+    """``function(argv)`` exits with 2 within ``seconds``: a FIFO must not block it."""
+    import threading
+
+    codes: list[object] = []
+
+    def run():
+        try:
+            function(argv)
+            codes.append("returned")
+        except SystemExit as exc:
+            codes.append(exc.code)
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            codes.append(exc)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    thread.join(seconds)
+    assert codes, f"{argv} blocked for {seconds} s"
+    assert codes == [2], codes
+
+
+def _special(tmp_path: Path, kind: str, name: str) -> Path:
+    if kind == "dev-zero":
+        return Path("/dev/zero")
+    path = tmp_path / name
+    os.mkfifo(path)
+    return path
+
+
+@pytest.mark.parametrize(("kind", "words"), [("fifo", "FIFO"), ("dev-zero", "character device")])
+def test_a_special_file_as_the_scenario_exits_2_at_once(tmp_path, capsys, kind, words):
+    path = _special(tmp_path, kind, "scenario.toml")
+    argv = [*GA_TINY, "--scenario", str(path), "--out", str(tmp_path / "o")]
+    _exits_2_within(train_ga_main, argv)
+    one_line_error(capsys, 2, "--scenario", words)
+
+
+@pytest.mark.parametrize(("kind", "words"), [("fifo", "FIFO"), ("dev-zero", "character device")])
+def test_a_special_file_as_the_replay_input_exits_2_at_once(tmp_path, capsys, kind, words):
+    path = _special(tmp_path, kind, "result.json")
+    _exits_2_within(replay_main, [str(path), "--out", str(tmp_path / "r.gif")])
+    one_line_error(capsys, 2, words)
+
+
+def test_a_fifo_checkpoint_exits_2_at_once(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    os.mkfifo(out / "checkpoint.json")
+    _exits_2_within(train_ga_main, [*GA_TINY, "--out", str(out), "--resume"])
+    one_line_error(capsys, 2, "checkpoint", "FIFO")
+
+
+def test_a_fifo_results_file_exits_2_at_once(tmp_path, capsys):
+    out = tmp_path / "lb"
+    out.mkdir()
+    os.mkfifo(out / "results.jsonl")
+    _exits_2_within(leaderboard_main, [*LB_TINY, "--out", str(out)])
+    one_line_error(capsys, 2, "results.jsonl", "FIFO")

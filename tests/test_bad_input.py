@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from optimizers import replay as replay_module
-from optimizers import reproduce, train_ga
-from optimizers.leaderboard import cli as leaderboard_cli
+from optimizers.cli import leaderboard as leaderboard_cli
+from optimizers.cli import replay as replay_module
+from optimizers.cli import reproduce, train_ga
 from ua_env.io.memory import ResourceLimitError, available_memory, check_allocation
 from ua_env.io.text_input import MAX_NESTING, parse_json, parse_toml
 from ua_env.scenarios.bounds import MAX_CONTROLLERS, MAX_OBSTACLES, MAX_STEPS
@@ -98,7 +98,7 @@ def test_train_ga_scenario_file_exits_2(case, tmp_path, capsys):
 @pytest.mark.parametrize("case", ["non-utf8", "nested"])
 def test_train_ppo_scenario_file_exits_2(case, tmp_path, capsys):
     pytest.importorskip("sb3_contrib")
-    from optimizers import train_ppo
+    from optimizers.cli import train_ppo
 
     path, message = _bad_scenario_files(tmp_path)[case]
     err = exit_2(train_ppo.parse_args, ["--scenario", str(path)], capsys)
@@ -198,7 +198,7 @@ def test_reproduce_refuses_absurd_sizes_before_any_run(argv, words, tmp_path, ca
 
 
 def test_ga_constructor_limits():
-    from optimizers.ga import MAX_POPULATION, GeneticAlgorithm
+    from optimizers.solvers.ga import MAX_POPULATION, GeneticAlgorithm
 
     with pytest.raises(ValueError, match="room beside the 2 elites"):
         GeneticAlgorithm(population=2)
@@ -377,7 +377,7 @@ def test_a_huge_gene_is_reported_as_given():
     """A gene of 1e300 is a float, and said to be one (not cast to -9223372036854775808)."""
     import random
 
-    from optimizers.base import Problem
+    from optimizers.solvers.base import Problem
 
     problem = Problem(PAPER, 10, True, np.random.default_rng(0), random.Random(0))
     genes = [[1e300] + [0] * 19]  # the GA hands its individuals over as np.asarray(lists)
@@ -440,7 +440,7 @@ def _inside(figure, artist) -> bool:
 
 def test_leaderboard_title_is_inside_the_figure():
     pytest.importorskip("matplotlib")
-    from optimizers.leaderboard.report import leaderboard_figure
+    from optimizers.benchmark.leaderboard.report import leaderboard_figure
 
     solvers = ["branch_and_bound", "constant", "ga", "random", "receding"]
     aggregates = [
@@ -455,7 +455,7 @@ def test_leaderboard_title_is_inside_the_figure():
 
 def test_eval_curve_legend_names_the_success_rate_and_covers_no_line():
     pytest.importorskip("matplotlib")
-    from optimizers.figures import eval_curve_figure
+    from ua_env.viz.run_figures import eval_curve_figure
 
     rows = [
         {"timesteps": 1024 * k, "mean_score": 1e9 / k**3, "best_score": 1e9 / k**3,
@@ -543,7 +543,7 @@ def test_ppo_progress_bar_is_on_stderr_and_ends_at_its_total(capsys):
     pytest.importorskip("tqdm")
     from sb3_contrib import MaskablePPO
 
-    from optimizers.ppo.callbacks import TqdmProgress
+    from optimizers.solvers.ppo.callbacks import TqdmProgress
     from ua_env.envs.sb3_vec_env import UnderactuatedAvoidVecEnv
 
     venv = UnderactuatedAvoidVecEnv(num_envs=2, reward_scale=1e-9)

@@ -33,6 +33,7 @@ from optimizers.solvers.registry import available_solvers, get_solver, takes_set
 from optimizers.solvers.robust import RobustObjective
 from ua_env.io.outdir import (
     OutputError,
+    check_output_file,
     check_writable_file,
     lock_output_dir,
     prepare_output_dir,
@@ -54,6 +55,7 @@ __all__ = [
 ]
 
 #: The files of --out (the names of the temporary files a killed write can leave).
+SQLITE_MAGIC = b"SQLite format 3\x00"  # the first 16 bytes of every SQLite database
 TABLES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json", "leaderboard.png",
           "leaderboard-robust.png")  # fmt: skip
 
@@ -221,6 +223,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     db = args.export_ompl_db
     if db is not None and (db.is_dir() or not db.parent.is_dir()):
         parser.error(f"--export-ompl-db {str(db)!r}: not a file path in an existing folder")
+    if db is not None:  # never the board's own results.jsonl, nor any file but a database
+        inputs = [args.out / RESULTS_FILE, args.submission, args.suite]
+        try:
+            check_output_file(db, inputs=inputs, magic=SQLITE_MAGIC, kind="an SQLite database",
+                              label="--export-ompl-db")  # fmt: skip
+        except OutputError as exc:
+            parser.error(str(exc))
     if args.submission is not None:
         given = [f"--{o.replace('_', '-')}" for o in _RUN_OPTIONS if getattr(args, o) is not None]
         if given:

@@ -39,7 +39,8 @@ a changed engine).
 Exit status: 0 on success; 2 for bad input (missing file, not JSON, a missing or malformed
 key, an invalid scenario or sequence), with a one-line message on stderr naming the problem;
 also 2 if the output cannot be written (checked before anything is simulated: a directory,
-a folder that cannot be written, or the input file itself) or its write fails; 1 if the
+a folder that cannot be written, a symbolic link, the input file itself, or an existing file
+that is not a GIF, such as a run's checkpoint) or its write fails; 1 if the
 animation cannot be made (pygame or imageio missing).
 
 For use from Python, :func:`replay` does the same and returns the path written;
@@ -51,7 +52,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -61,7 +61,7 @@ from optimizers.cli.args import positive_float, positive_int
 from optimizers.cli.results import ResultFileError, load_result
 from ua_env.io.checks import check_int
 from ua_env.io.memory import ResourceLimitError, check_allocation
-from ua_env.io.outdir import OutputError, check_writable_file
+from ua_env.io.outdir import OutputError, check_output_file
 
 __all__ = ["ReplayError", "load_result", "main", "replay"]
 
@@ -158,10 +158,9 @@ def _check_frames(n_steps: int, every: int, size: int) -> None:
 
 
 def _check_out(source: Path, out: Path) -> None:
-    """The GIF can be written, and is not the input (raises :class:`OutputError`)."""
-    if out.exists() and source.exists() and os.path.samefile(out, source):
-        raise OutputError(f"--out {str(out)!r} is the input file; choose another name")
-    check_writable_file(out, label="--out")
+    """The GIF can be written, is not the input, and replaces no file but a GIF (a run's
+    checkpoint, say); raises :class:`OutputError`."""
+    check_output_file(out, inputs=[source], magic=b"GIF8", kind="a GIF", label="--out")
 
 
 def build_parser() -> argparse.ArgumentParser:

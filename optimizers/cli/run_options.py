@@ -1,9 +1,11 @@
 """The options every training command shares (``ua-train-ga``, ``ua-train-ppo``).
 
-Both commands take ``--seed``, ``--no-virtual-force``, ``--out``, ``--resume``,
+Both commands take ``--seed``, ``--no-virtual-force``, ``--out``, ``--resume``, ``--force``,
 ``--no-figures`` and ``--quiet`` with the same meaning, load ``--scenario`` the same way and
-name their default output folder by the same rule, ``runs/<kind>-<scenario>[-ctm]-seed<seed>``;
-this module is that one definition.
+name their default output folder by the same rule, ``runs/<kind>-<scenario>[-ctm]-seed<seed>``
+(the scenario's name made a safe file name, :func:`ua_env.io.names.safe_file_name`);
+this module is that one definition. A folder that holds a finished run is refused unless
+``--resume`` or ``--force`` is given (:func:`ua_env.io.outdir.refuse_finished_run`).
 """
 
 from __future__ import annotations
@@ -15,10 +17,12 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from optimizers.cli.args import non_negative_int
+from ua_env.io.names import safe_file_name
 from ua_env.io.outdir import (
     OutputError,
     lock_output_dir,
     prepare_output_dir,
+    refuse_finished_run,
     remove_stale_temps,
 )
 from ua_env.scenarios.scenario import ScenarioError, load_scenario
@@ -46,6 +50,11 @@ def add_run_options(parser: argparse.ArgumentParser, *, resume_help: str) -> Non
         help="output folder (default: runs/<kind>-<scenario>[-ctm]-seed<seed>)",
     )
     parser.add_argument("--resume", action="store_true", help=resume_help)
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="start afresh in an --out that holds a finished run (result.json), replacing it",
+    )
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
 
@@ -62,20 +71,24 @@ def check_run_options(
         args.scenario_obj = load_scenario(scenario)
     except (ScenarioError, FileNotFoundError) as exc:
         parser.error(f"--scenario: {exc}")
+    args.out_named = args.out is not None  # a default folder must not be a link (outdir)
     if args.out is None:
         tag = "-ctm" if args.no_virtual_force else ""
-        args.out = Path("runs") / f"{kind}-{args.scenario_obj.name}{tag}-seed{args.seed}"
+        name = safe_file_name(args.scenario_obj.name)  # a name is a label, never a path
+        args.out = Path("runs") / f"{kind}-{name}{tag}-seed{args.seed}"
     if args.out.exists() and not args.out.is_dir():
         parser.error(f"--out {str(args.out)!r} exists and is not a directory")
 
 
 def claim_out(parser: argparse.ArgumentParser, args: argparse.Namespace, outputs: Iterable[str]):
     """Make ``args.out``, check that it can be written, lock it for this run
-    (:mod:`ua_env.io.outdir`) and remove the temporary files that killed writes of
-    ``outputs`` left in it; any problem exits through ``parser.error`` (exit code 2)."""
+    (:mod:`ua_env.io.outdir`), refuse it if it holds a finished run (without ``--resume``
+    or ``--force``) and remove the temporary files that killed writes of ``outputs`` left
+    in it; any problem exits through ``parser.error`` (exit code 2)."""
     try:
-        prepare_output_dir(args.out)
+        prepare_output_dir(args.out, named=getattr(args, "out_named", True))
         lock_output_dir(args.out)
+        refuse_finished_run(args.out, resume=args.resume, force=getattr(args, "force", False))
     except OutputError as exc:
         parser.error(str(exc))
     remove_stale_temps(args.out, outputs)

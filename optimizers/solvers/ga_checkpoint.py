@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from ua_env.io.atomic import atomic_write_text
+from ua_env.io.text_input import read_file_bytes
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -73,10 +74,10 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     ``seed_fingerprint``): what the caller compares with the run's before
     :func:`check_checkpoint` checks the rest. Raises :class:`CheckpointError`."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise CheckpointError(f"checkpoint {path}: cannot read it ({exc.strerror})") from None
+    try:  # a FIFO, a device or a huge file in its place is refused, not read
+        raw = read_file_bytes(path, what="checkpoint", error=CheckpointError)
+    except FileNotFoundError as exc:
+        raise CheckpointError(str(exc)) from None
     if raw[:1] == b"\x80":
         raise CheckpointError(
             f"checkpoint {path} is a pickle checkpoint of an older ua-env: it is not loaded "

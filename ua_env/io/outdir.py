@@ -38,13 +38,14 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import IO
 
-from ua_env.io.owned import OutputError, file_kind, open_owned
+from ua_env.io.owned import OutputError, file_kind, open_owned, refuse_link
 
 __all__ = [
     "LOCK_NAME",
     "RUN_DONE",
     "OutputError",
     "check_not_an_input",
+    "check_output_file",
     "check_replaceable",
     "check_writable_file",
     "lock_output_dir",
@@ -91,11 +92,15 @@ def prepare_output_dir(path: str | Path, *, label: str = "--out", named: bool = 
 
 
 def check_writable_file(path: str | Path, *, label: str) -> Path:
-    """Check that the file ``path`` can be (re)written atomically: not a directory, and its
-    folder writable (made if missing). Raises :class:`OutputError`."""
-    path = Path(path)
+    """Check that the file ``path`` can be (re)written or appended to: not a symbolic link,
+    a directory or any other file that is not regular (a FIFO would block its writer), and
+    its folder writable (made if missing). Raises :class:`OutputError`."""
+    path = refuse_link(path, label=label)
     if path.is_dir():
         raise OutputError(f"{label} {str(path)!r} is a directory, not a file")
+    if path.exists() and not path.is_file():
+        kind = file_kind(path.stat().st_mode)
+        raise OutputError(f"{label} {str(path)!r} is {kind}, not a regular file")
     prepare_output_dir(path.parent, label=f"{label}'s folder")
     if path.exists() and not os.access(path, os.R_OK):
         raise OutputError(f"{label} {str(path)!r} cannot be read")
@@ -187,7 +192,7 @@ def check_not_an_input(
             continue
         if same:
             raise OutputError(
-                f"{label} {str(path)!r} is the input {str(source)!r}; writing it would "
+                f"{label} {str(path)!r} is the input file {str(source)!r}; writing it would "
                 "destroy it: choose another file"
             )
     return path
@@ -224,3 +229,23 @@ def check_replaceable(
             "or choose another file"
         )
     return path
+
+
+def check_output_file(
+    path: str | Path,
+    *,
+    inputs: Iterable[str | Path | None] = (),
+    magic: bytes,
+    kind: str,
+    label: str,
+    force: bool = False,
+) -> Path:
+    """The checks of a command's single output file, before any work, in one call:
+    writable (:func:`check_writable_file`), not a symbolic link
+    (:func:`~ua_env.io.owned.refuse_link`), not one of ``inputs``
+    (:func:`check_not_an_input`) and, if it exists, a file of the ``kind`` the command
+    writes (:func:`check_replaceable`). Raises :class:`OutputError`."""
+    refuse_link(path, label=label)
+    check_writable_file(path, label=label)
+    check_not_an_input(path, inputs, label=label)
+    return check_replaceable(path, magic=magic, kind=kind, label=label, force=force)

@@ -10,8 +10,18 @@ from typing import Any
 
 from optimizers.benchmark.leaderboard.jobs import HELDOUT_FIELD, KEY_FIELDS, JobKey, canonical_json
 from optimizers.benchmark.leaderboard.row_checks import row_problem
+from ua_env.io.owned import OutputError, open_owned
+from ua_env.io.text_input import open_input, parse_json
 
 RESULTS_FILE = "results.jsonl"
+_ROW = "the row"  # how parse_json names a line; _not_json keeps what follows
+
+
+def _not_json(exc: ValueError) -> str:
+    """Why a line is not a row, from parse_json's message: ``not JSON: NaN is not a JSON
+    number``, ``not JSON: nests 100,000 levels deep; ...``."""
+    detail = str(exc).removeprefix(f"{_ROW} ").removeprefix("is not valid JSON: ")
+    return f"not JSON: {detail}"
 
 
 def row_key(row: Mapping[str, Any]) -> JobKey:
@@ -42,17 +52,19 @@ class ResultsLog:
         self.skipped = []
         if not self.path.exists():
             return rows
-        with open(self.path, "rb") as handle:
+        # A FIFO or a device in its place is refused, not read; rows are streamed: no cap.
+        source = open_input(self.path, what="results file", error=OutputError, max_bytes=None)
+        with source as handle:
             for number, raw in enumerate(handle, start=1):
                 if not raw.strip():
                     continue
                 try:
-                    row = json.loads(raw.decode("utf-8"))
+                    row = parse_json(raw.decode("utf-8"), _ROW)  # strict: no NaN, no key twice
                 except UnicodeDecodeError:
                     self.skipped.append((number, "not UTF-8"))
                     continue
-                except (ValueError, RecursionError):
-                    self.skipped.append((number, "not JSON"))
+                except ValueError as exc:
+                    self.skipped.append((number, _not_json(exc)))
                     continue
                 problem = row_problem(row)
                 if problem is not None:
@@ -64,7 +76,7 @@ class ResultsLog:
     def append(self, row: Mapping[str, Any]) -> None:
         text = json.dumps(dict(row), allow_nan=False, separators=(",", ":")) + "\n"
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        with open(self.path, "a+b") as handle:
+        with open_owned(self.path, "a+b", label="results file") as handle:  # never via a link
             size = handle.seek(0, os.SEEK_END)
             if size:
                 handle.seek(size - 1)
