@@ -219,13 +219,15 @@ def test_resume_with_other_arguments_exits_2(tmp_path, capsys):
 
 
 def test_fresh_run_ignores_an_old_checkpoint(tmp_path):
-    """Without --resume an old checkpoint (even of another run) is discarded."""
+    """Without --resume an old checkpoint (even of another run) is discarded; --force lets a
+    fresh run replace a finished one."""
     out = tmp_path / "run"
     assert main([*TINY, "--no-figures", "--checkpoint-every", "1", "--out", str(out)]) == 0
     first = read_result(out)
-    assert main(["--pop", "12", "--gens", "3", "--quiet", "--no-figures", "--out", str(out)]) == 0
+    again = ["--quiet", "--no-figures", "--force", "--out", str(out)]
+    assert main(["--pop", "12", "--gens", "3", *again]) == 0
     assert read_result(out)["settings"]["population"] == 12
-    assert main([*TINY, "--no-figures", "--checkpoint-every", "1", "--out", str(out)]) == 0
+    assert main([*TINY, *again, "--checkpoint-every", "1"]) == 0
     assert read_result(out)["best"] == first["best"]
 
 
