@@ -8,6 +8,8 @@
   (module-level imports followed transitively; ``model_for`` loads scenario files, and with
   them pymunk, only when it is called with a name).
 * No module is much over 500 lines, unless its docstring says why it reads better whole.
+* No module imports another module's private (underscored) name: what is shared is public.
+* The scenarios package, the data, imports nothing of the physics core (which reads it).
 """
 
 from __future__ import annotations
@@ -171,3 +173,44 @@ def test_modules_stay_under_the_size_limit():
     for name in WHOLE:
         docstring = ast.get_docstring(ast.parse((PACKAGE / name).read_text(encoding="utf-8")))
         assert "500 lines on purpose" in " ".join(docstring.split()), name
+
+
+def _private_imports() -> list[str]:
+    """Every ``from ua_env.x import _name`` across modules, as "module: source._name"."""
+    found = []
+    for path in PACKAGE.rglob("*.py"):
+        module = _module_name(path)
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom) or node.level:
+                continue
+            source = node.module or ""
+            if not source.startswith("ua_env") or source == module:
+                continue
+            found += [f"{module}: {source}.{a.name}" for a in node.names if a.name.startswith("_")]
+    return sorted(found)
+
+
+def test_the_private_import_finder_finds_one(tmp_path, monkeypatch):
+    package = tmp_path / "ua_env"
+    package.mkdir()
+    (package / "a.py").write_text("from ua_env.b import _hidden, shown\n")
+    (package / "b.py").write_text("_hidden = shown = 1\n")
+    monkeypatch.setitem(globals(), "PACKAGE", package)
+    assert _private_imports() == ["ua_env.a: ua_env.b._hidden"]
+
+
+def test_no_private_name_is_imported_across_modules():
+    private = _private_imports()
+    assert not private, "private names imported across modules: " + ", ".join(private)
+
+
+def test_the_scenarios_import_nothing_of_the_physics_core():
+    graph = _graph()
+    edges = sorted(
+        f"{m} -> {d}"
+        for m, deps in graph.items()
+        if m.startswith("ua_env.scenarios.")
+        for d in deps
+        if d.startswith("ua_env.physics")
+    )
+    assert not edges, "scenarios import the physics core: " + ", ".join(edges)

@@ -14,12 +14,12 @@ from gymnasium import spaces
 from ua_env.envs.episode_rules import RUNNING, play_interval
 from ua_env.envs.observation import observation_bounds, observation_size
 from ua_env.envs.plant_draws import (
-    check_plant_arguments,
     check_plant_seed,
     draw_plant_seed,
     measured,
     plant_model,
 )
+from ua_env.envs.settings import EnvSettings
 from ua_env.io.checks import check_int
 from ua_env.io.pscs import check_psc
 from ua_env.physics.integrator import (
@@ -28,16 +28,14 @@ from ua_env.physics.integrator import (
     observe_into,
     reported_clearance,
 )
-from ua_env.physics.model import make_workspace, model_for, with_obstacles
-from ua_env.physics.outcome import Outcome, check_reward_scale
+from ua_env.physics.model import make_workspace, with_obstacles
+from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.sampling import PlantDraw
 from ua_env.scenarios.layouts import (
     LayoutSettings,
-    check_layout_arguments,
     random_layout,
     seeded_layout,
 )
-from ua_env.scenarios.robust_benchmark import with_plant
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidEnv"]
@@ -210,24 +208,29 @@ class UnderactuatedAvoidEnv(gym.Env):
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
                 f"got {render_mode!r}"
             )
-        check_layout_arguments(random_layouts, layout_settings)
-        if uncertainty is not None and not random_plants:
-            raise ValueError("uncertainty needs random_plants=True (the env runs one plant)")
-        if plant is not None or uncertainty is not None:
-            scenario = with_plant(scenario, plant, uncertainty)
-        self.scenario, self.model = model_for(scenario)
+        settings, self.model = EnvSettings(
+            scenario,
+            virtual_force=virtual_force,
+            reward_scale=reward_scale,
+            random_layouts=random_layouts,
+            layout_settings=layout_settings,
+            random_plants=random_plants,
+            plant=plant,
+            uncertainty=uncertainty,
+        ).resolve()
+        self.scenario = settings.scenario
         self.base_scenario, self._base_model = self.scenario, self.model
-        self.random_layouts = bool(random_layouts)
-        self.random_plants = check_plant_arguments(self.scenario, random_plants, random_layouts)
+        self.random_layouts = settings.random_layouts
+        self.random_plants = settings.random_plants
         #: the current true plant with ``random_plants`` (None before the first reset)
         self.plant: PlantDraw | None = None
         #: the seed of the current true plant, None without ``random_plants``
         self.plant_seed: int | None = None
-        self.layout_settings = layout_settings or LayoutSettings()
+        self.layout_settings = settings.layout_settings
         #: the ``layout_seed`` of the current layout, None if drawn from ``np_random``
         self.layout_seed: int | None = None
-        self.virtual_force = bool(virtual_force)
-        self.reward_scale = check_reward_scale(reward_scale)
+        self.virtual_force = settings.virtual_force
+        self.reward_scale = settings.reward_scale
         self.render_mode = render_mode
 
         model = self.model

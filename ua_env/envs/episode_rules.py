@@ -12,7 +12,7 @@ One call of :func:`play_interval` is one env step: it holds a PSC for one switch
 * the **score** so far is :func:`~ua_env.physics.outcome.penalised_score` of the totals.
 
 :class:`~ua_env.envs.env.UnderactuatedAvoidEnv` calls :func:`play_interval` from Python;
-:class:`~ua_env.envs.episodes.EpisodeBatch` inlines :func:`_play_interval` into its parallel
+:class:`~ua_env.envs.episodes.EpisodeBatch` inlines :func:`play_interval_inline` into its parallel
 loop. The same compiled code runs in both, so they agree to the last bit.
 """
 
@@ -22,15 +22,15 @@ from ua_env.physics.integrator import advance, reported_clearance
 from ua_env.physics.jit import inline_kernel, kernel
 from ua_env.physics.outcome import failure_penalty, penalised_score
 
-__all__ = ["RUNNING", "play_interval"]
+__all__ = ["RUNNING", "play_interval", "play_interval_inline"]
 
 #: The outcome of an episode that has not ended (the ended ones are Outcome values).
 RUNNING = -1
 
 
 @inline_kernel
-def _play_interval(model, ws, x, steps, energy, min_clear, psc, virtual_force, states,
-                   clearances, torques):  # fmt: skip
+def play_interval_inline(model, ws, x, steps, energy, min_clear, psc, virtual_force, states,
+                         clearances, torques):  # fmt: skip
     """:func:`play_interval`, inlined into compiled callers."""
     status, interval_energy, steps_run, clear = advance(
         model, ws, x, steps, psc, model.steps_per_interval, virtual_force, states, clearances,
@@ -64,5 +64,5 @@ def play_interval(model, ws, x, steps, energy, min_clear, psc, virtual_force, st
     (clearances in metres, inf without obstacles), the unscaled reward, the outcome
     (:data:`RUNNING` while the episode goes on, else an Outcome value) and the score so far.
     """
-    return _play_interval(model, ws, x, steps, energy, min_clear, psc, virtual_force, states,
-                          clearances, torques)  # fmt: skip
+    return play_interval_inline(model, ws, x, steps, energy, min_clear, psc, virtual_force,
+                                states, clearances, torques)  # fmt: skip

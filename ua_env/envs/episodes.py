@@ -22,9 +22,10 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from numba import prange
 
-from ua_env.envs.episode_rules import RUNNING, _play_interval
+from ua_env.envs.episode_rules import RUNNING, play_interval_inline
 from ua_env.envs.observation import observation_bounds, observation_size
-from ua_env.envs.plant_draws import check_plant_arguments, draw_plant_seed, plant_model
+from ua_env.envs.plant_draws import draw_plant_seed, plant_model
+from ua_env.envs.settings import EnvSettings
 from ua_env.io.checks import check_int
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import (
@@ -36,12 +37,11 @@ from ua_env.physics.integrator import (
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, compile_obstacles, make_workspace, model_for
 from ua_env.physics.model_batch import row_model, set_row, set_row_obstacles, stack_models
-from ua_env.physics.outcome import Outcome, check_reward_scale, penalised_score
+from ua_env.physics.outcome import Outcome, penalised_score
 from ua_env.physics.plant import measured_state
 from ua_env.physics.threads import parallel_rows
-from ua_env.rollouts.batch import _batch_workspace
-from ua_env.scenarios.layouts import LayoutSettings, check_layout_arguments, random_layout
-from ua_env.scenarios.robust_benchmark import with_plant
+from ua_env.rollouts.batch import batch_workspace
+from ua_env.scenarios.layouts import LayoutSettings, random_layout
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["RUNNING", "EpisodeBatch", "attach_episodes"]
@@ -58,8 +58,8 @@ _LABELS = np.array(["running"] + [o.label for o in Outcome], dtype=object)
 @allocating_kernel
 def _play_row(batch, e, ws, x, steps, energy, min_clear, psc, virtual_force, states,
               clearances, torques):  # fmt: skip
-    return _play_interval(row_model(batch, e), ws, x, steps, energy, min_clear, psc,
-                          virtual_force, states, clearances, torques)  # fmt: skip
+    return play_interval_inline(row_model(batch, e), ws, x, steps, energy, min_clear, psc,
+                                virtual_force, states, clearances, torques)  # fmt: skip
 
 
 @allocating_kernel
@@ -88,7 +88,7 @@ def _step_rows(batch, states, steps, intervals, energy, min_clear, outcome, acti
     """
     rows = states.shape[0]
     for c in prange(chunks):
-        ws = _batch_workspace(batch)
+        ws = batch_workspace(batch)
         no_states = np.zeros((0, 2 * batch.n[0]))
         no_clear = np.zeros(0)
         no_torque = np.zeros((0, batch.m[0]))
@@ -122,7 +122,7 @@ def _step_rows(batch, states, steps, intervals, energy, min_clear, outcome, acti
 
 @allocating_kernel
 def _refresh_rows(batch, states, steps, energy, outcome, out_obs, out_masks, out_scores):
-    ws = _batch_workspace(batch)
+    ws = batch_workspace(batch)
     for e in range(states.shape[0]):
         out_scores[e] = _finish_row(
             batch, e, ws, states[e], steps[e], energy[e], outcome[e], out_obs[e], out_masks[e]
@@ -397,26 +397,18 @@ class EpisodeBatch:
 
 
 def attach_episodes(
-    env, num_envs: int, scenario, virtual_force, reward_scale, max_episode_steps,
-    random_layouts=False, layout_settings=None, random_plants=False, plant=None,
-    uncertainty=None,
-) -> tuple[spaces.Box, spaces.Discrete]:  # fmt: skip
+    env, num_envs: int, settings: EnvSettings, max_episode_steps: int | None = None
+) -> tuple[spaces.Box, spaces.Discrete]:
     """The constructor setup both vector envs share: give ``env`` its ``episodes`` (an
-    :class:`EpisodeBatch` of ``num_envs``), ``scenario`` (the base) and checked
-    ``reward_scale``, and return one sub-env's observation and action spaces. The
-    arguments are checked as the scalar env checks them."""
-    env.reward_scale = check_reward_scale(reward_scale)
-    check_layout_arguments(random_layouts, layout_settings)
-    if uncertainty is not None and not random_plants:
-        raise ValueError("uncertainty needs random_plants=True (the env runs one plant)")
-    if plant is not None or uncertainty is not None:
-        scenario = with_plant(scenario, plant, uncertainty)
-    scenario, _ = model_for(scenario)
-    random_plants = check_plant_arguments(scenario, random_plants, random_layouts)
-    env.episodes = EpisodeBatch.for_scenario(
-        scenario, num_envs, virtual_force=virtual_force, max_episode_steps=max_episode_steps,
-        random_layouts=random_layouts, layout_settings=layout_settings,
-        random_plants=random_plants,
+    :class:`EpisodeBatch` of ``num_envs`` episodes of ``settings``, checked as the scalar
+    env checks them), ``scenario`` (the base) and ``reward_scale``, and return one
+    sub-env's observation and action spaces."""
+    settings, model = settings.resolve()
+    env.reward_scale = settings.reward_scale
+    env.episodes = EpisodeBatch(
+        settings.scenario, model, num_envs, virtual_force=settings.virtual_force,
+        max_episode_steps=max_episode_steps, random_layouts=settings.random_layouts,
+        layout_settings=settings.layout_settings, random_plants=settings.random_plants,
     )  # fmt: skip
     env.scenario = env.episodes.scenario
     low, high = env.episodes.obs_low, env.episodes.obs_high

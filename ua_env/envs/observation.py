@@ -11,15 +11,11 @@ import math
 
 import numpy as np
 
+from ua_env.physics.integrator import observation_size
 from ua_env.physics.model import Model
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["observation_bounds", "observation_size"]
-
-
-def observation_size(n_joints: int) -> int:
-    """Length of the observation vector for an arm of ``n_joints`` joints: 9 n + 1."""
-    return 9 * n_joints + 1
 
 
 def observation_bounds(scenario: Scenario, model: Model) -> tuple[np.ndarray, np.ndarray]:

@@ -24,7 +24,7 @@ import numpy as np
 from ua_env.io.checks import check_int
 from ua_env.physics.model import Model, compile_model
 from ua_env.physics.plant import measured_state
-from ua_env.rollouts.sampling import PlantDraw, draw_plants, resolve_uncertainty
+from ua_env.rollouts.sampling import PlantDraw, draw_plants
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = [
@@ -51,12 +51,12 @@ def check_plant_arguments(scenario: Scenario, random_plants, random_layouts: boo
         return False
     if random_layouts:
         raise ValueError("random_plants and random_layouts cannot be combined (yet)")
-    if scenario.plant != "physical":
+    if not scenario.plant_spec.is_physical:
         raise ValueError(
             f"random_plants needs the physical plant, but scenario {scenario.name!r} runs "
             "plant = 'paper' (pass plant='physical', or use UnderactuatedAvoidRobust-v0)"
         )
-    if resolve_uncertainty(scenario, None).is_zero:
+    if scenario.uncertainty.is_zero:
         raise ValueError(
             f"random_plants needs model error or noise, but scenario {scenario.name!r} has an "
             "empty [uncertainty] table (pass uncertainty=..., docs/robustness.md)"

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from ua_env.envs.settings import EnvSettings
 from ua_env.scenarios.robust_benchmark import (
     BENCHMARK_PLANT,
     BENCHMARK_SCENARIO,
@@ -30,19 +31,20 @@ from ua_env.scenarios.robust_benchmark import (
 
 __all__ = ["ENV_IDS", "register_envs"]
 
+#: The settings of each id (:class:`~ua_env.envs.settings.EnvSettings`).
+_SETTINGS = {
+    "UnderactuatedAvoid-v0": EnvSettings("paper"),
+    "UnderactuatedAvoidRandom-v0": EnvSettings("paper", random_layouts=True),
+    "UnderactuatedAvoidRobust-v0": EnvSettings(
+        BENCHMARK_SCENARIO,
+        random_plants=True,
+        plant=BENCHMARK_PLANT,
+        uncertainty=BENCHMARK_UNCERTAINTY.to_dict(),
+    ),
+}
 #: id -> (keyword arguments of UnderactuatedAvoidEnv, max_episode_steps = K of the scenario)
 ENV_IDS: dict[str, tuple[dict, int]] = {
-    "UnderactuatedAvoid-v0": ({"scenario": "paper"}, 20),
-    "UnderactuatedAvoidRandom-v0": ({"scenario": "paper", "random_layouts": True}, 20),
-    "UnderactuatedAvoidRobust-v0": (
-        {
-            "scenario": BENCHMARK_SCENARIO,
-            "random_plants": True,
-            "plant": BENCHMARK_PLANT,
-            "uncertainty": BENCHMARK_UNCERTAINTY.to_dict(),
-        },
-        20,
-    ),
+    env_id: (settings.keywords(), 20) for env_id, settings in _SETTINGS.items()
 }
 
 _VECTOR_ENTRY_POINT = "ua_env.envs.vector_env:UnderactuatedAvoidVectorEnv"

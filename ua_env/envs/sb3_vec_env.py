@@ -30,6 +30,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from ua_env.envs.episodes import attach_episodes
+from ua_env.envs.settings import EnvSettings
 from ua_env.io.cost import MAX_SUB_ENVS, check_job_cost
 from ua_env.scenarios.layouts import LayoutSettings
 from ua_env.scenarios.scenario import Scenario
@@ -69,9 +70,20 @@ class UnderactuatedAvoidVecEnv(VecEnv):
             "make_vec", rows=num_envs, name="num_envs", unit="sub-envs", max_rows=MAX_SUB_ENVS
         )
         spaces = attach_episodes(
-            self, num_envs, scenario, virtual_force, reward_scale, max_episode_steps,
-            random_layouts, layout_settings, random_plants, plant, uncertainty,
-        )  # fmt: skip
+            self,
+            num_envs,
+            EnvSettings(
+                scenario,
+                virtual_force=virtual_force,
+                reward_scale=reward_scale,
+                random_layouts=random_layouts,
+                layout_settings=layout_settings,
+                random_plants=random_plants,
+                plant=plant,
+                uncertainty=uncertainty,
+            ),
+            max_episode_steps,
+        )
         super().__init__(num_envs, *spaces)
         self.render_mode = None
         self._actions: np.ndarray | None = None

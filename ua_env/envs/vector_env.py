@@ -18,6 +18,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ua_env.envs.episodes import attach_episodes
+from ua_env.envs.settings import EnvSettings
 from ua_env.io.cost import MAX_SUB_ENVS, check_job_cost
 from ua_env.scenarios.layouts import LayoutSettings
 from ua_env.scenarios.scenario import Scenario
@@ -73,9 +74,20 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
             "make_vec", rows=num_envs, name="num_envs", unit="sub-envs", max_rows=MAX_SUB_ENVS
         )
         self.single_observation_space, self.single_action_space = attach_episodes(
-            self, num_envs, scenario, virtual_force, reward_scale, max_episode_steps,
-            random_layouts, layout_settings, random_plants, plant, uncertainty,
-        )  # fmt: skip
+            self,
+            num_envs,
+            EnvSettings(
+                scenario,
+                virtual_force=virtual_force,
+                reward_scale=reward_scale,
+                random_layouts=random_layouts,
+                layout_settings=layout_settings,
+                random_plants=random_plants,
+                plant=plant,
+                uncertainty=uncertainty,
+            ),
+            max_episode_steps,
+        )
         self.num_envs = num_envs
         self.render_mode = None
         self.action_space = batch_space(self.single_action_space, num_envs)

@@ -34,7 +34,6 @@ from ua_env.physics.jit import inline_kernel
 
 __all__ = [
     "ArmDynamics",
-    "absolute_rates",
     "absolute_trig",
     "bias_forces_into",
     "coupling_matrix",
@@ -67,15 +66,6 @@ def absolute_trig(q, cos_t, sin_t, n):
         theta += q[i]
         cos_t[i] = math.cos(theta)
         sin_t[i] = math.sin(theta)
-
-
-@inline_kernel
-def absolute_rates(qdot, omega):
-    """omega = T qdot, the absolute angular rates of the links [rad/s]."""
-    acc = 0.0
-    for i in range(qdot.shape[0]):
-        acc += qdot[i]
-        omega[i] = acc
 
 
 @inline_kernel

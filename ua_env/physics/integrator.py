@@ -54,6 +54,7 @@ __all__ = [
     "advance",
     "amplification",
     "clearance_at",
+    "observation_size",
     "observe_into",
     "psc_amplification",
     "reported_clearance",
@@ -361,9 +362,15 @@ def rollout(model, ws, sequence, virtual_force, x, states, clearances, torques):
     return status, energy, steps, min_clear
 
 
+def observation_size(n_joints: int) -> int:
+    """Length of the vector :func:`observe_into` writes for an arm of ``n_joints``: 9 n + 1."""
+    return 9 * n_joints + 1
+
+
 @kernel
 def observe_into(model, ws, t, x, out):
-    """The env's observation at (t, x), float64, layout as in the env's docstring::
+    """The env's observation at (t, x), float64, :func:`observation_size` entries, layout as
+    in the env's docstring::
 
         [sin q (n), cos q (n), q - q_d(t) (n), qdot (n), time left (1),
          per link: (P - Q)_x, (P - Q)_y, d, v_obstacle_x, v_obstacle_y  (5 n)]

@@ -33,8 +33,16 @@ from pathlib import Path
 
 import numba
 from numba import njit
+from numba.extending import overload
 
-__all__ = ["allocating_kernel", "inline_kernel", "kernel", "kernel_sources", "parallel_kernel"]
+__all__ = [
+    "allocating_kernel",
+    "compiled_twin",
+    "inline_kernel",
+    "kernel",
+    "kernel_sources",
+    "parallel_kernel",
+]
 
 
 #: How a module brings in these decorators: the mark of a kernel source.
@@ -74,3 +82,7 @@ inline_kernel = partial(njit, cache=True, inline="always", _nrt=False)
 allocating_kernel = partial(njit, cache=True)
 #: The batch loops: a ``prange`` over rollouts on all numba threads, without the GIL.
 parallel_kernel = partial(njit, cache=True, parallel=True, nogil=True)
+#: ``compiled_twin(f)`` decorates a function that returns, for numba's argument types, the
+#: Python function compiled code runs in place of ``f`` (counting on): for a body numba
+#: cannot compile as written, generated from data (``model_batch.row_model``).
+compiled_twin = overload

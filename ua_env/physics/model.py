@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from itertools import combinations
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
@@ -21,6 +21,7 @@ import numpy as np
 from ua_env.physics.dynamics import coupling_matrix
 from ua_env.physics.jit import allocating_kernel
 from ua_env.scenarios.parts import Circle, Polygon, Segment
+from ua_env.scenarios.plant import Disturbances
 
 if TYPE_CHECKING:  # the physics core reads a Scenario's fields; it never builds one.
     from ua_env.scenarios.definition import Scenario
@@ -158,68 +159,6 @@ def _nearest_passive(n: int, passive: tuple[int, ...]) -> np.ndarray:
     )
 
 
-@dataclass(frozen=True)
-class Disturbances:
-    """What acts on the physical plant beyond its rigid-body dynamics (docs/robustness.md).
-
-    Attributes:
-        friction: viscous friction coefficient c_i of every joint [N m s/rad], each >= 0;
-            empty (the default) means none. The plant's joint i feels -c_i qdot_i.
-        q_noise: standard deviation of the Gaussian noise on the measured angles [rad].
-        qd_noise: standard deviation of the noise on the measured rates [rad/s].
-        torque_noise: standard deviation of the Gaussian error added to every motor's
-            torque [N m].
-        seed: the noise stream's seed, an integer in [0, 2**63). The draws are a hash of
-            (seed, step, channel), so they do not depend on threads or batch order.
-        obstacle_offsets: one (dx, dy) [m] per obstacle of the scenario, or empty (none):
-            the true obstacle lies there relative to the one the controller knows. The
-            VSDM and the observation use the known obstacles, the collision check and
-            the clearance the true ones.
-
-    Noise is drawn once per RK4 step and held over its four stages (the controller samples
-    its sensors once per step). All zero (the default) means no noise at all: the seed is
-    then never read and the results equal those without disturbances bit for bit.
-    """
-
-    friction: tuple[float, ...] = ()
-    q_noise: float = 0.0
-    qd_noise: float = 0.0
-    torque_noise: float = 0.0
-    seed: int = 0
-    obstacle_offsets: tuple[tuple[float, float], ...] = ()
-
-    def __post_init__(self) -> None:
-        offsets = tuple((float(dx), float(dy)) for dx, dy in self.obstacle_offsets)
-        for i, (dx, dy) in enumerate(offsets):
-            if not (math.isfinite(dx) and math.isfinite(dy)):
-                raise ValueError(f"disturbances.obstacle_offsets[{i}] must be finite")
-        object.__setattr__(self, "obstacle_offsets", offsets)
-        friction = tuple(float(c) for c in self.friction)
-        for i, c in enumerate(friction):
-            if not (math.isfinite(c) and c >= 0.0):
-                raise ValueError(f"disturbances.friction[{i}] must be >= 0 and finite, got {c}")
-        object.__setattr__(self, "friction", friction)
-        for name in ("q_noise", "qd_noise", "torque_noise"):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"disturbances.{name} must be >= 0 and finite, got {value}")
-            object.__setattr__(self, name, value)
-        seed = self.seed
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-            raise TypeError(f"disturbances.seed must be an integer, got {seed!r}")
-        if not 0 <= int(seed) < 2**63:
-            raise ValueError(f"disturbances.seed must lie in [0, 2**63), got {seed}")
-        object.__setattr__(self, "seed", int(seed))
-
-    @property
-    def is_zero(self) -> bool:
-        """True if nothing is added: no friction, no noise, no obstacle offset."""
-        offset = any(dx or dy for dx, dy in self.obstacle_offsets)
-        return not any(self.friction) and not (
-            self.q_noise or self.qd_noise or self.torque_noise or offset
-        )
-
-
 #: The arm's physical parameters, the only part of a true plant that may differ from the
 #: controller's nominal scenario.
 _PHYSICAL_ARM_FIELDS = ("masses", "lengths", "com", "inertias")
@@ -263,37 +202,23 @@ def compile_model(
         plant = scenario
     else:
         _check_true_plant(scenario, plant)
-    if scenario.plant == "paper" and (plant.arm != scenario.arm or not disturbances.is_zero):
+    physical = scenario.plant_spec.is_physical
+    if not physical and (plant.arm != scenario.arm or not disturbances.is_zero):
         raise ValueError(
             "the paper plant has no separate true arm, friction or noise: give them to a "
             "scenario with plant = 'physical'"
         )
-    n_joints = scenario.arm.n_joints
-    friction = disturbances.friction or (0.0,) * n_joints
-    if len(friction) != n_joints:
-        raise ValueError(
-            f"disturbances.friction has {len(friction)} entries for a {n_joints}-joint arm"
-        )
-    torque_limit = scenario.limits.torque or (math.inf,) * len(scenario.arm.active)
-    obstacles = len(scenario.obstacles)
-    offsets = disturbances.obstacle_offsets or ((0.0, 0.0),) * obstacles
-    if len(offsets) != obstacles:
-        raise ValueError(
-            f"disturbances.obstacle_offsets has {len(offsets)} entries for {obstacles} obstacles"
-        )
     true_arm = plant.arm
-    return _compile(scenario)._replace(
-        plant=PLANT_PHYSICAL if scenario.plant == "physical" else PLANT_PAPER,
+    return Model(
+        **_controller_fields(scenario),
+        plant=PLANT_PHYSICAL if physical else PLANT_PAPER,
         plant_lengths=np.asarray(true_arm.lengths, dtype=np.float64),
         plant_inertias=np.asarray(true_arm.inertias, dtype=np.float64),
         plant_coupling=coupling_matrix(true_arm.masses, true_arm.lengths, true_arm.com),
-        friction=np.asarray(friction, dtype=np.float64),
-        torque_limit=np.asarray(torque_limit, dtype=np.float64),
-        q_noise=disturbances.q_noise,
-        qd_noise=disturbances.qd_noise,
-        torque_noise=disturbances.torque_noise,
-        noise_seed=disturbances.seed,
-        plant_obstacle_offset=np.asarray(offsets, dtype=np.float64).reshape(obstacles, 2),
+        torque_limit=np.asarray(
+            scenario.limits.torque or (math.inf,) * len(scenario.arm.active), dtype=np.float64
+        ),
+        **disturbances.model_fields(scenario.arm.n_joints, len(scenario.obstacles)),
     )
 
 
@@ -345,8 +270,9 @@ def with_obstacles(model: Model, obstacles: tuple[Obstacle, ...]) -> Model:
     return model._replace(**compile_obstacles(obstacles))
 
 
-def _compile(scenario: Scenario) -> Model:
-    """The controller's part of the model; the plant fields are placeholders."""
+def _controller_fields(scenario: Scenario) -> dict:
+    """The controller's part of the model (every field but the plant's), by name; the
+    obstacles' fields are the known obstacles'."""
     arm = scenario.arm
     n = arm.n_joints
     passive = arm.passive
@@ -361,7 +287,7 @@ def _compile(scenario: Scenario) -> Model:
     )
     controller = scenario.controller
     vsdm = scenario.vsdm
-    return Model(
+    out = dict(
         n=n,
         m=len(active),
         lengths=np.asarray(arm.lengths, dtype=np.float64),
@@ -393,17 +319,10 @@ def _compile(scenario: Scenario) -> Model:
         steps_per_interval=scenario.steps_per_interval,
         n_intervals=scenario.n_intervals,
         step_cost_bound=step_cost_bound,
-        plant=PLANT_PAPER,
-        plant_lengths=np.zeros(0),
-        plant_inertias=np.zeros(0),
-        plant_coupling=np.zeros((0, 0)),
-        friction=np.zeros(0),
-        torque_limit=np.zeros(0),
-        q_noise=0.0,
-        qd_noise=0.0,
-        torque_noise=0.0,
-        noise_seed=0,
     )
+    # the plant's offsets of the true obstacles are the disturbances' (compile_model)
+    del out["plant_obstacle_offset"]
+    return out
 
 
 @functools.lru_cache(maxsize=64)

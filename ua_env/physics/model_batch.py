@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ua_env.physics.jit import allocating_kernel
+from ua_env.physics.jit import compiled_twin
 from ua_env.physics.model import Model
 
 __all__ = [
@@ -204,59 +204,36 @@ def take_rows(batch: ModelBatch, rows) -> ModelBatch:
     return ModelBatch(*(np.ascontiguousarray(field[rows]) for field in batch))
 
 
-@allocating_kernel
 def row_model(batch, b):
-    """Row ``b`` of ``batch`` as a :class:`~ua_env.physics.model.Model` of views.
+    """Row ``b`` of ``batch`` as a :class:`~ua_env.physics.model.Model` of views: every field
+    the row's entry, the obstacle fields cut to the row's own count.
 
-    Compiled with reference counting on: the views keep the batch's arrays alive.
+    Callable from Python and from compiled code; compiled (:func:`_compiled_row_model`), it
+    runs with reference counting on, so that the views keep the batch's arrays alive.
     """
     o = batch.obstacle_count[b]
-    return Model(
-        n=batch.n[b],
-        m=batch.m[b],
-        lengths=batch.lengths[b],
-        inertias=batch.inertias[b],
-        coupling=batch.coupling[b],
-        passive=batch.passive[b],
-        active=batch.active[b],
-        nearest_passive=batch.nearest_passive[b],
-        psc_controlled=batch.psc_controlled[b],
-        psc_free=batch.psc_free[b],
-        kv=batch.kv[b],
-        kp=batch.kp[b],
-        singularity_limit=batch.singularity_limit[b],
-        nominal=batch.nominal[b],
-        nominal_duration=batch.nominal_duration[b],
-        start=batch.start[b],
-        goal=batch.goal[b],
-        weights=batch.weights[b],
-        max_speed=batch.max_speed[b],
-        max_angle_error=batch.max_angle_error[b],
-        sensing_range=batch.sensing_range[b],
-        danger_distance=batch.danger_distance[b],
-        stiffness=batch.stiffness[b],
-        damping=batch.damping[b],
-        force_model=batch.force_model[b],
-        obstacle_shape=batch.obstacle_shape[b, :o],
-        obstacle_geometry=batch.obstacle_geometry[b, :o],
-        obstacle_vertices=batch.obstacle_vertices[b, :o],
-        obstacle_vertex_count=batch.obstacle_vertex_count[b, :o],
-        obstacle_motion=batch.obstacle_motion[b, :o],
-        obstacle_motion_params=batch.obstacle_motion_params[b, :o],
-        time_step=batch.time_step[b],
-        n_steps=batch.n_steps[b],
-        steps_per_interval=batch.steps_per_interval[b],
-        n_intervals=batch.n_intervals[b],
-        step_cost_bound=batch.step_cost_bound[b],
-        plant=batch.plant[b],
-        plant_lengths=batch.plant_lengths[b],
-        plant_inertias=batch.plant_inertias[b],
-        plant_coupling=batch.plant_coupling[b],
-        friction=batch.friction[b],
-        torque_limit=batch.torque_limit[b],
-        q_noise=batch.q_noise[b],
-        qd_noise=batch.qd_noise[b],
-        torque_noise=batch.torque_noise[b],
-        noise_seed=batch.noise_seed[b],
-        plant_obstacle_offset=batch.plant_obstacle_offset[b, :o],
-    )
+    return Model(**{
+        name: getattr(batch, name)[b, :o] if name in _OBSTACLE_FIELDS else getattr(batch, name)[b]
+        for name in Model._fields
+    })  # fmt: skip
+
+
+def _row_model_source() -> str:
+    """:func:`row_model`'s body with every field written out, which numba can compile (it
+    builds no named tuple from a loop)."""
+    rows = [
+        f"        {name}=batch.{name}[b, :o]," if name in _OBSTACLE_FIELDS
+        else f"        {name}=batch.{name}[b],"
+        for name in Model._fields
+    ]  # fmt: skip
+    return "\n".join(
+        ["def row_model(batch, b):", "    o = batch.obstacle_count[b]", "    return Model(",
+         *rows, "    )"]
+    )  # fmt: skip
+
+
+@compiled_twin(row_model)
+def _compiled_row_model(batch, b):
+    namespace = {"Model": Model}
+    exec(_row_model_source(), namespace)  # noqa: S102 - our own text, from Model's fields
+    return namespace["row_model"]

@@ -2,20 +2,17 @@
 
 The batch engine and the vector engine run a ``prange`` over rollouts on numba's threads.
 One vector-env step is about a millisecond of work, so the way threads wait and share work
-decides the speed as much as the work does. Four rules (measured in docs/performance.md,
-``python benchmarks/bench_batch.py --background-load``):
+decides the speed as much as the work does. Four rules (their measurements are in
+docs/performance.md, "Threads under load"):
 
 Spinning waits, with the adaptive choice below
     numba's OpenMP layer (GNU libgomp) lets an idle thread spin for a few milliseconds
-    (``GOMP_SPINCOUNT``, 300,000 by default) before it sleeps. On a quiet machine that is
-    what makes two threads pay on a one-millisecond step: a spinning thread starts the next
-    step at once, a sleeping one must be woken (with ``OMP_WAIT_POLICY=PASSIVE`` a 64-env
-    vector step ran at 0.65x the spinning speed, no faster than on one thread). When another
-    process holds a core, spinning is what makes a parallel region wait for a thread that
-    lost its core (the step fell to 0.2x); the adaptive choice then runs the call site on
-    one thread, which no other process can hold up that way. So ua-env keeps libgomp's
-    default; ``OMP_WAIT_POLICY=PASSIVE`` (or ``GOMP_SPINCOUNT``) in the environment, before
-    ua-env is imported, changes it.
+    before it sleeps: a spinning thread starts the next step at once, a sleeping one must
+    be woken, which on a one-millisecond step costs what a second thread gains. When
+    another process holds a core, spinning makes a parallel region wait for a thread that
+    lost its core; the adaptive choice then runs the call site on one thread. So ua-env
+    keeps libgomp's default; ``OMP_WAIT_POLICY=PASSIVE`` (or ``GOMP_SPINCOUNT``) in the
+    environment, before ua-env is imported, changes it.
 
 Work shared dynamically
     The rows of a call are cut into :func:`chunk_count` strided chunks, handed out one at a

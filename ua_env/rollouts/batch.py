@@ -110,7 +110,8 @@ def _broadcast_rows(name: str, array: np.ndarray, rows: int) -> np.ndarray:
 
 
 @allocating_kernel
-def _batch_workspace(batch):
+def batch_workspace(batch):
+    """A workspace for any row of ``batch`` (its rows share their shapes)."""
     return make_workspace(row_model(batch, 0))
 
 
@@ -134,7 +135,7 @@ def _rollout_rows(batch, per_row, sequences, virtual_force, record, chunks, out_
     n2 = 2 * batch.n[0]
     n_steps = batch.n_steps[0]
     for c in prange(chunks):
-        ws = _batch_workspace(batch)
+        ws = batch_workspace(batch)
         x = np.zeros(n2)
         length = n_steps + 1 if record else 0
         states = np.zeros((length, n2))
@@ -278,7 +279,7 @@ def _advance_rows(batch, per_row, states, step, pscs, virtual_force, chunks, out
     rows = states.shape[0]
     n2 = 2 * batch.n[0]
     for c in prange(chunks):
-        ws = _batch_workspace(batch)
+        ws = batch_workspace(batch)
         x = np.zeros(n2)
         no_states = np.zeros((0, n2))
         no_clear = np.zeros(0)

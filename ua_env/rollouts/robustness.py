@@ -41,7 +41,12 @@ import numpy as np
 from ua_env.envs.observation import observation_bounds
 from ua_env.io.checks import check_int
 from ua_env.io.cost import check_job_cost
-from ua_env.physics.integrator import clearance_at, observe_into, reported_clearance
+from ua_env.physics.integrator import (
+    clearance_at,
+    observation_size,
+    observe_into,
+    reported_clearance,
+)
 from ua_env.physics.model import compile_model, make_workspace
 from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model, take_rows
 from ua_env.physics.outcome import Outcome, penalised_score
@@ -235,7 +240,7 @@ def _closed_loop(scenario: Scenario, batch: ModelBatch, policy: Policy):
         [clearance_at(row_model(batch, b), ws, 0.0, states[b]) for b in range(rows_total)]
     )
     running = np.arange(rows_total)
-    obs = np.zeros(observation_length := 9 * nominal.n + 1)
+    obs = np.zeros(observation_length := observation_size(nominal.n))
     for interval in range(nominal.n_intervals):
         if running.size == 0:
             break

@@ -32,9 +32,10 @@ import numpy as np
 
 from ua_env.io.checks import check_int
 from ua_env.io.cost import check_job_cost
-from ua_env.physics.model import Disturbances, compile_model
+from ua_env.physics.model import compile_model
 from ua_env.physics.model_batch import ModelBatch, stack_models
 from ua_env.scenarios.parts import Arm
+from ua_env.scenarios.plant import Disturbances, draw_disturbances
 from ua_env.scenarios.scenario import Scenario, load_scenario
 from ua_env.scenarios.uncertainty import Uncertainty
 
@@ -82,14 +83,7 @@ def draw_seed_sequence(scenario: Scenario, index: int, seed: int | None) -> np.r
 def resolve_uncertainty(scenario: Scenario, uncertainty) -> Uncertainty:
     """The uncertainty to sample: ``uncertainty`` (an Uncertainty or a table) if given,
     else the scenario's; a non-zero one needs the physical plant (``ValueError``)."""
-    u = scenario.uncertainty if uncertainty is None else Uncertainty.from_dict(uncertainty)
-    if not u.is_zero and scenario.plant != "physical":
-        raise ValueError(
-            f"scenario {scenario.name!r} runs the paper plant, which has no separate true arm "
-            "or sensors: use dataclasses.replace(scenario, plant='physical') for model error "
-            "and noise (docs/robustness.md)"
-        )
-    return u
+    return scenario.plant_spec.replaced(uncertainty=uncertainty).uncertainty
 
 
 def _draw(scenario: Scenario, u: Uncertainty, sequence: np.random.SeedSequence) -> PlantDraw:
@@ -97,10 +91,7 @@ def _draw(scenario: Scenario, u: Uncertainty, sequence: np.random.SeedSequence) 
     n = arm.n_joints
     rng = np.random.default_rng(sequence)
     unit = rng.uniform(-1.0, 1.0, size=(4, n))  # masses, lengths, com, inertias
-    friction_unit = rng.uniform(0.0, 1.0, size=n)
-    noise_seed = int(rng.integers(0, 2**63))
-    # Drawn last, so that adding it left every earlier number of a draw as it was.
-    offset_unit = rng.standard_normal(size=(len(scenario.obstacles), 2))
+    disturbances = draw_disturbances(u, rng, n, len(scenario.obstacles))
     factor = {name: 1.0 + getattr(u, name) * unit[i] for i, name in enumerate(
         ("masses", "lengths", "com", "inertias"))}  # fmt: skip
     lengths = tuple(float(v) for v in np.asarray(arm.lengths) * factor["lengths"])
@@ -112,23 +103,6 @@ def _draw(scenario: Scenario, u: Uncertainty, sequence: np.random.SeedSequence) 
         com=com,
         passive=arm.passive,
         inertias=tuple(float(v) for v in np.asarray(arm.inertias) * factor["inertias"]),
-    )
-    if u.friction:
-        low, high = u.friction
-        friction = tuple(float(low + (high - low) * f) for f in friction_unit)
-    else:
-        friction = ()
-    disturbances = Disturbances(
-        friction=friction,
-        q_noise=u.q_noise,
-        qd_noise=u.qd_noise,
-        torque_noise=u.torque_noise,
-        seed=noise_seed,
-        obstacle_offsets=tuple(
-            (float(dx), float(dy)) for dx, dy in u.obstacle_position * offset_unit
-        )
-        if u.obstacle_position
-        else (),
     )
     return PlantDraw(dataclasses.replace(scenario, arm=true_arm), disturbances)
 

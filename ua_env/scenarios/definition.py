@@ -6,14 +6,14 @@ file; reading and writing files is :mod:`ua_env.scenarios.toml_io`).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping
+from dataclasses import MISSING, dataclass, field
 from typing import Any, Literal
 
 from ua_env.scenarios.bounds import check_obstacle_count, check_scenario_bounds
 from ua_env.scenarios.parts import (
-    _SHAPE_NAMES,
-    _SHAPES,
+    SHAPE_NAMES,
+    SHAPES,
     Arm,
     Circle,
     Controller,
@@ -24,15 +24,92 @@ from ua_env.scenarios.parts import (
     ScenarioError,
     Segment,
     VirtualSpringDamper,
-    _check_keys,
-    _floats,
-    _positive,
-    _sequence,
+    check_floats,
+    check_keys,
+    check_positive,
+    check_sequence,
 )
+from ua_env.scenarios.plant import Plant
 from ua_env.scenarios.scene import check_scenario_geometry
 from ua_env.scenarios.uncertainty import Uncertainty
 
 __all__ = ["Scenario"]
+
+
+@dataclass(frozen=True)
+class _Key:
+    """How one field of :class:`Scenario` is a key of its table (the TOML file)."""
+
+    write: Callable[[Any], Any]  # the field's value -> the table's
+    read: Callable[[str, Any, str], Any]  # (key, table's value, source) -> the argument
+    absent: Any  # the table's value when the key is missing; MISSING: the field's default
+    omit_default: bool  # to_dict leaves the key out while the field has its default
+
+
+def _key(
+    write: Callable[[Any], Any] = lambda value: value,
+    read: Callable[[str, Any, str], Any] = lambda key, value, source: value,
+    *,
+    absent: Any = MISSING,
+    omit_default: bool = False,
+) -> dict[str, _Key]:
+    return {"key": _Key(write, read, absent, omit_default)}
+
+
+def _lists(table: dict[str, Any]) -> dict[str, Any]:
+    """The table with tuples as lists, as TOML and JSON give them back."""
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in table.items()}
+
+
+def _table_of(part: Any) -> dict[str, Any]:
+    return _lists(dataclasses.asdict(part))
+
+
+def _limits_table(limits: Limits) -> dict[str, Any]:
+    # Empty limits (no torque limits) are left out, as the files were before they existed.
+    return {k: v for k, v in _table_of(limits).items() if v != []}
+
+
+def _reader(cls: type) -> Callable[[str, Any, str], Any]:
+    """Reads the table of key ``key`` into a ``cls`` (a frozen part of the scenario)."""
+    return lambda key, value, source: _build(cls, f"[{key}]", _table(key, value))
+
+
+def _arm_table(arm: Arm) -> dict[str, Any]:
+    return {
+        "masses": list(arm.masses),
+        "lengths": list(arm.lengths),
+        "com": list(arm.com),
+        "inertias": list(arm.inertias or ()),
+        "passive": list(arm.passive),
+    }
+
+
+def _arm_from_table(key: str, value: Any, source: str) -> Arm:
+    table = _table(key, value)
+    check_keys(f"[{key}]", table, ["masses", "lengths", "com", "inertias", "passive"])
+    for name in ("masses", "lengths", "com", "passive"):
+        if name not in table:
+            raise ScenarioError(f"[{key}] is missing the required key {name!r}")
+    inertias = table.get("inertias")
+    return Arm(
+        masses=table["masses"],
+        lengths=table["lengths"],
+        com=table["com"],
+        passive=table["passive"],
+        inertias=inertias if inertias else None,
+    )
+
+
+def _obstacles_to_list(obstacles: tuple[Obstacle, ...]) -> list[dict[str, Any]]:
+    return [_obstacle_to_dict(o) for o in obstacles]
+
+
+def _obstacles_from_list(key: str, value: Any, source: str) -> tuple[Obstacle, ...]:
+    if not isinstance(value, list):
+        raise ScenarioError(f"{key} must be an array of tables ([[{key}]])")
+    check_obstacle_count(len(value), f"{source} {key}")  # before building them
+    return tuple(_obstacle_from_dict(i, o) for i, o in enumerate(value))
 
 
 @dataclass(frozen=True)
@@ -67,21 +144,36 @@ class Scenario:
             rollout always runs the nominal plant.
     """
 
-    name: str
-    arm: Arm
-    obstacles: tuple[Obstacle, ...]
-    controller: Controller
-    vsdm: VirtualSpringDamper
-    start: tuple[float, ...]
-    goal: tuple[float, ...]
-    weights: tuple[float, ...]
-    horizon: float = 10.0
-    time_step: float = 0.01
-    switch_interval: float = 0.5
-    limits: Limits = field(default_factory=Limits)
-    description: str = ""
-    plant: Literal["paper", "physical"] = "paper"
-    uncertainty: Uncertainty = field(default_factory=Uncertainty)
+    name: str = field(metadata=_key())
+    arm: Arm = field(metadata=_key(write=_arm_table, read=_arm_from_table))
+    obstacles: tuple[Obstacle, ...] = field(
+        metadata=_key(write=_obstacles_to_list, read=_obstacles_from_list, absent=[])
+    )
+    controller: Controller = field(metadata=_key(write=_table_of, read=_reader(Controller)))
+    vsdm: VirtualSpringDamper = field(
+        metadata=_key(write=_table_of, read=_reader(VirtualSpringDamper), absent={})
+    )
+    start: tuple[float, ...] = field(metadata=_key(write=list))
+    goal: tuple[float, ...] = field(metadata=_key(write=list))
+    weights: tuple[float, ...] = field(metadata=_key(write=list))
+    horizon: float = field(default=10.0, metadata=_key())
+    time_step: float = field(default=0.01, metadata=_key())
+    switch_interval: float = field(default=0.5, metadata=_key())
+    limits: Limits = field(
+        default_factory=Limits, metadata=_key(write=_limits_table, read=_reader(Limits))
+    )
+    description: str = field(default="", metadata=_key())
+    # Written only where they differ from the defaults, so that the files (and the digests
+    # of the leaderboard's results) of paper-plant scenarios stay as they were.
+    plant: Literal["paper", "physical"] = field(default="paper", metadata=_key(omit_default=True))
+    uncertainty: Uncertainty = field(
+        default_factory=Uncertainty,
+        metadata=_key(
+            write=Uncertainty.to_dict,
+            read=lambda key, value, source: Uncertainty.from_dict(value, section=f"[{key}]"),
+            omit_default=True,
+        ),
+    )
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -104,15 +196,15 @@ class Scenario:
             raise ScenarioError(
                 f"controller.kv has {len(self.controller.kv)} gains for a {n}-joint arm"
             )
-        object.__setattr__(self, "start", _floats("start", self.start, 2 * n))
-        object.__setattr__(self, "goal", _floats("goal", self.goal, 2 * n))
-        weights = _floats("weights", self.weights, 2 * n)
+        object.__setattr__(self, "start", check_floats("start", self.start, 2 * n))
+        object.__setattr__(self, "goal", check_floats("goal", self.goal, 2 * n))
+        weights = check_floats("weights", self.weights, 2 * n)
         for i, w in enumerate(weights):
-            _positive(f"weights[{i}]", w)
+            check_positive(f"weights[{i}]", w)
         object.__setattr__(self, "weights", weights)
-        horizon = _positive("horizon", self.horizon)
-        dt = _positive("time_step", self.time_step)
-        interval = _positive("switch_interval", self.switch_interval)
+        horizon = check_positive("horizon", self.horizon)
+        dt = check_positive("time_step", self.time_step)
+        interval = check_positive("switch_interval", self.switch_interval)
         object.__setattr__(self, "horizon", horizon)
         object.__setattr__(self, "time_step", dt)
         object.__setattr__(self, "switch_interval", interval)
@@ -139,22 +231,12 @@ class Scenario:
         check_scenario_geometry(self)
 
     def _check_plant(self) -> None:
-        """The plant and its motor limits (docs/robustness.md)."""
-        if self.plant not in ("paper", "physical"):
-            raise ScenarioError(f"plant must be 'paper' or 'physical', got {self.plant!r}")
+        """The plant with its uncertainty, and its motor limits (docs/robustness.md)."""
+        plant = Plant(self.plant, self.uncertainty)
         if not isinstance(self.limits, Limits) or not isinstance(self.arm, Arm):
             return  # reported by the checks below
-        if not isinstance(self.uncertainty, Uncertainty):
-            raise ScenarioError(
-                f"uncertainty must be an Uncertainty, got {type(self.uncertainty).__name__}"
-            )
-        if not self.uncertainty.is_zero and self.plant != "physical":
-            raise ScenarioError(
-                "uncertainty needs plant = 'physical': the paper plant has no separate true arm "
-                "or sensors"
-            )
         torque = self.limits.torque
-        if torque and self.plant != "physical":
+        if torque and not plant.is_physical:
             raise ScenarioError(
                 "limits.torque needs plant = 'physical': the paper plant has no motors"
             )
@@ -164,6 +246,24 @@ class Scenario:
                 f"limits.torque must have one limit per actuated joint ({actuated}), "
                 f"got {len(torque)}"
             )
+
+    @property
+    def plant_spec(self) -> Plant:
+        """The plant kind and its uncertainty as one :class:`~ua_env.scenarios.plant.Plant`
+        (``plant_spec.is_physical`` is the test for the physical plant)."""
+        return Plant(self.plant, self.uncertainty)
+
+    def with_plant(self, plant: str | None = None, uncertainty: Any = None) -> Scenario:
+        """This scenario with its plant kind and its ``[uncertainty]`` table replaced by
+        ``plant`` and ``uncertainty`` (an Uncertainty or a table) where they are given;
+        None keeps its own. Returns this very scenario when nothing changes."""
+        spec = self.plant_spec.replaced(plant, uncertainty)
+        changes = {
+            name: value
+            for name, value in (("plant", spec.kind), ("uncertainty", spec.uncertainty))
+            if value != getattr(self, name)
+        }
+        return dataclasses.replace(self, **changes) if changes else self
 
     # Derived quantities -------------------------------------------------------------
     @property
@@ -190,88 +290,41 @@ class Scenario:
 
     # Serialisation ------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """A plain dict (the TOML file's content) that :meth:`from_dict` reads back."""
-        arm: dict[str, Any] = {
-            "masses": list(self.arm.masses),
-            "lengths": list(self.arm.lengths),
-            "com": list(self.arm.com),
-            "inertias": list(self.arm.inertias or ()),
-            "passive": list(self.arm.passive),
-        }
-        return {
-            "name": self.name,
-            "description": self.description,
-            "horizon": self.horizon,
-            "time_step": self.time_step,
-            "switch_interval": self.switch_interval,
-            "start": list(self.start),
-            "goal": list(self.goal),
-            "weights": list(self.weights),
-            "arm": arm,
-            "controller": _lists(dataclasses.asdict(self.controller)),
-            "vsdm": _lists(dataclasses.asdict(self.vsdm)),
-            # Written only where they differ from the defaults, so that the files (and the
-            # digests of the leaderboard's results) of paper-plant scenarios stay as they were.
-            "limits": {k: v for k, v in _lists(dataclasses.asdict(self.limits)).items() if v != []},
-            **({"plant": self.plant} if self.plant != "paper" else {}),
-            **({"uncertainty": u} if (u := self.uncertainty.to_dict()) else {}),
-            "obstacles": [_obstacle_to_dict(o) for o in self.obstacles],
-        }
+        """A plain dict (the TOML file's content) that :meth:`from_dict` reads back: one key
+        per field, as the field's metadata writes it."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            key: _Key = f.metadata["key"]
+            value = getattr(self, f.name)
+            if key.omit_default and value == _default(f):
+                continue
+            out[f.name] = key.write(value)
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "scenario") -> Scenario:
         """Build a scenario from the TOML table layout; unknown keys are errors."""
-        top = [
-            "name", "description", "horizon", "time_step", "switch_interval", "start",
-            "goal", "weights", "arm", "controller", "vsdm", "limits", "obstacles", "plant",
-            "uncertainty",
-        ]  # fmt: skip
-        _check_keys(source, data, top)
-        for key in ("name", "arm", "controller", "start", "goal", "weights"):
-            if key not in data:
-                raise ScenarioError(f"{source} is missing the required key {key!r}")
-        arm_data = _table(data, "arm")
-        _check_keys("[arm]", arm_data, ["masses", "lengths", "com", "inertias", "passive"])
-        for key in ("masses", "lengths", "com", "passive"):
-            if key not in arm_data:
-                raise ScenarioError(f"[arm] is missing the required key {key!r}")
-        inertias = arm_data.get("inertias")
-        arm = Arm(
-            masses=arm_data["masses"],
-            lengths=arm_data["lengths"],
-            com=arm_data["com"],
-            passive=arm_data["passive"],
-            inertias=inertias if inertias else None,
-        )
-        controller = _build(Controller, "[controller]", _table(data, "controller"))
-        vsdm = _build(VirtualSpringDamper, "[vsdm]", _table(data, "vsdm", {}))
-        limits = _build(Limits, "[limits]", _table(data, "limits", {}))
-        raw_obstacles = data.get("obstacles", [])
-        if not isinstance(raw_obstacles, list):
-            raise ScenarioError("obstacles must be an array of tables ([[obstacles]])")
-        check_obstacle_count(len(raw_obstacles), f"{source} obstacles")  # before building them
-        obstacles = tuple(_obstacle_from_dict(i, o) for i, o in enumerate(raw_obstacles))
-        kwargs = {k: data[k] for k in ("horizon", "time_step", "switch_interval") if k in data}
-        return cls(
-            name=data["name"],
-            description=data.get("description", ""),
-            arm=arm,
-            obstacles=obstacles,
-            controller=controller,
-            vsdm=vsdm,
-            limits=limits,
-            start=data["start"],
-            goal=data["goal"],
-            weights=data["weights"],
-            plant=data.get("plant", "paper"),
-            uncertainty=Uncertainty.from_dict(data.get("uncertainty", {})),
-            **kwargs,
-        )
+        fields = dataclasses.fields(cls)
+        check_keys(source, data, [f.name for f in fields])
+        for f in fields:
+            if f.name not in data and f.metadata["key"].absent is MISSING and _required(f):
+                raise ScenarioError(f"{source} is missing the required key {f.name!r}")
+        arguments = {}
+        for f in fields:
+            key: _Key = f.metadata["key"]
+            if f.name in data:
+                arguments[f.name] = key.read(f.name, data[f.name], source)
+            elif key.absent is not MISSING:
+                arguments[f.name] = key.read(f.name, key.absent, source)
+        return cls(**arguments)
 
 
-def _lists(table: dict[str, Any]) -> dict[str, Any]:
-    """The table with tuples as lists, as TOML and JSON give them back."""
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in table.items()}
+def _required(f: dataclasses.Field) -> bool:
+    return f.default is MISSING and f.default_factory is MISSING
+
+
+def _default(f: dataclasses.Field) -> Any:
+    return f.default_factory() if f.default is MISSING else f.default
 
 
 def _whole_ratio(name: str, numerator: float, denominator: float) -> int:
@@ -282,8 +335,7 @@ def _whole_ratio(name: str, numerator: float, denominator: float) -> int:
     return whole
 
 
-def _table(data: Mapping[str, Any], key: str, default: Any = None) -> Mapping[str, Any]:
-    value = data.get(key, default)
+def _table(key: str, value: Any) -> Mapping[str, Any]:
     if not isinstance(value, Mapping):
         raise ScenarioError(f"[{key}] must be a table, got {value!r}")
     return value
@@ -291,7 +343,7 @@ def _table(data: Mapping[str, Any], key: str, default: Any = None) -> Mapping[st
 
 def _build(cls: type, section: str, data: Mapping[str, Any]) -> Any:
     names = [f.name for f in dataclasses.fields(cls)]
-    _check_keys(section, data, names)
+    check_keys(section, data, names)
     try:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
     except TypeError as exc:  # a required field is missing
@@ -299,7 +351,7 @@ def _build(cls: type, section: str, data: Mapping[str, Any]) -> Any:
 
 
 def _obstacle_to_dict(obstacle: Obstacle) -> dict[str, Any]:
-    out: dict[str, Any] = {"shape": _SHAPE_NAMES[type(obstacle)]}
+    out: dict[str, Any] = {"shape": SHAPE_NAMES[type(obstacle)]}
     for f in dataclasses.fields(obstacle):
         value = getattr(obstacle, f.name)
         if f.name == "motion":
@@ -320,15 +372,15 @@ def _obstacle_from_dict(index: int, data: Any) -> Obstacle:
     if not isinstance(data, Mapping):
         raise ScenarioError(f"{section} must be a table")
     shape = data.get("shape")
-    if shape not in _SHAPES:
-        raise ScenarioError(f"{section}.shape must be one of {sorted(_SHAPES)}, got {shape!r}")
-    cls = _SHAPES[shape]
+    if shape not in SHAPES:
+        raise ScenarioError(f"{section}.shape must be one of {sorted(SHAPES)}, got {shape!r}")
+    cls = SHAPES[shape]
     fields = {k: v for k, v in data.items() if k != "shape"}
-    _check_keys(section, fields, [f.name for f in dataclasses.fields(cls)])
+    check_keys(section, fields, [f.name for f in dataclasses.fields(cls)])
     if "motion" in fields:
-        fields["motion"] = _build(Motion, f"{section}.motion", _table(fields, "motion"))
+        fields["motion"] = _build(Motion, f"{section}.motion", _table("motion", fields["motion"]))
     if "vertices" in fields:
-        fields["vertices"] = _sequence(f"{section}.vertices", fields["vertices"])
+        fields["vertices"] = check_sequence(f"{section}.vertices", fields["vertices"])
     try:
         return cls(**fields)
     except TypeError as exc:

@@ -27,7 +27,13 @@ __all__ = [
     "Polygon",
     "ScenarioError",
     "Segment",
+    "SHAPES",
+    "SHAPE_NAMES",
     "VirtualSpringDamper",
+    "check_floats",
+    "check_keys",
+    "check_positive",
+    "check_sequence",
 ]
 
 
@@ -76,7 +82,7 @@ def _bounded(name: str, value: Any) -> float:
     return v
 
 
-def _floats(name: str, values: Any, length: int | None = None) -> tuple[float, ...]:
+def check_floats(name: str, values: Any, length: int | None = None) -> tuple[float, ...]:
     if isinstance(values, (str, bytes)) or not isinstance(values, Sequence | tuple | list):
         try:
             values = list(values)
@@ -92,7 +98,7 @@ def _floats(name: str, values: Any, length: int | None = None) -> tuple[float, .
     return tuple(out)
 
 
-def _sequence(name: str, values: Any) -> tuple:
+def check_sequence(name: str, values: Any) -> tuple:
     """``values`` as a tuple; a scalar or a string is an error naming the field."""
     if isinstance(values, str | bytes):
         raise ScenarioError(f"{name} must be a list, got {values!r}")
@@ -103,11 +109,11 @@ def _sequence(name: str, values: Any) -> tuple:
 
 
 def _point(name: str, value: Any) -> tuple[float, float]:
-    x, y = _floats(name, value, 2)
+    x, y = check_floats(name, value, 2)
     return (x, y)
 
 
-def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
     v = _number(name, value)
     if v < 0 or (v == 0 and not allow_zero):
         bound = "non-negative" if allow_zero else "positive"
@@ -115,7 +121,7 @@ def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
     return v
 
 
-def _check_keys(section: str, data: Mapping[str, Any], allowed: Sequence[str]) -> None:
+def check_keys(section: str, data: Mapping[str, Any], allowed: Sequence[str]) -> None:
     unknown = sorted(set(data) - set(allowed))
     if unknown:
         raise ScenarioError(
@@ -148,15 +154,15 @@ class Arm:
     inertias: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
-        masses = _floats("arm.masses", self.masses)
+        masses = check_floats("arm.masses", self.masses)
         n = len(masses)
         if n < 2:
             raise ScenarioError(f"arm must have at least 2 links, got {n}")
-        lengths = _floats("arm.lengths", self.lengths, n)
-        com = _floats("arm.com", self.com, n)
+        lengths = check_floats("arm.lengths", self.lengths, n)
+        com = check_floats("arm.com", self.com, n)
         for i in range(n):
-            _positive(f"arm.masses[{i}]", masses[i])
-            _positive(f"arm.lengths[{i}]", lengths[i])
+            check_positive(f"arm.masses[{i}]", masses[i])
+            check_positive(f"arm.lengths[{i}]", lengths[i])
             if not 0.0 <= com[i] <= lengths[i]:
                 raise ScenarioError(
                     f"arm.com[{i}] = {com[i]} must lie on the link, in [0, {lengths[i]}]"
@@ -164,10 +170,10 @@ class Arm:
         if self.inertias is None:
             inertias = tuple(m * l * l / 12.0 for m, l in zip(masses, lengths, strict=True))
         else:
-            inertias = _floats("arm.inertias", self.inertias, n)
+            inertias = check_floats("arm.inertias", self.inertias, n)
             for i in range(n):
-                _positive(f"arm.inertias[{i}]", inertias[i], allow_zero=True)
-        listed = _sequence("arm.passive", self.passive)
+                check_positive(f"arm.inertias[{i}]", inertias[i], allow_zero=True)
+        listed = check_sequence("arm.passive", self.passive)
         passive = tuple(sorted({self._joint_index(p, n) for p in listed}))
         if len(passive) != len(listed):
             raise ScenarioError(f"arm.passive lists a joint twice: {list(self.passive)}")
@@ -235,9 +241,9 @@ class Motion:
         object.__setattr__(self, "velocity", _point("motion.velocity", self.velocity))
         object.__setattr__(self, "amplitude", _point("motion.amplitude", self.amplitude))
         object.__setattr__(
-            self, "frequency", _positive("motion.frequency", self.frequency, allow_zero=True)
+            self, "frequency", check_positive("motion.frequency", self.frequency, allow_zero=True)
         )
-        object.__setattr__(self, "phase", _floats("motion.phase", [self.phase], 1)[0])
+        object.__setattr__(self, "phase", check_floats("motion.phase", [self.phase], 1)[0])
         if self.kind == "periodic" and self.frequency == 0.0:
             raise ScenarioError("motion.frequency must be positive for a periodic motion")
 
@@ -278,7 +284,7 @@ class Circle:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _point("circle.center", self.center))
-        object.__setattr__(self, "radius", _positive("circle.radius", self.radius))
+        object.__setattr__(self, "radius", check_positive("circle.radius", self.radius))
         _check_motion(self)
 
 
@@ -299,7 +305,7 @@ class Segment:
         object.__setattr__(self, "a", a)
         object.__setattr__(self, "b", b)
         object.__setattr__(
-            self, "radius", _positive("segment.radius", self.radius, allow_zero=True)
+            self, "radius", check_positive("segment.radius", self.radius, allow_zero=True)
         )
         _check_motion(self)
 
@@ -315,7 +321,7 @@ class Polygon:
     motion: Motion = STATIC
 
     def __post_init__(self) -> None:
-        listed = _sequence("polygon.vertices", self.vertices)
+        listed = check_sequence("polygon.vertices", self.vertices)
         vertices = [_point(f"polygon.vertices[{i}]", v) for i, v in enumerate(listed)]
         if len(vertices) < 3:
             raise ScenarioError(f"polygon needs at least 3 vertices, got {len(vertices)}")
@@ -343,8 +349,8 @@ class Polygon:
 
 
 Obstacle = Circle | Segment | Polygon
-_SHAPES: dict[str, type] = {"circle": Circle, "segment": Segment, "polygon": Polygon}
-_SHAPE_NAMES = {cls: name for name, cls in _SHAPES.items()}
+SHAPES: dict[str, type] = {"circle": Circle, "segment": Segment, "polygon": Polygon}
+SHAPE_NAMES = {cls: name for name, cls in SHAPES.items()}
 
 
 def _check_motion(obstacle: Any) -> None:
@@ -380,12 +386,12 @@ class Controller:
     nominal_duration: float = 0.0
 
     def __post_init__(self) -> None:
-        kv = _floats("controller.kv", self.kv)
-        kp = _floats("controller.kp", self.kp, len(kv))
+        kv = check_floats("controller.kv", self.kv)
+        kp = check_floats("controller.kp", self.kp, len(kv))
         for i in range(len(kv)):
-            _positive(f"controller.kv[{i}]", kv[i])
-            _positive(f"controller.kp[{i}]", kp[i])
-        limit = _positive("controller.singularity_limit", self.singularity_limit)
+            check_positive(f"controller.kv[{i}]", kv[i])
+            check_positive(f"controller.kp[{i}]", kp[i])
+        limit = check_positive("controller.singularity_limit", self.singularity_limit)
         if limit < 1.0:
             raise ScenarioError(
                 f"controller.singularity_limit must be at least 1 (got {limit}): "
@@ -395,7 +401,9 @@ class Controller:
             raise ScenarioError(
                 f"controller.nominal must be 'setpoint' or 'quintic', got {self.nominal!r}"
             )
-        duration = _positive("controller.nominal_duration", self.nominal_duration, allow_zero=True)
+        duration = check_positive(
+            "controller.nominal_duration", self.nominal_duration, allow_zero=True
+        )
         object.__setattr__(self, "kv", kv)
         object.__setattr__(self, "kp", kp)
         object.__setattr__(self, "singularity_limit", limit)
@@ -422,13 +430,13 @@ class VirtualSpringDamper:
 
     def __post_init__(self) -> None:
         object.__setattr__(
-            self, "danger_distance", _positive("vsdm.danger_distance", self.danger_distance)
+            self, "danger_distance", check_positive("vsdm.danger_distance", self.danger_distance)
         )
         object.__setattr__(
-            self, "stiffness", _positive("vsdm.stiffness", self.stiffness, allow_zero=True)
+            self, "stiffness", check_positive("vsdm.stiffness", self.stiffness, allow_zero=True)
         )
         object.__setattr__(
-            self, "damping", _positive("vsdm.damping", self.damping, allow_zero=True)
+            self, "damping", check_positive("vsdm.damping", self.damping, allow_zero=True)
         )
         if self.model not in ("jacobian", "paper"):
             raise ScenarioError(f"vsdm.model must be 'jacobian' or 'paper', got {self.model!r}")
@@ -458,14 +466,14 @@ class Limits:
     torque: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        torque = _floats("limits.torque", self.torque)
+        torque = check_floats("limits.torque", self.torque)
         for i, limit in enumerate(torque):
-            _positive(f"limits.torque[{i}]", limit)
+            check_positive(f"limits.torque[{i}]", limit)
         object.__setattr__(self, "torque", torque)
-        object.__setattr__(self, "max_speed", _positive("limits.max_speed", self.max_speed))
+        object.__setattr__(self, "max_speed", check_positive("limits.max_speed", self.max_speed))
         object.__setattr__(
-            self, "max_angle_error", _positive("limits.max_angle_error", self.max_angle_error)
+            self, "max_angle_error", check_positive("limits.max_angle_error", self.max_angle_error)
         )
         object.__setattr__(
-            self, "sensing_range", _positive("limits.sensing_range", self.sensing_range)
+            self, "sensing_range", check_positive("limits.sensing_range", self.sensing_range)
         )

@@ -12,7 +12,6 @@ paper scenario's.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -40,18 +39,9 @@ BENCHMARK_UNCERTAINTY = Uncertainty(
 def with_plant(
     scenario: Scenario | str | Path, plant: str | None = None, uncertainty: Any = None
 ) -> Scenario:
-    """``scenario`` (loaded if a name or a path) with its plant and its ``[uncertainty]``
-    table replaced by ``plant`` and ``uncertainty`` (an Uncertainty or a table) where they
-    are given; None keeps the scenario's own."""
-    scenario = load_scenario(scenario)
-    changes: dict[str, Any] = {}
-    if plant is not None and plant != scenario.plant:
-        changes["plant"] = plant
-    if uncertainty is not None:
-        u = Uncertainty.from_dict(uncertainty)
-        if u != scenario.uncertainty:
-            changes["uncertainty"] = u
-    return dataclasses.replace(scenario, **changes) if changes else scenario
+    """:meth:`Scenario.with_plant <ua_env.scenarios.definition.Scenario.with_plant>` of
+    ``scenario`` loaded if a name or a path. Deprecated: call the method."""
+    return load_scenario(scenario).with_plant(plant, uncertainty)
 
 
 def benchmark_scenario() -> Scenario:

@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 import pymunk
 
-from ua_env.physics.dynamics import ArmDynamics
+from ua_env.scenarios.kinematics import joint_positions
 from ua_env.scenarios.parts import Circle, Obstacle, Polygon, ScenarioError, Segment
 
 if TYPE_CHECKING:  # Scenario runs check_scenario_geometry: only the type is needed here.
@@ -123,7 +123,7 @@ class Scene:
         # The body that link probes (see link_closest) sit on: at the origin, never added
         # to the space. Shapes hold only a weak reference to their body, so the scene does.
         self._probe_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        self._dynamics = ArmDynamics(scenario.arm)
+        self._lengths = scenario.arm.lengths
         self.time = math.nan
         self.set_time(0.0)
 
@@ -208,9 +208,10 @@ class Scene:
         """Signed distance [m] of every link to every obstacle at joint angles ``q``
         (relative, radians) and time ``t`` [s]; shape (n_links, n_obstacles)."""
         self.set_time(t)
-        joints = self._dynamics.joint_positions(q)
-        out = np.empty((self._dynamics.n, len(self.shapes)))
-        for link in range(self._dynamics.n):
+        joints = joint_positions(self._lengths, q)
+        n_links = len(self._lengths)
+        out = np.empty((n_links, len(self.shapes)))
+        for link in range(n_links):
             for index in range(len(self.shapes)):
                 out[link, index] = self.link_closest(joints[link], joints[link + 1], index).d
         return out
@@ -325,7 +326,7 @@ def link_segments(arm, q: tuple[float, ...]) -> tuple[tuple[list[float], list[fl
     Cached: the start and goal configurations of one arm are asked for again at every
     random-layout draw and every scenario check.
     """
-    joints = ArmDynamics(arm).joint_positions(np.asarray(q)).tolist()
+    joints = joint_positions(arm.lengths, q).tolist()
     return tuple(zip(joints[:-1], joints[1:], strict=True))
 
 

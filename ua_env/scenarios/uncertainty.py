@@ -29,7 +29,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ua_env.scenarios.parts import ScenarioError, _check_keys
+from ua_env.scenarios.parts import ScenarioError, check_keys
 
 __all__ = ["RELATIVE_FIELDS", "NOISE_FIELDS", "Uncertainty"]
 
@@ -135,5 +135,5 @@ class Uncertainty:
         for key, reason in _NOT_OFFERED.items():
             if key in data:
                 raise ScenarioError(f"{section}: {key}: {reason}")
-        _check_keys(section, data, [f.name for f in fields(cls)])
+        check_keys(section, data, [f.name for f in fields(cls)])
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})

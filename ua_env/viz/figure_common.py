@@ -25,17 +25,17 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
 DPI = 120
 
 # One colour per joint (matplotlib's tab10 without its red, which the obstacles own).
-_JOINT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+JOINT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
 # One colour per PSC in the switching strip: light enough to print numbers on.
-_PSC_COLOURS = ("#a6cee3", "#fdbf6f", "#b2df8a", "#cab2d6", "#fb9a99", "#ffff99", "#d9d9d9")
-_OBSTACLE = "#c83e34"
-_OBSTACLE_EDGE = "#962822"
-_DANGER = "#e2963c"
-_GOAL = "#2ca02c"
-_START = "#6f6f6f"
-_TIP = "#ff7f0e"
-_CLOSEST = "#d62728"
-_TEXT = "#404040"
+PSC_COLOURS = ("#a6cee3", "#fdbf6f", "#b2df8a", "#cab2d6", "#fb9a99", "#ffff99", "#d9d9d9")
+OBSTACLE = "#c83e34"
+OBSTACLE_EDGE = "#962822"
+DANGER = "#e2963c"
+GOAL = "#2ca02c"
+START = "#6f6f6f"
+TIP = "#ff7f0e"
+CLOSEST = "#d62728"
+TEXT = "#404040"
 
 
 # --------------------------------------------------------------------------------------
@@ -43,7 +43,7 @@ _TEXT = "#404040"
 # --------------------------------------------------------------------------------------
 
 
-def _new_figure(figsize: tuple[float, float]) -> Figure:
+def new_figure(figsize: tuple[float, float]) -> Figure:
     """A figure on its own Agg canvas, or an ImportError that says how to get matplotlib."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -57,7 +57,7 @@ def _new_figure(figsize: tuple[float, float]) -> Figure:
     return figure
 
 
-def _save(figure: Figure, path: str | Path, dpi: float) -> Path:
+def save_png(figure: Figure, path: str | Path, dpi: float) -> Path:
     path = Path(path)
     if path.parent != Path():
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -66,27 +66,27 @@ def _save(figure: Figure, path: str | Path, dpi: float) -> Path:
     )
 
 
-def _joint_colour(i: int) -> str:
-    return _JOINT_COLOURS[i % len(_JOINT_COLOURS)]
+def joint_colour(i: int) -> str:
+    return JOINT_COLOURS[i % len(JOINT_COLOURS)]
 
 
-def _joint_name(scenario: Scenario, i: int) -> str:
+def joint_name(scenario: Scenario, i: int) -> str:
     name = f"$q_{{{i}}}$"
     if i in scenario.arm.passive:
         name += " (passive)"
     return name
 
 
-def _method(result: SimulationResult) -> str:
+def method_label(result: SimulationResult) -> str:
     return "VSDM" if result.virtual_force else "CTM (no virtual force)"
 
 
-def _outcome_text(result: SimulationResult) -> str:
+def outcome_text(result: SimulationResult) -> str:
     """``completed`` or ``collision at t = 3.42 s``."""
     if result.completed:
         return result.outcome.label
     return f"{result.outcome.label} at t = {result.times[-1]:.2f} s"
 
 
-def _angles_text(values: Sequence[float]) -> str:
+def angles_text(values: Sequence[float]) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in values) + ")"

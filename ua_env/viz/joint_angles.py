@@ -13,17 +13,17 @@ import numpy as np
 
 from ua_env.physics.model import psc_subsets
 from ua_env.viz.figure_common import (
-    _CLOSEST,
-    _PSC_COLOURS,
-    _TEXT,
+    CLOSEST,
     DPI,
-    _angles_text,
-    _joint_colour,
-    _joint_name,
-    _method,
-    _new_figure,
-    _outcome_text,
-    _save,
+    PSC_COLOURS,
+    TEXT,
+    angles_text,
+    joint_colour,
+    joint_name,
+    method_label,
+    new_figure,
+    outcome_text,
+    save_png,
 )
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -64,7 +64,7 @@ def _draw_psc_strip(ax: Axes, result: SimulationResult) -> None:
         len(intervals) > 0 and (intervals[0][1] - intervals[0][0]) / scenario.horizon < 1.0 / 45.0
     )
     for start, end, psc in intervals:
-        colour = _PSC_COLOURS[psc % len(_PSC_COLOURS)]
+        colour = PSC_COLOURS[psc % len(PSC_COLOURS)]
         ax.add_patch(Rectangle((start, 0.0), end - start, 1.0, fc=colour, ec="white", lw=0.8))
         if not narrow and end - start > 0.4 * scenario.switch_interval:
             ax.text(
@@ -74,7 +74,7 @@ def _draw_psc_strip(ax: Axes, result: SimulationResult) -> None:
                 ha="center",
                 va="center",
                 fontsize=8,
-                color=_TEXT,
+                color=TEXT,
             )
     ax.set_ylim(0.0, 1.0)
     ax.set_yticks([])
@@ -85,7 +85,7 @@ def _draw_psc_strip(ax: Axes, result: SimulationResult) -> None:
     used = sorted(set(int(c) for c in result.sequence[: len(intervals)]))
     handles = [
         Patch(
-            fc=_PSC_COLOURS[p % len(_PSC_COLOURS)],
+            fc=PSC_COLOURS[p % len(PSC_COLOURS)],
             ec="none",
             label=f"PSC {p}: controls " + ", ".join(f"$q_{{{i}}}$" for i in subsets[p]),
         )
@@ -111,7 +111,7 @@ def _goal_handle(n: int) -> tuple:
     from matplotlib.lines import Line2D
 
     return tuple(
-        Line2D([], [], color=_joint_colour(i), lw=1.0, ls="--", alpha=GOAL_ALPHA)
+        Line2D([], [], color=joint_colour(i), lw=1.0, ls="--", alpha=GOAL_ALPHA)
         for i in range(n)
     )
 
@@ -147,11 +147,11 @@ def _mark_switches(ax: Axes, result: SimulationResult, *, label: bool = False) -
     if not result.completed:
         ax.axvline(
             result.times[-1],
-            color=_CLOSEST,
+            color=CLOSEST,
             lw=1.2,
             ls=":",
             zorder=1,
-            label=_outcome_text(result) if label else None,
+            label=outcome_text(result) if label else None,
         )
 
 
@@ -195,7 +195,7 @@ def plot_joint_angles(
         ImportError: matplotlib is not installed.
         ValueError: a ``reference`` entry does not have one angle per joint.
     """
-    return _save(joint_angles_figure(result, title=title, reference=reference), path, dpi)
+    return save_png(joint_angles_figure(result, title=title, reference=reference), path, dpi)
 
 
 def joint_angles_figure(
@@ -208,7 +208,7 @@ def joint_angles_figure(
     scenario = result.scenario
     n = scenario.n_joints
     references = _check_reference(reference, n)
-    figure = _new_figure((9.5, 6.8))
+    figure = new_figure((9.5, 6.8))
     strip, angles, torques = figure.subplots(
         3, 1, sharex=True, gridspec_kw={"height_ratios": [0.28, 3.0, 1.45]}
     )
@@ -219,13 +219,13 @@ def joint_angles_figure(
     goal = np.asarray(scenario.goal[:n])
     final = result.final_angles
     for i in range(n):
-        colour = _joint_colour(i)
+        colour = joint_colour(i)
         angles.plot(
             times,
             result.states[:, i],
             color=colour,
             lw=1.8,
-            label=f"{_joint_name(scenario, i)}: final {final[i]:.3f}",
+            label=f"{joint_name(scenario, i)}: final {final[i]:.3f}",
         )
         angles.axhline(goal[i], color=colour, lw=1.0, ls="--", alpha=GOAL_ALPHA)
     markers = ("D", "s", "^", "v", "P", "X")
@@ -239,7 +239,7 @@ def joint_angles_figure(
                 marker=marker,
                 ms=6,
                 ls="none",
-                mfc=_joint_colour(i),
+                mfc=joint_colour(i),
                 mec="black",
                 mew=0.6,
                 zorder=5,
@@ -252,7 +252,7 @@ def joint_angles_figure(
             ls="none",
             mfc="white",
             mec="black",
-            label=f"{label}: {_angles_text(values)}",
+            label=f"{label}: {angles_text(values)}",
         )
     _mark_switches(angles, result, label=True)
     angles.set_ylabel("joint angle [rad]")
@@ -275,7 +275,7 @@ def joint_angles_figure(
         torques.plot(
             times[:-1],
             result.torques[:, column],
-            color=_joint_colour(i),
+            color=joint_colour(i),
             lw=1.1,
             label=f"$\\tau_{{{i}}}$",
         )
@@ -290,8 +290,8 @@ def joint_angles_figure(
 
     if title is None:
         title = (
-            f"{scenario.name}: joint angles, {_method(result)}\n"
-            f"{_outcome_text(result)}; final max $|q_i - q_{{d,i}}|$ = "
+            f"{scenario.name}: joint angles, {method_label(result)}\n"
+            f"{outcome_text(result)}; final max $|q_i - q_{{d,i}}|$ = "
             f"{result.max_angle_error:.3f} rad"
         )
     figure.suptitle(title, fontsize=11)
@@ -355,7 +355,7 @@ def plot_comparison(
                 f"the first one has {n}: only arms of one size can share panels"
             )
     first = items[0][1].scenario
-    figure = _new_figure((9.5, 1.0 + 2.1 * n))
+    figure = new_figure((9.5, 1.0 + 2.1 * n))
     axes = np.atleast_1d(figure.subplots(n, 1, sharex=True))
     styles = ("-", "--", "-.", ":")
     colours = ("#1f3a93", "#d35400", "#27ae60", "#8e44ad", "#7f8c8d", "#c0392b")
@@ -374,7 +374,7 @@ def plot_comparison(
             text = None
             if i == 0:
                 text = (
-                    f"{label}: {_outcome_text(result)},\nfinal {_angles_text(result.final_angles)}"
+                    f"{label}: {outcome_text(result)},\nfinal {angles_text(result.final_angles)}"
                 )
             ax.plot(
                 result.times,
@@ -385,7 +385,7 @@ def plot_comparison(
                 zorder=2 + k,
                 label=text,
             )
-        ax.set_ylabel(f"{_joint_name(first, i)}\n[rad]")
+        ax.set_ylabel(f"{joint_name(first, i)}\n[rad]")
         ax.grid(True, color="#ececec", lw=0.6)
     _side_legend(axes[0], labelspacing=0.9)
     horizon = max(r.scenario.horizon for _, r in items)
@@ -395,4 +395,4 @@ def plot_comparison(
         names = sorted({r.scenario.name for _, r in items})
         title = f"{', '.join(names)}: joint angles, " + " vs ".join(label for label, _ in items)
     figure.suptitle(title, fontsize=11)
-    return _save(figure, path, dpi)
+    return save_png(figure, path, dpi)

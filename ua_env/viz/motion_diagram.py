@@ -16,20 +16,20 @@ from ua_env.physics.dynamics import ArmDynamics
 from ua_env.physics.outcome import Outcome
 from ua_env.scenarios.parts import Circle, Obstacle, Segment
 from ua_env.viz.figure_common import (
-    _CLOSEST,
-    _DANGER,
-    _GOAL,
-    _OBSTACLE,
-    _OBSTACLE_EDGE,
-    _START,
-    _TEXT,
-    _TIP,
+    CLOSEST,
+    DANGER,
     DPI,
-    _angles_text,
-    _method,
-    _new_figure,
-    _outcome_text,
-    _save,
+    GOAL,
+    OBSTACLE,
+    OBSTACLE_EDGE,
+    START,
+    TEXT,
+    TIP,
+    angles_text,
+    method_label,
+    new_figure,
+    outcome_text,
+    save_png,
 )
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -126,10 +126,10 @@ def _draw_danger_zone(
     from matplotlib.patches import Polygon as PolygonPatch
 
     points = _outline(obstacle, time, grow)
-    ax.add_patch(PolygonPatch(points, closed=True, fc=_DANGER, ec="none", alpha=0.10, zorder=1))
+    ax.add_patch(PolygonPatch(points, closed=True, fc=DANGER, ec="none", alpha=0.10, zorder=1))
     ax.add_patch(
         PolygonPatch(
-            points, closed=True, fill=False, ec=_DANGER, lw=1.2, ls="--", zorder=1.1, label=label
+            points, closed=True, fill=False, ec=DANGER, lw=1.2, ls="--", zorder=1.1, label=label
         )
     )
 
@@ -249,7 +249,7 @@ def plot_motion_diagram(
         ImportError: matplotlib is not installed.
         ValueError: ``every`` is not a positive integer.
     """
-    figure = _new_figure((9.0, 7.0))  # first: it raises the ImportError if need be
+    figure = new_figure((9.0, 7.0))  # first: it raises the ImportError if need be
     scenario = result.scenario
     rows = _snapshot_rows(result.steps, every)
     dynamics = ArmDynamics(scenario.arm)
@@ -266,9 +266,9 @@ def plot_motion_diagram(
     _draw_summary(side, ax, result, rows, d_r)
     _draw_time_bar(figure, ax, cmap, norm)
     if title is None:
-        title = f"{scenario.name}: motion diagram, {_method(result)}"
+        title = f"{scenario.name}: motion diagram, {method_label(result)}"
     figure.suptitle(title, fontsize=11)
-    return _save(figure, path, dpi)
+    return save_png(figure, path, dpi)
 
 
 View = tuple[tuple[float, float], tuple[float, float]]
@@ -310,7 +310,7 @@ def _draw_obstacles(ax: Axes, result: SimulationResult, rows: list[int], d_r: fl
     for k in rows[:-1]:
         for obstacle in moving:
             _draw_obstacle(
-                ax, obstacle, k * dt, fill="none", edge=_OBSTACLE, alpha=0.25, lw=0.7, zorder=1.5
+                ax, obstacle, k * dt, fill="none", edge=OBSTACLE, alpha=0.25, lw=0.7, zorder=1.5
             )
     for index, obstacle in enumerate(scenario.obstacles):
         _draw_danger_zone(
@@ -327,8 +327,8 @@ def _draw_obstacles(ax: Axes, result: SimulationResult, rows: list[int], d_r: fl
             ax,
             obstacle,
             t_end,
-            fill=_OBSTACLE,
-            edge=_OBSTACLE_EDGE,
+            fill=OBSTACLE,
+            edge=OBSTACLE_EDGE,
             alpha=0.9,
             lw=1.0,
             zorder=2,
@@ -339,9 +339,9 @@ def _draw_obstacles(ax: Axes, result: SimulationResult, rows: list[int], d_r: fl
 def _draw_legend_proxies(ax: Axes, result: SimulationResult) -> None:
     """Legend entries for what has no single artist: moving outlines, joint markers."""
     if _moving(result):
-        ax.plot([], [], color=_OBSTACLE, lw=0.7, alpha=0.5, label="obstacle at snapshot times")
-    ax.plot([], [], "o", ms=6, mfc=_START, mec=_START, ls="none", label="actuated joint")
-    ax.plot([], [], "o", ms=6, mfc="white", mec=_START, mew=1.6, ls="none", label="passive joint")
+        ax.plot([], [], color=OBSTACLE, lw=0.7, alpha=0.5, label="obstacle at snapshot times")
+    ax.plot([], [], "o", ms=6, mfc=START, mec=START, ls="none", label="actuated joint")
+    ax.plot([], [], "o", ms=6, mfc="white", mec=START, mew=1.6, ls="none", label="passive joint")
 
 
 def _draw_goal_and_tip_path(ax: Axes, result: SimulationResult, dynamics: ArmDynamics) -> None:
@@ -350,11 +350,11 @@ def _draw_goal_and_tip_path(ax: Axes, result: SimulationResult, dynamics: ArmDyn
     goal = dynamics.joint_positions(np.asarray(scenario.goal[:n]))
     # On top of everything, thin, without joint markers: it often lies on the final arm.
     ax.plot(
-        goal[:, 0], goal[:, 1], color=_GOAL, lw=2.0, ls=(0, (4, 2.5)), zorder=7, label="goal $q_d$"
+        goal[:, 0], goal[:, 1], color=GOAL, lw=2.0, ls=(0, (4, 2.5)), zorder=7, label="goal $q_d$"
     )
-    ax.plot(*goal[-1], "+", ms=9, mew=1.8, color=_GOAL, zorder=7)
+    ax.plot(*goal[-1], "+", ms=9, mew=1.8, color=GOAL, zorder=7)
     tips = np.array([dynamics.joint_positions(q)[-1] for q in result.states[:, :n]])
-    ax.plot(tips[:, 0], tips[:, 1], color=_TIP, lw=1.4, zorder=3.5, label="tip path")
+    ax.plot(tips[:, 0], tips[:, 1], color=TIP, lw=1.4, zorder=3.5, label="tip path")
 
 
 def _draw_snapshots(
@@ -380,7 +380,7 @@ def _draw_snapshots(
             ms=4.0,
             zorder=4 + order / len(rows),
         )
-    _draw_arm(ax, start, passive, colour=_START, lw=3.2, ms=7, zorder=5.5, label="start (t = 0)")
+    _draw_arm(ax, start, passive, colour=START, lw=3.2, ms=7, zorder=5.5, label="start (t = 0)")
     final = dynamics.joint_positions(result.states[-1, :n])
     _draw_arm(
         ax,
@@ -409,7 +409,7 @@ def _draw_closest_approach(ax: Axes, result: SimulationResult, dynamics: ArmDyna
             0.5 * (py + qy),
             "X",
             ms=11,
-            mfc=_CLOSEST,
+            mfc=CLOSEST,
             mec="white",
             mew=1.0,
             zorder=8,
@@ -422,15 +422,15 @@ def _draw_closest_approach(ax: Axes, result: SimulationResult, dynamics: ArmDyna
         ax,
         joints,
         frozenset(result.scenario.arm.passive),
-        colour=_CLOSEST,
+        colour=CLOSEST,
         lw=1.8,
         ls=":",
         ms=4.5,
         zorder=5.2,
         label=f"closest approach (t = {row * dt:.2f} s)",
     )
-    ax.plot([px, qx], [py, qy], color=_CLOSEST, lw=1.2, zorder=5.3)
-    ax.plot([px, qx], [py, qy], "o", ms=2.5, color=_CLOSEST, zorder=5.3)
+    ax.plot([px, qx], [py, qy], color=CLOSEST, lw=1.2, zorder=5.3)
+    ax.plot([px, qx], [py, qy], "o", ms=2.5, color=CLOSEST, zorder=5.3)
 
 
 def _style_workspace(ax: Axes, view: View) -> None:
@@ -464,11 +464,11 @@ def _draw_summary(
     )
     info = "\n".join(
         [
-            f"outcome: {_outcome_text(result)}",
+            f"outcome: {outcome_text(result)}",
             f"min clearance: {clearance}",
             f"$d_r$ = {d_r:g} m",
             f"energy E = {result.energy:.4g}",
-            f"final q = {_angles_text(result.final_angles)}",
+            f"final q = {angles_text(result.final_angles)}",
             f"snapshots every {rows[1] * dt if len(rows) > 1 else 0:g} s",
         ]
     )
@@ -480,7 +480,7 @@ def _draw_summary(
         ha="left",
         va="bottom",
         fontsize=8.5,
-        color=_TEXT,
+        color=TEXT,
         linespacing=1.5,
         bbox={"boxstyle": "round,pad=0.5", "fc": "#f7f7f4", "ec": "#d0d0cc"},
     )
