@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from ua_env.viz.run_figures import save_png
+from ua_env.viz.figure_common import save_png
 
 __all__ = [
     "METRICS",
@@ -345,9 +345,9 @@ def _figure(figsize: tuple[float, float]):
 
 
 def save_report_png(figure, path: Path, **savefig) -> Path:
-    """:func:`ua_env.viz.run_figures.save_png` at the resolution and background of the
+    """:func:`ua_env.viz.figure_common.save_png` at the resolution and background of the
     leaderboard's figures (``savefig`` adds to them)."""
-    return save_png(figure, path, **{"dpi": 110, "facecolor": "white", **savefig})
+    return save_png(figure, path, **{"dpi": 110, **savefig})
 
 
 def _colours(keys: Sequence[str]) -> dict[str, Any]:

@@ -46,6 +46,7 @@ from optimizers.benchmark.suite import (
 from optimizers.solvers.paper_draws import sample_true_arms
 from ua_env.physics.model_batch import ModelBatch
 from ua_env.rollouts.robustness import evaluate_robustness
+from ua_env.scenarios.plant import PLANT_KINDS, Plant
 
 __all__ = [
     "BASES",
@@ -65,7 +66,7 @@ SUITE_ROBUST = "ua-robust-v1"
 SUITE_ROBUST_VERSION = 1
 #: The nominal scenarios, by their ids in ua-bench-v1.
 BASES = ("paper", "paper-k50", "four-link", "random-00", "random-01", "random-02")
-PLANTS = ("paper", "physical")
+PLANTS = PLANT_KINDS
 #: The relative parameter ranges (the figure's x axis).
 LEVELS = (0.01, 0.05)
 #: The measurement noise of the higher level, physical plant only [rad, rad/s].
@@ -77,7 +78,7 @@ DEFAULT_HELDOUT_MODELS = 100
 def uncertainty_table(plant: str, level: float) -> dict[str, float]:
     """The ``[uncertainty]`` table of ``plant`` at ``level`` (see the module docstring)."""
     table = {"masses": level, "lengths": level, "com": level, "inertias": level}
-    if plant == "physical" and level == max(LEVELS):
+    if Plant(plant).is_physical and level == max(LEVELS):
         table.update(HIGH_LEVEL_NOISE)
     return table
 

@@ -166,7 +166,7 @@ def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
                 "k50-passage", "k50-crossing"}  # fmt: skip
     table += [
         (f"{sid}-physical", f"{purpose}; on the physical plant",
-         dataclasses.replace(base, plant="physical"), obstacles)
+         base.with_plant("physical"), obstacles)
         for sid, purpose, base, obstacles in list(table) if sid in physical
     ]  # fmt: skip
     return [

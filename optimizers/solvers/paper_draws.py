@@ -43,7 +43,7 @@ def sample_paper_models(
     :func:`sample_models`.
     """
     nominal = load_scenario(scenario)
-    twin = dataclasses.replace(nominal, plant="physical", uncertainty=Uncertainty())
+    twin = nominal.with_plant("physical", Uncertainty())
     if uncertainty is None:
         uncertainty = nominal.uncertainty
     draws = draw_plants(twin, n, seed, heldout=heldout, uncertainty=uncertainty)

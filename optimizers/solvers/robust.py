@@ -40,6 +40,7 @@ from ua_env.physics.model_batch import ModelBatch, batch_rows
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.rollouts.robustness import cvar
+from ua_env.scenarios.plant import PLANT_KINDS
 from ua_env.scenarios.scenario import Scenario
 from ua_env.scenarios.uncertainty import Uncertainty
 
@@ -69,7 +70,7 @@ class RobustObjective:
         margin = self.clearance_margin
         if not (isinstance(margin, int | float) and math.isfinite(margin) and margin >= 0):
             raise ValueError(f"robust.clearance_margin must be >= 0 and finite, got {margin!r}")
-        if self.plant not in ("physical", "paper", None):
+        if self.plant is not None and self.plant not in PLANT_KINDS:
             raise ValueError(
                 f"robust.plant must be 'physical', 'paper' or None, got {self.plant!r}"
             )

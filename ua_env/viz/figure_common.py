@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from ua_env.io.atomic import atomic_write
 
@@ -43,26 +43,32 @@ TEXT = "#404040"
 # --------------------------------------------------------------------------------------
 
 
-def new_figure(figsize: tuple[float, float]) -> Figure:
-    """A figure on its own Agg canvas, or an ImportError that says how to get matplotlib."""
+def new_figure(
+    figsize: tuple[float, float], *, dpi: float | None = None, layout: str | None = "constrained"
+) -> Figure:
+    """A figure on its own Agg canvas (never pyplot's global state), or an ImportError that
+    says how to get matplotlib."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError as exc:
         raise ImportError(
-            'matplotlib is needed for ua_env.viz.plotting; install it with pip install "ua-env[ga]"'
+            'matplotlib is needed for ua-env\'s figures; install it with pip install "ua-env[ga]"'
         ) from exc
-    figure = Figure(figsize=figsize, layout="constrained")
+    figure = Figure(figsize=figsize, dpi=dpi, layout=layout)
     FigureCanvasAgg(figure)
     return figure
 
 
-def save_png(figure: Figure, path: str | Path, dpi: float) -> Path:
+def save_png(figure: Figure, path: str | Path, dpi: float = DPI, **savefig: Any) -> Path:
+    """``figure`` as a PNG at ``path`` (missing folders made), on white, written atomically
+    (:mod:`ua_env.io.atomic`); ``savefig`` passes on to matplotlib's ``savefig``."""
     path = Path(path)
     if path.parent != Path():
         path.parent.mkdir(parents=True, exist_ok=True)
+    options = {"facecolor": "white", **savefig}
     return atomic_write(
-        path, lambda handle: figure.savefig(handle, dpi=dpi, format="png", facecolor="white")
+        path, lambda handle: figure.savefig(handle, dpi=dpi, format="png", **options)
     )
 
 

@@ -20,40 +20,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ua_env.io.atomic import atomic_write
+from ua_env.viz.figure_common import DPI, new_figure, save_png
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.figure import Figure
 
 __all__ = ["plot_convergence", "plot_eval_curve"]
-
-#: Resolution of the PNG files [dots per inch], as the rollout figures'.
-DPI = 120
-
-
-def _new_figure(
-    figsize: tuple[float, float], *, dpi: float | None = None, layout: str | None = "constrained"
-) -> Figure:
-    """A figure on its own Agg canvas, or an ImportError that says how to get matplotlib."""
-    try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError as exc:
-        raise ImportError(
-            "matplotlib is needed for ua_env.viz.run_figures; "
-            'install it with pip install "ua-env[ga]"'
-        ) from exc
-    figure = Figure(figsize=figsize, dpi=dpi, layout=layout)
-    FigureCanvasAgg(figure)
-    return figure
-
-
-def save_png(figure: Figure, path: str | Path, **savefig: Any) -> Path:
-    """``figure`` as a PNG at ``path`` (missing folders made), written atomically."""
-    path = Path(path)
-    if path.parent != Path():
-        path.parent.mkdir(parents=True, exist_ok=True)
-    return atomic_write(path, lambda handle: figure.savefig(handle, format="png", **savefig))
 
 
 def _history_columns(history: Any) -> dict[str, np.ndarray]:
@@ -124,7 +96,7 @@ def plot_convergence(
     """
     columns = _history_columns(history)
     evaluations, best = columns["evaluations"], columns["best"]
-    figure = _new_figure((7.5, 4.6))
+    figure = new_figure((7.5, 4.6))
     ax = figure.add_subplot()
     ax.plot(
         evaluations,
@@ -156,7 +128,7 @@ def plot_convergence(
     ax.grid(True, which="minor", color="#f2f2f2", lw=0.5)
     ax.legend(loc="upper right", fontsize=9, frameon=True, framealpha=0.9)
     ax.set_title(title if title is not None else "convergence", fontsize=11)
-    return save_png(figure, path, dpi=dpi, facecolor="white")
+    return save_png(figure, path, dpi=dpi)
 
 
 def plot_eval_curve(rows: list[dict], path: Path, *, title: str = "") -> Path:
@@ -169,7 +141,7 @@ def plot_eval_curve(rows: list[dict], path: Path, *, title: str = "") -> Path:
 
 def eval_curve_figure(rows: list[dict], *, title: str = "") -> Figure:
     """The figure :func:`plot_eval_curve` writes, not yet saved."""
-    figure = _new_figure((7, 4.4), dpi=DPI, layout="constrained")
+    figure = new_figure((7, 4.4), dpi=DPI, layout="constrained")
     axes = figure.add_subplot(1, 1, 1)
     steps = [r["timesteps"] for r in rows]
     axes.plot(steps, [r["mean_score"] for r in rows], marker="o", ms=3, label="evaluation")

@@ -21,6 +21,7 @@ import numpy as np
 
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import simulate_batch
+from ua_env.scenarios.plant import PLANT_KINDS
 
 __all__ = ["forged_rows", "row_problem"]
 
@@ -73,7 +74,7 @@ def _share(v) -> bool:
 # The fields of a robustness suite's ``robust`` (optional: rows of other suites have none).
 _ROBUST_FIELDS: dict[str, tuple[Any, str]] = {
     "level": (_share, "a number in [0, 1]"),
-    "plant": (lambda v: v in ("paper", "physical"), "'paper' or 'physical'"),
+    "plant": (lambda v: v in PLANT_KINDS, " or ".join(map(repr, PLANT_KINDS))),
     "n_models": (lambda v: _is_int(v) and v >= 1, "a positive integer"),
     "successes": (lambda v: _is_int(v) and v >= 0, "a non-negative integer"),
     "success_rate": (_share, "a number in [0, 1]"),

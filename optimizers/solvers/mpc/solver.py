@@ -79,6 +79,7 @@ from optimizers.solvers.mpc.settings import MPCSettings
 from optimizers.solvers.receding import neighbours
 from optimizers.solvers.registry import register_solver
 from ua_env.io.checks import check_int
+from ua_env.physics.integrator import observation_size
 from ua_env.physics.model import model_for
 from ua_env.physics.model_batch import ModelBatch, batch_rows, take_rows
 from ua_env.physics.outcome import penalised_score
@@ -231,12 +232,12 @@ class MPCPolicy:
         n = self.scenario.n_joints
         if obs.shape == (2 * n,):
             state = obs
-        elif obs.shape == (9 * n + 1,):
+        elif obs.shape == (observation_size(n),):
             state = np.concatenate([np.arctan2(obs[:n], obs[n : 2 * n]), obs[3 * n : 4 * n]])
         else:
             raise ValueError(
                 f"observation must be a state [q, qdot] of {2 * n} numbers or an env "
-                f"observation of {9 * n + 1}, got shape {obs.shape}"
+                f"observation of {observation_size(n)}, got shape {obs.shape}"
             )
         if not np.all(np.isfinite(state)):
             raise ValueError(f"the measured state is not finite: {state.tolist()}")

@@ -23,8 +23,7 @@ from optimizers.solvers.ppo.settings import (
     PPOSettings,
 )
 from ua_env.envs.registration import ENV_IDS
-from ua_env.scenarios.robust_benchmark import with_plant
-from ua_env.scenarios.scenario import Scenario
+from ua_env.scenarios.scenario import Scenario, load_scenario
 
 
 def registered(env_id: str) -> dict:
@@ -48,7 +47,7 @@ def id_scenario(env_id: str, scenario: Scenario | str | None = None) -> Scenario
     the ``[uncertainty]`` table the id sets, if it sets them."""
     kwargs = registered(env_id)
     base = kwargs["scenario"] if scenario is None else scenario
-    return with_plant(base, kwargs.get("plant"), kwargs.get("uncertainty"))
+    return load_scenario(base).with_plant(kwargs.get("plant"), kwargs.get("uncertainty"))
 
 
 class _EvalEpisodes(gym.Wrapper):
