@@ -146,7 +146,7 @@ def test_outputs_get_the_umask_mode_and_stale_temps_go(ga_run, tmp_path):
         path.write_bytes(b"half")
     old = os.umask(0o022)
     try:
-        assert train_ga_main([*GA_TINY, "--out", str(out)]) == 0
+        assert train_ga_main([*GA_TINY, "--out", str(out), "--force"]) == 0  # a finished run
     finally:
         os.umask(old)
     for name in ("result.json", "checkpoint.json", "logbook.csv"):
@@ -421,9 +421,7 @@ def test_train_ga_uses_the_safe_default_folder_and_writes_nothing_else(tmp_path,
     before = _tree(tmp_path)
     exits_2(train_ga_main, argv)
     one_line_error(capsys, 2, "finished run", "--force")
-    after = _tree(tmp_path)
-    assert {k for k in after if k not in before} <= {f"work/runs/{folder.name}/.lock"}
-    assert all(after[k] == v for k, v in before.items())
+    assert _tree(tmp_path) == before
 
 
 def test_a_lock_that_is_a_link_stops_train_ga_and_its_target_is_kept(tmp_path, capsys):
@@ -496,8 +494,7 @@ def test_train_ga_into_a_finished_run_exits_2_and_keeps_it(tmp_path, capsys):
     before = _tree(out)
     exits_2(train_ga_main, [*GA_TINY, "--seed", "1", "--out", str(out)])
     one_line_error(capsys, 2, "holds a finished run", "result.json", "--resume", "--force")
-    after = _tree(out)
-    assert {k: v for k, v in after.items() if k != ".lock"} == before
+    assert _tree(out) == before  # not even a .lock
 
 
 def test_train_ppo_into_a_finished_run_exits_2_and_keeps_it(tmp_path, capsys):

@@ -81,14 +81,14 @@ def check_run_options(
 
 
 def claim_out(parser: argparse.ArgumentParser, args: argparse.Namespace, outputs: Iterable[str]):
-    """Make ``args.out``, check that it can be written, lock it for this run
-    (:mod:`ua_env.io.outdir`), refuse it if it holds a finished run (without ``--resume``
-    or ``--force``) and remove the temporary files that killed writes of ``outputs`` left
-    in it; any problem exits through ``parser.error`` (exit code 2)."""
-    try:
+    """Refuse ``args.out`` if it holds a finished run (without ``--resume`` or ``--force``),
+    then make it, check that it can be written, lock it for this run
+    (:mod:`ua_env.io.outdir`) and remove the temporary files that killed writes of
+    ``outputs`` left in it; any problem exits through ``parser.error`` (exit code 2)."""
+    try:  # the refusal first: a finished run's folder is left exactly as it was
+        refuse_finished_run(args.out, resume=args.resume, force=getattr(args, "force", False))
         prepare_output_dir(args.out, named=getattr(args, "out_named", True))
         lock_output_dir(args.out)
-        refuse_finished_run(args.out, resume=args.resume, force=getattr(args, "force", False))
     except OutputError as exc:
         parser.error(str(exc))
     remove_stale_temps(args.out, outputs)

@@ -75,7 +75,8 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     :func:`check_checkpoint` checks the rest. Raises :class:`CheckpointError`."""
     path = Path(path)
     try:  # a FIFO, a device or a huge file in its place is refused, not read
-        raw = read_file_bytes(path, what="checkpoint", error=CheckpointError)
+        # 2 GiB: a 100,000-strong population of long sequences takes a few hundred MB
+        raw = read_file_bytes(path, what="checkpoint", error=CheckpointError, max_bytes=2**31)
     except FileNotFoundError as exc:
         raise CheckpointError(str(exc)) from None
     if raw[:1] == b"\x80":

@@ -241,11 +241,9 @@ def check_output_file(
     force: bool = False,
 ) -> Path:
     """The checks of a command's single output file, before any work, in one call:
-    writable (:func:`check_writable_file`), not a symbolic link
-    (:func:`~ua_env.io.owned.refuse_link`), not one of ``inputs``
+    writable and not a link (:func:`check_writable_file`), not one of ``inputs``
     (:func:`check_not_an_input`) and, if it exists, a file of the ``kind`` the command
     writes (:func:`check_replaceable`). Raises :class:`OutputError`."""
-    refuse_link(path, label=label)
     check_writable_file(path, label=label)
     check_not_an_input(path, inputs, label=label)
     return check_replaceable(path, magic=magic, kind=kind, label=label, force=force)
