@@ -44,6 +44,7 @@ _BUILTINS = {
     "ompl-rrt": "optimizers.solvers.ompl_planners",
     "ompl-kpiece": "optimizers.solvers.ompl_planners",
     "ompl-est": "optimizers.solvers.ompl_planners",
+    "annealing": "optimizers.solvers.annealing",
 }
 _SOLVERS: dict[str, type[Solver]] = {}
 _loaded = False

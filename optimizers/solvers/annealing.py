@@ -1,0 +1,243 @@
+"""Simulated annealing over PSC sequences: the solver ``annealing``.
+
+What it is
+    The textbook Metropolis chain with a cooling temperature, on the K genes of a switching
+    sequence. A baseline the field expects (issue 26): every local-search method should beat
+    it, and it needs no model of the problem.
+
+The algorithm
+    1. *Start*: the P constant sequences and ``initial`` uniformly random ones, in one
+       batch; the chain starts from the best of them.
+    2. *Moves* (each proposal one of them, drawn with the probabilities ``move_weights``):
+       a *single-gene* change (one interval given another PSC), a *block* (a run of 2 ..
+       ``block`` consecutive intervals set to one PSC, so that a PSC is held longer or
+       shorter), or a *shift* (a run of 1 .. ``shift`` consecutive genes moved one interval
+       earlier or later, which moves the switches between them in time together). These
+       are the moves of ``receding``'s neighbourhood
+       (:func:`optimizers.solvers.receding.neighbours`), drawn at random instead of listed.
+    3. *Acceptance* on the logarithm of the score: a move from score f to f' is taken with
+       probability min(1, exp(-(ln f' - ln f) / T)). In logs, T is a relative change (T =
+       0.01: a move 1 % worse is taken with probability 1/e), so one schedule fits every
+       scenario whatever its energy scale, and a move into a failure (whose score is
+       30-500x a completed rollout's, :mod:`ua_env.physics.outcome`) is never taken once T
+       is below ~1.
+    4. *Temperature*: geometric in the evaluations spent, T(e) = T0 r^(e / budget) with r =
+       ``final_ratio``. T0 is calibrated from the first scores: the first batch of moves
+       from the start is scored, and T0 is set so that the median of their uphill steps
+       (among those that at most double the score: moves into a failure are left out)
+       is accepted with probability ``initial_acceptance``.
+    5. *Batches*: the chain is sequential, but each call to
+       :meth:`~optimizers.solvers.base.Problem.evaluate` scores several proposals from the
+       current sequence at once; they are then tested in order and the first one accepted
+       moves the chain (the rest are proposals the sequential chain would have rejected,
+       or never made). The batch holds about 1/a proposals, a the running acceptance rate
+       (between 1 and ``batch_size``), so that a batch holds on average about one accepted
+       move: few scored proposals are thrown away while the chain is hot, and a cold chain,
+       which rejects nearly everything, pays one call per ``batch_size`` proposals.
+    6. *Restarts from the best*: after ``restart_after`` evaluations without a new best
+       sequence the chain goes back to the best one found (the temperature goes on
+       cooling). A cold chain can also get stuck where every move it proposes has been
+       scored before (repeats are free, :meth:`~optimizers.solvers.base.Problem.evaluate`,
+       and do not advance the schedule): after ``stall_batches`` such batches in a row it
+       is *kicked*, restarted from the best sequence with a run of ``kick`` consecutive
+       genes redrawn (as ``receding``'s iterated local search). After ``idle_batches``
+       batches in a row that score nothing new, kicks included, the search stops: on a
+       tiny problem the space is exhausted.
+
+Settings (constructor arguments; every one checked, a bad one is a one-line ValueError)
+    initial: random sequences scored to pick the start (default 32 evaluations): cheap
+        next to a budget of thousands, and enough to start from a completed rollout on
+        every ua-bench-v2 scenario.
+    initial_acceptance: the probability (0 < p < 1) that the median calibration uphill
+        move is accepted at T0 (default 0.5: hot enough to leave the start's basin).
+    final_ratio: T at the end of the budget over T0 (0 < r < 1; default 1e-3: the last
+        tenth of the budget is a near-greedy descent, where the best sequences are found).
+    block: longest run set to one PSC by a block move (default 4, >= 2).
+    shift: longest run moved by a shift move (default 3, >= 1; as ``receding``).
+    move_weights: relative frequencies of single-gene, block and shift moves (default
+        (0.5, 0.3, 0.2): most moves local, enough of the others to move a switch).
+    batch_size: the most proposals per evaluate call (default 16).
+    restart_after: evaluations without a new best before the chain returns to the best
+        (default 250: a few single-gene neighbourhoods of a K = 20 sequence).
+    stall_batches: batches in a row that score nothing new before a kick (default 10).
+    kick: genes redrawn by a kick (default 3, as ``receding``).
+    idle_batches: batches in a row that score nothing new before the search stops
+        (default 1000).
+
+The budget is spent exactly: a batch never holds more proposals than evaluations left.
+Every random choice comes from ``problem.rng``, so a seed repeats a run.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from optimizers.solvers.base import Problem, Solver
+from optimizers.solvers.registry import register_solver
+from ua_env.io.checks import check_int
+
+__all__ = ["SimulatedAnnealing", "propose"]
+
+#: Scores are positive; this floor keeps a zero energy (start = goal) out of log(0).
+_FLOOR = 1e-300
+
+
+def _check_fraction(label: str, value, *, low_open: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{label} must be a number strictly between 0 and 1, got {value!r}")
+    if not 0 < value < 1:
+        raise ValueError(f"{label} must be strictly between 0 and 1, got {value!r}")
+    return float(value)
+
+
+def propose(current: np.ndarray, rng: np.random.Generator, n_controllers: int, *,
+            block: int, shift: int, weights: np.ndarray) -> np.ndarray:  # fmt: skip
+    """One random move from ``current``: a single-gene change, a block or a shift (chosen
+    with the probabilities ``weights``); the result differs from ``current`` unless no
+    move can change it (K = 0, or P = 1)."""
+    k = current.shape[0]
+    for _ in range(16):
+        kind = int(rng.choice(3, p=weights))
+        new = current.copy()
+        if kind == 0 or k < 2:
+            i = int(rng.integers(k))
+            new[i] = (current[i] + int(rng.integers(1, n_controllers))) % n_controllers
+        elif kind == 1:
+            length = int(rng.integers(2, min(block, k) + 1))
+            start = int(rng.integers(k - length + 1))
+            new[start : start + length] = int(rng.integers(n_controllers))
+        else:
+            length = int(rng.integers(1, min(shift, k - 1) + 1))
+            start = int(rng.integers(k - length))
+            if rng.random() < 0.5:  # genes start+1 .. start+length one interval earlier
+                new[start : start + length] = current[start + 1 : start + length + 1]
+            else:  # genes start .. start+length-1 one interval later
+                new[start + 1 : start + length + 1] = current[start : start + length]
+        if not np.array_equal(new, current):
+            return new
+    return new
+
+
+@register_solver
+class SimulatedAnnealing(Solver):
+    """Simulated annealing on log-scores with a calibrated geometric schedule; see the
+    module docstring (:mod:`optimizers.solvers.annealing`) for the algorithm and settings."""
+
+    name = "annealing"
+
+    def __init__(
+        self,
+        *,
+        initial: int = 32,
+        initial_acceptance: float = 0.5,
+        final_ratio: float = 1e-3,
+        block: int = 4,
+        shift: int = 3,
+        move_weights: tuple[float, float, float] | list[float] = (0.5, 0.3, 0.2),
+        batch_size: int = 16,
+        restart_after: int = 250,
+        stall_batches: int = 10,
+        kick: int = 3,
+        idle_batches: int = 1_000,
+    ):
+        self.initial = check_int("initial", initial, minimum=0)
+        self.initial_acceptance = _check_fraction("initial_acceptance", initial_acceptance)
+        self.final_ratio = _check_fraction("final_ratio", final_ratio)
+        self.block = check_int("block", block, minimum=2)
+        self.shift = check_int("shift", shift, minimum=1)
+        self.batch_size = check_int("batch_size", batch_size, minimum=1)
+        self.restart_after = check_int("restart_after", restart_after, minimum=1)
+        self.stall_batches = check_int("stall_batches", stall_batches, minimum=1)
+        self.kick = check_int("kick", kick, minimum=1)
+        self.idle_batches = check_int("idle_batches", idle_batches, minimum=1)
+        weights = list(move_weights) if isinstance(move_weights, tuple | list) else None
+        if (
+            weights is None
+            or len(weights) != 3
+            or not all(
+                isinstance(w, int | float) and not isinstance(w, bool) and math.isfinite(w)
+                and w >= 0 for w in weights  # fmt: skip
+            )
+            or sum(weights) <= 0
+        ):
+            raise ValueError(
+                "move_weights must be three non-negative numbers (single-gene, block, shift) "
+                f"with a positive sum, got {move_weights!r}"
+            )
+        self.move_weights = tuple(float(w) for w in weights)
+
+    def default_budget(self, scenario) -> int:
+        return 5_000
+
+    def _search(self, problem: Problem) -> dict[str, Any]:
+        rng, k, p = problem.rng, problem.n_intervals, problem.n_controllers
+        weights = np.array(self.move_weights) / sum(self.move_weights)
+        moves = dict(block=self.block, shift=self.shift, weights=weights)
+
+        # 1. The start: the constants and `initial` random sequences, the best of them.
+        starts = np.concatenate([
+            np.repeat(np.arange(p)[:, None], k, axis=1),
+            rng.integers(0, p, size=(self.initial, k)),
+        ])[: problem.remaining]  # fmt: skip
+        scores = problem.evaluate(starts)
+        best = int(np.argmin(scores))
+        current, score = starts[best].copy(), float(scores[best])
+
+        # 2. T0 from the first moves: the median uphill log-step that at most doubles
+        #    the score is accepted with probability initial_acceptance.
+        size = min(self.batch_size, problem.remaining)
+        if size == 0:
+            return {"t0": None, "accepted": 0, "restarts": 0, "kicks": 0}
+        calibration = np.array([propose(current, rng, p, **moves) for _ in range(size)])
+        steps = np.log(np.maximum(problem.evaluate(calibration), _FLOOR)) - math.log(
+            max(score, _FLOOR)
+        )
+        uphill = steps[(steps > 0) & (steps <= math.log(2.0))]
+        typical = float(np.median(uphill)) if uphill.size else 0.01
+        t0 = typical / -math.log(self.initial_acceptance)
+        budget0, span = problem.evaluations, max(problem.budget - problem.evaluations, 1)
+
+        accepted = restarts = idle = kicks = 0
+        rate = 0.5  # running acceptance rate: sets the batch size
+        last_best, last_best_at = problem.best_score, problem.evaluations
+        while problem.remaining > 0 and idle < self.idle_batches:
+            size = min(self.batch_size, problem.remaining, max(1, round(1.0 / max(rate, 1e-9))))
+            batch = []
+            for _ in range(size):
+                candidate = propose(current, rng, p, **moves)
+                if not any(np.array_equal(candidate, b) for b in batch):
+                    batch.append(candidate)
+            before = problem.evaluations
+            new_scores = problem.evaluate(np.array(batch))
+            idle = idle + 1 if problem.evaluations == before else 0
+            if idle and idle % self.stall_batches == 0 and problem.remaining > 0:
+                # Every neighbour tried here is a repeat: kick the best sequence instead.
+                current = problem.best_sequence.copy()
+                length = min(self.kick, k)
+                first = int(rng.integers(0, k - length + 1))
+                current[first : first + length] = rng.integers(0, p, size=length)
+                (score,) = problem.evaluate(current[None, :])
+                kicks += 1
+                continue
+            temperature = t0 * self.final_ratio ** ((problem.evaluations - budget0) / span)
+            log_current = math.log(max(score, _FLOOR))
+            tested, taken = 0, 0
+            for candidate, new_score in zip(batch, new_scores, strict=True):
+                tested += 1
+                step = math.log(max(float(new_score), _FLOOR)) - log_current
+                if step <= 0 or rng.random() < math.exp(-step / temperature):
+                    current, score = candidate, float(new_score)
+                    accepted += 1
+                    taken = 1
+                    break
+            rate = 0.9 * rate + 0.1 * taken / tested
+            if problem.best_score < last_best:
+                last_best, last_best_at = problem.best_score, problem.evaluations
+            elif problem.evaluations - last_best_at >= self.restart_after:
+                current, score = problem.best_sequence.copy(), problem.best_score
+                last_best_at = problem.evaluations
+                restarts += 1
+        return {"t0": t0, "accepted": accepted, "restarts": restarts, "kicks": kicks}
