@@ -6,10 +6,13 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import sqlite3
 import subprocess
 import sys
+import urllib.parse
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -222,6 +225,15 @@ def test_report_in_a_browser_shows_tables_figures_and_sorts(board, tmp_path):
             sources = page.eval_on_selector_all("img", "imgs => imgs.map(i => i.src)")
             assert all(s.startswith("data:image/png;base64,") for s in sources)
 
+            # every figure decodes
+            decoded = page.evaluate("Promise.all(Array.from(document.images).map("
+                                    "i => i.decode().then(() => i.naturalWidth)))")  # fmt: skip
+            assert len(decoded) == len(widths) and all(w > 0 for w in decoded)
+
+            check_header(page)
+            check_colours(page, out)
+            check_links(page, out)
+
             # sort the paper table by E (column 4): ascending, then descending
             header = page.locator("#scenario-paper th").nth(3)
             assert header.text_content() == "E"
@@ -253,6 +265,91 @@ def test_report_in_a_browser_shows_tables_figures_and_sorts(board, tmp_path):
             assert shot.read_bytes()[:8] == PNG_MAGIC
         finally:
             browser.close()
+
+
+def check_header(page):
+    """How the board was made: each fact on the page, with what it must say."""
+    facts = dict(page.eval_on_selector_all(
+        "table.facts tr", "rows => rows.map(r => [r.dataset.fact, r.children[1].textContent])"
+    ))  # fmt: skip
+    assert re.match(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d", facts["date"]), facts["date"]
+    command = facts["command"]
+    assert command.startswith("ua-leaderboard ") and f"--budget {BUDGET}" in command
+    assert re.search(r"ua-env \S+, commit [0-9a-f]{40}", facts["project"]), facts["project"]
+    assert re.search(r": \d+ CPUs, \S", facts["machine"]), facts["machine"]
+    assert re.search(r"start \d+\.\d\d / .*; end \d+\.\d\d", facts["load-average"])
+    assert re.match(r"\d+\.\d s", facts["total-wall-time"]), facts["total-wall-time"]
+    for package in ("numpy", "numba", "rliable"):
+        assert package in facts["packages"]
+    for solver in SOLVERS:
+        text = facts[f"solver-{solver}"]
+        assert f"budget {BUDGET} evaluations" in text and "rows" in text, text
+    assert page.locator("#summary").text_content().strip()
+
+
+def check_colours(page, out):
+    """The palette the page records is the JSON's, one distinct colour per solver, and
+    every figure of the solvers draws each of its solvers in that solver's colour."""
+    palette = json.loads(page.locator("#palette").text_content())
+    assert palette == json.loads((out / "leaderboard.json").read_text())["palette"]
+    assert set(palette) == set(SOLVERS) and len(set(palette.values())) == len(palette)
+    counts = page.evaluate(
+        """palette => Array.from(document.querySelectorAll("figure[data-solvers]")).map(f => {
+          const img = f.querySelector("img"), c = document.createElement("canvas");
+          c.width = img.naturalWidth; c.height = img.naturalHeight;
+          const g = c.getContext("2d"); g.drawImage(img, 0, 0);
+          const px = g.getImageData(0, 0, c.width, c.height).data, found = {};
+          for (const name of JSON.parse(f.dataset.solvers)) {
+            const h = palette[name], r = parseInt(h.slice(1, 3), 16),
+                  gr = parseInt(h.slice(3, 5), 16), b = parseInt(h.slice(5, 7), 16);
+            let n = 0;
+            for (let i = 0; i < px.length; i += 4)
+              if (Math.abs(px[i] - r) < 4 && Math.abs(px[i + 1] - gr) < 4 &&
+                  Math.abs(px[i + 2] - b) < 4) n++;
+            found[name] = n;
+          }
+          return [f.dataset.figure, found];
+        })""",
+        palette,
+    )
+    names = [name for name, _ in counts]
+    assert {"intervals", "profiles", "evaluations", "seconds"} <= set(names), names
+    for name, found in counts:
+        assert set(found) == set(SOLVERS), (name, found)
+        assert all(n >= 20 for n in found.values()), (name, found)
+
+
+def check_links(page, out):
+    """The data links resolve to files beside the page."""
+    hrefs = page.eval_on_selector_all("a.data-link", "links => links.map(a => a.href)")
+    names = {Path(urllib.parse.urlparse(h).path).name for h in hrefs}
+    assert {"results.jsonl", "leaderboard.csv", "leaderboard.json", "leaderboard.md"} <= names
+    for href in hrefs:
+        path = Path(urllib.parse.unquote(urllib.parse.urlparse(href).path))
+        assert path.is_file(), href
+        assert path.parent in (out.resolve(), out) or href.endswith(".db"), href
+
+
+def test_the_header_json_and_markdown_state_how_the_board_was_made(board):
+    out, db, rows, data = board
+    made = data["made"]
+    assert made["command"].startswith("ua-leaderboard ") and made["wall_time"] > 0
+    assert made["machine"]["cpu_count"] >= 1 and made["machine"]["cpu_model"]
+    assert len(made["load_start"]) == 3 and len(made["load_end"]) == 3
+    assert {s["solver"] for s in made["solvers"]} == set(SOLVERS)
+    markdown = (out / "leaderboard.md").read_text()
+    assert "## How this board was made" in markdown and made["command"] in markdown
+    assert data["summary"] in markdown
+    ranking = {r["solver"]: r for r in data["ranking"]}
+    for solver in SOLVERS:
+        r = ranking[solver]
+        assert r["budget"] == BUDGET and 0 < r["evaluations_share"] <= 1
+        assert r["score_low"] <= r["score_iqm"] <= r["score_high"]  # 3 seeds: defined
+        assert 0 <= r["success_rate"] <= 1
+    with sqlite3.connect(db) as c:
+        for host, cpu, limit in c.execute("SELECT hostname, cpuinfo, timelimit FROM experiments"):
+            assert host == made["machine"]["hostname"] and "CPUs" in cpu
+            assert limit == 0.0  # neither solver has a wall-time limit
 
 
 def test_a_stored_best_known_energy_is_the_numerator(board, tmp_path):

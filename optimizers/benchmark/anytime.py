@@ -132,26 +132,53 @@ def anytime_curves(
             runs = {label: r for label, r in runs.items() if r}
             if not runs:
                 continue
-            # Every curve of a panel runs to the panel's largest effort: a run that stopped
-            # early (a solver that spent less than its budget) keeps its best to the end.
-            end = max(x[-1] for r in runs.values() for x, _ in r)
-            by_scenario[scenario_id] = {label: _curve(r, end) for label, r in runs.items()}
+            # Each curve ends where its own jobs stopped (the last effort of any of its
+            # seeds: a job a wall-time limit stopped after 300 of its 5 000 evaluations
+            # ends at 300), not at the panel's largest effort.
+            by_scenario[scenario_id] = {label: _curve(r, max(x[-1] for x, _ in r))
+                                        for label, r in runs.items()}  # fmt: skip
         data[axis] = by_scenario
     return data
 
 
-def write_figures(curves: Mapping[str, Any], out: Path) -> dict[str, Path]:
+#: The smallest gap to the best known drawn on the log axis: a curve at or below the best
+#: known sits on this line, the reference line "best known E reached".
+GAP_FLOOR = 1e-3
+
+
+def _gap(values: Sequence[float], best: float) -> np.ndarray:
+    return np.maximum(np.asarray(values, dtype=float) / best - 1.0, GAP_FLOOR)
+
+
+def write_figures(
+    curves: Mapping[str, Any],
+    out: Path,
+    *,
+    palette: Mapping[str, str] | None = None,
+    best_known: Mapping[str, float | None] | None = None,
+) -> dict[str, Path]:
     """``anytime-evaluations.png`` and ``anytime-time.png`` in ``out`` (only those with
-    data): one panel per scenario, the median as a line, the interquartile range shaded."""
+    data): one panel per scenario, the median as a line, the interquartile range shaded,
+    each curve ending where its jobs stopped (a bar marks the end).
+
+    With ``best_known`` (E per scenario) the y axis is the **gap to the best known**,
+    score / best known − 1, on a log scale (the few-percent gaps between good solvers are
+    decades apart there; a failure's penalty is far above), clipped at :data:`GAP_FLOOR`,
+    where a dashed reference line marks the best known; without it, the score itself.
+    ``palette``: the board's colour per entry. A panel whose curves have one seed says so.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
     from matplotlib.ticker import NullFormatter
 
     entries = sorted({e for axis in AXES for s in curves[axis].values() for e in s})
-    cycle = ["#0173b2", "#de8f05", "#029e73", "#d55e00", "#cc78bc", "#ca9161", "#fbafe4",
-             "#949494", "#ece133", "#56b4e9"]  # fmt: skip  (seaborn's colorblind palette)
-    colours = {e: cycle[i % len(cycle)] for i, e in enumerate(entries)}
+    if palette is None:
+        from optimizers.benchmark.palette import board_palette
+
+        palette = board_palette(entries)
+    colours = dict(palette)
+    best_known = best_known or {}
     paths = {}
     for axis in AXES:
         scenarios = list(curves[axis])
@@ -163,15 +190,34 @@ def write_figures(curves: Mapping[str, Any], out: Path) -> dict[str, Path]:
         FigureCanvasAgg(figure)
         for i, scenario_id in enumerate(scenarios):
             ax = figure.add_subplot(nrows, ncols, i + 1)
-            for entry, curve in curves[axis][scenario_id].items():
+            best = best_known.get(scenario_id)
+            panel = curves[axis][scenario_id]
+            for entry, curve in panel.items():
                 x = np.asarray(curve["x"])
-                ax.plot(x, curve["median"], color=colours[entry], lw=1.6, label=entry,
+                if best:
+                    median, low, high = (_gap(curve[k], best) for k in ("median", "low", "high"))
+                else:
+                    median, low, high = curve["median"], curve["low"], curve["high"]
+                if len(x) == 1:  # one point: a marker, no line
+                    ax.plot(x, median, color=colours[entry], marker="o", ms=6, ls="none")
+                    continue
+                ax.plot(x, median, color=colours[entry], lw=1.6, label=entry,
                         drawstyle="steps-post", marker="o", markevery=[0], ms=4)  # fmt: skip
-                ax.fill_between(x, curve["low"], curve["high"], color=colours[entry],
-                                alpha=0.2, step="post", linewidth=0)  # fmt: skip
-            ax.set_title(scenario_id, fontsize="medium")
+                ax.plot(x[-1:], median[-1:], color=colours[entry], marker="|", ms=10, mew=2)
+                if curve["runs"] > 1:
+                    ax.fill_between(x, low, high, color=colours[entry], alpha=0.2,
+                                    step="post", linewidth=0)  # fmt: skip
+            seeds = {c["runs"] for c in panel.values()}
+            title = scenario_id + (" (1 seed: no spread)" if seeds == {1} else "")
+            ax.set_title(title, fontsize="medium")
             ax.set_xscale("log")
-            if all(min(c["low"]) > 0 for c in curves[axis][scenario_id].values()):
+            ax.margins(x=0.04, y=0.08)
+            if best:
+                ax.set_yscale("log")
+                ax.axhline(GAP_FLOOR, color="k", lw=0.9, ls="--", zorder=0)
+                ax.annotate("best known", (0.99, GAP_FLOOR), xycoords=("axes fraction", "data"),
+                            ha="right", va="bottom", fontsize="x-small")  # fmt: skip
+            elif all(min(c["low"]) > 0 for c in panel.values()):
                 ax.set_yscale("log")
             ax.grid(True, which="major", alpha=0.3)
             for axis_ in (ax.xaxis, ax.yaxis):  # log axes label their minor ticks, unreadably
@@ -180,7 +226,9 @@ def write_figures(curves: Mapping[str, Any], out: Path) -> dict[str, Path]:
         handles = [Line2D([], [], color=colours[e], lw=1.6, label=e) for e in entries]
         figure.legend(handles=handles, loc="outside right center", fontsize="small")
         figure.supxlabel(LABELS[axis], fontsize="medium")
-        figure.supylabel("best score so far (E once completed)", fontsize="medium")
+        figure.supylabel("gap to the best known E: best score so far / best known − 1"
+                         if best_known else "best score so far (E once completed)",
+                         fontsize="medium")  # fmt: skip
         figure.suptitle(f"Anytime curves: median and interquartile range over seeds, "
                         f"against {LABELS[axis]}")  # fmt: skip
         paths[axis] = save_report_png(figure, out / FIGURES[axis])

@@ -62,6 +62,7 @@ __all__ = [
     "METRICS",
     "best_known_energies",
     "normalised_score",
+    "pool_columns",
     "probability_of_improvement",
     "render_markdown",
     "score_distribution",
@@ -286,8 +287,30 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
-def _estimate(interval: Mapping[str, float]) -> str:
+#: Below this many seeds (runs per scenario) an interval is reported as undefined.
+MIN_SEEDS = 3
+UNDEFINED = "interval undefined (< 3 seeds)"
+
+
+def _estimate(interval: Mapping[str, float], runs: int = MIN_SEEDS) -> str:
+    if runs < MIN_SEEDS:
+        return f"{interval['value']:.3f} ({UNDEFINED})"
     return f"{interval['value']:.3f} [{interval['low']:.3f}, {interval['high']:.3f}]"
+
+
+def pool_columns(
+    matrices: Mapping[str, np.ndarray], columns: Sequence[str], groups: Mapping[str, str]
+) -> tuple[dict[str, np.ndarray], list[str]]:
+    """Average the columns of the same group (``groups[scenario id]``): the entries of one
+    scenario at several uncertainty levels become one column, so that the suite statistics
+    count each scenario once. Returns the pooled matrices and the groups of the columns."""
+    names = list(dict.fromkeys(groups.get(c, c) for c in columns))
+    if len(names) == len(columns):
+        return dict(matrices), list(columns)
+    index = {n: [j for j, c in enumerate(columns) if groups.get(c, c) == n] for n in names}
+    pooled = {k: np.stack([np.asarray(m)[:, index[n]].mean(axis=1) for n in names], axis=1)
+              for k, m in matrices.items()}  # fmt: skip
+    return pooled, names
 
 
 def render_markdown(stats: Mapping[str, Any], best_known: Mapping[str, float | None]) -> str:
@@ -309,7 +332,7 @@ def render_markdown(stats: Mapping[str, Any], best_known: Mapping[str, float | N
     ]
     for key in order:
         e = stats["entries"][key]
-        cells = " | ".join(_estimate(e[m]) for m in stats["metrics"])
+        cells = " | ".join(_estimate(e[m], e["runs"]) for m in stats["metrics"])
         lines.append(f"| {_cell(key)} | {e['runs']} × {e['scenarios']} | {cells} |")
     lines += [
         "",
@@ -325,8 +348,10 @@ def render_markdown(stats: Mapping[str, Any], best_known: Mapping[str, float | N
         cells = []
         for y in order:
             r = table.get((x, y))
-            cells.append("—" if r is None else f"{r['probability']:.2f} [{r['low']:.2f}, "
-                         f"{r['high']:.2f}]")  # fmt: skip
+            few = min(stats["entries"][x]["runs"], stats["entries"][y]["runs"]) < MIN_SEEDS
+            interval = "(undefined)" if few else "[{low:.2f}, {high:.2f}]"
+            cells.append("—" if r is None else f"{r['probability']:.2f} "
+                         + interval.format(low=r["low"], high=r["high"]))  # fmt: skip
         lines.append(f"| {_cell(x)} | " + " | ".join(cells) + " |")
     lines += ["", "Best known E per scenario (the denominator's numerator):", ""]
     lines += [
@@ -356,43 +381,70 @@ def _colours(keys: Sequence[str]) -> dict[str, Any]:
     return dict(zip(keys, sns.color_palette("colorblind", n_colors=len(keys)), strict=True))
 
 
-def write_figures(stats: Mapping[str, Any], out: Path) -> dict[str, Path]:
+def _padded(lo: float, hi: float, fraction: float = 0.08, least: float = 0.02):
+    """(lo, hi) widened on both sides, so no mark lies on the frame."""
+    pad = max(fraction * (hi - lo), least)
+    return lo - pad, hi + pad
+
+
+def write_figures(
+    stats: Mapping[str, Any], out: Path, palette: Mapping[str, str] | None = None
+) -> dict[str, Path]:
     """The three PNGs of :data:`FIGURES` in ``out``: the aggregates with their intervals,
-    the performance profiles (``rliable.plot_utils``) and the probability of improvement."""
+    the performance profiles (``rliable.plot_utils``) and the probability of improvement.
+
+    ``palette``: the board's colour per entry (:mod:`optimizers.benchmark.palette`);
+    without it, seaborn's colour-blind palette in the order of the entries. With fewer than
+    :data:`MIN_SEEDS` seeds the intervals and bands are not drawn and the figure says so.
+    """
     from rliable import plot_utils
 
     order = stats["order"]
-    colours = _colours(order)
+    colours = dict(palette) if palette else _colours(order)
+    few = min(stats["entries"][k]["runs"] for k in order) < MIN_SEEDS
+    note = (f"{min(stats['entries'][k]['runs'] for k in order)} seed(s): intervals undefined, "
+            "estimates only")  # fmt: skip
     paths = {}
 
-    figure = _figure((3.0 * len(METRICS), 0.5 * len(order) + 1.4))
+    figure = _figure((3.0 * len(METRICS), 0.5 * len(order) + 1.6))
     for i, name in enumerate(stats["metrics"]):
         ax = figure.add_subplot(1, len(METRICS), i + 1)
         for y, key in enumerate(order):
             e = stats["entries"][key][name]
-            ax.barh(y, e["high"] - e["low"], left=e["low"], height=0.6, color=colours[key],
-                    alpha=0.75)  # fmt: skip
+            if not few:
+                ax.barh(y, e["high"] - e["low"], left=e["low"], height=0.6, color=colours[key])
             # a marker, not only a bar: an interval of zero width (all runs equal) shows too
-            ax.plot(e["value"], y, marker="|", ms=16, mew=2, color="k", alpha=0.7)
+            ax.plot(e["value"], y, marker="|" if not few else "o", ms=16 if not few else 7,
+                    mew=2, color="k" if not few else colours[key],
+                    markeredgecolor="k")  # fmt: skip
+        values = [stats["entries"][k][name][f] for k in order for f in ("low", "high", "value")]
+        ax.set_xlim(*_padded(min(values), max(values)))
         ax.set_yticks(range(len(order)), order if i == 0 else [""] * len(order))
-        ax.invert_yaxis()
+        ax.set_ylim(len(order) - 0.4, -0.6)
         ax.set_title(name)
-        ax.margins(x=0.1)
         ax.grid(True, axis="x", alpha=0.25)
-    figure.supxlabel("normalised score (best known E / E; optimality gap: lower is better)")
+    figure.supxlabel("normalised score (best known E / E; optimality gap: lower is better)"
+                     + (f"\n{note}" if few else ""))  # fmt: skip
     paths["intervals"] = save_report_png(figure, out / FIGURES["intervals"])
 
-    figure = _figure((7.0, 4.5))
+    figure = _figure((8.0, 4.5))
     ax = figure.add_subplot()
     taus = np.asarray(stats["profiles"]["taus"])
     profiles = {k: np.asarray(stats["profiles"][k]["fraction"]) for k in order}
-    bands = {k: (stats["profiles"][k]["low"], stats["profiles"][k]["high"]) for k in order}
+    bands = None if few else {k: (stats["profiles"][k]["low"], stats["profiles"][k]["high"])
+                              for k in order}  # fmt: skip
     plot_utils.plot_performance_profiles(
         profiles, taus, performance_profile_cis=bands, colors=colours, ax=ax,
         xlabel=r"normalised score $\tau$", ylabel=r"fraction of runs with score $> \tau$",
-        labelsize="medium", ticklabelsize="medium", legend=True, legendsize="small",
+        labelsize="medium", ticklabelsize="medium", legend=False,
     )  # fmt: skip
-    ax.set_title("Performance profiles (95 % bootstrap bands)")
+    ax.set_xlim(*_padded(float(taus[0]), float(taus[-1]), least=0.0))
+    ax.set_ylim(-0.04, 1.04)
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=colours[k], lw=2, label=k) for k in order]
+    figure.legend(handles=handles, loc="outside right center", fontsize="small")
+    ax.set_title("Performance profiles" + (f" ({note})" if few else " (95 % bootstrap bands)"))
     paths["profiles"] = save_report_png(figure, out / FIGURES["profiles"])
 
     forward = [r for r in stats["improvement"] if order.index(r["x"]) < order.index(r["y"])]
@@ -401,12 +453,14 @@ def write_figures(stats: Mapping[str, Any], out: Path) -> dict[str, Path]:
     if forward:
         plot_utils.plot_probability_of_improvement(
             {f"{r['x']}\0{r['y']}": r["probability"] for r in forward},
-            {f"{r['x']}\0{r['y']}": (r["low"], r["high"]) for r in forward},
+            {f"{r['x']}\0{r['y']}": ((r["probability"],) * 2 if few else (r["low"], r["high"]))
+             for r in forward},
             pair_separator="\0", ax=ax, labelsize="medium", ticklabelsize="small",
             xticks=[0.0, 0.25, 0.5, 0.75, 1.0],
         )  # fmt: skip
         ax.axvline(0.5, color="0.5", lw=0.8, ls="--")
-    ax.set_title("Probability of improvement P(X > Y), 95 % intervals")
+    ax.set_title("Probability of improvement P(X > Y), "
+                 + (f"\n{note}" if few else "95 % intervals"))
     # rliable writes its "Algorithm X / Y" labels outside the axes: a tight box keeps them.
     improvement = out / FIGURES["improvement"]
     paths["improvement"] = save_report_png(figure, improvement, bbox_inches="tight")

@@ -5,6 +5,7 @@ arguments, run mode, submission mode. Its manual, the run and the files it write
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
@@ -16,6 +17,7 @@ from typing import Any
 
 from optimizers.benchmark.leaderboard.backends import RAY_MISSING, BackendError, run_local, run_ray
 from optimizers.benchmark.leaderboard.jobs import Job, JobKey, scenario_digest, warm_up
+from optimizers.benchmark.leaderboard.provenance import start_run
 from optimizers.benchmark.leaderboard.report import format_ranking, write_outputs
 from optimizers.benchmark.leaderboard.row_checks import forged_rows
 from optimizers.benchmark.leaderboard.store import RESULTS_FILE, ResultsLog, row_key
@@ -29,7 +31,7 @@ from optimizers.benchmark.suite import DEFAULT_SUITE, Suite, load_suite
 from optimizers.benchmark.suite_robust import DEFAULT_HELDOUT_MODELS, is_robust
 from optimizers.cli.args import OneLineErrorParser, positive_int
 from optimizers.cli.run_options import write_errors_exit_2
-from optimizers.solvers.registry import available_solvers, get_solver, takes_setting
+from optimizers.solvers.registry import available_solvers, get_solver
 from optimizers.solvers.robust import RobustObjective
 from ua_env.io.outdir import (
     OutputError,
@@ -45,6 +47,7 @@ from ua_env.scenarios.scenario import ScenarioError
 
 __all__ = [
     "DEFAULT_BUDGET",
+    "DEFAULT_TIME_LIMIT",
     "DEFAULT_OUT",
     "DEFAULT_SEEDS",
     "EXCLUDED_BY_DEFAULT",
@@ -68,11 +71,30 @@ DEFAULT_OUT = Path("leaderboard")
 #: rollouts on a CPU, and has its own command; mpc is a closed-loop controller whose test
 #: is a plant that differs from its model (docs/robustness.md), not the nominal scenario.
 EXCLUDED_BY_DEFAULT = ("ppo", "mpc")
-#: The wall-time cap [s] of one job of an OMPL planner unless --solver-settings gives its
-#: ``time_limit`` (a number, or null for none): they meet the others at an equal budget,
-#: but propagate one interval at a time through Python, so that an uncapped job takes
-#: minutes (docs/leaderboard.md). Rows carry it in their settings and say if it bit.
-OMPL_TIME_LIMIT = 5.0
+#: The wall-time limit [s] of every job, whatever the solver (--time-limit; the field's
+#: convention, Planner Arena's: one time limit for all planners), beside the one budget.
+#: Chosen so that the full default budget fits for every default solver on a loaded 2-core
+#: machine, with room to spare (docs/leaderboard.md, "Time limit"): the limit is a guard,
+#: the budget is what the board compares at. Rows record it and what stopped them.
+DEFAULT_TIME_LIMIT = 120.0
+#: The name before every solver had the limit (the OMPL planners' cap): kept for imports.
+OMPL_TIME_LIMIT = DEFAULT_TIME_LIMIT
+
+
+def time_limit_arg(text: str) -> float:
+    """``--time-limit``: positive seconds, or ``none`` for no limit (inf here; None once
+    parsed, see :func:`parse_args`)."""
+    if text.strip().lower() == "none":
+        return math.inf
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 < value < math.inf:
+        raise argparse.ArgumentTypeError(
+            f"expected a positive number of seconds or 'none', got {text!r}"
+        )
+    return value
 
 
 def _names(text: str) -> list[str]:
@@ -143,6 +165,14 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"evaluations per job (default {DEFAULT_BUDGET})",
     )
     parser.add_argument(
+        "--time-limit",
+        type=time_limit_arg,
+        default=None,
+        metavar="SECONDS|none",
+        help=f"wall-time limit of every job, the same for every solver (default "
+        f"{DEFAULT_TIME_LIMIT:g}; 'none': no limit)",
+    )
+    parser.add_argument(
         "--solver-settings",
         default=None,
         metavar="JSON",
@@ -203,6 +233,7 @@ _RUN_OPTIONS = (
     "address",
     "workers",
     "heldout_models",
+    "time_limit",
 )
 
 
@@ -263,6 +294,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error(f"--solvers: unknown solver(s) {unknown}; available: {', '.join(registered)}")
     args.seeds = args.seeds if args.seeds is not None else list(range(DEFAULT_SEEDS))
     args.budget = args.budget if args.budget is not None else DEFAULT_BUDGET
+    if args.time_limit is None:
+        args.time_limit = DEFAULT_TIME_LIMIT
+    elif args.time_limit == math.inf:  # --time-limit none
+        args.time_limit = None
     args.backend = args.backend or "local"
     args.workers = args.workers or os.cpu_count() or 1
     if args.address is not None and args.backend != "ray":
@@ -292,9 +327,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if any("trust_pickle" in v for v in settings.values()):
             parser.error("--solver-settings: trust_pickle is given by the flag --trust-pickle")
     args.settings = {name: dict(settings.get(name, {})) for name in args.solvers}
-    for name in args.solvers:
-        if takes_setting(name, "time_limit"):  # the OMPL planners
-            args.settings[name].setdefault("time_limit", OMPL_TIME_LIMIT)
     if args.trust_pickle and "ppo" in args.settings:
         args.settings["ppo"]["trust_pickle"] = True
     for name in args.solvers:
@@ -355,7 +387,8 @@ def _finish(
     """Rewrite the tables from every row and print the ranking."""
     out, quiet = args.out, args.quiet
     data = write_outputs(
-        rows.values(), suite, out, stats_reps=args.stats_reps, ompl_db=args.export_ompl_db
+        rows.values(), suite, out, stats_reps=args.stats_reps, ompl_db=args.export_ompl_db,
+        run=getattr(args, "run_info", None),
     )
     ranked = len({a["scenario"] for a in data["aggregates"]})
     print(f"leaderboard of {suite.name} v{suite.version}: {ranked} scenario(s)")
@@ -402,7 +435,9 @@ def _interrupt(signum, frame) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    run_info = start_run(sys.argv[1:] if argv is None else argv)  # the header's start
     args = parse_args(argv)
+    args.run_info = run_info
     claim_out(args.out)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _interrupt)
@@ -431,6 +466,7 @@ def _run(args: argparse.Namespace) -> int:
             suite_version=suite.version,
             robustness=entry.robustness,
             heldout_models=args.heldout_models if entry.robustness is not None else None,
+            time_limit=args.time_limit,
         )
         for name in args.solvers
         for entry in suite.entries

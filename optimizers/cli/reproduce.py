@@ -102,6 +102,106 @@ def _figures(runs: dict[str, list[dict]], folder: Path, base: Path) -> dict[str,
     return {k: Path(v).relative_to(base).as_posix() for k, v in paths.items()}
 
 
+#: Fewer seeds per method than this support no statement about seeds or spread.
+MIN_SEEDS = 3
+#: Seeds "agree" when the sd of their E is below this fraction of its mean.
+AGREE_CV = 0.02
+
+
+def _last_improvement(run: dict) -> tuple[int, int] | None:
+    """(evaluations at the last improvement of the best, evaluations in all) of a run."""
+    history = list(getattr(run["result"], "history", None) or [])
+    if not history:
+        return None
+    best, at = history[0][1], history[0][0]
+    for evaluations, score in history:
+        if score < best:
+            best, at = score, evaluations
+    return int(at), int(history[-1][0])
+
+
+def conclusions(vsdm: list[dict], ctm: list[dict], population: int = 100,
+                generations: int = 300) -> list[str]:  # fmt: skip
+    """The section's bullets, each written from the runs with the numbers that support it;
+    a statement the runs are too few for (fewer than :data:`MIN_SEEDS` seeds) is left out,
+    and the section says so."""
+    n = min(len(vsdm), len(ctm))
+    v_err = [r["max_error"] for r in vsdm]
+    c_err = [r["max_error"] for r in ctm]
+    v_e, c_e = [r["energy"] for r in vsdm], [r["energy"] for r in ctm]
+    done_v = sum(r["outcome"] == "completed" for r in vsdm)
+    done_c = sum(r["outcome"] == "completed" for r in ctm)
+    mean = statistics.fmean
+    lines = []
+    if n < MIN_SEEDS:
+        lines.append(
+            f"* **{n} seed(s) per method are too few for conclusions** (at least {MIN_SEEDS} "
+            "are needed to say anything about the ranking's robustness, the spread or whether "
+            "seeds agree): the tables above are observations. Rerun with `--seeds 5`."
+        )
+    order = mean(v_err) < mean(c_err)
+    lines.append(
+        f"* **The ranking {'agrees' if order else 'does not agree'} with the paper's"
+        f"{'' if n >= MIN_SEEDS else ' in this run'}.** Mean largest final error "
+        f"{mean(v_err):.4f} rad (VSDM, {done_v}/{len(vsdm)} completed) against "
+        f"{mean(c_err):.4f} rad (CTM, {done_c}/{len(ctm)} completed); mean E "
+        f"{mean(v_e):.4g} against {mean(c_e):.4g}. The paper: 0.042 against 0.191 rad."
+    )
+    if n >= MIN_SEEDS:
+        sd_v, sd_c = statistics.stdev(v_err), statistics.stdev(c_err)
+        overlap = (max(v_err) >= min(c_err)) if order else (max(c_err) >= min(v_err))
+        lines.append(
+            f"  Per seed the final errors {'overlap' if overlap else 'do not overlap'}: "
+            f"VSDM {min(v_err):.4f}-{max(v_err):.4f} rad (sd {sd_v:.2g}), CTM "
+            f"{min(c_err):.4f}-{max(c_err):.4f} rad (sd {sd_c:.2g})."
+        )
+    closer = mean(v_err) < 0.042
+    lines.append(
+        f"* **Our VSDM result is {'closer to' if closer else 'farther from'} the goal than "
+        f"the paper's** ({mean(v_err):.4f} rad against 0.042 rad). The paper does not say how "
+        "its GA was tuned or what its integrator and inertias were; ours integrates with RK4 "
+        "at h = 0.01 s, uses uniform-rod inertias (I = m l²/12, which the paper omits) and "
+        "runs the GA with elitism, so its best sequences need not be the paper's. Eq. (21) "
+        "weighs the whole trajectory, not the end state, so the optimum may trade a small "
+        "final error for a faster approach."
+    )
+    lines.append(
+        f"* **Clearance.** The VSDM rollouts pass within {min(r['clearance'] for r in vsdm):.2g} "
+        f"m of the obstacle (CTM: {min(r['clearance'] for r in ctm):.2g} m). With the paper's "
+        "constants the virtual force is weak (k_i = 0.3 N/m, at most 0.03 N at the obstacle's "
+        "surface). A collision ends a rollout ({doc}`outcomes`), so every completed run is "
+        "collision-free."
+    )
+    if n >= MIN_SEEDS:
+        sd_ve, sd_ce = statistics.stdev(v_e), statistics.stdev(c_e)
+        wider = sd_ce > sd_ve
+        lines.append(
+            f"* **CTM's spread is {'wider' if wider else 'not wider'} than VSDM's:** sd of E "
+            f"{sd_ce:.3g} (CTM) against {sd_ve:.3g} (VSDM), {done_c} against {done_v} of "
+            f"{n} seeds completed."
+        )
+        cv = sd_ve / mean(v_e) if mean(v_e) else float("inf")
+        agree = cv < AGREE_CV
+        lines.append(
+            f"* **Different seeds {'agree' if agree else 'do not agree'} for VSDM:** E "
+            f"{min(v_e):.6g}-{max(v_e):.6g}, sd {100 * cv:.2g} % of the mean "
+            f"({'below' if agree else 'above'} the {100 * AGREE_CV:.0f} % we call agreement)."
+        )
+    stops = [x for x in (_last_improvement(r) for r in vsdm) if x is not None]
+    if stops:
+        used = mean(total for _, total in stops)
+        last = max(at / total for at, total in stops if total)
+        lines.append(
+            f"* **Evaluations.** The VSDM runs spent {used:.0f} distinct rollouts on average "
+            f"of the {population} × {generations} = {population * generations} the GA's "
+            "generations could ask for (the memory of evaluated sequences skips repeats)"
+            + (f"; the best last improved after {100 * last:.0f} % of a run's rollouts at "
+               "the latest, so the search had settled." if n >= MIN_SEEDS and last < 0.8
+               else ".")
+        )
+    return lines
+
+
 def render_page(
     runs: dict[str, list[dict]],
     figures: dict[str, str],
@@ -113,18 +213,9 @@ def render_page(
     paper_vsdm = np.array(PAPER_FINAL_ANGLES["paper, VSDM"])
     paper_ctm = np.array(PAPER_FINAL_ANGLES["paper, CTM"])
     vsdm, ctm = runs["VSDM"], runs["CTM"]
-    vsdm_err = statistics.fmean(r["max_error"] for r in vsdm)
-    ctm_err = statistics.fmean(r["max_error"] for r in ctm)
-    vsdm_e = statistics.fmean(r["energy"] for r in vsdm)
-    ctm_e = statistics.fmean(r["energy"] for r in ctm)
-    vsdm_clear = min(r["clearance"] for r in vsdm)
-    ctm_clear = min(r["clearance"] for r in ctm)
     versions = ", ".join(f"{k} {v}" for k, v in package_versions().items())
-    rank = "agrees" if vsdm_err < ctm_err else "does not agree"
     paper_budget = (population, generations) == (100, 300)
     budget_note = "" if paper_budget else "; the paper's: 100 and 300"
-    nearer = "closer to" if vsdm_err < ctm_err else "farther from"
-    vs_paper = "closer to" if vsdm_err < 0.042 else "farther from"
     lines = [
         "# Reproducing the paper",
         "",
@@ -164,31 +255,7 @@ def render_page(
         "",
         "## Where we agree, and where we do not",
         "",
-        f"* **The ranking {rank}.** "
-        f"Switching with the virtual force ends {nearer} "
-        f"the goal than without it: mean largest final error {vsdm_err:.4f} rad (VSDM) against "
-        f"{ctm_err:.4f} rad (CTM), and lower cost, mean E {vsdm_e:.4g} against {ctm_e:.4g}. "
-        "The paper reports the same order (0.042 against 0.191 rad).",
-        f"* **Our VSDM result is {vs_paper} the "
-        f"goal than the paper's** ({vsdm_err:.4f} rad against 0.042 rad). The paper does "
-        "not say how its GA was tuned or what its integrator and inertias were; ours "
-        "integrates with RK4 at h = 0.01 s, uses uniform-rod inertias "
-        "(I = m l²/12, which the paper omits) and runs the GA with elitism, so its best "
-        "sequences need not be the paper's. Both final errors come from the same cause: eq. "
-        "(21) weighs the whole trajectory, not the end state, so the optimum trades a small "
-        "final error for a faster approach.",
-        f"* **The clearance is thin.** The best VSDM rollouts pass within {vsdm_clear:.2g} m "
-        "of the obstacle (CTM: "
-        f"{ctm_clear:.2g} m). With the paper's constants the virtual force is weak (k_i = "
-        "0.3 N/m, at most 0.03 N of spring force at the obstacle's surface), so it nudges "
-        "rather than holds the arm off; the cost rewards hugging the obstacle, and the GA "
-        "does. A collision ends a rollout ({doc}`outcomes`), so every completed run is "
-        "collision-free; it is not far from one.",
-        "* **CTM's spread is wider.** Without the force fewer sequences complete, the fitness "
-        "landscape is rougher, and the GA ends in different local optima for different seeds.",
-        "* **Different seeds agree for VSDM.** The GA with the paper's budget converges, and "
-        "the memory of evaluated sequences means it spends only the distinct rollouts it "
-        "needs (the *evaluations* column), far fewer than 100 × 300.",
+        *conclusions(vsdm, ctm, population, generations),
         "",
         "## Figures",
         "",

@@ -146,7 +146,18 @@ def eval_curve_figure(rows: list[dict], *, title: str = "") -> Figure:
     steps = [r["timesteps"] for r in rows]
     axes.plot(steps, [r["mean_score"] for r in rows], marker="o", ms=3, label="evaluation")
     axes.plot(steps, [r["best_score"] for r in rows], ls="--", label="best so far")
-    axes.set_yscale("log")
+    scores = [v for r in rows for v in (r["mean_score"], r["best_score"])
+              if v is not None and math.isfinite(v) and v > 0]  # fmt: skip
+    # A log axis only over more than a decade: over a narrow range (one evaluation) it
+    # labels its minor ticks with the same number, over and over.
+    if scores and max(scores) / min(scores) > 10:
+        axes.set_yscale("log")
+    else:
+        axes.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4))
+    axes.margins(x=0.05, y=0.1)
+    if len(rows) == 1:
+        axes.annotate("one evaluation so far: no curve yet", (0.5, 0.5),
+                      xycoords="axes fraction", ha="center", va="bottom", color="0.4")  # fmt: skip
     axes.set_xlabel("training env steps (switching intervals)")
     axes.set_ylabel("mean penalised score (E if completed)")
     axes.grid(True, which="both", alpha=0.3)

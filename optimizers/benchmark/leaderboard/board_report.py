@@ -30,6 +30,12 @@ from typing import Any
 
 from optimizers.benchmark import anytime, rliable_stats
 from optimizers.benchmark.leaderboard import web_report
+from optimizers.benchmark.leaderboard.stats import (
+    ranking_details,
+    scenario_groups,
+    summary_sentence,
+)
+from optimizers.benchmark.palette import board_palette
 
 __all__ = ["REGENERATE", "write_board_report"]
 
@@ -49,6 +55,8 @@ def write_board_report(
     reps: int = rliable_stats.DEFAULT_REPS,
     seed: int = rliable_stats.DEFAULT_SEED,
     robust: Mapping[str, Any] | None = None,
+    palette: Mapping[str, str] | None = None,
+    links: Mapping[str, str] | None = None,
 ) -> tuple[dict[str, Any], str]:
     """Write the figures and ``leaderboard.html`` in ``out``; return (JSON part, Markdown).
 
@@ -56,7 +64,20 @@ def write_board_report(
     ``suite`` the :class:`~optimizers.benchmark.suite.Suite` they belong to. ``robust``: the
     robustness track's summary and figure file name in ``out``
     (:mod:`optimizers.benchmark.leaderboard.robust_report`), shown on the page.
+    ``palette``: the board's colour per entry (:func:`optimizers.benchmark.palette.
+    board_palette` of the labels if not given), used by every figure. ``links``: the data
+    files beside the page, by label. Adds :func:`~optimizers.benchmark.leaderboard.stats.
+    ranking_details` to the ``ranking`` rows (in place); the JSON part has ``palette``,
+    ``summary`` (the sentence), ``pooling`` and the statistics.
+
+    On a robustness suite the suite statistics pool the entries of one scenario and plant
+    at several uncertainty levels into one column (their mean normalised score per seed,
+    :func:`~optimizers.benchmark.rliable_stats.pool_columns`), so that a scenario on two
+    levels is not counted twice.
     """
+    palette = dict(palette) if palette else board_palette(labels)
+    groups = scenario_groups(suite)
+    pooled = len(set(groups.values())) < len(groups)
     stored = {e.id: e.best_known_energy for e in suite.entries}
     best_known = rliable_stats.best_known_energies(rows, suite.ids(), stored)
     best_known = {s: e for s, e in best_known.items() if any(r["scenario"] == s for r in rows)}
@@ -70,7 +91,8 @@ def write_board_report(
         missing = rliable_stats.MISSING_RLIABLE
         section = f"## Suite statistics (rliable)\n\nNot computed: {missing}.\n"
     else:
-        matrices, _ = rliable_stats.score_matrices(rows, labels, suite.ids(), best_known)
+        matrices, columns = rliable_stats.score_matrices(rows, labels, suite.ids(), best_known)
+        matrices, _ = rliable_stats.pool_columns(matrices, columns, groups)
         stats = rliable_stats.suite_statistics(matrices, reps=reps, seed=seed)
         section = rliable_stats.render_markdown(stats, best_known)
         if have_plots:
@@ -81,7 +103,7 @@ def write_board_report(
                 "threshold, with 95 % bootstrap bands",
                 "improvement": "probability of improvement P(X > Y) with 95 % intervals",
             }
-            for name, path in rliable_stats.write_figures(stats, out).items():
+            for name, path in rliable_stats.write_figures(stats, out, palette).items():
                 figures[name] = (path.read_bytes(), f"{path.name}: {captions[name]}. {REGENERATE}")
     if section:
         section += "\nFigures: " + ", ".join(
@@ -91,18 +113,31 @@ def write_board_report(
 
     curves = anytime.anytime_curves(rows, labels, suite.ids())
     if have_plots:
-        for axis, path in anytime.write_figures(curves, out).items():
-            caption = (f"{path.name}: best score so far against {anytime.LABELS[axis]}, median "
-                       f"and interquartile range over seeds. {REGENERATE}")  # fmt: skip
+        written = anytime.write_figures(curves, out, palette=palette, best_known=best_known)
+        for axis, path in written.items():
+            caption = (f"{path.name}: gap of the best score so far to the best known E "
+                       f"(log; dashed: the best known) against {anytime.LABELS[axis]}, median "
+                       "and interquartile range over seeds; each curve ends where its jobs "
+                       f"stopped (bar). {REGENERATE}")  # fmt: skip
             figures[axis] = (path.read_bytes(), caption)
 
+    ranking_details(ranking, aggregates, suite, best_known, stats)  # type: ignore[arg-type]
+    summary = summary_sentence(ranking, stats)
+    pooling = ("the entries of one scenario and plant at several uncertainty levels are "
+               "pooled: their mean normalised score per seed is one column of the suite "
+               "statistics, their ranks are averaged before the mean rank" if pooled
+               else "each scenario is one column")  # fmt: skip
     motions = {}
     if have_plots:
         motions = web_report.motion_pictures(rows, {e.id: e.scenario for e in suite.entries})
     web_report.write_report(out / web_report.REPORT_FILE, meta=meta, ranking=ranking,
                             aggregates=aggregates, stats=stats, figures=figures,
-                            motions=motions, robust=_robust_part(robust, out))  # fmt: skip
-    return {"best_known_energy": best_known, "rliable": stats, "anytime": curves}, section
+                            motions=motions, robust=_robust_part(robust, out),
+                            palette=palette, summary=summary, links=links or {},
+                            figure_solvers=_figure_solvers(stats, curves),
+                            pooling=pooling if pooled else None)  # fmt: skip
+    return {"best_known_energy": best_known, "rliable": stats, "anytime": curves,
+            "palette": palette, "summary": summary, "pooling": pooling}, section  # fmt: skip
 
 
 def _robust_part(robust: Mapping[str, Any] | None, out: Path) -> dict[str, Any] | None:
@@ -112,3 +147,13 @@ def _robust_part(robust: Mapping[str, Any] | None, out: Path) -> dict[str, Any] 
     figure = robust.get("figure")
     png = (out / figure).read_bytes() if figure else None
     return {"summary": robust["summary"], "png": png, "figure": figure}
+
+
+def _figure_solvers(stats: Mapping[str, Any] | None, curves: Mapping[str, Any]) -> dict:
+    """The entries each figure of the page draws (its ``data-solvers``)."""
+    drawn: dict[str, list[str]] = {}
+    if stats is not None:
+        drawn["intervals"] = drawn["profiles"] = list(stats["order"])
+    for axis in anytime.AXES:
+        drawn[axis] = sorted({e for panel in curves.get(axis, {}).values() for e in panel})
+    return drawn

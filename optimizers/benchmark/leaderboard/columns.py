@@ -19,9 +19,11 @@ from typing import Any
 __all__ = [
     "CSV_NUMBERS",
     "RANKING",
+    "RANKING_ROBUST",
     "ROBUST",
     "Column",
     "number_text",
+    "ranking_columns",
     "scenario_columns",
     "seed_text",
 ]
@@ -71,6 +73,8 @@ def _field(key: str, spec: str = ".6g", scale: float = 1.0) -> Column:
 
     def text(row: Row) -> str:
         v = value(row)
+        if v is not None and spec.endswith("d"):  # an integer's format takes no float
+            v = round(v)
         return number_text(row.get(key) if v is None else v, spec)
 
     return Column(key, text, value)
@@ -80,11 +84,61 @@ def _titled(title: str, column: Column) -> Column:
     return Column(title, column.text, column.value)
 
 
+#: Below this many seeds an interval is printed as undefined (as stats.MIN_SEEDS_FOR_INTERVAL).
+MIN_SEEDS = 3
+UNDEFINED = "interval undefined (< 3 seeds)"
+
+
 def _score_text(row: Row) -> str:
     text = number_text(row["score_mean"])
+    if row.get("kind") == "submission":
+        return text
+    if row["runs"] < MIN_SEEDS:
+        return f"{text} ({UNDEFINED})"
     if row["score_ci95"] is not None:
         text += f" ± {number_text(row['score_ci95'], '.3g')}"
     return text
+
+
+def _iqm_text(row: Row) -> str:
+    if row.get("score_iqm") is None:
+        return "—"
+    if row.get("score_low") is None:
+        return f"{row['score_iqm']:.3f} ({UNDEFINED})"
+    return f"{row['score_iqm']:.3f} [{row['score_low']:.3f}, {row['score_high']:.3f}]"
+
+
+def _percent(key: str, digits: int = 1) -> Column:
+    def value(row: Row) -> float | None:
+        v = row.get(key)
+        return None if v is None else 100.0 * float(v)
+
+    def text(row: Row) -> str:
+        v = value(row)
+        return "—" if v is None else f"{v:.{digits}f} %"
+
+    return Column(key, text, value)
+
+
+def _gap(key: str) -> Column:
+    def value(row: Row) -> float | None:
+        v = row.get(key)
+        return None if v is None else 100.0 * float(v)
+
+    def text(row: Row) -> str:
+        v = value(row)
+        return "—" if v is None else f"{v:+.2f} %"
+
+    return Column(key, text, value)
+
+
+def _evaluations_text(row: Row) -> str:
+    used, budget = row.get("evaluations_mean"), row.get("budget")
+    if used is None:
+        return "—"
+    if not budget:
+        return f"{used:.0f} / several"
+    return f"{used:.0f} / {budget} ({used / budget:.0%})"
 
 
 def _seeds(row: Row) -> str:
@@ -102,15 +156,44 @@ def _robust_success_value(row: Row) -> float | None:
     return row.get("robust_success_rate") if "robust_trials" in row else None
 
 
-#: The overall ranking (:func:`~optimizers.benchmark.leaderboard.stats.rank`).
+#: The overall ranking (:func:`~optimizers.benchmark.leaderboard.stats.rank` with
+#: :func:`~optimizers.benchmark.leaderboard.stats.ranking_details`): who wins by how much.
 RANKING: tuple[Column, ...] = (
     _titled("#", _field("place", "d")),
     Column("solver", lambda row: row["solver"]),
+    Column("normalised score (IQM, 95% CI)", _iqm_text, lambda row: row.get("score_iqm")),
+    _titled("success", _percent("success_rate", 0)),
+    _titled("gap to best known E", _gap("gap_best")),
+    _titled("gap to lower bound", _gap("gap_bound")),
+    Column("evaluations / budget", _evaluations_text,
+           lambda row: row.get("evaluations_share")),
     _titled("mean rank", _field("mean_rank", ".2f")),
-    _titled("scenarios", _field("scenarios", "d")),
     _titled("solved", _field("solved", "d")),
+    _titled("scenarios", _field("scenarios", "d")),
     _titled("total wall time [s]", _field("wall_time_total", ".1f")),
 )
+
+
+def _ranking_robust_text(row: Row) -> str:
+    if "robust_trials" not in row:
+        return "—"
+    return (f"{row['robust_successes']}/{row['robust_trials']} = {row['robust_success_rate']:.0%} "
+            f"({row['robust_success_low']:.0%} .. {row['robust_success_high']:.0%})")  # fmt: skip
+
+
+#: The ranking's columns on a robustness board: the track's metrics after the success.
+RANKING_ROBUST: tuple[Column, ...] = (
+    *RANKING[:4],
+    Column("robust success (95% CI)", _ranking_robust_text,
+           lambda row: row.get("robust_success_rate")),
+    _titled("robust CVaR-90", _field("robust_cvar", ".4g")),
+    *RANKING[4:],
+)
+
+
+def ranking_columns(robust: bool) -> tuple[Column, ...]:
+    """The ranking's columns, with the robustness track's if ``robust``."""
+    return RANKING_ROBUST if robust else RANKING
 
 #: The robustness track's columns of a scenario table (a dash where a row has none).
 ROBUST: tuple[Column, ...] = (

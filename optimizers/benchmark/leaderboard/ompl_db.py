@@ -12,11 +12,13 @@ properties a log declares. The mapping:
 =================== ==================================================================
 ``experiments``     one per scenario: name ``"<suite> v<version>: <scenario id>"``,
                     ``totaltime`` the sum of its runs' wall times [s], ``timelimit`` the
-                    longest of them (our limit is a budget of evaluations, stored in the
-                    added column ``budget``), ``memorylimit`` 0, ``runcount`` the most
-                    runs of one planner, ``version`` ``"ua-env <version>"``, ``date``
-                    the export's time (UTC), ``seed`` the seeds, ``setup`` the scenario
-                    as JSON; ``hostname`` and ``cpuinfo`` empty (the rows do not say)
+                    planners' wall-time limit [s] (a row's ``time_limit``, else its
+                    settings'; the largest if they differ; 0 when no planner had one: our
+                    limit is then only a budget of evaluations, stored in the added column
+                    ``budget``), ``memorylimit`` 0, ``runcount`` the most runs of one
+                    planner, ``version`` ``"ua-env <version>"``, ``hostname`` and
+                    ``cpuinfo`` the machine's (name; CPU count and model), ``date`` the
+                    export's time (UTC), ``seed`` the seeds, ``setup`` the scenario as JSON
 ``plannerConfigs``  one per leaderboard entry: ``name`` the entry label (``ga``,
                     ``ga[budget=300]``...), ``settings`` its budget and settings as JSON
 ``runs``            one per row: ``time`` (wall time [s]), ``solved`` (the best
@@ -25,7 +27,8 @@ properties a log declares. The mapping:
                     ``best_cost`` (the penalised score: E when completed), ``energy`` (E
                     of a completed run, else NULL), ``outcome`` (our ``outcome`` enum),
                     ``solution_clearance`` [m], ``max_angle_error`` [rad],
-                    ``evaluations``, ``seed``
+                    ``evaluations``, ``seed``, ``time_limit`` [s] (NULL: none) and
+                    ``stopped_by`` (``budget`` or ``time_limit``)
 ``progress``        one row per history entry: ``time`` [s], ``best_cost`` (best score
                     so far), ``iterations`` (evaluations so far)
 ``enums``           OMPL's ``status`` enum and ``outcome`` (completed, collision,
@@ -48,6 +51,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from optimizers.benchmark.leaderboard.provenance import limit_of, stopped_by
+from optimizers.benchmark.leaderboard.provenance import machine as this_machine
 from ua_env.physics.outcome import Outcome
 
 __all__ = ["OMPL_SCHEMA", "STATUS", "export_ompl_db"]
@@ -83,7 +88,8 @@ RUN_COLUMNS = (("time", "REAL"), ("solved", "BOOLEAN"), ("approximate_solution",
                ("status", "ENUM"), ("best_cost", "REAL"), ("energy", "REAL"),
                ("outcome", "ENUM"), ("solution_clearance", "REAL"),
                ("max_angle_error", "REAL"), ("evaluations", "INTEGER"),
-               ("seed", "INTEGER"))  # fmt: skip
+               ("seed", "INTEGER"), ("time_limit", "REAL"),
+               ("stopped_by", "VARCHAR(32)"))  # fmt: skip
 PROGRESS_COLUMNS = (("best_cost", "REAL"), ("iterations", "INTEGER"))
 EXPERIMENT_COLUMNS = (("budget", "INTEGER"),)
 
@@ -96,7 +102,9 @@ def _version() -> str:
 
 
 def _fill(connection: sqlite3.Connection, rows: Sequence[Mapping[str, Any]],
-          labels: Sequence[str], suite: Any) -> None:  # fmt: skip
+          labels: Sequence[str], suite: Any, machine: Mapping[str, Any]) -> None:  # fmt: skip
+    hostname = str(machine.get("hostname") or "")
+    cpuinfo = f"{machine.get('cpu_count')} CPUs: {machine.get('cpu_model') or '?'}"
     c = connection.cursor()
     c.execute("PRAGMA FOREIGN_KEYS = ON")
     c.executescript(OMPL_SCHEMA)
@@ -127,12 +135,14 @@ def _fill(connection: sqlite3.Connection, rows: Sequence[Mapping[str, Any]],
             counts[label] = counts.get(label, 0) + 1
         budgets = sorted({r["budget"] for _, r in mine if r["budget"] is not None})
         seeds = sorted({r["seed"] for _, r in mine if r["seed"] is not None})
+        limits = [limit_of(r) for _, r in mine if limit_of(r) is not None]
         c.execute(
             "INSERT INTO experiments (name, totaltime, timelimit, memorylimit, runcount, "
             "version, hostname, cpuinfo, date, seed, setup, budget) "
             "VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
             (f"{suite.name} v{suite.version}: {entry.id}", float(sum(walls)),
-             max(walls) if walls else 0.0, 0.0, max(counts.values()), _version(), "", "",
+             max(limits) if limits else 0.0, 0.0, max(counts.values()), _version(), hostname,
+             cpuinfo,
              date, ",".join(str(s) for s in seeds)[:24],
              json.dumps(entry.scenario.to_dict(), sort_keys=True, default=str),
              budgets[-1] if budgets else None),
@@ -145,7 +155,8 @@ def _fill(connection: sqlite3.Connection, rows: Sequence[Mapping[str, Any]],
                       int(not completed), EXACT if completed else APPROXIMATE, row["score"],
                       row["energy"] if completed else None, int(Outcome.parse(row["outcome"])),
                       row["min_clearance"], row["max_angle_error"], row["evaluations"],
-                      row["seed"])  # fmt: skip
+                      row["seed"], limit_of(row),
+                      None if row.get("kind") == "submission" else stopped_by(row))  # fmt: skip
             c.execute(f"INSERT INTO runs ({','.join(names)}) VALUES "
                       f"({','.join('?' * len(names))})", values)  # fmt: skip
             run = c.lastrowid
@@ -159,13 +170,20 @@ def _fill(connection: sqlite3.Connection, rows: Sequence[Mapping[str, Any]],
 
 
 def export_ompl_db(
-    path: str | Path, rows: Sequence[Mapping[str, Any]], labels: Sequence[str], suite: Any
+    path: str | Path,
+    rows: Sequence[Mapping[str, Any]],
+    labels: Sequence[str],
+    suite: Any,
+    *,
+    machine: Mapping[str, Any] | None = None,
 ) -> Path:
     """Write ``rows`` (the suite's rows of ``results.jsonl``; ``labels[i]`` the leaderboard
     entry of ``rows[i]``) as an OMPL benchmark database at ``path``; see the module docstring.
 
     ``suite`` is the :class:`~optimizers.benchmark.suite.Suite` the rows belong to (its scenarios
-    give the experiments). An existing file at ``path`` is replaced as a whole.
+    give the experiments); ``machine`` the ``hostname``, ``cpu_count`` and ``cpu_model`` of
+    the experiments (:func:`~optimizers.benchmark.leaderboard.provenance.machine`, this one,
+    by default). An existing file at ``path`` is replaced as a whole.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
@@ -174,7 +192,7 @@ def export_ompl_db(
         os.unlink(tmp)  # sqlite creates the file itself
         connection = sqlite3.connect(tmp)
         try:
-            _fill(connection, rows, labels, suite)
+            _fill(connection, rows, labels, suite, machine or this_machine())
         finally:
             connection.close()
         os.replace(tmp, path)

@@ -10,13 +10,14 @@ from typing import TYPE_CHECKING, Any
 from optimizers.benchmark.leaderboard.board_report import write_board_report
 from optimizers.benchmark.leaderboard.columns import (
     CSV_NUMBERS,
-    RANKING,
     Column,
+    ranking_columns,
     scenario_columns,
     seed_text,
 )
 from optimizers.benchmark.leaderboard.jobs import canonical_json
 from optimizers.benchmark.leaderboard.ompl_db import export_ompl_db
+from optimizers.benchmark.leaderboard.provenance import board_header, header_lines
 from optimizers.benchmark.leaderboard.robust_report import FIGURE as ROBUST_FIGURE
 from optimizers.benchmark.leaderboard.robust_report import (
     is_robust_board,
@@ -31,9 +32,10 @@ from optimizers.benchmark.leaderboard.stats import (
     rank,
     suite_rows,
 )
+from optimizers.benchmark.palette import board_palette
 from optimizers.benchmark.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
 from optimizers.benchmark.suite import Suite
-from optimizers.common.run_files import package_versions, write_csv, write_json
+from optimizers.common.run_files import write_csv, write_json
 from ua_env.io.atomic import atomic_write, atomic_write_text
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -54,9 +56,13 @@ def _markdown_table(columns: Sequence[Column], rows: Iterable[Mapping[str, Any]]
     return lines
 
 
-def _metadata(rows: Sequence[Mapping[str, Any]], suite: Suite) -> dict[str, Any]:
+def _metadata(
+    rows: Sequence[Mapping[str, Any]], suite: Suite, run: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     runs = [r for r in rows if r["kind"] == "run"]
+    made = board_header(rows, run)
     return {
+        "made": made,
         "suite": {"name": suite.name, "version": suite.version, "scenarios": suite.ids()},
         "budgets": sorted({r["budget"] for r in runs}),
         "seeds": sorted({r["seed"] for r in runs}),
@@ -64,24 +70,30 @@ def _metadata(rows: Sequence[Mapping[str, Any]], suite: Suite) -> dict[str, Any]
         "submissions": sorted({r["solver"] for r in rows if r["kind"] == "submission"}),
         "wall_time_caps": _wall_time_caps(runs),
         "virtual_force": True,
-        "versions": package_versions(),
+        "versions": made["versions"],
     }
 
 
 def _wall_time_caps(runs: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Per solver run with a wall-time cap (the ``time_limit`` setting of the OMPL solvers):
-    the caps, its jobs and how many of them the cap stopped before their budget was spent
-    (``capped``; rows written before the field existed count as not stopped)."""
+    """Per solver run with a wall-time limit (every solver's ``--time-limit``, or an OMPL
+    planner's ``time_limit`` setting): the limits, its jobs and how many of them the limit
+    stopped before their budget was spent. A row's limit is its ``time_limit``, else (rows
+    written before the field) its settings'; it was stopped if its ``stopped_by`` is
+    ``"time"``, else (older rows) if it says ``capped``; rows with neither count as not
+    stopped."""
     caps: dict[str, dict[str, Any]] = {}
     for r in runs:
-        limit = r["settings"].get("time_limit")
+        limit = r.get("time_limit")
+        if limit is None:
+            limit = r["settings"].get("time_limit")
         if limit is None:
             continue
         entry = caps.setdefault(r["solver"], {"solver": r["solver"], "time_limits": set(),
                                               "jobs": 0, "capped": 0})  # fmt: skip
         entry["time_limits"].add(limit)
         entry["jobs"] += 1
-        entry["capped"] += bool(r.get("capped", False))
+        stopped = r.get("stopped_by") == "time" if "stopped_by" in r else r.get("capped", False)
+        entry["capped"] += bool(stopped)
     return [{**e, "time_limits": sorted(e["time_limits"])} for _, e in sorted(caps.items())]
 
 
@@ -97,6 +109,17 @@ def render_markdown(
     lines = [
         f"# Leaderboard: {suite['name']} (version {suite['version']})",
         "",
+    ]
+    if meta.get("summary"):
+        lines += [f"**{meta['summary']}**", ""]
+    if meta.get("made"):
+        lines += ["## How this board was made", "",
+                  *(f"- {label}: {_cell(text)}" for label, text in header_lines(meta["made"])),
+                  "", "## The board", ""]  # fmt: skip
+    if meta.get("links"):
+        lines += ["Data: " + ", ".join(f"[{label}]({href})"
+                                       for label, href in meta["links"].items()), ""]  # fmt: skip
+    lines += [
         f"- budget: {', '.join(str(b) for b in meta['budgets']) or '-'} evaluations "
         "(distinct rollouts) per job",
         f"- seeds: {seed_text(meta['seeds'])}",
@@ -105,11 +128,19 @@ def render_markdown(
     ]
     if meta["submissions"]:
         lines.append(f"- submissions: {', '.join(meta['submissions'])}")
-    for cap in meta.get("wall_time_caps", ()):
+    caps = meta.get("wall_time_caps", ())
+    if caps:
+        limits = sorted({t for cap in caps for t in cap["time_limits"]})
+        lines.append(
+            f"- wall-time limit: {' s, '.join(f'{t:g}' for t in limits)} s per job; "
+            f"{sum(c['capped'] for c in caps)} of the {sum(c['jobs'] for c in caps)} jobs "
+            "with a limit stopped by it before their budget was spent"
+        )
+    for cap in caps:
         limits = " s, ".join(f"{t:g}" for t in cap["time_limits"])
         lines.append(
-            f"- wall-time cap of {cap['solver']}: {limits} s per job; {cap['capped']} of its "
-            f"{cap['jobs']} jobs stopped by it before their budget was spent"
+            f"- wall-time limit of {cap['solver']}: {limits} s per job; {cap['capped']} of "
+            f"its {cap['jobs']} jobs stopped by it before their budget was spent"
         )
     lines += [
         "- score: the penalised score of `ua_env.physics.outcome` (lower is better): the energy E "
@@ -118,13 +149,15 @@ def render_markdown(
         "",
         "## Overall ranking",
         "",
-        *_markdown_table(RANKING, ranking),
+        *_markdown_table(ranking_columns(is_robust_board(aggregates)), ranking),
         "",
+        RANKING_NOTE,
         f"Mean rank over the {len(ranked)} scenarios with results: on each, entries are "
         "ranked by mean score over the seeds (ties share the mean of their places); an "
         "entry without a result on a scenario takes the last places there. Solved: "
         "scenarios with a success rate above 0. Total wall time: the sum over the entry's "
-        "jobs (solver time; the run itself took less, the jobs ran in parallel).",
+        "jobs (solver time; the run itself took less, the jobs ran in parallel)."
+        + (f" Pooling: {meta['pooling']}." if meta.get("pooling") else ""),
         "",
         "## Scenarios",
         "",
@@ -147,6 +180,17 @@ def render_markdown(
     versions = meta["versions"]
     lines += ["", "## Versions", "", ", ".join(f"{k} {v}" for k, v in versions.items()), ""]
     return "\n".join(lines)
+
+
+#: What the ranking's columns mean (both renderings).
+RANKING_NOTE = (
+    "Normalised score: the IQM of best known E / E per run (0 for a failure) with its 95 % "
+    "stratified bootstrap interval (undefined below 3 seeds). Success: successful runs / "
+    "runs. Gap to best known E (to the suite's proven lower bound): the mean over the "
+    "scenarios it solved of its mean E there / that reference − 1. Evaluations / budget: "
+    "the mean rollouts a job used of its budget (less: a wall-time limit stopped it, or the "
+    "solver had no new sequence to try)."
+)
 
 
 def _csv_rows(aggregates: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
@@ -173,13 +217,16 @@ def _csv_rows(aggregates: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
 
 
 def write_plot(
-    aggregates: Sequence[Mapping[str, Any]], scenario_ids: Sequence[str], path: Path
+    aggregates: Sequence[Mapping[str, Any]],
+    scenario_ids: Sequence[str],
+    path: Path,
+    palette: Mapping[str, str] | None = None,
 ) -> Path | None:
     """``leaderboard.png``: mean score / best mean score per scenario, a dot per entry.
 
     Returns None (and writes nothing) without matplotlib, which is an optional dependency.
     """
-    fig = leaderboard_figure(aggregates, scenario_ids)
+    fig = leaderboard_figure(aggregates, scenario_ids, palette)
     if fig is None:
         return None
     atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
@@ -187,7 +234,9 @@ def write_plot(
 
 
 def leaderboard_figure(
-    aggregates: Sequence[Mapping[str, Any]], scenario_ids: Sequence[str]
+    aggregates: Sequence[Mapping[str, Any]],
+    scenario_ids: Sequence[str],
+    palette: Mapping[str, str] | None = None,
 ) -> Figure | None:
     """The figure :func:`write_plot` writes (None without matplotlib)."""
     try:
@@ -197,6 +246,7 @@ def leaderboard_figure(
         return None
     scenarios = [s for s in scenario_ids if any(a["scenario"] == s for a in aggregates)]
     entries = sorted({a["solver"] for a in aggregates})
+    palette = dict(palette) if palette else board_palette(entries)
     best = {s: min(a["score_mean"] for a in aggregates if a["scenario"] == s) for s in scenarios}
     fig = Figure(figsize=(max(6.0, 0.55 * len(scenarios) + 3.0), 4.5), layout="constrained")
     FigureCanvasAgg(fig)
@@ -211,7 +261,8 @@ def leaderboard_figure(
                 continue
             xs.append(j + (i - (len(entries) - 1) / 2) * width)
             ys.append(a["score_mean"] / best[s])
-        ax.plot(xs, ys, linestyle="none", marker=markers[i % len(markers)], label=entry)
+        ax.plot(xs, ys, linestyle="none", marker=markers[i % len(markers)], label=entry,
+                color=palette.get(entry))
     ax.axhline(1.0, color="0.6", linewidth=0.8, zorder=0)
     ax.set_yscale("log")
     ax.set_xticks(range(len(scenarios)), scenarios, rotation=45, ha="right")
@@ -231,38 +282,64 @@ def write_outputs(
     *,
     stats_reps: int = DEFAULT_STATS_REPS,
     ompl_db: Path | None = None,
+    run: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Rewrite leaderboard.md/.csv/.json/.png/.html and the report's figures in ``out``
-    from ``rows`` (and the OMPL database at ``ompl_db``, if given); return the JSON."""
+    from ``rows`` (and the OMPL database at ``ompl_db``, if given); return the JSON.
+
+    ``run``: :func:`~optimizers.benchmark.leaderboard.provenance.start_run` of the command
+    (its line, start time and load), for the header of how the board was made."""
     mine = suite_rows(rows, suite)
     aggregates = aggregate(mine, suite)
     ranking = rank(aggregates, suite)
-    meta = _metadata(mine, suite)
+    meta = _metadata(mine, suite, run)
     out.mkdir(parents=True, exist_ok=True)
-    text = render_markdown(aggregates, ranking, meta)
     # The suite statistics, anytime curves, leaderboard.html and the OMPL database.
     labels = entry_labels(mine)
+    palette = board_palette(labels)
+    links = _links(out, ompl_db)
     robust = None
     if is_robust_board(aggregates):
         summary = robust_summary(aggregates)
-        figure = write_robust_figure(summary, out / ROBUST_FIGURE)
+        figure = write_robust_figure(summary, out / ROBUST_FIGURE, palette)
         robust = {"summary": summary, "figure": None if figure is None else figure.name}
-        text = text.replace("\n## Scenarios\n", f"\n{robust_markdown(summary)}\n## Scenarios\n")
+        if figure is not None:
+            links["robust figure"] = figure.name
     report, section = write_board_report(mine, labels, suite, out, aggregates=aggregates,
                                          ranking=ranking, meta=meta, reps=stats_reps,
-                                         robust=robust)  # fmt: skip
+                                         robust=robust, palette=palette,
+                                         links=links)  # fmt: skip
+    text = render_markdown(aggregates, ranking, {**meta, "summary": report["summary"],
+                                                 "links": links,
+                                                 "pooling": report["pooling"]})  # fmt: skip
+    if robust is not None:
+        text = text.replace("\n## Scenarios\n",
+                            f"\n{robust_markdown(robust['summary'])}\n## Scenarios\n")
     if section:
         text = text.replace("\n## Versions\n", f"\n{section}\n## Versions\n")
     if ompl_db is not None:
-        export_ompl_db(ompl_db, mine, labels, suite)
+        export_ompl_db(ompl_db, mine, labels, suite, machine=meta["made"]["machine"])
     atomic_write_text(out / "leaderboard.md", text)
     write_csv(out / "leaderboard.csv", _csv_rows(aggregates))
     data = {**meta, "ranking": ranking, "aggregates": aggregates, **report}
     if robust is not None:
         data["robust"] = robust
     write_json(out / "leaderboard.json", data)
-    write_plot(aggregates, suite.ids(), out / "leaderboard.png")
+    write_plot(aggregates, suite.ids(), out / "leaderboard.png", palette)
     return data
+
+
+def _links(out: Path, ompl_db: Path | None) -> dict[str, str]:
+    """The data files beside the page, by label: relative links (the OMPL database only
+    when it is in ``out`` or below it, else its path as given)."""
+    names = ("results.jsonl", "leaderboard.csv", "leaderboard.json", "leaderboard.md")
+    links = {name: name for name in names}
+    if ompl_db is not None:
+        try:
+            links["OMPL database"] = Path(ompl_db).resolve().relative_to(out.resolve()).as_posix()
+        except ValueError:
+            links["OMPL database"] = Path(ompl_db).resolve().as_uri()
+    return links
 
 
 def format_ranking(ranking: Sequence[Mapping[str, Any]], n_scenarios: int) -> str:

@@ -4,7 +4,8 @@ section and the figure ``leaderboard-robust.png``.
 
 The aggregates of a robustness suite carry the ``robust_*`` fields of
 :func:`optimizers.benchmark.leaderboard.stats.robust_fields`, one per solver and entry. The summary
-pools them over the entry's scenarios: for each solver, plant and level, the successes over
+pools them over the entry's scenarios: for each solver, plant and level (so each scenario
+counts once per level, and the levels are never summed), the successes over
 all held-out rollouts of all its plans there, with the 95 % Wilson interval, the mean E of
 the completed rollouts and the mean CVaR-90 of the penalised score over the scenarios.
 """
@@ -88,10 +89,15 @@ def robust_markdown(summary: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_figure(summary: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
-    """``leaderboard-robust.png``: success rate against the uncertainty level, one line per
-    solver and plant (solid: physical, dashed: paper), with the Wilson intervals as error
-    bars. None (nothing written) without matplotlib or without a summary."""
+def write_figure(
+    summary: Sequence[Mapping[str, Any]], path: Path, palette: Mapping[str, str] | None = None
+) -> Path | None:
+    """``leaderboard-robust.png``: three panels against the uncertainty level, success rate
+    (with the Wilson intervals as error bars), robust E and CVaR-90, one line per solver and
+    plant (solid: physical, dashed: paper) in the board's ``palette``. Lines that would lie
+    on top of each other (four solvers at 100 %) are told apart by a small horizontal offset
+    per solver and a marker of their own. None (nothing written) without matplotlib or
+    without a summary."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -99,31 +105,55 @@ def write_figure(summary: Sequence[Mapping[str, Any]], path: Path) -> Path | Non
         return None
     if not summary:
         return None
-    fig = Figure(figsize=(7.5, 4.5), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
+    from optimizers.benchmark.palette import board_palette, marker_of
+
     solvers = sorted({s["solver"] for s in summary})
-    colours = {name: f"C{i % 10}" for i, name in enumerate(solvers)}
-    styles = {"physical": ("-", "o"), "paper": ("--", "s")}
-    for solver in solvers:
-        for plant, (line, marker) in styles.items():
+    colours = dict(palette) if palette else board_palette(solvers)
+    fig = Figure(figsize=(12.5, 4.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = [fig.add_subplot(1, 3, i + 1) for i in range(3)]
+    levels = sorted({100 * s["level"] for s in summary})
+    span = (levels[-1] - levels[0]) or 1.0
+    step = 0.025 * span  # the offset between neighbouring solvers
+    styles = {"physical": "-", "paper": "--"}
+    for k, solver in enumerate(solvers):
+        offset = (k - (len(solvers) - 1) / 2) * step
+        for plant, line in styles.items():
             mine = sorted((s for s in summary if s["solver"] == solver and s["plant"] == plant),
                           key=lambda s: s["level"])  # fmt: skip
             if not mine:
                 continue
-            x = [100 * s["level"] for s in mine]
-            y = [s["success_rate"] for s in mine]
+            x = [100 * s["level"] + offset for s in mine]
+            style = dict(linestyle=line, marker=marker_of(solver, colours), ms=6,
+                         color=colours.get(solver, "k"), label=f"{solver} ({plant})")  # fmt: skip
             err = [[s["success_rate"] - s["success_low"] for s in mine],
                    [s["success_high"] - s["success_rate"] for s in mine]]  # fmt: skip
-            ax.errorbar(x, y, yerr=err, linestyle=line, marker=marker, capsize=3,
-                        color=colours[solver], label=f"{solver} ({plant})")  # fmt: skip
-    levels = sorted({100 * s["level"] for s in summary})
-    ax.set_xticks(levels, [f"±{v:g} %" for v in levels])
-    ax.set_xlabel("parameter uncertainty (physical plant at the top level: + measurement noise)")
-    ax.set_ylabel("success rate on held-out plants")
-    ax.set_ylim(-0.03, 1.03)
-    ax.grid(True, alpha=0.3)
-    fig.suptitle("Robustness track: success against uncertainty (95 % Wilson intervals)")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
-    atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
+            axes[0].errorbar(x, [s["success_rate"] for s in mine], yerr=err, capsize=3, **style)
+            energy = [(xi, s["energy_mean"]) for xi, s in zip(x, mine, strict=True)
+                      if s["energy_mean"] is not None]  # fmt: skip
+            if energy:
+                axes[1].plot(*zip(*energy, strict=True), **style)
+            axes[2].plot(x, [s["cvar_mean"] for s in mine], **style)
+    titles = ("success rate on held-out plants (95 % Wilson)", "robust E (completed rollouts)",
+              "CVaR-90 of the penalised score")  # fmt: skip
+    for ax, title in zip(axes, titles, strict=True):
+        ax.set_xticks(levels, [f"±{v:g} %" for v in levels])
+        ax.set_xlim(levels[0] - 0.15 * span - step * len(solvers),
+                    levels[-1] + 0.15 * span + step * len(solvers))  # fmt: skip
+        ax.set_title(title, fontsize="medium")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylim(-0.04, 1.06)
+    for ax in axes[1:]:
+        ax.margins(y=0.12)
+        if all(v > 0 for line in ax.get_lines() for v in line.get_ydata()):
+            ax.set_yscale("log")
+    if len(levels) == 1:
+        fig.text(0.01, 0.01, "one uncertainty level: no trend to read", fontsize="small")
+    fig.supxlabel("parameter uncertainty (physical plant at the top level: + measurement noise);"
+                  " solvers offset sideways so equal values stay visible")  # fmt: skip
+    fig.suptitle("Robustness track: success, E and CVaR-90 against uncertainty")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside right center", fontsize="small")
+    atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=110,
+                                                  facecolor="white"))  # fmt: skip
     return path

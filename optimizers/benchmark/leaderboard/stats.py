@@ -198,19 +198,25 @@ def rank(aggregates: Sequence[Mapping[str, Any]], suite: Suite) -> list[dict[str
     ``kind``, ``mean_rank``, ``scenarios`` (with results of this entry), ``solved``
     (scenarios with a success rate > 0) and ``wall_time_total`` [s] (sum over its jobs;
     None for a submission). Sorted by mean rank, then most solved.
+
+    On a robustness suite the entries of one scenario and plant at several uncertainty
+    levels (:func:`scenario_groups`) are one scenario: an entry's ranks there are averaged
+    before the mean over the scenarios, so no scenario weighs more for having more levels.
     """
     entries = sorted({a["solver"] for a in aggregates})
     kinds = {a["solver"]: a["kind"] for a in aggregates}
     scenarios = [s for s in suite.ids() if any(a["scenario"] == s for a in aggregates)]
-    ranks: dict[str, list[float]] = {e: [] for e in entries}
+    groups = scenario_groups(suite)
+    ranks: dict[str, dict[str, list[float]]] = {e: {} for e in entries}
     for scenario_id in scenarios:
         here = {a["solver"]: a for a in aggregates if a["scenario"] == scenario_id}
         missing = [e for e in entries if e not in here]
+        group = groups.get(scenario_id, scenario_id)
         for e, a in here.items():
-            ranks[e].append(a["rank"])
+            ranks[e].setdefault(group, []).append(a["rank"])
         last = len(here) + (len(missing) + 1) / 2  # the mean of the places left
         for e in missing:
-            ranks[e].append(last)
+            ranks[e].setdefault(group, []).append(last)
     table = []
     for e in entries:
         mine = [a for a in aggregates if a["solver"] == e]
@@ -218,7 +224,8 @@ def rank(aggregates: Sequence[Mapping[str, Any]], suite: Suite) -> list[dict[str
             {
                 "solver": e,
                 "kind": kinds[e],
-                "mean_rank": float(np.mean(ranks[e])),
+                # a scenario at several levels counts once: its ranks are averaged first
+                "mean_rank": float(np.mean([np.mean(r) for r in ranks[e].values()])),
                 "scenarios": len(mine),
                 "solved": sum(a["success_rate"] > 0 for a in mine),
                 "wall_time_total": (
@@ -230,3 +237,129 @@ def rank(aggregates: Sequence[Mapping[str, Any]], suite: Suite) -> list[dict[str
     for place, row in enumerate(table, start=1):
         row["place"] = place
     return table
+
+
+#: Below this many seeds an interval over the seeds is reported as undefined, never as a
+#: degenerate [x, x]: a bootstrap of one or two seeds says nothing about their spread.
+MIN_SEEDS_FOR_INTERVAL = 3
+
+
+def scenario_groups(suite: Suite) -> dict[str, str]:
+    """Scenario id -> the scenario it is an instance of, for pooling: on a robustness suite
+    the nominal scenario and plant (``paper/physical`` for ``paper-physical-1pct`` and
+    ``paper-physical-5pct``), the levels of one scenario pooled; else the id itself."""
+    groups = {}
+    for e in suite.entries:
+        if getattr(e, "robustness", None) is None:
+            groups[e.id] = e.id
+            continue
+        plant = getattr(e.scenario, "plant", None)
+        plant = getattr(plant, "kind", plant)
+        groups[e.id] = f"{e.scenario.name}/{plant}" if plant is not None else e.scenario.name
+    return groups
+
+
+def _group_mean(values: Sequence[tuple[str, float]]) -> float | None:
+    """The mean over groups of the mean within each group of (group, value) pairs."""
+    by_group: dict[str, list[float]] = {}
+    for group, value in values:
+        by_group.setdefault(group, []).append(value)
+    return float(np.mean([np.mean(v) for v in by_group.values()])) if by_group else None
+
+
+def ranking_details(
+    ranking: Sequence[dict[str, Any]],
+    aggregates: Sequence[Mapping[str, Any]],
+    suite: Suite,
+    best_known: Mapping[str, float | None],
+    stats: Mapping[str, Any] | None = None,
+) -> None:
+    """Add to each ranking row (in place) what says who wins by how much:
+
+    ``score_iqm``, ``score_low``, ``score_high``: the IQM of the normalised score with its
+    95 % bootstrap interval (the suite statistics; the interval None below
+    :data:`MIN_SEEDS_FOR_INTERVAL` seeds; all None without rliable); ``seeds_min``: the
+    fewest seeds the entry ran on a scenario; ``success_rate``: successes / runs over all
+    its runs; ``gap_best`` and ``gap_bound``: the mean over the scenarios it solved of
+    (mean E of its completed runs / the best known E, resp. the suite's proven lower bound)
+    − 1 (None where no scenario has that reference); ``evaluations_mean`` and ``budget``
+    (None if the entry ran several) and ``evaluations_share`` (their ratio); on a robust
+    board ``robust_success_rate`` with its Wilson interval over all held-out rollouts and
+    ``robust_cvar`` (mean over the scenarios). Means over scenarios pool the levels of one
+    scenario first (:func:`scenario_groups`).
+    """
+    groups = scenario_groups(suite)
+    bounds = {e.id: (e.lower_bound.energy if getattr(e, "lower_bound", None) else None)
+              for e in suite.entries}  # fmt: skip
+    entries = (stats or {}).get("entries", {})
+    for row in ranking:
+        mine = [a for a in aggregates if a["solver"] == row["solver"]]
+        runs = sum(a["runs"] for a in mine)
+        seeds = min((a["runs"] for a in mine), default=0)
+        row["seeds_min"] = seeds
+        row["success_rate"] = (sum(a["success_rate"] * a["runs"] for a in mine) / runs
+                               if runs else None)  # fmt: skip
+        for key, reference in (("gap_best", best_known), ("gap_bound", bounds)):
+            gaps = [(groups.get(a["scenario"], a["scenario"]),
+                     a["energy_mean"] / reference[a["scenario"]] - 1.0)
+                    for a in mine if a.get("energy_mean") is not None
+                    and reference.get(a["scenario"])]  # fmt: skip
+            row[key] = _group_mean(gaps)
+        evaluations = [a["evaluations_mean"] for a in mine
+                       if isinstance(a.get("evaluations_mean"), int | float)]  # fmt: skip
+        budgets = {a.get("budget") for a in mine}
+        budget = budgets.pop() if len(budgets) == 1 else None
+        row["evaluations_mean"] = float(np.mean(evaluations)) if evaluations else None
+        row["budget"] = budget
+        row["evaluations_share"] = (row["evaluations_mean"] / budget
+                                    if budget and row["evaluations_mean"] is not None
+                                    else None)  # fmt: skip
+        iqm = entries.get(row["solver"], {}).get("IQM")
+        row["score_iqm"] = None if iqm is None else iqm["value"]
+        defined = iqm is not None and seeds >= MIN_SEEDS_FOR_INTERVAL
+        row["score_low"] = iqm["low"] if defined else None
+        row["score_high"] = iqm["high"] if defined else None
+        robust = [a for a in mine if "robust_trials" in a]
+        if robust:
+            trials = sum(a["robust_trials"] for a in robust)
+            successes = sum(a["robust_successes"] for a in robust)
+            low, high = wilson_interval(successes, trials)
+            row.update(robust_success_rate=successes / trials, robust_success_low=low,
+                       robust_success_high=high, robust_trials=trials,
+                       robust_successes=successes,
+                       robust_cvar=_group_mean([(groups.get(a["scenario"], a["scenario"]),
+                                                 a["robust_cvar"]) for a in robust]))  # fmt: skip
+
+
+def summary_sentence(ranking: Sequence[Mapping[str, Any]],
+                     stats: Mapping[str, Any] | None) -> str:  # fmt: skip
+    """Who wins and by how much, from the data: the leader by the IQM of the normalised
+    score against the runner-up, with the intervals and the probability of improvement
+    that support it, or saying that the seeds cannot tell them apart."""
+    if not ranking:
+        return "No results yet."
+    if stats is None or len(stats.get("order", ())) < 2:
+        first = ranking[0]
+        if len(ranking) < 2:
+            return f"Only {first['solver']} is on the board."
+        return (f"{first['solver']} has the best mean rank ({first['mean_rank']:.2f} against "
+                f"{ranking[1]['solver']}'s {ranking[1]['mean_rank']:.2f}); without the suite "
+                "statistics (rliable) there is no interval to say by how much.")  # fmt: skip
+    order = stats["order"]
+    x, y = order[0], order[1]
+    ex, ey = stats["entries"][x]["IQM"], stats["entries"][y]["IQM"]
+    seeds = min(stats["entries"][k]["runs"] for k in (x, y))
+    lead = ex["value"] - ey["value"]
+    head = (f"{x} leads with an IQM normalised score of {ex['value']:.3f} against "
+            f"{y}'s {ey['value']:.3f} (a difference of {lead:.3f})")  # fmt: skip
+    if seeds < MIN_SEEDS_FOR_INTERVAL:
+        return (f"{head}; with {seeds} seed(s) per scenario the intervals are undefined, so "
+                "the seeds cannot tell whether the lead is more than chance.")
+    p = next((r for r in stats["improvement"] if r["x"] == x and r["y"] == y), None)
+    poi = ("" if p is None else f", P({x} > {y}) = {p['probability']:.2f} "
+           f"[{p['low']:.2f}, {p['high']:.2f}]")  # fmt: skip
+    ci = (f"95 % intervals [{ex['low']:.3f}, {ex['high']:.3f}] and "
+          f"[{ey['low']:.3f}, {ey['high']:.3f}]")  # fmt: skip
+    if ex["low"] > ey["high"] or (p is not None and p["low"] > 0.5):
+        return f"{x} wins: {head}; {ci}{poi}, so the lead holds beyond the seeds' noise."
+    return (f"{head}, but the seeds cannot tell them apart: {ci} overlap{poi}.")

@@ -5,17 +5,29 @@ network, no external style sheet, script or font. Its figures are PNGs embedded 
 ``data:image/png;base64`` URIs, its style sheet and its script are inline. It holds, in
 this order:
 
-1. the run's metadata (suite, budgets, seeds, versions);
-2. the overall ranking;
-3. the suite statistics of :mod:`optimizers.benchmark.rliable_stats` (table and figures);
-4. the anytime curves of :mod:`optimizers.benchmark.anytime` (figures);
-5. on a robustness suite (``ua-robust-v1``): the robustness track, the success rate per
+1. the title, the summary sentence (who wins and by how much, from the data), the links
+   to the data files beside the page (``results.jsonl``, ``leaderboard.csv``,
+   ``leaderboard.json``, ``leaderboard.md``, the OMPL database and the robust figure when
+   there are) and a table of contents;
+2. how the board was made (:mod:`optimizers.benchmark.leaderboard.provenance`: date,
+   command, commit, machine, load, wall time, package versions, per solver its budget,
+   wall-time limit and rows a limit stopped), each fact a row with ``data-fact``;
+3. the overall ranking (normalised score with its interval, success, gaps to the best
+   known and to the bound, evaluations / budget, on a robust board the track's metrics),
+   with a link to each scenario's section and its winner;
+4. the suite statistics of :mod:`optimizers.benchmark.rliable_stats` (table and figures);
+5. the anytime curves of :mod:`optimizers.benchmark.anytime` (figures);
+6. on a robustness suite (``ua-robust-v1``): the robustness track, the success rate per
    solver, plant and uncertainty level with its figure
    (:mod:`optimizers.benchmark.leaderboard.robust_report`);
-6. per scenario: its table of aggregates (the columns of ``leaderboard.md``, the robust
-   success, E and CVaR-90 on a robustness suite) and a motion diagram of the best sequence
-   found there (:func:`ua_env.viz.plotting.plot_motion_diagram` of its replay with
-   :func:`ua_env.simulate`).
+7. per scenario: its table of aggregates (the columns of ``leaderboard.md``) and a motion
+   diagram of the best sequence found there (:func:`ua_env.viz.plotting.
+   plot_motion_diagram` of its replay with :func:`ua_env.simulate`).
+
+The board's palette (one colour per entry, :mod:`optimizers.benchmark.palette`) is
+recorded as ``<script type="application/json" id="palette">`` and shown as a key; every
+figure of the solvers carries ``data-solvers`` (a JSON list of the entries it draws).
+Wide tables scroll inside their own box (``div.scroll``).
 
 Every table is sortable: a click on a column header sorts the rows by that column
 (numbers as numbers, a dash last), a second click reverses the order; the header carries
@@ -33,7 +45,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from optimizers.benchmark.leaderboard.columns import RANKING, Column, scenario_columns
+from optimizers.benchmark.leaderboard.columns import Column, ranking_columns, scenario_columns
+from optimizers.benchmark.leaderboard.provenance import header_lines
 from optimizers.benchmark.leaderboard.robust_report import is_robust_board
 from ua_env.io.atomic import atomic_write_text
 from ua_env.io.names import safe_file_name
@@ -55,8 +68,17 @@ th[aria-sort="descending"]::after { content: " \\25BC"; }
 figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
 figcaption { font-size: 0.85em; color: #555; }
 .meta { font-size: 0.9em; color: #444; }
-.scenario { display: flex; flex-wrap: wrap; gap: 1.5em; align-items: flex-start; }
-.scenario figure { max-width: 520px; }
+.scroll { overflow-x: auto; max-width: 100%; }
+.summary { font-size: 1.1em; background: #f4f8fb; border-left: 4px solid #0072B2;
+           padding: 0.6em 0.9em; }
+nav#toc { font-size: 0.9em; columns: 2; background: #fafafa; padding: 0.5em 1em;
+          border: 1px solid #eee; } nav#toc ul { margin: 0.2em 0; }
+table.facts td:first-child { white-space: nowrap; font-weight: 600; }
+table.facts td { vertical-align: top; } table.facts code { white-space: pre-wrap; }
+.key span { display: inline-block; margin-right: 1em; }
+.key i { display: inline-block; width: 1.6em; height: 0.8em; margin-right: 0.3em;
+         vertical-align: middle; }
+.data a { margin-right: 1em; }
 """
 
 # Sort a table by the clicked column: numbers (data-value) as numbers, a dash last.
@@ -106,13 +128,17 @@ def _number_cell(value: Any, spec: str) -> str:
 def _table(table_id: str, header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     head = "".join(f"<th>{_esc(h)}</th>" for h in header)
     body = "\n".join("<tr>" + "".join(cells) + "</tr>" for cells in rows)
-    return (f'<table class="sortable" id="{_esc(table_id)}"><thead><tr>{head}</tr></thead>'
-            f"<tbody>\n{body}\n</tbody></table>")  # fmt: skip
+    return (f'<div class="scroll"><table class="sortable" id="{_esc(table_id)}"><thead><tr>'
+            f"{head}</tr></thead><tbody>\n{body}\n</tbody></table></div>")  # fmt: skip
 
 
-def _image(png: bytes, alt: str, caption: str) -> str:
+def _image(png: bytes, alt: str, caption: str, name: str = "",
+           solvers: Sequence[str] | None = None) -> str:  # fmt: skip
     data = base64.b64encode(png).decode("ascii")
-    return (f'<figure><img src="data:image/png;base64,{data}" alt="{_esc(alt)}">'
+    attributes = f' data-figure="{_esc(name)}"' if name else ""
+    if solvers is not None:
+        attributes += f" data-solvers='{_esc(json.dumps(list(solvers)))}'"
+    return (f'<figure{attributes}><img src="data:image/png;base64,{data}" alt="{_esc(alt)}">'
             f"<figcaption>{_esc(caption)}</figcaption></figure>")  # fmt: skip
 
 
@@ -139,9 +165,10 @@ def _stats_table(stats: Mapping[str, Any]) -> str:
         cells = [f"<td>{_esc(key)}</td>"]
         for name in stats["metrics"]:
             m = e[name]
+            interval = (f"[{m['low']:.3f}, {m['high']:.3f}]" if e["runs"] >= 3
+                        else "(interval undefined: < 3 seeds)")  # fmt: skip
             cells.append(
-                f'<td class="num" data-value="{m["value"]!r}">{m["value"]:.3f} '
-                f"[{m['low']:.3f}, {m['high']:.3f}]</td>"
+                f'<td class="num" data-value="{m["value"]!r}">{m["value"]:.3f} {interval}</td>'
             )
         rows.append(cells)
     return _table("rliable", ["solver", *stats["metrics"]], rows)
@@ -163,6 +190,25 @@ def _robust_table(summary: Sequence[Mapping[str, Any]]) -> str:
     return _table("robust", header, rows)
 
 
+def _made(made: Mapping[str, Any]) -> str:
+    """The header: how the board was made, one row per fact."""
+    rows = []
+    for label, text in header_lines(made):
+        key = label.split(" (")[0].replace(" ", "-")
+        cell = f"<code>{_esc(text)}</code>" if label == "command" else _esc(text)
+        rows.append(f'<tr data-fact="{_esc(key)}"><td>{_esc(label)}</td><td>{cell}</td></tr>')
+    return '<div class="scroll"><table class="facts">' + "".join(rows) + "</table></div>"
+
+
+def _key(palette: Mapping[str, str]) -> str:
+    """The palette as JSON (for scripts and tests) and as a visible key."""
+    data = json.dumps(dict(palette), sort_keys=True).replace("</", "<\\/")
+    swatches = "".join(f'<span><i style="background:{_esc(c)}"></i>{_esc(n)}</span>'
+                       for n, c in palette.items())  # fmt: skip
+    return (f'<script type="application/json" id="palette">{data}</script>'
+            f'<p class="key" id="palette-key">Colours (the same in every figure): {swatches}</p>')
+
+
 def render_html(
     *,
     meta: Mapping[str, Any],
@@ -172,6 +218,11 @@ def render_html(
     figures: Mapping[str, tuple[bytes, str]],
     motions: Mapping[str, tuple[bytes, str]],
     robust: Mapping[str, Any] | None = None,
+    palette: Mapping[str, str] | None = None,
+    summary: str | None = None,
+    links: Mapping[str, str] | None = None,
+    pooling: str | None = None,
+    figure_solvers: Mapping[str, Sequence[str]] | None = None,
 ) -> str:
     """The page as a string.
 
@@ -179,25 +230,76 @@ def render_html(
     ``seconds``) to (PNG bytes, caption); absent names are left out. ``motions`` maps a
     scenario id to (PNG bytes, caption) of its best sequence's motion diagram. ``robust``:
     the robustness track, ``{"summary": [...], "png": bytes or None, "figure": name}``.
+    ``palette``: entry -> colour; ``summary``: the sentence; ``links``: label -> relative
+    href of the data files; ``pooling``: how a robust board pools a scenario's levels;
+    ``figure_solvers``: the entries each figure draws (default: every entry).
     """
     suite = meta["suite"]
     title = f"Leaderboard: {suite['name']} (version {suite['version']})"
     scenarios = [s for s in suite["scenarios"] if any(a["scenario"] == s for a in aggregates)]
+    robust_board = is_robust_board(aggregates)
+    palette = dict(palette or {})
+    everyone = sorted({a["solver"] for a in aggregates})
+    figure_solvers = dict(figure_solvers or {})
+
+    def solvers_of(name: str) -> list[str]:
+        return list(figure_solvers.get(name, everyone))
+
+    toc = [("made", "How this board was made"), ("ranking-section", "Overall ranking")]
+    if stats is not None:
+        toc.append(("stats-section", "Suite statistics (rliable)"))
+    if any(k in figures for k in ("evaluations", "seconds")):
+        toc.append(("anytime-section", "Anytime curves"))
+    if robust is not None:
+        toc.append(("robust-section", "Robustness track"))
+    toc.append(("scenarios-section", "Scenarios"))
+    sub = "".join(f"<li><a href='#{_esc('s-' + s)}'>{_esc(s)}</a></li>" for s in scenarios)
+    items = "".join(
+        f"<li><a href='#{a}'>{_esc(t)}</a>" + (f"<ul>{sub}</ul>" if a == "scenarios-section"
+                                               else "") + "</li>"
+        for a, t in toc
+    )  # fmt: skip
+    data_links = "".join(f'<a class="data-link" href="{_esc(href)}">{_esc(label)}</a>'
+                         for label, href in (links or {}).items())  # fmt: skip
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
         f"<title>{_esc(title)}</title><style>{_STYLE}</style></head><body>",
         f"<h1>{_esc(title)}</h1>",
+    ]
+    if summary:
+        parts.append(f'<p class="summary" id="summary">{_esc(summary)}</p>')
+    parts += [
         '<p class="meta">'
         f"budget: {_esc(', '.join(str(b) for b in meta['budgets']) or '-')} evaluations per "
         f"job · seeds: {_esc(', '.join(str(s) for s in meta['seeds']) or '-')} · "
-        f"scenarios with results: {len(scenarios)} of {len(suite['scenarios'])} · "
-        f"{_esc(', '.join(f'{k} {v}' for k, v in meta['versions'].items()))}</p>",
-        "<p>Click a column header to sort a table by it; click again to reverse.</p>",
+        f"scenarios with results: {len(scenarios)} of {len(suite['scenarios'])}</p>",
+    ]
+    if data_links:
+        parts.append(f'<p class="data" id="data-links">Data beside this page: {data_links}</p>')
+    parts.append(f'<nav id="toc"><strong>Contents</strong><ul>{items}</ul></nav>')
+    if palette:
+        parts.append(_key(palette))
+    if meta.get("made"):
+        parts += ["<h2 id='made'>How this board was made</h2>", _made(meta["made"])]
+    winners = []
+    for scenario_id in scenarios:
+        here = sorted((a for a in aggregates if a["scenario"] == scenario_id),
+                      key=lambda a: a["rank"])  # fmt: skip
+        winners.append(f"<a href='#{_esc('s-' + scenario_id)}'>{_esc(scenario_id)}</a> "
+                       f"({_esc(here[0]['solver'])})")  # fmt: skip
+    parts += [
         "<h2 id='ranking-section'>Overall ranking</h2>",
-        _column_table("ranking", RANKING, ranking),
-        "<p>Mean rank over the scenarios with results (by mean score; an entry without a "
-        "result on a scenario takes the last places there).</p>",
+        "<p>Click a column header to sort a table by it; click again to reverse.</p>",
+        _column_table("ranking", ranking_columns(robust_board), ranking),
+        "<p>Normalised score: the IQM of best known E / E per run (0 for a failure) with "
+        "its 95 % stratified bootstrap interval (undefined below 3 seeds). Success: "
+        "successful runs / runs. Gaps: the mean over the scenarios an entry solved of its "
+        "mean E / the best known E (the suite's proven lower bound) − 1. Evaluations / "
+        "budget: the mean rollouts a job used. Mean rank over the scenarios with results "
+        "(by mean score; an entry without a result on a scenario takes the last places "
+        "there)." + (f" Pooling: {_esc(pooling)}." if pooling else "") + "</p>",
+        f"<p id='winners'>Per scenario (its best entry): {' · '.join(winners)}</p>",
     ]
     if stats is not None:
         parts += [
@@ -207,12 +309,14 @@ def render_html(
             f"bootstrap intervals ({stats['reps']} replications, seed {stats['seed']}).</p>",
             _stats_table(stats),
         ]
-        parts += [_image(figures[k][0], k, figures[k][1]) for k in
-                  ("intervals", "profiles", "improvement") if k in figures]  # fmt: skip
+        parts += [_image(figures[k][0], k, figures[k][1], k,
+                         None if k == "improvement" else solvers_of(k))
+                  for k in ("intervals", "profiles", "improvement") if k in figures]  # fmt: skip
     curves = [k for k in ("evaluations", "seconds") if k in figures]
     if curves:
         parts.append("<h2 id='anytime-section'>Anytime curves</h2>")
-        parts += [_image(figures[k][0], f"anytime {k}", figures[k][1]) for k in curves]
+        parts += [_image(figures[k][0], f"anytime {k}", figures[k][1], k, solvers_of(k))
+                  for k in curves]  # fmt: skip
     if robust is not None:
         parts += [
             "<h2 id='robust-section'>Robustness track</h2>",
@@ -223,26 +327,23 @@ def render_html(
             _robust_table(robust["summary"]),
         ]
         if robust.get("png"):
-            parts.append(_image(robust["png"], "success against uncertainty",
-                                f"{robust['figure']}: success rate against the uncertainty "
-                                "level, one line per solver and plant."))  # fmt: skip
+            parts.append(_image(robust["png"], "success, E and CVaR against uncertainty",
+                                f"{robust['figure']}: success rate, robust E and CVaR-90 "
+                                "against the uncertainty level, one line per solver and "
+                                "plant.", "robust",
+                                sorted({r["solver"] for r in robust["summary"]})))  # fmt: skip
     parts.append("<h2 id='scenarios-section'>Scenarios</h2>")
     for scenario_id in scenarios:
         here = [a for a in aggregates if a["scenario"] == scenario_id]
         parts += [
             f"<h3 id='{_esc('s-' + scenario_id)}'>{_esc(scenario_id)}</h3>",
-            "<div class='scenario'><div>",
-            _column_table(
-                f"scenario-{scenario_id}",
-                scenario_columns(is_robust_board(aggregates)),
-                here,
-            ),
-            "</div>",
+            "<div class='scenario'>",
+            _column_table(f"scenario-{scenario_id}", scenario_columns(robust_board), here),
         ]
         if scenario_id in motions:
             png, caption = motions[scenario_id]
-            parts.append(_image(png, f"motion on {scenario_id}", caption))
-        parts.append("</div>")
+            parts.append(_image(png, f"motion on {scenario_id}", caption, "motion"))
+        parts.append("<p><a href='#toc'>back to the contents</a></p></div>")
     parts += [f"<script>{_SCRIPT}</script>", "</body></html>", ""]
     return "\n".join(parts)
 
@@ -275,7 +376,9 @@ def motion_pictures(
             seed = "" if row["seed"] is None else f", seed {row['seed']}"
             title = f"{scenario_id}: best of the board ({row['solver']}{seed})"
             name = f"{safe_file_name(scenario_id)}.png"  # an id is a label, never a path
-            path = plot_motion_diagram(result, Path(folder) / name, title=title, dpi=80)
+            # 110 dpi: the diagram's text stays legible at the page's width (at 80 it
+            # was ~5 px); the page shows it at its natural size, at most the page's width
+            path = plot_motion_diagram(result, Path(folder) / name, title=title, dpi=110)
             caption = (f"{scenario_id}: best sequence ({row['solver']}{seed}), "
                        f"{result.outcome.label}, score {result.score:.6g}; sequence "
                        f"{json.dumps(row['sequence'])}")  # fmt: skip
