@@ -27,11 +27,13 @@ from optimizers import Problem, available_solvers, get_solver  # noqa: E402
 from optimizers.solvers.base import BudgetExhausted, Progress  # noqa: E402
 from optimizers.solvers.ompl_planners import (  # noqa: E402
     PLANNERS,
+    STEPPINGS,
     IntervalPlanner,
     PlannedPath,
     StateCodec,
 )
 from ua_env import Outcome, advance_states, load_scenario, simulate  # noqa: E402
+from ua_env.rollouts.stepper import IntervalStepper  # noqa: E402
 
 PAPER = load_scenario("paper")
 NAMES = sorted(PLANNERS)
@@ -88,22 +90,29 @@ def test_a_prefix_is_completed_by_holding_its_last_psc():
     assert PlannedPath((), 0.0, False, 0).sequence(3).tolist() == [0, 0, 0]
 
 
+@pytest.mark.parametrize("stepping", STEPPINGS)
 @pytest.mark.parametrize("name", NAMES)
-def test_budget_accounting_k_propagations_are_one_evaluation(name, monkeypatch):
-    """Count the interval propagations independently (every call of advance_states the
-    planner makes): the evaluations are the distinct sequences scored plus the propagations
+def test_budget_accounting_k_propagations_are_one_evaluation(name, stepping, monkeypatch):
+    """Count the interval propagations independently (every step the planner makes, on
+    either path): the evaluations are the distinct sequences scored plus the propagations
     in units of K, rounded up, within the budget and using all of it but one at most."""
     calls = []
+    step = IntervalStepper.step
+
+    def counted_step(self, interval, psc):
+        calls.append(1)
+        return step(self, interval, psc)
 
     def counted(*args, **kwargs):
         calls.append(len(np.atleast_1d(args[3])))
         return advance_states(*args, **kwargs)
 
+    monkeypatch.setattr(IntervalStepper, "step", counted_step)
     monkeypatch.setattr(ompl_planners, "advance_states", counted)
     scenario, budget = paper_k6(), 60
     reports: list[Progress] = []
     problem = make_problem(scenario, budget, callback=reports.append)
-    extra = get_solver(name)._search(problem)
+    extra = get_solver(name, stepping=stepping)._search(problem)
     k = scenario.n_intervals
     propagations = sum(calls)
     assert all(n == 1 for n in calls)  # one state at a time
@@ -139,6 +148,8 @@ def test_bad_settings_are_refused():
     for bad in (0, -1.0, math.inf, math.nan, True, "5"):
         with pytest.raises(ValueError, match="time_limit"):
             get_solver("ompl-rrt", time_limit=bad)
+    with pytest.raises(ValueError, match="stepping"):
+        get_solver("ompl-est", stepping="fast")
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -149,6 +160,7 @@ def test_a_tiny_wall_time_cap_ends_with_a_valid_capped_result(name):
     get_solver(name).solve(paper_k6(), budget=2, seed=0)  # compiled code loaded: not timed
     result = get_solver(name, time_limit=cap).solve(PAPER, budget=5_000, seed=0)
     assert result.extra["capped"] is True and result.extra["time_limit"] == cap
+    assert result.stopped_by == "time" and result.time_limit == cap  # the Problem's deadline
     assert 1 <= result.evaluations < 5_000  # a full budget takes far more than 0.05 s
     replay = simulate(PAPER, result.sequence)
     assert replay.score == result.score and replay.outcome == result.outcome
@@ -161,6 +173,98 @@ def test_an_uncapped_run_says_so():
     result = get_solver("ompl-rrt").solve(paper_k6(), budget=30, seed=0)
     assert result.extra["capped"] is False and result.extra["time_limit"] is None
     assert result.evaluations <= 30
+    assert result.stopped_by == "budget" and result.time_limit is None
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_solves_time_limit_stops_an_ompl_planner_as_every_solver(name):
+    """``solve(..., time_limit=...)``, the limit every solver meets through its Problem,
+    stops the planner as its own setting does; with both, the smaller wins."""
+    get_solver(name).solve(paper_k6(), budget=2, seed=0)  # compiled code loaded: not timed
+    result = get_solver(name).solve(PAPER, budget=5_000, seed=0, time_limit=0.05)
+    assert result.stopped_by == "time" and result.extra["capped"] is True
+    assert result.time_limit == result.extra["time_limit"] == 0.05
+    assert 1 <= result.evaluations < 5_000
+    replay = simulate(PAPER, result.sequence)
+    assert replay.score == result.score and replay.outcome == result.outcome
+    both = get_solver(name, time_limit=30.0).solve(PAPER, budget=5_000, seed=0, time_limit=0.05)
+    assert both.time_limit == 0.05 and both.stopped_by == "time"
+
+
+# -- the lean stepping path ---------------------------------------------------------------
+
+
+def _stepped(stepper: IntervalStepper, sequence) -> tuple[int, float]:
+    """(status, energy) of playing ``sequence`` interval by interval from the start."""
+    stepper.reset()
+    energy, status = 0.0, 0
+    for interval, psc in enumerate(sequence):
+        status, e, _, _ = stepper.step(interval, int(psc))
+        energy += e
+        if status:
+            break
+    return status, energy
+
+
+@pytest.mark.parametrize("virtual_force", [True, False])
+@pytest.mark.parametrize(
+    "scenario", ["paper", "ua-bench-v2:four-segment-physical", "ua-bench-v2:k50-crossing"]
+)
+def test_the_stepper_matches_simulate_to_the_bit(scenario, virtual_force):
+    """Interval by interval through IntervalStepper, a sequence gives simulate's outcome,
+    energy and final (last accepted) state to the last bit, failures included; and the
+    stepper's clearance and steps are advance_states'."""
+    if ":" in scenario:
+        from optimizers.benchmark.suite import load_suite
+
+        suite, entry = scenario.split(":")
+        scenario = load_suite(suite)[entry].scenario
+    else:
+        scenario = load_scenario(scenario)
+    stepper = IntervalStepper(scenario, virtual_force=virtual_force)
+    p, k = stepper.n_controllers, stepper.n_intervals
+    rng = np.random.default_rng(5)
+    sequences = [np.full(k, c) for c in range(p)] + [rng.integers(0, p, k) for _ in range(12)]
+    outcomes = set()
+    for sequence in sequences:
+        status, energy = _stepped(stepper, sequence)
+        replay = simulate(scenario, sequence, virtual_force=virtual_force)
+        assert status == int(replay.outcome.value)
+        assert energy == replay.energy
+        np.testing.assert_array_equal(stepper.state, replay.final_state)
+        outcomes.add(replay.outcome)
+    assert Outcome.COMPLETED in outcomes and len(outcomes) > 1  # both kinds were checked
+    start = np.array(scenario.start, dtype=np.float64)
+    stepper.state[:] = start
+    status, energy, steps, clearance = stepper.step(3, 1)
+    batch = advance_states(scenario, start[None], 3, 1, virtual_force=virtual_force)
+    np.testing.assert_array_equal(stepper.state, batch.state[0])
+    assert (status, energy, steps) == (batch.outcome[0], batch.energy[0], batch.steps[0])
+    assert clearance == batch.min_clearance[0]
+
+
+def test_the_stepper_refuses_a_bad_switch_once_at_set_up():
+    with pytest.raises(TypeError, match="virtual_force"):
+        IntervalStepper(PAPER, virtual_force=1)
+
+
+@pytest.mark.parametrize("planner", sorted(set(PLANNERS.values())))
+def test_an_ompl_plans_end_state_is_simulates_to_the_bit_on_both_paths(planner):
+    """The planner's own propagated end state (decoded from OMPL's last state) equals
+    simulate's final state to the bit, and the old path plans the very same path."""
+    paths = {}
+    for stepping in STEPPINGS:
+        planning = IntervalPlanner(PAPER, planner, seed=7, stepping=stepping)
+        path = planning.plan(50_000)
+        assert path.exact
+        solution = planning._setup.getSolutionPath()
+        last = solution.getState(solution.getStateCount() - 1)
+        end = planning.codec.decode_state([last[d] for d in range(planning.codec.dimension)])
+        replay = simulate(PAPER, path.sequence(PAPER.n_intervals))
+        np.testing.assert_array_equal(end, replay.final_state)
+        assert path.energy == replay.energy
+        paths[stepping] = path
+    assert paths["stepper"] == paths["advance_states"]
 
 
 def test_the_state_codec_scales_by_powers_of_two_and_decodes_exactly():

@@ -14,7 +14,18 @@ public :meth:`Solver.solve` does everything else once, for all of them:
   :class:`SolveResult`.
 
 An *evaluation* is one rollout of one sequence. Budgets are in evaluations, so solvers are
-compared at equal cost whatever they do with them. With the robust objective
+compared at equal cost whatever they do with them.
+
+A *time limit* (``solve(..., time_limit=seconds)``, wall time; the field's convention, one
+limit for every planner) is a deadline the :class:`Problem` checks where it checks the
+budget: once it has passed, :meth:`Problem.evaluate` refuses new work as it refuses work
+past the budget (:class:`TimeLimitReached`, a :class:`BudgetExhausted`), so every solver
+honours it without code of its own and ends, as at the end of its budget, with its best so
+far. The first evaluation is never refused (a solve always ends with a scored sequence), and
+a batch that started before the deadline runs to its end. :attr:`SolveResult.stopped_by`
+says what ended the solve: ``"budget"``, ``"time"``, or None (the solver stopped by its own
+rule with budget and time left: generations done, a local optimum, a next batch larger than
+the budget left). With the robust objective
 (``solve(..., robust={...})``, :mod:`optimizers.solvers.robust`) a sequence is scored on M sampled
 plants, and scoring it is still one evaluation.
 """
@@ -38,11 +49,42 @@ from ua_env.rollouts.batch import simulate_batch, validate_sequences
 from ua_env.rollouts.simulate import SimulationResult, simulate
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
-__all__ = ["BudgetExhausted", "Problem", "SolveResult", "Solver"]
+__all__ = [
+    "STOPPED_BY",
+    "BudgetExhausted",
+    "Problem",
+    "SolveResult",
+    "Solver",
+    "TimeLimitReached",
+    "check_time_limit",
+]
+
+#: What can end a solve (:attr:`SolveResult.stopped_by`), None aside: the solver's own rule.
+STOPPED_BY = ("budget", "time")
 
 
 class BudgetExhausted(Exception):
     """Raised by :meth:`Problem.evaluate` when a search asks for more than its budget."""
+
+
+class TimeLimitReached(BudgetExhausted):
+    """Raised by :meth:`Problem.evaluate` when a search asks for new work after the
+    deadline of its time limit (a :class:`BudgetExhausted`: what ends a search at the end
+    of its budget ends it at the end of its time)."""
+
+
+def check_time_limit(time_limit) -> float | None:
+    """``time_limit`` as a float number of seconds (positive, finite), or None for none;
+    ValueError otherwise."""
+    if time_limit is None:
+        return None
+    if (
+        isinstance(time_limit, bool)
+        or not isinstance(time_limit, int | float)
+        or not 0 < time_limit < math.inf
+    ):
+        raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+    return float(time_limit)
 
 
 @dataclass
@@ -73,6 +115,11 @@ class Problem:
             seed (runs compare equal), the times are not.
         started: the :func:`time.perf_counter` reading the times count from (the start
             of the solve).
+        time_limit: the solve's wall-time limit in seconds, or None for none.
+        deadline: the :func:`time.perf_counter` reading after which no new work starts
+            (``started + time_limit``; inf without a limit).
+        stopped_by: ``"time"`` once the deadline refused work (:meth:`time_is_up`);
+            :meth:`Solver.solve` fills in ``"budget"`` at the end.
     """
 
     scenario: Scenario
@@ -90,6 +137,9 @@ class Problem:
     history: list[tuple[int, float]] = field(default_factory=list)
     history_seconds: list[float] = field(default_factory=list)
     started: float = field(default_factory=time.perf_counter)
+    time_limit: float | None = None
+    deadline: float = math.inf
+    stopped_by: str | None = None
     _memo: dict[bytes, float] = field(default_factory=dict, repr=False)
 
     @property
@@ -106,13 +156,17 @@ class Problem:
     def remaining(self) -> int:
         return self.budget - self.evaluations
 
-    def evaluate(self, sequences) -> np.ndarray:
+    def evaluate(self, sequences, *, closing: bool = False) -> np.ndarray:
         """Penalised scores of the rows of ``sequences`` (B, K).
 
         Rollouts are deterministic, so a sequence seen before is answered from memory and
         costs nothing; each distinct new sequence is one evaluation, all of them run in one
         :func:`ua_env.simulate_batch` call. Raises :class:`BudgetExhausted` (evaluating
-        nothing) if the new sequences exceed what is left of the budget.
+        nothing) if the new sequences exceed what is left of the budget, and
+        :class:`TimeLimitReached` (evaluating nothing) if there are new sequences and the
+        time is up (:meth:`time_is_up`). ``closing=True`` scores what a batch begun before
+        the deadline produced (the path of an OMPL planning run the deadline cut short):
+        the budget is checked, the deadline not.
         """
         seqs = validate_sequences(sequences, self.n_intervals, self.n_controllers)
         keys = [row.tobytes() for row in seqs]
@@ -121,6 +175,11 @@ class Problem:
             if key not in self._memo and key not in new:
                 new[key] = row
         self._check_budget(len(new))
+        if new and not closing and self.time_is_up():
+            raise TimeLimitReached(
+                f"the time limit of {self.time_limit:g} s has passed: {len(new)} new "
+                f"evaluations refused, {self.remaining} of {self.budget} left"
+            )
         if new:
             rows = list(new.values())
             if self.objective is None:
@@ -151,7 +210,9 @@ class Problem:
         ``callback``, as an evaluated batch does -- once there is a best so far: before the
         first :meth:`evaluate` there is no best score to record (the history holds finite
         scores only), so the evaluations are counted and nothing is recorded.
-        ``n`` is a non-negative integer.
+        ``n`` is a non-negative integer. The time limit is not checked here: ``n`` books work
+        already done (a solver that runs rollouts of its own checks :meth:`time_is_up`
+        before starting more, or lets its next :meth:`evaluate` refuse it).
         """
         n = check_int("n", n, minimum=0)
         self._check_budget(n)
@@ -160,6 +221,14 @@ class Problem:
         self.evaluations += n
         if self.best_sequence is not None:
             self._record()
+
+    def time_is_up(self) -> bool:
+        """Whether the deadline has passed and there is a best so far to end with (the
+        first evaluation is never refused). True also records ``stopped_by = "time"``."""
+        if self.best_sequence is None or time.perf_counter() < self.deadline:
+            return False
+        self.stopped_by = "time"
+        return True
 
     def _record(self) -> None:
         """``(evaluations, best)`` into the history (its wall time into ``history_seconds``),
@@ -222,6 +291,11 @@ class SolveResult:
         history: (evaluations, best score so far) after every evaluated batch.
         history_seconds: the seconds since the solve started at each entry of ``history``.
         extra: solver-specific details (e.g. the GA's logbook).
+        budget: the evaluations allowed.
+        time_limit: the wall-time limit in seconds, or None for none.
+        stopped_by: what ended the solve: ``"budget"`` (spent, or a request past it
+            refused), ``"time"`` (the time limit refused new work), or None (the solver
+            stopped by its own rule); see the module docstring.
     """
 
     solver: str
@@ -233,6 +307,9 @@ class SolveResult:
     history: list[tuple[int, float]]
     extra: dict[str, Any] = field(default_factory=dict)
     history_seconds: list[float] = field(default_factory=list)
+    budget: int | None = None
+    time_limit: float | None = None
+    stopped_by: str | None = None
 
     def timed_history(self) -> list[list[float]]:
         """``[[evaluations, best score, seconds], ...]``: the history with its wall times
@@ -264,6 +341,9 @@ class SolveResult:
             "seed": self.seed,
             "evaluations": self.evaluations,
             "wall_time_s": self.wall_time,
+            "budget": self.budget,
+            "time_limit": self.time_limit,
+            "stopped_by": self.stopped_by,
             "best": self.rollout.to_dict(),
             "history": [[int(e), float(s)] for e, s in self.history],
         }
@@ -278,6 +358,9 @@ class Solver(abc.ABC):
 
     #: the registry name, e.g. "ga"
     name: ClassVar[str] = ""
+    #: a wall-time limit of the solver's own in seconds (None: none), met through the
+    #: same deadline as ``solve``'s ``time_limit`` (the smaller wins)
+    time_limit: float | None = None
 
     def default_budget(self, scenario: Scenario) -> int:
         """Evaluations used when ``solve`` gets ``budget=None``."""
@@ -292,8 +375,13 @@ class Solver(abc.ABC):
         virtual_force: bool = True,
         callback: Callable[[Progress], Any] | None = None,
         robust: RobustObjective | Mapping[str, Any] | None = None,
+        time_limit: float | None = None,
     ) -> SolveResult:
         """Search ``scenario`` with at most ``budget`` evaluations; see the module docstring.
+
+        ``time_limit``: seconds of wall time after which no new work starts (positive, or
+        None for none); a solver with a ``time_limit`` setting of its own (the OMPL
+        planners) runs to the smaller of the two.
 
         ``robust``: score sequences by the robust objective of :mod:`optimizers.solvers.robust`
         (M training plants drawn from ``seed``). The result's ``rollout`` is still the
@@ -305,6 +393,7 @@ class Solver(abc.ABC):
             budget = self.default_budget(scenario)
         budget = check_int("budget", budget, minimum=1)
         seed = check_int("seed", seed, minimum=0)
+        limits = [t for t in (check_time_limit(time_limit), self.time_limit) if t is not None]
         problem = Problem(
             scenario=scenario,
             budget=budget,
@@ -312,15 +401,22 @@ class Solver(abc.ABC):
             rng=np.random.default_rng(seed),
             py_random=random.Random(seed),
             callback=callback,
+            time_limit=min(limits) if limits else None,
         )
         options = None if robust is None else RobustObjective.parse(robust)
         if options is not None:
             problem.objective = options.bind(scenario, seed, virtual_force=virtual_force)
         start = problem.started = time.perf_counter()
+        if problem.time_limit is not None:
+            problem.deadline = start + problem.time_limit
+        exhausted = False
         try:
             extra = self._search(problem) or {}
-        except BudgetExhausted:
+        except BudgetExhausted:  # also TimeLimitReached: stopped_by says which
             extra = {}
+            exhausted = True
+        if problem.stopped_by is None and (exhausted or problem.remaining == 0):
+            problem.stopped_by = "budget"
         if problem.best_sequence is None:
             raise RuntimeError(f"solver {self.name!r} finished without evaluating any sequence")
         rollout = simulate(scenario, problem.best_sequence, virtual_force=virtual_force)
@@ -343,6 +439,9 @@ class Solver(abc.ABC):
             history=problem.history,
             extra=extra,
             history_seconds=problem.history_seconds,
+            budget=budget,
+            time_limit=problem.time_limit,
+            stopped_by=problem.stopped_by,
         )
 
     @abc.abstractmethod

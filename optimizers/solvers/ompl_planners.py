@@ -7,8 +7,10 @@ extra) as kinodynamic planning:
   a real vector of 2n + 1 coordinates (see :class:`StateCodec` for their scaling);
 * **control**: one PSC held for exactly one switching interval: a real control ``u`` in
   ``[0, P)``, floored to the PSC index; every motion lasts one control step;
-* **propagation**: :func:`ua_env.advance_states`, the project's compiled interval step (one
-  state at a time, as OMPL asks for them), from time ``j * switch_interval``;
+* **propagation**: :class:`ua_env.rollouts.stepper.IntervalStepper`, one call of the
+  project's compiled interval step (:func:`ua_env.physics.integrator.advance`, the one
+  every engine runs) per state, as OMPL asks for them, from time ``j * switch_interval``,
+  into a workspace and a state buffer allocated once per solve and checked once;
 * **validity**: not failed: an interval that ends in a collision, a singular inertia
   matrix or a divergence gives an invalid state, which the planner discards;
 * **goal**: all K intervals played (``j = K``), so a solution path is a whole switching
@@ -32,13 +34,16 @@ before any of the run's OMPL objects exist; OMPL then repeats exactly (it logs a
 seeding after the first RNG "will not lead to deterministic sampling", which is silenced:
 every RNG a run uses is made after the call, and the tests check that runs repeat).
 
-**Wall-time cap** (``time_limit``, seconds, default none): the OMPL planners propagate one
-interval at a time through Python callbacks, one to two orders of magnitude slower per
-evaluation than the solvers that play whole sequences in compiled batches. A cap stops the
-solve once that much wall time has passed since it started (the running planning run is
-terminated, its path scored), even with budget left; the result's ``extra`` then says
-``capped``. A capped run depends on the machine's speed, so it repeats only where the cap
-does not bite. The leaderboard sets a cap on these solvers by default (docs/leaderboard.md).
+**Wall-time cap** (``time_limit``, seconds, default none): the deadline every solver meets
+through its :class:`~optimizers.solvers.base.Problem` (``solve(..., time_limit=...)``; the
+setting here is the same deadline, the smaller of the two winning). No planning run starts
+after it, and the running one is terminated there (OMPL's termination condition), its path
+still scored, even with budget left; the result's ``stopped_by`` is then ``"time"`` and its
+``extra`` says ``capped``. A capped run depends on the machine's speed, so it repeats only
+where the cap does not bite. The OMPL planners still propagate one interval at a time
+through Python callbacks, a few times slower per evaluation than a batched rollout
+(``benchmarks/bench_ompl.py`` measures it); the leaderboard gives every solver the same
+time limit (docs/leaderboard.md).
 
 SST and PDST, OMPL's other control planners, have Python classes but no constructor in the
 ``ompl`` 2.0.1 wheel, so they are not offered; see :data:`PLANNERS`.
@@ -56,10 +61,11 @@ from typing import Any, ClassVar
 import numba
 import numpy as np
 
-from optimizers.solvers.base import Problem, Solver
+from optimizers.solvers.base import Problem, Solver, check_time_limit
 from optimizers.solvers.registry import register_solver
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import advance_states
+from ua_env.rollouts.stepper import IntervalStepper
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = [
@@ -71,8 +77,13 @@ __all__ = [
     "OMPLRRT",
     "PlannedPath",
     "StateCodec",
+    "STEPPINGS",
     "import_ompl",
 ]
+
+#: How :class:`IntervalPlanner` may step a state (its ``stepping``): the lean stepper, or
+#: the checked batch function of before (for the cost comparison of bench_ompl.py).
+STEPPINGS = ("stepper", "advance_states")
 
 def import_ompl():
     """``(ompl.base, ompl.control, ompl.util)``, or an ImportError naming the extra."""
@@ -210,6 +221,11 @@ class IntervalPlanner:
         angle_cells: KPIECE1 and EST grid their projection (the interval index and the
             joint angles): one cell per interval, ``angle_cells`` cells across each angle's
             range.
+        stepping: how ``propagate`` steps a state: ``"stepper"`` (the default,
+            :class:`ua_env.rollouts.stepper.IntervalStepper`: one compiled call, nothing
+            checked or allocated per call) or ``"advance_states"`` (the checked batch
+            function on one row, the path before it; kept for ``benchmarks/bench_ompl.py``'s
+            comparison). Both give the same numbers to the last bit.
 
     :meth:`plan` runs the planner once, a fresh tree each time, the generator going on.
     """
@@ -222,6 +238,7 @@ class IntervalPlanner:
         virtual_force: bool = True,
         seed: int | None = None,
         angle_cells: int = 16,
+        stepping: str = "stepper",
     ):
         ob, oc, ou = import_ompl()
         if not hasattr(oc, planner):
@@ -261,22 +278,58 @@ class IntervalPlanner:
         info.setMinMaxControlDuration(1, 1)  # one motion = one switching interval
         force = bool(virtual_force)
 
-        def propagate(start, control, duration, result):
-            interval = codec.decode_interval(start[index])
-            if interval >= k or ledger.propagations >= ledger.cap:
-                result[index] = -1.0  # nothing left to play, or no budget: no motion
-                return
-            x = codec.decode_state([start[d] for d in range(codec.dimension)])
-            psc = min(int(control[0]), n_controllers - 1)
-            step = advance_states(scenario, x[None], interval, psc, virtual_force=force)
-            ledger.propagations += 1
-            if step.outcome[0] != Outcome.COMPLETED:
-                result[index] = -1.0  # failed: invalid
-                return
-            values = codec.encode(step.state[0], interval + 1)
-            for d, value in enumerate(values):
-                result[d] = value
-            ledger.energies[values] = float(step.energy[0])
+        if stepping == "stepper":
+            # The lean path: one compiled advance() per call into a buffer allocated once,
+            # checked once here (ua_env.rollouts.stepper); the codec's powers of two in
+            # plain floats, so decoding and encoding stay exact.
+            stepper = IntervalStepper(scenario, virtual_force=force)
+            x, step = stepper.state, stepper.step
+            scales = [float(v) for v in codec.scale]
+            state_dims = range(codec.dimension - 1)
+            interval_scale = scales[index]
+            top = n_controllers - 1
+
+            def propagate(start, control, duration, result):
+                coordinate = start[index]
+                interval = -1 if coordinate < 0 else round(coordinate / interval_scale)
+                if interval >= k or ledger.propagations >= ledger.cap:
+                    result[index] = -1.0  # nothing left to play, or no budget: no motion
+                    return
+                for d in state_dims:
+                    x[d] = start[d] / scales[d]
+                psc = int(control[0])
+                status, energy, _, _ = step(interval, psc if psc < top else top)
+                ledger.propagations += 1
+                if status:
+                    result[index] = -1.0  # failed: invalid
+                    return
+                values = [v * s for v, s in zip(x.tolist(), scales, strict=False)]
+                values.append((interval + 1) * interval_scale)
+                for d, value in enumerate(values):
+                    result[d] = value
+                ledger.energies[tuple(values)] = energy
+
+        elif stepping == "advance_states":  # the old path, for benchmarks/bench_ompl.py
+
+            def propagate(start, control, duration, result):
+                interval = codec.decode_interval(start[index])
+                if interval >= k or ledger.propagations >= ledger.cap:
+                    result[index] = -1.0  # nothing left to play, or no budget: no motion
+                    return
+                x = codec.decode_state([start[d] for d in range(codec.dimension)])
+                psc = min(int(control[0]), n_controllers - 1)
+                step = advance_states(scenario, x[None], interval, psc, virtual_force=force)
+                ledger.propagations += 1
+                if step.outcome[0] != Outcome.COMPLETED:
+                    result[index] = -1.0  # failed: invalid
+                    return
+                values = codec.encode(step.state[0], interval + 1)
+                for d, value in enumerate(values):
+                    result[d] = value
+                ledger.energies[values] = float(step.energy[0])
+
+        else:
+            raise ValueError(f"stepping must be one of {', '.join(STEPPINGS)}, got {stepping!r}")
 
         info.setStatePropagator(propagate)
         info.setStateValidityChecker(lambda state: state[index] >= 0.0)
@@ -344,7 +397,11 @@ class OMPLPlanner(Solver):
         angle_cells: cells across each joint angle's range in the grid of KPIECE1 and EST
             (see :class:`IntervalPlanner`).
         time_limit: the wall-time cap of one solve in seconds (positive), or None for none
-            (see the module docstring).
+            (see the module docstring): the same :class:`~optimizers.solvers.base.Problem`
+            deadline as ``solve(..., time_limit=...)``, the smaller of the two winning.
+        stepping: how a state is propagated (:class:`IntervalPlanner`'s ``stepping``): the
+            lean ``"stepper"`` (default) or the old ``"advance_states"``, kept for the cost
+            comparison of ``benchmarks/bench_ompl.py``.
 
     Needs the ``planning`` extra (``ompl``); constructing a solver without it raises an
     ImportError that says so.
@@ -353,18 +410,21 @@ class OMPLPlanner(Solver):
     #: the ``ompl.control`` class, set by each subclass
     planner: ClassVar[str] = ""
 
-    def __init__(self, angle_cells: int = 16, time_limit: float | None = None):
+    def __init__(
+        self,
+        angle_cells: int = 16,
+        time_limit: float | None = None,
+        stepping: str = "stepper",
+    ):
         if isinstance(angle_cells, bool) or not isinstance(angle_cells, int) or angle_cells < 1:
             raise ValueError(f"angle_cells must be a positive integer, got {angle_cells!r}")
-        if time_limit is not None and (
-            isinstance(time_limit, bool)
-            or not isinstance(time_limit, int | float)
-            or not 0 < time_limit < math.inf
-        ):
-            raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+        if stepping not in STEPPINGS:
+            raise ValueError(f"stepping must be one of {', '.join(STEPPINGS)}, got {stepping!r}")
+        time_limit = check_time_limit(time_limit)
         import_ompl()
         self.angle_cells = angle_cells
-        self.time_limit = None if time_limit is None else float(time_limit)
+        self.time_limit = time_limit  # Solver.solve makes it the Problem's deadline
+        self.stepping = stepping
 
     def default_budget(self, scenario) -> int:
         return 5_000
@@ -376,8 +436,7 @@ class OMPLPlanner(Solver):
                 f"a budget of {problem.budget} leaves nothing to plan with: {self.name} needs "
                 "2 evaluations at least (K propagations, and the sequence's evaluation)"
             )
-        started = time.perf_counter()
-        deadline = math.inf if self.time_limit is None else started + self.time_limit
+        deadline = problem.deadline  # the solve's time limit (Solver.solve), inf without
         threads = numba.get_num_threads()
         # OMPL asks for one state at a time; a one-row parallel kernel that wakes every
         # thread per call is many times slower than one thread on a loaded machine.
@@ -389,9 +448,9 @@ class OMPLPlanner(Solver):
                 virtual_force=problem.virtual_force,
                 seed=int(problem.rng.integers(1, 2**31)),
                 angle_cells=self.angle_cells,
+                stepping=self.stepping,
             )
             runs = exact = charged = 0
-            capped = False
             while True:
                 # Evaluations spent on scoring sequences, and what the next run may
                 # propagate: the rest of the budget but one evaluation, to score its path.
@@ -400,8 +459,7 @@ class OMPLPlanner(Solver):
                 allowed = (problem.budget - scored - 1) * k - planner.propagations
                 if allowed <= 0:
                     break
-                if runs and time.perf_counter() >= deadline:  # the first run always starts
-                    capped = True  # (so a tiny cap still ends with a scored sequence)
+                if problem.time_is_up():  # never before the first run's sequence is scored
                     break
                 path = planner.plan(allowed, deadline)
                 runs += 1
@@ -411,9 +469,11 @@ class OMPLPlanner(Solver):
                 owed = planner.propagations // k - charged
                 problem.charge(owed)
                 charged += owed
-                problem.evaluate(path.sequence(k)[None])
+                # The run began before the deadline: its sequence is scored even past it
+                # (a batch that started runs to its end).
+                problem.evaluate(path.sequence(k)[None], closing=True)
                 if path.propagations == 0:  # the planner cannot move (or the cap stopped it)
-                    capped = time.perf_counter() >= deadline
+                    problem.time_is_up()  # records a stop by the deadline, if it was that
                     break
             if planner.propagations % k:  # a started evaluation counts as a whole one
                 problem.charge(1)
@@ -427,8 +487,10 @@ class OMPLPlanner(Solver):
             "exact_runs": exact,
             "propagations": planner.propagations,
             "propagation_evaluations": charged,
-            "time_limit": self.time_limit,
-            "capped": capped,  # stopped by the wall-time cap with budget left
+            "time_limit": problem.time_limit,
+            "stepping": self.stepping,
+            # stopped by the wall-time cap with budget left (SolveResult.stopped_by "time")
+            "capped": problem.stopped_by == "time",
         }
 
 
