@@ -67,6 +67,10 @@ class Job:
     on (:mod:`optimizers.benchmark.suite_robust`); ``settings`` may then hold, besides the solver's
     constructor arguments, ``robust``: the options of its robust objective
     (:mod:`optimizers.solvers.robust`; by default it trains on the entry's plant and uncertainty).
+    ``time_limit``: the wall-time limit of the solve in seconds (None: none), the same for
+    every solver of a board (``--time-limit``). It is a condition of the run, recorded in
+    the row, not part of the key: a row whose limit did not stop it is the job's result at
+    any larger limit too.
     """
 
     solver: str
@@ -79,6 +83,7 @@ class Job:
     suite_version: int = 1
     robustness: RobustSpec | None = None
     heldout_models: int | None = None
+    time_limit: float | None = None
 
     @property
     def key(self) -> JobKey:
@@ -118,8 +123,11 @@ def run_job(job: Job) -> dict[str, Any]:
     Both backends call exactly this, in a worker process. The row holds the job key's
     fields, the rollout of the best sequence found (score, energy, outcome, steps,
     max_angle_error, min_clearance, sequence), the evaluations spent, the solve's wall
-    time in seconds, ``capped`` (whether a wall-time cap, the ``time_limit`` setting of
-    the OMPL solvers, stopped the solve before its budget was spent) and its ``history``:
+    time in seconds, ``time_limit`` (the solve's wall-time limit in seconds, None for
+    none), ``stopped_by`` (what ended it: ``"budget"``, ``"time"`` or None, the solver's
+    own rule; :attr:`optimizers.solvers.base.SolveResult.stopped_by`), ``capped`` (whether
+    the time limit stopped it, ``stopped_by == "time"``; rows before ``stopped_by`` have
+    only this) and its ``history``:
     ``[[evaluations, best score, seconds], ...]``, the entries where the best improved and
     the last one (the anytime curves of :mod:`optimizers.benchmark.anytime` are drawn from it; rows
     written before it existed have none).
@@ -132,7 +140,9 @@ def run_job(job: Job) -> dict[str, Any]:
         robust = {**robust_objective_defaults(job.scenario, job.robustness), **robust}
     solver = get_solver(job.solver, **settings)
     extra = {} if robust is None else {"robust": robust}
-    result = solver.solve(job.scenario, budget=job.budget, seed=job.seed, **extra)
+    result = solver.solve(
+        job.scenario, budget=job.budget, seed=job.seed, time_limit=job.time_limit, **extra
+    )
     row = {
         "kind": "run",
         "suite": job.suite,
@@ -147,7 +157,9 @@ def run_job(job: Job) -> dict[str, Any]:
         **rollout_fields(result.rollout),
         "evaluations": int(result.evaluations),
         "wall_time": float(result.wall_time),
-        "capped": bool(result.extra.get("capped", False)),
+        "time_limit": result.time_limit,
+        "stopped_by": result.stopped_by,
+        "capped": result.stopped_by == "time",
         "history": improvements(result.timed_history()),
     }
     if job.robustness is not None:

@@ -67,6 +67,15 @@ _FIELDS: dict[str, tuple[Any, str]] = {
 }
 
 
+# Fields a row has only since they were introduced: checked when present (rows written
+# before them are read as they are; see optimizers.benchmark.leaderboard.report).
+_LATER_FIELDS: dict[str, tuple[Any, str]] = {
+    "time_limit": (lambda v: v is None or (_finite(v) and v > 0), "a time in s or null"),
+    "stopped_by": (lambda v: v in (None, "budget", "time"), "'budget', 'time' or null"),
+    "capped": (lambda v: isinstance(v, bool), "true or false"),
+}
+
+
 def _share(v) -> bool:
     return _finite(v) and 0.0 <= v <= 1.0
 
@@ -99,7 +108,9 @@ def row_problem(row: Any) -> str | None:
     """What is wrong with the shape of ``row`` (one line), or None for a usable row."""
     if not isinstance(row, dict):
         return f"a row is a JSON object, not {type(row).__name__}"
-    problem = _fields_problem(row, _FIELDS)
+    problem = _fields_problem(row, _FIELDS) or _fields_problem(
+        row, {k: v for k, v in _LATER_FIELDS.items() if k in row}
+    )
     if problem is not None or "robust" not in row:
         return problem
     robust = row["robust"]
