@@ -1,0 +1,201 @@
+"""Monte Carlo tree search over the switching tree: the solver ``mcts``.
+
+What it is
+    UCT (Kocsis and Szepesvari 2006) on the tree of PSC choices: the root is the empty
+    sequence, a node at depth d a prefix of d genes, its P children the prefixes one gene
+    longer, the leaves at depth K whole sequences. A baseline the field expects for
+    sequential decisions (issue 26); it knows nothing of the problem but the scores of
+    whole rollouts.
+
+The algorithm (one iteration)
+    1. *Selection*: from the root, go to the child of highest UCT value
+       v + c sqrt(ln N / n) (N, n: the visits of the node and of the child) until a node
+       whose children have not been made yet.
+    2. *Expansion*: make all P children of that node at once (the branching factor is P,
+       3 on every three-link scenario: no progressive widening is needed).
+    3. *Simulation*: complete each child's prefix to a whole sequence ``rollouts`` ways,
+       all P x ``rollouts`` of them scored in one
+       :meth:`~optimizers.solvers.base.Problem.evaluate` call. The completions are: hold the
+       prefix's last PSC to the end; the rest of the best sequence found so far (so that a
+       good tail is never lost, as in ``receding``); and uniformly random genes for the
+       others.
+    4. *Backpropagation*: each child, and every node up to the root, adds its visits and
+       keeps the *best* score under it (a max backup: the problem is deterministic and
+       one-player, and a node is worth the best sequence it leads to, not the mean of random
+       completions that a search would never keep).
+
+    *Scale-free values*: a node's value v is the fraction of all the scores seen so far
+    that are worse than its best score, a rank in [0, 1] computed at selection time from
+    one sorted list. Ranks need no knowledge of the energy scale, and a failure (scored
+    30-500x a completed rollout, :mod:`ua_env.physics.outcome`) does not squash the
+    differences between completed rollouts as a min-max normalisation would.
+
+    A node whose subtree has been scored in full (every whole sequence under it) is closed
+    and never selected again; when the root closes (a tiny problem) the search stops.
+    Whole sequences are scored through ``problem.evaluate`` (one rollout each): stepping
+    the tree's shared prefixes once (``ua_env.advance_states``) would make an evaluation
+    cheaper in seconds but not in the budget, which counts rollouts.
+
+Settings (constructor arguments; each checked, a bad one is a one-line ValueError)
+    exploration: c of the UCT rule (default 0.5; values are ranks in [0, 1] with a max
+        backup, so the best child's v is near 1 and the others' spread over [0, 1]. Measured
+        on last-passage at a budget of 2 000, 2 seeds: c = 0.2 goes deep too early (one
+        seed 1.55x the best known), c = 1 spreads over the first intervals (1.13-1.23x),
+        0.5 gives 1.03-1.05x).
+    initial: random sequences scored first, beside the P constants (default 32): the
+        best's tail then starts from a good sequence, and the ranks from a spread of scores.
+    rollouts: completions scored per new child (default 4: the hold, the best's tail and
+        two random ones; at least 1, the hold).
+    random_tails: whether completions beyond the first two draw random genes (default
+        True); False repeats the hold and the best's tail only.
+
+Every random choice comes from ``problem.rng``, so a seed repeats a run; the budget is spent
+exactly (the last batch is cut to what is left).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from optimizers.solvers.base import Problem, Solver
+from optimizers.solvers.registry import register_solver
+from ua_env.io.checks import check_int
+
+__all__ = ["MonteCarloTreeSearch"]
+
+
+@dataclass
+class _Node:
+    prefix: np.ndarray
+    parent: _Node | None = None
+    children: list[_Node] | None = None
+    visits: int = 0
+    best: float = math.inf
+    closed: bool = False
+
+
+@register_solver
+class MonteCarloTreeSearch(Solver):
+    """UCT over prefixes of PSC choices, with rank-normalised max-backup values; see the
+    module docstring (:mod:`optimizers.solvers.mcts`) for the algorithm and settings."""
+
+    name = "mcts"
+
+    def __init__(
+        self,
+        *,
+        exploration: float = 0.5,
+        rollouts: int = 4,
+        random_tails: bool = True,
+        initial: int = 32,
+    ):
+        if (
+            isinstance(exploration, bool)
+            or not isinstance(exploration, int | float)
+            or not math.isfinite(exploration)
+            or exploration < 0
+        ):
+            raise ValueError(f"exploration must be a finite number >= 0, got {exploration!r}")
+        self.exploration = float(exploration)
+        self.rollouts = check_int("rollouts", rollouts, minimum=1)
+        if not isinstance(random_tails, bool):
+            raise ValueError(f"random_tails must be true or false, got {random_tails!r}")
+        self.random_tails = random_tails
+        self.initial = check_int("initial", initial, minimum=0)
+
+    def default_budget(self, scenario) -> int:
+        return 5_000
+
+    def _completions(self, problem: Problem, prefix: np.ndarray) -> np.ndarray:
+        """``rollouts`` whole sequences that start with ``prefix`` (distinct rows)."""
+        k, p, d = problem.n_intervals, problem.n_controllers, len(prefix)
+        rows = np.empty((self.rollouts, k), dtype=np.int64)
+        rows[:, :d] = prefix
+        rows[0, d:] = prefix[-1] if d else 0
+        for r in range(1, self.rollouts):
+            if r == 1 and problem.best_sequence is not None:
+                rows[r, d:] = problem.best_sequence[d:]
+            elif self.random_tails:
+                rows[r, d:] = problem.rng.integers(0, p, size=k - d)
+            else:
+                rows[r, d:] = rows[r % 2, d:]
+        return np.unique(rows, axis=0) if d < k else rows[:1]
+
+    def _search(self, problem: Problem) -> dict[str, Any]:
+        k, p = problem.n_intervals, problem.n_controllers
+        root = _Node(prefix=np.zeros(0, dtype=np.int64))
+        seen: list[float] = []  # every score evaluated, sorted: the ranks of the values
+        scored: set[bytes] = set()  # the sequences behind them
+        iterations = nodes = 0
+
+        def value(node: _Node) -> float:
+            if not seen or not math.isfinite(node.best):
+                return 0.0
+            worse = len(seen) - bisect.bisect_right(seen, node.best)
+            return worse / len(seen)
+
+        # The constants and `initial` random sequences first: the best's tail then starts
+        # from a good sequence, and the ranks from a spread of scores.
+        first = np.concatenate([
+            np.repeat(np.arange(p)[:, None], k, axis=1),
+            problem.rng.integers(0, p, size=(self.initial, k)),
+        ])[: problem.remaining]  # fmt: skip
+        for row, score in zip(first, problem.evaluate(first), strict=True):
+            if row.tobytes() not in scored:
+                scored.add(row.tobytes())
+                bisect.insort(seen, float(score))
+        while problem.remaining > 0 and not root.closed:
+            # 1. Selection.
+            node = root
+            while node.children is not None:
+                open_children = [c for c in node.children if not c.closed]
+                log_n = math.log(max(node.visits, 1))
+                node = max(
+                    open_children,
+                    key=lambda c: value(c) + self.exploration * math.sqrt(log_n / max(c.visits, 1)),
+                )
+            # 2. Expansion (a leaf at depth K is a whole sequence: it is its own child).
+            depth = len(node.prefix)
+            if depth == k:
+                children = [node]
+            else:
+                node.children = children = [
+                    _Node(prefix=np.append(node.prefix, g), parent=node) for g in range(p)
+                ]
+                nodes += p
+            # 3. Simulation: every child's completions in one batch, cut to the budget.
+            groups = [self._completions(problem, c.prefix) for c in children]
+            batch = np.concatenate(groups)
+            owner = np.repeat(np.arange(len(children)), [len(g) for g in groups])
+            if len(batch) > problem.remaining:
+                keep = np.arange(len(batch)) < problem.remaining
+                batch, owner = batch[keep], owner[keep]
+            scores = problem.evaluate(batch)
+            iterations += 1
+            for row, score in zip(batch, scores, strict=True):
+                key = row.tobytes()
+                if key not in scored:
+                    scored.add(key)
+                    bisect.insort(seen, float(score))
+            # 4. Backpropagation.
+            for i, child in enumerate(children):
+                mine = scores[owner == i]
+                if mine.size:
+                    child.best = min(child.best, float(mine.min()))
+                    child.visits += int(mine.size)
+                if len(child.prefix) == k:
+                    child.closed = True
+            up = node if depth < k else node.parent
+            total, best = len(scores), float(scores.min())
+            while up is not None:
+                up.visits += total
+                up.best = min(up.best, best)
+                if up.children is not None and all(c.closed for c in up.children):
+                    up.closed = True
+                up = up.parent
+        return {"iterations": iterations, "nodes": nodes, "tree_closed": root.closed}
