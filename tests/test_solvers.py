@@ -16,7 +16,7 @@ import pytest
 from helpers_solvers import paper_k6
 
 from optimizers import Problem, Solver, SolveResult, available_solvers, get_solver
-from optimizers.solvers.base import BudgetExhausted, Progress
+from optimizers.solvers.base import BudgetExhausted, Progress, TimeLimitReached
 from optimizers.solvers.registry import ENTRY_POINT_GROUP, register_solver
 from ua_env import Outcome, builtin_scenarios, load_scenario, simulate, simulate_batch
 
@@ -475,3 +475,65 @@ def test_constant_solver_with_a_budget_of_one():
     assert result.evaluations == 1
     np.testing.assert_array_equal(result.sequence, np.zeros(20, dtype=int))
     assert math.isfinite(result.score)
+
+
+# -- the time limit (one for every solver, through the Problem) ---------------------------
+
+
+def _time_limited(name: str):
+    kwargs = {"ga": dict(population=50, generations=400), "random": dict(batch_size=200)}
+    if name.startswith("ompl-"):
+        pytest.importorskip("ompl.control", reason="the OMPL planners need the `planning` extra")
+    solver = get_solver(name, **kwargs.get(name, {}))
+    solver.solve(paper_k6(), budget=60, seed=0)  # compiled code loaded: not timed
+    return solver
+
+
+@pytest.mark.parametrize("name", ["ga", "random", "receding", "ompl-rrt"])
+def test_a_tiny_time_limit_stops_every_kind_of_solver_with_a_valid_best(name):
+    """A limit far below what the budget takes: the solve ends early, by the Problem's
+    deadline and no code of the solver's own, with its best so far, and says so."""
+    result = _time_limited(name).solve(PAPER, budget=20_000, seed=0, time_limit=1e-3)
+    assert result.stopped_by == "time" and result.time_limit == 1e-3
+    assert result.budget == 20_000 and 1 <= result.evaluations < 20_000
+    replay = simulate(PAPER, result.sequence)
+    assert replay.score == result.score and replay.outcome == result.outcome
+    assert result.history[-1][0] == result.evaluations
+    assert min(score for _, score in result.history) == result.score
+    summary = result.to_dict()
+    assert (summary["budget"], summary["time_limit"], summary["stopped_by"]) == (
+        20_000, 1e-3, "time",
+    )  # fmt: skip
+
+
+def test_stopped_by_says_budget_or_the_solvers_own_rule():
+    spent = get_solver("random", batch_size=64).solve("paper", budget=BUDGET, seed=1)
+    assert spent.stopped_by == "budget" and spent.time_limit is None
+    roomy = get_solver("random", batch_size=64).solve("paper", budget=BUDGET, time_limit=600)
+    assert roomy.stopped_by == "budget" and roomy.time_limit == 600.0
+    own = get_solver("constant").solve("paper", budget=BUDGET, seed=1)  # P of 200
+    assert own.evaluations == 3 and own.stopped_by is None
+
+
+@pytest.mark.parametrize("bad", [0, -1.0, math.inf, math.nan, True, "5"])
+def test_solve_rejects_a_bad_time_limit(bad):
+    with pytest.raises(ValueError, match="time_limit"):
+        get_solver("random").solve("paper", budget=10, time_limit=bad)
+
+
+def test_the_deadline_refuses_new_work_but_never_the_first_nor_a_booking():
+    problem = make_problem(10)
+    problem.time_limit, problem.deadline = 1.0, -math.inf  # long past
+    problem.evaluate(np.full((1, 20), 2))  # the first evaluation is never refused
+    assert problem.evaluations == 1 and problem.stopped_by is None
+    problem.evaluate(np.full((1, 20), 2))  # a known sequence costs nothing: answered
+    problem.charge(2)  # books work already done: counted
+    assert problem.evaluations == 3
+    fresh = np.full((2, 20), 1)
+    with pytest.raises(BudgetExhausted, match="time limit of 1 s"):
+        problem.evaluate(fresh)
+    with pytest.raises(TimeLimitReached):
+        problem.evaluate(fresh)
+    assert problem.evaluations == 3 and problem.stopped_by == "time"
+    problem.evaluate(fresh[:1], closing=True)  # what a batch begun before it produced
+    assert problem.evaluations == 4
