@@ -12,6 +12,7 @@ budget, measured in this run; and the machine's load average before and after.
 
     python benchmarks/bench_ompl.py [--scenario paper] [--budget 2000] [--seeds 3]
         [--solvers ompl-rrt,ompl-kpiece,ompl-est,random,receding] [--before]
+    python benchmarks/bench_ompl.py --suite ua-bench-v2 --scenario four-segment-physical
 
 ``--before`` also runs each OMPL planner on the old propagation path (``stepping =
 "advance_states"``: the checked batch function on one row per call, before the lean
@@ -30,6 +31,7 @@ import numba
 import numpy as np
 
 from optimizers import get_solver
+from optimizers.benchmark.suite import load_suite
 
 DEFAULT_SOLVERS = "ompl-rrt,ompl-kpiece,ompl-est,random,receding"
 #: The suffix of an OMPL planner run on the old propagation path (``--before``).
@@ -48,7 +50,7 @@ def make_solver(label: str):
     return get_solver(label)
 
 
-def run(label: str, scenario: str, budget: int, seeds: int) -> list[tuple[float, float, int]]:
+def run(label: str, scenario, budget: int, seeds: int) -> list[tuple[float, float, int]]:
     """(score, wall seconds, evaluations) of each seed's run, printed as they finish."""
     rows = []
     make_solver(label).solve(scenario, budget=2, seed=0)  # compiled code loaded: not timed
@@ -78,7 +80,8 @@ def load_average() -> str:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="paper")
+    parser.add_argument("--scenario", default="paper", help="a scenario, or an id of --suite")
+    parser.add_argument("--suite", default=None, help="take --scenario from this suite")
     parser.add_argument("--budget", type=int, default=2_000, help="evaluations per run")
     parser.add_argument("--seeds", type=int, default=3, help="seeds 0 .. N-1 (default 3)")
     parser.add_argument("--solvers", default=DEFAULT_SOLVERS, help="comma-separated names")
@@ -97,8 +100,12 @@ def main(argv=None) -> None:
         names += [name + BEFORE for name in names if name.startswith("ompl-")]
     numba.set_num_threads(1)  # as in a leaderboard worker
     print(f"load average (1, 5, 15 min) at the start: {load_average()}")
-    print(f"{args.scenario}, budget {args.budget} evaluations, seeds 0-{args.seeds - 1}:")
-    summary = {name: run(name, args.scenario, args.budget, args.seeds) for name in names}
+    scenario = args.scenario
+    if args.suite is not None:
+        scenario = load_suite(args.suite)[args.scenario].scenario
+    where = args.scenario if args.suite is None else f"{args.suite} {args.scenario}"
+    print(f"{where}, budget {args.budget} evaluations, seeds 0-{args.seeds - 1}:")
+    summary = {name: run(name, scenario, args.budget, args.seeds) for name in names}
     cost = {
         name: sum(s for _, s, _ in rows) / sum(e for _, _, e in rows)
         for name, rows in summary.items()
