@@ -73,10 +73,12 @@ DEFAULT_OUT = Path("leaderboard")
 EXCLUDED_BY_DEFAULT = ("ppo", "mpc")
 #: The wall-time limit [s] of every job, whatever the solver (--time-limit; the field's
 #: convention, Planner Arena's: one time limit for all planners), beside the one budget.
-#: Chosen so that the full default budget fits for every default solver on a loaded 2-core
-#: machine, with room to spare (docs/leaderboard.md, "Time limit"): the limit is a guard,
-#: the budget is what the board compares at. Rows record it and what stopped them.
-DEFAULT_TIME_LIMIT = 120.0
+#: Chosen so that the full default budget fits for every default solver on this 2-core
+#: machine even loaded: measured 2026-12-23 at a load average of 8-12, the slowest job of
+#: 5 000 evaluations took 114 s (ompl-rrt on ua-bench-v2 k50-crossing-physical; see
+#: docs/leaderboard.md, "One time limit"). The limit is a guard; the budget is what the
+#: board compares at. Rows record it and what stopped them.
+DEFAULT_TIME_LIMIT = 300.0
 #: The name before every solver had the limit (the OMPL planners' cap): kept for imports.
 OMPL_TIME_LIMIT = DEFAULT_TIME_LIMIT
 

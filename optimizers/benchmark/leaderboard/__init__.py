@@ -32,10 +32,13 @@ Options (run mode):
 ``--seeds``           ``0,1,2`` (a list; ``5,`` for the single seed 5) or ``N``
                       meaning 0 .. N-1 (default 3)
 ``--budget``          evaluations per job (default 5000)
+``--time-limit``      wall-time limit of every job in seconds, the same for every
+                      solver (default ``DEFAULT_TIME_LIMIT``, 300 s: the full default
+                      budget fits for every solver on a loaded 2-core machine;
+                      ``none``: no limit); rows record it and ``stopped_by``
 ``--solver-settings`` JSON object of constructor arguments per solver, e.g.
-                      ``'{"ga": {"population": 50}}'``; the OMPL solvers get a
-                      ``time_limit`` of ``OMPL_TIME_LIMIT`` (5 s per job) unless it
-                      gives one (``null``: no cap)
+                      ``'{"ga": {"population": 50}}'`` (an OMPL planner's own
+                      ``time_limit`` is the same deadline; the smaller wins)
 ``--trust-pickle``    let the ``ppo`` solver's ``model_path`` be a Stable-Baselines3
                       ``.zip`` (it loads through pickle and can run code)
 ``--backend``         ``local`` (a process pool) or ``ray``
