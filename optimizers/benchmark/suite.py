@@ -55,6 +55,7 @@ __all__ = [
     "LowerBound",
     "ObstacleFree",
     "RandomSearchCheck",
+    "ReferencePool",
     "RobustSpec",
     "Suite",
     "SuiteEntry",
@@ -90,6 +91,10 @@ class BestKnown:
     budget: int
     seeds: tuple[int, ...]
     date: str
+    #: ua-bench-v3 onwards (absent from older files): the seed of the run that found it,
+    #: and the final angle error max_i |q_i - q_d,i| [rad] of ``sequence``.
+    seed: int | None = None
+    final_error: float | None = None
 
 
 @dataclass(frozen=True)
@@ -105,6 +110,10 @@ class LowerBound:
     threshold: float
     optimal: bool
     date: str
+    #: ua-bench-v3 onwards: ``"goal-reaching"`` when ``energy`` bounds E of every sequence
+    #: that reaches the goal (at least the bound over completed ones), ``"completed"`` when
+    #: it bounds every completed sequence; None in older files (over completed sequences).
+    scope: str | None = None
 
 
 @dataclass(frozen=True)
@@ -120,6 +129,8 @@ class ObstacleFree:
     seeds: tuple[int, ...]
     outcome: str
     min_clearance: float
+    #: ua-bench-v3 onwards: its final angle error [rad] when played on the scenario.
+    final_error: float | None = None
 
 
 @dataclass(frozen=True)
@@ -133,6 +144,24 @@ class RandomSearchCheck:
     def gap(self, best_known_energy: float) -> float:
         """How far above the best-known E the best seed of random search ended (0.05: 5 %)."""
         return min(self.scores) / best_known_energy - 1.0
+
+
+@dataclass(frozen=True)
+class ReferencePool:
+    """Every run of the reference pool (``ua-bench-v3``): run i is ``solvers[i]`` at
+    ``budgets[i]`` evaluations with seed ``seeds[i]``, ending with penalised score
+    ``scores[i]`` (its E when it reached the goal), final angle error ``final_errors[i]``
+    [rad], after ``seconds[i]`` of wall time, on ``date``. The best-known E is the least
+    score of a goal-reaching run among them (or a better sequence met by branch and bound).
+    """
+
+    solvers: tuple[str, ...]
+    budgets: tuple[int, ...]
+    seeds: tuple[int, ...]
+    scores: tuple[float, ...]
+    final_errors: tuple[float, ...]
+    seconds: tuple[float, ...]
+    date: str
 
 
 @dataclass(frozen=True)
@@ -161,22 +190,29 @@ RECORDS = {
     "obstacle_free": ObstacleFree,
     "random_search": RandomSearchCheck,
     "robustness": RobustSpec,
+    "reference_pool": ReferencePool,
 }
 
 
 def _record_to_dict(record) -> dict[str, Any]:
+    """The TOML table of ``record``: tuples as lists, optional fields left unset (None)
+    left out, so a file written before a field existed reads back the same."""
     return {
         key: list(value) if isinstance(value, tuple) else value
         for key, value in dataclasses.asdict(record).items()
+        if value is not None
     }
 
 
 def _record_from_dict(cls, data: Any, source: str):
-    """``cls`` from its TOML table: exactly its fields, lists as tuples."""
+    """``cls`` from its TOML table: exactly its fields (those with a default may be left
+    out), lists as tuples."""
     if not isinstance(data, dict):
         raise ScenarioError(f"{source} must be a table")
-    names = [f.name for f in dataclasses.fields(cls)]
-    unknown, missing = sorted(set(data) - set(names)), [n for n in names if n not in data]
+    fields = dataclasses.fields(cls)
+    names = [f.name for f in fields]
+    required = [f.name for f in fields if f.default is dataclasses.MISSING]
+    unknown, missing = sorted(set(data) - set(names)), [n for n in required if n not in data]
     if unknown or missing:
         raise ScenarioError(f"{source}: unknown key(s) {unknown}, missing key(s) {missing}")
     energy = data.get("energy")
@@ -211,6 +247,7 @@ class SuiteEntry:
     obstacle_free: ObstacleFree | None = None
     random_search: RandomSearchCheck | None = None
     robustness: RobustSpec | None = None
+    reference_pool: ReferencePool | None = None
 
     @property
     def best_known_energy(self) -> float | None:
