@@ -70,7 +70,9 @@ DEFAULT_OUT = Path("leaderboard")
 #: Registered solvers left out unless named: ppo trains a network, far beyond a budget of
 #: rollouts on a CPU, and has its own command; mpc is a closed-loop controller whose test
 #: is a plant that differs from its model (docs/robustness.md), not the nominal scenario.
-EXCLUDED_BY_DEFAULT = ("ppo", "mpc")
+#: optuna-tpe: TPE refits to every trial told at each ask, so a job of 5 000 evaluations
+#: takes an estimated 10+ minutes of sampler time (docs/solvers.md); name it to run it.
+EXCLUDED_BY_DEFAULT = ("ppo", "mpc", "optuna-tpe")
 #: The wall-time limit [s] of every job, whatever the solver (--time-limit; the field's
 #: convention, Planner Arena's: one time limit for all planners), beside the one budget.
 #: Chosen so that the full default budget fits for every default solver on this 2-core
@@ -340,6 +342,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                 RobustObjective.parse(robust)
         except (TypeError, ValueError, ScenarioError) as exc:
             parser.error(f"--solver-settings: {name}: {exc}")
+        except ImportError as exc:  # an optional solver's extra is missing
+            parser.error(f"--solvers: {name}: {exc}")
     return args
 
 

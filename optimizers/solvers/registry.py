@@ -45,6 +45,8 @@ _BUILTINS = {
     "ompl-kpiece": "optimizers.solvers.ompl_planners",
     "ompl-est": "optimizers.solvers.ompl_planners",
     "annealing": "optimizers.solvers.annealing",
+    "mcts": "optimizers.solvers.mcts",
+    "optuna-tpe": "optimizers.solvers.optuna_tpe",
 }
 _SOLVERS: dict[str, type[Solver]] = {}
 _loaded = False
