@@ -20,6 +20,7 @@ from helpers_solvers import REPO_ROOT
 
 from optimizers.benchmark.leaderboard import RESULTS_FILE
 from optimizers.benchmark.leaderboard.ompl_db import OMPL_SCHEMA
+from optimizers.benchmark.leaderboard.provenance import limit_of
 from optimizers.cli.leaderboard import main
 
 pytest.importorskip("rliable", reason='the report needs rliable: pip install "ua-env[stats]"')
@@ -234,8 +235,9 @@ def test_report_in_a_browser_shows_tables_figures_and_sorts(board, tmp_path):
             check_colours(page, out)
             check_links(page, out)
 
-            # sort the paper table by E (column 4): ascending, then descending
-            header = page.locator("#scenario-paper th").nth(3)
+            # sort the paper table by E (column 5, after #, solver, seeds and score):
+            # ascending, then descending
+            header = page.locator("#scenario-paper th").nth(4)
             assert header.text_content() == "E"
             energies = sorted(
                 {r["solver"]: np.mean([x["energy"] for x in rows if x["solver"] == r["solver"]
@@ -347,9 +349,13 @@ def test_the_header_json_and_markdown_state_how_the_board_was_made(board):
         assert r["score_low"] <= r["score_iqm"] <= r["score_high"]  # 3 seeds: defined
         assert 0 <= r["success_rate"] <= 1
     with sqlite3.connect(db) as c:
-        for host, cpu, limit in c.execute("SELECT hostname, cpuinfo, timelimit FROM experiments"):
+        for name, host, cpu, limit in c.execute(
+            "SELECT name, hostname, cpuinfo, timelimit FROM experiments"
+        ):
             assert host == made["machine"]["hostname"] and "CPUs" in cpu
-            assert limit == 0.0  # neither solver has a wall-time limit
+            # the planners' wall-time limit (0: none), never the longest run's wall time
+            limits = [limit_of(r) for r in rows if r["scenario"] == name.split(": ")[1]]
+            assert limit == max([x for x in limits if x is not None], default=0.0)
 
 
 def test_a_stored_best_known_energy_is_the_numerator(board, tmp_path):

@@ -73,10 +73,18 @@ def stable(rows: list[dict]) -> dict:
     return kept
 
 
+def without_header(markdown: str) -> str:
+    """leaderboard.md without its section on how the board was made (the date, command,
+    load and wall time of the command: they differ from run to run by design)."""
+    head, found, rest = markdown.partition("## How this board was made\n")
+    return head + rest.partition("\n## The board\n")[2] if found else markdown
+
+
 def without_timing(markdown: str) -> list[str]:
-    """leaderboard.md with the last cell of every table row (always a wall time) blanked."""
+    """leaderboard.md with the last cell of every table row (always a wall time) blanked,
+    and without its header of how the board was made."""
     lines = []
-    for line in markdown.splitlines():
+    for line in without_header(markdown).splitlines():
         if line.startswith("|"):
             line = line.rsplit("|", 2)[0]
         lines.append(line)
@@ -172,7 +180,9 @@ def test_rerun_does_no_job_and_writes_the_same_tables(local_run, tmp_path):
     assert f"{N_JOBS} already in" in done.stderr and "0 to run" in done.stderr
     assert (out / RESULTS_FILE).read_bytes() == before
     # Nothing ran, so even the timing columns are the same.
-    assert (out / "leaderboard.md").read_text() == (first / "leaderboard.md").read_text()
+    assert without_header((out / "leaderboard.md").read_text()) == without_header(
+        (first / "leaderboard.md").read_text()
+    )
     assert (out / "leaderboard.csv").read_text() == (first / "leaderboard.csv").read_text()
 
 

@@ -226,7 +226,7 @@ def write_figures(
         handles = [Line2D([], [], color=colours[e], lw=1.6, label=e) for e in entries]
         figure.legend(handles=handles, loc="outside right center", fontsize="small")
         figure.supxlabel(LABELS[axis], fontsize="medium")
-        figure.supylabel("gap to the best known E: best score so far / best known − 1"
+        figure.supylabel("gap to best known E (best score / best known − 1)"
                          if best_known else "best score so far (E once completed)",
                          fontsize="medium")  # fmt: skip
         figure.suptitle(f"Anytime curves: median and interquartile range over seeds, "

@@ -289,7 +289,7 @@ def _cell(text: str) -> str:
 
 #: Below this many seeds (runs per scenario) an interval is reported as undefined.
 MIN_SEEDS = 3
-UNDEFINED = "interval undefined (< 3 seeds)"
+UNDEFINED = "CI undefined"
 
 
 def _estimate(interval: Mapping[str, float], runs: int = MIN_SEEDS) -> str:

@@ -86,7 +86,7 @@ def _titled(title: str, column: Column) -> Column:
 
 #: Below this many seeds an interval is printed as undefined (as stats.MIN_SEEDS_FOR_INTERVAL).
 MIN_SEEDS = 3
-UNDEFINED = "interval undefined (< 3 seeds)"
+UNDEFINED = "CI undefined"
 
 
 def _score_text(row: Row) -> str:

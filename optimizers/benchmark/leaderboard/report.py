@@ -185,7 +185,7 @@ def render_markdown(
 #: What the ranking's columns mean (both renderings).
 RANKING_NOTE = (
     "Normalised score: the IQM of best known E / E per run (0 for a failure) with its 95 % "
-    "stratified bootstrap interval (undefined below 3 seeds). Success: successful runs / "
+    "stratified bootstrap interval ('CI undefined' below 3 seeds). Success: successful runs / "
     "runs. Gap to best known E (to the suite's proven lower bound): the mean over the "
     "scenarios it solved of its mean E there / that reference − 1. Evaluations / budget: "
     "the mean rollouts a job used of its budget (less: a wall-time limit stopped it, or the "

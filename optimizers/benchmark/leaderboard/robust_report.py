@@ -145,7 +145,8 @@ def write_figure(
     axes[0].set_ylim(-0.04, 1.06)
     for ax in axes[1:]:
         ax.margins(y=0.12)
-        if all(v > 0 for line in ax.get_lines() for v in line.get_ydata()):
+        values = [v for line in ax.get_lines() for v in line.get_ydata()]
+        if values and min(values) > 0 and max(values) / min(values) > 10:  # over a decade
             ax.set_yscale("log")
     if len(levels) == 1:
         fig.text(0.01, 0.01, "one uncertainty level: no trend to read", fontsize="small")

@@ -62,7 +62,7 @@ h1 { font-size: 1.6em; } h2 { margin-top: 2em; border-bottom: 1px solid #ccc; }
 table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.9em; }
 th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; }
-th { background: #f0f0f0; cursor: pointer; user-select: none; white-space: nowrap; }
+th { background: #f0f0f0; cursor: pointer; user-select: none; max-width: 11em; }
 th[aria-sort="ascending"]::after { content: " \\25B2"; }
 th[aria-sort="descending"]::after { content: " \\25BC"; }
 figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
@@ -166,7 +166,7 @@ def _stats_table(stats: Mapping[str, Any]) -> str:
         for name in stats["metrics"]:
             m = e[name]
             interval = (f"[{m['low']:.3f}, {m['high']:.3f}]" if e["runs"] >= 3
-                        else "(interval undefined: < 3 seeds)")  # fmt: skip
+                        else "(CI undefined)")  # fmt: skip
             cells.append(
                 f'<td class="num" data-value="{m["value"]!r}">{m["value"]:.3f} {interval}</td>'
             )
