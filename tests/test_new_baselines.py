@@ -93,12 +93,12 @@ def test_the_optimum_of_a_small_space_is_found(name):
 
 #: (solver, budget, seeds, tolerance): the best of the seeds' runs ends within the
 #: tolerance of last-passage's certified optimum (measured 2026-12-22 under load ~6 on 2
-#: cores: annealing 1.001-1.07 at 5 000, mcts 1.025-1.054 at 2 000, optuna-tpe 1.05-1.28
-#: at 1 000).
+#: cores: annealing 1.067 / 1.001 at 5 000 but 1.43 / 1.03 at 2 000, mcts 1.025-1.054 at
+#: 2 000, optuna-tpe 1.05-1.28 at 800-1 000). The slow ones take 1-3 minutes under load.
 NEAR_OPTIMUM = [
-    ("annealing", 2_000, (0, 1), 0.03),
+    pytest.param("annealing", 5_000, (0, 1), 0.03, marks=pytest.mark.slow),
     ("mcts", 2_000, (0, 1), 0.04),
-    ("optuna-tpe", 800, (0, 1), 0.08),
+    pytest.param("optuna-tpe", 800, (0, 1), 0.08, marks=pytest.mark.slow),
 ]
 
 
