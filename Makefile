@@ -21,7 +21,7 @@ export MPLBACKEND ?= Agg
 .DEFAULT_GOAL := help
 
 help:
-	@echo "make run      set up .venv if needed, compile the kernels, run the paper's GA (ua-train-ga)"
+	@echo "make run      set up .venv if needed, compile the kernels, run the paper's GA (ua-train-ga --force)"
 	@echo "make test     set up .venv if needed, run the tests (pytest -n 2)"
 	@echo "make kernels  compile every numba kernel family now (python -m ua_env.warmup)"
 	@echo "make docs     build the Sphinx site into docs/_build/html"
@@ -34,8 +34,10 @@ $(STAMP): pyproject.toml setup.sh
 
 setup: $(STAMP)
 
+# --force: `make run` is the request to run the experiment again, so it replaces the last
+# run's folder (runs/ga-paper-seed0); ua-train-ga alone refuses to (docs/training.md).
 run: $(STAMP)
-	$(VENV)/bin/ua-train-ga $(ARGS)
+	$(VENV)/bin/ua-train-ga --force $(ARGS)
 
 kernels: $(STAMP)
 	$(PY) -m ua_env.warmup

@@ -124,8 +124,10 @@ def test_bad_input_is_named(states, interval, pscs, error, message):
 
 @pytest.mark.parametrize("quantile", [0.0, 0.05, 0.5])
 def test_branch_and_bound_finds_exactly_the_enumerated_sequences(quantile):
-    sequences, scores = paper_k6_enumerated()
-    completed = simulate_batch(paper_k6(), sequences).completed
+    # Branch and bound bounds E over completed sequences (goal reached or not).
+    sequences, _ = paper_k6_enumerated()
+    enumerated = simulate_batch(paper_k6(), sequences)
+    completed, scores = enumerated.completed, enumerated.energy
     threshold = float(np.quantile(scores[completed], quantile))
     result = sequences_within(paper_k6(), threshold, chunk_size=7)  # chunks split levels
     expected = sequences[completed & (scores <= threshold)]
@@ -143,8 +145,9 @@ def test_branch_and_bound_finds_exactly_the_enumerated_sequences(quantile):
 
 
 def test_branch_and_bound_below_the_optimum_proves_there_is_none():
-    sequences, scores = paper_k6_enumerated()
-    completed = simulate_batch(paper_k6(), sequences).completed
+    sequences, _ = paper_k6_enumerated()
+    enumerated = simulate_batch(paper_k6(), sequences)
+    completed, scores = enumerated.completed, enumerated.energy
     optimum = float(scores[completed].min())
     seen = []
     result = sequences_within(paper_k6(), optimum * (1 - 1e-9), progress=seen.append)

@@ -309,7 +309,9 @@ def test_batch_result_helpers():
     assert isinstance(best, int)
     assert result.score[best] == result.score.min()
     assert completed[best]  # a completed row beats every failure
-    assert result.score[best] == result.energy[best]
+    reached = result.reached_goal
+    assert reached[best] == reached.any()  # ... and a goal-reaching one every miss
+    np.testing.assert_array_equal(result.score[reached], result.energy[reached])
     np.testing.assert_array_equal(
         result.final_state[best], simulate("paper", sequences[best]).final_state
     )
@@ -339,7 +341,11 @@ def test_score_ordering(name, rows):
     assert bound > 0 and math.isfinite(bound)
     done = result.completed
     assert done.any() and (~done).any()
-    np.testing.assert_array_equal(result.score[done], result.energy[done])
+    reached, missed = result.reached_goal, done & ~result.reached_goal
+    np.testing.assert_array_equal(result.score[reached], result.energy[reached])
+    # a completed rollout that misses the goal scores in [N C, (N + 1) C) (docs/outcomes.md)
+    assert np.all(result.score[missed] >= n_steps * bound)
+    assert np.all(result.score[missed] < (n_steps + 1) * bound)
     np.testing.assert_array_equal(result.steps[done], n_steps)
     assert np.all(result.energy >= 0)
     assert np.all(result.energy[done] <= n_steps * bound)

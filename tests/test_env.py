@@ -471,8 +471,9 @@ def test_failures_rank_below_completions_and_earlier_below_later(name):
     completed = [r for r in results if r.completed]
     failed = [r for r in results if not r.completed]
     assert completed and failed
-    for r in completed:
-        assert r.score == r.energy and r.steps == load_scenario(name).n_steps
+    for r in completed:  # goal-reaching ones score their energy, misses more
+        assert r.steps == load_scenario(name).n_steps
+        assert (r.score == r.energy) if r.reached_goal else (r.score > r.energy)
     for r in failed:
         assert r.score > r.energy
     assert max(r.score for r in completed) < min(r.score for r in failed)

@@ -15,6 +15,7 @@ against the numbers it gave before the physical plant existed.
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -54,8 +55,18 @@ def test_paper_plant_matches_the_stored_reference(name, virtual_force):
     scenario = ua_env.load_scenario(name)
     seqs = ref["seqs"].astype(np.int64)
     batch = ua_env.simulate_batch(scenario, seqs, virtual_force=virtual_force)
-    for field in ("outcome", "energy", "score", "steps", "min_clearance", "final_state"):
+    for field in ("outcome", "energy", "steps", "min_clearance", "final_state"):
         np.testing.assert_array_equal(getattr(batch, field), ref[field], err_msg=field)
+    # The stored scores predate goal reaching (docs/outcomes.md): with an infinite goal
+    # tolerance, which counts every completed rollout as before, they agree to the bit; with
+    # the default one they agree wherever the goal is reached or the rollout failed.
+    lenient = dataclasses.replace(scenario, goal_tolerance=math.inf)
+    np.testing.assert_array_equal(
+        ua_env.simulate_batch(lenient, seqs, virtual_force=virtual_force).score, ref["score"]
+    )
+    same = batch.reached_goal | ~batch.completed
+    np.testing.assert_array_equal(batch.score[same], ref["score"][same])
+    assert np.all(batch.score[~same] > ref["score"][~same])
     run = ua_env.simulate(scenario, seqs[1], virtual_force=virtual_force)
     np.testing.assert_array_equal(run.states[::25], ref["sim_states"])
     np.testing.assert_array_equal(run.torques[::25], ref["sim_torques"])

@@ -32,7 +32,7 @@ def test_zero_uncertainty_equals_the_nominal_simulate(plant, sequence):
     scenario = dataclasses.replace(ua_env.load_scenario("paper"), plant=plant)
     nominal = ua_env.simulate(scenario, sequence)
     report = ua_env.evaluate_robustness(scenario, sequence, n_models=5, seed=3)
-    assert report.success_rate == (1.0 if nominal.completed else 0.0)
+    assert report.success_rate == (1.0 if nominal.reached_goal else 0.0)
     np.testing.assert_array_equal(report.energy, np.full(5, nominal.energy))
     np.testing.assert_array_equal(report.score, np.full(5, nominal.score))
     np.testing.assert_array_equal(report.min_clearance, np.full(5, nominal.min_clearance))
@@ -80,7 +80,8 @@ def test_statistics_follow_their_definitions(physical):
     report = ua_env.evaluate_robustness(physical, OPTIMUM, n_models=40, seed=2,
                                         uncertainty=NOISY)  # fmt: skip
     k, n = report.successes, 40
-    assert k == int(np.sum(report.outcome == 0))
+    assert k == int(np.sum((report.outcome == 0) & (report.final_error <= 0.05)))
+    assert report.completions == int(np.sum(report.outcome == 0)) >= k
     low, high = report.success_interval
     assert low <= k / n <= high
     worst = np.sort(report.score)[-4:]  # ceil(0.1 * 40) = 4 worst
@@ -145,11 +146,19 @@ def test_robust_objective_statistics_and_margin(physical):
     np.testing.assert_allclose(  # the worst ceil(0.5 * 6) = 3, summed in another order
         objective.scores(sequences), np.sort(per_plant, axis=1)[:, -3:].mean(axis=1), rtol=1e-14
     )
-    # A margin beyond every clearance charges completed rollouts, in proportion.
-    margin = dataclasses.replace(options, clearance_margin=10.0).bind(physical, 4)
-    charged = margin.rollout_scores(sequences[1:])[0]
+    # A margin beyond every clearance charges goal-reaching rollouts, in proportion. PSC 2
+    # throughout misses the goal: charged nothing at the default tolerance (it already ranks
+    # below every goal-reaching plan), charged as a success when every completion counts.
+    with_margin = dataclasses.replace(options, clearance_margin=10.0)
     result = ua_env.simulate_batch(objective.models, sequences[1:])
-    done = result.outcome == 0
+    assert (result.outcome == 0).any() and not result.reached_goal.any()
+    np.testing.assert_array_equal(with_margin.bind(physical, 4).rollout_scores(sequences[1:])[0],
+                                  result.score)  # fmt: skip
+    lenient = dataclasses.replace(physical, goal_tolerance=math.inf)
+    margin = with_margin.bind(lenient, 4)
+    charged = margin.rollout_scores(sequences[1:])[0]
+    result = ua_env.simulate_batch(margin.models, sequences[1:])
+    done = result.reached_goal
     assert done.any()
     n_c = physical.n_steps * objective.models.step_cost_bound[0]
     np.testing.assert_allclose(

@@ -30,12 +30,14 @@ def step_cost_bound(scenario):
     return w[:n].sum() * lim.max_angle_error**2 + w[n:].sum() * lim.max_speed**2
 
 
-def documented_score(scenario, energy, outcome, steps):
+def documented_score(scenario, energy, outcome, steps, final_error):
     """The score of ua_env.physics.outcome's docstring, from the scenario's numbers."""
+    n_steps, bound, tolerance = scenario.n_steps, step_cost_bound(scenario), scenario.goal_tolerance
     if outcome is Outcome.COMPLETED:
-        return energy
-    n_steps = scenario.n_steps
-    return (2 * n_steps - steps + 1) * step_cost_bound(scenario) + energy / max(steps, 1)
+        if final_error <= tolerance:
+            return energy
+        return n_steps * bound + bound * (1 - tolerance / final_error)
+    return (2 * n_steps - steps + 1) * bound + energy / max(steps, 1)
 
 
 def circle_clearance(scenario, q):
@@ -86,9 +88,11 @@ def check_fields(result: SimulationResult, scenario, sequence, virtual_force=Tru
         error = result.states[1:] - np.asarray(scenario.goal)
         energy = float(np.einsum("ki,i,ki->", error, np.asarray(scenario.weights), error))
         assert result.energy == pytest.approx(energy, rel=1e-12)
+    final_error = float(np.abs(result.states[-1, :n] - np.asarray(scenario.goal[:n])).max())
     assert result.score == pytest.approx(
-        documented_score(scenario, result.energy, result.outcome, k), rel=1e-12
+        documented_score(scenario, result.energy, result.outcome, k, final_error), rel=1e-12
     )
+    assert result.reached_goal == (result.completed and final_error <= scenario.goal_tolerance)
     if scenario.obstacles:
         assert result.min_clearance == pytest.approx(result.clearances.min(), rel=1e-12)
     else:
@@ -107,7 +111,8 @@ def check_fields(result: SimulationResult, scenario, sequence, virtual_force=Tru
 def test_completed_result_fields():
     result = simulate("paper", COMPLETES)
     assert result.outcome is Outcome.COMPLETED and result.steps == 1000
-    assert result.score == result.energy
+    # It completes 0.48 rad from the goal: no success, scored in the band of misses.
+    assert not result.reached_goal and result.score > result.energy
     check_fields(result, PAPER, COMPLETES)
     # clearances against a hand computation for the circle
     for k in (0, 100, 500, 1000):

@@ -71,9 +71,9 @@ def test_result_rollout_is_the_replay_of_its_sequence(solved):
     assert result.energy == replay.energy
     assert result.outcome is replay.outcome
     np.testing.assert_array_equal(result.rollout.states, replay.states)
-    # The outcome agrees with the score: completed rollouts score their energy, failures
-    # score above any completed one.
-    if replay.outcome is Outcome.COMPLETED:
+    # The outcome agrees with the score: rollouts that reach the goal score their energy;
+    # misses and failures score above it (docs/outcomes.md).
+    if replay.reached_goal:
         assert result.score == result.energy
     else:
         assert result.score > result.energy

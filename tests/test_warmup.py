@@ -105,3 +105,30 @@ def test_the_disk_cache_makes_a_second_process_load_instead_of_compile(tmp_path)
     assert not COMPILED.search(warm.stdout)
     assert "loaded from the disk cache" in warm.stdout
     assert warm.stdout.startswith("  " + FAMILIES[0][0])
+
+
+def _fresh_kernel(module: str):
+    """A new compiled function (never cached) that claims to live in ``module``."""
+    from numba import njit
+
+    def probe(x):
+        return x + 1
+
+    probe.__module__ = module
+    return njit(probe)
+
+
+def test_the_first_compilation_in_a_process_prints_one_notice(capsys, monkeypatch):
+    from ua_env.physics import compile_notice
+
+    monkeypatch.setattr(compile_notice._LISTENER, "told", False)
+    compile_notice.install()
+    _fresh_kernel("somebody_else.module")(1)  # not ua-env's: no notice
+    assert capsys.readouterr().err == ""
+    with compile_notice.silenced():
+        _fresh_kernel("ua_env.probe")(1)
+    assert capsys.readouterr().err == ""
+    _fresh_kernel("ua_env.probe")(1)
+    assert capsys.readouterr().err == compile_notice.NOTICE + "\n"
+    _fresh_kernel("ua_env.probe")(2.0)  # once per process
+    assert capsys.readouterr().err == ""

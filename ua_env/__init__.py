@@ -23,6 +23,7 @@ Public API:
 from ua_env.envs.env import UnderactuatedAvoidEnv
 from ua_env.envs.registration import register_envs
 from ua_env.envs.vector_env import UnderactuatedAvoidVectorEnv
+from ua_env.physics import compile_notice
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import BatchResult, IntervalResult, advance_states, simulate_batch
 from ua_env.rollouts.robustness import RobustnessReport, evaluate_robustness
@@ -78,3 +79,5 @@ __all__ = [
 ]
 
 register_envs()
+# A line on stderr if this process has to compile the kernels (a cold cache: minutes).
+compile_notice.install()

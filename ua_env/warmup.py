@@ -31,6 +31,8 @@ import numba
 import numpy as np
 from numba.core.dispatcher import Dispatcher
 
+from ua_env.physics import compile_notice
+
 __all__ = [
     "COLD_CACHE_NOTICE",
     "FAMILIES",
@@ -192,7 +194,8 @@ def compile_kernels(
     for name, description, warm in FAMILIES:
         compiled_before, loaded_before = _counts()
         start = time.perf_counter()
-        warm()
+        with compile_notice.silenced():  # this function announces the compilation itself
+            warm()
         seconds = time.perf_counter() - start
         compiled_after, loaded_after = _counts()
         compiled = compiled_after - compiled_before

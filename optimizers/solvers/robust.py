@@ -37,7 +37,6 @@ import numpy as np
 
 from optimizers.solvers.paper_draws import sample_true_arms
 from ua_env.physics.model_batch import ModelBatch, batch_rows
-from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.rollouts.robustness import cvar
 from ua_env.scenarios.plant import PLANT_KINDS
@@ -121,7 +120,7 @@ class BoundObjective:
         score = result.score.copy()
         margin = self.options.clearance_margin
         if margin > 0:
-            short = (result.outcome == Outcome.COMPLETED) & (result.min_clearance < margin)
+            short = result.reached_goal & (result.min_clearance < margin)  # misses rank below
             charge = self.models.n_steps[0] * np.concatenate([self.models.step_cost_bound] * b)
             score[short] += charge[short] * (margin - result.min_clearance[short]) / margin
         return score.reshape(b, m)

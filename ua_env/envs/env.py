@@ -12,7 +12,6 @@ import numpy as np
 from gymnasium import spaces
 
 from ua_env.envs.episode_rules import RUNNING, play_interval
-from ua_env.envs.observation import observation_bounds, observation_size
 from ua_env.envs.plant_draws import (
     check_plant_seed,
     draw_plant_seed,
@@ -29,7 +28,8 @@ from ua_env.physics.integrator import (
     reported_clearance,
 )
 from ua_env.physics.model import make_workspace, with_obstacles
-from ua_env.physics.outcome import Outcome
+from ua_env.physics.observation import observation_bounds, observation_size
+from ua_env.physics.outcome import Outcome, final_errors, reaches_goal
 from ua_env.rollouts.sampling import PlantDraw
 from ua_env.scenarios.layouts import (
     LayoutSettings,
@@ -131,7 +131,10 @@ class UnderactuatedAvoidEnv(gym.Env):
 
     ## Episode End
 
-    * Termination, outcome "completed": all K intervals ran.
+    * Termination, outcome "completed": all K intervals ran. If the final angles miss the
+      goal by more than the scenario's ``goal_tolerance``, the last reward also pays
+      :func:`~ua_env.physics.outcome.goal_miss_penalty` (the return is still minus the
+      score, which ranks every goal-reaching episode above every miss).
     * Termination, outcome "collision": a link touched an obstacle (signed distance <= 0).
     * Termination, outcome "singular": the active PSC became inadmissible.
     * Termination, outcome "diverged": non-finite state or speed/angle error past the limits.
@@ -145,7 +148,10 @@ class UnderactuatedAvoidEnv(gym.Env):
     largest absolute actuated torques over the interval, shape (m,), N m; every step's
     torques are in :attr:`torques`), ``outcome`` ("running" until the end),
     ``action_mask``, ``time`` (s), ``steps`` (RK4 steps run so far), and at the end
-    ``score``. The reset's info has the same keys (zeros for this interval), plus
+    ``score``, ``final_error`` (``max_i |q_i - q_d,i|``, rad) and ``is_success``: the
+    episode *reached the goal*, i.e. completed within the scenario's ``goal_tolerance``
+    of it (a completed episode farther away is no success; docs/outcomes.md). The reset's
+    info has the same keys (zeros for this interval), plus
     ``layout_seed`` when ``options`` named one.
 
     ## Arguments
@@ -402,6 +408,10 @@ class UnderactuatedAvoidEnv(gym.Env):
         info = self._info(energy, interval_clearance, steps_run)
         if terminated:
             info["score"] = float(score)
+            info["final_error"] = float(final_errors(self._state, self.model.goal, self.model.n))
+            info["is_success"] = bool(
+                reaches_goal(outcome, info["final_error"], self.model.goal_tolerance)
+            )
         if self.render_mode == "human":
             self.render()
         return self._observation(), reward * self.reward_scale, terminated, False, info

@@ -8,8 +8,11 @@ One call of :func:`play_interval` is one env step: it holds a PSC for one switch
 * if the interval **failed** (collision, singular PSC, divergence), the reward also loses
   :func:`~ua_env.physics.outcome.failure_penalty`, so that the episode's return is minus its
   penalised score, and the episode ends with that outcome;
-* otherwise the episode ends **completed** when it has run the whole horizon;
-* the **score** so far is :func:`~ua_env.physics.outcome.penalised_score` of the totals.
+* otherwise the episode ends **completed** when it has run the whole horizon, and if its
+  final angles miss the goal (farther than the scenario's ``goal_tolerance``) the reward
+  also loses :func:`~ua_env.physics.outcome.goal_miss_penalty`, for the same reason;
+* the **score** so far is :func:`~ua_env.physics.outcome.penalised_score` of the totals
+  (before the end, the energy so far).
 
 :class:`~ua_env.envs.env.UnderactuatedAvoidEnv` calls :func:`play_interval` from Python;
 :class:`~ua_env.envs.episodes.EpisodeBatch` inlines :func:`play_interval_inline` into its parallel
@@ -20,7 +23,7 @@ from __future__ import annotations
 
 from ua_env.physics.integrator import advance, reported_clearance
 from ua_env.physics.jit import inline_kernel, kernel
-from ua_env.physics.outcome import failure_penalty, penalised_score
+from ua_env.physics.outcome import failure_penalty, goal_error, goal_miss_penalty, penalised_score
 
 __all__ = ["RUNNING", "play_interval", "play_interval_inline"]
 
@@ -43,12 +46,18 @@ def play_interval_inline(model, ws, x, steps, energy, min_clear, psc, virtual_fo
         min_clear = clear
     reward = -interval_energy
     outcome = RUNNING
+    final_error = 0.0  # read only once the episode has completed
     if status != 0:
         reward -= failure_penalty(energy, steps, model.n_steps, model.step_cost_bound)
         outcome = status
     elif steps >= model.n_steps:
         outcome = 0
-    score = penalised_score(energy, max(outcome, 0), steps, model.n_steps, model.step_cost_bound)
+        final_error = goal_error(x, model.goal, model.n)
+        reward -= goal_miss_penalty(
+            energy, final_error, model.goal_tolerance, model.n_steps, model.step_cost_bound
+        )
+    score = penalised_score(energy, max(outcome, 0), steps, model.n_steps, model.step_cost_bound,
+                            final_error, model.goal_tolerance)  # fmt: skip
     return steps, energy, min_clear, steps_run, interval_energy, clear, reward, outcome, score
 
 

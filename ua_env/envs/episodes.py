@@ -23,7 +23,6 @@ from gymnasium.utils import seeding
 from numba import prange
 
 from ua_env.envs.episode_rules import RUNNING, play_interval_inline
-from ua_env.envs.observation import observation_bounds, observation_size
 from ua_env.envs.plant_draws import draw_plant_seed, plant_model
 from ua_env.envs.settings import EnvSettings
 from ua_env.io.checks import check_int
@@ -37,7 +36,14 @@ from ua_env.physics.integrator import (
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, compile_obstacles, make_workspace, model_for
 from ua_env.physics.model_batch import row_model, set_row, set_row_obstacles, stack_models
-from ua_env.physics.outcome import Outcome, penalised_score
+from ua_env.physics.observation import observation_bounds, observation_size
+from ua_env.physics.outcome import (
+    Outcome,
+    final_errors,
+    goal_error,
+    penalised_score,
+    reaches_goal,
+)
 from ua_env.physics.plant import measured_state
 from ua_env.physics.threads import parallel_rows
 from ua_env.rollouts.batch import batch_workspace
@@ -69,9 +75,10 @@ def _finish_row(batch, e, ws, x, steps, energy, outcome, out_obs, out_mask):
     t = steps * model.time_step
     observe_into(model, ws, t, x, out_obs)
     admissible_into(model, ws, t, x, out_mask)
-    return penalised_score(
-        energy, max(outcome, 0), steps, model.n_steps, model.step_cost_bound
-    )  # fmt: skip
+    # A running episode's score is its energy so far (no goal to judge yet).
+    final_error = goal_error(x, model.goal, model.n) if outcome == 0 else 0.0
+    return penalised_score(energy, max(outcome, 0), steps, model.n_steps, model.step_cost_bound,
+                           final_error, model.goal_tolerance)  # fmt: skip
 
 
 @parallel_kernel
@@ -394,6 +401,15 @@ class EpisodeBatch:
     def outcome_labels(self) -> np.ndarray:
         """(E,) labels: "running", or the Outcome label of an ended episode."""
         return _LABELS[self.outcome + 1]
+
+    def final_errors(self) -> np.ndarray:
+        """(E,) ``max_i |q_i - q_d,i|`` of each env's current state [rad]."""
+        return final_errors(self.states, self.models.goal, int(self.models.n[0]))
+
+    def reached_goal(self) -> np.ndarray:
+        """(E,) bool: the episodes that ended completed within their goal tolerance (the
+        envs' ``info["is_success"]``; docs/outcomes.md)."""
+        return reaches_goal(self.outcome, self.final_errors(), self.models.goal_tolerance)
 
 
 def attach_episodes(

@@ -113,6 +113,7 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         observations = ep.observations()
         masks = ep.action_masks()
         labels = ep.outcome_labels()
+        errors, reached = ep.final_errors(), ep.reached_goal()
         infos: list[dict[str, Any]] = []
         for e in range(self.num_envs):
             info: dict[str, Any] = {
@@ -126,6 +127,8 @@ class UnderactuatedAvoidVecEnv(VecEnv):
                 info["TimeLimit.truncated"] = bool(truncated[e] and not terminated[e])
                 info["score"] = ep.score(e)
                 info["episode_min_clearance"] = float(ep.min_clearance[e])
+                info["final_error"] = float(errors[e])
+                info["is_success"] = bool(reached[e])
             infos.append(info)
         if dones.any():
             ep.reset(dones)

@@ -170,5 +170,8 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
         infos.update({f"_{key}": all_envs for key in list(infos)})
         if ended.any():
             infos["score"] = np.where(ended, ep.scores(), 0.0)
-            infos["_score"] = ended.copy()
+            infos["final_error"] = np.where(ended, ep.final_errors(), 0.0)
+            infos["is_success"] = ended & ep.reached_goal()
+            for key in ("score", "final_error", "is_success"):
+                infos[f"_{key}"] = ended.copy()
         return infos

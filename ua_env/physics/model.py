@@ -97,6 +97,7 @@ class Model(NamedTuple):
     steps_per_interval: int
     n_intervals: int  # K
     step_cost_bound: float  # bound on e^T W e for any state that has not diverged
+    goal_tolerance: float  # the largest final angle error that reaches the goal [rad]
     # The plant (docs/robustness.md). Everything above is the controller's (nominal) model;
     # the "plant_" arrays are the true arm's, equal to the nominal ones unless
     # compile_model was given a separate true plant. The paper plant reads none of these.
@@ -319,6 +320,7 @@ def _controller_fields(scenario: Scenario) -> dict:
         steps_per_interval=scenario.steps_per_interval,
         n_intervals=scenario.n_intervals,
         step_cost_bound=step_cost_bound,
+        goal_tolerance=float(scenario.goal_tolerance),
     )
     # the plant's offsets of the true obstacles are the disturbances' (compile_model)
     del out["plant_obstacle_offset"]

@@ -38,7 +38,7 @@ from ua_env.physics.integrator import advance, reported_clearance, rollout
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, make_workspace, model_for
 from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model, stack_models
-from ua_env.physics.outcome import Outcome, penalised_score
+from ua_env.physics.outcome import Outcome, goal_error, penalised_score, reaches_goal
 from ua_env.physics.threads import parallel_rows
 from ua_env.scenarios.scenario import Scenario
 
@@ -170,6 +170,9 @@ class BatchResult:
         steps: (B,) RK4 steps run.
         min_clearance: (B,) [m]; inf without obstacles.
         final_state: (B, 2n) the last accepted state of each rollout.
+        final_error: (B,) ``max_i |q_i - q_d,i|`` of the final state [rad].
+        reached_goal: (B,) bool, the rollouts that *succeeded*: completed, and within the
+            scenario's ``goal_tolerance`` of the goal (docs/outcomes.md).
         trajectories: (B, N+1, 2n) float32 if asked for, else None; after a failure the
             last accepted state is repeated to the end.
     """
@@ -180,6 +183,8 @@ class BatchResult:
     steps: np.ndarray
     min_clearance: np.ndarray
     final_state: np.ndarray
+    final_error: np.ndarray
+    reached_goal: np.ndarray
     trajectories: np.ndarray | None = None
 
     def __len__(self) -> int:
@@ -187,7 +192,7 @@ class BatchResult:
 
     @property
     def completed(self) -> np.ndarray:
-        """(B,) bool, the rollouts that ran the whole horizon."""
+        """(B,) bool, the rollouts that ran the whole horizon (goal reached or not)."""
         return self.outcome == Outcome.COMPLETED
 
     def outcome_counts(self) -> dict[str, int]:
@@ -253,7 +258,10 @@ def simulate_batch(
             energy, steps, clear, final, traj,
         )  # fmt: skip
     bound = batch.step_cost_bound if per_row else np.repeat(batch.step_cost_bound, rows)
-    score = _scores(energy, status, steps, n_steps, bound)
+    tolerance = batch.goal_tolerance if per_row else np.repeat(batch.goal_tolerance, rows)
+    goal = batch.goal if per_row else np.repeat(batch.goal[:1], rows, axis=0)
+    final_error = np.zeros(rows)
+    score = _scores(energy, status, steps, n_steps, bound, final, goal, tolerance, final_error)
     return BatchResult(
         outcome=status.astype(np.int8),
         energy=energy,
@@ -261,15 +269,22 @@ def simulate_batch(
         steps=steps,
         min_clearance=clear,
         final_state=final,
+        final_error=final_error,
+        reached_goal=reaches_goal(status, final_error, tolerance),
         trajectories=traj if trajectories else None,
     )
 
 
 @allocating_kernel
-def _scores(energy, status, steps, n_steps, step_cost_bound):
+def _scores(energy, status, steps, n_steps, step_cost_bound, final, goal, tolerance,
+            out_error):  # fmt: skip
+    """Each row's penalised score; its final angle error into ``out_error``."""
     out = np.empty(energy.shape[0])
+    n = final.shape[1] // 2
     for b in range(energy.shape[0]):
-        out[b] = penalised_score(energy[b], status[b], steps[b], n_steps, step_cost_bound[b])
+        out_error[b] = goal_error(final[b], goal[b], n)
+        out[b] = penalised_score(energy[b], status[b], steps[b], n_steps, step_cost_bound[b],
+                                 out_error[b], tolerance[b])  # fmt: skip
     return out
 
 

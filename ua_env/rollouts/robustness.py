@@ -13,14 +13,16 @@ measured states themselves ``(B, 2 n)`` float64 ``[q, qdot]``, and the interval 
 returns one PSC index per row (integers). The plants then advance one interval each in one
 :func:`ua_env.advance_states` call. The measured state the policy sees is exactly the one
 the controller sees at that step (the same counter-based noise draw). A policy that keeps
-state per plant (a controller per draw, e.g. :class:`optimizers.mpc.MPCBatchPolicy`) sets
-the attribute ``wants_rows = True``; it is then also given ``rows=``, the (B,) indices of
-the draws passed (a draw whose rollout failed is not passed again).
+state per plant (a controller per draw, e.g.
+:class:`optimizers.solvers.mpc.batch.MPCBatchPolicy`) sets the attribute
+``wants_rows = True``; it is then also given ``rows=``, the (B,) indices of the draws passed
+(a draw whose rollout failed is not passed again).
 
 The statistics, over the n draws:
 
-* success: the rollouts that completed (no collision, singularity or divergence), with a
-  95 % Wilson score interval;
+* success: the rollouts that reached the goal, i.e. completed (no collision, singularity
+  or divergence) and ended within the scenario's ``goal_tolerance`` of it, with a 95 %
+  Wilson score interval; ``completions`` counts the completed ones, goal or not;
 * ``energy_mean``: the mean E (eq. 21) of the completed rollouts (None if none completed);
 * ``score_mean`` and ``score_cvar``: the mean, and the CVaR at level ``alpha`` (0.9), of
   the penalised score (:mod:`ua_env.physics.outcome`), so failures count, at their
@@ -38,7 +40,6 @@ from typing import Any
 
 import numpy as np
 
-from ua_env.envs.observation import observation_bounds
 from ua_env.io.checks import check_int
 from ua_env.io.cost import check_job_cost
 from ua_env.physics.integrator import (
@@ -49,7 +50,14 @@ from ua_env.physics.integrator import (
 )
 from ua_env.physics.model import compile_model, make_workspace
 from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model, take_rows
-from ua_env.physics.outcome import Outcome, penalised_score
+from ua_env.physics.observation import observation_bounds
+from ua_env.physics.outcome import (
+    Outcome,
+    final_errors,
+    goal_error,
+    penalised_score,
+    reaches_goal,
+)
 from ua_env.physics.plant import measured_state
 from ua_env.rollouts.batch import advance_states, simulate_batch
 from ua_env.rollouts.sampling import sample_models
@@ -117,6 +125,9 @@ class RobustnessReport:
         outcome, energy, score, steps, min_clearance, final_error: (n,) per-draw arrays
             (outcome as :class:`~ua_env.physics.outcome.Outcome` values, final_error =
             max_i |q_i - q_goal,i| at the last accepted true state [rad]).
+        goal_tolerance: the scenario's (docs/outcomes.md): a draw *succeeds* when it
+            completes within it of the goal; one that completes farther away is counted
+            in :attr:`completions` but is no success.
     """
 
     scenario: str
@@ -130,13 +141,25 @@ class RobustnessReport:
     steps: np.ndarray
     min_clearance: np.ndarray
     final_error: np.ndarray
+    goal_tolerance: float
 
     @property
     def n_models(self) -> int:
         return int(self.outcome.shape[0])
 
     @property
+    def reached_goal(self) -> np.ndarray:
+        """(n,) bool: the draws that completed within the goal tolerance."""
+        return reaches_goal(self.outcome, self.final_error, self.goal_tolerance)
+
+    @property
     def successes(self) -> int:
+        """Draws that reached the goal with no failure."""
+        return int(np.sum(self.reached_goal))
+
+    @property
+    def completions(self) -> int:
+        """Draws that ran the whole horizon without a failure, goal reached or not."""
         return int(np.sum(self.outcome == Outcome.COMPLETED))
 
     @property
@@ -177,6 +200,8 @@ class RobustnessReport:
             "n_models": self.n_models,
             "successes": self.successes,
             "success_rate": self.success_rate,
+            "completions": self.completions,
+            "goal_tolerance": self.goal_tolerance,
             "success_interval_95": [low, high],
             "energy_mean_completed": self.energy_mean,
             "score_mean": self.score_mean,
@@ -201,7 +226,8 @@ class RobustnessReport:
             [
                 f"scenario        {self.scenario} ({self.mode}, {self.n_models} plants, {source})",
                 f"success         {self.successes}/{self.n_models} = {self.success_rate:.1%} "
-                f"(95 % CI {low:.1%} .. {high:.1%})",
+                f"(95 % CI {low:.1%} .. {high:.1%}): reached the goal (within "
+                f"{self.goal_tolerance:g} rad) with no failure; {self.completions} completed",
                 f"outcomes        {counts}",
                 f"E mean          {energy} (completed rollouts)",
                 f"score           mean {self.score_mean:.6g}, "
@@ -266,13 +292,14 @@ def _closed_loop(scenario: Scenario, batch: ModelBatch, policy: Policy):
         clearance[running] = np.minimum(clearance[running], result.min_clearance)
         status[running] = result.outcome
         running = running[result.completed]
-    bound = batch.step_cost_bound
+    bound, tolerance = batch.step_cost_bound, batch.goal_tolerance
     score = np.array(
         [
-            penalised_score(energy[b], status[b], steps[b], nominal.n_steps, bound[b])
+            penalised_score(energy[b], status[b], steps[b], nominal.n_steps, bound[b],
+                            goal_error(states[b], batch.goal[b], nominal.n), tolerance[b])
             for b in range(rows_total)
         ]
-    )
+    )  # fmt: skip
     clearance = np.array([reported_clearance(c) for c in clearance])
     return status.astype(np.int8), energy, score, steps, clearance, states
 
@@ -304,8 +331,8 @@ def evaluate_robustness(
         alpha: the CVaR level of ``score_cvar``.
 
     >>> report = evaluate_robustness("paper", [2] * 20, n_models=3)
-    >>> report.successes, report.success_rate
-    (3, 1.0)
+    >>> report.completions, report.successes   # PSC 2 throughout completes, off the goal
+    (3, 0)
     """
     scenario = load_scenario(scenario)
     if not 0.0 <= alpha < 1.0:
@@ -333,8 +360,7 @@ def evaluate_robustness(
         result = simulate_batch(models, sequence[None, :])
         outcome, energy, score, steps = result.outcome, result.energy, result.score, result.steps
         clearance, final = result.min_clearance, result.final_state
-    goal = np.asarray(scenario.goal[:n])
-    final_error = np.max(np.abs(final[:, :n] - goal), axis=1)
+    final_error = final_errors(final, scenario.goal, n)
     return RobustnessReport(
         scenario=scenario.name,
         mode=mode,
@@ -347,4 +373,5 @@ def evaluate_robustness(
         steps=np.asarray(steps, dtype=np.int64),
         min_clearance=np.asarray(clearance, dtype=np.float64),
         final_error=final_error,
+        goal_tolerance=scenario.goal_tolerance,
     )

@@ -17,7 +17,13 @@ from ua_env.io.checks import check_bool
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import reported_clearance, rollout
 from ua_env.physics.model import make_workspace, model_for
-from ua_env.physics.outcome import Outcome, penalised_score
+from ua_env.physics.outcome import (
+    Outcome,
+    final_errors,
+    goal_error,
+    penalised_score,
+    reaches_goal,
+)
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["SimulationResult", "simulate", "validate_sequence"]
@@ -81,12 +87,18 @@ class SimulationResult:
     @property
     def max_angle_error(self) -> float:
         """max_i |q_i - q_d,i| at the end [rad] (the paper reports 0.042 rad)."""
-        n = self.scenario.n_joints
-        return float(np.max(np.abs(self.final_angles - np.asarray(self.scenario.goal[:n]))))
+        return float(final_errors(self.states[-1], self.scenario.goal, self.scenario.n_joints))
 
     @property
     def completed(self) -> bool:
+        """Whether the rollout ran the whole horizon without a failure (goal or not)."""
         return self.outcome is Outcome.COMPLETED
+
+    @property
+    def reached_goal(self) -> bool:
+        """Whether the rollout *succeeded*: it completed and ends within the scenario's
+        ``goal_tolerance`` of the goal (:attr:`max_angle_error`; docs/outcomes.md)."""
+        return bool(reaches_goal(self.outcome, self.max_angle_error, self.scenario.goal_tolerance))
 
     def running_energy(self) -> np.ndarray:
         """The energy E of eq. (21) spent up to each recorded state, shape (steps + 1,):
@@ -128,6 +140,8 @@ class SimulationResult:
                 f"energy E        {self.energy:.6g}",
                 f"score           {self.score:.6g}",
                 f"final angles    ({angles}) rad, max |q - q_d| = {self.max_angle_error:.4f} rad",
+                f"goal            {'reached' if self.reached_goal else 'missed'} "
+                f"(tolerance {self.scenario.goal_tolerance:g} rad)",
                 f"min clearance   {self.min_clearance:.4f} m",
             ]
         )
@@ -145,6 +159,7 @@ class SimulationResult:
             "steps": self.steps,
             "final_state": [float(v) for v in self.final_state],
             "max_angle_error": self.max_angle_error,
+            "reached_goal": self.reached_goal,
             "min_clearance": clearance if math.isfinite(clearance) else None,
         }
 
@@ -177,7 +192,9 @@ def simulate(
         model, ws, seq, bool(virtual_force), x, states, clearances, torques
     )
     outcome = Outcome(status)
-    score = penalised_score(energy, status, steps, model.n_steps, model.step_cost_bound)
+    final_error = goal_error(states[steps], model.goal, model.n)
+    score = penalised_score(energy, status, steps, model.n_steps, model.step_cost_bound,
+                            final_error, model.goal_tolerance)  # fmt: skip
     controllers = np.repeat(seq, model.steps_per_interval)[:steps]
     return SimulationResult(
         scenario=scenario,

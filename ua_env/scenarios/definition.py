@@ -131,6 +131,13 @@ class Scenario:
             into an integer number K of intervals of an integer number of steps.
         limits: divergence bounds, sensing range and motor limits, :class:`Limits`.
         description: free text.
+        goal_tolerance: the largest final angle error that counts as reaching the goal [rad]:
+            a rollout *reaches the goal* when it completes (no failure) and ends with
+            ``max_i |q_i(T) - q_d,i| <= goal_tolerance``. Default 0.05 rad (2.9 degrees): the
+            paper's own result ends 0.042 rad away and counts; why this value,
+            docs/outcomes.md ("Reaching the goal"). ``inf`` counts every completed rollout,
+            as versions before 2026-12 did. A completed rollout that misses the goal scores
+            above every one that reaches it (:mod:`ua_env.physics.outcome`).
         plant: how the arm executes the controller (docs/robustness.md): ``"paper"`` (the
             default, the paper's eq. (16): the virtual force acts on every joint, the
             passive ones included) or ``"physical"`` (motors deliver the controller's
@@ -163,6 +170,9 @@ class Scenario:
         default_factory=Limits, metadata=_key(write=_limits_table, read=_reader(Limits))
     )
     description: str = field(default="", metadata=_key())
+    # Always written: a scenario's digest (the leaderboard's job key) then says which
+    # success rule its rows were scored with.
+    goal_tolerance: float = field(default=0.05, metadata=_key())
     # Written only where they differ from the defaults, so that the files (and the digests
     # of the leaderboard's results) of paper-plant scenarios stay as they were.
     plant: Literal["paper", "physical"] = field(default="paper", metadata=_key(omit_default=True))
@@ -202,6 +212,15 @@ class Scenario:
         for i, w in enumerate(weights):
             check_positive(f"weights[{i}]", w)
         object.__setattr__(self, "weights", weights)
+        tolerance = self.goal_tolerance
+        if isinstance(tolerance, bool) or not isinstance(tolerance, int | float) or not (
+            tolerance > 0
+        ):
+            raise ScenarioError(
+                f"goal_tolerance must be a positive number of radians (inf: no goal), "
+                f"got {tolerance!r}"
+            )
+        object.__setattr__(self, "goal_tolerance", float(tolerance))
         horizon = check_positive("horizon", self.horizon)
         dt = check_positive("time_step", self.time_step)
         interval = check_positive("switch_interval", self.switch_interval)

@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from ua_env.physics.model_batch import take_rows
+from ua_env.physics.outcome import final_errors
 from ua_env.rollouts.batch import advance_states
 from ua_env.scenarios.scenario import Scenario
 
@@ -32,6 +33,7 @@ class Prediction:
     outcome: np.ndarray  # 0 completed, else the Outcome that ended it
     steps: np.ndarray  # RK4 steps run from the scenario's start (the intervals before included)
     min_clearance: np.ndarray  # [m] over the intervals predicted
+    final_error: np.ndarray  # [rad] max_i |q_i - q_d,i| of the last state predicted
 
     def interval_rows(self, scenario: Scenario, interval: int) -> float:
         """The kernel's work: row-intervals run from ``interval`` on (a failed row stops
@@ -69,4 +71,5 @@ def predict_rests(
         alive = alive[step.completed]
         if len(alive) == 0:
             break
-    return Prediction(energy, outcome, steps, clearance)
+    final_error = final_errors(x, scenario.goal, scenario.n_joints)
+    return Prediction(energy, outcome, steps, clearance, final_error)

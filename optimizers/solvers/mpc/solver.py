@@ -294,13 +294,15 @@ class MPCPolicy:
         pred = predict_rests(self.scenario, state, interval, rows, models=models,
                              virtual_force=self.virtual_force)  # fmt: skip
         self.interval_rows += pred.interval_rows(self.scenario, interval)
+        tolerance = self.scenario.goal_tolerance
         cost = np.array([
-            penalised_score(e, o, s, self._n_steps, self._cost_bound)
-            for e, o, s in zip(pred.energy, pred.outcome, pred.steps, strict=True)
+            penalised_score(e, o, s, self._n_steps, self._cost_bound, error, tolerance)
+            for e, o, s, error in zip(pred.energy, pred.outcome, pred.steps, pred.final_error,
+                                      strict=True)
         ])  # fmt: skip
         margin = self.settings.margin
         if margin > 0:
-            short = pred.outcome == 0
+            short = (pred.outcome == 0) & (pred.final_error <= tolerance)  # misses rank below
             short &= pred.min_clearance < margin
             cost[short] *= 1.0 + (margin - pred.min_clearance[short]) / margin
         if self.plants is None:  # the nominal model or the identified arm: one row per rest

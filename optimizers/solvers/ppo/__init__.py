@@ -54,12 +54,13 @@ pickle (:mod:`~optimizers.solvers.ppo.weights`); SB3's own zip is read only with
 ``load_policy(..., trust_pickle=True)``.
 
 **Modules**: :mod:`~optimizers.solvers.ppo.settings` (hyperparameters),
-:mod:`~optimizers.solvers.ppo.envs`
-(VecEnvs and the reward transform), :mod:`~optimizers.solvers.ppo.models` (the SB3 model, threads),
-:mod:`~optimizers.solvers.ppo.callbacks`, :mod:`~optimizers.solvers.ppo.files` (what a run writes),
-:mod:`~optimizers.solvers.ppo.training` (:func:`train`), :mod:`~optimizers.solvers.ppo.policy` (saved
-policies) and :mod:`~optimizers.solvers.ppo.solver` (the solver ``ppo``); every public name is
-importable from ``optimizers.solvers.ppo`` itself.
+:mod:`~optimizers.solvers.ppo.envs` (VecEnvs and the reward transform),
+:mod:`~optimizers.solvers.ppo.models` (the SB3 model, threads),
+:mod:`~optimizers.solvers.ppo.callbacks`, :mod:`~optimizers.solvers.ppo.files` (what a run
+writes), :mod:`~optimizers.solvers.ppo.training` (:func:`train`),
+:mod:`~optimizers.solvers.ppo.policy` (saved policies) and
+:mod:`~optimizers.solvers.ppo.solver` (the solver ``ppo``); every public name is importable
+from ``optimizers.solvers.ppo`` itself.
 """
 
 from optimizers.solvers.ppo.callbacks import RolloutCheckpoint

@@ -51,9 +51,10 @@ def id_scenario(env_id: str, scenario: Scenario | str | None = None) -> Scenario
 
 
 class _EvalEpisodes(gym.Wrapper):
-    """For evaluation envs: ``info["is_success"]`` at the end (the episode completed), and
-    with ``seeds`` each reset plays the next of them as reset option ``option``
-    (``"layout_seed"`` or ``"plant_seed"``), round and round."""
+    """For evaluation envs: ``info["is_success"]`` at the end of every episode (the env's:
+    the goal reached; False for an episode cut by a time limit), and with ``seeds`` each
+    reset plays the next of them as reset option ``option`` (``"layout_seed"`` or
+    ``"plant_seed"``), round and round."""
 
     def __init__(self, env, seeds: Sequence[int] | None = None, option: str = "layout_seed"):
         super().__init__(env)
@@ -70,7 +71,7 @@ class _EvalEpisodes(gym.Wrapper):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         if terminated or truncated:
-            info["is_success"] = info.get("outcome") == "completed"
+            info["is_success"] = bool(info.get("is_success", False))
         return obs, reward, terminated, truncated, info
 
 

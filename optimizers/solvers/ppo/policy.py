@@ -208,7 +208,8 @@ def evaluate_layouts(
     virtual_force: bool = True,
 ) -> dict[str, Any]:
     """The deterministic policy on the layouts ``seeds`` of ``base`` (default the 100 held
-    out): per-layout rows and the summary (success rate, mean E of the completed ones)."""
+    out): per-layout rows and the summary (success rate: the goal reached with no failure;
+    completion rate: no failure, goal or not; mean E of the completed ones)."""
     env = UnderactuatedAvoidEnv(base, virtual_force=virtual_force, random_layouts=True)
     rows = []
     for seed in seeds:
@@ -223,13 +224,17 @@ def evaluate_layouts(
                 "energy": result.energy,
                 "score": result.score,
                 "min_clearance": result.min_clearance,
+                "final_error": result.max_angle_error,
+                "reached_goal": result.reached_goal,
                 "sequence": " ".join(str(int(c)) for c in sequence),
             }
         )
     completed = [r["energy"] for r in rows if r["outcome"] == "completed"]
+    reached = [r for r in rows if r["reached_goal"]]
     return {
         "layouts": len(rows),
-        "success_rate": len(completed) / len(rows) if rows else float("nan"),
+        "success_rate": len(reached) / len(rows) if rows else float("nan"),
+        "completion_rate": len(completed) / len(rows) if rows else float("nan"),
         "mean_energy_completed": float(np.mean(completed)) if completed else float("nan"),
         "mean_score": float(np.mean([r["score"] for r in rows])) if rows else float("nan"),
         "rows": rows,

@@ -1,19 +1,24 @@
-"""The observation vector shared by the scalar and the vector envs: its size and bounds.
+"""The observation vector of the envs and of closed-loop policies: its size and bounds.
 
 The values themselves are computed in compiled code by
-:func:`ua_env.physics.integrator.observe_into`; the layout is documented in
-:class:`ua_env.envs.env.UnderactuatedAvoidEnv`.
+:func:`ua_env.physics.integrator.observe_into` (beside :func:`observation_size`); the
+layout is documented in :class:`ua_env.envs.env.UnderactuatedAvoidEnv`. The bounds live
+here, below both the envs and :func:`ua_env.evaluate_robustness`, which clips a policy's
+observations to them as the envs do.
 """
 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ua_env.physics.integrator import observation_size
 from ua_env.physics.model import Model
-from ua_env.scenarios.scenario import Scenario
+
+if TYPE_CHECKING:  # pragma: no cover - typing only (the scenarios import pymunk)
+    from ua_env.scenarios.definition import Scenario
 
 __all__ = ["observation_bounds", "observation_size"]
 
