@@ -159,6 +159,8 @@ def board_header(rows: Sequence[Mapping[str, Any]], run: Mapping[str, Any] | Non
         "load_start": run.get("load_start"),
         "load_end": _load(),
         "wall_time": None if clock is None else round(time.perf_counter() - clock, 1),
+        # the solver time of every row on the board, whichever command ran it
+        "jobs_wall_time": round(sum(float(r.get("wall_time") or 0.0) for r in rows), 1),
         "versions": _versions(),
         "solvers": _solvers(rows),
     }
@@ -187,7 +189,9 @@ def header_lines(made: Mapping[str, Any]) -> list[tuple[str, str]]:
         ("machine", f"{m['hostname']}: {m['cpu_count']} CPUs, {m['cpu_model']}"),
         ("load average (1, 5, 15 min)",
          f"start {_load_text(made['load_start'])}; end {_load_text(made['load_end'])}"),
-        ("total wall time", "not recorded" if wall is None else f"{wall:.1f} s (the command)"),
+        ("total wall time", ("not recorded" if wall is None else f"{wall:.1f} s (this command)")
+         + f"; the board's jobs: {made.get('jobs_wall_time') or 0:.1f} s of solver time "
+           "summed (a rerun that runs no job reuses them)"),
         ("packages", ", ".join(f"{k} {v}" for k, v in made["versions"].items())),
     ]  # fmt: skip
     for s in made["solvers"]:
