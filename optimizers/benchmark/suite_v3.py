@@ -1,0 +1,532 @@
+"""``ua-bench-v3``: every scenario reachable, every reference found by a pool of solvers.
+
+On ``ua-bench-v2`` no solver's best plan ends within 0.05 rad of the goal on any of its 18
+scenarios: its best-known values were set before success meant reaching the goal (issue 26).
+Every scenario of v3 must pass, from its stored records (:func:`failed_checks`):
+
+1. **feasible**: its best-known plan reaches the goal (completed, final angle error within
+   the scenario's ``goal_tolerance``, 0.05 rad) without a collision;
+2. **its obstacles matter**: the obstacle-free optimum (the best plan found on the same
+   scenario with the obstacles removed) collides, enters the dangerous zone d_r or misses
+   the goal when played on the scenario;
+3. **random search does not solve it**: ``random`` at the suite budget (5 000 evaluations)
+   ends at least 5 % above the best-known E for every seed 0-4.
+
+**References nobody tuned.** The best-known E is the least E of a goal-reaching plan over
+a pool: the registered solvers of :data:`POOL` that can run (``receding``, ``ga``,
+``annealing``, ``mcts``; :data:`LEFT_OUT` says why the others are not in it), at the
+budgets and seeds of :data:`POOL`, with no setting changed from its default. Every run is stored
+(:class:`~optimizers.benchmark.suite.ReferencePool`), and the best-known record says which
+solver, seed and budget found it. Exact branch and bound
+(:func:`optimizers.benchmark.branch_and_bound.sequences_within`) then gives a lower bound
+wherever it settles a threshold within :data:`BOUND_SECONDS` / :data:`BOUND_SURVIVORS`
+(:func:`lower_bound`). Branch and bound bounds E over *completed* sequences; the
+goal-reaching ones are among them, so that bound holds for them too, and when it
+enumerates every completed sequence under a threshold, the least goal-reaching one among
+them is the goal-reaching optimum (``scope = "goal-reaching"``): a certificate that the
+best known is optimal, or a better sequence (then the best known, solver
+``branch_and_bound``).
+
+The scenarios cover what v2 covers: one passive joint first, in the middle and last, two
+passive joints on the 4-link arm, circles, a polygon, segments, a moving obstacle, K = 20
+(0.5 s intervals) and K = 50 (0.2 s intervals), and both plants. The arm with its passive
+joint at the base cannot bring that joint to the paper's goal q_1 = 1 with these gains
+(every search ends about 1.1 rad off), so its scenarios have a goal it can reach,
+(-0.55, 0.95, 1.0) rad.
+
+    python -m optimizers.benchmark.suite_v3            # rerun the searches, write the file
+    python -m optimizers.benchmark.suite_v3 --table    # the docs' table, from the file
+    python -m optimizers.benchmark.suite_v3 --new      # search only for scenarios the file lacks
+
+The searches run on :data:`WORKERS` processes, each with one numba thread.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import os
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from optimizers.benchmark.branch_and_bound import sequences_within
+from optimizers.benchmark.suite import (
+    BestKnown,
+    LowerBound,
+    ObstacleFree,
+    RandomSearchCheck,
+    ReferencePool,
+    Suite,
+    SuiteEntry,
+    load_suite,
+    write_suite,
+)
+from optimizers.benchmark.suite_v2 import (
+    MIN_RANDOM_GAP,
+    RANDOM_SEEDS,
+    SUITE_BUDGET,
+    CheckFailed,
+    _arm_variant,
+    _num,
+    _scenario,
+    _square,
+    obstacle_free,
+)
+from optimizers.solvers.registry import available_solvers, solver_class
+from ua_env.rollouts.batch import simulate_batch
+from ua_env.rollouts.simulate import simulate
+from ua_env.scenarios.scenario import Circle, Motion, Scenario, Segment
+
+__all__ = [
+    "POOL",
+    "SUITE_V3",
+    "build_suite_v3",
+    "failed_checks",
+    "lower_bound",
+    "markdown_table",
+    "pool_runs",
+    "scenarios_v3",
+    "v3_scenarios",
+]
+
+SUITE_V3 = "ua-bench-v3"
+SUITE_V3_VERSION = 3
+#: The reference pool: (solver, budget, seeds). A solver the registry lacks, or whose
+#: optional dependency is missing, is left out when the suite is built (the file records
+#: the runs that were made).
+POOL: tuple[tuple[str, int, tuple[int, ...]], ...] = (
+    ("receding", 10_000, (0, 1)),
+    ("ga", 5_000, (0,)),
+    ("annealing", 5_000, (0,)),
+    ("mcts", 5_000, (0,)),
+)
+#: Registered solvers left out of the pool, and why.
+LEFT_OUT = {
+    "optuna-tpe": "its sampler refits to every trial told: 200 evaluations took 11-18 s on "
+    "the loaded build machine, so the pool's budgets would take hours",
+    "random": "the random-search check runs it at the suite budget",
+    "constant": "a baseline of 3-6 sequences",
+    "mpc": "not a budgeted search over sequences of the scenario's plant",
+    "ppo": "needs a trained policy",
+    "ompl-rrt": "stopped by its wall-time cap long before its budget (issue 26, item 4)",
+    "ompl-kpiece": "as ompl-rrt",
+    "ompl-est": "as ompl-rrt",
+}
+#: The obstacle-free optimum (shared by the scenarios on one arm, plant and grid).
+FREE_SOLVER, FREE_BUDGET, FREE_SEEDS = "receding", 5_000, (0,)
+#: Branch and bound gives up on a threshold after this many seconds or surviving prefixes.
+BOUND_SECONDS, BOUND_SURVIVORS = 30.0, 2_000_000
+#: The thresholds tried, as fractions of the best-known E, cheapest (lowest) first.
+BOUND_FRACTIONS = (0.95, 0.99, 1.0 + 1e-9)
+#: Worker processes for the searches (the machine has 2 cores).
+WORKERS = 2
+#: The goal of the arm with its passive joint first (see the module docstring).
+FIRST_GOAL = (-0.55, 0.95, 1.0, 0.0, 0.0, 0.0)
+
+
+# --- The scenarios -------------------------------------------------------------------
+
+
+def v3_scenarios() -> list[tuple[str, str, Scenario]]:
+    """The scenarios of ``ua-bench-v3`` as ``(id, purpose, scenario)``, in the suite's order.
+
+    Obstacles are placed by hand on or beside the path of the obstacle-free optimum of
+    their arm (positions in m), clear of the start and goal configurations by more than
+    d_r; ``<id>-physical`` is the same arm and obstacles with ``plant = "physical"``.
+    """
+    last = _arm_variant("paper")
+    first = dataclasses.replace(_arm_variant("paper", passive=(0,)), goal=FIRST_GOAL)
+    middle = _arm_variant("paper", passive=(1,))
+    four = _arm_variant("four-link")
+    k50 = _arm_variant("paper-k50")
+    passage = (Circle((0.5, 0.55), 0.05), Circle((0.30, 0.80), 0.05))
+    crossing = Circle((0.0, 0.70), 0.06, motion=Motion(kind="linear", velocity=(0.15, 0.0)))
+    table = [
+        ("first-circle", "passive joint first (at the base)", first,
+         [Circle((0.83, 0.24), 0.04)]),
+        ("first-polygon", "passive joint first; a polygon", first,
+         [_square((0.80, 0.27), 0.04)]),
+        ("middle-circle", "passive joint in the middle", middle,
+         [Circle((0.30, 0.62), 0.06)]),
+        ("last-passage", "passive joint last; a narrow passage between two circles, and a "
+         "third circle beside the goal", last,
+         [Circle((0.62, 0.42), 0.05), Circle((0.42, 0.70), 0.05), Circle((-0.35, 0.70), 0.05)]),
+        ("last-crossing", "passive joint last; a circle moving across the path", last,
+         [crossing]),
+        ("four-segment", "two passive joints on a 4-link arm; a segment (capsule)", four,
+         [Segment((0.35, -0.16), (0.55, -0.20), 0.02)]),
+        ("k50-passage", "K = 50; a narrow passage between two circles", k50, passage),
+        ("k50-crossing", "K = 50; a circle moving across the path beside the paper's obstacle",
+         k50, [passage[0], crossing]),
+    ]  # fmt: skip
+    physical = {"first-circle", "middle-circle", "k50-passage"}
+    table += [
+        (f"{sid}-physical", f"{purpose}; on the physical plant",
+         base.with_plant("physical"), obstacles)
+        for sid, purpose, base, obstacles in list(table) if sid in physical
+    ]  # fmt: skip
+    return [
+        (sid, purpose, _scenario(sid, base, f"ua-bench-v3: {purpose}.", obstacles))
+        for sid, purpose, base, obstacles in table
+    ]
+
+
+def scenarios_v3(ids: list[str] | None = None) -> Suite:
+    """The suite's scenarios without their records (those of ``ids`` only, if given)."""
+    entries = [
+        SuiteEntry(i, s, purpose=p) for i, p, s in v3_scenarios() if ids is None or i in ids
+    ]
+    return Suite(SUITE_V3, SUITE_V3_VERSION, tuple(entries))
+
+
+# --- The searches --------------------------------------------------------------------
+
+
+def pool_runs() -> list[tuple[str, int, int]]:
+    """The runs of :data:`POOL` that this installation can make: (solver, budget, seed)."""
+    names = set(available_solvers())
+    runs = []
+    for solver, budget, seeds in POOL:
+        if solver not in names:
+            continue
+        try:
+            solver_class(solver)()
+        except ImportError:  # an optional dependency is missing
+            continue
+        runs += [(solver, budget, seed) for seed in seeds]
+    return runs
+
+
+def _init_worker() -> None:
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except (ImportError, ValueError):
+        pass
+
+
+def _run(job: tuple[str, Scenario, str, int, int]) -> dict:
+    """One search: what the build stores of it (run in a worker process)."""
+    from optimizers.solvers.registry import get_solver
+
+    key, scenario, solver, budget, seed = job
+    started = time.perf_counter()
+    result = get_solver(solver).solve(scenario, budget=budget, seed=seed)
+    return {
+        "key": key,
+        "solver": solver,
+        "budget": budget,
+        "seed": seed,
+        "score": float(result.score),
+        "energy": float(result.energy),
+        "reached": bool(result.rollout.reached_goal),
+        "final_error": float(result.rollout.max_angle_error),
+        "sequence": tuple(int(g) for g in result.sequence),
+        "seconds": time.perf_counter() - started,
+    }
+
+
+class _TooCostly(Exception):
+    pass
+
+
+def _within_limits(level) -> None:
+    if level.seconds > BOUND_SECONDS or level.survivors > BOUND_SURVIVORS:
+        raise _TooCostly
+
+
+#: Most sequences under a threshold that :func:`lower_bound` replays to find the first
+#: goal-reaching one (beyond, it gives up on that threshold).
+BOUND_REPLAYS = 200_000
+
+
+def _least_reaching(scenario: Scenario, sequences: np.ndarray) -> int | None:
+    """The index of the first goal-reaching row of ``sequences`` (in their order), or None."""
+    if len(sequences) > BOUND_REPLAYS:
+        raise _TooCostly
+    for first in range(0, len(sequences), 4096):
+        batch = simulate_batch(scenario, sequences[first : first + 4096])
+        hits = np.flatnonzero(batch.reached_goal)
+        if len(hits):
+            return first + int(hits[0])
+    return None
+
+
+def lower_bound(
+    scenario: Scenario, best: BestKnown, date: str
+) -> tuple[LowerBound | None, BestKnown]:
+    """The best lower bound on E of the goal-reaching sequences that branch and bound
+    proves within its limits, and the best-known record (replaced if it met a better
+    goal-reaching sequence).
+
+    At each threshold T of :data:`BOUND_FRACTIONS` (times the best known) it enumerates
+    every completed sequence with E <= T. None: no sequence, goal-reaching or not, is below
+    T (``scope = "completed"``). Some, but none reaching the goal: no goal-reaching
+    sequence is below T (``"goal-reaching"``). Some reaching it: the least of those is the
+    goal-reaching optimum (``optimal``, ``"goal-reaching"``).
+    """
+    bound = None
+    for fraction in BOUND_FRACTIONS:
+        threshold = fraction * best.energy
+        try:
+            result = sequences_within(scenario, threshold, progress=_within_limits)
+        except _TooCostly:
+            break
+        if result.none_within:
+            bound = LowerBound(threshold, threshold, False, date, scope="completed")
+            continue
+        try:
+            hit = _least_reaching(scenario, result.sequences)
+        except _TooCostly:
+            break
+        if hit is None:
+            bound = LowerBound(threshold, threshold, False, date, scope="goal-reaching")
+            continue
+        sequence = result.sequences[hit]
+        played = simulate(scenario, sequence)
+        if played.energy < best.energy * (1 - 1e-12):
+            best = BestKnown(played.energy, tuple(int(g) for g in sequence), "branch_and_bound",
+                             0, (), date, seed=None,
+                             final_error=float(played.max_angle_error))  # fmt: skip
+        bound = LowerBound(min(float(result.energies[hit]), played.energy), threshold, True,
+                           date, scope="goal-reaching")  # fmt: skip
+        break
+    return bound, best
+
+
+def _bound_job(job: tuple[str, Scenario, BestKnown, str]):
+    key, scenario, best, date = job
+    started = time.perf_counter()
+    bound, best = lower_bound(scenario, best, date)
+    return key, bound, best, time.perf_counter() - started
+
+
+def _free_key(scenario: Scenario) -> Scenario:
+    """The same arm, plant, grid and cost: the same obstacle-free problem, whatever the name."""
+    return dataclasses.replace(obstacle_free(scenario), name="free", description="")
+
+
+def _best_reaching(runs: list[dict], what: str) -> dict:
+    reaching = [r for r in runs if r["reached"]]
+    if not reaching:
+        closest = min(r["final_error"] for r in runs)
+        raise CheckFailed(f"{what}: no run reached the goal (closest {closest:.3f} rad)")
+    return min(reaching, key=lambda r: (r["energy"], r["solver"], r["seed"]))
+
+
+def failed_checks(entry: SuiteEntry) -> list[str]:
+    """What keeps ``entry`` out of the suite, from its stored records (empty: it passes)."""
+    best, free, rnd = entry.best_known, entry.obstacle_free, entry.random_search
+    if free is None or best is None or rnd is None or entry.reference_pool is None:
+        return ["records missing"]
+    problems = []
+    tol, d_r = entry.scenario.goal_tolerance, entry.scenario.vsdm.danger_distance
+    if best.final_error is None or not best.final_error <= tol:
+        problems.append(f"infeasible: the best-known plan ends {best.final_error} rad off")
+    free_misses = free.final_error is None or not free.final_error <= tol
+    if free.outcome == "completed" and not free.min_clearance < d_r and not free_misses:
+        problems.append(
+            f"obstacles do not matter: the obstacle-free optimum completes with clearance "
+            f"{free.min_clearance:.4f} m >= d_r = {d_r} m and reaches the goal"
+        )
+    gap = rnd.gap(best.energy)
+    if gap < MIN_RANDOM_GAP:
+        problems.append(f"random search ends only {100 * gap:.1f} % above the best known")
+    if entry.lower_bound is not None and entry.lower_bound.energy > best.energy * (1 + 1e-9):
+        problems.append("the lower bound exceeds the best known")
+    return problems
+
+
+def build_suite_v3(
+    *,
+    previous: Suite | None = None,
+    only_new: bool = False,
+    log: Callable[[str], None] = print,
+    workers: int = WORKERS,
+) -> tuple[Suite, dict[str, list[str]]]:
+    """Search and check every scenario of :func:`v3_scenarios`; returns the suite of those
+    that pass and, for those that do not, what failed (they are left out of the file).
+
+    ``only_new``: keep the stored records of every scenario of ``previous`` whose contents
+    did not change, and search only for the others."""
+    date = datetime.date.today().isoformat()
+    built = scenarios_v3().entries
+    kept: dict[str, SuiteEntry] = {}
+    if only_new and previous is not None:
+        for entry in built:
+            if entry.id in previous.ids() and previous[entry.id].scenario == entry.scenario:
+                kept[entry.id] = dataclasses.replace(previous[entry.id], purpose=entry.purpose)
+    todo = [e for e in built if e.id not in kept]
+    runs = pool_runs()
+    log(f"pool: {', '.join(f'{s} {b} seed {d}' for s, b, d in runs)}; {len(todo)} scenario(s)")
+    frees: dict[Scenario, str] = {}
+    jobs = []
+    for entry in todo:
+        key = _free_key(entry.scenario)
+        if key not in frees:
+            frees[key] = entry.id
+            jobs += [(f"free:{entry.id}", obstacle_free(entry.scenario), FREE_SOLVER,
+                      FREE_BUDGET, s) for s in FREE_SEEDS]  # fmt: skip
+        jobs += [(f"pool:{entry.id}", entry.scenario, s, b, d) for s, b, d in runs]
+        jobs += [(f"random:{entry.id}", entry.scenario, "random", SUITE_BUDGET, s)
+                 for s in RANDOM_SEEDS]  # fmt: skip
+    # The longest jobs first, so that the two workers end together.
+    jobs.sort(key=lambda j: -j[3] * j[1].n_joints)
+    started = time.perf_counter()
+    results: dict[str, list[dict]] = {}
+    with ProcessPoolExecutor(workers, initializer=_init_worker) as executor:
+        for done in executor.map(_run, jobs):
+            results.setdefault(done["key"], []).append(done)
+            log(f"  {done['key']:32s} {done['solver']:10s} {done['budget']:6d} seed "
+                f"{done['seed']}: score {done['score']:.6g}, error {done['final_error']:.3f} "
+                f"rad ({done['seconds']:.0f} s; {time.perf_counter() - started:.0f} s in all)")
+        bests: dict[str, BestKnown] = {}
+        failures: dict[str, list[str]] = {}
+        for entry in todo:
+            try:
+                best = _best_reaching(results[f"pool:{entry.id}"], entry.id)
+            except CheckFailed as exc:
+                failures[entry.id] = [str(exc)]
+                continue
+            seeds = tuple(r["seed"] for r in results[f"pool:{entry.id}"]
+                          if r["solver"] == best["solver"])  # fmt: skip
+            bests[entry.id] = BestKnown(best["energy"], best["sequence"], best["solver"],
+                                        best["budget"], seeds, date, seed=best["seed"],
+                                        final_error=best["final_error"])  # fmt: skip
+        bound_jobs = [(e.id, e.scenario, bests[e.id], date) for e in todo if e.id in bests]
+        bounds = {}
+        for key, bound, best, seconds in executor.map(_bound_job, bound_jobs):
+            bounds[key] = bound
+            bests[key] = best
+            log(f"  bound:{key:26s} {'-' if bound is None else f'{bound.energy:.6g}'} "
+                f"({seconds:.0f} s)")
+    entries = []
+    for entry in built:
+        if entry.id in kept:
+            checked = kept[entry.id]
+        elif entry.id in failures:
+            continue
+        else:
+            checked = _assemble(entry, results, frees, bests[entry.id], bounds[entry.id], date)
+        problems = failed_checks(checked)
+        log(_summary(checked) + (f"  LEFT OUT: {'; '.join(problems)}" if problems else ""))
+        if problems:
+            failures[entry.id] = problems
+        else:
+            entries.append(checked)
+    log(f"searches and bounds took {time.perf_counter() - started:.0f} s")
+    return Suite(SUITE_V3, SUITE_V3_VERSION, tuple(entries)), failures
+
+
+def _assemble(entry, results, frees, best, bound, date) -> SuiteEntry:
+    scenario = entry.scenario
+    pool = results[f"pool:{entry.id}"]
+    pool.sort(key=lambda r: (r["solver"], r["seed"]))
+    reference = ReferencePool(
+        tuple(r["solver"] for r in pool), tuple(r["budget"] for r in pool),
+        tuple(r["seed"] for r in pool), tuple(r["score"] for r in pool),
+        tuple(r["final_error"] for r in pool), tuple(round(r["seconds"], 1) for r in pool),
+        date,
+    )  # fmt: skip
+    free_runs = results[f"free:{frees[_free_key(scenario)]}"]
+    free_best = min(free_runs, key=lambda r: r["score"])
+    played = simulate(scenario, free_best["sequence"])
+    free = ObstacleFree(
+        free_best["energy"], free_best["sequence"], FREE_SOLVER, FREE_BUDGET, FREE_SEEDS,
+        played.outcome.label, float(played.min_clearance),
+        final_error=float(played.max_angle_error),
+    )  # fmt: skip
+    rnd = sorted(results[f"random:{entry.id}"], key=lambda r: r["seed"])
+    random_search = RandomSearchCheck(
+        SUITE_BUDGET, tuple(r["seed"] for r in rnd), tuple(r["score"] for r in rnd)
+    )
+    return dataclasses.replace(
+        entry, best_known=best, lower_bound=bound, obstacle_free=free,
+        random_search=random_search, reference_pool=reference,
+    )  # fmt: skip
+
+
+def _summary(entry: SuiteEntry) -> str:
+    best, free = entry.best_known, entry.obstacle_free
+    bound = "-" if entry.lower_bound is None else f"{entry.lower_bound.energy:.6g}"
+    gap = entry.random_search.gap(best.energy)
+    return (
+        f"{entry.id:24s} best E {best.energy:.6g} ({best.solver} seed {best.seed}, error "
+        f"{best.final_error:.3f}; bound {bound}), obstacle-free optimum {free.outcome} at "
+        f"{free.min_clearance:+.3f} m, error {free.final_error:.3f}, random +{100 * gap:.1f} %"
+    )
+
+
+# --- The table -----------------------------------------------------------------------
+
+
+def markdown_table(suite: Suite) -> str:
+    """The docs' table of the suite (docs/suites.md), from its stored records."""
+    lines = [
+        "| id | what it tests | K | plant | best-known E | found by (solver, seed, budget) | "
+        "lower bound | gap | final error [rad] | obstacle-free optimum on the scenario | "
+        "random search |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for e in suite.entries:
+        best, free, bound = e.best_known, e.obstacle_free, e.lower_bound
+        if best.solver == "branch_and_bound":
+            source = "branch and bound"
+        else:
+            source = f"{best.solver}, {best.seed}, {_num(best.budget)}"
+        if bound is None:
+            proven, gap = "-", "-"
+        elif bound.optimal and bound.energy >= best.energy * (1 - 1e-9):
+            proven, gap = _num(bound.energy), "certified"
+        else:
+            proven, gap = _num(bound.energy), f"{100 * (best.energy / bound.energy - 1):.1f} %"
+        if free.outcome != "completed":
+            met = free.outcome
+        else:
+            met = f"{free.min_clearance:.3f} m, {free.final_error:.3f} rad off"
+        lines.append(
+            f"| `{e.id}` | {e.purpose} | {e.scenario.n_intervals} | {e.scenario.plant} | "
+            f"{_num(best.energy)} | {source} | {proven} | {gap} | {best.final_error:.4f} | "
+            f"{met} | +{_pct(e.random_search.gap(best.energy))} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _pct(gap: float) -> str:
+    return f"{100 * gap:,.0f} %".replace(",", " ") if gap >= 10 else f"{100 * gap:.1f} %"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``--table`` prints the docs' table of the stored file; without it the searches run
+    and the file is written (the scenarios that pass); ``--new`` searches only for the
+    scenarios that the file does not hold as they are."""
+    target = Path(__file__).parent / "suites" / f"{SUITE_V3}.toml"
+    argv = sys.argv[1:] if argv is None else argv
+    if argv == ["--table"]:
+        print(markdown_table(load_suite(target)), end="")
+        return 0
+    if argv not in ([], ["--new"]):
+        print("usage: python -m optimizers.benchmark.suite_v3 [--table | --new]", file=sys.stderr)
+        return 2
+    previous = load_suite(target) if target.is_file() else None
+    started = time.perf_counter()
+    suite, failures = build_suite_v3(previous=previous, only_new="--new" in argv)
+    for sid, problems in failures.items():
+        print(f"left out {sid}: {'; '.join(problems)}", file=sys.stderr)
+    if not suite.entries:
+        print("not written: no scenario passed", file=sys.stderr)
+        return 1
+    print(f"wrote {write_suite(suite, target)} ({len(suite.entries)} scenarios, "
+          f"{time.perf_counter() - started:.0f} s, load average "
+          f"{', '.join(f'{x:.1f}' for x in os.getloadavg())})")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
