@@ -27,8 +27,9 @@ from optimizers.benchmark.leaderboard.submission import (
     score_submission,
 )
 from optimizers.benchmark.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
-from optimizers.benchmark.suite import DEFAULT_SUITE, Suite, load_suite
+from optimizers.benchmark.suite import Suite, load_suite
 from optimizers.benchmark.suite_robust import DEFAULT_HELDOUT_MODELS, is_robust
+from optimizers.benchmark.suite_v3 import SUITE_V3
 from optimizers.cli.args import OneLineErrorParser, positive_int
 from optimizers.cli.run_options import write_errors_exit_2
 from optimizers.solvers.registry import available_solvers, get_solver
@@ -139,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(or score a submission) and write the leaderboard.",
         epilog="See the module docstring of optimizers.benchmark.leaderboard for the output files.",
     )
-    parser.add_argument("--suite", default=DEFAULT_SUITE, help="suite name or TOML path")
+    parser.add_argument("--suite", default=SUITE_V3, help="suite name or TOML path")
     parser.add_argument(
         "--scenarios",
         type=_names,
