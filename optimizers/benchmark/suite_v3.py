@@ -19,8 +19,9 @@ budgets and seeds of :data:`POOL`, with no setting changed from its default. Eve
 (:class:`~optimizers.benchmark.suite.ReferencePool`), and the best-known record says which
 solver, seed and budget found it. Exact branch and bound
 (:func:`optimizers.benchmark.branch_and_bound.sequences_within`) then gives a lower bound
-wherever it settles a threshold within :data:`BOUND_SECONDS` / :data:`BOUND_SURVIVORS`
-(:func:`lower_bound`). Branch and bound bounds E over *completed* sequences; the
+wherever it settles a threshold within its limits
+(:func:`optimizers.benchmark.goal_bound.lower_bound`). Branch and bound bounds E over
+*completed* sequences; the
 goal-reaching ones are among them, so that bound holds for them too, and when it
 enumerates every completed sequence under a threshold, the least goal-reaching one among
 them is the goal-reaching optimum (``scope = "goal-reaching"``): a certificate that the
@@ -52,12 +53,9 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import numpy as np
-
-from optimizers.benchmark.branch_and_bound import sequences_within
+from optimizers.benchmark.goal_bound import lower_bound
 from optimizers.benchmark.suite import (
     BestKnown,
-    LowerBound,
     ObstacleFree,
     RandomSearchCheck,
     ReferencePool,
@@ -71,16 +69,11 @@ from optimizers.benchmark.suite_v2 import (
     RANDOM_SEEDS,
     SUITE_BUDGET,
     CheckFailed,
-    _arm_variant,
-    _num,
-    _scenario,
-    _square,
     obstacle_free,
 )
 from optimizers.solvers.registry import available_solvers, solver_class
-from ua_env.rollouts.batch import simulate_batch
 from ua_env.rollouts.simulate import simulate
-from ua_env.scenarios.scenario import Circle, Motion, Scenario, Segment
+from ua_env.scenarios.scenario import Circle, Motion, Polygon, Scenario, Segment, load_scenario
 
 __all__ = [
     "POOL",
@@ -119,10 +112,6 @@ LEFT_OUT = {
 }
 #: The obstacle-free optimum (shared by the scenarios on one arm, plant and grid).
 FREE_SOLVER, FREE_BUDGET, FREE_SEEDS = "receding", 5_000, (0,)
-#: Branch and bound gives up on a threshold after this many seconds or surviving prefixes.
-BOUND_SECONDS, BOUND_SURVIVORS = 30.0, 2_000_000
-#: The thresholds tried, as fractions of the best-known E, cheapest (lowest) first.
-BOUND_FRACTIONS = (0.95, 0.99, 1.0 + 1e-9)
 #: Worker processes for the searches (the machine has 2 cores).
 WORKERS = 2
 #: The goal of the arm with its passive joint first (see the module docstring).
@@ -130,6 +119,30 @@ FIRST_GOAL = (-0.55, 0.95, 1.0, 0.0, 0.0, 0.0)
 
 
 # --- The scenarios -------------------------------------------------------------------
+
+
+def _arm_variant(base: str, *, passive: tuple[int, ...] | None = None) -> Scenario:
+    scenario = load_scenario(base)
+    if passive is not None:
+        scenario = dataclasses.replace(
+            scenario, arm=dataclasses.replace(scenario.arm, passive=passive)
+        )
+    return scenario
+
+
+def _square(center: tuple[float, float], half: float) -> Polygon:
+    (x, y), h = center, half
+    return Polygon(((x - h, y - h), (x + h, y - h), (x + h, y + h), (x - h, y + h)))
+
+
+def _scenario(name: str, base: Scenario, description: str, obstacles) -> Scenario:
+    return dataclasses.replace(base, name=name, description=description, obstacles=tuple(obstacles))
+
+
+def _num(value: float) -> str:
+    """A whole number with its thousands set apart by spaces, as the docs write them."""
+    return f"{value:,.0f}".replace(",", " ")
+
 
 
 def v3_scenarios() -> list[tuple[str, str, Scenario]]:
@@ -230,74 +243,6 @@ def _run(job: tuple[str, Scenario, str, int, int]) -> dict:
         "sequence": tuple(int(g) for g in result.sequence),
         "seconds": time.perf_counter() - started,
     }
-
-
-class _TooCostly(Exception):
-    pass
-
-
-def _within_limits(level) -> None:
-    if level.seconds > BOUND_SECONDS or level.survivors > BOUND_SURVIVORS:
-        raise _TooCostly
-
-
-#: Most sequences under a threshold that :func:`lower_bound` replays to find the first
-#: goal-reaching one (beyond, it gives up on that threshold).
-BOUND_REPLAYS = 200_000
-
-
-def _least_reaching(scenario: Scenario, sequences: np.ndarray) -> int | None:
-    """The index of the first goal-reaching row of ``sequences`` (in their order), or None."""
-    if len(sequences) > BOUND_REPLAYS:
-        raise _TooCostly
-    for first in range(0, len(sequences), 4096):
-        batch = simulate_batch(scenario, sequences[first : first + 4096])
-        hits = np.flatnonzero(batch.reached_goal)
-        if len(hits):
-            return first + int(hits[0])
-    return None
-
-
-def lower_bound(
-    scenario: Scenario, best: BestKnown, date: str
-) -> tuple[LowerBound | None, BestKnown]:
-    """The best lower bound on E of the goal-reaching sequences that branch and bound
-    proves within its limits, and the best-known record (replaced if it met a better
-    goal-reaching sequence).
-
-    At each threshold T of :data:`BOUND_FRACTIONS` (times the best known) it enumerates
-    every completed sequence with E <= T. None: no sequence, goal-reaching or not, is below
-    T (``scope = "completed"``). Some, but none reaching the goal: no goal-reaching
-    sequence is below T (``"goal-reaching"``). Some reaching it: the least of those is the
-    goal-reaching optimum (``optimal``, ``"goal-reaching"``).
-    """
-    bound = None
-    for fraction in BOUND_FRACTIONS:
-        threshold = fraction * best.energy
-        try:
-            result = sequences_within(scenario, threshold, progress=_within_limits)
-        except _TooCostly:
-            break
-        if result.none_within:
-            bound = LowerBound(threshold, threshold, False, date, scope="completed")
-            continue
-        try:
-            hit = _least_reaching(scenario, result.sequences)
-        except _TooCostly:
-            break
-        if hit is None:
-            bound = LowerBound(threshold, threshold, False, date, scope="goal-reaching")
-            continue
-        sequence = result.sequences[hit]
-        played = simulate(scenario, sequence)
-        if played.energy < best.energy * (1 - 1e-12):
-            best = BestKnown(played.energy, tuple(int(g) for g in sequence), "branch_and_bound",
-                             0, (), date, seed=None,
-                             final_error=float(played.max_angle_error))  # fmt: skip
-        bound = LowerBound(min(float(result.energies[hit]), played.energy), threshold, True,
-                           date, scope="goal-reaching")  # fmt: skip
-        break
-    return bound, best
 
 
 def _bound_job(job: tuple[str, Scenario, BestKnown, str]):
