@@ -162,7 +162,11 @@ def test_aggregates_match_the_rows(local_run):
         half = t_quantile_975(1) * np.std(scores, ddof=1) / math.sqrt(2)
         assert a["score_ci95"] == pytest.approx(half, rel=1e-9, abs=1e-9)
         done = [r for r in mine if r["outcome"] == "completed"]
-        assert a["success_rate"] == len(done) / 2
+        scenario = SUITE[a["scenario"]].scenario
+        reached = [r for r in done if simulate(scenario, r["sequence"]).reached_goal]
+        assert a["success_rate"] == len(reached) / 2  # success: the goal reached
+        assert a["completion_rate"] == len(done) / 2
+        assert all(r["reached_goal"] == (r in reached) for r in mine)
         if done:
             assert a["energy_mean"] == pytest.approx(np.mean([r["energy"] for r in done]))
         # the scores in the file are those of replaying the sequences
@@ -463,7 +467,7 @@ def test_bad_arguments_exit_2_in_a_real_process(tmp_path):
 
 def test_ray_backend_without_ray_says_how_to_install_it(tmp_path):
     code = ("import sys; sys.modules['ray'] = None\n"
-            "from optimizers.benchmark.leaderboard import main\n"
+            "from optimizers.cli.leaderboard import main\n"
             "sys.exit(main(sys.argv[1:]))")  # fmt: skip
     done = subprocess.run(
         [sys.executable, "-c", code, "--backend", "ray", "--out", str(tmp_path / "lb")],

@@ -23,9 +23,11 @@ from optimizers.benchmark.rliable_stats import (  # noqa: E402
 REPS = 300  # enough for the properties tested; the default is for reports
 
 
-def row(scenario, seed, energy, outcome="completed", solver="a"):
+def row(scenario, seed, energy, outcome="completed", solver="a", reached_goal=None):
+    """A board row; a completed one reaches the goal unless told otherwise."""
+    reached = outcome == "completed" if reached_goal is None else reached_goal
     return {"scenario": scenario, "seed": seed, "energy": energy, "outcome": outcome,
-            "solver": solver}  # fmt: skip
+            "solver": solver, "reached_goal": reached}  # fmt: skip
 
 
 def contains(interval):
@@ -36,6 +38,8 @@ def test_normalised_score_is_best_known_over_e_and_zero_for_a_failure():
     assert normalised_score(row("s", 0, 4.0), 2.0) == 0.5
     assert normalised_score(row("s", 0, 2.0), 2.0) == 1.0
     assert normalised_score(row("s", 0, 1.0, "collision"), 2.0) == 0.0
+    # a completed run that misses the goal earns nothing either (docs/outcomes.md)
+    assert normalised_score(row("s", 0, 2.0, reached_goal=False), 2.0) == 0.0
     assert normalised_score(row("s", 0, 1.0), None) == 0.0  # nothing known: nothing earned
 
 

@@ -36,8 +36,10 @@ def test_zero_uncertainty_equals_the_nominal_simulate(plant, sequence):
     np.testing.assert_array_equal(report.energy, np.full(5, nominal.energy))
     np.testing.assert_array_equal(report.score, np.full(5, nominal.score))
     np.testing.assert_array_equal(report.min_clearance, np.full(5, nominal.min_clearance))
-    if nominal.completed:
+    if nominal.reached_goal:
         assert report.energy_mean == nominal.energy
+    else:  # E mean is over the successful rollouts
+        assert report.energy_mean is None
 
 
 def test_a_replaying_policy_gives_the_open_loop_numbers(physical):

@@ -18,7 +18,7 @@ from helpers_solvers import paper_k6
 from optimizers import Problem, Solver, SolveResult, available_solvers, get_solver
 from optimizers.solvers.base import BudgetExhausted, Progress, TimeLimitReached
 from optimizers.solvers.registry import ENTRY_POINT_GROUP, register_solver
-from ua_env import Outcome, builtin_scenarios, load_scenario, simulate, simulate_batch
+from ua_env import builtin_scenarios, load_scenario, simulate, simulate_batch
 
 PAPER = load_scenario("paper")
 BUDGET = 200

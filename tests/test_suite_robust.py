@@ -223,7 +223,7 @@ def test_robust_objective_trains_on_the_entry(robust_run):
 
 
 def test_repo_has_the_suite_file():
-    assert (REPO_ROOT / "optimizers" / "suites" / f"{SUITE_ROBUST}.toml").is_file()
+    assert (REPO_ROOT / "optimizers" / "benchmark" / "suites" / f"{SUITE_ROBUST}.toml").is_file()
     assert isinstance(SUITE.entries[0].robustness, RobustSpec)
 
 

@@ -6,11 +6,12 @@ scenario; this module says how they compare *across the suite*, with the reporti
 (``pip install "ua-env[stats]"``):
 
 **Normalised score.** One number per run (solver, scenario, seed) in which higher is
-better and 1 is the best known: ``best known E / E`` for a completed rollout, 0 for a
-failure (any failure, however late). The best known E of a scenario is the
-``best_known_energy`` its suite file stores (:class:`optimizers.benchmark.suite.SuiteEntry`) when it
-has one, else the lowest E of a completed run among the rows themselves (so the best run
-of the board scores 1). A run that beats a stored best known scores above 1. An entry
+better and 1 is the best known: ``best known E / E`` for a rollout that reached the goal,
+0 for any other (a failure, however late, or a completed rollout that missed the goal:
+docs/outcomes.md). The best known E of a scenario is the ``best_known_energy`` its suite
+file stores (:class:`optimizers.benchmark.suite.SuiteEntry`) when it has one, else the
+lowest E of a goal-reaching run among the rows themselves (so the best run of the board
+scores 1). A run that beats a stored best known scores above 1. An entry
 with no run on a scenario (or for a seed the others ran) scores 0 there, as a failure
 would: leaving a hard scenario out never helps, as in the overall ranking.
 
@@ -102,8 +103,8 @@ def best_known_energies(
     scenario_ids: Sequence[str],
     stored: Mapping[str, float | None] | None = None,
 ) -> dict[str, float | None]:
-    """The best known E per scenario: ``stored[id]`` when given, else the lowest E of a
-    completed row of that scenario (None when nothing completed and nothing is stored)."""
+    """The best known E per scenario: ``stored[id]`` when given, else the lowest E of a row
+    of that scenario that reached the goal (None when none did and nothing is stored)."""
     stored = stored or {}
     best: dict[str, float | None] = {}
     for scenario_id in scenario_ids:
@@ -113,15 +114,16 @@ def best_known_energies(
         energies = [
             r["energy"]
             for r in rows
-            if r["scenario"] == scenario_id and r["outcome"] == "completed"
+            if r["scenario"] == scenario_id and r.get("reached_goal")
         ]
         best[scenario_id] = float(min(energies)) if energies else None
     return best
 
 
 def normalised_score(row: Mapping[str, Any], best_known: float | None) -> float:
-    """``best_known / E`` for a completed row, 0 for a failed one (see the module docstring)."""
-    if row["outcome"] != "completed" or best_known is None:
+    """``best_known / E`` for a row that reached the goal, 0 for any other (see the module
+    docstring)."""
+    if not row.get("reached_goal") or best_known is None:
         return 0.0
     energy = float(row["energy"])
     if energy <= 0:  # E is an integral of squared torques: 0 only if nothing moved
@@ -320,9 +322,9 @@ def render_markdown(stats: Mapping[str, Any], best_known: Mapping[str, float | N
     lines = [
         "## Suite statistics (rliable)",
         "",
-        "Normalised score per run: best known E / E for a completed rollout, 0 for a "
-        "failure (or a missing run); 1 is the best known. Each cell: the estimate and its "
-        "95 % stratified bootstrap interval "
+        "Normalised score per run: best known E / E for a rollout that reached the goal, 0 "
+        "for a failure, a miss of the goal or a missing run; 1 is the best known. Each cell: "
+        "the estimate and its 95 % stratified bootstrap interval "
         f"({stats['reps']} replications, seed {stats['seed']}). IQM: mean of the middle "
         "50 % of all runs' scores; median and mean: of the per-scenario mean scores; "
         "optimality gap: 1 − mean(min(score, 1)), lower is better.",

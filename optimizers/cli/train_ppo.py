@@ -357,10 +357,10 @@ def _report_lines(args: argparse.Namespace, run, chosen: str, wall: float, extra
     if "heldout_plants" in extra:
         h = extra["heldout_plants"]
         low, high = h["success_interval_95"]
-        energy = h["energy_mean_completed"]
+        energy = h["energy_mean_reached"]
         lines.append(
             f"held-out        {h['n_models']} plants: success {h['successes']}/{h['n_models']} "
-            f"(95% CI {100 * low:.0f}..{100 * high:.0f}%), mean E (completed) "
+            f"(95% CI {100 * low:.0f}..{100 * high:.0f}%), mean E (goal reached) "
             f"{'n/a' if energy is None else format(energy, '.6g')}, "
             f"CVaR-90 score {h['score_cvar']:.4g}"
         )

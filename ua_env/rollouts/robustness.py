@@ -23,7 +23,7 @@ The statistics, over the n draws:
 * success: the rollouts that reached the goal, i.e. completed (no collision, singularity
   or divergence) and ended within the scenario's ``goal_tolerance`` of it, with a 95 %
   Wilson score interval; ``completions`` counts the completed ones, goal or not;
-* ``energy_mean``: the mean E (eq. 21) of the completed rollouts (None if none completed);
+* ``energy_mean``: the mean E (eq. 21) of the successful rollouts (None if none succeeded);
 * ``score_mean`` and ``score_cvar``: the mean, and the CVaR at level ``alpha`` (0.9), of
   the penalised score (:mod:`ua_env.physics.outcome`), so failures count, at their
   failure penalty: CVaR_alpha is the mean of the worst ceil((1 - alpha) n) scores;
@@ -173,8 +173,8 @@ class RobustnessReport:
 
     @property
     def energy_mean(self) -> float | None:
-        """Mean E of the completed rollouts (None if none completed)."""
-        done = self.outcome == Outcome.COMPLETED
+        """Mean E of the successful rollouts, those that reached the goal (None if none did)."""
+        done = self.reached_goal
         return float(self.energy[done].mean()) if done.any() else None
 
     @property
@@ -203,7 +203,7 @@ class RobustnessReport:
             "completions": self.completions,
             "goal_tolerance": self.goal_tolerance,
             "success_interval_95": [low, high],
-            "energy_mean_completed": self.energy_mean,
+            "energy_mean_reached": self.energy_mean,
             "score_mean": self.score_mean,
             "score_cvar": self.score_cvar,
             "cvar_alpha": self.alpha,
@@ -229,7 +229,7 @@ class RobustnessReport:
                 f"(95 % CI {low:.1%} .. {high:.1%}): reached the goal (within "
                 f"{self.goal_tolerance:g} rad) with no failure; {self.completions} completed",
                 f"outcomes        {counts}",
-                f"E mean          {energy} (completed rollouts)",
+                f"E mean          {energy} (rollouts that reached the goal)",
                 f"score           mean {self.score_mean:.6g}, "
                 f"CVaR-{round(100 * self.alpha)} {self.score_cvar:.6g}",
                 f"clearance [mm]  min {fmt(clear['q00'], 1e3)}, 5 % {fmt(clear['q05'], 1e3)}, "

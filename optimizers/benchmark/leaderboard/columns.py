@@ -213,6 +213,11 @@ _SCENARIO_HEAD: tuple[Column, ...] = (
         lambda row: f"{row['success_rate']:.0%}",
         lambda row: row["success_rate"],
     ),
+    Column(  # completed without reaching the goal counts here, not as a success
+        "completed",
+        lambda row: "—" if row.get("completion_rate") is None else f"{row['completion_rate']:.0%}",
+        lambda row: row.get("completion_rate"),
+    ),
     _titled("final error [rad]", _field("final_error_mean", ".4f")),
     _titled("min clearance [m]", _field("min_clearance", ".4f")),
 )
@@ -224,8 +229,9 @@ _SCENARIO_TAIL: tuple[Column, ...] = (
 
 #: The numbers of an aggregate that ``leaderboard.csv`` holds raw (beside its keys and the
 #: robustness track's fields), in the order of the scenario tables.
-CSV_NUMBERS = ("score_mean", "score_ci95", "energy_mean", "success_rate", "final_error_mean",
-               "min_clearance", "evaluations_mean", "wall_time_mean")  # fmt: skip
+CSV_NUMBERS = ("score_mean", "score_ci95", "energy_mean", "success_rate", "completion_rate",
+               "final_error_mean", "min_clearance", "evaluations_mean",
+               "wall_time_mean")  # fmt: skip
 
 
 def scenario_columns(robust: bool) -> tuple[Column, ...]:

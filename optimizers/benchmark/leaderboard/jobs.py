@@ -111,6 +111,8 @@ def rollout_fields(rollout: SimulationResult) -> dict[str, Any]:
         "outcome": rollout.outcome.label,
         "steps": int(rollout.steps),
         "max_angle_error": float(rollout.max_angle_error),
+        # a success: completed within the scenario's goal_tolerance (docs/outcomes.md)
+        "reached_goal": bool(rollout.reached_goal),
         "min_clearance": _finite_or_none(rollout.min_clearance),  # None: no obstacles
         "sequence": [int(c) for c in rollout.sequence],
     }
@@ -122,7 +124,7 @@ def run_job(job: Job) -> dict[str, Any]:
 
     Both backends call exactly this, in a worker process. The row holds the job key's
     fields, the rollout of the best sequence found (score, energy, outcome, steps,
-    max_angle_error, min_clearance, sequence), the evaluations spent, the solve's wall
+    max_angle_error, reached_goal, min_clearance, sequence), the evaluations spent, the solve's wall
     time in seconds, ``time_limit`` (the solve's wall-time limit in seconds, None for
     none), ``stopped_by`` (what ended it: ``"budget"``, ``"time"`` or None, the solver's
     own rule; :attr:`optimizers.solvers.base.SolveResult.stopped_by`), ``capped`` (whether

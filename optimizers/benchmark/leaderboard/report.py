@@ -163,14 +163,15 @@ def render_markdown(
         "",
         "Score: mean ± half-width of the 95 % t interval over the seeds. E, final error "
         "(max_i abs(q_i − q_d,i) at the end) and min clearance (smallest link–obstacle "
-        "distance) count completed runs only (— if none completed). Success: completed "
-        "runs / runs.",
+        "distance) count completed runs only (— if none completed). Success: runs that "
+        "reached the goal (completed within the scenario's goal tolerance) / runs; "
+        "completed: runs without a failure, goal reached or not, / runs.",
     ]
     robust = is_robust_board(aggregates)
     if robust:
         lines.append(
-            "Robust success: completed rollouts of the seeds' plans on the held-out true "
-            "plants, with the 95 % Wilson interval; robust E: their mean E; CVaR-90: the "
+            "Robust success: rollouts of the seeds' plans on the held-out true plants that "
+            "reached the goal, with the 95 % Wilson interval; robust E: their mean E; CVaR-90: the "
             "mean over the seeds of each plan's CVaR-90 of the penalised score."
         )
     columns = scenario_columns(robust)
@@ -184,11 +185,11 @@ def render_markdown(
 
 #: What the ranking's columns mean (both renderings).
 RANKING_NOTE = (
-    "Normalised score: the IQM of best known E / E per run (0 for a failure) with its 95 % "
-    "stratified bootstrap interval ('CI undefined' below 3 seeds). Success: successful runs / "
-    "runs. Gap to best known E (to the suite's proven lower bound): the mean over the "
-    "scenarios it solved of its mean E there / that reference − 1. Evaluations / budget: "
-    "the mean rollouts a job used of its budget (less: a wall-time limit stopped it, or the "
+    "Normalised score: the IQM of best known E / E per run (0 for a failure or a miss of the "
+    "goal) with its 95 % stratified bootstrap interval ('CI undefined' below 3 seeds). "
+    "Success: runs that reached the goal / runs. Gap to best known E (to the suite's proven "
+    "lower bound): the mean over the scenarios it solved of its mean E there / that "
+    "reference − 1. Evaluations / budget: the mean rollouts a job used of its budget (less: a wall-time limit stopped it, or the "
     "solver had no new sequence to try)."
 )
 

@@ -70,6 +70,7 @@ _FIELDS: dict[str, tuple[Any, str]] = {
 # Fields a row has only since they were introduced: checked when present (rows written
 # before them are read as they are; see optimizers.benchmark.leaderboard.report).
 _LATER_FIELDS: dict[str, tuple[Any, str]] = {
+    "reached_goal": (lambda v: isinstance(v, bool), "true or false"),
     "time_limit": (lambda v: v is None or (_finite(v) and v > 0), "a time in s or null"),
     "stopped_by": (lambda v: v in (None, "budget", "time"), "'budget', 'time' or null"),
     "capped": (lambda v: isinstance(v, bool), "true or false"),
@@ -159,9 +160,25 @@ def forged_rows(
                 forged.append((row, "virtual_force is false (every board row plays with it)"))
             elif outcome != row["outcome"]:
                 forged.append((row, f"its sequence ends {outcome}, not {row['outcome']}"))
+            elif "reached_goal" in row and row["reached_goal"] != bool(replay.reached_goal[i]):
+                said = "reached" if row["reached_goal"] else "missed"
+                forged.append((row, f"it says the goal was {said}; its sequence says otherwise"))
             elif not (_close(score, row["score"]) and _close(energy, row["energy"])):
                 forged.append((row, f"its sequence scores {score:.9g}, not {row['score']:.9g}"))
+            elif not _close(float(replay.final_error[i]), row["max_angle_error"]):
+                forged.append((row, f"its sequence ends {replay.final_error[i]:.9g} rad from the "
+                                    f"goal, not {row['max_angle_error']:.9g}"))
+            elif not _same_clearance(float(replay.min_clearance[i]), row["min_clearance"]):
+                forged.append((row, f"its sequence's min clearance is "
+                                    f"{replay.min_clearance[i]:.9g} m, not {row['min_clearance']}"))
     return forged
+
+
+def _same_clearance(replayed: float, stored: float | None) -> bool:
+    """A row stores None for no obstacles (an infinite clearance: JSON has no infinity)."""
+    return stored is None if math.isinf(replayed) else (
+        stored is not None and _close(replayed, stored)
+    )
 
 
 def _close(a: float, b: float) -> bool:

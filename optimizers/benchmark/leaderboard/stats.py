@@ -75,7 +75,9 @@ def aggregate(rows: Iterable[Mapping[str, Any]], suite: Suite) -> list[dict[str,
     ``scenario``, ``runs``, ``seeds`` (list, or ``"-"`` for a submission), ``budget``,
     ``settings``, ``score_mean`` and ``score_ci95`` (half-width of the 95 % t interval over
     the runs; None for a single run), ``energy_mean`` (E over the *completed* runs),
-    ``success_rate`` (completed / runs), ``final_error_mean`` (max_i |q_i - q_d,i| at the
+    ``success_rate`` (runs that reached the goal / runs: completed within the scenario's
+    ``goal_tolerance``, docs/outcomes.md), ``completion_rate`` (completed / runs, goal
+    reached or not), ``final_error_mean`` (max_i |q_i - q_d,i| at the
     end [rad], completed runs), ``min_clearance`` (smallest link-obstacle distance of any
     completed run [m]), ``evaluations_mean``, ``wall_time_mean`` [s] (``"-"`` / None for a
     submission), ``wall_time_total`` [s], and ``rank`` (by mean score on the scenario,
@@ -118,7 +120,8 @@ def aggregate(rows: Iterable[Mapping[str, Any]], suite: Suite) -> list[dict[str,
                 "score_mean": float(np.mean(scores)),
                 "score_ci95": ci,
                 "energy_mean": _mean([r["energy"] for r in done]),
-                "success_rate": len(done) / len(group),
+                "success_rate": sum(bool(r.get("reached_goal")) for r in group) / len(group),
+                "completion_rate": len(done) / len(group),
                 "final_error_mean": _mean([r["max_angle_error"] for r in done]),
                 "min_clearance": min(clearances) if clearances else None,
                 "evaluations_mean": "-" if submission else _mean([r["evaluations"] for r in group]),
