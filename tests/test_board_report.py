@@ -1,16 +1,24 @@
 """The leaderboard's report end to end: a real run (two scenarios of ua-bench-v1, random
 and constant, three seeds, a tiny budget), then its histories, anytime curves, rliable
-statistics, OMPL database and ``leaderboard.html`` in a real headless Chromium."""
+statistics, OMPL database and ``leaderboard.html`` in a real headless Chromium.
+
+The two scenarios are played with ``goal_tolerance = inf`` (a suite file written here under
+the name and version of ua-bench-v1): at a budget of 40 no run of these solvers reaches the
+0.05 rad goal, and the statistics, which count only goal-reaching runs
+(docs/outcomes.md), would all be 0. With every completed run counted, they are not."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import os
 import re
 import shutil
 import sqlite3
 import subprocess
 import sys
+import tempfile
 import urllib.parse
 from pathlib import Path
 
@@ -21,6 +29,7 @@ from helpers_solvers import REPO_ROOT
 from optimizers.benchmark.leaderboard import RESULTS_FILE
 from optimizers.benchmark.leaderboard.ompl_db import OMPL_SCHEMA
 from optimizers.benchmark.leaderboard.provenance import limit_of
+from optimizers.benchmark.suite import Suite, load_suite, write_suite
 from optimizers.cli.leaderboard import main
 
 pytest.importorskip("rliable", reason='the report needs rliable: pip install "ua-env[stats]"')
@@ -30,7 +39,20 @@ SCENARIOS = ("paper", "random-00")
 SOLVERS = ("constant", "random")
 SEEDS = (0, 1, 2)
 BUDGET = 40
-OPTIONS = ("--scenarios", ",".join(SCENARIOS), "--solvers", ",".join(SOLVERS),
+def lenient_suite():
+    """The two scenarios of ua-bench-v1, every completed run counted as reaching the goal."""
+    suite = load_suite().select(list(SCENARIOS))
+    entries = tuple(
+        dataclasses.replace(e, scenario=dataclasses.replace(e.scenario, goal_tolerance=math.inf))
+        for e in suite.entries
+    )
+    return Suite(suite.name, suite.version, entries)
+
+
+SUITE_FILE = Path(tempfile.mkdtemp(prefix="board-suite-")) / "ua-bench-v1-lenient.toml"
+write_suite(lenient_suite(), SUITE_FILE)
+OPTIONS = ("--suite", str(SUITE_FILE),
+           "--scenarios", ",".join(SCENARIOS), "--solvers", ",".join(SOLVERS),
            "--seeds", ",".join(map(str, SEEDS)), "--budget", str(BUDGET),
            "--solver-settings", '{"random": {"batch_size": 8}}', "--stats-reps", "200",
            "--workers", "2")  # fmt: skip
@@ -91,7 +113,7 @@ def test_best_known_and_scores_follow_the_rows(board):
     _, _, rows, data = board
     for scenario_id in SCENARIOS:
         energies = [r["energy"] for r in rows
-                    if r["scenario"] == scenario_id and r["outcome"] == "completed"]  # fmt: skip
+                    if r["scenario"] == scenario_id and r["reached_goal"]]  # fmt: skip
         assert data["best_known_energy"][scenario_id] == min(energies)
     # constant plays the same sequences whatever the seed: its runs agree, so its
     # bootstrap interval has no width
@@ -359,13 +381,11 @@ def test_the_header_json_and_markdown_state_how_the_board_was_made(board):
 
 
 def test_a_stored_best_known_energy_is_the_numerator(board, tmp_path):
-    import dataclasses
-
     from optimizers.benchmark.leaderboard import write_outputs
-    from optimizers.benchmark.suite import BestKnown, Suite, load_suite
+    from optimizers.benchmark.suite import BestKnown
 
     _, _, rows, data = board
-    suite = load_suite().select(list(SCENARIOS))
+    suite = lenient_suite()
     stored_value = data["best_known_energy"]["paper"] / 2  # a best far below the board's
     record = BestKnown(stored_value, (2,) * 20, "receding", 5000, (0,), "2026-12-16")
     paper = dataclasses.replace(suite["paper"], best_known=record)

@@ -53,7 +53,9 @@ def finish_setup(tree: Path, age: float) -> None:
 def test_a_fresh_clone_sets_up_first(tree, target):
     commands = dry_run(tree, target)
     assert commands.splitlines()[0] == "bash setup.sh"
-    expected = ".venv/bin/ua-train-ga" if target == "run" else ".venv/bin/python -m pytest -n 2"
+    expected = (
+        ".venv/bin/ua-train-ga --force" if target == "run" else ".venv/bin/python -m pytest -n 2"
+    )
     assert expected in commands
 
 
@@ -61,7 +63,7 @@ def test_a_finished_setup_is_not_repeated(tree):
     finish_setup(tree, age=10)
     commands = dry_run(tree, "run")
     assert "setup.sh" not in commands
-    assert commands.strip() == ".venv/bin/ua-train-ga"
+    assert commands.strip() == ".venv/bin/ua-train-ga --force"
 
 
 def test_an_edited_pyproject_sets_up_again(tree):
@@ -76,4 +78,5 @@ def test_an_interrupted_setup_is_redone(tree):
 
 def test_extra_arguments_reach_the_command(tree):
     finish_setup(tree, age=10)
-    assert make_dry_run(tree, "run", "ARGS=--seed 3").strip() == ".venv/bin/ua-train-ga --seed 3"
+    expected = ".venv/bin/ua-train-ga --force --seed 3"
+    assert make_dry_run(tree, "run", "ARGS=--seed 3").strip() == expected

@@ -270,7 +270,8 @@ def test_identification_without_model_error_replans_as_the_nominal_model():
 
 def test_a_check_no_plan_passes_keeps_the_first_plan():
     """With a verify margin no arm can clear (5 m: the arm reaches 0.9 m), every replanned
-    rest is refused and the closed loop plays its first plan."""
+    rest is refused once the filter has measured the arm (from interval 1 on; at interval
+    0 there is nothing to check against), and the closed loop plays the plan it had then."""
     plant = sample_models(UNCERTAIN, 1, 32)
     policy = MPCPolicy(**SMALL, seed=1, identify=4, verify=2, verify_margin=5.0)
     policy.reset(UNCERTAIN)
@@ -278,11 +279,14 @@ def test_a_check_no_plan_passes_keeps_the_first_plan():
     applied = []
     for j in range(UNCERTAIN.n_intervals):
         applied.append(policy(state, j))
+        if j == 0:
+            held = policy.plan.copy()
         step = advance_states(plant, state[None, :], j, [applied[-1]])
         if not step.completed[0]:
             break
         state = step.state[0]
-    assert applied == list(policy.first_plan[: len(applied)])
+    assert len(applied) > 1
+    assert applied == list(held[: len(applied)])
 
 
 def test_identification_replans_on_the_identified_arm():

@@ -188,7 +188,7 @@ def test_replay_function_and_out_option(tmp_path, capsys):
     assert gif_frames(path).shape[:3] == (5, 64, 64)  # rows 0, 300, 600, 900 and 1000
 
     # A recorded score that the re-simulation does not reproduce is reported, not fatal.
-    write_result(result_json, best={"sequence": sequence, "score": expected.score + 1.0})
+    write_result(result_json, best={"sequence": sequence, "score": expected.score * (1 + 1e-6)})
     out_gif = tmp_path / "c.gif"
     assert replay_module.main([str(result_json), "--out", str(out_gif), "--every", "500"]) == 0
     assert "warning: re-simulated score" in capsys.readouterr().err

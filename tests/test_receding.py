@@ -3,6 +3,9 @@ against the GA (issue 5) on the paper scenario and on paper-k50."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 from helpers_solvers import paper_k6, paper_k6_enumerated
@@ -10,6 +13,7 @@ from helpers_solvers import paper_k6, paper_k6_enumerated
 from optimizers import get_solver
 from optimizers.benchmark.branch_and_bound import sequences_within
 from optimizers.solvers.receding import RecedingHorizon, neighbours
+from ua_env import load_scenario
 
 #: The best E of the paper's GA (population 100, 300 generations) over seeds 0-5.
 GA_BEST = {"paper": 6680334.13, "paper-k50": 4767480.95}
@@ -62,15 +66,29 @@ def test_finds_the_optimum_of_the_enumerated_scenario():
     assert result.score == pytest.approx(scores.min())
 
 
+def lenient(name):
+    """The scenario with every completed rollout counted as reaching the goal: the score
+    the targets below were set on (before 2026-12), so they still measure the search."""
+    return dataclasses.replace(load_scenario(name), goal_tolerance=math.inf)
+
+
 def test_reaches_the_certified_optimum_of_the_paper_scenario():
     """Exact branch and bound just above the GA's best E on paper: one sequence is within,
-    so it is the optimum, and receding finds exactly it (in 525 evaluations)."""
+    so it is the optimum, and receding finds exactly it (in 525 evaluations when every
+    completed rollout counts). It reaches the goal (0.0058 rad), so it is also the
+    optimum of the goal-reaching plans; with the goal required, the search ranks every
+    goal-reaching plan above the cheaper misses it used to pass through, and needs more
+    evaluations: at 5 000 every seed ends at a goal-reaching plan within 1.5 % of it."""
     certified = sequences_within("paper", GA_BEST["paper"] + 1.0)
     assert certified.sequences.shape == (1, 20)
     assert certified.energies[0] == pytest.approx(GA_BEST["paper"], abs=5e-3)
-    result = get_solver("receding").solve("paper", budget=600, seed=0)
+    result = get_solver("receding").solve(lenient("paper"), budget=600, seed=0)
     assert np.array_equal(result.sequence, certified.sequences[0])
     assert result.score == certified.energies[0]
+    for seed in range(3):
+        strict = get_solver("receding").solve("paper", budget=5_000, seed=seed)
+        assert strict.rollout.reached_goal
+        assert certified.energies[0] <= strict.score <= 1.015 * certified.energies[0]
 
 
 def test_spends_the_whole_budget_and_repeats_exactly():
@@ -84,12 +102,13 @@ def test_spends_the_whole_budget_and_repeats_exactly():
 @pytest.mark.slow  # ~1 min: 5 runs of 5 000 evaluations on K = 50
 def test_paper_targets_of_issue_5():
     """On paper, the GA's best within a fifth of the GA's 4 300 evaluations; on
-    paper-k50, below the GA's best with the default budget, every seed."""
+    paper-k50, below the GA's best with the default budget, every seed (the targets were
+    set when every completed rollout counted: :func:`lenient`)."""
     for seed in range(3):
-        result = get_solver("receding").solve("paper", seed=seed)
+        result = get_solver("receding").solve(lenient("paper"), seed=seed)
         reached = next(e for e, best in result.history if best <= GA_BEST["paper"] + 1e-2)
         assert reached <= 4_300 // 5
     for seed in range(5):
-        result = get_solver("receding").solve("paper-k50", seed=seed)
+        result = get_solver("receding").solve(lenient("paper-k50"), seed=seed)
         assert result.evaluations <= 5_000
         assert result.score < GA_BEST["paper-k50"]

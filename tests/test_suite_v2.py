@@ -159,11 +159,14 @@ def test_obstacles_matter(scenario_id):
 
 
 def _random_gap_holds(scenario_id, seeds):
+    """v2's records predate goal reaching (docs/suites.md): its random searches scored a
+    completed miss at its energy, as the scenario does with goal_tolerance = inf."""
     entry = SUITE[scenario_id]
     stored = dict(zip(entry.random_search.seeds, entry.random_search.scores, strict=True))
     assert entry.random_search.budget == SUITE_BUDGET
+    as_recorded = dataclasses.replace(entry.scenario, goal_tolerance=math.inf)
     for seed in seeds:
-        score = get_solver("random").solve(entry.scenario, budget=SUITE_BUDGET, seed=seed).score
+        score = get_solver("random").solve(as_recorded, budget=SUITE_BUDGET, seed=seed).score
         assert score == pytest.approx(stored[seed], rel=1e-12)
         assert score >= (1 + MIN_RANDOM_GAP) * entry.best_known_energy
 

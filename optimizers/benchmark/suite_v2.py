@@ -52,9 +52,10 @@ from optimizers.benchmark.suite import (
     load_suite,
     write_suite,
 )
+from optimizers.benchmark.suite_parts import arm_variant, square, thousands, variant
 from optimizers.solvers.registry import get_solver
 from ua_env.rollouts.simulate import simulate
-from ua_env.scenarios.scenario import Circle, Motion, Polygon, Scenario, Segment, load_scenario
+from ua_env.scenarios.scenario import Circle, Motion, Polygon, Scenario, Segment
 
 __all__ = [
     "CheckFailed",
@@ -92,22 +93,10 @@ class CheckFailed(RuntimeError):
 # --- The scenarios -------------------------------------------------------------------
 
 
-def _arm_variant(base: str, *, passive: tuple[int, ...] | None = None) -> Scenario:
-    scenario = load_scenario(base)
-    if passive is not None:
-        scenario = dataclasses.replace(
-            scenario, arm=dataclasses.replace(scenario.arm, passive=passive)
-        )
-    return scenario
 
 
-def _square(center: tuple[float, float], half: float) -> Polygon:
-    (x, y), h = center, half
-    return Polygon(((x - h, y - h), (x + h, y - h), (x + h, y + h), (x - h, y + h)))
 
 
-def _scenario(name: str, base: Scenario, description: str, obstacles) -> Scenario:
-    return dataclasses.replace(base, name=name, description=description, obstacles=tuple(obstacles))
 
 
 #: Scenarios written but not yet certified (their searches had not finished when they
@@ -125,11 +114,11 @@ def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
     d_r. The physical-plant variants, ``<id>-physical``, have the same arm and obstacles
     with ``plant = "physical"``.
     """
-    last = _arm_variant("paper")
-    first = _arm_variant("paper", passive=(0,))
-    middle = _arm_variant("paper", passive=(1,))
-    four = _arm_variant("four-link")
-    k50 = _arm_variant("paper-k50")
+    last = arm_variant("paper")
+    first = arm_variant("paper", passive=(0,))
+    middle = arm_variant("paper", passive=(1,))
+    four = arm_variant("four-link")
+    k50 = arm_variant("paper-k50")
     passage = (Circle((0.5, 0.55), 0.05), Circle((0.30, 0.80), 0.05))
     table = [
         ("first-circle", "passive joint first (at the base)", first,
@@ -152,7 +141,7 @@ def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
         ("k50-circle", "K = 50; the paper's obstacle", k50, [Circle((0.5, 0.55), 0.06)]),
         ("k50-passage", "K = 50; a narrow passage between two circles", k50, passage),
         ("k50-polygon", "K = 50; a narrow passage between a circle and a polygon", k50,
-         [passage[0], _square((0.30, 0.80), 0.045)]),
+         [passage[0], square((0.30, 0.80), 0.045)]),
         ("k50-crossing", "K = 50; a circle moving across the path beside the paper's obstacle",
          k50, [passage[0], Circle((0.0, 0.70), 0.06,
                                   motion=Motion(kind="linear", velocity=(0.15, 0.0)))]),
@@ -170,7 +159,7 @@ def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
         for sid, purpose, base, obstacles in list(table) if sid in physical
     ]  # fmt: skip
     return [
-        (sid, purpose, _scenario(sid, base, f"ua-bench-v2: {purpose}.", obstacles))
+        (sid, purpose, variant(sid, base, f"ua-bench-v2: {purpose}.", obstacles))
         for sid, purpose, base, obstacles in table
         if pending or sid not in PENDING
     ]
@@ -357,23 +346,20 @@ def markdown_table(suite: Suite) -> str:
     ]
     for e in suite.entries:
         best, free, bound = e.best_known, e.obstacle_free, e.lower_bound
-        source = f"{best.solver}, {_num(best.budget)}, seeds {', '.join(map(str, best.seeds))}"
+        source = f"{best.solver}, {thousands(best.budget)}, seeds {', '.join(map(str, best.seeds))}"
         if bound is None:
             proven = "-"
         else:
-            proven = _num(bound.energy) + (" (the optimum)" if bound.optimal else "")
+            proven = thousands(bound.energy) + (" (the optimum)" if bound.optimal else "")
         met = free.outcome if free.outcome != "completed" else f"{free.min_clearance:.3f} m"
         lines.append(
-            f"| `{e.id}` | {e.purpose} | {e.scenario.n_intervals} | {_num(best.energy)} "
-            f"({source}) | {proven} | {_num(free.energy)}, {met} | "
+            f"| `{e.id}` | {e.purpose} | {e.scenario.n_intervals} | {thousands(best.energy)} "
+            f"({source}) | {proven} | {thousands(free.energy)}, {met} | "
             f"{best.energy / free.energy:.3f} | +{100 * e.random_search.gap(best.energy):.1f} % |"
         )
     return "\n".join(lines) + "\n"
 
 
-def _num(value: float) -> str:
-    """A whole number with its thousands set apart by spaces, as the docs write them."""
-    return f"{value:,.0f}".replace(",", " ")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -64,6 +64,7 @@ from optimizers.benchmark.suite import (
     load_suite,
     write_suite,
 )
+from optimizers.benchmark.suite_parts import arm_variant, square, thousands, variant
 from optimizers.benchmark.suite_v2 import (
     MIN_RANDOM_GAP,
     RANDOM_SEEDS,
@@ -73,7 +74,7 @@ from optimizers.benchmark.suite_v2 import (
 )
 from optimizers.solvers.registry import available_solvers, solver_class
 from ua_env.rollouts.simulate import simulate
-from ua_env.scenarios.scenario import Circle, Motion, Polygon, Scenario, Segment, load_scenario
+from ua_env.scenarios.scenario import Circle, Motion, Scenario, Segment
 
 __all__ = [
     "POOL",
@@ -121,27 +122,12 @@ FIRST_GOAL = (-0.55, 0.95, 1.0, 0.0, 0.0, 0.0)
 # --- The scenarios -------------------------------------------------------------------
 
 
-def _arm_variant(base: str, *, passive: tuple[int, ...] | None = None) -> Scenario:
-    scenario = load_scenario(base)
-    if passive is not None:
-        scenario = dataclasses.replace(
-            scenario, arm=dataclasses.replace(scenario.arm, passive=passive)
-        )
-    return scenario
 
 
-def _square(center: tuple[float, float], half: float) -> Polygon:
-    (x, y), h = center, half
-    return Polygon(((x - h, y - h), (x + h, y - h), (x + h, y + h), (x - h, y + h)))
 
 
-def _scenario(name: str, base: Scenario, description: str, obstacles) -> Scenario:
-    return dataclasses.replace(base, name=name, description=description, obstacles=tuple(obstacles))
 
 
-def _num(value: float) -> str:
-    """A whole number with its thousands set apart by spaces, as the docs write them."""
-    return f"{value:,.0f}".replace(",", " ")
 
 
 
@@ -152,18 +138,18 @@ def v3_scenarios() -> list[tuple[str, str, Scenario]]:
     their arm (positions in m), clear of the start and goal configurations by more than
     d_r; ``<id>-physical`` is the same arm and obstacles with ``plant = "physical"``.
     """
-    last = _arm_variant("paper")
-    first = dataclasses.replace(_arm_variant("paper", passive=(0,)), goal=FIRST_GOAL)
-    middle = _arm_variant("paper", passive=(1,))
-    four = _arm_variant("four-link")
-    k50 = _arm_variant("paper-k50")
+    last = arm_variant("paper")
+    first = dataclasses.replace(arm_variant("paper", passive=(0,)), goal=FIRST_GOAL)
+    middle = arm_variant("paper", passive=(1,))
+    four = arm_variant("four-link")
+    k50 = arm_variant("paper-k50")
     passage = (Circle((0.5, 0.55), 0.05), Circle((0.30, 0.80), 0.05))
     crossing = Circle((0.0, 0.70), 0.06, motion=Motion(kind="linear", velocity=(0.15, 0.0)))
     table = [
         ("first-circle", "passive joint first (at the base)", first,
          [Circle((0.83, 0.24), 0.04)]),
         ("first-polygon", "passive joint first; a polygon", first,
-         [_square((0.80, 0.27), 0.04)]),
+         [square((0.80, 0.27), 0.04)]),
         ("middle-circle", "passive joint in the middle", middle,
          [Circle((0.30, 0.62), 0.06)]),
         ("last-passage", "passive joint last; a narrow passage between two circles, and a "
@@ -184,7 +170,7 @@ def v3_scenarios() -> list[tuple[str, str, Scenario]]:
         for sid, purpose, base, obstacles in list(table) if sid in physical
     ]  # fmt: skip
     return [
-        (sid, purpose, _scenario(sid, base, f"ua-bench-v3: {purpose}.", obstacles))
+        (sid, purpose, variant(sid, base, f"ua-bench-v3: {purpose}.", obstacles))
         for sid, purpose, base, obstacles in table
     ]
 
@@ -424,20 +410,20 @@ def markdown_table(suite: Suite) -> str:
         if best.solver == "branch_and_bound":
             source = "branch and bound"
         else:
-            source = f"{best.solver}, {best.seed}, {_num(best.budget)}"
+            source = f"{best.solver}, {best.seed}, {thousands(best.budget)}"
         if bound is None:
             proven, gap = "-", "-"
         elif bound.optimal and bound.energy >= best.energy * (1 - 1e-9):
-            proven, gap = _num(bound.energy), "certified"
+            proven, gap = thousands(bound.energy), "certified"
         else:
-            proven, gap = _num(bound.energy), f"{100 * (best.energy / bound.energy - 1):.1f} %"
+            proven, gap = thousands(bound.energy), f"{100 * (best.energy / bound.energy - 1):.1f} %"
         if free.outcome != "completed":
             met = free.outcome
         else:
             met = f"{free.min_clearance:.3f} m, {free.final_error:.3f} rad off"
         lines.append(
             f"| `{e.id}` | {e.purpose} | {e.scenario.n_intervals} | {e.scenario.plant} | "
-            f"{_num(best.energy)} | {source} | {proven} | {gap} | {best.final_error:.4f} | "
+            f"{thousands(best.energy)} | {source} | {proven} | {gap} | {best.final_error:.4f} | "
             f"{met} | +{_pct(e.random_search.gap(best.energy))} |"
         )
     return "\n".join(lines) + "\n"

@@ -189,8 +189,8 @@ RANKING_NOTE = (
     "goal) with its 95 % stratified bootstrap interval ('CI undefined' below 3 seeds). "
     "Success: runs that reached the goal / runs. Gap to best known E (to the suite's proven "
     "lower bound): the mean over the scenarios it solved of its mean E there / that "
-    "reference − 1. Evaluations / budget: the mean rollouts a job used of its budget (less: a wall-time limit stopped it, or the "
-    "solver had no new sequence to try)."
+    "reference − 1. Evaluations / budget: the mean rollouts a job used of its budget (less: "
+    "a wall-time limit stopped it, or the solver had no new sequence to try)."
 )
 
 
