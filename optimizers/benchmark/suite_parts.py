@@ -10,7 +10,7 @@ import dataclasses
 
 from ua_env.scenarios.scenario import Polygon, Scenario, load_scenario
 
-__all__ = ["arm_variant", "square", "thousands", "variant"]
+__all__ = ["arm_variant", "square", "thousands", "variant", "with_physical_twins"]
 
 
 def arm_variant(base: str, *, passive: tuple[int, ...] | None = None) -> Scenario:
@@ -37,3 +37,14 @@ def variant(name: str, base: Scenario, description: str, obstacles) -> Scenario:
 def thousands(value: float) -> str:
     """A whole number with its thousands set apart by spaces, as the docs write them."""
     return f"{value:,.0f}".replace(",", " ")
+
+
+def with_physical_twins(table: list[tuple], ids) -> list[tuple]:
+    """``table``'s rows ``(id, purpose, base, obstacles)`` and, after them, for each id of
+    ``ids``, its twin on the physical plant (``<id>-physical``)."""
+    return table + [
+        (f"{sid}-physical", f"{purpose}; on the physical plant", base.with_plant("physical"),
+         obstacles)
+        for sid, purpose, base, obstacles in table
+        if sid in ids
+    ]  # fmt: skip

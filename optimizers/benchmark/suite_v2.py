@@ -52,7 +52,13 @@ from optimizers.benchmark.suite import (
     load_suite,
     write_suite,
 )
-from optimizers.benchmark.suite_parts import arm_variant, square, thousands, variant
+from optimizers.benchmark.suite_parts import (
+    arm_variant,
+    square,
+    thousands,
+    variant,
+    with_physical_twins,
+)
 from optimizers.solvers.registry import get_solver
 from ua_env.rollouts.simulate import simulate
 from ua_env.scenarios.scenario import Circle, Motion, Polygon, Scenario, Segment
@@ -153,11 +159,7 @@ def v2_scenarios(*, pending: bool = False) -> list[tuple[str, str, Scenario]]:
     # and left out: random search ends only 1.2 % above their best known, docs/suites.md.)
     physical = {"first-circle", "first-polygon", "middle-circle", "four-segment",
                 "k50-passage", "k50-crossing"}  # fmt: skip
-    table += [
-        (f"{sid}-physical", f"{purpose}; on the physical plant",
-         base.with_plant("physical"), obstacles)
-        for sid, purpose, base, obstacles in list(table) if sid in physical
-    ]  # fmt: skip
+    table = with_physical_twins(table, physical)
     return [
         (sid, purpose, variant(sid, base, f"ua-bench-v2: {purpose}.", obstacles))
         for sid, purpose, base, obstacles in table

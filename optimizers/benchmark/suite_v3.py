@@ -64,7 +64,13 @@ from optimizers.benchmark.suite import (
     load_suite,
     write_suite,
 )
-from optimizers.benchmark.suite_parts import arm_variant, square, thousands, variant
+from optimizers.benchmark.suite_parts import (
+    arm_variant,
+    square,
+    thousands,
+    variant,
+    with_physical_twins,
+)
 from optimizers.benchmark.suite_v2 import (
     MIN_RANDOM_GAP,
     RANDOM_SEEDS,
@@ -164,11 +170,7 @@ def v3_scenarios() -> list[tuple[str, str, Scenario]]:
          k50, [passage[0], crossing]),
     ]  # fmt: skip
     physical = {"first-circle", "middle-circle", "k50-passage"}
-    table += [
-        (f"{sid}-physical", f"{purpose}; on the physical plant",
-         base.with_plant("physical"), obstacles)
-        for sid, purpose, base, obstacles in list(table) if sid in physical
-    ]  # fmt: skip
+    table = with_physical_twins(table, physical)
     return [
         (sid, purpose, variant(sid, base, f"ua-bench-v3: {purpose}.", obstacles))
         for sid, purpose, base, obstacles in table
