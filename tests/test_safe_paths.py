@@ -14,6 +14,7 @@ import socket
 import threading
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ua_env.io.atomic import atomic_write_text
@@ -364,8 +365,11 @@ def test_job_sizes_must_be_integers_in_range(sizes):
          ["evaluate_robustness", "10,000,000 models"]),
         (lambda ua: ua.envs.vector_env.UnderactuatedAvoidVectorEnv(num_envs=100_000),
          ["make_vec", "100,000 sub-envs", "65,536"]),
+        # 100 000 rollouts of 1 000 000 steps (h = 1e-5 s): 1.2e12 link-steps
+        (lambda ua: ua.simulate_batch(_fine(ua), np.zeros((100_000, 20), dtype=np.int64)),
+         ["simulate_batch", "100,000 rows", "1,000,000 steps"]),
     ],
-    ids=["sample_models", "evaluate_robustness", "make_vec"],
+    ids=["sample_models", "evaluate_robustness", "make_vec", "simulate_batch"],
 )  # fmt: skip
 def test_the_library_refuses_an_absurd_job_before_any_work(call, words):
     import ua_env
@@ -374,6 +378,12 @@ def test_the_library_refuses_an_absurd_job_before_any_work(call, words):
     with pytest.raises(ResourceLimitError) as info:
         call(ua_env)
     one_line(info, *words)
+
+
+def _fine(ua_env):
+    import dataclasses
+
+    return dataclasses.replace(ua_env.load_scenario("paper"), time_step=1e-5)
 
 
 def _physical(ua_env):

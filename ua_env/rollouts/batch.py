@@ -32,6 +32,7 @@ import numpy as np
 from numba import prange
 
 from ua_env.io.checks import check_bool, check_int
+from ua_env.io.cost import check_job_cost
 from ua_env.io.memory import check_allocation
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import advance, reported_clearance, rollout
@@ -239,6 +240,9 @@ def simulate_batch(
     if per_row:
         seqs = np.ascontiguousarray(_broadcast_rows("sequences", seqs, batch_rows(batch)))
     rows, n2 = seqs.shape[0], 2 * int(batch.n[0])
+    # The whole job's work, refused before anything runs if absurd (ua_env.io.cost).
+    check_job_cost("simulate_batch", rows=rows, steps=n_steps, links=n2 // 2,
+                   obstacles=int(batch.obstacle_count.max()))  # fmt: skip
     # The result arrays (8 bytes a number), and the float32 trajectories if asked for.
     recorded = 4 * rows * (n_steps + 1) * n2 if trajectories else 0
     check_allocation(
