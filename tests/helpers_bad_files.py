@@ -42,10 +42,18 @@ def evil_sb3_zip(path: Path, marker: Path) -> Path:
     return path
 
 
+def error_lines(err: str) -> list[str]:
+    """The lines of a stderr, less the notice a process prints when it compiles kernels
+    (ua_env.physics.compile_notice: information, not part of an error)."""
+    from ua_env.physics.compile_notice import NOTICE
+
+    return [line for line in err.strip().splitlines() if line != NOTICE]
+
+
 def one_line_error(capsys, code: int | None, *words: str) -> str:
     """The captured stderr: one line (the usage line of argparse aside), naming ``words``."""
     err = capsys.readouterr().err
-    lines = [line for line in err.strip().splitlines() if not line.startswith(("usage:", " "))]
+    lines = [line for line in error_lines(err) if not line.startswith(("usage:", " "))]
     assert len(lines) == 1, err
     assert "Traceback" not in err
     for word in words:

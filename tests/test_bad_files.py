@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from helpers_bad_files import LB_TINY, evil_pickle, exits_2, one_line_error
+from helpers_bad_files import LB_TINY, error_lines, evil_pickle, exits_2, one_line_error
 from helpers_solvers import REPO_ROOT, read_result
 
 from optimizers.cli.leaderboard import main as leaderboard_main
@@ -252,7 +252,7 @@ def test_a_full_disk_at_write_time_is_one_line_exit_2(ga_run, tmp_path, command)
         preexec_fn=_file_size_limit(300),
     )
     assert done.returncode == 2, done.stderr
-    lines = done.stderr.strip().splitlines()
+    lines = error_lines(done.stderr)
     assert len(lines) == 1 and "File too large" in lines[0], done.stderr
 
 

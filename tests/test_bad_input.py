@@ -311,11 +311,15 @@ def test_simulate_batch_refuses_trajectories_beyond_the_memory():
     available = available_memory()
     if available is None:
         pytest.skip("this platform does not report its available memory")
-    per_row = 4 * (PAPER.n_steps + 1) * 2 * PAPER.n_joints
+    # A long horizon, so that the rows that fill the memory stay below the job-cost check's
+    # cap on rows (10^6, ua_env.io.cost), which would refuse them first.
+    long = dataclasses.replace(PAPER, horizon=40.0)
+    per_row = 4 * (long.n_steps + 1) * 2 * long.n_joints
     rows = int(available // per_row) + 1  # their trajectories alone: all the memory there is
-    sequences = np.zeros((rows, PAPER.n_intervals), dtype=np.int64)
+    assert rows < 10**6
+    sequences = np.zeros((rows, long.n_intervals), dtype=np.int64)
     with pytest.raises(ResourceLimitError, match=rf"simulate_batch of {rows:,} rows with traj"):
-        simulate_batch(PAPER, sequences, trajectories=True)
+        simulate_batch(long, sequences, trajectories=True)
 
 
 def test_check_allocation_names_the_sizes():
