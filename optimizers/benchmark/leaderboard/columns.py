@@ -108,26 +108,17 @@ def _iqm_text(row: Row) -> str:
     return f"{row['score_iqm']:.3f} [{row['score_low']:.3f}, {row['score_high']:.3f}]"
 
 
-def _percent(key: str, digits: int = 1) -> Column:
+def _percent(key: str, spec: str = ".1f") -> Column:
+    """A column showing the share ``row[key]`` in per cent (``spec``: its format, e.g.
+    ``"+.2f"`` for a signed gap)."""
+
     def value(row: Row) -> float | None:
         v = row.get(key)
         return None if v is None else 100.0 * float(v)
 
     def text(row: Row) -> str:
         v = value(row)
-        return "—" if v is None else f"{v:.{digits}f} %"
-
-    return Column(key, text, value)
-
-
-def _gap(key: str) -> Column:
-    def value(row: Row) -> float | None:
-        v = row.get(key)
-        return None if v is None else 100.0 * float(v)
-
-    def text(row: Row) -> str:
-        v = value(row)
-        return "—" if v is None else f"{v:+.2f} %"
+        return "—" if v is None else f"{format(v, spec)} %"
 
     return Column(key, text, value)
 
@@ -162,9 +153,9 @@ RANKING: tuple[Column, ...] = (
     _titled("#", _field("place", "d")),
     Column("solver", lambda row: row["solver"]),
     Column("normalised score (IQM, 95% CI)", _iqm_text, lambda row: row.get("score_iqm")),
-    _titled("success", _percent("success_rate", 0)),
-    _titled("gap to best known E", _gap("gap_best")),
-    _titled("gap to lower bound", _gap("gap_bound")),
+    _titled("success", _percent("success_rate", ".0f")),
+    _titled("gap to best known E", _percent("gap_best", "+.2f")),
+    _titled("gap to lower bound", _percent("gap_bound", "+.2f")),
     Column("evaluations / budget", _evaluations_text,
            lambda row: row.get("evaluations_share")),
     _titled("mean rank", _field("mean_rank", ".2f")),
