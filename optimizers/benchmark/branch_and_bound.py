@@ -33,7 +33,7 @@ from ua_env.io.checks import check_int
 from ua_env.physics.model import model_for
 from ua_env.scenarios.scenario import Scenario
 
-__all__ = ["BoundLevel", "BoundResult", "sequences_within"]
+__all__ = ["BoundLevel", "BoundResult", "TooCostly", "sequences_within", "stop_beyond"]
 
 
 @dataclass(frozen=True)
@@ -90,6 +90,22 @@ class BoundResult:
         if self.none_within:
             return self.threshold
         return float(self.levels[-1].min_energy)
+
+
+class TooCostly(Exception):
+    """A search stopped by the limits of :func:`stop_beyond` (or a caller's own)."""
+
+
+def stop_beyond(seconds: float, survivors: int):
+    """A ``progress`` callback for :func:`sequences_within` that raises :class:`TooCostly`
+    once a level has taken more than ``seconds`` or kept more than ``survivors``
+    prefixes: the suites' way to try a bound only where it is cheap."""
+
+    def check(level: BoundLevel) -> None:
+        if level.seconds > seconds or level.survivors > survivors:
+            raise TooCostly
+
+    return check
 
 
 def sequences_within(

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from optimizers.benchmark.branch_and_bound import sequences_within
+from optimizers.benchmark.branch_and_bound import TooCostly, sequences_within, stop_beyond
 from optimizers.benchmark.suite import BestKnown, LowerBound
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.rollouts.simulate import simulate
@@ -24,14 +24,6 @@ BOUND_SECONDS, BOUND_SURVIVORS = 30.0, 2_000_000
 BOUND_FRACTIONS = (0.95, 0.99, 1.0 + 1e-9)
 
 
-class _TooCostly(Exception):
-    pass
-
-
-def _within_limits(level) -> None:
-    if level.seconds > BOUND_SECONDS or level.survivors > BOUND_SURVIVORS:
-        raise _TooCostly
-
 
 #: Most sequences under a threshold that :func:`lower_bound` replays to find the first
 #: goal-reaching one (beyond, it gives up on that threshold).
@@ -41,7 +33,7 @@ BOUND_REPLAYS = 200_000
 def _least_reaching(scenario: Scenario, sequences: np.ndarray) -> int | None:
     """The index of the first goal-reaching row of ``sequences`` (in their order), or None."""
     if len(sequences) > BOUND_REPLAYS:
-        raise _TooCostly
+        raise TooCostly
     for first in range(0, len(sequences), 4096):
         batch = simulate_batch(scenario, sequences[first : first + 4096])
         hits = np.flatnonzero(batch.reached_goal)
@@ -63,19 +55,19 @@ def lower_bound(
     sequence is below T (``"goal-reaching"``). Some reaching it: the least of those is the
     goal-reaching optimum (``optimal``, ``"goal-reaching"``).
     """
-    bound = None
+    bound, limits = None, stop_beyond(BOUND_SECONDS, BOUND_SURVIVORS)
     for fraction in BOUND_FRACTIONS:
         threshold = fraction * best.energy
         try:
-            result = sequences_within(scenario, threshold, progress=_within_limits)
-        except _TooCostly:
+            result = sequences_within(scenario, threshold, progress=limits)
+        except TooCostly:
             break
         if result.none_within:
             bound = LowerBound(threshold, threshold, False, date, scope="completed")
             continue
         try:
             hit = _least_reaching(scenario, result.sequences)
-        except _TooCostly:
+        except TooCostly:
             break
         if hit is None:
             bound = LowerBound(threshold, threshold, False, date, scope="goal-reaching")

@@ -41,7 +41,11 @@ from pathlib import Path
 
 import numpy as np
 
-from optimizers.benchmark.branch_and_bound import BoundLevel, sequences_within
+from optimizers.benchmark.branch_and_bound import (
+    TooCostly,
+    sequences_within,
+    stop_beyond,
+)
 from optimizers.benchmark.suite import (
     BestKnown,
     LowerBound,
@@ -191,26 +195,18 @@ def _best_of(solver: str, scenario: Scenario, budget: int, seeds) -> tuple[float
     return best.energy, best.sequence
 
 
-class _TooCostly(Exception):
-    pass
-
-
-def _within_limits(level: BoundLevel) -> None:
-    if level.seconds > BOUND_SECONDS or level.survivors > BOUND_SURVIVORS:
-        raise _TooCostly
-
 
 def lower_bound(
     scenario: Scenario, best: BestKnown, date: str
 ) -> tuple[LowerBound | None, BestKnown]:
     """The best bound that branch and bound proves within its limits, and the best-known
     record (replaced if the search met a better sequence)."""
-    bound = None
+    bound, limits = None, stop_beyond(BOUND_SECONDS, BOUND_SURVIVORS)
     for fraction in BOUND_FRACTIONS:
         threshold = fraction * best.energy
         try:
-            result = sequences_within(scenario, threshold, progress=_within_limits)
-        except _TooCostly:
+            result = sequences_within(scenario, threshold, progress=limits)
+        except TooCostly:
             break
         if result.none_within:
             bound = LowerBound(threshold, threshold, False, date)
