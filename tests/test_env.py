@@ -41,9 +41,7 @@ OUTCOMES = {"running", "completed", "collision", "singular", "diverged"}
 
 
 def make(env_id=ENV_ID, name="paper", **kwargs):
-    return gym.make(
-        env_id, scenario=name, max_episode_steps=load_scenario(name).n_intervals, **kwargs
-    )
+    return gym.make(env_id, scenario=name, **kwargs)
 
 
 def make_paper_env():
@@ -117,17 +115,17 @@ def test_make_in_fresh_interpreter():
         timeout=300,
     )
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == ["20", "paper"]
+    assert done.stdout.split() == ["None", "paper"]  # no TimeLimit: K ends the episode
 
 
 def test_registration_is_idempotent():
     before = dict(gym.registry)
     ua_env.register_envs()
     assert dict(gym.registry) == before
-    for env_id, (kwargs, max_steps) in ENV_IDS.items():
+    for env_id, kwargs in ENV_IDS.items():
         spec = gym.spec(env_id)
-        assert spec.max_episode_steps == max_steps
-        assert load_scenario(kwargs["scenario"]).n_intervals == max_steps
+        assert spec.kwargs == kwargs
+        assert spec.max_episode_steps is None
 
 
 # ---------------------------------------------------------------------------------------
@@ -411,7 +409,7 @@ def test_bad_scenario_argument():
 
 
 # ---------------------------------------------------------------------------------------
-# The TimeLimit of the registered id against the scenario's K
+# The episode's length: the scenario's K, or a shorter max_episode_steps
 # ---------------------------------------------------------------------------------------
 
 
@@ -420,42 +418,33 @@ def run_until_done(env, action=2):
     steps = 0
     while True:
         steps += 1
-        _, _, terminated, truncated, _ = env.step(action)
+        _, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
-            return steps, terminated, truncated
+            return steps, terminated, truncated, info["outcome"]
 
 
-def test_time_limit_mismatch_warns():
-    """paper-k50 has K = 50, the id's TimeLimit is 20: the cut-off episode is reported."""
-    assert load_scenario("paper-k50").n_intervals == 50
-    env = gym.make(ENV_ID, scenario="paper-k50")
-    assert env.spec.max_episode_steps == 20
-    assert run_until_done(env) == (20, False, True)  # PSC 2 would run all 50 intervals
-    with pytest.warns(UserWarning, match="max_episode_steps=50"):
-        env.reset(seed=0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # once only
-        run_until_done(env)
-        env.reset(seed=0)
+@pytest.mark.parametrize("name", ["paper", "paper-k50"])
+def test_an_episode_runs_the_scenarios_k_intervals(name):
+    """No TimeLimit of the id: PSC 2 completes all K intervals of either scenario (K = 20,
+    50), terminated and not truncated; the spec says there is no limit."""
+    k = load_scenario(name).n_intervals
+    env = gym.make(ENV_ID, scenario=name)
+    assert env.spec.max_episode_steps is None
+    assert run_until_done(env) == (k, True, False, "completed")
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "length"),
-    [
-        ({"scenario": "paper-k50", "max_episode_steps": 50}, 50),
-        ({"scenario": "paper"}, 20),
-        ({"scenario": "four-link"}, 20),
-    ],
+    ("limit", "expected"), [(10, (10, False, True, "running")), (50, (50, True, True, "completed"))]
 )
-def test_time_limit_match_does_not_warn(kwargs, length):
+def test_an_explicit_max_episode_steps_wins(limit, expected):
+    """The caller's limit is gym.make's TimeLimit: shorter than K it truncates the running
+    episode, equal to K it fires on the completing step too (as Gymnasium's TimeLimit does)."""
+    env = gym.make(ENV_ID, scenario="paper-k50", max_episode_steps=limit)
+    assert env.spec.max_episode_steps == limit
+    assert run_until_done(env) == expected
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        env = gym.make(ENV_ID, **kwargs)
-        steps, terminated, _ = run_until_done(env, action=1 if "four" in kwargs["scenario"] else 2)
-        assert steps == length or terminated
+        warnings.simplefilter("error")  # a cut the caller asked for is no mistake to warn of
         env.reset(seed=0)
-        env.step(0)
-        env.reset(seed=1)  # a reset mid-episode is no truncation either
 
 
 # ---------------------------------------------------------------------------------------

@@ -62,7 +62,7 @@ def test_every_scenario_field_is_a_key_of_its_table():
 
 
 def test_env_settings_are_the_registered_keywords():
-    for kwargs, _ in ENV_IDS.values():
+    for kwargs in ENV_IDS.values():
         assert EnvSettings(**kwargs).keywords() == kwargs
     settings, model = EnvSettings("paper", plant="physical").resolve()
     assert settings.scenario.plant == "physical" and settings.plant is None

@@ -64,7 +64,7 @@ def test_registered_as_scenario_plus_settings():
     spec = gym.spec(RANDOM_ID)
     assert spec.entry_point == "ua_env.envs.env:UnderactuatedAvoidEnv"
     assert spec.kwargs == {"scenario": "paper", "random_layouts": True}
-    assert spec.max_episode_steps == 20
+    assert spec.max_episode_steps is None  # every episode ends after the scenario's K
     # the native vector env runs a layout per sub-env: both ids have it
     assert spec.vector_entry_point == gym.spec("UnderactuatedAvoid-v0").vector_entry_point
     assert spec.vector_entry_point == "ua_env.envs.vector_env:UnderactuatedAvoidVectorEnv"

@@ -86,9 +86,7 @@ def test_passive_joints_are_marked_differently(name):
 
 
 def test_moving_obstacle_is_drawn_where_it_is():
-    env = gym.make(
-        ENV_ID, scenario="moving-obstacle", max_episode_steps=20, render_mode="rgb_array"
-    )
+    env = gym.make(ENV_ID, scenario="moving-obstacle", render_mode="rgb_array")
     env.reset()
     obstacle = env.unwrapped.scenario.obstacles[0]
     renderer_frame0 = env.render()

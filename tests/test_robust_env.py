@@ -176,9 +176,7 @@ def test_native_vector_env_rows_equal_scalar_envs_seeded_the_same(num_envs, seed
 
 def test_sb3_adapter_rows_equal_dummy_vec_env_of_scalar_envs():
     n_envs = 3
-    venv = UnderactuatedAvoidVecEnv(
-        n_envs, benchmark_scenario(), random_plants=True, max_episode_steps=20
-    )
+    venv = UnderactuatedAvoidVecEnv(n_envs, benchmark_scenario(), random_plants=True)
     dummy = DummyVecEnv([lambda: gym.make(ROBUST_ID)] * n_envs)
     venv.seed(8)
     dummy.seed(8)

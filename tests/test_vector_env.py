@@ -34,12 +34,11 @@ SHARED_INFO_KEYS = (
     "time",
     "steps",
 )
-TIME_LIMIT_WARNING = "ignore:.*truncated the episode after max_episode_steps"
 
 
 def scenario_kwargs(name, **extra):
-    """Keyword arguments for gym.make / gym.make_vec: the scenario with its own K as limit."""
-    return {"scenario": name, "max_episode_steps": load_scenario(name).n_intervals, **extra}
+    """Keyword arguments for gym.make / gym.make_vec: the scenario (its K ends the episodes)."""
+    return {"scenario": name, **extra}
 
 
 def choose_actions(rng, masks):
@@ -64,7 +63,7 @@ def test_make_vec_returns_the_native_vector_env():
     assert isinstance(venv, UnderactuatedAvoidVectorEnv)
     assert venv.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
     assert venv.num_envs == 5
-    assert venv.episodes.max_episode_steps == 20  # the id's max_episode_steps passes through
+    assert venv.episodes.max_episode_steps is None  # the id has no limit: K ends episodes
     assert venv.spec.id == ENV_ID
     scalar = gym.make(ENV_ID)
     assert venv.single_observation_space == scalar.observation_space
@@ -85,7 +84,7 @@ def test_spaces_match_the_scalar_env_for_every_scenario(name):
     assert venv.single_action_space == scalar.action_space
     assert venv.observation_space == batch_space(scalar.observation_space, 3)
     assert venv.action_space == batch_space(scalar.action_space, 3)
-    assert venv.episodes.max_episode_steps == load_scenario(name).n_intervals
+    assert venv.episodes.max_episode_steps is None
 
 
 def test_direct_construction_and_bad_arguments():
@@ -186,8 +185,7 @@ def run_against_scalar_envs(n_envs, n_steps, seed, **kwargs):
 def test_matches_scalar_envs_step_for_step():
     stats = run_against_scalar_envs(6, 100, seed=0)
     assert stats["autoresets"] > 10
-    # the paper's TimeLimit of K = 20 cuts off completed episodes too (both flags True)
-    assert stats["truncated"] >= 4
+    assert stats["truncated"] == 0  # no limit: a completed episode is terminated only
     assert {"completed", "singular"} <= stats["outcomes"]
     assert len(stats["outcomes"]) >= 3
 
@@ -196,14 +194,13 @@ def test_matches_scalar_envs_step_for_step():
     "kwargs",
     [
         {"virtual_force": False},
-        {"scenario": "paper-k50", "max_episode_steps": 50},
+        {"scenario": "paper-k50"},
         {"scenario": "paper-k50", "max_episode_steps": 50, "virtual_force": False},
         {"reward_scale": 1e-6},
         {"max_episode_steps": 7},
     ],
-    ids=["no-vsdm", "paper-k50", "paper-k50-no-vsdm", "reward-scale", "limit-7"],
+    ids=["no-vsdm", "paper-k50", "paper-k50-limit-50-no-vsdm", "reward-scale", "limit-7"],
 )
-@pytest.mark.filterwarnings(TIME_LIMIT_WARNING)
 def test_matches_scalar_envs_with_other_settings(kwargs):
     stats = run_against_scalar_envs(4, 100, seed=1, **kwargs)
     assert stats["autoresets"] > 5
@@ -217,7 +214,6 @@ def test_matches_scalar_envs_every_scenario(name):
 @pytest.mark.parametrize(
     "kwargs", [{}, {"max_episode_steps": 6, "virtual_force": False}], ids=["default", "limit-6"]
 )
-@pytest.mark.filterwarnings(TIME_LIMIT_WARNING)
 def test_matches_gymnasium_sync_vector_env(kwargs):
     """gym.make_vec's two modes agree: the native env and SyncVectorEnv of scalar envs
     (Gymnasium's own NEXT_STEP autoreset and info batching)."""
@@ -394,26 +390,68 @@ def test_truncation_and_next_step_reset():
     assert truncations[:2].all() and not terminations[:2].any()
 
 
-def test_truncation_at_k_coincides_with_completion():
-    """The registered TimeLimit equals K: a completing episode is terminated *and* truncated,
-    exactly as ``gym.make``'s TimeLimit reports it for the scalar env."""
-    venv = gym.make_vec(ENV_ID, num_envs=2)
-    scalar = gym.make(ENV_ID)
+def test_a_limit_of_k_coincides_with_completion():
+    """The ids have no limit: a completing episode is terminated only, in the vector env as
+    in the scalar env. A caller's limit of K fires on the completing step too: terminated
+    *and* truncated, exactly as ``gym.make``'s TimeLimit reports it for the scalar env."""
+    for limit, truncated_at_k in ((None, False), (20, True)):
+        kwargs = {} if limit is None else {"max_episode_steps": limit}
+        venv = gym.make_vec(ENV_ID, num_envs=2, **kwargs)
+        scalar = gym.make(ENV_ID, **kwargs)
+        venv.reset(seed=0)
+        scalar.reset(seed=0)
+        for _ in range(20):
+            _, _, terminations, truncations, infos = venv.step(np.array([2, 2]))
+            _, _, terminated, truncated, _ = scalar.step(2)
+            np.testing.assert_array_equal(terminations, [terminated] * 2)
+            np.testing.assert_array_equal(truncations, [truncated] * 2)
+        assert terminated and truncated is truncated_at_k, limit
+        np.testing.assert_array_equal(infos["outcome"], ["completed", "completed"])
+
+
+# ---------------------------------------------------------------------------------------
+# The episode's length in all three envs: the scenario's K, or the caller's shorter limit
+# ---------------------------------------------------------------------------------------
+
+
+def episode_lengths(name, **kwargs):
+    """Steps of one PSC-2 episode of scenario ``name`` in gym.make's env, gym.make_vec's
+    vector env and the SB3 VecEnv, each with its end flags: (steps, terminated, truncated)."""
+    env = gym.make(ENV_ID, scenario=name, **kwargs)
+    env.reset(seed=0)
+    steps, ended = 0, False
+    while not ended:
+        _, _, terminated, truncated, _ = env.step(2)
+        steps, ended = steps + 1, terminated or truncated
+    lengths = {"env": (steps, terminated, truncated)}
+    venv = gym.make_vec(ENV_ID, num_envs=2, scenario=name, **kwargs)
     venv.reset(seed=0)
-    scalar.reset(seed=0)
-    for _ in range(20):
-        _, _, terminations, truncations, infos = venv.step(np.array([2, 2]))
-        _, _, terminated, truncated, _ = scalar.step(2)
-        np.testing.assert_array_equal(terminations, [terminated] * 2)
-        np.testing.assert_array_equal(truncations, [truncated] * 2)
-    assert terminated and truncated
-    np.testing.assert_array_equal(infos["outcome"], ["completed", "completed"])
-    # without a limit only the termination is reported
-    venv = UnderactuatedAvoidVectorEnv(num_envs=2)
-    venv.reset(seed=0)
-    for _ in range(20):
+    steps, ended = 0, False
+    while not ended:
         _, _, terminations, truncations, _ = venv.step(np.array([2, 2]))
-    assert terminations.all() and not truncations.any()
+        steps, ended = steps + 1, bool((terminations | truncations).all())
+    lengths["make_vec"] = (steps, bool(terminations.all()), bool(truncations.all()))
+    sb3 = UnderactuatedAvoidVecEnv(num_envs=2, scenario=name, **kwargs)
+    sb3.reset()
+    steps, ended = 0, False
+    while not ended:
+        _, _, dones, infos = sb3.step(np.array([2, 2]))
+        steps, ended = steps + 1, bool(dones.all())
+    cut = all(info["TimeLimit.truncated"] for info in infos)
+    lengths["sb3"] = (steps, not cut, cut)
+    return lengths
+
+
+def test_a_k50_episode_runs_50_intervals_in_every_env():
+    assert load_scenario("paper-k50").n_intervals == 50
+    expected = (50, True, False)  # completed: terminated, not truncated
+    assert episode_lengths("paper-k50") == dict.fromkeys(("env", "make_vec", "sb3"), expected)
+
+
+def test_an_explicit_max_episode_steps_still_truncates_earlier():
+    expected = (12, False, True)
+    lengths = episode_lengths("paper-k50", max_episode_steps=12)
+    assert lengths == dict.fromkeys(("env", "make_vec", "sb3"), expected)
 
 
 # ---------------------------------------------------------------------------------------
@@ -491,13 +529,12 @@ def test_sb3_vec_env_matches_dummy_vec_env():
         ({"max_episode_steps": 5}, {"max_episode_steps": 5}),
         (
             {"scenario": "paper-k50", "virtual_force": False},
-            {"scenario": "paper-k50", "virtual_force": False, "max_episode_steps": 50},
+            {"scenario": "paper-k50", "virtual_force": False},
         ),
         ({"scenario": "moving-obstacle", "reward_scale": 1e-6},) * 2,
     ],
     ids=["limit-5", "paper-k50-no-vsdm", "moving-obstacle-scaled"],
 )
-@pytest.mark.filterwarnings(TIME_LIMIT_WARNING)
 def test_sb3_vec_env_matches_dummy_vec_env_with_other_settings(venv_kwargs, make_kwargs):
     stats = run_against_dummy_vec_env(
         4, 60, seed=1, venv_kwargs=venv_kwargs, make_kwargs=make_kwargs

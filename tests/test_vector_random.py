@@ -74,7 +74,7 @@ def test_reset_with_a_seed_repeats_the_layouts_and_without_one_goes_on():
 
 def test_sb3_adapter_matches_dummy_vec_env_of_scalar_envs():
     n_envs = 5
-    venv = UnderactuatedAvoidVecEnv(n_envs, random_layouts=True, max_episode_steps=20)
+    venv = UnderactuatedAvoidVecEnv(n_envs, random_layouts=True)
     dummy = DummyVecEnv([lambda: gym.make(RANDOM_ID)] * n_envs)
     venv.seed(21)
     dummy.seed(21)

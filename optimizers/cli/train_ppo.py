@@ -122,7 +122,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error(f"--env-id: unknown id {args.env_id!r}; choose from {', '.join(ENV_IDS)}")
     args.random, args.robust = is_random_id(args.env_id), is_robust_id(args.env_id)
     kind = "ppo-random" if args.random else "ppo-robust" if args.robust else "ppo"
-    scenario = args.scenario or ENV_IDS[args.env_id][0]["scenario"]
+    scenario = args.scenario or ENV_IDS[args.env_id]["scenario"]
     check_run_options(parser, args, kind=kind, scenario=scenario)
     if args.robust:  # the id's plant and uncertainty table
         try:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -138,7 +137,9 @@ class UnderactuatedAvoidEnv(gym.Env):
     * Termination, outcome "collision": a link touched an obstacle (signed distance <= 0).
     * Termination, outcome "singular": the active PSC became inadmissible.
     * Termination, outcome "diverged": non-finite state or speed/angle error past the limits.
-    * Truncation: by the ``TimeLimit`` of ``gym.make`` (K steps for the registered ids).
+    * Truncation: only by a ``max_episode_steps=`` passed to ``gym.make``. The registered
+      ids have no ``TimeLimit`` (``env.spec.max_episode_steps`` is None): every episode
+      ends by itself after the scenario's K intervals, whatever ``scenario=`` names.
 
     ## Info
 
@@ -171,10 +172,10 @@ class UnderactuatedAvoidEnv(gym.Env):
     ``random_plants=True`` (without it every episode runs the nominal plant).
 
     ``gym.make("UnderactuatedAvoidRandom-v0")`` is ``scenario="paper"`` with
-    ``random_layouts=True`` and a ``TimeLimit`` of 20. ``gym.make_vec`` on it returns the
-    native vector env, each sub-env on its own layout, drawn from its own stream at every
-    autoreset (:class:`~ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv`); for
-    Stable-Baselines3 use :class:`~ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv` with
+    ``random_layouts=True``. ``gym.make_vec`` on it returns the native vector env, each
+    sub-env on its own layout, drawn from its own stream at every autoreset
+    (:class:`~ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv`); for Stable-Baselines3
+    use :class:`~ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv` with
     ``random_layouts=True``.
 
     ``gym.make("UnderactuatedAvoidRobust-v0")`` is the robustness benchmark's setting
@@ -183,15 +184,17 @@ class UnderactuatedAvoidEnv(gym.Env):
     10 mrad/s) with ``random_plants=True``; ``gym.make_vec`` on it gives the native vector
     env, each sub-env drawing its plants from its own stream.
 
-    ``gym.make("UnderactuatedAvoid-v0", scenario=...)`` keeps the id's ``TimeLimit`` of 20;
-    for a scenario with a different K pass ``max_episode_steps=scenario.n_intervals`` too.
-    Otherwise the first reset() after an episode that limit cut short warns.
+    ``gym.make("UnderactuatedAvoid-v0", scenario="paper-k50")`` plays all 50 intervals of
+    that scenario: the episode length is always the scenario's K
+    (``env.unwrapped.scenario.n_intervals``), unless ``max_episode_steps=`` cuts it shorter.
 
     ## Version History
 
     * v0: first release. ``UnderactuatedAvoidRandom-v0`` (randomized layouts, options
       ``layout_seed``) added later without changing anything of ``UnderactuatedAvoid-v0``.
       ``UnderactuatedAvoidRobust-v0`` (random true plants, option ``plant_seed``) likewise.
+      Later the ids' ``TimeLimit`` of 20 intervals went: an episode of any scenario runs its
+      K intervals, and the last step of a completed one is no longer also ``truncated``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -260,7 +263,6 @@ class UnderactuatedAvoidEnv(gym.Env):
         self._outcome: Outcome | None = None
         self._needs_reset = True
         self._renderer = None
-        self._warned_time_limit = False
 
     # ------------------------------------------------------------------------------
     def _sensed_state(self) -> np.ndarray:
@@ -308,7 +310,6 @@ class UnderactuatedAvoidEnv(gym.Env):
         any other key is an error.
         """
         super().reset(seed=seed)
-        self._warn_if_time_limit_mismatch()
         layout_seed, plant_seed = self._reset_options(options)
         if self.random_layouts:
             self._draw_layout(layout_seed)
@@ -464,31 +465,3 @@ class UnderactuatedAvoidEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None  # pygame surfaces do not pickle; a new one is made on demand
         return state
-
-    def _warn_if_time_limit_mismatch(self) -> None:
-        """Warn once if the episode being reset was cut off by the id's TimeLimit short of K.
-
-        ``gym.make`` (gymnasium >= 1.0) gives the env a spec without ``max_episode_steps``:
-        the ``TimeLimit`` lives in a wrapper the env cannot see, and a user's
-        ``max_episode_steps=`` reaches only that wrapper. So the mismatch is detected when it
-        bites: reset() on an episode still running after exactly the registered limit of
-        intervals, fewer than the scenario's K.
-        """
-        spec = self.spec
-        if self._warned_time_limit or spec is None or self._needs_reset or self._steps == 0:
-            return
-        limit = spec.max_episode_steps
-        if limit is None:
-            registered = gym.registry.get(spec.id)
-            limit = None if registered is None else registered.max_episode_steps
-        intervals = self.model.n_intervals
-        cut_at = None if limit is None else limit * self.model.steps_per_interval
-        if limit is not None and limit < intervals and self._steps == cut_at:
-            warnings.warn(
-                f"{spec.id} truncated the episode after max_episode_steps={limit} switching "
-                f"intervals, but scenario {self.scenario.name!r} has {intervals}; pass "
-                f"max_episode_steps={intervals} to gym.make",
-                UserWarning,
-                stacklevel=3,
-            )
-            self._warned_time_limit = True

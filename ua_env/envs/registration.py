@@ -16,6 +16,13 @@ again, changes nothing.
 All have the native vector env as their ``vector_entry_point``: ``gym.make_vec`` returns
 an :class:`~ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv`, whose sub-envs each run on
 their own model row (random layouts and random plants included).
+
+No id has a time limit (``max_episode_steps=None``): every episode ends by itself after the
+K intervals of whatever scenario it plays (terminated, outcome "completed"; the observation
+holds the time left, so that end is part of the task, not a cut), and a fixed limit would be
+wrong for every ``scenario=`` with another K. So ``env.spec.max_episode_steps`` is None
+unless the caller passes ``max_episode_steps=`` to ``gym.make`` or ``gym.make_vec``: that
+limit then cuts episodes (truncated) after that many intervals, and the spec reports it.
 """
 
 from __future__ import annotations
@@ -42,17 +49,15 @@ _SETTINGS = {
         uncertainty=BENCHMARK_UNCERTAINTY.to_dict(),
     ),
 }
-#: id -> (keyword arguments of UnderactuatedAvoidEnv, max_episode_steps = K of the scenario)
-ENV_IDS: dict[str, tuple[dict, int]] = {
-    env_id: (settings.keywords(), 20) for env_id, settings in _SETTINGS.items()
-}
+#: id -> the keyword arguments of UnderactuatedAvoidEnv it stands for
+ENV_IDS: dict[str, dict] = {env_id: settings.keywords() for env_id, settings in _SETTINGS.items()}
 
 _VECTOR_ENTRY_POINT = "ua_env.envs.vector_env:UnderactuatedAvoidVectorEnv"
 
 
 def register_envs() -> None:
     """Register every id in :data:`ENV_IDS` that is not registered yet."""
-    for env_id, (kwargs, max_steps) in ENV_IDS.items():
+    for env_id, kwargs in ENV_IDS.items():
         if env_id in gym.registry:
             continue
         gym.register(
@@ -60,5 +65,5 @@ def register_envs() -> None:
             entry_point="ua_env.envs.env:UnderactuatedAvoidEnv",
             vector_entry_point=_VECTOR_ENTRY_POINT,
             kwargs=dict(kwargs),
-            max_episode_steps=max_steps,
+            max_episode_steps=None,  # the scenario's K ends every episode (module docstring)
         )

@@ -46,8 +46,8 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         scenario, virtual_force, reward_scale, random_layouts, layout_settings: as for
             :class:`ua_env.envs.env.UnderactuatedAvoidEnv`.
         random_plants, plant, uncertainty: as there too.
-        max_episode_steps: truncate after this many intervals (default: the scenario's K,
-            where the episode ends anyway).
+        max_episode_steps: truncate after this many intervals (default None: no limit,
+            every episode ends by itself after the scenario's K intervals).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}

@@ -44,8 +44,9 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
         scenario, virtual_force, reward_scale, random_layouts, layout_settings: as for the
             scalar env (``scenario`` the base of the random layouts or plants).
         random_plants, plant, uncertainty: as for the scalar env.
-        max_episode_steps: truncation after this many intervals (``gym.make_vec`` passes the
-            id's value, K for the registered ids).
+        max_episode_steps: truncation after this many intervals; None (the default, and
+            what ``gym.make_vec`` passes unless given one): no limit, every episode ends by
+            itself after the scenario's K intervals.
         render_mode: only None is supported; render a scalar env instead.
     """
 

@@ -29,7 +29,7 @@ from ua_env.scenarios.scenario import Scenario, load_scenario
 def registered(env_id: str) -> dict:
     if env_id not in ENV_IDS:
         raise ValueError(f"unknown env id {env_id!r}; ua-env registers {sorted(ENV_IDS)}")
-    return ENV_IDS[env_id][0]
+    return ENV_IDS[env_id]
 
 
 def is_random_id(env_id: str) -> bool:
