@@ -547,14 +547,14 @@ def test_ppo_progress_bar_is_on_stderr_and_ends_at_its_total(capsys):
     pytest.importorskip("tqdm")
     from sb3_contrib import MaskablePPO
 
-    from optimizers.solvers.ppo.callbacks import TqdmProgress
+    from optimizers.solvers.ppo.callbacks import StepProgress
     from ua_env.envs.sb3_vec_env import UnderactuatedAvoidVecEnv
 
     venv = UnderactuatedAvoidVecEnv(num_envs=2, reward_scale=1e-9)
     model = MaskablePPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0)
-    bar = TqdmProgress(disable=False)
-    model.learn(total_timesteps=50, callback=bar)  # whole rollouts of 32 steps: 64 run
+    steps = StepProgress("bar")  # a bar also off a terminal
+    model.learn(total_timesteps=50, callback=steps)  # whole rollouts of 32 steps: 64 run
     captured = capsys.readouterr()
     assert "PPO" not in captured.out
-    assert model.num_timesteps == 64 and bar.bar.total == 64
+    assert model.num_timesteps == 64 and steps.progress.total == 64
     assert "64/64" in captured.err and "/50" not in captured.err

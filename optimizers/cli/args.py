@@ -9,15 +9,20 @@ from __future__ import annotations
 import argparse
 import math
 
+from optimizers.common.progress import ProgressMode
+
 __all__ = [
     "DefaultsHelpFormatter",
     "OneLineErrorParser",
+    "add_progress_option",
     "check_ga_size",
     "check_ppo_overrides",
     "non_negative_int",
     "positive_float",
     "positive_int",
     "ppo_override",
+    "progress_mode",
+    "shown_progress",
 ]
 
 
@@ -72,6 +77,33 @@ def positive_float(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
     return value
+
+
+def progress_mode(text: str) -> ProgressMode:
+    """``--progress``: ``auto``, ``bar``, ``lines``, ``lines:SECONDS`` or ``none``
+    (:class:`optimizers.common.progress.ProgressMode`)."""
+    try:
+        return ProgressMode.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_progress_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--progress`` to ``parser``: the one definition every long command shares."""
+    parser.add_argument(
+        "--progress",
+        type=progress_mode,
+        default="auto",  # argparse passes a string default through ``type`` too
+        metavar="{auto,bar,lines[:SECONDS],none}",
+        help="how progress shows on stderr (default: %(default)s): auto, a bar on a terminal "
+        "and else a plain line every 10 s; bar; lines, or lines:SECONDS for another "
+        "interval; none (--quiet, where a command has it, implies none)",
+    )
+
+
+def shown_progress(args: argparse.Namespace) -> ProgressMode:
+    """The progress mode of a parsed command line: ``--progress``, or none with ``--quiet``."""
+    return ProgressMode("none") if getattr(args, "quiet", False) else args.progress
 
 
 def check_ga_size(parser: argparse.ArgumentParser, population: int, generations: int) -> None:

@@ -25,6 +25,7 @@ from optimizers.benchmark.leaderboard.submission import (
     score_submission,
 )
 from optimizers.benchmark.suite import Suite, load_suite
+from optimizers.cli.args import shown_progress
 from optimizers.cli.leaderboard_args import (
     DEFAULT_BUDGET,
     DEFAULT_OUT,
@@ -40,6 +41,7 @@ from optimizers.cli.leaderboard_args import (
     time_limit_arg,
 )
 from optimizers.cli.run_options import write_errors_exit_2
+from optimizers.common.progress import Progress, ProgressMode
 from ua_env.io.outdir import (
     OutputError,
     check_writable_file,
@@ -80,9 +82,15 @@ def claim_out(out: Path) -> None:
     remove_stale_temps(out, TABLES)
 
 
-def _progress(quiet: bool) -> Callable[[str], None]:
+def _say(quiet: bool, progress: Progress | None = None) -> Callable[[str], None]:
+    """Print a message on stderr (under ``progress``'s bar, if it shows one) unless quiet."""
+
     def say(message: str) -> None:
-        if not quiet:
+        if quiet:
+            return
+        if progress is not None:
+            progress.write(message)
+        else:
             print(message, file=sys.stderr, flush=True)
 
     return say
@@ -110,10 +118,11 @@ def _finish(
 ) -> None:
     """Rewrite the tables from every row and print the ranking."""
     out, quiet = args.out, args.quiet
-    data = write_outputs(
-        rows.values(), suite, out, stats_reps=args.stats_reps, ompl_db=args.export_ompl_db,
-        run=getattr(args, "run_info", None),
-    )
+    with Progress(shown_progress(args), "report"):  # the statistics take a minute or more
+        data = write_outputs(
+            rows.values(), suite, out, stats_reps=args.stats_reps, ompl_db=args.export_ompl_db,
+            run=getattr(args, "run_info", None),
+        )
     ranked = len({a["scenario"] for a in data["aggregates"]})
     print(f"leaderboard of {suite.name} v{suite.version}: {ranked} scenario(s)")
     print(format_ranking(data["ranking"], ranked))
@@ -133,7 +142,7 @@ def _submit(args: argparse.Namespace) -> int:
     except SubmissionError as exc:
         build_parser().error(f"--submission: {exc}")
     log = ResultsLog(args.out / RESULTS_FILE)
-    say = _progress(args.quiet)
+    say = _say(args.quiet)
     rows = _read_log(log, suite)
     if any(r["kind"] == "run" and r["solver"] == name for r in rows.values()):
         build_parser().error(f"--submission: {name!r} names solver rows in {log.path}")
@@ -174,7 +183,6 @@ def main(argv: list[str] | None = None) -> int:
 def _run(args: argparse.Namespace) -> int:
     suite: Suite = args.suite_obj
     full_suite = load_suite(args.suite)  # the tables cover the whole suite's rows in --out
-    say = _progress(args.quiet)
     out: Path = args.out
     log = ResultsLog(out / RESULTS_FILE)
     rows = _read_log(log, full_suite)
@@ -197,6 +205,9 @@ def _run(args: argparse.Namespace) -> int:
         for seed in args.seeds
     ]
     todo = [job for job in jobs if job.key not in rows]
+    progress = Progress(shown_progress(args) if todo else ProgressMode("none"), "jobs",
+                        total=len(todo), unit="job")  # fmt: skip
+    say = _say(args.quiet, progress)
     where = args.address or f"{args.workers} worker(s)"
     say(
         f"{len(jobs)} job(s), {len(jobs) - len(todo)} already in {log.path}, "
@@ -215,6 +226,7 @@ def _run(args: argparse.Namespace) -> int:
             return
         log.append(row)
         rows[key] = row
+        progress.update(finished)
         say(
             f"[{finished}/{len(todo)}] {job.label()}: {row['outcome']}, score "
             f"{row['score']:.6g}, {row['evaluations']} evaluations, {row['wall_time']:.1f} s"
@@ -224,18 +236,20 @@ def _run(args: argparse.Namespace) -> int:
         nonlocal finished
         finished += 1
         failures.append((job, exc))
+        progress.update(finished)
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[-1]
         say(f"[{finished}/{len(todo)}] {job.label()}: FAILED: {first}")
 
-    if todo and not args.address:
-        # Compile here, once, if the cache is stale; otherwise every worker would compile
-        # the same code at the same time. The workers then load it from the cache.
-        warm_up(todo[0].scenario)
     try:
-        if args.backend == "ray":
-            run_ray(todo, args.workers, on_row, on_error, address=args.address)
-        else:
-            run_local(todo, args.workers, on_row, on_error)
+        with progress:  # its lines go on through a warm-up that compiles for minutes
+            if todo and not args.address:
+                # Compile here, once, if the cache is stale; otherwise every worker would
+                # compile the same code at the same time. The workers then load the cache.
+                warm_up(todo[0].scenario)
+            if args.backend == "ray":
+                run_ray(todo, args.workers, on_row, on_error, address=args.address)
+            else:
+                run_local(todo, args.workers, on_row, on_error)
     except KeyboardInterrupt:
         print(
             f"interrupted: {len(rows)} row(s) kept in {log.path}; rerun to resume", file=sys.stderr

@@ -16,7 +16,7 @@ from optimizers.benchmark.leaderboard.store import RESULTS_FILE
 from optimizers.benchmark.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
 from optimizers.benchmark.suite import DEFAULT_SUITE, load_suite
 from optimizers.benchmark.suite_robust import DEFAULT_HELDOUT_MODELS, is_robust
-from optimizers.cli.args import OneLineErrorParser, positive_int
+from optimizers.cli.args import OneLineErrorParser, add_progress_option, positive_int
 from optimizers.solvers.registry import available_solvers, get_solver
 from optimizers.solvers.robust import RobustObjective
 from ua_env.io.outdir import (
@@ -209,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"bootstrap replications of the suite statistics (default {DEFAULT_STATS_REPS})",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    add_progress_option(parser)
     return parser
 
 

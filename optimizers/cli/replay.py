@@ -20,6 +20,10 @@ Options:
     real time); the final state is always drawn.
 ``--size PX``
     width and height of the square frames in pixels (default 400, at most 4096).
+``--progress MODE``
+    how the drawing and the writing show on stderr: ``auto`` (default; a bar on a
+    terminal, else a line every 10 s), ``bar``, ``lines[:SECONDS]`` or ``none``
+    (:mod:`optimizers.common.progress`).
 
 At most 10,000 frames are drawn (raise ``--every`` for a longer rollout), and the frames
 must fit in half the memory available: both are checked before any work starts.
@@ -57,8 +61,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from optimizers.cli.args import positive_float, positive_int
+from optimizers.cli.args import add_progress_option, positive_float, positive_int
 from optimizers.cli.results import ResultFileError, load_result
+from optimizers.common.progress import Progress, ProgressMode
 from ua_env.io.checks import check_int
 from ua_env.io.memory import ResourceLimitError, check_allocation
 from ua_env.io.outdir import OutputError, check_output_file
@@ -98,6 +103,7 @@ def replay(
     fps: float = 20.0,
     every: int = 5,
     size: int = 400,
+    progress: ProgressMode | str = "none",
 ) -> Path:
     """Re-simulate the best sequence of ``result_path`` and write it as a GIF.
 
@@ -108,6 +114,8 @@ def replay(
         fps: frames per second of the animation.
         every: draw every ``every``-th RK4 step; the final state is always drawn.
         size: width and height of the (square) frames [px].
+        progress: how the drawing and the writing show on stderr
+            (:class:`~optimizers.common.progress.ProgressMode`; default nothing).
 
     Returns:
         The path written.
@@ -120,12 +128,18 @@ def replay(
             more than half the available memory (a ``ValueError`` too).
         gymnasium.error.DependencyNotInstalled: pygame or imageio is missing.
     """
-    path, _result, _frames, _warnings = _replay(result_path, out_path, fps, every, size)
+    path, _result, _frames, _warnings = _replay(result_path, out_path, fps, every, size,
+                                                progress)  # fmt: skip
     return path
 
 
 def _replay(
-    result_path: str | Path, out_path: str | Path | None, fps: float, every: int, size: int
+    result_path: str | Path,
+    out_path: str | Path | None,
+    fps: float,
+    every: int,
+    size: int,
+    progress: ProgressMode | str,
 ) -> tuple[Path, Any, int, list[str]]:
     from ua_env.rollouts.simulate import simulate
     from ua_env.viz.render import render_frames, save_animation, status_lines
@@ -135,20 +149,28 @@ def _replay(
     check_int("every", every, minimum=1)
     check_int("size", size, minimum=1, maximum=MAX_SIZE)
     out = Path(result_path).with_name(DEFAULT_NAME) if out_path is None else Path(out_path)
+    progress = ProgressMode.parse(progress)
     scenario, sequence, virtual_force, best = load_result(result_path)
     _check_frames(scenario.n_steps, every, size)
     _check_out(Path(result_path), out)  # before the simulation and the drawing
     result = simulate(scenario, sequence, virtual_force=virtual_force)
-    frames = render_frames(
-        scenario, result.states, every=every, size=(size, size), status=status_lines(result)
-    )
-    save_animation(frames, out, fps=fps)
+    total = _frame_count(result.steps, every)  # a failed rollout ends early
+    with Progress(progress, "frames", total=total, unit="frame") as drawing:
+        frames = render_frames(scenario, result.states, every=every, size=(size, size),
+                               status=status_lines(result), on_frame=drawing.update)  # fmt: skip
+    with Progress(progress, f"writing {out.name}"):
+        save_animation(frames, out, fps=fps)
     return out, result, len(frames), _check_reproduced(result, best)
+
+
+def _frame_count(n_steps: int, every: int) -> int:
+    """The frames :func:`~ua_env.viz.render.render_frames` draws of ``n_steps`` steps."""
+    return -(-n_steps // every) + 1  # every K-th state, and the last one
 
 
 def _check_frames(n_steps: int, every: int, size: int) -> None:
     """Refuse an animation beyond :data:`MAX_FRAMES` or the memory, before any work."""
-    frames = -(-n_steps // every) + 1  # every K-th state, and the last one
+    frames = _frame_count(n_steps, every)
     if frames > MAX_FRAMES:
         raise ResourceLimitError(
             f"the rollout has {n_steps:,} steps: --every {every} draws {frames:,} frames, at "
@@ -193,6 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PX",
         help=f"frame width and height in pixels (default: 400, at most {MAX_SIZE})",
     )
+    add_progress_option(parser)
     return parser
 
 
@@ -211,7 +234,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"--size must be at most {MAX_SIZE} px, got {args.size}")
     try:
         out, result, n_frames, warnings = _replay(
-            args.result, args.out, args.fps, args.every, args.size
+            args.result, args.out, args.fps, args.every, args.size, args.progress
         )
     except (ReplayError, ResourceLimitError) as exc:
         raise _fail(str(exc), 2) from None

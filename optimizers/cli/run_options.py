@@ -1,9 +1,10 @@
 """The options every training command shares (``ua-train-ga``, ``ua-train-ppo``).
 
 Both commands take ``--seed``, ``--no-virtual-force``, ``--out``, ``--resume``, ``--force``,
-``--no-figures`` and ``--quiet`` with the same meaning, load ``--scenario`` the same way and
-name their default output folder by the same rule, ``runs/<kind>-<scenario>[-ctm]-seed<seed>``
-(the scenario's name made a safe file name, :func:`ua_env.io.names.safe_file_name`);
+``--no-figures``, ``--quiet`` and ``--progress`` with the same meaning, load ``--scenario``
+the same way and name their default output folder by the same rule,
+``runs/<kind>-<scenario>[-ctm]-seed<seed>`` (the scenario's name made a safe file name,
+:func:`ua_env.io.names.safe_file_name`);
 this module is that one definition. A folder that holds a finished run is refused unless
 ``--resume`` or ``--force`` is given (:func:`ua_env.io.outdir.refuse_finished_run`).
 """
@@ -16,7 +17,7 @@ import sys
 from collections.abc import Iterable
 from pathlib import Path
 
-from optimizers.cli.args import non_negative_int
+from optimizers.cli.args import add_progress_option, non_negative_int
 from ua_env.io.names import safe_file_name
 from ua_env.io.outdir import (
     OutputError,
@@ -56,7 +57,8 @@ def add_run_options(parser: argparse.ArgumentParser, *, resume_help: str) -> Non
         help="start afresh in an --out that holds a finished run (result.json), replacing it",
     )
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    parser.add_argument("--quiet", action="store_true", help="no progress, no summary")
+    add_progress_option(parser)
 
 
 def check_run_options(

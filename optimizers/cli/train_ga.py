@@ -19,7 +19,12 @@ import sys
 import time
 from pathlib import Path
 
-from optimizers.cli.args import DefaultsHelpFormatter, check_ga_size, positive_int
+from optimizers.cli.args import (
+    DefaultsHelpFormatter,
+    check_ga_size,
+    positive_int,
+    shown_progress,
+)
 from optimizers.cli.results import RunOutput, write_csv
 from optimizers.cli.run_options import (
     add_run_options,
@@ -27,6 +32,7 @@ from optimizers.cli.run_options import (
     claim_out,
     write_errors_exit_2,
 )
+from optimizers.common.progress import Progress
 from optimizers.solvers.ga import (
     DEFAULT_ELITES,
     MAX_GENERATIONS,
@@ -125,17 +131,10 @@ def _run(args: argparse.Namespace) -> int:
     if checkpoint.exists() and not args.resume:
         checkpoint.unlink()  # a fresh run must not pick up an old one's state
 
-    progress = None
-    if not args.quiet:
-        from tqdm.auto import tqdm
-
-        # disable=None: a bar on a terminal, nothing in a log file.
-        progress = tqdm(total=args.gens, desc="GA", unit="gen", mininterval=0.5, disable=None)
+    progress = Progress(shown_progress(args), "GA", total=args.gens, unit="gen")
 
     def on_generation(row: dict) -> None:
-        if progress is not None:
-            progress.n = row["gen"]
-            progress.set_postfix(best=f"{row['best']:.4g}", evals=row["evaluations"])
+        progress.update(row["gen"], best=f"{row['best']:.4g}", evals=row["evaluations"])
 
     solver = GeneticAlgorithm(
         population=args.pop,
@@ -147,13 +146,10 @@ def _run(args: argparse.Namespace) -> int:
     )
     start = time.perf_counter()
     try:
-        result = solver.solve(scenario, seed=args.seed, virtual_force=not args.no_virtual_force)
+        with progress:
+            result = solver.solve(scenario, seed=args.seed, virtual_force=not args.no_virtual_force)
     except (CheckpointMismatch, CheckpointError) as exc:  # another run's, or corrupt
-        if progress is not None:
-            progress.close()
         build_parser().error(f"--resume: {exc}")
-    if progress is not None:
-        progress.close()
     output = RunOutput(
         out,
         result.rollout,

@@ -32,7 +32,7 @@ import sys
 import time
 from pathlib import Path
 
-from optimizers.cli.args import non_negative_int, positive_int
+from optimizers.cli.args import non_negative_int, positive_int, shown_progress
 from optimizers.cli.run_options import (
     add_run_options,
     check_run_options,
@@ -249,7 +249,7 @@ def _train(args: argparse.Namespace, virtual_force: bool):
             out=args.out,
             resume=args.resume,
             virtual_force=virtual_force,
-            progress_bar=not args.quiet,
+            progress=shown_progress(args),
             threads=None,  # main() has set them
         )
     except RunMismatch as exc:

@@ -4,7 +4,7 @@ looping GIF, atomically (:mod:`ua_env.io.atomic`)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -30,6 +30,7 @@ def render_frames(
     size: tuple[int, int] = (400, 400),
     time_step: float | None = None,
     status: Sequence[str] | None = None,
+    on_frame: Callable[[int], object] | None = None,
 ) -> list[np.ndarray]:
     """Animation frames of a whole trajectory, one every ``every`` RK4 steps.
 
@@ -42,6 +43,8 @@ def render_frames(
         time_step: seconds between rows; defaults to ``scenario.time_step``.
         status: one line of text per row of ``states`` (say the active PSC and the
             running E, as :func:`status_lines` makes them), drawn under the time.
+        on_frame: called after each frame with the number of frames drawn so far (a
+            progress display: drawing a long rollout takes a minute).
 
     Returns:
         A list of uint8 arrays of shape (height, width, 3); each frame shows the tip's path
@@ -66,6 +69,8 @@ def render_frames(
             frame = renderer.render(states[: k + 1], k * dt, status=status[k] if status else "")
             assert frame is not None
             frames.append(frame)
+            if on_frame is not None:
+                on_frame(len(frames))
         return frames
     finally:
         renderer.close()

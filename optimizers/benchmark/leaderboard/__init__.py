@@ -53,6 +53,10 @@ Options (run mode):
                       suite such as ``ua-robust-v1`` (default 100, at most 1000)
 ``--stats-reps``      bootstrap replications of the suite statistics (default 2000)
 ``--quiet``           no progress lines on stderr
+``--progress``        how the jobs' and the report's progress shows on stderr: ``auto``
+                      (a bar on a terminal, else a line every 10 s), ``bar``,
+                      ``lines[:SECONDS]``, ``none`` (:mod:`optimizers.common.progress`);
+                      the line per finished job is printed in every mode but ``--quiet``
 ===================== ===========================================================
 
 Parallelism: jobs run in separate worker processes (``spawn`` processes for the local

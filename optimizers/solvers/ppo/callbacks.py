@@ -1,5 +1,5 @@
 """The SB3 callbacks of a training run: episode counting (and the budget stop), checkpoints at
-rollout starts, the evaluation curve, the best model's sidecar, a tqdm bar."""
+rollout starts, the evaluation curve, the best model's sidecar, the progress of env steps."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
+from optimizers.common.progress import Progress, ProgressMode
 from optimizers.solvers.ppo.files import save_policy, write_eval_curve
 from optimizers.solvers.ppo.settings import CHECKPOINT_PREFIX
 
@@ -138,44 +139,33 @@ class SaveBest(BaseCallback):
         return True
 
 
-class TqdmProgress(BaseCallback):
-    """A tqdm bar of env steps on stderr (stdout keeps the summary lines), shown on a
-    terminal only (``disable=None``).
+class StepProgress(BaseCallback):
+    """The progress of env steps on stderr (stdout keeps the summary lines), in a
+    :class:`~optimizers.common.progress.ProgressMode` (default ``auto``: a bar on a
+    terminal, else a plain line every 10 s).
 
     PPO collects whole rollouts of ``n_steps`` x ``n_envs`` steps, so a run stops at the
-    first multiple of that at or past its target: the bar's total is that number, which
-    the bar reaches, not the target it would run past ("20,480/20,000").
-
-    ``disable``: tqdm's, None (the default) shows the bar on a terminal only.
+    first multiple of that at or past its target: the total shown is that number, which
+    the run reaches, not the target it would run past ("20,480/20,000").
     """
 
-    def __init__(self, disable: bool | None = None):
+    def __init__(self, mode: ProgressMode | str = "auto"):
         super().__init__()
-        self.disable = disable
+        self.mode = ProgressMode.parse(mode)
+        self.progress: Progress | None = None
 
     def _on_training_start(self) -> None:
-        import sys
-
-        from tqdm.auto import tqdm
-
         start = int(self.model.num_timesteps)
         total = int(self.locals["total_timesteps"])
         chunk = int(getattr(self.model, "n_steps", 1)) * int(getattr(self.model, "n_envs", 1))
         rollouts = -(-(total - start) // chunk) if chunk > 0 else 0
-        self.bar = tqdm(
-            total=start + rollouts * chunk if chunk > 0 else total,
-            initial=start,
-            unit="step",
-            desc="PPO",
-            mininterval=0.5,
-            disable=self.disable,
-            file=sys.stderr,
-        )
+        reached = start + rollouts * chunk if chunk > 0 else total
+        self.progress = Progress(self.mode, "PPO", total=reached, unit="step", initial=start)
 
     def _on_step(self) -> bool:
-        self.bar.update(self.model.num_timesteps - self.bar.n)
+        self.progress.update(self.model.num_timesteps)
         return True
 
     def _on_training_end(self) -> None:
-        self.bar.update(self.model.num_timesteps - self.bar.n)
-        self.bar.close()
+        self.progress.update(self.model.num_timesteps)
+        self.progress.close()

@@ -16,12 +16,13 @@ from typing import Any
 
 import numpy as np
 
+from optimizers.common.progress import ProgressMode
 from optimizers.solvers.ppo.callbacks import (
     EpisodeCounter,
     EvalRecorder,
     RolloutCheckpoint,
     SaveBest,
-    TqdmProgress,
+    StepProgress,
 )
 from optimizers.solvers.ppo.demonstrations import check_demonstrations, demonstration_callback
 from optimizers.solvers.ppo.envs import (
@@ -104,7 +105,7 @@ class RunSpec:
     resume: bool
     virtual_force: bool
     episode_budget: int | None
-    progress_bar: bool
+    progress: ProgressMode
     verbose: int
 
     def resolved(self) -> RunSpec:
@@ -164,7 +165,7 @@ def train(
     resume: bool = False,
     virtual_force: bool = True,
     episode_budget: int | None = None,
-    progress_bar: bool = False,
+    progress: ProgressMode | str = "none",
     threads: int | None = 1,
     numba_threads: int | None = None,
     verbose: int = 0,
@@ -186,7 +187,10 @@ def train(
             arguments raises :class:`RunMismatch`; no checkpoint: a fresh start.
         virtual_force: the VSDM on (default) or off.
         episode_budget: stop before more than this many episodes would have started.
-        progress_bar: a tqdm bar of env steps on stderr (if tqdm is installed).
+        progress: how the env steps run show on stderr, a
+            :class:`~optimizers.common.progress.ProgressMode` or its text (``"auto"``: a
+            bar on a terminal, else a line every 10 s; ``"bar"``, ``"lines"``,
+            ``"lines:SECONDS"``; the default ``"none"``: nothing).
         threads: torch threads while training (default 1, so that torch's pool does not
             fight numba's; see :func:`~optimizers.solvers.ppo.models.limited_threads`).
         numba_threads: numba threads for the compiled vector env (default: ``threads``).
@@ -195,7 +199,7 @@ def train(
     with limited_threads(threads, numba_threads), unchecked_distributions():
         spec = RunSpec(
             env_id, scenario, settings, algo, seed, total_timesteps, out, resume,
-            virtual_force, episode_budget, progress_bar, verbose,
+            virtual_force, episode_budget, ProgressMode.parse(progress), verbose,
         )  # fmt: skip
         return _train(spec.resolved())
 
@@ -221,8 +225,9 @@ def _train(spec: RunSpec) -> TrainResult:
             spec.settings.checkpoint_freq, spec.out / "checkpoints", book.checkpoint_state
         )
         callbacks.append(checkpointer)
-    sb3_bar = _progress_bar(spec, callbacks)
-    _learn(model, spec, callbacks, fresh=checkpoint is None, sb3_bar=sb3_bar)
+    if spec.progress.kind != "none":
+        callbacks.append(StepProgress(spec.progress))
+    _learn(model, spec, callbacks, fresh=checkpoint is None)
     if book.eval_callback is not None and not book.counter.stopped_by_budget:
         _evaluate_last(book, model)
     # A budget stop leaves episodes half run: each counts as a whole rollout.
@@ -414,16 +419,7 @@ def _restore_evaluations(eval_callback, state: dict, out: Path) -> None:
         eval_callback.best_mean_reward = float(best)
 
 
-def _progress_bar(spec: RunSpec, callbacks: list) -> bool:
-    """Add our tqdm bar (on stderr, its total the steps the run will reach) if asked for;
-    returns False: SB3's own bar (rich, on stdout, its total the target, which PPO's whole
-    rollouts overshoot) is never used."""
-    if spec.progress_bar and find_spec("tqdm") is not None:
-        callbacks.append(TqdmProgress())
-    return False
-
-
-def _learn(model, spec: RunSpec, callbacks: list, *, fresh: bool, sb3_bar: bool) -> None:
+def _learn(model, spec: RunSpec, callbacks: list, *, fresh: bool) -> None:
     """Train the steps still missing to ``spec.total`` (none: nothing)."""
     from stable_baselines3.common.callbacks import CallbackList
 
@@ -433,7 +429,9 @@ def _learn(model, spec: RunSpec, callbacks: list, *, fresh: bool, sb3_bar: bool)
             total_timesteps=remaining,
             callback=CallbackList(callbacks),
             reset_num_timesteps=fresh,
-            progress_bar=sb3_bar,
+            # never SB3's own bar (rich, on stdout, its total the target, which PPO's
+            # whole rollouts overshoot): StepProgress shows the steps
+            progress_bar=False,
             tb_log_name="ppo",
         )
 
