@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 
 #: A tiny leaderboard run: one cheap job.
-LB_TINY = ["--scenarios", "paper", "--solvers", "constant", "--seeds", "1", "--budget", "3",
-           "--workers", "1", "--quiet"]  # fmt: skip
+LB_TINY = ["--suite", "ua-bench-v1", "--scenarios", "paper", "--solvers", "constant",
+           "--seeds", "1", "--budget", "3", "--workers", "1", "--quiet"]  # fmt: skip
 
 
 class _Evil:

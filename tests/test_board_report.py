@@ -29,7 +29,7 @@ from helpers_solvers import REPO_ROOT
 from optimizers.benchmark.leaderboard import RESULTS_FILE
 from optimizers.benchmark.leaderboard.ompl_db import OMPL_SCHEMA
 from optimizers.benchmark.leaderboard.provenance import limit_of
-from optimizers.benchmark.suite import Suite, load_suite, write_suite
+from optimizers.benchmark.suite import SUITE_V1, Suite, load_suite, write_suite
 from optimizers.cli.leaderboard import main
 
 pytest.importorskip("rliable", reason='the report needs rliable: pip install "ua-env[stats]"')
@@ -41,7 +41,7 @@ SEEDS = (0, 1, 2)
 BUDGET = 40
 def lenient_suite():
     """The two scenarios of ua-bench-v1, every completed run counted as reaching the goal."""
-    suite = load_suite().select(list(SCENARIOS))
+    suite = load_suite(SUITE_V1).select(list(SCENARIOS))
     entries = tuple(
         dataclasses.replace(e, scenario=dataclasses.replace(e.scenario, goal_tolerance=math.inf))
         for e in suite.entries

@@ -23,15 +23,16 @@ import pytest
 from helpers_solvers import REPO_ROOT
 
 from optimizers.benchmark.leaderboard import RESULTS_FILE, aggregate, rank, row_key, t_quantile_975
-from optimizers.benchmark.suite import load_suite
+from optimizers.benchmark.suite import SUITE_V1, load_suite
 from optimizers.cli.leaderboard import main, parse_args
 from ua_env import simulate
 
-SUITE = load_suite()
+SUITE = load_suite(SUITE_V1)
 SCENARIOS = ("paper", "random-00")
 SOLVERS = ("constant", "ga", "random", "receding")
 SETTINGS = '{"ga": {"population": 20, "generations": 5}, "receding": {"horizon": 2}}'
-TINY = ("--scenarios", ",".join(SCENARIOS), "--solvers", ",".join(SOLVERS), "--seeds", "0,1",
+TINY = ("--suite", SUITE_V1, "--scenarios", ",".join(SCENARIOS), "--solvers", ",".join(SOLVERS),
+        "--seeds", "0,1",
         "--budget", "200", "--solver-settings", SETTINGS, "--workers", "2",
         "--stats-reps", "100")  # fmt: skip  (a small bootstrap: the report is tested elsewhere)
 N_JOBS = len(SOLVERS) * len(SCENARIOS) * 2
@@ -311,7 +312,8 @@ def test_killed_ray_worker_is_retried_without_losing_or_duplicating_rows(
     path = os.pathsep.join(p for p in (str(crash_once_package), os.environ.get("PYTHONPATH")) if p)
     env = {**os.environ, "PYTHONPATH": path, "CRASH_ONCE_MARKER": str(marker)}
     done = run_leaderboard("--backend", "ray", "--workers", "2", "--solvers", "crash-once,constant",
-                           "--scenarios", "paper", "--seeds", "0,1", "--budget", "100",
+                           "--suite", SUITE_V1, "--scenarios", "paper", "--seeds", "0,1",
+                           "--budget", "100",
                            "--out", str(out), env=env)  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert marker.exists()  # a worker did die
@@ -430,7 +432,9 @@ def test_bad_submission_exits_2_in_a_real_process(tmp_path):
 
 BAD_ARGUMENTS = {
     "unknown solver": (["--solvers", "ga,simplex"], r"unknown solver\(s\) \['simplex'\]"),
-    "unknown scenario": (["--scenarios", "paper,mars"], r"unknown scenario id\(s\) \['mars'\]"),
+    "unknown scenario": (
+        ["--scenarios", "middle-circle,mars"], r"unknown scenario id\(s\) \['mars'\]"
+    ),
     "budget 0": (["--budget", "0"], r"--budget: .*positive integer"),
     "bad settings JSON": (["--solver-settings", "{ga: 1}"], r"not valid JSON"),
     "settings not objects": (["--solver-settings", '{"ga": 5}'], r"JSON object of objects"),

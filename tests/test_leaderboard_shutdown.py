@@ -18,7 +18,8 @@ from helpers_solvers import REPO_ROOT
 pytestmark = pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
 
 # Two GA jobs far too long to finish during the test.
-LONG_JOBS = ["--scenarios", "paper", "--solvers", "ga", "--seeds", "0,1", "--budget", "1000000",
+LONG_JOBS = ["--suite", "ua-bench-v1", "--scenarios", "paper", "--solvers", "ga", "--seeds", "0,1",
+             "--budget", "1000000",
              "--workers", "2", "--quiet", "--solver-settings",
              json.dumps({"ga": {"population": 100, "generations": 10000}})]  # fmt: skip
 

@@ -9,8 +9,8 @@ import pytest
 
 import ua_env  # noqa: F401  (registers the env ids)
 from optimizers.benchmark.suite import (
-    DEFAULT_SUITE,
     HELDOUT_SUITE,
+    SUITE_V1,
     build_heldout_suite,
     build_suite,
     load_suite,
@@ -20,7 +20,7 @@ from ua_env.scenarios.scenario import ScenarioError
 
 
 @pytest.mark.parametrize(
-    ("name", "build"), [(DEFAULT_SUITE, build_suite), (HELDOUT_SUITE, build_heldout_suite)]
+    ("name", "build"), [(SUITE_V1, build_suite), (HELDOUT_SUITE, build_heldout_suite)]
 )
 def test_packaged_suite_is_what_its_builder_draws(name, build):
     """The files are the draws, so a code change that would move a layout shows up here."""
@@ -40,7 +40,7 @@ def test_heldout_suite_holds_every_heldout_layout_the_random_env_plays():
 
 
 def test_suite_file_with_an_unknown_key_is_refused(tmp_path):
-    packaged = resources.files("optimizers") / "benchmark" / "suites" / f"{DEFAULT_SUITE}.toml"
+    packaged = resources.files("optimizers") / "benchmark" / "suites" / f"{SUITE_V1}.toml"
     text = packaged.read_text(encoding="utf-8")
     bad = tmp_path / "bad.toml"
     bad.write_text("colour = 'red'\n" + text, encoding="utf-8")
@@ -58,7 +58,7 @@ def test_best_known_energy_round_trips_and_a_bad_one_is_refused(tmp_path):
 
     from optimizers.benchmark.suite import BestKnown, Suite, write_suite
 
-    suite = load_suite(DEFAULT_SUITE).select(["paper", "random-00"])
+    suite = load_suite(SUITE_V1).select(["paper", "random-00"])
     record = BestKnown(6680334.13, (2,) * 20, "receding", 5000, (0,), "2026-12-16")
     paper = dataclasses.replace(suite["paper"], best_known=record)
     stored = Suite(suite.name, suite.version, (paper, suite["random-00"]))

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from optimizers.benchmark.branch_and_bound import sequences_within
-from optimizers.benchmark.suite import DEFAULT_SUITE, load_suite
+from optimizers.benchmark.suite import SUITE_V1, load_suite
 from optimizers.benchmark.suite_v2 import (
     MIN_RANDOM_GAP,
     PENDING,
@@ -53,7 +53,7 @@ def test_every_scenario_has_its_records_and_v1_loads_without_them():
         assert entry.best_known.solver and entry.best_known.date
         assert entry.obstacle_free is not None and entry.random_search is not None
         assert failed_checks(entry) == []
-    v1 = load_suite(DEFAULT_SUITE)
+    v1 = load_suite(SUITE_V1)
     assert all(e.best_known is None and e.best_known_energy is None for e in v1.entries)
 
 

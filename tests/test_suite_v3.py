@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from optimizers.benchmark.suite import DEFAULT_SUITE, load_suite
+from optimizers.benchmark.suite import SUITE_V1, load_suite
 from optimizers.benchmark.suite_v2 import SUITE_V2
 from optimizers.benchmark.suite_v3 import (
     MIN_RANDOM_GAP,
@@ -42,7 +42,7 @@ def test_the_file_loads_and_holds_what_the_builder_constructs():
 
 
 def test_v1_and_v2_still_load():
-    v1, v2 = load_suite(DEFAULT_SUITE), load_suite(SUITE_V2)
+    v1, v2 = load_suite(SUITE_V1), load_suite(SUITE_V2)
     assert len(v1.entries) == 17 and len(v2.entries) == 18
     assert all(e.best_known is None for e in v1.entries)
     assert all(e.best_known.seed is None and e.reference_pool is None for e in v2.entries)
@@ -63,9 +63,6 @@ def test_it_covers_most_of_what_v2_covers():
     assert {"paper", "physical"} <= {s.plant for s in scenarios}
 
 
-@pytest.mark.xfail(strict=True, reason="no certified passive-first or polygon scenario yet: "
-                   "first-circle/first-polygon reach no goal, first-circle-physical is within "
-                   "1.6 % of random search (docs/suites.md)")
 def test_it_covers_the_passive_joint_first_and_a_polygon():
     scenarios = [e.scenario for e in SUITE.entries]
     assert (0,) in {s.arm.passive for s in scenarios if s.n_joints == 3}

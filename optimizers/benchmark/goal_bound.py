@@ -20,10 +20,10 @@ __all__ = ["BOUND_FRACTIONS", "BOUND_REPLAYS", "BOUND_SECONDS", "BOUND_SURVIVORS
 
 #: Branch and bound gives up on a threshold after this many seconds or surviving prefixes.
 BOUND_SECONDS, BOUND_SURVIVORS = 30.0, 2_000_000
-#: The thresholds tried, as fractions of the best-known E, cheapest (lowest) first.
-BOUND_FRACTIONS = (0.95, 0.99, 1.0 + 1e-9)
-
-
+#: The thresholds tried, as fractions of the best-known E, cheapest (lowest) first: the
+#: low ones settle where the high ones cost too much (``middle-circle-physical`` has no
+#: bound at 0.95 within the limits, but one at 0.8), and each that settles raises the bound.
+BOUND_FRACTIONS = (0.5, 0.7, 0.8, 0.9, 0.95, 0.99, 1.0 + 1e-9)
 
 #: Most sequences under a threshold that :func:`lower_bound` replays to find the first
 #: goal-reaching one (beyond, it gives up on that threshold).

@@ -51,6 +51,7 @@ from ua_env.scenarios.uncertainty import Uncertainty
 __all__ = [
     "DEFAULT_SUITE",
     "HELDOUT_SUITE",
+    "SUITE_V1",
     "BestKnown",
     "LowerBound",
     "ObstacleFree",
@@ -65,7 +66,11 @@ __all__ = [
     "write_suite",
 ]
 
-DEFAULT_SUITE = "ua-bench-v1"
+SUITE_V1 = "ua-bench-v1"
+#: The suite ``ua-leaderboard`` and :func:`load_suite` take by default: ``ua-bench-v3``, whose
+#: every scenario is reachable and whose references come from a pool of solvers
+#: (docs/suites.md); it is written by :mod:`optimizers.benchmark.suite_v3`.
+DEFAULT_SUITE = "ua-bench-v3"
 HELDOUT_SUITE = "ua-heldout-v1"
 SUITE_VERSION = 1
 SUITE_SEED = 2026
@@ -290,7 +295,7 @@ def build_suite() -> Suite:
         if _solvable(layout):
             entries.append(SuiteEntry(name, layout, seed=seed))
         seed += 1
-    return Suite(DEFAULT_SUITE, SUITE_VERSION, tuple(entries))
+    return Suite(SUITE_V1, SUITE_VERSION, tuple(entries))
 
 
 def build_heldout_suite() -> Suite:

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from optimizers.benchmark.suite import (
-    DEFAULT_SUITE,
+    SUITE_V1,
     RobustSpec,
     Suite,
     SuiteEntry,
@@ -85,7 +85,7 @@ def uncertainty_table(plant: str, level: float) -> dict[str, float]:
 
 def build_robust_suite() -> Suite:
     """The suite from the stored ``ua-bench-v1`` scenarios (what ``--write`` stores)."""
-    v1 = load_suite(DEFAULT_SUITE)
+    v1 = load_suite(SUITE_V1)
     entries = []
     for base in BASES:
         nominal = v1[base]

@@ -38,6 +38,7 @@ joint at the base cannot bring that joint to the paper's goal q_1 = 1 with these
     python -m optimizers.benchmark.suite_v3            # rerun the searches, write the file
     python -m optimizers.benchmark.suite_v3 --table    # the docs' table, from the file
     python -m optimizers.benchmark.suite_v3 --new      # search only for scenarios the file lacks
+    python -m optimizers.benchmark.suite_v3 --bounds   # the bounds anew, from the stored plans
 
 The searches run on :data:`WORKERS` processes, each with one numba thread.
 """
@@ -90,6 +91,7 @@ __all__ = [
     "lower_bound",
     "markdown_table",
     "pool_runs",
+    "rebound_suite",
     "scenarios_v3",
     "v3_scenarios",
 ]
@@ -121,6 +123,15 @@ LEFT_OUT = {
 FREE_SOLVER, FREE_BUDGET, FREE_SEEDS = "receding", 5_000, (0,)
 #: Worker processes for the searches (the machine has 2 cores).
 WORKERS = 2
+#: Scenarios of :func:`v3_scenarios`' table that the builder no longer tries, and why
+#: (what the build of 2026-12-23 printed when it left them out).
+NOT_BUILT = {
+    "first-circle": "no run of the pool reached the goal (closest 0.26 rad): near the "
+    "obstacle the paper model's virtual force pushes the passive base joint, which nothing "
+    "brings back; its physical twin is in the suite",
+    "first-polygon": "as first-circle",
+    "k50-passage": "random search ends only 1.2 % above the best known",
+}
 #: The goal of the arm with its passive joint first (see the module docstring).
 FIRST_GOAL = (-0.55, 0.95, 1.0, 0.0, 0.0, 0.0)
 
@@ -150,27 +161,27 @@ def v3_scenarios() -> list[tuple[str, str, Scenario]]:
     four = arm_variant("four-link")
     k50 = arm_variant("paper-k50")
     passage = (Circle((0.5, 0.55), 0.05), Circle((0.30, 0.80), 0.05))
-    crossing = Circle((0.0, 0.70), 0.06, motion=Motion(kind="linear", velocity=(0.15, 0.0)))
     table = [
         ("first-circle", "passive joint first (at the base)", first,
-         [Circle((0.83, 0.24), 0.04)]),
+         [Circle((0.62, -0.16), 0.047)]),
         ("first-polygon", "passive joint first; a polygon", first,
-         [square((0.80, 0.27), 0.04)]),
+         [square((0.665, -0.145), 0.04)]),
         ("middle-circle", "passive joint in the middle", middle,
          [Circle((0.30, 0.62), 0.06)]),
         ("last-passage", "passive joint last; a narrow passage between two circles, and a "
          "third circle beside the goal", last,
          [Circle((0.62, 0.42), 0.05), Circle((0.42, 0.70), 0.05), Circle((-0.35, 0.70), 0.05)]),
         ("last-crossing", "passive joint last; a circle moving across the path", last,
-         [crossing]),
+         [Circle((0.0, 0.70), 0.06, motion=Motion(kind="linear", velocity=(0.15, 0.0)))]),
+        ("last-polygon", "passive joint last; a square below the arm that blocks its "
+         "downward swing", last, [square((0.568, -0.19), 0.04)]),
         ("four-segment", "two passive joints on a 4-link arm; a segment (capsule)", four,
          [Segment((0.35, -0.16), (0.55, -0.20), 0.02)]),
         ("k50-passage", "K = 50; a narrow passage between two circles", k50, passage),
-        ("k50-crossing", "K = 50; a circle moving across the path beside the paper's obstacle",
-         k50, [passage[0], crossing]),
     ]  # fmt: skip
-    physical = {"first-circle", "middle-circle", "k50-passage"}
-    table = with_physical_twins(table, physical)
+    table = with_physical_twins(table, {"first-circle", "first-polygon", "middle-circle",
+                                        "k50-passage"})  # fmt: skip
+    table = [row for row in table if row[0] not in NOT_BUILT]
     return [
         (sid, purpose, variant(sid, base, f"ua-bench-v3: {purpose}.", obstacles))
         for sid, purpose, base, obstacles in table
@@ -357,6 +368,23 @@ def build_suite_v3(
     return Suite(SUITE_V3, SUITE_V3_VERSION, tuple(entries)), failures
 
 
+def rebound_suite(
+    suite: Suite, *, log: Callable[[str], None] = print, workers: int = WORKERS
+) -> Suite:
+    """``suite`` with every entry's lower bound computed anew from its best-known plan
+    (:func:`~optimizers.benchmark.goal_bound.lower_bound`; the best known becomes branch and
+    bound's if it met a better goal-reaching sequence); the searches are not rerun."""
+    date = datetime.date.today().isoformat()
+    jobs = [(e.id, e.scenario, e.best_known, date) for e in suite.entries]
+    entries = {e.id: e for e in suite.entries}
+    with ProcessPoolExecutor(workers, initializer=_init_worker) as executor:
+        for key, bound, best, seconds in executor.map(_bound_job, jobs):
+            entries[key] = dataclasses.replace(entries[key], lower_bound=bound, best_known=best)
+            log(f"  bound:{key:26s} {'-' if bound is None else f'{bound.energy:.6g}'} "
+                f"({seconds:.0f} s)")
+    return dataclasses.replace(suite, entries=tuple(entries[e.id] for e in suite.entries))
+
+
 def _assemble(entry, results, frees, best, bound, date) -> SuiteEntry:
     scenario = entry.scenario
     pool = results[f"pool:{entry.id}"]
@@ -438,18 +466,23 @@ def _pct(gap: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     """``--table`` prints the docs' table of the stored file; without it the searches run
     and the file is written (the scenarios that pass); ``--new`` searches only for the
-    scenarios that the file does not hold as they are."""
+    scenarios that the file does not hold as they are; ``--bounds`` recomputes the stored
+    scenarios' lower bounds."""
     target = Path(__file__).parent / "suites" / f"{SUITE_V3}.toml"
     argv = sys.argv[1:] if argv is None else argv
     if argv == ["--table"]:
         print(markdown_table(load_suite(target)), end="")
         return 0
-    if argv not in ([], ["--new"]):
-        print("usage: python -m optimizers.benchmark.suite_v3 [--table | --new]", file=sys.stderr)
+    if argv not in ([], ["--new"], ["--bounds"]):
+        print("usage: python -m optimizers.benchmark.suite_v3 [--table | --new | --bounds]",
+              file=sys.stderr)  # fmt: skip
         return 2
     previous = load_suite(target) if target.is_file() else None
     started = time.perf_counter()
-    suite, failures = build_suite_v3(previous=previous, only_new="--new" in argv)
+    if argv == ["--bounds"]:
+        suite, failures = rebound_suite(previous), {}
+    else:
+        suite, failures = build_suite_v3(previous=previous, only_new="--new" in argv)
     for sid, problems in failures.items():
         print(f"left out {sid}: {'; '.join(problems)}", file=sys.stderr)
     if not suite.entries:

@@ -48,9 +48,10 @@ TABLES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json", "leaderboard.
           "leaderboard-robust.png")  # fmt: skip
 
 DEFAULT_BUDGET = 5_000
-#: Seeds 0-2: with the OMPL planners on the board (3 of its 7 default solvers), 5 seeds of
-#: ua-bench-v2 take well over 15 minutes on 2 cores (docs/leaderboard.md).
-DEFAULT_SEEDS = 3
+#: Seeds 0-4: five runs per scenario, so that the intervals over seeds mean something; the
+#: default board's wall time on 2 cores, and how to spread it over a Ray cluster, are in
+#: docs/leaderboard.md.
+DEFAULT_SEEDS = 5
 DEFAULT_OUT = Path("leaderboard")
 #: Registered solvers left out unless named: ppo trains a network, far beyond a budget of
 #: rollouts on a CPU, and has its own command; mpc is a closed-loop controller whose test

@@ -4,9 +4,9 @@ Run mode: each *job* is one solver on one scenario of the suite with one seed, a
 gets the same budget of evaluations (distinct rollouts, :mod:`optimizers.solvers.base`), so the
 solvers are compared at equal cost::
 
-    ua-leaderboard                                   # all but ppo, mpc; ua-bench-v1, seeds 0..2
+    ua-leaderboard                     # all but ppo, mpc, optuna-tpe; ua-bench-v3, seeds 0..4
     ua-leaderboard --solvers ga,random --seeds 10 --budget 20000 --out runs/lb
-    ua-leaderboard --scenarios paper,random-00 --seeds 0,1 --budget 300 \\
+    ua-leaderboard --suite ua-bench-v1 --scenarios paper,random-00 --seeds 0,1 --budget 300 \\
         --solver-settings '{"ga": {"population": 20, "generations": 5}}'
     ua-leaderboard --backend ray                     # a local Ray cluster of --workers CPUs
     ua-leaderboard --backend ray --address auto      # an existing cluster (``ray start``)
@@ -24,13 +24,13 @@ an integer PSC index) is refused with a one-line message naming the problem, exi
 Options (run mode):
 
 ===================== ===========================================================
-``--suite``           packaged suite name or suite TOML path (``ua-bench-v1``)
+``--suite``           packaged suite name or suite TOML path (``ua-bench-v3``)
 ``--scenarios``       comma-separated scenario ids of the suite (default: all)
 ``--solvers``         comma-separated solver names (default: every registered
                       solver but ``ppo`` and ``mpc``, including third-party ones registered
                       through the ``ua_env.solvers`` entry-point group)
 ``--seeds``           ``0,1,2`` (a list; ``5,`` for the single seed 5) or ``N``
-                      meaning 0 .. N-1 (default 3)
+                      meaning 0 .. N-1 (default 5)
 ``--budget``          evaluations per job (default 5000)
 ``--time-limit``      wall-time limit of every job in seconds, the same for every
                       solver (default ``DEFAULT_TIME_LIMIT``, 300 s: the full default
