@@ -17,14 +17,19 @@ The rule:
   SHA-256 of the original name appended, so that two names that differ (``a/b`` and
   ``a_b``, two long names with one start) never share a file;
 * the empty name becomes ``_`` and the same suffix.
+
+A name is also a label in tables, logs and terminals, where a newline or an escape
+sequence breaks the row or the screen: :func:`check_label` refuses control characters in a
+name where it is defined (a scenario's ``name``), once for every consumer.
 """
 
 from __future__ import annotations
 
 import hashlib
 import re
+import unicodedata
 
-__all__ = ["MAX_NAME_BYTES", "safe_file_name"]
+__all__ = ["MAX_NAME_BYTES", "check_label", "safe_file_name"]
 
 #: The longest component :func:`safe_file_name` returns, in UTF-8 bytes: well inside the
 #: 255 of Linux and macOS file systems, leaving room for the prefix and suffix a command
@@ -59,3 +64,24 @@ def safe_file_name(name: str) -> str:
     # surrogatepass: a str from a file system can hold lone surrogates, which still hash
     digest = hashlib.sha256(name.encode("utf-8", "surrogatepass")).hexdigest()[:_HASH_CHARS]
     return f"{_cut(cleaned, MAX_NAME_BYTES - _HASH_CHARS - 1) or '_'}-{digest}"
+
+
+# Cc: C0/C1 controls (newline, tab, ESC); Cf: format characters (bidi overrides, zero
+# widths); Zl, Zp: the line and paragraph separators.
+_CONTROL_CATEGORIES = frozenset({"Cc", "Cf", "Zl", "Zp"})
+
+
+def check_label(what: str, name: object, *, error: type[Exception] = ValueError) -> str:
+    """Return ``name`` if it is a string free of control and format characters (a newline,
+    a tab, ESC, a bidi override), else raise ``error`` naming ``what`` and the first such
+    character: a name is printed into tables, CSV and terminals, where those break the row
+    or the screen."""
+    if not isinstance(name, str):
+        raise error(f"{what} must be a string, got {name!r} of type {type(name).__name__}")
+    for i, char in enumerate(name):
+        if unicodedata.category(char) in _CONTROL_CATEGORIES:
+            raise error(
+                f"{what} must not hold control characters, got {name!r} "
+                f"({ascii(char)} at position {i})"
+            )
+    return name

@@ -10,7 +10,9 @@ refused with an error naming the field, before any work starts:
 * **controllers**: the C(n, n_active) PSCs at most :data:`MAX_CONTROLLERS` (the paper: 3),
   the env's action count and the batch of one tree-search level;
 * **obstacles**: at most :data:`MAX_OBSTACLES`, each polygon at most
-  :data:`MAX_POLYGON_VERTICES` vertices: every RK4 step measures every obstacle;
+  :data:`MAX_POLYGON_VERTICES` vertices: every RK4 step measures every obstacle; a moving
+  obstacle at most its own width from one RK4 step to the next (:func:`check_obstacle_speeds`:
+  a faster one could pass through a link between two steps, unseen);
 * **magnitudes**: every number at most :data:`~ua_env.scenarios.parts.MAX_MAGNITUDE` in size
   (checked by the parts themselves), and so the derived quantities: the arm's moment of
   inertia about its base when stretched out, and the largest score a rollout can get,
@@ -22,7 +24,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from ua_env.scenarios.parts import MAX_MAGNITUDE, Polygon, ScenarioError
+from ua_env.scenarios.parts import MAX_MAGNITUDE, Circle, Polygon, ScenarioError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ua_env.scenarios.definition import Scenario
@@ -33,7 +35,10 @@ __all__ = [
     "MAX_POLYGON_VERTICES",
     "MAX_STEPS",
     "check_obstacle_count",
+    "check_obstacle_speeds",
     "check_scenario_bounds",
+    "check_step_count",
+    "obstacle_width",
     "step_cost_bound",
 ]
 
@@ -55,6 +60,60 @@ def check_obstacle_count(count: int, source: str = "obstacles") -> None:
         )
 
 
+def check_step_count(horizon: float, time_step: float) -> None:
+    """Refuse horizon / time_step above :data:`MAX_STEPS`, before anything rounds it (a
+    time_step of 1e-310 makes the ratio ``inf``, which no integer holds)."""
+    ratio = horizon / time_step
+    if not ratio <= MAX_STEPS:
+        raise ScenarioError(
+            f"horizon / time_step = {ratio:.3g} steps per rollout; at most {MAX_STEPS:,} are "
+            "allowed: lengthen time_step or shorten horizon"
+        )
+
+
+def obstacle_width(obstacle, direction: tuple[float, float]) -> float:
+    """The obstacle's extent [m] along ``direction`` (a non-zero vector): how far it moves
+    along that line from first covering a point to leaving it."""
+    if isinstance(obstacle, Circle):
+        return 2.0 * obstacle.radius
+    norm = math.hypot(*direction)
+    ux, uy = direction[0] / norm, direction[1] / norm
+    if isinstance(obstacle, Polygon):
+        along = [x * ux + y * uy for x, y in obstacle.vertices]
+        return max(along) - min(along)
+    # a segment's capsule: the segment's extent and the radius on both sides
+    return abs((obstacle.b[0] - obstacle.a[0]) * ux + (obstacle.b[1] - obstacle.a[1]) * uy) + (
+        2.0 * obstacle.radius
+    )
+
+
+def _top_speed(motion) -> tuple[float, tuple[float, float]]:
+    """The largest speed [m/s] of an obstacle's motion, and the line it moves along."""
+    if motion.kind == "linear":
+        return math.hypot(*motion.velocity), motion.velocity
+    if motion.kind == "periodic":
+        return 2.0 * math.pi * motion.frequency * math.hypot(*motion.amplitude), motion.amplitude
+    return 0.0, (0.0, 0.0)
+
+
+def check_obstacle_speeds(obstacles, time_step: float) -> None:
+    """Refuse a moving obstacle that travels farther than its own extent along its motion
+    in one RK4 step: the links are lines and collisions are judged at the steps, so such
+    an obstacle could cross a link between two steps and never be seen to touch it."""
+    for i, obstacle in enumerate(obstacles):
+        speed, direction = _top_speed(obstacle.motion)
+        if not speed > 0.0:
+            continue
+        travel, width = speed * time_step, obstacle_width(obstacle, direction)
+        if not travel <= width:
+            raise ScenarioError(
+                f"obstacles[{i}] moves up to {travel:.3g} m in one time_step ({speed:.3g} m/s "
+                f"x {time_step:g} s), more than its own size of {width:.3g} m along its motion: "
+                "it could pass through a link between two steps unseen; slow it down, "
+                "enlarge it or shorten time_step"
+            )
+
+
 def step_cost_bound(scenario: Scenario) -> float:
     """C = sum_i W_i max_angle_error^2 + sum_i W_{n+i} max_speed^2: the largest cost
     e^T W e of one step at a state that has not diverged (``inf`` if it overflows)."""
@@ -68,12 +127,8 @@ def step_cost_bound(scenario: Scenario) -> float:
 
 def check_scenario_bounds(scenario: Scenario) -> None:
     """Raise :class:`ScenarioError` naming the field if ``scenario`` breaks a limit."""
+    check_step_count(scenario.horizon, scenario.time_step)
     steps = round(scenario.horizon / scenario.time_step)
-    if steps > MAX_STEPS:
-        raise ScenarioError(
-            f"horizon / time_step = {steps:,} steps per rollout; at most {MAX_STEPS:,} are "
-            "allowed: lengthen time_step or shorten horizon"
-        )
     arm = scenario.arm
     controllers = math.comb(arm.n_joints, len(arm.active))
     if controllers > MAX_CONTROLLERS:
@@ -89,6 +144,7 @@ def check_scenario_bounds(scenario: Scenario) -> None:
                 f"obstacles[{i}] has {len(obstacle.vertices):,} vertices; at most "
                 f"{MAX_POLYGON_VERTICES:,} are allowed"
             )
+    check_obstacle_speeds(scenario.obstacles, scenario.time_step)
     # The moment of inertia of the stretched-out arm about its base bounds every entry of
     # the mass matrix M(q).
     inertia, reach = 0.0, 0.0

@@ -10,7 +10,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import MISSING, dataclass, field
 from typing import Any, Literal
 
-from ua_env.scenarios.bounds import check_obstacle_count, check_scenario_bounds
+from ua_env.io.names import check_label
+from ua_env.scenarios.bounds import check_obstacle_count, check_scenario_bounds, check_step_count
 from ua_env.scenarios.parts import (
     SHAPE_NAMES,
     SHAPES,
@@ -188,6 +189,7 @@ class Scenario:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ScenarioError(f"name must be a non-empty string, got {self.name!r}")
+        check_label("name", self.name, error=ScenarioError)
         self._check_plant()
         if not isinstance(self.description, str):
             raise ScenarioError(f"description must be a string, got {self.description!r}")
@@ -227,6 +229,7 @@ class Scenario:
         object.__setattr__(self, "horizon", horizon)
         object.__setattr__(self, "time_step", dt)
         object.__setattr__(self, "switch_interval", interval)
+        check_step_count(horizon, dt)  # before rounding: a tiny time_step gives inf
         steps = _whole_ratio("horizon / time_step", horizon, dt)
         per_interval = _whole_ratio("switch_interval / time_step", interval, dt)
         _whole_ratio("horizon / switch_interval", steps, per_interval)
@@ -234,6 +237,11 @@ class Scenario:
             raise ScenarioError(
                 f"controller.nominal_duration {self.controller.nominal_duration} s exceeds "
                 f"the horizon {horizon} s"
+            )
+        if 0.0 < self.controller.nominal_duration < dt:  # the quintic divides by it
+            raise ScenarioError(
+                f"controller.nominal_duration {self.controller.nominal_duration:g} s is shorter "
+                f"than one time_step ({dt:g} s): give 0 (the whole horizon) or at least one step"
             )
         for q_name, state in (("start", self.start), ("goal", self.goal)):
             for i in range(n):

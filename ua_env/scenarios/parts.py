@@ -387,7 +387,12 @@ class Controller:
 
     def __post_init__(self) -> None:
         kv = check_floats("controller.kv", self.kv)
-        kp = check_floats("controller.kp", self.kp, len(kv))
+        kp = check_floats("controller.kp", self.kp)
+        if len(kv) != len(kp):
+            raise ScenarioError(
+                f"controller.kv has {len(kv)} gains and controller.kp {len(kp)}: give one of "
+                "each per joint"
+            )
         for i in range(len(kv)):
             check_positive(f"controller.kv[{i}]", kv[i])
             check_positive(f"controller.kp[{i}]", kp[i])

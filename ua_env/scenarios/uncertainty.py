@@ -31,12 +31,16 @@ from typing import Any
 
 from ua_env.scenarios.parts import ScenarioError, check_keys
 
-__all__ = ["RELATIVE_FIELDS", "NOISE_FIELDS", "Uncertainty"]
+__all__ = ["MAX_OBSTACLE_OFFSET", "RELATIVE_FIELDS", "NOISE_FIELDS", "Uncertainty"]
 
 #: The relative ranges of the arm's parameters, in the order they are drawn.
 RELATIVE_FIELDS = ("masses", "lengths", "com", "inertias")
 #: The standard deviations of the noise.
 NOISE_FIELDS = ("q_noise", "qd_noise", "torque_noise", "obstacle_position")
+
+#: The largest ``obstacle_position`` standard deviation [m]: far beyond any arm's reach, and
+#: far below the offsets (about 1e15 m) at which the compiled distance code breaks down.
+MAX_OBSTACLE_OFFSET = 1e6
 
 #: Keys that users may expect but the engine does not implement yet, with the reason.
 _NOT_OFFERED = {
@@ -83,6 +87,11 @@ class Uncertainty:
             object.__setattr__(self, name, r)
         for name in NOISE_FIELDS:
             object.__setattr__(self, name, _number(name, getattr(self, name)))
+        if self.obstacle_position > MAX_OBSTACLE_OFFSET:
+            raise ScenarioError(
+                f"uncertainty.obstacle_position = {self.obstacle_position:g} m; at most "
+                f"{MAX_OBSTACLE_OFFSET:g} m is allowed (an obstacle that far off misses any arm)"
+            )
         friction = self.friction
         if isinstance(friction, str | bytes) or not isinstance(friction, list | tuple):
             raise ScenarioError(

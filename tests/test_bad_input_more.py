@@ -1,0 +1,142 @@
+"""Bad input, the later classes of the audit (issue 29): each case is refused where the
+value is defined, in one line naming the field, before any kernel sees it."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from ua_env.io.names import check_label
+from ua_env.scenarios.scenario import Scenario, ScenarioError, load_scenario
+
+PAPER = load_scenario("paper").to_dict()
+
+
+def scenario_with(**changes) -> dict:
+    """The paper scenario's table with ``changes``: ``controller__kv=...`` sets a nested key."""
+    data = copy.deepcopy(PAPER)
+    for key, value in changes.items():
+        table, _, name = key.rpartition("__")
+        (data.setdefault(table, {}) if table else data)[name] = value
+    return data
+
+
+def refused(data: dict, *words: str) -> str:
+    with pytest.raises(ScenarioError) as info:
+        Scenario.from_dict(data)
+    message = str(info.value)
+    assert "\n" not in message
+    for word in words:
+        assert word in message, message
+    return message
+
+
+# -- tiny time steps and quintic durations: refused before any kernel divides by them -----
+
+
+@pytest.mark.parametrize("time_step", [1e-12, 1e-300, 1e-310, 5e-324])
+def test_a_tiny_time_step_is_too_many_steps(time_step):
+    message = refused(scenario_with(time_step=time_step), "horizon / time_step", "1,000,000")
+    assert len(message) < 200  # the ratio in three digits, not a 300-digit integer
+
+
+@pytest.mark.parametrize("duration", [1e-9, 1e-300, 5e-324])
+def test_a_quintic_shorter_than_one_step_is_refused(duration):
+    data = scenario_with(controller__nominal="quintic", controller__nominal_duration=duration)
+    refused(data, "controller.nominal_duration", "time_step")
+
+
+def test_a_quintic_of_one_step_or_the_whole_horizon_is_kept():
+    for duration in (0.0, 0.01, 10.0):
+        data = scenario_with(controller__nominal="quintic", controller__nominal_duration=duration)
+        assert Scenario.from_dict(data).controller.nominal_duration == duration
+
+
+# -- an obstacle offset past any workspace ------------------------------------------------
+
+
+@pytest.mark.parametrize("offset", [1e7, 1e15, 1e30, 1e100])
+def test_an_absurd_obstacle_position_spread_is_refused(offset):
+    data = scenario_with(plant="physical", uncertainty={"obstacle_position": offset})
+    refused(data, "uncertainty.obstacle_position", "1e+06")
+
+
+def test_the_largest_obstacle_position_spread_runs():
+    from ua_env.rollouts.robustness import evaluate_robustness
+
+    data = scenario_with(plant="physical", uncertainty={"obstacle_position": 1e6})
+    report = evaluate_robustness(Scenario.from_dict(data), [2] * 20, n_models=3)
+    assert report.n_models == 3
+
+
+# -- obstacles faster than a step can see ---------------------------------------------------
+
+
+def _moving(shape: dict, motion: dict) -> dict:
+    return scenario_with(obstacles=[{**shape, "motion": motion}])
+
+
+CIRCLE = {"shape": "circle", "center": [0.5, 0.55], "radius": 0.06}
+SEGMENT = {"shape": "segment", "a": [0.5, 0.5], "b": [0.6, 0.5], "radius": 0.01}
+SQUARE = {"shape": "polygon", "vertices": [[0.5, 0.5], [0.6, 0.5], [0.6, 0.6], [0.5, 0.6]]}
+
+
+@pytest.mark.parametrize(
+    ("shape", "motion"),
+    [
+        (CIRCLE, {"kind": "linear", "velocity": [1e99, 0.0]}),
+        (CIRCLE, {"kind": "linear", "velocity": [13.0, 0.0]}),  # 0.13 m a step, 0.12 m wide
+        (CIRCLE, {"kind": "periodic", "amplitude": [1.0, 0.0], "frequency": 5.0}),
+        (SEGMENT, {"kind": "linear", "velocity": [0.0, 3.0]}),  # across: 0.02 m thick
+        (SQUARE, {"kind": "linear", "velocity": [20.0, 0.0]}),
+    ],
+)
+def test_an_obstacle_faster_than_a_step_is_refused(shape, motion):
+    refused(_moving(shape, motion), "obstacles[0]", "in one time_step", "along its motion")
+
+
+@pytest.mark.parametrize(
+    ("shape", "motion"),
+    [
+        (CIRCLE, {"kind": "linear", "velocity": [11.0, 0.0]}),
+        (SEGMENT, {"kind": "linear", "velocity": [5.0, 0.0]}),  # along: 0.12 m long
+        (SQUARE, {"kind": "periodic", "amplitude": [0.1, 0.1], "frequency": 0.5}),
+    ],
+)
+def test_an_obstacle_a_step_can_see_is_kept(shape, motion):
+    assert len(Scenario.from_dict(_moving(shape, motion)).obstacles) == 1
+
+
+# -- names with control characters; a gain list of the wrong length ---------------------------
+
+
+@pytest.mark.parametrize(
+    ("name", "char"),
+    [("a\nb", "\n"), ("tab\there", "\t"), ("esc\x1b[31mred", "\x1b"), ("bidi\u202eevil", "\u202e"),
+     ("nul\x00", "\x00")],
+)  # fmt: skip
+def test_a_name_with_control_characters_is_refused(name, char):
+    message = refused(scenario_with(name=name), "name must not hold control characters")
+    assert ascii(char) in message
+
+
+@pytest.mark.parametrize("name", ["paper", "arm/v2", "Ω-test", "with space", "$x$"])
+def test_printable_names_are_labels(name):
+    assert check_label("name", name) == name
+    assert Scenario.from_dict(scenario_with(name=name)).name == name
+
+
+@pytest.mark.parametrize(
+    ("changes", "words"),
+    [
+        ({"controller__kv": [2.0, 4.0]}, ["controller.kv has 2 gains", "controller.kp 3"]),
+        ({"controller__kp": [6.0]}, ["controller.kv has 3 gains", "controller.kp 1"]),
+        (
+            {"controller__kv": [2.0, 4.0], "controller__kp": [6.0, 8.0]},
+            ["controller.kv has 2 gains for a 3-joint arm"],
+        ),
+    ],
+)
+def test_a_gain_list_of_the_wrong_length_is_named(changes, words):
+    refused(scenario_with(**changes), *words)
