@@ -140,3 +140,89 @@ def test_printable_names_are_labels(name):
 )
 def test_a_gain_list_of_the_wrong_length_is_named(changes, words):
     refused(scenario_with(**changes), *words)
+
+
+# -- command-line limits: threads, frame rate, bootstrap replications, empty paths ----------
+
+
+def _commands():
+    from optimizers.cli import (
+        leaderboard,
+        plan_demonstrations,
+        ppo_selection,
+        replay,
+        reproduce,
+        train_ga,
+        train_ppo,
+    )
+
+    return {
+        "ua-train-ga": train_ga.main,
+        "ua-train-ppo": train_ppo.main,
+        "ua-replay": replay.main,
+        "ua-leaderboard": leaderboard.main,
+        "ua-reproduce": reproduce.main,
+        "ppo-selection": ppo_selection.main,
+        "plan-demonstrations": plan_demonstrations.main,
+    }
+
+
+@pytest.mark.parametrize(
+    ("command", "argv", "words"),
+    [
+        ("ua-train-ppo", ["--threads", "100000"], ["--threads", "at most", "CPUs"]),
+        ("ua-train-ppo", ["--numba-threads", "100000"], ["--numba-threads", "CPUs"]),
+        ("ua-train-ppo", ["--threads", "0"], ["--threads", "positive"]),
+        ("ppo-selection", ["--numba-threads", "100000"], ["--numba-threads", "CPUs"]),
+        ("ua-replay", ["result.json", "--fps", "1e-6"], ["--fps", "[0.01, 100]"]),
+        ("ua-replay", ["result.json", "--fps", "1000"], ["--fps", "[0.01, 100]"]),
+        ("ua-replay", ["result.json", "--fps", "nan"], ["--fps", "[0.01, 100]"]),
+        ("ua-leaderboard", ["--stats-reps", "1000000000"], ["--stats-reps", "at most 100,000"]),
+        ("ua-train-ga", ["--out", ""], ["--out", "expected a path"]),
+        ("ua-train-ppo", ["--out", " "], ["--out", "expected a path"]),
+        ("ua-replay", ["result.json", "--out", ""], ["--out", "expected a path"]),
+        ("ua-leaderboard", ["--out", ""], ["--out", "expected a path"]),
+        ("ua-leaderboard", ["--export-ompl-db", ""], ["--export-ompl-db", "expected a path"]),
+        ("ua-reproduce", ["--out", ""], ["--out", "expected a path"]),
+        ("ppo-selection", ["--out", ""], ["--out", "expected a path"]),
+        ("plan-demonstrations", ["--out", ""], ["--out", "expected a path"]),
+    ],
+)
+def test_command_line_limits_are_one_line_errors(command, argv, words, tmp_path, capsys,
+                                                 monkeypatch):  # fmt: skip
+    from helpers_bad_files import exits_2, one_line_error
+
+    monkeypatch.chdir(tmp_path)  # an empty --out that slipped through would write here
+    exits_2(_commands()[command], argv)
+    one_line_error(capsys, 2, *words)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_library_checks_the_same_limits():
+    from optimizers.benchmark.rliable_stats import MAX_REPS, suite_statistics
+    from optimizers.solvers.ppo.models import limited_threads
+    from ua_env.io.checks import max_threads
+    from ua_env.viz.animation import check_fps
+
+    with pytest.raises(ValueError, match="threads must be at most"):
+        with limited_threads(max_threads() + 1):
+            pass
+    with pytest.raises(ValueError, match="numba_threads must be"):
+        with limited_threads(1, 0):
+            pass
+    with pytest.raises(ValueError, match=f"reps must be an integer in \\[1, {MAX_REPS}\\]"):
+        suite_statistics({"x": [[1.0]]}, reps=MAX_REPS + 1)
+    for fps in (1e-6, 101.0, float("nan"), "20", True):
+        with pytest.raises(ValueError, match="fps must be a number in"):
+            check_fps(fps)
+    assert check_fps(100) == 100.0
+
+
+@pytest.mark.parametrize("alpha", ["0.5", None, True, [0.5], 1.0, -0.1, float("nan")])
+def test_evaluate_robustness_alpha_of_the_wrong_type_is_named(alpha):
+    from ua_env.rollouts.robustness import cvar, evaluate_robustness
+
+    with pytest.raises(ValueError, match=r"alpha must be a number in \[0, 1\)"):
+        evaluate_robustness("paper", [2] * 20, n_models=1, alpha=alpha)
+    with pytest.raises(ValueError, match=r"alpha must be a number in \[0, 1\)"):
+        cvar([1.0, 2.0], alpha)

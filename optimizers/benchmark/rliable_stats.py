@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from ua_env.io.checks import check_int
 from ua_env.viz.figure_common import save_png
 
 __all__ = [
@@ -76,6 +77,8 @@ __all__ = [
 METRICS = ("IQM", "median", "mean", "optimality gap")
 #: Bootstrap replications. rliable's own default (50 000) takes minutes on a full board.
 DEFAULT_REPS = 2_000
+#: The most replications: rliable holds replications x entries x scenarios numbers at once.
+MAX_REPS = 100_000
 DEFAULT_SEED = 0
 #: Thresholds of the performance profiles: 0 .. 1 (further if some score is above 1).
 PROFILE_POINTS = 101
@@ -220,6 +223,7 @@ def suite_statistics(
     ``profiles`` (``taus`` and, by entry, ``fraction``, ``low``, ``high`` lists) and
     ``improvement`` (one ``{"x", "y", "probability", "low", "high"}`` per ordered pair).
     """
+    reps = check_int("reps", reps, minimum=1, maximum=MAX_REPS)
     library, _ = _rliable()
     if not matrices:
         raise ValueError("no scores: the suite statistics need at least one entry with a row")

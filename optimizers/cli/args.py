@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 from optimizers.common.progress import ProgressMode
+from ua_env.io.checks import max_threads
 
 __all__ = [
     "DefaultsHelpFormatter",
@@ -17,12 +19,16 @@ __all__ = [
     "add_progress_option",
     "check_ga_size",
     "check_ppo_overrides",
+    "int_at_most",
     "non_negative_int",
+    "number_in",
+    "output_path",
     "positive_float",
     "positive_int",
     "ppo_override",
     "progress_mode",
     "shown_progress",
+    "thread_count",
 ]
 
 
@@ -77,6 +83,60 @@ def positive_float(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
     return value
+
+
+def int_at_most(maximum: int, why: str = ""):
+    """An argument type: an integer in [1, ``maximum``]; ``why`` explains the limit in the
+    message (``"rliable's bootstrap holds reps x entries numbers"``)."""
+
+    def parse(text: str) -> int:
+        value = positive_int(text)
+        if value > maximum:
+            reason = f" ({why})" if why else ""
+            raise argparse.ArgumentTypeError(
+                f"expected at most {maximum:,}{reason}, got {text!r}"
+            )
+        return value
+
+    parse.__name__ = "integer"  # argparse names the type in its own messages
+    return parse
+
+
+def number_in(low: float, high: float, why: str = ""):
+    """An argument type: a number in [``low``, ``high``]; ``why`` explains the range."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not low <= value <= high:  # NaN fails too
+            reason = f" ({why})" if why else ""
+            raise argparse.ArgumentTypeError(
+                f"expected a number in [{low:g}, {high:g}]{reason}, got {text!r}"
+            )
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
+def thread_count(text: str) -> int:
+    """A thread count: an integer in [1, the CPUs of this machine]. OpenMP, which torch and
+    numba share, aborts the whole process when it cannot start the threads asked for."""
+    value = positive_int(text)
+    if value > max_threads():
+        raise argparse.ArgumentTypeError(
+            f"expected at most {max_threads()} threads (the CPUs of this machine), got {text!r}"
+        )
+    return value
+
+
+def output_path(text: str) -> Path:
+    """An output path: not empty (``Path("")`` is the current folder, which nobody means)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a path, got {text!r}")
+    return Path(text)
 
 
 def progress_mode(text: str) -> ProgressMode:

@@ -14,9 +14,16 @@ from typing import Any
 from optimizers.benchmark.leaderboard.backends import RAY_MISSING
 from optimizers.benchmark.leaderboard.store import RESULTS_FILE
 from optimizers.benchmark.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
+from optimizers.benchmark.rliable_stats import MAX_REPS
 from optimizers.benchmark.suite import DEFAULT_SUITE, load_suite
 from optimizers.benchmark.suite_robust import DEFAULT_HELDOUT_MODELS, is_robust
-from optimizers.cli.args import OneLineErrorParser, add_progress_option, positive_int
+from optimizers.cli.args import (
+    OneLineErrorParser,
+    add_progress_option,
+    int_at_most,
+    output_path,
+    positive_int,
+)
 from optimizers.solvers.registry import available_solvers, get_solver
 from optimizers.solvers.robust import RobustObjective
 from ua_env.io.outdir import (
@@ -186,10 +193,10 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE.json",
         help="score this submission instead of running solvers",
     )
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder")
+    parser.add_argument("--out", type=output_path, default=DEFAULT_OUT, help="output folder")
     parser.add_argument(
         "--export-ompl-db",
-        type=Path,
+        type=output_path,
         default=None,
         metavar="FILE.db",
         help="also write the runs as an OMPL benchmark database (SQLite)",
@@ -204,7 +211,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--stats-reps",
-        type=positive_int,
+        type=int_at_most(MAX_REPS, "the bootstrap holds replications x entries numbers"),
         default=DEFAULT_STATS_REPS,
         metavar="N",
         help=f"bootstrap replications of the suite statistics (default {DEFAULT_STATS_REPS})",

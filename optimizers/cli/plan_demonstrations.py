@@ -18,9 +18,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from optimizers.cli.args import OneLineErrorParser, positive_int
+from optimizers.cli.args import OneLineErrorParser, output_path, positive_int
 from optimizers.solvers.ppo.demonstrations import MAX_DEMONSTRATIONS, reserved_layouts
 from optimizers.solvers.ppo.settings import RANDOM_ENV_ID, load_hyperparams
 from ua_env.scenarios.layouts import seeded_layout
@@ -63,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--base", default="paper")
     parser.add_argument("--budget", type=positive_int, default=2000)
     parser.add_argument("--jobs", type=positive_int, default=1)
-    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--out", required=True, type=output_path)
     args = parser.parse_args(argv)
     # Fail on bad arguments before the work starts (the policy's evaluation is work too).
     from ua_env.io.outdir import check_writable_file

@@ -46,8 +46,10 @@ import numpy as np
 from optimizers.cli.args import (
     OneLineErrorParser,
     check_ppo_overrides,
+    output_path,
     positive_int,
     ppo_override,
+    thread_count,
 )
 from optimizers.solvers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE, load_hyperparams
 from ua_env.io.atomic import atomic_write_text
@@ -211,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--heldout", type=positive_int, default=None,
                         help="score on the first N held-out layouts (default all 100)")
     parser.add_argument("--algo", choices=("maskable", "ppo"), default="maskable")
-    parser.add_argument("--numba-threads", type=positive_int, default=None)
+    parser.add_argument("--numba-threads", type=thread_count, default=None)
     parser.add_argument("--jobs", type=positive_int, default=1,
                         help="seeds trained at once, one process each (default 1)")
     parser.add_argument("--resume", action="store_true",
@@ -221,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--set", type=ppo_override, action="append", default=[],
                         metavar="KEY=VALUE", dest="overrides",
                         help="override a hyperparameter of the table (repeatable)")
-    parser.add_argument("--out", type=Path, default=Path("runs/ppo-random-seeds"))
+    parser.add_argument("--out", type=output_path, default=Path("runs/ppo-random-seeds"))
     args = parser.parse_args(argv)  # fmt: skip
     overrides = dict(args.overrides)
     check_ppo_overrides(parser, [RANDOM_ID], overrides)

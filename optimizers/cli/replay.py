@@ -61,12 +61,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from optimizers.cli.args import add_progress_option, positive_float, positive_int
+from optimizers.cli.args import add_progress_option, number_in, output_path, positive_int
 from optimizers.cli.results import ResultFileError, load_result
 from optimizers.common.progress import Progress, ProgressMode
 from ua_env.io.checks import check_int
 from ua_env.io.memory import ResourceLimitError, check_allocation
 from ua_env.io.outdir import OutputError, check_output_file
+from ua_env.viz.animation import FPS_RANGE, check_fps
 
 __all__ = ["ReplayError", "load_result", "main", "replay"]
 
@@ -122,8 +123,8 @@ def replay(
 
     Raises:
         ReplayError: the result file cannot be replayed (see :func:`load_result`).
-        ValueError: ``fps``, ``every`` or ``size`` is not positive, or ``size`` is above
-            :data:`MAX_SIZE`.
+        ValueError: ``fps`` is outside :data:`~ua_env.viz.animation.FPS_RANGE`, ``every``
+            or ``size`` is not positive, or ``size`` is above :data:`MAX_SIZE`.
         ResourceLimitError: more than :data:`MAX_FRAMES` frames, or frames that would take
             more than half the available memory (a ``ValueError`` too).
         gymnasium.error.DependencyNotInstalled: pygame or imageio is missing.
@@ -144,8 +145,7 @@ def _replay(
     from ua_env.rollouts.simulate import simulate
     from ua_env.viz.render import render_frames, save_animation, status_lines
 
-    if not fps > 0:
-        raise ValueError(f"fps must be positive, got {fps!r}")
+    check_fps(fps)
     check_int("every", every, minimum=1)
     check_int("size", size, minimum=1, maximum=MAX_SIZE)
     out = Path(result_path).with_name(DEFAULT_NAME) if out_path is None else Path(out_path)
@@ -194,12 +194,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("result", metavar="RESULT_JSON", help="result.json written by the GA")
     parser.add_argument(
         "--out",
+        type=output_path,
         metavar="PATH",
         default=None,
         help=f"GIF to write (default: {DEFAULT_NAME} next to RESULT_JSON)",
     )
     parser.add_argument(
-        "--fps", type=positive_float, default=20.0, help="frames per second (default: 20)"
+        "--fps",
+        type=number_in(*FPS_RANGE, "a GIF's frame delays are 1 to 65,535 hundredths of a second"),
+        default=20.0,
+        help=f"frames per second, {FPS_RANGE[0]:g} to {FPS_RANGE[1]:g} (default: 20)",
     )
     parser.add_argument(
         "--every",

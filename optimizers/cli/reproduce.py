@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from optimizers.cli.args import DefaultsHelpFormatter, check_ga_size, positive_int
+from optimizers.cli.args import DefaultsHelpFormatter, check_ga_size, output_path, positive_int
 from optimizers.cli.results import PAPER_FINAL_ANGLES, package_versions
 from optimizers.cli.run_options import write_errors_exit_2
 from optimizers.solvers.ga import GeneticAlgorithm
@@ -282,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--out",
-        type=Path,
+        type=output_path,
         default=Path("docs/reproduction.md"),
         help="the Markdown page to write; its figures go to _static/reproduction/ beside it",
     )

@@ -17,7 +17,7 @@ import sys
 from collections.abc import Iterable
 from pathlib import Path
 
-from optimizers.cli.args import add_progress_option, non_negative_int
+from optimizers.cli.args import add_progress_option, non_negative_int, output_path
 from ua_env.io.names import safe_file_name
 from ua_env.io.outdir import (
     OutputError,
@@ -46,7 +46,7 @@ def add_run_options(parser: argparse.ArgumentParser, *, resume_help: str) -> Non
     )
     parser.add_argument(
         "--out",
-        type=Path,
+        type=output_path,
         default=None,
         help="output folder (default: runs/<kind>-<scenario>[-ctm]-seed<seed>)",
     )

@@ -32,7 +32,7 @@ import sys
 import time
 from pathlib import Path
 
-from optimizers.cli.args import non_negative_int, positive_int, shown_progress
+from optimizers.cli.args import non_negative_int, positive_int, shown_progress, thread_count
 from optimizers.cli.run_options import (
     add_run_options,
     check_run_options,
@@ -97,14 +97,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--threads",
-        type=positive_int,
+        type=thread_count,
         default=1,
         help="torch threads (default 1: this small network gains nothing from more, and "
         "torch's threads would fight numba's; see optimizers.solvers.ppo.limited_threads)",
     )
     parser.add_argument(
         "--numba-threads",
-        type=positive_int,
+        type=thread_count,
         default=None,
         help="numba threads for the compiled vector env (default: as many as --threads)",
     )

@@ -9,10 +9,11 @@ bools, floats (even whole ones) and everything else, and names the argument in i
 from __future__ import annotations
 
 import numbers
+import os
 
 import numpy as np
 
-__all__ = ["check_bool", "check_int", "is_int"]
+__all__ = ["check_bool", "check_int", "check_number", "check_threads", "is_int", "max_threads"]
 
 
 def is_int(value: object) -> bool:
@@ -58,3 +59,47 @@ def check_int(
     if (minimum is not None and number < minimum) or (maximum is not None and number > maximum):
         raise error(f"{name} must be {wanted}, got {number}")
     return number
+
+
+def check_number(
+    name: str,
+    value: object,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    below: float | None = None,
+    error: type[Exception] = ValueError,
+) -> float:
+    """Return ``value`` as a ``float`` if it is a finite real number (not a bool, not a
+    string) in [minimum, maximum] (or below ``below``), else raise ``error`` naming
+    ``name``: ``"alpha must be a number in [0, 1), got '0.5'"``."""
+    low = "(-inf" if minimum is None else f"[{minimum:g}"
+    high = f"{below:g})" if below is not None else "inf)" if maximum is None else f"{maximum:g}]"
+    bounded = not (low == "(-inf" and high == "inf)")
+    wanted = f"a number in {low}, {high}" if bounded else "a finite number"
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise error(f"{name} must be {wanted}, got {value!r} of type {type(value).__name__}")
+    number = float(value)
+    if not (
+        np.isfinite(number)
+        and (minimum is None or number >= minimum)
+        and (maximum is None or number <= maximum)
+        and (below is None or number < below)
+    ):
+        raise error(f"{name} must be {wanted}, got {value!r}")
+    return number
+
+
+def max_threads() -> int:
+    """The most threads a command or library call may ask for: the CPUs of this machine.
+    (OpenMP aborts the process, not the call, when it cannot start 100 000 threads.)"""
+    return os.cpu_count() or 1
+
+
+def check_threads(name: str, value: object, *, error: type[Exception] = ValueError) -> int:
+    """``value`` as a thread count in [1, :func:`max_threads`], else ``error`` naming ``name``."""
+    if is_int(value) and int(value) > max_threads():
+        raise error(
+            f"{name} must be at most {max_threads()} (the CPUs of this machine), got {value!r}"
+        )
+    return check_int(name, value, minimum=1, error=error)

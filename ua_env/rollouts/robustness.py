@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from ua_env.io.checks import check_int
+from ua_env.io.checks import check_int, check_number
 from ua_env.io.cost import check_job_cost
 from ua_env.physics.integrator import (
     clearance_at,
@@ -96,8 +96,7 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
 
 def cvar(values, alpha: float = 0.9) -> float:
     """CVaR_alpha of a cost: the mean of the worst (largest) ceil((1 - alpha) n) values."""
-    if not 0.0 <= alpha < 1.0:
-        raise ValueError(f"alpha must lie in [0, 1), got {alpha!r}")
+    alpha = check_number("alpha", alpha, minimum=0.0, below=1.0)
     v = np.sort(np.asarray(values, dtype=np.float64))[::-1]
     if v.size == 0:
         raise ValueError("cvar of no values")
@@ -335,8 +334,7 @@ def evaluate_robustness(
     (3, 0)
     """
     scenario = load_scenario(scenario)
-    if not 0.0 <= alpha < 1.0:
-        raise ValueError(f"alpha must lie in [0, 1), got {alpha!r}")
+    alpha = check_number("alpha", alpha, minimum=0.0, below=1.0)
     if models is None:
         n_models = check_int("n_models", n_models, minimum=1)
         check_job_cost("evaluate_robustness", rows=n_models, unit="models", scenario=scenario)

@@ -12,14 +12,24 @@ import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
 from ua_env.io.atomic import atomic_write_bytes
-from ua_env.io.checks import check_int
+from ua_env.io.checks import check_int, check_number
 from ua_env.viz.arm_renderer import ArmRenderer
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from ua_env.rollouts.simulate import SimulationResult
     from ua_env.scenarios.definition import Scenario
 
-__all__ = ["render_frames", "save_animation", "status_lines"]
+__all__ = ["FPS_RANGE", "check_fps", "render_frames", "save_animation", "status_lines"]
+
+#: The frame rates a GIF can hold: its frame delays are whole hundredths of a second, at
+#: least 1 and at most 65,535 (16 bits), so 100 fps at most and one frame in 655 s at least;
+#: a rate outside them cannot be written (imageio: "int too big to convert").
+FPS_RANGE = (0.01, 100.0)
+
+
+def check_fps(fps: object) -> float:
+    """``fps`` as a float in :data:`FPS_RANGE`, else a ``ValueError`` naming it."""
+    return check_number("fps", fps, minimum=FPS_RANGE[0], maximum=FPS_RANGE[1])
 
 
 def render_frames(
@@ -98,8 +108,7 @@ def save_animation(frames: Sequence[np.ndarray], path: str | Path, fps: float = 
     """
     if len(frames) == 0:
         raise ValueError("save_animation needs at least one frame")
-    if fps <= 0:
-        raise ValueError(f"fps must be positive, got {fps!r}")
+    fps = check_fps(fps)
     try:
         import imageio.v3 as iio
     except ImportError as exc:

@@ -90,6 +90,11 @@ def limited_threads(threads: int | None, numba_threads: int | None = None):
     import numba
     import torch
 
+    from ua_env.io.checks import check_threads
+
+    for name, value in (("threads", threads), ("numba_threads", numba_threads)):
+        if value is not None:
+            check_threads(name, value)
     before = torch.get_num_threads(), numba.get_num_threads()
     if threads is not None:
         torch.set_num_threads(threads)
