@@ -226,3 +226,108 @@ def test_evaluate_robustness_alpha_of_the_wrong_type_is_named(alpha):
         evaluate_robustness("paper", [2] * 20, n_models=1, alpha=alpha)
     with pytest.raises(ValueError, match=r"alpha must be a number in \[0, 1\)"):
         cvar([1.0, 2.0], alpha)
+
+
+# -- results.jsonl rows: forged fields, names that would break the tables and figures ------
+
+
+@pytest.fixture(scope="module")
+def board(tmp_path_factory):
+    from helpers_bad_files import LB_TINY
+
+    from optimizers.cli.leaderboard import main
+
+    out = tmp_path_factory.mktemp("board") / "lb"
+    assert main([*LB_TINY, "--out", str(out)]) == 0
+    return out
+
+
+def _board_with(board, tmp_path, *rows: str):
+    from helpers_bad_files import LB_TINY
+
+    from optimizers.cli.leaderboard import main
+
+    out = tmp_path / "lb"
+    out.mkdir()
+    good = (board / "results.jsonl").read_text(encoding="utf-8")
+    (out / "results.jsonl").write_text(good + "".join(r + "\n" for r in rows), encoding="utf-8")
+    assert main([*LB_TINY, "--out", str(out)]) == 0
+    return out
+
+
+def _good_row(board) -> dict:
+    import json
+
+    return json.loads((board / "results.jsonl").read_text(encoding="utf-8").splitlines()[0])
+
+
+@pytest.mark.parametrize(
+    ("field", "text", "words"),
+    [
+        ("history", '"abc"', "'history' must be a list of [evaluations, best score, seconds]"),
+        ("history", '[[1, "x", 3]]', "'history' must be a list"),
+        ("history", "[[1, 2]]", "'history' must be a list"),
+        ("evaluations", "1" + "0" * 400, "'evaluations' must be an integer or null"),
+        ("steps", "1" + "0" * 30, "'steps' must be a non-negative integer"),
+        ("max_angle_error", "1" + "0" * 400, "'max_angle_error' must be a number"),
+        ("capped", '"yes"', "'capped' must be true or false"),
+        ("solver", '"a\\nb"', "'solver' must be a non-empty string without control"),
+    ],
+)
+def test_forged_row_fields_are_reported_and_skipped(board, tmp_path, capsys, field, text, words):
+    import json
+
+    row = {**_good_row(board), "solver": "forger"}
+    line = json.dumps({**row, field: None}).replace(f'"{field}": null', f'"{field}": {text}')
+    out = _board_with(board, tmp_path, line)
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    warnings = [x for x in err.splitlines() if "bad row" in x]
+    assert len(warnings) == 1 and words in warnings[0], err
+    assert "forger" not in (out / "leaderboard.md").read_text(encoding="utf-8")
+
+
+def test_names_are_escaped_in_the_markdown_and_inert_in_the_csv(board, tmp_path, capsys):
+    import csv
+    import json
+
+    row = _good_row(board)
+    names = ["<img src=x onerror=alert(1)>|x", '=HYPERLINK("http://evil","click")', "+1", "@sum",
+             r"$\frac$ x^2 $a_"]  # fmt: skip
+    out = _board_with(board, tmp_path, *(json.dumps({**row, "solver": n}) for n in names))
+    assert "Traceback" not in capsys.readouterr().err
+    markdown = (out / "leaderboard.md").read_text(encoding="utf-8")
+    import re
+
+    assert re.search(r"(?<!\\)<img", markdown) is None  # raw HTML nowhere, not even in the header
+    assert "\\<img src=x onerror=alert(1)\\>\\|x" in markdown
+    with open(out / "leaderboard.csv", encoding="utf-8", newline="") as handle:
+        solvers = {r["solver"] for r in csv.DictReader(handle)}
+    assert {"'=HYPERLINK(\"http://evil\",\"click\")", "'+1", "'@sum"} <= solvers
+    assert not any(s.startswith(("=", "+", "@")) for s in solvers)
+    assert (out / "leaderboard.png").stat().st_size > 0  # the $...$ name drew
+
+
+def test_a_csv_keeps_negative_numbers_as_numbers(tmp_path):
+    from optimizers.common.run_files import write_csv
+
+    path = write_csv(tmp_path / "t.csv", [{"gap": -0.5, "name": "-x", "ok": "paper"}])
+    assert path.read_text(encoding="utf-8").splitlines() == ["gap,name,ok", "-0.5,'-x,paper"]
+
+
+@pytest.mark.parametrize("name", [r"$\frac$ x^2 $a_", "$", "a $b$ c", r"$\undefined{$"])
+def test_figures_draw_names_with_dollars_as_written(name, tmp_path):
+    import dataclasses
+
+    from ua_env import simulate
+    from ua_env.viz.figure_common import literal_text, new_figure, save_png
+    from ua_env.viz.plotting import plot_joint_angles, plot_motion_diagram
+
+    scenario = dataclasses.replace(load_scenario("paper"), name=name)
+    result = simulate(scenario, [2] * 20)
+    assert plot_joint_angles(result, tmp_path / "angles.png").stat().st_size > 0
+    assert plot_motion_diagram(result, tmp_path / "motion.png").stat().st_size > 0
+    figure = new_figure((3, 2))
+    figure.add_subplot().set_title(name)  # a label that missed literal_text
+    assert save_png(figure, tmp_path / "raw.png").stat().st_size > 0
+    assert literal_text(name).count("\\$") == name.count("$")

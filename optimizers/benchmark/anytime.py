@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from optimizers.benchmark.rliable_stats import save_report_png
+from ua_env.viz.figure_common import literal_text
 
 __all__ = ["AXES", "FIGURES", "anytime_curves", "improvements", "step_values", "write_figures"]
 
@@ -201,14 +202,14 @@ def write_figures(
                 if len(x) == 1:  # one point: a marker, no line
                     ax.plot(x, median, color=colours[entry], marker="o", ms=6, ls="none")
                     continue
-                ax.plot(x, median, color=colours[entry], lw=1.6, label=entry,
+                ax.plot(x, median, color=colours[entry], lw=1.6, label=literal_text(entry),
                         drawstyle="steps-post", marker="o", markevery=[0], ms=4)  # fmt: skip
                 ax.plot(x[-1:], median[-1:], color=colours[entry], marker="|", ms=10, mew=2)
                 if curve["runs"] > 1:
                     ax.fill_between(x, low, high, color=colours[entry], alpha=0.2,
                                     step="post", linewidth=0)  # fmt: skip
             seeds = {c["runs"] for c in panel.values()}
-            title = scenario_id + (" (1 seed: no spread)" if seeds == {1} else "")
+            title = literal_text(scenario_id) + (" (1 seed: no spread)" if seeds == {1} else "")
             ax.set_title(title, fontsize="medium")
             ax.set_xscale("log")
             ax.margins(x=0.04, y=0.08)

@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from optimizers.common.run_files import markdown_text
 from ua_env.io.checks import check_int
 from ua_env.viz.figure_common import save_png
 
@@ -289,8 +290,7 @@ def suite_statistics(
 # -- tables and figures -------------------------------------------------------------------
 
 
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|")
+_cell = markdown_text
 
 
 #: Below this many seeds (runs per scenario) an interval is reported as undefined.

@@ -18,7 +18,7 @@ from typing import Any
 
 from ua_env.io.atomic import atomic_write_text
 
-__all__ = ["command_line", "package_versions", "write_csv", "write_json"]
+__all__ = ["command_line", "markdown_text", "package_versions", "write_csv", "write_json"]
 
 _PACKAGES = ("ua-env", "numpy", "numba", "gymnasium", "pymunk", "deap", "stable-baselines3",
              "sb3-contrib", "torch", "matplotlib", "ray")  # fmt: skip
@@ -53,15 +53,39 @@ def write_json(path: str | Path, data: Mapping[str, Any]) -> Path:
     return atomic_write_text(path, text)
 
 
+#: What a spreadsheet reads as a formula at the start of a cell (``=HYPERLINK(...)``).
+_FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+
+
+def _inert(value: Any) -> Any:
+    """A text cell that a spreadsheet would run as a formula, with ``'`` in front (the
+    OWASP rule for CSV injection); numbers, negative ones too, are written as they are."""
+    if isinstance(value, str) and value.startswith(_FORMULA_STARTS):
+        return "'" + value
+    return value
+
+
 def write_csv(path: str | Path, rows: Iterable[Mapping[str, Any]]) -> Path:
-    """Write dict rows as CSV with a header taken from the first row, atomically."""
-    rows = list(rows)
+    """Write dict rows as CSV with a header taken from the first row, atomically. A text
+    cell that starts as a formula would (``=``, ``+``, ``-``, ``@``) gets a ``'`` first."""
+    rows = [{_inert(k): _inert(v) for k, v in row.items()} for row in rows]
     handle = io.StringIO(newline="")
     if rows:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
     return atomic_write_text(path, handle.getvalue())
+
+
+_MARKDOWN_ESCAPES = str.maketrans({"\\": "\\\\", "|": "\\|", "<": "\\<", ">": "\\>",
+                                   "\n": " ", "\r": " "})  # fmt: skip
+
+
+def markdown_text(text: object) -> str:
+    """``text`` (a name: the user's) as literal Markdown inline text, for every page a
+    command writes: a ``|`` does not end a table cell, a ``<`` does not open raw HTML
+    (GitHub renders the page), a newline does not end the row."""
+    return str(text).translate(_MARKDOWN_ESCAPES)
 
 
 def command_line() -> str:

@@ -60,9 +60,36 @@ def new_figure(
     return figure
 
 
+def literal_text(name: str) -> str:
+    """``name`` (a scenario's, a solver's, a suite id) to be drawn as it is: each ``$``
+    escaped, so that matplotlib does not read ``$...$`` in it as mathtext, which draws
+    something else or fails at save time (``$\\frac$``)."""
+    return str(name).replace("$", "\\$")
+
+
+def plain_unparsable_math(figure: Figure) -> None:
+    """Draw every text of ``figure`` whose ``$...$`` mathtext does not parse as plain text
+    (``Text.set_parse_math(False)``): a label built from a name that missed
+    :func:`literal_text` then shows as written instead of failing the whole figure."""
+    from matplotlib.mathtext import MathTextParser
+    from matplotlib.text import Text
+
+    parser = MathTextParser("path")
+    for text in figure.findobj(Text):
+        content = text.get_text()
+        if "$" not in content or not text.get_parse_math():
+            continue
+        try:
+            parser.parse(content)
+        except ValueError:
+            text.set_parse_math(False)
+
+
 def save_png(figure: Figure, path: str | Path, dpi: float = DPI, **savefig: Any) -> Path:
     """``figure`` as a PNG at ``path`` (missing folders made), on white, written atomically
-    (:mod:`ua_env.io.atomic`); ``savefig`` passes on to matplotlib's ``savefig``."""
+    (:mod:`ua_env.io.atomic`); ``savefig`` passes on to matplotlib's ``savefig``. Texts
+    whose mathtext does not parse are drawn plain (:func:`plain_unparsable_math`)."""
+    plain_unparsable_math(figure)
     path = Path(path)
     if path.parent != Path():
         path.parent.mkdir(parents=True, exist_ok=True)

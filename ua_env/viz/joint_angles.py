@@ -20,6 +20,7 @@ from ua_env.viz.figure_common import (
     angles_text,
     joint_colour,
     joint_name,
+    literal_text,
     method_label,
     new_figure,
     outcome_text,
@@ -290,7 +291,7 @@ def joint_angles_figure(
 
     if title is None:
         title = (
-            f"{scenario.name}: joint angles, {method_label(result)}\n"
+            f"{literal_text(scenario.name)}: joint angles, {method_label(result)}\n"
             f"{outcome_text(result)}; final max $|q_i - q_{{d,i}}|$ = "
             f"{result.max_angle_error:.3f} rad"
         )
@@ -392,7 +393,7 @@ def plot_comparison(
     axes[-1].set_xlim(0.0, horizon)
     axes[-1].set_xlabel("time t [s]")
     if title is None:
-        names = sorted({r.scenario.name for _, r in items})
+        names = sorted({literal_text(r.scenario.name) for _, r in items})
         title = f"{', '.join(names)}: joint angles, " + " vs ".join(label for label, _ in items)
     figure.suptitle(title, fontsize=11)
     return save_png(figure, path, dpi)

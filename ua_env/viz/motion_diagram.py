@@ -26,6 +26,7 @@ from ua_env.viz.figure_common import (
     TEXT,
     TIP,
     angles_text,
+    literal_text,
     method_label,
     new_figure,
     outcome_text,
@@ -266,7 +267,7 @@ def plot_motion_diagram(
     _draw_summary(side, ax, result, rows, d_r)
     _draw_time_bar(figure, ax, cmap, norm)
     if title is None:
-        title = f"{scenario.name}: motion diagram, {method_label(result)}"
+        title = f"{literal_text(scenario.name)}: motion diagram, {method_label(result)}"
     figure.suptitle(title, fontsize=11)
     return save_png(figure, path, dpi)
 

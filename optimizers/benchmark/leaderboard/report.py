@@ -35,15 +35,15 @@ from optimizers.benchmark.leaderboard.stats import (
 from optimizers.benchmark.palette import board_palette
 from optimizers.benchmark.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
 from optimizers.benchmark.suite import Suite
-from optimizers.common.run_files import write_csv, write_json
+from optimizers.common.run_files import markdown_text, write_csv, write_json
 from ua_env.io.atomic import atomic_write, atomic_write_text
+from ua_env.viz.figure_common import literal_text, plain_unparsable_math
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.figure import Figure
 
 
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|")
+_cell = markdown_text
 
 
 def _markdown_table(columns: Sequence[Column], rows: Iterable[Mapping[str, Any]]) -> list[str]:
@@ -107,14 +107,15 @@ def render_markdown(
     suite = meta["suite"]
     ranked = [s for s in suite["scenarios"] if any(a["scenario"] == s for a in aggregates)]
     lines = [
-        f"# Leaderboard: {suite['name']} (version {suite['version']})",
+        f"# Leaderboard: {_cell(suite['name'])} (version {suite['version']})",
         "",
     ]
     if meta.get("summary"):
-        lines += [f"**{meta['summary']}**", ""]
+        lines += [f"**{_cell(meta['summary'])}**", ""]
     if meta.get("made"):
         lines += ["## How this board was made", "",
-                  *(f"- {label}: {_cell(text)}" for label, text in header_lines(meta["made"])),
+                  *(f"- {_cell(label)}: {_cell(text)}"
+                    for label, text in header_lines(meta["made"])),
                   "", "## The board", ""]  # fmt: skip
     if meta.get("links"):
         lines += ["Data: " + ", ".join(f"[{label}]({href})"
@@ -127,7 +128,7 @@ def render_markdown(
         f"- scenarios with results: {len(ranked)} of {len(suite['scenarios'])}",
     ]
     if meta["submissions"]:
-        lines.append(f"- submissions: {', '.join(meta['submissions'])}")
+        lines.append(f"- submissions: {_cell(', '.join(meta['submissions']))}")
     caps = meta.get("wall_time_caps", ())
     if caps:
         limits = sorted({t for cap in caps for t in cap["time_limits"]})
@@ -139,7 +140,7 @@ def render_markdown(
     for cap in caps:
         limits = " s, ".join(f"{t:g}" for t in cap["time_limits"])
         lines.append(
-            f"- wall-time limit of {cap['solver']}: {limits} s per job; {cap['capped']} of "
+            f"- wall-time limit of {_cell(cap['solver'])}: {limits} s per job; {cap['capped']} of "
             f"its {cap['jobs']} jobs stopped by it before their budget was spent"
         )
     lines += [
@@ -177,7 +178,7 @@ def render_markdown(
     columns = scenario_columns(robust)
     for scenario_id in ranked:
         rows = [a for a in aggregates if a["scenario"] == scenario_id]
-        lines += ["", f"### {scenario_id}", "", *_markdown_table(columns, rows)]
+        lines += ["", f"### {_cell(scenario_id)}", "", *_markdown_table(columns, rows)]
     versions = meta["versions"]
     lines += ["", "## Versions", "", ", ".join(f"{k} {v}" for k, v in versions.items()), ""]
     return "\n".join(lines)
@@ -230,6 +231,7 @@ def write_plot(
     fig = leaderboard_figure(aggregates, scenario_ids, palette)
     if fig is None:
         return None
+    plain_unparsable_math(fig)
     atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
     return path
 
@@ -262,11 +264,12 @@ def leaderboard_figure(
                 continue
             xs.append(j + (i - (len(entries) - 1) / 2) * width)
             ys.append(a["score_mean"] / best[s])
-        ax.plot(xs, ys, linestyle="none", marker=markers[i % len(markers)], label=entry,
-                color=palette.get(entry))
+        ax.plot(xs, ys, linestyle="none", marker=markers[i % len(markers)],
+                label=literal_text(entry), color=palette.get(entry))  # fmt: skip
     ax.axhline(1.0, color="0.6", linewidth=0.8, zorder=0)
     ax.set_yscale("log")
-    ax.set_xticks(range(len(scenarios)), scenarios, rotation=45, ha="right")
+    ax.set_xticks(range(len(scenarios)), [literal_text(s) for s in scenarios], rotation=45,
+                  ha="right")  # fmt: skip
     ax.set_ylabel("mean score / best mean score")
     # A figure title (not an axes title, centred over the axes and cut off at the figure's
     # edge when the legend takes the right side): the constrained layout makes room for it.

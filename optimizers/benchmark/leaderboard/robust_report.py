@@ -20,6 +20,7 @@ import numpy as np
 
 from ua_env.io.atomic import atomic_write
 from ua_env.rollouts.robustness import wilson_interval
+from ua_env.viz.figure_common import literal_text, plain_unparsable_math
 
 __all__ = ["FIGURE", "is_robust_board", "robust_markdown", "robust_summary", "write_figure"]
 
@@ -125,7 +126,8 @@ def write_figure(
                 continue
             x = [100 * s["level"] + offset for s in mine]
             style = dict(linestyle=line, marker=marker_of(solver, colours), ms=6,
-                         color=colours.get(solver, "k"), label=f"{solver} ({plant})")  # fmt: skip
+                         color=colours.get(solver, "k"),
+                         label=f"{literal_text(solver)} ({plant})")  # fmt: skip
             err = [[s["success_rate"] - s["success_low"] for s in mine],
                    [s["success_high"] - s["success_rate"] for s in mine]]  # fmt: skip
             axes[0].errorbar(x, [s["success_rate"] for s in mine], yerr=err, capsize=3, **style)
@@ -155,6 +157,7 @@ def write_figure(
     fig.suptitle("Robustness track: success, E and CVaR-90 against uncertainty")
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside right center", fontsize="small")
+    plain_unparsable_math(fig)
     atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=110,
                                                   facecolor="white"))  # fmt: skip
     return path

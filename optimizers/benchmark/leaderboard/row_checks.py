@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ua_env.io.names import check_label
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.scenarios.plant import PLANT_KINDS
@@ -28,12 +29,25 @@ __all__ = ["forged_rows", "row_problem"]
 _OUTCOMES = {o.label for o in Outcome}
 
 
+#: The largest integer a row may hold: what SQLite (the OMPL export) and numpy's int64
+#: hold; a JSON integer has no limit, and 10^400 overflows every float conversion.
+_MAX_INT = 2**63 - 1
+
+
 def _is_int(value) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, int) and not isinstance(value, bool) and abs(value) <= _MAX_INT
+
+
+def _is_label(value) -> bool:
+    """A name for the tables: a non-empty string without control characters."""
+    try:
+        return check_label("name", value) != ""
+    except ValueError:
+        return False
 
 
 def _is_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+    return isinstance(value, float) or _is_int(value)
 
 
 def _finite(value) -> bool:
@@ -43,8 +57,8 @@ def _finite(value) -> bool:
 # field -> (the test, what it must be)
 _FIELDS: dict[str, tuple[Any, str]] = {
     "kind": (lambda v: v in ("run", "submission"), "'run' or 'submission'"),
-    "solver": (lambda v: isinstance(v, str) and v != "", "a non-empty string"),
-    "scenario": (lambda v: isinstance(v, str) and v != "", "a non-empty string"),
+    "solver": (lambda v: _is_label(v), "a non-empty string without control characters"),
+    "scenario": (lambda v: _is_label(v), "a non-empty string without control characters"),
     "scenario_digest": (lambda v: isinstance(v, str), "a string"),
     "seed": (lambda v: v is None or (_is_int(v) and v >= 0), "a non-negative integer or null"),
     "budget": (lambda v: v is None or (_is_int(v) and v >= 1), "a positive integer or null"),
@@ -74,7 +88,24 @@ _LATER_FIELDS: dict[str, tuple[Any, str]] = {
     "time_limit": (lambda v: v is None or (_finite(v) and v > 0), "a time in s or null"),
     "stopped_by": (lambda v: v in (None, "budget", "time"), "'budget', 'time' or null"),
     "capped": (lambda v: isinstance(v, bool), "true or false"),
+    "history": (
+        lambda v: isinstance(v, list) and all(map(_is_improvement, v)),
+        "a list of [evaluations, best score, seconds]",
+    ),
 }
+
+
+def _is_improvement(entry) -> bool:
+    """One entry of a row's ``history``: [evaluations, best score so far, seconds]."""
+    return (
+        isinstance(entry, list)
+        and len(entry) == 3
+        and _is_int(entry[0])
+        and entry[0] >= 0
+        and _finite(entry[1])
+        and _finite(entry[2])
+        and entry[2] >= 0
+    )
 
 
 def _share(v) -> bool:
