@@ -7,17 +7,18 @@
 (b) Random layouts: the reported policy of a ``ua-train-ppo --env-id
     UnderactuatedAvoidRandom-v0`` run on the 100 held-out layouts: success rate and mean E
     against the ``receding`` solver run on each layout, both through the leaderboard on the
-    suite ``ua-heldout-v1``, the E means taken over the layouts that both completed; and
-    that ratio apart on the layouts whose obstacles do not bend receding's path (its most
-    frequent E) and on the others. Targets, as the mean over three training seeds
-    (docs/rl.md): >= 98 % completed, <= 1.12 x receding's E.
+    suite ``ua-heldout-v2`` (every layout with a goal-reaching plan), the E means taken
+    over the layouts that both completed; and that ratio apart on the layouts whose
+    obstacles do not bend receding's path (its most frequent E) and on the others.
+    Targets, as the mean over three training seeds (docs/rl.md): >= 98 % completed,
+    <= 1.12 x receding's E.
 
     python benchmarks/bench_ppo.py --paper-run runs/ppo-paper-seed0 \\
         --random-run runs/ppo-random-paper-seed0 [--receding-budget 2000] [--out DIR]
 
 The runs come from ``ua-train-ppo`` and ``ua-train-ppo --env-id UnderactuatedAvoidRandom-v0``
 (their defaults); either option may be left out. The leaderboard rows are kept in
-``--out`` (default ``runs/bench-ppo-heldout``), so a rerun does not solve the layouts again.
+``--out`` (default ``runs/bench-ppo-heldout-v2``), so a rerun does not solve the layouts again.
 """
 
 from __future__ import annotations
@@ -115,7 +116,7 @@ def main() -> None:
     parser.add_argument("--paper-run", type=Path, help="a ua-train-ppo output folder")
     parser.add_argument("--random-run", type=Path, help="a random-id ua-train-ppo folder")
     parser.add_argument("--receding-budget", type=int, default=2000)
-    parser.add_argument("--out", type=Path, default=Path("runs/bench-ppo-heldout"))
+    parser.add_argument("--out", type=Path, default=Path("runs/bench-ppo-heldout-v2"))
     args = parser.parse_args()
     if not (args.paper_run or args.random_run):
         parser.error("give --paper-run and/or --random-run")

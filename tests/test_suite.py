@@ -10,27 +10,38 @@ import pytest
 import ua_env  # noqa: F401  (registers the env ids)
 from optimizers.benchmark.suite import (
     HELDOUT_SUITE,
+    HELDOUT_SUITE_V1,
     SUITE_V1,
     build_heldout_suite,
     build_suite,
     load_suite,
 )
-from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
+from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, HELDOUT_LAYOUT_SEEDS_V2
 from ua_env.scenarios.scenario import ScenarioError
 
 
 @pytest.mark.parametrize(
-    ("name", "build"), [(SUITE_V1, build_suite), (HELDOUT_SUITE, build_heldout_suite)]
+    ("name", "build"),
+    [
+        (SUITE_V1, build_suite),
+        (HELDOUT_SUITE_V1, lambda: build_heldout_suite(HELDOUT_SUITE_V1)),
+        (HELDOUT_SUITE, build_heldout_suite),
+    ],
 )
 def test_packaged_suite_is_what_its_builder_draws(name, build):
     """The files are the draws, so a code change that would move a layout shows up here."""
     assert load_suite(name) == build()
 
 
-def test_heldout_suite_holds_every_heldout_layout_the_random_env_plays():
-    suite = load_suite(HELDOUT_SUITE)
-    assert [e.seed for e in suite.entries] == list(HELDOUT_LAYOUT_SEEDS)
-    assert suite.ids() == [f"layout-{s}" for s in HELDOUT_LAYOUT_SEEDS]
+@pytest.mark.parametrize(
+    ("name", "version", "seeds"),
+    [(HELDOUT_SUITE_V1, 1, HELDOUT_LAYOUT_SEEDS), (HELDOUT_SUITE, 2, HELDOUT_LAYOUT_SEEDS_V2)],
+)
+def test_heldout_suite_holds_every_heldout_layout_the_random_env_plays(name, version, seeds):
+    suite = load_suite(name)
+    assert suite.version == version
+    assert [e.seed for e in suite.entries] == list(seeds)
+    assert suite.ids() == [f"layout-{s}" for s in seeds]
     env = gym.make("UnderactuatedAvoidRandom-v0")
     for entry in suite.entries:
         _, info = env.reset(options={"layout_seed": entry.seed})

@@ -8,14 +8,15 @@ and 10 random layouts (:func:`ua_env.scenarios.layouts.random_layout` of the pap
 once from seeds ``[2026, i]`` and stored). A layout that no probe sequence completes is
 skipped at drawing time (its seed is left out; ``layout_seed`` records the seeds kept).
 
-``optimizers/benchmark/suites/ua-heldout-v1.toml`` holds the 100 layouts held out for evaluating a
+``optimizers/benchmark/suites/ua-heldout-v2.toml`` holds the 100 layouts held out for evaluating a
 policy trained on ``UnderactuatedAvoidRandom-v0``: layout ``s`` of the paper scenario
 (:func:`ua_env.scenarios.layouts.seeded_layout`) for every ``s`` in
-:data:`ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS`, under the id ``layout-<s>``, exactly the
-layouts that ``reset(options={"layout_seed": s})`` plays. None is skipped: the list of
-seeds is fixed for good. ``ua-leaderboard --suite ua-heldout-v1`` runs the solvers there
-(the ``ppo`` solver with ``model_path`` plays a trained policy on each, see
-:class:`optimizers.solvers.ppo.PPOSolver`).
+:data:`ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS_V2`, under the id ``layout-<s>``, exactly
+the layouts that ``reset(options={"layout_seed": s})`` plays, each one with a goal-reaching
+plan (:mod:`optimizers.benchmark.layout_feasibility`). ``ua-heldout-v1`` holds version 1 of
+the set, 10 000 .. 10 099 as drawn, for old results. ``ua-leaderboard --suite ua-heldout-v2``
+runs the solvers there (the ``ppo`` solver with ``model_path`` plays a trained policy on
+each, see :class:`optimizers.solvers.ppo.PPOSolver`).
 
 ``optimizers/benchmark/suites/ua-bench-v2.toml`` is the suite that discriminates
 (:mod:`optimizers.benchmark.suite_v2`): hand-placed obstacles that matter, and per scenario the
@@ -24,7 +25,7 @@ cheaply, the obstacle-free optimum and the random-search gap (:class:`BestKnown`
 :class:`LowerBound`, :class:`ObstacleFree`, :class:`RandomSearchCheck`). These records are
 optional in a suite file, so ``ua-bench-v1`` loads as it always did.
 
-    python -m optimizers.benchmark.suite --write    # regenerate v1 and the held-out suite
+    python -m optimizers.benchmark.suite --write    # regenerate v1 and the held-out suites
     python -m optimizers.benchmark.suite_v2         # rerun v2's searches and checks (slow)
 """
 
@@ -44,13 +45,19 @@ import tomli_w
 from optimizers.common.packaged_toml import read_packaged_toml
 from ua_env.io.atomic import atomic_write_text
 from ua_env.rollouts.batch import simulate_batch
-from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, random_layout, seeded_layout
+from ua_env.scenarios.layouts import (
+    HELDOUT_LAYOUT_SEEDS_V1,
+    HELDOUT_LAYOUT_SEEDS_V2,
+    random_layout,
+    seeded_layout,
+)
 from ua_env.scenarios.scenario import Scenario, ScenarioError, load_scenario
 from ua_env.scenarios.uncertainty import Uncertainty
 
 __all__ = [
     "DEFAULT_SUITE",
     "HELDOUT_SUITE",
+    "HELDOUT_SUITE_V1",
     "SUITE_V1",
     "BestKnown",
     "LowerBound",
@@ -71,7 +78,15 @@ SUITE_V1 = "ua-bench-v1"
 #: every scenario is reachable and whose references come from a pool of solvers
 #: (docs/suites.md); it is written by :mod:`optimizers.benchmark.suite_v3`.
 DEFAULT_SUITE = "ua-bench-v3"
-HELDOUT_SUITE = "ua-heldout-v1"
+#: The held-out layouts of the randomized env as a suite: version 2, every layout with a
+#: goal-reaching plan; version 1 (all of 10 000 .. 10 099) stays for old results.
+HELDOUT_SUITE = "ua-heldout-v2"
+HELDOUT_SUITE_V1 = "ua-heldout-v1"
+#: Each held-out suite's (version, layout seeds).
+_HELDOUT_SETS = {
+    HELDOUT_SUITE_V1: (1, HELDOUT_LAYOUT_SEEDS_V1),
+    HELDOUT_SUITE: (2, HELDOUT_LAYOUT_SEEDS_V2),
+}
 SUITE_VERSION = 1
 SUITE_SEED = 2026
 BUILTINS = ("paper", "paper-k50", "paper-passive-first", "paper-passive-middle", "four-link",
@@ -298,14 +313,16 @@ def build_suite() -> Suite:
     return Suite(SUITE_V1, SUITE_VERSION, tuple(entries))
 
 
-def build_heldout_suite() -> Suite:
-    """The held-out layouts of the randomized env, as a suite (what ``--write`` stores)."""
+def build_heldout_suite(name: str = HELDOUT_SUITE) -> Suite:
+    """The held-out layouts of the randomized env, as the suite ``name`` (``ua-heldout-v2``
+    or ``ua-heldout-v1``; what ``--write`` stores)."""
     paper = load_scenario("paper")
+    version, seeds = _HELDOUT_SETS[name]
     entries = []
-    for seed in HELDOUT_LAYOUT_SEEDS:
+    for seed in seeds:
         layout = seeded_layout(paper, seed)
         entries.append(SuiteEntry(f"layout-{seed}", layout, seed=seed))
-    return Suite(HELDOUT_SUITE, SUITE_VERSION, tuple(entries))
+    return Suite(name, version, tuple(entries))
 
 
 def _solvable(scenario: Scenario, probes: int = 2000) -> bool:
@@ -378,11 +395,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--write",
         action="store_true",
-        help="write the suite files ua-bench-v1 and ua-heldout-v1 (ua-bench-v2 is written by "
+        help="write the suite files ua-bench-v1, ua-heldout-v1 and ua-heldout-v2 (ua-bench-v2 "
+        "is written by "
         "python -m optimizers.benchmark.suite_v2, which reruns its searches and checks)",
     )
     args = parser.parse_args(argv)
-    for suite in (build_suite(), build_heldout_suite()):
+    for suite in (build_suite(), *(build_heldout_suite(name) for name in _HELDOUT_SETS)):
         if args.write:
             target = Path(__file__).parent / "suites" / f"{suite.name}.toml"
             target.parent.mkdir(exist_ok=True)

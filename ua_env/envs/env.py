@@ -109,7 +109,8 @@ class UnderactuatedAvoidEnv(gym.Env):
     ``reset(options={"layout_seed": s})`` draws layout ``s`` instead, the same for good
     (:func:`ua_env.scenarios.layouts.seeded_layout`), without touching ``np_random``; the reset's
     info then holds ``layout_seed``. The seeds in
-    :data:`ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS` are reserved for evaluation.
+    :data:`ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS_V2` (and those of version 1,
+    ``HELDOUT_LAYOUT_SEEDS``) are reserved for evaluation.
     ``env.unwrapped.scenario`` is the current layout
     (the base scenario before the first reset), ``env.unwrapped.base_scenario`` the base.
 

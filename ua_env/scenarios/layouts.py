@@ -8,11 +8,12 @@ only on the generator, so a seed names a layout for good. The benchmark suite st
 layouts, and the randomized env (``UnderactuatedAvoidRandom-v0``) draws one at every reset.
 
 :func:`seeded_layout` names a layout by an integer: it draws from
-``np.random.default_rng([LAYOUT_SEED_KEY, seed])``. :data:`HELDOUT_LAYOUT_SEEDS` are the
-100 layouts held out for evaluating a policy trained on the randomized env. Training never
-draws from their streams: its resets draw from the env's own ``np_random`` (seeded by
-``reset(seed=...)``, a different seed sequence), and only ``reset(options={"layout_seed": s})``
-draws layout ``s``.
+``np.random.default_rng([LAYOUT_SEED_KEY, seed])``. :data:`HELDOUT_LAYOUT_SEEDS_V2` are the
+100 layouts held out for evaluating a policy trained on the randomized env, each one on
+which a goal-reaching plan was found; :data:`HELDOUT_LAYOUT_SEEDS` (version 1, 10 000 to
+10 099 as drawn) stays for the results made on it. Training never draws from their
+streams: its resets draw from the env's own ``np_random`` (seeded by ``reset(seed=...)``, a
+different seed sequence), and only ``reset(options={"layout_seed": s})`` draws layout ``s``.
 """
 
 from __future__ import annotations
@@ -28,10 +29,13 @@ from ua_env.scenarios.scene import link_segments, segment_circle_distance
 
 __all__ = [
     "HELDOUT_LAYOUT_SEEDS",
+    "HELDOUT_LAYOUT_SEEDS_V1",
+    "HELDOUT_LAYOUT_SEEDS_V2",
     "LAYOUT_SEED_KEY",
     "LayoutSettings",
     "check_layout_arguments",
     "layout_rng",
+    "layout_seed_set",
     "random_layout",
     "seeded_layout",
 ]
@@ -40,11 +44,20 @@ __all__ = [
 #: named layouts apart from the suite's ``[2026, i]`` streams and from any single-integer seed.
 LAYOUT_SEED_KEY = 7_919
 
-#: 100 layout seeds held out for evaluation: no training run may draw these layouts. A
-#: policy trained on ``UnderactuatedAvoidRandom-v0`` is scored on
-#: ``reset(options={"layout_seed": s})`` for every ``s`` here. Fixed for good: changing the
-#: tuple changes every reported held-out number.
+#: Version 1 of the held-out set, 100 layout seeds as drawn: no training run may draw
+#: these layouts. A policy trained on ``UnderactuatedAvoidRandom-v0`` was scored on
+#: ``reset(options={"layout_seed": s})`` for every ``s`` here until version 2
+#: (:data:`HELDOUT_LAYOUT_SEEDS_V2`) left out the layouts without a goal-reaching plan.
+#: Fixed for good: changing the tuple changes every reported held-out number.
 HELDOUT_LAYOUT_SEEDS: tuple[int, ...] = tuple(range(10_000, 10_100))
+HELDOUT_LAYOUT_SEEDS_V1 = HELDOUT_LAYOUT_SEEDS
+#: Seeds from 10 000 on whose layout no search reached the goal within its tolerance
+#: (``python -m optimizers.benchmark.layout_feasibility --set heldout``, which stores the
+#: searches' plans in ``optimizers/benchmark/suites/heldout-feasibility.json``).
+_HELDOUT_V2_LEFT_OUT: frozenset[int] = frozenset({
+    10016, 10024, 10028, 10032, 10042, 10044, 10047, 10048, 10049, 10050, 10057, 10058, 10060,
+    10064, 10073, 10076, 10079, 10092, 10099, 10102, 10103, 10113,
+})  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,6 +151,23 @@ def check_layout_arguments(random_layouts, layout_settings) -> None:
                 "layout_settings must be a ua_env.scenarios.layouts.LayoutSettings, "
                 f"got {type(layout_settings).__name__}"
             )
+
+
+def layout_seed_set(first: int, size: int, left_out=frozenset()) -> tuple[int, ...]:
+    """The first ``size`` seeds from ``first`` on that are not in ``left_out``: a set of
+    layouts that keeps its size when some of its seeds are found unfit for it."""
+    seeds, seed = [], check_int("first", first, minimum=0)
+    while len(seeds) < check_int("size", size, minimum=0):
+        if seed not in left_out:
+            seeds.append(seed)
+        seed += 1
+    return tuple(seeds)
+
+
+#: Version 2 of the held-out set, the default of every evaluation: the first 100 seeds
+#: from 10 000 on whose layout has a goal-reaching plan, so that a layout a policy fails
+#: is the policy's failure, not the layout's. Fixed for good, as version 1.
+HELDOUT_LAYOUT_SEEDS_V2: tuple[int, ...] = layout_seed_set(10_000, 100, _HELDOUT_V2_LEFT_OUT)
 
 
 def layout_rng(seed: int) -> np.random.Generator:
