@@ -344,7 +344,7 @@ def test_submission_is_scored_with_simulate(local_run, tmp_path):
     rng = np.random.default_rng(7)
     sequences = {"paper": [2] * 20, "random-03": rng.integers(0, 3, 20).tolist()}
     path = write_submission(tmp_path, {"name": "my-planner", "sequences": sequences})
-    done = run_leaderboard("--submission", str(path), "--out", str(out))
+    done = run_leaderboard("--suite", SUITE_V1, "--submission", str(path), "--out", str(out))
     assert done.returncode == 0, done.stderr
     rows = [r for r in read_lines(out) if r["solver"] == "my-planner"]
     assert sorted(r["scenario"] for r in rows) == ["paper", "random-03"]
@@ -367,11 +367,12 @@ def test_submission_is_scored_with_simulate(local_run, tmp_path):
 
     # the same submission again adds nothing; another sequence under its name is refused
     count = len(read_lines(out))
-    assert run_leaderboard("--submission", str(path), "--out", str(out)).returncode == 0
+    again = run_leaderboard("--suite", SUITE_V1, "--submission", str(path), "--out", str(out))
+    assert again.returncode == 0
     assert len(read_lines(out)) == count
     sequences["paper"] = [1] * 20
     other = write_submission(tmp_path, {"name": "my-planner", "sequences": sequences}, "2.json")
-    done = run_leaderboard("--submission", str(other), "--out", str(out))
+    done = run_leaderboard("--suite", SUITE_V1, "--submission", str(other), "--out", str(out))
     assert done.returncode == 2 and "another sequence for 'paper'" in done.stderr
 
 
@@ -414,7 +415,7 @@ def test_bad_submission_exits_2_naming_the_problem(case, tmp_path, capsys):
     data, message = BAD_SUBMISSIONS[case]
     path = write_submission(tmp_path, data)
     with pytest.raises(SystemExit) as exit_info:
-        main(["--submission", str(path), "--out", str(tmp_path / "lb")])
+        main(["--suite", SUITE_V1, "--submission", str(path), "--out", str(tmp_path / "lb")])
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert re.search(message, err), err
@@ -423,7 +424,8 @@ def test_bad_submission_exits_2_naming_the_problem(case, tmp_path, capsys):
 
 def test_bad_submission_exits_2_in_a_real_process(tmp_path):
     path = write_submission(tmp_path, {"name": "x", "sequences": {"paper": [2] * 3}})
-    done = run_leaderboard("--submission", str(path), "--out", str(tmp_path / "lb"))
+    done = run_leaderboard("--suite", SUITE_V1, "--submission", str(path),
+                           "--out", str(tmp_path / "lb"))
     assert done.returncode == 2
     assert "shape (20,), got (3,)" in done.stderr.strip().splitlines()[-1]
 

@@ -155,7 +155,8 @@ def test_ua_leaderboard_report_step_prints_lines(tmp_path):
     submission = tmp_path / "submission.json"
     submission.write_text(json.dumps({"name": "mine", "sequences": {"paper": [2] * 20}}))
     done = subprocess.run(
-        [sys.executable, "-m", "optimizers.cli.leaderboard", "--submission", str(submission),
+        [sys.executable, "-m", "optimizers.cli.leaderboard", "--suite", "ua-bench-v1",
+         "--submission", str(submission),
          "--out", str(tmp_path / "lb"), "--stats-reps", "100", "--progress", "lines:0.2"],
         cwd=REPO_ROOT, capture_output=True, text=True, timeout=900, check=False,
     )  # fmt: skip

@@ -59,8 +59,9 @@ _FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
 
 def _inert(value: Any) -> Any:
     """A text cell that a spreadsheet would run as a formula, with ``'`` in front (the
-    OWASP rule for CSV injection); numbers, negative ones too, are written as they are."""
-    if isinstance(value, str) and value.startswith(_FORMULA_STARTS):
+    OWASP rule for CSV injection); numbers, negative ones too, are written as they are, and
+    so is ``-``, the tables' mark of a missing value (a lone sign is no formula)."""
+    if isinstance(value, str) and value.startswith(_FORMULA_STARTS) and value != "-":
         return "'" + value
     return value
 
