@@ -39,9 +39,9 @@ from optimizers.solvers.ppo.demonstrations import (
     read_demonstrations,
 )
 from optimizers.solvers.ppo.policy import Policy, evaluate_layouts, load_policy
-from optimizers.solvers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE
+from optimizers.solvers.ppo.settings import VALIDATION_LAYOUT_SEEDS
 
-VALIDATION = range(VALIDATION_LAYOUT_SEED_BASE, VALIDATION_LAYOUT_SEED_BASE + 100)
+VALIDATION = VALIDATION_LAYOUT_SEEDS
 PACKAGED = (
     Path(__file__).resolve().parents[1]
     / "optimizers/solvers/ppo/demonstration_sets/random-layouts.toml"

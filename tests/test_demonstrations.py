@@ -15,10 +15,10 @@ from optimizers.solvers.ppo.demonstrations import (
     demonstration_pairs,
     read_demonstrations,
 )
-from optimizers.solvers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE
+from optimizers.solvers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE, VALIDATION_LAYOUT_SEEDS
 from ua_env.envs.env import UnderactuatedAvoidEnv
 from ua_env.rollouts.simulate import simulate
-from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, seeded_layout
+from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, HELDOUT_LAYOUT_SEEDS_V2, seeded_layout
 from ua_env.scenarios.scenario import load_scenario
 
 RANDOM_ID = "UnderactuatedAvoidRandom-v0"
@@ -37,7 +37,8 @@ def _layout(seed: int, sequence) -> str:
 def test_the_packaged_set_holds_working_plans_of_training_layouts():
     demos = read_demonstrations(PACKAGED)
     assert len(demos) > 100
-    reserved = set(HELDOUT_LAYOUT_SEEDS) | set(range(VALIDATION_LAYOUT_SEED_BASE, 30_000))
+    reserved = {*HELDOUT_LAYOUT_SEEDS, *HELDOUT_LAYOUT_SEEDS_V2,
+                *range(VALIDATION_LAYOUT_SEED_BASE, 30_000)}  # fmt: skip
     assert not demos.seeds() & reserved
     base = load_scenario(demos.base)
     for seed, sequence in demos.layouts[::10]:
@@ -84,7 +85,16 @@ def test_a_set_is_parsed_once_while_its_file_is_unchanged_and_each_read_is_its_o
     assert read_demonstrations(PACKAGED).layouts is read_demonstrations(PACKAGED).layouts
 
 
-@pytest.mark.parametrize("seed", [HELDOUT_LAYOUT_SEEDS[3], VALIDATION_LAYOUT_SEED_BASE + 7])
+# both versions of each set: v1's and the v2 seeds beyond v1's range
+@pytest.mark.parametrize(
+    "seed",
+    [
+        HELDOUT_LAYOUT_SEEDS[3],
+        HELDOUT_LAYOUT_SEEDS_V2[-1],
+        VALIDATION_LAYOUT_SEED_BASE + 7,
+        VALIDATION_LAYOUT_SEEDS[-1],
+    ],
+)
 def test_a_set_that_would_leak_into_the_figures_is_refused(tmp_path, seed):
     path = _write(tmp_path / "leak.toml", _layout(seed, [1] * 20))
     settings = load_hyperparams(RANDOM_ID, demonstrations=str(path), demo_coef=1.0)

@@ -30,7 +30,7 @@ from optimizers.solvers.ppo import (
     train,
 )
 from ua_env import UnderactuatedAvoidEnv, load_scenario, simulate
-from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
+from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, HELDOUT_LAYOUT_SEEDS_V2
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PAPER = load_scenario("paper")
@@ -461,10 +461,10 @@ def test_leaderboard_plays_a_saved_policy_on_the_heldout_suite(trained, tmp_path
 
     _, out = trained
     model = out / "best_model.pt"
-    seeds = HELDOUT_LAYOUT_SEEDS[:3]
+    seeds = HELDOUT_LAYOUT_SEEDS_V2[:3]
     code = leaderboard(
         [
-            "--suite", "ua-heldout-v1",
+            "--suite", "ua-heldout-v2",
             "--scenarios", ",".join(f"layout-{s}" for s in seeds),
             "--solvers", "ppo",
             "--seeds", "0,",

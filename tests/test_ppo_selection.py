@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from optimizers.solvers.ppo.settings import PPOSettings
+from optimizers.solvers.ppo.settings import VALIDATION_LAYOUT_SEEDS, PPOSettings
 
 
 def test_interval95_is_the_student_t_interval_clipped_to_its_bounds():
@@ -100,7 +100,8 @@ def test_selection_overrides_reach_the_trained_settings_and_the_summary(tmp_path
     summary = json.loads((out / "summary.json").read_text())
     assert summary["overrides"] == expected
     assert summary["settings"] == trained
-    # the validation set follows the overridden n_eval_episodes: layouts 20 000 and 20 001
-    assert summary["validation_layouts"] == "20000 .. 20001"
+    # the validation set follows the overridden n_eval_episodes: its first two layouts
+    assert summary["validation_layouts"] == list(VALIDATION_LAYOUT_SEEDS[:2]) == [20_000, 20_002]
+    assert summary["heldout_set"] == "HELDOUT_LAYOUT_SEEDS_V2[:1]"
     assert summary["timesteps_per_seed"] == 48
     assert "overrides of the table" in capsys.readouterr().out

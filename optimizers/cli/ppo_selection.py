@@ -17,8 +17,9 @@ is a one-line error, exit 2) and recorded in ``summary.json``.
 For each seed, :func:`~optimizers.solvers.ppo.training.train` trains on
 ``UnderactuatedAvoidRandom-v0`` (the compiled vector env, one layout per env row) and keeps
 the policy of its best periodic evaluation, which plays the *validation* layouts
-(``VALIDATION_LAYOUT_SEED_BASE + i``); that policy is scored again on the validation layouts
-and then, once, on the held-out layouts (:data:`~ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS`).
+(:data:`~optimizers.solvers.ppo.settings.VALIDATION_LAYOUT_SEEDS`); that policy is scored again
+on the validation layouts and then, once, on the held-out layouts
+(:data:`~ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS_V2`).
 The seed whose policy scores best on validation is the one to ship; the held-out layouts
 pick nothing. The reported held-out figures are the mean over *all* seeds with a Student-t
 95 % interval, so that they describe the training recipe rather than a lucky seed; the
@@ -51,7 +52,7 @@ from optimizers.cli.args import (
     ppo_override,
     thread_count,
 )
-from optimizers.solvers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE, load_hyperparams
+from optimizers.solvers.ppo.settings import load_hyperparams, validation_layout_seeds
 from ua_env.io.atomic import atomic_write_text
 
 __all__ = ["interval95", "main", "select_over_seeds"]
@@ -145,14 +146,13 @@ def select_over_seeds(
     ``rescore`` trains nothing and scores the runs already in ``out``. ``overrides``
     replace fields of the table's settings (``{"n_envs": 32}``; a bad one raises
     ``ValueError`` before any training)."""
-    from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
+    from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS_V2
 
     overrides = dict(overrides or {})
     settings = load_hyperparams(RANDOM_ID, **overrides)
-    validation = range(VALIDATION_LAYOUT_SEED_BASE,
-                       VALIDATION_LAYOUT_SEED_BASE + settings.n_eval_episodes)  # fmt: skip
-    held = HELDOUT_LAYOUT_SEEDS[: len(HELDOUT_LAYOUT_SEEDS) if heldout is None else heldout]
-    jobs = (out, settings, algo, total_timesteps, numba_threads, tuple(validation), held, resume,
+    validation = validation_layout_seeds(settings.n_eval_episodes)
+    held = HELDOUT_LAYOUT_SEEDS_V2[: len(HELDOUT_LAYOUT_SEEDS_V2) if heldout is None else heldout]
+    jobs = (out, settings, algo, total_timesteps, numba_threads, validation, held, resume,
             rescore)
     if processes <= 1:
         rows = [_train_and_score(seed, *jobs) for seed in seeds]
@@ -167,8 +167,9 @@ def select_over_seeds(
         "env_id": RANDOM_ID,
         "seeds": list(seeds),
         "timesteps_per_seed": rows[0]["timesteps"],
-        "validation_layouts": f"{validation.start} .. {validation.stop - 1}",
+        "validation_layouts": list(validation),
         "heldout_layouts": len(held),
+        "heldout_set": f"HELDOUT_LAYOUT_SEEDS_V2[:{len(held)}]",
         "overrides": overrides,
         "settings": settings.to_dict(),
         "picked_seed": picked["seed"],

@@ -17,7 +17,8 @@ evaluation's),
 policy's sequence and its rollout), ``trajectory.csv``, ``joint_angles.png``,
 ``motion.png``, ``checkpoints/`` and ``config.json``; for the random id also
 ``heldout.csv`` and, in ``result.json``, the success rate and mean E over the 100
-held-out layouts; for the robust id ``heldout_plants.json``, the
+held-out layouts (version 2, ``ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS_V2``); for the
+robust id ``heldout_plants.json``, the
 :func:`ua_env.evaluate_robustness` report of the policy on the scenario's held-out plants
 (100 unless ``--heldout N``; docs/robustness.md). Exit code 2 for bad arguments, an
 ``--out`` that cannot be written or is in use by another run, ``--resume`` without a
@@ -271,16 +272,16 @@ def _heldout(args: argparse.Namespace, policy, virtual_force: bool) -> dict:
     """Random id: the policy on the held-out layouts; ``heldout.csv`` and its summary."""
     from optimizers.cli.results import write_csv
     from optimizers.solvers.ppo import evaluate_layouts
-    from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
+    from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS_V2
 
-    count = len(HELDOUT_LAYOUT_SEEDS) if args.heldout is None else args.heldout
+    count = len(HELDOUT_LAYOUT_SEEDS_V2) if args.heldout is None else args.heldout
     heldout = evaluate_layouts(
-        policy, HELDOUT_LAYOUT_SEEDS[:count], base=args.scenario_obj, virtual_force=virtual_force
+        policy, HELDOUT_LAYOUT_SEEDS_V2[:count], base=args.scenario_obj, virtual_force=virtual_force
     )
     write_csv(args.out / "heldout.csv", heldout["rows"])
     return {
         "heldout": {
-            "seeds": f"ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS[:{heldout['layouts']}]",
+            "seeds": f"ua_env.scenarios.layouts.HELDOUT_LAYOUT_SEEDS_V2[:{heldout['layouts']}]",
             "layouts": heldout["layouts"],
             "success_rate": heldout["success_rate"],
             "mean_energy_completed": heldout["mean_energy_completed"],

@@ -53,7 +53,7 @@ HELDOUT_LAYOUT_SEEDS: tuple[int, ...] = tuple(range(10_000, 10_100))
 HELDOUT_LAYOUT_SEEDS_V1 = HELDOUT_LAYOUT_SEEDS
 #: Seeds from 10 000 on whose layout no search reached the goal within its tolerance
 #: (``python -m optimizers.benchmark.layout_feasibility --set heldout``, which stores the
-#: searches' plans in ``optimizers/benchmark/suites/heldout-feasibility.json``).
+#: searches' plans in ``optimizers/benchmark/suites/heldout-feasibility.toml``).
 _HELDOUT_V2_LEFT_OUT: frozenset[int] = frozenset({
     10016, 10024, 10028, 10032, 10042, 10044, 10047, 10048, 10049, 10050, 10057, 10058, 10060,
     10064, 10073, 10076, 10079, 10092, 10099, 10102, 10103, 10113,

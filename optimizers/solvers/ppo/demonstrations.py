@@ -36,11 +36,12 @@ from optimizers.common.packaged_toml import read_packaged_toml
 from optimizers.solvers.ppo.settings import (
     VALIDATION_LAYOUT_SEED_BASE,
     PPOSettings,
+    validation_layout_seeds,
 )
 from ua_env.envs.env import UnderactuatedAvoidEnv
 from ua_env.io.checks import check_int, is_int
 from ua_env.physics.model import model_for
-from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
+from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS_V1, HELDOUT_LAYOUT_SEEDS_V2
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
 __all__ = [
@@ -133,9 +134,11 @@ def _read_demonstrations(name_or_path: str, _stamp: tuple | None) -> Demonstrati
 
 def reserved_layouts(n_validation: int) -> set[int]:
     """The layouts no demonstration may show: the held-out ones and the first
-    ``n_validation`` validation layouts (the ones a run's evaluations play)."""
+    ``n_validation`` validation layouts (the ones a run's evaluations play), of both
+    versions of each set, so that no demonstration leaks into an old figure either."""
     start = VALIDATION_LAYOUT_SEED_BASE
-    return set(HELDOUT_LAYOUT_SEEDS) | set(range(start, start + n_validation))
+    validation = {*validation_layout_seeds(n_validation), *range(start, start + n_validation)}
+    return {*HELDOUT_LAYOUT_SEEDS_V1, *HELDOUT_LAYOUT_SEEDS_V2, *validation}
 
 
 def check_demonstrations(env_id: str, settings: PPOSettings, scenario: Scenario) -> None:

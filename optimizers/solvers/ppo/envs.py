@@ -18,9 +18,9 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 import ua_env  # noqa: F401  (registers the env ids)
 from optimizers.solvers.ppo.layout_replay import LayoutReplay
 from optimizers.solvers.ppo.settings import (
-    VALIDATION_LAYOUT_SEED_BASE,
     VALIDATION_PLANT_SEED_BASE,
     PPOSettings,
+    validation_layout_seeds,
 )
 from ua_env.envs.registration import ENV_IDS
 from ua_env.scenarios.scenario import Scenario, load_scenario
@@ -148,14 +148,14 @@ def make_eval_env(
 ):
     """One scalar env for the periodic evaluation, wrapped as the training env is (so that
     SB3 can copy the VecNormalize statistics over): the fixed scenario, for the random id
-    the validation layouts ``VALIDATION_LAYOUT_SEED_BASE + i`` in turn, for the robust id
+    the validation layouts (:func:`~optimizers.solvers.ppo.settings.validation_layout_seeds`)
+    in turn, for the robust id
     the validation plants of seeds ``VALIDATION_PLANT_SEED_BASE + i``."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     seeds, option = None, "layout_seed"
     if is_random_id(env_id):
-        base = VALIDATION_LAYOUT_SEED_BASE
-        seeds = list(range(base, base + settings.n_eval_episodes))
+        seeds = list(validation_layout_seeds(settings.n_eval_episodes))
     elif is_robust_id(env_id):
         base, option = VALIDATION_PLANT_SEED_BASE, "plant_seed"
         seeds = list(range(base, base + settings.n_eval_episodes))

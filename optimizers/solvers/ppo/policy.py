@@ -24,7 +24,7 @@ from ua_env.envs.env import UnderactuatedAvoidEnv
 from ua_env.physics.integrator import admissible_into
 from ua_env.physics.model import make_workspace, model_for
 from ua_env.rollouts.simulate import SimulationResult, simulate
-from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS
+from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS_V2
 from ua_env.scenarios.scenario import Scenario
 
 
@@ -202,14 +202,14 @@ def rollout_policy(
 
 def evaluate_layouts(
     policy: Policy,
-    seeds: Sequence[int] = HELDOUT_LAYOUT_SEEDS,
+    seeds: Sequence[int] = HELDOUT_LAYOUT_SEEDS_V2,
     *,
     base: Scenario | str | Path = "paper",
     virtual_force: bool = True,
 ) -> dict[str, Any]:
     """The deterministic policy on the layouts ``seeds`` of ``base`` (default the 100 held
-    out): per-layout rows and the summary (success rate: the goal reached with no failure;
-    completion rate: no failure, goal or not; mean E of the completed ones)."""
+    out, version 2): per-layout rows and the summary (success rate: the goal reached with
+    no failure; completion rate: no failure, goal or not; mean E of the completed ones)."""
     env = UnderactuatedAvoidEnv(base, virtual_force=virtual_force, random_layouts=True)
     rows = []
     for seed in seeds:

@@ -12,15 +12,30 @@ from typing import Any
 from optimizers.common.packaged_toml import read_packaged_toml, read_toml
 from ua_env.io.checks import check_int, is_int
 from ua_env.io.text_input import parse_toml
+from ua_env.scenarios.layouts import layout_seed_set
 
 DEFAULT_ENV_ID = "UnderactuatedAvoid-v0"
 RANDOM_ENV_ID = "UnderactuatedAvoidRandom-v0"
 ROBUST_ENV_ID = "UnderactuatedAvoidRobust-v0"
 #: ``maskable``: sb3-contrib MaskablePPO (masks in training and evaluation); ``ppo``: SB3 PPO.
 ALGOS = ("maskable", "ppo")
-#: The periodic evaluation of a random-layout run plays layouts ``BASE .. BASE + n - 1``:
-#: a validation set, apart from the held-out seeds (10 000 .. 10 099) that stay unseen.
+#: The first validation layout seed: the validation set lies apart from the held-out
+#: seeds (10 000 onwards) that stay unseen. Version 1 of the set was ``BASE .. BASE + n - 1``.
 VALIDATION_LAYOUT_SEED_BASE = 20_000
+#: Seeds from BASE on whose layout no search reached the goal within its tolerance
+#: (``python -m optimizers.benchmark.layout_feasibility --set validation``, which stores the
+#: searches' plans in ``optimizers/benchmark/suites/validation-feasibility.toml``).
+_VALIDATION_LEFT_OUT: frozenset[int] = frozenset({
+    20001, 20007, 20008, 20012, 20013, 20015, 20018, 20021, 20029, 20041, 20043, 20044, 20049,
+    20051, 20068, 20072, 20074, 20081, 20085, 20086, 20088, 20089, 20103, 20109, 20111, 20116,
+    20124, 20126,
+})  # fmt: skip
+#: The validation layouts a random-layout run's periodic evaluation plays (its first
+#: ``n_eval_episodes``, :func:`validation_layout_seeds`): the first 100 from BASE on whose
+#: layout has a goal-reaching plan, as the held-out set of version 2.
+VALIDATION_LAYOUT_SEEDS: tuple[int, ...] = layout_seed_set(
+    VALIDATION_LAYOUT_SEED_BASE, 100, _VALIDATION_LEFT_OUT
+)
 #: The periodic evaluation of a random-plant run plays the plants of seeds ``BASE .. BASE +
 #: n - 1``: training-namespace draws that no training reset makes (resets draw their plant
 #: seeds >= :data:`ua_env.envs.plant_draws.TRAINING_PLANT_SEED_MIN`), apart from the
@@ -34,6 +49,17 @@ _ACTIVATIONS = ("tanh", "relu")
 
 class RunMismatch(ValueError):
     """``resume`` found a run in ``out`` made with other arguments than the ones given."""
+
+
+def validation_layout_seeds(n: int) -> tuple[int, ...]:
+    """The first ``n`` validation layouts; a ``ValueError`` beyond the checked set."""
+    n = check_int("n_eval_episodes", n, minimum=0)
+    if n > len(VALIDATION_LAYOUT_SEEDS):
+        raise ValueError(
+            f"n_eval_episodes = {n}: the random-layout id validates on at most "
+            f"{len(VALIDATION_LAYOUT_SEEDS)} layouts (VALIDATION_LAYOUT_SEEDS)"
+        )
+    return VALIDATION_LAYOUT_SEEDS[:n]
 
 
 @dataclasses.dataclass(frozen=True)
