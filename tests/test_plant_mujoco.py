@@ -1,13 +1,12 @@
 """The physical plant's dynamics against MuJoCo, the field's reference simulator.
 
-The arm becomes an MJCF model: a chain of bodies with hinge joints about z, each link's
-mass, centre of mass and moment of inertia from the scenario, no gravity, no contacts, no
-damping, no armature, a motor on every actuated joint and none on the passive ones. Both
-simulators integrate the same random piecewise-constant torques with classic RK4 at the
-scenario's step h (MuJoCo's ``integrator="RK4"``, which holds the controls over a step as
-:func:`ua_env.physics.plant.integrate_plant` does). The joint trajectories must agree to
-1e-8 over 2 s: any difference in the mass matrix, the Coriolis terms or the integrator
-would show at once.
+The arm becomes an MJCF model (``tests/helpers_mujoco.py``): a chain of bodies with hinge
+joints about z, the scenario's masses, centres of mass and inertias, motors on the actuated
+joints only. Both simulators integrate the same random piecewise-constant torques with
+classic RK4 at the scenario's step h (MuJoCo's ``integrator="RK4"``, which holds the
+controls over a step as :func:`ua_env.physics.plant.integrate_plant` does). The joint
+trajectories must agree to 1e-8 over 2 s: any difference in the mass matrix, the Coriolis
+terms or the integrator would show at once.
 """
 
 from __future__ import annotations
@@ -16,51 +15,13 @@ import dataclasses
 
 import numpy as np
 import pytest
+from helpers_mujoco import run_mujoco
 
 import ua_env
 from ua_env.physics.model import compile_model
 from ua_env.physics.plant import integrate_plant
 
-mujoco = pytest.importorskip("mujoco")
-
-
-def arm_mjcf(scenario) -> str:
-    """The scenario's arm as MJCF. Link i's frame sits at joint i with x along the link."""
-    arm = scenario.arm
-    bodies = ""
-    for i in range(arm.n_joints):
-        offset = 0.0 if i == 0 else arm.lengths[i - 1]
-        inertia = arm.inertias[i]
-        # Only I_zz enters a planar motion about z; the other two only need to be a valid
-        # (triangle-inequality) inertia.
-        bodies += (
-            f'<body name="link{i}" pos="{offset!r} 0 0">'
-            f'<joint name="joint{i}" type="hinge" axis="0 0 1" damping="0" armature="0"/>'
-            f'<inertial pos="{arm.com[i]!r} 0 0" mass="{arm.masses[i]!r}" '
-            f'diaginertia="{inertia * 1e-3!r} {inertia!r} {inertia!r}"/>'
-        )
-    bodies += "</body>" * arm.n_joints
-    motors = "".join(f'<motor joint="joint{a}" gear="1"/>' for a in arm.active)
-    return (
-        '<mujoco model="arm"><option timestep="'
-        f'{scenario.time_step!r}" integrator="RK4" gravity="0 0 0">'
-        '<flag contact="disable"/></option>'
-        f"<worldbody>{bodies}</worldbody><actuator>{motors}</actuator></mujoco>"
-    )
-
-
-def run_mujoco(scenario, x0, torques):
-    model = mujoco.MjModel.from_xml_string(arm_mjcf(scenario))
-    data = mujoco.MjData(model)
-    n = scenario.n_joints
-    data.qpos[:] = x0[:n]
-    data.qvel[:] = x0[n:]
-    states = [np.concatenate([data.qpos, data.qvel])]
-    for tau in torques:
-        data.ctrl[:] = tau
-        mujoco.mj_step(model, data)
-        states.append(np.concatenate([data.qpos, data.qvel]))
-    return np.array(states)
+pytest.importorskip("mujoco")
 
 
 @pytest.mark.parametrize("name", ["paper", "four-link"])

@@ -10,6 +10,7 @@ Public API:
 
 * :func:`load_scenario`, :func:`save_scenario`, :class:`Scenario` and its parts;
 * :func:`simulate` (one PSC sequence) and :class:`SimulationResult`;
+  :func:`simulate_torques` (a motor-torque sequence on the physical plant);
 * :func:`simulate_batch` (many sequences, compiled, all cores) and :class:`BatchResult`;
 * :func:`advance_states` (many states one interval on, for tree searches) and
   :class:`IntervalResult`;
@@ -29,6 +30,7 @@ from ua_env.rollouts.batch import BatchResult, IntervalResult, advance_states, s
 from ua_env.rollouts.robustness import RobustnessReport, evaluate_robustness
 from ua_env.rollouts.sampling import sample_models
 from ua_env.rollouts.simulate import SimulationResult, simulate
+from ua_env.rollouts.torques import simulate_torques
 from ua_env.scenarios.scenario import (
     Arm,
     Circle,
@@ -76,6 +78,7 @@ __all__ = [
     "save_scenario",
     "simulate",
     "simulate_batch",
+    "simulate_torques",
 ]
 
 register_envs()

@@ -65,6 +65,17 @@ def _simulate_batch() -> None:
     simulate_batch("paper", np.array([[2] * 20, [0] * 20]))
 
 
+def _simulate_torques() -> None:
+    import dataclasses
+
+    from ua_env.rollouts.simulate import model_for
+    from ua_env.rollouts.torques import simulate_torques
+
+    scenario, model = model_for("paper")
+    simulate_torques(dataclasses.replace(scenario, plant="physical"),
+                     np.zeros((model.n_steps, model.m)))  # fmt: skip
+
+
 def _advance_states() -> None:
     from ua_env.rollouts.batch import advance_states
     from ua_env.rollouts.simulate import model_for
@@ -99,6 +110,7 @@ def _vector_env_step() -> None:
 FAMILIES: tuple[tuple[str, str, Callable[[], None]], ...] = (
     ("simulate", "one sequence on the paper's arm (n = 3: loops unrolled)", _simulate_paper),
     ("simulate general-n", "one sequence on four-link (n at run time)", _simulate_general_n),
+    ("simulate_torques", "one motor-torque sequence on the physical plant", _simulate_torques),
     ("simulate_batch", "many sequences in parallel", _simulate_batch),
     ("advance_states", "many states one interval on", _advance_states),
     ("env step", "UnderactuatedAvoidEnv.reset / step", _env_step),

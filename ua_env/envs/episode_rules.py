@@ -14,7 +14,9 @@ One call of :func:`play_interval` is one env step: it holds a PSC for one switch
 * the **score** so far is :func:`~ua_env.physics.outcome.penalised_score` of the totals
   (before the end, the energy so far).
 
-:class:`~ua_env.envs.env.UnderactuatedAvoidEnv` calls :func:`play_interval` from Python;
+:class:`~ua_env.envs.env.UnderactuatedAvoidEnv` calls :func:`play_interval` from Python
+(the torque env :func:`play_torques`, the same rules after a control period of given
+torques);
 :class:`~ua_env.envs.episodes.EpisodeBatch` inlines :func:`play_interval_inline` into its parallel
 loop. The same compiled code runs in both, so they agree to the last bit.
 """
@@ -23,9 +25,10 @@ from __future__ import annotations
 
 from ua_env.physics.integrator import advance, reported_clearance
 from ua_env.physics.jit import inline_kernel, kernel
+from ua_env.physics.open_loop import drive
 from ua_env.physics.outcome import failure_penalty, goal_error, goal_miss_penalty, penalised_score
 
-__all__ = ["RUNNING", "play_interval", "play_interval_inline"]
+__all__ = ["RUNNING", "judge_interval", "play_interval", "play_interval_inline", "play_torques"]
 
 #: The outcome of an episode that has not ended (the ended ones are Outcome values).
 RUNNING = -1
@@ -39,6 +42,17 @@ def play_interval_inline(model, ws, x, steps, energy, min_clear, psc, virtual_fo
         model, ws, x, steps, psc, model.steps_per_interval, virtual_force, states, clearances,
         torques,
     )  # fmt: skip
+    return judge_interval(model, x, steps, energy, min_clear, status, interval_energy,
+                          steps_run, clear)  # fmt: skip
+
+
+@inline_kernel
+def judge_interval(model, x, steps, energy, min_clear, status, interval_energy, steps_run,
+                   clear):  # fmt: skip
+    """The episode's rules applied to one env step that ran ``steps_run`` RK4 steps from
+    ``steps`` with ``(status, interval_energy, clear)`` (as the engines return them, the
+    clearance still in the core's units) and left the state ``x``: the return values of
+    :func:`play_interval`. The PSC env and the torque env judge their steps by this."""
     clear = reported_clearance(clear)
     steps += steps_run
     energy += interval_energy
@@ -75,3 +89,16 @@ def play_interval(model, ws, x, steps, energy, min_clear, psc, virtual_force, st
     """
     return play_interval_inline(model, ws, x, steps, energy, min_clear, psc, virtual_force,
                                 states, clearances, torques)  # fmt: skip
+
+
+@kernel
+def play_torques(model, ws, x, steps, energy, min_clear, torques, n_steps, states, clearances):
+    """One step of a torque episode (:mod:`ua_env.envs.torque_env`): the motor torques
+    ``torques`` (1, m) held for ``n_steps`` RK4 steps from ``steps``
+    (:func:`ua_env.physics.open_loop.drive`), judged by the rules of :func:`play_interval`,
+    with its return values."""
+    status, interval_energy, steps_run, clear = drive(
+        model, ws, x, steps, torques, n_steps, states, clearances
+    )
+    return judge_interval(model, x, steps, energy, min_clear, status, interval_energy,
+                          steps_run, clear)  # fmt: skip

@@ -61,6 +61,7 @@ __all__ = [
     "rk4_step",
     "rollout",
     "state_derivative",
+    "step_cost",
 ]
 
 RUNNING = Outcome.COMPLETED.value  # status 0: nothing went wrong (yet)
@@ -236,6 +237,28 @@ def clearance_at(model, ws, t, x):
     return min_clearance(model, ws, t, model.n)
 
 
+@inline_kernel
+def step_cost(model, ws, t_next, xn, n):
+    """Eq. (21)'s cost of the state ``xn`` that a step ending at ``t_next`` reached, and
+    whether that step diverged: ``(cost, runaway)``.
+
+    cost = e^T W e with e = xn - x_d(t_next); runaway is True when some angle error exceeds
+    ``limits.max_angle_error``, some rate error ``limits.max_speed``, or either is not
+    finite. Every engine judges its steps by this (a runaway step is rejected, its cost not
+    counted). Leaves x_d(t_next) in ``ws.q_des``, ``ws.qd_des``.
+    """
+    desired_motion_into(model, t_next, ws.q_des, ws.qd_des, ws.qdd_des)
+    cost = 0.0
+    runaway = False
+    for i in range(n):
+        eq = xn[i] - ws.q_des[i]
+        ev = xn[n + i] - ws.qd_des[i]
+        if not (abs(eq) <= model.max_angle_error and abs(ev) <= model.max_speed):
+            runaway = True
+        cost += model.weights[i] * eq * eq + model.weights[n + i] * ev * ev
+    return cost, runaway
+
+
 @kernel
 def _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques, n, m):
     """:func:`advance` for an arm of ``n`` joints, ``m`` of them actuated.
@@ -261,20 +284,11 @@ def _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances
             status = SINGULAR
             break
         t_next = (k + 1) * h
-        desired_motion_into(model, t_next, ws.q_des, ws.qd_des, ws.qdd_des)
-        xn = ws.next_state
-        cost = 0.0
-        runaway = False
-        for i in range(n):
-            eq = xn[i] - ws.q_des[i]
-            ev = xn[n + i] - ws.qd_des[i]
-            if not (abs(eq) <= model.max_angle_error and abs(ev) <= model.max_speed):
-                runaway = True
-            cost += model.weights[i] * eq * eq + model.weights[n + i] * ev * ev
+        cost, runaway = step_cost(model, ws, t_next, ws.next_state, n)
         if runaway:
             status = DIVERGED
             break
-        _copy(x, xn, 2 * n)
+        _copy(x, ws.next_state, 2 * n)
         energy += cost
         done += 1
         if physical:

@@ -23,7 +23,8 @@ not depend on threads, on batch order or on which rollouts ran before it. Each s
 noise is drawn once and held over its four RK4 stages.
 
 :func:`integrate_plant` integrates the true arm alone under given motor torques, with the
-same compiled acceleration code as the engine (the MuJoCo cross-check uses it).
+same compiled acceleration code as the engine (the MuJoCo cross-check uses it); its step,
+:func:`plant_rk4_step`, is also the open-loop engine's (:mod:`ua_env.physics.open_loop`).
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ __all__ = [
     "motor_torques_into",
     "plant_acceleration",
     "plant_accelerations_into",
+    "plant_rk4_step",
     "saturate",
     "standard_normal",
 ]
@@ -189,26 +191,33 @@ def _plant_acceleration(model, ws, x, torques, out, n, m):
         out[i] = ws.plant_rhs[i]
 
 
-@kernel
-def _integrate_plant(model, ws, x, torques, states, n, m):
+@inline_kernel
+def plant_rk4_step(model, ws, x, n, m):
+    """One classic RK4 step of the true arm from ``x`` into ``ws.next_state``, the motor
+    torques ``ws.motor`` held over its four stages (the open loop: no controller)."""
     h = model.time_step
     stage = ws.stage
     slopes = ws.slopes
+    for i in range(2 * n):
+        stage[i] = x[i]
+    for s in range(4):
+        plant_accelerations_into(model, ws, stage, n, m)
+        for i in range(n):
+            slopes[s, i] = stage[n + i]
+            slopes[s, n + i] = ws.plant_rhs[i]
+        if s < 3:
+            rk4_stage_into(x, slopes, s, h, stage, 2 * n)
+    rk4_combine_into(x, slopes, h, ws.next_state, 2 * n)
+
+
+@kernel
+def _integrate_plant(model, ws, x, torques, states, n, m):
     for i in range(2 * n):
         states[0, i] = x[i]
     for k in range(torques.shape[0]):
         for idx in range(m):
             ws.motor[idx] = saturate(torques[k, idx], model.torque_limit[idx])
-        for i in range(2 * n):
-            stage[i] = x[i]
-        for s in range(4):
-            plant_accelerations_into(model, ws, stage, n, m)
-            for i in range(n):
-                slopes[s, i] = stage[n + i]
-                slopes[s, n + i] = ws.plant_rhs[i]
-            if s < 3:
-                rk4_stage_into(x, slopes, s, h, stage, 2 * n)
-        rk4_combine_into(x, slopes, h, ws.next_state, 2 * n)
+        plant_rk4_step(model, ws, x, n, m)
         for i in range(2 * n):
             x[i] = ws.next_state[i]
             states[k + 1, i] = x[i]

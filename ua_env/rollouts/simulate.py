@@ -47,7 +47,8 @@ class SimulationResult:
 
     Attributes:
         scenario: the :class:`~ua_env.scenarios.scenario.Scenario` that was played.
-        sequence: the PSC index of each switching interval, shape (K,).
+        sequence: the PSC index of each switching interval, shape (K,); empty for a
+            torque replay (:func:`ua_env.simulate_torques`).
         virtual_force: whether the VSDM force was on (off = the paper's CTM comparison).
         outcome: how the rollout ended, an :class:`~ua_env.physics.outcome.Outcome`.
         energy: eq. (21) summed over the steps that ran.
@@ -57,8 +58,10 @@ class SimulationResult:
         times: shape (steps + 1,) [s].
         states: shape (steps + 1, 2n), row 0 is the start.
         clearances: shape (steps + 1,) [m].
-        torques: actuated torques at the start of each step, shape (steps, m) [N m].
-        controllers: the PSC active during each step, shape (steps,).
+        torques: actuated torques at the start of each step, shape (steps, m) [N m]; for a
+            torque replay the torques given.
+        controllers: the PSC active during each step, shape (steps,); -1 for a torque
+            replay.
     """
 
     scenario: Scenario
@@ -130,11 +133,15 @@ class SimulationResult:
     def summary(self) -> str:
         """A few human-readable lines."""
         angles = ", ".join(f"{a:.4f}" for a in self.final_angles)
+        if self.sequence.size == 0:  # simulate_torques: no PSC ran
+            how, plan = "motor torques, physical plant", "none (motor torques given)"
+        else:
+            how = "VSDM" if self.virtual_force else "no virtual force (CTM)"
+            plan = " ".join(str(int(c)) for c in self.sequence)
         return "\n".join(
             [
-                f"scenario        {self.scenario.name} "
-                f"({'VSDM' if self.virtual_force else 'no virtual force (CTM)'})",
-                f"sequence        {' '.join(str(int(c)) for c in self.sequence)}",
+                f"scenario        {self.scenario.name} ({how})",
+                f"sequence        {plan}",
                 f"outcome         {self.outcome.label} after "
                 f"{self.steps * self.scenario.time_step:g} s ({self.steps} steps)",
                 f"energy E        {self.energy:.6g}",
