@@ -16,6 +16,9 @@ import paths (``optimizers.ga``, ``optimizers.ppo.envs``, ``optimizers.leaderboa
 to its new place, and importing an old path gives the module at the new one (the same
 object, so classes and registries are shared) with a :class:`DeprecationWarning`. A
 package's submodules follow it (``optimizers.ppo.<x>`` is ``optimizers.solvers.ppo.<x>``).
+
+**Short paths.** :data:`SHORT_PATHS` gives a few modules a second, current path without a
+warning: ``optimizers.trajopt`` is :mod:`optimizers.solvers.trajopt`.
 """
 
 from __future__ import annotations
@@ -85,6 +88,13 @@ MOVED: dict[str, str | tuple[str, ...]] = {
 }
 
 
+#: Short import paths that are *not* deprecated: the path -> the module it is. A module
+#: that users reach by its name more than by its room (``python -m optimizers.trajopt``).
+SHORT_PATHS: dict[str, str] = {
+    "optimizers.trajopt": "optimizers.solvers.trajopt",
+}
+
+
 def moved_to(old: str) -> tuple[str, ...] | None:
     """Where the deprecated module path ``old`` went (one module, or the modules whose names
     it offered, the first its package), or None if it did not move."""
@@ -123,15 +133,18 @@ class _MergedModule(types.ModuleType):
 class _MovedModuleLoader(importlib.abc.Loader):
     """Loads an old path as the module at its new path (imported once, shared)."""
 
-    def __init__(self, new: tuple[str, ...]) -> None:
+    def __init__(self, new: tuple[str, ...], deprecated: bool = True) -> None:
         self.new = new
+        self.deprecated = deprecated
 
     def create_module(self, spec):
-        warnings.warn(
-            f"{spec.name} is deprecated: import {' or '.join(self.new)} (docs/architecture.md)",
-            DeprecationWarning,
-            stacklevel=4,
-        )
+        if self.deprecated:
+            warnings.warn(
+                f"{spec.name} is deprecated: import {' or '.join(self.new)} "
+                "(docs/architecture.md)",
+                DeprecationWarning,
+                stacklevel=4,
+            )
         modules = tuple(importlib.import_module(name) for name in self.new)
         return modules[0] if len(modules) == 1 else _MergedModule(spec.name, modules)
 
@@ -149,12 +162,13 @@ class _MovedModuleFinder(importlib.abc.MetaPathFinder):
     def find_spec(self, fullname: str, path=None, target=None):
         if not fullname.startswith(f"{__name__}."):
             return None
-        new = moved_to(fullname)
+        short = fullname in SHORT_PATHS
+        new = (SHORT_PATHS[fullname],) if short else moved_to(fullname)
         if new is None or (real := importlib.util.find_spec(new[0])) is None:
             return None
         is_package = real.submodule_search_locations is not None
         return importlib.util.spec_from_loader(
-            fullname, _MovedModuleLoader(new), is_package=is_package
+            fullname, _MovedModuleLoader(new, deprecated=not short), is_package=is_package
         )
 
 
