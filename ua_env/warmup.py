@@ -95,6 +95,17 @@ def _env_step() -> None:
     env.close()
 
 
+def _torque_env_step() -> None:
+    import gymnasium as gym
+
+    import ua_env  # noqa: F401  (registers the ids)
+
+    env = gym.make("UnderactuatedAvoidTorque-v0")
+    env.reset(seed=0)
+    env.step(np.zeros(2, dtype=np.float32))
+    env.close()
+
+
 def _vector_env_step() -> None:
     import gymnasium as gym
 
@@ -114,6 +125,7 @@ FAMILIES: tuple[tuple[str, str, Callable[[], None]], ...] = (
     ("simulate_batch", "many sequences in parallel", _simulate_batch),
     ("advance_states", "many states one interval on", _advance_states),
     ("env step", "UnderactuatedAvoidEnv.reset / step", _env_step),
+    ("torque env step", "UnderactuatedAvoidTorque-v0 reset / step", _torque_env_step),
     ("vector env step", "gym.make_vec: the vector engine", _vector_env_step),
 )
 

@@ -16,6 +16,12 @@ again, changes nothing.
 All have the native vector env as their ``vector_entry_point``: ``gym.make_vec`` returns
 an :class:`~ua_env.envs.vector_env.UnderactuatedAvoidVectorEnv`, whose sub-envs each run on
 their own model row (random layouts and random plants included).
+
+* ``UnderactuatedAvoidTorque-v0`` (:data:`TORQUE_ENV_ID`): the motors commanded directly,
+  :class:`~ua_env.envs.torque_env.UnderactuatedAvoidTorqueEnv` (the paper scenario on the
+  physical plant with the motor limits of :mod:`ua_env.scenarios.torque_task`). It ends
+  its own episodes at the horizon (no ``TimeLimit``) and has no native vector env
+  (``gym.make_vec`` wraps it in Gymnasium's own).
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ from ua_env.scenarios.robust_benchmark import (
     BENCHMARK_UNCERTAINTY,
 )
 
-__all__ = ["ENV_IDS", "register_envs"]
+__all__ = ["ENV_IDS", "TORQUE_ENV_ID", "register_envs"]
 
 #: The settings of each id (:class:`~ua_env.envs.settings.EnvSettings`).
 _SETTINGS = {
@@ -49,9 +55,13 @@ ENV_IDS: dict[str, tuple[dict, int]] = {
 
 _VECTOR_ENTRY_POINT = "ua_env.envs.vector_env:UnderactuatedAvoidVectorEnv"
 
+#: The torque env's id (not in :data:`ENV_IDS`, whose ids all choose PSCs).
+TORQUE_ENV_ID = "UnderactuatedAvoidTorque-v0"
+
 
 def register_envs() -> None:
-    """Register every id in :data:`ENV_IDS` that is not registered yet."""
+    """Register every id in :data:`ENV_IDS`, and :data:`TORQUE_ENV_ID`, that is not
+    registered yet."""
     for env_id, (kwargs, max_steps) in ENV_IDS.items():
         if env_id in gym.registry:
             continue
@@ -61,4 +71,8 @@ def register_envs() -> None:
             vector_entry_point=_VECTOR_ENTRY_POINT,
             kwargs=dict(kwargs),
             max_episode_steps=max_steps,
+        )
+    if TORQUE_ENV_ID not in gym.registry:
+        gym.register(
+            id=TORQUE_ENV_ID, entry_point="ua_env.envs.torque_env:UnderactuatedAvoidTorqueEnv"
         )

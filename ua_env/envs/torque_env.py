@@ -1,0 +1,259 @@
+"""The torque env: command the physical arm's motors directly, one control period at a time."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ua_env.envs.episode_rules import RUNNING, play_torques
+from ua_env.io.checks import check_int
+from ua_env.physics.integrator import clearance_at, observe_into, reported_clearance
+from ua_env.physics.model import make_workspace, model_for
+from ua_env.physics.observation import observation_bounds, observation_size
+from ua_env.physics.outcome import Outcome, check_reward_scale, final_errors, reaches_goal
+from ua_env.scenarios.scenario import Scenario, load_scenario
+from ua_env.scenarios.torque_task import torque_task_scenario
+
+__all__ = ["UnderactuatedAvoidTorqueEnv"]
+
+
+class UnderactuatedAvoidTorqueEnv(gym.Env):
+    """Collision-free rest-to-rest motion of an underactuated arm by its motor torques.
+
+    ## Description
+
+    The task of :class:`~ua_env.envs.env.UnderactuatedAvoidEnv`, on the *physical plant*
+    (docs/robustness.md), without the PSCs: the agent commands the motors of the actuated
+    joints itself. Nothing acts on a passive joint, and there is no virtual force: the
+    arm moves as :func:`ua_env.simulate_torques` replays torques, one control period at a
+    time. The default scenario is the paper's on the physical plant with the motor limits
+    of :mod:`ua_env.scenarios.torque_task` (1.288 and 0.421 N m: the largest torques the
+    robust PSC plan uses; docs/trajopt.md solves the same task by optimal control).
+
+    ## Action Space
+
+    ``Box(-limits, limits, shape=(m,), dtype=float32)``: the motor torques [N m] of the
+    actuated joints (``arm.active`` order), held for the next ``control_steps``
+    integration steps (all their RK4 stages). The bounds are the scenario's ``[limits]
+    torque``, which this env requires. A torque beyond its bound *saturates* at it, as
+    the physical plant's motors do (``info["torque"]`` reports what the motors
+    delivered); a non-finite action or one of another shape is a ``ValueError``.
+
+    ## Observation Space
+
+    That of :class:`~ua_env.envs.env.UnderactuatedAvoidEnv` (``9 n + 1`` entries: the
+    angles' sines and cosines, the angle errors, the rates, the time left and each link's
+    nearest obstacle), from the true state, clipped to the same box.
+
+    ## Rewards
+
+    As :class:`~ua_env.envs.env.UnderactuatedAvoidEnv`: ``-reward_scale`` times the
+    period's step costs of eq. (21), plus the failure or goal-miss penalty on the last
+    step (the rules of :mod:`ua_env.envs.episode_rules`), so the undiscounted return is
+    ``-reward_scale * score`` and exactly ``-E`` for an episode that reaches the goal.
+
+    ## Starting State
+
+    The scenario's start state (the paper: all zero). The env is deterministic.
+
+    ## Episode End
+
+    * Termination, outcome "completed": the horizon ran (``N / control_steps`` steps; the
+      goal reached or not, ``info["is_success"]`` says which).
+    * Termination, outcome "collision": a link touched an obstacle.
+    * Termination, outcome "diverged": non-finite state or speed/angle error past the
+      limits. (No "singular": no PSC is active.)
+    * The env ends its own episodes at the horizon, so the id has no ``TimeLimit``.
+
+    ## Info
+
+    ``energy`` (this period's cost), ``total_energy``, ``min_clearance`` (this period, m),
+    ``episode_min_clearance``, ``torque`` (the torques the motors delivered, shape (m,),
+    N m), ``outcome`` ("running" until the end), ``time`` (s), ``steps`` (integration
+    steps so far), and at the end ``score``, ``final_error`` (``max_i |q_i - q_d,i|``,
+    rad) and ``is_success``: the episode completed within the scenario's
+    ``goal_tolerance`` of the goal.
+
+    ## Arguments
+
+    ``scenario``: a built-in name, a TOML path or a
+    :class:`~ua_env.scenarios.scenario.Scenario`, run on the physical plant (a paper-plant
+    scenario is moved onto it); it must set ``[limits] torque`` (else ``ValueError``).
+    Default: :func:`~ua_env.scenarios.torque_task.torque_task_scenario`.
+    ``control_steps``: the integration steps each action is held, a divisor of the
+    scenario's N (default 5, 0.05 s on the paper scenario: 200 actions per episode).
+    ``reward_scale``: multiplies every reward (default 1.0). ``render_mode``:
+    ``"rgb_array"`` or ``"human"`` (pygame, imported on the first frame).
+
+    ## Version History
+
+    * v0: first release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        scenario: Scenario | str | Path | None = None,
+        *,
+        control_steps: int = 5,
+        reward_scale: float = 1.0,
+        render_mode: str | None = None,
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        scenario = torque_task_scenario() if scenario is None else load_scenario(scenario)
+        if not scenario.limits.torque:
+            raise ValueError(
+                f"the torque env needs motor limits: scenario {scenario.name!r} has no "
+                "[limits] torque"
+            )
+        self.scenario, self.model = model_for(scenario.with_plant("physical"))
+        model = self.model
+        self.control_steps = check_int("control_steps", control_steps, minimum=1)
+        if model.n_steps % self.control_steps:
+            raise ValueError(
+                f"control_steps must divide the scenario's {model.n_steps} integration "
+                f"steps, got {self.control_steps}"
+            )
+        self.reward_scale = check_reward_scale(reward_scale)
+        self.render_mode = render_mode
+
+        limits = np.asarray(self.scenario.limits.torque, dtype=np.float32)
+        self.action_space = spaces.Box(-limits, limits, dtype=np.float32)
+        self._obs_low, self._obs_high = observation_bounds(self.scenario, model)
+        self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
+
+        self._ws = make_workspace(model)
+        self._state = np.zeros(2 * model.n)
+        self._obs64 = np.zeros(observation_size(model.n))
+        self._states = np.zeros((model.n_steps + 1, 2 * model.n))
+        self._clearances = np.zeros(model.n_steps + 1)
+        self._motor = np.zeros((1, model.m))  # the period's torques, as drive() reads them
+        self._steps = 0
+        self._energy = 0.0
+        self._min_clearance = math.inf
+        self._outcome: Outcome | None = None
+        self._needs_reset = True
+        self._renderer = None
+
+    def _observation(self) -> np.ndarray:
+        t = self._steps * self.model.time_step
+        observe_into(self.model, self._ws, t, self._state, self._obs64)
+        return np.clip(self._obs64.astype(np.float32), self._obs_low, self._obs_high)
+
+    def _info(self, energy: float, clearance: float) -> dict:
+        return {
+            "energy": energy,
+            "total_energy": self._energy,
+            "min_clearance": clearance,
+            "episode_min_clearance": self._min_clearance,
+            "torque": self._motor[0].copy(),
+            "outcome": "running" if self._outcome is None else self._outcome.label,
+            "time": self._steps * self.model.time_step,
+            "steps": self._steps,
+        }
+
+    def _torques(self, action) -> np.ndarray:
+        """The action as the motors deliver it: saturated at the limits."""
+        m = self.model.m
+        tau = np.asarray(action, dtype=np.float64)
+        if tau.shape != (m,) or not np.all(np.isfinite(tau)):
+            raise ValueError(
+                f"an action is {m} finite motor torques [N m], got {action!r} of shape "
+                f"{tau.shape}"
+            )
+        return np.clip(tau, -self.model.torque_limit, self.model.torque_limit)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Return the arm to the scenario's start state (no options)."""
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(f"the torque env takes no reset options, got {options!r}")
+        model = self.model
+        self._state[:] = model.start
+        self._steps = 0
+        self._energy = 0.0
+        self._motor[:] = 0.0
+        clear = clearance_at(model, self._ws, 0.0, self._state)
+        self._min_clearance = float(reported_clearance(clear))
+        self._states[0] = self._state
+        self._clearances[0] = clear
+        self._outcome = None
+        self._needs_reset = False
+        return self._observation(), self._info(0.0, self._min_clearance)
+
+    def step(self, action):
+        """Hold the motor torques ``action`` for ``control_steps`` integration steps."""
+        if self._needs_reset:
+            if self._outcome is None:
+                raise RuntimeError("call reset() before step()")
+            raise RuntimeError(
+                f"the episode has ended (outcome {self._outcome.label!r}); call reset() first"
+            )
+        self._motor[0] = self._torques(action)
+        (self._steps, self._energy, self._min_clearance, _, energy, clearance, reward,
+         outcome, score) = play_torques(
+            self.model, self._ws, self._state, self._steps, self._energy, self._min_clearance,
+            self._motor, self.control_steps, self._states, self._clearances,
+        )  # fmt: skip
+        terminated = outcome != RUNNING
+        if terminated:
+            self._outcome = Outcome(outcome)
+        self._needs_reset = terminated
+        info = self._info(energy, clearance)
+        if terminated:
+            info["score"] = float(score)
+            info["final_error"] = float(final_errors(self._state, self.model.goal, self.model.n))
+            info["is_success"] = bool(
+                reaches_goal(outcome, info["final_error"], self.model.goal_tolerance)
+            )
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), reward * self.reward_scale, terminated, False, info
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the current state (q, qdot)."""
+        return self._state.copy()
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """States of the current episode so far, shape (steps + 1, 2n)."""
+        return self._states[: self._steps + 1].copy()
+
+    @property
+    def outcome(self) -> Outcome | None:
+        """How the episode ended, or None while it runs."""
+        return self._outcome
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
+            )
+            return None
+        if self._renderer is None:
+            from ua_env.viz.render import ArmRenderer
+
+            self._renderer = ArmRenderer(self.scenario, mode=self.render_mode)
+        return self._renderer.render(
+            self.trajectory, self._steps * self.model.time_step, fps=self.metadata["render_fps"]
+        )
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # pygame surfaces do not pickle; a new one is made on demand
+        return state
