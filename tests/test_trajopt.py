@@ -15,12 +15,14 @@ import pytest
 from helpers_mujoco import run_mujoco
 
 import ua_env
+from ua_env.envs.torque_env import UnderactuatedAvoidTorqueEnv
 
 ca = pytest.importorskip("casadi")
 
 from optimizers.trajopt import (  # noqa: E402  (after the skip: it needs casadi)
     REFERENCE_PLAN,
     interval_function,
+    main,
     plan_limited_scenario,
     solve_torques,
 )
@@ -92,6 +94,12 @@ def test_a_failing_warm_start_is_refused():
         solve_torques(physical("paper"), "22212022101020120121")  # collides on this plant
 
 
+def test_the_command_says_what_it_cannot_solve_in_one_line(capsys):
+    assert main(["--scenario", "three-obstacles", "--plan", "0" * 20]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "circle obstacles only" in err
+
+
 @pytest.mark.slow
 def test_the_reference_problem_beats_the_psc_plan_in_our_engine():
     # The problem of docs/trajopt.md, at fewer iterations: IPOPT is within 0.1 % of its
@@ -104,3 +112,12 @@ def test_the_reference_problem_beats_the_psc_plan_in_our_engine():
     assert replay.energy == pytest.approx(result.replay.energy, rel=1e-12)
     # IPOPT's model is the engine's discretisation: its E is the replay's.
     assert result.objective == pytest.approx(replay.energy, rel=1e-6)
+    # The torque env, one interval's torques per action, plays the same episode.
+    env = UnderactuatedAvoidTorqueEnv(scenario, control_steps=5)
+    env.reset(seed=0)
+    total = 0.0
+    for action in result.interval_torques:
+        _, reward, terminated, _, info = env.step(action)
+        total += reward
+    assert terminated and info["is_success"]
+    assert total == pytest.approx(-replay.energy, rel=1e-12)

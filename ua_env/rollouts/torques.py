@@ -17,7 +17,7 @@ from ua_env.physics.integrator import clearance_at, reported_clearance, state_de
 from ua_env.physics.model import make_workspace, model_for
 from ua_env.physics.open_loop import drive
 from ua_env.physics.outcome import Outcome, goal_error, penalised_score
-from ua_env.physics.rk4 import rk4_stage_time
+from ua_env.physics.rk4 import rk4_stage_into, rk4_stage_time
 from ua_env.rollouts.simulate import SimulationResult
 from ua_env.scenarios.scenario import Scenario
 
@@ -70,9 +70,9 @@ def simulate_torques(scenario: Scenario | str | Path, torques) -> SimulationResu
     :class:`~ua_env.rollouts.simulate.SimulationResult` whose ``sequence`` is empty,
     ``controllers`` -1 (no PSC) and ``torques`` the rows that ran.
 
-    >>> import dataclasses, numpy as np
-    >>> paper = dataclasses.replace(load_scenario("paper"), plant="physical")
-    >>> simulate_torques(paper, np.zeros((1000, 2))).outcome.label  # the arm stays at rest
+    >>> import dataclasses, numpy as np, ua_env
+    >>> paper = dataclasses.replace(ua_env.load_scenario("paper"), plant="physical")
+    >>> ua_env.simulate_torques(paper, np.zeros((1000, 2))).outcome.label  # at rest
     'completed'
     """
     scenario, model = model_for(scenario)
@@ -106,7 +106,8 @@ def simulate_torques(scenario: Scenario | str | Path, torques) -> SimulationResu
     )
 
 
-#: The weights of classic RK4's four slopes, which the step's motion averages.
+#: The weights of classic RK4's four slopes (``rk4_combine_into``): the step's motion is
+#: their weighted mean, so its torques are averaged with the same weights.
 _RK4_WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
 
 
@@ -130,10 +131,13 @@ def applied_torques(result: SimulationResult) -> np.ndarray:
     slopes = np.zeros((4, n2))
     motors = np.zeros((4, model.m))
     out = np.zeros((result.steps, model.m))
+    stage = np.zeros(n2)
     for k in range(result.steps):
         x = result.states[k]
+        stage[:] = x
         for s in range(4):
-            stage = x if s == 0 else x + (h if s == 3 else 0.5 * h) * slopes[s - 1]
+            if s > 0:
+                rk4_stage_into(x, slopes, s - 1, h, stage, n2)
             t = rk4_stage_time(k * h, h, s)
             state_derivative(model, ws, t, stage, int(result.controllers[k]),
                              result.virtual_force, slopes[s])  # fmt: skip
