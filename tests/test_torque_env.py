@@ -123,7 +123,7 @@ def test_bad_arguments_are_one_line_errors(keywords, message):
 def test_bad_actions_are_one_line_errors(action):
     env = UnderactuatedAvoidTorqueEnv()
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="an action is 2 finite motor torques") as caught:
+    with pytest.raises(ValueError, match="an action is 2 finite motor torques .* got") as caught:
         env.step(action)
     assert "\n" not in str(caught.value)
 

@@ -12,13 +12,49 @@ from gymnasium import spaces
 from ua_env.envs.episode_rules import RUNNING, play_torques
 from ua_env.io.checks import check_int
 from ua_env.physics.integrator import clearance_at, observe_into, reported_clearance
-from ua_env.physics.model import make_workspace, model_for
+from ua_env.physics.model import Model, make_workspace, model_for
 from ua_env.physics.observation import observation_bounds, observation_size
 from ua_env.physics.outcome import Outcome, check_reward_scale, final_errors, reaches_goal
 from ua_env.scenarios.scenario import Scenario, load_scenario
 from ua_env.scenarios.torque_task import torque_task_scenario
 
-__all__ = ["UnderactuatedAvoidTorqueEnv"]
+__all__ = ["UnderactuatedAvoidTorqueEnv", "resolve_torque_task", "saturated_torques"]
+
+
+def resolve_torque_task(
+    scenario: Scenario | str | Path | None, control_steps: int, reward_scale: float
+) -> tuple[Scenario, Model, int, float]:
+    """The torque env's arguments checked (one-line ``ValueError``s naming the problem):
+    the scenario on the physical plant (default the torque task's), its compiled model,
+    the control period in integration steps and the reward scale. The scalar and the
+    vector torque env both take their arguments through this."""
+    scenario = torque_task_scenario() if scenario is None else load_scenario(scenario)
+    if not scenario.limits.torque:
+        raise ValueError(
+            f"the torque env needs motor limits: scenario {scenario.name!r} has no "
+            "[limits] torque"
+        )
+    scenario, model = model_for(scenario.with_plant("physical"))
+    control_steps = check_int("control_steps", control_steps, minimum=1)
+    if model.n_steps % control_steps:
+        raise ValueError(
+            f"control_steps must divide the scenario's {model.n_steps} integration "
+            f"steps, got {control_steps}"
+        )
+    return scenario, model, control_steps, check_reward_scale(reward_scale)
+
+
+def saturated_torques(model: Model, actions, shape: tuple[int, ...]) -> np.ndarray:
+    """``actions`` as float64 motor torques of ``shape`` (its last axis the m motors),
+    saturated at the model's limits, as the motors deliver them; a non-finite entry or
+    another shape is a one-line ``ValueError``."""
+    tau = np.asarray(actions, dtype=np.float64)
+    if tau.shape != shape or not np.all(np.isfinite(tau)):
+        raise ValueError(
+            f"an action is {model.m} finite motor torques [N m] per env, expected shape "
+            f"{shape}, got {tau.shape}"
+        )
+    return np.clip(tau, -model.torque_limit, model.torque_limit)
 
 
 class UnderactuatedAvoidTorqueEnv(gym.Env):
@@ -109,21 +145,10 @@ class UnderactuatedAvoidTorqueEnv(gym.Env):
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
                 f"got {render_mode!r}"
             )
-        scenario = torque_task_scenario() if scenario is None else load_scenario(scenario)
-        if not scenario.limits.torque:
-            raise ValueError(
-                f"the torque env needs motor limits: scenario {scenario.name!r} has no "
-                "[limits] torque"
-            )
-        self.scenario, self.model = model_for(scenario.with_plant("physical"))
+        self.scenario, self.model, self.control_steps, self.reward_scale = resolve_torque_task(
+            scenario, control_steps, reward_scale
+        )
         model = self.model
-        self.control_steps = check_int("control_steps", control_steps, minimum=1)
-        if model.n_steps % self.control_steps:
-            raise ValueError(
-                f"control_steps must divide the scenario's {model.n_steps} integration "
-                f"steps, got {self.control_steps}"
-            )
-        self.reward_scale = check_reward_scale(reward_scale)
         self.render_mode = render_mode
 
         limits = np.asarray(self.scenario.limits.torque, dtype=np.float32)
@@ -161,17 +186,6 @@ class UnderactuatedAvoidTorqueEnv(gym.Env):
             "steps": self._steps,
         }
 
-    def _torques(self, action) -> np.ndarray:
-        """The action as the motors deliver it: saturated at the limits."""
-        m = self.model.m
-        tau = np.asarray(action, dtype=np.float64)
-        if tau.shape != (m,) or not np.all(np.isfinite(tau)):
-            raise ValueError(
-                f"an action is {m} finite motor torques [N m], got {action!r} of shape "
-                f"{tau.shape}"
-            )
-        return np.clip(tau, -self.model.torque_limit, self.model.torque_limit)
-
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Return the arm to the scenario's start state (no options)."""
         super().reset(seed=seed)
@@ -198,7 +212,7 @@ class UnderactuatedAvoidTorqueEnv(gym.Env):
             raise RuntimeError(
                 f"the episode has ended (outcome {self._outcome.label!r}); call reset() first"
             )
-        self._motor[0] = self._torques(action)
+        self._motor[0] = saturated_torques(self.model, action, (self.model.m,))
         (self._steps, self._energy, self._min_clearance, _, energy, clearance, reward,
          outcome, score) = play_torques(
             self.model, self._ws, self._state, self._steps, self._energy, self._min_clearance,
