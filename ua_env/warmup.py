@@ -106,6 +106,17 @@ def _torque_env_step() -> None:
     env.close()
 
 
+def _torque_vector_env_step() -> None:
+    import gymnasium as gym
+
+    import ua_env  # noqa: F401  (registers the ids)
+
+    envs = gym.make_vec("UnderactuatedAvoidTorque-v0", num_envs=2)
+    envs.reset(seed=0)
+    envs.step(np.zeros((2, 2), dtype=np.float32))
+    envs.close()
+
+
 def _vector_env_step() -> None:
     import gymnasium as gym
 
@@ -127,6 +138,7 @@ FAMILIES: tuple[tuple[str, str, Callable[[], None]], ...] = (
     ("env step", "UnderactuatedAvoidEnv.reset / step", _env_step),
     ("torque env step", "UnderactuatedAvoidTorque-v0 reset / step", _torque_env_step),
     ("vector env step", "gym.make_vec: the vector engine", _vector_env_step),
+    ("torque vector env", "gym.make_vec of the torque env", _torque_vector_env_step),
 )
 
 

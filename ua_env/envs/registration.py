@@ -20,8 +20,8 @@ their own model row (random layouts and random plants included).
 * ``UnderactuatedAvoidTorque-v0`` (:data:`TORQUE_ENV_ID`): the motors commanded directly,
   :class:`~ua_env.envs.torque_env.UnderactuatedAvoidTorqueEnv` (the paper scenario on the
   physical plant with the motor limits of :mod:`ua_env.scenarios.torque_task`). It ends
-  its own episodes at the horizon (no ``TimeLimit``) and has no native vector env
-  (``gym.make_vec`` wraps it in Gymnasium's own).
+  its own episodes at the horizon (no ``TimeLimit``); its native vector env is
+  :class:`~ua_env.envs.torque_vector_env.UnderactuatedAvoidTorqueVectorEnv`.
 """
 
 from __future__ import annotations
@@ -74,5 +74,7 @@ def register_envs() -> None:
         )
     if TORQUE_ENV_ID not in gym.registry:
         gym.register(
-            id=TORQUE_ENV_ID, entry_point="ua_env.envs.torque_env:UnderactuatedAvoidTorqueEnv"
+            id=TORQUE_ENV_ID,
+            entry_point="ua_env.envs.torque_env:UnderactuatedAvoidTorqueEnv",
+            vector_entry_point="ua_env.envs.torque_vector_env:UnderactuatedAvoidTorqueVectorEnv",
         )

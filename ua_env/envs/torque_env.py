@@ -18,7 +18,12 @@ from ua_env.physics.outcome import Outcome, check_reward_scale, final_errors, re
 from ua_env.scenarios.scenario import Scenario, load_scenario
 from ua_env.scenarios.torque_task import torque_task_scenario
 
-__all__ = ["UnderactuatedAvoidTorqueEnv", "resolve_torque_task", "saturated_torques"]
+__all__ = [
+    "UnderactuatedAvoidTorqueEnv",
+    "resolve_torque_task",
+    "saturated_torques",
+    "torque_spaces",
+]
 
 
 def resolve_torque_task(
@@ -42,6 +47,14 @@ def resolve_torque_task(
             f"steps, got {control_steps}"
         )
     return scenario, model, control_steps, check_reward_scale(reward_scale)
+
+
+def torque_spaces(scenario: Scenario, model: Model) -> tuple[spaces.Box, spaces.Box]:
+    """(observation space, action space) of the torque env on ``scenario``: the PSC env's
+    observation box, and the motor torques bounded by the scenario's ``[limits] torque``."""
+    low, high = observation_bounds(scenario, model)
+    limits = np.asarray(scenario.limits.torque, dtype=np.float32)
+    return spaces.Box(low, high, dtype=np.float32), spaces.Box(-limits, limits, dtype=np.float32)
 
 
 def saturated_torques(model: Model, actions, shape: tuple[int, ...]) -> np.ndarray:
@@ -105,6 +118,9 @@ class UnderactuatedAvoidTorqueEnv(gym.Env):
       limits. (No "singular": no PSC is active.)
     * The env ends its own episodes at the horizon, so the id has no ``TimeLimit``.
 
+    ``gym.make_vec`` on the id returns the native vector env,
+    :class:`~ua_env.envs.torque_vector_env.UnderactuatedAvoidTorqueVectorEnv`.
+
     ## Info
 
     ``energy`` (this period's cost), ``total_energy``, ``min_clearance`` (this period, m),
@@ -151,10 +167,8 @@ class UnderactuatedAvoidTorqueEnv(gym.Env):
         model = self.model
         self.render_mode = render_mode
 
-        limits = np.asarray(self.scenario.limits.torque, dtype=np.float32)
-        self.action_space = spaces.Box(-limits, limits, dtype=np.float32)
-        self._obs_low, self._obs_high = observation_bounds(self.scenario, model)
-        self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
+        self.observation_space, self.action_space = torque_spaces(self.scenario, model)
+        self._obs_low, self._obs_high = self.observation_space.low, self.observation_space.high
 
         self._ws = make_workspace(model)
         self._state = np.zeros(2 * model.n)
