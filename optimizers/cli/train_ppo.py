@@ -32,7 +32,7 @@ import sys
 import time
 from pathlib import Path
 
-from optimizers.cli.args import non_negative_int, positive_int
+from optimizers.cli.args import non_negative_int, positive_int, shown_progress, thread_count
 from optimizers.cli.run_options import (
     add_run_options,
     check_run_options,
@@ -97,14 +97,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--threads",
-        type=positive_int,
+        type=thread_count,
         default=1,
         help="torch threads (default 1: this small network gains nothing from more, and "
         "torch's threads would fight numba's; see optimizers.solvers.ppo.limited_threads)",
     )
     parser.add_argument(
         "--numba-threads",
-        type=positive_int,
+        type=thread_count,
         default=None,
         help="numba threads for the compiled vector env (default: as many as --threads)",
     )
@@ -122,7 +122,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error(f"--env-id: unknown id {args.env_id!r}; choose from {', '.join(ENV_IDS)}")
     args.random, args.robust = is_random_id(args.env_id), is_robust_id(args.env_id)
     kind = "ppo-random" if args.random else "ppo-robust" if args.robust else "ppo"
-    scenario = args.scenario or ENV_IDS[args.env_id][0]["scenario"]
+    scenario = args.scenario or ENV_IDS[args.env_id]["scenario"]
     check_run_options(parser, args, kind=kind, scenario=scenario)
     if args.robust:  # the id's plant and uncertainty table
         try:
@@ -249,7 +249,7 @@ def _train(args: argparse.Namespace, virtual_force: bool):
             out=args.out,
             resume=args.resume,
             virtual_force=virtual_force,
-            progress_bar=not args.quiet,
+            progress=shown_progress(args),
             threads=None,  # main() has set them
         )
     except RunMismatch as exc:

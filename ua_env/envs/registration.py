@@ -22,6 +22,13 @@ their own model row (random layouts and random plants included).
   physical plant with the motor limits of :mod:`ua_env.scenarios.torque_task`). It ends
   its own episodes at the horizon (no ``TimeLimit``); its native vector env is
   :class:`~ua_env.envs.torque_vector_env.UnderactuatedAvoidTorqueVectorEnv`.
+
+No id has a time limit (``max_episode_steps=None``): every episode ends by itself after the
+K intervals of whatever scenario it plays (terminated, outcome "completed"; the observation
+holds the time left, so that end is part of the task, not a cut), and a fixed limit would be
+wrong for every ``scenario=`` with another K. So ``env.spec.max_episode_steps`` is None
+unless the caller passes ``max_episode_steps=`` to ``gym.make`` or ``gym.make_vec``: that
+limit then cuts episodes (truncated) after that many intervals, and the spec reports it.
 """
 
 from __future__ import annotations
@@ -48,10 +55,8 @@ _SETTINGS = {
         uncertainty=BENCHMARK_UNCERTAINTY.to_dict(),
     ),
 }
-#: id -> (keyword arguments of UnderactuatedAvoidEnv, max_episode_steps = K of the scenario)
-ENV_IDS: dict[str, tuple[dict, int]] = {
-    env_id: (settings.keywords(), 20) for env_id, settings in _SETTINGS.items()
-}
+#: id -> the keyword arguments of UnderactuatedAvoidEnv it stands for
+ENV_IDS: dict[str, dict] = {env_id: settings.keywords() for env_id, settings in _SETTINGS.items()}
 
 _VECTOR_ENTRY_POINT = "ua_env.envs.vector_env:UnderactuatedAvoidVectorEnv"
 
@@ -62,7 +67,7 @@ TORQUE_ENV_ID = "UnderactuatedAvoidTorque-v0"
 def register_envs() -> None:
     """Register every id in :data:`ENV_IDS`, and :data:`TORQUE_ENV_ID`, that is not
     registered yet."""
-    for env_id, (kwargs, max_steps) in ENV_IDS.items():
+    for env_id, kwargs in ENV_IDS.items():
         if env_id in gym.registry:
             continue
         gym.register(
@@ -70,7 +75,7 @@ def register_envs() -> None:
             entry_point="ua_env.envs.env:UnderactuatedAvoidEnv",
             vector_entry_point=_VECTOR_ENTRY_POINT,
             kwargs=dict(kwargs),
-            max_episode_steps=max_steps,
+            max_episode_steps=None,  # the scenario's K ends every episode (module docstring)
         )
     if TORQUE_ENV_ID not in gym.registry:
         gym.register(

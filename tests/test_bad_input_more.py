@@ -1,0 +1,333 @@
+"""Bad input, the later classes of the audit (issue 29): each case is refused where the
+value is defined, in one line naming the field, before any kernel sees it."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from ua_env.io.names import check_label
+from ua_env.scenarios.scenario import Scenario, ScenarioError, load_scenario
+
+PAPER = load_scenario("paper").to_dict()
+
+
+def scenario_with(**changes) -> dict:
+    """The paper scenario's table with ``changes``: ``controller__kv=...`` sets a nested key."""
+    data = copy.deepcopy(PAPER)
+    for key, value in changes.items():
+        table, _, name = key.rpartition("__")
+        (data.setdefault(table, {}) if table else data)[name] = value
+    return data
+
+
+def refused(data: dict, *words: str) -> str:
+    with pytest.raises(ScenarioError) as info:
+        Scenario.from_dict(data)
+    message = str(info.value)
+    assert "\n" not in message
+    for word in words:
+        assert word in message, message
+    return message
+
+
+# -- tiny time steps and quintic durations: refused before any kernel divides by them -----
+
+
+@pytest.mark.parametrize("time_step", [1e-12, 1e-300, 1e-310, 5e-324])
+def test_a_tiny_time_step_is_too_many_steps(time_step):
+    message = refused(scenario_with(time_step=time_step), "horizon / time_step", "1,000,000")
+    assert len(message) < 200  # the ratio in three digits, not a 300-digit integer
+
+
+@pytest.mark.parametrize("duration", [1e-9, 1e-300, 5e-324])
+def test_a_quintic_shorter_than_one_step_is_refused(duration):
+    data = scenario_with(controller__nominal="quintic", controller__nominal_duration=duration)
+    refused(data, "controller.nominal_duration", "time_step")
+
+
+def test_a_quintic_of_one_step_or_the_whole_horizon_is_kept():
+    for duration in (0.0, 0.01, 10.0):
+        data = scenario_with(controller__nominal="quintic", controller__nominal_duration=duration)
+        assert Scenario.from_dict(data).controller.nominal_duration == duration
+
+
+# -- an obstacle offset past any workspace ------------------------------------------------
+
+
+@pytest.mark.parametrize("offset", [1e7, 1e15, 1e30, 1e100])
+def test_an_absurd_obstacle_position_spread_is_refused(offset):
+    data = scenario_with(plant="physical", uncertainty={"obstacle_position": offset})
+    refused(data, "uncertainty.obstacle_position", "1e+06")
+
+
+def test_the_largest_obstacle_position_spread_runs():
+    from ua_env.rollouts.robustness import evaluate_robustness
+
+    data = scenario_with(plant="physical", uncertainty={"obstacle_position": 1e6})
+    report = evaluate_robustness(Scenario.from_dict(data), [2] * 20, n_models=3)
+    assert report.n_models == 3
+
+
+# -- obstacles faster than a step can see ---------------------------------------------------
+
+
+def _moving(shape: dict, motion: dict) -> dict:
+    return scenario_with(obstacles=[{**shape, "motion": motion}])
+
+
+CIRCLE = {"shape": "circle", "center": [0.5, 0.55], "radius": 0.06}
+SEGMENT = {"shape": "segment", "a": [0.5, 0.5], "b": [0.6, 0.5], "radius": 0.01}
+SQUARE = {"shape": "polygon", "vertices": [[0.5, 0.5], [0.6, 0.5], [0.6, 0.6], [0.5, 0.6]]}
+
+
+@pytest.mark.parametrize(
+    ("shape", "motion"),
+    [
+        (CIRCLE, {"kind": "linear", "velocity": [1e99, 0.0]}),
+        (CIRCLE, {"kind": "linear", "velocity": [13.0, 0.0]}),  # 0.13 m a step, 0.12 m wide
+        (CIRCLE, {"kind": "periodic", "amplitude": [1.0, 0.0], "frequency": 5.0}),
+        (SEGMENT, {"kind": "linear", "velocity": [0.0, 3.0]}),  # across: 0.02 m thick
+        (SQUARE, {"kind": "linear", "velocity": [20.0, 0.0]}),
+    ],
+)
+def test_an_obstacle_faster_than_a_step_is_refused(shape, motion):
+    refused(_moving(shape, motion), "obstacles[0]", "in one time_step", "along its motion")
+
+
+@pytest.mark.parametrize(
+    ("shape", "motion"),
+    [
+        (CIRCLE, {"kind": "linear", "velocity": [11.0, 0.0]}),
+        (SEGMENT, {"kind": "linear", "velocity": [5.0, 0.0]}),  # along: 0.12 m long
+        (SQUARE, {"kind": "periodic", "amplitude": [0.1, 0.1], "frequency": 0.5}),
+    ],
+)
+def test_an_obstacle_a_step_can_see_is_kept(shape, motion):
+    assert len(Scenario.from_dict(_moving(shape, motion)).obstacles) == 1
+
+
+# -- names with control characters; a gain list of the wrong length ---------------------------
+
+
+@pytest.mark.parametrize(
+    ("name", "char"),
+    [("a\nb", "\n"), ("tab\there", "\t"), ("esc\x1b[31mred", "\x1b"), ("bidi\u202eevil", "\u202e"),
+     ("nul\x00", "\x00")],
+)  # fmt: skip
+def test_a_name_with_control_characters_is_refused(name, char):
+    message = refused(scenario_with(name=name), "name must not hold control characters")
+    assert ascii(char) in message
+
+
+@pytest.mark.parametrize("name", ["paper", "arm/v2", "Ω-test", "with space", "$x$"])
+def test_printable_names_are_labels(name):
+    assert check_label("name", name) == name
+    assert Scenario.from_dict(scenario_with(name=name)).name == name
+
+
+@pytest.mark.parametrize(
+    ("changes", "words"),
+    [
+        ({"controller__kv": [2.0, 4.0]}, ["controller.kv has 2 gains", "controller.kp 3"]),
+        ({"controller__kp": [6.0]}, ["controller.kv has 3 gains", "controller.kp 1"]),
+        (
+            {"controller__kv": [2.0, 4.0], "controller__kp": [6.0, 8.0]},
+            ["controller.kv has 2 gains for a 3-joint arm"],
+        ),
+    ],
+)
+def test_a_gain_list_of_the_wrong_length_is_named(changes, words):
+    refused(scenario_with(**changes), *words)
+
+
+# -- command-line limits: threads, frame rate, bootstrap replications, empty paths ----------
+
+
+def _commands():
+    from optimizers.cli import (
+        leaderboard,
+        plan_demonstrations,
+        ppo_selection,
+        replay,
+        reproduce,
+        train_ga,
+        train_ppo,
+    )
+
+    return {
+        "ua-train-ga": train_ga.main,
+        "ua-train-ppo": train_ppo.main,
+        "ua-replay": replay.main,
+        "ua-leaderboard": leaderboard.main,
+        "ua-reproduce": reproduce.main,
+        "ppo-selection": ppo_selection.main,
+        "plan-demonstrations": plan_demonstrations.main,
+    }
+
+
+@pytest.mark.parametrize(
+    ("command", "argv", "words"),
+    [
+        ("ua-train-ppo", ["--threads", "100000"], ["--threads", "at most", "CPUs"]),
+        ("ua-train-ppo", ["--numba-threads", "100000"], ["--numba-threads", "CPUs"]),
+        ("ua-train-ppo", ["--threads", "0"], ["--threads", "positive"]),
+        ("ppo-selection", ["--numba-threads", "100000"], ["--numba-threads", "CPUs"]),
+        ("ua-replay", ["result.json", "--fps", "1e-6"], ["--fps", "[0.01, 100]"]),
+        ("ua-replay", ["result.json", "--fps", "1000"], ["--fps", "[0.01, 100]"]),
+        ("ua-replay", ["result.json", "--fps", "nan"], ["--fps", "[0.01, 100]"]),
+        ("ua-leaderboard", ["--stats-reps", "1000000000"], ["--stats-reps", "at most 100,000"]),
+        ("ua-train-ga", ["--out", ""], ["--out", "expected a path"]),
+        ("ua-train-ppo", ["--out", " "], ["--out", "expected a path"]),
+        ("ua-replay", ["result.json", "--out", ""], ["--out", "expected a path"]),
+        ("ua-leaderboard", ["--out", ""], ["--out", "expected a path"]),
+        ("ua-leaderboard", ["--export-ompl-db", ""], ["--export-ompl-db", "expected a path"]),
+        ("ua-reproduce", ["--out", ""], ["--out", "expected a path"]),
+        ("ppo-selection", ["--out", ""], ["--out", "expected a path"]),
+        ("plan-demonstrations", ["--out", ""], ["--out", "expected a path"]),
+    ],
+)
+def test_command_line_limits_are_one_line_errors(command, argv, words, tmp_path, capsys,
+                                                 monkeypatch):  # fmt: skip
+    from helpers_bad_files import exits_2, one_line_error
+
+    monkeypatch.chdir(tmp_path)  # an empty --out that slipped through would write here
+    exits_2(_commands()[command], argv)
+    one_line_error(capsys, 2, *words)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_library_checks_the_same_limits():
+    from optimizers.benchmark.rliable_stats import MAX_REPS, suite_statistics
+    from optimizers.solvers.ppo.models import limited_threads
+    from ua_env.io.checks import max_threads
+    from ua_env.viz.animation import check_fps
+
+    with pytest.raises(ValueError, match="threads must be at most"):
+        with limited_threads(max_threads() + 1):
+            pass
+    with pytest.raises(ValueError, match="numba_threads must be"):
+        with limited_threads(1, 0):
+            pass
+    with pytest.raises(ValueError, match=f"reps must be an integer in \\[1, {MAX_REPS}\\]"):
+        suite_statistics({"x": [[1.0]]}, reps=MAX_REPS + 1)
+    for fps in (1e-6, 101.0, float("nan"), "20", True):
+        with pytest.raises(ValueError, match="fps must be a number in"):
+            check_fps(fps)
+    assert check_fps(100) == 100.0
+
+
+@pytest.mark.parametrize("alpha", ["0.5", None, True, [0.5], 1.0, -0.1, float("nan")])
+def test_evaluate_robustness_alpha_of_the_wrong_type_is_named(alpha):
+    from ua_env.rollouts.robustness import cvar, evaluate_robustness
+
+    with pytest.raises(ValueError, match=r"alpha must be a number in \[0, 1\)"):
+        evaluate_robustness("paper", [2] * 20, n_models=1, alpha=alpha)
+    with pytest.raises(ValueError, match=r"alpha must be a number in \[0, 1\)"):
+        cvar([1.0, 2.0], alpha)
+
+
+# -- results.jsonl rows: forged fields, names that would break the tables and figures ------
+
+
+@pytest.fixture(scope="module")
+def board(tmp_path_factory):
+    from helpers_bad_files import LB_TINY
+
+    from optimizers.cli.leaderboard import main
+
+    out = tmp_path_factory.mktemp("board") / "lb"
+    assert main([*LB_TINY, "--out", str(out)]) == 0
+    return out
+
+
+def _board_with(board, tmp_path, *rows: str):
+    from helpers_bad_files import LB_TINY
+
+    from optimizers.cli.leaderboard import main
+
+    out = tmp_path / "lb"
+    out.mkdir()
+    good = (board / "results.jsonl").read_text(encoding="utf-8")
+    (out / "results.jsonl").write_text(good + "".join(r + "\n" for r in rows), encoding="utf-8")
+    assert main([*LB_TINY, "--out", str(out)]) == 0
+    return out
+
+
+def _good_row(board) -> dict:
+    import json
+
+    return json.loads((board / "results.jsonl").read_text(encoding="utf-8").splitlines()[0])
+
+
+@pytest.mark.parametrize(
+    ("field", "text", "words"),
+    [
+        ("history", '"abc"', "'history' must be a list of [evaluations, best score, seconds]"),
+        ("history", '[[1, "x", 3]]', "'history' must be a list"),
+        ("history", "[[1, 2]]", "'history' must be a list"),
+        ("evaluations", "1" + "0" * 400, "'evaluations' must be an integer or null"),
+        ("steps", "1" + "0" * 30, "'steps' must be a non-negative integer"),
+        ("max_angle_error", "1" + "0" * 400, "'max_angle_error' must be a number"),
+        ("capped", '"yes"', "'capped' must be true or false"),
+        ("solver", '"a\\nb"', "'solver' must be a non-empty string without control"),
+    ],
+)
+def test_forged_row_fields_are_reported_and_skipped(board, tmp_path, capsys, field, text, words):
+    import json
+
+    row = {**_good_row(board), "solver": "forger"}
+    line = json.dumps({**row, field: None}).replace(f'"{field}": null', f'"{field}": {text}')
+    out = _board_with(board, tmp_path, line)
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    warnings = [x for x in err.splitlines() if "bad row" in x]
+    assert len(warnings) == 1 and words in warnings[0], err
+    assert "forger" not in (out / "leaderboard.md").read_text(encoding="utf-8")
+
+
+def test_names_are_escaped_in_the_markdown_and_inert_in_the_csv(board, tmp_path, capsys):
+    import csv
+    import json
+
+    row = _good_row(board)
+    names = ["<img src=x onerror=alert(1)>|x", '=HYPERLINK("http://evil","click")', "+1", "@sum",
+             r"$\frac$ x^2 $a_"]  # fmt: skip
+    out = _board_with(board, tmp_path, *(json.dumps({**row, "solver": n}) for n in names))
+    assert "Traceback" not in capsys.readouterr().err
+    markdown = (out / "leaderboard.md").read_text(encoding="utf-8")
+    import re
+
+    assert re.search(r"(?<!\\)<img", markdown) is None  # raw HTML nowhere, not even in the header
+    assert "\\<img src=x onerror=alert(1)\\>\\|x" in markdown
+    with open(out / "leaderboard.csv", encoding="utf-8", newline="") as handle:
+        solvers = {r["solver"] for r in csv.DictReader(handle)}
+    assert {"'=HYPERLINK(\"http://evil\",\"click\")", "'+1", "'@sum"} <= solvers
+    assert not any(s.startswith(("=", "+", "@")) for s in solvers)
+    assert (out / "leaderboard.png").stat().st_size > 0  # the $...$ name drew
+
+
+def test_a_csv_keeps_negative_numbers_as_numbers(tmp_path):
+    from optimizers.common.run_files import write_csv
+
+    path = write_csv(tmp_path / "t.csv", [{"gap": -0.5, "name": "-x", "ok": "paper"}])
+    assert path.read_text(encoding="utf-8").splitlines() == ["gap,name,ok", "-0.5,'-x,paper"]
+
+
+@pytest.mark.parametrize("name", [r"$\frac$ x^2 $a_", "$", "a $b$ c", r"$\undefined{$"])
+def test_figures_draw_names_with_dollars_as_written(name, tmp_path):
+    import dataclasses
+
+    from ua_env import simulate
+    from ua_env.viz.figure_common import literal_text, new_figure, save_png
+    from ua_env.viz.plotting import plot_joint_angles, plot_motion_diagram
+
+    scenario = dataclasses.replace(load_scenario("paper"), name=name)
+    result = simulate(scenario, [2] * 20)
+    assert plot_joint_angles(result, tmp_path / "angles.png").stat().st_size > 0
+    assert plot_motion_diagram(result, tmp_path / "motion.png").stat().st_size > 0
+    figure = new_figure((3, 2))
+    figure.add_subplot().set_title(name)  # a label that missed literal_text
+    assert save_png(figure, tmp_path / "raw.png").stat().st_size > 0
+    assert literal_text(name).count("\\$") == name.count("$")
