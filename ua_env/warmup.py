@@ -65,6 +65,17 @@ def _simulate_batch() -> None:
     simulate_batch("paper", np.array([[2] * 20, [0] * 20]))
 
 
+def _simulate_torques() -> None:
+    import dataclasses
+
+    from ua_env.rollouts.simulate import model_for
+    from ua_env.rollouts.torques import simulate_torques
+
+    scenario, model = model_for("paper")
+    simulate_torques(dataclasses.replace(scenario, plant="physical"),
+                     np.zeros((model.n_steps, model.m)))  # fmt: skip
+
+
 def _advance_states() -> None:
     from ua_env.rollouts.batch import advance_states
     from ua_env.rollouts.simulate import model_for
@@ -84,6 +95,28 @@ def _env_step() -> None:
     env.close()
 
 
+def _torque_env_step() -> None:
+    import gymnasium as gym
+
+    import ua_env  # noqa: F401  (registers the ids)
+
+    env = gym.make("UnderactuatedAvoidTorque-v0")
+    env.reset(seed=0)
+    env.step(np.zeros(2, dtype=np.float32))
+    env.close()
+
+
+def _torque_vector_env_step() -> None:
+    import gymnasium as gym
+
+    import ua_env  # noqa: F401  (registers the ids)
+
+    envs = gym.make_vec("UnderactuatedAvoidTorque-v0", num_envs=2)
+    envs.reset(seed=0)
+    envs.step(np.zeros((2, 2), dtype=np.float32))
+    envs.close()
+
+
 def _vector_env_step() -> None:
     import gymnasium as gym
 
@@ -99,10 +132,13 @@ def _vector_env_step() -> None:
 FAMILIES: tuple[tuple[str, str, Callable[[], None]], ...] = (
     ("simulate", "one sequence on the paper's arm (n = 3: loops unrolled)", _simulate_paper),
     ("simulate general-n", "one sequence on four-link (n at run time)", _simulate_general_n),
+    ("simulate_torques", "one motor-torque sequence on the physical plant", _simulate_torques),
     ("simulate_batch", "many sequences in parallel", _simulate_batch),
     ("advance_states", "many states one interval on", _advance_states),
     ("env step", "UnderactuatedAvoidEnv.reset / step", _env_step),
+    ("torque env step", "UnderactuatedAvoidTorque-v0 reset / step", _torque_env_step),
     ("vector env step", "gym.make_vec: the vector engine", _vector_env_step),
+    ("torque vector env", "gym.make_vec of the torque env", _torque_vector_env_step),
 )
 
 
