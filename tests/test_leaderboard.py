@@ -170,6 +170,11 @@ def test_aggregates_match_the_rows(local_run):
         assert all(r["reached_goal"] == (r in reached) for r in mine)
         if done:
             assert a["energy_mean"] == pytest.approx(np.mean([r["energy"] for r in done]))
+        if reached:  # the gaps to the references count goal-reaching runs only
+            energies = [r["energy"] for r in reached]
+            assert a["energy_reached_mean"] == pytest.approx(np.mean(energies))
+        else:
+            assert a["energy_reached_mean"] is None
         # the scores in the file are those of replaying the sequences
         replay = simulate(SUITE[a["scenario"]].scenario, mine[0]["sequence"])
         assert replay.score == mine[0]["score"]

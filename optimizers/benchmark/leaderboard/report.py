@@ -189,9 +189,10 @@ RANKING_NOTE = (
     "Normalised score: the IQM of best known E / E per run (0 for a failure or a miss of the "
     "goal) with its 95 % stratified bootstrap interval ('CI undefined' below 3 seeds). "
     "Success: runs that reached the goal / runs. Gap to best known E (to the suite's proven "
-    "lower bound): the mean over the scenarios it solved of its mean E there / that "
-    "reference − 1. Evaluations / budget: the mean rollouts a job used of its budget (less: "
-    "a wall-time limit stopped it, or the solver had no new sequence to try)."
+    "lower bound): the mean over the scenarios it solved of the mean E of its "
+    "goal-reaching runs there / that reference − 1. Evaluations / budget: the mean "
+    "rollouts a job used of its budget (less: a wall-time limit stopped it, or the solver "
+    "had no new sequence to try)."
 )
 
 

@@ -75,6 +75,7 @@ def aggregate(rows: Iterable[Mapping[str, Any]], suite: Suite) -> list[dict[str,
     ``scenario``, ``runs``, ``seeds`` (list, or ``"-"`` for a submission), ``budget``,
     ``settings``, ``score_mean`` and ``score_ci95`` (half-width of the 95 % t interval over
     the runs; None for a single run), ``energy_mean`` (E over the *completed* runs),
+    ``energy_reached_mean`` (E over the runs that reached the goal; None if none did),
     ``success_rate`` (runs that reached the goal / runs: completed within the scenario's
     ``goal_tolerance``, docs/outcomes.md), ``completion_rate`` (completed / runs, goal
     reached or not), ``final_error_mean`` (max_i |q_i - q_d,i| at the
@@ -120,6 +121,7 @@ def aggregate(rows: Iterable[Mapping[str, Any]], suite: Suite) -> list[dict[str,
                 "score_mean": float(np.mean(scores)),
                 "score_ci95": ci,
                 "energy_mean": _mean([r["energy"] for r in done]),
+                "energy_reached_mean": _mean([r["energy"] for r in done if r.get("reached_goal")]),
                 "success_rate": sum(bool(r.get("reached_goal")) for r in group) / len(group),
                 "completion_rate": len(done) / len(group),
                 "final_error_mean": _mean([r["max_angle_error"] for r in done]),
@@ -284,11 +286,13 @@ def ranking_details(
     :data:`MIN_SEEDS_FOR_INTERVAL` seeds; all None without rliable); ``seeds_min``: the
     fewest seeds the entry ran on a scenario; ``success_rate``: successes / runs over all
     its runs; ``gap_best`` and ``gap_bound``: the mean over the scenarios it solved of
-    (mean E of its completed runs / the best known E, resp. the suite's proven lower bound)
-    − 1 (None where no scenario has that reference); ``evaluations_mean`` and ``budget``
-    (None if the entry ran several) and ``evaluations_share`` (their ratio); on a robust
-    board ``robust_success_rate`` with its Wilson interval over all held-out rollouts and
-    ``robust_cvar`` (mean over the scenarios). Means over scenarios pool the levels of one
+    (mean E of its goal-reaching runs / the best known E, resp. the suite's proven lower
+    bound) − 1 (None where it solved no scenario with that reference: a run that misses
+    the goal may cost less than the best known, so it says nothing of how near it came);
+    ``evaluations_mean`` and ``budget`` (None if the entry ran several) and
+    ``evaluations_share`` (their ratio); on a robust board ``robust_success_rate`` with its
+    Wilson interval over all held-out rollouts and ``robust_cvar`` (mean over the
+    scenarios). Means over scenarios pool the levels of one
     scenario first (:func:`scenario_groups`).
     """
     groups = scenario_groups(suite)
@@ -304,8 +308,8 @@ def ranking_details(
                                if runs else None)  # fmt: skip
         for key, reference in (("gap_best", best_known), ("gap_bound", bounds)):
             gaps = [(groups.get(a["scenario"], a["scenario"]),
-                     a["energy_mean"] / reference[a["scenario"]] - 1.0)
-                    for a in mine if a.get("energy_mean") is not None
+                     a["energy_reached_mean"] / reference[a["scenario"]] - 1.0)
+                    for a in mine if a.get("energy_reached_mean") is not None
                     and reference.get(a["scenario"])]  # fmt: skip
             row[key] = _group_mean(gaps)
         evaluations = [a["evaluations_mean"] for a in mine
