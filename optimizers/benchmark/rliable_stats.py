@@ -63,6 +63,7 @@ from ua_env.viz.figure_common import save_png
 
 __all__ = [
     "METRICS",
+    "SCORE_NOTE",
     "best_known_energies",
     "normalised_score",
     "pool_columns",
@@ -319,6 +320,13 @@ def pool_columns(
     return pooled, names
 
 
+#: What a run's normalised score is, as the reports say it.
+SCORE_NOTE = (
+    "Normalised score per run: best known E / E for a rollout that reached the goal, 0 for a "
+    "failure, a miss of the goal or a missing run; 1 is the best known."
+)
+
+
 def render_markdown(stats: Mapping[str, Any], best_known: Mapping[str, float | None]) -> str:
     """The ``## Suite statistics`` section of ``leaderboard.md``: the aggregates table,
     the probability of improvement table and the best known E per scenario."""
@@ -326,9 +334,7 @@ def render_markdown(stats: Mapping[str, Any], best_known: Mapping[str, float | N
     lines = [
         "## Suite statistics (rliable)",
         "",
-        "Normalised score per run: best known E / E for a rollout that reached the goal, 0 "
-        "for a failure, a miss of the goal or a missing run; 1 is the best known. Each cell: "
-        "the estimate and its 95 % stratified bootstrap interval "
+        SCORE_NOTE + " Each cell: the estimate and its 95 % stratified bootstrap interval "
         f"({stats['reps']} replications, seed {stats['seed']}). IQM: mean of the middle "
         "50 % of all runs' scores; median and mean: of the per-scenario mean scores; "
         "optimality gap: 1 − mean(min(score, 1)), lower is better.",

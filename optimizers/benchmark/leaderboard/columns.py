@@ -20,6 +20,7 @@ __all__ = [
     "CSV_NUMBERS",
     "RANKING",
     "RANKING_ROBUST",
+    "RANKING_NOTE",
     "ROBUST",
     "Column",
     "number_text",
@@ -228,3 +229,15 @@ CSV_NUMBERS = ("score_mean", "score_ci95", "energy_mean", "success_rate", "compl
 def scenario_columns(robust: bool) -> tuple[Column, ...]:
     """The columns of one scenario's table, with the robustness track's if ``robust``."""
     return _SCENARIO_HEAD + (ROBUST if robust else ()) + _SCENARIO_TAIL
+
+
+#: What the ranking's columns mean (both renderings).
+RANKING_NOTE = (
+    "Normalised score: the IQM of best known E / E per run (0 for a failure or a miss of the "
+    "goal) with its 95 % stratified bootstrap interval ('CI undefined' below 3 seeds). "
+    "Success: runs that reached the goal / runs. Gap to best known E (to the suite's proven "
+    "lower bound): the mean over the scenarios it solved of the mean E of its "
+    "goal-reaching runs there / that reference − 1. Evaluations / budget: the mean "
+    "rollouts a job used of its budget (less: a wall-time limit stopped it, or the solver "
+    "had no new sequence to try)."
+)

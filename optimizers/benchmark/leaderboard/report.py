@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 from optimizers.benchmark.leaderboard.board_report import write_board_report
 from optimizers.benchmark.leaderboard.columns import (
     CSV_NUMBERS,
+    RANKING_NOTE,
     Column,
     ranking_columns,
     scenario_columns,
@@ -184,16 +185,6 @@ def render_markdown(
     return "\n".join(lines)
 
 
-#: What the ranking's columns mean (both renderings).
-RANKING_NOTE = (
-    "Normalised score: the IQM of best known E / E per run (0 for a failure or a miss of the "
-    "goal) with its 95 % stratified bootstrap interval ('CI undefined' below 3 seeds). "
-    "Success: runs that reached the goal / runs. Gap to best known E (to the suite's proven "
-    "lower bound): the mean over the scenarios it solved of the mean E of its "
-    "goal-reaching runs there / that reference − 1. Evaluations / budget: the mean "
-    "rollouts a job used of its budget (less: a wall-time limit stopped it, or the solver "
-    "had no new sequence to try)."
-)
 
 
 def _csv_rows(aggregates: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:

@@ -45,9 +45,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from optimizers.benchmark.leaderboard.columns import Column, ranking_columns, scenario_columns
+from optimizers.benchmark.leaderboard.columns import (
+    RANKING_NOTE,
+    Column,
+    ranking_columns,
+    scenario_columns,
+)
 from optimizers.benchmark.leaderboard.provenance import header_lines
 from optimizers.benchmark.leaderboard.robust_report import is_robust_board
+from optimizers.benchmark.rliable_stats import SCORE_NOTE
 from ua_env.io.atomic import atomic_write_text
 from ua_env.io.names import safe_file_name
 
@@ -292,11 +298,7 @@ def render_html(
         "<h2 id='ranking-section'>Overall ranking</h2>",
         "<p>Click a column header to sort a table by it; click again to reverse.</p>",
         _column_table("ranking", ranking_columns(robust_board), ranking),
-        "<p>Normalised score: the IQM of best known E / E per run (0 for a failure) with "
-        "its 95 % stratified bootstrap interval (undefined below 3 seeds). Success: "
-        "successful runs / runs. Gaps: the mean over the scenarios an entry solved of its "
-        "mean E / the best known E (the suite's proven lower bound) − 1. Evaluations / "
-        "budget: the mean rollouts a job used. Mean rank over the scenarios with results "
+        f"<p>{_esc(RANKING_NOTE)} Mean rank over the scenarios with results "
         "(by mean score; an entry without a result on a scenario takes the last places "
         "there)." + (f" Pooling: {_esc(pooling)}." if pooling else "") + "</p>",
         f"<p id='winners'>Per scenario (its best entry): {' · '.join(winners)}</p>",
@@ -304,9 +306,9 @@ def render_html(
     if stats is not None:
         parts += [
             "<h2 id='stats-section'>Suite statistics (rliable)</h2>",
-            "<p>Normalised score per run: best known E / E for a completed rollout, 0 for a "
-            "failure. Estimates over all runs of all scenarios with 95 % stratified "
-            f"bootstrap intervals ({stats['reps']} replications, seed {stats['seed']}).</p>",
+            f"<p>{_esc(SCORE_NOTE)} Estimates over all runs of all scenarios with 95 % "
+            f"stratified bootstrap intervals ({stats['reps']} replications, "
+            f"seed {stats['seed']}).</p>",
             _stats_table(stats),
         ]
         parts += [_image(figures[k][0], k, figures[k][1], k,
