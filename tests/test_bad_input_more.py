@@ -102,6 +102,9 @@ def test_an_obstacle_faster_than_a_step_is_refused(shape, motion):
         (CIRCLE, {"kind": "linear", "velocity": [11.0, 0.0]}),
         (SEGMENT, {"kind": "linear", "velocity": [5.0, 0.0]}),  # along: 0.12 m long
         (SQUARE, {"kind": "periodic", "amplitude": [0.1, 0.1], "frequency": 0.5}),
+        # a bare segment has no thickness to outrun: a link that is not parallel to it
+        # crosses it for as long as the lines intersect (bounds.check_obstacle_speeds)
+        ({**SEGMENT, "radius": 0.0}, {"kind": "linear", "velocity": [0.0, 0.5]}),
     ],
 )
 def test_an_obstacle_a_step_can_see_is_kept(shape, motion):

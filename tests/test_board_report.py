@@ -31,6 +31,7 @@ from optimizers.benchmark.leaderboard.ompl_db import OMPL_SCHEMA
 from optimizers.benchmark.leaderboard.provenance import limit_of
 from optimizers.benchmark.suite import SUITE_V1, Suite, load_suite, write_suite
 from optimizers.cli.leaderboard import main
+from optimizers.common.run_files import markdown_text
 
 pytest.importorskip("rliable", reason='the report needs rliable: pip install "ua-env[stats]"')
 pytest.importorskip("matplotlib", reason='the report figures need matplotlib: "ua-env[ga]"')
@@ -363,7 +364,7 @@ def test_the_header_json_and_markdown_state_how_the_board_was_made(board):
     assert {s["solver"] for s in made["solvers"]} == set(SOLVERS)
     markdown = (out / "leaderboard.md").read_text()
     assert "## How this board was made" in markdown and made["command"] in markdown
-    assert data["summary"] in markdown
+    assert markdown_text(data["summary"]) in markdown  # names escaped as Markdown text
     ranking = {r["solver"]: r for r in data["ranking"]}
     for solver in SOLVERS:
         r = ranking[solver]

@@ -23,7 +23,7 @@ import pytest
 from helpers_solvers import REPO_ROOT
 
 from optimizers.benchmark.leaderboard import RESULTS_FILE, aggregate, rank, row_key, t_quantile_975
-from optimizers.benchmark.suite import SUITE_V1, load_suite
+from optimizers.benchmark.suite import DEFAULT_SUITE, SUITE_V1, load_suite
 from optimizers.cli.leaderboard import main, parse_args
 from ua_env import simulate
 
@@ -493,9 +493,10 @@ def test_defaults():
     assert "ppo" not in args.solvers and {"ga", "random", "constant", "receding"} <= set(
         args.solvers
     )
-    assert args.seeds == [0, 1, 2] and args.budget == 5000 and args.backend == "local"
+    assert args.seeds == [0, 1, 2, 3, 4] and args.budget == 5000 and args.backend == "local"
     assert args.workers == os.cpu_count() and str(args.out) == "leaderboard"
-    assert args.suite_obj.ids() == SUITE.ids()
+    assert args.suite_obj.ids() == load_suite(DEFAULT_SUITE).ids() != SUITE.ids()
+    assert args.suite_obj.name == "ua-bench-v3"
     assert parse_args(["--seeds", "3"]).seeds == [0, 1, 2]
     assert parse_args(["--seeds", "7,"]).seeds == [7]
 

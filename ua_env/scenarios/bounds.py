@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from ua_env.scenarios.parts import MAX_MAGNITUDE, Circle, Polygon, ScenarioError
+from ua_env.scenarios.parts import MAX_MAGNITUDE, Circle, Polygon, ScenarioError, Segment
 
 if TYPE_CHECKING:  # pragma: no cover
     from ua_env.scenarios.definition import Scenario
@@ -65,8 +65,10 @@ def check_step_count(horizon: float, time_step: float) -> None:
     time_step of 1e-310 makes the ratio ``inf``, which no integer holds)."""
     ratio = horizon / time_step
     if not ratio <= MAX_STEPS:
+        # a count a reader can take in: whole with separators, or in 3 digits when huge
+        shown = f"{round(ratio):,}" if ratio < 1e15 else f"{ratio:.3g}"
         raise ScenarioError(
-            f"horizon / time_step = {ratio:.3g} steps per rollout; at most {MAX_STEPS:,} are "
+            f"horizon / time_step = {shown} steps per rollout; at most {MAX_STEPS:,} are "
             "allowed: lengthen time_step or shorten horizon"
         )
 
@@ -99,10 +101,14 @@ def _top_speed(motion) -> tuple[float, tuple[float, float]]:
 def check_obstacle_speeds(obstacles, time_step: float) -> None:
     """Refuse a moving obstacle that travels farther than its own extent along its motion
     in one RK4 step: the links are lines and collisions are judged at the steps, so such
-    an obstacle could cross a link between two steps and never be seen to touch it."""
+    an obstacle could cross a link between two steps and never be seen to touch it.
+
+    A bare segment (radius 0) is not checked: it has no thickness, so a link parallel to it
+    could pass it unseen at any speed, and a link that is not parallel crosses it for as
+    long as the two lines intersect, which is what the steps see."""
     for i, obstacle in enumerate(obstacles):
         speed, direction = _top_speed(obstacle.motion)
-        if not speed > 0.0:
+        if not speed > 0.0 or (isinstance(obstacle, Segment) and obstacle.radius == 0.0):
             continue
         travel, width = speed * time_step, obstacle_width(obstacle, direction)
         if not travel <= width:
