@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ua_env.envs.arm_rendering import ArmEnvDisplay
 from ua_env.envs.episode_rules import RUNNING, play_interval
 from ua_env.envs.plant_draws import (
     check_plant_seed,
@@ -40,7 +41,7 @@ from ua_env.scenarios.scenario import Scenario
 __all__ = ["UnderactuatedAvoidEnv"]
 
 
-class UnderactuatedAvoidEnv(gym.Env):
+class UnderactuatedAvoidEnv(ArmEnvDisplay, gym.Env):
     """Collision-free rest-to-rest motion of an underactuated planar arm by switching PSCs.
 
     ## Description
@@ -437,32 +438,3 @@ class UnderactuatedAvoidEnv(gym.Env):
     def torques(self) -> np.ndarray:
         """Actuated torques at the start of every step run so far, shape (steps, m) [N m]."""
         return self._torques[: self._steps].copy()
-
-    @property
-    def outcome(self) -> Outcome | None:
-        """How the episode ended, or None while it runs."""
-        return self._outcome
-
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn(
-                "render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
-            )
-            return None
-        if self._renderer is None:
-            from ua_env.viz.render import ArmRenderer
-
-            self._renderer = ArmRenderer(self.scenario, mode=self.render_mode)
-        return self._renderer.render(
-            self.trajectory, self._steps * self.model.time_step, fps=self.metadata["render_fps"]
-        )
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        state["_renderer"] = None  # pygame surfaces do not pickle; a new one is made on demand
-        return state

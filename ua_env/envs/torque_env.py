@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ua_env.envs.arm_rendering import ArmEnvDisplay
 from ua_env.envs.episode_rules import RUNNING, play_torques
 from ua_env.io.checks import check_int
 from ua_env.physics.integrator import clearance_at, observe_into, reported_clearance
@@ -70,7 +71,7 @@ def saturated_torques(model: Model, actions, shape: tuple[int, ...]) -> np.ndarr
     return np.clip(tau, -model.torque_limit, model.torque_limit)
 
 
-class UnderactuatedAvoidTorqueEnv(gym.Env):
+class UnderactuatedAvoidTorqueEnv(ArmEnvDisplay, gym.Env):
     """Collision-free rest-to-rest motion of an underactuated arm by its motor torques.
 
     ## Description
@@ -256,32 +257,3 @@ class UnderactuatedAvoidTorqueEnv(gym.Env):
     def trajectory(self) -> np.ndarray:
         """States of the current episode so far, shape (steps + 1, 2n)."""
         return self._states[: self._steps + 1].copy()
-
-    @property
-    def outcome(self) -> Outcome | None:
-        """How the episode ended, or None while it runs."""
-        return self._outcome
-
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn(
-                "render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
-            )
-            return None
-        if self._renderer is None:
-            from ua_env.viz.render import ArmRenderer
-
-            self._renderer = ArmRenderer(self.scenario, mode=self.render_mode)
-        return self._renderer.render(
-            self.trajectory, self._steps * self.model.time_step, fps=self.metadata["render_fps"]
-        )
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        state["_renderer"] = None  # pygame surfaces do not pickle; a new one is made on demand
-        return state
