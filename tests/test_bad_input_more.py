@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 
 import pytest
+import tomli_w
 
 from ua_env.io.names import check_label
 from ua_env.scenarios.scenario import Scenario, ScenarioError, load_scenario
@@ -334,3 +335,68 @@ def test_figures_draw_names_with_dollars_as_written(name, tmp_path):
     figure.add_subplot().set_title(name)  # a label that missed literal_text
     assert save_png(figure, tmp_path / "raw.png").stat().st_size > 0
     assert literal_text(name).count("\\$") == name.count("$")
+
+
+# -- suite files with fields of the wrong type: a one-line error, not a KeyError ----------
+
+
+def _suite_file(tmp_path, text: str):
+    path = tmp_path / "suite.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+PAPER_TABLE = tomli_w.dumps({"scenario": PAPER})
+
+
+def _entry(fields: str) -> str:
+    """A [[scenarios]] entry with ``fields`` and the paper scenario's table."""
+    body = PAPER_TABLE.replace("[scenario", "[scenarios.scenario")
+    return f"[[scenarios]]\n{fields}\n{body}"
+
+
+BAD_SUITES = {
+    "version a string": ('name = "s"\nversion = "3"\n', "version must be a positive integer"),
+    "version a boolean": ('name = "s"\nversion = true\n', "version must be a positive integer"),
+    "version missing": ('name = "s"\n', "missing key(s) ['version']"),
+    "name a number": ("name = 3\nversion = 1\n", "name must be a string"),
+    "scenarios a table": ('name = "s"\nversion = 1\n[scenarios]\nid = "a"\n', "array of tables"),
+    "id a number": ('name = "s"\nversion = 1\n' + _entry("id = 7"), "id must be a string"),
+    "id missing": ('name = "s"\nversion = 1\n' + _entry('purpose = "p"'), "['id']"),
+    "id with a newline": ('name = "s"\nversion = 1\n' + _entry('id = "a\\nb"'), "control char"),
+    "id empty": ('name = "s"\nversion = 1\n' + _entry('id = ""'), "id must not be empty"),
+    "layout_seed a string": (
+        'name = "s"\nversion = 1\n' + _entry('id = "a"\nlayout_seed = "x"'),
+        "layout_seed must be an integer",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", BAD_SUITES)
+def test_a_suite_file_with_a_field_of_the_wrong_type_is_refused_in_one_line(case, tmp_path):
+    from optimizers.benchmark.suite import load_suite
+
+    text, words = BAD_SUITES[case]
+    with pytest.raises(ScenarioError) as info:
+        load_suite(_suite_file(tmp_path, text))
+    message = str(info.value)
+    assert "\n" not in message and words in message, message
+
+
+def test_ua_leaderboard_refuses_such_a_suite_with_exit_2(tmp_path, capsys):
+    from optimizers.cli.leaderboard import main
+
+    path = _suite_file(tmp_path, 'name = "s"\nversion = 1\n' + _entry("id = 7"))
+    with pytest.raises(SystemExit) as info:
+        main(["--suite", str(path), "--out", str(tmp_path / "lb")])
+    assert info.value.code == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "id must be a string" in lines[0], lines
+
+
+def test_the_packaged_suites_still_load():
+    from optimizers.benchmark.suite import load_suite
+
+    for name in ("ua-bench-v1", "ua-bench-v2", "ua-bench-v3", "ua-heldout-v1",
+                 "ua-heldout-v2", "ua-robust-v1"):  # fmt: skip
+        assert load_suite(name).entries

@@ -44,6 +44,7 @@ import tomli_w
 
 from optimizers.common.packaged_toml import read_packaged_toml
 from ua_env.io.atomic import atomic_write_text
+from ua_env.io.names import check_label
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.scenarios.layouts import (
     HELDOUT_LAYOUT_SEEDS_V1,
@@ -359,6 +360,39 @@ def write_suite(suite: Suite, path: str | Path) -> Path:
     return atomic_write_text(path, tomli_w.dumps(data))
 
 
+def _check_suite_header(data: dict, source: str) -> None:
+    """The file's ``name``, ``version`` and ``scenarios`` keys, of the types they must have
+    (a wrong one was a bare KeyError or a TypeError deep in the loading)."""
+    missing = sorted({"name", "version"} - set(data))
+    if missing:
+        raise ScenarioError(f"{source}: missing key(s) {missing}")
+    check_label(f"{source}: name", data["name"], error=ScenarioError)
+    version = data["version"]
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise ScenarioError(f"{source}: version must be a positive integer, got {version!r}")
+    if not isinstance(data.get("scenarios", []), list):
+        raise ScenarioError(f"{source}: scenarios must be an array of tables ([[scenarios]])")
+
+
+def _check_entry_fields(item: object, where: str) -> None:
+    """One ``[[scenarios]]`` entry's keys and the types of its own fields."""
+    if not isinstance(item, dict):
+        raise ScenarioError(f"{where} must be a table, got {type(item).__name__}")
+    extra = sorted(set(item) - {"id", "layout_seed", "purpose", "scenario", *RECORDS})
+    if extra:
+        raise ScenarioError(f"unknown key(s) {extra} in {where}")
+    missing = sorted({"id", "scenario"} - set(item))
+    if missing:
+        raise ScenarioError(f"{where}: missing key(s) {missing}")
+    check_label(f"{where}: id", item["id"], error=ScenarioError)
+    if not item["id"]:
+        raise ScenarioError(f"{where}: id must not be empty")
+    check_label(f"{where}: purpose", item.get("purpose", ""), error=ScenarioError)
+    seed = item.get("layout_seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        raise ScenarioError(f"{where}: layout_seed must be an integer, got {seed!r}")
+
+
 def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
     """Load a packaged suite by name or a suite TOML file by path."""
     data, source = read_packaged_toml(
@@ -367,12 +401,11 @@ def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
     unknown = sorted(set(data) - {"name", "version", "scenarios"})
     if unknown:
         raise ScenarioError(f"unknown key(s) {unknown} in {source}")
+    _check_suite_header(data, source)
     entries = []
     for i, item in enumerate(data.get("scenarios", [])):
-        extra = sorted(set(item) - {"id", "layout_seed", "purpose", "scenario", *RECORDS})
-        if extra:
-            raise ScenarioError(f"unknown key(s) {extra} in {source} scenarios[{i}]")
         where = f"{source} scenarios[{i}]"
+        _check_entry_fields(item, where)
         scenario = Scenario.from_dict(item["scenario"], source=where)
         records = {
             key: _record_from_dict(cls, item[key], f"{where}.{key}")
@@ -387,7 +420,7 @@ def load_suite(name_or_path: str | Path = DEFAULT_SUITE) -> Suite:
     ids = [e.id for e in entries]
     if len(set(ids)) != len(ids):
         raise ScenarioError(f"{source} repeats a scenario id")
-    return Suite(data["name"], int(data["version"]), tuple(entries))
+    return Suite(data["name"], data["version"], tuple(entries))
 
 
 def main(argv: list[str] | None = None) -> int:
