@@ -400,3 +400,32 @@ def test_the_packaged_suites_still_load():
     for name in ("ua-bench-v1", "ua-bench-v2", "ua-bench-v3", "ua-heldout-v1",
                  "ua-heldout-v2", "ua-robust-v1"):  # fmt: skip
         assert load_suite(name).entries
+
+
+# -- PPO hyperparameters whose product has no bound, or that cannot mean what they say ----
+
+
+@pytest.mark.parametrize(
+    ("overrides", "words"),
+    [
+        ({"n_envs": 100_000}, "n_envs must be at most 4,096"),
+        ({"n_steps": 10**6}, "n_steps x n_envs = 8,000,000"),
+        ({"net_arch": [10**6]}, "at most 4,096 units"),
+        ({"net_arch": [8] * 40}, "at most 16 layers"),
+    ],
+)
+def test_ppo_settings_refuse_sizes_before_any_training(overrides, words):
+    from optimizers.solvers.ppo.settings import PPOSettings
+
+    with pytest.raises(ValueError) as info:
+        PPOSettings.from_mapping(overrides)
+    assert "\n" not in str(info.value) and words in str(info.value), str(info.value)
+
+
+def test_ppo_settings_at_the_limits_are_kept():
+    from optimizers.solvers.ppo.settings import PPOSettings
+
+    # batch_size may exceed a rollout: it also sizes the behaviour-cloning mini-batches
+    kept = PPOSettings.from_mapping({"n_envs": 4_096, "n_steps": 256, "batch_size": 2_048,
+                                     "net_arch": [4_096] * 16})  # fmt: skip
+    assert kept.n_envs * kept.n_steps == 2**20 and len(kept.net_arch) == 16

@@ -44,6 +44,14 @@ VALIDATION_PLANT_SEED_BASE = 20_000
 CHECKPOINT_PREFIX = "ppo"
 #: Most behaviour-cloning steps before training (``demo_pretrain_steps``): ~100 per second.
 MAX_PRETRAIN_STEPS = 1_000_000
+#: Most parallel envs (``n_envs``): each holds a workspace and a row of the batch, and a
+#: rollout of n_steps x n_envs observations is kept in memory.
+MAX_ENVS = 4_096
+#: Most rollout steps per env (``n_steps``) and the largest rollout buffer (n_steps x n_envs).
+MAX_ROLLOUT = 1_048_576
+#: The widest layer and the most layers of ``net_arch``: far above what this task needs, and
+#: below what takes the machine's memory.
+MAX_LAYER_WIDTH, MAX_LAYERS = 4_096, 16
 _ACTIVATIONS = ("tanh", "relu")
 
 
@@ -149,6 +157,13 @@ class PPOSettings:
         )
         for name in positive:
             object.__setattr__(self, name, check_int(name, getattr(self, name), minimum=1))
+        if self.n_envs > MAX_ENVS:
+            raise ValueError(f"n_envs must be at most {MAX_ENVS:,}, got {self.n_envs:,}")
+        if self.n_steps * self.n_envs > MAX_ROLLOUT:
+            raise ValueError(
+                f"a rollout of n_steps x n_envs = {self.n_steps * self.n_envs:,} steps is more "
+                f"than {MAX_ROLLOUT:,}: lower n_steps or n_envs"
+            )
         for name in ("eval_freq", "checkpoint_freq"):
             object.__setattr__(self, name, check_int(name, getattr(self, name), minimum=0))
         object.__setattr__(self, "demo_pretrain_steps", check_int(
@@ -183,6 +198,11 @@ class PPOSettings:
         if not self.net_arch or any(not is_int(w) or w < 1 for w in self.net_arch):
             raise ValueError(
                 f"net_arch must be a list of positive layer widths, got {self.net_arch}"
+            )
+        if len(self.net_arch) > MAX_LAYERS or max(self.net_arch) > MAX_LAYER_WIDTH:
+            raise ValueError(
+                f"net_arch must have at most {MAX_LAYERS} layers of at most {MAX_LAYER_WIDTH:,} "
+                f"units, got {len(self.net_arch)} layers, the widest {max(self.net_arch):,}"
             )
         for name, allowed in (
             ("learning_rate_schedule", ("constant", "linear")),
