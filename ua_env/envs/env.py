@@ -10,8 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ua_env.envs.arm_rendering import ArmEnvDisplay
-from ua_env.envs.episode_rules import RUNNING, play_interval
+from ua_env.envs.episode_rules import play_interval
 from ua_env.envs.plant_draws import (
     check_plant_seed,
     draw_plant_seed,
@@ -19,6 +18,7 @@ from ua_env.envs.plant_draws import (
     plant_model,
 )
 from ua_env.envs.settings import EnvSettings
+from ua_env.envs.single_env import SingleArmEnv
 from ua_env.io.checks import check_int
 from ua_env.io.pscs import check_psc
 from ua_env.physics.integrator import (
@@ -29,7 +29,7 @@ from ua_env.physics.integrator import (
 )
 from ua_env.physics.model import make_workspace, with_obstacles
 from ua_env.physics.observation import observation_bounds, observation_size
-from ua_env.physics.outcome import Outcome, final_errors, reaches_goal
+from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.sampling import PlantDraw
 from ua_env.scenarios.layouts import (
     LayoutSettings,
@@ -41,7 +41,7 @@ from ua_env.scenarios.scenario import Scenario
 __all__ = ["UnderactuatedAvoidEnv"]
 
 
-class UnderactuatedAvoidEnv(ArmEnvDisplay, gym.Env):
+class UnderactuatedAvoidEnv(SingleArmEnv, gym.Env):
     """Collision-free rest-to-rest motion of an underactuated planar arm by switching PSCs.
 
     ## Description
@@ -404,20 +404,9 @@ class UnderactuatedAvoidEnv(ArmEnvDisplay, gym.Env):
             self.model, self._ws, self._state, self._steps, self._energy, self._min_clearance,
             psc, self.virtual_force, self._states, self._clearances, self._torques,
         )  # fmt: skip
-        terminated = outcome != RUNNING
-        if terminated:
-            self._outcome = Outcome(outcome)
-        self._needs_reset = terminated
-        info = self._info(energy, interval_clearance, steps_run)
-        if terminated:
-            info["score"] = float(score)
-            info["final_error"] = float(final_errors(self._state, self.model.goal, self.model.n))
-            info["is_success"] = bool(
-                reaches_goal(outcome, info["final_error"], self.model.goal_tolerance)
-            )
-        if self.render_mode == "human":
-            self.render()
-        return self._observation(), reward * self.reward_scale, terminated, False, info
+        return self._end_step(
+            outcome, score, reward, lambda: self._info(energy, interval_clearance, steps_run)
+        )
 
     def action_masks(self) -> np.ndarray:
         """Admissible PSCs at the current state (True = allowed), as sb3-contrib expects."""

@@ -9,13 +9,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ua_env.envs.arm_rendering import ArmEnvDisplay
-from ua_env.envs.episode_rules import RUNNING, play_torques
+from ua_env.envs.episode_rules import play_torques
+from ua_env.envs.single_env import SingleArmEnv
 from ua_env.io.checks import check_int
 from ua_env.physics.integrator import clearance_at, observe_into, reported_clearance
 from ua_env.physics.model import Model, make_workspace, model_for
 from ua_env.physics.observation import observation_bounds, observation_size
-from ua_env.physics.outcome import Outcome, check_reward_scale, final_errors, reaches_goal
+from ua_env.physics.outcome import Outcome, check_reward_scale
 from ua_env.scenarios.scenario import Scenario, load_scenario
 from ua_env.scenarios.torque_task import torque_task_scenario
 
@@ -71,7 +71,7 @@ def saturated_torques(model: Model, actions, shape: tuple[int, ...]) -> np.ndarr
     return np.clip(tau, -model.torque_limit, model.torque_limit)
 
 
-class UnderactuatedAvoidTorqueEnv(ArmEnvDisplay, gym.Env):
+class UnderactuatedAvoidTorqueEnv(SingleArmEnv, gym.Env):
     """Collision-free rest-to-rest motion of an underactuated arm by its motor torques.
 
     ## Description
@@ -233,20 +233,7 @@ class UnderactuatedAvoidTorqueEnv(ArmEnvDisplay, gym.Env):
             self.model, self._ws, self._state, self._steps, self._energy, self._min_clearance,
             self._motor, self.control_steps, self._states, self._clearances,
         )  # fmt: skip
-        terminated = outcome != RUNNING
-        if terminated:
-            self._outcome = Outcome(outcome)
-        self._needs_reset = terminated
-        info = self._info(energy, clearance)
-        if terminated:
-            info["score"] = float(score)
-            info["final_error"] = float(final_errors(self._state, self.model.goal, self.model.n))
-            info["is_success"] = bool(
-                reaches_goal(outcome, info["final_error"], self.model.goal_tolerance)
-            )
-        if self.render_mode == "human":
-            self.render()
-        return self._observation(), reward * self.reward_scale, terminated, False, info
+        return self._end_step(outcome, score, reward, lambda: self._info(energy, clearance))
 
     @property
     def state(self) -> np.ndarray:

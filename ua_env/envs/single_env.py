@@ -1,0 +1,75 @@
+"""What the two single-arm envs share beyond their rules: the end of a step (outcome, the
+last step's ``info``, reset needed), drawing the episode, closing the window, pickling
+without it, and saying how the episode ended.
+
+:class:`~ua_env.envs.env.UnderactuatedAvoidEnv` (a PSC per interval) and
+:class:`~ua_env.envs.torque_env.UnderactuatedAvoidTorqueEnv` (motor torques) both keep
+``scenario``, ``model``, ``render_mode``, ``metadata["render_fps"]``, the states so far
+(``trajectory``), the steps run (``_steps``), the outcome (``_outcome``, None while the
+episode runs) and a renderer made on the first :meth:`render` (``_renderer``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import gymnasium as gym
+
+from ua_env.envs.episode_rules import RUNNING
+from ua_env.physics.outcome import Outcome, final_errors, reaches_goal
+
+__all__ = ["SingleArmEnv"]
+
+
+class SingleArmEnv:
+    """Mixin of :class:`gymnasium.Env` subclasses: the end of ``step``, ``render``,
+    ``close``, ``outcome`` and pickling (a pygame surface does not pickle; the copy makes a
+    new one on demand)."""
+
+    def _end_step(self, outcome: int, score: float, reward: float, make_info: Callable[[], dict]):
+        """``step``'s return once the rules played it: ``make_info`` is called after the
+        outcome is set; at an episode's end ``info`` adds its score, final error and
+        ``is_success`` (reached the goal with no failure)."""
+        terminated = outcome != RUNNING
+        if terminated:
+            self._outcome = Outcome(outcome)
+        self._needs_reset = terminated
+        info = make_info()
+        if terminated:
+            info["score"] = float(score)
+            info["final_error"] = float(final_errors(self._state, self.model.goal, self.model.n))
+            info["is_success"] = bool(
+                reaches_goal(outcome, info["final_error"], self.model.goal_tolerance)
+            )
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), reward * self.reward_scale, terminated, False, info
+
+    @property
+    def outcome(self) -> Outcome | None:
+        """How the episode ended, or None while it runs."""
+        return self._outcome
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
+            )
+            return None
+        if self._renderer is None:
+            from ua_env.viz.render import ArmRenderer
+
+            self._renderer = ArmRenderer(self.scenario, mode=self.render_mode)
+        return self._renderer.render(
+            self.trajectory, self._steps * self.model.time_step, fps=self.metadata["render_fps"]
+        )
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
