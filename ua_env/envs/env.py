@@ -413,15 +413,6 @@ class UnderactuatedAvoidEnv(SingleArmEnv, gym.Env):
         return self._mask.copy()
 
     # ------------------------------------------------------------------------------
-    @property
-    def state(self) -> np.ndarray:
-        """A copy of the current state (q, qdot)."""
-        return self._state.copy()
-
-    @property
-    def trajectory(self) -> np.ndarray:
-        """States of the current episode so far, shape (steps + 1, 2n)."""
-        return self._states[: self._steps + 1].copy()
 
     @property
     def torques(self) -> np.ndarray:

@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import gymnasium as gym
+import numpy as np
 
 from ua_env.envs.episode_rules import RUNNING
 from ua_env.physics.outcome import Outcome, final_errors, reaches_goal
@@ -23,8 +24,8 @@ __all__ = ["SingleArmEnv"]
 
 class SingleArmEnv:
     """Mixin of :class:`gymnasium.Env` subclasses: the end of ``step``, ``render``,
-    ``close``, ``outcome`` and pickling (a pygame surface does not pickle; the copy makes a
-    new one on demand)."""
+    ``close``, ``state``, ``trajectory``, ``outcome`` and pickling (a pygame surface does
+    not pickle; the copy makes a new one on demand)."""
 
     def _end_step(self, outcome: int, score: float, reward: float, make_info: Callable[[], dict]):
         """``step``'s return once the rules played it: ``make_info`` is called after the
@@ -44,6 +45,16 @@ class SingleArmEnv:
         if self.render_mode == "human":
             self.render()
         return self._observation(), reward * self.reward_scale, terminated, False, info
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the current state (q, qdot)."""
+        return self._state.copy()
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """States of the current episode so far, shape (steps + 1, 2n)."""
+        return self._states[: self._steps + 1].copy()
 
     @property
     def outcome(self) -> Outcome | None:

@@ -235,12 +235,3 @@ class UnderactuatedAvoidTorqueEnv(SingleArmEnv, gym.Env):
         )  # fmt: skip
         return self._end_step(outcome, score, reward, lambda: self._info(energy, clearance))
 
-    @property
-    def state(self) -> np.ndarray:
-        """A copy of the current state (q, qdot)."""
-        return self._state.copy()
-
-    @property
-    def trajectory(self) -> np.ndarray:
-        """States of the current episode so far, shape (steps + 1, 2n)."""
-        return self._states[: self._steps + 1].copy()
