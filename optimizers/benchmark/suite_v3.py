@@ -57,6 +57,7 @@ from pathlib import Path
 from optimizers.benchmark.goal_bound import lower_bound
 from optimizers.benchmark.suite import (
     BestKnown,
+    LowerBound,
     ObstacleFree,
     RandomSearchCheck,
     ReferencePool,
@@ -251,6 +252,17 @@ def _bound_job(job: tuple[str, Scenario, BestKnown, str]):
     return key, bound, best, time.perf_counter() - started
 
 
+def _bounds(executor, jobs, log) -> dict[str, tuple[LowerBound | None, BestKnown]]:
+    """Each job's (key, scenario, best known, date) bounded on ``executor``: key -> (lower
+    bound, best known, replaced if branch and bound met a better one), each logged."""
+    found = {}
+    for key, bound, best, seconds in executor.map(_bound_job, jobs):
+        found[key] = bound, best
+        log(f"  bound:{key:26s} {'-' if bound is None else f'{bound.energy:.6g}'} "
+            f"({seconds:.0f} s)")
+    return found
+
+
 def _free_key(scenario: Scenario) -> Scenario:
     """The same arm, plant, grid and cost: the same obstacle-free problem, whatever the name."""
     return dataclasses.replace(obstacle_free(scenario), name="free", description="")
@@ -345,11 +357,8 @@ def build_suite_v3(
                                         final_error=best["final_error"])  # fmt: skip
         bound_jobs = [(e.id, e.scenario, bests[e.id], date) for e in todo if e.id in bests]
         bounds = {}
-        for key, bound, best, seconds in executor.map(_bound_job, bound_jobs):
-            bounds[key] = bound
-            bests[key] = best
-            log(f"  bound:{key:26s} {'-' if bound is None else f'{bound.energy:.6g}'} "
-                f"({seconds:.0f} s)")
+        for key, (bound, best) in _bounds(executor, bound_jobs, log).items():
+            bounds[key], bests[key] = bound, best
     entries = []
     for entry in built:
         if entry.id in kept:
@@ -378,10 +387,8 @@ def rebound_suite(
     jobs = [(e.id, e.scenario, e.best_known, date) for e in suite.entries]
     entries = {e.id: e for e in suite.entries}
     with ProcessPoolExecutor(workers, initializer=_init_worker) as executor:
-        for key, bound, best, seconds in executor.map(_bound_job, jobs):
+        for key, (bound, best) in _bounds(executor, jobs, log).items():
             entries[key] = dataclasses.replace(entries[key], lower_bound=bound, best_known=best)
-            log(f"  bound:{key:26s} {'-' if bound is None else f'{bound.energy:.6g}'} "
-                f"({seconds:.0f} s)")
     return dataclasses.replace(suite, entries=tuple(entries[e.id] for e in suite.entries))
 
 
