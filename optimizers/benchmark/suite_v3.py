@@ -140,15 +140,6 @@ FIRST_GOAL = (-0.55, 0.95, 1.0, 0.0, 0.0, 0.0)
 # --- The scenarios -------------------------------------------------------------------
 
 
-
-
-
-
-
-
-
-
-
 def v3_scenarios() -> list[tuple[str, str, Scenario]]:
     """The scenarios of ``ua-bench-v3`` as ``(id, purpose, scenario)``, in the suite's order.
 
