@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -27,9 +26,8 @@ from ua_env.physics.integrator import (
     observe_into,
     reported_clearance,
 )
-from ua_env.physics.model import make_workspace, with_obstacles
-from ua_env.physics.observation import observation_bounds, observation_size
-from ua_env.physics.outcome import Outcome
+from ua_env.physics.model import with_obstacles
+from ua_env.physics.observation import observation_bounds
 from ua_env.rollouts.sampling import PlantDraw
 from ua_env.scenarios.layouts import (
     LayoutSettings,
@@ -252,19 +250,9 @@ class UnderactuatedAvoidEnv(SingleArmEnv, gym.Env):
         self._obs_low, self._obs_high = observation_bounds(self.scenario, model)
         self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
 
-        self._ws = make_workspace(model)
-        self._state = np.zeros(2 * model.n)
-        self._obs64 = np.zeros(observation_size(model.n))
-        self._states = np.zeros((model.n_steps + 1, 2 * model.n))
-        self._clearances = np.zeros(model.n_steps + 1)
+        self._allocate_episode(model)
         self._torques = np.zeros((model.n_steps, model.m))
         self._mask = np.zeros(self.n_controllers, dtype=np.bool_)
-        self._steps = 0
-        self._energy = 0.0
-        self._min_clearance = math.inf
-        self._outcome: Outcome | None = None
-        self._needs_reset = True
-        self._renderer = None
 
     # ------------------------------------------------------------------------------
     def _sensed_state(self) -> np.ndarray:

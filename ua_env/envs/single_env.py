@@ -11,12 +11,15 @@ episode runs) and a renderer made on the first :meth:`render` (``_renderer``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
 
 from ua_env.envs.episode_rules import RUNNING
+from ua_env.physics.model import make_workspace
+from ua_env.physics.observation import observation_size
 from ua_env.physics.outcome import Outcome, final_errors, reaches_goal
 
 __all__ = ["SingleArmEnv"]
@@ -26,6 +29,21 @@ class SingleArmEnv:
     """Mixin of :class:`gymnasium.Env` subclasses: the end of ``step``, ``render``,
     ``close``, ``state``, ``trajectory``, ``outcome`` and pickling (a pygame surface does
     not pickle; the copy makes a new one on demand)."""
+
+    def _allocate_episode(self, model) -> None:
+        """The buffers and counters of an episode on ``model``: its workspace, state and
+        observation, the states and clearances of every step, and an episode not yet reset."""
+        self._ws = make_workspace(model)
+        self._state = np.zeros(2 * model.n)
+        self._obs64 = np.zeros(observation_size(model.n))
+        self._states = np.zeros((model.n_steps + 1, 2 * model.n))
+        self._clearances = np.zeros(model.n_steps + 1)
+        self._steps = 0
+        self._energy = 0.0
+        self._min_clearance = math.inf
+        self._outcome: Outcome | None = None
+        self._needs_reset = True
+        self._renderer = None
 
     def _end_step(self, outcome: int, score: float, reward: float, make_info: Callable[[], dict]):
         """``step``'s return once the rules played it: ``make_info`` is called after the

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import gymnasium as gym
@@ -13,9 +12,9 @@ from ua_env.envs.episode_rules import play_torques
 from ua_env.envs.single_env import SingleArmEnv
 from ua_env.io.checks import check_int
 from ua_env.physics.integrator import clearance_at, observe_into, reported_clearance
-from ua_env.physics.model import Model, make_workspace, model_for
-from ua_env.physics.observation import observation_bounds, observation_size
-from ua_env.physics.outcome import Outcome, check_reward_scale
+from ua_env.physics.model import Model, model_for
+from ua_env.physics.observation import observation_bounds
+from ua_env.physics.outcome import check_reward_scale
 from ua_env.scenarios.scenario import Scenario, load_scenario
 from ua_env.scenarios.torque_task import torque_task_scenario
 
@@ -171,18 +170,8 @@ class UnderactuatedAvoidTorqueEnv(SingleArmEnv, gym.Env):
         self.observation_space, self.action_space = torque_spaces(self.scenario, model)
         self._obs_low, self._obs_high = self.observation_space.low, self.observation_space.high
 
-        self._ws = make_workspace(model)
-        self._state = np.zeros(2 * model.n)
-        self._obs64 = np.zeros(observation_size(model.n))
-        self._states = np.zeros((model.n_steps + 1, 2 * model.n))
-        self._clearances = np.zeros(model.n_steps + 1)
+        self._allocate_episode(model)
         self._motor = np.zeros((1, model.m))  # the period's torques, as drive() reads them
-        self._steps = 0
-        self._energy = 0.0
-        self._min_clearance = math.inf
-        self._outcome: Outcome | None = None
-        self._needs_reset = True
-        self._renderer = None
 
     def _observation(self) -> np.ndarray:
         t = self._steps * self.model.time_step
