@@ -429,3 +429,34 @@ def test_ppo_settings_at_the_limits_are_kept():
     kept = PPOSettings.from_mapping({"n_envs": 4_096, "n_steps": 256, "batch_size": 2_048,
                                      "net_arch": [4_096] * 16})  # fmt: skip
     assert kept.n_envs * kept.n_steps == 2**20 and len(kept.net_arch) == 16
+
+
+# -- ragged nested lists: one message naming the argument, not numpy's ---------------------
+
+RAGGED = [
+    ("simulate", "sequence", lambda f: f("paper", [[1] * 10, [2] * 9])),
+    ("simulate", "sequence", lambda f: f("paper", [1] * 19 + [[2]])),
+    ("simulate_batch", "sequences", lambda f: f("paper", [[1] * 20, [2] * 19])),
+    ("simulate_torques", "torques", lambda f: f("paper", [[0.0, 0.0]] * 999 + [[0.0]])),
+    ("evaluate_robustness", "plan", lambda f: f("paper", [[1] * 20, [2]], n_models=2)),
+]
+
+
+@pytest.mark.parametrize(("function", "name", "call"), RAGGED,
+                         ids=[f"{c[0]}-{i}" for i, c in enumerate(RAGGED)])  # fmt: skip
+def test_a_ragged_list_is_one_error_naming_the_argument(function, name, call):
+    import ua_env
+
+    with pytest.raises(ValueError) as info:
+        call(getattr(ua_env, function))
+    message = str(info.value)
+    assert message.startswith(f"{name} is a ragged nested list"), message
+    assert "\n" not in message and "inhomogeneous" not in message
+
+
+def test_a_closed_loop_policy_returning_a_ragged_list_is_named():
+    from ua_env import evaluate_robustness
+
+    with pytest.raises(ValueError, match="^the policy's PSCs is a ragged nested list"):
+        evaluate_robustness("paper", lambda obs, measured, k: [[0]] + [1] * (len(obs) - 1),
+                            n_models=2)  # fmt: skip

@@ -121,7 +121,7 @@ def test_heldout_evaluation_and_bad_plans(physical):
     report = ua_env.evaluate_robustness(physical, OPTIMUM, n_models=8, heldout=True,
                                         uncertainty=NOISY)  # fmt: skip
     assert report.heldout and report.seed is None and report.n_models == 8
-    with pytest.raises(ValueError, match="sequence"):
+    with pytest.raises(ValueError, match="^plan must have shape"):
         ua_env.evaluate_robustness(physical, [2] * 19, n_models=2)
     with pytest.raises(TypeError, match="the policy must return 2 integer PSC indices"):
         ua_env.evaluate_robustness(physical, lambda o, m, k: np.full(len(o), 2.0), n_models=2)

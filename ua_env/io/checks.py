@@ -10,10 +10,19 @@ from __future__ import annotations
 
 import numbers
 import os
+import re
 
 import numpy as np
 
-__all__ = ["check_bool", "check_int", "check_number", "check_threads", "is_int", "max_threads"]
+__all__ = [
+    "as_array",
+    "check_bool",
+    "check_int",
+    "check_number",
+    "check_threads",
+    "is_int",
+    "max_threads",
+]
 
 
 def is_int(value: object) -> bool:
@@ -88,6 +97,25 @@ def check_number(
     ):
         raise error(f"{name} must be {wanted}, got {value!r}")
     return number
+
+
+def as_array(name: str, values: object, dtype=None) -> np.ndarray:
+    """``np.asarray(values, dtype)``, or a one-line ``ValueError`` that names the argument
+    ``name``: numpy's own message for a ragged nested list (``[[0, 1], [2]]``) or an entry
+    that is no number says which array it could not build, not whose."""
+    try:
+        return np.asarray(values, dtype=dtype)
+    except (ValueError, TypeError) as exc:
+        ragged = re.search(r"inhomogeneous shape after (\d+) dimension", str(exc))
+        if ragged:
+            depth = int(ragged.group(1))
+            raise ValueError(
+                f"{name} is a ragged nested list, not a rectangular array: its lists at "
+                f"level {depth + 1} differ in length (or mix numbers and lists)"
+            ) from None
+        wanted = "numbers" if dtype is None else f"{np.dtype(dtype).name} numbers"
+        first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
+        raise ValueError(f"{name} must be an array of {wanted}: {first}") from None
 
 
 def max_threads() -> int:

@@ -20,7 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ua_env.io.checks import is_int
+from ua_env.io.checks import as_array, is_int
 
 __all__ = ["check_psc", "check_pscs"]
 
@@ -53,9 +53,10 @@ def check_pscs(
 
     Raises:
         TypeError: not an integer dtype (bools and floats included).
-        ValueError: empty, a wrong shape, or an index out of range (naming its position).
+        ValueError: a ragged nested list, empty, a wrong shape, or an index out of range
+            (naming its position).
     """
-    array = np.asarray(values)
+    array = as_array(name, values)
     wanted = _shape_text(shape)
     if array.size == 0:  # before the dtype check: np.asarray([]) is float64
         raise ValueError(f"{name} is empty (shape {array.shape}): it must have shape {wanted}")

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from ua_env.io.checks import check_int, check_number
+from ua_env.io.checks import as_array, check_int, check_number
 from ua_env.io.cost import check_job_cost
 from ua_env.physics.integrator import (
     clearance_at,
@@ -276,9 +276,10 @@ def _closed_loop(scenario: Scenario, batch: ModelBatch, policy: Policy):
             observe_into(nominal, ws, step * nominal.time_step, measured[r], obs)
             observations[r] = np.clip(obs.astype(np.float32), low, high)  # as the env does
         if getattr(policy, "wants_rows", False):
-            pscs = np.asarray(policy(observations, measured, interval, rows=running.copy()))
+            pscs = as_array("the policy's PSCs", policy(observations, measured, interval,
+                                                        rows=running.copy()))
         else:
-            pscs = np.asarray(policy(observations, measured, interval))
+            pscs = as_array("the policy's PSCs", policy(observations, measured, interval))
         if pscs.shape != (running.size,) or not np.issubdtype(pscs.dtype, np.integer):
             raise TypeError(
                 f"the policy must return {running.size} integer PSC indices, got "
@@ -353,7 +354,7 @@ def evaluate_robustness(
     else:
         mode = "open-loop"
         sequence = validate_sequence(
-            plan, scenario.n_intervals, models.psc_controlled.shape[1]
+            plan, scenario.n_intervals, models.psc_controlled.shape[1], name="plan"
         )
         result = simulate_batch(models, sequence[None, :])
         outcome, energy, score, steps = result.outcome, result.energy, result.score, result.steps

@@ -29,13 +29,16 @@ from ua_env.scenarios.scenario import Scenario
 __all__ = ["SimulationResult", "simulate", "validate_sequence"]
 
 
-def validate_sequence(sequence, n_intervals: int, n_controllers: int) -> np.ndarray:
+def validate_sequence(
+    sequence, n_intervals: int, n_controllers: int, *, name: str = "sequence"
+) -> np.ndarray:
     """Check one PSC sequence (K integer indices) and return it as int64; see
-    :mod:`ua_env.io.pscs` for the contract (integers only, the first bad position named)."""
+    :mod:`ua_env.io.pscs` for the contract (integers only, the first bad position named;
+    ``name`` is the argument's name in the messages)."""
     return check_pscs(
         sequence,
         n_controllers,
-        name="sequence",
+        name=name,
         shape=(n_intervals,),
         meaning=": one PSC index per switching interval",
     )

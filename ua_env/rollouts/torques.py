@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ua_env.io.checks import as_array
 from ua_env.physics.integrator import clearance_at, reported_clearance, state_derivative
 from ua_env.physics.model import make_workspace, model_for
 from ua_env.physics.open_loop import drive
@@ -29,7 +30,7 @@ def check_torques(torques, n_steps: int, limits: np.ndarray) -> np.ndarray:
     has another shape, a non-finite entry or an entry beyond its motor's limit
     (``limits``, (m,), inf for none)."""
     m = limits.shape[0]
-    tau = np.asarray(torques, dtype=np.float64)
+    tau = as_array("torques", torques, np.float64)
     if tau.shape != (n_steps, m):
         raise ValueError(
             f"torques must have shape (N, m) = ({n_steps}, {m}), one torque per motor per "
