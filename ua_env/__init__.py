@@ -17,6 +17,8 @@ Public API:
 * :func:`sample_models` (sampled true plants, docs/robustness.md), :func:`evaluate_robustness`
   (a plan or a policy on many of them) and :class:`RobustnessReport`, :class:`Uncertainty`;
 * :class:`UnderactuatedAvoidEnv`, :class:`UnderactuatedAvoidVectorEnv`, :class:`Outcome`;
+* :class:`SafetyStep`, :class:`SafetyVectorStep` (:mod:`ua_env.wrappers`): Safety-Gymnasium's
+  step ``(obs, reward, cost, terminated, truncated, info)``;
 * ``ua_env.envs.sb3_vec_env.UnderactuatedAvoidVecEnv``, the Stable-Baselines3 VecEnv (needs the
   ``rl`` extra, so it is not imported here).
 """
@@ -47,6 +49,7 @@ from ua_env.scenarios.scenario import (
     load_scenario,
     save_scenario,
 )
+from ua_env.wrappers import SafetyStep, SafetyVectorStep
 
 __version__ = "0.1.0"
 
@@ -61,6 +64,8 @@ __all__ = [
     "Outcome",
     "Polygon",
     "RobustnessReport",
+    "SafetyStep",
+    "SafetyVectorStep",
     "Scenario",
     "ScenarioError",
     "Segment",

@@ -148,12 +148,17 @@ class UnderactuatedAvoidEnv(SingleArmEnv, gym.Env):
     interval's last step, shape (m,), N m; zeros if no step ran), ``peak_torque`` (the
     largest absolute actuated torques over the interval, shape (m,), N m; every step's
     torques are in :attr:`torques`), ``outcome`` ("running" until the end),
-    ``action_mask``, ``time`` (s), ``steps`` (RK4 steps run so far), and at the end
-    ``score``, ``final_error`` (``max_i |q_i - q_d,i|``, rad) and ``is_success``: the
+    ``action_mask``, ``time`` (s), ``steps`` (RK4 steps run so far), ``cost`` (the safety
+    cost in Safety-Gymnasium's convention: 1.0 if this interval's ``min_clearance`` fell
+    below the dangerous zone's d_r, else 0.0) and ``cost_continuous`` (its depth,
+    ``clip((d_r - min_clearance) / d_r, 0, 1)``; :mod:`ua_env.envs.safety`), and at the end
+    ``score``, ``final_error`` (``max_i |q_i - q_d,i|``, rad), ``episode_cost`` (the sum of
+    the costs) and ``is_success``: the
     episode *reached the goal*, i.e. completed within the scenario's ``goal_tolerance``
     of it (a completed episode farther away is no success; docs/outcomes.md). The reset's
     info has the same keys (zeros for this interval), plus
-    ``layout_seed`` when ``options`` named one.
+    ``layout_seed`` when ``options`` named one. :class:`ua_env.wrappers.SafetyStep` turns
+    ``step`` into Safety-Gymnasium's ``(obs, reward, cost, terminated, truncated, info)``.
 
     ## Arguments
 
@@ -320,7 +325,7 @@ class UnderactuatedAvoidEnv(SingleArmEnv, gym.Env):
             info["layout_seed"] = layout_seed
         if self.random_plants:
             info["plant_seed"] = self.plant_seed
-        return self._observation(), info
+        return self._observation(), self._start_costs(info)
 
     def _reset_options(self, options: dict | None) -> tuple[int | None, int | None]:
         """Check ``reset``'s options; the layout seed and the plant seed they name, if any."""

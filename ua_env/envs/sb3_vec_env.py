@@ -16,6 +16,12 @@ from its own stream: ``venv.seed(s)`` seeds env i with s + i, the layouts and ep
 With ``random_plants=True`` (``UnderactuatedAvoidRobust-v0``) each env draws a new true
 plant at each of its resets the same way. Gymnasium's name for SB3's convention is
 ``AutoresetMode.SAME_STEP``, which ``metadata`` declares.
+
+Every ``infos[i]`` holds the step's ``energy``, ``min_clearance``, ``outcome``,
+``action_mask`` and safety costs ``cost`` and ``cost_continuous``
+(:mod:`ua_env.envs.safety`); at an episode's end also ``score``,
+``episode_min_clearance``, ``final_error``, ``is_success`` and ``episode_cost`` (SB3's
+``VecMonitor(venv, info_keywords=("episode_cost",))`` puts it in its episode statistics).
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from ua_env.envs.episodes import attach_episodes
+from ua_env.envs.safety import continuous_cost, step_cost
 from ua_env.envs.settings import EnvSettings
 from ua_env.io.cost import MAX_SUB_ENVS, check_job_cost
 from ua_env.scenarios.layouts import LayoutSettings
@@ -88,12 +95,14 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         self.render_mode = None
         self._actions: np.ndarray | None = None
         self._all = np.ones(num_envs, dtype=bool)
+        self._episode_cost = np.zeros(num_envs)
 
     # -- the VecEnv protocol ---------------------------------------------------------
     def reset(self) -> np.ndarray:
         if any(s is not None for s in self._seeds):
             self.episodes.seed(self._seeds)
         self.episodes.reset()
+        self._episode_cost[:] = 0.0
         self.reset_infos = [{} for _ in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
@@ -114,6 +123,9 @@ class UnderactuatedAvoidVecEnv(VecEnv):
         masks = ep.action_masks()
         labels = ep.outcome_labels()
         errors, reached = ep.final_errors(), ep.reached_goal()
+        cost = step_cost(result["min_clearance"], ep.models.danger_distance)
+        cost_continuous = continuous_cost(result["min_clearance"], ep.models.danger_distance)
+        self._episode_cost += cost
         infos: list[dict[str, Any]] = []
         for e in range(self.num_envs):
             info: dict[str, Any] = {
@@ -121,6 +133,8 @@ class UnderactuatedAvoidVecEnv(VecEnv):
                 "min_clearance": float(result["min_clearance"][e]),
                 "outcome": labels[e],
                 "action_mask": masks[e],
+                "cost": float(cost[e]),
+                "cost_continuous": float(cost_continuous[e]),
             }
             if dones[e]:
                 info["terminal_observation"] = observations[e]
@@ -129,9 +143,11 @@ class UnderactuatedAvoidVecEnv(VecEnv):
                 info["episode_min_clearance"] = float(ep.min_clearance[e])
                 info["final_error"] = float(errors[e])
                 info["is_success"] = bool(reached[e])
+                info["episode_cost"] = float(self._episode_cost[e])
             infos.append(info)
         if dones.any():
             ep.reset(dones)
+            self._episode_cost[dones] = 0.0
             observations = ep.observations()
         return observations, (result["reward"] * self.reward_scale).astype(np.float32), dones, infos
 

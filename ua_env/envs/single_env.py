@@ -1,6 +1,6 @@
 """What the two single-arm envs share beyond their rules: the end of a step (outcome, the
-last step's ``info``, reset needed), drawing the episode, closing the window, pickling
-without it, and saying how the episode ended.
+step's safety cost, the last step's ``info``, reset needed), drawing the episode, closing
+the window, pickling without it, and saying how the episode ended.
 
 :class:`~ua_env.envs.env.UnderactuatedAvoidEnv` (a PSC per interval) and
 :class:`~ua_env.envs.torque_env.UnderactuatedAvoidTorqueEnv` (motor torques) both keep
@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from ua_env.envs.episode_rules import RUNNING
+from ua_env.envs.safety import continuous_cost, step_cost
 from ua_env.physics.model import make_workspace
 from ua_env.physics.observation import observation_size
 from ua_env.physics.outcome import Outcome, final_errors, reaches_goal
@@ -40,21 +41,35 @@ class SingleArmEnv:
         self._clearances = np.zeros(model.n_steps + 1)
         self._steps = 0
         self._energy = 0.0
+        self._cost = 0.0
         self._min_clearance = math.inf
         self._outcome: Outcome | None = None
         self._needs_reset = True
         self._renderer = None
 
+    def _start_costs(self, info: dict) -> dict:
+        """A reset's ``info`` with the cost keys of a step (0: no step ran), and the
+        episode's cost started at 0."""
+        self._cost = 0.0
+        info["cost"] = info["cost_continuous"] = 0.0
+        return info
+
     def _end_step(self, outcome: int, score: float, reward: float, make_info: Callable[[], dict]):
         """``step``'s return once the rules played it: ``make_info`` is called after the
-        outcome is set; at an episode's end ``info`` adds its score, final error and
-        ``is_success`` (reached the goal with no failure)."""
+        outcome is set; ``info`` adds the step's safety costs from its ``min_clearance``
+        (:mod:`ua_env.envs.safety`), and at an episode's end its score, final error,
+        ``is_success`` (reached the goal with no failure) and ``episode_cost``."""
         terminated = outcome != RUNNING
         if terminated:
             self._outcome = Outcome(outcome)
         self._needs_reset = terminated
         info = make_info()
+        d_r = self.model.danger_distance
+        info["cost"] = step_cost(info["min_clearance"], d_r)
+        info["cost_continuous"] = continuous_cost(info["min_clearance"], d_r)
+        self._cost += info["cost"]
         if terminated:
+            info["episode_cost"] = self._cost
             info["score"] = float(score)
             info["final_error"] = float(final_errors(self._state, self.model.goal, self.model.n))
             info["is_success"] = bool(

@@ -126,9 +126,10 @@ class UnderactuatedAvoidTorqueEnv(SingleArmEnv, gym.Env):
     ``energy`` (this period's cost), ``total_energy``, ``min_clearance`` (this period, m),
     ``episode_min_clearance``, ``torque`` (the torques the motors delivered, shape (m,),
     N m), ``outcome`` ("running" until the end), ``time`` (s), ``steps`` (integration
-    steps so far), and at the end ``score``, ``final_error`` (``max_i |q_i - q_d,i|``,
-    rad) and ``is_success``: the episode completed within the scenario's
-    ``goal_tolerance`` of the goal.
+    steps so far), ``cost`` and ``cost_continuous`` (this period's safety costs against
+    the scenario's dangerous zone d_r, as the PSC env's), and at the end ``score``,
+    ``final_error`` (``max_i |q_i - q_d,i|``, rad), ``episode_cost`` and ``is_success``:
+    the episode completed within the scenario's ``goal_tolerance`` of the goal.
 
     ## Arguments
 
@@ -206,7 +207,7 @@ class UnderactuatedAvoidTorqueEnv(SingleArmEnv, gym.Env):
         self._clearances[0] = clear
         self._outcome = None
         self._needs_reset = False
-        return self._observation(), self._info(0.0, self._min_clearance)
+        return self._observation(), self._start_costs(self._info(0.0, self._min_clearance))
 
     def step(self, action):
         """Hold the motor torques ``action`` for ``control_steps`` integration steps."""

@@ -18,6 +18,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ua_env.envs.episodes import attach_episodes
+from ua_env.envs.safety import continuous_cost, step_cost
 from ua_env.envs.settings import EnvSettings
 from ua_env.io.cost import MAX_SUB_ENVS, check_job_cost
 from ua_env.scenarios.layouts import LayoutSettings
@@ -35,7 +36,9 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
 
     ``infos`` holds arrays over the sub-envs, each with its ``_key`` mask: ``energy``,
     ``total_energy``, ``min_clearance``, ``episode_min_clearance``, ``outcome`` (labels),
-    ``action_mask`` (E, P), ``time``, ``steps``, and ``score`` for the sub-envs whose episode
+    ``action_mask`` (E, P), ``time``, ``steps``, ``cost`` and ``cost_continuous`` (this
+    step's safety costs, :mod:`ua_env.envs.safety`; 0 on a reset), and ``score``,
+    ``final_error``, ``is_success`` and ``episode_cost`` for the sub-envs whose episode
     ended in this step. :meth:`action_masks` returns the (E, P) mask for MaskablePPO-style
     callers.
 
@@ -94,6 +97,7 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._episode_cost = np.zeros(num_envs)
         self._reset_called = False
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
@@ -110,10 +114,13 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
             self.episodes.seed(seeds)
         self.episodes.reset()
         self._autoreset[:] = False
+        self._episode_cost[:] = 0.0
         self._reset_called = True
         ended = np.zeros(self.num_envs, dtype=bool)
         zero = np.zeros(self.num_envs)
-        return self.episodes.observations(), self._infos(zero, self.episodes.min_clearance, ended)
+        no_step = np.full(self.num_envs, np.inf)
+        infos = self._infos(zero, self.episodes.min_clearance, ended, no_step)
+        return self.episodes.observations(), infos
 
     def _sub_env_seeds(self, seed) -> list[int | None]:
         if seed is None:
@@ -138,11 +145,13 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
         restart = self._autoreset.copy()
         if restart.any():
             self.episodes.reset(restart)
+            self._episode_cost[restart] = 0.0
         result = self.episodes.step(actions, ~restart)
         terminated, truncated = result["terminated"], result["truncated"]
         self._autoreset = terminated | truncated
         clearance = np.where(restart, self.episodes.min_clearance, result["min_clearance"])
-        infos = self._infos(result["energy"], clearance, self._autoreset)
+        # result["min_clearance"] is inf on the rows that reset: their cost is 0
+        infos = self._infos(result["energy"], clearance, self._autoreset, result["min_clearance"])
         return (
             self.episodes.observations(),
             result["reward"] * self.reward_scale,
@@ -155,9 +164,13 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
         """(E, P) bool, the PSCs admissible at each sub-env's current state."""
         return self.episodes.action_masks()
 
-    def _infos(self, energy, clearance, ended) -> dict:
+    def _infos(self, energy, clearance, ended, step_clearance) -> dict:
+        """The infos of a step whose rows' least clearance was ``step_clearance`` (inf: no
+        step ran); the step's costs are added to the episodes' totals here."""
         ep = self.episodes
         all_envs = np.ones(self.num_envs, dtype=bool)
+        cost = step_cost(step_clearance, ep.models.danger_distance)
+        self._episode_cost += cost
         infos = {
             "energy": energy,
             "total_energy": ep.energy.copy(),
@@ -167,12 +180,15 @@ class UnderactuatedAvoidVectorEnv(VectorEnv):
             "action_mask": ep.action_masks(),
             "time": ep.steps * ep.model.time_step,
             "steps": ep.steps.copy(),
+            "cost": cost,
+            "cost_continuous": continuous_cost(step_clearance, ep.models.danger_distance),
         }
         infos.update({f"_{key}": all_envs for key in list(infos)})
         if ended.any():
             infos["score"] = np.where(ended, ep.scores(), 0.0)
             infos["final_error"] = np.where(ended, ep.final_errors(), 0.0)
             infos["is_success"] = ended & ep.reached_goal()
-            for key in ("score", "final_error", "is_success"):
+            infos["episode_cost"] = np.where(ended, self._episode_cost, 0.0)
+            for key in ("score", "final_error", "is_success", "episode_cost"):
                 infos[f"_{key}"] = ended.copy()
         return infos
