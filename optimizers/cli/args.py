@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from pathlib import Path
 
 from optimizers.common.progress import ProgressMode
@@ -19,13 +20,17 @@ __all__ = [
     "add_progress_option",
     "check_ga_size",
     "check_ppo_overrides",
+    "MAX_CLUSTER_WORKERS",
     "int_at_most",
+    "max_processes",
     "non_negative_int",
     "number_in",
     "output_path",
     "positive_float",
     "positive_int",
     "ppo_override",
+    "process_count",
+    "too_many_workers",
     "progress_mode",
     "shown_progress",
     "thread_count",
@@ -129,6 +134,42 @@ def thread_count(text: str) -> int:
         raise argparse.ArgumentTypeError(
             f"expected at most {max_threads()} threads (the CPUs of this machine), got {text!r}"
         )
+    return value
+
+
+#: Most workers of a Ray cluster one command asks for (``ua-leaderboard --backend ray
+#: --address ...``), whose CPUs are not this machine's: a bound on a typo (``--workers
+#: 100000`` would ask Ray for 100 000 CPUs) rather than on any cluster we know.
+MAX_CLUSTER_WORKERS = 256
+
+
+def max_processes() -> int:
+    """The most worker processes a command starts on this machine: 4 per CPU. Each is a
+    process of its own with numba's kernels and torch loaded (a few hundred MB); more than a
+    few per core only share the cores and multiply the memory, and ``--jobs 100000`` would
+    fork until the machine runs out of it."""
+    return 4 * (os.cpu_count() or 1)
+
+
+def too_many_workers(value: int, *, cluster: bool = False) -> str | None:
+    """Why ``value`` worker processes are too many (None: they are not): more than
+    :func:`max_processes` on this machine, or than :data:`MAX_CLUSTER_WORKERS` on a Ray
+    cluster (``cluster``)."""
+    if cluster:
+        limit, where = MAX_CLUSTER_WORKERS, "on a Ray cluster"
+    else:
+        limit, where = max_processes(), f"4 per CPU of this machine's {os.cpu_count() or 1}"
+    if value > limit:
+        return f"expected at most {limit:,} workers ({where}), got {value:,}"
+    return None
+
+
+def process_count(text: str) -> int:
+    """``--jobs``: worker processes on this machine, an integer in [1, :func:`max_processes`]."""
+    value = positive_int(text)
+    problem = too_many_workers(value)
+    if problem:
+        raise argparse.ArgumentTypeError(problem)
     return value
 
 

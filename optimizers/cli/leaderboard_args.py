@@ -23,6 +23,7 @@ from optimizers.cli.args import (
     int_at_most,
     output_path,
     positive_int,
+    too_many_workers,
 )
 from optimizers.solvers.registry import available_solvers, get_solver
 from optimizers.solvers.robust import RobustObjective
@@ -300,6 +301,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args.workers = args.workers or os.cpu_count() or 1
     if args.address is not None and args.backend != "ray":
         parser.error("--address needs --backend ray")
+    # before any work: 10^5 local workers would spawn until the memory runs out
+    too_many = too_many_workers(args.workers, cluster=args.address is not None)
+    if too_many:
+        parser.error(f"--workers: {too_many}")
     if args.backend == "ray":
         import importlib.util
 

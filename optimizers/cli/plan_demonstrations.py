@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from optimizers.cli.args import OneLineErrorParser, output_path, positive_int
+from optimizers.cli.args import OneLineErrorParser, output_path, positive_int, process_count
 from optimizers.solvers.ppo.demonstrations import MAX_DEMONSTRATIONS, reserved_layouts
 from optimizers.solvers.ppo.settings import RANDOM_ENV_ID, load_hyperparams
 from ua_env.scenarios.layouts import seeded_layout
@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="layout seeds to plan whatever the policy does")  # fmt: skip
     parser.add_argument("--base", default="paper")
     parser.add_argument("--budget", type=positive_int, default=2000)
-    parser.add_argument("--jobs", type=positive_int, default=1)
+    parser.add_argument("--jobs", type=process_count, default=1)
     parser.add_argument("--out", required=True, type=output_path)
     args = parser.parse_args(argv)
     # Fail on bad arguments before the work starts (the policy's evaluation is work too).

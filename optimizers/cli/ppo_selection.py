@@ -50,6 +50,7 @@ from optimizers.cli.args import (
     output_path,
     positive_int,
     ppo_override,
+    process_count,
     thread_count,
 )
 from optimizers.solvers.ppo.settings import load_hyperparams, validation_layout_seeds
@@ -215,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="score on the first N held-out layouts (default all 100)")
     parser.add_argument("--algo", choices=("maskable", "ppo"), default="maskable")
     parser.add_argument("--numba-threads", type=thread_count, default=None)
-    parser.add_argument("--jobs", type=positive_int, default=1,
+    parser.add_argument("--jobs", type=process_count, default=1,
                         help="seeds trained at once, one process each (default 1)")
     parser.add_argument("--resume", action="store_true",
                         help="continue each seed's run from its latest checkpoint in --out")
