@@ -547,11 +547,13 @@ def test_ppo_progress_bar_is_on_stderr_and_ends_at_its_total(capsys):
     pytest.importorskip("tqdm")
     from sb3_contrib import MaskablePPO
 
+    from optimizers.solvers.ppo import without_log_folder
     from optimizers.solvers.ppo.callbacks import StepProgress
     from ua_env.envs.sb3_vec_env import UnderactuatedAvoidVecEnv
 
     venv = UnderactuatedAvoidVecEnv(num_envs=2, reward_scale=1e-9)
     model = MaskablePPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0)
+    without_log_folder(model)  # no empty SB3-<date> folder in the temp dir
     steps = StepProgress("bar")  # a bar also off a terminal
     model.learn(total_timesteps=50, callback=steps)  # whole rollouts of 32 steps: 64 run
     captured = capsys.readouterr()

@@ -53,3 +53,55 @@ def test_the_caps_keep_every_count_up_to_them():
     assert process_count(str(max_processes())) == max_processes() == 4 * (os.cpu_count() or 1)
     assert too_many_workers(MAX_CLUSTER_WORKERS, cluster=True) is None
     assert too_many_workers(MAX_CLUSTER_WORKERS + 1, cluster=True) is not None
+
+
+# -- SB3 writes nothing outside the output folder ------------------------------------------
+
+
+@pytest.fixture
+def temp_dir(tmp_path, monkeypatch):
+    """An empty temp dir of the test's own, where SB3 makes its default log folders."""
+    import tempfile
+
+    folder = tmp_path / "tmp"
+    folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    return folder
+
+
+def sb3_folders(folder):
+    """SB3's log folders in ``folder`` (torch keeps a cache of its own in a temp dir)."""
+    return [p for p in folder.iterdir() if p.name.startswith("SB3-")]
+
+
+TINY_PPO = {"n_envs": 2, "n_steps": 16, "batch_size": 32, "n_epochs": 1}
+
+
+def _bare_model():
+    from sb3_contrib import MaskablePPO
+
+    from ua_env.envs.sb3_vec_env import UnderactuatedAvoidVecEnv
+
+    venv = UnderactuatedAvoidVecEnv(num_envs=2, reward_scale=1e-9)
+    return MaskablePPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0)
+
+
+def test_a_bare_sb3_learn_leaves_a_folder_in_the_temp_dir(temp_dir):
+    """The control: SB3's own default (so the tests below can fail)."""
+    pytest.importorskip("sb3_contrib")
+    _bare_model().learn(total_timesteps=32)
+    assert len(sb3_folders(temp_dir)) == 1
+
+
+def test_learn_through_our_code_leaves_nothing_in_the_temp_dir(temp_dir, tmp_path):
+    pytest.importorskip("sb3_contrib")
+    from optimizers.solvers.ppo import load_hyperparams, train, without_log_folder
+
+    without_log_folder(_bare_model()).learn(total_timesteps=32)
+    settings = load_hyperparams("UnderactuatedAvoid-v0", **TINY_PPO, eval_freq=0,
+                                checkpoint_freq=0)  # fmt: skip
+    train(settings=settings, total_timesteps=32)  # no out: keeps nothing
+    train(settings=settings, total_timesteps=32, out=tmp_path / "run")
+    assert sb3_folders(temp_dir) == []
+    assert (tmp_path / "run" / "model.pt").is_file()

@@ -186,13 +186,14 @@ def test_ppo_steps_print_lines(capsys):
     pytest.importorskip("sb3_contrib")
     from sb3_contrib import MaskablePPO
 
-    from optimizers.solvers.ppo import limited_threads
+    from optimizers.solvers.ppo import limited_threads, without_log_folder
     from optimizers.solvers.ppo.callbacks import StepProgress
     from ua_env.envs.sb3_vec_env import UnderactuatedAvoidVecEnv
 
     with limited_threads(1):
         venv = UnderactuatedAvoidVecEnv(num_envs=2, reward_scale=1e-9)
         model = MaskablePPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0)
+        without_log_folder(model)  # no empty SB3-<date> folder in the temp dir
         steps = StepProgress("lines:0.02")
         model.learn(total_timesteps=64, callback=steps)
     lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("PPO: ")]

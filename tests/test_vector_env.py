@@ -639,11 +639,14 @@ class MaskChecker(BaseCallback):
 
 
 def test_maskable_ppo_learns_and_respects_masks():
+    from optimizers.solvers.ppo import without_log_folder
+
     n_envs = 4
     venv = UnderactuatedAvoidVecEnv(num_envs=n_envs, reward_scale=1e-6)
     model = MaskablePPO(
         "MlpPolicy", venv, n_steps=16, batch_size=16, n_epochs=1, seed=0, device="cpu"
     )
+    without_log_folder(model)  # no empty SB3-<date> folder in the temp dir
     checker = MaskChecker()
     model.learn(total_timesteps=64, callback=checker)
     assert checker.checked == 16  # 64 timesteps over 4 envs

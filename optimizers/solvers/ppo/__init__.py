@@ -71,7 +71,7 @@ from optimizers.solvers.ppo.envs import (
     make_training_env,
 )
 from optimizers.solvers.ppo.files import latest_checkpoint, read_eval_curve, save_policy
-from optimizers.solvers.ppo.models import limited_threads
+from optimizers.solvers.ppo.models import limited_threads, without_log_folder
 from optimizers.solvers.ppo.policy import Policy, evaluate_layouts, load_policy, rollout_policy
 from optimizers.solvers.ppo.settings import (
     ALGOS,
@@ -114,4 +114,5 @@ __all__ = [
     "rollout_policy",
     "save_policy",
     "train",
+    "without_log_folder",
 ]

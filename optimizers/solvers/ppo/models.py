@@ -68,6 +68,17 @@ def stdout_logger(verbose: int):
     return Logger(folder=None, output_formats=[HumanOutputFormat(sys.stdout)] if verbose else [])
 
 
+def without_log_folder(model, verbose: int = 0):
+    """``model`` (any SB3 algorithm) given :func:`stdout_logger`, returned.
+
+    An SB3 model that has no logger of its own makes one at every ``learn()``, and with no
+    ``tensorboard_log`` that logger's folder is a fresh, empty ``<tempdir>/SB3-<date>``
+    (``stable_baselines3.common.logger.configure``), one per call, never removed. Every
+    model ua-env trains without a TensorBoard folder goes through here."""
+    model.set_logger(stdout_logger(verbose))
+    return model
+
+
 @contextlib.contextmanager
 def limited_threads(threads: int | None, numba_threads: int | None = None):
     """Run torch on ``threads`` threads and numba on ``numba_threads`` (default: as many as

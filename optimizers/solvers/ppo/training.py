@@ -45,8 +45,8 @@ from optimizers.solvers.ppo.files import (
 from optimizers.solvers.ppo.models import (
     build_model,
     limited_threads,
-    stdout_logger,
     unchecked_distributions,
+    without_log_folder,
 )
 from optimizers.solvers.ppo.settings import (
     ALGOS,
@@ -290,9 +290,7 @@ def _model_and_state(spec: RunSpec, checkpoint: Path | None) -> tuple[Any, dict,
             spec.algo, venv, spec.settings, spec.seed, spec.tensorboard_log, spec.verbose
         )
     if spec.tensorboard_log is None:
-        # Without a log folder SB3 would make an empty /tmp/SB3-<date> directory at every
-        # learn(); a logger of our own writes only what verbose asks for, and nowhere else.
-        model.set_logger(stdout_logger(spec.verbose))
+        without_log_folder(model, spec.verbose)
     return model, state, resumed_from
 
 
