@@ -156,21 +156,27 @@ def remove_stale_temps(path: str | Path, names: Iterable[str]) -> list[Path]:
 
 
 def refuse_finished_run(
-    path: str | Path, *, resume: bool = False, force: bool = False, label: str = "--out"
+    path: str | Path,
+    *,
+    resume: bool = False,
+    force: bool = False,
+    label: str = "--out",
+    done: str = RUN_DONE,
 ) -> None:
     """Refuse to start a fresh run in a folder that holds a finished one.
 
     Call it on the output folder before any work. A folder holds a finished run if its
-    :data:`RUN_DONE` file exists (a link or a directory of that name counts: it is not
-    ours to replace). With ``resume`` (continue the run) or ``force`` (replace it) nothing
-    is refused. Raises :class:`OutputError`: ``--out 'runs/x' holds a finished run
-    (result.json): pass --resume to continue it or --force to replace it``.
+    ``done`` file exists (default :data:`RUN_DONE`; a command whose runs end with another
+    file names it: the seed selection's ``summary.json``; a link or a directory of that
+    name counts: it is not ours to replace). With ``resume`` (continue the run) or
+    ``force`` (replace it) nothing is refused. Raises :class:`OutputError`: ``--out
+    'runs/x' holds a finished run (result.json): pass --resume to continue it or --force
+    to replace it``.
     """
-    done = Path(path) / RUN_DONE
-    if resume or force or not os.path.lexists(done):
+    if resume or force or not os.path.lexists(Path(path) / done):
         return
     raise OutputError(
-        f"{label} {str(path)!r} holds a finished run ({RUN_DONE}): pass --resume to "
+        f"{label} {str(path)!r} holds a finished run ({done}): pass --resume to "
         "continue it or --force to replace it, or choose another folder"
     )
 
