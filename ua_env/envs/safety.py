@@ -12,7 +12,8 @@ torque env), and each step already measures its least link-obstacle clearance (t
 * :func:`step_cost`: 1.0 if that clearance is below d_r (the arm entered the zone during
   the step; a collision step counts too), else 0.0;
 * :func:`continuous_cost`: how deep the step went, ``clip((d_r - clearance) / d_r, 0, 1)``:
-  0 outside the zone, 1 at contact;
+  0 outside the zone, 1 at contact (a step that ran no integration step, as when a
+  failure rejects its first, measured no clearance and costs 0);
 * an episode's cost is the sum of its steps' costs: :func:`interval_costs` and
   :func:`episode_cost` count them on a recorded rollout
   (:class:`~ua_env.rollouts.simulate.SimulationResult`), as the leaderboard replays a plan.

@@ -21,6 +21,7 @@ __all__ = [
     "RANKING",
     "RANKING_ROBUST",
     "RANKING_NOTE",
+    "SCENARIO_NOTE",
     "ROBUST",
     "Column",
     "number_text",
@@ -212,6 +213,7 @@ _SCENARIO_HEAD: tuple[Column, ...] = (
     ),
     _titled("final error [rad]", _field("final_error_mean", ".4f")),
     _titled("min clearance [m]", _field("min_clearance", ".4f")),
+    _titled("cost", _field("cost_mean", ".3g")),
 )
 _SCENARIO_TAIL: tuple[Column, ...] = (
     _titled("evaluations", _field("evaluations_mean", ".0f")),
@@ -222,7 +224,7 @@ _SCENARIO_TAIL: tuple[Column, ...] = (
 #: The numbers of an aggregate that ``leaderboard.csv`` holds raw (beside its keys and the
 #: robustness track's fields), in the order of the scenario tables.
 CSV_NUMBERS = ("score_mean", "score_ci95", "energy_mean", "success_rate", "completion_rate",
-               "final_error_mean", "min_clearance", "evaluations_mean",
+               "final_error_mean", "min_clearance", "cost_mean", "evaluations_mean",
                "wall_time_mean")  # fmt: skip
 
 
@@ -230,6 +232,18 @@ def scenario_columns(robust: bool) -> tuple[Column, ...]:
     """The columns of one scenario's table, with the robustness track's if ``robust``."""
     return _SCENARIO_HEAD + (ROBUST if robust else ()) + _SCENARIO_TAIL
 
+
+#: What the scenario tables' columns mean (both renderings).
+SCENARIO_NOTE = (
+    "Score: mean ± half-width of the 95 % t interval over the seeds. E, final error "
+    "(max_i abs(q_i − q_d,i) at the end) and min clearance (smallest link–obstacle "
+    "distance) count completed runs only (— if none completed). Success: runs that "
+    "reached the goal (completed within the scenario's goal tolerance) / runs; "
+    "completed: runs without a failure, goal reached or not, / runs. Cost: the mean "
+    "episode safety cost over the runs, in Safety-Gymnasium's convention: the switching "
+    "intervals in which the arm came closer to an obstacle than the dangerous zone's "
+    "width d_r (the PSC env's info['cost'] summed; — for rows written before the field)."
+)
 
 #: What the ranking's columns mean (both renderings).
 RANKING_NOTE = (

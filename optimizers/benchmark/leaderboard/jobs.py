@@ -16,6 +16,7 @@ from optimizers.benchmark.anytime import improvements
 from optimizers.benchmark.suite import DEFAULT_SUITE, RobustSpec
 from optimizers.benchmark.suite_robust import evaluate_plan, robust_objective_defaults
 from optimizers.solvers.registry import get_solver
+from ua_env.envs.safety import episode_cost
 from ua_env.rollouts.simulate import SimulationResult, simulate
 from ua_env.scenarios.scenario import Scenario
 
@@ -114,6 +115,8 @@ def rollout_fields(rollout: SimulationResult) -> dict[str, Any]:
         # a success: completed within the scenario's goal_tolerance (docs/outcomes.md)
         "reached_goal": bool(rollout.reached_goal),
         "min_clearance": _finite_or_none(rollout.min_clearance),  # None: no obstacles
+        # the PSC env's episode cost: switching intervals inside the dangerous zone d_r
+        "cost": episode_cost(rollout),
         "sequence": [int(c) for c in rollout.sequence],
     }
 
@@ -124,7 +127,8 @@ def run_job(job: Job) -> dict[str, Any]:
 
     Both backends call exactly this, in a worker process. The row holds the job key's
     fields, the rollout of the best sequence found (score, energy, outcome, steps,
-    max_angle_error, reached_goal, min_clearance, sequence), the evaluations spent, the solve's wall
+    max_angle_error, reached_goal, min_clearance, cost: the episode safety cost of
+    :mod:`ua_env.envs.safety`, sequence), the evaluations spent, the solve's wall
     time in seconds, ``time_limit`` (the solve's wall-time limit in seconds, None for
     none), ``stopped_by`` (what ended it: ``"budget"``, ``"time"`` or None, the solver's
     own rule; :attr:`optimizers.solvers.base.SolveResult.stopped_by`), ``capped`` (whether

@@ -11,6 +11,7 @@ from optimizers.benchmark.leaderboard.board_report import write_board_report
 from optimizers.benchmark.leaderboard.columns import (
     CSV_NUMBERS,
     RANKING_NOTE,
+    SCENARIO_NOTE,
     Column,
     ranking_columns,
     scenario_columns,
@@ -163,11 +164,7 @@ def render_markdown(
         "",
         "## Scenarios",
         "",
-        "Score: mean ± half-width of the 95 % t interval over the seeds. E, final error "
-        "(max_i abs(q_i − q_d,i) at the end) and min clearance (smallest link–obstacle "
-        "distance) count completed runs only (— if none completed). Success: runs that "
-        "reached the goal (completed within the scenario's goal tolerance) / runs; "
-        "completed: runs without a failure, goal reached or not, / runs.",
+        SCENARIO_NOTE,
     ]
     robust = is_robust_board(aggregates)
     if robust:

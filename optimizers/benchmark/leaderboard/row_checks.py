@@ -8,7 +8,8 @@ through two checks before it can reach a table:
    score and energy, a known outcome, a sequence of PSC indices, ...);
 2. :func:`forged_rows`, its truth: each row's sequence is replayed (one
    :func:`ua_env.simulate_batch` per scenario of the suite) and must give the row's
-   outcome, score and energy; a row whose numbers its sequence does not produce is forged.
+   outcome, score and energy (and its safety cost, replayed by :func:`ua_env.simulate`,
+   where the row has one); a row whose numbers its sequence does not produce is forged.
 """
 
 from __future__ import annotations
@@ -19,9 +20,11 @@ from typing import Any
 
 import numpy as np
 
+from ua_env.envs.safety import episode_cost
 from ua_env.io.names import check_label
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import simulate_batch
+from ua_env.rollouts.simulate import simulate
 from ua_env.scenarios.plant import PLANT_KINDS
 
 __all__ = ["forged_rows", "row_problem"]
@@ -88,6 +91,7 @@ _LATER_FIELDS: dict[str, tuple[Any, str]] = {
     "time_limit": (lambda v: v is None or (_finite(v) and v > 0), "a time in s or null"),
     "stopped_by": (lambda v: v in (None, "budget", "time"), "'budget', 'time' or null"),
     "capped": (lambda v: isinstance(v, bool), "true or false"),
+    "cost": (lambda v: _finite(v) and v >= 0, "a non-negative number"),
     "history": (
         lambda v: isinstance(v, list) and all(map(_is_improvement, v)),
         "a list of [evaluations, best score, seconds]",
@@ -202,7 +206,15 @@ def forged_rows(
             elif not _same_clearance(float(replay.min_clearance[i]), row["min_clearance"]):
                 forged.append((row, f"its sequence's min clearance is "
                                     f"{replay.min_clearance[i]:.9g} m, not {row['min_clearance']}"))
+            elif "cost" in row and (cost := _replayed_cost(scenario, row)) != row["cost"]:
+                forged.append((row, f"its sequence's safety cost is {cost:g}, not {row['cost']}"))
     return forged
+
+
+def _replayed_cost(scenario, row: Mapping[str, Any]) -> float:
+    """The episode cost of a row's sequence (:func:`ua_env.envs.safety.episode_cost`): it
+    needs every step's clearance, which only the single rollout records (under 1 ms)."""
+    return episode_cost(simulate(scenario, np.asarray(row["sequence"], dtype=np.int64)))
 
 
 def _same_clearance(replayed: float, stored: float | None) -> bool:

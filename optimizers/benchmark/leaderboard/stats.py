@@ -80,7 +80,10 @@ def aggregate(rows: Iterable[Mapping[str, Any]], suite: Suite) -> list[dict[str,
     ``goal_tolerance``, docs/outcomes.md), ``completion_rate`` (completed / runs, goal
     reached or not), ``final_error_mean`` (max_i |q_i - q_d,i| at the
     end [rad], completed runs), ``min_clearance`` (smallest link-obstacle distance of any
-    completed run [m]), ``evaluations_mean``, ``wall_time_mean`` [s] (``"-"`` / None for a
+    completed run [m]), ``cost_mean`` (the mean episode safety cost over the runs:
+    switching intervals inside the dangerous zone d_r, :mod:`ua_env.envs.safety`; None
+    unless every run's row has one, as rows written before the field do not),
+    ``evaluations_mean``, ``wall_time_mean`` [s] (``"-"`` / None for a
     submission), ``wall_time_total`` [s], and ``rank`` (by mean score on the scenario,
     lower is better, tied means share the mean of their places).
 
@@ -126,6 +129,8 @@ def aggregate(rows: Iterable[Mapping[str, Any]], suite: Suite) -> list[dict[str,
                 "completion_rate": len(done) / len(group),
                 "final_error_mean": _mean([r["max_angle_error"] for r in done]),
                 "min_clearance": min(clearances) if clearances else None,
+                "cost_mean": _mean([r["cost"] for r in group])
+                if all("cost" in r for r in group) else None,
                 "evaluations_mean": "-" if submission else _mean([r["evaluations"] for r in group]),
                 "wall_time_mean": _mean(walls),
                 "wall_time_total": float(sum(walls)),

@@ -47,6 +47,7 @@ from typing import Any
 
 from optimizers.benchmark.leaderboard.columns import (
     RANKING_NOTE,
+    SCENARIO_NOTE,
     Column,
     ranking_columns,
     scenario_columns,
@@ -334,7 +335,7 @@ def render_html(
                                 "against the uncertainty level, one line per solver and "
                                 "plant.", "robust",
                                 sorted({r["solver"] for r in robust["summary"]})))  # fmt: skip
-    parts.append("<h2 id='scenarios-section'>Scenarios</h2>")
+    parts += ["<h2 id='scenarios-section'>Scenarios</h2>", f"<p>{_esc(SCENARIO_NOTE)}</p>"]
     for scenario_id in scenarios:
         here = [a for a in aggregates if a["scenario"] == scenario_id]
         parts += [
