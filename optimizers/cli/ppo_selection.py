@@ -26,7 +26,14 @@ pick nothing. The reported held-out figures are the mean over *all* seeds with a
 picked seed's own held-out figures are printed too, marked as such.
 
 Writes ``<out>/seed<S>/`` (each run, as ``train()`` writes it), ``<out>/seeds.csv`` (one
-row per seed) and ``<out>/summary.json``.
+row per seed) and ``<out>/summary.json`` (strict JSON: a figure that is not defined, the
+interval of a single seed or the mean E of a seed that completed no layout, is ``null``,
+with a ``note``). The ``--out`` folder is locked while a selection runs (a second one on it
+stops at once), and a fresh selection refuses a folder that holds a finished selection
+(``summary.json``) or a finished seed run (``seed<S>/model.json``) unless ``--force``:
+``--resume`` continues those runs, ``--rescore`` scores them again. Bad arguments, an
+``--out`` that cannot be used, and ``--rescore`` of a folder without finished runs exit
+with code 2 and one line.
 """
 
 from __future__ import annotations
@@ -34,7 +41,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import csv
-import json
+import io
 import math
 import multiprocessing
 import sys
@@ -53,15 +60,32 @@ from optimizers.cli.args import (
     process_count,
     thread_count,
 )
+from optimizers.common.run_files import write_csv, write_json
 from optimizers.solvers.ppo.settings import load_hyperparams, validation_layout_seeds
-from ua_env.io.atomic import atomic_write_text
+from ua_env.io.outdir import (
+    OutputError,
+    lock_output_dir,
+    prepare_output_dir,
+    refuse_finished_run,
+    release_output_dir,
+    remove_stale_temps,
+)
+from ua_env.io.text_input import read_text_file
 
-__all__ = ["interval95", "main", "select_over_seeds"]
+__all__ = ["SelectionError", "claim_selection_out", "interval95", "main", "select_over_seeds"]
 
 RANDOM_ID = "UnderactuatedAvoidRandom-v0"
 _ANY = (-math.inf, math.inf)
 #: the figures with a natural range, to which their intervals are clipped
 _BOUNDS = {"heldout_success_rate": (0.0, 1.0)}
+#: The file a finished selection writes last, and the one a finished seed run leaves.
+SUMMARY, SEED_DONE = "summary.json", "model.json"
+UNDEFINED_NOTE = ("null: not defined (an interval needs the figure of at least two seeds; "
+                  "a mean E needs a completed layout)")  # fmt: skip
+
+
+class SelectionError(ValueError):
+    """A run that ``--rescore`` cannot score, in one line naming the file."""
 
 
 def interval95(
@@ -94,20 +118,126 @@ def _score_seed(run_dir: Path, model, algo: str, validation: Sequence[int],
         policy = Policy.from_model(model, algo)
     else:
         raise FileNotFoundError(f"{best} is missing: the run made no evaluation")
+    timesteps, train_time = _run_length(run_dir)
     val = evaluate_layouts(policy, validation)
     held = evaluate_layouts(policy, heldout)
-    with open(run_dir / "eval_curve.csv", encoding="utf-8") as curve:
-        last = list(csv.DictReader(curve))[-1]
     return {
         "policy": "best_model" if best.is_file() else "model",
-        "timesteps": int(last["timesteps"]),
-        "train_time_s": float(last["wall_time_s"]),
+        "timesteps": timesteps,
+        "train_time_s": train_time,
         "validation_mean_score": val["mean_score"],
         "validation_success_rate": val["success_rate"],
         "heldout_success_rate": held["success_rate"],
-        "heldout_mean_energy_completed": held["mean_energy_completed"],
+        "heldout_mean_energy_completed": _defined(held["mean_energy_completed"]),
         "heldout_mean_score": held["mean_score"],
     }
+
+
+def _defined(value: float) -> float | None:
+    """``value``, or None where it is not a number (NaN has no place in JSON)."""
+    return float(value) if math.isfinite(value) else None
+
+
+def _run_length(run_dir: Path) -> tuple[int, float]:
+    """The env steps and seconds of a run, from the last row of its ``eval_curve.csv``;
+    :class:`SelectionError` naming the file if it cannot tell them."""
+    path = run_dir / "eval_curve.csv"
+    try:
+        text = read_text_file(path, what="evaluation curve", error=SelectionError)
+    except FileNotFoundError:
+        raise SelectionError(f"{path} is missing: {run_dir} holds no finished run") from None
+    rows = list(csv.DictReader(io.StringIO(text)))
+    if not rows:
+        raise SelectionError(f"{path} has no evaluation row")
+    last = rows[-1]
+    try:
+        timesteps, seconds = int(last["timesteps"]), float(last["wall_time_s"])
+    except (KeyError, TypeError, ValueError):
+        raise SelectionError(f"{path}: its last row has no timesteps and wall_time_s") from None
+    if timesteps < 0 or not (math.isfinite(seconds) and seconds >= 0):
+        raise SelectionError(f"{path}: its last row's timesteps or wall_time_s is negative")
+    return timesteps, seconds
+
+
+def _finished_run(run_dir: Path) -> None:
+    """Refuse (:class:`SelectionError`) a seed's run that ``--rescore`` cannot score: no
+    loadable ``best_model.pt`` or no evaluation curve."""
+    from optimizers.solvers.ppo import PolicyFileError, load_policy
+
+    best = run_dir / "best_model.pt"
+    if not best.is_file():
+        raise SelectionError(f"{best} is missing: {run_dir} holds no finished run to rescore")
+    try:
+        load_policy(best)
+    except PolicyFileError as exc:
+        raise SelectionError(str(exc)) from None
+    _run_length(run_dir)
+
+
+def claim_selection_out(
+    out: Path,
+    seeds: Sequence[int],
+    *,
+    resume: bool = False,
+    rescore: bool = False,
+    force: bool = False,
+    label: str = "--out",
+) -> None:
+    """Before any training: nothing finished lost, then ``out`` made, writable and locked
+    for this process (:mod:`ua_env.io.outdir`: a second selection on it stops at once).
+
+    A fresh selection (neither ``resume`` nor ``rescore``) refuses a folder that holds a
+    finished selection (``summary.json``) or a finished run of one of ``seeds``
+    (``seed<S>/model.json``: training it afresh would clear it) unless ``force``; so does
+    ``resume`` for a finished run without a checkpoint; ``rescore`` needs every seed's
+    finished run. Raises :class:`~ua_env.io.outdir.OutputError` or
+    :class:`SelectionError`, one line each."""
+    out = Path(out)
+    kept = resume or rescore
+    refuse_finished_run(out, resume=kept, force=force, label=label, done=SUMMARY)
+    for seed in seeds:
+        refuse_finished_run(out / f"seed{seed}", resume=kept, force=force, done=SEED_DONE,
+                            label=f"{label}'s run of seed {seed}")  # fmt: skip
+    if resume and not rescore:
+        for seed in seeds:
+            _resumable(out / f"seed{seed}", seed, force)
+    if rescore and not out.is_dir():
+        raise SelectionError(f"--rescore: {str(out)!r} is not a folder of finished runs")
+    prepare_output_dir(out, label=label)
+    lock_output_dir(out, label=label)
+    remove_stale_temps(out, (SUMMARY, "seeds.csv"))
+    if rescore:
+        for seed in seeds:
+            try:
+                _finished_run(out / f"seed{seed}")
+            except SelectionError as exc:
+                raise SelectionError(f"--rescore: {exc}") from None
+
+
+def _resumable(run_dir: Path, seed: int, force: bool) -> None:
+    """``--resume`` of a seed's finished run that left no checkpoint would train it afresh
+    (:func:`~optimizers.solvers.ppo.train` starts over without one), clearing it: refused
+    (:class:`SelectionError`) unless ``force``."""
+    from optimizers.solvers.ppo import latest_checkpoint
+
+    if force or not (run_dir / SEED_DONE).exists() or latest_checkpoint(run_dir) is not None:
+        return
+    raise SelectionError(
+        f"--resume: the run of seed {seed} in {str(run_dir)!r} is finished and left no "
+        "checkpoint to continue from: --rescore scores it again, --force trains it afresh"
+    )
+
+
+def _over_seeds(rows: Sequence[dict], key: str) -> dict:
+    """The mean over seeds of the figure ``key`` and its 95 % interval (:func:`interval95`),
+    over the seeds where it is defined; null (with a note) where it is not."""
+    values = [r[key] for r in rows if r[key] is not None]
+    mean, low, high = interval95(values, _BOUNDS.get(key, _ANY))
+    entry = {"mean": _defined(mean), "low95": _defined(low), "high95": _defined(high),
+             "seeds": len(values)}  # fmt: skip
+    if entry["low95"] is None:
+        entry["note"] = UNDEFINED_NOTE
+    return entry
 
 
 def _train_and_score(seed, out, settings, algo, total_timesteps, numba_threads, validation,
@@ -139,6 +269,7 @@ def select_over_seeds(
     resume: bool = False,
     rescore: bool = False,
     overrides: Mapping[str, object] | None = None,
+    force: bool = False,
 ) -> dict:
     """Train every seed, pick one on validation, summarise held-out over seeds; returns the
     summary written to ``summary.json``. ``processes`` > 1 trains that many seeds at once,
@@ -146,11 +277,23 @@ def select_over_seeds(
     each seed's run from its latest checkpoint, if it left one (a run that was stopped);
     ``rescore`` trains nothing and scores the runs already in ``out``. ``overrides``
     replace fields of the table's settings (``{"n_envs": 32}``; a bad one raises
-    ``ValueError`` before any training)."""
-    from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS_V2
-
+    ``ValueError`` before any training). ``out`` is claimed first
+    (:func:`claim_selection_out`; ``force`` replaces finished runs) and let go at the end."""
     overrides = dict(overrides or {})
     settings = load_hyperparams(RANDOM_ID, **overrides)
+    claim_selection_out(out, seeds, resume=resume, rescore=rescore, force=force)
+    try:
+        return _select(seeds, Path(out), settings, overrides, total_timesteps=total_timesteps,
+                       heldout=heldout, algo=algo, numba_threads=numba_threads,
+                       processes=processes, resume=resume, rescore=rescore)  # fmt: skip
+    finally:
+        release_output_dir(out)
+
+
+def _select(seeds, out: Path, settings, overrides, *, total_timesteps, heldout, algo,
+            numba_threads, processes, resume, rescore) -> dict:  # fmt: skip
+    from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS_V2
+
     validation = validation_layout_seeds(settings.n_eval_episodes)
     held = HELDOUT_LAYOUT_SEEDS_V2[: len(HELDOUT_LAYOUT_SEEDS_V2) if heldout is None else heldout]
     jobs = (out, settings, algo, total_timesteps, numba_threads, validation, held, resume,
@@ -176,20 +319,15 @@ def select_over_seeds(
         "picked_seed": picked["seed"],
         "picked_by": "lowest mean penalised score on the validation layouts",
         "over_seeds": {
-            key: dict(zip(("mean", "low95", "high95"),
-                          interval95([r[key] for r in rows], _BOUNDS.get(key, _ANY)),
-                          strict=True))
+            key: _over_seeds(rows, key)
             for key in ("heldout_success_rate", "heldout_mean_energy_completed",
                         "heldout_mean_score", "train_time_s")
         },  # fmt: skip
         "picked": picked,
         "per_seed": rows,
     }
-    out.mkdir(parents=True, exist_ok=True)
-    keys = list(rows[0])
-    lines = [",".join(keys)] + [",".join(str(r[k]) for k in keys) for r in rows]
-    atomic_write_text(out / "seeds.csv", "\n".join(lines) + "\n")
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    write_csv(out / "seeds.csv", rows)
+    write_json(out / SUMMARY, summary)  # strict: a NaN left anywhere is an error, not JSON
     return summary
 
 
@@ -203,6 +341,11 @@ def _seed_list(text: str) -> list[int]:
     if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise argparse.ArgumentTypeError(f"give distinct non-negative seeds, got {text!r}")
     return seeds
+
+
+def _shown(value: float | None, scale: float, spec: str) -> str:
+    """A figure of the summary as printed: ``n/a`` where it is null (not defined)."""
+    return "n/a" if value is None else format(value * scale, spec)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -222,6 +365,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="continue each seed's run from its latest checkpoint in --out")
     parser.add_argument("--rescore", action="store_true",
                         help="train nothing: score the finished runs in --out again")
+    parser.add_argument("--force", action="store_true",
+                        help="start afresh in an --out that holds a finished selection or "
+                        "seed run, replacing them")
     parser.add_argument("--set", type=ppo_override, action="append", default=[],
                         metavar="KEY=VALUE", dest="overrides",
                         help="override a hyperparameter of the table (repeatable)")
@@ -229,17 +375,22 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)  # fmt: skip
     overrides = dict(args.overrides)
     check_ppo_overrides(parser, [RANDOM_ID], overrides)
+    try:  # before any training: the folder, its lock, and what --rescore would score
+        claim_selection_out(args.out, args.seeds, resume=args.resume, rescore=args.rescore,
+                            force=args.force)  # fmt: skip
+    except (OutputError, SelectionError) as exc:
+        parser.error(str(exc))
     start = time.perf_counter()
     s = select_over_seeds(args.seeds, args.out, total_timesteps=args.timesteps,
                           heldout=args.heldout, algo=args.algo,
                           numba_threads=args.numba_threads, processes=args.jobs,
                           resume=args.resume, rescore=args.rescore,
-                          overrides=overrides)  # fmt: skip
+                          overrides=overrides, force=args.force)  # fmt: skip
     o = s["over_seeds"]
 
     def fmt(key, scale=1.0, spec=".3g"):
-        m, lo, hi = (o[key][k] * scale for k in ("mean", "low95", "high95"))
-        return f"{m:{spec}} [95% {lo:{spec}}, {hi:{spec}}]"
+        m, lo, hi = (_shown(o[key][k], scale, spec) for k in ("mean", "low95", "high95"))
+        return f"{m} [95% {lo}, {hi}]"
 
     print(f"{len(args.seeds)} seeds x {s['timesteps_per_seed']} steps on {RANDOM_ID}, "
           f"{time.perf_counter() - start:.0f} s in all")
@@ -253,7 +404,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"picked on validation: seed {p['seed']} (validation mean score "
           f"{p['validation_mean_score']:.4g}); its own held-out success "
           f"{100 * p['heldout_success_rate']:.0f} %, "
-          f"mean E {p['heldout_mean_energy_completed']:.4g}")
+          f"mean E {_shown(p['heldout_mean_energy_completed'], 1.0, '.4g')}")
     print(f"wrote {args.out}/summary.json, seeds.csv")  # fmt: skip
     return 0
 
