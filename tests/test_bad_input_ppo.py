@@ -237,3 +237,211 @@ def test_selection_out_a_file_is_one_line(tmp_path, capsys):
     exits_2(main, [*TINY_SELECTION, "--rescore", "--out", str(target)])
     one_line_error(capsys, 2, "--rescore")
     assert target.read_text() == "keep me"
+
+
+# -- the normaliser, the sidecar's and the checkpoint's fields -------------------------------
+
+
+def _saved_policy(folder, *, stats: dict | None = None, **meta):
+    """A saved model of ua-env's format in ``folder`` (obs_dim 17, 3 actions), its sidecar
+    with ``meta`` changed and, with ``stats``, normaliser statistics (changed by ``stats``)."""
+    import json
+
+    import torch
+
+    from optimizers.solvers.ppo.weights import build_policy
+
+    network = {"obs_dim": 17, "n_actions": 3, "net_arch": [8, 8], "activation": "tanh"}
+    model = folder / "model.pt"
+    torch.save({"policy": build_policy("maskable", network, model).state_dict()}, model)
+    sidecar = {"algo": "maskable", "vecnormalize": None, "num_timesteps": 8, "n_updates": 1,
+               "network": network}  # fmt: skip
+    if stats is not None:
+        sidecar["vecnormalize"] = "vecnormalize.json"
+        (folder / "vecnormalize.json").write_text(json.dumps(_stats(**stats)))
+    sidecar.update(meta)
+    model.with_suffix(".json").write_text(json.dumps(sidecar))
+    return model
+
+
+def _stats(**changes) -> dict:
+    stats = {"format": "ua-env VecNormalize statistics", "version": 1, "norm_obs": True,
+             "norm_reward": False, "clip_obs": 10.0, "clip_reward": 10.0, "gamma": 1.0,
+             "epsilon": 1e-8, "obs_rms": {"mean": [0.0] * 17, "var": [1.0] * 17, "count": 4},
+             "ret_rms": {"mean": [0.0], "var": [1.0], "count": 4}}  # fmt: skip
+    for key, value in changes.items():
+        table, _, name = key.partition("__")
+        if name:
+            stats[table][name] = value
+        else:
+            stats[key] = value
+    return stats
+
+
+ZERO_VAR = [0.0] + [1.0] * 16
+
+
+@pytest.mark.parametrize(
+    ("stats", "words"),
+    [({"epsilon": 0.0, "obs_rms__var": ZERO_VAR}, "obs_rms.var[0] and epsilon are 0"),
+     ({"epsilon": 0.0, "obs_rms__var": [1.0] * 16 + [0.0]}, "obs_rms.var[16]"),
+     ({"epsilon": 0.0, "norm_reward": True, "ret_rms__var": [0.0]}, "ret_rms.var[0]"),
+     ({"epsilon": -1e-8}, "epsilon must be finite and at least 0")],
+    ids=["first", "last", "reward", "negative-epsilon"],
+)
+def test_a_normaliser_that_divides_by_zero_is_refused_on_load(tmp_path, stats, words):
+    pytest.importorskip("sb3_contrib")
+    from optimizers.solvers.ppo import PolicyFileError, load_policy
+
+    with pytest.raises(PolicyFileError, match=words.replace("[", r"\[")) as info:
+        load_policy(_saved_policy(tmp_path, stats=stats))
+    assert "\n" not in str(info.value) and "vecnormalize.json" in str(info.value)
+
+
+def test_a_normaliser_with_one_of_var_and_epsilon_zero_acts_finite(tmp_path):
+    """Kept: a zero variance with epsilon > 0, epsilon 0 with every variance > 0, and a zero
+    variance whose normalisation is off; none gives a NaN observation."""
+    pytest.importorskip("sb3_contrib")
+    import numpy as np
+
+    from optimizers.solvers.ppo import load_policy
+
+    for i, stats in enumerate([{"obs_rms__var": ZERO_VAR}, {"epsilon": 0.0},
+                               {"epsilon": 0.0, "obs_rms__var": ZERO_VAR, "norm_obs": False}]):
+        folder = tmp_path / str(i)
+        folder.mkdir()
+        policy = load_policy(_saved_policy(folder, stats=stats))
+        normalised = policy.obs_normalizer.normalize_obs(np.zeros(17, dtype=np.float32))
+        assert np.isfinite(normalised).all()
+        assert policy.act(np.zeros(17, dtype=np.float32), np.ones(3, dtype=bool)) in (0, 1, 2)
+
+
+SIDECAR_FIELDS = [
+    ({"algo": 5}, "algo must be one of"),
+    ({"num_timesteps": "abc"}, "num_timesteps must be a non-negative integer, got 'abc'"),
+    ({"episodes": 1.5}, "episodes must be a non-negative integer, got 1.5"),
+    ({"wall_time_s": "1 s"}, "wall_time_s must be a number"),
+    ({"wall_time_s": -3.0}, "wall_time_s must be a finite number >= 0"),
+    ({"mean_reward": [1]}, "mean_reward must be a number"),
+    ({"vecnormalize": ["x"]}, "'vecnormalize' must be a file name"),
+    ({"vecnormalize": "../stats.json"}, "'vecnormalize' must be a file name"),
+    ({"network": {"obs_dim": "17", "n_actions": 3, "net_arch": [8], "activation": "tanh"}},
+     "obs_dim must be an integer"),
+    ({"network": {"obs_dim": 17, "n_actions": 3, "net_arch": 8, "activation": "tanh"}},
+     "net_arch must be a list"),
+]
+
+
+@pytest.mark.parametrize(("meta", "words"), SIDECAR_FIELDS,
+                         ids=[next(iter(m)) + str(i) for i, (m, _) in enumerate(SIDECAR_FIELDS)])
+def test_a_sidecar_field_of_the_wrong_type_is_one_line_naming_it(tmp_path, meta, words):
+    pytest.importorskip("sb3_contrib")
+    from optimizers.solvers.ppo import PolicyFileError, load_policy
+
+    with pytest.raises(PolicyFileError) as info:
+        load_policy(_saved_policy(tmp_path, **meta))
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(("text", "words"), [
+    ('{"algo": "maskable", "mean_reward": NaN}', "NaN is not a JSON number"),
+    ('{"algo": "maskable", "wall_time_s": Infinity}', "Infinity is not a JSON number"),
+    ('{"algo": "maskable", "algo": "ppo"}', "gives the key 'algo' twice"),
+])  # fmt: skip
+def test_a_sidecar_is_strict_json(tmp_path, text, words):
+    pytest.importorskip("sb3_contrib")
+    from optimizers.solvers.ppo import PolicyFileError, load_policy
+
+    model = _saved_policy(tmp_path)
+    model.with_suffix(".json").write_text(text)
+    with pytest.raises(PolicyFileError, match=words):
+        load_policy(model)
+
+
+CHECKPOINT_FIELDS = [
+    ({"episodes": "abc"}, "episodes must be a non-negative integer, got 'abc'"),
+    ({"eval_episodes": -1}, "eval_episodes must be a non-negative integer"),
+    ({"wall_time_s": [0]}, "wall_time_s must be a number"),
+    ({"eval_curve": "rows"}, "eval_curve must be a list of rows"),
+    ({"eval_curve": [{"timesteps": 8}]}, "eval_curve[0] must be an object of timesteps"),
+    ({"evaluations": {"timesteps": [8, 16], "results": [[1.0, 2.0], [3.0]],
+                      "ep_lengths": [[20, 20], [20, 20]]}}, "as many episodes"),
+    ({"evaluations": {"timesteps": [8], "results": [["x"]], "ep_lengths": [[20]]}},
+     "evaluations.results[0][0] must be a number"),
+    ({"evaluations": {"timesteps": [8], "results": [[1.0]], "ep_lengths": []}},
+     "evaluations.ep_lengths has 0 evaluations, timesteps 1"),
+    ({"evaluations": [1]}, "evaluations must be an object"),
+]
+
+
+@pytest.mark.parametrize(("fields", "words"), CHECKPOINT_FIELDS,
+                         ids=[f"{next(iter(f))}{i}" for i, (f, _) in enumerate(CHECKPOINT_FIELDS)])
+def test_train_ppo_resume_of_a_checkpoint_with_a_bad_field_exits_2(tmp_path, capsys, fields,
+                                                                   words):  # fmt: skip
+    """Refused before the checkpoint's tensors are read; the checkpoint is left as it was."""
+    pytest.importorskip("sb3_contrib")
+    import json
+
+    from optimizers.cli.train_ppo import main
+
+    out = tmp_path / "run"
+    (out / "checkpoints").mkdir(parents=True)
+    weights = out / "checkpoints" / "ppo_8_steps.pt"
+    weights.write_bytes(b"never read")
+    state = {"algo": "maskable", "vecnormalize": None, "num_timesteps": 8, "n_updates": 1,
+             "episodes": 0, **fields}  # fmt: skip
+    weights.with_suffix(".json").write_text(json.dumps(state))
+    before = _tree(out / "checkpoints")
+    exits_2(main, ["--out", str(out), "--resume", "--quiet", "--timesteps", "64"])
+    one_line_error(capsys, 2, "--resume", "checkpoint sidecar", words)
+    assert _tree(out / "checkpoints") == before
+
+
+# -- a demonstration set with energy = nan -------------------------------------------------
+
+DEMO = """base = "paper"
+
+[[layouts]]
+layout_seed = 40009
+sequence = [2, 0, 2, 2, 2, 0, 2, 0, 2, 1, 0, 1, 0, 1, 0, 0, 1, 0, 1, 2]
+energy = 8853158.45
+
+[[layouts]]
+layout_seed = 40064
+sequence = [2, 1, 2, 1, 2, 1, 2, 1, 2, 1, 2, 1, 2, 1, 2, 1, 2, 1, 2, 1]
+energy = {energy}
+"""
+
+
+@pytest.mark.parametrize("energy", ["nan", "inf", "-inf", "-1.0", '"cheap"', "true"])
+def test_a_demonstration_whose_energy_is_no_number_is_refused_with_its_line(tmp_path, energy):
+    from optimizers.solvers.ppo.demonstrations import read_demonstrations
+
+    path = tmp_path / "demos.toml"
+    path.write_text(DEMO.replace("{energy}", energy))
+    with pytest.raises(ValueError) as info:
+        read_demonstrations(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}, line 11: layouts[1].energy must be a finite number")
+    assert "\n" not in message
+
+
+def test_the_commands_refuse_such_a_set_before_training(tmp_path, capsys):
+    from optimizers.cli.ppo_selection import main
+
+    path = tmp_path / "demos.toml"
+    path.write_text(DEMO.replace("{energy}", "nan"))
+    out = tmp_path / "sel"
+    exits_2(main, ["--set", f"demonstrations={str(path)!r}", "--set", "demo_coef=0.5",
+                   "--out", str(out)])  # fmt: skip
+    one_line_error(capsys, 2, "--set", "line 11", "energy")
+    assert not out.exists()
+    hyperparams = tmp_path / "ppo.toml"
+    hyperparams.write_text(f'["UnderactuatedAvoidRandom-v0"]\ndemonstrations = {str(path)!r}\n'
+                           "demo_coef = 0.5\n")  # fmt: skip
+    from optimizers.cli.train_ppo import main as train_ppo_main
+
+    exits_2(train_ppo_main, ["--env-id", "UnderactuatedAvoidRandom-v0", "--hyperparams",
+                             str(hyperparams), "--out", str(out), "--quiet"])  # fmt: skip
+    one_line_error(capsys, 2, "--hyperparams", "line 11", "energy")
+    assert not out.exists()

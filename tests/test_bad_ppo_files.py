@@ -84,7 +84,7 @@ def test_leaderboard_ppo_model_path_never_unpickles(tmp_path, capsys):
 
 
 CORRUPT_POLICIES = [
-    ("sidecar not JSON", lambda d: d.joinpath("model.json").write_text("{"), "not JSON"),
+    ("sidecar not JSON", lambda d: d.joinpath("model.json").write_text("{"), "not valid JSON"),
     ("sidecar no network", lambda d: _sidecar(d / "model.pt", network=None), "network"),
     (
         "bad layer size",
@@ -153,7 +153,7 @@ PPO_CASES = [
     ("weights pickle", "weights"),
     ("vecnormalize pickle", "not JSON"),
     ("sidecar missing num_timesteps", "num_timesteps"),
-    ("config not JSON", "not JSON"),
+    ("config not JSON", "not valid JSON"),
 ]
 
 

@@ -20,6 +20,7 @@ __all__ = [
     "add_progress_option",
     "check_ga_size",
     "check_ppo_overrides",
+    "check_ppo_run",
     "MAX_CLUSTER_WORKERS",
     "int_at_most",
     "max_processes",
@@ -237,11 +238,30 @@ def ppo_override(text: str) -> tuple[str, object]:
 
 def check_ppo_overrides(parser: argparse.ArgumentParser, env_ids, overrides: dict) -> None:
     """The ``--set`` values against each env id's table, checked as the table's own values
-    are, before any training. A problem exits through ``parser.error``."""
+    are, and the run they make (:func:`check_ppo_run`), before any training. A problem exits
+    through ``parser.error``."""
+    from optimizers.solvers.ppo.envs import id_scenario
     from optimizers.solvers.ppo.settings import load_hyperparams
 
     try:
         for env_id in env_ids:
-            load_hyperparams(env_id, **overrides)
+            settings = load_hyperparams(env_id, **overrides)
+            check_ppo_run(parser, env_id, settings, id_scenario(env_id), option="--set")
     except ValueError as exc:
         parser.error(f"--set: {exc}")
+
+
+def check_ppo_run(parser: argparse.ArgumentParser, env_id: str, settings, scenario, *,
+                  option: str) -> None:  # fmt: skip
+    """What ``settings`` ask of a run on ``env_id`` and ``scenario``, checked as
+    :func:`optimizers.solvers.ppo.train` checks it (layout replay, the demonstrations file
+    and its every entry), before any training. A problem exits through ``parser.error``
+    naming ``option``."""
+    from optimizers.solvers.ppo.demonstrations import check_demonstrations
+    from optimizers.solvers.ppo.envs import check_layout_replay
+
+    try:
+        check_layout_replay(env_id, settings)
+        check_demonstrations(env_id, settings, scenario)
+    except (ValueError, FileNotFoundError) as exc:
+        parser.error(f"{option}: {exc}")

@@ -33,7 +33,13 @@ import sys
 import time
 from pathlib import Path
 
-from optimizers.cli.args import non_negative_int, positive_int, shown_progress, thread_count
+from optimizers.cli.args import (
+    check_ppo_run,
+    non_negative_int,
+    positive_int,
+    shown_progress,
+    thread_count,
+)
 from optimizers.cli.run_options import (
     add_run_options,
     check_run_options,
@@ -134,6 +140,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         args.settings = load_hyperparams(args.env_id, args.hyperparams)
     except (ValueError, FileNotFoundError) as exc:
         parser.error(f"--hyperparams: {exc}")
+    check_ppo_run(parser, args.env_id, args.settings, args.scenario_obj, option="--hyperparams")
     if args.heldout is not None and not (args.random or args.robust):
         parser.error("--heldout applies to the random-layout and robust ids only")
     return args

@@ -26,7 +26,10 @@ observation are, and is checked against them when loaded.
 from __future__ import annotations
 
 import functools
+import math
+import re
 from collections.abc import Sequence
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +57,7 @@ __all__ = [
     "reserved_layouts",
 ]
 
+_SETS = "solvers/ppo/demonstration_sets"  # the packaged sets, under optimizers/
 #: Most layouts one set may hold (each replays in the env when training starts).
 MAX_DEMONSTRATIONS = 20_000
 
@@ -95,9 +99,7 @@ def read_demonstrations(name_or_path: str | Path) -> Demonstrations:
 
 @functools.lru_cache(maxsize=4)
 def _read_demonstrations(name_or_path: str, _stamp: tuple | None) -> Demonstrations:
-    table, source = read_packaged_toml(
-        "solvers/ppo/demonstration_sets", name_or_path, what="demonstrations"
-    )
+    table, source = read_packaged_toml(_SETS, name_or_path, what="demonstrations")
     base = table.get("base")
     if not isinstance(base, str):
         raise ValueError(f"{source}: 'base' must name a scenario, got {base!r}")
@@ -126,10 +128,36 @@ def _read_demonstrations(name_or_path: str, _stamp: tuple | None) -> Demonstrati
         ):
             raise ValueError(f"{where}.sequence must be {k} PSC indices in 0..{n_pscs - 1}")
         rows.append((seed, tuple(int(c) for c in sequence)))
-        energy = entry.get("energy")
-        if isinstance(energy, int | float) and not isinstance(energy, bool):
+        if "energy" in entry:
+            energy = entry["energy"]
+            if isinstance(energy, bool) or not isinstance(energy, int | float) or not (
+                math.isfinite(energy) and energy >= 0
+            ):  # TOML reads nan and inf as floats
+                line = _entry_line(name_or_path, i, "energy")
+                at = f", line {line}" if line is not None else ""
+                raise ValueError(f"{source}{at}: layouts[{i}].energy must be a finite number "
+                                 f">= 0 (the plan's E), got {energy!r:.40}")  # fmt: skip
             energies[seed] = float(energy)
     return Demonstrations(base, rows, source, energies)
+
+
+_LAYOUTS_HEADER = re.compile(r"\s*\[\[\s*layouts\s*\]\]")
+
+
+def _entry_line(name_or_path: str, index: int, key: str) -> int | None:
+    """The line number of ``key`` in the ``index``-th ``[[layouts]]`` table of the set, for
+    an error message (the TOML parser keeps no line numbers); None if the file gives its
+    layouts otherwise (an inline array)."""
+    packaged = resources.files("optimizers") / _SETS / f"{name_or_path}.toml"
+    text = (packaged.read_text(encoding="utf-8") if packaged.is_file() else
+            Path(name_or_path).read_text(encoding="utf-8", errors="replace"))  # fmt: skip
+    lines = text.splitlines()
+    starts = [n for n, line in enumerate(lines) if _LAYOUTS_HEADER.match(line)]
+    if index >= len(starts):
+        return None
+    end = starts[index + 1] if index + 1 < len(starts) else len(lines)
+    wanted = re.compile(rf"\s*{re.escape(key)}\s*=")
+    return next((n + 1 for n in range(starts[index], end) if wanted.match(lines[n])), None)
 
 
 def reserved_layouts(n_validation: int) -> set[int]:

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from optimizers.solvers.ppo.models import algo_class
+from optimizers.solvers.ppo.sidecars import checked_model_meta
 from optimizers.solvers.ppo.weights import (
     ObsNormalizer,
     PolicyFileError,
@@ -123,12 +124,10 @@ def load_policy(
         raise FileNotFoundError(f"no model at {str(model_path)!r}")
     sidecar = path.with_suffix(".json")
     meta = read_json_object(sidecar, "model sidecar") if sidecar.is_file() else {}
+    checked_model_meta(meta, sidecar)
     algo = algo or meta.get("algo", "maskable")
     if vecnormalize_path is None and meta.get("vecnormalize"):
-        name = meta["vecnormalize"]
-        if not isinstance(name, str) or Path(name).name != name or name in ("", ".", ".."):
-            raise PolicyFileError(f"model sidecar {sidecar}: 'vecnormalize' must be a file name")
-        vecnormalize_path = path.with_name(name)
+        vecnormalize_path = path.with_name(meta["vecnormalize"])
     unsafe = [p for p in (path, vecnormalize_path) if p is not None and _is_pickled(Path(p))]
     if unsafe and not trust_pickle:
         raise PolicyFileError(

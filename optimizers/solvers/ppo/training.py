@@ -55,6 +55,7 @@ from optimizers.solvers.ppo.settings import (
     RunMismatch,  # noqa: F401  (raised by check_config)
     load_hyperparams,
 )
+from optimizers.solvers.ppo.sidecars import checked_checkpoint_state
 from optimizers.solvers.ppo.weights import (
     PolicyFileError,
     load_weights,
@@ -282,7 +283,10 @@ def _model_and_state(spec: RunSpec, checkpoint: Path | None) -> tuple[Any, dict,
     }
     resumed_from = None
     if checkpoint is not None:
-        state.update(read_json_object(checkpoint.with_suffix(".json"), "checkpoint sidecar"))
+        sidecar = checkpoint.with_suffix(".json")
+        state.update(
+            checked_checkpoint_state(read_json_object(sidecar, "checkpoint sidecar"), sidecar)
+        )
         model, resumed_from = _resumed_model(spec, checkpoint, state, venv)
     else:
         venv = normalized(venv, spec.settings)
@@ -298,15 +302,9 @@ def _resumed_model(spec: RunSpec, checkpoint: Path, state: dict, venv):
     """The model of ``checkpoint`` on ``venv`` and its step count: a fresh model of the
     run's settings given the checkpoint's tensors (weights and Adam state), step and update
     counts, and its VecNormalize statistics; nothing is unpickled."""
-    steps, updates = state.get("num_timesteps"), state.get("n_updates", 0)
-    for name, value in (("num_timesteps", steps), ("n_updates", updates)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise PolicyFileError(f"checkpoint sidecar {checkpoint.with_suffix('.json')}: "
-                                  f"{name} must be a non-negative integer")  # fmt: skip
+    steps, updates = state["num_timesteps"], state.get("n_updates", 0)  # checked_checkpoint_state
     vn_name = state.get("vecnormalize")
     if vn_name:
-        if not isinstance(vn_name, str) or Path(vn_name).name != vn_name:
-            raise PolicyFileError(f"checkpoint sidecar of {checkpoint}: bad 'vecnormalize'")
         obs_dim = int(np.prod(venv.observation_space.shape))
         stats = read_normalizer(checkpoint.with_name(vn_name), obs_dim)
         venv = restore_vecnormalize(venv, stats)

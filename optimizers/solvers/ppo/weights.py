@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ua_env.io.atomic import atomic_write, atomic_write_text
+from ua_env.io.text_input import parse_json, read_file_bytes
 
 __all__ = [
     "ACTIVATIONS",
@@ -52,13 +53,18 @@ class PolicyFileError(ValueError):
 
 
 def read_json_object(path: Path, what: str) -> dict:
-    """The JSON object in ``path``, or :class:`PolicyFileError`."""
+    """The JSON object in ``path``, or :class:`PolicyFileError`: strict JSON
+    (:func:`ua_env.io.text_input.parse_json`: no ``NaN`` or ``Infinity``, no key twice), from
+    a regular file of at most 64 MiB (no FIFO, no ``/dev/zero``)."""
     try:
-        data = json.loads(Path(path).read_bytes().decode("utf-8"))
-    except OSError as exc:
-        raise PolicyFileError(f"{what} {path}: cannot read it ({exc.strerror})") from None
-    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
-        raise PolicyFileError(f"{what} {path} is not JSON ({type(exc).__name__})") from None
+        data = read_file_bytes(path, what=what, error=PolicyFileError)
+    except FileNotFoundError:
+        raise PolicyFileError(f"{what} {path}: cannot read it (it does not exist)") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise PolicyFileError(f"{what} {path} is not JSON (not UTF-8 text)") from None
+    data = parse_json(text, f"{what} {path}", error=PolicyFileError)
     if not isinstance(data, dict):
         raise PolicyFileError(f"{what} {path} must hold a JSON object")
     return data
@@ -230,6 +236,12 @@ def read_normalizer(path: Path, obs_dim: int | None = None) -> dict[str, Any]:
         for value in var:
             number(f"{key}.var", value, 0.0)
         number(f"{key}.count", stats.get("count"), 0.0)
+        # VecNormalize divides by sqrt(var + epsilon): 0 / 0 would be NaN in every logit
+        used = data["norm_obs"] if key == "obs_rms" else data["norm_reward"]
+        zero = next((i for i, value in enumerate(var) if value + data["epsilon"] <= 0), None)
+        if used and zero is not None:
+            fail(f"{key}.var[{zero}] and epsilon are 0: normalising would divide by zero "
+                 "(NaN observations); a saved VecNormalize has epsilon > 0")  # fmt: skip
     return data
 
 
