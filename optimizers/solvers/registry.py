@@ -47,6 +47,7 @@ _BUILTINS = {
     "annealing": "optimizers.solvers.annealing",
     "mcts": "optimizers.solvers.mcts",
     "optuna-tpe": "optimizers.solvers.optuna_tpe",
+    "nevergrad": "optimizers.solvers.nevergrad_opt",
 }
 _SOLVERS: dict[str, type[Solver]] = {}
 _loaded = False

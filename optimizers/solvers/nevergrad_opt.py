@@ -1,0 +1,131 @@
+"""Nevergrad's discrete (1+1) evolution strategies on the K genes: the solver ``nevergrad``.
+
+What it is
+    An established black-box optimiser from PyPI (issue 26, item 5), Meta's nevergrad
+    (Rapin and Teytaud 2018), with one of its discrete optimisers: by default
+    ``PortfolioDiscreteOnePlusOne``, the (1+1) evolution strategy whose every mutation
+    redraws a uniformly random number of genes (the "portfolio" of mutation rates of
+    arXiv:1606.05551, which nevergrad's code cites), chosen among the
+    three of :data:`OPTIMIZERS` on data outside the board (docs/solvers.md). Needs the
+    ``blackbox`` extra (``pip install 'ua-env[blackbox]'``, nevergrad 1.0.12);
+    constructing the solver without it raises an ImportError that says so.
+
+The variables
+    The sequence is a K-vector of reals (``ng.p.Array``), one per gene; a gene is the bin
+    its value falls in among P bins of equal probability under the standard normal
+    distribution (nevergrad's own rule for a discrete variable,
+    ``nevergrad.parametrization.discretization.threshold_discretization``). The discrete
+    mutation of these optimisers draws a mutated coordinate afresh from the standard
+    normal, so a mutated gene takes a uniformly random PSC. (A ``TransitionChoice``
+    parametrization would instead move each mutated gene to another PSC, at several times
+    the optimiser's cost per candidate, which is already above a rollout's.)
+
+The algorithm
+    Ask and tell in batches: ``batch_size`` candidates are asked (the optimiser's
+    ``num_workers``, so the (1+1) strategy proposes that many mutants of its parent before
+    hearing of any), decoded, scored in one
+    :meth:`~optimizers.solvers.base.Problem.evaluate` call, and told. Problem memoises
+    sequences, so a repeat costs no evaluation and is told its known score. The search stops
+    when the budget is spent or after ``max_repeats`` candidates in a row that were all
+    repeats.
+
+Settings (constructor arguments; each checked, a bad one is a one-line ValueError)
+    optimizer: a name of :data:`OPTIMIZERS` (default ``"PortfolioDiscreteOnePlusOne"``).
+    batch_size: candidates asked per evaluate call (default 16).
+    max_repeats: candidates in a row that were all repeats before the search stops
+        (default 1 000).
+
+Seeding: the parametrization's ``random_state`` (the one generator nevergrad's optimisers
+draw from) is seeded from the run's generator (``problem.rng``), so a seed repeats a run.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from optimizers.solvers.base import Problem, Solver
+from optimizers.solvers.registry import register_solver
+from ua_env.io.checks import check_int
+
+__all__ = ["OPTIMIZERS", "NevergradSolver", "import_nevergrad"]
+
+#: The discrete optimisers of nevergrad's registry that the solver offers: its (1+1)
+#: strategies with a discrete mutation.
+OPTIMIZERS = ("DiscreteLenglerOnePlusOne", "DiscreteOnePlusOne", "PortfolioDiscreteOnePlusOne")
+
+
+def import_nevergrad():
+    """The ``nevergrad`` module, or an ImportError naming the extra that provides it."""
+    try:
+        import nevergrad
+    except ImportError as exc:
+        raise ImportError(
+            "the nevergrad solver needs the `blackbox` extra: pip install 'ua-env[blackbox]' "
+            f"(import nevergrad failed: {exc})"
+        ) from None
+    return nevergrad
+
+
+def decode(data: np.ndarray, n_controllers: int) -> np.ndarray:
+    """The PSC sequences (B, K) of nevergrad's coordinates ``data`` (B, K): each coordinate's
+    bin among ``n_controllers`` of equal normal probability (nevergrad's own rule)."""
+    from nevergrad.parametrization.discretization import threshold_discretization
+
+    flat = threshold_discretization(data.ravel(), arity=n_controllers)
+    return np.asarray(flat, dtype=np.int64).reshape(data.shape)
+
+
+@register_solver
+class NevergradSolver(Solver):
+    """A nevergrad discrete (1+1) strategy on K genes, asked and told in batches; see the
+    module docstring (:mod:`optimizers.solvers.nevergrad_opt`) for the encoding and
+    settings."""
+
+    name = "nevergrad"
+
+    def __init__(
+        self,
+        *,
+        optimizer: str = "PortfolioDiscreteOnePlusOne",
+        batch_size: int = 16,
+        max_repeats: int = 1_000,
+    ):
+        if optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {optimizer!r}")
+        self.optimizer = optimizer
+        self.batch_size = check_int("batch_size", batch_size, minimum=1)
+        self.max_repeats = check_int("max_repeats", max_repeats, minimum=1)
+        import_nevergrad()  # fail now, with the extra's name, not in the middle of a board
+
+    def default_budget(self, scenario) -> int:
+        return 5_000
+
+    def _search(self, problem: Problem) -> dict[str, Any]:
+        ng = import_nevergrad()
+        k, p = problem.n_intervals, problem.n_controllers
+        parametrization = ng.p.Array(shape=(k,))
+        parametrization.random_state = np.random.RandomState(
+            int(problem.rng.integers(0, 2**32 - 1))
+        )
+        optimizer = ng.optimizers.registry[self.optimizer](
+            parametrization=parametrization, budget=problem.budget, num_workers=self.batch_size
+        )
+        asked_total = repeats = 0
+        while problem.remaining > 0 and repeats < self.max_repeats:
+            size = min(self.batch_size, problem.remaining)
+            asked = [optimizer.ask() for _ in range(size)]
+            batch = decode(np.array([candidate.value for candidate in asked]), p)
+            before = problem.evaluations
+            scores = problem.evaluate(batch)
+            for candidate, score in zip(asked, scores, strict=True):
+                optimizer.tell(candidate, float(score))
+            asked_total += size
+            repeats = repeats + size if problem.evaluations == before else 0
+        return {
+            "optimizer": self.optimizer,
+            "nevergrad_version": ng.__version__,
+            "asked": asked_total,
+            "stopped_by_repeats": repeats >= self.max_repeats,
+        }

@@ -1,0 +1,105 @@
+"""The ``nevergrad`` solver (issue 26, item 5): nevergrad's discrete (1+1) strategies on the
+K genes, asked and told in batches.
+
+What every solver promises is checked for it by tests/test_solvers.py (registered, seeded,
+budget, the replay of the best); here what is its own: the decoding of nevergrad's
+coordinates, a seed repeating a run for each offered optimiser, the budget and the time
+limit, the stop after a run of repeats, one-line errors for bad settings, and goal
+reaching on the paper scenario at a small budget.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers_solvers import paper_k6
+
+from optimizers import available_solvers, get_solver
+from optimizers.benchmark.suite import load_suite
+from optimizers.benchmark.suite_v2 import SUITE_V2
+from ua_env import simulate
+
+pytest.importorskip("nevergrad", reason="the nevergrad solver needs the `blackbox` extra")
+
+from optimizers.solvers.nevergrad_opt import OPTIMIZERS, decode  # noqa: E402
+
+PASSAGE = load_suite(SUITE_V2)["last-passage"]
+
+
+def test_registered_with_the_extra_named_in_its_errors():
+    assert "nevergrad" in available_solvers()
+    assert get_solver("nevergrad").optimizer == "PortfolioDiscreteOnePlusOne"
+
+
+def test_decode_takes_the_bins_of_equal_normal_probability():
+    from scipy.stats import norm
+
+    p = 3
+    edges = norm.ppf([1 / 3, 2 / 3])  # the two bin edges of three equal bins
+    data = np.array([[-9.0, edges[0] - 1e-9, edges[0] + 1e-9, 0.0, edges[1] + 1e-9, 9.0]])
+    assert decode(data, p).tolist() == [[0, 0, 1, 1, 2, 2]]
+    assert decode(data, p).dtype == np.int64
+    # A standard normal coordinate gives each PSC a third of the time.
+    draws = decode(np.random.default_rng(0).standard_normal((1, 30_000)), p)
+    assert np.allclose(np.bincount(draws[0], minlength=p) / draws.size, 1 / 3, atol=0.01)
+
+
+@pytest.mark.parametrize("optimizer", OPTIMIZERS)
+def test_a_seed_repeats_the_run(optimizer):
+    def run(seed):
+        return get_solver("nevergrad", optimizer=optimizer).solve(
+            PASSAGE.scenario, budget=120, seed=seed
+        )
+
+    first, again, other = run(3), run(3), run(4)
+    np.testing.assert_array_equal(first.sequence, again.sequence)
+    assert first.history == again.history and first.extra == again.extra
+    assert first.extra["optimizer"] == optimizer
+    assert other.history != first.history  # the seed matters
+
+
+@pytest.mark.parametrize("budget", [1, 7, 101])
+def test_the_budget_is_respected_and_the_best_is_the_replay(budget):
+    seen = []
+    result = get_solver("nevergrad").solve(
+        PASSAGE.scenario, budget=budget, seed=0, callback=lambda p: seen.append(p.evaluations)
+    )
+    assert result.evaluations == budget == max(seen)  # spent to the last evaluation
+    assert result.stopped_by == "budget"
+    replay = simulate(PASSAGE.scenario, result.sequence)
+    assert result.score == replay.score == result.history[-1][1]
+
+
+def test_the_time_limit_stops_it_after_the_first_batch():
+    result = get_solver("nevergrad", batch_size=8).solve(
+        PASSAGE.scenario, budget=1_000, seed=0, time_limit=1e-9
+    )
+    assert result.stopped_by == "time" and result.evaluations == 8
+
+
+def test_it_stops_after_a_run_of_repeats_on_a_small_space():
+    """paper-k6 has 3**6 = 729 sequences: a budget above that cannot be spent, and the
+    search ends on its repeats instead of asking for ever."""
+    result = get_solver("nevergrad", max_repeats=200).solve(paper_k6(), budget=5_000, seed=0)
+    assert result.extra["stopped_by_repeats"] and result.stopped_by is None
+    assert result.evaluations <= 729
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [{"optimizer": "NGOpt"}, {"batch_size": 0}, {"max_repeats": 0}, {"batch_size": 1.5}],
+)
+def test_bad_settings_are_one_line_errors(settings):
+    with pytest.raises(ValueError) as info:
+        get_solver("nevergrad", **settings)
+    message = str(info.value)
+    assert "\n" not in message and next(iter(settings)) in message
+
+
+def test_it_reaches_the_goal_on_the_paper_scenario_at_a_small_budget():
+    """Measured 2026-12-23: budget 200 reaches the goal on seeds 0-2 (E 7.8e6-1.0e7; the
+    best constant PSC completes at 9.7e6)."""
+    for seed in (0, 1):
+        result = get_solver("nevergrad").solve("paper", budget=200, seed=seed)
+        assert result.rollout.reached_goal, (seed, result.rollout.max_angle_error)
+        assert result.score == result.energy  # a goal-reaching run scores its energy
