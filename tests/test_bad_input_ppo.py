@@ -242,22 +242,24 @@ def test_selection_out_a_file_is_one_line(tmp_path, capsys):
 # -- the normaliser, the sidecar's and the checkpoint's fields -------------------------------
 
 
-def _saved_policy(folder, *, stats: dict | None = None, **meta):
-    """A saved model of ua-env's format in ``folder`` (obs_dim 17, 3 actions), its sidecar
-    with ``meta`` changed and, with ``stats``, normaliser statistics (changed by ``stats``)."""
+def _saved_policy(folder, *, stats: dict | None = None, obs_dim: int = 17, **meta):
+    """A saved model of ua-env's format in ``folder`` (``obs_dim`` inputs, 3 actions), its
+    sidecar with ``meta`` changed and, with ``stats``, normaliser statistics (changed by
+    ``stats``)."""
     import json
 
     import torch
 
     from optimizers.solvers.ppo.weights import build_policy
 
-    network = {"obs_dim": 17, "n_actions": 3, "net_arch": [8, 8], "activation": "tanh"}
+    network = {"obs_dim": obs_dim, "n_actions": 3, "net_arch": [8, 8], "activation": "tanh"}
     model = folder / "model.pt"
     torch.save({"policy": build_policy("maskable", network, model).state_dict()}, model)
     sidecar = {"algo": "maskable", "vecnormalize": None, "num_timesteps": 8, "n_updates": 1,
                "network": network}  # fmt: skip
     if stats is not None:
         sidecar["vecnormalize"] = "vecnormalize.json"
+        stats = {"obs_rms__mean": [0.0] * obs_dim, "obs_rms__var": [1.0] * obs_dim, **stats}
         (folder / "vecnormalize.json").write_text(json.dumps(_stats(**stats)))
     sidecar.update(meta)
     model.with_suffix(".json").write_text(json.dumps(sidecar))
@@ -445,3 +447,44 @@ def test_the_commands_refuse_such_a_set_before_training(tmp_path, capsys):
                              str(hyperparams), "--out", str(out), "--quiet"])  # fmt: skip
     one_line_error(capsys, 2, "--hyperparams", "line 11", "energy")
     assert not out.exists()
+
+
+# -- a policy of another observation size --------------------------------------------------
+
+
+@pytest.mark.parametrize("normalised", [False, True], ids=["bare", "normalised"])
+@pytest.mark.parametrize("play", ["rollout_policy", "evaluate_layouts", "closed_loop", "act"])
+def test_a_policy_of_another_observation_size_says_which_sizes_differ(tmp_path, normalised,
+                                                                       play):  # fmt: skip
+    """A policy trained on the 3-joint arm (28 numbers) played on the four-link arm (37)."""
+    pytest.importorskip("sb3_contrib")
+    import numpy as np
+
+    from optimizers.solvers.ppo import evaluate_layouts, load_policy, rollout_policy
+    from ua_env import evaluate_robustness
+
+    policy = load_policy(_saved_policy(tmp_path, obs_dim=28, stats={} if normalised else None,
+                                       scenario_name="paper"))  # fmt: skip
+    calls = {
+        "rollout_policy": lambda: rollout_policy(policy, "four-link"),
+        "evaluate_layouts": lambda: evaluate_layouts(policy, [10_000], base="four-link"),
+        "closed_loop": lambda: evaluate_robustness("four-link", policy.closed_loop("four-link"),
+                                                   n_models=2),
+        "act": lambda: policy.act(np.zeros(37, dtype=np.float32), np.ones(3, dtype=bool)),
+    }
+    with pytest.raises(ValueError) as info:
+        calls[play]()
+    message = str(info.value)
+    assert message.startswith("the policy observes 28 numbers (trained on 'paper'), "), message
+    assert "gives 37" in message and "broadcast" not in message and "\n" not in message
+
+
+def test_plan_demonstrations_failed_by_such_a_policy_exits_2(tmp_path, capsys):
+    pytest.importorskip("sb3_contrib")
+    from optimizers.cli.plan_demonstrations import main
+
+    model = _saved_policy(tmp_path, obs_dim=37, stats={})
+    exits_2(main, ["--layouts", "40000:2", "--failed-by", str(model), "--base", "paper",
+                   "--out", str(tmp_path / "demos.toml")])  # fmt: skip
+    one_line_error(capsys, 2, "the policy observes 37 numbers", "gives 28")
+    assert not (tmp_path / "demos.toml").exists()

@@ -22,7 +22,7 @@ from optimizers.solvers.ppo.weights import (
     read_normalizer,
 )
 from ua_env.envs.env import UnderactuatedAvoidEnv
-from ua_env.physics.integrator import admissible_into
+from ua_env.physics.integrator import admissible_into, observation_size
 from ua_env.physics.model import make_workspace, model_for
 from ua_env.rollouts.simulate import SimulationResult, simulate
 from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS_V2
@@ -55,9 +55,27 @@ class Policy:
             normalizer = ObsNormalizer.from_vecnormalize(normalizer)  # a frozen copy
         return cls(model, algo, normalizer)
 
+    @property
+    def obs_dim(self) -> int:
+        """How many numbers the policy observes (its network's input size)."""
+        return int(np.prod(self.model.observation_space.shape))
+
+    def check_fits(self, obs_dim: int, where: str = "the env") -> None:
+        """A one-line ``ValueError`` unless the policy observes ``obs_dim`` numbers, as
+        ``where`` (an env, a scenario) gives them: an observation of another size meets the
+        network (or its normaliser) as numpy's broadcast error, which names neither."""
+        if int(obs_dim) != self.obs_dim:
+            trained = self.meta.get("scenario_name")
+            on = f" (trained on {trained!r})" if isinstance(trained, str) else ""
+            raise ValueError(
+                f"the policy observes {self.obs_dim} numbers{on}, {where} gives {int(obs_dim)} "
+                "(9 per joint and 1): the policy was trained on an arm of other joints"
+            )
+
     def act(self, observation: np.ndarray, mask: np.ndarray | None) -> int:
         """The deterministic action at ``observation`` (masked for MaskablePPO)."""
         obs = np.asarray(observation, dtype=np.float32)
+        self.check_fits(obs.shape[-1] if obs.ndim else 1, "the observation")
         if self.obs_normalizer is not None:
             obs = self.obs_normalizer.normalize_obs(obs)
         if self.algo == "maskable":
@@ -70,6 +88,7 @@ class Policy:
         """The deterministic actions at a batch of observations ``(B, 9n+1)`` (``masks``
         ``(B, P)`` for MaskablePPO), as ``(B,)`` int64."""
         obs = np.asarray(observations, dtype=np.float32)
+        self.check_fits(obs.shape[-1] if obs.ndim else 1, "the observations")
         if self.obs_normalizer is not None:
             obs = self.obs_normalizer.normalize_obs(obs)
         if self.algo == "maskable":
@@ -84,6 +103,7 @@ class Policy:
         the controller's admissibility test at the measured state with the nominal model,
         as ``UnderactuatedAvoidRobust-v0`` masks it."""
         _, nominal = model_for(scenario)
+        self.check_fits(observation_size(nominal.n), "the scenario")
         ws = make_workspace(nominal)
         n_pscs = int(nominal.psc_controlled.shape[0])
 
@@ -194,6 +214,7 @@ def rollout_policy(
 ) -> SimulationResult:
     """The deterministic policy's sequence on ``scenario``, replayed by :func:`simulate`."""
     env = UnderactuatedAvoidEnv(scenario, virtual_force=virtual_force)
+    policy.check_fits(env.observation_space.shape[0], f"the scenario {env.scenario.name!r}")
     obs, _ = env.reset(seed=0)
     sequence = _play(policy, env, obs)
     return simulate(env.scenario, sequence, virtual_force=virtual_force)
@@ -210,6 +231,7 @@ def evaluate_layouts(
     out, version 2): per-layout rows and the summary (success rate: the goal reached with
     no failure; completion rate: no failure, goal or not; mean E of the completed ones)."""
     env = UnderactuatedAvoidEnv(base, virtual_force=virtual_force, random_layouts=True)
+    policy.check_fits(env.observation_space.shape[0], f"the layouts of {env.scenario.name!r}")
     rows = []
     for seed in seeds:
         obs, _ = env.reset(options={"layout_seed": int(seed)})
