@@ -1,29 +1,38 @@
 """OMPL's control planners against random search and the receding-horizon solver, at equal
 budgets, and what one evaluation costs each of them.
 
-For every solver and seed: the final score (E when the rollout completes; see
+For every scenario, solver and seed: the final score (E when the rollout completes; see
 ``docs/outcomes.md``), its outcome, the evaluations spent (for the OMPL planners K interval
 propagations count as one, see ``optimizers.solvers.ompl_planners``), the evaluations after which
 the run had found its final best, the wall time, and for the OMPL planners the planning
 runs and how many of them reached the goal. Then, per solver, the median, best and worst
-score over the seeds, the mean wall time, and the cost of one evaluation (wall time /
+score over the seeds, the mean wall time, the cost of one evaluation (wall time /
 evaluations over its seeds) with its ratio to one evaluation of ``random`` at the same
-budget, measured in this run; and the machine's load average before and after.
+budget, measured in this run, and the RK4 steps one evaluation simulates with the cost
+ratio per step. An OMPL evaluation is K whole propagations, about a whole rollout of steps
+(a propagation that fails stops there); a random sequence's rollout stops at its first
+failure, often early, so its steps per evaluation (the mean over 1 000 uniformly random
+sequences, seed 0: what random search draws) can be a fraction of the horizon. With
+several scenarios, a last table gives each planner's ratio per scenario; the machine's
+load average is printed before and after each scenario.
 
     python benchmarks/bench_ompl.py [--scenario paper] [--budget 2000] [--seeds 3]
         [--solvers ompl-rrt,ompl-kpiece,ompl-est,random,receding] [--before]
-    python benchmarks/bench_ompl.py --suite ua-bench-v2 --scenario four-segment-physical
+    python benchmarks/bench_ompl.py --suite ua-bench-v3 --scenario all --seeds 2 \
+        --solvers ompl-rrt,ompl-kpiece,ompl-est,random
 
-``--before`` also runs each OMPL planner on the old propagation path (``stepping =
-"advance_states"``: the checked batch function on one row per call, before the lean
-:class:`ua_env.rollouts.stepper.IntervalStepper`), listed as ``<name>:before``, so that one
-run gives the cost ratio before and after. Every solver runs with one numba thread, as in a
-leaderboard worker. Needs the ``planning`` extra (``ompl``).
+``--scenario`` takes one name or id, several comma-separated, or ``all`` (every scenario of
+``--suite``). ``--before`` also runs each OMPL planner on the old propagation path
+(``stepping = "advance_states"``: the checked batch function on one row per call, before
+the lean :class:`ua_env.rollouts.stepper.IntervalStepper`), listed as ``<name>:before``, so
+that one run gives the cost ratio before and after. Every solver runs with one numba
+thread, as in a leaderboard worker. Needs the ``planning`` extra (``ompl``).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import time
 
@@ -32,6 +41,7 @@ import numpy as np
 
 from optimizers import get_solver
 from optimizers.benchmark.suite import load_suite
+from ua_env import load_scenario, simulate_batch
 
 DEFAULT_SOLVERS = "ompl-rrt,ompl-kpiece,ompl-est,random,receding"
 #: The suffix of an OMPL planner run on the old propagation path (``--before``).
@@ -50,8 +60,9 @@ def make_solver(label: str):
     return get_solver(label)
 
 
-def run(label: str, scenario, budget: int, seeds: int) -> list[tuple[float, float, int]]:
-    """(score, wall seconds, evaluations) of each seed's run, printed as they finish."""
+def run(label: str, scenario, budget: int, seeds: int) -> list[tuple[float, float, int, int]]:
+    """(score, wall seconds, evaluations, RK4 steps or -1 if unknown) of each seed's run,
+    printed as they finish."""
     rows = []
     make_solver(label).solve(scenario, budget=2, seed=0)  # compiled code loaded: not timed
     for seed in range(seeds):
@@ -67,8 +78,17 @@ def run(label: str, scenario, budget: int, seeds: int) -> list[tuple[float, floa
             f"{best_after(result.history, result.score)}  {seconds:.1f} s{runs}",
             flush=True,
         )
-        rows.append((result.score, seconds, result.evaluations))
+        rows.append((result.score, seconds, result.evaluations, result.extra.get("steps", -1)))
     return rows
+
+
+def random_steps(scenario, n: int = 1_000) -> float:
+    """Mean RK4 steps of the rollouts of ``n`` uniformly random sequences (seed 0): what one
+    evaluation of random search simulates."""
+    scenario = load_scenario(scenario)
+    p = math.comb(scenario.n_joints, len(scenario.arm.active))
+    draws = np.random.default_rng(0).integers(0, p, size=(n, scenario.n_intervals))
+    return float(np.mean(simulate_batch(scenario, draws).steps))
 
 
 def load_average() -> str:
@@ -78,9 +98,53 @@ def load_average() -> str:
         return "unknown"
 
 
+def bench_scenario(where: str, scenario, names: list[str], budget: int, seeds: int) -> dict:
+    """Run every solver of ``names`` on one scenario and print its table; returns each
+    solver's cost of one evaluation divided by random's."""
+    print(f"load average (1, 5, 15 min) at the start: {load_average()}")
+    print(f"{where}, budget {budget} evaluations, seeds 0-{seeds - 1}:")
+    summary = {name: run(name, scenario, budget, seeds) for name in names}
+    cost = {
+        name: sum(row[1] for row in rows) / sum(row[2] for row in rows)
+        for name, rows in summary.items()
+    }
+    steps = {
+        name: sum(row[3] for row in rows) / sum(row[2] for row in rows)
+        for name, rows in summary.items()
+        if all(row[3] >= 0 for row in rows)
+    }
+    steps["random"] = random_steps(scenario)
+    print(
+        f"\n  {'solver':19s} {'median score':>14s} {'best':>14s} {'worst':>14s} {'wall s':>8s}"
+        f" {'us/eval':>9s} {'x random':>9s} {'steps/eval':>11s} {'x per step':>11s}"
+    )
+    for name, rows in summary.items():
+        scores = np.array([row[0] for row in rows])
+        seconds = np.mean([row[1] for row in rows])
+        ratio = cost[name] / cost["random"]
+        per_step = f"{'-':>11s} {'-':>11s}"
+        if name in steps:
+            per_step = f"{steps[name]:11.0f} {ratio * steps['random'] / steps[name]:11.1f}"
+        print(
+            f"  {name:19s} {np.median(scores):14.1f} {scores.min():14.1f} "
+            f"{scores.max():14.1f} {seconds:8.1f} {cost[name] * 1e6:9.0f} {ratio:9.1f} {per_step}"
+        )
+    print(
+        f"\n  cost of one evaluation / one evaluation of random (same budget, this run); "
+        f"random's steps/eval: mean over 1 000 uniformly random sequences; "
+        f"load average at the end: {load_average()}\n",
+        flush=True,
+    )
+    return {name: cost[name] / cost["random"] for name in names}
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="paper", help="a scenario, or an id of --suite")
+    parser.add_argument(
+        "--scenario",
+        default="paper",
+        help="a scenario, an id of --suite, several comma-separated, or all (of --suite)",
+    )
     parser.add_argument("--suite", default=None, help="take --scenario from this suite")
     parser.add_argument("--budget", type=int, default=2_000, help="evaluations per run")
     parser.add_argument("--seeds", type=int, default=3, help="seeds 0 .. N-1 (default 3)")
@@ -93,39 +157,33 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     if args.budget < 2 or args.seeds < 1:
         parser.error("--budget must be at least 2 and --seeds at least 1")
+    if args.scenario == "all" and args.suite is None:
+        parser.error("--scenario all needs --suite")
     names = [name for name in args.solvers.split(",") if name]
     if "random" not in names:
         names.append("random")  # the reference of the cost ratio
     if args.before:
         names += [name + BEFORE for name in names if name.startswith("ompl-")]
     numba.set_num_threads(1)  # as in a leaderboard worker
-    print(f"load average (1, 5, 15 min) at the start: {load_average()}")
-    scenario = args.scenario
-    if args.suite is not None:
-        scenario = load_suite(args.suite)[args.scenario].scenario
-    where = args.scenario if args.suite is None else f"{args.suite} {args.scenario}"
-    print(f"{where}, budget {args.budget} evaluations, seeds 0-{args.seeds - 1}:")
-    summary = {name: run(name, scenario, args.budget, args.seeds) for name in names}
-    cost = {
-        name: sum(s for _, s, _ in rows) / sum(e for _, _, e in rows)
-        for name, rows in summary.items()
-    }
-    print(
-        f"\n  {'solver':19s} {'median score':>14s} {'best':>14s} {'worst':>14s} {'wall s':>8s}"
-        f" {'us/eval':>9s} {'x random':>9s}"
-    )
-    for name, rows in summary.items():
-        scores = np.array([score for score, _, _ in rows])
-        seconds = np.mean([s for _, s, _ in rows])
-        print(
-            f"  {name:19s} {np.median(scores):14.1f} {scores.min():14.1f} "
-            f"{scores.max():14.1f} {seconds:8.1f} {cost[name] * 1e6:9.0f} "
-            f"{cost[name] / cost['random']:9.1f}"
+    suite = None if args.suite is None else load_suite(args.suite)
+    ids = suite.ids() if args.scenario == "all" else args.scenario.split(",")
+    ratios = {}
+    for scenario_id in ids:
+        scenario = scenario_id if suite is None else suite[scenario_id].scenario
+        where = scenario_id if suite is None else f"{args.suite} {scenario_id}"
+        ratios[scenario_id] = bench_scenario(where, scenario, names, args.budget, args.seeds)
+    if len(ids) > 1:
+        planners = [name for name in names if name != "random"]
+        print("cost of one evaluation / one of random, per scenario:")
+        print(f"  {'scenario':24s}" + "".join(f" {name:>19s}" for name in planners))
+        for scenario_id, row in ratios.items():
+            print(f"  {scenario_id:24s}" + "".join(f" {row[name]:19.1f}" for name in planners))
+        spans = ", ".join(
+            f"{name} {min(r[name] for r in ratios.values()):.1f}-"
+            f"{max(r[name] for r in ratios.values()):.1f}x"
+            for name in planners
         )
-    print(
-        f"\n  cost of one evaluation / one evaluation of random (same budget, this run); "
-        f"load average at the end: {load_average()}"
-    )
+        print(f"  range: {spans}")
 
 
 if __name__ == "__main__":

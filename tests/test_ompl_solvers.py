@@ -263,7 +263,11 @@ def test_an_ompl_plans_end_state_is_simulates_to_the_bit_on_both_paths(planner):
         replay = simulate(PAPER, path.sequence(PAPER.n_intervals))
         np.testing.assert_array_equal(end, replay.final_state)
         assert path.energy == replay.energy
-        paths[stepping] = path
+        # The RK4 steps counted: every propagation's accepted steps, at most a whole
+        # interval each, at least the solution path's whole horizon.
+        per_interval = PAPER.n_steps // PAPER.n_intervals
+        assert replay.steps <= planning.steps <= planning.propagations * per_interval
+        paths[stepping] = path, planning.steps
     assert paths["stepper"] == paths["advance_states"]
 
 

@@ -117,7 +117,8 @@ def _ompl_log_level(util, level):
 
 @dataclass
 class _Ledger:
-    """The propagation count, its cap and the energy of every interval the planner played.
+    """The propagation count, its cap, the RK4 steps run and the energy of every interval
+    the planner played.
 
     The OMPL callbacks close over this and nothing of OMPL's: a callback that referred to an
     OMPL object would make a reference cycle through C++ that Python cannot collect.
@@ -125,6 +126,7 @@ class _Ledger:
 
     propagations: int = 0
     cap: int = 0
+    steps: int = 0
     energies: dict[tuple[float, ...], float] = field(default_factory=dict)
 
 
@@ -217,8 +219,9 @@ class IntervalPlanner:
                 for d in state_dims:
                     x[d] = start[d] / scales[d]
                 psc = int(control[0])
-                status, energy, _, _ = step(interval, psc if psc < top else top)
+                status, energy, steps, _ = step(interval, psc if psc < top else top)
                 ledger.propagations += 1
+                ledger.steps += steps
                 if status:
                     result[index] = -1.0  # failed: invalid
                     return
@@ -239,6 +242,7 @@ class IntervalPlanner:
                 psc = min(int(control[0]), n_controllers - 1)
                 step = advance_states(scenario, x[None], interval, psc, virtual_force=force)
                 ledger.propagations += 1
+                ledger.steps += int(step.steps[0])
                 if step.outcome[0] != Outcome.COMPLETED:
                     result[index] = -1.0  # failed: invalid
                     return
@@ -277,6 +281,11 @@ class IntervalPlanner:
     def propagations(self) -> int:
         """Interval propagations spent so far, over every :meth:`plan`."""
         return self._ledger.propagations
+
+    @property
+    def steps(self) -> int:
+        """RK4 steps those propagations ran (a failed one stops at its failure)."""
+        return self._ledger.steps
 
     def plan(self, max_propagations: int, deadline: float = math.inf) -> PlannedPath:
         """Plan once, with at most ``max_propagations`` interval propagations, from a fresh
@@ -405,6 +414,7 @@ class OMPLPlanner(Solver):
             "runs": runs,
             "exact_runs": exact,
             "propagations": planner.propagations,
+            "steps": planner.steps,
             "propagation_evaluations": charged,
             "time_limit": problem.time_limit,
             "stepping": self.stepping,
