@@ -112,6 +112,8 @@ POOL: tuple[tuple[str, int, tuple[int, ...]], ...] = (
 LEFT_OUT = {
     "optuna-tpe": "its sampler refits to every trial told: 200 evaluations took 11-18 s on "
     "the loaded build machine, so the pool's budgets would take hours",
+    "nevergrad": "registered after the suite's references were built; on the default board "
+    "(docs/solvers.md)",
     "random": "the random-search check runs it at the suite budget",
     "constant": "a baseline of 3-6 sequences",
     "mpc": "not a budgeted search over sequences of the scenario's plant",
