@@ -33,6 +33,7 @@ from pathlib import Path
 from optimizers import get_solver
 from optimizers.benchmark.suite import HELDOUT_SUITE
 from optimizers.cli.leaderboard import main as leaderboard
+from optimizers.solvers.ga import PAPER_SETTINGS
 
 
 def load(run: Path) -> dict:
@@ -41,7 +42,8 @@ def load(run: Path) -> dict:
 
 def bench_paper(run: Path) -> None:
     result = load(run)
-    ga = [get_solver("ga").solve("paper", seed=seed).energy for seed in range(5)]
+    paper_ga = get_solver("ga", **PAPER_SETTINGS)
+    ga = [paper_ga.solve("paper", seed=seed).energy for seed in range(5)]
     best = min(ga)
     ppo = result["best"]
     minutes = result["ppo"]["train_wall_time_total_s"] / 60

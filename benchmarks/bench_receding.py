@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from optimizers import get_solver
+from optimizers.solvers.ga import PAPER_SETTINGS
 
 
 def first_reaching(history, target: float) -> int | None:
@@ -34,7 +35,8 @@ def run(name: str, scenario: str, seeds: int, budget: int | None) -> list:
     results = []
     for seed in range(seeds):
         start = time.perf_counter()
-        results.append(get_solver(name).solve(scenario, seed=seed, budget=budget))
+        settings = PAPER_SETTINGS if name == "ga" else {}  # the paper's GA
+        results.append(get_solver(name, **settings).solve(scenario, seed=seed, budget=budget))
         print(
             f"  {name:9s} seed {seed}  E = {results[-1].score:.6g}  "
             f"evaluations {results[-1].evaluations:6d}, its best after "

@@ -22,7 +22,7 @@ import numpy as np
 from optimizers.cli.args import DefaultsHelpFormatter, check_ga_size, output_path, positive_int
 from optimizers.cli.results import PAPER_FINAL_ANGLES, package_versions
 from optimizers.cli.run_options import write_errors_exit_2
-from optimizers.solvers.ga import GeneticAlgorithm
+from optimizers.solvers.ga import PAPER_SETTINGS, GeneticAlgorithm
 from ua_env.io.atomic import atomic_write_text
 from ua_env.io.outdir import OutputError, check_writable_file, prepare_output_dir
 from ua_env.scenarios.scenario import load_scenario
@@ -33,7 +33,8 @@ METHODS = {"VSDM": True, "CTM": False}  # label -> virtual force on?
 
 
 def _run(virtual_force: bool, seed: int, population: int, generations: int) -> dict:
-    solver = GeneticAlgorithm(population=population, generations=generations)
+    paper = PAPER_SETTINGS | {"population": population, "generations": generations}
+    solver = GeneticAlgorithm(**paper)
     start = time.perf_counter()
     result = solver.solve("paper", seed=seed, virtual_force=virtual_force)
     rollout = result.rollout

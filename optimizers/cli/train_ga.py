@@ -37,6 +37,7 @@ from optimizers.solvers.ga import (
     DEFAULT_ELITES,
     MAX_GENERATIONS,
     MAX_POPULATION,
+    PAPER_SETTINGS,
     CheckpointError,
     CheckpointMismatch,
     GeneticAlgorithm,
@@ -137,8 +138,7 @@ def _run(args: argparse.Namespace) -> int:
         progress.update(row["gen"], best=f"{row['best']:.4g}", evals=row["evaluations"])
 
     solver = GeneticAlgorithm(
-        population=args.pop,
-        generations=args.gens,
+        **PAPER_SETTINGS | {"population": args.pop, "generations": args.gens},  # the paper's GA
         checkpoint_path=checkpoint,
         checkpoint_every=args.checkpoint_every,
         resume=args.resume,

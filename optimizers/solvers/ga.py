@@ -48,6 +48,7 @@ from optimizers.solvers.ga_checkpoint import (
     read_checkpoint,
     write_checkpoint,
 )
+from optimizers.solvers.receding import neighbours
 from optimizers.solvers.registry import register_solver
 from ua_env.io.checks import check_int
 
@@ -131,6 +132,29 @@ MAX_POPULATION = 100_000
 MAX_GENERATIONS = 1_000_000
 #: Best individuals copied unchanged into the next generation, unless told otherwise.
 DEFAULT_ELITES = 2
+#: The paper's GA exactly, beside ``population`` and ``generations``: a random initial
+#: population, no local search, no restarts. ``ua-train-ga`` and ``ua-reproduce`` run it
+#: (``GeneticAlgorithm(**PAPER_SETTINGS)``), so that they redo the paper's experiment.
+PAPER_SETTINGS: dict[str, Any] = {"population": 100, "generations": 300, "seeded_fraction": 0.0,
+                                  "local_search": False, "restart_after": None}  # fmt: skip
+#: Most switches in a structured plan of the initial population (one PSC held per block).
+MAX_SEEDED_SWITCHES = 3
+#: Neighbours the memetic descent scores per batch (as ``receding``'s default batch_size).
+LOCAL_BATCH = 16
+
+
+def structured_plan(rng: random.Random, n_intervals: int, n_controllers: int) -> list[int]:
+    """A few-switch plan: 0 .. :data:`MAX_SEEDED_SWITCHES` switch times drawn at random,
+    and one PSC drawn for each block between them (a neighbour block's PSC excluded)."""
+    switches = rng.randint(0, min(MAX_SEEDED_SWITCHES, n_intervals - 1))
+    times = sorted(rng.sample(range(1, n_intervals), switches)) + [n_intervals]
+    plan, gene, start = [], None, 0
+    for end in times:
+        choices = [c for c in range(n_controllers) if c != gene] or [0]
+        gene = rng.choice(choices)
+        plan += [gene] * (end - start)
+        start = end
+    return plan
 
 
 @register_solver
@@ -162,7 +186,7 @@ class GeneticAlgorithm(Solver):
 
     def __init__(
         self,
-        population: int = 100,
+        population: int = 20,
         generations: int = 300,
         *,
         crossover_rate: float = 0.7,
@@ -170,6 +194,10 @@ class GeneticAlgorithm(Solver):
         gene_mutation_rate: float | None = None,
         tournament_size: int = 3,
         elites: int = DEFAULT_ELITES,
+        seeded_fraction: float = 0.25,
+        local_search: bool = True,
+        descents: int = 3,
+        restart_after: int | None = 10,
         checkpoint_path: str | Path | None = None,
         checkpoint_every: int = 10,
         resume: bool = False,
@@ -183,12 +211,16 @@ class GeneticAlgorithm(Solver):
         ):
             check_int(label, value, minimum=low, maximum=high)
         check_int("elites", elites, minimum=0)
+        check_int("descents", descents, minimum=0)
         if elites >= population:
             raise ValueError(
                 f"population {population} leaves no room beside the {elites} elites: "
                 f"it must be at least {elites + 1}"
             )
-        for label, value in (("crossover_rate", crossover_rate), ("mutation_rate", mutation_rate)):
+        if restart_after is not None:
+            check_int("restart_after", restart_after, minimum=1)
+        for label, value in (("crossover_rate", crossover_rate), ("mutation_rate", mutation_rate),
+                             ("seeded_fraction", seeded_fraction)):  # fmt: skip
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"{label} must be a probability in [0, 1], got {value!r}")
         if gene_mutation_rate is not None and not 0.0 < gene_mutation_rate <= 1.0:
@@ -200,6 +232,10 @@ class GeneticAlgorithm(Solver):
         self.gene_mutation_rate = gene_mutation_rate
         self.tournament_size = tournament_size
         self.elites = elites
+        self.seeded_fraction = float(seeded_fraction)
+        self.local_search = bool(local_search)
+        self.descents = descents
+        self.restart_after = restart_after
         self.checkpoint_path = Path(checkpoint_path) if checkpoint_path is not None else None
         self.checkpoint_every = checkpoint_every
         self.resume = resume
@@ -218,6 +254,10 @@ class GeneticAlgorithm(Solver):
             "gene_mutation_rate": self.gene_mutation_rate,
             "tournament_size": self.tournament_size,
             "elites": self.elites,
+            "seeded_fraction": self.seeded_fraction,
+            "local_search": self.local_search,
+            "descents": self.descents,
+            "restart_after": self.restart_after,
         }
 
     # ---------------------------------------------------------------------------------
@@ -280,12 +320,13 @@ class GeneticAlgorithm(Solver):
                     f"population of {self.population}: give a budget of at least "
                     f"{self.population} or a smaller population"
                 )
-            population = toolbox.population(n=self.population)
+            population = self._fresh(toolbox, problem, rng, self.population)
             hall = tools.HallOfFame(1)
             logbook = tools.Logbook()
             logbook.header = list(LOGBOOK_HEADER)
             self._evaluate(problem, population)
             hall.update(population)
+            self._improve(problem, population, hall, rng, [])
             self._record(logbook, stats, population, 0, problem.evaluations)
             first_generation = 1
         else:
@@ -295,15 +336,81 @@ class GeneticAlgorithm(Solver):
             if problem.remaining < children:  # cannot pay for a whole generation
                 break
             elite = [toolbox.clone(ind) for ind in tools.selBest(population, self.elites)]
-            offspring = self._vary(toolbox, rng, toolbox.select(population, children))
+            if self._stagnant(logbook):
+                offspring = self._fresh(toolbox, problem, rng, children)
+            else:
+                offspring = self._vary(toolbox, rng, toolbox.select(population, children))
             self._evaluate(problem, offspring)
             population = elite + offspring
             hall.update(population)
+            self._improve(problem, population, hall, rng, tools.selBest(offspring, self.descents))
             self._record(logbook, stats, population, gen, problem.evaluations)
             due = gen % self.checkpoint_every == 0 or gen == self.generations
             if self.checkpoint_path is not None and due:
                 self._save_checkpoint(problem, population, hall, logbook, gen, rng, origin)
         return {"logbook": [dict(row) for row in logbook], "settings": self.settings()}
+
+    def _fresh(self, toolbox, problem: Problem, rng: random.Random, n: int) -> list:
+        """``n`` new individuals: ``seeded_fraction`` of them structured plans
+        (:func:`structured_plan`), the rest drawn gene by gene at random."""
+        _, individual_cls = _creator_classes()
+        seeded = round(self.seeded_fraction * n)
+        plans = [structured_plan(rng, problem.n_intervals, problem.n_controllers)
+                 for _ in range(seeded)]  # fmt: skip
+        return [individual_cls(plan) for plan in plans] + toolbox.population(n=n - seeded)
+
+    def _stagnant(self, logbook) -> bool:
+        """Whether to restart: the best has not improved for a whole multiple of
+        ``restart_after`` generations (read from the logbook, so a resumed run restarts
+        where an uninterrupted one does)."""
+        if self.restart_after is None:
+            return False
+        bests = [row["best"] for row in logbook]
+        last = bests.index(min(bests))  # the generation that first reached today's best
+        stalled = len(bests) - 1 - last
+        return stalled > 0 and stalled % self.restart_after == 0
+
+    def _improve(self, problem: Problem, population: list, hall, rng: random.Random,
+                 starts: list) -> None:  # fmt: skip
+        """The memetic step: a descent (:meth:`_descend`) from each of ``starts``, then from
+        the hall of fame's best; each sequence it ends on, if better than where it began,
+        replaces the worst individual."""
+        if not self.local_search:
+            return
+        _, individual_cls = _creator_classes()
+        for start in [*starts, hall[0]]:
+            genes, score = self._descend(problem, list(start), start.fitness.values[0], rng)
+            if score < start.fitness.values[0]:
+                ind = individual_cls(genes)
+                ind.fitness.values = (score,)
+                worst = max(range(len(population)),
+                            key=lambda i: population[i].fitness.values[0])  # fmt: skip
+                population[worst] = ind
+                hall.update(population)
+
+    def _descend(self, problem: Problem, current: list, score: float, rng: random.Random):
+        """First-improvement descent over ``receding``'s neighbourhood
+        (:func:`~optimizers.solvers.receding.neighbours`: single-gene changes and shifts of
+        up to 3 genes), shuffled with the run's generator and scored :data:`LOCAL_BATCH` at
+        a time, down to a local optimum or until a batch does not fit in the budget.
+        Neighbours scored before are free, so a local optimum costs nothing the next time.
+        Returns the sequence it ends on and its score."""
+        while True:
+            batch = neighbours(np.asarray(current), problem.n_controllers, block=1, shift=3)
+            order = list(range(len(batch)))
+            rng.shuffle(order)
+            batch = batch[order]
+            for first in range(0, len(batch), LOCAL_BATCH):
+                part = batch[first : first + LOCAL_BATCH]
+                if len(part) > problem.remaining:
+                    return current, score
+                scores = problem.evaluate(part)
+                best = int(np.argmin(scores))
+                if scores[best] < score:
+                    current, score = part[best].tolist(), float(scores[best])
+                    break
+            else:
+                return current, score
 
     def _record(self, logbook, stats, population, gen, evaluations) -> None:
         record = stats.compile(population)

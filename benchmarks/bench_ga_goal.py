@@ -1,0 +1,121 @@
+"""Does the GA reach the goal? Its defaults against the paper's settings, at one budget.
+
+For every scenario, every seed: one run of the GA at its defaults (``new``) and one of the
+paper's GA (``old``: :data:`optimizers.solvers.ga.PAPER_SETTINGS`, the defaults before
+issue 26), both at ``--budget`` evaluations (the board's 5 000), in this process. Prints,
+per scenario, how many runs of each reached the goal (final max_i |q_i - q_d,i| within
+the scenario's ``goal_tolerance``, no failure), the mean E of the runs that reached it, the
+load (``uptime``) and the ratio of the two variants' wall times.
+
+    python benchmarks/bench_ga_goal.py                          # ua-bench-v3, seeds 0-4
+    python benchmarks/bench_ga_goal.py --set outside --seeds 1  # scenarios outside the suite
+    python benchmarks/bench_ga_goal.py --only new --scenarios four-segment
+    python benchmarks/bench_ga_goal.py --settings '{"restart_after": null}'
+
+``--set outside``: scenarios that are not on the board and whose reference plan reaches
+the goal: the first ``--layouts`` (10) layouts of the validation set of
+``UnderactuatedAvoidRandom-v0`` (each with a goal-reaching plan found by
+:mod:`optimizers.benchmark.layout_feasibility`), and the ``ua-bench-v1`` and
+``ua-bench-v2`` scenarios whose best-known plan reaches the goal when replayed here.
+``--settings`` overrides constructor arguments of the ``new`` variant (to compare
+candidate defaults).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from optimizers.benchmark.layout_feasibility import load_feasibility
+from optimizers.benchmark.suite import load_suite
+from optimizers.solvers.ga import PAPER_SETTINGS, GeneticAlgorithm
+from ua_env import simulate
+from ua_env.scenarios.layouts import seeded_layout
+from ua_env.scenarios.scenario import load_scenario
+
+
+def board_scenarios(ids: list[str] | None) -> list[tuple[str, object]]:
+    suite = load_suite("ua-bench-v3")
+    return [(e.id, e.scenario) for e in suite.entries if ids is None or e.id in ids]
+
+
+def outside_scenarios(layouts: int) -> list[tuple[str, object]]:
+    """Validation layouts and the v1/v2 scenarios whose best-known plan reaches the goal."""
+    chosen = []
+    base = load_scenario("paper")
+    for seed in load_feasibility("validation").feasible_seeds()[:layouts]:
+        chosen.append((f"validation-{seed}", seeded_layout(base, seed)))
+    for name in ("ua-bench-v1", "ua-bench-v2"):
+        for entry in load_suite(name).entries:
+            best = entry.best_known
+            if best is not None and simulate(entry.scenario, best.sequence).reached_goal:
+                chosen.append((f"{name[-2:]}:{entry.id}", entry.scenario))
+    return chosen
+
+
+def run(settings: dict, scenario, seed: int, budget: int) -> tuple[bool, float, float]:
+    start = time.perf_counter()
+    result = GeneticAlgorithm(**settings).solve(scenario, seed=seed, budget=budget)
+    return bool(result.rollout.reached_goal), result.energy, time.perf_counter() - start
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--set", choices=("board", "outside"), default="board")
+    parser.add_argument("--scenarios", help="comma-separated ids (of --set board)")
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--budget", type=int, default=5_000)
+    parser.add_argument("--layouts", type=int, default=10)
+    parser.add_argument("--only", choices=("new", "old"), help="run one variant only")
+    parser.add_argument("--settings", default="{}", help="JSON overrides of the new defaults")
+    args = parser.parse_args(argv)
+    try:
+        overrides = json.loads(args.settings)
+        GeneticAlgorithm(**overrides)
+    except (ValueError, TypeError) as exc:
+        parser.error(f"--settings: {exc}")
+    if args.set == "board":
+        ids = args.scenarios.split(",") if args.scenarios else None
+        scenarios = board_scenarios(ids)
+    else:
+        scenarios = outside_scenarios(args.layouts)
+    variants = {"old": dict(PAPER_SETTINGS), "new": overrides}
+    if args.only:
+        variants = {args.only: variants[args.only]}
+    print(f"load before: {os.getloadavg()[0]:.2f} (1-min average); budget {args.budget}, "
+          f"seeds 0-{args.seeds - 1}, new = defaults + {overrides}")  # fmt: skip
+    walls = dict.fromkeys(variants, 0.0)
+    header = "| scenario | " + " | ".join(f"{v}: reached | {v}: mean E reached" for v in variants)
+    rows, totals = [], dict.fromkeys(variants, 0)
+    for sid, scenario in scenarios:
+        cells = []
+        for variant, settings in variants.items():
+            runs = [run(settings, scenario, seed, args.budget) for seed in range(args.seeds)]
+            walls[variant] += sum(r[2] for r in runs)
+            reached = [r[1] for r in runs if r[0]]
+            totals[variant] += len(reached)
+            mean = f"{np.mean(reached):.6g}" if reached else "-"
+            cells += [f"{len(reached)}/{args.seeds}", mean]
+        rows.append(f"| {sid} | " + " | ".join(cells) + " |")
+        print(rows[-1], flush=True)
+    print()
+    print(header + " |")
+    print("|---" * (1 + 2 * len(variants)) + "|")
+    print("\n".join(rows))
+    runs = args.seeds * len(scenarios)
+    print("| total | " + " | ".join(f"{totals[v]}/{runs} | " for v in variants) + " |")
+    for variant, wall in walls.items():
+        print(f"{variant}: {wall:.1f} s wall for {runs} runs")
+    if len(walls) == 2 and walls["old"] > 0:
+        print(f"wall time new / old: {walls['new'] / walls['old']:.2f}")
+    print(f"load after: {os.getloadavg()[0]:.2f} (1-min average)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

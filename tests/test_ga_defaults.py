@@ -1,0 +1,108 @@
+"""The GA's defaults (issue 26): structured plans in the initial population, the memetic
+descent and restarts on stagnation; the paper's GA kept as :data:`PAPER_SETTINGS`."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+from helpers_solvers import paper_k6
+
+from optimizers.solvers.base import Problem
+from optimizers.solvers.ga import (
+    MAX_SEEDED_SWITCHES,
+    PAPER_SETTINGS,
+    GeneticAlgorithm,
+    structured_plan,
+)
+from optimizers.solvers.receding import neighbours
+
+
+def test_structured_plans_hold_few_psc_blocks():
+    rng = random.Random(0)
+    switch_counts = set()
+    for _ in range(500):
+        plan = structured_plan(rng, 20, 6)
+        assert len(plan) == 20 and all(0 <= g < 6 for g in plan)
+        switches = sum(a != b for a, b in zip(plan, plan[1:], strict=False))
+        assert switches <= MAX_SEEDED_SWITCHES
+        switch_counts.add(switches)
+    assert switch_counts == set(range(MAX_SEEDED_SWITCHES + 1))  # constants included
+    assert structured_plan(random.Random(1), 1, 3) in ([0], [1], [2])
+
+
+def test_initial_population_is_seeded_as_asked():
+    scenario = paper_k6()
+    for fraction in (0.0, 0.25, 1.0):
+        ga = GeneticAlgorithm(population=40, seeded_fraction=fraction)
+        rng = random.Random(3)
+        problem = Problem(scenario, 100, True, np.random.default_rng(0), rng)
+        population = ga._fresh(ga._toolbox(problem, rng), problem, rng, 40)
+        assert len(population) == 40
+        few = [sum(a != b for a, b in zip(p, p[1:], strict=False)) <= 3 for p in population]
+        assert all(few[: round(fraction * 40)])
+    # The paper's settings draw the initial population as before: gene by gene.
+    rng = random.Random(3)
+    paper = GeneticAlgorithm(**PAPER_SETTINGS | {"population": 40})
+    problem = Problem(scenario, 100, True, np.random.default_rng(0), rng)
+    ours = paper._fresh(paper._toolbox(problem, rng), problem, rng, 40)
+    other = random.Random(3)
+    assert [list(p) for p in ours] == [[other.randint(0, 2) for _ in range(6)] for _ in range(40)]
+
+
+def test_defaults_are_deterministic_per_seed_and_within_budget():
+    # A budget the memetic descent and a restart (restart_after 2) both get to spend.
+    settings = dict(population=20, generations=30, restart_after=2)
+    first = GeneticAlgorithm(**settings).solve("paper", seed=5, budget=900)
+    second = GeneticAlgorithm(**settings).solve("paper", seed=5, budget=900)
+    np.testing.assert_array_equal(first.sequence, second.sequence)
+    assert first.history == second.history and first.extra == second.extra
+    assert first.evaluations <= 900
+    other = GeneticAlgorithm(**settings).solve("paper", seed=6, budget=900)
+    assert other.history != first.history
+
+
+@pytest.mark.parametrize("budget", [25, 130, 777])
+def test_budget_is_never_exceeded(budget):
+    result = GeneticAlgorithm(population=20).solve("paper", seed=0, budget=budget)
+    assert result.evaluations <= budget
+    # The run stops only when another generation does not fit.
+    assert budget - result.evaluations < 20
+
+
+def test_local_search_ends_on_a_local_optimum_of_its_moves():
+    """With budget to spare the best is a local optimum of the memetic descent's
+    neighbourhood: no single-gene change or shift of it scores lower."""
+    scenario = paper_k6()
+    result = GeneticAlgorithm(population=10, generations=15).solve(scenario, seed=2)
+    from ua_env import simulate_batch
+
+    batch = neighbours(result.sequence, 3, block=1, shift=3)
+    assert simulate_batch(scenario, batch).score.min() >= result.score
+
+
+def test_restart_redraws_the_population_after_stagnation():
+    """A run that stagnates at once (a tiny K = 6 case, the optimum found early) restarts
+    every ``restart_after`` generations: those generations evaluate mostly new sequences."""
+    ga = GeneticAlgorithm(population=30, generations=12, restart_after=3, local_search=0)
+    result = ga.solve(paper_k6(), seed=0)
+    book = result.extra["logbook"]
+    spent = [b["evaluations"] - a["evaluations"] for a, b in zip(book, book[1:], strict=False)]
+    bests = [row["best"] for row in book]
+    last = bests.index(min(bests))
+    restarts = [g for g in range(last + 1, 13) if (g - 1 - last) % 3 == 0 and g - 1 > last]
+    assert restarts, "the run never stagnated long enough to restart"
+    # Converged generations cost little (repeats are free); a redrawn one costs more.
+    assert min(spent[g - 1] for g in restarts) > max(
+        spent[g - 1] for g in range(last + 2, 13) if g not in restarts
+    )
+
+
+def test_bad_new_settings_are_refused():
+    with pytest.raises(ValueError, match="seeded_fraction"):
+        GeneticAlgorithm(seeded_fraction=1.5)
+    with pytest.raises(ValueError, match="restart_after"):
+        GeneticAlgorithm(restart_after=0)
+    with pytest.raises(ValueError, match="descents"):
+        GeneticAlgorithm(descents=-1)
