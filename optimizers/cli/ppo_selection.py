@@ -60,6 +60,7 @@ from optimizers.cli.args import (
     process_count,
     thread_count,
 )
+from optimizers.cli.run_options import write_errors_exit_2
 from optimizers.common.run_files import write_csv, write_json
 from optimizers.solvers.ppo.settings import load_hyperparams, validation_layout_seeds
 from ua_env.io.outdir import (
@@ -381,11 +382,12 @@ def main(argv: list[str] | None = None) -> int:
     except (OutputError, SelectionError) as exc:
         parser.error(str(exc))
     start = time.perf_counter()
-    s = select_over_seeds(args.seeds, args.out, total_timesteps=args.timesteps,
-                          heldout=args.heldout, algo=args.algo,
-                          numba_threads=args.numba_threads, processes=args.jobs,
-                          resume=args.resume, rescore=args.rescore,
-                          overrides=overrides, force=args.force)  # fmt: skip
+    with write_errors_exit_2(parser.prog, args.out):  # a full disk: one line, exit 2
+        s = select_over_seeds(args.seeds, args.out, total_timesteps=args.timesteps,
+                              heldout=args.heldout, algo=args.algo,
+                              numba_threads=args.numba_threads, processes=args.jobs,
+                              resume=args.resume, rescore=args.rescore,
+                              overrides=overrides, force=args.force)  # fmt: skip
     o = s["over_seeds"]
 
     def fmt(key, scale=1.0, spec=".3g"):
