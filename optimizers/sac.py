@@ -147,7 +147,7 @@ def train_sac(timesteps: int, *, seed: int = 0, scenario=None,
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from optimizers.solvers.ppo.envs import ScoreRewardTransform
-    from optimizers.solvers.ppo.models import limited_threads
+    from optimizers.solvers.ppo.models import limited_threads, without_log_folder
     from ua_env.envs.torque_sb3_vec_env import UnderactuatedAvoidTorqueVecEnv
 
     if timesteps < 1:
@@ -169,6 +169,7 @@ def train_sac(timesteps: int, *, seed: int = 0, scenario=None,
                     train_freq=settings.train_freq, gradient_steps=settings.gradient_steps,
                     policy_kwargs={"net_arch": list(settings.net_arch)}, seed=seed,
                     device="cpu", verbose=verbose)  # fmt: skip
+        without_log_folder(model, verbose)  # no empty <tempdir>/SB3-<date> folder
         callback = _evaluation_callback(settings, scenario, curve, best, started)
         model.learn(total_timesteps=timesteps, callback=callback)
         train_s = time.perf_counter() - started
