@@ -56,6 +56,8 @@ def test_the_classifier_clones_the_expert_and_replays_its_plan(datasets_dir):
     assert [r["sequence"] for r in rows] == [" ".join(map(str, e.actions)) for e in episodes]
     # a mask that admits one PSC only is obeyed
     assert policy.act(observations[0], np.array([False, True, False])) == 1
+    with pytest.raises(ValueError, match="observes 28 numbers, the layouts gives 37"):
+        policy.check_fits(37, "the layouts")
 
 
 def test_a_run_is_seeded_and_scored_on_held_out_layouts(datasets_dir):

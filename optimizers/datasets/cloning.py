@@ -121,6 +121,16 @@ class ClonedPolicy:
         self.kind = kind
         self.limits = None if limits is None else np.asarray(limits, dtype=np.float32)
 
+    def check_fits(self, obs_dim: int, where: str = "the env") -> None:
+        """A one-line ``ValueError`` unless the policy observes ``obs_dim`` numbers, as
+        ``where`` gives them (what :func:`~optimizers.solvers.ppo.policy.evaluate_layouts`
+        asks of every policy)."""
+        if int(obs_dim) != self.mean.size:
+            raise ValueError(
+                f"the cloned policy observes {self.mean.size} numbers, {where} gives "
+                f"{int(obs_dim)}: it was trained on an arm of other joints"
+            )
+
     def _forward(self, observations: np.ndarray) -> np.ndarray:
         import torch
 
