@@ -363,7 +363,7 @@ def test_submission_is_scored_with_simulate(local_run, tmp_path):
     markdown = (out / "leaderboard.md").read_text(encoding="utf-8")
     paper = {r[1]: r for r in table_rows(markdown, "paper")}
     assert set(paper) == {*SOLVERS, "my-planner"}
-    assert paper["my-planner"][2] == "-" and paper["my-planner"][9] == "-"  # seeds, evaluations
+    assert paper["my-planner"][2] == "-" and paper["my-planner"][10] == "-"  # seeds, evaluations
     assert [r[1] for r in table_rows(markdown, "random-03")] == ["my-planner"]
     with open(out / "leaderboard.csv", newline="", encoding="utf-8") as handle:
         mine = [r for r in csv.DictReader(handle) if r["solver"] == "my-planner"]
