@@ -139,6 +139,8 @@ PAPER_SETTINGS: dict[str, Any] = {"population": 100, "generations": 300, "seeded
                                   "local_search": False, "restart_after": None}  # fmt: skip
 #: Most switches in a structured plan of the initial population (one PSC held per block).
 MAX_SEEDED_SWITCHES = 3
+#: The least default budget with the memetic step: the board's budget (and ``receding``'s).
+MEMETIC_BUDGET = 5_000
 #: Neighbours the memetic descent scores per batch (as ``receding``'s default batch_size).
 LOCAL_BATCH = 16
 
@@ -242,7 +244,11 @@ class GeneticAlgorithm(Solver):
         self.on_generation = on_generation
 
     def default_budget(self, scenario) -> int:
-        return self.population * (self.generations + 1)
+        """``population (generations + 1)``: every generation of the paper's GA; with the
+        memetic step at least :data:`MEMETIC_BUDGET`, since its descents spend evaluations
+        too."""
+        generations = self.population * (self.generations + 1)
+        return max(generations, MEMETIC_BUDGET) if self.local_search else generations
 
     def settings(self) -> dict[str, Any]:
         """The hyperparameters, as written to result.json."""
