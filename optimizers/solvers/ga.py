@@ -1,7 +1,9 @@
-"""The paper's genetic algorithm, built from DEAP's parts: the reference solver ``ga``.
+"""A memetic genetic algorithm built from DEAP's parts, and the paper's GA: the solver ``ga``.
 
-A chromosome is a PSC sequence, one gene (a PSC index) per switching interval. Every
-generation:
+A chromosome is a PSC sequence, one gene (a PSC index) per switching interval. Generation 0
+is ``population`` sequences: ``seeded_fraction`` of them *structured plans*
+(:func:`structured_plan`: 0 to 3 switches, one PSC held between them), the rest drawn gene by
+gene. Every later generation:
 
 1. *select* ``population - elites`` parents by tournament;
 2. *vary* them as DEAP's ``varAnd`` does: two-point crossover of neighbours with
@@ -11,7 +13,21 @@ generation:
    call; fitness is the penalised score of :mod:`ua_env.physics.outcome` (lower is better). A
    sequence evaluated before is answered from the run's memory
    (:meth:`optimizers.solvers.base.Problem.evaluate`) and costs no evaluation;
-4. carry the ``elites`` best of the old population over unchanged (elitism).
+4. carry the ``elites`` best of the old population over unchanged (elitism);
+5. *memetic step* (``local_search``): a first-improvement descent over ``receding``'s
+   neighbourhood (single-gene changes and shifts of up to 3 genes) from each of the
+   ``descents`` best offspring and from the best so far; each descent's end, if better than
+   its start, replaces the worst individual (Lamarckian: the improved genes are inherited).
+   After ``restart_after`` generations without a better best (and every multiple of it),
+   the offspring are a fresh generation 0 instead of the varied parents (a restart that
+   keeps the elites).
+
+A memetic algorithm is still a GA: the population, selection, crossover and mutation are
+the paper's; the descents spend evaluations of the same budget. Why (issue 26): at the
+board's budget of 5 000 evaluations the paper's GA (:data:`PAPER_SETTINGS`) ended short of
+the goal on 12 of the 45 ``ua-bench-v3`` runs, all of ``four-segment`` among them; the
+defaults here were chosen on those scenarios (docs/solvers.md, "ga"). ``ua-train-ga`` and
+``ua-reproduce`` run :data:`PAPER_SETTINGS`, the paper's GA unchanged.
 
 DEAP supplies the ``creator`` classes, ``Toolbox``, ``HallOfFame``, ``Statistics`` and
 ``Logbook``. DEAP's own operators draw from the global :mod:`random` generator, so the
@@ -33,8 +49,10 @@ from __future__ import annotations
 import hashlib
 import json
 import random
+from collections.abc import Mapping
 from operator import attrgetter
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -48,16 +66,19 @@ from optimizers.solvers.ga_checkpoint import (
     read_checkpoint,
     write_checkpoint,
 )
-from optimizers.solvers.receding import neighbours
+from optimizers.solvers.ga_memetic import MAX_SEEDED_SWITCHES, descend, structured_plan
 from optimizers.solvers.registry import register_solver
 from ua_env.io.checks import check_int
 
 __all__ = [
+    "MAX_SEEDED_SWITCHES",
+    "PAPER_SETTINGS",
     "CheckpointError",
     "CheckpointMismatch",
     "GeneticAlgorithm",
     "mutate_uniform_int",
     "select_tournament",
+    "structured_plan",
     "two_point_crossover",
 ]
 
@@ -132,40 +153,26 @@ MAX_POPULATION = 100_000
 MAX_GENERATIONS = 1_000_000
 #: Best individuals copied unchanged into the next generation, unless told otherwise.
 DEFAULT_ELITES = 2
-#: The paper's GA exactly, beside ``population`` and ``generations``: a random initial
-#: population, no local search, no restarts. ``ua-train-ga`` and ``ua-reproduce`` run it
-#: (``GeneticAlgorithm(**PAPER_SETTINGS)``), so that they redo the paper's experiment.
-PAPER_SETTINGS: dict[str, Any] = {"population": 100, "generations": 300, "seeded_fraction": 0.0,
-                                  "local_search": False, "restart_after": None}  # fmt: skip
-#: Most switches in a structured plan of the initial population (one PSC held per block).
-MAX_SEEDED_SWITCHES = 3
+#: The paper's GA exactly (the defaults before issue 26): population 100, 300 generations,
+#: a random initial population, no memetic step, no restarts. ``ua-train-ga`` and
+#: ``ua-reproduce`` run it (with their own population and generations), so that they redo
+#: the paper's experiment: ``GeneticAlgorithm(**PAPER_SETTINGS)``. Read-only.
+PAPER_SETTINGS: Mapping[str, Any] = MappingProxyType(
+    {"population": 100, "generations": 300, "seeded_fraction": 0.0, "local_search": False,
+     "restart_after": None}
+)  # fmt: skip
 #: The least default budget with the memetic step: the board's budget (and ``receding``'s).
 MEMETIC_BUDGET = 5_000
-#: Neighbours the memetic descent scores per batch (as ``receding``'s default batch_size).
-LOCAL_BATCH = 16
-
-
-def structured_plan(rng: random.Random, n_intervals: int, n_controllers: int) -> list[int]:
-    """A few-switch plan: 0 .. :data:`MAX_SEEDED_SWITCHES` switch times drawn at random,
-    and one PSC drawn for each block between them (a neighbour block's PSC excluded)."""
-    switches = rng.randint(0, min(MAX_SEEDED_SWITCHES, n_intervals - 1))
-    times = sorted(rng.sample(range(1, n_intervals), switches)) + [n_intervals]
-    plan, gene, start = [], None, 0
-    for end in times:
-        choices = [c for c in range(n_controllers) if c != gene] or [0]
-        gene = rng.choice(choices)
-        plan += [gene] * (end - start)
-        start = end
-    return plan
 
 
 @register_solver
 class GeneticAlgorithm(Solver):
-    """The paper's GA (population 100, 300 generations) with DEAP.
+    """The GA with DEAP: memetic by default, the paper's with :data:`PAPER_SETTINGS`.
 
     Args:
-        population: individuals per generation (the paper: 100); more than ``elites``, at
-            most :data:`MAX_POPULATION`.
+        population: individuals per generation (the paper: 100; 20 here gives the memetic
+            step more generations of a budget); more than ``elites``, at most
+            :data:`MAX_POPULATION`.
         generations: generations to run (the paper: 300), at most :data:`MAX_GENERATIONS`.
             With ``solve(budget=...)`` the run also stops when the budget cannot pay for
             another generation.
@@ -174,6 +181,13 @@ class GeneticAlgorithm(Solver):
         gene_mutation_rate: per-gene redraw probability of a mutation; None means 2 / K.
         tournament_size: aspirants per tournament.
         elites: best individuals copied unchanged into the next generation.
+        seeded_fraction: share of generation 0 (and of a restart) that is structured plans
+            (:func:`structured_plan`); the paper: 0.
+        local_search: run the memetic step after every generation (the paper: off).
+        descents: best offspring of a generation that the memetic step descends from,
+            beside the best so far.
+        restart_after: generations without a better best before a restart; None: never
+            (the paper).
         checkpoint_path: where to write checkpoints (None: no checkpoints).
         checkpoint_every: generations between checkpoints.
         resume: continue from ``checkpoint_path`` if it exists. A checkpoint of another run
@@ -378,14 +392,14 @@ class GeneticAlgorithm(Solver):
 
     def _improve(self, problem: Problem, population: list, hall, rng: random.Random,
                  starts: list) -> None:  # fmt: skip
-        """The memetic step: a descent (:meth:`_descend`) from each of ``starts``, then from
-        the hall of fame's best; each sequence it ends on, if better than where it began,
-        replaces the worst individual."""
+        """The memetic step: a descent (:func:`~optimizers.solvers.ga_memetic.descend`) from
+        each of ``starts``, then from the hall of fame's best; each sequence it ends on, if
+        better than where it began, replaces the worst individual."""
         if not self.local_search:
             return
         _, individual_cls = _creator_classes()
         for start in [*starts, hall[0]]:
-            genes, score = self._descend(problem, list(start), start.fitness.values[0], rng)
+            genes, score = descend(problem, list(start), start.fitness.values[0], rng)
             if score < start.fitness.values[0]:
                 ind = individual_cls(genes)
                 ind.fitness.values = (score,)
@@ -393,30 +407,6 @@ class GeneticAlgorithm(Solver):
                             key=lambda i: population[i].fitness.values[0])  # fmt: skip
                 population[worst] = ind
                 hall.update(population)
-
-    def _descend(self, problem: Problem, current: list, score: float, rng: random.Random):
-        """First-improvement descent over ``receding``'s neighbourhood
-        (:func:`~optimizers.solvers.receding.neighbours`: single-gene changes and shifts of
-        up to 3 genes), shuffled with the run's generator and scored :data:`LOCAL_BATCH` at
-        a time, down to a local optimum or until a batch does not fit in the budget.
-        Neighbours scored before are free, so a local optimum costs nothing the next time.
-        Returns the sequence it ends on and its score."""
-        while True:
-            batch = neighbours(np.asarray(current), problem.n_controllers, block=1, shift=3)
-            order = list(range(len(batch)))
-            rng.shuffle(order)
-            batch = batch[order]
-            for first in range(0, len(batch), LOCAL_BATCH):
-                part = batch[first : first + LOCAL_BATCH]
-                if len(part) > problem.remaining:
-                    return current, score
-                scores = problem.evaluate(part)
-                best = int(np.argmin(scores))
-                if scores[best] < score:
-                    current, score = part[best].tolist(), float(scores[best])
-                    break
-            else:
-                return current, score
 
     def _record(self, logbook, stats, population, gen, evaluations) -> None:
         record = stats.compile(population)
