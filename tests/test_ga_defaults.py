@@ -3,6 +3,7 @@ descent and restarts on stagnation; the paper's GA kept as :data:`PAPER_SETTINGS
 
 from __future__ import annotations
 
+import json
 import random
 
 import numpy as np
@@ -13,6 +14,7 @@ from optimizers.solvers.base import Problem
 from optimizers.solvers.ga import (
     MAX_SEEDED_SWITCHES,
     PAPER_SETTINGS,
+    CheckpointMismatch,
     GeneticAlgorithm,
     structured_plan,
 )
@@ -106,3 +108,50 @@ def test_bad_new_settings_are_refused():
         GeneticAlgorithm(restart_after=0)
     with pytest.raises(ValueError, match="descents"):
         GeneticAlgorithm(descents=-1)
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_resume_with_descents_and_restarts_continues_exactly(tmp_path):
+    """Interrupted after generation 7 (last checkpoint: 6), the resumed run ends where an
+    uninterrupted one does: the descents' draws and the restart rule come back too."""
+    checkpoint = tmp_path / "checkpoint.json"
+    settings = dict(population=12, generations=10, restart_after=2)
+
+    def stop_at_7(row):
+        if row["gen"] == 7:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        GeneticAlgorithm(**settings, checkpoint_path=checkpoint, checkpoint_every=3,
+                         on_generation=stop_at_7).solve("paper", seed=1)  # fmt: skip
+    resumed = GeneticAlgorithm(**settings, checkpoint_path=checkpoint, resume=True)
+    result = resumed.solve("paper", seed=1)
+    reference = GeneticAlgorithm(**settings).solve("paper", seed=1)
+    np.testing.assert_array_equal(result.sequence, reference.sequence)
+    assert result.history == reference.history
+    assert result.extra["logbook"] == reference.extra["logbook"]
+
+
+def test_a_checkpoint_from_before_the_memetic_settings_resumes(tmp_path):
+    """A checkpoint of an older ua-env has no memetic settings: it was the paper's GA's,
+    and resumes as one."""
+    path = tmp_path / "checkpoint.json"
+    paper = PAPER_SETTINGS | {"population": 10, "generations": 3}
+    GeneticAlgorithm(**paper, checkpoint_path=path, checkpoint_every=1).solve(paper_k6(), seed=3)
+    payload = json.loads(path.read_text())
+    for key in ("seeded_fraction", "local_search", "descents", "restart_after"):
+        del payload["settings"][key]
+    path.write_text(json.dumps(payload))
+    longer = paper | {"generations": 5}
+    resumed = GeneticAlgorithm(**longer, checkpoint_path=path, resume=True).solve(
+        paper_k6(), seed=3
+    )
+    fresh = GeneticAlgorithm(**longer).solve(paper_k6(), seed=3)
+    assert resumed.history == fresh.history
+    assert resumed.extra["logbook"] == fresh.extra["logbook"]
+    memetic = GeneticAlgorithm(population=10, generations=5, checkpoint_path=path, resume=True)
+    with pytest.raises(CheckpointMismatch, match="settings"):
+        memetic.solve(paper_k6(), seed=3)

@@ -161,6 +161,10 @@ PAPER_SETTINGS: Mapping[str, Any] = MappingProxyType(
     {"population": 100, "generations": 300, "seeded_fraction": 0.0, "local_search": False,
      "restart_after": None}
 )  # fmt: skip
+#: The memetic settings of a checkpoint of an older ua-env, whose GA was the paper's.
+SETTINGS_BEFORE_MEMETIC: Mapping[str, Any] = MappingProxyType(
+    {"seeded_fraction": 0.0, "local_search": False, "descents": 3, "restart_after": None}
+)
 #: The least default budget with the memetic step: the board's budget (and ``receding``'s).
 MEMETIC_BUDGET = 5_000
 
@@ -441,7 +445,9 @@ class GeneticAlgorithm(Solver):
         if path is None or not (path.exists() or path.is_symlink()):
             return None
         payload = read_checkpoint(path)
-        old = {k: v for k, v in payload["settings"].items() if k != "generations"}
+        # A checkpoint written before the memetic settings existed was the paper's GA's.
+        written = {**SETTINGS_BEFORE_MEMETIC, **payload["settings"]}
+        old = {k: v for k, v in written.items() if k != "generations"}
         if old != self._resume_settings():
             raise CheckpointMismatch(
                 f"checkpoint {path} was written with other GA settings {payload['settings']}; "
