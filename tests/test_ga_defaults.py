@@ -155,3 +155,17 @@ def test_a_checkpoint_from_before_the_memetic_settings_resumes(tmp_path):
     memetic = GeneticAlgorithm(population=10, generations=5, checkpoint_path=path, resume=True)
     with pytest.raises(CheckpointMismatch, match="settings"):
         memetic.solve(paper_k6(), seed=3)
+
+
+def test_defaults_reach_the_goal_where_the_papers_ga_does_not():
+    """``middle-circle`` of ``ua-bench-v3`` at the board's budget, seed 3: the paper's GA
+    ends short of the goal (as on the default board), the defaults reach it. About 10-20 s
+    on a quiet machine."""
+    from optimizers.benchmark.suite import load_suite
+
+    scenario = load_suite("ua-bench-v3")["middle-circle"].scenario
+    paper = GeneticAlgorithm(**PAPER_SETTINGS).solve(scenario, seed=3, budget=5_000)
+    assert paper.rollout.completed and not paper.rollout.reached_goal
+    ours = GeneticAlgorithm().solve(scenario, seed=3, budget=5_000)
+    assert ours.rollout.reached_goal
+    assert ours.evaluations <= 5_000
