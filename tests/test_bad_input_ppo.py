@@ -331,6 +331,12 @@ SIDECAR_FIELDS = [
      "obs_dim must be an integer"),
     ({"network": {"obs_dim": 17, "n_actions": 3, "net_arch": 8, "activation": "tanh"}},
      "net_arch must be a list"),
+    ({"network": {"obs_dim": 17, "n_actions": 3, "net_arch": [8] * 17, "activation": "tanh"}},
+     "net_arch must be a list of 1 to 16 layer sizes"),
+    ({"network": {"obs_dim": 17, "n_actions": 3, "net_arch": [65_536], "activation": "tanh"}},
+     "layer size must be an integer in [1, 4096]"),
+    ({"network": {"obs_dim": 10**6, "n_actions": 3, "net_arch": [4096], "activation": "relu"}},
+     "obs_dim x its layer = 1,000,000 x 4,096 weights"),
 ]
 
 

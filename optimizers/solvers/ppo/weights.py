@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from optimizers.solvers.ppo.settings import MAX_LAYER_WIDTH, MAX_LAYERS
 from ua_env.io.atomic import atomic_write, atomic_write_text
 from ua_env.io.text_input import parse_json, read_file_bytes
 
@@ -159,17 +160,30 @@ def _checked_network(network: Any, where: Path) -> dict[str, Any]:
     if not isinstance(network, dict):
         raise PolicyFileError(f"sidecar {where} has no 'network' object (the policy's shape)")
     arch = network.get("net_arch")
-    if not isinstance(arch, list) or not 1 <= len(arch) <= 16:
-        raise PolicyFileError(f"sidecar {where}: network net_arch must be a list of layer sizes")
+    if not isinstance(arch, list) or not 1 <= len(arch) <= MAX_LAYERS:
+        raise PolicyFileError(f"sidecar {where}: network net_arch must be a list of 1 to "
+                              f"{MAX_LAYERS} layer sizes")  # fmt: skip
     if network.get("activation") not in ACTIVATIONS:
         raise PolicyFileError(f"sidecar {where}: network activation must be one of "
                               f"{', '.join(ACTIVATIONS)}")  # fmt: skip
-    return {
+    checked = {
         "obs_dim": positive(network.get("obs_dim"), "obs_dim", 1_000_000),
         "n_actions": positive(network.get("n_actions"), "n_actions", 1_000_000),
-        "net_arch": [positive(size, "layer size", 65_536) for size in arch],
+        "net_arch": [positive(size, "layer size", MAX_LAYER_WIDTH) for size in arch],
         "activation": network["activation"],
     }
+    # The settings' widest layers bound every weight matrix the network could be trained
+    # with; a forged obs_dim x width (10^6 x 4 096: 16 GB) would take the memory first.
+    largest = MAX_LAYER_WIDTH**2
+    ends = (("obs_dim", checked["obs_dim"], checked["net_arch"][0]),
+            ("n_actions", checked["n_actions"], checked["net_arch"][-1]))
+    for name, size, width in ends:
+        if size * width > largest:
+            raise PolicyFileError(
+                f"sidecar {where}: network {name} x its layer = {size:,} x {width:,} weights, "
+                f"more than the {largest:,} of the widest layers a run may train"
+            )
+    return checked
 
 
 # -- the normaliser's statistics -------------------------------------------------------
