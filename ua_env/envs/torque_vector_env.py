@@ -20,6 +20,7 @@ from gymnasium.vector.utils import batch_space
 from numba import prange
 
 from ua_env.envs.episode_rules import RUNNING, play_torques
+from ua_env.envs.safety import continuous_cost, step_cost
 from ua_env.envs.torque_env import resolve_torque_task, saturated_torques, torque_spaces
 from ua_env.io.checks import check_int
 from ua_env.io.cost import MAX_SUB_ENVS, check_job_cost
@@ -103,8 +104,10 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
 
     ``infos`` holds arrays over the sub-envs, each with its ``_key`` mask: ``energy``,
     ``total_energy``, ``min_clearance``, ``episode_min_clearance``, ``torque`` (E, m, what
-    the motors delivered), ``outcome`` (labels), ``time``, ``steps``, and ``score``,
-    ``final_error`` and ``is_success`` for the sub-envs whose episode ended in this step.
+    the motors delivered), ``outcome`` (labels), ``time``, ``steps``, ``cost`` and
+    ``cost_continuous`` (this period's safety costs, :mod:`ua_env.envs.safety`; 0 on a
+    reset), and ``score``, ``final_error``, ``is_success`` and ``episode_cost`` for the
+    sub-envs whose episode ended in this step.
 
     Args:
         num_envs: number of sub-envs.
@@ -159,6 +162,7 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
         self._score = np.zeros(e)
         self._periods = np.zeros(e, dtype=np.int64)
         self._motor = np.zeros((e, model.m))
+        self._episode_cost = np.zeros(e)
         self._obs = np.zeros((e, observation_size(model.n)))
         ws = make_workspace(model)
         self._start_clearance = float(reported_clearance(
@@ -178,6 +182,7 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
         self._score[rows] = 0.0
         self._periods[rows] = 0
         self._motor[rows] = 0.0
+        self._episode_cost[rows] = 0.0
         self._obs[rows] = self._start_obs
 
     def _observations(self) -> np.ndarray:
@@ -195,7 +200,8 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
         self._reset_called = True
         zero = np.zeros(self.num_envs)
         ended = np.zeros(self.num_envs, dtype=bool)
-        return self._observations(), self._infos(zero, self._min_clear, ended)
+        no_step = np.full(self.num_envs, np.inf)
+        return self._observations(), self._infos(zero, self._min_clear, ended, no_step)
 
     def step(self, actions):
         """Advance every sub-env by one control period (NEXT_STEP autoreset)."""
@@ -219,12 +225,18 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
         if self.max_episode_steps is not None:
             truncated = active & ~terminated & (self._periods >= self.max_episode_steps)
         self._autoreset = terminated | truncated
-        clearance = np.where(restart, self._min_clear, clearance)
-        infos = self._infos(energy, clearance, terminated)
+        # the kernel leaves inf on the rows that reset (no period ran): their cost is 0
+        infos = self._infos(energy, np.where(restart, self._min_clear, clearance), terminated,
+                            clearance)  # fmt: skip
         return self._observations(), reward * self.reward_scale, terminated, truncated, infos
 
-    def _infos(self, energy, clearance, ended) -> dict:
+    def _infos(self, energy, clearance, ended, step_clearance) -> dict:
+        """The infos of a period whose rows' least clearance was ``step_clearance`` (inf: no
+        period ran); the period's costs are added to the episodes' totals here."""
         all_envs = np.ones(self.num_envs, dtype=bool)
+        d_r = self.model.danger_distance
+        cost = step_cost(step_clearance, d_r)
+        self._episode_cost += cost
         infos = {
             "energy": np.asarray(energy, dtype=np.float64).copy(),
             "total_energy": self._energy.copy(),
@@ -234,6 +246,8 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
             "outcome": _LABELS[self._outcome + 1],
             "time": self._steps * self.model.time_step,
             "steps": self._steps.copy(),
+            "cost": cost,
+            "cost_continuous": continuous_cost(step_clearance, d_r),
         }
         infos.update({f"_{key}": all_envs for key in list(infos)})
         if ended.any():
@@ -243,6 +257,7 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
             infos["is_success"] = ended & reaches_goal(
                 self._outcome, errors, self.model.goal_tolerance
             )
-            for key in ("score", "final_error", "is_success"):
+            infos["episode_cost"] = np.where(ended, self._episode_cost, 0.0)
+            for key in ("score", "final_error", "is_success", "episode_cost"):
                 infos[f"_{key}"] = ended.copy()
         return infos
