@@ -19,7 +19,9 @@ That is the paper plant (``Model.plant``), whose code path is the one above. On 
 physical plant (:mod:`ua_env.physics.plant`, docs/robustness.md) each step first draws its
 noise; at every stage the controller evaluates the measured state with the nominal model
 and the true arm moves under the motor torques it commands; the clearance is the true
-arm's, and nothing is reused from one step's end to the next step's start.
+arm's, and nothing is reused from one step's end to the next step's start. With the
+digital controller (``Model.sample_hold``) the controller runs once per step instead, at its
+start, on the delayed measurement, and its motor torques are held over the step.
 """
 
 from __future__ import annotations
@@ -39,7 +41,14 @@ from ua_env.physics.dynamics import (
 from ua_env.physics.jit import inline_kernel, kernel
 from ua_env.physics.model import PLANT_PHYSICAL, Model, Workspace, make_workspace
 from ua_env.physics.outcome import Outcome
-from ua_env.physics.plant import draw_step_noise, motor_torques_into, plant_accelerations_into
+from ua_env.physics.plant import (
+    digital_torques_into,
+    draw_step_noise,
+    motor_torques_into,
+    plant_accelerations_into,
+    plant_rk4_step,
+    sample_measurement,
+)
 from ua_env.physics.rk4 import rk4_combine_into, rk4_stage_into, rk4_stage_time
 from ua_env.physics.vsdm import (
     add_virtual_force,
@@ -121,7 +130,7 @@ def _physical_derivative(model, ws, t, x, psc, virtual_force, out, n, m):
     if not kappa <= model.singularity_limit:  # also catches NaN
         return False
     motor_torques_into(model, ws, n, m)
-    plant_accelerations_into(model, ws, x, n, m)
+    plant_accelerations_into(model, ws, x, t, n, m)
     for i in range(n):
         out[i] = x[n + i]
         out[n + i] = ws.plant_rhs[i]
@@ -196,6 +205,26 @@ def _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, evaluated, n, m):
         if s < 3:
             rk4_stage_into(x, slopes, s, h, stage, 2 * n)
     rk4_combine_into(x, slopes, h, ws.next_state, 2 * n)
+    return True
+
+
+@inline_kernel
+def _digital_step(model, ws, step, x, psc, virtual_force, torque_out, n, m):
+    """One step ``step`` of the digital controller from the true state ``x`` into
+    ``ws.next_state`` (docs/robustness.md, "The digital controller"): the controller runs
+    once, at the step's start (its clock at t_k = k h), on the delayed measurement, and
+    the motors' torques are held over the four RK4 stages. False if the PSC is
+    inadmissible at the measured state. Needs this step's ``ws.noise``."""
+    t = step * model.time_step
+    sample_measurement(model, ws, step, x, n)
+    _evaluate(model, ws, t, ws.measured, virtual_force, False, n)
+    kappa = psc_accelerations(model, ws, psc, ws.measured, ws.measured[n:], n, m)
+    if not kappa <= model.singularity_limit:  # also catches NaN
+        return False
+    digital_torques_into(model, ws, step, n, m)
+    if torque_out.shape[0] > 0:
+        _copy(torque_out, ws.motor, m)
+    plant_rk4_step(model, ws, x, t, n, m)
     return True
 
 
@@ -280,7 +309,12 @@ def _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances
         torque_row = torques[k] if record else torques[:0, 0]
         if physical:
             draw_step_noise(model, ws, k, n, m)
-        if not _rk4_step(model, ws, k * h, x, psc, virtual_force, torque_row, evaluated, n, m):
+        if model.sample_hold:
+            accepted = _digital_step(model, ws, k, x, psc, virtual_force, torque_row, n, m)
+        else:
+            accepted = _rk4_step(model, ws, k * h, x, psc, virtual_force, torque_row, evaluated,
+                                 n, m)  # fmt: skip
+        if not accepted:
             status = SINGULAR
             break
         t_next = (k + 1) * h

@@ -20,6 +20,7 @@ import numpy as np
 
 from ua_env.physics.dynamics import coupling_matrix
 from ua_env.physics.jit import allocating_kernel
+from ua_env.physics.noise_stream import pulse_fields
 from ua_env.scenarios.parts import Circle, Polygon, Segment
 from ua_env.scenarios.plant import Disturbances
 
@@ -44,6 +45,7 @@ __all__ = [
     "compile_obstacles",
     "make_workspace",
     "model_for",
+    "sized_workspace",
     "psc_subsets",
     "with_obstacles",
 ]
@@ -114,6 +116,15 @@ class Model(NamedTuple):
     # (O, 2) [m]: where each true obstacle lies relative to the one the controller knows;
     # the true arm's clearance and collisions are judged against the shifted obstacles.
     plant_obstacle_offset: np.ndarray
+    # The digital controller, pulses and Coulomb friction (docs/robustness.md, "The digital
+    # controller"); the defaults (False, 0, 1, zeros, no pulses) change nothing.
+    sample_hold: bool  # the controller runs once per step, its torques held over it
+    delay_steps: int  # D: the controller of step k sees the measurement of step k - D
+    torque_response: float  # k of u_k = u_{k-1} + k (u_cmd - u_{k-1})
+    coulomb: np.ndarray  # (n,) Coulomb friction per joint [N m]
+    pulse_time: np.ndarray  # (P, n) pulse p's centre on joint i [s]
+    pulse_amplitude: np.ndarray  # (P, n) its signed peak torque [N m]
+    pulse_width: float  # every pulse's standard deviation in time [s]
 
 
 class Workspace(NamedTuple):
@@ -141,6 +152,9 @@ class Workspace(NamedTuple):
     motor: np.ndarray  # (m,) the torques the motors deliver at the current stage
     plant_mass: np.ndarray  # (n, n) the true M(q), factorised in place
     plant_rhs: np.ndarray  # (n,) right-hand side, then the true accelerations
+    # The digital controller's memory, carried from one step to the next (reset at step 0).
+    history: np.ndarray  # (D + 1, 2n) the last D + 1 measured states, step k in row k % (D + 1)
+    motor_prev: np.ndarray  # (m,) u_{k-1}, the motors' last torque before noise
 
 
 def psc_subsets(n: int, m: int) -> list[tuple[int, ...]]:
@@ -194,11 +208,12 @@ def compile_model(
     these (nominal) parameters. On the physical plant (``scenario.plant == "physical"``) the
     arm that moves may differ: ``plant`` is the true arm's scenario (the nominal one with
     other masses, lengths, centres of mass or inertias; anything else differing is a
-    ``ValueError``), ``disturbances`` adds friction and noise. Both default to none: the
-    true arm is the nominal one. The paper plant has no separate true arm, so it takes
+    ``ValueError``), ``disturbances`` adds friction, noise, the digital controller, pulses
+    (default: the scenario's own ``[disturbances]``, which adds nothing unless given). The
+    true arm defaults to the nominal one. The paper plant has no separate true arm, so it takes
     neither (``ValueError``). See docs/robustness.md.
     """
-    disturbances = Disturbances() if disturbances is None else disturbances
+    disturbances = scenario.disturbances if disturbances is None else disturbances
     if plant is None:
         plant = scenario
     else:
@@ -210,6 +225,7 @@ def compile_model(
             "scenario with plant = 'physical'"
         )
     true_arm = plant.arm
+    n = scenario.arm.n_joints
     return Model(
         **_controller_fields(scenario),
         plant=PLANT_PHYSICAL if physical else PLANT_PAPER,
@@ -219,7 +235,9 @@ def compile_model(
         torque_limit=np.asarray(
             scenario.limits.torque or (math.inf,) * len(scenario.arm.active), dtype=np.float64
         ),
-        **disturbances.model_fields(scenario.arm.n_joints, len(scenario.obstacles)),
+        **disturbances.model_fields(n, len(scenario.obstacles), scenario.time_step),
+        **pulse_fields(disturbances.seed, disturbances.pulse_count, disturbances.pulse_amplitude,
+                       disturbances.pulse_width, n, scenario.horizon),  # fmt: skip
     )
 
 
@@ -353,6 +371,13 @@ def make_workspace(model: Model) -> Workspace:
 
     Compiled, so that the batch engine's threads can each allocate their own.
     """
+    return sized_workspace(model, model.delay_steps + 1)
+
+
+@allocating_kernel
+def sized_workspace(model: Model, history_rows: int) -> Workspace:
+    """:func:`make_workspace` with room for ``history_rows`` measured states (at least the
+    delay in steps + 1 of every model it serves: a batch's rows may differ in delay)."""
     n, m = model.n, model.m
     p = n - m
     return Workspace(
@@ -377,4 +402,6 @@ def make_workspace(model: Model) -> Workspace:
         motor=np.zeros(m),
         plant_mass=np.zeros((n, n)),
         plant_rhs=np.zeros(n),
+        history=np.zeros((history_rows, 2 * n)),
+        motor_prev=np.zeros(m),
     )

@@ -5,6 +5,10 @@ PSC at every RK4 stage. Here the torques are given instead, one row per RK4 step
 its four stages, and the arm moves as on the physical plant (docs/robustness.md): the
 motors act on the actuated joints only, saturated at ``Model.torque_limit``, plus the
 model's torque noise; nothing acts on a passive joint; no virtual force, no controller.
+With the digital controller's settings (``Model.sample_hold``) the given torques are the
+motors' commands and pass through their response (:func:`~ua_env.physics.plant.respond`);
+a measurement delay has nothing to act on (no feedback). Coulomb friction and torque
+pulses act as on every engine.
 The motion is :func:`ua_env.physics.plant.plant_rk4_step`, the engine's own, and each step
 is judged by the engine's rules: :func:`~ua_env.physics.integrator.step_cost` (eq. (21) and
 the divergence limits), then the true arm's clearance
@@ -26,7 +30,7 @@ from ua_env.physics.integrator import (
     step_cost,
 )
 from ua_env.physics.jit import kernel
-from ua_env.physics.plant import draw_step_noise, plant_rk4_step, saturate
+from ua_env.physics.plant import draw_step_noise, plant_rk4_step, respond, saturate
 
 __all__ = ["drive"]
 
@@ -58,10 +62,12 @@ def drive(model, ws, x, step, torques, n_steps, states, clearances):
         row = 0 if hold else j
         draw_step_noise(model, ws, k, n, m)
         for idx in range(m):
-            ws.motor[idx] = (
-                saturate(torques[row, idx], model.torque_limit[idx]) + ws.noise[2 * n + idx]
-            )
-        plant_rk4_step(model, ws, x, n, m)
+            if model.sample_hold:
+                u = respond(model, ws, k, idx, torques[row, idx])
+            else:
+                u = saturate(torques[row, idx], model.torque_limit[idx])
+            ws.motor[idx] = u + ws.noise[2 * n + idx]
+        plant_rk4_step(model, ws, x, k * h, n, m)
         t_next = (k + 1) * h
         cost, runaway = step_cost(model, ws, t_next, ws.next_state, n)
         if runaway:

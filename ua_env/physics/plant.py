@@ -17,10 +17,19 @@ where B puts the motor torques on the actuated joints (nothing acts on a passive
 sat clips each motor at its torque limit, w is the torque noise and c the viscous friction
 per joint. The measured state is the true one plus Gaussian noise.
 
-Noise comes from a counter-based generator: every draw is a hash (splitmix64) of the
-model's ``noise_seed``, the global step index and the channel, so a rollout's noise does
-not depend on threads, on batch order or on which rollouts ran before it. Each step's
+Noise comes from a counter-based generator (:mod:`ua_env.physics.noise_stream`): every draw
+is a hash (splitmix64) of the model's ``noise_seed``, the global step index and the
+channel, so a rollout's noise does not depend on threads, on batch order or on which
+rollouts ran before it. Each step's
 noise is drawn once and held over its four RK4 stages.
+
+The digital controller (``Model.sample_hold``, docs/robustness.md) samples once per step:
+:func:`sample_measurement` keeps the last D + 1 measurements and hands the controller the
+delayed one, :func:`digital_torques_into` passes its command through the motors' response
+(:func:`respond`), and the torques are held over the step (:func:`plant_rk4_step`). Coulomb
+friction and the torque pulses (drawn once per plant,
+:func:`ua_env.physics.noise_stream.pulse_table`) act in :func:`plant_accelerations_into`, on
+every engine.
 
 :func:`integrate_plant` integrates the true arm alone under given motor torques, with the
 same compiled acceleration code as the engine (the MuJoCo cross-check uses it); its step,
@@ -36,51 +45,24 @@ import numpy as np
 from ua_env.physics.dynamics import absolute_trig, bias_forces_into, mass_matrix_into
 from ua_env.physics.jit import inline_kernel, kernel
 from ua_env.physics.model import Model, make_workspace
-from ua_env.physics.rk4 import rk4_combine_into, rk4_stage_into
+from ua_env.physics.noise_stream import standard_normal
+from ua_env.physics.rk4 import rk4_combine_into, rk4_stage_into, rk4_stage_time
 
 __all__ = [
+    "digital_torques_into",
     "draw_step_noise",
+    "exchange_memory",
     "integrate_plant",
     "measured_state",
     "motor_torques_into",
     "plant_acceleration",
     "plant_accelerations_into",
     "plant_rk4_step",
+    "respond",
+    "sample_measurement",
     "saturate",
     "standard_normal",
 ]
-
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
-_MIX2 = np.uint64(0x94D049BB133111EB)
-_TO_UNIT = 2.0**-53
-
-
-@inline_kernel
-def _splitmix64(z):
-    """Sebastiano Vigna's splitmix64 finaliser: a bijective 64-bit mix."""
-    z = z + _GOLDEN
-    z = (z ^ (z >> np.uint64(30))) * _MIX1
-    z = (z ^ (z >> np.uint64(27))) * _MIX2
-    return z ^ (z >> np.uint64(31))
-
-
-@inline_kernel
-def _hash(seed, step, channel):
-    return _splitmix64(_splitmix64(_splitmix64(np.uint64(seed)) ^ np.uint64(step)) ^ channel)
-
-
-@kernel
-def standard_normal(seed, step, channel):
-    """A standard normal draw named by (seed, step, channel), all non-negative integers.
-
-    Box-Muller on two uniforms hashed from (seed, step, 2 channel) and (.., 2 channel + 1).
-    """
-    c = np.uint64(2) * np.uint64(channel)
-    u1 = (float(_hash(seed, step, c) >> np.uint64(11)) + 1.0) * _TO_UNIT  # (0, 1]
-    u2 = float(_hash(seed, step, c + np.uint64(1)) >> np.uint64(11)) * _TO_UNIT  # [0, 1)
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
-
 
 @inline_kernel
 def _scaled_draw(std, seed, step, channel):
@@ -126,6 +108,16 @@ def saturate(u, limit):
 
 
 @inline_kernel
+def _commanded(model, ws, idx, n):
+    """Motor ``idx``'s command (M_nom q''_c + h_nom)_a, a = model.active[idx]."""
+    a = model.active[idx]
+    u = ws.bias[a]
+    for j in range(n):
+        u += ws.mass[a, j] * ws.qdd[j]
+    return u
+
+
+@inline_kernel
 def motor_torques_into(model, ws, n, m):
     """ws.motor = sat((M_nom q''_c + h_nom)_A) + torque noise.
 
@@ -133,20 +125,91 @@ def motor_torques_into(model, ws, n, m):
     ``qdd`` = q''_c) and this step's ``ws.noise``.
     """
     for idx in range(m):
-        a = model.active[idx]
-        u = ws.bias[a]
-        for j in range(n):
-            u += ws.mass[a, j] * ws.qdd[j]
+        u = _commanded(model, ws, idx, n)
         ws.motor[idx] = saturate(u, model.torque_limit[idx]) + ws.noise[2 * n + idx]
 
 
 @inline_kernel
-def plant_accelerations_into(model, ws, x, n, m):
-    """ws.plant_rhs = q'' of the true arm at the true state ``x`` under torques ``ws.motor``.
+def sample_measurement(model, ws, step, x, n):
+    """The digital controller's sensors at step ``step`` of the true state ``x``: store the
+    measurement x + noise in ``ws.history`` and put the one of step max(step - D, 0) in
+    ``ws.measured`` (D = ``model.delay_steps``). Needs this step's ``ws.noise``."""
+    rows = model.delay_steps + 1
+    slot = step % rows
+    for i in range(2 * n):
+        ws.history[slot, i] = x[i] + ws.noise[i]
+    seen = max(step - model.delay_steps, 0) % rows
+    for i in range(2 * n):
+        ws.measured[i] = ws.history[seen, i]
 
-    Solves M(q) q'' = B u - c q' - h(q, q') by Cholesky (M is symmetric positive definite);
-    overwrites ``ws.cos_t``, ``ws.sin_t``, ``ws.omega`` and ``ws.plant_mass``. A matrix that
-    is not positive definite gives NaN, which the integrator rejects as "diverged".
+
+@inline_kernel
+def exchange_memory(ws, history, motor_prev, save):
+    """Copy the digital controller's memory (``ws.history``, ``ws.motor_prev``) into
+    ``history`` (rows, 2n) and ``motor_prev`` (m,) if ``save``, else back from them: what
+    an engine that shares one workspace among episodes keeps per episode between calls."""
+    rows = min(history.shape[0], ws.history.shape[0])
+    for r in range(rows):
+        for i in range(history.shape[1]):
+            if save:
+                history[r, i] = ws.history[r, i]
+            else:
+                ws.history[r, i] = history[r, i]
+    for a in range(motor_prev.shape[0]):
+        if save:
+            motor_prev[a] = ws.motor_prev[a]
+        else:
+            ws.motor_prev[a] = motor_prev[a]
+
+
+@inline_kernel
+def respond(model, ws, step, idx, command):
+    """Motor ``idx``'s torque u_k = sat(u_{k-1} + k (command - u_{k-1})) at step ``step``
+    (u_{-1} = 0; k = 1: the command itself), kept in ``ws.motor_prev`` as the next step's
+    u_{k-1}. No noise: the caller adds it."""
+    previous = 0.0 if step == 0 else ws.motor_prev[idx]
+    r = model.torque_response
+    u = command if r == 1.0 else previous + r * (command - previous)
+    u = saturate(u, model.torque_limit[idx])
+    ws.motor_prev[idx] = u
+    return u
+
+
+@inline_kernel
+def digital_torques_into(model, ws, step, n, m):
+    """ws.motor = u_k + torque noise, u_k the motors' response (:func:`respond`) to the
+    command (M_nom q''_c + h_nom)_A of the controller's evaluation in ``ws``."""
+    for idx in range(m):
+        u = respond(model, ws, step, idx, _commanded(model, ws, idx, n))
+        ws.motor[idx] = u + ws.noise[2 * n + idx]
+
+
+@inline_kernel
+def _external_torques(model, t, qd, rhs, n):
+    """rhs -= the Coulomb friction tau_c sign(qdot) (exact sign, 0 at rest), rhs += the
+    torque pulses at time ``t``. Reads nothing when both are off (the default)."""
+    for i in range(n):
+        c = model.coulomb[i]
+        if c != 0.0:
+            if qd[i] > 0.0:
+                rhs[i] -= c
+            elif qd[i] < 0.0:
+                rhs[i] += c
+    for p in range(model.pulse_time.shape[0]):
+        for i in range(n):
+            z = (t - model.pulse_time[p, i]) / model.pulse_width
+            rhs[i] += model.pulse_amplitude[p, i] * math.exp(-0.5 * z * z)
+
+
+@inline_kernel
+def plant_accelerations_into(model, ws, x, t, n, m):
+    """ws.plant_rhs = q'' of the true arm at the true state ``x`` and time ``t`` under
+    torques ``ws.motor``.
+
+    Solves M(q) q'' = B u - c q' - tau_c sign(q') + tau_pulse(t) - h(q, q') by Cholesky
+    (M is symmetric positive definite); overwrites ``ws.cos_t``, ``ws.sin_t``, ``ws.omega``
+    and ``ws.plant_mass``. A matrix that is not positive definite gives NaN, which the
+    integrator rejects as "diverged".
     """
     qd = x[n:]
     mass = ws.plant_mass
@@ -156,6 +219,7 @@ def plant_accelerations_into(model, ws, x, n, m):
     bias_forces_into(model.plant_coupling, ws.cos_t, ws.sin_t, qd, ws.omega, rhs, n)
     for i in range(n):
         rhs[i] = -rhs[i] - model.friction[i] * qd[i]
+    _external_torques(model, t, qd, rhs, n)
     for idx in range(m):
         rhs[model.active[idx]] += ws.motor[idx]
     # Cholesky M = L L^T in the lower triangle, then L y = rhs and L^T q'' = y in place.
@@ -183,25 +247,26 @@ def plant_accelerations_into(model, ws, x, n, m):
 
 
 @kernel
-def _plant_acceleration(model, ws, x, torques, out, n, m):
+def _plant_acceleration(model, ws, x, t, torques, out, n, m):
     for idx in range(m):
         ws.motor[idx] = saturate(torques[idx], model.torque_limit[idx])
-    plant_accelerations_into(model, ws, x, n, m)
+    plant_accelerations_into(model, ws, x, t, n, m)
     for i in range(n):
         out[i] = ws.plant_rhs[i]
 
 
 @inline_kernel
-def plant_rk4_step(model, ws, x, n, m):
-    """One classic RK4 step of the true arm from ``x`` into ``ws.next_state``, the motor
-    torques ``ws.motor`` held over its four stages (the open loop: no controller)."""
+def plant_rk4_step(model, ws, x, t, n, m):
+    """One classic RK4 step of the true arm from (t, x) into ``ws.next_state``, the motor
+    torques ``ws.motor`` held over its four stages (no controller: the open loop, and the
+    digital controller's held torques)."""
     h = model.time_step
     stage = ws.stage
     slopes = ws.slopes
     for i in range(2 * n):
         stage[i] = x[i]
     for s in range(4):
-        plant_accelerations_into(model, ws, stage, n, m)
+        plant_accelerations_into(model, ws, stage, rk4_stage_time(t, h, s), n, m)
         for i in range(n):
             slopes[s, i] = stage[n + i]
             slopes[s, n + i] = ws.plant_rhs[i]
@@ -217,7 +282,7 @@ def _integrate_plant(model, ws, x, torques, states, n, m):
     for k in range(torques.shape[0]):
         for idx in range(m):
             ws.motor[idx] = saturate(torques[k, idx], model.torque_limit[idx])
-        plant_rk4_step(model, ws, x, n, m)
+        plant_rk4_step(model, ws, x, k * model.time_step, n, m)
         for i in range(2 * n):
             x[i] = ws.next_state[i]
             states[k + 1, i] = x[i]
@@ -232,18 +297,20 @@ def _checked_state(model: Model, state) -> np.ndarray:
     return x
 
 
-def plant_acceleration(model: Model, state, torques) -> np.ndarray:
-    """q'' (n,) of the true arm of ``model`` at ``state`` under motor ``torques`` (m,).
+def plant_acceleration(model: Model, state, torques, t: float = 0.0) -> np.ndarray:
+    """q'' (n,) of the true arm of ``model`` at ``state`` and time ``t`` [s] under motor
+    ``torques`` (m,).
 
     The torques act on the actuated joints (``model.active``), saturated at the motor
-    limits; the friction acts, no noise. The compiled code of the engine's physical plant.
+    limits; the friction (viscous and Coulomb) and the torque pulses at ``t`` act, no
+    noise. The compiled code of the engine's physical plant.
     """
     x = _checked_state(model, state)
     tau = np.asarray(torques, dtype=np.float64)
     if tau.shape != (model.m,) or not np.all(np.isfinite(tau)):
         raise ValueError(f"torques must be {model.m} finite numbers, got shape {tau.shape}")
     out = np.empty(model.n)
-    _plant_acceleration(model, make_workspace(model), x, tau, out, model.n, model.m)
+    _plant_acceleration(model, make_workspace(model), x, float(t), tau, out, model.n, model.m)
     return out
 
 
@@ -252,7 +319,8 @@ def integrate_plant(model: Model, state, torques) -> np.ndarray:
 
     ``torques`` is (N, m): motor a's torque during RK4 step k (held over the step),
     saturated at ``model.torque_limit``; the passive joints are free. The plant feels its
-    friction but no noise, no controller and no virtual force; obstacles are ignored. The
+    friction (viscous and Coulomb) and its torque pulses (step k at time k h) but no
+    noise, no motor response, no controller and no virtual force; obstacles are ignored. The
     same compiled :func:`plant_accelerations_into` as the engine's physical plant runs,
     with the model's true parameters and time step h. Returns the states, (N + 1, 2n),
     row 0 the start ``state``. Works for either plant code.

@@ -37,7 +37,7 @@ from ua_env.io.memory import check_allocation
 from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import advance, reported_clearance, rollout
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
-from ua_env.physics.model import Model, make_workspace, model_for
+from ua_env.physics.model import Model, model_for, sized_workspace
 from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model, stack_models
 from ua_env.physics.outcome import Outcome, goal_error, penalised_score, reaches_goal
 from ua_env.physics.threads import parallel_rows
@@ -48,6 +48,8 @@ __all__ = [
     "IntervalResult",
     "Models",
     "advance_states",
+    "batch_workspace",
+    "has_memory",
     "resolve_models",
     "simulate_batch",
     "validate_sequences",
@@ -95,6 +97,14 @@ def resolve_models(models: Models) -> tuple[ModelBatch, bool]:
     return _single_batch(scenario), False
 
 
+def has_memory(models) -> np.ndarray:
+    """Whether each row of a :class:`~ua_env.physics.model_batch.ModelBatch` (or a Model)
+    runs a digital controller that remembers past steps: a delay or a torque response."""
+    return np.asarray(models.sample_hold) & (
+        (np.asarray(models.delay_steps) > 0) | (np.asarray(models.torque_response) != 1.0)
+    )
+
+
 def _broadcast_rows(name: str, array: np.ndarray, rows: int) -> np.ndarray:
     """One row per model: ``array`` as it is with ``rows`` rows, repeated if it has one."""
     if array.ndim >= 1 and array.shape[0] == 1 and rows > 1:
@@ -112,8 +122,9 @@ def _broadcast_rows(name: str, array: np.ndarray, rows: int) -> np.ndarray:
 
 @allocating_kernel
 def batch_workspace(batch):
-    """A workspace for any row of ``batch`` (its rows share their shapes)."""
-    return make_workspace(row_model(batch, 0))
+    """A workspace for any row of ``batch`` (its rows share their shapes; its history holds
+    the longest delay of any row)."""
+    return sized_workspace(row_model(batch, 0), batch.delay_steps.max() + 1)
 
 
 @allocating_kernel
@@ -412,6 +423,12 @@ def advance_states(
             f"{psc.shape[0]} PSC indices for {x.shape[0]} states: give one per state, or one"
         )
     psc = np.ascontiguousarray(psc)
+    if interval > 0 and has_memory(batch).any():
+        raise ValueError(
+            "advance_states cannot start a digital controller with a delay or a torque "
+            "response mid-rollout: its memory is not in the state (play whole sequences "
+            "with simulate_batch; docs/robustness.md)"
+        )
     if per_row:
         x = _broadcast_rows("states", x, batch_rows(batch))
         psc = _broadcast_rows("pscs", psc, batch_rows(batch))

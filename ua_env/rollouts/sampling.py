@@ -91,7 +91,8 @@ def _draw(scenario: Scenario, u: Uncertainty, sequence: np.random.SeedSequence) 
     n = arm.n_joints
     rng = np.random.default_rng(sequence)
     unit = rng.uniform(-1.0, 1.0, size=(4, n))  # masses, lengths, com, inertias
-    disturbances = draw_disturbances(u, rng, n, len(scenario.obstacles))
+    disturbances = draw_disturbances(u, rng, n, len(scenario.obstacles),
+                                     base=scenario.disturbances, time_step=scenario.time_step)
     factor = {name: 1.0 + getattr(u, name) * unit[i] for i, name in enumerate(
         ("masses", "lengths", "com", "inertias"))}  # fmt: skip
     lengths = tuple(float(v) for v in np.asarray(arm.lengths) * factor["lengths"])

@@ -30,7 +30,7 @@ from ua_env.scenarios.parts import (
     check_positive,
     check_sequence,
 )
-from ua_env.scenarios.plant import Plant
+from ua_env.scenarios.plant import Disturbances, Plant
 from ua_env.scenarios.scene import check_scenario_geometry
 from ua_env.scenarios.uncertainty import Uncertainty
 
@@ -150,6 +150,12 @@ class Scenario:
             non-zero one needs ``plant = "physical"``. It is data for
             :func:`ua_env.sample_models` and :func:`ua_env.evaluate_robustness`: a plain
             rollout always runs the nominal plant.
+        disturbances: what acts on this scenario's physical plant beyond its rigid-body arm
+            (the ``[disturbances]`` table: friction, noise, the digital controller, torque
+            pulses, Coulomb friction), a :class:`~ua_env.scenarios.plant.Disturbances`;
+            every rollout of the scenario runs with them, and its sampled true plants draw
+            the ``[uncertainty]`` ranges on top of them. The default adds nothing; anything
+            else needs ``plant = "physical"`` (docs/robustness.md, "The digital controller").
     """
 
     name: str = field(metadata=_key())
@@ -182,6 +188,14 @@ class Scenario:
         metadata=_key(
             write=Uncertainty.to_dict,
             read=lambda key, value, source: Uncertainty.from_dict(value, section=f"[{key}]"),
+            omit_default=True,
+        ),
+    )
+    disturbances: Disturbances = field(
+        default_factory=Disturbances,
+        metadata=_key(
+            write=Disturbances.to_dict,
+            read=lambda key, value, source: Disturbances.from_dict(value, section=f"[{key}]"),
             omit_default=True,
         ),
     )
@@ -233,6 +247,7 @@ class Scenario:
         steps = _whole_ratio("horizon / time_step", horizon, dt)
         per_interval = _whole_ratio("switch_interval / time_step", interval, dt)
         _whole_ratio("horizon / switch_interval", steps, per_interval)
+        self.disturbances.check_for(n, len(obstacles), dt)
         if self.controller.nominal_duration > horizon:
             raise ScenarioError(
                 f"controller.nominal_duration {self.controller.nominal_duration} s exceeds "
@@ -260,6 +275,15 @@ class Scenario:
     def _check_plant(self) -> None:
         """The plant with its uncertainty, and its motor limits (docs/robustness.md)."""
         plant = Plant(self.plant, self.uncertainty)
+        if not isinstance(self.disturbances, Disturbances):
+            raise ScenarioError(
+                f"disturbances must be a Disturbances, got {type(self.disturbances).__name__}"
+            )
+        if not self.disturbances.is_zero and not plant.is_physical:
+            raise ScenarioError(
+                "disturbances need plant = 'physical': the paper plant has no motors, sensors "
+                "or true arm of its own (docs/robustness.md)"
+            )
         if not isinstance(self.limits, Limits) or not isinstance(self.arm, Arm):
             return  # reported by the checks below
         torque = self.limits.torque

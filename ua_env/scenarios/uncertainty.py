@@ -18,7 +18,15 @@ true plants. The distributions:
   rollout. The VSDM and the observations use the known obstacles; collisions and the
   clearance are judged against the true ones.
 
-An actuation delay is not offered yet (the key names the reason if given). Every check
+The digital controller's ranges (docs/robustness.md, "The digital controller"), each
+``[low, high]`` drawn uniformly per plant (empty: the scenario's ``[disturbances]`` value):
+
+* ``delay`` [s]: the measurement delay, drawn uniformly from the whole time steps in the
+  range;
+* ``torque_response``: the motors' response factor k, within (0, 2];
+* ``coulomb`` [N m]: each joint's Coulomb friction, one draw per joint.
+
+A drawn delay or torque response turns the scenario's ``sample_hold`` on. Every check
 raises :class:`~ua_env.scenarios.parts.ScenarioError` naming the field.
 """
 
@@ -31,7 +39,13 @@ from typing import Any
 
 from ua_env.scenarios.parts import ScenarioError, check_keys
 
-__all__ = ["MAX_OBSTACLE_OFFSET", "RELATIVE_FIELDS", "NOISE_FIELDS", "Uncertainty"]
+__all__ = [
+    "MAX_OBSTACLE_OFFSET",
+    "NOISE_FIELDS",
+    "RANGE_FIELDS",
+    "RELATIVE_FIELDS",
+    "Uncertainty",
+]
 
 #: The relative ranges of the arm's parameters, in the order they are drawn.
 RELATIVE_FIELDS = ("masses", "lengths", "com", "inertias")
@@ -42,10 +56,8 @@ NOISE_FIELDS = ("q_noise", "qd_noise", "torque_noise", "obstacle_position")
 #: far below the offsets (about 1e15 m) at which the compiled distance code breaks down.
 MAX_OBSTACLE_OFFSET = 1e6
 
-#: Keys that users may expect but the engine does not implement yet, with the reason.
-_NOT_OFFERED = {
-    "delay": "an actuation delay is not offered yet (docs/robustness.md)",
-}
+#: The ``[low, high]`` ranges, each empty (none) or two numbers with low <= high.
+RANGE_FIELDS = ("friction", "delay", "torque_response", "coulomb")
 
 
 def _number(name: str, value: Any) -> float:
@@ -57,6 +69,23 @@ def _number(name: str, value: Any) -> float:
     if v < 0.0:
         raise ScenarioError(f"uncertainty.{name} must be >= 0, got {value!r}")
     return v
+
+
+def _range(name: str, value: Any) -> tuple[float, ...]:
+    """A ``[low, high]`` range (or empty), checked: numbers >= 0 with low <= high."""
+    if isinstance(value, str | bytes) or not isinstance(value, list | tuple):
+        raise ScenarioError(
+            f"uncertainty.{name} must be a range [low, high] (or empty), got {value!r}"
+        )
+    if not value:
+        return ()
+    if len(value) != 2:
+        raise ScenarioError(f"uncertainty.{name} must be a range [low, high], got {list(value)}")
+    low = _number(f"{name}[0]", value[0])
+    high = _number(f"{name}[1]", value[1])
+    if low > high:
+        raise ScenarioError(f"uncertainty.{name} = [{low}, {high}] has low > high")
+    return (low, high)
 
 
 @dataclass(frozen=True)
@@ -75,6 +104,9 @@ class Uncertainty:
     qd_noise: float = 0.0
     torque_noise: float = 0.0
     obstacle_position: float = 0.0
+    delay: tuple[float, ...] = ()
+    torque_response: tuple[float, ...] = ()
+    coulomb: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for name in RELATIVE_FIELDS:
@@ -92,44 +124,39 @@ class Uncertainty:
                 f"uncertainty.obstacle_position = {self.obstacle_position:g} m; at most "
                 f"{MAX_OBSTACLE_OFFSET:g} m is allowed (an obstacle that far off misses any arm)"
             )
-        friction = self.friction
-        if isinstance(friction, str | bytes) or not isinstance(friction, list | tuple):
-            raise ScenarioError(
-                f"uncertainty.friction must be a range [low, high] (or empty), got {friction!r}"
-            )
-        if friction:
-            if len(friction) != 2:
-                raise ScenarioError(
-                    f"uncertainty.friction must be a range [low, high], got {list(friction)}"
-                )
-            low = _number("friction[0]", friction[0])
-            high = _number("friction[1]", friction[1])
-            if low > high:
-                raise ScenarioError(f"uncertainty.friction = [{low}, {high}] has low > high")
-            friction = (low, high)
-        object.__setattr__(self, "friction", tuple(friction))
+        for name in RANGE_FIELDS:
+            object.__setattr__(self, name, _range(name, getattr(self, name)))
+        k = self.torque_response
+        if k and not (k[0] > 0.0 and k[1] <= 2.0):
+            raise ScenarioError(f"uncertainty.torque_response = {list(k)} must lie within (0, 2]")
 
     @property
     def is_zero(self) -> bool:
         """True for the nominal plant: no parameter range, no friction, no noise."""
-        return self == Uncertainty() or self == Uncertainty(friction=(0.0, 0.0))
+        # A zero friction range adds nothing; a delay range, even [0, 0], turns the
+        # digital controller on.
+        zero = Uncertainty(friction=self.friction, coulomb=self.coulomb)
+        return self == zero and not any(self.friction + self.coulomb)
 
     def scaled(self, factor: float) -> Uncertainty:
-        """Every range and standard deviation times ``factor`` (for sweeps over a level)."""
+        """Every range and standard deviation times ``factor`` (for sweeps over a level);
+        the torque response, a factor itself, is kept."""
         factor = _number("scale factor", factor)
         return Uncertainty(
             **{name: getattr(self, name) * factor for name in RELATIVE_FIELDS + NOISE_FIELDS},
-            friction=tuple(c * factor for c in self.friction),
-        )
+            **{name: tuple(c * factor for c in getattr(self, name))
+               for name in ("friction", "delay", "coulomb")},
+            torque_response=self.torque_response,
+        )  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
         """The non-zero entries, as the ``[uncertainty]`` table holds them."""
         out: dict[str, Any] = {}
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "friction":
+            if f.name in RANGE_FIELDS:
                 if value:
-                    out["friction"] = list(value)
+                    out[f.name] = list(value)
             elif value:
                 out[f.name] = value
         return out
@@ -141,8 +168,5 @@ class Uncertainty:
             return data
         if not isinstance(data, Mapping):
             raise ScenarioError(f"{section} must be a table, got {data!r}")
-        for key, reason in _NOT_OFFERED.items():
-            if key in data:
-                raise ScenarioError(f"{section}: {key}: {reason}")
         check_keys(section, data, [f.name for f in fields(cls)])
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
