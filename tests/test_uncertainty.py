@@ -45,7 +45,8 @@ def _table(physical, **table):
         ({"friction": [-0.1, 0.1]}, "uncertainty.friction[0] must be >= 0"),
         ({"mass": 0.05}, "unknown key(s) ['mass'] in [uncertainty]"),
         ({"obstacle_position": -0.01}, "uncertainty.obstacle_position must be >= 0"),
-        ({"delay": 0.01}, "delay: an actuation delay is not offered"),
+        ({"delay": 0.01}, "uncertainty.delay must be a range [low, high]"),
+        ({"torque_response": [0.5, 2.5]}, "uncertainty.torque_response = [0.5, 2.5] must lie"),
     ],
 )
 def test_bad_uncertainty_tables_name_the_field(physical, table, words):

@@ -18,9 +18,10 @@ import gymnasium as gym
 import numpy as np
 
 from ua_env.envs.episode_rules import RUNNING
-from ua_env.physics.model import make_workspace
+from ua_env.physics.model import sized_workspace
 from ua_env.physics.observation import observation_size
 from ua_env.physics.outcome import Outcome, final_errors, reaches_goal
+from ua_env.scenarios.plant import max_delay_steps
 
 __all__ = ["SingleArmEnv"]
 
@@ -31,9 +32,11 @@ class SingleArmEnv:
     not pickle; the copy makes a new one on demand)."""
 
     def _allocate_episode(self, model) -> None:
-        """The buffers and counters of an episode on ``model``: its workspace, state and
-        observation, the states and clearances of every step, and an episode not yet reset."""
-        self._ws = make_workspace(model)
+        """The buffers and counters of an episode on ``model`` (of ``self.scenario``): its
+        workspace, state and observation, the states and clearances of every step, and an
+        episode not yet reset."""
+        # Room for the longest delay of any true plant the scenario may draw (random plants).
+        self._ws = sized_workspace(model, max_delay_steps(self.scenario) + 1)
         self._state = np.zeros(2 * model.n)
         self._obs64 = np.zeros(observation_size(model.n))
         self._states = np.zeros((model.n_steps + 1, 2 * model.n))
