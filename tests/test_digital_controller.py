@@ -45,8 +45,11 @@ DIGITAL = Disturbances(
 )  # fmt: skip
 
 
-def physical(**changes):
-    return dataclasses.replace(ua_env.load_scenario("paper"), plant="physical", **changes)
+def physical(uncertainty=None, **changes):
+    """The paper scenario on the physical plant, with ``changes`` and an ``[uncertainty]``
+    table."""
+    scenario = dataclasses.replace(ua_env.load_scenario("paper"), plant="physical", **changes)
+    return scenario.with_plant(uncertainty=uncertainty)
 
 
 def physical_results(scenario) -> dict[str, np.ndarray]:
@@ -121,6 +124,7 @@ def test_every_psc_engine_gives_the_same_result():
     rows = ua_env.simulate_batch([model, model], [ROBUST_PLAN])
     assert rows.energy[1] == single.energy
 
+    assert single.steps == scenario.n_steps  # so every interval of the plan is played
     env = gym.make("UnderactuatedAvoid-v0", scenario=scenario)
     env.reset(seed=0)
     for a in ROBUST_PLAN:
@@ -132,24 +136,27 @@ def test_every_psc_engine_gives_the_same_result():
     vec = gym.make_vec("UnderactuatedAvoid-v0", num_envs=3, vectorization_mode="vector_entry_point",
                        scenario=scenario)  # fmt: skip
     vec.reset(seed=0)
-    for a in ROBUST_PLAN:
+    for a in ROBUST_PLAN[:-1]:  # the last step would autoreset the rows
         vec.step(np.full(3, a))
     states = vec.unwrapped.episodes.states
+    index = (len(ROBUST_PLAN) - 1) * scenario.steps_per_interval
     for e in range(3):
-        np.testing.assert_array_equal(states[e], single.states[-1])
+        np.testing.assert_array_equal(states[e], single.states[index])
     vec.close()
 
 
 def test_the_torque_engines_agree_with_the_motors_response():
     limits = dataclasses.replace(ua_env.load_scenario("paper").limits, torque=(1.0, 1.0))
-    scenario = physical(limits=limits, disturbances=DIGITAL)
+    # no obstacle, so that no contact ends the episodes before the horizon
+    scenario = physical(obstacles=(), limits=limits, disturbances=DIGITAL)
     rng = np.random.default_rng(3)
     # float32 values, so that the envs' float32 actions are these very numbers
     periods = rng.uniform(-0.3, 0.3, size=(100, 2)).astype(np.float32).astype(np.float64)
     torques = np.repeat(periods, 10, axis=0)  # one row per step, each held for 10 steps
     replay = ua_env.simulate_torques(scenario, torques)
-    plain = ua_env.simulate_torques(physical(limits=limits, disturbances=dataclasses.replace(
+    plain = ua_env.simulate_torques(dataclasses.replace(scenario, disturbances=dataclasses.replace(
         DIGITAL, torque_response=1.0)), torques)  # fmt: skip
+    assert replay.steps == plain.steps == scenario.n_steps
     assert np.abs(replay.states - plain.states).max() > 1e-6  # the response acts
     env = gym.make("UnderactuatedAvoidTorque-v0", scenario=scenario, control_steps=10)
     env.reset(seed=0)
@@ -160,9 +167,9 @@ def test_the_torque_engines_agree_with_the_motors_response():
     vec = gym.make_vec("UnderactuatedAvoidTorque-v0", num_envs=2, scenario=scenario,
                        control_steps=10, vectorization_mode="vector_entry_point")  # fmt: skip
     vec.reset(seed=0)
-    for u in periods:
+    for u in periods[:-1]:  # the last step would autoreset the rows
         vec.step(np.stack([u, u]).astype(np.float32))
-    np.testing.assert_array_equal(vec.unwrapped._states[1], replay.states[-1])
+    np.testing.assert_array_equal(vec.unwrapped._states[1], replay.states[-11])
     vec.close()
 
 
@@ -184,7 +191,7 @@ def test_disturbances_round_trip_through_toml(tmp_path):
     text = path.read_text()
     assert "[disturbances]" in text and "sample_hold = true" in text
     assert ua_env.load_scenario(path) == scenario
-    assert "[disturbances]" not in ua_env.scenario_to_toml(physical())
+    assert "disturbances" not in physical().to_dict()  # the files of today stay as they are
 
 
 @pytest.mark.parametrize(
