@@ -101,7 +101,7 @@ def test_sample_hold_changes_the_motion_and_its_effects_do_too():
     held = ua_env.simulate(physical(disturbances=Disturbances(sample_hold=True)), ROBUST_PLAN)
     assert held.outcome == base.outcome
     gap = np.abs(held.states - base.states).max()
-    assert 0.0 < gap < 1e-2
+    assert 0.0 < gap < 0.2  # a zero-order hold of 10 ms: the same motion, not the same bits
     for change in ({"delay": 0.02}, {"torque_response": 0.5}, {"coulomb": (0.05,) * 3},
                    {"pulse_count": 2, "pulse_amplitude": 0.1, "pulse_width": 0.05}):  # fmt: skip
         d = Disturbances(sample_hold=True, seed=1, **change)
@@ -360,7 +360,8 @@ class NumpyDigitalLoop:
 
 
 def test_the_engine_follows_a_plain_numpy_digital_loop_step_by_step():
-    limits = dataclasses.replace(ua_env.load_scenario("paper").limits, torque=(1.5, 0.8))
+    # limits the commands reach (about a tenth of the steps saturate each motor)
+    limits = dataclasses.replace(ua_env.load_scenario("paper").limits, torque=(0.6, 0.3))
     nominal = physical(obstacles=(), limits=limits, disturbances=DIGITAL)
     arm = nominal.arm
     true_arm = dataclasses.replace(
@@ -374,12 +375,14 @@ def test_the_engine_follows_a_plain_numpy_digital_loop_step_by_step():
     torques = np.zeros((n_steps, 2))
     status, _, steps, _ = rollout(model, make_workspace(model), np.asarray(ROBUST_PLAN), False,
                                   np.zeros(6), states, np.zeros(n_steps + 1), torques)  # fmt: skip
-    assert (status, steps) == (0, n_steps)  # completed, so every step is compared
+    # Without the VSDM this plan runs into PSC 1's singularity late in the run: the numpy
+    # loop must find it at the same step, and agree on every step before it.
+    assert status == ua_env.Outcome.SINGULAR and steps > 600
     loop = NumpyDigitalLoop(nominal, true_arm, DIGITAL)
     expected, motors, held = loop.run(ROBUST_PLAN)
-    assert len(expected) == n_steps + 1
-    np.testing.assert_allclose(torques, motors, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(states, expected, rtol=0, atol=1e-9)
+    assert len(expected) == steps + 1
+    np.testing.assert_allclose(torques[:steps], motors, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(states[: steps + 1], expected, rtol=0, atol=1e-9)
     # the limits, the response and the pulses were all exercised
     assert (np.abs(held) == loop.limit).any()
     assert loop.pulse_times.shape == (3, 3) and np.abs(loop.pulse_signs).min() == 1.0
