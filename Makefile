@@ -4,13 +4,16 @@
 #   make test    # set up .venv on first use, run the test suite
 #
 # Set-up (setup.sh) runs again whenever pyproject.toml or setup.sh is newer than the last
-# finished set-up (the stamp file .venv/.ua-env-setup, written by setup.sh at its end).
+# finished set-up (a stamp file, written by setup.sh at its end): `make run` needs only the
+# core and the `ga` extra (bash setup.sh ga, stamp .venv/.ua-env-setup-ga), every other
+# target everything (bash setup.sh, stamp .venv/.ua-env-setup; it writes both stamps).
 # PYTHON, TORCH_SPEC and TORCH_INDEX_URL are passed on to setup.sh (see README.md).
 # Extra arguments: make run ARGS="--seed 3", make test ARGS="-m 'not slow'".
 
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.ua-env-setup
+GA_STAMP := $(VENV)/.ua-env-setup-ga
 ARGS   ?=
 # Headless unless the environment says otherwise: pygame and matplotlib draw off-screen
 # (the tests render, the GA writes its figures to files).
@@ -32,11 +35,14 @@ help:
 $(STAMP): pyproject.toml setup.sh
 	bash setup.sh
 
+$(GA_STAMP): pyproject.toml setup.sh
+	bash setup.sh ga
+
 setup: $(STAMP)
 
 # --force: `make run` is the request to run the experiment again, so it replaces the last
 # run's folder (runs/ga-paper-seed0); ua-train-ga alone refuses to (docs/training.md).
-run: $(STAMP)
+run: $(GA_STAMP)
 	$(VENV)/bin/ua-train-ga --force $(ARGS)
 
 kernels: $(STAMP)

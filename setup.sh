@@ -1,10 +1,16 @@
 #!/usr/bin/env bash
-# Sets up everything on a fresh machine: a virtual environment in .venv holding ua-env
-# (editable) with all its extras (GA, RL, rendering, docs, tests), then compiles the
-# numba kernels once (cached on disk for every later process). `make run` and `make test`
-# call it when .venv is missing or older than pyproject.toml.
+# Sets up a fresh machine: a virtual environment in .venv holding ua-env (editable) with
+# all its extras (GA, RL, rendering, docs, tests), then compiles the numba kernels once
+# (cached on disk for every later process). `make test` calls it when .venv is missing or
+# older than pyproject.toml.
 #
 #   bash setup.sh                 # python3 by default; PYTHON=python3.12 bash setup.sh
+#   bash setup.sh ga              # only what the GA needs: the core and the `ga` extra
+#
+# `make run` calls `bash setup.sh ga`: the paper's GA needs neither PyTorch nor the test
+# and documentation tools, and compiles its own kernels (ua-train-ga warms the families it
+# runs), so its set-up installs those alone and compiles nothing. A later full set-up
+# (`make test`) adds the rest to the same .venv.
 #
 # PyTorch is installed first, pinned, as its CPU build: stable-baselines3 would otherwise
 # pull the newest torch, which on Linux is a multi-GB CUDA build. setup.sh asks pip what
@@ -21,12 +27,26 @@ PYTHON=${PYTHON:-python3}
 TORCH_SPEC=${TORCH_SPEC:-torch==2.13.0}
 TORCH_INDEX_URL=${TORCH_INDEX_URL:-}
 CPU_INDEX=https://download.pytorch.org/whl/cpu
-STAMP=.venv/.ua-env-setup
+EXTRAS=${1:-all}
+case $EXTRAS in
+    all) STAMPS=(.venv/.ua-env-setup .venv/.ua-env-setup-ga) ;;  # all includes the GA's
+    ga) STAMPS=(.venv/.ua-env-setup-ga) ;;
+    *) echo "setup.sh: unknown set-up '$EXTRAS': give 'ga' or nothing (everything)" >&2
+       exit 2 ;;
+esac
 
-rm -f "$STAMP"  # a set-up that stops half-way is redone by the next `make`
+rm -f "${STAMPS[@]}"  # a set-up that stops half-way is redone by the next `make`
 "$PYTHON" -m venv .venv
 PIP=(.venv/bin/python -m pip)
 "${PIP[@]}" install --quiet --upgrade pip
+
+if [[ "$EXTRAS" == ga ]]; then
+    "${PIP[@]}" install --quiet -e ".[ga]"
+    touch "${STAMPS[@]}"
+    echo "ua-env (core and the ga extra) is installed in .venv: activate it with" \
+        "'source .venv/bin/activate'; \`make test\` (or bash setup.sh) installs the rest"
+    exit 0
+fi
 
 # Prints "cuda" if installing $TORCH_SPEC from the configured index would bring a CUDA
 # build, "cpu" if not, "unknown" if the dry run itself failed (no network, no such
@@ -81,5 +101,5 @@ fi
 
 # Compile the kernels now rather than in the first command (one line per kernel family).
 .venv/bin/python -m ua_env.warmup
-touch "$STAMP"
+touch "${STAMPS[@]}"
 echo "ua-env is installed in .venv: activate it with 'source .venv/bin/activate'"

@@ -40,19 +40,25 @@ def dry_run(tree: Path, target: str) -> str:
     return make_dry_run(tree, target)
 
 
-def finish_setup(tree: Path, age: float) -> None:
-    """What a finished setup.sh leaves: its stamp, ``age`` seconds newer than the inputs."""
-    stamp = tree / ".venv" / ".ua-env-setup"
-    stamp.parent.mkdir(exist_ok=True)
-    stamp.touch()
+FULL_STAMP, GA_STAMP = ".ua-env-setup", ".ua-env-setup-ga"
+
+
+def finish_setup(tree: Path, age: float, stamps=(FULL_STAMP, GA_STAMP)) -> None:
+    """What a finished setup.sh leaves: its stamps (a full set-up writes both, ``setup.sh
+    ga`` the GA's), ``age`` seconds newer than the inputs."""
     inputs = max((tree / n).stat().st_mtime for n in ("pyproject.toml", "setup.sh"))
-    os.utime(stamp, (inputs + age, inputs + age))
+    for name in stamps:
+        stamp = tree / ".venv" / name
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.touch()
+        os.utime(stamp, (inputs + age, inputs + age))
 
 
 @pytest.mark.parametrize("target", ["run", "test"])
 def test_a_fresh_clone_sets_up_first(tree, target):
     commands = dry_run(tree, target)
-    assert commands.splitlines()[0] == "bash setup.sh"
+    # make run installs only the GA's share (core + ga extra), make test everything
+    assert commands.splitlines()[0] == ("bash setup.sh ga" if target == "run" else "bash setup.sh")
     expected = (
         ".venv/bin/ua-train-ga --force" if target == "run" else ".venv/bin/python -m pytest -n 2"
     )
@@ -73,7 +79,21 @@ def test_an_edited_pyproject_sets_up_again(tree):
 
 def test_an_interrupted_setup_is_redone(tree):
     (tree / ".venv").mkdir()  # setup.sh made the venv but never reached its last line
-    assert dry_run(tree, "run").splitlines()[0] == "bash setup.sh"
+    assert dry_run(tree, "run").splitlines()[0] == "bash setup.sh ga"
+
+
+def test_the_ga_set_up_serves_make_run_but_not_make_test(tree):
+    finish_setup(tree, age=10, stamps=(GA_STAMP,))
+    assert dry_run(tree, "run").strip() == ".venv/bin/ua-train-ga --force"
+    assert dry_run(tree, "test").splitlines()[0] == "bash setup.sh"
+
+
+def test_setup_refuses_an_unknown_set_up(tree):
+    done = subprocess.run(["bash", "setup.sh", "everything"], cwd=tree, capture_output=True,
+                          text=True)  # fmt: skip
+    assert done.returncode == 2
+    assert "unknown set-up 'everything'" in done.stderr
+    assert not (tree / ".venv").exists()  # refused before anything was made
 
 
 def test_extra_arguments_reach_the_command(tree):

@@ -23,7 +23,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,6 +37,7 @@ __all__ = [
     "COLD_CACHE_NOTICE",
     "FAMILIES",
     "FamilyReport",
+    "GA_FAMILIES",
     "compile_kernels",
     "disk_cache_is_cold",
     "main",
@@ -141,6 +142,9 @@ FAMILIES: tuple[tuple[str, str, Callable[[], None]], ...] = (
     ("torque vector env", "gym.make_vec of the torque env", _torque_vector_env_step),
 )
 
+#: The families ``ua-train-ga`` runs: the batch evaluations and the replay of the best plan.
+GA_FAMILIES = ("simulate", "simulate_batch")
+
 
 @dataclass(frozen=True)
 class FamilyReport:
@@ -205,19 +209,38 @@ def disk_cache_is_cold() -> bool:
     return next(Path(advance.stats.cache_path).glob(index), None) is None
 
 
+def _chosen_families(names: Sequence[str] | None) -> list[tuple[str, str, Callable[[], None]]]:
+    if names is None:
+        return list(FAMILIES)
+    known = [name for name, _, _ in FAMILIES]
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise ValueError(f"unknown kernel family {unknown[0]!r}; the families are "
+                         f"{', '.join(known)}")  # fmt: skip
+    return [family for family in FAMILIES if family[0] in names]
+
+
 def compile_kernels(
-    progress: Callable[[str], object] | None = print, *, only_compiling: bool = False
+    progress: Callable[[str], object] | None = print,
+    *,
+    only_compiling: bool = False,
+    families: Sequence[str] | None = None,
 ) -> list[FamilyReport]:
-    """Compile (or load from the disk cache) every kernel family; report one line each.
+    """Compile (or load from the disk cache) kernel families; report one line each.
 
     Args:
         progress: called with each line of progress (``None``: silent). The first line is
             :data:`COLD_CACHE_NOTICE` when the disk cache is cold.
         only_compiling: report only the families that had to compile (and the notice),
             so that a command whose cache is warm prints nothing.
+        families: the names (of :data:`FAMILIES`) to warm, in :data:`FAMILIES`' order;
+            ``None``: all. A command warms only what it runs (``ua-train-ga``:
+            :data:`GA_FAMILIES`); the others compile on first use, with the notice of
+            :mod:`ua_env.physics.compile_notice`. An unknown name is a ``ValueError``.
 
-    Returns one :class:`FamilyReport` per entry of :data:`FAMILIES`, in order.
+    Returns one :class:`FamilyReport` per family warmed, in :data:`FAMILIES`' order.
     """
+    chosen = _chosen_families(families)
 
     def say(line: str) -> None:
         if progress is not None:
@@ -227,7 +250,7 @@ def compile_kernels(
     if disk_cache_is_cold():
         say(COLD_CACHE_NOTICE)
     reports = []
-    for name, description, warm in FAMILIES:
+    for name, description, warm in chosen:
         compiled_before, loaded_before = _counts()
         start = time.perf_counter()
         with compile_notice.silenced():  # this function announces the compilation itself
@@ -250,9 +273,16 @@ def main(argv: list[str] | None = None) -> int:
         description="Compile every numba kernel family of ua-env now (cached on disk for "
         "every later process), printing one line per family.",
     )
-    parser.parse_args(argv)
+    parser.add_argument("families", nargs="*", metavar="FAMILY",
+                        help="only these families (default: all): "
+                        + ", ".join(repr(name) for name, _, _ in FAMILIES))  # fmt: skip
+    args = parser.parse_args(argv)
+    try:
+        _chosen_families(args.families or None)
+    except ValueError as exc:
+        parser.error(str(exc))
     start = time.perf_counter()
-    compile_kernels(print)
+    compile_kernels(print, families=args.families or None)
     folder = _cache_dir()
     if folder.is_relative_to(Path.home()):
         folder = Path("~") / folder.relative_to(Path.home())

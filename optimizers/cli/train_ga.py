@@ -119,11 +119,13 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     # --- kernel warm-up (ua_env/warmup.py) -------------------------------------------------
-    # Compile every kernel family before the clock starts, saying so when it has to: the
-    # first run after an install or an edit compiles for minutes, later ones load the cache.
-    from ua_env.warmup import compile_kernels
+    # Compile the GA's kernel families before the clock starts, saying so when it has to:
+    # the first run after an install or an edit compiles, later ones load the cache. Only
+    # the GA's: the env's and the tree searches' families would add minutes it never uses.
+    from ua_env.warmup import GA_FAMILIES, compile_kernels
 
-    compile_kernels(progress=None if args.quiet else print, only_compiling=True)
+    compile_kernels(progress=None if args.quiet else print, only_compiling=True,
+                    families=GA_FAMILIES)  # fmt: skip
     # ----------------------------------------------------------------------------------------
     scenario = args.scenario_obj
     out: Path = args.out
