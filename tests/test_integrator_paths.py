@@ -47,3 +47,21 @@ def test_unrolled_advance_equals_general_code(virtual_force):
         outcomes.add(Outcome(fast[0][0]))
     # The comparison covered intervals that end in different ways, not just one.
     assert len(outcomes) >= 3, outcomes
+
+
+def test_the_model_type_chooses_the_one_variant_numba_compiles():
+    """advance() reads the arm shape from the model's numba type (Model.unrolled), so a
+    paper model compiles only the unrolled _advance and a four-link model only the general
+    one; a runtime test would make numba compile both for either."""
+    import numba
+
+    from ua_env.physics.integrator import _shaped, _shaped_advance, _unrolled_advance
+    from ua_env.physics.model import UNROLLED_SHAPES
+
+    _, paper = model_for("paper")
+    _, four = model_for("four-link")
+    assert (paper.n, paper.m) in UNROLLED_SHAPES and paper.unrolled == (3, 2)
+    assert four.unrolled == ()
+    assert numba.typeof(paper) != numba.typeof(four)
+    assert _shaped(numba.typeof(paper)) is _unrolled_advance
+    assert _shaped(numba.typeof(four)) is _shaped_advance

@@ -15,6 +15,7 @@ import pytest
 from optimizers.solvers.mpc.estimation import ArmEnsemble, arm_parameters, models_of
 from ua_env import Uncertainty, advance_states, load_scenario
 from ua_env.physics.model import compile_model
+from ua_env.physics.model_batch import row_model
 from ua_env.rollouts.sampling import draw_plants
 
 PAPER = load_scenario("paper")
@@ -38,9 +39,9 @@ def test_a_parameter_row_is_the_compiled_model_of_that_arm():
     rest of the row is the controller's nominal model."""
     ensemble = ArmEnsemble(UNCERTAIN, 4, seed=0)
     parameters, expected = true_arm(9)
-    row = models_of(ensemble.template, parameters[None, :])
+    row = row_model(models_of(ensemble.template, parameters[None, :]), 0)
     for name in expected._fields:
-        np.testing.assert_array_equal(getattr(row, name)[0], np.asarray(getattr(expected, name)),
+        np.testing.assert_array_equal(getattr(row, name), np.asarray(getattr(expected, name)),
                                       err_msg=name)  # fmt: skip
 
 

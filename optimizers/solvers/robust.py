@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from optimizers.solvers.paper_draws import sample_true_arms
-from ua_env.physics.model_batch import ModelBatch, batch_rows
+from ua_env.physics.model_batch import ModelBatch, batch_rows, take_rows
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.rollouts.robustness import cvar
 from ua_env.scenarios.plant import PLANT_KINDS
@@ -113,7 +113,7 @@ class BoundObjective:
         """(B, M) per-plant scores (clearance penalty included) of the (B, K) sequences."""
         m = batch_rows(self.models)
         b = sequences.shape[0]
-        tiled = ModelBatch(*(np.concatenate([field] * b) for field in self.models))
+        tiled = take_rows(self.models, np.tile(np.arange(m), b))
         result = simulate_batch(
             tiled, np.repeat(sequences, m, axis=0), virtual_force=self.virtual_force
         )

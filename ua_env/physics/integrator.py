@@ -36,8 +36,14 @@ from ua_env.physics.dynamics import (
     joint_positions_into,
     mass_matrix_into,
 )
-from ua_env.physics.jit import inline_kernel, kernel
-from ua_env.physics.model import PLANT_PHYSICAL, Model, Workspace, make_workspace
+from ua_env.physics.jit import compiled_twin, inline_kernel, kernel
+from ua_env.physics.model import (
+    PLANT_PHYSICAL,
+    UNROLLED_SHAPES,
+    Model,
+    Workspace,
+    make_workspace,
+)
 from ua_env.physics.outcome import Outcome
 from ua_env.physics.plant import draw_step_noise, motor_torques_into, plant_accelerations_into
 from ua_env.physics.rk4 import rk4_combine_into, rk4_stage_into, rk4_stage_time
@@ -108,40 +114,49 @@ def _evaluate(model, ws, t, x, virtual_force, clearance, n):
 
 
 @inline_kernel
-def _physical_derivative(model, ws, t, x, psc, virtual_force, out, n, m):
-    """The physical plant's xdot at the true state (t, x) (``ua_env.physics.plant``).
-
-    The controller sees x + ``ws.noise`` and uses the nominal model; the true arm moves
-    under the motor torques it commands.
-    """
+def _controlled_point(model, ws, x, n):
+    """The state the controller evaluates at the true state ``x``: ``x`` itself on the
+    paper plant; on the physical plant the measured ``x + ws.noise`` (``ua_env.physics.plant``),
+    written into ``ws.measured``."""
+    if model.plant != PLANT_PHYSICAL:
+        return x
     for i in range(2 * n):
         ws.measured[i] = x[i] + ws.noise[i]
-    _evaluate(model, ws, t, ws.measured, virtual_force, False, n)
-    kappa = psc_accelerations(model, ws, psc, ws.measured, ws.measured[n:], n, m)
-    if not kappa <= model.singularity_limit:  # also catches NaN
-        return False
+    return ws.measured
+
+
+@inline_kernel
+def _physical_motion(model, ws, x, out, n, m):
+    """The physical plant's xdot at the true state ``x`` once the controller has chosen its
+    accelerations: the true arm moves under the motor torques they command."""
     motor_torques_into(model, ws, n, m)
     plant_accelerations_into(model, ws, x, n, m)
     for i in range(n):
         out[i] = x[n + i]
         out[n + i] = ws.plant_rhs[i]
-    return True
 
 
 @inline_kernel
 def _state_derivative(model, ws, t, x, psc, virtual_force, out, evaluated, n, m):
     """:func:`state_derivative`; ``evaluated``: ``ws`` already holds :func:`_evaluate` at
-    (t, x) (the paper plant only)."""
-    if model.plant == PLANT_PHYSICAL:
-        return _physical_derivative(model, ws, t, x, psc, virtual_force, out, n, m)
-    if not evaluated:
-        _evaluate(model, ws, t, x, virtual_force, False, n)
-    kappa = psc_accelerations(model, ws, psc, x, x[n:], n, m)
+    (t, x) (the paper plant only).
+
+    Both plants go through the one call of :func:`_evaluate` and of the PSC law here: every
+    call site of an inlined kernel is a copy of it for numba to type and lower, and those
+    two are the largest (docs/performance.md, "Compile time")."""
+    physical = model.plant == PLANT_PHYSICAL
+    seen = _controlled_point(model, ws, x, n)
+    if physical or not evaluated:
+        _evaluate(model, ws, t, seen, virtual_force, False, n)
+    kappa = psc_accelerations(model, ws, psc, seen, seen[n:], n, m)
     if not kappa <= model.singularity_limit:  # also catches NaN
         return False
-    for i in range(n):
-        out[i] = x[n + i]
-        out[n + i] = ws.qdd[i]
+    if physical:
+        _physical_motion(model, ws, x, out, n, m)
+    else:
+        for i in range(n):
+            out[i] = x[n + i]
+            out[n + i] = ws.qdd[i]
     return True
 
 
@@ -326,16 +341,38 @@ def advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances,
     The paper's arm (3 joints, 2 actuated) runs machine code compiled with n and m as
     constants, in which every loop over the joints is unrolled: about twice as fast. It is
     compiled from the same source as the general case and gives the same numbers to the
-    last bit (``tests/test_integrator_paths.py``).
+    last bit (``tests/test_integrator_paths.py``). Which of the two a model runs is read
+    from its type (``Model.unrolled``), so numba compiles only that one: the other, which
+    a runtime test would make it compile too, costs a cold start as much again.
     """
-    if model.n == 3 and model.m == 2:
-        return _advance(
-            model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques, 3, 2
-        )
-    return _advance(
-        model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques,
-        model.n, model.m,
-    )  # fmt: skip
+    return _shaped_advance(
+        model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques
+    )
+
+
+def _shaped_advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances,
+                    torques):  # fmt: skip
+    """:func:`_advance` with the model's own n and m (compiled: see :func:`_shaped`)."""
+    return _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances,
+                    torques, model.n, model.m)  # fmt: skip
+
+
+def _unrolled_advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances,
+                      torques):  # fmt: skip
+    return _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances,
+                    torques, 3, 2)  # fmt: skip
+
+
+@compiled_twin(_shaped_advance, inline="always")
+def _shaped(model, *args):
+    """In compiled code, :func:`_shaped_advance` for a model type whose ``unrolled`` holds
+    the paper's shape (3, 2) passes n and m as constants (numba compiles a version of
+    ``_advance`` per literal argument); any other model type passes its fields."""
+    unrolled = model.types[model.fields.index("unrolled")]
+    if len(unrolled) == 0:
+        return _shaped_advance
+    assert (3, 2) in UNROLLED_SHAPES and len(UNROLLED_SHAPES) == 1  # the one shape written here
+    return _unrolled_advance
 
 
 @kernel

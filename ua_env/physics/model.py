@@ -39,6 +39,7 @@ __all__ = [
     "SHAPE_CIRCLE",
     "SHAPE_POLYGON",
     "SHAPE_SEGMENT",
+    "UNROLLED_SHAPES",
     "Workspace",
     "compile_model",
     "compile_obstacles",
@@ -55,6 +56,11 @@ NOMINAL_SETPOINT, NOMINAL_QUINTIC = 0, 1
 FORCE_MODEL_JACOBIAN, FORCE_MODEL_PAPER = 0, 1
 PLANT_PAPER, PLANT_PHYSICAL = 0, 1
 
+#: Arm shapes (joints, actuated joints) whose kernels get machine code of their own, with
+#: the shape as constants (every loop over the joints unrolled; docs/performance.md): the
+#: paper's arm.
+UNROLLED_SHAPES = ((3, 2),)
+
 _MOTION_CODES = {"static": MOTION_STATIC, "linear": MOTION_LINEAR, "periodic": MOTION_PERIODIC}
 
 
@@ -63,6 +69,11 @@ class Model(NamedTuple):
 
     n: int
     m: int
+    #: ``(n, m)`` for an arm shape whose kernels run with n and m as compile-time constants
+    #: (:data:`UNROLLED_SHAPES`), else ``()``. A tuple's length is part of its numba type, so
+    #: this puts the choice in the model's *type*: numba compiles only the variant a model
+    #: of that type runs (:func:`ua_env.physics.integrator.advance`), not both.
+    unrolled: tuple
     lengths: np.ndarray  # (n,) [m]
     inertias: np.ndarray  # (n,) [kg m^2]
     coupling: np.ndarray  # (n, n) the matrix A [kg m^2]
@@ -291,6 +302,7 @@ def _controller_fields(scenario: Scenario) -> dict:
     out = dict(
         n=n,
         m=len(active),
+        unrolled=(n, len(active)) if (n, len(active)) in UNROLLED_SHAPES else (),
         lengths=np.asarray(arm.lengths, dtype=np.float64),
         inertias=np.asarray(arm.inertias, dtype=np.float64),
         coupling=coupling_matrix(arm.masses, arm.lengths, arm.com),

@@ -64,15 +64,21 @@ _OBSTACLE_FIELDS = (
     "obstacle_motion_params",
     "plant_obstacle_offset",
 )
-_OTHER_FIELDS = tuple(name for name in Model._fields if name not in _OBSTACLE_FIELDS)
+#: Fields every row shares and the batch holds once, as they are: not arrays (the arm
+#: shape in the model's type, :data:`~ua_env.physics.model.UNROLLED_SHAPES`).
+_SHARED_FIELDS = ("unrolled",)
+_OTHER_FIELDS = tuple(
+    name for name in Model._fields if name not in _OBSTACLE_FIELDS + _SHARED_FIELDS
+)
 
 
 class StructureError(ValueError):
     """The models of a batch differ in their structure; the message names what differs."""
 
 
-#: Every field of Model, stacked along a new first axis (scalars become (B,) arrays), and
-#: ``obstacle_count`` (B,): how many of the padded obstacle slots each row uses.
+#: Every field of Model, stacked along a new first axis (scalars become (B,) arrays; the
+#: shared fields once, as they are), and ``obstacle_count`` (B,): how many of the padded
+#: obstacle slots each row uses.
 ModelBatch = NamedTuple(  # noqa: UP014 - built from Model's fields so the two never drift
     "ModelBatch",
     [(name, np.ndarray) for name in Model._fields] + [("obstacle_count", np.ndarray)],
@@ -131,7 +137,9 @@ def stack_models(models: Sequence[Model], *, capacity: int | None = None) -> Mod
     fields = {}
     for name in Model._fields:
         values = [getattr(m, name) for m in models]
-        if name in _OBSTACLE_FIELDS:
+        if name in _SHARED_FIELDS:  # equal in every row: the structure check saw to it
+            fields[name] = values[0]
+        elif name in _OBSTACLE_FIELDS:
             sample = np.asarray(values[0])
             shape = list(sample.shape)
             shape[0] = slots
@@ -201,7 +209,10 @@ def take_rows(batch: ModelBatch, rows) -> ModelBatch:
     """A new ModelBatch of the given ``rows`` of ``batch`` (indices, repeats allowed, in
     that order; contiguous copies)."""
     rows = np.asarray(rows, dtype=np.int64)
-    return ModelBatch(*(np.ascontiguousarray(field[rows]) for field in batch))
+    return ModelBatch(**{
+        name: field if name in _SHARED_FIELDS else np.ascontiguousarray(field[rows])
+        for name, field in zip(ModelBatch._fields, batch, strict=True)
+    })  # fmt: skip
 
 
 def row_model(batch, b):
@@ -212,20 +223,21 @@ def row_model(batch, b):
     runs with reference counting on, so that the views keep the batch's arrays alive.
     """
     o = batch.obstacle_count[b]
-    return Model(**{
-        name: getattr(batch, name)[b, :o] if name in _OBSTACLE_FIELDS else getattr(batch, name)[b]
-        for name in Model._fields
-    })  # fmt: skip
+    return Model(**{name: _row_field(batch, name, b, o) for name in Model._fields})
+
+
+def _row_field(batch, name: str, b: int, o: int):
+    field = getattr(batch, name)
+    if name in _SHARED_FIELDS:
+        return field
+    return field[b, :o] if name in _OBSTACLE_FIELDS else field[b]
 
 
 def _row_model_source() -> str:
     """:func:`row_model`'s body with every field written out, which numba can compile (it
     builds no named tuple from a loop)."""
-    rows = [
-        f"        {name}=batch.{name}[b, :o]," if name in _OBSTACLE_FIELDS
-        else f"        {name}=batch.{name}[b],"
-        for name in Model._fields
-    ]  # fmt: skip
+    index = {name: "[b, :o]" for name in _OBSTACLE_FIELDS} | {name: "" for name in _SHARED_FIELDS}
+    rows = [f"        {name}=batch.{name}{index.get(name, '[b]')}," for name in Model._fields]
     return "\n".join(
         ["def row_model(batch, b):", "    o = batch.obstacle_count[b]", "    return Model(",
          *rows, "    )"]
