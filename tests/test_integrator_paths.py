@@ -63,5 +63,6 @@ def test_the_model_type_chooses_the_one_variant_numba_compiles():
     assert (paper.n, paper.m) in UNROLLED_SHAPES and paper.unrolled == (3, 2)
     assert four.unrolled == ()
     assert numba.typeof(paper) != numba.typeof(four)
-    assert _shaped(numba.typeof(paper)) is _unrolled_advance
-    assert _shaped(numba.typeof(four)) is _shaped_advance
+    others = [None] * 9  # the other arguments' types: the choice does not read them
+    assert _shaped(numba.typeof(paper), *others) is _unrolled_advance
+    assert _shaped(numba.typeof(four), *others) is _shaped_advance

@@ -364,7 +364,7 @@ def _unrolled_advance(model, ws, x, step, psc, n_steps, virtual_force, states, c
 
 
 @compiled_twin(_shaped_advance, inline="always")
-def _shaped(model, *args):
+def _shaped(model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques):
     """In compiled code, :func:`_shaped_advance` for a model type whose ``unrolled`` holds
     the paper's shape (3, 2) passes n and m as constants (numba compiles a version of
     ``_advance`` per literal argument); any other model type passes its fields."""
