@@ -84,7 +84,9 @@ class Recorder:
 
     def on_compile(self, ev) -> None:
         function = ev.data["dispatcher"].py_func
-        name = f"{function.__module__.removeprefix('ua_env.')}.{function.__qualname__}"
+        # a parallel loop's generated kernel has no module
+        module = (function.__module__ or "").removeprefix("ua_env.")
+        name = f"{module}.{function.__qualname__}"
         if ev.is_start:
             self.compiles[name] += 1
             self._begin("compile", name)
