@@ -18,7 +18,13 @@ import pytest
 from numba.core.dispatcher import Dispatcher
 
 import ua_env
-from ua_env.warmup import COLD_CACHE_NOTICE, FAMILIES, compile_kernels, disk_cache_is_cold
+from ua_env.warmup import (
+    COLD_CACHE_NOTICE,
+    FAMILIES,
+    GA_FAMILIES,
+    compile_kernels,
+    disk_cache_is_cold,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPILED = re.compile(r"compiled in [0-9.]+ s")
@@ -59,6 +65,28 @@ def test_every_family_is_reported_once_and_a_second_call_does_no_work():
     compile_kernels(progress=quiet.append, only_compiling=True)
     assert quiet == []  # what ua-train-ga prints once its kernels are there: nothing
     assert not disk_cache_is_cold()  # and the next process will load them
+
+
+def test_a_command_warms_only_the_families_it_names():
+    lines: list[str] = []
+    reports = compile_kernels(progress=lines.append, families=GA_FAMILIES)
+    assert [r.name for r in reports] == list(GA_FAMILIES)
+    assert [line for line in lines if line != COLD_CACHE_NOTICE][0].split()[0] == "simulate"
+    assert len([line for line in lines if line != COLD_CACHE_NOTICE]) == len(GA_FAMILIES)
+    # in FAMILIES' order whatever the order asked for, each once
+    again = compile_kernels(progress=None, families=("simulate_batch", "simulate"))
+    assert [r.name for r in again] == ["simulate", "simulate_batch"]
+
+
+def test_an_unknown_family_is_refused_before_any_work():
+    with pytest.raises(ValueError, match="unknown kernel family 'simulat'; the families are "):
+        compile_kernels(progress=None, families=["simulat"])
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-m", "ua_env.warmup", "env", "step"], env=env,
+                          capture_output=True, text=True)  # fmt: skip
+    assert done.returncode == 2
+    assert "unknown kernel family 'env'" in done.stderr.splitlines()[-1]
+    assert done.stdout == ""
 
 
 def test_a_fresh_cache_folder_is_cold(tmp_path):
