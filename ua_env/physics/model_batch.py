@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ua_env.physics.jit import compiled_twin
-from ua_env.physics.model import Model
+from ua_env.physics.model import UNROLLED_SHAPES, Model
 
 __all__ = [
     "ModelBatch",
@@ -64,11 +64,14 @@ _OBSTACLE_FIELDS = (
     "obstacle_motion_params",
     "plant_obstacle_offset",
 )
-#: Fields every row shares and the batch holds once, as they are: not arrays (the arm
-#: shape in the model's type, :data:`~ua_env.physics.model.UNROLLED_SHAPES`).
-_SHARED_FIELDS = ("unrolled",)
+#: Model's tuple field, the arm shape in the model's type (``Model.unrolled``). A batch
+#: holds it as an array, since a parallel loop takes no tuple inside a tuple: (B, 2), the
+#: shape in every row, for an unrolled shape, (B,) of zeros for none; so the array's ndim
+#: carries the type-level choice into the rows :func:`row_model` rebuilds. Equal in every
+#: row (the structure check sees to it), so :func:`set_row` leaves it alone.
+_SHAPE_FIELD = "unrolled"
 _OTHER_FIELDS = tuple(
-    name for name in Model._fields if name not in _OBSTACLE_FIELDS + _SHARED_FIELDS
+    name for name in Model._fields if name not in (*_OBSTACLE_FIELDS, _SHAPE_FIELD)
 )
 
 
@@ -137,8 +140,9 @@ def stack_models(models: Sequence[Model], *, capacity: int | None = None) -> Mod
     fields = {}
     for name in Model._fields:
         values = [getattr(m, name) for m in models]
-        if name in _SHARED_FIELDS:  # equal in every row: the structure check saw to it
-            fields[name] = values[0]
+        if name == _SHAPE_FIELD:
+            shapes = np.array(values, dtype=np.int64)  # (B, 2); (B, 0) for ()
+            fields[name] = shapes if values[0] else np.zeros(len(values), dtype=np.int64)
         elif name in _OBSTACLE_FIELDS:
             sample = np.asarray(values[0])
             shape = list(sample.shape)
@@ -209,10 +213,7 @@ def take_rows(batch: ModelBatch, rows) -> ModelBatch:
     """A new ModelBatch of the given ``rows`` of ``batch`` (indices, repeats allowed, in
     that order; contiguous copies)."""
     rows = np.asarray(rows, dtype=np.int64)
-    return ModelBatch(**{
-        name: field if name in _SHARED_FIELDS else np.ascontiguousarray(field[rows])
-        for name, field in zip(ModelBatch._fields, batch, strict=True)
-    })  # fmt: skip
+    return ModelBatch(*(np.ascontiguousarray(field[rows]) for field in batch))
 
 
 def row_model(batch, b):
@@ -228,16 +229,21 @@ def row_model(batch, b):
 
 def _row_field(batch, name: str, b: int, o: int):
     field = getattr(batch, name)
-    if name in _SHARED_FIELDS:
-        return field
+    if name == _SHAPE_FIELD:
+        return tuple(int(v) for v in field[b]) if field.ndim == 2 else ()
     return field[b, :o] if name in _OBSTACLE_FIELDS else field[b]
 
 
-def _row_model_source() -> str:
+def _row_model_source(unrolled: bool) -> str:
     """:func:`row_model`'s body with every field written out, which numba can compile (it
-    builds no named tuple from a loop)."""
-    index = {name: "[b, :o]" for name in _OBSTACLE_FIELDS} | {name: "" for name in _SHARED_FIELDS}
-    rows = [f"        {name}=batch.{name}{index.get(name, '[b]')}," for name in Model._fields]
+    builds no named tuple from a loop), for a batch whose rows are ``unrolled`` or not."""
+    shape = f"(batch.{_SHAPE_FIELD}[b, 0], batch.{_SHAPE_FIELD}[b, 1])" if unrolled else "()"
+    index = {name: "[b, :o]" for name in _OBSTACLE_FIELDS}
+    rows = [
+        f"        {name}={shape}," if name == _SHAPE_FIELD
+        else f"        {name}=batch.{name}{index.get(name, '[b]')},"
+        for name in Model._fields
+    ]  # fmt: skip
     return "\n".join(
         ["def row_model(batch, b):", "    o = batch.obstacle_count[b]", "    return Model(",
          *rows, "    )"]
@@ -247,5 +253,7 @@ def _row_model_source() -> str:
 @compiled_twin(row_model)
 def _compiled_row_model(batch, b):
     namespace = {"Model": Model}
-    exec(_row_model_source(), namespace)  # noqa: S102 - our own text, from Model's fields
+    shape = batch.types[batch.fields.index(_SHAPE_FIELD)]  # the numba type of that array
+    assert all(len(s) == 2 for s in UNROLLED_SHAPES)  # (n, m), as the source above reads it
+    exec(_row_model_source(shape.ndim == 2), namespace)  # noqa: S102 - our own text
     return namespace["row_model"]
