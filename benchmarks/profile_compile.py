@@ -11,7 +11,9 @@ listening to numba's own events:
 * ``numba:llvm_lock`` wraps numba's LLVM work (module optimisation, machine code).
 
 Passes nest (typing a caller compiles its callees), so every time below is *exclusive*:
-a pass's own time, without the passes and LLVM work that ran inside it. Three tables:
+a pass's own time, without the passes and LLVM work that ran inside it. All of them are
+CPU seconds of this process (``time.process_time``), which a busy machine inflates less
+than wall time. Three tables:
 per family (wall and CPU seconds), per compiler phase, and per function (compiled
 specialisations, IR copies, exclusive seconds, share)::
 
@@ -30,21 +32,25 @@ import tempfile
 import time
 from collections import defaultdict
 
-#: Compiler passes by phase; a pass not named here counts as "other".
+#: Compiler passes (numba's own pass names) by phase; a pass not named here is "other".
 PHASES = {
-    "bytecode -> IR": ("TranslateByteCode", "FixupArgs", "IRProcessing", "WithLifting",
-                       "InlineClosureLikeCalls", "RewriteSemanticConstants",
-                       "DeadBranchPrune", "GenericRewrites", "MakeFunctionToJitFunction",
-                       "ReconstructSSA", "LiteralPropagationSubPipelinePass",
-                       "LiteralUnroll", "FindLiterallyCalls", "CanonicalizeLoopExit",
-                       "CanonicalizeLoopEntry", "RewriteDynamicRaises", "DeadCodeElimination",
-                       "MixedContainerUnroller", "SimplifyCFG", "ObjectModeFrontEnd"),
-    "IR inlining": ("InlineInlinables", "InlineOverloads"),
-    "typing": ("NopythonTypeInference", "PartialTypeInference", "NopythonRewrites",
-               "PreLowerStripPhis", "AnnotateTypes", "NoPythonSupportedFeatureValidation",
-               "IRLegalization", "NopythonBackend", "DumpParforDiagnostics"),
-    "parfors": ("PreParforPass", "ParforPass", "ParforFusionPass", "ParforPreLoweringPass"),
-    "numba lowering": ("NativeLowering", "NativeParforLowering"),
+    "bytecode -> IR": ("extract_bytecode", "translate_bytecode", "fixup_args", "ir_processing",
+                       "rewrite_semantic_constants", "dead_branch_prune",
+                       "inline_closure_likes", "generic_rewrites", "with_lifting",
+                       "find_literally", "canonicalize_loop_exit", "canonicalize_loop_entry",
+                       "make_function_op_code_to_jit_function", "literal_unroll",
+                       "transform_literal_unroll_const_list_to_tuple",
+                       "mixed_container_unroller", "iter_loop_canonicalisation",
+                       "PropagateLiterals", "LiteralPropagation", "simplify_cfg",
+                       "reconstruct_ssa", "Rewrite dynamic raises", "dead_code_elimination",
+                       "preserve_ir"),
+    "IR inlining (inline=\"always\")": ("inline_inlinables", "inline_overloads"),
+    "typing": ("nopython_type_inference", "partial_type_inference", "annotate_types",
+               "nopython_rewrites", "nopython_supported_feature_validation"),
+    "parfors": ("pre_parfor_pass", "parfor_pass", "parfor_fusion_pass",
+                "parfor_prelowering_pass", "dump_parfor_diagnostics"),
+    "numba lowering": ("native_lowering", "native_parfor_lowering", "strip_phis",
+                       "ir_legalization", "nopython_backend"),
 }  # fmt: skip
 
 
@@ -67,11 +73,11 @@ class Recorder:
         self.compile_total: dict[str, float] = defaultdict(float)
 
     def _begin(self, kind: str, label) -> None:
-        self.stack.append([kind, label, time.perf_counter(), 0.0])
+        self.stack.append([kind, label, time.process_time(), 0.0])
 
     def _end(self) -> tuple[str, object, float, float]:
         kind, label, start, nested = self.stack.pop()
-        total = time.perf_counter() - start
+        total = time.process_time() - start
         if self.stack:
             self.stack[-1][3] += total
         return kind, label, total, total - nested
@@ -102,7 +108,7 @@ class Recorder:
         function = f"{module}.{qualname}"
         pass_name = ev.data["name"].split(" [")[0]
         if ev.is_start:
-            if pass_name == "TranslateByteCode":
+            if pass_name == "translate_bytecode":
                 self.ir_copies[function] += 1
             self._begin("pass", (function, pass_name))
         else:
@@ -157,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     event.register("numba:run_pass", _listener(recorder.on_pass))
     event.register("numba:llvm_lock", _listener(recorder.on_llvm))
 
-    print(f"{'family':<22}{'wall s':>9}{'CPU s':>9}{'compiles':>10}")
+    print(f"{'family':<22}{'wall s':>9}{'CPU s':>9}{'compiles':>10}")  # compiled specialisations
     total_wall = total_cpu = 0.0
     for name in chosen:
         before = sum(recorder.compiles.values())
