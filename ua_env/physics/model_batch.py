@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ua_env.physics.jit import compiled_twin
-from ua_env.physics.model import Model
+from ua_env.physics.model import UNROLLED_SHAPES, Model
 
 __all__ = [
     "ModelBatch",
@@ -64,15 +64,24 @@ _OBSTACLE_FIELDS = (
     "obstacle_motion_params",
     "plant_obstacle_offset",
 )
-_OTHER_FIELDS = tuple(name for name in Model._fields if name not in _OBSTACLE_FIELDS)
+#: Model's tuple field, the arm shape in the model's type (``Model.unrolled``). A batch
+#: holds it as an array, since a parallel loop takes no tuple inside a tuple: (B, 2), the
+#: shape in every row, for an unrolled shape, (B,) of zeros for none; so the array's ndim
+#: carries the type-level choice into the rows :func:`row_model` rebuilds. Equal in every
+#: row (the structure check sees to it), so :func:`set_row` leaves it alone.
+_SHAPE_FIELD = "unrolled"
+_OTHER_FIELDS = tuple(
+    name for name in Model._fields if name not in (*_OBSTACLE_FIELDS, _SHAPE_FIELD)
+)
 
 
 class StructureError(ValueError):
     """The models of a batch differ in their structure; the message names what differs."""
 
 
-#: Every field of Model, stacked along a new first axis (scalars become (B,) arrays), and
-#: ``obstacle_count`` (B,): how many of the padded obstacle slots each row uses.
+#: Every field of Model, stacked along a new first axis (scalars become (B,) arrays; the
+#: shared fields once, as they are), and ``obstacle_count`` (B,): how many of the padded
+#: obstacle slots each row uses.
 ModelBatch = NamedTuple(  # noqa: UP014 - built from Model's fields so the two never drift
     "ModelBatch",
     [(name, np.ndarray) for name in Model._fields] + [("obstacle_count", np.ndarray)],
@@ -131,7 +140,10 @@ def stack_models(models: Sequence[Model], *, capacity: int | None = None) -> Mod
     fields = {}
     for name in Model._fields:
         values = [getattr(m, name) for m in models]
-        if name in _OBSTACLE_FIELDS:
+        if name == _SHAPE_FIELD:
+            shapes = np.array(values, dtype=np.int64)  # (B, 2); (B, 0) for ()
+            fields[name] = shapes if values[0] else np.zeros(len(values), dtype=np.int64)
+        elif name in _OBSTACLE_FIELDS:
             sample = np.asarray(values[0])
             shape = list(sample.shape)
             shape[0] = slots
@@ -212,18 +224,24 @@ def row_model(batch, b):
     runs with reference counting on, so that the views keep the batch's arrays alive.
     """
     o = batch.obstacle_count[b]
-    return Model(**{
-        name: getattr(batch, name)[b, :o] if name in _OBSTACLE_FIELDS else getattr(batch, name)[b]
-        for name in Model._fields
-    })  # fmt: skip
+    return Model(**{name: _row_field(batch, name, b, o) for name in Model._fields})
 
 
-def _row_model_source() -> str:
+def _row_field(batch, name: str, b: int, o: int):
+    field = getattr(batch, name)
+    if name == _SHAPE_FIELD:
+        return tuple(int(v) for v in field[b]) if field.ndim == 2 else ()
+    return field[b, :o] if name in _OBSTACLE_FIELDS else field[b]
+
+
+def _row_model_source(unrolled: bool) -> str:
     """:func:`row_model`'s body with every field written out, which numba can compile (it
-    builds no named tuple from a loop)."""
+    builds no named tuple from a loop), for a batch whose rows are ``unrolled`` or not."""
+    shape = f"(batch.{_SHAPE_FIELD}[b, 0], batch.{_SHAPE_FIELD}[b, 1])" if unrolled else "()"
+    index = {name: "[b, :o]" for name in _OBSTACLE_FIELDS}
     rows = [
-        f"        {name}=batch.{name}[b, :o]," if name in _OBSTACLE_FIELDS
-        else f"        {name}=batch.{name}[b],"
+        f"        {name}={shape}," if name == _SHAPE_FIELD
+        else f"        {name}=batch.{name}{index.get(name, '[b]')},"
         for name in Model._fields
     ]  # fmt: skip
     return "\n".join(
@@ -235,5 +253,7 @@ def _row_model_source() -> str:
 @compiled_twin(row_model)
 def _compiled_row_model(batch, b):
     namespace = {"Model": Model}
-    exec(_row_model_source(), namespace)  # noqa: S102 - our own text, from Model's fields
+    shape = batch.types[batch.fields.index(_SHAPE_FIELD)]  # the numba type of that array
+    assert all(len(s) == 2 for s in UNROLLED_SHAPES)  # (n, m), as the source above reads it
+    exec(_row_model_source(shape.ndim == 2), namespace)  # noqa: S102 - our own text
     return namespace["row_model"]
