@@ -135,7 +135,7 @@ def _controlled_point(model, ws, x, n):
 
 
 @inline_kernel
-def _physical_motion(model, ws, x, out, n, m):
+def _physical_motion(model, ws, t, x, out, n, m):
     """The physical plant's xdot at the true state ``x`` once the controller has chosen its
     accelerations: the true arm moves under the motor torques they command."""
     motor_torques_into(model, ws, n, m)
@@ -161,7 +161,7 @@ def _state_derivative(model, ws, t, x, psc, virtual_force, out, evaluated, n, m)
     if not kappa <= model.singularity_limit:  # also catches NaN
         return False
     if physical:
-        _physical_motion(model, ws, x, out, n, m)
+        _physical_motion(model, ws, t, x, out, n, m)
     else:
         for i in range(n):
             out[i] = x[n + i]
