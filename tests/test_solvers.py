@@ -179,7 +179,9 @@ def test_ga_with_a_budget_of_exactly_one_population_runs_generation_0_only():
 def test_ga_budget_stops_between_generations():
     # 20 initial, then at most 18 new per generation (2 elites): a generation starts only
     # while 18 are left, so the run stops with fewer than 18 left, well before gen 50.
-    result = get_solver("ga", population=20, generations=50).solve("paper", budget=100, seed=0)
+    # Without the memetic step, whose descents would spend this small budget in gen 0.
+    ga = get_solver("ga", population=20, generations=50, local_search=False)
+    result = ga.solve("paper", budget=100, seed=0)
     assert 100 - 18 < result.evaluations <= 100
     last = result.extra["logbook"][-1]
     assert 4 <= last["gen"] < 50 and last["evaluations"] == result.evaluations
