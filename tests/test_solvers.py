@@ -539,3 +539,24 @@ def test_the_deadline_refuses_new_work_but_never_the_first_nor_a_booking():
     assert problem.evaluations == 3 and problem.stopped_by == "time"
     problem.evaluate(fresh[:1], closing=True)  # what a batch begun before it produced
     assert problem.evaluations == 4
+
+
+def test_the_solvers_page_lists_every_built_in_solver_with_its_default_budget():
+    """docs/solvers.md's table of built-in solvers names each one, with the budget its
+    ``default_budget`` gives on the paper scenario (a new solver without a row fails)."""
+    from pathlib import Path
+
+    from optimizers.solvers.registry import _BUILTINS, solver_class
+
+    page = (Path(__file__).parents[1] / "docs" / "solvers.md").read_text(encoding="utf-8")
+    table = page.split("## The built-in solvers", 1)[1].split("\n\n", 2)[1]
+    rows = {}
+    for line in table.splitlines()[2:]:
+        cells = [cell.strip() for cell in line.strip("|").split("|")]
+        for name in cells[0].replace("`", "").split(","):
+            rows[name.strip()] = cells[3]
+    assert set(rows) == set(_BUILTINS)
+    paper = load_scenario("paper")
+    for name in ("annealing", "mcts", "optuna-tpe", "nevergrad", "receding", "random"):
+        budget = solver_class(name)().default_budget(paper)
+        assert f"{budget:,}".replace(",", " ") in rows[name], name
