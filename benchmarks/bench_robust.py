@@ -24,6 +24,7 @@ import json
 import time
 
 import ua_env
+from optimizers.solvers.ga import PAPER_SETTINGS
 from optimizers.solvers.registry import get_solver
 from ua_env.scenarios.robust_benchmark import BENCHMARK_UNCERTAINTY, benchmark_scenario
 
@@ -70,9 +71,10 @@ def main(argv: list[str] | None = None) -> None:
     if args.solver != "none":
         robust = {"models": args.models, "statistic": args.statistic, "alpha": args.alpha,
                   "clearance_margin": args.margin}  # fmt: skip
-        settings = {"population": args.population} if args.solver == "ga" else {}
-        if args.solver == "ga":
-            settings["generations"] = max(1, args.budget // args.population)
+        settings = {}
+        if args.solver == "ga":  # the paper's GA, as docs/robustness.md's figures ran it
+            generations = max(1, args.budget // args.population)
+            settings = PAPER_SETTINGS | {"population": args.population, "generations": generations}
         solver = get_solver(args.solver, **settings)
         start = time.perf_counter()
         result = solver.solve(scenario, budget=args.budget, seed=args.seed, robust=robust)
