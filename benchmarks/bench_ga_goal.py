@@ -40,8 +40,10 @@ from ua_env.scenarios.scenario import load_scenario
 
 
 def board_scenarios(ids: list[str] | None) -> list[tuple[str, object]]:
+    """The ``ua-bench-v3`` scenarios (those of ``ids``; KeyError naming an unknown one)."""
     suite = load_suite("ua-bench-v3")
-    return [(e.id, e.scenario) for e in suite.entries if ids is None or e.id in ids]
+    suite = suite.select(ids) if ids else suite
+    return [(e.id, e.scenario) for e in suite.entries]
 
 
 def outside_scenarios(layouts: int) -> list[tuple[str, object]]:
@@ -81,7 +83,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--settings: {exc}")
     if args.set == "board":
         ids = args.scenarios.split(",") if args.scenarios else None
-        scenarios = board_scenarios(ids)
+        try:
+            scenarios = board_scenarios(ids)
+        except KeyError as exc:
+            parser.error(f"--scenarios: {exc.args[0]}")
     else:
         scenarios = outside_scenarios(args.layouts)
     variants = {"old": dict(PAPER_SETTINGS), "new": overrides}
