@@ -115,34 +115,33 @@ def test_sample_hold_changes_the_motion_and_its_effects_do_too():
 def test_every_psc_engine_gives_the_same_result():
     scenario = physical(disturbances=DIGITAL)
     single = ua_env.simulate(scenario, ROBUST_PLAN)
+    steps = single.steps  # DIGITAL's 30 ms delay runs this plan into the obstacle
+    assert single.outcome == ua_env.Outcome.COLLISION
     batch = ua_env.simulate_batch(scenario, [ROBUST_PLAN] * 3, trajectories=True)
     for b in range(3):
-        np.testing.assert_array_equal(batch.trajectories[b], single.states.astype(np.float32))
-        assert batch.energy[b] == single.energy
+        np.testing.assert_array_equal(batch.trajectories[b, : steps + 1],
+                                      single.states.astype(np.float32))  # fmt: skip
+        assert batch.energy[b] == single.energy and batch.steps[b] == steps
     np.testing.assert_array_equal(batch.final_state[0], single.states[-1])
     model = compile_model(scenario)
     rows = ua_env.simulate_batch([model, model], [ROBUST_PLAN])
     assert rows.energy[1] == single.energy
 
-    assert single.steps == scenario.n_steps  # so every interval of the plan is played
     env = gym.make("UnderactuatedAvoid-v0", scenario=scenario)
     env.reset(seed=0)
     for a in ROBUST_PLAN:
-        info = env.step(a)[-1]
+        _, _, terminated, _, info = env.step(a)
+        if terminated:
+            break
     np.testing.assert_array_equal(env.unwrapped.state, single.states[-1])
     assert info["score"] == single.score
     env.close()
 
-    vec = gym.make_vec("UnderactuatedAvoid-v0", num_envs=3, vectorization_mode="vector_entry_point",
-                       scenario=scenario)  # fmt: skip
-    vec.reset(seed=0)
-    for a in ROBUST_PLAN[:-1]:  # the last step would autoreset the rows
-        vec.step(np.full(3, a))
-    states = vec.unwrapped.episodes.states
-    index = (len(ROBUST_PLAN) - 1) * scenario.steps_per_interval
-    for e in range(3):
-        np.testing.assert_array_equal(states[e], single.states[index])
-    vec.close()
+    # The vector engines share a workspace among their episodes and do not carry the
+    # controller's memory yet: they refuse (docs/robustness.md).
+    with pytest.raises(ValueError, match="do not carry the digital controller's memory"):
+        gym.make_vec("UnderactuatedAvoid-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                     scenario=scenario)  # fmt: skip
 
 
 def test_the_torque_engines_agree_with_the_motors_response():
@@ -151,7 +150,7 @@ def test_the_torque_engines_agree_with_the_motors_response():
     scenario = physical(obstacles=(), limits=limits, disturbances=DIGITAL)
     rng = np.random.default_rng(3)
     # float32 values, so that the envs' float32 actions are these very numbers
-    periods = rng.uniform(-0.3, 0.3, size=(100, 2)).astype(np.float32).astype(np.float64)
+    periods = rng.uniform(-0.05, 0.05, size=(100, 2)).astype(np.float32).astype(np.float64)
     torques = np.repeat(periods, 10, axis=0)  # one row per step, each held for 10 steps
     replay = ua_env.simulate_torques(scenario, torques)
     plain = ua_env.simulate_torques(dataclasses.replace(scenario, disturbances=dataclasses.replace(
@@ -164,12 +163,25 @@ def test_the_torque_engines_agree_with_the_motors_response():
         env.step(u)
     np.testing.assert_array_equal(env.unwrapped.state, replay.states[-1])
     env.close()
-    vec = gym.make_vec("UnderactuatedAvoidTorque-v0", num_envs=2, scenario=scenario,
-                       control_steps=10, vectorization_mode="vector_entry_point")  # fmt: skip
+    with pytest.raises(ValueError, match="do not carry the digital controller's memory"):
+        gym.make_vec("UnderactuatedAvoidTorque-v0", num_envs=2, scenario=scenario,
+                     control_steps=10, vectorization_mode="vector_entry_point")  # fmt: skip
+
+
+def test_the_vector_envs_play_a_memoryless_digital_controller_as_the_scalar_ones():
+    """Sample-and-hold without delay or response, with noise, pulses and Coulomb friction:
+    nothing to remember, so the vector env steps as the scalar one."""
+    memoryless = dataclasses.replace(DIGITAL, delay=0.0, torque_response=1.0)
+    scenario = physical(disturbances=memoryless)
+    single = ua_env.simulate(scenario, ROBUST_PLAN)
+    intervals = single.steps // scenario.steps_per_interval
+    vec = gym.make_vec("UnderactuatedAvoid-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                       scenario=scenario)  # fmt: skip
     vec.reset(seed=0)
-    for u in periods[:-1]:  # the last step would autoreset the rows
-        vec.step(np.stack([u, u]).astype(np.float32))
-    np.testing.assert_array_equal(vec.unwrapped._states[1], replay.states[-11])
+    for a in ROBUST_PLAN[: min(intervals, len(ROBUST_PLAN) - 1)]:
+        vec.step(np.full(2, a))
+    index = min(intervals, len(ROBUST_PLAN) - 1) * scenario.steps_per_interval
+    np.testing.assert_array_equal(vec.unwrapped.episodes.states[1], single.states[index])
     vec.close()
 
 

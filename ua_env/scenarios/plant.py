@@ -30,6 +30,7 @@ from ua_env.scenarios.uncertainty import Uncertainty
 
 __all__ = [
     "MAX_TORQUE_RESPONSE",
+    "check_memoryless",
     "PLANT_KINDS",
     "Disturbances",
     "Plant",
@@ -110,6 +111,19 @@ def max_delay_steps(scenario) -> int:
     if drawn:
         steps = max(steps, math.floor(drawn[1] / scenario.time_step + 1e-9))
     return steps
+
+
+def check_memoryless(scenario, engine: str) -> None:
+    """Refuse (``ValueError``, one line) a scenario whose digital controller remembers past
+    steps, a delay or a torque response (fixed or drawn), for an ``engine`` that does not
+    carry that memory from one call to the next (the vector envs, so far)."""
+    d, u = scenario.disturbances, scenario.uncertainty
+    if (d.sample_hold and (d.delay or d.torque_response != 1.0)) or u.delay or u.torque_response:
+        raise ValueError(
+            f"{engine} do not carry the digital controller's memory yet: scenario "
+            f"{scenario.name!r} has a delay or a torque response (use the scalar envs or "
+            "simulate_batch; docs/robustness.md, \"The digital controller\")"
+        )
 
 
 def _check_count(name: str, value: Any) -> int:
