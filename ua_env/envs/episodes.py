@@ -44,11 +44,11 @@ from ua_env.physics.outcome import (
     penalised_score,
     reaches_goal,
 )
-from ua_env.physics.plant import exchange_memory, measured_state
+from ua_env.physics.plant import measured_state
 from ua_env.physics.threads import parallel_rows
 from ua_env.rollouts.batch import batch_workspace
 from ua_env.scenarios.layouts import LayoutSettings, random_layout
-from ua_env.scenarios.plant import max_delay_steps
+from ua_env.scenarios.plant import check_memoryless
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["RUNNING", "EpisodeBatch", "attach_episodes"]
@@ -84,12 +84,10 @@ def _finish_row(batch, e, ws, x, steps, energy, outcome, out_obs, out_mask):
 
 @parallel_kernel
 def _step_rows(batch, states, steps, intervals, energy, min_clear, outcome, actions, active,
-               virtual_force, max_episode_steps, memory, motor_memory, chunks, out_reward,
-               out_terminated, out_truncated, out_energy, out_clear, out_score, out_obs,
-               out_masks):  # fmt: skip
+               virtual_force, max_episode_steps, chunks, out_reward, out_terminated,
+               out_truncated, out_energy, out_clear, out_score, out_obs, out_masks):  # fmt: skip
     """One interval of every active row, each on its own model row, and all of its
-    bookkeeping, in one parallel call. ``memory`` and ``motor_memory`` keep each row's
-    digital controller memory between calls (:func:`~ua_env.physics.plant.exchange_memory`).
+    bookkeeping, in one parallel call.
 
     Updates the episode arrays (``steps`` .. ``outcome``) of the active rows and fills the
     per-row outputs of :meth:`EpisodeBatch.step`, the score of every row so far, and the
@@ -108,13 +106,11 @@ def _step_rows(batch, states, steps, intervals, energy, min_clear, outcome, acti
             interval_energy = 0.0
             clear = math.inf
             if active[e]:
-                exchange_memory(ws, memory[e], motor_memory[e], False)
                 (steps[e], energy[e], min_clear[e], _steps_run, interval_energy, clear, reward,
                  ended, _score) = _play_row(
                     batch, e, ws, states[e], steps[e], energy[e], min_clear[e], actions[e],
                     virtual_force, no_states, no_clear, no_torque,
                 )  # fmt: skip
-                exchange_memory(ws, memory[e], motor_memory[e], True)
                 intervals[e] += 1
                 if ended != RUNNING:
                     outcome[e] = ended
@@ -227,10 +223,6 @@ class EpisodeBatch:
         # computes them in its parallel call; reset() makes them stale).
         self._fresh = False
         self._start_clearance = np.full(num_envs, _start_clearance(self.models, 0))
-        # Each row's digital controller memory between steps (its delay's measurements
-        # and the motors' last torques), for the longest delay any of its plants may draw.
-        self._memory = np.zeros((num_envs, max_delay_steps(scenario) + 1, n2))
-        self._motor_memory = np.zeros((num_envs, model.m))
         assert self.states.shape == (num_envs, n2)
 
     @classmethod
@@ -357,8 +349,7 @@ class EpisodeBatch:
             _step_rows(
                 self.models, self.states, self.steps, self.intervals, self.energy,
                 self.min_clearance, self.outcome, actions, active, self.virtual_force,
-                self.max_episode_steps or 0, self._memory, self._motor_memory, chunks,
-                result["reward"], result["terminated"],
+                self.max_episode_steps or 0, chunks, result["reward"], result["terminated"],
                 result["truncated"], result["energy"], result["min_clearance"], self._scores,
                 self._obs64, self._masks,
             )  # fmt: skip
@@ -430,6 +421,8 @@ def attach_episodes(
     env checks them), ``scenario`` (the base) and ``reward_scale``, and return one
     sub-env's observation and action spaces."""
     settings, model = settings.resolve()
+    # One workspace serves many episodes: a digital controller's memory would not survive.
+    check_memoryless(settings.scenario, "the vector envs")
     env.reward_scale = settings.reward_scale
     env.episodes = EpisodeBatch(
         settings.scenario, model, num_envs, virtual_force=settings.virtual_force,

@@ -29,9 +29,9 @@ from ua_env.physics.model import make_workspace
 from ua_env.physics.model_batch import row_model, stack_models
 from ua_env.physics.observation import observation_size
 from ua_env.physics.outcome import Outcome, final_errors, reaches_goal
-from ua_env.physics.plant import exchange_memory
 from ua_env.physics.threads import parallel_rows
 from ua_env.rollouts.batch import batch_workspace
+from ua_env.scenarios.plant import check_memoryless
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidTorqueVectorEnv"]
@@ -59,12 +59,10 @@ def _observe_row(batch, ws, steps, x, out):
 
 @parallel_kernel
 def _step_rows(batch, states, steps, energy, min_clear, outcome, score, actions, active,
-               control_steps, motor_memory, chunks, out_reward, out_terminated, out_energy,
-               out_clear, out_obs):  # fmt: skip
+               control_steps, chunks, out_reward, out_terminated, out_energy, out_clear,
+               out_obs):  # fmt: skip
     """One control period of every active row (``actions[e]`` held ``control_steps``
-    integration steps) and its bookkeeping, then every row's observation, in one call.
-    ``motor_memory`` keeps each row's motor torques between calls (the torque response's
-    u_{k-1}, :func:`~ua_env.physics.plant.exchange_memory`)."""
+    integration steps) and its bookkeeping, then every row's observation, in one call."""
     rows = states.shape[0]
     m = actions.shape[1]
     for c in prange(chunks):
@@ -72,7 +70,6 @@ def _step_rows(batch, states, steps, energy, min_clear, outcome, score, actions,
         no_states = np.zeros((0, states.shape[1]))
         no_clear = np.zeros(0)
         torques = np.zeros((1, m))
-        no_history = np.zeros((0, states.shape[1]))
         for e in range(c, rows, chunks):
             reward = 0.0
             terminated = False
@@ -81,13 +78,11 @@ def _step_rows(batch, states, steps, energy, min_clear, outcome, score, actions,
             if active[e]:
                 for a in range(m):
                     torques[0, a] = actions[e, a]
-                exchange_memory(ws, no_history, motor_memory[e], False)
                 (steps[e], energy[e], min_clear[e], _steps_run, period_energy, clear, reward,
                  ended, score[e]) = _play_row(
                     batch, ws, states[e], steps[e], energy[e], min_clear[e], torques,
                     control_steps, no_states, no_clear,
                 )  # fmt: skip
-                exchange_memory(ws, no_history, motor_memory[e], True)
                 if ended != RUNNING:
                     outcome[e] = ended
                     terminated = True
@@ -143,6 +138,8 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
         self.scenario, self.model, self.control_steps, self.reward_scale = resolve_torque_task(
             scenario, control_steps, reward_scale
         )
+        # One workspace serves many episodes: the motors' response would lose its u_{k-1}.
+        check_memoryless(self.scenario, "the torque vector envs")
         if max_episode_steps is not None:
             max_episode_steps = check_int("max_episode_steps", max_episode_steps, minimum=1)
         self.max_episode_steps = max_episode_steps
@@ -165,7 +162,6 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
         self._score = np.zeros(e)
         self._periods = np.zeros(e, dtype=np.int64)
         self._motor = np.zeros((e, model.m))
-        self._motor_memory = np.zeros((e, model.m))  # the motors' u_{k-1} per row
         self._obs = np.zeros((e, observation_size(model.n)))
         ws = make_workspace(model)
         self._start_clearance = float(reported_clearance(
@@ -219,8 +215,7 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
         energy, clearance = np.zeros(e), np.zeros(e)
         with parallel_rows(e, "torque-vector-step") as chunks:
             _step_rows(self._batch, self._states, self._steps, self._energy, self._min_clear,
-                       self._outcome, self._score, torques, active, self.control_steps,
-                       self._motor_memory, chunks,
+                       self._outcome, self._score, torques, active, self.control_steps, chunks,
                        reward, terminated, energy, clearance, self._obs)  # fmt: skip
         self._periods[active] += 1
         truncated = np.zeros(e, dtype=bool)

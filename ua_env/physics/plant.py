@@ -51,7 +51,6 @@ from ua_env.physics.rk4 import rk4_combine_into, rk4_stage_into, rk4_stage_time
 __all__ = [
     "digital_torques_into",
     "draw_step_noise",
-    "exchange_memory",
     "integrate_plant",
     "measured_state",
     "motor_torques_into",
@@ -141,25 +140,6 @@ def sample_measurement(model, ws, step, x, n):
     seen = max(step - model.delay_steps, 0) % rows
     for i in range(2 * n):
         ws.measured[i] = ws.history[seen, i]
-
-
-@inline_kernel
-def exchange_memory(ws, history, motor_prev, save):
-    """Copy the digital controller's memory (``ws.history``, ``ws.motor_prev``) into
-    ``history`` (rows, 2n) and ``motor_prev`` (m,) if ``save``, else back from them: what
-    an engine that shares one workspace among episodes keeps per episode between calls."""
-    rows = min(history.shape[0], ws.history.shape[0])
-    for r in range(rows):
-        for i in range(history.shape[1]):
-            if save:
-                history[r, i] = ws.history[r, i]
-            else:
-                ws.history[r, i] = history[r, i]
-    for a in range(motor_prev.shape[0]):
-        if save:
-            motor_prev[a] = ws.motor_prev[a]
-        else:
-            ws.motor_prev[a] = motor_prev[a]
 
 
 @inline_kernel
