@@ -2,15 +2,16 @@
 
 numba compiles a kernel the first time it is called, and caches the machine code on disk
 (see :mod:`ua_env.physics.jit`), so only the first process after an install or an edit of the
-package pays for it: two to five minutes on a 2-core machine, by the machine's speed of the
-day (docs/performance.md), spread over the first ``simulate``, ``simulate_batch``,
-``env.step`` and ``make_vec`` calls. This module pays it
-in one place instead, so that a command can say what it is doing and time only its own work::
+package pays for it (up to two minutes a family on a 2-core machine, docs/performance.md,
+"Compile time"), on the first ``simulate``, ``simulate_batch``, ``env.step`` or ``make_vec``
+call. This module pays it in one place instead, so that a command can say what it is doing
+and time only its own work::
 
-    python -m ua_env.warmup          # one line per family; fast when the cache is warm
+    python -m ua_env.warmup                          # every family, one line each
+    python -m ua_env.warmup simulate simulate_batch  # only these
 
-or from Python, :func:`compile_kernels`. ``setup.sh`` runs it at its end and ``ua-train-ga``
-calls it before its search starts.
+or from Python, :func:`compile_kernels`. The full ``setup.sh`` runs it at its end;
+``ua-train-ga`` warms only :data:`GA_FAMILIES` before its search starts.
 
 Each family is warmed by calling the public function that uses it on a tiny input, so it
 compiles exactly the signatures the real callers need. Whether a family had to compile,
@@ -44,7 +45,7 @@ __all__ = [
 ]
 
 #: Printed before the first family when the disk cache is cold (:func:`disk_cache_is_cold`).
-COLD_CACHE_NOTICE = "compiling kernels (first run only, 2 to 5 minutes)..."
+COLD_CACHE_NOTICE = f"compiling kernels (first run only, {compile_notice.EXPECTED})..."
 
 
 def _simulate_paper() -> None:

@@ -5,8 +5,9 @@ already holds it: the first ``simulate``, ``env.step`` or ``make_vec`` after an 
 an edit of the kernel sources then waits minutes with nothing printed. A listener on
 numba's ``numba:compile`` event, which fires only on a cache miss, prints once per process::
 
-    ua-env: compiling numba kernels on first use (2 to 5 minutes on a 2-core machine, once
-    per version; `python -m ua_env.warmup` compiles them ahead, with a line per family)
+    ua-env: compiling numba kernels on first use (up to 2 minutes a kernel family on a
+    2-core machine, once per version; `python -m ua_env.warmup` compiles them ahead, with a
+    line per family)
 
 ``ua_env`` installs it on import (:func:`install`); :mod:`ua_env.warmup`, which announces its
 own work, silences it with :func:`silenced`. Nothing is printed when the cache is warm.
@@ -20,11 +21,15 @@ from collections.abc import Iterator
 
 from numba.core import event
 
-__all__ = ["NOTICE", "install", "silenced"]
+__all__ = ["EXPECTED", "NOTICE", "install", "silenced"]
+
+#: How long a cold compile takes, as every notice says it (docs/performance.md, "Compile
+#: time": 73 and 93 CPU seconds for the first ``simulate`` and the first ``env.step``).
+EXPECTED = "up to 2 minutes a kernel family on a 2-core machine"
 
 NOTICE = (
-    "ua-env: compiling numba kernels on first use (2 to 5 minutes on a 2-core machine, once "
-    "per version; `python -m ua_env.warmup` compiles them ahead, with a line per family)"
+    f"ua-env: compiling numba kernels on first use ({EXPECTED}, once per version; "
+    "`python -m ua_env.warmup` compiles them ahead, with a line per family)"
 )
 
 
