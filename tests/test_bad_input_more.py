@@ -337,6 +337,24 @@ def test_figures_draw_names_with_dollars_as_written(name, tmp_path):
     assert literal_text(name).count("\\$") == name.count("$")
 
 
+
+def test_multi_line_texts_are_checked_line_by_line_as_matplotlib_draws_them(tmp_path, caplog):
+    """A two-line label with good mathtext keeps it and warns of no glyph for a newline; one
+    whose second line does not parse is drawn plain, and saving still works."""
+    import logging
+
+    from ua_env.viz.figure_common import new_figure, plain_unparsable_math, save_png
+
+    figure = new_figure((3, 2))
+    axes = figure.add_subplot()
+    good = axes.set_title("gap $10^{-3}$\nsecond line $\\tau$")
+    bad = axes.set_xlabel("fine $a$\nbroken $\\frac$")
+    with caplog.at_level(logging.WARNING, logger="matplotlib.mathtext"):
+        plain_unparsable_math(figure)
+    assert not [r for r in caplog.records if "glyph" in r.getMessage()]
+    assert good.get_parse_math() and not bad.get_parse_math()
+    assert save_png(figure, tmp_path / "lines.png").stat().st_size > 0
+
 # -- suite files with fields of the wrong type: a one-line error, not a KeyError ----------
 
 

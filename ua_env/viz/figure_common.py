@@ -71,6 +71,7 @@ def plain_unparsable_math(figure: Figure) -> None:
     """Draw every text of ``figure`` whose ``$...$`` mathtext does not parse as plain text
     (``Text.set_parse_math(False)``): a label built from a name that missed
     :func:`literal_text` then shows as written instead of failing the whole figure."""
+    from matplotlib.cbook import is_math_text
     from matplotlib.mathtext import MathTextParser
     from matplotlib.text import Text
 
@@ -80,7 +81,12 @@ def plain_unparsable_math(figure: Figure) -> None:
         if "$" not in content or not text.get_parse_math():
             continue
         try:
-            parser.parse(content)
+            # matplotlib lays out a text line by line and reads a line as mathtext when it
+            # holds an even number of unescaped $; a whole multi-line text handed to the
+            # parser would ask it for a glyph of "\n"
+            for line in content.split("\n"):
+                if is_math_text(line):
+                    parser.parse(line)
         except ValueError:
             text.set_parse_math(False)
 
