@@ -52,12 +52,14 @@ def test_every_scenario_field_is_a_key_of_its_table():
         plant="physical",
         uncertainty=Uncertainty(masses=0.01),
         limits=dataclasses.replace(paper.limits, torque=(9.0, 9.0)),
+        disturbances=Disturbances(coulomb=(0.01, 0.0, 0.01)),
     )
     names = {f.name for f in dataclasses.fields(Scenario)}
     assert set(full.to_dict()) == names
     assert Scenario.from_dict(full.to_dict()) == full
-    # the defaults of plant and uncertainty are left out, as the files always had them
-    assert set(paper.to_dict()) == names - {"plant", "uncertainty"}
+    # the defaults of plant, uncertainty and disturbances are left out, as the files
+    # always had them
+    assert set(paper.to_dict()) == names - {"plant", "uncertainty", "disturbances"}
     assert "torque" not in paper.to_dict()["limits"] and Limits().torque == ()
 
 

@@ -67,6 +67,14 @@ def _simulate_batch() -> None:
     simulate_batch("paper", np.array([[2] * 20, [0] * 20]))
 
 
+def _simulate_batch_general_n() -> None:
+    from ua_env.rollouts.batch import simulate_batch
+    from ua_env.rollouts.simulate import model_for
+
+    _, model = model_for("four-link")
+    simulate_batch("four-link", np.zeros((2, model.n_intervals), dtype=np.int64))
+
+
 def _simulate_torques() -> None:
     import dataclasses
 
@@ -124,10 +132,12 @@ def _vector_env_step() -> None:
 
     import ua_env  # noqa: F401  (registers the ids)
 
-    envs = gym.make_vec("UnderactuatedAvoid-v0", num_envs=2)
-    _, info = envs.reset(seed=0)
-    envs.step(np.argmax(info["action_mask"], axis=1))
-    envs.close()
+    # the paper's arm (loops unrolled) and an n-link one: two compiled variants
+    for scenario in ("paper", "four-link"):
+        envs = gym.make_vec("UnderactuatedAvoid-v0", num_envs=2, scenario=scenario)
+        _, info = envs.reset(seed=0)
+        envs.step(np.argmax(info["action_mask"], axis=1))
+        envs.close()
 
 
 #: (name, what it covers, the call that compiles it), in the order they are warmed.
@@ -136,6 +146,7 @@ FAMILIES: tuple[tuple[str, str, Callable[[], None]], ...] = (
     ("simulate general-n", "one sequence on four-link (n at run time)", _simulate_general_n),
     ("simulate_torques", "one motor-torque sequence on the physical plant", _simulate_torques),
     ("simulate_batch", "many sequences in parallel", _simulate_batch),
+    ("simulate_batch general-n", "many sequences on four-link", _simulate_batch_general_n),
     ("advance_states", "many states one interval on", _advance_states),
     ("env step", "UnderactuatedAvoidEnv.reset / step", _env_step),
     ("torque env step", "UnderactuatedAvoidTorque-v0 reset / step", _torque_env_step),

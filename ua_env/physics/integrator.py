@@ -15,13 +15,12 @@ every stage, and after each step
 An inadmissible PSC at any stage ends the rollout "singular" before the step is taken. The
 state array is only ever overwritten by an accepted step, so it never holds NaN.
 
-That is the paper plant (``Model.plant``), whose code path is the one above. On the
-physical plant (:mod:`ua_env.physics.plant`, docs/robustness.md) each step first draws its
-noise; at every stage the controller evaluates the measured state with the nominal model
-and the true arm moves under the motor torques it commands; the clearance is the true
-arm's, and nothing is reused from one step's end to the next step's start. With the
-digital controller (``Model.sample_hold``) the controller runs once per step instead, at its
-start, on the delayed measurement, and its motor torques are held over the step.
+That is the paper plant (``Model.plant``). On the physical plant (:mod:`ua_env.physics.plant`,
+docs/robustness.md) each step first draws its noise; at every stage the controller evaluates
+the measured state with the nominal model and the true arm moves under the motor torques it
+commands, its clearance counting; nothing is reused from one step's end to the next step's
+start. The digital controller (``Model.sample_hold``) runs once per step, at its start, on
+the delayed measurement, and its motor torques are held over the step.
 """
 
 from __future__ import annotations
@@ -39,13 +38,7 @@ from ua_env.physics.dynamics import (
     mass_matrix_into,
 )
 from ua_env.physics.jit import compiled_twin, inline_kernel, kernel
-from ua_env.physics.model import (
-    PLANT_PHYSICAL,
-    UNROLLED_SHAPES,
-    Model,
-    Workspace,
-    make_workspace,
-)
+from ua_env.physics.model import PLANT_PHYSICAL, UNROLLED_SHAPES, Model, Workspace, make_workspace
 from ua_env.physics.outcome import Outcome
 from ua_env.physics.plant import (
     digital_torques_into,
