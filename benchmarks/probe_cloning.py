@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from optimizers.cli.args import OneLineErrorParser, positive_int
-from optimizers.cli.plan_demonstrations import _plan, _seed_range
+from optimizers.cli.plan_demonstrations import plan_layout, seed_range
 from optimizers.solvers.ppo.demonstrations import (
     Demonstrations,
     demonstration_pairs,
@@ -63,7 +63,7 @@ def receding_plans(out: Path) -> dict[int, dict]:
         return {int(seed): plan for seed, plan in json.loads(cache.read_text()).items()}
     plans = {}
     for seed in VALIDATION:
-        _, sequence, outcome, energy = _plan(("paper", seed, 2000))
+        _, sequence, outcome, energy = plan_layout(("paper", seed, 2000))
         plans[seed] = {"sequence": sequence, "outcome": outcome, "energy": energy}
     out.mkdir(parents=True, exist_ok=True)
     cache.write_text(json.dumps(plans))
@@ -130,7 +130,7 @@ def main() -> None:
     parser = OneLineErrorParser(description=__doc__.splitlines()[0])
     parser.add_argument("--validation", nargs="+", metavar="MODEL")
     parser.add_argument("--fit", metavar="MODEL")
-    parser.add_argument("--layouts", type=_seed_range, default=range(44_000, 44_300))
+    parser.add_argument("--layouts", type=seed_range, default=range(44_000, 44_300))
     parser.add_argument("--clone", metavar="WIDTHS", help="layer widths, say 64,64")
     parser.add_argument("--steps", type=positive_int, default=20_000)
     parser.add_argument("--demonstrations", type=Path, default=PACKAGED, metavar="FILE")

@@ -8,7 +8,6 @@ import json
 import numpy as np
 import pytest
 
-from optimizers.cli.datasets import main as datasets_main
 from optimizers.datasets.cloning import (
     CloningSettings,
     dataset_pairs,
@@ -17,6 +16,7 @@ from optimizers.datasets.cloning import (
     main,
     train_cloning,
 )
+from optimizers.datasets.command import main as datasets_main
 from optimizers.solvers.ppo.policy import evaluate_layouts
 from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS_V2
 

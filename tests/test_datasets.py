@@ -10,7 +10,7 @@ import minari
 import numpy as np
 import pytest
 
-from optimizers.cli.datasets import main
+from optimizers.datasets.command import main
 from optimizers.datasets.expert import (
     PSC_DATASET,
     TORQUE_DATASET,

@@ -124,6 +124,9 @@ MAY_IMPORT = {
     "solvers": {"common"},
     "benchmark": {"common", "solvers"},
     "cli": {"common", "solvers", "benchmark"},
+    # expert datasets and behaviour cloning: a command over the solvers' plans, the
+    # benchmark's layout sets and cli's argument parsing, above them all
+    "datasets": {"common", "solvers", "benchmark", "cli"},
 }
 PACKAGE = REPO_ROOT / "optimizers"
 

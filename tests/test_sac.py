@@ -1,4 +1,4 @@
-"""SAC on the torque env (optimizers.sac): a short run with the real Stable-Baselines3 SAC
+"""SAC on the torque env (optimizers.cli.sac): a short run with the real Stable-Baselines3 SAC
 on the torque env's SB3 VecEnv, its selection and its independent replay."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from optimizers.sac import SACSettings, main, play_deterministic, train_sac
+from optimizers.cli.sac import SACSettings, main, play_deterministic, train_sac
 from ua_env.rollouts.torques import simulate_torques
 from ua_env.scenarios.torque_task import TORQUE_LIMITS
 

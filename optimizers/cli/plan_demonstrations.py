@@ -26,7 +26,7 @@ from ua_env.scenarios.layouts import seeded_layout
 from ua_env.scenarios.scenario import load_scenario
 
 
-def _seed_range(text: str) -> range:
+def seed_range(text: str) -> range:
     start, sep, count = text.partition(":")
     try:
         start_i, count_i = int(start), int(count)
@@ -39,7 +39,7 @@ def _seed_range(text: str) -> range:
     return range(start_i, start_i + count_i)
 
 
-def _plan(job: tuple[str, int, int]) -> tuple[int, list[int], str, float]:
+def plan_layout(job: tuple[str, int, int]) -> tuple[int, list[int], str, float]:
     """``receding``'s plan of one layout: (seed, sequence, outcome, energy)."""
     from optimizers.solvers.receding import RecedingHorizon
 
@@ -53,11 +53,11 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m optimizers.cli.plan_demonstrations",
         description="Make a demonstration set: receding's plans of random layouts.",
     )
-    parser.add_argument("--layouts", type=_seed_range, required=True, metavar="START:COUNT",
+    parser.add_argument("--layouts", type=seed_range, required=True, metavar="START:COUNT",
                         help="layout seeds to plan")  # fmt: skip
     parser.add_argument("--failed-by", metavar="MODEL",
                         help="plan only the --layouts this saved policy fails")  # fmt: skip
-    parser.add_argument("--also", type=_seed_range, metavar="START:COUNT",
+    parser.add_argument("--also", type=seed_range, metavar="START:COUNT",
                         help="layout seeds to plan whatever the policy does")  # fmt: skip
     parser.add_argument("--base", default="paper")
     parser.add_argument("--budget", type=positive_int, default=2000)
@@ -91,9 +91,9 @@ def main(argv: list[str] | None = None) -> int:
         import multiprocessing
 
         with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
-            plans = pool.map(_plan, jobs)
+            plans = pool.map(plan_layout, jobs)
     else:
-        plans = [_plan(job) for job in jobs]
+        plans = [plan_layout(job) for job in jobs]
     completed = sorted(p for p in plans if p[2] == "completed")
     lines = [
         f"# receding's plans (budget {args.budget}, seed 0) of {len(completed)} layouts of "

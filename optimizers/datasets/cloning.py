@@ -83,7 +83,7 @@ def load_expert_dataset(datasets_dir: str | Path, kind: str):
     datasets_dir`` wrote, through :func:`minari.load_dataset` (local only)."""
     import minari
 
-    from optimizers.cli.datasets import MINARI_FOLDER
+    from optimizers.datasets.command import MINARI_FOLDER
 
     if kind not in DATASETS:
         raise ValueError(f"kind must be one of {sorted(DATASETS)}, got {kind!r}")

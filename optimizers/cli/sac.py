@@ -19,7 +19,7 @@ keeps the discipline of the PPO baseline (:mod:`optimizers.solvers.ppo`), with i
 Command (writes ``OUT/result.json``, ``OUT/eval_curve.csv`` and the kept policy's weights
 ``OUT/best_policy.pt``, tensors only)::
 
-    python -m optimizers.sac --timesteps 20000 --seed 0 --out runs/sac-torque-seed0
+    python -m optimizers.cli.sac --timesteps 20000 --seed 0 --out runs/sac-torque-seed0
 """
 
 from __future__ import annotations
@@ -191,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     from optimizers.cli.args import OneLineErrorParser, output_path, positive_int
 
     parser = OneLineErrorParser(
-        prog="python -m optimizers.sac",
+        prog="python -m optimizers.cli.sac",
         description="SAC (Stable-Baselines3) on the torque env UnderactuatedAvoidTorque-v0.",
     )
     parser.add_argument("--timesteps", type=positive_int, default=20_000)
@@ -223,8 +223,9 @@ def main(argv: list[str] | None = None) -> int:
         writer.writeheader()
         writer.writerows(run["curve"])
     result = run["result"]
+    given = sys.argv[1:] if argv is None else argv
     summary = {
-        "command": "python -m optimizers.sac " + " ".join(sys.argv[1:] if argv is None else argv),
+        "command": " ".join(["python -m optimizers.cli.sac", *given]),
         "algo": "SAC (stable-baselines3)", "seed": args.seed, "timesteps": args.timesteps,
         "settings": dataclasses.asdict(settings), "best_timesteps": run["best_timesteps"],
         "train_s": round(run["train_s"], 2), "wall_s": round(run["wall_s"], 2),

@@ -21,7 +21,7 @@ import sys
 import time
 
 from optimizers.cli.args import OneLineErrorParser, output_path, positive_int
-from optimizers.cli.plan_demonstrations import _plan, _seed_range
+from optimizers.cli.plan_demonstrations import plan_layout, seed_range
 
 #: Where under ``--out`` the Minari datasets live.
 MINARI_FOLDER = "minari"
@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
         description="Write local Minari datasets of experts' plans on training layouts.",
     )
     source = parser.add_mutually_exclusive_group(required=True)
-    source.add_argument("--layouts", type=_seed_range, metavar="START:COUNT",
+    source.add_argument("--layouts", type=seed_range, metavar="START:COUNT",
                         help="plan these layout seeds with receding")  # fmt: skip
     source.add_argument("--plans", metavar="NAME_OR_PATH",
                         help="the plans of a demonstration set (e.g. random-layouts)")  # fmt: skip
@@ -86,9 +86,9 @@ def main(argv: list[str] | None = None) -> int:
             import multiprocessing
 
             with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
-                planned = pool.map(_plan, jobs)
+                planned = pool.map(plan_layout, jobs)
         else:
-            planned = [_plan(job) for job in jobs]
+            planned = [plan_layout(job) for job in jobs]
         source = f"receding (budget {args.budget}, seed 0)"
         plans = [ExpertPlan(seed, tuple(seq), source) for seed, seq, _, _ in planned]
     planned_s = time.perf_counter() - started
