@@ -146,7 +146,7 @@ FAMILIES: tuple[tuple[str, str, Callable[[], None]], ...] = (
     ("simulate general-n", "one sequence on four-link (n at run time)", _simulate_general_n),
     ("simulate_torques", "one motor-torque sequence on the physical plant", _simulate_torques),
     ("simulate_batch", "many sequences in parallel", _simulate_batch),
-    ("simulate_batch general-n", "many sequences on four-link", _simulate_batch_general_n),
+    ("batch general-n", "simulate_batch on four-link (n at run time)", _simulate_batch_general_n),
     ("advance_states", "many states one interval on", _advance_states),
     ("env step", "UnderactuatedAvoidEnv.reset / step", _env_step),
     ("torque env step", "UnderactuatedAvoidTorque-v0 reset / step", _torque_env_step),
