@@ -172,7 +172,8 @@ class ReferencePool:
     """Every run of the reference pool (``ua-bench-v3``): run i is ``solvers[i]`` at
     ``budgets[i]`` evaluations with seed ``seeds[i]``, ending with penalised score
     ``scores[i]`` (its E when it reached the goal), final angle error ``final_errors[i]``
-    [rad], after ``seconds[i]`` of wall time, on ``date``. The best-known E is the least
+    [rad], after ``seconds[i]`` of wall time, on ``dates[i]`` (a file without ``dates``:
+    every run on ``date``, the day the pool was built). The best-known E is the least
     score of a goal-reaching run among them (or a better sequence met by branch and bound).
     """
 
@@ -183,6 +184,11 @@ class ReferencePool:
     final_errors: tuple[float, ...]
     seconds: tuple[float, ...]
     date: str
+    dates: tuple[str, ...] | None = None
+
+    def run_dates(self) -> tuple[str, ...]:
+        """The date of each run."""
+        return self.dates if self.dates is not None else (self.date,) * len(self.solvers)
 
 
 @dataclass(frozen=True)
