@@ -28,6 +28,14 @@ The statistics, over the n draws:
   the penalised score (:mod:`ua_env.physics.outcome`), so failures count, at their
   failure penalty: CVaR_alpha is the mean of the worst ceil((1 - alpha) n) scores;
 * quantiles of the final angle error max_i |q_i - q_goal,i| and of the min clearance.
+
+Seeds. An evaluation draws from :data:`EVALUATION_SEED` by default, a seed of the range
+:data:`EVALUATION_SEEDS` = [2**31, 2**32) reserved for evaluation: the solvers' and the
+commands' seeds are small integers (0 by default; a robust solver's training plants are
+``sample_models(scenario, M, seed)`` of its run's seed), the robust env's training resets
+draw plant seeds at or above 2**32 (:data:`ua_env.envs.plant_draws.TRAINING_PLANT_SEED_MIN`)
+and PPO's validation plants are seeds 20 000 .. 20 099. So a default evaluation never
+replays a plan's or a policy's own training plants.
 """
 
 from __future__ import annotations
@@ -65,16 +73,26 @@ from ua_env.rollouts.simulate import validate_sequence
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
 __all__ = [
+    "EVALUATION_SEED",
+    "EVALUATION_SEEDS",
     "QUANTILES",
     "Policy",
     "RobustnessReport",
+    "ask_policy",
     "cvar",
     "evaluate_robustness",
+    "policy_observations",
     "wilson_interval",
 ]
 
 #: The quantile levels the report gives of the final error and the clearance.
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
+
+#: Seeds reserved for evaluation (see the module docstring): no solver, command or env
+#: trains on them by default.
+EVALUATION_SEEDS = range(2**31, 2**32)
+#: The default seed of :func:`evaluate_robustness` and :func:`ua_env.robustness_sweep`.
+EVALUATION_SEED = EVALUATION_SEEDS.start
 
 #: A closed-loop policy: (observations (B, 9n+1) float32, measured (B, 2n), interval) -> (B,)
 Policy = Callable[[np.ndarray, np.ndarray, int], Any]
@@ -250,13 +268,42 @@ def _measured_states(batch: ModelBatch, rows: np.ndarray, states: np.ndarray, st
     ).reshape(states.shape)
 
 
+def policy_observations(nominal, ws, step: int, measured: np.ndarray, bounds) -> np.ndarray:
+    """What a policy observes at global step ``step`` of the measured states ``measured``
+    (B, 2n): the env's observations, computed with the nominal model ``nominal`` (workspace
+    ``ws``) and clipped to ``bounds`` (``observation_bounds``) as the env clips them."""
+    low, high = bounds
+    obs = np.zeros(observation_size(nominal.n))
+    observations = np.zeros((measured.shape[0], obs.size), dtype=np.float32)
+    for r in range(measured.shape[0]):
+        observe_into(nominal, ws, step * nominal.time_step, measured[r], obs)
+        observations[r] = np.clip(obs.astype(np.float32), low, high)
+    return observations
+
+
+def ask_policy(policy: Policy, observations, measured, interval: int, rows) -> np.ndarray:
+    """The PSCs ``policy`` chooses for the rows ``rows`` (passed as ``rows=`` to a policy
+    with ``wants_rows``); a ``TypeError`` unless it returns one integer per row."""
+    if getattr(policy, "wants_rows", False):
+        pscs = policy(observations, measured, interval, rows=np.array(rows, copy=True))
+    else:
+        pscs = policy(observations, measured, interval)
+    pscs = as_array("the policy's PSCs", pscs)
+    if pscs.shape != (len(rows),) or not np.issubdtype(pscs.dtype, np.integer):
+        raise TypeError(
+            f"the policy must return {len(rows)} integer PSC indices, got "
+            f"{pscs.dtype} of shape {pscs.shape}"
+        )
+    return pscs
+
+
 def _closed_loop(scenario: Scenario, batch: ModelBatch, policy: Policy):
     """Run ``policy`` on every row of ``batch``: per-row outcome, energy, steps, clearance,
     final state, as :func:`simulate_batch` would give for the sequences it chose."""
     nominal = compile_model(scenario)
     ws = make_workspace(nominal)
     rows_total = batch_rows(batch)
-    low, high = observation_bounds(scenario, nominal)
+    bounds = observation_bounds(scenario, nominal)
     states = np.repeat(np.asarray(nominal.start)[None, :], rows_total, axis=0)
     energy = np.zeros(rows_total)
     steps = np.zeros(rows_total, dtype=np.int64)
@@ -265,26 +312,13 @@ def _closed_loop(scenario: Scenario, batch: ModelBatch, policy: Policy):
         [clearance_at(row_model(batch, b), ws, 0.0, states[b]) for b in range(rows_total)]
     )
     running = np.arange(rows_total)
-    obs = np.zeros(observation_length := observation_size(nominal.n))
     for interval in range(nominal.n_intervals):
         if running.size == 0:
             break
         step = interval * nominal.steps_per_interval
         measured = _measured_states(batch, running, states[running], step)
-        observations = np.zeros((running.size, observation_length), dtype=np.float32)
-        for r in range(running.size):
-            observe_into(nominal, ws, step * nominal.time_step, measured[r], obs)
-            observations[r] = np.clip(obs.astype(np.float32), low, high)  # as the env does
-        if getattr(policy, "wants_rows", False):
-            pscs = as_array("the policy's PSCs", policy(observations, measured, interval,
-                                                        rows=running.copy()))
-        else:
-            pscs = as_array("the policy's PSCs", policy(observations, measured, interval))
-        if pscs.shape != (running.size,) or not np.issubdtype(pscs.dtype, np.integer):
-            raise TypeError(
-                f"the policy must return {running.size} integer PSC indices, got "
-                f"{pscs.dtype} of shape {pscs.shape}"
-            )
+        observations = policy_observations(nominal, ws, step, measured, bounds)
+        pscs = ask_policy(policy, observations, measured, interval, running)
         result = advance_states(take_rows(batch, running), states[running], interval, pscs)
         states[running] = result.state
         energy[running] += result.energy
@@ -309,7 +343,7 @@ def evaluate_robustness(
     plan,
     *,
     n_models: int = 100,
-    seed: int | None = 0,
+    seed: int | None = EVALUATION_SEED,
     heldout: bool = False,
     uncertainty=None,
     models: ModelBatch | None = None,
@@ -323,6 +357,8 @@ def evaluate_robustness(
         plan: K PSC indices (open loop), or a policy (see the module docstring).
         n_models: how many plants.
         seed: the draws' seed (:func:`ua_env.sample_models`); ignored with ``heldout``.
+            The default, :data:`EVALUATION_SEED`, is reserved for evaluation: no solver
+            trains on its plants by default (see the module docstring).
         heldout: evaluate on the scenario's fixed held-out draws (final reports only).
         uncertainty: an Uncertainty or an ``[uncertainty]`` table replacing the scenario's.
         models: already sampled plants (a ModelBatch from :func:`ua_env.sample_models`)
