@@ -16,6 +16,7 @@ Public API:
   :class:`IntervalResult`;
 * :func:`sample_models` (sampled true plants, docs/robustness.md), :func:`evaluate_robustness`
   (a plan or a policy on many of them) and :class:`RobustnessReport`, :class:`Uncertainty`;
+  :func:`robustness_sweep` (RealAIGym's six robustness criteria) and :class:`SweepResult`;
 * :class:`UnderactuatedAvoidEnv`, :class:`UnderactuatedAvoidVectorEnv`, :class:`Outcome`;
 * :class:`SafetyStep`, :class:`SafetyVectorStep` (:mod:`ua_env.wrappers`): Safety-Gymnasium's
   step ``(obs, reward, cost, terminated, truncated, info)``;
@@ -30,6 +31,7 @@ from ua_env.physics import compile_notice
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import BatchResult, IntervalResult, advance_states, simulate_batch
 from ua_env.rollouts.robustness import RobustnessReport, evaluate_robustness
+from ua_env.rollouts.robustness_sweep import SweepResult, robustness_sweep
 from ua_env.rollouts.sampling import sample_models
 from ua_env.rollouts.simulate import SimulationResult, simulate
 from ua_env.rollouts.torques import simulate_torques
@@ -70,6 +72,7 @@ __all__ = [
     "ScenarioError",
     "Segment",
     "SimulationResult",
+    "SweepResult",
     "UnderactuatedAvoidEnv",
     "Uncertainty",
     "UnderactuatedAvoidVectorEnv",
@@ -79,6 +82,7 @@ __all__ = [
     "evaluate_robustness",
     "load_scenario",
     "register_envs",
+    "robustness_sweep",
     "sample_models",
     "save_scenario",
     "simulate",
