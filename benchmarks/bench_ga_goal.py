@@ -11,6 +11,10 @@ load (``uptime``) and the ratio of the two variants' wall times.
     python benchmarks/bench_ga_goal.py --set outside --seeds 1  # scenarios outside the suite
     python benchmarks/bench_ga_goal.py --only new --scenarios four-segment
     python benchmarks/bench_ga_goal.py --settings '{"restart_after": null}'
+    python benchmarks/bench_ga_goal.py --only new --first-seed 100 --seeds 10  # validation
+
+Candidate defaults are compared on validation data only: seeds from 100 up
+(``--first-seed``) or ``--set outside``, never the board's seeds 0-4 on its scenarios.
 
 ``--set outside``: scenarios that are not on the board and whose reference plan reaches
 the goal: the first ``--layouts`` (10) layouts of the validation set of
@@ -70,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--set", choices=("board", "outside"), default="board")
     parser.add_argument("--scenarios", help="comma-separated ids (of --set board)")
-    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--seeds", type=int, default=5, help="how many seeds")
+    parser.add_argument("--first-seed", type=int, default=0, help="the first seed")
     parser.add_argument("--budget", type=int, default=5_000)
     parser.add_argument("--layouts", type=int, default=10)
     parser.add_argument("--only", choices=("new", "old"), help="run one variant only")
@@ -93,14 +98,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.only:
         variants = {args.only: variants[args.only]}
     print(f"load before: {os.getloadavg()[0]:.2f} (1-min average); budget {args.budget}, "
-          f"seeds 0-{args.seeds - 1}, new = defaults + {overrides}")  # fmt: skip
+          f"seeds {args.first_seed}-{args.first_seed + args.seeds - 1}, "
+          f"new = defaults + {overrides}")  # fmt: skip
     walls = dict.fromkeys(variants, 0.0)
     header = "| scenario | " + " | ".join(f"{v}: reached | {v}: mean E reached" for v in variants)
     rows, totals = [], dict.fromkeys(variants, 0)
     for sid, scenario in scenarios:
         cells = []
         for variant, settings in variants.items():
-            runs = [run(settings, scenario, seed, args.budget) for seed in range(args.seeds)]
+            seeds = range(args.first_seed, args.first_seed + args.seeds)
+            runs = [run(settings, scenario, seed, args.budget) for seed in seeds]
             walls[variant] += sum(r[2] for r in runs)
             reached = [r[1] for r in runs if r[0]]
             totals[variant] += len(reached)

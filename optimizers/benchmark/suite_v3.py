@@ -45,6 +45,7 @@ The searches run on :data:`WORKERS` processes, each with one numba thread.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import datetime
 import os
@@ -104,16 +105,15 @@ SUITE_V3_VERSION = 3
 #: the runs that were made).
 POOL: tuple[tuple[str, int, tuple[int, ...]], ...] = (
     ("receding", 10_000, (0, 1)),
-    ("ga", 5_000, (0,)),
+    ("ga", 10_000, (0, 1)),
     ("annealing", 5_000, (0,)),
     ("mcts", 5_000, (0,)),
+    ("nevergrad", 5_000, (0,)),
 )
 #: Registered solvers left out of the pool, and why.
 LEFT_OUT = {
     "optuna-tpe": "its sampler refits to every trial told: 200 evaluations took 11-18 s on "
     "the loaded build machine, so the pool's budgets would take hours",
-    "nevergrad": "registered after the suite's references were built; on the default board "
-    "(docs/solvers.md)",
     "random": "the random-search check runs it at the suite budget",
     "constant": "a baseline of 3-6 sequences",
     "mpc": "not a budgeted search over sequences of the scenario's plant",
@@ -325,16 +325,9 @@ def build_suite_v3(
         jobs += [(f"pool:{entry.id}", entry.scenario, s, b, d) for s, b, d in runs]
         jobs += [(f"random:{entry.id}", entry.scenario, "random", SUITE_BUDGET, s)
                  for s in RANDOM_SEEDS]  # fmt: skip
-    # The longest jobs first, so that the two workers end together.
-    jobs.sort(key=lambda j: -j[3] * j[1].n_joints)
     started = time.perf_counter()
-    results: dict[str, list[dict]] = {}
+    results = _searches(jobs, workers, log)
     with ProcessPoolExecutor(workers, initializer=_init_worker) as executor:
-        for done in executor.map(_run, jobs):
-            results.setdefault(done["key"], []).append(done)
-            log(f"  {done['key']:32s} {done['solver']:10s} {done['budget']:6d} seed "
-                f"{done['seed']}: score {done['score']:.6g}, error {done['final_error']:.3f} "
-                f"rad ({done['seconds']:.0f} s; {time.perf_counter() - started:.0f} s in all)")
         bests: dict[str, BestKnown] = {}
         failures: dict[str, list[str]] = {}
         for entry in todo:
@@ -343,11 +336,8 @@ def build_suite_v3(
             except CheckFailed as exc:
                 failures[entry.id] = [str(exc)]
                 continue
-            seeds = tuple(r["seed"] for r in results[f"pool:{entry.id}"]
-                          if r["solver"] == best["solver"])  # fmt: skip
-            bests[entry.id] = BestKnown(best["energy"], best["sequence"], best["solver"],
-                                        best["budget"], seeds, date, seed=best["seed"],
-                                        final_error=best["final_error"])  # fmt: skip
+            pool = _reference_pool(results[f"pool:{entry.id}"], date)
+            bests[entry.id] = _best_known(best, pool, date)
         bound_jobs = [(e.id, e.scenario, bests[e.id], date) for e in todo if e.id in bests]
         bounds = {}
         for key, (bound, best) in _bounds(executor, bound_jobs, log).items():
@@ -371,13 +361,19 @@ def build_suite_v3(
 
 
 def rebound_suite(
-    suite: Suite, *, log: Callable[[str], None] = print, workers: int = WORKERS
+    suite: Suite,
+    ids: list[str] | None = None,
+    *,
+    log: Callable[[str], None] = print,
+    workers: int = WORKERS,
 ) -> Suite:
-    """``suite`` with every entry's lower bound computed anew from its best-known plan
-    (:func:`~optimizers.benchmark.goal_bound.lower_bound`; the best known becomes branch and
-    bound's if it met a better goal-reaching sequence); the searches are not rerun."""
+    """``suite`` with the lower bound of every entry (of ``ids`` only, if given) computed
+    anew from its best-known plan (:func:`~optimizers.benchmark.goal_bound.lower_bound`;
+    the best known becomes branch and bound's if it met a better goal-reaching sequence);
+    the searches are not rerun."""
     date = datetime.date.today().isoformat()
-    jobs = [(e.id, e.scenario, e.best_known, date) for e in suite.entries]
+    jobs = [(e.id, e.scenario, e.best_known, date) for e in suite.entries
+            if ids is None or e.id in ids]  # fmt: skip
     entries = {e.id: e for e in suite.entries}
     with ProcessPoolExecutor(workers, initializer=_init_worker) as executor:
         for key, (bound, best) in _bounds(executor, jobs, log).items():
@@ -385,16 +381,101 @@ def rebound_suite(
     return dataclasses.replace(suite, entries=tuple(entries[e.id] for e in suite.entries))
 
 
+def merge_pool_runs(
+    suite: Suite,
+    solvers: list[str],
+    *,
+    log: Callable[[str], None] = print,
+    workers: int = WORKERS,
+) -> tuple[Suite, list[str]]:
+    """``suite`` with :data:`POOL`'s runs of ``solvers`` made anew on every scenario and
+    merged into its reference pools, and the ids whose best known moved. The stored runs
+    of those solvers (of older defaults, budgets or seeds) are replaced, every other run is
+    kept as it is, with its date.
+
+    Where a new run reaches the goal below the best-known E, it becomes the best known;
+    the lower bounds of those ids are then stale (their thresholds are fractions of the best
+    known: :func:`rebound_suite`). A best known found by one of ``solvers`` cannot be
+    replaced this way (the pool keeps no plans): that needs a full rebuild."""
+    date = datetime.date.today().isoformat()
+    runs = [run for run in pool_runs() if run[0] in solvers]
+    if missing := sorted(set(solvers) - {run[0] for run in runs}):
+        raise CheckFailed(f"not in POOL or not installed here: {', '.join(missing)}")
+    for entry in suite.entries:
+        if entry.best_known.solver in solvers:
+            raise CheckFailed(f"{entry.id}: its best known is {entry.best_known.solver}'s, "
+                              "whose runs would be replaced: rebuild the suite")  # fmt: skip
+    log(f"pool runs: {', '.join(f'{s} {b} seed {d}' for s, b, d in runs)}; "
+        f"{len(suite.entries)} scenario(s)")  # fmt: skip
+    jobs = [(f"pool:{e.id}", e.scenario, s, b, d) for e in suite.entries for s, b, d in runs]
+    results = _searches(jobs, workers, log)
+    entries, moved = {}, []
+    for entry in suite.entries:
+        new = [dict(r, date=date) for r in results[f"pool:{entry.id}"]]
+        old = entry.reference_pool
+        kept = [
+            {"solver": s, "budget": b, "seed": d, "score": c, "final_error": f, "seconds": t,
+             "date": day}
+            for s, b, d, c, f, t, day in zip(old.solvers, old.budgets, old.seeds, old.scores,
+                                             old.final_errors, old.seconds, old.run_dates(),
+                                             strict=True)
+            if s not in solvers
+        ]  # fmt: skip
+        pool = _reference_pool(kept + new, old.date)
+        best = entry.best_known
+        reaching = [r for r in new if r["reached"]]
+        found = min(reaching, key=lambda r: (r["energy"], r["solver"], r["seed"]), default=None)
+        if found is not None and found["energy"] < best.energy * (1 - 1e-12):
+            best = _best_known(found, pool, date)
+            moved.append(entry.id)
+        elif best.solver != "branch_and_bound":  # the finder's seeds in the merged pool
+            best = dataclasses.replace(best, seeds=_seeds(pool, best.solver))
+        entries[entry.id] = dataclasses.replace(entry, reference_pool=pool, best_known=best)
+        log(f"{entry.id:24s} best E {best.energy:.6g} ({best.solver} seed {best.seed})"
+            + (f", was {entry.best_known.energy:.6g}" if entry.id in moved else ""))
+    return dataclasses.replace(suite, entries=tuple(entries[e.id] for e in suite.entries)), moved
+
+
+def _searches(jobs: list[tuple], workers: int, log: Callable[[str], None]) -> dict:
+    """The jobs of :func:`_run` on ``workers`` processes, the longest first (so that the
+    workers end together), each logged: key -> the records of its runs."""
+    jobs = sorted(jobs, key=lambda j: -j[3] * j[1].n_joints)
+    started = time.perf_counter()
+    results: dict[str, list[dict]] = {}
+    with ProcessPoolExecutor(workers, initializer=_init_worker) as executor:
+        for done in executor.map(_run, jobs):
+            results.setdefault(done["key"], []).append(done)
+            log(f"  {done['key']:32s} {done['solver']:10s} {done['budget']:6d} seed "
+                f"{done['seed']}: score {done['score']:.6g}, error {done['final_error']:.3f} "
+                f"rad ({done['seconds']:.0f} s; {time.perf_counter() - started:.0f} s in all)")
+    return results
+
+
+def _seeds(pool: ReferencePool, solver: str) -> tuple[int, ...]:
+    return tuple(d for s, d in zip(pool.solvers, pool.seeds, strict=True) if s == solver)
+
+
+def _best_known(run: dict, pool: ReferencePool, date: str) -> BestKnown:
+    """The best-known record of the pool's goal-reaching ``run``."""
+    return BestKnown(run["energy"], run["sequence"], run["solver"], run["budget"],
+                     _seeds(pool, run["solver"]), date, seed=run["seed"],
+                     final_error=run["final_error"])  # fmt: skip
+
+
+def _reference_pool(runs: list[dict], date: str) -> ReferencePool:
+    """The pool record of ``runs`` (each with its ``date``, else ``date``), by solver and seed."""
+    runs = sorted(runs, key=lambda r: (r["solver"], r["seed"], r["budget"]))
+    return ReferencePool(
+        tuple(r["solver"] for r in runs), tuple(r["budget"] for r in runs),
+        tuple(r["seed"] for r in runs), tuple(r["score"] for r in runs),
+        tuple(r["final_error"] for r in runs), tuple(round(r["seconds"], 1) for r in runs),
+        date, tuple(r.get("date", date) for r in runs),
+    )  # fmt: skip
+
+
 def _assemble(entry, results, frees, best, bound, date) -> SuiteEntry:
     scenario = entry.scenario
-    pool = results[f"pool:{entry.id}"]
-    pool.sort(key=lambda r: (r["solver"], r["seed"]))
-    reference = ReferencePool(
-        tuple(r["solver"] for r in pool), tuple(r["budget"] for r in pool),
-        tuple(r["seed"] for r in pool), tuple(r["score"] for r in pool),
-        tuple(r["final_error"] for r in pool), tuple(round(r["seconds"], 1) for r in pool),
-        date,
-    )  # fmt: skip
+    reference = _reference_pool(results[f"pool:{entry.id}"], date)
     free_runs = results[f"free:{frees[_free_key(scenario)]}"]
     free_best = min(free_runs, key=lambda r: r["score"])
     played = simulate(scenario, free_best["sequence"])
@@ -463,26 +544,63 @@ def _pct(gap: float) -> str:
     return f"{100 * gap:,.0f} %".replace(",", " ") if gap >= 10 else f"{100 * gap:.1f} %"
 
 
+def _names(text: str) -> list[str]:
+    names = [n for n in text.split(",") if n]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected comma-separated names, got {text!r}")
+    return names
+
+
 def main(argv: list[str] | None = None) -> int:
-    """``--table`` prints the docs' table of the stored file; without it the searches run
-    and the file is written (the scenarios that pass); ``--new`` searches only for the
-    scenarios that the file does not hold as they are; ``--bounds`` recomputes the stored
-    scenarios' lower bounds."""
+    """The searches and the file (see the module docstring); exit 2 on bad arguments."""
+    from optimizers.cli.args import OneLineErrorParser, process_count
+
+    parser = OneLineErrorParser(
+        prog="python -m optimizers.benchmark.suite_v3",
+        description="Build ua-bench-v3 (every search), or update its stored file.",
+    )
+    what = parser.add_mutually_exclusive_group()
+    what.add_argument("--table", action="store_true", help="print the docs' table of the file")
+    what.add_argument("--new", action="store_true",
+                      help="search only for the scenarios the file does not hold as they are")
+    what.add_argument("--bounds", nargs="?", const="", metavar="IDS", default=None,
+                      help="compute the lower bounds anew (of the comma-separated IDS only)")
+    what.add_argument("--solvers", type=_names, metavar="NAMES",
+                      help="run POOL's entries of these solvers anew and merge them into "
+                      "the stored pools (their old runs replaced)")  # fmt: skip
+    parser.add_argument("--workers", type=process_count, default=WORKERS,
+                        help=f"worker processes (default {WORKERS})")  # fmt: skip
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     target = Path(__file__).parent / "suites" / f"{SUITE_V3}.toml"
-    argv = sys.argv[1:] if argv is None else argv
-    if argv == ["--table"]:
+    if args.table:
         print(markdown_table(load_suite(target)), end="")
         return 0
-    if argv not in ([], ["--new"], ["--bounds"]):
-        print("usage: python -m optimizers.benchmark.suite_v3 [--table | --new | --bounds]",
-              file=sys.stderr)  # fmt: skip
-        return 2
     previous = load_suite(target) if target.is_file() else None
+    if previous is None and (args.bounds is not None or args.solvers):
+        parser.error(f"{target} does not exist: build it first")
+    ids = [] if not args.bounds else _names(args.bounds)
+    if unknown := sorted(set(ids) - set(previous.ids() if previous else ())):
+        parser.error(f"--bounds: no scenario {', '.join(unknown)} in {target.name}")
     started = time.perf_counter()
-    if argv == ["--bounds"]:
-        suite, failures = rebound_suite(previous), {}
+    failures: dict[str, list[str]] = {}
+    if args.bounds is not None:
+        suite = rebound_suite(previous, ids or None, workers=args.workers)
+    elif args.solvers:
+        try:
+            suite, moved = merge_pool_runs(previous, args.solvers, workers=args.workers)
+        except CheckFailed as exc:
+            parser.error(str(exc))
+        if moved:  # the bounds' thresholds are fractions of the best known
+            suite = rebound_suite(suite, moved, workers=args.workers)
+        for entry in suite.entries:
+            if problems := failed_checks(entry):
+                failures[entry.id] = problems
+        if failures:  # a merge only lowers best-known values: never expected
+            suite = dataclasses.replace(suite, entries=())
+            print("not written: a merged scenario fails its checks", file=sys.stderr)
     else:
-        suite, failures = build_suite_v3(previous=previous, only_new="--new" in argv)
+        suite, failures = build_suite_v3(previous=previous, only_new=args.new,
+                                         workers=args.workers)  # fmt: skip
     for sid, problems in failures.items():
         print(f"left out {sid}: {'; '.join(problems)}", file=sys.stderr)
     if not suite.entries:
