@@ -4,7 +4,9 @@ disturbances, not against stored numbers."""
 
 from __future__ import annotations
 
+import csv
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -164,3 +166,51 @@ def test_bad_arguments_are_refused_in_one_line(call, message):
         call()
     assert message in str(info.value)
     assert "\n" not in str(info.value)
+
+
+def run_command(*argv):
+    from optimizers.cli.robust_sweep import main
+
+    try:
+        return main(list(argv))
+    except SystemExit as exit_:
+        return exit_.code
+
+
+def test_the_command_writes_the_table_and_the_figures_and_keeps_a_finished_sweep(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    args = ("--scenario", "paper", "--plan", "goal=" + "".join(map(str, GOAL_PLAN)),
+            "--plan", "".join(map(str, CONSTANT)), "--criteria", "delay", "--out", str(out))
+    assert run_command(*args, "--quiet") == 0
+    record = json.loads((out / "result.json").read_text())
+    direct = ua_env.robustness_sweep(GOAL_PLAN, PHYSICAL, criteria=["delay"])
+    assert record["sweeps"]["goal"]["score"] == direct.score
+    assert record["sweeps"]["22222222222222222222"]["score"] == 0.0
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert len(rows) == 2 * direct.criteria["delay"].levels.size
+    assert {p.name for p in out.glob("*.png")} == {"sweep-delay.png", "sweep-summary.png"}
+    before = (out / "result.json").read_bytes()
+    assert run_command(*args) == 2  # a finished sweep is kept
+    assert "--force" in capsys.readouterr().err
+    assert (out / "result.json").read_bytes() == before
+    assert run_command(*args, "--force", "--quiet", "--no-figures") == 0
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (("--scenario", "paper"), "nothing to sweep"),
+        (("--scenario", "nowhere", "--plan", "2" * 20), "--scenario"),
+        (("--scenario", "paper", "--plan", "222"), "--plan"),
+        (("--scenario", "paper", "--plan", "a=b"), "--plan"),
+        (("--scenario", "paper", "--plan", "x=" + "2" * 20, "--plan", "x=" + "1" * 20),
+         "share a label"),
+        (("--scenario", "paper", "--plan", "2" * 20, "--criteria", "speed"), "--criteria"),
+        (("--scenario", "paper", "--plan", "2" * 20, "--seed", "-3"), "--seed"),
+    ],
+)
+def test_the_command_refuses_bad_input_in_one_line(tmp_path, capsys, argv, message):
+    assert run_command(*argv, "--out", str(tmp_path / "x")) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not (tmp_path / "x").exists()
