@@ -32,6 +32,9 @@ LEADERBOARD_LIBRARY_NAMES = (
     "scenario_digest row_key run_local run_ray BackendError SubmissionError render_markdown "
     "write_plot format_ranking"
 ).split()
+TORQUE_LAYOUT_NAMES = [
+    "TORQUE_LAYOUTS_ENV_ID", "TorqueLayoutEnv", "layout_torque_scenario", "play_torque_layouts",
+]  # fmt: skip
 LEADERBOARD_COMMAND_NAMES = (
     "build_parser main parse_args DEFAULT_BUDGET DEFAULT_SEEDS DEFAULT_OUT EXCLUDED_BY_DEFAULT "
     "parse_seeds"
@@ -55,6 +58,14 @@ LEADERBOARD_COMMAND_NAMES = (
         ("optimizers.cli.replay", ["ReplayError", "load_result", "main", "replay"]),
         ("ua_env.viz.run_figures", ["plot_convergence", "plot_eval_curve"]),
         ("optimizers.cli.train_ppo", ["build_parser", "main", "parse_args", "plot_eval_curve"]),
+        # SAC's trainer is a solvers package, its command only the command; the torque env
+        # on random layouts lives in common, and its old datasets path (the entry point
+        # that datasets written before the move record) gives it still.
+        ("optimizers.solvers.sac", ["SACSettings", "layout_training_env", "play_deterministic",
+                                    "play_layouts", "train_sac"]),
+        ("optimizers.cli.sac", ["main"]),
+        ("optimizers.common.torque_layouts", TORQUE_LAYOUT_NAMES),
+        ("optimizers.datasets.torque_layouts", TORQUE_LAYOUT_NAMES),
     ],
 )  # fmt: skip
 def test_public_names_stay_where_they_were(module, names):
@@ -64,6 +75,19 @@ def test_public_names_stay_where_they_were(module, names):
     missing = [name for name in names if not hasattr(mod, name)]
     assert not missing, f"{module} lacks {missing}"
     assert set(getattr(mod, "__all__", ())) <= set(dir(mod))
+
+
+def test_the_sac_command_holds_no_trainer():
+    import optimizers.cli.sac as command
+    import optimizers.common.torque_layouts as common
+    import optimizers.datasets.torque_layouts as old
+    import optimizers.solvers.sac as sac
+
+    assert command.__all__ == ["main"] and command.train_sac is sac.train_sac
+    assert not [n for n, v in vars(command).items()
+                if callable(v) and getattr(v, "__module__", "") == command.__name__
+                and n not in ("main", "_parser", "_layout_figures")]  # fmt: skip
+    assert old.TorqueLayoutEnv is common.TorqueLayoutEnv
 
 
 def test_the_optimizers_package_exports_what_it_did():

@@ -208,59 +208,22 @@ def train_cloning(observations: np.ndarray, actions: np.ndarray, action_space,
     return ClonedPolicy(net, mean, std, kind, limits), losses
 
 
-def _torque_rows(policy: ClonedPolicy, env, seeds: Sequence[int]) -> list[dict]:
-    """The torque policy played in ``env`` (the dataset's recovered env) on each layout."""
-    rows = []
-    for seed in seeds:
-        obs, _ = env.reset(options={"layout_seed": int(seed)})
-        while True:
-            obs, _, terminated, truncated, info = env.step(policy.act(obs))
-            if terminated or truncated:
-                break
-        rows.append({
-            "layout_seed": int(seed),
-            "outcome": info["outcome"],
-            "energy": float(info["total_energy"]),
-            "final_error": float(info.get("final_error", np.nan)),
-            "reached_goal": bool(info.get("is_success", False)),
-        })  # fmt: skip
-    return rows
-
-
 def evaluate_cloned(policy: ClonedPolicy, seeds: Sequence[int], *, env=None) -> dict[str, Any]:
     """``policy`` on the layouts ``seeds``: per-layout rows and the summary (reached-goal
     rate and its 95 % Wilson interval, completion rate, and E over ``receding``'s on the
     layouts reached, with ``receding``'s plan from the held-out feasibility file). A torque
     policy needs ``env``, the dataset's recovered env."""
-    from optimizers.benchmark.layout_feasibility import load_feasibility
+    from optimizers.benchmark.layout_scores import summarize_layout_rows
+    from optimizers.common.torque_layouts import play_torque_layouts
     from optimizers.solvers.ppo.policy import evaluate_layouts
-    from ua_env.rollouts.robustness import wilson_interval
 
     if policy.kind == "psc":
         rows = evaluate_layouts(policy, seeds)["rows"]
     else:
         if env is None:
             raise ValueError("a torque policy is evaluated in its dataset's env: pass env")
-        rows = _torque_rows(policy, env, seeds)
-    records = {r.seed: r for r in load_feasibility("heldout").records}
-    reached = [r for r in rows if r["reached_goal"]]
-    planned = [r for r in reached if r["layout_seed"] in records
-               and records[r["layout_seed"]].reached]  # fmt: skip
-    ratio = float("nan")
-    if planned:
-        ratio = sum(r["energy"] for r in planned) / sum(
-            records[r["layout_seed"]].energy for r in planned
-        )
-    low, high = wilson_interval(len(reached), len(rows))
-    return {
-        "layouts": len(rows),
-        "reached_goal": len(reached),
-        "success_rate": len(reached) / len(rows),
-        "success_wilson_95": [low, high],
-        "completion_rate": sum(r["outcome"] == "completed" for r in rows) / len(rows),
-        "energy_over_receding": ratio,
-        "rows": rows,
-    }
+        rows = play_torque_layouts(policy.act, env, seeds)
+    return {**summarize_layout_rows(rows, "heldout"), "rows": rows}
 
 
 def _seeds(text: str) -> list[int]:

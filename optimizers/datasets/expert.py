@@ -10,7 +10,7 @@ makes up to two episodes:
 * **torque** (:data:`TORQUE_DATASET`): the torques the same plan makes the motors apply on
   the physical plant (:func:`ua_env.rollouts.torques.applied_torques`), replayed open-loop
   in the torque env on that layout
-  (:class:`~optimizers.datasets.torque_layouts.TorqueLayoutEnv`, one action per
+  (:class:`~optimizers.common.torque_layouts.TorqueLayoutEnv`, one action per
   integration step, ``control_steps=1``), kept when the plan reaches the goal on the
   physical plant too. The replay is what the episode records (its rewards are the torque
   env's), whether it reaches the goal or not: open-loop replay of a closed-loop plan drifts
@@ -40,7 +40,7 @@ import gymnasium as gym
 import numpy as np
 
 import ua_env  # noqa: F401  (registers the env ids)
-from optimizers.datasets.torque_layouts import (
+from optimizers.common.torque_layouts import (
     TORQUE_LAYOUTS_ENV_ID,
     TorqueLayoutEnv,
 )

@@ -1,103 +1,17 @@
-"""The torque env on the random layouts of ``UnderactuatedAvoidRandom-v0``: the env whose
-episodes the torque expert datasets hold (:mod:`optimizers.datasets.expert`).
+"""The torque env on random layouts, re-exported from its place,
+:mod:`optimizers.common.torque_layouts` (where SAC's trainer can reach it too).
 
-:class:`~ua_env.envs.torque_env.UnderactuatedAvoidTorqueEnv` plays one scenario;
-:class:`TorqueLayoutEnv` plays a layout of the PSC random-layout env's base at every reset,
-``reset(options={"layout_seed": s})`` layout ``s`` of
-:func:`ua_env.scenarios.layouts.seeded_layout` (the same for good), a plain ``reset()`` a
-fresh draw from ``np_random``. Each layout runs on the physical plant with the same motor
-limits, so that every episode shares one action space. Importing this module registers it
-as :data:`TORQUE_LAYOUTS_ENV_ID`, so that a dataset's recorded env spec can make it again.
+The torque datasets written before the move record this module as their env's entry point
+(``optimizers.datasets.torque_layouts:TorqueLayoutEnv``), so it stays: importing it gives
+the same class and registers the id.
 """
 
-from __future__ import annotations
+from optimizers.common.torque_layouts import (
+    TORQUE_LAYOUTS_ENV_ID,
+    TorqueLayoutEnv,
+    layout_torque_scenario,
+    play_torque_layouts,
+)
 
-import dataclasses
-
-import gymnasium as gym
-import numpy as np
-
-from ua_env.envs.torque_env import UnderactuatedAvoidTorqueEnv
-from ua_env.scenarios.layouts import random_layout, seeded_layout
-from ua_env.scenarios.scenario import Scenario, load_scenario
-from ua_env.scenarios.torque_task import TORQUE_LIMITS
-
-__all__ = ["TORQUE_LAYOUTS_ENV_ID", "TorqueLayoutEnv", "layout_torque_scenario"]
-
-#: The id under which this module registers :class:`TorqueLayoutEnv`.
-TORQUE_LAYOUTS_ENV_ID = "UnderactuatedAvoidTorqueLayouts-v0"
-
-
-def layout_torque_scenario(layout: Scenario, limits) -> Scenario:
-    """``layout`` on the physical plant with the motor ``limits`` [N m] (one per motor)."""
-    layout = layout.with_plant("physical")
-    torque = tuple(float(x) for x in limits)
-    return dataclasses.replace(layout, limits=dataclasses.replace(layout.limits, torque=torque))
-
-
-class TorqueLayoutEnv(gym.Env):
-    """The torque env (see :class:`~ua_env.envs.torque_env.UnderactuatedAvoidTorqueEnv`
-    for spaces, rewards, episode end and info) on a new obstacle layout at every reset.
-
-    Args:
-        base: the scenario whose obstacles are redrawn (a name or a Scenario; default
-            ``"paper"``, the base of ``UnderactuatedAvoidRandom-v0``).
-        torque_limits: the motors' limits [N m], the action box; default the torque
-            task's (:data:`ua_env.scenarios.torque_task.TORQUE_LIMITS`).
-        control_steps, reward_scale: as for the torque env.
-
-    ``info`` adds ``layout_seed`` after a reset that named one.
-    """
-
-    metadata = {"render_modes": []}
-
-    def __init__(self, base: Scenario | str = "paper", *, torque_limits=TORQUE_LIMITS,
-                 control_steps: int = 5, reward_scale: float = 1.0):  # fmt: skip
-        self.base = load_scenario(base)
-        self.torque_limits = tuple(float(x) for x in torque_limits)
-        self.control_steps = control_steps
-        self.reward_scale = reward_scale
-        # The base itself fixes the spaces (every layout of it shares them) and checks the
-        # arguments with the torque env's own messages.
-        self._env = self._torque_env(self.base)
-        self.observation_space = self._env.observation_space
-        self.action_space = self._env.action_space
-
-    def _torque_env(self, layout: Scenario) -> UnderactuatedAvoidTorqueEnv:
-        return UnderactuatedAvoidTorqueEnv(
-            layout_torque_scenario(layout, self.torque_limits),
-            control_steps=self.control_steps,
-            reward_scale=self.reward_scale,
-        )
-
-    @property
-    def scenario(self) -> Scenario:
-        """The scenario of the current episode (the base before the first reset)."""
-        return self._env.scenario
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """A new layout: ``options={"layout_seed": s}`` layout ``s``, else a fresh draw."""
-        super().reset(seed=seed)
-        options = dict(options or {})
-        layout_seed = options.pop("layout_seed", None)
-        if options:
-            raise ValueError(f"the only reset option is layout_seed, got {sorted(options)}")
-        if layout_seed is None:
-            layout = random_layout(self.base, self.np_random)
-        else:
-            layout = seeded_layout(self.base, int(layout_seed))
-        self._env = self._torque_env(layout)
-        obs, info = self._env.reset()
-        if layout_seed is not None:
-            info["layout_seed"] = int(layout_seed)
-        return obs, info
-
-    def step(self, action):
-        return self._env.step(np.asarray(action))
-
-
-if TORQUE_LAYOUTS_ENV_ID not in gym.registry:
-    gym.register(
-        id=TORQUE_LAYOUTS_ENV_ID,
-        entry_point="optimizers.datasets.torque_layouts:TorqueLayoutEnv",
-    )
+__all__ = ["TORQUE_LAYOUTS_ENV_ID", "TorqueLayoutEnv", "layout_torque_scenario",
+           "play_torque_layouts"]  # fmt: skip
