@@ -207,6 +207,8 @@ def test_the_command_writes_the_table_and_the_figures_and_keeps_a_finished_sweep
          "share a label"),
         (("--scenario", "paper", "--plan", "2" * 20, "--criteria", "speed"), "--criteria"),
         (("--scenario", "paper", "--plan", "2" * 20, "--seed", "-3"), "--seed"),
+        (("--scenario", "paper", "--best-known"), "--best-known needs --suite"),
+        (("--suite", "ua-bench-v3", "--scenario", "paper", "--best-known"), "has no scenario"),
     ],
 )
 def test_the_command_refuses_bad_input_in_one_line(tmp_path, capsys, argv, message):

@@ -6,7 +6,8 @@
         --plan "robust receding=21222120202112200201" --plan 22212022101020120121 \\
         --mpc --out runs/sweep-paper
 
-``--scenario`` (a built-in name or a TOML path) runs on the physical plant (``plant =
+``--scenario`` (a built-in name or a TOML path; with ``--suite ua-bench-v3`` an id of that
+suite, and ``--best-known`` adds the suite's best-known plan) runs on the physical plant (``plant =
 "physical"`` is set if the file says ``paper``); its ``[uncertainty]`` is not drawn (each
 run varies one thing from nominal), but ``mpc``'s identification filter takes its prior
 from it: ``--benchmark`` uses the robustness benchmark's scenario (``paper``, +-5 % on every
@@ -77,6 +78,10 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scenario", help="a built-in scenario or a TOML file")
     where.add_argument("--benchmark", action="store_true",
                        help="the robustness benchmark's scenario (paper, +-5 %%, sensor noise)")
+    parser.add_argument("--suite", help="read --scenario from this suite (ua-bench-v3, a "
+                        "suite TOML): the scenario of that id")
+    parser.add_argument("--best-known", action="store_true",
+                        help="with --suite: also sweep the suite's best-known plan")
     parser.add_argument("--plan", type=parse_plan, action="append", default=[],
                         metavar="[LABEL=]SEQ", help="an open-loop plan (repeatable)")  # fmt: skip
     parser.add_argument("--mpc", action="store_true", help="also sweep mpc (closed loop)")
@@ -101,10 +106,26 @@ def _scenario(parser, args):
         from ua_env.scenarios.robust_benchmark import benchmark_scenario
 
         return benchmark_scenario()
-    try:
-        scenario = load_scenario(args.scenario)
-    except (ScenarioError, FileNotFoundError, OSError) as exc:
-        parser.error(f"--scenario: {exc}")
+    if args.suite is not None:
+        from optimizers.benchmark.suite import load_suite
+
+        try:
+            entry = load_suite(args.suite)[args.scenario]
+        except (KeyError, ValueError, FileNotFoundError, OSError) as exc:
+            parser.error(f"--suite {args.suite!r}: {str(exc).strip(chr(34) + chr(39))}")
+        if args.best_known:
+            if entry.best_known is None:
+                parser.error(f"--best-known: suite {args.suite!r} has no best-known plan "
+                             f"of {args.scenario!r}")  # fmt: skip
+            args.plan.insert(0, ("best known", [int(g) for g in entry.best_known.sequence]))
+        scenario = entry.scenario
+    else:
+        if args.best_known:
+            parser.error("--best-known needs --suite")
+        try:
+            scenario = load_scenario(args.scenario)
+        except (ScenarioError, FileNotFoundError, OSError) as exc:
+            parser.error(f"--scenario: {exc}")
     return scenario if scenario.plant_spec.is_physical else scenario.with_plant("physical")
 
 
@@ -129,14 +150,16 @@ def _csv(results) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.suite is not None and args.benchmark:
+        parser.error("--suite needs --scenario ID, not --benchmark")
+    scenario = _scenario(parser, args)
     if not args.plan and not args.mpc:
-        parser.error("nothing to sweep: give --plan [LABEL=]SEQ and/or --mpc")
+        parser.error("nothing to sweep: give --plan [LABEL=]SEQ, --best-known or --mpc")
     labels = [label for label, _ in args.plan] + (["mpc"] if args.mpc else [])
     if len(set(labels)) < len(labels):
         parser.error(f"two plans share a label: {labels}")
     if not 0 <= args.seed < 2**63:
         parser.error(f"--seed must lie in [0, 2**63), got {args.seed}")
-    scenario = _scenario(parser, args)
     pscs = compile_model(scenario).psc_controlled.shape[0]
     for label, sequence in args.plan:
         try:

@@ -69,6 +69,9 @@ from ua_env.scenarios.uncertainty import Uncertainty
 
 __all__ = [
     "CRITERIA",
+    "DEFAULT_REPEATS",
+    "MODEL_PARAMETERS",
+    "UNITS",
     "CriterionResult",
     "SweepResult",
     "default_levels",

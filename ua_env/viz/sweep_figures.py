@@ -79,14 +79,14 @@ def plot_criterion(results: Mapping[str, SweepResult], criterion: str, path: str
     ax.set_xlabel(xlabel)
     ax.set_ylabel("success rate (goal reached, no failure)")
     ax.set_title(f"{_TITLES[criterion]}: {how}", fontsize="medium")
-    scenario = literal_text(first_result(results).scenario)
+    scenario = literal_text(_first(results).scenario)
     figure.suptitle(f"Robustness sweep on {scenario} (physical plant)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small", loc="best")
     return save_png(figure, path)
 
 
-def first_result(results: Mapping[str, SweepResult]) -> SweepResult:
+def _first(results: Mapping[str, SweepResult]) -> SweepResult:
     return next(iter(results.values()))
 
 
@@ -112,7 +112,7 @@ def plot_summary(results: Mapping[str, SweepResult], path: str | Path,
     ax.set_ylabel("score (fraction of levels passed)")
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend(fontsize="small", loc="upper right")
-    scenario = literal_text(first_result(results).scenario)
+    scenario = literal_text(_first(results).scenario)
     figure.suptitle(f"Robustness sweep on {scenario} (physical plant): score per criterion")
     return save_png(figure, path)
 
