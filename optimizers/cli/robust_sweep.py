@@ -34,6 +34,7 @@ import csv
 import io
 import json
 import os
+import shlex
 import sys
 import time
 
@@ -187,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.quiet:
             print(f"{label}: {results[label].summary()}", flush=True)
     record = {
-        "command": "python -m optimizers.cli.robust_sweep " + " ".join(
+        "command": "python -m optimizers.cli.robust_sweep " + shlex.join(
             sys.argv[1:] if argv is None else argv),
         "load_average": list(os.getloadavg()),
         "scenario": scenario.name,
