@@ -105,3 +105,19 @@ def test_selection_overrides_reach_the_trained_settings_and_the_summary(tmp_path
     assert summary["heldout_set"] == "HELDOUT_LAYOUT_SEEDS_V2[:1]"
     assert summary["timesteps_per_seed"] == 48
     assert "overrides of the table" in capsys.readouterr().out
+    # success is the goal reached; completion (no failure) is reported beside it, from the
+    # held-out rows the run keeps
+    import csv
+
+    from ua_env.rollouts.robustness import wilson_interval
+
+    with open(out / "seed0" / "heldout_rows.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    seed = summary["per_seed"][0]
+    reached = sum(r["reached_goal"] == "True" for r in rows)
+    assert len(rows) == 1 and seed["heldout_reached_goal"] == reached
+    assert seed["heldout_success_rate"] == reached / len(rows)
+    assert seed["heldout_completion_rate"] == sum(r["outcome"] == "completed" for r in rows)
+    assert summary["heldout_pooled_success_wilson95"] == pytest.approx(
+        list(wilson_interval(reached, 1)))
+    assert summary["over_seeds"]["heldout_completion_rate"]["seeds"] == 1

@@ -78,7 +78,7 @@ __all__ = ["SelectionError", "claim_selection_out", "interval95", "main", "selec
 RANDOM_ID = "UnderactuatedAvoidRandom-v0"
 _ANY = (-math.inf, math.inf)
 #: the figures with a natural range, to which their intervals are clipped
-_BOUNDS = {"heldout_success_rate": (0.0, 1.0)}
+_BOUNDS = {"heldout_success_rate": (0.0, 1.0), "heldout_completion_rate": (0.0, 1.0)}
 #: The file a finished selection writes last, and the one a finished seed run leaves.
 SUMMARY, SEED_DONE = "summary.json", "model.json"
 UNDEFINED_NOTE = ("null: not defined (an interval needs the figure of at least two seeds; "
@@ -109,7 +109,11 @@ def _score_seed(run_dir: Path, model, algo: str, validation: Sequence[int],
                 heldout: Sequence[int]) -> dict:
     """Validation and held-out figures of one seed's reported policy: ``best_model.pt``,
     the policy of its best periodic evaluation (``model``, the final one, only if the run
-    made no evaluation), and the run's length from its ``eval_curve.csv``."""
+    made no evaluation), and the run's length from its ``eval_curve.csv``. Success is the
+    goal reached with no failure, completion no failure; E over the stored plans' is
+    :func:`~optimizers.benchmark.layout_scores.summarize_layout_rows`' (the layouts reached).
+    The held-out rows go to ``<run>/heldout_rows.csv``."""
+    from optimizers.benchmark.layout_scores import summarize_layout_rows
     from optimizers.solvers.ppo import Policy, evaluate_layouts, load_policy
 
     best = run_dir / "best_model.pt"
@@ -122,13 +126,19 @@ def _score_seed(run_dir: Path, model, algo: str, validation: Sequence[int],
     timesteps, train_time = _run_length(run_dir)
     val = evaluate_layouts(policy, validation)
     held = evaluate_layouts(policy, heldout)
+    stored = summarize_layout_rows(held["rows"], "heldout")
+    write_csv(run_dir / "heldout_rows.csv", held["rows"])
     return {
         "policy": "best_model" if best.is_file() else "model",
         "timesteps": timesteps,
         "train_time_s": train_time,
         "validation_mean_score": val["mean_score"],
         "validation_success_rate": val["success_rate"],
+        "validation_completion_rate": val["completion_rate"],
         "heldout_success_rate": held["success_rate"],
+        "heldout_reached_goal": stored["reached_goal"],
+        "heldout_completion_rate": held["completion_rate"],
+        "heldout_energy_over_stored": _defined(stored["energy_over_receding"]),
         "heldout_mean_energy_completed": _defined(held["mean_energy_completed"]),
         "heldout_mean_score": held["mean_score"],
     }
@@ -293,6 +303,7 @@ def select_over_seeds(
 
 def _select(seeds, out: Path, settings, overrides, *, total_timesteps, heldout, algo,
             numba_threads, processes, resume, rescore) -> dict:  # fmt: skip
+    from ua_env.rollouts.robustness import wilson_interval
     from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS_V2
 
     validation = validation_layout_seeds(settings.n_eval_episodes)
@@ -321,9 +332,13 @@ def _select(seeds, out: Path, settings, overrides, *, total_timesteps, heldout, 
         "picked_by": "lowest mean penalised score on the validation layouts",
         "over_seeds": {
             key: _over_seeds(rows, key)
-            for key in ("heldout_success_rate", "heldout_mean_energy_completed",
+            for key in ("heldout_success_rate", "heldout_completion_rate",
+                        "heldout_energy_over_stored", "heldout_mean_energy_completed",
                         "heldout_mean_score", "train_time_s")
         },  # fmt: skip
+        # the seeds' held-out layouts pooled: the reached-goal count and its Wilson interval
+        "heldout_pooled_success_wilson95": list(wilson_interval(
+            sum(r["heldout_reached_goal"] for r in rows), len(held) * len(rows))),
         "picked": picked,
         "per_seed": rows,
     }
@@ -399,7 +414,9 @@ def main(argv: list[str] | None = None) -> int:
     if overrides:
         print(f"overrides of the table: {overrides}")
     print(f"held-out ({s['heldout_layouts']} layouts), mean over seeds:")
-    print(f"    success        {fmt('heldout_success_rate', 100, '.1f')} %")
+    print(f"    success (goal) {fmt('heldout_success_rate', 100, '.1f')} %")
+    print(f"    completed      {fmt('heldout_completion_rate', 100, '.1f')} %")
+    print(f"    E / stored     {fmt('heldout_energy_over_stored', 1.0, '.4g')} (layouts reached)")
     print(f"    mean E (compl) {fmt('heldout_mean_energy_completed')}")
     print(f"    mean score     {fmt('heldout_mean_score')}")
     p = s["picked"]
