@@ -169,3 +169,17 @@ def test_defaults_reach_the_goal_where_the_papers_ga_does_not():
     ours = GeneticAlgorithm().solve(scenario, seed=3, budget=5_000)
     assert ours.rollout.reached_goal
     assert ours.evaluations <= 5_000
+
+
+def test_one_descent_reaches_the_goal_of_four_segment_where_three_do_not():
+    """``four-segment`` of ``ua-bench-v3`` at the board's budget, validation seed 100 (not a
+    board seed): with 3 descents a generation (the first memetic defaults) the GA ends in
+    the miss band, where nearly every descent lands near one 0.26 rad local optimum; with
+    the default single descent it has the generations to recombine, and reaches the goal."""
+    from optimizers.benchmark.suite import load_suite
+
+    scenario = load_suite("ua-bench-v3")["four-segment"].scenario
+    three = GeneticAlgorithm(descents=3).solve(scenario, seed=100, budget=5_000)
+    assert three.rollout.completed and not three.rollout.reached_goal
+    ours = GeneticAlgorithm().solve(scenario, seed=100, budget=5_000)
+    assert GeneticAlgorithm().descents == 1 and ours.rollout.reached_goal

@@ -25,9 +25,12 @@ gene. Every later generation:
 A memetic algorithm is still a GA: the population, selection, crossover and mutation are
 the paper's; the descents spend evaluations of the same budget. Why (issue 26): at the
 board's budget of 5 000 evaluations the paper's GA (:data:`PAPER_SETTINGS`) ended short of
-the goal on 12 of the 45 ``ua-bench-v3`` runs, all of ``four-segment`` among them; the
-defaults here were chosen on those scenarios (docs/solvers.md, "ga"). ``ua-train-ga`` and
-``ua-reproduce`` run :data:`PAPER_SETTINGS`, the paper's GA unchanged.
+the goal on 12 of the 45 ``ua-bench-v3`` runs, all of ``four-segment`` among them. The
+memetic settings were first chosen on those runs' seeds (3 descents a generation); on
+validation seeds (100 up, never the board's 0-4) that choice reached the goal of
+``four-segment`` in 2 of 10 runs, one descent a generation in 10 of 10, which is the default
+(docs/solvers.md, "ga"). ``ua-train-ga`` and ``ua-reproduce`` run :data:`PAPER_SETTINGS`,
+the paper's GA unchanged.
 
 DEAP supplies the ``creator`` classes, ``Toolbox``, ``HallOfFame``, ``Statistics`` and
 ``Logbook``. DEAP's own operators draw from the global :mod:`random` generator, so the
@@ -156,10 +159,12 @@ DEFAULT_ELITES = 2
 #: The paper's GA exactly (the defaults before issue 26): population 100, 300 generations,
 #: a random initial population, no memetic step, no restarts. ``ua-train-ga`` and
 #: ``ua-reproduce`` run it (with their own population and generations), so that they redo
-#: the paper's experiment: ``GeneticAlgorithm(**PAPER_SETTINGS)``. Read-only.
+#: the paper's experiment: ``GeneticAlgorithm(**PAPER_SETTINGS)``. Read-only. ``descents``
+#: is unused without the memetic step; it is set to the value its runs have always recorded,
+#: so that their result.json and checkpoints read as before.
 PAPER_SETTINGS: Mapping[str, Any] = MappingProxyType(
     {"population": 100, "generations": 300, "seeded_fraction": 0.0, "local_search": False,
-     "restart_after": None}
+     "descents": 3, "restart_after": None}
 )  # fmt: skip
 #: The memetic settings of a checkpoint of an older ua-env, whose GA was the paper's.
 SETTINGS_BEFORE_MEMETIC: Mapping[str, Any] = MappingProxyType(
@@ -189,7 +194,8 @@ class GeneticAlgorithm(Solver):
             (:func:`structured_plan`); the paper: 0.
         local_search: run the memetic step after every generation (the paper: off).
         descents: best offspring of a generation that the memetic step descends from,
-            beside the best so far.
+            beside the best so far (1: on validation seeds of ``four-segment`` 3 descents
+            left too few evaluations for the generations, and missed the goal 8 times in 10).
         restart_after: generations without a better best before a restart; None: never
             (the paper).
         checkpoint_path: where to write checkpoints (None: no checkpoints).
@@ -216,7 +222,7 @@ class GeneticAlgorithm(Solver):
         elites: int = DEFAULT_ELITES,
         seeded_fraction: float = 0.25,
         local_search: bool = True,
-        descents: int = 3,
+        descents: int = 1,
         restart_after: int | None = 10,
         checkpoint_path: str | Path | None = None,
         checkpoint_every: int = 10,
