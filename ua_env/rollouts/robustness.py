@@ -139,12 +139,13 @@ class RobustnessReport:
         heldout: whether the draws were the scenario's held-out set.
         seed: the draws' seed (None for the held-out set).
         alpha: the CVaR level.
-        outcome, energy, score, steps, min_clearance, final_error: (n,) per-draw arrays
-            (outcome as :class:`~ua_env.physics.outcome.Outcome` values, final_error =
-            max_i |q_i - q_goal,i| at the last accepted true state [rad]).
         goal_tolerance: the scenario's (docs/outcomes.md): a draw *succeeds* when it
             completes within it of the goal; one that completes farther away is counted
             in :attr:`completions` but is no success.
+
+    The per-draw arrays, each (n,): ``outcome`` (:class:`~ua_env.physics.outcome.Outcome`
+    values), ``energy``, ``score``, ``steps``, ``min_clearance`` and ``final_error``
+    (max_i |q_i - q_goal,i| at the last accepted true state [rad]).
     """
 
     scenario: str

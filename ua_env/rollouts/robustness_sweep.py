@@ -5,19 +5,14 @@ RealAIGym's robustness leaderboard (the double pendulum's acrobot and pendubot) 
 controller on six criteria, each swept over a grid of levels with everything else
 nominal. Here they act on the physical plant of a scenario:
 
-========================  ====================================================  ========
-criterion                 what varies (:class:`~ua_env.physics.model.Disturbances`)  repeats
-========================  ====================================================  ========
-``model``                 one of the true arm's 4 n parameters (each link's mass,  1
-                          length, centre of mass, inertia) alone, x 0.75 .. 1.25
-``velocity_noise``        ``qd_noise`` [rad/s], the measured rates' noise          5
-``torque_noise``          ``torque_noise`` [N m], each motor's torque error        5
-``torque_response``       ``torque_response`` k, 0.1 .. 2.0, with sample-and-hold  1
-``delay``                 ``delay``, 0 .. 40 ms in whole time steps, with          1
-                          sample-and-hold
-``perturbation``          ``pulse_amplitude`` [N m] of one Gaussian torque pulse   5
-                          per joint (``pulse_width`` 50 ms) at a drawn time
-========================  ====================================================  ========
+* ``model``: one of the true arm's 4 n parameters alone (each link's mass, length, centre
+  of mass, inertia), times 0.75 .. 1.25; 1 repeat;
+* ``velocity_noise``: ``qd_noise`` [rad/s], the noise on the measured rates; 5 repeats;
+* ``torque_noise``: ``torque_noise`` [N m], each motor's torque error; 5 repeats;
+* ``torque_response``: ``torque_response`` k, 0.1 .. 2.0, with sample-and-hold; 1 repeat;
+* ``delay``: ``delay``, 0 .. 40 ms in whole time steps, with sample-and-hold; 1 repeat;
+* ``perturbation``: ``pulse_amplitude`` [N m] of one Gaussian torque pulse per joint
+  (``pulse_width`` 50 ms) at a drawn time; 5 repeats.
 
 A run *succeeds* when it reaches the goal with no failure (``reached_goal``: completed
 within the scenario's ``goal_tolerance``). A level is *passed* when more than half of its
