@@ -35,9 +35,9 @@ def test_the_named_solvers_runs_are_replaced_and_the_others_kept(monkeypatch):
     pool = entry.reference_pool
     runs = list(zip(pool.solvers, pool.budgets, pool.seeds, pool.run_dates(), strict=True))
     assert [r for r in runs if r[0] == "ga"] == [("ga", 300, 0, TODAY), ("ga", 300, 1, TODAY)]
-    kept = [(s, b, d, old.date) for s, b, d in zip(old.solvers, old.budgets, old.seeds,
-                                                   strict=True) if s != "ga"]  # fmt: skip
-    assert [r for r in runs if r[0] != "ga"] == kept  # annealing's run was not rerun
+    kept = [r for r in zip(old.solvers, old.budgets, old.seeds, old.run_dates(), strict=True)
+            if r[0] != "ga"]  # fmt: skip
+    assert [r for r in runs if r[0] != "ga"] == kept  # no other run was rerun: same dates
     # 300 evaluations do not beat mcts's certified plan: the best known and bound stay.
     assert entry.best_known == suite.entries[0].best_known
     assert entry.lower_bound == suite.entries[0].lower_bound

@@ -14,10 +14,12 @@ Every scenario of v3 must pass, from its stored records (:func:`failed_checks`):
 
 **References nobody tuned.** The best-known E is the least E of a goal-reaching plan over
 a pool: the registered solvers of :data:`POOL` that can run (``receding``, ``ga``,
-``annealing``, ``mcts``; :data:`LEFT_OUT` says why the others are not in it), at the
-budgets and seeds of :data:`POOL`, with no setting changed from its default. Every run is stored
-(:class:`~optimizers.benchmark.suite.ReferencePool`), and the best-known record says which
-solver, seed and budget found it. Exact branch and bound
+``annealing``, ``mcts``, ``nevergrad``; :data:`LEFT_OUT` says why the others are not in it),
+at the budgets and seeds of :data:`POOL`, with no setting changed from its default. Every
+run is stored with its date (:class:`~optimizers.benchmark.suite.ReferencePool`), and the
+best-known record says which solver, seed and budget found it. When a solver joins the
+pool or its defaults change, ``--solvers`` runs only its entries and merges them
+(:func:`merge_pool_runs`). Exact branch and bound
 (:func:`optimizers.benchmark.branch_and_bound.sequences_within`) then gives a lower bound
 wherever it settles a threshold within its limits
 (:func:`optimizers.benchmark.goal_bound.lower_bound`). Branch and bound bounds E over
@@ -39,8 +41,10 @@ joint at the base cannot bring that joint to the paper's goal q_1 = 1 with these
     python -m optimizers.benchmark.suite_v3 --table    # the docs' table, from the file
     python -m optimizers.benchmark.suite_v3 --new      # search only for scenarios the file lacks
     python -m optimizers.benchmark.suite_v3 --bounds   # the bounds anew, from the stored plans
+    python -m optimizers.benchmark.suite_v3 --bounds four-segment      # of these ids only
+    python -m optimizers.benchmark.suite_v3 --solvers ga,nevergrad --workers 1
 
-The searches run on :data:`WORKERS` processes, each with one numba thread.
+The searches run on :data:`WORKERS` processes (``--workers``), each with one numba thread.
 """
 
 from __future__ import annotations
@@ -67,13 +71,6 @@ from optimizers.benchmark.suite import (
     load_suite,
     write_suite,
 )
-from optimizers.benchmark.suite_parts import (
-    arm_variant,
-    square,
-    thousands,
-    variant,
-    with_physical_twins,
-)
 from optimizers.benchmark.suite_v2 import (
     MIN_RANDOM_GAP,
     RANDOM_SEEDS,
@@ -81,13 +78,25 @@ from optimizers.benchmark.suite_v2 import (
     CheckFailed,
     obstacle_free,
 )
+from optimizers.benchmark.suite_v3_parts import (
+    FIRST_GOAL,
+    NOT_BUILT,
+    SUITE_V3,
+    SUITE_V3_VERSION,
+    markdown_table,
+    scenarios_v3,
+    v3_scenarios,
+)
 from optimizers.solvers.registry import available_solvers, solver_class
 from ua_env.rollouts.simulate import simulate
-from ua_env.scenarios.scenario import Circle, Motion, Scenario, Segment
+from ua_env.scenarios.scenario import Scenario
 
 __all__ = [
+    "FIRST_GOAL",
+    "NOT_BUILT",
     "POOL",
     "SUITE_V3",
+    "merge_pool_runs",
     "build_suite_v3",
     "failed_checks",
     "lower_bound",
@@ -98,8 +107,6 @@ __all__ = [
     "v3_scenarios",
 ]
 
-SUITE_V3 = "ua-bench-v3"
-SUITE_V3_VERSION = 3
 #: The reference pool: (solver, budget, seeds). A solver the registry lacks, or whose
 #: optional dependency is missing, is left out when the suite is built (the file records
 #: the runs that were made).
@@ -126,68 +133,7 @@ LEFT_OUT = {
 FREE_SOLVER, FREE_BUDGET, FREE_SEEDS = "receding", 5_000, (0,)
 #: Worker processes for the searches (the machine has 2 cores).
 WORKERS = 2
-#: Scenarios of :func:`v3_scenarios`' table that the builder no longer tries, and why
-#: (what the build of 2026-12-23 printed when it left them out).
-NOT_BUILT = {
-    "first-circle": "no run of the pool reached the goal (closest 0.26 rad): near the "
-    "obstacle the paper model's virtual force pushes the passive base joint, which nothing "
-    "brings back; its physical twin is in the suite",
-    "first-polygon": "as first-circle",
-    "k50-passage": "random search ends only 1.2 % above the best known",
-}
-#: The goal of the arm with its passive joint first (see the module docstring).
-FIRST_GOAL = (-0.55, 0.95, 1.0, 0.0, 0.0, 0.0)
 
-
-# --- The scenarios -------------------------------------------------------------------
-
-
-def v3_scenarios() -> list[tuple[str, str, Scenario]]:
-    """The scenarios of ``ua-bench-v3`` as ``(id, purpose, scenario)``, in the suite's order.
-
-    Obstacles are placed by hand on or beside the path of the obstacle-free optimum of
-    their arm (positions in m), clear of the start and goal configurations by more than
-    d_r; ``<id>-physical`` is the same arm and obstacles with ``plant = "physical"``.
-    """
-    last = arm_variant("paper")
-    first = dataclasses.replace(arm_variant("paper", passive=(0,)), goal=FIRST_GOAL)
-    middle = arm_variant("paper", passive=(1,))
-    four = arm_variant("four-link")
-    k50 = arm_variant("paper-k50")
-    passage = (Circle((0.5, 0.55), 0.05), Circle((0.30, 0.80), 0.05))
-    table = [
-        ("first-circle", "passive joint first (at the base)", first,
-         [Circle((0.62, -0.16), 0.047)]),
-        ("first-polygon", "passive joint first; a polygon", first,
-         [square((0.665, -0.145), 0.04)]),
-        ("middle-circle", "passive joint in the middle", middle,
-         [Circle((0.30, 0.62), 0.06)]),
-        ("last-passage", "passive joint last; a narrow passage between two circles, and a "
-         "third circle beside the goal", last,
-         [Circle((0.62, 0.42), 0.05), Circle((0.42, 0.70), 0.05), Circle((-0.35, 0.70), 0.05)]),
-        ("last-crossing", "passive joint last; a circle moving across the path", last,
-         [Circle((0.0, 0.70), 0.06, motion=Motion(kind="linear", velocity=(0.15, 0.0)))]),
-        ("last-polygon", "passive joint last; a square below the arm that blocks its "
-         "downward swing", last, [square((0.568, -0.19), 0.04)]),
-        ("four-segment", "two passive joints on a 4-link arm; a segment (capsule)", four,
-         [Segment((0.35, -0.16), (0.55, -0.20), 0.02)]),
-        ("k50-passage", "K = 50; a narrow passage between two circles", k50, passage),
-    ]  # fmt: skip
-    table = with_physical_twins(table, {"first-circle", "first-polygon", "middle-circle",
-                                        "k50-passage"})  # fmt: skip
-    table = [row for row in table if row[0] not in NOT_BUILT]
-    return [
-        (sid, purpose, variant(sid, base, f"ua-bench-v3: {purpose}.", obstacles))
-        for sid, purpose, base, obstacles in table
-    ]
-
-
-def scenarios_v3(ids: list[str] | None = None) -> Suite:
-    """The suite's scenarios without their records (those of ``ids`` only, if given)."""
-    entries = [
-        SuiteEntry(i, s, purpose=p) for i, p, s in v3_scenarios() if ids is None or i in ids
-    ]
-    return Suite(SUITE_V3, SUITE_V3_VERSION, tuple(entries))
 
 
 # --- The searches --------------------------------------------------------------------
@@ -504,44 +450,6 @@ def _summary(entry: SuiteEntry) -> str:
         f"{free.min_clearance:+.3f} m, error {free.final_error:.3f}, random +{100 * gap:.1f} %"
     )
 
-
-# --- The table -----------------------------------------------------------------------
-
-
-def markdown_table(suite: Suite) -> str:
-    """The docs' table of the suite (docs/suites.md), from its stored records."""
-    lines = [
-        "| id | what it tests | K | plant | best-known E | found by (solver, seed, budget) | "
-        "lower bound | gap | final error [rad] | obstacle-free optimum on the scenario | "
-        "random search |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for e in suite.entries:
-        best, free, bound = e.best_known, e.obstacle_free, e.lower_bound
-        if best.solver == "branch_and_bound":
-            source = "branch and bound"
-        else:
-            source = f"{best.solver}, {best.seed}, {thousands(best.budget)}"
-        if bound is None:
-            proven, gap = "-", "-"
-        elif bound.optimal and bound.energy >= best.energy * (1 - 1e-9):
-            proven, gap = thousands(bound.energy), "certified"
-        else:
-            proven, gap = thousands(bound.energy), f"{100 * (best.energy / bound.energy - 1):.1f} %"
-        if free.outcome != "completed":
-            met = free.outcome
-        else:
-            met = f"{free.min_clearance:.3f} m, {free.final_error:.3f} rad off"
-        lines.append(
-            f"| `{e.id}` | {e.purpose} | {e.scenario.n_intervals} | {e.scenario.plant} | "
-            f"{thousands(best.energy)} | {source} | {proven} | {gap} | {best.final_error:.4f} | "
-            f"{met} | +{_pct(e.random_search.gap(best.energy))} |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-def _pct(gap: float) -> str:
-    return f"{100 * gap:,.0f} %".replace(",", " ") if gap >= 10 else f"{100 * gap:.1f} %"
 
 
 def _names(text: str) -> list[str]:
