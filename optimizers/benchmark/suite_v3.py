@@ -72,7 +72,6 @@ from optimizers.benchmark.suite import (
     write_suite,
 )
 from optimizers.benchmark.suite_v2 import (
-    MIN_RANDOM_GAP,
     RANDOM_SEEDS,
     SUITE_BUDGET,
     CheckFailed,
@@ -83,8 +82,10 @@ from optimizers.benchmark.suite_v3_parts import (
     NOT_BUILT,
     SUITE_V3,
     SUITE_V3_VERSION,
+    failed_checks,
     markdown_table,
     scenarios_v3,
+    summary_line,
     v3_scenarios,
 )
 from optimizers.solvers.registry import available_solvers, solver_class
@@ -215,29 +216,6 @@ def _best_reaching(runs: list[dict], what: str) -> dict:
     return min(reaching, key=lambda r: (r["energy"], r["solver"], r["seed"]))
 
 
-def failed_checks(entry: SuiteEntry) -> list[str]:
-    """What keeps ``entry`` out of the suite, from its stored records (empty: it passes)."""
-    best, free, rnd = entry.best_known, entry.obstacle_free, entry.random_search
-    if free is None or best is None or rnd is None or entry.reference_pool is None:
-        return ["records missing"]
-    problems = []
-    tol, d_r = entry.scenario.goal_tolerance, entry.scenario.vsdm.danger_distance
-    if best.final_error is None or not best.final_error <= tol:
-        problems.append(f"infeasible: the best-known plan ends {best.final_error} rad off")
-    free_misses = free.final_error is None or not free.final_error <= tol
-    if free.outcome == "completed" and not free.min_clearance < d_r and not free_misses:
-        problems.append(
-            f"obstacles do not matter: the obstacle-free optimum completes with clearance "
-            f"{free.min_clearance:.4f} m >= d_r = {d_r} m and reaches the goal"
-        )
-    gap = rnd.gap(best.energy)
-    if gap < MIN_RANDOM_GAP:
-        problems.append(f"random search ends only {100 * gap:.1f} % above the best known")
-    if entry.lower_bound is not None and entry.lower_bound.energy > best.energy * (1 + 1e-9):
-        problems.append("the lower bound exceeds the best known")
-    return problems
-
-
 def build_suite_v3(
     *,
     previous: Suite | None = None,
@@ -297,7 +275,7 @@ def build_suite_v3(
         else:
             checked = _assemble(entry, results, frees, bests[entry.id], bounds[entry.id], date)
         problems = failed_checks(checked)
-        log(_summary(checked) + (f"  LEFT OUT: {'; '.join(problems)}" if problems else ""))
+        log(summary_line(checked) + (f"  LEFT OUT: {'; '.join(problems)}" if problems else ""))
         if problems:
             failures[entry.id] = problems
         else:
@@ -440,18 +418,6 @@ def _assemble(entry, results, frees, best, bound, date) -> SuiteEntry:
     )  # fmt: skip
 
 
-def _summary(entry: SuiteEntry) -> str:
-    best, free = entry.best_known, entry.obstacle_free
-    bound = "-" if entry.lower_bound is None else f"{entry.lower_bound.energy:.6g}"
-    gap = entry.random_search.gap(best.energy)
-    return (
-        f"{entry.id:24s} best E {best.energy:.6g} ({best.solver} seed {best.seed}, error "
-        f"{best.final_error:.3f}; bound {bound}), obstacle-free optimum {free.outcome} at "
-        f"{free.min_clearance:+.3f} m, error {free.final_error:.3f}, random +{100 * gap:.1f} %"
-    )
-
-
-
 def _names(text: str) -> list[str]:
     names = [n for n in text.split(",") if n]
     if not names:
@@ -461,7 +427,7 @@ def _names(text: str) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     """The searches and the file (see the module docstring); exit 2 on bad arguments."""
-    from optimizers.cli.args import OneLineErrorParser, process_count
+    from optimizers.common.arguments import OneLineErrorParser, process_count
 
     parser = OneLineErrorParser(
         prog="python -m optimizers.benchmark.suite_v3",

@@ -1,4 +1,5 @@
-"""The scenarios of ``ua-bench-v3`` and the docs' table of its records.
+"""The scenarios of ``ua-bench-v3``, the checks its stored records must pass, and the
+docs' table of them.
 
 :mod:`optimizers.benchmark.suite_v3` searches and checks them, builds the file and prints
 the table (``--table``); see it for the suite's rules.
@@ -16,6 +17,7 @@ from optimizers.benchmark.suite_parts import (
     variant,
     with_physical_twins,
 )
+from optimizers.benchmark.suite_v2 import MIN_RANDOM_GAP
 from ua_env.scenarios.scenario import Circle, Motion, Scenario, Segment
 
 __all__ = [
@@ -23,8 +25,10 @@ __all__ = [
     "NOT_BUILT",
     "SUITE_V3",
     "SUITE_V3_VERSION",
+    "failed_checks",
     "markdown_table",
     "scenarios_v3",
+    "summary_line",
     "v3_scenarios",
 ]
 
@@ -131,3 +135,37 @@ def markdown_table(suite: Suite) -> str:
 
 def _pct(gap: float) -> str:
     return f"{100 * gap:,.0f} %".replace(",", " ") if gap >= 10 else f"{100 * gap:.1f} %"
+
+
+def failed_checks(entry: SuiteEntry) -> list[str]:
+    """What keeps ``entry`` out of the suite, from its stored records (empty: it passes)."""
+    best, free, rnd = entry.best_known, entry.obstacle_free, entry.random_search
+    if free is None or best is None or rnd is None or entry.reference_pool is None:
+        return ["records missing"]
+    problems = []
+    tol, d_r = entry.scenario.goal_tolerance, entry.scenario.vsdm.danger_distance
+    if best.final_error is None or not best.final_error <= tol:
+        problems.append(f"infeasible: the best-known plan ends {best.final_error} rad off")
+    free_misses = free.final_error is None or not free.final_error <= tol
+    if free.outcome == "completed" and not free.min_clearance < d_r and not free_misses:
+        problems.append(
+            f"obstacles do not matter: the obstacle-free optimum completes with clearance "
+            f"{free.min_clearance:.4f} m >= d_r = {d_r} m and reaches the goal"
+        )
+    gap = rnd.gap(best.energy)
+    if gap < MIN_RANDOM_GAP:
+        problems.append(f"random search ends only {100 * gap:.1f} % above the best known")
+    if entry.lower_bound is not None and entry.lower_bound.energy > best.energy * (1 + 1e-9):
+        problems.append("the lower bound exceeds the best known")
+    return problems
+
+
+def summary_line(entry: SuiteEntry) -> str:
+    best, free = entry.best_known, entry.obstacle_free
+    bound = "-" if entry.lower_bound is None else f"{entry.lower_bound.energy:.6g}"
+    gap = entry.random_search.gap(best.energy)
+    return (
+        f"{entry.id:24s} best E {best.energy:.6g} ({best.solver} seed {best.seed}, error "
+        f"{best.final_error:.3f}; bound {bound}), obstacle-free optimum {free.outcome} at "
+        f"{free.min_clearance:+.3f} m, error {free.final_error:.3f}, random +{100 * gap:.1f} %"
+    )
