@@ -142,10 +142,16 @@ def test_one_seed_writes_undefined_intervals_as_null_with_a_note(one_seed_select
 
     out, printed = one_seed_selection
     summary = parse_json((out / "summary.json").read_text(), "summary.json")  # strict: no NaN
+    defined = 0
     for key, figure in summary["over_seeds"].items():
-        assert figure["seeds"] == 1 and isinstance(figure["mean"], float), key
+        # a figure no seed defines (E over the stored plans when no layout reached the
+        # goal) counts no seed and has no mean; every other one has this run's seed
+        assert (figure["seeds"], figure["mean"] is None) in ((1, False), (0, True)), key
+        assert figure["seeds"] == 0 or isinstance(figure["mean"], float), key
         assert figure["low95"] is None and figure["high95"] is None, key
         assert "at least two seeds" in figure["note"]
+        defined += figure["seeds"]
+    assert defined >= 4  # the rates, the mean score and the training time at least
     assert "[95% n/a, n/a]" in printed
 
 

@@ -13,9 +13,8 @@ from pathlib import Path
 import pytest
 
 from optimizers.benchmark.suite import SUITE_V1, load_suite
-from optimizers.benchmark.suite_v2 import SUITE_V2
+from optimizers.benchmark.suite_v2 import MIN_RANDOM_GAP, SUITE_V2
 from optimizers.benchmark.suite_v3 import (
-    MIN_RANDOM_GAP,
     RANDOM_SEEDS,
     SUITE_BUDGET,
     SUITE_V3,
