@@ -29,6 +29,7 @@ from ua_env.envs.vector_env import UnderactuatedAvoidVectorEnv
 from ua_env.physics import compile_notice
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import BatchResult, IntervalResult, advance_states, simulate_batch
+from ua_env.rollouts.controller_memory import ControllerMemory
 from ua_env.rollouts.robustness import RobustnessReport, evaluate_robustness
 from ua_env.rollouts.sampling import sample_models
 from ua_env.rollouts.simulate import SimulationResult, simulate
@@ -58,6 +59,7 @@ __all__ = [
     "BatchResult",
     "Circle",
     "Controller",
+    "ControllerMemory",
     "IntervalResult",
     "Limits",
     "Motion",

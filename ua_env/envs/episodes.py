@@ -44,11 +44,11 @@ from ua_env.physics.outcome import (
     penalised_score,
     reaches_goal,
 )
-from ua_env.physics.plant import measured_state
+from ua_env.physics.plant import load_memory, measured_state, store_memory
 from ua_env.physics.threads import parallel_rows
 from ua_env.rollouts.batch import batch_workspace
 from ua_env.scenarios.layouts import LayoutSettings, random_layout
-from ua_env.scenarios.plant import check_memoryless
+from ua_env.scenarios.plant import max_delay_steps
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["RUNNING", "EpisodeBatch", "attach_episodes"]
@@ -64,9 +64,16 @@ _LABELS = np.array(["running"] + [o.label for o in Outcome], dtype=object)
 
 @allocating_kernel
 def _play_row(batch, e, ws, x, steps, energy, min_clear, psc, virtual_force, states,
-              clearances, torques):  # fmt: skip
-    return play_interval_inline(row_model(batch, e), ws, x, steps, energy, min_clear, psc,
-                                virtual_force, states, clearances, torques)  # fmt: skip
+              clearances, torques, memory, motors):  # fmt: skip
+    """Row ``e``'s interval, its controller memory (``memory``, ``motors``: the row's
+    measurements and u_{k-1}, :mod:`ua_env.rollouts.controller_memory`) read before it and
+    written after it: the workspace is shared with the other rows."""
+    model = row_model(batch, e)
+    load_memory(model, ws, steps, memory, motors)
+    result = play_interval_inline(model, ws, x, steps, energy, min_clear, psc, virtual_force,
+                                  states, clearances, torques)  # fmt: skip
+    store_memory(model, ws, result[0], memory, motors)
+    return result
 
 
 @allocating_kernel
@@ -83,13 +90,14 @@ def _finish_row(batch, e, ws, x, steps, energy, outcome, out_obs, out_mask):
 
 
 @parallel_kernel
-def _step_rows(batch, states, steps, intervals, energy, min_clear, outcome, actions, active,
-               virtual_force, max_episode_steps, chunks, out_reward, out_terminated,
-               out_truncated, out_energy, out_clear, out_score, out_obs, out_masks):  # fmt: skip
+def _step_rows(batch, states, steps, intervals, energy, min_clear, outcome, memory, motors,
+               actions, active, virtual_force, max_episode_steps, chunks, out_reward,
+               out_terminated, out_truncated, out_energy, out_clear, out_score, out_obs,
+               out_masks):  # fmt: skip
     """One interval of every active row, each on its own model row, and all of its
     bookkeeping, in one parallel call.
 
-    Updates the episode arrays (``steps`` .. ``outcome``) of the active rows and fills the
+    Updates the episode arrays (``steps`` .. ``motors``) of the active rows and fills the
     per-row outputs of :meth:`EpisodeBatch.step`, the score of every row so far, and the
     observation and the action mask of every row's new state (reset rows included).
     ``max_episode_steps`` 0 means no time limit.
@@ -109,7 +117,7 @@ def _step_rows(batch, states, steps, intervals, energy, min_clear, outcome, acti
                 (steps[e], energy[e], min_clear[e], _steps_run, interval_energy, clear, reward,
                  ended, _score) = _play_row(
                     batch, e, ws, states[e], steps[e], energy[e], min_clear[e], actions[e],
-                    virtual_force, no_states, no_clear, no_torque,
+                    virtual_force, no_states, no_clear, no_torque, memory[e], motors[e],
                 )  # fmt: skip
                 intervals[e] += 1
                 if ended != RUNNING:
@@ -157,6 +165,11 @@ class EpisodeBatch:
     With ``random_plants`` every reset of a row draws a new true plant for it instead
     (:mod:`ua_env.envs.plant_draws`), from the row's generator as the scalar env draws from
     its ``np_random``, and the observations and masks are those of the measured states.
+
+    The rows share one workspace per thread, so a digital controller's memory (a delay or
+    a torque response, docs/robustness.md) lives in per-row arrays, ``memory`` and
+    ``motors``, that the parallel step reads before a row's interval and writes after it,
+    and :meth:`reset` clears: each row plays what a scalar env plays, to the last bit.
 
     Args:
         scenario: the (base) scenario.
@@ -216,6 +229,11 @@ class EpisodeBatch:
         self.energy = np.zeros(num_envs)
         self.min_clearance = np.full(num_envs, np.inf)
         self.outcome = np.full(num_envs, RUNNING, dtype=np.int64)
+        #: each row's digital controller memory, as in
+        #: :class:`~ua_env.rollouts.controller_memory.ControllerMemory`: the last D
+        #: measurements (E, D, 2n), D the longest delay any row may get, and u_{k-1} (E, m)
+        self.memory = np.zeros((num_envs, max_delay_steps(scenario), n2))
+        self.motors = np.zeros((num_envs, model.m))
         self._obs64 = np.zeros((num_envs, observation_size(model.n)))
         self._masks = np.zeros((num_envs, self.n_controllers), dtype=np.bool_)
         self._scores = np.zeros(num_envs)
@@ -320,6 +338,8 @@ class EpisodeBatch:
         self.energy[rows] = 0.0
         self.outcome[rows] = RUNNING
         self.min_clearance[rows] = self._start_clearance[rows]
+        self.memory[rows] = 0.0  # the start memory (step 0 reads none of it)
+        self.motors[rows] = 0.0
         self._fresh = False
 
     def check_actions(self, actions) -> np.ndarray:
@@ -338,6 +358,11 @@ class EpisodeBatch:
         zeros and False (and clearance inf).
         """
         rows = self.num_envs
+        longest = int(self.models.delay_steps.max())
+        if longest > self.memory.shape[1]:  # set_scenario gave a row a longer delay
+            wider = np.zeros((rows, longest, self.memory.shape[2]))
+            wider[:, : self.memory.shape[1]] = self.memory
+            self.memory = wider
         result = {
             "reward": np.zeros(rows),
             "terminated": np.zeros(rows, dtype=bool),
@@ -348,10 +373,10 @@ class EpisodeBatch:
         with parallel_rows(rows, "vector-step") as chunks:
             _step_rows(
                 self.models, self.states, self.steps, self.intervals, self.energy,
-                self.min_clearance, self.outcome, actions, active, self.virtual_force,
-                self.max_episode_steps or 0, chunks, result["reward"], result["terminated"],
-                result["truncated"], result["energy"], result["min_clearance"], self._scores,
-                self._obs64, self._masks,
+                self.min_clearance, self.outcome, self.memory, self.motors, actions, active,
+                self.virtual_force, self.max_episode_steps or 0, chunks, result["reward"],
+                result["terminated"], result["truncated"], result["energy"],
+                result["min_clearance"], self._scores, self._obs64, self._masks,
             )  # fmt: skip
         # With random plants the step computed them from the true states; the controller
         # sees the measured ones.
@@ -421,8 +446,6 @@ def attach_episodes(
     env checks them), ``scenario`` (the base) and ``reward_scale``, and return one
     sub-env's observation and action spaces."""
     settings, model = settings.resolve()
-    # One workspace serves many episodes: a digital controller's memory would not survive.
-    check_memoryless(settings.scenario, "the vector envs")
     env.reward_scale = settings.reward_scale
     env.episodes = EpisodeBatch(
         settings.scenario, model, num_envs, virtual_force=settings.virtual_force,

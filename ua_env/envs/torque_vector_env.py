@@ -30,9 +30,9 @@ from ua_env.physics.model import make_workspace
 from ua_env.physics.model_batch import row_model, stack_models
 from ua_env.physics.observation import observation_size
 from ua_env.physics.outcome import Outcome, final_errors, reaches_goal
+from ua_env.physics.plant import load_memory, store_memory
 from ua_env.physics.threads import parallel_rows
 from ua_env.rollouts.batch import batch_workspace
-from ua_env.scenarios.plant import check_memoryless
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["UnderactuatedAvoidTorqueVectorEnv"]
@@ -47,9 +47,17 @@ _LABELS = np.array(["running"] + [o.label for o in Outcome], dtype=object)
 
 
 @allocating_kernel
-def _play_row(batch, ws, x, steps, energy, min_clear, torques, n_steps, states, clearances):
-    return play_torques(row_model(batch, 0), ws, x, steps, energy, min_clear, torques, n_steps,
-                        states, clearances)  # fmt: skip
+def _play_row(batch, ws, x, steps, energy, min_clear, torques, n_steps, states, clearances,
+              motors):  # fmt: skip
+    """A row's control period, its motors' u_{k-1} (``motors``) read before it and written
+    after it: the workspace is shared with the other rows. Given torques need no
+    measurements (``states`` lends its empty rows for them)."""
+    model = row_model(batch, 0)
+    load_memory(model, ws, steps, states, motors)
+    result = play_torques(model, ws, x, steps, energy, min_clear, torques, n_steps, states,
+                          clearances)  # fmt: skip
+    store_memory(model, ws, result[0], states, motors)
+    return result
 
 
 @allocating_kernel
@@ -59,9 +67,9 @@ def _observe_row(batch, ws, steps, x, out):
 
 
 @parallel_kernel
-def _step_rows(batch, states, steps, energy, min_clear, outcome, score, actions, active,
-               control_steps, chunks, out_reward, out_terminated, out_energy, out_clear,
-               out_obs):  # fmt: skip
+def _step_rows(batch, states, steps, energy, min_clear, outcome, score, motors, actions,
+               active, control_steps, chunks, out_reward, out_terminated, out_energy,
+               out_clear, out_obs):  # fmt: skip
     """One control period of every active row (``actions[e]`` held ``control_steps``
     integration steps) and its bookkeeping, then every row's observation, in one call."""
     rows = states.shape[0]
@@ -82,7 +90,7 @@ def _step_rows(batch, states, steps, energy, min_clear, outcome, score, actions,
                 (steps[e], energy[e], min_clear[e], _steps_run, period_energy, clear, reward,
                  ended, score[e]) = _play_row(
                     batch, ws, states[e], steps[e], energy[e], min_clear[e], torques,
-                    control_steps, no_states, no_clear,
+                    control_steps, no_states, no_clear, motors[e],
                 )  # fmt: skip
                 if ended != RUNNING:
                     outcome[e] = ended
@@ -141,8 +149,6 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
         self.scenario, self.model, self.control_steps, self.reward_scale = resolve_torque_task(
             scenario, control_steps, reward_scale
         )
-        # One workspace serves many episodes: the motors' response would lose its u_{k-1}.
-        check_memoryless(self.scenario, "the torque vector envs")
         if max_episode_steps is not None:
             max_episode_steps = check_int("max_episode_steps", max_episode_steps, minimum=1)
         self.max_episode_steps = max_episode_steps
@@ -165,6 +171,8 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
         self._score = np.zeros(e)
         self._periods = np.zeros(e, dtype=np.int64)
         self._motor = np.zeros((e, model.m))
+        # Each row's u_{k-1} (the motors' response remembers it): the workspace is shared.
+        self._motor_memory = np.zeros((e, model.m))
         self._episode_cost = np.zeros(e)
         self._obs = np.zeros((e, observation_size(model.n)))
         ws = make_workspace(model)
@@ -185,6 +193,7 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
         self._score[rows] = 0.0
         self._periods[rows] = 0
         self._motor[rows] = 0.0
+        self._motor_memory[rows] = 0.0
         self._episode_cost[rows] = 0.0
         self._obs[rows] = self._start_obs
 
@@ -221,8 +230,9 @@ class UnderactuatedAvoidTorqueVectorEnv(VectorEnv):
         energy, clearance = np.zeros(e), np.zeros(e)
         with parallel_rows(e, "torque-vector-step") as chunks:
             _step_rows(self._batch, self._states, self._steps, self._energy, self._min_clear,
-                       self._outcome, self._score, torques, active, self.control_steps, chunks,
-                       reward, terminated, energy, clearance, self._obs)  # fmt: skip
+                       self._outcome, self._score, self._motor_memory, torques, active,
+                       self.control_steps, chunks, reward, terminated, energy, clearance,
+                       self._obs)  # fmt: skip
         self._periods[active] += 1
         truncated = np.zeros(e, dtype=bool)
         if self.max_episode_steps is not None:

@@ -52,6 +52,7 @@ __all__ = [
     "digital_torques_into",
     "draw_step_noise",
     "integrate_plant",
+    "load_memory",
     "measured_state",
     "motor_torques_into",
     "plant_acceleration",
@@ -61,6 +62,7 @@ __all__ = [
     "sample_measurement",
     "saturate",
     "standard_normal",
+    "store_memory",
 ]
 
 @inline_kernel
@@ -140,6 +142,43 @@ def sample_measurement(model, ws, step, x, n):
     seen = max(step - model.delay_steps, 0) % rows
     for i in range(2 * n):
         ws.measured[i] = ws.history[seen, i]
+
+
+@inline_kernel
+def load_memory(model, ws, step, measurements, torques):
+    """Put one row's controller memory (:class:`ua_env.rollouts.controller_memory.
+    ControllerMemory`: ``measurements[j]`` of step ``step - 1 - j``, ``torques`` u_{k-1})
+    into ``ws`` before global step ``step``: the measurement of step s goes to
+    ``ws.history`` row s % (D + 1), as :func:`sample_measurement` keeps it. Steps before 0
+    have nothing to load; a model without sample-and-hold reads no memory."""
+    if not model.sample_hold:
+        return
+    rows = model.delay_steps + 1
+    for j in range(min(model.delay_steps, measurements.shape[0])):
+        s = step - 1 - j
+        if s >= 0:
+            for i in range(measurements.shape[1]):
+                ws.history[s % rows, i] = measurements[j, i]
+    for a in range(torques.shape[0]):
+        ws.motor_prev[a] = torques[a]
+
+
+@inline_kernel
+def store_memory(model, ws, step, measurements, torques):
+    """The inverse of :func:`load_memory` after the steps before global step ``step``:
+    ``measurements[j]`` = the measurement of step max(step - 1 - j, 0) (the controller sees
+    x_{m,0} before step 0), ``torques`` = u_{k-1}; zeros in the columns beyond the delay,
+    and everywhere for a model without sample-and-hold or at step 0 (the start memory; so
+    the result never depends on what another row left in ``ws``)."""
+    digital = model.sample_hold and step > 0
+    delay = model.delay_steps if digital else 0
+    rows = delay + 1
+    for j in range(measurements.shape[0]):
+        s = max(step - 1 - j, 0) % rows
+        for i in range(measurements.shape[1]):
+            measurements[j, i] = ws.history[s, i] if j < delay else 0.0
+    for a in range(torques.shape[0]):
+        torques[a] = ws.motor_prev[a] if digital else 0.0
 
 
 @inline_kernel

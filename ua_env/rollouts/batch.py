@@ -40,11 +40,19 @@ from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, model_for, sized_workspace
 from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model, stack_models
 from ua_env.physics.outcome import Outcome, goal_error, penalised_score, reaches_goal
+from ua_env.physics.plant import load_memory, store_memory
 from ua_env.physics.threads import parallel_rows
+from ua_env.rollouts.controller_memory import (
+    ControllerMemory,
+    empty_memory,
+    has_memory,
+    interval_memory,
+)
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = [
     "BatchResult",
+    "ControllerMemory",
     "IntervalResult",
     "Models",
     "advance_states",
@@ -97,14 +105,6 @@ def resolve_models(models: Models) -> tuple[ModelBatch, bool]:
     return _single_batch(scenario), False
 
 
-def has_memory(models) -> np.ndarray:
-    """Whether each row of a :class:`~ua_env.physics.model_batch.ModelBatch` (or a Model)
-    runs a digital controller that remembers past steps: a delay or a torque response."""
-    return np.asarray(models.sample_hold) & (
-        (np.asarray(models.delay_steps) > 0) | (np.asarray(models.torque_response) != 1.0)
-    )
-
-
 def _broadcast_rows(name: str, array: np.ndarray, rows: int) -> np.ndarray:
     """One row per model: ``array`` as it is with ``rows`` rows, repeated if it has one."""
     if array.ndim >= 1 and array.shape[0] == 1 and rows > 1:
@@ -134,10 +134,19 @@ def _rollout_row(batch, row, ws, sequence, virtual_force, x, states, clearances,
 
 
 @allocating_kernel
-def _advance_row(batch, row, ws, x, step, psc, virtual_force, states, clearances, torques):
+def _advance_row(batch, row, ws, x, step, psc, virtual_force, states, clearances, torques,
+                 slot, memory, motors, out_memory, out_motors):  # fmt: skip
+    """One interval of model row ``row``; with ``slot`` >= 0 from the controller memory in
+    row ``slot`` of ``memory`` (measurements) and ``motors`` (u_{k-1}), its memory after
+    the interval into that row of ``out_memory`` and ``out_motors`` (docs/batch.md)."""
     model = row_model(batch, row)
-    return advance(model, ws, x, step, psc, model.steps_per_interval, virtual_force, states,
-                   clearances, torques)  # fmt: skip
+    if slot >= 0:
+        load_memory(model, ws, step, memory[slot], motors[slot])
+    status, energy, done, clear = advance(model, ws, x, step, psc, model.steps_per_interval,
+                                          virtual_force, states, clearances, torques)  # fmt: skip
+    if slot >= 0:
+        store_memory(model, ws, step + done, out_memory[slot], out_motors[slot])
+    return status, energy, done, clear
 
 
 @parallel_kernel
@@ -304,10 +313,15 @@ def _scores(energy, status, steps, n_steps, step_cost_bound, final, goal, tolera
 
 
 @parallel_kernel
-def _advance_rows(batch, per_row, states, step, pscs, virtual_force, chunks, out_state,
-                  out_status, out_energy, out_clear, out_steps):  # fmt: skip
+def _advance_rows(batch, per_row, states, step, pscs, virtual_force, memory, motors, chunks,
+                  out_state, out_status, out_energy, out_clear, out_steps, out_memory,
+                  out_motors):  # fmt: skip
+    """The controller memory in ``memory`` (B, D, 2n) and ``motors`` (B, m), and after the
+    interval in ``out_memory``, ``out_motors``; all four with no rows when the batch
+    carries none."""
     rows = states.shape[0]
     n2 = 2 * batch.n[0]
+    carry = motors.shape[0] > 0
     for c in prange(chunks):
         ws = batch_workspace(batch)
         x = np.zeros(n2)
@@ -319,7 +333,7 @@ def _advance_rows(batch, per_row, states, step, pscs, virtual_force, chunks, out
                 x[i] = states[b, i]
             status, energy, done, clear = _advance_row(
                 batch, b if per_row else 0, ws, x, step, pscs[b], virtual_force, no_states,
-                no_clear, no_torque,
+                no_clear, no_torque, b if carry else -1, memory, motors, out_memory, out_motors,
             )  # fmt: skip
             for i in range(n2):
                 out_state[b, i] = x[i]
@@ -342,6 +356,10 @@ class IntervalResult:
         min_clearance: (B,) [m] over the interval's accepted steps; inf without obstacles.
         steps: (B,) int64, the RK4 steps accepted (the interval's length if completed):
             what a failure's penalised score needs (:mod:`ua_env.physics.outcome`).
+        memory: the digital controllers' memory at the end of the interval (a
+            :class:`~ua_env.rollouts.controller_memory.ControllerMemory` of B rows), the
+            ``memory=`` of the next interval; None when no row has a delay or a torque
+            response (nothing to remember).
     """
 
     state: np.ndarray
@@ -349,6 +367,7 @@ class IntervalResult:
     energy: np.ndarray
     min_clearance: np.ndarray
     steps: np.ndarray | None = None
+    memory: ControllerMemory | None = None
 
     def __len__(self) -> int:
         return int(self.outcome.shape[0])
@@ -366,6 +385,7 @@ def advance_states(
     pscs,
     *,
     virtual_force: bool = True,
+    memory: ControllerMemory | None = None,
 ) -> IntervalResult:
     """Run switching interval ``interval`` from each row of ``states`` under ``pscs``.
 
@@ -389,9 +409,18 @@ def advance_states(
     With per-row models (a list of scenarios or models, or a ModelBatch, as for
     :func:`simulate_batch`) row b runs on model b; ``states`` and ``pscs`` then have one
     row per model, or one for all.
+    **A digital controller with memory** (a delay or a torque response, docs/robustness.md)
+    remembers past steps that the state does not hold: pass the previous interval's
+    ``result.memory`` as ``memory`` (one row per row of ``states``, repeated with them);
+    None at interval 0 is the start memory (x_{m,0} measured, u_{-1} = 0), and past
+    interval 0 it is refused. With the memory passed on, interval by interval gives
+    ``simulate_batch``'s result to the last bit here too. For rows that remember nothing
+    ``memory`` is not read and ``result.memory`` is None.
+
     Raises ``ValueError`` for a wrong shape, a non-finite state, an interval outside
-    ``0 .. K-1`` or a PSC index out of range; ``TypeError`` for a ``virtual_force`` that
-    is not a bool.
+    ``0 .. K-1``, a PSC index out of range or a missing or misshapen memory;
+    ``TypeError`` for a ``virtual_force`` that is not a bool or a ``memory`` that is not a
+    :class:`~ua_env.rollouts.controller_memory.ControllerMemory`.
     """
     check_bool("virtual_force", virtual_force)
     batch, per_row = resolve_models(scenario)
@@ -423,15 +452,15 @@ def advance_states(
             f"{psc.shape[0]} PSC indices for {x.shape[0]} states: give one per state, or one"
         )
     psc = np.ascontiguousarray(psc)
-    if interval > 0 and has_memory(batch).any():
-        raise ValueError(
-            "advance_states cannot start a digital controller with a delay or a torque "
-            "response mid-rollout: its memory is not in the state (play whole sequences "
-            "with simulate_batch; docs/robustness.md)"
-        )
+    memory = interval_memory(batch, memory, interval, x.shape[0], psc.shape[0])
     if per_row:
         x = _broadcast_rows("states", x, batch_rows(batch))
         psc = _broadcast_rows("pscs", psc, batch_rows(batch))
+        if memory is not None:
+            memory = ControllerMemory(
+                _broadcast_rows("memory", memory.measurements, batch_rows(batch)),
+                _broadcast_rows("memory", memory.torques, batch_rows(batch)),
+            )
     rows = x.shape[0]
     x = np.ascontiguousarray(x)
     out_state = np.empty((rows, n2))
@@ -439,12 +468,17 @@ def advance_states(
     energy = np.zeros(rows)
     clear = np.zeros(rows)
     done = np.zeros(rows, dtype=np.int64)
+    m = int(batch.m[0])
+    carried = memory if memory is not None else empty_memory(0, 0, n2, m)
+    out = empty_memory(len(carried), carried.measurements.shape[1], n2, m)
     with parallel_rows(rows, "advance") as chunks:
         _advance_rows(
             batch, per_row, x, interval * int(batch.steps_per_interval[0]), psc,
-            bool(virtual_force), chunks, out_state, status, energy, clear, done,
+            bool(virtual_force), np.ascontiguousarray(carried.measurements),
+            np.ascontiguousarray(carried.torques), chunks, out_state, status, energy, clear,
+            done, out.measurements, out.torques,
         )  # fmt: skip
     return IntervalResult(
         state=out_state, outcome=status.astype(np.int8), energy=energy, min_clearance=clear,
-        steps=done,
+        steps=done, memory=None if memory is None else out,
     )

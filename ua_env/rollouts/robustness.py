@@ -11,7 +11,8 @@ observations the env would make from the measured (noisy) state, ``(B, 9 n + 1)`
 (the env's layout, computed with the nominal model: the controller's knowledge), the
 measured states themselves ``(B, 2 n)`` float64 ``[q, qdot]``, and the interval index; it
 returns one PSC index per row (integers). The plants then advance one interval each in one
-:func:`ua_env.advance_states` call. The measured state the policy sees is exactly the one
+:func:`ua_env.advance_states` call, a digital controller's memory carried from one call to
+the next. The measured state the policy sees is exactly the one
 the controller sees at that step (the same counter-based noise draw). A policy that keeps
 state per plant (a controller per draw, e.g.
 :class:`optimizers.solvers.mpc.batch.MPCBatchPolicy`) sets the attribute
@@ -265,6 +266,7 @@ def _closed_loop(scenario: Scenario, batch: ModelBatch, policy: Policy):
         [clearance_at(row_model(batch, b), ws, 0.0, states[b]) for b in range(rows_total)]
     )
     running = np.arange(rows_total)
+    memory = None
     obs = np.zeros(observation_length := observation_size(nominal.n))
     for interval in range(nominal.n_intervals):
         if running.size == 0:
@@ -285,7 +287,10 @@ def _closed_loop(scenario: Scenario, batch: ModelBatch, policy: Policy):
                 f"the policy must return {running.size} integer PSC indices, got "
                 f"{pscs.dtype} of shape {pscs.shape}"
             )
-        result = advance_states(take_rows(batch, running), states[running], interval, pscs)
+        result = advance_states(take_rows(batch, running), states[running], interval, pscs,
+                                memory=memory)  # fmt: skip
+        # the digital controllers' memory (None without one) follows the running rows
+        memory = None if result.memory is None else result.memory.take(result.completed)
         states[running] = result.state
         energy[running] += result.energy
         steps[running] += result.steps

@@ -8,6 +8,7 @@ raises :class:`ScenarioError` naming the offending field.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Mapping, Sequence
@@ -34,6 +35,7 @@ __all__ = [
     "check_keys",
     "check_positive",
     "check_sequence",
+    "read_table",
 ]
 
 
@@ -127,6 +129,18 @@ def check_keys(section: str, data: Mapping[str, Any], allowed: Sequence[str]) ->
         raise ScenarioError(
             f"unknown key(s) {unknown} in {section}; allowed keys are {sorted(allowed)}"
         )
+
+
+def read_table(cls, data: Any, section: str):
+    """The opening of a table dataclass's ``from_dict``: ``data`` itself if it already is
+    a ``cls``; else its entries, arrays as tuples, once ``data`` is checked to be a table
+    (``ScenarioError`` naming ``section`` otherwise) whose keys are fields of ``cls``."""
+    if isinstance(data, cls):
+        return data
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"{section} must be a table, got {data!r}")
+    check_keys(section, data, [f.name for f in dataclasses.fields(cls)])
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
 
 
 # --------------------------------------------------------------------------------------

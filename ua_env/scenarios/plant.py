@@ -19,18 +19,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
-from ua_env.scenarios.parts import ScenarioError, check_keys
+from ua_env.scenarios.parts import ScenarioError, read_table
 from ua_env.scenarios.uncertainty import Uncertainty
 
 __all__ = [
     "MAX_TORQUE_RESPONSE",
-    "check_memoryless",
     "PLANT_KINDS",
     "Disturbances",
     "Plant",
@@ -111,19 +109,6 @@ def max_delay_steps(scenario) -> int:
     if drawn:
         steps = max(steps, math.floor(drawn[1] / scenario.time_step + 1e-9))
     return steps
-
-
-def check_memoryless(scenario, engine: str) -> None:
-    """Refuse (``ValueError``, one line) a scenario whose digital controller remembers past
-    steps, a delay or a torque response (fixed or drawn), for an ``engine`` that does not
-    carry that memory from one call to the next (the vector envs, so far)."""
-    d, u = scenario.disturbances, scenario.uncertainty
-    if (d.sample_hold and (d.delay or d.torque_response != 1.0)) or u.delay or u.torque_response:
-        raise ValueError(
-            f"{engine} do not carry the digital controller's memory yet: scenario "
-            f"{scenario.name!r} has a delay or a torque response (use the scalar envs or "
-            "simulate_batch; docs/robustness.md, \"The digital controller\")"
-        )
 
 
 def _check_count(name: str, value: Any) -> int:
@@ -281,16 +266,14 @@ class Disturbances:
     @classmethod
     def from_dict(cls, data: Any, *, section: str = "[disturbances]") -> Disturbances:
         """Read the ``[disturbances]`` table; unknown keys and wrong types are errors."""
-        if isinstance(data, Disturbances):
-            return data
-        if not isinstance(data, Mapping):
-            raise ScenarioError(f"{section} must be a table, got {data!r}")
-        check_keys(section, data, [f.name for f in fields(cls)])
+        table = read_table(cls, data, section)
+        if isinstance(table, Disturbances):
+            return table
         for name in _TUPLE_FIELDS:
-            if name in data and not isinstance(data[name], list | tuple):
-                raise ScenarioError(f"disturbances.{name} must be an array, got {data[name]!r}")
+            if name in table and not isinstance(table[name], tuple):
+                raise ScenarioError(f"disturbances.{name} must be an array, got {table[name]!r}")
         try:
-            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+            return cls(**table)
         except (TypeError, ValueError) as error:
             if isinstance(error, ScenarioError):
                 raise
@@ -364,8 +347,9 @@ def draw_disturbances(
 
     It takes the same numbers in the same order whatever the ranges are (n uniforms for
     the friction, one 63-bit noise seed, 2 O standard normals for the obstacle offsets,
-    then one uniform for the delay, one for the torque response and n for the Coulomb
-    friction): draws at two levels of uncertainty are the same plants scaled. A new effect
+    then one uniform for the delay, one for the torque response, n for the Coulomb
+    friction and two for the pulses' amplitude and width): draws at two levels of
+    uncertainty are the same plants scaled. A new effect
     draws its numbers after these, so that every earlier number of a draw stays as it was.
     """
     base = Disturbances() if base is None else base
@@ -374,6 +358,7 @@ def draw_disturbances(
     offset_unit = rng.standard_normal(size=(n_obstacles, 2))
     delay_unit, response_unit = rng.uniform(0.0, 1.0, size=2)
     coulomb_unit = rng.uniform(0.0, 1.0, size=n_joints)
+    pulse_unit = rng.uniform(0.0, 1.0, size=2)  # amplitude, width
     fields_ = {
         "friction": _in_range(u.friction, friction_unit) if u.friction else base.friction,
         "q_noise": u.q_noise or base.q_noise,
@@ -391,6 +376,10 @@ def draw_disturbances(
         fields_["delay"] = _whole_steps(u.delay, delay_unit, time_step)
     if u.torque_response:
         fields_["torque_response"] = _in_range(u.torque_response, [response_unit])[0]
+    if u.pulse_amplitude:
+        fields_["pulse_amplitude"] = _in_range(u.pulse_amplitude, pulse_unit[:1])[0]
+    if u.pulse_width:
+        fields_["pulse_width"] = _in_range(u.pulse_width, pulse_unit[1:2])[0]
     fields_["sample_hold"] = base.sample_hold or bool(u.delay or u.torque_response)
     return dataclasses.replace(base, **fields_)
 

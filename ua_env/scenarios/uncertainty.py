@@ -24,7 +24,11 @@ The digital controller's ranges (docs/robustness.md, "The digital controller"), 
 * ``delay`` [s]: the measurement delay, drawn uniformly from the whole time steps in the
   range;
 * ``torque_response``: the motors' response factor k, within (0, 2];
-* ``coulomb`` [N m]: each joint's Coulomb friction, one draw per joint.
+* ``coulomb`` [N m]: each joint's Coulomb friction, one draw per joint;
+* ``pulse_amplitude`` [N m] and ``pulse_width`` [s] (low > 0): the torque pulses' peak
+  and width, one draw each per plant; their number is the scenario's ``pulse_count`` (a
+  batch's plants share the shape of their pulse table), their times and signs come from
+  the plant's own noise seed.
 
 A drawn delay or torque response turns the scenario's ``sample_hold`` on. Every check
 raises :class:`~ua_env.scenarios.parts.ScenarioError` naming the field.
@@ -33,11 +37,10 @@ raises :class:`~ua_env.scenarios.parts.ScenarioError` naming the field.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
-from ua_env.scenarios.parts import ScenarioError, check_keys
+from ua_env.scenarios.parts import ScenarioError, read_table
 
 __all__ = [
     "MAX_OBSTACLE_OFFSET",
@@ -57,7 +60,8 @@ NOISE_FIELDS = ("q_noise", "qd_noise", "torque_noise", "obstacle_position")
 MAX_OBSTACLE_OFFSET = 1e6
 
 #: The ``[low, high]`` ranges, each empty (none) or two numbers with low <= high.
-RANGE_FIELDS = ("friction", "delay", "torque_response", "coulomb")
+RANGE_FIELDS = ("friction", "delay", "torque_response", "coulomb", "pulse_amplitude",
+                "pulse_width")  # fmt: skip
 
 
 def _number(name: str, value: Any) -> float:
@@ -107,6 +111,8 @@ class Uncertainty:
     delay: tuple[float, ...] = ()
     torque_response: tuple[float, ...] = ()
     coulomb: tuple[float, ...] = ()
+    pulse_amplitude: tuple[float, ...] = ()
+    pulse_width: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for name in RELATIVE_FIELDS:
@@ -129,24 +135,31 @@ class Uncertainty:
         k = self.torque_response
         if k and not (k[0] > 0.0 and k[1] <= 2.0):
             raise ScenarioError(f"uncertainty.torque_response = {list(k)} must lie within (0, 2]")
+        if self.pulse_width and not self.pulse_width[0] > 0.0:
+            raise ScenarioError(
+                f"uncertainty.pulse_width = {list(self.pulse_width)} must be above 0 s (a "
+                "pulse of no width is no pulse)"
+            )
 
     @property
     def is_zero(self) -> bool:
         """True for the nominal plant: no parameter range, no friction, no noise."""
         # A zero friction range adds nothing; a delay range, even [0, 0], turns the
         # digital controller on.
-        zero = Uncertainty(friction=self.friction, coulomb=self.coulomb)
-        return self == zero and not any(self.friction + self.coulomb)
+        zero = Uncertainty(friction=self.friction, coulomb=self.coulomb,
+                           pulse_amplitude=self.pulse_amplitude,
+                           pulse_width=self.pulse_width)  # fmt: skip
+        return self == zero and not any(self.friction + self.coulomb + self.pulse_amplitude)
 
     def scaled(self, factor: float) -> Uncertainty:
         """Every range and standard deviation times ``factor`` (for sweeps over a level);
-        the torque response, a factor itself, is kept."""
+        the torque response, a factor itself, and the pulses' width are kept."""
         factor = _number("scale factor", factor)
         return Uncertainty(
             **{name: getattr(self, name) * factor for name in RELATIVE_FIELDS + NOISE_FIELDS},
             **{name: tuple(c * factor for c in getattr(self, name))
-               for name in ("friction", "delay", "coulomb")},
-            torque_response=self.torque_response,
+               for name in ("friction", "delay", "coulomb", "pulse_amplitude")},
+            torque_response=self.torque_response, pulse_width=self.pulse_width,
         )  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
@@ -164,9 +177,5 @@ class Uncertainty:
     @classmethod
     def from_dict(cls, data: Any, *, section: str = "[uncertainty]") -> Uncertainty:
         """Read the ``[uncertainty]`` table; unknown keys and wrong types are errors."""
-        if isinstance(data, Uncertainty):
-            return data
-        if not isinstance(data, Mapping):
-            raise ScenarioError(f"{section} must be a table, got {data!r}")
-        check_keys(section, data, [f.name for f in fields(cls)])
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+        table = read_table(cls, data, section)
+        return table if isinstance(table, Uncertainty) else cls(**table)

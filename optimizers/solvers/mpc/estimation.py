@@ -46,7 +46,7 @@ import dataclasses
 
 import numpy as np
 
-from optimizers.solvers.mpc.prediction import predict_rests, sensor_sigma
+from optimizers.solvers.mpc.prediction import predict_rests, prediction_memory, sensor_sigma
 from ua_env.physics.dynamics import coupling_matrix
 from ua_env.physics.model import Disturbances, compile_model
 from ua_env.physics.model_batch import ModelBatch, stack_models, take_rows
@@ -165,11 +165,15 @@ class ArmEnsemble:
         """The identified arm (the members' mean) as a one-row ModelBatch."""
         return models_of(self.template, self.mean_parameters()[None, :])
 
-    def update(self, start, interval: int, psc: int, measured) -> None:
+    def update(self, start, interval: int, psc: int, measured, memory=None) -> None:
         """Take in the motion of ``interval``: from the measured ``start`` under ``psc`` to
-        the ``measured`` state at its end (the filter step of the module docstring)."""
-        step = advance_states(self.members(), np.asarray(start)[None, :] + self.start_offsets,
-                              interval, psc, virtual_force=self.virtual_force)  # fmt: skip
+        the ``measured`` state at its end (the filter step of the module docstring); a
+        digital controller starts from ``memory`` (:func:`~optimizers.solvers.mpc.
+        prediction.prediction_memory`)."""
+        members = self.members()
+        step = advance_states(members, np.asarray(start)[None, :] + self.start_offsets,
+                              interval, psc, virtual_force=self.virtual_force,
+                              memory=prediction_memory(members, start, memory, self.size))
         done = step.completed
         if done.sum() < 2:  # nothing to learn from: the members cannot tell the motion
             return
@@ -196,14 +200,16 @@ class ArmEnsemble:
         p[:, 2 * n : 3 * n] = np.minimum(com, lengths)
         return p
 
-    def clears_on_members(self, state, interval: int, rest, members: int, margin: float):
-        """Whether ``rest`` (K - interval genes), rolled from ``state`` on each of the first
-        ``members`` members, completes on every one with a clearance of at least
-        ``margin`` [m]; and the row-intervals that took."""
+    def clears_on_members(self, state, interval: int, rest, members: int, margin: float,
+                          memory=None):  # fmt: skip
+        """Whether ``rest`` (K - interval genes), rolled from ``state`` (and a digital
+        controller's ``memory``, as for :func:`~optimizers.solvers.mpc.prediction.
+        predict_rests`) on each of the first ``members`` members, completes on every one
+        with a clearance of at least ``margin`` [m]; and the row-intervals that took."""
         rows = np.arange(min(members, self.size))
         rests = np.repeat(np.asarray(rest, dtype=np.int64)[None, :], len(rows), axis=0)
         pred = predict_rests(self.scenario, state, interval, rests,
                              models=take_rows(self.members(), rows),
-                             virtual_force=self.virtual_force)  # fmt: skip
+                             virtual_force=self.virtual_force, memory=memory)  # fmt: skip
         safe = bool(np.all(pred.outcome == 0) and np.all(pred.min_clearance >= margin))
         return safe, pred.interval_rows(self.scenario, interval)

@@ -11,10 +11,11 @@ import numpy as np
 
 from ua_env.physics.model_batch import take_rows
 from ua_env.physics.outcome import final_errors
-from ua_env.rollouts.batch import advance_states
+from ua_env.rollouts.batch import advance_states, resolve_models
+from ua_env.rollouts.controller_memory import ControllerMemory, empty_memory, has_memory
 from ua_env.scenarios.scenario import Scenario
 
-__all__ = ["Prediction", "predict_rests", "sensor_sigma"]
+__all__ = ["Prediction", "predict_rests", "prediction_memory", "sensor_sigma"]
 
 
 def sensor_sigma(scenario: Scenario) -> np.ndarray:
@@ -41,15 +42,35 @@ class Prediction:
         return float(np.sum(self.steps)) / scenario.steps_per_interval - len(self.steps) * interval
 
 
+def prediction_memory(models, state, memory: ControllerMemory | None, rows: int):
+    """The controller memory a prediction on ``models`` (a scenario, Model or ModelBatch)
+    starts from at the measured ``state``, for ``rows`` rows: None when the models'
+    controllers remember nothing; else ``memory`` (one row: what the controller's own
+    model remembers, :class:`~optimizers.solvers.mpc.solver.MPCPolicy`) fitted to the
+    models' longest delay, and without one (a model with memory the nominal one lacks)
+    the measured state in every measurement and u_{k-1} = 0."""
+    batch, _ = resolve_models(models)
+    if not has_memory(batch).any():
+        return None
+    delay = int(np.max(np.where(batch.sample_hold, batch.delay_steps, 0)))
+    state = np.asarray(state, dtype=np.float64)
+    if memory is None:
+        memory = empty_memory(1, 0, len(state), int(batch.m[0]))
+    return memory.take(np.zeros(rows, dtype=np.int64)).fitted(delay, state)
+
+
 def predict_rests(
-    scenario: Scenario, state, interval: int, rests, *, models=None, virtual_force=True
-):
+    scenario: Scenario, state, interval: int, rests, *, models=None, virtual_force=True,
+    memory: ControllerMemory | None = None,
+):  # fmt: skip
     """Roll every row of ``rests`` (B, K - interval) from ``state`` at ``interval`` to the
     horizon: one :func:`ua_env.advance_states` call per interval for all rows still
     running. On ``scenario``'s model, or with ``models`` (a ModelBatch of B rows) row b on
-    model b. Returns a :class:`Prediction`."""
+    model b; a digital controller's memory starts as :func:`prediction_memory` makes it
+    from ``memory`` and is carried on. Returns a :class:`Prediction`."""
     rests = np.asarray(rests, dtype=np.int64)
     rows = rests.shape[0]
+    memory = prediction_memory(scenario if models is None else models, state, memory, rows)
     x = np.repeat(np.asarray(state, dtype=np.float64)[None, :], rows, axis=0)
     energy = np.zeros(rows)
     outcome = np.zeros(rows, dtype=np.int8)
@@ -62,7 +83,9 @@ def predict_rests(
         else:  # the running rows' models (all of them until a row fails)
             plants = models if len(alive) == rows else take_rows(models, alive)
         step = advance_states(plants, x[alive], j, rests[alive, column],
-                              virtual_force=virtual_force)  # fmt: skip
+                              virtual_force=virtual_force, memory=memory)  # fmt: skip
+        if step.memory is not None:
+            memory = step.memory.take(step.completed)
         energy[alive] += step.energy
         clearance[alive] = np.minimum(clearance[alive], step.min_clearance)
         outcome[alive] = step.outcome

@@ -74,7 +74,7 @@ import numpy as np
 
 from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.mpc.estimation import ArmEnsemble
-from optimizers.solvers.mpc.prediction import predict_rests, sensor_sigma
+from optimizers.solvers.mpc.prediction import predict_rests, prediction_memory, sensor_sigma
 from optimizers.solvers.mpc.settings import MPCSettings
 from optimizers.solvers.receding import neighbours
 from optimizers.solvers.registry import register_solver
@@ -84,6 +84,7 @@ from ua_env.physics.model import model_for
 from ua_env.physics.model_batch import ModelBatch, batch_rows, take_rows
 from ua_env.physics.outcome import penalised_score
 from ua_env.rollouts.batch import advance_states
+from ua_env.rollouts.controller_memory import ControllerMemory
 from ua_env.rollouts.sampling import sample_models
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
@@ -181,6 +182,7 @@ class MPCPolicy:
         began = time.perf_counter()  # the estimation counts as part of the replanning
         self._update_weights(state, interval)
         self._identify(state, interval)
+        self._memory = self._remembered(interval)
         rest, cost, kept_cost = self._search(
             state, interval, self.plan[interval:], self.settings.replan_budget
         )
@@ -200,7 +202,8 @@ class MPCPolicy:
         if np.array_equal(rest, self.plan[interval:]):
             return True
         safe, work = self.ensemble.clears_on_members(
-            state, interval, rest, self.settings.verify, self.settings.verify_margin
+            state, interval, rest, self.settings.verify, self.settings.verify_margin,
+            memory=self._memory,
         )
         self.interval_rows += work
         return safe
@@ -292,7 +295,7 @@ class MPCPolicy:
         if plants is not None:
             models = take_rows(plants, np.tile(np.arange(m), len(rests)))
         pred = predict_rests(self.scenario, state, interval, rows, models=models,
-                             virtual_force=self.virtual_force)  # fmt: skip
+                             virtual_force=self.virtual_force, memory=self._memory)  # fmt: skip
         self.interval_rows += pred.interval_rows(self.scenario, interval)
         tolerance = self.scenario.goal_tolerance
         cost = np.array([
@@ -317,6 +320,24 @@ class MPCPolicy:
         self._last: tuple[np.ndarray, int, int] | None = None
         self.identified: ModelBatch | None = None  # the identified arm, once there is one
         self.interval_rows = 0.0
+        # The digital controller's memory at the current interval's start, as the nominal
+        # model remembers it (None: the start memory, or nothing to remember).
+        self._memory: ControllerMemory | None = None
+
+    def _remembered(self, interval: int) -> ControllerMemory | None:
+        """The controller's memory at the start of ``interval``, as the nominal model
+        plays the last interval from its measured start with the PSC applied (None at
+        interval 0, without memory, or without the last interval: then predictions hold
+        the measured state, :func:`~optimizers.solvers.mpc.prediction.prediction_memory`)."""
+        last = self._last
+        if interval == 0 or last is None or last[1] != interval - 1:
+            return None
+        step = advance_states(self.scenario, last[0][None, :], last[1], last[2],
+                              virtual_force=self.virtual_force,
+                              memory=prediction_memory(self.scenario, last[0], self._memory, 1))
+        if step.memory is not None:
+            self.interval_rows += 1
+        return step.memory
 
     def _identify(self, state: np.ndarray, interval: int) -> None:
         """Update the identification filter with the interval just measured, and take its
@@ -324,7 +345,7 @@ class MPCPolicy:
         last = self._last
         if self.ensemble is None or last is None or last[1] != interval - 1:
             return
-        self.ensemble.update(last[0], last[1], last[2], state)
+        self.ensemble.update(last[0], last[1], last[2], state, memory=self._memory)
         self.interval_rows += self.ensemble.size
         self.identified = self.ensemble.mean_model()
 
@@ -335,7 +356,8 @@ class MPCPolicy:
             return
         m, sigma = batch_rows(self.plants), sensor_sigma(self.scenario)
         step = advance_states(self.plants, np.repeat(last[0][None, :], m, axis=0), last[1],
-                              last[2], virtual_force=self.virtual_force)  # fmt: skip
+                              last[2], virtual_force=self.virtual_force,
+                              memory=prediction_memory(self.plants, last[0], self._memory, m))
         residual = (state[None, :] - step.state) / sigma
         # A plant on which the last interval failed cannot be the arm that completed it.
         log_likelihood = np.where(step.completed, -0.5 * np.sum(residual**2, axis=1), -np.inf)
@@ -452,15 +474,16 @@ class MPC(Solver):
         problem.charge(policy.evaluations)
         (first_score,) = problem.evaluate(policy.first_plan[None, :])
         state = np.asarray(problem.scenario.start, dtype=np.float64)
+        memory = None  # the digital controller's (none without a delay or a response)
         for j in range(k):
             spent = policy.evaluations
             psc = policy(state, j)
             problem.charge(policy.evaluations - spent)
             step = advance_states(problem.scenario, state[None, :], j, psc,
-                                  virtual_force=problem.virtual_force)  # fmt: skip
+                                  virtual_force=problem.virtual_force, memory=memory)
             if not step.completed[0]:  # the closed loop failed: the rest stays as planned
                 break
-            state = step.state[0]
+            state, memory = step.state[0], step.memory
         (closed_score,) = problem.evaluate(policy.plan[None, :])
         # No wall times here: the extras are a pure function of the seed.
         return {
