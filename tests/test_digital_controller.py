@@ -31,6 +31,7 @@ from ua_env.physics.integrator import rollout
 from ua_env.physics.model import compile_model, make_workspace, psc_subsets
 from ua_env.scenarios.plant import Disturbances
 from ua_env.scenarios.scenario import ScenarioError
+from ua_env.scenarios.uncertainty import Uncertainty
 
 REFERENCE = Path(__file__).parent / "data" / "physical_plant_reference.npz"
 #: The robust receding plan of docs/robustness.md.
@@ -136,12 +137,7 @@ def test_every_psc_engine_gives_the_same_result():
     np.testing.assert_array_equal(env.unwrapped.state, single.states[-1])
     assert info["score"] == single.score
     env.close()
-
-    # The vector engines share a workspace among their episodes and do not carry the
-    # controller's memory yet: they refuse (docs/robustness.md).
-    with pytest.raises(ValueError, match="do not carry the digital controller's memory"):
-        gym.make_vec("UnderactuatedAvoid-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                     scenario=scenario)  # fmt: skip
+    # the vector envs and advance_states: tests/test_controller_memory.py
 
 
 def test_the_torque_engines_agree_with_the_motors_response():
@@ -163,9 +159,6 @@ def test_the_torque_engines_agree_with_the_motors_response():
         env.step(u)
     np.testing.assert_array_equal(env.unwrapped.state, replay.states[-1])
     env.close()
-    with pytest.raises(ValueError, match="do not carry the digital controller's memory"):
-        gym.make_vec("UnderactuatedAvoidTorque-v0", num_envs=2, scenario=scenario,
-                     control_steps=10, vectorization_mode="vector_entry_point")  # fmt: skip
 
 
 def test_the_vector_envs_play_a_memoryless_digital_controller_as_the_scalar_ones():
@@ -183,13 +176,6 @@ def test_the_vector_envs_play_a_memoryless_digital_controller_as_the_scalar_ones
     index = min(intervals, len(ROBUST_PLAN) - 1) * scenario.steps_per_interval
     np.testing.assert_array_equal(vec.unwrapped.episodes.states[1], single.states[index])
     vec.close()
-
-
-def test_advance_states_refuses_a_controller_with_memory():
-    scenario = physical(disturbances=DIGITAL)
-    start = ua_env.advance_states(scenario, [scenario.start], 0, [2])
-    with pytest.raises(ValueError, match="memory is not in the state"):
-        ua_env.advance_states(scenario, start.state, 1, [2])
 
 
 # --- the TOML table and the ranges -----------------------------------------------------
@@ -241,6 +227,9 @@ def test_disturbances_need_the_physical_plant():
         ({"torque_response": [0.0, 1.0]}, r"torque_response = .* must lie within \(0, 2\]"),
         ({"coulomb": [-1.0, 0.0]}, r"uncertainty.coulomb\[0\] must be >= 0"),
         ({"delay": 0.01}, "uncertainty.delay must be a range"),
+        ({"pulse_amplitude": [0.2, 0.1]}, "uncertainty.pulse_amplitude = .* has low > high"),
+        ({"pulse_width": [0.0, 0.1]}, r"uncertainty.pulse_width = \[0.0, 0.1\] must be above 0"),
+        ({"pulse_count": [1, 3]}, r"unknown key\(s\) \['pulse_count'\] in \[uncertainty\]"),
     ],
 )
 def test_bad_ranges_name_the_field(table, message):
@@ -264,6 +253,30 @@ def test_drawn_delays_are_whole_steps_within_the_range():
                                 20, seed=5)  # fmt: skip
     np.testing.assert_array_equal(both.plant_coupling, plain.plant_coupling)
     np.testing.assert_array_equal(both.noise_seed, plain.noise_seed)
+
+
+def test_drawn_pulses_lie_in_their_ranges_one_draw_per_plant(tmp_path):
+    ranges = {"masses": 0.05, "pulse_amplitude": [0.01, 0.05], "pulse_width": [0.05, 0.2]}
+    scenario = physical(disturbances=Disturbances(pulse_count=2, pulse_width=0.1),
+                        uncertainty=ranges)  # fmt: skip
+    path = tmp_path / "pulses.toml"
+    ua_env.save_scenario(scenario, path)
+    assert ua_env.load_scenario(path) == scenario
+    models = ua_env.sample_models(scenario, 50, seed=3)
+    peaks = np.abs(models.pulse_amplitude)  # (plants, 2 pulses, 3 joints)
+    assert peaks.shape == (50, 2, 3)
+    per_plant = peaks.reshape(50, -1)
+    np.testing.assert_array_equal(per_plant, per_plant[:, :1].repeat(6, axis=1))
+    assert 0.01 <= per_plant.min() < per_plant.max() <= 0.05
+    assert 0.05 <= models.pulse_width.min() < models.pulse_width.max() <= 0.2
+    # the earlier draws of a plant stay as they were, and the pulses move the motion
+    plain = ua_env.sample_models(physical(uncertainty={"masses": 0.05}), 50, seed=3)
+    np.testing.assert_array_equal(models.plant_coupling, plain.plant_coupling)
+    np.testing.assert_array_equal(models.noise_seed, plain.noise_seed)
+    pushed = ua_env.simulate_batch(models, PLANS[:1], trajectories=True)
+    calm = ua_env.simulate_batch(plain, PLANS[:1], trajectories=True)
+    assert np.all(np.abs(pushed.trajectories - calm.trajectories).max(axis=(1, 2)) > 0)
+    assert Uncertainty(pulse_amplitude=(0.0, 0.1)).scaled(0.5).pulse_amplitude == (0.0, 0.05)
 
 
 # --- the independent loop --------------------------------------------------------------
