@@ -110,6 +110,24 @@ def test_a_memory_is_refused_when_missing_or_misshapen():
     assert ua_env.advance_states(plain, step.state, 1, [2]).memory is None
 
 
+def test_a_replaying_policy_on_delayed_plants_gives_the_open_loop_numbers():
+    """evaluate_robustness's closed loop (advance_states per interval, rows dropping out)
+    carries each plant's memory: replaying a plan equals playing it open loop."""
+    models = ua_env.sample_models(physical(disturbances=Disturbances(sample_hold=True,
+                                  q_noise=1e-3, seed=2)), 12, seed=9, uncertainty=DRAWN)
+    plan = np.array(ROBUST_PLAN)
+
+    def replay(observations, measured, interval):
+        return np.full(len(observations), plan[interval], dtype=np.int64)
+
+    scenario = physical(disturbances=Disturbances(sample_hold=True))
+    open_loop = ua_env.evaluate_robustness(scenario, plan, models=models)
+    closed = ua_env.evaluate_robustness(scenario, replay, models=models)
+    for name in ("outcome", "energy", "score", "steps", "min_clearance", "final_error"):
+        np.testing.assert_array_equal(getattr(closed, name), getattr(open_loop, name), name)
+    assert len(set(open_loop.outcome.tolist())) > 1  # rows drop out at different intervals
+
+
 # --- the vector envs carry it per episode ----------------------------------------------
 
 
