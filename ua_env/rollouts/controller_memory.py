@@ -49,9 +49,11 @@ class ControllerMemory:
 
     def fitted(self, delay_steps: int, fill) -> ControllerMemory:
         """The same memory with room for ``delay_steps`` (D') measurements: cut to the D'
-        latest, or widened with copies of the oldest one (``fill``, a state (2n), for a
+        latest, or widened with copies of the last column (``fill``, a state (2n), for a
         memory that holds none). For a controller model whose delay differs from the one
-        that kept the memory (docs/robustness.md, "Closed loop: mpc")."""
+        that kept the memory (docs/robustness.md, "Closed loop: mpc"); the last column is
+        the oldest measurement of a row whose delay fills every column (one controller's
+        memory), a 0 for a row of a shorter delay."""
         have = self.measurements.shape[1]
         if delay_steps <= have:
             return ControllerMemory(
