@@ -22,6 +22,7 @@ from optimizers.solvers.mpc.solver import MPCPolicy
 from ua_env.envs.torque_env import UnderactuatedAvoidTorqueEnv
 from ua_env.envs.torque_vector_env import UnderactuatedAvoidTorqueVectorEnv
 from ua_env.physics.model_batch import ModelBatch, take_rows
+from ua_env.physics.plant import measured_state
 from ua_env.rollouts.controller_memory import ControllerMemory
 from ua_env.scenarios.plant import Disturbances
 
@@ -126,6 +127,26 @@ def test_a_replaying_policy_on_delayed_plants_gives_the_open_loop_numbers():
     for name in ("outcome", "energy", "score", "steps", "min_clearance", "final_error"):
         np.testing.assert_array_equal(getattr(closed, name), getattr(open_loop, name), name)
     assert len(set(open_loop.outcome.tolist())) > 1  # rows drop out at different intervals
+
+
+def test_a_memory_is_taken_cut_and_widened_by_rows_and_columns():
+    first = ua_env.advance_states(SCENARIO, np.tile(SCENARIO.start, (2, 1)), 0, [2, 1])
+    later = ua_env.advance_states(SCENARIO, first.state, 1, [2, 1], memory=first.memory).memory
+    # the latest first: column j is what the sensors measured at step 99 - j
+    states = ua_env.simulate(SCENARIO, ROBUST_PLAN).states  # its first genes are 2, 2
+    for j in range(3):
+        k = 99 - j
+        np.testing.assert_array_equal(later.measurements[0, j], measured_state(
+            states[k], k, DIGITAL.q_noise, DIGITAL.qd_noise, DIGITAL.seed))  # fmt: skip
+    one = later.take([1])
+    np.testing.assert_array_equal(one.torques, later.torques[1:])
+    np.testing.assert_array_equal(one.fitted(1, None).measurements, later.measurements[1:, :1])
+    wide = one.fitted(5, None).measurements
+    np.testing.assert_array_equal(wide[:, :3], one.measurements)
+    np.testing.assert_array_equal(wide[0, 3:], np.repeat(one.measurements[:, 2], 2, axis=0))
+    blank = ControllerMemory(np.zeros((1, 0, 6)), np.zeros((1, 2)))
+    np.testing.assert_array_equal(blank.fitted(2, SCENARIO.start).measurements[0],
+                                  [SCENARIO.start, SCENARIO.start])  # fmt: skip
 
 
 # --- the vector envs carry it per episode ----------------------------------------------
