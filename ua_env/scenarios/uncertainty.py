@@ -144,11 +144,11 @@ class Uncertainty:
     @property
     def is_zero(self) -> bool:
         """True for the nominal plant: no parameter range, no friction, no noise."""
-        # A zero friction range adds nothing; a delay range, even [0, 0], turns the
-        # digital controller on.
+        # A zero friction, Coulomb or pulse amplitude range adds nothing; a delay range,
+        # even [0, 0], turns the digital controller on, and a pulse width range changes
+        # the scenario's pulses.
         zero = Uncertainty(friction=self.friction, coulomb=self.coulomb,
-                           pulse_amplitude=self.pulse_amplitude,
-                           pulse_width=self.pulse_width)  # fmt: skip
+                           pulse_amplitude=self.pulse_amplitude)  # fmt: skip
         return self == zero and not any(self.friction + self.coulomb + self.pulse_amplitude)
 
     def scaled(self, factor: float) -> Uncertainty:
