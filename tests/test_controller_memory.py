@@ -24,7 +24,6 @@ from ua_env.envs.torque_vector_env import UnderactuatedAvoidTorqueVectorEnv
 from ua_env.physics.model_batch import ModelBatch, take_rows
 from ua_env.physics.plant import measured_state
 from ua_env.rollouts.controller_memory import ControllerMemory
-from ua_env.rollouts.stepper import IntervalStepper
 from ua_env.scenarios.plant import Disturbances
 
 SCENARIO = physical(disturbances=DIGITAL)  # 30 ms delay, k_r = 0.6, noise, pulses
@@ -148,12 +147,6 @@ def test_a_memory_is_taken_cut_and_widened_by_rows_and_columns():
     blank = ControllerMemory(np.zeros((1, 0, 6)), np.zeros((1, 2)))
     np.testing.assert_array_equal(blank.fitted(2, SCENARIO.start).measurements[0],
                                   [SCENARIO.start, SCENARIO.start])  # fmt: skip
-
-
-def test_the_interval_stepper_refuses_a_controller_with_memory():
-    with pytest.raises(ValueError, match="IntervalStepper cannot step a digital controller"):
-        IntervalStepper(SCENARIO)
-    IntervalStepper(physical(disturbances=Disturbances(sample_hold=True)))  # none to carry
 
 
 # --- the vector envs carry it per episode ----------------------------------------------

@@ -24,8 +24,7 @@ Same code, same numbers: playing a sequence interval by interval from the start 
 Nothing is checked per call: ``interval`` must lie in ``0 .. K-1`` and ``psc`` in
 ``0 .. P-1``, and :attr:`IntervalStepper.state` must hold a finite ``[q, qdot]``; a
 caller that cannot promise that uses :func:`ua_env.advance_states`. The stepper is not
-thread-safe (one workspace): one per thread. It refuses a digital controller with memory
-(a delay or a torque response): a step starts from any state, which does not hold it.
+thread-safe (one workspace): one per thread.
 """
 
 from __future__ import annotations
@@ -39,7 +38,6 @@ import numpy as np
 from ua_env.io.checks import check_bool
 from ua_env.physics.integrator import NO_OBSTACLE, advance
 from ua_env.physics.model import Model, make_workspace, model_for
-from ua_env.rollouts.controller_memory import has_memory
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["IntervalStepper"]
@@ -65,13 +63,6 @@ class IntervalStepper:
     def __init__(self, scenario: Scenario | str | Path | Model, *, virtual_force: bool = True):
         check_bool("virtual_force", virtual_force)
         model = scenario if isinstance(scenario, Model) else model_for(scenario)[1]
-        if has_memory(model):
-            # a step starts from any state, and the state does not hold the memory
-            raise ValueError(
-                "IntervalStepper cannot step a digital controller with a delay or a torque "
-                "response: its memory is not in the state (use ua_env.advance_states with "
-                "memory=; docs/batch.md)"
-            )
         self.model = model
         self.virtual_force = bool(virtual_force)
         self.n_intervals = int(model.n_intervals)
