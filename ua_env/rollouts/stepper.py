@@ -24,7 +24,11 @@ Same code, same numbers: playing a sequence interval by interval from the start 
 Nothing is checked per call: ``interval`` must lie in ``0 .. K-1`` and ``psc`` in
 ``0 .. P-1``, and :attr:`IntervalStepper.state` must hold a finite ``[q, qdot]``; a
 caller that cannot promise that uses :func:`ua_env.advance_states`. The stepper is not
-thread-safe (one workspace): one per thread.
+thread-safe (one workspace): one per thread. Its workspace carries a digital controller's
+memory (a delay or a torque response) from one step to the next: right for one run played
+interval by interval from :meth:`IntervalStepper.reset`, wrong for steps from unrelated
+states (the memory is the last step's, not the state's); those want
+:func:`ua_env.advance_states` with ``memory=``.
 """
 
 from __future__ import annotations
