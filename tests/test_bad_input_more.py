@@ -457,6 +457,8 @@ RAGGED = [
     ("simulate_batch", "sequences", lambda f: f("paper", [[1] * 20, [2] * 19])),
     ("simulate_torques", "torques", lambda f: f("paper", [[0.0, 0.0]] * 999 + [[0.0]])),
     ("evaluate_robustness", "plan", lambda f: f("paper", [[1] * 20, [2]], n_models=2)),
+    ("advance_states", "states", lambda f: f("paper", [[0.0] * 6, [0.0] * 5], 0, 1)),
+    ("advance_states", "pscs", lambda f: f("paper", [[0.0] * 6], 0, [[1, 2], [0]])),
 ]
 
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from numba import prange
 
-from ua_env.io.checks import check_bool, check_int
+from ua_env.io.checks import as_array, check_bool, check_int
 from ua_env.io.cost import check_job_cost
 from ua_env.io.memory import check_allocation
 from ua_env.io.pscs import check_pscs
@@ -425,7 +425,7 @@ def advance_states(
     check_bool("virtual_force", virtual_force)
     batch, per_row = resolve_models(scenario)
     n2, k, p = 2 * int(batch.n[0]), int(batch.n_intervals[0]), batch.psc_controlled.shape[1]
-    x = np.asarray(states, dtype=np.float64)
+    x = as_array("states", states, np.float64)
     if x.ndim != 2 or x.shape[1] != n2 or x.shape[0] == 0:
         raise ValueError(
             f"states must have shape (B, {n2}): one [q, qdot] row per state, B >= 1; "
@@ -437,7 +437,7 @@ def advance_states(
     interval = check_int("interval", interval, error=TypeError)
     if not 0 <= interval < k:
         raise ValueError(f"interval {interval} is outside 0 .. {k - 1} (K = {k})")
-    psc = np.asarray(pscs)
+    psc = as_array("pscs", pscs)
     if psc.ndim == 0:
         psc = psc.reshape(1)
     if psc.ndim != 1:
