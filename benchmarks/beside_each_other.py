@@ -74,7 +74,7 @@ def _paper(name: str, results: list[tuple[dict, float]]) -> str:
     """``results``: (the kept policy's rollout summary, wall seconds) per seed."""
     reached = sum(bool(r["reached_goal"]) for r, _ in results)
     low, high = wilson_interval(reached, len(results))
-    ratios = ", ".join(f"{r['energy'] / PAPER_OPTIMUM:.4f}" if r["reached_goal"]
+    ratios = "; ".join(f"{r['energy'] / PAPER_OPTIMUM:.4f}" if r["reached_goal"]
                        else f"{r['outcome']}, goal missed" for r, _ in results)  # fmt: skip
     seconds = ", ".join(f"{s:.0f}" for _, s in results)
     return f"| {name} | {len(results)} | {reached} / {len(results)} {_pct(low, high)} | {ratios} | {seconds} |"  # noqa: E501
