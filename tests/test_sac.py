@@ -80,7 +80,9 @@ def test_the_command_writes_its_run_and_refuses_a_finished_one(tmp_path, capsys)
     assert (out / "best_policy.pt").is_file() and (out / "eval_curve.csv").is_file()
     capsys.readouterr()
     bad_args = [(args, "holds a finished run"),
-                (["--timesteps", "0", "--out", str(out)], "positive integer")]  # fmt: skip
+                (["--timesteps", "0", "--out", str(out)], "positive integer"),
+                (["--layouts", "--validation", "101", "--out", str(out)],
+                 "--validation is at most 100")]  # fmt: skip
     for bad, message in bad_args:
         with pytest.raises(SystemExit) as exit_info:
             main(bad)
