@@ -52,6 +52,7 @@ import numpy as np
 from bench_robust import HELDOUT_PLANTS, OPTIMUM, benchmark_scenario
 
 import ua_env
+from optimizers.cli.args import thread_count
 from optimizers.solvers.mpc.batch import MPCBatchPolicy
 from optimizers.solvers.mpc.solver import MPCPolicy, MPCSettings
 from ua_env.physics.model_batch import take_rows
@@ -126,7 +127,7 @@ def main(argv: list[str] | None = None) -> None:
         "--initial", default=ROBUST_PLANS[0], help="first plan's warm start ('': best constant)"
     )
     parser.add_argument("--open-loop", action="append", default=[], metavar="SEQ")
-    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--threads", type=thread_count, default=1)
     parser.add_argument("--json", help="write the figures to this file")
     args = parser.parse_args(argv)
     if args.oracle and (args.tune_seed is None or args.identify):

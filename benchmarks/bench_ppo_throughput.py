@@ -31,7 +31,7 @@ import os
 import statistics
 from unittest import mock
 
-from optimizers.cli.args import check_ppo_overrides, ppo_override
+from optimizers.cli.args import check_ppo_overrides, ppo_override, thread_count
 from optimizers.solvers.ppo import train
 from optimizers.solvers.ppo.settings import load_hyperparams
 
@@ -72,7 +72,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=16_384)
     parser.add_argument("--rounds", type=int, default=2)
-    parser.add_argument("--numba-threads", type=int, default=1)
+    parser.add_argument("--numba-threads", type=thread_count, default=1)
     parser.add_argument(
         "--set", type=ppo_override, action="append", default=[], metavar="KEY=VALUE"
     )

@@ -22,6 +22,7 @@ import time
 import numba
 
 from optimizers.benchmark.suite_v2 import SUITE_V2
+from optimizers.cli.args import process_count
 from optimizers.cli.leaderboard import DEFAULT_BUDGET, DEFAULT_SEEDS, parse_args
 from optimizers.solvers.registry import get_solver
 
@@ -29,7 +30,7 @@ from optimizers.solvers.registry import get_solver
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenarios", default=None, help="comma-separated ids (default: all)")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=process_count, default=2)
     parser.add_argument("--seeds", type=int, default=DEFAULT_SEEDS)
     args = parser.parse_args()
     board = parse_args(["--suite", SUITE_V2] + (["--scenarios", args.scenarios]
