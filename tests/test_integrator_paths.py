@@ -66,3 +66,36 @@ def test_the_model_type_chooses_the_one_variant_numba_compiles():
     others = [None] * 9  # the other arguments' types: the choice does not read them
     assert _shaped(numba.typeof(paper), *others) is _unrolled_advance
     assert _shaped(numba.typeof(four), *others) is _shaped_advance
+
+
+def test_the_model_type_chooses_the_plant_variant_numba_compiles():
+    """The plant is in the model's numba type too (Model.plant is () or (1,)), and
+    advance() runs the variant of its plant: the functions that depend on the plant are
+    compiled again from the same source with _PHYSICAL = True, so a paper model's
+    rollouts compile none of the physical plant's code."""
+    import dataclasses
+
+    import numba
+
+    import ua_env
+    from ua_env.physics import integrator
+    from ua_env.physics.model import PLANT_PAPER, PLANT_PHYSICAL, compile_model
+
+    paper_scenario = ua_env.load_scenario("paper")
+    paper = compile_model(paper_scenario)
+    physical = compile_model(dataclasses.replace(paper_scenario, plant="physical"))
+    four = compile_model(ua_env.load_scenario("four-link"))
+    assert (paper.plant, physical.plant) == (PLANT_PAPER, PLANT_PHYSICAL)
+    assert numba.typeof(paper) != numba.typeof(physical)
+    variant = integrator._PHYSICAL_VARIANT
+    assert variant["_PHYSICAL"] and not integrator._PHYSICAL
+    others = [None] * 9
+    assert integrator._shaped(numba.typeof(physical), *others) is variant["_unrolled_advance"]
+    assert integrator._shaped(numba.typeof(paper), *others) is integrator._unrolled_advance
+    for name in integrator._PLANT_DEPENDENT:
+        twin = variant[name]
+        assert twin is not getattr(integrator, name)
+        # each variant calls the other variants, not the paper plant's functions
+        assert getattr(twin, "py_func", twin).__globals__ is variant
+    physical_four = four._replace(plant=PLANT_PHYSICAL)
+    assert integrator._shaped(numba.typeof(physical_four), *others) is variant["_shaped_advance"]

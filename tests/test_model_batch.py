@@ -17,7 +17,7 @@ import pytest
 
 import ua_env
 from ua_env.physics.model import Disturbances, compile_model, psc_subsets
-from ua_env.physics.model_batch import StructureError, row_model, stack_models
+from ua_env.physics.model_batch import StructureError, row_model, set_row, stack_models
 from ua_env.scenarios.layouts import seeded_layout
 
 FIELDS = ("outcome", "energy", "score", "steps", "min_clearance", "final_state")
@@ -153,6 +153,11 @@ def test_structures_that_differ_are_named():
     coarse = dataclasses.replace(paper, time_step=0.02)
     with pytest.raises(StructureError, match="time step"):
         stack_models([compile_model(paper), compile_model(coarse)])
+    physical = dataclasses.replace(paper, plant="physical")
+    with pytest.raises(StructureError, match="differ in their plant"):
+        stack_models([compile_model(paper), compile_model(physical)])
+    with pytest.raises(StructureError, match="row 0 and the new model differ in their plant"):
+        set_row(stack_models([compile_model(paper)]), 0, compile_model(physical))
     with pytest.raises(ValueError, match="3 rows of sequences for 2 models"):
         ua_env.simulate_batch([paper, paper], np.zeros((3, 20), dtype=np.int64))
     with pytest.raises(ValueError, match="capacity 0"):

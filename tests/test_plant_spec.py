@@ -10,6 +10,7 @@ import pytest
 import ua_env
 from ua_env.envs.registration import ENV_IDS
 from ua_env.envs.settings import EnvSettings
+from ua_env.physics.model import PLANT_PHYSICAL
 from ua_env.scenarios.plant import PLANT_KINDS, Disturbances, Plant
 from ua_env.scenarios.robust_benchmark import benchmark_scenario, with_plant
 from ua_env.scenarios.scenario import Limits, Scenario, ScenarioError, Uncertainty
@@ -68,6 +69,6 @@ def test_env_settings_are_the_registered_keywords():
         assert EnvSettings(**kwargs).keywords() == kwargs
     settings, model = EnvSettings("paper", plant="physical").resolve()
     assert settings.scenario.plant == "physical" and settings.plant is None
-    assert model.plant == 1
+    assert model.plant == PLANT_PHYSICAL
     with pytest.raises(ValueError, match="uncertainty needs random_plants=True"):
         EnvSettings("paper", plant="physical", uncertainty={"masses": 0.1}).resolve()

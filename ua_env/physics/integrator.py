@@ -20,7 +20,8 @@ docs/robustness.md) each step first draws its noise; at every stage the controll
 the measured state with the nominal model and the true arm moves under the motor torques it
 commands, its clearance counting; nothing is reused from one step's end to the next step's
 start. The digital controller (``Model.sample_hold``) runs once per step, at its start, on
-the delayed measurement, and its motor torques are held over the step.
+the delayed measurement, and its motor torques are held over the step. Each plant runs
+code compiled for it alone (:data:`_PHYSICAL_VARIANT`), chosen from the model's type.
 """
 
 from __future__ import annotations
@@ -37,8 +38,8 @@ from ua_env.physics.dynamics import (
     joint_positions_into,
     mass_matrix_into,
 )
-from ua_env.physics.jit import compiled_twin, inline_kernel, kernel
-from ua_env.physics.model import PLANT_PHYSICAL, UNROLLED_SHAPES, Model, Workspace, make_workspace
+from ua_env.physics.jit import compiled_twin, inline_kernel, kernel, variant_namespace
+from ua_env.physics.model import UNROLLED_SHAPES, Model, Workspace, make_workspace
 from ua_env.physics.outcome import Outcome
 from ua_env.physics.plant import (
     digital_torques_into,
@@ -81,6 +82,12 @@ DIVERGED = Outcome.DIVERGED.value
 #: :func:`reported_clearance` turns it into inf wherever a clearance leaves the core.
 NO_OBSTACLE = 1e300
 
+#: Whether the functions of this namespace are the physical plant's variant: False here,
+#: True in :data:`_PHYSICAL_VARIANT` (see there), where the same source runs. numba
+#: prunes a branch on a module constant before it inlines anything, so each variant
+#: compiles only its own plant's code.
+_PHYSICAL = False
+
 
 @inline_kernel
 def _copy(dst, src, size):
@@ -120,7 +127,7 @@ def _controlled_point(model, ws, x, n):
     """The state the controller evaluates at the true state ``x``: ``x`` itself on the
     paper plant; on the physical plant the measured ``x + ws.noise`` (``ua_env.physics.plant``),
     written into ``ws.measured``."""
-    if model.plant != PLANT_PHYSICAL:
+    if not _PHYSICAL:
         return x
     for i in range(2 * n):
         ws.measured[i] = x[i] + ws.noise[i]
@@ -146,7 +153,7 @@ def _state_derivative(model, ws, t, x, psc, virtual_force, out, evaluated, n, m)
     Both plants go through the one call of :func:`_evaluate` and of the PSC law here: every
     call site of an inlined kernel is a copy of it for numba to type and lower, and those
     two are the largest (docs/performance.md, "Compile time")."""
-    physical = model.plant == PLANT_PHYSICAL
+    physical = _PHYSICAL
     seen = _controlled_point(model, ws, x, n)
     if physical or not evaluated:
         _evaluate(model, ws, t, seen, virtual_force, False, n)
@@ -169,7 +176,16 @@ def state_derivative(model, ws, t, x, psc, virtual_force, out):
     On the physical plant the controller sees x + ``ws.noise`` (zeros unless a step drew
     noise into it).
     """
+    return _plant_state_derivative(model, ws, t, x, psc, virtual_force, out)
+
+
+def _plant_state_derivative(model, ws, t, x, psc, virtual_force, out):
     return _state_derivative(model, ws, t, x, psc, virtual_force, out, False, model.n, model.m)
+
+
+@compiled_twin(_plant_state_derivative)
+def _state_derivative_of_plant(model, ws, t, x, psc, virtual_force, out):
+    return _variant(model, "_plant_state_derivative")
 
 
 @kernel
@@ -206,7 +222,7 @@ def _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, evaluated, n, m):
         ):
             return False
         if s == 0 and torque_out.shape[0] > 0:
-            if model.plant == PLANT_PHYSICAL:
+            if _PHYSICAL:
                 _copy(torque_out, ws.motor, m)
             else:
                 actuated_torques_into(model, ws, torque_out)
@@ -244,10 +260,19 @@ def rk4_step(model, ws, t, x, psc, virtual_force, torque_out):
     tau_A = (M q'' + h - Q_v)_A on the paper plant, the delivered motor torques on the
     physical one. Returns False if the PSC was inadmissible at any stage.
     """
+    return _plant_rk4_step(model, ws, t, x, psc, virtual_force, torque_out)
+
+
+def _plant_rk4_step(model, ws, t, x, psc, virtual_force, torque_out):
     return _rk4_step(model, ws, t, x, psc, virtual_force, torque_out, False, model.n, model.m)
 
 
-@inline_kernel
+@compiled_twin(_plant_rk4_step)
+def _rk4_step_of_plant(model, ws, t, x, psc, virtual_force, torque_out):
+    return _variant(model, "_plant_rk4_step")
+
+
+@kernel
 def reported_clearance(clearance):
     """A clearance as the core's users see it: inf for :data:`NO_OBSTACLE` (no obstacles).
 
@@ -267,7 +292,7 @@ def clearance_at(model, ws, t, x):
     if model.obstacle_shape.shape[0] == 0:
         return NO_OBSTACLE
     absolute_trig(x, ws.cos_t, ws.sin_t, model.n)
-    if model.plant == PLANT_PHYSICAL:
+    if len(model.plant) > 0:  # the physical plant: a call to a kernel of its own
         joint_positions_into(model.plant_lengths, ws.cos_t, ws.sin_t, ws.joints, model.n)
         return true_min_clearance(model, ws, t, model.n)
     joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints, model.n)
@@ -305,7 +330,7 @@ def _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances
     inlined dynamics, so the compiler unrolls the loops over the joints.
     """
     h = model.time_step
-    physical = model.plant == PLANT_PHYSICAL
+    physical = _PHYSICAL
     record = states.shape[0] > 0
     energy = 0.0
     min_clear = NO_OBSTACLE
@@ -317,7 +342,7 @@ def _advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances
         torque_row = torques[k] if record else torques[:0, 0]
         if physical:
             draw_step_noise(model, ws, k, n, m)
-        if model.sample_hold:
+        if physical and model.sample_hold:
             accepted = _digital_step(model, ws, k, x, psc, virtual_force, torque_row, n, m)
         else:
             accepted = _rk4_step(model, ws, k * h, x, psc, virtual_force, torque_row, evaluated,
@@ -370,7 +395,9 @@ def advance(model, ws, x, step, psc, n_steps, virtual_force, states, clearances,
     compiled from the same source as the general case and gives the same numbers to the
     last bit (``tests/test_integrator_paths.py``). Which of the two a model runs is read
     from its type (``Model.unrolled``), so numba compiles only that one: the other, which
-    a runtime test would make it compile too, costs a cold start as much again.
+    a runtime test would make it compile too, costs a cold start as much again. So is
+    the plant (``Model.plant``): a paper model runs code without any of the physical
+    plant's (:data:`_PHYSICAL_VARIANT`).
     """
     return _shaped_advance(
         model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques
@@ -394,12 +421,13 @@ def _unrolled_advance(model, ws, x, step, psc, n_steps, virtual_force, states, c
 def _shaped(model, ws, x, step, psc, n_steps, virtual_force, states, clearances, torques):
     """In compiled code, :func:`_shaped_advance` for a model type whose ``unrolled`` holds
     the paper's shape (3, 2) passes n and m as constants (numba compiles a version of
-    ``_advance`` per literal argument); any other model type passes its fields."""
+    ``_advance`` per literal argument); any other model type passes its fields. Either
+    of the model's plant (:func:`_variant`)."""
     unrolled = model.types[model.fields.index("unrolled")]
     if len(unrolled) == 0:
-        return _shaped_advance
+        return _variant(model, "_shaped_advance")
     assert (3, 2) in UNROLLED_SHAPES and len(UNROLLED_SHAPES) == 1  # the one shape written here
-    return _unrolled_advance
+    return _variant(model, "_unrolled_advance")
 
 
 @kernel
@@ -499,6 +527,39 @@ def observe_into(model, ws, t, x, out):
         out[base + 5 * i + 2] = best
         out[base + 5 * i + 3] = vx
         out[base + 5 * i + 4] = vy
+
+
+# The physical plant's variant ---------------------------------------------------------
+
+#: The functions above that read :data:`_PHYSICAL`, the inlined kernels on the way to
+#: them and the wrappers that call them, with their decorators.
+_PLANT_DEPENDENT = {
+    "_controlled_point": inline_kernel,
+    "_state_derivative": inline_kernel,
+    "_rk4_step": inline_kernel,
+    "_advance": kernel,
+    "_plant_state_derivative": None,
+    "_plant_rk4_step": None,
+    "_shaped_advance": None,
+    "_unrolled_advance": None,
+}
+
+
+#: A namespace in which the functions of :data:`_PLANT_DEPENDENT` are compiled again from
+#: their own source with ``_PHYSICAL = True``, calling each other's variant
+#: (:func:`~ua_env.physics.jit.variant_namespace`). One source serves both plants, as it
+#: did when it tested ``model.plant`` at run time; but numba types and inlines both
+#: branches of such a test, so every rollout compiled the physical plant's code too (its
+#: noise, digital controller, motors and true arm: more than half of a cold compile of the
+#: paper plant's, docs/performance.md, "Compile time").
+_PHYSICAL_VARIANT = variant_namespace(globals(), _PLANT_DEPENDENT, "physical", _PHYSICAL=True)
+
+
+def _variant(model, name):
+    """For numba's type of a model, this module's function ``name`` (the paper plant) or
+    its variant in :data:`_PHYSICAL_VARIANT` (``Model.plant`` not empty)."""
+    plant = model.types[model.fields.index("plant")]
+    return _PHYSICAL_VARIANT[name] if len(plant) else globals()[name]
 
 
 # Python wrappers for users and tests -------------------------------------------------

@@ -5,6 +5,13 @@ into compiled callers, so the per-stage helpers of the RK4 loop cost no call;
 ``allocating_kernel`` and ``parallel_kernel`` serve the few functions around them that
 allocate arrays or loop over rollouts in parallel.
 
+numba inlines an ``inline_kernel`` by pasting its IR into every call site before typing,
+which is most of a cold compile (docs/performance.md, "Compile time"), so it is kept for
+the helpers that take the model or the workspace: a call would pass those tuples, some 300
+machine words, every time. A helper of a few scalars (a clamp, the closest-point
+parameters, an RK4 stage's time) is a plain ``kernel``: numba links its machine code into
+the caller, where LLVM inlines it at no cost to numba's own passes.
+
 The first two switch off numba's reference counting (``_nrt=False``). The kernels allocate
 nothing (every array comes in from a :class:`~ua_env.physics.model.Workspace`), and with counting
 on, each read of an array field of the :class:`~ua_env.physics.model.Model` tuple paid an atomic
@@ -28,6 +35,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import types
 from functools import partial
 from pathlib import Path
 
@@ -42,6 +50,7 @@ __all__ = [
     "kernel",
     "kernel_sources",
     "parallel_kernel",
+    "variant_namespace",
 ]
 
 
@@ -86,3 +95,26 @@ parallel_kernel = partial(njit, cache=True, parallel=True, nogil=True)
 #: Python function compiled code runs in place of ``f`` (counting on): for a body numba
 #: cannot compile as written, generated from data (``model_batch.row_model``).
 compiled_twin = overload
+
+
+def variant_namespace(module_globals: dict, functions: dict, suffix: str, **constants) -> dict:
+    """The functions named in ``functions`` (name: its decorator, None for a plain
+    function) compiled again from their own source, with the module's ``constants``
+    replaced: a copy of ``module_globals`` with the constants and the new functions, in
+    which they call each other's new version.
+
+    numba prunes a branch on a module constant before it inlines anything, so each
+    version compiles only its own side of such a branch. Each new function gets its own
+    ``__qualname__`` (``<name>_<suffix>``), hence its own entries in the disk cache.
+    """
+    namespace = dict(module_globals, **constants)
+    for name, decorator in functions.items():
+        original = module_globals[name]
+        source = getattr(original, "py_func", original)
+        variant = types.FunctionType(source.__code__, namespace, source.__name__,
+                                     source.__defaults__, source.__closure__)  # fmt: skip
+        variant.__qualname__ = f"{source.__qualname__}_{suffix}"
+        variant.__module__ = source.__module__
+        variant.__doc__ = source.__doc__
+        namespace[name] = variant if decorator is None else decorator(variant)
+    return namespace

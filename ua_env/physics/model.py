@@ -51,12 +51,15 @@ __all__ = [
     "with_obstacles",
 ]
 
-# Integer codes that the compiled code branches on.
+# Integer codes that the compiled code branches on (and the plant's tuples).
 SHAPE_CIRCLE, SHAPE_SEGMENT, SHAPE_POLYGON = 0, 1, 2
 MOTION_STATIC, MOTION_LINEAR, MOTION_PERIODIC = 0, 1, 2
 NOMINAL_SETPOINT, NOMINAL_QUINTIC = 0, 1
 FORCE_MODEL_JACOBIAN, FORCE_MODEL_PAPER = 0, 1
-PLANT_PAPER, PLANT_PHYSICAL = 0, 1
+#: ``Model.plant`` of the paper plant and of the physical one: tuples, since a tuple's length
+#: is part of its numba type, so the plant is chosen when numba types a call, as the arm
+#: shape is (``Model.unrolled``), and a paper model compiles none of the physical code.
+PLANT_PAPER, PLANT_PHYSICAL = (), (1,)
 
 #: Arm shapes (joints, actuated joints) whose kernels get machine code of their own, with
 #: the shape as constants (every loop over the joints unrolled; docs/performance.md): the
@@ -114,7 +117,7 @@ class Model(NamedTuple):
     # The plant (docs/robustness.md). Everything above is the controller's (nominal) model;
     # the "plant_" arrays are the true arm's, equal to the nominal ones unless
     # compile_model was given a separate true plant. The paper plant reads none of these.
-    plant: int  # PLANT_PAPER or PLANT_PHYSICAL
+    plant: tuple  # PLANT_PAPER or PLANT_PHYSICAL (a type-level choice, like unrolled)
     plant_lengths: np.ndarray  # (n,) [m]
     plant_inertias: np.ndarray  # (n,) [kg m^2]
     plant_coupling: np.ndarray  # (n, n) [kg m^2]

@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ua_env.physics.jit import compiled_twin
-from ua_env.physics.model import UNROLLED_SHAPES, Model
+from ua_env.physics.model import PLANT_PHYSICAL, UNROLLED_SHAPES, Model
 
 __all__ = [
     "ModelBatch",
@@ -64,14 +64,15 @@ _OBSTACLE_FIELDS = (
     "obstacle_motion_params",
     "plant_obstacle_offset",
 )
-#: Model's tuple field, the arm shape in the model's type (``Model.unrolled``). A batch
-#: holds it as an array, since a parallel loop takes no tuple inside a tuple: (B, 2), the
-#: shape in every row, for an unrolled shape, (B,) of zeros for none; so the array's ndim
-#: carries the type-level choice into the rows :func:`row_model` rebuilds. Equal in every
-#: row (the structure check sees to it), so :func:`set_row` leaves it alone.
-_SHAPE_FIELD = "unrolled"
+#: Model's tuple fields, choices in the model's type (``Model.unrolled``, the arm shape;
+#: ``Model.plant``), with the length of the tuple when it is not empty. A batch holds each
+#: as an array, since a parallel loop takes no tuple inside a tuple: (B, length), the tuple
+#: in every row, for a non-empty one, (B,) of zeros for ``()``; so the array's ndim carries
+#: the type-level choice into the rows :func:`row_model` rebuilds. Equal in every row
+#: (:func:`_check_choices` sees to it), so :func:`set_row` leaves them alone.
+_TUPLE_FIELDS = {"unrolled": 2, "plant": len(PLANT_PHYSICAL)}
 _OTHER_FIELDS = tuple(
-    name for name in Model._fields if name not in (*_OBSTACLE_FIELDS, _SHAPE_FIELD)
+    name for name in Model._fields if name not in (*_OBSTACLE_FIELDS, *_TUPLE_FIELDS)
 )
 
 
@@ -115,6 +116,17 @@ def _check_structure(expected: dict, model, which: str) -> None:
             )
 
 
+def _check_choices(expected: Model, model: Model, which: str) -> None:
+    """Raise :class:`StructureError` if ``model``'s tuple fields (the choices in its numba
+    type) differ from ``expected``'s: one batch compiles for one of them."""
+    for name in _TUPLE_FIELDS:
+        if tuple(getattr(model, name)) != tuple(getattr(expected, name)):
+            raise StructureError(
+                f"{which} differ in their {name} ({getattr(expected, name)} vs "
+                f"{getattr(model, name)}); a batch's rows must share the plant and arm shape"
+            )
+
+
 def stack_models(models: Sequence[Model], *, capacity: int | None = None) -> ModelBatch:
     """Stack ``models`` (one row each) into a :class:`ModelBatch`.
 
@@ -132,6 +144,7 @@ def stack_models(models: Sequence[Model], *, capacity: int | None = None) -> Mod
     first = {name: getattr(models[0], name) for name in _STRUCTURE}
     for b, model in enumerate(models[1:], start=1):
         _check_structure(first, model, f"models 0 and {b}")
+        _check_choices(models[0], model, f"models 0 and {b}")
     counts = np.array([m.obstacle_shape.shape[0] for m in models], dtype=np.int64)
     slots = int(counts.max()) if capacity is None else int(capacity)
     if slots < counts.max():
@@ -140,9 +153,9 @@ def stack_models(models: Sequence[Model], *, capacity: int | None = None) -> Mod
     fields = {}
     for name in Model._fields:
         values = [getattr(m, name) for m in models]
-        if name == _SHAPE_FIELD:
-            shapes = np.array(values, dtype=np.int64)  # (B, 2); (B, 0) for ()
-            fields[name] = shapes if values[0] else np.zeros(len(values), dtype=np.int64)
+        if name in _TUPLE_FIELDS:
+            rows = np.array(values, dtype=np.int64)  # (B, length); (B, 0) for ()
+            fields[name] = rows if values[0] else np.zeros(len(values), dtype=np.int64)
         elif name in _OBSTACLE_FIELDS:
             sample = np.asarray(values[0])
             shape = list(sample.shape)
@@ -168,6 +181,7 @@ def set_row(batch: ModelBatch, b: int, model: Model) -> None:
     """
     row0 = {name: getattr(batch, name)[0] for name in _STRUCTURE}
     _check_structure(row0, model, f"row {b} and the new model")
+    _check_choices(row_model(batch, b), model, f"row {b} and the new model")
     obstacles = {name: getattr(model, name) for name in _OBSTACLE_FIELDS}
     _check_obstacle_room(batch, obstacles)
     for name in _OTHER_FIELDS:
@@ -229,21 +243,20 @@ def row_model(batch, b):
 
 def _row_field(batch, name: str, b: int, o: int):
     field = getattr(batch, name)
-    if name == _SHAPE_FIELD:
+    if name in _TUPLE_FIELDS:
         return tuple(int(v) for v in field[b]) if field.ndim == 2 else ()
     return field[b, :o] if name in _OBSTACLE_FIELDS else field[b]
 
 
-def _row_model_source(unrolled: bool) -> str:
+def _row_model_source(filled: set[str]) -> str:
     """:func:`row_model`'s body with every field written out, which numba can compile (it
-    builds no named tuple from a loop), for a batch whose rows are ``unrolled`` or not."""
-    shape = f"(batch.{_SHAPE_FIELD}[b, 0], batch.{_SHAPE_FIELD}[b, 1])" if unrolled else "()"
-    index = {name: "[b, :o]" for name in _OBSTACLE_FIELDS}
-    rows = [
-        f"        {name}={shape}," if name == _SHAPE_FIELD
-        else f"        {name}=batch.{name}{index.get(name, '[b]')},"
-        for name in Model._fields
-    ]  # fmt: skip
+    builds no named tuple from a loop), for a batch whose tuple fields named in ``filled``
+    hold a tuple and the others ``()``."""
+    value = {name: f"batch.{name}[b, :o]" for name in _OBSTACLE_FIELDS}
+    for name, length in _TUPLE_FIELDS.items():
+        items = "".join(f"batch.{name}[b, {i}], " for i in range(length))
+        value[name] = f"({items})" if name in filled else "()"
+    rows = [f"        {name}={value.get(name, f'batch.{name}[b]')}," for name in Model._fields]
     return "\n".join(
         ["def row_model(batch, b):", "    o = batch.obstacle_count[b]", "    return Model(",
          *rows, "    )"]
@@ -253,7 +266,8 @@ def _row_model_source(unrolled: bool) -> str:
 @compiled_twin(row_model)
 def _compiled_row_model(batch, b):
     namespace = {"Model": Model}
-    shape = batch.types[batch.fields.index(_SHAPE_FIELD)]  # the numba type of that array
-    assert all(len(s) == 2 for s in UNROLLED_SHAPES)  # (n, m), as the source above reads it
-    exec(_row_model_source(shape.ndim == 2), namespace)  # noqa: S102 - our own text
+    # the numba types of those arrays
+    filled = {name for name in _TUPLE_FIELDS if batch.types[batch.fields.index(name)].ndim == 2}
+    assert all(len(s) == _TUPLE_FIELDS["unrolled"] for s in UNROLLED_SHAPES)  # (n, m)
+    exec(_row_model_source(filled), namespace)  # noqa: S102 - our own text
     return namespace["row_model"]
