@@ -25,7 +25,7 @@ __all__ = ["link_obstacle_closest", "obstacle_motion_at", "segment_segment_param
 _TINY = 1e-300
 
 
-@kernel
+@inline_kernel
 def _clamp01(u):
     if u < 0.0:
         return 0.0
@@ -50,7 +50,7 @@ def obstacle_motion_at(model, o, t):
     return 0.0, 0.0, 0.0, 0.0
 
 
-@kernel
+@inline_kernel
 def segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy):
     """Parameters (s, u) in [0, 1] of the closest points A + s(B-A) and C + u(D-C).
 
@@ -83,7 +83,7 @@ def segment_segment_params(ax, ay, bx, by, cx, cy, dx, dy):
     return s, u
 
 
-@kernel
+@inline_kernel
 def _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
     """True if segments A-B and C-D cross: each has its ends strictly on both sides of the
     other's line. Their closest points then coincide only up to rounding, a distance of
@@ -99,7 +99,7 @@ def _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
     return side_c * side_d < 0.0 and side_a * side_b < 0.0
 
 
-@kernel
+@inline_kernel
 def _separation(px, py, qx, qy, radius, ax, ay, bx, by):
     """Result tuple for a core point P0 (thickened by ``radius``) and a link point Q."""
     vx = qx - px

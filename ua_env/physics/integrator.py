@@ -272,7 +272,7 @@ def _rk4_step_of_plant(model, ws, t, x, psc, virtual_force, torque_out):
     return _variant(model, "_plant_rk4_step")
 
 
-@kernel
+@inline_kernel
 def reported_clearance(clearance):
     """A clearance as the core's users see it: inf for :data:`NO_OBSTACLE` (no obstacles).
 

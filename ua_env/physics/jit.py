@@ -6,11 +6,10 @@ into compiled callers, so the per-stage helpers of the RK4 loop cost no call;
 allocate arrays or loop over rollouts in parallel.
 
 numba inlines an ``inline_kernel`` by pasting its IR into every call site before typing,
-which is most of a cold compile (docs/performance.md, "Compile time"), so it is kept for
-the helpers that take the model or the workspace: a call would pass those tuples, some 300
-machine words, every time. A helper of a few scalars (a clamp, the closest-point
-parameters, an RK4 stage's time) is a plain ``kernel``: numba links its machine code into
-the caller, where LLVM inlines it at no cost to numba's own passes.
+which is most of a cold compile (docs/performance.md, "Compile time"). The small scalar
+helpers (a clamp, the closest-point parameters) are inlined too: as plain ``kernel`` s,
+left to LLVM, they saved 12 % of that compile but cost the batch engine 10-15 % of its
+speed.
 
 The first two switch off numba's reference counting (``_nrt=False``). The kernels allocate
 nothing (every array comes in from a :class:`~ua_env.physics.model.Workspace`), and with counting

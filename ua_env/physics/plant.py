@@ -63,7 +63,7 @@ __all__ = [
     "standard_normal",
 ]
 
-@kernel
+@inline_kernel
 def _scaled_draw(std, seed, step, channel):
     return std * standard_normal(seed, step, channel) if std > 0.0 else 0.0
 
@@ -96,7 +96,7 @@ def draw_step_noise(model, ws, step, n, m):
         ws.noise[2 * n + a] = _scaled_draw(model.torque_noise, seed, step, 2 * n + a)
 
 
-@kernel
+@inline_kernel
 def saturate(u, limit):
     """u clipped to [-limit, limit] (limit may be inf)."""
     if u > limit:

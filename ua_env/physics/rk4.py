@@ -7,12 +7,12 @@ the stages and the final weighted sum here, so the two integrate by the same for
 
 from __future__ import annotations
 
-from ua_env.physics.jit import inline_kernel, kernel
+from ua_env.physics.jit import inline_kernel
 
 __all__ = ["rk4_combine_into", "rk4_stage_into", "rk4_stage_time"]
 
 
-@kernel
+@inline_kernel
 def rk4_stage_time(t, h, s):
     """Time of stage ``s`` (0..3) of the step of length ``h`` that starts at ``t``."""
     return t if s == 0 else (t + h if s == 3 else t + 0.5 * h)
