@@ -16,8 +16,8 @@ from ua_env.envs.env import UnderactuatedAvoidEnv
 from ua_env.envs.plant_draws import TRAINING_PLANT_SEED_MIN
 from ua_env.envs.sb3_vec_env import UnderactuatedAvoidVecEnv
 from ua_env.envs.vector_env import UnderactuatedAvoidVectorEnv
-from ua_env.physics.integrator import observe_into
 from ua_env.physics.model import compile_model, make_workspace
+from ua_env.physics.observation import observe_into
 from ua_env.physics.plant import standard_normal
 from ua_env.rollouts.sampling import TRAINING, draw_plants, draw_seed_sequence
 from ua_env.scenarios.robust_benchmark import BENCHMARK_UNCERTAINTY, benchmark_scenario

@@ -23,11 +23,10 @@ from ua_env.io.pscs import check_psc
 from ua_env.physics.integrator import (
     admissible_into,
     clearance_at,
-    observe_into,
     reported_clearance,
 )
 from ua_env.physics.model import with_obstacles
-from ua_env.physics.observation import observation_bounds
+from ua_env.physics.observation import observation_bounds, observe_into
 from ua_env.rollouts.sampling import PlantDraw
 from ua_env.scenarios.layouts import (
     LayoutSettings,

@@ -30,13 +30,12 @@ from ua_env.io.pscs import check_pscs
 from ua_env.physics.integrator import (
     admissible_into,
     clearance_at,
-    observe_into,
     reported_clearance,
 )
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import Model, compile_obstacles, make_workspace, model_for
 from ua_env.physics.model_batch import row_model, set_row, set_row_obstacles, stack_models
-from ua_env.physics.observation import observation_bounds, observation_size
+from ua_env.physics.observation import observation_bounds, observation_size, observe_into
 from ua_env.physics.outcome import (
     Outcome,
     final_errors,

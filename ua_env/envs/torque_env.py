@@ -11,9 +11,9 @@ from gymnasium import spaces
 from ua_env.envs.episode_rules import play_torques
 from ua_env.envs.single_env import SingleArmEnv
 from ua_env.io.checks import check_int
-from ua_env.physics.integrator import clearance_at, observe_into, reported_clearance
+from ua_env.physics.integrator import clearance_at, reported_clearance
 from ua_env.physics.model import Model, model_for
-from ua_env.physics.observation import observation_bounds
+from ua_env.physics.observation import observation_bounds, observe_into
 from ua_env.physics.outcome import check_reward_scale
 from ua_env.scenarios.scenario import Scenario, load_scenario
 from ua_env.scenarios.torque_task import torque_task_scenario

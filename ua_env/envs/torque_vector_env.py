@@ -24,11 +24,11 @@ from ua_env.envs.safety import continuous_cost, step_cost
 from ua_env.envs.torque_env import resolve_torque_task, saturated_torques, torque_spaces
 from ua_env.io.checks import check_int
 from ua_env.io.cost import MAX_SUB_ENVS, check_job_cost
-from ua_env.physics.integrator import clearance_at, observe_into, reported_clearance
+from ua_env.physics.integrator import clearance_at, reported_clearance
 from ua_env.physics.jit import allocating_kernel, parallel_kernel
 from ua_env.physics.model import make_workspace
 from ua_env.physics.model_batch import row_model, stack_models
-from ua_env.physics.observation import observation_size
+from ua_env.physics.observation import observation_size, observe_into
 from ua_env.physics.outcome import Outcome, final_errors, reaches_goal
 from ua_env.physics.plant import load_memory, store_memory
 from ua_env.physics.threads import parallel_rows

@@ -30,7 +30,6 @@ import math
 
 import numpy as np
 
-from ua_env.physics.closest_points import link_obstacle_closest, obstacle_motion_at
 from ua_env.physics.controllers import actuated_torques_into, desired_motion_into, psc_accelerations
 from ua_env.physics.dynamics import (
     absolute_trig,
@@ -63,8 +62,6 @@ __all__ = [
     "advance",
     "amplification",
     "clearance_at",
-    "observation_size",
-    "observe_into",
     "psc_amplification",
     "reported_clearance",
     "rk4_step",
@@ -466,67 +463,6 @@ def rollout(model, ws, sequence, virtual_force, x, states, clearances, torques):
         if status != RUNNING:
             break
     return status, energy, steps, min_clear
-
-
-def observation_size(n_joints: int) -> int:
-    """Length of the vector :func:`observe_into` writes for an arm of ``n_joints``: 9 n + 1."""
-    return 9 * n_joints + 1
-
-
-@kernel
-def observe_into(model, ws, t, x, out):
-    """The env's observation at (t, x), float64, :func:`observation_size` entries, layout as
-    in the env's docstring::
-
-        [sin q (n), cos q (n), q - q_d(t) (n), qdot (n), time left (1),
-         per link: (P - Q)_x, (P - Q)_y, d, v_obstacle_x, v_obstacle_y  (5 n)]
-
-    with the nearest obstacle of each link, saturated at the sensing range.
-    """
-    n = model.n
-    desired_motion_into(model, t, ws.q_des, ws.qd_des, ws.qdd_des)
-    for i in range(n):
-        out[i] = math.sin(x[i])
-        out[n + i] = math.cos(x[i])
-        out[2 * n + i] = x[i] - ws.q_des[i]
-        out[3 * n + i] = x[n + i]
-    out[4 * n] = model.n_steps * model.time_step - t
-    absolute_trig(x, ws.cos_t, ws.sin_t, n)
-    joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints, n)
-    reach = model.sensing_range
-    base = 4 * n + 1
-    for i in range(n):
-        best = math.inf
-        fx = fy = vx = vy = 0.0
-        for o in range(model.obstacle_shape.shape[0]):
-            d, px, py, qx, qy, _, _ = link_obstacle_closest(
-                model,
-                o,
-                t,
-                ws.joints[i, 0],
-                ws.joints[i, 1],
-                ws.joints[i + 1, 0],
-                ws.joints[i + 1, 1],
-            )
-            if d < best:
-                best = d
-                fx = px - qx
-                fy = py - qy
-                _, _, vx, vy = obstacle_motion_at(model, o, t)
-        if best > reach:
-            # Saturate: keep the direction, shrink the offset to the sensing range.
-            length = math.sqrt(fx * fx + fy * fy)
-            if length > 0.0 and math.isfinite(best):
-                fx *= reach / length
-                fy *= reach / length
-            else:
-                fx = fy = 0.0
-            best = reach
-        out[base + 5 * i] = fx
-        out[base + 5 * i + 1] = fy
-        out[base + 5 * i + 2] = best
-        out[base + 5 * i + 3] = vx
-        out[base + 5 * i + 4] = vy
 
 
 # The physical plant's variant ---------------------------------------------------------

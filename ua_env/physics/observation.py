@@ -1,10 +1,11 @@
-"""The observation vector of the envs and of closed-loop policies: its size and bounds.
+"""The observation vector of the envs and of closed-loop policies: its size, its values
+and its bounds.
 
-The values themselves are computed in compiled code by
-:func:`ua_env.physics.integrator.observe_into` (beside :func:`observation_size`); the
-layout is documented in :class:`ua_env.envs.env.UnderactuatedAvoidEnv`. The bounds live
-here, below both the envs and :func:`ua_env.evaluate_robustness`, which clips a policy's
-observations to them as the envs do.
+The values are computed in compiled code by :func:`observe_into` (every env and
+:func:`ua_env.evaluate_robustness` call it); the layout is documented in
+:class:`ua_env.envs.env.UnderactuatedAvoidEnv`. The bounds live here too, below both the
+envs and :func:`ua_env.evaluate_robustness`, which clips a policy's observations to them as
+the envs do.
 """
 
 from __future__ import annotations
@@ -14,13 +15,77 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ua_env.physics.integrator import observation_size
+from ua_env.physics.closest_points import link_obstacle_closest, obstacle_motion_at
+from ua_env.physics.controllers import desired_motion_into
+from ua_env.physics.dynamics import absolute_trig, joint_positions_into
+from ua_env.physics.jit import kernel
 from ua_env.physics.model import Model
 
 if TYPE_CHECKING:  # pragma: no cover - typing only (the scenarios import pymunk)
     from ua_env.scenarios.definition import Scenario
 
-__all__ = ["observation_bounds", "observation_size"]
+__all__ = ["observation_bounds", "observation_size", "observe_into"]
+
+
+def observation_size(n_joints: int) -> int:
+    """Length of the vector :func:`observe_into` writes for an arm of ``n_joints``: 9 n + 1."""
+    return 9 * n_joints + 1
+
+
+@kernel
+def observe_into(model, ws, t, x, out):
+    """The env's observation at (t, x), float64, :func:`observation_size` entries, layout as
+    in the env's docstring::
+
+        [sin q (n), cos q (n), q - q_d(t) (n), qdot (n), time left (1),
+         per link: (P - Q)_x, (P - Q)_y, d, v_obstacle_x, v_obstacle_y  (5 n)]
+
+    with the nearest obstacle of each link, saturated at the sensing range.
+    """
+    n = model.n
+    desired_motion_into(model, t, ws.q_des, ws.qd_des, ws.qdd_des)
+    for i in range(n):
+        out[i] = math.sin(x[i])
+        out[n + i] = math.cos(x[i])
+        out[2 * n + i] = x[i] - ws.q_des[i]
+        out[3 * n + i] = x[n + i]
+    out[4 * n] = model.n_steps * model.time_step - t
+    absolute_trig(x, ws.cos_t, ws.sin_t, n)
+    joint_positions_into(model.lengths, ws.cos_t, ws.sin_t, ws.joints, n)
+    reach = model.sensing_range
+    base = 4 * n + 1
+    for i in range(n):
+        best = math.inf
+        fx = fy = vx = vy = 0.0
+        for o in range(model.obstacle_shape.shape[0]):
+            d, px, py, qx, qy, _, _ = link_obstacle_closest(
+                model,
+                o,
+                t,
+                ws.joints[i, 0],
+                ws.joints[i, 1],
+                ws.joints[i + 1, 0],
+                ws.joints[i + 1, 1],
+            )
+            if d < best:
+                best = d
+                fx = px - qx
+                fy = py - qy
+                _, _, vx, vy = obstacle_motion_at(model, o, t)
+        if best > reach:
+            # Saturate: keep the direction, shrink the offset to the sensing range.
+            length = math.sqrt(fx * fx + fy * fy)
+            if length > 0.0 and math.isfinite(best):
+                fx *= reach / length
+                fy *= reach / length
+            else:
+                fx = fy = 0.0
+            best = reach
+        out[base + 5 * i] = fx
+        out[base + 5 * i + 1] = fy
+        out[base + 5 * i + 2] = best
+        out[base + 5 * i + 3] = vx
+        out[base + 5 * i + 4] = vy
 
 
 def observation_bounds(scenario: Scenario, model: Model) -> tuple[np.ndarray, np.ndarray]:

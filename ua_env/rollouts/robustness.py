@@ -51,15 +51,10 @@ import numpy as np
 
 from ua_env.io.checks import as_array, check_int, check_number
 from ua_env.io.cost import check_job_cost
-from ua_env.physics.integrator import (
-    clearance_at,
-    observation_size,
-    observe_into,
-    reported_clearance,
-)
+from ua_env.physics.integrator import clearance_at, reported_clearance
 from ua_env.physics.model import compile_model, make_workspace
 from ua_env.physics.model_batch import ModelBatch, batch_rows, row_model, take_rows
-from ua_env.physics.observation import observation_bounds
+from ua_env.physics.observation import observation_bounds, observation_size, observe_into
 from ua_env.physics.outcome import (
     Outcome,
     final_errors,

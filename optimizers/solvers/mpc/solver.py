@@ -79,9 +79,9 @@ from optimizers.solvers.mpc.settings import MPCSettings
 from optimizers.solvers.receding import neighbours
 from optimizers.solvers.registry import register_solver
 from ua_env.io.checks import check_int
-from ua_env.physics.integrator import observation_size
 from ua_env.physics.model import model_for
 from ua_env.physics.model_batch import ModelBatch, batch_rows, take_rows
+from ua_env.physics.observation import observation_size
 from ua_env.physics.outcome import penalised_score
 from ua_env.rollouts.batch import advance_states
 from ua_env.rollouts.controller_memory import ControllerMemory

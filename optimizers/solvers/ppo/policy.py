@@ -22,8 +22,9 @@ from optimizers.solvers.ppo.weights import (
     read_normalizer,
 )
 from ua_env.envs.env import UnderactuatedAvoidEnv
-from ua_env.physics.integrator import admissible_into, observation_size
+from ua_env.physics.integrator import admissible_into
 from ua_env.physics.model import make_workspace, model_for
+from ua_env.physics.observation import observation_size
 from ua_env.rollouts.simulate import SimulationResult, simulate
 from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS_V2
 from ua_env.scenarios.scenario import Scenario
