@@ -56,7 +56,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 
 from optimizers.benchmark.goal_bound import lower_bound
@@ -164,6 +164,14 @@ def _init_worker() -> None:
         pass
 
 
+def _pool(workers: int) -> Executor:
+    """``workers`` processes for the searches; one worker runs in this process (a thread),
+    so that a caller's process is never forked with its threads and signal handlers."""
+    if workers == 1:
+        return ThreadPoolExecutor(1, initializer=_init_worker)
+    return ProcessPoolExecutor(workers, initializer=_init_worker)
+
+
 def _run(job: tuple[str, Scenario, str, int, int]) -> dict:
     """One search: what the build stores of it (run in a worker process)."""
     from optimizers.solvers.registry import get_solver
@@ -251,7 +259,7 @@ def build_suite_v3(
                  for s in RANDOM_SEEDS]  # fmt: skip
     started = time.perf_counter()
     results = _searches(jobs, workers, log)
-    with ProcessPoolExecutor(workers, initializer=_init_worker) as executor:
+    with _pool(workers) as executor:
         bests: dict[str, BestKnown] = {}
         failures: dict[str, list[str]] = {}
         for entry in todo:
@@ -299,7 +307,7 @@ def rebound_suite(
     jobs = [(e.id, e.scenario, e.best_known, date) for e in suite.entries
             if ids is None or e.id in ids]  # fmt: skip
     entries = {e.id: e for e in suite.entries}
-    with ProcessPoolExecutor(workers, initializer=_init_worker) as executor:
+    with _pool(workers) as executor:
         for key, (bound, best) in _bounds(executor, jobs, log).items():
             entries[key] = dataclasses.replace(entries[key], lower_bound=bound, best_known=best)
     return dataclasses.replace(suite, entries=tuple(entries[e.id] for e in suite.entries))
@@ -366,7 +374,7 @@ def _searches(jobs: list[tuple], workers: int, log: Callable[[str], None]) -> di
     jobs = sorted(jobs, key=lambda j: -j[3] * j[1].n_joints)
     started = time.perf_counter()
     results: dict[str, list[dict]] = {}
-    with ProcessPoolExecutor(workers, initializer=_init_worker) as executor:
+    with _pool(workers) as executor:
         for done in executor.map(_run, jobs):
             results.setdefault(done["key"], []).append(done)
             log(f"  {done['key']:32s} {done['solver']:10s} {done['budget']:6d} seed "

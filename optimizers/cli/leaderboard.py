@@ -172,12 +172,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     args.run_info = run_info
     claim_out(args.out)
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _interrupt)
-    with write_errors_exit_2("ua-leaderboard", args.out):
-        if args.submission is not None:
-            return _submit(args)
-        return _run(args)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if in_main_thread else None
+    try:
+        with write_errors_exit_2("ua-leaderboard", args.out):
+            if args.submission is not None:
+                return _submit(args)
+            return _run(args)
+    finally:  # a caller's own SIGTERM handling comes back (main() is also a library call)
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _run(args: argparse.Namespace) -> int:
