@@ -180,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
                 return _submit(args)
             return _run(args)
     finally:  # a caller's own SIGTERM handling comes back (main() is also a library call)
-        if in_main_thread:
+        if previous is not None:  # None: a handler not set from Python, which we cannot restore
             signal.signal(signal.SIGTERM, previous)
 
 
