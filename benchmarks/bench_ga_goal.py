@@ -1,8 +1,10 @@
-"""Does the GA reach the goal? Its defaults against the paper's settings, at one budget.
+"""Does a solver reach the goal? Its defaults against a baseline's settings, at one budget.
 
-For every scenario, every seed: one run of the GA at its defaults (``new``) and one of the
-paper's GA (``old``: :data:`optimizers.solvers.ga.PAPER_SETTINGS`, the defaults before
-issue 26), both at ``--budget`` evaluations (the board's 5 000), in this process. Prints,
+For every scenario, every seed: one run of ``--solver`` (default ``ga``) at its defaults
+with ``--settings`` applied (``new``) and one at its baseline settings (``old``: for the GA
+the paper's, :data:`optimizers.solvers.ga.PAPER_SETTINGS`, the defaults before issue 26;
+for every other solver its defaults as they are), both at ``--budget`` evaluations (the
+board's 5 000), in this process. Prints,
 per scenario, how many runs of each reached the goal (final max_i |q_i - q_d,i| within
 the scenario's ``goal_tolerance``, no failure), the mean E of the runs that reached it, the
 load (``uptime``) and the ratio of the two variants' wall times.
@@ -12,6 +14,7 @@ load (``uptime``) and the ratio of the two variants' wall times.
     python benchmarks/bench_ga_goal.py --only new --scenarios four-segment
     python benchmarks/bench_ga_goal.py --settings '{"restart_after": null}'
     python benchmarks/bench_ga_goal.py --only new --first-seed 100 --seeds 10  # validation
+    python benchmarks/bench_ga_goal.py --solver nevergrad --settings '{"restart_after": 1000}'
 
 Candidate defaults are compared on validation data only: seeds from 100 up
 (``--first-seed``) or ``--set outside``, never the board's seeds 0-4 on its scenarios.
@@ -22,7 +25,7 @@ the goal: the first ``--layouts`` (10) layouts of the validation set of
 :mod:`optimizers.benchmark.layout_feasibility`), and the ``ua-bench-v1`` and
 ``ua-bench-v2`` scenarios whose best-known plan reaches the goal when replayed here.
 ``--settings`` overrides constructor arguments of the ``new`` variant (to compare
-candidate defaults).
+candidate defaults); an unknown ``--solver`` or a setting it refuses is one line, exit 2.
 """
 
 from __future__ import annotations
@@ -37,7 +40,8 @@ import numpy as np
 
 from optimizers.benchmark.layout_feasibility import load_feasibility
 from optimizers.benchmark.suite import load_suite
-from optimizers.solvers.ga import PAPER_SETTINGS, GeneticAlgorithm
+from optimizers.solvers.ga import PAPER_SETTINGS
+from optimizers.solvers.registry import get_solver
 from ua_env import simulate
 from ua_env.scenarios.layouts import seeded_layout
 from ua_env.scenarios.scenario import load_scenario
@@ -64,14 +68,21 @@ def outside_scenarios(layouts: int) -> list[tuple[str, object]]:
     return chosen
 
 
-def run(settings: dict, scenario, seed: int, budget: int) -> tuple[bool, float, float]:
+#: The ``old`` variant's settings of a solver: its defaults (no override), but for the GA.
+BASELINES = {"ga": PAPER_SETTINGS}
+
+
+def run(
+    solver: str, settings: dict, scenario, seed: int, budget: int
+) -> tuple[bool, float, float]:
     start = time.perf_counter()
-    result = GeneticAlgorithm(**settings).solve(scenario, seed=seed, budget=budget)
+    result = get_solver(solver, **settings).solve(scenario, seed=seed, budget=budget)
     return bool(result.rollout.reached_goal), result.energy, time.perf_counter() - start
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--solver", default="ga", help="a registered solver (default ga)")
     parser.add_argument("--set", choices=("board", "outside"), default="board")
     parser.add_argument("--scenarios", help="comma-separated ids (of --set board)")
     parser.add_argument("--seeds", type=int, default=5, help="how many seeds")
@@ -82,8 +93,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--settings", default="{}", help="JSON overrides of the new defaults")
     args = parser.parse_args(argv)
     try:
+        get_solver(args.solver)
+    except (KeyError, ImportError) as exc:
+        parser.error(f"--solver: {exc.args[0]}")
+    try:
         overrides = json.loads(args.settings)
-        GeneticAlgorithm(**overrides)
+        get_solver(args.solver, **overrides)
     except (ValueError, TypeError) as exc:
         parser.error(f"--settings: {exc}")
     if args.set == "board":
@@ -94,12 +109,12 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--scenarios: {exc.args[0]}")
     else:
         scenarios = outside_scenarios(args.layouts)
-    variants = {"old": dict(PAPER_SETTINGS), "new": overrides}
+    variants = {"old": dict(BASELINES.get(args.solver, {})), "new": overrides}
     if args.only:
         variants = {args.only: variants[args.only]}
     print(f"load before: {os.getloadavg()[0]:.2f} (1-min average); budget {args.budget}, "
-          f"seeds {args.first_seed}-{args.first_seed + args.seeds - 1}, "
-          f"new = defaults + {overrides}")  # fmt: skip
+          f"seeds {args.first_seed}-{args.first_seed + args.seeds - 1}, {args.solver}: "
+          f"new = defaults + {overrides}, old = defaults + {variants.get('old', {})}")  # fmt: skip
     walls = dict.fromkeys(variants, 0.0)
     header = "| scenario | " + " | ".join(f"{v}: reached | {v}: mean E reached" for v in variants)
     rows, totals = [], dict.fromkeys(variants, 0)
@@ -107,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         cells = []
         for variant, settings in variants.items():
             seeds = range(args.first_seed, args.first_seed + args.seeds)
-            runs = [run(settings, scenario, seed, args.budget) for seed in seeds]
+            runs = [run(args.solver, settings, scenario, seed, args.budget) for seed in seeds]
             walls[variant] += sum(r[2] for r in runs)
             reached = [r[1] for r in runs if r[0]]
             totals[variant] += len(reached)
