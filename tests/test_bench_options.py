@@ -34,3 +34,24 @@ def test_a_benchmark_refuses_a_count_out_of_range_with_exit_2(script, option, wo
     if value != "0":
         assert words in last, last
     assert done.stdout == ""
+
+
+@pytest.mark.parametrize(
+    ("arguments", "words"),
+    [
+        (["--base", "HEAD", "--rounds", "100000"], "argument --rounds: expected 1 to 200 rounds"),
+        (["--base", "HEAD", "--env-rounds", "0"], "argument --env-rounds: expected 1 to 200"),
+        (["--base", "no-such-commit-anywhere"], "cannot check out --base 'no-such-commit"),
+        (["--base-checkout", "EMPTY"], "holds no ua_env"),
+    ],
+)
+def test_compare_warm_refuses_bad_arguments_before_any_benchmark(arguments, words, tmp_path):
+    arguments = [str(tmp_path) if a == "EMPTY" else a for a in arguments]
+    script = ROOT / "benchmarks" / "compare_warm.py"
+    done = subprocess.run([sys.executable, str(script), *arguments],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 2
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("compare_warm"), last
+    assert words in last, last
+    assert "load average" not in done.stdout  # no round ran
