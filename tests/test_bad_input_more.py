@@ -480,3 +480,36 @@ def test_a_closed_loop_policy_returning_a_ragged_list_is_named():
     with pytest.raises(ValueError, match="^the policy's PSCs is a ragged nested list"):
         evaluate_robustness("paper", lambda obs, measured, k: [[0]] + [1] * (len(obs) - 1),
                             n_models=2)  # fmt: skip
+
+
+# -- an [uncertainty] range whose true arms reach into an obstacle --------------------------
+
+
+def _physical_with_lengths(entry_id: str, lengths: float) -> Scenario:
+    from optimizers.benchmark.suite import load_suite
+
+    (entry,) = [e for e in load_suite("ua-bench-v3").entries if e.id == entry_id]
+    data = entry.scenario.to_dict()
+    data["plant"] = "physical"
+    data["uncertainty"] = {"lengths": lengths}
+    return Scenario.from_dict(data)
+
+
+def test_a_range_whose_true_arm_ends_inside_an_obstacle_is_refused_with_the_reason():
+    import ua_env
+
+    # last-passage's goal passes 7 mm from a circle: links 25 % longer reach into it.
+    wide = _physical_with_lengths("last-passage", 0.25)
+    plan = [2] * wide.n_intervals
+    for call in (lambda: ua_env.sample_models(wide, 300, seed=1),
+                 lambda: ua_env.sample_models(wide, 300, heldout=True),
+                 lambda: ua_env.evaluate_robustness(wide, plan, n_models=300)):  # fmt: skip
+        with pytest.raises(ScenarioError) as info:
+            call()
+        message = str(info.value)
+        assert "\n" not in message
+        for words in ("[uncertainty] is too wide", "true arm", "overlaps obstacles[", "narrow"):
+            assert words in message, message
+    # The same scenario with a narrow range draws its plants.
+    narrow = _physical_with_lengths("last-passage", 0.01)
+    assert ua_env.sample_models(narrow, 300, seed=1) is not None

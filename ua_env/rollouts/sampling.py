@@ -34,7 +34,7 @@ from ua_env.io.checks import check_int
 from ua_env.io.cost import check_job_cost
 from ua_env.physics.model import compile_model
 from ua_env.physics.model_batch import ModelBatch, stack_models
-from ua_env.scenarios.parts import Arm
+from ua_env.scenarios.parts import Arm, ScenarioError
 from ua_env.scenarios.plant import Disturbances, draw_disturbances
 from ua_env.scenarios.scenario import Scenario, load_scenario
 from ua_env.scenarios.uncertainty import Uncertainty
@@ -138,7 +138,21 @@ def draw_plants(
     scenario = load_scenario(scenario)
     n, seed = _checked_request(n, seed, heldout)
     u = resolve_uncertainty(scenario, uncertainty)
-    return [_draw(scenario, u, draw_seed_sequence(scenario, i, seed)) for i in range(n)]
+    return [_checked_draw(scenario, u, i, seed) for i in range(n)]
+
+
+def _checked_draw(scenario: Scenario, u: Uncertainty, i: int, seed: int | None) -> PlantDraw:
+    """Draw ``i``; a true arm whose geometry the scenario refuses (a longer link that starts
+    or ends inside an obstacle) is the range's fault, and the error says so."""
+    try:
+        return _draw(scenario, u, draw_seed_sequence(scenario, i, seed))
+    except ScenarioError as exc:
+        which = "the held-out set" if seed is None else f"seed {seed}"
+        raise ScenarioError(
+            f"[uncertainty] is too wide for this scenario: true arm {i} of {which} is refused "
+            f"({exc}); narrow the ranges of lengths and com so that every true arm starts "
+            "and ends clear of the obstacles"
+        ) from None
 
 
 def sample_models(
