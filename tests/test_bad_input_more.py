@@ -513,3 +513,37 @@ def test_a_range_whose_true_arm_ends_inside_an_obstacle_is_refused_with_the_reas
     # The same scenario with a narrow range draws its plants.
     narrow = _physical_with_lengths("last-passage", 0.01)
     assert ua_env.sample_models(narrow, 300, seed=1) is not None
+
+
+@pytest.mark.parametrize(
+    ("disturbances", "uncertainty", "words"),
+    [
+        ({"pulse_count": 2}, {"pulse_amplitude": [0.0, 0.1]}, "give the pulses a width"),
+        ({"pulse_count": 1}, {"pulse_amplitude": [0.05, 0.05]}, "disturbances.pulse_width is 0"),
+        ({}, {"delay": [0.001, 0.004]}, "uncertainty.delay = [0.001, 0.004] s holds no whole"),
+        ({}, {"delay": [0.011, 0.019]}, "holds no whole time step"),
+    ],
+)
+def test_a_range_that_some_draw_would_fail_on_is_refused_when_the_scenario_loads(
+    disturbances, uncertainty, words
+):
+    refused(scenario_with(plant="physical", disturbances=disturbances, uncertainty=uncertainty),
+            words)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("disturbances", "uncertainty"),
+    [
+        ({"pulse_count": 2}, {"pulse_amplitude": [0.0, 0.1], "pulse_width": [0.05, 0.1]}),
+        ({"pulse_count": 2, "pulse_width": 0.05}, {"pulse_amplitude": [0.0, 0.1]}),
+        ({}, {"pulse_amplitude": [0.0, 0.1]}),  # no pulses to scale: nothing is drawn
+        ({}, {"delay": [0.0, 0.02]}),
+    ],
+)
+def test_the_same_ranges_made_whole_load_and_draw(disturbances, uncertainty):
+    import ua_env
+
+    scenario = Scenario.from_dict(
+        scenario_with(plant="physical", disturbances=disturbances, uncertainty=uncertainty)
+    )
+    assert len(ua_env.rollouts.sampling.draw_plants(scenario, 20, seed=3)) == 20

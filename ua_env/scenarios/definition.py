@@ -30,7 +30,7 @@ from ua_env.scenarios.parts import (
     check_positive,
     check_sequence,
 )
-from ua_env.scenarios.plant import Disturbances, Plant
+from ua_env.scenarios.plant import Disturbances, Plant, check_draws
 from ua_env.scenarios.scene import check_scenario_geometry
 from ua_env.scenarios.uncertainty import Uncertainty
 
@@ -248,6 +248,7 @@ class Scenario:
         per_interval = _whole_ratio("switch_interval / time_step", interval, dt)
         _whole_ratio("horizon / switch_interval", steps, per_interval)
         self.disturbances.check_for(n, len(obstacles), dt)
+        check_draws(self.uncertainty, self.disturbances, dt)  # every draw, at load
         if self.controller.nominal_duration > horizon:
             raise ScenarioError(
                 f"controller.nominal_duration {self.controller.nominal_duration} s exceeds "

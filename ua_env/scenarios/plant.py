@@ -384,6 +384,21 @@ def draw_disturbances(
     return dataclasses.replace(base, **fields_)
 
 
+def check_draws(u: Uncertainty, base: Disturbances, time_step: float) -> None:
+    """Refuse, when the scenario loads, the ranges that :func:`draw_disturbances` would fail
+    on for some draw: a delay range holding no whole time step, and drawn pulse amplitudes
+    on pulses of no width (``base.pulse_width`` 0 and no ``pulse_width`` range)."""
+    if u.delay:
+        _whole_steps(u.delay, 0.0, time_step)
+    if u.pulse_amplitude and u.pulse_amplitude[1] > 0.0 and base.pulse_count:
+        if not u.pulse_width and not base.pulse_width > 0.0:
+            raise ScenarioError(
+                f"uncertainty.pulse_amplitude = {list(u.pulse_amplitude)} draws pulses, but "
+                "disturbances.pulse_width is 0 and [uncertainty] has no pulse_width range: "
+                "give the pulses a width"
+            )
+
+
 def _in_range(bounds: tuple[float, float], units) -> tuple[float, ...]:
     low, high = bounds
     return tuple(float(low + (high - low) * f) for f in units)
