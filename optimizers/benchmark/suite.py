@@ -67,6 +67,7 @@ __all__ = [
     "ReferencePool",
     "RobustSpec",
     "Suite",
+    "SweepSpec",
     "SuiteEntry",
     "build_heldout_suite",
     "build_suite",
@@ -210,6 +211,49 @@ class RobustSpec:
         Uncertainty.from_dict(self.uncertainty)  # a bad table is an error naming the field
 
 
+@dataclass(frozen=True)
+class SweepSpec:
+    """An entry of the sweep track (``ua-robust-v2``, :mod:`optimizers.benchmark.suite_robust_v2`):
+    every plan and closed-loop entrant is scored by :func:`ua_env.robustness_sweep` on the
+    entry's scenario with this grid. ``criteria``: names of
+    :data:`~ua_env.rollouts.robustness_sweep.CRITERIA`; ``levels`` and ``repeats``: criterion
+    -> its levels, its runs per level (every criterion given); ``seed``: the noise streams'
+    seed, of the evaluation range (:data:`~ua_env.rollouts.robustness.EVALUATION_SEEDS`),
+    never a solver's training seed."""
+
+    criteria: tuple
+    levels: dict
+    repeats: dict
+    seed: int
+
+    def __post_init__(self) -> None:
+        from ua_env.rollouts.robustness import EVALUATION_SEEDS
+        from ua_env.rollouts.robustness_sweep import CRITERIA, _checked_levels
+
+        criteria = self.criteria
+        if not isinstance(criteria, tuple) or not criteria or len(set(criteria)) < len(criteria):
+            raise ScenarioError(f"criteria must be a list of distinct names, got {criteria!r}")
+        unknown = [c for c in criteria if c not in CRITERIA]
+        if unknown:
+            raise ScenarioError(f"criteria: unknown {unknown}, choose from {', '.join(CRITERIA)}")
+        for what in ("levels", "repeats"):
+            table = getattr(self, what)
+            if not isinstance(table, dict) or sorted(table) != sorted(criteria):
+                raise ScenarioError(f"{what} must be a table with exactly the criteria "
+                                    f"{list(criteria)}, got {table!r}")  # fmt: skip
+        for name in criteria:
+            try:
+                _checked_levels(name, self.levels[name])
+            except (TypeError, ValueError) as exc:
+                raise ScenarioError(str(exc)) from None
+            count = self.repeats[name]
+            if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+                raise ScenarioError(f"repeats[{name!r}] must be a positive integer, got {count!r}")
+        seed = self.seed
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed not in EVALUATION_SEEDS:
+            raise ScenarioError(f"seed must be an evaluation seed in [2**31, 2**32), got {seed!r}")
+
+
 #: The optional record tables of a suite entry: TOML key -> record class.
 RECORDS = {
     "best_known": BestKnown,
@@ -218,6 +262,7 @@ RECORDS = {
     "random_search": RandomSearchCheck,
     "robustness": RobustSpec,
     "reference_pool": ReferencePool,
+    "sweep": SweepSpec,
 }
 
 
@@ -275,6 +320,7 @@ class SuiteEntry:
     random_search: RandomSearchCheck | None = None
     robustness: RobustSpec | None = None
     reference_pool: ReferencePool | None = None
+    sweep: SweepSpec | None = None
 
     @property
     def best_known_energy(self) -> float | None:

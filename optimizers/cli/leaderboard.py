@@ -104,7 +104,8 @@ def _read_log(log: ResultsLog, suite: Suite) -> dict[JobKey, dict[str, Any]]:
     bad = [f"line {number} ({why})" for number, why in log.skipped]
     scenarios = {e.id: (scenario_digest(e.scenario), e.scenario) for e in suite.entries}
     line_of = {id(row): number for number, row in enumerate(rows.values())}
-    for row, why in forged_rows(list(rows.values()), scenarios):
+    sweeps = {e.id: e.sweep for e in suite.entries if e.sweep is not None}
+    for row, why in forged_rows(list(rows.values()), scenarios, sweeps):
         rows.pop(row_key(row), None)
         bad.append(f"row {line_of[id(row)] + 1} of {row['solver']} on {row['scenario']} ({why})")
     if bad:
@@ -203,6 +204,7 @@ def _run(args: argparse.Namespace) -> int:
             robustness=entry.robustness,
             heldout_models=args.heldout_models if entry.robustness is not None else None,
             time_limit=args.time_limit,
+            sweep=entry.sweep,
         )
         for name in args.solvers
         for entry in suite.entries

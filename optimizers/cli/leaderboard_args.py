@@ -17,6 +17,7 @@ from optimizers.benchmark.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REP
 from optimizers.benchmark.rliable_stats import MAX_REPS
 from optimizers.benchmark.suite import DEFAULT_SUITE, load_suite
 from optimizers.benchmark.suite_robust import DEFAULT_HELDOUT_MODELS, is_robust
+from optimizers.benchmark.suite_robust_v2 import is_sweep
 from optimizers.cli.args import (
     OneLineErrorParser,
     add_progress_option,
@@ -285,6 +286,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             )
     elif args.heldout_models is not None:
         parser.error(f"--heldout-models needs a robustness suite; {suite.name!r} is not one")
+    flat = [e.id for e in suite.entries
+            if e.sweep is not None and not e.scenario.plant_spec.is_physical]  # fmt: skip
+    if flat:  # the sweep runs the physical plant only: say so before any job
+        parser.error(f"--suite: the sweep track's entries {flat} are not on the physical plant")
     registered = available_solvers()
     if args.solvers is None:
         args.solvers = [s for s in registered if s not in EXCLUDED_BY_DEFAULT]
@@ -332,6 +337,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args.settings = {name: dict(settings.get(name, {})) for name in args.solvers}
     if args.trust_pickle and "ppo" in args.settings:
         args.settings["ppo"]["trust_pickle"] = True
+    if is_sweep(suite) and "ppo" in args.solvers and not args.settings["ppo"].get("model_path"):
+        parser.error("--solvers ppo: on a sweep track ppo plays a saved policy; give "
+                     "--solver-settings '{\"ppo\": {\"model_path\": \"...\"}}'")
     for name in args.solvers:
         constructor = dict(args.settings[name])
         robust = constructor.pop("robust", None)

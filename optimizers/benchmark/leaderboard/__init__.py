@@ -101,6 +101,16 @@ success rate against the uncertainty level, one line per solver and plant. A sol
 ``--solver-settings`` may hold ``"robust": {...}``, the options of its robust objective
 (:mod:`optimizers.solvers.robust`), which then trains on the entry's plant and uncertainty.
 
+The sweep track (``--suite ua-robust-v2``, :mod:`optimizers.benchmark.suite_robust_v2`):
+each job's plan, or for a closed-loop entrant (``mpc``, ``ppo`` with a saved
+``model_path``) its policy, is swept on the entry's grid by :func:`ua_env.robustness_sweep`
+(RealAIGym's six criteria, held-out noise streams) and its row gains ``sweep`` (the
+successes per criterion, level and parameter, the scores); rows are checked on read
+(:mod:`~optimizers.benchmark.leaderboard.sweep_checks`: scores recomputed from the counts,
+an open-loop plan swept again), the board ranks by the sweep score, and
+``leaderboard.md`` / ``.html`` gain the solver x criterion tables and the sweep
+command's figures in ``sweep-<entry>/`` (:mod:`~optimizers.benchmark.leaderboard.sweep_report`).
+
 The tables show every row of ``results.jsonl`` that belongs to the suite (name, version and
 scenario contents), so runs of other solvers into the same folder add up. If one solver
 appears with several budgets or settings, each configuration is its own entry, labelled

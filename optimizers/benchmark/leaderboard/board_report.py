@@ -55,6 +55,7 @@ def write_board_report(
     reps: int = rliable_stats.DEFAULT_REPS,
     seed: int = rliable_stats.DEFAULT_SEED,
     robust: Mapping[str, Any] | None = None,
+    sweep: Mapping[str, Any] | None = None,
     palette: Mapping[str, str] | None = None,
     links: Mapping[str, str] | None = None,
 ) -> tuple[dict[str, Any], str]:
@@ -63,7 +64,9 @@ def write_board_report(
     ``rows`` are the suite's rows (``labels[i]`` the leaderboard entry of ``rows[i]``) and
     ``suite`` the :class:`~optimizers.benchmark.suite.Suite` they belong to. ``robust``: the
     robustness track's summary and figure file name in ``out``
-    (:mod:`optimizers.benchmark.leaderboard.robust_report`), shown on the page.
+    (:mod:`optimizers.benchmark.leaderboard.robust_report`), shown on the page; ``sweep``:
+    the sweep track's figures (``{"figures": {entry: [PNG paths]}}``,
+    :mod:`optimizers.benchmark.leaderboard.sweep_report`), shown with its table.
     ``palette``: the board's colour per entry (:func:`optimizers.benchmark.palette.
     board_palette` of the labels if not given), used by every figure. ``links``: the data
     files beside the page, by label. Adds :func:`~optimizers.benchmark.leaderboard.stats.
@@ -133,6 +136,9 @@ def write_board_report(
     web_report.write_report(out / web_report.REPORT_FILE, meta=meta, ranking=ranking,
                             aggregates=aggregates, stats=stats, figures=figures,
                             motions=motions, robust=_robust_part(robust, out),
+                            sweep=None if sweep is None else {
+                                s: [(p.name, p.read_bytes()) for p in paths]
+                                for s, paths in sweep["figures"].items()},
                             palette=palette, summary=summary, links=links or {},
                             figure_solvers=_figure_solvers(stats, curves),
                             pooling=pooling if pooled else None)  # fmt: skip

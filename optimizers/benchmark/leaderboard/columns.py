@@ -16,6 +16,8 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from ua_env.rollouts.robustness_sweep import CRITERIA
+
 __all__ = [
     "CSV_NUMBERS",
     "RANKING",
@@ -23,6 +25,9 @@ __all__ = [
     "RANKING_NOTE",
     "SCENARIO_NOTE",
     "ROBUST",
+    "SWEEP_NOTE",
+    "SWEEP_SCORE",
+    "SWEEP_TABLE",
     "Column",
     "number_text",
     "ranking_columns",
@@ -184,8 +189,34 @@ RANKING_ROBUST: tuple[Column, ...] = (
 )
 
 
-def ranking_columns(robust: bool) -> tuple[Column, ...]:
-    """The ranking's columns, with the robustness track's if ``robust``."""
+def _sweep_text(row: Row) -> str:
+    """The sweep score over the seeds: mean [95 % t interval], undefined below 3 seeds."""
+    if row.get("sweep_score_mean") is None:
+        return "—"
+    text = f"{row['sweep_score_mean']:.3f}"
+    if row.get("sweep_score_low") is None:
+        return f"{text} ({UNDEFINED})"
+    return f"{text} [{row['sweep_score_low']:.3f}, {row['sweep_score_high']:.3f}]"
+
+
+#: The sweep track's score column (ranking, scenario and sweep tables alike).
+SWEEP_SCORE = Column("sweep score (95% CI)", _sweep_text, lambda row: row.get("sweep_score_mean"))
+#: The sweep track's table: the score per criterion (the mean over the seeds' plans), then
+#: the overall score (:mod:`~optimizers.benchmark.leaderboard.sweep_report`).
+SWEEP_TABLE: tuple[Column, ...] = (
+    Column("solver", lambda row: row["solver"]),
+    Column("seeds", lambda row: str(row.get("sweep_runs", "—"))),
+    Column("mode", lambda row: row.get("sweep_mode", "—")),
+    *(_titled(name.replace("_", " "), _field(f"sweep_{name}", ".2f")) for name in CRITERIA),
+    SWEEP_SCORE,
+)
+
+
+def ranking_columns(robust: bool, sweep: bool = False) -> tuple[Column, ...]:
+    """The ranking's columns, with the robustness track's if ``robust`` and the sweep
+    track's score (what a sweep board ranks by) after the solver if ``sweep``."""
+    if sweep:
+        return (*RANKING[:2], SWEEP_SCORE, *RANKING[2:])
     return RANKING_ROBUST if robust else RANKING
 
 #: The robustness track's columns of a scenario table (a dash where a row has none).
@@ -228,9 +259,11 @@ CSV_NUMBERS = ("score_mean", "score_ci95", "energy_mean", "success_rate", "compl
                "wall_time_mean")  # fmt: skip
 
 
-def scenario_columns(robust: bool) -> tuple[Column, ...]:
-    """The columns of one scenario's table, with the robustness track's if ``robust``."""
-    return _SCENARIO_HEAD + (ROBUST if robust else ()) + _SCENARIO_TAIL
+def scenario_columns(robust: bool, sweep: bool = False) -> tuple[Column, ...]:
+    """The columns of one scenario's table, with the robustness track's if ``robust`` and
+    the sweep score if ``sweep``."""
+    return (_SCENARIO_HEAD[:3] + ((SWEEP_SCORE,) if sweep else ()) + _SCENARIO_HEAD[3:]
+            + (ROBUST if robust else ()) + _SCENARIO_TAIL)  # fmt: skip
 
 
 #: What the scenario tables' columns mean (both renderings).
@@ -254,4 +287,15 @@ RANKING_NOTE = (
     "goal-reaching runs there / that reference − 1. Evaluations / budget: the mean "
     "rollouts a job used of its budget (less: a wall-time limit stopped it, or the solver "
     "had no new sequence to try)."
+)
+
+#: What the sweep track's tables mean (both renderings).
+SWEEP_NOTE = (
+    "Each row's plan (or closed-loop policy) swept on the entry's grid "
+    "(ua_env.robustness_sweep, RealAIGym's six criteria, on held-out noise streams): a level "
+    "passes when more than half its repeats reach the goal with no failure; a criterion's "
+    "score is the share of its levels passed, the sweep score their mean. Per criterion: the "
+    "mean over the seeds; the sweep score: the mean with its 95 % t interval over the seeds "
+    "('CI undefined' below 3 seeds). The overall ranking ranks by it: on each entry by the "
+    "sweep score, then the mean rank over the entries."
 )

@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 
 from optimizers.benchmark.anytime import improvements
-from optimizers.benchmark.suite import DEFAULT_SUITE, RobustSpec
+from optimizers.benchmark.suite import DEFAULT_SUITE, RobustSpec, SweepSpec
 from optimizers.benchmark.suite_robust import evaluate_plan, robust_objective_defaults
+from optimizers.benchmark.suite_robust_v2 import closed_loop_policy, sweep_row
 from optimizers.solvers.registry import get_solver
 from ua_env.envs.safety import episode_cost
 from ua_env.rollouts.simulate import SimulationResult, simulate
@@ -71,7 +72,9 @@ class Job:
     ``time_limit``: the wall-time limit of the solve in seconds (None: none), the same for
     every solver of a board (``--time-limit``). It is a condition of the run, recorded in
     the row, not part of the key: a row whose limit did not stop it is the job's result at
-    any larger limit too.
+    any larger limit too. On a sweep track (``ua-robust-v2``) ``sweep`` is the entry's grid
+    (:mod:`optimizers.benchmark.suite_robust_v2`; the suite's version names it, so it is not
+    in the key either: a row stores its grid and the row check refuses another).
     """
 
     solver: str
@@ -85,6 +88,7 @@ class Job:
     robustness: RobustSpec | None = None
     heldout_models: int | None = None
     time_limit: float | None = None
+    sweep: SweepSpec | None = None
 
     @property
     def key(self) -> JobKey:
@@ -138,7 +142,9 @@ def run_job(job: Job) -> dict[str, Any]:
     the last one (the anytime curves of :mod:`optimizers.benchmark.anytime` are drawn from it; rows
     written before it existed have none).
     On a robustness suite the row also holds ``heldout_models`` and ``robust``, the plan's
-    figures on the held-out plants (:func:`optimizers.benchmark.suite_robust.evaluate_plan`).
+    figures on the held-out plants (:func:`optimizers.benchmark.suite_robust.evaluate_plan`);
+    on a sweep track it holds ``sweep``, the robustness sweep of the plan or, for a
+    closed-loop entrant, of its policy (:func:`optimizers.benchmark.suite_robust_v2.sweep_row`).
     """
     settings = dict(job.settings)
     robust = settings.pop("robust", None)
@@ -173,6 +179,10 @@ def run_job(job: Job) -> dict[str, Any]:
         row["robust"] = evaluate_plan(
             job.scenario, job.robustness, result.sequence, job.heldout_models
         )
+    if job.sweep is not None:
+        policy = closed_loop_policy(job.solver, job.scenario, settings, job.seed)
+        row["sweep"] = sweep_row(job.scenario, job.sweep,
+                                 result.sequence if policy is None else policy)  # fmt: skip
     return row
 
 

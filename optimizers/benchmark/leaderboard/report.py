@@ -12,6 +12,7 @@ from optimizers.benchmark.leaderboard.columns import (
     CSV_NUMBERS,
     RANKING_NOTE,
     SCENARIO_NOTE,
+    SWEEP_TABLE,
     Column,
     ranking_columns,
     scenario_columns,
@@ -33,6 +34,14 @@ from optimizers.benchmark.leaderboard.stats import (
     entry_labels,
     rank,
     suite_rows,
+)
+from optimizers.benchmark.leaderboard.sweep_report import (
+    SWEEP_KEYS,
+    add_sweep_fields,
+    is_sweep_board,
+    sweep_markdown,
+    sweep_ranking,
+    write_sweep_track_figures,
 )
 from optimizers.benchmark.palette import board_palette
 from optimizers.benchmark.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
@@ -108,6 +117,7 @@ def render_markdown(
     (the columns of :mod:`~optimizers.benchmark.leaderboard.columns`)."""
     suite = meta["suite"]
     ranked = [s for s in suite["scenarios"] if any(a["scenario"] == s for a in aggregates)]
+    sweep = is_sweep_board(aggregates)
     lines = [
         f"# Leaderboard: {_cell(suite['name'])} (version {suite['version']})",
         "",
@@ -152,11 +162,12 @@ def render_markdown(
         "",
         "## Overall ranking",
         "",
-        *_markdown_table(ranking_columns(is_robust_board(aggregates)), ranking),
+        *_markdown_table(ranking_columns(is_robust_board(aggregates), sweep), ranking),
         "",
         RANKING_NOTE,
         f"Mean rank over the {len(ranked)} scenarios with results: on each, entries are "
-        "ranked by mean score over the seeds (ties share the mean of their places); an "
+        f"ranked by {'sweep score (highest first)' if sweep else 'mean score'} over the "
+        "seeds (ties share the mean of their places); an "
         "entry without a result on a scenario takes the last places there. Solved: "
         "scenarios with a success rate above 0. Total wall time: the sum over the entry's "
         "jobs (solver time; the run itself took less, the jobs ran in parallel)."
@@ -173,7 +184,7 @@ def render_markdown(
             "reached the goal, with the 95 % Wilson interval; robust E: their mean E; CVaR-90: the "
             "mean over the seeds of each plan's CVaR-90 of the penalised score."
         )
-    columns = scenario_columns(robust)
+    columns = scenario_columns(robust, sweep)
     for scenario_id in ranked:
         rows = [a for a in aggregates if a["scenario"] == scenario_id]
         lines += ["", f"### {_cell(scenario_id)}", "", *_markdown_table(columns, rows)]
@@ -185,7 +196,7 @@ def render_markdown(
 
 
 def _csv_rows(aggregates: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    robust = is_robust_board(aggregates)
+    robust, sweep = is_robust_board(aggregates), is_sweep_board(aggregates)
     rows = []
     for a in aggregates:
         rows.append(
@@ -202,6 +213,7 @@ def _csv_rows(aggregates: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 "settings": canonical_json(a["settings"]),
                 **{k: "" if a[k] is None else a[k] for k in CSV_NUMBERS},
                 **{k: "" if a.get(k) is None else a[k] for k in ROBUST_KEYS if robust},
+                **{k: "" if a.get(k) is None else a[k] for k in SWEEP_KEYS if sweep},
             }
         )
     return rows
@@ -284,6 +296,7 @@ def write_outputs(
     (its line, start time and load), for the header of how the board was made."""
     mine = suite_rows(rows, suite)
     aggregates = aggregate(mine, suite)
+    add_sweep_fields(aggregates, mine)  # a sweep track ranks by the sweep score
     ranking = rank(aggregates, suite)
     meta = _metadata(mine, suite, run)
     out.mkdir(parents=True, exist_ok=True)
@@ -291,6 +304,10 @@ def write_outputs(
     labels = entry_labels(mine)
     palette = board_palette(labels)
     links = _links(out, ompl_db)
+    sweep = None
+    if is_sweep_board(aggregates):
+        sweep_ranking(ranking, aggregates)
+        sweep = {"figures": write_sweep_track_figures(mine, out, palette)}
     robust = None
     if is_robust_board(aggregates):
         summary = robust_summary(aggregates)
@@ -300,7 +317,7 @@ def write_outputs(
             links["robust figure"] = figure.name
     report, section = write_board_report(mine, labels, suite, out, aggregates=aggregates,
                                          ranking=ranking, meta=meta, reps=stats_reps,
-                                         robust=robust, palette=palette,
+                                         robust=robust, sweep=sweep, palette=palette,
                                          links=links)  # fmt: skip
     text = render_markdown(aggregates, ranking, {**meta, "summary": report["summary"],
                                                  "links": links,
@@ -308,6 +325,10 @@ def write_outputs(
     if robust is not None:
         text = text.replace("\n## Scenarios\n",
                             f"\n{robust_markdown(robust['summary'])}\n## Scenarios\n")
+    if sweep is not None:
+        track = sweep_markdown(aggregates, sweep["figures"], out,
+                               lambda rows: _markdown_table(SWEEP_TABLE, rows))  # fmt: skip
+        text = text.replace("\n## Scenarios\n", f"\n{track}\n## Scenarios\n")
     if section:
         text = text.replace("\n## Versions\n", f"\n{section}\n## Versions\n")
     if ompl_db is not None:
@@ -317,6 +338,9 @@ def write_outputs(
     data = {**meta, "ranking": ranking, "aggregates": aggregates, **report}
     if robust is not None:
         data["robust"] = robust
+    if sweep is not None:
+        data["sweep"] = {s: [p.relative_to(out).as_posix() for p in paths]
+                         for s, paths in sweep["figures"].items()}  # fmt: skip
     write_json(out / "leaderboard.json", data)
     write_plot(aggregates, suite.ids(), out / "leaderboard.png", palette)
     return data

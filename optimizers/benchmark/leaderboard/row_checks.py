@@ -10,6 +10,9 @@ through two checks before it can reach a table:
    :func:`ua_env.simulate_batch` per scenario of the suite) and must give the row's
    outcome, score and energy (and its safety cost, replayed by :func:`ua_env.simulate`,
    where the row has one); a row whose numbers its sequence does not produce is forged.
+
+On a sweep track (``ua-robust-v2``) both checks also cover the row's ``sweep``
+(:mod:`~optimizers.benchmark.leaderboard.sweep_checks`).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from optimizers.benchmark.leaderboard.sweep_checks import forged_sweeps, sweep_problem
 from ua_env.envs.safety import episode_cost
 from ua_env.io.names import check_label
 from ua_env.physics.outcome import Outcome
@@ -88,6 +92,8 @@ _FIELDS: dict[str, tuple[Any, str]] = {
 # before them are read as they are; see optimizers.benchmark.leaderboard.report).
 _LATER_FIELDS: dict[str, tuple[Any, str]] = {
     "reached_goal": (lambda v: isinstance(v, bool), "true or false"),
+    # every setting the solver ran with (jobs.resolved_settings); rows before it have none
+    "resolved_settings": (lambda v: isinstance(v, dict), "an object"),
     "time_limit": (lambda v: v is None or (_finite(v) and v > 0), "a time in s or null"),
     "stopped_by": (lambda v: v in (None, "budget", "time"), "'budget', 'time' or null"),
     "capped": (lambda v: isinstance(v, bool), "true or false"),
@@ -147,6 +153,8 @@ def row_problem(row: Any) -> str | None:
     problem = _fields_problem(row, _FIELDS) or _fields_problem(
         row, {k: v for k, v in _LATER_FIELDS.items() if k in row}
     )
+    if problem is None and "sweep" in row:
+        problem = sweep_problem(row["sweep"])
     if problem is not None or "robust" not in row:
         return problem
     robust = row["robust"]
@@ -163,11 +171,16 @@ def row_problem(row: Any) -> str | None:
 
 
 def forged_rows(
-    rows: Iterable[Mapping[str, Any]], scenarios: Mapping[str, Any]
+    rows: Iterable[Mapping[str, Any]],
+    scenarios: Mapping[str, Any],
+    sweeps: Mapping[str, Any] | None = None,
 ) -> list[tuple[Mapping[str, Any], str]]:
     """The rows whose sequence does not replay to their outcome, score and energy, each
     with the reason. ``scenarios`` maps a scenario id to ``(digest, Scenario)``; rows of
-    another scenario or digest are not replayed (no table ranks them)."""
+    another scenario or digest are not replayed (no table ranks them). ``sweeps``: scenario
+    id -> the entry's :class:`~optimizers.benchmark.suite.SweepSpec` on a sweep track, whose
+    rows' sweeps are then checked too (:func:`~optimizers.benchmark.leaderboard.sweep_checks.
+    forged_sweeps`)."""
     by_scenario: dict[str, list[Mapping[str, Any]]] = {}
     for row in rows:
         known = scenarios.get(row["scenario"])
@@ -208,6 +221,10 @@ def forged_rows(
                                     f"{replay.min_clearance[i]:.9g} m, not {row['min_clearance']}"))
             elif "cost" in row and (cost := _replayed_cost(scenario, row)) != row["cost"]:
                 forged.append((row, f"its sequence's safety cost is {cost:g}, not {row['cost']}"))
+    if sweeps:
+        bad = {id(r) for r, _ in forged}
+        honest = [r for group in by_scenario.values() for r in group if id(r) not in bad]
+        forged += forged_sweeps(honest, scenarios, sweeps)
     return forged
 
 

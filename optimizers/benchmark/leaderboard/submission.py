@@ -13,6 +13,7 @@ import numpy as np
 
 from optimizers.benchmark.leaderboard.jobs import rollout_fields, scenario_digest
 from optimizers.benchmark.suite import Suite
+from optimizers.benchmark.suite_robust_v2 import sweep_row
 from optimizers.solvers.registry import available_solvers
 from ua_env.io.text_input import parse_json, read_text_file
 from ua_env.rollouts.simulate import simulate, validate_sequence
@@ -114,4 +115,6 @@ def score_submission(
                 "wall_time": None,
             }
         )
+        if suite[scenario_id].sweep is not None:  # a sweep track scores the plan's sweep
+            rows[-1]["sweep"] = sweep_row(scenario, suite[scenario_id].sweep, sequence)
     return rows

@@ -19,7 +19,9 @@ this order:
 5. the anytime curves of :mod:`optimizers.benchmark.anytime` (figures);
 6. on a robustness suite (``ua-robust-v1``): the robustness track, the success rate per
    solver, plant and uncertainty level with its figure
-   (:mod:`optimizers.benchmark.leaderboard.robust_report`);
+   (:mod:`optimizers.benchmark.leaderboard.robust_report`); on a sweep track
+   (``ua-robust-v2``): per entry the solver x criterion table and the sweep figures
+   (:mod:`optimizers.benchmark.leaderboard.sweep_report`);
 7. per scenario: its table of aggregates (the columns of ``leaderboard.md``) and a motion
    diagram of the best sequence found there (:func:`ua_env.viz.plotting.
    plot_motion_diagram` of its replay with :func:`ua_env.simulate`).
@@ -48,12 +50,15 @@ from typing import Any
 from optimizers.benchmark.leaderboard.columns import (
     RANKING_NOTE,
     SCENARIO_NOTE,
+    SWEEP_NOTE,
+    SWEEP_TABLE,
     Column,
     ranking_columns,
     scenario_columns,
 )
 from optimizers.benchmark.leaderboard.provenance import header_lines
 from optimizers.benchmark.leaderboard.robust_report import is_robust_board
+from optimizers.benchmark.leaderboard.sweep_report import is_sweep_board
 from optimizers.benchmark.rliable_stats import SCORE_NOTE
 from ua_env.io.atomic import atomic_write_text
 from ua_env.io.names import safe_file_name
@@ -197,6 +202,24 @@ def _robust_table(summary: Sequence[Mapping[str, Any]]) -> str:
     return _table("robust", header, rows)
 
 
+def _sweep_section(aggregates: Sequence[Mapping[str, Any]],
+                   figures: Mapping[str, Sequence[tuple[str, bytes]]]) -> list[str]:  # fmt: skip
+    """The sweep track's section: per entry the solver x criterion table and the figures."""
+    parts = ["<h2 id='sweep-section'>Robustness sweep track</h2>",
+             f"<p>{_esc(SWEEP_NOTE)}</p>"]  # fmt: skip
+    for scenario_id in dict.fromkeys(a["scenario"] for a in aggregates):
+        here = [a for a in aggregates if a["scenario"] == scenario_id and "sweep_score_mean" in a]
+        if not here:
+            continue
+        parts += [f"<h3>Sweep: {_esc(scenario_id)}</h3>",
+                  _column_table(f"sweep-{scenario_id}", SWEEP_TABLE, here)]  # fmt: skip
+        solvers = [a["solver"] for a in here]
+        parts += [_image(png, f"sweep {name} on {scenario_id}",
+                         f"{scenario_id}: {name} (the sweep command's figure)", "sweep", solvers)
+                  for name, png in figures.get(scenario_id, ())]  # fmt: skip
+    return parts
+
+
 def _made(made: Mapping[str, Any]) -> str:
     """The header: how the board was made, one row per fact."""
     rows = []
@@ -225,6 +248,7 @@ def render_html(
     figures: Mapping[str, tuple[bytes, str]],
     motions: Mapping[str, tuple[bytes, str]],
     robust: Mapping[str, Any] | None = None,
+    sweep: Mapping[str, Sequence[tuple[str, bytes]]] | None = None,
     palette: Mapping[str, str] | None = None,
     summary: str | None = None,
     links: Mapping[str, str] | None = None,
@@ -236,7 +260,9 @@ def render_html(
     ``figures`` maps a name (``intervals``, ``profiles``, ``improvement``, ``evaluations``,
     ``seconds``) to (PNG bytes, caption); absent names are left out. ``motions`` maps a
     scenario id to (PNG bytes, caption) of its best sequence's motion diagram. ``robust``:
-    the robustness track, ``{"summary": [...], "png": bytes or None, "figure": name}``.
+    the robustness track, ``{"summary": [...], "png": bytes or None, "figure": name}``;
+    ``sweep``: the sweep track's figures, entry -> [(file name, PNG bytes)] (its table is
+    the aggregates' sweep fields).
     ``palette``: entry -> colour; ``summary``: the sentence; ``links``: label -> relative
     href of the data files; ``pooling``: how a robust board pools a scenario's levels;
     ``figure_solvers``: the entries each figure draws (default: every entry).
@@ -244,7 +270,7 @@ def render_html(
     suite = meta["suite"]
     title = f"Leaderboard: {suite['name']} (version {suite['version']})"
     scenarios = [s for s in suite["scenarios"] if any(a["scenario"] == s for a in aggregates)]
-    robust_board = is_robust_board(aggregates)
+    robust_board, sweep_board = is_robust_board(aggregates), is_sweep_board(aggregates)
     palette = dict(palette or {})
     everyone = sorted({a["solver"] for a in aggregates})
     figure_solvers = dict(figure_solvers or {})
@@ -259,6 +285,8 @@ def render_html(
         toc.append(("anytime-section", "Anytime curves"))
     if robust is not None:
         toc.append(("robust-section", "Robustness track"))
+    if sweep_board:
+        toc.append(("sweep-section", "Robustness sweep track"))
     toc.append(("scenarios-section", "Scenarios"))
     sub = "".join(f"<li><a href='#{_esc('s-' + s)}'>{_esc(s)}</a></li>" for s in scenarios)
     items = "".join(
@@ -298,10 +326,11 @@ def render_html(
     parts += [
         "<h2 id='ranking-section'>Overall ranking</h2>",
         "<p>Click a column header to sort a table by it; click again to reverse.</p>",
-        _column_table("ranking", ranking_columns(robust_board), ranking),
+        _column_table("ranking", ranking_columns(robust_board, sweep_board), ranking),
         f"<p>{_esc(RANKING_NOTE)} Mean rank over the scenarios with results "
-        "(by mean score; an entry without a result on a scenario takes the last places "
-        "there)." + (f" Pooling: {_esc(pooling)}." if pooling else "") + "</p>",
+        f"(by {'sweep score' if sweep_board else 'mean score'}; an entry without a result on "
+        "a scenario takes the last places there)."
+        + (f" Pooling: {_esc(pooling)}." if pooling else "") + "</p>",
         f"<p id='winners'>Per scenario (its best entry): {' · '.join(winners)}</p>",
     ]
     if stats is not None:
@@ -335,13 +364,16 @@ def render_html(
                                 "against the uncertainty level, one line per solver and "
                                 "plant.", "robust",
                                 sorted({r["solver"] for r in robust["summary"]})))  # fmt: skip
+    if sweep_board:
+        parts += _sweep_section(aggregates, sweep or {})
     parts += ["<h2 id='scenarios-section'>Scenarios</h2>", f"<p>{_esc(SCENARIO_NOTE)}</p>"]
     for scenario_id in scenarios:
         here = [a for a in aggregates if a["scenario"] == scenario_id]
         parts += [
             f"<h3 id='{_esc('s-' + scenario_id)}'>{_esc(scenario_id)}</h3>",
             "<div class='scenario'>",
-            _column_table(f"scenario-{scenario_id}", scenario_columns(robust_board), here),
+            _column_table(f"scenario-{scenario_id}", scenario_columns(robust_board, sweep_board),
+                          here),
         ]
         if scenario_id in motions:
             png, caption = motions[scenario_id]
