@@ -85,9 +85,28 @@ def test_it_stops_after_a_run_of_repeats_on_a_small_space():
     assert result.evaluations <= 729
 
 
+def test_restarts_start_fresh_optimisers_and_keep_the_best_of_all():
+    def run(**settings):
+        return get_solver("nevergrad", **settings).solve(PASSAGE.scenario, budget=400, seed=2)
+
+    never, restarted, again = run(), run(restart_after=40), run(restart_after=40)
+    assert never.extra["restarts"] == 0 and get_solver("nevergrad").restart_after is None
+    assert restarted.extra["restarts"] >= 1  # 40 evaluations without a better score happen
+    np.testing.assert_array_equal(restarted.sequence, again.sequence)  # still seeded
+    assert restarted.history == again.history
+    # The same first optimiser until the first restart, then other candidates.
+    assert restarted.history != never.history
+    assert restarted.history[0] == never.history[0]
+    assert restarted.evaluations == 400 and restarted.stopped_by == "budget"
+    # The result is the best over every restart, not the last optimiser's.
+    assert restarted.score == min(score for _, score in restarted.history)
+    assert restarted.score == simulate(PASSAGE.scenario, restarted.sequence).score
+
+
 @pytest.mark.parametrize(
     "settings",
-    [{"optimizer": "NGOpt"}, {"batch_size": 0}, {"max_repeats": 0}, {"batch_size": 1.5}],
+    [{"optimizer": "NGOpt"}, {"batch_size": 0}, {"max_repeats": 0}, {"batch_size": 1.5},
+     {"restart_after": 0}],  # fmt: skip
 )
 def test_bad_settings_are_one_line_errors(settings):
     with pytest.raises(ValueError) as info:

@@ -75,6 +75,37 @@ def test_refused_merges_name_the_problem(monkeypatch):
         suite_v3.merge_pool_runs(suite, ["ga"], workers=1)
 
 
+def test_keep_stored_makes_only_the_runs_a_pool_lacks_on_the_named_scenarios(monkeypatch):
+    """first-polygon-physical's best known is annealing's (5 000, seed 0): a merge that
+    keeps the stored runs may add annealing seeds there, one that replaces them may not."""
+    monkeypatch.setattr(suite_v3, "POOL", (("annealing", 5_000, (0,)),))
+    monkeypatch.setattr(suite_v3, "EXTRA_POOL",
+                        {"first-polygon-physical": (("annealing", 300, (1,)),)})  # fmt: skip
+    full = load_suite(suite_v3.SUITE_V3)
+    suite = dataclasses.replace(
+        full, entries=(full["first-polygon-physical"], full["last-crossing"])
+    )
+    made = []
+    merged, moved = suite_v3.merge_pool_runs(
+        suite, ["annealing"], ids=["first-polygon-physical"], keep_stored=True,
+        log=made.append, workers=1,
+    )  # fmt: skip
+    assert moved == [] and sum(" 300 seed 1:" in line for line in made) == 1
+    assert not any(" 5000 seed 0:" in line for line in made)  # the stored run is not made again
+    old, entry = full["first-polygon-physical"], merged["first-polygon-physical"]
+    runs = list(zip(entry.reference_pool.solvers, entry.reference_pool.budgets,
+                    entry.reference_pool.seeds, entry.reference_pool.run_dates(), strict=True))
+    stored = list(zip(old.reference_pool.solvers, old.reference_pool.budgets,
+                      old.reference_pool.seeds, old.reference_pool.run_dates(), strict=True))
+    assert sorted(runs) == sorted(stored + [("annealing", 300, 1, TODAY)])  # fmt: skip
+    assert entry.best_known.energy == old.best_known.energy  # certified: cannot move
+    assert entry.best_known.seeds == (0, 1)  # the finder's seeds in the merged pool
+    assert merged["last-crossing"] == full["last-crossing"]  # not named: untouched
+    assert suite_v3.failed_checks(entry) == []
+    with pytest.raises(CheckFailed, match="first-polygon-physical: its best known is annealing"):
+        suite_v3.merge_pool_runs(suite, ["annealing"], ids=["first-polygon-physical"], workers=1)
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
@@ -82,6 +113,9 @@ def test_refused_merges_name_the_problem(monkeypatch):
         (["--solvers", ","], "--solvers: expected comma-separated names, got ','"),
         (["--solvers", "mcts", "--table"], "not allowed with argument"),
         (["--solvers", "optuna-tpe"], "not in POOL or not installed here: optuna-tpe"),
+        (["--scenarios", "four-segment"], "--scenarios and --keep-stored go with --solvers"),
+        (["--keep-stored"], "--scenarios and --keep-stored go with --solvers"),
+        (["--solvers", "ga", "--scenarios", "nosuch"], "--scenarios: no scenario nosuch in"),
     ],
 )
 def test_bad_arguments_are_one_line_errors(argv, message, capsys):

@@ -15,7 +15,8 @@ Every scenario of v3 must pass, from its stored records (:func:`failed_checks`):
 **References nobody tuned.** The best-known E is the least E of a goal-reaching plan over
 a pool: the registered solvers of :data:`POOL` that can run (``receding``, ``ga``,
 ``annealing``, ``mcts``, ``nevergrad``; :data:`LEFT_OUT` says why the others are not in it),
-at the budgets and seeds of :data:`POOL`, with no setting changed from its default. Every
+at the budgets and seeds of :data:`POOL` (and :data:`EXTRA_POOL`'s more seeds on some
+scenarios), with no setting changed from its default. Every
 run is stored with its date (:class:`~optimizers.benchmark.suite.ReferencePool`), and the
 best-known record says which solver, seed and budget found it. When a solver joins the
 pool or its defaults change, ``--solvers`` runs only its entries and merges them
@@ -43,6 +44,8 @@ joint at the base cannot bring that joint to the paper's goal q_1 = 1 with these
     python -m optimizers.benchmark.suite_v3 --bounds   # the bounds anew, from the stored plans
     python -m optimizers.benchmark.suite_v3 --bounds four-segment      # of these ids only
     python -m optimizers.benchmark.suite_v3 --solvers ga,nevergrad --workers 1
+    python -m optimizers.benchmark.suite_v3 --solvers receding --scenarios four-segment \
+        --keep-stored                                  # only the runs the pool lacks
 
 The searches run on :data:`WORKERS` processes (``--workers``), each with one numba thread.
 """
@@ -65,7 +68,6 @@ from optimizers.benchmark.suite import (
     LowerBound,
     ObstacleFree,
     RandomSearchCheck,
-    ReferencePool,
     Suite,
     SuiteEntry,
     load_suite,
@@ -79,11 +81,15 @@ from optimizers.benchmark.suite_v2 import (
 )
 from optimizers.benchmark.suite_v3_parts import (
     FIRST_GOAL,
+    LEFT_OUT,
     NOT_BUILT,
     SUITE_V3,
     SUITE_V3_VERSION,
+    best_known_of,
     failed_checks,
     markdown_table,
+    pool_seeds,
+    reference_pool_of,
     scenarios_v3,
     summary_line,
     v3_scenarios,
@@ -93,7 +99,9 @@ from ua_env.rollouts.simulate import simulate
 from ua_env.scenarios.scenario import Scenario
 
 __all__ = [
+    "EXTRA_POOL",
     "FIRST_GOAL",
+    "LEFT_OUT",
     "NOT_BUILT",
     "POOL",
     "SUITE_V3",
@@ -118,17 +126,13 @@ POOL: tuple[tuple[str, int, tuple[int, ...]], ...] = (
     ("mcts", 5_000, (0,)),
     ("nevergrad", 5_000, (0,)),
 )
-#: Registered solvers left out of the pool, and why.
-LEFT_OUT = {
-    "optuna-tpe": "its sampler refits to every trial told: 200 evaluations took 11-18 s on "
-    "the loaded build machine, so the pool's budgets would take hours",
-    "random": "the random-search check runs it at the suite budget",
-    "constant": "a baseline of 3-6 sequences",
-    "mpc": "not a budgeted search over sequences of the scenario's plant",
-    "ppo": "needs a trained policy",
-    "ompl-rrt": "stopped by its wall-time cap long before its budget (issue 26, item 4)",
-    "ompl-kpiece": "as ompl-rrt",
-    "ompl-est": "as ompl-rrt",
+#: More runs of the pool on some scenarios: id -> (solver, budget, seeds) beside POOL's.
+#: ``four-segment`` is the one scenario without a lower bound, and runs of the default
+#: board ended below its pool's best (``nevergrad`` seed 1, ``receding`` seeds 3 and 4):
+#: the seeds 0-4 of both there. Elsewhere the best known is certified or unbeaten by the
+#: board (docs/suites.md, "The reference pool").
+EXTRA_POOL: dict[str, tuple[tuple[str, int, tuple[int, ...]], ...]] = {
+    "four-segment": (("receding", 10_000, (2, 3, 4)), ("nevergrad", 5_000, (1, 2, 3, 4))),
 }
 #: The obstacle-free optimum (shared by the scenarios on one arm, plant and grid).
 FREE_SOLVER, FREE_BUDGET, FREE_SEEDS = "receding", 5_000, (0,)
@@ -140,11 +144,12 @@ WORKERS = 2
 # --- The searches --------------------------------------------------------------------
 
 
-def pool_runs() -> list[tuple[str, int, int]]:
-    """The runs of :data:`POOL` that this installation can make: (solver, budget, seed)."""
+def pool_runs(scenario_id: str | None = None) -> list[tuple[str, int, int]]:
+    """The runs of :data:`POOL` (and of ``EXTRA_POOL[scenario_id]``) that this installation
+    can make: (solver, budget, seed)."""
     names = set(available_solvers())
     runs = []
-    for solver, budget, seeds in POOL:
+    for solver, budget, seeds in POOL + EXTRA_POOL.get(scenario_id, ()):
         if solver not in names:
             continue
         try:
@@ -254,7 +259,7 @@ def build_suite_v3(
             frees[key] = entry.id
             jobs += [(f"free:{entry.id}", obstacle_free(entry.scenario), FREE_SOLVER,
                       FREE_BUDGET, s) for s in FREE_SEEDS]  # fmt: skip
-        jobs += [(f"pool:{entry.id}", entry.scenario, s, b, d) for s, b, d in runs]
+        jobs += [(f"pool:{entry.id}", entry.scenario, s, b, d) for s, b, d in pool_runs(entry.id)]
         jobs += [(f"random:{entry.id}", entry.scenario, "random", SUITE_BUDGET, s)
                  for s in RANDOM_SEEDS]  # fmt: skip
     started = time.perf_counter()
@@ -268,8 +273,8 @@ def build_suite_v3(
             except CheckFailed as exc:
                 failures[entry.id] = [str(exc)]
                 continue
-            pool = _reference_pool(results[f"pool:{entry.id}"], date)
-            bests[entry.id] = _best_known(best, pool, date)
+            pool = reference_pool_of(results[f"pool:{entry.id}"], date)
+            bests[entry.id] = best_known_of(best, pool, date)
         bound_jobs = [(e.id, e.scenario, bests[e.id], date) for e in todo if e.id in bests]
         bounds = {}
         for key, (bound, best) in _bounds(executor, bound_jobs, log).items():
@@ -317,33 +322,43 @@ def merge_pool_runs(
     suite: Suite,
     solvers: list[str],
     *,
+    ids: list[str] | None = None,
+    keep_stored: bool = False,
     log: Callable[[str], None] = print,
     workers: int = WORKERS,
 ) -> tuple[Suite, list[str]]:
-    """``suite`` with :data:`POOL`'s runs of ``solvers`` made anew on every scenario and
-    merged into its reference pools, and the ids whose best known moved. The stored runs
-    of those solvers (of older defaults, budgets or seeds) are replaced, every other run is
-    kept as it is, with its date.
+    """``suite`` with the pool's runs of ``solvers`` (:func:`pool_runs`) made anew on every
+    scenario (of ``ids`` only, if given) and merged into its reference pools, and the ids
+    whose best known moved. The stored runs of those solvers (of older defaults, budgets or
+    seeds) are replaced, every other run is kept as it is, with its date. ``keep_stored``:
+    a run the pool already holds (same solver, budget and seed) is kept and not made again,
+    so only seeds added to the pool run (for a solver whose defaults did not change).
 
     Where a new run reaches the goal below the best-known E, it becomes the best known;
     the lower bounds of those ids are then stale (their thresholds are fractions of the best
-    known: :func:`rebound_suite`). A best known found by one of ``solvers`` cannot be
+    known: :func:`rebound_suite`). A best known whose run would be made anew cannot be
     replaced this way (the pool keeps no plans): that needs a full rebuild."""
     date = datetime.date.today().isoformat()
-    runs = [run for run in pool_runs() if run[0] in solvers]
-    if missing := sorted(set(solvers) - {run[0] for run in runs}):
+    entries = [e for e in suite.entries if ids is None or e.id in ids]
+    todo = {e.id: [r for r in pool_runs(e.id) if r[0] in solvers] for e in entries}
+    if missing := sorted(set(solvers) - {r[0] for runs in todo.values() for r in runs}):
         raise CheckFailed(f"not in POOL or not installed here: {', '.join(missing)}")
-    for entry in suite.entries:
-        if entry.best_known.solver in solvers:
+    for entry in entries:
+        old = entry.reference_pool
+        if keep_stored:
+            stored = set(zip(old.solvers, old.budgets, old.seeds, strict=True))
+            todo[entry.id] = [r for r in todo[entry.id] if r not in stored]
+        elif entry.best_known.solver in solvers:
             raise CheckFailed(f"{entry.id}: its best known is {entry.best_known.solver}'s, "
                               "whose runs would be replaced: rebuild the suite")  # fmt: skip
-    log(f"pool runs: {', '.join(f'{s} {b} seed {d}' for s, b, d in runs)}; "
-        f"{len(suite.entries)} scenario(s)")  # fmt: skip
-    jobs = [(f"pool:{e.id}", e.scenario, s, b, d) for e in suite.entries for s, b, d in runs]
+    log(f"pool runs of {', '.join(solvers)} on {len(entries)} scenario(s): "
+        f"{sum(map(len, todo.values()))} run(s)")  # fmt: skip
+    jobs = [(f"pool:{e.id}", e.scenario, s, b, d) for e in entries for s, b, d in todo[e.id]]
     results = _searches(jobs, workers, log)
-    entries, moved = {}, []
-    for entry in suite.entries:
-        new = [dict(r, date=date) for r in results[f"pool:{entry.id}"]]
+    merged, moved = {e.id: e for e in suite.entries}, []
+    for entry in entries:
+        new = [dict(r, date=date) for r in results.get(f"pool:{entry.id}", [])]
+        made = {(r["solver"], r["budget"], r["seed"]) for r in new}
         old = entry.reference_pool
         kept = [
             {"solver": s, "budget": b, "seed": d, "score": c, "final_error": f, "seconds": t,
@@ -351,21 +366,21 @@ def merge_pool_runs(
             for s, b, d, c, f, t, day in zip(old.solvers, old.budgets, old.seeds, old.scores,
                                              old.final_errors, old.seconds, old.run_dates(),
                                              strict=True)
-            if s not in solvers
+            if s not in solvers or (keep_stored and (s, b, d) not in made)
         ]  # fmt: skip
-        pool = _reference_pool(kept + new, old.date)
+        pool = reference_pool_of(kept + new, old.date)
         best = entry.best_known
         reaching = [r for r in new if r["reached"]]
         found = min(reaching, key=lambda r: (r["energy"], r["solver"], r["seed"]), default=None)
         if found is not None and found["energy"] < best.energy * (1 - 1e-12):
-            best = _best_known(found, pool, date)
+            best = best_known_of(found, pool, date)
             moved.append(entry.id)
         elif best.solver != "branch_and_bound":  # the finder's seeds in the merged pool
-            best = dataclasses.replace(best, seeds=_seeds(pool, best.solver))
-        entries[entry.id] = dataclasses.replace(entry, reference_pool=pool, best_known=best)
+            best = dataclasses.replace(best, seeds=pool_seeds(pool, best.solver))
+        merged[entry.id] = dataclasses.replace(entry, reference_pool=pool, best_known=best)
         log(f"{entry.id:24s} best E {best.energy:.6g} ({best.solver} seed {best.seed})"
             + (f", was {entry.best_known.energy:.6g}" if entry.id in moved else ""))
-    return dataclasses.replace(suite, entries=tuple(entries[e.id] for e in suite.entries)), moved
+    return dataclasses.replace(suite, entries=tuple(merged[e.id] for e in suite.entries)), moved
 
 
 def _searches(jobs: list[tuple], workers: int, log: Callable[[str], None]) -> dict:
@@ -383,31 +398,9 @@ def _searches(jobs: list[tuple], workers: int, log: Callable[[str], None]) -> di
     return results
 
 
-def _seeds(pool: ReferencePool, solver: str) -> tuple[int, ...]:
-    return tuple(d for s, d in zip(pool.solvers, pool.seeds, strict=True) if s == solver)
-
-
-def _best_known(run: dict, pool: ReferencePool, date: str) -> BestKnown:
-    """The best-known record of the pool's goal-reaching ``run``."""
-    return BestKnown(run["energy"], run["sequence"], run["solver"], run["budget"],
-                     _seeds(pool, run["solver"]), date, seed=run["seed"],
-                     final_error=run["final_error"])  # fmt: skip
-
-
-def _reference_pool(runs: list[dict], date: str) -> ReferencePool:
-    """The pool record of ``runs`` (each with its ``date``, else ``date``), by solver and seed."""
-    runs = sorted(runs, key=lambda r: (r["solver"], r["seed"], r["budget"]))
-    return ReferencePool(
-        tuple(r["solver"] for r in runs), tuple(r["budget"] for r in runs),
-        tuple(r["seed"] for r in runs), tuple(r["score"] for r in runs),
-        tuple(r["final_error"] for r in runs), tuple(round(r["seconds"], 1) for r in runs),
-        date, tuple(r.get("date", date) for r in runs),
-    )  # fmt: skip
-
-
 def _assemble(entry, results, frees, best, bound, date) -> SuiteEntry:
     scenario = entry.scenario
-    reference = _reference_pool(results[f"pool:{entry.id}"], date)
+    reference = reference_pool_of(results[f"pool:{entry.id}"], date)
     free_runs = results[f"free:{frees[_free_key(scenario)]}"]
     free_best = min(free_runs, key=lambda r: r["score"])
     played = simulate(scenario, free_best["sequence"])
@@ -450,6 +443,10 @@ def main(argv: list[str] | None = None) -> int:
     what.add_argument("--solvers", type=_names, metavar="NAMES",
                       help="run POOL's entries of these solvers anew and merge them into "
                       "the stored pools (their old runs replaced)")  # fmt: skip
+    parser.add_argument("--scenarios", type=_names, metavar="IDS",
+                        help="with --solvers: merge into these scenarios only")
+    parser.add_argument("--keep-stored", action="store_true",
+                        help="with --solvers: keep the runs the pools hold, make only new ones")
     parser.add_argument("--workers", type=process_count, default=WORKERS,
                         help=f"worker processes (default {WORKERS})")  # fmt: skip
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
@@ -460,16 +457,20 @@ def main(argv: list[str] | None = None) -> int:
     previous = load_suite(target) if target.is_file() else None
     if previous is None and (args.bounds is not None or args.solvers):
         parser.error(f"{target} does not exist: build it first")
+    if (args.scenarios or args.keep_stored) and not args.solvers:
+        parser.error("--scenarios and --keep-stored go with --solvers")
     ids = [] if not args.bounds else _names(args.bounds)
-    if unknown := sorted(set(ids) - set(previous.ids() if previous else ())):
-        parser.error(f"--bounds: no scenario {', '.join(unknown)} in {target.name}")
+    for option, names in (("--bounds", ids), ("--scenarios", args.scenarios or [])):
+        if unknown := sorted(set(names) - set(previous.ids() if previous else ())):
+            parser.error(f"{option}: no scenario {', '.join(unknown)} in {target.name}")
     started = time.perf_counter()
     failures: dict[str, list[str]] = {}
     if args.bounds is not None:
         suite = rebound_suite(previous, ids or None, workers=args.workers)
     elif args.solvers:
         try:
-            suite, moved = merge_pool_runs(previous, args.solvers, workers=args.workers)
+            suite, moved = merge_pool_runs(previous, args.solvers, ids=args.scenarios,
+                                           keep_stored=args.keep_stored, workers=args.workers)
         except CheckFailed as exc:
             parser.error(str(exc))
         if moved:  # the bounds' thresholds are fractions of the best known

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from optimizers.benchmark.suite import Suite, SuiteEntry
+from optimizers.benchmark.suite import BestKnown, ReferencePool, Suite, SuiteEntry
 from optimizers.benchmark.suite_parts import (
     arm_variant,
     square,
@@ -22,11 +22,15 @@ from ua_env.scenarios.scenario import Circle, Motion, Scenario, Segment
 
 __all__ = [
     "FIRST_GOAL",
+    "LEFT_OUT",
     "NOT_BUILT",
     "SUITE_V3",
     "SUITE_V3_VERSION",
+    "best_known_of",
     "failed_checks",
     "markdown_table",
+    "pool_seeds",
+    "reference_pool_of",
     "scenarios_v3",
     "summary_line",
     "v3_scenarios",
@@ -42,6 +46,18 @@ NOT_BUILT = {
     "brings back; its physical twin is in the suite",
     "first-polygon": "as first-circle",
     "k50-passage": "random search ends only 1.2 % above the best known",
+}
+#: Registered solvers left out of the pool, and why.
+LEFT_OUT = {
+    "optuna-tpe": "its sampler refits to every trial told: 200 evaluations took 11-18 s on "
+    "the loaded build machine, so the pool's budgets would take hours",
+    "random": "the random-search check runs it at the suite budget",
+    "constant": "a baseline of 3-6 sequences",
+    "mpc": "not a budgeted search over sequences of the scenario's plant",
+    "ppo": "needs a trained policy",
+    "ompl-rrt": "stopped by its wall-time cap long before its budget (issue 26, item 4)",
+    "ompl-kpiece": "as ompl-rrt",
+    "ompl-est": "as ompl-rrt",
 }
 #: The goal of the arm with its passive joint first (see the module docstring).
 FIRST_GOAL = (-0.55, 0.95, 1.0, 0.0, 0.0, 0.0)
@@ -169,3 +185,29 @@ def summary_line(entry: SuiteEntry) -> str:
         f"{best.final_error:.3f}; bound {bound}), obstacle-free optimum {free.outcome} at "
         f"{free.min_clearance:+.3f} m, error {free.final_error:.3f}, random +{100 * gap:.1f} %"
     )
+
+
+# --- The pool's records ---------------------------------------------------------------
+
+
+def pool_seeds(pool: ReferencePool, solver: str) -> tuple[int, ...]:
+    """The seeds of ``solver``'s runs in ``pool``."""
+    return tuple(d for s, d in zip(pool.solvers, pool.seeds, strict=True) if s == solver)
+
+
+def best_known_of(run: dict, pool: ReferencePool, date: str) -> BestKnown:
+    """The best-known record of the pool's goal-reaching ``run``."""
+    return BestKnown(run["energy"], run["sequence"], run["solver"], run["budget"],
+                     pool_seeds(pool, run["solver"]), date, seed=run["seed"],
+                     final_error=run["final_error"])  # fmt: skip
+
+
+def reference_pool_of(runs: list[dict], date: str) -> ReferencePool:
+    """The pool record of ``runs`` (each with its ``date``, else ``date``), by solver and seed."""
+    runs = sorted(runs, key=lambda r: (r["solver"], r["seed"], r["budget"]))
+    return ReferencePool(
+        tuple(r["solver"] for r in runs), tuple(r["budget"] for r in runs),
+        tuple(r["seed"] for r in runs), tuple(r["score"] for r in runs),
+        tuple(r["final_error"] for r in runs), tuple(round(r["seconds"], 1) for r in runs),
+        date, tuple(r.get("date", date) for r in runs),
+    )  # fmt: skip

@@ -29,11 +29,24 @@ The algorithm
     when the budget is spent or after ``max_repeats`` candidates in a row that were all
     repeats.
 
+Restarts
+    A (1+1) strategy converges: once its parent is a local optimum, it proposes mutants of
+    that parent until the budget ends (on ``ua-bench-v3``'s ``middle-circle`` it returned
+    the same plan, 0.6 rad short of the goal, at 10 000 evaluations as at 5 000). After
+    ``restart_after`` evaluations in a row that did not better the current optimiser's best,
+    a fresh optimiser of the same kind starts from the beginning (a new parametrization,
+    seeded from the run's generator, and what is left of the budget); the result is the
+    best over every restart (:class:`~optimizers.solvers.base.Problem` keeps it). The
+    candidates told since the restart are the new optimiser's only knowledge, so it
+    explores afresh; the run of repeats that stops the search counts across restarts.
+
 Settings (constructor arguments; each checked, a bad one is a one-line ValueError)
     optimizer: a name of :data:`OPTIMIZERS` (default ``"PortfolioDiscreteOnePlusOne"``).
     batch_size: candidates asked per evaluate call (default 16).
     max_repeats: candidates in a row that were all repeats before the search stops
         (default 1 000).
+    restart_after: evaluations without a better score of the current optimiser before a
+        fresh one starts (see Restarts), or None: never restart (default None).
 
 Seeding: the parametrization's ``random_state`` (the one generator nevergrad's optimisers
 draw from) is seeded from the run's generator (``problem.rng``), so a seed repeats a run.
@@ -91,41 +104,58 @@ class NevergradSolver(Solver):
         optimizer: str = "PortfolioDiscreteOnePlusOne",
         batch_size: int = 16,
         max_repeats: int = 1_000,
+        restart_after: int | None = None,
     ):
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {optimizer!r}")
         self.optimizer = optimizer
         self.batch_size = check_int("batch_size", batch_size, minimum=1)
         self.max_repeats = check_int("max_repeats", max_repeats, minimum=1)
+        self.restart_after = (
+            None if restart_after is None else check_int("restart_after", restart_after, minimum=1)
+        )
         import_nevergrad()  # fail now, with the extra's name, not in the middle of a board
 
     def default_budget(self, scenario) -> int:
         return 5_000
 
-    def _search(self, problem: Problem) -> dict[str, Any]:
-        ng = import_nevergrad()
-        k, p = problem.n_intervals, problem.n_controllers
-        parametrization = ng.p.Array(shape=(k,))
+    def _optimizer(self, ng, problem: Problem):
+        """A fresh optimiser for what is left of the budget, its generator seeded from the
+        run's."""
+        parametrization = ng.p.Array(shape=(problem.n_intervals,))
         parametrization.random_state = np.random.RandomState(
             int(problem.rng.integers(0, 2**32 - 1))
         )
-        optimizer = ng.optimizers.registry[self.optimizer](
-            parametrization=parametrization, budget=problem.budget, num_workers=self.batch_size
+        return ng.optimizers.registry[self.optimizer](
+            parametrization=parametrization, budget=problem.remaining, num_workers=self.batch_size
         )
-        asked_total = repeats = 0
+
+    def _search(self, problem: Problem) -> dict[str, Any]:
+        ng = import_nevergrad()
+        optimizer = self._optimizer(ng, problem)
+        asked_total = repeats = restarts = stale = 0
+        run_best = float("inf")  # the current optimiser's best score
         while problem.remaining > 0 and repeats < self.max_repeats:
+            if self.restart_after is not None and stale >= self.restart_after:
+                optimizer, run_best, stale = self._optimizer(ng, problem), float("inf"), 0
+                restarts += 1
             size = min(self.batch_size, problem.remaining)
             asked = [optimizer.ask() for _ in range(size)]
-            batch = decode(np.array([candidate.value for candidate in asked]), p)
+            batch = decode(np.array([c.value for c in asked]), problem.n_controllers)
             before = problem.evaluations
             scores = problem.evaluate(batch)
             for candidate, score in zip(asked, scores, strict=True):
                 optimizer.tell(candidate, float(score))
             asked_total += size
             repeats = repeats + size if problem.evaluations == before else 0
+            if scores.min() < run_best:
+                run_best, stale = float(scores.min()), 0
+            else:
+                stale += problem.evaluations - before
         return {
             "optimizer": self.optimizer,
             "nevergrad_version": ng.__version__,
             "asked": asked_total,
+            "restarts": restarts,
             "stopped_by_repeats": repeats >= self.max_repeats,
         }
