@@ -3,7 +3,9 @@ runs in a worker, and the key that names it in ``results.jsonl``."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import inspect
 import json
 import math
 from collections.abc import Mapping
@@ -53,6 +55,35 @@ def scenario_digest(scenario: Scenario) -> str:
     """
     text = json.dumps(scenario.to_dict(), sort_keys=True, default=str)
     return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def _plain(value: Any) -> Any:
+    """A setting's value as JSON can hold it (``json.dumps``' ``default``)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.asdict(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)  # a path, an enum, ...: its text
+
+
+def resolved_settings(solver) -> dict[str, Any]:
+    """Every constructor argument of ``solver`` as the instance holds it, defaults included,
+    JSON-ready: what a row stores as ``resolved_settings`` beside the ``settings`` it was
+    asked for (``{}`` for the defaults), so that rows from before and after a change of
+    defaults can be told apart. A solver with a ``settings()`` method (``ga``, ``ppo``)
+    gives its own; otherwise each constructor parameter that the instance keeps as an
+    attribute of the same name is read back."""
+    own = getattr(solver, "settings", None)
+    if callable(own):
+        values = own()
+    else:
+        parameters = inspect.signature(type(solver)).parameters.values()
+        values = {
+            p.name: getattr(solver, p.name)
+            for p in parameters
+            if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD) and hasattr(solver, p.name)
+        }
+    return json.loads(json.dumps(values, default=_plain))
 
 
 def _finite_or_none(value: float) -> float | None:
@@ -130,8 +161,9 @@ def run_job(job: Job) -> dict[str, Any]:
     wall-time cap stops: how far it gets depends on the machine).
 
     Both backends call exactly this, in a worker process. The row holds the job key's
-    fields, the rollout of the best sequence found (score, energy, outcome, steps,
-    max_angle_error, reached_goal, min_clearance, cost: the episode safety cost of
+    fields, ``resolved_settings`` (every setting the solver ran with, defaults included:
+    :func:`resolved_settings`), the rollout of the best sequence found (score, energy,
+    outcome, steps, max_angle_error, reached_goal, min_clearance, cost: the episode safety cost of
     :mod:`ua_env.envs.safety`, sequence), the evaluations spent, the solve's wall
     time in seconds, ``time_limit`` (the solve's wall-time limit in seconds, None for
     none), ``stopped_by`` (what ended it: ``"budget"``, ``"time"`` or None, the solver's
@@ -163,6 +195,7 @@ def run_job(job: Job) -> dict[str, Any]:
         "scenario_digest": scenario_digest(job.scenario),
         "solver": job.solver,
         "settings": dict(job.settings),
+        "resolved_settings": resolved_settings(solver),
         "seed": job.seed,
         "budget": job.budget,
         "virtual_force": True,
