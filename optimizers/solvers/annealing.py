@@ -34,8 +34,8 @@ The algorithm
        (between 1 and ``batch_size``), so that a batch holds on average about one accepted
        move: few scored proposals are thrown away while the chain is hot, and a cold chain,
        which rejects nearly everything, pays one call per ``batch_size`` proposals.
-    6. *Restarts from the best*: after ``restart_after`` evaluations without a new best
-       sequence the chain goes back to the best one found (the temperature goes on
+    6. *Returns to the best*: after ``restart_after`` evaluations without a new best
+       sequence the chain goes back to the best one it found (the temperature goes on
        cooling). A cold chain can also get stuck where every move it proposes has been
        scored before (repeats are free, :meth:`~optimizers.solvers.base.Problem.evaluate`,
        and do not advance the schedule): after ``stall_batches`` such batches in a row it
@@ -43,6 +43,15 @@ The algorithm
        genes redrawn (as ``receding``'s iterated local search). After ``idle_batches``
        batches in a row that score nothing new, kicks included, the search stops: on a
        tiny problem the space is exhausted.
+    7. *Restarts*: with ``restarts`` = R > 0 the budget is shared by R + 1 independent
+       chains (:mod:`optimizers.solvers.restarts`), each with an equal share of what is
+       left when it starts. A restart is steps 1-6 again on its share: started from the best
+       of ``initial`` new random sequences (without the constants, which would start
+       every chain at one place), its own T0 and cooling from T0 to T0 ``final_ratio``
+       over its share, its returns and kicks to its own best. The result is the best of
+       all chains. Why: one chain cools into one basin, and on a scenario whose
+       goal-reaching plans lie elsewhere every seed then ends off the goal; several
+       shorter chains, each ending in a near-greedy descent, land in several basins.
 
 Settings (constructor arguments; every one checked, a bad one is a one-line ValueError)
     initial: random sequences scored to pick the start (default 32 evaluations): cheap
@@ -63,6 +72,8 @@ Settings (constructor arguments; every one checked, a bad one is a one-line Valu
     kick: genes redrawn by a kick (default 3, as ``receding``).
     idle_batches: batches in a row that score nothing new before the search stops
         (default 1000).
+    restarts: chains after the first, sharing the budget (default 0: one chain, the
+        search before restarts existed, bit for bit).
 
 The budget is spent exactly: a batch never holds more proposals than evaluations left.
 Every random choice comes from ``problem.rng``, so a seed repeats a run.
@@ -77,6 +88,7 @@ import numpy as np
 
 from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.registry import register_solver
+from optimizers.solvers.restarts import Round, rounds
 from ua_env.io.checks import check_int
 
 __all__ = ["SimulatedAnnealing", "propose"]
@@ -142,6 +154,7 @@ class SimulatedAnnealing(Solver):
         stall_batches: int = 10,
         kick: int = 3,
         idle_batches: int = 1_000,
+        restarts: int = 0,
     ):
         self.initial = check_int("initial", initial, minimum=0)
         self.initial_acceptance = _check_fraction("initial_acceptance", initial_acceptance)
@@ -153,6 +166,7 @@ class SimulatedAnnealing(Solver):
         self.stall_batches = check_int("stall_batches", stall_batches, minimum=1)
         self.kick = check_int("kick", kick, minimum=1)
         self.idle_batches = check_int("idle_batches", idle_batches, minimum=1)
+        self.restarts = check_int("restarts", restarts, minimum=0)
         weights = list(move_weights) if isinstance(move_weights, tuple | list) else None
         if (
             weights is None
@@ -173,53 +187,76 @@ class SimulatedAnnealing(Solver):
         return 5_000
 
     def _search(self, problem: Problem) -> dict[str, Any]:
+        totals = {"t0": None, "accepted": 0, "returns": 0, "kicks": 0, "chains": 0}
+        bests = []
+        for chain in rounds(problem, self.restarts):
+            stats = self._chain(problem, chain)
+            totals["chains"] += 1
+            bests.append(chain.best_score)
+            t0, exhausted = stats.pop("t0"), stats.pop("exhausted")
+            totals["t0"] = t0 if totals["t0"] is None else totals["t0"]  # the first chain's
+            for key, value in stats.items():
+                totals[key] += value
+            if exhausted:  # the space is spent: a later chain would find nothing new
+                break
+        return {**totals, "round_bests": bests}
+
+    def _chain(self, problem: Problem, chain: Round) -> dict[str, Any]:
+        """One chain over ``chain``'s share of the budget (all of it without restarts): its
+        start, T0 and schedule are its own, and its returns and kicks go to its own best."""
         rng, k, p = problem.rng, problem.n_intervals, problem.n_controllers
         weights = np.array(self.move_weights) / sum(self.move_weights)
         moves = dict(block=self.block, shift=self.shift, weights=weights)
+        stats = {"t0": None, "accepted": 0, "returns": 0, "kicks": 0, "exhausted": False}
 
-        # 1. The start: the constants and `initial` random sequences, the best of them.
-        starts = np.concatenate([
-            np.repeat(np.arange(p)[:, None], k, axis=1),
-            rng.integers(0, p, size=(self.initial, k)),
-        ])[: problem.remaining]  # fmt: skip
-        scores = problem.evaluate(starts)
+        # 1. The start: the constants and `initial` random sequences, the best of them. A
+        #    restart draws random ones only: the constants would start every chain alike.
+        if chain.index == 0:
+            starts = np.concatenate([
+                np.repeat(np.arange(p)[:, None], k, axis=1),
+                rng.integers(0, p, size=(self.initial, k)),
+            ])  # fmt: skip
+        else:
+            starts = rng.integers(0, p, size=(max(self.initial, 1), k))
+        starts = starts[: chain.remaining]
+        scores = chain.evaluate(starts)
         best = int(np.argmin(scores))
         current, score = starts[best].copy(), float(scores[best])
 
         # 2. T0 from the first moves: the median uphill log-step that at most doubles
         #    the score is accepted with probability initial_acceptance.
-        size = min(self.batch_size, problem.remaining)
+        size = min(self.batch_size, chain.remaining)
         if size == 0:
-            return {"t0": None, "accepted": 0, "restarts": 0, "kicks": 0}
+            return stats
         calibration = np.array([propose(current, rng, p, **moves) for _ in range(size)])
-        steps = np.log(np.maximum(problem.evaluate(calibration), _FLOOR)) - math.log(
+        steps = np.log(np.maximum(chain.evaluate(calibration), _FLOOR)) - math.log(
             max(score, _FLOOR)
         )
         uphill = steps[(steps > 0) & (steps <= math.log(2.0))]
         typical = float(np.median(uphill)) if uphill.size else 0.01
-        t0 = typical / -math.log(self.initial_acceptance)
-        budget0, span = problem.evaluations, max(problem.budget - problem.evaluations, 1)
+        t0 = stats["t0"] = typical / -math.log(self.initial_acceptance)
+        budget0, span = problem.evaluations, chain.span
 
-        accepted = restarts = idle = kicks = 0
+        accepted = returns = idle = kicks = 0
         rate = 0.5  # running acceptance rate: sets the batch size
-        last_best, last_best_at = problem.best_score, problem.evaluations
-        while problem.remaining > 0 and idle < self.idle_batches:
-            size = min(self.batch_size, problem.remaining, max(1, round(1.0 / max(rate, 1e-9))))
+        last_best, last_best_at = chain.best_score, problem.evaluations
+        while chain.remaining > 0 and idle < self.idle_batches:
+            size = min(self.batch_size, chain.remaining, max(1, round(1.0 / max(rate, 1e-9))))
             batch = []
             for _ in range(size):
                 candidate = propose(current, rng, p, **moves)
                 if not any(np.array_equal(candidate, b) for b in batch):
                     batch.append(candidate)
             before = problem.evaluations
-            new_scores = problem.evaluate(np.array(batch))
+            new_scores = chain.evaluate(np.array(batch))
             idle = idle + 1 if problem.evaluations == before else 0
-            if idle and idle % self.stall_batches == 0 and problem.remaining > 0:
+            if idle and idle % self.stall_batches == 0 and chain.remaining > 0:
                 # Every neighbour tried here is a repeat: kick the best sequence instead.
-                current = problem.best_sequence.copy()
+                current = chain.best_sequence.copy()
                 length = min(self.kick, k)
                 first = int(rng.integers(0, k - length + 1))
                 current[first : first + length] = rng.integers(0, p, size=length)
-                (score,) = problem.evaluate(current[None, :])
+                (score,) = chain.evaluate(current[None, :])
                 kicks += 1
                 continue
             temperature = t0 * self.final_ratio ** ((problem.evaluations - budget0) / span)
@@ -234,10 +271,12 @@ class SimulatedAnnealing(Solver):
                     taken = 1
                     break
             rate = 0.9 * rate + 0.1 * taken / tested
-            if problem.best_score < last_best:
-                last_best, last_best_at = problem.best_score, problem.evaluations
+            if chain.best_score < last_best:
+                last_best, last_best_at = chain.best_score, problem.evaluations
             elif problem.evaluations - last_best_at >= self.restart_after:
-                current, score = problem.best_sequence.copy(), problem.best_score
+                current, score = chain.best_sequence.copy(), chain.best_score
                 last_best_at = problem.evaluations
-                restarts += 1
-        return {"t0": t0, "accepted": accepted, "restarts": restarts, "kicks": kicks}
+                returns += 1
+        exhausted = idle >= self.idle_batches
+        stats.update(accepted=accepted, returns=returns, kicks=kicks, exhausted=exhausted)
+        return stats

@@ -32,6 +32,16 @@ The algorithm (one iteration)
 
     A node whose subtree has been scored in full (every whole sequence under it) is closed
     and never selected again; when the root closes (a tiny problem) the search stops.
+
+    *Restarts*: with ``restarts`` = R > 0 the budget is shared by R + 1 independent trees
+    (:mod:`optimizers.solvers.restarts`), each with an equal share of what is left when it
+    starts. A restart's tree is grown from an empty root, its ranks from its own scores and
+    its best's tail from its own best; it starts from ``initial`` new random sequences
+    without the constants, and its hold completions hold a random PSC (``random_holds``).
+    Why: selection is deterministic and the constants' best sets the first tails, so
+    without restarts the seeds hardly diversify the search (on ``ua-bench-v3``'s
+    ``four-segment`` all five board seeds ended at one plan, 0.48 rad off the goal).
+
     Whole sequences are scored through ``problem.evaluate`` (one rollout each): stepping
     the tree's shared prefixes once (``ua_env.advance_states``) would make an evaluation
     cheaper in seconds but not in the budget, which counts rollouts.
@@ -48,6 +58,12 @@ Settings (constructor arguments; each checked, a bad one is a one-line ValueErro
         two random ones; at least 1, the hold).
     random_tails: whether completions beyond the first two draw random genes (default
         True); False repeats the hold and the best's tail only.
+    restarts: trees after the first, sharing the budget (default 0: one tree, the search
+        before restarts existed, bit for bit).
+    random_holds: whether the hold completion of a restart's tree holds a PSC drawn at
+        random instead of the prefix's last (default True: holding the last, every tree
+        would soon follow the first tree's path, whose sequences cost nothing the second
+        time, and spend its share on the random tails alone).
 
 Every random choice comes from ``problem.rng``, so a seed repeats a run; the budget is spent
 exactly (the last batch is cut to what is left).
@@ -64,6 +80,7 @@ import numpy as np
 
 from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.registry import register_solver
+from optimizers.solvers.restarts import Round, rounds
 from ua_env.io.checks import check_int
 
 __all__ = ["MonteCarloTreeSearch"]
@@ -93,6 +110,8 @@ class MonteCarloTreeSearch(Solver):
         rollouts: int = 4,
         random_tails: bool = True,
         initial: int = 32,
+        restarts: int = 0,
+        random_holds: bool = True,
     ):
         if (
             isinstance(exploration, bool)
@@ -107,19 +126,27 @@ class MonteCarloTreeSearch(Solver):
             raise ValueError(f"random_tails must be true or false, got {random_tails!r}")
         self.random_tails = random_tails
         self.initial = check_int("initial", initial, minimum=0)
+        self.restarts = check_int("restarts", restarts, minimum=0)
+        if not isinstance(random_holds, bool):
+            raise ValueError(f"random_holds must be true or false, got {random_holds!r}")
+        self.random_holds = random_holds
 
     def default_budget(self, scenario) -> int:
         return 5_000
 
-    def _completions(self, problem: Problem, prefix: np.ndarray) -> np.ndarray:
-        """``rollouts`` whole sequences that start with ``prefix`` (distinct rows)."""
+    def _completions(self, problem: Problem, tree: Round, prefix: np.ndarray) -> np.ndarray:
+        """``rollouts`` whole sequences that start with ``prefix`` (distinct rows); the
+        best's tail is that of the best sequence of ``tree``'s round."""
         k, p, d = problem.n_intervals, problem.n_controllers, len(prefix)
         rows = np.empty((self.rollouts, k), dtype=np.int64)
         rows[:, :d] = prefix
-        rows[0, d:] = prefix[-1] if d else 0
+        if tree.index and self.random_holds:  # a restart's tree: hold a random PSC
+            rows[0, d:] = problem.rng.integers(0, p)
+        else:
+            rows[0, d:] = prefix[-1] if d else 0
         for r in range(1, self.rollouts):
-            if r == 1 and problem.best_sequence is not None:
-                rows[r, d:] = problem.best_sequence[d:]
+            if r == 1 and tree.best_sequence is not None:
+                rows[r, d:] = tree.best_sequence[d:]
             elif self.random_tails:
                 rows[r, d:] = problem.rng.integers(0, p, size=k - d)
             else:
@@ -127,6 +154,22 @@ class MonteCarloTreeSearch(Solver):
         return np.unique(rows, axis=0) if d < k else rows[:1]
 
     def _search(self, problem: Problem) -> dict[str, Any]:
+        totals = {"iterations": 0, "nodes": 0, "tree_closed": False, "trees": 0}
+        bests = []
+        for tree in rounds(problem, self.restarts):
+            iterations, nodes, closed = self._tree(problem, tree)
+            bests.append(tree.best_score)
+            totals["iterations"] += iterations
+            totals["nodes"] += nodes
+            totals["trees"] += 1
+            if closed:  # every sequence is scored: a new tree would find nothing new
+                totals["tree_closed"] = True
+                break
+        return {**totals, "round_bests": bests}
+
+    def _tree(self, problem: Problem, tree: Round) -> tuple[int, int, bool]:
+        """One tree over ``tree``'s share of the budget (all of it without restarts):
+        (iterations, nodes made, whether its root closed)."""
         k, p = problem.n_intervals, problem.n_controllers
         root = _Node(prefix=np.zeros(0, dtype=np.int64))
         seen: list[float] = []  # every score evaluated, sorted: the ranks of the values
@@ -140,16 +183,21 @@ class MonteCarloTreeSearch(Solver):
             return worse / len(seen)
 
         # The constants and `initial` random sequences first: the best's tail then starts
-        # from a good sequence, and the ranks from a spread of scores.
-        first = np.concatenate([
-            np.repeat(np.arange(p)[:, None], k, axis=1),
-            problem.rng.integers(0, p, size=(self.initial, k)),
-        ])[: problem.remaining]  # fmt: skip
-        for row, score in zip(first, problem.evaluate(first), strict=True):
+        # from a good sequence, and the ranks from a spread of scores. A restart's tree
+        # draws random ones only: the constants would give every tree the same best tail.
+        if tree.index == 0:
+            first = np.concatenate([
+                np.repeat(np.arange(p)[:, None], k, axis=1),
+                problem.rng.integers(0, p, size=(self.initial, k)),
+            ])  # fmt: skip
+        else:
+            first = problem.rng.integers(0, p, size=(max(self.initial, 1), k))
+        first = first[: tree.remaining]
+        for row, score in zip(first, tree.evaluate(first), strict=True):
             if row.tobytes() not in scored:
                 scored.add(row.tobytes())
                 bisect.insort(seen, float(score))
-        while problem.remaining > 0 and not root.closed:
+        while tree.remaining > 0 and not root.closed:
             # 1. Selection.
             node = root
             while node.children is not None:
@@ -169,13 +217,13 @@ class MonteCarloTreeSearch(Solver):
                 ]
                 nodes += p
             # 3. Simulation: every child's completions in one batch, cut to the budget.
-            groups = [self._completions(problem, c.prefix) for c in children]
+            groups = [self._completions(problem, tree, c.prefix) for c in children]
             batch = np.concatenate(groups)
             owner = np.repeat(np.arange(len(children)), [len(g) for g in groups])
-            if len(batch) > problem.remaining:
-                keep = np.arange(len(batch)) < problem.remaining
+            if len(batch) > tree.remaining:
+                keep = np.arange(len(batch)) < tree.remaining
                 batch, owner = batch[keep], owner[keep]
-            scores = problem.evaluate(batch)
+            scores = tree.evaluate(batch)
             iterations += 1
             for row, score in zip(batch, scores, strict=True):
                 key = row.tobytes()
@@ -198,4 +246,4 @@ class MonteCarloTreeSearch(Solver):
                 if up.children is not None and all(c.closed for c in up.children):
                     up.closed = True
                 up = up.parent
-        return {"iterations": iterations, "nodes": nodes, "tree_closed": root.closed}
+        return iterations, nodes, root.closed

@@ -1,0 +1,78 @@
+"""Independent restarts for a solver: the budget shared by several rounds of one search.
+
+A search that has settled in one basin spends the rest of its budget there; on a scenario
+whose goal-reaching plans lie elsewhere every seed then ends off the goal (issue 26: on
+``ua-bench-v3``'s ``four-segment`` ``mcts`` ended all five seeds at one plan 0.48 rad off).
+``restarts = R`` splits what is left of the budget into R + 1 *rounds*, each a fresh search
+of its own share. A :class:`Round` is what a search sees of its round: the evaluations left
+to it (:attr:`Round.remaining`, where a search of the whole budget reads
+:attr:`Problem.remaining <optimizers.solvers.base.Problem.remaining>`) and the best
+sequence *it* has scored (:attr:`Round.best_sequence`: a later round is not pulled back to
+an earlier round's basin). The problem still keeps the best of them all, which is the
+result; sequences an earlier round scored are answered from memory and cost nothing.
+
+With R = 0 there is one round of the whole budget, whose best is the problem's best: the
+search is the one it was before restarts existed, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from optimizers.solvers.base import Problem
+
+__all__ = ["Round", "rounds"]
+
+
+@dataclass
+class Round:
+    """One round of a search with restarts: its last evaluation and its own best.
+
+    Attributes:
+        problem: the problem under search (its budget and best are the whole run's).
+        end: the evaluation count at which the round's share is spent.
+        index: 0 for the first round, 1 .. R for the restarts.
+        best_score: the lowest score this round has seen (inf before it scores).
+        best_sequence: the sequence behind it, or None.
+    """
+
+    problem: Problem
+    end: int
+    index: int = 0
+    best_score: float = math.inf
+    best_sequence: np.ndarray | None = None
+
+    @property
+    def remaining(self) -> int:
+        """Evaluations left in this round's share (never more than the problem's)."""
+        return min(self.end, self.problem.budget) - self.problem.evaluations
+
+    @property
+    def span(self) -> int:
+        """Evaluations left in the round, at least 1 (a schedule's denominator)."""
+        return max(self.remaining, 1)
+
+    def evaluate(self, sequences) -> np.ndarray:
+        """:meth:`Problem.evaluate <optimizers.solvers.base.Problem.evaluate>`, keeping this
+        round's best (a repeat of an earlier round's sequence counts for this one too)."""
+        rows = np.asarray(sequences)
+        scores = self.problem.evaluate(rows)
+        i = int(np.argmin(scores))
+        if scores[i] < self.best_score:
+            self.best_score, self.best_sequence = float(scores[i]), rows[i].copy()
+        return scores
+
+
+def rounds(problem: Problem, restarts: int):
+    """The rounds of a search with ``restarts`` restarts, one at a time: each gets an equal
+    share of what is left of the budget when it starts (a round that stops early leaves its
+    rest to the later ones), the last round all of it."""
+    for index in range(restarts + 1):
+        if problem.remaining <= 0:
+            return
+        share = problem.remaining // (restarts + 1 - index)
+        if share > 0:
+            yield Round(problem=problem, end=problem.evaluations + share, index=index)

@@ -1,0 +1,112 @@
+"""Restarts of ``annealing`` and ``mcts`` (:mod:`optimizers.solvers.restarts`), and the
+resolved settings every leaderboard row stores.
+
+A run with ``restarts`` = R shares its budget between R + 1 rounds, each a fresh search of
+its own share. Checked: a seed repeats a run and another seed gives another; the budget is
+spent and never exceeded, whatever R; the first round of a run with restarts *is* a run
+without them at that round's share (so ``restarts = 0`` is one round of the whole budget,
+the search as it was before restarts existed); later rounds start elsewhere. Rows of
+``ua-leaderboard`` store ``resolved_settings`` (defaults included), and rows written before
+it (``settings: {}`` alone) still load.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from optimizers import get_solver
+from optimizers.benchmark.leaderboard.jobs import Job, run_job
+from optimizers.benchmark.leaderboard.row_checks import forged_rows, row_problem
+from optimizers.benchmark.leaderboard.store import ResultsLog
+from optimizers.benchmark.suite import load_suite
+from optimizers.benchmark.suite_v2 import SUITE_V2
+
+SUITE = load_suite(SUITE_V2)
+PASSAGE = SUITE["last-passage"]
+SOLVERS = ["annealing", "mcts"]
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+def test_the_first_round_is_a_run_without_restarts_at_its_share(name):
+    """Round 0 of R = 2 over 360 evaluations is, step for step, a run with R = 0 over
+    its share of 120: the same rng draws, the same batches, the same history."""
+    alone = get_solver(name, restarts=0).solve(PASSAGE.scenario, budget=120, seed=5)
+    shared = get_solver(name, restarts=2).solve(PASSAGE.scenario, budget=360, seed=5)
+    assert alone.evaluations == 120 and shared.evaluations == 360
+    assert shared.history[: len(alone.history)] == alone.history
+    assert shared.history[len(alone.history)][0] > 120  # then the next round's batches
+    rounds = "chains" if name == "annealing" else "trees"
+    assert alone.extra[rounds] == 1 and shared.extra[rounds] == 3
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+def test_a_seed_repeats_a_run_with_restarts_and_another_seed_diverges(name):
+    first = get_solver(name, restarts=2).solve(PASSAGE.scenario, budget=240, seed=3)
+    again = get_solver(name, restarts=2).solve(PASSAGE.scenario, budget=240, seed=3)
+    np.testing.assert_array_equal(first.sequence, again.sequence)
+    assert first.history == again.history and first.extra == again.extra
+    other = get_solver(name, restarts=2).solve(PASSAGE.scenario, budget=240, seed=4)
+    assert other.history != first.history
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+@pytest.mark.parametrize(("budget", "restarts"), [(1, 3), (7, 3), (101, 4), (300, 1)])
+def test_the_budget_is_spent_and_never_exceeded(name, budget, restarts):
+    seen = []
+    result = get_solver(name, restarts=restarts).solve(
+        PASSAGE.scenario, budget=budget, seed=0, callback=lambda p: seen.append(p.evaluations)
+    )
+    assert result.evaluations == budget and max(seen) == budget
+    assert result.stopped_by == "budget"
+    assert result.score == result.history[-1][1] == min(s for _, s in result.history)
+
+
+@pytest.mark.parametrize("name", SOLVERS)
+def test_a_restart_starts_elsewhere(name):
+    """The later rounds are not pulled back to the first one's best: with R = 3 each
+    round ends at a best of its own, and the result is the best of them."""
+    result = get_solver(name, restarts=3).solve(PASSAGE.scenario, budget=400, seed=1)
+    bests = result.extra["round_bests"]
+    assert len(bests) == 4 and min(bests) == result.score
+    assert len(set(bests)) > 1, bests
+
+
+def test_bad_restarts_are_one_line_errors():
+    for name in SOLVERS:
+        for bad in (-1, 1.5, "2", True):
+            with pytest.raises(ValueError, match="restarts") as info:
+                get_solver(name, restarts=bad)
+            assert "\n" not in str(info.value)
+
+
+def _job(solver, settings, budget=40):
+    return Job(
+        solver=solver, scenario_id="last-passage", scenario=PASSAGE.scenario, seed=0,
+        budget=budget, settings=settings, suite=SUITE.name, suite_version=SUITE.version,
+    )  # fmt: skip
+
+
+def test_a_row_stores_the_resolved_settings_and_an_old_row_still_loads(tmp_path):
+    defaults = run_job(_job("annealing", {}))
+    chosen = run_job(_job("annealing", {"restarts": 2, "block": 3}))
+    assert defaults["settings"] == {} and chosen["settings"] == {"restarts": 2, "block": 3}
+    resolved = get_solver("annealing")
+    assert defaults["resolved_settings"]["restarts"] == resolved.restarts
+    assert defaults["resolved_settings"]["move_weights"] == list(resolved.move_weights)
+    assert chosen["resolved_settings"] == {**defaults["resolved_settings"], "restarts": 2,
+                                           "block": 3}  # fmt: skip
+    ga = run_job(_job("ga", {}, budget=60))
+    assert ga["resolved_settings"] == get_solver("ga").settings()
+    old = {k: v for k, v in defaults.items() if k != "resolved_settings"}
+    path = tmp_path / "results.jsonl"
+    path.write_text("".join(json.dumps(r) + "\n" for r in (old, chosen, ga)))
+    log = ResultsLog(path)
+    read = list(log.read().values())
+    assert log.skipped == [] and len(read) == 3
+    assert all(row_problem(r) is None for r in read)
+    digests = {"last-passage": (defaults["scenario_digest"], PASSAGE.scenario)}
+    assert forged_rows(read, digests) == []
+    assert "resolved_settings" in row_problem(dict(chosen, resolved_settings="defaults"))
