@@ -3,11 +3,11 @@
 
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 0]
         [--estimation 0] [--identify 0] [--identify-noise 1] [--verify 0]
-        [--verify-margin 0]
+        [--verify-margin 0] [--track-state] [--verify-cost]
         [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
-        [--tune-seed T [--oracle]]
+        [--tune-seed T [--oracle]] [--range R [--no-noise]]
 
 The draws are those of ``benchmarks/bench_robust.py``: its benchmark scenario (``paper``
 on the physical plant, every mass, length, centre of mass and inertia within +-5 %, sensor
@@ -26,10 +26,18 @@ S of the filter's members, ``MPCSettings.verify``). ``--tune-seed T`` evaluates 
 settings without looking at the held-out plants. ``--oracle`` (with ``--tune-seed``
 only) is a diagnostic, not a controller: every draw's replanner predicts on that draw's
 true arm (noise left out) from the first interval on, what perfect identification would
-give it.
+give it. ``--track-state`` and ``--verify-cost``: ``MPCSettings.track_state`` and
+``verify_cost``.
 
-Printed: one markdown row per plan, success with its 95 % Wilson interval, the mean E of
-the completed rollouts with a 95 % normal interval, CVaR-90 of the penalised score and the
+``--range R``: every mass, length, centre of mass and inertia range of the scenario's
+``[uncertainty]`` set to R (the sensor noise kept, or none with ``--no-noise``), MPC's
+prior included, and the draws the first ``--draws`` (up to 1000) of the evaluation seed
+(:data:`ua_env.rollouts.robustness.EVALUATION_SEED`, :func:`ua_env.evaluate_robustness`'s
+default: no solver or controller trains on it), or with ``--tune-seed`` of that seed.
+
+Printed: one markdown row per plan, success (reached the goal with no failure) and
+completion (no failure), each with its 95 % Wilson interval, the mean E of the rollouts
+that reached the goal with a 95 % normal interval, CVaR-90 of the penalised score and the
 5 % quantile of the clearance; then MPC's E minus the best open-loop plan's (the robust
 plan with the lowest mean E among those with success >= 97 %), paired draw by draw over the
 draws both completed, with a 95 % normal interval; and the median and 90th percentile of
@@ -56,10 +64,14 @@ from optimizers.cli.args import thread_count
 from optimizers.solvers.mpc.batch import MPCBatchPolicy
 from optimizers.solvers.mpc.solver import MPCPolicy, MPCSettings
 from ua_env.physics.model_batch import take_rows
+from ua_env.rollouts.robustness import EVALUATION_SEED, wilson_interval
 
 #: The robust open-loop plans of docs/robustness.md ("Benchmark: plans on 100 held-out
 #: plants"), found by bench_robust.py on training plants: receding, then ga.
 ROBUST_PLANS = ("22221202211112112112", "21222120221211211210")
+#: The robust receding plan found with the goal rule (docs/robustness.md, "The robustness
+#: sweep"), the best open-loop plan of the sweep.
+GOAL_RULE_PLAN = "21222120202112200201"
 Z95 = 1.959963984540054
 
 
@@ -73,13 +85,23 @@ def mean_interval(values) -> tuple[float, float]:
 
 def row(label: str, report: ua_env.RobustnessReport) -> str:
     low, high = report.success_interval
-    done = report.outcome == ua_env.Outcome.COMPLETED
-    energy, half = mean_interval(report.energy[done])
+    c_low, c_high = wilson_interval(report.completions, report.n_models)
+    energy, half = mean_interval(report.energy[report.reached_goal])
     clearance = report.to_dict()["min_clearance_quantiles"]["q05"]
     return (
         f"| {label} | {report.successes}/{report.n_models} ({low:.1%} .. {high:.1%}) | "
+        f"{report.completions}/{report.n_models} ({c_low:.1%} .. {c_high:.1%}) | "
         f"{energy:.5g} +- {half:.2g} | {report.score_cvar:.4g} | {1e3 * clearance:+.1f} |"
     )
+
+
+def widened(scenario, spread: float, *, noise: bool = True):
+    """``scenario`` with every parameter range of its ``[uncertainty]`` set to ``spread``
+    (and no sensor noise unless ``noise``); its name kept."""
+    quiet = {} if noise else {"q_noise": 0.0, "qd_noise": 0.0}
+    uncertainty = dataclasses.replace(scenario.uncertainty, masses=spread, lengths=spread,
+                                      com=spread, inertias=spread, **quiet)  # fmt: skip
+    return dataclasses.replace(scenario, uncertainty=uncertainty)
 
 
 class OracleBatchPolicy(MPCBatchPolicy):
@@ -117,6 +139,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--identify-noise", type=float, default=1.0)
     parser.add_argument("--verify", type=int, default=0, help="MPCSettings.verify")
     parser.add_argument("--verify-margin", type=float, default=0.0, help="[m]")
+    parser.add_argument("--track-state", action="store_true", help="MPCSettings.track_state")
+    parser.add_argument("--verify-cost", action="store_true", help="MPCSettings.verify_cost")
+    parser.add_argument("--range", type=float, help="every parameter range of the prior "
+                        "and the draws (default: the benchmark's 0.05)")
+    parser.add_argument("--no-noise", action="store_true", help="with --range: no sensor noise")
     parser.add_argument("--tune-seed", type=int, help="training draws of this seed instead")
     parser.add_argument("--oracle", action="store_true", help="replan on the true arms")
     parser.add_argument("--margin", type=float, default=0.015, help="clearance margin [m]")
@@ -132,8 +159,11 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.oracle and (args.tune_seed is None or args.identify):
         parser.error("--oracle needs --tune-seed (never the held-out draws) and no --identify")
-    if not 2 <= args.draws <= HELDOUT_PLANTS:
-        parser.error(f"--draws must be in 2 .. {HELDOUT_PLANTS}")
+    most = HELDOUT_PLANTS if args.range is None and args.tune_seed is None else 1000
+    if not 2 <= args.draws <= most:
+        parser.error(f"--draws must be in 2 .. {most}")
+    if args.no_noise and args.range is None:
+        parser.error("--no-noise needs --range")
     try:
         settings = MPCSettings(
             replan_budget=args.replan_budget, first_budget=args.first_budget,
@@ -141,13 +171,18 @@ def main(argv: list[str] | None = None) -> None:
             plants_seed=args.plants_seed, estimation=args.estimation,
             identify=args.identify, identify_noise=args.identify_noise,
             verify=args.verify, verify_margin=args.verify_margin,
+            track_state=args.track_state, verify_cost=args.verify_cost,
         )  # fmt: skip
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
 
     scenario = benchmark_scenario()
-    if args.tune_seed is None:
+    if args.range is not None:
+        scenario = widened(scenario, args.range, noise=not args.no_noise)
+    if args.tune_seed is None and args.range is not None:
+        heldout = ua_env.sample_models(scenario, args.draws, EVALUATION_SEED)
+    elif args.tune_seed is None:
         heldout = ua_env.sample_models(scenario, HELDOUT_PLANTS, heldout=True)
         if args.draws < HELDOUT_PLANTS:  # row i is the same plant for every n: the first ones
             heldout = take_rows(heldout, np.arange(args.draws))
@@ -165,11 +200,12 @@ def main(argv: list[str] | None = None) -> None:
 
     def evaluate(plan):
         return ua_env.evaluate_robustness(
-            scenario, plan, models=heldout, heldout=args.tune_seed is None
+            scenario, plan, models=heldout, heldout=args.tune_seed is None and args.range is None
         )
 
     plans = {f"paper-plant optimum {OPTIMUM}": OPTIMUM}
     plans.update({f"robust plan {s}": s for s in ROBUST_PLANS})
+    plans[f"robust plan, goal rule {GOAL_RULE_PLAN}"] = GOAL_RULE_PLAN
     plans.update({f"--open-loop {s}": s for s in args.open_loop})
     plans[f"mpc first plan {first}, open loop"] = first
     reports = {label: evaluate([int(c) for c in s]) for label, s in plans.items()}
@@ -188,7 +224,8 @@ def main(argv: list[str] | None = None) -> None:
         f"mpc closed loop, M = {args.plants}, estimation {args.estimation:g}, identify "
         f"{'the true arms (oracle)' if args.oracle else args.identify} (noise "
         f"{args.identify_noise:g}, verify {args.verify} at "
-        f"{1e3 * args.verify_margin:g} mm), margin "
+        f"{1e3 * args.verify_margin:g} mm{', cost' if args.verify_cost else ''}"
+        f"{', state tracked' if args.track_state else ''}), margin "
         f"{1e3 * args.margin:g} mm, hysteresis {args.hysteresis:g}"
     )
 
@@ -196,14 +233,18 @@ def main(argv: list[str] | None = None) -> None:
     robust = {k: r for k, r in reports.items() if r.success_rate >= 0.97 and "paper" not in k}
     best = min(robust, key=lambda k: robust[k].energy_mean) if robust else None
     draws = "held-out" if args.tune_seed is None else f"training (seed {args.tune_seed})"
+    if args.range is not None:
+        draws += (f" (seed {EVALUATION_SEED})" if args.tune_seed is None else "") + (
+            f", +-{args.range:g} on every parameter, "
+            + ("no sensor noise" if args.no_noise else "the benchmark's sensor noise"))
     print(
         f"{args.draws} {draws} draws of bench_robust.py's scenario; {numba.get_num_threads()} "
         f"numba thread(s); replan budget {args.replan_budget}, first budget "
         f"{args.first_budget}, warm start {args.initial or 'best constant'}"
     )
-    print("| plan | success (95 % CI) | E mean (completed) | CVaR-90 score | "
-          "clearance 5 % [mm] |")  # fmt: skip
-    print("| --- | ---: | ---: | ---: | ---: |")
+    print("| plan | reached the goal (95 % CI) | completed (95 % CI) | E mean (reached) | "
+          "CVaR-90 score | clearance 5 % [mm] |")  # fmt: skip
+    print("| --- | ---: | ---: | ---: | ---: | ---: |")
     for label, report in {**reports, mpc_label: closed}.items():
         print(row(label, report))
     figures = {label: report.to_dict() for label, report in reports.items()}

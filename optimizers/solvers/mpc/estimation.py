@@ -31,6 +31,20 @@ prior's box), whose model row :meth:`ArmEnsemble.mean_model` builds as
 themselves are what the motion leaves possible: :meth:`ArmEnsemble.clears_on_members`
 checks a plan on them.
 
+The state, too (``track_state``). The replanner predicts from one state, and a measured
+rate that is off by its noise moves the predicted end of the motion: near the goal
+tolerance a noisy measurement alone can make the plan in hand look like a miss. With
+``track_state`` every member also carries a state: it starts the interval from its own,
+its controller sees sensor noise of the estimated size (so that the forecast spreads as
+the noisy controller spreads the motion), and the update moves the states as the
+parameters, towards the measurement with the gain of the forecast's covariances. Their
+mean, :attr:`ArmEnsemble.estimate`, is what the replanner plans from: the motion the
+members predict, corrected by what the sensors add. The rates' noise is estimated from
+the innovations (the noise the scenario states is its floor); the angles' is the stated
+one, and when they show more than the forecast and that noise allow, the forecast's
+covariance is inflated for the update so that a push or a model error the members miss
+is followed, not filtered away.
+
 What the motion cannot tell. The joint angles and rates are measured, not where the links
 are: a length enters the motion only through the coupling matrix A (docs/physics.md), and
 the last link's length not at all (A holds its centre of mass, not its length), while the
@@ -43,6 +57,7 @@ lengths.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -56,6 +71,9 @@ from ua_env.scenarios.scenario import Scenario
 
 __all__ = ["ArmEnsemble", "arm_parameters", "models_of"]
 
+#: The median of chi-squared with one degree of freedom: median(x**2) / sigma**2 of a
+#: Gaussian x.
+CHI2_MEDIAN = 0.454936423119572
 #: The parameter groups of p, in order (n numbers each).
 GROUPS = ("masses", "lengths", "com", "inertias")
 
@@ -106,6 +124,7 @@ class ArmEnsemble:
         *,
         noise_scale: float = 1.0,
         start_noise: float = 1.0,
+        track_state: bool = False,
         virtual_force: bool = True,
     ):
         if size < 2:
@@ -134,18 +153,31 @@ class ArmEnsemble:
         self.start_offsets = offsets.standard_normal((size, 2 * n)) * sigma * start_noise
         self.virtual_force = virtual_force
         self.n = n
+        self.track_state = bool(track_state)
+        self.sigma, self.noise_scale = sigma, noise_scale
+        # The noise the controller is told (0 if none): the floor of the estimated noise.
+        self.told = np.concatenate([np.full(n, u.q_noise), np.full(n, u.qd_noise)])
+        # Each member's own noise stream, for the sensor noise its controller sees.
+        self.noise_seeds = np.random.default_rng(
+            np.random.SeedSequence(seed, spawn_key=(3,))).integers(0, 2**62, size)
         self.reset()
 
     def reset(self) -> None:
         """Back to the prior members (no motion seen)."""
         self.parameters = self.initial.copy()
         self._members: ModelBatch | None = None
+        self.states: np.ndarray | None = None  # (M, 2n) with track_state, once begun
+        self.estimate: np.ndarray | None = None  # (2n,) the estimated state
+        self.noise = self.told.copy()  # the sensor noise's std as estimated so far (2n)
+        self._excess: list[float] = []  # the rates' squared innovations beyond the forecast
 
     def copy(self) -> ArmEnsemble:
         """An independent filter in the same state (the prior and template shared)."""
         twin = object.__new__(ArmEnsemble)
         twin.__dict__.update(self.__dict__)
         twin.parameters = self.parameters.copy()
+        twin.noise = self.noise.copy()
+        twin._excess = list(self._excess)
         return twin
 
     @property
@@ -165,24 +197,57 @@ class ArmEnsemble:
         """The identified arm (the members' mean) as a one-row ModelBatch."""
         return models_of(self.template, self.mean_parameters()[None, :])
 
+    def begin(self, measured, start=None) -> np.ndarray:
+        """Start estimating the state (``track_state``): every member at the known ``start``
+        (the scenario's, where the arm starts) unless the ``measured`` angles lie more than
+        6 noise deviations from it or no start is given, then at the measurement. The
+        angles decide: the rates' noise is not known yet, and may be far above the told."""
+        measured = np.asarray(measured, dtype=np.float64)
+        x, n = measured, self.n
+        if start is not None:
+            start = np.asarray(start, dtype=np.float64)
+            off = np.abs(measured[:n] - start[:n])
+            if np.all(off <= 6.0 * np.maximum(self.noise[:n], self.sigma[:n])):
+                x = start
+        self.states = np.repeat(x[None, :], self.size, axis=0)
+        self.estimate = x.copy()
+        return x.copy()
+
     def update(self, start, interval: int, psc: int, measured, memory=None) -> None:
         """Take in the motion of ``interval``: from the measured ``start`` under ``psc`` to
         the ``measured`` state at its end (the filter step of the module docstring); a
         digital controller starts from ``memory`` (:func:`~optimizers.solvers.mpc.
-        prediction.prediction_memory`)."""
+        prediction.prediction_memory`). With ``track_state`` the members start from their
+        own states, and their controllers see sensor noise of the estimated size (a noisy
+        controller moves the arm off the noise-free path, and the forecast must spread as
+        much); the update then also moves the states and :attr:`estimate`."""
         members = self.members()
-        step = advance_states(members, np.asarray(start)[None, :] + self.start_offsets,
-                              interval, psc, virtual_force=self.virtual_force,
+        measured = np.asarray(measured, dtype=np.float64)
+        if self.track_state:
+            if self.states is None:
+                self.begin(start)
+            models, starts = take_rows(members, np.arange(self.size)), self.states
+            models.q_noise[:], models.qd_noise[:] = self.noise[0], self.noise[self.n]
+            models.noise_seed[:] = self.noise_seeds
+        else:
+            models, starts = members, np.asarray(start)[None, :] + self.start_offsets
+        step = advance_states(models, starts, interval, psc, virtual_force=self.virtual_force,
                               memory=prediction_memory(members, start, memory, self.size))
         done = step.completed
         if done.sum() < 2:  # nothing to learn from: the members cannot tell the motion
+            if self.track_state:
+                self.begin(measured)
             return
         p, y = self.parameters[done], step.state[done]
-        dp, dy = p - p.mean(axis=0), y - y.mean(axis=0)
+        y_mean = y[0] + (y - y[0]).mean(axis=0)  # exactly the members' state if they agree
+        dp, dy = p - p.mean(axis=0), y - y_mean
         scale = 1.0 / (len(p) - 1)
         c_py, c_yy = scale * dp.T @ dy, scale * dy.T @ dy
-        gain = np.linalg.solve(c_yy + np.diag(self.noise_variance), c_py.T).T
-        innovation = np.asarray(measured, dtype=np.float64) - y.mean(axis=0)
+        innovation = measured - y_mean
+        r = self.noise_variance
+        if self.track_state:
+            r = self._noise_variance(innovation, np.diag(c_yy))
+        gain = np.linalg.solve(c_yy + np.diag(r), c_py.T).T
         updated = p.mean(axis=0) + gain @ innovation + (dp - 0.5 * dy @ gain.T)
         # A member that failed the interval cannot be the arm that completed it: its place
         # goes to a copy of an updated member that completed it.
@@ -192,6 +257,40 @@ class ArmEnsemble:
         parameters[~done] = updated[order[~done] % len(p)]
         self.parameters = self._clipped(parameters)
         self._members = None
+        if self.track_state:
+            states = self._state_update(y_mean, dy, c_yy, r, innovation)
+            self.states = np.empty_like(self.states)
+            self.states[done] = states
+            self.states[~done] = states[order[~done] % len(p)]
+
+    def _noise_variance(self, innovation, forecast_variance) -> np.ndarray:
+        """R of this update (2n): for the rates, the squared innovations beyond the
+        forecast's variance, pooled over the joints and the updates so far, their median
+        read as a Gaussian's (median of chi-squared(1): 0.4549), never below the noise the
+        controller was told; for the angles the told noise. Each at least the floor of
+        :func:`~optimizers.solvers.mpc.prediction.sensor_sigma`, times ``noise_scale``,
+        squared. The median, so that one push of the arm does not pass for noise; the
+        angles keep the told noise, so that what they show beyond it (a model error, a
+        push) moves the estimate (:meth:`_state_update`) instead of passing for noise."""
+        n = self.n
+        self._excess.extend((innovation[n:] ** 2 - forecast_variance[n:]).tolist())
+        estimate = math.sqrt(max(0.0, float(np.median(self._excess))) / CHI2_MEDIAN)
+        self.noise[n:] = max(self.told[n], estimate)
+        return (self.noise_scale * np.maximum(self.noise, self.sigma)) ** 2
+
+    def _state_update(self, y_mean, dy, c_yy, r, innovation) -> np.ndarray:
+        """The members' states after the update: the estimate moves to ``y_mean + K
+        innovation`` with K = C (C + R)^-1 (the deterministic filter, as the parameters);
+        C is inflated when the angles' innovation exceeds what C and R allow, since the
+        angles are measured well and then tell of motion the forecast missed (a push)."""
+        n = self.n
+        q_ratio = innovation[:n] ** 2 / (np.diag(c_yy)[:n] + r[:n])
+        inflation = max(1.0, float(np.mean(q_ratio)))
+        c = inflation * c_yy
+        gain = np.linalg.solve(c + np.diag(r), c).T  # C symmetric: C (C + R)^-1
+        self.estimate = y_mean + gain @ innovation
+        deviations = math.sqrt(inflation) * dy
+        return self.estimate + deviations - 0.5 * deviations @ gain.T
 
     def _clipped(self, parameters: np.ndarray) -> np.ndarray:
         p = np.clip(parameters, self.low, self.high)
@@ -201,15 +300,28 @@ class ArmEnsemble:
         return p
 
     def clears_on_members(self, state, interval: int, rest, members: int, margin: float,
-                          memory=None):  # fmt: skip
+                          memory=None, backing=None):  # fmt: skip
         """Whether ``rest`` (K - interval genes), rolled from ``state`` (and a digital
         controller's ``memory``, as for :func:`~optimizers.solvers.mpc.prediction.
         predict_rests`) on each of the first ``members`` members, completes on every one
-        with a clearance of at least ``margin`` [m]; and the row-intervals that took."""
+        with a clearance of at least ``margin`` [m]; and the row-intervals that took. With
+        ``track_state`` each member starts from its own state. ``backing`` = (kept, costs,
+        hysteresis): also require that the mean of ``costs(prediction)`` over the members
+        is below (1 - hysteresis) times the ``kept`` rest's."""
         rows = np.arange(min(members, self.size))
         rests = np.repeat(np.asarray(rest, dtype=np.int64)[None, :], len(rows), axis=0)
+        if backing is not None:
+            kept = np.asarray(backing[0], dtype=np.int64)
+            rests = np.concatenate([rests, np.repeat(kept[None, :], len(rows), axis=0)])
+        rows_all = np.tile(rows, len(rests) // len(rows))
+        starts = None if self.states is None else self.states[rows_all]
         pred = predict_rests(self.scenario, state, interval, rests,
-                             models=take_rows(self.members(), rows),
-                             virtual_force=self.virtual_force, memory=memory)  # fmt: skip
-        safe = bool(np.all(pred.outcome == 0) and np.all(pred.min_clearance >= margin))
+                             models=take_rows(self.members(), rows_all),
+                             virtual_force=self.virtual_force, memory=memory,
+                             starts=starts)  # fmt: skip
+        s = len(rows)
+        safe = bool(np.all(pred.outcome[:s] == 0) and np.all(pred.min_clearance[:s] >= margin))
+        if backing is not None and safe:
+            costs = backing[1](pred)
+            safe = bool(costs[:s].mean() < (1.0 - backing[2]) * costs[s:].mean())
         return safe, pred.interval_rows(self.scenario, interval)

@@ -10,12 +10,12 @@ import math
 import numpy as np
 
 from ua_env.physics.model_batch import take_rows
-from ua_env.physics.outcome import final_errors
+from ua_env.physics.outcome import final_errors, penalised_score
 from ua_env.rollouts.batch import advance_states, resolve_models
 from ua_env.rollouts.controller_memory import ControllerMemory, empty_memory, has_memory
 from ua_env.scenarios.scenario import Scenario
 
-__all__ = ["Prediction", "predict_rests", "prediction_memory", "sensor_sigma"]
+__all__ = ["Prediction", "predict_rests", "prediction_memory", "rest_costs", "sensor_sigma"]
 
 
 def sensor_sigma(scenario: Scenario) -> np.ndarray:
@@ -61,17 +61,22 @@ def prediction_memory(models, state, memory: ControllerMemory | None, rows: int)
 
 def predict_rests(
     scenario: Scenario, state, interval: int, rests, *, models=None, virtual_force=True,
-    memory: ControllerMemory | None = None,
+    memory: ControllerMemory | None = None, starts=None,
 ):  # fmt: skip
     """Roll every row of ``rests`` (B, K - interval) from ``state`` at ``interval`` to the
     horizon: one :func:`ua_env.advance_states` call per interval for all rows still
     running. On ``scenario``'s model, or with ``models`` (a ModelBatch of B rows) row b on
-    model b; a digital controller's memory starts as :func:`prediction_memory` makes it
-    from ``memory`` and is carried on. Returns a :class:`Prediction`."""
+    model b; ``starts`` (B, 2n), if given, starts row b from its own state instead (the
+    filter's members, :class:`~optimizers.solvers.mpc.estimation.ArmEnsemble`). A digital
+    controller's memory starts as :func:`prediction_memory` makes it from ``memory`` at
+    ``state`` and is carried on. Returns a :class:`Prediction`."""
     rests = np.asarray(rests, dtype=np.int64)
     rows = rests.shape[0]
     memory = prediction_memory(scenario if models is None else models, state, memory, rows)
-    x = np.repeat(np.asarray(state, dtype=np.float64)[None, :], rows, axis=0)
+    if starts is None:
+        x = np.repeat(np.asarray(state, dtype=np.float64)[None, :], rows, axis=0)
+    else:
+        x = np.array(starts, dtype=np.float64).reshape(rows, -1)
     energy = np.zeros(rows)
     outcome = np.zeros(rows, dtype=np.int8)
     steps = np.full(rows, interval * (scenario.n_steps // scenario.n_intervals), dtype=np.int64)
@@ -96,3 +101,22 @@ def predict_rests(
             break
     final_error = final_errors(x, scenario.goal, scenario.n_joints)
     return Prediction(energy, outcome, steps, clearance, final_error)
+
+
+def rest_costs(scenario: Scenario, pred: Prediction, step_cost_bound: float, margin: float):
+    """The replanner's cost of each predicted rest (:mod:`optimizers.solvers.mpc.solver`):
+    its penalised score (eq. (21) over the intervals predicted, a failure or a missed goal
+    charged as :func:`~ua_env.physics.outcome.penalised_score` charges it), and with a
+    clearance ``margin`` > 0 the energy of a rest that reaches the goal but passes closer
+    than the margin scaled by ``1 + (margin - c) / margin``."""
+    tolerance = scenario.goal_tolerance
+    cost = np.array([
+        penalised_score(e, o, s, scenario.n_steps, step_cost_bound, error, tolerance)
+        for e, o, s, error in zip(pred.energy, pred.outcome, pred.steps, pred.final_error,
+                                  strict=True)
+    ])  # fmt: skip
+    if margin > 0:
+        short = (pred.outcome == 0) & (pred.final_error <= tolerance)  # misses rank below
+        short &= pred.min_clearance < margin
+        cost[short] *= 1.0 + (margin - pred.min_clearance[short]) / margin
+    return cost

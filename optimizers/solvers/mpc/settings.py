@@ -60,6 +60,17 @@ class MPCSettings:
             which the identified arm alone does not (:mod:`optimizers.solvers.mpc.estimation`).
             Costs ``verify`` rows over the intervals left, when a change is proposed.
         verify_margin: that clearance [m] (>= 0).
+        track_state: with ``identify``, the filter also estimates the arm's state and the
+            noise on the measured rates (:mod:`optimizers.solvers.mpc.estimation`), and the
+            replanner plans from the estimated state instead of the measured one (False:
+            the measured state, the default). The rates' noise the scenario's
+            ``[uncertainty]`` states is a floor; what the innovations show beyond it is
+            estimated, so that rates measured noisier than the controller was told do not
+            pass for motion.
+        verify_cost: with ``verify``, a replanned rest must also cost less than the shifted
+            plan, by ``hysteresis``, in the mean over those members (with ``track_state``
+            each from its own estimated state): a switch that the prediction on one state
+            wants but the members do not back is refused.
     """
 
     replan_budget: int = 48
@@ -77,6 +88,8 @@ class MPCSettings:
     identify_noise: float = 1.0
     verify: int = 0
     verify_margin: float = 0.0
+    track_state: bool = False
+    verify_cost: bool = False
 
     def __post_init__(self) -> None:
         for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
@@ -90,6 +103,15 @@ class MPCSettings:
                       lambda v: v > 0)  # fmt: skip
         _check_number("verify_margin", self.verify_margin, "a finite number >= 0 [m]",
                       lambda v: v >= 0)  # fmt: skip
+        for label in ("track_state", "verify_cost"):
+            if not isinstance(getattr(self, label), bool):
+                raise ValueError(f"{label} must be True or False, got {getattr(self, label)!r}")
+        if self.track_state and not self.identify:
+            raise ValueError("track_state estimates the state with the identification filter: "
+                             "it needs identify >= 2")
+        if self.verify_cost and not self.verify:
+            raise ValueError("verify_cost compares plans on the verify members: it needs "
+                             "verify >= 1")
         if self.identify == 1:
             raise ValueError("identify needs at least 2 ensemble members (0: off), got 1")
         if self.identify and self.plants:

@@ -5,32 +5,27 @@ whose parameters differ from the model, or whose sensors are noisy, it drifts, a
 that grazes an obstacle on the model hits it on the arm (docs/robustness.md). Model
 predictive control closes the loop: at the start of every switching interval j it
 
-1. takes the **measured** state (the true one plus sensor noise),
+1. takes the **measured** state (the true one plus sensor noise; or, with ``track_state``,
+   the filter's estimate of the true one),
 2. *replans* the rest of the sequence, genes j .. K-1, on the **nominal** model, on M
    sampled **training plants** (``plants``), or on the **identified arm** (``identify``):
-   every candidate rest is rolled from the measured state to the horizon with
-   :func:`ua_env.advance_states` (all candidates of a round, on all the plants, in one
-   call per interval),
+   every candidate rest is rolled from that state to the horizon with
+   :func:`ua_env.advance_states` (one call per interval for all candidates of a round),
 3. applies the first gene of the best rest, and keeps the rest as the next interval's
    warm start (shifted by one interval).
 
-The replanner is a small local search, the one of the solver ``receding``
-(:func:`optimizers.solvers.receding.neighbours`): the neighbourhood of the current rest is every
-single-gene change, every block of up to ``block`` genes set to one PSC and every shift of up to
-``shift`` genes by one interval; it is sampled ``batch_size`` candidates at a time, moving
-to the best candidate of a batch that improves (first improvement), and a local optimum is
-left by a *kick* (a short run of genes redrawn), until ``replan_budget`` candidates are
+The replanner is the local search of the solver ``receding``
+(:func:`optimizers.solvers.receding.neighbours`: gene changes, blocks of up to ``block``
+genes, shifts of up to ``shift``), sampled ``batch_size`` candidates at a time with first
+improvement and a *kick* out of a local optimum, until ``replan_budget`` candidates are
 spent. The shifted previous plan is always the first candidate (and, with ``hysteresis``,
-is kept unless a new rest beats it by that fraction), and the single-gene
-changes of the gene about to be applied are always in the first batch (it is the decision
-feedback acts on now).
+is kept unless a new rest beats it by that fraction), and the single-gene changes of the
+gene about to be applied are always in the first batch (the decision feedback acts on now).
 
-A candidate's **cost** is its penalised score from interval j on (eq. (21) over the
-intervals left; a failure is charged as in :mod:`ua_env.physics.outcome`, with the steps
-already run counted), and with a clearance ``margin`` > 0 the energy of a completed
-candidate is multiplied by ``1 + (margin - c) / margin`` when its predicted clearance c
-falls short of the margin: a plan that touches the obstacle costs twice its energy, one
-that keeps the margin its energy. With ``plants`` = M > 0 the cost is the mean of those
+A candidate's **cost** is its penalised score from interval j on, its energy scaled up
+when it passes closer than ``margin`` to an obstacle
+(:func:`~optimizers.solvers.mpc.prediction.rest_costs`: a plan that touches the obstacle
+costs twice its energy). With ``plants`` = M > 0 the cost is the mean of those
 costs over the M training plants (drawn once per scenario from its ``[uncertainty]``
 table, sensor noise left out; see :class:`MPCSettings`): the replanner then prefers rests
 that are cheap and safe on the arms the true one may be, the robust objective of
@@ -44,7 +39,9 @@ With ``identify`` = M, an ensemble Kalman filter
 (:class:`optimizers.solvers.mpc.estimation.ArmEnsemble`) takes in each measured interval and the
 replanner predicts on its mean arm, one model, from the second interval on; with
 ``verify`` a new rest must also clear the obstacle on that many of the filter's members
-(what the motion leaves possible), or the shifted plan is kept.
+(what the motion leaves possible), or the shifted plan is kept; with ``track_state`` the
+filter also estimates the state and the sensor noise, and the replanner plans from the
+estimate; with ``verify_cost`` a new rest must also beat the shifted plan on the members.
 
 The **first plan** (at :meth:`MPCPolicy.reset`) is the same search from the scenario's start
 with the larger ``first_budget``, warm-started from ``initial`` if given, else from the best
@@ -74,7 +71,12 @@ import numpy as np
 
 from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.mpc.estimation import ArmEnsemble
-from optimizers.solvers.mpc.prediction import predict_rests, prediction_memory, sensor_sigma
+from optimizers.solvers.mpc.prediction import (
+    predict_rests,
+    prediction_memory,
+    rest_costs,
+    sensor_sigma,
+)
 from optimizers.solvers.mpc.settings import MPCSettings
 from optimizers.solvers.receding import neighbours
 from optimizers.solvers.registry import register_solver
@@ -82,7 +84,6 @@ from ua_env.io.checks import check_int
 from ua_env.physics.model import model_for
 from ua_env.physics.model_batch import ModelBatch, batch_rows, take_rows
 from ua_env.physics.observation import observation_size
-from ua_env.physics.outcome import penalised_score
 from ua_env.rollouts.batch import advance_states
 from ua_env.rollouts.controller_memory import ControllerMemory
 from ua_env.rollouts.sampling import sample_models
@@ -132,7 +133,6 @@ class MPCPolicy:
         ``initial``). ``initial``: a sequence (K,) to warm-start the first plan from."""
         scenario = load_scenario(scenario)
         self.scenario = scenario
-        self._n_steps = scenario.n_steps
         self._cost_bound = model_for(scenario)[1].step_cost_bound
         self.plants = self._training_plants(scenario)
         self.ensemble = self._identification_ensemble(scenario)
@@ -181,7 +181,7 @@ class MPCPolicy:
         state = self.measured_state(observation)
         began = time.perf_counter()  # the estimation counts as part of the replanning
         self._update_weights(state, interval)
-        self._identify(state, interval)
+        state = self._identify(state, interval)  # with track_state, the estimated state
         self._memory = self._remembered(interval)
         rest, cost, kept_cost = self._search(
             state, interval, self.plan[interval:], self.settings.replan_budget
@@ -196,14 +196,16 @@ class MPCPolicy:
         return int(self.plan[interval])
 
     def _verified(self, state, interval: int, rest) -> bool:
-        """Whether a new ``rest`` passes the check on the filter's members (``verify``)."""
-        if not self.settings.verify or self.identified is None:
+        """Whether a new ``rest`` passes the check on the filter's members (``verify``,
+        and with ``verify_cost`` beats the shifted plan on them)."""
+        kept = self.plan[interval:]
+        if not self.settings.verify or self.identified is None or np.array_equal(rest, kept):
             return True
-        if np.array_equal(rest, self.plan[interval:]):
-            return True
+        backing = (kept, self._costs, self.settings.hysteresis)
+        backing = backing if self.settings.verify_cost else None
         safe, work = self.ensemble.clears_on_members(
             state, interval, rest, self.settings.verify, self.settings.verify_margin,
-            memory=self._memory,
+            memory=self._memory, backing=backing,
         )
         self.interval_rows += work
         return safe
@@ -271,6 +273,7 @@ class MPCPolicy:
                 ensemble = ArmEnsemble(scenario, self.settings.identify,
                                        self.settings.plants_seed,
                                        noise_scale=self.settings.identify_noise,
+                                       track_state=self.settings.track_state,
                                        virtual_force=self.virtual_force)  # fmt: skip
             self._ensemble_cache = (scenario, ensemble)
         ensemble = self._ensemble_cache[1]
@@ -297,20 +300,13 @@ class MPCPolicy:
         pred = predict_rests(self.scenario, state, interval, rows, models=models,
                              virtual_force=self.virtual_force, memory=self._memory)  # fmt: skip
         self.interval_rows += pred.interval_rows(self.scenario, interval)
-        tolerance = self.scenario.goal_tolerance
-        cost = np.array([
-            penalised_score(e, o, s, self._n_steps, self._cost_bound, error, tolerance)
-            for e, o, s, error in zip(pred.energy, pred.outcome, pred.steps, pred.final_error,
-                                      strict=True)
-        ])  # fmt: skip
-        margin = self.settings.margin
-        if margin > 0:
-            short = (pred.outcome == 0) & (pred.final_error <= tolerance)  # misses rank below
-            short &= pred.min_clearance < margin
-            cost[short] *= 1.0 + (margin - pred.min_clearance[short]) / margin
+        cost = self._costs(pred)
         if self.plants is None:  # the nominal model or the identified arm: one row per rest
             return cost
         return cost.reshape(len(rests), m) @ self.plant_weights
+
+    def _costs(self, pred) -> np.ndarray:
+        return rest_costs(self.scenario, pred, self._cost_bound, self.settings.margin)
 
     def _start_estimation(self) -> None:
         """Equal weights on the training plants, no motion seen yet."""
@@ -339,15 +335,23 @@ class MPCPolicy:
             self.interval_rows += 1
         return step.memory
 
-    def _identify(self, state: np.ndarray, interval: int) -> None:
+    def _identify(self, state: np.ndarray, interval: int) -> np.ndarray:
         """Update the identification filter with the interval just measured, and take its
-        identified arm as the replanner's model."""
-        last = self._last
-        if self.ensemble is None or last is None or last[1] != interval - 1:
-            return
-        self.ensemble.update(last[0], last[1], last[2], state, memory=self._memory)
-        self.interval_rows += self.ensemble.size
-        self.identified = self.ensemble.mean_model()
+        identified arm as the replanner's model. Returns the state to plan from: the
+        measured one, or with ``track_state`` the filter's estimate of it (at interval 0
+        the scenario's start, where the arm starts)."""
+        last, ensemble = self._last, self.ensemble
+        if ensemble is None:
+            return state
+        tracking = self.settings.track_state
+        if last is None or last[1] != interval - 1:
+            if not tracking:
+                return state
+            return ensemble.begin(state, self.scenario.start if interval == 0 else None)
+        ensemble.update(last[0], last[1], last[2], state, memory=self._memory)
+        self.interval_rows += ensemble.size
+        self.identified = ensemble.mean_model()
+        return ensemble.estimate.copy() if tracking else state
 
     def _update_weights(self, state: np.ndarray, interval: int) -> None:
         """Weigh the training plants by the motion measured since the last interval."""

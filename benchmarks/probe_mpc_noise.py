@@ -1,0 +1,154 @@
+"""Why ``mpc`` stops off the goal under velocity noise: one run per level, logged interval
+by interval (docs/robustness.md, "Measured: mpc against the open-loop plans").
+
+    PYTHONPATH=$PWD python benchmarks/probe_mpc_noise.py [--levels 0.05 0.1 0.2]
+        [--repeat 0] [--seed 2147483648] [--set track_state=true ...] [--quiet]
+        [--sweep CRITERION ... [--thin 4] [--repeats 3]]
+
+Each run is the one of :func:`ua_env.robustness_sweep`'s ``velocity_noise`` criterion at
+that level and repeat (the benchmark's scenario, the nominal arm, the noise stream of draw
+``--repeat`` of ``--seed``): ``mpc`` with ``MPC_SETTING`` (``--set FIELD=VALUE`` replaces
+a field of it) on the scalar engine's stepper. Printed per interval: the PSC applied and
+whether the replanner switched away from the shifted plan; the error of the state it
+planned from against the true state (angles [mrad], rates [rad/s], the largest joint);
+the final error [rad] the replanner predicted for the kept (shifted) plan and for the
+plan it applied, each from the state it planned from, and the final error the applied
+plan gives from the true state (noise-free, the nominal arm: the run's own arm); with
+identification, the identified arm's largest relative parameter error (the true arm is
+the nominal one). Then the run's true final error.
+
+``--sweep CRITERION ...``: instead, those criteria of :func:`ua_env.robustness_sweep`
+for that ``mpc`` on the grid of ``python -m optimizers.cli.robust_sweep --benchmark
+--thin THIN --repeats REPEATS`` with the noise streams of ``--seed``: a check of a
+setting on a validation seed before it becomes ``MPC_SETTING``. Printed: the summary
+and the success rate per level.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import numpy as np
+
+from optimizers.cli.robust_sweep import MPC_SETTING
+from optimizers.solvers.mpc.batch import MPCBatchPolicy
+from optimizers.solvers.mpc.estimation import arm_parameters
+from optimizers.solvers.mpc.prediction import predict_rests
+from optimizers.solvers.mpc.solver import MPCPolicy, MPCSettings
+from ua_env.physics.model import compile_model
+from ua_env.physics.model_batch import take_rows
+from ua_env.physics.outcome import final_errors
+from ua_env.physics.plant import measured_state
+from ua_env.rollouts.robustness import EVALUATION_SEED
+from ua_env.rollouts.robustness_sweep import (
+    CRITERIA,
+    DEFAULT_REPEATS,
+    default_levels,
+    robustness_sweep,
+)
+from ua_env.rollouts.sampling import draw_plants
+from ua_env.rollouts.stepper import IntervalStepper
+from ua_env.scenarios.robust_benchmark import benchmark_scenario
+from ua_env.scenarios.uncertainty import Uncertainty
+
+
+def parse_field(text: str) -> tuple[str, object]:
+    """``FIELD=VALUE`` -> (field, int, float or bool value)."""
+    name, _, value = text.partition("=")
+    if value.lower() in ("true", "false"):
+        return name, value.lower() == "true"
+    return name, float(value) if "." in value or "e" in value else int(value)
+
+
+def run(scenario, level: float, repeat: int, seed: int, settings: MPCSettings, quiet=False):
+    """One velocity-noise run; returns its true final error [rad] and whether it completed."""
+    noise_seed = draw_plants(scenario, repeat + 1, seed, uncertainty=Uncertainty())[repeat]
+    disturbances = dataclasses.replace(scenario.disturbances, qd_noise=level,
+                                       seed=noise_seed.disturbances.seed)  # fmt: skip
+    model = compile_model(scenario, disturbances=disturbances)
+    stepper = IntervalStepper(model)
+    stepper.reset()
+    policy = MPCPolicy(settings)
+    policy.reset(scenario)
+    n, nominal = scenario.n_joints, arm_parameters(scenario.arm)
+    if not quiet:
+        print(f"qd_noise {level:g} rad/s, repeat {repeat}")
+        print("  j psc switch | planned-from error: q [mrad] qd [rad/s] | predicted final error: "
+              "kept, applied | applied from the true state | parameter error")  # fmt: skip
+    for j in range(scenario.n_intervals):
+        true = stepper.state.copy()
+        measured = measured_state(true, j * model.steps_per_interval, model.q_noise,
+                                  model.qd_noise, model.noise_seed)  # fmt: skip
+        kept = policy.plan[j:].copy()
+        psc = policy(measured, j)
+        planned_from = policy._last[0]
+        applied = policy.plan[j:]
+        models = policy.identified
+        rows = np.array([kept, applied])
+        pred = predict_rests(scenario, planned_from, j, rows,
+                             models=None if models is None else take_rows(models, [0, 0]),
+                             memory=policy._memory)  # fmt: skip
+        truth = predict_rests(scenario, true, j, applied[None, :])
+        error = planned_from - true
+        parameters = ""
+        if policy.ensemble is not None and policy.identified is not None:
+            relative = np.abs(policy.ensemble.mean_parameters() / nominal - 1.0)
+            parameters = f"{100 * relative.max():.1f} %"
+        if not quiet:
+            print(f"  {j:2d} {psc} {'yes' if not np.array_equal(kept, applied) else '   '} | "
+                  f"{1e3 * np.abs(error[:n]).max():7.2f} {np.abs(error[n:]).max():6.3f} | "
+                  f"{pred.final_error[0]:.3f}{'' if pred.outcome[0] == 0 else '!'} "
+                  f"{pred.final_error[1]:.3f}{'' if pred.outcome[1] == 0 else '!'} | "
+                  f"{truth.final_error[0]:.3f}{'' if truth.outcome[0] == 0 else '!'} | "
+                  f"{parameters}")  # fmt: skip
+        status = stepper.step(j, psc)[0]
+        if status != 0:
+            break
+    final = float(final_errors(stepper.state[None, :], scenario.goal, n)[0])
+    if not quiet:
+        print(f"  final error {final:.3f} rad, outcome {status}, plan "
+              f"{''.join(map(str, policy.plan))}")  # fmt: skip
+    return final, status == 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--levels", type=float, nargs="+", default=[0.05, 0.1, 0.2])
+    parser.add_argument("--repeat", type=int, nargs="+", default=[0])
+    parser.add_argument("--seed", type=int, default=EVALUATION_SEED)
+    parser.add_argument("--set", type=parse_field, action="append", default=[],
+                        metavar="FIELD=VALUE")  # fmt: skip
+    parser.add_argument("--quiet", action="store_true", help="only the final errors")
+    parser.add_argument("--sweep", nargs="+", choices=CRITERIA, help="sweep these instead")
+    parser.add_argument("--thin", type=int, default=4)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args(argv)
+    settings = MPCSettings(**{**MPC_SETTING, **dict(args.set)})
+    scenario = benchmark_scenario()
+    print(f"mpc {settings}")
+    if args.sweep:
+        levels = {name: grid[:: args.thin] if grid.size > 10 else grid
+                  for name, grid in default_levels(scenario).items()}  # fmt: skip
+        repeats = {name: args.repeats if DEFAULT_REPEATS[name] > 1 else 1 for name in CRITERIA}
+        policy = MPCBatchPolicy(scenario, MPCPolicy(settings))
+        began = time.perf_counter()
+        sweep = robustness_sweep(policy, scenario, criteria=args.sweep, levels=levels,
+                                 repeats=repeats, seed=args.seed)  # fmt: skip
+        print(f"{sweep.summary()}\n{time.perf_counter() - began:.0f} s, seed {args.seed}")
+        for name, c in sweep.criteria.items():
+            rates = ", ".join(f"{lv:g}: {r:.2f}" for lv, r in zip(c.levels, c.success_rate,
+                                                                   strict=True))  # fmt: skip
+            print(f"  {name} success per level: {rates}")
+        return
+    for level in args.levels:
+        for repeat in args.repeat:
+            final, completed = run(scenario, level, repeat, args.seed, settings, args.quiet)
+            if args.quiet:
+                print(f"qd_noise {level:g} repeat {repeat}: final error {final:.3f} rad, "
+                      f"{'completed' if completed else 'failed'}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,156 @@
+"""MPC under sensor noise: the filter's state estimate (``track_state``) and the switch the
+members must back (``verify_cost``), docs/robustness.md "Measured: mpc against the
+open-loop plans".
+
+The truths are the plant's own: the true state of the stepper the run is played on, the
+measurement the engine's controller makes of it (``measured_state``, the same draws), and
+the nominal closed loop, whose decisions a filter on an arm without model error or noise
+must repeat.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from optimizers.solvers.mpc.solver import MPCPolicy
+from ua_env import Uncertainty, advance_states, load_scenario, robustness_sweep, simulate
+from ua_env.physics.model import compile_model
+from ua_env.physics.outcome import Outcome
+from ua_env.physics.plant import measured_state
+from ua_env.rollouts.stepper import IntervalStepper
+from ua_env.scenarios.plant import Disturbances
+
+PAPER = load_scenario("paper")
+PHYSICAL = dataclasses.replace(PAPER, plant="physical")
+SMALL = dict(first_budget=60, replan_budget=10, batch_size=8)
+#: The benchmark's prior (+-5 % on every parameter, 1 mrad and 10 mrad/s of sensor noise).
+TOLD = dataclasses.replace(PHYSICAL, uncertainty=Uncertainty(
+    masses=0.05, lengths=0.05, com=0.05, inertias=0.05, q_noise=1e-3, qd_noise=1e-2))  # fmt: skip
+TRACKING = dict(SMALL, identify=8, verify=4, verify_margin=0.002, track_state=True,
+                verify_cost=True, hysteresis=0.02, margin=0.005)  # fmt: skip
+
+
+def play_nominal(policy, scenario):
+    """The closed loop on the nominal model without noise: the applied PSCs."""
+    policy.reset(scenario)
+    state = np.asarray(scenario.start, dtype=np.float64)
+    applied = []
+    for j in range(scenario.n_intervals):
+        applied.append(policy(state, j))
+        step = advance_states(scenario, state[None, :], j, applied[-1])
+        assert step.completed[0]
+        state = step.state[0]
+        if policy.ensemble is not None and j > 0:
+            # Without model error or noise the estimate is the measured state to the bit.
+            assert policy.ensemble.noise.max() == 0.0
+    return np.array(applied)
+
+
+def test_tracking_without_noise_or_model_error_is_the_nominal_closed_loop():
+    """Every member is the nominal arm and every measurement exact: the estimate is the
+    state, the members back what the nominal replanner wants, so the decisions (and the
+    guarantee of tests/test_mpc.py: never worse than the first plan) are the nominal's."""
+    reference = MPCPolicy(**SMALL, seed=2)
+    nominal = play_nominal(reference, PHYSICAL)
+    policy = MPCPolicy(**dict(SMALL, identify=4, verify=2, track_state=True, verify_cost=True),
+                       seed=2)  # fmt: skip
+    tracked = play_nominal(policy, PHYSICAL)
+    assert np.array_equal(tracked, nominal)
+    assert not np.array_equal(nominal, reference.first_plan)  # it did replan
+    first = simulate(PHYSICAL, policy.first_plan)
+    closed = simulate(PHYSICAL, tracked)
+    assert closed.outcome == Outcome.COMPLETED and closed.energy <= first.energy
+
+
+def noisy_run(settings, level: float, intervals: int, seed: int = 5):
+    """Play ``settings``' policy on the nominal arm with ``level`` rad/s of rate noise for
+    ``intervals`` intervals; per interval (true, measured, planned-from) states."""
+    model = compile_model(TOLD, disturbances=Disturbances(qd_noise=level, seed=seed))
+    stepper = IntervalStepper(model)
+    stepper.reset()
+    policy = MPCPolicy(**settings, seed=1)
+    policy.reset(TOLD)
+    rows = []
+    for j in range(intervals):
+        true = stepper.state.copy()
+        measured = measured_state(true, j * model.steps_per_interval, model.q_noise,
+                                  model.qd_noise, model.noise_seed)  # fmt: skip
+        psc = policy(measured, j)
+        rows.append((true, measured, policy._last[0].copy()))
+        assert stepper.step(j, psc)[0] == Outcome.COMPLETED
+    return policy, np.array(rows)
+
+
+def test_the_estimate_filters_rate_noise_the_controller_was_not_told():
+    """At 0.2 rad/s of rate noise (20 times the 10 mrad/s the prior states) the estimated
+    rates are at least twice as close to the true ones as the measured rates, and the
+    noise the filter estimates is within a factor of two of the true 0.2 rad/s."""
+    n = PAPER.n_joints
+    policy, rows = noisy_run(TRACKING, 0.2, 8)
+    true, measured, planned = rows[1:, 0], rows[1:, 1], rows[1:, 2]
+    rms = lambda a: float(np.sqrt(np.mean(a**2)))  # noqa: E731
+    assert rms(planned[:, n:] - true[:, n:]) < 0.5 * rms(measured[:, n:] - true[:, n:])
+    assert 0.1 < policy.ensemble.noise[n] < 0.4
+    # The angles, measured to 1 mrad, stay close: the estimate does not trade them away.
+    assert rms(planned[:, :n] - true[:, :n]) < 0.01
+    # Interval 0 plans from the scenario's start, where the arm is.
+    np.testing.assert_array_equal(rows[0, 2], TOLD.start)
+
+
+def test_without_tracking_the_measured_state_is_planned_from():
+    settings = {k: v for k, v in TRACKING.items() if k not in ("track_state",)}
+    _, rows = noisy_run(settings, 0.2, 3)
+    np.testing.assert_array_equal(rows[:, 2], rows[:, 1])
+
+
+def test_a_switch_the_members_do_not_back_is_refused():
+    """The members' check with a cost backing passes a rest that beats the kept one on
+    them and refuses the same pair the other way round, and refuses both when the
+    hysteresis asks for more than any rest can beat."""
+    policy, _ = noisy_run(TRACKING, 0.05, 4)
+    j, ensemble = 3, policy.ensemble  # the last interval planned: the members' states are of it
+    state = policy._last[0]
+    good = policy.plan[j:].copy()
+    bad = np.full_like(good, 2)
+    bad[-3:] = 0  # the last intervals under PSC 0 leave the passive joint to drift
+
+    def backed(new, kept, hysteresis=0.0):
+        return ensemble.clears_on_members(state, j, new, 4, 0.0, memory=policy._memory,
+                                          backing=(kept, policy._costs, hysteresis))[0]
+
+    verdicts = backed(good, bad), backed(bad, good)
+    assert verdicts[0] != verdicts[1]
+    better, worse = (good, bad) if verdicts[0] else (bad, good)
+    assert not backed(better, worse, hysteresis=1.0 - 1e-12)
+
+
+def test_a_noisy_closed_loop_repeats_by_seed():
+    """The velocity-noise criterion run twice with the tracking controller: the same final
+    errors and outcomes to the bit (the filter draws no random numbers beyond its seeds)."""
+    from optimizers.solvers.mpc.batch import MPCBatchPolicy
+
+    results = []
+    for _ in range(2):
+        policy = MPCBatchPolicy(TOLD, MPCPolicy(**TRACKING, seed=3))
+        sweep = robustness_sweep(policy, TOLD, criteria=["velocity_noise"],
+                                 levels={"velocity_noise": [0.2]}, repeats=1)  # fmt: skip
+        results.append(sweep.criteria["velocity_noise"])
+    np.testing.assert_array_equal(results[0].final_error, results[1].final_error)
+    np.testing.assert_array_equal(results[0].outcome, results[1].outcome)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (dict(track_state=True), "track_state"),
+        (dict(identify=4, track_state=1), "track_state"),
+        (dict(identify=4, verify_cost=True), "verify_cost"),
+        (dict(identify=4, verify=2, verify_cost="yes"), "verify_cost"),
+    ],
+)
+def test_bad_tracking_settings_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        MPCPolicy(**kwargs)
