@@ -25,6 +25,7 @@ differ from the table's means; with one seed they are the same sweep.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,7 @@ from ua_env.rollouts.robustness_sweep import CRITERIA, CriterionResult, SweepRes
 __all__ = [
     "SWEEP_KEYS",
     "add_sweep_fields",
+    "figure_label",
     "is_sweep_board",
     "sweep_markdown",
     "sweep_ranking",
@@ -61,13 +63,22 @@ def is_sweep_board(aggregates: Sequence[Mapping[str, Any]]) -> bool:
 
 
 def _interval(values: Sequence[float]) -> tuple[float | None, float | None]:
-    """The 95 % t interval of the mean of ``values`` (None below the minimum of seeds)."""
+    """The 95 % t interval of the mean of ``values`` (None below the minimum of seeds),
+    cut to [0, 1], the range of a sweep score (a t interval of three seeds far apart
+    reaches beyond it)."""
     if len(values) < MIN_SEEDS_FOR_INTERVAL:
         return None, None
     mean = float(np.mean(values))
     half = t_quantile_975(len(values) - 1) * float(np.std(values, ddof=1)) / math.sqrt(
         len(values))  # fmt: skip
-    return mean - half, mean + half
+    return max(mean - half, 0.0), min(mean + half, 1.0)
+
+
+def figure_label(label: str) -> str:
+    """An entry's name in the figures' legends: its settings' JSON objects shortened to
+    ``{…}`` (``ga[population=20,robust={…}]``), so that the legend leaves room for the
+    axes (unless two entries would then share a name); the tables keep the full name."""
+    return re.sub(r"\{.*\}", "{…}", label)
 
 
 def _fields(group: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -167,8 +178,12 @@ def write_sweep_track_figures(
     for scenario_id, solvers in by_entry.items():
         folder = out / f"sweep-{safe_file_name(scenario_id)}"
         folder.mkdir(parents=True, exist_ok=True)
-        results = {label: _pooled(group) for label, group in sorted(solvers.items())}
-        written[scenario_id] = write_sweep_figures(results, folder, palette)
+        short = {label: figure_label(label) for label in solvers}
+        if len(set(short.values())) < len(short):  # two settings alike but for an object
+            short = {label: label for label in solvers}
+        results = {short[label]: _pooled(group) for label, group in sorted(solvers.items())}
+        colours = {short[label]: c for label, c in (palette or {}).items() if label in short}
+        written[scenario_id] = write_sweep_figures(results, folder, colours)
     return written
 
 
