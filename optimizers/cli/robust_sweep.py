@@ -14,7 +14,8 @@ from it: ``--benchmark`` uses the robustness benchmark's scenario (``paper``, +-
 parameter, 1 mrad and 10 mrad/s of sensor noise; :mod:`ua_env.scenarios.robust_benchmark`).
 ``--plan [LABEL=]SEQ`` (K PSC digits, repeatable) are open-loop plans; ``--mpc`` adds the
 closed-loop ``mpc`` with the setting chosen in docs/robustness.md ("Closed loop: mpc":
-identification with 64 members, margin 5 mm, verify 8 at 2 mm, hysteresis 0.02).
+identification with 64 members that also tracks the state, margin 5 mm, verify 8 at 2 mm
+with the switch backed on them, hysteresis 0.02).
 ``--criteria`` picks criteria, ``--repeats N`` sets the repeats of every noisy criterion,
 ``--thin N`` keeps every N-th level of the criteria with more than 10 (a cheaper sweep:
 ``mpc`` replans at every interval of every run), ``--seed`` the noise streams' seed
@@ -54,9 +55,11 @@ from ua_env.scenarios.scenario import ScenarioError, load_scenario
 
 __all__ = ["MPC_SETTING", "build_parser", "main", "parse_plan"]
 
-#: The mpc setting chosen on training draws in docs/robustness.md ("Closed loop: mpc").
+#: The mpc setting chosen on training draws in docs/robustness.md ("Closed loop: mpc"),
+#: with the state tracked and switches backed on the members (chosen on validation noise
+#: seeds, "Measured: mpc against the open-loop plans").
 MPC_SETTING = {"margin": 0.005, "hysteresis": 0.02, "identify": 64, "verify": 8,
-               "verify_margin": 0.002}  # fmt: skip
+               "verify_margin": 0.002, "track_state": True, "verify_cost": True}  # fmt: skip
 _OUTPUTS = ("result.json", "sweep.csv")
 
 

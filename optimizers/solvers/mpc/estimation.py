@@ -74,6 +74,11 @@ __all__ = ["ArmEnsemble", "arm_parameters", "models_of"]
 #: The median of chi-squared with one degree of freedom: median(x**2) / sigma**2 of a
 #: Gaussian x.
 CHI2_MEDIAN = 0.454936423119572
+#: The mean squared angle innovation, in units of its forecast variance, beyond which
+#: the state update takes the measurement instead of the forecast: 9 (three standard
+#: deviations on average over the joints) happens by chance with probability ~1e-5 for
+#: three joints; a push or a model error beyond the prior passes it.
+SURPRISE = 9.0
 #: The parameter groups of p, in order (n numbers each).
 GROUPS = ("masses", "lengths", "com", "inertias")
 
@@ -282,10 +287,14 @@ class ArmEnsemble:
         """The members' states after the update: the estimate moves to ``y_mean + K
         innovation`` with K = C (C + R)^-1 (the deterministic filter, as the parameters);
         C is inflated when the angles' innovation exceeds what C and R allow, since the
-        angles are measured well and then tell of motion the forecast missed (a push)."""
+        angles are measured well and then tell of motion the forecast missed (a push);
+        beyond :data:`SURPRISE` the measured state is taken as it is."""
         n = self.n
         q_ratio = innovation[:n] ** 2 / (np.diag(c_yy)[:n] + r[:n])
         inflation = max(1.0, float(np.mean(q_ratio)))
+        if inflation > SURPRISE:  # the forecast missed the motion: take the measurement
+            self.estimate = y_mean + innovation
+            return self.estimate + dy
         c = inflation * c_yy
         gain = np.linalg.solve(c + np.diag(r), c).T  # C symmetric: C (C + R)^-1
         self.estimate = y_mean + gain @ innovation
