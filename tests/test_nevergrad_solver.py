@@ -89,8 +89,9 @@ def test_restarts_start_fresh_optimisers_and_keep_the_best_of_all():
     def run(**settings):
         return get_solver("nevergrad", **settings).solve(PASSAGE.scenario, budget=400, seed=2)
 
-    never, restarted, again = run(), run(restart_after=40), run(restart_after=40)
-    assert never.extra["restarts"] == 0 and get_solver("nevergrad").restart_after is None
+    never = run(restart_after=None)
+    restarted, again = run(restart_after=40), run(restart_after=40)
+    assert never.extra["restarts"] == 0 and get_solver("nevergrad").restart_after == 2_000
     assert restarted.extra["restarts"] >= 1  # 40 evaluations without a better score happen
     np.testing.assert_array_equal(restarted.sequence, again.sequence)  # still seeded
     assert restarted.history == again.history

@@ -46,7 +46,10 @@ Settings (constructor arguments; each checked, a bad one is a one-line ValueErro
     max_repeats: candidates in a row that were all repeats before the search stops
         (default 1 000).
     restart_after: evaluations without a better score of the current optimiser before a
-        fresh one starts (see Restarts), or None: never restart (default None).
+        fresh one starts (see Restarts), or None: never restart (default 2 000: on
+        validation seeds 100-102 of the four ``ua-bench-v3`` scenarios where the board's
+        runs missed the goal, 8 of 12 runs reached it, 6 of 12 without restarts and with
+        restarts after 1 000; docs/solvers.md).
 
 Seeding: the parametrization's ``random_state`` (the one generator nevergrad's optimisers
 draw from) is seeded from the run's generator (``problem.rng``), so a seed repeats a run.
@@ -104,7 +107,7 @@ class NevergradSolver(Solver):
         optimizer: str = "PortfolioDiscreteOnePlusOne",
         batch_size: int = 16,
         max_repeats: int = 1_000,
-        restart_after: int | None = None,
+        restart_after: int | None = 2_000,
     ):
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {optimizer!r}")
