@@ -15,6 +15,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from optimizers.solvers.mpc.estimation import ArmEnsemble
 from optimizers.solvers.mpc.solver import MPCPolicy
 from ua_env import Uncertainty, advance_states, load_scenario, robustness_sweep, simulate
 from ua_env.physics.model import compile_model
@@ -125,6 +126,19 @@ def test_a_switch_the_members_do_not_back_is_refused():
     assert verdicts[0] != verdicts[1]
     better, worse = (good, bad) if verdicts[0] else (bad, good)
     assert not backed(better, worse, hysteresis=1.0 - 1e-12)
+
+
+def test_a_push_the_forecast_missed_is_followed():
+    """Angles measured 0.2 rad off the nominal forecast, far beyond the told noise and the
+    members' spread (a push), are no noise: the estimate is the measured state itself
+    (the update's gain alone would come close to it, not to the bit)."""
+    ensemble = ArmEnsemble(TOLD, 8, seed=0, track_state=True)
+    start = np.asarray(TOLD.start, dtype=np.float64)
+    ensemble.begin(start, start)
+    pushed = advance_states(TOLD, start[None, :], 0, 2).state[0]
+    pushed[: PAPER.n_joints] += 0.2
+    ensemble.update(start, 0, 2, pushed)
+    np.testing.assert_array_equal(ensemble.estimate, pushed)
 
 
 def test_a_noisy_closed_loop_repeats_by_seed():
