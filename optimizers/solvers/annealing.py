@@ -21,11 +21,23 @@ The algorithm
        scenario whatever its energy scale, and a move into a failure (whose score is
        30-500x a completed rollout's, :mod:`ua_env.physics.outcome`) is never taken once T
        is below ~1.
-    4. *Temperature*: geometric in the evaluations spent, T(e) = T0 r^(e / budget) with r =
-       ``final_ratio``. T0 is calibrated from the first scores: the first batch of moves
+    4. *Temperature*. T0 is calibrated from the first scores: the first batch of moves
        from the start is scored, and T0 is set so that the median of their uphill steps
-       (among those that at most double the score: moves into a failure are left out)
-       is accepted with probability ``initial_acceptance``.
+       (among those that at most double the score) is accepted with probability
+       ``initial_acceptance``. Then, by default, T is *steered*: after every batch that
+       tested an uphill move, T is multiplied by 1.1 if the running share of uphill moves
+       accepted is below its target, else divided by 1.1; the target falls geometrically
+       in the evaluations spent, from ``initial_acceptance`` to ``final_acceptance`` at
+       the end of the budget. Why: T0's steps are a failure's when the start misses the
+       goal. A miss scores in a band [N C, (N + 1) C) just below every failure
+       (:mod:`ua_env.physics.outcome`), so from a miss a failure is only 1.02-2x worse,
+       while two misses differ by 1e-5 in log score. A schedule fixed at T0 (measured on
+       ``ua-bench-v3``'s ``four-segment``, start: the constant 4, a miss; T0 = 0.43) never
+       gets below 1e-4 and walks among the misses at random; the steered T falls to the
+       scale of the steps the chain meets, whatever band it is in, and rises again when a
+       move into another band (the goal reached) changes that scale. With
+       ``final_acceptance`` None the schedule is the geometric one of before:
+       T(e) = T0 r^(e / budget), r = ``final_ratio``.
     5. *Batches*: the chain is sequential, but each call to
        :meth:`~optimizers.solvers.base.Problem.evaluate` scores several proposals from the
        current sequence at once; they are then tested in order and the first one accepted
@@ -49,9 +61,10 @@ The algorithm
        of ``initial`` new random sequences (without the constants, which would start
        every chain at one place), its own T0 and cooling from T0 to T0 ``final_ratio``
        over its share, its returns and kicks to its own best. The result is the best of
-       all chains. Why: one chain cools into one basin, and on a scenario whose
-       goal-reaching plans lie elsewhere every seed then ends off the goal; several
-       shorter chains, each ending in a near-greedy descent, land in several basins.
+       all chains. Meant for a chain that cools into one basin off the goal; measured on
+       validation seeds 100-104 of ``four-segment`` with the geometric schedule, R = 2
+       reached the goal in 0 of 5 runs (R = 0: 2 of 5), with the steered one 3 of 5
+       (R = 0: 4 of 5), so the default stays R = 0.
 
 Settings (constructor arguments; every one checked, a bad one is a one-line ValueError)
     initial: random sequences scored to pick the start (default 32 evaluations): cheap
@@ -59,8 +72,13 @@ Settings (constructor arguments; every one checked, a bad one is a one-line Valu
         every ua-bench-v2 scenario.
     initial_acceptance: the probability (0 < p < 1) that the median calibration uphill
         move is accepted at T0 (default 0.5: hot enough to leave the start's basin).
-    final_ratio: T at the end of the budget over T0 (0 < r < 1; default 1e-3: the last
-        tenth of the budget is a near-greedy descent, where the best sequences are found).
+    final_acceptance: the steered schedule's target share of uphill moves accepted at the
+        end of the budget (0 < a < 1; default 1e-3), or None for the geometric schedule
+        of ``final_ratio``. Chosen on validation seeds 100-104 of ``four-segment``: the
+        goal reached in 4 of 5 runs at 1e-3, 2 of 5 at 1e-2 and 2 of 5 with the geometric
+        schedule (``benchmarks/bench_goal_reach.py``, docs/solvers.md).
+    final_ratio: with the geometric schedule, T at the end of the budget over T0
+        (0 < r < 1; default 1e-3: the last tenth of the budget is a near-greedy descent).
     block: longest run set to one PSC by a block move (default 4, >= 2).
     shift: longest run moved by a shift move (default 3, >= 1; as ``receding``).
     move_weights: relative frequencies of single-gene, block and shift moves (default
@@ -95,6 +113,9 @@ __all__ = ["SimulatedAnnealing", "propose"]
 
 #: Scores are positive; this floor keeps a zero energy (start = goal) out of log(0).
 _FLOOR = 1e-300
+#: The steered schedule's factor on T after a batch (``final_acceptance``): 10 %, so that T
+#: can cross the five decades between a failure's steps and a miss's in ~120 batches.
+_STEER = 1.1
 
 
 def _check_fraction(label: str, value, *, low_open: bool = True) -> float:
@@ -155,6 +176,7 @@ class SimulatedAnnealing(Solver):
         kick: int = 3,
         idle_batches: int = 1_000,
         restarts: int = 0,
+        final_acceptance: float | None = 1e-3,
     ):
         self.initial = check_int("initial", initial, minimum=0)
         self.initial_acceptance = _check_fraction("initial_acceptance", initial_acceptance)
@@ -167,6 +189,10 @@ class SimulatedAnnealing(Solver):
         self.kick = check_int("kick", kick, minimum=1)
         self.idle_batches = check_int("idle_batches", idle_batches, minimum=1)
         self.restarts = check_int("restarts", restarts, minimum=0)
+        self.final_acceptance = (
+            None if final_acceptance is None
+            else _check_fraction("final_acceptance", final_acceptance)
+        )  # fmt: skip
         weights = list(move_weights) if isinstance(move_weights, tuple | list) else None
         if (
             weights is None
@@ -239,6 +265,7 @@ class SimulatedAnnealing(Solver):
 
         accepted = returns = idle = kicks = 0
         rate = 0.5  # running acceptance rate: sets the batch size
+        uphill_rate, scale = self.initial_acceptance, 1.0  # the steered schedule's state
         last_best, last_best_at = chain.best_score, problem.evaluations
         while chain.remaining > 0 and idle < self.idle_batches:
             size = min(self.batch_size, chain.remaining, max(1, round(1.0 / max(rate, 1e-9))))
@@ -259,18 +286,32 @@ class SimulatedAnnealing(Solver):
                 (score,) = chain.evaluate(current[None, :])
                 kicks += 1
                 continue
-            temperature = t0 * self.final_ratio ** ((problem.evaluations - budget0) / span)
+            progress = (problem.evaluations - budget0) / span
+            if self.final_acceptance is None:
+                temperature = t0 * self.final_ratio**progress
+            else:
+                temperature = t0 * scale
             log_current = math.log(max(score, _FLOOR))
-            tested, taken = 0, 0
+            tested, taken, uphill, uphill_taken = 0, 0, 0, 0
             for candidate, new_score in zip(batch, new_scores, strict=True):
                 tested += 1
                 step = math.log(max(float(new_score), _FLOOR)) - log_current
+                uphill += step > 0
                 if step <= 0 or rng.random() < math.exp(-step / temperature):
                     current, score = candidate, float(new_score)
                     accepted += 1
                     taken = 1
+                    uphill_taken += step > 0
                     break
             rate = 0.9 * rate + 0.1 * taken / tested
+            if self.final_acceptance is not None and uphill:
+                # Steer the uphill acceptance to its target: T follows the scale of the
+                # steps the chain meets, whatever band of the score it is in.
+                uphill_rate = 0.9 * uphill_rate + 0.1 * uphill_taken / uphill
+                target = self.initial_acceptance * (
+                    self.final_acceptance / self.initial_acceptance
+                ) ** progress
+                scale *= _STEER if uphill_rate < target else 1 / _STEER
             if chain.best_score < last_best:
                 last_best, last_best_at = chain.best_score, problem.evaluations
             elif problem.evaluations - last_best_at >= self.restart_after:

@@ -38,28 +38,42 @@ The algorithm (one iteration)
     starts. A restart's tree is grown from an empty root, its ranks from its own scores and
     its best's tail from its own best; it starts from ``initial`` new random sequences
     without the constants, and its hold completions hold a random PSC (``random_holds``).
-    Why: selection is deterministic and the constants' best sets the first tails, so
-    without restarts the seeds hardly diversify the search (on ``ua-bench-v3``'s
-    ``four-segment`` all five board seeds ended at one plan, 0.48 rad off the goal).
+    Selection is deterministic and the constants' best sets the first tails, so the
+    seeds hardly diversify the search; restarts were meant to. Measured on validation
+    seeds 100-104 of ``four-segment`` (before moved tails): R = 2 reached the goal in 0 of
+    5 runs, as R = 0 did, so the default stays R = 0 and moved tails are the fix.
 
     Whole sequences are scored through ``problem.evaluate`` (one rollout each): stepping
     the tree's shared prefixes once (``ua_env.advance_states``) would make an evaluation
     cheaper in seconds but not in the budget, which counts rollouts.
 
 Settings (constructor arguments; each checked, a bad one is a one-line ValueError)
-    exploration: c of the UCT rule (default 0.5; values are ranks in [0, 1] with a max
-        backup, so the best child's v is near 1 and the others' spread over [0, 1]. Measured
-        on last-passage at a budget of 2 000, 2 seeds: c = 0.2 goes deep too early (one
-        seed 1.55x the best known), c = 1 spreads over the first intervals (1.13-1.23x),
-        0.5 gives 1.03-1.05x).
+    exploration: c of the UCT rule (default 0.25; values are ranks in [0, 1] with a max
+        backup, so the best child's v is near 1 and the others' spread over [0, 1]).
+        Before ``moved_tails`` the default was 0.5 (measured on last-passage at a budget
+        of 2 000, 2 seeds: c = 0.2 went deep too early, one seed 1.55x the best known,
+        c = 1 spread over the first intervals, 1.13-1.23x, 0.5 gave 1.03-1.05x). With
+        moved tails, on validation seeds 100-104 of ``four-segment``: c = 0.5 reaches the
+        goal in 0 of 5 runs (0.05-0.18 rad off), 0.25 in 4 of 5, 0.15 in 2 of 3.
     initial: random sequences scored first, beside the P constants (default 32): the
         best's tail then starts from a good sequence, and the ranks from a spread of scores.
     rollouts: completions scored per new child (default 4: the hold, the best's tail and
-        two random ones; at least 1, the hold).
-    random_tails: whether completions beyond the first two draw random genes (default
-        True); False repeats the hold and the best's tail only.
+        two moved tails; at least 1, the hold).
+    moved_tails: whether completions beyond the first two are the best's tail changed by
+        one random move of ``annealing`` (:func:`optimizers.solvers.annealing.propose`:
+        a single gene, a block or a shift, with its default sizes and weights; default
+        True). Uniformly random genes, the completions before (False), mostly fail on a
+        scenario with P = 6 PSCs, and a search that sees only holds, the best's tail and
+        failures ends where the holds lead: every seed of ``four-segment`` at one plan
+        0.48 rad off the goal (validation seeds 100-104: 4 of 5 at that plan, none
+        reaching the goal); moved tails search around the best as a local search does.
+    random_tails: with ``moved_tails`` False, whether completions beyond the first two
+        draw random genes (default True); False repeats the hold and the best's tail only.
     restarts: trees after the first, sharing the budget (default 0: one tree, the search
         before restarts existed, bit for bit).
+    polish: the share of the budget kept for ``receding``'s iterated local search from
+        the best at the end (0 <= polish < 1, default 0: none; 0.2 with moved tails reached
+        the goal of ``four-segment`` in 2 of 3 validation runs, no better than c = 0.25).
     random_holds: whether the hold completion of a restart's tree holds a PSC drawn at
         random instead of the prefix's last (default True: holding the last, every tree
         would soon follow the first tree's path, whose sequences cost nothing the second
@@ -78,12 +92,23 @@ from typing import Any
 
 import numpy as np
 
+from optimizers.solvers.annealing import SimulatedAnnealing, propose
 from optimizers.solvers.base import Problem, Solver
+from optimizers.solvers.receding import RecedingHorizon
 from optimizers.solvers.registry import register_solver
 from optimizers.solvers.restarts import Round, rounds
 from ua_env.io.checks import check_int
 
 __all__ = ["MonteCarloTreeSearch"]
+
+
+#: The moves of ``moved_tails``: annealing's, with its default sizes and weights.
+_DEFAULT_MOVES = SimulatedAnnealing()
+_MOVES = dict(
+    block=_DEFAULT_MOVES.block,
+    shift=_DEFAULT_MOVES.shift,
+    weights=np.array(_DEFAULT_MOVES.move_weights) / sum(_DEFAULT_MOVES.move_weights),
+)
 
 
 @dataclass
@@ -106,12 +131,14 @@ class MonteCarloTreeSearch(Solver):
     def __init__(
         self,
         *,
-        exploration: float = 0.5,
+        exploration: float = 0.25,
         rollouts: int = 4,
         random_tails: bool = True,
         initial: int = 32,
         restarts: int = 0,
         random_holds: bool = True,
+        moved_tails: bool = True,
+        polish: float = 0.0,
     ):
         if (
             isinstance(exploration, bool)
@@ -130,6 +157,15 @@ class MonteCarloTreeSearch(Solver):
         if not isinstance(random_holds, bool):
             raise ValueError(f"random_holds must be true or false, got {random_holds!r}")
         self.random_holds = random_holds
+        if not isinstance(moved_tails, bool):
+            raise ValueError(f"moved_tails must be true or false, got {moved_tails!r}")
+        self.moved_tails = moved_tails
+        if (
+            isinstance(polish, bool) or not isinstance(polish, int | float)
+            or not 0 <= polish < 1
+        ):  # fmt: skip
+            raise ValueError(f"polish must be a number in [0, 1), got {polish!r}")
+        self.polish = float(polish)
 
     def default_budget(self, scenario) -> int:
         return 5_000
@@ -147,6 +183,8 @@ class MonteCarloTreeSearch(Solver):
         for r in range(1, self.rollouts):
             if r == 1 and tree.best_sequence is not None:
                 rows[r, d:] = tree.best_sequence[d:]
+            elif self.moved_tails and tree.best_sequence is not None and d < k:
+                rows[r, d:] = propose(tree.best_sequence[d:], problem.rng, p, **_MOVES)
             elif self.random_tails:
                 rows[r, d:] = problem.rng.integers(0, p, size=k - d)
             else:
@@ -156,7 +194,8 @@ class MonteCarloTreeSearch(Solver):
     def _search(self, problem: Problem) -> dict[str, Any]:
         totals = {"iterations": 0, "nodes": 0, "tree_closed": False, "trees": 0}
         bests = []
-        for tree in rounds(problem, self.restarts):
+        reserve = round(self.polish * problem.remaining)
+        for tree in rounds(problem, self.restarts, reserve):
             iterations, nodes, closed = self._tree(problem, tree)
             bests.append(tree.best_score)
             totals["iterations"] += iterations
@@ -165,6 +204,9 @@ class MonteCarloTreeSearch(Solver):
             if closed:  # every sequence is scored: a new tree would find nothing new
                 totals["tree_closed"] = True
                 break
+        if self.polish and problem.remaining > 0 and not totals["tree_closed"]:
+            # receding's iterated local search from the best, on the reserved evaluations
+            totals["polish_improvements"] = RecedingHorizon()._polish(problem)
         return {**totals, "round_bests": bests}
 
     def _tree(self, problem: Problem, tree: Round) -> tuple[int, int, bool]:

@@ -66,13 +66,15 @@ class Round:
         return scores
 
 
-def rounds(problem: Problem, restarts: int):
+def rounds(problem: Problem, restarts: int, reserve: int = 0):
     """The rounds of a search with ``restarts`` restarts, one at a time: each gets an equal
     share of what is left of the budget when it starts (a round that stops early leaves its
-    rest to the later ones), the last round all of it."""
+    rest to the later ones), the last round all of it but the last ``reserve`` evaluations
+    (kept for what the solver does after its rounds)."""
     for index in range(restarts + 1):
-        if problem.remaining <= 0:
+        left = problem.remaining - reserve
+        if left <= 0:
             return
-        share = problem.remaining // (restarts + 1 - index)
+        share = left // (restarts + 1 - index)
         if share > 0:
             yield Round(problem=problem, end=problem.evaluations + share, index=index)
