@@ -127,12 +127,13 @@ POOL: tuple[tuple[str, int, tuple[int, ...]], ...] = (
     ("nevergrad", 5_000, (0,)),
 )
 #: More runs of the pool on some scenarios: id -> (solver, budget, seeds) beside POOL's.
-#: ``four-segment`` is the one scenario without a lower bound, and runs of the default
-#: board ended below its pool's best (``nevergrad`` seed 1, ``receding`` seeds 3 and 4):
-#: the seeds 0-4 of both there. Elsewhere the best known is certified or unbeaten by the
-#: board (docs/suites.md, "The reference pool").
+#: Every scenario that branch and bound has not certified: ``receding`` seeds 0-4; on
+#: ``four-segment``, where a ``nevergrad`` run of the board ended below the pool's best,
+#: ``nevergrad`` seeds 0-4 too (docs/suites.md, "More seeds on four-segment").
 EXTRA_POOL: dict[str, tuple[tuple[str, int, tuple[int, ...]], ...]] = {
     "four-segment": (("receding", 10_000, (2, 3, 4)), ("nevergrad", 5_000, (1, 2, 3, 4))),
+    "middle-circle-physical": (("receding", 10_000, (2, 3, 4)),),
+    "k50-passage-physical": (("receding", 10_000, (2, 3, 4)),),
 }
 #: The obstacle-free optimum (shared by the scenarios on one arm, plant and grid).
 FREE_SOLVER, FREE_BUDGET, FREE_SEEDS = "receding", 5_000, (0,)
