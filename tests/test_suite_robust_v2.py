@@ -219,3 +219,18 @@ def test_the_suite_command_refuses_unknown_arguments():
                            "--bogus"], cwd=REPO_ROOT, capture_output=True, text=True,
                           timeout=300, check=False)  # fmt: skip
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+
+
+def test_equal_sweep_scores_share_their_place():
+    from optimizers.benchmark.leaderboard.sweep_report import add_sweep_fields
+
+    def row(solver, seed, score):
+        return {"solver": solver, "budget": 1, "settings": {}, "scenario": "x", "seed": seed,
+                "sweep": {"mode": "open-loop", "score": score, "scores": {"delay": score}}}
+
+    # 37/72 as a mean over seeds and as one seed's score: equal but for the last bit
+    rows = [row("a", 0, 0.513888888888889), row("b", 0, 0.5138888888888888),
+            row("c", 0, 0.25)]  # fmt: skip
+    aggregates = [{"solver": s, "scenario": "x", "rank": 1.0} for s in "abc"]
+    add_sweep_fields(aggregates, rows)
+    assert [(a["solver"], a["rank"]) for a in aggregates] == [("a", 1.5), ("b", 1.5), ("c", 3.0)]

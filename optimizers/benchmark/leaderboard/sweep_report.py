@@ -116,7 +116,8 @@ def add_sweep_fields(aggregates: list[dict[str, Any]], rows: Sequence[Mapping[st
         return
     for scenario_id in dict.fromkeys(a["scenario"] for a in aggregates):
         here = [a for a in aggregates if a["scenario"] == scenario_id]
-        keys = [-a.get("sweep_score_mean", -math.inf) for a in here]
+        # rounded: a mean over three seeds and one seed's score tie only to the last bits
+        keys = [-round(a.get("sweep_score_mean", -math.inf), 12) for a in here]
         for a, place in zip(here, _average_ranks(keys), strict=True):
             a["rank"] = place
     order = {s: i for i, s in enumerate(dict.fromkeys(a["scenario"] for a in aggregates))}
