@@ -234,3 +234,28 @@ def test_equal_sweep_scores_share_their_place():
     aggregates = [{"solver": s, "scenario": "x", "rank": 1.0} for s in "abc"]
     add_sweep_fields(aggregates, rows)
     assert [(a["solver"], a["rank"]) for a in aggregates] == [("a", 1.5), ("b", 1.5), ("c", 3.0)]
+
+
+def test_mpc_enters_closed_loop_with_its_policy():
+    """A real mpc job on a one-run grid: its row holds the sweep of its policy (told each
+    run's plant), the same as robustness_sweep of that policy run directly."""
+    from optimizers.benchmark.leaderboard.jobs import Job, run_job
+    from optimizers.solvers.mpc.batch import MPCBatchPolicy
+    from optimizers.solvers.mpc.solver import MPCPolicy
+
+    entry = SUITE["paper-physical"]
+    one = SweepSpec(criteria=("delay",), levels={"delay": [0.02]}, repeats={"delay": 1},
+                    seed=EVALUATION_SEED)  # fmt: skip
+    settings = {"replan_budget": 6, "first_budget": 30}
+    job = Job(solver="mpc", scenario_id=entry.id, scenario=entry.scenario, seed=3, budget=200,
+              settings=settings, suite=SUITE.name, suite_version=SUITE.version, sweep=one)
+    row = run_job(job)
+    policy = MPCBatchPolicy(entry.scenario, MPCPolicy(seed=3, **settings))
+    direct = ua_env.robustness_sweep(policy, entry.scenario, criteria=["delay"],
+                                     levels=one.levels, repeats=one.repeats)  # fmt: skip
+    assert row["sweep"]["mode"] == "closed-loop" == direct.mode
+    assert row["sweep"]["criteria"]["delay"]["successes"] == [[int(direct.criteria["delay"]
+                                                                   .success.sum())]]
+    assert row["sweep"]["score"] == direct.score
+    scenarios = {entry.id: (scenario_digest(entry.scenario), entry.scenario)}
+    assert row_problem(row) is None and forged_rows([row], scenarios, {entry.id: one}) == []
