@@ -122,6 +122,9 @@ def test_the_board_ranks_and_reports_the_sweep(tiny_run):
     markdown = (out / "leaderboard.md").read_text()
     assert "## Robustness sweep track" in markdown and "### Sweep: paper-physical" in markdown
     assert "CI undefined" in markdown and "sweep score (95% CI)" in markdown
+    # the summary says the sweep's leader first (the board ranks by it), then the nominal one
+    sentence = "By the sweep score only random is on the board (mean rank 1.00, sweep score"
+    assert sentence in markdown and "On the nominal score:" in markdown
     for name in ("sweep-model.png", "sweep-delay.png", "sweep-summary.png"):
         assert (out / "sweep-paper-physical" / name).read_bytes().startswith(PNG_MAGIC)
         assert f"sweep-paper-physical/{name}" in markdown

@@ -35,6 +35,7 @@ from optimizers.benchmark.leaderboard.stats import (
     scenario_groups,
     summary_sentence,
 )
+from optimizers.benchmark.leaderboard.sweep_report import sweep_sentence
 from optimizers.benchmark.palette import board_palette
 
 __all__ = ["REGENERATE", "write_board_report"]
@@ -126,6 +127,8 @@ def write_board_report(
 
     ranking_details(ranking, aggregates, suite, best_known, stats)  # type: ignore[arg-type]
     summary = summary_sentence(ranking, stats)
+    if sweep is not None:  # a sweep board ranks by the sweep score: say that first
+        summary = f"{sweep_sentence(ranking)} On the nominal score: {summary}"
     pooling = ("the entries of one scenario and plant at several uncertainty levels are "
                "pooled: their mean normalised score per seed is one column of the suite "
                "statistics, their ranks are averaged before the mean rank" if pooled

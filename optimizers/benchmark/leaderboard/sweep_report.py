@@ -49,6 +49,7 @@ __all__ = [
     "is_sweep_board",
     "sweep_markdown",
     "sweep_ranking",
+    "sweep_sentence",
     "write_sweep_track_figures",
 ]
 
@@ -208,3 +209,26 @@ def sweep_markdown(
             names = ", ".join(f"`{p.relative_to(out).as_posix()}`" for p in paths)
             lines += ["", f"Figures: {names}."]
     return "\n".join(lines) + "\n"
+
+
+def sweep_sentence(ranking: Sequence[Mapping[str, Any]]) -> str:
+    """Who leads a sweep board, from the data: the first two of the ranking (by the mean
+    rank of the sweep score over the entries) with their mean ranks and sweep scores."""
+    def said(row: Mapping[str, Any]) -> str:
+        score = row.get("sweep_score_mean")
+        if score is None:
+            return f"mean rank {row['mean_rank']:.2f}, no sweep"
+        low = row.get("sweep_score_low")
+        ci = "CI undefined" if low is None else f"{low:.3f} .. {row['sweep_score_high']:.3f}"
+        return f"mean rank {row['mean_rank']:.2f}, sweep score {score:.3f} ({ci})"
+
+    if not ranking:
+        return "No results yet."
+    first = ranking[0]
+    if len(ranking) < 2:
+        return f"By the sweep score only {first['solver']} is on the board ({said(first)})."
+    second = ranking[1]
+    verb = "shares the first place with" if first["mean_rank"] == second["mean_rank"] else (
+        "ranks ahead of")  # fmt: skip
+    return (f"By the sweep score {first['solver']} ({said(first)}) {verb} "
+            f"{second['solver']} ({said(second)}).")
