@@ -214,12 +214,10 @@ class RobustSpec:
 @dataclass(frozen=True)
 class SweepSpec:
     """An entry of the sweep track (``ua-robust-v2``, :mod:`optimizers.benchmark.suite_robust_v2`):
-    every plan and closed-loop entrant is scored by :func:`ua_env.robustness_sweep` on the
-    entry's scenario with this grid. ``criteria``: names of
-    :data:`~ua_env.rollouts.robustness_sweep.CRITERIA`; ``levels`` and ``repeats``: criterion
-    -> its levels, its runs per level (every criterion given); ``seed``: the noise streams'
-    seed, of the evaluation range (:data:`~ua_env.rollouts.robustness.EVALUATION_SEEDS`),
-    never a solver's training seed."""
+    its plans and closed-loop entrants are scored by :func:`ua_env.robustness_sweep` with this
+    grid. ``criteria``: names of :data:`~ua_env.rollouts.robustness_sweep.CRITERIA`; ``levels``
+    and ``repeats``: criterion -> its levels, its runs per level (every criterion given);
+    ``seed``: the noise streams' seed, an evaluation seed, never a solver's training seed."""
 
     criteria: tuple
     levels: dict
@@ -228,7 +226,7 @@ class SweepSpec:
 
     def __post_init__(self) -> None:
         from ua_env.rollouts.robustness import EVALUATION_SEEDS
-        from ua_env.rollouts.robustness_sweep import CRITERIA, _checked_levels
+        from ua_env.rollouts.robustness_sweep import CRITERIA, check_levels
 
         criteria = self.criteria
         if not isinstance(criteria, tuple) or not criteria or len(set(criteria)) < len(criteria):
@@ -243,7 +241,7 @@ class SweepSpec:
                                     f"{list(criteria)}, got {table!r}")  # fmt: skip
         for name in criteria:
             try:
-                _checked_levels(name, self.levels[name])
+                check_levels(name, self.levels[name])
             except (TypeError, ValueError) as exc:
                 raise ScenarioError(str(exc)) from None
             count = self.repeats[name]

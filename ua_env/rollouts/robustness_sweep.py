@@ -315,7 +315,11 @@ def _play_policy(scenario: Scenario, models, policy):
     return status, np.array([s.state for s in steppers])
 
 
-def _checked_levels(name: str, values) -> np.ndarray:
+def check_levels(name: str, values) -> np.ndarray:
+    """The levels ``values`` of criterion ``name`` as a float array, or a one-line
+    ``ValueError``: non-empty and finite, > 0 for ``model`` and ``torque_response``, >= 0
+    for the others (what :func:`robustness_sweep` accepts; a suite's sweep grid is checked
+    with it too)."""
     levels = np.asarray(values, dtype=np.float64).reshape(-1)
     if levels.size == 0 or not np.all(np.isfinite(levels)):
         raise ValueError(f"levels[{name!r}] must be a non-empty list of finite numbers")
@@ -349,7 +353,7 @@ def _options(scenario: Scenario, criteria, levels, repeats):
     grid = default_levels(scenario)
     out = {}
     for name in chosen:
-        lv = _checked_levels(name, levels.get(name, grid[name]))
+        lv = check_levels(name, levels.get(name, grid[name]))
         count = repeats if isinstance(repeats, int) else repeats.get(name, DEFAULT_REPEATS[name])
         out[name] = (lv, check_int(f"repeats[{name!r}]", count, minimum=1))
     return out

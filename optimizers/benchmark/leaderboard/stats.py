@@ -139,7 +139,7 @@ def aggregate(rows: Iterable[Mapping[str, Any]], suite: Suite) -> list[dict[str,
         )
     for scenario_id in suite.ids():
         here = [a for a in aggregates if a["scenario"] == scenario_id]
-        for a, r in zip(here, _average_ranks([a["score_mean"] for a in here]), strict=True):
+        for a, r in zip(here, average_ranks([a["score_mean"] for a in here]), strict=True):
             a["rank"] = r
     aggregates.sort(key=lambda a: (order[a["scenario"]], a["rank"], a["solver"]))
     return aggregates
@@ -184,7 +184,7 @@ def robust_fields(group: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _average_ranks(values: Sequence[float]) -> list[float]:
+def average_ranks(values: Sequence[float]) -> list[float]:
     """Ranks 1 .. n of ``values`` (smallest first); equal values share their mean place."""
     order = sorted(range(len(values)), key=lambda i: values[i])
     ranks = [0.0] * len(values)

@@ -35,7 +35,7 @@ import numpy as np
 from optimizers.benchmark.leaderboard.columns import SWEEP_NOTE
 from optimizers.benchmark.leaderboard.stats import (
     MIN_SEEDS_FOR_INTERVAL,
-    _average_ranks,  # the board's one rule for ties
+    average_ranks,  # the board's one rule for ties
     entry_labels,
     t_quantile_975,
 )
@@ -119,7 +119,7 @@ def add_sweep_fields(aggregates: list[dict[str, Any]], rows: Sequence[Mapping[st
         here = [a for a in aggregates if a["scenario"] == scenario_id]
         # rounded: a mean over three seeds and one seed's score tie only to the last bits
         keys = [-round(a.get("sweep_score_mean", -math.inf), 12) for a in here]
-        for a, place in zip(here, _average_ranks(keys), strict=True):
+        for a, place in zip(here, average_ranks(keys), strict=True):
             a["rank"] = place
     order = {s: i for i, s in enumerate(dict.fromkeys(a["scenario"] for a in aggregates))}
     aggregates.sort(key=lambda a: (order[a["scenario"]], a["rank"], a["solver"]))
