@@ -262,3 +262,21 @@ def test_mpc_enters_closed_loop_with_its_policy():
     assert row["sweep"]["score"] == direct.score
     scenarios = {entry.id: (scenario_digest(entry.scenario), entry.scenario)}
     assert row_problem(row) is None and forged_rows([row], scenarios, {entry.id: one}) == []
+
+
+def test_a_submission_is_swept_as_a_plan(tmp_path):
+    from test_leaderboard import read_lines, run_leaderboard
+
+    _, path = _small_suite(tmp_path)
+    plan = [int(c) for c in "21222120202112200201"]  # the paper's goal-rule robust plan
+    submission = tmp_path / "mine.json"
+    submission.write_text(json.dumps({"name": "my-plan", "sequences": {"paper-physical": plan}}))
+    done = run_leaderboard("--suite", str(path), "--submission", str(submission),
+                           "--out", str(tmp_path / "lb"))  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    (row,) = read_lines(tmp_path / "lb")
+    direct = ua_env.robustness_sweep(plan, SUITE["paper-physical"].scenario,
+                                     criteria=["model", "delay"], levels=SMALL.levels,
+                                     repeats=SMALL.repeats)  # fmt: skip
+    assert row["sweep"]["mode"] == "open-loop" and row["sweep"]["score"] == direct.score
+    assert "skipped" not in done.stderr
