@@ -128,10 +128,11 @@ POOL: tuple[tuple[str, int, tuple[int, ...]], ...] = (
 )
 #: More runs of the pool on some scenarios: id -> (solver, budget, seeds) beside POOL's.
 #: Every scenario that branch and bound has not certified: ``receding`` seeds 0-4; on
-#: ``four-segment``, where a ``nevergrad`` run of the board ended below the pool's best,
-#: ``nevergrad`` seeds 0-4 too (docs/suites.md, "More seeds on four-segment").
+#: ``four-segment``, where ``nevergrad`` and ``annealing`` runs of the board ended below the
+#: pool's best, their seeds 0-4 too (docs/suites.md, "More seeds on four-segment").
 EXTRA_POOL: dict[str, tuple[tuple[str, int, tuple[int, ...]], ...]] = {
-    "four-segment": (("receding", 10_000, (2, 3, 4)), ("nevergrad", 5_000, (1, 2, 3, 4))),
+    "four-segment": (("receding", 10_000, (2, 3, 4)), ("nevergrad", 5_000, (1, 2, 3, 4)),
+                     ("annealing", 5_000, (1, 2, 3, 4))),  # fmt: skip
     "middle-circle-physical": (("receding", 10_000, (2, 3, 4)),),
     "k50-passage-physical": (("receding", 10_000, (2, 3, 4)),),
 }
