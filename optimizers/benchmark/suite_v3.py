@@ -126,10 +126,9 @@ POOL: tuple[tuple[str, int, tuple[int, ...]], ...] = (
     ("mcts", 5_000, (0,)),
     ("nevergrad", 5_000, (0,)),
 )
-#: More runs of the pool on some scenarios: id -> (solver, budget, seeds) beside POOL's.
-#: Every scenario that branch and bound has not certified: ``receding`` seeds 0-4; on
-#: ``four-segment``, where ``nevergrad`` and ``annealing`` runs of the board ended below the
-#: pool's best, their seeds 0-4 too (docs/suites.md, "More seeds on four-segment").
+#: More runs beside POOL's on some scenarios, id -> (solver, budget, seeds): ``receding``
+#: seeds 0-4 where branch and bound certified nothing; on ``four-segment``, where board runs
+#: of ``nevergrad`` and ``annealing`` beat the pool, theirs too (docs/suites.md).
 EXTRA_POOL: dict[str, tuple[tuple[str, int, tuple[int, ...]], ...]] = {
     "four-segment": (("receding", 10_000, (2, 3, 4)), ("nevergrad", 5_000, (1, 2, 3, 4)),
                      ("annealing", 5_000, (1, 2, 3, 4))),  # fmt: skip
