@@ -7,7 +7,7 @@
         [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
-        [--tune-seed T [--oracle]] [--range R [--no-noise]]
+        [--tune-seed T [--oracle]] [--range R [--no-noise]] [--first-draw K]
 
 The draws are those of ``benchmarks/bench_robust.py``: its benchmark scenario (``paper``
 on the physical plant, every mass, length, centre of mass and inertia within +-5 %, sensor
@@ -34,6 +34,8 @@ give it. ``--track-state`` and ``--verify-cost``: ``MPCSettings.track_state`` an
 prior included, and the draws the first ``--draws`` (up to 1000) of the evaluation seed
 (:data:`ua_env.rollouts.robustness.EVALUATION_SEED`, :func:`ua_env.evaluate_robustness`'s
 default: no solver or controller trains on it), or with ``--tune-seed`` of that seed.
+``--first-draw K``: the draws K .. K + ``--draws`` - 1 instead of the first ones (every
+draw is the same arm whatever K: fresh draws beside ones a setting was chosen on).
 
 Printed: one markdown row per plan, success (reached the goal with no failure) and
 completion (no failure), each with its 95 % Wilson interval, the mean E of the rollouts
@@ -44,7 +46,10 @@ draws both completed, with a 95 % normal interval; and the median and 90th perce
 MPC's replanning time per interval (wall time: it depends on the machine and its load;
 numba runs on ``--threads``), and the kernel work of a replanning, the mean number of
 row-intervals it runs (one candidate over one interval on one model is one; the
-identification filter's M members add M), which does not depend on the load.
+identification filter's M members add M), which does not depend on the load. Last, one
+line per draw on which MPC did not reach the goal: the draw's index, its outcome, the
+step it ended on, its least clearance and final error, the true arm's three largest
+parameter errors and the intervals whose rest MPC changed from its first plan.
 """
 
 from __future__ import annotations
@@ -62,9 +67,12 @@ from bench_robust import HELDOUT_PLANTS, OPTIMUM, benchmark_scenario
 import ua_env
 from optimizers.cli.args import thread_count
 from optimizers.solvers.mpc.batch import MPCBatchPolicy
+from optimizers.solvers.mpc.estimation import GROUPS, arm_parameters
 from optimizers.solvers.mpc.solver import MPCPolicy, MPCSettings
 from ua_env.physics.model_batch import take_rows
+from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.robustness import EVALUATION_SEED, wilson_interval
+from ua_env.rollouts.sampling import draw_plants
 
 #: The robust open-loop plans of docs/robustness.md ("Benchmark: plans on 100 held-out
 #: plants"), found by bench_robust.py on training plants: receding, then ga.
@@ -102,6 +110,33 @@ def widened(scenario, spread: float, *, noise: bool = True):
     uncertainty = dataclasses.replace(scenario.uncertainty, masses=spread, lengths=spread,
                                       com=spread, inertias=spread, **quiet)  # fmt: skip
     return dataclasses.replace(scenario, uncertainty=uncertainty)
+
+
+def parameter_names(n: int) -> list[str]:
+    """The names of :func:`arm_parameters`' 4n entries: ``masses[0]`` .. ``inertias[n-1]``."""
+    return [f"{group}[{j}]" for group in GROUPS for j in range(n)]
+
+
+def failure_lines(scenario, report, draws, controllers, first: int) -> list[str]:
+    """One line per draw of ``report`` (a closed loop) that did not reach the goal: index
+    (``first`` + row), outcome, end step, least clearance, final error, the true arm's three
+    largest relative parameter errors (``draws``: its :class:`PlantDraw` list) and the
+    intervals whose rest its controller changed from its first plan."""
+    nominal = arm_parameters(scenario.arm)
+    names = parameter_names(len(scenario.arm.masses))
+    lines = []
+    for b in np.flatnonzero(~report.reached_goal):
+        error = arm_parameters(draws[b].plant.arm) / nominal - 1.0
+        worst = ", ".join(f"{names[i]} {error[i]:+.1%}" for i in np.argsort(-abs(error))[:3])
+        controller = controllers[int(b)]
+        changed = np.flatnonzero(np.asarray(controller.plan) != controller.first_plan)
+        lines.append(
+            f"draw {first + b}: {Outcome(int(report.outcome[b])).name.lower()} at step "
+            f"{int(report.steps[b])}, clearance {1e3 * report.min_clearance[b]:+.1f} mm, "
+            f"final error {report.final_error[b]:.3f} rad; arm {worst}; rests changed at "
+            f"intervals {changed.tolist()}"
+        )
+    return lines
 
 
 class OracleBatchPolicy(MPCBatchPolicy):
@@ -145,6 +180,8 @@ def main(argv: list[str] | None = None) -> None:
                         "and the draws (default: the benchmark's 0.05)")
     parser.add_argument("--no-noise", action="store_true", help="with --range: no sensor noise")
     parser.add_argument("--tune-seed", type=int, help="training draws of this seed instead")
+    parser.add_argument("--first-draw", type=int, default=0, metavar="K",
+                        help="the draws K .. K + --draws - 1 (default 0)")  # fmt: skip
     parser.add_argument("--oracle", action="store_true", help="replan on the true arms")
     parser.add_argument("--margin", type=float, default=0.015, help="clearance margin [m]")
     parser.add_argument("--hysteresis", type=float, default=0.02)
@@ -162,6 +199,8 @@ def main(argv: list[str] | None = None) -> None:
     most = HELDOUT_PLANTS if args.range is None and args.tune_seed is None else 1000
     if not 2 <= args.draws <= most:
         parser.error(f"--draws must be in 2 .. {most}")
+    if not 0 <= args.first_draw <= most - args.draws:
+        parser.error(f"--first-draw must be in 0 .. {most - args.draws} (the draws end by {most})")
     if args.no_noise and args.range is None:
         parser.error("--no-noise needs --range")
     try:
@@ -180,17 +219,17 @@ def main(argv: list[str] | None = None) -> None:
     scenario = benchmark_scenario()
     if args.range is not None:
         scenario = widened(scenario, args.range, noise=not args.no_noise)
-    if args.tune_seed is None and args.range is not None:
-        heldout = ua_env.sample_models(scenario, args.draws, EVALUATION_SEED)
-    elif args.tune_seed is None:
-        heldout = ua_env.sample_models(scenario, HELDOUT_PLANTS, heldout=True)
-        if args.draws < HELDOUT_PLANTS:  # row i is the same plant for every n: the first ones
-            heldout = take_rows(heldout, np.arange(args.draws))
-    elif args.tune_seed == args.plants_seed or args.tune_seed < 0:
+    seed = args.tune_seed
+    if seed is not None and (seed == args.plants_seed or seed < 0):
         parser.error("--tune-seed must be >= 0 and differ from --plants-seed (the controller's "
                      "draws)")  # fmt: skip
-    else:
-        heldout = ua_env.sample_models(scenario, args.draws, args.tune_seed)
+    if seed is None and args.range is not None:
+        seed = EVALUATION_SEED
+    # Draw i is the same arm whatever the count (its own seed sequence): take the last ones.
+    end = args.first_draw + args.draws
+    rows = np.arange(args.first_draw, end)
+    heldout = take_rows(ua_env.sample_models(scenario, end, seed, heldout=seed is None), rows)
+    plant_draws = draw_plants(scenario, end, seed, heldout=seed is None)[args.first_draw :]
     initial = [int(c) for c in args.initial] or None
     policy = MPCPolicy(settings)
     began = time.perf_counter()
@@ -211,7 +250,8 @@ def main(argv: list[str] | None = None) -> None:
     reports = {label: evaluate([int(c) for c in s]) for label, s in plans.items()}
     if args.oracle:
         quiet = dataclasses.replace(scenario.uncertainty, q_noise=0.0, qd_noise=0.0)
-        arms = ua_env.sample_models(scenario, args.draws, args.tune_seed, uncertainty=quiet)
+        arms = take_rows(ua_env.sample_models(scenario, end, args.tune_seed, uncertainty=quiet),
+                         rows)  # fmt: skip
         batch_policy = OracleBatchPolicy(scenario, policy, initial=initial, plants=arms)
     else:
         batch_policy = MPCBatchPolicy(scenario, policy, initial=initial)
@@ -237,6 +277,8 @@ def main(argv: list[str] | None = None) -> None:
         draws += (f" (seed {EVALUATION_SEED})" if args.tune_seed is None else "") + (
             f", +-{args.range:g} on every parameter, "
             + ("no sensor noise" if args.no_noise else "the benchmark's sensor noise"))
+    if args.first_draw:
+        draws += f", draws {args.first_draw} .. {end - 1}"
     print(
         f"{args.draws} {draws} draws of bench_robust.py's scenario; {numba.get_num_threads()} "
         f"numba thread(s); replan budget {args.replan_budget}, first budget "
@@ -271,6 +313,9 @@ def main(argv: list[str] | None = None) -> None:
         f"percentile {np.percentile(times, 90) * 1e3:.1f} ms; first plan {first_seconds:.1f} s; "
         f"kernel work {work:.0f} row-intervals per replanning"
     )
+    for line in failure_lines(scenario, closed, plant_draws, batch_policy.controllers,
+                              args.first_draw):  # fmt: skip
+        print(line)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:
             json.dump(figures, handle, indent=2)

@@ -11,6 +11,10 @@ must repeat.
 from __future__ import annotations
 
 import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -168,3 +172,24 @@ def test_a_noisy_closed_loop_repeats_by_seed():
 def test_bad_tracking_settings_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         MPCPolicy(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("arguments", "words"),
+    [
+        (["--first-draw", "-1"], "--first-draw must be in 0 .. 98"),
+        (["--first-draw", "99"], "--first-draw must be in 0 .. 98"),
+        (["--range", "0.08", "--draws", "300", "--first-draw", "800"], "in 0 .. 700"),
+    ],
+)
+def test_bench_mpc_refuses_draws_beyond_the_set_in_one_line(arguments, words):
+    """``bench_mpc.py --first-draw K``: K + --draws must stay within the draws it may take
+    (the 100 held-out plants, or 1000 of a seed), refused before any work with exit 2."""
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, str(root / "benchmarks" / "bench_mpc.py"),
+                           "--draws", "2", *arguments], capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(root)}, timeout=300)  # fmt: skip
+    assert done.returncode == 2
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("bench_mpc.py: error: ") and words in last, last
+    assert done.stdout == ""
