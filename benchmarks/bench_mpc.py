@@ -49,7 +49,7 @@ row-intervals it runs (one candidate over one interval on one model is one; the
 identification filter's M members add M), which does not depend on the load. Last, one
 line per draw on which MPC did not reach the goal: the draw's index, its outcome, the
 step it ended on, its least clearance and final error, the true arm's three largest
-parameter errors and the intervals whose rest MPC changed from its first plan.
+parameter errors and the intervals it played whose rest MPC changed from its first plan.
 """
 
 from __future__ import annotations
@@ -121,7 +121,8 @@ def failure_lines(scenario, report, draws, controllers, first: int) -> list[str]
     """One line per draw of ``report`` (a closed loop) that did not reach the goal: index
     (``first`` + row), outcome, end step, least clearance, final error, the true arm's three
     largest relative parameter errors (``draws``: its :class:`PlantDraw` list) and the
-    intervals whose rest its controller changed from its first plan."""
+    intervals before the end whose rest its controller changed from its first plan (the
+    rests it applied; later changes were planned, never played)."""
     nominal = arm_parameters(scenario.arm)
     names = parameter_names(len(scenario.arm.masses))
     lines = []
@@ -129,12 +130,14 @@ def failure_lines(scenario, report, draws, controllers, first: int) -> list[str]
         error = arm_parameters(draws[b].plant.arm) / nominal - 1.0
         worst = ", ".join(f"{names[i]} {error[i]:+.1%}" for i in np.argsort(-abs(error))[:3])
         controller = controllers[int(b)]
-        changed = np.flatnonzero(np.asarray(controller.plan) != controller.first_plan)
+        played = -(-int(report.steps[b]) // scenario.steps_per_interval)
+        changed = np.flatnonzero(np.asarray(controller.plan)[:played]
+                                 != controller.first_plan[:played])  # fmt: skip
         lines.append(
             f"draw {first + b}: {Outcome(int(report.outcome[b])).name.lower()} at step "
             f"{int(report.steps[b])}, clearance {1e3 * report.min_clearance[b]:+.1f} mm, "
-            f"final error {report.final_error[b]:.3f} rad; arm {worst}; rests changed at "
-            f"intervals {changed.tolist()}"
+            f"final error {report.final_error[b]:.3f} rad; arm {worst}; applied rests changed "
+            f"at intervals {changed.tolist()} of the {played} played"
         )
     return lines
 
