@@ -280,3 +280,25 @@ def test_a_submission_is_swept_as_a_plan(tmp_path):
                                      repeats=SMALL.repeats)  # fmt: skip
     assert row["sweep"]["mode"] == "open-loop" and row["sweep"]["score"] == direct.score
     assert "skipped" not in done.stderr
+
+
+def test_an_mpc_entrant_given_no_settings_runs_the_setting_chosen_for_true_plants(tmp_path):
+    """On a sweep track a bare ``--solvers mpc`` runs ROBUST_SETTING (written into its jobs,
+    so the rows say what ran); given settings are kept; a nominal board's mpc keeps the
+    solver's own defaults."""
+    from optimizers.cli.leaderboard import board_jobs, parse_args
+    from optimizers.solvers.mpc.settings import ROBUST_SETTING
+
+    def jobs(*extra: str):
+        args = parse_args([*extra, "--seeds", "1", "--out", str(tmp_path / "lb")])
+        return board_jobs(args, args.suite_obj)
+
+    track = jobs("--suite", "ua-robust-v2", "--solvers", "mpc,ga")
+    assert {j.solver for j in track} == {"mpc", "ga"}
+    assert all(dict(j.settings) == ROBUST_SETTING for j in track if j.solver == "mpc")
+    assert all(dict(j.settings) == {} for j in track if j.solver == "ga")
+    given = jobs("--suite", "ua-robust-v2", "--solvers", "mpc",
+                 "--solver-settings", '{"mpc": {"margin": 0.01}}')  # fmt: skip
+    assert [dict(j.settings) for j in given] == [{"margin": 0.01}] * len(given)
+    nominal = jobs("--suite", "ua-bench-v3", "--solvers", "mpc")
+    assert nominal and all(dict(j.settings) == {} for j in nominal)

@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from optimizers.benchmark.suite import Suite, SuiteEntry, SweepSpec, load_suite, write_suite
+from optimizers.solvers.mpc.settings import ROBUST_SETTING
 from ua_env.rollouts.robustness import EVALUATION_SEED
 from ua_env.rollouts.robustness_sweep import CRITERIA, SweepResult, robustness_sweep
 from ua_env.scenarios.robust_benchmark import benchmark_scenario
@@ -49,6 +50,7 @@ __all__ = [
     "SUITE_SWEEP",
     "build_sweep_suite",
     "closed_loop_policy",
+    "entrant_settings",
     "expected_mode",
     "is_sweep",
     "markdown_table",
@@ -129,6 +131,16 @@ CLOSED_LOOP: dict[str, Callable[[Scenario, Mapping[str, Any], int], Any]] = {
     "mpc": _mpc_policy,
     "ppo": _ppo_policy,
 }
+
+
+def entrant_settings(solver: str, settings: Mapping[str, Any]) -> dict[str, Any]:
+    """The settings an entrant of a sweep track runs with: its own, or, for ``mpc`` given
+    none, the setting chosen for plants that are not the model
+    (:data:`~optimizers.solvers.mpc.settings.ROBUST_SETTING`; the solver's own defaults
+    are the nominal replanner's). They go into the job, so its rows say what ran."""
+    if solver == "mpc" and not settings:
+        return dict(ROBUST_SETTING)
+    return dict(settings)
 
 
 def closed_loop_policy(solver: str, scenario: Scenario, settings: Mapping[str, Any], seed: int):

@@ -25,6 +25,7 @@ from optimizers.benchmark.leaderboard.submission import (
     score_submission,
 )
 from optimizers.benchmark.suite import Suite, load_suite
+from optimizers.benchmark.suite_robust_v2 import entrant_settings
 from optimizers.cli.args import shown_progress
 from optimizers.cli.leaderboard_args import (
     DEFAULT_BUDGET,
@@ -185,20 +186,19 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
-def _run(args: argparse.Namespace) -> int:
-    suite: Suite = args.suite_obj
-    full_suite = load_suite(args.suite)  # the tables cover the whole suite's rows in --out
-    out: Path = args.out
-    log = ResultsLog(out / RESULTS_FILE)
-    rows = _read_log(log, full_suite)
-    jobs = [
+def board_jobs(args: argparse.Namespace, suite: Suite) -> list[Job]:
+    """Every job of the board that ``args`` asks for on ``suite``: each solver on each entry
+    and seed, with its settings (an entrant of a sweep track given none runs its
+    :func:`~optimizers.benchmark.suite_robust_v2.entrant_settings`)."""
+    return [
         Job(
             solver=name,
             scenario_id=entry.id,
             scenario=entry.scenario,
             seed=seed,
             budget=args.budget,
-            settings=args.settings[name],
+            settings=(args.settings[name] if entry.sweep is None
+                      else entrant_settings(name, args.settings[name])),
             suite=suite.name,
             suite_version=suite.version,
             robustness=entry.robustness,
@@ -210,6 +210,15 @@ def _run(args: argparse.Namespace) -> int:
         for entry in suite.entries
         for seed in args.seeds
     ]
+
+
+def _run(args: argparse.Namespace) -> int:
+    suite: Suite = args.suite_obj
+    full_suite = load_suite(args.suite)  # the tables cover the whole suite's rows in --out
+    out: Path = args.out
+    log = ResultsLog(out / RESULTS_FILE)
+    rows = _read_log(log, full_suite)
+    jobs = board_jobs(args, suite)
     todo = [job for job in jobs if job.key not in rows]
     progress = Progress(shown_progress(args) if todo else ProgressMode("none"), "jobs",
                         total=len(todo), unit="job")  # fmt: skip

@@ -41,6 +41,7 @@ import time
 
 from optimizers.cli.args import DefaultsHelpFormatter, OneLineErrorParser, output_path, positive_int
 from optimizers.cli.run_options import claim_out, write_errors_exit_2
+from optimizers.solvers.mpc.settings import ROBUST_SETTING
 from ua_env.io.atomic import atomic_write_text
 from ua_env.physics.model import compile_model
 from ua_env.rollouts.robustness import EVALUATION_SEED
@@ -55,11 +56,8 @@ from ua_env.scenarios.scenario import ScenarioError, load_scenario
 
 __all__ = ["MPC_SETTING", "build_parser", "main", "parse_plan"]
 
-#: The mpc setting chosen on training draws in docs/robustness.md ("Closed loop: mpc"),
-#: with the state tracked and switches backed on the members (chosen on validation noise
-#: seeds, "Measured: mpc against the open-loop plans").
-MPC_SETTING = {"margin": 0.005, "hysteresis": 0.02, "identify": 64, "verify": 8,
-               "verify_margin": 0.002, "track_state": True, "verify_cost": True}  # fmt: skip
+#: The mpc setting that ``--mpc`` runs: :data:`optimizers.solvers.mpc.settings.ROBUST_SETTING`.
+MPC_SETTING = ROBUST_SETTING
 _OUTPUTS = ("result.json", "sweep.csv")
 
 
