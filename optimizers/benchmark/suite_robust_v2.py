@@ -40,7 +40,12 @@ from typing import Any
 from optimizers.benchmark.suite import Suite, SuiteEntry, SweepSpec, load_suite, write_suite
 from optimizers.solvers.mpc.settings import ROBUST_SETTING
 from ua_env.rollouts.robustness import EVALUATION_SEED
-from ua_env.rollouts.robustness_sweep import CRITERIA, SweepResult, robustness_sweep
+from ua_env.rollouts.robustness_sweep import (
+    CRITERIA,
+    SweepResult,
+    criterion_groups,
+    robustness_sweep,
+)
 from ua_env.scenarios.robust_benchmark import benchmark_scenario
 from ua_env.scenarios.scenario import Scenario
 
@@ -201,8 +206,8 @@ def markdown_table(suite: Suite) -> str:
     """The docs' table of the suite's entries and their grid."""
     lines = ["| id | scenario | obstacles | runs per plan |", "| --- | --- | ---: | ---: |"]
     for e in suite.entries:
-        groups = {c: (4 * e.scenario.n_joints if c == "model" else 1) for c in e.sweep.criteria}
-        runs = sum(groups[c] * len(e.sweep.levels[c]) * e.sweep.repeats[c]
+        n = e.scenario.n_joints
+        runs = sum(len(criterion_groups(c, n)) * len(e.sweep.levels[c]) * e.sweep.repeats[c]
                    for c in e.sweep.criteria)  # fmt: skip
         lines.append(f"| `{e.id}` | {e.scenario.name} | {len(e.scenario.obstacles)} | {runs} |")
     grid = next(iter(suite.entries)).sweep

@@ -69,6 +69,7 @@ __all__ = [
     "UNITS",
     "CriterionResult",
     "SweepResult",
+    "criterion_groups",
     "default_levels",
     "robustness_sweep",
 ]
@@ -105,6 +106,15 @@ MODEL_PARAMETERS = ("masses", "lengths", "com", "inertias")
 #: The widest delay swept [s] and the perturbation pulses' width [s].
 MAX_DELAY = 0.04
 PULSE_WIDTH = 0.05
+
+
+def criterion_groups(name: str, n_joints: int) -> tuple[str, ...]:
+    """What varies besides the level in criterion ``name`` of an ``n_joints`` arm: each of the
+    ``model`` criterion's parameters alone (``"masses[0]"``, ...), nothing (``""``) for the
+    others. A criterion runs groups x levels x repeats."""
+    if name != "model":
+        return ("",)
+    return tuple(f"{q}[{j}]" for q in MODEL_PARAMETERS for j in range(n_joints))
 
 
 def default_levels(scenario: Scenario | str | Path) -> dict[str, np.ndarray]:
@@ -402,8 +412,7 @@ def robustness_sweep(
         sequence = validate_sequence(plan_or_policy, scenario.n_intervals, pscs, name="plan")
         mode, play = "open-loop", lambda models: _play_plan(scenario, models, sequence)
     n = scenario.n_joints
-    groups = {name: ("",) for name in CRITERIA}
-    groups["model"] = tuple(f"{q}[{j}]" for q in MODEL_PARAMETERS for j in range(n))
+    groups = {name: criterion_groups(name, n) for name in CRITERIA}
     most = max(r for _, r in options.values())
     check_job_cost("robustness_sweep", scenario=scenario, unit="runs", rows=max(
         len(groups[c]) * lv.size * r for c, (lv, r) in options.items()))  # fmt: skip

@@ -21,7 +21,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 from optimizers.benchmark.suite_robust_v2 import expected_mode, result_fields, run_sweep
-from ua_env.rollouts.robustness_sweep import CRITERIA, MODEL_PARAMETERS
+from ua_env.rollouts.robustness_sweep import CRITERIA, criterion_groups
 
 __all__ = ["forged_sweeps", "passed_share", "sweep_problem"]
 
@@ -93,12 +93,6 @@ def sweep_problem(sweep: Any) -> str | None:
     return None
 
 
-def _groups(name: str, n_joints: int) -> list[str]:
-    if name != "model":
-        return [""]
-    return [f"{q}[{j}]" for q in MODEL_PARAMETERS for j in range(n_joints)]
-
-
 def _grid_problem(sweep: Mapping[str, Any], spec, n_joints: int) -> str | None:
     """Whether ``sweep`` ran ``spec``'s grid (criteria in order, levels, repeats, seed)."""
     if list(sweep["criteria"]) != [c for c in CRITERIA if c in spec.criteria]:
@@ -108,7 +102,8 @@ def _grid_problem(sweep: Mapping[str, Any], spec, n_joints: int) -> str | None:
     for name, c in sweep["criteria"].items():
         if c["levels"] != [float(v) for v in spec.levels[name]]:
             return f"its sweep's {name} levels are not the entry's"
-        if c["repeats"] != spec.repeats[name] or c["groups"] != _groups(name, n_joints):
+        groups = list(criterion_groups(name, n_joints))
+        if c["repeats"] != spec.repeats[name] or c["groups"] != groups:
             return f"its sweep's {name} repeats or groups are not the entry's"
     return None
 
