@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +61,7 @@ __all__ = [
     "is_robust",
     "markdown_table",
     "robust_objective_defaults",
+    "write_or_table",
 ]
 
 SUITE_ROBUST = "ua-robust-v1"
@@ -158,18 +160,31 @@ def markdown_table(suite: Suite) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
-    target = Path(__file__).parent / "suites" / f"{SUITE_ROBUST}.toml"
+def write_or_table(
+    argv: list[str] | None,
+    name: str,
+    build: Callable[[], Suite],
+    table: Callable[[Suite], str],
+    module: str,
+) -> int:
+    """The command of a track's ``module``: ``--write`` writes ``build()`` into the packaged
+    file of suite ``name`` (``suites/<name>.toml``), ``--table`` prints ``table`` of the
+    stored file; anything else is the usage line and exit 2."""
+    target = Path(__file__).parent / "suites" / f"{name}.toml"
     argv = sys.argv[1:] if argv is None else argv
     if argv == ["--write"]:
-        print(f"wrote {write_suite(build_robust_suite(), target)}")
+        print(f"wrote {write_suite(build(), target)}")
         return 0
     if argv == ["--table"]:
-        print(markdown_table(load_suite(target)), end="")
+        print(table(load_suite(target)), end="")
         return 0
-    print("usage: python -m optimizers.benchmark.suite_robust --write | --table", file=sys.stderr)
+    print(f"usage: python -m {module} --write | --table", file=sys.stderr)
     return 2
 
+
+def main(argv: list[str] | None = None) -> int:
+    return write_or_table(argv, SUITE_ROBUST, build_robust_suite, markdown_table,
+                          "optimizers.benchmark.suite_robust")  # fmt: skip
 
 if __name__ == "__main__":
     sys.exit(main())

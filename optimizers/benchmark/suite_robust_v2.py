@@ -34,10 +34,10 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable, Mapping
-from pathlib import Path
 from typing import Any
 
-from optimizers.benchmark.suite import Suite, SuiteEntry, SweepSpec, load_suite, write_suite
+from optimizers.benchmark.suite import Suite, SuiteEntry, SweepSpec, load_suite
+from optimizers.benchmark.suite_robust import write_or_table
 from optimizers.solvers.mpc.settings import ROBUST_SETTING
 from ua_env.rollouts.robustness import EVALUATION_SEED
 from ua_env.rollouts.robustness_sweep import (
@@ -218,18 +218,8 @@ def markdown_table(suite: Suite) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    target = Path(__file__).parent / "suites" / f"{SUITE_SWEEP}.toml"
-    argv = sys.argv[1:] if argv is None else argv
-    if argv == ["--write"]:
-        print(f"wrote {write_suite(build_sweep_suite(), target)}")
-        return 0
-    if argv == ["--table"]:
-        print(markdown_table(load_suite(target)), end="")
-        return 0
-    print("usage: python -m optimizers.benchmark.suite_robust_v2 --write | --table",
-          file=sys.stderr)  # fmt: skip
-    return 2
-
+    return write_or_table(argv, SUITE_SWEEP, build_sweep_suite, markdown_table,
+                          "optimizers.benchmark.suite_robust_v2")  # fmt: skip
 
 if __name__ == "__main__":
     sys.exit(main())
