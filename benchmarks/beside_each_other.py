@@ -112,19 +112,18 @@ def main() -> None:
     print("| paper task | seeds | reached the goal (95 % Wilson) | E / optimum per seed | "
           "wall s per seed |")
     print("| --- | ---: | --- | --- | --- |")
-    ppo = []
-    for path in sorted(runs.glob("ppo-paper-goal-seed*/result.json")):
-        data = json.loads(path.read_text())
-        ppo.append((data["best"], data["wall_time_s"]))
-    if ppo:
-        print(_paper("PPO (`ua-train-ppo` defaults)", ppo))
-    sac = []
-    for path in sorted(runs.glob("sac-torque-seed*/result.json")):
-        data = json.loads(path.read_text())
-        sac.append((data["best"], data["wall_s"]))
-    if sac:
-        print(_paper("SAC (torques, 20 000 steps)", sac))
-
+    # label, the runs' folders, and the key of their wall time (the two trainers name it apart)
+    paper_runs = (
+        ("PPO (`ua-train-ppo` defaults)", "ppo-paper-goal-seed*", "wall_time_s"),
+        ("SAC (torques, 20 000 steps)", "sac-torque-seed*", "wall_s"),
+    )
+    for label, folders, wall in paper_runs:
+        seeds = []
+        for path in sorted(runs.glob(f"{folders}/result.json")):
+            data = json.loads(path.read_text())
+            seeds.append((data["best"], data[wall]))
+        if seeds:
+            print(_paper(label, seeds))
 
 if __name__ == "__main__":
     main()
