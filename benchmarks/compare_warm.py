@@ -112,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"load average at the start (1, 5, 15 min): {start}", flush=True)
         sides = {"base": base, "here": HERE}
         for side in sides.values():  # the warm-up round: compiles a side's cache if it must
-            run(side, "batch"), run(side, "env")
+            for bench in COMMANDS:
+                run(side, bench)
         values: dict[tuple[str, str], list[float]] = {}
         for bench, rounds in (("batch", args.rounds), ("env", args.env_rounds)):
             for _ in range(rounds):
