@@ -199,6 +199,11 @@ class Problem:
             self._record()
         return np.array([self._memo[key] for key in keys])
 
+    def is_scored(self, sequence) -> bool:
+        """Whether ``sequence`` (K genes) was scored before, so that :meth:`evaluate` would
+        answer it from memory at no cost. Not checked: for a solver's own candidates."""
+        return np.asarray(sequence, dtype=np.int64).tobytes() in self._memo
+
     def charge(self, n: int) -> None:
         """Count ``n`` evaluations made outside :meth:`evaluate` (a solver that runs
         rollouts of its own, such as PPO's training episodes).
