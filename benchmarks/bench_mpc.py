@@ -3,7 +3,7 @@
 
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 0]
         [--estimation 0] [--identify 0] [--identify-noise 1] [--verify 0]
-        [--verify-margin 0] [--track-state] [--verify-cost]
+        [--verify-margin 0] [--track-state] [--verify-cost] [--guard]
         [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
@@ -26,8 +26,8 @@ S of the filter's members, ``MPCSettings.verify``). ``--tune-seed T`` evaluates 
 settings without looking at the held-out plants. ``--oracle`` (with ``--tune-seed``
 only) is a diagnostic, not a controller: every draw's replanner predicts on that draw's
 true arm (noise left out) from the first interval on, what perfect identification would
-give it. ``--track-state`` and ``--verify-cost``: ``MPCSettings.track_state`` and
-``verify_cost``.
+give it. ``--track-state``, ``--verify-cost`` and ``--guard``: ``MPCSettings.track_state``,
+``verify_cost`` and ``guard``.
 
 ``--range R``: every mass, length, centre of mass and inertia range of the scenario's
 ``[uncertainty]`` set to R (the sensor noise kept, or none with ``--no-noise``), MPC's
@@ -179,6 +179,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--verify-margin", type=float, default=0.0, help="[m]")
     parser.add_argument("--track-state", action="store_true", help="MPCSettings.track_state")
     parser.add_argument("--verify-cost", action="store_true", help="MPCSettings.verify_cost")
+    parser.add_argument("--guard", action="store_true", help="MPCSettings.guard")
     parser.add_argument("--range", type=float, help="every parameter range of the prior "
                         "and the draws (default: the benchmark's 0.05)")
     parser.add_argument("--no-noise", action="store_true", help="with --range: no sensor noise")
@@ -213,7 +214,7 @@ def main(argv: list[str] | None = None) -> None:
             plants_seed=args.plants_seed, estimation=args.estimation,
             identify=args.identify, identify_noise=args.identify_noise,
             verify=args.verify, verify_margin=args.verify_margin,
-            track_state=args.track_state, verify_cost=args.verify_cost,
+            track_state=args.track_state, verify_cost=args.verify_cost, guard=args.guard,
         )  # fmt: skip
     except (TypeError, ValueError) as error:
         parser.error(str(error))
@@ -268,7 +269,8 @@ def main(argv: list[str] | None = None) -> None:
         f"{'the true arms (oracle)' if args.oracle else args.identify} (noise "
         f"{args.identify_noise:g}, verify {args.verify} at "
         f"{1e3 * args.verify_margin:g} mm{', cost' if args.verify_cost else ''}"
-        f"{', state tracked' if args.track_state else ''}), margin "
+        f"{', state tracked' if args.track_state else ''}"
+        f"{', guard' if args.guard else ''}), margin "
         f"{1e3 * args.margin:g} mm, hysteresis {args.hysteresis:g}"
     )
 

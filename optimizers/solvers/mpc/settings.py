@@ -84,6 +84,16 @@ class MPCSettings:
             plan, by ``hysteresis``, in the mean over those members (with ``track_state``
             each from its own estimated state): a switch that the prediction on one state
             wants but the members do not back is refused.
+        guard: with ``verify``, the plan in hand is also checked, at every interval, on
+            those members (it must complete on each with a clearance of at least
+            ``verify_margin``), not only a switch; when it fails on one, that interval's
+            search predicts on the members instead of the identified arm (each from its own
+            state with ``track_state``; the cost the mean over them), and its best rest
+            replaces the plan in hand if it costs less on them by ``hysteresis``. The
+            verify check judges only a switch: without the guard a plan in hand that the
+            mean arm passes but the members do not is played on (False: off, the
+            default). Costs ``verify`` rows over the intervals left per interval, and
+            ``verify`` times ``replan_budget`` when the guard fires.
     """
 
     replan_budget: int = 48
@@ -103,6 +113,7 @@ class MPCSettings:
     verify_margin: float = 0.0
     track_state: bool = False
     verify_cost: bool = False
+    guard: bool = False
 
     def __post_init__(self) -> None:
         for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
@@ -116,7 +127,7 @@ class MPCSettings:
                       lambda v: v > 0)  # fmt: skip
         _check_number("verify_margin", self.verify_margin, "a finite number >= 0 [m]",
                       lambda v: v >= 0)  # fmt: skip
-        for label in ("track_state", "verify_cost"):
+        for label in ("track_state", "verify_cost", "guard"):
             if not isinstance(getattr(self, label), bool):
                 raise ValueError(f"{label} must be True or False, got {getattr(self, label)!r}")
         if self.track_state and not self.identify:
@@ -124,6 +135,9 @@ class MPCSettings:
                              "it needs identify >= 2")
         if self.verify_cost and not self.verify:
             raise ValueError("verify_cost compares plans on the verify members: it needs "
+                             "verify >= 1")
+        if self.guard and not self.verify:
+            raise ValueError("guard checks the plan in hand on the verify members: it needs "
                              "verify >= 1")
         if self.identify == 1:
             raise ValueError("identify needs at least 2 ensemble members (0: off), got 1")

@@ -183,14 +183,21 @@ class MPCPolicy:
         self._update_weights(state, interval)
         state = self._identify(state, interval)  # with track_state, the estimated state
         self._memory = self._remembered(interval)
-        rest, cost, kept_cost = self._search(
-            state, interval, self.plan[interval:], self.settings.replan_budget
-        )
-        # Hysteresis: a new rest must beat the shifted plan by more than the noise does.
-        if cost < kept_cost * (1.0 - self.settings.hysteresis) and self._verified(
-            state, interval, rest
+        # The guard: a plan in hand that fails on a member is replanned on the members.
+        self._on_members = self._endangered(state, interval)
+        try:
+            rest, cost, kept_cost = self._search(
+                state, interval, self.plan[interval:], self.settings.replan_budget
+            )
+        finally:
+            guarded, self._on_members = self._on_members is not None, None
+        # Hysteresis: a new rest must beat the shifted plan by more than the noise does
+        # (on the members, when the guard fired: then it needs no other check).
+        if cost < kept_cost * (1.0 - self.settings.hysteresis) and (
+            guarded or self._verified(state, interval, rest)
         ):
             self.plan[interval:] = rest
+        self.guarded.append(guarded)
         self.replan_seconds.append(time.perf_counter() - began)
         self._last = (state, interval, int(self.plan[interval]))
         return int(self.plan[interval])
@@ -209,6 +216,23 @@ class MPCPolicy:
         )
         self.interval_rows += work
         return safe
+
+    def _endangered(self, state, interval: int):
+        """With ``guard``: None if the plan in hand clears the ``verify`` members (or there
+        is no identified arm yet), else those members as the replanner's models: (their
+        ModelBatch, their states or None)."""
+        if not self.settings.guard or self.identified is None:
+            return None
+        safe, work = self.ensemble.clears_on_members(
+            state, interval, self.plan[interval:], self.settings.verify,
+            self.settings.verify_margin, memory=self._memory,
+        )  # fmt: skip
+        self.interval_rows += work
+        if safe:
+            return None
+        rows = np.arange(min(self.settings.verify, self.ensemble.size))
+        states = self.ensemble.states
+        return take_rows(self.ensemble.members(), rows), None if states is None else states[rows]
 
     def fork(self) -> MPCPolicy:
         """An independent controller at the start of the episode :meth:`reset` began: the
@@ -292,18 +316,26 @@ class MPCPolicy:
         rests = np.asarray(rests, dtype=np.int64)
         self.evaluations += len(rests)
         plants = self.plants if self.identified is None else self.identified
+        starts = None
+        if self._on_members is not None:  # the guard fired: the verify members
+            plants, starts = self._on_members
         m = 1 if plants is None else batch_rows(plants)
         rows = np.repeat(rests, m, axis=0)  # each rest once per plant, plants fastest
         models = None
         if plants is not None:
             models = take_rows(plants, np.tile(np.arange(m), len(rests)))
+        if starts is not None:
+            starts = np.tile(starts, (len(rests), 1))
         pred = predict_rests(self.scenario, state, interval, rows, models=models,
-                             virtual_force=self.virtual_force, memory=self._memory)  # fmt: skip
+                             virtual_force=self.virtual_force, memory=self._memory,
+                             starts=starts)  # fmt: skip
         self.interval_rows += pred.interval_rows(self.scenario, interval)
-        cost = self._costs(pred)
+        cost = self._costs(pred).reshape(len(rests), m)
+        if self._on_members is not None:
+            return cost.mean(axis=1)
         if self.plants is None:  # the nominal model or the identified arm: one row per rest
-            return cost
-        return cost.reshape(len(rests), m) @ self.plant_weights
+            return cost[:, 0]
+        return cost @ self.plant_weights
 
     def _costs(self, pred) -> np.ndarray:
         return rest_costs(self.scenario, pred, self._cost_bound, self.settings.margin)
@@ -315,6 +347,8 @@ class MPCPolicy:
         self.plant_weights = np.full(m, 1.0 / m)
         self._last: tuple[np.ndarray, int, int] | None = None
         self.identified: ModelBatch | None = None  # the identified arm, once there is one
+        self._on_members = None  # the guard's members while it replans on them
+        self.guarded: list[bool] = []  # per interval: whether the guard fired
         self.interval_rows = 0.0
         # The digital controller's memory at the current interval's start, as the nominal
         # model remembers it (None: the start memory, or nothing to remember).
