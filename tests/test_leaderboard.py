@@ -217,6 +217,33 @@ def test_interrupted_run_resumes_with_only_the_missing_jobs(local_run, tmp_path)
     )
 
 
+def test_rows_made_under_other_defaults_are_refused_not_reused(local_run, tmp_path):
+    """A row's key holds only the settings asked for (``{}``: the defaults), so rows written
+    before a solver's defaults changed have the key of today's jobs. A board that would
+    reuse them stops at once (exit 2, one line naming the solver and the setting), and the
+    rows stay; rows from before ``resolved_settings`` existed cannot be told and resume."""
+    _, first = local_run
+    out = tmp_path / "lb"
+    shutil.copytree(first, out)
+    rows = read_lines(out)
+    for row in rows:
+        if row["solver"] == "random":  # as if its default batch size had been another
+            row["resolved_settings"] = {**row["resolved_settings"], "batch_size": 7}
+    changed = "".join(json.dumps(r) + "\n" for r in rows)
+    (out / RESULTS_FILE).write_text(changed, encoding="utf-8")
+    done = run_leaderboard(*TINY, "--out", str(out))
+    assert done.returncode == 2
+    error = done.stderr.strip().splitlines()[-1]
+    assert "rows of random (batch_size)" in error and "new --out" in error, done.stderr
+    assert (out / RESULTS_FILE).read_text(encoding="utf-8") == changed  # nothing lost
+    for row in rows:
+        row.pop("resolved_settings")
+    (out / RESULTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    done = run_leaderboard(*TINY, "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert f"{N_JOBS} already in" in done.stderr and "0 to run" in done.stderr
+
+
 def test_duplicate_keys_and_a_torn_line_never_duplicate_rows(local_run, tmp_path):
     _, first = local_run
     lines = (first / RESULTS_FILE).read_text(encoding="utf-8").splitlines(keepends=True)

@@ -14,7 +14,13 @@ from pathlib import Path
 from typing import Any
 
 from optimizers.benchmark.leaderboard.backends import BackendError, run_local, run_ray
-from optimizers.benchmark.leaderboard.jobs import Job, JobKey, scenario_digest, warm_up
+from optimizers.benchmark.leaderboard.jobs import (
+    Job,
+    JobKey,
+    scenario_digest,
+    stale_settings,
+    warm_up,
+)
 from optimizers.benchmark.leaderboard.provenance import start_run
 from optimizers.benchmark.leaderboard.report import format_ranking, write_outputs
 from optimizers.benchmark.leaderboard.row_checks import forged_rows
@@ -219,6 +225,13 @@ def _run(args: argparse.Namespace) -> int:
     log = ResultsLog(out / RESULTS_FILE)
     rows = _read_log(log, full_suite)
     jobs = board_jobs(args, suite)
+    stale = stale_settings(jobs, rows)
+    if stale:
+        named = "; ".join(f"{solver} ({', '.join(names)})" for solver, names in stale.items())
+        build_parser().error(
+            f"--out {out}: rows of {named} were made under other settings than these solvers "
+            "have now (their defaults changed); write the board into a new --out"
+        )
     todo = [job for job in jobs if job.key not in rows]
     progress = Progress(shown_progress(args) if todo else ProgressMode("none"), "jobs",
                         total=len(todo), unit="job")  # fmt: skip

@@ -86,6 +86,32 @@ def resolved_settings(solver) -> dict[str, Any]:
     return json.loads(json.dumps(values, default=_plain))
 
 
+def stale_settings(
+    jobs: list[Job], rows: Mapping[JobKey, Mapping[str, Any]]
+) -> dict[str, list[str]]:
+    """The solvers whose rows in ``rows`` a board of ``jobs`` would reuse although they were
+    made under other settings than the solver resolves to now, each with the names of the
+    settings that differ: its defaults changed since those rows were written. The job key
+    holds only the settings asked for (``{}`` for the defaults), so without this check a
+    resumed board would rank old rows as the current solver's. Rows written before
+    ``resolved_settings`` existed cannot be told apart and pass."""
+    now: dict[tuple[str, str], dict[str, Any]] = {}
+    changed: dict[str, set[str]] = {}
+    for job in jobs:
+        row = rows.get(job.key)
+        if row is None or "resolved_settings" not in row:
+            continue
+        asked = {k: v for k, v in job.settings.items() if k != "robust"}  # not the solver's
+        cache_key = (job.solver, canonical_json(asked))
+        if cache_key not in now:
+            now[cache_key] = resolved_settings(get_solver(job.solver, **asked))
+        then, current = row["resolved_settings"], now[cache_key]
+        differ = {n for n in then.keys() | current.keys() if then.get(n) != current.get(n)}
+        if differ:
+            changed.setdefault(job.solver, set()).update(differ)
+    return {solver: sorted(names) for solver, names in sorted(changed.items())}
+
+
 def _finite_or_none(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
