@@ -4,8 +4,10 @@ summary bar chart of the scores per criterion and overall.
 
 ``results`` maps a label (a plan's or a solver's name) to its
 :class:`~ua_env.rollouts.robustness_sweep.SweepResult`; ``palette`` (label -> colour) keeps
-a board's colours, by default matplotlib's ``tab10`` in the labels' order. Drawn without
-pyplot (:mod:`ua_env.viz.figure_common`).
+a board's colours, by default matplotlib's ``tab10`` in the labels' order. The legend
+stands to the right of the axes, outside them: a board's eight entrants with labels such as
+``ga[population=20,robust={...}]: 0.72`` would otherwise cover bars and lines near 1. Drawn
+without pyplot (:mod:`ua_env.viz.figure_common`).
 """
 
 from __future__ import annotations
@@ -52,6 +54,17 @@ def plot_criterion(results: Mapping[str, SweepResult], criterion: str, path: str
                    palette: Mapping[str, str] | None = None) -> Path:  # fmt: skip
     """``path`` (a PNG): the success rate of every plan against the levels of
     ``criterion``, with the pass line at one half; the legend gives each plan's score."""
+    return save_png(_criterion_figure(results, criterion, palette), path)
+
+
+def _legend_outside(figure) -> None:
+    """The figure's legend right of its axes, centred on them below the title (constrained
+    layout makes room for it)."""
+    figure.legend(fontsize="small", loc="outside right center")
+
+
+def _criterion_figure(results: Mapping[str, SweepResult], criterion: str,
+                      palette: Mapping[str, str] | None):  # fmt: skip
     if criterion not in CRITERIA:
         raise ValueError(f"unknown criterion {criterion!r}: choose from {', '.join(CRITERIA)}")
     ran = {label: r.criteria[criterion] for label, r in results.items()
@@ -60,7 +73,7 @@ def plot_criterion(results: Mapping[str, SweepResult], criterion: str, path: str
         raise ValueError(f"no result holds criterion {criterion!r}")
     colours = _colours(list(ran), palette)
     scale, xlabel = _AXES[criterion]
-    figure = new_figure((7.2, 4.2))
+    figure = new_figure((9.6, 4.2))
     ax = figure.add_subplot()
     span = max(float(np.ptp(c.levels)) for c in ran.values()) * scale or 1.0
     for k, (label, c) in enumerate(ran.items()):
@@ -82,8 +95,8 @@ def plot_criterion(results: Mapping[str, SweepResult], criterion: str, path: str
     scenario = literal_text(_first(results).scenario)
     figure.suptitle(f"Robustness sweep on {scenario} (physical plant)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", loc="best")
-    return save_png(figure, path)
+    _legend_outside(figure)
+    return figure
 
 
 def _first(results: Mapping[str, SweepResult]) -> SweepResult:
@@ -94,12 +107,16 @@ def plot_summary(results: Mapping[str, SweepResult], path: str | Path,
                  palette: Mapping[str, str] | None = None) -> Path:  # fmt: skip
     """``path`` (a PNG): one group of bars per criterion and one for the overall score,
     one bar per plan."""
+    return save_png(_summary_figure(results, palette), path)
+
+
+def _summary_figure(results: Mapping[str, SweepResult], palette: Mapping[str, str] | None):
     if not results:
         raise ValueError("no sweep results to plot")
     colours = _colours(list(results), palette)
     names = [c for c in CRITERIA if any(c in r.criteria for r in results.values())]
     groups = [*names, "overall"]
-    figure = new_figure((9.0, 4.2))
+    figure = new_figure((11.0, 4.2))
     ax = figure.add_subplot()
     width = 0.8 / len(results)
     for k, (label, r) in enumerate(results.items()):
@@ -111,10 +128,10 @@ def plot_summary(results: Mapping[str, SweepResult], path: str | Path,
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("score (fraction of levels passed)")
     ax.grid(True, axis="y", alpha=0.3)
-    ax.legend(fontsize="small", loc="upper right")
+    _legend_outside(figure)
     scenario = literal_text(_first(results).scenario)
     figure.suptitle(f"Robustness sweep on {scenario} (physical plant): score per criterion")
-    return save_png(figure, path)
+    return figure
 
 
 def write_sweep_figures(results: Mapping[str, SweepResult], out: str | Path,
@@ -125,4 +142,3 @@ def write_sweep_figures(results: Mapping[str, SweepResult], out: str | Path,
     names = [c for c in CRITERIA if any(c in r.criteria for r in results.values())]
     paths = [plot_criterion(results, c, out / f"sweep-{c}.png", palette) for c in names]
     return [*paths, plot_summary(results, out / "sweep-summary.png", palette)]
-

@@ -1,0 +1,55 @@
+"""ua_env.viz.sweep_figures: the robustness sweep's figures are written, and their legend,
+however many entrants and however long their labels, covers neither the bars and lines
+nor the title (docs/robustness.md, "The robustness track: ``ua-robust-v2``")."""
+
+from __future__ import annotations
+
+import pytest
+
+import ua_env
+from ua_env.viz.sweep_figures import _criterion_figure, _summary_figure, write_sweep_figures
+
+pytest.importorskip("matplotlib")
+
+PHYSICAL = ua_env.load_scenario("paper").with_plant("physical")
+GOAL_PLAN = [int(c) for c in "21222120202112200201"]  # reaches the goal at small delays
+
+
+@pytest.fixture(scope="module")
+def board():
+    """A board's eight entrants with settings-long labels, swept on the delays only (five
+    runs each); most score near 1, where a legend inside the axes used to sit on the bars."""
+    sweep = ua_env.robustness_sweep(GOAL_PLAN, PHYSICAL, criteria=["delay"])
+    labels = ["ga[population=20,robust={...}]", "receding[robust={...}]", "ga[population=20]",
+              "mpc", "ppo[model_path=runs/ppo-robust-paper-seed0/best_model.pt]", "random",
+              "receding[defaults]", "constant"]  # fmt: skip
+    return {label: sweep for label in labels}
+
+
+def _overlap(a, b) -> bool:
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+BUILDERS = {"delay": lambda r: _criterion_figure(r, "delay", None),
+            "summary": lambda r: _summary_figure(r, None)}  # fmt: skip
+
+
+@pytest.mark.parametrize("build", BUILDERS.values(), ids=BUILDERS.keys())
+def test_the_legend_lies_beside_the_axes_and_below_the_title(board, build):
+    figure = build(board)
+    figure.draw_without_rendering()  # runs the constrained layout
+    renderer = figure.canvas.get_renderer()
+    (legend,) = figure.legends
+    box = legend.get_window_extent(renderer)
+    (ax,) = figure.axes
+    assert len(legend.get_texts()) == len(board)
+    assert not _overlap(box, ax.get_window_extent(renderer))
+    assert not _overlap(box, figure._suptitle.get_window_extent(renderer))
+    assert box.x1 <= figure.bbox.x1 and box.y0 >= figure.bbox.y0  # and inside the figure
+
+
+def test_every_criterion_run_and_the_summary_are_written(board, tmp_path):
+    paths = write_sweep_figures(board, tmp_path)
+    assert [p.name for p in paths] == ["sweep-delay.png", "sweep-summary.png"]
+    for path in paths:
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
