@@ -164,12 +164,17 @@ DEFAULT_ELITES = 2
 #: so that their result.json and checkpoints read as before.
 PAPER_SETTINGS: Mapping[str, Any] = MappingProxyType(
     {"population": 100, "generations": 300, "seeded_fraction": 0.0, "local_search": False,
-     "descents": 3, "restart_after": None}
+     "descents": 3, "restart_after": None, "novel_offspring": False}
 )  # fmt: skip
 #: The memetic settings of a checkpoint of an older ua-env, whose GA was the paper's.
 SETTINGS_BEFORE_MEMETIC: Mapping[str, Any] = MappingProxyType(
     {"seeded_fraction": 0.0, "local_search": False, "descents": 3, "restart_after": None}
 )
+#: The setting a checkpoint written before ``novel_offspring`` existed ran with.
+SETTINGS_BEFORE_NOVELTY: Mapping[str, Any] = MappingProxyType({"novel_offspring": False})
+#: Most extra mutations ``novel_offspring`` gives one child to make it a sequence not yet
+#: scored; a child still scored before after them is kept as it is (and costs nothing).
+NOVELTY_TRIES = 20
 #: The least default budget with the memetic step: the board's budget (and ``receding``'s).
 MEMETIC_BUDGET = 5_000
 
@@ -198,6 +203,10 @@ class GeneticAlgorithm(Solver):
             left too few evaluations for the generations, and missed the goal 8 times in 10).
         restart_after: generations without a better best before a restart; None: never
             (the paper).
+        novel_offspring: mutate a child again (up to :data:`NOVELTY_TRIES` times) while its
+            sequence was scored before or is another child's of its generation, so that a
+            generation scores about ``population - elites`` new sequences instead of the
+            few a converged population offers (the paper: off).
         checkpoint_path: where to write checkpoints (None: no checkpoints).
         checkpoint_every: generations between checkpoints.
         resume: continue from ``checkpoint_path`` if it exists. A checkpoint of another run
@@ -224,6 +233,7 @@ class GeneticAlgorithm(Solver):
         local_search: bool = True,
         descents: int = 1,
         restart_after: int | None = 10,
+        novel_offspring: bool = False,
         checkpoint_path: str | Path | None = None,
         checkpoint_every: int = 10,
         resume: bool = False,
@@ -262,6 +272,7 @@ class GeneticAlgorithm(Solver):
         self.local_search = bool(local_search)
         self.descents = descents
         self.restart_after = restart_after
+        self.novel_offspring = bool(novel_offspring)
         self.checkpoint_path = Path(checkpoint_path) if checkpoint_path is not None else None
         self.checkpoint_every = checkpoint_every
         self.resume = resume
@@ -288,6 +299,7 @@ class GeneticAlgorithm(Solver):
             "local_search": self.local_search,
             "descents": self.descents,
             "restart_after": self.restart_after,
+            "novel_offspring": self.novel_offspring,
         }
 
     # ---------------------------------------------------------------------------------
@@ -337,6 +349,22 @@ class GeneticAlgorithm(Solver):
                 del offspring[i].fitness.values
         return offspring
 
+    @staticmethod
+    def _make_novel(toolbox: base.Toolbox, problem: Problem, offspring: list) -> None:
+        """``novel_offspring``: mutate each child that repeats a scored sequence, or an
+        earlier child of the same generation, again, until it is new or
+        :data:`NOVELTY_TRIES` mutations are spent. In place; the extra draws come from the
+        run's generator, so a run is still a pure function of its seed."""
+        taken: set[bytes] = set()
+        for ind in offspring:
+            for _ in range(NOVELTY_TRIES):
+                key = np.asarray(ind, dtype=np.int64).tobytes()
+                if key not in taken and not problem.is_scored(ind):
+                    break
+                toolbox.mutate(ind)
+                del ind.fitness.values
+            taken.add(np.asarray(ind, dtype=np.int64).tobytes())
+
     def _search(self, problem: Problem) -> dict[str, Any]:
         rng = problem.py_random
         origin = _seed_fingerprint(rng)  # before any draw: identifies the run's seed
@@ -370,6 +398,8 @@ class GeneticAlgorithm(Solver):
                 offspring = self._fresh(toolbox, problem, rng, children)
             else:
                 offspring = self._vary(toolbox, rng, toolbox.select(population, children))
+                if self.novel_offspring:
+                    self._make_novel(toolbox, problem, offspring)
             self._evaluate(problem, offspring)
             population = elite + offspring
             hall.update(population)
@@ -452,7 +482,7 @@ class GeneticAlgorithm(Solver):
             return None
         payload = read_checkpoint(path)
         # A checkpoint written before the memetic settings existed was the paper's GA's.
-        written = {**SETTINGS_BEFORE_MEMETIC, **payload["settings"]}
+        written = {**SETTINGS_BEFORE_MEMETIC, **SETTINGS_BEFORE_NOVELTY, **payload["settings"]}
         old = {k: v for k, v in written.items() if k != "generations"}
         if old != self._resume_settings():
             raise CheckpointMismatch(

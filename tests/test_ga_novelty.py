@@ -1,0 +1,67 @@
+"""The GA's ``novel_offspring`` setting: a generation's children are sequences not scored
+before, so a converged population still spends a generation's worth of new evaluations."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+from helpers_solvers import paper_k6
+
+from optimizers.solvers.base import Problem
+from optimizers.solvers.ga import PAPER_SETTINGS, GeneticAlgorithm
+
+#: A plain GA (no descents, no restarts), so that a generation's cost is its children's.
+PLAIN = dict(population=10, generations=12, local_search=False, restart_after=None)
+
+
+def _spent_per_generation(result) -> list[int]:
+    book = result.extra["logbook"]
+    return [b["evaluations"] - a["evaluations"] for a, b in zip(book, book[1:], strict=False)]
+
+
+def test_every_generation_scores_only_new_sequences():
+    """K = 6, P = 3 (729 sequences): without the setting the population converges and a
+    generation repeats sequences scored before (free); with it every child is new, so each
+    generation costs exactly ``population - elites`` evaluations."""
+    plain = GeneticAlgorithm(**PLAIN).solve(paper_k6(), seed=4)
+    novel = GeneticAlgorithm(**PLAIN, novel_offspring=True).solve(paper_k6(), seed=4)
+    children = PLAIN["population"] - 2
+    assert min(_spent_per_generation(plain)) < children
+    assert _spent_per_generation(novel) == [children] * PLAIN["generations"]
+
+
+def test_make_novel_leaves_no_scored_or_repeated_child():
+    ga = GeneticAlgorithm(**PLAIN, novel_offspring=True)
+    rng = random.Random(0)
+    problem = Problem(paper_k6(), 729, True, np.random.default_rng(0), rng)
+    toolbox = ga._toolbox(problem, rng)
+    parents = ga._fresh(toolbox, problem, rng, 10)
+    ga._evaluate(problem, parents)
+    children = [toolbox.clone(parents[0]) for _ in range(8)]  # all eight a scored sequence
+    ga._make_novel(toolbox, problem, children)
+    keys = {tuple(child) for child in children}
+    assert len(keys) == 8
+    assert not any(problem.is_scored(child) for child in children)
+    assert not any(child.fitness.valid for child in children)
+
+
+def test_novel_offspring_is_deterministic_per_seed_and_within_budget():
+    settings = dict(population=20, generations=30, restart_after=2, novel_offspring=True)
+    first = GeneticAlgorithm(**settings).solve("paper", seed=5, budget=900)
+    second = GeneticAlgorithm(**settings).solve("paper", seed=5, budget=900)
+    np.testing.assert_array_equal(first.sequence, second.sequence)
+    assert first.history == second.history and first.extra == second.extra
+    assert first.evaluations <= 900
+    assert first.extra["settings"]["novel_offspring"] is True
+
+
+def test_off_is_the_run_without_the_setting():
+    """Off, the setting draws nothing: the run is the one of the settings before it existed
+    (the paper's GA included, which keeps it off)."""
+    assert PAPER_SETTINGS["novel_offspring"] is False
+    off = GeneticAlgorithm(**PLAIN, novel_offspring=False).solve(paper_k6(), seed=4)
+    on = GeneticAlgorithm(**PLAIN, novel_offspring=True).solve(paper_k6(), seed=4)
+    assert off.history != on.history
+    again = GeneticAlgorithm(**PLAIN, novel_offspring=False).solve(paper_k6(), seed=4)
+    assert off.history == again.history and off.extra == again.extra
