@@ -6,6 +6,7 @@ from __future__ import annotations
 import random
 
 import numpy as np
+import pytest
 from helpers_solvers import paper_k6
 
 from optimizers.solvers.base import Problem
@@ -65,3 +66,17 @@ def test_off_is_the_run_without_the_setting():
     assert off.history != on.history
     again = GeneticAlgorithm(**PLAIN, novel_offspring=False).solve(paper_k6(), seed=4)
     assert off.history == again.history and off.extra == again.extra
+
+
+def test_mutated_genes_sets_the_per_gene_rate():
+    """``mutated_genes`` m is the rate m / K: on the paper scenario (K = 20) m = 4 runs as
+    ``gene_mutation_rate=0.2`` does, and differs from the paper's m = 2."""
+    settings = dict(population=10, generations=8, local_search=False)
+    four = GeneticAlgorithm(**settings, mutated_genes=4).solve("paper", seed=2, budget=400)
+    rate = GeneticAlgorithm(**settings, gene_mutation_rate=0.2).solve("paper", seed=2, budget=400)
+    two = GeneticAlgorithm(**settings, mutated_genes=2).solve("paper", seed=2, budget=400)
+    assert four.history == rate.history
+    assert four.history != two.history
+    for bad in (0, -1.0, "4", float("nan")):
+        with pytest.raises(ValueError, match="mutated_genes"):
+            GeneticAlgorithm(mutated_genes=bad)

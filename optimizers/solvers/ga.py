@@ -164,14 +164,17 @@ DEFAULT_ELITES = 2
 #: so that their result.json and checkpoints read as before.
 PAPER_SETTINGS: Mapping[str, Any] = MappingProxyType(
     {"population": 100, "generations": 300, "seeded_fraction": 0.0, "local_search": False,
-     "descents": 3, "restart_after": None, "novel_offspring": False}
+     "descents": 3, "restart_after": None, "novel_offspring": False, "mutated_genes": 2.0}
 )  # fmt: skip
 #: The memetic settings of a checkpoint of an older ua-env, whose GA was the paper's.
 SETTINGS_BEFORE_MEMETIC: Mapping[str, Any] = MappingProxyType(
     {"seeded_fraction": 0.0, "local_search": False, "descents": 3, "restart_after": None}
 )
-#: The setting a checkpoint written before ``novel_offspring`` existed ran with.
-SETTINGS_BEFORE_NOVELTY: Mapping[str, Any] = MappingProxyType({"novel_offspring": False})
+#: The settings a checkpoint written before ``novel_offspring`` and ``mutated_genes``
+#: existed ran with.
+SETTINGS_BEFORE_NOVELTY: Mapping[str, Any] = MappingProxyType(
+    {"novel_offspring": False, "mutated_genes": 2.0}
+)
 #: Most extra mutations ``novel_offspring`` gives one child to make it a sequence not yet
 #: scored; a child still scored before after them is kept as it is (and costs nothing).
 NOVELTY_TRIES = 20
@@ -192,7 +195,10 @@ class GeneticAlgorithm(Solver):
             another generation.
         crossover_rate: probability that a pair of neighbours is crossed over.
         mutation_rate: probability that an individual is mutated.
-        gene_mutation_rate: per-gene redraw probability of a mutation; None means 2 / K.
+        gene_mutation_rate: per-gene redraw probability of a mutation; None means
+            ``mutated_genes / K``.
+        mutated_genes: genes a mutation redraws on average when ``gene_mutation_rate`` is
+            None (the paper: 2).
         tournament_size: aspirants per tournament.
         elites: best individuals copied unchanged into the next generation.
         seeded_fraction: share of generation 0 (and of a restart) that is structured plans
@@ -227,6 +233,7 @@ class GeneticAlgorithm(Solver):
         crossover_rate: float = 0.7,
         mutation_rate: float = 0.5,
         gene_mutation_rate: float | None = None,
+        mutated_genes: float = 2.0,
         tournament_size: int = 3,
         elites: int = DEFAULT_ELITES,
         seeded_fraction: float = 0.25,
@@ -261,11 +268,14 @@ class GeneticAlgorithm(Solver):
                 raise ValueError(f"{label} must be a probability in [0, 1], got {value!r}")
         if gene_mutation_rate is not None and not 0.0 < gene_mutation_rate <= 1.0:
             raise ValueError(f"gene_mutation_rate must be in (0, 1], got {gene_mutation_rate!r}")
+        if not (isinstance(mutated_genes, int | float) and mutated_genes > 0):
+            raise ValueError(f"mutated_genes must be a number > 0, got {mutated_genes!r}")
         self.population = population
         self.generations = generations
         self.crossover_rate = float(crossover_rate)
         self.mutation_rate = float(mutation_rate)
         self.gene_mutation_rate = gene_mutation_rate
+        self.mutated_genes = float(mutated_genes)
         self.tournament_size = tournament_size
         self.elites = elites
         self.seeded_fraction = float(seeded_fraction)
@@ -293,6 +303,7 @@ class GeneticAlgorithm(Solver):
             "crossover_rate": self.crossover_rate,
             "mutation_rate": self.mutation_rate,
             "gene_mutation_rate": self.gene_mutation_rate,
+            "mutated_genes": self.mutated_genes,
             "tournament_size": self.tournament_size,
             "elites": self.elites,
             "seeded_fraction": self.seeded_fraction,
@@ -306,7 +317,7 @@ class GeneticAlgorithm(Solver):
     def _toolbox(self, problem: Problem, rng: random.Random) -> base.Toolbox:
         _, individual_cls = _creator_classes()
         top = problem.n_controllers - 1
-        indpb = self.gene_mutation_rate or min(1.0, 2.0 / problem.n_intervals)
+        indpb = self.gene_mutation_rate or min(1.0, self.mutated_genes / problem.n_intervals)
         toolbox = base.Toolbox()
         toolbox.register("gene", rng.randint, 0, top)
         toolbox.register(
