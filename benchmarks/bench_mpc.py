@@ -3,7 +3,7 @@
 
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 0]
         [--estimation 0] [--identify 0] [--identify-noise 1] [--verify 0]
-        [--verify-margin 0] [--track-state] [--verify-cost] [--guard]
+        [--verify-margin 0] [--track-state] [--verify-cost] [--guard [--guard-goal]]
         [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
@@ -26,8 +26,8 @@ S of the filter's members, ``MPCSettings.verify``). ``--tune-seed T`` evaluates 
 settings without looking at the held-out plants. ``--oracle`` (with ``--tune-seed``
 only) is a diagnostic, not a controller: every draw's replanner predicts on that draw's
 true arm (noise left out) from the first interval on, what perfect identification would
-give it. ``--track-state``, ``--verify-cost`` and ``--guard``: ``MPCSettings.track_state``,
-``verify_cost`` and ``guard``.
+give it. ``--track-state``, ``--verify-cost``, ``--guard`` and ``--guard-goal``:
+``MPCSettings.track_state``, ``verify_cost``, ``guard`` and ``guard_goal``.
 
 ``--range R``: every mass, length, centre of mass and inertia range of the scenario's
 ``[uncertainty]`` set to R (the sensor noise kept, or none with ``--no-noise``), MPC's
@@ -180,6 +180,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--track-state", action="store_true", help="MPCSettings.track_state")
     parser.add_argument("--verify-cost", action="store_true", help="MPCSettings.verify_cost")
     parser.add_argument("--guard", action="store_true", help="MPCSettings.guard")
+    parser.add_argument("--guard-goal", action="store_true", help="MPCSettings.guard_goal")
     parser.add_argument("--range", type=float, help="every parameter range of the prior "
                         "and the draws (default: the benchmark's 0.05)")
     parser.add_argument("--no-noise", action="store_true", help="with --range: no sensor noise")
@@ -215,6 +216,7 @@ def main(argv: list[str] | None = None) -> None:
             identify=args.identify, identify_noise=args.identify_noise,
             verify=args.verify, verify_margin=args.verify_margin,
             track_state=args.track_state, verify_cost=args.verify_cost, guard=args.guard,
+            guard_goal=args.guard_goal,
         )  # fmt: skip
     except (TypeError, ValueError) as error:
         parser.error(str(error))
@@ -270,7 +272,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{args.identify_noise:g}, verify {args.verify} at "
         f"{1e3 * args.verify_margin:g} mm{', cost' if args.verify_cost else ''}"
         f"{', state tracked' if args.track_state else ''}"
-        f"{', guard' if args.guard else ''}), margin "
+        f"{', guard' if args.guard else ''}{' (goal)' if args.guard_goal else ''}), margin "
         f"{1e3 * args.margin:g} mm, hysteresis {args.hysteresis:g}"
     )
 

@@ -3,10 +3,12 @@ by interval (docs/robustness.md, "Measured: mpc against the open-loop plans").
 
     PYTHONPATH=$PWD python benchmarks/probe_mpc_noise.py [--levels 0.05 0.1 0.2]
         [--repeat 0] [--seed 2147483648] [--set track_state=true ...] [--quiet]
-        [--sweep CRITERION ... [--thin 4] [--repeats 3]]
+        [--criterion velocity_noise] [--sweep CRITERION ... [--thin 4] [--offset 0]
+        [--repeats 3]]
 
-Each run is the one of :func:`ua_env.robustness_sweep`'s ``velocity_noise`` criterion at
-that level and repeat (the benchmark's scenario, the nominal arm, the noise stream of draw
+Each run is the one of :func:`ua_env.robustness_sweep`'s ``velocity_noise`` criterion (or
+with ``--criterion torque_response`` that one: sample-and-hold, the motors' response k the
+level) at that level and repeat (the benchmark's scenario, the nominal arm, the noise stream of draw
 ``--repeat`` of ``--seed``): ``mpc`` with ``MPC_SETTING`` (``--set FIELD=VALUE`` replaces
 a field of it) on the scalar engine's stepper. Printed per interval: the PSC applied and
 whether the replanner switched away from the shifted plan; the error of the state it
@@ -20,7 +22,9 @@ the nominal one). Then the run's true final error.
 ``--sweep CRITERION ...``: instead, those criteria of :func:`ua_env.robustness_sweep`
 for that ``mpc`` on the grid of ``python -m optimizers.cli.robust_sweep --benchmark
 --thin THIN --repeats REPEATS`` with the noise streams of ``--seed``: a check of a
-setting on a validation seed before it becomes ``MPC_SETTING``. Printed: the summary
+setting on a validation seed before it becomes ``MPC_SETTING``; ``--offset O`` takes
+every THIN-th level from the O-th, levels between the sweep's, the validation for criteria
+whose runs draw no noise (torque response, delay), which no seed changes. Printed: the summary
 and the success rate per level.
 """
 
@@ -35,8 +39,9 @@ import numpy as np
 from optimizers.cli.robust_sweep import MPC_SETTING
 from optimizers.solvers.mpc.batch import MPCBatchPolicy
 from optimizers.solvers.mpc.estimation import arm_parameters
-from optimizers.solvers.mpc.prediction import predict_rests
+from optimizers.solvers.mpc.prediction import predict_rests, prediction_memory
 from optimizers.solvers.mpc.solver import MPCPolicy, MPCSettings
+from ua_env import advance_states
 from ua_env.physics.model import compile_model
 from ua_env.physics.model_batch import take_rows
 from ua_env.physics.outcome import final_errors
@@ -62,19 +67,28 @@ def parse_field(text: str) -> tuple[str, object]:
     return name, float(value) if "." in value or "e" in value else int(value)
 
 
-def run(scenario, level: float, repeat: int, seed: int, settings: MPCSettings, quiet=False):
-    """One velocity-noise run; returns its true final error [rad] and whether it completed."""
+def run(scenario, level: float, repeat: int, seed: int, settings: MPCSettings, quiet=False,
+        criterion: str = "velocity_noise"):
+    """One run of ``criterion`` (``velocity_noise`` or ``torque_response``) at ``level``;
+    returns its true final error [rad] and whether it completed."""
     noise_seed = draw_plants(scenario, repeat + 1, seed, uncertainty=Uncertainty())[repeat]
-    disturbances = dataclasses.replace(scenario.disturbances, qd_noise=level,
+    varied = {"velocity_noise": dict(qd_noise=level),
+              "torque_response": dict(sample_hold=True, torque_response=level)}[criterion]
+    disturbances = dataclasses.replace(scenario.disturbances, **varied,
                                        seed=noise_seed.disturbances.seed)  # fmt: skip
     model = compile_model(scenario, disturbances=disturbances)
+    # The run's own plant without its sensor noise, and its controller memory (the motors'
+    # last torques under a torque response), for the applied plan played from the truth.
+    plant = dataclasses.replace(scenario, disturbances=dataclasses.replace(
+        disturbances, q_noise=0.0, qd_noise=0.0))  # fmt: skip
+    plant_memory = None
     stepper = IntervalStepper(model)
     stepper.reset()
     policy = MPCPolicy(settings)
     policy.reset(scenario)
     n, nominal = scenario.n_joints, arm_parameters(scenario.arm)
     if not quiet:
-        print(f"qd_noise {level:g} rad/s, repeat {repeat}")
+        print(f"{criterion} {level:g}, repeat {repeat}")
         print("  j psc switch | planned-from error: q [mrad] qd [rad/s] | predicted final error: "
               "kept, applied | applied from the true state | parameter error")  # fmt: skip
     for j in range(scenario.n_intervals):
@@ -90,7 +104,7 @@ def run(scenario, level: float, repeat: int, seed: int, settings: MPCSettings, q
         pred = predict_rests(scenario, planned_from, j, rows,
                              models=None if models is None else take_rows(models, [0, 0]),
                              memory=policy._memory)  # fmt: skip
-        truth = predict_rests(scenario, true, j, applied[None, :])
+        truth = predict_rests(plant, true, j, applied[None, :], memory=plant_memory)
         error = planned_from - true
         parameters = ""
         if policy.ensemble is not None and policy.identified is not None:
@@ -104,6 +118,8 @@ def run(scenario, level: float, repeat: int, seed: int, settings: MPCSettings, q
                   f"{truth.final_error[0]:.3f}{'' if truth.outcome[0] == 0 else '!'} | "
                   f"{parameters}")  # fmt: skip
         status = stepper.step(j, psc)[0]
+        plant_memory = advance_states(plant, true[None, :], j, psc, memory=prediction_memory(
+            plant, true, plant_memory, 1)).memory  # fmt: skip
         if status != 0:
             break
     final = float(final_errors(stepper.state[None, :], scenario.goal, n)[0])
@@ -122,14 +138,19 @@ def main(argv: list[str] | None = None) -> None:
                         metavar="FIELD=VALUE")  # fmt: skip
     parser.add_argument("--quiet", action="store_true", help="only the final errors")
     parser.add_argument("--sweep", nargs="+", choices=CRITERIA, help="sweep these instead")
+    parser.add_argument("--criterion", choices=["velocity_noise", "torque_response"],
+                        default="velocity_noise", help="the criterion of the logged runs")
     parser.add_argument("--thin", type=int, default=4)
+    parser.add_argument("--offset", type=int, default=0, metavar="O",
+                        help="with --sweep: every THIN-th level from the O-th (O > 0: levels "
+                             "between the sweep's, for the criteria without noise)")
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
     settings = MPCSettings(**{**MPC_SETTING, **dict(args.set)})
     scenario = benchmark_scenario()
     print(f"mpc {settings}")
     if args.sweep:
-        levels = {name: grid[:: args.thin] if grid.size > 10 else grid
+        levels = {name: grid[args.offset :: args.thin] if grid.size > 10 else grid
                   for name, grid in default_levels(scenario).items()}  # fmt: skip
         repeats = {name: args.repeats if DEFAULT_REPEATS[name] > 1 else 1 for name in CRITERIA}
         policy = MPCBatchPolicy(scenario, MPCPolicy(settings))
@@ -144,9 +165,10 @@ def main(argv: list[str] | None = None) -> None:
         return
     for level in args.levels:
         for repeat in args.repeat:
-            final, completed = run(scenario, level, repeat, args.seed, settings, args.quiet)
+            final, completed = run(scenario, level, repeat, args.seed, settings, args.quiet,
+                                   args.criterion)  # fmt: skip
             if args.quiet:
-                print(f"qd_noise {level:g} repeat {repeat}: final error {final:.3f} rad, "
+                print(f"{args.criterion} {level:g} repeat {repeat}: final error {final:.3f} rad, "
                       f"{'completed' if completed else 'failed'}")  # fmt: skip
 
 

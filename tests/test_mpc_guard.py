@@ -53,29 +53,32 @@ def test_a_guard_whose_members_are_the_nominal_arm_repeats_the_nominal_closed_lo
     assert closed.outcome == Outcome.COMPLETED and closed.energy <= first.energy
 
 
-def member_costs(policy, interval: int, rests) -> np.ndarray:
-    """The mean cost of each rest over the policy's verify members, each from its own
-    state (the cost the guard replans with), rolled here with the prediction itself."""
+def on_members(policy, interval: int, rests):
+    """Each rest rolled on the policy's verify members, each from its own state (what the
+    guard checks and replans with), by the prediction itself: (the Prediction, rows
+    rest-major, and the mean cost of each rest over the members)."""
     rows = np.arange(policy.settings.verify)
     members = take_rows(policy.ensemble.members(), np.tile(rows, len(rests)))
     starts = np.tile(policy.ensemble.states[rows], (len(rests), 1))
     pred = predict_rests(WIDE, policy._last[0], interval, np.repeat(rests, len(rows), axis=0),
                          models=members, memory=policy._memory, starts=starts)  # fmt: skip
-    return policy._costs(pred).reshape(len(rests), len(rows)).mean(axis=1)
+    return pred, policy._costs(pred).reshape(len(rests), len(rows)).mean(axis=1)
 
 
-@pytest.mark.parametrize("verify_margin", [0.002, 1.0])
-def test_the_guard_fires_exactly_when_the_plan_in_hand_fails_on_a_member(verify_margin):
+@pytest.mark.parametrize(("verify_margin", "goal"), [(0.002, False), (1.0, False),
+                                                     (0.002, True)])  # fmt: skip
+def test_the_guard_fires_exactly_when_the_plan_in_hand_fails_on_a_member(verify_margin, goal):
     """The nominal arm told +-8 % and measured with the benchmark's noise: the guard fires
     at an interval exactly when the plan in hand, rolled on the verify members from their
     states, fails on one or passes one closer than ``verify_margin`` (1 m: always, from
-    the first identified interval on), and a rest it switches to costs less than the plan
-    in hand, by the hysteresis, in the mean over those members."""
+    the first identified interval on), or with ``guard_goal`` ends one outside the goal
+    tolerance; and a rest it switches to costs less than the plan in hand, by the
+    hysteresis, in the mean over those members."""
     model = compile_model(WIDE, disturbances=dataclasses.replace(
         WIDE.disturbances, q_noise=1e-3, qd_noise=1e-2, seed=11))  # fmt: skip
     stepper = IntervalStepper(model)
     stepper.reset()
-    policy = MPCPolicy(**dict(GUARDED, verify_margin=verify_margin), seed=1)
+    policy = MPCPolicy(**dict(GUARDED, verify_margin=verify_margin, guard_goal=goal), seed=1)
     policy.reset(WIDE)
     switched = 0
     for j in range(6):
@@ -87,17 +90,20 @@ def test_the_guard_fires_exactly_when_the_plan_in_hand_fails_on_a_member(verify_
         if j == 0:
             assert not fired  # nothing identified yet
         else:  # the members and the state planned from are this interval's until the next
-            safe = policy.ensemble.clears_on_members(policy._last[0], j, kept,
-                                                     policy.settings.verify, verify_margin,
-                                                     memory=policy._memory)[0]  # fmt: skip
-            assert fired == (not safe)
+            pred, _ = on_members(policy, j, kept[None, :])
+            fails = (pred.outcome != 0) | (pred.min_clearance < verify_margin)
+            if goal:
+                fails |= pred.final_error > WIDE.goal_tolerance
+            assert fired == bool(fails.any())
         if fired and not np.array_equal(policy.plan[j:], kept):
             switched += 1
-            costs = member_costs(policy, j, np.array([policy.plan[j:], kept]))
+            costs = on_members(policy, j, np.array([policy.plan[j:], kept]))[1]
             assert costs[0] < (1 - policy.settings.hysteresis) * costs[1]
         assert stepper.step(j, psc)[0] == Outcome.COMPLETED
     if verify_margin == 1.0:
         assert all(policy.guarded[1:]) and switched > 0
+    if goal:
+        assert any(policy.guarded)  # on this arm some member misses the goal
 
 
 def test_guard_without_verify_members_is_refused():
@@ -105,3 +111,5 @@ def test_guard_without_verify_members_is_refused():
         MPCPolicy(identify=4, guard=True)
     with pytest.raises(ValueError, match="guard"):
         MPCPolicy(identify=4, verify=2, guard="yes")
+    with pytest.raises(ValueError, match="guard_goal"):
+        MPCPolicy(identify=4, verify=2, guard_goal=True)

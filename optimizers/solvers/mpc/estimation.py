@@ -309,14 +309,15 @@ class ArmEnsemble:
         return p
 
     def clears_on_members(self, state, interval: int, rest, members: int, margin: float,
-                          memory=None, backing=None):  # fmt: skip
+                          memory=None, backing=None, goal=False):  # fmt: skip
         """Whether ``rest`` (K - interval genes), rolled from ``state`` (and a digital
         controller's ``memory``, as for :func:`~optimizers.solvers.mpc.prediction.
         predict_rests`) on each of the first ``members`` members, completes on every one
         with a clearance of at least ``margin`` [m]; and the row-intervals that took. With
         ``track_state`` each member starts from its own state. ``backing`` = (kept, costs,
         hysteresis): also require that the mean of ``costs(prediction)`` over the members
-        is below (1 - hysteresis) times the ``kept`` rest's."""
+        is below (1 - hysteresis) times the ``kept`` rest's. ``goal``: also require that
+        ``rest`` ends within the scenario's goal tolerance on every member."""
         rows = np.arange(min(members, self.size))
         rests = np.repeat(np.asarray(rest, dtype=np.int64)[None, :], len(rows), axis=0)
         if backing is not None:
@@ -330,6 +331,8 @@ class ArmEnsemble:
                              starts=starts)  # fmt: skip
         s = len(rows)
         safe = bool(np.all(pred.outcome[:s] == 0) and np.all(pred.min_clearance[:s] >= margin))
+        if goal:
+            safe &= bool(np.all(pred.final_error[:s] <= self.scenario.goal_tolerance))
         if backing is not None and safe:
             costs = backing[1](pred)
             safe = bool(costs[:s].mean() < (1.0 - backing[2]) * costs[s:].mean())

@@ -94,6 +94,9 @@ class MPCSettings:
             mean arm passes but the members do not is played on (False: off, the
             default). Costs ``verify`` rows over the intervals left per interval, and
             ``verify`` times ``replan_budget`` when the guard fires.
+        guard_goal: with ``guard``, the plan in hand also fails on a member that it brings
+            to the horizon outside the goal tolerance (False: only a failure or a clearance
+            below ``verify_margin`` counts).
     """
 
     replan_budget: int = 48
@@ -114,6 +117,7 @@ class MPCSettings:
     track_state: bool = False
     verify_cost: bool = False
     guard: bool = False
+    guard_goal: bool = False
 
     def __post_init__(self) -> None:
         for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
@@ -127,7 +131,7 @@ class MPCSettings:
                       lambda v: v > 0)  # fmt: skip
         _check_number("verify_margin", self.verify_margin, "a finite number >= 0 [m]",
                       lambda v: v >= 0)  # fmt: skip
-        for label in ("track_state", "verify_cost", "guard"):
+        for label in ("track_state", "verify_cost", "guard", "guard_goal"):
             if not isinstance(getattr(self, label), bool):
                 raise ValueError(f"{label} must be True or False, got {getattr(self, label)!r}")
         if self.track_state and not self.identify:
@@ -139,6 +143,8 @@ class MPCSettings:
         if self.guard and not self.verify:
             raise ValueError("guard checks the plan in hand on the verify members: it needs "
                              "verify >= 1")
+        if self.guard_goal and not self.guard:
+            raise ValueError("guard_goal widens the guard's check: it needs guard = True")
         if self.identify == 1:
             raise ValueError("identify needs at least 2 ensemble members (0: off), got 1")
         if self.identify and self.plants:

@@ -225,7 +225,7 @@ class MPCPolicy:
             return None
         safe, work = self.ensemble.clears_on_members(
             state, interval, self.plan[interval:], self.settings.verify,
-            self.settings.verify_margin, memory=self._memory,
+            self.settings.verify_margin, memory=self._memory, goal=self.settings.guard_goal,
         )  # fmt: skip
         self.interval_rows += work
         if safe:
