@@ -8,6 +8,7 @@
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
         [--tune-seed T [--oracle]] [--range R [--no-noise]] [--first-draw K]
+    PYTHONPATH=$PWD python benchmarks/bench_mpc.py --combine A.json B.json ...
 
 The draws are those of ``benchmarks/bench_robust.py``: its benchmark scenario (``paper``
 on the physical plant, every mass, length, centre of mass and inertia within +-5 %, sensor
@@ -162,6 +163,37 @@ class OracleBatchPolicy(MPCBatchPolicy):
         return super().__call__(observations, measured, interval, rows)
 
 
+def combine(paths: list[str]) -> None:
+    """``--combine``: the figures of several ``--json`` runs (disjoint draws, e.g. one
+    ``--first-draw`` each, run side by side) pooled per plan: reached the goal and
+    completed with their 95 % Wilson intervals over all draws, the failures by outcome,
+    and for mpc the median and 90th percentile of every replanning."""
+    runs = []
+    for path in paths:
+        with open(path, encoding="utf-8") as handle:
+            runs.append(json.load(handle))
+    print(f"pooled over {len(paths)} runs: {', '.join(paths)}")
+    print("| plan | reached the goal (95 % CI) | completed (95 % CI) | failures |")
+    print("| --- | ---: | ---: | --- |")
+    for label in runs[0]:
+        figures = [run[label] for run in runs if label in run]
+        if len(figures) != len(runs):
+            continue  # a plan not in every run (its mpc first plan may differ)
+        n = sum(f["n_models"] for f in figures)
+        cells = []
+        for key in ("successes", "completions"):
+            k = sum(f[key] for f in figures)
+            low, high = wilson_interval(k, n)
+            cells.append(f"{k}/{n} ({low:.1%} .. {high:.1%})")
+        failures = {o: sum(f["outcomes"][o] for f in figures) for o in figures[0]["outcomes"]}
+        failures = ", ".join(f"{o} {c}" for o, c in failures.items() if c and o != "completed")
+        print(f"| {label} | {cells[0]} | {cells[1]} | {failures or 'none'} |")
+        if "replan_ms" in figures[0]:
+            times = np.concatenate([f["replan_ms"] for f in figures])
+            print(f"  replanning: median {np.median(times):.1f} ms, 90th percentile "
+                  f"{np.percentile(times, 90):.1f} ms over {times.size}")  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--draws", type=int, default=HELDOUT_PLANTS, help="held-out draws")
@@ -198,7 +230,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--open-loop", action="append", default=[], metavar="SEQ")
     parser.add_argument("--threads", type=thread_count, default=1)
     parser.add_argument("--json", help="write the figures to this file")
+    parser.add_argument("--combine", nargs="+", metavar="JSON",
+                        help="only print the rows of these --json files' draws pooled")
     args = parser.parse_args(argv)
+    if args.combine:
+        combine(args.combine)
+        return
     if args.oracle and (args.tune_seed is None or args.identify):
         parser.error("--oracle needs --tune-seed (never the held-out draws) and no --identify")
     most = HELDOUT_PLANTS if args.range is None and args.tune_seed is None else 1000
@@ -301,6 +338,7 @@ def main(argv: list[str] | None = None) -> None:
         **closed.to_dict(),
         "replan_ms_median": float(np.median(times) * 1e3),
         "replan_ms_p90": float(np.percentile(times, 90) * 1e3),
+        "replan_ms": (times * 1e3).round(3).tolist(),  # every replanning, for --combine
         "replan_row_intervals_mean": float(work),
         "first_plan_seconds": first_seconds,
         "closed_loop_seconds": closed_seconds,
