@@ -64,6 +64,39 @@ def test_the_budget_is_spent_and_never_exceeded(name, budget, restarts):
     assert result.score == result.history[-1][1] == min(s for _, s in result.history)
 
 
+def test_a_round_that_stalls_ends_and_the_next_has_all_that_is_left():
+    """With ``stall_after`` (nevergrad's restarts) a round is over once that many
+    evaluations in a row did not better its best; a round that stalls is followed by one of
+    everything left, and the budget is spent exactly. Random sequences, two at a time; the
+    stall is tracked here independently of the round."""
+    import random
+
+    from optimizers.solvers.base import Problem
+    from optimizers.solvers.restarts import rounds
+
+    problem = Problem(PASSAGE.scenario, 150, True, np.random.default_rng(0), random.Random(0))
+    draws = np.random.default_rng(1)
+    stalled_rounds = 0
+    for run in rounds(problem, 0, stall_after=12):
+        assert run.remaining == problem.remaining  # each round has all that is left
+        best, stale = float("inf"), 0
+        while run.remaining > 0:
+            before = problem.evaluations
+            pair = draws.integers(0, problem.n_controllers, size=(2, problem.n_intervals))
+            scores = run.evaluate(pair)
+            best, stale = (
+                (float(scores.min()), 0) if scores.min() < best
+                else (best, stale + problem.evaluations - before)
+            )  # fmt: skip
+            assert run.best_score == best and run.stale == stale
+            assert run.stalled == (stale >= 12)
+        stalled_rounds += run.stalled
+    assert problem.evaluations == 150 and stalled_rounds >= 2
+    # Without stall_after: one round of the whole budget, as before.
+    problem = Problem(PASSAGE.scenario, 30, True, np.random.default_rng(0), random.Random(0))
+    assert [r.remaining for r in rounds(problem, 0)] == [30]
+
+
 @pytest.mark.parametrize("name", SOLVERS)
 def test_a_restart_starts_elsewhere(name):
     """The later rounds are not pulled back to the first one's best: with R = 3 each

@@ -38,7 +38,10 @@ Restarts
     seeded from the run's generator, and what is left of the budget); the result is the
     best over every restart (:class:`~optimizers.solvers.base.Problem` keeps it). The
     candidates told since the restart are the new optimiser's only knowledge, so it
-    explores afresh; the run of repeats that stops the search counts across restarts.
+    explores afresh; the run of repeats that stops the search counts across restarts. Each
+    optimiser's run is a round of :func:`optimizers.solvers.restarts.rounds` with
+    ``stall_after = restart_after`` (the restart mechanism ``annealing`` and ``mcts`` use
+    to share a budget).
 
 Settings (constructor arguments; each checked, a bad one is a one-line ValueError)
     optimizer: a name of :data:`OPTIMIZERS` (default ``"PortfolioDiscreteOnePlusOne"``).
@@ -63,13 +66,21 @@ import numpy as np
 
 from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.registry import register_solver
+from optimizers.solvers.restarts import Round, rounds
 from ua_env.io.checks import check_int
 
 __all__ = ["OPTIMIZERS", "NevergradSolver", "import_nevergrad"]
 
 #: The discrete optimisers of nevergrad's registry that the solver offers: its (1+1)
 #: strategies with a discrete mutation.
-OPTIMIZERS = ("DiscreteLenglerOnePlusOne", "DiscreteOnePlusOne", "PortfolioDiscreteOnePlusOne")
+OPTIMIZERS = (
+    "DiscreteDE",
+    "DiscreteLenglerOnePlusOne",
+    "DiscreteOnePlusOne",
+    "DoubleFastGADiscreteOnePlusOne",
+    "PortfolioDiscreteOnePlusOne",
+    "RecombiningPortfolioDiscreteOnePlusOne",
+)
 
 
 def import_nevergrad():
@@ -122,43 +133,41 @@ class NevergradSolver(Solver):
     def default_budget(self, scenario) -> int:
         return 5_000
 
-    def _optimizer(self, ng, problem: Problem):
+    def _optimizer(self, ng, run: Round):
         """A fresh optimiser for what is left of the budget, its generator seeded from the
         run's."""
-        parametrization = ng.p.Array(shape=(problem.n_intervals,))
+        parametrization = ng.p.Array(shape=(run.problem.n_intervals,))
         parametrization.random_state = np.random.RandomState(
-            int(problem.rng.integers(0, 2**32 - 1))
+            int(run.problem.rng.integers(0, 2**32 - 1))
         )
         return ng.optimizers.registry[self.optimizer](
-            parametrization=parametrization, budget=problem.remaining, num_workers=self.batch_size
+            parametrization=parametrization, budget=run.remaining, num_workers=self.batch_size
         )
 
     def _search(self, problem: Problem) -> dict[str, Any]:
         ng = import_nevergrad()
-        optimizer = self._optimizer(ng, problem)
-        asked_total = repeats = restarts = stale = 0
-        run_best = float("inf")  # the current optimiser's best score
-        while problem.remaining > 0 and repeats < self.max_repeats:
-            if self.restart_after is not None and stale >= self.restart_after:
-                optimizer, run_best, stale = self._optimizer(ng, problem), float("inf"), 0
-                restarts += 1
-            size = min(self.batch_size, problem.remaining)
-            asked = [optimizer.ask() for _ in range(size)]
-            batch = decode(np.array([c.value for c in asked]), problem.n_controllers)
-            before = problem.evaluations
-            scores = problem.evaluate(batch)
-            for candidate, score in zip(asked, scores, strict=True):
-                optimizer.tell(candidate, float(score))
-            asked_total += size
-            repeats = repeats + size if problem.evaluations == before else 0
-            if scores.min() < run_best:
-                run_best, stale = float(scores.min()), 0
-            else:
-                stale += problem.evaluations - before
+        asked_total = repeats = optimizers = 0
+        # One round per optimiser: a round ends when restart_after evaluations in a row
+        # did not better its best, and the next one has all that is left.
+        for run in rounds(problem, 0, stall_after=self.restart_after):
+            optimizer = self._optimizer(ng, run)
+            optimizers += 1
+            while run.remaining > 0 and repeats < self.max_repeats:
+                size = min(self.batch_size, run.remaining)
+                asked = [optimizer.ask() for _ in range(size)]
+                batch = decode(np.array([c.value for c in asked]), problem.n_controllers)
+                before = problem.evaluations
+                scores = run.evaluate(batch)
+                for candidate, score in zip(asked, scores, strict=True):
+                    optimizer.tell(candidate, float(score))
+                asked_total += size
+                repeats = repeats + size if problem.evaluations == before else 0
+            if repeats >= self.max_repeats:
+                break
         return {
             "optimizer": self.optimizer,
             "nevergrad_version": ng.__version__,
             "asked": asked_total,
-            "restarts": restarts,
+            "restarts": max(optimizers - 1, 0),
             "stopped_by_repeats": repeats >= self.max_repeats,
         }

@@ -13,6 +13,14 @@ result; sequences an earlier round scored are answered from memory and cost noth
 
 With R = 0 there is one round of the whole budget, whose best is the problem's best: the
 search is the one it was before restarts existed, bit for bit.
+
+A round can also end early, when its search has *stalled*: with ``stall_after = S`` a
+round whose last S evaluations in a row did not better its own best is over
+(:attr:`Round.remaining` is then 0), and what it leaves goes to the rounds after it; once
+the R + 1 planned rounds have run, a round that stalled is followed by another with all
+that is left, until the budget is spent or a round ends without stalling. ``nevergrad``'s
+restarts are this with R = 0 (a fresh optimiser each time its (1+1) strategy has settled);
+``annealing`` and ``mcts`` split the budget with R and no stall.
 """
 
 from __future__ import annotations
@@ -37,6 +45,10 @@ class Round:
         index: 0 for the first round, 1 .. R for the restarts.
         best_score: the lowest score this round has seen (inf before it scores).
         best_sequence: the sequence behind it, or None.
+        stall_after: evaluations in a row without a better ``best_score`` that end the
+            round (None: only its share ends it).
+        stale: evaluations since ``best_score`` last improved (of :meth:`evaluate` calls
+            whose best did not better it).
     """
 
     problem: Problem
@@ -44,10 +56,20 @@ class Round:
     index: int = 0
     best_score: float = math.inf
     best_sequence: np.ndarray | None = None
+    stall_after: int | None = None
+    stale: int = 0
+
+    @property
+    def stalled(self) -> bool:
+        """Whether ``stall_after`` evaluations in a row have not bettered the round's best."""
+        return self.stall_after is not None and self.stale >= self.stall_after
 
     @property
     def remaining(self) -> int:
-        """Evaluations left in this round's share (never more than the problem's)."""
+        """Evaluations left in this round's share (never more than the problem's; 0 once
+        the round has stalled)."""
+        if self.stalled:
+            return 0
         return min(self.end, self.problem.budget) - self.problem.evaluations
 
     @property
@@ -59,22 +81,34 @@ class Round:
         """:meth:`Problem.evaluate <optimizers.solvers.base.Problem.evaluate>`, keeping this
         round's best (a repeat of an earlier round's sequence counts for this one too)."""
         rows = np.asarray(sequences)
+        before = self.problem.evaluations
         scores = self.problem.evaluate(rows)
         i = int(np.argmin(scores))
         if scores[i] < self.best_score:
             self.best_score, self.best_sequence = float(scores[i]), rows[i].copy()
+            self.stale = 0
+        else:
+            self.stale += self.problem.evaluations - before
         return scores
 
 
-def rounds(problem: Problem, restarts: int, reserve: int = 0):
+def rounds(problem: Problem, restarts: int, reserve: int = 0, stall_after: int | None = None):
     """The rounds of a search with ``restarts`` restarts, one at a time: each gets an equal
     share of what is left of the budget when it starts (a round that stops early leaves its
     rest to the later ones), the last round all of it but the last ``reserve`` evaluations
-    (kept for what the solver does after its rounds)."""
-    for index in range(restarts + 1):
+    (kept for what the solver does after its rounds). With ``stall_after`` a round also
+    ends once it has stalled (:attr:`Round.stalled`), and a last round that stalled is
+    followed by another of all that is left."""
+    index = 0
+    while True:
         left = problem.remaining - reserve
         if left <= 0:
             return
-        share = left // (restarts + 1 - index)
+        share = left // max(restarts + 1 - index, 1)
         if share > 0:
-            yield Round(problem=problem, end=problem.evaluations + share, index=index)
+            last = Round(problem=problem, end=problem.evaluations + share, index=index,
+                         stall_after=stall_after)  # fmt: skip
+            yield last
+        if index >= restarts and not last.stalled:
+            return
+        index += 1
