@@ -41,7 +41,10 @@ replanner predicts on its mean arm, one model, from the second interval on; with
 ``verify`` a new rest must also clear the obstacle on that many of the filter's members
 (what the motion leaves possible), or the shifted plan is kept; with ``track_state`` the
 filter also estimates the state and the sensor noise, and the replanner plans from the
-estimate; with ``verify_cost`` a new rest must also beat the shifted plan on the members.
+estimate; with ``verify_cost`` a new rest must also beat the shifted plan on the members;
+with ``guard`` the plan in hand itself is checked on those members at every interval, and
+when it fails on one (or, with ``guard_goal``, misses the goal on one) that interval's
+search predicts on the members, its cost their mean.
 
 The **first plan** (at :meth:`MPCPolicy.reset`) is the same search from the scenario's start
 with the larger ``first_budget``, warm-started from ``initial`` if given, else from the best
