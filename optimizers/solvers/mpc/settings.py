@@ -13,14 +13,15 @@ __all__ = ["ROBUST_SETTING", "MPCSettings"]
 
 #: The setting chosen for plants that are not the model (docs/robustness.md, "Closed loop:
 #: mpc" on training draws; the state tracked and switches backed on the members chosen on
-#: validation noise seeds, "Measured: mpc against the open-loop plans"). The robustness
+#: validation noise seeds, the guard on validation draws at +-8 %, "Measured: mpc against
+#: the open-loop plans"). The robustness
 #: sweep's ``--mpc`` runs it, and so does an ``mpc`` entrant of a sweep track that is given
 #: no settings. The registered solver's own defaults stay those of :class:`MPCSettings`
 #: (the nominal model, no margin), under which the closed loop on the nominal plant is never
 #: worse than its first plan.
 ROBUST_SETTING: dict = {
     "margin": 0.005, "hysteresis": 0.02, "identify": 64, "verify": 8, "verify_margin": 0.002,
-    "track_state": True, "verify_cost": True,
+    "track_state": True, "verify_cost": True, "guard": True,
 }  # fmt: skip
 
 
