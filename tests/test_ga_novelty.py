@@ -80,3 +80,19 @@ def test_mutated_genes_sets_the_per_gene_rate():
     for bad in (0, -1.0, "4", float("nan")):
         with pytest.raises(ValueError, match="mutated_genes"):
             GeneticAlgorithm(mutated_genes=bad)
+
+
+def test_new_children_and_four_genes_reach_the_goal_of_four_segment_where_two_do_not():
+    """``four-segment`` of ``ua-bench-v3`` at the board's budget, validation seed 110 (not a
+    board seed): with 2 genes a mutation and repeats allowed the population converges in
+    the miss band (0.18 rad off); with 4 genes and only new children it reaches the goal.
+    About 10-20 s on a quiet machine."""
+    from optimizers.benchmark.suite import load_suite
+
+    scenario = load_suite("ua-bench-v3")["four-segment"].scenario
+    before = GeneticAlgorithm(mutated_genes=2, novel_offspring=False)
+    old = before.solve(scenario, seed=110, budget=5_000)
+    assert old.rollout.completed and not old.rollout.reached_goal
+    new = GeneticAlgorithm(mutated_genes=4, novel_offspring=True)
+    ours = new.solve(scenario, seed=110, budget=5_000)
+    assert ours.rollout.reached_goal and ours.evaluations <= 5_000
