@@ -1,4 +1,4 @@
-"""Nevergrad's discrete (1+1) evolution strategies on the K genes: the solver ``nevergrad``.
+"""Nevergrad's discrete optimisers on the K genes: the solver ``nevergrad``.
 
 What it is
     An established black-box optimiser from PyPI (issue 26, item 5), Meta's nevergrad
@@ -6,7 +6,9 @@ What it is
     ``PortfolioDiscreteOnePlusOne``, the (1+1) evolution strategy whose every mutation
     redraws a uniformly random number of genes (the "portfolio" of mutation rates of
     arXiv:1606.05551, which nevergrad's code cites), chosen among the
-    three of :data:`OPTIMIZERS` on data outside the board (docs/solvers.md). Needs the
+    optimisers of :data:`OPTIMIZERS` on data outside the board (docs/solvers.md): on
+    validation seeds 100-104 of the four ``ua-bench-v3`` scenarios where the board's runs
+    missed the goal, none of the others reached it in more runs. Needs the
     ``blackbox`` extra (``pip install 'ua-env[blackbox]'``, nevergrad 1.0.12);
     constructing the solver without it raises an ImportError that says so.
 
@@ -71,8 +73,11 @@ from ua_env.io.checks import check_int
 
 __all__ = ["OPTIMIZERS", "NevergradSolver", "import_nevergrad"]
 
-#: The discrete optimisers of nevergrad's registry that the solver offers: its (1+1)
-#: strategies with a discrete mutation.
+#: The optimisers of nevergrad's registry that the solver offers: its (1+1) strategies with
+#: a discrete mutation (the plain one, Lengler's, the portfolio, the portfolio with
+#: recombination, the double fast GA's) and its differential evolutions for discrete
+#: variables (``DiscreteDE``: crossover rate 1/K; ``TwoPointsDE``: two-point crossover),
+#: each under its registry name and nevergrad's own settings.
 OPTIMIZERS = (
     "DiscreteDE",
     "DiscreteLenglerOnePlusOne",
@@ -80,6 +85,7 @@ OPTIMIZERS = (
     "DoubleFastGADiscreteOnePlusOne",
     "PortfolioDiscreteOnePlusOne",
     "RecombiningPortfolioDiscreteOnePlusOne",
+    "TwoPointsDE",
 )
 
 
