@@ -125,7 +125,7 @@ def test_variation_equals_deap_var_and():
     scenario = paper_k6()
     _, individual_cls = _creator_classes()
     ga = GeneticAlgorithm(population=10, generations=1, crossover_rate=0.6, mutation_rate=0.4)
-    indpb = min(1.0, 2.0 / scenario.n_intervals)
+    indpb = min(1.0, ga.mutated_genes / scenario.n_intervals)
     deap_box = base.Toolbox()
     deap_box.register("mate", tools.cxTwoPoint)
     deap_box.register("mutate", tools.mutUniformInt, low=0, up=2, indpb=indpb)
@@ -177,10 +177,13 @@ def test_small_case_scenario_is_what_we_think():
 def test_ga_finds_the_exact_optimum_of_a_small_case(seed):
     sequences, scores = paper_k6_enumerated()
     best = int(np.argmin(scores))
-    result = GeneticAlgorithm(population=30, generations=40).solve(paper_k6(), seed=seed)
-    assert result.score == scores[best]
-    np.testing.assert_array_equal(result.sequence, sequences[best])
-    # The memo of seen sequences keeps it well below enumerating all 729 (about 200 here).
+    for novel in (True, False):  # the default, and repeats allowed
+        ga = GeneticAlgorithm(population=30, generations=40, novel_offspring=novel)
+        result = ga.solve(paper_k6(), seed=seed)
+        assert result.score == scores[best]
+        np.testing.assert_array_equal(result.sequence, sequences[best])
+    # With repeats allowed, the memo of seen sequences keeps it well below enumerating all
+    # 729 (about 200 here); new children only spend them all (40 x 28 > 729).
     assert result.evaluations < len(sequences)
 
 

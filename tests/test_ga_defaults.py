@@ -86,8 +86,10 @@ def test_local_search_ends_on_a_local_optimum_of_its_moves():
 
 def test_restart_redraws_the_population_after_stagnation():
     """A run that stagnates at once (a tiny K = 6 case, the optimum found early) restarts
-    every ``restart_after`` generations: those generations evaluate mostly new sequences."""
-    ga = GeneticAlgorithm(population=30, generations=12, restart_after=3, local_search=0)
+    every ``restart_after`` generations: those generations evaluate mostly new sequences
+    (repeats allowed: new children only make every generation cost the same)."""
+    ga = GeneticAlgorithm(population=30, generations=12, restart_after=3, local_search=0,
+                          novel_offspring=False)  # fmt: skip
     result = ga.solve(paper_k6(), seed=0)
     book = result.extra["logbook"]
     spent = [b["evaluations"] - a["evaluations"] for a, b in zip(book, book[1:], strict=False)]
@@ -142,7 +144,8 @@ def test_a_checkpoint_from_before_the_memetic_settings_resumes(tmp_path):
     paper = PAPER_SETTINGS | {"population": 10, "generations": 3}
     GeneticAlgorithm(**paper, checkpoint_path=path, checkpoint_every=1).solve(paper_k6(), seed=3)
     payload = json.loads(path.read_text())
-    for key in ("seeded_fraction", "local_search", "descents", "restart_after"):
+    for key in ("seeded_fraction", "local_search", "descents", "restart_after",
+                "novel_offspring", "mutated_genes"):  # fmt: skip
         del payload["settings"][key]
     path.write_text(json.dumps(payload))
     longer = paper | {"generations": 5}
@@ -175,11 +178,13 @@ def test_one_descent_reaches_the_goal_of_four_segment_where_three_do_not():
     """``four-segment`` of ``ua-bench-v3`` at the board's budget, validation seed 100 (not a
     board seed): with 3 descents a generation (the first memetic defaults) the GA ends in
     the miss band, where nearly every descent lands near one 0.26 rad local optimum; with
-    the default single descent it has the generations to recombine, and reaches the goal."""
+    a single descent (the default) it has the generations to recombine, and reaches the
+    goal. Both with the mutation of then (2 genes, repeats allowed)."""
     from optimizers.benchmark.suite import load_suite
 
     scenario = load_suite("ua-bench-v3")["four-segment"].scenario
-    three = GeneticAlgorithm(descents=3).solve(scenario, seed=100, budget=5_000)
+    then = dict(mutated_genes=2, novel_offspring=False)
+    three = GeneticAlgorithm(descents=3, **then).solve(scenario, seed=100, budget=5_000)
     assert three.rollout.completed and not three.rollout.reached_goal
-    ours = GeneticAlgorithm().solve(scenario, seed=100, budget=5_000)
+    ours = GeneticAlgorithm(**then).solve(scenario, seed=100, budget=5_000)
     assert GeneticAlgorithm().descents == 1 and ours.rollout.reached_goal

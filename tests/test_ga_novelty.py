@@ -25,7 +25,7 @@ def test_every_generation_scores_only_new_sequences():
     """K = 6, P = 3 (729 sequences): without the setting the population converges and a
     generation repeats sequences scored before (free); with it every child is new, so each
     generation costs exactly ``population - elites`` evaluations."""
-    plain = GeneticAlgorithm(**PLAIN).solve(paper_k6(), seed=4)
+    plain = GeneticAlgorithm(**PLAIN, novel_offspring=False).solve(paper_k6(), seed=4)
     novel = GeneticAlgorithm(**PLAIN, novel_offspring=True).solve(paper_k6(), seed=4)
     children = PLAIN["population"] - 2
     assert min(_spent_per_generation(plain)) < children
@@ -57,9 +57,9 @@ def test_novel_offspring_is_deterministic_per_seed_and_within_budget():
     assert first.extra["settings"]["novel_offspring"] is True
 
 
-def test_off_is_the_run_without_the_setting():
-    """Off, the setting draws nothing: the run is the one of the settings before it existed
-    (the paper's GA included, which keeps it off)."""
+def test_off_and_on_are_different_runs_each_repeatable():
+    """The setting changes the run; each is a pure function of its seed. The paper's GA
+    keeps it off (off draws nothing: checked against the GA before the setting, once)."""
     assert PAPER_SETTINGS["novel_offspring"] is False
     off = GeneticAlgorithm(**PLAIN, novel_offspring=False).solve(paper_k6(), seed=4)
     on = GeneticAlgorithm(**PLAIN, novel_offspring=True).solve(paper_k6(), seed=4)

@@ -8,7 +8,9 @@ gene. Every later generation:
 1. *select* ``population - elites`` parents by tournament;
 2. *vary* them as DEAP's ``varAnd`` does: two-point crossover of neighbours with
    probability ``crossover_rate``, then uniform integer mutation (each gene redrawn with
-   probability ``gene_mutation_rate``) with probability ``mutation_rate``;
+   probability ``gene_mutation_rate``, by default ``mutated_genes / K``) with probability
+   ``mutation_rate``; with ``novel_offspring`` a child that repeats a sequence scored
+   before, or a sibling, is mutated again until it is new (:data:`NOVELTY_TRIES` at most);
 3. *evaluate* every offspring whose genes changed, all in one :func:`ua_env.simulate_batch`
    call; fitness is the penalised score of :mod:`ua_env.physics.outcome` (lower is better). A
    sequence evaluated before is answered from the run's memory
@@ -29,8 +31,11 @@ the goal on 12 of the 45 ``ua-bench-v3`` runs, all of ``four-segment`` among the
 memetic settings were first chosen on those runs' seeds (3 descents a generation); on
 validation seeds (100 up, never the board's 0-4) that choice reached the goal of
 ``four-segment`` in 2 of 10 runs, one descent a generation in 10 of 10, which is the default
-(docs/solvers.md, "ga"). ``ua-train-ga`` and ``ua-reproduce`` run :data:`PAPER_SETTINGS`,
-the paper's GA unchanged.
+(docs/solvers.md, "ga"). On more validation seeds (110-139) one descent still missed
+``four-segment`` in 17 of 30: a converged population's children were one or two genes from
+sequences already scored; 4 genes a mutation and only new children (``mutated_genes=4``,
+``novel_offspring=True``, the defaults since) missed in 10. ``ua-train-ga`` and
+``ua-reproduce`` run :data:`PAPER_SETTINGS`, the paper's GA unchanged.
 
 DEAP supplies the ``creator`` classes, ``Toolbox``, ``HallOfFame``, ``Statistics`` and
 ``Logbook``. DEAP's own operators draw from the global :mod:`random` generator, so the
@@ -198,7 +203,8 @@ class GeneticAlgorithm(Solver):
         gene_mutation_rate: per-gene redraw probability of a mutation; None means
             ``mutated_genes / K``.
         mutated_genes: genes a mutation redraws on average when ``gene_mutation_rate`` is
-            None (the paper: 2).
+            None (the paper: 2; 4 reaches the goal of ``four-segment`` more often on
+            validation seeds, with ``novel_offspring``: docs/solvers.md).
         tournament_size: aspirants per tournament.
         elites: best individuals copied unchanged into the next generation.
         seeded_fraction: share of generation 0 (and of a restart) that is structured plans
@@ -233,14 +239,14 @@ class GeneticAlgorithm(Solver):
         crossover_rate: float = 0.7,
         mutation_rate: float = 0.5,
         gene_mutation_rate: float | None = None,
-        mutated_genes: float = 2.0,
+        mutated_genes: float = 4.0,
         tournament_size: int = 3,
         elites: int = DEFAULT_ELITES,
         seeded_fraction: float = 0.25,
         local_search: bool = True,
         descents: int = 1,
         restart_after: int | None = 10,
-        novel_offspring: bool = False,
+        novel_offspring: bool = True,
         checkpoint_path: str | Path | None = None,
         checkpoint_every: int = 10,
         resume: bool = False,
