@@ -2,7 +2,9 @@
 resolved settings every leaderboard row stores.
 
 A run with ``restarts`` = R shares its budget between R + 1 rounds, each a fresh search of
-its own share. Checked: a seed repeats a run and another seed gives another; the budget is
+its own share; with ``stall_restart`` = S a round also ends once its best has not improved
+for S evaluations (nevergrad's ``restart_after``, tests/test_nevergrad_solver.py).
+Checked: a seed repeats a run and another seed gives another; the budget is
 spent and never exceeded, whatever R; the first round of a run with restarts *is* a run
 without them at that round's share (so ``restarts = 0`` is one round of the whole budget,
 the search as it was before restarts existed); later rounds start elsewhere. Rows of
@@ -107,12 +109,30 @@ def test_a_restart_starts_elsewhere(name):
     assert len(set(bests)) > 1, bests
 
 
+@pytest.mark.parametrize("name", SOLVERS)
+def test_stall_restart_starts_a_new_round_once_the_best_stalls(name):
+    """``stall_restart`` = S: a chain or tree whose best has not improved for S
+    evaluations ends and another starts on what is left; seeded, the budget spent exactly;
+    the run is the plain one until the first stall (off, None, is the default search)."""
+    key = "chains" if name == "annealing" else "trees"
+    plain = get_solver(name).solve(PASSAGE.scenario, budget=300, seed=1)
+    stall = get_solver(name, stall_restart=30).solve(PASSAGE.scenario, budget=300, seed=1)
+    again = get_solver(name, stall_restart=30).solve(PASSAGE.scenario, budget=300, seed=1)
+    assert get_solver(name).stall_restart is None and plain.extra[key] == 1
+    assert stall.extra[key] >= 2 and stall.evaluations == 300 and stall.stopped_by == "budget"
+    np.testing.assert_array_equal(stall.sequence, again.sequence)
+    assert stall.history == again.history and stall.extra == again.extra
+    assert stall.history[0] == plain.history[0] and stall.history != plain.history
+    assert stall.score == min(stall.extra["round_bests"]) == stall.history[-1][1]
+
+
 def test_bad_restarts_are_one_line_errors():
     for name in SOLVERS:
-        for bad in (-1, 1.5, "2", True):
-            with pytest.raises(ValueError, match="restarts") as info:
-                get_solver(name, restarts=bad)
-            assert "\n" not in str(info.value)
+        for setting in ("restarts", "stall_restart"):
+            for bad in (-1, 1.5, "2", True) if setting == "restarts" else (0, 2.5, "9"):
+                with pytest.raises(ValueError, match=setting) as info:
+                    get_solver(name, **{setting: bad})
+                assert "\n" not in str(info.value)
 
 
 def _job(solver, settings, budget=40):

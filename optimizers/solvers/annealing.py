@@ -92,6 +92,10 @@ Settings (constructor arguments; every one checked, a bad one is a one-line Valu
         (default 1000).
     restarts: chains after the first, sharing the budget (default 0: one chain, the
         search before restarts existed, bit for bit).
+    stall_restart: evaluations in a row without a better best of the chain after which
+        the chain ends and a new one starts on what is left (the ``stall_after`` of
+        :func:`~optimizers.solvers.restarts.rounds`, as ``nevergrad``'s ``restart_after``),
+        or None (default: chains end only with their share).
 
 The budget is spent exactly: a batch never holds more proposals than evaluations left.
 Every random choice comes from ``problem.rng``, so a seed repeats a run.
@@ -177,6 +181,7 @@ class SimulatedAnnealing(Solver):
         idle_batches: int = 1_000,
         restarts: int = 0,
         final_acceptance: float | None = 1e-3,
+        stall_restart: int | None = None,
     ):
         self.initial = check_int("initial", initial, minimum=0)
         self.initial_acceptance = _check_fraction("initial_acceptance", initial_acceptance)
@@ -189,6 +194,10 @@ class SimulatedAnnealing(Solver):
         self.kick = check_int("kick", kick, minimum=1)
         self.idle_batches = check_int("idle_batches", idle_batches, minimum=1)
         self.restarts = check_int("restarts", restarts, minimum=0)
+        self.stall_restart = (
+            None if stall_restart is None
+            else check_int("stall_restart", stall_restart, minimum=1)
+        )  # fmt: skip
         self.final_acceptance = (
             None if final_acceptance is None
             else _check_fraction("final_acceptance", final_acceptance)
@@ -215,7 +224,7 @@ class SimulatedAnnealing(Solver):
     def _search(self, problem: Problem) -> dict[str, Any]:
         totals = {"t0": None, "accepted": 0, "returns": 0, "kicks": 0, "chains": 0}
         bests = []
-        for chain in rounds(problem, self.restarts):
+        for chain in rounds(problem, self.restarts, stall_after=self.stall_restart):
             stats = self._chain(problem, chain)
             totals["chains"] += 1
             bests.append(chain.best_score)

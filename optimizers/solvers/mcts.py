@@ -74,6 +74,10 @@ Settings (constructor arguments; each checked, a bad one is a one-line ValueErro
     polish: the share of the budget kept for ``receding``'s iterated local search from
         the best at the end (0 <= polish < 1, default 0: none; 0.2 with moved tails reached
         the goal of ``four-segment`` in 2 of 3 validation runs, no better than c = 0.25).
+    stall_restart: evaluations in a row without a better best of the tree after which the
+        tree ends and a new one starts on what is left (the ``stall_after`` of
+        :func:`~optimizers.solvers.restarts.rounds`, as ``nevergrad``'s ``restart_after``),
+        or None (default: trees end only with their share).
     random_holds: whether the hold completion of a restart's tree holds a PSC drawn at
         random instead of the prefix's last (default True: holding the last, every tree
         would soon follow the first tree's path, whose sequences cost nothing the second
@@ -139,6 +143,7 @@ class MonteCarloTreeSearch(Solver):
         random_holds: bool = True,
         moved_tails: bool = True,
         polish: float = 0.0,
+        stall_restart: int | None = None,
     ):
         if (
             isinstance(exploration, bool)
@@ -166,6 +171,10 @@ class MonteCarloTreeSearch(Solver):
         ):  # fmt: skip
             raise ValueError(f"polish must be a number in [0, 1), got {polish!r}")
         self.polish = float(polish)
+        self.stall_restart = (
+            None if stall_restart is None
+            else check_int("stall_restart", stall_restart, minimum=1)
+        )  # fmt: skip
 
     def default_budget(self, scenario) -> int:
         return 5_000
@@ -195,7 +204,7 @@ class MonteCarloTreeSearch(Solver):
         totals = {"iterations": 0, "nodes": 0, "tree_closed": False, "trees": 0}
         bests = []
         reserve = round(self.polish * problem.remaining)
-        for tree in rounds(problem, self.restarts, reserve):
+        for tree in rounds(problem, self.restarts, reserve, self.stall_restart):
             iterations, nodes, closed = self._tree(problem, tree)
             bests.append(tree.best_score)
             totals["iterations"] += iterations
