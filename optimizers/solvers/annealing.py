@@ -95,7 +95,9 @@ Settings (constructor arguments; every one checked, a bad one is a one-line Valu
     stall_restart: evaluations in a row without a better best of the chain after which
         the chain ends and a new one starts on what is left (the ``stall_after`` of
         :func:`~optimizers.solvers.restarts.rounds`, as ``nevergrad``'s ``restart_after``),
-        or None (default: chains end only with their share).
+        or None (default: chains end only with their share). On validation seeds 100-104
+        of ``four-segment`` the default reached the goal in 4 of 5 runs, S = 1 000 in 3 of
+        5, S = 2 000 in 4 of 5 (docs/solvers.md).
 
 The budget is spent exactly: a batch never holds more proposals than evaluations left.
 Every random choice comes from ``problem.rng``, so a seed repeats a run.

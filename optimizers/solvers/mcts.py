@@ -77,7 +77,9 @@ Settings (constructor arguments; each checked, a bad one is a one-line ValueErro
     stall_restart: evaluations in a row without a better best of the tree after which the
         tree ends and a new one starts on what is left (the ``stall_after`` of
         :func:`~optimizers.solvers.restarts.rounds`, as ``nevergrad``'s ``restart_after``),
-        or None (default: trees end only with their share).
+        or None (default: trees end only with their share). On validation seeds 100-104
+        of ``four-segment`` the default reached the goal in 4 of 5 runs, 2 of 5 at S = 1 000
+        (docs/solvers.md).
     random_holds: whether the hold completion of a restart's tree holds a PSC drawn at
         random instead of the prefix's last (default True: holding the last, every tree
         would soon follow the first tree's path, whose sequences cost nothing the second
