@@ -11,6 +11,7 @@ from helpers_solvers import paper_k6
 
 from optimizers.solvers.base import Problem
 from optimizers.solvers.ga import PAPER_SETTINGS, GeneticAlgorithm
+from optimizers.solvers.ga_operators import make_novel
 
 #: A plain GA (no descents, no restarts), so that a generation's cost is its children's.
 PLAIN = dict(population=10, generations=12, local_search=False, restart_after=None)
@@ -40,7 +41,7 @@ def test_make_novel_leaves_no_scored_or_repeated_child():
     parents = ga._fresh(toolbox, problem, rng, 10)
     ga._evaluate(problem, parents)
     children = [toolbox.clone(parents[0]) for _ in range(8)]  # all eight a scored sequence
-    ga._make_novel(toolbox, problem, children)
+    make_novel(toolbox.mutate, problem, children)
     keys = {tuple(child) for child in children}
     assert len(keys) == 8
     assert not any(problem.is_scored(child) for child in children)

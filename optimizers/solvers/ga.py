@@ -10,7 +10,8 @@ gene. Every later generation:
    probability ``crossover_rate``, then uniform integer mutation (each gene redrawn with
    probability ``gene_mutation_rate``, by default ``mutated_genes / K``) with probability
    ``mutation_rate``; with ``novel_offspring`` a child that repeats a sequence scored
-   before, or a sibling, is mutated again until it is new (:data:`NOVELTY_TRIES` at most);
+   before, or a sibling, is mutated again until it is new
+   (:func:`~optimizers.solvers.ga_operators.make_novel`);
 3. *evaluate* every offspring whose genes changed, all in one :func:`ua_env.simulate_batch`
    call; fitness is the penalised score of :mod:`ua_env.physics.outcome` (lower is better). A
    sequence evaluated before is answered from the run's memory
@@ -39,9 +40,10 @@ sequences already scored; 4 genes a mutation and only new children (``mutated_ge
 
 DEAP supplies the ``creator`` classes, ``Toolbox``, ``HallOfFame``, ``Statistics`` and
 ``Logbook``. DEAP's own operators draw from the global :mod:`random` generator, so the
-operators here are DEAP's, rewritten to take the run's own ``random.Random`` (they make the
-same draws in the same order; ``tests/test_ga.py`` checks them against DEAP's). Nothing here
-touches global state, and a run is a pure function of its seed.
+operators (:mod:`optimizers.solvers.ga_operators`) are DEAP's, rewritten to take the run's
+own ``random.Random`` (they make the same draws in the same order; ``tests/test_ga.py``
+checks them against DEAP's). Nothing here touches global state, and a run is a pure
+function of its seed.
 
 Checkpoints: every ``checkpoint_every`` generations, and after the last one, the whole
 state (population, hall of fame, logbook, generator state, evaluation count) is written to
@@ -58,7 +60,6 @@ import hashlib
 import json
 import random
 from collections.abc import Mapping
-from operator import attrgetter
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -75,6 +76,12 @@ from optimizers.solvers.ga_checkpoint import (
     write_checkpoint,
 )
 from optimizers.solvers.ga_memetic import MAX_SEEDED_SWITCHES, descend, structured_plan
+from optimizers.solvers.ga_operators import (
+    make_novel,
+    mutate_uniform_int,
+    select_tournament,
+    two_point_crossover,
+)
 from optimizers.solvers.registry import register_solver
 from ua_env.io.checks import check_int
 
@@ -94,43 +101,6 @@ __all__ = [
 class CheckpointMismatch(ValueError):
     """``resume=True`` found a checkpoint of another run (settings, scenario, virtual force
     or seed differ, or it is past ``generations``); the message names what differs."""
-
-
-# -- DEAP's operators, with the generator passed in -------------------------------------
-
-
-def two_point_crossover(rng: random.Random, ind1: list, ind2: list) -> tuple[list, list]:
-    """Swap the genes between two cut points (DEAP's ``cxTwoPoint``), in place."""
-    size = min(len(ind1), len(ind2))
-    cut1 = rng.randint(1, size)
-    cut2 = rng.randint(1, size - 1)
-    if cut2 >= cut1:
-        cut2 += 1
-    else:
-        cut1, cut2 = cut2, cut1
-    ind1[cut1:cut2], ind2[cut1:cut2] = ind2[cut1:cut2], ind1[cut1:cut2]
-    return ind1, ind2
-
-
-def mutate_uniform_int(
-    rng: random.Random, individual: list, low: int, up: int, indpb: float
-) -> tuple[list]:
-    """Redraw each gene uniformly in [low, up] with probability ``indpb``
-    (DEAP's ``mutUniformInt``), in place."""
-    for i in range(len(individual)):
-        if rng.random() < indpb:
-            individual[i] = rng.randint(low, up)
-    return (individual,)
-
-
-def select_tournament(rng: random.Random, individuals: list, k: int, tournsize: int) -> list:
-    """k winners of tournaments among ``tournsize`` random aspirants (DEAP's
-    ``selTournament``)."""
-    chosen = []
-    for _ in range(k):
-        aspirants = [rng.choice(individuals) for _ in range(tournsize)]
-        chosen.append(max(aspirants, key=attrgetter("fitness")))
-    return chosen
 
 
 def _creator_classes() -> tuple[type, type]:
@@ -180,9 +150,6 @@ SETTINGS_BEFORE_MEMETIC: Mapping[str, Any] = MappingProxyType(
 SETTINGS_BEFORE_NOVELTY: Mapping[str, Any] = MappingProxyType(
     {"novel_offspring": False, "mutated_genes": 2.0}
 )
-#: Most extra mutations ``novel_offspring`` gives one child to make it a sequence not yet
-#: scored; a child still scored before after them is kept as it is (and costs nothing).
-NOVELTY_TRIES = 20
 #: The least default budget with the memetic step: the board's budget (and ``receding``'s).
 MEMETIC_BUDGET = 5_000
 
@@ -215,7 +182,8 @@ class GeneticAlgorithm(Solver):
             left too few evaluations for the generations, and missed the goal 8 times in 10).
         restart_after: generations without a better best before a restart; None: never
             (the paper).
-        novel_offspring: mutate a child again (up to :data:`NOVELTY_TRIES` times) while its
+        novel_offspring: mutate a child again (up to
+            :data:`~optimizers.solvers.ga_operators.NOVELTY_TRIES` times) while its
             sequence was scored before or is another child's of its generation, so that a
             generation scores about ``population - elites`` new sequences instead of the
             few a converged population offers (the paper: off).
@@ -366,22 +334,6 @@ class GeneticAlgorithm(Solver):
                 del offspring[i].fitness.values
         return offspring
 
-    @staticmethod
-    def _make_novel(toolbox: base.Toolbox, problem: Problem, offspring: list) -> None:
-        """``novel_offspring``: mutate each child that repeats a scored sequence, or an
-        earlier child of the same generation, again, until it is new or
-        :data:`NOVELTY_TRIES` mutations are spent. In place; the extra draws come from the
-        run's generator, so a run is still a pure function of its seed."""
-        taken: set[bytes] = set()
-        for ind in offspring:
-            for _ in range(NOVELTY_TRIES):
-                key = np.asarray(ind, dtype=np.int64).tobytes()
-                if key not in taken and not problem.is_scored(ind):
-                    break
-                toolbox.mutate(ind)
-                del ind.fitness.values
-            taken.add(np.asarray(ind, dtype=np.int64).tobytes())
-
     def _search(self, problem: Problem) -> dict[str, Any]:
         rng = problem.py_random
         origin = _seed_fingerprint(rng)  # before any draw: identifies the run's seed
@@ -416,7 +368,7 @@ class GeneticAlgorithm(Solver):
             else:
                 offspring = self._vary(toolbox, rng, toolbox.select(population, children))
                 if self.novel_offspring:
-                    self._make_novel(toolbox, problem, offspring)
+                    make_novel(toolbox.mutate, problem, offspring)
             self._evaluate(problem, offspring)
             population = elite + offspring
             hall.update(population)

@@ -67,7 +67,6 @@ import copy
 import dataclasses
 import math
 import time
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -80,8 +79,8 @@ from optimizers.solvers.mpc.prediction import (
     rest_costs,
     sensor_sigma,
 )
+from optimizers.solvers.mpc.rest_search import search_rest
 from optimizers.solvers.mpc.settings import MPCSettings
-from optimizers.solvers.receding import neighbours
 from optimizers.solvers.registry import register_solver
 from ua_env.io.checks import check_int
 from ua_env.physics.model import model_for
@@ -410,64 +409,9 @@ class MPCPolicy:
 
     def _search(self, state, interval: int, warm, budget: int):
         """``(rest, its cost, the cost of warm)``: the best rest found from ``warm`` with at
-        most ``budget`` candidates."""
-        p, length = self.n_controllers, len(warm)
-        current = np.asarray(warm, dtype=np.int64).copy()
-        seen: dict[bytes, float] = {}
-        # The first batch: the warm start and the other PSCs for the gene applied now.
-        first = [current.copy()]
-        for gene in range(p):
-            if gene != current[0]:
-                changed = current.copy()
-                changed[0] = gene
-                first.append(changed)
-        batch = np.array(first[: max(1, budget)])
-        best, best_cost = current, math.inf
-        current_cost = math.inf
-        space = SimpleNamespace(n_intervals=length, n_controllers=p)
-        spent, kicked = 0, False
-        while len(batch):
-            costs = self.predicted_costs(state, interval, batch)
-            if spent == 0:
-                warm_cost = float(costs[0])
-            spent += len(batch)
-            for row, cost in zip(batch, costs, strict=True):
-                seen[row.tobytes()] = float(cost)
-            i = int(np.argmin(costs))
-            if costs[i] < best_cost:
-                best, best_cost = batch[i].copy(), float(costs[i])
-            if kicked or costs[i] < current_cost:  # first improvement (or the kicked start)
-                current, current_cost, kicked = batch[i].copy(), float(costs[i]), False
-            if spent >= budget:
-                break
-            batch = self._next_batch(space, current, seen, budget - spent)
-            if not len(batch):  # a local optimum whose neighbourhood is all seen: kick
-                batch, kicked = self._kicked(best, seen, budget - spent), True
-        return best, best_cost, warm_cost
-
-    def _next_batch(self, space, current, seen, room: int) -> np.ndarray:
-        """Up to ``batch_size`` (and ``room``) unseen neighbours of ``current``, shuffled."""
-        if space.n_intervals == 0:
-            return np.zeros((0, 0), dtype=np.int64)
-        moves = neighbours(current, space.n_controllers, block=self.settings.block,
-                           shift=self.settings.shift)  # fmt: skip
-        if len(moves) == 0:
-            return moves
-        moves = moves[np.array([row.tobytes() not in seen for row in moves])]
-        self.rng.shuffle(moves)
-        return moves[: min(self.settings.batch_size, room)]
-
-    def _kicked(self, best, seen, room: int) -> np.ndarray:
-        """A copy of ``best`` with a run of ``kick`` genes redrawn (a few tries for an
-        unseen one); empty if none is found."""
-        length = min(self.settings.kick, len(best))
-        for _ in range(8):
-            start = best.copy()
-            first = int(self.rng.integers(0, len(best) - length + 1))
-            start[first : first + length] = self.rng.integers(0, self.n_controllers, length)
-            if start.tobytes() not in seen and room > 0:
-                return start[None, :]
-        return np.zeros((0, len(best)), dtype=np.int64)
+        most ``budget`` candidates, each costed by :meth:`predicted_costs` from ``state``."""
+        return search_rest(lambda batch: self.predicted_costs(state, interval, batch), warm,
+                           budget, self.n_controllers, self.settings, self.rng)  # fmt: skip
 
 
 @register_solver
