@@ -35,7 +35,9 @@ validation seeds (100 up, never the board's 0-4) that choice reached the goal of
 (docs/solvers.md, "ga"). On more validation seeds (110-139) one descent still missed
 ``four-segment`` in 17 of 30: a converged population's children were one or two genes from
 sequences already scored; 4 genes a mutation and only new children (``mutated_genes=4``,
-``novel_offspring=True``, the defaults since) missed in 10. ``ua-train-ga`` and
+``novel_offspring=True``) missed in 10, but at the boards' own budgets they cost E (up to
+2.4x at 2 000 evaluations) and reached the goal no more often, so they are options, off by
+default (docs/solvers.md). ``ua-train-ga`` and
 ``ua-reproduce`` run :data:`PAPER_SETTINGS`, the paper's GA unchanged.
 
 DEAP supplies the ``creator`` classes, ``Toolbox``, ``HallOfFame``, ``Statistics`` and
@@ -170,8 +172,9 @@ class GeneticAlgorithm(Solver):
         gene_mutation_rate: per-gene redraw probability of a mutation; None means
             ``mutated_genes / K``.
         mutated_genes: genes a mutation redraws on average when ``gene_mutation_rate`` is
-            None (the paper: 2; 4 reaches the goal of ``four-segment`` more often on
-            validation seeds, with ``novel_offspring``: docs/solvers.md).
+            None (the paper's 2, the default; 4 with ``novel_offspring`` reaches the goal of
+            ``four-segment`` more often on validation seeds, at a cost in E:
+            docs/solvers.md).
         tournament_size: aspirants per tournament.
         elites: best individuals copied unchanged into the next generation.
         seeded_fraction: share of generation 0 (and of a restart) that is structured plans
@@ -186,7 +189,7 @@ class GeneticAlgorithm(Solver):
             :data:`~optimizers.solvers.ga_operators.NOVELTY_TRIES` times) while its
             sequence was scored before or is another child's of its generation, so that a
             generation scores about ``population - elites`` new sequences instead of the
-            few a converged population offers (the paper: off).
+            few a converged population offers (off, as in the paper).
         checkpoint_path: where to write checkpoints (None: no checkpoints).
         checkpoint_every: generations between checkpoints.
         resume: continue from ``checkpoint_path`` if it exists. A checkpoint of another run
@@ -207,14 +210,14 @@ class GeneticAlgorithm(Solver):
         crossover_rate: float = 0.7,
         mutation_rate: float = 0.5,
         gene_mutation_rate: float | None = None,
-        mutated_genes: float = 4.0,
+        mutated_genes: float = 2.0,
         tournament_size: int = 3,
         elites: int = DEFAULT_ELITES,
         seeded_fraction: float = 0.25,
         local_search: bool = True,
         descents: int = 1,
         restart_after: int | None = 10,
-        novel_offspring: bool = True,
+        novel_offspring: bool = False,
         checkpoint_path: str | Path | None = None,
         checkpoint_every: int = 10,
         resume: bool = False,
