@@ -64,7 +64,7 @@ import numpy as np
 from optimizers.solvers.mpc.prediction import predict_rests, prediction_memory, sensor_sigma
 from ua_env.physics.dynamics import coupling_matrix
 from ua_env.physics.model import Disturbances, compile_model
-from ua_env.physics.model_batch import ModelBatch, stack_models, take_rows
+from ua_env.physics.model_batch import ModelBatch, batch_rows, stack_models, take_rows
 from ua_env.rollouts.batch import advance_states
 from ua_env.rollouts.sampling import draw_plants
 from ua_env.scenarios.scenario import Scenario
@@ -195,6 +195,12 @@ class ArmEnsemble:
             self._members = models_of(self.template, self.parameters)
         return self._members
 
+    def verify_members(self, count: int) -> tuple[ModelBatch, np.ndarray | None]:
+        """The first ``count`` members (all, if there are fewer) as model rows, and with
+        ``track_state`` their states (else None): the members a plan is checked on."""
+        rows = np.arange(min(count, self.size))
+        return take_rows(self.members(), rows), None if self.states is None else self.states[rows]
+
     def mean_parameters(self) -> np.ndarray:
         return self.parameters.mean(axis=0)
 
@@ -318,18 +324,18 @@ class ArmEnsemble:
         hysteresis): also require that the mean of ``costs(prediction)`` over the members
         is below (1 - hysteresis) times the ``kept`` rest's. ``goal``: also require that
         ``rest`` ends within the scenario's goal tolerance on every member."""
-        rows = np.arange(min(members, self.size))
-        rests = np.repeat(np.asarray(rest, dtype=np.int64)[None, :], len(rows), axis=0)
+        models, states = self.verify_members(members)
+        s = batch_rows(models)
+        rests = np.repeat(np.asarray(rest, dtype=np.int64)[None, :], s, axis=0)
         if backing is not None:
             kept = np.asarray(backing[0], dtype=np.int64)
-            rests = np.concatenate([rests, np.repeat(kept[None, :], len(rows), axis=0)])
-        rows_all = np.tile(rows, len(rests) // len(rows))
-        starts = None if self.states is None else self.states[rows_all]
+            rests = np.concatenate([rests, np.repeat(kept[None, :], s, axis=0)])
+        rows_all = np.tile(np.arange(s), len(rests) // s)
+        starts = None if states is None else states[rows_all]
         pred = predict_rests(self.scenario, state, interval, rests,
-                             models=take_rows(self.members(), rows_all),
+                             models=take_rows(models, rows_all),
                              virtual_force=self.virtual_force, memory=memory,
                              starts=starts)  # fmt: skip
-        s = len(rows)
         safe = bool(np.all(pred.outcome[:s] == 0) and np.all(pred.min_clearance[:s] >= margin))
         if goal:
             safe &= bool(np.all(pred.final_error[:s] <= self.scenario.goal_tolerance))

@@ -230,11 +230,7 @@ class MPCPolicy:
             self.settings.verify_margin, memory=self._memory, goal=self.settings.guard_goal,
         )  # fmt: skip
         self.interval_rows += work
-        if safe:
-            return None
-        rows = np.arange(min(self.settings.verify, self.ensemble.size))
-        states = self.ensemble.states
-        return take_rows(self.ensemble.members(), rows), None if states is None else states[rows]
+        return None if safe else self.ensemble.verify_members(self.settings.verify)
 
     def fork(self) -> MPCPolicy:
         """An independent controller at the start of the episode :meth:`reset` began: the
