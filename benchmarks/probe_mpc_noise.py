@@ -50,6 +50,7 @@ from ua_env.rollouts.robustness import EVALUATION_SEED
 from ua_env.rollouts.robustness_sweep import (
     CRITERIA,
     DEFAULT_REPEATS,
+    criterion_disturbances,
     default_levels,
     robustness_sweep,
 )
@@ -72,8 +73,7 @@ def run(scenario, level: float, repeat: int, seed: int, settings: MPCSettings, q
     """One run of ``criterion`` (``velocity_noise`` or ``torque_response``) at ``level``;
     returns its true final error [rad] and whether it completed."""
     noise_seed = draw_plants(scenario, repeat + 1, seed, uncertainty=Uncertainty())[repeat]
-    varied = {"velocity_noise": dict(qd_noise=level),
-              "torque_response": dict(sample_hold=True, torque_response=level)}[criterion]
+    varied = criterion_disturbances(criterion, level)
     disturbances = dataclasses.replace(scenario.disturbances, **varied,
                                        seed=noise_seed.disturbances.seed)  # fmt: skip
     model = compile_model(scenario, disturbances=disturbances)

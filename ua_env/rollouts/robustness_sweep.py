@@ -69,6 +69,7 @@ __all__ = [
     "UNITS",
     "CriterionResult",
     "SweepResult",
+    "criterion_disturbances",
     "criterion_groups",
     "default_levels",
     "robustness_sweep",
@@ -258,6 +259,23 @@ def _varied_arm(arm: Arm, quantity: str, link: int, factor: float) -> Arm:
     return dataclasses.replace(varied, com=com)
 
 
+def criterion_disturbances(name: str, level: float) -> dict:
+    """The :class:`~ua_env.physics.disturbances.Disturbances` fields that criterion ``name``
+    (any but ``model``, which varies the arm) sets at ``level``, beside the run's noise
+    seed."""
+    if name == "velocity_noise":
+        return {"qd_noise": level}
+    if name == "torque_noise":
+        return {"torque_noise": level}
+    if name == "torque_response":
+        return {"sample_hold": True, "torque_response": level}
+    if name == "delay":
+        return {"sample_hold": True, "delay": level}
+    if name == "perturbation":
+        return {"pulse_count": 1, "pulse_amplitude": level, "pulse_width": PULSE_WIDTH}
+    raise ValueError(f"no disturbances for criterion {name!r}")
+
+
 def _cases(scenario: Scenario, name: str, levels, groups, noise_seeds):
     """The (true plant or None, Disturbances) of every run of criterion ``name``, in
     (group, level, repeat) order."""
@@ -271,16 +289,8 @@ def _cases(scenario: Scenario, name: str, levels, groups, noise_seeds):
                     quantity, link = group.rstrip("]").split("[")
                     plant = dataclasses.replace(
                         scenario, arm=_varied_arm(scenario.arm, quantity, int(link), level))
-                elif name == "velocity_noise":
-                    fields["qd_noise"] = level
-                elif name == "torque_noise":
-                    fields["torque_noise"] = level
-                elif name == "torque_response":
-                    fields.update(sample_hold=True, torque_response=level)
-                elif name == "delay":
-                    fields.update(sample_hold=True, delay=level)
-                else:  # perturbation
-                    fields.update(pulse_count=1, pulse_amplitude=level, pulse_width=PULSE_WIDTH)
+                else:
+                    fields.update(criterion_disturbances(name, level))
                 cases.append((plant, dataclasses.replace(base, **fields)))
     return cases
 
