@@ -24,6 +24,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+from optimizers.benchmark.leaderboard.provenance import stopped_by_limit
 from optimizers.benchmark.leaderboard.store import RESULTS_FILE, ResultsLog
 
 
@@ -35,11 +36,6 @@ def _runs(folder: Path) -> list[dict]:
     if log.skipped:
         print(f"warning: skipped {len(log.skipped)} bad line(s)", file=sys.stderr)
     return rows
-
-
-def _stopped(row: dict) -> bool:
-    """Whether a limit stopped the job (``stopped_by``; older rows have only ``capped``)."""
-    return row.get("stopped_by") == "time" or bool(row.get("capped"))
 
 
 def solver_table(rows: list[dict]) -> list[str]:
@@ -67,7 +63,7 @@ def solver_table(rows: list[dict]) -> list[str]:
         cost = statistics.mean(r["cost"] for r in runs if r.get("cost") is not None)
         lines.append(
             f"| `{name}` | {reached}/{len(runs)} | {completed} | {failed} | {spent:,.0f} / "
-            f"{budget:,.0f} | {sum(map(_stopped, runs))} | {statistics.median(times):.1f} "
+            f"{budget:,.0f} | {sum(map(stopped_by_limit, runs))} | {statistics.median(times):.1f} "
             f"({max(times):.1f}) | {cost:.2f} |".replace(",", " ")
         )
     return lines
