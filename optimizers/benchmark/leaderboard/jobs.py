@@ -101,7 +101,7 @@ def stale_settings(
         row = rows.get(job.key)
         if row is None or "resolved_settings" not in row:
             continue
-        asked = {k: v for k, v in job.settings.items() if k != "robust"}  # not the solver's
+        asked = job.solver_settings
         cache_key = (job.solver, canonical_json(asked))
         if cache_key not in now:
             now[cache_key] = resolved_settings(get_solver(job.solver, **asked))
@@ -165,6 +165,12 @@ class Job:
     def label(self) -> str:
         return f"{self.solver} on {self.scenario_id}, seed {self.seed}"
 
+    @property
+    def solver_settings(self) -> dict[str, Any]:
+        """The solver's constructor arguments among ``settings`` (all but ``robust``, the
+        options of the robust objective that the solve is handed)."""
+        return {k: v for k, v in self.settings.items() if k != "robust"}
+
 
 def rollout_fields(rollout: SimulationResult) -> dict[str, Any]:
     return {
@@ -204,8 +210,8 @@ def run_job(job: Job) -> dict[str, Any]:
     on a sweep track it holds ``sweep``, the robustness sweep of the plan or, for a
     closed-loop entrant, of its policy (:func:`optimizers.benchmark.suite_robust_v2.sweep_row`).
     """
-    settings = dict(job.settings)
-    robust = settings.pop("robust", None)
+    settings = job.solver_settings
+    robust = job.settings.get("robust")
     if robust is not None and job.robustness is not None:
         robust = {**robust_objective_defaults(job.scenario, job.robustness), **robust}
     solver = get_solver(job.solver, **settings)
