@@ -120,3 +120,20 @@ def test_rows_without_the_new_fields_still_load_and_count(tmp_path):
     # A row whose new fields are wrong is refused, not misread.
     bad = dict(read[0], stopped_by="tired")
     assert "stopped_by" in row_problem(bad)
+
+
+def test_the_report_and_the_header_count_stopped_rows_by_one_rule():
+    """Rows of every age (``stopped_by`` set, ``stopped_by`` null beside ``capped``, only
+    ``capped``, neither): the report's per-solver caps and the board header count the same
+    stopped rows, and a row a limit stopped counts once."""
+    from optimizers.benchmark.leaderboard.provenance import board_header
+    from optimizers.benchmark.leaderboard.report import _wall_time_caps
+
+    forms = [{"stopped_by": "time"}, {"stopped_by": "budget"}, {"stopped_by": None, "capped": True},
+             {"capped": True}, {"capped": False}, {}]  # fmt: skip
+    rows = [{"kind": "run", "solver": "s", "settings": {}, "budget": 10, "time_limit": 5.0,
+             **form} for form in forms]  # fmt: skip
+    (caps,) = _wall_time_caps(rows)
+    (header,) = board_header(rows, None)["solvers"]
+    assert caps["capped"] == header["stopped_by_limit"] == 3
+    assert caps["jobs"] == header["rows"] == len(forms)

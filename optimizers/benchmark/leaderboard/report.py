@@ -20,7 +20,12 @@ from optimizers.benchmark.leaderboard.columns import (
 )
 from optimizers.benchmark.leaderboard.jobs import canonical_json
 from optimizers.benchmark.leaderboard.ompl_db import export_ompl_db
-from optimizers.benchmark.leaderboard.provenance import board_header, header_lines
+from optimizers.benchmark.leaderboard.provenance import (
+    board_header,
+    header_lines,
+    limit_of,
+    stopped_by_limit,
+)
 from optimizers.benchmark.leaderboard.robust_report import FIGURE as ROBUST_FIGURE
 from optimizers.benchmark.leaderboard.robust_report import (
     is_robust_board,
@@ -88,23 +93,20 @@ def _metadata(
 def _wall_time_caps(runs: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Per solver run with a wall-time limit (every solver's ``--time-limit``, or an OMPL
     planner's ``time_limit`` setting): the limits, its jobs and how many of them the limit
-    stopped before their budget was spent. A row's limit is its ``time_limit``, else (rows
-    written before the field) its settings'; it was stopped if its ``stopped_by`` is
-    ``"time"``, else (older rows) if it says ``capped``; rows with neither count as not
-    stopped."""
+    stopped before their budget was spent, by the rules of
+    :func:`~optimizers.benchmark.leaderboard.provenance.limit_of` and
+    :func:`~optimizers.benchmark.leaderboard.provenance.stopped_by_limit` (the board's
+    header counts by the same)."""
     caps: dict[str, dict[str, Any]] = {}
     for r in runs:
-        limit = r.get("time_limit")
-        if limit is None:
-            limit = r["settings"].get("time_limit")
+        limit = limit_of(r)
         if limit is None:
             continue
         entry = caps.setdefault(r["solver"], {"solver": r["solver"], "time_limits": set(),
                                               "jobs": 0, "capped": 0})  # fmt: skip
         entry["time_limits"].add(limit)
         entry["jobs"] += 1
-        stopped = r.get("stopped_by") == "time" if "stopped_by" in r else r.get("capped", False)
-        entry["capped"] += bool(stopped)
+        entry["capped"] += stopped_by_limit(r)
     return [{**e, "time_limits": sorted(e["time_limits"])} for _, e in sorted(caps.items())]
 
 
