@@ -8,9 +8,11 @@ The physical plant, every mass, length, centre of mass and inertia off by up to 
 (uniform), measurement noise 1 mrad and 10 mrad/s; the scenario's held-out draws. It
 evaluates the paper's certified optimum, any ``--plan`` given, and the plan a robust
 ``ga`` or ``receding`` run finds on its training draws (seeded, never the held-out ones),
-and prints one markdown row per plan: success with its 95 % Wilson interval, mean E of
-the completed rollouts (and its ratio to the paper optimum's 6.68033e6), CVaR-90 of the
-penalised score, the 5 % quantile of the clearance and the settings of the run.
+and prints one markdown row per plan: how many reached the goal with no failure (the
+success of docs/robustness.md) with its 95 % Wilson interval, how many completed (goal
+reached or not), mean E of the rollouts that reached the goal (and its ratio to the paper
+optimum's 6.68033e6), CVaR-90 of the penalised score, the 5 % quantile of the clearance and
+the settings of the run.
 ``--ppo-model PATH`` also evaluates a saved PPO policy (``ua-train-ppo --env-id
 UnderactuatedAvoidRobust-v0``) in closed loop on the same held-out plants. The setting
 is :mod:`ua_env.scenarios.robust_benchmark`'s, the one that env id trains in.
@@ -42,7 +44,8 @@ def row(label: str, report: ua_env.RobustnessReport, how: str) -> str:
     clearance = report.to_dict()["min_clearance_quantiles"]["q05"]
     return (
         f"| {label} | {report.successes}/{report.n_models} ({low:.1%} .. {high:.1%}) | "
-        f"{energy_text} | {ratio} | {report.score_cvar:.3g} | {1e3 * clearance:+.1f} | {how} |"
+        f"{report.completions}/{report.n_models} | {energy_text} | {ratio} | "
+        f"{report.score_cvar:.3g} | {1e3 * clearance:+.1f} | {how} |"
     )
 
 
@@ -86,9 +89,9 @@ def main(argv: list[str] | None = None) -> None:
             f"({result.extra['robust']['rollouts']} rollouts), seed {args.seed}, {seconds:.0f} s"
         )
         plans.append((f"robust {args.solver} {sequence}", sequence, how))
-    print("| plan | success (95 % CI) | E mean | / 6.68033e6 | CVaR-90 score | "
-          "clearance 5 % [mm] | how |")  # fmt: skip
-    print("| --- | ---: | ---: | ---: | ---: | ---: | --- |")
+    print("| plan | reached the goal (95 % CI) | completed | E mean (reached) | / 6.68033e6 | "
+          "CVaR-90 score | clearance 5 % [mm] | how |")  # fmt: skip
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
     reports = {}
     for label, plan, how in plans:
         report = ua_env.evaluate_robustness(
