@@ -5,6 +5,7 @@ random obstacle layouts, or for random true plants (domain randomisation).
     ua-train-ppo --timesteps 50000 --seed 1 --out runs/ppo-short
     ua-train-ppo --env-id UnderactuatedAvoidRandom-v0    # random layouts, held-out score
     ua-train-ppo --env-id UnderactuatedAvoidRobust-v0    # random true plants, held-out score
+    ua-train-ppo --env-id UnderactuatedAvoidRobust-v0 --entry ua-robust-v2:first-circle-physical
     ua-train-ppo --algo ppo                              # plain PPO, no action masks
     ua-train-ppo --out runs/ppo --resume                 # continue a killed run
 
@@ -71,6 +72,14 @@ def build_parser() -> argparse.ArgumentParser:
         "the base scenario whose obstacles are redrawn",
     )
     parser.add_argument(
+        "--entry",
+        default=None,
+        metavar="SUITE:ID",
+        help="instead of --scenario: the scenario of entry ID of leaderboard suite SUITE, "
+        "e.g. ua-robust-v2:first-circle-physical (the robust id then adds its plant and "
+        "[uncertainty] to it, as to any scenario)",
+    )
+    parser.add_argument(
         "--timesteps",
         type=positive_int,
         default=None,
@@ -130,6 +139,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args.random, args.robust = is_random_id(args.env_id), is_robust_id(args.env_id)
     kind = "ppo-random" if args.random else "ppo-robust" if args.robust else "ppo"
     scenario = args.scenario or ENV_IDS[args.env_id]["scenario"]
+    if args.entry is not None:
+        if args.scenario is not None:
+            parser.error("--entry and --scenario name the scenario twice: give one")
+        scenario = _entry_scenario(parser, args.entry)
     check_run_options(parser, args, kind=kind, scenario=scenario)
     if args.robust:  # the id's plant and uncertainty table
         try:
@@ -144,6 +157,23 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.heldout is not None and not (args.random or args.robust):
         parser.error("--heldout applies to the random-layout and robust ids only")
     return args
+
+
+def _entry_scenario(parser: argparse.ArgumentParser, entry: str):
+    """The scenario of ``--entry SUITE:ID`` (exit 2 naming what is wrong)."""
+    from optimizers.benchmark.suite import load_suite
+    from ua_env.scenarios.parts import ScenarioError
+
+    suite, sep, entry_id = entry.rpartition(":")
+    if not sep or not suite or not entry_id:
+        parser.error(f"--entry: expected SUITE:ID (e.g. ua-robust-v2:paper-physical), "
+                     f"got {entry!r}")
+    try:
+        return load_suite(suite)[entry_id].scenario
+    except (ScenarioError, FileNotFoundError) as exc:
+        parser.error(f"--entry: {exc}")
+    except KeyError as exc:
+        parser.error(f"--entry: {exc.args[0]}")
 
 
 def claim_folder(args: argparse.Namespace) -> None:
