@@ -1,5 +1,5 @@
-"""MPC under sensor noise: the filter's state estimate (``track_state``) and the switch the
-members must back (``verify_cost``), docs/robustness.md "Measured: mpc against the
+"""MPC under sensor noise: the filter's state estimate (``track_state``, ``reforecast``) and
+the switch the members must back (``verify_cost``), docs/robustness.md "Measured: mpc against the
 open-loop plans".
 
 The truths are the plant's own: the true state of the stepper the run is played on, the
@@ -70,14 +70,20 @@ def test_tracking_without_noise_or_model_error_is_the_nominal_closed_loop():
     assert closed.outcome == Outcome.COMPLETED and closed.energy <= first.energy
 
 
-def noisy_run(settings, level: float, intervals: int, seed: int = 5):
-    """Play ``settings``' policy on the nominal arm with ``level`` rad/s of rate noise for
-    ``intervals`` intervals; per interval (true, measured, planned-from) states."""
-    model = compile_model(TOLD, disturbances=Disturbances(qd_noise=level, seed=seed))
+#: The paper arm on the physical plant with no noise and no model error stated, as the
+#: ua-bench-v3 entries of ua-robust-v2 state none: the filter's floor is 0.1 mrad, 1 mrad/s.
+UNTOLD = dataclasses.replace(PHYSICAL, uncertainty=Uncertainty())
+
+
+def noisy_run(settings, level: float, intervals: int, seed: int = 5, scenario=TOLD):
+    """Play ``settings``' policy on the nominal arm of ``scenario`` with ``level`` rad/s of
+    rate noise for ``intervals`` intervals; per interval (true, measured, planned-from)
+    states."""
+    model = compile_model(scenario, disturbances=Disturbances(qd_noise=level, seed=seed))
     stepper = IntervalStepper(model)
     stepper.reset()
     policy = MPCPolicy(**settings, seed=1)
-    policy.reset(TOLD)
+    policy.reset(scenario)
     rows = []
     for j in range(intervals):
         true = stepper.state.copy()
@@ -103,6 +109,34 @@ def test_the_estimate_filters_rate_noise_the_controller_was_not_told():
     assert rms(planned[:, :n] - true[:, :n]) < 0.01
     # Interval 0 plans from the scenario's start, where the arm is.
     np.testing.assert_array_equal(rows[0, 2], TOLD.start)
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_reforecast_filters_rate_noise_on_a_scenario_that_states_none(seed):
+    """0.1 rad/s of rate noise on an arm whose scenario states no noise: the first forecast
+    assumes the 1 mrad/s floor, its spread is far below the motion the noisy controller
+    made, the angles' innovation passes for a push and the estimate is the noisy
+    measurement itself; with ``reforecast`` the members are rolled again at the noise the
+    innovation shows, and the estimated rates are at least three times closer to the true
+    ones than the measured rates (without it, within 20 % of them)."""
+    n = PAPER.n_joints
+    rms = lambda a: float(np.sqrt(np.mean(a**2)))  # noqa: E731
+    errors = {}
+    for reforecast in (False, True):
+        _, rows = noisy_run(dict(TRACKING, reforecast=reforecast), 0.1, 8, seed, UNTOLD)
+        true, measured, planned = rows[1:, 0], rows[1:, 1], rows[1:, 2]
+        errors[reforecast] = rms(planned[:, n:] - true[:, n:]) / rms(measured[:, n:] - true[:, n:])
+        if not reforecast:  # interval 1: the fallback to the measurement, to the bit
+            np.testing.assert_array_equal(rows[1, 2], rows[1, 1])
+    assert errors[False] > 0.7 and errors[True] < errors[False] / 3
+
+
+def test_reforecast_without_noise_or_model_error_is_the_nominal_closed_loop():
+    """No innovation, no second forecast: the decisions are the nominal replanner's."""
+    nominal = play_nominal(MPCPolicy(**SMALL, seed=2), PHYSICAL)
+    settings = dict(SMALL, identify=4, verify=2, track_state=True, verify_cost=True,
+                    guard=True, reforecast=True)  # fmt: skip
+    np.testing.assert_array_equal(play_nominal(MPCPolicy(**settings, seed=2), PHYSICAL), nominal)
 
 
 def test_without_tracking_the_measured_state_is_planned_from():
@@ -132,11 +166,13 @@ def test_a_switch_the_members_do_not_back_is_refused():
     assert not backed(better, worse, hysteresis=1.0 - 1e-12)
 
 
-def test_a_push_the_forecast_missed_is_followed():
+@pytest.mark.parametrize("reforecast", [False, True])
+def test_a_push_the_forecast_missed_is_followed(reforecast):
     """Angles measured 0.2 rad off the nominal forecast, far beyond the told noise and the
     members' spread (a push), are no noise: the estimate is the measured state itself
-    (the update's gain alone would come close to it, not to the bit)."""
-    ensemble = ArmEnsemble(TOLD, 8, seed=0, track_state=True)
+    (the update's gain alone would come close to it, not to the bit); a second forecast
+    at the noise the rates show does not smooth the push away."""
+    ensemble = ArmEnsemble(TOLD, 8, seed=0, track_state=True, reforecast=reforecast)
     start = np.asarray(TOLD.start, dtype=np.float64)
     ensemble.begin(start, start)
     pushed = advance_states(TOLD, start[None, :], 0, 2).state[0]
@@ -167,6 +203,8 @@ def test_a_noisy_closed_loop_repeats_by_seed():
         (dict(identify=4, track_state=1), "track_state"),
         (dict(identify=4, verify_cost=True), "verify_cost"),
         (dict(identify=4, verify=2, verify_cost="yes"), "verify_cost"),
+        (dict(identify=4, reforecast=True), "reforecast"),
+        (dict(identify=4, track_state=True, reforecast=0), "reforecast"),
     ],
 )
 def test_bad_tracking_settings_are_refused(kwargs, message):

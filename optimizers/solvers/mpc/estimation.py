@@ -130,6 +130,7 @@ class ArmEnsemble:
         noise_scale: float = 1.0,
         start_noise: float = 1.0,
         track_state: bool = False,
+        reforecast: bool = False,
         virtual_force: bool = True,
     ):
         if size < 2:
@@ -159,6 +160,7 @@ class ArmEnsemble:
         self.virtual_force = virtual_force
         self.n = n
         self.track_state = bool(track_state)
+        self.reforecast = bool(reforecast)
         self.sigma, self.noise_scale = sigma, noise_scale
         # The noise the controller is told (0 if none): the floor of the estimated noise.
         self.told = np.concatenate([np.full(n, u.q_noise), np.full(n, u.qd_noise)])
@@ -175,6 +177,7 @@ class ArmEnsemble:
         self.estimate: np.ndarray | None = None  # (2n,) the estimated state
         self.noise = self.told.copy()  # the sensor noise's std as estimated so far (2n)
         self._excess: list[float] = []  # the rates' squared innovations beyond the forecast
+        self.update_rows = 0  # the rows over one interval the last update rolled
 
     def copy(self) -> ArmEnsemble:
         """An independent filter in the same state (the prior and template shared)."""
@@ -232,18 +235,25 @@ class ArmEnsemble:
         own states, and their controllers see sensor noise of the estimated size (a noisy
         controller moves the arm off the noise-free path, and the forecast must spread as
         much); the update then also moves the states and :attr:`estimate`."""
-        members = self.members()
         measured = np.asarray(measured, dtype=np.float64)
-        if self.track_state:
-            if self.states is None:
-                self.begin(start)
-            models, starts = take_rows(members, np.arange(self.size)), self.states
-            models.q_noise[:], models.qd_noise[:] = self.noise[0], self.noise[self.n]
-            models.noise_seed[:] = self.noise_seeds
-        else:
-            models, starts = members, np.asarray(start)[None, :] + self.start_offsets
-        step = advance_states(models, starts, interval, psc, virtual_force=self.virtual_force,
-                              memory=prediction_memory(members, start, memory, self.size))
+        step = self._forecast(start, interval, psc, memory, self.noise)
+        self.update_rows = self.size  # rows over one interval this update rolled
+        if self.track_state and self.reforecast:
+            # The forecast spreads by the noise its controllers saw; rates measured far
+            # noisier than that (the first interval, a noise never told) spread the motion
+            # more than it shows, and the angles' innovation would pass for a push: forecast
+            # again at the noise this innovation shows.
+            y = step.state[step.completed]
+            if len(y) >= 2:
+                n = self.n
+                var = y[:, n:].var(axis=0, ddof=1)
+                innovation = measured[n:] - y[:, n:].mean(axis=0)
+                shown = math.sqrt(max(0.0, float(np.mean(innovation**2 - var))))
+                if shown > 2.0 * max(self.noise[n], self.sigma[n]):
+                    noise = self.noise.copy()
+                    noise[n:] = shown
+                    step = self._forecast(start, interval, psc, memory, noise)
+                    self.update_rows += self.size
         done = step.completed
         if done.sum() < 2:  # nothing to learn from: the members cannot tell the motion
             if self.track_state:
@@ -273,6 +283,22 @@ class ArmEnsemble:
             self.states = np.empty_like(self.states)
             self.states[done] = states
             self.states[~done] = states[order[~done] % len(p)]
+
+    def _forecast(self, start, interval: int, psc: int, memory, noise):
+        """The members rolled over ``interval`` under ``psc``: from their own states with
+        controllers that see sensor noise of std ``noise`` (2n; ``track_state``), else
+        from the measured ``start`` plus their fixed offsets."""
+        members = self.members()
+        if self.track_state:
+            if self.states is None:
+                self.begin(start)
+            models, starts = take_rows(members, np.arange(self.size)), self.states
+            models.q_noise[:], models.qd_noise[:] = noise[0], noise[self.n]
+            models.noise_seed[:] = self.noise_seeds
+        else:
+            models, starts = members, np.asarray(start)[None, :] + self.start_offsets
+        return advance_states(models, starts, interval, psc, virtual_force=self.virtual_force,
+                              memory=prediction_memory(members, start, memory, self.size))
 
     def _noise_variance(self, innovation, forecast_variance) -> np.ndarray:
         """R of this update (2n): for the rates, the squared innovations beyond the

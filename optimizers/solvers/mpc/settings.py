@@ -98,6 +98,16 @@ class MPCSettings:
         guard_goal: with ``guard``, the plan in hand also fails on a member that it brings
             to the horizon outside the goal tolerance (False: only a failure or a clearance
             below ``verify_margin`` counts).
+        reforecast: with ``track_state``, when the rates measured at an interval's end
+            differ from the members' forecast by more than twice the sensor noise the
+            forecast assumed (the first interval, whose forecast knows only the noise the
+            scenario states; rates noisier than ever told), the members are rolled over
+            that interval again with controllers that see the noise the innovation shows,
+            before the update (False: one forecast). Without it the forecast's spread is
+            too small for the motion a noisy controller makes, the angles' innovation
+            exceeds what it allows, and the estimate falls back to the noisy measurement
+            (docs/robustness.md, "Closed loop: mpc"). Costs M rows over one interval when
+            it forecasts again.
     """
 
     replan_budget: int = 48
@@ -119,6 +129,7 @@ class MPCSettings:
     verify_cost: bool = False
     guard: bool = False
     guard_goal: bool = False
+    reforecast: bool = False
 
     def __post_init__(self) -> None:
         for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
@@ -132,12 +143,15 @@ class MPCSettings:
                       lambda v: v > 0)  # fmt: skip
         _check_number("verify_margin", self.verify_margin, "a finite number >= 0 [m]",
                       lambda v: v >= 0)  # fmt: skip
-        for label in ("track_state", "verify_cost", "guard", "guard_goal"):
+        for label in ("track_state", "verify_cost", "guard", "guard_goal", "reforecast"):
             if not isinstance(getattr(self, label), bool):
                 raise ValueError(f"{label} must be True or False, got {getattr(self, label)!r}")
         if self.track_state and not self.identify:
             raise ValueError("track_state estimates the state with the identification filter: "
                              "it needs identify >= 2")
+        if self.reforecast and not self.track_state:
+            raise ValueError("reforecast re-rolls the members' states: it needs "
+                             "track_state = True")
         if self.verify_cost and not self.verify:
             raise ValueError("verify_cost compares plans on the verify members: it needs "
                              "verify >= 1")

@@ -296,6 +296,7 @@ class MPCPolicy:
                                        self.settings.plants_seed,
                                        noise_scale=self.settings.identify_noise,
                                        track_state=self.settings.track_state,
+                                       reforecast=self.settings.reforecast,
                                        virtual_force=self.virtual_force)  # fmt: skip
             self._ensemble_cache = (scenario, ensemble)
         ensemble = self._ensemble_cache[1]
@@ -381,7 +382,7 @@ class MPCPolicy:
                 return state
             return ensemble.begin(state, self.scenario.start if interval == 0 else None)
         ensemble.update(last[0], last[1], last[2], state, memory=self._memory)
-        self.interval_rows += ensemble.size
+        self.interval_rows += ensemble.update_rows
         self.identified = ensemble.mean_model()
         return ensemble.estimate.copy() if tracking else state
 
