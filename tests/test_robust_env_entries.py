@@ -69,3 +69,80 @@ def test_ua_train_ppo_refuses_a_bad_entry_in_one_line(argv, message, capsys):
     assert exit_info.value.code == 2
     error = capsys.readouterr().err.strip().splitlines()[-1]
     assert error.startswith("ua-train-ppo: error: --entry") and message in error
+
+
+# ---------------------------------------------------------------------------------------
+# Demonstrations of plants: a plan replayed on training plants (middle-circle-physical)
+# ---------------------------------------------------------------------------------------
+MIDDLE = "ua-robust-v2:middle-circle-physical"
+
+
+def _robust_scenario(entry=MIDDLE):
+    from optimizers.solvers.ppo.envs import entry_scenario, id_scenario
+
+    return id_scenario(ROBUST_ID, entry_scenario(entry))
+
+
+def test_a_plant_set_holds_the_training_plants_on_which_the_plan_reaches_the_goal():
+    import numpy as np
+
+    from optimizers.solvers.ppo.plant_demonstrations import plant_demonstrations
+    from ua_env.envs.plant_draws import draw_plant_seed
+
+    table = plant_demonstrations(MIDDLE, 8, seed=0)
+    assert table["base"] == MIDDLE
+    scenario = _robust_scenario()
+    best = load_suite("ua-robust-v2")["middle-circle-physical"].best_known
+    plan = [int(c) for c in best.sequence]
+    rng = np.random.default_rng(0)
+    reached = []
+    for _ in range(8):  # the evaluator, not the env, says where the plan reaches the goal
+        plant_seed = draw_plant_seed(rng)
+        models = ua_env.sample_models(scenario, 1, seed=plant_seed)
+        if ua_env.evaluate_robustness(scenario, plan, models=models).successes:
+            reached.append(plant_seed)
+    assert 0 < len(reached) < 8
+    assert [row["plant_seed"] for row in table["plants"]] == reached
+    assert all(row["sequence"] == plan and row["energy"] > 0 for row in table["plants"])
+    assert min(reached) >= TRAINING_PLANT_SEED_MIN
+
+
+def test_the_packaged_plant_set_replays_on_its_plants_and_teaches_the_robust_id_only(tmp_path):
+    import numpy as np
+
+    from optimizers.solvers.ppo import load_hyperparams
+    from optimizers.solvers.ppo.demonstrations import (
+        check_demonstrations,
+        demonstration_pairs,
+        read_demonstrations,
+    )
+    from ua_env.envs.env import UnderactuatedAvoidEnv
+
+    demos = read_demonstrations("middle-circle-plants")
+    assert demos.option == "plant_seed" and demos.base == MIDDLE and len(demos) > 100
+    scenario = _robust_scenario()
+    settings = load_hyperparams(ROBUST_ID, demonstrations="middle-circle-plants", demo_coef=1.0)
+    check_demonstrations(ROBUST_ID, settings, scenario)  # accepted
+    with pytest.raises(ValueError, match="demonstrates base 'middle-circle-physical'"):
+        check_demonstrations(ROBUST_ID, settings, benchmark_scenario())
+    random_id = "UnderactuatedAvoidRandom-v0"
+    with pytest.raises(ValueError, match="does not demonstrate layouts"):
+        check_demonstrations(random_id, load_hyperparams(random_id, demonstrations=
+                             "middle-circle-plants", demo_coef=1.0), scenario)  # fmt: skip
+    plan = demos.layouts[0][1]
+    leak = tmp_path / "leak.toml"
+    leak.write_text(f'base = "{MIDDLE}"\n[[plants]]\nplant_seed = {VALIDATION_PLANT_SEED_BASE}\n'
+                    f"sequence = {list(plan)}\n", encoding="utf-8")  # fmt: skip
+    with pytest.raises(ValueError, match="below the training plants'"):
+        check_demonstrations(ROBUST_ID, load_hyperparams(ROBUST_ID, demonstrations=str(leak),
+                             demo_coef=1.0), scenario)  # fmt: skip
+    # the pairs are the robust env's (noisy) observations along the plan on each plant
+    demos.layouts = demos.layouts[:2]
+    observations, actions = demonstration_pairs(demos, scenario=scenario)
+    assert observations.shape == (40, 28) and actions.tolist() == list(plan) * 2
+    env = UnderactuatedAvoidEnv(scenario, random_plants=True)
+    for i, (plant_seed, sequence) in enumerate(demos.layouts):
+        obs, _ = env.reset(options={"plant_seed": plant_seed})
+        for k, psc in enumerate(sequence):
+            assert np.array_equal(observations[20 * i + k], obs)
+            obs, *_ = env.step(psc)

@@ -161,19 +161,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def _entry_scenario(parser: argparse.ArgumentParser, entry: str):
     """The scenario of ``--entry SUITE:ID`` (exit 2 naming what is wrong)."""
-    from optimizers.benchmark.suite import load_suite
-    from ua_env.scenarios.parts import ScenarioError
+    from optimizers.solvers.ppo.envs import entry_scenario
 
-    suite, sep, entry_id = entry.rpartition(":")
-    if not sep or not suite or not entry_id:
-        parser.error(f"--entry: expected SUITE:ID (e.g. ua-robust-v2:paper-physical), "
-                     f"got {entry!r}")
     try:
-        return load_suite(suite)[entry_id].scenario
-    except (ScenarioError, FileNotFoundError) as exc:
+        return entry_scenario(entry)
+    except ValueError as exc:
         parser.error(f"--entry: {exc}")
-    except KeyError as exc:
-        parser.error(f"--entry: {exc.args[0]}")
 
 
 def claim_folder(args: argparse.Namespace) -> None:

@@ -13,7 +13,12 @@ optimizer; PPO's update itself is unchanged. The demonstrated layouts are traini
 a set that holds a held-out or a validation layout is refused.
 
 A demonstration set is a TOML file (:func:`read_demonstrations`): the base scenario and,
-per layout, its seed and the planner's K-gene sequence. The packaged one,
+per layout, its seed and the planner's K-gene sequence (``[[layouts]]``). For the robust id
+(``UnderactuatedAvoidRobust-v0``) a set holds ``[[plants]]`` instead: per training plant
+its seed (at or above ``TRAINING_PLANT_SEED_MIN``, so never a validation or held-out
+plant) and a plan that reaches the goal on it, replayed on that true plant with the
+run's noise (:mod:`optimizers.solvers.ppo.plant_demonstrations` writes such a set); its
+``base`` may name a leaderboard entry, ``"SUITE:ID"``. The packaged one,
 ``optimizers/solvers/ppo/demonstration_sets/random-layouts.toml``, holds ``receding``'s plans
 (budget 2000, seed 0) of the layouts of a training range that PPO alone failed; it was made by
 :mod:`optimizers.cli.plan_demonstrations`, which says how.
@@ -42,6 +47,7 @@ from optimizers.solvers.ppo.settings import (
     validation_layout_seeds,
 )
 from ua_env.envs.env import UnderactuatedAvoidEnv
+from ua_env.envs.plant_draws import TRAINING_PLANT_SEED_MIN
 from ua_env.io.checks import check_int, is_int
 from ua_env.physics.model import model_for
 from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS_V1, HELDOUT_LAYOUT_SEEDS_V2
@@ -66,14 +72,18 @@ class Demonstrations:
     """A demonstration set: ``base`` (a scenario name) and ``layouts``, a tuple of
     ``(layout_seed, sequence)`` with each sequence a tuple of K PSC indices; ``energies``,
     the plans' E by layout seed where the file gives it as a number (training does not use
-    it; :mod:`benchmarks.probe_cloning` compares policies against it)."""
+    it; :mod:`benchmarks.probe_cloning` compares policies against it). ``option`` says
+    what the seeds are: ``"layout_seed"`` (``[[layouts]]``) or ``"plant_seed"``
+    (``[[plants]]``, the robust id's)."""
 
     def __init__(self, base: str, layouts: Sequence[tuple[int, tuple[int, ...]]], source: str,
-                 energies: dict[int, float] | None = None):  # fmt: skip
+                 energies: dict[int, float] | None = None,
+                 option: str = "layout_seed"):  # fmt: skip
         self.base = base
         self.layouts = tuple(layouts)
         self.source = source
         self.energies = dict(energies or {})
+        self.option = option
 
     def __len__(self) -> int:
         return len(self.layouts)
@@ -94,7 +104,23 @@ def read_demonstrations(name_or_path: str | Path) -> Demonstrations:
     stat = path.stat() if path.is_file() else None
     stamp = None if stat is None else (stat.st_ino, stat.st_size, stat.st_mtime_ns)
     parsed = _read_demonstrations(str(name_or_path), stamp)
-    return Demonstrations(parsed.base, parsed.layouts, parsed.source, parsed.energies)
+    return Demonstrations(parsed.base, parsed.layouts, parsed.source, parsed.energies,
+                          parsed.option)  # fmt: skip
+
+
+def base_scenario(base: str) -> Scenario:
+    """The scenario a set's ``base`` names: a scenario name or path, or ``"SUITE:ID"``, the
+    scenario of a leaderboard entry (:func:`~optimizers.solvers.ppo.envs.entry_scenario`);
+    a ``ValueError`` naming it otherwise."""
+    from optimizers.solvers.ppo.envs import entry_scenario
+    from ua_env.scenarios.parts import ScenarioError
+
+    if ":" in base and not Path(base).exists():
+        return entry_scenario(base)
+    try:
+        return load_scenario(base)
+    except (ScenarioError, FileNotFoundError) as exc:
+        raise ValueError(str(exc)) from None
 
 
 @functools.lru_cache(maxsize=4)
@@ -103,22 +129,28 @@ def _read_demonstrations(name_or_path: str, _stamp: tuple | None) -> Demonstrati
     base = table.get("base")
     if not isinstance(base, str):
         raise ValueError(f"{source}: 'base' must name a scenario, got {base!r}")
-    scenario = load_scenario(base)
+    try:
+        scenario = base_scenario(base)
+    except ValueError as exc:
+        raise ValueError(f"{source}: base: {exc}") from None
     _, model = model_for(scenario)
     k, n_pscs = scenario.n_intervals, int(model.psc_controlled.shape[0])
-    layouts = table.get("layouts")
+    key, option = ("plants", "plant_seed") if "plants" in table else ("layouts", "layout_seed")
+    if "plants" in table and "layouts" in table:
+        raise ValueError(f"{source}: give 'layouts' or 'plants', not both")
+    layouts = table.get(key)
     if not isinstance(layouts, list) or not layouts:
-        raise ValueError(f"{source}: 'layouts' must be a non-empty array of tables")
+        raise ValueError(f"{source}: '{key}' must be a non-empty array of tables")
     if len(layouts) > MAX_DEMONSTRATIONS:
-        raise ValueError(f"{source}: {len(layouts)} layouts, at most {MAX_DEMONSTRATIONS}")
+        raise ValueError(f"{source}: {len(layouts)} {key}, at most {MAX_DEMONSTRATIONS}")
     rows, seen, energies = [], set(), {}
     for i, entry in enumerate(layouts):
-        where = f"{source}: layouts[{i}]"
-        if not isinstance(entry, dict) or set(entry) - {"layout_seed", "sequence", "energy"}:
-            raise ValueError(f"{where} must hold layout_seed and sequence (and energy)")
-        seed = check_int(f"{where}.layout_seed", entry.get("layout_seed"), minimum=0)
+        where = f"{source}: {key}[{i}]"
+        if not isinstance(entry, dict) or set(entry) - {option, "sequence", "energy"}:
+            raise ValueError(f"{where} must hold {option} and sequence (and energy)")
+        seed = check_int(f"{where}.{option}", entry.get(option), minimum=0)
         if seed in seen:
-            raise ValueError(f"{where}: layout {seed} is given twice")
+            raise ValueError(f"{where}: {key[:-1]} {seed} is given twice")
         seen.add(seed)
         sequence = entry.get("sequence")
         if (
@@ -135,10 +167,10 @@ def _read_demonstrations(name_or_path: str, _stamp: tuple | None) -> Demonstrati
             ):  # TOML reads nan and inf as floats
                 line = _entry_line(name_or_path, i, "energy")
                 at = f", line {line}" if line is not None else ""
-                raise ValueError(f"{source}{at}: layouts[{i}].energy must be a finite number "
+                raise ValueError(f"{source}{at}: {key}[{i}].energy must be a finite number "
                                  f">= 0 (the plan's E), got {energy!r:.40}")  # fmt: skip
             energies[seed] = float(energy)
-    return Demonstrations(base, rows, source, energies)
+    return Demonstrations(base, rows, source, energies, option)
 
 
 _LAYOUTS_HEADER = re.compile(r"\s*\[\[\s*layouts\s*\]\]")
@@ -171,40 +203,60 @@ def reserved_layouts(n_validation: int) -> set[int]:
 
 def check_demonstrations(env_id: str, settings: PPOSettings, scenario: Scenario) -> None:
     """A ``ValueError`` if ``settings`` ask for demonstrations that cannot teach this run:
-    not the random-layout id, another base scenario, or a held-out or validation layout
-    among them (it would leak into the figures that pick and judge the policy)."""
-    from optimizers.solvers.ppo.envs import is_random_id
+    not the random-layout id with layouts or the robust id with plants, another base
+    scenario, or a held-out or validation layout or plant among them (it would leak into the
+    figures that pick and judge the policy)."""
+    from optimizers.solvers.ppo.envs import is_random_id, is_robust_id
 
     if not settings.demo_coef:
         return
-    if not is_random_id(env_id):
-        raise ValueError(f"demo_coef needs the random-layout id, got {env_id}")
+    if not (is_random_id(env_id) or is_robust_id(env_id)):
+        raise ValueError(f"demo_coef needs the random-layout id (layouts) or the robust id "
+                         f"(plants), got {env_id}")
     if not settings.demonstrations:
         raise ValueError("demo_coef > 0 needs a demonstrations file (demonstrations = ...)")
     demos = read_demonstrations(settings.demonstrations)
-    if demos.base != scenario.name:
-        raise ValueError(f"{demos.source} demonstrates base {demos.base!r}, "
+    wanted = "plant_seed" if is_robust_id(env_id) else "layout_seed"
+    if demos.option != wanted:
+        kind = "plants" if wanted == "plant_seed" else "layouts"
+        raise ValueError(f"{demos.source} does not demonstrate {kind}, which {env_id} draws")
+    base = base_scenario(demos.base).name
+    if base != scenario.name:
+        raise ValueError(f"{demos.source} demonstrates base {base!r}, "
                          f"the run's base is {scenario.name!r}")  # fmt: skip
+    if wanted == "plant_seed":
+        low = min(demos.seeds())
+        if low < TRAINING_PLANT_SEED_MIN:
+            raise ValueError(f"{demos.source} holds plant seed {low}, below the training "
+                             f"plants' {TRAINING_PLANT_SEED_MIN} (validation plants)")  # fmt: skip
+        return
     leaked = sorted(demos.seeds() & reserved_layouts(settings.n_eval_episodes))
     if leaked:
         raise ValueError(f"{demos.source} holds held-out or validation layout {leaked[0]}")
 
 
 def demonstration_pairs(
-    demos: Demonstrations, *, virtual_force: bool = True
+    demos: Demonstrations, *, virtual_force: bool = True, scenario: Scenario | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Every (observation, PSC) pair of the set: each sequence replayed in the env from
-    its layout's reset to the episode's end, as ``(N, 9n+1)`` float32 and ``(N,)`` int64
-    (read-only: a process replays a set once, and every run that trains on it shares them)."""
-    return _replayed(demos.base, demos.layouts, bool(virtual_force))
+    its layout's (or its plant's) reset to the episode's end, as ``(N, 9n+1)`` float32 and
+    ``(N,)`` int64 (read-only: a process replays a set once, and every run that trains on
+    it shares them). A set of plants replays in ``scenario``, the run's (its plant and
+    ``[uncertainty]`` included; default: the base's)."""
+    if demos.option == "plant_seed":
+        scenario = base_scenario(demos.base) if scenario is None else scenario
+        return _replayed(scenario, demos.layouts, bool(virtual_force), demos.option)
+    return _replayed(demos.base, demos.layouts, bool(virtual_force), demos.option)
 
 
 @functools.lru_cache(maxsize=4)
-def _replayed(base: str, layouts: tuple, virtual_force: bool) -> tuple[np.ndarray, np.ndarray]:
-    env = UnderactuatedAvoidEnv(base, virtual_force=virtual_force, random_layouts=True)
+def _replayed(base, layouts: tuple, virtual_force: bool,
+              option: str) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    draws = {"random_plants": True} if option == "plant_seed" else {"random_layouts": True}
+    env = UnderactuatedAvoidEnv(base, virtual_force=virtual_force, **draws)
     observations, actions = [], []
     for seed, sequence in layouts:
-        obs, _ = env.reset(options={"layout_seed": seed})
+        obs, _ = env.reset(options={option: seed})
         for psc in sequence:
             observations.append(obs)
             actions.append(psc)
@@ -281,12 +333,15 @@ class DemonstrationLoss(BaseCallback):
         return float(np.mean(losses))
 
 
-def demonstration_callback(settings: PPOSettings, *, seed: int, virtual_force: bool):
-    """The run's :class:`DemonstrationLoss`, or None when ``settings.demo_coef`` is 0."""
+def demonstration_callback(settings: PPOSettings, *, seed: int, virtual_force: bool,
+                           scenario: Scenario | None = None):  # fmt: skip
+    """The run's :class:`DemonstrationLoss`, or None when ``settings.demo_coef`` is 0
+    (``scenario``: the run's, where a set of plants replays)."""
     if not settings.demo_coef:
         return None
     observations, actions = demonstration_pairs(
-        read_demonstrations(settings.demonstrations), virtual_force=virtual_force
+        read_demonstrations(settings.demonstrations), virtual_force=virtual_force,
+        scenario=scenario,
     )
     return DemonstrationLoss(observations, actions, coef=settings.demo_coef,
                              steps=settings.n_epochs, batch_size=settings.batch_size,

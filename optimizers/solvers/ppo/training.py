@@ -212,7 +212,8 @@ def _train(spec: RunSpec) -> TrainResult:
     book = RunBook(spec, state, start_time)
     callbacks: list = [book.counter]
     demos = demonstration_callback(spec.settings, seed=spec.seed + int(model.num_timesteps),
-                                   virtual_force=spec.virtual_force)  # fmt: skip
+                                   virtual_force=spec.virtual_force,
+                                   scenario=spec.scenario)  # fmt: skip
     if demos is not None:
         callbacks.append(demos)
     if spec.out is not None and spec.settings.eval_freq > 0:
