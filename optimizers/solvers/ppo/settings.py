@@ -101,7 +101,8 @@ class PPOSettings:
             (:mod:`optimizers.solvers.ppo.layout_replay`); 0 (default): fresh draws only.
         replay_capacity: most failed layouts kept for replay.
         replay_retire_after: a replayed layout leaves after this many completions in a row.
-        demonstrations: the random id: a demonstration set, by the name of a file of
+        demonstrations: the random id (a set of layouts) or the robust id (a set of
+            plants): a demonstration set, by the name of a file of
             ``optimizers/solvers/ppo/demonstration_sets`` or a path
             (:mod:`optimizers.solvers.ppo.demonstrations`).
         demo_coef: the weight of the behaviour-cloning term on ``demonstrations``; 0
