@@ -14,14 +14,16 @@ __all__ = ["ROBUST_SETTING", "MPCSettings"]
 #: The setting chosen for plants that are not the model (docs/robustness.md, "Closed loop:
 #: mpc" on training draws; the state tracked and switches backed on the members chosen on
 #: validation noise seeds, the guard on validation draws at +-8 %, "Measured: mpc against
-#: the open-loop plans"). The robustness
-#: sweep's ``--mpc`` runs it, and so does an ``mpc`` entrant of a sweep track that is given
-#: no settings. The registered solver's own defaults stay those of :class:`MPCSettings`
-#: (the nominal model, no margin), under which the closed loop on the nominal plant is never
-#: worse than its first plan.
+#: the open-loop plans"; since 2026-12-24 10:07 ``reforecast`` and ``first_members``,
+#: chosen on the noise seed 12345 and levels between the track's, "Where mpc lost to the
+#: open-loop plans"). The robustness sweep's ``--mpc`` runs it, and so does an ``mpc``
+#: entrant of a sweep track that is given no settings. The registered solver's own defaults
+#: stay those of :class:`MPCSettings` (the nominal model, no margin), under which the closed
+#: loop on the nominal plant is never worse than its first plan.
 ROBUST_SETTING: dict = {
     "margin": 0.005, "hysteresis": 0.02, "identify": 64, "verify": 8, "verify_margin": 0.002,
-    "track_state": True, "verify_cost": True, "guard": True,
+    "track_state": True, "verify_cost": True, "guard": True, "reforecast": True,
+    "first_members": 8,
 }  # fmt: skip
 
 
@@ -98,6 +100,14 @@ class MPCSettings:
         guard_goal: with ``guard``, the plan in hand also fails on a member that it brings
             to the horizon outside the goal tolerance (False: only a failure or a clearance
             below ``verify_margin`` counts).
+        first_members: with ``identify``, the first plan is searched on the first
+            ``first_members`` members of the filter's prior (training draws of
+            ``plants_seed``), its cost the mean over them, instead of on the nominal model
+            (0: the nominal model, the default; at most ``identify``): a first plan that
+            holds on the arms the prior allows, the robust objective of
+            :mod:`optimizers.solvers.robust` from the start. On a scenario without model
+            uncertainty every member is the nominal arm and the first plan is the nominal
+            one.
         reforecast: with ``track_state``, when the rates measured at an interval's end
             differ from the members' forecast by more than twice the sensor noise the
             forecast assumed (the first interval, whose forecast knows only the noise the
@@ -130,11 +140,13 @@ class MPCSettings:
     guard: bool = False
     guard_goal: bool = False
     reforecast: bool = False
+    first_members: int = 0
 
     def __post_init__(self) -> None:
         for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
                            ("block", 1), ("shift", 0), ("kick", 1), ("plants", 0),
-                           ("plants_seed", 0), ("identify", 0), ("verify", 0)]:  # fmt: skip
+                           ("plants_seed", 0), ("identify", 0), ("verify", 0),
+                           ("first_members", 0)]:  # fmt: skip
             check_int(label, getattr(self, label), minimum=low)
         _check_number("margin", self.margin, "a finite number >= 0 [m]", lambda v: v >= 0)
         _check_number("hysteresis", self.hysteresis, "a number in [0, 1)", lambda v: 0 <= v < 1)
@@ -166,6 +178,12 @@ class MPCSettings:
             raise ValueError(
                 f"identify ({self.identify}) and plants ({self.plants}) exclude each other: "
                 "the replanner predicts on the identified arm or on training plants"
+            )
+        if self.first_members > self.identify:
+            raise ValueError(
+                f"first_members ({self.first_members}) plans on members of the "
+                f"identification filter: it needs identify >= first_members, got identify = "
+                f"{self.identify}"
             )
         if self.verify > self.identify:
             raise ValueError(

@@ -147,6 +147,8 @@ class MPCPolicy:
         else:
             self.rng = np.random.default_rng([self.seed, 0])
             self.evaluations = 0
+            if self.settings.first_members:  # the first plan's cost: the members' mean
+                self._on_members = self.ensemble.verify_members(self.settings.first_members)
             start = np.asarray(scenario.start, dtype=np.float64)
             p = self.n_controllers
             if initial is None:
@@ -162,6 +164,7 @@ class MPCPolicy:
             # The constants count towards the first plan's budget.
             budget = max(1, self.settings.first_budget - self.evaluations)
             plan = self._search(start, 0, warm, budget)[0]
+            self._on_members = None
             evaluations = self.evaluations
             self._first_cache = (key, plan.copy(), evaluations)
         # The episode's replans draw from their own stream, the same at every reset.
