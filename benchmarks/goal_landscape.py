@@ -5,22 +5,24 @@ the goal, and the suite's best-known plan) and the misses (the rows of ``--solve
 did not) of one ``ua-bench-v3`` scenario, then prints, as Markdown:
 
 1. ``joints``: each plan's final angle error and speed per joint, and which joint is worst;
-2. ``genes``: every single-gene change of every reaching plan, by interval: the share that
+2. ``paths``: the spread (standard deviation over plans) of each joint angle at every
+   second interval, over the reaching plans and over the misses: is there a common waypoint?
+3. ``genes``: every single-gene change of every reaching plan, by interval: the share that
    still reaches the goal, fails, and the median final error of those that complete;
-3. ``mutants``: 40 random mutants a plan with d genes redrawn, around reaching plans and
+4. ``mutants``: 40 random mutants a plan with d genes redrawn, around reaching plans and
    around misses: the share that completes and that reaches;
-4. ``prefix``: keep the first p genes of a plan, redraw the rest (one tail a held PSC, two
+5. ``prefix``: keep the first p genes of a plan, redraw the rest (one tail a held PSC, two
    tails random genes) and run the GA's memetic descent
    (:func:`optimizers.solvers.ga_memetic.descend`) over the rest only, at most
    ``--descent-budget`` evaluations: how often it ends at a goal-reaching plan, from
    reaching plans and from misses;
-5. ``distance``: the same descent over the whole plan from every miss, with misses ranked
+6. ``distance``: the same descent over the whole plan from every miss, with misses ranked
    by another distance to the goal (:func:`rescored_misses`);
-6. ``--solver-runs NAMES``: each named solver at its defaults (budget 5 000) on validation
+7. ``--solver-runs NAMES``: each named solver at its defaults (budget 5 000) on validation
    seeds ``--first-seed`` .. with misses ranked by each ``--distances`` (``max`` is the
    score of :mod:`ua_env.physics.outcome`, unchanged).
 
-    python benchmarks/goal_landscape.py --rows /tmp/lb-s17c/results.jsonl   # parts 1-5
+    python benchmarks/goal_landscape.py --rows /tmp/lb-s17c/results.jsonl   # parts 1-6
     python benchmarks/goal_landscape.py --rows ... --parts none --solver-runs ga,annealing \\
         --first-seed 100 --seeds 5 --distances max,l2
 
@@ -49,7 +51,7 @@ from ua_env.scenarios.bounds import step_cost_bound
 
 #: The distances a miss can be ranked by (``max``: the scenario's own score).
 DISTANCES = ("max", "l2", "l2v")
-PARTS = ("joints", "genes", "mutants", "prefix", "distance")
+PARTS = ("joints", "paths", "genes", "mutants", "prefix", "distance")
 
 
 def miss_distance(kind: str, scenario, final_state: np.ndarray) -> np.ndarray:
@@ -159,6 +161,19 @@ def part_joints(scenario, reach, misses) -> None:
         print(f"| {label} | {cells[0]} | {cells[1]} | {int(np.abs(err).argmax())} |")
 
 
+def part_paths(scenario, reach, misses) -> None:
+    n, every = scenario.n_joints, scenario.steps_per_interval
+    spread = {}
+    for label, plans in (("reaching", reach), ("misses", [m for _, m in misses])):
+        paths = simulate_batch(scenario, np.array(plans), trajectories=True).trajectories
+        spread[label] = paths[:, :, :n].std(axis=0)
+    print("| interval | sd of q_i, reaching plans [rad] | sd of q_i, misses [rad] |")
+    print("|---|---|---|")
+    for k in range(2, scenario.n_intervals + 1, 2):
+        cells = [", ".join(f"{v:.2f}" for v in spread[x][k * every]) for x in spread]
+        print(f"| {k} | {cells[0]} | {cells[1]} |")
+
+
 def part_genes(scenario, reach, p: int) -> None:
     rows, where = [], []
     for plan in reach:
@@ -262,6 +277,8 @@ def main(argv: list[str] | None = None) -> int:
     plans = [plan for _, plan in reach]
     if "joints" in parts:
         part_joints(scenario, reach, misses)
+    if "paths" in parts:
+        part_paths(scenario, plans, misses)
     if "genes" in parts:
         part_genes(scenario, plans, p)
     if "mutants" in parts:
