@@ -69,15 +69,21 @@ def miss_distance(kind: str, scenario, final_state: np.ndarray) -> np.ndarray:
 
 
 @contextlib.contextmanager
-def rescored_misses(kind: str):
+def rescored_misses(kind: str, tally: dict | None = None):
     """Within the block, :class:`~optimizers.solvers.base.Problem` ranks the misses of a
     batch by :func:`miss_distance` ``kind``: a miss scores N C + C d / (1 + d), still in the
-    miss band [N C, (N + 1) C), so reaching plans and failures keep their ranks."""
+    miss band [N C, (N + 1) C), so reaching plans and failures keep their ranks. With
+    ``tally`` (a dict), the rollouts scored are counted in it by ``failed``, ``missed`` and
+    ``reached``."""
     real = solver_base.simulate_batch
 
     def batch(scenario, sequences, **kwargs):
         result = real(scenario, sequences, **kwargs)
         miss = result.completed & ~result.reached_goal
+        if tally is not None:
+            for key, rows in (("failed", ~result.completed), ("missed", miss),
+                              ("reached", result.reached_goal)):  # fmt: skip
+                tally[key] = tally.get(key, 0) + int(rows.sum())
         if kind != "max" and miss.any():
             d = miss_distance(kind, scenario, result.final_state[miss])
             c = step_cost_bound(scenario)
@@ -235,17 +241,25 @@ def part_distance(scenario, misses, budget: int) -> None:
 
 
 def solver_runs(names, scenario, distances, seeds) -> None:
-    print("| solver | misses ranked by | reached | final errors [rad] | mean E reached |")
-    print("|---|---|---|---|---|")
+    """Each solver at its defaults on every seed, misses ranked by each distance: the runs
+    that reach the goal, their final errors and mean E, and the share of all the rollouts
+    they scored that failed, missed and reached."""
+    print("| solver | misses ranked by | reached | final errors [rad] | mean E reached "
+          "| rollouts failed / missed / reached |\n|---|---|---|---|---|---|")  # fmt: skip
     for name in names:
         for kind in distances:
-            with rescored_misses(kind):
+            tally = {}
+            with rescored_misses(kind, tally):
                 runs = [get_solver(name).solve(scenario, seed=s, budget=5_000) for s in seeds]
             reached = [r.energy for r in runs if r.rollout.reached_goal]
             errors = ", ".join(f"{r.rollout.max_angle_error:.3f}" for r in runs)
             mean = f"{np.mean(reached):.4g}" if reached else "-"
-            print(f"| {name} | {kind} | {len(reached)}/{len(runs)} | {errors} | {mean} |",
-                  flush=True)  # fmt: skip
+            total = sum(tally.values())
+            shares = " / ".join(
+                f"{tally.get(k, 0) / total:.2f}" for k in ("failed", "missed", "reached")
+            )
+            print(f"| {name} | {kind} | {len(reached)}/{len(runs)} | {errors} | {mean} "
+                  f"| {shares} |", flush=True)  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:

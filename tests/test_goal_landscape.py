@@ -1,6 +1,7 @@
 """``benchmarks/goal_landscape.py``: misses re-ranked by another distance keep the score's
-bands and leave every other score as it was, a prefix-fixed descent changes only the tail
-within its budget, and bad arguments are one error line, exit 2."""
+bands and leave every other score as it was (the rollouts counted by outcome), a
+prefix-fixed descent changes only the tail within its budget, and bad arguments are one
+error line, exit 2."""
 
 from __future__ import annotations
 
@@ -41,8 +42,10 @@ def test_a_miss_ranked_by_l2_stays_in_the_miss_band_and_the_rest_is_unchanged(fo
     scenario, plans = four_segment
     plain = simulate_batch(scenario, plans)
     assert plain.reached_goal.tolist() == [True, False]
-    with goal_landscape.rescored_misses("l2"):
+    tally = {}
+    with goal_landscape.rescored_misses("l2", tally):
         scores = problem(scenario).evaluate(plans)
+    assert tally == {"failed": 0, "missed": 1, "reached": 1}
     c, n = step_cost_bound(scenario), scenario.n_steps
     d = goal_landscape.miss_distance("l2", scenario, plain.final_state[1:])[0]
     assert scores[0] == plain.score[0]  # a reaching plan's score is its E, as before
