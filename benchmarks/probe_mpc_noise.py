@@ -5,6 +5,8 @@ by interval (docs/robustness.md, "Measured: mpc against the open-loop plans").
         [--repeat 0] [--seed 2147483648] [--set track_state=true ...] [--quiet]
         [--criterion velocity_noise] [--sweep CRITERION ... [--thin 4] [--offset 0]
         [--repeats 3]]
+    PYTHONPATH=$PWD python benchmarks/probe_mpc_noise.py --entry ENTRY --seed 12345
+        [--sweep CRITERION ...] [--between] [--plan SEQ ...] [--mpc-seed 0] [--set ...]
 
 Each run is the one of :func:`ua_env.robustness_sweep`'s ``velocity_noise`` criterion (or
 with ``--criterion torque_response`` that one: sample-and-hold, the motors' response k the
@@ -26,6 +28,15 @@ setting on a validation seed before it becomes ``MPC_SETTING``; ``--offset O`` t
 every THIN-th level from the O-th, levels between the sweep's, the validation for criteria
 whose runs draw no noise (torque response, delay), which no seed changes. Printed: the summary
 and the success rate per level.
+
+``--entry ENTRY``: instead, the ``ua-robust-v2`` entry's scenario and the track's grid
+(all six criteria unless ``--sweep``), with the noise streams of ``--seed`` (a validation
+seed, not the track's) and, with ``--between``, levels between the track's for the
+criteria without noise (:data:`BETWEEN`); ``mpc`` seeded ``--mpc-seed`` as the track's job
+of that seed. Printed: each ``--plan``'s and the entry's best-known plan's open-loop
+scores, then mpc's, and per mpc run: success, outcome, final error, the intervals at which
+the plan it played differs from its first plan and those at which the guard fired
+(docs/robustness.md, "Where mpc lost to the open-loop plans").
 """
 
 from __future__ import annotations
@@ -58,6 +69,64 @@ from ua_env.rollouts.sampling import draw_plants
 from ua_env.rollouts.stepper import IntervalStepper
 from ua_env.scenarios.robust_benchmark import benchmark_scenario
 from ua_env.scenarios.uncertainty import Uncertainty
+
+#: ``--between``: levels between the track's for the criteria whose runs draw no noise.
+BETWEEN = {"model": [0.925, 1.075], "torque_response": [0.4, 0.7, 1.3], "delay": [0.01, 0.03]}
+
+
+class LoggedBatchPolicy(MPCBatchPolicy):
+    """:class:`MPCBatchPolicy` that keeps every criterion's controllers (``log``: one dict
+    row -> controller per criterion swept, in order)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.log: list[dict] = []
+
+    def __call__(self, observations, measured, interval: int, rows=None):
+        if interval == 0 and self.controllers:
+            self.log.append(self.controllers)
+        return super().__call__(observations, measured, interval, rows)
+
+
+def entry_sweep(args, settings: MPCSettings) -> None:
+    """The ``--entry`` mode (see the module docstring)."""
+    from optimizers.benchmark.suite import load_suite
+    from optimizers.benchmark.suite_robust_v2 import sweep_spec
+
+    entry, spec = load_suite("ua-robust-v2")[args.entry], sweep_spec()
+    criteria = args.sweep or list(spec.criteria)
+    levels = {c: BETWEEN[c] if args.between and c in BETWEEN else spec.levels[c]
+              for c in criteria}  # fmt: skip
+    repeats = {c: spec.repeats[c] for c in criteria}
+    plans = list(args.plan)
+    if entry.best_known is not None:
+        plans.append("".join(map(str, entry.best_known.sequence)))
+    for plan in plans:
+        sweep = robustness_sweep([int(g) for g in plan], entry.scenario, criteria=criteria,
+                                 levels=levels, repeats=repeats, seed=args.seed)  # fmt: skip
+        print(f"open loop {plan}: {sweep.score:.3f} " + " ".join(
+            f"{k}={v:.2f}" for k, v in sweep.scores.items()))  # fmt: skip
+    policy = LoggedBatchPolicy(entry.scenario, MPCPolicy(settings, seed=args.mpc_seed))
+    began = time.perf_counter()
+    sweep = robustness_sweep(policy, entry.scenario, criteria=criteria, levels=levels,
+                             repeats=repeats, seed=args.seed)  # fmt: skip
+    policy.log.append(policy.controllers)
+    print(f"mpc: {sweep.score:.3f} " + " ".join(f"{k}={v:.2f}" for k, v in sweep.scores.items())
+          + f" ({time.perf_counter() - began:.0f} s, seed {args.seed}, first plan "
+          f"{''.join(map(str, policy.policy.first_plan))})")  # fmt: skip
+    for (name, c), controllers in zip(sweep.criteria.items(), policy.log, strict=True):
+        print(f"  {name}: successes per level {c.success.sum(axis=2).tolist()}")
+        groups, count, reps = c.success.shape
+        for g in range(groups):
+            for lv in range(count):
+                for r in range(reps):
+                    ctl = controllers[(g * count + lv) * reps + r]
+                    differs = np.flatnonzero(ctl.plan != ctl.first_plan).tolist()
+                    guard = np.flatnonzero(ctl.guarded).tolist()
+                    print(f"    {c.groups[g]} {c.levels[lv]:g} repeat {r}: "
+                          f"{'reached' if c.success[g, lv, r] else 'missed '} outcome "
+                          f"{c.outcome[g, lv, r]} error {c.final_error[g, lv, r]:.3f} rad, "
+                          f"differs at {differs}, guard at {guard}")  # fmt: skip
 
 
 def parse_field(text: str) -> tuple[str, object]:
@@ -145,8 +214,18 @@ def main(argv: list[str] | None = None) -> None:
                         help="with --sweep: every THIN-th level from the O-th (O > 0: levels "
                              "between the sweep's, for the criteria without noise)")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--entry", help="a ua-robust-v2 entry: sweep mpc on the track's grid")
+    parser.add_argument("--between", action="store_true",
+                        help="with --entry: levels between the track's (no-noise criteria)")
+    parser.add_argument("--plan", action="append", default=[], metavar="SEQ",
+                        help="with --entry: an open-loop plan swept beside mpc")
+    parser.add_argument("--mpc-seed", type=int, default=0)
     args = parser.parse_args(argv)
     settings = MPCSettings(**{**MPC_SETTING, **dict(args.set)})
+    if args.entry:
+        print(f"mpc {settings}")
+        entry_sweep(args, settings)
+        return
     scenario = benchmark_scenario()
     print(f"mpc {settings}")
     if args.sweep:
