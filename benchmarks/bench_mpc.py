@@ -3,7 +3,8 @@
 
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 0]
         [--estimation 0] [--identify 0] [--identify-noise 1] [--verify 0]
-        [--verify-margin 0] [--track-state] [--verify-cost] [--guard [--guard-goal]]
+        [--verify-margin 0] [--track-state [--reforecast]] [--verify-cost]
+        [--guard [--guard-goal]] [--first-members 0]
         [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
         [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
@@ -27,8 +28,9 @@ S of the filter's members, ``MPCSettings.verify``). ``--tune-seed T`` evaluates 
 settings without looking at the held-out plants. ``--oracle`` (with ``--tune-seed``
 only) is a diagnostic, not a controller: every draw's replanner predicts on that draw's
 true arm (noise left out) from the first interval on, what perfect identification would
-give it. ``--track-state``, ``--verify-cost``, ``--guard`` and ``--guard-goal``:
-``MPCSettings.track_state``, ``verify_cost``, ``guard`` and ``guard_goal``.
+give it. ``--track-state``, ``--reforecast``, ``--verify-cost``, ``--guard``,
+``--guard-goal`` and ``--first-members``: ``MPCSettings.track_state``, ``reforecast``,
+``verify_cost``, ``guard``, ``guard_goal`` and ``first_members``.
 
 ``--range R``: every mass, length, centre of mass and inertia range of the scenario's
 ``[uncertainty]`` set to R (the sensor noise kept, or none with ``--no-noise``), MPC's
@@ -213,6 +215,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--verify-cost", action="store_true", help="MPCSettings.verify_cost")
     parser.add_argument("--guard", action="store_true", help="MPCSettings.guard")
     parser.add_argument("--guard-goal", action="store_true", help="MPCSettings.guard_goal")
+    parser.add_argument("--reforecast", action="store_true", help="MPCSettings.reforecast")
+    parser.add_argument("--first-members", type=int, default=0,
+                        help="MPCSettings.first_members")
     parser.add_argument("--range", type=float, help="every parameter range of the prior "
                         "and the draws (default: the benchmark's 0.05)")
     parser.add_argument("--no-noise", action="store_true", help="with --range: no sensor noise")
@@ -253,7 +258,8 @@ def main(argv: list[str] | None = None) -> None:
             identify=args.identify, identify_noise=args.identify_noise,
             verify=args.verify, verify_margin=args.verify_margin,
             track_state=args.track_state, verify_cost=args.verify_cost, guard=args.guard,
-            guard_goal=args.guard_goal,
+            guard_goal=args.guard_goal, reforecast=args.reforecast,
+            first_members=args.first_members,
         )  # fmt: skip
     except (TypeError, ValueError) as error:
         parser.error(str(error))
@@ -309,7 +315,9 @@ def main(argv: list[str] | None = None) -> None:
         f"{args.identify_noise:g}, verify {args.verify} at "
         f"{1e3 * args.verify_margin:g} mm{', cost' if args.verify_cost else ''}"
         f"{', state tracked' if args.track_state else ''}"
-        f"{', guard' if args.guard else ''}{' (goal)' if args.guard_goal else ''}), margin "
+        f"{', reforecast' if args.reforecast else ''}"
+        f"{', guard' if args.guard else ''}{' (goal)' if args.guard_goal else ''}"
+        f"{f', first plan on {args.first_members} members' if args.first_members else ''}), margin "
         f"{1e3 * args.margin:g} mm, hysteresis {args.hysteresis:g}"
     )
 
