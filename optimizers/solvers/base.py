@@ -140,7 +140,11 @@ class Problem:
     time_limit: float | None = None
     deadline: float = math.inf
     stopped_by: str | None = None
+    #: answer a sequence from memory, at no cost, when its first genes are those of a
+    #: rollout that failed within them (:meth:`evaluate`); nominal objective only
+    failed_prefixes: bool = False
     _memo: dict[bytes, float] = field(default_factory=dict, repr=False)
+    _dead: dict[bytes, float] = field(default_factory=dict, repr=False)
 
     @property
     def n_intervals(self) -> int:
@@ -167,12 +171,17 @@ class Problem:
         time is up (:meth:`time_is_up`). ``closing=True`` scores what a batch begun before
         the deadline produced (the path of an OMPL planning run the deadline cut short):
         the budget is checked, the deadline not.
+
+        With ``failed_prefixes`` (the solver's setting of that name), a sequence whose first
+        genes are those of an earlier rollout that failed within them is answered from
+        memory too: it fails at the same step with the same score
+        (:meth:`_record_failures` says why), so it costs no evaluation.
         """
         seqs = validate_sequences(sequences, self.n_intervals, self.n_controllers)
         keys = [row.tobytes() for row in seqs]
         new: dict[bytes, int] = {}
         for row, key in enumerate(keys):
-            if key not in self._memo and key not in new:
+            if key not in self._memo and key not in new and not self._known_failure(seqs[row]):
                 new[key] = row
         self._check_budget(len(new))
         if new and not closing and self.time_is_up():
@@ -187,6 +196,8 @@ class Problem:
                     self.scenario, seqs[rows], virtual_force=self.virtual_force
                 )
                 scores = result.score
+                if self.failed_prefixes:
+                    self._record_failures(seqs[rows], result)
             else:
                 scores = self.objective.scores(seqs[rows])
             self.evaluations += len(rows)
@@ -198,6 +209,36 @@ class Problem:
                 self.best_sequence = seqs[rows[best]].copy()
             self._record()
         return np.array([self._memo[key] for key in keys])
+
+    def _known_failure(self, sequence: np.ndarray) -> bool:
+        """With ``failed_prefixes``: whether ``sequence`` starts with the genes of a rollout
+        that failed within them; if so its score goes into the memory."""
+        if not self._dead:
+            return False
+        for end in range(1, len(sequence) + 1):
+            score = self._dead.get(sequence[:end].tobytes())
+            if score is not None:
+                self._memo[sequence.tobytes()] = score
+                return True
+        return False
+
+    def _record_failures(self, seqs: np.ndarray, result) -> None:
+        """Remember the genes each failed rollout of ``result`` ran on, with its score.
+
+        Rollouts are causal and deterministic: the state after interval j depends only on
+        genes 0 .. j, so every sequence that shares those genes with a rollout that failed
+        during interval j fails at the same step with the same energy, and so the same
+        score. A failure after k steps keeps genes 0 .. k // steps_per_interval (the
+        interval of the failing step, and the next one when the failure came at its first
+        step, an inadmissible switch): at most one gene more than needed.
+        """
+        per = self.scenario.steps_per_interval
+        for row, completed, steps, score in zip(
+            seqs, result.completed, result.steps, result.score, strict=True
+        ):
+            if not completed:
+                end = min(len(row), int(steps) // per + 1)
+                self._dead[row[:end].tobytes()] = float(score)
 
     def is_scored(self, sequence) -> bool:
         """Whether ``sequence`` (K genes) was scored before, so that :meth:`evaluate` would
@@ -366,6 +407,9 @@ class Solver(abc.ABC):
     #: a wall-time limit of the solver's own in seconds (None: none), met through the
     #: same deadline as ``solve``'s ``time_limit`` (the smaller wins)
     time_limit: float | None = None
+    #: score a sequence that starts with the genes of a failed rollout from memory, at no
+    #: cost (:meth:`Problem.evaluate`); off by default (the searches as before, run for run)
+    failed_prefixes: bool = False
 
     def default_budget(self, scenario: Scenario) -> int:
         """Evaluations used when ``solve`` gets ``budget=None``."""
@@ -409,6 +453,8 @@ class Solver(abc.ABC):
             time_limit=min(limits) if limits else None,
         )
         options = None if robust is None else RobustObjective.parse(robust)
+        # the robust objective scores M perturbed plants: one plant's failure says nothing
+        problem.failed_prefixes = bool(self.failed_prefixes) and options is None
         if options is not None:
             problem.objective = options.bind(scenario, seed, virtual_force=virtual_force)
         start = problem.started = time.perf_counter()
