@@ -11,6 +11,10 @@ variant's wall time and the load (``uptime``'s 1-minute average) before and afte
         --variants '{"restarts": 0}' '{"restarts": 2}'         # validation seeds
     python benchmarks/bench_goal_reach.py --solver mcts --set outside --seeds 1 \\
         --variants '{"restarts": 0}' '{}'                     # scenarios outside the suite
+    python benchmarks/bench_goal_reach.py --solver ga --variants '{}' '{"failed_prefixes": true}'
+
+A variant's ``failed_prefixes`` sets that attribute of the solver (every solver has it),
+the other keys are constructor arguments.
 
 Candidate defaults are compared on validation data only: seeds from 100 up
 (``--first-seed``) or ``--set outside``, never the board's seeds 0-4 on its scenarios. The
@@ -81,10 +85,23 @@ def chosen_scenarios(parser: argparse.ArgumentParser, args) -> list[tuple[str, o
         parser.error(f"--scenarios: {exc.args[0]}")
 
 
+def make_solver(name: str, settings: dict):
+    """The solver ``name`` with ``settings``: its constructor arguments, and
+    ``failed_prefixes`` (a bool), the :class:`~optimizers.solvers.base.Solver` attribute that
+    every solver has (failed prefixes answered from memory, docs/solvers.md)."""
+    settings = dict(settings)
+    failed = settings.pop("failed_prefixes", False)
+    if not isinstance(failed, bool):
+        raise ValueError(f"failed_prefixes must be true or false, got {failed!r}")
+    solver = get_solver(name, **settings)
+    solver.failed_prefixes = failed
+    return solver
+
+
 def run(solver: str, settings: dict, scenario, seed: int, budget: int) -> dict:
     """One solve: whether it reached the goal, its E, final error and wall time."""
     start = time.perf_counter()
-    result = get_solver(solver, **settings).solve(scenario, seed=seed, budget=budget)
+    result = make_solver(solver, settings).solve(scenario, seed=seed, budget=budget)
     return {
         "reached": bool(result.rollout.reached_goal),
         "energy": float(result.energy),
@@ -136,7 +153,7 @@ def parse_variants(parser: argparse.ArgumentParser, solver: str, texts: list[str
             settings = json.loads(text)
             if not isinstance(settings, dict):
                 raise ValueError(f"a JSON object of settings, got {text!r}")
-            get_solver(solver, **settings)
+            make_solver(solver, settings)
         except (ValueError, TypeError) as exc:
             parser.error(f"--variants {text}: {exc}")
         variants.append(settings)

@@ -1,0 +1,75 @@
+"""``Solver.failed_prefixes``: a sequence that starts with the genes of a rollout that failed
+within them is scored from memory at no cost, with the score its own rollout gives; off by
+default, and then every distinct sequence is one rollout, as before."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+
+from optimizers.benchmark.suite import load_suite
+from optimizers.solvers.base import Problem
+from optimizers.solvers.registry import get_solver
+from ua_env.rollouts.batch import simulate_batch
+
+
+@pytest.fixture(scope="module")
+def four_segment():
+    return load_suite("ua-bench-v3").select(["four-segment"]).entries[0].scenario
+
+
+def problem(scenario, failed_prefixes):
+    return Problem(scenario, 10_000, True, np.random.default_rng(0), random.Random(0),
+                   failed_prefixes=failed_prefixes)  # fmt: skip
+
+
+def children(scenario, n=120, seed=1):
+    """Random sequences (most fail early on four-segment), then each with its last 8 and
+    its last 12 genes redrawn."""
+    rng = np.random.default_rng(seed)
+    k = scenario.n_intervals
+    parents = rng.integers(0, 6, (n, k))
+    late, later = parents.copy(), parents.copy()
+    late[:, -8:] = rng.integers(0, 6, (n, 8))
+    later[:, -12:] = rng.integers(0, 6, (n, 12))
+    return parents, np.vstack([late, later])
+
+
+def test_a_known_failed_prefix_scores_as_its_rollout_and_costs_nothing(four_segment):
+    parents, kids = children(four_segment)
+    on, off = problem(four_segment, True), problem(four_segment, False)
+    for p in (on, off):
+        p.evaluate(parents)
+    scores = on.evaluate(kids)
+    assert scores.tolist() == simulate_batch(four_segment, kids).score.tolist()  # exact
+    assert scores.tolist() == off.evaluate(kids).tolist()
+    distinct = len({row.tobytes() for row in kids} - {row.tobytes() for row in parents})
+    assert off.evaluations - len(parents) == distinct  # off: every new sequence a rollout
+    assert on.evaluations - len(parents) < distinct / 2  # most of them failed early
+
+
+def test_off_by_default_and_on_a_solve_repeats_by_seed_within_its_budget(four_segment):
+    assert get_solver("annealing").failed_prefixes is False
+    runs = []
+    for _ in range(2):
+        solver = get_solver("annealing")
+        solver.failed_prefixes = True
+        runs.append(solver.solve(four_segment, seed=3, budget=300))
+    assert runs[0].sequence.tolist() == runs[1].sequence.tolist()
+    assert runs[0].history == runs[1].history
+    assert all(r.evaluations <= 300 for r in runs)
+    plain = get_solver("annealing").solve(four_segment, seed=3, budget=300)
+    assert plain.history != runs[0].history  # the free failures change the search
+
+
+def test_the_robust_objective_scores_every_sequence(four_segment):
+    def run(failed_prefixes, **robust):
+        solver = get_solver("annealing")
+        solver.failed_prefixes = failed_prefixes
+        return solver.solve(four_segment, seed=0, budget=60, **robust).history
+
+    # one plant's failure says nothing of another's: with robust, on is off
+    assert run(True, robust={"models": 2}) == run(False, robust={"models": 2})
+    assert run(True) != run(False)  # the nominal objective it does change
