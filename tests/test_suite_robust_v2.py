@@ -7,6 +7,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import shutil
 import subprocess
 import sys
 
@@ -302,3 +303,51 @@ def test_an_mpc_entrant_given_no_settings_runs_the_setting_chosen_for_true_plant
     assert [dict(j.settings) for j in given] == [{"margin": 0.01}] * len(given)
     nominal = jobs("--suite", "ua-bench-v3", "--solvers", "mpc")
     assert nominal and all(dict(j.settings) == {} for j in nominal)
+
+
+def test_a_policy_per_entry_ranks_as_one_entrant(tmp_path, capsys):
+    """``{entry}`` in a setting: each job plays the saved policy of its own entry (its row's
+    resolved model path names the entry), the rows keep the setting as given and rank as one
+    entrant; a template whose file is missing for one entry is refused before any job, in one
+    line naming that file (exit 2)."""
+    pytest.importorskip("sb3_contrib")
+    from test_bad_input_ppo import TINY_PPO
+    from test_leaderboard import read_lines, run_leaderboard
+
+    from optimizers.benchmark.leaderboard.jobs import ENTRY, for_entry
+    from optimizers.benchmark.leaderboard.stats import entry_labels
+    from optimizers.cli.leaderboard import parse_args
+    from optimizers.solvers.ppo import load_hyperparams, train
+
+    assert for_entry({"model_path": f"a/{ENTRY}/m.pt", "n": 3}, "x") == {
+        "model_path": "a/x/m.pt", "n": 3}
+    paper = SUITE["paper-physical"]
+    twin = dataclasses.replace(paper, id="paper-physical-twin", sweep=SMALL)
+    suite = Suite(SUITE.name, SUITE.version, (dataclasses.replace(paper, sweep=SMALL), twin))
+    path = write_suite(suite, tmp_path / "two.toml")
+    settings = load_hyperparams("UnderactuatedAvoidRobust-v0", **TINY_PPO, eval_freq=0,
+                                checkpoint_freq=0)  # fmt: skip
+    train(settings=settings, total_timesteps=32, out=tmp_path / "models" / "paper-physical")
+    template = str(tmp_path / "models" / ENTRY / "model.pt")
+    given = json.dumps({"ppo": {"model_path": template}})
+
+    with pytest.raises(SystemExit) as info:  # no model for the twin yet
+        parse_args(["--suite", str(path), "--solvers", "ppo", "--solver-settings", given])
+    err = capsys.readouterr().err.strip()
+    assert info.value.code == 2 and len(err.splitlines()) == 1, err
+    assert "paper-physical-twin" in err and "model.pt" in err
+
+    shutil.copytree(tmp_path / "models" / "paper-physical",
+                    tmp_path / "models" / "paper-physical-twin")  # fmt: skip
+    out = tmp_path / "lb"
+    done = run_leaderboard("--suite", str(path), "--solvers", "ppo", "--seeds", "0,",
+                           "--solver-settings", given, "--workers", "1", "--stats-reps", "20",
+                           "--out", str(out))  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    rows = read_lines(out)
+    assert sorted(r["scenario"] for r in rows) == ["paper-physical", "paper-physical-twin"]
+    for r in rows:
+        assert r["settings"]["model_path"] == template
+        assert r["resolved_settings"]["model_path"] == template.replace(ENTRY, r["scenario"])
+        assert r["sweep"]["mode"] == "closed-loop"
+    assert entry_labels(rows) == ["ppo", "ppo"]

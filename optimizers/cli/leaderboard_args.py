@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from optimizers.benchmark.leaderboard.backends import RAY_MISSING
+from optimizers.benchmark.leaderboard.jobs import ENTRY, for_entry
 from optimizers.benchmark.leaderboard.store import RESULTS_FILE
 from optimizers.benchmark.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
 from optimizers.benchmark.rliable_stats import MAX_REPS
@@ -343,8 +344,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     for name in args.solvers:
         constructor = dict(args.settings[name])
         robust = constructor.pop("robust", None)
+        # A setting with {entry} names one thing per entry: check it for every entry.
+        per_entry = any(isinstance(v, str) and ENTRY in v for v in constructor.values())
         try:  # build each solver once here: bad settings fail now, not in every job
-            get_solver(name, **constructor)
+            for entry_id in suite.ids() if per_entry else [None]:
+                get_solver(name, **(constructor if entry_id is None
+                                    else for_entry(constructor, entry_id)))  # fmt: skip
             if robust is not None:
                 RobustObjective.parse(robust)
         except (TypeError, ValueError, ScenarioError) as exc:

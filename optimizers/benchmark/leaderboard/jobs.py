@@ -168,8 +168,23 @@ class Job:
     @property
     def solver_settings(self) -> dict[str, Any]:
         """The solver's constructor arguments among ``settings`` (all but ``robust``, the
-        options of the robust objective that the solve is handed)."""
-        return {k: v for k, v in self.settings.items() if k != "robust"}
+        options of the robust objective that the solve is handed), each string's
+        :data:`ENTRY` replaced by the job's entry id (:func:`for_entry`)."""
+        return for_entry({k: v for k, v in self.settings.items() if k != "robust"},
+                         self.scenario_id)  # fmt: skip
+
+
+#: The placeholder a string setting may hold for the id of the entry a job runs on:
+#: ``{"ppo": {"model_path": "runs/dr-ppo/{entry}/best_model.pt"}}`` plays each entry's own
+#: policy, and the rows keep the setting as given, so they rank as one entrant.
+ENTRY = "{entry}"
+
+
+def for_entry(settings: Mapping[str, Any], entry_id: str) -> dict[str, Any]:
+    """``settings`` with :data:`ENTRY` in every string value (top level) replaced by
+    ``entry_id``; other values as they are."""
+    return {k: v.replace(ENTRY, entry_id) if isinstance(v, str) else v
+            for k, v in settings.items()}  # fmt: skip
 
 
 def rollout_fields(rollout: SimulationResult) -> dict[str, Any]:
