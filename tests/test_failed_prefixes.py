@@ -1,6 +1,6 @@
 """``Solver.failed_prefixes``: a sequence that starts with the genes of a rollout that failed
 within them is scored from memory at no cost, with the score its own rollout gives; off by
-default, and then every distinct sequence is one rollout, as before."""
+default (on in ``annealing``), and then every distinct sequence is one rollout, as before."""
 
 from __future__ import annotations
 
@@ -50,18 +50,17 @@ def test_a_known_failed_prefix_scores_as_its_rollout_and_costs_nothing(four_segm
     assert on.evaluations - len(parents) < distinct / 2  # most of them failed early
 
 
-def test_off_by_default_and_on_a_solve_repeats_by_seed_within_its_budget(four_segment):
-    assert get_solver("annealing").failed_prefixes is False
-    runs = []
-    for _ in range(2):
-        solver = get_solver("annealing")
-        solver.failed_prefixes = True
-        runs.append(solver.solve(four_segment, seed=3, budget=300))
+def test_annealing_on_by_default_repeats_by_seed_within_its_budget(four_segment):
+    assert not any(get_solver(n).failed_prefixes for n in ("ga", "mcts", "receding", "random"))
+    assert get_solver("annealing").failed_prefixes is True  # its default (docs/solvers.md)
+    runs = [get_solver("annealing").solve(four_segment, seed=3, budget=300) for _ in range(2)]
     assert runs[0].sequence.tolist() == runs[1].sequence.tolist()
     assert runs[0].history == runs[1].history
     assert all(r.evaluations <= 300 for r in runs)
-    plain = get_solver("annealing").solve(four_segment, seed=3, budget=300)
+    plain = get_solver("annealing", failed_prefixes=False).solve(four_segment, seed=3, budget=300)
     assert plain.history != runs[0].history  # the free failures change the search
+    with pytest.raises(ValueError, match="failed_prefixes must be True or False"):
+        get_solver("annealing", failed_prefixes=1)
 
 
 def test_the_robust_objective_scores_every_sequence(four_segment):

@@ -98,6 +98,12 @@ Settings (constructor arguments; every one checked, a bad one is a one-line Valu
         or None (default: chains end only with their share). On validation seeds 100-104
         of ``four-segment`` the default reached the goal in 4 of 5 runs, S = 1 000 in 3 of
         5, S = 2 000 in 4 of 5 (docs/solvers.md).
+    failed_prefixes: a proposal that starts with the genes of a rollout that failed within
+        them is scored from memory at no cost (default True;
+        :attr:`optimizers.solvers.base.Solver.failed_prefixes`). On validation seeds 100-109
+        of ``four-segment`` it reached the goal in 8 of 10 runs, off in 6; on seed 100 of the
+        8 other board scenarios and the 11 of ``--set outside`` in 19 of 19 either way, at
+        1.004 and 0.981 x E (docs/solvers.md). False: the chain before it, bit for bit.
 
 The budget is spent exactly: a batch never holds more proposals than evaluations left.
 Every random choice comes from ``problem.rng``, so a seed repeats a run.
@@ -184,7 +190,11 @@ class SimulatedAnnealing(Solver):
         restarts: int = 0,
         final_acceptance: float | None = 1e-3,
         stall_restart: int | None = None,
+        failed_prefixes: bool = True,
     ):
+        if not isinstance(failed_prefixes, bool):
+            raise ValueError(f"failed_prefixes must be True or False, got {failed_prefixes!r}")
+        self.failed_prefixes = failed_prefixes
         self.initial = check_int("initial", initial, minimum=0)
         self.initial_acceptance = _check_fraction("initial_acceptance", initial_acceptance)
         self.final_ratio = _check_fraction("final_ratio", final_ratio)
