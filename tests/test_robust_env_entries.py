@@ -78,7 +78,9 @@ MIDDLE = "ua-robust-v2:middle-circle-physical"
 
 
 def _robust_scenario(entry=MIDDLE):
-    from optimizers.solvers.ppo.envs import entry_scenario, id_scenario
+    import optimizers.benchmark  # noqa: F401 - registers the suites' reader of entries
+    from optimizers.common.entries import entry_scenario
+    from optimizers.solvers.ppo.envs import id_scenario
 
     return id_scenario(ROBUST_ID, entry_scenario(entry))
 
@@ -86,7 +88,7 @@ def _robust_scenario(entry=MIDDLE):
 def test_a_plant_set_holds_the_training_plants_on_which_the_plan_reaches_the_goal():
     import numpy as np
 
-    from optimizers.solvers.ppo.plant_demonstrations import plant_demonstrations
+    from optimizers.datasets.plant_demonstrations import plant_demonstrations
     from ua_env.envs.plant_draws import draw_plant_seed
 
     table = plant_demonstrations(MIDDLE, 8, seed=0)

@@ -34,6 +34,7 @@ import sys
 import time
 from pathlib import Path
 
+import optimizers.benchmark  # noqa: F401 - registers the suites' reader of entries (--entry, sets)
 from optimizers.cli.args import (
     check_ppo_run,
     non_negative_int,
@@ -161,7 +162,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def _entry_scenario(parser: argparse.ArgumentParser, entry: str):
     """The scenario of ``--entry SUITE:ID`` (exit 2 naming what is wrong)."""
-    from optimizers.solvers.ppo.envs import entry_scenario
+    from optimizers.common.entries import entry_scenario
 
     try:
         return entry_scenario(entry)

@@ -224,18 +224,14 @@ class Problem:
 
     def _record_failures(self, seqs: np.ndarray, result) -> None:
         """Remember the genes each failed rollout of ``result`` ran on, with its score.
-
-        Rollouts are causal and deterministic: the state after interval j depends only on
-        genes 0 .. j, so every sequence that shares those genes with a rollout that failed
-        during interval j fails at the same step with the same energy, and so the same
-        score. A failure after k steps keeps genes 0 .. k // steps_per_interval (the
-        interval of the failing step, and the next one when the failure came at its first
-        step, an inadmissible switch): at most one gene more than needed.
-        """
+        Rollouts are causal and deterministic: every sequence that shares genes 0 .. j with
+        a rollout that failed during interval j fails at the same step with the same
+        energy, so the same score. A failure after k steps keeps genes 0 .. k // steps per
+        interval (the next interval's too when it came at its first step, an inadmissible
+        switch): at most one gene more than needed."""
         per = self.scenario.steps_per_interval
-        for row, completed, steps, score in zip(
-            seqs, result.completed, result.steps, result.score, strict=True
-        ):
+        rows = zip(seqs, result.completed, result.steps, result.score, strict=True)
+        for row, completed, steps, score in rows:
             if not completed:
                 end = min(len(row), int(steps) // per + 1)
                 self._dead[row[:end].tobytes()] = float(score)

@@ -17,7 +17,7 @@ per layout, its seed and the planner's K-gene sequence (``[[layouts]]``). For th
 (``UnderactuatedAvoidRobust-v0``) a set holds ``[[plants]]`` instead: per training plant
 its seed (at or above ``TRAINING_PLANT_SEED_MIN``, so never a validation or held-out
 plant) and a plan that reaches the goal on it, replayed on that true plant with the
-run's noise (:mod:`optimizers.solvers.ppo.plant_demonstrations` writes such a set); its
+run's noise (:mod:`optimizers.datasets.plant_demonstrations` writes such a set); its
 ``base`` may name a leaderboard entry, ``"SUITE:ID"``. The packaged one,
 ``optimizers/solvers/ppo/demonstration_sets/random-layouts.toml``, holds ``receding``'s plans
 (budget 2000, seed 0) of the layouts of a training range that PPO alone failed; it was made by
@@ -110,9 +110,10 @@ def read_demonstrations(name_or_path: str | Path) -> Demonstrations:
 
 def base_scenario(base: str) -> Scenario:
     """The scenario a set's ``base`` names: a scenario name or path, or ``"SUITE:ID"``, the
-    scenario of a leaderboard entry (:func:`~optimizers.solvers.ppo.envs.entry_scenario`);
+    scenario of a leaderboard entry (:func:`optimizers.common.entries.entry_scenario`: read
+    by the benchmark room, which a command that takes such a set has imported);
     a ``ValueError`` naming it otherwise."""
-    from optimizers.solvers.ppo.envs import entry_scenario
+    from optimizers.common.entries import entry_scenario
     from ua_env.scenarios.parts import ScenarioError
 
     if ":" in base and not Path(base).exists():

@@ -50,23 +50,6 @@ def id_scenario(env_id: str, scenario: Scenario | str | None = None) -> Scenario
     return load_scenario(base).with_plant(kwargs.get("plant"), kwargs.get("uncertainty"))
 
 
-def entry_scenario(entry: str) -> Scenario:
-    """The scenario of ``entry``, ``"SUITE:ID"``: entry ID of leaderboard suite SUITE (a
-    packaged name or a suite file); a one-line ``ValueError`` naming what is wrong."""
-    from optimizers.benchmark.suite import load_suite
-    from ua_env.scenarios.parts import ScenarioError
-
-    suite, sep, entry_id = entry.rpartition(":")
-    if not sep or not suite or not entry_id:
-        raise ValueError(f"expected SUITE:ID (e.g. ua-robust-v2:paper-physical), got {entry!r}")
-    try:
-        return load_suite(suite)[entry_id].scenario
-    except (ScenarioError, FileNotFoundError) as exc:
-        raise ValueError(str(exc)) from None
-    except KeyError as exc:
-        raise ValueError(exc.args[0]) from None
-
-
 class _EvalEpisodes(gym.Wrapper):
     """For evaluation envs: ``info["is_success"]`` at the end of every episode (the env's:
     the goal reached; False for an episode cut by a time limit), and with ``seeds`` each

@@ -1,6 +1,6 @@
 """A demonstration set of plants for the robust id: a plan replayed on training plants.
 
-    python -m optimizers.solvers.ppo.plant_demonstrations \\
+    python -m optimizers.datasets.plant_demonstrations \\
         ua-robust-v2:middle-circle-physical --plants 200 --seed 0 \\
         --out optimizers/solvers/ppo/demonstration_sets/middle-circle-plants.toml
 
@@ -35,7 +35,8 @@ def plant_demonstrations(entry: str, plants: int, seed: int) -> dict:
     """The set (as the TOML table) of ``entry``'s best-known plan on ``plants`` training
     plants drawn from the generator of ``seed``: the plants on which it reaches the goal."""
     from optimizers.benchmark.suite import load_suite
-    from optimizers.solvers.ppo.envs import entry_scenario, id_scenario
+    from optimizers.common.entries import entry_scenario
+    from optimizers.solvers.ppo.envs import id_scenario
 
     suite, _, entry_id = entry.rpartition(":")
     scenario = id_scenario(ROBUST_ID, entry_scenario(entry))
@@ -63,7 +64,7 @@ def plant_demonstrations(entry: str, plants: int, seed: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m optimizers.solvers.ppo.plant_demonstrations",
+    parser = argparse.ArgumentParser(prog="python -m optimizers.datasets.plant_demonstrations",
                                      description=__doc__.splitlines()[0])  # fmt: skip
     parser.add_argument("entry", help="SUITE:ID, e.g. ua-robust-v2:middle-circle-physical")
     parser.add_argument("--plants", type=int, default=200, help="training plants to replay on")

@@ -1,0 +1,37 @@
+"""The scenario of a leaderboard entry, ``"SUITE:ID"``, for the rooms below the benchmark.
+
+A PPO run or demonstration set may name its scenario as an entry of a leaderboard suite
+(``ua-robust-v2:middle-circle-physical``). The suites are read by
+:mod:`optimizers.benchmark.suite`, a room above the solvers (docs/architecture.md), which
+the solvers may not import; so that module registers its reader here when it is imported
+(every command that takes an entry imports it), and :func:`entry_scenario` asks it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from ua_env.scenarios.scenario import Scenario
+
+__all__ = ["entry_scenario", "register_entry_reader"]
+
+_reader: Callable[[str, str], Scenario] | None = None
+
+
+def register_entry_reader(reader: Callable[[str, str], Scenario]) -> None:
+    """Make ``reader(suite, entry_id)`` the one :func:`entry_scenario` asks (it raises a
+    one-line ``ValueError`` for an unknown suite or entry)."""
+    global _reader
+    _reader = reader
+
+
+def entry_scenario(entry: str) -> Scenario:
+    """The scenario of ``entry``, ``"SUITE:ID"``: entry ID of leaderboard suite SUITE (a
+    packaged name or a suite file); a one-line ``ValueError`` naming what is wrong."""
+    suite, sep, entry_id = entry.rpartition(":")
+    if not sep or not suite or not entry_id:
+        raise ValueError(f"expected SUITE:ID (e.g. ua-robust-v2:paper-physical), got {entry!r}")
+    if _reader is None:
+        raise ValueError(f"{entry!r} names a leaderboard entry: import optimizers.benchmark.suite "
+                         "first, which reads the suites")  # fmt: skip
+    return _reader(suite, entry_id)
