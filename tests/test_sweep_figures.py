@@ -53,3 +53,28 @@ def test_every_criterion_run_and_the_summary_are_written(board, tmp_path):
     assert [p.name for p in paths] == ["sweep-delay.png", "sweep-summary.png"]
     for path in paths:
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_board_figure_fits_entries_named_by_their_settings(tmp_path):
+    """``leaderboard.png`` of a board whose entries carry a robust objective's settings (a
+    JSON object in the name): the legend names them shortened, and the figure is laid out
+    (at full length the legend outgrew it and the layout gave up, cutting names and ticks)."""
+    import io
+    import warnings
+
+    from optimizers.benchmark.leaderboard.report import leaderboard_figure
+
+    robust = ('{"clearance_margin":0.005,"models":4,"uncertainty":{"com":0.05,"inertias":0.05,'
+              '"lengths":0.05,"masses":0.05,"q_noise":0.001,"qd_noise":0.01}}')  # fmt: skip
+    entries = ["constant", f"ga[population=20,robust={robust}]", "ga[population=20]",
+               f"receding[robust={robust}]", "receding[defaults]"]  # fmt: skip
+    scenarios = ["paper-physical", "first-circle-physical", "middle-circle-physical"]
+    aggregates = [{"solver": e, "scenario": s, "score_mean": 1.0 + i + j}
+                  for i, e in enumerate(entries) for j, s in enumerate(scenarios)]  # fmt: skip
+    figure = leaderboard_figure(aggregates, scenarios)
+    names = [t.get_text() for t in figure.axes[0].get_legend().get_texts()]
+    assert names == sorted(["constant", "ga[population=20,robust={…}]", "ga[population=20]",
+                            "receding[robust={…}]", "receding[defaults]"])  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # "constrained_layout not applied" is a UserWarning
+        figure.savefig(io.BytesIO(), format="png", dpi=120)

@@ -43,6 +43,7 @@ from optimizers.benchmark.leaderboard.stats import (
 from optimizers.benchmark.leaderboard.sweep_report import (
     SWEEP_KEYS,
     add_sweep_fields,
+    figure_labels,
     is_sweep_board,
     sweep_markdown,
     sweep_ranking,
@@ -254,6 +255,9 @@ def leaderboard_figure(
     entries = sorted({a["solver"] for a in aggregates})
     palette = dict(palette) if palette else board_palette(entries)
     best = {s: min(a["score_mean"] for a in aggregates if a["scenario"] == s) for s in scenarios}
+    # Legend names with their settings' objects shortened (a robust entry's name holds a
+    # JSON object): at full length the legend outgrew the figure and the layout gave up.
+    names = figure_labels(entries)
     fig = Figure(figsize=(max(6.0, 0.55 * len(scenarios) + 3.0), 4.5), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
@@ -268,7 +272,7 @@ def leaderboard_figure(
             xs.append(j + (i - (len(entries) - 1) / 2) * width)
             ys.append(a["score_mean"] / best[s])
         ax.plot(xs, ys, linestyle="none", marker=markers[i % len(markers)],
-                label=literal_text(entry), color=palette.get(entry))  # fmt: skip
+                label=literal_text(names[entry]), color=palette.get(entry))  # fmt: skip
     ax.axhline(1.0, color="0.6", linewidth=0.8, zorder=0)
     ax.set_yscale("log")
     ax.set_xticks(range(len(scenarios)), [literal_text(s) for s in scenarios], rotation=45,

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +46,7 @@ __all__ = [
     "SWEEP_KEYS",
     "add_sweep_fields",
     "figure_label",
+    "figure_labels",
     "is_sweep_board",
     "sweep_markdown",
     "sweep_ranking",
@@ -80,6 +81,13 @@ def figure_label(label: str) -> str:
     ``{…}`` (``ga[population=20,robust={…}]``), so that the legend leaves room for the
     axes (unless two entries would then share a name); the tables keep the full name."""
     return re.sub(r"\{.*\}", "{…}", label)
+
+
+def figure_labels(labels: Iterable[str]) -> dict[str, str]:
+    """Each entry's name in a legend: its :func:`figure_label`, or every full name when two
+    would then share one (two settings alike but for an object)."""
+    short = {label: figure_label(label) for label in labels}
+    return short if len(set(short.values())) == len(short) else {label: label for label in short}
 
 
 def _fields(group: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -180,9 +188,7 @@ def write_sweep_track_figures(
     for scenario_id, solvers in by_entry.items():
         folder = out / f"sweep-{safe_file_name(scenario_id)}"
         folder.mkdir(parents=True, exist_ok=True)
-        short = {label: figure_label(label) for label in solvers}
-        if len(set(short.values())) < len(short):  # two settings alike but for an object
-            short = {label: label for label in solvers}
+        short = figure_labels(solvers)
         results = {short[label]: _pooled(group) for label, group in sorted(solvers.items())}
         colours = {short[label]: c for label, c in (palette or {}).items() if label in short}
         written[scenario_id] = write_sweep_figures(results, folder, colours)
