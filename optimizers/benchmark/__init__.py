@@ -13,18 +13,20 @@ never the commands (docs/architecture.md).
 from optimizers.common.entries import register_entry_reader
 
 
-def _entry_scenario(suite: str, entry_id: str):
-    """The scenario of entry ``entry_id`` of ``suite``, for :mod:`optimizers.common.entries`
-    (the rooms below this one name an entry as ``"SUITE:ID"`` and cannot import it)."""
+def suite_entry(suite: str, entry_id: str):
+    """Entry ``entry_id`` of leaderboard suite ``suite`` (a packaged name or a suite file):
+    its :class:`~optimizers.benchmark.suite.SuiteEntry`; a one-line ``ValueError`` naming
+    an unknown suite or entry. Its scenario is what :mod:`optimizers.common.entries` reads
+    for the rooms below this one, which name an entry as ``"SUITE:ID"``."""
     from optimizers.benchmark.suite import load_suite
     from ua_env.scenarios.scenario import ScenarioError
 
     try:
-        return load_suite(suite)[entry_id].scenario
+        return load_suite(suite)[entry_id]
     except (ScenarioError, FileNotFoundError) as exc:
         raise ValueError(str(exc)) from None
     except KeyError as exc:
         raise ValueError(exc.args[0]) from None
 
 
-register_entry_reader(_entry_scenario)
+register_entry_reader(lambda suite, entry_id: suite_entry(suite, entry_id).scenario)

@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 from ua_env.scenarios.scenario import Scenario
 
-__all__ = ["entry_scenario", "register_entry_reader"]
+__all__ = ["entry_scenario", "register_entry_reader", "split_entry"]
 
 _reader: Callable[[str, str], Scenario] | None = None
 
@@ -25,12 +25,19 @@ def register_entry_reader(reader: Callable[[str, str], Scenario]) -> None:
     _reader = reader
 
 
-def entry_scenario(entry: str) -> Scenario:
-    """The scenario of ``entry``, ``"SUITE:ID"``: entry ID of leaderboard suite SUITE (a
-    packaged name or a suite file); a one-line ``ValueError`` naming what is wrong."""
+def split_entry(entry: str) -> tuple[str, str]:
+    """``(SUITE, ID)`` of ``entry``, ``"SUITE:ID"`` (the suite a packaged name or a suite
+    file, which may hold colons itself); a one-line ``ValueError`` if it is not that."""
     suite, sep, entry_id = entry.rpartition(":")
     if not sep or not suite or not entry_id:
         raise ValueError(f"expected SUITE:ID (e.g. ua-robust-v2:paper-physical), got {entry!r}")
+    return suite, entry_id
+
+
+def entry_scenario(entry: str) -> Scenario:
+    """The scenario of ``entry``, ``"SUITE:ID"``: entry ID of leaderboard suite SUITE (a
+    packaged name or a suite file); a one-line ``ValueError`` naming what is wrong."""
+    suite, entry_id = split_entry(entry)
     if _reader is None:
         raise ValueError(f"{entry!r} names a leaderboard entry: import optimizers.benchmark.suite "
                          "first, which reads the suites")  # fmt: skip

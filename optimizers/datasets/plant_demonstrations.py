@@ -34,13 +34,13 @@ ROBUST_ID = "UnderactuatedAvoidRobust-v0"
 def plant_demonstrations(entry: str, plants: int, seed: int) -> dict:
     """The set (as the TOML table) of ``entry``'s best-known plan on ``plants`` training
     plants drawn from the generator of ``seed``: the plants on which it reaches the goal."""
-    from optimizers.benchmark.suite import load_suite
-    from optimizers.common.entries import entry_scenario
+    from optimizers.benchmark import suite_entry
+    from optimizers.common.entries import split_entry
     from optimizers.solvers.ppo.envs import id_scenario
 
-    suite, _, entry_id = entry.rpartition(":")
-    scenario = id_scenario(ROBUST_ID, entry_scenario(entry))
-    best = load_suite(suite)[entry_id].best_known
+    chosen = suite_entry(*split_entry(entry))
+    scenario = id_scenario(ROBUST_ID, chosen.scenario)
+    best = chosen.best_known
     if best is None:
         raise ValueError(f"entry {entry!r} has no best-known plan")
     sequence = [int(c) for c in best.sequence]
