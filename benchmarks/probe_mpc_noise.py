@@ -123,10 +123,12 @@ def entry_sweep(args, settings: MPCSettings) -> None:
                     ctl = controllers[(g * count + lv) * reps + r]
                     differs = np.flatnonzero(ctl.plan != ctl.first_plan).tolist()
                     guard = np.flatnonzero(ctl.guarded).tolist()
+                    again = [] if ctl.ensemble is None else ctl.ensemble.reforecasts
                     print(f"    {c.groups[g]} {c.levels[lv]:g} repeat {r}: "
                           f"{'reached' if c.success[g, lv, r] else 'missed '} outcome "
                           f"{c.outcome[g, lv, r]} error {c.final_error[g, lv, r]:.3f} rad, "
-                          f"differs at {differs}, guard at {guard}")  # fmt: skip
+                          f"differs at {differs}, guard at {guard}, "
+                          f"forecast again at {again}")  # fmt: skip
 
 
 def parse_field(text: str) -> tuple[str, object]:
