@@ -159,6 +159,7 @@ def _commands():
         train_ga,
         train_ppo,
     )
+    from optimizers.datasets import plant_demonstrations
 
     return {
         "ua-train-ga": train_ga.main,
@@ -168,6 +169,7 @@ def _commands():
         "ua-reproduce": reproduce.main,
         "ppo-selection": ppo_selection.main,
         "plan-demonstrations": plan_demonstrations.main,
+        "plant-demonstrations": plant_demonstrations.main,
     }
 
 
@@ -190,6 +192,10 @@ def _commands():
         ("ua-reproduce", ["--out", ""], ["--out", "expected a path"]),
         ("ppo-selection", ["--out", ""], ["--out", "expected a path"]),
         ("plan-demonstrations", ["--out", ""], ["--out", "expected a path"]),
+        ("plant-demonstrations", ["ua-robust-v2:first-circle-physical", "--out", ""],
+         ["--out", "expected a path"]),
+        ("plant-demonstrations", ["ua-robust-v2:first-circle-physical", "--out", "x.toml",
+                                  "--plants", "10001"], ["--plants", "at most 10,000"]),
     ],
 )
 def test_command_line_limits_are_one_line_errors(command, argv, words, tmp_path, capsys,

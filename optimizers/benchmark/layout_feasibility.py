@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
-import json
 import os
 import sys
 import time
@@ -40,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from optimizers.common.packaged_toml import read_toml
+from optimizers.common.toml_rows import inline_table, toml_value
 from optimizers.solvers.ppo.settings import VALIDATION_LAYOUT_SEED_BASE
 from ua_env.io.atomic import atomic_write_text
 from ua_env.scenarios.layouts import HELDOUT_LAYOUT_SEEDS, seeded_layout
@@ -168,17 +168,11 @@ def load_feasibility(set_name_or_path: str | Path) -> Feasibility:
 def _write(path: Path, set_name: str, size: int, records: list[LayoutRecord], made: dict) -> None:
     # One layout a line, as an inline table (tomli_w would spread each plan over 20
     # lines): a diff of the file shows which layouts changed.
-    lines = [_inline(dataclasses.asdict(r)) for r in sorted(records, key=lambda r: r.seed)]
+    lines = [inline_table(dataclasses.asdict(r)) for r in sorted(records, key=lambda r: r.seed)]
     body = ",\n    ".join(lines)
-    text = (f"set = {json.dumps(set_name)}\nsize = {size}\nmade = {_inline(made)}\n"
+    text = (f"set = {toml_value(set_name)}\nsize = {size}\nmade = {inline_table(made)}\n"
             f"layouts = [\n    {body},\n]\n")  # fmt: skip
     atomic_write_text(path, text)
-
-
-def _inline(table: dict[str, Any]) -> str:
-    """``table`` as a one-line TOML inline table. Its values are bools, ints, finite
-    floats, ASCII strings and lists of those, which JSON writes as TOML does."""
-    return "{" + ", ".join(f"{key} = {json.dumps(value)}" for key, value in table.items()) + "}"
 
 
 def check_set(

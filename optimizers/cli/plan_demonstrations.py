@@ -4,7 +4,8 @@ of random layouts of a training range, written as the TOML file that training re
 ``--layouts START:COUNT`` names the layouts to plan; with ``--failed-by MODEL`` only those
 of them that the saved policy fails (the layouts PPO alone does not learn), and ``--also
 START:COUNT`` adds layouts whatever the policy does. Held-out and validation layouts are
-refused. A plan that does not complete is left out. The packaged set was made by::
+refused. A plan that does not complete is left out. An existing ``--out`` is replaced only
+with ``--force``. The packaged set was made by::
 
     python -m optimizers.cli.plan_demonstrations --failed-by runs/steps24/seed1/best_model.pt \\
         --layouts 40000:3000 --also 44000:2500 --jobs 2 \\
@@ -63,9 +64,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--budget", type=positive_int, default=2000)
     parser.add_argument("--jobs", type=process_count, default=1)
     parser.add_argument("--out", required=True, type=output_path)
+    parser.add_argument("--force", action="store_true", help="replace an existing --out")
     args = parser.parse_args(argv)
     # Fail on bad arguments before the work starts (the policy's evaluation is work too).
-    from ua_env.io.outdir import check_writable_file
+    from ua_env.io.outdir import OutputError, check_writable_file
 
     validation = load_hyperparams(RANDOM_ENV_ID).n_eval_episodes
     reserved = sorted({*args.layouts, *(args.also or ())} & reserved_layouts(validation))
@@ -73,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"layout {reserved[0]} is a held-out or validation layout")
     try:
         check_writable_file(args.out, label="--out")
+        if args.out.exists() and not args.force:
+            raise OutputError(f"--out {str(args.out)!r} exists; pass --force to replace it")
         load_scenario(args.base)
         seeds = list(args.layouts)
         if args.failed_by:
@@ -95,20 +99,17 @@ def main(argv: list[str] | None = None) -> int:
     else:
         plans = [plan_layout(job) for job in jobs]
     completed = sorted(p for p in plans if p[2] == "completed")
-    lines = [
-        f"# receding's plans (budget {args.budget}, seed 0) of {len(completed)} layouts of "
-        f"{args.base!r}; made by",
-        "# python -m optimizers.cli.plan_demonstrations " + " ".join(sys.argv[1:] if argv is None
-                                                                 else argv),  # fmt: skip
-        f'base = "{args.base}"',
-    ]
-    for seed, sequence, _, energy in completed:
-        genes = ", ".join(map(str, sequence))
-        lines += ["", "[[layouts]]", f"layout_seed = {seed}", f"sequence = [{genes}]",
-                  f"energy = {energy!r}"]  # fmt: skip
+    made_by = " ".join(sys.argv[1:] if argv is None else argv)
+    comments = [f"receding's plans (budget {args.budget}, seed 0) of {len(completed)} layouts "
+                f"of {args.base!r}; made by",
+                f"python -m optimizers.cli.plan_demonstrations {made_by}"]  # fmt: skip
+    rows = [{"layout_seed": seed, "sequence": sequence, "energy": energy}
+            for seed, sequence, _, energy in completed]  # fmt: skip
+    from optimizers.common.toml_rows import array_of_tables
     from ua_env.io.atomic import atomic_write_text
 
-    atomic_write_text(args.out, "\n".join(lines) + "\n")
+    text = array_of_tables({"base": args.base}, "layouts", rows, comments=comments)
+    atomic_write_text(args.out, text)
     print(f"{args.out}: {len(completed)} layouts ({len(plans) - len(completed)} not completed)")
     return 0
 

@@ -2,7 +2,7 @@
 
     python -m optimizers.datasets.plant_demonstrations \\
         ua-robust-v2:middle-circle-physical --plants 200 --seed 0 \\
-        --out optimizers/solvers/ppo/demonstration_sets/middle-circle-plants.toml
+        --out optimizers/solvers/ppo/demonstration_sets/middle-circle-plants.toml --force
 
 The plan is the entry's best-known sequence. It is replayed on ``--plants`` training
 plants of ``UnderactuatedAvoidRobust-v0`` on the entry's scenario (the seeds drawn as a
@@ -10,25 +10,30 @@ reset draws them, from the generator of ``--seed``: all at or above
 ``TRAINING_PLANT_SEED_MIN``, so no validation or held-out plant); the plants on which it
 reaches the goal make the set (a replay that misses would teach the miss). The set's
 ``base`` is the entry, ``"SUITE:ID"``; its ``energy`` the replay's E. What it is for:
-docs/robustness.md, "Domain-randomised PPO".
+docs/robustness.md, "Domain-randomised PPO". The file is written with one plan a line
+(:mod:`optimizers.common.toml_rows`); an existing ``--out`` is replaced only with
+``--force``, and every argument is checked before the first replay.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
-import tomli_w
 
+from optimizers.common.arguments import OneLineErrorParser, int_at_most, output_path
+from optimizers.common.toml_rows import array_of_tables
 from ua_env.envs.env import UnderactuatedAvoidEnv
 from ua_env.envs.plant_draws import draw_plant_seed
 from ua_env.io.atomic import atomic_write_text
+from ua_env.io.outdir import OutputError, check_writable_file
 
 __all__ = ["main", "plant_demonstrations"]
 
 ROBUST_ID = "UnderactuatedAvoidRobust-v0"
+#: The most plants one call replays: each is an episode of the physical plant (a few
+#: hundredths of a second), so this is minutes of work; more is a typo.
+MAX_PLANTS = 10_000
 
 
 def plant_demonstrations(entry: str, plants: int, seed: int) -> dict:
@@ -64,20 +69,23 @@ def plant_demonstrations(entry: str, plants: int, seed: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m optimizers.datasets.plant_demonstrations",
-                                     description=__doc__.splitlines()[0])  # fmt: skip
+    parser = OneLineErrorParser(prog="python -m optimizers.datasets.plant_demonstrations",
+                                description=__doc__.splitlines()[0])  # fmt: skip
     parser.add_argument("entry", help="SUITE:ID, e.g. ua-robust-v2:middle-circle-physical")
-    parser.add_argument("--plants", type=int, default=200, help="training plants to replay on")
+    plants = int_at_most(MAX_PLANTS, "each plant is one replayed episode")
+    parser.add_argument("--plants", type=plants, default=200, help="training plants to replay on")
     parser.add_argument("--seed", type=int, default=0, help="seed of the plant seeds' generator")
-    parser.add_argument("--out", type=Path, required=True, help="the set's TOML file")
+    parser.add_argument("--out", type=output_path, required=True, help="the set's TOML file")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out")
     args = parser.parse_args(argv)
-    if args.plants < 1:
-        parser.error(f"--plants must be positive, got {args.plants}")
     try:
+        check_writable_file(args.out, label="--out")
+        if args.out.exists() and not args.force:
+            raise OutputError(f"--out {str(args.out)!r} exists; pass --force to replace it")
         table = plant_demonstrations(args.entry, args.plants, args.seed)
-    except ValueError as exc:
+    except (ValueError, OSError) as exc:
         parser.error(str(exc))
-    atomic_write_text(args.out, tomli_w.dumps(table))
+    atomic_write_text(args.out, array_of_tables({"base": table["base"]}, "plants", table["plants"]))
     print(f"{len(table['plants'])} of {args.plants} plants reached the goal; wrote {args.out}")
     return 0
 
