@@ -78,3 +78,36 @@ def test_the_board_figure_fits_entries_named_by_their_settings(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # "constrained_layout not applied" is a UserWarning
         figure.savefig(io.BytesIO(), format="png", dpi=120)
+
+
+def test_the_suite_statistics_figures_fit_entries_named_by_their_settings(tmp_path):
+    """The rliable and anytime figures of such a board name the entries as the board's
+    figure does: at full length the interval figure's tick labels and the profiles' legend
+    squeezed the axes to nothing and matplotlib gave up the layout."""
+    import warnings
+
+    import numpy as np
+
+    from optimizers.benchmark import anytime, rliable_stats
+    from optimizers.benchmark.leaderboard.sweep_report import figure_labels
+
+    pytest.importorskip("rliable")
+    robust = ('{"clearance_margin":0.005,"models":4,"uncertainty":{"com":0.05,"inertias":0.05,'
+              '"lengths":0.05,"masses":0.05,"q_noise":0.001,"qd_noise":0.01}}')  # fmt: skip
+    entries = ["constant", f"ga[population=20,robust={robust}]", "ga[population=20]",
+               f"receding[robust={robust}]"]  # fmt: skip
+    rng = np.random.default_rng(0)
+    stats = rliable_stats.suite_statistics(
+        {e: rng.uniform(0.3 + 0.1 * i, 0.9, (3, 3)) for i, e in enumerate(entries)},
+        reps=200, seed=0)  # fmt: skip
+    curve = {"x": [1, 10, 100], "median": [3.0, 2.0, 1.5], "low": [3.0, 2.0, 1.4],
+             "high": [3.1, 2.2, 1.6], "runs": 3}  # fmt: skip
+    curves = {axis: {"paper-physical": dict.fromkeys(entries, curve)} for axis in anytime.AXES}
+    names = figure_labels(entries)
+    assert names[entries[1]] == "ga[population=20,robust={…}]"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # "constrained_layout not applied" is a UserWarning
+        rliable_stats.write_figures(stats, tmp_path, None, names)
+        anytime.write_figures(curves, tmp_path, names=names)
+    with pytest.warns(UserWarning, match="constrained_layout not applied"):
+        rliable_stats.write_figures(stats, tmp_path, None)  # what the names prevent

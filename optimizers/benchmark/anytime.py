@@ -157,6 +157,7 @@ def write_figures(
     *,
     palette: Mapping[str, str] | None = None,
     best_known: Mapping[str, float | None] | None = None,
+    names: Mapping[str, str] | None = None,
 ) -> dict[str, Path]:
     """``anytime-evaluations.png`` and ``anytime-time.png`` in ``out`` (only those with
     data): one panel per scenario, the median as a line, the interquartile range shaded,
@@ -166,7 +167,9 @@ def write_figures(
     score / best known − 1, on a log scale (the few-percent gaps between good solvers are
     decades apart there; a failure's penalty is far above), clipped at :data:`GAP_FLOOR`,
     where a dashed reference line marks the best known; without it, the score itself.
-    ``palette``: the board's colour per entry. A panel whose curves have one seed says so.
+    ``palette``: the board's colour per entry; ``names``: an entry's name in the legend where
+    it differs from its key (as in :func:`optimizers.benchmark.rliable_stats.write_figures`).
+    A panel whose curves have one seed says so.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -224,7 +227,8 @@ def write_figures(
             for axis_ in (ax.xaxis, ax.yaxis):  # log axes label their minor ticks, unreadably
                 axis_.set_minor_formatter(NullFormatter())
             ax.tick_params(labelsize="small")
-        handles = [Line2D([], [], color=colours[e], lw=1.6, label=e) for e in entries]
+        handles = [Line2D([], [], color=colours[e], lw=1.6, label=(names or {}).get(e, e))
+                   for e in entries]  # fmt: skip
         figure.legend(handles=handles, loc="outside right center", fontsize="small")
         figure.supxlabel(LABELS[axis], fontsize="medium")
         figure.supylabel("gap to best known E (best score / best known − 1)"

@@ -400,19 +400,24 @@ def _padded(lo: float, hi: float, fraction: float = 0.08, least: float = 0.02):
 
 
 def write_figures(
-    stats: Mapping[str, Any], out: Path, palette: Mapping[str, str] | None = None
-) -> dict[str, Path]:
+    stats: Mapping[str, Any], out: Path, palette: Mapping[str, str] | None = None,
+    names: Mapping[str, str] | None = None,
+) -> dict[str, Path]:  # fmt: skip
     """The three PNGs of :data:`FIGURES` in ``out``: the aggregates with their intervals,
     the performance profiles (``rliable.plot_utils``) and the probability of improvement.
 
     ``palette``: the board's colour per entry (:mod:`optimizers.benchmark.palette`);
-    without it, seaborn's colour-blind palette in the order of the entries. With fewer than
-    :data:`MIN_SEEDS` seeds the intervals and bands are not drawn and the figure says so.
+    without it, seaborn's colour-blind palette in the order of the entries. ``names``: an
+    entry's name on the figures where it differs from its key (the leaderboard shortens
+    settings' objects, :func:`optimizers.benchmark.leaderboard.sweep_report.figure_labels`,
+    so that a long name does not push the axes out). With fewer than :data:`MIN_SEEDS` seeds
+    the intervals and bands are not drawn and the figure says so.
     """
     from rliable import plot_utils
 
     order = stats["order"]
     colours = dict(palette) if palette else _colours(order)
+    shown = {k: (names or {}).get(k, k) for k in order}
     few = min(stats["entries"][k]["runs"] for k in order) < MIN_SEEDS
     note = (f"{min(stats['entries'][k]['runs'] for k in order)} seed(s): intervals undefined, "
             "estimates only")  # fmt: skip
@@ -431,7 +436,7 @@ def write_figures(
                     markeredgecolor="k")  # fmt: skip
         values = [stats["entries"][k][name][f] for k in order for f in ("low", "high", "value")]
         ax.set_xlim(*_padded(min(values), max(values)))
-        ax.set_yticks(range(len(order)), order if i == 0 else [""] * len(order))
+        ax.set_yticks(range(len(order)), [shown[k] for k in order] if i == 0 else [""] * len(order))
         ax.set_ylim(len(order) - 0.4, -0.6)
         ax.set_title(name)
         ax.grid(True, axis="x", alpha=0.25)
@@ -454,7 +459,7 @@ def write_figures(
     ax.set_ylim(-0.04, 1.04)
     from matplotlib.lines import Line2D
 
-    handles = [Line2D([], [], color=colours[k], lw=2, label=k) for k in order]
+    handles = [Line2D([], [], color=colours[k], lw=2, label=shown[k]) for k in order]
     figure.legend(handles=handles, loc="outside right center", fontsize="small")
     ax.set_title("Performance profiles" + (f" ({note})" if few else " (95 % bootstrap bands)"))
     paths["profiles"] = save_report_png(figure, out / FIGURES["profiles"])
@@ -464,8 +469,9 @@ def write_figures(
     ax = figure.add_subplot()
     if forward:
         plot_utils.plot_probability_of_improvement(
-            {f"{r['x']}\0{r['y']}": r["probability"] for r in forward},
-            {f"{r['x']}\0{r['y']}": ((r["probability"],) * 2 if few else (r["low"], r["high"]))
+            {f"{shown[r['x']]}\0{shown[r['y']]}": r["probability"] for r in forward},
+            {f"{shown[r['x']]}\0{shown[r['y']]}": ((r["probability"],) * 2 if few
+                                                  else (r["low"], r["high"]))
              for r in forward},
             pair_separator="\0", ax=ax, labelsize="medium", ticklabelsize="small",
             xticks=[0.0, 0.25, 0.5, 0.75, 1.0],

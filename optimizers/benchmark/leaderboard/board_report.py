@@ -35,7 +35,7 @@ from optimizers.benchmark.leaderboard.stats import (
     scenario_groups,
     summary_sentence,
 )
-from optimizers.benchmark.leaderboard.sweep_report import sweep_sentence
+from optimizers.benchmark.leaderboard.sweep_report import figure_labels, sweep_sentence
 from optimizers.benchmark.palette import board_palette
 
 __all__ = ["REGENERATE", "write_board_report"]
@@ -107,7 +107,8 @@ def write_board_report(
                 "threshold, with 95 % bootstrap bands",
                 "improvement": "probability of improvement P(X > Y) with 95 % intervals",
             }
-            for name, path in rliable_stats.write_figures(stats, out, palette).items():
+            names = figure_labels(stats["order"])
+            for name, path in rliable_stats.write_figures(stats, out, palette, names).items():
                 figures[name] = (path.read_bytes(), f"{path.name}: {captions[name]}. {REGENERATE}")
     if section:
         section += "\nFigures: " + ", ".join(
@@ -117,7 +118,8 @@ def write_board_report(
 
     curves = anytime.anytime_curves(rows, labels, suite.ids())
     if have_plots:
-        written = anytime.write_figures(curves, out, palette=palette, best_known=best_known)
+        written = anytime.write_figures(curves, out, palette=palette, best_known=best_known,
+                                        names=figure_labels(set(labels)))  # fmt: skip
         for axis, path in written.items():
             caption = (f"{path.name}: gap of the best score so far to the best known E "
                        f"(log; dashed: the best known) against {anytime.LABELS[axis]}, median "
