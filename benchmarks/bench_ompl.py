@@ -17,16 +17,20 @@ several scenarios, a last table gives each planner's ratio per scenario; the mac
 load average is printed before and after each scenario.
 
     python benchmarks/bench_ompl.py [--scenario paper] [--budget 2000] [--seeds 3]
-        [--solvers ompl-rrt,ompl-kpiece,ompl-est,random,receding] [--before]
+        [--solvers ompl-rrt,ompl-kpiece,ompl-est,random,receding] [--before [PATH]]
     python benchmarks/bench_ompl.py --suite ua-bench-v3 --scenario all --seeds 2 \
         --solvers ompl-rrt,ompl-kpiece,ompl-est,random
 
 ``--scenario`` takes one name or id, several comma-separated, or ``all`` (every scenario of
-``--suite``). ``--before`` also runs each OMPL planner on the old propagation path
-(``stepping = "advance_states"``: the checked batch function on one row per call, before
-the lean :class:`ua_env.rollouts.stepper.IntervalStepper`), listed as ``<name>:before``, so
-that one run gives the cost ratio before and after. Every solver runs with one numba
-thread, as in a leaderboard worker. Needs the ``planning`` extra (``ompl``).
+``--suite``). ``--before`` also runs each OMPL planner on an older propagation path, listed
+as ``<name>:before``, so that one run gives the cost ratio before and after: ``uncached``
+(the default) steps every propagation (``reuse=False``: before repeated propagations were
+answered from memory, see ``optimizers.solvers.ompl_planners``), ``advance_states`` also
+steps through the checked batch function on one row per call (``stepping =
+"advance_states"``, before the lean :class:`ua_env.rollouts.stepper.IntervalStepper`). An
+OMPL row's *steps/eval* counts the RK4 steps run, so reused propagations lower it. Every
+solver runs with one numba thread, as in a leaderboard worker. Needs the ``planning``
+extra (``ompl``).
 """
 
 from __future__ import annotations
@@ -44,8 +48,13 @@ from optimizers.benchmark.suite import load_suite
 from ua_env import load_scenario, simulate_batch
 
 DEFAULT_SOLVERS = "ompl-rrt,ompl-kpiece,ompl-est,random,receding"
-#: The suffix of an OMPL planner run on the old propagation path (``--before``).
+#: The suffix of an OMPL planner run on an old propagation path (``--before``).
 BEFORE = ":before"
+#: ``--before``'s choices: the settings of the old path they name.
+OLD_PATHS = {
+    "uncached": {"reuse": False},
+    "advance_states": {"reuse": False, "stepping": "advance_states"},
+}
 
 
 def best_after(history, score: float) -> int | None:
@@ -53,25 +62,30 @@ def best_after(history, score: float) -> int | None:
     return next((evals for evals, best in history if best <= score), None)
 
 
-def make_solver(label: str):
-    """The solver of a row label: ``name`` or ``name:before`` (the old OMPL path)."""
+def make_solver(label: str, before: str = "uncached"):
+    """The solver of a row label: ``name``, or ``name:before`` on the old OMPL path
+    ``before`` (a key of :data:`OLD_PATHS`)."""
     if label.endswith(BEFORE):
-        return get_solver(label.removesuffix(BEFORE), stepping="advance_states")
+        return get_solver(label.removesuffix(BEFORE), **OLD_PATHS[before])
     return get_solver(label)
 
 
-def run(label: str, scenario, budget: int, seeds: int) -> list[tuple[float, float, int, int]]:
+def run(
+    label: str, scenario, budget: int, seeds: int, before: str = "uncached"
+) -> list[tuple[float, float, int, int]]:
     """(score, wall seconds, evaluations, RK4 steps or -1 if unknown) of each seed's run,
     printed as they finish."""
     rows = []
-    make_solver(label).solve(scenario, budget=2, seed=0)  # compiled code loaded: not timed
+    make_solver(label, before).solve(scenario, budget=2, seed=0)  # code loaded: not timed
     for seed in range(seeds):
         start = time.perf_counter()
-        result = make_solver(label).solve(scenario, budget=budget, seed=seed)
+        result = make_solver(label, before).solve(scenario, budget=budget, seed=seed)
         seconds = time.perf_counter() - start
         runs = ""
         if "runs" in result.extra and "exact_runs" in result.extra:
             runs = f"  planning runs {result.extra['runs']} ({result.extra['exact_runs']} exact)"
+        if "reused" in result.extra:
+            runs += f", {result.extra['reused']} of {result.extra['propagations']} reused"
         print(
             f"  {label:19s} seed {seed}  score {result.score:.6g} ({result.outcome.label})  "
             f"evaluations {result.evaluations}, best after "
@@ -98,12 +112,14 @@ def load_average() -> str:
         return "unknown"
 
 
-def bench_scenario(where: str, scenario, names: list[str], budget: int, seeds: int) -> dict:
+def bench_scenario(
+    where: str, scenario, names: list[str], budget: int, seeds: int, before: str = "uncached"
+) -> dict:
     """Run every solver of ``names`` on one scenario and print its table; returns each
     solver's cost of one evaluation divided by random's."""
     print(f"load average (1, 5, 15 min) at the start: {load_average()}")
     print(f"{where}, budget {budget} evaluations, seeds 0-{seeds - 1}:")
-    summary = {name: run(name, scenario, budget, seeds) for name in names}
+    summary = {name: run(name, scenario, budget, seeds, before) for name in names}
     cost = {
         name: sum(row[1] for row in rows) / sum(row[2] for row in rows)
         for name, rows in summary.items()
@@ -151,8 +167,11 @@ def main(argv=None) -> None:
     parser.add_argument("--solvers", default=DEFAULT_SOLVERS, help="comma-separated names")
     parser.add_argument(
         "--before",
-        action="store_true",
-        help="also run the OMPL planners on the old propagation path (advance_states)",
+        nargs="?",
+        const="uncached",
+        default=None,
+        choices=sorted(OLD_PATHS),
+        help="also run the OMPL planners on an old propagation path (default: uncached)",
     )
     args = parser.parse_args(argv)
     if args.budget < 2 or args.seeds < 1:
@@ -171,7 +190,9 @@ def main(argv=None) -> None:
     for scenario_id in ids:
         scenario = scenario_id if suite is None else suite[scenario_id].scenario
         where = scenario_id if suite is None else f"{args.suite} {scenario_id}"
-        ratios[scenario_id] = bench_scenario(where, scenario, names, args.budget, args.seeds)
+        ratios[scenario_id] = bench_scenario(
+            where, scenario, names, args.budget, args.seeds, args.before or "uncached"
+        )
     if len(ids) > 1:
         planners = [name for name in names if name != "random"]
         print("cost of one evaluation / one of random, per scenario:")

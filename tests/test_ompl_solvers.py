@@ -27,7 +27,6 @@ from optimizers import Problem, available_solvers, get_solver  # noqa: E402
 from optimizers.solvers.base import BudgetExhausted, Progress  # noqa: E402
 from optimizers.solvers.ompl_planners import (  # noqa: E402
     PLANNERS,
-    STEPPINGS,
     IntervalPlanner,
     PlannedPath,
     StateCodec,
@@ -90,12 +89,15 @@ def test_a_prefix_is_completed_by_holding_its_last_psc():
     assert PlannedPath((), 0.0, False, 0).sequence(3).tolist() == [0, 0, 0]
 
 
-@pytest.mark.parametrize("stepping", STEPPINGS)
+@pytest.mark.parametrize(
+    ("stepping", "reuse"), [("stepper", False), ("advance_states", False), ("stepper", True)]
+)
 @pytest.mark.parametrize("name", NAMES)
-def test_budget_accounting_k_propagations_are_one_evaluation(name, stepping, monkeypatch):
+def test_budget_accounting_k_propagations_are_one_evaluation(name, stepping, reuse, monkeypatch):
     """Count the interval propagations independently (every step the planner makes, on
-    either path): the evaluations are the distinct sequences scored plus the propagations
-    in units of K, rounded up, within the budget and using all of it but one at most."""
+    either path, and the repeats answered from memory): the evaluations are the distinct
+    sequences scored plus the propagations in units of K, rounded up, within the budget and
+    using all of it but one at most."""
     calls = []
     step = IntervalStepper.step
 
@@ -112,10 +114,11 @@ def test_budget_accounting_k_propagations_are_one_evaluation(name, stepping, mon
     scenario, budget = paper_k6(), 60
     reports: list[Progress] = []
     problem = make_problem(scenario, budget, callback=reports.append)
-    extra = get_solver(name, stepping=stepping)._search(problem)
+    extra = get_solver(name, stepping=stepping, reuse=reuse)._search(problem)
     k = scenario.n_intervals
-    propagations = sum(calls)
+    propagations = sum(calls) + extra["reused"]
     assert all(n == 1 for n in calls)  # one state at a time
+    assert (extra["reused"] > 0) == reuse  # K = 6 and 3 PSCs: repeats from the first run
     assert extra["propagations"] == propagations
     assert extra["propagation_evaluations"] == math.ceil(propagations / k)
     scored = len(problem._memo)
@@ -150,6 +153,8 @@ def test_bad_settings_are_refused():
             get_solver("ompl-rrt", time_limit=bad)
     with pytest.raises(ValueError, match="stepping"):
         get_solver("ompl-est", stepping="fast")
+    with pytest.raises(TypeError, match="reuse"):
+        get_solver("ompl-est", reuse=1)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -251,10 +256,11 @@ def test_the_stepper_refuses_a_bad_switch_once_at_set_up():
 @pytest.mark.parametrize("planner", sorted(set(PLANNERS.values())))
 def test_an_ompl_plans_end_state_is_simulates_to_the_bit_on_both_paths(planner):
     """The planner's own propagated end state (decoded from OMPL's last state) equals
-    simulate's final state to the bit, and the old path plans the very same path."""
+    simulate's final state to the bit, and the old paths (every propagation stepped, by
+    the stepper or by advance_states) plan the very same path with the same steps."""
     paths = {}
-    for stepping in STEPPINGS:
-        planning = IntervalPlanner(PAPER, planner, seed=7, stepping=stepping)
+    for stepping, reuse in [("stepper", True), ("stepper", False), ("advance_states", False)]:
+        planning = IntervalPlanner(PAPER, planner, seed=7, stepping=stepping, reuse=reuse)
         path = planning.plan(50_000)
         assert path.exact
         solution = planning._setup.getSolutionPath()
@@ -263,12 +269,62 @@ def test_an_ompl_plans_end_state_is_simulates_to_the_bit_on_both_paths(planner):
         replay = simulate(PAPER, path.sequence(PAPER.n_intervals))
         np.testing.assert_array_equal(end, replay.final_state)
         assert path.energy == replay.energy
-        # The RK4 steps counted: every propagation's accepted steps, at most a whole
-        # interval each, at least the solution path's whole horizon.
+        # The RK4 steps counted: every stepped propagation's accepted steps, at most a
+        # whole interval each, at least the solution path's whole horizon (each of its
+        # intervals was stepped once in this run).
         per_interval = PAPER.n_steps // PAPER.n_intervals
-        assert replay.steps <= planning.steps <= planning.propagations * per_interval
-        paths[stepping] = path, planning.steps
-    assert paths["stepper"] == paths["advance_states"]
+        stepped = planning.propagations - planning.reused
+        assert replay.steps <= planning.steps <= stepped * per_interval
+        paths[stepping, reuse] = path, planning.steps, planning.reused
+    reused, *stepped = paths.values()
+    assert stepped[0] == stepped[1] and stepped[0][2] == 0
+    assert reused[0] == stepped[0][0] and reused[1] < stepped[0][1]  # fewer steps, same path
+
+
+def _v3(entry: str):
+    from optimizers.benchmark.suite import load_suite
+
+    return load_suite("ua-bench-v3")[entry].scenario
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("entry", ["middle-circle", "last-polygon", "first-circle-physical"])
+def test_reused_propagations_change_nothing_but_the_work(name, entry):
+    """Answering repeated propagations from memory gives the very result of stepping each
+    one: the same score, sequence, evaluations, history and planning runs, per seed; only
+    the RK4 steps run are fewer."""
+    scenario = _v3(entry)
+    for seed in (0, 1):
+        runs = [
+            get_solver(name, reuse=reuse).solve(scenario, budget=150, seed=seed)
+            for reuse in (False, True)
+        ]
+        stepped, reused = (
+            (r.score, r.outcome, r.sequence.tolist(), r.evaluations, r.history) for r in runs
+        )
+        assert stepped == reused
+        plain = [{k: v for k, v in r.extra.items() if k not in ("reused", "steps")} for r in runs]
+        assert plain[0] == plain[1]
+        assert runs[0].extra["reused"] == 0 < runs[1].extra["reused"]
+        assert runs[1].extra["steps"] < runs[0].extra["steps"]
+
+
+def test_a_model_whose_controller_remembers_is_stepped_every_time():
+    """With a measurement delay a result depends on the stepper's memory, not on the
+    state alone: nothing is reused."""
+    from test_digital_controller import physical
+
+    from ua_env.scenarios.plant import Disturbances
+
+    scenario = physical(disturbances=Disturbances(sample_hold=True, delay=0.02))
+    planning = IntervalPlanner(scenario, "KPIECE1", seed=3)
+    for _ in range(3):
+        planning.plan(400)
+    assert planning.propagations > 0 and planning.reused == 0
+    planning = IntervalPlanner(PAPER, "KPIECE1", seed=3)  # the same runs without memory
+    for _ in range(3):
+        planning.plan(400)
+    assert planning.reused > 0
 
 
 def test_the_state_codec_scales_by_powers_of_two_and_decodes_exactly():

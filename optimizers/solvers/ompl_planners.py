@@ -10,7 +10,8 @@ extra) as kinodynamic planning:
 * **propagation**: :class:`ua_env.rollouts.stepper.IntervalStepper`, one call of the
   project's compiled interval step (:func:`ua_env.physics.integrator.advance`, the one
   every engine runs) per state, as OMPL asks for them, from time ``j * switch_interval``,
-  into a workspace and a state buffer allocated once per solve and checked once;
+  into a workspace and a state buffer allocated once per solve and checked once; a
+  propagation asked for again is answered from memory (see *Repeated propagations*);
 * **validity**: not failed: an interval that ends in a collision, a singular inertia
   matrix or a divergence gives an invalid state, which the planner discards;
 * **goal**: all K intervals played (``j = K``), so a solution path is a whole switching
@@ -29,6 +30,16 @@ run; the sequence the run returns is then scored by
 result, its history and the leaderboard all use the same scores. A run may propagate only
 what the budget has left after reserving that one evaluation.
 
+**Repeated propagations**: every planning run grows a fresh tree from the same start, and
+a node is extended again by controls that floor to a PSC it had: of a job's propagations on
+``middle-circle``, 73-97 % repeat an earlier one. The step is deterministic, so a result is
+kept by its start state (the decoded ``[q, qdot]``, bit for bit), interval and PSC, and a
+repeat is answered from it without stepping: the same trees, paths, scores and evaluations.
+A repeat still counts as a propagation (the budget counts what the planner asks for, as if
+each were stepped); ``extra`` gives ``reused``, and ``steps`` counts the RK4 steps run. A
+model whose controller remembers past steps (a delay, a torque response) is stepped every
+time: its result depends on the stepper's memory, not on the state alone.
+
 **Seeding**: ``ompl.util.RNG.setSeed`` with a seed drawn from the run's ``problem.rng``,
 before any of the run's OMPL objects exist; OMPL then repeats exactly (it logs an error that
 seeding after the first RNG "will not lead to deterministic sampling", which is silenced:
@@ -40,10 +51,8 @@ setting here is the same deadline, the smaller of the two winning). No planning 
 after it, and the running one is terminated there (OMPL's termination condition), its path
 still scored, even with budget left; the result's ``stopped_by`` is then ``"time"`` and its
 ``extra`` says ``capped``. A capped run depends on the machine's speed, so it repeats only
-where the cap does not bite. The OMPL planners still propagate one interval at a time
-through Python callbacks, a few times slower per evaluation than a batched rollout
-(``benchmarks/bench_ompl.py`` measures it); the leaderboard gives every solver the same
-time limit (docs/leaderboard.md).
+where the cap does not bite. The leaderboard gives every solver the same time limit;
+``benchmarks/bench_ompl.py`` measures what one OMPL evaluation costs (docs/leaderboard.md).
 
 SST and PDST, OMPL's other control planners, have Python classes but no constructor in the
 ``ompl`` 2.0.1 wheel, so they are not offered; see :data:`PLANNERS`.
@@ -63,8 +72,10 @@ import numba
 from optimizers.solvers.base import Problem, Solver, check_time_limit
 from optimizers.solvers.ompl_states import PlannedPath, StateCodec
 from optimizers.solvers.registry import register_solver
+from ua_env.io.checks import check_bool
 from ua_env.physics.outcome import Outcome
 from ua_env.rollouts.batch import advance_states
+from ua_env.rollouts.controller_memory import has_memory
 from ua_env.rollouts.stepper import IntervalStepper
 from ua_env.scenarios.scenario import Scenario
 
@@ -84,6 +95,11 @@ __all__ = [
 #: How :class:`IntervalPlanner` may step a state (its ``stepping``): the lean stepper, or
 #: the checked batch function of before (for the cost comparison of bench_ompl.py).
 STEPPINGS = ("stepper", "advance_states")
+
+#: The most propagation results one :class:`IntervalPlanner` keeps for repeats (a few
+#: hundred bytes each): past it, new results are no longer kept (those kept are still reused).
+REUSE_LIMIT = 1 << 18
+
 
 def import_ompl():
     """``(ompl.base, ompl.control, ompl.util)``, or an ImportError naming the extra."""
@@ -117,8 +133,9 @@ def _ompl_log_level(util, level):
 
 @dataclass
 class _Ledger:
-    """The propagation count, its cap, the RK4 steps run and the energy of every interval
-    the planner played.
+    """The propagation count, its cap, the RK4 steps run, the propagations answered from
+    ``known`` (the results by start state, interval and PSC: the module's *Repeated
+    propagations*) and the energy of every interval the planner played.
 
     The OMPL callbacks close over this and nothing of OMPL's: a callback that referred to an
     OMPL object would make a reference cycle through C++ that Python cannot collect.
@@ -127,6 +144,10 @@ class _Ledger:
     propagations: int = 0
     cap: int = 0
     steps: int = 0
+    reused: int = 0
+    known: dict[tuple[bytes, int, int], tuple[tuple[float, ...] | None, float]] = field(
+        default_factory=dict
+    )
     energies: dict[tuple[float, ...], float] = field(default_factory=dict)
 
 
@@ -147,6 +168,10 @@ class IntervalPlanner:
             checked or allocated per call) or ``"advance_states"`` (the checked batch
             function on one row, the path before it; kept for ``benchmarks/bench_ompl.py``'s
             comparison). Both give the same numbers to the last bit.
+        reuse: answer a propagation asked for again from the first one's result (the
+            module's *Repeated propagations*; ``"stepper"`` only, and never for a model
+            whose controller remembers past steps); False steps every time. The same
+            plans either way.
 
     :meth:`plan` runs the planner once, a fresh tree each time, the generator going on.
     """
@@ -160,6 +185,7 @@ class IntervalPlanner:
         seed: int | None = None,
         angle_cells: int = 16,
         stepping: str = "stepper",
+        reuse: bool = True,
     ):
         ob, oc, ou = import_ompl()
         if not hasattr(oc, planner):
@@ -209,6 +235,9 @@ class IntervalPlanner:
             state_dims = range(codec.dimension - 1)
             interval_scale = scales[index]
             top = n_controllers - 1
+            # The results kept for repeats; None steps every time (the stepper's controller
+            # memory would make a result depend on the call before it).
+            known = ledger.known if reuse and not has_memory(stepper.model) else None
 
             def propagate(start, control, duration, result):
                 coordinate = start[index]
@@ -219,17 +248,32 @@ class IntervalPlanner:
                 for d in state_dims:
                     x[d] = start[d] / scales[d]
                 psc = int(control[0])
-                status, energy, steps, _ = step(interval, psc if psc < top else top)
+                if psc > top:
+                    psc = top
                 ledger.propagations += 1
-                ledger.steps += steps
-                if status:
+                # Keyed by the decoded state's bytes: the very input of the step (0.0 and
+                # -0.0, equal as floats, are told apart).
+                key = (x.tobytes(), interval, psc) if known is not None else None
+                outcome = known.get(key) if key is not None else None
+                if outcome is None:
+                    status, energy, steps, _ = step(interval, psc)
+                    ledger.steps += steps
+                    values = None
+                    if not status:
+                        values = (*[v * s for v, s in zip(x.tolist(), scales, strict=False)],
+                                  (interval + 1) * interval_scale)  # fmt: skip
+                    outcome = values, energy
+                    if key is not None and len(known) < REUSE_LIMIT:
+                        known[key] = outcome
+                else:
+                    ledger.reused += 1
+                values, energy = outcome
+                if values is None:
                     result[index] = -1.0  # failed: invalid
                     return
-                values = [v * s for v, s in zip(x.tolist(), scales, strict=False)]
-                values.append((interval + 1) * interval_scale)
                 for d, value in enumerate(values):
                     result[d] = value
-                ledger.energies[tuple(values)] = energy
+                ledger.energies[values] = energy
 
         elif stepping == "advance_states":  # the old path, for benchmarks/bench_ompl.py
 
@@ -284,8 +328,14 @@ class IntervalPlanner:
 
     @property
     def steps(self) -> int:
-        """RK4 steps those propagations ran (a failed one stops at its failure)."""
+        """RK4 steps those propagations ran (a failed one stops at its failure; a reused
+        one runs none)."""
         return self._ledger.steps
+
+    @property
+    def reused(self) -> int:
+        """Propagations answered from an earlier one's result (see ``reuse``)."""
+        return self._ledger.reused
 
     def plan(self, max_propagations: int, deadline: float = math.inf) -> PlannedPath:
         """Plan once, with at most ``max_propagations`` interval propagations, from a fresh
@@ -330,6 +380,8 @@ class OMPLPlanner(Solver):
         stepping: how a state is propagated (:class:`IntervalPlanner`'s ``stepping``): the
             lean ``"stepper"`` (default) or the old ``"advance_states"``, kept for the cost
             comparison of ``benchmarks/bench_ompl.py``.
+        reuse: answer repeated propagations from memory (default; the same results, see
+            :class:`IntervalPlanner`); False for the cost comparison of bench_ompl.py.
 
     Needs the ``planning`` extra (``ompl``); constructing a solver without it raises an
     ImportError that says so.
@@ -343,16 +395,19 @@ class OMPLPlanner(Solver):
         angle_cells: int = 16,
         time_limit: float | None = None,
         stepping: str = "stepper",
+        reuse: bool = True,
     ):
         if isinstance(angle_cells, bool) or not isinstance(angle_cells, int) or angle_cells < 1:
             raise ValueError(f"angle_cells must be a positive integer, got {angle_cells!r}")
         if stepping not in STEPPINGS:
             raise ValueError(f"stepping must be one of {', '.join(STEPPINGS)}, got {stepping!r}")
         time_limit = check_time_limit(time_limit)
+        check_bool("reuse", reuse)
         import_ompl()
         self.angle_cells = angle_cells
         self.time_limit = time_limit  # Solver.solve makes it the Problem's deadline
         self.stepping = stepping
+        self.reuse = reuse
 
     def default_budget(self, scenario) -> int:
         return 5_000
@@ -377,6 +432,7 @@ class OMPLPlanner(Solver):
                 seed=int(problem.rng.integers(1, 2**31)),
                 angle_cells=self.angle_cells,
                 stepping=self.stepping,
+                reuse=self.reuse,
             )
             runs = exact = charged = 0
             while True:
@@ -415,6 +471,7 @@ class OMPLPlanner(Solver):
             "exact_runs": exact,
             "propagations": planner.propagations,
             "steps": planner.steps,
+            "reused": planner.reused,
             "propagation_evaluations": charged,
             "time_limit": problem.time_limit,
             "stepping": self.stepping,
