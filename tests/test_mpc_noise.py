@@ -181,32 +181,28 @@ def test_a_push_the_forecast_missed_is_followed(reforecast):
     np.testing.assert_array_equal(ensemble.estimate, pushed)
 
 
-def test_the_gate_follows_a_systematic_rate_innovation():
+def test_reforecast_once_forecasts_again_at_the_first_update_only():
     """Rates measured off the members' forecast by 0.1, 0.3 and 0.9 rad/s at three
     intervals in a row, on a scenario that states no noise: each time beyond twice the
-    noise estimated so far, so ``reforecast`` forecasts again at every one. Off by the same
-    sign each time (the motion a delay or a motor lag makes the forecast miss) the gate
-    forecasts again only at the first, with no earlier innovation to compare, and follows
-    the rest as motion; off by alternating signs (white noise) it changes nothing."""
+    noise estimated so far, so ``reforecast`` forecasts again at every one; with
+    ``reforecast_once`` only at the first, whose forecast knew only the stated noise."""
     n = PAPER.n_joints
     start = np.asarray(UNTOLD.start, dtype=np.float64)
 
-    def forecast_again(signs, gate):
+    def filtered(once):
         ensemble = ArmEnsemble(UNTOLD, 8, seed=0, track_state=True, reforecast=True,
-                               reforecast_gate=gate)  # fmt: skip
+                               reforecast_once=once)  # fmt: skip
         ensemble.begin(start, start)
         state = start
-        for j, sign in enumerate(signs):
+        for j in range(3):
             measured = advance_states(UNTOLD, state[None, :], j, 2).state[0]
-            measured[n:] += sign * 0.1 * 3**j
+            measured[n:] += 0.1 * 3**j
             ensemble.update(state, j, 2, measured)
             state = measured
         return ensemble.reforecasts
 
-    assert forecast_again((1, 1, 1), False) == [0, 1, 2]
-    assert forecast_again((1, 1, 1), True) == [0]
-    alternating = forecast_again((1, -1, 1), False)
-    assert alternating[1:] and forecast_again((1, -1, 1), True) == alternating
+    assert filtered(False) == [0, 1, 2]
+    assert filtered(True) == [0]
 
 
 def test_a_noisy_closed_loop_repeats_by_seed():
@@ -233,7 +229,7 @@ def test_a_noisy_closed_loop_repeats_by_seed():
         (dict(identify=4, verify=2, verify_cost="yes"), "verify_cost"),
         (dict(identify=4, reforecast=True), "reforecast"),
         (dict(identify=4, track_state=True, reforecast=0), "reforecast"),
-        (dict(identify=4, track_state=True, reforecast_gate=True), "reforecast_gate"),
+        (dict(identify=4, track_state=True, reforecast_once=True), "reforecast_once"),
     ],
 )
 def test_bad_tracking_settings_are_refused(kwargs, message):

@@ -131,7 +131,7 @@ class ArmEnsemble:
         start_noise: float = 1.0,
         track_state: bool = False,
         reforecast: bool = False,
-        reforecast_gate: bool = False,
+        reforecast_once: bool = False,
         virtual_force: bool = True,
     ):
         if size < 2:
@@ -162,7 +162,7 @@ class ArmEnsemble:
         self.n = n
         self.track_state = bool(track_state)
         self.reforecast = bool(reforecast)
-        self.reforecast_gate = bool(reforecast_gate)
+        self.reforecast_once = bool(reforecast_once)
         self.sigma, self.noise_scale = sigma, noise_scale
         # The noise the controller is told (0 if none): the floor of the estimated noise.
         self.told = np.concatenate([np.full(n, u.q_noise), np.full(n, u.qd_noise)])
@@ -181,7 +181,6 @@ class ArmEnsemble:
         self._excess: list[float] = []  # the rates' squared innovations beyond the forecast
         self.update_rows = 0  # the rows over one interval the last update rolled
         self.reforecasts: list[int] = []  # the intervals whose update forecast again
-        self._rate_innovation: np.ndarray | None = None  # the last update's, first forecast
 
     def copy(self) -> ArmEnsemble:
         """An independent filter in the same state (the prior and template shared)."""
@@ -254,15 +253,16 @@ class ArmEnsemble:
                 var = y[:, n:].var(axis=0, ddof=1)
                 innovation = measured[n:] - y[:, n:].mean(axis=0)
                 shown = math.sqrt(max(0.0, float(np.mean(innovation**2 - var))))
+                # Once: after the first update the noise is estimated, and what later
+                # innovations show beyond it is motion the forecast missed, to be followed.
                 if shown > 2.0 * max(self.noise[n], self.sigma[n]) and not (
-                    self.reforecast_gate and self._systematic(innovation)
+                    self.reforecast_once and self._excess
                 ):
                     noise = self.noise.copy()
                     noise[n:] = shown
                     step = self._forecast(start, interval, psc, memory, noise)
                     self.update_rows += self.size
                     self.reforecasts.append(interval)
-                self._rate_innovation = innovation
         done = step.completed
         if done.sum() < 2:  # nothing to learn from: the members cannot tell the motion
             if self.track_state:
@@ -292,15 +292,6 @@ class ArmEnsemble:
             self.states = np.empty_like(self.states)
             self.states[done] = states
             self.states[~done] = states[order[~done] % len(p)]
-
-    def _systematic(self, innovation) -> bool:
-        """Whether the rates' ``innovation`` (n) keeps the sign of the last update's on
-        every joint (``reforecast_gate``): white noise does so by chance with probability
-        2**-n; the motion a delayed or lagging controller, a push or a model error makes
-        the forecast miss does so from one interval to the next, and is followed as motion
-        (no second forecast) instead of widening the members."""
-        last = self._rate_innovation
-        return last is not None and bool(np.all(np.sign(innovation) == np.sign(last)))
 
     def _forecast(self, start, interval: int, psc: int, memory, noise):
         """The members rolled over ``interval`` under ``psc``: from their own states with

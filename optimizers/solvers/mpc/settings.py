@@ -118,11 +118,12 @@ class MPCSettings:
             exceeds what it allows, and the estimate falls back to the noisy measurement
             (docs/robustness.md, "Closed loop: mpc"). Costs M rows over one interval when
             it forecasts again.
-        reforecast_gate: with ``reforecast``, no second forecast when the rates'
-            innovation keeps the sign of the last interval's on every joint (a systematic
-            innovation: a delay, a motor lag, a push, a model error, which the members
-            should follow as motion, not take for noise; white noise does so with
-            probability 2**-n). False: every large innovation forecasts again.
+        reforecast_once: with ``reforecast``, the second forecast only at the filter's
+            first update, whose forecast knows only the noise the scenario states; later
+            updates forecast with the rates' noise estimated so far, and what an
+            innovation shows beyond it is motion the forecast missed (a delay, a motor lag,
+            torque noise, a push: the arm did move so), followed, not taken for noise
+            (False: every update whose innovation exceeds twice the assumed noise).
     """
 
     replan_budget: int = 48
@@ -145,7 +146,7 @@ class MPCSettings:
     guard: bool = False
     guard_goal: bool = False
     reforecast: bool = False
-    reforecast_gate: bool = False
+    reforecast_once: bool = False
     first_members: int = 0
 
     def __post_init__(self) -> None:
@@ -162,7 +163,7 @@ class MPCSettings:
         _check_number("verify_margin", self.verify_margin, "a finite number >= 0 [m]",
                       lambda v: v >= 0)  # fmt: skip
         for label in ("track_state", "verify_cost", "guard", "guard_goal", "reforecast",
-                      "reforecast_gate"):
+                      "reforecast_once"):
             if not isinstance(getattr(self, label), bool):
                 raise ValueError(f"{label} must be True or False, got {getattr(self, label)!r}")
         if self.track_state and not self.identify:
@@ -171,8 +172,8 @@ class MPCSettings:
         if self.reforecast and not self.track_state:
             raise ValueError("reforecast re-rolls the members' states: it needs "
                              "track_state = True")
-        if self.reforecast_gate and not self.reforecast:
-            raise ValueError("reforecast_gate gates the second forecast: it needs "
+        if self.reforecast_once and not self.reforecast:
+            raise ValueError("reforecast_once limits the second forecast: it needs "
                              "reforecast = True")
         if self.verify_cost and not self.verify:
             raise ValueError("verify_cost compares plans on the verify members: it needs "

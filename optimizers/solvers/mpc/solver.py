@@ -300,7 +300,7 @@ class MPCPolicy:
                                        noise_scale=self.settings.identify_noise,
                                        track_state=self.settings.track_state,
                                        reforecast=self.settings.reforecast,
-                                       reforecast_gate=self.settings.reforecast_gate,
+                                       reforecast_once=self.settings.reforecast_once,
                                        virtual_force=self.virtual_force)  # fmt: skip
             self._ensemble_cache = (scenario, ensemble)
         ensemble = self._ensemble_cache[1]
