@@ -13,8 +13,9 @@ variant's wall time and the load (``uptime``'s 1-minute average) before and afte
         --variants '{"restarts": 0}' '{}'                     # scenarios outside the suite
     python benchmarks/bench_goal_reach.py --solver ga --variants '{}' '{"failed_prefixes": true}'
 
-A variant's ``failed_prefixes`` sets that attribute of the solver (every solver has it),
-the other keys are constructor arguments.
+A variant's keys are constructor arguments; ``failed_prefixes`` is one of every search
+solver (``ga``, ``annealing``, ``mcts``, ``nevergrad``, ``receding``), and for a solver
+without it the attribute of that name that every solver has is set.
 
 Candidate defaults are compared on validation data only: seeds from 100 up
 (``--first-seed``) or ``--set outside``, never the board's seeds 0-4 on its scenarios. The
@@ -39,8 +40,9 @@ import numpy as np
 
 from optimizers.benchmark.layout_feasibility import load_feasibility
 from optimizers.benchmark.suite import load_suite
-from optimizers.solvers.registry import available_solvers, get_solver
+from optimizers.solvers.registry import available_solvers, get_solver, takes_setting
 from ua_env import simulate
+from ua_env.io.checks import check_bool
 from ua_env.scenarios.layouts import seeded_layout
 from ua_env.scenarios.scenario import load_scenario
 
@@ -86,16 +88,16 @@ def chosen_scenarios(parser: argparse.ArgumentParser, args) -> list[tuple[str, o
 
 
 def make_solver(name: str, settings: dict):
-    """The solver ``name`` with ``settings``: its constructor arguments, and
-    ``failed_prefixes`` (a bool), the :class:`~optimizers.solvers.base.Solver` attribute that
-    every solver has (failed prefixes answered from memory, docs/solvers.md)."""
-    settings = dict(settings)
-    failed = settings.pop("failed_prefixes", False)
-    if not isinstance(failed, bool):
-        raise ValueError(f"failed_prefixes must be true or false, got {failed!r}")
-    solver = get_solver(name, **settings)
-    solver.failed_prefixes = failed
-    return solver
+    """The solver ``name`` with ``settings``, its constructor arguments; ``failed_prefixes``
+    (failed prefixes answered from memory, docs/solvers.md) for a solver whose constructor
+    lacks it sets the :class:`~optimizers.solvers.base.Solver` attribute of that name."""
+    if "failed_prefixes" in settings and not takes_setting(name, "failed_prefixes"):
+        settings = dict(settings)
+        failed = check_bool("failed_prefixes", settings.pop("failed_prefixes"), error=ValueError)
+        solver = get_solver(name, **settings)
+        solver.failed_prefixes = failed
+        return solver
+    return get_solver(name, **settings)
 
 
 def run(solver: str, settings: dict, scenario, seed: int, budget: int) -> dict:

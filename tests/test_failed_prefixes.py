@@ -72,3 +72,37 @@ def test_the_robust_objective_scores_every_sequence(four_segment):
     # one plant's failure says nothing of another's: with robust, on is off
     assert run(True, robust={"models": 2}) == run(False, robust={"models": 2})
     assert run(True) != run(False)  # the nominal objective it does change
+
+
+#: The search solvers: ``failed_prefixes`` is a constructor setting of each (the leaderboard's
+#: --solver-settings passes constructor arguments), with its default.
+SEARCH_DEFAULTS = {"ga": False, "annealing": True, "mcts": False, "nevergrad": False,
+                   "receding": False}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", sorted(SEARCH_DEFAULTS))
+def test_a_constructor_setting_of_every_search_solver(name, four_segment):
+    if name == "nevergrad":
+        pytest.importorskip("nevergrad")
+    assert get_solver(name).failed_prefixes is SEARCH_DEFAULTS[name]
+    with pytest.raises(ValueError, match="failed_prefixes must be True or False"):
+        get_solver(name, failed_prefixes="yes")
+    flip = not SEARCH_DEFAULTS[name]
+    runs = [get_solver(name, failed_prefixes=flip).solve(four_segment, seed=5, budget=200)
+            for _ in range(2)]  # fmt: skip
+    default = get_solver(name).solve(four_segment, seed=5, budget=200)
+    assert runs[0].history == runs[1].history  # a seed repeats a run
+    assert runs[0].sequence.tolist() == runs[1].sequence.tolist()
+    assert all(r.evaluations <= 200 for r in [*runs, default])  # within the budget
+    assert runs[0].history != default.history  # the setting reaches the search
+
+
+def test_off_is_the_attribute_off(four_segment):
+    """The constructor's False and the class attribute's False (the one way to set it
+    before it was a constructor setting) run the same search."""
+    by_attribute = get_solver("mcts")
+    by_attribute.failed_prefixes = False
+    by_setting = get_solver("mcts", failed_prefixes=False)
+    runs = [s.solve(four_segment, seed=2, budget=150) for s in (by_attribute, by_setting)]
+    assert runs[0].history == runs[1].history
+    assert runs[0].sequence.tolist() == runs[1].sequence.tolist()

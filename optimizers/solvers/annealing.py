@@ -119,7 +119,7 @@ import numpy as np
 from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.registry import register_solver
 from optimizers.solvers.restarts import Round, rounds
-from ua_env.io.checks import check_int
+from ua_env.io.checks import check_bool, check_int
 
 __all__ = ["SimulatedAnnealing", "propose"]
 
@@ -192,9 +192,7 @@ class SimulatedAnnealing(Solver):
         stall_restart: int | None = None,
         failed_prefixes: bool = True,
     ):
-        if not isinstance(failed_prefixes, bool):
-            raise ValueError(f"failed_prefixes must be True or False, got {failed_prefixes!r}")
-        self.failed_prefixes = failed_prefixes
+        self.failed_prefixes = check_bool("failed_prefixes", failed_prefixes, error=ValueError)
         self.initial = check_int("initial", initial, minimum=0)
         self.initial_acceptance = _check_fraction("initial_acceptance", initial_acceptance)
         self.final_ratio = _check_fraction("final_ratio", final_ratio)

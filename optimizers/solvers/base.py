@@ -403,8 +403,8 @@ class Solver(abc.ABC):
     #: a wall-time limit of the solver's own in seconds (None: none), met through the
     #: same deadline as ``solve``'s ``time_limit`` (the smaller wins)
     time_limit: float | None = None
-    #: score a sequence that starts with the genes of a failed rollout from memory, at no
-    #: cost (:meth:`Problem.evaluate`); off by default (the searches as before, run for run)
+    #: score a sequence that starts with the genes of a failed rollout from memory, at no cost
+    #: (:meth:`Problem.evaluate`); a constructor setting of the search solvers, default off
     failed_prefixes: bool = False
 
     def default_budget(self, scenario: Scenario) -> int:

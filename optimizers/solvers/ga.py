@@ -85,7 +85,7 @@ from optimizers.solvers.ga_operators import (
     two_point_crossover,
 )
 from optimizers.solvers.registry import register_solver
-from ua_env.io.checks import check_int
+from ua_env.io.checks import check_bool, check_int
 
 __all__ = [
     "MAX_SEEDED_SWITCHES",
@@ -147,10 +147,10 @@ PAPER_SETTINGS: Mapping[str, Any] = MappingProxyType(
 SETTINGS_BEFORE_MEMETIC: Mapping[str, Any] = MappingProxyType(
     {"seeded_fraction": 0.0, "local_search": False, "descents": 3, "restart_after": None}
 )
-#: The settings a checkpoint written before ``novel_offspring`` and ``mutated_genes``
-#: existed ran with.
+#: The settings a checkpoint written before ``novel_offspring``, ``mutated_genes`` (or
+#: ``failed_prefixes``) existed ran with.
 SETTINGS_BEFORE_NOVELTY: Mapping[str, Any] = MappingProxyType(
-    {"novel_offspring": False, "mutated_genes": 2.0}
+    {"novel_offspring": False, "mutated_genes": 2.0, "failed_prefixes": False}
 )
 #: The least default budget with the memetic step: the board's budget (and ``receding``'s).
 MEMETIC_BUDGET = 5_000
@@ -190,6 +190,9 @@ class GeneticAlgorithm(Solver):
             sequence was scored before or is another child's of its generation, so that a
             generation scores about ``population - elites`` new sequences instead of the
             few a converged population offers (off, as in the paper).
+        failed_prefixes: score a child that starts with the genes of a failed rollout from
+            memory, at no cost (:attr:`optimizers.solvers.base.Solver.failed_prefixes`;
+            off: on validation seeds it did not change how often the goal is reached).
         checkpoint_path: where to write checkpoints (None: no checkpoints).
         checkpoint_every: generations between checkpoints.
         resume: continue from ``checkpoint_path`` if it exists. A checkpoint of another run
@@ -218,6 +221,7 @@ class GeneticAlgorithm(Solver):
         descents: int = 1,
         restart_after: int | None = 10,
         novel_offspring: bool = False,
+        failed_prefixes: bool = False,
         checkpoint_path: str | Path | None = None,
         checkpoint_every: int = 10,
         resume: bool = False,
@@ -260,6 +264,7 @@ class GeneticAlgorithm(Solver):
         self.descents = descents
         self.restart_after = restart_after
         self.novel_offspring = bool(novel_offspring)
+        self.failed_prefixes = check_bool("failed_prefixes", failed_prefixes, error=ValueError)
         self.checkpoint_path = Path(checkpoint_path) if checkpoint_path is not None else None
         self.checkpoint_every = checkpoint_every
         self.resume = resume
@@ -288,6 +293,7 @@ class GeneticAlgorithm(Solver):
             "descents": self.descents,
             "restart_after": self.restart_after,
             "novel_offspring": self.novel_offspring,
+            "failed_prefixes": self.failed_prefixes,
         }
 
     # ---------------------------------------------------------------------------------
@@ -309,10 +315,9 @@ class GeneticAlgorithm(Solver):
     @staticmethod
     def _statistics() -> tools.Statistics:
         stats = tools.Statistics(key=lambda ind: ind.fitness.values[0])
-        stats.register("best", np.min)
-        stats.register("median", np.median)
-        stats.register("mean", np.mean)
-        stats.register("worst", np.max)
+        for label, reduce in (("best", np.min), ("median", np.median), ("mean", np.mean),
+                              ("worst", np.max)):  # fmt: skip
+            stats.register(label, reduce)
         return stats
 
     def _evaluate(self, problem: Problem, individuals: list) -> int:
@@ -345,11 +350,9 @@ class GeneticAlgorithm(Solver):
         state = self._load_checkpoint(problem, rng, origin) if self.resume else None
         if state is None:
             if problem.remaining < self.population:
-                raise ValueError(
-                    f"a budget of {problem.budget} evaluations cannot pay for the initial "
-                    f"population of {self.population}: give a budget of at least "
-                    f"{self.population} or a smaller population"
-                )
+                raise ValueError(f"a budget of {problem.budget} evaluations cannot pay for the "
+                                 f"initial population of {self.population}: give a budget of "
+                                 f"at least {self.population} or a smaller population")  # fmt: skip
             population = self._fresh(toolbox, problem, rng, self.population)
             hall = tools.HallOfFame(1)
             logbook = tools.Logbook()
@@ -468,12 +471,9 @@ class GeneticAlgorithm(Solver):
                              f"{payload['virtual_force']}")  # fmt: skip
         if payload["seed_fingerprint"] != origin:
             raise CheckpointMismatch(f"checkpoint {path} was written by a run with another seed")
+        k, p = problem.n_intervals, problem.n_controllers
         check_checkpoint(
-            payload,
-            path,
-            n_intervals=problem.n_intervals,
-            n_controllers=problem.n_controllers,
-            generations=self.generations,
+            payload, path, n_intervals=k, n_controllers=p, generations=self.generations
         )
         _, individual_cls = _creator_classes()
 

@@ -84,6 +84,11 @@ Settings (constructor arguments; each checked, a bad one is a one-line ValueErro
         random instead of the prefix's last (default True: holding the last, every tree
         would soon follow the first tree's path, whose sequences cost nothing the second
         time, and spend its share on the random tails alone).
+    failed_prefixes: a sequence that starts with the genes of a rollout that failed within
+        them is scored from memory at no cost
+        (:attr:`optimizers.solvers.base.Solver.failed_prefixes`; default False: the search
+        before it, bit for bit). On validation seeds 100-109 of ``four-segment`` it
+        reached the goal in 6 of 10 runs either way (docs/solvers.md).
 
 Every random choice comes from ``problem.rng``, so a seed repeats a run; the budget is spent
 exactly (the last batch is cut to what is left).
@@ -103,7 +108,7 @@ from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.receding import RecedingHorizon
 from optimizers.solvers.registry import register_solver
 from optimizers.solvers.restarts import Round, rounds
-from ua_env.io.checks import check_int
+from ua_env.io.checks import check_bool, check_int
 
 __all__ = ["MonteCarloTreeSearch"]
 
@@ -146,6 +151,7 @@ class MonteCarloTreeSearch(Solver):
         moved_tails: bool = True,
         polish: float = 0.0,
         stall_restart: int | None = None,
+        failed_prefixes: bool = False,
     ):
         if (
             isinstance(exploration, bool)
@@ -177,6 +183,7 @@ class MonteCarloTreeSearch(Solver):
             None if stall_restart is None
             else check_int("stall_restart", stall_restart, minimum=1)
         )  # fmt: skip
+        self.failed_prefixes = check_bool("failed_prefixes", failed_prefixes, error=ValueError)
 
     def default_budget(self, scenario) -> int:
         return 5_000

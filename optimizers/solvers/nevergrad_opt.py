@@ -55,6 +55,13 @@ Settings (constructor arguments; each checked, a bad one is a one-line ValueErro
         validation seeds 100-102 of the four ``ua-bench-v3`` scenarios where the board's
         runs missed the goal, 8 of 12 runs reached it, 6 of 12 without restarts and with
         restarts after 1 000; docs/solvers.md).
+    failed_prefixes: a sequence that starts with the genes of a rollout that failed within
+        them is scored from memory at no cost
+        (:attr:`optimizers.solvers.base.Solver.failed_prefixes`; default False: the search
+        before it, bit for bit). On validation seeds it reached the goal in more runs
+        (``four-segment`` 100-109: 8 of 10 against 5), but a job took 2.6-4.6 times as long:
+        the free candidates are asked and told all the same, and nevergrad's own work per
+        candidate costs more than the rollout it saves (docs/solvers.md).
 
 Seeding: the parametrization's ``random_state`` (the one generator nevergrad's optimisers
 draw from) is seeded from the run's generator (``problem.rng``), so a seed repeats a run.
@@ -69,7 +76,7 @@ import numpy as np
 from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.registry import register_solver
 from optimizers.solvers.restarts import Round, rounds
-from ua_env.io.checks import check_int
+from ua_env.io.checks import check_bool, check_int
 
 __all__ = ["OPTIMIZERS", "NevergradSolver", "import_nevergrad"]
 
@@ -125,6 +132,7 @@ class NevergradSolver(Solver):
         batch_size: int = 16,
         max_repeats: int = 1_000,
         restart_after: int | None = 2_000,
+        failed_prefixes: bool = False,
     ):
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {optimizer!r}")
@@ -134,6 +142,7 @@ class NevergradSolver(Solver):
         self.restart_after = (
             None if restart_after is None else check_int("restart_after", restart_after, minimum=1)
         )
+        self.failed_prefixes = check_bool("failed_prefixes", failed_prefixes, error=ValueError)
         import_nevergrad()  # fail now, with the extra's name, not in the middle of a board
 
     def default_budget(self, scenario) -> int:

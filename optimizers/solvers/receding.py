@@ -34,7 +34,7 @@ import numpy as np
 
 from optimizers.solvers.base import BudgetExhausted, Problem, Solver
 from optimizers.solvers.registry import register_solver
-from ua_env.io.checks import check_int
+from ua_env.io.checks import check_bool, check_int
 
 __all__ = ["RecedingHorizon", "neighbours"]
 
@@ -98,6 +98,9 @@ class RecedingHorizon(Solver):
         restarts: iterated-local-search rounds after the first descent, at most (the
             budget usually ends them first).
         kick: length of the run of consecutive genes redrawn to start each round.
+        failed_prefixes: score a sequence that starts with the genes of a failed rollout
+            from memory, at no cost (:attr:`optimizers.solvers.base.Solver.failed_prefixes`;
+            default False: the search before it, bit for bit).
     """
 
     name = "receding"
@@ -114,6 +117,7 @@ class RecedingHorizon(Solver):
         batch_size: int | None = 16,
         restarts: int = 10_000,
         kick: int = 3,
+        failed_prefixes: bool = False,
     ):
         checks = [
             ("pass_budget", pass_budget, 1),
@@ -136,6 +140,7 @@ class RecedingHorizon(Solver):
         self.batch_size = batch_size
         self.restarts = restarts
         self.kick = kick
+        self.failed_prefixes = check_bool("failed_prefixes", failed_prefixes, error=ValueError)
 
     def default_budget(self, scenario) -> int:
         return 5_000
