@@ -192,6 +192,28 @@ def test_predicted_costs_are_the_mean_over_the_training_plants():
     np.testing.assert_allclose(costs, expected, rtol=1e-12)
 
 
+def test_goal_margin_charges_a_rest_near_the_tolerance_as_a_miss():
+    """With ``goal_margin`` the cost charges a rest as a miss unless it is predicted to end
+    within the tolerance minus the margin: the paper's optimum, which ends inside the
+    tolerance, costs its energy alone without the margin, and the score of a whole rollout
+    on a scenario of that narrower tolerance with it."""
+    sequence = np.array([OPTIMUM_SEQUENCE])
+    error = float(simulate(PAPER, OPTIMUM_SEQUENCE).max_angle_error)
+    assert error < PAPER.goal_tolerance
+    narrow = dataclasses.replace(PAPER, goal_tolerance=error / 2)
+    costs = {}
+    for margin in (0.0, PAPER.goal_tolerance - error / 2):
+        policy = MPCPolicy(**SMALL, goal_margin=margin)
+        policy.reset(PAPER)
+        costs[margin] = float(policy.predicted_costs(PAPER.start, 0, sequence)[0])
+    energy, missed = simulate(PAPER, OPTIMUM_SEQUENCE).energy, simulate(narrow, OPTIMUM_SEQUENCE)
+    assert costs[0.0] == pytest.approx(energy, rel=1e-12)
+    assert costs[PAPER.goal_tolerance - error / 2] == pytest.approx(missed.score, rel=1e-12)
+    assert missed.score > energy
+    with pytest.raises(ValueError, match="goal_margin"):
+        MPCPolicy(**SMALL, goal_margin=PAPER.goal_tolerance).reset(PAPER)
+
+
 def test_identical_training_plants_replan_as_the_nominal_model():
     """Two training plants of a scenario without uncertainty are the nominal plant twice:
     the robust replanner then makes the nominal one's decisions."""

@@ -103,13 +103,15 @@ def predict_rests(
     return Prediction(energy, outcome, steps, clearance, final_error)
 
 
-def rest_costs(scenario: Scenario, pred: Prediction, step_cost_bound: float, margin: float):
+def rest_costs(scenario: Scenario, pred: Prediction, step_cost_bound: float, margin: float,
+               goal_margin: float = 0.0):  # fmt: skip
     """The replanner's cost of each predicted rest (:mod:`optimizers.solvers.mpc.solver`):
     its penalised score (eq. (21) over the intervals predicted, a failure or a missed goal
-    charged as :func:`~ua_env.physics.outcome.penalised_score` charges it), and with a
-    clearance ``margin`` > 0 the energy of a rest that reaches the goal but passes closer
-    than the margin scaled by ``1 + (margin - c) / margin``."""
-    tolerance = scenario.goal_tolerance
+    charged as :func:`~ua_env.physics.outcome.penalised_score` charges it, the goal's
+    tolerance narrowed by ``goal_margin`` [rad]), and with a clearance ``margin`` > 0 the
+    energy of a rest that reaches the goal but passes closer than the margin scaled by
+    ``1 + (margin - c) / margin``."""
+    tolerance = scenario.goal_tolerance - goal_margin
     cost = np.array([
         penalised_score(e, o, s, scenario.n_steps, step_cost_bound, error, tolerance)
         for e, o, s, error in zip(pred.energy, pred.outcome, pred.steps, pred.final_error,

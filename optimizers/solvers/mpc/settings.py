@@ -124,6 +124,11 @@ class MPCSettings:
             innovation shows beyond it is motion the forecast missed (a delay, a motor lag,
             torque noise, a push: the arm did move so), followed, not taken for noise
             (False: every update whose innovation exceeds twice the assumed noise).
+        goal_margin: the replanner charges a rest whose predicted final error exceeds the
+            goal tolerance minus this margin [rad] as a miss (0: the tolerance itself, the
+            default; less than the tolerance): a plan predicted to end at the tolerance's
+            edge ends outside it after a little torque noise or a push, which the
+            prediction does not know of.
     """
 
     replan_budget: int = 48
@@ -147,6 +152,7 @@ class MPCSettings:
     guard_goal: bool = False
     reforecast: bool = False
     reforecast_once: bool = False
+    goal_margin: float = 0.0
     first_members: int = 0
 
     def __post_init__(self) -> None:
@@ -160,6 +166,8 @@ class MPCSettings:
         _check_number("estimation", self.estimation, "a finite number >= 0", lambda v: v >= 0)
         _check_number("identify_noise", self.identify_noise, "a finite number > 0",
                       lambda v: v > 0)  # fmt: skip
+        _check_number("goal_margin", self.goal_margin, "a finite number >= 0 [rad]",
+                      lambda v: v >= 0)  # fmt: skip
         _check_number("verify_margin", self.verify_margin, "a finite number >= 0 [m]",
                       lambda v: v >= 0)  # fmt: skip
         for label in ("track_state", "verify_cost", "guard", "guard_goal", "reforecast",

@@ -134,6 +134,9 @@ class MPCPolicy:
         Scenario): reseed, and make the first plan (or reuse it, same scenario and
         ``initial``). ``initial``: a sequence (K,) to warm-start the first plan from."""
         scenario = load_scenario(scenario)
+        if self.settings.goal_margin >= scenario.goal_tolerance:
+            raise ValueError(f"goal_margin ({self.settings.goal_margin} rad) must be below the "
+                             f"scenario's goal_tolerance ({scenario.goal_tolerance} rad)")
         self.scenario = scenario
         self._cost_bound = model_for(scenario)[1].step_cost_bound
         self.plants = self._training_plants(scenario)
@@ -341,7 +344,8 @@ class MPCPolicy:
         return cost @ self.plant_weights
 
     def _costs(self, pred) -> np.ndarray:
-        return rest_costs(self.scenario, pred, self._cost_bound, self.settings.margin)
+        return rest_costs(self.scenario, pred, self._cost_bound, self.settings.margin,
+                          self.settings.goal_margin)  # fmt: skip
 
     def _start_estimation(self) -> None:
         """Equal weights on the training plants, no motion seen yet."""
