@@ -3,10 +3,10 @@
 
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py [--draws 100] [--plants 0]
         [--estimation 0] [--identify 0] [--identify-noise 1] [--verify 0]
-        [--verify-margin 0] [--track-state [--reforecast]] [--verify-cost]
+        [--verify-margin 0] [--track-state [--reforecast [--reforecast-once]]]
+        [--verify-cost] [--goal-margin 0]
         [--guard [--guard-goal]] [--first-members 0]
-        [--margin 0.015] [--hysteresis 0.02] [--initial SEQ]
-        [--open-loop SEQ ...]
+        [--margin 0.015] [--hysteresis 0.02] [--initial SEQ] [--open-loop SEQ ...]
         [--replan-budget 48] [--first-budget 2000] [--threads 1] [--json PATH]
         [--tune-seed T [--oracle]] [--range R [--no-noise]] [--first-draw K]
     PYTHONPATH=$PWD python benchmarks/bench_mpc.py --combine A.json B.json ...
@@ -28,9 +28,10 @@ S of the filter's members, ``MPCSettings.verify``). ``--tune-seed T`` evaluates 
 settings without looking at the held-out plants. ``--oracle`` (with ``--tune-seed``
 only) is a diagnostic, not a controller: every draw's replanner predicts on that draw's
 true arm (noise left out) from the first interval on, what perfect identification would
-give it. ``--track-state``, ``--reforecast``, ``--verify-cost``, ``--guard``,
-``--guard-goal`` and ``--first-members``: ``MPCSettings.track_state``, ``reforecast``,
-``verify_cost``, ``guard``, ``guard_goal`` and ``first_members``.
+give it. ``--track-state``, ``--reforecast``, ``--reforecast-once``, ``--verify-cost``,
+``--guard``, ``--guard-goal``, ``--first-members`` and ``--goal-margin``:
+``MPCSettings.track_state``, ``reforecast``, ``reforecast_once``, ``verify_cost``,
+``guard``, ``guard_goal``, ``first_members`` and ``goal_margin``.
 
 ``--range R``: every mass, length, centre of mass and inertia range of the scenario's
 ``[uncertainty]`` set to R (the sensor noise kept, or none with ``--no-noise``), MPC's
@@ -216,6 +217,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--guard", action="store_true", help="MPCSettings.guard")
     parser.add_argument("--guard-goal", action="store_true", help="MPCSettings.guard_goal")
     parser.add_argument("--reforecast", action="store_true", help="MPCSettings.reforecast")
+    parser.add_argument("--reforecast-once", action="store_true",
+                        help="MPCSettings.reforecast_once")
+    parser.add_argument("--goal-margin", type=float, default=0.0,
+                        help="MPCSettings.goal_margin [rad]")
     parser.add_argument("--first-members", type=int, default=0,
                         help="MPCSettings.first_members")
     parser.add_argument("--range", type=float, help="every parameter range of the prior "
@@ -259,7 +264,8 @@ def main(argv: list[str] | None = None) -> None:
             verify=args.verify, verify_margin=args.verify_margin,
             track_state=args.track_state, verify_cost=args.verify_cost, guard=args.guard,
             guard_goal=args.guard_goal, reforecast=args.reforecast,
-            first_members=args.first_members,
+            reforecast_once=args.reforecast_once, first_members=args.first_members,
+            goal_margin=args.goal_margin,
         )  # fmt: skip
     except (TypeError, ValueError) as error:
         parser.error(str(error))
@@ -316,9 +322,11 @@ def main(argv: list[str] | None = None) -> None:
         f"{1e3 * args.verify_margin:g} mm{', cost' if args.verify_cost else ''}"
         f"{', state tracked' if args.track_state else ''}"
         f"{', reforecast' if args.reforecast else ''}"
+        f"{' once' if args.reforecast_once else ''}"
         f"{', guard' if args.guard else ''}{' (goal)' if args.guard_goal else ''}"
         f"{f', first plan on {args.first_members} members' if args.first_members else ''}), margin "
         f"{1e3 * args.margin:g} mm, hysteresis {args.hysteresis:g}"
+        f"{f', goal margin {args.goal_margin:g} rad' if args.goal_margin else ''}"
     )
 
     # The best open-loop plan: of the robust ones (success >= 97 %), the lowest mean E.
