@@ -62,14 +62,13 @@ from __future__ import annotations
 
 import math
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass, field
-from importlib.metadata import PackageNotFoundError, version
 from typing import Any, ClassVar
 
 import numba
 
 from optimizers.solvers.base import Problem, Solver, check_time_limit
+from optimizers.solvers.ompl_library import import_ompl, ompl_log_level, ompl_version
 from optimizers.solvers.ompl_states import PlannedPath, StateCodec
 from optimizers.solvers.registry import register_solver
 from ua_env.io.checks import check_bool
@@ -99,36 +98,6 @@ STEPPINGS = ("stepper", "advance_states")
 #: The most propagation results one :class:`IntervalPlanner` keeps for repeats (a few
 #: hundred bytes each): past it, new results are no longer kept (those kept are still reused).
 REUSE_LIMIT = 1 << 18
-
-
-def import_ompl():
-    """``(ompl.base, ompl.control, ompl.util)``, or an ImportError naming the extra."""
-    try:
-        from ompl import base, control, util
-    except ImportError as exc:
-        raise ImportError(
-            "the OMPL planners need the `planning` extra: pip install 'ua-env[planning]' "
-            f"(import ompl failed: {exc})"
-        ) from exc
-    return base, control, util
-
-
-def ompl_version() -> str:
-    try:
-        return version("ompl")
-    except PackageNotFoundError:  # pragma: no cover - ompl importable but not installed
-        return "unknown"
-
-
-@contextmanager
-def _ompl_log_level(util, level):
-    """OMPL's (global) log level set to ``level`` for the block, then restored."""
-    previous = util.getLogLevel()
-    util.setLogLevel(level)
-    try:
-        yield
-    finally:
-        util.setLogLevel(previous)
 
 
 @dataclass
@@ -191,7 +160,7 @@ class IntervalPlanner:
         if not hasattr(oc, planner):
             raise ValueError(f"ompl.control has no planner {planner!r}")
         if seed is not None:
-            with _ompl_log_level(ou, ou.LOG_NONE):  # "generation already started": see above
+            with ompl_log_level(ou, ou.LOG_NONE):  # "generation already started": see above
                 ou.RNG.setSeed(int(seed))
         self.scenario = scenario
         self.codec = codec = StateCodec.for_scenario(scenario)
@@ -318,7 +287,7 @@ class IntervalPlanner:
         self._setup.setStartState(start)
         self._setup.setGoal(self._goal)
         self._setup.setPlanner(getattr(oc, planner)(info))
-        with _ompl_log_level(ou, ou.LOG_WARN):
+        with ompl_log_level(ou, ou.LOG_WARN):
             self._setup.setup()
 
     @property
@@ -350,7 +319,7 @@ class IntervalPlanner:
         def done() -> bool:
             return ledger.propagations >= ledger.cap or time.perf_counter() >= deadline
 
-        with _ompl_log_level(self._ou, self._ou.LOG_WARN):  # no progress report per run
+        with ompl_log_level(self._ou, self._ou.LOG_WARN):  # no progress report per run
             self._setup.solve(self._ob.PlannerTerminationCondition(done))
         pscs, energy = [], 0.0
         if self._setup.haveSolutionPath():
