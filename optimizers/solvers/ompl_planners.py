@@ -358,6 +358,9 @@ class OMPLPlanner(Solver):
 
     #: the ``ompl.control`` class, set by each subclass
     planner: ClassVar[str] = ""
+    #: a board row written before ``reuse`` existed stepped every propagation, which gives
+    #: the results of reusing them (:func:`optimizers.benchmark.leaderboard.jobs.stale_settings`)
+    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"reuse": True}
 
     def __init__(
         self,

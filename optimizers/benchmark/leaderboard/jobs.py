@@ -66,6 +66,13 @@ def _plain(value: Any) -> Any:
     return str(value)  # a path, an enum, ...: its text
 
 
+#: The class attribute in which a solver names the settings it gained after leaderboard
+#: rows were first written, each with the value that does what it did before
+#: (``{"failed_prefixes": False}``): :func:`stale_settings` reads a row that lacks one as
+#: run with that value.
+ADDED_SETTINGS = "ADDED_SETTINGS"
+
+
 def resolved_settings(solver) -> dict[str, Any]:
     """Every constructor argument of ``solver`` as the instance holds it, defaults included,
     JSON-ready: what a row stores as ``resolved_settings`` beside the ``settings`` it was
@@ -94,8 +101,14 @@ def stale_settings(
     settings that differ: its defaults changed since those rows were written. The job key
     holds only the settings asked for (``{}`` for the defaults), so without this check a
     resumed board would rank old rows as the current solver's. Rows written before
-    ``resolved_settings`` existed cannot be told apart and pass."""
-    now: dict[tuple[str, str], dict[str, Any]] = {}
+    ``resolved_settings`` existed cannot be told apart and pass.
+
+    A setting added to a solver after a row was written is missing from the row; the row
+    ran as the solver's :data:`ADDED_SETTINGS` says the setting's old behaviour is (the
+    value that does what the solver did before the setting existed). So a new option whose
+    default keeps the old behaviour does not refuse old rows, and one whose default changes
+    it does."""
+    now: dict[tuple[str, str], tuple[dict[str, Any], Mapping[str, Any]]] = {}
     changed: dict[str, set[str]] = {}
     for job in jobs:
         row = rows.get(job.key)
@@ -104,8 +117,10 @@ def stale_settings(
         asked = job.solver_settings
         cache_key = (job.solver, canonical_json(asked))
         if cache_key not in now:
-            now[cache_key] = resolved_settings(get_solver(job.solver, **asked))
-        then, current = row["resolved_settings"], now[cache_key]
+            solver = get_solver(job.solver, **asked)
+            now[cache_key] = resolved_settings(solver), getattr(solver, ADDED_SETTINGS, {})
+        current, added = now[cache_key]
+        then = {**added, **row["resolved_settings"]}
         differ = {n for n in then.keys() | current.keys() if then.get(n) != current.get(n)}
         if differ:
             changed.setdefault(job.solver, set()).update(differ)
