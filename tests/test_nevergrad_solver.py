@@ -107,8 +107,8 @@ def test_restarts_start_fresh_optimisers_and_keep_the_best_of_all():
 @pytest.mark.parametrize(
     "settings",
     [{"optimizer": "NGOpt"}, {"batch_size": 0}, {"max_repeats": 0}, {"batch_size": 1.5},
-     {"restart_after": 0}],  # fmt: skip
-)
+     {"restart_after": 0}, {"polish": 1.0}, {"polish": True}, {"failed_prefixes": 1}],
+)  # fmt: skip
 def test_bad_settings_are_one_line_errors(settings):
     with pytest.raises(ValueError) as info:
         get_solver("nevergrad", **settings)
@@ -123,3 +123,19 @@ def test_it_reaches_the_goal_on_the_paper_scenario_at_a_small_budget():
         result = get_solver("nevergrad").solve("paper", budget=200, seed=seed)
         assert result.rollout.reached_goal, (seed, result.rollout.max_angle_error)
         assert result.score == result.energy  # a goal-reaching run scores its energy
+
+
+def test_polish_keeps_its_share_for_a_descent_from_the_best():
+    """``polish``: the optimisers stop at 1 - polish of the budget, and receding's iterated
+    local search from their best spends the rest; off (0), the search before it."""
+    scenario = load_suite("ua-bench-v3")["last-polygon"].scenario
+    plain = get_solver("nevergrad").solve(scenario, budget=300, seed=4)
+    runs = [get_solver("nevergrad", polish=0.5).solve(scenario, budget=300, seed=4)
+            for _ in range(2)]  # fmt: skip
+    assert runs[0].history == runs[1].history  # a seed repeats a run
+    assert all(r.evaluations <= 300 for r in [plain, *runs])
+    # the optimisers' part is the run without polish, cut at 150 evaluations
+    head = [h for h in plain.history if h[0] <= 150]
+    assert runs[0].history[: len(head)] == head
+    assert "polish_improvements" in runs[0].extra and "polish_improvements" not in plain.extra
+    assert runs[0].evaluations > 150 and runs[0].score <= min(s for _, s in head)

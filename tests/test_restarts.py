@@ -31,12 +31,18 @@ PASSAGE = SUITE["last-passage"]
 SOLVERS = ["annealing", "mcts"]
 
 
+def rounds_only(name, **settings):
+    """The solver ``name`` with ``settings``, its rounds alone: ``mcts`` without the polish
+    it runs after its trees by default (tests/test_polish.py)."""
+    return get_solver(name, **({"polish": 0} if name == "mcts" else {}), **settings)
+
+
 @pytest.mark.parametrize("name", SOLVERS)
 def test_the_first_round_is_a_run_without_restarts_at_its_share(name):
     """Round 0 of R = 2 over 360 evaluations is, step for step, a run with R = 0 over
     its share of 120: the same rng draws, the same batches, the same history."""
-    alone = get_solver(name, restarts=0).solve(PASSAGE.scenario, budget=120, seed=5)
-    shared = get_solver(name, restarts=2).solve(PASSAGE.scenario, budget=360, seed=5)
+    alone = rounds_only(name, restarts=0).solve(PASSAGE.scenario, budget=120, seed=5)
+    shared = rounds_only(name, restarts=2).solve(PASSAGE.scenario, budget=360, seed=5)
     assert alone.evaluations == 120 and shared.evaluations == 360
     assert shared.history[: len(alone.history)] == alone.history
     assert shared.history[len(alone.history)][0] > 120  # then the next round's batches
@@ -46,11 +52,11 @@ def test_the_first_round_is_a_run_without_restarts_at_its_share(name):
 
 @pytest.mark.parametrize("name", SOLVERS)
 def test_a_seed_repeats_a_run_with_restarts_and_another_seed_diverges(name):
-    first = get_solver(name, restarts=2).solve(PASSAGE.scenario, budget=240, seed=3)
-    again = get_solver(name, restarts=2).solve(PASSAGE.scenario, budget=240, seed=3)
+    first = rounds_only(name, restarts=2).solve(PASSAGE.scenario, budget=240, seed=3)
+    again = rounds_only(name, restarts=2).solve(PASSAGE.scenario, budget=240, seed=3)
     np.testing.assert_array_equal(first.sequence, again.sequence)
     assert first.history == again.history and first.extra == again.extra
-    other = get_solver(name, restarts=2).solve(PASSAGE.scenario, budget=240, seed=4)
+    other = rounds_only(name, restarts=2).solve(PASSAGE.scenario, budget=240, seed=4)
     assert other.history != first.history
 
 
@@ -58,7 +64,7 @@ def test_a_seed_repeats_a_run_with_restarts_and_another_seed_diverges(name):
 @pytest.mark.parametrize(("budget", "restarts"), [(1, 3), (7, 3), (101, 4), (300, 1)])
 def test_the_budget_is_spent_and_never_exceeded(name, budget, restarts):
     seen = []
-    result = get_solver(name, restarts=restarts).solve(
+    result = rounds_only(name, restarts=restarts).solve(
         PASSAGE.scenario, budget=budget, seed=0, callback=lambda p: seen.append(p.evaluations)
     )
     assert result.evaluations == budget and max(seen) == budget
@@ -103,7 +109,7 @@ def test_a_round_that_stalls_ends_and_the_next_has_all_that_is_left():
 def test_a_restart_starts_elsewhere(name):
     """The later rounds are not pulled back to the first one's best: with R = 3 each
     round ends at a best of its own, and the result is the best of them."""
-    result = get_solver(name, restarts=3).solve(PASSAGE.scenario, budget=400, seed=1)
+    result = rounds_only(name, restarts=3).solve(PASSAGE.scenario, budget=400, seed=1)
     bests = result.extra["round_bests"]
     assert len(bests) == 4 and min(bests) == result.score
     assert len(set(bests)) > 1, bests
@@ -115,10 +121,10 @@ def test_stall_restart_starts_a_new_round_once_the_best_stalls(name):
     evaluations ends and another starts on what is left; seeded, the budget spent exactly;
     the run is the plain one until the first stall (off, None, is the default search)."""
     key = "chains" if name == "annealing" else "trees"
-    plain = get_solver(name).solve(PASSAGE.scenario, budget=300, seed=1)
-    stall = get_solver(name, stall_restart=30).solve(PASSAGE.scenario, budget=300, seed=1)
-    again = get_solver(name, stall_restart=30).solve(PASSAGE.scenario, budget=300, seed=1)
-    assert get_solver(name).stall_restart is None and plain.extra[key] == 1
+    plain = rounds_only(name).solve(PASSAGE.scenario, budget=300, seed=1)
+    stall = rounds_only(name, stall_restart=30).solve(PASSAGE.scenario, budget=300, seed=1)
+    again = rounds_only(name, stall_restart=30).solve(PASSAGE.scenario, budget=300, seed=1)
+    assert rounds_only(name).stall_restart is None and plain.extra[key] == 1
     assert stall.extra[key] >= 2 and stall.evaluations == 300 and stall.stopped_by == "budget"
     np.testing.assert_array_equal(stall.sequence, again.sequence)
     assert stall.history == again.history and stall.extra == again.extra

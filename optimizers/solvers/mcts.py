@@ -72,8 +72,12 @@ Settings (constructor arguments; each checked, a bad one is a one-line ValueErro
     restarts: trees after the first, sharing the budget (default 0: one tree, the search
         before restarts existed, bit for bit).
     polish: the share of the budget kept for ``receding``'s iterated local search from
-        the best at the end (0 <= polish < 1, default 0: none; 0.2 with moved tails reached
-        the goal of ``four-segment`` in 2 of 3 validation runs, no better than c = 0.25).
+        the best at the end (:func:`~optimizers.solvers.restarts.polish_best`; 0 <= polish
+        < 1, default 0.2 since 2026-12-24; 0: none, the tree before, bit for bit). The tree
+        finds a prefix near the goal, the descent finishes its tail: on validation seeds
+        100-109 of ``four-segment`` 0.2 reached the goal in 8 of 10 runs, 0 in 6; on the
+        other board scenarios (seeds 100-101) and outside the suite it lost no run and
+        lowered E (x 0.974 and x 0.920, docs/solvers.md).
     stall_restart: evaluations in a row without a better best of the tree after which the
         tree ends and a new one starts on what is left (the ``stall_after`` of
         :func:`~optimizers.solvers.restarts.rounds`, as ``nevergrad``'s ``restart_after``),
@@ -105,9 +109,8 @@ import numpy as np
 
 from optimizers.solvers.annealing import SimulatedAnnealing, propose
 from optimizers.solvers.base import Problem, Solver
-from optimizers.solvers.receding import RecedingHorizon
 from optimizers.solvers.registry import register_solver
-from optimizers.solvers.restarts import Round, rounds
+from optimizers.solvers.restarts import Round, check_polish, polish_best, rounds
 from ua_env.io.checks import check_bool, check_int
 
 __all__ = ["MonteCarloTreeSearch"]
@@ -149,7 +152,7 @@ class MonteCarloTreeSearch(Solver):
         restarts: int = 0,
         random_holds: bool = True,
         moved_tails: bool = True,
-        polish: float = 0.0,
+        polish: float = 0.2,
         stall_restart: int | None = None,
         failed_prefixes: bool = False,
     ):
@@ -173,12 +176,7 @@ class MonteCarloTreeSearch(Solver):
         if not isinstance(moved_tails, bool):
             raise ValueError(f"moved_tails must be true or false, got {moved_tails!r}")
         self.moved_tails = moved_tails
-        if (
-            isinstance(polish, bool) or not isinstance(polish, int | float)
-            or not 0 <= polish < 1
-        ):  # fmt: skip
-            raise ValueError(f"polish must be a number in [0, 1), got {polish!r}")
-        self.polish = float(polish)
+        self.polish = check_polish(polish)
         self.stall_restart = (
             None if stall_restart is None
             else check_int("stall_restart", stall_restart, minimum=1)
@@ -224,7 +222,7 @@ class MonteCarloTreeSearch(Solver):
                 break
         if self.polish and problem.remaining > 0 and not totals["tree_closed"]:
             # receding's iterated local search from the best, on the reserved evaluations
-            totals["polish_improvements"] = RecedingHorizon()._polish(problem)
+            totals["polish_improvements"] = polish_best(problem)
         return {**totals, "round_bests": bests}
 
     def _tree(self, problem: Problem, tree: Round) -> tuple[int, int, bool]:

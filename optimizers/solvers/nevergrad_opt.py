@@ -75,7 +75,7 @@ import numpy as np
 
 from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.registry import register_solver
-from optimizers.solvers.restarts import Round, rounds
+from optimizers.solvers.restarts import Round, check_polish, polish_best, rounds
 from ua_env.io.checks import check_bool, check_int
 
 __all__ = ["OPTIMIZERS", "NevergradSolver", "import_nevergrad"]
@@ -133,6 +133,7 @@ class NevergradSolver(Solver):
         max_repeats: int = 1_000,
         restart_after: int | None = 2_000,
         failed_prefixes: bool = False,
+        polish: float = 0.0,
     ):
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {optimizer!r}")
@@ -143,6 +144,7 @@ class NevergradSolver(Solver):
             None if restart_after is None else check_int("restart_after", restart_after, minimum=1)
         )
         self.failed_prefixes = check_bool("failed_prefixes", failed_prefixes, error=ValueError)
+        self.polish = check_polish(polish)
         import_nevergrad()  # fail now, with the extra's name, not in the middle of a board
 
     def default_budget(self, scenario) -> int:
@@ -164,7 +166,8 @@ class NevergradSolver(Solver):
         asked_total = repeats = optimizers = 0
         # One round per optimiser: a round ends when restart_after evaluations in a row
         # did not better its best, and the next one has all that is left.
-        for run in rounds(problem, 0, stall_after=self.restart_after):
+        reserve = round(self.polish * problem.remaining)
+        for run in rounds(problem, 0, reserve, stall_after=self.restart_after):
             optimizer = self._optimizer(ng, run)
             optimizers += 1
             while run.remaining > 0 and repeats < self.max_repeats:
@@ -179,7 +182,11 @@ class NevergradSolver(Solver):
                 repeats = repeats + size if problem.evaluations == before else 0
             if repeats >= self.max_repeats:
                 break
+        extra = {}
+        if self.polish and problem.remaining > 0:  # the reserve: a descent from the best
+            extra["polish_improvements"] = polish_best(problem)
         return {
+            **extra,
             "optimizer": self.optimizer,
             "nevergrad_version": ng.__version__,
             "asked": asked_total,

@@ -21,6 +21,11 @@ the R + 1 planned rounds have run, a round that stalled is followed by another w
 that is left, until the budget is spent or a round ends without stalling. ``nevergrad``'s
 restarts are this with R = 0 (a fresh optimiser each time its (1+1) strategy has settled);
 ``annealing`` and ``mcts`` split the budget with R and no stall.
+
+A search can also keep a share of its budget from its rounds (``reserve``) for a *polish*
+at the end (:func:`polish_best`): ``receding``'s iterated local search from the best
+sequence, a descent that finishes the plan the rounds found (``mcts`` and ``nevergrad``'s
+``polish`` setting, :func:`check_polish`).
 """
 
 from __future__ import annotations
@@ -31,8 +36,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from optimizers.solvers.base import Problem
+from optimizers.solvers.receding import RecedingHorizon
 
-__all__ = ["Round", "rounds"]
+__all__ = ["Round", "check_polish", "polish_best", "rounds"]
 
 
 @dataclass
@@ -112,3 +118,17 @@ def rounds(problem: Problem, restarts: int, reserve: int = 0, stall_after: int |
         if index >= restarts and not last.stalled:
             return
         index += 1
+
+
+def check_polish(polish) -> float:
+    """The ``polish`` setting, the share of the budget kept for :func:`polish_best`, as a
+    float (0 <= polish < 1; 0: none); ValueError otherwise."""
+    if isinstance(polish, bool) or not isinstance(polish, int | float) or not 0 <= polish < 1:
+        raise ValueError(f"polish must be a number in [0, 1), got {polish!r}")
+    return float(polish)
+
+
+def polish_best(problem: Problem) -> int:
+    """``receding``'s iterated local search (its defaults) from the problem's best sequence,
+    on all that is left of the budget; returns the improving moves it made."""
+    return RecedingHorizon()._polish(problem)
