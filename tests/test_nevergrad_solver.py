@@ -126,10 +126,12 @@ def test_it_reaches_the_goal_on_the_paper_scenario_at_a_small_budget():
 
 
 def test_polish_keeps_its_share_for_a_descent_from_the_best():
-    """``polish``: the optimisers stop at 1 - polish of the budget, and receding's iterated
-    local search from their best spends the rest; off (0), the search before it."""
+    """``polish`` (default 0.1): the optimisers stop at 1 - polish of the budget, and
+    receding's iterated local search from their best spends the rest; off (0), the search
+    before it."""
+    assert get_solver("nevergrad").polish == 0.1
     scenario = load_suite("ua-bench-v3")["last-polygon"].scenario
-    plain = get_solver("nevergrad").solve(scenario, budget=300, seed=4)
+    plain = get_solver("nevergrad", polish=0).solve(scenario, budget=300, seed=4)
     runs = [get_solver("nevergrad", polish=0.5).solve(scenario, budget=300, seed=4)
             for _ in range(2)]  # fmt: skip
     assert runs[0].history == runs[1].history  # a seed repeats a run

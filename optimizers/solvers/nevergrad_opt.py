@@ -62,6 +62,14 @@ Settings (constructor arguments; each checked, a bad one is a one-line ValueErro
         (``four-segment`` 100-109: 8 of 10 against 5), but a job took 2.6-4.6 times as long:
         the free candidates are asked and told all the same, and nevergrad's own work per
         candidate costs more than the rollout it saves (docs/solvers.md).
+    polish: the share of the budget kept from the optimisers for ``receding``'s iterated
+        local search from the best at the end (:func:`~optimizers.solvers.restarts.polish_best`;
+        0 <= polish < 1; default 0.1 since 2026-12-24; 0: none, the search before it, bit
+        for bit). The optimisers find a plan near the goal, the descent finishes it: on
+        validation seeds 100-109 of the four ``ua-bench-v3`` scenarios where the board's
+        runs missed the goal, 0.1 reached it in 30 of 40 runs, 0 in 25 (one run lost,
+        six gained; 0.2: 13 of 20 against 12 on seeds 100-104, two lost), with E x 0.969
+        where both reach; elsewhere no run lost, E x 0.99 (docs/solvers.md).
 
 Seeding: the parametrization's ``random_state`` (the one generator nevergrad's optimisers
 draw from) is seeded from the run's generator (``problem.rng``), so a seed repeats a run.
@@ -133,7 +141,7 @@ class NevergradSolver(Solver):
         max_repeats: int = 1_000,
         restart_after: int | None = 2_000,
         failed_prefixes: bool = False,
-        polish: float = 0.0,
+        polish: float = 0.1,
     ):
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {optimizer!r}")
