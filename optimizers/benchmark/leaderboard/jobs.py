@@ -120,7 +120,7 @@ def stale_settings(
             solver = get_solver(job.solver, **asked)
             now[cache_key] = resolved_settings(solver), getattr(solver, ADDED_SETTINGS, {})
         current, added = now[cache_key]
-        then = {**added, **row["resolved_settings"]}
+        then = {**{k: v for k, v in added.items() if k in current}, **row["resolved_settings"]}
         differ = {n for n in then.keys() | current.keys() if then.get(n) != current.get(n)}
         if differ:
             changed.setdefault(job.solver, set()).update(differ)
