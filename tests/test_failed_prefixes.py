@@ -4,6 +4,7 @@ default (on in ``annealing``), and then every distinct sequence is one rollout, 
 
 from __future__ import annotations
 
+import importlib.util
 import random
 
 import numpy as np
@@ -106,3 +107,22 @@ def test_off_is_the_attribute_off(four_segment):
     runs = [s.solve(four_segment, seed=2, budget=150) for s in (by_attribute, by_setting)]
     assert runs[0].history == runs[1].history
     assert runs[0].sequence.tolist() == runs[1].sequence.tolist()
+
+
+def test_board_rows_from_before_the_settings_are_read_as_they_ran():
+    """A leaderboard row written before ``failed_prefixes`` (or ``nevergrad``'s ``polish``)
+    existed ran without them: kept where the default still does that, refused where the
+    default changed (``polish`` of ``nevergrad``, 0.1 since; docs/solvers.md)."""
+    from optimizers.benchmark.leaderboard.jobs import Job, resolved_settings, stale_settings
+
+    def verdict(name):
+        job = Job(name, "paper", load_suite("ua-bench-v3")["last-passage"].scenario, seed=0,
+                  budget=10, settings={})  # fmt: skip
+        now = resolved_settings(get_solver(name))
+        added = get_solver(name).ADDED_SETTINGS  # the settings such a row lacks
+        before = {k: v for k, v in now.items() if k not in added}
+        return stale_settings([job], {job.key: {"resolved_settings": before}})
+
+    assert verdict("receding") == {} and verdict("ga") == {}
+    if importlib.util.find_spec("nevergrad") is not None:
+        assert verdict("nevergrad") == {"nevergrad": ["polish"]}

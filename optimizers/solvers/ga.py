@@ -147,8 +147,7 @@ PAPER_SETTINGS: Mapping[str, Any] = MappingProxyType(
 SETTINGS_BEFORE_MEMETIC: Mapping[str, Any] = MappingProxyType(
     {"seeded_fraction": 0.0, "local_search": False, "descents": 3, "restart_after": None}
 )
-#: The settings a checkpoint written before ``novel_offspring``, ``mutated_genes`` (or
-#: ``failed_prefixes``) existed ran with.
+#: What a checkpoint from before ``novel_offspring``, ``mutated_genes``, ``failed_prefixes`` ran.
 SETTINGS_BEFORE_NOVELTY: Mapping[str, Any] = MappingProxyType(
     {"novel_offspring": False, "mutated_genes": 2.0, "failed_prefixes": False}
 )
@@ -204,6 +203,7 @@ class GeneticAlgorithm(Solver):
     """
 
     name = "ga"
+    ADDED_SETTINGS: Mapping[str, Any] = {"failed_prefixes": False}  # rows: stale_settings
 
     def __init__(
         self,

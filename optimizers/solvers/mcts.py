@@ -103,7 +103,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -141,6 +141,8 @@ class MonteCarloTreeSearch(Solver):
     module docstring (:mod:`optimizers.solvers.mcts`) for the algorithm and settings."""
 
     name = "mcts"
+    #: what a leaderboard row from before these settings existed ran with (``stale_settings``)
+    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"failed_prefixes": False}
 
     def __init__(
         self,

@@ -77,7 +77,7 @@ draw from) is seeded from the run's generator (``problem.rng``), so a seed repea
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -132,6 +132,8 @@ class NevergradSolver(Solver):
     settings."""
 
     name = "nevergrad"
+    #: what a leaderboard row from before these settings existed ran with (``stale_settings``)
+    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"failed_prefixes": False, "polish": 0.0}
 
     def __init__(
         self,

@@ -28,7 +28,7 @@ free, see :meth:`optimizers.solvers.base.Problem.evaluate`).
 from __future__ import annotations
 
 import itertools
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -104,6 +104,8 @@ class RecedingHorizon(Solver):
     """
 
     name = "receding"
+    #: what a leaderboard row from before these settings existed ran with (``stale_settings``)
+    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"failed_prefixes": False}
 
     def __init__(
         self,
