@@ -314,13 +314,14 @@ def test_a_policy_per_entry_ranks_as_one_entrant(tmp_path, capsys):
     from test_bad_input_ppo import TINY_PPO
     from test_leaderboard import read_lines, run_leaderboard
 
-    from optimizers.benchmark.leaderboard.jobs import ENTRY, for_entry
+    from optimizers.benchmark.leaderboard.jobs import ENTRY, SEED, for_job
     from optimizers.benchmark.leaderboard.stats import entry_labels
     from optimizers.cli.leaderboard import parse_args
     from optimizers.solvers.ppo import load_hyperparams, train
 
-    assert for_entry({"model_path": f"a/{ENTRY}/m.pt", "n": 3}, "x") == {
-        "model_path": "a/x/m.pt", "n": 3}
+    assert for_job({"model_path": f"a/{ENTRY}/s{SEED}/m.pt", "n": 3}, "x", 2) == {
+        "model_path": "a/x/s2/m.pt", "n": 3}
+    assert for_job({"model_path": f"a/{ENTRY}/s{SEED}"}, None, 2) == {"model_path": f"a/{ENTRY}/s2"}
     paper = SUITE["paper-physical"]
     twin = dataclasses.replace(paper, id="paper-physical-twin", sweep=SMALL)
     suite = Suite(SUITE.name, SUITE.version, (dataclasses.replace(paper, sweep=SMALL), twin))
@@ -336,6 +337,19 @@ def test_a_policy_per_entry_ranks_as_one_entrant(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert info.value.code == 2 and len(err.splitlines()) == 1, err
     assert "paper-physical-twin" in err and "model.pt" in err
+
+    # {seed}: one policy per seed, every seed's file checked before any job
+    seeded = json.dumps({"ppo": {"model_path": str(tmp_path / "models" / f"{ENTRY}{SEED}"
+                                                   / "model.pt")}})  # fmt: skip
+    shutil.copytree(tmp_path / "models" / "paper-physical", tmp_path / "models" / "paper-physical0")
+    with pytest.raises(SystemExit) as info:  # seed 1 has no policy
+        parse_args(["--suite", str(path), "--scenarios", "paper-physical", "--solvers", "ppo",
+                    "--seeds", "0,1", "--solver-settings", seeded])  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert info.value.code == 2 and len(err.splitlines()) == 1, err
+    assert "paper-physical1" in err and "paper-physical0" not in err
+    parse_args(["--suite", str(path), "--scenarios", "paper-physical", "--solvers", "ppo",
+                "--seeds", "0,", "--solver-settings", seeded])  # seed 0's file is there
 
     shutil.copytree(tmp_path / "models" / "paper-physical",
                     tmp_path / "models" / "paper-physical-twin")  # fmt: skip

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from optimizers.benchmark.leaderboard.backends import RAY_MISSING
-from optimizers.benchmark.leaderboard.jobs import ENTRY, for_entry
+from optimizers.benchmark.leaderboard.jobs import ENTRY, SEED, for_job
 from optimizers.benchmark.leaderboard.store import RESULTS_FILE
 from optimizers.benchmark.rliable_stats import DEFAULT_REPS as DEFAULT_STATS_REPS
 from optimizers.benchmark.rliable_stats import MAX_REPS
@@ -344,12 +344,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     for name in args.solvers:
         constructor = dict(args.settings[name])
         robust = constructor.pop("robust", None)
-        # A setting with {entry} names one thing per entry: check it for every entry.
-        per_entry = any(isinstance(v, str) and ENTRY in v for v in constructor.values())
+        # A setting with {entry} or {seed} names one thing per entry or seed: check each.
+        texts = [v for v in constructor.values() if isinstance(v, str)]
+        entries = suite.ids() if any(ENTRY in v for v in texts) else [None]
+        seeds = args.seeds if any(SEED in v for v in texts) else [None]
         try:  # build each solver once here: bad settings fail now, not in every job
-            for entry_id in suite.ids() if per_entry else [None]:
-                get_solver(name, **(constructor if entry_id is None
-                                    else for_entry(constructor, entry_id)))  # fmt: skip
+            for entry_id in entries:
+                for seed in seeds:
+                    get_solver(name, **for_job(constructor, entry_id, seed))
             if robust is not None:
                 RobustObjective.parse(robust)
         except (TypeError, ValueError, ScenarioError) as exc:

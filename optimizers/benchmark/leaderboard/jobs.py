@@ -184,22 +184,34 @@ class Job:
     def solver_settings(self) -> dict[str, Any]:
         """The solver's constructor arguments among ``settings`` (all but ``robust``, the
         options of the robust objective that the solve is handed), each string's
-        :data:`ENTRY` replaced by the job's entry id (:func:`for_entry`)."""
-        return for_entry({k: v for k, v in self.settings.items() if k != "robust"},
-                         self.scenario_id)  # fmt: skip
+        :data:`ENTRY` and :data:`SEED` replaced by the job's entry id and seed
+        (:func:`for_job`)."""
+        return for_job({k: v for k, v in self.settings.items() if k != "robust"},
+                       self.scenario_id, self.seed)  # fmt: skip
 
 
 #: The placeholder a string setting may hold for the id of the entry a job runs on:
 #: ``{"ppo": {"model_path": "runs/dr-ppo/{entry}/best_model.pt"}}`` plays each entry's own
 #: policy, and the rows keep the setting as given, so they rank as one entrant.
 ENTRY = "{entry}"
+#: The placeholder for the job's seed: ``"runs/dr-ppo/{entry}/seed{seed}/best_model.pt"``
+#: plays the policy trained with each seed, so that the seeds' rows (and the board's
+#: intervals over seeds) are of independently trained policies.
+SEED = "{seed}"
 
 
-def for_entry(settings: Mapping[str, Any], entry_id: str) -> dict[str, Any]:
-    """``settings`` with :data:`ENTRY` in every string value (top level) replaced by
-    ``entry_id``; other values as they are."""
-    return {k: v.replace(ENTRY, entry_id) if isinstance(v, str) else v
-            for k, v in settings.items()}  # fmt: skip
+def for_job(
+    settings: Mapping[str, Any], entry_id: str | None, seed: int | None
+) -> dict[str, Any]:
+    """``settings`` with :data:`ENTRY` and :data:`SEED` in every string value (top level)
+    replaced by ``entry_id`` and ``seed`` (None leaves that placeholder); other values as
+    they are."""
+
+    def fill(text: str) -> str:
+        text = text if entry_id is None else text.replace(ENTRY, entry_id)
+        return text if seed is None else text.replace(SEED, str(seed))
+
+    return {k: fill(v) if isinstance(v, str) else v for k, v in settings.items()}
 
 
 def rollout_fields(rollout: SimulationResult) -> dict[str, Any]:
