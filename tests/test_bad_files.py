@@ -83,6 +83,9 @@ CORRUPT_CHECKPOINTS = [
     ("bool generation", lambda t, doc: _edit(["generation"], True)(doc), ["'generation'"]),
     ("bad rng state", lambda t, doc: _edit(["rng_state"], [3, [1, 2], None])(doc), ["rng"]),
     ("old version", lambda t, doc: _edit(["version"], 2)(doc), ["version"]),
+    ("dead not a list", lambda t, doc: _edit(["dead"], {"a": 1})(doc), ["'dead'"]),
+    ("dead empty prefix", lambda t, doc: _edit(["dead"], [[[], 1.0]])(doc), ["'dead'", "genes"]),
+    ("dead gene", lambda t, doc: _edit(["dead"], [[[99], 1.0]])(doc), ["gene of 'dead'"]),
 ]
 
 

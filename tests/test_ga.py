@@ -212,11 +212,15 @@ class _Stop(Exception):
     pass
 
 
-def test_resume_in_process_continues_exactly(tmp_path):
+@pytest.mark.parametrize("failed_prefixes", [False, True])
+def test_resume_in_process_continues_exactly(tmp_path, failed_prefixes):
     """Interrupt after generation 8 (last checkpoint: 6); the resumed run redoes only
-    generations 7.. and ends where an uninterrupted run ends."""
+    generations 7.. and ends where an uninterrupted run ends (with ``failed_prefixes`` too:
+    the checkpoint keeps the failed prefixes, so the resumed run answers from memory what
+    the uninterrupted one does)."""
     checkpoint = tmp_path / "checkpoint.json"
-    settings = dict(population=20, generations=12, checkpoint_path=checkpoint, checkpoint_every=3)
+    settings = dict(population=20, generations=12, checkpoint_path=checkpoint, checkpoint_every=3,
+                    failed_prefixes=failed_prefixes)  # fmt: skip
 
     def stop_at_8(row):
         if row["gen"] == 8:
@@ -230,8 +234,10 @@ def test_resume_in_process_continues_exactly(tmp_path):
     resumed = GeneticAlgorithm(**settings, resume=True, on_generation=lambda r: seen.append(r))
     result = resumed.solve("paper", seed=4)
     assert [row["gen"] for row in seen] == list(range(7, 13))
-    reference = GeneticAlgorithm(population=20, generations=12).solve("paper", seed=4)
+    uninterrupted = GeneticAlgorithm(population=20, generations=12, failed_prefixes=failed_prefixes)
+    reference = uninterrupted.solve("paper", seed=4)
     _same_run(result, reference)
+    assert bool(read_checkpoint(checkpoint)["dead"]) == failed_prefixes
 
 
 def test_resume_without_checkpoint_is_a_fresh_run(tmp_path):

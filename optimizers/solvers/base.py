@@ -44,9 +44,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 from optimizers.solvers.robust import BoundObjective, RobustObjective
+from optimizers.solvers.solve_result import SolveResult
 from ua_env.io.checks import check_int
 from ua_env.rollouts.batch import simulate_batch, validate_sequences
-from ua_env.rollouts.simulate import SimulationResult, simulate
+from ua_env.rollouts.simulate import simulate
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
 __all__ = [
@@ -291,7 +292,9 @@ class Problem:
     def snapshot(self) -> dict[str, Any]:
         """The search's state as plain data (numbers and lists, JSON-ready but for an
         infinite ``best_score`` before any evaluation): what :meth:`restore` takes back,
-        e.g. from a checkpoint. The scenario, budget and random generators are not in it."""
+        e.g. from a checkpoint. The scenario, budget and random generators are not in it.
+        ``dead`` holds the failed prefixes with their scores (``failed_prefixes``), so that
+        a resumed search answers from memory what the uninterrupted one would."""
         return {
             "evaluations": self.evaluations,
             "best_score": self.best_score,
@@ -301,11 +304,16 @@ class Problem:
                 [np.frombuffer(key, dtype=np.int64).tolist(), score]
                 for key, score in self._memo.items()
             ],
+            "dead": [
+                [np.frombuffer(key, dtype=np.int64).tolist(), score]
+                for key, score in self._dead.items()
+            ],
         }
 
     def restore(self, snapshot: Mapping[str, Any]) -> None:
-        """Put back the state of :meth:`snapshot`: evaluations, best, history and the
-        memory of evaluated sequences."""
+        """Put back the state of :meth:`snapshot`: evaluations, best, history, the memory
+        of evaluated sequences and of failed prefixes (none in a snapshot from before it
+        was kept)."""
         best = snapshot["best_sequence"]
         memo = snapshot["memo"]
         self.evaluations = int(snapshot["evaluations"])
@@ -317,77 +325,9 @@ class Problem:
         self._memo = {
             np.asarray(seq, dtype=np.int64).tobytes(): float(score) for seq, score in memo
         }
-
-
-@dataclass(frozen=True)
-class SolveResult:
-    """What a solver found.
-
-    Attributes:
-        solver: the registry name of the solver.
-        sequence: the best PSC sequence found, shape (K,).
-        rollout: its replay with :func:`ua_env.simulate` (outcome, energy, trajectory...).
-        evaluations: rollouts spent.
-        wall_time: seconds for the whole solve.
-        seed: the seed of the run.
-        history: (evaluations, best score so far) after every evaluated batch.
-        history_seconds: the seconds since the solve started at each entry of ``history``.
-        extra: solver-specific details (e.g. the GA's logbook).
-        budget: the evaluations allowed.
-        time_limit: the wall-time limit in seconds, or None for none.
-        stopped_by: what ended the solve: ``"budget"`` (spent, or a request past it
-            refused), ``"time"`` (the time limit refused new work), or None (the solver
-            stopped by its own rule); see the module docstring.
-    """
-
-    solver: str
-    sequence: np.ndarray
-    rollout: SimulationResult
-    evaluations: int
-    wall_time: float
-    seed: int
-    history: list[tuple[int, float]]
-    extra: dict[str, Any] = field(default_factory=dict)
-    history_seconds: list[float] = field(default_factory=list)
-    budget: int | None = None
-    time_limit: float | None = None
-    stopped_by: str | None = None
-
-    def timed_history(self) -> list[list[float]]:
-        """``[[evaluations, best score, seconds], ...]``: the history with its wall times
-        (what a leaderboard row stores).
-
-        Seconds are None where none were recorded: the entries a run resumed from a
-        checkpoint inherited, which come first (their clock was another process's).
-        """
-        seconds = list(self.history_seconds)
-        seconds = [None] * (len(self.history) - len(seconds)) + seconds
-        return [[int(e), float(s), t] for (e, s), t in zip(self.history, seconds, strict=True)]
-
-    @property
-    def score(self) -> float:
-        return self.rollout.score
-
-    @property
-    def energy(self) -> float:
-        return self.rollout.energy
-
-    @property
-    def outcome(self):
-        return self.rollout.outcome
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary (the ``best`` block of ``result.json``)."""
-        return {
-            "solver": self.solver,
-            "seed": self.seed,
-            "evaluations": self.evaluations,
-            "wall_time_s": self.wall_time,
-            "budget": self.budget,
-            "time_limit": self.time_limit,
-            "stopped_by": self.stopped_by,
-            "best": self.rollout.to_dict(),
-            "history": [[int(e), float(s)] for e, s in self.history],
+        self._dead = {
+            np.asarray(seq, dtype=np.int64).tobytes(): float(score)
+            for seq, score in snapshot.get("dead", [])
         }
 
 

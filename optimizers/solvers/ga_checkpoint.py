@@ -23,8 +23,10 @@ The fields (``docs/solvers.md``, "Checkpoints"):
     the logbook rows so far (``gen, evaluations, best, median, mean, worst``).
 ``rng_state``
     ``random.Random.getstate()`` as lists.
-``evaluations``, ``best_score``, ``best_sequence``, ``history``, ``memo``
-    :meth:`optimizers.solvers.base.Problem.snapshot`.
+``evaluations``, ``best_score``, ``best_sequence``, ``history``, ``memo``, ``dead``
+    :meth:`optimizers.solvers.base.Problem.snapshot` (``dead``, the failed prefixes of
+    ``failed_prefixes`` as ``[[genes...], score]`` pairs of 1 to K genes, is absent from a
+    checkpoint written before it was kept and then read as none).
 """
 
 from __future__ import annotations
@@ -228,7 +230,19 @@ class _Checker:
                 self.fail("'history' must hold [evaluations, score] pairs")
             self.integer(entry[0], "an evaluation count in 'history'", 0, evaluations)
             self.finite(entry[1], "a score in 'history'")
+        dead = doc.get("dead", [])  # absent from a checkpoint of before: none kept
+        if not isinstance(dead, list) or len(dead) > evaluations:
+            self.fail(f"'dead' must be a list of at most {evaluations} [genes, score] pairs")
+        for pair in dead:
+            if not isinstance(pair, list) or len(pair) != 2 or not isinstance(pair[0], list) \
+                    or not 1 <= len(pair[0]) <= self.k:  # fmt: skip
+                self.fail(f"'dead' must hold [genes, score] pairs of 1 to {self.k} genes")
+            for gene in pair[0]:
+                self.integer(gene, "a gene of 'dead'", 0, self.p - 1)
+            self.finite(pair[1], "a score in 'dead'")
         memo = self.field(doc, "memo", list)
-        if len(memo) > evaluations:
+        # A sequence answered from a failed prefix is remembered at no cost, so only a
+        # search without them holds at most one sequence per evaluation.
+        if len(memo) > evaluations and not dead:
             self.fail(f"'memo' holds more sequences than the {evaluations} evaluations")
         self.scored(memo, "memo", None)
