@@ -67,16 +67,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--force", action="store_true", help="replace an existing --out")
     args = parser.parse_args(argv)
     # Fail on bad arguments before the work starts (the policy's evaluation is work too).
-    from ua_env.io.outdir import OutputError, check_writable_file
+    from ua_env.io.outdir import check_new_file
 
     validation = load_hyperparams(RANDOM_ENV_ID).n_eval_episodes
     reserved = sorted({*args.layouts, *(args.also or ())} & reserved_layouts(validation))
     if reserved:
         parser.error(f"layout {reserved[0]} is a held-out or validation layout")
     try:
-        check_writable_file(args.out, label="--out")
-        if args.out.exists() and not args.force:
-            raise OutputError(f"--out {str(args.out)!r} exists; pass --force to replace it")
+        check_new_file(args.out, label="--out", force=args.force)
         load_scenario(args.base)
         seeds = list(args.layouts)
         if args.failed_by:

@@ -26,7 +26,7 @@ from optimizers.common.toml_rows import array_of_tables
 from ua_env.envs.env import UnderactuatedAvoidEnv
 from ua_env.envs.plant_draws import draw_plant_seed
 from ua_env.io.atomic import atomic_write_text
-from ua_env.io.outdir import OutputError, check_writable_file
+from ua_env.io.outdir import check_new_file
 
 __all__ = ["main", "plant_demonstrations"]
 
@@ -79,9 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--force", action="store_true", help="replace an existing --out")
     args = parser.parse_args(argv)
     try:
-        check_writable_file(args.out, label="--out")
-        if args.out.exists() and not args.force:
-            raise OutputError(f"--out {str(args.out)!r} exists; pass --force to replace it")
+        check_new_file(args.out, label="--out", force=args.force)
         table = plant_demonstrations(args.entry, args.plants, args.seed)
     except (ValueError, OSError) as exc:
         parser.error(str(exc))

@@ -346,6 +346,11 @@ class Solver(abc.ABC):
     #: score a sequence that starts with the genes of a failed rollout from memory, at no cost
     #: (:meth:`Problem.evaluate`); a constructor setting of the search solvers, default off
     failed_prefixes: bool = False
+    #: the settings the solver gained after leaderboard rows were first written, each with
+    #: the value that does what it did before (``{"failed_prefixes": False}``): a stored row
+    #: that lacks one ran as if with it
+    #: (:func:`optimizers.benchmark.leaderboard.jobs.stale_settings`)
+    ADDED_SETTINGS: ClassVar[Mapping[str, Any]] = {}
 
     def default_budget(self, scenario: Scenario) -> int:
         """Evaluations used when ``solve`` gets ``budget=None``."""

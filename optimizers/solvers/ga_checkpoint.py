@@ -153,9 +153,12 @@ class _Checker:
             self.fail(f"{what} must be finite, got {value}")
         return float(value)
 
-    def sequence(self, genes, what: str) -> None:
-        if not isinstance(genes, list) or len(genes) != self.k:
-            self.fail(f"{what} must be a list of {self.k} genes")
+    def sequence(self, genes, what: str, shortest: int | None = None) -> None:
+        """A list of K genes in [0, P), or of ``shortest`` to K genes if given (a prefix)."""
+        low = self.k if shortest is None else shortest
+        if not isinstance(genes, list) or not low <= len(genes) <= self.k:
+            count = self.k if shortest is None else f"{shortest} to {self.k}"
+            self.fail(f"{what} must be a list of {count} genes")
         for gene in genes:
             self.integer(gene, f"a gene of {what}", 0, self.p - 1)
 
@@ -234,11 +237,9 @@ class _Checker:
         if not isinstance(dead, list) or len(dead) > evaluations:
             self.fail(f"'dead' must be a list of at most {evaluations} [genes, score] pairs")
         for pair in dead:
-            if not isinstance(pair, list) or len(pair) != 2 or not isinstance(pair[0], list) \
-                    or not 1 <= len(pair[0]) <= self.k:  # fmt: skip
-                self.fail(f"'dead' must hold [genes, score] pairs of 1 to {self.k} genes")
-            for gene in pair[0]:
-                self.integer(gene, "a gene of 'dead'", 0, self.p - 1)
+            if not isinstance(pair, list) or len(pair) != 2:
+                self.fail("'dead' must hold [genes, score] pairs")
+            self.sequence(pair[0], "'dead'", shortest=1)
             self.finite(pair[1], "a score in 'dead'")
         memo = self.field(doc, "memo", list)
         # A sequence answered from a failed prefix is remembered at no cost, so only a

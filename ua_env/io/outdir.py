@@ -44,6 +44,7 @@ __all__ = [
     "LOCK_NAME",
     "RUN_DONE",
     "OutputError",
+    "check_new_file",
     "check_not_an_input",
     "check_output_file",
     "check_replaceable",
@@ -104,6 +105,15 @@ def check_writable_file(path: str | Path, *, label: str) -> Path:
     prepare_output_dir(path.parent, label=f"{label}'s folder")
     if path.exists() and not os.access(path, os.R_OK):
         raise OutputError(f"{label} {str(path)!r} cannot be read")
+    return path
+
+
+def check_new_file(path: str | Path, *, label: str, force: bool = False) -> Path:
+    """:func:`check_writable_file`, and refuse a file that exists already unless ``force``
+    (the command would replace what an earlier run wrote). Raises :class:`OutputError`."""
+    path = check_writable_file(path, label=label)
+    if path.exists() and not force:
+        raise OutputError(f"{label} {str(path)!r} exists; pass --force to replace it")
     return path
 
 

@@ -66,13 +66,6 @@ def _plain(value: Any) -> Any:
     return str(value)  # a path, an enum, ...: its text
 
 
-#: The class attribute in which a solver names the settings it gained after leaderboard
-#: rows were first written, each with the value that does what it did before
-#: (``{"failed_prefixes": False}``): :func:`stale_settings` reads a row that lacks one as
-#: run with that value.
-ADDED_SETTINGS = "ADDED_SETTINGS"
-
-
 def resolved_settings(solver) -> dict[str, Any]:
     """Every constructor argument of ``solver`` as the instance holds it, defaults included,
     JSON-ready: what a row stores as ``resolved_settings`` beside the ``settings`` it was
@@ -104,8 +97,8 @@ def stale_settings(
     ``resolved_settings`` existed cannot be told apart and pass.
 
     A setting added to a solver after a row was written is missing from the row; the row
-    ran as the solver's :data:`ADDED_SETTINGS` says the setting's old behaviour is (the
-    value that does what the solver did before the setting existed). So a new option whose
+    ran with the value the solver's :attr:`~optimizers.solvers.base.Solver.ADDED_SETTINGS`
+    gives it (what the solver did before the setting existed). So a new option whose
     default keeps the old behaviour does not refuse old rows, and one whose default changes
     it does."""
     now: dict[tuple[str, str], tuple[dict[str, Any], Mapping[str, Any]]] = {}
@@ -118,7 +111,7 @@ def stale_settings(
         cache_key = (job.solver, canonical_json(asked))
         if cache_key not in now:
             solver = get_solver(job.solver, **asked)
-            now[cache_key] = resolved_settings(solver), getattr(solver, ADDED_SETTINGS, {})
+            now[cache_key] = resolved_settings(solver), solver.ADDED_SETTINGS
         current, added = now[cache_key]
         then = {**{k: v for k, v in added.items() if k in current}, **row["resolved_settings"]}
         differ = {n for n in then.keys() | current.keys() if then.get(n) != current.get(n)}
