@@ -29,9 +29,9 @@ settings without looking at the held-out plants. ``--oracle`` (with ``--tune-see
 only) is a diagnostic, not a controller: every draw's replanner predicts on that draw's
 true arm (noise left out) from the first interval on, what perfect identification would
 give it. ``--track-state``, ``--reforecast``, ``--reforecast-once``, ``--verify-cost``,
-``--guard``, ``--guard-goal``, ``--first-members`` and ``--goal-margin``:
+``--guard``, ``--guard-goal``, ``--first-members``, ``--goal-margin`` and ``--goal-band``:
 ``MPCSettings.track_state``, ``reforecast``, ``reforecast_once``, ``verify_cost``,
-``guard``, ``guard_goal``, ``first_members`` and ``goal_margin``.
+``guard``, ``guard_goal``, ``first_members``, ``goal_margin`` and ``goal_band``.
 
 ``--range R``: every mass, length, centre of mass and inertia range of the scenario's
 ``[uncertainty]`` set to R (the sensor noise kept, or none with ``--no-noise``), MPC's
@@ -221,6 +221,8 @@ def main(argv: list[str] | None = None) -> None:
                         help="MPCSettings.reforecast_once")
     parser.add_argument("--goal-margin", type=float, default=0.0,
                         help="MPCSettings.goal_margin [rad]")
+    parser.add_argument("--goal-band", type=float, default=0.0,
+                        help="MPCSettings.goal_band [rad]")
     parser.add_argument("--first-members", type=int, default=0,
                         help="MPCSettings.first_members")
     parser.add_argument("--range", type=float, help="every parameter range of the prior "
@@ -265,7 +267,7 @@ def main(argv: list[str] | None = None) -> None:
             track_state=args.track_state, verify_cost=args.verify_cost, guard=args.guard,
             guard_goal=args.guard_goal, reforecast=args.reforecast,
             reforecast_once=args.reforecast_once, first_members=args.first_members,
-            goal_margin=args.goal_margin,
+            goal_margin=args.goal_margin, goal_band=args.goal_band,
         )  # fmt: skip
     except (TypeError, ValueError) as error:
         parser.error(str(error))
@@ -327,6 +329,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{f', first plan on {args.first_members} members' if args.first_members else ''}), margin "
         f"{1e3 * args.margin:g} mm, hysteresis {args.hysteresis:g}"
         f"{f', goal margin {args.goal_margin:g} rad' if args.goal_margin else ''}"
+        f"{f', goal band {args.goal_band:g} rad' if args.goal_band else ''}"
     )
 
     # The best open-loop plan: of the robust ones (success >= 97 %), the lowest mean E.

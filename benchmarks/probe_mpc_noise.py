@@ -7,6 +7,7 @@ by interval (docs/robustness.md, "Measured: mpc against the open-loop plans").
         [--repeats 3]]
     PYTHONPATH=$PWD python benchmarks/probe_mpc_noise.py --entry ENTRY --seed 12345
         [--sweep CRITERION ...] [--between] [--plan SEQ ...] [--mpc-seed 0] [--set ...]
+        [--diagnose]
 
 Each run is the one of :func:`ua_env.robustness_sweep`'s ``velocity_noise`` criterion (or
 with ``--criterion torque_response`` that one: sample-and-hold, the motors' response k the
@@ -36,13 +37,16 @@ criteria without noise (:data:`BETWEEN`); ``mpc`` seeded ``--mpc-seed`` as the t
 of that seed. Printed: each ``--plan``'s and the entry's best-known plan's open-loop
 scores, then mpc's, and per mpc run: success, outcome, final error, the intervals at which
 the plan it played differs from its first plan and those at which the guard fired
-(docs/robustness.md, "Where mpc lost to the open-loop plans").
+(docs/robustness.md, "Where mpc lost to the open-loop plans"); with ``--diagnose``, for
+each run that missed, what the plan applied at each interval was predicted to give
+(:class:`TracedPolicy`).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -72,6 +76,45 @@ from ua_env.scenarios.uncertainty import Uncertainty
 
 #: ``--between``: levels between the track's for the criteria whose runs draw no noise.
 BETWEEN = {"model": [0.925, 1.075], "torque_response": [0.4, 0.7, 1.3], "delay": [0.01, 0.03]}
+
+
+class TracedPolicy(MPCPolicy):
+    """:class:`MPCPolicy` that also records, per interval, what the plan it applies is
+    predicted to give (``trace``: one tuple per interval): the interval, the PSC, whether it
+    switched, whether the guard fired, the final error [rad] on the arm the replanner
+    predicts on (``!`` a failure), and on the verify members (each from its own state) the
+    smallest and largest final error and how many fail or miss the goal."""
+
+    def __call__(self, observation, interval: int) -> int:
+        if interval == 0:
+            self.trace = []
+        kept = self.plan[interval:].copy()
+        psc = super().__call__(observation, interval)
+        state, rest = self._last[0], self.plan[interval:]
+        pred = predict_rests(self.scenario, state, interval, rest[None, :],
+                             models=self.identified, memory=self._memory)  # fmt: skip
+        members = (math.nan, math.nan, 0, 0)
+        if self.ensemble is not None and self.settings.verify:
+            models, starts = self.ensemble.verify_members(self.settings.verify)
+            s = len(models.n)
+            on = predict_rests(self.scenario, state, interval, np.repeat(rest[None, :], s, 0),
+                               models=models, memory=self._memory, starts=starts)  # fmt: skip
+            done = on.outcome == 0
+            errors = on.final_error[done] if done.any() else np.array([math.nan])
+            missed = int(np.sum(done & (on.final_error > self.scenario.goal_tolerance)))
+            members = (float(errors.min()), float(errors.max()), int(np.sum(~done)), missed)
+        self.trace.append((interval, psc, not np.array_equal(kept, rest), self.guarded[-1],
+                           float(pred.final_error[0]), int(pred.outcome[0]), *members))  # fmt: skip
+        return psc
+
+
+def print_trace(trace) -> None:
+    """The lines of a :class:`TracedPolicy`'s trace."""
+    print("      j psc sw guard | predicted error (mean arm) | members: min max failed missed")
+    for j, psc, switched, guarded, error, outcome, low, high, failed, missed in trace:
+        flags = f"{'s' if switched else ' '}  {'g' if guarded else ' '}"
+        print(f"     {j:2d} {psc}  {flags}    | {error:.3f}{'!' if outcome else ' '} | "
+              f"{low:.3f} {high:.3f} {failed} {missed}")  # fmt: skip
 
 
 class LoggedBatchPolicy(MPCBatchPolicy):
@@ -106,7 +149,8 @@ def entry_sweep(args, settings: MPCSettings) -> None:
                                  levels=levels, repeats=repeats, seed=args.seed)  # fmt: skip
         print(f"open loop {plan}: {sweep.score:.3f} " + " ".join(
             f"{k}={v:.2f}" for k, v in sweep.scores.items()))  # fmt: skip
-    policy = LoggedBatchPolicy(entry.scenario, MPCPolicy(settings, seed=args.mpc_seed))
+    kind = TracedPolicy if args.diagnose else MPCPolicy
+    policy = LoggedBatchPolicy(entry.scenario, kind(settings, seed=args.mpc_seed))
     began = time.perf_counter()
     sweep = robustness_sweep(policy, entry.scenario, criteria=criteria, levels=levels,
                              repeats=repeats, seed=args.seed)  # fmt: skip
@@ -129,6 +173,8 @@ def entry_sweep(args, settings: MPCSettings) -> None:
                           f"{c.outcome[g, lv, r]} error {c.final_error[g, lv, r]:.3f} rad, "
                           f"differs at {differs}, guard at {guard}, "
                           f"forecast again at {again}")  # fmt: skip
+                    if args.diagnose and not c.success[g, lv, r]:
+                        print_trace(ctl.trace)
 
 
 def parse_field(text: str) -> tuple[str, object]:
@@ -222,6 +268,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--plan", action="append", default=[], metavar="SEQ",
                         help="with --entry: an open-loop plan swept beside mpc")
     parser.add_argument("--mpc-seed", type=int, default=0)
+    parser.add_argument("--diagnose", action="store_true",
+                        help="with --entry: per missed run, what the applied plan is "
+                             "predicted to give at each interval")  # fmt: skip
     args = parser.parse_args(argv)
     settings = MPCSettings(**{**MPC_SETTING, **dict(args.set)})
     if args.entry:

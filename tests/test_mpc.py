@@ -214,6 +214,30 @@ def test_goal_margin_charges_a_rest_near_the_tolerance_as_a_miss():
         MPCPolicy(**SMALL, goal_margin=PAPER.goal_tolerance).reset(PAPER)
 
 
+def test_goal_band_scales_a_rest_on_the_tolerances_edge_in_replanning_only():
+    """With ``goal_band`` a replanned rest that ends within the band below the tolerance
+    costs its energy times ``1 + (e - (tol - band)) / band``, one that ends deeper inside
+    costs its energy alone; the first plan is searched without it (the same first plan,
+    the same evaluations), and a band that leaves no tolerance is refused."""
+    sequence = np.array([OPTIMUM_SEQUENCE])
+    result = simulate(PAPER, OPTIMUM_SEQUENCE)
+    error, energy = float(result.max_angle_error), float(result.energy)
+    inside = PAPER.goal_tolerance - error  # the optimum's distance to the tolerance
+    plain = MPCPolicy(**SMALL, seed=5)
+    plain.reset(PAPER)
+    wide = PAPER.goal_tolerance - error / 2  # reaches below the optimum's error
+    for band, factor in [(inside / 2, 1.0), (wide, 1.0 + (error / 2) / wide)]:
+        policy = MPCPolicy(**SMALL, seed=5, goal_band=band)
+        policy.reset(PAPER)
+        assert np.array_equal(policy.first_plan, plain.first_plan)
+        assert policy.evaluations == plain.evaluations
+        cost = float(policy.predicted_costs(PAPER.start, 0, sequence)[0])
+        assert cost == pytest.approx(energy * factor, rel=1e-12)
+    assert factor > 1.0
+    with pytest.raises(ValueError, match="goal_band"):
+        MPCPolicy(**SMALL, goal_band=PAPER.goal_tolerance).reset(PAPER)
+
+
 def test_identical_training_plants_replan_as_the_nominal_model():
     """Two training plants of a scenario without uncertainty are the nominal plant twice:
     the robust replanner then makes the nominal one's decisions."""

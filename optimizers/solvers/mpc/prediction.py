@@ -104,21 +104,27 @@ def predict_rests(
 
 
 def rest_costs(scenario: Scenario, pred: Prediction, step_cost_bound: float, margin: float,
-               goal_margin: float = 0.0):  # fmt: skip
+               goal_margin: float = 0.0, goal_band: float = 0.0):  # fmt: skip
     """The replanner's cost of each predicted rest (:mod:`optimizers.solvers.mpc.solver`):
     its penalised score (eq. (21) over the intervals predicted, a failure or a missed goal
     charged as :func:`~ua_env.physics.outcome.penalised_score` charges it, the goal's
     tolerance narrowed by ``goal_margin`` [rad]), and with a clearance ``margin`` > 0 the
     energy of a rest that reaches the goal but passes closer than the margin scaled by
-    ``1 + (margin - c) / margin``."""
+    ``1 + (margin - c) / margin``; with a ``goal_band`` > 0 [rad] the energy of a rest that
+    reaches the goal with a final error e beyond the tolerance less the band is scaled by
+    ``1 + (e - (tolerance - goal_band)) / goal_band`` (up to 2x at the tolerance), both
+    scalings multiplied."""
     tolerance = scenario.goal_tolerance - goal_margin
     cost = np.array([
         penalised_score(e, o, s, scenario.n_steps, step_cost_bound, error, tolerance)
         for e, o, s, error in zip(pred.energy, pred.outcome, pred.steps, pred.final_error,
                                   strict=True)
     ])  # fmt: skip
+    reached = (pred.outcome == 0) & (pred.final_error <= tolerance)  # misses rank below
     if margin > 0:
-        short = (pred.outcome == 0) & (pred.final_error <= tolerance)  # misses rank below
-        short &= pred.min_clearance < margin
+        short = reached & (pred.min_clearance < margin)
         cost[short] *= 1.0 + (margin - pred.min_clearance[short]) / margin
+    if goal_band > 0:
+        edge = reached & (pred.final_error > tolerance - goal_band)
+        cost[edge] *= 1.0 + (pred.final_error[edge] - (tolerance - goal_band)) / goal_band
     return cost

@@ -131,6 +131,13 @@ class MPCSettings:
             default; less than the tolerance): a plan predicted to end at the tolerance's
             edge ends outside it after a little torque noise or a push, which the
             prediction does not know of.
+        goal_band: the replanner (not the first plan) scales the energy of a rest predicted
+            to reach the goal with a final error e beyond the tolerance less this band
+            [rad] by ``1 + (e - (tolerance - goal_band)) / goal_band``, up to 2x at the
+            tolerance (0: off, the default; less than the tolerance), as ``margin`` does
+            for the clearance: once moving, the closed loop prefers a rest that ends inside
+            the tolerance over one on its edge, which a little torque noise or a push ends
+            outside, without the cliff of ``goal_margin``.
     """
 
     replan_budget: int = 48
@@ -155,6 +162,7 @@ class MPCSettings:
     reforecast: bool = False
     reforecast_once: bool = False
     goal_margin: float = 0.0
+    goal_band: float = 0.0
     first_members: int = 0
 
     def __post_init__(self) -> None:
@@ -169,6 +177,8 @@ class MPCSettings:
         _check_number("identify_noise", self.identify_noise, "a finite number > 0",
                       lambda v: v > 0)  # fmt: skip
         _check_number("goal_margin", self.goal_margin, "a finite number >= 0 [rad]",
+                      lambda v: v >= 0)  # fmt: skip
+        _check_number("goal_band", self.goal_band, "a finite number >= 0 [rad]",
                       lambda v: v >= 0)  # fmt: skip
         _check_number("verify_margin", self.verify_margin, "a finite number >= 0 [m]",
                       lambda v: v >= 0)  # fmt: skip

@@ -137,6 +137,10 @@ class MPCPolicy:
         if self.settings.goal_margin >= scenario.goal_tolerance:
             raise ValueError(f"goal_margin ({self.settings.goal_margin} rad) must be below the "
                              f"scenario's goal_tolerance ({scenario.goal_tolerance} rad)")
+        if self.settings.goal_margin + self.settings.goal_band >= scenario.goal_tolerance:
+            room = scenario.goal_tolerance - self.settings.goal_margin
+            raise ValueError(f"goal_band ({self.settings.goal_band} rad) must be below the "
+                             f"goal_tolerance less goal_margin ({room} rad)")  # fmt: skip
         self.scenario = scenario
         self._cost_bound = model_for(scenario)[1].step_cost_bound
         self.plants = self._training_plants(scenario)
@@ -150,6 +154,7 @@ class MPCPolicy:
         else:
             self.rng = np.random.default_rng([self.seed, 0])
             self.evaluations = 0
+            self._goal_band = 0.0  # the first plan aims at the tolerance itself
             if self.settings.first_members:  # the first plan's cost: the members' mean
                 self._on_members = self.ensemble.verify_members(self.settings.first_members)
             start = np.asarray(scenario.start, dtype=np.float64)
@@ -172,6 +177,7 @@ class MPCPolicy:
             self._first_cache = (key, plan.copy(), evaluations)
         # The episode's replans draw from their own stream, the same at every reset.
         self.rng = np.random.default_rng([self.seed, 1])
+        self._goal_band = self.settings.goal_band
         self.first_plan = plan.copy()
         self.plan = plan.copy()
         self.evaluations = evaluations
@@ -345,7 +351,7 @@ class MPCPolicy:
 
     def _costs(self, pred) -> np.ndarray:
         return rest_costs(self.scenario, pred, self._cost_bound, self.settings.margin,
-                          self.settings.goal_margin)  # fmt: skip
+                          self.settings.goal_margin, self._goal_band)  # fmt: skip
 
     def _start_estimation(self) -> None:
         """Equal weights on the training plants, no motion seen yet."""
