@@ -86,6 +86,11 @@ CORRUPT_CHECKPOINTS = [
     ("dead not a list", lambda t, doc: _edit(["dead"], {"a": 1})(doc), ["'dead'"]),
     ("dead empty prefix", lambda t, doc: _edit(["dead"], [[[], 1.0]])(doc), ["'dead'", "genes"]),
     ("dead gene", lambda t, doc: _edit(["dead"], [[[99], 1.0]])(doc), ["gene of 'dead'"]),
+    (
+        "failed_prefixes not a bool",
+        lambda t, doc: _edit(["settings", "failed_prefixes"], "yes")(doc),
+        ["failed_prefixes", "true or false"],
+    ),
 ]
 
 

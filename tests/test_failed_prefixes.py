@@ -52,7 +52,7 @@ def test_a_known_failed_prefix_scores_as_its_rollout_and_costs_nothing(four_segm
 
 
 def test_annealing_on_by_default_repeats_by_seed_within_its_budget(four_segment):
-    assert not any(get_solver(n).failed_prefixes for n in ("ga", "mcts", "receding", "random"))
+    assert not any(get_solver(n).failed_prefixes for n in ("mcts", "receding", "random"))
     assert get_solver("annealing").failed_prefixes is True  # its default (docs/solvers.md)
     runs = [get_solver("annealing").solve(four_segment, seed=3, budget=300) for _ in range(2)]
     assert runs[0].sequence.tolist() == runs[1].sequence.tolist()
@@ -77,7 +77,7 @@ def test_the_robust_objective_scores_every_sequence(four_segment):
 
 #: The search solvers: ``failed_prefixes`` is a constructor setting of each (the leaderboard's
 #: --solver-settings passes constructor arguments), with its default.
-SEARCH_DEFAULTS = {"ga": False, "annealing": True, "mcts": False, "nevergrad": False,
+SEARCH_DEFAULTS = {"ga": True, "annealing": True, "mcts": False, "nevergrad": False,
                    "receding": False}  # fmt: skip
 
 
@@ -112,7 +112,8 @@ def test_off_is_the_attribute_off(four_segment):
 def test_board_rows_from_before_the_settings_are_read_as_they_ran():
     """A leaderboard row written before ``failed_prefixes`` (or ``nevergrad``'s ``polish``)
     existed ran without them: kept where the default still does that, refused where the
-    default changed (``polish`` of ``nevergrad``, 0.1 since; docs/solvers.md)."""
+    default changed (``polish`` of ``nevergrad``, 0.1 since, and ``ga``'s ``failed_prefixes``,
+    on since; docs/solvers.md)."""
     from optimizers.benchmark.leaderboard.jobs import Job, resolved_settings, stale_settings
 
     def verdict(name):
@@ -123,6 +124,7 @@ def test_board_rows_from_before_the_settings_are_read_as_they_ran():
         before = {k: v for k, v in now.items() if k not in added}
         return stale_settings([job], {job.key: {"resolved_settings": before}})
 
-    assert verdict("receding") == {} and verdict("ga") == {}
+    assert verdict("receding") == {}
+    assert verdict("ga") == {"ga": ["failed_prefixes"]}  # on by default since 2026-12-24
     if importlib.util.find_spec("nevergrad") is not None:
         assert verdict("nevergrad") == {"nevergrad": ["polish"]}

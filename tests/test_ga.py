@@ -264,6 +264,7 @@ def written_checkpoint(tmp_path):
         (dict(generations=2), {}, "generation"),
         (dict(mutation_rate=0.3), {}, "settings"),
         (dict(tournament_size=2), {}, "settings"),
+        (dict(failed_prefixes=False), {}, "failed_prefixes True .this run: False"),
         ({}, dict(scenario="paper"), "scenario"),
         ({}, dict(virtual_force=False), "virtual_force"),
         ({}, dict(seed=4), "seed"),
@@ -377,7 +378,9 @@ def _assert_checkpoint_whole(checkpoint: Path) -> int:
     assert [row["gen"] for row in payload["logbook"]] == list(range(gen + 1))
     assert len(payload["population"]) == 40
     assert payload["evaluations"] == payload["logbook"][-1]["evaluations"]
-    assert len(payload["memo"]) == payload["evaluations"]
+    # Every rollout is remembered, and with failed_prefixes (the default) so is every
+    # sequence answered from a failed rollout's genes, at no cost.
+    assert len(payload["memo"]) >= payload["evaluations"] and payload["dead"]
     return gen
 
 

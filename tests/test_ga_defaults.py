@@ -88,8 +88,10 @@ def test_restart_redraws_the_population_after_stagnation():
     """A run that stagnates at once (a tiny K = 6 case, the optimum found early) restarts
     every ``restart_after`` generations: those generations evaluate mostly new sequences
     (repeats allowed: new children only make every generation cost the same)."""
+    # failed_prefixes off: every new sequence costs a rollout, so a generation's cost
+    # counts its new sequences
     ga = GeneticAlgorithm(population=30, generations=12, restart_after=3, local_search=0,
-                          novel_offspring=False)  # fmt: skip
+                          novel_offspring=False, failed_prefixes=False)  # fmt: skip
     result = ga.solve(paper_k6(), seed=0)
     book = result.extra["logbook"]
     spent = [b["evaluations"] - a["evaluations"] for a, b in zip(book, book[1:], strict=False)]
@@ -179,12 +181,38 @@ def test_one_descent_reaches_the_goal_of_four_segment_where_three_do_not():
     board seed): with 3 descents a generation (the first memetic defaults) the GA ends in
     the miss band, where nearly every descent lands near one 0.26 rad local optimum; with
     a single descent (the default) it has the generations to recombine, and reaches the
-    goal. Both with the mutation of then (2 genes, repeats allowed)."""
+    goal. Both with the mutation of then (2 genes, repeats allowed), failed prefixes off."""
     from optimizers.benchmark.suite import load_suite
 
     scenario = load_suite("ua-bench-v3")["four-segment"].scenario
-    then = dict(mutated_genes=2, novel_offspring=False)
+    then = dict(mutated_genes=2, novel_offspring=False, failed_prefixes=False)
     three = GeneticAlgorithm(descents=3, **then).solve(scenario, seed=100, budget=5_000)
     assert three.rollout.completed and not three.rollout.reached_goal
     ours = GeneticAlgorithm(**then).solve(scenario, seed=100, budget=5_000)
     assert GeneticAlgorithm().descents == 1 and ours.rollout.reached_goal
+
+
+def test_failed_prefixes_by_default_runs_the_same_search_further():
+    """``failed_prefixes`` is on by default: a child whose first genes are those of a failed
+    rollout takes that rollout's score from memory, at no cost, so the run scores every
+    sequence as the run without it does, generation for generation, and only spends its
+    budget later. At one seed and budget its best is never worse (docs/solvers.md,
+    "More distinct early prefixes"). A stored row that lacks the setting ran it off."""
+    from optimizers.benchmark.suite import load_suite
+
+    assert GeneticAlgorithm().failed_prefixes is True
+    assert GeneticAlgorithm.ADDED_SETTINGS == {"failed_prefixes": False}
+    scenario = load_suite("ua-bench-v3")["four-segment"].scenario  # many rollouts fail
+    off = GeneticAlgorithm(failed_prefixes=False).solve(scenario, seed=101, budget=700)
+    on = GeneticAlgorithm().solve(scenario, seed=101, budget=700)
+    short, long = off.extra["logbook"], on.extra["logbook"]
+    assert len(long) > len(short)  # the same budget paid for more generations
+
+    def scores(rows):
+        return [{k: v for k, v in row.items() if k != "evaluations"} for row in rows]
+
+    # The same generations up to the off run's last, which its budget cut short.
+    assert scores(long[: len(short) - 1]) == scores(short[:-1])
+    assert all(a["evaluations"] <= b["evaluations"] for a, b in zip(long, short, strict=False))
+    assert long[len(short) - 2]["evaluations"] < short[-2]["evaluations"]
+    assert on.score <= off.score

@@ -13,8 +13,10 @@ from optimizers.solvers.base import Problem
 from optimizers.solvers.ga import PAPER_SETTINGS, GeneticAlgorithm
 from optimizers.solvers.ga_operators import make_novel
 
-#: A plain GA (no descents, no restarts), so that a generation's cost is its children's.
-PLAIN = dict(population=10, generations=12, local_search=False, restart_after=None)
+#: A plain GA (no descents, no restarts, no failed prefixes answered from memory), so that
+#: a generation's cost is its new children's.
+PLAIN = dict(population=10, generations=12, local_search=False, restart_after=None,
+             failed_prefixes=False)  # fmt: skip
 
 
 def _spent_per_generation(result) -> list[int]:

@@ -15,7 +15,7 @@ import pytest
 from helpers_solvers import REPO_ROOT, read_logbook, read_result, run_train_ga
 
 from optimizers.cli.train_ga import main, parse_args
-from optimizers.solvers.ga import LOGBOOK_HEADER
+from optimizers.solvers.ga import LOGBOOK_HEADER, PAPER_SETTINGS, GeneticAlgorithm
 from ua_env import Outcome, Scenario, load_scenario, simulate
 
 PAPER = load_scenario("paper")
@@ -216,6 +216,43 @@ def test_resume_with_other_arguments_exits_2(tmp_path, capsys):
         err = capsys.readouterr().err
         assert "--resume" in err and "checkpoint" in err
         assert (out / "result.json").read_bytes() == result  # nothing overwritten
+
+
+class _Stop(Exception):
+    pass
+
+
+@pytest.mark.parametrize("failed_prefixes", [False, True])
+def test_resume_goes_on_with_the_failed_prefixes_the_run_began_with(tmp_path, failed_prefixes):
+    """No option sets ``failed_prefixes``; a fresh run takes the GA's default (on since
+    2026-12-24). A run interrupted before that, its checkpoint written with the setting off,
+    resumes off, and one written on resumes on: each ends as its uninterrupted run, whose
+    evaluation counts differ (a known failure costs none)."""
+    out = tmp_path / "run"
+    settings = PAPER_SETTINGS | {"population": 20, "generations": 12,
+                                 "failed_prefixes": failed_prefixes}  # fmt: skip
+
+    def stop_at_8(row):
+        if row["gen"] == 8:
+            raise _Stop
+
+    interrupted = GeneticAlgorithm(**settings, checkpoint_path=out / "checkpoint.json",
+                                   checkpoint_every=3, on_generation=stop_at_8)  # fmt: skip
+    with pytest.raises(_Stop):
+        interrupted.solve(PAPER, seed=2)
+    args = ["--pop", "20", "--gens", "12", "--seed", "2", "--quiet", "--no-figures",
+            "--checkpoint-every", "3", "--out", str(out)]  # fmt: skip
+    assert main([*args, "--resume"]) == 0
+    resumed = read_result(out)
+    uninterrupted = {flag: GeneticAlgorithm(**settings | {"failed_prefixes": flag}).solve(
+        PAPER, seed=2) for flag in (False, True)}  # fmt: skip
+    assert uninterrupted[False].evaluations > uninterrupted[True].evaluations
+    assert resumed["settings"]["failed_prefixes"] is failed_prefixes
+    assert resumed["evaluations"] == uninterrupted[failed_prefixes].evaluations
+    assert resumed["best"]["sequence"] == uninterrupted[failed_prefixes].sequence.tolist()
+    assert main([*args, "--force"]) == 0  # afresh: the default
+    assert read_result(out)["settings"]["failed_prefixes"] is True
+    assert read_result(out)["evaluations"] == uninterrupted[True].evaluations
 
 
 def test_fresh_run_ignores_an_old_checkpoint(tmp_path):

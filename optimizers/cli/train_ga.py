@@ -42,6 +42,7 @@ from optimizers.solvers.ga import (
     CheckpointMismatch,
     GeneticAlgorithm,
 )
+from optimizers.solvers.ga_checkpoint import checkpoint_settings
 
 CHECKPOINT = "checkpoint.json"
 #: What ua-train-ga writes into --out (the names of the temporary files a kill can leave).
@@ -139,15 +140,17 @@ def _run(args: argparse.Namespace) -> int:
     def on_generation(row: dict) -> None:
         progress.update(row["gen"], best=f"{row['best']:.4g}", evals=row["evaluations"])
 
-    solver = GeneticAlgorithm(
-        **PAPER_SETTINGS | {"population": args.pop, "generations": args.gens},  # the paper's GA
-        checkpoint_path=checkpoint,
-        checkpoint_every=args.checkpoint_every,
-        resume=args.resume,
-        on_generation=on_generation,
-    )
+    settings = PAPER_SETTINGS | {"population": args.pop, "generations": args.gens}
     start = time.perf_counter()
     try:
+        if args.resume:
+            # No option sets failed_prefixes: a run goes on as it began, so a checkpoint of
+            # before its default changed (2026-12-24) resumes without it, bit for bit.
+            failed = checkpoint_settings(checkpoint)["failed_prefixes"]
+            settings |= {"failed_prefixes": failed}
+        solver = GeneticAlgorithm(**settings, checkpoint_path=checkpoint,
+                                  checkpoint_every=args.checkpoint_every, resume=args.resume,
+                                  on_generation=on_generation)  # fmt: skip
         with progress:
             result = solver.solve(scenario, seed=args.seed, virtual_force=not args.no_virtual_force)
     except (CheckpointMismatch, CheckpointError) as exc:  # another run's, or corrupt

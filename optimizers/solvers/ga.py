@@ -15,7 +15,8 @@ gene. Every later generation:
 3. *evaluate* every offspring whose genes changed, all in one :func:`ua_env.simulate_batch`
    call; fitness is the penalised score of :mod:`ua_env.physics.outcome` (lower is better). A
    sequence evaluated before is answered from the run's memory
-   (:meth:`optimizers.solvers.base.Problem.evaluate`) and costs no evaluation;
+   (:meth:`optimizers.solvers.base.Problem.evaluate`) and costs no evaluation, and so, with
+   ``failed_prefixes`` (on by default), is one that starts with the genes of a failed rollout;
 4. carry the ``elites`` best of the old population over unchanged (elitism);
 5. *memetic step* (``local_search``): a first-improvement descent over ``receding``'s
    neighbourhood (single-gene changes and shifts of up to 3 genes) from each of the
@@ -76,6 +77,7 @@ from optimizers.solvers.ga_checkpoint import (
     check_checkpoint,
     read_checkpoint,
     write_checkpoint,
+    written_settings,
 )
 from optimizers.solvers.ga_memetic import MAX_SEEDED_SWITCHES, descend, structured_plan
 from optimizers.solvers.ga_operators import (
@@ -138,19 +140,12 @@ DEFAULT_ELITES = 2
 #: ``ua-reproduce`` run it (with their own population and generations), so that they redo
 #: the paper's experiment: ``GeneticAlgorithm(**PAPER_SETTINGS)``. Read-only. ``descents``
 #: is unused without the memetic step; it is set to the value its runs have always recorded,
-#: so that their result.json and checkpoints read as before.
+#: so that their result.json and checkpoints read as before. ``failed_prefixes`` is the
+#: GA's default (on): it changes no draw and no score of a run, only the rollouts counted.
 PAPER_SETTINGS: Mapping[str, Any] = MappingProxyType(
     {"population": 100, "generations": 300, "seeded_fraction": 0.0, "local_search": False,
      "descents": 3, "restart_after": None, "novel_offspring": False, "mutated_genes": 2.0}
 )  # fmt: skip
-#: The memetic settings of a checkpoint of an older ua-env, whose GA was the paper's.
-SETTINGS_BEFORE_MEMETIC: Mapping[str, Any] = MappingProxyType(
-    {"seeded_fraction": 0.0, "local_search": False, "descents": 3, "restart_after": None}
-)
-#: What a checkpoint from before ``novel_offspring``, ``mutated_genes``, ``failed_prefixes`` ran.
-SETTINGS_BEFORE_NOVELTY: Mapping[str, Any] = MappingProxyType(
-    {"novel_offspring": False, "mutated_genes": 2.0, "failed_prefixes": False}
-)
 #: The least default budget with the memetic step: the board's budget (and ``receding``'s).
 MEMETIC_BUDGET = 5_000
 
@@ -190,8 +185,9 @@ class GeneticAlgorithm(Solver):
             generation scores about ``population - elites`` new sequences instead of the
             few a converged population offers (off, as in the paper).
         failed_prefixes: score a child that starts with the genes of a failed rollout from
-            memory, at no cost (:attr:`optimizers.solvers.base.Solver.failed_prefixes`;
-            off: on validation seeds it did not change how often the goal is reached).
+            memory, at no cost (:attr:`optimizers.solvers.base.Solver.failed_prefixes`):
+            the same search, which a budget then pays further (on by default since
+            2026-12-24, docs/solvers.md, "More distinct early prefixes"; off: as before).
         checkpoint_path: where to write checkpoints (None: no checkpoints).
         checkpoint_every: generations between checkpoints.
         resume: continue from ``checkpoint_path`` if it exists. A checkpoint of another run
@@ -221,7 +217,7 @@ class GeneticAlgorithm(Solver):
         descents: int = 1,
         restart_after: int | None = 10,
         novel_offspring: bool = False,
-        failed_prefixes: bool = False,
+        failed_prefixes: bool = True,
         checkpoint_path: str | Path | None = None,
         checkpoint_every: int = 10,
         resume: bool = False,
@@ -456,13 +452,13 @@ class GeneticAlgorithm(Solver):
         if path is None or not (path.exists() or path.is_symlink()):
             return None
         payload = read_checkpoint(path)
-        # A checkpoint written before the memetic settings existed was the paper's GA's.
-        written = {**SETTINGS_BEFORE_MEMETIC, **SETTINGS_BEFORE_NOVELTY, **payload["settings"]}
-        old = {k: v for k, v in written.items() if k != "generations"}
-        if old != self._resume_settings():
+        old, now = written_settings(payload), self._resume_settings()
+        differ = sorted(k for k in old.keys() | now.keys() if k != "generations"
+                        and old.get(k) != now.get(k))  # fmt: skip
+        if differ:
             raise CheckpointMismatch(
-                f"checkpoint {path} was written with other GA settings {payload['settings']}; "
-                f"this run has {self.settings()}"
+                f"checkpoint {path} was written with other GA settings: "
+                + ", ".join(f"{k} {old.get(k)!r} (this run: {now.get(k)!r})" for k in differ)
             )
         if payload["scenario"] != json_round_trip(problem.scenario.to_dict()):
             raise CheckpointMismatch(f"checkpoint {path} belongs to another scenario")

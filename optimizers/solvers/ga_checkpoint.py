@@ -14,7 +14,8 @@ The fields (``docs/solvers.md``, "Checkpoints"):
 ``format``, ``version``
     ``"ua-env GA checkpoint"`` and :data:`CHECKPOINT_VERSION`.
 ``settings``, ``seed_fingerprint``, ``scenario``, ``virtual_force``
-    what a resume must match (:class:`optimizers.solvers.ga.GeneticAlgorithm` compares them).
+    what a resume must match (:class:`optimizers.solvers.ga.GeneticAlgorithm` compares them;
+    :func:`written_settings` fills in the settings an older ua-env did not record).
 ``generation``
     the last generation done.
 ``population``, ``hall_of_fame``
@@ -36,6 +37,7 @@ import math
 import random
 from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from ua_env.io.atomic import atomic_write_text
@@ -46,8 +48,10 @@ __all__ = [
     "CHECKPOINT_VERSION",
     "CheckpointError",
     "check_checkpoint",
+    "checkpoint_settings",
     "read_checkpoint",
     "write_checkpoint",
+    "written_settings",
 ]
 
 CHECKPOINT_FORMAT = "ua-env GA checkpoint"
@@ -56,6 +60,14 @@ CHECKPOINT_VERSION = 3
 LOGBOOK_HEADER = ["gen", "evaluations", "best", "median", "mean", "worst"]
 # A Mersenne Twister state: 624 words and the position in them (random.Random.getstate).
 _MT_WORDS = 625
+#: The memetic settings of a checkpoint of an older ua-env, whose GA was the paper's.
+SETTINGS_BEFORE_MEMETIC: Mapping[str, Any] = MappingProxyType(
+    {"seeded_fraction": 0.0, "local_search": False, "descents": 3, "restart_after": None}
+)
+#: What a checkpoint from before ``novel_offspring``, ``mutated_genes``, ``failed_prefixes`` ran.
+SETTINGS_BEFORE_NOVELTY: Mapping[str, Any] = MappingProxyType(
+    {"novel_offspring": False, "mutated_genes": 2.0, "failed_prefixes": False}
+)
 
 
 class CheckpointError(ValueError):
@@ -95,6 +107,21 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
         raise CheckpointError(f"checkpoint {path} is {reason}: not a whole checkpoint") from None
     _Checker(path, 0, 0).header(document)
     return document
+
+
+def written_settings(document: Mapping[str, Any]) -> dict[str, Any]:
+    """The GA settings a checkpoint's run had: its ``settings``, with those it lacks (it was
+    written before they existed) as its ua-env ran them (:data:`SETTINGS_BEFORE_MEMETIC`,
+    :data:`SETTINGS_BEFORE_NOVELTY`)."""
+    return {**SETTINGS_BEFORE_MEMETIC, **SETTINGS_BEFORE_NOVELTY, **document["settings"]}
+
+
+def checkpoint_settings(path: str | Path) -> dict[str, Any]:
+    """:func:`written_settings` of the checkpoint at ``path`` (read and its header checked
+    by :func:`read_checkpoint`): what a command that resumes it runs with, where the user
+    did not choose (``ua-train-ga --resume`` and ``failed_prefixes``). Raises
+    :class:`CheckpointError`."""
+    return written_settings(read_checkpoint(path))
 
 
 def check_checkpoint(
@@ -187,6 +214,9 @@ class _Checker:
                       f"version {CHECKPOINT_VERSION}")  # fmt: skip
         settings = self.field(doc, "settings", dict)
         self.integer(settings.get("population"), "the settings' population", 2)
+        # ua-train-ga --resume runs with it (absent: a checkpoint of before, off)
+        if not isinstance(settings.get("failed_prefixes", False), bool):
+            self.fail("the settings' failed_prefixes must be true or false")
         self.field(doc, "scenario", dict)
         self.field(doc, "virtual_force", bool)
         self.field(doc, "seed_fingerprint", str)
