@@ -107,7 +107,8 @@ def test_restarts_start_fresh_optimisers_and_keep_the_best_of_all():
 @pytest.mark.parametrize(
     "settings",
     [{"optimizer": "NGOpt"}, {"batch_size": 0}, {"max_repeats": 0}, {"batch_size": 1.5},
-     {"restart_after": 0}, {"polish": 1.0}, {"polish": True}, {"failed_prefixes": 1}],
+     {"restart_after": 0}, {"polish": 1.0}, {"polish": True}, {"failed_prefixes": 1},
+     {"repair": 1}],
 )  # fmt: skip
 def test_bad_settings_are_one_line_errors(settings):
     with pytest.raises(ValueError) as info:
@@ -141,3 +142,74 @@ def test_polish_keeps_its_share_for_a_descent_from_the_best():
     assert runs[0].history[: len(head)] == head
     assert "polish_improvements" in runs[0].extra and "polish_improvements" not in plain.extra
     assert runs[0].evaluations > 150 and runs[0].score <= min(s for _, s in head)
+
+
+def _four_segment_problem(failed_prefixes=True):
+    """A real :class:`Problem` on ``four-segment`` after 64 random sequences (with
+    ``failed_prefixes``: their failures in its memory)."""
+    import random
+
+    from optimizers.solvers.base import Problem
+
+    scenario = load_suite("ua-bench-v3")["four-segment"].scenario
+    problem = Problem(scenario=scenario, budget=1_000, virtual_force=True,
+                      rng=np.random.default_rng(0), py_random=random.Random(0),
+                      failed_prefixes=failed_prefixes)  # fmt: skip
+    draws = np.random.default_rng(0).integers(0, problem.n_controllers, (64, 20))
+    problem.evaluate(draws)
+    return problem, draws
+
+
+def test_repair_redraws_the_gene_of_a_known_failure_among_the_others():
+    from optimizers.solvers.nevergrad_opt import repair_failing_genes
+
+    problem, draws = _four_segment_problem()
+    dead = [row for row in draws if problem.failed_prefix(row)]
+    assert dead  # random sequences fail on four-segment
+    n = problem.n_controllers
+    for row in dead:
+        end = problem.failed_prefix(row)
+        repaired = row.copy()
+        coordinates = np.array([_middle(g, n) for g in row])
+        assert repair_failing_genes(problem, repaired, coordinates)
+        # the genes before the failing one are kept, that one changed, no known failure left
+        assert repaired[: end - 1].tolist() == row[: end - 1].tolist()
+        assert repaired[end - 1] != row[end - 1]
+        assert problem.failed_prefix(repaired) == 0
+        assert decode(coordinates[None], n)[0].tolist() == repaired.tolist()
+        before = problem.evaluations
+        problem.evaluate(repaired[None])  # a real candidate: it costs an evaluation
+        assert problem.evaluations == before + 1
+    # with no failure known a row is left as it is
+    fresh, _ = _four_segment_problem(failed_prefixes=False)
+    kept, coordinates = dead[0].copy(), np.zeros(20)
+    assert not repair_failing_genes(fresh, kept, coordinates)
+    assert kept.tolist() == dead[0].tolist() and not coordinates.any()
+
+
+def _middle(psc, n):
+    from optimizers.solvers.nevergrad_opt import _bin_middle
+
+    return _bin_middle(int(psc), n)
+
+
+def test_repair_tells_nevergrad_only_real_candidates():
+    """With ``failed_prefixes``, nevergrad without ``repair`` asks and tells several
+    candidates an evaluation, most of them known failures answered from memory; with it
+    about one, and a seed still repeats the run. Without ``failed_prefixes`` no failure is
+    known, and ``repair`` changes nothing."""
+    scenario = load_suite("ua-bench-v3")["four-segment"].scenario
+
+    def run(**settings):
+        return get_solver("nevergrad", **settings).solve(scenario, budget=400, seed=100)
+
+    free, fixed, again = (run(failed_prefixes=True), run(failed_prefixes=True, repair=True),
+                          run(failed_prefixes=True, repair=True))  # fmt: skip
+    assert free.extra["asked"] > 1.5 * free.evaluations
+    assert fixed.extra["asked"] < 1.3 * fixed.evaluations and fixed.extra["repaired"] > 0
+    assert fixed.history == again.history and fixed.extra == again.extra
+    np.testing.assert_array_equal(fixed.sequence, again.sequence)
+    assert fixed.score == simulate(scenario, fixed.sequence).score
+    plain, idle = run(failed_prefixes=False), run(failed_prefixes=False, repair=True)
+    assert idle.history == plain.history and idle.extra["repaired"] == 0
+    np.testing.assert_array_equal(idle.sequence, plain.sequence)

@@ -211,17 +211,23 @@ class Problem:
             self._record()
         return np.array([self._memo[key] for key in keys])
 
+    def failed_prefix(self, sequence: np.ndarray) -> int:
+        """With ``failed_prefixes``: the length of the shortest prefix of ``sequence`` (an
+        int64 row) that a failed rollout ran on, so that ``sequence`` fails as it did; 0 if
+        there is none (always, with the setting off)."""
+        if self._dead:
+            for end in range(1, len(sequence) + 1):
+                if sequence[:end].tobytes() in self._dead:
+                    return end
+        return 0
+
     def _known_failure(self, sequence: np.ndarray) -> bool:
         """With ``failed_prefixes``: whether ``sequence`` starts with the genes of a rollout
         that failed within them; if so its score goes into the memory."""
-        if not self._dead:
-            return False
-        for end in range(1, len(sequence) + 1):
-            score = self._dead.get(sequence[:end].tobytes())
-            if score is not None:
-                self._memo[sequence.tobytes()] = score
-                return True
-        return False
+        end = self.failed_prefix(sequence)
+        if end:
+            self._memo[sequence.tobytes()] = self._dead[sequence[:end].tobytes()]
+        return bool(end)
 
     def _record_failures(self, seqs: np.ndarray, result) -> None:
         """Remember the genes each failed rollout of ``result`` ran on, with its score.

@@ -70,6 +70,16 @@ Settings (constructor arguments; each checked, a bad one is a one-line ValueErro
         runs missed the goal, 0.1 reached it in 30 of 40 runs, 0 in 25 (one run lost,
         six gained; 0.2: 13 of 20 against 12 on seeds 100-104, two lost), with E x 0.969
         where both reach; elsewhere no run lost, E x 0.99 (docs/solvers.md).
+    repair: with ``failed_prefixes``, redraw the gene at which an asked candidate would
+        repeat a known failure among the PSCs not known to fail there
+        (:func:`repair_failing_genes`) and tell nevergrad the candidate that ran, so that
+        it asks about one candidate an evaluation, not several (default False: the search
+        before it, bit for bit; without ``failed_prefixes`` it changes nothing). On the
+        validation runs of ``polish`` (seeds 100-104) it reached the goal in 18 of 20 runs
+        against 14, but lost two on ``four-segment``, and on ``last-polygon`` its repaired
+        candidates repeat known sequences until ``max_repeats`` stops the optimisers and
+        the polish takes the rest of the budget: 8.5 times the default's wall time in all
+        (docs/solvers.md). An option, not the default.
 
 Seeding: the parametrization's ``random_state`` (the one generator nevergrad's optimisers
 draw from) is seeded from the run's generator (``problem.rng``), so a seed repeats a run.
@@ -77,6 +87,7 @@ draw from) is seeded from the run's generator (``problem.rng``), so a seed repea
 
 from __future__ import annotations
 
+import functools
 from typing import Any, ClassVar
 
 import numpy as np
@@ -125,6 +136,40 @@ def decode(data: np.ndarray, n_controllers: int) -> np.ndarray:
     return np.asarray(flat, dtype=np.int64).reshape(data.shape)
 
 
+def repair_failing_genes(problem: Problem, row: np.ndarray, coordinates: np.ndarray) -> bool:
+    """Redraw, in place, the gene at which ``row`` would repeat a known failure, among the
+    PSCs not known to fail there (uniformly, the run's generator), and its coordinate in
+    ``coordinates`` (the middle of that PSC's bin, which decodes to it), gene after gene
+    from the first, until no known failure is left or a gene has no such PSC (the row is
+    then left to be scored from memory). Returns whether anything changed."""
+    n = problem.n_controllers
+    changed = False
+    for _ in range(len(row)):
+        end = problem.failed_prefix(row)
+        if not end:
+            break
+        gene, trial = end - 1, row[:end].copy()
+        untried = []
+        for psc in range(n):
+            trial[gene] = psc  # no shorter prefix of it fails: end was the shortest
+            if not problem.failed_prefix(trial):
+                untried.append(psc)
+        if not untried:
+            break
+        row[gene] = untried[int(problem.rng.integers(len(untried)))]
+        coordinates[gene] = _bin_middle(int(row[gene]), n)
+        changed = True
+    return changed
+
+
+@functools.cache
+def _bin_middle(psc: int, n_controllers: int) -> float:
+    """The coordinate in the middle (in probability) of ``psc``'s bin: decodes to ``psc``."""
+    from scipy.stats import norm
+
+    return float(norm.ppf((psc + 0.5) / n_controllers))
+
+
 @register_solver
 class NevergradSolver(Solver):
     """A nevergrad discrete (1+1) strategy on K genes, asked and told in batches; see the
@@ -133,7 +178,8 @@ class NevergradSolver(Solver):
 
     name = "nevergrad"
     #: what a leaderboard row from before these settings existed ran with (``stale_settings``)
-    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"failed_prefixes": False, "polish": 0.0}
+    ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"failed_prefixes": False, "polish": 0.0,
+                                                "repair": False}  # fmt: skip
 
     def __init__(
         self,
@@ -144,6 +190,7 @@ class NevergradSolver(Solver):
         restart_after: int | None = 2_000,
         failed_prefixes: bool = False,
         polish: float = 0.1,
+        repair: bool = False,
     ):
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {optimizer!r}")
@@ -155,6 +202,7 @@ class NevergradSolver(Solver):
         )
         self.failed_prefixes = check_bool("failed_prefixes", failed_prefixes, error=ValueError)
         self.polish = check_polish(polish)
+        self.repair = check_bool("repair", repair, error=ValueError)
         import_nevergrad()  # fail now, with the extra's name, not in the middle of a board
 
     def default_budget(self, scenario) -> int:
@@ -173,7 +221,7 @@ class NevergradSolver(Solver):
 
     def _search(self, problem: Problem) -> dict[str, Any]:
         ng = import_nevergrad()
-        asked_total = repeats = optimizers = 0
+        asked_total = repeats = optimizers = repaired = 0
         # One round per optimiser: a round ends when restart_after evaluations in a row
         # did not better its best, and the next one has all that is left.
         reserve = round(self.polish * problem.remaining)
@@ -183,7 +231,15 @@ class NevergradSolver(Solver):
             while run.remaining > 0 and repeats < self.max_repeats:
                 size = min(self.batch_size, run.remaining)
                 asked = [optimizer.ask() for _ in range(size)]
-                batch = decode(np.array([c.value for c in asked]), problem.n_controllers)
+                data = np.array([c.value for c in asked])
+                batch = decode(data, problem.n_controllers)
+                if self.repair:
+                    for i, (row, coordinates) in enumerate(zip(batch, data, strict=True)):
+                        if repair_failing_genes(problem, row, coordinates):
+                            # an asked candidate is frozen: nevergrad is told the one that
+                            # ran, as a candidate it did not ask for
+                            asked[i] = asked[i].spawn_child(new_value=coordinates)
+                            repaired += 1
                 before = problem.evaluations
                 scores = run.evaluate(batch)
                 for candidate, score in zip(asked, scores, strict=True):
@@ -192,7 +248,7 @@ class NevergradSolver(Solver):
                 repeats = repeats + size if problem.evaluations == before else 0
             if repeats >= self.max_repeats:
                 break
-        extra = {}
+        extra = {"repaired": repaired} if self.repair else {}
         if self.polish and problem.remaining > 0:  # the reserve: a descent from the best
             extra["polish_improvements"] = polish_best(problem)
         return {
