@@ -195,7 +195,8 @@ def conclusions(vsdm: list[dict], ctm: list[dict], population: int = 100,
         lines.append(
             f"* **Evaluations.** The VSDM runs spent {used:.0f} distinct rollouts on average "
             f"of the {population} × {generations} = {population * generations} the GA's "
-            "generations could ask for (the memory of evaluated sequences skips repeats)"
+            "generations could ask for (the memory of evaluated sequences skips repeats, and "
+            "with `failed_prefixes` sequences that start with a failed rollout's genes)"
             + (f"; the best last improved after {100 * last:.0f} % of a run's rollouts at "
                "the latest, so the search had settled." if n >= MIN_SEEDS and last < 0.8
                else ".")
