@@ -17,7 +17,8 @@ __all__ = ["ROBUST_SETTING", "MPCSettings"]
 #: the open-loop plans"; since 2026-12-24 10:07 ``reforecast`` and ``first_members``,
 #: chosen on the noise seed 12345 and levels between the track's, "Where mpc lost to the
 #: open-loop plans"; since 2026-12-24 12:48 ``reforecast_once``, chosen on the same
-#: validation runs, "The reforecast read motion as noise"). The robustness sweep's
+#: validation runs, "The reforecast read motion as noise"; since 2026-12-24 16:00
+#: ``goal_band`` 0.01 rad, chosen on the same validation runs, "A goal band"). The sweep's
 #: ``--mpc`` runs it, and so does an ``mpc`` entrant of a sweep track that is given no
 #: settings. The registered solver's own defaults stay those of :class:`MPCSettings` (the
 #: nominal model, no margin), under which the closed loop on the nominal plant is never
@@ -25,7 +26,7 @@ __all__ = ["ROBUST_SETTING", "MPCSettings"]
 ROBUST_SETTING: dict = {
     "margin": 0.005, "hysteresis": 0.02, "identify": 64, "verify": 8, "verify_margin": 0.002,
     "track_state": True, "verify_cost": True, "guard": True, "reforecast": True,
-    "reforecast_once": True, "first_members": 8,
+    "reforecast_once": True, "first_members": 8, "goal_band": 0.01,
 }  # fmt: skip
 
 
