@@ -77,7 +77,7 @@ def test_the_robust_objective_scores_every_sequence(four_segment):
 
 #: The search solvers: ``failed_prefixes`` is a constructor setting of each (the leaderboard's
 #: --solver-settings passes constructor arguments), with its default.
-SEARCH_DEFAULTS = {"ga": True, "annealing": True, "mcts": False, "nevergrad": False,
+SEARCH_DEFAULTS = {"ga": True, "annealing": True, "mcts": False, "nevergrad": True,
                    "receding": False}  # fmt: skip
 
 
@@ -112,8 +112,9 @@ def test_off_is_the_attribute_off(four_segment):
 def test_board_rows_from_before_the_settings_are_read_as_they_ran():
     """A leaderboard row written before ``failed_prefixes`` (or ``nevergrad``'s ``polish``)
     existed ran without them: kept where the default still does that, refused where the
-    default changed (``polish`` of ``nevergrad``, 0.1 since, and ``ga``'s ``failed_prefixes``,
-    on since; docs/solvers.md)."""
+    default changed (``nevergrad``'s ``polish``, 0.1 since, and ``failed_prefixes``,
+    ``repair`` and ``max_asked``, and ``ga``'s ``failed_prefixes``, on since;
+    docs/solvers.md)."""
     from optimizers.benchmark.leaderboard.jobs import Job, resolved_settings, stale_settings
 
     def verdict(name):
@@ -127,4 +128,6 @@ def test_board_rows_from_before_the_settings_are_read_as_they_ran():
     assert verdict("receding") == {}
     assert verdict("ga") == {"ga": ["failed_prefixes"]}  # on by default since 2026-12-24
     if importlib.util.find_spec("nevergrad") is not None:
-        assert verdict("nevergrad") == {"nevergrad": ["polish"]}
+        assert verdict("nevergrad") == {  # the defaults of 2026-12-24 (docs/solvers.md)
+            "nevergrad": ["failed_prefixes", "max_asked", "polish", "repair"]
+        }

@@ -108,7 +108,7 @@ def test_restarts_start_fresh_optimisers_and_keep_the_best_of_all():
     "settings",
     [{"optimizer": "NGOpt"}, {"batch_size": 0}, {"max_repeats": 0}, {"batch_size": 1.5},
      {"restart_after": 0}, {"polish": 1.0}, {"polish": True}, {"failed_prefixes": 1},
-     {"repair": 1}],
+     {"repair": 1}, {"max_asked": 0.5}, {"max_asked": True}, {"max_asked": float("inf")}],
 )  # fmt: skip
 def test_bad_settings_are_one_line_errors(settings):
     with pytest.raises(ValueError) as info:
@@ -129,11 +129,13 @@ def test_it_reaches_the_goal_on_the_paper_scenario_at_a_small_budget():
 def test_polish_keeps_its_share_for_a_descent_from_the_best():
     """``polish`` (default 0.1): the optimisers stop at 1 - polish of the budget, and
     receding's iterated local search from their best spends the rest; off (0), the search
-    before it."""
+    before it. (Without failed prefixes, so that every candidate asked is a rollout and the
+    cut at 150 evaluations falls between the same batches.)"""
     assert get_solver("nevergrad").polish == 0.1
     scenario = load_suite("ua-bench-v3")["last-polygon"].scenario
-    plain = get_solver("nevergrad", polish=0).solve(scenario, budget=300, seed=4)
-    runs = [get_solver("nevergrad", polish=0.5).solve(scenario, budget=300, seed=4)
+    before = dict(failed_prefixes=False, repair=False, max_asked=None)
+    plain = get_solver("nevergrad", polish=0, **before).solve(scenario, budget=300, seed=4)
+    runs = [get_solver("nevergrad", polish=0.5, **before).solve(scenario, budget=300, seed=4)
             for _ in range(2)]  # fmt: skip
     assert runs[0].history == runs[1].history  # a seed repeats a run
     assert all(r.evaluations <= 300 for r in [plain, *runs])
@@ -198,18 +200,43 @@ def test_repair_tells_nevergrad_only_real_candidates():
     candidates an evaluation, most of them known failures answered from memory; with it
     about one, and a seed still repeats the run. Without ``failed_prefixes`` no failure is
     known, and ``repair`` changes nothing."""
+    defaults = get_solver("nevergrad")
+    assert (defaults.failed_prefixes, defaults.repair, defaults.max_asked) == (True, True, 4)
     scenario = load_suite("ua-bench-v3")["four-segment"].scenario
 
     def run(**settings):
         return get_solver("nevergrad", **settings).solve(scenario, budget=400, seed=100)
 
-    free, fixed, again = (run(failed_prefixes=True), run(failed_prefixes=True, repair=True),
+    free, fixed, again = (run(failed_prefixes=True, repair=False, max_asked=None),
+                          run(failed_prefixes=True, repair=True),
                           run(failed_prefixes=True, repair=True))  # fmt: skip
     assert free.extra["asked"] > 1.5 * free.evaluations
     assert fixed.extra["asked"] < 1.3 * fixed.evaluations and fixed.extra["repaired"] > 0
     assert fixed.history == again.history and fixed.extra == again.extra
     np.testing.assert_array_equal(fixed.sequence, again.sequence)
     assert fixed.score == simulate(scenario, fixed.sequence).score
-    plain, idle = run(failed_prefixes=False), run(failed_prefixes=False, repair=True)
+    plain, idle = run(failed_prefixes=False, repair=False), run(failed_prefixes=False)
     assert idle.history == plain.history and idle.extra["repaired"] == 0
     np.testing.assert_array_equal(idle.sequence, plain.sequence)
+
+
+def test_max_asked_bounds_the_candidates_and_leaves_the_rest_to_the_polish():
+    """With ``failed_prefixes`` nevergrad asks several candidates an evaluation (above);
+    ``max_asked`` 1 stops its optimisers once one candidate per evaluation of the budget
+    was asked (the last batch may pass it by less than a batch), and the polish then
+    spends what is left. Without it nothing changes, and the extra says nothing of it."""
+    scenario = load_suite("ua-bench-v3")["four-segment"].scenario
+
+    def run(**settings):
+        return get_solver("nevergrad", failed_prefixes=True, repair=False, **settings).solve(
+            scenario, budget=400, seed=100
+        )
+
+    capped, free = run(max_asked=1), run(max_asked=None)
+    assert capped.extra["stopped_by_asks"] and "stopped_by_asks" not in free.extra
+    assert 400 <= capped.extra["asked"] < 400 + 16 < free.extra["asked"]
+    assert capped.extra["polish_improvements"] >= 0 and capped.evaluations <= 400
+    again = run(max_asked=1)
+    assert again.history == capped.history and again.extra == capped.extra
+    assert capped.score == simulate(scenario, capped.sequence).score
+    assert run(max_asked=1000).history == free.history  # a limit never reached: the same run

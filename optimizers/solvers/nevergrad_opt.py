@@ -57,11 +57,12 @@ Settings (constructor arguments; each checked, a bad one is a one-line ValueErro
         restarts after 1 000; docs/solvers.md).
     failed_prefixes: a sequence that starts with the genes of a rollout that failed within
         them is scored from memory at no cost
-        (:attr:`optimizers.solvers.base.Solver.failed_prefixes`; default False: the search
-        before it, bit for bit). On validation seeds it reached the goal in more runs
-        (``four-segment`` 100-109: 8 of 10 against 5), but a job took 2.6-4.6 times as long:
-        the free candidates are asked and told all the same, and nevergrad's own work per
-        candidate costs more than the rollout it saves (docs/solvers.md).
+        (:attr:`optimizers.solvers.base.Solver.failed_prefixes`; default True since
+        2026-12-24, with ``repair`` and ``max_asked``; False: the search before them, bit
+        for bit). Alone it reached the goal in more validation runs (``four-segment``
+        100-109: 8 of 10 against 5), but a job took 2.6-4.6 times as long: the free
+        candidates are asked and told all the same, and nevergrad's own work per candidate
+        costs more than the rollout it saves (docs/solvers.md); ``repair`` asks fewer.
     polish: the share of the budget kept from the optimisers for ``receding``'s iterated
         local search from the best at the end (:func:`~optimizers.solvers.restarts.polish_best`;
         0 <= polish < 1; default 0.1 since 2026-12-24; 0: none, the search before it, bit
@@ -73,13 +74,21 @@ Settings (constructor arguments; each checked, a bad one is a one-line ValueErro
     repair: with ``failed_prefixes``, redraw the gene at which an asked candidate would
         repeat a known failure among the PSCs not known to fail there
         (:func:`repair_failing_genes`) and tell nevergrad the candidate that ran, so that
-        it asks about one candidate an evaluation, not several (default False: the search
-        before it, bit for bit; without ``failed_prefixes`` it changes nothing). On the
-        validation runs of ``polish`` (seeds 100-104) it reached the goal in 18 of 20 runs
-        against 14, but lost two on ``four-segment``, and on ``last-polygon`` its repaired
-        candidates repeat known sequences until ``max_repeats`` stops the optimisers and
-        the polish takes the rest of the budget: 8.5 times the default's wall time in all
-        (docs/solvers.md). An option, not the default.
+        it asks about one candidate an evaluation, not several (default True since
+        2026-12-24; False: the search before it, bit for bit; without ``failed_prefixes``
+        it changes nothing). On ``last-polygon`` its repaired candidates keep repeating
+        known sequences, so that nevergrad asks up to 300 000 candidates a job: hence
+        ``max_asked``. With both, on validation seeds 100-109 of the four ``ua-bench-v3``
+        scenarios where the board's runs missed the goal, 37 of 40 runs reached it against
+        30 (three lost, ten gained), at E x 0.721 where both reach; elsewhere no run lost,
+        E x 1.00 (docs/solvers.md).
+    max_asked: no new batch is asked once ``max_asked`` x the budget candidates were asked
+        in all, repeats and known failures included (a number >= 1, or None: no limit;
+        default 4 since 2026-12-24, None before; the last batch may pass it by less than
+        ``batch_size``); the optimisers
+        then stop and the polish has what is left of the budget. A bound on
+        nevergrad's own work (0.68 ms a candidate), where it asks many candidates an
+        evaluation (with ``repair`` on ``last-polygon``, above).
 
 Seeding: the parametrization's ``random_state`` (the one generator nevergrad's optimisers
 draw from) is seeded from the run's generator (``problem.rng``), so a seed repeats a run.
@@ -88,6 +97,7 @@ draw from) is seeded from the run's generator (``problem.rng``), so a seed repea
 from __future__ import annotations
 
 import functools
+import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -179,7 +189,7 @@ class NevergradSolver(Solver):
     name = "nevergrad"
     #: what a leaderboard row from before these settings existed ran with (``stale_settings``)
     ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"failed_prefixes": False, "polish": 0.0,
-                                                "repair": False}  # fmt: skip
+                                                "repair": False, "max_asked": None}  # fmt: skip
 
     def __init__(
         self,
@@ -188,9 +198,10 @@ class NevergradSolver(Solver):
         batch_size: int = 16,
         max_repeats: int = 1_000,
         restart_after: int | None = 2_000,
-        failed_prefixes: bool = False,
+        failed_prefixes: bool = True,
         polish: float = 0.1,
-        repair: bool = False,
+        repair: bool = True,
+        max_asked: float | None = 4.0,
     ):
         if optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {optimizer!r}")
@@ -203,6 +214,12 @@ class NevergradSolver(Solver):
         self.failed_prefixes = check_bool("failed_prefixes", failed_prefixes, error=ValueError)
         self.polish = check_polish(polish)
         self.repair = check_bool("repair", repair, error=ValueError)
+        if max_asked is not None and not (
+            isinstance(max_asked, int | float) and not isinstance(max_asked, bool)
+            and math.isfinite(max_asked) and max_asked >= 1
+        ):  # fmt: skip
+            raise ValueError(f"max_asked must be a number >= 1 or None, got {max_asked!r}")
+        self.max_asked = max_asked
         import_nevergrad()  # fail now, with the extra's name, not in the middle of a board
 
     def default_budget(self, scenario) -> int:
@@ -222,13 +239,14 @@ class NevergradSolver(Solver):
     def _search(self, problem: Problem) -> dict[str, Any]:
         ng = import_nevergrad()
         asked_total = repeats = optimizers = repaired = 0
+        ask_limit = math.inf if self.max_asked is None else self.max_asked * problem.budget
         # One round per optimiser: a round ends when restart_after evaluations in a row
         # did not better its best, and the next one has all that is left.
         reserve = round(self.polish * problem.remaining)
         for run in rounds(problem, 0, reserve, stall_after=self.restart_after):
             optimizer = self._optimizer(ng, run)
             optimizers += 1
-            while run.remaining > 0 and repeats < self.max_repeats:
+            while run.remaining > 0 and repeats < self.max_repeats and asked_total < ask_limit:
                 size = min(self.batch_size, run.remaining)
                 asked = [optimizer.ask() for _ in range(size)]
                 data = np.array([c.value for c in asked])
@@ -246,9 +264,11 @@ class NevergradSolver(Solver):
                     optimizer.tell(candidate, float(score))
                 asked_total += size
                 repeats = repeats + size if problem.evaluations == before else 0
-            if repeats >= self.max_repeats:
+            if repeats >= self.max_repeats or asked_total >= ask_limit:
                 break
         extra = {"repaired": repaired} if self.repair else {}
+        if self.max_asked is not None:
+            extra["stopped_by_asks"] = asked_total >= ask_limit
         if self.polish and problem.remaining > 0:  # the reserve: a descent from the best
             extra["polish_improvements"] = polish_best(problem)
         return {
