@@ -306,14 +306,8 @@ class Problem:
             "best_score": self.best_score,
             "best_sequence": None if self.best_sequence is None else self.best_sequence.tolist(),
             "history": [[int(e), float(score)] for e, score in self.history],
-            "memo": [
-                [np.frombuffer(key, dtype=np.int64).tolist(), score]
-                for key, score in self._memo.items()
-            ],
-            "dead": [
-                [np.frombuffer(key, dtype=np.int64).tolist(), score]
-                for key, score in self._dead.items()
-            ],
+            "memo": _scored_rows(self._memo),
+            "dead": _scored_rows(self._dead),
         }
 
     def restore(self, snapshot: Mapping[str, Any]) -> None:
@@ -321,20 +315,25 @@ class Problem:
         of evaluated sequences and of failed prefixes (none in a snapshot from before it
         was kept)."""
         best = snapshot["best_sequence"]
-        memo = snapshot["memo"]
         self.evaluations = int(snapshot["evaluations"])
         self.best_score = float(snapshot["best_score"])
         self.best_sequence = None if best is None else np.asarray(best, dtype=np.int64)
         self.history = [(int(e), float(score)) for e, score in snapshot["history"]]
         # The restored entries' wall times were another process's clock: none are kept.
         self.history_seconds = []
-        self._memo = {
-            np.asarray(seq, dtype=np.int64).tobytes(): float(score) for seq, score in memo
-        }
-        self._dead = {
-            np.asarray(seq, dtype=np.int64).tobytes(): float(score)
-            for seq, score in snapshot.get("dead", [])
-        }
+        self._memo = _scored_keys(snapshot["memo"])
+        self._dead = _scored_keys(snapshot.get("dead", []))
+
+
+def _scored_rows(table: Mapping[bytes, float]) -> list[list]:
+    """A memory of scored genes (keyed by their int64 bytes) as ``[[genes...], score]``
+    pairs: how :meth:`Problem.snapshot` writes it."""
+    return [[np.frombuffer(key, dtype=np.int64).tolist(), score] for key, score in table.items()]
+
+
+def _scored_keys(rows) -> dict[bytes, float]:
+    """:func:`_scored_rows` read back: the memory keyed by the genes' int64 bytes."""
+    return {np.asarray(genes, dtype=np.int64).tobytes(): float(score) for genes, score in rows}
 
 
 class Solver(abc.ABC):

@@ -105,7 +105,7 @@ import numpy as np
 from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.registry import register_solver
 from optimizers.solvers.restarts import Round, check_polish, polish_best, rounds
-from ua_env.io.checks import check_bool, check_int
+from ua_env.io.checks import check_bool, check_int, check_number
 
 __all__ = ["OPTIMIZERS", "NevergradSolver", "import_nevergrad"]
 
@@ -214,12 +214,9 @@ class NevergradSolver(Solver):
         self.failed_prefixes = check_bool("failed_prefixes", failed_prefixes, error=ValueError)
         self.polish = check_polish(polish)
         self.repair = check_bool("repair", repair, error=ValueError)
-        if max_asked is not None and not (
-            isinstance(max_asked, int | float) and not isinstance(max_asked, bool)
-            and math.isfinite(max_asked) and max_asked >= 1
-        ):  # fmt: skip
-            raise ValueError(f"max_asked must be a number >= 1 or None, got {max_asked!r}")
-        self.max_asked = max_asked
+        self.max_asked = (
+            None if max_asked is None else check_number("max_asked", max_asked, minimum=1)
+        )
         import_nevergrad()  # fail now, with the extra's name, not in the middle of a board
 
     def default_budget(self, scenario) -> int:

@@ -37,6 +37,7 @@ import numpy as np
 
 from optimizers.solvers.base import Problem
 from optimizers.solvers.receding import RecedingHorizon
+from ua_env.io.checks import check_number
 
 __all__ = ["Round", "check_polish", "polish_best", "rounds"]
 
@@ -123,9 +124,7 @@ def rounds(problem: Problem, restarts: int, reserve: int = 0, stall_after: int |
 def check_polish(polish) -> float:
     """The ``polish`` setting, the share of the budget kept for :func:`polish_best`, as a
     float (0 <= polish < 1; 0: none); ValueError otherwise."""
-    if isinstance(polish, bool) or not isinstance(polish, int | float) or not 0 <= polish < 1:
-        raise ValueError(f"polish must be a number in [0, 1), got {polish!r}")
-    return float(polish)
+    return check_number("polish", polish, minimum=0, below=1)
 
 
 def polish_best(problem: Problem) -> int:
