@@ -29,9 +29,10 @@ settings without looking at the held-out plants. ``--oracle`` (with ``--tune-see
 only) is a diagnostic, not a controller: every draw's replanner predicts on that draw's
 true arm (noise left out) from the first interval on, what perfect identification would
 give it. ``--track-state``, ``--reforecast``, ``--reforecast-once``, ``--verify-cost``,
-``--guard``, ``--guard-goal``, ``--first-members``, ``--goal-margin`` and ``--goal-band``:
-``MPCSettings.track_state``, ``reforecast``, ``reforecast_once``, ``verify_cost``,
-``guard``, ``guard_goal``, ``first_members``, ``goal_margin`` and ``goal_band``.
+``--verify-delay``, ``--guard``, ``--guard-goal``, ``--first-members``, ``--goal-margin`` and
+``--goal-band``: ``MPCSettings.track_state``, ``reforecast``, ``reforecast_once``,
+``verify_cost``, ``verify_delay``, ``guard``, ``guard_goal``, ``first_members``,
+``goal_margin`` and ``goal_band``.
 
 ``--range R``: every mass, length, centre of mass and inertia range of the scenario's
 ``[uncertainty]`` set to R (the sensor noise kept, or none with ``--no-noise``), MPC's
@@ -212,6 +213,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--identify-noise", type=float, default=1.0)
     parser.add_argument("--verify", type=int, default=0, help="MPCSettings.verify")
     parser.add_argument("--verify-margin", type=float, default=0.0, help="[m]")
+    parser.add_argument("--verify-delay", type=float, default=0.0,
+                        help="MPCSettings.verify_delay [s]")
     parser.add_argument("--track-state", action="store_true", help="MPCSettings.track_state")
     parser.add_argument("--verify-cost", action="store_true", help="MPCSettings.verify_cost")
     parser.add_argument("--guard", action="store_true", help="MPCSettings.guard")
@@ -264,7 +267,7 @@ def main(argv: list[str] | None = None) -> None:
             plants_seed=args.plants_seed, estimation=args.estimation,
             identify=args.identify, identify_noise=args.identify_noise,
             verify=args.verify, verify_margin=args.verify_margin,
-            track_state=args.track_state, verify_cost=args.verify_cost, guard=args.guard,
+            verify_delay=args.verify_delay, track_state=args.track_state, verify_cost=args.verify_cost, guard=args.guard,
             guard_goal=args.guard_goal, reforecast=args.reforecast,
             reforecast_once=args.reforecast_once, first_members=args.first_members,
             goal_margin=args.goal_margin, goal_band=args.goal_band,
@@ -322,6 +325,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{'the true arms (oracle)' if args.oracle else args.identify} (noise "
         f"{args.identify_noise:g}, verify {args.verify} at "
         f"{1e3 * args.verify_margin:g} mm{', cost' if args.verify_cost else ''}"
+        f"{f', late by {1e3 * args.verify_delay:g} ms' if args.verify_delay else ''}"
         f"{', state tracked' if args.track_state else ''}"
         f"{', reforecast' if args.reforecast else ''}"
         f"{' once' if args.reforecast_once else ''}"

@@ -6,8 +6,8 @@ by interval (docs/robustness.md, "Measured: mpc against the open-loop plans").
         [--criterion velocity_noise] [--sweep CRITERION ... [--thin 4] [--offset 0]
         [--repeats 3]]
     PYTHONPATH=$PWD python benchmarks/probe_mpc_noise.py --entry ENTRY --seed 12345
-        [--sweep CRITERION ...] [--between] [--plan SEQ ...] [--mpc-seed 0] [--set ...]
-        [--diagnose]
+        [--sweep CRITERION ...] [--between] [--grid CRITERION=L1,L2,...] [--plan SEQ ...]
+        [--mpc-seed 0] [--set ...] [--diagnose]
 
 Each run is the one of :func:`ua_env.robustness_sweep`'s ``velocity_noise`` criterion (or
 with ``--criterion torque_response`` that one: sample-and-hold, the motors' response k the
@@ -33,7 +33,8 @@ and the success rate per level.
 ``--entry ENTRY``: instead, the ``ua-robust-v2`` entry's scenario and the track's grid
 (all six criteria unless ``--sweep``), with the noise streams of ``--seed`` (a validation
 seed, not the track's) and, with ``--between``, levels between the track's for the
-criteria without noise (:data:`BETWEEN`); ``mpc`` seeded ``--mpc-seed`` as the track's job
+criteria without noise (:data:`BETWEEN`), with ``--grid`` the levels given;
+``mpc`` seeded ``--mpc-seed`` as the track's job
 of that seed. Printed: each ``--plan``'s and the entry's best-known plan's open-loop
 scores, then mpc's, and per mpc run: success, outcome, final error, the intervals at which
 the plan it played differs from its first plan and those at which the guard fired
@@ -140,6 +141,7 @@ def entry_sweep(args, settings: MPCSettings) -> None:
     criteria = args.sweep or list(spec.criteria)
     levels = {c: BETWEEN[c] if args.between and c in BETWEEN else spec.levels[c]
               for c in criteria}  # fmt: skip
+    levels.update({c: grid for c, grid in args.grid if c in levels})
     repeats = {c: spec.repeats[c] for c in criteria}
     plans = list(args.plan)
     if entry.best_known is not None:
@@ -168,11 +170,15 @@ def entry_sweep(args, settings: MPCSettings) -> None:
                     differs = np.flatnonzero(ctl.plan != ctl.first_plan).tolist()
                     guard = np.flatnonzero(ctl.guarded).tolist()
                     again = [] if ctl.ensemble is None else ctl.ensemble.reforecasts
+                    told = ""
+                    if ctl._candidates:  # identify_delay: the controller in use at the end
+                        sample_hold, steps = ctl._candidates[ctl.controller]
+                        told = f", controller {'held' if sample_hold else 'continuous'} {steps}"
                     print(f"    {c.groups[g]} {c.levels[lv]:g} repeat {r}: "
                           f"{'reached' if c.success[g, lv, r] else 'missed '} outcome "
                           f"{c.outcome[g, lv, r]} error {c.final_error[g, lv, r]:.3f} rad, "
                           f"differs at {differs}, guard at {guard}, "
-                          f"forecast again at {again}")  # fmt: skip
+                          f"forecast again at {again}{told}")  # fmt: skip
                     if args.diagnose and not c.success[g, lv, r]:
                         print_trace(ctl.trace)
 
@@ -183,6 +189,15 @@ def parse_field(text: str) -> tuple[str, object]:
     if value.lower() in ("true", "false"):
         return name, value.lower() == "true"
     return name, float(value) if "." in value or "e" in value else int(value)
+
+
+def parse_grid(text: str) -> tuple[str, list[float]]:
+    """``CRITERION=L1,L2,...`` -> (criterion, levels)."""
+    name, _, levels = text.partition("=")
+    if name not in CRITERIA or not levels:
+        raise argparse.ArgumentTypeError(f"--grid wants CRITERION=L1,L2,... with a criterion "
+                                         f"of {', '.join(CRITERIA)}, got {text!r}")
+    return name, [float(v) for v in levels.split(",")]
 
 
 def run(scenario, level: float, repeat: int, seed: int, settings: MPCSettings, quiet=False,
@@ -268,6 +283,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--plan", action="append", default=[], metavar="SEQ",
                         help="with --entry: an open-loop plan swept beside mpc")
     parser.add_argument("--mpc-seed", type=int, default=0)
+    parser.add_argument("--grid", type=parse_grid, action="append", default=[],
+                        metavar="CRITERION=L1,L2,...",
+                        help="with --entry: these levels of that criterion instead")  # fmt: skip
     parser.add_argument("--diagnose", action="store_true",
                         help="with --entry: per missed run, what the applied plan is "
                              "predicted to give at each interval")  # fmt: skip

@@ -172,8 +172,9 @@ class ArmEnsemble:
         self.reset()
 
     def reset(self) -> None:
-        """Back to the prior members (no motion seen)."""
+        """Back to the prior members (no motion seen) on the scenario's own controller."""
         self.parameters = self.initial.copy()
+        self.controller: tuple[bool, int] | None = None  # see set_controller
         self._members: ModelBatch | None = None
         self.states: np.ndarray | None = None  # (M, 2n) with track_state, once begun
         self.estimate: np.ndarray | None = None  # (2n,) the estimated state
@@ -196,10 +197,22 @@ class ArmEnsemble:
     def size(self) -> int:
         return len(self.parameters)
 
+    def set_controller(self, controller: tuple[bool, int] | None) -> None:
+        """Play the members (and :meth:`mean_model`) with this controller from now on:
+        (sample-and-hold, its delay in steps), or None for the scenario's own."""
+        if controller != self.controller:
+            self.controller = controller
+            self._members = None
+
+    def _on_controller(self, batch: ModelBatch) -> ModelBatch:
+        if self.controller is not None:
+            batch.sample_hold[:], batch.delay_steps[:] = self.controller
+        return batch
+
     def members(self) -> ModelBatch:
-        """The members as model rows (built once per update)."""
+        """The members as model rows (built once per update), on :attr:`controller`."""
         if self._members is None:
-            self._members = models_of(self.template, self.parameters)
+            self._members = self._on_controller(models_of(self.template, self.parameters))
         return self._members
 
     def verify_members(self, count: int) -> tuple[ModelBatch, np.ndarray | None]:
@@ -212,8 +225,9 @@ class ArmEnsemble:
         return self.parameters.mean(axis=0)
 
     def mean_model(self) -> ModelBatch:
-        """The identified arm (the members' mean) as a one-row ModelBatch."""
-        return models_of(self.template, self.mean_parameters()[None, :])
+        """The identified arm (the members' mean) as a one-row ModelBatch, on
+        :attr:`controller`."""
+        return self._on_controller(models_of(self.template, self.mean_parameters()[None, :]))
 
     def begin(self, measured, start=None) -> np.ndarray:
         """Start estimating the state (``track_state``): every member at the known ``start``
@@ -350,7 +364,7 @@ class ArmEnsemble:
         return p
 
     def clears_on_members(self, state, interval: int, rest, members: int, margin: float,
-                          memory=None, backing=None, goal=False):  # fmt: skip
+                          memory=None, backing=None, goal=False, late=None):  # fmt: skip
         """Whether ``rest`` (K - interval genes), rolled from ``state`` (and a digital
         controller's ``memory``, as for :func:`~optimizers.solvers.mpc.prediction.
         predict_rests`) on each of the first ``members`` members, completes on every one
@@ -358,7 +372,13 @@ class ArmEnsemble:
         ``track_state`` each member starts from its own state. ``backing`` = (kept, costs,
         hysteresis): also require that the mean of ``costs(prediction)`` over the members
         is below (1 - hysteresis) times the ``kept`` rest's. ``goal``: also require that
-        ``rest`` ends within the scenario's goal tolerance on every member."""
+        ``rest`` ends within the scenario's goal tolerance on every member. ``late`` =
+        (D, its memory, kept): also require that completion and clearance on the same
+        members played by a sample-and-hold controller that sees the state D steps late,
+        whose memory at ``state`` is the one given (the measurements of the D steps before;
+        None: ``state`` itself, :func:`~optimizers.solvers.mpc.prediction.
+        prediction_memory`), unless the ``kept`` rest fails that check too (then the delay
+        speaks for neither); rolled only if ``rest`` passes the other checks."""
         models, states = self.verify_members(members)
         s = batch_rows(models)
         rests = np.repeat(np.asarray(rest, dtype=np.int64)[None, :], s, axis=0)
@@ -371,10 +391,24 @@ class ArmEnsemble:
                              models=take_rows(models, rows_all),
                              virtual_force=self.virtual_force, memory=memory,
                              starts=starts)  # fmt: skip
+        work = pred.interval_rows(self.scenario, interval)
         safe = bool(np.all(pred.outcome[:s] == 0) and np.all(pred.min_clearance[:s] >= margin))
         if goal:
             safe &= bool(np.all(pred.final_error[:s] <= self.scenario.goal_tolerance))
         if backing is not None and safe:
             costs = backing[1](pred)
             safe = bool(costs[:s].mean() < (1.0 - backing[2]) * costs[s:].mean())
-        return safe, pred.interval_rows(self.scenario, interval)
+        if late is not None and safe:
+            delay, late_memory, kept = late
+            pair = np.concatenate([rests[:s], np.repeat(np.asarray(kept, dtype=np.int64)[None, :],
+                                                        s, axis=0)])  # fmt: skip
+            delayed = take_rows(models, np.tile(np.arange(s), 2))
+            delayed.sample_hold[:] = True
+            delayed.delay_steps[:] = delay
+            on_late = predict_rests(self.scenario, state, interval, pair, models=delayed,
+                                    virtual_force=self.virtual_force, memory=late_memory,
+                                    starts=None if states is None else np.tile(states, (2, 1)))
+            work += on_late.interval_rows(self.scenario, interval)
+            clears = on_late.outcome == 0
+            safe = bool(clears[:s].all() or not clears[s:].all())
+        return safe, work

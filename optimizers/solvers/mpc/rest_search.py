@@ -4,7 +4,8 @@ From a warm start (the plan in hand, shifted), a first-improvement descent over
 ``receding``'s neighbourhood (:func:`~optimizers.solvers.receding.neighbours`: ``block``
 genes changed, shifts of up to ``shift``), ``batch_size`` unseen neighbours at a time,
 kicked (a run of ``kick`` genes redrawn) from the best rest when a local optimum's
-neighbourhood is all seen, until ``budget`` candidates are costed. The first batch is the
+neighbourhood is all seen, until ``budget`` candidates are costed (and, with a rescue, more
+while the best found is in trouble). The first batch is the
 warm start and the other PSCs for the gene applied now, so the cost of keeping the plan is
 always known. The costs come from the caller (the prediction on the identified arm, or on
 the verify members when the guard fired); the draws from its generator.
@@ -31,9 +32,12 @@ def search_rest(
     n_controllers: int,
     settings: MPCSettings,
     rng: np.random.Generator,
+    rescue: tuple[int, float] = (0, math.inf),
 ) -> tuple[np.ndarray, float, float]:
     """``(rest, its cost, the cost of warm)``: the best rest found from ``warm`` with at
-    most ``budget`` candidates, ``costs_of(batch)`` the cost of each row of a batch."""
+    most ``budget`` candidates, ``costs_of(batch)`` the cost of each row of a batch; with
+    ``rescue`` = (more, trouble), up to ``more`` candidates more while the best costs at
+    least ``trouble``."""
     p, length = n_controllers, len(warm)
     current = np.asarray(warm, dtype=np.int64).copy()
     seen: dict[bytes, float] = {}
@@ -61,11 +65,14 @@ def search_rest(
             best, best_cost = batch[i].copy(), float(costs[i])
         if kicked or costs[i] < current_cost:  # first improvement (or the kicked start)
             current, current_cost, kicked = batch[i].copy(), float(costs[i]), False
-        if spent >= budget:
+        # In trouble (the best costs at least rescue[1]) the search goes on, up to rescue[0]
+        # candidates more.
+        limit = budget + rescue[0] if best_cost >= rescue[1] else budget
+        if spent >= limit:
             break
-        batch = _next_batch(space, current, seen, budget - spent, settings, rng)
+        batch = _next_batch(space, current, seen, limit - spent, settings, rng)
         if not len(batch):  # a local optimum whose neighbourhood is all seen: kick
-            batch, kicked = _kicked(best, seen, budget - spent, p, settings, rng), True
+            batch, kicked = _kicked(best, seen, limit - spent, p, settings, rng), True
     return best, best_cost, warm_cost
 
 

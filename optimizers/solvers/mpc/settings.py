@@ -37,6 +37,12 @@ class MPCSettings:
 
     Args:
         replan_budget: candidate rests scored per replanning (each interval).
+        rescue_budget: more candidates for a replanning whose best rest is predicted to
+            miss the goal or fail (its cost at least N C, what
+            :func:`~ua_env.physics.outcome.penalised_score` charges a miss at the least; a
+            rest that reaches is charged its energy, at most four times by ``margin`` and
+            ``goal_band``, far below that): the search goes on from that rest with them
+            (0: none, the default). A controller in trouble thinks longer.
         first_budget: candidates for the first plan, at
             :meth:`~optimizers.solvers.mpc.solver.MPCPolicy.reset`.
         batch_size: candidates per round of the local search.
@@ -70,6 +76,17 @@ class MPCSettings:
             the replanner predicts on ONE model, the identified arm (the members' mean),
             instead of the nominal one: a replanning costs what the nominal one does,
             plus M rows over one interval. Not with ``plants``.
+        identify_delay: with ``identify``, the longest delay [s] of the arm's controller
+            the closed loop considers (a whole number of time steps; 0: none, the
+            default). The candidates are the scenario's own controller and sample-and-hold
+            ones that see the state 0, 1, ... steps late; after each interval each
+            candidate plays it on the identified arm from the state planned from, and the
+            candidate whose end states have missed the measurements least so far becomes
+            the controller of the replanner's model, the filter's members and their
+            checks, once its misfit is below :data:`~optimizers.solvers.mpc.solver.
+            DELAY_EVIDENCE` times the one in use. A real controller's latency is seldom
+            told, and a model that assumes none mispredicts every switch under one. Costs
+            one row per candidate over one interval per interval.
         identify_noise: the filter's measurement noise in units of the scenario's sensor
             noise (> 0; 1 by default): larger trusts each measurement less.
         verify: with ``identify``, a replanned rest replaces the shifted plan only if it
@@ -79,6 +96,14 @@ class MPCSettings:
             which the identified arm alone does not (:mod:`optimizers.solvers.mpc.estimation`).
             Costs ``verify`` rows over the intervals left, when a change is proposed.
         verify_margin: that clearance [m] (>= 0).
+        verify_delay: with ``verify``, a replanned rest must also complete, with that
+            clearance, on the same members played by a digital controller that sees the
+            state this many seconds late (sample-and-hold, a whole number of the scenario's
+            time steps; 0: no such check, the default). The members vary the arm, not the
+            controller: a switch that holds on every member when the controller sees the
+            arm at once can collide when it sees it a few steps late, and a real
+            controller's delay is not told. Costs as many rows again when a change is
+            proposed.
         track_state: with ``identify``, the filter also estimates the arm's state and the
             noise on the measured rates (:mod:`optimizers.solvers.mpc.estimation`), and the
             replanner plans from the estimated state instead of the measured one (False:
@@ -142,6 +167,7 @@ class MPCSettings:
     """
 
     replan_budget: int = 48
+    rescue_budget: int = 0
     first_budget: int = 2_000
     batch_size: int = 16
     margin: float = 0.0
@@ -154,8 +180,10 @@ class MPCSettings:
     estimation: float = 0.0
     identify: int = 0
     identify_noise: float = 1.0
+    identify_delay: float = 0.0
     verify: int = 0
     verify_margin: float = 0.0
+    verify_delay: float = 0.0
     track_state: bool = False
     verify_cost: bool = False
     guard: bool = False
@@ -167,7 +195,8 @@ class MPCSettings:
     first_members: int = 0
 
     def __post_init__(self) -> None:
-        for label, low in [("replan_budget", 1), ("first_budget", 1), ("batch_size", 1),
+        for label, low in [("replan_budget", 1), ("rescue_budget", 0), ("first_budget", 1),
+                           ("batch_size", 1),
                            ("block", 1), ("shift", 0), ("kick", 1), ("plants", 0),
                            ("plants_seed", 0), ("identify", 0), ("verify", 0),
                            ("first_members", 0)]:  # fmt: skip
@@ -182,6 +211,10 @@ class MPCSettings:
         _check_number("goal_band", self.goal_band, "a finite number >= 0 [rad]",
                       lambda v: v >= 0)  # fmt: skip
         _check_number("verify_margin", self.verify_margin, "a finite number >= 0 [m]",
+                      lambda v: v >= 0)  # fmt: skip
+        _check_number("identify_delay", self.identify_delay, "a finite number >= 0 [s]",
+                      lambda v: v >= 0)  # fmt: skip
+        _check_number("verify_delay", self.verify_delay, "a finite number >= 0 [s]",
                       lambda v: v >= 0)  # fmt: skip
         for label in ("track_state", "verify_cost", "guard", "guard_goal", "reforecast",
                       "reforecast_once"):
@@ -198,6 +231,12 @@ class MPCSettings:
                              "reforecast = True")
         if self.verify_cost and not self.verify:
             raise ValueError("verify_cost compares plans on the verify members: it needs "
+                             "verify >= 1")
+        if self.identify_delay and not self.identify:
+            raise ValueError("identify_delay tells the controller's delay from the motion with "
+                             "the identification filter: it needs identify >= 2")
+        if self.verify_delay and not self.verify:
+            raise ValueError("verify_delay checks switches on the verify members: it needs "
                              "verify >= 1")
         if self.guard and not self.verify:
             raise ValueError("guard checks the plan in hand on the verify members: it needs "

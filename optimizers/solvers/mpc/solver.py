@@ -42,6 +42,7 @@ replanner predicts on its mean arm, one model, from the second interval on; with
 (what the motion leaves possible), or the shifted plan is kept; with ``track_state`` the
 filter also estimates the state and the sensor noise, and the replanner plans from the
 estimate; with ``verify_cost`` a new rest must also beat the shifted plan on the members;
+with ``verify_delay`` it must also clear them under a controller that sees the state late;
 with ``guard`` the plan in hand itself is checked on those members at every interval, and
 when it fails on one (or, with ``guard_goal``, misses the goal on one) that interval's
 search predicts on the members, its cost their mean.
@@ -87,11 +88,26 @@ from ua_env.physics.model import model_for
 from ua_env.physics.model_batch import ModelBatch, batch_rows, take_rows
 from ua_env.physics.observation import observation_size
 from ua_env.rollouts.batch import advance_states
-from ua_env.rollouts.controller_memory import ControllerMemory
+from ua_env.rollouts.controller_memory import ControllerMemory, empty_memory
 from ua_env.rollouts.sampling import sample_models
+from ua_env.scenarios.parts import ScenarioError
+from ua_env.scenarios.plant import delay_steps
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
-__all__ = ["MPC", "MPCPolicy", "MPCSettings"]
+__all__ = ["DELAY_EVIDENCE", "DELAY_FIT", "MPC", "MPCPolicy", "MPCSettings"]
+
+#: ``identify_delay``: the likelihood ratio by which a candidate controller must have
+#: explained the measured motion better than the one in use before it replaces it, so that
+#: the model does not chatter between candidates that explain it alike.
+DELAY_EVIDENCE = 100.0
+#: ``identify_delay``: and the candidate must explain the interval just measured to within
+#: this mean squared error in units of the sensor noise the scenario states: where the arm
+#: moves as no candidate predicts (noise beyond the told, a push), the likelihoods measure the
+#: noise, not the controller, and the model stays. (On the validation runs the right
+#: candidate's was 20 at the first update and below 1 after it; under rate noise not told,
+#: above 1 000 for every candidate: docs/robustness.md, "The controller's delay told from the
+#: motion".)
+DELAY_FIT = 100.0
 
 
 class MPCPolicy:
@@ -142,9 +158,12 @@ class MPCPolicy:
             raise ValueError(f"goal_band ({self.settings.goal_band} rad) must be below the "
                              f"goal_tolerance less goal_margin ({room} rad)")  # fmt: skip
         self.scenario = scenario
+        self._late = self._late_controller(scenario)
         self._cost_bound = model_for(scenario)[1].step_cost_bound
+        self._trouble = scenario.n_steps * self._cost_bound  # the least a miss is charged
         self.plants = self._training_plants(scenario)
         self.ensemble = self._identification_ensemble(scenario)
+        self._candidates = self._controller_candidates(scenario)
         self._start_estimation()  # the first plan is made on equal weights
         self.rng = np.random.default_rng(self.seed)
         self.replan_seconds: list[float] = []
@@ -195,13 +214,21 @@ class MPCPolicy:
         state = self.measured_state(observation)
         began = time.perf_counter()  # the estimation counts as part of the replanning
         self._update_weights(state, interval)
+        if self._candidates:
+            self._tell_controller(state, interval)
         state = self._identify(state, interval)  # with track_state, the estimated state
-        self._memory = self._remembered(interval)
+        if self._candidates:
+            self._memory = self._candidate_memory[self.controller]
+        else:
+            self._memory = self._remembered(interval, self.scenario, self._memory)
+        if self._late is not None:
+            self._late_memory = self._remembered(interval, self._late, self._late_memory)
         # The guard: a plan in hand that fails on a member is replanned on the members.
         self._on_members = self._endangered(state, interval)
         try:
             rest, cost, kept_cost = self._search(
-                state, interval, self.plan[interval:], self.settings.replan_budget
+                state, interval, self.plan[interval:], self.settings.replan_budget,
+                rescue=(self.settings.rescue_budget, self._trouble),
             )
         finally:
             guarded, self._on_members = self._on_members is not None, None
@@ -226,7 +253,7 @@ class MPCPolicy:
         backing = backing if self.settings.verify_cost else None
         safe, work = self.ensemble.clears_on_members(
             state, interval, rest, self.settings.verify, self.settings.verify_margin,
-            memory=self._memory, backing=backing,
+            memory=self._memory, backing=backing, late=self._late_check(kept),
         )
         self.interval_rows += work
         return safe
@@ -366,21 +393,110 @@ class MPCPolicy:
         # The digital controller's memory at the current interval's start, as the nominal
         # model remembers it (None: the start memory, or nothing to remember).
         self._memory: ControllerMemory | None = None
+        self._late_memory: ControllerMemory | None = None  # the same, of the late controller
+        # identify_delay: each candidate controller's evidence and memory, the one in use.
+        self._evidence = np.zeros(len(self._candidates))
+        self._candidate_memory: list[ControllerMemory | None] = [None] * len(self._candidates)
+        self.controller = 0  # index into _candidates
+        if self.ensemble is not None:
+            self.ensemble.set_controller(None)
 
-    def _remembered(self, interval: int) -> ControllerMemory | None:
-        """The controller's memory at the start of ``interval``, as the nominal model
-        plays the last interval from its measured start with the PSC applied (None at
+    def _remembered(self, interval: int, plant, memory) -> ControllerMemory | None:
+        """The controller's memory at the start of ``interval``, as ``plant`` (the nominal
+        scenario, or :meth:`_late_controller`'s) plays the last interval from its measured
+        start with the PSC applied, from ``memory``, its memory at that start (None at
         interval 0, without memory, or without the last interval: then predictions hold
         the measured state, :func:`~optimizers.solvers.mpc.prediction.prediction_memory`)."""
         last = self._last
         if interval == 0 or last is None or last[1] != interval - 1:
             return None
-        step = advance_states(self.scenario, last[0][None, :], last[1], last[2],
+        step = advance_states(plant, last[0][None, :], last[1], last[2],
                               virtual_force=self.virtual_force,
-                              memory=prediction_memory(self.scenario, last[0], self._memory, 1))
+                              memory=prediction_memory(plant, last[0], memory, 1))
         if step.memory is not None:
             self.interval_rows += 1
         return step.memory
+
+    def _late_controller(self, scenario: Scenario) -> Scenario | None:
+        """With ``verify_delay``, ``scenario`` played by a sample-and-hold controller that
+        sees the state that late (the switch check's late members, and the memory they
+        start an interval with); else None."""
+        delay = self.settings.verify_delay
+        if not delay:
+            return None
+        try:
+            delay_steps(delay, scenario.time_step)
+        except ScenarioError:
+            raise ValueError(f"verify_delay ({delay} s) must be a whole number of time steps "
+                             f"of {scenario.time_step} s") from None
+        late = dataclasses.replace(scenario.disturbances, sample_hold=True, delay=delay)
+        return dataclasses.replace(scenario, disturbances=late)
+
+    def _controller_candidates(self, scenario: Scenario) -> list[tuple[bool, int]]:
+        """With ``identify_delay``, the controllers the arm may run (sample-and-hold, delay
+        in steps): the scenario's own first, then sample-and-hold with 0 .. D steps of
+        delay; else none."""
+        longest = self.settings.identify_delay
+        if not longest:
+            return []
+        try:
+            steps = delay_steps(longest, scenario.time_step)
+        except ScenarioError:
+            raise ValueError(f"identify_delay ({longest} s) must be a whole number of time "
+                             f"steps of {scenario.time_step} s") from None
+        own = self.ensemble.template
+        candidates = [(bool(own.sample_hold[0]), int(own.delay_steps[0]))]
+        return candidates + [(True, d) for d in range(steps + 1) if (True, d) != candidates[0]]
+
+    def _tell_controller(self, measured: np.ndarray, interval: int) -> None:
+        """With ``identify_delay``, after the filter's update: play the last interval on the
+        identified arm under each candidate controller from the state planned from, each
+        from its own memory; add each end state's squared error to the ``measured`` state
+        (in units of :func:`~optimizers.solvers.mpc.prediction.sensor_sigma`) to that
+        candidate's misfit, and make the least misfit candidate the controller of the
+        filter and the identified arm once it is below :data:`DELAY_EVIDENCE` times the one
+        in use. ``_memory`` (of the controller in use) and each candidate's memory are then
+        those at this interval's start."""
+        last = self._last
+        if interval == 0 or last is None or last[1] != interval - 1:
+            return
+        c, n2 = len(self._candidates), 2 * self.scenario.n_joints
+        rows = take_rows(self.ensemble.mean_model(), np.zeros(c, dtype=np.int64))
+        rows.sample_hold[:] = [sh for sh, _ in self._candidates]
+        rows.delay_steps[:] = [d for _, d in self._candidates]
+        longest = int(rows.delay_steps.max())
+        memories = [
+            (m or empty_memory(1, 0, n2, int(rows.m[0]))).fitted(longest, last[0])
+            for m in self._candidate_memory
+        ]  # fmt: skip
+        stacked = ControllerMemory(np.concatenate([m.measurements for m in memories]),
+                                   np.concatenate([m.torques for m in memories]))  # fmt: skip
+        step = advance_states(rows, np.repeat(last[0][None, :], c, axis=0), last[1], last[2],
+                              virtual_force=self.virtual_force, memory=stacked)  # fmt: skip
+        self.interval_rows += c
+        squares = np.where(step.completed[:, None],
+                           ((measured[None, :] - step.state) / sensor_sigma(self.scenario)) ** 2,
+                           np.inf)  # fmt: skip
+        self._evidence -= 0.5 * np.sum(squares, axis=1)
+        if not np.isfinite(self._evidence).any():
+            self._evidence[:] = 0.0  # no candidate explains the motion: back to the prior
+        best = int(np.argmax(self._evidence))
+        if (self._evidence[best] > self._evidence[self.controller] + math.log(DELAY_EVIDENCE)
+                and np.mean(squares[best]) <= DELAY_FIT):  # fmt: skip
+            self.controller = best
+            self.ensemble.set_controller(self._candidates[best])
+            self.identified = self.ensemble.mean_model()
+        self._memory = self._candidate_memory[self.controller]  # the filter's update's
+        self._candidate_memory = [step.memory.take([b]) for b in range(c)]
+
+    def _late_check(self, kept):
+        """``late`` of :meth:`~optimizers.solvers.mpc.estimation.ArmEnsemble.clears_on_members`
+        for a switch from the ``kept`` rest: (the delay in steps, the late controller's
+        memory now, kept), or None without ``verify_delay``."""
+        if self._late is None:
+            return None
+        steps = delay_steps(self.settings.verify_delay, self.scenario.time_step)
+        return steps, self._late_memory, kept
 
     def _identify(self, state: np.ndarray, interval: int) -> np.ndarray:
         """Update the identification filter with the interval just measured, and take its
@@ -418,11 +534,13 @@ class MPCPolicy:
         w = np.exp(self._log_weights - np.max(self._log_weights))
         self.plant_weights = w / w.sum()
 
-    def _search(self, state, interval: int, warm, budget: int):
+    def _search(self, state, interval: int, warm, budget: int, rescue=(0, math.inf)):
         """``(rest, its cost, the cost of warm)``: the best rest found from ``warm`` with at
-        most ``budget`` candidates, each costed by :meth:`predicted_costs` from ``state``."""
+        most ``budget`` candidates (and ``rescue``, as for :func:`~optimizers.solvers.mpc.
+        rest_search.search_rest`), each costed by :meth:`predicted_costs` from ``state``."""
         return search_rest(lambda batch: self.predicted_costs(state, interval, batch), warm,
-                           budget, self.n_controllers, self.settings, self.rng)  # fmt: skip
+                           budget, self.n_controllers, self.settings, self.rng,
+                           rescue)  # fmt: skip
 
 
 @register_solver
