@@ -27,29 +27,29 @@ PHYSICAL = dataclasses.replace(load_scenario("paper"), plant="physical")
 TOLD = dataclasses.replace(PHYSICAL, uncertainty=Uncertainty(
     masses=0.05, lengths=0.05, com=0.05, inertias=0.05, q_noise=1e-3, qd_noise=1e-2))  # fmt: skip
 #: Robust plans of the benchmark's scenario (docs/robustness.md), which clear every member
-#: under the continuous controller and stop clearing them at a delay of a few steps.
+#: under the continuous controller and stop completing on them at a delay of a few steps.
 PLANS = ["21222120202112200201", "22221202211112112112", "21222120221211211210"]
 MEMBERS = 8
 
 
-def late_members_clear(ensemble: ArmEnsemble, rest, delay_steps: int, margin: float) -> bool:
-    """Whether ``rest`` from the start completes with ``margin`` on every member compiled
-    with a controller that sees the state ``delay_steps`` late."""
+def late_members_clear(ensemble: ArmEnsemble, rest, delay_steps: int) -> bool:
+    """Whether ``rest`` from the start completes on every member compiled with a controller
+    that sees the state ``delay_steps`` late."""
     late = compile_model(TOLD, disturbances=Disturbances(
         sample_hold=True, delay=delay_steps * TOLD.time_step))  # fmt: skip
     models = models_of(stack_models([late]), ensemble.parameters[:MEMBERS])
     rests = np.repeat(np.asarray(rest)[None, :], MEMBERS, axis=0)
     pred = predict_rests(TOLD, TOLD.start, 0, rests, models=models)
-    return bool(np.all(pred.outcome == 0) and np.all(pred.min_clearance >= margin))
+    return bool(np.all(pred.outcome == 0))
 
 
 @pytest.mark.parametrize("kept", PLANS)
 @pytest.mark.parametrize("rest", PLANS)
 def test_the_late_check_is_the_check_on_members_compiled_with_the_delay(rest, kept):
-    """At every delay a switch from ``kept`` to ``rest`` passes when ``rest`` clears the
+    """At every delay a switch from ``kept`` to ``rest`` passes when ``rest`` completes on the
     members compiled with that delay or ``kept`` does not; and the delay decides: the first
-    plan clears them at 4 steps late, the two others do not, so a switch from the first to
-    another is refused at 4 steps and passed at 1."""
+    plan completes on them at 4 steps late, the two others do not, so a switch from the
+    first to another is refused at 4 steps and passed at 1."""
     ensemble = ArmEnsemble(TOLD, MEMBERS, seed=0)
     rest, kept = (np.array([int(g) for g in p]) for p in (rest, kept))
     start = np.asarray(TOLD.start, dtype=np.float64)
@@ -58,7 +58,7 @@ def test_the_late_check_is_the_check_on_members_compiled_with_the_delay(rest, ke
     for d in (1, 2, 4):
         verdicts[d] = ensemble.clears_on_members(start, 0, rest, MEMBERS, 0.002,
                                                  late=(d, None, kept))[0]  # fmt: skip
-        clears = [late_members_clear(ensemble, plan, d, 0.002) for plan in (rest, kept)]
+        clears = [late_members_clear(ensemble, plan, d) for plan in (rest, kept)]
         assert verdicts[d] == (clears[0] or not clears[1])
     if kept.tolist() == [int(g) for g in PLANS[0]] and rest.tolist() != kept.tolist():
         assert verdicts[1] and not verdicts[4]

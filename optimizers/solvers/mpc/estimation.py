@@ -373,8 +373,8 @@ class ArmEnsemble:
         hysteresis): also require that the mean of ``costs(prediction)`` over the members
         is below (1 - hysteresis) times the ``kept`` rest's. ``goal``: also require that
         ``rest`` ends within the scenario's goal tolerance on every member. ``late`` =
-        (D, its memory, kept): also require that completion and clearance on the same
-        members played by a sample-and-hold controller that sees the state D steps late,
+        (D, its memory, kept): also require that ``rest`` completes on the same members
+        played by a sample-and-hold controller that sees the state D steps late,
         whose memory at ``state`` is the one given (the measurements of the D steps before;
         None: ``state`` itself, :func:`~optimizers.solvers.mpc.prediction.
         prediction_memory`), unless the ``kept`` rest fails that check too (then the delay

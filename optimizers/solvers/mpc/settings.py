@@ -18,7 +18,10 @@ __all__ = ["ROBUST_SETTING", "MPCSettings"]
 #: chosen on the noise seed 12345 and levels between the track's, "Where mpc lost to the
 #: open-loop plans"; since 2026-12-24 12:48 ``reforecast_once``, chosen on the same
 #: validation runs, "The reforecast read motion as noise"; since 2026-12-24 16:00
-#: ``goal_band`` 0.01 rad, chosen on the same validation runs, "A goal band"). The sweep's
+#: ``goal_band`` 0.01 rad, chosen on the same validation runs, "A goal band"; since
+#: 2026-12-24 19:25 ``identify_delay`` 0.04 s and ``rescue_budget`` 480, chosen on the same
+#: validation runs and mpc seeds 3-8 on the delays, "The controller's delay told from the
+#: motion"). The sweep's
 #: ``--mpc`` runs it, and so does an ``mpc`` entrant of a sweep track that is given no
 #: settings. The registered solver's own defaults stay those of :class:`MPCSettings` (the
 #: nominal model, no margin), under which the closed loop on the nominal plant is never
@@ -26,7 +29,8 @@ __all__ = ["ROBUST_SETTING", "MPCSettings"]
 ROBUST_SETTING: dict = {
     "margin": 0.005, "hysteresis": 0.02, "identify": 64, "verify": 8, "verify_margin": 0.002,
     "track_state": True, "verify_cost": True, "guard": True, "reforecast": True,
-    "reforecast_once": True, "first_members": 8, "goal_band": 0.01,
+    "reforecast_once": True, "first_members": 8, "goal_band": 0.01, "identify_delay": 0.04,
+    "rescue_budget": 480,
 }  # fmt: skip
 
 
@@ -37,8 +41,9 @@ class MPCSettings:
 
     Args:
         replan_budget: candidate rests scored per replanning (each interval).
-        rescue_budget: more candidates for a replanning whose best rest is predicted to
-            miss the goal or fail (its cost at least N C, what
+        rescue_budget: with ``guard``, more candidates for a replanning in which the guard
+            fired and whose best rest is predicted to miss the goal or fail (its cost at
+            least N C, what
             :func:`~ua_env.physics.outcome.penalised_score` charges a miss at the least; a
             rest that reaches is charged its energy, at most four times by ``margin`` and
             ``goal_band``, far below that): the search goes on from that rest with them
@@ -79,12 +84,12 @@ class MPCSettings:
         identify_delay: with ``identify``, the longest delay [s] of the arm's controller
             the closed loop considers (a whole number of time steps; 0: none, the
             default). The candidates are the scenario's own controller and sample-and-hold
-            ones that see the state 0, 1, ... steps late; after each interval each
+            ones that see the state 1, 2, ... steps late; after each interval each
             candidate plays it on the identified arm from the state planned from, and the
             candidate whose end states have missed the measurements least so far becomes
             the controller of the replanner's model, the filter's members and their
             checks, once its misfit is below :data:`~optimizers.solvers.mpc.solver.
-            DELAY_EVIDENCE` times the one in use. A real controller's latency is seldom
+            DELAY_RATIO` times the one in use's. A real controller's latency is seldom
             told, and a model that assumes none mispredicts every switch under one. Costs
             one row per candidate over one interval per interval.
         identify_noise: the filter's measurement noise in units of the scenario's sensor
@@ -96,14 +101,13 @@ class MPCSettings:
             which the identified arm alone does not (:mod:`optimizers.solvers.mpc.estimation`).
             Costs ``verify`` rows over the intervals left, when a change is proposed.
         verify_margin: that clearance [m] (>= 0).
-        verify_delay: with ``verify``, a replanned rest must also complete, with that
-            clearance, on the same members played by a digital controller that sees the
-            state this many seconds late (sample-and-hold, a whole number of the scenario's
-            time steps; 0: no such check, the default). The members vary the arm, not the
-            controller: a switch that holds on every member when the controller sees the
-            arm at once can collide when it sees it a few steps late, and a real
-            controller's delay is not told. Costs as many rows again when a change is
-            proposed.
+        verify_delay: with ``verify``, a replanned rest must also complete on the same
+            members played by a digital controller that sees the state this many seconds
+            late (sample-and-hold, a whole number of the scenario's time steps; 0: no such
+            check, the default), unless the shifted plan does not complete there either.
+            The members vary the arm, not the controller: a switch that holds on every
+            member when the controller sees the arm at once can collide when it sees it a
+            few steps late. Costs twice the members' rows when a change is proposed.
         track_state: with ``identify``, the filter also estimates the arm's state and the
             noise on the measured rates (:mod:`optimizers.solvers.mpc.estimation`), and the
             replanner plans from the estimated state instead of the measured one (False:

@@ -94,20 +94,16 @@ from ua_env.scenarios.parts import ScenarioError
 from ua_env.scenarios.plant import delay_steps
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
-__all__ = ["DELAY_EVIDENCE", "DELAY_FIT", "MPC", "MPCPolicy", "MPCSettings"]
+__all__ = ["DELAY_RATIO", "MPC", "MPCPolicy", "MPCSettings"]
 
-#: ``identify_delay``: the likelihood ratio by which a candidate controller must have
-#: explained the measured motion better than the one in use before it replaces it, so that
-#: the model does not chatter between candidates that explain it alike.
-DELAY_EVIDENCE = 100.0
-#: ``identify_delay``: and the candidate must explain the interval just measured to within
-#: this mean squared error in units of the sensor noise the scenario states: where the arm
-#: moves as no candidate predicts (noise beyond the told, a push), the likelihoods measure the
-#: noise, not the controller, and the model stays. (On the validation runs the right
-#: candidate's was 20 at the first update and below 1 after it; under rate noise not told,
-#: above 1 000 for every candidate: docs/robustness.md, "The controller's delay told from the
-#: motion".)
-DELAY_FIT = 100.0
+#: ``identify_delay``: a candidate controller replaces the one in use once its squared error
+#: to the measured motion so far is below this share of that one's. Where the controller is
+#: what the model gets wrong, the right candidate's error is far below the others' from the
+#: first interval on (on the validation runs 0.01-0.1 times the continuous controller's at
+#: the first update); under noise or pushes, which no candidate explains, the errors stay
+#: alike (0.3-1 times, docs/robustness.md "The controller's delay told from the motion"),
+#: and the model stays.
+DELAY_RATIO = 0.2
 
 
 class MPCPolicy:
@@ -226,9 +222,12 @@ class MPCPolicy:
         # The guard: a plan in hand that fails on a member is replanned on the members.
         self._on_members = self._endangered(state, interval)
         try:
+            # In trouble, the search goes on: the guard fired, and the best rest found is
+            # predicted to miss the goal or fail.
+            rescue = (self.settings.rescue_budget, self._trouble)
             rest, cost, kept_cost = self._search(
                 state, interval, self.plan[interval:], self.settings.replan_budget,
-                rescue=(self.settings.rescue_budget, self._trouble),
+                rescue=rescue if self._on_members is not None else (0, math.inf),
             )
         finally:
             guarded, self._on_members = self._on_members is not None, None
@@ -394,8 +393,8 @@ class MPCPolicy:
         # model remembers it (None: the start memory, or nothing to remember).
         self._memory: ControllerMemory | None = None
         self._late_memory: ControllerMemory | None = None  # the same, of the late controller
-        # identify_delay: each candidate controller's evidence and memory, the one in use.
-        self._evidence = np.zeros(len(self._candidates))
+        # identify_delay: each candidate controller's misfit and memory, the one in use.
+        self._misfit = np.zeros(len(self._candidates))
         self._candidate_memory: list[ControllerMemory | None] = [None] * len(self._candidates)
         self.controller = 0  # index into _candidates
         if self.ensemble is not None:
@@ -434,8 +433,9 @@ class MPCPolicy:
 
     def _controller_candidates(self, scenario: Scenario) -> list[tuple[bool, int]]:
         """With ``identify_delay``, the controllers the arm may run (sample-and-hold, delay
-        in steps): the scenario's own first, then sample-and-hold with 0 .. D steps of
-        delay; else none."""
+        in steps): the scenario's own first, then sample-and-hold with 1 .. D steps of
+        delay (without a delay, sampling and holding moves the arm too little from a
+        continuous controller for the motion to tell them apart); else none."""
         longest = self.settings.identify_delay
         if not longest:
             return []
@@ -446,17 +446,18 @@ class MPCPolicy:
                              f"steps of {scenario.time_step} s") from None
         own = self.ensemble.template
         candidates = [(bool(own.sample_hold[0]), int(own.delay_steps[0]))]
-        return candidates + [(True, d) for d in range(steps + 1) if (True, d) != candidates[0]]
+        return candidates + [(True, d) for d in range(1, steps + 1) if (True, d) != candidates[0]]
 
     def _tell_controller(self, measured: np.ndarray, interval: int) -> None:
-        """With ``identify_delay``, after the filter's update: play the last interval on the
+        """With ``identify_delay``, before the filter's update: play the last interval on the
         identified arm under each candidate controller from the state planned from, each
         from its own memory; add each end state's squared error to the ``measured`` state
         (in units of :func:`~optimizers.solvers.mpc.prediction.sensor_sigma`) to that
         candidate's misfit, and make the least misfit candidate the controller of the
-        filter and the identified arm once it is below :data:`DELAY_EVIDENCE` times the one
-        in use. ``_memory`` (of the controller in use) and each candidate's memory are then
-        those at this interval's start."""
+        filter (whose update then forecasts with it) and of the identified arm once its
+        misfit is below :data:`DELAY_RATIO` times the one in use's. ``_memory`` becomes the
+        chosen controller's at the last interval's start, for the update, and each
+        candidate's memory the one at this interval's start."""
         last = self._last
         if interval == 0 or last is None or last[1] != interval - 1:
             return
@@ -474,15 +475,10 @@ class MPCPolicy:
         step = advance_states(rows, np.repeat(last[0][None, :], c, axis=0), last[1], last[2],
                               virtual_force=self.virtual_force, memory=stacked)  # fmt: skip
         self.interval_rows += c
-        squares = np.where(step.completed[:, None],
-                           ((measured[None, :] - step.state) / sensor_sigma(self.scenario)) ** 2,
-                           np.inf)  # fmt: skip
-        self._evidence -= 0.5 * np.sum(squares, axis=1)
-        if not np.isfinite(self._evidence).any():
-            self._evidence[:] = 0.0  # no candidate explains the motion: back to the prior
-        best = int(np.argmax(self._evidence))
-        if (self._evidence[best] > self._evidence[self.controller] + math.log(DELAY_EVIDENCE)
-                and np.mean(squares[best]) <= DELAY_FIT):  # fmt: skip
+        residual = (measured[None, :] - step.state) / sensor_sigma(self.scenario)
+        self._misfit += np.where(step.completed, np.sum(residual**2, axis=1), np.inf)
+        best = int(np.argmin(self._misfit))
+        if self._misfit[best] < DELAY_RATIO * self._misfit[self.controller]:
             self.controller = best
             self.ensemble.set_controller(self._candidates[best])
             self.identified = self.ensemble.mean_model()
