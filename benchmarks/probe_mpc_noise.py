@@ -171,8 +171,8 @@ def entry_sweep(args, settings: MPCSettings) -> None:
                     guard = np.flatnonzero(ctl.guarded).tolist()
                     again = [] if ctl.ensemble is None else ctl.ensemble.reforecasts
                     told = ""
-                    if ctl._candidates:  # identify_delay: the controller in use at the end
-                        sample_hold, steps = ctl._candidates[ctl.controller]
+                    if ctl.delays is not None:  # identify_delay: the one in use at the end
+                        sample_hold, steps = ctl.delays.in_use
                         told = f", controller {'held' if sample_hold else 'continuous'} {steps}"
                     print(f"    {c.groups[g]} {c.levels[lv]:g} repeat {r}: "
                           f"{'reached' if c.success[g, lv, r] else 'missed '} outcome "

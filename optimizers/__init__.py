@@ -59,7 +59,7 @@ MOVED: dict[str, str | tuple[str, ...]] = {
     "optimizers.leaderboard": ("optimizers.benchmark.leaderboard", "optimizers.cli.leaderboard"),
     "optimizers.leaderboard.__main__": "optimizers.cli.leaderboard",
     "optimizers.leaderboard.cli": "optimizers.cli.leaderboard",
-    "optimizers.mpc": "optimizers.solvers.mpc.solver",
+    "optimizers.mpc": ("optimizers.solvers.mpc.solver", "optimizers.solvers.mpc.nominal_solver"),
     "optimizers.mpc_batch": "optimizers.solvers.mpc.batch",
     "optimizers.mpc_estimation": "optimizers.solvers.mpc.estimation",
     "optimizers.mpc_prediction": "optimizers.solvers.mpc.prediction",

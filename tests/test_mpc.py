@@ -14,8 +14,9 @@ import pytest
 
 from optimizers import get_solver
 from optimizers.solvers.mpc.batch import MPCBatchPolicy
+from optimizers.solvers.mpc.nominal_solver import MPC
 from optimizers.solvers.mpc.prediction import predict_rests
-from optimizers.solvers.mpc.solver import MPC, MPCPolicy, MPCSettings
+from optimizers.solvers.mpc.solver import MPCPolicy, MPCSettings
 from ua_env import (
     Outcome,
     Uncertainty,

@@ -34,7 +34,7 @@ def closed_loop(policy: MPCPolicy, disturbances: Disturbances, intervals: int):
     applied, used = [], []
     for j in range(intervals):
         applied.append(policy(stepper.state.copy(), j))
-        used.append(policy._candidates[policy.controller] if policy._candidates else None)
+        used.append(None if policy.delays is None else policy.delays.in_use)
         assert stepper.step(j, applied[-1])[0] == Outcome.COMPLETED
     return np.array(applied), used
 

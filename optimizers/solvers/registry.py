@@ -39,7 +39,7 @@ _BUILTINS = {
     "random": "optimizers.solvers.baselines",
     "constant": "optimizers.solvers.baselines",
     "receding": "optimizers.solvers.receding",
-    "mpc": "optimizers.solvers.mpc.solver",
+    "mpc": "optimizers.solvers.mpc.nominal_solver",
     "ppo": "optimizers.solvers.ppo",
     "ompl-rrt": "optimizers.solvers.ompl_planners",
     "ompl-kpiece": "optimizers.solvers.ompl_planners",

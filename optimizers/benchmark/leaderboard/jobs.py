@@ -98,9 +98,10 @@ def stale_settings(
 
     A setting added to a solver after a row was written is missing from the row; the row
     ran with the value the solver's :attr:`~optimizers.solvers.base.Solver.ADDED_SETTINGS`
-    gives it (what the solver did before the setting existed). So a new option whose
-    default keeps the old behaviour does not refuse old rows, and one whose default changes
-    it does."""
+    gives it (what the solver did before the setting existed); a setting that is a record
+    of fields (``mpc``'s ``settings``) takes the added fields the row's record lacks. So a
+    new option whose default keeps the old behaviour does not refuse old rows, and one whose
+    default changes it does."""
     now: dict[tuple[str, str], tuple[dict[str, Any], Mapping[str, Any]]] = {}
     changed: dict[str, set[str]] = {}
     for job in jobs:
@@ -114,6 +115,9 @@ def stale_settings(
             now[cache_key] = resolved_settings(solver), solver.ADDED_SETTINGS
         current, added = now[cache_key]
         then = {**{k: v for k, v in added.items() if k in current}, **row["resolved_settings"]}
+        for name, fields in added.items():  # a record's added fields
+            if isinstance(fields, Mapping) and isinstance(then.get(name), Mapping):
+                then[name] = {**fields, **then[name]}
         differ = {n for n in then.keys() | current.keys() if then.get(n) != current.get(n)}
         if differ:
             changed.setdefault(job.solver, set()).update(differ)

@@ -88,10 +88,10 @@ class MPCSettings:
             candidate plays it on the identified arm from the state planned from, and the
             candidate whose end states have missed the measurements least so far becomes
             the controller of the replanner's model, the filter's members and their
-            checks, once its misfit is below :data:`~optimizers.solvers.mpc.solver.
-            DELAY_RATIO` times the one in use's. A real controller's latency is seldom
-            told, and a model that assumes none mispredicts every switch under one. Costs
-            one row per candidate over one interval per interval.
+            checks, once its misfit is below :data:`~optimizers.solvers.mpc.
+            controller_delay.DELAY_RATIO` times the one in use's. A real controller's
+            latency is seldom told, and a model that assumes none mispredicts every switch
+            under one. Costs one row per candidate over one interval per interval.
         identify_noise: the filter's measurement noise in units of the scenario's sensor
             noise (> 0; 1 by default): larger trusts each measurement less.
         verify: with ``identify``, a replanned rest replaces the shifted plan only if it

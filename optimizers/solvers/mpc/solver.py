@@ -1,4 +1,5 @@
-"""Closed-loop receding-horizon control: the policy :class:`MPCPolicy` and the solver ``mpc``.
+"""Closed-loop receding-horizon control: the policy :class:`MPCPolicy` (the solver ``mpc``,
+:mod:`~optimizers.solvers.mpc.nominal_solver`, runs it on the nominal scenario).
 
 An open-loop plan is a whole switching sequence fixed before the motion starts; on an arm
 whose parameters differ from the model, or whose sensors are noisy, it drifts, and a plan
@@ -72,7 +73,11 @@ from typing import Any
 
 import numpy as np
 
-from optimizers.solvers.base import Problem, Solver
+from optimizers.solvers.mpc.controller_delay import (
+    ControllerCandidates,
+    delay_in_steps,
+    late_scenario,
+)
 from optimizers.solvers.mpc.estimation import ArmEnsemble
 from optimizers.solvers.mpc.prediction import (
     predict_rests,
@@ -82,28 +87,17 @@ from optimizers.solvers.mpc.prediction import (
 )
 from optimizers.solvers.mpc.rest_search import search_rest
 from optimizers.solvers.mpc.settings import MPCSettings
-from optimizers.solvers.registry import register_solver
 from ua_env.io.checks import check_int
 from ua_env.physics.model import model_for
 from ua_env.physics.model_batch import ModelBatch, batch_rows, take_rows
 from ua_env.physics.observation import observation_size
 from ua_env.rollouts.batch import advance_states
-from ua_env.rollouts.controller_memory import ControllerMemory, empty_memory
+from ua_env.rollouts.controller_memory import ControllerMemory
 from ua_env.rollouts.sampling import sample_models
-from ua_env.scenarios.parts import ScenarioError
-from ua_env.scenarios.plant import delay_steps
 from ua_env.scenarios.scenario import Scenario, load_scenario
 
-__all__ = ["DELAY_RATIO", "MPC", "MPCPolicy", "MPCSettings"]
+__all__ = ["MPCPolicy", "MPCSettings"]
 
-#: ``identify_delay``: a candidate controller replaces the one in use once its squared error
-#: to the measured motion so far is below this share of that one's. Where the controller is
-#: what the model gets wrong, the right candidate's error is far below the others' from the
-#: first interval on (on the validation runs 0.01-0.1 times the continuous controller's at
-#: the first update); under noise or pushes, which no candidate explains, the errors stay
-#: alike (0.3-1 times, docs/robustness.md "The controller's delay told from the motion"),
-#: and the model stays.
-DELAY_RATIO = 0.2
 
 
 class MPCPolicy:
@@ -154,12 +148,12 @@ class MPCPolicy:
             raise ValueError(f"goal_band ({self.settings.goal_band} rad) must be below the "
                              f"goal_tolerance less goal_margin ({room} rad)")  # fmt: skip
         self.scenario = scenario
-        self._late = self._late_controller(scenario)
+        late = self.settings.verify_delay
+        self._late = late_scenario(scenario, late) if late else None
         self._cost_bound = model_for(scenario)[1].step_cost_bound
         self._trouble = scenario.n_steps * self._cost_bound  # the least a miss is charged
         self.plants = self._training_plants(scenario)
         self.ensemble = self._identification_ensemble(scenario)
-        self._candidates = self._controller_candidates(scenario)
         self._start_estimation()  # the first plan is made on equal weights
         self.rng = np.random.default_rng(self.seed)
         self.replan_seconds: list[float] = []
@@ -210,11 +204,10 @@ class MPCPolicy:
         state = self.measured_state(observation)
         began = time.perf_counter()  # the estimation counts as part of the replanning
         self._update_weights(state, interval)
-        if self._candidates:
-            self._tell_controller(state, interval)
+        self._tell_controller(state, interval)
         state = self._identify(state, interval)  # with track_state, the estimated state
-        if self._candidates:
-            self._memory = self._candidate_memory[self.controller]
+        if self.delays is not None:
+            self._memory = self.delays.memory
         else:
             self._memory = self._remembered(interval, self.scenario, self._memory)
         if self._late is not None:
@@ -393,17 +386,21 @@ class MPCPolicy:
         # model remembers it (None: the start memory, or nothing to remember).
         self._memory: ControllerMemory | None = None
         self._late_memory: ControllerMemory | None = None  # the same, of the late controller
-        # identify_delay: each candidate controller's misfit and memory, the one in use.
-        self._misfit = np.zeros(len(self._candidates))
-        self._candidate_memory: list[ControllerMemory | None] = [None] * len(self._candidates)
-        self.controller = 0  # index into _candidates
+        # identify_delay: the controllers the arm may run, told from the motion.
+        self.delays: ControllerCandidates | None = None
         if self.ensemble is not None:
             self.ensemble.set_controller(None)
+            if self.settings.identify_delay:
+                own = self.ensemble.template
+                self.delays = ControllerCandidates(
+                    self.scenario, self.settings.identify_delay,
+                    (bool(own.sample_hold[0]), int(own.delay_steps[0])))  # fmt: skip
 
     def _remembered(self, interval: int, plant, memory) -> ControllerMemory | None:
         """The controller's memory at the start of ``interval``, as ``plant`` (the nominal
-        scenario, or :meth:`_late_controller`'s) plays the last interval from its measured
-        start with the PSC applied, from ``memory``, its memory at that start (None at
+        scenario, or it under the late controller of ``verify_delay``) plays the last
+        interval from its measured start with the PSC applied, from ``memory``, its memory
+        at that start (None at
         interval 0, without memory, or without the last interval: then predictions hold
         the measured state, :func:`~optimizers.solvers.mpc.prediction.prediction_memory`)."""
         last = self._last
@@ -416,74 +413,21 @@ class MPCPolicy:
             self.interval_rows += 1
         return step.memory
 
-    def _late_controller(self, scenario: Scenario) -> Scenario | None:
-        """With ``verify_delay``, ``scenario`` played by a sample-and-hold controller that
-        sees the state that late (the switch check's late members, and the memory they
-        start an interval with); else None."""
-        delay = self.settings.verify_delay
-        if not delay:
-            return None
-        try:
-            delay_steps(delay, scenario.time_step)
-        except ScenarioError:
-            raise ValueError(f"verify_delay ({delay} s) must be a whole number of time steps "
-                             f"of {scenario.time_step} s") from None
-        late = dataclasses.replace(scenario.disturbances, sample_hold=True, delay=delay)
-        return dataclasses.replace(scenario, disturbances=late)
-
-    def _controller_candidates(self, scenario: Scenario) -> list[tuple[bool, int]]:
-        """With ``identify_delay``, the controllers the arm may run (sample-and-hold, delay
-        in steps): the scenario's own first, then sample-and-hold with 1 .. D steps of
-        delay (without a delay, sampling and holding moves the arm too little from a
-        continuous controller for the motion to tell them apart); else none."""
-        longest = self.settings.identify_delay
-        if not longest:
-            return []
-        try:
-            steps = delay_steps(longest, scenario.time_step)
-        except ScenarioError:
-            raise ValueError(f"identify_delay ({longest} s) must be a whole number of time "
-                             f"steps of {scenario.time_step} s") from None
-        own = self.ensemble.template
-        candidates = [(bool(own.sample_hold[0]), int(own.delay_steps[0]))]
-        return candidates + [(True, d) for d in range(1, steps + 1) if (True, d) != candidates[0]]
-
     def _tell_controller(self, measured: np.ndarray, interval: int) -> None:
-        """With ``identify_delay``, before the filter's update: play the last interval on the
-        identified arm under each candidate controller from the state planned from, each
-        from its own memory; add each end state's squared error to the ``measured`` state
-        (in units of :func:`~optimizers.solvers.mpc.prediction.sensor_sigma`) to that
-        candidate's misfit, and make the least misfit candidate the controller of the
-        filter (whose update then forecasts with it) and of the identified arm once its
-        misfit is below :data:`DELAY_RATIO` times the one in use's. ``_memory`` becomes the
-        chosen controller's at the last interval's start, for the update, and each
-        candidate's memory the one at this interval's start."""
+        """With ``identify_delay``, before the filter's update: let the candidate controllers
+        take in the last interval (:meth:`~optimizers.solvers.mpc.controller_delay.
+        ControllerCandidates.tell`); the one in use then runs the filter's members (whose
+        update forecasts with it, from its memory at that interval's start, ``_memory``)
+        and the identified arm."""
         last = self._last
-        if interval == 0 or last is None or last[1] != interval - 1:
+        if self.delays is None or interval == 0 or last is None or last[1] != interval - 1:
             return
-        c, n2 = len(self._candidates), 2 * self.scenario.n_joints
-        rows = take_rows(self.ensemble.mean_model(), np.zeros(c, dtype=np.int64))
-        rows.sample_hold[:] = [sh for sh, _ in self._candidates]
-        rows.delay_steps[:] = [d for _, d in self._candidates]
-        longest = int(rows.delay_steps.max())
-        memories = [
-            (m or empty_memory(1, 0, n2, int(rows.m[0]))).fitted(longest, last[0])
-            for m in self._candidate_memory
-        ]  # fmt: skip
-        stacked = ControllerMemory(np.concatenate([m.measurements for m in memories]),
-                                   np.concatenate([m.torques for m in memories]))  # fmt: skip
-        step = advance_states(rows, np.repeat(last[0][None, :], c, axis=0), last[1], last[2],
-                              virtual_force=self.virtual_force, memory=stacked)  # fmt: skip
-        self.interval_rows += c
-        residual = (measured[None, :] - step.state) / sensor_sigma(self.scenario)
-        self._misfit += np.where(step.completed, np.sum(residual**2, axis=1), np.inf)
-        best = int(np.argmin(self._misfit))
-        if self._misfit[best] < DELAY_RATIO * self._misfit[self.controller]:
-            self.controller = best
-            self.ensemble.set_controller(self._candidates[best])
+        changed, self._memory = self.delays.tell(self.ensemble.mean_model(), last, measured,
+                                                 self.virtual_force)  # fmt: skip
+        self.interval_rows += len(self.delays.candidates)
+        if changed:
+            self.ensemble.set_controller(self.delays.in_use)
             self.identified = self.ensemble.mean_model()
-        self._memory = self._candidate_memory[self.controller]  # the filter's update's
-        self._candidate_memory = [step.memory.take([b]) for b in range(c)]
 
     def _late_check(self, kept):
         """``late`` of :meth:`~optimizers.solvers.mpc.estimation.ArmEnsemble.clears_on_members`
@@ -491,7 +435,7 @@ class MPCPolicy:
         memory now, kept), or None without ``verify_delay``."""
         if self._late is None:
             return None
-        steps = delay_steps(self.settings.verify_delay, self.scenario.time_step)
+        steps = delay_in_steps("verify_delay", self.settings.verify_delay, self.scenario)
         return steps, self._late_memory, kept
 
     def _identify(self, state: np.ndarray, interval: int) -> np.ndarray:
@@ -537,70 +481,3 @@ class MPCPolicy:
         return search_rest(lambda batch: self.predicted_costs(state, interval, batch), warm,
                            budget, self.n_controllers, self.settings, self.rng,
                            rescue)  # fmt: skip
-
-
-@register_solver
-class MPC(Solver):
-    """Closed-loop receding-horizon control on the nominal scenario, as a solver.
-
-    The first plan is made with what the budget leaves after the closed loop (at most
-    ``first_budget``); the closed loop replans at each of the K intervals with
-    ``replan_budget`` candidates (fewer if the budget is small: every candidate rollout is
-    one evaluation). The result is the better of the first plan and the closed-loop
-    sequence, both evaluated; on the nominal model with ``margin = 0`` the closed loop is
-    never worse. Arguments as for :class:`MPCPolicy`.
-    """
-
-    name = "mpc"
-
-    def __init__(self, settings: MPCSettings | None = None, **fields):
-        self.settings = MPCSettings.merged(settings, **fields)
-
-    def default_budget(self, scenario) -> int:
-        k = load_scenario(scenario).n_intervals
-        return self.settings.first_budget + k * self.settings.replan_budget + 2
-
-    def _search(self, problem: Problem) -> dict[str, Any]:
-        k, p, budget = problem.n_intervals, problem.n_controllers, problem.budget
-        replan = self.settings.replan_budget
-        # Two evaluations are kept for the first plan and the closed-loop sequence.
-        first = min(self.settings.first_budget, budget - 2 - k * replan)
-        if first <= p:  # the first plan needs P constants and one more candidate
-            replan = (budget - 3 - p) // k
-            first = budget - 2 - k * replan
-        if replan < p:
-            raise ValueError(
-                f"a budget of {budget} evaluations cannot pay for mpc's closed loop: it needs "
-                f"at least {3 + p + k * p} (P candidates per replanning, K = {k})"
-            )
-        policy = MPCPolicy(
-            self.settings,
-            replan_budget=replan,
-            first_budget=first,
-            seed=int(problem.rng.integers(2**62)),
-            virtual_force=problem.virtual_force,
-        )
-        policy.reset(problem.scenario)
-        problem.charge(policy.evaluations)
-        (first_score,) = problem.evaluate(policy.first_plan[None, :])
-        state = np.asarray(problem.scenario.start, dtype=np.float64)
-        memory = None  # the digital controller's (none without a delay or a response)
-        for j in range(k):
-            spent = policy.evaluations
-            psc = policy(state, j)
-            problem.charge(policy.evaluations - spent)
-            step = advance_states(problem.scenario, state[None, :], j, psc,
-                                  virtual_force=problem.virtual_force, memory=memory)
-            if not step.completed[0]:  # the closed loop failed: the rest stays as planned
-                break
-            state, memory = step.state[0], step.memory
-        (closed_score,) = problem.evaluate(policy.plan[None, :])
-        # No wall times here: the extras are a pure function of the seed.
-        return {
-            "first_plan": policy.first_plan.tolist(),
-            "first_plan_score": float(first_score),
-            "closed_loop_sequence": policy.plan.tolist(),
-            "closed_loop_score": float(closed_score),
-            "replan_budget": replan,
-            "first_budget": first,
-        }
