@@ -23,7 +23,13 @@ from ua_env.scenarios.parts import ScenarioError
 from ua_env.scenarios.plant import delay_steps
 from ua_env.scenarios.scenario import Scenario
 
-__all__ = ["DELAY_RATIO", "ControllerCandidates", "delay_in_steps", "late_scenario"]
+__all__ = [
+    "DELAY_RATIO",
+    "ControllerCandidates",
+    "delay_in_steps",
+    "late_scenario",
+    "run_by_controller",
+]
 
 #: A candidate controller replaces the one in use once its squared error to the measured
 #: motion so far is below this share of that one's. Where the controller is what the model
@@ -44,6 +50,15 @@ def delay_in_steps(label: str, delay: float, scenario: Scenario) -> int:
     except ScenarioError:
         raise ValueError(f"{label} ({delay} s) must be a whole number of time steps of "
                          f"{scenario.time_step} s") from None  # fmt: skip
+
+
+def run_by_controller(batch: ModelBatch, sample_hold, delay_steps) -> ModelBatch:
+    """``batch`` with its rows run by a digital controller that samples and holds (or not)
+    and sees the state ``delay_steps`` late: one value for every row or one per row; in
+    place, returned."""
+    batch.sample_hold[:] = sample_hold
+    batch.delay_steps[:] = delay_steps
+    return batch
 
 
 def late_scenario(scenario: Scenario, delay: float) -> Scenario:
@@ -97,9 +112,8 @@ class ControllerCandidates:
         controller in use changed, its memory at the start of that last interval, for the
         filter's update); the memories move on to this interval's start."""
         c = len(self.candidates)
-        rows = take_rows(arm, np.zeros(c, dtype=np.int64))
-        rows.sample_hold[:] = [sh for sh, _ in self.candidates]
-        rows.delay_steps[:] = [d for _, d in self.candidates]
+        rows = run_by_controller(take_rows(arm, np.zeros(c, dtype=np.int64)),
+                                 *zip(*self.candidates, strict=True))  # fmt: skip
         longest, n2 = int(rows.delay_steps.max()), 2 * self.scenario.n_joints
         memories = [
             (m or empty_memory(1, 0, n2, int(rows.m[0]))).fitted(longest, last[0])

@@ -61,6 +61,7 @@ import math
 
 import numpy as np
 
+from optimizers.solvers.mpc.controller_delay import run_by_controller
 from optimizers.solvers.mpc.prediction import predict_rests, prediction_memory, sensor_sigma
 from ua_env.physics.dynamics import coupling_matrix
 from ua_env.physics.model import Disturbances, compile_model
@@ -205,9 +206,7 @@ class ArmEnsemble:
             self._members = None
 
     def _on_controller(self, batch: ModelBatch) -> ModelBatch:
-        if self.controller is not None:
-            batch.sample_hold[:], batch.delay_steps[:] = self.controller
-        return batch
+        return batch if self.controller is None else run_by_controller(batch, *self.controller)
 
     def members(self) -> ModelBatch:
         """The members as model rows (built once per update), on :attr:`controller`."""
@@ -402,9 +401,7 @@ class ArmEnsemble:
             delay, late_memory, kept = late
             pair = np.concatenate([rests[:s], np.repeat(np.asarray(kept, dtype=np.int64)[None, :],
                                                         s, axis=0)])  # fmt: skip
-            delayed = take_rows(models, np.tile(np.arange(s), 2))
-            delayed.sample_hold[:] = True
-            delayed.delay_steps[:] = delay
+            delayed = run_by_controller(take_rows(models, np.tile(np.arange(s), 2)), True, delay)
             on_late = predict_rests(self.scenario, state, interval, pair, models=delayed,
                                     virtual_force=self.virtual_force, memory=late_memory,
                                     starts=None if states is None else np.tile(states, (2, 1)))

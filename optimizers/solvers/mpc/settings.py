@@ -210,43 +210,17 @@ class MPCSettings:
         _check_number("estimation", self.estimation, "a finite number >= 0", lambda v: v >= 0)
         _check_number("identify_noise", self.identify_noise, "a finite number > 0",
                       lambda v: v > 0)  # fmt: skip
-        _check_number("goal_margin", self.goal_margin, "a finite number >= 0 [rad]",
-                      lambda v: v >= 0)  # fmt: skip
-        _check_number("goal_band", self.goal_band, "a finite number >= 0 [rad]",
-                      lambda v: v >= 0)  # fmt: skip
-        _check_number("verify_margin", self.verify_margin, "a finite number >= 0 [m]",
-                      lambda v: v >= 0)  # fmt: skip
-        _check_number("identify_delay", self.identify_delay, "a finite number >= 0 [s]",
-                      lambda v: v >= 0)  # fmt: skip
-        _check_number("verify_delay", self.verify_delay, "a finite number >= 0 [s]",
-                      lambda v: v >= 0)  # fmt: skip
+        for label, unit in [("goal_margin", "rad"), ("goal_band", "rad"), ("verify_margin", "m"),
+                            ("identify_delay", "s"), ("verify_delay", "s")]:  # fmt: skip
+            _check_number(label, getattr(self, label), f"a finite number >= 0 [{unit}]",
+                          lambda v: v >= 0)  # fmt: skip
         for label in ("track_state", "verify_cost", "guard", "guard_goal", "reforecast",
                       "reforecast_once"):
             if not isinstance(getattr(self, label), bool):
                 raise ValueError(f"{label} must be True or False, got {getattr(self, label)!r}")
-        if self.track_state and not self.identify:
-            raise ValueError("track_state estimates the state with the identification filter: "
-                             "it needs identify >= 2")
-        if self.reforecast and not self.track_state:
-            raise ValueError("reforecast re-rolls the members' states: it needs "
-                             "track_state = True")
-        if self.reforecast_once and not self.reforecast:
-            raise ValueError("reforecast_once limits the second forecast: it needs "
-                             "reforecast = True")
-        if self.verify_cost and not self.verify:
-            raise ValueError("verify_cost compares plans on the verify members: it needs "
-                             "verify >= 1")
-        if self.identify_delay and not self.identify:
-            raise ValueError("identify_delay tells the controller's delay from the motion with "
-                             "the identification filter: it needs identify >= 2")
-        if self.verify_delay and not self.verify:
-            raise ValueError("verify_delay checks switches on the verify members: it needs "
-                             "verify >= 1")
-        if self.guard and not self.verify:
-            raise ValueError("guard checks the plan in hand on the verify members: it needs "
-                             "verify >= 1")
-        if self.guard_goal and not self.guard:
-            raise ValueError("guard_goal widens the guard's check: it needs guard = True")
+        for label, needed, why in _NEEDS:
+            if getattr(self, label) and not getattr(self, needed):
+                raise ValueError(f"{label} {why}")
         if self.identify == 1:
             raise ValueError("identify needs at least 2 ensemble members (0: off), got 1")
         if self.identify and self.plants:
@@ -270,6 +244,23 @@ class MPCSettings:
     def merged(cls, settings: MPCSettings | None = None, **fields) -> MPCSettings:
         """``settings`` (default: the defaults) with ``fields`` replaced; checked."""
         return dataclasses.replace(settings or cls(), **fields)
+
+
+#: (setting, the setting it needs, the error's text after the setting's name): a setting
+#: that acts only through another is refused without it.
+_NEEDS = [
+    ("track_state", "identify",
+     "estimates the state with the identification filter: it needs identify >= 2"),
+    ("reforecast", "track_state", "re-rolls the members' states: it needs track_state = True"),
+    ("reforecast_once", "reforecast",
+     "limits the second forecast: it needs reforecast = True"),
+    ("verify_cost", "verify", "compares plans on the verify members: it needs verify >= 1"),
+    ("identify_delay", "identify", "tells the controller's delay from the motion with the "
+     "identification filter: it needs identify >= 2"),
+    ("verify_delay", "verify", "checks switches on the verify members: it needs verify >= 1"),
+    ("guard", "verify", "checks the plan in hand on the verify members: it needs verify >= 1"),
+    ("guard_goal", "guard", "widens the guard's check: it needs guard = True"),
+]  # fmt: skip
 
 
 def _check_number(label: str, value, what: str, admissible) -> None:
