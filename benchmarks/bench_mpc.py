@@ -29,11 +29,11 @@ settings without looking at the held-out plants. ``--oracle`` (with ``--tune-see
 only) is a diagnostic, not a controller: every draw's replanner predicts on that draw's
 true arm (noise left out) from the first interval on, what perfect identification would
 give it. ``--track-state``, ``--reforecast``, ``--reforecast-once``, ``--verify-cost``,
-``--verify-delay``, ``--identify-delay``, ``--rescue-budget``, ``--guard``, ``--guard-goal``,
-``--first-members``, ``--goal-margin`` and ``--goal-band``: ``MPCSettings.track_state``,
-``reforecast``, ``reforecast_once``, ``verify_cost``, ``verify_delay``, ``identify_delay``,
-``rescue_budget``, ``guard``, ``guard_goal``, ``first_members``, ``goal_margin`` and
-``goal_band``.
+``--verify-delay``, ``--identify-delay``, ``--rescue-budget``, ``--lost-rescue``,
+``--guard``, ``--guard-goal``, ``--first-members``, ``--goal-margin`` and ``--goal-band``:
+``MPCSettings.track_state``, ``reforecast``, ``reforecast_once``, ``verify_cost``,
+``verify_delay``, ``identify_delay``, ``rescue_budget``, ``lost_rescue``, ``guard``,
+``guard_goal``, ``first_members``, ``goal_margin`` and ``goal_band``.
 
 ``--range R``: every mass, length, centre of mass and inertia range of the scenario's
 ``[uncertainty]`` set to R (the sensor noise kept, or none with ``--no-noise``), MPC's
@@ -220,6 +220,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="MPCSettings.identify_delay [s]")
     parser.add_argument("--rescue-budget", type=int, default=0,
                         help="MPCSettings.rescue_budget")
+    parser.add_argument("--lost-rescue", action="store_true", help="MPCSettings.lost_rescue")
     parser.add_argument("--track-state", action="store_true", help="MPCSettings.track_state")
     parser.add_argument("--verify-cost", action="store_true", help="MPCSettings.verify_cost")
     parser.add_argument("--guard", action="store_true", help="MPCSettings.guard")
@@ -268,6 +269,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         settings = MPCSettings(
             replan_budget=args.replan_budget, rescue_budget=args.rescue_budget,
+            lost_rescue=args.lost_rescue,
             identify_delay=args.identify_delay, first_budget=args.first_budget,
             margin=args.margin, hysteresis=args.hysteresis, plants=args.plants,
             plants_seed=args.plants_seed, estimation=args.estimation,
@@ -335,6 +337,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{f', late by {1e3 * args.verify_delay:g} ms' if args.verify_delay else ''}"
         f"{f', delays to {1e3 * args.identify_delay:g} ms told' if args.identify_delay else ''}"
         f"{f', rescue {args.rescue_budget}' if args.rescue_budget else ''}"
+        f"{' (also where lost)' if args.lost_rescue else ''}"
         f"{', state tracked' if args.track_state else ''}"
         f"{', reforecast' if args.reforecast else ''}"
         f"{' once' if args.reforecast_once else ''}"

@@ -33,7 +33,8 @@ class MPC(Solver):
     name = "mpc"
     #: the fields of MPCSettings added after rows were written, each at its old behaviour
     ADDED_SETTINGS: ClassVar[dict[str, Any]] = {"settings": {
-        "goal_band": 0.0, "verify_delay": 0.0, "identify_delay": 0.0, "rescue_budget": 0}}
+        "goal_band": 0.0, "verify_delay": 0.0, "identify_delay": 0.0, "rescue_budget": 0,
+        "lost_rescue": False}}
 
     def __init__(self, settings: MPCSettings | None = None, **fields):
         self.settings = MPCSettings.merged(settings, **fields)

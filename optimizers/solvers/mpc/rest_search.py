@@ -9,6 +9,8 @@ while the best found is in trouble). The first batch is the
 warm start and the other PSCs for the gene applied now, so the cost of keeping the plan is
 always known. The costs come from the caller (the prediction on the identified arm, or on
 the verify members when the guard fired); the draws from its generator.
+:func:`search_elsewhere` is the same search from other starts, for a replanning whose
+best rest is lost (``lost_rescue``).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 from optimizers.solvers.mpc.settings import MPCSettings
 from optimizers.solvers.receding import neighbours
 
-__all__ = ["search_rest"]
+__all__ = ["search_elsewhere", "search_rest"]
 
 
 def search_rest(
@@ -74,6 +76,31 @@ def search_rest(
         if not len(batch):  # a local optimum whose neighbourhood is all seen: kick
             batch, kicked = _kicked(best, seen, limit - spent, p, settings, rng), True
     return best, best_cost, warm_cost
+
+
+def search_elsewhere(
+    costs_of: Callable[[np.ndarray], np.ndarray],
+    other: np.ndarray,
+    found: tuple[np.ndarray, float],
+    budget: int,
+    n_controllers: int,
+    settings: MPCSettings,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, float]:
+    """``(rest, its cost)``: the better of ``found`` (a rest and its cost) and the best rest
+    of a search with ``budget`` candidates in all from the cheapest start, the starts being
+    ``other`` (a rest) and each PSC held to the horizon, costed first."""
+    held = np.repeat(np.arange(n_controllers)[:, None], len(other), axis=1)
+    starts = np.vstack([np.asarray(other, dtype=np.int64)[None, :], held])[:budget]
+    costs = costs_of(starts)
+    i = int(np.argmin(costs))
+    best, best_cost = (starts[i], float(costs[i])) if costs[i] < found[1] else found
+    if budget > len(starts):
+        rest, cost, _ = search_rest(costs_of, starts[i], budget - len(starts), n_controllers,
+                                    settings, rng)  # fmt: skip
+        if cost < best_cost:
+            best, best_cost = rest, cost
+    return best.copy(), best_cost
 
 
 def _next_batch(space, current, seen, room: int, settings: MPCSettings, rng) -> np.ndarray:

@@ -48,6 +48,13 @@ class MPCSettings:
             rest that reaches is charged its energy, at most four times by ``margin`` and
             ``goal_band``, far below that): the search goes on from that rest with them
             (0: none, the default). A controller in trouble thinks longer.
+        lost_rescue: with ``rescue_budget``, also a replanning in which the guard did not
+            fire but the best rest found is predicted to miss the goal or fail (False: only
+            where the guard fired, the default): the search starts again, with
+            ``rescue_budget`` candidates, from the best of other starts, the first plan's
+            rest and each PSC held to the horizon, and the better of the two rests found is
+            proposed. A push can leave the plan in hand off the goal with no way back
+            among its neighbours: a local search from a miss finds misses.
         first_budget: candidates for the first plan, at
             :meth:`~optimizers.solvers.mpc.solver.MPCPolicy.reset`.
         batch_size: candidates per round of the local search.
@@ -197,6 +204,7 @@ class MPCSettings:
     goal_margin: float = 0.0
     goal_band: float = 0.0
     first_members: int = 0
+    lost_rescue: bool = False
 
     def __post_init__(self) -> None:
         for label, low in [("replan_budget", 1), ("rescue_budget", 0), ("first_budget", 1),
@@ -215,7 +223,7 @@ class MPCSettings:
             _check_number(label, getattr(self, label), f"a finite number >= 0 [{unit}]",
                           lambda v: v >= 0)  # fmt: skip
         for label in ("track_state", "verify_cost", "guard", "guard_goal", "reforecast",
-                      "reforecast_once"):
+                      "reforecast_once", "lost_rescue"):
             if not isinstance(getattr(self, label), bool):
                 raise ValueError(f"{label} must be True or False, got {getattr(self, label)!r}")
         for label, needed, why in _NEEDS:
@@ -260,6 +268,8 @@ _NEEDS = [
     ("verify_delay", "verify", "checks switches on the verify members: it needs verify >= 1"),
     ("guard", "verify", "checks the plan in hand on the verify members: it needs verify >= 1"),
     ("guard_goal", "guard", "widens the guard's check: it needs guard = True"),
+    ("lost_rescue", "rescue_budget",
+     "searches again with the rescue's candidates: it needs rescue_budget >= 1"),
 ]  # fmt: skip
 
 

@@ -85,7 +85,7 @@ from optimizers.solvers.mpc.prediction import (
     rest_costs,
     sensor_sigma,
 )
-from optimizers.solvers.mpc.rest_search import search_rest
+from optimizers.solvers.mpc.rest_search import search_elsewhere, search_rest
 from optimizers.solvers.mpc.settings import MPCSettings
 from ua_env.io.checks import check_int
 from ua_env.physics.model import model_for
@@ -224,6 +224,12 @@ class MPCPolicy:
             )
         finally:
             guarded, self._on_members = self._on_members is not None, None
+        if self.settings.lost_rescue and not guarded and cost >= self._trouble:
+            # Lost: the neighbours of a miss miss too; search again from other starts.
+            rest, cost = search_elsewhere(self._costs_from(state, interval),
+                                          self.first_plan[interval:], (rest, cost),
+                                          self.settings.rescue_budget, self.n_controllers,
+                                          self.settings, self.rng)  # fmt: skip
         # Hysteresis: a new rest must beat the shifted plan by more than the noise does
         # (on the members, when the guard fired: then it needs no other check).
         if cost < kept_cost * (1.0 - self.settings.hysteresis) and (
@@ -478,6 +484,9 @@ class MPCPolicy:
         """``(rest, its cost, the cost of warm)``: the best rest found from ``warm`` with at
         most ``budget`` candidates (and ``rescue``, as for :func:`~optimizers.solvers.mpc.
         rest_search.search_rest`), each costed by :meth:`predicted_costs` from ``state``."""
-        return search_rest(lambda batch: self.predicted_costs(state, interval, batch), warm,
-                           budget, self.n_controllers, self.settings, self.rng,
-                           rescue)  # fmt: skip
+        return search_rest(self._costs_from(state, interval), warm, budget,
+                           self.n_controllers, self.settings, self.rng, rescue)  # fmt: skip
+
+    def _costs_from(self, state, interval: int):
+        """``batch -> costs``: :meth:`predicted_costs` from ``state`` at ``interval``."""
+        return lambda batch: self.predicted_costs(state, interval, batch)
