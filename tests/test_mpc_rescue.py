@@ -9,15 +9,13 @@ and on the paper scenario, a push that leaves the plan in hand off the goal.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from optimizers.solvers.mpc.rest_search import search_elsewhere, search_rest
 from optimizers.solvers.mpc.settings import MPCSettings
 from optimizers.solvers.mpc.solver import MPCPolicy
-from ua_env import Uncertainty, load_scenario
+from ua_env import load_scenario
 from ua_env.rollouts.batch import advance_states
 
 SETTINGS = MPCSettings(batch_size=8)
@@ -128,29 +126,3 @@ def test_lost_rescue_needs_candidates():
         MPCSettings(lost_rescue=True)
     with pytest.raises(ValueError, match="lost_rescue must be True or False, got 1"):
         MPCSettings(lost_rescue=1, rescue_budget=10)
-
-
-def test_a_rest_from_elsewhere_is_taken_only_where_it_reaches_the_goal_on_every_member():
-    """With the filter (8 members, the benchmark's +-5 % prior) on the paper scenario's
-    physical plant, a push of 0.4 rad/s at interval 6: a replanning that runs the rescue
-    (200 candidates more) and changes the plan leaves a rest that reaches the goal on every
-    verify member; such a replanning happens in this run."""
-    told = dataclasses.replace(PAPER, plant="physical", uncertainty=Uncertainty(
-        masses=0.05, lengths=0.05, com=0.05, inertias=0.05, q_noise=1e-3, qd_noise=1e-2))
-    policy = MPCPolicy(first_budget=300, replan_budget=16, rescue_budget=200,
-                       lost_rescue=True, identify=8, verify=8, seed=0)  # fmt: skip
-    policy.reset(told)
-    state = np.asarray(told.start, dtype=np.float64)
-    taken = 0
-    for interval in range(told.n_intervals):
-        if interval == 6:
-            state[told.n_joints :] += 0.4 * np.array([1.0, -1.0, 1.0])
-        plan, evaluations = policy.plan.copy(), policy.evaluations
-        psc = policy(state, interval)
-        rescued = policy.evaluations - evaluations == 16 + 200
-        if rescued and not np.array_equal(plan, policy.plan):
-            taken += 1
-            assert policy.ensemble.clears_on_members(state, interval, policy.plan[interval:],
-                                                     8, 0.0, goal=True)[0]  # fmt: skip
-        state = advance_states(told, state[None], interval, psc).state[0]
-    assert taken >= 1

@@ -53,9 +53,8 @@ class MPCSettings:
             where the guard fired, the default): the search starts again, with
             ``rescue_budget`` candidates, from the best of other starts, the first plan's
             rest and each PSC held to the horizon, and the better of the two rests found is
-            proposed (a rest found there must, with ``verify``, also reach the goal on every
-            member). A push can leave the plan in hand off the goal with no way back among
-            its neighbours: a local search from a miss finds misses.
+            proposed. A push can leave the plan in hand off the goal with no way back
+            among its neighbours: a local search from a miss finds misses.
         first_budget: candidates for the first plan, at
             :meth:`~optimizers.solvers.mpc.solver.MPCPolicy.reset`.
         batch_size: candidates per round of the local search.

@@ -224,20 +224,16 @@ class MPCPolicy:
             )
         finally:
             guarded, self._on_members = self._on_members is not None, None
-        elsewhere = self.settings.lost_rescue and not guarded and cost >= self._trouble
-        if elsewhere:
-            # Lost: the neighbours of a miss miss too; search again from other starts. A rest
-            # found there must reach the goal on every member: noise can fake a loss.
-            missed = cost
+        if self.settings.lost_rescue and not guarded and cost >= self._trouble:
+            # Lost: the neighbours of a miss miss too; search again from other starts.
             rest, cost = search_elsewhere(self._costs_from(state, interval),
                                           self.first_plan[interval:], (rest, cost),
                                           self.settings.rescue_budget, self.n_controllers,
                                           self.settings, self.rng)  # fmt: skip
-            elsewhere = cost < missed
         # Hysteresis: a new rest must beat the shifted plan by more than the noise does
         # (on the members, when the guard fired: then it needs no other check).
         if cost < kept_cost * (1.0 - self.settings.hysteresis) and (
-            guarded or self._verified(state, interval, rest, goal=elsewhere)
+            guarded or self._verified(state, interval, rest)
         ):
             self.plan[interval:] = rest
         self.guarded.append(guarded)
@@ -245,10 +241,9 @@ class MPCPolicy:
         self._last = (state, interval, int(self.plan[interval]))
         return int(self.plan[interval])
 
-    def _verified(self, state, interval: int, rest, goal: bool = False) -> bool:
+    def _verified(self, state, interval: int, rest) -> bool:
         """Whether a new ``rest`` passes the check on the filter's members (``verify``,
-        and with ``verify_cost`` beats the shifted plan on them; with ``goal`` also reaches
-        the goal on each)."""
+        and with ``verify_cost`` beats the shifted plan on them)."""
         kept = self.plan[interval:]
         if not self.settings.verify or self.identified is None or np.array_equal(rest, kept):
             return True
@@ -256,7 +251,7 @@ class MPCPolicy:
         backing = backing if self.settings.verify_cost else None
         safe, work = self.ensemble.clears_on_members(
             state, interval, rest, self.settings.verify, self.settings.verify_margin,
-            memory=self._memory, backing=backing, goal=goal, late=self._late_check(kept),
+            memory=self._memory, backing=backing, late=self._late_check(kept),
         )
         self.interval_rows += work
         return safe
