@@ -21,7 +21,8 @@ __all__ = ["ROBUST_SETTING", "MPCSettings"]
 #: ``goal_band`` 0.01 rad, chosen on the same validation runs, "A goal band"; since
 #: 2026-12-24 19:25 ``identify_delay`` 0.04 s and ``rescue_budget`` 480, chosen on the same
 #: validation runs and mpc seeds 3-8 on the delays, "The controller's delay told from the
-#: motion"). The sweep's
+#: motion"; since 2026-12-24 21:08 ``lost_rescue``, chosen on the same validation runs, "A
+#: rescue when the goal is lost"). The sweep's
 #: ``--mpc`` runs it, and so does an ``mpc`` entrant of a sweep track that is given no
 #: settings. The registered solver's own defaults stay those of :class:`MPCSettings` (the
 #: nominal model, no margin), under which the closed loop on the nominal plant is never
@@ -30,7 +31,7 @@ ROBUST_SETTING: dict = {
     "margin": 0.005, "hysteresis": 0.02, "identify": 64, "verify": 8, "verify_margin": 0.002,
     "track_state": True, "verify_cost": True, "guard": True, "reforecast": True,
     "reforecast_once": True, "first_members": 8, "goal_band": 0.01, "identify_delay": 0.04,
-    "rescue_budget": 480,
+    "rescue_budget": 480, "lost_rescue": True,
 }  # fmt: skip
 
 
