@@ -21,7 +21,7 @@ __all__ = ["ROBUST_SETTING", "MPCSettings"]
 #: ``goal_band`` 0.01 rad, chosen on the same validation runs, "A goal band"; since
 #: 2026-12-24 19:25 ``identify_delay`` 0.04 s and ``rescue_budget`` 480, chosen on the same
 #: validation runs and mpc seeds 3-8 on the delays, "The controller's delay told from the
-#: motion"; since 2026-12-24 21:08 ``lost_rescue``, chosen on the same validation runs, "A
+#: motion"; since 2026-12-24 21:05 ``lost_rescue``, chosen on the same validation runs, "A
 #: rescue when the goal is lost"). The sweep's
 #: ``--mpc`` runs it, and so does an ``mpc`` entrant of a sweep track that is given no
 #: settings. The registered solver's own defaults stay those of :class:`MPCSettings` (the
