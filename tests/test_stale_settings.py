@@ -46,13 +46,14 @@ def test_a_changed_default_still_refuses_old_rows():
 
 def test_fields_added_to_a_settings_record_keep_old_rows():
     """``mpc`` keeps its settings in one record; a row written before ``identify_delay``,
-    ``rescue_budget``, ``verify_delay`` and ``goal_band`` existed lacks them there and ran as
-    their defaults do, while a changed field of the record still refuses it."""
+    ``rescue_budget``, ``lost_rescue``, ``verify_delay`` and ``goal_band`` existed lacks them
+    there and ran as their defaults do, while a changed field of the record still refuses
+    it."""
     job = Job("mpc", "paper", SCENARIO, seed=0, budget=10, settings={})
     record = resolved_settings(get_solver("mpc"))["settings"]
     added = get_solver("mpc").ADDED_SETTINGS["settings"]
     before = {k: v for k, v in record.items() if k not in added}
-    assert len(before) == len(record) - 4
+    assert len(before) == len(record) - 5
     assert stale_settings([job], {job.key: {"resolved_settings": {"settings": before}}}) == {}
     changed = {"settings": {**before, "replan_budget": 12}}
     assert stale_settings([job], {job.key: {"resolved_settings": changed}}) == {"mpc": ["settings"]}
