@@ -169,6 +169,7 @@ def entry_sweep(args, settings: MPCSettings) -> None:
                     ctl = controllers[(g * count + lv) * reps + r]
                     differs = np.flatnonzero(ctl.plan != ctl.first_plan).tolist()
                     guard = np.flatnonzero(ctl.guarded).tolist()
+                    lost = np.flatnonzero(ctl.lost).tolist()
                     again = [] if ctl.ensemble is None else ctl.ensemble.reforecasts
                     told = ""
                     if ctl.delays is not None:  # identify_delay: the one in use at the end
@@ -177,7 +178,7 @@ def entry_sweep(args, settings: MPCSettings) -> None:
                     print(f"    {c.groups[g]} {c.levels[lv]:g} repeat {r}: "
                           f"{'reached' if c.success[g, lv, r] else 'missed '} outcome "
                           f"{c.outcome[g, lv, r]} error {c.final_error[g, lv, r]:.3f} rad, "
-                          f"differs at {differs}, guard at {guard}, "
+                          f"differs at {differs}, guard at {guard}, lost at {lost}, "
                           f"forecast again at {again}{told}")  # fmt: skip
                     if args.diagnose and not c.success[g, lv, r]:
                         print_trace(ctl.trace)

@@ -91,8 +91,8 @@ PAPER = load_scenario("paper")
 def replanned(lost_rescue: bool, push: float):
     """The paper scenario on its nominal model: the first 6 intervals played as planned,
     then the joint rates pushed by +-``push`` rad/s; the predicted cost of the plan in hand
-    before and after the replanning at interval 6, the trouble level (N C) and the
-    candidates that replanning costed."""
+    before and after the replanning at interval 6, the trouble level (N C), the candidates
+    that replanning costed, the plan and whether the lost rescue searched."""
     policy = MPCPolicy(first_budget=300, replan_budget=16, rescue_budget=200,
                        lost_rescue=lost_rescue, seed=0)  # fmt: skip
     policy.reset(PAPER)
@@ -105,7 +105,7 @@ def replanned(lost_rescue: bool, push: float):
     policy(state, 6)
     spent = policy.evaluations - evaluations
     after = policy.predicted_costs(state, 6, policy.plan[None, 6:])[0]
-    return before, after, policy._trouble, spent, policy.plan.tolist()
+    return before, after, policy._trouble, spent, policy.plan.tolist(), policy.lost[-1]
 
 
 def test_a_push_that_loses_the_goal_is_rescued_from_other_starts():
@@ -113,10 +113,10 @@ def test_a_push_that_loses_the_goal_is_rescued_from_other_starts():
     rescue from the first plan's rest and the held PSCs finds a rest predicted to reach it,
     with the 200 more candidates. Without the push nothing is lost, and the replanning is
     the one without the option, candidate for candidate."""
-    before, after, trouble, spent, _ = replanned(False, 0.6)
-    assert before >= trouble and after >= trouble and spent == 16
-    before, after, trouble, spent, _ = replanned(True, 0.6)
-    assert before >= trouble > after and spent == 16 + 200
+    before, after, trouble, spent, _, lost = replanned(False, 0.6)
+    assert before >= trouble and after >= trouble and spent == 16 and not lost
+    before, after, trouble, spent, _, lost = replanned(True, 0.6)
+    assert before >= trouble > after and spent == 16 + 200 and lost
     assert replanned(True, 0.0) == replanned(False, 0.0)
 
 

@@ -224,8 +224,8 @@ class MPCPolicy:
             )
         finally:
             guarded, self._on_members = self._on_members is not None, None
-        if self.settings.lost_rescue and not guarded and cost >= self._trouble:
-            # Lost: the neighbours of a miss miss too; search again from other starts.
+        lost = self.settings.lost_rescue and not guarded and cost >= self._trouble
+        if lost:  # the neighbours of a miss miss too: search again from other starts
             rest, cost = search_elsewhere(self._costs_from(state, interval),
                                           self.first_plan[interval:], (rest, cost),
                                           self.settings.rescue_budget, self.n_controllers,
@@ -237,6 +237,7 @@ class MPCPolicy:
         ):
             self.plan[interval:] = rest
         self.guarded.append(guarded)
+        self.lost.append(lost)
         self.replan_seconds.append(time.perf_counter() - began)
         self._last = (state, interval, int(self.plan[interval]))
         return int(self.plan[interval])
@@ -387,6 +388,7 @@ class MPCPolicy:
         self.identified: ModelBatch | None = None  # the identified arm, once there is one
         self._on_members = None  # the guard's members while it replans on them
         self.guarded: list[bool] = []  # per interval: whether the guard fired
+        self.lost: list[bool] = []  # per interval: whether the lost rescue searched
         self.interval_rows = 0.0
         # The digital controller's memory at the current interval's start, as the nominal
         # model remembers it (None: the start memory, or nothing to remember).
