@@ -40,13 +40,16 @@ scores, then mpc's, and per mpc run: success, outcome, final error, the interval
 the plan it played differs from its first plan and those at which the guard fired
 (docs/robustness.md, "Where mpc lost to the open-loop plans"); with ``--diagnose``, for
 each run that missed, what the plan applied at each interval was predicted to give
-(:class:`TracedPolicy`).
+(:class:`TracedPolicy`); with ``--every-rest L`` too, at a run's first replanning that the
+lost rescue searched (at most L intervals left), how many of all P^L rests from there reach
+the goal on the replanner's model (docs/robustness.md, "A rescue when the goal is lost").
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import math
 import time
 
@@ -79,16 +82,24 @@ from ua_env.scenarios.uncertainty import Uncertainty
 BETWEEN = {"model": [0.925, 1.075], "torque_response": [0.4, 0.7, 1.3], "delay": [0.01, 0.03]}
 
 
+#: The most intervals ``--every-rest`` costs every rest of.
+MOST_EVERY_REST = 13
+
+
 class TracedPolicy(MPCPolicy):
     """:class:`MPCPolicy` that also records, per interval, what the plan it applies is
     predicted to give (``trace``: one tuple per interval): the interval, the PSC, whether it
     switched, whether the guard fired, the final error [rad] on the arm the replanner
     predicts on (``!`` a failure), and on the verify members (each from its own state) the
-    smallest and largest final error and how many fail or miss the goal."""
+    smallest and largest final error and how many fail or miss the goal. With
+    ``every_rest`` = L > 0, ``lost_checked``: (the interval, the rests that reach, all rests)
+    at the first lost replanning with at most L intervals left (None before one)."""
+
+    every_rest = 0
 
     def __call__(self, observation, interval: int) -> int:
         if interval == 0:
-            self.trace = []
+            self.trace, self.lost_checked = [], None
         kept = self.plan[interval:].copy()
         psc = super().__call__(observation, interval)
         state, rest = self._last[0], self.plan[interval:]
@@ -106,7 +117,26 @@ class TracedPolicy(MPCPolicy):
             members = (float(errors.min()), float(errors.max()), int(np.sum(~done)), missed)
         self.trace.append((interval, psc, not np.array_equal(kept, rest), self.guarded[-1],
                            float(pred.final_error[0]), int(pred.outcome[0]), *members))  # fmt: skip
+        if (self.lost[-1] and self.lost_checked is None
+                and 0 < len(rest) <= self.every_rest):  # fmt: skip
+            self.lost_checked = (interval, *self._reaching_rests(state, interval, len(rest)))
         return psc
+
+    def _reaching_rests(self, state, interval: int, length: int) -> tuple[int, int]:
+        """How many of all P^length rests from ``state`` complete within the goal tolerance
+        on the replanner's model, and how many rests there are."""
+        every = np.array(list(itertools.product(range(self.n_controllers), repeat=length)),
+                         dtype=np.int64)  # fmt: skip
+        reaching = 0
+        for first in range(0, len(every), 8192):
+            chunk = every[first : first + 8192]
+            models = None if self.identified is None else take_rows(
+                self.identified, np.zeros(len(chunk), dtype=np.int64))  # one per rest
+            pred = predict_rests(self.scenario, state, interval, chunk, models=models,
+                                 memory=self._memory)  # fmt: skip
+            reaching += int(np.sum((pred.outcome == 0)
+                                   & (pred.final_error <= self.scenario.goal_tolerance)))
+        return reaching, len(every)
 
 
 def print_trace(trace) -> None:
@@ -138,6 +168,11 @@ def entry_sweep(args, settings: MPCSettings) -> None:
     from optimizers.benchmark.suite_robust_v2 import sweep_spec
 
     entry, spec = load_suite("ua-robust-v2")[args.entry], sweep_spec()
+    pscs = math.comb(entry.scenario.n_joints, len(entry.scenario.arm.active))
+    if pscs**args.every_rest > 3**MOST_EVERY_REST:
+        raise SystemExit(f"probe_mpc_noise.py: --every-rest {args.every_rest} would cost "
+                         f"{pscs}^{args.every_rest} rests on {args.entry}; at most "
+                         f"{3**MOST_EVERY_REST}")
     criteria = args.sweep or list(spec.criteria)
     levels = {c: BETWEEN[c] if args.between and c in BETWEEN else spec.levels[c]
               for c in criteria}  # fmt: skip
@@ -151,8 +186,9 @@ def entry_sweep(args, settings: MPCSettings) -> None:
                                  levels=levels, repeats=repeats, seed=args.seed)  # fmt: skip
         print(f"open loop {plan}: {sweep.score:.3f} " + " ".join(
             f"{k}={v:.2f}" for k, v in sweep.scores.items()))  # fmt: skip
-    kind = TracedPolicy if args.diagnose else MPCPolicy
-    policy = LoggedBatchPolicy(entry.scenario, kind(settings, seed=args.mpc_seed))
+    controller = (TracedPolicy if args.diagnose else MPCPolicy)(settings, seed=args.mpc_seed)
+    controller.every_rest = args.every_rest  # read by TracedPolicy only
+    policy = LoggedBatchPolicy(entry.scenario, controller)
     began = time.perf_counter()
     sweep = robustness_sweep(policy, entry.scenario, criteria=criteria, levels=levels,
                              repeats=repeats, seed=args.seed)  # fmt: skip
@@ -182,6 +218,10 @@ def entry_sweep(args, settings: MPCSettings) -> None:
                           f"forecast again at {again}{told}")  # fmt: skip
                     if args.diagnose and not c.success[g, lv, r]:
                         print_trace(ctl.trace)
+                        if ctl.lost_checked is not None:
+                            j, reaching, every = ctl.lost_checked
+                            print(f"      every rest from interval {j}: {reaching} of {every} "
+                                  "reach the goal on the replanner's model")
 
 
 def parse_field(text: str) -> tuple[str, object]:
@@ -290,7 +330,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--diagnose", action="store_true",
                         help="with --entry: per missed run, what the applied plan is "
                              "predicted to give at each interval")  # fmt: skip
+    parser.add_argument("--every-rest", type=int, default=0, metavar="L",
+                        help="with --diagnose: at a run's first lost replanning with at most "
+                             "L intervals left, cost all P^L rests (0: never)")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.every_rest and not (args.diagnose and 0 < args.every_rest <= MOST_EVERY_REST):
+        parser.error(f"--every-rest needs --diagnose and must be in 1 .. {MOST_EVERY_REST} "
+                     f"(3^{MOST_EVERY_REST} = {3**MOST_EVERY_REST} rests for three PSCs)")
     settings = MPCSettings(**{**MPC_SETTING, **dict(args.set)})
     if args.entry:
         print(f"mpc {settings}")
