@@ -51,6 +51,7 @@ import argparse
 import dataclasses
 import itertools
 import math
+import sys
 import time
 
 import numpy as np
@@ -170,9 +171,10 @@ def entry_sweep(args, settings: MPCSettings) -> None:
     entry, spec = load_suite("ua-robust-v2")[args.entry], sweep_spec()
     pscs = math.comb(entry.scenario.n_joints, len(entry.scenario.arm.active))
     if pscs**args.every_rest > 3**MOST_EVERY_REST:
-        raise SystemExit(f"probe_mpc_noise.py: --every-rest {args.every_rest} would cost "
-                         f"{pscs}^{args.every_rest} rests on {args.entry}; at most "
-                         f"{3**MOST_EVERY_REST}")
+        print(f"probe_mpc_noise.py: error: --every-rest {args.every_rest} would cost "
+              f"{pscs}^{args.every_rest} rests on {args.entry}; at most {3**MOST_EVERY_REST}",
+              file=sys.stderr)
+        raise SystemExit(2)
     criteria = args.sweep or list(spec.criteria)
     levels = {c: BETWEEN[c] if args.between and c in BETWEEN else spec.levels[c]
               for c in criteria}  # fmt: skip

@@ -256,3 +256,24 @@ def test_bench_mpc_refuses_draws_beyond_the_set_in_one_line(arguments, words):
     last = done.stderr.strip().splitlines()[-1]
     assert last.startswith("bench_mpc.py: error: ") and words in last, last
     assert done.stdout == ""
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["--entry", "middle-circle-physical", "--every-rest", "5"],
+        ["--entry", "middle-circle-physical", "--diagnose", "--every-rest", "14"],
+    ],
+)
+def test_probe_refuses_costing_every_rest_without_a_diagnosis_or_beyond_its_limit(arguments):
+    """``probe_mpc_noise.py --every-rest L`` needs ``--diagnose`` and L <= 13 (3^13 rests),
+    refused before any work with exit 2 and one line."""
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, str(root / "benchmarks" / "probe_mpc_noise.py"),
+                           *arguments], capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(root)}, timeout=300)  # fmt: skip
+    assert done.returncode == 2
+    last = done.stderr.strip().splitlines()[-1]
+    assert last == ("probe_mpc_noise.py: error: --every-rest needs --diagnose and must be in "
+                    "1 .. 13 (3^13 = 1594323 rests for three PSCs)"), last
+    assert done.stdout == ""
