@@ -46,7 +46,9 @@ estimate; with ``verify_cost`` a new rest must also beat the shifted plan on the
 with ``verify_delay`` it must also clear them under a controller that sees the state late;
 with ``guard`` the plan in hand itself is checked on those members at every interval, and
 when it fails on one (or, with ``guard_goal``, misses the goal on one) that interval's
-search predicts on the members, its cost their mean.
+search predicts on the members, its cost their mean; with ``rescue_budget`` a search that
+ends in trouble goes on (where the guard fired, and with ``lost_rescue`` from other starts
+where it did not).
 
 The **first plan** (at :meth:`MPCPolicy.reset`) is the same search from the scenario's start
 with the larger ``first_budget``, warm-started from ``initial`` if given, else from the best
