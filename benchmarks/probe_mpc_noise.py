@@ -64,7 +64,7 @@ from optimizers.solvers.mpc.solver import MPCPolicy, MPCSettings
 from ua_env import advance_states
 from ua_env.physics.model import compile_model
 from ua_env.physics.model_batch import take_rows
-from ua_env.physics.outcome import final_errors
+from ua_env.physics.outcome import final_errors, reaches_goal
 from ua_env.physics.plant import measured_state
 from ua_env.rollouts.robustness import EVALUATION_SEED
 from ua_env.rollouts.robustness_sweep import (
@@ -135,8 +135,8 @@ class TracedPolicy(MPCPolicy):
                 self.identified, np.zeros(len(chunk), dtype=np.int64))  # one per rest
             pred = predict_rests(self.scenario, state, interval, chunk, models=models,
                                  memory=self._memory)  # fmt: skip
-            reaching += int(np.sum((pred.outcome == 0)
-                                   & (pred.final_error <= self.scenario.goal_tolerance)))
+            reaching += int(np.sum(reaches_goal(pred.outcome, pred.final_error,
+                                                self.scenario.goal_tolerance)))
         return reaching, len(every)
 
 
@@ -189,7 +189,8 @@ def entry_sweep(args, settings: MPCSettings) -> None:
         print(f"open loop {plan}: {sweep.score:.3f} " + " ".join(
             f"{k}={v:.2f}" for k, v in sweep.scores.items()))  # fmt: skip
     controller = (TracedPolicy if args.diagnose else MPCPolicy)(settings, seed=args.mpc_seed)
-    controller.every_rest = args.every_rest  # read by TracedPolicy only
+    if args.diagnose:
+        controller.every_rest = args.every_rest
     policy = LoggedBatchPolicy(entry.scenario, controller)
     began = time.perf_counter()
     sweep = robustness_sweep(policy, entry.scenario, criteria=criteria, levels=levels,

@@ -43,8 +43,8 @@ class MPCSettings:
     Args:
         replan_budget: candidate rests scored per replanning (each interval).
         rescue_budget: with ``guard``, more candidates for a replanning in which the guard
-            fired and whose best rest is predicted to miss the goal or fail (its cost at
-            least N C, what
+            fired and whose best rest is predicted to miss the goal or fail (with
+            ``lost_rescue`` also where it did not fire; its cost at least N C, what
             :func:`~ua_env.physics.outcome.penalised_score` charges a miss at the least; a
             rest that reaches is charged its energy, at most four times by ``margin`` and
             ``goal_band``, far below that): the search goes on from that rest with them
