@@ -36,7 +36,6 @@ extra (``ompl``).
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import time
 
@@ -100,7 +99,7 @@ def random_steps(scenario, n: int = 1_000) -> float:
     """Mean RK4 steps of the rollouts of ``n`` uniformly random sequences (seed 0): what one
     evaluation of random search simulates."""
     scenario = load_scenario(scenario)
-    p = math.comb(scenario.n_joints, len(scenario.arm.active))
+    p = scenario.n_pscs
     draws = np.random.default_rng(0).integers(0, p, size=(n, scenario.n_intervals))
     return float(np.mean(simulate_batch(scenario, draws).steps))
 

@@ -34,7 +34,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import random
 import sys
 
@@ -286,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, KeyError, ValueError) as exc:
         parser.error(f"--rows / --scenario: {exc}")
     numba.set_num_threads(1)
-    p = math.comb(scenario.n_joints, len(scenario.arm.active))  # the PSCs
+    p = scenario.n_pscs  # the PSCs
     print(f"{args.scenario}: {len(reach)} goal-reaching plans, {len(misses)} misses\n")
     plans = [plan for _, plan in reach]
     if "joints" in parts:

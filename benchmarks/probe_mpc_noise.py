@@ -169,7 +169,7 @@ def entry_sweep(args, settings: MPCSettings) -> None:
     from optimizers.benchmark.suite_robust_v2 import sweep_spec
 
     entry, spec = load_suite("ua-robust-v2")[args.entry], sweep_spec()
-    pscs = math.comb(entry.scenario.n_joints, len(entry.scenario.arm.active))
+    pscs = entry.scenario.n_pscs
     if pscs**args.every_rest > 3**MOST_EVERY_REST:
         print(f"probe_mpc_noise.py: error: --every-rest {args.every_rest} would cost "
               f"{pscs}^{args.every_rest} rests on {args.entry}; at most {3**MOST_EVERY_REST}",

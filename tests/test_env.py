@@ -271,6 +271,8 @@ def test_observation_in_space_info_keys_and_masks(name):
     space = env.observation_space
     scenario = load_scenario(name)
     n_psc = env.action_space.n
+    # the scenario's own count of PSCs is the env's action count and C(n, m)
+    assert scenario.n_pscs == n_psc == math.comb(scenario.n_joints, len(scenario.arm.active))
     endings = set()
     for sequence in random_sequences(name, 15, seed=6):
         record = play(env, sequence)

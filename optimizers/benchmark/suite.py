@@ -381,7 +381,7 @@ def _solvable(scenario: Scenario, probes: int = 2000) -> bool:
 
     The probes are the constant sequences and ``probes`` random ones (fixed seed).
     """
-    k, p = scenario.n_intervals, math.comb(scenario.n_joints, len(scenario.arm.active))
+    k, p = scenario.n_intervals, scenario.n_pscs
     constant = np.repeat(np.arange(p)[:, None], k, axis=1)
     random = np.random.default_rng(SUITE_SEED).integers(0, p, size=(probes, k))
     return bool(simulate_batch(scenario, np.concatenate([constant, random])).completed.any())

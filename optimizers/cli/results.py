@@ -19,7 +19,6 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -156,7 +155,7 @@ def load_result(result_path: str | Path) -> tuple[Scenario, np.ndarray, bool, di
         )
     try:
         sequence = validate_sequence(
-            raw, scenario.n_intervals, math.comb(scenario.n_joints, len(scenario.arm.active))
+            raw, scenario.n_intervals, scenario.n_pscs
         )
     except (TypeError, ValueError) as exc:
         raise ResultFileError(

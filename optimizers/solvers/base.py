@@ -155,7 +155,7 @@ class Problem:
     @property
     def n_controllers(self) -> int:
         """P, the number of PSCs (valid genes are 0 .. P-1)."""
-        return math.comb(self.scenario.n_joints, len(self.scenario.arm.active))
+        return self.scenario.n_pscs
 
     @property
     def remaining(self) -> int:

@@ -167,7 +167,7 @@ class IntervalPlanner:
         self._ledger = ledger = _Ledger()
         self._ob, self._ou = ob, ou
         n, k = scenario.arm.n_joints, scenario.n_intervals
-        self.n_controllers = n_controllers = math.comb(n, len(scenario.arm.active))
+        self.n_controllers = n_controllers = scenario.n_pscs
         index = codec.dimension - 1  # the coordinate of the interval index
 
         space = ob.RealVectorStateSpace(codec.dimension)

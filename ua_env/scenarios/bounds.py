@@ -136,7 +136,7 @@ def check_scenario_bounds(scenario: Scenario) -> None:
     check_step_count(scenario.horizon, scenario.time_step)
     steps = round(scenario.horizon / scenario.time_step)
     arm = scenario.arm
-    controllers = math.comb(arm.n_joints, len(arm.active))
+    controllers = scenario.n_pscs
     if controllers > MAX_CONTROLLERS:
         raise ScenarioError(
             f"arm.passive: {arm.n_joints} joints with {len(arm.passive)} passive give "

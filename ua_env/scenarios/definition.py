@@ -6,6 +6,7 @@ file; reading and writing files is :mod:`ua_env.scenarios.toml_io`).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import MISSING, dataclass, field
 from typing import Any, Literal
@@ -321,6 +322,12 @@ class Scenario:
     @property
     def n_joints(self) -> int:
         return self.arm.n_joints
+
+    @property
+    def n_pscs(self) -> int:
+        """P, the number of PSCs a switching interval chooses from: C(n, m), one per set
+        of m controlled joints (the actions of the env, the values of a gene)."""
+        return math.comb(self.arm.n_joints, len(self.arm.active))
 
     @property
     def n_steps(self) -> int:

@@ -194,7 +194,7 @@ def forged_rows(
         forged += [(r, f"its sequence is not {k} PSCs long") for r in group if r not in playable]
         if not playable:
             continue
-        top = math.comb(scenario.n_joints, len(scenario.arm.active))
+        top = scenario.n_pscs
         legal = [r for r in playable if max(r["sequence"]) < top]
         forged += [(r, f"its sequence has a PSC >= {top}") for r in playable if r not in legal]
         if not legal:

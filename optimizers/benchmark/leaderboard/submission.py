@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import re
 from collections.abc import Mapping
 from pathlib import Path
@@ -82,7 +81,7 @@ def load_submission(path: str | Path, suite: Suite) -> tuple[str, dict[str, np.n
                     f"{where}[{i}] = {json.dumps(gene)} is not an integer PSC index"
                 )
         scenario = suite[scenario_id].scenario
-        n_controllers = math.comb(scenario.n_joints, len(scenario.arm.active))
+        n_controllers = scenario.n_pscs
         try:
             checked[scenario_id] = validate_sequence(genes, scenario.n_intervals, n_controllers)
         except (TypeError, ValueError) as exc:

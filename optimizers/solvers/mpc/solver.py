@@ -290,7 +290,7 @@ class MPCPolicy:
 
     @property
     def n_controllers(self) -> int:
-        return math.comb(self.scenario.n_joints, len(self.scenario.arm.active))
+        return self.scenario.n_pscs
 
     def measured_state(self, observation) -> np.ndarray:
         """``[q, qdot]`` from a state (2n) or an env observation (9n + 1: sin q, cos q,
