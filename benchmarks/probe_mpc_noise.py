@@ -30,7 +30,8 @@ every THIN-th level from the O-th, levels between the sweep's, the validation fo
 whose runs draw no noise (torque response, delay), which no seed changes. Printed: the summary
 and the success rate per level.
 
-``--entry ENTRY``: instead, the ``ua-robust-v2`` entry's scenario and the track's grid
+``--entry ENTRY``: instead, the entry's scenario and grid on the sweep track ``--suite``
+(``ua-robust-v2``, or ``ua-robust-v3``: ten repeats of a noisy level)
 (all six criteria unless ``--sweep``), with the noise streams of ``--seed`` (a validation
 seed, not the track's) and, with ``--between``, levels between the track's for the
 criteria without noise (:data:`BETWEEN`), with ``--grid`` the levels given;
@@ -166,9 +167,9 @@ class LoggedBatchPolicy(MPCBatchPolicy):
 def entry_sweep(args, settings: MPCSettings) -> None:
     """The ``--entry`` mode (see the module docstring)."""
     from optimizers.benchmark.suite import load_suite
-    from optimizers.benchmark.suite_robust_v2 import sweep_spec
 
-    entry, spec = load_suite("ua-robust-v2")[args.entry], sweep_spec()
+    entry = load_suite(args.suite)[args.entry]
+    spec = entry.sweep
     pscs = entry.scenario.n_pscs
     if pscs**args.every_rest > 3**MOST_EVERY_REST:
         print(f"probe_mpc_noise.py: error: --every-rest {args.every_rest} would cost "
@@ -321,7 +322,9 @@ def main(argv: list[str] | None = None) -> None:
                         help="with --sweep: every THIN-th level from the O-th (O > 0: levels "
                              "between the sweep's, for the criteria without noise)")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--entry", help="a ua-robust-v2 entry: sweep mpc on the track's grid")
+    parser.add_argument("--entry", help="an entry of --suite: sweep mpc on the track's grid")
+    parser.add_argument("--suite", choices=["ua-robust-v2", "ua-robust-v3"],
+                        default="ua-robust-v2", help="with --entry: the sweep track")
     parser.add_argument("--between", action="store_true",
                         help="with --entry: levels between the track's (no-noise criteria)")
     parser.add_argument("--plan", action="append", default=[], metavar="SEQ",
