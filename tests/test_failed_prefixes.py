@@ -52,7 +52,7 @@ def test_a_known_failed_prefix_scores_as_its_rollout_and_costs_nothing(four_segm
 
 
 def test_annealing_on_by_default_repeats_by_seed_within_its_budget(four_segment):
-    assert not any(get_solver(n).failed_prefixes for n in ("mcts", "receding", "random"))
+    assert not any(get_solver(n).failed_prefixes for n in ("mcts", "random"))
     assert get_solver("annealing").failed_prefixes is True  # its default (docs/solvers.md)
     runs = [get_solver("annealing").solve(four_segment, seed=3, budget=300) for _ in range(2)]
     assert runs[0].sequence.tolist() == runs[1].sequence.tolist()
@@ -78,7 +78,7 @@ def test_the_robust_objective_scores_every_sequence(four_segment):
 #: The search solvers: ``failed_prefixes`` is a constructor setting of each (the leaderboard's
 #: --solver-settings passes constructor arguments), with its default.
 SEARCH_DEFAULTS = {"ga": True, "annealing": True, "mcts": False, "nevergrad": True,
-                   "receding": False}  # fmt: skip
+                   "receding": True}  # fmt: skip
 
 
 @pytest.mark.parametrize("name", sorted(SEARCH_DEFAULTS))
@@ -113,8 +113,8 @@ def test_board_rows_from_before_the_settings_are_read_as_they_ran():
     """A leaderboard row written before ``failed_prefixes`` (or ``nevergrad``'s ``polish``)
     existed ran without them: kept where the default still does that, refused where the
     default changed (``nevergrad``'s ``polish``, 0.1 since, and ``failed_prefixes``,
-    ``repair`` and ``max_asked``, and ``ga``'s ``failed_prefixes``, on since;
-    docs/solvers.md)."""
+    ``repair`` and ``max_asked``, and the ``failed_prefixes`` of ``ga`` and ``receding``,
+    on since; docs/solvers.md)."""
     from optimizers.benchmark.leaderboard.jobs import Job, resolved_settings, stale_settings
 
     def verdict(name):
@@ -125,8 +125,9 @@ def test_board_rows_from_before_the_settings_are_read_as_they_ran():
         before = {k: v for k, v in now.items() if k not in added}
         return stale_settings([job], {job.key: {"resolved_settings": before}})
 
-    assert verdict("receding") == {}
+    assert verdict("mcts") == {}
     assert verdict("ga") == {"ga": ["failed_prefixes"]}  # on by default since 2026-12-24
+    assert verdict("receding") == {"receding": ["failed_prefixes"]}  # since 2026-12-25
     if importlib.util.find_spec("nevergrad") is not None:
         assert verdict("nevergrad") == {  # the defaults of 2026-12-24 (docs/solvers.md)
             "nevergrad": ["failed_prefixes", "max_asked", "polish", "repair"]

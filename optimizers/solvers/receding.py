@@ -100,7 +100,8 @@ class RecedingHorizon(Solver):
         kick: length of the run of consecutive genes redrawn to start each round.
         failed_prefixes: score a sequence that starts with the genes of a failed rollout
             from memory, at no cost (:attr:`optimizers.solvers.base.Solver.failed_prefixes`;
-            default False: the search before it, bit for bit).
+            the default since 2026-12-25, chosen on validation seeds: docs/solvers.md,
+            "receding" takes failed_prefixes; False: the search before it, bit for bit).
     """
 
     name = "receding"
@@ -119,7 +120,7 @@ class RecedingHorizon(Solver):
         batch_size: int | None = 16,
         restarts: int = 10_000,
         kick: int = 3,
-        failed_prefixes: bool = False,
+        failed_prefixes: bool = True,
     ):
         checks = [
             ("pass_budget", pass_budget, 1),
