@@ -64,13 +64,20 @@ def test_the_suite_file_loads_and_every_grid_is_valid():
             assert result.criteria[c].repeats == spec.repeats[c]
 
 
-def test_table_prints_the_grid():
-    done = subprocess.run([sys.executable, "-m", "optimizers.benchmark.suite_robust_v2",
+@pytest.mark.parametrize(("module", "lines"), [
+    ("suite_robust_v2", ["| `paper-physical` | paper | 1 | 57 |",
+                         "| `velocity_noise` | 0.1, 0.2, 0.4 | 3 |"]),
+    ("suite_robust_v3", ["| `middle-circle-physical` | middle-circle-physical | 1 | 120 |",
+                         "| `perturbation` | 0.005, 0.015, 0.03 | 10 |"]),
+])  # fmt: skip
+def test_table_prints_the_grid(module, lines):
+    """Each sweep track's ``--table``: its entries' runs per plan and its grid."""
+    done = subprocess.run([sys.executable, "-m", f"optimizers.benchmark.{module}",
                            "--table"], cwd=REPO_ROOT, capture_output=True, text=True,
                           timeout=300, check=False)  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert "| `paper-physical` | paper | 1 | 57 |" in done.stdout
-    assert "| `velocity_noise` | 0.1, 0.2, 0.4 | 3 |" in done.stdout
+    for line in lines:
+        assert line in done.stdout
 
 
 def _small_suite(tmp_path) -> tuple[Suite, object]:

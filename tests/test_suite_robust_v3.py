@@ -1,14 +1,11 @@
 """The sweep track ``ua-robust-v3``: v2's entries and levels with ten repeats of every noisy
 level, its stored file what the builder makes, and its first three repeats v2's runs (the
-same noise streams: v3 adds streams, it does not redraw them)."""
+same noise streams: v3 adds streams, it does not redraw them). Its ``--table`` is tested
+beside v2's in ``test_suite_robust_v2.py``."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
-from helpers_solvers import REPO_ROOT
 
 from optimizers.benchmark import suite_robust_v2 as v2
 from optimizers.benchmark import suite_robust_v3 as v3
@@ -49,12 +46,3 @@ def test_the_first_three_repeats_are_v2s_runs():
     assert old.scores["perturbation"] == 1.0
     assert new.criteria["perturbation"].success.sum(axis=2).tolist() == [[8, 5, 4]]
     assert new.scores["perturbation"] == 1 / 3
-
-
-def test_table_prints_the_grid():
-    done = subprocess.run([sys.executable, "-m", "optimizers.benchmark.suite_robust_v3",
-                           "--table"], cwd=REPO_ROOT, capture_output=True, text=True,
-                          timeout=300, check=False)  # fmt: skip
-    assert done.returncode == 0, done.stderr
-    assert "| `middle-circle-physical` | middle-circle-physical | 1 | 120 |" in done.stdout
-    assert "| `perturbation` | 0.005, 0.015, 0.03 | 10 |" in done.stdout
