@@ -238,6 +238,32 @@ def test_evaluate_robustness_alpha_of_the_wrong_type_is_named(alpha):
         cvar([1.0, 2.0], alpha)
 
 
+def test_check_number_above_is_an_exclusive_minimum():
+    from ua_env.io.checks import check_number
+
+    assert check_number("rate", 1e-9, above=0) == 1e-9
+    assert check_number("gamma", 1, above=0, maximum=1) == 1.0
+    for value in (0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"rate must be a number in \(0, inf\), got "):
+            check_number("rate", value, above=0)
+    with pytest.raises(ValueError, match=r"gamma must be a number in \(0, 1\], got 0"):
+        check_number("gamma", 0, above=0, maximum=1)
+    with pytest.raises(TypeError, match=r"rate must be a number in \(0, inf\), got True"):
+        check_number("rate", True, above=0, error=TypeError)
+
+
+def test_settings_keep_their_exclusive_and_inclusive_zeros():
+    from optimizers.solvers.mpc.settings import MPCSettings
+    from optimizers.solvers.ppo.settings import PPOSettings
+
+    with pytest.raises(ValueError, match=r"identify_noise must be a number in \(0, inf\)"):
+        MPCSettings(identify_noise=0.0)
+    with pytest.raises(ValueError, match=r"gamma must be a number in \(0, 1\], got 0"):
+        PPOSettings(gamma=0)
+    assert PPOSettings(gae_lambda=0, ent_coef=0).gae_lambda == 0
+    assert MPCSettings(margin=0, hysteresis=0).margin == 0
+
+
 # -- results.jsonl rows: forged fields, names that would break the tables and figures ------
 
 

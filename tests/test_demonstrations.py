@@ -109,7 +109,7 @@ def test_demonstrations_need_the_random_id_and_a_file():
     settings = load_hyperparams(RANDOM_ID, demonstrations="", demo_coef=1.0)
     with pytest.raises(ValueError, match="needs a demonstrations file"):
         check_demonstrations(RANDOM_ID, settings, load_scenario("paper"))
-    with pytest.raises(ValueError, match="demo_coef must be a finite number >= 0"):
+    with pytest.raises(ValueError, match=r"demo_coef must be a number in \[0, inf\), got -1.0"):
         load_hyperparams(RANDOM_ID, demo_coef=-1.0)
 
 

@@ -101,7 +101,7 @@ def test_it_needs_the_native_random_layout_env():
     [
         ("UnderactuatedAvoid-v0", {"layout_replay": 0.3}, "layout_replay needs a random"),
         (RANDOM_ID, {"layout_replay": 0.3, "vec_env": "dummy"}, "on the native VecEnv"),
-        (RANDOM_ID, {"layout_replay": 1.5}, r"layout_replay must lie in \[0, 1\]"),
+        (RANDOM_ID, {"layout_replay": 1.5}, r"layout_replay must be a number in \[0, 1\]"),
     ],
 )
 def test_bad_replay_settings_are_refused_before_training(env_id, changes, message):

@@ -68,5 +68,5 @@ def test_a_delay_off_the_time_grid_or_without_identification_is_refused():
         MPCPolicy(**SMALL, identify_delay=0.025).reset(PHYSICAL)
     with pytest.raises(ValueError, match="identify_delay .* needs identify >= 2"):
         MPCPolicy(identify_delay=0.01)
-    with pytest.raises(ValueError, match="identify_delay must be a finite number >= 0"):
+    with pytest.raises(ValueError, match=r"identify_delay must be a number in \[0, inf\), got nan"):
         MPCPolicy(**SMALL, identify_delay=float("nan"))

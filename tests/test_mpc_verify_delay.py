@@ -85,5 +85,5 @@ def test_a_delay_off_the_time_grid_or_without_members_is_refused():
         MPCPolicy(identify=4, verify=2, verify_delay=0.015, first_budget=4).reset(TOLD)
     with pytest.raises(ValueError, match="verify_delay .* needs verify >= 1"):
         MPCPolicy(verify_delay=0.01)
-    with pytest.raises(ValueError, match="verify_delay must be a finite number >= 0"):
+    with pytest.raises(ValueError, match=r"verify_delay must be a number in \[0, inf\), got -0.01"):
         MPCPolicy(identify=4, verify=2, verify_delay=-0.01)

@@ -110,7 +110,7 @@ def test_a_torque_beyond_the_limit_saturates():
         ({"scenario": "paper"}, "needs motor limits: scenario 'paper' has no \\[limits\\] torque"),
         ({"control_steps": 3}, "control_steps must divide the scenario's 1000 integration steps"),
         ({"control_steps": 0}, "control_steps must be an integer >= 1"),
-        ({"reward_scale": -1.0}, "reward_scale must be positive"),
+        ({"reward_scale": -1.0}, r"reward_scale must be a number in \(0, inf\)"),
     ],
 )
 def test_bad_arguments_are_one_line_errors(keywords, message):

@@ -77,7 +77,7 @@ def test_the_reference_limits_are_the_largest_torques_of_the_plan():
         ("moving-obstacle", {}, "static obstacles only: obstacle 0 moves"),
         ("physical-paper", {"intervals": 300}, "positive divisor of the scenario's 1000 steps"),
         ("physical-paper", {"points_per_link": 1}, "points_per_link must be an integer >= 2"),
-        ("physical-paper", {"margin": -0.01}, "margin must be a finite number >= 0"),
+        ("physical-paper", {"margin": -0.01}, r"margin must be a number in \[0, inf\)"),
     ],
 )
 def test_problems_it_cannot_pose_are_one_line_errors(scenario, keywords, message):

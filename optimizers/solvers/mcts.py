@@ -111,7 +111,7 @@ from optimizers.solvers.annealing import SimulatedAnnealing, propose
 from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.registry import register_solver
 from optimizers.solvers.restarts import Round, check_polish, polish_best, rounds
-from ua_env.io.checks import check_bool, check_int
+from ua_env.io.checks import check_bool, check_int, check_number
 
 __all__ = ["MonteCarloTreeSearch"]
 
@@ -158,14 +158,7 @@ class MonteCarloTreeSearch(Solver):
         stall_restart: int | None = None,
         failed_prefixes: bool = False,
     ):
-        if (
-            isinstance(exploration, bool)
-            or not isinstance(exploration, int | float)
-            or not math.isfinite(exploration)
-            or exploration < 0
-        ):
-            raise ValueError(f"exploration must be a finite number >= 0, got {exploration!r}")
-        self.exploration = float(exploration)
+        self.exploration = check_number("exploration", exploration, minimum=0)
         self.rollouts = check_int("rollouts", rollouts, minimum=1)
         if not isinstance(random_tails, bool):
             raise ValueError(f"random_tails must be true or false, got {random_tails!r}")

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ua_env.io.checks import check_number
 from ua_env.physics.controllers import desired_motion_into
 from ua_env.physics.model import model_for
 from ua_env.rollouts.simulate import SimulationResult, simulate
@@ -253,8 +254,7 @@ def solve_torques(
         )
     if not isinstance(points_per_link, int) or points_per_link < 2:
         raise ValueError(f"points_per_link must be an integer >= 2, got {points_per_link!r}")
-    if not (isinstance(margin, int | float) and math.isfinite(margin) and margin >= 0):
-        raise ValueError(f"margin must be a finite number >= 0 [m], got {margin!r}")
+    margin = check_number("margin", margin, minimum=0)
     goal_margin = 0.5 * scenario.goal_tolerance if goal_margin is None else float(goal_margin)
     warm, warm_torques = _warm_start(scenario, warm_start)
     if warm.steps < n_steps:

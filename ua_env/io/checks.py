@@ -77,12 +77,19 @@ def check_number(
     minimum: float | None = None,
     maximum: float | None = None,
     below: float | None = None,
+    above: float | None = None,
     error: type[Exception] = ValueError,
 ) -> float:
     """Return ``value`` as a ``float`` if it is a finite real number (not a bool, not a
-    string) in [minimum, maximum] (or below ``below``), else raise ``error`` naming
-    ``name``: ``"alpha must be a number in [0, 1), got '0.5'"``."""
-    low = "(-inf" if minimum is None else f"[{minimum:g}"
+    string) in [minimum, maximum], else raise ``error`` naming ``name``:
+    ``"alpha must be a number in [0, 1), got '0.5'"``.
+
+    ``below`` and ``above`` are exclusive bounds: ``value < below`` and ``value > above``
+    (``above=0``: a positive number, ``"rate must be a number in (0, inf), got 0"``). The
+    message shows ``below`` (``above``) in place of ``maximum`` (``minimum``) if both are
+    given; both are checked.
+    """
+    low = f"({above:g}" if above is not None else "(-inf" if minimum is None else f"[{minimum:g}"
     high = f"{below:g})" if below is not None else "inf)" if maximum is None else f"{maximum:g}]"
     bounded = not (low == "(-inf" and high == "inf)")
     wanted = f"a number in {low}, {high}" if bounded else "a finite number"
@@ -94,6 +101,7 @@ def check_number(
         and (minimum is None or number >= minimum)
         and (maximum is None or number <= maximum)
         and (below is None or number < below)
+        and (above is None or number > above)
     ):
         raise error(f"{name} must be {wanted}, got {value!r}")
     return number

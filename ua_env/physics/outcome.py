@@ -45,11 +45,11 @@ leaderboard.
 
 from __future__ import annotations
 
-import math
 from enum import IntEnum
 
 import numpy as np
 
+from ua_env.io.checks import check_number
 from ua_env.physics.jit import kernel
 
 __all__ = [
@@ -142,8 +142,4 @@ def penalised_score(energy, outcome, steps_run, n_steps, step_cost_bound, final_
 def check_reward_scale(value) -> float:
     """The envs' ``reward_scale`` (rewards are ``-reward_scale`` times score increments),
     checked: a finite positive number."""
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"reward_scale must be a finite number, got {value!r}")
-    if value <= 0:
-        raise ValueError(f"reward_scale must be positive, got {value!r}")
-    return float(value)
+    return check_number("reward_scale", value, above=0)

@@ -4,9 +4,8 @@ and the solver ``mpc``: :class:`MPCSettings` (docs/robustness.md, "Closed loop: 
 from __future__ import annotations
 
 import dataclasses
-import math
 
-from ua_env.io.checks import check_int
+from ua_env.io.checks import check_int, check_number
 
 __all__ = ["ROBUST_SETTING", "MPCSettings"]
 
@@ -214,15 +213,11 @@ class MPCSettings:
                            ("plants_seed", 0), ("identify", 0), ("verify", 0),
                            ("first_members", 0)]:  # fmt: skip
             check_int(label, getattr(self, label), minimum=low)
-        _check_number("margin", self.margin, "a finite number >= 0 [m]", lambda v: v >= 0)
-        _check_number("hysteresis", self.hysteresis, "a number in [0, 1)", lambda v: 0 <= v < 1)
-        _check_number("estimation", self.estimation, "a finite number >= 0", lambda v: v >= 0)
-        _check_number("identify_noise", self.identify_noise, "a finite number > 0",
-                      lambda v: v > 0)  # fmt: skip
-        for label, unit in [("goal_margin", "rad"), ("goal_band", "rad"), ("verify_margin", "m"),
-                            ("identify_delay", "s"), ("verify_delay", "s")]:  # fmt: skip
-            _check_number(label, getattr(self, label), f"a finite number >= 0 [{unit}]",
-                          lambda v: v >= 0)  # fmt: skip
+        for label in ("margin", "estimation", "goal_margin", "goal_band", "verify_margin",
+                      "identify_delay", "verify_delay"):  # fmt: skip
+            check_number(label, getattr(self, label), minimum=0)
+        check_number("hysteresis", self.hysteresis, minimum=0, below=1)
+        check_number("identify_noise", self.identify_noise, above=0)
         for label in ("track_state", "verify_cost", "guard", "guard_goal", "reforecast",
                       "reforecast_once", "lost_rescue"):
             if not isinstance(getattr(self, label), bool):
@@ -272,14 +267,3 @@ _NEEDS = [
     ("lost_rescue", "rescue_budget",
      "searches again with the rescue's candidates: it needs rescue_budget >= 1"),
 ]  # fmt: skip
-
-
-def _check_number(label: str, value, what: str, admissible) -> None:
-    """Raise ValueError unless ``value`` is a finite real number (not a bool) for which
-    ``admissible(value)`` holds; the message names ``label`` and ``what`` it must be."""
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, int | float)
-        or not (math.isfinite(value) and admissible(value))
-    ):
-        raise ValueError(f"{label} must be {what}, got {value!r}")

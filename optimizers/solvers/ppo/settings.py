@@ -4,13 +4,12 @@ env ids and algorithms it knows, and :func:`load_hyperparams`."""
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from optimizers.common.packaged_toml import read_packaged_toml, read_toml
-from ua_env.io.checks import check_int, is_int
+from ua_env.io.checks import check_int, check_number, is_int
 from ua_env.io.text_input import parse_toml
 from ua_env.scenarios.layouts import layout_seed_set
 
@@ -170,32 +169,21 @@ class PPOSettings:
         object.__setattr__(self, "demo_pretrain_steps", check_int(
             "demo_pretrain_steps", self.demo_pretrain_steps, minimum=0,
             maximum=MAX_PRETRAIN_STEPS))  # fmt: skip
-        floats = (
-            "log_offset",
-            "learning_rate",
-            "gamma",
-            "gae_lambda",
-            "ent_coef",
-            "clip_range",
-            "vf_coef",
-            "max_grad_norm",
-            "reward_scale",
-            "layout_replay",
-            "demo_coef",
-        )
-        for name in floats:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ValueError(f"{name} must be a number, got {value!r}")
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        for name in ("learning_rate", "clip_range", "reward_scale", "gamma", "log_offset"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        if self.layout_replay > 1:
-            raise ValueError(f"layout_replay must lie in [0, 1], got {self.layout_replay!r}")
-        if self.gamma > 1 or self.gae_lambda > 1:
-            raise ValueError("gamma and gae_lambda must lie in (0, 1]")
+        floats = {  # name: the bounds of check_number
+            "log_offset": {"above": 0},
+            "learning_rate": {"above": 0},
+            "gamma": {"above": 0, "maximum": 1},
+            "gae_lambda": {"minimum": 0, "maximum": 1},
+            "ent_coef": {"minimum": 0},
+            "clip_range": {"above": 0},
+            "vf_coef": {"minimum": 0},
+            "max_grad_norm": {"minimum": 0},
+            "reward_scale": {"above": 0},
+            "layout_replay": {"minimum": 0, "maximum": 1},
+            "demo_coef": {"minimum": 0},
+        }
+        for name, bounds in floats.items():
+            object.__setattr__(self, name, check_number(name, getattr(self, name), **bounds))
         if not self.net_arch or any(not is_int(w) or w < 1 for w in self.net_arch):
             raise ValueError(
                 f"net_arch must be a list of positive layer widths, got {self.net_arch}"
