@@ -2,12 +2,12 @@
 
 For every scenario, every seed: one run of ``--solver`` (default ``ga``) at its defaults
 with ``--settings`` applied (``new``) and one at its baseline settings (``old``: for the GA
-the paper's, :data:`optimizers.solvers.ga.PAPER_SETTINGS`, the defaults before issue 26;
-for every other solver its defaults as they are), both at ``--budget`` evaluations (the
-board's 5 000), in this process. Prints,
-per scenario, how many runs of each reached the goal (final max_i |q_i - q_d,i| within
-the scenario's ``goal_tolerance``, no failure), the mean E of the runs that reached it, the
-load (``uptime``) and the ratio of the two variants' wall times.
+the paper's, :data:`optimizers.solvers.ga.PAPER_SETTINGS`, the defaults before the memetic
+settings; for every other solver its defaults as they are), both at ``--budget`` evaluations
+(the board's 5 000), in this process. Prints, per scenario, how many runs of each reached
+the goal (final max_i |q_i - q_d,i| within the scenario's ``goal_tolerance``, no failure),
+the mean E of the runs that reached it, the load (``uptime``) and the ratio of the two
+variants' wall times.
 
     python benchmarks/bench_ga_goal.py                          # ua-bench-v3, seeds 0-4
     python benchmarks/bench_ga_goal.py --set outside --seeds 1  # scenarios outside the suite

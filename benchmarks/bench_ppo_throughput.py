@@ -7,7 +7,7 @@ Trains MaskablePPO with each id's table of ``optimizers/solvers/ppo/hyperparams/
 native vector env for both) for ``--steps`` env steps, without periodic evaluations or
 checkpoints (``out=None``), after one short warm-up run per id that loads the numba
 kernels and torch. The ids alternate for ``--rounds`` rounds, so a change of load hits
-both. Prints env steps/s per id (median and range), the ratio paper / random (the issue's
+both. Prints env steps/s per id (median and range), the ratio paper / random (the
 target: within 1.5x), the time 1.2 M steps would take at the random id's rate (target
 <= 6 min on this machine, quiet), and the load average (docs/rl.md, "Training
 throughput"). The random id's rate is taken without the table's cloning-only pretraining

@@ -1,4 +1,4 @@
-"""The first table of the project's issue on physical execution, re-measured by ua-env.
+"""An independent probe's table of the paper optimum under model error, re-measured by ua-env.
 
     PYTHONPATH=$PWD python benchmarks/bench_robust_table.py [--draws 200] [--json PATH]
 
@@ -6,7 +6,7 @@ The paper scenario's certified optimum ``22212022101020120121`` (E = 6.68033e6) 
 
 * the paper's model (the virtual force on every joint, the passive one included);
 * the physical plant, whose motors deliver the actuated rows of the controller's model
-  (the active share of the virtual force included; docs/robustness.md). The issue's
+  (the active share of the virtual force included; docs/robustness.md). The probe's
   other row, motors that deliver only the PSC law's torques without that share, is not a
   plant ua-env offers; it is printed as such;
 * the paper's model with every mass, length, centre of mass and inertia off by up to +-1 %

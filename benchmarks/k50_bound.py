@@ -5,16 +5,17 @@ many prefixes stay at or under the threshold and the least energy among them (a 
 bound on E of every sequence). It ends with either every sequence at or under the
 threshold (the best first) or a proof that there is none.
 
-    python benchmarks/k50_bound.py                         # paper-k50, issue 5's target
+    python benchmarks/k50_bound.py                         # paper-k50, 3 % below the GA
     python benchmarks/k50_bound.py --threshold 4.7e6
     python benchmarks/k50_bound.py --scenario paper --threshold 6680335
 
-The default threshold is issue 5's target on ``paper-k50``, 3 % below the GA's best E
-(0.97 x 4,767,480.95 = 4,624,456.5). Measured on this 2-core machine: 267,908,916
-interval rollouts in 34 minutes, peak RSS 5.0 GiB; nothing is left after 34 intervals, a
-proof that no sequence reaches the target. The prefixes within the threshold peak at 26.3
-million after 31 intervals (6.2 s), when every prefix is near the goal and each interval
-costs little; the late corrections of the drifting joint then push all of them over.
+The default threshold is the target on ``paper-k50`` of 3 % below the GA's best E
+(0.97 x 4,767,480.95 = 4,624,456.5; docs/solvers.md, "receding"). Measured on this 2-core
+machine: 267,908,916 interval rollouts in 34 minutes, peak RSS 5.0 GiB; nothing is left
+after 34 intervals, a proof that no sequence reaches the target. The prefixes within the
+threshold peak at 26.3 million after 31 intervals (6.2 s), when every prefix is near the
+goal and each interval costs little; the late corrections of the drifting joint then push
+all of them over.
 """
 
 from __future__ import annotations

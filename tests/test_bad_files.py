@@ -364,9 +364,10 @@ def test_ray_dead_address_fails_fast(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------------------------------
-# Issue 29: no write outside the output folder, no finished run destroyed, no hang. Every
-# case runs the real command and stops before any work (no kernel is compiled): exit 2,
-# one line, and the files around it as they were.
+# Output folders (docs/training.md, "What an output folder is protected from"): no write
+# outside the output folder, no finished run destroyed, no hang. Every case runs the real
+# command and stops before any work (no kernel is compiled): exit 2, one line, and the
+# files around it as they were.
 # ---------------------------------------------------------------------------------------
 def _tree(root: Path) -> dict[str, bytes | str]:
     """Every path below ``root`` with its content (a link: its target; a folder: "/")."""

@@ -1,5 +1,5 @@
-"""Bad input, the later classes of the audit (issue 29): each case is refused where the
-value is defined, in one line naming the field, before any kernel sees it."""
+"""Bad input, the classes after those of tests/test_bad_input.py: each case is refused where
+the value is defined, in one line naming the field, before any kernel sees it."""
 
 from __future__ import annotations
 

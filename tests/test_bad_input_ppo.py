@@ -1,4 +1,4 @@
-"""Bad input, the rest of issue 29's list: worker caps of the commands, PPO's saved files
+"""Bad input, the last classes: worker caps of the commands, PPO's saved files
 (normaliser, sidecar and checkpoint fields, demonstrations), the policy's observation
 size, the seed selection's output folder and summary, and SB3's log folders. Each case is
 one line naming the problem (exit 2 for the commands), and nothing finished is lost."""

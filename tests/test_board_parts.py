@@ -1,6 +1,6 @@
-"""The leaderboard report's parts on hand-made data (issue 27): the palette, the header of
-how a board was made, the ranking's details and its summary sentence, intervals below 3
-seeds, the pooling of a scenario's levels, the eval curve with one point and the
+"""The leaderboard report's parts on hand-made data (docs/leaderboard.md): the palette, the
+header of how a board was made, the ranking's details and its summary sentence, intervals
+below 3 seeds, the pooling of a scenario's levels, the eval curve with one point and the
 conclusions of ua-reproduce. The whole report of a real run: test_board_report.py."""
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
-"""The GA's defaults (issue 26): structured plans in the initial population, the memetic
-descent and restarts on stagnation; the paper's GA kept as :data:`PAPER_SETTINGS`."""
+"""The GA's defaults (docs/solvers.md, "ga"): structured plans in the initial population,
+the memetic descent and restarts on stagnation; the paper's GA kept as
+:data:`PAPER_SETTINGS`."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
-"""The ``nevergrad`` solver (issue 26, item 5): nevergrad's discrete (1+1) strategies on the
-K genes, asked and told in batches.
+"""The ``nevergrad`` solver (docs/solvers.md, "nevergrad"): nevergrad's discrete (1+1)
+strategies on the K genes, asked and told in batches.
 
 What every solver promises is checked for it by tests/test_solvers.py (registered, seeded,
 budget, the replay of the best); here what is its own: the decoding of nevergrad's

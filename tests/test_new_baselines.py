@@ -1,4 +1,4 @@
-"""The baselines of issue 26, item 5: ``annealing``, ``mcts`` and ``optuna-tpe``.
+"""The baselines ``annealing``, ``mcts`` and ``optuna-tpe`` (docs/solvers.md).
 
 Each is checked for what every solver promises (a seed repeats a run; the budget is never
 exceeded and the result is the replay of the best sequence scored; bad settings are

@@ -1,5 +1,5 @@
 """The receding-horizon solver: its horizon rule, its neighbourhood, and its targets
-against the GA (issue 5) on the paper scenario and on paper-k50."""
+against the GA (docs/solvers.md, "receding") on the paper scenario and on paper-k50."""
 
 from __future__ import annotations
 
@@ -100,7 +100,7 @@ def test_spends_the_whole_budget_and_repeats_exactly():
 
 
 @pytest.mark.slow  # ~1 min: 5 runs of 5 000 evaluations on K = 50
-def test_paper_targets_of_issue_5():
+def test_paper_targets_against_the_ga():
     """On paper, the GA's best within a fifth of the GA's 4 300 evaluations; on
     paper-k50, below the GA's best with the default budget, every seed (the targets were
     set when every completed rollout counted: :func:`lenient`)."""

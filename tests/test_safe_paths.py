@@ -1,8 +1,9 @@
-"""The shared primitives of issue 29's first classes, each with several cases: names that
-become paths (ua_env.io.names), files we own opened without following links
-(ua_env.io.owned), finished runs and a run's own inputs never overwritten
-(ua_env.io.outdir), inputs that are not regular files refused before they are opened and
-strict JSON (ua_env.io.text_input), and the cost of a whole job (ua_env.io.cost).
+"""The shared primitives that protect output folders and inputs (docs/training.md, "What an
+output folder is protected from"), each with several cases: names that become paths
+(ua_env.io.names), files we own opened without following links (ua_env.io.owned),
+finished runs and a run's own inputs never overwritten (ua_env.io.outdir), inputs that are
+not regular files refused before they are opened and strict JSON (ua_env.io.text_input),
+and the cost of a whole job (ua_env.io.cost).
 
 The commands that use them are driven in test_bad_files.py.
 """

@@ -1,7 +1,7 @@
-"""Safety costs in Safety-Gymnasium's convention (issue 30, item 4): ``info["cost"]`` is
-1.0 for exactly the steps whose clearance fell inside the dangerous zone d_r, as pymunk's
-distance queries measure it on the env's own trajectory; the episode cost is their sum in
-every env, in the 6-tuple wrapper and in the leaderboard's rows."""
+"""Safety costs in Safety-Gymnasium's convention (docs/env.md, "Safety costs"):
+``info["cost"]`` is 1.0 for exactly the steps whose clearance fell inside the dangerous zone
+d_r, as pymunk's distance queries measure it on the env's own trajectory; the episode cost
+is their sum in every env, in the 6-tuple wrapper and in the leaderboard's rows."""
 
 from __future__ import annotations
 

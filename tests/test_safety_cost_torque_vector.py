@@ -1,6 +1,6 @@
-"""The torque vector env's safety costs (issue 30, item 4): each sub-env's ``infos["cost"]``
-is the scalar torque env's for the same torques, step for step, and its episode cost the
-sum (tests/test_safety_cost.py checks the scalar env's against pymunk)."""
+"""The torque vector env's safety costs (docs/env.md, "Safety costs"): each sub-env's
+``infos["cost"]`` is the scalar torque env's for the same torques, step for step, and its
+episode cost the sum (tests/test_safety_cost.py checks the scalar env's against pymunk)."""
 
 from __future__ import annotations
 

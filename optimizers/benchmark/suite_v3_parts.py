@@ -55,7 +55,7 @@ LEFT_OUT = {
     "constant": "a baseline of 3-6 sequences",
     "mpc": "not a budgeted search over sequences of the scenario's plant",
     "ppo": "needs a trained policy",
-    "ompl-rrt": "stopped by its wall-time cap long before its budget (issue 26, item 4)",
+    "ompl-rrt": "stopped by its wall-time cap long before its budget",
     "ompl-kpiece": "as ompl-rrt",
     "ompl-est": "as ompl-rrt",
 }

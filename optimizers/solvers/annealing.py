@@ -2,8 +2,8 @@
 
 What it is
     The textbook Metropolis chain with a cooling temperature, on the K genes of a switching
-    sequence. A baseline the field expects (issue 26): every local-search method should beat
-    it, and it needs no model of the problem.
+    sequence. A baseline the field expects (docs/solvers.md, "The built-in solvers"): every
+    local-search method should beat it, and it needs no model of the problem.
 
 The algorithm
     1. *Start*: the P constant sequences and ``initial`` uniformly random ones, in one

@@ -27,7 +27,7 @@ gene. Every later generation:
    keeps the elites).
 
 A memetic algorithm is still a GA: the population, selection, crossover and mutation are
-the paper's; the descents spend evaluations of the same budget. Why (issue 26): at the
+the paper's; the descents spend evaluations of the same budget. Why: at the
 board's budget of 5 000 evaluations the paper's GA (:data:`PAPER_SETTINGS`) ended short of
 the goal on 12 of the 45 ``ua-bench-v3`` runs, all of ``four-segment`` among them. The
 memetic settings were first chosen on those runs' seeds (3 descents a generation); on
@@ -135,8 +135,8 @@ MAX_POPULATION = 100_000
 MAX_GENERATIONS = 1_000_000
 #: Best individuals copied unchanged into the next generation, unless told otherwise.
 DEFAULT_ELITES = 2
-#: The paper's GA exactly (the defaults before issue 26): population 100, 300 generations,
-#: a random initial population, no memetic step, no restarts. ``ua-train-ga`` and
+#: The paper's GA exactly (the defaults before the memetic settings): population 100, 300
+#: generations, a random initial population, no memetic step, no restarts. ``ua-train-ga`` and
 #: ``ua-reproduce`` run it (with their own population and generations), so that they redo
 #: the paper's experiment: ``GeneticAlgorithm(**PAPER_SETTINGS)``. Read-only. ``descents``
 #: is unused without the memetic step; it is set to the value its runs have always recorded,

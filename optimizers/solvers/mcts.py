@@ -4,8 +4,8 @@ What it is
     UCT (Kocsis and Szepesvari 2006) on the tree of PSC choices: the root is the empty
     sequence, a node at depth d a prefix of d genes, its P children the prefixes one gene
     longer, the leaves at depth K whole sequences. A baseline the field expects for
-    sequential decisions (issue 26); it knows nothing of the problem but the scores of
-    whole rollouts.
+    sequential decisions (docs/solvers.md, "The built-in solvers"); it knows nothing of the
+    problem but the scores of whole rollouts.
 
 The algorithm (one iteration)
     1. *Selection*: from the root, go to the child of highest UCT value

@@ -1,8 +1,8 @@
 """Nevergrad's discrete optimisers on the K genes: the solver ``nevergrad``.
 
 What it is
-    An established black-box optimiser from PyPI (issue 26, item 5), Meta's nevergrad
-    (Rapin and Teytaud 2018), with one of its discrete optimisers: by default
+    An established black-box optimiser from PyPI, Meta's nevergrad (Rapin and Teytaud
+    2018), with one of its discrete optimisers: by default
     ``PortfolioDiscreteOnePlusOne``, the (1+1) evolution strategy whose every mutation
     redraws a uniformly random number of genes (the "portfolio" of mutation rates of
     arXiv:1606.05551, which nevergrad's code cites), chosen among the

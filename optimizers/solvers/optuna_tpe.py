@@ -1,7 +1,7 @@
 """Optuna's Tree-structured Parzen Estimator on the K genes: the solver ``optuna-tpe``.
 
 What it is
-    An established black-box optimiser from PyPI (issue 26), used as a practitioner would:
+    An established black-box optimiser from PyPI, used as a practitioner would:
     the sequence is K categorical variables ``g0`` .. ``g{K-1}``, each with the P PSCs as
     its choices, and Optuna's :class:`optuna.samplers.TPESampler` (Bergstra et al. 2011;
     Watanabe 2023) proposes them. Needs the ``blackbox`` extra

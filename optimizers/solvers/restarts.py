@@ -1,8 +1,9 @@
 """Independent restarts for a solver: the budget shared by several rounds of one search.
 
 A search that has settled in one basin spends the rest of its budget there; on a scenario
-whose goal-reaching plans lie elsewhere every seed then ends off the goal (issue 26: on
-``ua-bench-v3``'s ``four-segment`` ``mcts`` ended all five seeds at one plan 0.48 rad off).
+whose goal-reaching plans lie elsewhere every seed then ends off the goal (on
+``ua-bench-v3``'s ``four-segment`` ``mcts`` ended all five seeds at one plan 0.48 rad off:
+docs/solvers.md, "mcts").
 ``restarts = R`` splits what is left of the budget into R + 1 *rounds*, each a fresh search
 of its own share. A :class:`Round` is what a search sees of its round: the evaluations left
 to it (:attr:`Round.remaining`, where a search of the whole budget reads
