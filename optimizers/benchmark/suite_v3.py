@@ -1,8 +1,7 @@
 """``ua-bench-v3``: every scenario reachable, every reference found by a pool of solvers.
 
 On ``ua-bench-v2`` no solver's best plan ends within 0.05 rad of the goal on any of its 18
-scenarios: its best-known values were set before success meant reaching the goal
-(docs/outcomes.md, "Reaching the goal").
+scenarios: its best-known values predate the goal rule (docs/outcomes.md, "Reaching the goal").
 Every scenario of v3 must pass, from its stored records (:func:`failed_checks`):
 
 1. **feasible**: its best-known plan reaches the goal (completed, final angle error within
