@@ -4,6 +4,7 @@ the value is defined, in one line naming the field, before any kernel sees it.""
 from __future__ import annotations
 
 import copy
+import importlib
 
 import pytest
 import tomli_w
@@ -262,6 +263,28 @@ def test_settings_keep_their_exclusive_and_inclusive_zeros():
         PPOSettings(gamma=0)
     assert PPOSettings(gae_lambda=0, ent_coef=0).gae_lambda == 0
     assert MPCSettings(margin=0, hysteresis=0).margin == 0
+
+
+@pytest.mark.parametrize(
+    ("module", "name", "arguments", "message"),
+    [
+        ("ga", "GeneticAlgorithm", {"mutated_genes": float("inf")},
+         r"mutated_genes must be a number in \(0, inf\)"),
+        ("annealing", "SimulatedAnnealing", {"initial_acceptance": 1.0},
+         r"initial_acceptance must be a number in \(0, 1\)"),
+        ("base", "check_time_limit", {"time_limit": 0},
+         r"time_limit must be a number in \(0, inf\), got 0"),
+        ("robust", "RobustObjective", {"alpha": 1.0}, r"robust.alpha must be a number in \[0, 1\)"),
+        ("robust", "RobustObjective", {"clearance_margin": float("nan")},
+         r"robust.clearance_margin must be a number in \[0, inf\)"),
+    ],
+)  # fmt: skip
+def test_solver_numbers_are_checked_by_the_one_rule(module, name, arguments, message):
+    """Every solver setting that is a number goes through ua_env.io.checks.check_number:
+    the same bounds and wording everywhere (an infinite mutated_genes was accepted before)."""
+    make = getattr(importlib.import_module(f"optimizers.solvers.{module}"), name)
+    with pytest.raises(ValueError, match=message):
+        make(**arguments)
 
 
 # -- results.jsonl rows: forged fields, names that would break the tables and figures ------

@@ -119,7 +119,7 @@ import numpy as np
 from optimizers.solvers.base import Problem, Solver
 from optimizers.solvers.registry import register_solver
 from optimizers.solvers.restarts import Round, rounds
-from ua_env.io.checks import check_bool, check_int
+from ua_env.io.checks import check_bool, check_int, check_number
 
 __all__ = ["SimulatedAnnealing", "propose"]
 
@@ -128,14 +128,6 @@ _FLOOR = 1e-300
 #: The steered schedule's factor on T after a batch (``final_acceptance``): 10 %, so that T
 #: can cross the five decades between a failure's steps and a miss's in ~120 batches.
 _STEER = 1.1
-
-
-def _check_fraction(label: str, value, *, low_open: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{label} must be a number strictly between 0 and 1, got {value!r}")
-    if not 0 < value < 1:
-        raise ValueError(f"{label} must be strictly between 0 and 1, got {value!r}")
-    return float(value)
 
 
 def propose(current: np.ndarray, rng: np.random.Generator, n_controllers: int, *,
@@ -194,8 +186,10 @@ class SimulatedAnnealing(Solver):
     ):
         self.failed_prefixes = check_bool("failed_prefixes", failed_prefixes, error=ValueError)
         self.initial = check_int("initial", initial, minimum=0)
-        self.initial_acceptance = _check_fraction("initial_acceptance", initial_acceptance)
-        self.final_ratio = _check_fraction("final_ratio", final_ratio)
+        self.initial_acceptance = check_number(
+            "initial_acceptance", initial_acceptance, above=0, below=1
+        )
+        self.final_ratio = check_number("final_ratio", final_ratio, above=0, below=1)
         self.block = check_int("block", block, minimum=2)
         self.shift = check_int("shift", shift, minimum=1)
         self.batch_size = check_int("batch_size", batch_size, minimum=1)
@@ -210,7 +204,7 @@ class SimulatedAnnealing(Solver):
         )  # fmt: skip
         self.final_acceptance = (
             None if final_acceptance is None
-            else _check_fraction("final_acceptance", final_acceptance)
+            else check_number("final_acceptance", final_acceptance, above=0, below=1)
         )  # fmt: skip
         weights = list(move_weights) if isinstance(move_weights, tuple | list) else None
         if (

@@ -45,7 +45,7 @@ import numpy as np
 
 from optimizers.solvers.robust import BoundObjective, RobustObjective
 from optimizers.solvers.solve_result import SolveResult
-from ua_env.io.checks import check_int
+from ua_env.io.checks import check_int, check_number
 from ua_env.rollouts.batch import simulate_batch, validate_sequences
 from ua_env.rollouts.simulate import simulate
 from ua_env.scenarios.scenario import Scenario, load_scenario
@@ -79,13 +79,7 @@ def check_time_limit(time_limit) -> float | None:
     ValueError otherwise."""
     if time_limit is None:
         return None
-    if (
-        isinstance(time_limit, bool)
-        or not isinstance(time_limit, int | float)
-        or not 0 < time_limit < math.inf
-    ):
-        raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
-    return float(time_limit)
+    return check_number("time_limit", time_limit, above=0)
 
 
 @dataclass

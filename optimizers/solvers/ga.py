@@ -87,7 +87,7 @@ from optimizers.solvers.ga_operators import (
     two_point_crossover,
 )
 from optimizers.solvers.registry import register_solver
-from ua_env.io.checks import check_bool, check_int
+from ua_env.io.checks import check_bool, check_int, check_number
 
 __all__ = [
     "MAX_SEEDED_SWITCHES",
@@ -245,8 +245,7 @@ class GeneticAlgorithm(Solver):
                 raise ValueError(f"{label} must be a probability in [0, 1], got {value!r}")
         if gene_mutation_rate is not None and not 0.0 < gene_mutation_rate <= 1.0:
             raise ValueError(f"gene_mutation_rate must be in (0, 1], got {gene_mutation_rate!r}")
-        if not (isinstance(mutated_genes, int | float) and mutated_genes > 0):
-            raise ValueError(f"mutated_genes must be a number > 0, got {mutated_genes!r}")
+        check_number("mutated_genes", mutated_genes, above=0)
         self.population = population
         self.generations = generations
         self.crossover_rate = float(crossover_rate)

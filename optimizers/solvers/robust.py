@@ -28,7 +28,6 @@ nominal one. Without ``robust`` nothing changes: the nominal path is the same co
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -36,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from optimizers.solvers.paper_draws import sample_true_arms
+from ua_env.io.checks import check_number
 from ua_env.physics.model_batch import ModelBatch, batch_rows, take_rows
 from ua_env.rollouts.batch import simulate_batch
 from ua_env.rollouts.robustness import cvar
@@ -64,11 +64,8 @@ class RobustObjective:
             raise ValueError(f"robust.models must be an integer >= 1, got {self.models!r}")
         if self.statistic not in ("mean", "cvar"):
             raise ValueError(f"robust.statistic must be 'mean' or 'cvar', got {self.statistic!r}")
-        if not (isinstance(self.alpha, int | float) and 0.0 <= self.alpha < 1.0):
-            raise ValueError(f"robust.alpha must lie in [0, 1), got {self.alpha!r}")
-        margin = self.clearance_margin
-        if not (isinstance(margin, int | float) and math.isfinite(margin) and margin >= 0):
-            raise ValueError(f"robust.clearance_margin must be >= 0 and finite, got {margin!r}")
+        check_number("robust.alpha", self.alpha, minimum=0, below=1)
+        check_number("robust.clearance_margin", self.clearance_margin, minimum=0)
         if self.plant is not None and self.plant not in PLANT_KINDS:
             raise ValueError(
                 f"robust.plant must be 'physical', 'paper' or None, got {self.plant!r}"
