@@ -58,5 +58,6 @@ def main(argv: list[str] | None = None) -> int:
     return write_or_table(argv, SUITE_SWEEP, build_sweep_suite, v2.markdown_table,
                           "optimizers.benchmark.suite_robust_v3")  # fmt: skip
 
+
 if __name__ == "__main__":
     sys.exit(main())

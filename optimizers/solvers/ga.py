@@ -239,22 +239,17 @@ class GeneticAlgorithm(Solver):
             )
         if restart_after is not None:
             check_int("restart_after", restart_after, minimum=1)
-        for label, value in (("crossover_rate", crossover_rate), ("mutation_rate", mutation_rate),
-                             ("seeded_fraction", seeded_fraction)):  # fmt: skip
-            if not 0.0 <= value <= 1.0:
-                raise ValueError(f"{label} must be a probability in [0, 1], got {value!r}")
-        if gene_mutation_rate is not None and not 0.0 < gene_mutation_rate <= 1.0:
-            raise ValueError(f"gene_mutation_rate must be in (0, 1], got {gene_mutation_rate!r}")
-        check_number("mutated_genes", mutated_genes, above=0)
         self.population = population
         self.generations = generations
-        self.crossover_rate = float(crossover_rate)
-        self.mutation_rate = float(mutation_rate)
-        self.gene_mutation_rate = gene_mutation_rate
-        self.mutated_genes = float(mutated_genes)
+        self.crossover_rate = check_number("crossover_rate", crossover_rate, minimum=0, maximum=1)
+        self.mutation_rate = check_number("mutation_rate", mutation_rate, minimum=0, maximum=1)
+        self.gene_mutation_rate = None if gene_mutation_rate is None else check_number(
+            "gene_mutation_rate", gene_mutation_rate, above=0, maximum=1)  # fmt: skip
+        self.mutated_genes = check_number("mutated_genes", mutated_genes, above=0)
         self.tournament_size = tournament_size
         self.elites = elites
-        self.seeded_fraction = float(seeded_fraction)
+        self.seeded_fraction = check_number("seeded_fraction", seeded_fraction, minimum=0,
+                                            maximum=1)  # fmt: skip
         self.local_search = bool(local_search)
         self.descents = descents
         self.restart_after = restart_after
